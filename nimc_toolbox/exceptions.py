@@ -1,0 +1,52 @@
+"""Exceptions and warnings raised by nimc_toolbox.
+
+Every error names the argument at fault, what was expected and what came, so a
+user can fix the call without reading the source. Each class also derives from
+the matching built-in (``ValueError`` or ``RuntimeError``), so ``except
+ValueError`` keeps working for callers that do not know this module.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "InvalidParameterError",
+    "NimcError",
+    "NonFiniteError",
+    "NotFittedError",
+    "NumericalError",
+    "RLSWindupWarning",
+    "ShapeError",
+]
+
+
+class NimcError(Exception):
+    """Base class of every error raised by nimc_toolbox."""
+
+
+class InvalidParameterError(NimcError, ValueError):
+    """A setting or argument lies outside its accepted range or set of choices."""
+
+
+class ShapeError(NimcError, ValueError):
+    """An array argument has the wrong number of dimensions or the wrong size."""
+
+
+class NonFiniteError(NimcError, ValueError):
+    """An array argument holds NaN or infinity where finite numbers are required."""
+
+
+class NotFittedError(NimcError, RuntimeError):
+    """A model was used (``predict``, ``partial_fit`` without data range) before fitting."""
+
+
+class RLSWindupWarning(RuntimeWarning):
+    """The recursive-least-squares wind-up safeguard acted.
+
+    With a forgetting factor below one and poor excitation the covariance ``Q``
+    grows without bound (estimator wind-up). The safeguard rescales ``Q`` so that
+    its trace stays at the configured limit; this warning says it happened.
+    """
+
+
+class NumericalError(NimcError, RuntimeError):
+    """A numerical algorithm broke down (e.g. RLS covariance lost positive definiteness)."""

@@ -1,0 +1,194 @@
+"""Least squares for linear-in-parameter models (§2.5): batch LS and RLS with forgetting.
+
+Pure kernels on a regressor matrix ``P`` (rows ``p_t``) and targets ``y``; the FBF
+model (:class:`~nimc_toolbox.fuzzy.FBFRegressor`) and the adaptive controller call
+them.
+
+* :func:`batch_least_squares` solves eq 2.40 through the SVD of ``P`` (never by
+  inverting ``P^T P``): the minimum-norm solution, which is eq 2.41 when ``P^T P`` is
+  non-singular and eq 2.42 with the Moore-Penrose pseudo-inverse when it is not.
+  It also returns ``Q = (P^T P + delta I)^-1``, the covariance that seeds RLS.
+* :func:`rls_update` is one step of eq 2.51 (eq 2.49 when ``lam == 1``), in place,
+  with a wind-up safeguard on ``trace(Q)``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg.blas import dger
+
+from ..exceptions import NumericalError, RLSWindupWarning
+
+__all__ = ["LeastSquaresResult", "batch_least_squares", "rls_update"]
+
+
+@dataclass(frozen=True)
+class LeastSquaresResult:
+    """Outcome of :func:`batch_least_squares`.
+
+    Attributes
+    ----------
+    theta : numpy.ndarray of shape (n_params,)
+        Minimum-norm least-squares parameters.
+    Q : numpy.ndarray of shape (n_params, n_params)
+        ``(P^T P + delta I)^-1``, symmetric positive definite.
+    rank : int
+        Numerical rank of ``P`` (singular values above ``max(P.shape) * eps * s_max``).
+    cond : float
+        Condition number of ``P^T P``, ``(s_max / s_min)**2``; ``inf`` when rank-deficient.
+        Persistent excitation (a finite, moderate ``cond``) decides whether the fit means
+        anything beyond the data it was fitted on.
+    singular_values : numpy.ndarray of shape (min(n_samples, n_params),)
+        Singular values of ``P`` in decreasing order.
+    residual_rms : float
+        Root-mean-square of ``y - P @ theta``.
+    """
+
+    theta: np.ndarray
+    Q: np.ndarray
+    rank: int
+    cond: float
+    singular_values: np.ndarray
+    residual_rms: float
+
+
+def batch_least_squares(P: np.ndarray, y: np.ndarray, delta: float) -> LeastSquaresResult:
+    """Batch least squares (eq 2.40-2.42) by SVD, with the RLS seed covariance.
+
+    Parameters
+    ----------
+    P : numpy.ndarray of shape (n_samples, n_params)
+        Regressor matrix (eq 2.36).
+    y : numpy.ndarray of shape (n_samples,)
+        Targets (eq 2.35).
+    delta : float
+        Ridge added to ``P^T P`` for ``Q`` only (``theta`` is not regularised); > 0 keeps
+        ``Q`` finite when rules outnumber samples or some rules never fire.
+
+    Returns
+    -------
+    LeastSquaresResult
+    """
+    n, L = P.shape
+    # With fewer samples than parameters the thin SVD lacks the null space of P, which
+    # Q needs (there it is 1/delta); the full SVD supplies it without the cancellation
+    # of forming I/delta - (...) explicitly.
+    U, s, Vt = np.linalg.svd(P, full_matrices=n < L)
+    U = U[:, : s.size]
+    tol = max(n, L) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+    keep = s > tol
+    rank = int(keep.sum())
+    theta = Vt[: s.size][keep].T @ ((U[:, keep].T @ y) / s[keep])
+    s2 = np.zeros(L)
+    s2[: s.size] = s * s
+    Q = (Vt.T * (1.0 / (s2 + delta))) @ Vt  # (P^T P + delta I)^-1 = V diag(1/(s^2+delta)) V^T
+    Q = 0.5 * (Q + Q.T)
+    cond = float((s[0] / s[-1]) ** 2) if rank == L else math.inf
+    resid = y - P @ theta
+    return LeastSquaresResult(
+        theta=theta,
+        Q=Q,
+        rank=rank,
+        cond=cond,
+        singular_values=s,
+        residual_rms=float(np.sqrt(np.mean(resid * resid))) if n else 0.0,
+    )
+
+
+def rls_update(
+    theta: np.ndarray,
+    Q: np.ndarray,
+    p: np.ndarray,
+    y: float,
+    lam: float = 1.0,
+    max_trace: float = math.inf,
+) -> bool:
+    """One recursive-least-squares step with forgetting factor (eq 2.51), in place.
+
+    ::
+
+        eps   = y - p^T theta
+        Q    <- (Q - Q p p^T Q / (lam + p^T Q p)) / lam
+        K     = Q p                       (= Q_old p / (lam + p^T Q_old p))
+        theta <- theta + K eps
+
+    The rank-one downdate is a BLAS ``dger`` with ``alpha = -1`` and equal vectors, so
+    a symmetric ``Q`` stays exactly symmetric.
+
+    Wind-up safeguard (a constant-trace variable forgetting factor): with ``lam < 1``
+    and a regressor that does not excite every direction, eq 2.51 makes ``Q`` grow like
+    ``lam**-t`` in the unexcited directions. When this step would take ``trace(Q)``
+    above ``max_trace``, the step uses instead the forgetting factor
+    ``lam_t`` in ``[lam, 1]`` that lands exactly on ``trace(Q) = max_trace`` (a
+    quadratic in ``lam_t``; ``lam_t = 1`` if even no forgetting cannot), and
+    :class:`RLSWindupWarning` is emitted. The step is still an exact eq 2.51 step with
+    factor ``lam_t``: no direction is rescaled and what the data say is kept, so
+    ``trace(Q)`` never exceeds ``max(max_trace, trace(Q_0))``.
+
+    Parameters
+    ----------
+    theta : numpy.ndarray of shape (n_params,)
+        Parameters, updated in place.
+    Q : numpy.ndarray of shape (n_params, n_params)
+        Covariance, C-contiguous float64, symmetric positive definite; updated in place.
+    p : numpy.ndarray of shape (n_params,)
+        Regressor of this sample.
+    y : float
+        Target of this sample.
+    lam : float, default 1.0
+        Forgetting factor, 0 < lam <= 1.
+    max_trace : float, default inf
+        Wind-up limit on ``trace(Q)``.
+
+    Returns
+    -------
+    bool
+        True if the wind-up safeguard acted on this step.
+
+    Raises
+    ------
+    NumericalError
+        If ``p^T Q p`` is negative or not finite (``Q`` lost positive definiteness).
+    """
+    qp = Q @ p
+    r = float(p @ qp)
+    if not (r >= 0.0 and math.isfinite(r)):
+        raise NumericalError(
+            f"RLS breakdown: p^T Q p = {r!r} (Q is no longer positive definite); reset Q"
+        )
+    acted = False
+    if lam < 1.0:
+        tr = float(Q.diagonal().sum())
+        qq = float(qp @ qp)
+        if (tr - qq / (lam + r)) / lam > max_trace:
+            # trace after the step, (tr - qq / (l + r)) / l = T, is the quadratic
+            # T l^2 + (T r - tr) l + (qq - tr r) = 0 in l; take its larger root.
+            T = max_trace
+            b = T * r - tr
+            disc = b * b - 4.0 * T * (qq - tr * r)
+            root = (-b + math.sqrt(max(disc, 0.0))) / (2.0 * T)
+            lam = min(1.0, max(lam, root))
+            acted = True
+    den = lam + r
+    err = y - float(p @ theta)
+    theta += qp * (err / den)
+    a = qp * (1.0 / math.sqrt(den))
+    Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
+    out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
+    if out is not Qt:  # f2py copied (Q not C-contiguous float64): write the result back
+        Q[...] = out.T
+    if lam != 1.0:
+        Q *= 1.0 / lam
+    if acted:
+        warnings.warn(
+            # one fixed text per limit, so the default filter shows it once, not every step
+            f"RLS wind-up safeguard acted: trace(Q) is held at max_trace = {max_trace:.6g} "
+            "by raising the forgetting factor towards 1 (poor excitation)",
+            RLSWindupWarning,
+            stacklevel=2,
+        )
+    return acted

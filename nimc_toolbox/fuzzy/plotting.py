@@ -1,0 +1,166 @@
+"""Plots of fuzzy models: membership functions of a variable (Fig. 4.4) and FBF surfaces.
+
+matplotlib is imported when a plot is drawn, not when the package is imported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import as_float_array
+from ..exceptions import InvalidParameterError
+from .labels import term_labels
+
+if TYPE_CHECKING:
+    from .fbf import FBFRegressor
+
+__all__ = ["plot_fbf_membership", "plot_fbf_surface", "plot_membership_functions"]
+
+
+def _axes(ax: Any, projection: str | None = None) -> Any:
+    if ax is not None:
+        return ax
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.4, 4.0))
+    return fig.add_subplot(projection=projection)
+
+
+def plot_membership_functions(
+    terms: dict[str, Any],
+    universe: tuple[float, float],
+    *,
+    ax: Any = None,
+    n: int = 601,
+    xlabel: str = "x",
+    title: str | None = None,
+) -> Any:
+    """Plot named membership functions over a universe of discourse.
+
+    Parameters
+    ----------
+    terms : dict of str to callable
+        Term name to a vectorised membership function (e.g. a
+        :class:`~nimc_toolbox.fuzzy.Gaussian`).
+    universe : (float, float)
+        Range of x to draw.
+    ax : matplotlib Axes, optional
+    n : int, default 601
+        Points on the x grid.
+    xlabel, title : str
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    x = np.linspace(universe[0], universe[1], n)
+    ax = _axes(ax)
+    for name, mf in terms.items():
+        ax.plot(x, mf(x), label=name)
+    ax.set_xlim(*universe)
+    ax.set_ylim(-0.02, 1.05)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("membership")
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper right", ncol=min(len(terms), 7), fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_fbf_membership(model: FBFRegressor, input_index: int = 0, *, ax: Any = None) -> Any:
+    """Plot one input's terms of a fitted FBF model against the input's physical value.
+
+    A secondary axis on top shows the normalised domain (Fig. 4.4 draws that one).
+
+    Parameters
+    ----------
+    model : FBFRegressor
+        A fitted model.
+    input_index : int, default 0
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    model._check_fitted("plot_membership")
+    if not 0 <= input_index < model.n_features_in_:
+        raise InvalidParameterError(
+            f"input_index must be in [0, {model.n_features_in_ - 1}], got {input_index!r}"
+        )
+    from .membership import Gaussian
+
+    lo, hi = model.input_range_[input_index]
+    scale, offset = model._scale[input_index], model._offset[input_index]
+    labels = term_labels(model.n_mf)
+    terms = {
+        lab: Gaussian((c - offset) / scale, model.sigma_ / scale)
+        for lab, c in zip(labels, model.centres_[input_index], strict=True)
+    }
+    names = model.feature_names or [f"x{i}" for i in range(model.n_features_in_)]
+    ax = plot_membership_functions(
+        terms, (float(lo), float(hi)), ax=ax, xlabel=str(names[input_index])
+    )
+    top = ax.secondary_xaxis(
+        "top", functions=(lambda x: x * scale + offset, lambda z: (z - offset) / scale)
+    )
+    top.set_xlabel("normalised domain")
+    return ax
+
+
+def plot_fbf_surface(
+    model: FBFRegressor,
+    dims: Sequence[int] = (0, 1),
+    *,
+    fixed: ArrayLike | None = None,
+    n: int = 41,
+    ax: Any = None,
+) -> Any:
+    """Plot a 2-D slice y(x_i, x_j) of an FBF model as a 3-D surface.
+
+    Parameters
+    ----------
+    model : FBFRegressor
+        A fitted model with at least two inputs.
+    dims : (int, int), default (0, 1)
+        The two inputs that vary.
+    fixed : array_like of shape (n_inputs,), optional
+        Values of the other inputs; default the middle of each input's range.
+    n : int, default 41
+        Grid points per axis.
+    ax : matplotlib 3-D Axes, optional
+
+    Returns
+    -------
+    mpl_toolkits.mplot3d.axes3d.Axes3D
+    """
+    model._check_fitted("plot_surface")
+    n_in = model.n_features_in_
+    i, j = (int(d) for d in dims)
+    if n_in < 2 or not (0 <= i < n_in and 0 <= j < n_in) or i == j:
+        raise InvalidParameterError(
+            f"dims must be two different inputs in [0, {n_in - 1}], got {tuple(dims)!r}"
+        )
+    base = (
+        model.input_range_.mean(axis=1)
+        if fixed is None
+        else as_float_array(fixed, "fixed", shape=(n_in,)).copy()
+    )
+    gi = np.linspace(*model.input_range_[i], n)
+    gj = np.linspace(*model.input_range_[j], n)
+    A, B = np.meshgrid(gi, gj)
+    X = np.tile(base, (A.size, 1))
+    X[:, i], X[:, j] = A.ravel(), B.ravel()
+    Z = model.predict(X).reshape(A.shape)
+    ax = _axes(ax, projection="3d")
+    ax.plot_surface(A, B, Z, cmap="viridis", linewidth=0, antialiased=True)
+    names = model.feature_names or [f"x{k}" for k in range(n_in)]
+    ax.set_xlabel(str(names[i]))
+    ax.set_ylabel(str(names[j]))
+    ax.set_zlabel(model.target_name)
+    return ax

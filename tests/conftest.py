@@ -1,0 +1,14 @@
+"""Shared test set-up: matplotlib draws off screen and figures are closed after each test."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import pytest
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")

@@ -1,0 +1,31 @@
+"""Every example runs with plotting off and gives the result it claims."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = sorted((Path(__file__).parents[1] / "examples").glob("*.py"))
+
+
+def load(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_there_are_examples():
+    assert EXAMPLES
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_example_runs_without_plots(path):
+    result = load(path).main(plot=False)
+    assert isinstance(result, dict) and result
+
+
+def test_fbf_identification_learns_the_inverse():
+    result = load(Path(__file__).parents[1] / "examples" / "fbf_identification.py").main(plot=False)
+    assert result["rms"] < 0.1 * result["u_std"]
+    assert result["rms_rls"] < result["rms"]
