@@ -14,3 +14,39 @@ def test_version(capsys):
 def test_no_command_prints_help(capsys):
     assert main([]) == 0
     assert "usage: nimc" in capsys.readouterr().out
+
+
+def test_filter_prints_the_seed_filter_and_its_metrics(capsys, tmp_path):
+    png = tmp_path / "step.png"
+    rc = main(
+        [
+            "filter",
+            "--ts",
+            "1.5",
+            "--zeta",
+            "0.9",
+            "--rule",
+            "seed",
+            "--dt",
+            "0.01",
+            "--plot",
+            str(png),
+        ]
+    )
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "8.77915 / (s^2 + 5.33333 s + 8.77915)" in out
+    assert "MISSES the spec" in out and "1.586 s" in out
+    assert "backward_diff" in out and "-1.9477" in out
+    assert png.stat().st_size > 10_000
+
+
+def test_filter_exact_rule_meets_the_spec(capsys):
+    assert main(["filter", "--ts", "1.0", "--overshoot", "5"]) == 0
+    assert "meets the spec" in capsys.readouterr().out
+
+
+def test_filter_bad_input_is_a_one_line_error(capsys):
+    assert main(["filter", "--ts", "1.0", "--dt", "1.0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nimc filter: error: dt = 1.0 is too coarse")

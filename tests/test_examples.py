@@ -29,3 +29,10 @@ def test_fbf_identification_learns_the_inverse():
     result = load(Path(__file__).parents[1] / "examples" / "fbf_identification.py").main(plot=False)
     assert result["rms"] < 0.1 * result["u_std"]
     assert result["rms_rls"] < result["rms"]
+
+
+def test_filter_design_example_meets_the_spec_the_seed_misses():
+    result = load(Path(__file__).parents[1] / "examples" / "filter_design.py").main(plot=False)
+    assert result["seed_settling"] > 1.5 * 1.05
+    assert abs(result["exact_settling"] - 1.5) < 1.5e-3
+    assert abs(result["v_final"] - 1.0) < 0.02

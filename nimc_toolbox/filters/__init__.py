@@ -1,0 +1,29 @@
+"""Reference filters: design from a ts/zeta spec (python-control), verification, runtime block."""
+
+from .design import (
+    EXTRA_POLE_RATIO,
+    SETTLING_BAND,
+    DesignRule,
+    design_filter,
+    overshoot_from_zeta,
+    settling_time,
+    zeta_from_overshoot,
+)
+from .discrete import MAX_POLE_DT, DiscreteFilter, Discretization, advance
+from .report import FilterReport, filter_report
+
+__all__ = [
+    "EXTRA_POLE_RATIO",
+    "MAX_POLE_DT",
+    "SETTLING_BAND",
+    "DesignRule",
+    "DiscreteFilter",
+    "Discretization",
+    "FilterReport",
+    "advance",
+    "design_filter",
+    "filter_report",
+    "overshoot_from_zeta",
+    "settling_time",
+    "zeta_from_overshoot",
+]

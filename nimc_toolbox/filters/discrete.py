@@ -1,0 +1,285 @@
+"""The filter at run time: discretised, one channel per plant output, with v, v', ..., v^(n).
+
+Each channel's F_j(s) = b0 / (s^n + a_{n-1} s^{n-1} + ... + a_0) is written in phase
+variables x = (v, v', ..., v^(n-1)) (eq 3.29), discretised by python-control's
+``c2d`` (backward Euler, eq 3.31, by default; ``zoh`` and ``tustin`` as options), and
+the channels are stacked into one block-diagonal system. At every sample the block
+returns, per channel, the vector (v, v', ..., v^(n)) consistent with the
+discretisation:
+
+* ``backward_diff``: v^(i) are backward differences of v (x_k = x_{k-1} + dt x'_k),
+  and the discrete state after the update is the phase-variable state at sample k;
+* ``zoh``: the state at sample k is the continuous state at t_k exactly (``c2d`` puts
+  a one-sample delay between e and v: v_k depends on e_{k-1});
+* ``tustin``: x_k = (I - dt/2 A)^-1 (xi_k + dt/2 B e_k), the trapezoidal estimate;
+
+and in every case v^(n)_k = b0 e_k - a . x_k, the filter ODE at the sample.
+
+The whole-signal path (:meth:`DiscreteFilter.run`) and the step path
+(:meth:`DiscreteFilter.step`) call the same kernel, :func:`advance`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from enum import Enum
+
+import control
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.linalg import block_diag
+
+from .._validation import as_float_array, check_positive
+from ..exceptions import InvalidParameterError, ShapeError
+
+__all__ = ["MAX_POLE_DT", "DiscreteFilter", "Discretization", "advance"]
+
+MAX_POLE_DT = 0.2
+"""Largest |p| dt allowed for the fastest filter pole p.
+
+Above it dt is "too coarse for the filter's bandwidth": at |p| dt = 0.2 backward Euler
+already maps that pole to a continuous-time equivalent about 9 % slower
+(ln(1/(1 + 0.2)) / 0.2 = -0.91), and the error grows quickly beyond."""
+
+
+class Discretization(str, Enum):
+    """Discretisation of the filter (python-control ``c2d`` methods)."""
+
+    BACKWARD_DIFF = "backward_diff"
+    """s = (1 - z^-1) / dt, eq 3.31 (the seed's choice)."""
+    ZOH = "zoh"
+    """Zero-order hold on e (exact at the samples for piecewise-constant e)."""
+    TUSTIN = "tustin"
+    """Bilinear s = 2/dt (z - 1)/(z + 1)."""
+
+
+def advance(
+    ad: np.ndarray,
+    bd: np.ndarray,
+    mx: np.ndarray,
+    nx: np.ndarray,
+    xi: np.ndarray,
+    e: np.ndarray,
+) -> np.ndarray:
+    """The kernel of both paths: advance the discrete state over a sequence of inputs.
+
+    Parameters
+    ----------
+    ad, bd : numpy.ndarray of shape (n_states, n_states), (n_states, n_channels)
+        Discrete state update ``xi <- ad xi + bd e``.
+    mx, nx : numpy.ndarray of shape (n_states, n_states), (n_states, n_channels)
+        Phase-variable read-out ``x = mx xi + nx e`` at the same sample.
+    xi : numpy.ndarray of shape (n_states,)
+        Discrete state, updated in place.
+    e : numpy.ndarray of shape (n_samples, n_channels)
+        Filter inputs.
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_samples, n_states)
+        Phase-variable state x_k at each sample.
+    """
+    out = np.empty((e.shape[0], xi.shape[0]))
+    for k in range(e.shape[0]):
+        ek = e[k]
+        out[k] = mx @ xi + nx @ ek
+        xi[:] = ad @ xi + bd @ ek
+    return out
+
+
+def _as_tf_list(filters: object) -> list[control.TransferFunction]:
+    items = list(filters) if isinstance(filters, Sequence) else [filters]
+    if not items:
+        raise InvalidParameterError("filter needs at least one transfer function")
+    out = []
+    for j, f in enumerate(items):
+        if not isinstance(f, control.TransferFunction):
+            raise InvalidParameterError(
+                f"filter channel {j} must be a control.TransferFunction, got {type(f).__name__}"
+            )
+        if f.ninputs != 1 or f.noutputs != 1 or not f.isctime(strict=True):
+            raise InvalidParameterError(
+                f"filter channel {j} must be a continuous-time SISO transfer function"
+            )
+        out.append(f)
+    return out
+
+
+def _phase_variables(f: control.TransferFunction, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """Monic denominator coefficients a (a_0 ... a_{n-1}) and b0 of an all-pole filter."""
+    num = np.atleast_1d(np.squeeze(np.asarray(f.num[0][0], dtype=float)))
+    den = np.atleast_1d(np.squeeze(np.asarray(f.den[0][0], dtype=float)))
+    num = np.trim_zeros(num, "f")
+    if num.size != 1:
+        raise InvalidParameterError(
+            f"filter channel {j} must have a constant numerator b0/(s^n + ... + b0) (eq 3.28), "
+            f"got numerator coefficients {num.tolist()}"
+        )
+    lead = den[0]
+    den, b0 = den / lead, float(num[0]) / lead
+    if den.size < 2:
+        raise InvalidParameterError(f"filter channel {j} must have order >= 1")
+    poles = np.roots(den)
+    if np.any(poles.real >= 0):
+        raise InvalidParameterError(f"filter channel {j} is not stable: poles {poles}")
+    if not np.isclose(b0, den[-1], rtol=1e-9):
+        raise InvalidParameterError(
+            f"filter channel {j} must have unit DC gain (eq 3.30): b0 = {b0!r}, a_0 = {den[-1]!r}"
+        )
+    return den[1:][::-1].copy(), b0  # a_0, a_1, ..., a_{n-1}
+
+
+class DiscreteFilter:
+    """Discretised reference filter, one SISO channel per plant output (§3.7, §4.4).
+
+    Parameters
+    ----------
+    filters : control.TransferFunction or sequence of them
+        Continuous ``b0 / (s^n + ... + b0)`` per channel; all channels of one order n.
+    dt : float
+        Sampling period (s), > 0 and fine enough: ``|p| dt <= MAX_POLE_DT`` for every pole.
+    method : {"backward_diff", "zoh", "tustin"}, default "backward_diff"
+
+    Attributes
+    ----------
+    n_channels, order : int
+    dt : float
+    method : Discretization
+    discrete : list of control.TransferFunction
+        Each channel's ``c2d`` transfer function in z.
+
+    Examples
+    --------
+    >>> import control
+    >>> f = DiscreteFilter(control.tf([8.778], [1, 5.33, 8.778]), dt=0.01)
+    >>> out = f.step([1.0])        # (n_channels, order + 1): v, v', v''
+    >>> out.shape
+    (1, 3)
+    """
+
+    def __init__(
+        self,
+        filters: control.TransferFunction | Sequence[control.TransferFunction],
+        dt: float,
+        method: Discretization | str = "backward_diff",
+    ) -> None:
+        self.dt = check_positive(dt, "dt")
+        try:
+            self.method = Discretization(method)
+        except ValueError:
+            raise InvalidParameterError(
+                f"method must be one of {[m.value for m in Discretization]}, got {method!r}"
+            ) from None
+        tfs = _as_tf_list(filters)
+        params = [_phase_variables(f, j) for j, f in enumerate(tfs)]
+        orders = {a.size for a, _ in params}
+        if len(orders) != 1:
+            raise InvalidParameterError(
+                "all filter channels must have the same order, got orders "
+                f"{[a.size for a, _ in params]}"
+            )
+        self.order = orders.pop()
+        self.n_channels = len(tfs)
+        self.continuous = tfs
+        fastest = max(float(np.max(np.abs(control.poles(f)))) for f in tfs)
+        if fastest * self.dt > MAX_POLE_DT:
+            raise InvalidParameterError(
+                f"dt = {self.dt!r} is too coarse for the filter: its fastest pole has |p| = "
+                f"{fastest:.4g} rad/s and needs |p| dt <= {MAX_POLE_DT} (dt <= "
+                f"{MAX_POLE_DT / fastest:.4g} s)"
+            )
+        n = self.order
+        blocks = []
+        self._a = np.zeros((self.n_channels, n))
+        self._b0 = np.zeros(self.n_channels)
+        for j, (a, b0) in enumerate(params):
+            A = np.zeros((n, n))
+            A[:-1, 1:] = np.eye(n - 1)
+            A[-1, :] = -a
+            B = np.zeros((n, 1))
+            B[-1, 0] = b0
+            blocks.append((A, B))
+            self._a[j], self._b0[j] = a, b0
+        A = block_diag(*[b[0] for b in blocks])
+        B = block_diag(*[b[1] for b in blocks])
+        C = np.zeros((self.n_channels, A.shape[0]))
+        C[np.arange(self.n_channels), np.arange(self.n_channels) * n] = 1.0
+        sys_d = control.c2d(control.ss(A, B, C, 0), self.dt, method=self.method.value)
+        self._ad, self._bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
+        self._cd, self._dd = np.asarray(sys_d.C), np.asarray(sys_d.D)
+        eye = np.eye(A.shape[0])
+        if self.method is Discretization.BACKWARD_DIFF:
+            self._mx, self._nx = self._ad, self._bd  # x_k is the state after the update
+        elif self.method is Discretization.ZOH:
+            self._mx, self._nx = eye, np.zeros_like(B)  # x_k = x(t_k), before the update
+        else:
+            half = 0.5 * self.dt
+            inv = np.linalg.inv(eye - half * A)
+            self._mx, self._nx = inv, half * inv @ B
+        self.discrete = [control.c2d(f, self.dt, method=self.method.value) for f in tfs]
+        self._xi = np.zeros(A.shape[0])
+
+    def reset(self, e0: ArrayLike | None = None) -> None:
+        """Return to rest, or to the steady state of a constant input ``e0`` (v = e0)."""
+        self._xi[:] = 0.0
+        if e0 is not None:
+            e0 = self._check_e(e0)
+            x_ss = np.zeros(self._xi.shape)
+            x_ss[:: self.order] = e0  # v = e0, all derivatives zero
+            # find xi whose read-out under constant e0 is x_ss: mx xi + nx e0 = x_ss
+            self._xi[:] = np.linalg.solve(self._mx, x_ss - self._nx @ e0)
+
+    def _check_e(self, e: ArrayLike) -> np.ndarray:
+        return as_float_array(e, "e", shape=(self.n_channels,))
+
+    def step(self, e: ArrayLike) -> np.ndarray:
+        """Advance one sample with input ``e_k``.
+
+        Parameters
+        ----------
+        e : array_like of shape (n_channels,)
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_channels, order + 1)
+            Row j is (v_j, v_j', ..., v_j^(n)) at this sample.
+        """
+        e = self._check_e(e)
+        x = advance(self._ad, self._bd, self._mx, self._nx, self._xi, e[None, :])[0]
+        return self._with_top_derivative(x[None, :], e[None, :])[0]
+
+    def run(self, e: ArrayLike, *, from_rest: bool = True) -> np.ndarray:
+        """Filter a whole signal (offline path; same kernel as :meth:`step`).
+
+        Parameters
+        ----------
+        e : array_like of shape (n_samples,) or (n_samples, n_channels)
+        from_rest : bool, default True
+            Start from rest and leave the block's own state untouched; if False,
+            continue from (and update) the block's state, exactly like repeated
+            :meth:`step` calls.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, n_channels, order + 1)
+        """
+        e = as_float_array(e, "e")
+        if e.ndim == 1 and self.n_channels == 1:
+            e = e[:, None]
+        if e.ndim != 2 or e.shape[1] != self.n_channels:
+            raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
+        xi = np.zeros_like(self._xi) if from_rest else self._xi
+        x = advance(self._ad, self._bd, self._mx, self._nx, xi, e)
+        return self._with_top_derivative(x, e)
+
+    def _with_top_derivative(self, x: np.ndarray, e: np.ndarray) -> np.ndarray:
+        n = self.order
+        xs = x.reshape(x.shape[0], self.n_channels, n)
+        top = self._b0 * e - np.einsum("kjn,jn->kj", xs, self._a)  # v^(n) = b0 e - a.x
+        return np.concatenate([xs, top[:, :, None]], axis=2)
+
+    def __repr__(self) -> str:
+        return (
+            f"DiscreteFilter(n_channels={self.n_channels}, order={self.order}, dt={self.dt}, "
+            f"method={self.method.value!r})"
+        )
