@@ -9,10 +9,12 @@ ValueError`` keeps working for callers that do not know this module.
 from __future__ import annotations
 
 __all__ = [
+    "IntegrationError",
     "InvalidParameterError",
     "NimcError",
     "NonFiniteError",
     "NotFittedError",
+    "NotInvertibleError",
     "NumericalError",
     "RLSWindupWarning",
     "ShapeError",
@@ -50,3 +52,15 @@ class RLSWindupWarning(RuntimeWarning):
 
 class NumericalError(NimcError, RuntimeError):
     """A numerical algorithm broke down (e.g. RLS covariance lost positive definiteness)."""
+
+
+class NotInvertibleError(NimcError, ValueError):
+    """The plant has no inverse u = phi(y, y', ..., y^(n)) (eq 3.8) where it was asked for.
+
+    Either the input does not appear in f (df/du is structurally zero) or the Jacobian
+    df/du is singular at the point (the implicit function theorem of §3.3 fails).
+    """
+
+
+class IntegrationError(NimcError, RuntimeError):
+    """Advancing a plant failed: the integrator gave up or the state stopped being finite."""

@@ -36,3 +36,9 @@ def test_filter_design_example_meets_the_spec_the_seed_misses():
     assert result["seed_settling"] > 1.5 * 1.05
     assert abs(result["exact_settling"] - 1.5) < 1.5e-3
     assert abs(result["v_final"] - 1.0) < 0.02
+
+
+def test_user_plant_example_inverts_both_plants():
+    result = load(Path(__file__).parents[1] / "examples" / "user_plant.py").main(plot=False)
+    assert result["duffing"] < 1e-4
+    assert result["cubic_actuator"] < 1e-4

@@ -1,0 +1,42 @@
+"""Plants as CasADi symbolic ODEs: the seed's plants, exact inverses, steppers (chapter 3-4)."""
+
+from .plant import Parameter, Plant, PlantInverse, Residual
+from .pyfunc import python_function
+from .seed import (
+    SEED_PARAMETERS,
+    cylindrical_robot,
+    inverted_pendulum,
+    pendulum,
+    seed_plant,
+    van_der_pol,
+)
+from .steppers import (
+    INTEGRATOR_OPTIONS,
+    Integrator,
+    SeedStepper,
+    Stepper,
+    SymplecticEulerStepper,
+    ZOHStepper,
+    make_stepper,
+)
+
+__all__ = [
+    "INTEGRATOR_OPTIONS",
+    "SEED_PARAMETERS",
+    "Integrator",
+    "Parameter",
+    "Plant",
+    "PlantInverse",
+    "Residual",
+    "SeedStepper",
+    "Stepper",
+    "SymplecticEulerStepper",
+    "ZOHStepper",
+    "cylindrical_robot",
+    "inverted_pendulum",
+    "make_stepper",
+    "pendulum",
+    "python_function",
+    "seed_plant",
+    "van_der_pol",
+]

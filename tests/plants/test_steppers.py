@@ -1,0 +1,157 @@
+import control
+import numpy as np
+import pytest
+
+from nimc_toolbox.exceptions import IntegrationError, InvalidParameterError
+from nimc_toolbox.filters import DiscreteFilter
+from nimc_toolbox.plants import (
+    Integrator,
+    Plant,
+    make_stepper,
+    pendulum,
+    seed_plant,
+    van_der_pol,
+)
+
+SEED_FILTER = control.tf([8.778], [1, 5.33, 8.778])
+
+
+def mass_spring_damper():
+    return Plant(
+        lambda d, u, p: p.m * d[2] + p.c * d[1] + p.k * d[0] - u,
+        order=2,
+        outputs=["x"],
+        inputs=["F"],
+        parameters={"m": 2.0, "c": 0.8, "k": 5.0},
+    )
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "rk"])
+def test_zoh_matches_python_control_c2d(integrator):
+    msd = mass_spring_damper()
+    dt, N = 0.01, 500
+    rng = np.random.default_rng(0)
+    U = rng.standard_normal(N)
+    sys = control.ss([[0, 1], [-2.5, -0.4]], [[0], [0.5]], [[1, 0]], 0)
+    ref = control.forced_response(
+        control.c2d(sys, dt, "zoh"), T=np.arange(N + 1) * dt, U=np.append(U, 0.0), X0=[0.1, -0.2]
+    )
+    stepper = make_stepper(msd, dt, integrator)
+    stepper.reset([0.1, -0.2])
+    y = np.array([stepper.step([uk])[0] for uk in U])
+    np.testing.assert_allclose(y, ref.outputs[1:], atol=1e-8)
+    y_run, _ = stepper.run(U[:, None], [0.1, -0.2])
+    np.testing.assert_allclose(y_run[1:, 0], y, rtol=1e-12, atol=1e-14)
+
+
+def test_seed_stepper_makes_the_seed_inverse_exact():
+    """Property 2 at the plant level: u = phi(v_k, (v_k - y_{k-1})/dt, ...) gives y_k = v_k."""
+    dt = 0.01
+    for name in ("inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"):
+        plant = seed_plant(name)
+        q = plant.n_outputs
+        filt = DiscreteFilter([SEED_FILTER] * q, dt)
+        stepper = make_stepper(plant, dt, "seed")
+        y_prev = stepper.reset(np.r_[0.5 * np.ones(q), np.zeros(q)])
+        y_prev2 = y_prev.copy()
+        inv = plant.inverse()
+        worst = 0.0
+        for k in range(300):
+            r = 0.5 + 0.2 * np.sign(np.sin(0.02 * k)) * np.ones(q)
+            v = filt.step(r)[:, 0]
+            D = np.column_stack([v, (v - y_prev) / dt, (v - 2 * y_prev + y_prev2) / dt**2])
+            y = stepper.step(inv(D))
+            worst = max(worst, float(np.abs(y - v).max()))
+            y_prev2, y_prev = y_prev, y
+        assert worst < 1e-10, (name, worst)
+
+
+def test_seed_stepper_state_is_the_backward_differences():
+    plant = pendulum()
+    st = make_stepper(plant, 0.01, "seed")
+    st.reset([0.2, 0.5])
+    np.testing.assert_allclose(st.state, [0.2, 0.5], rtol=1e-12)
+    y1 = st.step([0.0])[0]
+    np.testing.assert_allclose(st.state, [y1, (y1 - 0.2) / 0.01], rtol=1e-12)
+
+
+def test_frictionless_pendulum_keeps_its_energy_under_cvodes():
+    plant = pendulum(k=0.0)
+    g_over_l = 9.8 / 0.25
+    period = 2 * np.pi / np.sqrt(g_over_l)  # 1.0 s
+    dt = 0.01
+    N = round(100 * period / dt)
+    _, X = make_stepper(plant, dt, "cvodes").run(np.zeros((N, 1)), [0.3, 0.0])
+    energy = 0.5 * X[:, 1] ** 2 + 0.5 * g_over_l * X[:, 0] ** 2
+    drift = np.abs(energy / energy[0] - 1.0).max()
+    assert drift <= 1e-6, drift
+
+
+def test_van_der_pol_limit_cycle_amplitude():
+    plant = van_der_pol(a=1.0, b=1.0, c=1.0)
+    dt = 0.01
+    N = 6000
+    Y, X = make_stepper(plant, dt, "cvodes").run(np.zeros((N, 1)), [0.0, 2.0])  # Fig. 4.6
+    amplitude = np.abs(Y[N // 2 :, 0]).max()
+    assert amplitude == pytest.approx(2.0, abs=0.02)
+    assert np.abs(X[N // 2 :, 1]).max() > 2.0  # the phase plane of Fig. 4.7 is not a circle
+
+
+def test_symplectic_euler_is_the_hand_written_scheme():
+    plant = pendulum()
+    dt = 0.01
+    th, om = 0.3, -0.1
+    st = make_stepper(plant, dt, "symplectic")
+    st.reset([th, om])
+    for k in range(100):
+        u = np.sin(0.1 * k)
+        om = om + dt * (-(0.01 / 0.25) * om - (9.8 / 0.25) * th + u / (0.3 * 0.25))
+        th = th + dt * om
+        y = st.step([u])[0]
+        assert y == pytest.approx(th, rel=1e-12, abs=1e-14)
+    np.testing.assert_allclose(st.state, [th, om], rtol=1e-12)
+
+
+@pytest.mark.parametrize("integrator", [i.value for i in Integrator])
+def test_every_integrator_steps_and_runs_alike(integrator):
+    plant = seed_plant("cylindrical_robot")
+    st = make_stepper(plant, 0.01, integrator)
+    x0 = [0.1, 0.8, 0.0, 0.1]
+    st.reset(x0)
+    U = np.column_stack([np.linspace(-1, 1, 40), np.linspace(1, 0, 40)])
+    stepped = np.array([st.step(u) for u in U])
+    run, _ = st.run(U, x0)
+    np.testing.assert_allclose(run[1:], stepped, rtol=1e-10, atol=1e-12)
+
+
+def test_integrators_agree_on_a_smooth_run():
+    plant = seed_plant("inverted_pendulum")
+    U = 0.3 * np.sin(np.linspace(0, 3, 100))[:, None]
+    runs = {
+        i: make_stepper(plant, 0.01, i).run(U, [0.05, 0.0])[0]
+        for i in ("cvodes", "rk", "idas", "collocation")
+    }
+    for name, y in runs.items():
+        np.testing.assert_allclose(y, runs["cvodes"], atol=1e-6, err_msg=name)
+
+
+def test_divergence_and_bad_input_raise_typed_errors():
+    plant = Plant(
+        lambda d, u, p: d[1] - d[0] ** 3 - u, order=1, outputs=["y"], inputs=["u"], parameters={}
+    )
+    st = make_stepper(plant, 0.1, "symplectic")
+    st.reset([10.0])
+    with pytest.raises(IntegrationError, match="not finite at t = "):
+        for _ in range(100):
+            st.step([0.0])
+    with pytest.raises(InvalidParameterError, match="integrator must be one of"):
+        make_stepper(plant, 0.1, "euler")
+    with pytest.raises(InvalidParameterError, match="dt must be > 0"):
+        make_stepper(plant, -0.1, "rk")
+    st = make_stepper(plant, 0.1, "rk")
+    with pytest.raises(ValueError, match="u must be finite"):
+        st.step([np.nan])
+    cv = make_stepper(plant, 0.5, "cvodes")
+    cv.reset([5.0])
+    with pytest.raises(IntegrationError, match=r"cvodes step of plant failed at t = 0\.5 s"):
+        cv.step([0.0])
