@@ -42,3 +42,13 @@ def test_user_plant_example_inverts_both_plants():
     result = load(Path(__file__).parents[1] / "examples" / "user_plant.py").main(plot=False)
     assert result["duffing"] < 1e-4
     assert result["cubic_actuator"] < 1e-4
+
+
+def test_nimc_exact_inverse_example_shows_both_formulations():
+    r = load(Path(__file__).parents[1] / "examples" / "nimc_exact_inverse.py").main(plot=False)
+    assert r["seed formulation, seed discretisation"] < 1e-20
+    assert r["robust formulation, cvodes (ZOH)"] < 1e-6
+    assert (
+        r["seed formulation, cvodes (ZOH) max|u|"]
+        > 100 * r["robust formulation, cvodes (ZOH) max|u|"]
+    )

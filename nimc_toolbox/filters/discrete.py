@@ -218,6 +218,20 @@ class DiscreteFilter:
             self._mx, self._nx = inv, half * inv @ B
         self.discrete = [control.c2d(f, self.dt, method=self.method.value) for f in tfs]
         self._xi = np.zeros(A.shape[0])
+        # step path as one matrix on [xi; e]: rows 0..ns-1 give the new xi, the rest the
+        # outputs (v, v', ..., v^(n)) channel by channel, v^(n) = b0 e - a.x included
+        ns, q = A.shape[0], self.n_channels
+        out_x = np.zeros((q * (n + 1), ns))
+        out_e = np.zeros((q * (n + 1), q))
+        for j in range(q):
+            rows = slice(j * n, (j + 1) * n)
+            out_x[j * (n + 1) : j * (n + 1) + n] = self._mx[rows]
+            out_e[j * (n + 1) : j * (n + 1) + n] = self._nx[rows]
+            out_x[j * (n + 1) + n] = -self._a[j] @ self._mx[rows]
+            out_e[j * (n + 1) + n] = -self._a[j] @ self._nx[rows]
+            out_e[j * (n + 1) + n, j] += self._b0[j]
+        self._G = np.block([[self._ad, self._bd], [out_x, out_e]])
+        self._z = np.zeros(ns + q)
 
     def reset(self, e0: ArrayLike | None = None) -> None:
         """Return to rest, or to the steady state of a constant input ``e0`` (v = e0)."""
@@ -244,9 +258,21 @@ class DiscreteFilter:
         numpy.ndarray of shape (n_channels, order + 1)
             Row j is (v_j, v_j', ..., v_j^(n)) at this sample.
         """
-        e = self._check_e(e)
-        x = advance(self._ad, self._bd, self._mx, self._nx, self._xi, e[None, :])[0]
-        return self._with_top_derivative(x[None, :], e[None, :])[0]
+        return self.step_unchecked(self._check_e(e))
+
+    def step_unchecked(self, e: np.ndarray) -> np.ndarray:
+        """:meth:`step` for a float array ``e`` of shape (n_channels,) already checked.
+
+        The same update as :func:`advance` with the read-out folded into one matrix
+        (tested against :meth:`run` to 1e-12); the controllers' hot path.
+        """
+        ns = self._xi.shape[0]
+        z = self._z
+        z[:ns] = self._xi
+        z[ns:] = e
+        out = self._G @ z
+        self._xi[:] = out[:ns]
+        return out[ns:].reshape(self.n_channels, self.order + 1)
 
     def run(self, e: ArrayLike, *, from_rest: bool = True) -> np.ndarray:
         """Filter a whole signal (offline path; same kernel as :meth:`step`).

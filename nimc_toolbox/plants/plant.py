@@ -383,6 +383,9 @@ class PlantInverse:
                 ["u", "authority"],
             )
             self._fast = python_function(self.function)
+            self._shape = (plant.n_outputs, plant.order + 1)
+            self._p_list = plant.p.tolist()
+            self._authority_min = SINGULAR_TOLERANCE**plant.n_outputs
         else:
             g = ca.Function("g", [u, ca.vertcat(d, plant._p)], [f])
             solver = ca.rootfinder(f"{plant.name}_newton", "newton", g, {"error_on_fail": True})
@@ -403,6 +406,18 @@ class PlantInverse:
 
     def __call__(self, D: ArrayLike) -> np.ndarray:
         plant = self.plant
+        if (
+            self._fast is not None
+            and isinstance(D, np.ndarray)
+            and D.shape == self._shape
+            and D.dtype == np.float64
+        ):  # the loop's path: one point, already an array; finiteness is checked below
+            try:
+                u, (authority,) = self._fast(D.T.ravel().tolist(), self._p_list)
+            except NumericalError:
+                u, authority = [math.nan], 0.0
+            if authority >= self._authority_min and all(map(math.isfinite, u)):
+                return np.array(u)
         cols, single = plant._derivative_columns(D)
         p = plant.p
         if single and self._fast is not None:

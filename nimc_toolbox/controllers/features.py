@@ -1,0 +1,208 @@
+"""Controller inputs of the two NIMC formulations: pure functions of the loop's signals.
+
+**Seed formulation (eq 3.26).** The inverse is fed v_k and backward differences that
+mix v_k with past outputs: D^(i) = ∇^i(v_k; y_{k-1}, ..., y_{k-i}) / Δt^i, e.g.
+(v_k, (v_k - y_{k-1})/Δt, (v_k - 2 y_{k-1} + y_{k-2})/Δt²). It is a one-step
+(dead-beat) inverse: exact when the plant is the seed's backward-difference
+discretisation, but under a zero-order hold with an accurate integrator the sampled
+plant of relative degree two has a zero near -1 that the dead-beat inverse cancels,
+and the input rings and grows (DESIGN.md, "Facts").
+
+**Robust formulation (ZOH).** Estimate the state at t_{k-1} from the measured outputs
+(derivatives of the polynomial through the last n + 1 samples), predict it to t_k with
+the previous command, and command the highest derivative
+
+    w_k = v^(n)_k + sum_{i<n} K_i (v^(i)_k - x̂^(i)_k),   K_i = C(n, i) λ^(n-i),
+
+i.e. error dynamics (s + λ)^n. The inverse is evaluated at the state predicted for
+the middle of the hold interval with that w_k, so u_k = C(x̂_mid, w_k). The single
+gain rule is λ = ``INNER_BANDWIDTH`` / Δt (0.3 rad per sample): fast enough to
+follow any filter :class:`~nimc_toolbox.filters.DiscreteFilter` accepts (|p|Δt ≤ 0.2)
+and to tolerate input-gain under-estimation on unstable plants, slow enough not to
+excite the sampling zero. The d-feedback path and the gain ``a`` are unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "INNER_BANDWIDTH",
+    "FeatureMap",
+    "derivative_weights",
+    "error_gains",
+    "robust_features",
+    "seed_features",
+    "taylor_matrix",
+]
+
+INNER_BANDWIDTH = 0.3
+"""λΔt of the robust formulation's inner loop (rad per sample)."""
+
+
+def seed_features(v: np.ndarray, past: np.ndarray, dt: float) -> np.ndarray:
+    """Eq 3.26's controller inputs.
+
+    Parameters
+    ----------
+    v : numpy.ndarray of shape (q,)
+        Filter output v_k.
+    past : numpy.ndarray of shape (n, q)
+        Past outputs, newest first: y_{k-1}, ..., y_{k-n}.
+    dt : float
+
+    Returns
+    -------
+    numpy.ndarray of shape (q, n + 1)
+        Column i is ∇^i(v_k; y_{k-1}, ...) / Δt^i.
+    """
+    n = past.shape[0]
+    seq = np.vstack([v[None, :], past])  # v_k, y_{k-1}, ..., y_{k-n}
+    cols = []
+    for i in range(n + 1):
+        coef = np.array([(-1) ** m * math.comb(i, m) for m in range(i + 1)])
+        cols.append(coef @ seq[: i + 1] / dt**i)
+    return np.column_stack(cols)
+
+
+def derivative_weights(n: int) -> np.ndarray:
+    """Weights of derivatives 0..n-1 at the newest of n + 1 equally spaced samples.
+
+    Row i applied to (y_0, y_{-1}, ..., y_{-n}) (newest first) gives h^i y^(i)(t_0) of
+    the degree-n polynomial through the samples (exact for polynomials of degree n).
+
+    Returns
+    -------
+    numpy.ndarray of shape (n, n + 1)
+    """
+    tau = -np.arange(n + 1, dtype=float)  # sample times in units of h
+    vander = np.vander(tau, n + 1, increasing=True)  # p(tau) = sum c_j tau^j
+    inv = np.linalg.inv(vander)  # coefficients c from samples
+    # derivative i at tau = 0 is i! c_i
+    return np.array([math.factorial(i) * inv[i] for i in range(n)])
+
+
+def taylor_matrix(n: int, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact step of the chain of n integrators with constant top derivative w.
+
+    Returns ``(Phi, Gamma)`` with x(t + h) = Phi x(t) + Gamma w for the levels
+    x = (y, y', ..., y^(n-1)) of one output: shapes (n, n) and (n,).
+    """
+    Phi = np.zeros((n, n))
+    Gamma = np.zeros(n)
+    for i in range(n):
+        for m in range(i, n):
+            Phi[i, m] = h ** (m - i) / math.factorial(m - i)
+        Gamma[i] = h ** (n - i) / math.factorial(n - i)
+    return Phi, Gamma
+
+
+def error_gains(n: int, lam: float) -> np.ndarray:
+    """K_i = C(n, i) λ^(n-i), i = 0..n-1: the error polynomial (s + λ)^n."""
+    return np.array([math.comb(n, i) * lam ** (n - i) for i in range(n)])
+
+
+def robust_features(
+    V: np.ndarray,
+    past: np.ndarray,
+    w_prev: np.ndarray,
+    dt: float,
+    weights: np.ndarray,
+    gains: np.ndarray,
+    full: tuple[np.ndarray, np.ndarray],
+    half: tuple[np.ndarray, np.ndarray],
+) -> np.ndarray:
+    """The robust formulation's controller inputs (see the module docstring).
+
+    Parameters
+    ----------
+    V : numpy.ndarray of shape (q, n + 1)
+        Filter output and its derivatives at sample k.
+    past : numpy.ndarray of shape (n + 1, q)
+        Measured outputs y_{k-1}, ..., y_{k-1-n}, newest first.
+    w_prev : numpy.ndarray of shape (q,)
+        The previous commanded highest derivative w_{k-1}.
+    dt : float
+    weights : numpy.ndarray of shape (n, n + 1)
+        :func:`derivative_weights`.
+    gains : numpy.ndarray of shape (n,)
+        :func:`error_gains`.
+    full, half : (Phi, Gamma)
+        :func:`taylor_matrix` for h = dt and h = dt / 2.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q, n + 1)
+        (x̂_mid^(0..n-1), w_k) per output.
+    """
+    n = weights.shape[0]
+    scale = dt ** -np.arange(n)
+    x_prev = (weights @ past) * scale[:, None]  # (n, q): state at t_{k-1}
+    x_pred = full[0] @ x_prev + np.outer(full[1], w_prev)  # state at t_k
+    w = V[:, n] + gains @ (V[:, :n].T - x_pred)
+    x_mid = half[0] @ x_prev + np.outer(half[1], w)
+    return np.column_stack([x_mid.T, w])
+
+
+@dataclass(frozen=True)
+class FeatureMap:
+    """Both formulations as one linear map, for the loop's hot path.
+
+    Per output channel the features are linear in the filter's derivatives V_j, the
+    past outputs and the previous command: ``D_j = A_v V_j + A_p past_j + A_w w_j``.
+    The matrices are obtained by applying :func:`robust_features` or
+    :func:`seed_features` (the readable reference) to unit inputs, so the map is that
+    reference, evaluated with three products instead of a dozen small array operations.
+
+    Attributes
+    ----------
+    A_v : numpy.ndarray of shape (n + 1, n + 1)
+    A_p : numpy.ndarray of shape (n + 1, n + 1)
+        Acting on the n + 1 newest past outputs (the seed formulation uses n of them).
+    A_w : numpy.ndarray of shape (n + 1,)
+    """
+
+    A_v: np.ndarray
+    A_p: np.ndarray
+    A_w: np.ndarray
+
+    def __call__(self, V: np.ndarray, past: np.ndarray, w_prev: np.ndarray) -> np.ndarray:
+        """Features of shape (q, n + 1) from V (q, n + 1), past (n + 1, q), w_prev (q,)."""
+        return V @ self.A_v.T + past.T @ self.A_p.T + np.outer(w_prev, self.A_w)
+
+    @classmethod
+    def robust(cls, n: int, dt: float, lam: float) -> FeatureMap:
+        """The robust formulation with inner bandwidth ``lam`` (rad/s)."""
+        args = (
+            dt,
+            derivative_weights(n),
+            error_gains(n, lam),
+            taylor_matrix(n, dt),
+            taylor_matrix(n, dt / 2),
+        )
+
+        def f(V, past, w):
+            return robust_features(V[None, :], past[:, None], np.array([w]), *args)[0]
+
+        return cls._probe(n, f)
+
+    @classmethod
+    def seed(cls, n: int, dt: float) -> FeatureMap:
+        """The seed formulation (eq 3.26)."""
+
+        def f(V, past, w):
+            return seed_features(np.array([V[0]]), past[:n, None], dt)[0]
+
+        return cls._probe(n, f)
+
+    @classmethod
+    def _probe(cls, n: int, f) -> FeatureMap:
+        eye = np.eye(n + 1)
+        zero = np.zeros(n + 1)
+        A_v = np.column_stack([f(eye[i], zero, 0.0) for i in range(n + 1)])
+        A_p = np.column_stack([f(zero, eye[i], 0.0) for i in range(n + 1)])
+        A_w = f(zero, zero, 1.0)
+        return cls(A_v, A_p, A_w)
