@@ -4,6 +4,8 @@ from .basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
 from .fbf import FBFRegressor
 from .labels import term_labels
 from .least_squares import LeastSquaresResult, batch_least_squares, rls_update
+from .linguistic import LinguisticVariable, Rule
+from .mamdani import Defuzzifier, MamdaniSystem
 from .membership import (
     Gaussian,
     GeneralizedBell,
@@ -17,29 +19,63 @@ from .membership import (
     trapezoidal,
     triangular,
 )
-from .plotting import plot_fbf_membership, plot_fbf_surface, plot_membership_functions
+from .operators import (
+    Implication,
+    TConorm,
+    TNorm,
+    complement,
+    default_aggregation,
+    fuzzy_and,
+    fuzzy_or,
+    implication,
+    t_conorm,
+    t_norm,
+)
+from .plotting import (
+    plot_fbf_membership,
+    plot_fbf_surface,
+    plot_mamdani_firing,
+    plot_mamdani_surface,
+    plot_membership_functions,
+)
 
 __all__ = [
+    "Defuzzifier",
     "FBFRegressor",
     "Gaussian",
     "GeneralizedBell",
+    "Implication",
     "LeastSquaresResult",
+    "LinguisticVariable",
+    "MamdaniSystem",
     "MembershipFunction",
+    "Rule",
     "Sigmoid",
+    "TConorm",
+    "TNorm",
     "Trapezoidal",
     "Triangular",
     "batch_least_squares",
+    "complement",
+    "default_aggregation",
     "fbf_basis",
     "fbf_predict",
+    "fuzzy_and",
+    "fuzzy_or",
     "gaussian",
     "generalized_bell",
     "grid_centres",
+    "implication",
     "normalized_memberships",
     "plot_fbf_membership",
     "plot_fbf_surface",
+    "plot_mamdani_firing",
+    "plot_mamdani_surface",
     "plot_membership_functions",
     "rls_update",
     "sigmoid",
+    "t_conorm",
+    "t_norm",
     "term_labels",
     "trapezoidal",
     "triangular",

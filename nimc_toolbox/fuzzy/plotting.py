@@ -17,8 +17,15 @@ from .labels import term_labels
 
 if TYPE_CHECKING:
     from .fbf import FBFRegressor
+    from .mamdani import MamdaniSystem
 
-__all__ = ["plot_fbf_membership", "plot_fbf_surface", "plot_membership_functions"]
+__all__ = [
+    "plot_fbf_membership",
+    "plot_fbf_surface",
+    "plot_mamdani_firing",
+    "plot_mamdani_surface",
+    "plot_membership_functions",
+]
 
 
 def _axes(ax: Any, projection: str | None = None) -> Any:
@@ -163,4 +170,66 @@ def plot_fbf_surface(
     ax.set_xlabel(str(names[i]))
     ax.set_ylabel(str(names[j]))
     ax.set_zlabel(model.target_name)
+    return ax
+
+
+def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike) -> Any:
+    """Each input's terms with the memberships fired at ``x``, and the output set with its value.
+
+    Parameters
+    ----------
+    system : MamdaniSystem
+    x : array_like of shape (n_inputs,)
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    x = as_float_array(x, "x", shape=(len(system.inputs),))
+    n = len(system.inputs) + 1
+    fig, axes = plt.subplots(n, 1, figsize=(6.4, 2.4 * n), squeeze=False)
+    for ax, var, xi in zip(axes[:-1, 0], system.inputs, x, strict=True):
+        plot_membership_functions(var.terms, var.universe, ax=ax, xlabel=var.name)
+        xc = float(np.clip(xi, *var.universe))
+        ax.axvline(xc, color="k", lw=1)
+        for mf in var.terms.values():
+            level = float(mf(xc))
+            if level > 0:
+                ax.plot([var.universe[0], xc], [level, level], ":", color="0.3", lw=1)
+    ax = axes[-1, 0]
+    B = system.output_set(x[None, :])[0]
+    ax.fill_between(system.grid, B, color="C0", alpha=0.4, label="aggregated output set")
+    for name, mf in system.output.terms.items():
+        ax.plot(system.grid, mf(system.grid), lw=0.8, color="0.6")
+        ax.text(mf.peak, 1.02, name, ha="center", fontsize="small")
+    y = float(system.evaluate(x[None, :])[0])
+    ax.axvline(y, color="C3", label=f"{system.defuzzifier.value}: {y:.4g}")
+    ax.set_xlabel(system.output.name)
+    ax.set_ylim(0, 1.12)
+    ax.legend(loc="upper right", fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def plot_mamdani_surface(system: MamdaniSystem, *, n: int = 41, ax: Any = None) -> Any:
+    """The control surface y(x1, x2) of a two-input system over its universes (3-D).
+
+    Returns
+    -------
+    mpl_toolkits.mplot3d.axes3d.Axes3D
+    """
+    if len(system.inputs) != 2:
+        raise InvalidParameterError(
+            f"a control surface needs a two-input system, this one has {len(system.inputs)}"
+        )
+    v1, v2 = system.inputs
+    A, B = np.meshgrid(np.linspace(*v1.universe, n), np.linspace(*v2.universe, n))
+    Z = system.evaluate(np.column_stack([A.ravel(), B.ravel()])).reshape(A.shape)
+    ax = _axes(ax, projection="3d")
+    ax.plot_surface(A, B, Z, cmap="viridis", linewidth=0, antialiased=True)
+    ax.set_xlabel(v1.name)
+    ax.set_ylabel(v2.name)
+    ax.set_zlabel(system.output.name)
     return ax

@@ -1,0 +1,205 @@
+"""Linguistic variables with named terms, and "IF ... THEN ..." rules (§2.3.1)."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import check_finite_scalar, check_int
+from ..exceptions import InvalidParameterError
+from .labels import term_labels
+from .membership import Gaussian, MembershipFunction, Trapezoidal, Triangular
+
+__all__ = ["LinguisticVariable", "Rule"]
+
+
+@dataclass(frozen=True)
+class LinguisticVariable:
+    """A variable, its universe of discourse and its named terms.
+
+    Attributes
+    ----------
+    name : str
+    universe : (float, float)
+        Inputs are clipped to it (saturation) and output sets are discretised over it.
+    terms : mapping of str to MembershipFunction
+        Term name (e.g. "NB") to membership function, in order.
+    """
+
+    name: str
+    universe: tuple[float, float]
+    terms: Mapping[str, MembershipFunction] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        lo = check_finite_scalar(self.universe[0], f"{self.name} universe low")
+        hi = check_finite_scalar(self.universe[1], f"{self.name} universe high")
+        if not lo < hi:
+            raise InvalidParameterError(
+                f"{self.name}: universe must have low < high, got {self.universe!r}"
+            )
+        if not self.terms:
+            raise InvalidParameterError(
+                f"{self.name}: a linguistic variable needs at least one term"
+            )
+        object.__setattr__(self, "universe", (lo, hi))
+        object.__setattr__(self, "terms", dict(self.terms))
+        for label, mf in self.terms.items():
+            if not isinstance(mf, MembershipFunction):
+                raise InvalidParameterError(
+                    f"{self.name}: term {label!r} must be a membership function, "
+                    f"got {type(mf).__name__}"
+                )
+            if not lo <= mf.peak <= hi:
+                raise InvalidParameterError(
+                    f"{self.name}: the universe {self.universe} does not cover term {label!r} "
+                    f"(its peak is at {mf.peak:g})"
+                )
+        grid = np.linspace(lo, hi, 1001)
+        cover = np.max([mf(grid) for mf in self.terms.values()], axis=0)
+        if cover.min() <= 0.0:
+            x = grid[int(np.argmin(cover))]
+            raise InvalidParameterError(
+                f"{self.name}: the terms leave a gap in the universe at x = {x:g} "
+                "(no term has membership there)"
+            )
+
+    @classmethod
+    def uniform(
+        cls,
+        name: str,
+        universe: tuple[float, float] = (-1.0, 1.0),
+        n_terms: int = 7,
+        *,
+        shape: str = "triangular",
+        labels: Sequence[str] | None = None,
+    ) -> LinguisticVariable:
+        """Evenly spaced terms over the universe (NB ... PB for seven).
+
+        ``shape="triangular"`` gives complementary triangles (memberships sum to one
+        everywhere in the universe; the end terms peak at the ends); ``"gaussian"`` gives
+        Gaussians of eq 2.16 with width equal to the spacing.
+        """
+        n = check_int(n_terms, "n_terms", minimum=2)
+        labels = list(labels) if labels is not None else list(term_labels(n))
+        if len(labels) != n:
+            raise InvalidParameterError(f"{len(labels)} labels for {n} terms")
+        lo, hi = universe
+        peaks = np.linspace(lo, hi, n)
+        step = peaks[1] - peaks[0]
+        if shape == "triangular":
+            mfs = [Triangular(p - step, p, p + step) for p in peaks]
+        elif shape == "gaussian":
+            mfs = [Gaussian(p, step) for p in peaks]
+        else:
+            raise InvalidParameterError(f"shape must be 'triangular' or 'gaussian', got {shape!r}")
+        return cls(name, (lo, hi), dict(zip(labels, mfs, strict=True)))
+
+    @property
+    def labels(self) -> list[str]:
+        """Term names, in order."""
+        return list(self.terms)
+
+    def memberships(self, x: np.ndarray) -> np.ndarray:
+        """Memberships of clipped ``x`` (shape (n,)) in every term: shape (n, n_terms).
+
+        Term sets made only of triangles and trapezoids, or only of Gaussians, are
+        evaluated in one vectorised pass (same values as the term classes).
+        """
+        xc = np.clip(np.asarray(x, dtype=float), *self.universe)[:, None]
+        kind, p = self._packed
+        if kind == "linear":
+            a, b, c, d, s1, s2, step1, step2 = p
+            rise = np.where(step1, (xc >= b).astype(float), (xc - a) * s1)
+            fall = np.where(step2, (xc <= c).astype(float), (d - xc) * s2)
+            return np.clip(np.minimum(rise, fall), 0.0, 1.0)
+        if kind == "gaussian":
+            centre, sigma = p
+            z = (xc - centre) / sigma
+            return np.exp(-(z * z))
+        return np.stack([mf(xc[:, 0]) for mf in self.terms.values()], axis=-1)
+
+    @property
+    def _packed(self) -> tuple[str, tuple]:
+        cached = self.__dict__.get("_packed_cache")
+        if cached is None:
+            cached = _pack(list(self.terms.values()))
+            object.__setattr__(self, "_packed_cache", cached)
+        return cached
+
+
+def _pack(mfs: list) -> tuple[str, tuple]:
+    """Parameters of a homogeneous term set as arrays, for the vectorised path."""
+    if all(isinstance(m, Triangular | Trapezoidal) for m in mfs):
+        abcd = np.array(
+            [
+                (m.a, m.b, m.b, m.c) if isinstance(m, Triangular) else (m.a, m.b, m.c, m.d)
+                for m in mfs
+            ]
+        )
+        a, b, c, d = abcd.T
+        step1, step2 = b <= a, d <= c
+        s1 = np.divide(1.0, b - a, out=np.zeros_like(a), where=~step1)
+        s2 = np.divide(1.0, d - c, out=np.zeros_like(a), where=~step2)
+        return "linear", (a, b, c, d, s1, s2, step1, step2)
+    if all(isinstance(m, Gaussian) for m in mfs):
+        return "gaussian", (np.array([m.c for m in mfs]), np.array([m.sigma for m in mfs]))
+    return "generic", ()
+
+
+_RULE = re.compile(
+    r"^\s*IF\s+(?P<premise>.+?)\s+THEN\s+(?P<out>\w+)\s+is\s+(?P<term>\w+)\s*$", re.I
+)
+_CLAUSE = re.compile(r"^\s*(?P<var>\w+)\s+is\s+(?P<term>\w+)\s*$", re.I)
+
+
+@dataclass(frozen=True)
+class Rule:
+    """ "IF x1 is A1 and ... and xn is An THEN y is B" (§2.3.1), with an optional weight.
+
+    Attributes
+    ----------
+    premise : mapping of str to str
+        Input variable name to term name (inputs left out are "don't care").
+    consequent : str
+        Output term name.
+    weight : float, default 1.0
+        Multiplies the premise degree, in [0, 1].
+    """
+
+    premise: Mapping[str, str]
+    consequent: str
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.premise:
+            raise InvalidParameterError("a rule needs at least one premise clause")
+        w = check_finite_scalar(self.weight, "weight")
+        if not 0.0 <= w <= 1.0:
+            raise InvalidParameterError(f"rule weight must lie in [0, 1], got {w!r}")
+        object.__setattr__(self, "premise", dict(self.premise))
+        object.__setattr__(self, "weight", w)
+
+    @classmethod
+    def parse(cls, text: str, weight: float = 1.0) -> Rule:
+        """Read ``"IF e is NB and de is ZE THEN u is NM"`` (case-insensitive keywords)."""
+        m = _RULE.match(text)
+        if m is None:
+            raise InvalidParameterError(
+                f"cannot read rule {text!r}; expected 'IF x is A and y is B THEN z is C'"
+            )
+        premise = {}
+        for clause in re.split(r"\s+and\s+", m["premise"], flags=re.I):
+            c = _CLAUSE.match(clause)
+            if c is None:
+                raise InvalidParameterError(f"cannot read clause {clause!r} of rule {text!r}")
+            premise[c["var"]] = c["term"]
+        return cls(premise, m["term"], weight)
+
+    def text(self, output: str = "y") -> str:
+        """The rule as a sentence."""
+        body = " and ".join(f"{v} is {t}" for v, t in self.premise.items())
+        tail = f" (weight {self.weight:g})" if self.weight != 1.0 else ""
+        return f"IF {body} THEN {output} is {self.consequent}{tail}"
