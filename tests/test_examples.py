@@ -5,7 +5,9 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLES = sorted((Path(__file__).parents[1] / "examples").glob("*.py"))
+EXAMPLES = sorted(
+    p for p in (Path(__file__).parents[1] / "examples").glob("*.py") if p.stem != "adaptive_tables"
+)  # adaptive_tables runs on one plant below: all four take minutes
 
 
 def load(path: Path):
@@ -52,3 +54,10 @@ def test_nimc_exact_inverse_example_shows_both_formulations():
         r["seed formulation, cvodes (ZOH) max|u|"]
         > 100 * r["robust formulation, cvodes (ZOH) max|u|"]
     )
+
+
+def test_adaptive_tables_example_on_the_pendulum():
+    module = load(Path(__file__).parents[1] / "examples" / "adaptive_tables.py")
+    out = module.main(plants=["pendulum"])
+    assert out["seed pendulum 4.3"].startswith("diverged") and "->" in out["seed pendulum 4.3"]
+    assert not out["seed pendulum 4.3"].split(" -> ")[1].startswith("diverged")

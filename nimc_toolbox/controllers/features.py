@@ -206,3 +206,89 @@ class FeatureMap:
         A_p = np.column_stack([f(zero, eye[i], 0.0) for i in range(n + 1)])
         A_w = f(zero, zero, 1.0)
         return cls(A_v, A_p, A_w)
+
+
+def realized_weights(n: int, formulation: str) -> tuple[np.ndarray, int]:
+    """Weights that turn measured outputs into the features that *did* produce an input.
+
+    For the interval (t_{k-1}, t_k], on which u_k acted, the features are computed from
+    a window of output samples ending ``lead`` samples after t_k:
+
+    * ``"seed"``: y_{k-n} ... y_k, backward differences at t_k (eq 3.26 with v_k = y_k),
+      ``lead = 0``; under the seed's discretisation they satisfy f(D, u_k) = 0 exactly;
+    * ``"robust"``: y_{k-n} ... y_{k+1}, the degree-(n+1) polynomial through them and its
+      derivatives 0..n at the middle of the interval, t_{k-1/2}, ``lead = 1``.
+
+    Returns
+    -------
+    W : numpy.ndarray of shape (n + 1, window)
+        ``D^(i) = sum_s W[i, s] y_{k-n+s} / dt^i`` (multiply by ``dt ** -i``).
+    lead : int
+    """
+    if formulation == "seed":
+        W = np.zeros((n + 1, n + 1))
+        for i in range(n + 1):
+            for m in range(i + 1):
+                W[i, n - m] = (-1) ** m * math.comb(i, m)
+        return W, 0
+    m = n + 2
+    # sample s is y_{k-n+s}, at (s - n + 1/2) dt from t_{k-1/2}
+    tau = np.arange(m, dtype=float) - n + 0.5
+    inv = np.linalg.inv(np.vander(tau, m, increasing=True))
+    W = np.array([math.factorial(i) * inv[i] for i in range(n + 1)])
+    return W, 1
+
+
+def realized_features(Y: np.ndarray, dt: float, n: int, formulation: str) -> np.ndarray:
+    """Features of every sample interval from a measured output sequence (offline path).
+
+    Parameters
+    ----------
+    Y : numpy.ndarray of shape (N + 1, q)
+        Outputs y_0 ... y_N.
+    dt : float
+    n : int
+        Plant order.
+    formulation : {"seed", "robust"}
+
+    Returns
+    -------
+    numpy.ndarray of shape (N - lead, q, n + 1)
+        Row k - 1 belongs to u_k, k = 1 ... N - lead; samples before y_0 repeat y_0.
+    """
+    W, lead = realized_weights(n, formulation)
+    window = W.shape[1]
+    back = window - 1 - lead  # samples before t_k in the window
+    padded = np.vstack([np.repeat(Y[:1], back, axis=0), Y])
+    N = Y.shape[0] - 1
+    scale = dt ** -np.arange(n + 1)
+    out = np.empty((N - lead, Y.shape[1], n + 1))
+    for k in range(1, N - lead + 1):
+        seg = padded[k : k + window]  # y_{k-back} ... y_{k+lead}
+        out[k - 1] = (W @ seg).T * scale
+    return out
+
+
+def interval_features(X: np.ndarray, dt: float, q: int, n: int) -> np.ndarray:
+    """Features of every hold interval from the plant's *states* (offline identification).
+
+    Under a zero-order hold the input u_k acts on (t_{k-1}, t_k]; the features that
+    explain it are the state in the middle of the interval, (x_{k-1} + x_k) / 2, and the
+    mean highest derivative over it, (y^(n-1)_k - y^(n-1)_{k-1}) / dt. Sampled outputs
+    alone blend neighbouring intervals (a jump of the input smears over the window of
+    :func:`realized_features`), so data generated from a model use its states.
+
+    Parameters
+    ----------
+    X : numpy.ndarray of shape (N + 1, q * n)
+        States (y, ..., y^(n-1)) level by level at t_0 ... t_N.
+
+    Returns
+    -------
+    numpy.ndarray of shape (N, q, n + 1)
+    """
+    N = X.shape[0] - 1
+    levels = X.reshape(N + 1, n, q)
+    mid = 0.5 * (levels[:-1] + levels[1:])  # (N, n, q)
+    top = (levels[1:, n - 1] - levels[:-1, n - 1]) / dt  # (N, q)
+    return np.concatenate([mid, top[:, None, :]], axis=1).transpose(0, 2, 1)

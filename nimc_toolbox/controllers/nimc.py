@@ -26,7 +26,8 @@ from .._validation import check_finite_scalar, check_positive
 from ..exceptions import InvalidParameterError
 from ..filters import DiscreteFilter, Discretization
 from ..plants import Plant, make_stepper
-from .features import INNER_BANDWIDTH, FeatureMap
+from .adaptation import EVENT_CODES, Adaptation, Event, StabilityMonitor
+from .features import INNER_BANDWIDTH, FeatureMap, realized_weights
 from .protocols import InverseModel
 
 __all__ = ["NIMC", "Formulation", "Structure"]
@@ -74,6 +75,9 @@ class NIMC:
         Discretisation of a continuous filter (eq 3.31 by default).
     inner_bandwidth : float, default 0.3
         λΔt of the robust formulation's inner loop.
+    adaptation : Adaptation, optional
+        The adaptive strategy of §3.8 (stability monitor, ``a`` reduction, on-line RLS
+        of an inverse that has ``update``, e.g. :class:`FuzzyInverse`). None: fixed ``a``.
     """
 
     def __init__(
@@ -88,6 +92,7 @@ class NIMC:
         model_integrator: str = "rk",
         discretization: Discretization | str = "backward_diff",
         inner_bandwidth: float = INNER_BANDWIDTH,
+        adaptation: Adaptation | None = None,
     ) -> None:
         self.formulation = _choice(Formulation, formulation, "formulation")
         self.structure = _choice(Structure, structure, "structure")
@@ -120,6 +125,12 @@ class NIMC:
             raise InvalidParameterError("model is only used by structure='classic'")
         self.model = model
         self.model_integrator = model_integrator
+        if adaptation is not None and not isinstance(adaptation, Adaptation):
+            raise InvalidParameterError(
+                f"adaptation must be an Adaptation, got {type(adaptation).__name__}"
+            )
+        self.adaptation = adaptation
+        self.monitor = StabilityMonitor(adaptation) if adaptation is not None else None
         self.discrete_filter: DiscreteFilter | None = None
 
     # ------------------------------------------------------------------ run
@@ -154,7 +165,21 @@ class NIMC:
             self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
             x0 = np.concatenate([y0, np.zeros(self.q * (self.n - 1))])
             self._ym = self._model_stepper.reset(x0)
-        self._rec: dict[str, list] = {k: [] for k in ("e", "V", "features", "u", "d", "a", "y_m")}
+        self._rec: dict[str, list] = {
+            k: [] for k in ("e", "V", "features", "u", "d", "a", "y_m", "pcf", "adapting")
+        }
+        self._k = 0
+        self._e = np.zeros(self.q)
+        if self.monitor is not None:
+            self.monitor.reset()
+            W, lead = realized_weights(self.n, self.formulation.value)
+            self._learn_W = W * (dt ** -np.arange(self.n + 1))[:, None]
+            self._learn_lead = lead
+            self._ybuf = np.tile(y0, (W.shape[1], 1))  # oldest first
+            self._ubuf: list[np.ndarray] = []
+            self._can_learn = hasattr(self.inverse, "update")
+            if hasattr(self.inverse, "reset_covariance") and self.adaptation.covariance:
+                self.inverse.reset_covariance(self.adaptation.covariance)
 
     def _reference_output(self) -> np.ndarray:
         return self._ym if self.structure is Structure.CLASSIC else self._v
@@ -170,6 +195,9 @@ class NIMC:
         past = self._past
         past[1:] = past[:-1]
         past[0] = self._ym if self.structure is Structure.CLASSIC else y
+        self._k += 1
+        if self.monitor is not None:
+            self._adapt(d_prev, y)
         e = r - self.a * d_prev
         V = self.discrete_filter.step_unchecked(e)
         D = self._features(V, past, self._w)
@@ -179,12 +207,39 @@ class NIMC:
         if self.structure is Structure.CLASSIC:
             self._ym = self._model_stepper.step(u)
             rec["y_m"].append(self._ym)
+        self._e = e
+        if self.monitor is not None:
+            self._ubuf.append(u)
+            rec["pcf"].append(self.monitor.pcf)
         rec["e"].append(e)
         rec["V"].append(V)
         rec["features"].append(D)
         rec["u"].append(u)
         rec["a"].append(self.a)
         return u
+
+    def _adapt(self, d_prev: np.ndarray, y_prev: np.ndarray) -> None:
+        """The adaptive strategy for this sample (see :mod:`.adaptation`)."""
+        mon = self.monitor
+        buf = self._ybuf
+        buf[:-1] = buf[1:]
+        buf[-1] = y_prev
+        adapt = mon.observe(self._k, self._k * self.dt, d_prev, self._e)
+        self.a = mon.a
+        self._rec["adapting"].append(adapt)
+        # the newest complete interval j = k - 1 - lead, its input u_j
+        j = len(self._ubuf) - self._learn_lead
+        if adapt and self._can_learn and j >= 1:
+            D = (self._learn_W @ buf).T  # (q, n + 1)
+            self.inverse.update(D, self._ubuf[j - 1], self.adaptation.forgetting)
+            mon.updated()
+        if len(self._ubuf) > self._learn_lead + 1:
+            del self._ubuf[0 : len(self._ubuf) - self._learn_lead - 1]
+
+    @property
+    def events(self) -> list[Event]:
+        """The adaptive strategy's decisions in the last run (empty without adaptation)."""
+        return list(self.monitor.events) if self.monitor is not None else []
 
     def finish(self, y: np.ndarray) -> dict[str, np.ndarray]:
         """Close the run with the last measured outputs y_N; returns the recorded signals.
@@ -203,12 +258,17 @@ class NIMC:
         out = {k: np.array(v) for k, v in rec.items() if v}
         if "V" in out:
             out["v"] = out["V"][:, :, 0]
+        if self.monitor is not None:
+            ev = self.monitor.events
+            out["event_time"] = np.array([x.t for x in ev], dtype=float)
+            out["event_kind"] = np.array([EVENT_CODES[x.kind] for x in ev], dtype=int)
         return out
 
     def __repr__(self) -> str:
+        extra = ", adaptive" if self.adaptation is not None else ""
         return (
             f"NIMC({self.inverse!r}, formulation={self.formulation.value!r}, a={self.a0:g}, "
-            f"structure={self.structure.value!r})"
+            f"structure={self.structure.value!r}{extra})"
         )
 
 

@@ -450,14 +450,37 @@ class FBFRegressor:
         t *= t
         np.negative(t, out=t)
         np.exp(t, out=t)
-        total = t.sum(axis=1).tolist()
-        if min(total) < _TINY:
+        norm = math.prod(t.sum(axis=1).tolist())
+        if not norm >= _TINY:  # some input far outside the domain: the stabilised path
             return self._predict_row_checked(x)
         m = self.n_mf
         r = self.theta_.reshape(-1, m) @ t[-1]
         for i in range(self.n_features_in_ - 2, -1, -1):
             r = r.reshape(-1, m) @ t[i]
-        return float(r[0]) / math.prod(total)
+        return float(r[0]) / norm
+
+    def basis_row(self, x: np.ndarray) -> np.ndarray:
+        """Basis vector at one float row of the right length (the adaptive loop's path).
+
+        Same values as ``basis(x[None])[0]``; unusual inputs take the checked path.
+        """
+        u = x * self._u_scale
+        u += self._u_offset
+        for v in u.tolist():
+            if not -_SAFE_ABS < v < _SAFE_ABS:
+                return self.basis(x[None, :])[0]
+        t = u[:, None] - self._u_centres
+        t *= t
+        np.negative(t, out=t)
+        np.exp(t, out=t)
+        total = t.sum(axis=1)
+        if not math.prod(total.tolist()) >= _TINY:
+            return self.basis(x[None, :])[0]
+        t /= total[:, None]
+        p = t[0]
+        for i in range(1, self.n_features_in_):
+            p = np.multiply.outer(p, t[i]).ravel()
+        return p
 
     def _predict_row_checked(self, x: np.ndarray) -> float:
         x = as_float_array(x, "x")

@@ -237,3 +237,22 @@ def test_plots_draw_the_terms_and_the_surface():
     assert ax3.get_zlabel() == "y"
     with pytest.raises(InvalidParameterError, match="input_index"):
         model.plot_membership(2)
+
+
+def test_single_row_far_outside_in_several_inputs_is_finite():
+    rng = np.random.default_rng(11)
+    X = rng.uniform(-1, 1, size=(400, 5))
+    model = FBFRegressor(input_range=[[-1, 1]] * 5).fit(X, X.sum(axis=1))
+    x = np.array([40.0, -40.0, 40.0, 40.0, -40.0])  # each input's memberships ~1e-100
+    assert np.isfinite(model.predict_one(x))
+    assert model.predict_one(x) == pytest.approx(model.predict(np.tile(x, (2, 1)))[0], rel=1e-12)
+
+
+def test_basis_row_equals_the_batch_basis():
+    rng = np.random.default_rng(12)
+    X = rng.uniform(-2, 2, size=(50, 3))
+    model = FBFRegressor(input_range=[[-1, 1]] * 3).fit(X, X[:, 0])
+    for x in X[:5]:
+        np.testing.assert_allclose(model.basis_row(x), model.basis(x[None])[0], rtol=1e-12)
+    far = np.array([1e6, 0.0, -1e300])
+    np.testing.assert_allclose(model.basis_row(far), model.basis(far[None])[0], rtol=1e-12)

@@ -1,0 +1,104 @@
+"""Speed of the adaptive fuzzy NIMC (issue: Fuzzy NIMC and the adaptive strategy).
+
+Run: ``python benchmarks/bench_adaptive.py`` (Markdown table).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+import timeit
+import warnings
+
+import numpy as np
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import (
+    NIMC,
+    Adaptation,
+    IdentificationRecipe,
+    identify,
+    seed_robot_structure,
+)
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import seed_plant
+
+
+def best(stmt, number: int, repeat: int = 5) -> float:
+    return min(timeit.repeat(stmt, number=number, repeat=repeat)) / number
+
+
+def adaptive_step_cost(inverse, plant, F, form: str, reference) -> float:
+    """Seconds per NIMC.step in a closed loop (rk plant) with RLS at every sample."""
+    from nimc_toolbox.plants import make_stepper
+    from nimc_toolbox.references import initial_state
+
+    c = NIMC(
+        F, copy.deepcopy(inverse), formulation=form, adaptation=Adaptation(error_threshold=0.0)
+    )
+    stepper = make_stepper(plant, 0.01, "seed" if form == "seed" else "rk")
+    y = stepper.reset(initial_state(plant))
+    c.reset(0.01, y)
+    r = reference
+    total, n = 0.0, 500
+    for _ in range(n):
+        t0 = time.perf_counter()
+        u = c.step(r, y)
+        total += time.perf_counter() - t0
+        y = stepper.step(u)
+    return total / n
+
+
+def main() -> list[tuple[str, float, str, str]]:
+    warnings.simplefilter("ignore")
+    F = design_filter(1.5, 0.9, rule="seed")
+    ip = seed_plant("inverted_pendulum")
+    rows = []
+    for form, integ in (("seed", "seed"), ("robust", "rk")):
+        inv = identify(
+            ip,
+            F,
+            IdentificationRecipe(
+                formulation=form, integrator="seed" if form == "seed" else "cvodes"
+            ),
+        ).inverse
+        t = adaptive_step_cost(inv, ip, F, form, np.array([0.2]))
+        rows.append(
+            (f"adaptive NIMC.step, 125 rules, RLS every sample ({form})", t * 1e6, "µs", "≤ 50 µs")
+        )
+        t0 = time.perf_counter()
+        simulate(
+            seed_plant("inverted_pendulum", "4.2"),
+            NIMC(F, copy.deepcopy(inv), formulation=form, adaptation=Adaptation()),
+            "square",
+            0.01,
+            20.0,
+            integ,
+        )
+        rows.append(
+            (
+                f"20 s adaptive run, inverted pendulum 4.2 ({form}, {integ})",
+                time.perf_counter() - t0,
+                "s",
+                "≤ 0.3 s",
+            )
+        )
+    Fr = design_filter(4 / (0.9 * 4.5), 0.9, rule="seed")
+    robot = seed_plant("cylindrical_robot")
+    inv = identify(robot, Fr, structure=seed_robot_structure()).inverse
+    t = adaptive_step_cost(inv, robot, Fr, "robust", np.array([0.5, 1.3]))
+    rows.append(
+        (
+            "adaptive NIMC.step, robot (3125 + 125 rules), RLS every sample",
+            t * 1e3,
+            "ms",
+            "reported",
+        )
+    )
+    return rows
+
+
+if __name__ == "__main__":
+    print("| what | measured | unit | goal |\n| --- | ---: | --- | --- |")
+    for name, value, unit, goal in main():
+        print(f"| {name} | {value:.3g} | {unit} | {goal} |")

@@ -1,0 +1,66 @@
+"""The fuzzy NIMC with and without the adaptive strategy on Tables 4.1-4.3 (chapter 4).
+
+Identifies a fuzzy inverse on each Table 4.1 plant (the package's default recipe), then
+runs it non-adaptive and adaptive (the default ``Adaptation()``) on the Table 4.2 and
+4.3 plants, in the seed setting (eq 3.26 on the seed's discretisation) and the realistic
+one (robust formulation under cvodes). A run "diverges" when |y| leaves 1.5.
+This regenerates the table in the README (about 3 minutes for all plants).
+
+Run: ``python examples/adaptive_tables.py``
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import (
+    NIMC,
+    Adaptation,
+    IdentificationRecipe,
+    identify,
+    seed_robot_structure,
+)
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import seed_plant
+
+SETTINGS = {"seed": ("seed", "seed"), "realistic": ("robust", "cvodes")}
+PLANTS = ["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
+
+
+def _fmt(res) -> str:
+    return f"diverged at {res.t_diverged:.2f} s" if res.diverged else f"{res.mse.max():.2g}"
+
+
+def main(plot: bool = False, plants: list[str] | None = None) -> dict[str, str]:
+    warnings.simplefilter("ignore")
+    out = {}
+    for setting, (form, integ) in SETTINGS.items():
+        for name in plants or PLANTS:
+            robot = name == "cylindrical_robot"
+            F = design_filter(4 / (0.9 * 4.5) if robot else 1.5, 0.9, rule="seed")
+            ident = identify(
+                seed_plant(name),
+                F,
+                IdentificationRecipe(formulation=form, integrator=integ),
+                structure=seed_robot_structure() if robot else None,
+            )
+            for table in ("4.1", "4.2", "4.3"):
+                row = []
+                for adaptation in (None, Adaptation()):
+                    c = NIMC(
+                        F, copy.deepcopy(ident.inverse), formulation=form, adaptation=adaptation
+                    )
+                    res = simulate(
+                        seed_plant(name, table), c, "square", 0.01, 20.0, integ, bound=1.5
+                    )
+                    row.append(_fmt(res))
+                out[f"{setting} {name} {table}"] = " -> ".join(row)
+                print(f"{setting:9s} {name:18s} Table {table}: fixed {row[0]:>22s}", end="")
+                print(f"   adaptive {row[1]}")
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,179 @@
+"""The adaptive strategy of §3.8 (Fig. 3.10-3.11): stability monitor and on-line learning.
+
+Per sample, with d_{k-1} and e_{k-1} the feedback signal and filter input of the last
+sample:
+
+1. **Pseudo gain** (eq 3.35): maxd = max(maxd, max_i |d_i|), maxe = max(maxe, max_i |e_i|)
+   (updated *before* the check), pcf = maxd / max(maxe, ``maxe_floor``). The floor
+   keeps a reference that starts at 0 from triggering on round-off. For several outputs
+   there is one scalar pcf and one ``a`` (the max over channels of eq 3.35).
+2. **Stability criterion** (eq 3.33): a pcf K < 1. When it fails, a = 1 / (pcf K)
+   (eq 3.34) is held for ``hold_steps`` samples while the fuzzy inverse adapts, then
+   a = 1 again.
+3. **Large-error criterion**: the inverse also adapts while max_i |d_i| > ``error_threshold``.
+4. **Learning** (Fig. 3.9, general learning architecture): the features rebuilt from the
+   measured outputs of a past interval
+   (:func:`~nimc_toolbox.controllers.features.realized_weights`) and the input applied
+   on it form one RLS step with forgetting (eq 2.51) of every FBF model.
+5. **Resets**: maxd, maxe (and so pcf) return to their small initial values once per
+   adaptation episode, when a stretch of adapting samples ends (``reset="episode"``), or
+   after every update as the seed literally says (``reset="update"``); the latter blinds
+   the monitor while it adapts.
+
+Every event (criterion, sample, time, a, pcf) is recorded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from .._validation import check_finite_scalar, check_int, check_positive
+from ..exceptions import InvalidParameterError
+
+__all__ = ["Adaptation", "Event", "ResetMode", "StabilityMonitor"]
+
+
+class ResetMode(str, Enum):
+    """When the pseudo-gain maxima are reset."""
+
+    EPISODE = "episode"
+    UPDATE = "update"
+
+
+@dataclass(frozen=True)
+class Adaptation:
+    """Settings of the adaptive strategy (see the module docstring).
+
+    Attributes
+    ----------
+    K : float, default 1.05
+        Sensitivity of the stability criterion (eq 3.33), >= 1.
+    hold_steps : int, default 100
+        Samples a reduced ``a`` is held while the inverse adapts.
+    error_threshold : float, default 1e-3
+        Large-error criterion on max_i |d_i| (output units).
+    forgetting : float, default 0.995
+        RLS forgetting factor lambda during adaptation.
+    maxd0, maxe0 : float, default 1e-6
+        Initial (and reset) values of maxd and maxe, maxd0 << maxe0 is not needed
+        because of the floor.
+    maxe_floor : float, default 0.05
+        Lower bound on maxe in pcf = maxd / maxe (output units).
+    reset : {"episode", "update"}, default "episode"
+    learn : bool, default True
+        Adapt the inverse by RLS (False: only ``a`` acts, to see which mechanism helps).
+    reduce_a : bool, default True
+        Reduce ``a`` when the criterion fails (False: only RLS acts).
+    covariance : float or None, default 1000.0
+        At the start of a run the RLS covariance of every FBF model is reset to
+        ``covariance * I`` (a covariance reset). None keeps the batch fit's
+        ``(P^T P + delta I)^-1``, whose weakly excited directions have variances near
+        1/delta, so the first on-line samples swing rules far from where they are
+        measured (measured: it made every Table 4.2 run worse, see the README).
+    """
+
+    K: float = 1.05
+    hold_steps: int = 100
+    error_threshold: float = 1e-3
+    forgetting: float = 0.995
+    maxd0: float = 1e-6
+    maxe0: float = 1e-6
+    maxe_floor: float = 0.05
+    reset: ResetMode | str = ResetMode.EPISODE
+    learn: bool = True
+    reduce_a: bool = True
+    covariance: float | None = 1000.0
+
+    def __post_init__(self) -> None:
+        if self.covariance is not None:
+            check_positive(self.covariance, "covariance")
+        if check_finite_scalar(self.K, "K") < 1.0:
+            raise InvalidParameterError(f"K must be >= 1 (eq 3.33), got {self.K!r}")
+        check_int(self.hold_steps, "hold_steps", minimum=1)
+        if check_finite_scalar(self.error_threshold, "error_threshold") < 0:
+            raise InvalidParameterError(f"error_threshold must be >= 0, got {self.error_threshold}")
+        lam = check_finite_scalar(self.forgetting, "forgetting")
+        if not 0 < lam <= 1:
+            raise InvalidParameterError(f"forgetting must lie in (0, 1], got {lam!r}")
+        for name in ("maxd0", "maxe0", "maxe_floor"):
+            check_positive(getattr(self, name), name)
+        try:
+            object.__setattr__(self, "reset", ResetMode(self.reset))
+        except ValueError:
+            raise InvalidParameterError(
+                f"reset must be 'episode' or 'update', got {self.reset!r}"
+            ) from None
+
+
+@dataclass(frozen=True)
+class Event:
+    """One decision of the monitor."""
+
+    k: int
+    t: float
+    kind: str
+    """"stability" (eq 3.33 failed), "large_error" (start of a stretch with |d| above
+    the threshold), "episode_end" (a back to 1 / maxima reset)."""
+    a: float
+    pcf: float
+
+
+EVENT_CODES = {"stability": 1, "large_error": 2, "episode_end": 3}
+
+
+class StabilityMonitor:
+    """The decision logic of the adaptive strategy, one sample at a time."""
+
+    def __init__(self, settings: Adaptation) -> None:
+        self.settings = settings
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a run: a = 1, maxima at their initial values, no events."""
+        self.a = 1.0
+        self.hold_left = 0
+        self.events: list[Event] = []
+        self._large = False
+        self._adapting = False
+        self.reset_maxima()
+
+    def reset_maxima(self) -> None:
+        """maxd, maxe back to their small initial values (and pcf with them)."""
+        self.maxd = self.settings.maxd0
+        self.maxe = self.settings.maxe0
+        self.pcf = self.maxd / max(self.maxe, self.settings.maxe_floor)
+
+    def observe(self, k: int, t: float, d: np.ndarray, e: np.ndarray) -> bool:
+        """Update with the last d and e; set :attr:`a`; return whether to adapt now."""
+        s = self.settings
+        dmax = max(map(abs, d.tolist()))  # tiny vectors: Python beats numpy reductions
+        self.maxd = max(self.maxd, dmax)
+        self.maxe = max(self.maxe, max(map(abs, e.tolist())))
+        self.pcf = self.maxd / max(self.maxe, s.maxe_floor)
+        if self.hold_left > 0:
+            self.hold_left -= 1
+            if self.hold_left == 0:
+                self.a = 1.0
+        elif s.reduce_a and self.a * self.pcf * s.K >= 1.0:
+            self.a = 1.0 / (self.pcf * s.K)  # eq 3.34
+            self.hold_left = s.hold_steps
+            self.events.append(Event(k, t, "stability", self.a, self.pcf))
+        large = dmax > s.error_threshold
+        if large and not self._large:
+            self.events.append(Event(k, t, "large_error", self.a, self.pcf))
+        self._large = large
+        adapt = s.learn and (large or self.hold_left > 0)
+        if self._adapting and not adapt and self.hold_left == 0:
+            self.events.append(Event(k, t, "episode_end", self.a, self.pcf))
+            if s.reset is ResetMode.EPISODE:
+                self.reset_maxima()
+        self._adapting = adapt
+        return adapt
+
+    def updated(self) -> None:
+        """Called after each RLS update (the seed's literal reset, ``reset="update"``)."""
+        if self.settings.reset is ResetMode.UPDATE:
+            self.reset_maxima()

@@ -1,0 +1,168 @@
+"""The fuzzy inverse (§3.5-3.6): one FBF expansion per plant input over chosen features."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InvalidParameterError, ShapeError
+from ..fuzzy import FBFRegressor
+from ..plants import Plant
+
+__all__ = ["FeatureIndex", "FuzzyInverse", "inverse_structure", "seed_robot_structure"]
+
+FeatureIndex = tuple[int, int]
+"""(output channel j, derivative level i): the entry D[j, i] of a derivative array."""
+
+
+def inverse_structure(plant: Plant) -> list[list[FeatureIndex]]:
+    """Which entries of D each exact input u_i = phi_i(D) depends on, found symbolically.
+
+    For the seed's robot with the Lagrangian Coriolis term this gives
+    tau1 = phi1(r, r', theta', theta'') and tau2 = phi2(r, r'', theta'); eq 4.12 also
+    feeds r'' to phi1 (see :func:`seed_robot_structure`).
+    """
+    import casadi as ca
+
+    fn = plant.inverse().function
+    q, n = plant.n_outputs, plant.order
+    if fn.is_a("SXFunction"):
+        d = ca.SX.sym("d", fn.size1_in(0))
+        u = fn(d, ca.SX.sym("p", fn.size1_in(1)))[0]
+    else:  # root-finder inverse: use the residual's dependence instead
+        d = ca.vertcat(*plant._d)
+        u = plant._f
+    out = []
+    for i in range(q):
+        deps = []
+        for j in range(q):
+            for level in range(n + 1):
+                if ca.depends_on(u[i], d[level * q + j]):
+                    deps.append((j, level))
+        out.append(deps)
+    return out
+
+
+def seed_robot_structure() -> list[list[FeatureIndex]]:
+    """Eq 4.12: tau1 = phi1(r, r', r'', theta', theta''), tau2 = phi2(r, r'', theta')."""
+    theta, r = 0, 1
+    return [
+        [(r, 0), (r, 1), (r, 2), (theta, 1), (theta, 2)],
+        [(r, 0), (r, 2), (theta, 1)],
+    ]
+
+
+class FuzzyInverse:
+    """An :class:`~nimc_toolbox.controllers.InverseModel` made of FBF expansions.
+
+    Parameters
+    ----------
+    models : sequence of FBFRegressor
+        One fitted model per plant input.
+    n_outputs, order : int
+        q and n of the plant.
+    structure : sequence of sequences of (channel, level), optional
+        The D entries each model takes, in its input order. Default: every entry,
+        channel by channel (y_1, y_1', ..., y_1^(n), y_2, ...).
+
+    Notes
+    -----
+    :meth:`update` adapts every model by one RLS step (eq 2.51, the Foundation's
+    kernel with its wind-up guard), which is what the adaptive strategy calls on line.
+    """
+
+    def __init__(
+        self,
+        models: Sequence[FBFRegressor],
+        n_outputs: int,
+        order: int,
+        structure: Sequence[Sequence[FeatureIndex]] | None = None,
+    ) -> None:
+        self.models = list(models)
+        self.n_outputs, self.order = int(n_outputs), int(order)
+        if len(self.models) != self.n_outputs:
+            raise InvalidParameterError(
+                f"need one FBF model per plant input: {self.n_outputs} inputs, "
+                f"{len(self.models)} models"
+            )
+        if structure is None:
+            full = [(j, i) for j in range(self.n_outputs) for i in range(self.order + 1)]
+            structure = [full] * self.n_outputs
+        self.structure = [[(int(j), int(i)) for j, i in s] for s in structure]
+        if len(self.structure) != self.n_outputs:
+            raise InvalidParameterError("structure needs one feature list per model")
+        for k, (m, s) in enumerate(zip(self.models, self.structure, strict=True)):
+            for j, i in s:
+                if not (0 <= j < self.n_outputs and 0 <= i <= self.order):
+                    raise InvalidParameterError(
+                        f"model {k}: feature ({j}, {i}) is outside D of shape "
+                        f"({self.n_outputs}, {self.order + 1})"
+                    )
+            if hasattr(m, "n_features_in_") and m.n_features_in_ != len(s):
+                raise InvalidParameterError(
+                    f"model {k} was fitted on {m.n_features_in_} inputs but its structure "
+                    f"lists {len(s)} features"
+                )
+        self._index = [
+            (np.array([j for j, _ in s]), np.array([i for _, i in s])) for s in self.structure
+        ]
+
+    def features(self, D: np.ndarray, k: int) -> np.ndarray:
+        """Model k's input vector (or rows, for D of shape (N, q, n + 1))."""
+        rows, cols = self._index[k]
+        return D[..., rows, cols]
+
+    def __call__(self, D: np.ndarray) -> np.ndarray:
+        D = np.asarray(D, dtype=float)
+        if D.shape != (self.n_outputs, self.order + 1):
+            raise ShapeError(
+                f"D must have shape ({self.n_outputs}, {self.order + 1}), got {D.shape}"
+            )
+        return np.array([m._predict_row(self.features(D, k)) for k, m in enumerate(self.models)])
+
+    def predict(self, D: np.ndarray) -> np.ndarray:
+        """Batch evaluation: D of shape (N, q, n + 1) -> u of shape (N, q)."""
+        return np.column_stack([m.predict(self.features(D, k)) for k, m in enumerate(self.models)])
+
+    def update(self, D: np.ndarray, u: np.ndarray, lam: float | None = None) -> bool:
+        """One RLS step of every model towards (features of D, u); True if wind-up acted."""
+        acted = False
+        for k, m in enumerate(self.models):
+            p = m.basis_row(self.features(D, k))
+            acted |= m.update(p, float(u[k]), lam)
+        return acted
+
+    def reset_covariance(self, value: float) -> None:
+        """Set every model's RLS covariance to ``value * I`` (a covariance reset)."""
+        for m in self.models:
+            m.Q_ = np.eye(m.n_rules_) * float(value)
+
+    @property
+    def n_rules(self) -> list[int]:
+        """Rules per model (5^3 = 125 for the pendulums, 3125 + 125 for the robot)."""
+        return [m.n_rules_ for m in self.models]
+
+    def save(self, directory: str | os.PathLike[str]) -> Path:
+        """Write the models (``model_k.npz``) and the structure (``inverse.json``)."""
+        path = Path(directory)
+        path.mkdir(parents=True, exist_ok=True)
+        for k, m in enumerate(self.models):
+            m.save(path / f"model_{k}.npz")
+        meta = {"n_outputs": self.n_outputs, "order": self.order, "structure": self.structure}
+        (path / "inverse.json").write_text(json.dumps(meta))
+        return path
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike[str]) -> FuzzyInverse:
+        """Read a FuzzyInverse written by :meth:`save`."""
+        path = Path(directory)
+        meta = json.loads((path / "inverse.json").read_text())
+        models = [FBFRegressor.load(path / f"model_{k}.npz") for k in range(meta["n_outputs"])]
+        return cls(models, meta["n_outputs"], meta["order"], meta["structure"])
+
+    def __repr__(self) -> str:
+        return f"FuzzyInverse({self.n_rules} rules, structure={self.structure})"
