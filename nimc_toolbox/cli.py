@@ -52,6 +52,103 @@ def _cmd_filter(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments import reproduce
+
+    subsets = {}
+    if args.quick:
+        subsets = {"settings": ("seed",), "plants": ("pendulum",)}
+    rep, paths = reproduce(args.out, t_final=args.t_final, progress=not args.no_progress, **subsets)
+    print(f"{len(rep.runs)} runs in {rep.seconds:.1f} s")
+    for kind, path in paths.items():
+        print(f"wrote {path} ({kind})")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import json
+    import warnings
+
+    from .controllers import NIMC, Adaptation, ExactInverse, IdentificationRecipe, identify
+    from .controllers.fuzzy_inverse import seed_robot_structure
+    from .controllers.tuning import baseline, seed_filter, shipped_tunings
+    from .experiments import scenario
+    from .simulation import simulate
+
+    warnings.simplefilter("ignore")
+    sc = scenario(f"{args.scenario}/{args.plant}")
+    setting_form, setting_integ = (
+        ("seed", "seed") if args.setting == "seed" else ("robust", "cvodes")
+    )
+    form = args.formulation or setting_form
+    integ = args.integrator or setting_integ
+    F = seed_filter(sc.plant_name)
+    if args.controller in ("fuzzy", "exact"):
+        if args.controller == "fuzzy":
+            structure = seed_robot_structure() if sc.plant_name == "cylindrical_robot" else None
+            inverse = identify(
+                sc.identification_plant,
+                F,
+                IdentificationRecipe(formulation=form, integrator=integ),
+                structure=structure,
+            ).inverse
+        else:
+            inverse = ExactInverse(sc.identification_plant)
+        controller = NIMC(
+            F, inverse, formulation=form, adaptation=Adaptation() if args.adaptive else None
+        )
+    else:
+        gains = shipped_tunings()[sc.plant_name][args.controller]["gains"]
+        controller = baseline(args.controller, sc.plant_name, gains, F)
+    res = simulate(
+        sc.plant,
+        controller,
+        sc.reference,
+        sc.dt,
+        args.t_final,
+        integ,
+        bound=args.bound,
+        progress=not args.no_progress,
+    )
+    status = f"unstable at {res.t_diverged:.3g} s ({res.cause})" if res.diverged else "stable"
+    print(
+        f"{sc.name} {args.controller}{' adaptive' if args.adaptive else ''} "
+        f"[{form}, {integ}]: MSE {np.array2string(res.mse, precision=4)}; {status}"
+    )
+    for ch, m in res.metrics().items():
+        print(
+            f"  {ch}: settling {m['settling_time']:.3g} s, overshoot {m['overshoot']:.3g} %, "
+            f"RMS input {m['effort_rms']:.3g}"
+        )
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        res.plot().savefig(args.plot, dpi=100)
+        print(f"wrote {args.plot}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(
+                {
+                    "scenario": sc.name,
+                    "controller": args.controller,
+                    "adaptive": args.adaptive,
+                    "formulation": form,
+                    "integrator": integ,
+                    "mse": [None if not np.isfinite(m) else float(m) for m in res.mse],
+                    "diverged": res.diverged,
+                    "t_diverged": res.t_diverged,
+                    "cause": res.cause,
+                    "metrics": res.metrics(),
+                },
+                fh,
+                indent=1,
+                default=lambda x: None,
+            )
+        print(f"wrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``nimc`` argument parser with one sub-command per job."""
     parser = argparse.ArgumentParser(
@@ -85,6 +182,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     f.add_argument("--plot", metavar="FILE", help="write the step response plot (PNG)")
     f.set_defaults(func=_cmd_filter)
+
+    r = sub.add_parser(
+        "reproduce",
+        help="reproduce chapter 4 and write a report",
+        description="Run every scenario of Tables 4.1-4.3 with the fuzzy, "
+        "adaptive fuzzy and exact-inverse NIMC and the tuned PID-FLC and PID, "
+        "in the seed and the realistic setting; write report.md, report.html, "
+        "results.json and figures.",
+    )
+    r.add_argument("--out", default="nimc_results", help="output directory (default nimc_results)")
+    r.add_argument("--t-final", type=float, default=20.0, help="horizon of every run (s)")
+    r.add_argument("--quick", action="store_true", help="one plant, seed setting (a smoke run)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("simulate", help="run one scenario with one controller")
+    s.add_argument(
+        "plant", choices=["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
+    )
+    s.add_argument(
+        "--scenario",
+        default="4.1",
+        choices=["4.1", "4.2", "4.3"],
+        help="parameter table (default 4.1)",
+    )
+    s.add_argument("--controller", default="fuzzy", choices=["fuzzy", "exact", "pidflc", "pid"])
+    s.add_argument("--adaptive", action="store_true", help="the adaptive strategy (NIMC only)")
+    s.add_argument("--setting", default="realistic", choices=["realistic", "seed"])
+    s.add_argument("--integrator", help="override the setting's integrator")
+    s.add_argument("--formulation", choices=["robust", "seed"], help="override the formulation")
+    s.add_argument("--t-final", type=float, default=20.0)
+    s.add_argument("--bound", type=float, default=1.5, help="divergence bound on |y|")
+    s.add_argument("--plot", metavar="FILE", help="write the Fig. 4.10-style plot (PNG)")
+    s.add_argument("--json", metavar="FILE", help="write the numbers as JSON")
+    s.add_argument("--no-progress", action="store_true")
+    s.set_defaults(func=_cmd_simulate)
     return parser
 
 

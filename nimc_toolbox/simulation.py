@@ -185,9 +185,14 @@ class SimResult:
                 ax_b.axis("off")
         for ax in axes[-1]:
             ax.set_xlabel("time (s)")
-        if self.diverged:
-            fig.suptitle(f"diverged at t = {self.t_diverged:.3g} s: {self.cause}", color="red")
         fig.tight_layout()
+        if self.diverged:
+            fig.suptitle(
+                f"diverged at t = {self.t_diverged:.3g} s: {self.cause[:90]}",
+                color="red",
+                fontsize="medium",
+            )
+            fig.tight_layout(rect=(0, 0, 1, 0.95))
         return fig
 
     # ------------------------------------------------------------------ persistence
@@ -245,7 +250,10 @@ def step_metrics(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, float
     end = int(change[0]) + 1 if change.size else len(t)
     if end < 3 or abs(level - y[0]) < 1e-12 or not np.all(np.isfinite(y[:end])):
         return nan
-    info = control.step_info(y[:end] - y[0], T=t[:end] - t[0], yfinal=level - y[0])
+    try:
+        info = control.step_info(y[:end] - y[0], T=t[:end] - t[0], yfinal=level - y[0])
+    except (IndexError, ValueError):  # the response never reaches the rise-time band
+        return nan
     return {
         "settling_time": float(info["SettlingTime"]),
         "overshoot": float(info["Overshoot"]),

@@ -61,3 +61,9 @@ def test_adaptive_tables_example_on_the_pendulum():
     out = module.main(plants=["pendulum"])
     assert out["seed pendulum 4.3"].startswith("diverged") and "->" in out["seed pendulum 4.3"]
     assert not out["seed pendulum 4.3"].split(" -> ")[1].startswith("diverged")
+
+
+def test_walkthrough_on_an_own_plant():
+    r = load(Path(__file__).parents[1] / "examples" / "walkthrough_own_plant.py").main(plot=False)
+    assert r["fuzzy NIMC"] < 10 * r["exact-inverse NIMC"]
+    assert r["stiff adaptive"] < r["stiff fixed"]

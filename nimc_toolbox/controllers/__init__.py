@@ -6,11 +6,15 @@ from .fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structure
 from .identification import IdentificationRecipe, IdentificationResult, identify
 from .inverse_models import ExactInverse
 from .nimc import NIMC, Formulation, Structure
+from .pid import PID
+from .pidflc import PIDFLC
 from .protocols import Controller, InverseModel
 
 __all__ = [
     "INNER_BANDWIDTH",
     "NIMC",
+    "PID",
+    "PIDFLC",
     "Adaptation",
     "Controller",
     "Event",

@@ -1,0 +1,137 @@
+"""Baselines: a discrete PID and the PID-like fuzzy logic controllers of Fig. 1.4.
+
+Both track the *filtered* reference v = F(r), the same y_d the NIMC loop is judged by:
+an NIMC loop is asked to follow y_d, so a fair baseline is asked the same (tracking r
+itself would judge it against a target the NIMC loop was never given). They implement
+the :class:`~nimc_toolbox.controllers.Controller` protocol, one independent loop per
+output channel (output j driven by input j).
+
+Timing: at sample k the controller sees y_{k-1} and v_k and returns u_k, held over
+(t_{k-1}, t_k] (DESIGN.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._validation import check_finite_scalar
+from ..exceptions import InvalidParameterError
+from ..filters import DiscreteFilter
+from .nimc import _filter_list
+
+__all__ = ["PID", "FilteredReference"]
+
+
+class FilteredReference:
+    """Shared machinery: the reference filter, per-channel gains, saturation, records."""
+
+    def __init__(
+        self, filter: Any, n_outputs: int, u_limit: float | Sequence[float] | None
+    ) -> None:
+        self._filter_spec = filter
+        self.q = int(n_outputs)
+        if u_limit is None:
+            self.u_limit = np.full(self.q, np.inf)
+        else:
+            lim = np.broadcast_to(np.asarray(u_limit, dtype=float), (self.q,)).copy()
+            if not np.all(lim > 0):
+                raise InvalidParameterError(f"u_limit must be > 0, got {u_limit!r}")
+            self.u_limit = lim
+        self.discrete_filter: DiscreteFilter | None = None
+
+    def _channels(self, value: float | Sequence[float], name: str) -> np.ndarray:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (self.q,)).copy()
+        for v in arr:
+            check_finite_scalar(v, name)
+        return arr
+
+    def _reset_filter(self, dt: float, y0: np.ndarray) -> None:
+        self.discrete_filter = DiscreteFilter(_filter_list(self._filter_spec, self.q), dt)
+        self.discrete_filter.reset(y0)
+        self._rec: dict[str, list] = {"v": [], "e": [], "u_unsat": []}
+
+    def finish(self, y: np.ndarray) -> dict[str, np.ndarray]:
+        """Recorded v (the filtered reference), e = v - y, and the unsaturated input."""
+        return {k: np.array(v) for k, v in self._rec.items() if v}
+
+
+class PID(FilteredReference):
+    """Discrete PID per channel with a filtered derivative, anti-windup and saturation.
+
+    ``u = Kp e + I + D`` with e_k = v_k - y_{k-1}:
+
+    * I_k = I_{k-1} + Ki dt e_k, frozen while the output is saturated and e would push
+      it further (conditional integration, an anti-windup);
+    * D is on the measurement (no derivative kick): D_k = a D_{k-1} - Kd (1 - a)
+      (y_{k-1} - y_{k-2}) / dt with a = Tf / (Tf + dt), a first-order filter of time
+      constant ``tf`` (default 5 dt);
+    * u is clipped to ±``u_limit``.
+
+    Parameters
+    ----------
+    filter : control.TransferFunction or sequence of them
+        Reference filter F (the y_d of the comparison).
+    kp, ki, kd : float or sequence of float
+        Gains, one per channel or one for all.
+    n_outputs : int, default 1
+    tf : float, optional
+        Derivative filter time constant (s).
+    u_limit : float or sequence of float, optional
+        Symmetric saturation of each input.
+    anti_windup : bool, default True
+        Conditional integration while saturated (False: the plain integrator).
+    """
+
+    def __init__(
+        self,
+        filter: Any,
+        kp: float | Sequence[float],
+        ki: float | Sequence[float] = 0.0,
+        kd: float | Sequence[float] = 0.0,
+        *,
+        n_outputs: int = 1,
+        tf: float | None = None,
+        u_limit: float | Sequence[float] | None = None,
+        anti_windup: bool = True,
+    ) -> None:
+        super().__init__(filter, n_outputs, u_limit)
+        self.anti_windup = bool(anti_windup)
+        self.kp = self._channels(kp, "kp")
+        self.ki = self._channels(ki, "ki")
+        self.kd = self._channels(kd, "kd")
+        self.tf = tf
+
+    def reset(self, dt: float, y0: np.ndarray) -> None:
+        """Start a run at rest at ``y0``."""
+        self.dt = float(dt)
+        y0 = np.asarray(y0, dtype=float).reshape(self.q)
+        self._reset_filter(self.dt, y0)
+        tf = self.tf if self.tf is not None else 5.0 * self.dt
+        self._alpha = tf / (tf + self.dt)
+        self._i = np.zeros(self.q)
+        self._d = np.zeros(self.q)
+        self._y_prev = y0.copy()
+
+    def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """u_k from r_k and y_{k-1}."""
+        y = np.asarray(y, dtype=float).reshape(self.q)
+        v = self.discrete_filter.step_unchecked(np.asarray(r, dtype=float).reshape(self.q))[:, 0]
+        e = v - y
+        a = self._alpha
+        self._d = a * self._d - self.kd * (1 - a) * (y - self._y_prev) / self.dt
+        self._y_prev = y
+        i_new = self._i + self.ki * self.dt * e
+        u_raw = self.kp * e + i_new + self._d
+        u = np.clip(u_raw, -self.u_limit, self.u_limit)
+        pushing = (u != u_raw) & (np.sign(e * self.ki) == np.sign(u_raw)) & self.anti_windup
+        self._i = np.where(pushing, self._i, i_new)  # conditional integration
+        self._rec["v"].append(v)
+        self._rec["e"].append(e)
+        self._rec["u_unsat"].append(u_raw)
+        return u
+
+    def __repr__(self) -> str:
+        return f"PID(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()})"

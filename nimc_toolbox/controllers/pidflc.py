@@ -1,0 +1,136 @@
+"""PID-like fuzzy logic controllers (Fig. 1.4): PD-, PI- and PID-type Mamdani FLCs.
+
+Inputs are the scaled error ``Ke e`` and its scaled rate ``Kd de/dt`` (or ``-Kd dy/dt``
+with ``derivative_on="measurement"``, no derivative kick), each described by 7
+complementary triangles NB ... PB on [-1, 1] (clipped outside). The default rule table
+is the diagonal (MacVicar-Whelan) one, ``u is term(i + j - 3)``, with min inference,
+max aggregation and centroid defuzzification; any :class:`MamdaniSystem` of two inputs
+can be given instead. Per channel:
+
+* PD-type: u = Ku FLC(Ke e, Kd de);
+* PI-type: u_k = u_{k-1} + Ki dt FLC(Ke e, Kd de) (incremental, accumulated);
+* PID-type: the sum of both, sharing one FLC evaluation.
+
+The PI accumulator stops while the output is saturated in the direction it pushes
+(anti-windup). The target is the filtered reference v = F(r) (see :mod:`.pid`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import InvalidParameterError
+from ..fuzzy import LinguisticVariable, MamdaniSystem
+from .pid import FilteredReference
+
+__all__ = ["PIDFLC", "macvicar_whelan"]
+
+
+def macvicar_whelan(**kwargs: Any) -> MamdaniSystem:
+    """The 7 x 7 diagonal rule table on normalised universes (e, de -> u).
+
+    Keyword arguments go to :class:`MamdaniSystem` (implication, defuzzifier, ...).
+    """
+    e = LinguisticVariable.uniform("e", (-1.0, 1.0), 7)
+    de = LinguisticVariable.uniform("de", (-1.0, 1.0), 7)
+    u = LinguisticVariable.uniform("u", (-1.0, 1.0), 7)
+    lab = e.labels
+    rules = [
+        f"IF e is {lab[i]} and de is {lab[j]} THEN u is {lab[min(6, max(0, i + j - 3))]}"
+        for i in range(7)
+        for j in range(7)
+    ]
+    return MamdaniSystem([e, de], u, rules, **kwargs)
+
+
+class PIDFLC(FilteredReference):
+    """A PID-like fuzzy logic controller per output channel.
+
+    Parameters
+    ----------
+    filter : control.TransferFunction or sequence of them
+        Reference filter F (the y_d of the comparison).
+    kind : {"pd", "pi", "pid"}, default "pid"
+    ke, kd, ku, ki : float or sequence of float
+        Scaling factors (one per channel or one for all): error, error rate, PD output
+        gain, PI accumulation gain.
+    n_outputs : int, default 1
+    u_limit : float or sequence of float, optional
+        Symmetric saturation of each input.
+    derivative_on : {"error", "measurement"}, default "measurement"
+    system : MamdaniSystem, optional
+        Two-input rule base (default :func:`macvicar_whelan`).
+    """
+
+    def __init__(
+        self,
+        filter: Any,
+        *,
+        kind: str = "pid",
+        ke: float | Sequence[float] = 1.0,
+        kd: float | Sequence[float] = 0.1,
+        ku: float | Sequence[float] = 1.0,
+        ki: float | Sequence[float] = 0.0,
+        n_outputs: int = 1,
+        u_limit: float | Sequence[float] | None = None,
+        derivative_on: str = "measurement",
+        system: MamdaniSystem | None = None,
+    ) -> None:
+        super().__init__(filter, n_outputs, u_limit)
+        if kind not in ("pd", "pi", "pid"):
+            raise InvalidParameterError(f"kind must be 'pd', 'pi' or 'pid', got {kind!r}")
+        if derivative_on not in ("error", "measurement"):
+            raise InvalidParameterError(
+                f"derivative_on must be 'error' or 'measurement', got {derivative_on!r}"
+            )
+        self.kind = kind
+        self.ke, self.kd = self._channels(ke, "ke"), self._channels(kd, "kd")
+        self.ku, self.ki = self._channels(ku, "ku"), self._channels(ki, "ki")
+        self.derivative_on = derivative_on
+        self.system = system if system is not None else macvicar_whelan()
+        if len(self.system.inputs) != 2:
+            raise InvalidParameterError("a PID-like FLC needs a two-input (e, de) rule base")
+
+    def rules_text(self) -> list[str]:
+        """The rule base as linguistic rules."""
+        return self.system.rules_text()
+
+    def reset(self, dt: float, y0: np.ndarray) -> None:
+        """Start a run at rest at ``y0``."""
+        self.dt = float(dt)
+        y0 = np.asarray(y0, dtype=float).reshape(self.q)
+        self._reset_filter(self.dt, y0)
+        self._y_prev = y0.copy()
+        self._e_prev = None
+        self._acc = np.zeros(self.q)
+
+    def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """u_k from r_k and y_{k-1}."""
+        y = np.asarray(y, dtype=float).reshape(self.q)
+        v = self.discrete_filter.step_unchecked(np.asarray(r, dtype=float).reshape(self.q))[:, 0]
+        e = v - y
+        if self.derivative_on == "measurement":
+            rate = -(y - self._y_prev) / self.dt
+        else:
+            rate = (e - (self._e_prev if self._e_prev is not None else e)) / self.dt
+        self._y_prev, self._e_prev = y, e
+        out = self.system.evaluate(np.column_stack([self.ke * e, self.kd * rate]))
+        pd = self.ku * out if self.kind in ("pd", "pid") else 0.0
+        acc_new = self._acc + self.ki * self.dt * out if self.kind in ("pi", "pid") else self._acc
+        u_raw = pd + acc_new
+        u = np.clip(u_raw, -self.u_limit, self.u_limit)
+        pushing = (u != u_raw) & (np.sign(acc_new - self._acc) == np.sign(u_raw))
+        self._acc = np.where(pushing, self._acc, acc_new)
+        self._rec["v"].append(v)
+        self._rec["e"].append(e)
+        self._rec["u_unsat"].append(np.asarray(u_raw, dtype=float) * np.ones(self.q))
+        return u
+
+    def __repr__(self) -> str:
+        return (
+            f"PIDFLC(kind={self.kind!r}, ke={self.ke.tolist()}, kd={self.kd.tolist()}, "
+            f"ku={self.ku.tolist()}, ki={self.ki.tolist()})"
+        )

@@ -1,0 +1,80 @@
+import json
+
+import numpy as np
+import pytest
+
+from nimc_toolbox.cli import main
+from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.experiments import reproduce, reproduce_runs, scenario, scenario_names
+from nimc_toolbox.experiments.scenarios import SEED_MSE
+
+
+def test_scenarios_by_name():
+    sc = scenario("4.3/inverted_pendulum")
+    assert sc.parameters == {"m": 3.0, "M": 10.0, "l": 0.25}
+    assert sc.identification_plant.values["m"] == 0.1
+    assert len(scenario_names()) == 12 and set(SEED_MSE) == {
+        tuple(n.split("/")) for n in scenario_names()
+    }
+    with pytest.raises(InvalidParameterError, match="unknown table"):
+        scenario("4.4/pendulum")
+    with pytest.raises(InvalidParameterError, match="look like"):
+        scenario("pendulum")
+
+
+def test_reduced_reproduction_writes_files_and_is_deterministic(tmp_path):
+    subsets = {"settings": ("seed",), "plants": ("pendulum",)}
+    rep, paths = reproduce(tmp_path / "a", t_final=4.0, progress=False, **subsets)
+    assert len(rep.runs) == 3 * 5  # tables x controllers
+    for kind in ("markdown", "html", "json"):
+        assert paths[kind].exists()
+    md = paths["markdown"].read_text()
+    assert md.count("### Table") == 3
+    table_41 = md.split("### Table 4.1")[1].split("\\n\\n")[0]
+    header = next(line for line in md.splitlines() if line.startswith("| plant | parameters"))
+    assert header.count("|") == 10  # plant, params, 2 seed columns, 5 controllers
+    assert "| pendulum | m=0.3, l=0.25, k=0.01 | 0.00095 | 0.00023 |" in md
+    assert table_41
+    assert "data:image/png;base64," in paths["html"].read_text()
+    results = json.loads(paths["json"].read_text())
+    assert len(results["runs"]) == 15
+    again = reproduce_runs(t_final=4.0, **subsets)
+    for r1, r2 in zip(rep.runs, again.runs, strict=True):
+        np.testing.assert_array_equal(r1.result.y, r2.result.y)
+        assert r1.mse == r2.mse
+
+
+def test_cli_simulate_writes_plot_and_json(tmp_path, capsys):
+    png, js = tmp_path / "run.png", tmp_path / "run.json"
+    rc = main(
+        [
+            "simulate",
+            "pendulum",
+            "--scenario",
+            "4.2",
+            "--controller",
+            "exact",
+            "--t-final",
+            "3",
+            "--plot",
+            str(png),
+            "--json",
+            str(js),
+            "--no-progress",
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "4.2/pendulum exact [robust, cvodes]: MSE" in out
+    data = json.loads(js.read_text())
+    assert data["diverged"] is False and data["mse"][0] < 1e-2
+    assert png.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_full_reproduction(tmp_path):
+    rep, paths = reproduce(tmp_path, progress=False)
+    assert len(rep.runs) == 2 * 4 * 3 * 5
+    results = json.loads(paths["json"].read_text())
+    kinds = {r["controller"] for r in results["runs"]}
+    assert kinds == {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
