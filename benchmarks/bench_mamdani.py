@@ -9,7 +9,8 @@ import timeit
 
 import numpy as np
 
-from nimc_toolbox.fuzzy import Defuzzifier, LinguisticVariable, MamdaniSystem
+from nimc_toolbox.controllers.pidflc import macvicar_whelan
+from nimc_toolbox.fuzzy import Defuzzifier
 
 
 def best(stmt, number: int, repeat: int = 5) -> float:
@@ -17,15 +18,6 @@ def best(stmt, number: int, repeat: int = 5) -> float:
 
 
 def main() -> list[tuple[str, float, str, str]]:
-    e = LinguisticVariable.uniform("e", (-1, 1), 7)
-    de = LinguisticVariable.uniform("de", (-1, 1), 7)
-    u = LinguisticVariable.uniform("u", (-1, 1), 7)
-    lab = e.labels
-    rules = [
-        f"IF e is {lab[i]} and de is {lab[j]} THEN u is {lab[min(6, max(0, i + j - 3))]}"
-        for i in range(7)
-        for j in range(7)
-    ]
     X = np.random.default_rng(0).uniform(-1, 1, (10_000, 2))
     rows = []
     for imp, dz in (
@@ -34,7 +26,7 @@ def main() -> list[tuple[str, float, str, str]]:
         ("mini", "maximum"),
         ("max_min", "centroid"),
     ):
-        fls = MamdaniSystem([e, de], u, rules, implication=imp, defuzzifier=Defuzzifier(dz))
+        fls = macvicar_whelan(implication=imp, defuzzifier=Defuzzifier(dz))
         one = best(lambda fls=fls: fls.evaluate(X[:1]), 2000)
         batch = best(lambda fls=fls: fls.evaluate(X), 3) / X.shape[0]
         goal1 = "≤ 100 µs" if (imp, dz) == ("mini", "centroid") else ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -11,10 +12,21 @@ from .exceptions import InvalidParameterError, NonFiniteError, ShapeError
 
 __all__ = [
     "as_float_array",
+    "check_choice",
     "check_finite_scalar",
     "check_int",
     "check_positive",
 ]
+
+
+def check_choice(kind: type[Enum], value: Any, name: str) -> Any:
+    """Return ``kind(value)``, or raise naming ``name`` and listing the accepted values."""
+    try:
+        return kind(value)
+    except ValueError:
+        raise InvalidParameterError(
+            f"{name} must be one of {[m.value for m in kind]}, got {value!r}"
+        ) from None
 
 
 def check_finite_scalar(value: Any, name: str) -> float:

@@ -22,7 +22,7 @@ from typing import Any
 import control
 import numpy as np
 
-from .._validation import check_finite_scalar, check_positive
+from .._validation import check_choice, check_finite_scalar, check_positive
 from ..exceptions import InvalidParameterError
 from ..filters import DiscreteFilter, Discretization
 from ..plants import Plant, make_stepper
@@ -94,9 +94,9 @@ class NIMC:
         inner_bandwidth: float = INNER_BANDWIDTH,
         adaptation: Adaptation | None = None,
     ) -> None:
-        self.formulation = _choice(Formulation, formulation, "formulation")
-        self.structure = _choice(Structure, structure, "structure")
-        self.discretization = _choice(Discretization, discretization, "discretization")
+        self.formulation = check_choice(Formulation, formulation, "formulation")
+        self.structure = check_choice(Structure, structure, "structure")
+        self.discretization = check_choice(Discretization, discretization, "discretization")
         self.a0 = check_finite_scalar(a, "a")
         if not 0.0 <= self.a0 <= 1.0:
             raise InvalidParameterError(f"a must lie in [0, 1], got {self.a0!r}")
@@ -270,15 +270,6 @@ class NIMC:
             f"NIMC({self.inverse!r}, formulation={self.formulation.value!r}, a={self.a0:g}, "
             f"structure={self.structure.value!r}{extra})"
         )
-
-
-def _choice(enum: type[Enum], value: Any, name: str) -> Any:
-    try:
-        return enum(value)
-    except ValueError:
-        raise InvalidParameterError(
-            f"{name} must be one of {[m.value for m in enum]}, got {value!r}"
-        ) from None
 
 
 def _filter_list(spec: Any, q: int) -> list[control.TransferFunction]:

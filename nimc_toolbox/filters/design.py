@@ -30,7 +30,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from .._validation import check_finite_scalar, check_int, check_positive
+from .._validation import check_choice, check_finite_scalar, check_int, check_positive
 from ..exceptions import InvalidParameterError
 
 __all__ = [
@@ -192,12 +192,7 @@ def design_filter(
     """
     ts = check_positive(ts, "ts")
     order = check_int(order, "order", minimum=1)
-    try:
-        rule = DesignRule(rule)
-    except ValueError:
-        raise InvalidParameterError(
-            f"rule must be one of {[r.value for r in DesignRule]}, got {rule!r}"
-        ) from None
+    rule = check_choice(DesignRule, rule, "rule")
     if order == 1:
         if zeta is not None or overshoot is not None:
             raise InvalidParameterError(

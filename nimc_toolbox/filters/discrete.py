@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import block_diag
 
-from .._validation import as_float_array, check_positive
+from .._validation import as_float_array, check_choice, check_positive
 from ..exceptions import InvalidParameterError, ShapeError
 
 __all__ = ["MAX_POLE_DT", "DiscreteFilter", "Discretization", "advance"]
@@ -164,12 +164,7 @@ class DiscreteFilter:
         method: Discretization | str = "backward_diff",
     ) -> None:
         self.dt = check_positive(dt, "dt")
-        try:
-            self.method = Discretization(method)
-        except ValueError:
-            raise InvalidParameterError(
-                f"method must be one of {[m.value for m in Discretization]}, got {method!r}"
-            ) from None
+        self.method = check_choice(Discretization, method, "method")
         tfs = _as_tf_list(filters)
         params = [_phase_variables(f, j) for j, f in enumerate(tfs)]
         orders = {a.size for a, _ in params}

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_int
+from .._validation import as_float_array, check_choice, check_int
 from ..exceptions import InvalidParameterError, NumericalError, ShapeError
 from .linguistic import LinguisticVariable, Rule
 from .operators import (
@@ -113,10 +113,10 @@ class MamdaniSystem:
         self.rules = [Rule.parse(r) if isinstance(r, str) else r for r in rules]
         if not self.rules:
             raise InvalidParameterError("the rule base is empty: give at least one rule")
-        self.implication = _enum(Implication, implication, "implication")
-        self.and_method = _enum(TNorm, and_method, "and_method")
+        self.implication = check_choice(Implication, implication, "implication")
+        self.and_method = check_choice(TNorm, and_method, "and_method")
         self.aggregation = _aggregation(aggregation, self.implication)
-        self.defuzzifier = _enum(Defuzzifier, defuzzifier, "defuzzifier")
+        self.defuzzifier = check_choice(Defuzzifier, defuzzifier, "defuzzifier")
         self.resolution = check_int(resolution, "resolution", minimum=3)
         self.default = default
         self._compile()
@@ -277,15 +277,6 @@ class MamdaniSystem:
         from .plotting import plot_mamdani_surface
 
         return plot_mamdani_surface(self, **kwargs)
-
-
-def _enum(kind: type[Enum], value: Any, name: str) -> Any:
-    try:
-        return kind(value)
-    except ValueError:
-        raise InvalidParameterError(
-            f"{name} must be one of {[m.value for m in kind]}, got {value!r}"
-        ) from None
 
 
 _AGGREGATIONS: dict[str, TConorm | TNorm] = {

@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_positive
+from .._validation import as_float_array, check_choice, check_positive
 from ..exceptions import IntegrationError, InvalidParameterError
 from .plant import Plant
 from .pyfunc import python_function
@@ -358,12 +358,7 @@ def make_stepper(
     **options
         CasADi integrator options (ZOH integrators only).
     """
-    try:
-        kind = Integrator(integrator)
-    except ValueError:
-        raise InvalidParameterError(
-            f"integrator must be one of {[i.value for i in Integrator]}, got {integrator!r}"
-        ) from None
+    kind = check_choice(Integrator, integrator, "integrator")
     if kind is Integrator.SEED:
         return SeedStepper(plant, dt)
     if kind is Integrator.SYMPLECTIC:
