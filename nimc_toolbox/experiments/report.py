@@ -272,39 +272,70 @@ def write_report(
 def _findings(rep: Reproduction, settings: list[str], plants: list[str]) -> list[str]:
     """Plain statements of where the runs agree or disagree with the dissertation."""
     lines = ["## What the runs show", ""]
+
+    def run(setting: str, table: str, p: str, c: str) -> Any:
+        try:
+            return rep.get(setting, table, p, c)
+        except KeyError:
+            return None
+
     for setting in settings:
-        for table, want in (
-            ("4.2", "adaptive MSE below non-adaptive"),
-            ("4.3", "non-adaptive unstable, adaptive bounded"),
-        ):
-            for p in plants:
-                try:
-                    fx = rep.get(setting, table, p, "fuzzy")
-                    ad = rep.get(setting, table, p, "adaptive")
-                except KeyError:
-                    continue
-                if table == "4.2":
-                    ok = (not ad.result.diverged) and (
-                        fx.result.diverged or max(ad.result.mse) < max(fx.result.mse)
-                    )
-                else:
-                    ok = fx.result.diverged and not ad.result.diverged
-                if not ok:
-                    fixed = _mse_cell(rep, setting, table, p, "fuzzy")
-                    adapt = _mse_cell(rep, setting, table, p, "adaptive")
-                    lines.append(
-                        f"- {setting}, Table {table}, {p}: the dissertation says {want}; "
-                        f"measured non-adaptive {fixed}, adaptive {adapt}."
-                    )
+        for p in plants:
+            fx2, ad2 = run(setting, "4.2", p, "fuzzy"), run(setting, "4.2", p, "adaptive")
+            if fx2 is not None and fx2.result.diverged:
+                lines.append(
+                    f"- {setting}, Table 4.2, {p}: the dissertation reports the "
+                    "non-adaptive loop stable with a larger error; here it is "
+                    f"{_mse_cell(rep, setting, '4.2', p, 'fuzzy')}."
+                )
+            if (
+                fx2 is not None
+                and ad2 is not None
+                and (
+                    ad2.result.diverged
+                    or (not fx2.result.diverged and max(ad2.result.mse) >= max(fx2.result.mse))
+                )
+            ):
+                lines.append(
+                    f"- {setting}, Table 4.2, {p}: adaptive is not better than "
+                    f"non-adaptive ({_mse_cell(rep, setting, '4.2', p, 'adaptive')} vs "
+                    f"{_mse_cell(rep, setting, '4.2', p, 'fuzzy')})."
+                )
+            fx3, ad3 = run(setting, "4.3", p, "fuzzy"), run(setting, "4.3", p, "adaptive")
+            if (
+                fx3 is not None
+                and ad3 is not None
+                and not (fx3.result.diverged and not ad3.result.diverged)
+            ):
+                lines.append(
+                    f"- {setting}, Table 4.3, {p}: the dissertation says non-adaptive "
+                    "unstable, adaptive bounded; measured non-adaptive "
+                    f"{_mse_cell(rep, setting, '4.3', p, 'fuzzy')}, adaptive "
+                    f"{_mse_cell(rep, setting, '4.3', p, 'adaptive')}."
+                )
+        exact = [run(setting, "4.3", p, "exact") for p in plants]
+        lost = [e.scenario.plant_name for e in exact if e is not None and e.result.diverged]
+        if any(e is not None for e in exact):
+            if lost:
+                lines.append(
+                    f"- {setting}: the exact inverse of the Table 4.1 plant also "
+                    f"loses Table 4.3's {', '.join(lost)}; there the mismatch alone "
+                    "destabilises the loop."
+                )
+            else:
+                lines.append(
+                    f"- {setting}: the exact inverse of the Table 4.1 plant keeps every "
+                    "Table 4.3 loop stable, so the instabilities of the fuzzy loop come "
+                    "from the fuzzy controller: the plant needs far more (or less) input "
+                    "than the model gives, d grows, and the features the controller is "
+                    "asked at leave the region it was trained on, where the FBF output "
+                    "is flat."
+                )
     if len(lines) == 2:
         lines.append("- Every Table 4.2 and 4.3 row behaves as the dissertation says.")
     lines += [
-        "- The exact inverse of the Table 4.1 plant keeps every Table 4.3 loop stable; the "
-        "seed's Table 4.3 instability comes from the fuzzy controller: the plant needs far more "
-        "(or less) input than the model gives, d grows, and the features the controller is asked "
-        "at leave the region it was trained on, where the FBF output is flat.",
-        "- What saves the Table 4.3 runs is the on-line RLS started by the large-error "
-        "criterion (see the `stability_events` / `large_error_events` counts in "
+        "- Where an adaptive Table 4.3 run survives, the on-line RLS started by the large-error "
+        "criterion saved it (see the `stability_events` / `large_error_events` counts in "
         "`results.json`); reducing `a` alone does not (tested in "
         "`tests/controllers/test_fuzzy_nimc.py`).",
         "",
