@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import copy
 import time
-import timeit
 import warnings
 
 import numpy as np
+from common import print_table
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import (
@@ -22,10 +22,6 @@ from nimc_toolbox.controllers import (
 )
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
-
-
-def best(stmt, number: int, repeat: int = 5) -> float:
-    return min(timeit.repeat(stmt, number=number, repeat=repeat)) / number
 
 
 def adaptive_step_cost(inverse, plant, F, form: str, reference) -> float:
@@ -99,6 +95,4 @@ def main() -> list[tuple[str, float, str, str]]:
 
 
 if __name__ == "__main__":
-    print("| what | measured | unit | goal |\n| --- | ---: | --- | --- |")
-    for name, value, unit, goal in main():
-        print(f"| {name} | {value:.3g} | {unit} | {goal} |")
+    print_table(main())

@@ -5,17 +5,12 @@ Run: ``python benchmarks/bench_fuzzy.py`` (prints a Markdown table; best of 5 re
 
 from __future__ import annotations
 
-import timeit
 import warnings
 
 import numpy as np
+from common import best, print_table
 
 from nimc_toolbox.fuzzy import FBFRegressor, rls_update
-
-
-def best(stmt, number: int, repeat: int = 5) -> float:
-    """Seconds per call, best of ``repeat`` runs of ``number`` calls."""
-    return min(timeit.repeat(stmt, number=number, repeat=repeat)) / number
 
 
 def bench_rls(L: int, number: int, rng: np.random.Generator, with_copy: bool = False):
@@ -59,6 +54,4 @@ def main() -> list[tuple[str, float, str, str]]:
 
 if __name__ == "__main__":
     warnings.simplefilter("ignore")  # the wind-up guard acts in the 3125-rule case
-    print("| what | measured | unit | goal |\n| --- | ---: | --- | --- |")
-    for name, value, unit, goal in main():
-        print(f"| {name} | {value:.3g} | {unit} | {goal} |")
+    print_table(main())

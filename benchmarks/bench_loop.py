@@ -6,18 +6,14 @@ Run: ``python benchmarks/bench_loop.py`` (Markdown table; best of 5 repeats).
 from __future__ import annotations
 
 import time
-import timeit
 
 import numpy as np
+from common import best, print_table
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import inverted_pendulum, make_stepper
-
-
-def best(stmt, number: int, repeat: int = 5) -> float:
-    return min(timeit.repeat(stmt, number=number, repeat=repeat)) / number
 
 
 def main() -> list[tuple[str, float, str, str]]:
@@ -56,6 +52,4 @@ def main() -> list[tuple[str, float, str, str]]:
 
 
 if __name__ == "__main__":
-    print("| what | measured | unit | goal |\n| --- | ---: | --- | --- |")
-    for name, value, unit, goal in main():
-        print(f"| {name} | {value:.3g} | {unit} | {goal} |")
+    print_table(main())

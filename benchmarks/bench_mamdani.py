@@ -5,16 +5,11 @@ Run: ``python benchmarks/bench_mamdani.py`` (Markdown table; best of 5 repeats).
 
 from __future__ import annotations
 
-import timeit
-
 import numpy as np
+from common import best, print_table
 
 from nimc_toolbox.controllers.pidflc import macvicar_whelan
 from nimc_toolbox.fuzzy import Defuzzifier
-
-
-def best(stmt, number: int, repeat: int = 5) -> float:
-    return min(timeit.repeat(stmt, number=number, repeat=repeat)) / number
 
 
 def main() -> list[tuple[str, float, str, str]]:
@@ -37,6 +32,4 @@ def main() -> list[tuple[str, float, str, str]]:
 
 
 if __name__ == "__main__":
-    print("| what | measured | unit | goal |\n| --- | ---: | --- | --- |")
-    for name, value, unit, goal in main():
-        print(f"| {name} | {value:.3g} | {unit} | {goal} |")
+    print_table(main())

@@ -16,7 +16,8 @@ discretisation:
 and in every case v^(n)_k = b0 e_k - a . x_k, the filter ODE at the sample.
 
 The whole-signal path (:meth:`DiscreteFilter.run`) and the step path
-(:meth:`DiscreteFilter.step`) call the same kernel, :func:`advance`.
+(:meth:`DiscreteFilter.step`) call the same kernel, :func:`advance`: one matrix
+product on [xi; e] that gives the new state and every output.
 """
 
 from __future__ import annotations
@@ -53,38 +54,32 @@ class Discretization(str, Enum):
     """Bilinear s = 2/dt (z - 1)/(z + 1)."""
 
 
-def advance(
-    ad: np.ndarray,
-    bd: np.ndarray,
-    mx: np.ndarray,
-    nx: np.ndarray,
-    xi: np.ndarray,
-    e: np.ndarray,
-) -> np.ndarray:
-    """The kernel of both paths: advance the discrete state over a sequence of inputs.
+def advance(G: np.ndarray, xi: np.ndarray, e: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """The kernel of both paths: one sample of the filter, in place.
 
     Parameters
     ----------
-    ad, bd : numpy.ndarray of shape (n_states, n_states), (n_states, n_channels)
-        Discrete state update ``xi <- ad xi + bd e``.
-    mx, nx : numpy.ndarray of shape (n_states, n_states), (n_states, n_channels)
-        Phase-variable read-out ``x = mx xi + nx e`` at the same sample.
+    G : numpy.ndarray of shape (n_states + n_channels * (n + 1), n_states + n_channels)
+        ``[[ad, bd], [C_x, C_e]]``: the discrete update and the read-out of
+        (v, v', ..., v^(n)) per channel, including v^(n) = b0 e - a . x.
     xi : numpy.ndarray of shape (n_states,)
         Discrete state, updated in place.
-    e : numpy.ndarray of shape (n_samples, n_channels)
-        Filter inputs.
+    e : numpy.ndarray of shape (n_channels,)
+        Filter input of this sample.
+    z : numpy.ndarray of shape (n_states + n_channels,)
+        Scratch space.
 
     Returns
     -------
-    numpy.ndarray of shape (n_samples, n_states)
-        Phase-variable state x_k at each sample.
+    numpy.ndarray of shape (n_channels * (n + 1),)
+        The outputs, channel by channel.
     """
-    out = np.empty((e.shape[0], xi.shape[0]))
-    for k in range(e.shape[0]):
-        ek = e[k]
-        out[k] = mx @ xi + nx @ ek
-        xi[:] = ad @ xi + bd @ ek
-    return out
+    ns = xi.shape[0]
+    z[:ns] = xi
+    z[ns:] = e
+    out = G @ z
+    xi[:] = out[:ns]
+    return out[ns:]
 
 
 def _as_tf_list(filters: object) -> list[control.TransferFunction]:
@@ -201,7 +196,6 @@ class DiscreteFilter:
         C[np.arange(self.n_channels), np.arange(self.n_channels) * n] = 1.0
         sys_d = control.c2d(control.ss(A, B, C, 0), self.dt, method=self.method.value)
         self._ad, self._bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
-        self._cd, self._dd = np.asarray(sys_d.C), np.asarray(sys_d.D)
         eye = np.eye(A.shape[0])
         if self.method is Discretization.BACKWARD_DIFF:
             self._mx, self._nx = self._ad, self._bd  # x_k is the state after the update
@@ -256,18 +250,10 @@ class DiscreteFilter:
         return self.step_unchecked(self._check_e(e))
 
     def step_unchecked(self, e: np.ndarray) -> np.ndarray:
-        """:meth:`step` for a float array ``e`` of shape (n_channels,) already checked.
-
-        The same update as :func:`advance` with the read-out folded into one matrix
-        (tested against :meth:`run` to 1e-12); the controllers' hot path.
-        """
-        ns = self._xi.shape[0]
-        z = self._z
-        z[:ns] = self._xi
-        z[ns:] = e
-        out = self._G @ z
-        self._xi[:] = out[:ns]
-        return out[ns:].reshape(self.n_channels, self.order + 1)
+        """:meth:`step` for a float array ``e`` of shape (n_channels,) already checked
+        (the controllers' hot path)."""
+        out = advance(self._G, self._xi, e, self._z)
+        return out.reshape(self.n_channels, self.order + 1)
 
     def run(self, e: ArrayLike, *, from_rest: bool = True) -> np.ndarray:
         """Filter a whole signal (offline path; same kernel as :meth:`step`).
@@ -290,14 +276,11 @@ class DiscreteFilter:
         if e.ndim != 2 or e.shape[1] != self.n_channels:
             raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
         xi = np.zeros_like(self._xi) if from_rest else self._xi
-        x = advance(self._ad, self._bd, self._mx, self._nx, xi, e)
-        return self._with_top_derivative(x, e)
-
-    def _with_top_derivative(self, x: np.ndarray, e: np.ndarray) -> np.ndarray:
-        n = self.order
-        xs = x.reshape(x.shape[0], self.n_channels, n)
-        top = self._b0 * e - np.einsum("kjn,jn->kj", xs, self._a)  # v^(n) = b0 e - a.x
-        return np.concatenate([xs, top[:, :, None]], axis=2)
+        z = np.empty_like(self._z)
+        out = np.empty((e.shape[0], self.n_channels * (self.order + 1)))
+        for k in range(e.shape[0]):
+            out[k] = advance(self._G, xi, e[k], z)
+        return out.reshape(e.shape[0], self.n_channels, self.order + 1)
 
     def __repr__(self) -> str:
         return (
