@@ -22,6 +22,7 @@ from nimc_toolbox.controllers import (
     identify,
     seed_robot_structure,
 )
+from nimc_toolbox.exceptions import RLSWindupWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
@@ -34,7 +35,12 @@ def _fmt(res) -> str:
 
 
 def main(plot: bool = False, plants: list[str] | None = None) -> dict[str, str]:
-    warnings.simplefilter("ignore")
+    with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
+        warnings.simplefilter("ignore", RLSWindupWarning)
+        return _tables(plants)
+
+
+def _tables(plants: list[str] | None) -> dict[str, str]:
     out = {}
     for setting, (form, integ) in SETTINGS.items():
         for name in plants or PLANTS:

@@ -66,20 +66,26 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import json
     import warnings
+
+    from .exceptions import RLSWindupWarning
+
+    with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
+        warnings.simplefilter("ignore", RLSWindupWarning)
+        return _simulate_one(args)
+
+
+def _simulate_one(args: argparse.Namespace) -> int:
+    import json
 
     from .controllers import NIMC, Adaptation, ExactInverse, IdentificationRecipe, identify
     from .controllers.fuzzy_inverse import seed_robot_structure
     from .controllers.tuning import baseline, seed_filter, shipped_tunings
-    from .experiments import scenario
+    from .experiments import SETTINGS, scenario
     from .simulation import simulate
 
-    warnings.simplefilter("ignore")
     sc = scenario(f"{args.scenario}/{args.plant}")
-    setting_form, setting_integ = (
-        ("seed", "seed") if args.setting == "seed" else ("robust", "cvodes")
-    )
+    setting_form, setting_integ = SETTINGS[args.setting]
     form = args.formulation or setting_form
     integ = args.integrator or setting_integ
     F = seed_filter(sc.plant_name)

@@ -36,6 +36,7 @@ from ..controllers import (
     seed_robot_structure,
 )
 from ..controllers.tuning import baseline, seed_filter, shipped_tunings
+from ..exceptions import RLSWindupWarning
 from ..simulation import SimResult, simulate
 from .scenarios import PLANTS, SETTINGS, TABLES, Scenario
 
@@ -133,7 +134,12 @@ def reproduce_runs(
     progress : callable, optional
         Called as ``progress(description)`` after every run (e.g. a tqdm update).
     """
-    warnings.simplefilter("ignore")  # the RLS wind-up guard may warn in adaptive runs
+    with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
+        warnings.simplefilter("ignore", RLSWindupWarning)
+        return _reproduce(settings, plants, tables, controllers, t_final, progress)
+
+
+def _reproduce(settings, plants, tables, controllers, t_final, progress) -> Reproduction:
     t0 = time.perf_counter()
     out = Reproduction()
     shipped = shipped_tunings()
