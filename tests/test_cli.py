@@ -50,3 +50,12 @@ def test_filter_bad_input_is_a_one_line_error(capsys):
     assert main(["filter", "--ts", "1.0", "--dt", "1.0"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("nimc filter: error: dt = 1.0 is too coarse")
+
+
+def test_reproduce_quick_run_writes_the_report(tmp_path, capsys):
+    rc = main(["reproduce", "--out", str(tmp_path), "--quick", "--t-final", "2", "--no-progress"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "15 runs in" in out
+    assert (tmp_path / "report.md").read_text().startswith("# nimc_toolbox: reproduction")
+    assert (tmp_path / "figures" / "seed_4_3_pendulum.png").exists()
