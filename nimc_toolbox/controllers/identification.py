@@ -148,7 +148,6 @@ class NoisyInput:
 def random_steps(plant: Plant, n_samples: int, recipe: IdentificationRecipe) -> np.ndarray:
     """The recipe's reference: random levels held for random durations, shape (N + 1, q)."""
     rng = np.random.default_rng(recipe.seed)
-    t = np.arange(n_samples + 1) * recipe.dt
     probe = standard_reference("square", plant, np.array([0.0, 1.0]))
     offset, amp = probe[0], np.abs(probe[1] - probe[0])
     r = np.empty((n_samples + 1, plant.n_outputs))
@@ -160,7 +159,7 @@ def random_steps(plant: Plant, n_samples: int, recipe: IdentificationRecipe) -> 
         r[k : k + hold] = offset + sign * recipe.amplitude_scale * amp * size
         k += hold
         sign = -sign
-    return r[: len(t)]
+    return r
 
 
 def identify(
@@ -240,6 +239,4 @@ def identify(
         rel.append(model.fit_residual_rms_ / float(np.sqrt(np.mean(U[:, k] ** 2))))
         cond.append(model.cond_)
         rank.append(model.rank_)
-    # rebuild so the structure check sees the fitted input counts
-    inverse = FuzzyInverse(inverse.models, q, n, inverse.structure)
     return IdentificationResult(inverse, D, U, fit_rms, rel, cond, rank, noisy, recipe)

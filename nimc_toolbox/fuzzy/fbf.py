@@ -432,51 +432,53 @@ class FBFRegressor:
             raise ShapeError(f"x must have shape ({self.n_features_in_},), got {x.shape}")
         return self._predict_row(x)
 
-    def _predict_row(self, x: np.ndarray) -> float:
-        """Output at one float row of the right length; the loop's fast path.
+    def _row_memberships(self, x: np.ndarray) -> tuple[np.ndarray, list[float]] | None:
+        """Unnormalised memberships (n_inputs, n_mf) of one float row and their row sums.
 
-        Same maths as :func:`fbf_predict` with fewer array operations; anything unusual
-        (non-finite or huge inputs, all memberships of an input underflowing) goes
-        through the checked, stabilised batch kernel instead.
+        None for anything unusual (non-finite or huge inputs, all memberships of an input
+        underflowing): the callers then take the checked, stabilised batch kernels.
+        Small-array numpy reductions cost about a microsecond each here, so the checks and
+        sums use Python floats.
         """
-        # Small-array numpy reductions cost about a microsecond each here, so the
-        # per-input checks and the normaliser use Python floats.
         u = x * self._u_scale
         u += self._u_offset
         for v in u.tolist():
             if not -_SAFE_ABS < v < _SAFE_ABS:  # also false for NaN
-                return self._predict_row_checked(x)
+                return None
         t = u[:, None] - self._u_centres
         t *= t
         np.negative(t, out=t)
         np.exp(t, out=t)
-        norm = math.prod(t.sum(axis=1).tolist())
-        if not norm >= _TINY:  # some input far outside the domain: the stabilised path
+        totals = t.sum(axis=1).tolist()
+        if not math.prod(totals) >= _TINY:  # some input far outside the domain
+            return None
+        return t, totals
+
+    def _predict_row(self, x: np.ndarray) -> float:
+        """Output at one float row of the right length; the loop's fast path.
+
+        Same maths as :func:`fbf_predict` with fewer array operations.
+        """
+        row = self._row_memberships(x)
+        if row is None:
             return self._predict_row_checked(x)
+        t, totals = row
         m = self.n_mf
         r = self.theta_.reshape(-1, m) @ t[-1]
         for i in range(self.n_features_in_ - 2, -1, -1):
             r = r.reshape(-1, m) @ t[i]
-        return float(r[0]) / norm
+        return float(r[0]) / math.prod(totals)
 
     def basis_row(self, x: np.ndarray) -> np.ndarray:
         """Basis vector at one float row of the right length (the adaptive loop's path).
 
-        Same values as ``basis(x[None])[0]``; unusual inputs take the checked path.
+        Same values as ``basis(x[None])[0]``.
         """
-        u = x * self._u_scale
-        u += self._u_offset
-        for v in u.tolist():
-            if not -_SAFE_ABS < v < _SAFE_ABS:
-                return self.basis(x[None, :])[0]
-        t = u[:, None] - self._u_centres
-        t *= t
-        np.negative(t, out=t)
-        np.exp(t, out=t)
-        total = t.sum(axis=1)
-        if not math.prod(total.tolist()) >= _TINY:
+        row = self._row_memberships(x)
+        if row is None:
             return self.basis(x[None, :])[0]
-        t /= total[:, None]
+        t, totals = row
+        t /= np.asarray(totals)[:, None]
         p = t[0]
         for i in range(1, self.n_features_in_):
             p = np.multiply.outer(p, t[i]).ravel()
