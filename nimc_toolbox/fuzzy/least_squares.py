@@ -117,7 +117,10 @@ def rls_update(
         theta <- theta + K eps
 
     The rank-one downdate is a BLAS ``dger`` with ``alpha = -1`` and equal vectors, so
-    a symmetric ``Q`` stays exactly symmetric.
+    a symmetric ``Q`` stays symmetric to round-off: some OpenBLAS kernels (measured on
+    OpenBLAS 0.3.31, Haswell) round the two triangles differently by about one ulp per
+    step (relative asymmetry 1e-16 per step); an exactly symmetric numpy outer product
+    costs 1.8x (125 parameters) to 5.5x (3125) of ``dger``.
 
     Wind-up safeguard (a constant-trace variable forgetting factor): with ``lam < 1``
     and a regressor that does not excite every direction, eq 2.51 makes ``Q`` grow like

@@ -106,7 +106,7 @@ def test_rls_windup_guard_acts_in_a_long_run_without_excitation(inverses):
     model = inv.models[0]
     assert model.n_windup_ > 100
     assert np.trace(model.Q_) <= model._max_trace * (1 + 1e-9)
-    assert np.array_equal(model.Q_, model.Q_.T)
+    assert np.abs(model.Q_ - model.Q_.T).max() <= 1e-12 * np.abs(model.Q_).max()  # round-off only
 
 
 F_ROBOT = design_filter(4 / (0.9 * 4.5), 0.9, rule="seed")

@@ -99,7 +99,7 @@ def test_windup_guard_in_the_regressor():
     assert model.n_windup_ > 2000
     trace0 = np.trace(batch_least_squares(model.basis(X[:1]), np.zeros(1), model.delta).Q)
     assert np.trace(model.Q_) <= max(1e5, trace0) * (1 + 1e-9)
-    assert np.array_equal(model.Q_, model.Q_.T)
+    assert np.abs(model.Q_ - model.Q_.T).max() <= 1e-12 * np.abs(model.Q_).max()  # round-off only
     assert model.predict(X[:1])[0] == pytest.approx(1.0, abs=1e-6)
 
 

@@ -72,7 +72,7 @@ def test_windup_guard_bounds_trace_keeps_symmetry_and_warns():
             acted += rls_update(theta, Q, p, 1.0, 0.95, limit)
     assert acted > 90_000
     assert np.trace(Q) <= limit * (1 + 1e-12)
-    assert np.array_equal(Q, Q.T)
+    assert np.abs(Q - Q.T).max() <= 1e-12 * np.abs(Q).max()  # round-off only
     assert np.all(np.linalg.eigvalsh(Q) > 0)
     assert p @ theta == pytest.approx(1.0, abs=1e-6)  # still fits the one direction it sees
     # unexcited directions stay where the bound put them: nothing was rescaled
