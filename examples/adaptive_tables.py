@@ -2,8 +2,9 @@
 
 Identifies a fuzzy inverse on each Table 4.1 plant (the package's default recipe), then
 runs it non-adaptive and adaptive (the default ``Adaptation()``) on the Table 4.2 and
-4.3 plants, in the seed setting (eq 3.26 on the seed's discretisation) and the realistic
-one (robust formulation under cvodes). A run "diverges" when |y| leaves 1.5.
+4.3 plants, in the dissertation setting (eq 3.26 on its backward-difference
+discretisation) and the realistic one (robust formulation under cvodes). A run
+"diverges" when |y| leaves 1.5.
 This regenerates the table in the README (about 3 minutes for all plants).
 
 Run: ``python examples/adaptive_tables.py``
@@ -18,15 +19,14 @@ from nimc_toolbox import simulate
 from nimc_toolbox.controllers import (
     NIMC,
     Adaptation,
-    IdentificationRecipe,
-    identify,
     seed_robot_structure,
 )
+from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import RLSWindupWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
-SETTINGS = {"seed": ("seed", "seed"), "realistic": ("robust", "cvodes")}
+SETTINGS = {"dissertation": ("dissertation", "seed"), "realistic": ("robust", "cvodes")}
 PLANTS = ["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
 
 

@@ -22,10 +22,20 @@ def main(plot: bool = True) -> dict[str, float]:
     F = design_filter(1.5, 0.9, rule="seed")  # eq 4.3
     runs = {
         "seed formulation, seed discretisation": simulate(
-            plant, NIMC(F, ExactInverse(plant), formulation="seed"), "square", 0.01, 20.0, "seed"
+            plant,
+            NIMC(F, ExactInverse(plant), formulation="dissertation"),
+            "square",
+            0.01,
+            20.0,
+            "seed",
         ),
         "seed formulation, cvodes (ZOH)": simulate(
-            plant, NIMC(F, ExactInverse(plant), formulation="seed"), "square", 0.01, 20.0, "cvodes"
+            plant,
+            NIMC(F, ExactInverse(plant), formulation="dissertation"),
+            "square",
+            0.01,
+            20.0,
+            "cvodes",
         ),
         "robust formulation, cvodes (ZOH)": simulate(
             plant, NIMC(F, ExactInverse(plant)), "square", 0.01, 20.0, "cvodes"

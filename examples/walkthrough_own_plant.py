@@ -16,7 +16,8 @@ from __future__ import annotations
 import copy
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, PIDFLC, Adaptation, ExactInverse, identify
+from nimc_toolbox.controllers import NIMC, PIDFLC, Adaptation, ExactInverse
+from nimc_toolbox.design import identify
 from nimc_toolbox.filters import design_filter, filter_report
 from nimc_toolbox.plants import Parameter, Plant
 

@@ -1,28 +1,30 @@
 """nimc_toolbox: adaptive fuzzy nonlinear internal model control on python-control and CasADi.
 
-Subpackages: :mod:`nimc_toolbox.fuzzy` (membership functions, FBF expansion, least squares),
-:mod:`nimc_toolbox.filters` (reference filter design and the runtime filter block),
+Layers, each importing only from the ones before it: :mod:`nimc_toolbox.fuzzy`
+(membership functions, FBF expansion, least squares, Mamdani systems),
 :mod:`nimc_toolbox.plants` (CasADi plants, exact inverses, steppers),
-:mod:`nimc_toolbox.controllers` (NIMC and the inverse models); :func:`simulate` runs a loop.
+:mod:`nimc_toolbox.filters` (reference filter design and the runtime filter block),
+:mod:`nimc_toolbox.references`, :mod:`nimc_toolbox.controllers` (NIMC, inverse models,
+adaptation laws, baselines), :mod:`nimc_toolbox.simulation` (:func:`simulate` and its
+result), :mod:`nimc_toolbox.design` (identification and tuning),
+:mod:`nimc_toolbox.experiments` (the dissertation's scenarios and the reproduction) and
+the ``nimc`` command line.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-from . import controllers, exceptions, filters, fuzzy, plants
+from . import controllers, design, exceptions, filters, fuzzy, plants, references, simulation
+from ._version import __version__
 from .simulation import SimResult, simulate
-
-try:
-    __version__ = version("nimc_toolbox")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
 
 __all__ = [
     "SimResult",
     "__version__",
     "controllers",
+    "design",
     "exceptions",
     "filters",
     "fuzzy",
     "plants",
+    "references",
     "simulate",
+    "simulation",
 ]

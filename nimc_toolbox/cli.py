@@ -3,13 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 
-from . import __version__
-from .exceptions import NimcError
+from ._version import __version__
+from .controllers import Adaptation
+from .exceptions import InvalidParameterError, NimcError, RLSWindupWarning
+from .experiments import (
+    SETTINGS,
+    build_controller,
+    identify_for,
+    plant_names,
+    reproduce,
+    scenario,
+    setting_name,
+)
+from .filters import DiscreteFilter, design_filter, filter_report
+from .simulation import simulate
 
 __all__ = ["build_parser", "main"]
 
@@ -25,8 +39,6 @@ def _poly(coeffs: np.ndarray, var: str) -> str:
 
 
 def _cmd_filter(args: argparse.Namespace) -> int:
-    from .filters import DiscreteFilter, design_filter, filter_report
-
     zeta = args.zeta
     if args.order >= 2 and zeta is None and args.overshoot is None:
         zeta = 0.9  # the seed's damping (eq 4.2)
@@ -53,11 +65,9 @@ def _cmd_filter(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiments import reproduce
-
     subsets = {}
     if args.quick:
-        subsets = {"settings": ("seed",), "plants": ("pendulum",)}
+        subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
     rep, paths = reproduce(args.out, t_final=args.t_final, progress=not args.no_progress, **subsets)
     print(f"{len(rep.runs)} runs in {rep.seconds:.1f} s")
     for kind, path in paths.items():
@@ -66,46 +76,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import warnings
-
-    from .exceptions import RLSWindupWarning
-
     with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
         warnings.simplefilter("ignore", RLSWindupWarning)
         return _simulate_one(args)
 
 
 def _simulate_one(args: argparse.Namespace) -> int:
-    import json
-
-    from .controllers import NIMC, Adaptation, ExactInverse, IdentificationRecipe, identify
-    from .controllers.fuzzy_inverse import seed_robot_structure
-    from .controllers.tuning import baseline, seed_filter, shipped_tunings
-    from .experiments import SETTINGS, scenario
-    from .simulation import simulate
-
     sc = scenario(f"{args.scenario}/{args.plant}")
-    setting_form, setting_integ = SETTINGS[args.setting]
+    setting = setting_name(args.setting)
+    setting_form, setting_integ = SETTINGS[setting]
     form = args.formulation or setting_form
     integ = args.integrator or setting_integ
-    F = seed_filter(sc.plant_name)
-    if args.controller in ("fuzzy", "exact"):
-        if args.controller == "fuzzy":
-            structure = seed_robot_structure() if sc.plant_name == "cylindrical_robot" else None
-            inverse = identify(
-                sc.identification_plant,
-                F,
-                IdentificationRecipe(formulation=form, integrator=integ),
-                structure=structure,
-            ).inverse
-        else:
-            inverse = ExactInverse(sc.identification_plant)
-        controller = NIMC(
-            F, inverse, formulation=form, adaptation=Adaptation() if args.adaptive else None
-        )
-    else:
-        gains = shipped_tunings()[sc.plant_name][args.controller]["gains"]
-        controller = baseline(args.controller, sc.plant_name, gains, F)
+    ident = None
+    if args.controller == "fuzzy":
+        ident = identify_for(sc.spec, setting, formulation=form, integrator=integ)
+    if args.adaptive and args.controller not in ("fuzzy", "exact"):
+        raise InvalidParameterError("--adaptive applies to the NIMC controllers (fuzzy, exact)")
+    controller = build_controller(
+        args.controller,
+        sc,
+        setting,
+        ident,
+        adaptation=Adaptation() if args.adaptive else None,
+        formulation=form,
+    )
     res = simulate(
         sc.plant,
         controller,
@@ -204,9 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("simulate", help="run one scenario with one controller")
-    s.add_argument(
-        "plant", choices=["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
-    )
+    s.add_argument("plant", choices=list(plant_names()))
     s.add_argument(
         "--scenario",
         default="4.1",
@@ -215,9 +207,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--controller", default="fuzzy", choices=["fuzzy", "exact", "pidflc", "pid"])
     s.add_argument("--adaptive", action="store_true", help="the adaptive strategy (NIMC only)")
-    s.add_argument("--setting", default="realistic", choices=["realistic", "seed"])
+    s.add_argument(
+        "--setting",
+        default="realistic",
+        choices=["realistic", "dissertation", "seed"],
+        help="realistic (robust formulation, ZOH, cvodes) or dissertation (eq 3.26 on the "
+        "backward-difference discretisation; 'seed' is its old name)",
+    )
     s.add_argument("--integrator", help="override the setting's integrator")
-    s.add_argument("--formulation", choices=["robust", "seed"], help="override the formulation")
+    s.add_argument(
+        "--formulation", choices=["robust", "dissertation"], help="override the formulation"
+    )
     s.add_argument("--t-final", type=float, default=20.0)
     s.add_argument("--bound", type=float, default=1.5, help="divergence bound on |y|")
     s.add_argument("--plot", metavar="FILE", help="write the Fig. 4.10-style plot (PNG)")

@@ -58,4 +58,4 @@ def test_reproduce_quick_run_writes_the_report(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "15 runs in" in out
     assert (tmp_path / "report.md").read_text().startswith("# nimc_toolbox: reproduction")
-    assert (tmp_path / "figures" / "seed_4_3_pendulum.png").exists()
+    assert (tmp_path / "figures" / "dissertation_4_3_pendulum.png").exists()

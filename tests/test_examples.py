@@ -59,8 +59,11 @@ def test_nimc_exact_inverse_example_shows_both_formulations():
 def test_adaptive_tables_example_on_the_pendulum():
     module = load(Path(__file__).parents[1] / "examples" / "adaptive_tables.py")
     out = module.main(plants=["pendulum"])
-    assert out["seed pendulum 4.3"].startswith("diverged") and "->" in out["seed pendulum 4.3"]
-    assert not out["seed pendulum 4.3"].split(" -> ")[1].startswith("diverged")
+    assert (
+        out["dissertation pendulum 4.3"].startswith("diverged")
+        and "->" in out["dissertation pendulum 4.3"]
+    )
+    assert not out["dissertation pendulum 4.3"].split(" -> ")[1].startswith("diverged")
 
 
 def test_walkthrough_on_an_own_plant():

@@ -47,9 +47,12 @@ def test_save_load_round_trip(run, tmp_path):
 
 def test_plot_and_timeresponse(run):
     fig = run.plot()
-    assert len(fig.axes) == 4
+    assert len(fig.axes) == 8  # per output: (r, y_d, y | v, y) and (u | d)
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
     assert labels == ["r", "$y_d$", "theta"]
+    np.testing.assert_array_equal(fig.axes[2].get_lines()[0].get_ydata(), run.u[1:, 0])
+    assert fig.axes[2].get_title().startswith("input tau1: peak")
+    np.testing.assert_array_equal(fig.axes[3].get_lines()[0].get_ydata(), run.d[:, 0])
     tr = run.to_timeresponse()
     assert isinstance(tr, control.TimeResponseData)
     np.testing.assert_array_equal(tr.outputs, run.y.T)

@@ -1,36 +1,81 @@
-"""Controllers: the InverseModel and Controller protocols, NIMC, and the inverse models."""
+"""Controller blocks: protocols, NIMC, the inverse models, adaptation laws, PID and PID-FLC."""
 
-from .adaptation import Adaptation, Event, ResetMode, StabilityMonitor
-from .features import INNER_BANDWIDTH, realized_features, robust_features, seed_features
+import warnings as _warnings
+
+from .adaptation import EVENT_CODES, Adaptation, Event, EventKind, ResetMode, StabilityMonitor
+from .features import (
+    INNER_BANDWIDTH,
+    dissertation_features,
+    realized_features,
+    robust_features,
+    seed_features,
+)
 from .fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structure
-from .identification import IdentificationRecipe, IdentificationResult, identify
 from .inverse_models import ExactInverse
+from .learning import LearningPairs
 from .nimc import NIMC, Formulation, Structure
 from .pid import PID
-from .pidflc import PIDFLC
-from .protocols import Controller, InverseModel
+from .pidflc import PIDFLC, macvicar_whelan
+from .protocols import (
+    AdaptationContext,
+    AdaptationLaw,
+    AdaptiveInverse,
+    Controller,
+    CovarianceReset,
+    Instrumented,
+    InverseModel,
+    ReferenceShaping,
+)
+from .rls_law import ContinuousRLS
+from .strategy import AdaptiveStrategy
 
 __all__ = [
+    "EVENT_CODES",
     "INNER_BANDWIDTH",
     "NIMC",
     "PID",
     "PIDFLC",
     "Adaptation",
+    "AdaptationContext",
+    "AdaptationLaw",
+    "AdaptiveInverse",
+    "AdaptiveStrategy",
+    "ContinuousRLS",
     "Controller",
+    "CovarianceReset",
     "Event",
+    "EventKind",
     "ExactInverse",
     "Formulation",
     "FuzzyInverse",
-    "IdentificationRecipe",
-    "IdentificationResult",
+    "Instrumented",
     "InverseModel",
+    "LearningPairs",
+    "ReferenceShaping",
     "ResetMode",
     "StabilityMonitor",
     "Structure",
-    "identify",
+    "dissertation_features",
     "inverse_structure",
+    "macvicar_whelan",
     "realized_features",
     "robust_features",
     "seed_features",
     "seed_robot_structure",
 ]
+
+_MOVED_TO_DESIGN = ("identify", "IdentificationRecipe", "IdentificationResult")
+
+
+def __getattr__(name: str) -> object:
+    """Deprecated aliases: identification moved to :mod:`nimc_toolbox.design`."""
+    if name in _MOVED_TO_DESIGN:
+        _warnings.warn(
+            f"nimc_toolbox.controllers.{name} moved to nimc_toolbox.design.{name}",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        from .. import design  # deprecated alias: the one allowed upward import
+
+        return getattr(design, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

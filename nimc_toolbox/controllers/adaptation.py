@@ -1,4 +1,8 @@
-"""The adaptive strategy of §3.8 (Fig. 3.10-3.11): stability monitor and on-line learning.
+"""The decisions of §3.8's adaptive strategy (Fig. 3.10-3.11): settings, events, monitor.
+
+The law that acts on them (learning included) is
+:class:`~nimc_toolbox.controllers.AdaptiveStrategy`; this module holds the pure
+decision logic.
 
 Per sample, with d_{k-1} and e_{k-1} the feedback signal and filter input of the last
 sample:
@@ -30,10 +34,10 @@ from enum import Enum
 
 import numpy as np
 
-from .._validation import check_finite_scalar, check_int, check_positive
+from .._validation import check_choice, check_finite_scalar, check_int, check_positive
 from ..exceptions import InvalidParameterError
 
-__all__ = ["Adaptation", "Event", "ResetMode", "StabilityMonitor"]
+__all__ = ["EVENT_CODES", "Adaptation", "Event", "EventKind", "ResetMode", "StabilityMonitor"]
 
 
 class ResetMode(str, Enum):
@@ -100,32 +104,70 @@ class Adaptation:
             raise InvalidParameterError(f"forgetting must lie in (0, 1], got {lam!r}")
         for name in ("maxd0", "maxe0", "maxe_floor"):
             check_positive(getattr(self, name), name)
-        try:
-            object.__setattr__(self, "reset", ResetMode(self.reset))
-        except ValueError:
-            raise InvalidParameterError(
-                f"reset must be 'episode' or 'update', got {self.reset!r}"
-            ) from None
+        object.__setattr__(self, "reset", check_choice(ResetMode, self.reset, "reset"))
+        for name in ("learn", "reduce_a"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidParameterError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}"
+                )
+
+
+class EventKind(str, Enum):
+    """What the monitor decided."""
+
+    STABILITY = "stability"
+    """Eq 3.33 failed: ``a`` reduced by eq 3.34 and held."""
+    LARGE_ERROR = "large_error"
+    """Start of a stretch with max |d| above the large-error threshold."""
+    EPISODE_END = "episode_end"
+    """End of an adaptation episode (``a`` back to 1, maxima reset)."""
+
+    @property
+    def code(self) -> int:
+        """Integer code (1, 2, 3) used in recorded signals."""
+        return EVENT_CODES[self.value]
+
+    @property
+    def bit(self) -> int:
+        """Bit of this kind in a per-sample ``event_mask`` (1, 2, 4)."""
+        return 1 << (self.code - 1)
+
+
+EVENT_CODES = {"stability": 1, "large_error": 2, "episode_end": 3}
+"""Event kind -> integer code of recorded signals (``SimResult.signals["event_kind"]``)."""
 
 
 @dataclass(frozen=True)
 class Event:
-    """One decision of the monitor."""
+    """One decision of the monitor.
+
+    Attributes
+    ----------
+    k : int
+        Sample index.
+    t : float
+        Time (s).
+    kind : EventKind
+    a : float
+        The gain after the decision.
+    pcf : float
+        The pseudo gain (eq 3.35) at the decision.
+    """
 
     k: int
     t: float
-    kind: str
-    """"stability" (eq 3.33 failed), "large_error" (start of a stretch with |d| above
-    the threshold), "episode_end" (a back to 1 / maxima reset)."""
+    kind: EventKind
     a: float
     pcf: float
 
 
-EVENT_CODES = {"stability": 1, "large_error": 2, "episode_end": 3}
-
-
 class StabilityMonitor:
-    """The decision logic of the adaptive strategy, one sample at a time."""
+    """The decision logic of the adaptive strategy, one sample at a time.
+
+    Parameters
+    ----------
+    settings : Adaptation
+    """
 
     def __init__(self, settings: Adaptation) -> None:
         self.settings = settings
@@ -136,6 +178,7 @@ class StabilityMonitor:
         self.a = 1.0
         self.hold_left = 0
         self.events: list[Event] = []
+        self.event_mask = 0
         self._large = False
         self._adapting = False
         self.reset_maxima()
@@ -149,6 +192,7 @@ class StabilityMonitor:
     def observe(self, k: int, t: float, d: np.ndarray, e: np.ndarray) -> bool:
         """Update with the last d and e; set :attr:`a`; return whether to adapt now."""
         s = self.settings
+        self.event_mask = 0
         dmax = max(map(abs, d.tolist()))  # tiny vectors: Python beats numpy reductions
         self.maxd = max(self.maxd, dmax)
         self.maxe = max(self.maxe, max(map(abs, e.tolist())))
@@ -160,18 +204,22 @@ class StabilityMonitor:
         elif s.reduce_a and self.a * self.pcf * s.K >= 1.0:
             self.a = 1.0 / (self.pcf * s.K)  # eq 3.34
             self.hold_left = s.hold_steps
-            self.events.append(Event(k, t, "stability", self.a, self.pcf))
+            self._event(k, t, EventKind.STABILITY)
         large = dmax > s.error_threshold
         if large and not self._large:
-            self.events.append(Event(k, t, "large_error", self.a, self.pcf))
+            self._event(k, t, EventKind.LARGE_ERROR)
         self._large = large
         adapt = s.learn and (large or self.hold_left > 0)
         if self._adapting and not adapt and self.hold_left == 0:
-            self.events.append(Event(k, t, "episode_end", self.a, self.pcf))
+            self._event(k, t, EventKind.EPISODE_END)
             if s.reset is ResetMode.EPISODE:
                 self.reset_maxima()
         self._adapting = adapt
         return adapt
+
+    def _event(self, k: int, t: float, kind: EventKind) -> None:
+        self.events.append(Event(k, t, kind, self.a, self.pcf))
+        self.event_mask |= kind.bit
 
     def updated(self) -> None:
         """Called after each RLS update (the seed's literal reset, ``reset="update"``)."""

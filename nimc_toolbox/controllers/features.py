@@ -3,7 +3,7 @@
 **Seed formulation (eq 3.26).** The inverse is fed v_k and backward differences that
 mix v_k with past outputs: D^(i) = ∇^i(v_k; y_{k-1}, ..., y_{k-i}) / Δt^i, e.g.
 (v_k, (v_k - y_{k-1})/Δt, (v_k - 2 y_{k-1} + y_{k-2})/Δt²). It is a one-step
-(dead-beat) inverse: exact when the plant is the seed's backward-difference
+(dead-beat) inverse: exact when the plant is the dissertation's backward-difference
 discretisation, but under a zero-order hold with an accurate integrator the sampled
 plant of relative degree two has a zero near -1 that the dead-beat inverse cancels,
 and the input rings and grows (DESIGN.md, "Facts").
@@ -33,6 +33,7 @@ __all__ = [
     "INNER_BANDWIDTH",
     "FeatureMap",
     "derivative_weights",
+    "dissertation_features",
     "error_gains",
     "robust_features",
     "seed_features",
@@ -43,7 +44,7 @@ INNER_BANDWIDTH = 0.3
 """λΔt of the robust formulation's inner loop (rad per sample)."""
 
 
-def seed_features(v: np.ndarray, past: np.ndarray, dt: float) -> np.ndarray:
+def dissertation_features(v: np.ndarray, past: np.ndarray, dt: float) -> np.ndarray:
     """Eq 3.26's controller inputs.
 
     Parameters
@@ -154,14 +155,14 @@ class FeatureMap:
     Per output channel the features are linear in the filter's derivatives V_j, the
     past outputs and the previous command: ``D_j = A_v V_j + A_p past_j + A_w w_j``.
     The matrices are obtained by applying :func:`robust_features` or
-    :func:`seed_features` (the readable reference) to unit inputs, so the map is that
+    :func:`dissertation_features` (the readable reference) to unit inputs, so the map is that
     reference, evaluated with three products instead of a dozen small array operations.
 
     Attributes
     ----------
     A_v : numpy.ndarray of shape (n + 1, n + 1)
     A_p : numpy.ndarray of shape (n + 1, n + 1)
-        Acting on the n + 1 newest past outputs (the seed formulation uses n of them).
+        Acting on the n + 1 newest past outputs (the dissertation formulation uses n of them).
     A_w : numpy.ndarray of shape (n + 1,)
     """
 
@@ -190,11 +191,11 @@ class FeatureMap:
         return cls._probe(n, f)
 
     @classmethod
-    def seed(cls, n: int, dt: float) -> FeatureMap:
-        """The seed formulation (eq 3.26)."""
+    def dissertation(cls, n: int, dt: float) -> FeatureMap:
+        """The dissertation's formulation (eq 3.26)."""
 
         def f(V, past, w):
-            return seed_features(np.array([V[0]]), past[:n, None], dt)[0]
+            return dissertation_features(np.array([V[0]]), past[:n, None], dt)[0]
 
         return cls._probe(n, f)
 
@@ -214,8 +215,9 @@ def realized_weights(n: int, formulation: str) -> tuple[np.ndarray, int]:
     For the interval (t_{k-1}, t_k], on which u_k acted, the features are computed from
     a window of output samples ending ``lead`` samples after t_k:
 
-    * ``"seed"``: y_{k-n} ... y_k, backward differences at t_k (eq 3.26 with v_k = y_k),
-      ``lead = 0``; under the seed's discretisation they satisfy f(D, u_k) = 0 exactly;
+    * ``"dissertation"``: y_{k-n} ... y_k, backward differences at t_k (eq 3.26 with
+      v_k = y_k), ``lead = 0``; under the dissertation's discretisation they satisfy
+      f(D, u_k) = 0 exactly (``"seed"`` is the deprecated old name);
     * ``"robust"``: y_{k-n} ... y_{k+1}, the degree-(n+1) polynomial through them and its
       derivatives 0..n at the middle of the interval, t_{k-1/2}, ``lead = 1``.
 
@@ -225,7 +227,7 @@ def realized_weights(n: int, formulation: str) -> tuple[np.ndarray, int]:
         ``D^(i) = sum_s W[i, s] y_{k-n+s} / dt^i`` (multiply by ``dt ** -i``).
     lead : int
     """
-    if formulation == "seed":
+    if formulation in ("dissertation", "seed"):
         W = np.zeros((n + 1, n + 1))
         for i in range(n + 1):
             for m in range(i + 1):
@@ -249,7 +251,7 @@ def realized_features(Y: np.ndarray, dt: float, n: int, formulation: str) -> np.
     dt : float
     n : int
         Plant order.
-    formulation : {"seed", "robust"}
+    formulation : {"dissertation", "robust"}
 
     Returns
     -------
@@ -292,3 +294,7 @@ def interval_features(X: np.ndarray, dt: float, q: int, n: int) -> np.ndarray:
     mid = 0.5 * (levels[:-1] + levels[1:])  # (N, n, q)
     top = (levels[1:, n - 1] - levels[:-1, n - 1]) / dt  # (N, q)
     return np.concatenate([mid, top[:, None, :]], axis=1).transpose(0, 2, 1)
+
+
+seed_features = dissertation_features
+"""Deprecated alias of :func:`dissertation_features` (the first release's name)."""

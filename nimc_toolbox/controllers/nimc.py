@@ -15,20 +15,23 @@ the classic structure keeps a steady-state offset; the modified one does not (§
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import copy
+import warnings
+from collections.abc import Mapping
 from enum import Enum
 from typing import Any
 
-import control
 import numpy as np
 
 from .._validation import check_choice, check_finite_scalar, check_positive
 from ..exceptions import InvalidParameterError
-from ..filters import DiscreteFilter, Discretization
+from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, make_stepper
-from .adaptation import EVENT_CODES, Adaptation, Event, StabilityMonitor
-from .features import INNER_BANDWIDTH, FeatureMap, realized_weights
-from .protocols import InverseModel
+from .adaptation import Adaptation, Event
+from .features import INNER_BANDWIDTH, FeatureMap
+from .protocols import AdaptationContext, AdaptationLaw, InverseModel
+from .shaping import desired_response
+from .strategy import AdaptiveStrategy
 
 __all__ = ["NIMC", "Formulation", "Structure"]
 
@@ -38,8 +41,19 @@ class Formulation(str, Enum):
 
     ROBUST = "robust"
     """State estimated from measurements, predicted over the hold interval, PD-corrected."""
-    SEED = "seed"
-    """Eq 3.26 as written: exact under the seed's discretisation, fragile under ZOH."""
+    DISSERTATION = "dissertation"
+    """Eq 3.26 as written: exact under the dissertation's discretisation, fragile under ZOH."""
+
+    @classmethod
+    def _missing_(cls, value: object) -> Formulation | None:
+        if value == "seed":  # the name of the first release
+            warnings.warn(
+                "formulation='seed' is deprecated; use 'dissertation'",
+                DeprecationWarning,
+                stacklevel=4,
+            )
+            return cls.DISSERTATION
+        return None
 
 
 class Structure(str, Enum):
@@ -56,13 +70,17 @@ class NIMC:
 
     Parameters
     ----------
-    filter : control.TransferFunction, sequence of them, or DiscreteFilter
-        The reference filter F (one channel per plant output; a single transfer
-        function is used for every channel). Continuous filters are discretised at the
-        run's dt with ``discretization``.
+    filter : FilterSpec
+        The reference filter F: a ``control.TransferFunction`` (used for every
+        channel), one per plant output, or a
+        :class:`~nimc_toolbox.filters.DiscreteFilter`. Continuous filters are
+        discretised at the run's dt with ``discretization``.
     inverse : InverseModel
-        The controller C, e.g. :class:`~nimc_toolbox.controllers.ExactInverse`.
-    formulation : {"robust", "seed"}, default "robust"
+        The controller C, e.g. :class:`~nimc_toolbox.controllers.ExactInverse`. It is
+        never modified: an adaptive controller adapts a copy made at every ``reset``
+        (:attr:`adapted_inverse` after a run).
+    formulation : {"robust", "dissertation"}, default "robust"
+        "dissertation" is eq 3.26 ("seed" is its deprecated old name).
     a : float, default 1.0
         Feedback gain of Fig. 3.6, in [0, 1] (eq 3.15: y = F r + (I - aF) d).
     structure : {"modified", "classic"}, default "modified"
@@ -75,14 +93,17 @@ class NIMC:
         Discretisation of a continuous filter (eq 3.31 by default).
     inner_bandwidth : float, default 0.3
         λΔt of the robust formulation's inner loop.
-    adaptation : Adaptation, optional
-        The adaptive strategy of §3.8 (stability monitor, ``a`` reduction, on-line RLS
-        of an inverse that has ``update``, e.g. :class:`FuzzyInverse`). None: fixed ``a``.
+    adaptation : Adaptation or AdaptationLaw, optional
+        The adaptive strategy of §3.8 with these settings
+        (:class:`~nimc_toolbox.controllers.AdaptiveStrategy`: stability monitor, ``a``
+        reduction, on-line RLS of an inverse that has ``update``, e.g.
+        :class:`FuzzyInverse`), or any object implementing
+        :class:`~nimc_toolbox.controllers.AdaptationLaw`. None: fixed ``a``.
     """
 
     def __init__(
         self,
-        filter: Any,
+        filter: FilterSpec,
         inverse: InverseModel,
         *,
         formulation: Formulation | str = "robust",
@@ -92,7 +113,7 @@ class NIMC:
         model_integrator: str = "rk",
         discretization: Discretization | str = "backward_diff",
         inner_bandwidth: float = INNER_BANDWIDTH,
-        adaptation: Adaptation | None = None,
+        adaptation: Adaptation | AdaptationLaw | None = None,
     ) -> None:
         self.formulation = check_choice(Formulation, formulation, "formulation")
         self.structure = check_choice(Structure, structure, "structure")
@@ -125,12 +146,19 @@ class NIMC:
             raise InvalidParameterError("model is only used by structure='classic'")
         self.model = model
         self.model_integrator = model_integrator
-        if adaptation is not None and not isinstance(adaptation, Adaptation):
+        if isinstance(adaptation, Adaptation):
+            law: AdaptationLaw | None = AdaptiveStrategy(adaptation)
+        elif adaptation is None or isinstance(adaptation, AdaptationLaw):
+            law = adaptation
+        else:
             raise InvalidParameterError(
-                f"adaptation must be an Adaptation, got {type(adaptation).__name__}"
+                "adaptation must be an Adaptation (the settings of §3.8's strategy) or an "
+                "AdaptationLaw (reset, before_step, after_step, signals, events), got "
+                f"{type(adaptation).__name__}"
             )
         self.adaptation = adaptation
-        self.monitor = StabilityMonitor(adaptation) if adaptation is not None else None
+        self.law = law
+        self.adapted_inverse: InverseModel | None = None
         self.discrete_filter: DiscreteFilter | None = None
 
     # ------------------------------------------------------------------ run
@@ -146,7 +174,7 @@ class NIMC:
                 )
             self.discrete_filter = spec
         else:
-            tfs = _filter_list(spec, self.q)
+            tfs = transfer_functions(spec, self.q)
             self.discrete_filter = DiscreteFilter(tfs, dt, method=self.discretization)
             _check_filter(
                 self.discrete_filter.n_channels, self.discrete_filter.order, self.q, self.n
@@ -160,26 +188,21 @@ class NIMC:
         if self.formulation is Formulation.ROBUST:
             self._features = FeatureMap.robust(self.n, dt, self.inner_bandwidth / dt)
         else:
-            self._features = FeatureMap.seed(self.n, dt)
+            self._features = FeatureMap.dissertation(self.n, dt)
         if self.structure is Structure.CLASSIC:
             self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
             x0 = np.concatenate([y0, np.zeros(self.q * (self.n - 1))])
             self._ym = self._model_stepper.reset(x0)
-        self._rec: dict[str, list] = {
-            k: [] for k in ("e", "V", "features", "u", "d", "a", "y_m", "pcf", "adapting")
-        }
         self._k = 0
-        self._e = np.zeros(self.q)
-        if self.monitor is not None:
-            self.monitor.reset()
-            W, lead = realized_weights(self.n, self.formulation.value)
-            self._learn_W = W * (dt ** -np.arange(self.n + 1))[:, None]
-            self._learn_lead = lead
-            self._ybuf = np.tile(y0, (W.shape[1], 1))  # oldest first
-            self._ubuf: list[np.ndarray] = []
-            self._can_learn = hasattr(self.inverse, "update")
-            if hasattr(self.inverse, "reset_covariance") and self.adaptation.covariance:
-                self.inverse.reset_covariance(self.adaptation.covariance)
+        self._last: dict[str, Any] = {}
+        self._active = self.inverse
+        if self.law is not None:
+            self._active = self.adapted_inverse = copy.deepcopy(self.inverse)
+            self.law.reset(
+                AdaptationContext(
+                    dt, y0.copy(), self._active, self.n, self.formulation.value, self.a0
+                )
+            )
 
     def _reference_output(self) -> np.ndarray:
         return self._ym if self.structure is Structure.CLASSIC else self._v
@@ -189,80 +212,51 @@ class NIMC:
         r = np.asarray(r, dtype=float).reshape(self.q)
         y = np.asarray(y, dtype=float).reshape(self.q)
         d_prev = y - self._reference_output()  # d_{k-1}
-        rec = self._rec
-        if rec["e"]:
-            rec["d"].append(d_prev)
         past = self._past
         past[1:] = past[:-1]
         past[0] = self._ym if self.structure is Structure.CLASSIC else y
         self._k += 1
-        if self.monitor is not None:
-            self._adapt(d_prev, y)
+        law = self.law
+        if law is not None:
+            self.a = law.before_step(self._k, d_prev, y)
         e = r - self.a * d_prev
         V = self.discrete_filter.step_unchecked(e)
         D = self._features(V, past, self._w)
-        u = np.asarray(self.inverse(D), dtype=float).reshape(self.q)
+        u = np.asarray(self._active(D), dtype=float).reshape(self.q)
         self._w = D[:, self.n]
-        self._v = V[:, 0].copy()
+        self._v = v = V[:, 0].copy()
+        last = {"e": e, "V": V, "v": v, "features": D, "u": u, "a": self.a}
         if self.structure is Structure.CLASSIC:
             self._ym = self._model_stepper.step(u)
-            rec["y_m"].append(self._ym)
-        self._e = e
-        if self.monitor is not None:
-            self._ubuf.append(u)
-            rec["pcf"].append(self.monitor.pcf)
-        rec["e"].append(e)
-        rec["V"].append(V)
-        rec["features"].append(D)
-        rec["u"].append(u)
-        rec["a"].append(self.a)
+            last["y_m"] = self._ym
+        last["y_model"] = self._reference_output()
+        if law is not None:
+            law.after_step(e, u)
+            last.update(law.signals())
+        self._last = last
         return u
 
-    def _adapt(self, d_prev: np.ndarray, y_prev: np.ndarray) -> None:
-        """The adaptive strategy for this sample (see :mod:`.adaptation`)."""
-        mon = self.monitor
-        buf = self._ybuf
-        buf[:-1] = buf[1:]
-        buf[-1] = y_prev
-        adapt = mon.observe(self._k, self._k * self.dt, d_prev, self._e)
-        self.a = mon.a
-        self._rec["adapting"].append(adapt)
-        # the newest complete interval j = k - 1 - lead, its input u_j
-        j = len(self._ubuf) - self._learn_lead
-        if adapt and self._can_learn and j >= 1:
-            D = (self._learn_W @ buf).T  # (q, n + 1)
-            self.inverse.update(D, self._ubuf[j - 1], self.adaptation.forgetting)
-            mon.updated()
-        if len(self._ubuf) > self._learn_lead + 1:
-            del self._ubuf[0 : len(self._ubuf) - self._learn_lead - 1]
+    def signals(self) -> Mapping[str, Any]:
+        """Signals of the last step.
+
+        ``e`` (q,), ``V`` (q, n + 1: v and its derivatives), ``v`` (q,), ``features``
+        (q, n + 1: what the inverse saw), ``u`` (q,), ``a``, ``y_model`` (the output
+        the feedback compares y with: v, or y_m in the classic structure, so
+        d_k = y_k - y_model_k), ``y_m`` (classic structure) and the adaptation law's
+        signals (``pcf``, ``adapting``, ``event_mask`` for §3.8's strategy).
+        """
+        return self._last
+
+    def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
+        """y_d = F(r) from rest at ``y0`` (shape (N + 1, q)), with a fresh filter copy."""
+        if self.discrete_filter is None:
+            raise InvalidParameterError("desired_output needs a reset(dt, y0) first")
+        return desired_response(self.discrete_filter, r, y0)
 
     @property
     def events(self) -> list[Event]:
-        """The adaptive strategy's decisions in the last run (empty without adaptation)."""
-        return list(self.monitor.events) if self.monitor is not None else []
-
-    def finish(self, y: np.ndarray) -> dict[str, np.ndarray]:
-        """Close the run with the last measured outputs y_N; returns the recorded signals.
-
-        Returns
-        -------
-        dict of str to numpy.ndarray
-            ``e``, ``v`` (shape (N, q)), ``V`` (N, q, n + 1: v and its derivatives),
-            ``features`` (N, q, n + 1: what the inverse saw), ``u``, ``d`` (d_k for
-            k = 1 ... N), ``a`` (N,), and ``y_m`` for the classic structure.
-        """
-        y = np.asarray(y, dtype=float).reshape(self.q)
-        rec = self._rec
-        if len(rec["d"]) < len(rec["e"]):
-            rec["d"].append(y - self._reference_output())
-        out = {k: np.array(v) for k, v in rec.items() if v}
-        if "V" in out:
-            out["v"] = out["V"][:, :, 0]
-        if self.monitor is not None:
-            ev = self.monitor.events
-            out["event_time"] = np.array([x.t for x in ev], dtype=float)
-            out["event_kind"] = np.array([EVENT_CODES[x.kind] for x in ev], dtype=int)
-        return out
+        """The adaptation law's decisions in the last run (empty without adaptation)."""
+        return list(self.law.events) if self.law is not None else []
 
     def __repr__(self) -> str:
         extra = ", adaptive" if self.adaptation is not None else ""
@@ -270,19 +264,6 @@ class NIMC:
             f"NIMC({self.inverse!r}, formulation={self.formulation.value!r}, a={self.a0:g}, "
             f"structure={self.structure.value!r}{extra})"
         )
-
-
-def _filter_list(spec: Any, q: int) -> list[control.TransferFunction]:
-    if isinstance(spec, control.TransferFunction):
-        return [spec] * q
-    if isinstance(spec, Sequence) and all(isinstance(f, control.TransferFunction) for f in spec):
-        if len(spec) != q:
-            raise InvalidParameterError(f"filter has {len(spec)} channels for {q} plant outputs")
-        return list(spec)
-    raise InvalidParameterError(
-        "filter must be a control.TransferFunction, one per output, or a DiscreteFilter; "
-        f"got {type(spec).__name__}"
-    )
 
 
 def _check_filter(channels: int, order: int, q: int, n: int) -> None:

@@ -12,24 +12,24 @@ Timing: at sample k the controller sees y_{k-1} and v_k and returns u_k, held ov
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError
-from ..filters import DiscreteFilter
-from .nimc import _filter_list
+from ..filters import DiscreteFilter, FilterSpec, transfer_functions
+from .shaping import desired_response
 
 __all__ = ["PID", "FilteredReference"]
 
 
 class FilteredReference:
-    """Shared machinery: the reference filter, per-channel gains, saturation, records."""
+    """Shared machinery: the reference filter, per-channel gains, saturation, signals."""
 
     def __init__(
-        self, filter: Any, n_outputs: int, u_limit: float | Sequence[float] | None
+        self, filter: FilterSpec, n_outputs: int, u_limit: float | Sequence[float] | None
     ) -> None:
         self._filter_spec = filter
         self.q = int(n_outputs)
@@ -49,13 +49,23 @@ class FilteredReference:
         return arr
 
     def _reset_filter(self, dt: float, y0: np.ndarray) -> None:
-        self.discrete_filter = DiscreteFilter(_filter_list(self._filter_spec, self.q), dt)
+        spec = self._filter_spec
+        if isinstance(spec, DiscreteFilter):
+            self.discrete_filter = DiscreteFilter(spec.continuous, dt, method=spec.method)
+        else:
+            self.discrete_filter = DiscreteFilter(transfer_functions(spec, self.q), dt)
         self.discrete_filter.reset(y0)
-        self._rec: dict[str, list] = {"v": [], "e": [], "u_unsat": []}
+        self._last: dict[str, Any] = {}
 
-    def finish(self, y: np.ndarray) -> dict[str, np.ndarray]:
-        """Recorded v (the filtered reference), e = v - y, and the unsaturated input."""
-        return {k: np.array(v) for k, v in self._rec.items() if v}
+    def signals(self) -> Mapping[str, Any]:
+        """Signals of the last step: v (the filtered reference), e = v - y, ``u_unsat``."""
+        return self._last
+
+    def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
+        """y_d = F(r) from rest at ``y0`` (shape (N + 1, q)), with a fresh filter copy."""
+        if self.discrete_filter is None:
+            raise InvalidParameterError("desired_output needs a reset(dt, y0) first")
+        return desired_response(self.discrete_filter, r, y0)
 
 
 class PID(FilteredReference):
@@ -87,7 +97,7 @@ class PID(FilteredReference):
 
     def __init__(
         self,
-        filter: Any,
+        filter: FilterSpec,
         kp: float | Sequence[float],
         ki: float | Sequence[float] = 0.0,
         kd: float | Sequence[float] = 0.0,
@@ -128,9 +138,7 @@ class PID(FilteredReference):
         u = np.clip(u_raw, -self.u_limit, self.u_limit)
         pushing = (u != u_raw) & (np.sign(e * self.ki) == np.sign(u_raw)) & self.anti_windup
         self._i = np.where(pushing, self._i, i_new)  # conditional integration
-        self._rec["v"].append(v)
-        self._rec["e"].append(e)
-        self._rec["u_unsat"].append(u_raw)
+        self._last = {"v": v, "e": e, "u_unsat": u_raw}
         return u
 
     def __repr__(self) -> str:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import InvalidParameterError
+from ..filters import FilterSpec
 from ..fuzzy import LinguisticVariable, MamdaniSystem
 from .pid import FilteredReference
 
@@ -67,7 +68,7 @@ class PIDFLC(FilteredReference):
 
     def __init__(
         self,
-        filter: Any,
+        filter: FilterSpec,
         *,
         kind: str = "pid",
         ke: float | Sequence[float] = 1.0,
@@ -124,9 +125,7 @@ class PIDFLC(FilteredReference):
         u = np.clip(u_raw, -self.u_limit, self.u_limit)
         pushing = (u != u_raw) & (np.sign(acc_new - self._acc) == np.sign(u_raw))
         self._acc = np.where(pushing, self._acc, acc_new)
-        self._rec["v"].append(v)
-        self._rec["e"].append(e)
-        self._rec["u_unsat"].append(np.asarray(u_raw, dtype=float) * np.ones(self.q))
+        self._last = {"v": v, "e": e, "u_unsat": np.asarray(u_raw, dtype=float) * np.ones(self.q)}
         return u
 
     def __repr__(self) -> str:

@@ -1,24 +1,40 @@
-"""The two small interfaces that make blocks interchangeable (as do-mpc's ``make_step``).
+"""The small interfaces that make blocks interchangeable (as do-mpc's ``make_step``).
 
 * An :class:`InverseModel` maps a derivative array ``D`` (shape (q, n + 1): row j is
   (y_j, y_j', ..., y_j^(n))) to the plant input u (shape (q,)): the controller C of the
   NIMC structure. :class:`~nimc_toolbox.controllers.ExactInverse` and
-  :class:`~nimc_toolbox.controllers.FuzzyInverse` implement it.
+  :class:`~nimc_toolbox.controllers.FuzzyInverse` implement it; an
+  :class:`AdaptiveInverse` can also be adapted on line by recursive least squares.
 * A :class:`Controller` is reset with the sampling period and the initial outputs, then
-  called once per sample with r_k and the last measured outputs y_{k-1} (DESIGN.md:
-  "Sampling and timing"), and closed with the final outputs, when it returns its
-  internal signals for plots. A controller that shapes its reference with a filter
-  exposes it as ``discrete_filter`` after ``reset``, so the run's y_d is that filter
-  applied to r.
+  called once per sample with r_k and the last measured outputs y_{k-1} (sample k at
+  t_k = k dt; the plant holds u_k over (t_{k-1}, t_k]).
+* Two optional capabilities the runner looks for: a :class:`ReferenceShaping`
+  controller tells the runner the desired response y_d = F(r) it is judged by, and an
+  :class:`Instrumented` block returns the internal signals of its last step, which the
+  runner's recorder stores (blocks hold state, never history).
+* An :class:`AdaptationLaw` is what :class:`~nimc_toolbox.controllers.NIMC` calls around
+  every step to adapt its gain ``a`` and its inverse (§3.8's strategy is the first one,
+  :class:`~nimc_toolbox.controllers.AdaptiveStrategy`).
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Controller", "InverseModel"]
+__all__ = [
+    "AdaptationContext",
+    "AdaptationLaw",
+    "AdaptiveInverse",
+    "Controller",
+    "CovarianceReset",
+    "Instrumented",
+    "InverseModel",
+    "ReferenceShaping",
+]
 
 
 @runtime_checkable
@@ -36,6 +52,28 @@ class InverseModel(Protocol):
 
 
 @runtime_checkable
+class AdaptiveInverse(InverseModel, Protocol):
+    """An inverse that recursive least squares can adapt on line (eq 2.51).
+
+    An adaptive inverse may also offer ``reset_covariance(value)`` (set the RLS
+    covariance to ``value * I``), which the adaptation laws call when configured to.
+    """
+
+    def update(self, D: np.ndarray, u: np.ndarray, lam: float | None = None) -> bool:
+        """One RLS step towards input ``u`` (shape (q,)) at ``D`` (shape (q, n + 1))."""
+        ...
+
+
+@runtime_checkable
+class CovarianceReset(Protocol):
+    """An adaptive inverse whose RLS covariance can be reset."""
+
+    def reset_covariance(self, value: float) -> None:
+        """Set the RLS covariance to ``value * I`` (a covariance reset)."""
+        ...
+
+
+@runtime_checkable
 class Controller(Protocol):
     """A discrete controller run by :func:`~nimc_toolbox.simulate`."""
 
@@ -44,10 +82,91 @@ class Controller(Protocol):
         ...
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Input u_k from the reference r_k and the last measured outputs y_{k-1}."""
+        """Input u_k (shape (q,)) from the reference r_k and the last outputs y_{k-1}."""
         ...
 
-    def finish(self, y: np.ndarray) -> dict[str, np.ndarray]:
-        """End the run with the last measured outputs y_N; return the internal signals
-        recorded since ``reset``, one row per step (k = 1 ... N)."""
+
+@runtime_checkable
+class ReferenceShaping(Protocol):
+    """A controller that is asked to follow a shaped reference y_d = F(r)."""
+
+    def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
+        """The desired response to ``r`` (shape (N + 1, q)) from rest at ``y0``.
+
+        Row 0 is ``y0``; row k is F applied to r_1 ... r_k, computed with a fresh copy
+        of the controller's discretised filter, so it does not disturb a run.
+        """
+        ...
+
+
+@runtime_checkable
+class Instrumented(Protocol):
+    """A block that reports the internal signals of its last step."""
+
+    def signals(self) -> Mapping[str, Any]:
+        """Signals of the last step (arrays or floats), e.g. ``{"v": ..., "e": ...}``.
+
+        The values must not be modified by the block afterwards (return fresh arrays);
+        the recorder keeps references to them.
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class AdaptationContext:
+    """What an adaptation law is told at the start of a run.
+
+    Attributes
+    ----------
+    dt : float
+        Sampling period (s).
+    y0 : numpy.ndarray of shape (q,)
+        Initial outputs.
+    inverse : InverseModel
+        The inverse the law may adapt (the controller's own working copy).
+    order : int
+        Plant order n.
+    formulation : str
+        The NIMC formulation ("robust" or "dissertation"): which features fed the inverse.
+    a0 : float
+        The controller's nominal feedback gain ``a``.
+    """
+
+    dt: float
+    y0: np.ndarray
+    inverse: InverseModel
+    order: int
+    formulation: str
+    a0: float = 1.0
+
+
+@runtime_checkable
+class AdaptationLaw(Protocol):
+    """An on-line adaptation law that :class:`~nimc_toolbox.controllers.NIMC` calls.
+
+    Per sample k the controller calls :meth:`before_step` with the feedback signal
+    d_{k-1} and the measured outputs y_{k-1} (the law returns the gain ``a`` to use for
+    e_k = r_k - a d_{k-1}), then :meth:`after_step` with e_k and the input u_k it
+    computed. The law adapts ``context.inverse`` itself (e.g. by calling its ``update``).
+    """
+
+    def reset(self, context: AdaptationContext) -> None:
+        """Start a run."""
+        ...
+
+    def before_step(self, k: int, d: np.ndarray, y: np.ndarray) -> float:
+        """Observe d_{k-1} and y_{k-1}; adapt; return the gain ``a`` for sample k."""
+        ...
+
+    def after_step(self, e: np.ndarray, u: np.ndarray) -> None:
+        """Record the filter input e_k and the input u_k the controller computed."""
+        ...
+
+    def signals(self) -> Mapping[str, Any]:
+        """Signals of the last sample (e.g. ``pcf``, ``adapting``, ``event_mask``)."""
+        ...
+
+    @property
+    def events(self) -> Sequence[Any]:
+        """The decisions of the current run, in order."""
         ...

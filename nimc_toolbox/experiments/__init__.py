@@ -1,61 +1,50 @@
-"""The seed's chapter-4 scenarios, the reproduction runner and its report."""
+"""The dissertation's chapter-4 experiments: plant records, scenarios, reproduction, report.
 
+Each plant of the reproduction is one :class:`PlantSpec` record (the dissertation's four
+are registered on import; :func:`register_plant` adds another); :func:`reproduce` runs
+every scenario with every controller and writes the report.
+"""
+
+from .baselines import tune_seed_baseline, write_shipped
+from .builders import CONTROLLERS, build_controller, identify_for
+from .pipeline import reproduce
 from .report import write_report
-from .reproduce import CONTROLLERS, Reproduction, Run, reproduce_runs
-from .scenarios import PLANTS, SETTINGS, TABLES, Scenario, scenario, scenario_names
+from .reproduction import BOUND, Reproduction, Run, count_runs, reproduce_runs
+from .scenarios import SETTINGS, SITUATIONS, Scenario, scenario, scenario_names, setting_name
+from .specs import (
+    TABLES,
+    PlantSpec,
+    plant_names,
+    plant_spec,
+    register_plant,
+    shipped_tunings,
+    unregister_plant,
+)
 
 __all__ = [
+    "BOUND",
     "CONTROLLERS",
-    "PLANTS",
     "SETTINGS",
+    "SITUATIONS",
     "TABLES",
+    "PlantSpec",
     "Reproduction",
     "Run",
     "Scenario",
+    "build_controller",
+    "count_runs",
+    "identify_for",
+    "plant_names",
+    "plant_spec",
+    "register_plant",
     "reproduce",
     "reproduce_runs",
     "scenario",
     "scenario_names",
+    "setting_name",
+    "shipped_tunings",
+    "tune_seed_baseline",
+    "unregister_plant",
     "write_report",
+    "write_shipped",
 ]
-
-
-def reproduce(
-    out: str = "nimc_results",
-    *,
-    t_final: float = 20.0,
-    progress: bool = True,
-    figures: bool = True,
-    **subsets,
-):
-    """Run every scenario with every controller and write the report into ``out``.
-
-    Returns ``(Reproduction, paths)``; see :func:`reproduce_runs` and :func:`write_report`.
-    """
-    from .reproduce import CONTROLLERS as _C
-    from .scenarios import PLANTS as _P
-    from .scenarios import SETTINGS as _S
-    from .scenarios import TABLES as _T
-
-    total = (
-        len(subsets.get("settings", _S))
-        * len(subsets.get("plants", _P))
-        * len(subsets.get("tables", _T))
-        * len(subsets.get("controllers", _C))
-    )
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=total, desc="nimc reproduce", unit="run")
-
-    def tick(desc: str) -> None:
-        if bar is not None:
-            bar.set_postfix_str(desc, refresh=False)
-            bar.update(1)
-
-    rep = reproduce_runs(t_final=t_final, progress=tick, **subsets)
-    if bar is not None:
-        bar.close()
-    paths = write_report(rep, out, figures=figures)
-    return rep, paths

@@ -13,9 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
-from .reproduce import CONTROLLERS, Reproduction
-from .scenarios import PLANTS, SEED_MSE, SEED_TRANSIENT, SETTINGS, SITUATIONS, TABLES, Scenario
+from .._version import __version__
+from ..filters import design_filter, filter_report
+from ..fuzzy import Gaussian, plot_membership_functions
+from ..plants import make_stepper, van_der_pol
+from .builders import CONTROLLERS
+from .reproduction import Reproduction
+from .scenarios import SETTINGS, SITUATIONS, Scenario
+from .specs import TABLES, plant_names, plant_spec
 
 __all__ = ["write_report"]
 
@@ -27,8 +32,9 @@ LABELS = {
     "pid": "PID",
 }
 SETTING_TEXT = {
-    "seed": 'Seed setting: eq 3.26 (`formulation="seed"`) on the seed\'s discretisation '
-    'of the plant (`integrator="seed"`), the reproduction setting.',
+    "dissertation": 'Dissertation setting: eq 3.26 (`formulation="dissertation"`) on the '
+    'dissertation\'s discretisation of the plant (`integrator="seed"`, backward '
+    "differences), the reproduction setting.",
     "realistic": "Realistic setting: the ZOH-robust formulation under a zero-order hold "
     "with cvodes.",
 }
@@ -83,10 +89,6 @@ def _static_figures(fig_dir: Path) -> dict[str, str]:
     """Fig. 4.3 (filter), 4.4 (membership functions), 4.6-4.7 (Van der Pol)."""
     import matplotlib.pyplot as plt
 
-    from ..filters import design_filter, filter_report
-    from ..fuzzy import Gaussian, plot_membership_functions
-    from ..plants import make_stepper, van_der_pol
-
     out = {}
     ax = filter_report(design_filter(1.5, 0.9, rule="seed"), 1.5, 0.9).plot()
     ax.set_title("Fig. 4.3: step response of 8.778/(s^2 + 5.33 s + 8.778)")
@@ -138,7 +140,7 @@ def write_report(
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     settings = sorted({r.setting for r in rep.runs}, key=list(SETTINGS).index)
-    plants = [p for p in PLANTS if any(r.scenario.plant_name == p for r in rep.runs)]
+    plants = [p for p in plant_names() if any(r.scenario.plant_name == p for r in rep.runs)]
     tables = [t for t in TABLES if any(r.scenario.table == t for r in rep.runs)]
     ctrls = [c for c in CONTROLLERS if any(r.controller == c for r in rep.runs)]
     static = _static_figures(fig_dir) if figures else {}
@@ -184,13 +186,14 @@ def write_report(
                 "| --- | --- | --- | --- | " + " | ".join("---" for _ in ctrls) + " |",
             ]
             for p in plants:
-                seed = SEED_MSE[(table, p)]
+                if table not in plant_spec(p).tables:
+                    continue
+                seed = plant_spec(p).printed_mse.get(table)
+                printed = ["n/a", "n/a"] if seed is None else [_seed_cell(v) for v in seed]
                 params = ", ".join(f"{k}={v:g}" for k, v in Scenario(p, table).parameters.items())
                 cells = [_mse_cell(rep, setting, table, p, c) for c in ctrls]
                 lines.append(
-                    f"| {p} | {params} | {_seed_cell(seed[0])} | {_seed_cell(seed[1])} | "
-                    + " | ".join(cells)
-                    + " |"
+                    f"| {p} | {params} | {printed[0]} | {printed[1]} | " + " | ".join(cells) + " |"
                 )
             lines += [
                 "",
@@ -226,16 +229,19 @@ def write_report(
                     "| --- | ---: | ---: | ---: |",
                 ]
                 for p in plants:
+                    if table not in plant_spec(p).tables:
+                        continue
                     fx = rep.get(setting, table, p, "fuzzy")
                     ad = rep.get(setting, table, p, "adaptive") if "adaptive" in ctrls else None
                     dev_fx = None if fx.result.diverged else fx.transient_percent
                     dev_ad = None if ad is None or ad.result.diverged else ad.transient_percent
-                    lines.append(
-                        f"| {p} | {SEED_TRANSIENT[p]:g} | {_fmt(dev_fx)} | {_fmt(dev_ad)} |"
-                    )
+                    printed = plant_spec(p).printed_transient
+                    lines.append(f"| {p} | {_fmt(printed)} | {_fmt(dev_fx)} | {_fmt(dev_ad)} |")
                 lines.append("")
             if figures and {"fuzzy", "adaptive"} <= set(ctrls):
                 for p in plants:
+                    if table not in plant_spec(p).tables:
+                        continue
                     name = f"{setting}_{table.replace('.', '_')}_{p}.png"
                     _figure(
                         rep.get(setting, table, p, "adaptive"),
@@ -262,7 +268,9 @@ def write_report(
         "command": command,
         "seconds": rep.seconds,
         "identification": rep.identification,
-        "seed_values": {f"{t}/{p}": v for (t, p), v in SEED_MSE.items()},
+        "seed_values": {
+            f"{t}/{p}": v for p in plants for t, v in plant_spec(p).printed_mse.items()
+        },
         "runs": [r.summary() for r in rep.runs],
     }
     paths["json"].write_text(json.dumps(results, indent=1, default=_jsonable))

@@ -11,6 +11,7 @@ from .design import (
 )
 from .discrete import MAX_POLE_DT, DiscreteFilter, Discretization, advance
 from .report import FilterReport, filter_report
+from .spec import FilterSpec, transfer_functions
 
 __all__ = [
     "EXTRA_POLE_RATIO",
@@ -20,10 +21,12 @@ __all__ = [
     "DiscreteFilter",
     "Discretization",
     "FilterReport",
+    "FilterSpec",
     "advance",
     "design_filter",
     "filter_report",
     "overshoot_from_zeta",
     "settling_time",
+    "transfer_functions",
     "zeta_from_overshoot",
 ]

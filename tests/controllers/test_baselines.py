@@ -4,8 +4,9 @@ import pytest
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import PID, PIDFLC, Controller
 from nimc_toolbox.controllers.pidflc import macvicar_whelan
-from nimc_toolbox.controllers.tuning import baseline, shipped_tunings, tune_baseline
+from nimc_toolbox.design import baseline
 from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.experiments import plant_spec, shipped_tunings, tune_seed_baseline
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.fuzzy import LinguisticVariable, MamdaniSystem
 from nimc_toolbox.plants import seed_plant
@@ -72,7 +73,7 @@ def test_shipped_tuned_baselines_keep_each_nominal_plant_bounded(name):
     for kind in ("pid", "pidflc"):
         res = simulate(
             seed_plant(name),
-            baseline(kind, name, shipped[kind]["gains"]),
+            baseline(kind, seed_plant(name), shipped[kind]["gains"], plant_spec(name).filter),
             "square",
             0.01,
             20.0,
@@ -114,5 +115,5 @@ def test_bad_baseline_settings_raise():
 @pytest.mark.slow
 def test_rerunning_the_tuner_reproduces_the_shipped_mse():
     shipped = shipped_tunings()["pendulum"]["pidflc"]
-    again = tune_baseline("pidflc", "pendulum")
+    again = tune_seed_baseline("pidflc", "pendulum")
     assert again.mse[0] == pytest.approx(shipped["mse"][0], rel=0.05)

@@ -85,7 +85,7 @@ def test_feature_map_equals_the_reference_functions(n):
         atol=1e-8,
     )
     np.testing.assert_allclose(
-        FeatureMap.seed(n, dt)(V, past, w),
+        FeatureMap.dissertation(n, dt)(V, past, w),
         seed_features(V[:, 0], past[:n], dt),
         rtol=1e-10,
         atol=1e-6,

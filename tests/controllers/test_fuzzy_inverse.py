@@ -7,13 +7,12 @@ from nimc_toolbox.controllers import (
     Adaptation,
     ExactInverse,
     FuzzyInverse,
-    IdentificationRecipe,
     InverseModel,
-    identify,
     inverse_structure,
     seed_robot_structure,
 )
 from nimc_toolbox.controllers.features import interval_features
+from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.fuzzy import FBFRegressor
@@ -101,14 +100,10 @@ def test_online_learning_pairs_are_exact_under_the_seed_discretisation():
     plant = seed_plant("pendulum", "4.2")
     inv = Recorder(seed_plant("pendulum"))
     inv.pairs = []
-    simulate(
-        plant,
-        NIMC(F, inv, formulation="seed", adaptation=Adaptation(error_threshold=0.0)),
-        "square",
-        0.01,
-        5.0,
-        "seed",
-    )
+    c = NIMC(F, inv, formulation="dissertation", adaptation=Adaptation(error_threshold=0.0))
+    simulate(plant, c, "square", 0.01, 5.0, "seed")
+    assert inv.pairs == []  # the controller adapts its own copy, never the given model
+    inv = c.adapted_inverse
     assert len(inv.pairs) > 400
     true_inverse = plant.inverse()
     worst = max(abs(true_inverse(D)[0] - u[0]) for D, u in inv.pairs)

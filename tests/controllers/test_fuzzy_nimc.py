@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse, IdentificationRecipe, identify
+from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
+from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
 F = design_filter(1.5, 0.9, rule="seed")
 SISO = ["inverted_pendulum", "pendulum", "van_der_pol"]
-SETTINGS = {"seed": ("seed", "seed"), "realistic": ("robust", "cvodes")}
+SETTINGS = {"dissertation": ("dissertation", "seed"), "realistic": ("robust", "cvodes")}
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +46,7 @@ def test_table_4_1_fuzzy_inverse_tracks_like_the_exact_one(inverses, name):
     assert fuzzy.mse[0] <= 10 * exact.mse[0], (fuzzy.mse, exact.mse)
     # in the seed setting the exact inverse is exact to round-off (MSE ~1e-26), so the
     # fuzzy loop is held to an absolute bound, far below the seed's printed 1e-3
-    seed = run(name, "4.1", inverses["seed", name], "seed")
+    seed = run(name, "4.1", inverses["dissertation", name], "dissertation")
     assert seed.mse[0] < 1e-8
 
 
@@ -61,7 +62,11 @@ def test_table_4_2_adaptive_beats_non_adaptive(inverses, name, setting):
 
 @pytest.mark.parametrize(
     ("setting", "name"),
-    [("realistic", "inverted_pendulum"), ("seed", "pendulum"), ("realistic", "van_der_pol")],
+    [
+        ("realistic", "inverted_pendulum"),
+        ("dissertation", "pendulum"),
+        ("realistic", "van_der_pol"),
+    ],
 )
 def test_table_4_3_instability_and_what_saves_the_run(inverses, setting, name):
     """Without adaptation the Table 4.3 loop leaves |y| <= 1.5; with it, it stays bounded.
@@ -89,21 +94,25 @@ def test_the_adaptive_result_records_a_pcf_and_events(inverses):
     assert res.signals["pcf"].shape == (len(res.t) - 1,)
     assert np.all(np.diff(res.signals["event_time"]) >= 0)
     fig = res.plot(show_a=True)
-    assert len(fig.axes) == 4
+    assert len(fig.axes) == 6
 
 
 def test_rls_windup_guard_acts_in_a_long_run_without_excitation(inverses):
     """Adapting at every sample (threshold 0) on a constant reference: no excitation."""
     from nimc_toolbox.exceptions import RLSWindupWarning
 
-    inv = copy.deepcopy(inverses["seed", "pendulum"])
+    inv = copy.deepcopy(inverses["dissertation", "pendulum"])
     c = NIMC(
-        F, inv, formulation="seed", adaptation=Adaptation(error_threshold=0.0, forgetting=0.95)
+        F,
+        inv,
+        formulation="dissertation",
+        adaptation=Adaptation(error_threshold=0.0, forgetting=0.95),
     )
     with pytest.warns(RLSWindupWarning):
         res = simulate(seed_plant("pendulum"), c, lambda t: 0.2, 0.01, 30.0, "seed")
     assert not res.diverged
-    model = inv.models[0]
+    model = c.adapted_inverse.models[0]
+    assert inv.models[0].n_updates_ == 0  # the given model is never adapted
     assert model.n_windup_ > 100
     assert np.trace(model.Q_) <= model._max_trace * (1 + 1e-9)
     assert np.abs(model.Q_ - model.Q_.T).max() <= 1e-12 * np.abs(model.Q_).max()  # round-off only

@@ -29,7 +29,7 @@ def test_exact_inverse_is_an_inverse_model():
 @pytest.mark.parametrize("name", PLANTS)
 def test_property_1_perfect_model_means_no_feedback_signal(name):
     plant = seed_plant(name)
-    for formulation, integrator in (("seed", "seed"), ("robust", "rk")):
+    for formulation, integrator in (("dissertation", "seed"), ("robust", "rk")):
         c = NIMC(
             seed_filter(name),
             ExactInverse(plant),
@@ -46,13 +46,15 @@ def test_property_1_perfect_model_means_no_feedback_signal(name):
 @pytest.mark.parametrize("name", PLANTS)
 def test_property_2_perfect_control_under_the_seed_discretisation(name):
     plant = seed_plant(name)
-    c = NIMC(seed_filter(name), ExactInverse(plant), formulation="seed")
+    c = NIMC(seed_filter(name), ExactInverse(plant), formulation="dissertation")
     res = simulate(plant, c, "square", 0.01, 20.0, "seed")
     np.testing.assert_allclose(res.y, res.v, atol=1e-10)
     np.testing.assert_allclose(res.y, res.y_d, atol=1e-10)
 
 
-@pytest.mark.parametrize(("formulation", "integrator"), [("seed", "seed"), ("robust", "cvodes")])
+@pytest.mark.parametrize(
+    ("formulation", "integrator"), [("dissertation", "seed"), ("robust", "cvodes")]
+)
 @pytest.mark.parametrize("name", ["pendulum", "van_der_pol", "cylindrical_robot"])
 def test_property_3_no_steady_state_error_under_mismatch(name, formulation, integrator):
     true_plant = seed_plant(name, "4.2")  # the controller stays designed for Table 4.1
@@ -67,7 +69,9 @@ def test_property_3_no_steady_state_error_under_mismatch(name, formulation, inte
     np.testing.assert_allclose(res.y[-1], level, atol=1e-6)
 
 
-@pytest.mark.parametrize(("formulation", "integrator"), [("robust", "rk"), ("seed", "seed")])
+@pytest.mark.parametrize(
+    ("formulation", "integrator"), [("robust", "rk"), ("dissertation", "seed")]
+)
 def test_eq_3_15_output_disturbance_in_the_classic_structure(formulation, integrator):
     plant = seed_plant("pendulum")
     a, d0, r = 0.5, 0.1, 0.3
@@ -131,7 +135,9 @@ def test_exact_inverse_under_cvodes_tracks_y_d(name):
 
 def test_seed_formulation_under_zoh_diverges_and_the_run_says_when():
     plant = seed_plant("pendulum")
-    res = simulate(plant, NIMC(F, ExactInverse(plant), formulation="seed"), "square", 0.01, 20.0)
+    res = simulate(
+        plant, NIMC(F, ExactInverse(plant), formulation="dissertation"), "square", 0.01, 20.0
+    )
     assert res.diverged
     assert 0.5 < res.t_diverged < 5.0
     assert "bound" in res.cause

@@ -5,17 +5,23 @@ import pytest
 
 from nimc_toolbox.cli import main
 from nimc_toolbox.exceptions import InvalidParameterError
-from nimc_toolbox.experiments import reproduce, reproduce_runs, scenario, scenario_names
-from nimc_toolbox.experiments.scenarios import SEED_MSE
+from nimc_toolbox.experiments import (
+    plant_names,
+    plant_spec,
+    reproduce,
+    reproduce_runs,
+    scenario,
+    scenario_names,
+)
 
 
 def test_scenarios_by_name():
     sc = scenario("4.3/inverted_pendulum")
     assert sc.parameters == {"m": 3.0, "M": 10.0, "l": 0.25}
     assert sc.identification_plant.values["m"] == 0.1
-    assert len(scenario_names()) == 12 and set(SEED_MSE) == {
-        tuple(n.split("/")) for n in scenario_names()
-    }
+    assert len(scenario_names()) == 12
+    printed = {(t, p) for p in plant_names() for t in plant_spec(p).printed_mse}
+    assert printed == {tuple(n.split("/")) for n in scenario_names()}
     with pytest.raises(InvalidParameterError, match="unknown table"):
         scenario("4.4/pendulum")
     with pytest.raises(InvalidParameterError, match="look like"):
@@ -23,7 +29,7 @@ def test_scenarios_by_name():
 
 
 def test_reduced_reproduction_writes_files_and_is_deterministic(tmp_path):
-    subsets = {"settings": ("seed",), "plants": ("pendulum",)}
+    subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
     rep, paths = reproduce(tmp_path / "a", t_final=4.0, progress=False, **subsets)
     assert len(rep.runs) == 3 * 5  # tables x controllers
     for kind in ("markdown", "html", "json"):

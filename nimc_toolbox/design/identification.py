@@ -13,9 +13,9 @@ The recipe (fixed before any result was looked at, and the same for every plant)
    Gaussian noise of ``noise_ratio`` times that spread added to the input, a new value
    every ``noise_hold`` samples (default every sample).
 3. The features that produced every applied (noisy) input are rebuilt (general
-   learning, Fig. 3.9): for the seed formulation the backward differences of the
+   learning, Fig. 3.9): for the dissertation formulation (eq 3.26) the backward differences of the
    measured outputs (:func:`~nimc_toolbox.controllers.features.realized_features`,
-   exact under the seed's discretisation); for the robust one the mid-interval state
+   exact under the dissertation's discretisation); for the robust one the mid-interval state
    and mean highest derivative of the model's states
    (:func:`~nimc_toolbox.controllers.features.interval_features`), which is what the
    robust loop feeds the inverse. The applied inputs are the targets.
@@ -35,20 +35,24 @@ a tenth of it cond(P^T P) was 30 times larger on the inverted pendulum).
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .._validation import check_int, check_positive
+from .._validation import check_choice, check_int, check_positive
+from ..controllers import NIMC, ExactInverse, Formulation, FuzzyInverse
+from ..controllers.features import interval_features, realized_features, realized_weights
+from ..controllers.fuzzy_inverse import FeatureIndex
+from ..controllers.protocols import Controller, Instrumented, ReferenceShaping
 from ..exceptions import InvalidParameterError
+from ..filters import FilterSpec
 from ..fuzzy import FBFRegressor
 from ..plants import Plant, make_stepper
 from ..references import initial_state, standard_reference
-from .features import interval_features, realized_features, realized_weights
-from .fuzzy_inverse import FeatureIndex, FuzzyInverse
-from .inverse_models import ExactInverse
-from .nimc import NIMC
+from ..simulation import SimResult, simulate
 
 __all__ = ["IdentificationRecipe", "IdentificationResult", "NoisyInput", "identify"]
 
@@ -63,14 +67,25 @@ class IdentificationRecipe:
     amplitude_scale: float = 2.0
     noise_ratio: float = 0.5
     noise_hold: int = 1
-    formulation: str = "robust"
+    formulation: Formulation | str = "robust"
     integrator: str = "cvodes"
     n_mf: int = 5
     sigma: float | None = None
     margin: float = 0.1
-    seed: int = 0
+    random_state: int = 0
+    seed: int | None = None
+    """Deprecated name of ``random_state`` (the first release's)."""
 
     def __post_init__(self) -> None:
+        if self.seed is not None:
+            warnings.warn(
+                "IdentificationRecipe(seed=...) is deprecated; use random_state=...",
+                DeprecationWarning,
+                stacklevel=3,
+            )
+            object.__setattr__(self, "random_state", self.seed)
+            object.__setattr__(self, "seed", None)
+        check_int(self.random_state, "random_state", minimum=0)
         if self.n_samples is not None:
             check_int(self.n_samples, "n_samples", minimum=10)
         check_positive(self.dt, "dt")
@@ -83,10 +98,8 @@ class IdentificationRecipe:
         check_int(self.noise_hold, "noise_hold", minimum=1)
         if self.noise_ratio < 0:
             raise InvalidParameterError(f"noise_ratio must be >= 0, got {self.noise_ratio}")
-        if self.formulation not in ("robust", "seed"):
-            raise InvalidParameterError(
-                f"formulation must be 'robust' or 'seed', got {self.formulation!r}"
-            )
+        form = check_choice(Formulation, self.formulation, "formulation")
+        object.__setattr__(self, "formulation", form)
 
 
 @dataclass(frozen=True)
@@ -119,35 +132,50 @@ class IdentificationResult:
     relative_fit_rms: list[float]
     cond: list[float]
     rank: list[int]
-    run: Any = field(repr=False)
+    run: SimResult = field(repr=False)
     recipe: IdentificationRecipe = field(default_factory=IdentificationRecipe)
 
 
 class NoisyInput:
-    """Wrap a controller and add a fixed noise sequence to its inputs (a Controller too)."""
+    """Wrap a controller and add a fixed noise sequence to its inputs (a Controller too).
 
-    def __init__(self, controller: Any, noise: np.ndarray) -> None:
+    Parameters
+    ----------
+    controller : Controller
+        The wrapped controller; its desired output and signals are passed through.
+    noise : numpy.ndarray of shape (N, q)
+        Added to the wrapped controller's input at steps 1 ... N.
+    """
+
+    def __init__(self, controller: Controller, noise: np.ndarray) -> None:
         self.controller = controller
         self.noise = np.asarray(noise, dtype=float)
-        self.discrete_filter = None
 
     def reset(self, dt: float, y0: np.ndarray) -> None:
+        """Reset the wrapped controller; the noise starts again at its first row."""
         self.controller.reset(dt, y0)
-        self.discrete_filter = getattr(self.controller, "discrete_filter", None)
         self._k = 0
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The wrapped controller's input plus this step's noise."""
         u = self.controller.step(r, y) + self.noise[self._k]
         self._k += 1
         return u
 
-    def finish(self, y: np.ndarray) -> dict[str, np.ndarray]:
-        return self.controller.finish(y)
+    def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
+        """The wrapped controller's y_d (r if it does not shape its reference)."""
+        if isinstance(self.controller, ReferenceShaping):
+            return self.controller.desired_output(r, y0)
+        return np.array(r, dtype=float)
+
+    def signals(self) -> Mapping[str, Any]:
+        """The wrapped controller's signals of the last step (empty if it has none)."""
+        return self.controller.signals() if isinstance(self.controller, Instrumented) else {}
 
 
 def random_steps(plant: Plant, n_samples: int, recipe: IdentificationRecipe) -> np.ndarray:
     """The recipe's reference: random levels held for random durations, shape (N + 1, q)."""
-    rng = np.random.default_rng(recipe.seed)
+    rng = np.random.default_rng(recipe.random_state)
     probe = standard_reference("square", plant, np.array([0.0, 1.0]))
     offset, amp = probe[0], np.abs(probe[1] - probe[0])
     r = np.empty((n_samples + 1, plant.n_outputs))
@@ -164,7 +192,7 @@ def random_steps(plant: Plant, n_samples: int, recipe: IdentificationRecipe) -> 
 
 def identify(
     plant: Plant,
-    filter: Any,
+    filter: FilterSpec,
     recipe: IdentificationRecipe | None = None,
     structure: list[list[FeatureIndex]] | None = None,
 ) -> IdentificationResult:
@@ -185,20 +213,19 @@ def identify(
     -------
     IdentificationResult
     """
-    from ..simulation import simulate  # the runner sits above the controllers
-
     recipe = recipe or IdentificationRecipe()
     dt, q, n = recipe.dt, plant.n_outputs, plant.order
     full = [(j, i) for j in range(q) for i in range(n + 1)]
     widths = [len(s) for s in structure] if structure is not None else [len(full)] * q
     N = recipe.n_samples or max(1000, 2 * max(recipe.n_mf**w for w in widths))
-    lead = realized_weights(n, recipe.formulation)[1]
+    form = recipe.formulation.value
+    lead = realized_weights(n, form)[1]
     steps = N + lead  # one extra sample closes the last interval's window
     r = random_steps(plant, steps, recipe)
     x0 = initial_state(plant)
 
-    def run(noise: np.ndarray) -> Any:
-        inner = NIMC(filter, ExactInverse(plant), formulation=recipe.formulation)
+    def run(noise: np.ndarray) -> SimResult:
+        inner = NIMC(filter, ExactInverse(plant), formulation=form)
         return simulate(
             plant, NoisyInput(inner, noise), r, dt, steps * dt, recipe.integrator, x0=x0
         )
@@ -210,15 +237,15 @@ def identify(
             "use a smaller amplitude_scale or another integrator"
         )
     spread = clean.u[1:].std(axis=0)
-    rng = np.random.default_rng(recipe.seed + 1)
+    rng = np.random.default_rng(recipe.random_state + 1)
     levels = rng.standard_normal((-(-steps // recipe.noise_hold), q))
     noise = np.repeat(levels, recipe.noise_hold, axis=0)[:steps]
     noisy = run(noise * recipe.noise_ratio * spread)
     if noisy.diverged:
         raise InvalidParameterError(f"the noisy identification run diverged ({noisy.cause})")
     U = noisy.u[1 : N + 1]
-    if recipe.formulation == "seed":  # backward differences of the outputs: exact there
-        D = realized_features(noisy.y, dt, n, "seed")[:N]
+    if recipe.formulation is Formulation.DISSERTATION:  # backward differences: exact there
+        D = realized_features(noisy.y, dt, n, form)[:N]
     else:  # the states behind the run (replayed open loop: the same inputs, the same path)
         _, X = make_stepper(plant, dt, recipe.integrator).run(U, x0)
         D = interval_features(X, dt, q, n)

@@ -18,31 +18,23 @@ numbers.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ..controllers import (
-    NIMC,
-    Adaptation,
-    ExactInverse,
-    IdentificationRecipe,
-    identify,
-    seed_robot_structure,
-)
-from ..controllers.tuning import baseline, seed_filter, shipped_tunings
-from ..exceptions import RLSWindupWarning
+from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..simulation import SimResult, simulate
-from .scenarios import PLANTS, SETTINGS, TABLES, Scenario
+from .builders import CONTROLLERS, build_controller, identify_for
+from .scenarios import SETTINGS, Scenario, setting_name
+from .specs import TABLES, plant_names, plant_spec
 
-__all__ = ["CONTROLLERS", "Reproduction", "Run", "reproduce_runs"]
+__all__ = ["BOUND", "Reproduction", "Run", "count_runs", "reproduce_runs"]
 
-CONTROLLERS = ("fuzzy", "adaptive", "exact", "pidflc", "pid")
 BOUND = 1.5
 
 
@@ -83,11 +75,14 @@ class Run:
             "cause": res.cause,
             "transient_percent": self.transient_percent if not res.diverged else None,
             "metrics": {
-                ch: {k: (None if not math.isfinite(v) else v) for k, v in m.items()}
+                ch: {
+                    k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                    for k, v in m.items()
+                }
                 for ch, m in metrics.items()
             },
-            "stability_events": int((res.signals.get("event_kind", np.array([])) == 1).sum()),
-            "large_error_events": int((res.signals.get("event_kind", np.array([])) == 2).sum()),
+            "stability_events": int((res.signals["event_kind"] == 1).sum()),
+            "large_error_events": int((res.signals["event_kind"] == 2).sum()),
             "a_min": float(res.a.min()),
             "seconds": round(self.seconds, 3),
         }
@@ -117,46 +112,69 @@ class Reproduction:
 def reproduce_runs(
     *,
     settings: tuple[str, ...] = tuple(SETTINGS),
-    plants: tuple[str, ...] = PLANTS,
+    plants: tuple[str, ...] | None = None,
     tables: tuple[str, ...] = TABLES,
     controllers: tuple[str, ...] = CONTROLLERS,
     t_final: float = 20.0,
-    progress: Any = None,
+    progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run the reproduction (see the module docstring).
 
     Parameters
     ----------
-    settings, plants, tables, controllers : tuples of names
-        Subsets to run.
+    settings : tuple of str
+        Subset of :data:`~nimc_toolbox.experiments.SETTINGS` ("seed" is accepted for
+        "dissertation").
+    plants : tuple of str, optional
+        Registered plants (default all, :func:`~nimc_toolbox.experiments.plant_names`).
+    tables : tuple of str
+        Tables to run (each plant runs those of its spec's tables that are listed).
+    controllers : tuple of str
+        Subset of :data:`CONTROLLERS`.
     t_final : float, default 20.0
         Horizon of every run (s).
     progress : callable, optional
         Called as ``progress(description)`` after every run (e.g. a tqdm update).
+
+    Returns
+    -------
+    Reproduction
     """
+    settings = tuple(setting_name(s) for s in settings)
+    plants = plant_names() if plants is None else tuple(plants)
+    for p in plants:
+        plant_spec(p)  # unknown plants fail before any run
+    bad = [c for c in controllers if c not in CONTROLLERS]
+    if bad:
+        raise InvalidParameterError(f"controllers must be among {CONTROLLERS}, got {bad}")
     with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
         warnings.simplefilter("ignore", RLSWindupWarning)
         return _reproduce(settings, plants, tables, controllers, t_final, progress)
 
 
+def count_runs(
+    settings: tuple[str, ...] = tuple(SETTINGS),
+    plants: tuple[str, ...] | None = None,
+    tables: tuple[str, ...] = TABLES,
+    controllers: tuple[str, ...] = CONTROLLERS,
+) -> int:
+    """How many runs :func:`reproduce_runs` makes with these subsets."""
+    plants = plant_names() if plants is None else tuple(plants)
+    per_setting = sum(len([t for t in plant_spec(p).tables if t in tables]) for p in plants)
+    return len(settings) * per_setting * len(controllers)
+
+
 def _reproduce(settings, plants, tables, controllers, t_final, progress) -> Reproduction:
     t0 = time.perf_counter()
     out = Reproduction()
-    shipped = shipped_tunings()
     for setting in settings:
-        form, integ = SETTINGS[setting]
+        integ = SETTINGS[setting][1]
         for name in plants:
-            F = seed_filter(name)
+            spec = plant_spec(name)
             ident = None
             if {"fuzzy", "adaptive"} & set(controllers):
                 ts = time.perf_counter()
-                structure = seed_robot_structure() if name == "cylindrical_robot" else None
-                ident = identify(
-                    Scenario(name, "4.1").identification_plant,
-                    F,
-                    IdentificationRecipe(formulation=form, integrator=integ),
-                    structure=structure,
-                )
+                ident = identify_for(spec, setting)
                 out.identification[f"{setting}/{name}"] = {
                     "samples": int(ident.targets.shape[0]),
                     "rules": ident.inverse.n_rules,
@@ -165,24 +183,15 @@ def _reproduce(settings, plants, tables, controllers, t_final, progress) -> Repr
                     "rank": ident.rank,
                     "seconds": round(time.perf_counter() - ts, 2),
                 }
-            for table in tables:
+            for table in [t for t in spec.tables if t in tables]:
                 sc = Scenario(name, table, t_final=t_final)
+                plant = sc.plant
                 for ctrl in controllers:
-                    c = _controller(ctrl, sc, F, form, ident, shipped)
+                    c = build_controller(ctrl, sc, setting, ident)
                     ts = time.perf_counter()
-                    res = simulate(sc.plant, c, sc.reference, sc.dt, sc.t_final, integ, bound=BOUND)
+                    res = simulate(plant, c, sc.reference, sc.dt, sc.t_final, integ, bound=BOUND)
                     out.runs.append(Run(setting, sc, ctrl, res, time.perf_counter() - ts))
                     if progress is not None:
                         progress(f"{setting} {sc.name} {ctrl}")
     out.seconds = time.perf_counter() - t0
     return out
-
-
-def _controller(kind: str, sc: Scenario, F: Any, form: str, ident: Any, shipped: dict) -> Any:
-    if kind == "fuzzy":
-        return NIMC(F, copy.deepcopy(ident.inverse), formulation=form)
-    if kind == "adaptive":
-        return NIMC(F, copy.deepcopy(ident.inverse), formulation=form, adaptation=Adaptation())
-    if kind == "exact":
-        return NIMC(F, ExactInverse(sc.identification_plant), formulation=form)
-    return baseline(kind, sc.plant_name, shipped[sc.plant_name][kind]["gains"], F)

@@ -1,0 +1,88 @@
+"""Controllers of the reproduction built from their names: one place for the CLI and reproduce."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from ..controllers import NIMC, PID, PIDFLC, Adaptation, AdaptationLaw, ExactInverse
+from ..design import IdentificationRecipe, IdentificationResult, baseline, identify
+from ..exceptions import InvalidParameterError
+from .scenarios import SETTINGS, Scenario, setting_name
+from .specs import PlantSpec
+
+__all__ = ["CONTROLLERS", "build_controller", "identify_for"]
+
+CONTROLLERS = ("fuzzy", "adaptive", "exact", "pidflc", "pid")
+"""The controllers every scenario runs with."""
+
+
+def identify_for(
+    spec: PlantSpec, setting: str, *, formulation: str | None = None, integrator: str | None = None
+) -> IdentificationResult:
+    """The fuzzy inverse of ``spec``'s design plant, identified in ``setting``.
+
+    ``formulation`` and ``integrator`` override the setting's.
+    """
+    form, integ = SETTINGS[setting_name(setting)]
+    form, integ = formulation or form, integrator or integ
+    return identify(
+        spec.plant(spec.tables[0]),
+        spec.filter,
+        IdentificationRecipe(formulation=form, integrator=integ),
+        structure=spec.structure,
+    )
+
+
+def build_controller(
+    kind: str,
+    sc: Scenario,
+    setting: str,
+    identification: IdentificationResult | None = None,
+    *,
+    adaptation: Adaptation | AdaptationLaw | None = None,
+    formulation: str | None = None,
+) -> NIMC | PID | PIDFLC:
+    """A fresh controller of ``kind`` for scenario ``sc`` in ``setting``.
+
+    Parameters
+    ----------
+    kind : {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
+    sc : Scenario
+    setting : {"dissertation", "realistic"}
+    identification : IdentificationResult, optional
+        Needed by "fuzzy" and "adaptive" (:func:`identify_for`).
+    adaptation : Adaptation or AdaptationLaw, optional
+        For "adaptive" (default ``Adaptation()``), or to make "fuzzy"/"exact" adaptive.
+    formulation : str, optional
+        Override the setting's NIMC formulation.
+
+    Returns
+    -------
+    NIMC, PID or PIDFLC
+    """
+    form = formulation or SETTINGS[setting_name(setting)][0]
+    spec = sc.spec
+    if kind in ("fuzzy", "adaptive"):
+        if identification is None:
+            raise InvalidParameterError(f"controller {kind!r} needs identification=...")
+        if kind == "adaptive" and adaptation is None:
+            adaptation = Adaptation()
+        inverse = copy.deepcopy(identification.inverse)
+        return NIMC(spec.filter, inverse, formulation=form, adaptation=adaptation)
+    if kind == "exact":
+        return NIMC(
+            spec.filter,
+            ExactInverse(sc.identification_plant),
+            formulation=form,
+            adaptation=adaptation,
+        )
+    if kind in ("pid", "pidflc"):
+        gains: Any = spec.tuned.get(kind)
+        if gains is None:
+            raise InvalidParameterError(
+                f"plant {spec.name!r} has no tuned {kind} gains; tune them with "
+                "nimc_toolbox.design.tune_baseline and put them in PlantSpec.tuned"
+            )
+        return baseline(kind, sc.identification_plant, gains, spec.filter)
+    raise InvalidParameterError(f"controller must be one of {list(CONTROLLERS)}, got {kind!r}")

@@ -1,0 +1,54 @@
+"""``nimc reproduce`` as one call: run every scenario, then write the report."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tqdm.auto import tqdm
+
+from .report import write_report
+from .reproduction import Reproduction, count_runs, reproduce_runs
+
+__all__ = ["reproduce"]
+
+
+def reproduce(
+    out: str = "nimc_results",
+    *,
+    t_final: float = 20.0,
+    progress: bool = True,
+    figures: bool = True,
+    **subsets: Any,
+) -> tuple[Reproduction, dict[str, Any]]:
+    """Run every scenario with every controller and write the report into ``out``.
+
+    Parameters
+    ----------
+    out : path-like, default "nimc_results"
+        Report directory.
+    t_final : float, default 20.0
+    progress : bool, default True
+        Show a progress bar (tqdm).
+    figures : bool, default True
+        Write the PNG figures.
+    **subsets
+        ``settings``, ``plants``, ``tables``, ``controllers`` as in :func:`reproduce_runs`.
+
+    Returns
+    -------
+    (Reproduction, dict of str to pathlib.Path)
+        The runs and the written files by kind.
+    """
+    total = count_runs(**subsets)
+    bar = tqdm(total=total, desc="nimc reproduce", unit="run", disable=not progress)
+
+    def tick(desc: str) -> None:
+        bar.set_postfix_str(desc, refresh=False)
+        bar.update(1)
+
+    try:
+        rep = reproduce_runs(t_final=t_final, progress=tick, **subsets)
+    finally:
+        bar.close()
+    paths = write_report(rep, out, figures=figures)
+    return rep, paths
