@@ -1,4 +1,5 @@
-"""Standard reference signals, by name, sized for each of the seed's plants.
+"""Reference signals: at any operating level (:func:`square`, :func:`sine`, :func:`steps`),
+or a standard one by name, sized for each of the seed's plants.
 
 ``"square"`` (the default of the chapter-4 style runs) alternates between two levels
 every half ``period``; ``"step"`` jumps once at t = 0+; ``"sine"`` is smooth. The
@@ -22,14 +23,27 @@ references come with that initial state, see :func:`initial_state`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ._validation import check_positive
 from .exceptions import InvalidParameterError, ShapeError
 from .plants import Plant
 
-__all__ = ["REFERENCES", "initial_state", "reference_signal", "standard_reference"]
+__all__ = [
+    "REFERENCES",
+    "Reference",
+    "initial_state",
+    "parse_reference",
+    "reference_signal",
+    "sine",
+    "square",
+    "standard_reference",
+    "steps",
+]
 
 PERIOD = 10.0
 REFERENCES = ("square", "step", "sine")
@@ -78,8 +92,152 @@ def initial_state(plant: Plant) -> np.ndarray:
     return np.concatenate([off, np.zeros(plant.n_states - plant.n_outputs)])
 
 
+def _levels_array(value: ArrayLike, name: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1 or arr.size == 0:
+        raise ShapeError(f"{name} must be a number or one number per output, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reference signal r(t) at any operating level, one column per output.
+
+    Made by :func:`square`, :func:`sine` or :func:`steps`; evaluated on a time grid by
+    :meth:`sample` (or called with one time). Values given as one number hold for every
+    output; arrays give one per output.
+    """
+
+    kind: str
+    a: np.ndarray
+    b: np.ndarray
+    period: float = 0.0
+    times: np.ndarray | None = None
+    levels: np.ndarray | None = None
+
+    def sample(self, t: ArrayLike, n_outputs: int = 1) -> np.ndarray:
+        """r on the grid ``t``: array of shape (len(t), n_outputs)."""
+        t = np.asarray(t, dtype=float).reshape(-1, 1)
+        if self.kind == "square":
+            high = np.sin(2 * np.pi * t / self.period) >= 0.0
+            high[t[:, 0] <= 0.0] = False
+            out = np.where(high, self.b, self.a)
+        elif self.kind == "sine":
+            out = self.a + self.b * np.sin(2 * np.pi * t / self.period)
+        else:
+            idx = np.searchsorted(self.times, t[:, 0], side="left") - 1
+            out = self.levels[np.clip(idx, 0, len(self.levels) - 1)]
+        out = np.asarray(out, dtype=float)
+        width = out.shape[1] if out.ndim == 2 else 1
+        if width == 1 and n_outputs > 1:
+            out = np.repeat(out.reshape(-1, 1), n_outputs, axis=1)
+        elif width != n_outputs:
+            raise ShapeError(
+                f"the {self.kind} reference has {width} channels for {n_outputs} plant outputs"
+            )
+        return out.reshape(len(t), n_outputs)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """r(t) for one time: shape (n_channels,)."""
+        row = self.sample([t], self.width)
+        return row[0]
+
+    @property
+    def width(self) -> int:
+        """Number of channels the reference was given (1 means: the same for all)."""
+        if self.levels is not None:
+            return self.levels.shape[1]
+        return max(self.a.size, self.b.size)
+
+    @property
+    def start(self) -> np.ndarray:
+        """r(0), where a run starts from (its equilibrium)."""
+        return self.__call__(0.0)
+
+
+def square(low: ArrayLike, high: ArrayLike, period: float) -> Reference:
+    """A square wave: r = ``low`` for t <= 0, ``high`` on the first half period, then ``low``.
+
+    Parameters
+    ----------
+    low, high : float or array of shape (q,)
+        The two levels (per output, or one for all).
+    period : float
+        Period (s), > 0.
+
+    Returns
+    -------
+    Reference
+    """
+    lo, hi = _levels_array(low, "low"), _levels_array(high, "high")
+    return Reference("square", lo, hi, check_positive(period, "period"))
+
+
+def sine(offset: ArrayLike, amplitude: ArrayLike, period: float) -> Reference:
+    """r = offset + amplitude sin(2 pi t / period), per output or one for all."""
+    return Reference(
+        "sine",
+        _levels_array(offset, "offset"),
+        _levels_array(amplitude, "amplitude"),
+        check_positive(period, "period"),
+    )
+
+
+def steps(times: Sequence[float], levels: ArrayLike) -> Reference:
+    """Piecewise-constant levels: r = levels[i] on (times[i], times[i + 1]].
+
+    Parameters
+    ----------
+    times : sequence of float, increasing
+        Switching times (s); before ``times[0]`` (and at it) r = levels[0].
+    levels : array of shape (len(times),) or (len(times), q)
+
+    Returns
+    -------
+    Reference
+    """
+    tt = np.asarray(times, dtype=float).reshape(-1)
+    lv = np.asarray(levels, dtype=float)
+    lv = lv.reshape(-1, 1) if lv.ndim == 1 else lv
+    if tt.size == 0 or lv.ndim != 2 or lv.shape[0] != tt.size:
+        raise ShapeError(
+            f"steps needs one level row per time: {tt.size} times, levels of shape "
+            f"{np.shape(levels)}"
+        )
+    if not (np.all(np.isfinite(tt)) and np.all(np.isfinite(lv))):
+        raise InvalidParameterError("steps: times and levels must be finite")
+    if np.any(np.diff(tt) <= 0):
+        raise InvalidParameterError(f"steps: times must increase, got {tt.tolist()}")
+    return Reference("steps", lv[0], lv[0], times=tt, levels=lv)
+
+
+def parse_reference(text: str) -> Reference | str:
+    """A reference from the command line: ``square:LOW:HIGH:PERIOD``,
+    ``sine:OFFSET:AMPLITUDE:PERIOD``, ``steps:T0=L0,T1=L1,...`` or a standard name."""
+    name, _, rest = text.partition(":")
+    try:
+        if name in REFERENCES and not rest:
+            return name
+        if name in ("square", "sine"):
+            a, b, period = (float(x) for x in rest.split(":"))
+            return square(a, b, period) if name == "square" else sine(a, b, period)
+        if name == "steps":
+            pairs = [p.split("=") for p in rest.split(",")]
+            return steps([float(t) for t, _ in pairs], [float(v) for _, v in pairs])
+    except ValueError:
+        pass
+    raise InvalidParameterError(
+        f"reference {text!r}: use square:LOW:HIGH:PERIOD, sine:OFFSET:AMPLITUDE:PERIOD, "
+        f"steps:T0=L0,T1=L1,... or one of {list(REFERENCES)}"
+    )
+
+
 def reference_signal(
-    reference: str | np.ndarray | Callable[[float], object], plant: Plant, t: np.ndarray
+    reference: str | Reference | np.ndarray | Callable[[float], object],
+    plant: Plant,
+    t: np.ndarray,
 ) -> np.ndarray:
     """Resolve a reference given as a name, an array over ``t`` or a callable of t.
 
@@ -90,6 +248,8 @@ def reference_signal(
     q = plant.n_outputs
     if isinstance(reference, str):
         return standard_reference(reference, plant, t)
+    if isinstance(reference, Reference):
+        return reference.sample(t, q)
     if callable(reference):
         values = np.array([np.asarray(reference(float(tk)), dtype=float).reshape(-1) for tk in t])
     else:

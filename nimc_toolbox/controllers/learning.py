@@ -36,7 +36,7 @@ class LearningPairs:
         W, self.lead = realized_weights(order, formulation)
         self._W = W * (dt ** -np.arange(order + 1))[:, None]
         self._y = np.tile(np.asarray(y0, dtype=float), (W.shape[1], 1))  # oldest first
-        self._u: list[np.ndarray] = []
+        self._u: list[np.ndarray | None] = []
 
     def add_output(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Append the newest measured output y_{k-1}; return the newest complete pair.
@@ -45,17 +45,19 @@ class LearningPairs:
         -------
         (D, u) or None
             D of shape (q, n + 1) and the input u (shape (q,)) that acted on the newest
-            interval whose output window is complete, or None before there is one.
+            interval whose output window is complete; None before there is one, or when
+            that input was marked unusable (e.g. saturated).
         """
         buf = self._y
         buf[:-1] = buf[1:]
         buf[-1] = y
         j = len(self._u) - self.lead
-        pair = ((self._W @ buf).T, self._u[j - 1]) if j >= 1 else None
+        u = self._u[j - 1] if j >= 1 else None
+        pair = ((self._W @ buf).T, u) if u is not None else None
         if len(self._u) > self.lead + 1:
             del self._u[0 : len(self._u) - self.lead - 1]
         return pair
 
-    def add_input(self, u: np.ndarray) -> None:
-        """Append the input u_k the controller just computed."""
-        self._u.append(u)
+    def add_input(self, u: np.ndarray, usable: bool = True) -> None:
+        """Append the input u_k applied now (``usable=False``: never learn from it)."""
+        self._u.append(u if usable else None)

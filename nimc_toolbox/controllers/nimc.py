@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import copy
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from enum import Enum
 from typing import Any
 
@@ -29,6 +29,7 @@ from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_funct
 from ..plants import Plant, make_stepper
 from .adaptation import Adaptation, Event
 from .features import INNER_BANDWIDTH, FeatureMap
+from .limits import ULimit, input_limits
 from .protocols import AdaptationContext, AdaptationLaw, InverseModel
 from .shaping import desired_response
 from .strategy import AdaptiveStrategy
@@ -99,6 +100,20 @@ class NIMC:
         reduction, on-line RLS of an inverse that has ``update``, e.g.
         :class:`FuzzyInverse`), or any object implementing
         :class:`~nimc_toolbox.controllers.AdaptationLaw`. None: fixed ``a``.
+    u_limit : float, sequence, or sequence of (low, high) pairs, optional
+        Input saturation as the plant sees it (see
+        :func:`~nimc_toolbox.controllers.limits.input_limits`): the applied input is
+        clipped, the internal model (classic structure) is driven by it, and on-line
+        learning skips samples where a limit acted.
+    du_limit : float or sequence of float, optional
+        Largest rate of change of each input (units per second).
+
+    Notes
+    -----
+    Under saturation the robust formulation's predictor still uses the commanded
+    highest derivative (it has no forward model of the plant to compute the achieved
+    one), so after a long saturated stretch its state prediction is off until the
+    input leaves the limit.
     """
 
     def __init__(
@@ -114,6 +129,8 @@ class NIMC:
         discretization: Discretization | str = "backward_diff",
         inner_bandwidth: float = INNER_BANDWIDTH,
         adaptation: Adaptation | AdaptationLaw | None = None,
+        u_limit: ULimit = None,
+        du_limit: float | Sequence[float] | None = None,
     ) -> None:
         self.formulation = check_choice(Formulation, formulation, "formulation")
         self.structure = check_choice(Structure, structure, "structure")
@@ -160,6 +177,7 @@ class NIMC:
         self.law = law
         self.adapted_inverse: InverseModel | None = None
         self.discrete_filter: DiscreteFilter | None = None
+        self.limits = input_limits(u_limit, self.q, du_limit)
 
     # ------------------------------------------------------------------ run
     def reset(self, dt: float, y0: np.ndarray) -> None:
@@ -194,6 +212,7 @@ class NIMC:
             x0 = np.concatenate([y0, np.zeros(self.q * (self.n - 1))])
             self._ym = self._model_stepper.reset(x0)
         self._k = 0
+        self._u_prev = np.zeros(self.q)
         self._last: dict[str, Any] = {}
         self._active = self.inverse
         if self.law is not None:
@@ -222,16 +241,30 @@ class NIMC:
         e = r - self.a * d_prev
         V = self.discrete_filter.step_unchecked(e)
         D = self._features(V, past, self._w)
-        u = np.asarray(self._active(D), dtype=float).reshape(self.q)
+        u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
+        if self.limits.active:
+            u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
+        else:
+            u, limited = u_cmd, np.zeros(self.q, dtype=bool)
+        self._u_prev = u
         self._w = D[:, self.n]
         self._v = v = V[:, 0].copy()
-        last = {"e": e, "V": V, "v": v, "features": D, "u": u, "a": self.a}
+        last = {
+            "e": e,
+            "V": V,
+            "v": v,
+            "features": D,
+            "u": u,
+            "u_command": u_cmd,
+            "saturated": limited,
+            "a": self.a,
+        }
         if self.structure is Structure.CLASSIC:
             self._ym = self._model_stepper.step(u)
             last["y_m"] = self._ym
         last["y_model"] = self._reference_output()
         if law is not None:
-            law.after_step(e, u)
+            law.after_step(e, u, bool(limited.any()))
             last.update(law.signals())
         self._last = last
         return u
@@ -240,7 +273,9 @@ class NIMC:
         """Signals of the last step.
 
         ``e`` (q,), ``V`` (q, n + 1: v and its derivatives), ``v`` (q,), ``features``
-        (q, n + 1: what the inverse saw), ``u`` (q,), ``a``, ``y_model`` (the output
+        (q, n + 1: what the inverse saw), ``u`` (q,: applied), ``u_command`` (q,: the
+        inverse's output before the limits), ``saturated`` (q,: a limit acted), ``a``,
+        ``y_model`` (the output
         the feedback compares y with: v, or y_m in the classic structure, so
         d_k = y_k - y_model_k), ``y_m`` (classic structure) and the adaptation law's
         signals (``pcf``, ``adapting``, ``event_mask`` for §3.8's strategy).

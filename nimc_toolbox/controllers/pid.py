@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_finite_scalar
+from .._validation import check_finite_scalar, check_int
 from ..exceptions import InvalidParameterError
 from ..filters import DiscreteFilter, FilterSpec, transfer_functions
+from .limits import ULimit, input_limits
 from .shaping import desired_response
 
 __all__ = ["PID", "FilteredReference"]
@@ -29,18 +30,22 @@ class FilteredReference:
     """Shared machinery: the reference filter, per-channel gains, saturation, signals."""
 
     def __init__(
-        self, filter: FilterSpec, n_outputs: int, u_limit: float | Sequence[float] | None
+        self,
+        filter: FilterSpec,
+        n_outputs: int,
+        u_limit: ULimit,
+        du_limit: float | Sequence[float] | None = None,
     ) -> None:
         self._filter_spec = filter
-        self.q = int(n_outputs)
-        if u_limit is None:
-            self.u_limit = np.full(self.q, np.inf)
-        else:
-            lim = np.broadcast_to(np.asarray(u_limit, dtype=float), (self.q,)).copy()
-            if not np.all(lim > 0):
-                raise InvalidParameterError(f"u_limit must be > 0, got {u_limit!r}")
-            self.u_limit = lim
+        self.q = check_int(n_outputs, "n_outputs", minimum=1)
+        self.limits = input_limits(u_limit, self.q, du_limit)
         self.discrete_filter: DiscreteFilter | None = None
+
+    def _limit(self, u_raw: np.ndarray) -> np.ndarray:
+        """The applied input: ``u_raw`` through the magnitude and rate limits."""
+        u, _ = self.limits.apply(u_raw, self._u_prev, self.dt)
+        self._u_prev = u
+        return u
 
     def _channels(self, value: float | Sequence[float], name: str) -> np.ndarray:
         arr = np.broadcast_to(np.asarray(value, dtype=float), (self.q,)).copy()
@@ -56,9 +61,11 @@ class FilteredReference:
             self.discrete_filter = DiscreteFilter(transfer_functions(spec, self.q), dt)
         self.discrete_filter.reset(y0)
         self._last: dict[str, Any] = {}
+        self._u_prev = np.zeros(self.q)
 
     def signals(self) -> Mapping[str, Any]:
-        """Signals of the last step: v (the filtered reference), e = v - y, ``u_unsat``."""
+        """Signals of the last step: v (the filtered reference), e = v - y, ``u_unsat``
+        (the input before the limits) and ``saturated`` (a limit acted, per input)."""
         return self._last
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
@@ -78,7 +85,7 @@ class PID(FilteredReference):
     * D is on the measurement (no derivative kick): D_k = a D_{k-1} - Kd (1 - a)
       (y_{k-1} - y_{k-2}) / dt with a = Tf / (Tf + dt), a first-order filter of time
       constant ``tf`` (default 5 dt);
-    * u is clipped to ±``u_limit``.
+    * u is clipped to ``u_limit`` (and its rate to ``du_limit``).
 
     Parameters
     ----------
@@ -89,8 +96,10 @@ class PID(FilteredReference):
     n_outputs : int, default 1
     tf : float, optional
         Derivative filter time constant (s).
-    u_limit : float or sequence of float, optional
-        Symmetric saturation of each input.
+    u_limit : float, sequence, or sequence of (low, high) pairs, optional
+        Input saturation (:func:`~nimc_toolbox.controllers.limits.input_limits`).
+    du_limit : float or sequence of float, optional
+        Largest rate of change of each input (units per second).
     anti_windup : bool, default True
         Conditional integration while saturated (False: the plain integrator).
     """
@@ -104,10 +113,11 @@ class PID(FilteredReference):
         *,
         n_outputs: int = 1,
         tf: float | None = None,
-        u_limit: float | Sequence[float] | None = None,
+        u_limit: ULimit = None,
+        du_limit: float | Sequence[float] | None = None,
         anti_windup: bool = True,
     ) -> None:
-        super().__init__(filter, n_outputs, u_limit)
+        super().__init__(filter, n_outputs, u_limit, du_limit)
         self.anti_windup = bool(anti_windup)
         self.kp = self._channels(kp, "kp")
         self.ki = self._channels(ki, "ki")
@@ -135,10 +145,11 @@ class PID(FilteredReference):
         self._y_prev = y
         i_new = self._i + self.ki * self.dt * e
         u_raw = self.kp * e + i_new + self._d
-        u = np.clip(u_raw, -self.u_limit, self.u_limit)
-        pushing = (u != u_raw) & (np.sign(e * self.ki) == np.sign(u_raw)) & self.anti_windup
+        u = self._limit(u_raw)
+        limited = u != u_raw
+        pushing = limited & (np.sign(e * self.ki) == np.sign(u_raw - u)) & self.anti_windup
         self._i = np.where(pushing, self._i, i_new)  # conditional integration
-        self._last = {"v": v, "e": e, "u_unsat": u_raw}
+        self._last = {"v": v, "e": e, "u_unsat": u_raw, "saturated": limited}
         return u
 
     def __repr__(self) -> str:

@@ -25,6 +25,7 @@ import numpy as np
 from ..exceptions import InvalidParameterError
 from ..filters import FilterSpec
 from ..fuzzy import LinguisticVariable, MamdaniSystem
+from .limits import ULimit
 from .pid import FilteredReference
 
 __all__ = ["PIDFLC", "macvicar_whelan"]
@@ -59,8 +60,10 @@ class PIDFLC(FilteredReference):
         Scaling factors (one per channel or one for all): error, error rate, PD output
         gain, PI accumulation gain.
     n_outputs : int, default 1
-    u_limit : float or sequence of float, optional
-        Symmetric saturation of each input.
+    u_limit : float, sequence, or sequence of (low, high) pairs, optional
+        Input saturation (:func:`~nimc_toolbox.controllers.limits.input_limits`).
+    du_limit : float or sequence of float, optional
+        Largest rate of change of each input (units per second).
     derivative_on : {"error", "measurement"}, default "measurement"
     system : MamdaniSystem, optional
         Two-input rule base (default :func:`macvicar_whelan`).
@@ -76,11 +79,12 @@ class PIDFLC(FilteredReference):
         ku: float | Sequence[float] = 1.0,
         ki: float | Sequence[float] = 0.0,
         n_outputs: int = 1,
-        u_limit: float | Sequence[float] | None = None,
+        u_limit: ULimit = None,
+        du_limit: float | Sequence[float] | None = None,
         derivative_on: str = "measurement",
         system: MamdaniSystem | None = None,
     ) -> None:
-        super().__init__(filter, n_outputs, u_limit)
+        super().__init__(filter, n_outputs, u_limit, du_limit)
         if kind not in ("pd", "pi", "pid"):
             raise InvalidParameterError(f"kind must be 'pd', 'pi' or 'pid', got {kind!r}")
         if derivative_on not in ("error", "measurement"):
@@ -122,10 +126,12 @@ class PIDFLC(FilteredReference):
         pd = self.ku * out if self.kind in ("pd", "pid") else 0.0
         acc_new = self._acc + self.ki * self.dt * out if self.kind in ("pi", "pid") else self._acc
         u_raw = pd + acc_new
-        u = np.clip(u_raw, -self.u_limit, self.u_limit)
-        pushing = (u != u_raw) & (np.sign(acc_new - self._acc) == np.sign(u_raw))
+        u_raw = np.asarray(u_raw, dtype=float) * np.ones(self.q)
+        u = self._limit(u_raw)
+        limited = u != u_raw
+        pushing = limited & (np.sign(acc_new - self._acc) == np.sign(u_raw - u))
         self._acc = np.where(pushing, self._acc, acc_new)
-        self._last = {"v": v, "e": e, "u_unsat": np.asarray(u_raw, dtype=float) * np.ones(self.q)}
+        self._last = {"v": v, "e": e, "u_unsat": u_raw, "saturated": limited}
         return u
 
     def __repr__(self) -> str:

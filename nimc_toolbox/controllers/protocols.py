@@ -146,8 +146,10 @@ class AdaptationLaw(Protocol):
 
     Per sample k the controller calls :meth:`before_step` with the feedback signal
     d_{k-1} and the measured outputs y_{k-1} (the law returns the gain ``a`` to use for
-    e_k = r_k - a d_{k-1}), then :meth:`after_step` with e_k and the input u_k it
-    computed. The law adapts ``context.inverse`` itself (e.g. by calling its ``update``).
+    e_k = r_k - a d_{k-1}), then :meth:`after_step` with e_k, the input u_k the plant
+    is given (after the controller's input limits) and whether a limit acted. The law
+    adapts ``context.inverse`` itself (e.g. by calling its ``update``); it should not
+    learn from saturated inputs (the inverse did not produce them).
     """
 
     def reset(self, context: AdaptationContext) -> None:
@@ -158,8 +160,8 @@ class AdaptationLaw(Protocol):
         """Observe d_{k-1} and y_{k-1}; adapt; return the gain ``a`` for sample k."""
         ...
 
-    def after_step(self, e: np.ndarray, u: np.ndarray) -> None:
-        """Record the filter input e_k and the input u_k the controller computed."""
+    def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
+        """Record the filter input e_k, the applied input u_k and whether it was limited."""
         ...
 
     def signals(self) -> Mapping[str, Any]:

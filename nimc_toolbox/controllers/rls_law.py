@@ -72,9 +72,9 @@ class ContinuousRLS:
             self.n_updates += 1
         return self.a0
 
-    def after_step(self, e: np.ndarray, u: np.ndarray) -> None:
-        """Keep u_k as a future learning target."""
-        self._pairs.add_input(u)
+    def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
+        """Keep u_k as a future learning target (unless a limit acted on it)."""
+        self._pairs.add_input(u, usable=not saturated)
 
     def signals(self) -> Mapping[str, Any]:
         """``adapting`` of the sample."""

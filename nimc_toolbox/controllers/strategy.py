@@ -58,10 +58,10 @@ class AdaptiveStrategy:
             mon.updated()
         return mon.a
 
-    def after_step(self, e: np.ndarray, u: np.ndarray) -> None:
-        """Remember e_k (the monitor's next input) and u_k (a future learning target)."""
+    def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
+        """Remember e_k (the monitor's next input) and u_k (a future target unless limited)."""
         self._e = e
-        self._pairs.add_input(u)
+        self._pairs.add_input(u, usable=not saturated)
 
     def signals(self) -> Mapping[str, Any]:
         """``pcf``, ``adapting`` and ``event_mask`` (bits of :class:`EventKind`) of the sample."""

@@ -85,8 +85,9 @@ class SimResult:
         dict
             ``{output channel: {"mse", "settling_time", "overshoot", "rise_time",
             "step", "settling_time_desired", "overshoot_desired", "u_peak", "u_rms",
-            "u_tv", "chatter", "effort_rms", "effort_max"}}``; the effort entries are
-            those of the input with the same index (see
+            "u_tv", "chatter", "saturated", "effort_rms", "effort_max"}}``; the effort
+            entries are those of the input with the same index (``saturated``: the
+            fraction of samples where the controller's input limits acted; see
             :func:`~nimc_toolbox.simulation.metrics.effort_metrics`; ``effort_rms`` and
             ``effort_max`` are the first release's names of ``u_rms`` and ``u_peak``).
             ``step`` is "none" where the reference does not step (step metrics NaN)
@@ -94,6 +95,7 @@ class SimResult:
             ``inf``).
         """
         out = {}
+        limited = self.signals.get("saturated")
         for j, name in enumerate(self.outputs):
             m = step_metrics(self.t, self.y[:, j], self.r[:, j])
             md = step_metrics(self.t, self.y_d[:, j], self.r[:, j])
@@ -107,6 +109,9 @@ class SimResult:
                 "settling_time_desired": md["settling_time"],
                 "overshoot_desired": md["overshoot"],
                 **eff,
+                "saturated": float(np.mean(limited[:, j]))
+                if limited is not None and len(limited)
+                else 0.0,
                 "effort_rms": eff["u_rms"],
                 "effort_max": eff["u_peak"],
             }

@@ -1,0 +1,126 @@
+"""Input limits of a controller: magnitude (saturation) and rate, applied as the plant sees them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import InvalidParameterError
+
+__all__ = ["InputLimits", "input_limits"]
+
+ULimit = float | Sequence[float] | Sequence[Sequence[float]] | None
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """Per-input bounds ``low <= u <= high`` and a rate bound ``|u_k - u_{k-1}| <= rate dt``.
+
+    Attributes
+    ----------
+    low, high : numpy.ndarray of shape (q,)
+        Bounds (``-inf``/``inf`` where unbounded).
+    rate : numpy.ndarray of shape (q,)
+        Largest rate of change (input units per second; ``inf``: none).
+    """
+
+    low: np.ndarray
+    high: np.ndarray
+    rate: np.ndarray
+
+    @property
+    def active(self) -> bool:
+        """True if any bound is finite."""
+        return bool(
+            np.isfinite(self.low).any()
+            or np.isfinite(self.high).any()
+            or np.isfinite(self.rate).any()
+        )
+
+    def apply(self, u: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The input the plant sees, and which channels were limited.
+
+        Parameters
+        ----------
+        u : numpy.ndarray of shape (q,)
+            The commanded input.
+        u_prev : numpy.ndarray of shape (q,)
+            The input applied at the previous sample.
+        dt : float
+
+        Returns
+        -------
+        applied : numpy.ndarray of shape (q,)
+        limited : numpy.ndarray of bool, shape (q,)
+        """
+        step = self.rate * dt
+        lo = np.maximum(self.low, u_prev - step)
+        hi = np.minimum(self.high, u_prev + step)
+        applied = np.minimum(np.maximum(u, lo), hi)
+        return applied, applied != u
+
+
+def input_limits(
+    u_limit: ULimit, q: int, du_limit: float | Sequence[float] | None = None
+) -> InputLimits:
+    """Normalise a ``u_limit`` / ``du_limit`` argument to :class:`InputLimits`.
+
+    Parameters
+    ----------
+    u_limit : float, sequence of float, sequence of (low, high), or None
+        A positive number bounds every input symmetrically (|u| <= u_limit); one number
+        per input does so per channel; a nested sequence of (low, high) pairs, one per
+        input or one for all, gives asymmetric bounds, e.g. ``[(0, 5)]`` for a current
+        that cannot reverse.
+    q : int
+        Number of inputs.
+    du_limit : float or sequence of float, optional
+        Largest rate of change per input (units per second), > 0.
+
+    Returns
+    -------
+    InputLimits
+    """
+    inf = np.full(q, np.inf)
+    if u_limit is None:
+        low, high = -inf, inf.copy()
+    else:
+        try:
+            arr = np.asarray(u_limit, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(
+                f"u_limit must be a number, one per input, or (low, high) pairs; got {u_limit!r}"
+            ) from None
+        if isinstance(u_limit, bool) or arr.dtype == bool:
+            raise InvalidParameterError(f"u_limit must be a number, got {u_limit!r}")
+        if arr.ndim <= 1:
+            if arr.ndim == 1 and arr.size not in (1, q):
+                raise InvalidParameterError(
+                    f"u_limit has {arr.size} values for {q} inputs; give one magnitude, one per "
+                    "input, or (low, high) pairs as a nested sequence, e.g. [(0, 5)]"
+                )
+            mag = np.broadcast_to(arr, (q,)).astype(float)
+            if np.any(np.isnan(mag)) or not np.all(mag > 0):
+                raise InvalidParameterError(f"u_limit must be > 0, got {u_limit!r}")
+            low, high = -mag, mag.copy()
+        else:
+            pairs = arr.reshape(-1, 2) if arr.ndim == 1 else arr
+            if pairs.shape not in ((1, 2), (q, 2)):
+                raise InvalidParameterError(
+                    f"u_limit pairs must have shape ({q}, 2) or (1, 2), got {arr.shape}"
+                )
+            pairs = np.broadcast_to(pairs, (q, 2))
+            low, high = pairs[:, 0].copy(), pairs[:, 1].copy()
+            if np.any(np.isnan(pairs)) or not np.all(low < high):
+                raise InvalidParameterError(
+                    f"u_limit pairs must satisfy low < high, got {np.asarray(u_limit).tolist()}"
+                )
+    if du_limit is None:
+        rate = inf.copy()
+    else:
+        rate = np.broadcast_to(np.asarray(du_limit, dtype=float), (q,)).copy()
+        if isinstance(du_limit, bool) or np.any(np.isnan(rate)) or not np.all(rate > 0):
+            raise InvalidParameterError(f"du_limit must be > 0, got {du_limit!r}")
+    return InputLimits(low, high, rate)
