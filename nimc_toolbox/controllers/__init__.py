@@ -5,7 +5,9 @@ import warnings as _warnings
 from .adaptation import EVENT_CODES, Adaptation, Event, EventKind, ResetMode, StabilityMonitor
 from .features import (
     INNER_BANDWIDTH,
+    INNER_TO_FILTER,
     dissertation_features,
+    inner_bandwidth_rule,
     realized_features,
     robust_features,
     seed_features,
@@ -32,6 +34,7 @@ from .strategy import AdaptiveStrategy
 __all__ = [
     "EVENT_CODES",
     "INNER_BANDWIDTH",
+    "INNER_TO_FILTER",
     "NIMC",
     "PID",
     "PIDFLC",
@@ -56,6 +59,7 @@ __all__ = [
     "StabilityMonitor",
     "Structure",
     "dissertation_features",
+    "inner_bandwidth_rule",
     "inverse_structure",
     "macvicar_whelan",
     "realized_features",

@@ -15,11 +15,18 @@ the previous command, and command the highest derivative
     w_k = v^(n)_k + sum_{i<n} K_i (v^(i)_k - x̂^(i)_k),   K_i = C(n, i) λ^(n-i),
 
 i.e. error dynamics (s + λ)^n. The inverse is evaluated at the state predicted for
-the middle of the hold interval with that w_k, so u_k = C(x̂_mid, w_k). The single
-gain rule is λ = ``INNER_BANDWIDTH`` / Δt (0.3 rad per sample): fast enough to
-follow any filter :class:`~nimc_toolbox.filters.DiscreteFilter` accepts (|p|Δt ≤ 0.2)
-and to tolerate input-gain under-estimation on unstable plants, slow enough not to
-excite the sampling zero. The d-feedback path and the gain ``a`` are unchanged.
+the middle of the hold interval with that w_k, so u_k = C(x̂_mid, w_k). The
+d-feedback path and the gain ``a`` are unchanged.
+
+The inner bandwidth λ (:func:`inner_bandwidth_rule`) is ten times the filter's fastest
+pole, capped at ``INNER_BANDWIDTH`` · min(1, (2/n)²) / Δt. The first release used the
+cap alone (0.3 rad per sample for every order); measured with the exact inverse under
+cvodes at Δt = 0.01 s on plants of order 1-4 (square wave ±0.5, filters with ts 1.5 and
+3 s): orders 1 and 2 give smooth inputs at 0.3 (chatter ≤ 0.015), but order 3 chatters
+(44 % of the samples flip the input's rate at 0.3, 1.4-1.9 % at 0.2) and order 4
+diverges at 0.2-0.3 (chatter 1.1-1.5 % at 0.1, 0.3-0.4 % at 0.05). The cap keeps
+orders 1-2 where they were and gives 0.133 (order 3) and 0.075 (order 4); the filter
+term makes λ follow the spec instead of Δt when the sampling is fast.
 """
 
 from __future__ import annotations
@@ -31,17 +38,44 @@ import numpy as np
 
 __all__ = [
     "INNER_BANDWIDTH",
+    "INNER_TO_FILTER",
     "FeatureMap",
     "derivative_weights",
     "dissertation_features",
     "error_gains",
+    "inner_bandwidth_rule",
     "robust_features",
     "seed_features",
     "taylor_matrix",
 ]
 
 INNER_BANDWIDTH = 0.3
-"""λΔt of the robust formulation's inner loop (rad per sample)."""
+"""Largest λΔt of the robust formulation's inner loop (rad per sample), orders 1 and 2."""
+
+INNER_TO_FILTER = 10.0
+"""The inner loop's bandwidth as a multiple of the filter's fastest pole."""
+
+
+def inner_bandwidth_rule(order: int, dt: float, filter_speed: float) -> float:
+    """λΔt of the robust formulation's inner loop (see the module docstring).
+
+    Parameters
+    ----------
+    order : int
+        Plant order n.
+    dt : float
+        Sampling period (s).
+    filter_speed : float
+        The magnitude of the reference filter's fastest pole (rad/s).
+
+    Returns
+    -------
+    float
+        λΔt = min(``INNER_TO_FILTER`` · filter_speed · Δt,
+        ``INNER_BANDWIDTH`` · min(1, (2/n)²)).
+    """
+    cap = INNER_BANDWIDTH * min(1.0, (2.0 / order) ** 2)
+    return min(INNER_TO_FILTER * filter_speed * dt, cap)
 
 
 def dissertation_features(v: np.ndarray, past: np.ndarray, dt: float) -> np.ndarray:

@@ -28,7 +28,7 @@ from ..exceptions import InvalidParameterError
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, make_stepper
 from .adaptation import Adaptation, Event
-from .features import INNER_BANDWIDTH, FeatureMap
+from .features import FeatureMap, inner_bandwidth_rule
 from .limits import ULimit, input_limits
 from .protocols import AdaptationContext, AdaptationLaw, InverseModel
 from .shaping import desired_response
@@ -92,8 +92,11 @@ class NIMC:
         :func:`~nimc_toolbox.plants.make_stepper`).
     discretization : {"backward_diff", "zoh", "tustin"}, default "backward_diff"
         Discretisation of a continuous filter (eq 3.31 by default).
-    inner_bandwidth : float, default 0.3
-        λΔt of the robust formulation's inner loop.
+    inner_bandwidth : float, optional
+        λΔt of the robust formulation's inner loop; default
+        :func:`~nimc_toolbox.controllers.features.inner_bandwidth_rule` (ten times the
+        filter's fastest pole, at most 0.3 for orders 1-2, 0.133 for 3, 0.075 for 4).
+        The value used in the last run is :attr:`inner_bandwidth_used`.
     adaptation : Adaptation or AdaptationLaw, optional
         The adaptive strategy of §3.8 with these settings
         (:class:`~nimc_toolbox.controllers.AdaptiveStrategy`: stability monitor, ``a``
@@ -127,7 +130,7 @@ class NIMC:
         model: Plant | None = None,
         model_integrator: str = "rk",
         discretization: Discretization | str = "backward_diff",
-        inner_bandwidth: float = INNER_BANDWIDTH,
+        inner_bandwidth: float | None = None,
         adaptation: Adaptation | AdaptationLaw | None = None,
         u_limit: ULimit = None,
         du_limit: float | Sequence[float] | None = None,
@@ -138,7 +141,10 @@ class NIMC:
         self.a0 = check_finite_scalar(a, "a")
         if not 0.0 <= self.a0 <= 1.0:
             raise InvalidParameterError(f"a must lie in [0, 1], got {self.a0!r}")
-        self.inner_bandwidth = check_positive(inner_bandwidth, "inner_bandwidth")
+        self.inner_bandwidth = (
+            None if inner_bandwidth is None else check_positive(inner_bandwidth, "inner_bandwidth")
+        )
+        self.inner_bandwidth_used: float | None = None
         if not isinstance(inverse, InverseModel):
             raise InvalidParameterError(
                 "inverse must implement InverseModel (n_outputs, order, __call__(D) -> u), "
@@ -204,7 +210,14 @@ class NIMC:
         self._w = np.zeros(self.q)
         self.a = self.a0
         if self.formulation is Formulation.ROBUST:
-            self._features = FeatureMap.robust(self.n, dt, self.inner_bandwidth / dt)
+            bw = self.inner_bandwidth
+            if bw is None:
+                speed = max(
+                    float(np.abs(tf.poles()).max()) for tf in self.discrete_filter.continuous
+                )
+                bw = inner_bandwidth_rule(self.n, dt, speed)
+            self.inner_bandwidth_used = bw
+            self._features = FeatureMap.robust(self.n, dt, bw / dt)
         else:
             self._features = FeatureMap.dissertation(self.n, dt)
         if self.structure is Structure.CLASSIC:

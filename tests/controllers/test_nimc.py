@@ -203,3 +203,30 @@ def test_bad_settings_raise():
         simulate(plant, NIMC(design_filter(1.0, order=1), inv), "step", 0.01, 1.0)
     with pytest.raises(InvalidParameterError, match="2 channels for 1 plant outputs"):
         NIMC([F, F], inv).reset(0.01, np.zeros(1))
+
+
+def test_inner_bandwidth_rule_gives_a_smooth_input_on_a_third_order_plant():
+    """The first release's λΔt = 0.3 made the input ring after every step at order 3."""
+    import casadi as ca
+
+    from nimc_toolbox.controllers import inner_bandwidth_rule
+    from nimc_toolbox.plants import Plant
+
+    plant = Plant(
+        lambda d, u, p: d[3] + 2 * d[2] + 2 * d[1] + ca.sin(d[0]) - (1 + 0.5 * ca.cos(d[0])) * u,
+        order=3,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={},
+    )
+    F3 = design_filter(3.0, 0.9, order=3)
+    default = NIMC(F3, ExactInverse(plant))
+    smooth = simulate(plant, default, "square", 0.01, 20.0)
+    assert default.inner_bandwidth_used == pytest.approx(0.3 * (2 / 3) ** 2)
+    assert smooth.metrics()["y"]["chatter"] <= 0.1
+    assert smooth.mse[0] < 1e-6
+    old = simulate(plant, NIMC(F3, ExactInverse(plant), inner_bandwidth=0.3), "square", 0.01, 20.0)
+    assert old.metrics()["y"]["chatter"] > 0.3  # measured 0.44
+    assert inner_bandwidth_rule(2, 0.01, 3.13) == pytest.approx(0.3)  # the cap, orders 1-2
+    assert inner_bandwidth_rule(2, 0.001, 3.13) == pytest.approx(10 * 3.13 * 0.001)
+    assert inner_bandwidth_rule(4, 0.01, 7.8) == pytest.approx(0.075)
