@@ -15,7 +15,10 @@ __all__ = [
     "check_choice",
     "check_finite_scalar",
     "check_int",
+    "check_intervals",
+    "check_names",
     "check_positive",
+    "check_real",
 ]
 
 
@@ -111,3 +114,110 @@ def as_float_array(
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
         raise NonFiniteError(f"{name} must be finite; found {arr[bad]!r} at index {bad}")
     return arr
+
+
+def check_real(value: Any, name: str) -> float:
+    """Return ``value`` as a float, or raise unless it is a finite real number.
+
+    Stricter than :func:`check_finite_scalar`: booleans, strings and complex numbers are
+    refused (``float(True)`` and ``float("1.5")`` would otherwise pass silently).
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise InvalidParameterError(
+            f"{name} must be a real number, got {value!r} ({type(value).__name__})"
+        )
+    out = float(value)
+    if not math.isfinite(out):
+        raise NonFiniteError(f"{name} must be finite, got {out!r}")
+    return out
+
+
+def check_names(values: Any, name: str, *, what: str = "name") -> tuple[str, ...]:
+    """Return ``values`` as a tuple of distinct non-empty strings, or raise naming ``name``.
+
+    A bare string is refused (``outputs="theta"`` would otherwise become five outputs
+    ``t``, ``h``, ...).
+    """
+    if isinstance(values, str | bytes):
+        raise InvalidParameterError(
+            f"{name} must be a sequence of {what}s, got the single string {values!r}; "
+            f"write [{values!r}]"
+        )
+    try:
+        items = list(values)
+    except TypeError:
+        raise InvalidParameterError(
+            f"{name} must be a sequence of {what}s, got {values!r} ({type(values).__name__})"
+        ) from None
+    for i, item in enumerate(items):
+        if not isinstance(item, str) or not item.strip():
+            raise InvalidParameterError(
+                f"{name}[{i}] must be a non-empty string, got {item!r} ({type(item).__name__})"
+            )
+    seen: set[str] = set()
+    for item in items:
+        if item in seen:
+            raise InvalidParameterError(
+                f"{name} must be distinct; {item!r} appears twice in {items}"
+            )
+        seen.add(item)
+    return tuple(items)
+
+
+def check_intervals(
+    value: Any, name: str, labels: tuple[str, ...], *, finite: bool
+) -> tuple[tuple[float, float], ...]:
+    """Return one ``(low, high)`` pair per label, or raise naming ``name``.
+
+    Parameters
+    ----------
+    value : array_like of shape (2,) or (len(labels), 2)
+        One pair for every label (shape ``(2,)`` or ``(1, 2)`` is broadcast).
+    name : str
+        The argument's name, used in error messages.
+    labels : tuple of str
+        What the pairs belong to (e.g. the plant's outputs), in order.
+    finite : bool
+        Require finite bounds; otherwise a bound may be infinite, ``low`` may be -inf and
+        ``high`` +inf, but never NaN.
+
+    Returns
+    -------
+    tuple of (float, float)
+        With ``low < high`` in every pair.
+    """
+    m = len(labels)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"{name} must be (low, high) pairs of numbers, one per {list(labels)}, got {value!r}"
+        ) from None
+    if arr.shape == (2,):
+        arr = np.tile(arr, (m, 1))
+    elif arr.shape == (1, 2):
+        arr = np.tile(arr[0], (m, 1))
+    if arr.shape != (m, 2):
+        raise ShapeError(
+            f"{name} must be one (low, high) pair, or one pair for each of {list(labels)} "
+            f"(shape ({m}, 2)); got shape {arr.shape}: {value!r}"
+        )
+    out = []
+    for label, (low, high) in zip(labels, arr.tolist(), strict=True):
+        if (
+            np.isnan(low)
+            or np.isnan(high)
+            or (finite and not (np.isfinite(low) and np.isfinite(high)))
+        ):
+            kind = "finite" if finite else "numbers (not NaN)"
+            raise NonFiniteError(f"{name} for {label!r} must be {kind}, got ({low!r}, {high!r})")
+        if not low < high:
+            raise InvalidParameterError(
+                f"{name} for {label!r} must have low < high, got ({low!r}, {high!r})"
+            )
+        out.append((float(low), float(high)))
+    return tuple(out)

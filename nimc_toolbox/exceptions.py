@@ -12,6 +12,7 @@ __all__ = [
     "IntegrationError",
     "InvalidParameterError",
     "NimcError",
+    "NoEquilibriumError",
     "NonFiniteError",
     "NotFittedError",
     "NotInvertibleError",
@@ -64,3 +65,12 @@ class NotInvertibleError(NimcError, ValueError):
 
 class IntegrationError(NimcError, RuntimeError):
     """Advancing a plant failed: the integrator gave up or the state stopped being finite."""
+
+
+class NoEquilibriumError(NimcError, ValueError):
+    """No constant input holds the plant at rest at the requested constant output.
+
+    Raised by :meth:`~nimc_toolbox.plants.Plant.equilibrium` when f(y, 0, ..., 0, u) = 0
+    has no root u (inside the plant's ``input_range``), or when the inputs do not act on
+    the plant at rest, so the steady input is not determined.
+    """
