@@ -1,8 +1,17 @@
 """Plants as CasADi symbolic ODEs: the seed's plants, exact inverses, steppers (chapter 3-4)."""
 
-from .plant import Parameter, Plant, PlantInverse, Residual
+from .plant import (
+    DEFAULT_OPERATING_RANGE,
+    SINGULAR_TOLERANCE,
+    Equilibrium,
+    Parameter,
+    Plant,
+    PlantInverse,
+    Residual,
+)
 from .pyfunc import python_function
 from .seed import (
+    OPERATING_RANGES,
     SEED_PARAMETERS,
     cylindrical_robot,
     inverted_pendulum,
@@ -21,8 +30,12 @@ from .steppers import (
 )
 
 __all__ = [
+    "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
+    "OPERATING_RANGES",
     "SEED_PARAMETERS",
+    "SINGULAR_TOLERANCE",
+    "Equilibrium",
     "Integrator",
     "Parameter",
     "Plant",

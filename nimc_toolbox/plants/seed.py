@@ -27,6 +27,7 @@ from ..exceptions import InvalidParameterError
 from .plant import Parameter, Plant
 
 __all__ = [
+    "OPERATING_RANGES",
     "SEED_PARAMETERS",
     "cylindrical_robot",
     "inverted_pendulum",
@@ -36,6 +37,16 @@ __all__ = [
 ]
 
 G = 9.8  # the seed's gravitational constant (m/s^2)
+
+OPERATING_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
+    "inverted_pendulum": ((-0.2, 0.2),),
+    "pendulum": ((-0.5, 0.5),),
+    "van_der_pol": ((-0.5, 0.5),),
+    "cylindrical_robot": ((-0.5, 0.5), (0.7, 1.3)),
+}
+"""Each seed plant's operating range per output: the span of the package's standard
+references (amplitude 0.2 rad for the inverted pendulum's theta, 0.3 m about r = 1 m for
+the robot's r, 0.5 otherwise)."""
 
 
 def inverted_pendulum(**values: float) -> Plant:
@@ -68,6 +79,7 @@ def inverted_pendulum(**values: float) -> Plant:
         },
         name="inverted_pendulum",
         values=values,
+        operating_range=OPERATING_RANGES["inverted_pendulum"],
     )
 
 
@@ -94,6 +106,7 @@ def pendulum(**values: float) -> Plant:
         },
         name="pendulum",
         values=values,
+        operating_range=OPERATING_RANGES["pendulum"],
     )
 
 
@@ -119,6 +132,7 @@ def van_der_pol(**values: float) -> Plant:
         },
         name="van_der_pol",
         values=values,
+        operating_range=OPERATING_RANGES["van_der_pol"],
     )
 
 
@@ -154,6 +168,7 @@ def cylindrical_robot(
         },
         name="cylindrical_robot",
         values=values,
+        operating_range=OPERATING_RANGES["cylindrical_robot"],
     )
     plant.coriolis = coriolis
     return plant

@@ -91,25 +91,23 @@ def test_applying_the_inverse_and_integrating_recovers_the_commanded_acceleratio
     np.testing.assert_allclose(measured, ddq, atol=5e-3)  # O(dt) change of y'' over one step
 
 
-def test_an_input_that_does_not_appear_is_not_invertible():
-    plant = Plant(
-        lambda d, u, p: d[2] + p.c * d[1] + d[0] + 0 * u,
-        order=2,
-        outputs=["y"],
-        inputs=["force"],
-        parameters={"c": 0.5},
-    )
+def test_an_input_that_does_not_appear_is_refused_at_construction():
     with pytest.raises(NotInvertibleError, match="input 'force' does not appear"):
-        plant.inverse()
+        Plant(
+            lambda d, u, p: d[2] + p.c * d[1] + d[0] + 0 * u,
+            order=2,
+            outputs=["y"],
+            inputs=["force"],
+            parameters={"c": 0.5},
+        )
 
 
 def test_one_missing_input_of_two_is_named():
     def residual(d, u, p):
         return ca.vertcat(d[2][0] + u[0], d[2][1] + d[0][1])
 
-    plant = Plant(residual, order=2, outputs=["a", "b"], inputs=["ua", "ub"], parameters={})
-    with pytest.raises(NotInvertibleError, match="input 'ub'"):
-        plant.inverse()
+    with pytest.raises(NotInvertibleError, match=r"input 'ub' does not appear.*u\[1\]"):
+        Plant(residual, order=2, outputs=["a", "b"], inputs=["ua", "ub"], parameters={})
 
 
 def test_singular_point_raises_naming_the_point():
