@@ -35,8 +35,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_choice, check_positive
-from ..exceptions import IntegrationError, InvalidParameterError
+from .._validation import as_float_array, check_choice, check_real
+from ..exceptions import IntegrationError, InvalidParameterError, ShapeError
 from .plant import Plant
 from .pyfunc import python_function
 
@@ -90,7 +90,9 @@ class Stepper:
         if not isinstance(plant, Plant):
             raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
         self.plant = plant
-        self.dt = check_positive(dt, "dt")
+        self.dt = check_real(dt, "dt")
+        if self.dt <= 0.0:
+            raise InvalidParameterError(f"dt must be > 0 (the sampling period in s), got {dt!r}")
         self._p = plant.p
         self._p_list = self._p.tolist()
         self._fast: Any = None
@@ -115,6 +117,11 @@ class Stepper:
         ----------
         x0 : array_like of shape (n_states,), optional
             (y, y', ..., y^(n-1)) level by level (see :mod:`nimc_toolbox.plants.plant`).
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            If ``x0`` has the wrong shape or is not finite.
         """
         n = self.plant.n_states
         x0 = np.zeros(n) if x0 is None else as_float_array(x0, "x0", shape=(n,))
@@ -142,13 +149,19 @@ class Stepper:
         ------
         IntegrationError
             If the integrator fails or the state stops being finite.
+        ShapeError, NonFiniteError
+            If ``u`` does not hold one finite value per input.
         """
         if not hasattr(self, "_s"):
             self.reset()
         q = self.plant.n_outputs
-        u = np.asarray(u, dtype=float).reshape(-1)
-        if u.shape != (q,) or not math.isfinite(float(u.sum())):
-            u = as_float_array(u, "u", shape=(q,))  # raises with the details
+        try:
+            flat = np.asarray(u, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            flat = None
+        if flat is None or flat.shape != (q,) or not math.isfinite(float(flat.sum())):
+            flat = self._check_input(u)  # the slow path: raises with the details
+        u = flat
         t = (self.k + 1) * self.dt
         try:
             if self._fast is not None:
@@ -168,6 +181,16 @@ class Stepper:
         self.k += 1
         return s[:q].copy()
 
+    def _check_input(self, u: ArrayLike) -> np.ndarray:
+        q = self.plant.n_outputs
+        arr = as_float_array(u, "u")  # numeric and finite, or raises naming the index
+        if arr.size != q:
+            raise ShapeError(
+                f"u must have shape ({q},) (one value per input {list(self.plant.inputs)}), "
+                f"got {arr.shape}"
+            )
+        return arr.reshape(q)
+
     def run(self, U: ArrayLike, x0: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Whole-horizon path: apply a known input sequence from ``x0`` in one CasADi call.
 
@@ -185,15 +208,28 @@ class Stepper:
             Outputs at t_0 ... t_N.
         x : numpy.ndarray of shape (n_samples + 1, n_states)
             Physical states at t_0 ... t_N.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            If ``U`` or ``x0`` has the wrong shape or is not finite.
+        IntegrationError
+            If the integrator fails or the state stops being finite.
         """
         q, n = self.plant.n_outputs, self.plant.n_states
         U = as_float_array(U, "U")
         if U.ndim == 1 and q == 1:
             U = U[:, None]
         if U.ndim != 2 or U.shape[1] != q:
-            raise InvalidParameterError(f"U must have shape (n_samples, {q}), got {U.shape}")
+            raise ShapeError(
+                f"U must have shape (n_samples, {q}) (one column per input "
+                f"{list(self.plant.inputs)}), got {U.shape}"
+            )
         x0 = np.zeros(n) if x0 is None else as_float_array(x0, "x0", shape=(n,))
         N = U.shape[0]
+        if N == 0:
+            X = self._physical_from_internal(self._internal_from_physical(x0))[None, :]
+            return X[:, :q].copy(), X
         if N not in self._run_cache:
             self._run_cache = {N: self.step_function.mapaccum(f"run{N}", N)}
         s0 = self._internal_from_physical(x0)
@@ -228,6 +264,12 @@ class ZOHStepper(Stepper):
     integrator : {"cvodes", "idas", "rk", "collocation"}, default "cvodes"
     options : dict, optional
         CasADi integrator options, merged over :data:`INTEGRATOR_OPTIONS`.
+
+    Raises
+    ------
+    InvalidParameterError
+        For an integrator that is not a ZOH one, an option the CasADi integrator does
+        not know (all such options are named), or an option value it refuses.
     """
 
     def __init__(
@@ -238,20 +280,29 @@ class ZOHStepper(Stepper):
         options: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(plant, dt)
-        self.integrator = Integrator(integrator)
+        self.integrator = check_choice(Integrator, integrator, "integrator")
         if self.integrator.value not in INTEGRATOR_OPTIONS:
             raise InvalidParameterError(
                 f"ZOHStepper takes one of {list(INTEGRATOR_OPTIONS)}, got {integrator!r}"
             )
-        opts = {**INTEGRATOR_OPTIONS[self.integrator.value], **(options or {})}
+        kind = self.integrator.value
+        _check_integrator_options(kind, options)
+        opts = {**INTEGRATOR_OPTIONS[kind], **(options or {})}
         ode = plant.ode_function
         x = ca.SX.sym("x", plant.n_states)
         u = ca.SX.sym("u", plant.n_outputs)
-        p = ca.SX.sym("p", plant._p.numel())
+        p = ca.SX.sym("p", plant.parameter_symbol.numel())
         dae = {"x": x, "u": u, "p": p, "ode": ode(x, u, p)}
-        F = ca.integrator(
-            f"{plant.name}_{self.integrator.value}", self.integrator.value, dae, 0.0, self.dt, opts
-        )
+        try:
+            F = ca.integrator(f"{plant.casadi_name}_{kind}", kind, dae, 0.0, self.dt, opts)
+        except RuntimeError as exc:  # an option value CasADi refuses
+            if not options:
+                raise
+            lines = [ln for ln in str(exc).splitlines() if ln.strip()]
+            raise InvalidParameterError(
+                f"the {kind!r} integrator refused options {options!r}: "
+                f"{lines[-1].strip() if lines else exc}"
+            ) from None
         if self.integrator is Integrator.RK:
             F = F.expand()
             xs, us, ps = (
@@ -285,7 +336,7 @@ class SymplecticEulerStepper(Stepper):
         q, n = plant.n_outputs, plant.order
         x = ca.SX.sym("x", plant.n_states)
         u = ca.SX.sym("u", q)
-        p = ca.SX.sym("p", plant._p.numel())
+        p = ca.SX.sym("p", plant.parameter_symbol.numel())
         top = plant.ode_function(x, u, p)[(n - 1) * q :]
         levels = [x[i * q : (i + 1) * q] for i in range(n)]
         new = [None] * n
@@ -312,18 +363,19 @@ class SeedStepper(Stepper):
         q, n = plant.n_outputs, plant.order
         hist = ca.SX.sym("h", q * n)  # y_k, y_{k-1}, ..., y_{k-n+1}
         u = ca.SX.sym("u", q)
-        p = ca.SX.sym("p", plant._p.numel())
+        p = ca.SX.sym("p", plant.parameter_symbol.numel())
         y_new = ca.SX.sym("y", q)
         seq = [y_new] + [hist[m * q : (m + 1) * q] for m in range(n)]  # y_{k+1}, y_k, ...
         d = [_backward_difference(seq, i) / self.dt**i for i in range(n + 1)]
         f = plant.residual_function(ca.vertcat(*d), u, p)
         g = ca.Function("g", [y_new, ca.vertcat(hist, u, p)], [f])
-        solver = ca.rootfinder(f"{plant.name}_seed", "newton", g, {"error_on_fail": True})
+        solver = ca.rootfinder(f"{plant.casadi_name}_seed", "newton", g, {"error_on_fail": True})
         guess = sum((-1) ** (m + 1) * math.comb(n, m) * seq[m] for m in range(1, n + 1))
         guess_f = ca.Function("guess", [hist], [guess])
         hm, um, pm = ca.MX.sym("h", q * n), ca.MX.sym("u", q), ca.MX.sym("p", p.numel())
         y_next = solver(guess_f(hm), ca.vertcat(hm, um, pm))
-        shifted = ca.vertcat(y_next, hm[: q * (n - 1)])
+        # order 1 keeps only y_k: there is nothing older to shift
+        shifted = ca.vertcat(y_next, hm[: q * (n - 1)]) if n > 1 else y_next
         self.step_function = ca.Function("step", [hm, um, pm], [shifted])
         # backward-difference map between history and physical state: x = T h
         T = np.zeros((q * n, q * n))
@@ -354,13 +406,60 @@ def make_stepper(
     ----------
     plant : Plant
     dt : float
+        Sampling period (s), finite and > 0.
     integrator : {"cvodes", "idas", "rk", "collocation", "seed", "symplectic"}
     **options
         CasADi integrator options (ZOH integrators only).
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown integrator, a dt that is not a positive number, options given
+        to the seed or symplectic stepper, or options the CasADi integrator does not
+        know or refuses.
     """
     kind = check_choice(Integrator, integrator, "integrator")
+    if kind in (Integrator.SEED, Integrator.SYMPLECTIC) and options:
+        raise InvalidParameterError(
+            f"options {sorted(options)} are CasADi integrator options, which only the ZOH "
+            f"integrators {list(INTEGRATOR_OPTIONS)} take; the {kind.value!r} stepper has none"
+        )
     if kind is Integrator.SEED:
         return SeedStepper(plant, dt)
     if kind is Integrator.SYMPLECTIC:
         return SymplecticEulerStepper(plant, dt)
     return ZOHStepper(plant, dt, kind, options or None)
+
+
+_PROBES: dict[str, ca.Function] = {}
+
+
+def _probe(kind: str) -> ca.Function:
+    """A tiny integrator of each kind, to ask which options it knows (cached)."""
+    if kind not in _PROBES:
+        x = ca.SX.sym("x")
+        _PROBES[kind] = ca.integrator(f"probe_{kind}", kind, {"x": x, "ode": -x}, 0.0, 1.0)
+    return _PROBES[kind]
+
+
+def _check_integrator_options(kind: str, options: Any) -> None:
+    """Raise naming every option the CasADi integrator ``kind`` does not know."""
+    if options is None:
+        return
+    if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+        raise InvalidParameterError(
+            f"options must be a dict of CasADi option names to values, got {options!r}"
+        )
+    unknown = [k for k in options if not _probe(kind).has_option(k)]
+    if not unknown:
+        return
+    where = []
+    for k in unknown:
+        others = [o for o in INTEGRATOR_OPTIONS if o != kind and _probe(o).has_option(k)]
+        if others:
+            where.append(f"{k!r} is an option of {others}")
+    hint = f" ({'; '.join(where)})" if where else ""
+    raise InvalidParameterError(
+        f"unknown option(s) {unknown} for the {kind!r} integrator{hint}; see "
+        f"casadi.integrator's documentation of the {kind!r} plugin for its options"
+    )

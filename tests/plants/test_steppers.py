@@ -2,11 +2,17 @@ import control
 import numpy as np
 import pytest
 
-from nimc_toolbox.exceptions import IntegrationError, InvalidParameterError
+from nimc_toolbox.exceptions import (
+    IntegrationError,
+    InvalidParameterError,
+    NonFiniteError,
+    ShapeError,
+)
 from nimc_toolbox.filters import DiscreteFilter
 from nimc_toolbox.plants import (
     Integrator,
     Plant,
+    ZOHStepper,
     make_stepper,
     pendulum,
     seed_plant,
@@ -155,3 +161,140 @@ def test_divergence_and_bad_input_raise_typed_errors():
     cv.reset([5.0])
     with pytest.raises(IntegrationError, match=r"cvodes step of plant failed at t = 0\.5 s"):
         cv.step([0.0])
+
+
+def linear_plant(coefs, b=1.0):
+    """y^(n) + coefs[n-1] y^(n-1) + ... + coefs[0] y = b u."""
+    n = len(coefs)
+    return Plant(
+        lambda d, u, p: d[n] + sum(c * d[i] for i, c in enumerate(coefs)) - b * u,
+        order=n,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={},
+    )
+
+
+def backward_difference_reference(coefs, b, dt, U):
+    """The seed recursion by hand: sum_i a_i (1 - z^-1)^i y_k / dt^i = b u_k, from rest."""
+    a = [*coefs, 1.0]  # a_0 .. a_n
+    # (1 - z^-1)^i as polynomial coefficients in z^-1, built by repeated convolution
+    nabla = [np.array([1.0])]
+    for _ in range(len(coefs)):
+        nabla.append(np.convolve(nabla[-1], [1.0, -1.0]))
+    c = np.zeros(len(a))
+    for i, ai in enumerate(a):
+        c[: i + 1] += ai * nabla[i] / dt**i
+    y = [0.0] * len(coefs)  # y_{-n+1} .. y_0 = 0: at rest
+    for uk in U:
+        past = sum(c[m] * y[-m] for m in range(1, len(a)))
+        y.append((b * uk - past) / c[0])
+    return np.array(y[len(coefs) - 1 :])  # y_0 .. y_N
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4])
+def test_seed_stepper_is_the_backward_difference_recursion(order):
+    coefs = list(np.poly(-np.ones(order))[::-1][:-1])  # (s + 1)^n: stable, all orders
+    dt, N = 0.05, 80
+    U = np.random.default_rng(order).standard_normal(N)
+    want = backward_difference_reference(coefs, 2.0, dt, U)
+    st = make_stepper(linear_plant(coefs, b=2.0), dt, "seed")
+    st.reset()
+    got = np.array([st.step([uk])[0] for uk in U])
+    np.testing.assert_allclose(got, want[1:], rtol=1e-10, atol=1e-12)
+    y_run, x_run = st.run(U[:, None])
+    np.testing.assert_allclose(y_run[:, 0], want, rtol=1e-10, atol=1e-12)
+    assert x_run.shape == (N + 1, order)
+
+
+def test_seed_stepper_of_order_one_is_implicit_euler():
+    """y' + a y = b u under the seed: y_k = (y_{k-1} + dt b u_k) / (1 + a dt)."""
+    tank = linear_plant([0.7], b=1.5)
+    dt = 0.1
+    st = make_stepper(tank, dt, "seed")
+    y = st.reset([0.4])[0]
+    assert y == 0.4
+    for uk in np.linspace(-1.0, 1.0, 30):
+        y_prev, y = y, (y + dt * 1.5 * uk) / (1.0 + 0.7 * dt)
+        assert st.step([uk])[0] == pytest.approx(y, rel=1e-12)
+    assert st.state == pytest.approx([y])  # the physical state of order 1 is y itself
+    assert y_prev != y
+
+
+def test_stepper_arguments_are_validated():
+    plant = linear_plant([1.0, 0.5])
+    with pytest.raises(InvalidParameterError, match=r"dt must be a real number, got True"):
+        make_stepper(plant, True, "rk")
+    with pytest.raises(InvalidParameterError, match=r"dt must be a real number, got '0.1'"):
+        make_stepper(plant, "0.1", "rk")
+    with pytest.raises(NonFiniteError, match="dt must be finite, got nan"):
+        make_stepper(plant, np.nan, "rk")
+    with pytest.raises(InvalidParameterError, match=r"dt must be > 0.*got 0"):
+        make_stepper(plant, 0, "seed")
+    with pytest.raises(InvalidParameterError, match="plant must be a Plant, got str"):
+        make_stepper("pendulum", 0.1, "rk")
+    with pytest.raises(InvalidParameterError, match=r"integrator must be one of \['cvodes'"):
+        ZOHStepper(plant, 0.1, "euler")
+    with pytest.raises(InvalidParameterError, match="ZOHStepper takes one of"):
+        ZOHStepper(plant, 0.1, "seed")
+
+
+def test_unknown_integrator_options_are_named():
+    plant = linear_plant([1.0, 0.5])
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"unknown option\(s\) \['abstol', 'colour'\] for the 'rk' integrator "
+        r"\('abstol' is an option of \['cvodes', 'idas'\]\)",
+    ):
+        make_stepper(plant, 0.1, "rk", abstol=1e-8, colour="red")
+    with pytest.raises(InvalidParameterError, match=r"unknown option\(s\) \['number_of_finite"):
+        make_stepper(plant, 0.1, "cvodes", number_of_finite_elements=3)
+    with pytest.raises(InvalidParameterError, match=r"refused options.*Illegal type for abstol"):
+        make_stepper(plant, 0.1, "cvodes", abstol="tight")
+    with pytest.raises(InvalidParameterError, match="the 'seed' stepper has none"):
+        make_stepper(plant, 0.1, "seed", abstol=1e-8)
+    with pytest.raises(InvalidParameterError, match="the 'symplectic' stepper has none"):
+        make_stepper(plant, 0.1, "symplectic", number_of_finite_elements=2)
+    # known options still reach CasADi: 8 RK4 steps per sample are more accurate than 1
+    exact = np.exp(-0.5 * 1.0)  # y' = -0.5 y from y = 1 over one sample of 1 s
+    plant1 = linear_plant([0.5])
+    coarse = make_stepper(plant1, 1.0, "rk", number_of_finite_elements=1)
+    fine = make_stepper(plant1, 1.0, "rk", number_of_finite_elements=8)
+    coarse.reset([1.0])
+    fine.reset([1.0])
+    err_coarse = abs(coarse.step([0.0])[0] - exact)
+    err_fine = abs(fine.step([0.0])[0] - exact)
+    assert err_fine < err_coarse / 1000
+
+
+def test_reset_step_and_run_check_their_arguments():
+    plant = seed_plant("cylindrical_robot")
+    for integrator in ("rk", "seed"):
+        st = make_stepper(plant, 0.01, integrator)
+        with pytest.raises(ShapeError, match=r"x0 must have shape \(4,\), got \(2,\)"):
+            st.reset([0.1, 0.8])
+        with pytest.raises(
+            NonFiniteError, match=r"x0 must be finite; found \S*nan\S* at index \(2,\)"
+        ):
+            st.reset([0.1, 0.8, np.nan, 0.0])
+        st.reset([0.1, 0.8, 0.0, 0.0])
+        with pytest.raises(ShapeError, match=r"u must have shape \(2,\).*\['tau1', 'tau2'\]"):
+            st.step([1.0])
+        with pytest.raises(
+            NonFiniteError, match=r"u must be finite; found \S*inf\S* at index \(1,\)"
+        ):
+            st.step([0.0, np.inf])
+        with pytest.raises(ShapeError, match="u must be a numeric array, got str"):
+            st.step("up")
+        assert st.k == 0  # nothing was advanced
+        with pytest.raises(ShapeError, match=r"U must have shape \(n_samples, 2\).*got \(5, 3\)"):
+            st.run(np.zeros((5, 3)))
+        with pytest.raises(
+            NonFiniteError, match=r"U must be finite; found \S*nan\S* at index \(3, 1\)"
+        ):
+            U = np.zeros((5, 2))
+            U[3, 1] = np.nan
+            st.run(U)
+        y, x = st.run(np.zeros((0, 2)), [0.1, 0.8, 0.0, 0.2])  # no samples: just x0
+        np.testing.assert_allclose(x, [[0.1, 0.8, 0.0, 0.2]], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y, [[0.1, 0.8]], rtol=1e-12)
