@@ -58,10 +58,21 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import InvalidParameterError, NotFittedError
+from ..exceptions import InvalidParameterError
 from .fbf import FBFRegressor
-from .fll import _SQRT2, _check_mamdani, _check_name, _err, _num, _preimage, _sd_of, _write_atomic
-from .labels import term_labels
+from .interchange import (
+    SQRT2,
+    GridInput,
+    GridRule,
+    check_mamdani_exportable,
+    check_name,
+    fbf_from_grid,
+    fbf_to_grid,
+    format_number,
+    line_error,
+    sd_of_sigma,
+    write_text_atomic,
+)
 from .linguistic import LinguisticVariable, Rule
 from .mamdani import Defuzzifier, MamdaniSystem
 from .membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
@@ -69,8 +80,6 @@ from .operators import Implication, TConorm, TNorm
 
 __all__ = ["from_fis", "read_fis", "to_fis", "write_fis"]
 
-_FBF_DOMAIN = (-6.0, 6.0)  # the domain an FBF read from a file is rebuilt on
-_GRID_RTOL = 1e-12  # how closely a Sugeno file must describe an FBF grid
 _POINTS = 101  # MATLAB's default number of output samples (evalfisOptions NumSamplePoints)
 _AND = {"min": TNorm.MIN, "prod": TNorm.PRODUCT}
 _OR = ("max", "probor")
@@ -85,143 +94,33 @@ _MF = re.compile(r"^'([^']*)'\s*:\s*'([^']*)'\s*,\s*\[([^\]]*)\]$")
 _RULE = re.compile(r"^(?P<ins>[^,]*),(?P<outs>[^(]*)\((?P<w>[^)]*)\)\s*:\s*(?P<conn>\S+)$")
 
 
-# ---------------------------------------------------------------- FBF grid (also for fll.py)
-def _scaling(model: FBFRegressor) -> tuple[np.ndarray, np.ndarray]:
-    """The FBF's input scaling ``z = x * scale + offset``: (scale, offset), each (n_inputs,)."""
-    if hasattr(model, "scale_") and hasattr(model, "offset_"):
-        return np.asarray(model.scale_, dtype=float), np.asarray(model.offset_, dtype=float)
-    return np.asarray(model._scale, dtype=float), np.asarray(model._offset, dtype=float)
-
-
-@dataclass
-class _GridInput:
-    """One input of a zero-order Sugeno system: terms are (label, centre, sd) in x units."""
-
-    name: str
-    universe: tuple[float, float]
-    terms: list[tuple[str, float, float]]
-    line: int
-
-
-@dataclass
-class _GridRule:
-    """One rule of a zero-order Sugeno system: a term label per input (None: left out)."""
-
-    terms: list[str | None]
-    value: float
-    weight: float
-    line: int
-
-
-def _fbf_export(model: Any) -> tuple[list[_GridInput], np.ndarray, str]:
-    """An FBF's inputs in physical units and its consequents ``theta_``."""
-    if not hasattr(model, "theta_"):
-        raise NotFittedError("this FBFRegressor is not fitted yet; fit it before exporting it")
-    scale, offset = _scaling(model)
-    n_in, m = model.centres_.shape
-    names = [f"x{i}" for i in range(n_in)] if model.feature_names is None else model.feature_names
-    labels = term_labels(m)
-    width = _FBF_DOMAIN[1] - _FBF_DOMAIN[0]
-    dlo, dhi = (float(v) for v in model.domain)
-    target = float(model.sigma_) * (width / (dhi - dlo))  # sigma_ on the reader's domain
-    inputs = []
-    for i in range(n_in):
-        lo, hi = (float(v) for v in model.input_range_[i])
-        k = width / (hi - lo)  # the reader's scale
-        guess = float(model.sigma_) / float(scale[i]) / _SQRT2
-        sd = _preimage(target, lambda s, k=k: (s * _SQRT2) * k, guess)
-        centres = (model.centres_[i] - offset[i]) / scale[i]
-        terms = [(labels[j], float(centres[j]), sd) for j in range(m)]
-        inputs.append(_GridInput(str(names[i]), (lo, hi), terms, 0))
-    return inputs, np.asarray(model.theta_, dtype=float), str(model.target_name)
-
-
-def _grid_index(var: _GridInput, m: int) -> tuple[dict[str, int], float]:
-    """Term label -> index by centre, and sigma on the reader's domain, of one FBF input."""
-    if len(var.terms) != m:
-        raise _err(var.line, f"input {var.name!r} has {len(var.terms)} terms, not {m}: not an FBF")
-    lo, hi = var.universe
-    order = sorted(range(m), key=lambda k: var.terms[k][1])
-    centres = np.array([var.terms[k][1] for k in order])
-    grid = np.linspace(lo, hi, m) if m > 1 else np.array([0.5 * (lo + hi)])
-    if np.max(np.abs(centres - grid)) > _GRID_RTOL * max(hi - lo, abs(lo), abs(hi)):
-        raise _err(var.line, f"input {var.name!r}: centres not evenly spaced over the range")
-    sds = [t[2] for t in var.terms]
-    if max(sds) - min(sds) > _GRID_RTOL * max(sds):
-        raise _err(var.line, f"input {var.name!r}: the Gaussians differ in width: not an FBF")
-    sigma = (sds[0] * _SQRT2) * ((_FBF_DOMAIN[1] - _FBF_DOMAIN[0]) / (hi - lo))
-    return {var.terms[k][0]: j for j, k in enumerate(order)}, sigma
-
-
-def _fbf_from_grid(inputs: list[_GridInput], rules: list[_GridRule], target: str) -> FBFRegressor:
-    """Rebuild an FBF from a zero-order Sugeno system that is a complete Gaussian grid."""
-    m = len(inputs[0].terms)
-    index, sigmas = zip(*(_grid_index(v, m) for v in inputs), strict=True)
-    sigma = sigmas[0]
-    for var, s in zip(inputs, sigmas, strict=True):
-        if abs(s - sigma) > _GRID_RTOL * sigma:
-            raise _err(var.line, f"input {var.name!r}: width/range differs from the first input's")
-    shape = (m,) * len(inputs)
-    theta = np.full(m ** len(inputs), np.nan)
-    for rule in rules:
-        if rule.weight != 1.0:
-            raise _err(rule.line, f"rule weight {rule.weight!r}: FBF rules have no weights")
-        if None in rule.terms:
-            raise _err(rule.line, "the rule leaves an input out: an FBF is the complete grid")
-        j = int(
-            np.ravel_multi_index([ix[t] for ix, t in zip(index, rule.terms, strict=True)], shape)
-        )
-        if not np.isnan(theta[j]):
-            raise _err(rule.line, "a second rule for the same combination of terms")
-        theta[j] = rule.value
-    if np.isnan(theta).any():
-        raise InvalidParameterError(
-            f"{int(np.isnan(theta).sum())} of the {theta.size} term combinations have no rule: "
-            "an FBF rule base is the complete grid"
-        )
-    spacing = (_FBF_DOMAIN[1] - _FBF_DOMAIN[0]) / max(m - 1, 1)
-    names = [v.name for v in inputs]
-    model = FBFRegressor(
-        n_mf=m,
-        domain=_FBF_DOMAIN,
-        sigma=None if abs(sigma - spacing) <= 4 * np.finfo(float).eps * spacing else sigma,
-        input_range=[list(v.universe) for v in inputs],
-        max_rules=max(20_000, theta.size),
-        feature_names=None if names == [f"x{i}" for i in range(len(names))] else names,
-        target_name=target,
-    )
-    # as FBFRegressor.load does: set up the grid, then the learned state
-    model._setup(np.array([v.universe for v in inputs], dtype=float))
-    model.theta_ = theta
-    model.Q_ = np.eye(theta.size) / model.delta  # no covariance in the file: RLS restarts
-    model.rank_, model.cond_, model.fit_residual_rms_ = 0, math.inf, math.nan
-    return model
-
-
 # ---------------------------------------------------------------- writing
 def _mf(mf: Any) -> str:
+    """``'type',[p1 p2 ...]`` of a membership function, in MATLAB's parameter order."""
     if isinstance(mf, Triangular):
-        return f"'trimf',[{_num(mf.a)} {_num(mf.b)} {_num(mf.c)}]"
-    if isinstance(mf, Trapezoidal):
-        return f"'trapmf',[{_num(mf.a)} {_num(mf.b)} {_num(mf.c)} {_num(mf.d)}]"
-    if isinstance(mf, Gaussian):
-        return f"'gaussmf',[{_num(_sd_of(mf.sigma))} {_num(mf.c)}]"
-    if isinstance(mf, GeneralizedBell):
-        return f"'gbellmf',[{_num(mf.a)} {_num(mf.b)} {_num(mf.c)}]"
-    if isinstance(mf, Sigmoid):
-        return f"'sigmf',[{_num(mf.a)} {_num(mf.c)}]"
-    raise InvalidParameterError(f"membership function {type(mf).__name__} has no MATLAB type")
+        kind, values = "trimf", [mf.a, mf.b, mf.c]
+    elif isinstance(mf, Trapezoidal):
+        kind, values = "trapmf", [mf.a, mf.b, mf.c, mf.d]
+    elif isinstance(mf, Gaussian):
+        kind, values = "gaussmf", [sd_of_sigma(mf.sigma), mf.c]
+    elif isinstance(mf, GeneralizedBell):
+        kind, values = "gbellmf", [mf.a, mf.b, mf.c]
+    elif isinstance(mf, Sigmoid):
+        kind, values = "sigmf", [mf.a, mf.c]
+    else:
+        raise InvalidParameterError(f"membership function {type(mf).__name__} has no MATLAB type")
+    return f"'{kind}',[{' '.join(map(format_number, values))}]"
 
 
 def _mfs(var: LinguisticVariable) -> list[str]:
-    return [f"'{_check_name(t, 'term', identifier=False)}':{_mf(f)}" for t, f in var.terms.items()]
+    return [f"'{check_name(t, 'term', identifier=False)}':{_mf(f)}" for t, f in var.terms.items()]
 
 
 def _system(name: str, kind: str, n_in: int, n_rules: int, methods: tuple[str, ...]) -> list[str]:
     keys = ("AndMethod", "OrMethod", "ImpMethod", "AggMethod", "DefuzzMethod")
     return [
         "[System]",
-        f"Name='{_check_name(name, 'system name', identifier=False)}'",
+        f"Name='{check_name(name, 'system name', identifier=False)}'",
         f"Type='{kind}'",
         "Version=2.0",
         f"NumInputs={n_in}",
@@ -235,8 +134,8 @@ def _system(name: str, kind: str, n_in: int, n_rules: int, methods: tuple[str, .
 def _section(head: str, name: str, universe: tuple[float, float], mfs: list[str]) -> list[str]:
     return [
         head,
-        f"Name='{_check_name(name, 'variable name', identifier=False)}'",
-        f"Range=[{_num(universe[0])} {_num(universe[1])}]",
+        f"Name='{check_name(name, 'variable name', identifier=False)}'",
+        f"Range=[{format_number(universe[0])} {format_number(universe[1])}]",
         f"NumMFs={len(mfs)}",
         *(f"MF{k}={text}" for k, text in enumerate(mfs, start=1)),
         "",
@@ -244,7 +143,7 @@ def _section(head: str, name: str, universe: tuple[float, float], mfs: list[str]
 
 
 def _mamdani_fis(system: MamdaniSystem, name: str) -> list[str]:
-    _check_mamdani(system, "a MATLAB .fis file")
+    check_mamdani_exportable(system, "a MATLAB .fis file")
     if system.and_method is TNorm.BOUNDED:
         raise InvalidParameterError("and_method 'bounded' has no MATLAB AndMethod (min, prod)")
     if system.aggregation is TConorm.BOUNDED:
@@ -291,19 +190,23 @@ def _mamdani_fis(system: MamdaniSystem, name: str) -> list[str]:
             str(v.labels.index(rule.premise[v.name]) + 1) if v.name in rule.premise else "0"
             for v in system.inputs
         )
-        lines.append(f"{ins}, {out.labels.index(rule.consequent) + 1} ({_num(rule.weight)}) : 1")
+        lines.append(
+            f"{ins}, {out.labels.index(rule.consequent) + 1} ({format_number(rule.weight)}) : 1"
+        )
     return lines
 
 
 def _fbf_fis(model: FBFRegressor, name: str) -> list[str]:
-    inputs, theta, target = _fbf_export(model)
+    inputs, theta, target = fbf_to_grid(model)
     methods = ("prod", "probor", "prod", "sum", "wtaver")
     lines = _system(name, "sugeno", len(inputs), theta.size, methods)
     for i, var in enumerate(inputs, start=1):
-        mfs = [f"'{t}':'gaussmf',[{_num(sd)} {_num(c)}]" for t, c, sd in var.terms]
+        mfs = [
+            f"'{t}':'gaussmf',[{format_number(sd)} {format_number(c)}]" for t, c, sd in var.terms
+        ]
         lines += _section(f"[Input{i}]", var.name, var.universe, mfs)
     lo, hi = float(theta.min()), float(theta.max())
-    mfs = [f"'r{j}':'constant',[{_num(v)}]" for j, v in enumerate(theta)]
+    mfs = [f"'r{j}':'constant',[{format_number(v)}]" for j, v in enumerate(theta)]
     lines += _section("[Output1]", target, (lo, hi) if lo < hi else (lo - 1, hi + 1), mfs)
     lines.append("[Rules]")
     shape = tuple(len(var.terms) for var in inputs)
@@ -360,7 +263,7 @@ def write_fis(
     -------
     pathlib.Path
     """
-    return _write_atomic(to_fis(obj), path, overwrite)
+    return write_text_atomic(to_fis(obj), path, overwrite)
 
 
 # ---------------------------------------------------------------- reading
@@ -383,21 +286,21 @@ def _sections(text: str) -> dict[str, _Section]:
         if m:
             name = m.group(1)
             if name in sections:
-                raise _err(n, f"section [{name}] appears twice")
+                raise line_error(n, f"section [{name}] appears twice")
             current = sections[name] = _Section(name, n)
         elif line.startswith("["):
-            raise _err(n, f"unknown section {line!r}")
+            raise line_error(n, f"unknown section {line!r}")
         elif current is None:
-            raise _err(n, f"{line!r} does not belong to any section")
+            raise line_error(n, f"{line!r} does not belong to any section")
         elif current.name == "Rules":
             current.rows.append((line, n))
         else:
             key, eq, value = line.partition("=")
             key = key.strip()
             if not eq:
-                raise _err(n, f"expected 'Key=value' in [{current.name}], got {line!r}")
+                raise line_error(n, f"expected 'Key=value' in [{current.name}], got {line!r}")
             if key in current.keys:
-                raise _err(n, f"{key} given twice in [{current.name}]")
+                raise line_error(n, f"{key} given twice in [{current.name}]")
             current.keys[key] = (value.strip(), n)
     return sections
 
@@ -411,16 +314,16 @@ def _int(section: _Section, key: str) -> int:
     try:
         return int(value)
     except ValueError:
-        raise _err(n, f"{key} must be an integer, got {value!r}") from None
+        raise line_error(n, f"{key} must be an integer, got {value!r}") from None
 
 
 def _float(token: str, n: int, what: str) -> float:
     try:
         value = float(token)
     except ValueError:
-        raise _err(n, f"{what}: {token!r} is not a number") from None
+        raise line_error(n, f"{what}: {token!r} is not a number") from None
     if not math.isfinite(value):
-        raise _err(n, f"{what}: {token!r} is not finite")
+        raise line_error(n, f"{what}: {token!r} is not finite")
     return value
 
 
@@ -437,32 +340,34 @@ class _Var:
 def _variable(sec: _Section) -> _Var:
     for key, (_, n) in sec.keys.items():
         if key not in ("Name", "Range", "NumMFs") and not re.fullmatch(r"MF\d+", key):
-            raise _err(n, f"key {key!r} is not valid in [{sec.name}]")
+            raise line_error(n, f"key {key!r} is not valid in [{sec.name}]")
     for key in ("Name", "Range", "NumMFs"):
         if key not in sec.keys:
-            raise _err(sec.line, f"[{sec.name}] has no {key}")
+            raise line_error(sec.line, f"[{sec.name}] has no {key}")
     value, n = sec.keys["Range"]
     m = _RANGE.match(value)
     if m is None:
-        raise _err(n, f"Range must be '[low high]', got {value!r}")
+        raise line_error(n, f"Range must be '[low high]', got {value!r}")
     universe = (_float(m.group(1), n, "Range"), _float(m.group(2), n, "Range"))
     count = _int(sec, "NumMFs")
     found = sorted(k for k in sec.keys if k.startswith("MF"))
     if found != sorted(f"MF{k}" for k in range(1, count + 1)):
-        raise _err(sec.keys["NumMFs"][1], f"NumMFs={count} but [{sec.name}] defines {found}")
+        raise line_error(sec.keys["NumMFs"][1], f"NumMFs={count} but [{sec.name}] defines {found}")
     terms: list[tuple[str, str, list[float], int]] = []
     for k in range(1, count + 1):
         value, n = sec.keys[f"MF{k}"]
         m = _MF.match(value)
         if m is None:
-            raise _err(n, f"expected MF{k}='name':'type',[parameters], got {value!r}")
+            raise line_error(n, f"expected MF{k}='name':'type',[parameters], got {value!r}")
         label, kind, params = m.group(1), m.group(2), m.group(3).split()
         if kind not in _N_PARAMS:
-            raise _err(n, f"unsupported membership function {kind!r}; use {sorted(_N_PARAMS)}")
+            raise line_error(
+                n, f"unsupported membership function {kind!r}; use {sorted(_N_PARAMS)}"
+            )
         if len(params) != _N_PARAMS[kind]:
-            raise _err(n, f"{kind} takes {_N_PARAMS[kind]} parameters, got {len(params)}")
+            raise line_error(n, f"{kind} takes {_N_PARAMS[kind]} parameters, got {len(params)}")
         if any(t[0] == label for t in terms):
-            raise _err(n, f"term {label!r} defined twice in [{sec.name}]")
+            raise line_error(n, f"term {label!r} defined twice in [{sec.name}]")
         terms.append((label, kind, [_float(p, n, f"term {label!r}") for p in params], n))
     return _Var(_text(sec.keys["Name"][0]), universe, terms, sec.line)
 
@@ -471,16 +376,16 @@ def _membership(kind: str, p: list[float], label: str, n: int) -> Any:
     makers = {
         "trimf": lambda: Triangular(p[0], p[1], p[2]),
         "trapmf": lambda: Trapezoidal(p[0], p[1], p[2], p[3]),
-        "gaussmf": lambda: Gaussian(p[1], p[0] * _SQRT2),
+        "gaussmf": lambda: Gaussian(p[1], p[0] * SQRT2),
         "gbellmf": lambda: GeneralizedBell(p[0], p[1], p[2]),
         "sigmf": lambda: Sigmoid(p[0], p[1]),
     }
     if kind not in makers:
-        raise _err(n, f"term {label!r}: '{kind}' terms are only for Sugeno outputs")
+        raise line_error(n, f"term {label!r}: '{kind}' terms are only for Sugeno outputs")
     try:
         return makers[kind]()
     except InvalidParameterError as exc:
-        raise _err(n, f"term {label!r}: {exc}") from None
+        raise line_error(n, f"term {label!r}: {exc}") from None
 
 
 @dataclass
@@ -499,30 +404,34 @@ def _rules(sec: _Section, ins: list[_Var], out: _Var) -> list[_FisRule]:
     for row, n in sec.rows:
         m = _RULE.match(row)
         if m is None:
-            raise _err(n, f"expected a rule 'i1 i2 ..., o (weight) : 1|2', got {row!r}")
+            raise line_error(n, f"expected a rule 'i1 i2 ..., o (weight) : 1|2', got {row!r}")
         codes = [_float(t, n, "rule") for t in m["ins"].split()]
         outs = [_float(t, n, "rule") for t in m["outs"].split()]
         if len(codes) != len(ins):
-            raise _err(n, f"the rule has {len(codes)} input indices for {len(ins)} inputs")
+            raise line_error(n, f"the rule has {len(codes)} input indices for {len(ins)} inputs")
         if len(outs) != 1:
-            raise _err(n, f"the rule has {len(outs)} output indices; only one output is supported")
+            raise line_error(
+                n, f"the rule has {len(outs)} output indices; only one output is supported"
+            )
         for c, var in zip([*codes, *outs], [*ins, out], strict=True):
             if c < 0:
-                raise _err(n, f"negated clause (index {c:g}, NOT) is not supported")
+                raise line_error(n, f"negated clause (index {c:g}, NOT) is not supported")
             if c != int(c):
-                raise _err(n, f"hedged clause (index {c:g}) is not supported")
+                raise line_error(n, f"hedged clause (index {c:g}) is not supported")
             if c > len(var.terms):
-                raise _err(n, f"index {int(c)} is beyond the {len(var.terms)} terms of {var.name}")
+                raise line_error(
+                    n, f"index {int(c)} is beyond the {len(var.terms)} terms of {var.name}"
+                )
         if outs[0] == 0:
-            raise _err(n, "the rule has no consequent (output index 0)")
+            raise line_error(n, "the rule has no consequent (output index 0)")
         used = [int(c) - 1 if c else None for c in codes]
         n_used = len(used) - used.count(None)
         if n_used == 0:
-            raise _err(n, "the rule has no premise (every input index is 0)")
+            raise line_error(n, "the rule has no premise (every input index is 0)")
         if m["conn"] not in ("1", "2"):
-            raise _err(n, f"connection must be 1 (AND) or 2 (OR), got {m['conn']!r}")
+            raise line_error(n, f"connection must be 1 (AND) or 2 (OR), got {m['conn']!r}")
         if m["conn"] == "2" and n_used > 1:
-            raise _err(n, "OR rules (connection 2) with several clauses are not supported")
+            raise line_error(n, "OR rules (connection 2) with several clauses are not supported")
         weight = _float(m["w"].strip(), n, "rule weight")
         rules.append(_FisRule(used, int(outs[0]) - 1, weight, n_used > 1, n))
     return rules
@@ -532,7 +441,7 @@ def _method(system: _Section, key: str, table: Any) -> Any:
     value, n = system.keys[key]
     value = _text(value)
     if value not in table:
-        raise _err(n, f"{key} {value!r} is not supported; supported: {sorted(table)}")
+        raise line_error(n, f"{key} {value!r} is not supported; supported: {sorted(table)}")
     return table[value] if isinstance(table, dict) else value
 
 
@@ -563,31 +472,37 @@ def from_fis(text: str) -> MamdaniSystem | FBFRegressor:
     sections = _sections(text)
     last = len(text.splitlines())
     if "System" not in sections:
-        raise _err(last, "missing section [System]")
+        raise line_error(last, "missing section [System]")
     system = sections["System"]
     for key, (_, n) in system.keys.items():
         if key not in _SYSTEM_KEYS:
-            raise _err(n, f"key {key!r} is not valid in [System]")
+            raise line_error(n, f"key {key!r} is not valid in [System]")
     for key in _REQUIRED:
         if key not in system.keys:
-            raise _err(system.line, f"[System] has no {key}")
+            raise line_error(system.line, f"[System] has no {key}")
     kind = _method(system, "Type", ("mamdani", "sugeno"))
     n_in, n_out = _int(system, "NumInputs"), _int(system, "NumOutputs")
     if n_in < 1:
-        raise _err(system.keys["NumInputs"][1], f"NumInputs={n_in}: a system needs an input")
+        raise line_error(system.keys["NumInputs"][1], f"NumInputs={n_in}: a system needs an input")
     if n_out != 1:
-        raise _err(system.keys["NumOutputs"][1], f"NumOutputs={n_out}: only one output is read")
+        raise line_error(
+            system.keys["NumOutputs"][1], f"NumOutputs={n_out}: only one output is read"
+        )
     names = [f"Input{i}" for i in range(1, n_in + 1)]
     for name in [*names, "Output1", "Rules"]:
         if name not in sections:
-            raise _err(last, f"missing section [{name}]")
+            raise line_error(last, f"missing section [{name}]")
     extra = sorted(set(sections) - {"System", "Rules", "Output1", *names})
     if extra:
-        raise _err(sections[extra[0]].line, f"[{extra[0]}] does not match NumInputs/NumOutputs")
+        raise line_error(
+            sections[extra[0]].line, f"[{extra[0]}] does not match NumInputs/NumOutputs"
+        )
     ins, out = [_variable(sections[s]) for s in names], _variable(sections["Output1"])
     rules = _rules(sections["Rules"], ins, out)
     if "NumRules" in system.keys and _int(system, "NumRules") != len(rules):
-        raise _err(system.keys["NumRules"][1], f"NumRules disagrees with the {len(rules)} rules")
+        raise line_error(
+            system.keys["NumRules"][1], f"NumRules disagrees with the {len(rules)} rules"
+        )
     if "OrMethod" in system.keys:
         _method(system, "OrMethod", _OR)  # unused (no OR rules) but must be a MATLAB method
     if kind == "sugeno":
@@ -598,7 +513,7 @@ def from_fis(text: str) -> MamdaniSystem | FBFRegressor:
         try:
             variables.append(LinguisticVariable(var.name, var.universe, mfs))
         except InvalidParameterError as exc:
-            raise _err(var.line, f"variable {var.name!r}: {exc}") from None
+            raise line_error(var.line, f"variable {var.name!r}: {exc}") from None
     return _mamdani(system, variables, rules, sections["Rules"].line)
 
 
@@ -610,7 +525,7 @@ def _mamdani(
     defuzz = _method(system, "DefuzzMethod", ("centroid", "lom", "som"))
     lo, hi = output.universe
     if defuzz != "centroid" and (lo < 0.0 if defuzz == "lom" else hi > 0.0):
-        raise _err(
+        raise line_error(
             system.keys["DefuzzMethod"][1],
             f"DefuzzMethod {defuzz!r} on [{lo!r} {hi!r}] picks by magnitude, not the largest value",
         )
@@ -622,7 +537,7 @@ def _mamdani(
         try:
             built.append(Rule(premise, output.labels[r.output], r.weight))
         except InvalidParameterError as exc:
-            raise _err(r.line, str(exc)) from None
+            raise line_error(r.line, str(exc)) from None
     try:
         return MamdaniSystem(
             inputs,
@@ -636,33 +551,37 @@ def _mamdani(
             default=0.5 * (lo + hi),
         )
     except InvalidParameterError as exc:
-        raise _err(line, str(exc)) from None
+        raise line_error(line, str(exc)) from None
 
 
 def _fis_fbf(system: _Section, ins: list[_Var], out: _Var, rules: list[_FisRule]) -> FBFRegressor:
     """A zero-order Sugeno FIS that is an FBF grid."""
     defuzz, n = _text(system.keys["DefuzzMethod"][0]), system.keys["DefuzzMethod"][1]
     if defuzz != "wtaver":
-        raise _err(n, f"DefuzzMethod {defuzz!r}: an FBF is a weighted average ('wtaver')")
+        raise line_error(n, f"DefuzzMethod {defuzz!r}: an FBF is a weighted average ('wtaver')")
     inputs = []
     for var in ins:
         for label, kind, p, line in var.terms:
             if kind != "gaussmf" or p[0] <= 0.0:
-                raise _err(line, f"term {label!r}: an FBF has Gaussian input terms with sigma > 0")
+                raise line_error(
+                    line, f"term {label!r}: an FBF has Gaussian input terms with sigma > 0"
+                )
         grid = [(label, p[1], p[0]) for label, _, p, _ in var.terms]
-        inputs.append(_GridInput(var.name, var.universe, grid, var.line))
+        inputs.append(GridInput(var.name, var.universe, grid, var.line))
     for label, kind, _, line in out.terms:
         if kind != "constant":
-            raise _err(line, f"output term {label!r} is {kind!r}: only 'constant' is read")
+            raise line_error(line, f"output term {label!r} is {kind!r}: only 'constant' is read")
     if any(r.uses_and for r in rules) and _text(system.keys["AndMethod"][0]) != "prod":
-        raise _err(system.keys["AndMethod"][1], "an FBF's premises combine by product ('prod')")
+        raise line_error(
+            system.keys["AndMethod"][1], "an FBF's premises combine by product ('prod')"
+        )
     grid_rules = []
     for r in rules:
         labels = [
             v.terms[u][0] if u is not None else None for v, u in zip(ins, r.terms, strict=True)
         ]
-        grid_rules.append(_GridRule(labels, out.terms[r.output][2][0], r.weight, r.line))
-    return _fbf_from_grid(inputs, grid_rules, out.name)
+        grid_rules.append(GridRule(labels, out.terms[r.output][2][0], r.weight, r.line))
+    return fbf_from_grid(inputs, grid_rules, out.name)
 
 
 def read_fis(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:

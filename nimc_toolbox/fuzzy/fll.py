@@ -60,9 +60,7 @@ from __future__ import annotations
 
 import math
 import os
-import re
-import secrets
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -71,6 +69,19 @@ import numpy as np
 
 from ..exceptions import InvalidParameterError
 from .fbf import FBFRegressor
+from .interchange import (
+    SQRT2,
+    GridInput,
+    GridRule,
+    check_mamdani_exportable,
+    check_name,
+    fbf_from_grid,
+    fbf_to_grid,
+    format_number,
+    line_error,
+    sd_of_sigma,
+    write_text_atomic,
+)
 from .linguistic import LinguisticVariable, Rule
 from .mamdani import Defuzzifier, MamdaniSystem
 from .membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
@@ -78,9 +89,6 @@ from .operators import Implication, TConorm, TNorm
 
 __all__ = ["from_fll", "read_fll", "to_fll", "write_fll"]
 
-_SQRT2 = math.sqrt(2.0)
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_KEYWORDS = frozenset("if is then and or with not any very somewhat seldom extremely none".split())
 _HEDGES = frozenset("not any very somewhat seldom extremely".split())
 
 _TNORMS = dict(Minimum=TNorm.MIN, AlgebraicProduct=TNorm.PRODUCT, BoundedDifference=TNorm.BOUNDED)
@@ -88,77 +96,6 @@ _SNORMS = dict(Maximum=TConorm.MAX, AlgebraicSum=TConorm.ALGEBRAIC_SUM, BoundedS
 _IMPLICATIONS = {"Minimum": Implication.MINI, "AlgebraicProduct": Implication.PRODUCT}
 _DEFUZZIFIERS = {"Centroid": Defuzzifier.CENTROID, "LargestOfMaximum": Defuzzifier.MAXIMUM}
 _N_PARAMS = {"Triangle": 3, "Trapezoid": 4, "Gaussian": 2, "Bell": 3, "Sigmoid": 2, "Constant": 1}
-
-
-# ---------------------------------------------------------------- helpers (also for fis.py)
-def _num(value: float) -> str:
-    """Shortest text that reads back as the same double."""
-    return repr(float(value))
-
-
-def _preimage(target: float, forward: Callable[[float], float], guess: float) -> float:
-    """A double within 4 ulps of ``guess`` with ``forward(x) == target`` exactly, else ``guess``."""
-    cands = [guess]
-    for _ in range(4):
-        cands += [math.nextafter(cands[-2 if len(cands) > 1 else 0], math.inf)]
-        cands += [math.nextafter(cands[-2], -math.inf)]
-    return next((c for c in cands if forward(c) == target), guess)
-
-
-def _sd_of(sigma: float) -> float:
-    """Standard deviation of a Gaussian of eq 2.16's width ``sigma`` (sd * sqrt(2) == sigma)."""
-    return _preimage(sigma, lambda s: s * _SQRT2, sigma / _SQRT2)
-
-
-def _err(line: int, message: str) -> InvalidParameterError:
-    return InvalidParameterError(f"line {line}: {message}")
-
-
-def _check_name(name: str, what: str, *, identifier: bool = True) -> str:
-    if identifier and (not _IDENT.match(name) or name.lower() in _KEYWORDS):
-        raise InvalidParameterError(
-            f"{what} {name!r} is not an identifier (letters, digits, '_') or is a rule keyword"
-        )
-    if not identifier and (not name or "'" in name or "\n" in name):
-        raise InvalidParameterError(f"{what} {name!r} cannot be written (empty, quote, newline)")
-    return name
-
-
-def _check_mamdani(system: MamdaniSystem, fmt: str) -> None:
-    """Refuse what neither fuzzylite nor MATLAB can say about a Mamdani system."""
-    imp, agg = system.implication, system.aggregation
-    if imp not in (Implication.MINI, Implication.PRODUCT):
-        raise InvalidParameterError(
-            f"implication {imp.value!r} (eq 2.6-2.8) cannot be written to {fmt}, which has "
-            "only the t-norm implications mini and product"
-        )
-    if not isinstance(agg, TConorm):
-        raise InvalidParameterError(
-            f"aggregation by the t-norm {agg.value!r} cannot be written to {fmt}, which "
-            "aggregates rules by t-conorms only"
-        )
-    if system.defuzzifier is Defuzzifier.CENTRE_AVERAGE:
-        raise InvalidParameterError(
-            f"the centre_average defuzzifier (eq 2.20) of a Mamdani system cannot be written to "
-            f"{fmt}: its weighted average takes constant (Sugeno) consequents"
-        )
-
-
-def _write_atomic(text: str, path: str | os.PathLike[str], overwrite: bool) -> Path:
-    """Write ``text`` to a temporary file beside ``path``, then ``os.replace`` it into place."""
-    path = Path(path)
-    if not overwrite and path.exists():
-        raise InvalidParameterError(f"path {str(path)!r} exists; pass overwrite=True to replace it")
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 # ---------------------------------------------------------------- writing
@@ -169,7 +106,7 @@ def _term(mf: Any) -> str:
     elif isinstance(mf, Trapezoidal):
         kind, values = "Trapezoid", [mf.a, mf.b, mf.c, mf.d]
     elif isinstance(mf, Gaussian):
-        kind, values = "Gaussian", [mf.c, _sd_of(mf.sigma)]
+        kind, values = "Gaussian", [mf.c, sd_of_sigma(mf.sigma)]
     elif isinstance(mf, GeneralizedBell):
         kind, values = "Bell", [mf.c, mf.a, mf.b]
     elif isinstance(mf, Sigmoid):
@@ -178,14 +115,14 @@ def _term(mf: Any) -> str:
         raise InvalidParameterError(
             f"membership function {type(mf).__name__} has no fuzzylite term"
         )
-    return " ".join([kind, *map(_num, values)])
+    return " ".join([kind, *map(format_number, values)])
 
 
 def _variable(kind: str, name: str, universe: tuple[float, float], lock: bool) -> list[str]:
     return [
-        f"{kind}: {_check_name(name, 'variable name')}",
+        f"{kind}: {check_name(name, 'variable name')}",
         "  enabled: true",
-        f"  range: {_num(universe[0])} {_num(universe[1])}",
+        f"  range: {format_number(universe[0])} {format_number(universe[1])}",
         f"  lock-range: {'true' if lock else 'false'}",
     ]
 
@@ -194,7 +131,7 @@ def _output_head(aggregation: str, defuzzifier: str, default: float | None) -> l
     return [
         f"  aggregation: {aggregation}",
         f"  defuzzifier: {defuzzifier}",
-        f"  default: {'nan' if default is None else _num(default)}",
+        f"  default: {'nan' if default is None else format_number(default)}",
         "  lock-previous: false",
     ]
 
@@ -215,7 +152,7 @@ def _key(table: dict[str, Any], value: Any) -> str:
 
 
 def _mamdani_fll(system: MamdaniSystem, name: str) -> list[str]:
-    _check_mamdani(system, "fuzzylite")
+    check_mamdani_exportable(system, "fuzzylite")
     lines = [f"Engine: {name}"]
     out = system.output
     for var in [*system.inputs, out]:
@@ -227,13 +164,13 @@ def _mamdani_fll(system: MamdaniSystem, name: str) -> list[str]:
                 raise InvalidParameterError(f"default {default!r} must be finite or None")
             defuzz = f"{_key(_DEFUZZIFIERS, system.defuzzifier)} {system.resolution}"
             lines += _output_head(_key(_SNORMS, system.aggregation), defuzz, default)
-        lines += [f"  term: {_check_name(t, 'term name')} {_term(f)}" for t, f in var.terms.items()]
+        lines += [f"  term: {check_name(t, 'term name')} {_term(f)}" for t, f in var.terms.items()]
     lines += _rule_block(
         "mamdani", _key(_TNORMS, system.and_method), _key(_IMPLICATIONS, system.implication)
     )
     for rule in system.rules:
         body = " and ".join(f"{v} is {t}" for v, t in _ordered_premise(system, rule))
-        tail = f" with {_num(rule.weight)}" if rule.weight != 1.0 else ""
+        tail = f" with {format_number(rule.weight)}" if rule.weight != 1.0 else ""
         lines.append(f"  rule: if {body} then {out.name} is {rule.consequent}{tail}")
     return lines
 
@@ -243,17 +180,17 @@ def _ordered_premise(system: MamdaniSystem, rule: Rule) -> list[tuple[str, str]]
 
 
 def _fbf_fll(model: FBFRegressor, name: str) -> list[str]:
-    from .fis import _fbf_export  # fis imports this module
-
-    inputs, theta, target = _fbf_export(model)
+    inputs, theta, target = fbf_to_grid(model)
     lines = [f"Engine: {name}"]
     for var in inputs:
         lines += _variable("InputVariable", var.name, var.universe, False)
-        lines += [f"  term: {t} Gaussian {_num(c)} {_num(sd)}" for t, c, sd in var.terms]
+        lines += [
+            f"  term: {t} Gaussian {format_number(c)} {format_number(sd)}" for t, c, sd in var.terms
+        ]
     lo, hi = float(theta.min()), float(theta.max())
     lines += _variable("OutputVariable", target, (lo, hi) if lo < hi else (lo - 1, hi + 1), False)
     lines += _output_head("none", "WeightedAverage TakagiSugeno", None)
-    lines += [f"  term: r{j} Constant {_num(v)}" for j, v in enumerate(theta)]
+    lines += [f"  term: r{j} Constant {format_number(v)}" for j, v in enumerate(theta)]
     lines += _rule_block("fbf", "AlgebraicProduct", "none")
     labels = [[t[0] for t in var.terms] for var in inputs]
     for j in range(theta.size):
@@ -287,9 +224,9 @@ def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
         For a feature fuzzylite cannot express (the message names it).
     """
     if isinstance(obj, MamdaniSystem):
-        lines = _mamdani_fll(obj, _check_name(name or "mamdani", "engine name"))
+        lines = _mamdani_fll(obj, check_name(name or "mamdani", "engine name"))
     elif isinstance(obj, FBFRegressor):
-        lines = _fbf_fll(obj, _check_name(name or "fbf", "engine name"))
+        lines = _fbf_fll(obj, check_name(name or "fbf", "engine name"))
     else:
         raise InvalidParameterError(
             f"to_fll expects a MamdaniSystem or a fitted FBFRegressor, got {type(obj).__name__}"
@@ -313,7 +250,7 @@ def write_fll(
     -------
     pathlib.Path
     """
-    return _write_atomic(to_fll(obj), path, overwrite)
+    return write_text_atomic(to_fll(obj), path, overwrite)
 
 
 # ---------------------------------------------------------------- reading
@@ -350,35 +287,37 @@ def _blocks(text: str) -> tuple[list[_Block], _Block, _Block]:
         key, colon, value = (s.strip() for s in line.partition(":"))
         cur = blocks[-1] if blocks else None
         if not colon:
-            raise _err(n, f"expected 'key: value', got {line!r}")
+            raise line_error(n, f"expected 'key: value', got {line!r}")
         if key in _BLOCK_KEYS:
             blocks.append(_Block(key, value, n))
         elif cur is None:
             if key not in ("Engine", "description"):
-                raise _err(n, f"{key!r} outside an InputVariable, OutputVariable or RuleBlock")
+                raise line_error(
+                    n, f"{key!r} outside an InputVariable, OutputVariable or RuleBlock"
+                )
         elif key == "term" and cur.kind != "RuleBlock":
             cur.terms.append((value, n))
         elif key == "rule" and cur.kind == "RuleBlock":
             cur.rules.append((value, n))
         elif key not in _BLOCK_KEYS[cur.kind]:
-            raise _err(n, f"key {key!r} is not valid in a {cur.kind}")
+            raise line_error(n, f"key {key!r} is not valid in a {cur.kind}")
         elif key in cur.keys:
-            raise _err(n, f"{key!r} given twice in {cur.kind} {cur.name!r}")
+            raise line_error(n, f"{key!r} given twice in {cur.kind} {cur.name!r}")
         else:
             cur.keys[key] = (value, n)
     found = {k: [b for b in blocks if b.kind == k] for k in _BLOCK_KEYS}
     for kind, bs in found.items():
         if not bs:
-            raise _err(len(text.splitlines()), f"missing section: the file has no {kind}")
+            raise line_error(len(text.splitlines()), f"missing section: the file has no {kind}")
         if kind != "InputVariable" and len(bs) > 1:
-            raise _err(bs[1].line, f"a second {kind}: only one output and one rule block")
+            raise line_error(bs[1].line, f"a second {kind}: only one output and one rule block")
     return found["InputVariable"], found["OutputVariable"][0], found["RuleBlock"][0]
 
 
 def _flag(block: _Block, key: str, default: bool) -> bool:
     value, n = block.get(key, "true" if default else "false")
     if value not in ("true", "false"):
-        raise _err(n, f"{key} must be true or false, got {value!r}")
+        raise line_error(n, f"{key} must be true or false, got {value!r}")
     return value == "true"
 
 
@@ -386,37 +325,39 @@ def _number(token: str, n: int, what: str) -> float:
     try:
         value = float(token)
     except ValueError:
-        raise _err(n, f"{what}: {token!r} is not a number") from None
+        raise line_error(n, f"{what}: {token!r} is not a number") from None
     if not math.isfinite(value):
-        raise _err(n, f"{what}: {token!r} is not finite")
+        raise line_error(n, f"{what}: {token!r} is not finite")
     return value
 
 
 def _range(block: _Block) -> tuple[float, float]:
     """The range of an enabled variable block (its lock-range is checked for syntax)."""
     if not _flag(block, "enabled", True):
-        raise _err(block.line, f"{block.kind} {block.name!r} is disabled (enabled: false)")
+        raise line_error(block.line, f"{block.kind} {block.name!r} is disabled (enabled: false)")
     _flag(block, "lock-range", False)
     value, n = block.get("range", "")
     parts = value.split()
     if len(parts) != 2:
-        raise _err(n, f"range takes two numbers, got {value!r}")
+        raise line_error(n, f"range takes two numbers, got {value!r}")
     return _number(parts[0], n, "range"), _number(parts[1], n, "range")
 
 
 def _parse_term(value: str, n: int) -> tuple[str, str, list[float]]:
     tokens = value.split()
     if len(tokens) < 2:
-        raise _err(n, f"expected 'term: name Class parameters', got {value!r}")
+        raise line_error(n, f"expected 'term: name Class parameters', got {value!r}")
     label, cls, params = tokens[0], tokens[1], tokens[2:]
     if cls not in _N_PARAMS:
-        raise _err(n, f"unsupported term class {cls!r}; supported: {sorted(_N_PARAMS)}")
+        raise line_error(n, f"unsupported term class {cls!r}; supported: {sorted(_N_PARAMS)}")
     k = _N_PARAMS[cls]
     if len(params) not in (k, k + 1):
-        raise _err(n, f"{cls} takes {k} parameters (and an optional height), got {len(params)}")
+        raise line_error(
+            n, f"{cls} takes {k} parameters (and an optional height), got {len(params)}"
+        )
     values = [_number(p, n, f"term {label!r}") for p in params]
     if len(values) == k + 1 and values[-1] != 1.0:
-        raise _err(n, f"term {label!r} has height {values[-1]!r}: only height 1 is supported")
+        raise line_error(n, f"term {label!r} has height {values[-1]!r}: only height 1 is supported")
     return label, cls, values[:k]
 
 
@@ -424,16 +365,16 @@ def _membership(cls: str, p: list[float], label: str, n: int) -> Any:
     makers = {
         "Triangle": lambda: Triangular(p[0], p[1], p[2]),
         "Trapezoid": lambda: Trapezoidal(p[0], p[1], p[2], p[3]),
-        "Gaussian": lambda: Gaussian(p[0], p[1] * _SQRT2),
+        "Gaussian": lambda: Gaussian(p[0], p[1] * SQRT2),
         "Bell": lambda: GeneralizedBell(p[1], p[2], p[0]),
         "Sigmoid": lambda: Sigmoid(p[1], p[0]),
     }
     if cls not in makers:
-        raise _err(n, f"term {label!r}: {cls} terms are only for Takagi-Sugeno outputs")
+        raise line_error(n, f"term {label!r}: {cls} terms are only for Takagi-Sugeno outputs")
     try:
         return makers[cls]()
     except InvalidParameterError as exc:
-        raise _err(n, f"term {label!r}: {exc}") from None
+        raise line_error(n, f"term {label!r}: {exc}") from None
 
 
 def _variable_of(block: _Block) -> LinguisticVariable:
@@ -442,12 +383,12 @@ def _variable_of(block: _Block) -> LinguisticVariable:
     for value, n in block.terms:
         label, cls, p = _parse_term(value, n)
         if label in terms:
-            raise _err(n, f"term {label!r} defined twice in {block.name!r}")
+            raise line_error(n, f"term {label!r} defined twice in {block.name!r}")
         terms[label] = _membership(cls, p, label, n)
     try:
         return LinguisticVariable(block.name, universe, terms)
     except InvalidParameterError as exc:
-        raise _err(block.line, f"variable {block.name!r}: {exc}") from None
+        raise line_error(block.line, f"variable {block.name!r}: {exc}") from None
 
 
 def _parse_rule(
@@ -456,23 +397,23 @@ def _parse_rule(
     """(premise, consequent, weight, uses 'and') of 'if x is A and ... then z is C [with w]'."""
     tokens = text.split()
     if "(" in text or ")" in text:
-        raise _err(n, "parentheses in rules are not supported")
+        raise line_error(n, "parentheses in rules are not supported")
     if not tokens or tokens[0] != "if" or "then" not in tokens:
-        raise _err(n, f"expected 'if x is A [and ...] then y is B [with w]', got {text!r}")
+        raise line_error(n, f"expected 'if x is A [and ...] then y is B [with w]', got {text!r}")
     t = tokens.index("then")
     antecedent, rest, weight = tokens[1:t], tokens[t + 1 :], 1.0
     if "with" in rest:
         if rest.index("with") != len(rest) - 2:
-            raise _err(n, f"'with' must end the rule with one weight: {text!r}")
+            raise line_error(n, f"'with' must end the rule with one weight: {text!r}")
         weight, rest = _number(rest[-1], n, "rule weight"), rest[:-2]
     if "and" in rest:
-        raise _err(n, "several consequents (more than one output) are not supported")
+        raise line_error(n, "several consequents (more than one output) are not supported")
     if len(rest) > 3 and rest[1] == "is" and set(rest[2:-1]) <= _HEDGES:
-        raise _err(n, f"hedge {' '.join(rest[2:-1])!r} in the consequent is not supported")
+        raise line_error(n, f"hedge {' '.join(rest[2:-1])!r} in the consequent is not supported")
     if len(rest) != 3 or rest[1] != "is" or rest[0] != output or rest[2] not in outputs:
-        raise _err(n, f"expected 'then {output} is TERM' with TERM in {list(outputs)}")
+        raise line_error(n, f"expected 'then {output} is TERM' with TERM in {list(outputs)}")
     if "or" in antecedent:
-        raise _err(n, "disjunction ('or') in rules is not supported")
+        raise line_error(n, "disjunction ('or') in rules is not supported")
     groups: list[list[str]] = [[]]
     for tok in antecedent:
         if tok == "and":
@@ -482,13 +423,13 @@ def _parse_rule(
     premise: dict[str, str] = {}
     for g in groups:
         if len(g) > 3 and g[1] == "is" and set(g[2:-1]) <= _HEDGES:
-            raise _err(n, f"hedge {' '.join(g[2:-1])!r} is not supported")
+            raise line_error(n, f"hedge {' '.join(g[2:-1])!r} is not supported")
         if len(g) != 3 or g[1] != "is":
-            raise _err(n, f"expected 'variable is term', got {' '.join(g)!r}")
+            raise line_error(n, f"expected 'variable is term', got {' '.join(g)!r}")
         var, _, term = g
         if var not in inputs or term not in inputs[var] or var in premise:
             what = "repeated" if var in premise else "unknown"
-            raise _err(n, f"{what} clause {var} is {term}; inputs and terms: {inputs}")
+            raise line_error(n, f"{what} clause {var} is {term}; inputs and terms: {inputs}")
         premise[var] = term
     return premise, rest[2], weight, len(groups) > 1
 
@@ -496,7 +437,9 @@ def _parse_rule(
 def _operator(block: _Block, key: str, table: dict[str, Any], what: str) -> Any:
     value, n = block.get(key, "none")
     if value != "none" and value not in table:
-        raise _err(n, f"{what} {value!r} is not supported; supported: {sorted(table)} or none")
+        raise line_error(
+            n, f"{what} {value!r} is not supported; supported: {sorted(table)} or none"
+        )
     return table.get(value)
 
 
@@ -526,44 +469,48 @@ def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
     ins, out, rb = _blocks(text)
     for key in ("lock-previous", "lock-valid"):
         if _flag(out, key, False):
-            raise _err(out.keys[key][1], f"{key}: true (hold the previous output) is not supported")
+            raise line_error(
+                out.keys[key][1], f"{key}: true (hold the previous output) is not supported"
+            )
     if not _flag(rb, "enabled", True):
-        raise _err(rb.line, "the rule block is disabled (enabled: false)")
+        raise line_error(rb.line, "the rule block is disabled (enabled: false)")
     activation, n = rb.get("activation", "General")
     if activation not in ("General", "none"):
-        raise _err(n, f"activation {activation!r} is not supported (only General)")
+        raise line_error(n, f"activation {activation!r} is not supported (only General)")
     value, n_def = out.get("defuzzifier", "none")
     parts = value.split() or ["none"]
     if parts[0] == "WeightedAverage":
         return _fll_fbf(ins, out, rb, parts, n_def)
     if parts[0] not in _DEFUZZIFIERS or len(parts) > 2:
-        raise _err(n_def, f"defuzzifier {value!r} is not supported; see the module notes")
+        raise line_error(n_def, f"defuzzifier {value!r} is not supported; see the module notes")
     resolution = 1000.0 if len(parts) == 1 else _number(parts[1], n_def, "resolution")
     if resolution != int(resolution) or resolution < 3:
-        raise _err(n_def, f"resolution must be an integer >= 3, got {parts[1]!r}")
+        raise line_error(n_def, f"resolution must be an integer >= 3, got {parts[1]!r}")
     inputs, output = [_variable_of(b) for b in ins], _variable_of(out)
     text_default, n = out.get("default", "nan")
     default = None if text_default.lower() == "nan" else _number(text_default, n, "default")
     lo, hi = output.universe
     if _flag(out, "lock-range", False) and default is not None and not lo <= default <= hi:
-        raise _err(n, "lock-range: true would clip this default into the range: not supported")
+        raise line_error(
+            n, "lock-range: true would clip this default into the range: not supported"
+        )
     agg_key = "aggregation" if "aggregation" in out.keys else "accumulation"
     agg = _operator(out, agg_key, _SNORMS, "aggregation")
     imp = _operator(rb, "implication", _IMPLICATIONS, "implication")
     conj = _operator(rb, "conjunction", _TNORMS, "conjunction")
     if agg is None or imp is None:
         what = "aggregation" if agg is None else "implication"
-        raise _err(out.line if agg is None else rb.line, f"a Mamdani engine needs an {what}")
+        raise line_error(out.line if agg is None else rb.line, f"a Mamdani engine needs an {what}")
     names = {v.name: v.labels for v in inputs}
     rules = []
     for text_, n in rb.rules:
         premise, cons, weight, uses_and = _parse_rule(text_, n, names, output.name, output.labels)
         if uses_and and conj is None:
-            raise _err(n, "the rule uses 'and' but the rule block has conjunction: none")
+            raise line_error(n, "the rule uses 'and' but the rule block has conjunction: none")
         try:
             rules.append(Rule(premise, cons, weight))
         except InvalidParameterError as exc:
-            raise _err(n, str(exc)) from None
+            raise line_error(n, str(exc)) from None
     try:
         return MamdaniSystem(
             inputs,
@@ -577,34 +524,38 @@ def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
             default=default,
         )
     except InvalidParameterError as exc:
-        raise _err(rb.line, str(exc)) from None
+        raise line_error(rb.line, str(exc)) from None
 
 
 def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def: int) -> Any:
     """A zero-order Takagi-Sugeno engine that is an FBF grid."""
-    from .fis import _fbf_from_grid, _GridInput, _GridRule  # fis imports this module
-
     if len(parts) > 2 or parts[1:] not in ([], ["TakagiSugeno"], ["Automatic"]):
-        raise _err(n_def, f"defuzzifier {' '.join(parts)!r}: only WeightedAverage [TakagiSugeno]")
+        raise line_error(
+            n_def, f"defuzzifier {' '.join(parts)!r}: only WeightedAverage [TakagiSugeno]"
+        )
     inputs = []
     for b in ins:
         universe = _range(b)
         if _flag(b, "lock-range", False):
-            raise _err(b.keys["lock-range"][1], "lock-range: true, but an FBF does not clip inputs")
+            raise line_error(
+                b.keys["lock-range"][1], "lock-range: true, but an FBF does not clip inputs"
+            )
         terms = [(*_parse_term(value, n), n) for value, n in b.terms]
         for label, cls, p, n in terms:
             if cls != "Gaussian" or p[1] <= 0.0:
-                raise _err(n, f"term {label!r}: an FBF has Gaussian input terms with sd > 0")
+                raise line_error(n, f"term {label!r}: an FBF has Gaussian input terms with sd > 0")
         if not terms or len({t[0] for t in terms}) != len(terms):
-            raise _err(b.line, f"input {b.name!r} has no terms or repeats a term name")
+            raise line_error(b.line, f"input {b.name!r} has no terms or repeats a term name")
         grid = [(label, p[0], p[1]) for label, _, p, _ in terms]
-        inputs.append(_GridInput(_check_name(b.name, "variable name"), universe, grid, b.line))
+        inputs.append(GridInput(check_name(b.name, "variable name"), universe, grid, b.line))
     _range(out)
     constants: dict[str, float] = {}
     for value, n in out.terms:
         label, cls, p = _parse_term(value, n)
         if cls != "Constant":
-            raise _err(n, f"output term {label!r} is a {cls}: only Constant (zero-order) is read")
+            raise line_error(
+                n, f"output term {label!r} is a {cls}: only Constant (zero-order) is read"
+            )
         constants[label] = p[0]
     agg, n_agg = out.get("aggregation" if "aggregation" in out.keys else "accumulation", "none")
     conj = _operator(rb, "conjunction", {"AlgebraicProduct": TNorm.PRODUCT}, "conjunction")
@@ -613,12 +564,12 @@ def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def
     for text_, n in rb.rules:
         premise, cons, weight, uses_and = _parse_rule(text_, n, names, out.name, list(constants))
         if uses_and and conj is None:
-            raise _err(n, "the rule uses 'and' but the rule block has conjunction: none")
+            raise line_error(n, "the rule uses 'and' but the rule block has conjunction: none")
         used.append(cons)
-        rules.append(_GridRule([premise.get(v.name) for v in inputs], constants[cons], weight, n))
+        rules.append(GridRule([premise.get(v.name) for v in inputs], constants[cons], weight, n))
     if agg not in ("none", "UnboundedSum") and len(set(used)) < len(used):
-        raise _err(n_agg, f"aggregation {agg!r} of rules sharing a consequent: not an FBF")
-    return _fbf_from_grid(inputs, rules, _check_name(out.name, "variable name"))
+        raise line_error(n_agg, f"aggregation {agg!r} of rules sharing a consequent: not an FBF")
+    return fbf_from_grid(inputs, rules, check_name(out.name, "variable name"))
 
 
 def read_fll(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
