@@ -1,24 +1,14 @@
 """Reference signals: at any operating level (:func:`square`, :func:`sine`, :func:`steps`),
-or a standard one by name, sized for each of the seed's plants.
+or a standard one by name, sized by the plant's operating range.
 
-``"square"`` (the default of the chapter-4 style runs) alternates between two levels
-every half ``period``; ``"step"`` jumps once at t = 0+; ``"sine"`` is smooth. The
-amplitudes keep every plant in its sensible region: the inverted pendulum well inside
-±pi/2 (0.2 rad), the robot's prismatic link above zero (r around 1 m).
-
-=================  ====================  ===========================================
-plant              channel               levels (square / step) and sine amplitude
-=================  ====================  ===========================================
-inverted_pendulum  theta (rad)           ±0.2 (square), 0.2 (step), 0.2 sin
-pendulum           theta (rad)           ±0.5, 0.5, 0.5 sin
-van_der_pol        y                     ±0.5, 0.5, 0.5 sin
-cylindrical_robot  theta (rad), r (m)    theta ±0.5 / r 1.0 ± 0.3; 0.5 / 1.3; sines
-other plants       every output          ±0.5, 0.5, 0.5 sin
-=================  ====================  ===========================================
-
-The square wave and the sine have period 10 s; the robot's r channel starts at its
-offset 1.0 (pass ``x0`` with r = 1 to :func:`~nimc_toolbox.simulate`; the named
-references come with that initial state, see :func:`initial_state`).
+The named references ``"square"`` (alternates every half ``period`` between the top
+and the bottom of the operating range, starting from its middle), ``"step"`` (jumps
+once at t = 0+ from the middle to the top) and ``"sine"`` (around the middle) use each
+output's ``Plant.operating_range``: the dissertation's plants set theirs (the inverted
+pendulum ±0.2 rad, the robot's theta ±0.5 rad and r in [0.7, 1.3] m, the others ±0.5);
+any other plant without one gets ±0.5. The square wave and the sine have period 10 s.
+A run with a named reference starts at rest at the middle of the range
+(:func:`initial_state`); with any other reference at rest at r(0).
 """
 
 from __future__ import annotations
@@ -48,15 +38,10 @@ __all__ = [
 PERIOD = 10.0
 REFERENCES = ("square", "step", "sine")
 
-_LEVELS = {  # per plant: (amplitude per channel, offset per channel)
-    "inverted_pendulum": ([0.2], [0.0]),
-    "cylindrical_robot": ([0.5, 0.3], [0.0, 1.0]),
-}
-
-
 def _levels(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
-    amp, off = _LEVELS.get(plant.name, ([0.5] * plant.n_outputs, [0.0] * plant.n_outputs))
-    return np.array(amp, dtype=float), np.array(off, dtype=float)
+    """(half span, middle) of each output's operating range."""
+    lo, hi = np.array(plant.operating_range, dtype=float).T
+    return 0.5 * (hi - lo), 0.5 * (hi + lo)
 
 
 def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
@@ -86,10 +71,18 @@ def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
     return off + amp * shape
 
 
-def initial_state(plant: Plant) -> np.ndarray:
-    """The rest state the named references start from (outputs at their offsets)."""
-    _, off = _levels(plant)
-    return np.concatenate([off, np.zeros(plant.n_states - plant.n_outputs)])
+def initial_state(plant: Plant, y0: ArrayLike | None = None) -> np.ndarray:
+    """The rest state with outputs ``y0`` (default the middle of the operating range).
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_states,)
+        (y0, 0, ..., 0): every derivative zero.
+    """
+    if y0 is None:
+        _, y0 = _levels(plant)
+    y0 = np.broadcast_to(np.asarray(y0, dtype=float), (plant.n_outputs,))
+    return np.concatenate([y0, np.zeros(plant.n_states - plant.n_outputs)])
 
 
 def _levels_array(value: ArrayLike, name: str) -> np.ndarray:

@@ -34,8 +34,8 @@ def inverse_structure(plant: Plant) -> list[list[FeatureIndex]]:
         d = ca.SX.sym("d", fn.size1_in(0))
         u = fn(d, ca.SX.sym("p", fn.size1_in(1)))[0]
     else:  # root-finder inverse: use the residual's dependence instead
-        d = ca.vertcat(*plant._d)
-        u = plant._f
+        d = ca.vertcat(*plant.derivative_symbols)
+        u = plant.residual_expression
     out = []
     for i in range(q):
         deps = []

@@ -2,11 +2,46 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ..plants import Plant
+from .._validation import check_finite_scalar
+from ..exceptions import InvalidParameterError
+from ..plants import Plant, PlantInverse
 
-__all__ = ["ExactInverse"]
+__all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
+
+RELATIVE_AUTHORITY = 1e-3
+"""Default loss-of-authority threshold, relative to the plant's authority over its
+operating range (:func:`nominal_authority`)."""
+
+
+def nominal_authority(plant: Plant, inverse: PlantInverse) -> float:
+    """The largest authority |det df/du| / |det df/dy^(n)| at rest over the operating range.
+
+    Evaluated with all derivatives zero at the low end, the middle and the high end of
+    every output's ``operating_range`` (points where no equilibrium exists are skipped).
+
+    Returns
+    -------
+    float
+        0.0 when the inputs have no authority at any of those points.
+    """
+    lo, hi = np.array(plant.operating_range, dtype=float).T
+    best = 0.0
+    for level in (lo, 0.5 * (lo + hi), hi):
+        D = np.zeros((plant.n_outputs, plant.order + 1))
+        D[:, 0] = level
+        d = D.T.reshape(-1, 1)
+        try:
+            _, authority = inverse.function(d, plant.p)
+        except RuntimeError:  # e.g. no root of a non-affine residual there
+            continue
+        value = float(np.asarray(authority).ravel()[0])
+        if math.isfinite(value):
+            best = max(best, value)
+    return best
 
 
 class ExactInverse:
@@ -21,16 +56,45 @@ class ExactInverse:
     scale : float, default 1.0
         Multiplies the inverse's output: ``scale < 1`` under-estimates the input the
         plant needs, ``scale > 1`` over-estimates it (the rho of eq 3.26's inner loop).
+    authority_threshold : float, optional
+        Where the inputs' authority |det df/du| / |det df/dy^(n)| falls below it, the
+        inverse raises :class:`~nimc_toolbox.exceptions.NotInvertibleError` instead of
+        commanding an input that grows like 1/authority (a run then ends there, with the
+        time and the point recorded). Default ``RELATIVE_AUTHORITY`` (1e-3) times the
+        plant's :func:`nominal_authority`, and never below the plant inverse's own
+        singularity threshold.
+
+    Attributes
+    ----------
+    threshold : float
+        The authority threshold in use.
     """
 
-    def __init__(self, plant: Plant, scale: float = 1.0) -> None:
+    def __init__(
+        self, plant: Plant, scale: float = 1.0, *, authority_threshold: float | None = None
+    ) -> None:
+        if not isinstance(plant, Plant):
+            raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
         self.plant = plant
-        self.scale = float(scale)
+        self.scale = check_finite_scalar(scale, "scale")
+        if self.scale == 0.0:
+            raise InvalidParameterError("scale must be non-zero, got 0.0")
         self.n_outputs = plant.n_outputs
         self.order = plant.order
-        self._phi = plant.inverse()
+        self._phi = PlantInverse(plant)
+        floor = self._phi.threshold
+        if authority_threshold is None:
+            nominal = nominal_authority(plant, self._phi)
+            self.threshold = max(floor, RELATIVE_AUTHORITY * nominal)
+        else:
+            value = check_finite_scalar(authority_threshold, "authority_threshold")
+            if value < 0:
+                raise InvalidParameterError(f"authority_threshold must be >= 0, got {value!r}")
+            self.threshold = max(floor, value)
+        self._phi.threshold = self.threshold
 
     def __call__(self, D: np.ndarray) -> np.ndarray:
+        """u for the derivative array ``D`` (shape (q, n + 1)); shape (q,)."""
         u = self._phi(D)
         return u * self.scale if self.scale != 1.0 else u
 

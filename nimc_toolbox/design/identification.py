@@ -2,11 +2,13 @@
 
 The recipe (fixed before any result was looked at, and the same for every plant):
 
-1. A reference of random steps that alternate in sign around the plant's standard
-   reference offset, with magnitudes uniform in [0.25, 1] times ``amplitude_scale``
-   times its standard amplitude (:mod:`nimc_toolbox.references`), each held for a
-   duration drawn from ``hold``: every run goes both ways, so the data cover negative
-   and positive velocities alike.
+1. A reference of random steps that alternate in sign around the middle of the
+   region to learn, with magnitudes uniform in [0.25, 1] times the region's half
+   span, each held for a duration drawn from ``hold``: every run goes both ways, so
+   the data cover negative and positive velocities alike. The region is
+   ``IdentificationRecipe.region`` (one (low, high) per output) when given, else the
+   plant's ``operating_range`` widened ``amplitude_scale`` times about its middle
+   (for the dissertation's plants: the standard references' levels, twice).
 2. A closed-loop run of NIMC with the *exact* inverse of the identification plant
    (the open-loop inverted pendulum falls over), in the chosen formulation and
    integrator, once without noise to measure the input's spread, then again with
@@ -51,10 +53,17 @@ from ..exceptions import InvalidParameterError
 from ..filters import FilterSpec
 from ..fuzzy import FBFRegressor
 from ..plants import Plant, make_stepper
-from ..references import initial_state, standard_reference
+from ..references import initial_state
 from ..simulation import SimResult, simulate
 
-__all__ = ["IdentificationRecipe", "IdentificationResult", "NoisyInput", "identify"]
+__all__ = [
+    "IdentificationRecipe",
+    "IdentificationResult",
+    "NoisyInput",
+    "identification_region",
+    "identify",
+    "random_steps",
+]
 
 
 @dataclass(frozen=True)
@@ -73,6 +82,9 @@ class IdentificationRecipe:
     sigma: float | None = None
     margin: float = 0.1
     random_state: int = 0
+    region: tuple[tuple[float, float], ...] | None = None
+    """Output region the training data span, one (low, high) per output (or one pair
+    for all); default the plant's operating range times ``amplitude_scale``."""
     seed: int | None = None
     """Deprecated name of ``random_state`` (the first release's)."""
 
@@ -86,6 +98,18 @@ class IdentificationRecipe:
             object.__setattr__(self, "random_state", self.seed)
             object.__setattr__(self, "seed", None)
         check_int(self.random_state, "random_state", minimum=0)
+        if self.region is not None:
+            pairs = np.asarray(self.region, dtype=float)
+            pairs = pairs.reshape(1, 2) if pairs.shape == (2,) else pairs
+            if pairs.ndim != 2 or pairs.shape[1] != 2:
+                raise InvalidParameterError(
+                    f"region must be (low, high) pairs, one per output, got {self.region!r}"
+                )
+            if not (np.all(np.isfinite(pairs)) and np.all(pairs[:, 0] < pairs[:, 1])):
+                raise InvalidParameterError(
+                    f"region pairs must be finite with low < high, got {self.region!r}"
+                )
+            object.__setattr__(self, "region", tuple(map(tuple, pairs.tolist())))
         if self.n_samples is not None:
             check_int(self.n_samples, "n_samples", minimum=10)
         check_positive(self.dt, "dt")
@@ -173,18 +197,29 @@ class NoisyInput:
         return self.controller.signals() if isinstance(self.controller, Instrumented) else {}
 
 
+def identification_region(
+    plant: Plant, recipe: IdentificationRecipe
+) -> tuple[np.ndarray, np.ndarray]:
+    """(middle, half span) per output of the region the recipe's data span."""
+    if recipe.region is not None:
+        pairs = np.broadcast_to(np.asarray(recipe.region, dtype=float), (plant.n_outputs, 2))
+        lo, hi = pairs[:, 0], pairs[:, 1]
+        return 0.5 * (lo + hi), 0.5 * (hi - lo)
+    lo, hi = np.array(plant.operating_range, dtype=float).T
+    return 0.5 * (lo + hi), recipe.amplitude_scale * 0.5 * (hi - lo)
+
+
 def random_steps(plant: Plant, n_samples: int, recipe: IdentificationRecipe) -> np.ndarray:
     """The recipe's reference: random levels held for random durations, shape (N + 1, q)."""
     rng = np.random.default_rng(recipe.random_state)
-    probe = standard_reference("square", plant, np.array([0.0, 1.0]))
-    offset, amp = probe[0], np.abs(probe[1] - probe[0])
+    offset, amp = identification_region(plant, recipe)
     r = np.empty((n_samples + 1, plant.n_outputs))
     r[0] = offset
     k, sign = 1, 1.0
     while k <= n_samples:
         hold = max(1, round(rng.uniform(*recipe.hold) / recipe.dt))
         size = rng.uniform(0.25, 1.0, plant.n_outputs)
-        r[k : k + hold] = offset + sign * recipe.amplitude_scale * amp * size
+        r[k : k + hold] = offset + sign * amp * size
         k += hold
         sign = -sign
     return r
@@ -222,7 +257,7 @@ def identify(
     lead = realized_weights(n, form)[1]
     steps = N + lead  # one extra sample closes the last interval's window
     r = random_steps(plant, steps, recipe)
-    x0 = initial_state(plant)
+    x0 = initial_state(plant, r[0])
 
     def run(noise: np.ndarray) -> SimResult:
         inner = NIMC(filter, ExactInverse(plant), formulation=form)
@@ -232,9 +267,13 @@ def identify(
 
     clean = run(np.zeros((steps, q)))
     if clean.diverged:
+        mid, half = identification_region(plant, recipe)
+        span = [(float(m - h), float(m + h)) for m, h in zip(mid, half, strict=True)]
         raise InvalidParameterError(
-            f"the identification run with the exact inverse diverged ({clean.cause}); "
-            "use a smaller amplitude_scale or another integrator"
+            f"the identification run with the exact inverse diverged at "
+            f"t = {clean.t_diverged:.3g} s ({clean.cause}); its reference spans {span}: "
+            "give the plant an operating_range, or IdentificationRecipe(region=...), where "
+            "the plant can be driven, or try another integrator"
         )
     spread = clean.u[1:].std(axis=0)
     rng = np.random.default_rng(recipe.random_state + 1)

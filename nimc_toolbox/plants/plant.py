@@ -1126,6 +1126,11 @@ class PlantInverse:
         from the default start; calling the object adds the other starts and the range.
     affine : bool
         True when f is affine in u and phi is closed-form.
+    threshold : float
+        The authority below which a call raises
+        :class:`~nimc_toolbox.exceptions.NotInvertibleError` (default
+        ``SINGULAR_TOLERANCE**q``; :class:`~nimc_toolbox.controllers.ExactInverse` raises
+        it relative to the plant's authority over its operating range).
     """
 
     def __init__(self, plant: Plant) -> None:
@@ -1134,12 +1139,12 @@ class PlantInverse:
         levels = plant.derivative_symbols
         q = plant.n_outputs
         ju = ca.jacobian(f, u)
-        self._threshold = SINGULAR_TOLERANCE**q
+        self.threshold = SINGULAR_TOLERANCE**q
         if ca.sprank(ju) < q:
             raise NotInvertibleError(
                 f"df/du of {plant.name} is structurally singular (inputs {list(plant.inputs)}): "
                 "the authority |det df/du| / |det df/dy^(n)| is identically 0, below the "
-                f"threshold {self._threshold:g} at every point; some outputs cannot be "
+                f"threshold {self.threshold:g} at every point; some outputs cannot be "
                 "steered independently"
             )
         d = ca.vertcat(*levels)
@@ -1221,7 +1226,7 @@ class PlantInverse:
                 u, (authority,) = self._fast(D.T.ravel().tolist(), self._p_list)
             except NumericalError:
                 u, authority = [math.nan], 0.0
-            if authority >= self._threshold and all(map(math.isfinite, u)):
+            if authority >= self.threshold and all(map(math.isfinite, u)):
                 return np.array(u)
         cols, single = _derivative_columns(plant, D)
         p = plant.p
@@ -1250,7 +1255,7 @@ class PlantInverse:
             u = self._warm(cols, p)
             if u is not None:
                 return u
-        search = _Search(self._newton, self._screen, [cols], [p], ranges, self._threshold)
+        search = _Search(self._newton, self._screen, [cols], [p], ranges, self.threshold)
         if single and self._last is not None:
             search.attempt(self._last[:, None], np.array([0]))
         idx = search.todo()
@@ -1284,7 +1289,7 @@ class PlantInverse:
         if (
             np.isfinite(u).all()
             and float(np.abs(f).max()) <= _ROOT_RTOL * (1.0 + scale)
-            and float(auth) >= self._threshold
+            and float(auth) >= self.threshold
             and _in_range(u[:, None], self.plant.input_range)[0]
         ):
             self._last = u
@@ -1293,7 +1298,7 @@ class PlantInverse:
 
     def _check(self, D: ArrayLike, u: np.ndarray, authority: np.ndarray) -> None:
         """Raise at the first sample whose u is not finite or whose authority is too low."""
-        ok = np.isfinite(u).all(axis=1) & (authority >= self._threshold)
+        ok = np.isfinite(u).all(axis=1) & (authority >= self.threshold)
         if not ok.all():
             bad = int(np.flatnonzero(~ok)[0])
             self._raise_singular(np.asarray(D, dtype=float), bad, float(authority[bad]), u[bad])
@@ -1309,11 +1314,17 @@ class PlantInverse:
     def _raise_singular(self, D: np.ndarray, bad: int, authority: float, u: np.ndarray) -> None:
         plant = self.plant
         rows = D.reshape(-1, plant.n_outputs, plant.order + 1)
+        default = SINGULAR_TOLERANCE**plant.n_outputs
+        origin = (
+            f" = SINGULAR_TOLERANCE**{plant.n_outputs}"
+            if self.threshold == default
+            else ", the loss-of-authority threshold"
+        )
         measure = (
             f"the authority |det df/du| / |det df/dy^(n)| = {authority:.3g} (threshold "
-            f"{self._threshold:g} = SINGULAR_TOLERANCE**{plant.n_outputs})"
+            f"{self.threshold:g}{origin})"
         )
-        if authority >= self._threshold:  # regular, but the residual is not finite there
+        if authority >= self.threshold:  # regular, but the residual is not finite there
             raise NotInvertibleError(
                 f"u = phi(D) of {plant.name} is not finite at D = {rows[bad].tolist()} "
                 f"(sample {bad}): u = {u.tolist()}, {measure}; the residual is not defined "

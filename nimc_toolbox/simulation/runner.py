@@ -74,8 +74,9 @@ def simulate(
         How the plant is advanced (see :func:`~nimc_toolbox.plants.make_stepper`); the
         default pairs with NIMC's default "robust" formulation.
     x0 : array_like of shape (n_states,), optional
-        Initial plant state; default rest at the named reference's start
-        (:func:`~nimc_toolbox.references.initial_state`) or at zero.
+        Initial plant state; default rest at the reference's start r(0) (every
+        derivative zero, :func:`~nimc_toolbox.references.initial_state`), which is the
+        middle of the plant's operating range for the named references.
     output_disturbance : array or callable, optional
         Added to the measured output (shape (N + 1,) / (N + 1, q), or a callable of t).
     bound : float, default 1e6
@@ -111,7 +112,7 @@ def simulate(
     q = plant.n_outputs
     r = reference_signal(reference, plant, t)
     if x0 is None:
-        x0 = initial_state(plant) if isinstance(reference, str) else np.zeros(plant.n_states)
+        x0 = initial_state(plant, r[0])
     dist = (
         np.zeros((N + 1, q))
         if output_disturbance is None

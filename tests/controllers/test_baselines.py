@@ -89,11 +89,12 @@ def test_saturation_with_anti_windup_recovers_without_windup_overshoot():
     fast = design_filter(0.4, 1.0)  # a brisk reference that makes the PID saturate
     gains = (3.0, 20.0, 0.3)
     step = lambda t: 0.5  # noqa: E731
-    free = simulate(plant, PID(fast, *gains), step, 0.01, 30.0, "rk")
+    rest = np.zeros(2)  # from rest at 0: a step to 0.5
+    free = simulate(plant, PID(fast, *gains), step, 0.01, 30.0, "rk", x0=rest)
     limit = 0.5 * (np.abs(free.u).max() + abs(free.u[-1, 0]))  # between the peak and the hold
-    aw = simulate(plant, PID(fast, *gains, u_limit=limit), step, 0.01, 30.0, "rk")
+    aw = simulate(plant, PID(fast, *gains, u_limit=limit), step, 0.01, 30.0, "rk", x0=rest)
     naive = simulate(
-        plant, PID(fast, *gains, u_limit=limit, anti_windup=False), step, 0.01, 30.0, "rk"
+        plant, PID(fast, *gains, u_limit=limit, anti_windup=False), step, 0.01, 30.0, "rk", x0=rest
     )
     assert np.abs(aw.u).max() <= limit + 1e-12
     assert (np.abs(aw.u) >= limit - 1e-12).sum() > 20  # it did saturate ...

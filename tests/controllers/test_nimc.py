@@ -91,6 +91,7 @@ def test_eq_3_15_output_disturbance_in_the_classic_structure(formulation, integr
         0.01,
         20.0,
         integrator,
+        x0=np.zeros(2),  # from rest at 0: a step to r
         output_disturbance=lambda t: d0 if t >= 5.0 else 0.0,
     )
     assert res.y[-1, 0] == pytest.approx(r + (1 - a) * d0, abs=1e-6)
@@ -108,6 +109,7 @@ def test_modified_structure_rejects_an_output_disturbance_in_its_inner_loop():
         0.01,
         20.0,
         "cvodes",
+        x0=np.zeros(2),
         output_disturbance=lambda t: 0.1 if t >= 5.0 else 0.0,
     )
     assert abs(res.y[-1, 0] - 0.3) < 0.01  # eq 3.15 would say 0.35
@@ -148,10 +150,17 @@ def test_seed_formulation_under_zoh_diverges_and_the_run_says_when():
 def test_classic_structure_with_an_imperfect_inverse_keeps_an_offset():
     plant = seed_plant("pendulum")
     imperfect = ExactInverse(plant, scale=0.8)  # C is not the inverse of M = P
+    rest = np.zeros(2)  # from rest at 0: a step to 0.3
     classic = simulate(
-        plant, NIMC(F, imperfect, structure="classic", model=plant), constant(0.3), 0.01, 20.0, "rk"
+        plant,
+        NIMC(F, imperfect, structure="classic", model=plant),
+        constant(0.3),
+        0.01,
+        20.0,
+        "rk",
+        x0=rest,
     )
-    modified = simulate(plant, NIMC(F, imperfect), constant(0.3), 0.01, 20.0, "rk")
+    modified = simulate(plant, NIMC(F, imperfect), constant(0.3), 0.01, 20.0, "rk", x0=rest)
     assert abs(classic.y[-1, 0] - 0.3) > 1e-3
     assert modified.y[-1, 0] == pytest.approx(0.3, abs=1e-6)
 
@@ -169,7 +178,9 @@ def test_a_singular_inverse_ends_the_run_with_the_cause():
         inputs=["u"],
         parameters={},
     )
-    res = simulate(plant, NIMC(F, ExactInverse(plant)), constant(1.5), 0.01, 10.0, "rk")
+    res = simulate(
+        plant, NIMC(F, ExactInverse(plant)), constant(1.5), 0.01, 10.0, "rk", x0=np.zeros(2)
+    )
     assert res.diverged and "NotInvertibleError" in res.cause
     # it stops at the first sample whose inverse is asked for y beyond 1, keeping the rest
     assert 0.5 < res.t_diverged < 5.0
@@ -230,3 +241,22 @@ def test_inner_bandwidth_rule_gives_a_smooth_input_on_a_third_order_plant():
     assert inner_bandwidth_rule(2, 0.01, 3.13) == pytest.approx(0.3)  # the cap, orders 1-2
     assert inner_bandwidth_rule(2, 0.001, 3.13) == pytest.approx(10 * 3.13 * 0.001)
     assert inner_bandwidth_rule(4, 0.01, 7.8) == pytest.approx(0.075)
+
+
+def test_loss_of_authority_ends_the_run_instead_of_commanding_huge_inputs():
+    """x'' + x - x u = 0 at x = 0: u cannot act; the first release commanded 80001."""
+    from nimc_toolbox.plants import Plant
+
+    plant = Plant(
+        lambda d, u, p: d[2] + d[0] - d[0] * u, order=2, outputs=["x"], inputs=["u"], parameters={}
+    )
+    inv = ExactInverse(plant)
+    assert inv.threshold == pytest.approx(1e-3 * 0.5)  # authority |x|, largest 0.5 at the edge
+    res = simulate(plant, NIMC(F, inv), "square", 0.01, 5.0)
+    assert res.diverged and res.t_diverged == pytest.approx(0.01)
+    assert "loss-of-authority threshold" in res.cause and "NotInvertibleError" in res.cause
+    assert np.all(np.isfinite(res.u)) and np.abs(res.u).max() == 0.0
+    blind = simulate(
+        plant, NIMC(F, ExactInverse(plant, authority_threshold=0.0)), "square", 0.01, 1.0
+    )
+    assert not blind.diverged and np.abs(blind.u).max() > 1e4  # what the floor alone allows

@@ -99,3 +99,33 @@ def test_simulate_rejects_bad_arguments():
         simulate(plant, c, "step", 0.01, 0.001)
     with pytest.raises(InvalidParameterError, match="integrator must be one of"):
         simulate(plant, c, "step", 0.01, 1.0, "euler")
+
+
+def test_a_run_starts_at_rest_at_r0_whatever_the_reference_form():
+    """A tank that lives at h in [0.8, 1.6], in its own coordinates (no deviation variables)."""
+    import casadi as ca
+
+    from nimc_toolbox.controllers import NIMC, ExactInverse
+    from nimc_toolbox.filters import design_filter
+    from nimc_toolbox.plants import Plant
+    from nimc_toolbox.references import square
+
+    tank = Plant(
+        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1,
+        outputs=["h"],
+        inputs=["q"],
+        parameters={"k": 0.5},
+        operating_range=[(0.8, 1.6)],
+        input_range=[(0.0, np.inf)],
+    )
+    F1 = design_filter(2.0, order=1)
+    ref = square(0.8, 1.6, 10.0)
+    res = simulate(tank, NIMC(F1, ExactInverse(tank)), ref, 0.01, 20.0)
+    assert res.y[0, 0] == 0.8 and not res.diverged
+    assert res.mse[0] < 1e-6, res.mse
+    held = 0.5 * np.sqrt(1.6) / 0.8  # the inflow that holds h = 1.6, by hand
+    assert res.u[499, 0] == pytest.approx(held, rel=1e-3)  # t = 4.99 s, settled at 1.6
+    named = simulate(tank, NIMC(F1, ExactInverse(tank)), "square", 0.01, 20.0)
+    assert named.y[0, 0] == pytest.approx(1.2)  # the middle of the operating range
+    assert named.r[1:].min() == pytest.approx(0.8) and named.r.max() == pytest.approx(1.6)
