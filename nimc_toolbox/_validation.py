@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from enum import Enum
 from typing import Any
 
@@ -12,10 +13,13 @@ from .exceptions import InvalidParameterError, NonFiniteError, ShapeError
 
 __all__ = [
     "as_float_array",
+    "as_real_array",
+    "check_bool",
     "check_choice",
     "check_finite_scalar",
     "check_int",
     "check_positive",
+    "check_real",
 ]
 
 
@@ -111,3 +115,129 @@ def as_float_array(
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
         raise NonFiniteError(f"{name} must be finite; found {arr[bad]!r} at index {bad}")
     return arr
+
+
+# ---------------------------------------------------------------------- strict type checks
+# The helpers below refuse what the older ones above let through by conversion: a bool
+# where a number is expected (``True`` is not 1.0 s), a string ("1.5"), and a number
+# where a bool is expected (``1`` is not ``True``).
+
+
+def check_bool(value: Any, name: str) -> bool:
+    """Return ``value`` as a bool, or raise unless it is ``True`` or ``False``.
+
+    Parameters
+    ----------
+    value : bool or numpy.bool_
+    name : str
+        The argument's name, used in the error message.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    InvalidParameterError
+        For anything but a bool, including ``0``, ``1`` and the strings ``"True"``,
+        ``"false"``.
+    """
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise InvalidParameterError(
+        f"{name} must be True or False, got {value!r} ({type(value).__name__})"
+    )
+
+
+def _is_real(value: Any) -> bool:
+    if isinstance(value, bool | np.bool_):
+        return False
+    if isinstance(value, numbers.Real):
+        return True
+    return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"
+
+
+def check_real(
+    value: Any,
+    name: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+) -> float:
+    """Return ``value`` as a finite float inside the given bounds, or raise.
+
+    Unlike :func:`check_finite_scalar` it refuses bools and strings: only ints, floats,
+    numpy integer and floating scalars (and 0-d arrays of them) are real numbers here.
+
+    Parameters
+    ----------
+    value : int or float
+    name : str
+        The argument's name, used in error messages.
+    gt, ge, lt, le : float, optional
+        Bounds: value > gt, value >= ge, value < lt, value <= le.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InvalidParameterError
+        For a bool, a string or another non-number, or a value outside the bounds.
+    NonFiniteError
+        For NaN or infinity.
+    """
+    if not _is_real(value):
+        what = "a bool" if isinstance(value, bool | np.bool_) else type(value).__name__
+        raise InvalidParameterError(f"{name} must be a real number, got {value!r} ({what})")
+    out = float(value)
+    if not math.isfinite(out):
+        raise NonFiniteError(f"{name} must be finite, got {out!r}")
+    low = (gt, "(", ">") if gt is not None else (ge, "[", ">=") if ge is not None else None
+    high = (lt, ")", "<") if lt is not None else (le, "]", "<=") if le is not None else None
+    too_low = low is not None and (out <= low[0] if low[1] == "(" else out < low[0])
+    too_high = high is not None and (out >= high[0] if high[1] == ")" else out > high[0])
+    if too_low or too_high:
+        if low is not None and high is not None:
+            want = f"lie in {low[1]}{low[0]:g}, {high[0]:g}{high[1]}"
+        else:
+            bound = low if low is not None else high
+            assert bound is not None
+            want = f"be {bound[2]} {bound[0]:g}"
+        raise InvalidParameterError(f"{name} must {want}, got {out!r}")
+    return out
+
+
+def as_real_array(
+    x: Any,
+    name: str,
+    *,
+    ndim: int | None = None,
+    shape: tuple[int | None, ...] | None = None,
+    finite: bool = True,
+) -> np.ndarray:
+    """:func:`as_float_array` that refuses bool, string and complex arrays.
+
+    Parameters
+    ----------
+    x : array_like
+    name : str
+        The argument's name, used in error messages.
+    ndim, shape, finite
+        As for :func:`as_float_array`.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x`` as a float64 array.
+    """
+    kind = (x if isinstance(x, np.ndarray) else np.asarray(x)).dtype.kind
+    if kind not in "iufO":
+        what = {"b": "bools", "U": "strings", "S": "bytes", "c": "complex numbers"}.get(
+            kind, f"dtype kind {kind!r}"
+        )
+        raise InvalidParameterError(f"{name} must hold real numbers, got an array of {what}")
+    return as_float_array(x, name, ndim=ndim, shape=shape, finite=finite)

@@ -9,6 +9,8 @@ ValueError`` keeps working for callers that do not know this module.
 from __future__ import annotations
 
 __all__ = [
+    "FileFormatError",
+    "IllConditionedWarning",
     "IntegrationError",
     "InvalidParameterError",
     "NimcError",
@@ -64,3 +66,16 @@ class NotInvertibleError(NimcError, ValueError):
 
 class IntegrationError(NimcError, RuntimeError):
     """Advancing a plant failed: the integrator gave up or the state stopped being finite."""
+
+
+class FileFormatError(NimcError, ValueError):
+    """A file is not what it should be: not an archive nimc_toolbox wrote, one of another
+    kind, one written by a newer version, or a truncated or corrupt one.
+
+    The message says what the file is; it never suggests loading pickles.
+    """
+
+
+class IllConditionedWarning(UserWarning):
+    """A fit is ill-conditioned: the data do not excite every parameter, so the result is
+    exact on the data and arbitrary elsewhere (e.g. a huge ``cond(P^T P)``)."""
