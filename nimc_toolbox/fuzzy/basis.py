@@ -7,11 +7,14 @@ base the denominator of eq 2.31 factorises,
     sum_j prod_i mu_ij(x_i) = prod_i sum_k mu_ik(x_i),
 
 so the basis vector is the Kronecker product of the per-input *normalised*
-memberships ``w_i = mu_i / sum(mu_i)``. Computing each ``w_i`` in the log domain
-(subtracting the largest exponent before ``exp``) makes it exact where eq 2.31 is
-defined and finite everywhere else: far outside the domain, where every Gaussian
-underflows to zero and eq 2.31 is 0/0, the weight goes to the nearest centre, so an
-FBF expansion extrapolates flat, with the value of the rules at the domain's edge.
+memberships ``w_i = mu_i / sum(mu_i)``. Where the plain formula would lose precision
+(every Gaussian of an input underflows, and eq 2.31 is 0/0) each ``w_i`` is computed
+from exponents relative to the nearest centre ``c_j``,
+``(z - c_j)^2 - (z - c_k)^2 = (c_k - c_j)((z - c_j) + (z - c_k))``, which is exact for
+every finite ``z`` (and gives the limit for ``z = +-inf``): far outside the domain the
+weight goes to the nearest (edge) centre, so an FBF expansion extrapolates flat, with
+the value of the rules at the domain's edge. (A log-sum-exp of the squares would not
+do: beyond ``|z| ~ 1e17`` the squares round to one value for every centre.)
 
 Rules are numbered in C order over the per-input term indices: rule ``j`` of a
 3-input base with 5 terms each combines terms ``np.unravel_index(j, (5, 5, 5))``.
@@ -23,11 +26,10 @@ import numpy as np
 
 __all__ = ["fbf_basis", "fbf_predict", "grid_centres", "normalized_memberships"]
 
-# Inputs are clipped this many widths beyond the outermost centres before squaring: there
-# the weights are already one-hot to double precision, and squaring cannot overflow.
-_CLIP_WIDTHS = 1e4
-# Below this sum of memberships the plain formula loses precision and is recomputed
-# stably; inputs beyond _SAFE_ABS (normalised units) are clipped before squaring.
+# Below this sum of memberships the plain formula loses precision (or every term
+# underflowed) and the weights are recomputed exactly from exponent differences;
+# inputs beyond _SAFE_ABS (normalised units) skip the plain formula, whose square would
+# overflow.
 _TINY = 1e-200
 _SAFE_ABS = 1e100
 
@@ -67,24 +69,43 @@ def normalized_memberships(z: np.ndarray, centres: np.ndarray, sigma: np.ndarray
     Returns
     -------
     numpy.ndarray of shape (n_samples, n_inputs, n_mf)
-        ``w[s, i, k] = mu_ik(z[s, i]) / sum_k mu_ik(z[s, i])``.
+        ``w[s, i, k] = mu_ik(z[s, i]) / sum_k mu_ik(z[s, i])``, to a few ulps for every
+        finite ``z`` (and the limit, all weight on the outermost centre, for ``+-inf``;
+        NaN is not allowed).
     """
-    if not np.abs(z).max(initial=0.0) < _SAFE_ABS:  # huge or non-finite: clip first
-        lo = centres[:, :1].T - _CLIP_WIDTHS * sigma
-        hi = centres[:, -1:].T + _CLIP_WIDTHS * sigma
-        z = np.clip(z, lo, hi)
-    t = (z[:, :, None] - centres[None, :, :]) / sigma[None, :, None]
-    t *= t
-    np.negative(t, out=t)
-    w = np.exp(t)
-    total = w.sum(axis=2, keepdims=True)
-    if not total.min(initial=np.inf) >= _TINY:
-        # every term of some input underflowed (far outside, or widths much below the
-        # spacing): shift each exponent so the largest is 0 (log-sum-exp), then normalise
-        t -= t.max(axis=2, keepdims=True)
-        np.exp(t, out=w)
+    if np.abs(z).max(initial=0.0) < _SAFE_ABS:
+        t = (z[:, :, None] - centres[None, :, :]) / sigma[None, :, None]
+        t *= t
+        np.negative(t, out=t)
+        w = np.exp(t)
         total = w.sum(axis=2, keepdims=True)
-    w /= total
+        if total.min(initial=np.inf) >= _TINY:
+            w /= total
+            return w
+    # Some input is far outside (or the terms are much narrower than their spacing):
+    # every Gaussian of it may underflow, and for |z| > ~1e17 (z - c)^2 rounds to the
+    # same value for every centre, so neither eq 2.31 nor a log-sum-exp of the squares
+    # tells the terms apart. Exponents relative to the nearest centre j are exact:
+    # (z - c_j)^2 - (z - c_k)^2 = (c_k - c_j) ((z - c_j) + (z - c_k)).
+    return _far_memberships(z, centres, sigma)
+
+
+def _far_memberships(z: np.ndarray, centres: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """:func:`normalized_memberships` for any z, +-inf included, by exponent differences."""
+    # the nearest centre of z is the nearest of z clipped to the centres' span
+    zc = np.clip(z, centres.min(axis=1), centres.max(axis=1))
+    j = np.argmin(np.abs(zc[:, :, None] - centres[None, :, :]), axis=2)
+    cj = np.take_along_axis(centres[None, :, :], j[:, :, None], axis=2)  # (n, n_in, 1)
+    s = sigma[None, :, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        # log(w_k / w_j) = ((c_k - c_j) / s) ((z - c_j) / s + (z - c_k) / s) <= 0; an
+        # overflow gives -inf, a zero weight, which is the limit; the nearest term is set
+        # to 0 below (for z = +-inf the product is 0 * inf there).
+        zz = z[:, :, None]
+        d = ((centres[None, :, :] - cj) / s) * ((zz - cj) / s + (zz - centres[None, :, :]) / s)
+    d[centres[None, :, :] == cj] = 0.0
+    w = np.exp(d)
+    w /= w.sum(axis=2, keepdims=True)
     return w
 
 

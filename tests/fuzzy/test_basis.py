@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -86,3 +87,58 @@ def test_seed_one_input_four_rule_example_by_hand():
     np.testing.assert_allclose(
         fbf_predict(np.array([[1.0]]), centres, sigma, theta), [want1 @ theta], rtol=1e-14
     )
+
+
+def reference_weights(z, centres, sigma):
+    """Normalised memberships of one input by eq 2.16 in 800-digit decimal arithmetic."""
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = 800
+        zd, s2 = Decimal(z), Decimal(sigma) ** 2
+        sq = [(zd - Decimal(c)) ** 2 for c in centres]
+        top = min(sq)
+        w = [((top - q) / s2).exp() for q in sq]  # each w_k / w_nearest, no under/overflow
+        total = sum(w)
+        return np.array([float(v / total) for v in w])
+
+
+MAX = np.finfo(float).max
+FAR = [1e3, 1e17, 1e50, 1e99, 1e100, 1e101, 1e300, MAX]
+
+
+@pytest.mark.parametrize("z", FAR + [-v for v in FAR] + [22.0, -25.0, 40.0])
+def test_far_outside_the_weight_is_exact_and_on_the_edge_term(z):
+    # (z - c)^2 rounds to one value for every centre once |z| > ~1e17: the stable path
+    # must not take that for "all terms equally far" (it returned the rule average)
+    p = fbf_basis(np.array([[z, 0.0, -z]]), CENTRES, SIGMA)
+    w = [reference_weights(v, CENTRES[0], 3.0) for v in (z, 0.0, -z)]
+    want = np.einsum("i,j,k->ijk", *w).ravel()
+    np.testing.assert_allclose(p[0], want, rtol=1e-12, atol=1e-300)
+    assert np.isfinite(p).all() and p.sum() == pytest.approx(1.0, rel=1e-14)
+    if abs(z) >= 1e3:  # all weight on the nearest edge term (the README's promise)
+        edge = 4 if z > 0 else 0
+        one_hot = np.zeros(5)
+        one_hot[edge] = 1.0
+        np.testing.assert_allclose(p[0].reshape(5, 5, 5).sum(axis=(1, 2)), one_hot, atol=1e-280)
+        np.testing.assert_allclose(
+            p[0].reshape(5, 5, 5).sum(axis=(0, 1)), one_hot[::-1], atol=1e-280
+        )
+
+
+@pytest.mark.parametrize("sigma", [0.01, 1.0, 3.0, 50.0])
+def test_far_outside_with_narrow_and_wide_terms(sigma):
+    centres = np.tile(grid_centres(5, (-6.0, 6.0)), (1, 1))
+    for z in (60.0, 1e5, 1e17, -1e99, 1e300, -MAX):
+        p = fbf_basis(np.array([[z]]), centres, np.array([sigma]))
+        np.testing.assert_allclose(
+            p[0], reference_weights(z, centres[0], sigma), rtol=1e-12, atol=1e-300
+        )
+
+
+def test_infinite_normalised_inputs_are_the_limit():
+    # z = x * scale overflows to inf for |x| near the largest float: the limit is the edge
+    p = fbf_basis(np.array([[np.inf, -np.inf, 0.0]]), CENTRES, SIGMA)
+    want = np.zeros((5, 5, 5))
+    want[4, 0, :] = reference_weights(0.0, CENTRES[0], 3.0)
+    np.testing.assert_allclose(p[0], want.ravel(), rtol=1e-12, atol=1e-300)
