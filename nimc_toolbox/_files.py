@@ -509,8 +509,14 @@ def read_npz(
         not write, a nimc_toolbox file of another kind, one of a newer version than
         ``max_version``, or a truncated or corrupt one. Pickled content is never loaded.
     """
-    p = str(path)
     arrays = _open_npz(path)
+    return _checked_content(str(path), arrays, kind, max_version)
+
+
+def _checked_content(
+    p: str, arrays: dict[str, np.ndarray], kind: str, max_version: int
+) -> tuple[dict, dict[str, np.ndarray]]:
+    """:func:`read_npz` on the arrays :func:`_open_npz` loaded (``__header__`` removed)."""
     header = _parse_header(p, arrays)
     if header["kind"] != kind:
         raise FileFormatError(

@@ -233,6 +233,13 @@ def as_real_array(
     -------
     numpy.ndarray
         ``x`` as a float64 array.
+
+    Raises
+    ------
+    InvalidParameterError
+        For an array of bools, strings, bytes or complex numbers.
+    ShapeError, NonFiniteError
+        As :func:`as_float_array` (the first non-finite entry is named by its index).
     """
     kind = (x if isinstance(x, np.ndarray) else np.asarray(x)).dtype.kind
     if kind not in "iufO":
@@ -240,4 +247,8 @@ def as_real_array(
             kind, f"dtype kind {kind!r}"
         )
         raise InvalidParameterError(f"{name} must hold real numbers, got an array of {what}")
-    return as_float_array(x, name, ndim=ndim, shape=shape, finite=finite)
+    arr = as_float_array(x, name, ndim=ndim, shape=shape, finite=False)
+    if finite and not np.isfinite(arr).all():
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise NonFiniteError(f"{name} must be finite; found {float(arr[bad])!r} at index {bad}")
+    return arr

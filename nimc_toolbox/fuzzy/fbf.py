@@ -9,7 +9,7 @@ consequents ``theta_`` (eq 2.24). ``fit`` is batch least squares (eq 2.41/2.42),
 
 from __future__ import annotations
 
-import json
+import inspect
 import math
 import os
 from collections.abc import Sequence
@@ -19,28 +19,58 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_finite_scalar, check_int, check_positive
-from ..exceptions import InvalidParameterError, NotFittedError, ShapeError
+from .._validation import as_real_array, check_bool, check_int, check_real
+from ..exceptions import InvalidParameterError, NonFiniteError, NotFittedError, ShapeError
 from .basis import _SAFE_ABS, _TINY, fbf_basis, fbf_predict, grid_centres
 from .labels import term_labels
 from .least_squares import batch_least_squares, rls_update
 
-__all__ = ["FBFRegressor"]
+__all__ = ["MAX_FIT_BYTES", "FBFRegressor"]
 
-_FORMAT = "nimc_toolbox.FBFRegressor/1"
-_PARAMS = (
-    "n_mf",
-    "domain",
-    "sigma",
-    "input_range",
-    "forgetting",
-    "delta",
-    "margin",
-    "max_trace",
-    "max_rules",
-    "feature_names",
-    "target_name",
-)
+MAX_FIT_BYTES = 2 * 1024**3
+"""Memory budget of one :meth:`FBFRegressor.fit` (bytes, default 2 GiB).
+
+``fit`` estimates what the basis matrix, its SVD and the covariance will take
+(about ``8 (2 n L + 4 L^2)`` bytes for ``n`` samples and ``L`` rules) and refuses,
+before computing anything, a fit above this budget. Raise it deliberately if needed."""
+
+_FLOP_RATE = 5e10
+"""Floating-point operations per second assumed for time estimates in error messages
+(measured about 6e10-9e10 for the SVD and covariance products of ``fit`` on 2 cores)."""
+
+
+def _human_bytes(n: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}" if n < 1e15 else f"{n:.2e} bytes"
+    return f"{n:.0f} bytes"
+
+
+def _fit_cost(n_samples: float, n_rules: float) -> tuple[float, float]:
+    """Rough (bytes, floating-point operations) of ``fit`` on ``n_samples`` rows.
+
+    Memory: the basis matrix and the SVD's U (``n L`` each), V, the scaled copy of V,
+    the covariance and its symmetrisation (``L^2`` each). Work: the SVD (LAPACK gesdd,
+    about ``4 n L k + 22 k^3`` with ``k = min(n, L)``, plus ``4 L^3`` for the full V
+    when ``n < L``) and the covariance product ``2 L^3``.
+    """
+    n, L = float(n_samples), float(n_rules)
+    k = min(n, L)
+    memory = 8.0 * (n * L + n * k + 4.0 * L * L)
+    cube = L * L * L
+    flops = 4.0 * n * L * k + 22.0 * k * k * k + (4.0 * cube if n < L else 0.0) + 2.0 * cube
+    return memory, flops
+
+
+def _seconds(flops: float) -> str:
+    t = flops / _FLOP_RATE
+    if t < 1.0:
+        return "under a second"
+    if t < 120.0:
+        return f"about {t:.0f} s"
+    if t < 7200.0:
+        return f"about {t / 60:.0f} min"
+    return f"about {t / 3600:.3g} h"
 
 
 class FBFRegressor:
@@ -50,6 +80,10 @@ class FBFRegressor:
     described by ``n_mf`` Gaussian terms with evenly spaced centres (Fig. 4.4); every
     combination of terms is a rule, so there are ``n_mf ** n_inputs`` rules (125 for
     the seed's pendulum models, 3125 for the robot's 5-input model).
+
+    The constructor only stores its arguments (scikit-learn's contract):
+    :meth:`set_params`, :meth:`fit` and :meth:`partial_fit` validate them, and a call
+    that raises leaves the model exactly as it was.
 
     Parameters
     ----------
@@ -77,10 +111,17 @@ class FBFRegressor:
         RLS wind-up limit on ``trace(Q_)`` (see :func:`~nimc_toolbox.fuzzy.rls_update`).
         Default ``n_rules / delta``, the trace of the uninformed start ``I / delta``:
         the model is never allowed to become more uncertain than knowing nothing.
-    max_rules : int, default 20000
-        Refuse rule bases larger than this (``Q_`` alone takes ``8 * n_rules**2`` bytes).
+    max_rules : int, default 4096
+        Refuse, before allocating anything, rule bases larger than this. The cost grows
+        fast with the rule count ``L``: ``Q_`` takes ``8 L^2`` bytes (134 MB at 4096
+        rules), an RLS update about ``4 L^2`` operations (15 ms at 4096 rules), and the
+        SVD and covariance of ``fit`` ``O(L^3)``. Measured on 2 cores: 3125 rules
+        fit 2000 samples in 5 s and 6250 in 17 s, 4900 rules 60 samples in 4 s;
+        10 000 rules (``n_mf=100``, 2 inputs) would take ~3 GB and ~30 s for 60 samples
+        and 30 ms per RLS update, so the default refuses them in microseconds. The
+        memory of ``fit`` is also bounded by :data:`MAX_FIT_BYTES`.
     feature_names : sequence of str, optional
-        Input names used when printing rules; default ``x0, x1, ...``.
+        Distinct input names used when printing rules; default ``x0, x1, ...``.
     target_name : str, default "y"
         Output name used when printing rules.
 
@@ -89,6 +130,8 @@ class FBFRegressor:
     n_features_in_ : int
     n_rules_ : int
     input_range_ : numpy.ndarray of shape (n_inputs, 2)
+    scale_, offset_ : numpy.ndarray of shape (n_inputs,)
+        The map onto the normalised domain, ``z = x * scale_ + offset_``.
     centres_ : numpy.ndarray of shape (n_inputs, n_mf)
         Term centres on the normalised domain.
     sigma_ : float
@@ -111,9 +154,10 @@ class FBFRegressor:
 
     Notes
     -----
-    Outside the domain (inputs beyond ``input_range_``) the basis is still finite and
-    sums to one: the weight moves to the nearest terms, so the model extrapolates flat
-    with the value of the edge rules (no 0/0, see :mod:`nimc_toolbox.fuzzy.basis`).
+    Outside the domain (inputs beyond ``input_range_``) the basis is still finite, sums
+    to one and is exact for every finite input: the weight moves to the nearest terms,
+    and far out all of it sits on the edge term, so the model extrapolates flat with
+    the value of the edge rules (no 0/0, see :mod:`nimc_toolbox.fuzzy.basis`).
 
     Examples
     --------
@@ -137,7 +181,7 @@ class FBFRegressor:
         delta: float = 1e-6,
         margin: float = 0.1,
         max_trace: float | None = None,
-        max_rules: int = 20_000,
+        max_rules: int = 4096,
         feature_names: Sequence[str] | None = None,
         target_name: str = "y",
     ) -> None:
@@ -152,130 +196,250 @@ class FBFRegressor:
         self.max_rules = max_rules
         self.feature_names = feature_names
         self.target_name = target_name
-        self._check_params()
 
     # ------------------------------------------------------------------ parameters
-    def _check_params(self) -> None:
-        check_int(self.n_mf, "n_mf", minimum=1)
-        try:
-            lo, hi = (float(v) for v in self.domain)
-        except (TypeError, ValueError):
+    @classmethod
+    def _get_param_names(cls) -> list[str]:
+        """Hyper-parameter names: the keyword arguments of ``__init__`` (scikit-learn)."""
+        sig = inspect.signature(cls.__init__)
+        return [
+            p.name
+            for p in sig.parameters.values()
+            if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+        ]
+
+    @staticmethod
+    def _validated(params: dict[str, Any]) -> dict[str, Any]:
+        """Check every hyper-parameter; return them normalised (floats, tuples, arrays).
+
+        Raises
+        ------
+        InvalidParameterError, NonFiniteError, ShapeError
+            Naming the parameter, its value and what is accepted.
+        """
+        cfg: dict[str, Any] = {}
+        cfg["n_mf"] = check_int(params["n_mf"], "n_mf", minimum=1)
+        domain = params["domain"]
+        if isinstance(domain, str | bytes) or not isinstance(domain, Sequence | np.ndarray):
+            raise InvalidParameterError(f"domain must be a pair (low, high), got {domain!r}")
+        if len(domain) != 2:
+            raise InvalidParameterError(f"domain must be a pair (low, high), got {domain!r}")
+        lo, hi = (check_real(v, f"domain[{i}]") for i, v in enumerate(domain))
+        if not lo < hi or not math.isfinite(hi - lo):
             raise InvalidParameterError(
-                f"domain must be a pair (low, high), got {self.domain!r}"
-            ) from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise InvalidParameterError(
-                f"domain must be finite with low < high, got {self.domain!r}"
+                f"domain must be finite with low < high, got {tuple(domain)!r}"
             )
-        if self.sigma is not None:
-            check_positive(self.sigma, "sigma")
-        if self.input_range is not None:
-            _check_range(as_float_array(self.input_range, "input_range", shape=(None, 2)))
-        lam = check_finite_scalar(self.forgetting, "forgetting")
-        if not 0.0 < lam <= 1.0:
-            raise InvalidParameterError(f"forgetting must lie in (0, 1], got {lam!r}")
-        check_positive(self.delta, "delta")
-        if check_finite_scalar(self.margin, "margin") < 0.0:
-            raise InvalidParameterError(f"margin must be >= 0, got {self.margin!r}")
-        if self.max_trace is not None:
-            check_positive(self.max_trace, "max_trace")
-        check_int(self.max_rules, "max_rules", minimum=1)
-        if not isinstance(self.target_name, str):
-            raise InvalidParameterError(f"target_name must be a str, got {self.target_name!r}")
+        cfg["domain"] = (lo, hi)
+        sigma = params["sigma"]
+        cfg["sigma"] = None if sigma is None else check_real(sigma, "sigma", gt=0.0)
+        rng = params["input_range"]
+        if rng is not None:
+            rng = as_real_array(rng, "input_range", shape=(None, 2))
+            _check_range(rng, "input_range")
+        cfg["input_range"] = rng
+        cfg["forgetting"] = check_real(params["forgetting"], "forgetting", gt=0.0, le=1.0)
+        cfg["delta"] = check_real(params["delta"], "delta", gt=0.0)
+        cfg["margin"] = check_real(params["margin"], "margin", ge=0.0)
+        mt = params["max_trace"]
+        cfg["max_trace"] = None if mt is None else check_real(mt, "max_trace", gt=0.0)
+        cfg["max_rules"] = check_int(params["max_rules"], "max_rules", minimum=1)
+        names = params["feature_names"]
+        if names is not None:
+            if isinstance(names, str | bytes) or not isinstance(names, Sequence | np.ndarray):
+                raise InvalidParameterError(
+                    f"feature_names must be a sequence of str, got {names!r}"
+                )
+            for i, s in enumerate(names):
+                if not isinstance(s, str) or not s:
+                    raise InvalidParameterError(
+                        f"feature_names[{i}] must be a non-empty str, got {s!r}"
+                    )
+            dup = sorted({s for s in names if list(names).count(s) > 1})
+            if dup:
+                raise InvalidParameterError(
+                    f"feature_names must be distinct (a rule would name {dup[0]!r} twice), "
+                    f"got {list(names)!r}"
+                )
+            names = [str(s) for s in names]
+        cfg["feature_names"] = names
+        if not isinstance(params["target_name"], str) or not params["target_name"]:
+            raise InvalidParameterError(
+                f"target_name must be a non-empty str, got {params['target_name']!r}"
+            )
+        cfg["target_name"] = params["target_name"]
+        return cfg
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Hyper-parameters as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in _PARAMS}
+        """Hyper-parameters as a dict (scikit-learn convention), as they were given.
+
+        Parameters
+        ----------
+        deep : bool, default True
+            Accepted for scikit-learn; this estimator holds no sub-estimators.
+
+        Returns
+        -------
+        dict
+            One entry per keyword of ``__init__``.
+        """
+        check_bool(deep, "deep")
+        return {name: getattr(self, name) for name in self._get_param_names()}
 
     def set_params(self, **params: Any) -> FBFRegressor:
-        """Set hyper-parameters (scikit-learn convention); takes effect at the next ``fit``."""
-        for name, value in params.items():
-            if name not in _PARAMS:
+        """Set hyper-parameters (scikit-learn convention); they take effect at the next ``fit``.
+
+        Every value is checked (together with the others) before any is set: on an error
+        the model is left exactly as it was.
+
+        Returns
+        -------
+        FBFRegressor
+            ``self``.
+
+        Raises
+        ------
+        InvalidParameterError
+            For an unknown name or an invalid value (naming it).
+        """
+        valid = self._get_param_names()
+        for name in params:
+            if name not in valid:
                 raise InvalidParameterError(
-                    f"unknown parameter {name!r}; valid parameters: {', '.join(_PARAMS)}"
+                    f"unknown parameter {name!r}; valid parameters: {', '.join(valid)}"
                 )
+        self._validated({**self.get_params(), **params})
+        for name, value in params.items():
             setattr(self, name, value)
-        self._check_params()
         return self
 
     def __repr__(self) -> str:
-        defaults = FBFRegressor.__init__.__kwdefaults__ or {}
-        changed = [
-            f"{k}={v!r}"
-            for k, v in self.get_params().items()
-            if not (v is defaults[k] or (type(v) is type(defaults[k]) and v == defaults[k]))
-        ]
-        return f"FBFRegressor({', '.join(changed)})"
+        sig = inspect.signature(type(self).__init__)
+        changed = []
+        for k, v in self.get_params().items():
+            d = sig.parameters[k].default
+            same = v is d
+            if not same and type(v) is type(d):
+                try:
+                    same = bool(v == d)
+                except (TypeError, ValueError):  # arrays compare elementwise
+                    same = False
+            if not same:
+                changed.append(f"{k}={v!r}")
+        return f"{type(self).__name__}({', '.join(changed)})"
 
     # ------------------------------------------------------------------ set-up
-    def _setup(self, input_range: np.ndarray) -> None:
+    @staticmethod
+    def _state(cfg: dict[str, Any], input_range: np.ndarray, n_samples: int) -> dict[str, Any]:
+        """The fitted set-up for ``input_range`` (no theta_/Q_), after the cost checks."""
         n_in = input_range.shape[0]
-        n_rules = self.n_mf**n_in
-        if n_rules > self.max_rules:
-            raise InvalidParameterError(
-                f"{n_in} inputs with n_mf={self.n_mf} make {n_rules} rules > max_rules="
-                f"{self.max_rules}; use fewer terms or inputs, or raise max_rules"
+        n_mf = cfg["n_mf"]
+        n_rules = n_mf**n_in
+        if n_rules > cfg["max_rules"]:
+            big = float(min(n_rules, 10**100))  # estimates stay finite floats
+            mem, flops = _fit_cost(n_samples, big)
+            q_bytes = 8.0 * big * big
+            fit_part = (
+                f"; fit on these {n_samples} samples would need about {_human_bytes(mem)} "
+                f"and {flops:.2g} operations ({_seconds(flops)} at {_FLOP_RATE:.0e}/s)"
+                if n_samples
+                else ""
             )
-        if self.feature_names is not None:
-            names = [str(s) for s in self.feature_names]
-            if len(names) != n_in:
-                raise InvalidParameterError(
-                    f"feature_names has {len(names)} names for {n_in} inputs: {names!r}"
-                )
-        lo, hi = (float(v) for v in self.domain)
-        centres = grid_centres(self.n_mf, (lo, hi))
-        spacing = (hi - lo) / (self.n_mf - 1) if self.n_mf > 1 else hi - lo
-        self.n_features_in_ = n_in
-        self.n_rules_ = n_rules
-        self.input_range_ = input_range.copy()
-        self.centres_ = np.tile(centres, (n_in, 1))
-        self.sigma_ = float(self.sigma) if self.sigma is not None else float(spacing)
-        self._sigmas = np.full(n_in, self.sigma_)
-        self._max_trace = (
-            float(self.max_trace) if self.max_trace is not None else n_rules / self.delta
-        )
+            raise InvalidParameterError(
+                f"n_mf={n_mf} with {n_in} inputs makes {n_rules} rules > max_rules="
+                f"{cfg['max_rules']}: the covariance Q_ alone would take "
+                f"{_human_bytes(q_bytes)} and every RLS update "
+                f"{4.0 * big * big:.2g} operations{fit_part}. Use fewer "
+                "terms or inputs, or raise max_rules if that is intended"
+            )
+        names = cfg["feature_names"]
+        if names is not None and len(names) != n_in:
+            raise InvalidParameterError(
+                f"feature_names has {len(names)} names for {n_in} inputs: {names!r}"
+            )
+        lo, hi = cfg["domain"]
+        centres = grid_centres(n_mf, (lo, hi))
+        spacing = (hi - lo) / (n_mf - 1) if n_mf > 1 else hi - lo
+        sigma = cfg["sigma"] if cfg["sigma"] is not None else float(spacing)
         span = input_range[:, 1] - input_range[:, 0]
-        self._scale = (hi - lo) / span  # z = x * scale + offset
-        self._offset = lo - input_range[:, 0] * self._scale
-        # single-row fast path works on z / sigma
-        self._u_scale = self._scale / self.sigma_
-        self._u_offset = self._offset / self.sigma_
-        self._u_centres = self.centres_ / self.sigma_
-        self.n_updates_ = 0
-        self.n_windup_ = 0
+        scale = (hi - lo) / span  # z = x * scale + offset
+        offset = lo - input_range[:, 0] * scale
+        if not (np.isfinite(scale).all() and np.isfinite(offset).all() and (scale > 0).all()):
+            i = int(np.flatnonzero(~(np.isfinite(scale) & np.isfinite(offset)))[0])
+            raise InvalidParameterError(
+                f"input range {input_range[i].tolist()!r} of input {i} cannot be mapped onto "
+                f"the domain {cfg['domain']!r} in float64"
+            )
+        u_scale, u_offset = scale / sigma, offset / sigma
+        # the single-row fast path takes rows with |x| below this, where |z / sigma| stays
+        # below _SAFE_ABS; others go to the batch kernels
+        with np.errstate(over="ignore", divide="ignore"):
+            limit = (_SAFE_ABS - float(np.abs(u_offset).max())) / float(np.abs(u_scale).max())
+        max_trace = cfg["max_trace"] if cfg["max_trace"] is not None else n_rules / cfg["delta"]
+        return {
+            "n_features_in_": n_in,
+            "n_rules_": n_rules,
+            "input_range_": input_range.copy(),
+            "scale_": scale,
+            "offset_": offset,
+            "centres_": np.tile(centres, (n_in, 1)),
+            "sigma_": float(sigma),
+            "_sigmas": np.full(n_in, float(sigma)),
+            "_max_trace": float(max_trace),
+            "_u_scale": u_scale,
+            "_u_offset": u_offset,
+            "_u_centres": np.tile(centres, (n_in, 1)) / sigma,
+            "_row_limit": max(limit, 0.0) if math.isfinite(limit) else 0.0,
+            "n_updates_": 0,
+            "n_windup_": 0,
+        }
 
-    def _range_from_data(self, X: np.ndarray) -> np.ndarray:
-        if self.input_range is not None:
-            rng = as_float_array(self.input_range, "input_range", shape=(None, 2))
+    def _setup(self, input_range: np.ndarray) -> None:
+        """Set up the scaling and the rule grid for ``input_range`` (used by loaders)."""
+        cfg = self._validated(self.get_params())
+        rng = as_real_array(input_range, "input_range_", shape=(None, 2))
+        _check_range(rng, "input_range_")
+        self.__dict__.update(self._state(cfg, rng, 0))
+
+    @staticmethod
+    def _range_from_data(cfg: dict[str, Any], X: np.ndarray) -> np.ndarray:
+        if cfg["input_range"] is not None:
+            rng = cfg["input_range"]
             if rng.shape[0] != X.shape[1]:
                 raise ShapeError(
                     f"input_range has {rng.shape[0]} rows but X has {X.shape[1]} columns"
                 )
             return rng
         lo, hi = X.min(axis=0), X.max(axis=0)
-        span = hi - lo
-        widen = np.where(span > 0.0, self.margin * span, 1.0)
-        return np.column_stack([lo - widen, hi + widen])
+        with np.errstate(over="ignore", invalid="ignore"):
+            span = hi - lo
+            widen = np.where(span > 0.0, cfg["margin"] * span, 1.0)
+            rng = np.column_stack([lo - widen, hi + widen])
+        _check_range(rng, "the input range derived from X")
+        return rng
 
     def _check_fitted(self, method: str) -> None:
-        if not hasattr(self, "theta_"):
+        if "theta_" not in self.__dict__:
             raise NotFittedError(
                 f"this FBFRegressor is not fitted yet; call fit (or partial_fit with "
                 f"input_range set) before {method}"
             )
 
-    def _check_X(self, X: ArrayLike, name: str = "X") -> np.ndarray:
-        X = as_float_array(X, name, ndim=2)
-        if hasattr(self, "n_features_in_") and X.shape[1] != self.n_features_in_:
+    def _check_X(
+        self, X: ArrayLike, name: str = "X", *, n_features: int | None = None
+    ) -> np.ndarray:
+        X = as_real_array(X, name, ndim=2)
+        if n_features is not None and X.shape[1] != n_features:
             raise ShapeError(
                 f"{name} has {X.shape[1]} features, but this FBFRegressor was set up for "
-                f"{self.n_features_in_}"
+                f"{n_features}"
             )
         return X
 
-    def _check_Xy(self, X: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        X = self._check_X(X)
-        y = as_float_array(y, "y")
+    def _check_Xy(
+        self, X: ArrayLike, y: ArrayLike, n_features: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        X = self._check_X(X, n_features=n_features)
+        y = as_real_array(y, "y")
         if y.ndim == 2 and y.shape[1] == 1:
             y = y[:, 0]
         if y.ndim != 1:
@@ -286,8 +450,13 @@ class FBFRegressor:
             raise ShapeError("X and y hold no samples")
         return X, y
 
+    @staticmethod
+    def _scaled_with(state: dict[str, Any], X: np.ndarray) -> np.ndarray:
+        with np.errstate(over="ignore"):  # |x| near the largest float: z = +-inf, the limit
+            return X * state["scale_"] + state["offset_"]
+
     def _scaled(self, X: np.ndarray) -> np.ndarray:
-        return X * self._scale + self._offset
+        return self._scaled_with(self.__dict__, X)
 
     # ------------------------------------------------------------------ learning
     def fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:
@@ -302,18 +471,40 @@ class FBFRegressor:
         -------
         FBFRegressor
             ``self``, fitted; ``rank_``, ``cond_`` and ``fit_residual_rms_`` describe the fit.
+
+        Raises
+        ------
+        InvalidParameterError
+            For invalid hyper-parameters, or a rule base or fit beyond ``max_rules`` or
+            :data:`MAX_FIT_BYTES` (checked before any work, with the estimated cost).
+        NonFiniteError, ShapeError
+            For NaN/inf or misshapen data (naming the first bad entry). On any error the
+            model keeps its previous fit.
         """
-        self._check_params()
-        for attr in ("n_features_in_", "theta_"):
-            self.__dict__.pop(attr, None)
+        cfg = self._validated(self.get_params())
         X, y = self._check_Xy(X, y)
-        self._setup(self._range_from_data(X))
-        res = batch_least_squares(self.basis(X), y, self.delta)
-        self.theta_ = res.theta
-        self.Q_ = np.ascontiguousarray(res.Q)
-        self.rank_ = res.rank
-        self.cond_ = res.cond
-        self.fit_residual_rms_ = res.residual_rms
+        state = self._state(cfg, self._range_from_data(cfg, X), X.shape[0])
+        mem, flops = _fit_cost(X.shape[0], state["n_rules_"])
+        if mem > MAX_FIT_BYTES:
+            n, L = X.shape[0], state["n_rules_"]
+            raise InvalidParameterError(
+                f"fit of {n} samples on {L} rules (n_mf={cfg['n_mf']}, "
+                f"{state['n_features_in_']} inputs) would need about {_human_bytes(mem)} "
+                f"(basis matrix {_human_bytes(8.0 * n * L)}, covariance "
+                f"{_human_bytes(8.0 * L * L)}) > MAX_FIT_BYTES = {_human_bytes(MAX_FIT_BYTES)}"
+                f", and {_seconds(flops)}; fit a subsample and continue with partial_fit, or "
+                "use fewer rules"
+            )
+        P = fbf_basis(self._scaled_with(state, X), state["centres_"], state["_sigmas"])
+        res = batch_least_squares(P, y, cfg["delta"])
+        state.update(
+            theta_=res.theta,
+            Q_=np.ascontiguousarray(res.Q),
+            rank_=res.rank,
+            cond_=res.cond,
+            fit_residual_rms_=res.residual_rms,
+        )
+        self.__dict__.update(state)
         return self
 
     def partial_fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:
@@ -333,22 +524,37 @@ class FBFRegressor:
             ``self``. When the wind-up safeguard acts,
             :class:`~nimc_toolbox.exceptions.RLSWindupWarning` is emitted and ``n_windup_``
             counts it.
+
+        Raises
+        ------
+        NonFiniteError, ShapeError, InvalidParameterError
+            Checked for all rows before the first update: the model is then unchanged.
+        NumericalError
+            If the covariance loses positive definiteness; the updates of the rows
+            before the failing one are kept.
         """
-        X, y = self._check_Xy(X, y)
-        if not hasattr(self, "theta_"):
-            if self.input_range is None:
+        cfg = self._validated(self.get_params())
+        fitted = "theta_" in self.__dict__
+        X, y = self._check_Xy(X, y, self.n_features_in_ if fitted else None)
+        if not fitted:
+            if cfg["input_range"] is None:
                 raise NotFittedError(
                     "partial_fit on an unfitted FBFRegressor needs input_range (it never "
                     "derives the scaling from data); set input_range or call fit first"
                 )
-            self._setup(self._range_from_data(X))
-            self.theta_ = np.zeros(self.n_rules_)
-            self.Q_ = np.eye(self.n_rules_) / self.delta
-            self.rank_, self.cond_, self.fit_residual_rms_ = 0, math.inf, math.nan
+            state = self._state(cfg, self._range_from_data(cfg, X), 0)
+            state.update(
+                theta_=np.zeros(state["n_rules_"]),
+                Q_=np.eye(state["n_rules_"]) / cfg["delta"],
+                rank_=0,
+                cond_=math.inf,
+                fit_residual_rms_=math.nan,
+            )
+            self.__dict__.update(state)
         P = self.basis(X)
-        lam = float(self.forgetting)
-        for p, target in zip(P, y, strict=True):
-            self.update(p, float(target), lam)
+        lam = cfg["forgetting"]
+        for p, target in zip(P, y.tolist(), strict=True):
+            self.update(p, target, lam)
         return self
 
     def update(self, p: np.ndarray, target: float, lam: float | None = None) -> bool:
@@ -357,24 +563,35 @@ class FBFRegressor:
         Parameters
         ----------
         p : numpy.ndarray of shape (n_rules,)
-            Basis row, e.g. from :meth:`basis`.
+            Basis row, e.g. from :meth:`basis_row`; float64.
         target : float
         lam : float, optional
-            Forgetting factor; default ``forgetting``.
+            Forgetting factor in (0, 1]; default ``forgetting``.
 
         Returns
         -------
         bool
             True if the wind-up safeguard acted.
+
+        Raises
+        ------
+        NonFiniteError
+            If ``target`` or an entry of ``p`` is NaN or infinite (the index of the first
+            bad entry is named); the model is unchanged.
         """
-        acted = rls_update(
-            self.theta_,
-            self.Q_,
-            p,
-            target,
-            self.forgetting if lam is None else lam,
-            self._max_trace,
-        )
+        try:
+            theta, Q = self.theta_, self.Q_
+        except AttributeError:
+            self._check_fitted("update")
+            raise
+        if not math.isfinite(target):
+            raise NonFiniteError(f"target must be finite, got {target!r}")
+        if p.shape != theta.shape:
+            raise ShapeError(f"p must have shape {theta.shape}, got {p.shape}")
+        lam = self.forgetting if lam is None else lam
+        if not 0.0 < lam <= 1.0:
+            raise InvalidParameterError(f"lam (forgetting) must lie in (0, 1], got {lam!r}")
+        acted = rls_update(theta, Q, p, target, lam, self._max_trace)
         self.n_updates_ += 1
         self.n_windup_ += acted
         return acted
@@ -392,9 +609,9 @@ class FBFRegressor:
         numpy.ndarray of shape (n_samples, n_rules)
             Rows sum to one.
         """
-        if not hasattr(self, "n_features_in_"):
+        if "n_features_in_" not in self.__dict__:
             raise NotFittedError("this FBFRegressor is not set up yet; call fit before basis")
-        X = self._check_X(X)
+        X = self._check_X(X, n_features=self.n_features_in_)
         return fbf_basis(self._scaled(X), self.centres_, self._sigmas)
 
     def predict(self, X: ArrayLike) -> np.ndarray:
@@ -409,14 +626,13 @@ class FBFRegressor:
         numpy.ndarray of shape (n_samples,)
         """
         self._check_fitted("predict")
-        X = np.asarray(X, dtype=float)
-        if X.shape == (1, self.n_features_in_):  # one row: the fast path checks finiteness
-            return np.array([self._predict_row(X[0])])
-        X = self._check_X(X)
+        X = self._check_X(X, n_features=self.n_features_in_)
+        if X.shape[0] == 1:
+            return np.array([self.predict_row(X[0])])
         return fbf_predict(self._scaled(X), self.centres_, self._sigmas, self.theta_)
 
     def predict_one(self, x: ArrayLike) -> float:
-        """Model output at one point, for control loops (checks shape and finiteness only).
+        """Model output at one point (checks shape and finiteness).
 
         Parameters
         ----------
@@ -427,24 +643,25 @@ class FBFRegressor:
         float
         """
         self._check_fitted("predict_one")
-        x = np.asarray(x, dtype=float)
+        x = as_real_array(x, "x", finite=False)
         if x.shape != (self.n_features_in_,):
             raise ShapeError(f"x must have shape ({self.n_features_in_},), got {x.shape}")
-        return self._predict_row(x)
+        return self.predict_row(x)
 
     def _row_memberships(self, x: np.ndarray) -> tuple[np.ndarray, list[float]] | None:
         """Unnormalised memberships (n_inputs, n_mf) of one float row and their row sums.
 
         None for anything unusual (non-finite or huge inputs, all memberships of an input
-        underflowing): the callers then take the checked, stabilised batch kernels.
+        underflowing): the callers then take the checked, exact batch kernels.
         Small-array numpy reductions cost about a microsecond each here, so the checks and
         sums use Python floats.
         """
+        lim = self._row_limit
+        for v in x.tolist():
+            if not -lim < v < lim:  # also false for NaN
+                return None
         u = x * self._u_scale
         u += self._u_offset
-        for v in u.tolist():
-            if not -_SAFE_ABS < v < _SAFE_ABS:  # also false for NaN
-                return None
         t = u[:, None] - self._u_centres
         t *= t
         np.negative(t, out=t)
@@ -454,10 +671,21 @@ class FBFRegressor:
             return None
         return t, totals
 
-    def _predict_row(self, x: np.ndarray) -> float:
-        """Output at one float row of the right length; the loop's fast path.
+    def predict_row(self, x: np.ndarray) -> float:
+        """Output at one row, unchecked: the control loop's fast path.
 
-        Same maths as :func:`fbf_predict` with fewer array operations.
+        Parameters
+        ----------
+        x : numpy.ndarray of shape (n_inputs,)
+            Must already be a float64 array of the right shape: neither is checked (a
+            wrong shape gives a numpy error or a wrong value). NaN or infinity raise
+            :class:`~nimc_toolbox.exceptions.NonFiniteError` (they leave the fast path,
+            so the check costs nothing there).
+
+        Returns
+        -------
+        float
+            ``predict(x[None])[0]`` (same maths, fewer array operations).
         """
         row = self._row_memberships(x)
         if row is None:
@@ -469,10 +697,20 @@ class FBFRegressor:
             r = r.reshape(-1, m) @ t[i]
         return float(r[0]) / math.prod(totals)
 
-    def basis_row(self, x: np.ndarray) -> np.ndarray:
-        """Basis vector at one float row of the right length (the adaptive loop's path).
+    _predict_row = predict_row  # the name the controllers used before predict_row
 
-        Same values as ``basis(x[None])[0]``.
+    def basis_row(self, x: np.ndarray) -> np.ndarray:
+        """Basis vector at one row, unchecked like :meth:`predict_row` (the adaptive loop).
+
+        Parameters
+        ----------
+        x : numpy.ndarray of shape (n_inputs,)
+            A float64 array of the right shape (not checked).
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_rules,)
+            Same values as ``basis(x[None])[0]``.
         """
         row = self._row_memberships(x)
         if row is None:
@@ -485,13 +723,14 @@ class FBFRegressor:
         return p
 
     def _predict_row_checked(self, x: np.ndarray) -> float:
-        x = as_float_array(x, "x")
+        x = as_real_array(x, "x", shape=(self.n_features_in_,))
         z = self._scaled(x[None, :])
         return float(fbf_predict(z, self.centres_, self._sigmas, self.theta_)[0])
 
     def score(self, X: ArrayLike, y: ArrayLike) -> float:
         """Coefficient of determination R^2 of ``predict(X)`` against ``y``."""
-        X, y = self._check_Xy(X, y)
+        self._check_fitted("score")
+        X, y = self._check_Xy(X, y, self.n_features_in_)
         resid = y - self.predict(X)
         total = y - y.mean()
         ss_tot = float(total @ total)
@@ -512,6 +751,7 @@ class FBFRegressor:
             ``"IF x0 is NB and x1 is ZE THEN y = 0.42"``, in rule order.
         """
         self._check_fitted("rules")
+        precision = check_int(precision, "precision", minimum=1)
         names = (
             [str(s) for s in self.feature_names]
             if self.feature_names is not None
@@ -527,50 +767,32 @@ class FBFRegressor:
         return out
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike[str]) -> Path:
+    def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
         """Save hyper-parameters and learned state to a ``.npz`` file (no pickle).
+
+        See :func:`nimc_toolbox.fuzzy.io.save_fbf`.
 
         Parameters
         ----------
         path : str or path-like
             Destination; ``.npz`` is appended when missing.
+        overwrite : bool, default False
+            Replace an existing file (written atomically either way).
 
         Returns
         -------
         pathlib.Path
             The file written. :meth:`load` restores an identical model.
         """
-        self._check_fitted("save")
-        params = self.get_params()
-        if params["input_range"] is not None:
-            params["input_range"] = np.asarray(params["input_range"], dtype=float).tolist()
-        params["domain"] = [float(v) for v in params["domain"]]
-        if params["feature_names"] is not None:
-            params["feature_names"] = [str(s) for s in params["feature_names"]]
-        meta = {
-            "format": _FORMAT,
-            "params": params,
-            "rank_": int(self.rank_),
-            "cond_": float(self.cond_),
-            "fit_residual_rms_": float(self.fit_residual_rms_),
-            "n_updates_": int(self.n_updates_),
-            "n_windup_": int(self.n_windup_),
-        }
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
-        np.savez(
-            path,
-            meta=np.array(json.dumps(meta)),
-            input_range_=self.input_range_,
-            theta_=self.theta_,
-            Q_=self.Q_,
-        )
-        return path
+        from .io import save_fbf
+
+        return save_fbf(self, path, overwrite=overwrite)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> FBFRegressor:
-        """Load a model written by :meth:`save`.
+        """Load a model written by :meth:`save` (current or version-1 files).
+
+        See :func:`nimc_toolbox.fuzzy.io.load_fbf`.
 
         Parameters
         ----------
@@ -580,22 +802,9 @@ class FBFRegressor:
         -------
         FBFRegressor
         """
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            if meta.get("format") != _FORMAT:
-                raise InvalidParameterError(
-                    f"{path} is not a saved FBFRegressor (format {meta.get('format')!r}, "
-                    f"expected {_FORMAT!r})"
-                )
-            params = meta["params"]
-            params["domain"] = tuple(params["domain"])
-            model = cls(**params)
-            model._setup(np.array(data["input_range_"]))
-            model.theta_ = np.array(data["theta_"])
-            model.Q_ = np.ascontiguousarray(data["Q_"])
-        for key in ("rank_", "cond_", "fit_residual_rms_", "n_updates_", "n_windup_"):
-            setattr(model, key, meta[key])
-        return model
+        from .io import load_fbf
+
+        return load_fbf(path, cls=cls)
 
     # ------------------------------------------------------------------ plots
     def plot_membership(self, input_index: int = 0, *, ax: Any = None) -> Any:
@@ -611,10 +820,17 @@ class FBFRegressor:
         return plot_fbf_surface(self, dims, **kwargs)
 
 
-def _check_range(rng: np.ndarray) -> None:
-    bad = np.flatnonzero(~(rng[:, 1] > rng[:, 0]))
+def _check_range(rng: np.ndarray, name: str) -> None:
+    if rng.shape[0] == 0:
+        raise ShapeError(f"{name} has no rows; give one [low, high] row per input")
+    if not np.isfinite(rng).all():
+        i = int(np.argwhere(~np.isfinite(rng))[0][0])
+        raise NonFiniteError(f"{name} row {i} must be finite, got {rng[i].tolist()!r}")
+    with np.errstate(over="ignore"):
+        span = rng[:, 1] - rng[:, 0]
+    bad = np.flatnonzero(~((rng[:, 1] > rng[:, 0]) & np.isfinite(span)))
     if bad.size:
         i = int(bad[0])
         raise InvalidParameterError(
-            f"input_range row {i} must have low < high, got {rng[i].tolist()!r}"
+            f"{name} row {i} must have low < high with a finite span, got {rng[i].tolist()!r}"
         )

@@ -19,9 +19,9 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.blas import dger
+from scipy.linalg.blas import ddot, dgemv, dger
 
-from ..exceptions import NumericalError, RLSWindupWarning
+from ..exceptions import InvalidParameterError, NonFiniteError, NumericalError, RLSWindupWarning
 
 __all__ = ["LeastSquaresResult", "batch_least_squares", "rls_update"]
 
@@ -72,12 +72,28 @@ def batch_least_squares(P: np.ndarray, y: np.ndarray, delta: float) -> LeastSqua
     Returns
     -------
     LeastSquaresResult
+
+    Raises
+    ------
+    NonFiniteError
+        If ``P`` or ``y`` holds NaN or infinity (naming the first bad entry).
+    NumericalError
+        If the SVD does not converge.
     """
+    for name, arr in (("P", P), ("y", y)):
+        if not np.isfinite(arr).all():
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+            raise NonFiniteError(f"{name} must be finite; found {arr[idx]!r} at index {idx}")
     n, L = P.shape
     # With fewer samples than parameters the thin SVD lacks the null space of P, which
     # Q needs (there it is 1/delta); the full SVD supplies it without the cancellation
     # of forming I/delta - (...) explicitly.
-    U, s, Vt = np.linalg.svd(P, full_matrices=n < L)
+    try:
+        U, s, Vt = np.linalg.svd(P, full_matrices=n < L)
+    except np.linalg.LinAlgError as err:
+        raise NumericalError(
+            f"least squares failed: the SVD of P did not converge ({err})"
+        ) from None
     U = U[:, : s.size]
     tol = max(n, L) * np.finfo(float).eps * (s[0] if s.size else 0.0)
     keep = s > tol
@@ -154,12 +170,30 @@ def rls_update(
 
     Raises
     ------
+    NonFiniteError
+        If ``y`` or an entry of ``p`` is NaN or infinite (naming the first bad entry);
+        ``theta`` and ``Q`` are unchanged. (``p`` is only scanned when ``p^T Q p`` is
+        not finite, so the check costs nothing on good rows.)
+    InvalidParameterError
+        If ``lam`` is not in (0, 1].
     NumericalError
-        If ``p^T Q p`` is negative or not finite (``Q`` lost positive definiteness).
+        If ``p^T Q p`` is negative or not finite for a finite ``p`` (``Q`` lost positive
+        definiteness); ``theta`` and ``Q`` are unchanged.
     """
-    qp = Q @ p
-    r = float(p @ qp)
+    if not math.isfinite(y):
+        raise NonFiniteError(f"y must be finite, got {y!r}")
+    if not 0.0 < lam <= 1.0:
+        raise InvalidParameterError(f"lam must lie in (0, 1], got {lam!r}")
+    # Q p and p^T Q p by BLAS through scipy (same kernels and bits as Q @ p and p @ qp):
+    # numpy's matmul would warn on the NaN that an infinite entry of p makes, before
+    # the check below can name it
+    qp = dgemv(1.0, Q.T, p, trans=1)
+    r = float(ddot(p, qp))
     if not (r >= 0.0 and math.isfinite(r)):
+        bad = np.flatnonzero(~np.isfinite(p))
+        if bad.size:
+            i = int(bad[0])
+            raise NonFiniteError(f"p must be finite; found {p[i]!r} at index {i}")
         raise NumericalError(
             f"RLS breakdown: p^T Q p = {r!r} (Q is no longer positive definite); reset Q"
         )

@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array
-from ..exceptions import InvalidParameterError
+from .._validation import as_float_array, check_int
+from ..exceptions import InvalidParameterError, NotFittedError
 from .labels import term_labels
 
 if TYPE_CHECKING:
@@ -26,6 +26,14 @@ __all__ = [
     "plot_mamdani_surface",
     "plot_membership_functions",
 ]
+
+
+def _require_fitted(model: Any, what: str) -> None:
+    """Raise NotFittedError unless ``model`` has its public fitted attributes."""
+    if getattr(model, "theta_", None) is None or getattr(model, "scale_", None) is None:
+        raise NotFittedError(
+            f"this {type(model).__name__} is not fitted yet; call fit before {what}"
+        )
 
 
 def _axes(ax: Any, projection: str | None = None) -> Any:
@@ -95,15 +103,19 @@ def plot_fbf_membership(model: FBFRegressor, input_index: int = 0, *, ax: Any = 
     -------
     matplotlib.axes.Axes
     """
-    model._check_fitted("plot_membership")
-    if not 0 <= input_index < model.n_features_in_:
+    _require_fitted(model, "plot_membership")
+    if (
+        isinstance(input_index, bool)
+        or not isinstance(input_index, int | np.integer)
+        or not 0 <= input_index < model.n_features_in_
+    ):
         raise InvalidParameterError(
             f"input_index must be in [0, {model.n_features_in_ - 1}], got {input_index!r}"
         )
     from .membership import Gaussian
 
     lo, hi = model.input_range_[input_index]
-    scale, offset = model._scale[input_index], model._offset[input_index]
+    scale, offset = float(model.scale_[input_index]), float(model.offset_[input_index])
     labels = term_labels(model.n_mf)
     terms = {
         lab: Gaussian((c - offset) / scale, model.sigma_ / scale)
@@ -146,9 +158,15 @@ def plot_fbf_surface(
     -------
     mpl_toolkits.mplot3d.axes3d.Axes3D
     """
-    model._check_fitted("plot_surface")
+    _require_fitted(model, "plot_surface")
     n_in = model.n_features_in_
-    i, j = (int(d) for d in dims)
+    n = check_int(n, "n", minimum=2)
+    try:
+        i, j = (check_int(d, "dims entry", minimum=0) for d in dims)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"dims must be two different inputs in [0, {n_in - 1}], got {dims!r}"
+        ) from None
     if n_in < 2 or not (0 <= i < n_in and 0 <= j < n_in) or i == j:
         raise InvalidParameterError(
             f"dims must be two different inputs in [0, {n_in - 1}], got {tuple(dims)!r}"

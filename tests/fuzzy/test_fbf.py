@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from nimc_toolbox.exceptions import (
+    FileFormatError,
     InvalidParameterError,
     NonFiniteError,
     NotFittedError,
@@ -159,7 +160,7 @@ def test_save_and_load_round_trip_exactly(tmp_path):
 
 def test_load_rejects_other_npz_files(tmp_path):
     np.savez(tmp_path / "other.npz", meta=np.array('{"format": "x"}'))
-    with pytest.raises(InvalidParameterError, match="not a saved FBFRegressor"):
+    with pytest.raises(FileFormatError, match="not a saved FBFRegressor"):
         FBFRegressor.load(tmp_path / "other.npz")
 
 
@@ -183,9 +184,14 @@ def test_default_sigma_is_the_centre_spacing():
         ({"margin": -0.1}, "margin must be >= 0"),
     ],
 )
-def test_invalid_hyper_parameters_raise(kwargs, match):
+def test_invalid_hyper_parameters_raise_at_fit_and_set_params(kwargs, match):
+    model = FBFRegressor(**kwargs)  # scikit-learn: __init__ only stores
+    assert model.get_params()[next(iter(kwargs))] is next(iter(kwargs.values()))
     with pytest.raises(InvalidParameterError, match=match):
-        FBFRegressor(**kwargs)
+        model.fit(np.zeros((3, 1)), np.zeros(3))
+    assert not hasattr(model, "theta_")
+    with pytest.raises(InvalidParameterError, match=match):
+        FBFRegressor().set_params(**kwargs)
 
 
 def test_bad_data_raise_clear_errors():
@@ -207,7 +213,7 @@ def test_bad_data_raise_clear_errors():
         model.predict([[0.0, 1.0, 2.0]])
     with pytest.raises(ShapeError, match=r"x must have shape \(2,\)"):
         model.predict_one([0.0])
-    with pytest.raises(NonFiniteError, match="x must be finite"):
+    with pytest.raises(NonFiniteError, match=r"X must be finite; found nan at index \(0, 0\)"):
         model.predict([[np.nan, 0.0]])
     with pytest.raises(NonFiniteError, match="X must be finite"):
         model.predict([[np.nan, 0.0], [0.0, 0.0]])
