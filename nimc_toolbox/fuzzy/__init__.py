@@ -1,11 +1,11 @@
 """Fuzzy sets, membership functions and the fuzzy basis function (FBF) expansion (chapter 2)."""
 
 from .basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
-from .fbf import FBFRegressor
+from .fbf import MAX_FIT_BYTES, FBFRegressor
 from .labels import term_labels
 from .least_squares import LeastSquaresResult, batch_least_squares, rls_update
-from .linguistic import LinguisticVariable, Rule
-from .mamdani import Defuzzifier, MamdaniSystem
+from .linguistic import LinguisticVariable, Rule, TermShape
+from .mamdani import Aggregation, Defuzzifier, MamdaniSystem
 from .membership import (
     Gaussian,
     GeneralizedBell,
@@ -40,6 +40,8 @@ from .plotting import (
 )
 
 __all__ = [
+    "MAX_FIT_BYTES",
+    "Aggregation",
     "Defuzzifier",
     "FBFRegressor",
     "Gaussian",
@@ -53,6 +55,7 @@ __all__ = [
     "Sigmoid",
     "TConorm",
     "TNorm",
+    "TermShape",
     "Trapezoidal",
     "Triangular",
     "batch_least_squares",

@@ -5,15 +5,42 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
 
 import numpy as np
 
-from .._validation import check_finite_scalar, check_int
+from .._validation import check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError
 from .labels import term_labels
 from .membership import Gaussian, MembershipFunction, Trapezoidal, Triangular
 
-__all__ = ["LinguisticVariable", "Rule"]
+__all__ = ["LinguisticVariable", "Rule", "TermShape"]
+
+
+class TermShape(str, Enum):
+    """Term shapes of :meth:`LinguisticVariable.uniform`."""
+
+    TRIANGULAR = "triangular"
+    """Complementary triangles: memberships sum to one over the universe."""
+    GAUSSIAN = "gaussian"
+    """Gaussians of eq 2.16 with width equal to the spacing."""
+
+
+def _universe(universe: Any, owner: str) -> tuple[float, float]:
+    if isinstance(universe, str | bytes) or not isinstance(universe, Sequence | np.ndarray):
+        raise InvalidParameterError(
+            f"{owner}: universe must be a pair (low, high), got {universe!r}"
+        )
+    if len(universe) != 2:
+        raise InvalidParameterError(
+            f"{owner}: universe must be a pair (low, high), got {universe!r}"
+        )
+    lo = check_real(universe[0], f"{owner}: universe[0]")
+    hi = check_real(universe[1], f"{owner}: universe[1]")
+    if not lo < hi:
+        raise InvalidParameterError(f"{owner}: universe must have low < high, got {universe!r}")
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -34,19 +61,22 @@ class LinguisticVariable:
     terms: Mapping[str, MembershipFunction] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        lo = check_finite_scalar(self.universe[0], f"{self.name} universe low")
-        hi = check_finite_scalar(self.universe[1], f"{self.name} universe high")
-        if not lo < hi:
+        if not isinstance(self.name, str) or not self.name:
             raise InvalidParameterError(
-                f"{self.name}: universe must have low < high, got {self.universe!r}"
+                f"a linguistic variable's name must be a non-empty str, got {self.name!r}"
             )
-        if not self.terms:
+        lo, hi = _universe(self.universe, self.name)
+        if not isinstance(self.terms, Mapping) or not self.terms:
             raise InvalidParameterError(
                 f"{self.name}: a linguistic variable needs at least one term"
             )
         object.__setattr__(self, "universe", (lo, hi))
         object.__setattr__(self, "terms", dict(self.terms))
         for label, mf in self.terms.items():
+            if not isinstance(label, str) or not label:
+                raise InvalidParameterError(
+                    f"{self.name}: term names must be non-empty str, got {label!r}"
+                )
             if not isinstance(mf, MembershipFunction):
                 raise InvalidParameterError(
                     f"{self.name}: term {label!r} must be a membership function, "
@@ -73,7 +103,7 @@ class LinguisticVariable:
         universe: tuple[float, float] = (-1.0, 1.0),
         n_terms: int = 7,
         *,
-        shape: str = "triangular",
+        shape: TermShape | str = "triangular",
         labels: Sequence[str] | None = None,
     ) -> LinguisticVariable:
         """Evenly spaced terms over the universe (NB ... PB for seven).
@@ -83,18 +113,19 @@ class LinguisticVariable:
         Gaussians of eq 2.16 with width equal to the spacing.
         """
         n = check_int(n_terms, "n_terms", minimum=2)
+        shape = check_choice(TermShape, shape, "shape")
+        if isinstance(labels, str):
+            raise InvalidParameterError(f"labels must be a sequence of str, got {labels!r}")
         labels = list(labels) if labels is not None else list(term_labels(n))
         if len(labels) != n:
             raise InvalidParameterError(f"{len(labels)} labels for {n} terms")
-        lo, hi = universe
+        lo, hi = _universe(universe, str(name))
         peaks = np.linspace(lo, hi, n)
         step = peaks[1] - peaks[0]
-        if shape == "triangular":
+        if shape is TermShape.TRIANGULAR:
             mfs = [Triangular(p - step, p, p + step) for p in peaks]
-        elif shape == "gaussian":
-            mfs = [Gaussian(p, step) for p in peaks]
         else:
-            raise InvalidParameterError(f"shape must be 'triangular' or 'gaussian', got {shape!r}")
+            mfs = [Gaussian(p, step) for p in peaks]
         return cls(name, (lo, hi), dict(zip(labels, mfs, strict=True)))
 
     @property
@@ -174,9 +205,21 @@ class Rule:
     weight: float = 1.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.premise, Mapping) or not all(
+            isinstance(k, str) and k and isinstance(v, str) and v for k, v in self.premise.items()
+        ):
+            raise InvalidParameterError(
+                "a rule's premise must map variable names to term names (non-empty str), "
+                f"got {self.premise!r}"
+            )
         if not self.premise:
             raise InvalidParameterError("a rule needs at least one premise clause")
-        w = check_finite_scalar(self.weight, "weight")
+        if not isinstance(self.consequent, str) or not self.consequent:
+            raise InvalidParameterError(
+                f"a rule's consequent must be a non-empty str (a term name), got "
+                f"{self.consequent!r}"
+            )
+        w = check_real(self.weight, "weight")
         if not 0.0 <= w <= 1.0:
             raise InvalidParameterError(f"rule weight must lie in [0, 1], got {w!r}")
         object.__setattr__(self, "premise", dict(self.premise))
@@ -184,17 +227,32 @@ class Rule:
 
     @classmethod
     def parse(cls, text: str, weight: float = 1.0) -> Rule:
-        """Read ``"IF e is NB and de is ZE THEN u is NM"`` (case-insensitive keywords)."""
+        """Read ``"IF e is NB and de is ZE THEN u is NM"`` (case-insensitive keywords).
+
+        Raises
+        ------
+        InvalidParameterError
+            If the text cannot be read, or names one variable in two clauses (``"IF e is
+            NB and e is PB ..."``: a premise is a conjunction over distinct variables).
+        """
+        if not isinstance(text, str):
+            raise InvalidParameterError(f"rule text must be a str, got {text!r}")
         m = _RULE.match(text)
         if m is None:
             raise InvalidParameterError(
                 f"cannot read rule {text!r}; expected 'IF x is A and y is B THEN z is C'"
             )
-        premise = {}
+        premise: dict[str, str] = {}
         for clause in re.split(r"\s+and\s+", m["premise"], flags=re.I):
             c = _CLAUSE.match(clause)
             if c is None:
                 raise InvalidParameterError(f"cannot read clause {clause!r} of rule {text!r}")
+            if c["var"] in premise:
+                raise InvalidParameterError(
+                    f"rule {text!r} names {c['var']} twice in its premise ({c['var']} is "
+                    f"{premise[c['var']]} and {c['var']} is {c['term']}); each input may "
+                    "appear once"
+                )
             premise[c["var"]] = c["term"]
         return cls(premise, m["term"], weight)
 

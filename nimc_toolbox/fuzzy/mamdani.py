@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_choice, check_int
+from .._validation import as_real_array, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, NumericalError, ShapeError
 from .linguistic import LinguisticVariable, Rule
 from .operators import (
@@ -42,7 +42,7 @@ from .operators import (
     implication,
 )
 
-__all__ = ["Defuzzifier", "MamdaniSystem"]
+__all__ = ["Aggregation", "Defuzzifier", "MamdaniSystem"]
 
 
 class Defuzzifier(str, Enum):
@@ -51,6 +51,17 @@ class Defuzzifier(str, Enum):
     MAXIMUM = "maximum"
     CENTRE_AVERAGE = "centre_average"
     CENTROID = "centroid"
+
+
+class Aggregation(str, Enum):
+    """Names of the rule aggregations (eq 2.14): three t-conorms and three t-norms."""
+
+    MAX = "max"
+    ALGEBRAIC_SUM = "algebraic_sum"
+    BOUNDED_SUM = "bounded_sum"
+    MIN = "min"
+    PRODUCT = "product"
+    BOUNDED_PRODUCT = "bounded_product"
 
 
 _NONDECREASING = {Implication.MINI, Implication.PRODUCT}
@@ -70,10 +81,10 @@ class MamdaniSystem:
     implication : {"mini", "product", "max_min", "boolean", "arithmetic"}, default "mini"
     and_method : {"min", "product", "bounded"}, default "min"
         Premise combination (eq 2.9 / 2.10).
-    aggregation : TConorm or TNorm name, optional
+    aggregation : Aggregation name, TConorm or TNorm, optional
         Default: max for mini/product, min otherwise. Give ``"max"``,
         ``"algebraic_sum"``, ``"bounded_sum"`` (t-conorms) or ``"min"``, ``"product"``,
-        ``"bounded_product"`` (t-norms).
+        ``"bounded_product"`` (t-norms), or a TConorm / TNorm member.
     defuzzifier : {"centroid", "centre_average", "maximum"}, default "centroid"
     resolution : int, default 201
         Points of the discretised output universe.
@@ -107,10 +118,23 @@ class MamdaniSystem:
         self.output = output
         if not self.inputs:
             raise InvalidParameterError("a fuzzy system needs at least one input variable")
+        for i, v in enumerate([*self.inputs, output]):
+            if not isinstance(v, LinguisticVariable):
+                what = "output" if i == len(self.inputs) else f"inputs[{i}]"
+                raise InvalidParameterError(
+                    f"{what} must be a LinguisticVariable, got {type(v).__name__}"
+                )
         names = [v.name for v in self.inputs]
         if len(set(names)) != len(names):
             raise InvalidParameterError(f"input variable names must be unique, got {names}")
+        if isinstance(rules, str | Rule):
+            rules = [rules]
         self.rules = [Rule.parse(r) if isinstance(r, str) else r for r in rules]
+        for k, r in enumerate(self.rules):
+            if not isinstance(r, Rule):
+                raise InvalidParameterError(
+                    f"rules[{k}] must be a Rule or a rule string, got {type(r).__name__}"
+                )
         if not self.rules:
             raise InvalidParameterError("the rule base is empty: give at least one rule")
         self.implication = check_choice(Implication, implication, "implication")
@@ -118,7 +142,7 @@ class MamdaniSystem:
         self.aggregation = _aggregation(aggregation, self.implication)
         self.defuzzifier = check_choice(Defuzzifier, defuzzifier, "defuzzifier")
         self.resolution = check_int(resolution, "resolution", minimum=3)
-        self.default = default
+        self.default = None if default is None else check_real(default, "default")
         self._compile()
 
     def _compile(self) -> None:
@@ -243,7 +267,7 @@ class MamdaniSystem:
         return np.where(ok, y, float(self.default))
 
     def _check_X(self, X: ArrayLike) -> np.ndarray:
-        X = as_float_array(X, "X")
+        X = as_real_array(X, "X")
         if X.ndim == 1 and X.shape[0] == len(self.inputs):
             X = X[None, :]
         if X.ndim != 2 or X.shape[1] != len(self.inputs):
@@ -279,26 +303,22 @@ class MamdaniSystem:
         return plot_mamdani_surface(self, **kwargs)
 
 
-_AGGREGATIONS: dict[str, TConorm | TNorm] = {
-    "max": TConorm.MAX,
-    "algebraic_sum": TConorm.ALGEBRAIC_SUM,
-    "bounded_sum": TConorm.BOUNDED,
-    "min": TNorm.MIN,
-    "product": TNorm.PRODUCT,
-    "bounded_product": TNorm.BOUNDED,
+_AGGREGATIONS: dict[Aggregation, TConorm | TNorm] = {
+    Aggregation.MAX: TConorm.MAX,
+    Aggregation.ALGEBRAIC_SUM: TConorm.ALGEBRAIC_SUM,
+    Aggregation.BOUNDED_SUM: TConorm.BOUNDED,
+    Aggregation.MIN: TNorm.MIN,
+    Aggregation.PRODUCT: TNorm.PRODUCT,
+    Aggregation.BOUNDED_PRODUCT: TNorm.BOUNDED,
 }
 
 
 def _aggregation(value: Any, imp: Implication) -> TConorm | TNorm:
     if value is None:
         return default_aggregation(imp)
-    if isinstance(value, TConorm | TNorm):
+    if isinstance(value, TConorm | TNorm):  # a member (TConorm.BOUNDED is "bounded_sum")
         return value
-    if value not in _AGGREGATIONS:
-        raise InvalidParameterError(
-            f"aggregation must be one of {list(_AGGREGATIONS)}, got {value!r}"
-        )
-    return _AGGREGATIONS[value]
+    return _AGGREGATIONS[check_choice(Aggregation, value, "aggregation")]
 
 
 def _reduce(B: np.ndarray, agg: TConorm | TNorm) -> np.ndarray:

@@ -19,7 +19,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import check_finite_scalar, check_positive
+from .._validation import check_real
 from ..exceptions import InvalidParameterError
 
 __all__ = [
@@ -174,8 +174,8 @@ class Gaussian:
     sigma: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "c", check_finite_scalar(self.c, "c"))
-        object.__setattr__(self, "sigma", check_positive(self.sigma, "sigma"))
+        object.__setattr__(self, "c", check_real(self.c, "c"))
+        object.__setattr__(self, "sigma", check_real(self.sigma, "sigma", gt=0.0))
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
         return gaussian(x, self.c, self.sigma)
@@ -194,7 +194,7 @@ class Triangular:
     c: float
 
     def __post_init__(self) -> None:
-        vals = tuple(check_finite_scalar(getattr(self, n), n) for n in "abc")
+        vals = tuple(check_real(getattr(self, n), n) for n in "abc")
         _ordered("abc", vals)
         if vals[0] == vals[2]:
             raise InvalidParameterError(f"a triangle needs a < c, got a = c = {vals[0]!r}")
@@ -219,7 +219,7 @@ class Trapezoidal:
     d: float
 
     def __post_init__(self) -> None:
-        vals = tuple(check_finite_scalar(getattr(self, n), n) for n in "abcd")
+        vals = tuple(check_real(getattr(self, n), n) for n in "abcd")
         _ordered("abcd", vals)
         if vals[0] == vals[3]:
             raise InvalidParameterError(f"a trapezoid needs a < d, got a = d = {vals[0]!r}")
@@ -243,9 +243,9 @@ class GeneralizedBell:
     c: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "a", check_positive(self.a, "a"))
-        object.__setattr__(self, "b", check_positive(self.b, "b"))
-        object.__setattr__(self, "c", check_finite_scalar(self.c, "c"))
+        object.__setattr__(self, "a", check_real(self.a, "a", gt=0.0))
+        object.__setattr__(self, "b", check_real(self.b, "b", gt=0.0))
+        object.__setattr__(self, "c", check_real(self.c, "c"))
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
         return generalized_bell(x, self.a, self.b, self.c)
@@ -263,11 +263,11 @@ class Sigmoid:
     c: float
 
     def __post_init__(self) -> None:
-        a = check_finite_scalar(self.a, "a")
+        a = check_real(self.a, "a")
         if a == 0.0:
             raise InvalidParameterError("a (the sigmoid's slope) must be non-zero, got 0.0")
         object.__setattr__(self, "a", a)
-        object.__setattr__(self, "c", check_finite_scalar(self.c, "c"))
+        object.__setattr__(self, "c", check_real(self.c, "c"))
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
         return sigmoid(x, self.a, self.c)

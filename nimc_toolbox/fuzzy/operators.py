@@ -16,6 +16,8 @@ from enum import Enum
 
 import numpy as np
 
+from .._validation import check_choice
+
 __all__ = [
     "Implication",
     "TConorm",
@@ -79,7 +81,7 @@ def complement(a: np.ndarray) -> np.ndarray:
 
 def t_norm(a: np.ndarray, b: np.ndarray, kind: TNorm | str = TNorm.MIN) -> np.ndarray:
     """Intersection of memberships ``a`` and ``b`` (eq 2.13)."""
-    kind = TNorm(kind)
+    kind = check_choice(TNorm, kind, "kind")
     if kind is TNorm.MIN:
         return np.minimum(a, b)
     if kind is TNorm.PRODUCT:
@@ -89,7 +91,7 @@ def t_norm(a: np.ndarray, b: np.ndarray, kind: TNorm | str = TNorm.MIN) -> np.nd
 
 def t_conorm(a: np.ndarray, b: np.ndarray, kind: TConorm | str = TConorm.MAX) -> np.ndarray:
     """Union of memberships ``a`` and ``b`` (eq 2.15)."""
-    kind = TConorm(kind)
+    kind = check_choice(TConorm, kind, "kind")
     if kind is TConorm.MAX:
         return np.maximum(a, b)
     if kind is TConorm.ALGEBRAIC_SUM:
@@ -99,7 +101,7 @@ def t_conorm(a: np.ndarray, b: np.ndarray, kind: TConorm | str = TConorm.MAX) ->
 
 def fuzzy_and(memberships: np.ndarray, axis: int, kind: TNorm | str = TNorm.MIN) -> np.ndarray:
     """Reduce along ``axis`` with a t-norm (premise "and", eq 2.9 for min, 2.10 for product)."""
-    kind = TNorm(kind)
+    kind = check_choice(TNorm, kind, "kind")
     m = np.asarray(memberships, dtype=float)
     if kind is TNorm.MIN:
         return m.min(axis=axis)
@@ -111,7 +113,7 @@ def fuzzy_and(memberships: np.ndarray, axis: int, kind: TNorm | str = TNorm.MIN)
 
 def fuzzy_or(memberships: np.ndarray, axis: int, kind: TConorm | str = TConorm.MAX) -> np.ndarray:
     """Reduce along ``axis`` with a t-conorm (rule aggregation, eq 2.14)."""
-    kind = TConorm(kind)
+    kind = check_choice(TConorm, kind, "kind")
     m = np.asarray(memberships, dtype=float)
     if kind is TConorm.MAX:
         return m.max(axis=axis)
@@ -122,7 +124,7 @@ def fuzzy_or(memberships: np.ndarray, axis: int, kind: TConorm | str = TConorm.M
 
 def implication(a: np.ndarray, b: np.ndarray, kind: Implication | str) -> np.ndarray:
     """mu_{A -> B} from premise degree ``a`` and consequent membership ``b`` (eq 2.4-2.8)."""
-    kind = Implication(kind)
+    kind = check_choice(Implication, kind, "kind")
     if kind is Implication.MINI:
         return np.minimum(a, b)
     if kind is Implication.PRODUCT:
@@ -136,4 +138,4 @@ def implication(a: np.ndarray, b: np.ndarray, kind: Implication | str) -> np.nda
 
 def default_aggregation(kind: Implication | str) -> TConorm | TNorm:
     """Max for the conjunctive implications (2.4, 2.5), min for the implicative ones (2.6-2.8)."""
-    return TConorm.MAX if Implication(kind).conjunctive else TNorm.MIN
+    return TConorm.MAX if check_choice(Implication, kind, "kind").conjunctive else TNorm.MIN

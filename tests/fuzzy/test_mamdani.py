@@ -187,3 +187,52 @@ def test_plots_draw_firing_and_surface():
     ax = fls.plot_surface(n=11)
     assert ax.get_zlabel() == "u"
     assert fls.grid[0] == -1.0 and fls.grid[-1] == 1.0
+
+
+def test_a_variable_twice_in_one_premise_is_refused_naming_rule_and_variable():
+    text = "IF e is NB and de is ZE and e is PB THEN u is ZE"
+    with pytest.raises(InvalidParameterError, match=r"rule 'IF e is NB .*' names e twice"):
+        Rule.parse(text)
+    with pytest.raises(InvalidParameterError, match="names e twice"):
+        MamdaniSystem([E, DE], U, [text])
+    with pytest.raises(InvalidParameterError, match="names e twice"):
+        Rule.parse("IF e is NB and e is NB THEN u is ZE")  # even with the same term
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: Rule({"e": "NB"}, "ZE", weight=True), r"weight must be a real number"),
+        (lambda: Rule({"e": "NB"}, "ZE", weight="0.5"), r"weight must be a real number"),
+        (lambda: Rule({"e": 3}, "ZE"), "premise must map variable names to term names"),
+        (lambda: Rule({"e": "NB"}, 2), "consequent must be a non-empty str"),
+        (lambda: Rule.parse(42), "rule text must be a str"),
+        (lambda: LinguisticVariable.uniform("e", (-1, 1), 3, shape="bell"), "shape must be one of"),
+        (lambda: LinguisticVariable.uniform("e", (False, 1), 3), r"universe\[0\] must be a real"),
+        (lambda: LinguisticVariable("e", (0.0, "1"), {"a": Triangular(0, 0, 1)}), "universe"),
+        (lambda: LinguisticVariable(3, (0.0, 1.0), {"a": Triangular(0, 0, 1)}), "name must be"),
+        (lambda: MamdaniSystem([E], U, ["IF e is ZE THEN u is ZE"], default=True), "default"),
+        (lambda: MamdaniSystem([E], U, ["IF e is ZE THEN u is ZE"], resolution=True), "resolution"),
+        (lambda: MamdaniSystem([E], U, ["IF e is ZE THEN u is ZE"], aggregation="sum"), "one of"),
+        (lambda: MamdaniSystem([E], U, ["IF e is ZE THEN u is ZE"], and_method=1), "and_method"),
+    ],
+)
+def test_wrong_types_and_choices_are_refused(make, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        make()
+
+
+def test_aggregation_names_and_members_both_work():
+    from nimc_toolbox.fuzzy import TConorm, TNorm
+
+    base = ["IF e is NB THEN u is PB", "IF e is ZE THEN u is ZE", "IF e is PB THEN u is NB"]
+    by_name = MamdaniSystem([E], U, base, aggregation="algebraic_sum")
+    by_member = MamdaniSystem([E], U, base, aggregation=TConorm.ALGEBRAIC_SUM)
+    assert by_name.aggregation is by_member.aggregation is TConorm.ALGEBRAIC_SUM
+    assert MamdaniSystem([E], U, base, aggregation="bounded_product").aggregation is TNorm.BOUNDED
+
+
+def test_bool_inputs_are_refused():
+    fls = MamdaniSystem([E], U, ["IF e is ZE THEN u is ZE"], default=0.0)
+    with pytest.raises(InvalidParameterError, match="X must hold real numbers"):
+        fls.evaluate(np.array([[True]]))

@@ -84,6 +84,12 @@ def test_terms_follow_the_protocol_and_report_their_peak():
         (lambda: GeneralizedBell(0, 1, 0), "a must be > 0"),
         (lambda: Sigmoid(0, 1), "non-zero"),
         (lambda: Gaussian("x", 1), "c must be a real number"),
+        (lambda: Gaussian("0.5", 1), "c must be a real number, got '0.5'"),
+        (lambda: Gaussian(0.0, True), r"sigma must be a real number, got True \(a bool\)"),
+        (lambda: Triangular(False, 0.5, 1), "a must be a real number"),
+        (lambda: Trapezoidal(0, 1, 2, True), "d must be a real number"),
+        (lambda: GeneralizedBell(1, True, 0), "b must be a real number"),
+        (lambda: Sigmoid(True, 0), "a must be a real number"),
     ],
 )
 def test_invalid_parameters_raise_naming_them(make, match):

@@ -3,6 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.fuzzy import (
     Implication,
     TConorm,
@@ -76,5 +77,21 @@ def test_default_aggregation_goes_with_the_implication():
 
 
 def test_unknown_operator_names_raise():
-    with pytest.raises(ValueError, match="not a valid"):
+    with pytest.raises(ValueError, match="kind must be one of"):  # still a ValueError
         t_norm(0.1, 0.2, "hamacher")
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: t_norm(0.1, 0.2, "hamacher"), r"kind must be one of \['min', 'product'"),
+        (lambda: t_conorm(0.1, 0.2, "einstein"), r"kind must be one of \['max'"),
+        (lambda: fuzzy_and(np.ones((2, 2)), 1, True), "kind must be one of"),
+        (lambda: fuzzy_or(np.ones((2, 2)), 1, "sum"), "kind must be one of"),
+        (lambda: implication(0.1, 0.2, "godel"), r"kind must be one of \['mini'"),
+        (lambda: default_aggregation("godel"), "kind must be one of"),
+    ],
+)
+def test_unknown_choices_are_typed_errors_listing_the_choices(call, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        call()
