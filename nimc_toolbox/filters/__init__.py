@@ -1,6 +1,7 @@
 """Reference filters: design from a ts/zeta spec (python-control), verification, runtime block."""
 
 from .design import (
+    COEFFICIENT_LIMIT,
     EXTRA_POLE_RATIO,
     SETTLING_BAND,
     DesignRule,
@@ -9,10 +10,18 @@ from .design import (
     settling_time,
     zeta_from_overshoot,
 )
-from .discrete import MAX_POLE_DT, DiscreteFilter, Discretization, advance
+from .discrete import (
+    MAX_POLE_DT,
+    DiscreteFilter,
+    Discretization,
+    FilterSpec,
+    advance,
+    transfer_functions,
+)
 from .report import FilterReport, filter_report
 
 __all__ = [
+    "COEFFICIENT_LIMIT",
     "EXTRA_POLE_RATIO",
     "MAX_POLE_DT",
     "SETTLING_BAND",
@@ -20,10 +29,12 @@ __all__ = [
     "DiscreteFilter",
     "Discretization",
     "FilterReport",
+    "FilterSpec",
     "advance",
     "design_filter",
     "filter_report",
     "overshoot_from_zeta",
     "settling_time",
+    "transfer_functions",
     "zeta_from_overshoot",
 ]

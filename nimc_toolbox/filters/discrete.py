@@ -24,16 +24,24 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from enum import Enum
+from typing import Any, TypeAlias
 
 import control
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import block_diag
 
-from .._validation import as_float_array, check_choice, check_positive
+from .._validation import as_real_array, check_bool, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, ShapeError
 
-__all__ = ["MAX_POLE_DT", "DiscreteFilter", "Discretization", "advance"]
+__all__ = [
+    "MAX_POLE_DT",
+    "DiscreteFilter",
+    "Discretization",
+    "FilterSpec",
+    "advance",
+    "transfer_functions",
+]
 
 MAX_POLE_DT = 0.2
 """Largest |p| dt allowed for the fastest filter pole p.
@@ -158,7 +166,7 @@ class DiscreteFilter:
         dt: float,
         method: Discretization | str = "backward_diff",
     ) -> None:
-        self.dt = check_positive(dt, "dt")
+        self.dt = check_real(dt, "dt", gt=0.0)
         self.method = check_choice(Discretization, method, "method")
         tfs = _as_tf_list(filters)
         params = [_phase_variables(f, j) for j, f in enumerate(tfs)]
@@ -233,7 +241,7 @@ class DiscreteFilter:
             self._xi[:] = np.linalg.solve(self._mx, x_ss - self._nx @ e0)
 
     def _check_e(self, e: ArrayLike) -> np.ndarray:
-        return as_float_array(e, "e", shape=(self.n_channels,))
+        return as_real_array(e, "e", shape=(self.n_channels,))
 
     def step(self, e: ArrayLike) -> np.ndarray:
         """Advance one sample with input ``e_k``.
@@ -270,7 +278,8 @@ class DiscreteFilter:
         -------
         numpy.ndarray of shape (n_samples, n_channels, order + 1)
         """
-        e = as_float_array(e, "e")
+        from_rest = check_bool(from_rest, "from_rest")
+        e = as_real_array(e, "e")
         if e.ndim == 1 and self.n_channels == 1:
             e = e[:, None]
         if e.ndim != 2 or e.shape[1] != self.n_channels:
@@ -287,3 +296,47 @@ class DiscreteFilter:
             f"DiscreteFilter(n_channels={self.n_channels}, order={self.order}, dt={self.dt}, "
             f"method={self.method.value!r})"
         )
+
+
+FilterSpec: TypeAlias = (
+    control.TransferFunction | Sequence[control.TransferFunction] | DiscreteFilter
+)
+"""What controllers accept as their reference filter: one continuous transfer function
+for every channel, one per channel, or a ready :class:`DiscreteFilter`."""
+
+
+def transfer_functions(spec: Any, n_channels: int) -> list[control.TransferFunction]:
+    """One continuous transfer function per channel from a filter spec.
+
+    Parameters
+    ----------
+    spec : control.TransferFunction or sequence of them
+        One transfer function (used for every channel) or one per channel. (A
+        :class:`DiscreteFilter`, also a :data:`FilterSpec`, is already discretised: the
+        caller uses it as it is, and it is refused here.)
+    n_channels : int
+        Number of channels (plant outputs), >= 1.
+
+    Returns
+    -------
+    list of control.TransferFunction
+        Length ``n_channels``.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``filter``: a sequence of the wrong length, or anything else.
+    """
+    n_channels = check_int(n_channels, "n_channels", minimum=1)
+    if isinstance(spec, control.TransferFunction):
+        return [spec] * n_channels
+    if isinstance(spec, Sequence) and all(isinstance(f, control.TransferFunction) for f in spec):
+        if len(spec) != n_channels:
+            raise InvalidParameterError(
+                f"filter has {len(spec)} channels for {n_channels} plant outputs"
+            )
+        return list(spec)
+    raise InvalidParameterError(
+        "filter must be a control.TransferFunction, one per output, or a DiscreteFilter; "
+        f"got {type(spec).__name__}"
+    )

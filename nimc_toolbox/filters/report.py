@@ -9,6 +9,8 @@ from typing import Any
 import control
 import numpy as np
 
+from .._validation import check_int, check_real
+from ..exceptions import InvalidParameterError
 from .design import SETTLING_BAND, overshoot_from_zeta, settling_time, zeta_from_overshoot
 
 __all__ = ["FilterReport", "filter_report"]
@@ -149,12 +151,29 @@ def filter_report(
         The spec (as for :func:`~nimc_toolbox.filters.design_filter`); ``zeta`` implies
         an allowed overshoot, ``overshoot`` a damping ratio.
     n_grid : int, default 40001
-        Grid points for ``step_info`` over 2.5 settling times.
+        Grid points for ``step_info`` over 2.5 settling times, >= 101.
 
     Returns
     -------
     FilterReport
+
+    Raises
+    ------
+    InvalidParameterError, NonFiniteError
+        Naming the argument: ``system`` not a stable continuous-time SISO transfer
+        function; ``ts`` or ``zeta`` not a positive number; ``overshoot`` outside
+        [0, 100); ``n_grid`` not an integer >= 101 (bools and strings are refused).
     """
+    if not isinstance(system, control.TransferFunction):
+        raise InvalidParameterError(
+            f"system must be a control.TransferFunction, got {type(system).__name__}"
+        )
+    if system.ninputs != 1 or system.noutputs != 1 or not system.isctime(strict=True):
+        raise InvalidParameterError("system must be a continuous-time SISO transfer function")
+    ts = None if ts is None else check_real(ts, "ts", gt=0.0)
+    zeta = None if zeta is None else check_real(zeta, "zeta", gt=0.0)
+    overshoot = None if overshoot is None else check_real(overshoot, "overshoot", ge=0.0, lt=100.0)
+    n_grid = check_int(n_grid, "n_grid", minimum=101)
     t_settle = settling_time(system)
     t = np.linspace(0.0, 2.5 * max(t_settle, ts or 0.0), n_grid)
     resp = control.step_response(system, T=t)

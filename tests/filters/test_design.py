@@ -22,23 +22,23 @@ def measured_settling(F, horizon):
     return control.step_info(F, T=t, SettlingTimeThreshold=0.02)["SettlingTime"]
 
 
-def test_seed_filter_of_eq_4_3():
-    num, den = coeffs(design_filter(1.5, 0.9, rule="seed"))
-    # the seed prints 8.778/(s^2 + 5.33 s + 8.778); the rule gives wn^2 = 8.7791 and
-    # 2 zeta wn = 5.3333, which the seed prints to three digits
+def test_dissertation_filter_of_eq_4_3():
+    num, den = coeffs(design_filter(1.5, 0.9, rule="dissertation"))
+    # the dissertation prints 8.778/(s^2 + 5.33 s + 8.778); the rule gives wn^2 = 8.7791 and
+    # 2 zeta wn = 5.3333, which it prints to three digits
     np.testing.assert_allclose(den[[0, 2]], [1.0, 8.778], rtol=2e-4)
     np.testing.assert_allclose(den[1], 5.33, rtol=1e-3)
     np.testing.assert_allclose(num, [8.778], rtol=2e-4)
 
 
-def test_seed_robot_filter_of_section_4_4():
-    num, den = coeffs(design_filter(4 / (0.9 * 4.5), 0.9, rule="seed"))
+def test_dissertation_robot_filter_of_section_4_4():
+    num, den = coeffs(design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation"))
     np.testing.assert_allclose(den, [1.0, 8.1, 20.25], rtol=1e-12)
     np.testing.assert_allclose(num, [20.25], rtol=1e-12)
 
 
-def test_seed_rule_misses_its_own_spec():
-    F = design_filter(1.5, 0.9, rule="seed")
+def test_dissertation_rule_misses_its_own_spec():
+    F = design_filter(1.5, 0.9, rule="dissertation")
     ts = measured_settling(F, 4.0)
     assert ts == pytest.approx(1.586, abs=1e-3)  # 5.7 % late
     assert not filter_report(F, 1.5, 0.9).meets_spec
@@ -68,11 +68,24 @@ def test_overshoot_spec_gives_that_overshoot():
     assert zeta_from_overshoot(0.0) == 1.0
 
 
-@pytest.mark.parametrize("rule", ["seed", "exact"])
+@pytest.mark.parametrize("rule", ["dissertation", "exact"])
 @pytest.mark.parametrize("order", [1, 2, 3, 5])
 def test_unit_dc_gain(rule, order):
     F = design_filter(1.0, None if order == 1 else 0.9, order=order, rule=rule)
     assert float(np.real(control.dcgain(F))) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_seed_is_a_deprecated_alias_of_the_dissertation_rule():
+    want = design_filter(1.5, 0.9, rule="dissertation")
+    with pytest.warns(DeprecationWarning, match='rule="seed" is deprecated') as record:
+        got = design_filter(1.5, 0.9, rule="seed")
+    assert len(record) == 1
+    assert record[0].filename == __file__  # points at the caller
+    np.testing.assert_array_equal(got.den[0][0], want.den[0][0])
+    np.testing.assert_array_equal(got.num[0][0], want.num[0][0])
+    with pytest.warns(DeprecationWarning):
+        order1 = design_filter(2.0, order=1, rule="seed")
+    assert coeffs(order1)[1] == pytest.approx([1.0, 2.0], rel=1e-15)  # pole 4 / ts
 
 
 def test_settling_time_refinement_agrees_with_a_fine_grid():
