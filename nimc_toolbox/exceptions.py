@@ -9,6 +9,8 @@ ValueError`` keeps working for callers that do not know this module.
 from __future__ import annotations
 
 __all__ = [
+    "FileFormatError",
+    "IllConditionedWarning",
     "IntegrationError",
     "InvalidParameterError",
     "NimcError",
@@ -74,3 +76,16 @@ class NoEquilibriumError(NimcError, ValueError):
     has no root u (inside the plant's ``input_range``), or when the inputs do not act on
     the plant at rest, so the steady input is not determined.
     """
+
+
+class FileFormatError(NimcError, ValueError):
+    """A file is not what it should be: not an archive nimc_toolbox wrote, one of another
+    kind, one written by a newer version, or a truncated or corrupt one.
+
+    The message says what the file is; it never suggests loading pickles.
+    """
+
+
+class IllConditionedWarning(UserWarning):
+    """A fit is ill-conditioned: the data do not excite every parameter, so the result is
+    exact on the data and arbitrary elsewhere (e.g. a huge ``cond(P^T P)``)."""
