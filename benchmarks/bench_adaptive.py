@@ -46,7 +46,7 @@ def adaptive_step_cost(inverse, plant, F, form: str, reference) -> float:
 
 def main() -> list[tuple[str, float, str, str]]:
     warnings.simplefilter("ignore")
-    F = design_filter(1.5, 0.9, rule="seed")
+    F = design_filter(1.5, 0.9, rule="dissertation")
     ip = seed_plant("inverted_pendulum")
     rows = []
     for form, integ in (("dissertation", "seed"), ("robust", "rk")):
@@ -78,7 +78,7 @@ def main() -> list[tuple[str, float, str, str]]:
                 "≤ 0.3 s",
             )
         )
-    Fr = design_filter(4 / (0.9 * 4.5), 0.9, rule="seed")
+    Fr = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
     robot = seed_plant("cylindrical_robot")
     inv = identify(robot, Fr, structure=seed_robot_structure()).inverse
     t = adaptive_step_cost(inv, robot, Fr, "robust", np.array([0.5, 1.3]))

@@ -18,7 +18,7 @@ from nimc_toolbox.plants import inverted_pendulum, make_stepper
 
 def main() -> list[tuple[str, float, str, str]]:
     plant = inverted_pendulum()
-    F = design_filter(1.5, 0.9, rule="seed")
+    F = design_filter(1.5, 0.9, rule="dissertation")
     dt = 0.01
     c = NIMC(F, ExactInverse(plant))
     c.reset(dt, np.zeros(1))

@@ -45,7 +45,7 @@ def _tables(plants: list[str] | None) -> dict[str, str]:
     for setting, (form, integ) in SETTINGS.items():
         for name in plants or PLANTS:
             robot = name == "cylindrical_robot"
-            F = design_filter(4 / (0.9 * 4.5) if robot else 1.5, 0.9, rule="seed")
+            F = design_filter(4 / (0.9 * 4.5) if robot else 1.5, 0.9, rule="dissertation")
             ident = identify(
                 seed_plant(name),
                 F,

@@ -16,7 +16,7 @@ from nimc_toolbox.filters import DiscreteFilter, design_filter, filter_report
 
 
 def main(plot: bool = True) -> dict[str, float]:
-    seed = design_filter(1.5, 0.9, rule="seed")
+    seed = design_filter(1.5, 0.9, rule="dissertation")
     exact = design_filter(1.5, 0.9)
     seed_report = filter_report(seed, 1.5, 0.9)
     exact_report = filter_report(exact, 1.5, 0.9)

@@ -19,7 +19,7 @@ from nimc_toolbox.plants import seed_plant
 
 def main(plot: bool = True) -> dict[str, float]:
     plant = seed_plant("inverted_pendulum")
-    F = design_filter(1.5, 0.9, rule="seed")  # eq 4.3
+    F = design_filter(1.5, 0.9, rule="dissertation")  # eq 4.3
     runs = {
         "seed formulation, seed discretisation": simulate(
             plant,

@@ -168,9 +168,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--overshoot", type=float, help="max overshoot (percent), instead of --zeta")
     f.add_argument(
         "--rule",
-        choices=["exact", "seed"],
+        choices=["exact", "dissertation", "seed"],
         default="exact",
-        help="exact: measured ts equals the spec; seed: wn = 4/(zeta ts)",
+        help="exact: measured ts equals the spec; dissertation: wn = 4/(zeta ts) ('seed' is "
+        "its old name)",
     )
     f.add_argument("--order", type=int, default=2, help="filter order (default 2)")
     f.add_argument("--dt", type=float, help="sampling period for the discrete coefficients (s)")

@@ -26,7 +26,7 @@ def test_filter_prints_the_seed_filter_and_its_metrics(capsys, tmp_path):
             "--zeta",
             "0.9",
             "--rule",
-            "seed",
+            "dissertation",
             "--dt",
             "0.01",
             "--plot",

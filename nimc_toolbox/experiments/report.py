@@ -90,7 +90,7 @@ def _static_figures(fig_dir: Path) -> dict[str, str]:
     import matplotlib.pyplot as plt
 
     out = {}
-    ax = filter_report(design_filter(1.5, 0.9, rule="seed"), 1.5, 0.9).plot()
+    ax = filter_report(design_filter(1.5, 0.9, rule="dissertation"), 1.5, 0.9).plot()
     ax.set_title("Fig. 4.3: step response of 8.778/(s^2 + 5.33 s + 8.778)")
     ax.figure.savefig(fig_dir / "fig_4_3_filter.png", dpi=80)
     plt.close(ax.figure)

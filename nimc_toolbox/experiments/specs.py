@@ -145,7 +145,7 @@ def _dissertation_spec(name: str, tuned: Mapping[str, Any]) -> PlantSpec:
     return PlantSpec(
         name=name,
         build=lambda table, _n=name: seed_plant(_n, table),
-        filter=design_filter(ts, 0.9, rule="seed"),
+        filter=design_filter(ts, 0.9, rule="dissertation"),
         structure=seed_robot_structure() if name == "cylindrical_robot" else None,
         printed_mse=_PRINTED[name],
         printed_transient=_TRANSIENT[name],

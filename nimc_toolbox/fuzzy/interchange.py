@@ -501,7 +501,7 @@ def fbf_from_grid(inputs: list[GridInput], rules: list[GridRule], target: str) -
         FBF_DOMAIN,
         None if abs(sigma - spacing) <= 4 * np.finfo(float).eps * spacing else sigma,
         theta,
-        max_rules=max(20_000, theta.size),
+        max_rules=max(FBFRegressor().max_rules, theta.size),
         feature_names=None if names == [f"x{i}" for i in range(len(names))] else names,
         target_name=target,
     )

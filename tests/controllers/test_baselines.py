@@ -11,7 +11,7 @@ from nimc_toolbox.filters import design_filter
 from nimc_toolbox.fuzzy import LinguisticVariable, MamdaniSystem
 from nimc_toolbox.plants import seed_plant
 
-F = design_filter(1.5, 0.9, rule="seed")
+F = design_filter(1.5, 0.9, rule="dissertation")
 PLANTS = ["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
 
 

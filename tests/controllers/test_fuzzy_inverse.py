@@ -18,7 +18,7 @@ from nimc_toolbox.filters import design_filter
 from nimc_toolbox.fuzzy import FBFRegressor
 from nimc_toolbox.plants import Plant, make_stepper, seed_plant
 
-F = design_filter(1.5, 0.9, rule="seed")
+F = design_filter(1.5, 0.9, rule="dissertation")
 
 
 def test_inverse_structure_is_read_off_the_symbolic_inverse():

@@ -17,7 +17,7 @@ from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
-F = design_filter(1.5, 0.9, rule="seed")
+F = design_filter(1.5, 0.9, rule="dissertation")
 SISO = ["inverted_pendulum", "pendulum", "van_der_pol"]
 SETTINGS = {"dissertation": ("dissertation", "seed"), "realistic": ("robust", "cvodes")}
 
@@ -118,7 +118,7 @@ def test_rls_windup_guard_acts_in_a_long_run_without_excitation(inverses):
     assert np.abs(model.Q_ - model.Q_.T).max() <= 1e-12 * np.abs(model.Q_).max()  # round-off only
 
 
-F_ROBOT = design_filter(4 / (0.9 * 4.5), 0.9, rule="seed")
+F_ROBOT = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
 
 
 def robot_run(structure, table="4.1", adaptation=None):

@@ -16,7 +16,7 @@ from nimc_toolbox.exceptions import InvalidParameterError, RLSWindupWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
-F = design_filter(1.5, 0.9, rule="seed")
+F = design_filter(1.5, 0.9, rule="dissertation")
 
 
 class HalfGain:

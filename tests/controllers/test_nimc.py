@@ -9,8 +9,8 @@ from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.filters import DiscreteFilter, design_filter, filter_report
 from nimc_toolbox.plants import seed_plant
 
-F = design_filter(1.5, 0.9, rule="seed")  # eq 4.3
-F_ROBOT = design_filter(4 / (0.9 * 4.5), 0.9, rule="seed")  # §4.4
+F = design_filter(1.5, 0.9, rule="dissertation")  # eq 4.3
+F_ROBOT = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")  # §4.4
 PLANTS = ["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
 
 
