@@ -36,7 +36,7 @@ before computing anything, a fit above this budget. Raise it deliberately if nee
 
 _FLOP_RATE = 5e10
 """Floating-point operations per second assumed for time estimates in error messages
-(measured about 6e10-9e10 for the SVD and covariance products of ``fit`` on 2 cores)."""
+(what the SVD and covariance products of ``fit`` reached on 2 shared cores)."""
 
 
 def _human_bytes(n: float) -> str:
@@ -49,16 +49,19 @@ def _human_bytes(n: float) -> str:
 def _fit_cost(n_samples: float, n_rules: float) -> tuple[float, float]:
     """Rough (bytes, floating-point operations) of ``fit`` on ``n_samples`` rows.
 
-    Memory: the basis matrix and the SVD's U (``n L`` each), V, the scaled copy of V,
-    the covariance and its symmetrisation (``L^2`` each). Work: the SVD (LAPACK gesdd,
-    about ``4 n L k + 22 k^3`` with ``k = min(n, L)``, plus ``4 L^3`` for the full V
-    when ``n < L``) and the covariance product ``2 L^3``.
+    Memory: the basis matrix and the SVD's U (``n L`` at most each), and V, its scaled
+    copy, the covariance and its symmetrisation (``L^2`` each). Work: the SVD (LAPACK
+    gesdd, about ``4 n L k + 22 k^3`` with ``k = min(n, L)``, plus ``4 n L^2`` for the
+    full V when ``n < L``) and the covariance product ``2 L^3``. With
+    :data:`_FLOP_RATE` this came within a factor 1.5 of the measured times (3125 rules
+    and 6250 samples: 17 s; 6400 rules and 60 samples: 9 s; 10 000 and 60: 27 s).
     """
     n, L = float(n_samples), float(n_rules)
     k = min(n, L)
     memory = 8.0 * (n * L + n * k + 4.0 * L * L)
-    cube = L * L * L
-    flops = 4.0 * n * L * k + 22.0 * k * k * k + (4.0 * cube if n < L else 0.0) + 2.0 * cube
+    flops = 4.0 * n * L * k + 22.0 * k * k * k + 2.0 * L * L * L
+    if n < L:
+        flops += 4.0 * n * L * L
     return memory, flops
 
 
@@ -117,9 +120,9 @@ class FBFRegressor:
         rules), an RLS update about ``4 L^2`` operations (15 ms at 4096 rules), and the
         SVD and covariance of ``fit`` ``O(L^3)``. Measured on 2 cores: 3125 rules
         fit 2000 samples in 5 s and 6250 in 17 s, 4900 rules 60 samples in 4 s;
-        10 000 rules (``n_mf=100``, 2 inputs) would take ~3 GB and ~30 s for 60 samples
-        and 30 ms per RLS update, so the default refuses them in microseconds. The
-        memory of ``fit`` is also bounded by :data:`MAX_FIT_BYTES`.
+        10 000 rules (``n_mf=100``, 2 inputs) took 27 s and ~3 GB for 60 samples and
+        30 ms per RLS update, so the default refuses them, in about 0.15 ms, with the
+        estimated cost. The memory of ``fit`` is also bounded by :data:`MAX_FIT_BYTES`.
     feature_names : sequence of str, optional
         Distinct input names used when printing rules; default ``x0, x1, ...``.
     target_name : str, default "y"
