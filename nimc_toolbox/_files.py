@@ -50,6 +50,7 @@ FORMAT = "nimc_toolbox"
 _HEADER = "__header__"
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # local file header, empty archive
 _NPY_MAGIC = b"\x93NUMPY"
+_RESERVED = frozenset({"file", "allow_pickle"})  # numpy.savez's own keyword arguments
 
 
 def _as_path(path: Any, name: str = "path") -> Path:
@@ -363,10 +364,16 @@ def write_npz(
         raise InvalidParameterError(f"arrays must be a dict, got {type(arrays).__name__}")
     out: dict[str, np.ndarray] = {}
     for name, value in arrays.items():
-        if not isinstance(name, str) or not name or name.startswith("__") or "/" in name:
+        if (
+            not isinstance(name, str)
+            or not name
+            or name.startswith("__")
+            or "/" in name
+            or name in _RESERVED
+        ):
             raise InvalidParameterError(
-                f"array names must be non-empty str without '/' and not starting with "
-                f"'__', got {name!r}"
+                f"array names must be non-empty str without '/', not starting with '__' "
+                f"and not {sorted(_RESERVED)}, got {name!r}"
             )
         arr = np.asarray(value)
         if arr.dtype.hasobject:

@@ -220,8 +220,9 @@ def test_npz_refuses_overwrite_and_object_arrays(tmp_path):
     np.testing.assert_array_equal(read_npz(path, "Thing", max_version=1)[1]["a"], np.ones(2))
     with pytest.raises(InvalidParameterError, match="dtype object"):
         write_npz(tmp_path / "o.npz", "Thing", 1, {}, {"a": np.array([{}, 1], dtype=object)})
-    with pytest.raises(InvalidParameterError, match="array names"):
-        write_npz(tmp_path / "o.npz", "Thing", 1, {}, {"__header__": np.zeros(1)})
+    for bad in ("__header__", "allow_pickle", "file", "a/b", ""):
+        with pytest.raises(InvalidParameterError, match="array names"):
+            write_npz(tmp_path / "o.npz", "Thing", 1, {}, {bad: np.zeros(1)})
     with pytest.raises(InvalidParameterError, match="version must be an integer >= 1"):
         write_npz(tmp_path / "o.npz", "Thing", True, {}, {})
     assert not (tmp_path / "o.npz").exists()
