@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_int
+from .._validation import as_real_array, check_int
 from ..exceptions import InvalidParameterError, NotFittedError
 from .labels import term_labels
 
@@ -72,6 +72,7 @@ def plot_membership_functions(
     -------
     matplotlib.axes.Axes
     """
+    n = check_int(n, "n", minimum=2)
     x = np.linspace(universe[0], universe[1], n)
     ax = _axes(ax)
     for name, mf in terms.items():
@@ -174,7 +175,7 @@ def plot_fbf_surface(
     base = (
         model.input_range_.mean(axis=1)
         if fixed is None
-        else as_float_array(fixed, "fixed", shape=(n_in,)).copy()
+        else as_real_array(fixed, "fixed", shape=(n_in,)).copy()
     )
     gi = np.linspace(*model.input_range_[i], n)
     gj = np.linspace(*model.input_range_[j], n)
@@ -205,7 +206,7 @@ def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike) -> Any:
     """
     import matplotlib.pyplot as plt
 
-    x = as_float_array(x, "x", shape=(len(system.inputs),))
+    x = as_real_array(x, "x", shape=(len(system.inputs),))
     n = len(system.inputs) + 1
     fig, axes = plt.subplots(n, 1, figsize=(6.4, 2.4 * n), squeeze=False)
     for ax, var, xi in zip(axes[:-1, 0], system.inputs, x, strict=True):
@@ -242,6 +243,7 @@ def plot_mamdani_surface(system: MamdaniSystem, *, n: int = 41, ax: Any = None) 
         raise InvalidParameterError(
             f"a control surface needs a two-input system, this one has {len(system.inputs)}"
         )
+    n = check_int(n, "n", minimum=2)
     v1, v2 = system.inputs
     A, B = np.meshgrid(np.linspace(*v1.universe, n), np.linspace(*v2.universe, n))
     Z = system.evaluate(np.column_stack([A.ravel(), B.ravel()])).reshape(A.shape)

@@ -292,3 +292,15 @@ def test_feature_names_must_match_the_inputs():
     model = FBFRegressor(feature_names=["a", "b", "c"])
     with pytest.raises(InvalidParameterError, match="feature_names has 3 names for 2 inputs"):
         model.fit(np.array([[0.0, 0.0], [1.0, 1.0]]), [0.0, 1.0])
+
+
+def test_plot_grid_sizes_refuse_bools():
+    model, _, _ = fitted()
+    with pytest.raises(InvalidParameterError, match="n must be an integer >= 2"):
+        model.plot_surface((0, 1), n=True)
+    with pytest.raises(InvalidParameterError, match="dims must be two different inputs"):
+        model.plot_surface((0, True))
+    with pytest.raises(InvalidParameterError, match="input_index must be in"):
+        model.plot_membership(True)
+    with pytest.raises(InvalidParameterError, match="fixed must hold real numbers"):
+        model.plot_surface((0, 1), fixed=[True, False])
