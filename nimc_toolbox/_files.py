@@ -23,7 +23,10 @@ import json
 import math
 import os
 import secrets
+import shutil
+import signal
 import stat
+import tempfile
 import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -35,8 +38,13 @@ from .exceptions import FileFormatError, InvalidParameterError
 
 __all__ = [
     "FORMAT",
+    "REPORT_MARKER",
     "atomic_path",
     "check_destination",
+    "check_folder_destination",
+    "discard_stage",
+    "new_stage",
+    "publish_directory",
     "read_npz",
     "read_npz_header",
     "strict_json",
@@ -537,3 +545,99 @@ def _checked_content(
         )
     del arrays[_HEADER]
     return header["meta"], arrays
+
+
+# ------------------------------------------------------------------ folders written whole
+
+REPORT_MARKER = ".nimc_report"
+"""A file in every folder that :func:`publish_directory` wrote: the folder is ours."""
+
+
+def _owned_folder(p: Path) -> bool:
+    if (p / REPORT_MARKER).is_file():
+        return True
+    # a report of the first release (no marker): report.md beside a results.json of runs
+    try:
+        old = json.loads((p / "results.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (p / "report.md").is_file() and isinstance(old, dict) and "runs" in old
+
+
+def check_folder_destination(path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+    """Check, before a long computation, that a folder can be written whole at ``path``.
+
+    The folder may be missing, empty, or one that :func:`publish_directory` wrote before
+    (it is then replaced as a whole); any other existing folder, or a file, is refused
+    unless ``overwrite`` (a folder of someone else's is then still refused: only files
+    of the package's own are ever replaced).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``path`` and why it cannot be written.
+    """
+    p = _as_path(path)
+    _check_overwrite(overwrite)
+    parent = p.parent
+    if not parent.is_dir():
+        raise InvalidParameterError(f"path {str(p)!r}: the folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InvalidParameterError(f"path {str(p)!r}: the folder {str(parent)!r} is not writable")
+    if p.exists() and not p.is_dir():
+        raise InvalidParameterError(f"path {str(p)!r} is a file, but a folder is expected here")
+    if p.is_dir() and any(p.iterdir()) and not _owned_folder(p):
+        raise InvalidParameterError(
+            f"path {str(p)!r} is a folder with files nimc_toolbox did not write; choose "
+            "another folder (nothing in it is replaced)"
+        )
+    return p
+
+
+def new_stage(target: Path) -> Path:
+    """A new empty folder beside ``target`` to write into before :func:`publish_directory`."""
+    return Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=target.parent))
+
+
+def publish_directory(stage: Path, target: Path) -> Path:
+    """Move the finished folder ``stage`` onto ``target`` so it is never half old, half new.
+
+    ``target`` must pass :func:`check_folder_destination`. If it exists it is renamed
+    aside, ``stage`` renamed onto it and the old one removed; Ctrl-C is held back
+    (POSIX) between the two renames, so at every moment ``target`` is the previous
+    complete folder or the new complete one.
+
+    Returns
+    -------
+    pathlib.Path
+        ``target``.
+    """
+    target = check_folder_destination(target)
+    (stage / REPORT_MARKER).write_text(
+        json.dumps({"format": FORMAT, "kind": "folder", "version": 1}) + "\n"
+    )
+    if not target.exists():
+        os.replace(stage, target)
+        return target
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
+    os.rmdir(old)
+    blocked = hasattr(signal, "pthread_sigmask")
+    if blocked:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        os.replace(target, old)
+        os.replace(stage, target)
+    finally:
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    shutil.rmtree(old, ignore_errors=True)
+    return target
+
+
+def discard_stage(stage: Path) -> None:
+    """Remove a stage folder that will not be published (after an error or Ctrl-C)."""
+    shutil.rmtree(stage, ignore_errors=True)

@@ -38,6 +38,7 @@ __all__ = [
 PERIOD = 10.0
 REFERENCES = ("square", "step", "sine")
 
+
 def _levels(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     """(half span, middle) of each output's operating range."""
     lo, hi = np.array(plant.operating_range, dtype=float).T

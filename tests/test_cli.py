@@ -1,3 +1,5 @@
+import json
+
 import pytest
 
 from nimc_toolbox import __version__
@@ -59,3 +61,55 @@ def test_reproduce_quick_run_writes_the_report(tmp_path, capsys):
     assert "15 runs in" in out
     assert (tmp_path / "report.md").read_text().startswith("# nimc_toolbox: reproduction")
     assert (tmp_path / "figures" / "dissertation_4_3_pendulum.png").exists()
+
+
+TANK = """
+import casadi as ca
+import numpy as np
+from nimc_toolbox.plants import Plant
+
+def tank():
+    return Plant(
+        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1, outputs=["h"], inputs=["q"], parameters={"k": 0.5},
+        operating_range=[(0.8, 1.6)], input_range=[(0.0, np.inf)], name="tank",
+    )
+"""
+
+
+def test_simulate_a_plant_file_writes_strict_json(tmp_path, capsys):
+    plant_file = tmp_path / "tank.py"
+    plant_file.write_text(TANK)
+    out = tmp_path / "run.json"
+    args = ["simulate", f"{plant_file}:tank", "--ts", "2", "--reference", "square:0.8:1.6:10"]
+    rc = main([*args, "--controller", "exact", "--no-progress", "--json", str(out)])
+    assert rc == 0
+    assert "tank exact: MSE" in capsys.readouterr().out
+    data = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    assert data["diverged"] is False and data["mse"][0] < 1e-6
+    assert data["metrics"]["h"]["overshoot"] is None or data["metrics"]["h"]["overshoot"] >= 0
+    # an existing output is refused before anything runs, with the CLI's own words
+    assert main([*args, "--controller", "exact", "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--json" in err and "--overwrite" in err
+
+
+def test_cli_errors_are_one_line_with_exit_codes(tmp_path, capsys, monkeypatch):
+    assert main(["simulate", "nofile.py:x", "--ts", "1"]) == 2
+    assert capsys.readouterr().err.startswith("nimc simulate: error: plant 'nofile.py:x'")
+    assert main(["filter", "--ts", "-1"]) == 2
+    assert "ts" in capsys.readouterr().err
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("nimc_toolbox.cli.simulate.simulate", interrupted)
+    assert main(["simulate", "pendulum", "--controller", "exact", "--no-progress"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_reproduce_refuses_a_foreign_folder_before_running(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    assert main(["reproduce", "--out", str(tmp_path), "--quick", "--no-progress"]) == 2
+    assert "did not write" in capsys.readouterr().err
+    assert (tmp_path / "notes.txt").read_text() == "mine"

@@ -122,7 +122,7 @@ class FuzzyInverse:
             raise ShapeError(
                 f"D must have shape ({self.n_outputs}, {self.order + 1}), got {D.shape}"
             )
-        return np.array([m._predict_row(self.features(D, k)) for k, m in enumerate(self.models)])
+        return np.array([m.predict_row(self.features(D, k)) for k, m in enumerate(self.models)])
 
     def predict(self, D: np.ndarray) -> np.ndarray:
         """Batch evaluation: D of shape (N, q, n + 1) -> u of shape (N, q)."""

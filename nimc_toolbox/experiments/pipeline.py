@@ -6,6 +6,7 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+from .._files import check_folder_destination
 from .report import write_report
 from .reproduction import Reproduction, count_runs, reproduce_runs
 
@@ -39,6 +40,7 @@ def reproduce(
     (Reproduction, dict of str to pathlib.Path)
         The runs and the written files by kind.
     """
+    check_folder_destination(out)  # before any run: a bad folder loses no work
     total = count_runs(**subsets)
     bar = tqdm(total=total, desc="nimc reproduce", unit="run", disable=not progress)
 

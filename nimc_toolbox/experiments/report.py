@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import math
 import os
 import re
@@ -13,6 +12,13 @@ from typing import Any
 
 import numpy as np
 
+from .._files import (
+    check_folder_destination,
+    discard_stage,
+    new_stage,
+    publish_directory,
+    strict_json,
+)
 from .._version import __version__
 from ..filters import design_filter, filter_report
 from ..fuzzy import Gaussian, plot_membership_functions
@@ -132,11 +138,28 @@ def write_report(
     figures: bool = True,
     command: str = "nimc reproduce",
 ) -> dict[str, Path]:
-    """Write the report files into ``out_dir``; returns their paths by kind."""
+    """Write the report into the folder ``out_dir``, as a whole; returns its files by kind.
+
+    The folder is written beside ``out_dir`` first and moved onto it only when every
+    file is complete (:func:`~nimc_toolbox._files.publish_directory`): an error or Ctrl-C
+    meanwhile leaves the previous report as it was. A folder with files the package
+    did not write is refused before anything is written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
-    out = Path(out_dir)
+    target = check_folder_destination(out_dir)
+    stage = new_stage(target)
+    try:
+        paths = _write(rep, stage, figures, command)
+        publish_directory(stage, target)
+    except BaseException:
+        discard_stage(stage)
+        raise
+    return {kind: target / path.relative_to(stage) for kind, path in paths.items()}
+
+
+def _write(rep: Reproduction, out: Path, figures: bool, command: str) -> dict[str, Path]:
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     settings = sorted({r.setting for r in rep.runs}, key=list(SETTINGS).index)
@@ -273,7 +296,7 @@ def write_report(
         },
         "runs": [r.summary() for r in rep.runs],
     }
-    paths["json"].write_text(json.dumps(results, indent=1, default=_jsonable))
+    paths["json"].write_text(strict_json(results, indent=1))
     return paths
 
 
@@ -349,16 +372,6 @@ def _findings(rep: Reproduction, settings: list[str], plants: list[str]) -> list
         "",
     ]
     return lines
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def _html(md: str, base: Path) -> str:

@@ -84,3 +84,27 @@ def test_full_reproduction(tmp_path):
     results = json.loads(paths["json"].read_text())
     kinds = {r["controller"] for r in results["runs"]}
     assert kinds == {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
+
+
+def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypatch):
+    from nimc_toolbox.experiments import report, write_report
+
+    out = tmp_path / "results"
+    subsets = {"settings": ("dissertation",), "plants": ("pendulum",), "tables": ("4.1",)}
+    rep, _ = reproduce(out, t_final=1.0, progress=False, figures=False, **subsets)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert ".nimc_report" in before and "report.md" in before
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "_static_figures", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(rep, out, figures=True)
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before  # the old report, untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no stage left behind
+    monkeypatch.undo()
+    write_report(rep, out, figures=False)  # a complete new one replaces it as a whole
+    results = json.loads((out / "results.json").read_text(), parse_constant=pytest.fail)
+    assert len(results["runs"]) == 5

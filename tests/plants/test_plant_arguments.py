@@ -68,7 +68,8 @@ def test_with_parameters_refuses_unknown_names_nan_booleans_and_strings():
         plant.with_parameters(mass=1.0)
     with pytest.raises(NonFiniteError, match="k must be finite, got nan"):
         plant.with_parameters(k=np.nan)
-    with pytest.raises(InvalidParameterError, match=r"m must be a real number, got True \(.*bool\)"):
+    bool_message = r"m must be a real number, got True \(.*bool\)"
+    with pytest.raises(InvalidParameterError, match=bool_message):
         plant.with_parameters(m=True)
     with pytest.raises(InvalidParameterError, match=r"c must be a real number, got '0\.1' \(str\)"):
         plant.with_parameters(c="0.1")

@@ -29,7 +29,8 @@ def test_result_arrays_are_aligned_on_the_grid(run):
     np.testing.assert_allclose(run.d, run.y - run.v, atol=1e-15)
     # y_d is the discretised filter applied to r, independently recomputed
     t = run.t
-    Fd = control.c2d(design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation"), 0.01, "backward_diff")
+    F_robot = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
+    Fd = control.c2d(F_robot, 0.01, "backward_diff")
     ref = control.forced_response(Fd, T=t[1:] - t[1], U=run.r[1:, 0] - run.r[0, 0]).outputs
     np.testing.assert_allclose(run.y_d[1:, 0], ref + run.y[0, 0], atol=1e-10)
     mse = np.mean((run.y[1:] - run.y_d[1:]) ** 2, axis=0)

@@ -1,0 +1,89 @@
+"""What every ``nimc`` command shares: output checks, strict JSON, plant specs, errors."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+from typing import Any
+
+from .._files import atomic_path, check_destination, strict_json, write_text_atomic
+from ..exceptions import InvalidParameterError
+from ..plants import Plant
+
+__all__ = ["add_output_options", "check_outputs", "load_plant", "save_figure", "write_json"]
+
+
+def add_output_options(parser: argparse.ArgumentParser, *, plot: bool = True) -> None:
+    """``--plot FILE``, ``--json FILE`` and ``--overwrite``."""
+    if plot:
+        parser.add_argument("--plot", metavar="FILE", help="write the figure (PNG, PDF, ...)")
+    parser.add_argument("--json", metavar="FILE", help="write the numbers as strict JSON")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace output files that exist already"
+    )
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse unwritable ``--plot``/``--json`` destinations before any computation."""
+    for name in ("plot", "json"):
+        path = getattr(args, name, None)
+        if path:
+            try:
+                check_destination(path, overwrite=args.overwrite)
+            except InvalidParameterError as exc:
+                text = str(exc).replace("pass overwrite=True", "pass --overwrite")
+                raise InvalidParameterError(f"--{name}: {text}") from None
+
+
+def write_json(path: str, data: Any, *, overwrite: bool) -> None:
+    """Write ``data`` as strict JSON (NaN and inf as null), atomically."""
+    write_text_atomic(path, strict_json(data, indent=1) + "\n", overwrite=overwrite)
+    print(f"wrote {path}")
+
+
+def save_figure(fig: Any, path: str, *, overwrite: bool, dpi: int = 110) -> None:
+    """Save a matplotlib figure atomically (the format from the file's suffix)."""
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png")
+    print(f"wrote {path}")
+
+
+def load_plant(spec: str) -> Plant:
+    """A plant from ``path/to/file.py:NAME``: a Plant, or a function returning one.
+
+    Parameters
+    ----------
+    spec : str
+        The file and the name of the object in it, separated by the last colon.
+
+    Returns
+    -------
+    Plant
+    """
+    path, sep, name = spec.rpartition(":")
+    if not sep or not path.endswith(".py") or not name.isidentifier():
+        raise InvalidParameterError(
+            f"plant {spec!r}: give a dissertation plant's name or path/to/file.py:NAME"
+        )
+    file = Path(path)
+    if not file.is_file():
+        raise InvalidParameterError(f"plant {spec!r}: no file {path!r}")
+    module_name = f"nimc_user_plant_{abs(hash(file.resolve()))}"
+    loader = importlib.util.spec_from_file_location(module_name, file)
+    if loader is None or loader.loader is None:
+        raise InvalidParameterError(f"plant {spec!r}: {path!r} cannot be imported")
+    module = importlib.util.module_from_spec(loader)
+    sys.modules[module_name] = module
+    loader.loader.exec_module(module)
+    obj = getattr(module, name, None)
+    if obj is None:
+        raise InvalidParameterError(f"plant {spec!r}: {path!r} defines no {name!r}")
+    plant = obj() if callable(obj) and not isinstance(obj, Plant) else obj
+    if not isinstance(plant, Plant):
+        raise InvalidParameterError(
+            f"plant {spec!r}: {name} is a {type(plant).__name__}, not a Plant (or a function "
+            "returning one)"
+        )
+    return plant

@@ -1,0 +1,40 @@
+"""``nimc reproduce``: every chapter-4 scenario with every controller, and the report."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..experiments import reproduce
+
+__all__ = ["add_parser"]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the reproduction and write the report folder."""
+    subsets = {}
+    if args.quick:
+        subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
+    rep, paths = reproduce(args.out, t_final=args.t_final, progress=not args.no_progress, **subsets)
+    print(f"{len(rep.runs)} runs in {rep.seconds:.1f} s")
+    for kind, path in paths.items():
+        print(f"wrote {path} ({kind})")
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``nimc reproduce``."""
+    r = sub.add_parser(
+        "reproduce",
+        help="reproduce chapter 4 and write a report",
+        description="Run every scenario of Tables 4.1-4.3 with the fuzzy, adaptive fuzzy "
+        "and exact-inverse NIMC and the tuned PID-FLC and PID, in the dissertation and the "
+        "realistic setting; write report.md, report.html, results.json and figures. The "
+        "folder is replaced as a whole when the new report is complete.",
+    )
+    r.add_argument("--out", default="nimc_results", help="output folder (default nimc_results)")
+    r.add_argument("--t-final", type=float, default=20.0, help="horizon of every run (s)")
+    r.add_argument(
+        "--quick", action="store_true", help="one plant, dissertation setting (a smoke run)"
+    )
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=run)

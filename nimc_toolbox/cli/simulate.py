@@ -1,0 +1,195 @@
+"""``nimc simulate``: one run of one controller, on a dissertation plant or a plant file."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from typing import Any
+
+import numpy as np
+
+from ..controllers import NIMC, Adaptation, ExactInverse
+from ..design import IdentificationRecipe, baseline, identify, tune_baseline
+from ..exceptions import InvalidParameterError, RLSWindupWarning
+from ..experiments import (
+    SETTINGS,
+    build_controller,
+    identify_for,
+    plant_names,
+    scenario,
+    setting_name,
+)
+from ..filters import design_filter
+from ..references import parse_reference
+from ..simulation import SimResult, simulate
+from .common import add_output_options, check_outputs, load_plant, save_figure, write_json
+
+__all__ = ["add_parser", "parse_drift"]
+
+
+def parse_drift(items: list[str] | None) -> dict[str, float]:
+    """``["k=0.9", "m=2"]`` -> ``{"k": 0.9, "m": 2.0}``."""
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise InvalidParameterError(f"--drift {item!r}: write NAME=VALUE, e.g. k=0.9")
+    return out
+
+
+def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str]:
+    sc = scenario(f"{args.scenario}/{args.plant}")
+    setting = setting_name(args.setting)
+    form = args.formulation or SETTINGS[setting][0]
+    integ = args.integrator or SETTINGS[setting][1]
+    ident = None
+    if args.controller == "fuzzy":
+        ident = identify_for(sc.spec, setting, formulation=form, integrator=integ)
+    controller = build_controller(
+        args.controller,
+        sc,
+        setting,
+        ident,
+        adaptation=Adaptation() if args.adaptive else None,
+        formulation=form,
+    )
+    res = simulate(
+        sc.plant,
+        controller,
+        sc.reference,
+        sc.dt,
+        args.t_final,
+        integ,
+        bound=1.5 if args.bound is None else args.bound,
+        progress=not args.no_progress,
+    )
+    return (
+        res,
+        f"{sc.name} {args.controller}{' adaptive' if args.adaptive else ''} [{form}, {integ}]",
+    )
+
+
+def _file_run(args: argparse.Namespace) -> tuple[SimResult, str]:
+    nominal = load_plant(args.plant)
+    if args.ts is None:
+        raise InvalidParameterError("--ts is needed for a plant file (the filter's settling time)")
+    zeta = None if nominal.order == 1 else (0.9 if args.zeta is None else args.zeta)
+    F = design_filter(args.ts, zeta, order=nominal.order)
+    reference: Any = parse_reference(args.reference)
+    drift = parse_drift(args.drift)
+    plant = nominal.with_parameters(**drift) if drift else nominal
+    integ = args.integrator or "cvodes"
+    adaptation = Adaptation() if args.adaptive else None
+    if args.controller == "exact":
+        controller: Any = NIMC(
+            F, ExactInverse(nominal), adaptation=adaptation, u_limit=args.u_limit
+        )
+    elif args.controller == "fuzzy":
+        inverse = identify(nominal, F, IdentificationRecipe(integrator=integ)).inverse
+        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=args.u_limit)
+    else:
+        tuned = tune_baseline(args.controller, nominal, F, reference, u_limit=args.u_limit)
+        controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=args.u_limit)
+    res = simulate(
+        plant,
+        controller,
+        reference,
+        args.dt,
+        args.t_final,
+        integ,
+        bound=1e6 if args.bound is None else args.bound,
+        progress=not args.no_progress,
+    )
+    where = f" drifted {drift}" if drift else ""
+    return res, f"{nominal.name}{where} {args.controller}{' adaptive' if args.adaptive else ''}"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run once and print MSE, effort and chatter; optionally a plot and JSON."""
+    check_outputs(args)
+    with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
+        warnings.simplefilter("ignore", RLSWindupWarning)
+        if args.plant in plant_names():
+            res, title = _dissertation_run(args)
+        else:
+            res, title = _file_run(args)
+    status = f"unstable at {res.t_diverged:.3g} s ({res.cause})" if res.diverged else "stable"
+    print(f"{title}: MSE {np.array2string(res.mse, precision=4)}; {status}")
+    for ch, m in res.metrics().items():
+        print(
+            f"  {ch}: settling {m['settling_time']:.3g} s, overshoot {m['overshoot']:.3g} %, "
+            f"input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, chatter {m['chatter']:.3f}, "
+            f"saturated {m['saturated']:.3f}"
+        )
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        save_figure(res.plot(), args.plot, overwrite=args.overwrite)
+    if args.json:
+        data = {
+            "run": title,
+            "controller": args.controller,
+            "adaptive": args.adaptive,
+            "mse": res.mse,
+            "diverged": res.diverged,
+            "t_diverged": res.t_diverged,
+            "cause": res.cause,
+            "metrics": res.metrics(),
+        }
+        write_json(args.json, data, overwrite=args.overwrite)
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``nimc simulate``."""
+    s = sub.add_parser(
+        "simulate",
+        help="run one controller on a dissertation plant or a plant file",
+        description="PLANT is a dissertation plant (its scenario of Tables 4.1-4.3) or "
+        "path/to/file.py:NAME defining a Plant (or a function returning one); a plant file "
+        "needs --ts (the filter spec) and takes --reference, --drift and --u-limit.",
+    )
+    s.add_argument("plant", metavar="PLANT", help=f"one of {list(plant_names())} or file.py:NAME")
+    s.add_argument("--controller", default="fuzzy", choices=["fuzzy", "exact", "pidflc", "pid"])
+    s.add_argument("--adaptive", action="store_true", help="the adaptive strategy (NIMC only)")
+    s.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    s.add_argument("--integrator", help="override the integrator")
+    s.add_argument(
+        "--bound",
+        type=float,
+        help="divergence bound on |y| (default 1.5 for the dissertation plants, as in "
+        "nimc reproduce; 1e6 for plant files)",
+    )
+    s.add_argument("--no-progress", action="store_true")
+    g = s.add_argument_group("dissertation plants")
+    g.add_argument(
+        "--scenario", default="4.1", choices=["4.1", "4.2", "4.3"], help="parameter table"
+    )
+    g.add_argument(
+        "--setting",
+        default="realistic",
+        choices=["realistic", "dissertation", "seed"],
+        help="realistic (robust formulation, ZOH, cvodes) or dissertation (eq 3.26 on the "
+        "backward-difference discretisation; 'seed' is its old name)",
+    )
+    g.add_argument(
+        "--formulation", choices=["robust", "dissertation"], help="override the formulation"
+    )
+    h = s.add_argument_group("plant files")
+    h.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
+    h.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
+    h.add_argument(
+        "--reference",
+        default="square",
+        help="square:LOW:HIGH:PERIOD, sine:OFFSET:AMPLITUDE:PERIOD, steps:T=L,... or a name",
+    )
+    h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
+    h.add_argument("--u-limit", type=float, help="input saturation |u| <= U")
+    h.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    add_output_options(s)
+    s.set_defaults(func=run)
