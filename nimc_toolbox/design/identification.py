@@ -49,7 +49,7 @@ from ..controllers import NIMC, ExactInverse, Formulation, FuzzyInverse
 from ..controllers.features import interval_features, realized_features, realized_weights
 from ..controllers.fuzzy_inverse import FeatureIndex
 from ..controllers.protocols import Controller, Instrumented, ReferenceShaping
-from ..exceptions import InvalidParameterError
+from ..exceptions import IllConditionedWarning, InvalidParameterError
 from ..filters import FilterSpec
 from ..fuzzy import FBFRegressor
 from ..plants import Plant, make_stepper
@@ -57,6 +57,7 @@ from ..references import initial_state
 from ..simulation import SimResult, simulate
 
 __all__ = [
+    "ILL_CONDITIONED",
     "IdentificationRecipe",
     "IdentificationResult",
     "NoisyInput",
@@ -64,6 +65,10 @@ __all__ = [
     "identify",
     "random_steps",
 ]
+
+
+ILL_CONDITIONED = 1e14
+"""cond(P^T P) from which :func:`identify` warns (the dissertation's plants fit at 1e10-3e13)."""
 
 
 @dataclass(frozen=True)
@@ -305,4 +310,35 @@ def identify(
         rel.append(model.fit_residual_rms_ / float(np.sqrt(np.mean(U[:, k] ** 2))))
         cond.append(model.cond_)
         rank.append(model.rank_)
+        if not model.cond_ < ILL_CONDITIONED:
+            why = _sparse_terms(model, X, inverse.structure[k], plant)
+            warnings.warn(
+                IllConditionedWarning(
+                    f"identify: model {k} (input {plant.inputs[k]!r}) is ill-conditioned: "
+                    f"cond(P^T P) = {model.cond_:.3g}, rank {model.rank_} of "
+                    f"{model.n_rules_} rules; {why}"
+                ),
+                stacklevel=2,
+            )
     return IdentificationResult(inverse, D, U, fit_rms, rel, cond, rank, noisy, recipe)
+
+
+def _sparse_terms(model: FBFRegressor, X: np.ndarray, features: list, plant: Plant) -> str:
+    """Which features leave some of their terms without data (the usual cause)."""
+    z = X * model.scale_ + model.offset_
+    centres = model.centres_[0]
+    nearest = np.abs(z[:, :, None] - centres[None, None, :]).argmin(axis=2)  # (N, n_in)
+    notes = []
+    for i, (j, level) in enumerate(features):
+        share = np.bincount(nearest[:, i], minlength=centres.size) / len(z)
+        empty = int((share < 0.01).sum())
+        if empty:
+            name = plant.outputs[j] + "'" * level
+            lo, hi = float(X[:, i].min()), float(X[:, i].max())
+            notes.append(
+                f"feature {i} ({name}) has {empty} of {centres.size} terms with < 1 % of the "
+                f"samples (its data span [{lo:.3g}, {hi:.3g}] unevenly)"
+            )
+    if not notes:
+        return "every term of every feature has data: the rules are excited only in combination"
+    return "; ".join(notes) + ": widen IdentificationRecipe(region=...) or the excitation"

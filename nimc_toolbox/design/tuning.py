@@ -27,18 +27,21 @@ from scipy.optimize import differential_evolution
 
 from .._validation import check_int
 from ..controllers import PID, PIDFLC
-from ..exceptions import InvalidParameterError
-from ..filters import FilterSpec
+from ..exceptions import InvalidParameterError, NimcError
+from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from ..plants import Plant
 from ..references import initial_state
 from ..simulation import simulate
 
 __all__ = [
     "BOUNDS",
+    "DECADES",
     "TuningResult",
     "baseline",
     "evaluate_baseline",
+    "gain_scales",
     "input_gain_sign",
+    "scaled_bounds",
     "tune_baseline",
 ]
 
@@ -46,7 +49,10 @@ BOUNDS = {
     "pid": {"kp": (-2.0, 4.0), "ki": (-3.0, 4.0), "kd": (-3.0, 3.0)},
     "pidflc": {"ke": (-2.0, 3.0), "kd": (-3.0, 2.0), "ku": (-2.0, 4.0), "ki": (-2.0, 4.0)},
 }
-"""log10 bounds of each gain."""
+"""log10 bounds of each gain used for the dissertation's plants (the shipped gains)."""
+
+DECADES = 3.5
+"""Half width, in decades, of the scaled search box around each gain's scale."""
 
 Reference = str | np.ndarray | Callable[[float], Any]
 
@@ -135,6 +141,68 @@ def baseline(
     raise InvalidParameterError(f"kind must be 'pid' or 'pidflc', got {kind!r}")
 
 
+def gain_scales(plant: Plant, filter: FilterSpec) -> dict[str, np.ndarray]:
+    """The natural scales of a baseline's gains on ``plant``, per channel.
+
+    From the plant's operating range (half span E of each output), the filter's speed
+    (its fastest pole w, rad/s) and the input U the plant needs there: the largest
+    of the equilibrium inputs at the range's ends and middle and the input that
+    produces y^(n) = E w^n at the middle (the filter's demand over the range, through
+    the exact inverse's input gain). Then, per channel:
+
+    * PID: Kp = U / E, Ki = Kp w, Kd = Kp / w;
+    * PID-FLC (universes [-1, 1]): Ke = 1 / E, Kd = 1 / (E w), Ku = U, Ki = U w.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray of shape (q,)
+        ``E``, ``U``, ``w`` and the gains of both kinds by name.
+    """
+    q = plant.n_outputs
+    lo, hi = np.array(plant.operating_range, dtype=float).T
+    E = 0.5 * (hi - lo)
+    tfs = filter.continuous if isinstance(filter, DiscreteFilter) else transfer_functions(filter, q)
+    w = np.array([float(np.abs(tf.poles()).max()) for tf in tfs])
+    U = np.zeros(q)
+    for level in (lo, 0.5 * (lo + hi), hi):
+        try:
+            U = np.maximum(U, np.abs(plant.equilibrium(level).u))
+        except NimcError:  # no equilibrium at that end of the range
+            pass
+    mid = initial_state(plant, 0.5 * (lo + hi))
+    base = plant.ode(mid, np.zeros(q))[-q:]
+    gain = np.array([abs(plant.ode(mid, np.eye(q)[j])[-q:][j] - base[j]) for j in range(q)])
+    demand = np.where(gain > 0, E * w**plant.order / np.where(gain > 0, gain, 1.0), 0.0)
+    U = np.maximum(np.maximum(U, demand), 1e-6)
+    return {
+        "E": E,
+        "U": U,
+        "w": w,
+        "kp": U / E,
+        "ki": U / E * w,
+        "kd": U / E / w,
+        "ke": 1 / E,
+        "kd_flc": 1 / (E * w),
+        "ku": U,
+        "ki_flc": U * w,
+    }
+
+
+def scaled_bounds(
+    kind: str, plant: Plant, filter: FilterSpec
+) -> dict[str, list[tuple[float, float]]]:
+    """log10 search bounds per gain and channel: ``DECADES`` around :func:`gain_scales`."""
+    sc = gain_scales(plant, filter)
+    key = {
+        "pid": {"kp": "kp", "ki": "ki", "kd": "kd"},
+        "pidflc": {"ke": "ke", "kd": "kd_flc", "ku": "ku", "ki": "ki_flc"},
+    }[kind]
+    return {
+        name: [(float(np.log10(v)) - DECADES, float(np.log10(v)) + DECADES) for v in sc[src]]
+        for name, src in key.items()
+    }
+
+
 def _gains(kind: str, z: np.ndarray, q: int) -> dict[str, list[float]]:
     names = list(BOUNDS[kind])
     vals = 10.0 ** np.asarray(z).reshape(len(names), q)
@@ -178,6 +246,7 @@ def tune_baseline(
     random_state: int = 0,
     maxiter: int = 12,
     popsize: int = 6,
+    bounds: str = "scaled",
 ) -> TuningResult:
     """Tune a baseline on ``plant`` (see the module docstring).
 
@@ -197,6 +266,10 @@ def tune_baseline(
         Seed of the differential evolution.
     maxiter, popsize : int
         Differential evolution's budget (234-624 runs per plant with the defaults).
+    bounds : {"scaled", "dissertation"}, default "scaled"
+        The search box: ``DECADES`` decades around the gains' natural scales on this
+        plant (:func:`gain_scales`), or the fixed :data:`BOUNDS` the shipped gains of
+        the dissertation's plants were tuned in.
 
     Returns
     -------
@@ -211,7 +284,14 @@ def tune_baseline(
         )
     check_int(random_state, "random_state", minimum=0)
     q = plant.n_outputs
-    bounds = [b for b in BOUNDS[kind].values() for _ in range(q)]
+    if bounds == "scaled":
+        box = [
+            b for per_channel in scaled_bounds(kind, plant, filter).values() for b in per_channel
+        ]
+    elif bounds == "dissertation":
+        box = [b for b in BOUNDS[kind].values() for _ in range(q)]
+    else:
+        raise InvalidParameterError(f"bounds must be 'scaled' or 'dissertation', got {bounds!r}")
     count = 0
     options = {"dt": dt, "t_final": t_final, "integrator": integrator, "u_limit": u_limit}
 
@@ -224,7 +304,7 @@ def tune_baseline(
 
     t0 = time.perf_counter()
     opt = differential_evolution(
-        cost, bounds, maxiter=maxiter, popsize=popsize, seed=random_state, polish=False, tol=1e-3
+        cost, box, maxiter=maxiter, popsize=popsize, seed=random_state, polish=False, tol=1e-3
     )
     gains = _gains(kind, opt.x, q)
     mse = evaluate_baseline(kind, plant, filter, gains, reference, **options)

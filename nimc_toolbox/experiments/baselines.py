@@ -22,6 +22,7 @@ def tune_seed_baseline(kind: str, plant_name: str, **options: Any) -> TuningResu
     Keyword arguments go to :func:`~nimc_toolbox.design.tune_baseline`.
     """
     spec = plant_spec(plant_name)
+    options.setdefault("bounds", "dissertation")  # the box the shipped gains were tuned in
     return tune_baseline(kind, spec.plant(spec.tables[0]), spec.filter, "square", **options)
 
 
