@@ -37,6 +37,8 @@ __all__ = [
     "FORMAT",
     "atomic_path",
     "check_destination",
+    "check_npz_content",
+    "open_npz",
     "read_npz",
     "read_npz_header",
     "strict_json",
@@ -391,8 +393,22 @@ def write_npz(
     return target
 
 
-def _open_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+def open_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """All arrays of an ``.npz`` archive, loaded without pickle; typed errors otherwise.
+
+    Unlike :func:`read_npz` this does not require a nimc_toolbox header: a reader of an
+    older layout (an archive without ``__header__``) looks at the arrays first and
+    passes the others on to :func:`check_npz_content`.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Every entry of the archive (``__header__`` included if present), loaded in
+        full; the file is closed.
 
     Raises
     ------
@@ -484,7 +500,7 @@ def read_npz_header(path: str | os.PathLike[str]) -> dict:
     FileFormatError
         As :func:`read_npz` (except that any kind and version are accepted).
     """
-    return _parse_header(str(path), _open_npz(path))
+    return _parse_header(str(path), open_npz(path))
 
 
 def read_npz(
@@ -516,14 +532,41 @@ def read_npz(
         not write, a nimc_toolbox file of another kind, one of a newer version than
         ``max_version``, or a truncated or corrupt one. Pickled content is never loaded.
     """
-    arrays = _open_npz(path)
-    return _checked_content(str(path), arrays, kind, max_version)
+    arrays = open_npz(path)
+    return check_npz_content(str(path), arrays, kind, max_version)
 
 
-def _checked_content(
-    p: str, arrays: dict[str, np.ndarray], kind: str, max_version: int
+def check_npz_content(
+    path_str: str, arrays: dict[str, np.ndarray], kind: str, max_version: int
 ) -> tuple[dict, dict[str, np.ndarray]]:
-    """:func:`read_npz` on the arrays :func:`_open_npz` loaded (``__header__`` removed)."""
+    """:func:`read_npz` on the arrays :func:`open_npz` loaded.
+
+    Parameters
+    ----------
+    path_str : str
+        The file's name, for the messages.
+    arrays : dict of str to numpy.ndarray
+        What :func:`open_npz` returned; its ``__header__`` entry is removed (in place)
+        once the header is accepted.
+    kind : str
+        The kind expected.
+    max_version : int
+        The newest version of ``kind`` the caller understands.
+
+    Returns
+    -------
+    meta : dict
+        The header's metadata.
+    arrays : dict of str to numpy.ndarray
+        ``arrays`` without ``__header__``.
+
+    Raises
+    ------
+    FileFormatError
+        As :func:`read_npz`: no or a damaged header, another format or kind, or a
+        version newer than ``max_version``.
+    """
+    p = path_str
     header = _parse_header(p, arrays)
     if header["kind"] != kind:
         raise FileFormatError(
@@ -537,3 +580,7 @@ def _checked_content(
         )
     del arrays[_HEADER]
     return header["meta"], arrays
+
+
+_open_npz = open_npz  # the private names of earlier releases
+_checked_content = check_npz_content
