@@ -2,6 +2,8 @@
 
 from .basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
 from .fbf import MAX_FIT_BYTES, FBFRegressor
+from .fis import from_fis, to_fis
+from .fll import from_fll, to_fll
 from .labels import term_labels
 from .least_squares import LeastSquaresResult, batch_least_squares, rls_update
 from .linguistic import LinguisticVariable, Rule, TermShape
@@ -63,6 +65,8 @@ __all__ = [
     "default_aggregation",
     "fbf_basis",
     "fbf_predict",
+    "from_fis",
+    "from_fll",
     "fuzzy_and",
     "fuzzy_or",
     "gaussian",
@@ -80,6 +84,8 @@ __all__ = [
     "t_conorm",
     "t_norm",
     "term_labels",
+    "to_fis",
+    "to_fll",
     "trapezoidal",
     "triangular",
 ]

@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fbf_basis", "fbf_predict", "grid_centres", "normalized_memberships"]
+__all__ = ["SAFE_ABS", "TINY", "fbf_basis", "fbf_predict", "grid_centres", "normalized_memberships"]
 
-# Below this sum of memberships the plain formula loses precision (or every term
-# underflowed) and the weights are recomputed exactly from exponent differences;
-# inputs beyond _SAFE_ABS (normalised units) skip the plain formula, whose square would
-# overflow.
-_TINY = 1e-200
-_SAFE_ABS = 1e100
+TINY = 1e-200
+"""Below this sum of memberships the plain formula loses precision (or every term
+underflowed) and the weights are recomputed exactly from exponent differences."""
+
+SAFE_ABS = 1e100
+"""Inputs beyond this (normalised units) skip the plain formula, whose square would overflow."""
 
 
 def grid_centres(n_mf: int, domain: tuple[float, float]) -> np.ndarray:
@@ -73,13 +73,13 @@ def normalized_memberships(z: np.ndarray, centres: np.ndarray, sigma: np.ndarray
         finite ``z`` (and the limit, all weight on the outermost centre, for ``+-inf``;
         NaN is not allowed).
     """
-    if np.abs(z).max(initial=0.0) < _SAFE_ABS:
+    if np.abs(z).max(initial=0.0) < SAFE_ABS:
         t = (z[:, :, None] - centres[None, :, :]) / sigma[None, :, None]
         t *= t
         np.negative(t, out=t)
         w = np.exp(t)
         total = w.sum(axis=2, keepdims=True)
-        if total.min(initial=np.inf) >= _TINY:
+        if total.min(initial=np.inf) >= TINY:
             w /= total
             return w
     # Some input is far outside (or the terms are much narrower than their spacing):

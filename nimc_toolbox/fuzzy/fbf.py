@@ -12,18 +12,37 @@ from __future__ import annotations
 import inspect
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_real_array, check_bool, check_int, check_real
-from ..exceptions import InvalidParameterError, NonFiniteError, NotFittedError, ShapeError
-from .basis import _SAFE_ABS, _TINY, fbf_basis, fbf_predict, grid_centres
+from .._validation import as_real_array, check_bool, check_int
+from ..exceptions import (
+    InvalidParameterError,
+    NimcError,
+    NonFiniteError,
+    NotFittedError,
+    ShapeError,
+)
+from .basis import TINY, fbf_basis, fbf_predict
+from .fbf_format import read_fbf_npz, write_fbf_npz
+from .fbf_setup import (
+    check_fit_budget,
+    check_X,
+    check_Xy,
+    grid_state,
+    json_params,
+    range_from_data,
+    restored_state,
+    uninformed_state,
+    validated_params,
+)
 from .labels import term_labels
 from .least_squares import batch_least_squares, rls_update
+from .plotting import plot_fbf_membership, plot_fbf_surface
 
 __all__ = ["MAX_FIT_BYTES", "FBFRegressor"]
 
@@ -33,47 +52,6 @@ MAX_FIT_BYTES = 2 * 1024**3
 ``fit`` estimates what the basis matrix, its SVD and the covariance will take
 (about ``8 (2 n L + 4 L^2)`` bytes for ``n`` samples and ``L`` rules) and refuses,
 before computing anything, a fit above this budget. Raise it deliberately if needed."""
-
-_FLOP_RATE = 5e10
-"""Floating-point operations per second assumed for time estimates in error messages
-(what the SVD and covariance products of ``fit`` reached on 2 shared cores)."""
-
-
-def _human_bytes(n: float) -> str:
-    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= size:
-            return f"{n / size:.3g} {unit}" if n < 1e15 else f"{n:.2e} bytes"
-    return f"{n:.0f} bytes"
-
-
-def _fit_cost(n_samples: float, n_rules: float) -> tuple[float, float]:
-    """Rough (bytes, floating-point operations) of ``fit`` on ``n_samples`` rows.
-
-    Memory: the basis matrix and the SVD's U (``n L`` at most each), and V, its scaled
-    copy, the covariance and its symmetrisation (``L^2`` each). Work: the SVD (LAPACK
-    gesdd, about ``4 n L k + 22 k^3`` with ``k = min(n, L)``, plus ``4 n L^2`` for the
-    full V when ``n < L``) and the covariance product ``2 L^3``. With
-    :data:`_FLOP_RATE` this came within a factor 1.5 of the measured times (3125 rules
-    and 6250 samples: 17 s; 6400 rules and 60 samples: 9 s; 10 000 and 60: 27 s).
-    """
-    n, L = float(n_samples), float(n_rules)
-    k = min(n, L)
-    memory = 8.0 * (n * L + n * k + 4.0 * L * L)
-    flops = 4.0 * n * L * k + 22.0 * k * k * k + 2.0 * L * L * L
-    if n < L:
-        flops += 4.0 * n * L * L
-    return memory, flops
-
-
-def _seconds(flops: float) -> str:
-    t = flops / _FLOP_RATE
-    if t < 1.0:
-        return "under a second"
-    if t < 120.0:
-        return f"about {t:.0f} s"
-    if t < 7200.0:
-        return f"about {t / 60:.0f} min"
-    return f"about {t / 3600:.3g} h"
 
 
 class FBFRegressor:
@@ -211,67 +189,6 @@ class FBFRegressor:
             if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
         ]
 
-    @staticmethod
-    def _validated(params: dict[str, Any]) -> dict[str, Any]:
-        """Check every hyper-parameter; return them normalised (floats, tuples, arrays).
-
-        Raises
-        ------
-        InvalidParameterError, NonFiniteError, ShapeError
-            Naming the parameter, its value and what is accepted.
-        """
-        cfg: dict[str, Any] = {}
-        cfg["n_mf"] = check_int(params["n_mf"], "n_mf", minimum=1)
-        domain = params["domain"]
-        if isinstance(domain, str | bytes) or not isinstance(domain, Sequence | np.ndarray):
-            raise InvalidParameterError(f"domain must be a pair (low, high), got {domain!r}")
-        if len(domain) != 2:
-            raise InvalidParameterError(f"domain must be a pair (low, high), got {domain!r}")
-        lo, hi = (check_real(v, f"domain[{i}]") for i, v in enumerate(domain))
-        if not lo < hi or not math.isfinite(hi - lo):
-            raise InvalidParameterError(
-                f"domain must be finite with low < high, got {tuple(domain)!r}"
-            )
-        cfg["domain"] = (lo, hi)
-        sigma = params["sigma"]
-        cfg["sigma"] = None if sigma is None else check_real(sigma, "sigma", gt=0.0)
-        rng = params["input_range"]
-        if rng is not None:
-            rng = as_real_array(rng, "input_range", shape=(None, 2))
-            _check_range(rng, "input_range")
-        cfg["input_range"] = rng
-        cfg["forgetting"] = check_real(params["forgetting"], "forgetting", gt=0.0, le=1.0)
-        cfg["delta"] = check_real(params["delta"], "delta", gt=0.0)
-        cfg["margin"] = check_real(params["margin"], "margin", ge=0.0)
-        mt = params["max_trace"]
-        cfg["max_trace"] = None if mt is None else check_real(mt, "max_trace", gt=0.0)
-        cfg["max_rules"] = check_int(params["max_rules"], "max_rules", minimum=1)
-        names = params["feature_names"]
-        if names is not None:
-            if isinstance(names, str | bytes) or not isinstance(names, Sequence | np.ndarray):
-                raise InvalidParameterError(
-                    f"feature_names must be a sequence of str, got {names!r}"
-                )
-            for i, s in enumerate(names):
-                if not isinstance(s, str) or not s:
-                    raise InvalidParameterError(
-                        f"feature_names[{i}] must be a non-empty str, got {s!r}"
-                    )
-            dup = sorted({s for s in names if list(names).count(s) > 1})
-            if dup:
-                raise InvalidParameterError(
-                    f"feature_names must be distinct (a rule would name {dup[0]!r} twice), "
-                    f"got {list(names)!r}"
-                )
-            names = [str(s) for s in names]
-        cfg["feature_names"] = names
-        if not isinstance(params["target_name"], str) or not params["target_name"]:
-            raise InvalidParameterError(
-                f"target_name must be a non-empty str, got {params['target_name']!r}"
-            )
-        cfg["target_name"] = params["target_name"]
-        return cfg
-
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """Hyper-parameters as a dict (scikit-learn convention), as they were given.
 
@@ -310,7 +227,7 @@ class FBFRegressor:
                 raise InvalidParameterError(
                     f"unknown parameter {name!r}; valid parameters: {', '.join(valid)}"
                 )
-        self._validated({**self.get_params(), **params})
+        validated_params({**self.get_params(), **params})
         for name, value in params.items():
             setattr(self, name, value)
         return self
@@ -331,127 +248,12 @@ class FBFRegressor:
         return f"{type(self).__name__}({', '.join(changed)})"
 
     # ------------------------------------------------------------------ set-up
-    @staticmethod
-    def _state(cfg: dict[str, Any], input_range: np.ndarray, n_samples: int) -> dict[str, Any]:
-        """The fitted set-up for ``input_range`` (no theta_/Q_), after the cost checks."""
-        n_in = input_range.shape[0]
-        n_mf = cfg["n_mf"]
-        n_rules = n_mf**n_in
-        if n_rules > cfg["max_rules"]:
-            big = float(min(n_rules, 10**100))  # estimates stay finite floats
-            mem, flops = _fit_cost(n_samples, big)
-            q_bytes = 8.0 * big * big
-            fit_part = (
-                f"; fit on these {n_samples} samples would need about {_human_bytes(mem)} "
-                f"and {flops:.2g} operations ({_seconds(flops)} at {_FLOP_RATE:.0e}/s)"
-                if n_samples
-                else ""
-            )
-            raise InvalidParameterError(
-                f"n_mf={n_mf} with {n_in} inputs makes {n_rules} rules > max_rules="
-                f"{cfg['max_rules']}: the covariance Q_ alone would take "
-                f"{_human_bytes(q_bytes)} and every RLS update "
-                f"{4.0 * big * big:.2g} operations{fit_part}. Use fewer "
-                "terms or inputs, or raise max_rules if that is intended"
-            )
-        names = cfg["feature_names"]
-        if names is not None and len(names) != n_in:
-            raise InvalidParameterError(
-                f"feature_names has {len(names)} names for {n_in} inputs: {names!r}"
-            )
-        lo, hi = cfg["domain"]
-        centres = grid_centres(n_mf, (lo, hi))
-        spacing = (hi - lo) / (n_mf - 1) if n_mf > 1 else hi - lo
-        sigma = cfg["sigma"] if cfg["sigma"] is not None else float(spacing)
-        span = input_range[:, 1] - input_range[:, 0]
-        scale = (hi - lo) / span  # z = x * scale + offset
-        offset = lo - input_range[:, 0] * scale
-        if not (np.isfinite(scale).all() and np.isfinite(offset).all() and (scale > 0).all()):
-            i = int(np.flatnonzero(~(np.isfinite(scale) & np.isfinite(offset)))[0])
-            raise InvalidParameterError(
-                f"input range {input_range[i].tolist()!r} of input {i} cannot be mapped onto "
-                f"the domain {cfg['domain']!r} in float64"
-            )
-        u_scale, u_offset = scale / sigma, offset / sigma
-        # the single-row fast path takes rows with |x| below this, where |z / sigma| stays
-        # below _SAFE_ABS; others go to the batch kernels
-        with np.errstate(over="ignore", divide="ignore"):
-            limit = (_SAFE_ABS - float(np.abs(u_offset).max())) / float(np.abs(u_scale).max())
-        max_trace = cfg["max_trace"] if cfg["max_trace"] is not None else n_rules / cfg["delta"]
-        return {
-            "n_features_in_": n_in,
-            "n_rules_": n_rules,
-            "input_range_": input_range.copy(),
-            "scale_": scale,
-            "offset_": offset,
-            "centres_": np.tile(centres, (n_in, 1)),
-            "sigma_": float(sigma),
-            "_sigmas": np.full(n_in, float(sigma)),
-            "_max_trace": float(max_trace),
-            "_u_scale": u_scale,
-            "_u_offset": u_offset,
-            "_u_centres": np.tile(centres, (n_in, 1)) / sigma,
-            "_row_limit": max(limit, 0.0) if math.isfinite(limit) else 0.0,
-            "n_updates_": 0,
-            "n_windup_": 0,
-        }
-
-    def _setup(self, input_range: np.ndarray) -> None:
-        """Set up the scaling and the rule grid for ``input_range`` (used by loaders)."""
-        cfg = self._validated(self.get_params())
-        rng = as_real_array(input_range, "input_range_", shape=(None, 2))
-        _check_range(rng, "input_range_")
-        self.__dict__.update(self._state(cfg, rng, 0))
-
-    @staticmethod
-    def _range_from_data(cfg: dict[str, Any], X: np.ndarray) -> np.ndarray:
-        if cfg["input_range"] is not None:
-            rng = cfg["input_range"]
-            if rng.shape[0] != X.shape[1]:
-                raise ShapeError(
-                    f"input_range has {rng.shape[0]} rows but X has {X.shape[1]} columns"
-                )
-            return rng
-        lo, hi = X.min(axis=0), X.max(axis=0)
-        with np.errstate(over="ignore", invalid="ignore"):
-            span = hi - lo
-            widen = np.where(span > 0.0, cfg["margin"] * span, 1.0)
-            rng = np.column_stack([lo - widen, hi + widen])
-        _check_range(rng, "the input range derived from X")
-        return rng
-
     def _check_fitted(self, method: str) -> None:
         if "theta_" not in self.__dict__:
             raise NotFittedError(
                 f"this FBFRegressor is not fitted yet; call fit (or partial_fit with "
                 f"input_range set) before {method}"
             )
-
-    def _check_X(
-        self, X: ArrayLike, name: str = "X", *, n_features: int | None = None
-    ) -> np.ndarray:
-        X = as_real_array(X, name, ndim=2)
-        if n_features is not None and X.shape[1] != n_features:
-            raise ShapeError(
-                f"{name} has {X.shape[1]} features, but this FBFRegressor was set up for "
-                f"{n_features}"
-            )
-        return X
-
-    def _check_Xy(
-        self, X: ArrayLike, y: ArrayLike, n_features: int | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        X = self._check_X(X, n_features=n_features)
-        y = as_real_array(y, "y")
-        if y.ndim == 2 and y.shape[1] == 1:
-            y = y[:, 0]
-        if y.ndim != 1:
-            raise ShapeError(f"y must have shape (n_samples,), got {y.shape}")
-        if y.shape[0] != X.shape[0]:
-            raise ShapeError(f"X has {X.shape[0]} samples but y has {y.shape[0]}")
-        if X.shape[0] == 0:
-            raise ShapeError("X and y hold no samples")
-        return X, y
 
     @staticmethod
     def _scaled_with(state: dict[str, Any], X: np.ndarray) -> np.ndarray:
@@ -484,20 +286,12 @@ class FBFRegressor:
             For NaN/inf or misshapen data (naming the first bad entry). On any error the
             model keeps its previous fit.
         """
-        cfg = self._validated(self.get_params())
-        X, y = self._check_Xy(X, y)
-        state = self._state(cfg, self._range_from_data(cfg, X), X.shape[0])
-        mem, flops = _fit_cost(X.shape[0], state["n_rules_"])
-        if mem > MAX_FIT_BYTES:
-            n, L = X.shape[0], state["n_rules_"]
-            raise InvalidParameterError(
-                f"fit of {n} samples on {L} rules (n_mf={cfg['n_mf']}, "
-                f"{state['n_features_in_']} inputs) would need about {_human_bytes(mem)} "
-                f"(basis matrix {_human_bytes(8.0 * n * L)}, covariance "
-                f"{_human_bytes(8.0 * L * L)}) > MAX_FIT_BYTES = {_human_bytes(MAX_FIT_BYTES)}"
-                f", and {_seconds(flops)}; fit a subsample and continue with partial_fit, or "
-                "use fewer rules"
-            )
+        cfg = validated_params(self.get_params())
+        X, y = check_Xy(X, y)
+        state = grid_state(cfg, range_from_data(cfg, X), X.shape[0])
+        check_fit_budget(
+            X.shape[0], state["n_rules_"], cfg["n_mf"], state["n_features_in_"], MAX_FIT_BYTES
+        )
         P = fbf_basis(self._scaled_with(state, X), state["centres_"], state["_sigmas"])
         res = batch_least_squares(P, y, cfg["delta"])
         state.update(
@@ -536,24 +330,16 @@ class FBFRegressor:
             If the covariance loses positive definiteness; the updates of the rows
             before the failing one are kept.
         """
-        cfg = self._validated(self.get_params())
+        cfg = validated_params(self.get_params())
         fitted = "theta_" in self.__dict__
-        X, y = self._check_Xy(X, y, self.n_features_in_ if fitted else None)
+        X, y = check_Xy(X, y, self.n_features_in_ if fitted else None)
         if not fitted:
             if cfg["input_range"] is None:
                 raise NotFittedError(
                     "partial_fit on an unfitted FBFRegressor needs input_range (it never "
                     "derives the scaling from data); set input_range or call fit first"
                 )
-            state = self._state(cfg, self._range_from_data(cfg, X), 0)
-            state.update(
-                theta_=np.zeros(state["n_rules_"]),
-                Q_=np.eye(state["n_rules_"]) / cfg["delta"],
-                rank_=0,
-                cond_=math.inf,
-                fit_residual_rms_=math.nan,
-            )
-            self.__dict__.update(state)
+            self.__dict__.update(uninformed_state(cfg, range_from_data(cfg, X)))
         P = self.basis(X)
         lam = cfg["forgetting"]
         for p, target in zip(P, y.tolist(), strict=True):
@@ -614,7 +400,7 @@ class FBFRegressor:
         """
         if "n_features_in_" not in self.__dict__:
             raise NotFittedError("this FBFRegressor is not set up yet; call fit before basis")
-        X = self._check_X(X, n_features=self.n_features_in_)
+        X = check_X(X, n_features=self.n_features_in_)
         return fbf_basis(self._scaled(X), self.centres_, self._sigmas)
 
     def predict(self, X: ArrayLike) -> np.ndarray:
@@ -629,7 +415,7 @@ class FBFRegressor:
         numpy.ndarray of shape (n_samples,)
         """
         self._check_fitted("predict")
-        X = self._check_X(X, n_features=self.n_features_in_)
+        X = check_X(X, n_features=self.n_features_in_)
         if X.shape[0] == 1:
             return np.array([self.predict_row(X[0])])
         return fbf_predict(self._scaled(X), self.centres_, self._sigmas, self.theta_)
@@ -670,7 +456,7 @@ class FBFRegressor:
         np.negative(t, out=t)
         np.exp(t, out=t)
         totals = t.sum(axis=1).tolist()
-        if not math.prod(totals) >= _TINY:  # some input far outside the domain
+        if not math.prod(totals) >= TINY:  # some input far outside the domain
             return None
         return t, totals
 
@@ -733,7 +519,7 @@ class FBFRegressor:
     def score(self, X: ArrayLike, y: ArrayLike) -> float:
         """Coefficient of determination R^2 of ``predict(X)`` against ``y``."""
         self._check_fitted("score")
-        X, y = self._check_Xy(X, y, self.n_features_in_)
+        X, y = check_Xy(X, y, self.n_features_in_)
         resid = y - self.predict(X)
         total = y - y.mean()
         ss_tot = float(total @ total)
@@ -769,6 +555,192 @@ class FBFRegressor:
             out.append(f"IF {premise} THEN {self.target_name} = {value:.{precision}g}")
         return out
 
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The serialisable state of a fitted model: JSON-able metadata and arrays.
+
+        This is what :meth:`save` writes (the version-2 layout of
+        :mod:`nimc_toolbox.fuzzy.fbf_format`); :meth:`from_state` rebuilds the model.
+
+        Returns
+        -------
+        meta : dict
+            ``{"params": ..., "rank_": int, "n_updates_": int, "n_windup_": int}``, where
+            ``params`` is ``get_params()`` checked and made JSON-able: ``domain`` a list of
+            two floats, ``input_range`` None or a list of ``[low, high]`` lists,
+            ``feature_names`` None or a list of str.
+        arrays : dict of str to numpy.ndarray
+            float64 copies: ``input_range_`` of shape (n_inputs, 2), ``theta_`` of shape
+            (n_rules,), ``Q_`` of shape (n_rules, n_rules), and ``cond_`` and
+            ``fit_residual_rms_`` of shape () (arrays, so ``inf`` and ``nan`` need no JSON).
+
+        Raises
+        ------
+        NotFittedError
+            If the model is not fitted.
+        InvalidParameterError
+            If the hyper-parameters were changed after fitting (``set_params``) so that
+            they no longer describe the fitted rule grid: fit again first.
+
+        Examples
+        --------
+        >>> m = FBFRegressor(n_mf=3, input_range=[[-1, 1]]).fit([[-0.5], [0.5]], [1.0, 2.0])
+        >>> meta, arrays = m.get_state()
+        >>> back = FBFRegressor.from_state(meta["params"], arrays, {**meta, **arrays})
+        >>> bool(back.predict([[0.2]])[0] == m.predict([[0.2]])[0])
+        True
+        """
+        self._check_fitted("save or get_state")
+        cfg = validated_params(self.get_params())
+        grid = grid_state(cfg, self.input_range_, 0)
+        if (
+            grid["n_rules_"] != self.n_rules_
+            or not np.array_equal(grid["centres_"], self.centres_)
+            or grid["sigma_"] != self.sigma_
+        ):
+            raise InvalidParameterError(
+                "the hyper-parameters were changed after fitting (set_params) and no longer "
+                "describe the fitted rule grid; fit again before saving"
+            )
+        meta = {
+            "params": json_params(cfg),
+            "rank_": int(self.rank_),
+            "n_updates_": int(self.n_updates_),
+            "n_windup_": int(self.n_windup_),
+        }
+        arrays = {
+            "input_range_": np.array(self.input_range_, dtype=float),
+            "theta_": np.array(self.theta_, dtype=float),
+            "Q_": np.array(self.Q_, dtype=float),
+            "cond_": np.array(float(self.cond_)),
+            "fit_residual_rms_": np.array(float(self.fit_residual_rms_)),
+        }
+        return meta, arrays
+
+    @classmethod
+    def from_state(
+        cls,
+        params: Mapping[str, Any],
+        arrays: Mapping[str, ArrayLike],
+        stats: Mapping[str, Any],
+    ) -> FBFRegressor:
+        """A fitted model rebuilt from the parts :meth:`get_state` returns, all checked.
+
+        Parameters
+        ----------
+        params : mapping
+            Keyword arguments of the constructor (``meta["params"]``; a list ``domain``
+            becomes a tuple).
+        arrays : mapping of str to array_like
+            ``input_range_`` of shape (n_inputs, 2), ``theta_`` of shape (n_rules,) and
+            ``Q_`` of shape (n_rules, n_rules), real and finite, with ``n_rules`` the
+            rules of ``params`` on ``n_inputs`` inputs. They are copied; other entries
+            are ignored.
+        stats : mapping
+            ``rank_``, ``n_updates_`` and ``n_windup_`` (non-negative integers), ``cond_``
+            and ``fit_residual_rms_`` (real numbers or arrays of shape (); inf and nan
+            allowed). Other entries are ignored, so ``{**meta, **arrays}`` will do.
+
+        Returns
+        -------
+        FBFRegressor
+            An instance of ``cls``, fitted, predicting exactly like the model the state
+            came from.
+
+        Raises
+        ------
+        InvalidParameterError
+            For unknown or invalid hyper-parameters, a missing array, an array of
+            non-real dtype, a rule grid the hyper-parameters refuse (e.g. more rules than
+            ``max_rules``), or missing or damaged statistics.
+        ShapeError
+            For arrays whose shapes do not fit the rule grid.
+        NonFiniteError
+            For NaN or infinity in an array (the first one is named by its index).
+        """
+        for name, value in (("params", params), ("arrays", arrays), ("stats", stats)):
+            if not isinstance(value, Mapping):
+                raise InvalidParameterError(f"{name} must be a dict, got {type(value).__name__}")
+        kwargs = dict(params)
+        if isinstance(kwargs.get("domain"), list):
+            kwargs["domain"] = tuple(kwargs["domain"])
+        try:
+            model = cls(**kwargs)
+            cfg = validated_params(model.get_params())
+        except (TypeError, NimcError) as err:
+            raise InvalidParameterError(
+                f"the saved hyper-parameters are invalid ({err}); the state is damaged "
+                "or was written by another program"
+            ) from None
+        model.__dict__.update(restored_state(cfg, arrays, stats))
+        return model
+
+    @classmethod
+    def from_parameters(
+        cls,
+        *,
+        theta: ArrayLike,
+        n_mf: int,
+        domain: tuple[float, float] = (-6.0, 6.0),
+        sigma: float | None = None,
+        input_range: ArrayLike,
+        max_rules: int = 4096,
+        feature_names: Sequence[str] | None = None,
+        target_name: str = "y",
+    ) -> FBFRegressor:
+        """A fitted model with the given rule grid and consequents (no data, no covariance).
+
+        What a reader of an interchange file (``.fll``, ``.fis``) builds: the file gives
+        the grid and the consequents but no fit.
+
+        Parameters
+        ----------
+        theta : array_like of shape (n_mf ** n_inputs,)
+            Rule consequents, finite, in rule order (``numpy.ravel_multi_index`` over the
+            inputs' term indices, input 0 slowest). Copied.
+        n_mf : int
+            Gaussian terms per input.
+        domain : (float, float), default (-6, 6)
+            The normalised domain.
+        sigma : float, optional
+            Width on ``domain``; default the spacing of the centres.
+        input_range : array_like of shape (n_inputs, 2)
+            Physical ``[low, high]`` of each input, mapped onto ``domain``.
+        max_rules : int, default 4096
+        feature_names : sequence of str, optional
+        target_name : str, default "y"
+            As for the constructor; the other hyper-parameters take their defaults.
+
+        Returns
+        -------
+        FBFRegressor
+            An instance of ``cls``, fitted: ``theta_ = theta``, ``Q_ = I / delta`` (no
+            covariance: RLS starts uninformed), ``rank_ = 0``, ``cond_ = inf``,
+            ``fit_residual_rms_ = nan``.
+
+        Raises
+        ------
+        InvalidParameterError, NonFiniteError, ShapeError
+            For invalid hyper-parameters (as :meth:`set_params`), a rule base beyond
+            ``max_rules``, or a ``theta`` that is not finite or of shape (n_rules,).
+        """
+        model = cls(
+            n_mf=n_mf,
+            domain=domain,
+            sigma=sigma,
+            input_range=input_range,
+            max_rules=max_rules,
+            feature_names=feature_names,
+            target_name=target_name,
+        )
+        cfg = validated_params(model.get_params())
+        if cfg["input_range"] is None:
+            raise InvalidParameterError("from_parameters needs the input_range of the grid")
+        state = uninformed_state(cfg, cfg["input_range"])
+        state["theta_"] = as_real_array(theta, "theta", shape=state["theta_"].shape).copy()
+        model.__dict__.update(state)
+        return model
+
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
         """Save hyper-parameters and learned state to a ``.npz`` file (no pickle).
@@ -786,10 +758,13 @@ class FBFRegressor:
         -------
         pathlib.Path
             The file written. :meth:`load` restores an identical model.
-        """
-        from .io import save_fbf
 
-        return save_fbf(self, path, overwrite=overwrite)
+        Raises
+        ------
+        NotFittedError, InvalidParameterError
+            As :meth:`get_state`, or if the destination is refused.
+        """
+        return write_fbf_npz(self, path, overwrite=overwrite)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> FBFRegressor:
@@ -804,36 +779,20 @@ class FBFRegressor:
         Returns
         -------
         FBFRegressor
-        """
-        from .io import load_fbf
+            An instance of ``cls``.
 
-        return load_fbf(path, cls=cls)
+        Raises
+        ------
+        FileNotFoundError, FileFormatError
+            As :func:`nimc_toolbox.fuzzy.io.load_fbf`.
+        """
+        return read_fbf_npz(path, cls)
 
     # ------------------------------------------------------------------ plots
     def plot_membership(self, input_index: int = 0, *, ax: Any = None) -> Any:
         """Plot the terms of one input over its physical range (Fig. 4.4); returns the Axes."""
-        from .plotting import plot_fbf_membership
-
         return plot_fbf_membership(self, input_index, ax=ax)
 
     def plot_surface(self, dims: tuple[int, int] = (0, 1), **kwargs: Any) -> Any:
         """Plot a 2-D slice of the model (see :func:`~nimc_toolbox.fuzzy.plot_fbf_surface`)."""
-        from .plotting import plot_fbf_surface
-
         return plot_fbf_surface(self, dims, **kwargs)
-
-
-def _check_range(rng: np.ndarray, name: str) -> None:
-    if rng.shape[0] == 0:
-        raise ShapeError(f"{name} has no rows; give one [low, high] row per input")
-    if not np.isfinite(rng).all():
-        i = int(np.argwhere(~np.isfinite(rng))[0][0])
-        raise NonFiniteError(f"{name} row {i} must be finite, got {rng[i].tolist()!r}")
-    with np.errstate(over="ignore"):
-        span = rng[:, 1] - rng[:, 0]
-    bad = np.flatnonzero(~((rng[:, 1] > rng[:, 0]) & np.isfinite(span)))
-    if bad.size:
-        i = int(bad[0])
-        raise InvalidParameterError(
-            f"{name} row {i} must have low < high with a finite span, got {rng[i].tolist()!r}"
-        )

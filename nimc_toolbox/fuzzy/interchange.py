@@ -14,8 +14,11 @@ and neither imports the other:
 * an FBF as a zero-order Takagi-Sugeno grid: :class:`GridInput`, :class:`GridRule`,
   :func:`fbf_to_grid` and :func:`fbf_from_grid`.
 
-All access to the internals of :class:`~nimc_toolbox.fuzzy.FBFRegressor` is in
-:func:`fbf_scaling` and :func:`fbf_from_parameters`.
+:class:`~nimc_toolbox.fuzzy.FBFRegressor` is reached only through its public
+attributes (:func:`fbf_scaling` reads ``scale_`` and ``offset_``) and
+:meth:`FBFRegressor.from_parameters <nimc_toolbox.fuzzy.FBFRegressor.from_parameters>`
+(:func:`fbf_from_parameters`). Neither format module imports
+:mod:`nimc_toolbox.fuzzy.io`, which re-exports them.
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ import secrets
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -257,7 +259,7 @@ def write_text_atomic(text: str, path: str | os.PathLike[str], overwrite: bool) 
     return path
 
 
-# ---------------------------------------------------------------- FBF internals
+# ---------------------------------------------------------------- FBF models
 def fbf_scaling(model: FBFRegressor) -> tuple[np.ndarray, np.ndarray]:
     """The input scaling ``z = x * scale + offset`` of a fitted FBF.
 
@@ -271,10 +273,7 @@ def fbf_scaling(model: FBFRegressor) -> tuple[np.ndarray, np.ndarray]:
     scale, offset : numpy.ndarray
         Each of shape (n_inputs,).
     """
-    if hasattr(model, "scale_") and hasattr(model, "offset_"):
-        return np.asarray(model.scale_, dtype=float), np.asarray(model.offset_, dtype=float)
-    # private fallback until FBFRegressor has a public seam
-    return np.asarray(model._scale, dtype=float), np.asarray(model._offset, dtype=float)
+    return np.asarray(model.scale_, dtype=float), np.asarray(model.offset_, dtype=float)
 
 
 def fbf_from_parameters(
@@ -288,7 +287,7 @@ def fbf_from_parameters(
     feature_names: list[str] | None = None,
     target_name: str = "y",
 ) -> FBFRegressor:
-    """A fitted FBF with the given grid and consequents, as :meth:`FBFRegressor.load` builds.
+    """A fitted FBF with the given grid and consequents (:meth:`FBFRegressor.from_parameters`).
 
     Parameters
     ----------
@@ -313,7 +312,8 @@ def fbf_from_parameters(
         Fitted: ``theta_ = theta``, ``Q_ = I / delta`` (no covariance: RLS restarts),
         ``rank_ = 0``, ``cond_ = inf``, ``fit_residual_rms_ = nan``.
     """
-    params: dict[str, Any] = dict(
+    return FBFRegressor.from_parameters(
+        theta=theta,
         n_mf=n_mf,
         domain=domain,
         sigma=sigma,
@@ -322,16 +322,6 @@ def fbf_from_parameters(
         feature_names=feature_names,
         target_name=target_name,
     )
-    public = getattr(FBFRegressor, "from_parameters", None)
-    if public is not None:
-        return public(theta=theta, **params)
-    # private fallback until FBFRegressor has a public seam
-    model = FBFRegressor(**params)
-    model._setup(np.array(input_range, dtype=float))  # as FBFRegressor.load does
-    model.theta_ = theta
-    model.Q_ = np.eye(theta.size) / model.delta
-    model.rank_, model.cond_, model.fit_residual_rms_ = 0, math.inf, math.nan
-    return model
 
 
 # ---------------------------------------------------------------- FBF <-> Sugeno grid

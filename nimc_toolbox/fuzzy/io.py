@@ -1,55 +1,52 @@
-"""Saving and loading fuzzy models.
+"""Saving and loading fuzzy models: the native npz format and the interchange formats.
 
-:class:`~nimc_toolbox.fuzzy.FBFRegressor` files are nimc_toolbox npz archives of kind
-``"FBFRegressor"`` (see :mod:`nimc_toolbox._files`), no pickle:
+* :class:`~nimc_toolbox.fuzzy.FBFRegressor`: :func:`save_fbf` and :func:`load_fbf`
+  (also ``FBFRegressor.save`` / ``load``), the versioned, pickle-free npz format of
+  :mod:`nimc_toolbox.fuzzy.fbf_format` (version 2 written, version 1 still read; every
+  load checks what it reads and names the file in a
+  :class:`~nimc_toolbox.exceptions.FileFormatError`);
+* the fuzzylite Language ``.fll`` (:mod:`nimc_toolbox.fuzzy.fll`): :func:`to_fll`,
+  :func:`from_fll`, :func:`write_fll`, :func:`read_fll`;
+* MATLAB's Fuzzy Logic Toolbox ``.fis`` (:mod:`nimc_toolbox.fuzzy.fis`): :func:`to_fis`,
+  :func:`from_fis`, :func:`write_fis`, :func:`read_fis`;
+* :class:`~nimc_toolbox.fuzzy.MamdaniSystem`: :func:`save_mamdani` and
+  :func:`load_mamdani`, which take ``.fll`` or ``.fis`` by the file's suffix.
 
-* version 2 (written now): header ``meta`` = ``{"params": <get_params()>, "rank_",
-  "n_updates_", "n_windup_"}``; arrays ``input_range_``, ``theta_``, ``Q_`` and the
-  0-d ``cond_`` and ``fit_residual_rms_`` (arrays, so ``inf`` and ``nan`` survive);
-* version 1 (read only): what ``FBFRegressor.save`` wrote before, a JSON string
-  ``meta`` with ``"format": "nimc_toolbox.FBFRegressor/1"``, the params and the fit
-  statistics, and the arrays ``input_range_``, ``theta_``, ``Q_``.
-
-Every load checks what it reads: the hyper-parameters are valid, the arrays have the
-shapes the rule grid implies and are finite; anything else is a
-:class:`~nimc_toolbox.exceptions.FileFormatError` that names the file.
+This module is the top of :mod:`nimc_toolbox.fuzzy`: it imports the model classes and
+the format modules, and none of them imports it.
 """
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from .._files import check_destination
+from ..exceptions import FileFormatError, InvalidParameterError
+from .fbf import FBFRegressor
+from .fbf_format import FBF_KIND, FBF_VERSION, read_fbf_npz, write_fbf_npz
+from .fis import from_fis, read_fis, to_fis, write_fis
+from .fll import from_fll, read_fll, to_fll, write_fll
+from .mamdani import MamdaniSystem
 
-from .._files import _checked_content, _open_npz, check_destination, write_npz
-from ..exceptions import FileFormatError, InvalidParameterError, NimcError
+__all__ = [
+    "FBF_KIND",
+    "FBF_VERSION",
+    "from_fis",
+    "from_fll",
+    "load_fbf",
+    "load_mamdani",
+    "read_fis",
+    "read_fll",
+    "save_fbf",
+    "save_mamdani",
+    "to_fis",
+    "to_fll",
+    "write_fis",
+    "write_fll",
+]
 
-if TYPE_CHECKING:
-    from .fbf import FBFRegressor
-
-__all__ = ["FBF_KIND", "FBF_VERSION", "load_fbf", "save_fbf"]
-
-FBF_KIND = "FBFRegressor"
-"""The ``kind`` of FBFRegressor files."""
-
-FBF_VERSION = 2
-"""The version of the FBFRegressor layout written now (version 1 files still load)."""
-
-_V1_FORMAT = "nimc_toolbox.FBFRegressor/1"
-_STATE_ARRAYS = ("input_range_", "theta_", "Q_")
-
-# ---------------------------------------------------------------------------------------
-# Interchange formats: to_fll, from_fll (fll.py) and to_fis, from_fis (fis.py) are to be
-# re-exported here, next to the native format, once those modules exist:
-#
-#     from .fll import from_fll, to_fll
-#     from .fis import from_fis, to_fis
-#
-# and added to __all__. Not imported yet.
-# ---------------------------------------------------------------------------------------
+_MAMDANI_FORMATS = ("fll", "fis")  # what save_mamdani and load_mamdani take: the suffixes
 
 
 def save_fbf(model: FBFRegressor, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
@@ -74,41 +71,14 @@ def save_fbf(model: FBFRegressor, path: str | os.PathLike[str], *, overwrite: bo
     NotFittedError
         If the model is not fitted.
     InvalidParameterError
-        If the destination is refused (see :func:`nimc_toolbox._files.check_destination`),
-        or the hyper-parameters were changed after fitting in a way that no longer
-        describes the fitted rule grid (refit first).
+        If ``model`` is not an FBFRegressor, the destination is refused (see
+        :func:`nimc_toolbox._files.check_destination`), or the hyper-parameters were
+        changed after fitting in a way that no longer describes the fitted rule grid
+        (refit first).
     """
-    model._check_fitted("save")
-    target = check_destination(path, overwrite=overwrite, suffix=".npz")
-    cfg = model._validated(model.get_params())
-    grid = model._state(cfg, model.input_range_, 0)
-    if (
-        grid["n_rules_"] != model.n_rules_
-        or not np.array_equal(grid["centres_"], model.centres_)
-        or grid["sigma_"] != model.sigma_
-    ):
-        raise InvalidParameterError(
-            "the hyper-parameters were changed after fitting (set_params) and no longer "
-            "describe the fitted rule grid; fit again before saving"
-        )
-    params: dict[str, Any] = dict(cfg)
-    params["domain"] = list(cfg["domain"])
-    if cfg["input_range"] is not None:
-        params["input_range"] = cfg["input_range"].tolist()
-    meta = {
-        "params": params,
-        "rank_": int(model.rank_),
-        "n_updates_": int(model.n_updates_),
-        "n_windup_": int(model.n_windup_),
-    }
-    arrays = {
-        "input_range_": np.asarray(model.input_range_, dtype=float),
-        "theta_": np.asarray(model.theta_, dtype=float),
-        "Q_": np.asarray(model.Q_, dtype=float),
-        "cond_": np.array(float(model.cond_)),
-        "fit_residual_rms_": np.array(float(model.fit_residual_rms_)),
-    }
-    return write_npz(target, FBF_KIND, FBF_VERSION, meta, arrays, overwrite=overwrite)
+    if not isinstance(model, FBFRegressor):
+        raise InvalidParameterError(f"save_fbf expects an FBFRegressor, got {type(model).__name__}")
+    return write_fbf_npz(model, path, overwrite=overwrite)
 
 
 def load_fbf(path: str | os.PathLike[str], *, cls: type | None = None) -> FBFRegressor:
@@ -134,122 +104,107 @@ def load_fbf(path: str | os.PathLike[str], *, cls: type | None = None) -> FBFReg
         file, a newer version, or one whose content is damaged (invalid
         hyper-parameters, missing or misshapen arrays, NaN or infinity in
         ``theta_``, ``Q_`` or ``input_range_``).
+    InvalidParameterError
+        If ``cls`` is not FBFRegressor or a subclass.
     """
     if cls is None:
-        from .fbf import FBFRegressor
-
         cls = FBFRegressor
-    p = str(path)
-    arrays = _open_npz(path)
-    if "__header__" not in arrays and "meta" in arrays:
-        params, stats = _read_v1(p, arrays)
-    else:
-        meta, arrays = _checked_content(p, arrays, FBF_KIND, FBF_VERSION)
-        params, stats = _read_v2(p, meta, arrays)
-    return _build(cls, p, params, arrays, stats)
+    if not (isinstance(cls, type) and issubclass(cls, FBFRegressor)):
+        raise InvalidParameterError(f"cls must be FBFRegressor or a subclass, got {cls!r}")
+    return read_fbf_npz(path, cls)
 
 
-def _read_v1(p: str, arrays: dict[str, np.ndarray]) -> tuple[dict, dict]:
-    raw = arrays["meta"]
-    try:
-        meta = json.loads(str(raw))  # version 1 wrote Infinity / NaN tokens: accept them
-    except ValueError:
-        meta = None
-    if not isinstance(meta, dict) or meta.get("format") != _V1_FORMAT:
-        fmt = meta.get("format") if isinstance(meta, dict) else None
-        raise FileFormatError(
-            f"{p!r} is not a saved FBFRegressor: an .npz archive with a 'meta' entry of "
-            f"another format ({fmt!r}; expected {_V1_FORMAT!r} or a nimc_toolbox header)"
+def _mamdani_format(path: str | os.PathLike[str], format: str | None) -> str:
+    if isinstance(path, bytes) or not isinstance(path, str | os.PathLike):
+        raise InvalidParameterError(
+            f"path must be a str or os.PathLike, got {path!r} ({type(path).__name__})"
         )
-    try:
-        stats = {k: meta[k] for k in ("rank_", "cond_", "fit_residual_rms_")}
-        stats.update({k: meta[k] for k in ("n_updates_", "n_windup_")})
-        return dict(meta["params"]), stats
-    except (KeyError, TypeError, ValueError) as err:
-        raise FileFormatError(
-            f"{p!r}: a version-1 FBFRegressor file with damaged metadata ({err!r} missing)"
-        ) from None
-
-
-def _read_v2(p: str, meta: dict, arrays: dict[str, np.ndarray]) -> tuple[dict, dict]:
-    try:
-        params = dict(meta["params"])
-        stats = {k: meta[k] for k in ("rank_", "n_updates_", "n_windup_")}
-        for k in ("cond_", "fit_residual_rms_"):
-            value = arrays.pop(k)
-            if value.shape != () or value.dtype.kind != "f":
-                raise ValueError(k)
-            stats[k] = float(value)
-    except (KeyError, TypeError, ValueError) as err:
-        raise FileFormatError(
-            f"{p!r}: an FBFRegressor file with damaged metadata ({err!s} missing or invalid)"
-        ) from None
-    return params, stats
-
-
-def _build(cls: type, p: str, params: dict, arrays: dict[str, np.ndarray], stats: dict) -> Any:
-    missing = [k for k in _STATE_ARRAYS if k not in arrays]
-    if missing:
-        raise FileFormatError(f"{p!r}: an FBFRegressor file without the arrays {missing}")
-    if isinstance(params.get("domain"), list):
-        params["domain"] = tuple(params["domain"])
-    try:
-        model = cls(**params)
-        cfg = model._validated(model.get_params())
-    except (TypeError, NimcError) as err:
-        raise FileFormatError(
-            f"{p!r}: the saved hyper-parameters are invalid ({err}); the file is damaged "
-            "or was written by another program"
-        ) from None
-    for name in _STATE_ARRAYS:
-        arr = arrays[name]
-        if arr.dtype.kind not in "iuf":
-            raise FileFormatError(f"{p!r}: {name} has dtype {arr.dtype}, not float")
-        bad = np.argwhere(~np.isfinite(arr))
-        if bad.size:
-            idx = tuple(int(i) for i in bad[0])
-            raise FileFormatError(
-                f"{p!r}: {name} holds {float(arr[idx])!r} at index {idx}; a saved model must be "
-                "finite (the file is damaged, or the model had diverged when it was saved)"
+    if format is None:
+        suffix = Path(os.fspath(path)).suffix.lower().lstrip(".")
+        if suffix not in _MAMDANI_FORMATS:
+            raise InvalidParameterError(
+                f"path {os.fspath(path)!r}: cannot tell the format from the suffix "
+                f"{'.' + suffix if suffix else '(none)'}; use .fll or .fis, or pass "
+                "format='fll' or 'fis'"
             )
-    rng = np.asarray(arrays["input_range_"], dtype=float)
-    if rng.ndim != 2 or rng.shape[1] != 2:
-        raise FileFormatError(f"{p!r}: input_range_ has shape {rng.shape}, not (n_inputs, 2)")
-    try:
-        state = model._state(cfg, rng, 0)
-    except NimcError as err:
-        raise FileFormatError(f"{p!r}: the saved rule grid is invalid ({err})") from None
-    L = state["n_rules_"]
-    theta = np.array(arrays["theta_"], dtype=float)
-    Q = np.ascontiguousarray(arrays["Q_"], dtype=float)
-    if theta.shape != (L,) or Q.shape != (L, L):
+        return suffix
+    if format not in _MAMDANI_FORMATS:
+        raise InvalidParameterError(f"format must be 'fll' or 'fis' (or None), got {format!r}")
+    return format
+
+
+def save_mamdani(
+    system: MamdaniSystem,
+    path: str | os.PathLike[str],
+    *,
+    format: str | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """Write a Mamdani system to a fuzzylite ``.fll`` or MATLAB ``.fis`` file (atomic).
+
+    Parameters
+    ----------
+    system : MamdaniSystem
+    path : str or path-like
+        Destination, written as given.
+    format : {"fll", "fis"}, optional
+        Default: from the suffix of ``path`` (``.fll`` or ``.fis``, any case).
+    overwrite : bool, default False
+        Replace an existing file; without it an existing file is refused.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written; :func:`load_mamdani` reads it back.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``system`` is not a MamdaniSystem, the format is unknown (or cannot be told
+        from the suffix), the destination is refused (see
+        :func:`nimc_toolbox._files.check_destination`), or the system uses something the
+        format cannot express (see :func:`to_fll`, :func:`to_fis`).
+    """
+    if not isinstance(system, MamdaniSystem):
+        raise InvalidParameterError(
+            f"save_mamdani expects a MamdaniSystem, got {type(system).__name__} "
+            "(an FBFRegressor has save, write_fll and write_fis)"
+        )
+    fmt = _mamdani_format(path, format)
+    target = check_destination(path, overwrite=overwrite)
+    write = write_fll if fmt == "fll" else write_fis
+    return write(system, target, overwrite=overwrite)
+
+
+def load_mamdani(path: str | os.PathLike[str], *, format: str | None = None) -> MamdaniSystem:
+    """Read a Mamdani system from a ``.fll`` or ``.fis`` file.
+
+    Parameters
+    ----------
+    path : str or path-like
+    format : {"fll", "fis"}, optional
+        Default: from the suffix of ``path``.
+
+    Returns
+    -------
+    MamdaniSystem
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    InvalidParameterError
+        For an unknown format, or a file the reader refuses (the message gives the
+        file and the line; see :func:`from_fll`, :func:`from_fis`).
+    FileFormatError
+        If the file holds a zero-order Sugeno grid (an FBF), not a Mamdani system.
+    """
+    fmt = _mamdani_format(path, format)
+    obj = read_fll(path) if fmt == "fll" else read_fis(path)
+    if not isinstance(obj, MamdaniSystem):
+        reader = "read_fll" if fmt == "fll" else "read_fis"
         raise FileFormatError(
-            f"{p!r}: theta_ {theta.shape} and Q_ {Q.shape} do not fit the {L} rules of its "
-            f"hyper-parameters (expected ({L},) and ({L}, {L}))"
+            f"{os.fspath(path)!r} holds a zero-order Sugeno grid (an FBFRegressor), not a "
+            f"Mamdani system; read it with {reader}"
         )
-    try:
-        state.update(
-            theta_=theta,
-            Q_=Q,
-            rank_=_as_int(stats["rank_"]),
-            cond_=_as_float(stats["cond_"]),
-            fit_residual_rms_=_as_float(stats["fit_residual_rms_"]),
-        )
-        n_updates, n_windup = _as_int(stats["n_updates_"]), _as_int(stats["n_windup_"])
-    except (TypeError, ValueError) as err:
-        raise FileFormatError(f"{p!r}: its fit statistics are damaged ({err})") from None
-    model.__dict__.update(state)
-    model.n_updates_, model.n_windup_ = n_updates, n_windup
-    return model
-
-
-def _as_int(v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ValueError(f"expected a count, got {v!r}")
-    return v
-
-
-def _as_float(v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ValueError(f"expected a number, got {v!r}")
-    return float(v)
+    return obj

@@ -41,6 +41,7 @@ from .operators import (
     fuzzy_or,
     implication,
 )
+from .plotting import plot_mamdani_firing, plot_mamdani_surface
 
 __all__ = ["Aggregation", "Defuzzifier", "MamdaniSystem"]
 
@@ -292,14 +293,10 @@ class MamdaniSystem:
 
     def plot_firing(self, x: ArrayLike, **kwargs: Any) -> Any:
         """Membership functions with the fired levels for one input point (see plotting)."""
-        from .plotting import plot_mamdani_firing
-
         return plot_mamdani_firing(self, x, **kwargs)
 
     def plot_surface(self, **kwargs: Any) -> Any:
         """The control surface of a two-input system (see plotting)."""
-        from .plotting import plot_mamdani_surface
-
         return plot_mamdani_surface(self, **kwargs)
 
 

@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 from .._validation import as_real_array, check_int
 from ..exceptions import InvalidParameterError, NotFittedError
 from .labels import term_labels
+from .membership import Gaussian
 
 if TYPE_CHECKING:
     from .fbf import FBFRegressor
@@ -113,8 +114,6 @@ def plot_fbf_membership(model: FBFRegressor, input_index: int = 0, *, ax: Any = 
         raise InvalidParameterError(
             f"input_index must be in [0, {model.n_features_in_ - 1}], got {input_index!r}"
         )
-    from .membership import Gaussian
-
     lo, hi = model.input_range_[input_index]
     scale, offset = float(model.scale_[input_index]), float(model.offset_[input_index])
     labels = term_labels(model.n_mf)

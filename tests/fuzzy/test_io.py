@@ -36,7 +36,22 @@ def assert_same(a, b):
 
 
 def test_module_api():
-    assert io.__all__ == ["FBF_KIND", "FBF_VERSION", "load_fbf", "save_fbf"]
+    assert io.__all__ == [
+        "FBF_KIND",
+        "FBF_VERSION",
+        "from_fis",
+        "from_fll",
+        "load_fbf",
+        "load_mamdani",
+        "read_fis",
+        "read_fll",
+        "save_fbf",
+        "save_mamdani",
+        "to_fis",
+        "to_fll",
+        "write_fis",
+        "write_fll",
+    ]
     assert (io.FBF_KIND, io.FBF_VERSION) == ("FBFRegressor", 2)
 
 
