@@ -7,10 +7,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nimc_toolbox import _files
+from nimc_toolbox import _files, fuzzy
 from nimc_toolbox._files import read_npz, read_npz_header, write_npz
 from nimc_toolbox.exceptions import FileFormatError, InvalidParameterError, NotFittedError
-from nimc_toolbox.fuzzy import FBFRegressor, io
+from nimc_toolbox.fuzzy import (
+    FBFRegressor,
+    Gaussian,
+    LinguisticVariable,
+    MamdaniSystem,
+    Trapezoidal,
+    Triangular,
+    fis,
+    fll,
+    io,
+)
 
 DATA = Path(__file__).parent / "data"
 XT = np.array([[-1.5, 0.3], [0.0, 0.0], [0.7, -1.9], [3.0, 5.0]])
@@ -210,3 +220,101 @@ def test_foreign_and_damaged_files_say_what_they_are(tmp_path):
             FBFRegressor.load(tmp_path / name)
         text = str(err.value)
         assert name in text and "allow_pickle" not in text, text
+
+
+# ---------------------------------------------------------------- interchange re-exports
+@pytest.mark.parametrize("name", ["to_fll", "from_fll", "write_fll", "read_fll"])
+def test_io_re_exports_the_fll_functions(name):
+    assert getattr(io, name) is getattr(fll, name)
+
+
+@pytest.mark.parametrize("name", ["to_fis", "from_fis", "write_fis", "read_fis"])
+def test_io_re_exports_the_fis_functions(name):
+    assert getattr(io, name) is getattr(fis, name)
+
+
+@pytest.mark.parametrize("name", ["to_fll", "from_fll", "to_fis", "from_fis"])
+def test_the_package_exports_the_text_converters(name):
+    assert getattr(fuzzy, name) is getattr(io, name)
+    assert name in fuzzy.__all__
+
+
+def test_an_fbf_round_trips_through_the_re_exported_functions(tmp_path):
+    m = model()
+    back = io.read_fll(io.write_fll(m, tmp_path / "m.fll"))
+    np.testing.assert_allclose(back.predict(XT), m.predict(XT), rtol=0, atol=1e-12)
+    back = io.from_fis(io.to_fis(m))
+    np.testing.assert_allclose(back.predict(XT), m.predict(XT), rtol=0, atol=1e-12)
+
+
+def test_load_fbf_refuses_a_class_that_is_not_an_fbf(tmp_path):
+    path = model().save(tmp_path / "m.npz")
+    with pytest.raises(InvalidParameterError, match="cls must be FBFRegressor or a subclass"):
+        io.load_fbf(path, cls=dict)
+    with pytest.raises(InvalidParameterError, match="save_fbf expects an FBFRegressor"):
+        io.save_fbf(object(), tmp_path / "x.npz")
+
+
+# ---------------------------------------------------------------- Mamdani systems
+def mamdani():
+    e = LinguisticVariable(
+        "e", (-1.0, 1.0), {"N": Trapezoidal(-1, -1, -0.5, 0), "Z": Gaussian(0.0, 0.4)}
+    )
+    u = LinguisticVariable(
+        "u", (0.0, 10.0), {"lo": Triangular(0, 0, 6), "hi": Triangular(4, 10, 10)}
+    )
+    return MamdaniSystem(
+        [e], u, ["IF e is N THEN u is lo", "IF e is Z THEN u is hi"], resolution=101
+    )
+
+
+@pytest.mark.parametrize(("suffix", "to"), [(".fll", fll.to_fll), (".fis", fis.to_fis)])
+def test_mamdani_save_and_load_choose_the_format_by_suffix(tmp_path, suffix, to):
+    system = mamdani()
+    path = io.save_mamdani(system, tmp_path / f"tipper{suffix}")
+    assert path == tmp_path / f"tipper{suffix}"
+    assert path.read_text(encoding="utf-8") == to(system)
+    back = io.load_mamdani(path)
+    assert isinstance(back, MamdaniSystem)
+    X = np.linspace(-1.2, 1.2, 49)[:, None]
+    np.testing.assert_allclose(back.evaluate(X), system.evaluate(X), rtol=0, atol=1e-12)
+    assert back.rules_text() == system.rules_text()
+    upper = io.save_mamdani(system, tmp_path / f"TIPPER{suffix.upper()}")
+    assert upper.read_text(encoding="utf-8") == to(system)
+    assert isinstance(io.load_mamdani(upper), MamdaniSystem)
+
+
+def test_mamdani_format_can_be_given_for_another_suffix(tmp_path):
+    system = mamdani()
+    path = io.save_mamdani(system, tmp_path / "tipper.txt", format="fis")
+    assert path.read_text(encoding="utf-8") == fis.to_fis(system)
+    assert io.load_mamdani(path, format="fis").rules_text() == system.rules_text()
+    with pytest.raises(InvalidParameterError, match=r"cannot tell the format .* \.txt"):
+        io.load_mamdani(path)
+    with pytest.raises(InvalidParameterError, match=r"cannot tell the format .*none"):
+        io.save_mamdani(system, tmp_path / "tipper")
+    with pytest.raises(InvalidParameterError, match="format must be 'fll' or 'fis'"):
+        io.save_mamdani(system, tmp_path / "tipper.fll", format="json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tipper.txt"]
+
+
+def test_mamdani_save_refuses_to_overwrite_and_other_objects(tmp_path):
+    system = mamdani()
+    path = io.save_mamdani(system, tmp_path / "s.fll")
+    with pytest.raises(InvalidParameterError, match="already exists; pass overwrite"):
+        io.save_mamdani(system, path)
+    io.save_mamdani(system, path, overwrite=True)
+    with pytest.raises(InvalidParameterError, match="save_mamdani expects a MamdaniSystem"):
+        io.save_mamdani(model(), tmp_path / "m.fll")
+    with pytest.raises(InvalidParameterError, match="does not exist"):
+        io.save_mamdani(system, tmp_path / "no" / "s.fll")
+
+
+@pytest.mark.parametrize("suffix", [".fll", ".fis"])
+def test_load_mamdani_refuses_an_fbf_file(tmp_path, suffix):
+    path = tmp_path / f"m{suffix}"
+    (io.write_fll if suffix == ".fll" else io.write_fis)(model(), path)
+    with pytest.raises(FileFormatError, match=r"m\.f(ll|is)' holds a zero-order Sugeno grid"):
+        io.load_mamdani(path)
+    with pytest.raises(FileNotFoundError):
+        io.load_mamdani(tmp_path / f"none{suffix}")
