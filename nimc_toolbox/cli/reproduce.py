@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from ..experiments import reproduce
 
@@ -21,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: Any) -> None:
     """Register ``nimc reproduce``."""
     r = sub.add_parser(
         "reproduce",
