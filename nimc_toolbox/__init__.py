@@ -11,16 +11,29 @@ result), :mod:`nimc_toolbox.design` (identification and tuning),
 the ``nimc`` command line.
 """
 
-from . import controllers, design, exceptions, filters, fuzzy, plants, references, simulation
+from . import (
+    controllers,
+    design,
+    exceptions,
+    experiments,
+    filters,
+    fuzzy,
+    plants,
+    references,
+    simulation,
+)
 from ._version import __version__
+from .experiments import compare
 from .simulation import SimResult, simulate
 
 __all__ = [
     "SimResult",
     "__version__",
+    "compare",
     "controllers",
     "design",
     "exceptions",
+    "experiments",
     "filters",
     "fuzzy",
     "plants",

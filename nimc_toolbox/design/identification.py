@@ -25,14 +25,18 @@ The recipe (fixed before any result was looked at, and the same for every plant)
    eq 2.16 width ``sigma``) is fitted by batch least squares; the fit error and
    cond(P^T P) are reported.
 
-Samples: the seed used 300 for its pendulum models (125 rules). The default is
-max(1000, 2 x the largest rule count): 1000 (10 s at dt = 0.01 s) lets the outputs
-swing both ways several times (with 300 samples and the seed's 1.5 s filter the
+Samples: the seed used 300 for its pendulum models (125 rules). The default
+(:func:`default_samples`) is at least 1000 (10 s at dt = 0.01 s), which lets the
+outputs swing both ways several times (with 300 samples and the seed's 1.5 s filter the
 inverted pendulum's data covered theta in [0, 0.30] only, and the loop then ran on an
-extrapolation), and twice the rule count keeps least squares over-determined (6250
-for the robot's 3125-rule model of eq 4.12). Steps go up to twice the standard
-amplitude and are held 0.5-2 s; the input noise is half the clean input's spread (with
-a tenth of it cond(P^T P) was 30 times larger on the inverted pendulum).
+extrapolation); six samples per rule up to 1000 rules (a third-order plant's 625
+rules: 3750; with 1250 the terms of its third derivative had fewer than 1 % of the
+samples, cond(P^T P) was 4.7e23 and the loop diverged at 10 s; with 4000 the fuzzy NIMC
+tracked like the exact inverse, MSE 2.1e-7 against 2.2e-7); two per rule beyond (6250
+for the robot's 3125-rule model of eq 4.12, whose fit is an SVD of about 15 s). Steps
+go up to twice the standard amplitude and are held 0.5-2 s; the input noise is half the
+clean input's spread (with a tenth of it cond(P^T P) was 30 times larger on the
+inverted pendulum).
 """
 
 from __future__ import annotations
@@ -61,10 +65,20 @@ __all__ = [
     "IdentificationRecipe",
     "IdentificationResult",
     "NoisyInput",
+    "default_samples",
     "identification_region",
     "identify",
     "random_steps",
 ]
+
+
+def default_samples(n_rules: int) -> int:
+    """The identification's default number of samples for a model of ``n_rules`` rules.
+
+    ``max(1000, 6 n_rules)`` up to 1000 rules, ``2 n_rules`` beyond (module docstring).
+    """
+    per_rule = 6 if n_rules <= 1000 else 2
+    return max(1000, per_rule * n_rules)
 
 
 ILL_CONDITIONED = 1e14
@@ -257,7 +271,7 @@ def identify(
     dt, q, n = recipe.dt, plant.n_outputs, plant.order
     full = [(j, i) for j in range(q) for i in range(n + 1)]
     widths = [len(s) for s in structure] if structure is not None else [len(full)] * q
-    N = recipe.n_samples or max(1000, 2 * max(recipe.n_mf**w for w in widths))
+    N = recipe.n_samples or default_samples(max(recipe.n_mf**w for w in widths))
     form = recipe.formulation.value
     lead = realized_weights(n, form)[1]
     steps = N + lead  # one extra sample closes the last interval's window

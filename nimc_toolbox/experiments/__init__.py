@@ -7,6 +7,7 @@ every scenario with every controller and writes the report.
 
 from .baselines import tune_seed_baseline, write_shipped
 from .builders import CONTROLLERS, build_controller, identify_for
+from .compare import COMPARE_CONTROLLERS, Comparison, ComparisonRow, compare
 from .pipeline import reproduce
 from .report import write_report
 from .reproduction import BOUND, Reproduction, Run, count_runs, reproduce_runs
@@ -23,15 +24,19 @@ from .specs import (
 
 __all__ = [
     "BOUND",
+    "COMPARE_CONTROLLERS",
     "CONTROLLERS",
     "SETTINGS",
     "SITUATIONS",
     "TABLES",
+    "Comparison",
+    "ComparisonRow",
     "PlantSpec",
     "Reproduction",
     "Run",
     "Scenario",
     "build_controller",
+    "compare",
     "count_runs",
     "identify_for",
     "plant_names",
