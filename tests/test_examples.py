@@ -3,11 +3,13 @@
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+LONG = {"adaptive_tables", "compare_own_plants"}  # run on a subset below: the whole takes minutes
 EXAMPLES = sorted(
-    p for p in (Path(__file__).parents[1] / "examples").glob("*.py") if p.stem != "adaptive_tables"
-)  # adaptive_tables runs on one plant below: all four take minutes
+    p for p in (Path(__file__).parents[1] / "examples").glob("*.py") if p.stem not in LONG
+)
 
 
 def load(path: Path):
@@ -70,3 +72,33 @@ def test_walkthrough_on_an_own_plant():
     r = load(Path(__file__).parents[1] / "examples" / "walkthrough_own_plant.py").main(plot=False)
     assert r["fuzzy NIMC"] < 10 * r["exact-inverse NIMC"]
     assert r["stiff adaptive"] < r["stiff fixed"]
+
+
+def check_own_plant(res, controllers):
+    """The issue's bar for a user's own plant, on one Comparison."""
+    exact = max(res.row("nominal", "exact").mse)
+    assert exact < 1e-6
+    assert max(res.row("nominal", "fuzzy").mse) < 10 * exact
+    assert max(res.row("drifted", "adaptive").mse) < max(res.row("drifted", "fuzzy").mse)
+    for row in res.rows:
+        if row.controller in ("exact", "fuzzy", "adaptive"):
+            assert max(row.chatter) <= 0.1, (row.plant, row.controller, row.chatter)
+        assert not row.diverged and all(map(np.isfinite, row.mse)), (row.plant, row.controller)
+    assert {r.controller for r in res.rows} == set(controllers)
+
+
+def test_own_plants_example_on_the_nimc_controllers():
+    module = load(Path(__file__).parents[1] / "examples" / "compare_own_plants.py")
+    nimc = ("exact", "fuzzy", "adaptive")
+    results = module.main(plot=False, t_final=10.0, controllers=nimc)
+    for res in results.values():
+        check_own_plant(res, nimc)
+
+
+@pytest.mark.slow
+def test_own_plants_example_with_every_controller(tmp_path):
+    module = load(Path(__file__).parents[1] / "examples" / "compare_own_plants.py")
+    results = module.main(plot=False, out=tmp_path)
+    for name, res in results.items():
+        check_own_plant(res, ("exact", "fuzzy", "adaptive", "pidflc", "pid"))
+        assert (tmp_path / name / "report.md").exists()

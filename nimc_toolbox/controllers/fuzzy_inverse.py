@@ -6,14 +6,21 @@ import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..exceptions import InvalidParameterError, ShapeError
+from .._files import check_destination, read_npz, write_npz
+from ..exceptions import FileFormatError, InvalidParameterError, NimcError, ShapeError
 from ..fuzzy import FBFRegressor
 from ..plants import Plant
 
 __all__ = ["FeatureIndex", "FuzzyInverse", "inverse_structure", "seed_robot_structure"]
+
+INVERSE_KIND = "FuzzyInverse"
+"""The ``kind`` of FuzzyInverse files."""
+INVERSE_VERSION = 1
+"""The version of the FuzzyInverse layout written now."""
 
 FeatureIndex = tuple[int, int]
 """(output channel j, derivative level i): the entry D[j, i] of a derivative array."""
@@ -146,23 +153,70 @@ class FuzzyInverse:
         """Rules per model (5^3 = 125 for the pendulums, 3125 + 125 for the robot)."""
         return [m.n_rules_ for m in self.models]
 
-    def save(self, directory: str | os.PathLike[str]) -> Path:
-        """Write the models (``model_k.npz``) and the structure (``inverse.json``)."""
-        path = Path(directory)
-        path.mkdir(parents=True, exist_ok=True)
+    def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+        """Write the models and the structure to one ``.npz`` file (no pickle, atomic).
+
+        The file is a nimc_toolbox archive of kind ``"FuzzyInverse"`` (version 1): the
+        structure in the header, each model's state (``FBFRegressor.get_state``) under
+        ``model<k>.``. An existing file is refused unless ``overwrite``.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Destination (``.npz`` appended if missing).
+        overwrite : bool, default False
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        meta: dict[str, Any] = {
+            "n_outputs": self.n_outputs,
+            "order": self.order,
+            "structure": self.structure,
+            "models": [],
+        }
+        arrays: dict[str, np.ndarray] = {}
         for k, m in enumerate(self.models):
-            m.save(path / f"model_{k}.npz")
-        meta = {"n_outputs": self.n_outputs, "order": self.order, "structure": self.structure}
-        (path / "inverse.json").write_text(json.dumps(meta))
-        return path
+            m_meta, m_arrays = m.get_state()
+            meta["models"].append(m_meta)
+            arrays.update({f"model{k}.{name}": a for name, a in m_arrays.items()})
+        target = check_destination(path, overwrite=overwrite, suffix=".npz")
+        return write_npz(target, INVERSE_KIND, INVERSE_VERSION, meta, arrays, overwrite=overwrite)
 
     @classmethod
-    def load(cls, directory: str | os.PathLike[str]) -> FuzzyInverse:
-        """Read a FuzzyInverse written by :meth:`save`."""
-        path = Path(directory)
-        meta = json.loads((path / "inverse.json").read_text())
-        models = [FBFRegressor.load(path / f"model_{k}.npz") for k in range(meta["n_outputs"])]
-        return cls(models, meta["n_outputs"], meta["order"], meta["structure"])
+    def load(cls, path: str | os.PathLike[str]) -> FuzzyInverse:
+        """Read a FuzzyInverse written by :meth:`save` (or the first release's folder).
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.npz`` file, or a folder with ``inverse.json`` and ``model_<k>.npz``.
+
+        Returns
+        -------
+        FuzzyInverse
+
+        Raises
+        ------
+        FileFormatError
+            Naming the file when it is not a FuzzyInverse file or is damaged.
+        """
+        p = Path(path)
+        if p.is_dir():  # the first release wrote a folder
+            meta = json.loads((p / "inverse.json").read_text())
+            models = [FBFRegressor.load(p / f"model_{k}.npz") for k in range(meta["n_outputs"])]
+            return cls(models, meta["n_outputs"], meta["order"], meta["structure"])
+        meta, arrays = read_npz(p, INVERSE_KIND, max_version=INVERSE_VERSION)
+        try:
+            models = []
+            for k, m_meta in enumerate(meta["models"]):
+                prefix = f"model{k}."
+                own = {n[len(prefix) :]: a for n, a in arrays.items() if n.startswith(prefix)}
+                models.append(FBFRegressor.from_state(m_meta["params"], own, {**m_meta, **own}))
+            return cls(models, meta["n_outputs"], meta["order"], meta["structure"])
+        except (KeyError, TypeError, NimcError) as err:
+            raise FileFormatError(f"{str(p)!r}: a damaged FuzzyInverse file ({err})") from None
 
     def __repr__(self) -> str:
         return f"FuzzyInverse({self.n_rules} rules, structure={self.structure})"

@@ -5,7 +5,8 @@ base-10 logarithms of the gains (PID: Kp, Ki, Kd; PID-FLC of PID type: Ke, Kd, K
 one set per output channel), on the given (nominal) plant, reference and horizon,
 advanced with ``rk`` by default (the fast ZOH integrator; it agrees with cvodes to 1e-6
 on the dissertation's plants). The cost is log10 of the worst channel's MSE of y against
-y_d = F(r); a run that diverges costs 10. The baselines are given one piece of plant
+y_d = F(r), plus a penalty for an input that chatters (``chatter_limit``); a run that
+diverges costs 10. The baselines are given one piece of plant
 knowledge: the sign of each input's gain at the start of the run
 (:func:`input_gain_sign`), by which their positive gains are multiplied.
 
@@ -31,10 +32,11 @@ from ..exceptions import InvalidParameterError, NimcError
 from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from ..plants import Plant
 from ..references import initial_state
-from ..simulation import simulate
+from ..simulation import effort_metrics, simulate
 
 __all__ = [
     "BOUNDS",
+    "CHATTER_LIMIT",
     "DECADES",
     "TuningResult",
     "baseline",
@@ -50,6 +52,9 @@ BOUNDS = {
     "pidflc": {"ke": (-2.0, 3.0), "kd": (-3.0, 2.0), "ku": (-2.0, 4.0), "ki": (-2.0, 4.0)},
 }
 """log10 bounds of each gain used for the dissertation's plants (the shipped gains)."""
+
+CHATTER_LIMIT = 0.1
+"""The chatter above which :func:`tune_baseline` penalises gains (see there)."""
 
 DECADES = 3.5
 """Half width, in decades, of the scaled search box around each gain's scale."""
@@ -220,8 +225,13 @@ def evaluate_baseline(
     t_final: float = 20.0,
     integrator: str = "rk",
     u_limit: float | None = None,
-) -> list[float]:
-    """MSE per channel of a baseline with ``gains`` on ``plant`` (``inf`` if it diverged)."""
+    with_chatter: bool = False,
+) -> list[float] | tuple[list[float], float]:
+    """MSE per channel of a baseline with ``gains`` on ``plant`` (``inf`` if it diverged).
+
+    With ``with_chatter=True`` also the largest chatter over the inputs
+    (:func:`~nimc_toolbox.simulation.effort_metrics`).
+    """
     res = simulate(
         plant,
         baseline(kind, plant, gains, filter, u_limit=u_limit),
@@ -230,7 +240,13 @@ def evaluate_baseline(
         t_final,
         integrator,
     )
-    return [float(m) for m in res.mse]
+    mse = [float(m) for m in res.mse]
+    if not with_chatter:
+        return mse
+    chatter = max(
+        (effort_metrics(res.u[1:, j])["chatter"] for j in range(res.u.shape[1])), default=0.0
+    )
+    return mse, (0.0 if math.isnan(chatter) else chatter)
 
 
 def tune_baseline(
@@ -247,6 +263,7 @@ def tune_baseline(
     maxiter: int = 12,
     popsize: int = 6,
     bounds: str = "scaled",
+    chatter_limit: float | None = CHATTER_LIMIT,
 ) -> TuningResult:
     """Tune a baseline on ``plant`` (see the module docstring).
 
@@ -270,6 +287,12 @@ def tune_baseline(
         The search box: ``DECADES`` decades around the gains' natural scales on this
         plant (:func:`gain_scales`), or the fixed :data:`BOUNDS` the shipped gains of
         the dissertation's plants were tuned in.
+    chatter_limit : float or None, default 0.1
+        Gains whose input chatters on more than this fraction of the samples are
+        penalised: the cost grows by 10 per unit of chatter above the limit. Tuned on
+        MSE alone, a PID-FLC on a tank reached MSE 1e-5 with 97 % of its input samples
+        flipping the rate; None turns the penalty off (the shipped gains were tuned
+        without it).
 
     Returns
     -------
@@ -298,9 +321,14 @@ def tune_baseline(
     def cost(z: np.ndarray) -> float:
         nonlocal count
         count += 1
-        mse = evaluate_baseline(kind, plant, filter, _gains(kind, z, q), reference, **options)
+        mse, chatter = evaluate_baseline(
+            kind, plant, filter, _gains(kind, z, q), reference, with_chatter=True, **options
+        )
         worst = max(mse)
-        return 10.0 if not math.isfinite(worst) else max(math.log10(worst + 1e-300), -30.0)
+        if not math.isfinite(worst):
+            return 10.0
+        penalty = 0.0 if chatter_limit is None else 10.0 * max(0.0, chatter - chatter_limit)
+        return max(math.log10(worst + 1e-300), -30.0) + penalty
 
     t0 = time.perf_counter()
     opt = differential_evolution(

@@ -23,6 +23,7 @@ def tune_seed_baseline(kind: str, plant_name: str, **options: Any) -> TuningResu
     """
     spec = plant_spec(plant_name)
     options.setdefault("bounds", "dissertation")  # the box the shipped gains were tuned in
+    options.setdefault("chatter_limit", None)  # and their cost: MSE alone
     return tune_baseline(kind, spec.plant(spec.tables[0]), spec.filter, "square", **options)
 
 

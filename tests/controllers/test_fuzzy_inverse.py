@@ -13,7 +13,7 @@ from nimc_toolbox.controllers import (
 )
 from nimc_toolbox.controllers.features import interval_features
 from nimc_toolbox.design import IdentificationRecipe, identify
-from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.exceptions import FileFormatError, InvalidParameterError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.fuzzy import FBFRegressor
 from nimc_toolbox.plants import Plant, make_stepper, seed_plant
@@ -63,9 +63,25 @@ def test_save_and_load(tmp_path):
     rng = np.random.default_rng(2)
     D = rng.uniform(-1, 1, size=(80, 1, 3))
     inv = FuzzyInverse([FBFRegressor().fit(D[:, 0], D[:, 0, 2])], 1, 2)
-    back = FuzzyInverse.load(inv.save(tmp_path / "inv"))
+    path = inv.save(tmp_path / "inv")
+    assert path.name == "inv.npz"
+    back = FuzzyInverse.load(path)
     np.testing.assert_array_equal(back.predict(D), inv.predict(D))
     assert back.structure == inv.structure
+    with pytest.raises(InvalidParameterError, match="already exists"):
+        inv.save(path)  # never overwritten without a word
+    inv.save(path, overwrite=True)
+    model_file = inv.models[0].save(tmp_path / "model.npz")
+    with pytest.raises(FileFormatError, match="FBFRegressor"):
+        FuzzyInverse.load(model_file)  # a file of another kind says what it is
+    # the first release's folder layout still loads
+    folder = tmp_path / "old"
+    folder.mkdir()
+    inv.models[0].save(folder / "model_0.npz")
+    (folder / "inverse.json").write_text(
+        '{"n_outputs": 1, "order": 2, "structure": [[[0, 0], [0, 1], [0, 2]]]}'
+    )
+    np.testing.assert_array_equal(FuzzyInverse.load(folder).predict(D), inv.predict(D))
 
 
 def test_bad_structures_raise():
