@@ -79,13 +79,18 @@ class NoEquilibriumError(NimcError, ValueError):
 
 
 class FileFormatError(NimcError, ValueError):
-    """A file is not what it should be: not an archive nimc_toolbox wrote, one of another
-    kind, one written by a newer version, or a truncated or corrupt one.
+    """A file is not what it should be.
+
+    Not an archive nimc_toolbox wrote, one of another kind, one written by a newer
+    version, or a truncated or corrupt one.
 
     The message says what the file is; it never suggests loading pickles.
     """
 
 
 class IllConditionedWarning(UserWarning):
-    """A fit is ill-conditioned: the data do not excite every parameter, so the result is
-    exact on the data and arbitrary elsewhere (e.g. a huge ``cond(P^T P)``)."""
+    """A fit is ill-conditioned: the data do not excite every parameter.
+
+    The result is then exact on the data and arbitrary elsewhere (e.g. a huge
+    ``cond(P^T P)``).
+    """

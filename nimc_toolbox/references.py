@@ -1,5 +1,8 @@
-"""Reference signals: at any operating level (:func:`square`, :func:`sine`, :func:`steps`),
-or a standard one by name, sized by the plant's operating range.
+"""Reference signals, at any operating level or standard ones sized by the plant.
+
+Signals at any operating level are made by :func:`square`, :func:`sine` and
+:func:`steps`; a standard one is asked for by name and sized by the plant's operating
+range.
 
 The named references ``"square"`` (alternates every half ``period`` between the top
 and the bottom of the operating range, starting from its middle), ``"step"`` (jumps
@@ -51,12 +54,20 @@ def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     name : {"square", "step", "sine"}
+        Which reference (see the module docstring).
     plant : Plant
+        The plant whose operating range sets the levels.
     t : numpy.ndarray of shape (n_samples,)
+        Time grid (s).
 
     Returns
     -------
     numpy.ndarray of shape (n_samples, n_outputs)
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown ``name``.
     """
     amp, off = _levels(plant)
     t = np.asarray(t, dtype=float)[:, None]
@@ -74,6 +85,14 @@ def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
 
 def initial_state(plant: Plant, y0: ArrayLike | None = None) -> np.ndarray:
     """The rest state with outputs ``y0`` (default the middle of the operating range).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant whose state is built.
+    y0 : float or array_like of shape (n_outputs,), optional
+        The outputs at rest (one number for all); default the middle of each output's
+        operating range.
 
     Returns
     -------
@@ -102,6 +121,20 @@ class Reference:
     Made by :func:`square`, :func:`sine` or :func:`steps`; evaluated on a time grid by
     :meth:`sample` (or called with one time). Values given as one number hold for every
     output; arrays give one per output.
+
+    Parameters
+    ----------
+    kind : {"square", "sine", "steps"}
+        The signal's form.
+    a, b : numpy.ndarray of shape (1,) or (q,)
+        The square wave's low and high levels, or the sine's offset and amplitude; for
+        steps both are the first level.
+    period : float, default 0.0
+        Period (s) of the square wave or the sine; unused by steps.
+    times : numpy.ndarray of shape (n_steps,), optional
+        Increasing switching times (s) of steps.
+    levels : numpy.ndarray of shape (n_steps, q), optional
+        The level of steps from each switching time on.
     """
 
     kind: str
@@ -112,7 +145,24 @@ class Reference:
     levels: np.ndarray | None = None
 
     def sample(self, t: ArrayLike, n_outputs: int = 1) -> np.ndarray:
-        """r on the grid ``t``: array of shape (len(t), n_outputs)."""
+        """Evaluate r on the time grid ``t``.
+
+        Parameters
+        ----------
+        t : array_like of shape (n_samples,)
+            Times (s).
+        n_outputs : int, default 1
+            Number of plant outputs; a one-channel reference is repeated for each.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, n_outputs)
+
+        Raises
+        ------
+        ShapeError
+            If the reference has several channels but not ``n_outputs`` of them.
+        """
         t = np.asarray(t, dtype=float).reshape(-1, 1)
         if self.kind == "square":
             high = np.sin(2 * np.pi * t / self.period) >= 0.0
@@ -134,7 +184,18 @@ class Reference:
         return out.reshape(len(t), n_outputs)
 
     def __call__(self, t: float) -> np.ndarray:
-        """r(t) for one time: shape (n_channels,)."""
+        """Evaluate r(t) at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_channels,)
+            One value per channel the reference was given (see :attr:`width`).
+        """
         row = self.sample([t], self.width)
         return row[0]
 
@@ -170,7 +231,28 @@ def square(low: ArrayLike, high: ArrayLike, period: float) -> Reference:
 
 
 def sine(offset: ArrayLike, amplitude: ArrayLike, period: float) -> Reference:
-    """r = offset + amplitude sin(2 pi t / period), per output or one for all."""
+    """A sine wave r = offset + amplitude sin(2 pi t / period), per output or one for all.
+
+    Parameters
+    ----------
+    offset, amplitude : float or array of shape (q,)
+        The middle level and the amplitude (per output, or one for all).
+    period : float
+        Period (s), > 0.
+
+    Returns
+    -------
+    Reference
+
+    Raises
+    ------
+    ShapeError
+        If ``offset`` or ``amplitude`` is not a number or a 1-D array.
+    InvalidParameterError
+        If a level is not finite or ``period`` is not a positive number.
+    NonFiniteError
+        If ``period`` is NaN or infinite.
+    """
     return Reference(
         "sine",
         _levels_array(offset, "offset"),
@@ -208,8 +290,25 @@ def steps(times: Sequence[float], levels: ArrayLike) -> Reference:
 
 
 def parse_reference(text: str) -> Reference | str:
-    """A reference from the command line: ``square:LOW:HIGH:PERIOD``,
-    ``sine:OFFSET:AMPLITUDE:PERIOD``, ``steps:T0=L0,T1=L1,...`` or a standard name."""
+    """Read a reference given on the command line.
+
+    Parameters
+    ----------
+    text : str
+        ``square:LOW:HIGH:PERIOD``, ``sine:OFFSET:AMPLITUDE:PERIOD``,
+        ``steps:T0=L0,T1=L1,...`` or a standard name (``"square"``, ``"step"``,
+        ``"sine"``).
+
+    Returns
+    -------
+    Reference or str
+        The reference, or the standard name unchanged.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``text`` is none of these forms, or its numbers do not make a valid reference.
+    """
     name, _, rest = text.partition(":")
     try:
         if name in REFERENCES and not rest:
@@ -235,9 +334,27 @@ def reference_signal(
 ) -> np.ndarray:
     """Resolve a reference given as a name, an array over ``t`` or a callable of t.
 
+    Parameters
+    ----------
+    reference : str, Reference, numpy.ndarray or callable
+        A standard name (:func:`standard_reference`), a :class:`Reference`, the values
+        on ``t`` (shape (n_samples,) or (n_samples, n_outputs)) or a function of one
+        time returning one value or one per output.
+    plant : Plant
+        The plant to be controlled.
+    t : numpy.ndarray of shape (n_samples,)
+        Time grid (s).
+
     Returns
     -------
-    numpy.ndarray of shape (len(t), n_outputs)
+    numpy.ndarray of shape (n_samples, n_outputs)
+
+    Raises
+    ------
+    ShapeError
+        If the values do not have one row per time and one column (or one per output).
+    InvalidParameterError
+        For an unknown name, or values that are not finite.
     """
     q = plant.n_outputs
     if isinstance(reference, str):

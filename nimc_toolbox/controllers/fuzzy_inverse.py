@@ -25,6 +25,22 @@ def inverse_structure(plant: Plant) -> list[list[FeatureIndex]]:
     For the seed's robot with the Lagrangian Coriolis term this gives
     tau1 = phi1(r, r', theta', theta'') and tau2 = phi2(r, r'', theta'); eq 4.12 also
     feeds r'' to phi1 (see :func:`seed_robot_structure`).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; its exact inverse (or, for a root-finding inverse, its residual) is
+        inspected.
+
+    Returns
+    -------
+    list of list of (int, int)
+        For each input i, the (output channel j, derivative level) pairs u_i depends on.
+
+    Raises
+    ------
+    NotInvertibleError
+        If the plant's df/du is structurally singular.
     """
     import casadi as ca
 
@@ -112,11 +128,40 @@ class FuzzyInverse:
         ]
 
     def features(self, D: np.ndarray, k: int) -> np.ndarray:
-        """Model k's input vector (or rows, for D of shape (N, q, n + 1))."""
+        """Model k's input vector (or rows, for a batch of derivative arrays).
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (q, n + 1) or (n_samples, q, n + 1)
+            Derivative array(s).
+        k : int
+            The model (plant input).
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_features,) or (n_samples, n_features)
+            The entries of :attr:`structure` ``[k]``, in order.
+        """
         rows, cols = self._index[k]
         return D[..., rows, cols]
 
     def __call__(self, D: np.ndarray) -> np.ndarray:
+        """Compute the plant input for one derivative array.
+
+        Parameters
+        ----------
+        D : array_like of shape (q, n + 1)
+            Row j is (y_j, y_j', ..., y_j^(n)).
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+
+        Raises
+        ------
+        ShapeError
+            If ``D`` does not have shape (q, n + 1).
+        """
         D = np.asarray(D, dtype=float)
         if D.shape != (self.n_outputs, self.order + 1):
             raise ShapeError(
@@ -125,11 +170,42 @@ class FuzzyInverse:
         return np.array([m.predict_row(self.features(D, k)) for k, m in enumerate(self.models)])
 
     def predict(self, D: np.ndarray) -> np.ndarray:
-        """Batch evaluation: D of shape (N, q, n + 1) -> u of shape (N, q)."""
+        """Evaluate the inverse on a batch of derivative arrays.
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (n_samples, q, n + 1)
+            Derivative arrays.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, q)
+            The inputs.
+        """
         return np.column_stack([m.predict(self.features(D, k)) for k, m in enumerate(self.models)])
 
     def update(self, D: np.ndarray, u: np.ndarray, lam: float | None = None) -> bool:
-        """One RLS step of every model towards (features of D, u); True if wind-up acted."""
+        """Take one RLS step of every model towards (features of ``D``, ``u``).
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (q, n + 1)
+            Derivative array.
+        u : numpy.ndarray of shape (q,)
+            Target input; entry k is model k's target.
+        lam : float, optional
+            Forgetting factor in (0, 1]; default each model's ``forgetting``.
+
+        Returns
+        -------
+        bool
+            True if the wind-up safeguard acted in any model.
+
+        Raises
+        ------
+        NonFiniteError
+            If a target, or the basis row computed from ``D``, is NaN or infinite.
+        """
         acted = False
         for k, m in enumerate(self.models):
             p = m.basis_row(self.features(D, k))
@@ -137,7 +213,13 @@ class FuzzyInverse:
         return acted
 
     def reset_covariance(self, value: float) -> None:
-        """Set every model's RLS covariance to ``value * I`` (a covariance reset)."""
+        """Set every model's RLS covariance to ``value * I`` (a covariance reset).
+
+        Parameters
+        ----------
+        value : float
+            The new covariance's diagonal.
+        """
         for m in self.models:
             m.Q_ = np.eye(m.n_rules_) * float(value)
 
@@ -147,7 +229,23 @@ class FuzzyInverse:
         return [m.n_rules_ for m in self.models]
 
     def save(self, directory: str | os.PathLike[str]) -> Path:
-        """Write the models (``model_k.npz``) and the structure (``inverse.json``)."""
+        """Write the models (``model_k.npz``) and the structure (``inverse.json``).
+
+        Parameters
+        ----------
+        directory : str or path-like
+            Folder to write into; created if missing.
+
+        Returns
+        -------
+        pathlib.Path
+            The folder.
+
+        Raises
+        ------
+        InvalidParameterError
+            If a ``model_k.npz`` already exists there (models are not overwritten).
+        """
         path = Path(directory)
         path.mkdir(parents=True, exist_ok=True)
         for k, m in enumerate(self.models):
@@ -158,7 +256,22 @@ class FuzzyInverse:
 
     @classmethod
     def load(cls, directory: str | os.PathLike[str]) -> FuzzyInverse:
-        """Read a FuzzyInverse written by :meth:`save`."""
+        """Read a FuzzyInverse written by :meth:`save`.
+
+        Parameters
+        ----------
+        directory : str or path-like
+            The folder :meth:`save` wrote.
+
+        Returns
+        -------
+        FuzzyInverse
+
+        Raises
+        ------
+        FileNotFoundError
+            If ``inverse.json`` or a model file is missing.
+        """
         path = Path(directory)
         meta = json.loads((path / "inverse.json").read_text())
         models = [FBFRegressor.load(path / f"model_{k}.npz") for k in range(meta["n_outputs"])]

@@ -23,6 +23,13 @@ def nominal_authority(plant: Plant, inverse: PlantInverse) -> float:
     Evaluated with all derivatives zero at the low end, the middle and the high end of
     every output's ``operating_range`` (points where no equilibrium exists are skipped).
 
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    inverse : PlantInverse
+        Its exact inverse, whose ``function`` gives the authority.
+
     Returns
     -------
     float
@@ -94,7 +101,23 @@ class ExactInverse:
         self._phi.threshold = self.threshold
 
     def __call__(self, D: np.ndarray) -> np.ndarray:
-        """u for the derivative array ``D`` (shape (q, n + 1)); shape (q,)."""
+        """Compute the input u = scale * phi(D) for one derivative array.
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (q, n + 1)
+            Row j is (y_j, y_j', ..., y_j^(n)).
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+
+        Raises
+        ------
+        NotInvertibleError
+            Where the inputs' authority is below :attr:`threshold`, or no input inside
+            the plant's ``input_range`` solves the residual.
+        """
         u = self._phi(D)
         return u * self.scale if self.scale != 1.0 else u
 

@@ -41,6 +41,11 @@ class LearningPairs:
     def add_output(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Append the newest measured output y_{k-1}; return the newest complete pair.
 
+        Parameters
+        ----------
+        y : numpy.ndarray of shape (q,)
+            Measured outputs y_{k-1}.
+
         Returns
         -------
         (D, u) or None
@@ -59,5 +64,13 @@ class LearningPairs:
         return pair
 
     def add_input(self, u: np.ndarray, usable: bool = True) -> None:
-        """Append the input u_k applied now (``usable=False``: never learn from it)."""
+        """Append the input u_k applied now.
+
+        Parameters
+        ----------
+        u : numpy.ndarray of shape (q,)
+            The input applied to the plant.
+        usable : bool, default True
+            False: never learn from this input (e.g. a limit acted on it).
+        """
         self._u.append(u if usable else None)

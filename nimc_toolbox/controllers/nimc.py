@@ -187,7 +187,21 @@ class NIMC:
 
     # ------------------------------------------------------------------ run
     def reset(self, dt: float, y0: np.ndarray) -> None:
-        """Start a run: discretise the filter at ``dt``, put it at rest at ``y0``."""
+        """Start a run: discretise the filter at ``dt``, put it at rest at ``y0``.
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,)
+            Initial outputs.
+
+        Raises
+        ------
+        InvalidParameterError
+            If ``dt`` is not positive, differs from a given DiscreteFilter's, or the
+            filter does not match the plant's outputs and order.
+        """
         self.dt = dt = check_positive(dt, "dt")
         y0 = np.asarray(y0, dtype=float).reshape(self.q)
         spec = self._filter_spec
@@ -240,7 +254,20 @@ class NIMC:
         return self._ym if self.structure is Structure.CLASSIC else self._v
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """u_k from r_k and the last measured outputs y_{k-1}."""
+        """Compute u_k from r_k and the last measured outputs y_{k-1}.
+
+        Parameters
+        ----------
+        r : array_like of shape (q,)
+            Reference r_k.
+        y : array_like of shape (q,)
+            Last measured outputs y_{k-1}.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The input u_k applied to the plant (after the limits).
+        """
         r = np.asarray(r, dtype=float).reshape(self.q)
         y = np.asarray(y, dtype=float).reshape(self.q)
         d_prev = y - self._reference_output()  # d_{k-1}
@@ -296,7 +323,25 @@ class NIMC:
         return self._last
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
-        """y_d = F(r) from rest at ``y0`` (shape (N + 1, q)), with a fresh filter copy."""
+        """Compute y_d = F(r) from rest at ``y0``, with a fresh copy of the discretised filter.
+
+        Parameters
+        ----------
+        r : array_like of shape (N + 1, q)
+            The reference on the run's time grid (row 0 is not used).
+        y0 : array_like of shape (q,)
+            The outputs at rest at the start.
+
+        Returns
+        -------
+        numpy.ndarray of shape (N + 1, q)
+            y_d; row 0 is ``y0``.
+
+        Raises
+        ------
+        InvalidParameterError
+            Before the first :meth:`reset` (the filter is discretised there).
+        """
         if self.discrete_filter is None:
             raise InvalidParameterError("desired_output needs a reset(dt, y0) first")
         return desired_response(self.discrete_filter, r, y0)

@@ -27,7 +27,19 @@ __all__ = ["PID", "FilteredReference"]
 
 
 class FilteredReference:
-    """Shared machinery: the reference filter, per-channel gains, saturation, signals."""
+    """Shared machinery: the reference filter, per-channel gains, saturation, signals.
+
+    Parameters
+    ----------
+    filter : FilterSpec
+        Reference filter F.
+    n_outputs : int
+        Number of channels q, >= 1.
+    u_limit : float, sequence, or sequence of (low, high) pairs, or None
+        Input saturation (:func:`~nimc_toolbox.controllers.limits.input_limits`).
+    du_limit : float or sequence of float, optional
+        Largest rate of change of each input (units per second).
+    """
 
     def __init__(
         self,
@@ -64,12 +76,33 @@ class FilteredReference:
         self._u_prev = np.zeros(self.q)
 
     def signals(self) -> Mapping[str, Any]:
-        """Signals of the last step: v (the filtered reference), e = v - y, ``u_unsat``
-        (the input before the limits) and ``saturated`` (a limit acted, per input)."""
+        """Signals of the last step.
+
+        ``v`` (the filtered reference), ``e`` = v - y, ``u_unsat`` (the input before the
+        limits) and ``saturated`` (a limit acted, per input).
+        """
         return self._last
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
-        """y_d = F(r) from rest at ``y0`` (shape (N + 1, q)), with a fresh filter copy."""
+        """Compute y_d = F(r) from rest at ``y0``, with a fresh copy of the discretised filter.
+
+        Parameters
+        ----------
+        r : array_like of shape (N + 1, q)
+            The reference on the run's time grid (row 0 is not used).
+        y0 : array_like of shape (q,)
+            The outputs at rest at the start.
+
+        Returns
+        -------
+        numpy.ndarray of shape (N + 1, q)
+            y_d; row 0 is ``y0``.
+
+        Raises
+        ------
+        InvalidParameterError
+            Before the first :meth:`reset` (the filter is discretised there).
+        """
         if self.discrete_filter is None:
             raise InvalidParameterError("desired_output needs a reset(dt, y0) first")
         return desired_response(self.discrete_filter, r, y0)
@@ -125,7 +158,15 @@ class PID(FilteredReference):
         self.tf = tf
 
     def reset(self, dt: float, y0: np.ndarray) -> None:
-        """Start a run at rest at ``y0``."""
+        """Start a run at rest at ``y0``.
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,)
+            Initial outputs.
+        """
         self.dt = float(dt)
         y0 = np.asarray(y0, dtype=float).reshape(self.q)
         self._reset_filter(self.dt, y0)
@@ -136,7 +177,20 @@ class PID(FilteredReference):
         self._y_prev = y0.copy()
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """u_k from r_k and y_{k-1}."""
+        """Compute u_k from r_k and y_{k-1}.
+
+        Parameters
+        ----------
+        r : array_like of shape (q,)
+            Reference r_k.
+        y : array_like of shape (q,)
+            Last measured outputs y_{k-1}.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The input u_k applied to the plant (after the limits).
+        """
         y = np.asarray(y, dtype=float).reshape(self.q)
         v = self.discrete_filter.step_unchecked(np.asarray(r, dtype=float).reshape(self.q))[:, 0]
         e = v - y

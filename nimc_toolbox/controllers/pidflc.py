@@ -34,7 +34,17 @@ __all__ = ["PIDFLC", "macvicar_whelan"]
 def macvicar_whelan(**kwargs: Any) -> MamdaniSystem:
     """The 7 x 7 diagonal rule table on normalised universes (e, de -> u).
 
-    Keyword arguments go to :class:`MamdaniSystem` (implication, defuzzifier, ...).
+    Parameters
+    ----------
+    **kwargs
+        Keyword arguments of :class:`~nimc_toolbox.fuzzy.MamdaniSystem`
+        (``implication``, ``defuzzifier``, ...).
+
+    Returns
+    -------
+    MamdaniSystem
+        Inputs ``e`` and ``de``, output ``u``, seven triangles NB ... PB on [-1, 1] each
+        and the rule ``u is term(i + j - 3)`` (clipped to the table).
     """
     e = LinguisticVariable.uniform("e", (-1.0, 1.0), 7)
     de = LinguisticVariable.uniform("de", (-1.0, 1.0), 7)
@@ -104,7 +114,15 @@ class PIDFLC(FilteredReference):
         return self.system.rules_text()
 
     def reset(self, dt: float, y0: np.ndarray) -> None:
-        """Start a run at rest at ``y0``."""
+        """Start a run at rest at ``y0``.
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,)
+            Initial outputs.
+        """
         self.dt = float(dt)
         y0 = np.asarray(y0, dtype=float).reshape(self.q)
         self._reset_filter(self.dt, y0)
@@ -113,7 +131,20 @@ class PIDFLC(FilteredReference):
         self._acc = np.zeros(self.q)
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """u_k from r_k and y_{k-1}."""
+        """Compute u_k from r_k and y_{k-1}.
+
+        Parameters
+        ----------
+        r : array_like of shape (q,)
+            Reference r_k.
+        y : array_like of shape (q,)
+            Last measured outputs y_{k-1}.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The input u_k applied to the plant (after the limits).
+        """
         y = np.asarray(y, dtype=float).reshape(self.q)
         v = self.discrete_filter.step_unchecked(np.asarray(r, dtype=float).reshape(self.q))[:, 0]
         e = v - y

@@ -47,7 +47,18 @@ class InverseModel(Protocol):
     """n, the highest output derivative the model takes."""
 
     def __call__(self, D: np.ndarray) -> np.ndarray:
-        """Input for derivative array ``D`` of shape (q, n + 1); returns shape (q,)."""
+        """Compute the plant input for a derivative array.
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (q, n + 1)
+            Row j is (y_j, y_j', ..., y_j^(n)).
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The input u.
+        """
         ...
 
 
@@ -60,7 +71,22 @@ class AdaptiveInverse(InverseModel, Protocol):
     """
 
     def update(self, D: np.ndarray, u: np.ndarray, lam: float | None = None) -> bool:
-        """One RLS step towards input ``u`` (shape (q,)) at ``D`` (shape (q, n + 1))."""
+        """Take one RLS step towards input ``u`` at ``D``.
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (q, n + 1)
+            Derivative array the input belongs to.
+        u : numpy.ndarray of shape (q,)
+            The input the inverse should have given at ``D``.
+        lam : float, optional
+            Forgetting factor in (0, 1]; default the inverse's own.
+
+        Returns
+        -------
+        bool
+            True if the RLS wind-up safeguard acted.
+        """
         ...
 
 
@@ -69,7 +95,13 @@ class CovarianceReset(Protocol):
     """An adaptive inverse whose RLS covariance can be reset."""
 
     def reset_covariance(self, value: float) -> None:
-        """Set the RLS covariance to ``value * I`` (a covariance reset)."""
+        """Set the RLS covariance to ``value * I`` (a covariance reset).
+
+        Parameters
+        ----------
+        value : float
+            The new covariance's diagonal, > 0.
+        """
         ...
 
 
@@ -78,11 +110,32 @@ class Controller(Protocol):
     """A discrete controller run by :func:`~nimc_toolbox.simulate`."""
 
     def reset(self, dt: float, y0: np.ndarray) -> None:
-        """Start a run with sampling period ``dt`` and initial outputs ``y0`` (shape (q,))."""
+        """Start a run.
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : numpy.ndarray of shape (q,)
+            Initial outputs.
+        """
         ...
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Input u_k (shape (q,)) from the reference r_k and the last outputs y_{k-1}."""
+        """Compute the input u_k from the reference r_k and the last outputs y_{k-1}.
+
+        Parameters
+        ----------
+        r : numpy.ndarray of shape (q,)
+            Reference r_k.
+        y : numpy.ndarray of shape (q,)
+            Last measured outputs y_{k-1}.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The input u_k.
+        """
         ...
 
 
@@ -91,10 +144,22 @@ class ReferenceShaping(Protocol):
     """A controller that is asked to follow a shaped reference y_d = F(r)."""
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
-        """The desired response to ``r`` (shape (N + 1, q)) from rest at ``y0``.
+        """The desired response to ``r`` from rest at ``y0``.
 
         Row 0 is ``y0``; row k is F applied to r_1 ... r_k, computed with a fresh copy
         of the controller's discretised filter, so it does not disturb a run.
+
+        Parameters
+        ----------
+        r : numpy.ndarray of shape (N + 1, q)
+            The reference on the run's time grid (row 0 is not used).
+        y0 : numpy.ndarray of shape (q,)
+            The outputs at rest at the start.
+
+        Returns
+        -------
+        numpy.ndarray of shape (N + 1, q)
+            y_d.
         """
         ...
 
@@ -153,15 +218,46 @@ class AdaptationLaw(Protocol):
     """
 
     def reset(self, context: AdaptationContext) -> None:
-        """Start a run."""
+        """Start a run.
+
+        Parameters
+        ----------
+        context : AdaptationContext
+            The run's sampling period, initial outputs and the inverse to adapt.
+        """
         ...
 
     def before_step(self, k: int, d: np.ndarray, y: np.ndarray) -> float:
-        """Observe d_{k-1} and y_{k-1}; adapt; return the gain ``a`` for sample k."""
+        """Observe d_{k-1} and y_{k-1}, adapt, and return the gain ``a`` for sample k.
+
+        Parameters
+        ----------
+        k : int
+            The sample number, from 1.
+        d : numpy.ndarray of shape (q,)
+            Feedback signal d_{k-1}.
+        y : numpy.ndarray of shape (q,)
+            Measured outputs y_{k-1}.
+
+        Returns
+        -------
+        float
+            The gain ``a`` of e_k = r_k - a d_{k-1}.
+        """
         ...
 
     def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
-        """Record the filter input e_k, the applied input u_k and whether it was limited."""
+        """Record the filter input e_k, the applied input u_k and whether it was limited.
+
+        Parameters
+        ----------
+        e : numpy.ndarray of shape (q,)
+            Filter input e_k.
+        u : numpy.ndarray of shape (q,)
+            The input the plant is given (after the controller's limits).
+        saturated : bool
+            Whether a limit changed the inverse's input.
+        """
         ...
 
     def signals(self) -> Mapping[str, Any]:

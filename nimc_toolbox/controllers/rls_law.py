@@ -49,7 +49,18 @@ class ContinuousRLS:
         self.n_updates = 0
 
     def reset(self, context: AdaptationContext) -> None:
-        """Start a run (a covariance reset if configured)."""
+        """Start a run (a covariance reset if configured).
+
+        Parameters
+        ----------
+        context : AdaptationContext
+            The run's sampling period, initial outputs and the inverse to adapt.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the inverse cannot be adapted (it has no ``update``).
+        """
         if not isinstance(context.inverse, AdaptiveInverse):
             raise InvalidParameterError(
                 "ContinuousRLS needs an inverse with update(D, u, lam) "
@@ -64,7 +75,22 @@ class ContinuousRLS:
             self.inverse.reset_covariance(self.covariance)
 
     def before_step(self, k: int, d: np.ndarray, y: np.ndarray) -> float:
-        """Learn from the newest pair while max |d| > threshold; ``a`` stays nominal."""
+        """Learn from the newest pair while max |d| > threshold; ``a`` stays nominal.
+
+        Parameters
+        ----------
+        k : int
+            The sample number, from 1 (not used by this law).
+        d : numpy.ndarray of shape (q,)
+            Feedback signal d_{k-1}.
+        y : numpy.ndarray of shape (q,)
+            Measured outputs y_{k-1}.
+
+        Returns
+        -------
+        float
+            The controller's nominal gain ``a``.
+        """
         pair = self._pairs.add_output(y)
         self._learning = float(np.max(np.abs(d))) > self.threshold
         if self._learning and pair is not None:
@@ -73,7 +99,17 @@ class ContinuousRLS:
         return self.a0
 
     def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
-        """Keep u_k as a future learning target (unless a limit acted on it)."""
+        """Keep u_k as a future learning target (unless a limit acted on it).
+
+        Parameters
+        ----------
+        e : numpy.ndarray of shape (q,)
+            Filter input e_k (not used by this law).
+        u : numpy.ndarray of shape (q,)
+            The input the plant is given.
+        saturated : bool
+            Whether a limit acted; then ``u`` is never learned from.
+        """
         self._pairs.add_input(u, usable=not saturated)
 
     def signals(self) -> Mapping[str, Any]:
@@ -82,7 +118,7 @@ class ContinuousRLS:
 
     @property
     def events(self) -> list[Any]:
-        """This law makes no discrete decisions: always empty."""
+        """The decisions of the run: always empty (the law makes no discrete decisions)."""
         return []
 
     def __repr__(self) -> str:

@@ -73,7 +73,48 @@ ILL_CONDITIONED = 1e14
 
 @dataclass(frozen=True)
 class IdentificationRecipe:
-    """Settings of :func:`identify` (see the module docstring)."""
+    """Settings of :func:`identify` (see the module docstring).
+
+    Parameters
+    ----------
+    n_samples : int, optional
+        Training pairs, >= 10; default max(1000, 2 x the largest rule count).
+    dt : float, default 0.01
+        Sampling period of the identification runs (s), > 0.
+    hold : (float, float), default (0.5, 2.0)
+        Range (s) of the random hold time of each reference step, 0 < low <= high.
+    amplitude_scale : float, default 2.0
+        How many times the operating range is widened about its middle to give the
+        region the steps span (when ``region`` is not given), > 0.
+    noise_ratio : float, default 0.5
+        Standard deviation of the input noise relative to the clean run's input spread,
+        >= 0.
+    noise_hold : int, default 1
+        Samples each noise value is held, >= 1.
+    formulation : Formulation or str, default "robust"
+        The NIMC formulation of the runs and of the features ("robust" or
+        "dissertation").
+    integrator : str, default "cvodes"
+        Plant integrator of the runs (see :func:`~nimc_toolbox.plants.make_stepper`).
+    n_mf : int, default 5
+        Gaussian terms per feature of each FBF model.
+    sigma : float, optional
+        Width of the Gaussians (eq 2.16, normalised units); default the centre spacing.
+    margin : float, default 0.1
+        Widening of each feature's data range, as a fraction of its span.
+    random_state : int, default 0
+        Seed of the random steps (and, plus one, of the noise), >= 0.
+    region : sequence of (float, float), optional
+        Output region the training data span, one (low, high) per output (or one pair
+        for all); default the plant's operating range times ``amplitude_scale``.
+    seed : int, optional
+        Deprecated name of ``random_state`` (the first release's); warns.
+
+    Raises
+    ------
+    InvalidParameterError
+        For a setting outside the ranges above.
+    """
 
     n_samples: int | None = None
     dt: float = 0.01
@@ -181,18 +222,56 @@ class NoisyInput:
         self.noise = np.asarray(noise, dtype=float)
 
     def reset(self, dt: float, y0: np.ndarray) -> None:
-        """Reset the wrapped controller; the noise starts again at its first row."""
+        """Reset the wrapped controller; the noise starts again at its first row.
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,)
+            Initial outputs.
+        """
         self.controller.reset(dt, y0)
         self._k = 0
 
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The wrapped controller's input plus this step's noise."""
+        """The wrapped controller's input plus this step's noise.
+
+        Parameters
+        ----------
+        r : array_like of shape (q,)
+            Reference r_k.
+        y : array_like of shape (q,)
+            Last measured outputs y_{k-1}.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The wrapped controller's u_k plus row k - 1 of :attr:`noise`.
+
+        Raises
+        ------
+        IndexError
+            After more steps than :attr:`noise` has rows.
+        """
         u = self.controller.step(r, y) + self.noise[self._k]
         self._k += 1
         return u
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
-        """The wrapped controller's y_d (r if it does not shape its reference)."""
+        """The wrapped controller's y_d (r if it does not shape its reference).
+
+        Parameters
+        ----------
+        r : array_like of shape (N + 1, q)
+            The reference on the run's time grid.
+        y0 : array_like of shape (q,)
+            The outputs at rest at the start.
+
+        Returns
+        -------
+        numpy.ndarray of shape (N + 1, q)
+        """
         if isinstance(self.controller, ReferenceShaping):
             return self.controller.desired_output(r, y0)
         return np.array(r, dtype=float)
@@ -215,7 +294,25 @@ def identification_region(
 
 
 def random_steps(plant: Plant, n_samples: int, recipe: IdentificationRecipe) -> np.ndarray:
-    """The recipe's reference: random levels held for random durations, shape (N + 1, q)."""
+    """The recipe's reference: random levels held for random durations.
+
+    Steps alternate in sign about the middle of :func:`identification_region`, with
+    magnitudes uniform in [0.25, 1] times its half span.
+
+    Parameters
+    ----------
+    plant : Plant
+        The identification plant.
+    n_samples : int
+        Number of samples N after the first.
+    recipe : IdentificationRecipe
+        Its ``region``, ``amplitude_scale``, ``hold``, ``dt`` and ``random_state`` are used.
+
+    Returns
+    -------
+    numpy.ndarray of shape (N + 1, q)
+        Row 0 is the middle of the region.
+    """
     rng = np.random.default_rng(recipe.random_state)
     offset, amp = identification_region(plant, recipe)
     r = np.empty((n_samples + 1, plant.n_outputs))

@@ -87,10 +87,23 @@ class TuningResult:
 def input_gain_sign(plant: Plant, x0: np.ndarray | None = None) -> np.ndarray:
     """Sign of d y_j^(n) / d u_j at the state ``x0`` (default the standard start), per channel.
 
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    x0 : array_like of shape (n_states,), optional
+        The state; default :func:`~nimc_toolbox.references.initial_state` (rest at the
+        middle of the operating range).
+
     Returns
     -------
     numpy.ndarray of shape (q,)
         +1 or -1 (the inverted pendulum's is -1).
+
+    Raises
+    ------
+    InvalidParameterError
+        If an input has no effect on its output's highest derivative at ``x0``.
     """
     x = initial_state(plant) if x0 is None else np.asarray(x0, dtype=float)
     q = plant.n_outputs
@@ -116,6 +129,31 @@ def baseline(
 
     The output gains (Kp, Ki, Kd for PID; Ku, Ki for the FLC) are multiplied by
     :func:`input_gain_sign`.
+
+    Parameters
+    ----------
+    kind : {"pid", "pidflc"}
+        The baseline.
+    plant : Plant
+        The plant to control (its output count and input gain signs are used).
+    gains : dict of str to list of float
+        Positive gains per channel: ``kp``, ``ki``, ``kd`` for PID, ``ke``, ``kd``,
+        ``ku``, ``ki`` for the PID-FLC (as :attr:`TuningResult.gains`).
+    filter : FilterSpec
+        The reference filter F the baseline tracks.
+    u_limit : float, optional
+        Input saturation (see :func:`~nimc_toolbox.controllers.limits.input_limits`).
+
+    Returns
+    -------
+    PID or PIDFLC
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``plant`` is not a Plant or ``kind`` is unknown.
+    KeyError
+        If a gain of ``kind`` is missing from ``gains``.
     """
     if not isinstance(plant, Plant):
         raise InvalidParameterError(
@@ -152,6 +190,13 @@ def gain_scales(plant: Plant, filter: FilterSpec) -> dict[str, np.ndarray]:
 
     * PID: Kp = U / E, Ki = Kp w, Kd = Kp / w;
     * PID-FLC (universes [-1, 1]): Ke = 1 / E, Kd = 1 / (E w), Ku = U, Ki = U w.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    filter : FilterSpec
+        The reference filter.
 
     Returns
     -------
@@ -191,7 +236,22 @@ def gain_scales(plant: Plant, filter: FilterSpec) -> dict[str, np.ndarray]:
 def scaled_bounds(
     kind: str, plant: Plant, filter: FilterSpec
 ) -> dict[str, list[tuple[float, float]]]:
-    """log10 search bounds per gain and channel: ``DECADES`` around :func:`gain_scales`."""
+    """log10 search bounds per gain and channel: ``DECADES`` around :func:`gain_scales`.
+
+    Parameters
+    ----------
+    kind : {"pid", "pidflc"}
+        The baseline.
+    plant : Plant
+        The plant.
+    filter : FilterSpec
+        The reference filter.
+
+    Returns
+    -------
+    dict of str to list of (float, float)
+        (low, high) per channel for each gain of ``kind``.
+    """
     sc = gain_scales(plant, filter)
     key = {
         "pid": {"kp": "kp", "ki": "ki", "kd": "kd"},
@@ -221,7 +281,34 @@ def evaluate_baseline(
     integrator: str = "rk",
     u_limit: float | None = None,
 ) -> list[float]:
-    """MSE per channel of a baseline with ``gains`` on ``plant`` (``inf`` if it diverged)."""
+    """MSE per channel of a baseline with ``gains`` on ``plant`` (``inf`` if it diverged).
+
+    Parameters
+    ----------
+    kind : {"pid", "pidflc"}
+        The baseline.
+    plant : Plant
+        The plant the run is made on.
+    filter : FilterSpec
+        The reference filter F; the MSE is that of y against y_d = F(r).
+    gains : dict of str to list of float
+        Positive gains per channel, as for :func:`baseline`.
+    reference : str, array or callable, default "square"
+        As in :func:`~nimc_toolbox.simulate`.
+    dt : float, default 0.01
+        Sampling period (s).
+    t_final : float, default 20.0
+        Length of the run (s).
+    integrator : str, default "rk"
+        Plant integrator (see :func:`~nimc_toolbox.plants.make_stepper`).
+    u_limit : float, optional
+        Input saturation of the baseline.
+
+    Returns
+    -------
+    list of float
+        MSE per output channel.
+    """
     res = simulate(
         plant,
         baseline(kind, plant, gains, filter, u_limit=u_limit),

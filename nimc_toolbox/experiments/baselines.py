@@ -19,7 +19,25 @@ __all__ = ["tune_seed_baseline", "write_shipped"]
 def tune_seed_baseline(kind: str, plant_name: str, **options: Any) -> TuningResult:
     """Tune ``kind`` on a registered plant's design plant, filter and square reference.
 
-    Keyword arguments go to :func:`~nimc_toolbox.design.tune_baseline`.
+    Parameters
+    ----------
+    kind : {"pid", "pidflc"}
+        The baseline.
+    plant_name : str
+        A registered plant (:func:`~nimc_toolbox.experiments.plant_names`); its first
+        table's plant and its filter are used.
+    **options
+        Keyword arguments of :func:`~nimc_toolbox.design.tune_baseline`; ``bounds``
+        defaults to "dissertation" (the box the shipped gains were tuned in).
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown plant or kind.
     """
     spec = plant_spec(plant_name)
     options.setdefault("bounds", "dissertation")  # the box the shipped gains were tuned in
@@ -31,7 +49,24 @@ def write_shipped(
     kinds: tuple[str, ...] = ("pid", "pidflc"),
     plants: tuple[str, ...] = ("inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"),
 ) -> dict[str, Any]:
-    """Tune every baseline on every listed plant and write the JSON that ships with the package."""
+    """Tune every baseline on every listed plant and write the JSON that ships with the package.
+
+    Progress is printed, one line per tuning.
+
+    Parameters
+    ----------
+    path : str
+        The JSON file to write (replaced if it exists).
+    kinds : tuple of str, default ("pid", "pidflc")
+        Baselines to tune.
+    plants : tuple of str, default the dissertation's four plants
+        Registered plants to tune them on.
+
+    Returns
+    -------
+    dict
+        ``{plant: {kind: {"gains", "mse", "evaluations", "seconds"}}}``, as written.
+    """
     out: dict[str, Any] = {}
     for name in plants:
         for kind in kinds:

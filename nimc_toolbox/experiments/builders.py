@@ -22,7 +22,28 @@ def identify_for(
 ) -> IdentificationResult:
     """The fuzzy inverse of ``spec``'s design plant, identified in ``setting``.
 
-    ``formulation`` and ``integrator`` override the setting's.
+    Parameters
+    ----------
+    spec : PlantSpec
+        The plant's record; its first table's plant, its filter and its inverse
+        structure are used.
+    setting : {"dissertation", "realistic"}
+        Gives the NIMC formulation and the plant integrator (``"seed"`` is the old name
+        of "dissertation").
+    formulation : str, optional
+        Overrides the setting's formulation.
+    integrator : str, optional
+        Overrides the setting's integrator.
+
+    Returns
+    -------
+    IdentificationResult
+        As :func:`~nimc_toolbox.design.identify` returns it.
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown setting, or if an identification run diverges.
     """
     form, integ = SETTINGS[setting_name(setting)]
     form, integ = formulation or form, integrator or integ

@@ -93,7 +93,23 @@ class PlantSpec:
             raise InvalidParameterError("tables must name at least one parameter table")
 
     def plant(self, table: str) -> Plant:
-        """The plant of ``table`` (checked to be a Plant)."""
+        """The plant of ``table`` (checked to be a Plant).
+
+        Parameters
+        ----------
+        table : str
+            One of :attr:`tables`.
+
+        Returns
+        -------
+        Plant
+            ``build(table)``.
+
+        Raises
+        ------
+        InvalidParameterError
+            For a table not in :attr:`tables`, or if ``build`` does not return a Plant.
+        """
         if table not in self.tables:
             raise InvalidParameterError(
                 f"unknown table {table!r} for plant {self.name!r}; choose from {self.tables}"
@@ -159,7 +175,25 @@ _DISSERTATION = ("inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_ro
 
 
 def register_plant(spec: PlantSpec, *, replace: bool = False) -> PlantSpec:
-    """Add a plant to the reproduction (``replace=True`` to overwrite a registered one)."""
+    """Add a plant to the reproduction.
+
+    Parameters
+    ----------
+    spec : PlantSpec
+        The plant's record; ``spec.name`` is its name in scenario names.
+    replace : bool, default False
+        Overwrite a plant registered under the same name.
+
+    Returns
+    -------
+    PlantSpec
+        ``spec``.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``spec`` is not a PlantSpec, or its name is taken and ``replace`` is False.
+    """
     if not isinstance(spec, PlantSpec):
         raise InvalidParameterError(f"spec must be a PlantSpec, got {type(spec).__name__}")
     if spec.name in _REGISTRY and not replace:
@@ -171,14 +205,40 @@ def register_plant(spec: PlantSpec, *, replace: bool = False) -> PlantSpec:
 
 
 def unregister_plant(name: str) -> None:
-    """Remove a plant added by :func:`register_plant` (the dissertation's four stay)."""
+    """Remove a plant added by :func:`register_plant` (the dissertation's four stay).
+
+    Parameters
+    ----------
+    name : str
+        The plant's name; an unregistered name is ignored.
+
+    Raises
+    ------
+    InvalidParameterError
+        For one of the dissertation's four plants.
+    """
     if name in _DISSERTATION:
         raise InvalidParameterError(f"{name!r} is one of the dissertation's plants")
     _REGISTRY.pop(name, None)
 
 
 def plant_spec(name: str) -> PlantSpec:
-    """The registered record of plant ``name``."""
+    """The registered record of plant ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A registered plant (:func:`plant_names`).
+
+    Returns
+    -------
+    PlantSpec
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown name.
+    """
     try:
         return _REGISTRY[name]
     except KeyError:

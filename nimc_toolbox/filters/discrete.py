@@ -231,7 +231,20 @@ class DiscreteFilter:
         self._z = np.zeros(ns + q)
 
     def reset(self, e0: ArrayLike | None = None) -> None:
-        """Return to rest, or to the steady state of a constant input ``e0`` (v = e0)."""
+        """Return to rest, or to the steady state of a constant input ``e0`` (v = e0).
+
+        Parameters
+        ----------
+        e0 : array_like of shape (n_channels,), optional
+            Constant input whose steady state the filter starts in; default rest.
+
+        Raises
+        ------
+        ShapeError
+            If ``e0`` has the wrong shape.
+        NonFiniteError
+            If ``e0`` holds NaN or infinity.
+        """
         self._xi[:] = 0.0
         if e0 is not None:
             e0 = self._check_e(e0)
@@ -258,8 +271,18 @@ class DiscreteFilter:
         return self.step_unchecked(self._check_e(e))
 
     def step_unchecked(self, e: np.ndarray) -> np.ndarray:
-        """:meth:`step` for a float array ``e`` of shape (n_channels,) already checked
-        (the controllers' hot path)."""
+        """Advance one sample like :meth:`step`, without checking ``e`` (the hot path).
+
+        Parameters
+        ----------
+        e : numpy.ndarray of shape (n_channels,)
+            Float input, already checked by the caller.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_channels, order + 1)
+            Row j is (v_j, v_j', ..., v_j^(n)) at this sample.
+        """
         out = advance(self._G, self._xi, e, self._z)
         return out.reshape(self.n_channels, self.order + 1)
 

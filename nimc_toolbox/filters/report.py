@@ -38,6 +38,10 @@ class FilterReport:
         and ``overshoot`` come from python-control's ``step_info`` on a grid of
         ``n_grid`` points; ``settling_time`` from
         :func:`~nimc_toolbox.filters.settling_time` (grid plus exact refinement).
+    time : numpy.ndarray of shape (n_grid,)
+        Time grid of the measured step response (s).
+    response : numpy.ndarray of shape (n_grid,)
+        The unit step response on ``time``.
     """
 
     system: control.TransferFunction
@@ -94,7 +98,17 @@ class FilterReport:
         return "\n".join(lines)
 
     def plot(self, ax: Any = None) -> Any:
-        """Step response with the 2 % band and the spec'd settling time (Fig. 4.3)."""
+        """Plot the step response with the 2 % band and the spec'd settling time (Fig. 4.3).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; default a new figure's.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         if ax is None:
             import matplotlib.pyplot as plt
 

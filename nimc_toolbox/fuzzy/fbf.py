@@ -211,6 +211,11 @@ class FBFRegressor:
         Every value is checked (together with the others) before any is set: on an error
         the model is left exactly as it was.
 
+        Parameters
+        ----------
+        **params
+            New values of keywords of ``__init__`` (see :meth:`get_params`).
+
         Returns
         -------
         FBFRegressor
@@ -517,7 +522,29 @@ class FBFRegressor:
         return float(fbf_predict(z, self.centres_, self._sigmas, self.theta_)[0])
 
     def score(self, X: ArrayLike, y: ArrayLike) -> float:
-        """Coefficient of determination R^2 of ``predict(X)`` against ``y``."""
+        """Coefficient of determination R^2 of ``predict(X)`` against ``y``.
+
+        Parameters
+        ----------
+        X : array_like of shape (n_samples, n_inputs)
+            Inputs.
+        y : array_like of shape (n_samples,)
+            True outputs (a column of shape (n_samples, 1) is accepted).
+
+        Returns
+        -------
+        float
+            ``1 - SS_res / SS_tot``; NaN if ``y`` is constant.
+
+        Raises
+        ------
+        NotFittedError
+            Before ``fit``.
+        ShapeError
+            If ``X`` or ``y`` has the wrong shape or they hold different numbers of samples.
+        NonFiniteError
+            For NaN or infinity in ``X`` or ``y``.
+        """
         self._check_fitted("score")
         X, y = check_Xy(X, y, self.n_features_in_)
         resid = y - self.predict(X)
@@ -790,9 +817,37 @@ class FBFRegressor:
 
     # ------------------------------------------------------------------ plots
     def plot_membership(self, input_index: int = 0, *, ax: Any = None) -> Any:
-        """Plot the terms of one input over its physical range (Fig. 4.4); returns the Axes."""
+        """Plot the terms of one input over its physical range (Fig. 4.4).
+
+        Parameters
+        ----------
+        input_index : int, default 0
+            The input whose terms are drawn.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; default a new figure's.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+
+        See Also
+        --------
+        nimc_toolbox.fuzzy.plot_fbf_membership
+        """
         return plot_fbf_membership(self, input_index, ax=ax)
 
     def plot_surface(self, dims: tuple[int, int] = (0, 1), **kwargs: Any) -> Any:
-        """Plot a 2-D slice of the model (see :func:`~nimc_toolbox.fuzzy.plot_fbf_surface`)."""
+        """Plot a 2-D slice of the model (see :func:`~nimc_toolbox.fuzzy.plot_fbf_surface`).
+
+        Parameters
+        ----------
+        dims : (int, int), default (0, 1)
+            The two inputs that vary.
+        **kwargs
+            ``fixed``, ``n`` and ``ax`` of :func:`~nimc_toolbox.fuzzy.plot_fbf_surface`.
+
+        Returns
+        -------
+        mpl_toolkits.mplot3d.axes3d.Axes3D
+        """
         return plot_fbf_surface(self, dims, **kwargs)

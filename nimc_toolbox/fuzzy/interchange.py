@@ -224,12 +224,12 @@ def check_mamdani_exportable(system: MamdaniSystem, fmt: str) -> None:
 
 # ---------------------------------------------------------------- files
 def write_text_atomic(text: str, path: str | os.PathLike[str], overwrite: bool) -> Path:
-    """Write ``text`` to a temporary file beside ``path``, then ``os.replace`` it into place.
+    r"""Write ``text`` to a temporary file beside ``path``, then ``os.replace`` it into place.
 
     Parameters
     ----------
     text : str
-        Written as UTF-8 with ``"\\n"`` line ends, flushed and fsynced before the rename.
+        Written as UTF-8 with ``"\n"`` line ends, flushed and fsynced before the rename.
     path : str or path-like
     overwrite : bool
         Replace an existing file; otherwise an existing ``path`` raises.

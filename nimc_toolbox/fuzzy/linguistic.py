@@ -111,6 +111,29 @@ class LinguisticVariable:
         ``shape="triangular"`` gives complementary triangles (memberships sum to one
         everywhere in the universe; the end terms peak at the ends); ``"gaussian"`` gives
         Gaussians of eq 2.16 with width equal to the spacing.
+
+        Parameters
+        ----------
+        name : str
+            The variable's name.
+        universe : (float, float), default (-1.0, 1.0)
+            Universe of discourse (low, high), low < high; the end terms peak at its ends.
+        n_terms : int, default 7
+            Number of terms, >= 2.
+        shape : TermShape or str, default "triangular"
+            "triangular" or "gaussian".
+        labels : sequence of str, optional
+            Term names, one per term; default :func:`~nimc_toolbox.fuzzy.term_labels`.
+
+        Returns
+        -------
+        LinguisticVariable
+
+        Raises
+        ------
+        InvalidParameterError
+            For fewer than two terms, an unknown shape, a bad universe or a number of
+            labels other than ``n_terms``.
         """
         n = check_int(n_terms, "n_terms", minimum=2)
         shape = check_choice(TermShape, shape, "shape")
@@ -134,10 +157,20 @@ class LinguisticVariable:
         return list(self.terms)
 
     def memberships(self, x: np.ndarray) -> np.ndarray:
-        """Memberships of clipped ``x`` (shape (n,)) in every term: shape (n, n_terms).
+        """Memberships of clipped ``x`` in every term.
 
         Term sets made only of triangles and trapezoids, or only of Gaussians, are
         evaluated in one vectorised pass (same values as the term classes).
+
+        Parameters
+        ----------
+        x : array_like of shape (n_samples,)
+            Values of the variable; clipped to the universe first.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, n_terms)
+            Column j is the membership in the j-th term of :attr:`terms`.
         """
         xc = np.clip(np.asarray(x, dtype=float), *self.universe)[:, None]
         kind, p = self._packed
@@ -188,7 +221,7 @@ _CLAUSE = re.compile(r"^\s*(?P<var>\w+)\s+is\s+(?P<term>\w+)\s*$", re.I)
 
 @dataclass(frozen=True)
 class Rule:
-    """ "IF x1 is A1 and ... and xn is An THEN y is B" (§2.3.1), with an optional weight.
+    """A rule "IF x1 is A1 and ... and xn is An THEN y is B" (§2.3.1), with an optional weight.
 
     Attributes
     ----------
@@ -229,11 +262,23 @@ class Rule:
     def parse(cls, text: str, weight: float = 1.0) -> Rule:
         """Read ``"IF e is NB and de is ZE THEN u is NM"`` (case-insensitive keywords).
 
+        Parameters
+        ----------
+        text : str
+            The rule; the output variable's name after THEN is not stored.
+        weight : float, default 1.0
+            The rule's weight, in [0, 1].
+
+        Returns
+        -------
+        Rule
+
         Raises
         ------
         InvalidParameterError
             If the text cannot be read, or names one variable in two clauses (``"IF e is
-            NB and e is PB ..."``: a premise is a conjunction over distinct variables).
+            NB and e is PB ..."``: a premise is a conjunction over distinct variables), or
+            if ``weight`` lies outside [0, 1].
         """
         if not isinstance(text, str):
             raise InvalidParameterError(f"rule text must be a str, got {text!r}")
@@ -257,7 +302,19 @@ class Rule:
         return cls(premise, m["term"], weight)
 
     def text(self, output: str = "y") -> str:
-        """The rule as a sentence."""
+        """The rule as a sentence (the inverse of :meth:`parse`, with a weight other than one).
+
+        Parameters
+        ----------
+        output : str, default "y"
+            Name of the output variable after THEN.
+
+        Returns
+        -------
+        str
+            ``"IF e is NB and de is ZE THEN u is NM"``, then ``" (weight 0.5)"`` if the
+            weight is not one.
+        """
         body = " and ".join(f"{v} is {t}" for v, t in self.premise.items())
         tail = f" (weight {self.weight:g})" if self.weight != 1.0 else ""
         return f"IF {body} THEN {output} is {self.consequent}{tail}"

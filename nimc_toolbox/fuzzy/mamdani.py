@@ -192,7 +192,23 @@ class MamdaniSystem:
 
     # ------------------------------------------------------------------ inference
     def firing(self, X: ArrayLike) -> np.ndarray:
-        """Premise degrees times rule weights, shape (n_samples, n_rules)."""
+        """Premise degrees times rule weights.
+
+        Parameters
+        ----------
+        X : array_like of shape (n_samples, n_inputs)
+            Input points (one point of shape (n_inputs,) is accepted); values outside a
+            universe are clipped to it.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, n_rules)
+
+        Raises
+        ------
+        ShapeError
+            If ``X`` does not have one column per input.
+        """
         X = self._check_X(X)
         n = X.shape[0]
         L, n_in = self._term_idx.shape
@@ -205,7 +221,17 @@ class MamdaniSystem:
         return fuzzy_and(deg, 2, self.and_method) * self._weights
 
     def output_set(self, X: ArrayLike) -> np.ndarray:
-        """The aggregated output fuzzy set B(y) on :attr:`grid`, shape (n_samples, resolution)."""
+        """The aggregated output fuzzy set B(y) on :attr:`grid`.
+
+        Parameters
+        ----------
+        X : array_like of shape (n_samples, n_inputs)
+            Input points, as for :meth:`firing`.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, resolution)
+        """
         a = self.firing(X)
         return self._aggregate(a)
 
@@ -292,11 +318,33 @@ class MamdaniSystem:
         )
 
     def plot_firing(self, x: ArrayLike, **kwargs: Any) -> Any:
-        """Membership functions with the fired levels for one input point (see plotting)."""
+        """Membership functions with the fired levels for one input point.
+
+        Parameters
+        ----------
+        x : array_like of shape (n_inputs,)
+            The input point.
+        **kwargs
+            Passed on to :func:`~nimc_toolbox.fuzzy.plot_mamdani_firing`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         return plot_mamdani_firing(self, x, **kwargs)
 
     def plot_surface(self, **kwargs: Any) -> Any:
-        """The control surface of a two-input system (see plotting)."""
+        """The control surface of a two-input system.
+
+        Parameters
+        ----------
+        **kwargs
+            ``n`` and ``ax`` of :func:`~nimc_toolbox.fuzzy.plot_mamdani_surface`.
+
+        Returns
+        -------
+        mpl_toolkits.mplot3d.axes3d.Axes3D
+        """
         return plot_mamdani_surface(self, **kwargs)
 
 

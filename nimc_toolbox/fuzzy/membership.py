@@ -98,6 +98,7 @@ def trapezoidal(x: ArrayLike, a: float, b: float, c: float, d: float) -> np.ndar
     ----------
     x : array_like of any shape
     a, b, c, d : float
+        Left foot, start and end of the plateau, right foot.
 
     Returns
     -------
@@ -114,6 +115,7 @@ def generalized_bell(x: ArrayLike, a: float, b: float, c: float) -> np.ndarray:
     ----------
     x : array_like of any shape
     a, b, c : float
+        Width (> 0), slope (> 0) and centre.
 
     Returns
     -------
@@ -149,10 +151,25 @@ def sigmoid(x: ArrayLike, a: float, c: float) -> np.ndarray:
 class MembershipFunction(Protocol):
     """What a fuzzy term needs: a vectorised call and its peak (used by centre-average)."""
 
-    def __call__(self, x: ArrayLike) -> np.ndarray: ...
+    def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Evaluate the membership of ``x``.
+
+        Parameters
+        ----------
+        x : array_like of any shape
+            Points of the universe.
+
+        Returns
+        -------
+        numpy.ndarray of the shape of ``x``
+            Memberships in [0, 1].
+        """
+        ...
 
     @property
-    def peak(self) -> float: ...
+    def peak(self) -> float:
+        """A point of membership one (or close to it), used by centre-average defuzzification."""
+        ...
 
 
 def _ordered(names: str, values: tuple[float, ...]) -> None:
@@ -168,7 +185,22 @@ def _ordered(names: str, values: tuple[float, ...]) -> None:
 
 @dataclass(frozen=True)
 class Gaussian:
-    """Gaussian term of eq 2.16 (see :func:`gaussian`)."""
+    """Gaussian term of eq 2.16 (see :func:`gaussian`).
+
+    Parameters
+    ----------
+    c : float
+        Centre (membership one).
+    sigma : float
+        Width, > 0 (sqrt(2) times the standard deviation).
+
+    Raises
+    ------
+    InvalidParameterError
+        If a parameter is not a real number or ``sigma <= 0``.
+    NonFiniteError
+        If a parameter is NaN or infinite.
+    """
 
     c: float
     sigma: float
@@ -178,16 +210,42 @@ class Gaussian:
         object.__setattr__(self, "sigma", check_real(self.sigma, "sigma", gt=0.0))
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Evaluate the membership of ``x``.
+
+        Parameters
+        ----------
+        x : array_like of any shape
+            Points of the universe.
+
+        Returns
+        -------
+        numpy.ndarray of the shape of ``x``
+            Memberships in [0, 1].
+        """
         return gaussian(x, self.c, self.sigma)
 
     @property
     def peak(self) -> float:
+        """The centre ``c``."""
         return self.c
 
 
 @dataclass(frozen=True)
 class Triangular:
-    """Triangular term of eq 2.17 (see :func:`triangular`)."""
+    """Triangular term of eq 2.17 (see :func:`triangular`).
+
+    Parameters
+    ----------
+    a, b, c : float
+        Left foot, peak, right foot, with ``a <= b <= c`` and ``a < c``.
+
+    Raises
+    ------
+    InvalidParameterError
+        If a parameter is not a real number, or they are out of order or ``a == c``.
+    NonFiniteError
+        If a parameter is NaN or infinite.
+    """
 
     a: float
     b: float
@@ -202,16 +260,42 @@ class Triangular:
             object.__setattr__(self, n, v)
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Evaluate the membership of ``x``.
+
+        Parameters
+        ----------
+        x : array_like of any shape
+            Points of the universe.
+
+        Returns
+        -------
+        numpy.ndarray of the shape of ``x``
+            Memberships in [0, 1].
+        """
         return triangular(x, self.a, self.b, self.c)
 
     @property
     def peak(self) -> float:
+        """The peak ``b``."""
         return self.b
 
 
 @dataclass(frozen=True)
 class Trapezoidal:
-    """Trapezoidal term of eq 2.18 (see :func:`trapezoidal`); its peak is the plateau's middle."""
+    """Trapezoidal term of eq 2.18 (see :func:`trapezoidal`); its peak is the plateau's middle.
+
+    Parameters
+    ----------
+    a, b, c, d : float
+        Left foot, plateau [b, c], right foot, with ``a <= b <= c <= d`` and ``a < d``.
+
+    Raises
+    ------
+    InvalidParameterError
+        If a parameter is not a real number, or they are out of order or ``a == d``.
+    NonFiniteError
+        If a parameter is NaN or infinite.
+    """
 
     a: float
     b: float
@@ -227,16 +311,46 @@ class Trapezoidal:
             object.__setattr__(self, n, v)
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Evaluate the membership of ``x``.
+
+        Parameters
+        ----------
+        x : array_like of any shape
+            Points of the universe.
+
+        Returns
+        -------
+        numpy.ndarray of the shape of ``x``
+            Memberships in [0, 1].
+        """
         return trapezoidal(x, self.a, self.b, self.c, self.d)
 
     @property
     def peak(self) -> float:
+        """The middle of the plateau, ``(b + c) / 2``."""
         return 0.5 * (self.b + self.c)
 
 
 @dataclass(frozen=True)
 class GeneralizedBell:
-    """Generalised bell term (see :func:`generalized_bell`)."""
+    """Generalised bell term (see :func:`generalized_bell`).
+
+    Parameters
+    ----------
+    a : float
+        Width, > 0.
+    b : float
+        Slope, > 0.
+    c : float
+        Centre (membership one).
+
+    Raises
+    ------
+    InvalidParameterError
+        If a parameter is not a real number, or ``a`` or ``b`` is not positive.
+    NonFiniteError
+        If a parameter is NaN or infinite.
+    """
 
     a: float
     b: float
@@ -248,16 +362,44 @@ class GeneralizedBell:
         object.__setattr__(self, "c", check_real(self.c, "c"))
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Evaluate the membership of ``x``.
+
+        Parameters
+        ----------
+        x : array_like of any shape
+            Points of the universe.
+
+        Returns
+        -------
+        numpy.ndarray of the shape of ``x``
+            Memberships in [0, 1].
+        """
         return generalized_bell(x, self.a, self.b, self.c)
 
     @property
     def peak(self) -> float:
+        """The centre ``c``."""
         return self.c
 
 
 @dataclass(frozen=True)
 class Sigmoid:
-    """Sigmoid term (see :func:`sigmoid`); its peak is taken where it reaches 0.99."""
+    """Sigmoid term (see :func:`sigmoid`); its peak is taken where it reaches 0.99.
+
+    Parameters
+    ----------
+    a : float
+        Slope at the crossover, non-zero (> 0 opens right, < 0 left).
+    c : float
+        Crossover point (membership 1/2).
+
+    Raises
+    ------
+    InvalidParameterError
+        If a parameter is not a real number or ``a == 0``.
+    NonFiniteError
+        If a parameter is NaN or infinite.
+    """
 
     a: float
     c: float
@@ -270,8 +412,21 @@ class Sigmoid:
         object.__setattr__(self, "c", check_real(self.c, "c"))
 
     def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Evaluate the membership of ``x``.
+
+        Parameters
+        ----------
+        x : array_like of any shape
+            Points of the universe.
+
+        Returns
+        -------
+        numpy.ndarray of the shape of ``x``
+            Memberships in [0, 1].
+        """
         return sigmoid(x, self.a, self.c)
 
     @property
     def peak(self) -> float:
+        """The point ``c + ln(99) / a`` where the sigmoid reaches 0.99."""
         return self.c + np.log(99.0) / self.a

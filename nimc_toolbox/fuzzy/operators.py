@@ -75,12 +75,39 @@ class Implication(str, Enum):
 
 
 def complement(a: np.ndarray) -> np.ndarray:
-    """Zadeh's complement 1 - a (§2.2)."""
+    """Zadeh's complement 1 - a (§2.2).
+
+    Parameters
+    ----------
+    a : array_like of any shape
+        Memberships in [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray of the shape of ``a``
+    """
     return 1.0 - np.asarray(a, dtype=float)
 
 
 def t_norm(a: np.ndarray, b: np.ndarray, kind: TNorm | str = TNorm.MIN) -> np.ndarray:
-    """Intersection of memberships ``a`` and ``b`` (eq 2.13)."""
+    """Intersection of memberships ``a`` and ``b`` (eq 2.13).
+
+    Parameters
+    ----------
+    a, b : array_like
+        Memberships in [0, 1]; they broadcast like numpy.
+    kind : TNorm or str, default "min"
+        The t-norm: "min", "product" or "bounded".
+
+    Returns
+    -------
+    numpy.ndarray of the broadcast shape of ``a`` and ``b``
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``kind`` is not one of the choices.
+    """
     kind = check_choice(TNorm, kind, "kind")
     if kind is TNorm.MIN:
         return np.minimum(a, b)
@@ -90,7 +117,24 @@ def t_norm(a: np.ndarray, b: np.ndarray, kind: TNorm | str = TNorm.MIN) -> np.nd
 
 
 def t_conorm(a: np.ndarray, b: np.ndarray, kind: TConorm | str = TConorm.MAX) -> np.ndarray:
-    """Union of memberships ``a`` and ``b`` (eq 2.15)."""
+    """Union of memberships ``a`` and ``b`` (eq 2.15).
+
+    Parameters
+    ----------
+    a, b : array_like
+        Memberships in [0, 1]; they broadcast like numpy.
+    kind : TConorm or str, default "max"
+        The t-conorm: "max", "algebraic_sum" or "bounded".
+
+    Returns
+    -------
+    numpy.ndarray of the broadcast shape of ``a`` and ``b``
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``kind`` is not one of the choices.
+    """
     kind = check_choice(TConorm, kind, "kind")
     if kind is TConorm.MAX:
         return np.maximum(a, b)
@@ -100,7 +144,27 @@ def t_conorm(a: np.ndarray, b: np.ndarray, kind: TConorm | str = TConorm.MAX) ->
 
 
 def fuzzy_and(memberships: np.ndarray, axis: int, kind: TNorm | str = TNorm.MIN) -> np.ndarray:
-    """Reduce along ``axis`` with a t-norm (premise "and", eq 2.9 for min, 2.10 for product)."""
+    """Reduce along ``axis`` with a t-norm (premise "and", eq 2.9 for min, 2.10 for product).
+
+    Parameters
+    ----------
+    memberships : array_like
+        Memberships in [0, 1].
+    axis : int
+        The axis combined by "and".
+    kind : TNorm or str, default "min"
+        The t-norm: "min", "product" or "bounded".
+
+    Returns
+    -------
+    numpy.ndarray
+        The shape of ``memberships`` without ``axis``.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``kind`` is not one of the choices.
+    """
     kind = check_choice(TNorm, kind, "kind")
     m = np.asarray(memberships, dtype=float)
     if kind is TNorm.MIN:
@@ -112,7 +176,27 @@ def fuzzy_and(memberships: np.ndarray, axis: int, kind: TNorm | str = TNorm.MIN)
 
 
 def fuzzy_or(memberships: np.ndarray, axis: int, kind: TConorm | str = TConorm.MAX) -> np.ndarray:
-    """Reduce along ``axis`` with a t-conorm (rule aggregation, eq 2.14)."""
+    """Reduce along ``axis`` with a t-conorm (rule aggregation, eq 2.14).
+
+    Parameters
+    ----------
+    memberships : array_like
+        Memberships in [0, 1].
+    axis : int
+        The axis combined by "or".
+    kind : TConorm or str, default "max"
+        The t-conorm: "max", "algebraic_sum" or "bounded".
+
+    Returns
+    -------
+    numpy.ndarray
+        The shape of ``memberships`` without ``axis``.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``kind`` is not one of the choices.
+    """
     kind = check_choice(TConorm, kind, "kind")
     m = np.asarray(memberships, dtype=float)
     if kind is TConorm.MAX:
@@ -123,7 +207,26 @@ def fuzzy_or(memberships: np.ndarray, axis: int, kind: TConorm | str = TConorm.M
 
 
 def implication(a: np.ndarray, b: np.ndarray, kind: Implication | str) -> np.ndarray:
-    """mu_{A -> B} from premise degree ``a`` and consequent membership ``b`` (eq 2.4-2.8)."""
+    """Compute mu_{A -> B} from premise degree ``a`` and consequent membership ``b`` (eq 2.4-2.8).
+
+    Parameters
+    ----------
+    a : array_like
+        Degree of the premise, in [0, 1].
+    b : array_like
+        Membership of the consequent, in [0, 1]; broadcasts with ``a``.
+    kind : Implication or str
+        "mini", "product", "max_min", "boolean" or "arithmetic".
+
+    Returns
+    -------
+    numpy.ndarray of the broadcast shape of ``a`` and ``b``
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``kind`` is not one of the choices.
+    """
     kind = check_choice(Implication, kind, "kind")
     if kind is Implication.MINI:
         return np.minimum(a, b)
@@ -137,5 +240,21 @@ def implication(a: np.ndarray, b: np.ndarray, kind: Implication | str) -> np.nda
 
 
 def default_aggregation(kind: Implication | str) -> TConorm | TNorm:
-    """Max for the conjunctive implications (2.4, 2.5), min for the implicative ones (2.6-2.8)."""
+    """Max for the conjunctive implications (2.4, 2.5), min for the implicative ones (2.6-2.8).
+
+    Parameters
+    ----------
+    kind : Implication or str
+        The implication of the rules.
+
+    Returns
+    -------
+    TConorm or TNorm
+        ``TConorm.MAX`` or ``TNorm.MIN``.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``kind`` is not one of the choices.
+    """
     return TConorm.MAX if check_choice(Implication, kind, "kind").conjunctive else TNorm.MIN

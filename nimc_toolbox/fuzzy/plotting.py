@@ -234,9 +234,23 @@ def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike) -> Any:
 def plot_mamdani_surface(system: MamdaniSystem, *, n: int = 41, ax: Any = None) -> Any:
     """The control surface y(x1, x2) of a two-input system over its universes (3-D).
 
+    Parameters
+    ----------
+    system : MamdaniSystem
+        A system with two inputs.
+    n : int, default 41
+        Grid points per axis, >= 2.
+    ax : matplotlib 3-D Axes, optional
+        Axes to draw into; default a new figure's.
+
     Returns
     -------
     mpl_toolkits.mplot3d.axes3d.Axes3D
+
+    Raises
+    ------
+    InvalidParameterError
+        If the system does not have two inputs, or ``n < 2``.
     """
     if len(system.inputs) != 2:
         raise InvalidParameterError(

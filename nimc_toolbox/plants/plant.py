@@ -116,6 +116,24 @@ class Parameter:
 
         Booleans and strings are refused, NaN and infinity raise
         :class:`~nimc_toolbox.exceptions.NonFiniteError`.
+
+        Parameters
+        ----------
+        name : str
+            The parameter's name, used in error messages.
+        value : int or float
+            The proposed value.
+
+        Returns
+        -------
+        float
+
+        Raises
+        ------
+        InvalidParameterError
+            If ``value`` is not a real number or lies outside :attr:`domain`.
+        NonFiniteError
+            For NaN or infinity.
         """
         v = check_real(value, name)
         unit = f" {self.unit}" if self.unit else ""
@@ -537,8 +555,11 @@ class Plant:
 
     @property
     def residual_expression(self) -> ca.SX:
-        """The residual f in :attr:`derivative_symbols`, :attr:`input_symbol` and
-        :attr:`parameter_symbol`, SX of shape (q, 1)."""
+        """The residual f as CasADi SX of shape (q, 1).
+
+        It is an expression in :attr:`derivative_symbols`, :attr:`input_symbol` and
+        :attr:`parameter_symbol`.
+        """
         return self._f
 
     @property
@@ -581,6 +602,16 @@ class Plant:
         Names are checked against the declared parameters and values against their
         domains (booleans, strings, NaN and infinity are refused). The copy keeps the
         operating and input ranges.
+
+        Parameters
+        ----------
+        **values : float
+            New values by parameter name, e.g. ``m=2.0``.
+
+        Returns
+        -------
+        Plant
+            The copy; this plant is unchanged.
 
         Raises
         ------
@@ -1082,8 +1113,11 @@ class _RestSolver:
         starts: np.ndarray,
         input_range: tuple[tuple[float, float], ...],
     ) -> _Search:
-        """Steady inputs for the outputs Y (q, m): each column takes the first start
-        (row of ``starts``) whose root is good (see :class:`_Search`)."""
+        """Steady inputs for the outputs Y of shape (q, m).
+
+        Each column takes the first start (row of ``starts``) whose root is good (see
+        :class:`_Search`).
+        """
         m = Y.shape[1]
         YP = np.vstack([Y, np.tile(p[:, None], (1, m))])
         found = _Search(self.function, self.screen, [YP], [], input_range, self.threshold)
@@ -1118,8 +1152,15 @@ class PlantInverse:
     ``SINGULAR_TOLERANCE**q``, e.g. the inverted pendulum at theta = ±pi/2), or where
     no input inside ``input_range`` solves f = 0.
 
+    Parameters
+    ----------
+    plant : Plant
+        The plant to invert (usually reached as :attr:`Plant.inverse`).
+
     Attributes
     ----------
+    plant : Plant
+        The inverted plant.
     function : casadi.Function
         ``(d, p) -> (u, authority)``. For the root-finding inverse this is the
         single-start form: Newton started from the equilibrium input found by Newton
@@ -1131,6 +1172,11 @@ class PlantInverse:
         :class:`~nimc_toolbox.exceptions.NotInvertibleError` (default
         ``SINGULAR_TOLERANCE**q``; :class:`~nimc_toolbox.controllers.ExactInverse` raises
         it relative to the plant's authority over its operating range).
+
+    Raises
+    ------
+    NotInvertibleError
+        If df/du is structurally singular (some outputs cannot be steered independently).
     """
 
     def __init__(self, plant: Plant) -> None:
@@ -1199,7 +1245,12 @@ class PlantInverse:
             self._last: np.ndarray | None = None
 
     def __call__(self, D: ArrayLike) -> np.ndarray:
-        """u = phi(D) for one derivative array (q, n + 1) or a batch (n_samples, q, n + 1).
+        """Compute u = phi(D) for one derivative array or a batch.
+
+        Parameters
+        ----------
+        D : array_like of shape (q, n + 1) or (n_samples, q, n + 1)
+            Derivative array(s): row j is (y_j, y_j', ..., y_j^(n)).
 
         Returns
         -------
@@ -1304,7 +1355,24 @@ class PlantInverse:
             self._raise_singular(np.asarray(D, dtype=float), bad, float(authority[bad]), u[bad])
 
     def jacobian(self, D: ArrayLike, u: ArrayLike) -> np.ndarray:
-        """df/du at one point, shape (q, q) (the matrix of eq 3.10)."""
+        """df/du at one point (the matrix of eq 3.10).
+
+        Parameters
+        ----------
+        D : array_like of shape (q, n + 1)
+            Derivative array of the outputs, [y, y', ..., y^(n)] per row.
+        u : array_like of shape (q,)
+            The input.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q, q)
+
+        Raises
+        ------
+        ShapeError
+            If ``D`` is a batch or ``u`` has the wrong shape.
+        """
         cols, single = _derivative_columns(self.plant, D)
         if not single:
             raise ShapeError("jacobian takes one derivative array of shape (q, n + 1)")

@@ -54,6 +54,22 @@ def inverted_pendulum(**values: float) -> Plant:
 
     ``l (M + m sin^2 theta) theta'' + m l sin theta cos theta theta'^2
     - (m + M) g sin theta + u cos theta = 0``; df/du = cos theta vanishes at ±pi/2.
+
+    Parameters
+    ----------
+    **values : float
+        Parameter values by name (``m``, ``M``, ``l``, ``g``); the others keep their defaults.
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown parameter name or a value outside its domain.
+    NonFiniteError
+        For NaN or infinity.
     """
 
     def residual(d, u, p):
@@ -87,6 +103,22 @@ def pendulum(**values: float) -> Plant:
     """Damped pendulum (eq 4.8), parameters ``m``, ``l``, ``k``, ``g``.
 
     ``theta'' + (k / l) theta' + (g / l) theta - u / (m l) = 0`` (linear in theta, as printed).
+
+    Parameters
+    ----------
+    **values : float
+        Parameter values by name (``m``, ``l``, ``k``, ``g``); the others keep their defaults.
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown parameter name or a value outside its domain.
+    NonFiniteError
+        For NaN or infinity.
     """
 
     def residual(d, u, p):
@@ -114,6 +146,22 @@ def van_der_pol(**values: float) -> Plant:
     """Forced Van der Pol equation (eq 4.10), parameters ``a``, ``b``, ``c``.
 
     ``y'' + 2 a (y^2 - 1) y' + b y - c u = 0``; with u = 0 a limit cycle of amplitude ~2.
+
+    Parameters
+    ----------
+    **values : float
+        Parameter values by name (``a``, ``b``, ``c``); the others keep their defaults.
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown parameter name or a value outside its domain.
+    NonFiniteError
+        For NaN or infinity.
     """
 
     def residual(d, u, p):
@@ -144,6 +192,25 @@ def cylindrical_robot(
     ``(I_theta + m2 r^2) theta'' + C - tau1 = 0`` and ``m2 r'' - m2 r theta'^2 - tau2 = 0``
     with C = ``2 m2 r r' theta'`` (``coriolis="lagrangian"``, the physics) or
     ``2 r theta' m2`` (``coriolis="printed"``, the seed's text).
+
+    Parameters
+    ----------
+    coriolis : {"lagrangian", "printed"}, default "lagrangian"
+        Which Coriolis term (see above); stored as the plant's ``coriolis`` attribute.
+    **values : float
+        Parameter values by name (``I_theta``, ``m2``); the others keep their defaults.
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown ``coriolis``, an unknown parameter name or a value outside its
+        domain.
+    NonFiniteError
+        For NaN or infinity.
     """
     if coriolis not in ("lagrangian", "printed"):
         raise InvalidParameterError(f"coriolis must be 'lagrangian' or 'printed', got {coriolis!r}")
@@ -221,6 +288,11 @@ def seed_plant(name: str, table: str = "4.1", **overrides: float) -> Plant:
     Returns
     -------
     Plant
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown plant or table, or an override the plant refuses.
     """
     if name not in _BUILDERS:
         raise InvalidParameterError(f"unknown seed plant {name!r}; choose from {list(_BUILDERS)}")

@@ -81,6 +81,20 @@ class Stepper:
 
     Subclasses set ``step_function`` (a CasADi Function), optionally ``_fast`` (its
     Python translation) and say how ``s`` relates to the physical state.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to advance.
+    dt : float
+        Sampling period (s), > 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``plant`` is not a Plant or ``dt`` is not a positive number.
+    NonFiniteError
+        If ``dt`` is NaN or infinite.
     """
 
     integrator: Integrator
@@ -327,6 +341,20 @@ class SymplecticEulerStepper(Stepper):
 
     ``y^(n-1)_k = y^(n-1)_{k-1} + dt g(x_{k-1}, u_k)``, then for i = n-2 ... 0:
     ``y^(i)_k = y^(i)_{k-1} + dt y^(i+1)_k``, where g is the explicit ODE's top row.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to advance.
+    dt : float
+        Sampling period (s), > 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``plant`` is not a Plant or ``dt`` is not a positive number.
+    NonFiniteError
+        If ``dt`` is NaN or infinite.
     """
 
     integrator = Integrator.SYMPLECTIC
@@ -354,6 +382,20 @@ class SeedStepper(Stepper):
     physical state it reports is the backward differences (y_k, ∇y_k/Δt, ...). Each
     step solves the q equations for y_{k+1} with CasADi's Newton root-finder, started
     from the extrapolation ∇ⁿ y = 0.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to advance.
+    dt : float
+        Sampling period (s), > 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``plant`` is not a Plant or ``dt`` is not a positive number.
+    NonFiniteError
+        If ``dt`` is NaN or infinite.
     """
 
     integrator = Integrator.SEED

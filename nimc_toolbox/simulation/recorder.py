@@ -22,7 +22,13 @@ class Recorder:
         self._rows: list[Mapping[str, Any]] = []
 
     def record(self, signals: Mapping[str, Any]) -> None:
-        """Keep one step's signals (the mapping is stored, not copied)."""
+        """Keep one step's signals (the mapping is stored, not copied).
+
+        Parameters
+        ----------
+        signals : mapping of str to array or float
+            What the block's ``signals()`` returned for this step.
+        """
         self._rows.append(signals)
 
     def __len__(self) -> int:
@@ -30,6 +36,11 @@ class Recorder:
 
     def arrays(self, n: int | None = None) -> dict[str, np.ndarray]:
         """The first ``n`` recorded steps (default all) as arrays with one row per step.
+
+        Parameters
+        ----------
+        n : int, optional
+            Number of steps from the first; default all.
 
         Returns
         -------

@@ -143,16 +143,69 @@ class SimResult:
         show_a: bool | None = None,
         path: str | os.PathLike[str] | None = None,
     ) -> Any:
-        """Fig. 4.10-style plots with the input and d panels (see :func:`.plotting.plot_run`)."""
+        """Plot the run Fig. 4.10-style, with the input and d panels.
+
+        Parameters
+        ----------
+        axes : array of matplotlib Axes, optional
+            Shape (rows, 2), rows = 2 q (+ 1 with ``show_a``); default a new figure.
+        show_a : bool, optional
+            Add a row with a(t) and the pseudo gain (default: when ``a`` varies).
+        path : str or path-like, optional
+            Also write the figure there (PNG, PDF, ... by the suffix).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        See Also
+        --------
+        nimc_toolbox.simulation.plotting.plot_run
+        """
         return plot_run(self, axes=axes, show_a=show_a, path=path)
 
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
-        """Write the run to a ``.npz`` file (no pickle); :meth:`load` restores it exactly."""
+        """Write the run to a ``.npz`` file (no pickle); :meth:`load` restores it exactly.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Destination; ``.npz`` is appended when missing.
+        overwrite : bool, default False
+            Replace an existing file (otherwise an existing file is an error).
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the file exists and ``overwrite`` is False.
+        """
         return save_result(self, path, overwrite=overwrite)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SimResult:
-        """Read a run written by :meth:`save`."""
+        """Read a run written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.npz`` file.
+
+        Returns
+        -------
+        SimResult
+
+        Raises
+        ------
+        InvalidParameterError
+            If the file is not a saved SimResult.
+        FileNotFoundError
+            If there is no such file.
+        """
         return load_result(cls, path)
 
     @property
