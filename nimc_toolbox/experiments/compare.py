@@ -108,7 +108,21 @@ class ComparisonRow:
 
     @classmethod
     def from_result(cls, plant: str, controller: str, res: SimResult, seconds: float) -> Any:
-        """The row of one run."""
+        """The row of one run.
+
+        Parameters
+        ----------
+        plant : str
+            "nominal" or "drifted".
+        controller : str
+        res : SimResult
+        seconds : float
+            Wall time of the run.
+
+        Returns
+        -------
+        ComparisonRow
+        """
         m = list(res.metrics().values())
 
         def col(key: str) -> tuple[float, ...]:
@@ -163,7 +177,23 @@ class Comparison:
     seconds: float
 
     def row(self, plant: str, controller: str) -> ComparisonRow:
-        """The row of ``plant`` ("nominal"/"drifted") and ``controller``."""
+        """The row of one run.
+
+        Parameters
+        ----------
+        plant : {"nominal", "drifted"}
+        controller : str
+            One of :data:`COMPARE_CONTROLLERS`.
+
+        Returns
+        -------
+        ComparisonRow
+
+        Raises
+        ------
+        KeyError
+            If that run was not made.
+        """
         for r in self.rows:
             if (r.plant, r.controller) == (plant, controller):
                 return r
@@ -227,7 +257,18 @@ class Comparison:
         return [r.__dict__.copy() for r in self.rows]
 
     def plot(self, plant: str = "nominal", *, path: str | os.PathLike[str] | None = None) -> Any:
-        """y and u of every controller on one plant, channel by channel; returns the Figure."""
+        """Plot y and u of every controller on one plant, channel by channel.
+
+        Parameters
+        ----------
+        plant : {"nominal", "drifted"}, default "nominal"
+        path : path-like, optional
+            Also write the figure there.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         import matplotlib.pyplot as plt
 
         runs = {c: res for (p, c), res in self.runs.items() if p == plant}
@@ -264,6 +305,11 @@ class Comparison:
 
         The folder is written whole (see :func:`~nimc_toolbox._files.publish_directory`):
         an error or Ctrl-C leaves what was there before.
+
+        Parameters
+        ----------
+        out : path-like
+            The report folder (missing, empty, or a report the package wrote before).
 
         Returns
         -------
