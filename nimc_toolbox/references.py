@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import check_positive
+from ._validation import as_real_array, check_positive
 from .exceptions import InvalidParameterError, ShapeError
 from .plants import Plant
 
@@ -106,11 +106,11 @@ def initial_state(plant: Plant, y0: ArrayLike | None = None) -> np.ndarray:
 
 
 def _levels_array(value: ArrayLike, name: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if value is None:
+        raise InvalidParameterError(f"{name} must be a number or one number per output, got None")
+    arr = np.atleast_1d(as_real_array(value, name))
     if arr.ndim != 1 or arr.size == 0:
         raise ShapeError(f"{name} must be a number or one number per output, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidParameterError(f"{name} must be finite, got {arr.tolist()}")
     return arr
 
 
@@ -274,8 +274,8 @@ def steps(times: Sequence[float], levels: ArrayLike) -> Reference:
     -------
     Reference
     """
-    tt = np.asarray(times, dtype=float).reshape(-1)
-    lv = np.asarray(levels, dtype=float)
+    tt = as_real_array(times, "times", finite=False).reshape(-1)
+    lv = as_real_array(levels, "levels", finite=False)
     lv = lv.reshape(-1, 1) if lv.ndim == 1 else lv
     if tt.size == 0 or lv.ndim != 2 or lv.shape[0] != tt.size:
         raise ShapeError(

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_finite_scalar, check_int
+from .._validation import as_real_array, check_int, check_positive
 from ..exceptions import InvalidParameterError
 from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from .limits import ULimit, input_limits
@@ -60,10 +60,14 @@ class FilteredReference:
         return u
 
     def _channels(self, value: float | Sequence[float], name: str) -> np.ndarray:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (self.q,)).copy()
-        for v in arr:
-            check_finite_scalar(v, name)
-        return arr
+        if value is None:
+            raise InvalidParameterError(f"{name} must be a number or one per channel, got None")
+        arr = as_real_array(value, name)
+        if arr.ndim > 1 or arr.size not in (1, self.q):
+            raise InvalidParameterError(
+                f"{name} must be one number or one per channel ({self.q}), got shape {arr.shape}"
+            )
+        return np.broadcast_to(arr.reshape(-1), (self.q,)).copy()
 
     def _reset_filter(self, dt: float, y0: np.ndarray) -> None:
         spec = self._filter_spec
@@ -155,7 +159,9 @@ class PID(FilteredReference):
         self.kp = self._channels(kp, "kp")
         self.ki = self._channels(ki, "ki")
         self.kd = self._channels(kd, "kd")
-        self.tf = tf
+        self.tf = None if tf is None else check_positive(tf, "tf")
+        if not isinstance(anti_windup, bool):
+            raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
 
     def reset(self, dt: float, y0: np.ndarray) -> None:
         """Start a run at rest at ``y0``.

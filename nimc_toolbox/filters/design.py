@@ -190,6 +190,14 @@ def settling_time(sys: control.TransferFunction, band: float = SETTLING_BAND) ->
         y = float((ss.C @ gamma + ss.D)[0, 0])
         return abs(y - final) - band * abs(final)
 
+    lo, hi = excess(t[k]), excess(t[k + 1])
+    if not (lo >= 0.0 >= hi) or not (math.isfinite(lo) and math.isfinite(hi)):
+        fastest = float(np.max(np.abs(poles)))
+        raise NumericalError(
+            "the settling time cannot be resolved: the step response leaves the 2 % band "
+            f"between samples of a {t.size}-point grid (poles {fastest / slowest:.3g} times "
+            "apart); use a damping nearer 1 or a lower order"
+        )
     return float(brentq(excess, t[k], t[k + 1], xtol=1e-14, rtol=4 * np.finfo(float).eps))
 
 
