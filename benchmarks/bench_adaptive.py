@@ -31,7 +31,7 @@ def adaptive_step_cost(inverse, plant, F, form: str, reference) -> float:
     c = NIMC(
         F, copy.deepcopy(inverse), formulation=form, adaptation=Adaptation(error_threshold=0.0)
     )
-    stepper = make_stepper(plant, 0.01, "seed" if form == "dissertation" else "rk")
+    stepper = make_stepper(plant, 0.01, "backward_difference" if form == "dissertation" else "rk")
     y = stepper.reset(initial_state(plant))
     c.reset(0.01, y)
     r = reference
@@ -49,12 +49,13 @@ def main() -> list[tuple[str, float, str, str]]:
     F = design_filter(1.5, 0.9, rule="dissertation")
     ip = seed_plant("inverted_pendulum")
     rows = []
-    for form, integ in (("dissertation", "seed"), ("robust", "rk")):
+    for form, integ in (("dissertation", "backward_difference"), ("robust", "rk")):
         inv = identify(
             ip,
             F,
             IdentificationRecipe(
-                formulation=form, integrator="seed" if form == "dissertation" else "cvodes"
+                formulation=form,
+                integrator="backward_difference" if form == "dissertation" else "cvodes",
             ),
         ).inverse
         t = adaptive_step_cost(inv, ip, F, form, np.array([0.2]))

@@ -26,7 +26,10 @@ from nimc_toolbox.exceptions import RLSWindupWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
-SETTINGS = {"dissertation": ("dissertation", "seed"), "realistic": ("robust", "cvodes")}
+SETTINGS = {
+    "dissertation": ("dissertation", "backward_difference"),
+    "realistic": ("robust", "cvodes"),
+}
 PLANTS = ["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
 
 

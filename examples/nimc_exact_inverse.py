@@ -1,7 +1,7 @@
 """The NIMC loop with the exact inverse: the seed's formulation and the ZOH-robust one.
 
-Under the seed's own discretisation (``integrator="seed"``) eq 3.26 is an exact inverse
-and y = v to round-off (Property 2). Under a zero-order hold with an accurate
+Under the dissertation's discretisation (``integrator="backward_difference"``) eq 3.26
+is an exact inverse and y = v to round-off (Property 2). Under a zero-order hold with an accurate
 integrator (cvodes) the same controller excites the sampling zero: on the inverted
 pendulum the input rings at about 4000 (on the damped pendulum the run diverges, and
 the result records when); the default robust formulation tracks y_d.
@@ -27,7 +27,7 @@ def main(plot: bool = True) -> dict[str, float]:
             "square",
             0.01,
             20.0,
-            "seed",
+            "backward_difference",
         ),
         "seed formulation, cvodes (ZOH)": simulate(
             plant,

@@ -12,10 +12,11 @@ u_k is held over (t_{k-1}, t_k] and the step returns y_k):
   collocation with 2 elements of Radau order 3 per sample. ``rk`` is built with
   CasADi's ``simplify`` option and expanded to SX, so one step runs as straight-line
   Python (about 2 µs).
-* ``"seed"``: the seed's discretisation (:class:`SeedStepper`): the outputs satisfy
-  f(y_k, ∇y_k/Δt, ..., ∇ⁿy_k/Δtⁿ, u_k) = 0 with backward differences ∇, solved for y_k
-  at every step by a CasADi Newton root-finder. Under it the seed's inverse (eq 3.26)
-  is exact.
+* ``"backward_difference"`` (``"seed"`` is its deprecated first-release name): the
+  dissertation's discretisation as this toolbox reads it (:class:`SeedStepper`): the
+  outputs satisfy f(y_k, ∇y_k/Δt, ..., ∇ⁿy_k/Δtⁿ, u_k) = 0 with backward differences ∇,
+  solved for y_k at every step by a CasADi Newton root-finder. Under it eq 3.26's
+  inverse is exact.
 * ``"symplectic"``: semi-implicit Euler at the sample rate (:class:`SymplecticEulerStepper`):
   the highest state derivative is advanced first from the old state, the lower ones
   from the new values.
@@ -28,6 +29,7 @@ than stepping, for training data and open-loop studies).
 from __future__ import annotations
 
 import math
+import warnings
 from enum import Enum
 from typing import Any
 
@@ -58,8 +60,24 @@ class Integrator(str, Enum):
     IDAS = "idas"
     RK = "rk"
     COLLOCATION = "collocation"
-    SEED = "seed"
+    BACKWARD_DIFFERENCE = "backward_difference"
+    """The dissertation's discretisation: f(y_k, ∇y_k/Δt, ..., u_k) = 0 (``"seed"`` is its
+    deprecated first-release name)."""
     SYMPLECTIC = "symplectic"
+
+    @classmethod
+    def _missing_(cls, value: object) -> Integrator | None:
+        if value == "seed":
+            warnings.warn(
+                'integrator="seed" is deprecated; use "backward_difference" (the same '
+                "discretisation)",
+                DeprecationWarning,
+                stacklevel=4,
+            )
+            return cls.BACKWARD_DIFFERENCE
+        return None
+
+    SEED = "backward_difference"  # an alias member of the first release's name
 
 
 INTEGRATOR_OPTIONS: dict[str, dict[str, Any]] = {
@@ -398,7 +416,7 @@ class SeedStepper(Stepper):
         If ``dt`` is NaN or infinite.
     """
 
-    integrator = Integrator.SEED
+    integrator = Integrator.BACKWARD_DIFFERENCE
 
     def __init__(self, plant: Plant, dt: float) -> None:
         super().__init__(plant, dt)
@@ -449,7 +467,7 @@ def make_stepper(
     plant : Plant
     dt : float
         Sampling period (s), finite and > 0.
-    integrator : {"cvodes", "idas", "rk", "collocation", "seed", "symplectic"}
+    integrator : {"cvodes", "idas", "rk", "collocation", "backward_difference", "symplectic"}
     **options
         CasADi integrator options (ZOH integrators only).
 
@@ -461,12 +479,12 @@ def make_stepper(
         know or refuses.
     """
     kind = check_choice(Integrator, integrator, "integrator")
-    if kind in (Integrator.SEED, Integrator.SYMPLECTIC) and options:
+    if kind in (Integrator.BACKWARD_DIFFERENCE, Integrator.SYMPLECTIC) and options:
         raise InvalidParameterError(
             f"options {sorted(options)} are CasADi integrator options, which only the ZOH "
             f"integrators {list(INTEGRATOR_OPTIONS)} take; the {kind.value!r} stepper has none"
         )
-    if kind is Integrator.SEED:
+    if kind is Integrator.BACKWARD_DIFFERENCE:
         return SeedStepper(plant, dt)
     if kind is Integrator.SYMPLECTIC:
         return SymplecticEulerStepper(plant, dt)

@@ -117,7 +117,7 @@ def test_online_learning_pairs_are_exact_under_the_seed_discretisation():
     inv = Recorder(seed_plant("pendulum"))
     inv.pairs = []
     c = NIMC(F, inv, formulation="dissertation", adaptation=Adaptation(error_threshold=0.0))
-    simulate(plant, c, "square", 0.01, 5.0, "seed")
+    simulate(plant, c, "square", 0.01, 5.0, "backward_difference")
     assert inv.pairs == []  # the controller adapts its own copy, never the given model
     inv = c.adapted_inverse
     assert len(inv.pairs) > 400

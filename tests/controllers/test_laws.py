@@ -72,7 +72,7 @@ def test_continuous_rls_is_a_second_law_and_learns_the_mismatch():
     ident = identify(
         seed_plant("pendulum"),
         F,
-        IdentificationRecipe(formulation="dissertation", integrator="seed"),
+        IdentificationRecipe(formulation="dissertation", integrator="backward_difference"),
     )
     plant = seed_plant("pendulum", "4.2")
     run = lambda law: simulate(  # noqa: E731
@@ -81,7 +81,7 @@ def test_continuous_rls_is_a_second_law_and_learns_the_mismatch():
         "square",
         0.01,
         20.0,
-        "seed",
+        "backward_difference",
     )
     fixed = run(None)
     law = ContinuousRLS(threshold=0.0)  # every sample (measured: MSE 2.6e-6 -> 2.5e-9)

@@ -29,7 +29,7 @@ def test_exact_inverse_is_an_inverse_model():
 @pytest.mark.parametrize("name", PLANTS)
 def test_property_1_perfect_model_means_no_feedback_signal(name):
     plant = seed_plant(name)
-    for formulation, integrator in (("dissertation", "seed"), ("robust", "rk")):
+    for formulation, integrator in (("dissertation", "backward_difference"), ("robust", "rk")):
         c = NIMC(
             seed_filter(name),
             ExactInverse(plant),
@@ -47,13 +47,13 @@ def test_property_1_perfect_model_means_no_feedback_signal(name):
 def test_property_2_perfect_control_under_the_seed_discretisation(name):
     plant = seed_plant(name)
     c = NIMC(seed_filter(name), ExactInverse(plant), formulation="dissertation")
-    res = simulate(plant, c, "square", 0.01, 20.0, "seed")
+    res = simulate(plant, c, "square", 0.01, 20.0, "backward_difference")
     np.testing.assert_allclose(res.y, res.v, atol=1e-10)
     np.testing.assert_allclose(res.y, res.y_d, atol=1e-10)
 
 
 @pytest.mark.parametrize(
-    ("formulation", "integrator"), [("dissertation", "seed"), ("robust", "cvodes")]
+    ("formulation", "integrator"), [("dissertation", "backward_difference"), ("robust", "cvodes")]
 )
 @pytest.mark.parametrize("name", ["pendulum", "van_der_pol", "cylindrical_robot"])
 def test_property_3_no_steady_state_error_under_mismatch(name, formulation, integrator):
@@ -70,7 +70,7 @@ def test_property_3_no_steady_state_error_under_mismatch(name, formulation, inte
 
 
 @pytest.mark.parametrize(
-    ("formulation", "integrator"), [("robust", "rk"), ("dissertation", "seed")]
+    ("formulation", "integrator"), [("robust", "rk"), ("dissertation", "backward_difference")]
 )
 def test_eq_3_15_output_disturbance_in_the_classic_structure(formulation, integrator):
     plant = seed_plant("pendulum")

@@ -147,7 +147,7 @@ def test_names_with_spaces_and_non_ascii_letters_work_everywhere():
     # rest at θ = 0.5 needs τ = 4 * 0.5 / 2 = 1
     np.testing.assert_allclose(plant.inverse()(np.array([[0.5, 0.0, 0.0]])), [1.0], rtol=1e-14)
     np.testing.assert_allclose(plant.equilibrium(0.5).u, [1.0], rtol=1e-12)
-    for integrator in ("cvodes", "idas", "rk", "collocation", "seed", "symplectic"):
+    for integrator in ("cvodes", "idas", "rk", "collocation", "backward_difference", "symplectic"):
         st = make_stepper(plant, 0.01, integrator)
         st.reset([0.5, 0.0])
         np.testing.assert_allclose(st.step([1.0]), [0.5], atol=1e-9, err_msg=integrator)
@@ -175,7 +175,7 @@ def test_every_display_name_gets_a_valid_casadi_name(name):
     assert plant.name == name
     x = ca.SX.sym("x")
     ca.Function(f"{plant.casadi_name}_check", [x], [x])  # CasADi accepts the name
-    make_stepper(plant, 0.1, "seed").step([1.0])
+    make_stepper(plant, 0.1, "backward_difference").step([1.0])
 
 
 @pytest.mark.parametrize(

@@ -57,7 +57,7 @@ def test_seed_stepper_makes_the_seed_inverse_exact():
         plant = seed_plant(name)
         q = plant.n_outputs
         filt = DiscreteFilter([SEED_FILTER] * q, dt)
-        stepper = make_stepper(plant, dt, "seed")
+        stepper = make_stepper(plant, dt, "backward_difference")
         y_prev = stepper.reset(np.r_[0.5 * np.ones(q), np.zeros(q)])
         y_prev2 = y_prev.copy()
         inv = plant.inverse()
@@ -74,7 +74,7 @@ def test_seed_stepper_makes_the_seed_inverse_exact():
 
 def test_seed_stepper_state_is_the_backward_differences():
     plant = pendulum()
-    st = make_stepper(plant, 0.01, "seed")
+    st = make_stepper(plant, 0.01, "backward_difference")
     st.reset([0.2, 0.5])
     np.testing.assert_allclose(st.state, [0.2, 0.5], rtol=1e-12)
     y1 = st.step([0.0])[0]
@@ -198,7 +198,7 @@ def test_seed_stepper_is_the_backward_difference_recursion(order):
     dt, N = 0.05, 80
     U = np.random.default_rng(order).standard_normal(N)
     want = backward_difference_reference(coefs, 2.0, dt, U)
-    st = make_stepper(linear_plant(coefs, b=2.0), dt, "seed")
+    st = make_stepper(linear_plant(coefs, b=2.0), dt, "backward_difference")
     st.reset()
     got = np.array([st.step([uk])[0] for uk in U])
     np.testing.assert_allclose(got, want[1:], rtol=1e-10, atol=1e-12)
@@ -211,7 +211,7 @@ def test_seed_stepper_of_order_one_is_implicit_euler():
     """y' + a y = b u under the seed: y_k = (y_{k-1} + dt b u_k) / (1 + a dt)."""
     tank = linear_plant([0.7], b=1.5)
     dt = 0.1
-    st = make_stepper(tank, dt, "seed")
+    st = make_stepper(tank, dt, "backward_difference")
     y = st.reset([0.4])[0]
     assert y == 0.4
     for uk in np.linspace(-1.0, 1.0, 30):
@@ -230,13 +230,13 @@ def test_stepper_arguments_are_validated():
     with pytest.raises(NonFiniteError, match="dt must be finite, got nan"):
         make_stepper(plant, np.nan, "rk")
     with pytest.raises(InvalidParameterError, match=r"dt must be > 0.*got 0"):
-        make_stepper(plant, 0, "seed")
+        make_stepper(plant, 0, "backward_difference")
     with pytest.raises(InvalidParameterError, match="plant must be a Plant, got str"):
         make_stepper("pendulum", 0.1, "rk")
     with pytest.raises(InvalidParameterError, match=r"integrator must be one of \['cvodes'"):
         ZOHStepper(plant, 0.1, "euler")
     with pytest.raises(InvalidParameterError, match="ZOHStepper takes one of"):
-        ZOHStepper(plant, 0.1, "seed")
+        ZOHStepper(plant, 0.1, "backward_difference")
 
 
 def test_unknown_integrator_options_are_named():
@@ -251,8 +251,8 @@ def test_unknown_integrator_options_are_named():
         make_stepper(plant, 0.1, "cvodes", number_of_finite_elements=3)
     with pytest.raises(InvalidParameterError, match=r"refused options.*Illegal type for abstol"):
         make_stepper(plant, 0.1, "cvodes", abstol="tight")
-    with pytest.raises(InvalidParameterError, match="the 'seed' stepper has none"):
-        make_stepper(plant, 0.1, "seed", abstol=1e-8)
+    with pytest.raises(InvalidParameterError, match="the 'backward_difference' stepper has none"):
+        make_stepper(plant, 0.1, "backward_difference", abstol=1e-8)
     with pytest.raises(InvalidParameterError, match="the 'symplectic' stepper has none"):
         make_stepper(plant, 0.1, "symplectic", number_of_finite_elements=2)
     # known options still reach CasADi: 8 RK4 steps per sample are more accurate than 1
@@ -269,7 +269,7 @@ def test_unknown_integrator_options_are_named():
 
 def test_reset_step_and_run_check_their_arguments():
     plant = seed_plant("cylindrical_robot")
-    for integrator in ("rk", "seed"):
+    for integrator in ("rk", "backward_difference"):
         st = make_stepper(plant, 0.01, integrator)
         with pytest.raises(ShapeError, match=r"x0 must have shape \(4,\), got \(2,\)"):
             st.reset([0.1, 0.8])
@@ -298,3 +298,13 @@ def test_reset_step_and_run_check_their_arguments():
         y, x = st.run(np.zeros((0, 2)), [0.1, 0.8, 0.0, 0.2])  # no samples: just x0
         np.testing.assert_allclose(x, [[0.1, 0.8, 0.0, 0.2]], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(y, [[0.1, 0.8]], rtol=1e-12)
+
+
+def test_seed_is_a_deprecated_name_of_the_backward_difference_stepper():
+    plant = seed_plant("pendulum")
+    with pytest.warns(DeprecationWarning, match="backward_difference"):
+        old = make_stepper(plant, 0.01, "seed")
+    new = make_stepper(plant, 0.01, "backward_difference")
+    old.reset([0.1, 0.0])
+    new.reset([0.1, 0.0])
+    assert old.step([0.2]).tolist() == new.step([0.2]).tolist()

@@ -89,7 +89,7 @@ def test_the_private_name_scan_finds_a_private_read(tmp_path):
     assert _private_reads(probe) == ["probe.py:2: plant._p"]
 
 
-@pytest.mark.parametrize("integrator", ["rk", "seed", "symplectic", "cvodes"])
+@pytest.mark.parametrize("integrator", ["rk", "backward_difference", "symplectic", "cvodes"])
 def test_steppers_use_the_current_parameter_values(integrator):
     # pendulum at rest at theta = 0.2 with the torque of a heavier mass stays put
     plant = seed_plant("pendulum").with_parameters(m=1.0)
