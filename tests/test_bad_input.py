@@ -101,7 +101,9 @@ ENTRY_POINTS = {
 
 
 @pytest.mark.parametrize("name", list(ENTRY_POINTS))
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(value=JUNK)
 def test_junk_gives_a_typed_error_or_a_finite_result(name, value):
     try:
@@ -112,3 +114,10 @@ def test_junk_gives_a_typed_error_or_a_finite_result(name, value):
         getattr(out, "num", [[np.zeros(1)]])[0][0] if hasattr(out, "num") else out, dtype=float
     )
     assert np.all(np.isfinite(numbers)), (name, value, out)
+
+
+def test_fit_refuses_targets_that_would_overflow_least_squares():
+    X = np.linspace(-1, 1, 3)[:, None]
+    with pytest.raises(InvalidParameterError, match=r"y\[0\] = 1e\+308 is beyond"):
+        FBFRegressor().fit(X, [1e308] * 3)
+    assert np.all(np.isfinite(FBFRegressor().fit(X, [1e149] * 3).theta_))

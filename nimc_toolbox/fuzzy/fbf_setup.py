@@ -212,7 +212,18 @@ def check_Xy(
         raise ShapeError(f"X has {X.shape[0]} samples but y has {y.shape[0]}")
     if X.shape[0] == 0:
         raise ShapeError("X and y hold no samples")
+    big = np.abs(y) > MAX_TARGET
+    if big.any():
+        i = int(np.flatnonzero(big)[0])
+        raise InvalidParameterError(
+            f"y[{i}] = {float(y[i])!r} is beyond |y| <= {MAX_TARGET:g}, where least squares "
+            "overflows; rescale the targets"
+        )
     return X, y
+
+
+MAX_TARGET = 1e150
+"""Largest target magnitude a fit takes (squares and products of larger ones overflow)."""
 
 
 def range_from_data(cfg: Mapping[str, Any], X: np.ndarray) -> np.ndarray:
