@@ -1,4 +1,4 @@
-"""Controller blocks: protocols, NIMC, the inverse models, adaptation laws, PID and PID-FLC."""
+"""Controller blocks: protocols, NIMC, the inverse models, adaptation laws, PID, PID-FLC, NMPC."""
 
 import warnings as _warnings
 
@@ -16,6 +16,7 @@ from .fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structure
 from .inverse_models import ExactInverse
 from .learning import LearningPairs
 from .nimc import NIMC, Formulation, Structure
+from .nmpc import NMPC, NMPCSettings, NMPCWeights, SolverFailure, SolverStatus, solver_statistics
 from .pid import PID
 from .pidflc import PIDFLC, macvicar_whelan
 from .protocols import (
@@ -36,6 +37,7 @@ __all__ = [
     "INNER_BANDWIDTH",
     "INNER_TO_FILTER",
     "NIMC",
+    "NMPC",
     "PID",
     "PIDFLC",
     "Adaptation",
@@ -54,8 +56,12 @@ __all__ = [
     "Instrumented",
     "InverseModel",
     "LearningPairs",
+    "NMPCSettings",
+    "NMPCWeights",
     "ReferenceShaping",
     "ResetMode",
+    "SolverFailure",
+    "SolverStatus",
     "StabilityMonitor",
     "Structure",
     "dissertation_features",
@@ -66,6 +72,7 @@ __all__ = [
     "robust_features",
     "seed_features",
     "seed_robot_structure",
+    "solver_statistics",
 ]
 
 _MOVED_TO_DESIGN = ("identify", "IdentificationRecipe", "IdentificationResult")
