@@ -45,16 +45,18 @@ scenario: N = 20, h the smallest multiple of dt for which the horizon covers the
 filter's 2 % settling time (m = 9, horizon 1.72 s, for the dissertation's filter at
 dt = 0.01 s), weights scaled by the operating range and the input range.
 
-**Implementation choice** (measured on the inverted pendulum, N = 20, h = 0.08 s, 300
-closed-loop samples on 2 shared cores; docs/notes/nmpc.md has the table): do-mpc 5.1.2
-fits the plants (a discrete do-mpc model whose right-hand side is the RK4 step) but
-took 0.5-0.7 s to build and 18-26 ms per sample with IPOPT, against 0.1-0.3 s and
-3-10 ms for the same NLP written with CasADi's ``nlpsol``; it also has no first
-interval shorter than the others, no hard rate constraints (a move penalty only),
-warm-starts from the unshifted previous solution, logs every step and has no real-time
-iteration. So the NLP is written with ``casadi.nlpsol`` directly: IPOPT (default) or
-``sqpmethod`` + ``qrqp`` limited to one iteration (``solver="sqp-rti"``, about 0.5 ms
-per sample), both with the constant Gauss-Newton Hessian of the least-squares cost.
+**Implementation choice** (``benchmarks/bench_nmpc.py``, inverted pendulum, N = 20,
+h = 0.09 s, 2 shared cores; docs/notes/nmpc.md has the details): do-mpc 5.1.2 fits the
+plants (a discrete do-mpc model whose right-hand side is the RK4 step of
+``Plant.ode_function``) and builds the NLP in 0.54 s, but takes 10.3 ms per sample
+against 1.9 ms (IPOPT) and 0.59 ms (real-time iteration) for the solver call here
+(the first ``reset`` builds in 0.6-0.8 s); it also has no first interval shorter than
+the others, no hard rate constraints (a move penalty only), warm-starts from the
+unshifted previous solution, logs every step and has no real-time iteration. So the NLP
+is written with ``casadi.nlpsol`` directly: IPOPT (default) or ``sqpmethod`` + ``qrqp``
+limited to one iteration (``solver="sqp-rti"``), both with the constant Gauss-Newton
+Hessian of the least-squares cost (the exact Hessian gives the same runs 1.5-1.7 times
+slower).
 """
 
 from __future__ import annotations
@@ -153,7 +155,12 @@ class NMPC:
     failures : list of SolverFailure
         The failed solves of the current run.
     build_time : float
-        Seconds the last problem build took (0 when a cached one was reused).
+        Seconds the last ``reset`` spent building the problem and the preview (about
+        0 when the cached ones of the same dt were reused).
+    settling_time : float or None
+        The filter's 2 % settling time (s), measured at the first ``reset``.
+    multiple : int or None
+        m of the last ``reset`` (the prediction interval is m dt).
     """
 
     def __init__(
@@ -205,10 +212,11 @@ class NMPC:
         self.discrete_filter: DiscreteFilter | None = None
         self.ocp: TrackingOCP | None = None
         self.multiple: int | None = None
+        self.settling_time: float | None = None
         self.failures: list[SolverFailure] = []
         self.build_time = 0.0
         self.last_solution: OCPSolution | None = None
-        self._cache: dict[tuple[float, int], tuple[TrackingOCP, ReferencePreview | None]] = {}
+        self._cache: dict[tuple[float, int], tuple[TrackingOCP, ReferencePreview]] = {}
         self._last: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ run
@@ -228,19 +236,22 @@ class NMPC:
             self.discrete_filter = DiscreteFilter(tfs, dt, method=self.settings.discretization)
         self.discrete_filter.reset(y0)
         s = self.settings
+        t0 = time.perf_counter()
+        if self.settling_time is None:  # of the continuous filter: once, whatever the dt
+            self.settling_time = filter_settling_time(self.discrete_filter)
         m = s.multiple
         if m is None:
-            m = prediction_multiple(filter_settling_time(self.discrete_filter), dt, s.horizon)
+            m = prediction_multiple(self.settling_time, dt, s.horizon)
         self.multiple = m
         key = (dt, m)
-        t0 = time.perf_counter()
-        if key not in self._cache:
+        N = s.horizon
+        if key not in self._cache:  # one problem per sampling period (sweeps reuse it)
             w = self.weights
             ocp = TrackingOCP(
                 self.model,
                 dt,
                 m,
-                s.horizon,
+                N,
                 w.output,
                 w.move,
                 w.terminal,
@@ -251,14 +262,9 @@ class NMPC:
                 s.tol,
                 dict(s.solver_options),
             )
-            self._cache = {key: (ocp, None)}
-        self.ocp, preview = self._cache[key]
-        N = s.horizon
-        offsets = np.array([0] + [j * m for j in range(1, N)])
-        if preview is None or preview.maps.shape[0] != self.q:
-            preview = ReferencePreview.identify(self.discrete_filter, offsets)
-            self._cache[key] = (self.ocp, preview)
-        self._preview = preview
+            offsets = np.array([0] + [j * m for j in range(1, N)])  # nodes 1 ... N
+            self._cache = {key: (ocp, ReferencePreview.identify(self.discrete_filter, offsets))}
+        self.ocp, self._preview = self._cache[key]
         self.build_time = time.perf_counter() - t0
         # the shift of the plan by one sample: node times tau -> tau + dt
         tau = self.ocp.node_times
