@@ -173,6 +173,12 @@ def input_scale(model: Plant, b0: np.ndarray) -> np.ndarray:
     model : Plant
     b0 : numpy.ndarray of shape (q,)
         Each filter channel's initial n-th derivative on a unit step.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q,)
+        The width of ``model.input_range`` where finite, else max(dynamic, static);
+        1 where both are 0.
     """
     q, n = model.n_outputs, model.order
     lo, hi = np.array(model.operating_range, dtype=float).T
@@ -203,7 +209,7 @@ def _equilibrium_input(model: Plant, y: np.ndarray) -> np.ndarray | None:
         return None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ReferencePreview:
     """The filter's outputs at given sample offsets for a reference held from now on.
 

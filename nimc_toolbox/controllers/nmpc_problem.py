@@ -67,7 +67,7 @@ LIMIT_TOLERANCE = 1e-6
 """A plan breaks an input limit when it is off by more than this times max(1, |bounds|)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class OCPSolution:
     """One solve of the tracking problem.
 
@@ -120,9 +120,10 @@ class TrackingOCP:
 
     with τ_j the length of interval j - 1 (dt for the first, h for the others), so the
     tracking term approximates (1/h) ∫ eᵀ Q e dt. Constraints: X_0 = x̂, X_{j+1} =
-    F_j(X_j, U_j) (F_0 the model's RK4 ZOH step over dt, the others over h),
-    low <= U_j <= high, and, where a rate limit is finite, |Δu_0| <= rate dt and
-    |Δu_j| <= rate h.
+    F_j(X_j, U_j + d) (F_0 the model's RK4 ZOH step over dt, the others over h; d an
+    input disturbance estimate, a parameter of each solve), low <= U_j <= high, and,
+    where a rate limit is finite, |Δu_0| <= rate dt and |Δu_j| <= rate h. The
+    parameters of a solve are x̂, the targets y_d,1 ... y_d,N and x_d, u_prev and d.
 
     Parameters
     ----------
