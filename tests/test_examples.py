@@ -6,8 +6,11 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = sorted(
-    p for p in (Path(__file__).parents[1] / "examples").glob("*.py") if p.stem != "adaptive_tables"
-)  # adaptive_tables runs on one plant below: all four take minutes
+    p
+    for p in (Path(__file__).parents[1] / "examples").glob("*.py")
+    if p.stem not in ("adaptive_tables", "sweep_inverted_pendulum")
+)  # adaptive_tables runs on one plant below: all four take minutes; the sweep's 20 x 20
+# map takes minutes too (tests/experiments/test_sweep.py runs it on a tiny grid)
 
 
 def load(path: Path):

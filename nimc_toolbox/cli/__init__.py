@@ -24,10 +24,11 @@ from ..exceptions import (
 from . import filter as filter_cmd
 from . import reproduce as reproduce_cmd
 from . import simulate as simulate_cmd
+from . import sweep as sweep_cmd
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_RUNTIME", "EXIT_USAGE", "build_parser", "main"]
 
-COMMANDS = (filter_cmd, simulate_cmd, reproduce_cmd)
+COMMANDS = (filter_cmd, simulate_cmd, reproduce_cmd, sweep_cmd)
 """The command modules; each has ``add_parser(subparsers)``."""
 
 EXIT_USAGE = 2

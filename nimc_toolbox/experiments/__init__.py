@@ -2,7 +2,8 @@
 
 Each plant of the reproduction is one :class:`PlantSpec` record (the dissertation's four
 are registered on import; :func:`register_plant` adds another); :func:`reproduce` runs
-every scenario with every controller and writes the report.
+every scenario with every controller and writes the report; :func:`sweep` maps where
+controllers stay stable over a parameter grid or Monte Carlo samples, on Dask.
 """
 
 from .baselines import tune_seed_baseline, write_shipped
@@ -20,29 +21,53 @@ from .specs import (
     shipped_tunings,
     unregister_plant,
 )
+from .sweep import (
+    KINDS,
+    Fresh,
+    SweepResult,
+    check_sweep_folder,
+    grid_points,
+    load_sweep,
+    plant_controllers,
+    registered_controllers,
+    sample_points,
+    sweep,
+)
+from .sweep_plots import plot_sweep
 
 __all__ = [
     "BOUND",
     "CONTROLLERS",
+    "KINDS",
     "SETTINGS",
     "SITUATIONS",
     "TABLES",
+    "Fresh",
     "PlantSpec",
     "Reproduction",
     "Run",
     "Scenario",
+    "SweepResult",
     "build_controller",
+    "check_sweep_folder",
     "count_runs",
+    "grid_points",
     "identify_for",
+    "load_sweep",
+    "plant_controllers",
     "plant_names",
     "plant_spec",
+    "plot_sweep",
     "register_plant",
+    "registered_controllers",
     "reproduce",
     "reproduce_runs",
+    "sample_points",
     "scenario",
     "scenario_names",
     "setting_name",
     "shipped_tunings",
+    "sweep",
     "tune_seed_baseline",
     "unregister_plant",
     "write_report",
