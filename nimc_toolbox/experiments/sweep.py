@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from distributed import Client
 from scipy.stats import qmc
 from tqdm.auto import tqdm
 
@@ -325,7 +326,9 @@ class SweepResult:
     outputs, inputs : tuple of str
     settings : SweepSettings
     seconds : float
-        Wall time of the runs (identification and writing not included).
+        Wall time of the runs, from the first submission to the last result (with
+        ``client=None`` it includes starting and closing the LocalCluster; designing the
+        controllers and writing the report do not count).
     ran, reused : int
         Tasks run by this call, and taken from earlier parts.
     workers : int
@@ -488,6 +491,11 @@ def sweep(
     """
     if not isinstance(plant, Plant):
         raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
+    if not (client is None or isinstance(client, str | Client)):
+        raise InvalidParameterError(
+            f"client must be None, 'serial', a scheduler address or a distributed.Client, "
+            f"got {client!r}"
+        )
     factories = _check_controllers(controllers)
     settings = SweepSettings(
         reference,

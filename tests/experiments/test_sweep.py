@@ -275,16 +275,16 @@ def test_report_and_maps_are_computed_from_the_table(nominal, factories, tmp_pat
     assert (tmp_path / "line.png").exists()
 
 
-def test_cli_sweep_writes_the_folder_and_refuses_bad_params(tmp_path, capsys):
+def test_cli_sweep_on_a_scheduler_then_resumed_serially(client, tmp_path, capsys):
     out = tmp_path / "map"
     args = ["sweep", "inverted_pendulum", "--param", "m=0.1:3:2", "--param", "M=1,12"]
-    args += ["--controllers", "exact,pidflc", "--t-final", "1", "--dt", "0.02"]
-    rc = main([*args, "--serial", "--no-progress", "--out", str(out)])
+    args += ["--controllers", "exact,pidflc", "--t-final", "1", "--dt", "0.02", "--no-progress"]
+    rc = main([*args, "--scheduler", client.scheduler.address, "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0, text
-    assert "8 runs (8 now, 0 from earlier parts)" in text
+    assert "8 runs (8 now, 0 from earlier parts)" in text and "on 2 worker(s)" in text
     assert (out / "results.parquet").exists() and (out / "report.md").exists()
-    assert main([*args, "--serial", "--no-progress", "--out", str(out)]) == 0
+    assert main([*args, "--serial", "--out", str(out)]) == 0  # same tasks, nothing to run
     assert "8 runs (0 now, 8 from earlier parts)" in capsys.readouterr().out
     assert main(["sweep", "inverted_pendulum", "--param", "m=0.1:3", "--serial"]) == 2
     assert "LOW:HIGH:N" in capsys.readouterr().err
