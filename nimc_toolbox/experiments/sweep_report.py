@@ -151,15 +151,13 @@ def _table_points(result: SweepResult) -> list[dict[str, Any]]:
     pts = t.drop_duplicates("point")
     out = []
     for table, values in marks.items():
-        scale = []
-        for a in result.parameters:
+        scale = []  # distance in decades on positive axes, in axis spans otherwise
+        for a, v in zip(result.parameters, values, strict=True):
             col = pts[a].to_numpy(dtype=float)
-            log = bool(np.all(col > 0))
-            scale.append(
-                np.log10(col) - math.log10(values[result.parameters.index(a)])
-                if log
-                else (col - values[result.parameters.index(a)]) / (np.ptp(col) or 1.0)
-            )
+            if v > 0 and np.all(col > 0):
+                scale.append(np.log10(col) - math.log10(v))
+            else:
+                scale.append((col - v) / (np.ptp(col) or 1.0))
         dist = np.sqrt(np.sum(np.square(scale), axis=0))
         k = int(np.argmin(dist))
         p = int(pts["point"].iloc[k])
