@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-LONG = {"adaptive_tables", "compare_own_plants"}  # run on a subset below: the whole takes minutes
+LONG = {"adaptive_tables", "compare_own_plants", "sweep_inverted_pendulum"}
+"""Examples that take minutes: run on a subset below (the sweep in tests/experiments)."""
 EXAMPLES = sorted(
     p for p in (Path(__file__).parents[1] / "examples").glob("*.py") if p.stem not in LONG
 )
