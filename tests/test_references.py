@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from nimc_toolbox.exceptions import InvalidParameterError, ShapeError
+from nimc_toolbox.exceptions import InvalidParameterError, NonFiniteError, ShapeError
 from nimc_toolbox.references import parse_reference, sine, square, steps
 
 
@@ -33,8 +33,10 @@ def test_bad_references_raise():
         steps([0.0, 0.0], [1, 2])
     with pytest.raises(ShapeError, match="one level row per time"):
         steps([0.0, 1.0], [1, 2, 3])
-    with pytest.raises(InvalidParameterError, match="finite"):
+    with pytest.raises(NonFiniteError, match="low must be finite"):
         square(np.nan, 1, 1.0)
+    with pytest.raises(InvalidParameterError, match="low must be"):
+        square("x", 1, 1.0)
     with pytest.raises(ShapeError, match="2 channels for 3 plant outputs"):
         square([0, 1], [1, 2], 1.0).sample([0.0], 3)
 
