@@ -35,7 +35,7 @@ def test_bad_references_raise():
         steps([0.0, 1.0], [1, 2, 3])
     with pytest.raises(NonFiniteError, match="low must be finite"):
         square(np.nan, 1, 1.0)
-    with pytest.raises(InvalidParameterError, match="low must be"):
+    with pytest.raises(InvalidParameterError, match="low must hold real numbers"):
         square("x", 1, 1.0)
     with pytest.raises(ShapeError, match="2 channels for 3 plant outputs"):
         square([0, 1], [1, 2], 1.0).sample([0.0], 3)
