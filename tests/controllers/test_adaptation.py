@@ -65,6 +65,37 @@ def test_learning_and_a_reduction_can_be_switched_off():
     assert mon.a == 1.0 and mon.events == []
 
 
+def test_without_the_floor_equal_initial_maxima_fail_eq_3_33_at_the_first_sample():
+    """The printed eq 3.35 with maxd0 = maxe0: pcf = 1 before anything moved."""
+    mon = StabilityMonitor(Adaptation(maxe_floor=None, error_threshold=None))
+    feed(mon, [0.0], [0.0])
+    assert mon.pcf == 1.0 and [e.kind for e in mon.events] == ["stability"]
+    assert mon.a == pytest.approx(1 / 1.05)
+    small = StabilityMonitor(Adaptation(maxe_floor=None, maxd0=1e-9, error_threshold=None))
+    feed(small, [0.0, 0.001], [0.0, 0.5])  # pcf(0) = 1e-3 is "small", as the seed asks
+    assert small.events == [] and small.pcf == pytest.approx(0.001 / 0.5)
+
+
+def test_the_large_error_criterion_can_be_switched_off():
+    mon = StabilityMonitor(Adaptation(error_threshold=None, K=5.0, hold_steps=3))
+    adapt = feed(mon, [0.05, 0.06, 0.3, 0.0, 0.0, 0.0], [0.5] * 6)
+    # pcf = 0.1, 0.12 (K pcf < 1), then 0.6: eq 3.33 fails and only its hold adapts
+    assert adapt == [False, False, True, True, True, False]
+    assert [e.kind for e in mon.events] == ["stability", "episode_end"]
+    assert mon.events[0].a == pytest.approx(1 / (5.0 * 0.6))
+
+
+def test_recheck_lowers_a_again_while_pcf_grows_during_the_hold():
+    held = StabilityMonitor(Adaptation(K=1.1, hold_steps=5, error_threshold=None))
+    re = StabilityMonitor(Adaptation(K=1.1, hold_steps=5, error_threshold=None, recheck=True))
+    for mon in (held, re):
+        feed(mon, [0.6, 0.6, 0.9], [0.5, 0.5, 0.5])
+    assert held.a == pytest.approx(1 / (1.2 * 1.1))  # the seed: a stays for the hold
+    assert re.a == pytest.approx(1 / (1.8 * 1.1))  # a follows pcf = 1.8 down
+    assert [e.kind for e in re.events] == ["stability", "stability"]  # not at pcf = 1.2 again
+    assert re.hold_left == 5  # the hold restarted
+
+
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
@@ -73,6 +104,9 @@ def test_learning_and_a_reduction_can_be_switched_off():
         ({"forgetting": 1.5}, "forgetting"),
         ({"reset": "never"}, "reset must be"),
         ({"covariance": -1.0}, "covariance must be > 0"),
+        ({"maxe_floor": 0.0}, "maxe_floor must be > 0"),
+        ({"error_threshold": -1.0}, "error_threshold must be >= 0 or None"),
+        ({"recheck": 1}, "recheck must be True or False"),
     ],
 )
 def test_bad_settings_raise(kw, match):

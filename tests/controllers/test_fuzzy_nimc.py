@@ -71,9 +71,11 @@ def test_table_4_2_adaptive_beats_non_adaptive(inverses, name, setting):
 def test_table_4_3_instability_and_what_saves_the_run(inverses, setting, name):
     """Without adaptation the Table 4.3 loop leaves |y| <= 1.5; with it, it stays bounded.
 
-    The same divergence bound holds for both runs (no clamp or saturation in either).
-    The run is saved by the on-line RLS, started by the large-error criterion; reducing
-    a alone (learn=False) does not save it.
+    The same divergence bound holds for every run (no clamp or saturation in any). The
+    run is saved by the on-line RLS, started by the large-error criterion, while eq 3.33
+    never fails. Reducing a alone does not save it: with K = 5 eq 3.33 fails (event
+    code 1) before the loop leaves the bound, eq 3.34 lowers a, and the loop leaves the
+    bound all the same.
     """
     inv = inverses[setting, name]
     fixed = run(name, "4.3", inv, setting, bound=1.5)
@@ -83,8 +85,12 @@ def test_table_4_3_instability_and_what_saves_the_run(inverses, setting, name):
     assert np.abs(adaptive.y).max() < 1.0 and adaptive.mse[0] < 1e-3  # seed: 0.0009 (pendulum)
     kinds = adaptive.signals["event_kind"]
     assert (kinds == 2).sum() >= 1  # large-error episodes happened ...
+    assert (kinds == 1).sum() == 0  # ... and eq 3.33 never failed
     assert adaptive.signals["adapting"].any()
-    a_only = run(name, "4.3", inv, setting, Adaptation(learn=False), bound=1.5)
+    a_only = run(name, "4.3", inv, setting, Adaptation(learn=False, K=5.0), bound=1.5)
+    fired = a_only.signals["event_time"][a_only.signals["event_kind"] == 1]
+    assert fired.size >= 1 and fired[0] < a_only.t_diverged  # eq 3.33 acted in time ...
+    assert a_only.a.min() < 1.0  # ... eq 3.34 lowered a (to 1/(pcf K), just below 1) ...
     assert a_only.diverged  # ... and a alone does not hold the loop
 
 
