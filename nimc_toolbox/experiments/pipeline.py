@@ -19,6 +19,7 @@ def reproduce(
     t_final: float = 20.0,
     progress: bool = True,
     figures: bool = True,
+    ablations: bool = True,
     **subsets: Any,
 ) -> tuple[Reproduction, dict[str, Any]]:
     """Run every scenario with every controller and write the report into ``out``.
@@ -32,6 +33,9 @@ def reproduce(
         Show a progress bar (tqdm).
     figures : bool, default True
         Write the PNG figures.
+    ablations : bool, default True
+        Also run the ablations and the criterion study
+        (:mod:`~nimc_toolbox.experiments.ablations`); False for a quick run.
     **subsets
         ``settings``, ``plants``, ``tables``, ``controllers`` as in :func:`reproduce_runs`.
 
@@ -41,7 +45,7 @@ def reproduce(
         The runs and the written files by kind.
     """
     check_folder_destination(out)  # before any run: a bad folder loses no work
-    total = count_runs(**subsets)
+    total = count_runs(ablations=ablations, **subsets)
     bar = tqdm(total=total, desc="nimc reproduce", unit="run", disable=not progress)
 
     def tick(desc: str) -> None:
@@ -49,7 +53,7 @@ def reproduce(
         bar.update(1)
 
     try:
-        rep = reproduce_runs(t_final=t_final, progress=tick, **subsets)
+        rep = reproduce_runs(t_final=t_final, ablations=ablations, progress=tick, **subsets)
     finally:
         bar.close()
     paths = write_report(rep, out, figures=figures)

@@ -10,10 +10,15 @@ then every table's plant is run with
   knowledge as the fuzzy model, without its approximation error),
 * ``pidflc`` and ``pid``: the shipped tuned baselines (tuned on the Table 4.1 plant).
 
-A run is "unstable" when |y| leaves ``bound`` (1.5 output units: the inverted pendulum
-has fallen, the others are far beyond their ±0.5 references) or the integrator fails;
-the same bound holds for every controller. Everything is seeded: two runs give the same
-numbers.
+With ``ablations=True`` (the default) the variants of
+:mod:`~nimc_toolbox.experiments.ablations` run too: the ablation of §3.8's mechanisms on
+every Table 4.2 and 4.3 row and the study of the stability criterion on every Table 4.3
+row (:attr:`Reproduction.variants`).
+
+A run is "unstable" from the first sample where an output leaves its band, 1.5 spans of
+its operating range about the range's middle (:mod:`~nimc_toolbox.experiments.divergence`),
+or the integrator fails; the same rule holds for every controller. Everything is
+seeded: two runs give the same numbers.
 """
 
 from __future__ import annotations
@@ -27,15 +32,32 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers import Controller
 from ..exceptions import InvalidParameterError, RLSWindupWarning
+from ..plants import Plant
 from ..simulation import SimResult, simulate
+from .ablations import (
+    ABLATION_TABLES,
+    ABLATION_VARIANTS,
+    REUSED,
+    STUDY_CONDITIONS,
+    STUDY_TABLES,
+    event_summary,
+    feature_excursion,
+    variant_controller,
+)
 from .builders import CONTROLLERS, build_controller, identify_for
+from .divergence import absolute_bound, apply_band, band
 from .scenarios import SETTINGS, Scenario, setting_name
 from .specs import TABLES, plant_names, plant_spec
 
-__all__ = ["BOUND", "Reproduction", "Run", "count_runs", "reproduce_runs"]
+__all__ = ["BOUND", "Reproduction", "Run", "count_runs", "reproduce_runs", "run_scenario"]
 
 BOUND = 1.5
+"""The first release's absolute bound |y| <= 1.5 (kept for its users); the reproduction
+now applies a band per channel (:mod:`~nimc_toolbox.experiments.divergence`)."""
+
+FUZZY_KINDS = ("fuzzy", "adaptive")
 
 
 @dataclass(frozen=True)
@@ -47,6 +69,9 @@ class Run:
     controller: str
     result: SimResult
     seconds: float
+    variant: str = ""
+    features: dict[str, Any] = field(default_factory=dict)
+    """Runs of the fuzzy inverse: :func:`~.ablations.feature_excursion` of the run."""
 
     @property
     def mse(self) -> list[float | None]:
@@ -61,15 +86,22 @@ class Run:
         return float(100.0 * np.abs(res.y - res.y_d).max() / amp)
 
     def summary(self) -> dict[str, Any]:
+        """The run as JSON-able numbers (one entry of ``results.json``)."""
         res = self.result
         metrics = res.metrics()
+        ev = event_summary(res)
+        b = band(self.scenario.plant)
+        excursion = np.abs(res.y - b.middle).max(axis=0) / b.half_width
         return {
             "setting": self.setting,
             "scenario": self.scenario.name,
             "plant": self.scenario.plant_name,
             "table": self.scenario.table,
             "controller": self.controller,
+            "variant": self.variant,
             "mse": self.mse,
+            "mse_until": [float(m) for m in res.mse_until],
+            "band_excursion": [float(x) for x in excursion],
             "diverged": res.diverged,
             "t_diverged": res.t_diverged,
             "cause": res.cause,
@@ -81,9 +113,10 @@ class Run:
                 }
                 for ch, m in metrics.items()
             },
-            "stability_events": int((res.signals["event_kind"] == 1).sum()),
-            "large_error_events": int((res.signals["event_kind"] == 2).sum()),
-            "a_min": float(res.a.min()),
+            "stability_events": ev["events"]["stability"],
+            "large_error_events": ev["events"]["large_error"],
+            **ev,
+            "features": self.features or None,
             "seconds": round(self.seconds, 3),
         }
 
@@ -95,6 +128,13 @@ class Reproduction:
     runs: list[Run] = field(default_factory=list)
     identification: dict[str, dict[str, Any]] = field(default_factory=dict)
     seconds: float = 0.0
+    variants: dict[tuple[str, str, str, str], Run] = field(default_factory=dict)
+    """(setting, table, plant, variant) -> run of the ablations and the criterion study;
+    ``full`` and ``none`` are the main ``adaptive`` and ``fuzzy`` runs when those ran."""
+
+    def variant(self, setting: str, table: str, plant: str, name: str) -> Run:
+        """The run of variant ``name`` (KeyError if it was not run)."""
+        return self.variants[setting, table, plant, name]
 
     def get(self, setting: str, table: str, plant: str, controller: str) -> Run:
         for run in self.runs:
@@ -116,6 +156,7 @@ def reproduce_runs(
     tables: tuple[str, ...] = TABLES,
     controllers: tuple[str, ...] = CONTROLLERS,
     t_final: float = 20.0,
+    ablations: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run the reproduction (see the module docstring).
@@ -133,6 +174,9 @@ def reproduce_runs(
         Subset of :data:`CONTROLLERS`.
     t_final : float, default 20.0
         Horizon of every run (s).
+    ablations : bool, default True
+        Also run the ablations (Tables 4.2, 4.3) and the criterion study (Table 4.3) of
+        :mod:`~nimc_toolbox.experiments.ablations`.
     progress : callable, optional
         Called as ``progress(description)`` after every run (e.g. a tqdm update).
 
@@ -149,7 +193,32 @@ def reproduce_runs(
         raise InvalidParameterError(f"controllers must be among {CONTROLLERS}, got {bad}")
     with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
         warnings.simplefilter("ignore", RLSWindupWarning)
-        return _reproduce(settings, plants, tables, controllers, t_final, progress)
+        return _reproduce(settings, plants, tables, controllers, t_final, ablations, progress)
+
+
+def variant_names(
+    table: str, controllers: tuple[str, ...] = (), ablations: bool = True
+) -> list[str]:
+    """The variants run on a ``table`` row beside ``controllers`` (shared runs excluded).
+
+    Parameters
+    ----------
+    table : str
+    controllers : tuple of str
+        The main controllers run on the row (``full`` and ``none`` reuse theirs).
+    ablations : bool, default True
+        False: none.
+
+    Returns
+    -------
+    list of str
+    """
+    if not ablations:
+        return []
+    names = list(ABLATION_VARIANTS) if table in ABLATION_TABLES else []
+    if table in STUDY_TABLES:
+        names += [c for c in STUDY_CONDITIONS if c not in names]
+    return [n for n in names if REUSED.get(n) not in controllers]
 
 
 def count_runs(
@@ -157,22 +226,68 @@ def count_runs(
     plants: tuple[str, ...] | None = None,
     tables: tuple[str, ...] = TABLES,
     controllers: tuple[str, ...] = CONTROLLERS,
+    ablations: bool = True,
 ) -> int:
-    """How many runs :func:`reproduce_runs` makes with these subsets."""
+    """How many runs :func:`reproduce_runs` makes with these subsets.
+
+    Parameters
+    ----------
+    settings, plants, tables, controllers, ablations
+        As in :func:`reproduce_runs`.
+
+    Returns
+    -------
+    int
+    """
     plants = plant_names() if plants is None else tuple(plants)
-    per_setting = sum(len([t for t in plant_spec(p).tables if t in tables]) for p in plants)
-    return len(settings) * per_setting * len(controllers)
+    per_setting = sum(
+        len(controllers) + len(variant_names(t, tuple(controllers), ablations))
+        for p in plants
+        for t in plant_spec(p).tables
+        if t in tables
+    )
+    return len(settings) * per_setting
 
 
-def _reproduce(settings, plants, tables, controllers, t_final, progress) -> Reproduction:
+def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator: str) -> SimResult:
+    """One run of the reproduction: ``simulate``, then cut where an output leaves its band.
+
+    Parameters
+    ----------
+    plant : Plant
+    controller : Controller
+    sc : Scenario
+        Its reference, dt and horizon are used.
+    integrator : str
+
+    Returns
+    -------
+    SimResult
+    """
+    res = simulate(
+        plant, controller, sc.reference, sc.dt, sc.t_final, integrator, bound=absolute_bound(plant)
+    )
+    return apply_band(res, plant)
+
+
+def _reproduce(settings, plants, tables, controllers, t_final, ablations, progress) -> Reproduction:
     t0 = time.perf_counter()
     out = Reproduction()
+
+    def record(run: Run) -> Run:
+        if progress is not None:
+            progress(f"{run.setting} {run.scenario.name} {run.variant or run.controller}")
+        return run
+
     for setting in settings:
         integ = SETTINGS[setting][1]
         for name in plants:
             spec = plant_spec(name)
+            todo = [t for t in spec.tables if t in tables]
             ident = None
-            if {"fuzzy", "adaptive"} & set(controllers):
+            if set(FUZZY_KINDS) & set(controllers) or any(
+                variant_names(t, (), ablations) for t in todo
+            ):
                 ts = time.perf_counter()
                 ident = identify_for(spec, setting)
                 out.identification[f"{setting}/{name}"] = {
@@ -181,17 +296,29 @@ def _reproduce(settings, plants, tables, controllers, t_final, progress) -> Repr
                     "relative_fit_rms": ident.relative_fit_rms,
                     "cond": [None if not math.isfinite(c) else c for c in ident.cond],
                     "rank": ident.rank,
+                    "centres": [float(c) for c in ident.inverse.models[0].centres_[0]],
+                    "sigma": float(ident.inverse.models[0].sigma_),
                     "seconds": round(time.perf_counter() - ts, 2),
                 }
-            for table in [t for t in spec.tables if t in tables]:
+            for table in todo:
                 sc = Scenario(name, table, t_final=t_final)
                 plant = sc.plant
                 for ctrl in controllers:
                     c = build_controller(ctrl, sc, setting, ident)
                     ts = time.perf_counter()
-                    res = simulate(plant, c, sc.reference, sc.dt, sc.t_final, integ, bound=BOUND)
-                    out.runs.append(Run(setting, sc, ctrl, res, time.perf_counter() - ts))
-                    if progress is not None:
-                        progress(f"{setting} {sc.name} {ctrl}")
+                    res = run_scenario(plant, c, sc, integ)
+                    feats = feature_excursion(res, ident) if ctrl in FUZZY_KINDS else {}
+                    run = Run(setting, sc, ctrl, res, time.perf_counter() - ts, "", feats)
+                    out.runs.append(record(run))
+                    for v, kind in REUSED.items():
+                        if kind == ctrl and v in variant_names(table, (), ablations):
+                            out.variants[setting, table, name, v] = run
+                for v in variant_names(table, tuple(controllers), ablations):
+                    c = variant_controller(v, sc, setting, ident)
+                    ts = time.perf_counter()
+                    res = run_scenario(plant, c, sc, integ)
+                    feats = feature_excursion(res, ident)
+                    run = Run(setting, sc, "fuzzy", res, time.perf_counter() - ts, v, feats)
+                    out.variants[setting, table, name, v] = record(run)
     out.seconds = time.perf_counter() - t0
     return out

@@ -2,12 +2,15 @@
 
 A scenario fixes the plant parameters (Tables 4.1-4.3 for the dissertation's plants),
 the filter of the plant's :class:`~nimc_toolbox.experiments.PlantSpec`, dt = 0.01 s, a
-20 s standard square-wave reference (:mod:`nimc_toolbox.references`) and the setting:
+20 s standard square-wave reference (:mod:`nimc_toolbox.references`: between the ends
+of each output's operating range, period 10 s) and the setting. The dissertation gives
+no reference amplitude, period, horizon or sampling period: these are the toolbox's.
 
-* ``"dissertation"``: the dissertation's formulation (eq 3.26) on the dissertation's
-  discretisation of the plant (backward differences, ``integrator="seed"``): the
-  reproduction setting, where eq 3.26's inverse is exact (``"seed"`` is the first
-  release's name of this setting);
+* ``"dissertation"``: the dissertation's formulation (eq 3.26) on this toolbox's reading
+  of the dissertation's discretisation of the plant (backward differences,
+  ``integrator="seed"``; the dissertation does not say how it simulated): the
+  reproduction setting, where eq 3.26's inverse is exact by construction (``"seed"``
+  is the first release's name of this setting);
 * ``"realistic"``: the robust formulation under a zero-order hold with cvodes.
 
 The controller is always designed on the spec's first table (Table 4.1, §4.5.2-4.5.3).

@@ -30,21 +30,21 @@ def test_scenarios_by_name():
 
 def test_reduced_reproduction_writes_files_and_is_deterministic(tmp_path):
     subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
-    rep, paths = reproduce(tmp_path / "a", t_final=4.0, progress=False, **subsets)
+    rep, paths = reproduce(tmp_path / "a", t_final=4.0, progress=False, ablations=False, **subsets)
     assert len(rep.runs) == 3 * 5  # tables x controllers
+    assert rep.variants == {}  # no ablations asked for
     for kind in ("markdown", "html", "json"):
         assert paths[kind].exists()
     md = paths["markdown"].read_text()
-    assert md.count("### Table") == 3
-    table_41 = md.split("### Table 4.1")[1].split("\\n\\n")[0]
-    header = next(line for line in md.splitlines() if line.startswith("| plant | parameters"))
-    assert header.count("|") == 10  # plant, params, 2 seed columns, 5 controllers
-    assert "| pendulum | m=0.3, l=0.25, k=0.01 | 0.00095 | 0.00023 |" in md
-    assert table_41
+    assert md.count("### Table") == 3 and "### Ablations" not in md
+    table_41 = md.split("### Table 4.1")[1].split("\n\n")[1].splitlines()
+    assert table_41[0].count("|") == 10  # plant, params, 2 seed columns, 5 controllers
+    assert table_41[2].startswith("| pendulum | m=0.3, l=0.25, k=0.01 | 0.00095 | 0.00023 |")
+    assert len(table_41) == 3  # header, rule, one plant
     assert "data:image/png;base64," in paths["html"].read_text()
     results = json.loads(paths["json"].read_text())
-    assert len(results["runs"]) == 15
-    again = reproduce_runs(t_final=4.0, **subsets)
+    assert len(results["runs"]) == 15 and results["variants"] == []
+    again = reproduce_runs(t_final=4.0, ablations=False, **subsets)
     for r1, r2 in zip(rep.runs, again.runs, strict=True):
         np.testing.assert_array_equal(r1.result.y, r2.result.y)
         assert r1.mse == r2.mse
@@ -81,9 +81,14 @@ def test_cli_simulate_writes_plot_and_json(tmp_path, capsys):
 def test_full_reproduction(tmp_path):
     rep, paths = reproduce(tmp_path, progress=False)
     assert len(rep.runs) == 2 * 4 * 3 * 5
+    # ablations: 5 variants x 2 tables x 4 plants; the study: 7 conditions on Table 4.3,
+    # one shared with the ablations; per setting
+    assert len(rep.variants) == 2 * (5 * 2 * 4 + 6 * 4)
     results = json.loads(paths["json"].read_text())
     kinds = {r["controller"] for r in results["runs"]}
     assert kinds == {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
+    md = paths["markdown"].read_text()
+    assert md.count("### Ablations") == 2 and md.count("### The stability criterion (") == 2
 
 
 def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypatch):
@@ -98,7 +103,7 @@ def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypat
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report, "_static_figures", interrupted)
+    monkeypatch.setattr(report, "static_figures", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_report(rep, out, figures=True)
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
