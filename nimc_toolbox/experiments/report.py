@@ -22,6 +22,7 @@ from .._files import (
     strict_json,
 )
 from .._version import __version__
+from ..references import PERIOD
 from .ablations import (
     ABLATION_VARIANTS,
     DEFAULT_K,
@@ -113,6 +114,7 @@ def build_results(rep: Reproduction, command: str = "nimc reproduce") -> dict[st
             "dt": first.dt,
             "t_final": first.t_final,
             "reference": first.reference,
+            "period": PERIOD,
             "band_spans": BAND_SPANS,
             "default_K": DEFAULT_K,
             "study_K": STUDY_K,
@@ -191,7 +193,8 @@ def _intro(results: dict[str, Any]) -> list[str]:
         "",
         f"Every run: Δt = {conv['dt']:g} s, {conv['t_final']:g} s of the plant's standard "
         f"{conv['reference']} reference (between the ends of the plant's operating range, "
-        "period 10 s: the toolbox's choice, the dissertation gives none), the seed's "
+        f"period {conv['period']:g} s: the toolbox's choice, the dissertation gives none), "
+        "the seed's "
         "filters (eq 4.3, §4.4). The controllers are designed on the Table 4.1 plant. MSE "
         "is the mean of (y − y_d)² per channel (robot: θ / r). 'unstable at t': at t an "
         f"output left its band, {conv['band_spans']:g} spans of its operating range about "

@@ -3,7 +3,7 @@
 Every function takes the results mapping :func:`~nimc_toolbox.experiments.report.build_results`
 returns (and ``results.json`` holds), so the tables can be regenerated from the file:
 :func:`readme_table` renders the README's summary table that way
-(``python -m nimc_toolbox.experiments.report_tables nimc_results/results.json``).
+(``readme_table(json.load(open("nimc_results/results.json")))``).
 """
 
 from __future__ import annotations
@@ -442,11 +442,3 @@ def readme_table(results: Mapping[str, Any]) -> str:
             first = False
             lines.append(f"| {name} | {p} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-if __name__ == "__main__":  # python -m nimc_toolbox.experiments.report_tables results.json
-    import json
-    import sys
-
-    with open(sys.argv[1] if len(sys.argv) > 1 else "nimc_results/results.json") as fh:
-        print(readme_table(json.load(fh)), end="")

@@ -88,7 +88,7 @@ def test_full_reproduction(tmp_path):
     kinds = {r["controller"] for r in results["runs"]}
     assert kinds == {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
     md = paths["markdown"].read_text()
-    assert md.count("### Ablations") == 2 and md.count("### The stability criterion (") == 2
+    assert md.count("### Ablations") == 2 and md.count("): Table 4.3") == 2
 
 
 def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypatch):
