@@ -15,8 +15,16 @@ def run(args: argparse.Namespace) -> int:
     subsets = {}
     if args.quick:
         subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
-    rep, paths = reproduce(args.out, t_final=args.t_final, progress=not args.no_progress, **subsets)
-    print(f"{len(rep.runs)} runs in {rep.seconds:.1f} s")
+    rep, paths = reproduce(
+        args.out,
+        t_final=args.t_final,
+        progress=not args.no_progress,
+        ablations=not args.no_ablations,
+        **subsets,
+    )
+    variants = len(getattr(rep, "variants", []) or [])
+    extra = f" and {variants} ablation runs" if variants else ""
+    print(f"{len(rep.runs)} runs{extra} in {rep.seconds:.1f} s")
     for kind, path in paths.items():
         print(f"wrote {path} ({kind})")
     return 0
@@ -36,6 +44,11 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--t-final", type=float, default=20.0, help="horizon of every run (s)")
     r.add_argument(
         "--quick", action="store_true", help="one plant, dissertation setting (a smoke run)"
+    )
+    r.add_argument(
+        "--no-ablations",
+        action="store_true",
+        help="skip the adaptive strategy's ablations (a only, RLS only, literal settings)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=run)
