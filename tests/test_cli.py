@@ -113,3 +113,35 @@ def test_reproduce_refuses_a_foreign_folder_before_running(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path), "--quick", "--no-progress"]) == 2
     assert "did not write" in capsys.readouterr().err
     assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_compare_a_plant_file_prints_the_table_and_writes_the_report(tmp_path, capsys):
+    plant_file = tmp_path / "tank.py"
+    plant_file.write_text(TANK)
+    out = tmp_path / "report"
+    rc = main(
+        [
+            "compare",
+            f"{plant_file}:tank",
+            "--ts",
+            "2",
+            "--reference",
+            "square:0.8:1.6:10",
+            "--drift",
+            "k=0.9",
+            "--controllers",
+            "exact",
+            "--t-final",
+            "4",
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "| nominal | exact-inverse NIMC |" in text and "| drifted | exact-inverse NIMC |" in text
+    results = json.loads((out / "results.json").read_text(), parse_constant=pytest.fail)
+    assert [r["plant"] for r in results["rows"]] == ["nominal", "drifted"]
+    assert (out / "report.md").read_text().startswith("# Controller comparison on tank")
+    assert main(["compare", f"{plant_file}:tank", "--ts", "2", "--controllers", "nmpcx"]) == 2

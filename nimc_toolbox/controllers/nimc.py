@@ -155,6 +155,12 @@ class NIMC:
         self._filter_spec = filter
         if isinstance(filter, DiscreteFilter):
             _check_filter(filter.n_channels, filter.order, self.q, self.n)
+        else:  # a continuous spec: its channels and orders are known now, not only at reset
+            tfs = transfer_functions(filter, self.q)
+            for tf in tfs:
+                _check_filter(
+                    self.q, len(np.atleast_1d(np.squeeze(tf.den[0][0]))) - 1, self.q, self.n
+                )
         if self.structure is Structure.CLASSIC:
             if not isinstance(model, Plant):
                 raise InvalidParameterError(

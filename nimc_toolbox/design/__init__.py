@@ -9,23 +9,31 @@ from .identification import (
 )
 from .tuning import (
     BOUNDS,
+    CHATTER_LIMIT,
+    DECADES,
     TuningResult,
     baseline,
     evaluate_baseline,
+    gain_scales,
     input_gain_sign,
+    scaled_bounds,
     tune_baseline,
 )
 
 __all__ = [
     "BOUNDS",
+    "CHATTER_LIMIT",
+    "DECADES",
     "IdentificationRecipe",
     "IdentificationResult",
     "NoisyInput",
     "TuningResult",
     "baseline",
     "evaluate_baseline",
+    "gain_scales",
     "identify",
     "input_gain_sign",
     "random_steps",
+    "scaled_bounds",
     "tune_baseline",
 ]

@@ -260,3 +260,12 @@ def test_loss_of_authority_ends_the_run_instead_of_commanding_huge_inputs():
         plant, NIMC(F, ExactInverse(plant, authority_threshold=0.0)), "square", 0.01, 1.0
     )
     assert not blind.diverged and np.abs(blind.u).max() > 1e4  # what the floor alone allows
+
+
+def test_a_filter_of_another_order_than_the_plant_is_refused_at_construction():
+    with pytest.raises(
+        InvalidParameterError, match="filter order 3 differs from the plant order 2"
+    ):
+        NIMC(design_filter(3.0, 0.9, order=3), ExactInverse(seed_plant("pendulum")))
+    with pytest.raises(InvalidParameterError, match="2 channels for 1 plant outputs"):
+        NIMC([F, F], ExactInverse(seed_plant("pendulum")))

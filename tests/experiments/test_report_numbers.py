@@ -187,3 +187,23 @@ def test_the_criterion_study_shows_eq_3_33_acting(quick):
     assert cells["a only, K = 5"] == (
         f"{expected_cell(s)}; eq 3.33 at {s['first_stability_t']:.2f} s, min a {s['a_min']:.2f}"
     )
+
+
+def test_the_readme_table_row_of_the_dissertation_pendulum_is_what_a_run_gives():
+    """The README's summary table is pasted from a full run; one of its rows, rerun."""
+    from pathlib import Path
+
+    from nimc_toolbox.experiments import reproduce_runs
+    from nimc_toolbox.experiments.report import build_results
+
+    rep = reproduce_runs(
+        settings=("dissertation",),
+        plants=("pendulum",),
+        controllers=("fuzzy", "adaptive", "exact"),
+        ablations=False,
+    )
+    rendered = readme_table(build_results(rep))
+    (row,) = [line for line in rendered.splitlines() if "| pendulum |" in line]
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    cells = row.split("|")[2:]
+    assert any(line.split("|")[2:] == cells for line in readme.splitlines()), row

@@ -1,0 +1,52 @@
+"""Fair tuning on any plant, and identification over a region."""
+
+import casadi as ca
+import numpy as np
+
+from nimc_toolbox.design import (
+    IdentificationRecipe,
+    identify,
+    random_steps,
+    scaled_bounds,
+    tune_baseline,
+)
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import Plant
+from nimc_toolbox.references import square
+
+TANK = Plant(
+    lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+    order=1,
+    outputs=["h"],
+    inputs=["q"],
+    parameters={"k": 0.5},
+    operating_range=[(0.8, 1.6)],
+    input_range=[(0.0, np.inf)],
+    name="tank",
+)
+F1 = design_filter(2.0, order=1)
+
+
+def test_tuning_on_a_users_plant_searches_a_box_scaled_to_it():
+    box = scaled_bounds("pid", TANK, F1)
+    # Kp's scale is U / E: U = the inflow at the top of the range (0.5 sqrt(1.6) / 0.8),
+    # or the filter's demand E w / b, whichever is larger; E = 0.4 m
+    U = max(0.5 * np.sqrt(1.6) / 0.8, 0.4 * abs(F1.poles()[0]) / 0.8)
+    assert (
+        np.mean(box["kp"][0]) == np.float64(np.log10(U / 0.4))
+        or abs(np.mean(box["kp"][0]) - np.log10(U / 0.4)) < 1e-9
+    )
+    res = tune_baseline("pid", TANK, F1, square(0.8, 1.6, 10.0), t_final=5.0, maxiter=1, popsize=2)
+    assert res.evaluations > 0 and np.all(np.isfinite(res.mse))
+    for name, ((lo, hi),) in box.items():
+        assert lo <= np.log10(res.gains[name][0]) <= hi
+
+
+def test_identification_data_span_the_region_asked_for():
+    recipe = IdentificationRecipe(region=[(0.9, 1.5)])
+    r = random_steps(TANK, 3000, recipe)
+    assert r[1:].min() >= 0.9 - 1e-12 and r[1:].max() <= 1.5 + 1e-12
+    assert r[1:].min() < 1.05 and r[1:].max() > 1.35  # and come near both ends
+    ident = identify(TANK, F1, IdentificationRecipe(region=[(0.9, 1.5)], n_samples=1000))
+    h = ident.run.y[:, 0]
+    assert 0.85 < h.min() and h.max() < 1.55
