@@ -58,8 +58,21 @@ def test_reproduce_quick_run_writes_the_report(tmp_path, capsys):
     rc = main(["reproduce", "--out", str(tmp_path), "--quick", "--t-final", "2", "--no-progress"])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "15 runs in" in out
+    assert "15 runs and 16 ablation runs in" in out  # regression figure of the quick run
     assert (tmp_path / "report.md").read_text().startswith("# nimc_toolbox: reproduction")
+    rc = main(
+        [
+            "reproduce",
+            "--out",
+            str(tmp_path),
+            "--quick",
+            "--t-final",
+            "2",
+            "--no-progress",
+            "--no-ablations",
+        ]
+    )
+    assert rc == 0 and "15 runs in" in capsys.readouterr().out
     assert (tmp_path / "figures" / "dissertation_4_3_pendulum.png").exists()
 
 
