@@ -15,9 +15,7 @@ and figures in a folder.
 
 from __future__ import annotations
 
-import base64
 import copy
-import html
 import math
 import os
 import time
@@ -45,6 +43,7 @@ from ..filters import FilterSpec
 from ..plants import Plant
 from ..references import Reference
 from ..simulation import SimResult, simulate
+from .markdown_html import markdown_to_html
 
 __all__ = ["COMPARE_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
 
@@ -331,7 +330,9 @@ class Comparison:
                 figs[plant] = name
             md = self._markdown(figs)
             (stage / "report.md").write_text(md)
-            (stage / "report.html").write_text(_html(md, stage))
+            (stage / "report.html").write_text(
+                markdown_to_html(md, stage, f"nimc_toolbox comparison: {self.plant_name}")
+            )
             data = {
                 "version": __version__,
                 "plant": self.plant_name,
@@ -376,47 +377,6 @@ class Comparison:
 
 def _cells(values: Sequence[float], fmt: str = ".3g") -> str:
     return " / ".join("-" if math.isnan(v) else format(v, fmt) for v in values)
-
-
-def _html(md: str, base: Path) -> str:
-    body = []
-    rows: list[str] = []
-
-    def flush() -> None:
-        if rows:
-            cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
-            head = "".join(f"<th>{html.escape(c)}</th>" for c in cells[0])
-            data = "".join(
-                "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
-                for r in cells[2:]
-            )
-            body.append(f"<table><tr>{head}</tr>{data}</table>")
-            rows.clear()
-
-    for line in md.splitlines():
-        if line.startswith("|"):
-            rows.append(line)
-            continue
-        flush()
-        if line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{html.escape(line[level:].strip())}</h{level}>")
-        elif line.startswith("!["):
-            name = line[line.index("(") + 1 : -1]
-            data = base64.b64encode((base / name).read_bytes()).decode()
-            body.append(f'<p><img src="data:image/png;base64,{data}"></p>')
-        elif line.startswith("- "):
-            body.append(f"<ul><li>{html.escape(line[2:])}</li></ul>")
-        elif line.strip():
-            body.append(f"<p>{html.escape(line)}</p>")
-    flush()
-    style = (
-        "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
-        "collapse}td,th{border:1px solid #bbb;padding:3px 6px;font-size:90%}img{max-width:100%}"
-    )
-    return f"<!DOCTYPE html><html><head><meta charset='utf-8'><style>{style}</style></head>" + (
-        f"<body>{''.join(body)}</body></html>"
-    )
 
 
 def compare(

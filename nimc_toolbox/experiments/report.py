@@ -7,10 +7,7 @@ findings by :mod:`~nimc_toolbox.experiments.findings`; only the figures need the
 
 from __future__ import annotations
 
-import base64
-import html
 import os
-import re
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +29,7 @@ from .ablations import (
 )
 from .divergence import BAND_SPANS, band
 from .findings import findings
+from .markdown_html import markdown_to_html
 from .report_figures import criterion_figure, run_figure, static_figures
 from .report_tables import (
     Index,
@@ -348,60 +346,6 @@ def _write(rep: Reproduction, out: Path, figures: bool, command: str) -> dict[st
         "json": out / "results.json",
     }
     paths["markdown"].write_text(md)
-    paths["html"].write_text(_html(md, out))
+    paths["html"].write_text(markdown_to_html(md, out, "nimc_toolbox reproduction"))
     paths["json"].write_text(strict_json(results, indent=1))
     return paths
-
-
-def _html(md: str, base: Path) -> str:
-    """A small Markdown-to-HTML conversion (headings, tables, images, lists, paragraphs)."""
-    body: list[str] = []
-    rows: list[str] = []
-
-    def flush_table() -> None:
-        if rows:
-            cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
-            head, data = cells[0], cells[2:]
-            body.append(
-                "<table><tr>"
-                + "".join(f"<th>{_inline(c)}</th>" for c in head)
-                + "</tr>"
-                + "".join(
-                    "<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>" for r in data
-                )
-                + "</table>"
-            )
-            rows.clear()
-
-    for line in md.splitlines():
-        if line.startswith("|"):
-            rows.append(line)
-            continue
-        flush_table()
-        if line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
-        elif m := re.match(r"!\[(.*)\]\((.*)\)", line):
-            data = base64.b64encode((base / m[2]).read_bytes()).decode()
-            body.append(
-                f'<p><img alt="{html.escape(m[1])}" src="data:image/png;base64,{data}"></p>'
-            )
-        elif line.startswith("- "):
-            body.append(f"<ul><li>{_inline(line[2:])}</li></ul>")
-        elif line.strip():
-            body.append(f"<p>{_inline(line)}</p>")
-    flush_table()
-    style = (
-        "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
-        "collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 6px;font-size:90%}"
-        "img{max-width:100%}"
-    )
-    return (
-        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>nimc_toolbox reproduction"
-        f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>"
-    )
-
-
-def _inline(text: str) -> str:
-    text = html.escape(text)
-    return re.sub(r"`([^`]+)`", r"<code>\1</code>", text)

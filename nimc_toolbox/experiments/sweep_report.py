@@ -7,10 +7,7 @@ as text).
 
 from __future__ import annotations
 
-import base64
-import html
 import math
-import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -18,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .._files import write_text_atomic
+from .markdown_html import markdown_to_html
 from .sweep_plots import plot_sweep, table_marks
 
 if TYPE_CHECKING:
@@ -274,51 +272,6 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
     return "\n".join(lines)
 
 
-def _html(md: str, base: Path) -> str:
-    """A small Markdown-to-HTML conversion (headings, tables, images, lists, paragraphs)."""
-    body: list[str] = []
-    rows: list[str] = []
-
-    def inline(text: str) -> str:
-        return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
-
-    def flush() -> None:
-        if rows:
-            cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
-            head = "".join(f"<th>{inline(c)}</th>" for c in cells[0])
-            data = "".join(
-                "<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in cells[2:]
-            )
-            body.append(f"<table><tr>{head}</tr>{data}</table>")
-            rows.clear()
-
-    for line in md.splitlines():
-        if line.startswith("|"):
-            rows.append(line)
-            continue
-        flush()
-        if line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{inline(line[level:].strip())}</h{level}>")
-        elif m := re.match(r"!\[(.*)\]\((.*)\)", line):
-            data = base64.b64encode((base / m[2]).read_bytes()).decode()
-            body.append(f'<p><img alt="{html.escape(m[1])}" src="data:image/png;base64,{data}">')
-        elif line.startswith("- "):
-            body.append(f"<ul><li>{inline(line[2:])}</li></ul>")
-        elif line.strip():
-            body.append(f"<p>{inline(line)}</p>")
-    flush()
-    style = (
-        "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
-        "collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 6px;font-size:90%}"
-        "img{max-width:100%}"
-    )
-    return (
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>nimc_toolbox sweep</title>"
-        f"<style>{style}</style></head><body>{''.join(body)}</body></html>"
-    )
-
-
 def write_sweep_report(
     result: SweepResult, folder: Path, *, figures: bool = True
 ) -> dict[str, Path]:
@@ -339,5 +292,7 @@ def write_sweep_report(
         figure = paths["map"].name
     md = report_markdown(result, figure)
     paths["report"] = write_text_atomic(folder / "report.md", md + "\n", overwrite=True)
-    paths["html"] = write_text_atomic(folder / "report.html", _html(md, folder), overwrite=True)
+    paths["html"] = write_text_atomic(
+        folder / "report.html", markdown_to_html(md, folder, "nimc_toolbox sweep"), overwrite=True
+    )
     return paths
