@@ -352,7 +352,7 @@ class SweepResult:
     workers: int
     paths: dict[str, Path] = field(default_factory=dict)
 
-    def plot(self, *, output: str | None = None, path: str | os.PathLike[str] | None = None):
+    def plot(self, *, output: str | None = None, path: str | os.PathLike[str] | None = None) -> Any:
         """The maps (:func:`~nimc_toolbox.experiments.sweep_plots.plot_sweep`)."""
         return plot_sweep(self, output=output, path=path)
 

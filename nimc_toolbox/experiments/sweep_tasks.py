@@ -278,6 +278,12 @@ def columns(
     Returns
     -------
     dict of str to str
+        Column -> dtype: ``task`` (the key), ``index``, ``point``, the parameters,
+        ``controller``, the channel columns, then ``diverged``, ``t_diverged`` (NaN if
+        not), ``failed`` (the task raised), ``cause`` (why it diverged or the
+        exception), ``stability_events``, ``large_error_events`` (the adaptation's
+        events, 0 without one), ``a_min`` (smallest feedback gain a), ``warnings``
+        (distinct warnings of the run) and ``seconds`` (wall time of the task).
     """
     cols = {"task": "str", "index": "int64", "point": "int64"}
     cols.update({p: "float64" for p in parameters})
