@@ -96,7 +96,7 @@ def main(
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",
             env=dict(WORKER_ENV),
         ) as cluster,
         Client(cluster) as client,

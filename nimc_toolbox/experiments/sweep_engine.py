@@ -7,8 +7,9 @@
   split into single tasks, and a single task that still kills its worker is recorded
   as failed. Ctrl-C cancels what is pending;
 * :func:`dask_client` yields the client: the one given, one connected to a scheduler
-  address, or a :class:`distributed.LocalCluster` on 127.0.0.1 (one single-threaded
-  worker process per core, :data:`WORKER_ENV` set) started and closed around the sweep;
+  address, or a :class:`distributed.LocalCluster` on 127.0.0.1 (every port on the
+  loopback interface, one single-threaded worker process per core, :data:`WORKER_ENV`
+  set) started and closed around the sweep;
 * :class:`PartStore` writes each finished batch as one Parquet part (atomically) into
   ``out/parts/`` and reads the parts back, so an interrupted sweep loses at most the
   batches that were running.
@@ -192,8 +193,8 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
         A client (used as it is, left open), a scheduler address such as
         ``"tcp://10.0.0.5:8786"`` (connected, closed afterwards), or None: a
         :class:`distributed.LocalCluster` on 127.0.0.1 with ``workers`` single-threaded
-        worker processes, no dashboard, :data:`WORKER_ENV` in the workers' environment,
-        closed afterwards.
+        worker processes, the scheduler's HTTP endpoint on a free loopback port and
+        :data:`WORKER_ENV` in the workers' environment, closed afterwards.
     workers : int or None
         Worker processes of a new LocalCluster (default: the number of cores).
     """
@@ -218,7 +219,7 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",
         env=dict(WORKER_ENV),
         silence_logs=logging.ERROR,
     )
