@@ -10,6 +10,7 @@ from typing import Any
 import control
 import numpy as np
 
+from ..controllers.adaptation import EventKind
 from .io import load_result, save_result
 from .metrics import effort_metrics, step_metrics
 from .plotting import plot_run
@@ -119,7 +120,7 @@ class SimResult:
 
     def events(self) -> list[tuple[float, str]]:
         """The adaptation law's recorded decisions as (time, kind) pairs, in order."""
-        from_codes = {1: "stability", 2: "large_error", 3: "episode_end"}
+        from_codes = {kind.code: kind.value for kind in EventKind}
         times = self.signals.get("event_time", np.array([]))
         kinds = self.signals.get("event_kind", np.array([], dtype=int))
         return [(float(t), from_codes[int(k)]) for t, k in zip(times, kinds, strict=True)]

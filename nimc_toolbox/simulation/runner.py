@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import check_positive
+from ..controllers.adaptation import EventKind
 from ..controllers.protocols import Controller, Instrumented, ReferenceShaping
 from ..exceptions import (
     IntegrationError,
@@ -214,8 +215,8 @@ def _events(mask: np.ndarray | None, dt: float) -> dict[str, np.ndarray]:
         return {"event_time": np.array([], dtype=float), "event_kind": np.array([], dtype=int)}
     times, kinds = [], []
     for k in np.flatnonzero(mask):
-        for code in (1, 2, 3):
-            if int(mask[k]) & (1 << (code - 1)):
+        for kind in EventKind:
+            if int(mask[k]) & kind.bit:
                 times.append((k + 1) * dt)
-                kinds.append(code)
+                kinds.append(kind.code)
     return {"event_time": np.array(times, dtype=float), "event_kind": np.array(kinds, dtype=int)}
