@@ -16,6 +16,7 @@ __all__ = [
     "NimcError",
     "NoEquilibriumError",
     "NonFiniteError",
+    "NotCompilableError",
     "NotFittedError",
     "NotInvertibleError",
     "NumericalError",
@@ -62,6 +63,16 @@ class NotInvertibleError(NimcError, ValueError):
 
     Either the input does not appear in f (df/du is structurally zero) or the Jacobian
     df/du is singular at the point (the implicit function theorem of §3.3 fails).
+    """
+
+
+class NotCompilableError(NimcError, TypeError):
+    """A block has no symbolic (CasADi) step, so a loop with it cannot be compiled.
+
+    Raised by ``casadi_step()`` / ``casadi_function()`` of a block whose configuration has
+    no symbolic form (e.g. a root-finding inverse or a user-written adaptation law), and
+    by ``simulate(engine="casadi")`` for such a controller; ``engine="auto"`` then runs
+    the Python loop instead.
     """
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 __all__ = [
@@ -207,6 +208,31 @@ class FeatureMap:
     def __call__(self, V: np.ndarray, past: np.ndarray, w_prev: np.ndarray) -> np.ndarray:
         """Features of shape (q, n + 1) from V (q, n + 1), past (n + 1, q), w_prev (q,)."""
         return V @ self.A_v.T + past.T @ self.A_p.T + np.outer(w_prev, self.A_w)
+
+    def casadi_function(self, q: int) -> ca.Function:
+        """:meth:`__call__` as a CasADi function for ``q`` channels (the compiled loop).
+
+        Parameters
+        ----------
+        q : int
+            Number of channels.
+
+        Returns
+        -------
+        casadi.Function
+            ``features(V, past, w) -> D`` with V of shape (q, n + 1), past (n + 1, q),
+            w (q, 1) and D (q, n + 1).
+        """
+        m = self.A_v.shape[0]
+        V = ca.SX.sym("V", q, m)
+        past = ca.SX.sym("past", m, q)
+        w = ca.SX.sym("w", q)
+        D = (
+            ca.mtimes(V, ca.DM(self.A_v.T))
+            + ca.mtimes(past.T, ca.DM(self.A_p.T))
+            + ca.mtimes(w, ca.DM(self.A_w[None, :]))
+        )
+        return ca.Function("features", [V, past, w], [D], ["V", "past", "w"], ["D"])
 
     @classmethod
     def robust(cls, n: int, dt: float, lam: float) -> FeatureMap:

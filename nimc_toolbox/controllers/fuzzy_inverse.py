@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from .._files import check_destination, read_npz, write_npz
@@ -175,6 +176,27 @@ class FuzzyInverse:
                 f"D must have shape ({self.n_outputs}, {self.order + 1}), got {D.shape}"
             )
         return np.array([m.predict_row(self.features(D, k)) for k, m in enumerate(self.models)])
+
+    def casadi_function(self) -> ca.Function:
+        """The inverse as a CasADi function (the compiled loop, C export).
+
+        Returns
+        -------
+        casadi.Function
+            ``fuzzy_inverse(D) -> (u, fault)``: D of shape (q, n + 1), u (q,), fault 1
+            where an output is not finite, else 0.
+        """
+        q, n = self.n_outputs, self.order
+        D = ca.SX.sym("D", q, n + 1)
+        outs = []
+        for m, s in zip(self.models, self.structure, strict=True):
+            x = ca.vertcat(*[D[j, i] for j, i in s])
+            outs.append(m.predict_symbolic(x))
+        u = ca.vertcat(*outs)
+        bad = ca.logic_not(u[0] - u[0] == 0)
+        for j in range(1, q):
+            bad = ca.logic_or(bad, ca.logic_not(u[j] - u[j] == 0))
+        return ca.Function("fuzzy_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
 
     def predict(self, D: np.ndarray) -> np.ndarray:
         """Evaluate the inverse on a batch of derivative arrays.

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 
 from .._validation import check_finite_scalar
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotCompilableError
 from ..plants import Plant, PlantInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
@@ -120,6 +121,37 @@ class ExactInverse:
         """
         u = self._phi(D)
         return u * self.scale if self.scale != 1.0 else u
+
+    def casadi_function(self) -> ca.Function:
+        """The inverse as a CasADi function (the compiled loop, C export).
+
+        Returns
+        -------
+        casadi.Function
+            ``exact_inverse(D) -> (u, fault)``: D of shape (q, n + 1), u (q,), fault 1
+            where the call would raise :class:`~nimc_toolbox.exceptions.NotInvertibleError`
+            (authority below :attr:`threshold`, or a non-finite input), else 0.
+
+        Raises
+        ------
+        NotCompilableError
+            For a plant that is not affine in u (its inverse is a multi-start Newton
+            search with a range check, which has no fixed symbolic form).
+        """
+        if not self._phi.affine:
+            raise NotCompilableError(
+                f"the exact inverse of {self.plant.name} solves f = 0 by a multi-start "
+                "Newton search (f is not affine in u); it has no symbolic step"
+            )
+        q, n = self.n_outputs, self.order
+        D = ca.SX.sym("D", q, n + 1)
+        u, authority = self._phi.function(ca.vec(D), ca.DM(self.plant.p))
+        if self.scale != 1.0:
+            u = u * self.scale
+        bad = ca.logic_not(authority >= self.threshold)
+        for j in range(q):
+            bad = ca.logic_or(bad, ca.logic_not(u[j] - u[j] == 0))
+        return ca.Function("exact_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
 
     def __repr__(self) -> str:
         extra = f", scale={self.scale:g}" if self.scale != 1.0 else ""

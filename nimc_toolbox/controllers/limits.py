@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from ..exceptions import InvalidParameterError
@@ -60,6 +63,41 @@ class InputLimits:
         hi = np.minimum(self.high, u_prev + step)
         applied = np.minimum(np.maximum(u, lo), hi)
         return applied, applied != u
+
+    def apply_symbolic(self, u: ca.SX | ca.MX, u_prev: ca.SX | ca.MX, dt: float) -> tuple:
+        """:meth:`apply` as CasADi expressions (the compiled loop).
+
+        Parameters
+        ----------
+        u, u_prev : casadi.SX or casadi.MX of shape (q, 1)
+        dt : float
+
+        Returns
+        -------
+        applied : casadi.SX or casadi.MX of shape (q, 1)
+        limited : casadi.SX or casadi.MX of shape (q, 1)
+            1 where a limit acted.
+        """
+        q = self.low.size
+        parts, flags = [], []
+        for j in range(q):
+            lo: Any = None  # None: unbounded on that side
+            hi: Any = None
+            if math.isfinite(self.rate[j]):
+                lo = u_prev[j] - float(self.rate[j] * dt)
+                hi = u_prev[j] + float(self.rate[j] * dt)
+            if math.isfinite(self.low[j]):
+                lo = float(self.low[j]) if lo is None else ca.fmax(float(self.low[j]), lo)
+            if math.isfinite(self.high[j]):
+                hi = float(self.high[j]) if hi is None else ca.fmin(float(self.high[j]), hi)
+            a = u[j]
+            if lo is not None:
+                a = ca.fmax(a, lo)
+            if hi is not None:
+                a = ca.fmin(a, hi)
+            parts.append(a)
+            flags.append(a != u[j])
+        return ca.vertcat(*parts), ca.vertcat(*flags)
 
 
 def input_limits(

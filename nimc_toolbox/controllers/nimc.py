@@ -24,14 +24,16 @@ from typing import Any
 import numpy as np
 
 from .._validation import check_choice, check_finite_scalar, check_positive
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, make_stepper
 from .adaptation import Adaptation, Event
 from .features import FeatureMap, inner_bandwidth_rule
 from .limits import ULimit, input_limits
+from .nimc_symbolic import NIMCBlocks, nimc_step_function
 from .protocols import AdaptationContext, AdaptationLaw, InverseModel
 from .shaping import desired_response
+from .step_function import StepFunction
 from .strategy import AdaptiveStrategy
 
 __all__ = ["NIMC", "Formulation", "Structure"]
@@ -314,6 +316,66 @@ class NIMC:
             last.update(law.signals())
         self._last = last
         return u
+
+    def casadi_step(self) -> StepFunction:
+        """Return the step as one CasADi function, from the state ``reset`` left.
+
+        The compiled loop (``simulate(..., engine="casadi")``) and the C export use it;
+        the equations are :meth:`step`'s (:mod:`~nimc_toolbox.controllers.nimc_symbolic`).
+
+        Returns
+        -------
+        StepFunction
+
+        Raises
+        ------
+        NotCompilableError
+            With an adaptation law (the adaptive strategy runs on the Python path), an
+            inverse without ``casadi_function`` (or one that has no symbolic form, e.g.
+            the root-finding exact inverse), or before the first :meth:`reset`.
+        """
+        if self.discrete_filter is None:
+            raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        if self.law is not None:
+            raise NotCompilableError(
+                "the adaptive NIMC runs on the Python path (the adaptation law has no "
+                "symbolic step)"
+            )
+        make = getattr(self.inverse, "casadi_function", None)
+        if make is None:
+            raise NotCompilableError(
+                f"the inverse {type(self.inverse).__name__} has no casadi_function()"
+            )
+        inverse = make()
+        classic = self.structure is Structure.CLASSIC
+        name = repr(self.inverse).replace("{", "{{").replace("}", "}}")  # a format string
+        parts = [
+            self.discrete_filter.state,
+            self._past.ravel(),
+            self._v,
+            self._w,
+            self._u_prev,
+        ]
+        if classic:
+            parts.append(self._model_stepper.internal_state)
+        blocks = NIMCBlocks(
+            filter_step=self.discrete_filter.casadi_step(),
+            features=self._features.casadi_function(self.q),
+            inverse=inverse,
+            limits=self.limits,
+            dt=self.dt,
+            a=self.a0,
+            q=self.q,
+            n=self.n,
+            model_step=self._model_stepper.step_function if classic else None,
+            model_p=self.model.p if classic else None,
+            inverse_fault=(
+                f"NotInvertibleError: {name} has no finite input at D = "
+                "{features} (authority below its threshold or a non-finite output; "
+                "compiled loop)"
+            ),
+        )
+        return nimc_step_function(blocks, np.concatenate(parts))
 
     def signals(self) -> Mapping[str, Any]:
         """Signals of the last step.

@@ -29,6 +29,7 @@ __all__ = [
     "AdaptationContext",
     "AdaptationLaw",
     "AdaptiveInverse",
+    "Compilable",
     "Controller",
     "CovarianceReset",
     "Instrumented",
@@ -173,6 +174,33 @@ class Instrumented(Protocol):
 
         The values must not be modified by the block afterwards (return fresh arrays);
         the recorder keeps references to them.
+        """
+        ...
+
+
+@runtime_checkable
+class Compilable(Protocol):
+    """A controller whose step has a symbolic (CasADi) form: the compiled loop, C export.
+
+    After ``reset(dt, y0)``, :meth:`casadi_step` returns the step as one CasADi function
+    of (state, r_k, y_{k-1}) (:class:`~nimc_toolbox.controllers.StepFunction`), starting
+    from the state ``reset`` left. A configuration without a symbolic form raises
+    :class:`~nimc_toolbox.exceptions.NotCompilableError`, and the runner falls back to
+    the Python loop (``engine="auto"``).
+    """
+
+    def casadi_step(self) -> Any:
+        """Return this controller's step as a ``StepFunction``.
+
+        Returns
+        -------
+        StepFunction
+            The step after the last ``reset``.
+
+        Raises
+        ------
+        NotCompilableError
+            If this configuration has no symbolic form.
         """
         ...
 

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from enum import Enum
 from typing import Any, TypeAlias
 
+import casadi as ca
 import control
 import numpy as np
 from numpy.typing import ArrayLike
@@ -285,6 +286,29 @@ class DiscreteFilter:
         """
         out = advance(self._G, self._xi, e, self._z)
         return out.reshape(self.n_channels, self.order + 1)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The discrete state xi now, shape (n_states,) (a copy)."""
+        return self._xi.copy()
+
+    def casadi_step(self) -> ca.Function:
+        """One sample of :meth:`step` as a CasADi function (the compiled loop, C export).
+
+        Returns
+        -------
+        casadi.Function
+            ``filter_step(xi, e) -> (xi_next, V)``: xi of shape (n_states,), e of shape
+            (n_channels,), V of shape (n_channels * (order + 1),), channel by channel
+            (v_j, v_j', ..., v_j^(n)); the same matrix as :func:`advance`.
+        """
+        ns = self._xi.shape[0]
+        xi = ca.SX.sym("xi", ns)
+        e = ca.SX.sym("e", self.n_channels)
+        out = ca.mtimes(ca.DM(self._G), ca.vertcat(xi, e))
+        return ca.Function(
+            "filter_step", [xi, e], [out[:ns], out[ns:]], ["xi", "e"], ["xi_next", "V"]
+        )
 
     def run(self, e: ArrayLike, *, from_rest: bool = True) -> np.ndarray:
         """Filter a whole signal (offline path; same kernel as :meth:`step`).

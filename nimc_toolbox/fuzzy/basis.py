@@ -22,9 +22,20 @@ Rules are numbered in C order over the per-input term indices: rule ``j`` of a
 
 from __future__ import annotations
 
+from typing import Any
+
+import casadi as ca
 import numpy as np
 
-__all__ = ["SAFE_ABS", "TINY", "fbf_basis", "fbf_predict", "grid_centres", "normalized_memberships"]
+__all__ = [
+    "SAFE_ABS",
+    "TINY",
+    "fbf_basis",
+    "fbf_predict",
+    "fbf_predict_symbolic",
+    "grid_centres",
+    "normalized_memberships",
+]
 
 TINY = 1e-200
 """Below this sum of memberships the plain formula loses precision (or every term
@@ -161,3 +172,47 @@ def fbf_predict(
     for i in range(n_in - 2, -1, -1):
         a = (a.reshape(n, -1, m) @ w[:, i, :, None]).reshape(n, -1)
     return a.reshape(n)
+
+
+def fbf_predict_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray, theta: np.ndarray) -> Any:
+    """:func:`fbf_predict` as a CasADi expression (the compiled loop and C export).
+
+    The memberships of each input are normalised with the largest exponent subtracted
+    (``exp(t_k - max t) / sum exp(t - max t)``), which equals eq 2.31's ratio and never
+    underflows to 0/0 for finite inputs; the contraction is the one of
+    :func:`fbf_predict`, so the expression has O(L) operations for L rules.
+
+    Parameters
+    ----------
+    z : casadi.SX or casadi.MX of shape (n_inputs, 1)
+        Inputs on the normalised domain.
+    centres : numpy.ndarray of shape (n_inputs, n_mf)
+    sigma : numpy.ndarray of shape (n_inputs,)
+    theta : numpy.ndarray of shape (n_mf ** n_inputs,)
+
+    Returns
+    -------
+    casadi.SX or casadi.MX of shape (1, 1)
+        The FBF expansion at ``z``.
+    """
+    n_in, m = centres.shape
+    weights = []
+    for i in range(n_in):
+        t = [-(((z[i] - float(c)) / float(sigma[i])) ** 2) for c in centres[i]]
+        top = t[0]
+        for tk in t[1:]:
+            top = ca.fmax(top, tk)
+        e = [ca.exp(tk - top) for tk in t]
+        total = e[0]
+        for ek in e[1:]:
+            total = total + ek
+        weights.append([ek / total for ek in e])
+    # contract theta (C order over the term indices) with the last input first
+    a = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
+    for i in range(n_in - 1, -1, -1):
+        w = weights[i]
+        a = [
+            sum((a[g * m + k] * w[k] for k in range(1, m)), a[g * m] * w[0])
+            for g in range(len(a) // m)
+        ]
+    return a[0]

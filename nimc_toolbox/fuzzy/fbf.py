@@ -27,7 +27,7 @@ from ..exceptions import (
     NotFittedError,
     ShapeError,
 )
-from .basis import TINY, fbf_basis, fbf_predict
+from .basis import TINY, fbf_basis, fbf_predict, fbf_predict_symbolic
 from .fbf_format import read_fbf_npz, write_fbf_npz
 from .fbf_setup import (
     check_fit_budget,
@@ -424,6 +424,26 @@ class FBFRegressor:
         if X.shape[0] == 1:
             return np.array([self.predict_row(X[0])])
         return fbf_predict(self._scaled(X), self.centres_, self._sigmas, self.theta_)
+
+    def predict_symbolic(self, x: Any) -> Any:
+        """The model's output as a CasADi expression of ``x`` (compiled loop, C export).
+
+        Parameters
+        ----------
+        x : casadi.SX or casadi.MX of shape (n_inputs, 1)
+            Inputs in their own units (the model's normalisation is applied).
+
+        Returns
+        -------
+        casadi.SX or casadi.MX of shape (1, 1)
+            Equal to :meth:`predict` at every finite input to round-off
+            (:func:`~nimc_toolbox.fuzzy.basis.fbf_predict_symbolic`).
+        """
+        self._check_fitted("predict_symbolic")
+        scale = np.asarray(self.scale_, dtype=float).ravel()
+        offset = np.asarray(self.offset_, dtype=float).ravel()
+        z = [x[i] * float(scale[i]) + float(offset[i]) for i in range(self.n_features_in_)]
+        return fbf_predict_symbolic(z, self.centres_, self._sigmas, self.theta_)
 
     def predict_one(self, x: ArrayLike) -> float:
         """Model output at one point (checks shape and finiteness).

@@ -166,6 +166,17 @@ class Stepper:
         """The physical state (y, y', ..., y^(n-1)) now, shape (n_states,)."""
         return self._physical_from_internal(self._s)
 
+    @property
+    def internal_state(self) -> np.ndarray:
+        """The state :attr:`step_function` advances, now (a copy; after ``reset``).
+
+        The physical state for the ZOH and symplectic steppers; the output history
+        for the backward-difference one.
+        """
+        if not hasattr(self, "_s"):
+            self.reset()
+        return self._s.copy()
+
     def step(self, u: ArrayLike) -> np.ndarray:
         """Hold ``u`` over one sample and return the outputs at its end.
 

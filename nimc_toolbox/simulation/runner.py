@@ -17,29 +17,45 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from enum import Enum
 from typing import Any
 
 import numpy as np
 
-from .._validation import check_positive
+from .._validation import check_bool, check_choice, check_positive
 from ..controllers.adaptation import EventKind
-from ..controllers.protocols import Controller, Instrumented, ReferenceShaping
+from ..controllers.protocols import Compilable, Controller, Instrumented, ReferenceShaping
+from ..controllers.step_function import StepFunction
 from ..exceptions import (
     IntegrationError,
     InvalidParameterError,
+    NotCompilableError,
     NotInvertibleError,
     NumericalError,
     ShapeError,
 )
 from ..plants import Plant, make_stepper
 from ..references import initial_state, reference_signal
+from .compiled import closed_loop_function, run_compiled
 from .recorder import Recorder
 from .result import SimResult
 
-__all__ = ["MAX_SAMPLES", "simulate"]
+__all__ = ["JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
 
 MAX_SAMPLES = 10_000_000
 """The longest run :func:`simulate` accepts (about 80 MB per recorded signal channel)."""
+
+JIT_MIN_SAMPLES = 200_000
+"""Shortest run the compiled loop JIT-compiles by default (``jit=None``): compiling a
+loop takes about 0.7 s and saves about 2 µs per sample (``benchmarks/bench_compiled.py``)."""
+
+
+class Engine(str, Enum):
+    """How :func:`simulate` runs the loop (the ``engine`` argument)."""
+
+    AUTO = "auto"
+    CASADI = "casadi"
+    PYTHON = "python"
 
 
 def simulate(
@@ -54,6 +70,8 @@ def simulate(
     output_disturbance: np.ndarray | Callable[[float], Any] | None = None,
     bound: float = 1e6,
     progress: bool = False,
+    engine: str = "auto",
+    jit: bool | None = None,
     **integrator_options: Any,
 ) -> SimResult:
     """Run a controller against a plant in closed loop.
@@ -84,6 +102,20 @@ def simulate(
         A run whose output leaves ``|y| <= bound`` is stopped as diverged.
     progress : bool, default False
         Show a progress bar (tqdm).
+    engine : {"auto", "casadi", "python"}, default "auto"
+        "casadi" runs the whole loop as CasADi ``mapaccum`` calls of one closed-loop step
+        (:mod:`~nimc_toolbox.simulation.compiled`; the controller must be
+        :class:`~nimc_toolbox.controllers.Compilable`); "python" calls the controller
+        and the plant once per sample; "auto" takes "casadi" when the controller has a
+        symbolic step and the plant's step is straight-line code (``rk``,
+        ``symplectic``), else "python". Both give the same result to round-off;
+        ``meta["engine"]`` says which ran. With "casadi" the controller is reset but not
+        stepped (its ``signals()`` stay those of ``reset``).
+    jit : bool, optional
+        Compile the compiled loop with the system C compiler (cached on disk,
+        :func:`~nimc_toolbox.simulation.jit.compile_function`). Default: only for runs
+        of at least :data:`JIT_MIN_SAMPLES` samples, where compiling (about 0.7 s)
+        pays for itself.
     **integrator_options
         Passed to the plant's CasADi integrator.
 
@@ -119,47 +151,36 @@ def simulate(
         if output_disturbance is None
         else reference_signal(output_disturbance, plant, t)
     )
+    engine = check_choice(Engine, engine, "engine").value
+    jit = None if jit is None else check_bool(jit, "jit")
     stepper = make_stepper(plant, dt, integrator, **integrator_options)
     y = np.zeros((N + 1, q))
     u = np.zeros((N + 1, q))
     y[0] = stepper.reset(x0) + dist[0]
     controller.reset(dt, y[0].copy())
-    recorder = Recorder() if isinstance(controller, Instrumented) else None
-    last, cause, t_bad = N, "", None
-    steps = range(1, N + 1)
-    if progress:
-        from tqdm.auto import tqdm  # optional display, imported only when asked for
-
-        steps = tqdm(steps, desc=f"{plant.name}", unit="step", leave=False)
-    for k in steps:
+    step_fn = _step_function(controller, engine, stepper)
+    used = "python"
+    if step_fn is not None:
+        use_jit = jit if jit is not None else N >= JIT_MIN_SAMPLES
         try:
-            uk = np.asarray(controller.step(r[k], y[k - 1]), dtype=float)
-            if uk.shape != (q,) and uk.size == q:
-                uk = uk.reshape(q)
-            if uk.shape != (q,):
-                raise ShapeError(
-                    f"controller {type(controller).__name__} returned an input of shape "
-                    f"{uk.shape}; the plant {plant.name!r} has {q} inputs"
-                )
-            if recorder is not None:
-                recorder.record(controller.signals())
-            if not np.all(np.isfinite(uk)):
-                last, t_bad = k - 1, k * dt
-                cause = f"the controller returned a non-finite input u = {uk.tolist()}"
-                break
-            u[k] = uk
-            y[k] = stepper.step(uk) + dist[k]
-        except (IntegrationError, NotInvertibleError, NumericalError) as exc:
-            last, cause, t_bad = k - 1, f"{type(exc).__name__}: {exc}", k * dt
-            break
-        if not np.all(np.abs(y[k]) <= bound):
-            last, t_bad = k, k * dt
-            cause = f"output left the bound |y| <= {bound:g}: y = {y[k].tolist()}"
-            break
-    diverged = bool(cause)
+            last, cause, t_bad, signals, used = _loop_casadi(
+                stepper, step_fn, r, dist, y, u, bound, use_jit, progress, plant.name
+            )
+        except RuntimeError as exc:  # an integrator failed inside the compiled call
+            # replay on the Python path, which finds the sample and the cause
+            used = f"python (the compiled run failed: {str(exc).splitlines()[-1]})"
+            y[1:] = 0.0
+            u[:] = 0.0
+            y[0] = stepper.reset(x0) + dist[0]
+            controller.reset(dt, y[0].copy())
+            step_fn = None
+    if step_fn is None:
+        last, cause, t_bad, signals = _loop_python(
+            stepper, controller, r, dist, y, u, bound, progress, plant.name
+        )
     keep = last + 1
+    diverged = bool(cause)
     t, r, y, u = t[:keep], r[:keep], y[:keep], u[:keep]
-    signals = recorder.arrays(keep - 1) if recorder is not None else {}
     if isinstance(controller, ReferenceShaping):
         y_d = controller.desired_output(r, y[0])
     else:
@@ -178,6 +199,7 @@ def simulate(
         "parameters": plant.values,
         "controller": repr(controller),
         "integrator": str(integrator),
+        "engine": used,
         "dt": dt,
         "t_final": t_final,
         "outputs": list(plant.outputs),
@@ -200,6 +222,148 @@ def simulate(
         signals=signals,
         meta=meta,
     )
+
+
+def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFunction | None:
+    """The controller's symbolic step for the compiled loop, or None for the Python loop.
+
+    "auto" compiles only plants whose step is straight-line SX (``rk``, ``symplectic``):
+    a step that calls CVODES, IDAS or a root-finder runs inside CasADi too with
+    ``engine="casadi"``, but an integrator failure then costs the compiled run and a
+    Python replay that finds the failing sample.
+    """
+    if engine == "python":
+        return None
+    if engine == "auto" and not stepper.step_function.is_a("SXFunction"):
+        return None
+    if not isinstance(controller, Compilable):
+        if engine == "casadi":
+            raise NotCompilableError(
+                f"engine='casadi' needs a controller with casadi_step(); "
+                f"{type(controller).__name__} has none (use engine='auto' or 'python')"
+            )
+        return None
+    try:
+        return controller.casadi_step()
+    except NotCompilableError:
+        if engine == "casadi":
+            raise
+        return None
+
+
+def _loop_python(
+    stepper: Any,
+    controller: Controller,
+    r: np.ndarray,
+    dist: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    bound: float,
+    progress: bool,
+    name: str,
+) -> tuple[int, str, float | None, dict[str, np.ndarray]]:
+    """The Python loop: fills y, u in place; returns (last, cause, t_bad, signals)."""
+    N, q = r.shape[0] - 1, r.shape[1]
+    dt = stepper.dt
+    recorder = Recorder() if isinstance(controller, Instrumented) else None
+    last, cause, t_bad = N, "", None
+    steps: Any = range(1, N + 1)
+    if progress:
+        from tqdm.auto import tqdm  # optional display, imported only when asked for
+
+        steps = tqdm(steps, desc=f"{name}", unit="step", leave=False)
+    for k in steps:
+        try:
+            uk = np.asarray(controller.step(r[k], y[k - 1]), dtype=float)
+            if uk.shape != (q,) and uk.size == q:
+                uk = uk.reshape(q)
+            if uk.shape != (q,):
+                raise ShapeError(
+                    f"controller {type(controller).__name__} returned an input of shape "
+                    f"{uk.shape}; the plant {name!r} has {q} inputs"
+                )
+            if recorder is not None:
+                recorder.record(controller.signals())
+            if not np.all(np.isfinite(uk)):
+                last, t_bad = k - 1, k * dt
+                cause = f"the controller returned a non-finite input u = {uk.tolist()}"
+                break
+            u[k] = uk
+            y[k] = stepper.step(uk) + dist[k]
+        except (IntegrationError, NotInvertibleError, NumericalError) as exc:
+            last, cause, t_bad = k - 1, f"{type(exc).__name__}: {exc}", k * dt
+            break
+        if not np.all(np.abs(y[k]) <= bound):
+            last, t_bad = k, k * dt
+            cause = f"output left the bound |y| <= {bound:g}: y = {y[k].tolist()}"
+            break
+    signals = recorder.arrays(last) if recorder is not None else {}
+    return last, cause, t_bad, signals
+
+
+def _loop_casadi(
+    stepper: Any,
+    step_fn: StepFunction,
+    r: np.ndarray,
+    dist: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    bound: float,
+    jit: bool,
+    progress: bool,
+    name: str,
+) -> tuple[int, str, float | None, dict[str, np.ndarray], str]:
+    """The compiled loop with the Python loop's verdicts; fills y, u in place."""
+    N, q = r.shape[0] - 1, r.shape[1]
+    dt = stepper.dt
+    loop = closed_loop_function(stepper.step_function, step_fn, q)
+    z0 = np.concatenate([stepper.internal_state, step_fn.x0, y[0]])
+    bar = None
+    on_chunk = None
+    if progress:
+        from tqdm.auto import tqdm  # optional display, imported only when asked for
+
+        bar = tqdm(total=N, desc=f"{name}", unit="step", leave=False)
+
+        def on_chunk(done: int) -> None:
+            bar.update(done - bar.n)
+
+    try:
+        run = run_compiled(
+            loop, z0, r, dist, stepper.plant.p, bound=bound, jit=jit, on_chunk=on_chunk
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    n = run.u.shape[0]
+    # the Python loop's order of checks at sample k: the controller (fault, a
+    # non-finite input), the plant (state not finite), then the bound on y_k
+    pre = (run.fault[:, 0] != 0) | ~np.all(np.isfinite(run.u), axis=1) | (run.fault[:, 1] != 0)
+    post = ~np.all(np.abs(run.y) <= bound, axis=1)
+    bad = np.flatnonzero(pre | post)
+    last, cause, t_bad = N, "", None
+    if bad.size:
+        i = int(bad[0])
+        k = i + 1
+        t_bad = k * dt
+        if run.fault[i, 0] != 0:
+            last, cause = k - 1, step_fn.fault_message(int(run.fault[i, 0]), run.signals[i])
+        elif not np.all(np.isfinite(run.u[i])):
+            last = k - 1
+            cause = f"the controller returned a non-finite input u = {run.u[i].tolist()}"
+        elif run.fault[i, 1] != 0:
+            last = k - 1
+            cause = (
+                f"IntegrationError: {name} state is not finite at t = {t_bad:.6g} s (sample {k})"
+            )
+        else:
+            last = k
+            cause = f"output left the bound |y| <= {bound:g}: y = {run.y[i].tolist()}"
+    m = min(last, n)
+    u[1 : m + 1] = run.u[:m]
+    y[1 : m + 1] = run.y[:m]
+    signals = step_fn.unpack(run.signals[:last]) if step_fn.signals else {}
+    return last, cause, t_bad, signals, run.engine
 
 
 def _with_first(s: np.ndarray | None, first: np.ndarray, fallback: np.ndarray) -> np.ndarray:

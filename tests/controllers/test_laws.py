@@ -56,7 +56,13 @@ def test_a_law_from_outside_equals_the_fixed_gain_it_sets():
         "rk",
     )
     fixed = simulate(
-        plant, NIMC(F, ExactInverse(seed_plant("pendulum")), a=0.5), "square", 0.01, 3.0, "rk"
+        plant,
+        NIMC(F, ExactInverse(seed_plant("pendulum")), a=0.5),
+        "square",
+        0.01,
+        3.0,
+        "rk",
+        engine="python",  # the adaptive run is on the Python path: compare like with like
     )
     np.testing.assert_array_equal(with_law.y, fixed.y)  # the same loop, bit for bit
     assert np.all(with_law.a == 0.5)

@@ -1,0 +1,160 @@
+"""A controller's step as one CasADi function: what the compiled loop and C export use.
+
+A :class:`~nimc_toolbox.controllers.protocols.Compilable` controller, after
+``reset(dt, y0)``, returns a :class:`StepFunction` from ``casadi_step()``:
+
+    step(x, r, y) -> (x_next, u, signals, fault)
+
+with x the controller's whole state as one vector (starting at :attr:`StepFunction.x0`,
+the state ``reset`` left), r = r_k, y = y_{k-1} (the runner's timing), u = u_k, the
+recorded signals flattened into one vector (layout in :attr:`StepFunction.signals`) and
+a fault code (0: none; i >= 1: :attr:`StepFunction.faults` ``[i - 1]``, e.g. the
+inverse lost its authority), which the runner turns into the end of the run exactly
+where the Python path raises.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..exceptions import InvalidParameterError
+
+__all__ = ["SignalSlot", "StepFunction", "flatten_rows", "if_fault"]
+
+
+@dataclass(frozen=True)
+class SignalSlot:
+    """Where one recorded signal sits in the signals vector.
+
+    Attributes
+    ----------
+    name : str
+        The key of the controller's ``signals()`` mapping.
+    shape : tuple of int
+        Its shape per step (``()`` for a scalar); stored row-major.
+    dtype : str, default "float"
+        "float" or "bool" (stored as 0.0 / 1.0).
+    """
+
+    name: str
+    shape: tuple[int, ...]
+    dtype: str = "float"
+
+    @property
+    def size(self) -> int:
+        """Number of entries per step."""
+        return int(np.prod(self.shape, dtype=int))
+
+
+@dataclass(frozen=True)
+class StepFunction:
+    """One sample of a controller as a CasADi function (see the module docstring).
+
+    Attributes
+    ----------
+    function : casadi.Function
+        ``(x, r, y) -> (x_next, u, signals, fault)`` with shapes (n_states,), (q,), (q,)
+        -> (n_states,), (q,), (n_signals,), (1,).
+    x0 : numpy.ndarray of shape (n_states,)
+        The state after ``reset``.
+    signals : tuple of SignalSlot
+        Layout of the signals vector.
+    faults : tuple of str
+        Message of each fault code, code 1 first; ``{name}`` fields are filled with
+        that sample's signals (:meth:`fault_message`).
+    """
+
+    function: ca.Function
+    x0: np.ndarray
+    signals: tuple[SignalSlot, ...] = ()
+    faults: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        f = self.function
+        if f.n_in() != 3 or f.n_out() != 4:
+            raise InvalidParameterError(
+                "a StepFunction's function maps (x, r, y) -> (x_next, u, signals, fault); got "
+                f"{f.n_in()} inputs and {f.n_out()} outputs"
+            )
+        nx = int(np.asarray(self.x0).size)
+        if f.size1_in(0) != nx or f.size1_out(0) != nx:
+            raise InvalidParameterError(
+                f"x0 has {nx} entries, the function's state {f.size1_in(0)} -> {f.size1_out(0)}"
+            )
+        total = sum(s.size for s in self.signals)
+        if f.size1_out(2) != total:
+            raise InvalidParameterError(
+                f"the signal slots hold {total} entries, the function returns {f.size1_out(2)}"
+            )
+
+    @property
+    def n_states(self) -> int:
+        """Size of the controller state."""
+        return int(self.function.size1_in(0))
+
+    @property
+    def n_signals(self) -> int:
+        """Size of the signals vector."""
+        return int(self.function.size1_out(2))
+
+    def unpack(self, S: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-step signal rows as the recorder's arrays.
+
+        Parameters
+        ----------
+        S : numpy.ndarray of shape (n_steps, n_signals)
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``{name: array of shape (n_steps, *shape)}``, bool where the slot says so.
+        """
+        out: dict[str, np.ndarray] = {}
+        col = 0
+        for slot in self.signals:
+            block = S[:, col : col + slot.size].reshape((S.shape[0], *slot.shape))
+            out[slot.name] = block > 0.5 if slot.dtype == "bool" else block.copy()
+            col += slot.size
+        return out
+
+    def fault_message(self, code: int, row: np.ndarray | None = None) -> str:
+        """The message of fault ``code`` (>= 1), its ``{signal}`` fields filled from ``row``.
+
+        Parameters
+        ----------
+        code : int
+            The fault code.
+        row : numpy.ndarray of shape (n_signals,), optional
+            The signals of the faulty sample (a message may name them, e.g.
+            ``"... at D = {features}"``).
+
+        Returns
+        -------
+        str
+        """
+        if not 1 <= code <= len(self.faults):
+            return f"fault code {code}"
+        message = self.faults[code - 1]
+        if row is None:
+            return message
+        values = {k: v[0].tolist() for k, v in self.unpack(row[None, :]).items()}
+        try:
+            return message.format(**values)
+        except (KeyError, IndexError, ValueError):
+            return message
+
+
+def flatten_rows(M: ca.SX | ca.MX) -> ca.SX | ca.MX:
+    """A matrix's entries row by row (numpy's order) as a column vector."""
+    return ca.vec(M.T)
+
+
+def if_fault(conditions: list[tuple[ca.SX | ca.MX, int]]) -> ca.SX | ca.MX:
+    """The code of the first true condition, 0 if none (each a 0/1 expression)."""
+    code: ca.SX | ca.MX = 0
+    for cond, value in reversed(conditions):
+        code = ca.if_else(cond, value, code)
+    return code
