@@ -40,7 +40,7 @@ def main() -> list[tuple[str, float, str, str]]:
     n = 2000
     t0 = time.perf_counter()
     for _ in range(3):
-        simulate(plant, NIMC(F, ExactInverse(plant)), "square", dt, n * dt, "rk")
+        simulate(plant, NIMC(F, ExactInverse(plant)), "square", dt, n * dt, "rk", engine="python")
     per = (time.perf_counter() - t0) / 3 / n
     rows.append(("simulate, per closed-loop step (rk)", per * 1e6, "µs", "≤ 60 µs"))
     t0 = time.perf_counter()

@@ -23,6 +23,7 @@ from .protocols import (
     AdaptationContext,
     AdaptationLaw,
     AdaptiveInverse,
+    Compilable,
     Controller,
     CovarianceReset,
     Instrumented,
@@ -30,6 +31,7 @@ from .protocols import (
     ReferenceShaping,
 )
 from .rls_law import ContinuousRLS
+from .step_function import SignalSlot, StepFunction
 from .strategy import AdaptiveStrategy
 
 __all__ = [
@@ -45,6 +47,7 @@ __all__ = [
     "AdaptationLaw",
     "AdaptiveInverse",
     "AdaptiveStrategy",
+    "Compilable",
     "ContinuousRLS",
     "Controller",
     "CovarianceReset",
@@ -60,9 +63,11 @@ __all__ = [
     "NMPCWeights",
     "ReferenceShaping",
     "ResetMode",
+    "SignalSlot",
     "SolverFailure",
     "SolverStatus",
     "StabilityMonitor",
+    "StepFunction",
     "Structure",
     "dissertation_features",
     "inner_bandwidth_rule",

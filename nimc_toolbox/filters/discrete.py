@@ -37,6 +37,7 @@ from ..exceptions import InvalidParameterError, ShapeError
 
 __all__ = [
     "MAX_POLE_DT",
+    "RUN_MAPACCUM",
     "DiscreteFilter",
     "Discretization",
     "FilterSpec",
@@ -50,6 +51,11 @@ MAX_POLE_DT = 0.2
 Above it dt is "too coarse for the filter's bandwidth": at |p| dt = 0.2 backward Euler
 already maps that pole to a continuous-time equivalent about 9 % slower
 (ln(1/(1 + 0.2)) / 0.2 = -0.91), and the error grows quickly beyond."""
+
+
+RUN_MAPACCUM = 256
+"""From this many samples on :meth:`DiscreteFilter.run` is one CasADi ``mapaccum`` call of
+:meth:`DiscreteFilter.casadi_step` (the same matrix; 1 µs instead of 5 µs a sample)."""
 
 
 class Discretization(str, Enum):
@@ -230,6 +236,7 @@ class DiscreteFilter:
             out_e[j * (n + 1) + n, j] += self._b0[j]
         self._G = np.block([[self._ad, self._bd], [out_x, out_e]])
         self._z = np.zeros(ns + q)
+        self._run_cache: dict[int, ca.Function] = {}
 
     def reset(self, e0: ArrayLike | None = None) -> None:
         """Return to rest, or to the steady state of a constant input ``e0`` (v = e0).
@@ -332,11 +339,19 @@ class DiscreteFilter:
         if e.ndim != 2 or e.shape[1] != self.n_channels:
             raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
         xi = np.zeros_like(self._xi) if from_rest else self._xi
-        z = np.empty_like(self._z)
-        out = np.empty((e.shape[0], self.n_channels * (self.order + 1)))
-        for k in range(e.shape[0]):
-            out[k] = advance(self._G, xi, e[k], z)
-        return out.reshape(e.shape[0], self.n_channels, self.order + 1)
+        n = e.shape[0]
+        if n >= RUN_MAPACCUM:  # one CasADi call instead of n small matrix products
+            if n not in self._run_cache:
+                self._run_cache = {n: self.casadi_step().mapaccum("filter_run", n, {"base": 2})}
+            X, V = self._run_cache[n](xi, np.ascontiguousarray(e.T))
+            out = np.asarray(V).T
+            xi[:] = np.asarray(X)[:, -1]
+        else:
+            z = np.empty_like(self._z)
+            out = np.empty((n, self.n_channels * (self.order + 1)))
+            for k in range(n):
+                out[k] = advance(self._G, xi, e[k], z)
+        return out.reshape(n, self.n_channels, self.order + 1)
 
     def __repr__(self) -> str:
         return (

@@ -3,6 +3,15 @@
 from .metrics import effort_metrics, step_metrics
 from .recorder import Recorder
 from .result import SimResult
-from .runner import MAX_SAMPLES, simulate
+from .runner import JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
 
-__all__ = ["MAX_SAMPLES", "Recorder", "SimResult", "effort_metrics", "simulate", "step_metrics"]
+__all__ = [
+    "JIT_MIN_SAMPLES",
+    "MAX_SAMPLES",
+    "Engine",
+    "Recorder",
+    "SimResult",
+    "effort_metrics",
+    "simulate",
+    "step_metrics",
+]

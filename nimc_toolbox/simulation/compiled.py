@@ -139,29 +139,37 @@ def run_compiled(
         compiled = compile_function(chunk)
         if compiled is not None:
             chunk, engine = compiled, "casadi-jit"
-    U, Y, S, Fl = [], [], [], []
-    z = ca.DM(z0)
-    pd = ca.DM(p)
+    # whole padded horizon preallocated; each chunk's inputs and outputs are numpy
+    # views handed to CasADi's buffer interface (no DM conversions)
+    q, nz = r.shape[1], loop.size1_out(0)
+    nsig = loop.size1_out(3)
+    n_chunks = -(-N // size)
+    total = n_chunks * size
+    idx = np.minimum(np.arange(1, total + 1), N)  # pad by repeating the last sample
+    R = np.ascontiguousarray(r[idx])
+    Dd = np.ascontiguousarray(dist[idx])
+    P = np.ascontiguousarray(np.tile(np.asarray(p, dtype=float).ravel(), (size, 1)))
+    Z = np.empty((total, nz))
+    U, Y = np.empty((total, q)), np.empty((total, q))
+    S, Fl = np.empty((total, nsig)), np.empty((total, 2))
+    z = np.ascontiguousarray(np.asarray(z0, dtype=float).ravel())
+    buf, trigger = chunk.buffer()
+    buf.set_arg(3, memoryview(P))
     done = 0
-    while done < N:
-        idx = np.arange(done + 1, done + size + 1)
-        idx = np.minimum(idx, N)  # pad the last chunk by repeating its last sample
-        Z, u, y, s, f = chunk(z, r[idx].T, dist[idx].T, pd)
+    for c in range(n_chunks):
+        rows = slice(c * size, (c + 1) * size)
+        buf.set_arg(0, memoryview(z))
+        buf.set_arg(1, memoryview(R[rows]))
+        buf.set_arg(2, memoryview(Dd[rows]))
+        for i, out in enumerate((Z, U, Y, S, Fl)):
+            buf.set_res(i, memoryview(out[rows]))
+        trigger()
         take = min(size, N - done)
-        u, y = np.asarray(u).T[:take], np.asarray(y).T[:take]
-        s, f = np.asarray(s).T[:take], np.asarray(f).T[:take]
-        U.append(u)
-        Y.append(y)
-        S.append(s)
-        Fl.append(f)
         done += take
-        z = Z[:, take - 1]
+        z = Z[c * size + take - 1].copy()
         if on_chunk is not None:
             on_chunk(done)
-        ok = np.all(f == 0) and np.all(np.isfinite(u)) and np.all(np.abs(y) <= bound)
-        if not ok:
+        f, u, y = Fl[rows][:take], U[rows][:take], Y[rows][:take]
+        if not (np.all(f == 0) and np.all(np.isfinite(u)) and np.all(np.abs(y) <= bound)):
             break
-    nsig = loop.size1_out(3)
-    cat = lambda parts, w: np.vstack(parts) if parts else np.zeros((0, w))  # noqa: E731
-    q = r.shape[1]
-    return CompiledRun(cat(U, q), cat(Y, q), cat(S, nsig), cat(Fl, 2), engine)
+    return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine)

@@ -362,7 +362,8 @@ def _loop_casadi(
     m = min(last, n)
     u[1 : m + 1] = run.u[:m]
     y[1 : m + 1] = run.y[:m]
-    signals = step_fn.unpack(run.signals[:last]) if step_fn.signals else {}
+    # like the recorder: no recorded step, no signal arrays
+    signals = step_fn.unpack(run.signals[:last]) if step_fn.signals and last > 0 else {}
     return last, cause, t_bad, signals, run.engine
 
 

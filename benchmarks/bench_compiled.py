@@ -1,0 +1,160 @@
+"""The compiled closed loop against the Python loop and a plain scipy/python-control loop.
+
+Inverted pendulum (Table 4.1 model on the Table 4.2 plant), square reference, dt = 0.01 s,
+RK4 ZOH plant (``integrator="rk"``). Per-step figures of the compiled engine are taken on
+a long run (``LONG`` samples) so the fixed cost of building the CasADi functions is
+amortised; that fixed cost is reported on its own (a 1-sample run), and so is the JIT's
+compile time (first run with an empty cache) and its cached load.
+
+Run: ``python benchmarks/bench_compiled.py`` (a Markdown table).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+
+import control
+import numpy as np
+from common import print_table
+from scipy.integrate import solve_ivp
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, PIDFLC, ExactInverse
+from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.exceptions import NotCompilableError
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import seed_plant
+from nimc_toolbox.simulation import jit
+
+DT = 0.01
+SHORT = 2000  # a 20 s run
+LONG = 200_000  # per-step figures of the compiled engine
+
+
+def timed(run) -> float:
+    t0 = time.perf_counter()
+    run()
+    return time.perf_counter() - t0
+
+
+def plain_loop(n: int) -> float:
+    """What a user writes without the toolbox: solve_ivp per sample, python-control filter.
+
+    The dissertation formulation (eq 3.26) with the pendulum's closed-form inverse, the
+    filter discretised by python-control (backward Euler) and stepped with numpy.
+    """
+    m, M, l, g = 0.1, 1.0, 0.25, 9.8  # the model (Table 4.1)
+    mt, Mt = 0.1, 1.0  # the plant (Table 4.2 changes m, M; the loop cost does not care)
+    F = design_filter(1.5, 0.9)
+    ss = control.ss(F)
+    sysd = control.c2d(ss, DT, method="backward_diff")
+    A, B = np.asarray(sysd.A), np.asarray(sysd.B).ravel()
+    Ac, Bc, Cc = np.asarray(ss.A), np.asarray(ss.B).ravel(), np.asarray(ss.C).ravel()
+
+    def rhs(t, x, u):
+        th, w = x
+        s, c = np.sin(th), np.cos(th)
+        dd = ((mt + Mt) * g * s - mt * l * s * c * w * w - u * c) / (l * (Mt + mt * s * s))
+        return [w, dd]
+
+    x = np.zeros(2)
+    xi = np.zeros(2)
+    y_hist = [0.0, 0.0]
+    t0 = time.perf_counter()
+    for k in range(1, n + 1):
+        r = 0.5 if (k * DT) % 10 < 5 else -0.5
+        e = r  # a = 0 keeps the plain loop minimal: the cost is the same
+        xi = A @ xi + B * e
+        v = float(Cc @ xi)
+        d1 = (v - y_hist[0]) / DT
+        d2 = (v - 2 * y_hist[0] + y_hist[1]) / DT**2
+        s, c = np.sin(v), np.cos(v)
+        u = ((m + M) * g * s - m * l * s * c * d1 * d1 - l * (M + m * s * s) * d2) / c
+        sol = solve_ivp(rhs, (0.0, DT), x, args=(u,), rtol=1e-8, atol=1e-10)
+        x = sol.y[:, -1]
+        y_hist = [x[0], y_hist[0]]
+        _ = Ac, Bc  # the continuous filter is what python-control designed
+    return (time.perf_counter() - t0) / n
+
+
+def main() -> list[tuple[str, float, str, str]]:
+    model = seed_plant("inverted_pendulum")
+    plant = seed_plant("inverted_pendulum", "4.2")
+    F = design_filter(1.5, 0.9)
+    fuzzy = identify(model, F, IdentificationRecipe(integrator="rk")).inverse
+    makers = {
+        "exact NIMC": lambda: NIMC(F, ExactInverse(model)),
+        "fuzzy NIMC (125 rules)": lambda: NIMC(F, fuzzy),
+        # the shipped tuning (experiments/tuned_baselines.json)
+        "PID-FLC": lambda: PIDFLC(F, ke=1.937, kd=0.02393, ku=362.85, ki=2103.8),
+    }
+    rows: list[tuple[str, float, str, str]] = []
+    cache = tempfile.mkdtemp(prefix="nimc_jit_")
+    os.environ["NIMC_CACHE_DIR"] = cache
+    for name, make in makers.items():
+        py = timed(lambda: simulate(plant, make(), "square", DT, SHORT * DT, "rk", engine="python"))
+        try:
+            one = timed(lambda: simulate(plant, make(), "square", DT, DT, "rk", engine="casadi"))
+        except NotCompilableError as exc:
+            rows.append((f"{name}: no compiled step ({exc})", float("nan"), "", ""))
+            continue
+        long_vm = timed(
+            lambda: simulate(
+                plant, make(), "square", DT, LONG * DT, "rk", engine="casadi", jit=False
+            )
+        )
+        short_vm = timed(
+            lambda: simulate(
+                plant, make(), "square", DT, SHORT * DT, "rk", engine="casadi", jit=False
+            )
+        )
+        rows += [
+            (f"{name}: Python loop, per step (20 s run)", py / SHORT * 1e6, "µs", ""),
+            (f"{name}: compiled (CasADi VM), fixed cost of a run", one * 1e3, "ms", ""),
+            (
+                f"{name}: compiled (CasADi VM), per step",
+                (long_vm - one) / LONG * 1e6,
+                "µs",
+                "≤ 2 µs",
+            ),
+            (f"{name}: compiled (CasADi VM), 20 s run all-in", short_vm * 1e3, "ms", ""),
+            (f"{name}: speed-up of a 20 s run, VM over Python", py / short_vm, "×", ""),
+        ]
+        if jit.c_compiler() is not None:
+            first = timed(
+                lambda: simulate(
+                    plant, make(), "square", DT, LONG * DT, "rk", engine="casadi", jit=True
+                )
+            )
+            cached = timed(
+                lambda: simulate(
+                    plant, make(), "square", DT, LONG * DT, "rk", engine="casadi", jit=True
+                )
+            )
+            per = (cached - one) / LONG
+            rows += [
+                (f"{name}: JIT, compile (first run) minus cached run", (first - cached), "s", ""),
+                (f"{name}: JIT (gcc -O2, cached), per step", per * 1e6, "µs", "≤ 2 µs"),
+                (
+                    f"{name}: JIT speed-up per step over the Python loop",
+                    py / SHORT / per,
+                    "×",
+                    "≥ 15×",
+                ),
+            ]
+    plain = plain_loop(SHORT)
+    rows.append(
+        (
+            "plain loop (solve_ivp per sample + python-control filter), per step",
+            plain * 1e6,
+            "µs",
+            "",
+        )
+    )
+    return rows
+
+
+if __name__ == "__main__":
+    print_table(main())
