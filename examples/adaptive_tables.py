@@ -1,10 +1,13 @@
-"""The fuzzy NIMC with and without the adaptive strategy on Tables 4.1-4.3 (chapter 4).
+"""Fuzzy NIMC with and without the adaptive strategy (Tables 4.1-4.3)
+==================================================================
+
+The fuzzy NIMC with and without the adaptive strategy on Tables 4.1-4.3 (chapter 4).
 
 Identifies a fuzzy inverse on each Table 4.1 plant (the package's default recipe), then
 runs it non-adaptive and adaptive (the default ``Adaptation()``) on the Table 4.2 and
 4.3 plants, in the dissertation setting (eq 3.26 on its backward-difference
 discretisation) and the realistic one (robust formulation under cvodes). A run
-"diverges" when |y| leaves 1.5.
+"diverges" when ``|y|`` leaves 1.5.
 This regenerates the table in the README (about 3 minutes for all plants).
 
 Run: ``python examples/adaptive_tables.py``

@@ -1,4 +1,7 @@
-"""Your own plant, first-class: a tank and a third-order plant from Plant(...) to compare().
+"""Every controller on your own plant: compare()
+=============================================
+
+Your own plant, first-class: a tank and a third-order plant from Plant(...) to compare().
 
 For each plant: design the filter from a settling-time spec, then run the exact-inverse,
 fuzzy and adaptive fuzzy NIMC and a tuned PID-FLC and PID on the nominal plant and on a

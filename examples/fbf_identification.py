@@ -1,4 +1,7 @@
-"""Learn a plant inverse as a fuzzy basis function expansion (§2.4-2.5, §4.1.1).
+"""Learning a plant inverse as an FBF expansion
+============================================
+
+Learn a plant inverse as a fuzzy basis function expansion (§2.4-2.5, §4.1.1).
 
 The inverted pendulum of eq 4.1 solved for the force gives the inverse
 u = phi(theta, theta', theta''). This script samples that map, fits a 125-rule FBF

@@ -1,4 +1,7 @@
-"""Design a reference filter from a spec and check it (§3.7, eq 4.2-4.3, Fig. 4.3).
+"""The reference filter from a settling-time spec
+==============================================
+
+Design a reference filter from a spec and check it (§3.7, eq 4.2-4.3, Fig. 4.3).
 
 The seed's rule wn = 4/(zeta ts) gives its filter 8.778/(s^2 + 5.33 s + 8.778), which
 settles in 1.586 s, not the 1.5 s asked; the default exact rule meets the spec. The

@@ -1,4 +1,7 @@
-"""The NIMC loop with the exact inverse: the seed's formulation and the ZOH-robust one.
+"""NIMC with the exact inverse: eq 3.26 and the robust formulation
+===============================================================
+
+The NIMC loop with the exact inverse: the seed's formulation and the ZOH-robust one.
 
 Under the dissertation's discretisation (``integrator="backward_difference"``) eq 3.26
 is an exact inverse and y = v to round-off (Property 2). Under a zero-order hold with an accurate

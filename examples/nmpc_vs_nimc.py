@@ -1,4 +1,7 @@
-"""NMPC against NIMC on the inverted pendulum of Table 4.2 with an input limit (issue #19).
+"""NMPC against NIMC with an input limit
+=====================================
+
+NMPC against NIMC on the inverted pendulum of Table 4.2 with an input limit (issue #19).
 
 Every controller is designed on the Table 4.1 model (m = 0.1 kg, M = 1 kg) and runs on
 the Table 4.2 plant (m = 1 kg, M = 3 kg: the input has a third of the authority the

@@ -1,11 +1,14 @@
-"""Robustness map of the inverted pendulum: where does each controller keep the pole up?
+"""Robustness map of the inverted pendulum
+=======================================
+
+Robustness map of the inverted pendulum: where does each controller keep the pole up?
 
 The controllers of ``nimc reproduce`` (the exact-inverse NIMC, the fuzzy NIMC, the
 adaptive fuzzy NIMC and the tuned PID-FLC), all designed on the Table 4.1 plant
 (m = 0.1 kg, M = 1 kg), run on an n x n log-spaced grid of pole mass m and cart mass M
 (the realistic setting: robust formulation, zero-order hold, cvodes). The fuzzy inverse
 is identified once, here, and shipped to the Dask workers with the other controllers.
-A run has diverged when |theta| leaves 1.5 rad (the pole has fallen).
+A run has diverged when ``|theta|`` leaves 1.5 rad (the pole has fallen).
 
 Run: ``python examples/sweep_inverted_pendulum.py --out sweep_ip --figure map.png``
 (a 20 x 20 map: 1600 runs; interrupted, the same command resumes it).

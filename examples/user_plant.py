@@ -1,4 +1,7 @@
-"""Bring your own plant: a Duffing oscillator and an actuator whose input enters nonlinearly.
+"""Your own plant: residual, inverse, steppers
+===========================================
+
+Bring your own plant: a Duffing oscillator and an actuator whose input enters nonlinearly.
 
 A plant is its residual f(y, y', y'', u; p) = 0 written with CasADi (eq 3.1). From
 it the toolbox derives the ODE, the exact inverse u = phi(y, y', y'') (eq 3.8; a

@@ -1,11 +1,15 @@
-"""Walkthrough on your own plant: filter from a spec, learned inverse, comparison.
+"""Walkthrough on your own plant
+=============================
+
+Walkthrough on your own plant: filter from a spec, learned inverse, comparison.
 
 A Duffing oscillator m x'' + c x' + k x + alpha x^3 = F stands for "your plant":
+
 1. design the reference filter from a settling-time / damping spec and check it;
 2. identify a fuzzy (FBF) inverse from closed-loop data of the model;
 3. run NIMC with the exact and with the fuzzy inverse, and a PID-like fuzzy
    controller (hand-set gains: the shipped tuned gains exist only for the seed's plants,
-   ``nimc_toolbox.controllers.tuning`` shows how they are tuned);
+   :func:`nimc_toolbox.design.tune_baseline` tunes them for any plant);
 4. change the plant (a stiffer spring) and let the adaptive strategy repair the model.
 
 Run: ``python examples/walkthrough_own_plant.py``
