@@ -40,6 +40,7 @@ __all__ = [
 
 PERIOD = 10.0
 REFERENCES = ("square", "step", "sine")
+"""The named standard references (:func:`standard_reference`)."""
 
 
 def _levels(plant: Plant) -> tuple[np.ndarray, np.ndarray]:

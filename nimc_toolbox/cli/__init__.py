@@ -33,8 +33,11 @@ COMMANDS = (filter_cmd, simulate_cmd, compare_cmd, reproduce_cmd, sweep_cmd)
 """The command modules; each has ``add_parser(subparsers)``."""
 
 EXIT_USAGE = 2
+"""Exit code of an error the user can fix (a bad argument, a file that is not what it should be)."""
 EXIT_RUNTIME = 1
+"""Exit code of a run that failed for another reason."""
 EXIT_INTERRUPTED = 130
+"""Exit code after Ctrl-C (earlier results are left as they were)."""
 
 USAGE_ERRORS = (
     InvalidParameterError,

@@ -43,6 +43,7 @@ SITUATIONS = {
     "4.2": "fuzzy models are not the perfect models of the model inverses",
     "4.3": "the modelling mismatch of the fuzzy controller results in instability",
 }
+"""table -> the situation chapter 4 studies with it (its words)."""
 
 
 def setting_name(name: str) -> str:
