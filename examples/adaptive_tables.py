@@ -8,14 +8,17 @@ runs it non-adaptive and adaptive (the default ``Adaptation()``) on the Table 4.
 4.3 plants, in the dissertation setting (eq 3.26 on its backward-difference
 discretisation) and the realistic one (robust formulation under cvodes). A run
 "diverges" when ``|y|`` leaves 1.5.
-This regenerates the table in the README (about 3 minutes for all plants).
+This regenerates the table in the README (about 3 minutes for all plants). The figure
+shows the Table 4.3 runs of each plant against y_d, without and with adaptation.
 
-Run: ``python examples/adaptive_tables.py``
+Run: ``python examples/adaptive_tables.py``. With ``NIMC_EXAMPLES_QUICK=1`` (the
+documentation build sets it) it runs the pendulum only.
 """
 
 from __future__ import annotations
 
 import copy
+import os
 import warnings
 
 from nimc_toolbox import simulate
@@ -41,12 +44,39 @@ def _fmt(res) -> str:
 
 
 def main(plot: bool = False, plants: list[str] | None = None) -> dict[str, str]:
+    runs: dict = {}  # (setting, plant) -> the Table 4.3 runs, fixed and adaptive
     with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
         warnings.simplefilter("ignore", RLSWindupWarning)
-        return _tables(plants)
+        out = _tables(plants, runs)
+    if plot:
+        _plot(runs)
+    return out
 
 
-def _tables(plants: list[str] | None) -> dict[str, str]:
+def _plot(runs: dict) -> None:
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(name for _, name in runs))
+    fig, axes = plt.subplots(
+        len(SETTINGS), len(names), figsize=(4.5 * len(names), 5.5), squeeze=False
+    )
+    for i, setting in enumerate(SETTINGS):
+        for j, name in enumerate(names):
+            ax = axes[i, j]
+            fixed, adaptive = runs[setting, name]
+            ax.plot(adaptive.t, adaptive.y_d[:, 0], "k--", lw=1, label="y_d")
+            ax.plot(fixed.t, fixed.y[:, 0], ":", label="fixed: " + _fmt(fixed))
+            ax.plot(adaptive.t, adaptive.y[:, 0], label="adaptive: " + _fmt(adaptive))
+            ax.set_title(f"{name}, Table 4.3, {setting}", fontsize=9)
+            ax.set_xlabel("t (s)")
+            ax.set_ylabel(adaptive.outputs[0])
+            ax.set_ylim(-1.6, 1.6)
+            ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    plt.show()
+
+
+def _tables(plants: list[str] | None, runs: dict) -> dict[str, str]:
     out = {}
     for setting, (form, integ) in SETTINGS.items():
         for name in plants or PLANTS:
@@ -68,6 +98,8 @@ def _tables(plants: list[str] | None) -> dict[str, str]:
                         seed_plant(name, table), c, "square", 0.01, 20.0, integ, bound=1.5
                     )
                     row.append(_fmt(res))
+                    if table == "4.3":
+                        runs.setdefault((setting, name), []).append(res)
                 out[f"{setting} {name} {table}"] = " -> ".join(row)
                 print(f"{setting:9s} {name:18s} Table {table}: fixed {row[0]:>22s}", end="")
                 print(f"   adaptive {row[1]}")
@@ -75,4 +107,5 @@ def _tables(plants: list[str] | None) -> dict[str, str]:
 
 
 if __name__ == "__main__":
-    main()
+    quick = os.environ.get("NIMC_EXAMPLES_QUICK", "0") not in ("", "0")
+    main(plot=True, plants=["pendulum"] if quick else None)

@@ -9,8 +9,12 @@ drifted one (tank outflow 0.5 -> 0.9; third-order input gain x 0.6), and print t
 table (MSE beside what the actuator sees). The same from the command line:
 ``nimc compare examples/compare_own_plants.py:tank --ts 2 --reference square:0.8:1.6:10
 --drift k=0.9 --out tank_report``.
+
+With ``NIMC_EXAMPLES_QUICK=1`` (the documentation build sets it) the runs are 10 s and
+only the three NIMC controllers run: tuning the PID-FLC and PID takes minutes.
 """
 
+import os
 from pathlib import Path
 
 import casadi as ca
@@ -76,4 +80,7 @@ def main(plot: bool = True, t_final: float = 20.0, controllers=None, out=None) -
 
 
 if __name__ == "__main__":
-    main()
+    if os.environ.get("NIMC_EXAMPLES_QUICK", "0") not in ("", "0"):
+        main(t_final=10.0, controllers=("exact", "fuzzy", "adaptive"))
+    else:
+        main()

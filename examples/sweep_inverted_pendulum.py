@@ -11,12 +11,15 @@ is identified once, here, and shipped to the Dask workers with the other control
 A run has diverged when ``|theta|`` leaves 1.5 rad (the pole has fallen).
 
 Run: ``python examples/sweep_inverted_pendulum.py --out sweep_ip --figure map.png``
-(a 20 x 20 map: 1600 runs; interrupted, the same command resumes it).
+(a 20 x 20 map: 1600 runs; interrupted, the same command resumes it). With
+``NIMC_EXAMPLES_QUICK=1`` (the documentation build sets it) the default map is 4 x 4,
+run serially in this process: the same code on a coarser grid.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 from typing import Any
 
 import numpy as np
@@ -117,14 +120,22 @@ def main(
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n", type=int, default=20, help="grid points per axis")
+    quick = os.environ.get("NIMC_EXAMPLES_QUICK", "0") not in ("", "0")
+    # sphinx-gallery runs the script without its docstring: __doc__ is empty there
+    parser = argparse.ArgumentParser(description=(__doc__ or "\n").splitlines()[0])
+    parser.add_argument("--n", type=int, default=4 if quick else 20, help="grid points per axis")
     parser.add_argument("--t-final", type=float, default=10.0)
     parser.add_argument("--workers", type=int)
     parser.add_argument("--out", help="output folder (resumable)")
     parser.add_argument("--figure", help="save the map here instead of showing it")
     args = parser.parse_args()
     summary = main(
-        n=args.n, t_final=args.t_final, workers=args.workers, out=args.out, figure=args.figure
+        n=args.n,
+        t_final=args.t_final,
+        client="serial" if quick else None,
+        workers=args.workers,
+        out=args.out,
+        figure=args.figure,
+        progress=not quick,
     )
     print({k: v for k, v in summary.items() if not k.endswith("ranges")})
