@@ -33,9 +33,10 @@ SHORT = 2000  # a 20 s run
 LONG = 200_000  # per-step figures of the compiled engine
 
 
-def timed(run) -> float:
+def timed(plant, make, n: int, **options) -> float:
+    """Wall time of one ``simulate`` run of ``n`` samples."""
     t0 = time.perf_counter()
-    run()
+    simulate(plant, make(), "square", DT, n * DT, "rk", **options)
     return time.perf_counter() - t0
 
 
@@ -45,7 +46,7 @@ def plain_loop(n: int) -> float:
     The dissertation formulation (eq 3.26) with the pendulum's closed-form inverse, the
     filter discretised by python-control (backward Euler) and stepped with numpy.
     """
-    m, M, l, g = 0.1, 1.0, 0.25, 9.8  # the model (Table 4.1)
+    m, M, ell, g = 0.1, 1.0, 0.25, 9.8  # the model (Table 4.1)
     mt, Mt = 0.1, 1.0  # the plant (Table 4.2 changes m, M; the loop cost does not care)
     F = design_filter(1.5, 0.9)
     ss = control.ss(F)
@@ -56,7 +57,7 @@ def plain_loop(n: int) -> float:
     def rhs(t, x, u):
         th, w = x
         s, c = np.sin(th), np.cos(th)
-        dd = ((mt + Mt) * g * s - mt * l * s * c * w * w - u * c) / (l * (Mt + mt * s * s))
+        dd = ((mt + Mt) * g * s - mt * ell * s * c * w * w - u * c) / (ell * (Mt + mt * s * s))
         return [w, dd]
 
     x = np.zeros(2)
@@ -71,7 +72,7 @@ def plain_loop(n: int) -> float:
         d1 = (v - y_hist[0]) / DT
         d2 = (v - 2 * y_hist[0] + y_hist[1]) / DT**2
         s, c = np.sin(v), np.cos(v)
-        u = ((m + M) * g * s - m * l * s * c * d1 * d1 - l * (M + m * s * s) * d2) / c
+        u = ((m + M) * g * s - m * ell * s * c * d1 * d1 - ell * (M + m * s * s) * d2) / c
         sol = solve_ivp(rhs, (0.0, DT), x, args=(u,), rtol=1e-8, atol=1e-10)
         x = sol.y[:, -1]
         y_hist = [x[0], y_hist[0]]
@@ -94,22 +95,14 @@ def main() -> list[tuple[str, float, str, str]]:
     cache = tempfile.mkdtemp(prefix="nimc_jit_")
     os.environ["NIMC_CACHE_DIR"] = cache
     for name, make in makers.items():
-        py = timed(lambda: simulate(plant, make(), "square", DT, SHORT * DT, "rk", engine="python"))
+        py = timed(plant, make, SHORT, engine="python")
         try:
-            one = timed(lambda: simulate(plant, make(), "square", DT, DT, "rk", engine="casadi"))
+            one = timed(plant, make, 1, engine="casadi")
         except NotCompilableError as exc:
             rows.append((f"{name}: no compiled step ({exc})", float("nan"), "", ""))
             continue
-        long_vm = timed(
-            lambda: simulate(
-                plant, make(), "square", DT, LONG * DT, "rk", engine="casadi", jit=False
-            )
-        )
-        short_vm = timed(
-            lambda: simulate(
-                plant, make(), "square", DT, SHORT * DT, "rk", engine="casadi", jit=False
-            )
-        )
+        long_vm = timed(plant, make, LONG, engine="casadi", jit=False)
+        short_vm = timed(plant, make, SHORT, engine="casadi", jit=False)
         rows += [
             (f"{name}: Python loop, per step (20 s run)", py / SHORT * 1e6, "µs", ""),
             (f"{name}: compiled (CasADi VM), fixed cost of a run", one * 1e3, "ms", ""),
@@ -123,16 +116,8 @@ def main() -> list[tuple[str, float, str, str]]:
             (f"{name}: speed-up of a 20 s run, VM over Python", py / short_vm, "×", ""),
         ]
         if jit.c_compiler() is not None:
-            first = timed(
-                lambda: simulate(
-                    plant, make(), "square", DT, LONG * DT, "rk", engine="casadi", jit=True
-                )
-            )
-            cached = timed(
-                lambda: simulate(
-                    plant, make(), "square", DT, LONG * DT, "rk", engine="casadi", jit=True
-                )
-            )
+            first = timed(plant, make, LONG, engine="casadi", jit=True)
+            cached = timed(plant, make, LONG, engine="casadi", jit=True)
             per = (cached - one) / LONG
             rows += [
                 (f"{name}: JIT, compile (first run) minus cached run", (first - cached), "s", ""),
