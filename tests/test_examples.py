@@ -101,5 +101,5 @@ def test_own_plants_example_with_every_controller(tmp_path):
     module = load(Path(__file__).parents[1] / "examples" / "compare_own_plants.py")
     results = module.main(plot=False, out=tmp_path)
     for name, res in results.items():
-        check_own_plant(res, ("exact", "fuzzy", "adaptive", "pidflc", "pid"))
+        check_own_plant(res, ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc"))
         assert (tmp_path / name / "report.md").exists()

@@ -5,16 +5,19 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..experiments import reproduce
+from ..experiments import CONTROLLERS, reproduce
+from ..experiments.reproduction import NMPC_SETTINGS
 
 __all__ = ["add_parser"]
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the reproduction and write the report folder."""
-    subsets = {}
+    subsets: dict[str, Any] = {}
     if args.quick:
         subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
+    if args.no_nmpc:
+        subsets["controllers"] = tuple(c for c in CONTROLLERS if c != "nmpc")
     rep, paths = reproduce(
         args.out,
         t_final=args.t_final,
@@ -24,7 +27,9 @@ def run(args: argparse.Namespace) -> int:
     )
     variants = len(getattr(rep, "variants", []) or [])
     extra = f" and {variants} ablation runs" if variants else ""
-    print(f"{len(rep.runs)} runs{extra} in {rep.seconds:.1f} s")
+    nmpc = [r for r in rep.runs if r.controller == "nmpc"]
+    mpc = f" ({len(nmpc)} NMPC, {sum(r.seconds for r in nmpc):.1f} s)" if nmpc else ""
+    print(f"{len(rep.runs)} runs{mpc}{extra} in {rep.seconds:.1f} s")
     for kind, path in paths.items():
         print(f"wrote {path} ({kind})")
     return 0
@@ -37,7 +42,8 @@ def add_parser(sub: Any) -> None:
         help="reproduce chapter 4 and write a report",
         description="Run every scenario of Tables 4.1-4.3 with the fuzzy, adaptive fuzzy "
         "and exact-inverse NIMC and the tuned PID-FLC and PID, in the dissertation and the "
-        "realistic setting; write report.md, report.html, results.json and figures. The "
+        f"realistic setting, and the NMPC in the {' and '.join(NMPC_SETTINGS)} setting; "
+        "write report.md, report.html, results.json and figures. The "
         "folder is replaced as a whole when the new report is complete.",
     )
     r.add_argument("--out", default="nimc_results", help="output folder (default nimc_results)")
@@ -49,6 +55,11 @@ def add_parser(sub: Any) -> None:
         "--no-ablations",
         action="store_true",
         help="skip the adaptive strategy's ablations (a only, RLS only, literal settings)",
+    )
+    r.add_argument(
+        "--no-nmpc",
+        action="store_true",
+        help="skip the NMPC column (its runs cost seconds of solver time each)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=run)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import NIMC, Adaptation, ExactInverse
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, baseline, identify, tune_baseline
 from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..experiments import (
@@ -19,6 +19,8 @@ from ..experiments import (
     scenario,
     setting_name,
 )
+from ..experiments.builders import NMPC_SOLVER
+from ..experiments.solver_metrics import input_violation, solver_record
 from ..filters import design_filter
 from ..references import parse_reference
 from ..simulation import SimResult, simulate
@@ -41,7 +43,7 @@ def parse_drift(items: list[str] | None) -> dict[str, float]:
     return out
 
 
-def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str]:
+def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     sc = scenario(f"{args.scenario}/{args.plant}")
     setting = setting_name(args.setting)
     form = args.formulation or SETTINGS[setting][0]
@@ -56,7 +58,9 @@ def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str]:
         ident,
         adaptation=Adaptation() if args.adaptive else None,
         formulation=form,
+        solver=args.solver,
     )
+    how = controller.settings.solver.value if args.controller == "nmpc" else form
     res = simulate(
         sc.plant,
         controller,
@@ -69,11 +73,12 @@ def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str]:
     )
     return (
         res,
-        f"{sc.name} {args.controller}{' adaptive' if args.adaptive else ''} [{form}, {integ}]",
+        f"{sc.name} {args.controller}{' adaptive' if args.adaptive else ''} [{how}, {integ}]",
+        sc.plant,
     )
 
 
-def _file_run(args: argparse.Namespace) -> tuple[SimResult, str]:
+def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     nominal = load_plant(args.plant)
     if args.ts is None:
         raise InvalidParameterError("--ts is needed for a plant file (the filter's settling time)")
@@ -91,6 +96,8 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str]:
     elif args.controller == "fuzzy":
         inverse = identify(nominal, F, IdentificationRecipe(integrator=integ)).inverse
         controller = NIMC(F, inverse, adaptation=adaptation, u_limit=args.u_limit)
+    elif args.controller == "nmpc":
+        controller = NMPC(F, nominal, u_limit=args.u_limit, solver=args.solver or NMPC_SOLVER)
     else:
         tuned = tune_baseline(args.controller, nominal, F, reference, u_limit=args.u_limit)
         controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=args.u_limit)
@@ -105,18 +112,26 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str]:
         progress=not args.no_progress,
     )
     where = f" drifted {drift}" if drift else ""
-    return res, f"{nominal.name}{where} {args.controller}{' adaptive' if args.adaptive else ''}"
+    title = f"{nominal.name}{where} {args.controller}{' adaptive' if args.adaptive else ''}"
+    return res, title, plant
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run once and print MSE, effort and chatter; optionally a plot and JSON."""
+    """Run once and print MSE, effort, chatter, limits (and the solver's figures); plot, JSON."""
     check_outputs(args)
+    if args.controller == "nmpc" and args.adaptive:
+        raise InvalidParameterError("--adaptive is for the NIMC; the NMPC has no adaptation")
+    if args.solver is not None and args.controller != "nmpc":
+        raise InvalidParameterError("--solver is for --controller nmpc")
     with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
         warnings.simplefilter("ignore", RLSWindupWarning)
         if args.plant in plant_names():
-            res, title = _dissertation_run(args)
+            res, title, plant = _dissertation_run(args)
         else:
-            res, title = _file_run(args)
+            res, title, plant = _file_run(args)
+    u_limit = args.u_limit if args.plant not in plant_names() else None
+    outside = input_violation(res, plant, u_limit)
+    solver = solver_record(res)
     status = f"unstable at {res.t_diverged:.3g} s ({res.cause})" if res.diverged else "stable"
     print(f"{title}: MSE {np.array2string(res.mse, precision=4)}; {status}")
     for ch, m in res.metrics().items():
@@ -124,6 +139,19 @@ def run(args: argparse.Namespace) -> int:
             f"  {ch}: settling {m['settling_time']:.3g} s, overshoot {m['overshoot']:.3g} %, "
             f"input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, chatter {m['chatter']:.3f}, "
             f"saturated {m['saturated']:.3f}"
+        )
+    print(
+        f"  input outside its limits at {outside['fraction']:.3f} of the samples "
+        f"(by up to {outside['max']:.3g})"
+    )
+    if solver is not None:
+        first = solver["failure_events"][0] if solver["failures"] else None
+        print(
+            f"  solver: {solver['failures']} failed solves"
+            + (f" (first at {first['t']:.3g} s, {first['status']})" if first else "")
+            + f"; solve time per sample median {1e3 * solver['solve_time_median']:.2f} ms, "
+            f"max {1e3 * solver['solve_time_max']:.2f} ms; largest limit violation of a "
+            f"command {solver['violation_max']:.3g}"
         )
     if args.plot:
         import matplotlib
@@ -140,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
             "t_diverged": res.t_diverged,
             "cause": res.cause,
             "metrics": res.metrics(),
+            "input_violation": outside,
+            "solver": solver,
         }
         write_json(args.json, data, overwrite=args.overwrite)
     return 0
@@ -155,8 +185,15 @@ def add_parser(sub: Any) -> None:
         "needs --ts (the filter spec) and takes --reference, --drift and --u-limit.",
     )
     s.add_argument("plant", metavar="PLANT", help=f"one of {list(plant_names())} or file.py:NAME")
-    s.add_argument("--controller", default="fuzzy", choices=["fuzzy", "exact", "pidflc", "pid"])
+    s.add_argument(
+        "--controller", default="fuzzy", choices=["fuzzy", "exact", "pidflc", "pid", "nmpc"]
+    )
     s.add_argument("--adaptive", action="store_true", help="the adaptive strategy (NIMC only)")
+    s.add_argument(
+        "--solver",
+        choices=["sqp-rti", "ipopt"],
+        help=f"the NMPC's solver (default {NMPC_SOLVER}, as in nimc reproduce and compare)",
+    )
     s.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
     s.add_argument("--integrator", help="override the integrator")
     s.add_argument(

@@ -25,7 +25,7 @@ from .common import load_plant
 
 __all__ = ["add_parser", "parse_params"]
 
-CHOICES = ("exact", "fuzzy", "adaptive", "pidflc", "pid")
+CHOICES = ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc")
 
 
 def _number(text: str, item: str) -> float:

@@ -351,12 +351,20 @@ class NMPCSettings:
             raise InvalidParameterError(f"disturbance_gain must lie in [0, 1], got {gain!r}")
         put(self, "disturbance_gain", gain)
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle and deep-copy by the fields (``solver_options`` is a read-only view)."""
+        fields = {**self.__dict__, "solver_options": dict(self.solver_options)}
+        return (type(self), tuple(fields[f] for f in _SETTINGS_FIELDS))
+
     @property
     def iterations(self) -> int:
         """The iteration limit in use (``max_iter`` or the solver's default)."""
         if self.max_iter is not None:
             return self.max_iter
         return 100 if self.solver is Solver.IPOPT else 1
+
+
+_SETTINGS_FIELDS = tuple(NMPCSettings.__dataclass_fields__)
 
 
 def check_horizon(horizon: Any) -> int:

@@ -5,16 +5,24 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from ..controllers import NIMC, PID, PIDFLC, Adaptation, AdaptationLaw, ExactInverse
+from ..controllers import NIMC, NMPC, PID, PIDFLC, Adaptation, AdaptationLaw, ExactInverse
 from ..design import IdentificationRecipe, IdentificationResult, baseline, identify
 from ..exceptions import InvalidParameterError
 from .scenarios import SETTINGS, Scenario, setting_name
 from .specs import PlantSpec
 
-__all__ = ["CONTROLLERS", "build_controller", "identify_for"]
+__all__ = ["CONTROLLERS", "NMPC_SOLVER", "build_controller", "identify_for"]
 
-CONTROLLERS = ("fuzzy", "adaptive", "exact", "pidflc", "pid")
-"""The controllers every scenario runs with."""
+CONTROLLERS = ("fuzzy", "adaptive", "exact", "pidflc", "pid", "nmpc")
+"""The controllers of the reproduction (``"nmpc"`` only in the settings it is asked for,
+:data:`~nimc_toolbox.experiments.reproduction.NMPC_SETTINGS`)."""
+
+NMPC_SOLVER = "sqp-rti"
+"""The solver of the harness's NMPC (reproduction, ``nimc simulate``, :func:`compare`,
+sweeps): the real-time iteration, one QP per sample from the shifted plan. On the 12
+scenarios of the realistic setting and the README's two own plants it gives the MSE of
+IPOPT to 2-3 digits at 0.15-0.45 times the solve time (docs/nmpc.md); horizon, grid and
+weights are the fairness rule's defaults either way."""
 
 
 def identify_for(
@@ -63,12 +71,13 @@ def build_controller(
     *,
     adaptation: Adaptation | AdaptationLaw | None = None,
     formulation: str | None = None,
-) -> NIMC | PID | PIDFLC:
+    solver: str | None = None,
+) -> NIMC | PID | PIDFLC | NMPC:
     """A fresh controller of ``kind`` for scenario ``sc`` in ``setting``.
 
     Parameters
     ----------
-    kind : {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
+    kind : {"fuzzy", "adaptive", "exact", "pidflc", "pid", "nmpc"}
     sc : Scenario
     setting : {"dissertation", "realistic"}
     identification : IdentificationResult, optional
@@ -77,10 +86,15 @@ def build_controller(
         For "adaptive" (default ``Adaptation()``), or to make "fuzzy"/"exact" adaptive.
     formulation : str, optional
         Override the setting's NIMC formulation.
+    solver : {"sqp-rti", "ipopt"}, optional
+        The NMPC's solver (default :data:`NMPC_SOLVER`).
 
     Returns
     -------
-    NIMC, PID or PIDFLC
+    NIMC, PID, PIDFLC or NMPC
+        ``"nmpc"``: :class:`~nimc_toolbox.controllers.NMPC` with the spec's filter and
+        the Table 4.1 plant as its model (the same design knowledge as the exact
+        inverse), horizon, grid and weights by the fairness rule.
     """
     form = formulation or SETTINGS[setting_name(setting)][0]
     spec = sc.spec
@@ -106,4 +120,8 @@ def build_controller(
                 "nimc_toolbox.design.tune_baseline and put them in PlantSpec.tuned"
             )
         return baseline(kind, sc.identification_plant, gains, spec.filter)
+    if kind == "nmpc":
+        if adaptation is not None:
+            raise InvalidParameterError("the NMPC has no adaptive strategy (adaptation=...)")
+        return NMPC(spec.filter, sc.identification_plant, solver=solver or NMPC_SOLVER)
     raise InvalidParameterError(f"controller must be one of {list(CONTROLLERS)}, got {kind!r}")

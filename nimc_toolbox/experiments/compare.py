@@ -2,15 +2,18 @@
 
 One call does the whole job a control engineer brings a plant for: the exact-inverse
 NIMC, the fuzzy NIMC identified on the nominal plant, the adaptive fuzzy NIMC (§3.8),
-and a PID-FLC and a PID tuned on the nominal plant by the same cost
+a PID-FLC and a PID tuned on the nominal plant by the same cost
 (:func:`~nimc_toolbox.design.tune_baseline`, in a search box scaled to the plant, on
-the first ``TUNING_HORIZON`` seconds with ``TUNING_BUDGET``), run
+the first ``TUNING_HORIZON`` seconds with ``TUNING_BUDGET``), and a nonlinear MPC with
+the nominal plant as its model (:class:`~nimc_toolbox.controllers.NMPC`, the fairness
+rule's horizon, grid and weights, solver ``nmpc_solver``), run
 on the nominal plant and, with ``drift``, on the drifted one. Every controller is
 designed on the nominal plant only; every run has the same filter, reference, dt,
 horizon, integrator and input limit. The result holds one row per plant x controller
-(MSE, settling, overshoot, what the actuator sees, saturation, divergence) and the
-runs themselves; :meth:`Comparison.write` puts report.md, report.html, results.json
-and figures in a folder.
+(MSE, settling, overshoot, what the actuator sees, saturation, how far the input left
+the limits in force, divergence, wall time per sample; for the NMPC its failed solves
+and solve time per sample) and the runs themselves; :meth:`Comparison.write` puts
+report.md, report.html, results.json and figures in a folder.
 """
 
 from __future__ import annotations
@@ -36,18 +39,20 @@ from .._files import (
     strict_json,
 )
 from .._version import __version__
-from ..controllers import NIMC, Adaptation, ExactInverse
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, TuningResult, baseline, identify, tune_baseline
 from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..filters import FilterSpec
 from ..plants import Plant
 from ..references import Reference
 from ..simulation import SimResult, simulate
+from .builders import NMPC_SOLVER
 from .markdown_html import markdown_to_html
+from .solver_metrics import input_violation, solver_record
 
 __all__ = ["COMPARE_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
 
-COMPARE_CONTROLLERS = ("exact", "fuzzy", "adaptive", "pidflc", "pid")
+COMPARE_CONTROLLERS = ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc")
 """The controllers :func:`compare` runs, in its table's order."""
 
 LABELS = {
@@ -56,6 +61,7 @@ LABELS = {
     "adaptive": "adaptive fuzzy NIMC",
     "pidflc": "PID-FLC (tuned)",
     "pid": "PID (tuned)",
+    "nmpc": "NMPC",
 }
 
 TUNING_BUDGET = {"maxiter": 5, "popsize": 4}
@@ -87,7 +93,16 @@ class ComparisonRow:
     t_diverged : float or None
     cause : str
     seconds : float
-        Wall time of the run (without design).
+        Wall time of the run (without design; the NMPC's includes building its problem).
+    seconds_per_sample : float
+        ``seconds`` over the run's samples.
+    violation, violation_fraction : float
+        How far the applied input left the limits in force (``u_limit`` within the
+        plant's ``input_range``): largest excess, and fraction of the samples with one
+        (:func:`~nimc_toolbox.experiments.solver_metrics.input_violation`).
+    solver : dict or None
+        NMPC only: :func:`~nimc_toolbox.experiments.solver_metrics.solver_record`
+        (failed solves with their time and status, solve time per sample median / max).
     """
 
     plant: str
@@ -104,9 +119,21 @@ class ComparisonRow:
     t_diverged: float | None
     cause: str
     seconds: float
+    seconds_per_sample: float = math.nan
+    violation: float = 0.0
+    violation_fraction: float = 0.0
+    solver: dict[str, Any] | None = None
 
     @classmethod
-    def from_result(cls, plant: str, controller: str, res: SimResult, seconds: float) -> Any:
+    def from_result(
+        cls,
+        plant: str,
+        controller: str,
+        res: SimResult,
+        seconds: float,
+        model: Plant | None = None,
+        u_limit: Any = None,
+    ) -> Any:
         """The row of one run.
 
         Parameters
@@ -117,6 +144,11 @@ class ComparisonRow:
         res : SimResult
         seconds : float
             Wall time of the run.
+        model : Plant, optional
+            The simulated plant, whose ``input_range`` bounds the input (default: no
+            violation is computed).
+        u_limit : optional
+            The input limit every controller had.
 
         Returns
         -------
@@ -126,6 +158,10 @@ class ComparisonRow:
 
         def col(key: str) -> tuple[float, ...]:
             return tuple(float(c[key]) for c in m)
+
+        viol = {"max": 0.0, "fraction": 0.0}
+        if model is not None:
+            viol = input_violation(res, model, u_limit)
 
         return cls(
             plant,
@@ -142,6 +178,10 @@ class ComparisonRow:
             res.t_diverged,
             res.cause,
             seconds,
+            seconds / max(len(res.t) - 1, 1),
+            viol["max"],
+            viol["fraction"],
+            solver_record(res),
         )
 
 
@@ -202,16 +242,27 @@ class Comparison:
         """The rows as a Markdown table (one line per plant x controller)."""
         head = (
             "| plant | controller | MSE | settling (s) | overshoot (%) | u peak | u rms | "
-            "u TV | chatter | saturated | status |"
+            "u TV | chatter | saturated | outside limits | status | ms per sample | "
+            "solver failures | solve median / max (ms) |"
         )
-        lines = [head, "|" + " --- |" * 11]
+        lines = [head, "|" + " --- |" * 15]
         for r in self.rows:
             status = f"diverged at {r.t_diverged:.3g} s" if r.diverged else "stable"
+            outside = (
+                f"{r.violation_fraction:.3f} (by {r.violation:.3g})"
+                if r.violation_fraction
+                else "0"
+            )
+            sv = r.solver
+            fails = "-" if sv is None else str(sv["failures"])
+            times = "-" if sv is None else f"{_ms(sv['solve_time_median'])} / "
+            times += "" if sv is None else _ms(sv["solve_time_max"])
             lines.append(
                 f"| {r.plant} | {LABELS[r.controller]} | {_cells(r.mse)} | "
                 f"{_cells(r.settling_time)} | {_cells(r.overshoot)} | {_cells(r.u_peak)} | "
                 f"{_cells(r.u_rms)} | {_cells(r.u_tv)} | {_cells(r.chatter, '.3f')} | "
-                f"{_cells(r.saturated, '.3f')} | {status} |"
+                f"{_cells(r.saturated, '.3f')} | {outside} | {status} | "
+                f"{1e3 * r.seconds_per_sample:.2f} | {fails} | {times} |"
             )
         return "\n".join(lines)
 
@@ -239,8 +290,16 @@ class Comparison:
                         f"{LABELS[r.controller]} chatters on the {plant} plant: "
                         f"{max(r.chatter):.0%} of the samples flip the input's rate."
                     )
+            for r in rows:
+                if r.violation_fraction:
+                    out.append(
+                        f"{LABELS[r.controller]} on the {plant} plant puts the input outside "
+                        f"the limits in force (u_limit within the plant's input_range) at "
+                        f"{r.violation_fraction:.1%} of the samples, by up to {r.violation:.3g}."
+                    )
+            out += self._solver_findings(plant, rows)
         if self.drift:
-            for c in ("fuzzy", "adaptive"):
+            for c in ("fuzzy", "adaptive", "nmpc"):
                 try:
                     a, b = self.row("nominal", c), self.row("drifted", c)
                 except KeyError:
@@ -249,6 +308,31 @@ class Comparison:
                     f"{LABELS[c]}: worst-channel MSE {max(a.mse):.3g} nominal, "
                     f"{max(b.mse):.3g} drifted."
                 )
+        return out
+
+    def _solver_findings(self, plant: str, rows: Sequence[ComparisonRow]) -> list[str]:
+        out = []
+        for r in rows:
+            sv = r.solver
+            if sv is None:
+                continue
+            text = f"{LABELS[r.controller]} on the {plant} plant: {sv['failures']} failed solves"
+            if sv["failures"]:
+                first = sv["failure_events"][0]
+                text += f" (first at {first['t']:.3g} s, {first['status']}; each recorded)"
+            text += (
+                f"; solve time per sample median {_ms(sv['solve_time_median'])} ms, "
+                f"max {_ms(sv['solve_time_max'])} ms"
+            )
+            others = [o for o in rows if o.solver is None]
+            if others:
+                fastest = min(others, key=lambda o: o.seconds_per_sample)
+                text += (
+                    f"; wall time per sample {1e3 * r.seconds_per_sample:.2f} ms against "
+                    f"{1e3 * fastest.seconds_per_sample:.2f} ms for the "
+                    f"{LABELS[fastest.controller]} (same plant integration)"
+                )
+            out.append(text + ".")
         return out
 
     def to_records(self) -> list[dict[str, Any]]:
@@ -375,6 +459,10 @@ class Comparison:
         return "\n".join(lines)
 
 
+def _ms(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{1e3 * seconds:.2f}"
+
+
 def _cells(values: Sequence[float], fmt: str = ".3g") -> str:
     return " / ".join("-" if math.isnan(v) else format(v, fmt) for v in values)
 
@@ -387,12 +475,13 @@ def compare(
     drift: Mapping[str, float] | None = None,
     dt: float = 0.01,
     t_final: float = 20.0,
-    u_limit: float | None = None,
+    u_limit: float | Sequence[Any] | None = None,
     region: Sequence[tuple[float, float]] | None = None,
     out: str | os.PathLike[str] | None = None,
     integrator: str = "cvodes",
     controllers: Sequence[str] = COMPARE_CONTROLLERS,
     adaptation: Adaptation | None = None,
+    nmpc_solver: str = NMPC_SOLVER,
     progress: bool = True,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
@@ -409,8 +498,9 @@ def compare(
         Parameter values of the drifted plant (``plant.with_parameters(**drift)``).
     dt, t_final, integrator
         As in :func:`~nimc_toolbox.simulate`.
-    u_limit : float, optional
-        Input saturation of every controller (applied as the plant sees it).
+    u_limit : float or sequence of (low, high), optional
+        Input limit of every controller (applied as the plant sees it; the NMPC plans
+        with it, and with the plant's ``input_range``, as bounds).
     region : sequence of (low, high), optional
         The output region the fuzzy inverse is identified over (default the plant's
         operating range times 2, :class:`~nimc_toolbox.design.IdentificationRecipe`).
@@ -419,6 +509,8 @@ def compare(
     controllers : sequence of str, default all of :data:`COMPARE_CONTROLLERS`
     adaptation : Adaptation, optional
         Settings of the adaptive fuzzy NIMC (default ``Adaptation()``).
+    nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER`` ("sqp-rti")
+        The NMPC's solver.
     progress : bool, default True
         A progress bar over the design steps and runs.
 
@@ -450,6 +542,16 @@ def compare(
             warnings.simplefilter("ignore", RLSWindupWarning)
             if "exact" in controllers:
                 built["exact"] = lambda: NIMC(filter, ExactInverse(plant), u_limit=u_limit)
+            if "nmpc" in controllers:
+                nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
+                built["nmpc"] = lambda: copy.deepcopy(nmpc)
+                design["nmpc"] = {
+                    "solver": nmpc.settings.solver.value,
+                    "horizon": nmpc.settings.horizon,
+                    "weights": {
+                        k: getattr(nmpc.weights, k).tolist() for k in ("output", "move", "terminal")
+                    },
+                }
             if {"fuzzy", "adaptive"} & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
                 recipe = IdentificationRecipe(
@@ -494,7 +596,7 @@ def compare(
                     res = simulate(p, built[c](), reference, dt, t_final, integrator)
                     seconds = time.perf_counter() - ts
                     runs[pname, c] = res
-                    rows.append(ComparisonRow.from_result(pname, c, res, seconds))
+                    rows.append(ComparisonRow.from_result(pname, c, res, seconds, p, u_limit))
                     bar.update(1)
     finally:
         bar.close()

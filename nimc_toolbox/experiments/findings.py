@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from .ablations import ABLATION_TABLES
+from .nmpc_findings import nmpc_findings
 from .report_tables import KIND_TEXT, Index, mse_cell
 
 __all__ = ["criterion_findings", "findings", "mechanism_findings", "table_findings"]
@@ -461,4 +462,8 @@ def findings(results: Mapping[str, Any]) -> list[str]:
     if crit:
         lines += ["### The stability criterion (eq 3.33/3.34) at work", ""]
         lines += [f"- {f}" for f in crit] + [""]
+    mpc = [f for s in ix.settings for f in nmpc_findings(ix, s)]
+    if mpc:
+        lines += ["### NMPC beside the NIMC and the FLCs", ""]
+        lines += [f"- {f}" for f in mpc] + [""]
     return lines

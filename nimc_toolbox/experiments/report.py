@@ -37,6 +37,7 @@ from .report_tables import (
     ablation_table,
     identification_table,
     mse_table,
+    nmpc_table,
     readme_table,
     step_table,
     study_table,
@@ -207,6 +208,36 @@ def _intro(results: dict[str, Any]) -> list[str]:
     ]
 
 
+def _nmpc_section(results: dict[str, Any], setting: str) -> list[str]:
+    table = nmpc_table(results, setting)
+    if not table:
+        return []
+    runs = [r for r in results["runs"] if r["setting"] == setting and r["controller"] == "nmpc"]
+    grids = sorted(
+        {
+            (r["plant"], r["solver"].get("horizon"), r["solver"].get("multiple"))
+            for r in runs
+            if r["solver"]
+        }
+    )
+    solvers = sorted({str(r["solver"].get("solver")) for r in runs if r["solver"]})
+    dt = results["conventions"]["dt"]
+    grid = "; ".join(f"{p} N = {n}, h = {m} × {dt:g} s" for p, n, m in grids if n is not None)
+    return [
+        f"### NMPC beside the NIMC ({setting})",
+        "",
+        "Nonlinear MPC with the Table 4.1 plant as its prediction model, the same filter "
+        "and target y_d; horizon, grid and weights by the fairness rule "
+        f"(`NMPCWeights.rule`, `prediction_multiple`: {grid}), solver "
+        f"{', '.join(solvers)}. Limit violation: how far a command left the input limits "
+        "before the final clip. Failed solves apply the shifted plan and are recorded "
+        "(`solver_ok`), never raised. Wall time per sample is the whole run's (plant "
+        "integration included) over its samples.",
+        "",
+        *table,
+    ]
+
+
 def _variant_legend(names: tuple[str, ...]) -> list[str]:
     return [f"- {VARIANTS[n].label}: {VARIANTS[n].description}" for n in names] + [""]
 
@@ -254,6 +285,7 @@ def render_markdown(
                 lines.append(f"![{setting} {table}](figures/{name})")
             if run_figures.get((setting, table)):
                 lines.append("")
+        lines += _nmpc_section(results, setting)
         abl = ablation_table(results, setting)
         if abl:
             lines += [

@@ -23,6 +23,7 @@ __all__ = [
     "identification_table",
     "mse_cell",
     "mse_table",
+    "nmpc_table",
     "readme_table",
     "step_table",
     "study_table",
@@ -35,6 +36,7 @@ LABELS = {
     "exact": "exact-inverse NIMC",
     "pidflc": "PID-FLC",
     "pid": "PID",
+    "nmpc": "NMPC",
 }
 KIND_TEXT = {"stability": "eq 3.33", "large_error": "large error", "episode_end": "episode end"}
 
@@ -102,6 +104,14 @@ class Index:
         }
         self.settings = [s for s in order if s in found]
         self.controllers = [c for c in LABELS if any(r["controller"] == c for r in results["runs"])]
+
+    def controllers_in(self, setting: str) -> list[str]:
+        """The main controllers with a run in ``setting``, in the tables' order."""
+        return [
+            c
+            for c in self.controllers
+            if any(r["controller"] == c and r["setting"] == setting for r in self.results["runs"])
+        ]
 
     def run(self, setting: str, table: str, plant: str, ctrl: str) -> Summary | None:
         """The main run's summary, or None."""
@@ -181,7 +191,7 @@ def mse_table(results: Mapping[str, Any], setting: str, table: str) -> list[str]
         Markdown lines (empty when there is nothing to show).
     """
     ix = Index(results)
-    ctrls = ix.controllers
+    ctrls = ix.controllers_in(setting)
     lines = [
         "| plant | parameters | seed: non-adaptive | seed: adaptive | "
         + " | ".join(LABELS[c] for c in ctrls)
@@ -217,7 +227,7 @@ def step_table(results: Mapping[str, Any], setting: str, table: str) -> list[str
         Markdown lines (empty when there is nothing to show).
     """
     ix = Index(results)
-    ctrls = ix.controllers
+    ctrls = ix.controllers_in(setting)
     lines = [
         "Settling time (s) / overshoot (%) / RMS input on the first step (first channel):",
         "",
@@ -303,6 +313,78 @@ def ablation_table(results: Mapping[str, Any], setting: str) -> list[str]:
     for t, p in rows:
         cells = [mse_cell(ix.variant(setting, t, p, v)) for v in ABLATION_VARIANTS]
         lines.append(f"| {t} | {p} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _channels(values: list[Any], spec: str = ".3g") -> str:
+    return " / ".join("-" if v is None else format(v, spec) for v in values)
+
+
+def _ms(v: float | None) -> str:
+    return "-" if v is None else f"{1e3 * v:.2f}"
+
+
+def nmpc_table(results: Mapping[str, Any], setting: str) -> list[str]:
+    """Every NMPC run of ``setting``: tracking, effort, limits, solver and compute per sample.
+
+    One row per (table, plant) with an NMPC run: its MSE beside the exact-inverse and
+    the adaptive fuzzy NIMC's, what its input did (peak, RMS, total variation,
+    chatter, per input), the largest limit violation of its commands before the final
+    clip, its failed solves (each one recorded, none raised), its solve time per sample
+    (median / max), its whole step per sample (median), the time it took to build its
+    problem, and the wall time per sample of the NMPC and the exact-inverse NIMC runs
+    (plant integration included in both, the NMPC's build too).
+
+    Parameters
+    ----------
+    results : mapping
+        The content of ``results.json``.
+    setting : str
+
+    Returns
+    -------
+    list of str
+        Markdown lines (empty when ``setting`` has no NMPC run).
+    """
+    ix = Index(results)
+    rows = [
+        (t, p)
+        for t in ("4.1", "4.2", "4.3")
+        for p in ix.plants
+        if ix.run(setting, t, p, "nmpc") is not None
+    ]
+    if not rows:
+        return []
+    lines = [
+        "| table | plant | NMPC | exact-inverse NIMC | adaptive fuzzy NIMC | u peak | u rms | "
+        "u TV | chatter | limit violation | solver failures | solve median / max (ms) | "
+        "step median (ms) | build (s) | wall per sample, NMPC / exact NIMC (ms) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | ---: | ---: | --- | ---: | ---: "
+        "| --- |",
+    ]
+    for t, p in rows:
+        s = ix.run(setting, t, p, "nmpc")
+        exact, adaptive = ix.run(setting, t, p, "exact"), ix.run(setting, t, p, "adaptive")
+        m = list(s["metrics"].values())
+        solver = s["solver"] or {}
+        fails = solver.get("failures")
+        if fails:
+            first = solver["failure_events"][0]
+            fails = f"{fails} (first at {first['t']:.2f} s, {first['status']})"
+        wall = (
+            _ms(s["seconds_per_sample"])
+            + " / "
+            + ("n/a" if exact is None else _ms(exact["seconds_per_sample"]))
+        )
+        lines.append(
+            f"| {t} | {p} | {mse_cell(s)} | {mse_cell(exact)} | {mse_cell(adaptive)} | "
+            f"{_channels([c['u_peak'] for c in m])} | {_channels([c['u_rms'] for c in m])} | "
+            f"{_channels([c['u_tv'] for c in m])} | "
+            f"{_channels([c['chatter'] for c in m], '.3f')} | "
+            f"{fmt(solver.get('violation_max'))} | {fmt(fails)} | "
+            f"{_ms(solver.get('solve_time_median'))} / {_ms(solver.get('solve_time_max'))} | "
+            f"{_ms(solver.get('step_time_median'))} | {fmt(solver.get('build_time'))} | {wall} |"
+        )
     return [*lines, ""]
 
 

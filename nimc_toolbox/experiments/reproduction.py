@@ -8,7 +8,14 @@ then every table's plant is run with
 * ``adaptive``: the fuzzy NIMC with ``Adaptation()`` (§3.8),
 * ``exact``: NIMC with the exact inverse of the Table 4.1 plant (the same design
   knowledge as the fuzzy model, without its approximation error),
-* ``pidflc`` and ``pid``: the shipped tuned baselines (tuned on the Table 4.1 plant).
+* ``pidflc`` and ``pid``: the shipped tuned baselines (tuned on the Table 4.1 plant),
+* ``nmpc``: nonlinear MPC with the Table 4.1 plant as its prediction model (the
+  fairness rule's horizon, grid and weights; the real-time iteration,
+  :data:`~nimc_toolbox.experiments.builders.NMPC_SOLVER`), in the settings of
+  ``nmpc_settings`` (default :data:`NMPC_SETTINGS`: the realistic one only, where the
+  plant is sampled under a zero-order hold as the NMPC's model is; each run costs
+  seconds of solver time). Its runs also record the solver's figures
+  (:func:`~nimc_toolbox.experiments.solver_metrics.solver_record`).
 
 With ``ablations=True`` (the default) the variants of
 :mod:`~nimc_toolbox.experiments.ablations` run too: the ablation of §3.8's mechanisms on
@@ -49,9 +56,25 @@ from .ablations import (
 from .builders import CONTROLLERS, build_controller, identify_for
 from .divergence import absolute_bound, apply_band, band
 from .scenarios import SETTINGS, Scenario, setting_name
+from .solver_metrics import input_violation, solver_record
 from .specs import TABLES, plant_names, plant_spec
 
-__all__ = ["BOUND", "Reproduction", "Run", "count_runs", "reproduce_runs", "run_scenario"]
+__all__ = [
+    "BOUND",
+    "NMPC_SETTINGS",
+    "Reproduction",
+    "Run",
+    "count_runs",
+    "reproduce_runs",
+    "run_scenario",
+]
+
+NMPC_SETTINGS = ("realistic",)
+"""The settings whose scenarios the NMPC runs in by default. Its prediction model is the
+plant's zero-order-hold (RK4) step, the realistic setting's sampling; in the
+dissertation setting the plant is the backward-difference recursion that eq 3.26
+inverts exactly. Measured on 2 shared cores: the 12 realistic runs of 20 s take about
+30 s with the real-time iteration (about 55 s with IPOPT)."""
 
 BOUND = 1.5
 """The first release's absolute bound |y| <= 1.5 (kept for its users); the reproduction
@@ -72,6 +95,8 @@ class Run:
     variant: str = ""
     features: dict[str, Any] = field(default_factory=dict)
     """Runs of the fuzzy inverse: :func:`~.ablations.feature_excursion` of the run."""
+    design: dict[str, Any] = field(default_factory=dict)
+    """NMPC runs: ``horizon``, ``multiple`` (h = m dt), ``solver`` and ``build_time`` (s)."""
 
     @property
     def mse(self) -> list[float | None]:
@@ -118,6 +143,9 @@ class Run:
             **ev,
             "features": self.features or None,
             "seconds": round(self.seconds, 3),
+            "seconds_per_sample": self.seconds / max(len(res.t) - 1, 1),
+            "input_violation": input_violation(res, self.scenario.plant),
+            "solver": None if (rec := solver_record(res)) is None else {**rec, **self.design},
         }
 
 
@@ -157,6 +185,7 @@ def reproduce_runs(
     controllers: tuple[str, ...] = CONTROLLERS,
     t_final: float = 20.0,
     ablations: bool = True,
+    nmpc_settings: tuple[str, ...] = NMPC_SETTINGS,
     progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run the reproduction (see the module docstring).
@@ -177,6 +206,8 @@ def reproduce_runs(
     ablations : bool, default True
         Also run the ablations (Tables 4.2, 4.3) and the criterion study (Table 4.3) of
         :mod:`~nimc_toolbox.experiments.ablations`.
+    nmpc_settings : tuple of str, default :data:`NMPC_SETTINGS`
+        The settings in which ``"nmpc"`` (when among ``controllers``) runs.
     progress : callable, optional
         Called as ``progress(description)`` after every run (e.g. a tqdm update).
 
@@ -191,9 +222,31 @@ def reproduce_runs(
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad:
         raise InvalidParameterError(f"controllers must be among {CONTROLLERS}, got {bad}")
+    nmpc_settings = tuple(setting_name(s) for s in nmpc_settings)
     with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
         warnings.simplefilter("ignore", RLSWindupWarning)
-        return _reproduce(settings, plants, tables, controllers, t_final, ablations, progress)
+        return _reproduce(
+            settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress
+        )
+
+
+def setting_controllers(
+    setting: str, controllers: tuple[str, ...], nmpc_settings: tuple[str, ...] = NMPC_SETTINGS
+) -> tuple[str, ...]:
+    """The main controllers a scenario of ``setting`` runs (``"nmpc"`` where asked for).
+
+    Parameters
+    ----------
+    setting : str
+    controllers : tuple of str
+    nmpc_settings : tuple of str, default :data:`NMPC_SETTINGS`
+
+    Returns
+    -------
+    tuple of str
+    """
+    keep = setting_name(setting) in {setting_name(s) for s in nmpc_settings}
+    return tuple(c for c in controllers if c != "nmpc" or keep)
 
 
 def variant_names(
@@ -227,12 +280,13 @@ def count_runs(
     tables: tuple[str, ...] = TABLES,
     controllers: tuple[str, ...] = CONTROLLERS,
     ablations: bool = True,
+    nmpc_settings: tuple[str, ...] = NMPC_SETTINGS,
 ) -> int:
     """How many runs :func:`reproduce_runs` makes with these subsets.
 
     Parameters
     ----------
-    settings, plants, tables, controllers, ablations
+    settings, plants, tables, controllers, ablations, nmpc_settings
         As in :func:`reproduce_runs`.
 
     Returns
@@ -240,13 +294,16 @@ def count_runs(
     int
     """
     plants = plant_names() if plants is None else tuple(plants)
-    per_setting = sum(
-        len(controllers) + len(variant_names(t, tuple(controllers), ablations))
-        for p in plants
-        for t in plant_spec(p).tables
-        if t in tables
-    )
-    return len(settings) * per_setting
+    total = 0
+    for setting in settings:
+        ctrls = setting_controllers(setting, tuple(controllers), nmpc_settings)
+        total += sum(
+            len(ctrls) + len(variant_names(t, ctrls, ablations))
+            for p in plants
+            for t in plant_spec(p).tables
+            if t in tables
+        )
+    return total
 
 
 def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator: str) -> SimResult:
@@ -270,7 +327,9 @@ def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator:
     return apply_band(res, plant)
 
 
-def _reproduce(settings, plants, tables, controllers, t_final, ablations, progress) -> Reproduction:
+def _reproduce(
+    settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress
+) -> Reproduction:
     t0 = time.perf_counter()
     out = Reproduction()
 
@@ -279,8 +338,10 @@ def _reproduce(settings, plants, tables, controllers, t_final, ablations, progre
             progress(f"{run.setting} {run.scenario.name} {run.variant or run.controller}")
         return run
 
+    every = controllers
     for setting in settings:
         integ = SETTINGS[setting][1]
+        controllers = setting_controllers(setting, every, nmpc_settings)
         for name in plants:
             spec = plant_spec(name)
             todo = [t for t in spec.tables if t in tables]
@@ -307,8 +368,10 @@ def _reproduce(settings, plants, tables, controllers, t_final, ablations, progre
                     c = build_controller(ctrl, sc, setting, ident)
                     ts = time.perf_counter()
                     res = run_scenario(plant, c, sc, integ)
+                    seconds = time.perf_counter() - ts
                     feats = feature_excursion(res, ident) if ctrl in FUZZY_KINDS else {}
-                    run = Run(setting, sc, ctrl, res, time.perf_counter() - ts, "", feats)
+                    design = _nmpc_design(c) if ctrl == "nmpc" else {}
+                    run = Run(setting, sc, ctrl, res, seconds, "", feats, design)
                     out.runs.append(record(run))
                     for v, kind in REUSED.items():
                         if kind == ctrl and v in variant_names(table, (), ablations):
@@ -322,3 +385,12 @@ def _reproduce(settings, plants, tables, controllers, t_final, ablations, progre
                     out.variants[setting, table, name, v] = record(run)
     out.seconds = time.perf_counter() - t0
     return out
+
+
+def _nmpc_design(c: Any) -> dict[str, Any]:
+    return {
+        "horizon": c.settings.horizon,
+        "multiple": c.multiple,
+        "solver": c.settings.solver.value,
+        "build_time": c.build_time,
+    }

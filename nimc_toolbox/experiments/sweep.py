@@ -22,7 +22,9 @@ Controllers are given as factories (``name -> callable() -> controller``), calle
 per run, and they travel to the workers by pickle (cloudpickle): use module-level
 functions or classes, or :class:`Fresh`, which deep-copies a prototype controller (a
 NIMC with an identified inverse, a tuned PID-FLC, ...) for every run.
-:func:`registered_controllers` and :func:`plant_controllers` build the usual four.
+:func:`registered_controllers` and :func:`plant_controllers` build the usual four, and
+the NMPC (``"nmpc"``) beside them; an NMPC run's rows also carry its failed solves and
+its solve time per sample.
 """
 
 from __future__ import annotations
@@ -48,12 +50,12 @@ from tqdm.auto import tqdm
 
 from .._files import FORMAT, atomic_path, strict_json, write_text_atomic
 from .._validation import check_int, check_positive
-from ..controllers import NIMC, Adaptation, ExactInverse
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, baseline, identify, tune_baseline
 from ..exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
 from ..filters import FilterSpec
 from ..plants import Plant
-from .builders import build_controller, identify_for
+from .builders import NMPC_SOLVER, build_controller, identify_for
 from .reproduction import BOUND
 from .scenarios import Scenario
 from .specs import plant_spec
@@ -135,7 +137,9 @@ def registered_controllers(
     name : str
         A registered plant (:func:`~nimc_toolbox.experiments.plant_names`).
     kinds : sequence of str
-        Among ``"exact"``, ``"fuzzy"``, ``"adaptive"``, ``"pidflc"``, ``"pid"``.
+        Among ``"exact"``, ``"fuzzy"``, ``"adaptive"``, ``"pidflc"``, ``"pid"``,
+        ``"nmpc"`` (the Table 4.1 plant as its model, the fairness rule, solver
+        :data:`~nimc_toolbox.experiments.builders.NMPC_SOLVER`).
     setting : {"realistic", "dissertation"}
     progress : callable, optional
         Told ``progress("identifying ...")`` before the identification.
@@ -163,9 +167,10 @@ def plant_controllers(
     structure: list | None = None,
     tuned: Mapping[str, Mapping[str, list[float]]] | None = None,
     integrator: str = "cvodes",
+    nmpc_solver: str = NMPC_SOLVER,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Fresh]:
-    """NIMC and baseline controllers designed on ``plant``, as sweep factories.
+    """NIMC, baseline and NMPC controllers designed on ``plant``, as sweep factories.
 
     Parameters
     ----------
@@ -178,7 +183,8 @@ def plant_controllers(
         fuzzy inverse identified on ``plant``), ``"adaptive"`` (the same with
         ``Adaptation()``), ``"pidflc"``, ``"pid"`` (with the gains in ``tuned``, else
         tuned here by :func:`~nimc_toolbox.design.tune_baseline` on ``reference``:
-        minutes per controller).
+        minutes per controller), ``"nmpc"`` (:class:`~nimc_toolbox.controllers.NMPC`
+        with ``plant`` as its model, the fairness rule, solver ``nmpc_solver``).
     reference : str, array or callable
         The reference a baseline is tuned on.
     structure : list of lists of (channel, level), optional
@@ -187,6 +193,7 @@ def plant_controllers(
         Baseline kind -> per-channel gains.
     integrator : str, default "cvodes"
         The identification runs' integrator.
+    nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER``
     progress : callable, optional
         Told what is being designed.
 
@@ -214,9 +221,11 @@ def plant_controllers(
                     progress(f"tuning the {kind} baseline on {plant.name}")
                 gains = tune_baseline(kind, plant, filter, reference).gains
             out[kind] = Fresh(baseline(kind, plant, dict(gains), filter))
+        elif kind == "nmpc":
+            out[kind] = Fresh(NMPC(filter, plant, solver=nmpc_solver))
         else:
             raise InvalidParameterError(
-                f"controller kinds are exact, fuzzy, adaptive, pidflc, pid; got {kind!r}"
+                f"controller kinds are exact, fuzzy, adaptive, pidflc, pid, nmpc; got {kind!r}"
             )
     return out
 

@@ -48,7 +48,10 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
     list of dict
         ``controller``, ``runs``, ``stable``, ``diverged``, ``failed``, ``mse_median``,
         ``mse_worst`` (stable runs), ``t_diverged_median``, ``u_peak_median``,
-        ``chatter_median`` (stable runs, first input), ``seconds_total``.
+        ``chatter_median`` (stable runs, first input), ``seconds_total``; for a
+        controller with a solver (the NMPC) ``solver_failures`` (over all its runs),
+        ``solve_time_median`` (median of the runs' medians) and ``solve_time_max``
+        (the largest), NaN otherwise.
     """
     output = output or result.outputs[0]
     inp = result.inputs[0]
@@ -77,9 +80,25 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
                 "u_peak_median": med(f"u_peak_{inp}"),
                 "chatter_median": med(f"chatter_{inp}"),
                 "seconds_total": float(sub["seconds"].sum()),
+                **_solver_summary(sub),
             }
         )
     return out
+
+
+def _solver_summary(sub: Any) -> dict[str, float]:
+    if "solve_time_median" not in sub.columns:
+        return dict.fromkeys(("solver_failures", "solve_time_median", "solve_time_max"), math.nan)
+    med = sub["solve_time_median"].to_numpy(dtype=float)
+    top = sub["solve_time_max"].to_numpy(dtype=float)
+    fails = sub["solver_failures"].to_numpy(dtype=float)
+    if not np.isfinite(med).any():
+        return dict.fromkeys(("solver_failures", "solve_time_median", "solve_time_max"), math.nan)
+    return {
+        "solver_failures": float(np.nansum(fails)),
+        "solve_time_median": float(np.nanmedian(med)),
+        "solve_time_max": float(np.nanmax(top)),
+    }
 
 
 def _runs(values: list[float], flags: list[bool]) -> str:
@@ -232,6 +251,16 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
             f"| {_g(r['u_peak_median'])} | {_g(r['chatter_median'])} |"
         )
     lines.append("")
+    solved = [r for r in f["summary"] if math.isfinite(r["solve_time_median"])]
+    for r in solved:
+        lines.append(
+            f"- {r['controller']}: {r['solver_failures']:.0f} failed solves over its "
+            f"{r['runs']} runs (each recorded, none raised); solve time per sample: median "
+            f"of the runs' medians {1e3 * r['solve_time_median']:.2f} ms, largest "
+            f"{1e3 * r['solve_time_max']:.1f} ms."
+        )
+    if solved:
+        lines.append("")
     if f["stable_ranges"] is not None:
         x, y = result.parameters
         lines += [

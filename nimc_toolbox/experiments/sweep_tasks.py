@@ -39,10 +39,12 @@ from ..plants import Plant
 from ..references import Reference
 from ..simulation import SimResult, effort_metrics, simulate, step_metrics
 from .reproduction import BOUND
+from .solver_metrics import solver_record
 
 __all__ = [
     "EFFORT",
     "RESERVED",
+    "SOLVER_COLUMNS",
     "Payload",
     "SweepSettings",
     "Task",
@@ -58,6 +60,9 @@ __all__ = [
 EFFORT = ("u_peak", "u_rms", "u_tv", "chatter", "saturated")
 """The per-input metrics of every row (see :func:`~nimc_toolbox.simulation.effort_metrics`)."""
 
+SOLVER_COLUMNS = ("solver_failures", "solve_time_median", "solve_time_max", "violation_max")
+"""The NMPC's solver figures in a sweep's table (NaN for controllers without a solver)."""
+
 RESERVED = frozenset(
     {
         "task",
@@ -71,6 +76,7 @@ RESERVED = frozenset(
         "stability_events",
         "large_error_events",
         "a_min",
+        *SOLVER_COLUMNS,
         "warnings",
         "seconds",
     }
@@ -282,8 +288,12 @@ def columns(
         ``controller``, the channel columns, then ``diverged``, ``t_diverged`` (NaN if
         not), ``failed`` (the task raised), ``cause`` (why it diverged or the
         exception), ``stability_events``, ``large_error_events`` (the adaptation's
-        events, 0 without one), ``a_min`` (smallest feedback gain a), ``warnings``
-        (distinct warnings of the run) and ``seconds`` (wall time of the task).
+        events, 0 without one), ``a_min`` (smallest feedback gain a), the solver's
+        figures of an NMPC run (NaN for other controllers): ``solver_failures`` (failed
+        solves, each recorded, none raised), ``solve_time_median`` and
+        ``solve_time_max`` (s per sample), ``violation_max`` (how far a command broke
+        the input limits before the final clip); ``warnings`` (distinct warnings of the
+        run) and ``seconds`` (wall time of the task).
     """
     cols = {"task": "str", "index": "int64", "point": "int64"}
     cols.update({p: "float64" for p in parameters})
@@ -303,6 +313,7 @@ def columns(
             "stability_events": "int64",
             "large_error_events": "int64",
             "a_min": "float64",
+            **{c: "float64" for c in SOLVER_COLUMNS},
             "warnings": "str",
             "seconds": "float64",
         }
@@ -336,6 +347,7 @@ def failed_row(task: Task, cause: str, seconds: float = math.nan) -> dict[str, A
         "stability_events": 0,
         "large_error_events": 0,
         "a_min": math.nan,
+        **dict.fromkeys(SOLVER_COLUMNS, math.nan),
         "warnings": "",
         "seconds": seconds,
     }
@@ -374,6 +386,10 @@ def result_row(task: Task, res: SimResult) -> dict[str, Any]:
             "a_min": float(np.min(res.a)),
         }
     )
+    rec = solver_record(res) or {}
+    for c, key in zip(SOLVER_COLUMNS, ("failures", *SOLVER_COLUMNS[1:]), strict=True):
+        value = rec.get(key)
+        row[c] = math.nan if value is None else float(value)
     return row
 
 

@@ -80,15 +80,16 @@ def test_cli_simulate_writes_plot_and_json(tmp_path, capsys):
 @pytest.mark.slow
 def test_full_reproduction(tmp_path):
     rep, paths = reproduce(tmp_path, progress=False)
-    assert len(rep.runs) == 2 * 4 * 3 * 5
+    assert len(rep.runs) == 2 * 4 * 3 * 5 + 4 * 3  # the NMPC in the realistic setting only
     # ablations: 5 variants x 2 tables x 4 plants; the study: 7 conditions on Table 4.3,
     # one shared with the ablations; per setting
     assert len(rep.variants) == 2 * (5 * 2 * 4 + 6 * 4)
     results = json.loads(paths["json"].read_text())
     kinds = {r["controller"] for r in results["runs"]}
-    assert kinds == {"fuzzy", "adaptive", "exact", "pidflc", "pid"}
+    assert kinds == {"fuzzy", "adaptive", "exact", "pidflc", "pid", "nmpc"}
     md = paths["markdown"].read_text()
     assert md.count("### Ablations") == 2 and md.count("): Table 4.3") == 2
+    assert md.count("### NMPC beside the NIMC (") == 1
 
 
 def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypatch):
