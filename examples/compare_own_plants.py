@@ -1,11 +1,11 @@
 """Your own plant, first-class: a tank and a third-order plant from Plant(...) to compare().
 
 For each plant: design the filter from a settling-time spec, then run the exact-inverse,
-fuzzy and adaptive fuzzy NIMC and a tuned PID-FLC and PID on the nominal plant and on a
-drifted one (tank outflow 0.5 -> 0.9; third-order input gain x 0.6), and print the
-table (MSE beside what the actuator sees). The same from the command line:
-``nimc compare examples/compare_own_plants.py:tank --ts 2 --reference square:0.8:1.6:10
---drift k=0.9 --out tank_report``.
+fuzzy and adaptive fuzzy NIMC, a tuned PID-FLC and PID and the NMPC (the nominal plant as
+its model) on the nominal plant and on a drifted one (tank outflow 0.5 -> 0.9;
+third-order input gain x 0.6), and print the table (MSE beside what the actuator sees).
+The same from the command line: ``nimc compare examples/compare_own_plants.py:tank
+--ts 2 --reference square:0.8:1.6:10 --drift k=0.9 --out tank_report``.
 """
 
 from pathlib import Path

@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
             out=args.out,
             integrator=args.integrator,
             controllers=controllers,
+            nmpc_solver=args.nmpc_solver,
             progress=not args.no_progress,
         )
     print(result.table())
@@ -65,11 +66,13 @@ def add_parser(sub: Any) -> None:
     c = sub.add_parser(
         "compare",
         help="every controller on your plant, nominal and drifted",
-        description="Run the exact-inverse, fuzzy and adaptive fuzzy NIMC and a tuned "
-        "PID-FLC and PID on PLANT (path/to/file.py:NAME defining a Plant or a function "
-        "returning one), designed on the nominal plant, on it and on the --drift'ed plant; "
+        description="Run the exact-inverse, fuzzy and adaptive fuzzy NIMC, a tuned "
+        "PID-FLC and PID and the NMPC on PLANT (path/to/file.py:NAME defining a Plant or a "
+        "function returning one), designed on the nominal plant, on it and on the --drift'ed "
+        "plant; "
         "print one table (MSE, settling, overshoot, input peak/rms/total variation, "
-        "chatter, saturation, divergence) and write a report with --out.",
+        "chatter, saturation, input outside its limits, divergence, time per sample, the "
+        "NMPC's failed solves and solve time) and write a report with --out.",
     )
     c.add_argument("plant", metavar="PLANT", help="path/to/file.py:NAME")
     c.add_argument("--ts", type=float, required=True, help="the filter's 2 %% settling time (s)")
@@ -81,6 +84,12 @@ def add_parser(sub: Any) -> None:
     )
     c.add_argument("--drift", action="append", metavar="NAME=VALUE", help="the drifted plant")
     c.add_argument("--u-limit", type=float, help="input saturation |u| <= U for every controller")
+    c.add_argument(
+        "--nmpc-solver",
+        choices=["sqp-rti", "ipopt"],
+        default="sqp-rti",
+        help="the NMPC's solver (default sqp-rti, the real-time iteration)",
+    )
     c.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
     c.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
     c.add_argument("--integrator", default="cvodes", help="plant integrator (default cvodes)")

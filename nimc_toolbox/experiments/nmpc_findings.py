@@ -33,9 +33,13 @@ def _bounded(s: Mapping[str, Any] | None) -> bool:
     return s is not None and not s["diverged"]
 
 
+def _x(v: float) -> str:
+    return f"{v:.2g}" if v < 100 else f"{v:.0f}"
+
+
 def _ratios(values: Sequence[float]) -> str:
-    lo, hi = min(values), max(values)
-    return f"{lo:.2g}" if f"{lo:.2g}" == f"{hi:.2g}" else f"{lo:.2g}–{hi:.2g}"
+    lo, hi = _x(min(values)), _x(max(values))
+    return lo if lo == hi else f"{lo}–{hi}"
 
 
 def _ms(values: Sequence[float]) -> str:
