@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_nmpc.py`` (horizons 10/20/40 on the inverted pend
 Table 4.2 with the Table 4.1 model, both solvers, the exact-inverse NIMC step of the same
 run, and do-mpc if it is installed); ``python benchmarks/bench_nmpc.py --plants`` (the
 four dissertation plants, nominal and under Table 4.2, 20 s square runs: MSE, effort,
-chatter and solve times of NMPC beside the exact-inverse NIMC, for docs/notes/nmpc.md).
+chatter and solve times of NMPC beside the exact-inverse NIMC, for docs/nmpc.md).
 Solve times are wall times of the solver call on a machine whose 2 cores other jobs
 share: read the medians, the maxima are noisy.
 """

@@ -46,7 +46,7 @@ filter's 2 % settling time (m = 9, horizon 1.72 s, for the dissertation's filter
 dt = 0.01 s), weights scaled by the operating range and the input range.
 
 **Implementation choice** (``benchmarks/bench_nmpc.py``, inverted pendulum, N = 20,
-h = 0.09 s, 2 shared cores; docs/notes/nmpc.md has the details): do-mpc 5.1.2 fits the
+h = 0.09 s, 2 shared cores; docs/nmpc.md has the details): do-mpc 5.1.2 fits the
 plants (a discrete do-mpc model whose right-hand side is the RK4 step of
 ``Plant.ode_function``) and builds the NLP in 0.54 s, but takes 10.3 ms per sample
 against 1.9 ms (IPOPT) and 0.59 ms (real-time iteration) for the solver call here

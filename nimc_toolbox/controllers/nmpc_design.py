@@ -313,7 +313,7 @@ class NMPCSettings:
         In [0, 1]: the share of the last hold interval's prediction miss that moves the
         input disturbance estimate per sample (0 switches the estimate off). Measured on
         the pendulum of Table 4.2 (4 s, square reference): 0.3 oscillates (MSE 4.2e-3),
-        0.5 gives 9.8e-4, 1.0 gives 7.2e-5; docs/notes/nmpc.md.
+        0.5 gives 9.8e-4, 1.0 gives 7.2e-5; docs/nmpc.md.
     """
 
     horizon: int = DEFAULT_HORIZON

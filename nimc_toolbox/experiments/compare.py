@@ -290,13 +290,20 @@ class Comparison:
                         f"{LABELS[r.controller]} chatters on the {plant} plant: "
                         f"{max(r.chatter):.0%} of the samples flip the input's rate."
                     )
-            for r in rows:
-                if r.violation_fraction:
-                    out.append(
-                        f"{LABELS[r.controller]} on the {plant} plant puts the input outside "
-                        f"the limits in force (u_limit within the plant's input_range) at "
-                        f"{r.violation_fraction:.1%} of the samples, by up to {r.violation:.3g}."
+            outside = [r for r in rows if r.violation_fraction]
+            if outside:
+                inside = [LABELS[r.controller] for r in rows if not r.violation_fraction]
+                out.append(
+                    f"On the {plant} plant the input leaves the limits in force (u_limit "
+                    "within the plant's input_range) under "
+                    + ", ".join(
+                        f"{LABELS[r.controller]} ({r.violation_fraction:.1%} of the samples, "
+                        f"by up to {r.violation:.3g})"
+                        for r in outside
                     )
+                    + (f"; never under {', '.join(inside)}" if inside else "")
+                    + "."
+                )
             out += self._solver_findings(plant, rows)
         if self.drift:
             for c in ("fuzzy", "adaptive", "nmpc"):

@@ -91,8 +91,11 @@ def test_compare_runs_the_nmpc_and_counts_inputs_outside_the_plants_range(tmp_pa
         rf"\| nominal \| NMPC \| {nmpc.mse[0]:.3g} \|.*\| 0 \| {re.escape(ms)} \|", table
     )
     text = "\n".join(result.findings())
-    assert "exact-inverse NIMC on the nominal plant puts the input outside" in text
-    assert f"at {exact.violation_fraction:.1%} of the samples" in text
+    assert (
+        "On the nominal plant the input leaves the limits in force (u_limit within the plant's "
+        f"input_range) under exact-inverse NIMC ({exact.violation_fraction:.1%} of the samples, "
+        f"by up to {exact.violation:.3g}); never under NMPC." in text
+    )
     assert "NMPC on the nominal plant: 0 failed solves" in text
     assert "NMPC: worst-channel MSE" in text
     saved = json.loads(
