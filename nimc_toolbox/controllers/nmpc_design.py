@@ -313,7 +313,7 @@ class NMPCSettings:
         In [0, 1]: the share of the last hold interval's prediction miss that moves the
         input disturbance estimate per sample (0 switches the estimate off). Measured on
         the pendulum of Table 4.2 (4 s, square reference): 0.3 oscillates (MSE 4.2e-3),
-        0.5 gives 9.8e-4, 1.0 gives 7.2e-5; docs/notes/nmpc.md.
+        0.5 gives 9.8e-4, 1.0 gives 7.2e-5; docs/nmpc.md.
     """
 
     horizon: int = DEFAULT_HORIZON
@@ -351,12 +351,20 @@ class NMPCSettings:
             raise InvalidParameterError(f"disturbance_gain must lie in [0, 1], got {gain!r}")
         put(self, "disturbance_gain", gain)
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle and deep-copy by the fields (``solver_options`` is a read-only view)."""
+        fields = {**self.__dict__, "solver_options": dict(self.solver_options)}
+        return (type(self), tuple(fields[f] for f in _SETTINGS_FIELDS))
+
     @property
     def iterations(self) -> int:
         """The iteration limit in use (``max_iter`` or the solver's default)."""
         if self.max_iter is not None:
             return self.max_iter
         return 100 if self.solver is Solver.IPOPT else 1
+
+
+_SETTINGS_FIELDS = tuple(NMPCSettings.__dataclass_fields__)
 
 
 def check_horizon(horizon: Any) -> int:
