@@ -14,6 +14,7 @@ from .features import (
 )
 from .fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structure
 from .inverse_models import ExactInverse
+from .iosys import controller_iosys
 from .learning import LearningPairs
 from .nimc import NIMC, Formulation, Structure
 from .nmpc import NMPC, NMPCSettings, NMPCWeights, SolverFailure, SolverStatus, solver_statistics
@@ -69,6 +70,7 @@ __all__ = [
     "StabilityMonitor",
     "StepFunction",
     "Structure",
+    "controller_iosys",
     "dissertation_features",
     "inner_bandwidth_rule",
     "inverse_structure",

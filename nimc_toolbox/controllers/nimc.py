@@ -29,6 +29,7 @@ from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_funct
 from ..plants import Plant, make_stepper
 from .adaptation import Adaptation, Event
 from .features import FeatureMap, inner_bandwidth_rule
+from .iosys import controller_iosys
 from .limits import ULimit, input_limits
 from .nimc_symbolic import NIMCBlocks, nimc_step_function
 from .protocols import AdaptationContext, AdaptationLaw, InverseModel
@@ -316,6 +317,34 @@ class NIMC:
             last.update(law.signals())
         self._last = last
         return u
+
+    def to_iosys(
+        self,
+        dt: float,
+        y0: Sequence[float] | np.ndarray | None = None,
+        *,
+        outputs: Sequence[str] | None = None,
+        inputs: Sequence[str] | None = None,
+    ) -> Any:
+        """Return the controller as a discrete-time ``control.NonlinearIOSystem``.
+
+        See :func:`~nimc_toolbox.controllers.iosys.controller_iosys` (inputs
+        ``r_<output>`` and the outputs, output the inputs, the controller's state).
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,), optional
+            Outputs at rest at the start (default zeros).
+        outputs, inputs : sequence of str, optional
+            The plant's output and input names.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+        """
+        return controller_iosys(self, dt, y0, outputs=outputs, inputs=inputs, name="nimc")
 
     def casadi_step(self) -> StepFunction:
         """Return the step as one CasADi function, from the state ``reset`` left.

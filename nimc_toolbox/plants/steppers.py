@@ -292,6 +292,45 @@ class Stepper:
         X = self._physical_from_internal(S)
         return X[:, :q].copy(), X
 
+    def to_iosys(self) -> Any:
+        """The sampled plant as a discrete-time ``control.NonlinearIOSystem``.
+
+        ``s[j + 1] = step_function(s[j], u[j], p)`` and ``y[j] = s[j][:q]`` with sample
+        time :attr:`dt`, the plant's input and output names, and its internal state
+        (:attr:`internal_state`; the physical state for the ZOH and symplectic
+        steppers). The parameter values are the plant's (``params`` by name override
+        them, as in :meth:`Plant.to_iosys <nimc_toolbox.plants.Plant.to_iosys>`).
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+        """
+        import control  # python-control is only needed for this export
+
+        plant = self.plant
+        q = plant.n_outputs
+        f = self.step_function
+        names = list(plant.values)
+        defaults = plant.values
+
+        def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+            p = np.array([float(params.get(k, defaults[k])) for k in names])
+            return np.asarray(f(np.ravel(x), np.ravel(u), p)).ravel()
+
+        def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+            return np.asarray(x).ravel()[:q]
+
+        return control.nlsys(
+            updfcn,
+            outfcn,
+            inputs=list(plant.inputs),
+            outputs=list(plant.outputs),
+            states=int(f.size1_in(0)),
+            params=dict(defaults),
+            dt=self.dt,
+            name=f"{plant.name}_sampled",
+        )
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.plant.name!r}, dt={self.dt}, {self.integrator.value})"
 
