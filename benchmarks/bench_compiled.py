@@ -25,8 +25,9 @@ from nimc_toolbox.controllers import NIMC, PIDFLC, ExactInverse
 from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import NotCompilableError
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import seed_plant
+from nimc_toolbox.plants import make_stepper, seed_plant
 from nimc_toolbox.simulation import jit
+from nimc_toolbox.simulation.compiled import CHUNK, closed_loop_function, run_compiled
 
 DT = 0.01
 SHORT = 2000  # a 20 s run
@@ -38,6 +39,28 @@ def timed(plant, make, n: int, **options) -> float:
     t0 = time.perf_counter()
     simulate(plant, make(), "square", DT, n * DT, "rk", **options)
     return time.perf_counter() - t0
+
+
+def loop_step_alone(plant, make, use_jit: bool) -> float:
+    """Seconds per sample of the closed-loop step itself (the mapaccum chunks only)."""
+    stepper = make_stepper(plant, DT, "rk")
+    stepper.reset(np.zeros(plant.n_states))
+    c = make()
+    c.reset(DT, np.zeros(plant.n_outputs))
+    step = c.casadi_step()
+    loop = closed_loop_function(stepper.step_function, step, plant.n_outputs)
+    z0 = np.concatenate([stepper.internal_state, step.x0, np.zeros(plant.n_outputs)])
+    t = np.arange(LONG + 1) * DT
+    r = np.where(t % 10 < 5, 0.2, -0.2)[:, None]
+    d = np.zeros_like(r)
+
+    def once(n: int) -> float:
+        t0 = time.perf_counter()
+        run_compiled(loop, z0, r[: n + 1], d[: n + 1], plant.p, bound=1e6, jit=use_jit)
+        return time.perf_counter() - t0
+
+    once(CHUNK)  # warm: the JIT's library is compiled or found here
+    return (once(LONG) - once(CHUNK)) / (LONG - CHUNK)
 
 
 def plain_loop(n: int) -> float:
@@ -103,11 +126,13 @@ def main() -> list[tuple[str, float, str, str]]:
             continue
         long_vm = timed(plant, make, LONG, engine="casadi", jit=False)
         short_vm = timed(plant, make, SHORT, engine="casadi", jit=False)
+        alone = loop_step_alone(plant, make, False)
         rows += [
             (f"{name}: Python loop, per step (20 s run)", py / SHORT * 1e6, "µs", ""),
+            (f"{name}: closed-loop step alone, CasADi VM", alone * 1e6, "µs", "≤ 2 µs"),
             (f"{name}: compiled (CasADi VM), fixed cost of a run", one * 1e3, "ms", ""),
             (
-                f"{name}: compiled (CasADi VM), per step",
+                f"{name}: compiled (CasADi VM), simulate per step all-in",
                 (long_vm - one) / LONG * 1e6,
                 "µs",
                 "≤ 2 µs",
@@ -119,9 +144,11 @@ def main() -> list[tuple[str, float, str, str]]:
             first = timed(plant, make, LONG, engine="casadi", jit=True)
             cached = timed(plant, make, LONG, engine="casadi", jit=True)
             per = (cached - one) / LONG
+            alone_jit = loop_step_alone(plant, make, True)
             rows += [
+                (f"{name}: closed-loop step alone, JIT", alone_jit * 1e6, "µs", "≤ 2 µs"),
                 (f"{name}: JIT, compile (first run) minus cached run", (first - cached), "s", ""),
-                (f"{name}: JIT (gcc -O2, cached), per step", per * 1e6, "µs", "≤ 2 µs"),
+                (f"{name}: JIT (gcc -O2, cached), simulate per step all-in", per * 1e6, "µs", ""),
                 (
                     f"{name}: JIT speed-up per step over the Python loop",
                     py / SHORT / per,

@@ -236,7 +236,7 @@ class DiscreteFilter:
             out_e[j * (n + 1) + n, j] += self._b0[j]
         self._G = np.block([[self._ad, self._bd], [out_x, out_e]])
         self._z = np.zeros(ns + q)
-        self._run_cache: dict[int, ca.Function] = {}
+        self._run_chunk: ca.Function | None = None
 
     def reset(self, e0: ArrayLike | None = None) -> None:
         """Return to rest, or to the steady state of a constant input ``e0`` (v = e0).
@@ -340,12 +340,12 @@ class DiscreteFilter:
             raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
         xi = np.zeros_like(self._xi) if from_rest else self._xi
         n = e.shape[0]
-        if n >= RUN_MAPACCUM:  # one CasADi call instead of n small matrix products
-            if n not in self._run_cache:
-                self._run_cache = {n: self.casadi_step().mapaccum("filter_run", n, {"base": 2})}
-            X, V = self._run_cache[n](xi, np.ascontiguousarray(e.T))
-            out = np.asarray(V).T
-            xi[:] = np.asarray(X)[:, -1]
+        if n >= RUN_MAPACCUM:  # CasADi calls of RUN_MAPACCUM samples, not n small products
+            if self._run_chunk is None:
+                self._run_chunk = self.casadi_step().mapaccum(
+                    "filter_run", RUN_MAPACCUM, {"base": 2}
+                )
+            out = _run_chunked(self._run_chunk, xi, e, self.n_channels * (self.order + 1))
         else:
             z = np.empty_like(self._z)
             out = np.empty((n, self.n_channels * (self.order + 1)))
@@ -358,6 +358,29 @@ class DiscreteFilter:
             f"DiscreteFilter(n_channels={self.n_channels}, order={self.order}, dt={self.dt}, "
             f"method={self.method.value!r})"
         )
+
+
+def _run_chunked(chunk: ca.Function, xi: np.ndarray, e: np.ndarray, n_out: int) -> np.ndarray:
+    """Run ``chunk`` (a mapaccum of the filter step) over ``e``, xi updated in place."""
+    size = chunk.size2_in(1)
+    n = e.shape[0]
+    n_chunks = -(-n // size)
+    E = np.zeros((n_chunks * size, e.shape[1]))
+    E[:n] = e  # padding runs on after the end and is dropped
+    X = np.empty((n_chunks * size, xi.size))
+    V = np.empty((n_chunks * size, n_out))
+    state = np.ascontiguousarray(xi, dtype=float)
+    buf, trigger = chunk.buffer()
+    for c in range(n_chunks):
+        rows = slice(c * size, (c + 1) * size)
+        buf.set_arg(0, memoryview(state))
+        buf.set_arg(1, memoryview(E[rows]))
+        buf.set_res(0, memoryview(X[rows]))
+        buf.set_res(1, memoryview(V[rows]))
+        trigger()
+        state = X[min((c + 1) * size, n) - 1].copy()
+    xi[:] = X[n - 1]
+    return V[:n]
 
 
 FilterSpec: TypeAlias = (
