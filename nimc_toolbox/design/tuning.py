@@ -33,6 +33,7 @@ from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from ..plants import Plant
 from ..references import initial_state
 from ..simulation import effort_metrics, simulate
+from ..simulation.executor import client_map, dask_client
 
 __all__ = [
     "BOUNDS",
@@ -335,6 +336,60 @@ def evaluate_baseline(
     return mse, (0.0 if math.isnan(chatter) else chatter)
 
 
+class _BaselineCost:
+    """The tuner's cost of one gain vector: log10 of the worst MSE, plus the chatter penalty.
+
+    A picklable callable (the Dask workers receive it), so a generation can be evaluated
+    anywhere.
+
+    Parameters
+    ----------
+    kind : {"pid", "pidflc"}
+        The baseline.
+    plant : Plant
+        The plant the runs are made on.
+    filter : FilterSpec
+        The reference filter F.
+    reference : str, array or callable
+        As in :func:`~nimc_toolbox.simulate`.
+    options : dict
+        ``dt``, ``t_final``, ``integrator``, ``u_limit`` of :func:`evaluate_baseline`.
+    chatter_limit : float or None
+        As in :func:`tune_baseline`.
+    """
+
+    def __init__(
+        self,
+        kind: str,
+        plant: Plant,
+        filter: FilterSpec,
+        reference: Reference,
+        options: dict[str, Any],
+        chatter_limit: float | None,
+    ) -> None:
+        self.kind, self.plant, self.filter = kind, plant, filter
+        self.reference, self.options, self.chatter_limit = reference, options, chatter_limit
+
+    def __call__(self, z: np.ndarray) -> float:
+        """Return the cost of the gain vector ``z`` (one closed-loop run)."""
+        q = self.plant.n_outputs
+        mse, chatter = evaluate_baseline(
+            self.kind,
+            self.plant,
+            self.filter,
+            _gains(self.kind, z, q),
+            self.reference,
+            with_chatter=True,
+            **self.options,
+        )
+        worst = max(mse)
+        if not math.isfinite(worst):
+            return 10.0
+        limit = self.chatter_limit
+        penalty = 0.0 if limit is None else 10.0 * max(0.0, chatter - limit)
+        return max(math.log10(worst + 1e-300), -30.0) + penalty
+
+
 def tune_baseline(
     kind: str,
     plant: Plant,
@@ -350,6 +405,8 @@ def tune_baseline(
     popsize: int = 6,
     bounds: str = "scaled",
     chatter_limit: float | None = CHATTER_LIMIT,
+    workers: int | None = None,
+    client: Any = None,
 ) -> TuningResult:
     """Tune a baseline on ``plant`` (see the module docstring).
 
@@ -379,6 +436,17 @@ def tune_baseline(
         MSE alone, a PID-FLC on a tank reached MSE 1e-5 with 97 % of its input samples
         flipping the rate; None turns the penalty off (the shipped gains were tuned
         without it).
+    workers : int, optional
+        Evaluate each generation of the differential evolution in parallel: 1 runs it
+        in this process, n > 1 on a Dask ``LocalCluster`` of n worker processes
+        (:func:`~nimc_toolbox.simulation.executor.dask_client`). Any number gives the
+        same gains, bit for bit: the population is updated once per generation
+        (scipy's ``updating="deferred"``). None (default): the first release's serial
+        search, updated after every evaluation (``"immediate"``, the shipped gains),
+        which finds other gains than the deferred one.
+    client : distributed.Client or str, optional
+        Run on this Dask client or scheduler address instead (implies the deferred
+        search, like ``workers``).
 
     Returns
     -------
@@ -401,25 +469,23 @@ def tune_baseline(
         box = [b for b in BOUNDS[kind].values() for _ in range(q)]
     else:
         raise InvalidParameterError(f"bounds must be 'scaled' or 'dissertation', got {bounds!r}")
-    count = 0
     options = {"dt": dt, "t_final": t_final, "integrator": integrator, "u_limit": u_limit}
-
-    def cost(z: np.ndarray) -> float:
-        nonlocal count
-        count += 1
-        mse, chatter = evaluate_baseline(
-            kind, plant, filter, _gains(kind, z, q), reference, with_chatter=True, **options
-        )
-        worst = max(mse)
-        if not math.isfinite(worst):
-            return 10.0
-        penalty = 0.0 if chatter_limit is None else 10.0 * max(0.0, chatter - chatter_limit)
-        return max(math.log10(worst + 1e-300), -30.0) + penalty
-
+    cost = _BaselineCost(kind, plant, filter, reference, options, chatter_limit)
+    de = {"maxiter": maxiter, "popsize": popsize, "seed": random_state, "polish": False}
     t0 = time.perf_counter()
-    opt = differential_evolution(
-        cost, box, maxiter=maxiter, popsize=popsize, seed=random_state, polish=False, tol=1e-3
-    )
+    if workers is None and client is None:
+        opt = differential_evolution(cost, box, tol=1e-3, **de)
+    else:
+        if workers is not None:
+            workers = check_int(workers, "workers", minimum=1)
+        if client is None and workers == 1:
+            opt = differential_evolution(cost, box, tol=1e-3, updating="deferred", **de)
+        else:
+            with dask_client(client, workers) as c:
+                opt = differential_evolution(
+                    cost, box, tol=1e-3, updating="deferred", workers=client_map(c), **de
+                )
+    count = int(opt.nfev)
     gains = _gains(kind, opt.x, q)
     mse = evaluate_baseline(kind, plant, filter, gains, reference, **options)
     return TuningResult(kind, plant.name, gains, mse, count, time.perf_counter() - t0)

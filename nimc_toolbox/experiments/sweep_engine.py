@@ -17,20 +17,17 @@
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import logging
-import os
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from distributed import Client, KilledWorker, LocalCluster, as_completed
+from distributed import Client, KilledWorker, as_completed
 
 from .._files import atomic_path
-from ..exceptions import InvalidParameterError
+from ..simulation.executor import WORKER_ENV, dask_client, worker_count
 from .sweep_tasks import Task, failed_row, frame, run_batch
 
 __all__ = [
@@ -43,12 +40,6 @@ __all__ = [
     "run_serial",
     "worker_count",
 ]
-
-WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-"""Set in the processes of a LocalCluster the sweep starts: one BLAS thread per worker
-(measured on the inverted pendulum's adaptive run: 0.51 s instead of 2.2 s when other
-jobs share the cores; :func:`~nimc_toolbox.experiments.sweep_tasks.run_batch` also
-limits the pools of a worker it did not start)."""
 
 Rows = list[dict[str, Any]]
 
@@ -181,58 +172,3 @@ def run_dask(
     except BaseException:
         client.cancel(list(pending))
         raise
-
-
-@contextlib.contextmanager
-def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Client]:
-    """The client to run on: ``client`` itself, one on an address, or a new LocalCluster.
-
-    Parameters
-    ----------
-    client : distributed.Client, str or None
-        A client (used as it is, left open), a scheduler address such as
-        ``"tcp://10.0.0.5:8786"`` (connected, closed afterwards), or None: a
-        :class:`distributed.LocalCluster` on 127.0.0.1 with ``workers`` single-threaded
-        worker processes, the scheduler's HTTP endpoint on a free loopback port and
-        :data:`WORKER_ENV` in the workers' environment, closed afterwards.
-    workers : int or None
-        Worker processes of a new LocalCluster (default: the number of cores).
-    """
-    if isinstance(client, Client):
-        yield client
-        return
-    if isinstance(client, str):
-        remote = Client(client, timeout="20s")
-        try:
-            yield remote
-        finally:
-            remote.close()
-        return
-    if client is not None:
-        raise InvalidParameterError(
-            f"client must be None, 'serial', a scheduler address or a distributed.Client, "
-            f"got {client!r}"
-        )
-    n = (os.cpu_count() or 1) if workers is None else workers
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-        env=dict(WORKER_ENV),
-        silence_logs=logging.ERROR,
-    )
-    try:
-        local = Client(cluster)
-        try:
-            yield local
-        finally:
-            local.close()
-    finally:
-        cluster.close()
-
-
-def worker_count(client: Client) -> int:
-    """Threads the cluster has (at least 1, for a cluster whose workers are still coming)."""
-    return max(1, sum(client.nthreads().values()))

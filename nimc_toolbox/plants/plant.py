@@ -254,6 +254,17 @@ class Plant:
             )
         self.name = name
         self._cname = _identifier(name)
+        # what __reduce__ rebuilds the plant from (pickling: Dask workers, saved sweeps)
+        self._definition = {
+            "residual": residual,
+            "order": order,
+            "outputs": outputs,
+            "inputs": inputs,
+            "parameters": parameters,
+            "name": name,
+            "operating_range": operating_range,
+            "input_range": input_range,
+        }
         if not callable(residual):
             raise InvalidParameterError(
                 f"residual must be a callable residual(d, u, p) returning the residuals as "
@@ -595,6 +606,26 @@ class Plant:
             )
         checked = {k: self.parameters[k].check(k, v) for k, v in values.items()}
         self._values.update(checked)
+
+    def __reduce__(self) -> tuple:
+        """Pickle as the definition and the current values (CasADi symbols are rebuilt).
+
+        The residual callable is pickled as it is: a module-level function with the
+        standard pickle, a lambda or closure with cloudpickle (what Dask uses).
+        """
+        return (_rebuild_plant, (self._definition, dict(self._values)))
+
+    def __copy__(self) -> Plant:
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)
+        return other
+
+    def __deepcopy__(self, memo: dict) -> Plant:
+        other = object.__new__(type(self))
+        memo[id(self)] = other
+        for key, value in self.__dict__.items():
+            setattr(other, key, copy.deepcopy(value, memo))
+        return other
 
     def with_parameters(self, **values: float) -> Plant:
         """A copy of this plant with some parameter values changed.
@@ -1127,6 +1158,11 @@ class _RestSolver:
                 break
             found.attempt(np.tile(s[:, None], (1, idx.size)), idx)
         return found
+
+
+def _rebuild_plant(definition: dict[str, Any], values: dict[str, float]) -> Plant:
+    """Unpickle a :class:`Plant` (see :meth:`Plant.__reduce__`)."""
+    return Plant(**definition, values=values)
 
 
 class PlantInverse:

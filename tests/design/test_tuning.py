@@ -2,6 +2,7 @@
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from nimc_toolbox.design import (
     IdentificationRecipe,
@@ -11,7 +12,7 @@ from nimc_toolbox.design import (
     tune_baseline,
 )
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant
+from nimc_toolbox.plants import Plant, seed_plant
 from nimc_toolbox.references import square
 
 TANK = Plant(
@@ -50,3 +51,17 @@ def test_identification_data_span_the_region_asked_for():
     ident = identify(TANK, F1, IdentificationRecipe(region=[(0.9, 1.5)], n_samples=1000))
     h = ident.run.y[:, 0]
     assert 0.85 < h.min() and h.max() < 1.55
+
+
+def test_tuning_on_a_two_worker_cluster_finds_the_serial_gains_bit_for_bit():
+    from nimc_toolbox.exceptions import InvalidParameterError as Invalid
+
+    plant = seed_plant("pendulum")
+    filt = design_filter(1.5, 0.9)
+    kw = {"t_final": 3.0, "maxiter": 2, "popsize": 3}
+    serial = tune_baseline("pid", plant, filt, **kw, workers=1)
+    parallel = tune_baseline("pid", plant, filt, **kw, workers=2)
+    assert parallel.gains == serial.gains and parallel.mse == serial.mse
+    assert parallel.evaluations == serial.evaluations == 27
+    with pytest.raises(Invalid, match="workers"):
+        tune_baseline("pid", plant, filt, **kw, workers=0)

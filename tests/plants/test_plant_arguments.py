@@ -151,3 +151,19 @@ def test_a_point_where_the_residual_is_not_defined_is_not_called_singular():
     )
     with pytest.raises(NotInvertibleError, match=r"not finite at D = \[\[0\.0, 0\.0\]\].*= 1 "):
         plant.inverse()(np.array([[0.0, 0.0]]))
+
+
+def test_a_plant_pickles_with_its_values_ranges_and_closure():
+    import pickle
+
+    import cloudpickle
+
+    from nimc_toolbox.plants import seed_plant
+
+    plant = seed_plant("inverted_pendulum", "4.3")
+    back = pickle.loads(cloudpickle.dumps(plant))
+    assert back.values == plant.values and back.operating_range == plant.operating_range
+    D = np.array([[0.1, 0.2, 0.5]])
+    np.testing.assert_array_equal(back.inverse()(D), plant.inverse()(D))
+    drifted = plant.with_parameters(m=2.0)
+    assert pickle.loads(cloudpickle.dumps(drifted)).values["m"] == 2.0
