@@ -23,6 +23,8 @@ def run(args: argparse.Namespace) -> int:
         t_final=args.t_final,
         progress=not args.no_progress,
         ablations=not args.no_ablations,
+        workers=args.workers,
+        client=args.scheduler,
         **subsets,
     )
     variants = len(getattr(rep, "variants", []) or [])
@@ -60,6 +62,17 @@ def add_parser(sub: Any) -> None:
         "--no-nmpc",
         action="store_true",
         help="skip the NMPC column (its runs cost seconds of solver time each)",
+    )
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="run on a local Dask cluster of N worker processes (same results)",
+    )
+    r.add_argument(
+        "--scheduler",
+        default=None,
+        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=run)

@@ -29,4 +29,5 @@ def desired_response(filt: DiscreteFilter, r: np.ndarray, y0: np.ndarray) -> np.
         return y0[None, :].copy()
     fresh = DiscreteFilter(filt.continuous, filt.dt, method=filt.method)
     fresh.reset(y0)
-    return np.vstack([y0, fresh.run(r[1:], from_rest=False)[:, :, 0]])
+    # CasADi's kernel: fast, and the same rounding for every horizon
+    return np.vstack([y0, fresh.run_casadi(r[1:], from_rest=False)[:, :, 0]])

@@ -20,6 +20,8 @@ def reproduce(
     progress: bool = True,
     figures: bool = True,
     ablations: bool = True,
+    workers: int | None = None,
+    client: Any = None,
     **subsets: Any,
 ) -> tuple[Reproduction, dict[str, Any]]:
     """Run every scenario with every controller and write the report into ``out``.
@@ -36,6 +38,11 @@ def reproduce(
     ablations : bool, default True
         Also run the ablations and the criterion study
         (:mod:`~nimc_toolbox.experiments.ablations`); False for a quick run.
+    workers : int, optional
+        Run on a Dask ``LocalCluster`` of this many worker processes (as in
+        :func:`reproduce_runs`; the same results).
+    client : distributed.Client or str, optional
+        Run on this Dask client or scheduler address.
     **subsets
         ``settings``, ``plants``, ``tables``, ``controllers`` as in :func:`reproduce_runs`.
 
@@ -53,7 +60,14 @@ def reproduce(
         bar.update(1)
 
     try:
-        rep = reproduce_runs(t_final=t_final, ablations=ablations, progress=tick, **subsets)
+        rep = reproduce_runs(
+            t_final=t_final,
+            ablations=ablations,
+            progress=tick,
+            workers=workers,
+            client=client,
+            **subsets,
+        )
     finally:
         bar.close()
     paths = write_report(rep, out, figures=figures)

@@ -38,11 +38,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from .._validation import check_int
 from ..controllers import Controller
 from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..plants import Plant
 from ..simulation import SimResult, simulate
+from ..simulation.executor import client_imap, dask_client
 from .ablations import (
     ABLATION_TABLES,
     ABLATION_VARIANTS,
@@ -57,7 +60,7 @@ from .builders import CONTROLLERS, build_controller, identify_for
 from .divergence import absolute_bound, apply_band, band
 from .scenarios import SETTINGS, Scenario, setting_name
 from .solver_metrics import input_violation, solver_record
-from .specs import TABLES, plant_names, plant_spec
+from .specs import TABLES, PlantSpec, plant_names, plant_spec, register_plant
 
 __all__ = [
     "BOUND",
@@ -187,6 +190,8 @@ def reproduce_runs(
     ablations: bool = True,
     nmpc_settings: tuple[str, ...] = NMPC_SETTINGS,
     progress: Callable[[str], None] | None = None,
+    workers: int | None = None,
+    client: Any = None,
 ) -> Reproduction:
     """Run the reproduction (see the module docstring).
 
@@ -210,6 +215,13 @@ def reproduce_runs(
         The settings in which ``"nmpc"`` (when among ``controllers``) runs.
     progress : callable, optional
         Called as ``progress(description)`` after every run (e.g. a tqdm update).
+    workers : int, optional
+        Run the identifications and then the runs as tasks on a Dask ``LocalCluster`` of
+        this many worker processes (:func:`~nimc_toolbox.simulation.executor.dask_client`);
+        1 or None: in this process. The results are the same wherever the tasks run
+        (each builds its own controller; ``seconds`` differ).
+    client : distributed.Client or str, optional
+        Run on this Dask client or scheduler address instead.
 
     Returns
     -------
@@ -223,11 +235,13 @@ def reproduce_runs(
     if bad:
         raise InvalidParameterError(f"controllers must be among {CONTROLLERS}, got {bad}")
     nmpc_settings = tuple(setting_name(s) for s in nmpc_settings)
-    with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
-        warnings.simplefilter("ignore", RLSWindupWarning)
-        return _reproduce(
-            settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress
-        )
+    args = (settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress)
+    if workers is not None:
+        workers = check_int(workers, "workers", minimum=1)
+    if client is None and (workers is None or workers == 1):
+        return _reproduce(*args, map)
+    with dask_client(client, workers) as c:
+        return _reproduce(*args, client_imap(c))
 
 
 def setting_controllers(
@@ -327,62 +341,117 @@ def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator:
     return apply_band(res, plant)
 
 
+@dataclass(frozen=True)
+class _Identify:
+    """Task: identify the fuzzy inverse of one plant in one setting (picklable)."""
+
+    spec: PlantSpec
+    setting: str
+
+    def __call__(self) -> tuple[Any, dict[str, Any]]:
+        _ensure_registered(self.spec)
+        ts = time.perf_counter()
+        with threadpool_limits(limits=1):  # the same least squares on any worker
+            ident = identify_for(self.spec, self.setting)
+        record = {
+            "samples": int(ident.targets.shape[0]),
+            "rules": ident.inverse.n_rules,
+            "relative_fit_rms": ident.relative_fit_rms,
+            "cond": [None if not math.isfinite(c) else c for c in ident.cond],
+            "rank": ident.rank,
+            "centres": [float(c) for c in ident.inverse.models[0].centres_[0]],
+            "sigma": float(ident.inverse.models[0].sigma_),
+            "seconds": round(time.perf_counter() - ts, 2),
+        }
+        return ident, record
+
+
+@dataclass(frozen=True)
+class _RunTask:
+    """Task: one run of the reproduction, a controller or an ablation variant (picklable)."""
+
+    spec: PlantSpec
+    setting: str
+    table: str
+    t_final: float
+    controller: str
+    variant: str
+    ident: Any
+
+    def __call__(self) -> Run:
+        _ensure_registered(self.spec)
+        # one BLAS thread: the RLS products round alike in this process and on a worker
+        with threadpool_limits(limits=1), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RLSWindupWarning)  # adaptive runs may warn
+            sc = Scenario(self.spec.name, self.table, t_final=self.t_final)
+            integ = SETTINGS[self.setting][1]
+            ident, ctrl = self.ident, self.controller
+            if self.variant:
+                c = variant_controller(self.variant, sc, self.setting, ident)
+            else:
+                c = build_controller(ctrl, sc, self.setting, ident)
+            ts = time.perf_counter()
+            res = run_scenario(sc.plant, c, sc, integ)
+            seconds = time.perf_counter() - ts
+            if self.variant:
+                feats = feature_excursion(res, ident)
+                return Run(self.setting, sc, "fuzzy", res, seconds, self.variant, feats)
+            feats = feature_excursion(res, ident) if ctrl in FUZZY_KINDS else {}
+            design = _nmpc_design(c) if ctrl == "nmpc" else {}
+            return Run(self.setting, sc, ctrl, res, seconds, "", feats, design)
+
+
+def _ensure_registered(spec: PlantSpec) -> None:
+    """Register ``spec`` in this process if it is not (a Dask worker has only the four)."""
+    if spec.name not in plant_names():
+        register_plant(spec)
+
+
+def _call(task: Callable[[], Any]) -> Any:
+    return task()
+
+
 def _reproduce(
-    settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress
+    settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress, mapper
 ) -> Reproduction:
     t0 = time.perf_counter()
     out = Reproduction()
-
-    def record(run: Run) -> Run:
-        if progress is not None:
-            progress(f"{run.setting} {run.scenario.name} {run.variant or run.controller}")
-        return run
-
     every = controllers
+    # identification first (every run of a plant and setting shares it), then every run;
+    # both as independent tasks, in an order that does not depend on where they run
+    needs = []
     for setting in settings:
-        integ = SETTINGS[setting][1]
-        controllers = setting_controllers(setting, every, nmpc_settings)
+        ctrls = setting_controllers(setting, every, nmpc_settings)
         for name in plants:
             spec = plant_spec(name)
             todo = [t for t in spec.tables if t in tables]
-            ident = None
-            if set(FUZZY_KINDS) & set(controllers) or any(
-                variant_names(t, (), ablations) for t in todo
-            ):
-                ts = time.perf_counter()
-                ident = identify_for(spec, setting)
-                out.identification[f"{setting}/{name}"] = {
-                    "samples": int(ident.targets.shape[0]),
-                    "rules": ident.inverse.n_rules,
-                    "relative_fit_rms": ident.relative_fit_rms,
-                    "cond": [None if not math.isfinite(c) else c for c in ident.cond],
-                    "rank": ident.rank,
-                    "centres": [float(c) for c in ident.inverse.models[0].centres_[0]],
-                    "sigma": float(ident.inverse.models[0].sigma_),
-                    "seconds": round(time.perf_counter() - ts, 2),
-                }
-            for table in todo:
-                sc = Scenario(name, table, t_final=t_final)
-                plant = sc.plant
-                for ctrl in controllers:
-                    c = build_controller(ctrl, sc, setting, ident)
-                    ts = time.perf_counter()
-                    res = run_scenario(plant, c, sc, integ)
-                    seconds = time.perf_counter() - ts
-                    feats = feature_excursion(res, ident) if ctrl in FUZZY_KINDS else {}
-                    design = _nmpc_design(c) if ctrl == "nmpc" else {}
-                    run = Run(setting, sc, ctrl, res, seconds, "", feats, design)
-                    out.runs.append(record(run))
-                    for v, kind in REUSED.items():
-                        if kind == ctrl and v in variant_names(table, (), ablations):
-                            out.variants[setting, table, name, v] = run
-                for v in variant_names(table, tuple(controllers), ablations):
-                    c = variant_controller(v, sc, setting, ident)
-                    ts = time.perf_counter()
-                    res = run_scenario(plant, c, sc, integ)
-                    feats = feature_excursion(res, ident)
-                    run = Run(setting, sc, "fuzzy", res, time.perf_counter() - ts, v, feats)
-                    out.variants[setting, table, name, v] = record(run)
+            if set(FUZZY_KINDS) & set(ctrls) or any(variant_names(t, (), ablations) for t in todo):
+                needs.append(_Identify(spec, setting))
+    idents = {}
+    for task, (ident, record) in zip(needs, mapper(_call, needs), strict=True):
+        idents[task.setting, task.spec.name] = ident
+        out.identification[f"{task.setting}/{task.spec.name}"] = record
+    tasks: list[_RunTask] = []
+    for setting in settings:
+        ctrls = setting_controllers(setting, every, nmpc_settings)
+        for name in plants:
+            spec = plant_spec(name)
+            ident = idents.get((setting, name))
+            for table in [t for t in spec.tables if t in tables]:
+                for ctrl in ctrls:
+                    tasks.append(_RunTask(spec, setting, table, t_final, ctrl, "", ident))
+                for v in variant_names(table, tuple(ctrls), ablations):
+                    tasks.append(_RunTask(spec, setting, table, t_final, "fuzzy", v, ident))
+    for task, run in zip(tasks, mapper(_call, tasks), strict=True):
+        if progress is not None:
+            progress(f"{run.setting} {run.scenario.name} {run.variant or run.controller}")
+        if task.variant:
+            out.variants[task.setting, task.table, task.spec.name, task.variant] = run
+            continue
+        out.runs.append(run)
+        for v, kind in REUSED.items():
+            if kind == task.controller and v in variant_names(task.table, (), ablations):
+                out.variants[task.setting, task.table, task.spec.name, v] = run
     out.seconds = time.perf_counter() - t0
     return out
 

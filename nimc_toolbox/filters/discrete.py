@@ -54,8 +54,7 @@ already maps that pole to a continuous-time equivalent about 9 % slower
 
 
 RUN_MAPACCUM = 256
-"""From this many samples on :meth:`DiscreteFilter.run` is one CasADi ``mapaccum`` call of
-:meth:`DiscreteFilter.casadi_step` (the same matrix; 1 µs instead of 5 µs a sample)."""
+"""Samples per CasADi ``mapaccum`` call of :meth:`DiscreteFilter.run_casadi`."""
 
 
 class Discretization(str, Enum):
@@ -340,17 +339,42 @@ class DiscreteFilter:
             raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
         xi = np.zeros_like(self._xi) if from_rest else self._xi
         n = e.shape[0]
-        if n >= RUN_MAPACCUM:  # CasADi calls of RUN_MAPACCUM samples, not n small products
-            if self._run_chunk is None:
-                self._run_chunk = self.casadi_step().mapaccum(
-                    "filter_run", RUN_MAPACCUM, {"base": 2}
-                )
-            out = _run_chunked(self._run_chunk, xi, e, self.n_channels * (self.order + 1))
-        else:
-            z = np.empty_like(self._z)
-            out = np.empty((n, self.n_channels * (self.order + 1)))
-            for k in range(n):
-                out[k] = advance(self._G, xi, e[k], z)
+        z = np.empty_like(self._z)
+        out = np.empty((n, self.n_channels * (self.order + 1)))
+        for k in range(n):
+            out[k] = advance(self._G, xi, e[k], z)
+        return out.reshape(n, self.n_channels, self.order + 1)
+
+    def run_casadi(self, e: ArrayLike, *, from_rest: bool = True) -> np.ndarray:
+        """:meth:`run` as CasADi calls of :meth:`casadi_step` (about 1 µs a sample, not 5).
+
+        The same matrix products, summed in CasADi's order: the outputs equal
+        :meth:`run`'s to round-off, and they do not depend on the signal's length (the
+        signal is cut into pieces of ``RUN_MAPACCUM`` samples, the last one padded).
+
+        Parameters
+        ----------
+        e : array_like of shape (n_samples,) or (n_samples, n_channels)
+        from_rest : bool, default True
+            As in :meth:`run`.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples, n_channels, order + 1)
+        """
+        from_rest = check_bool(from_rest, "from_rest")
+        e = as_real_array(e, "e")
+        if e.ndim == 1 and self.n_channels == 1:
+            e = e[:, None]
+        if e.ndim != 2 or e.shape[1] != self.n_channels:
+            raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
+        xi = np.zeros_like(self._xi) if from_rest else self._xi
+        n = e.shape[0]
+        if n == 0:
+            return np.zeros((0, self.n_channels, self.order + 1))
+        if self._run_chunk is None:
+            self._run_chunk = self.casadi_step().mapaccum("filter_run", RUN_MAPACCUM, {"base": 2})
+        out = _run_chunked(self._run_chunk, xi, e, self.n_channels * (self.order + 1))
         return out.reshape(n, self.n_channels, self.order + 1)
 
     def __repr__(self) -> str:

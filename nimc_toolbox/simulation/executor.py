@@ -20,7 +20,7 @@ from distributed import Client, LocalCluster
 
 from ..exceptions import InvalidParameterError
 
-__all__ = ["WORKER_ENV", "client_map", "dask_client", "worker_count"]
+__all__ = ["WORKER_ENV", "client_imap", "client_map", "dask_client", "worker_count"]
 
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """Set in the processes of a LocalCluster the sweep starts: one BLAS thread per worker
@@ -102,5 +102,35 @@ def client_map(client: Client) -> Callable[[Callable[[Any], Any], Iterable[Any]]
     def mapper(f: Callable[[Any], Any], items: Iterable[Any]) -> list[Any]:
         futures = client.map(f, list(items), pure=False)
         return client.gather(futures)
+
+    return mapper
+
+
+def client_imap(
+    client: Client,
+) -> Callable[[Callable[[Any], Any], Iterable[Any]], Iterator[Any]]:
+    """Like :func:`client_map`, but yields each result (in the items' order) once it is in.
+
+    Every item is submitted at once; a progress display fed by the iterator moves as
+    the results arrive.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        Where the tasks run.
+
+    Returns
+    -------
+    callable
+        ``(f, items) -> iterator``.
+    """
+
+    def mapper(f: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
+        futures = client.map(f, list(items), pure=False)
+        try:
+            for future in futures:
+                yield future.result()
+        finally:
+            client.cancel(futures)
 
     return mapper

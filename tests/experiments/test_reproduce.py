@@ -114,3 +114,30 @@ def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypat
     write_report(rep, out, figures=False)  # a complete new one replaces it as a whole
     results = json.loads((out / "results.json").read_text(), parse_constant=pytest.fail)
     assert len(results["runs"]) == 5
+
+
+def test_a_reproduction_on_a_two_worker_cluster_equals_the_serial_one_bit_for_bit():
+    from nimc_toolbox.experiments import reproduce_runs
+
+    kw = {
+        "settings": ("realistic",),
+        "plants": ("pendulum",),
+        "tables": ("4.1", "4.3"),
+        "t_final": 2.0,
+        "controllers": ("exact", "fuzzy", "adaptive"),
+        "ablations": True,
+    }
+    serial = reproduce_runs(**kw)
+    parallel = reproduce_runs(**kw, workers=2)
+    assert [(r.scenario.name, r.controller) for r in parallel.runs] == [
+        (r.scenario.name, r.controller) for r in serial.runs
+    ]
+    assert list(parallel.variants) == list(serial.variants) and serial.variants
+    pairs = list(zip(serial.runs, parallel.runs, strict=True)) + [
+        (serial.variants[k], parallel.variants[k]) for k in serial.variants
+    ]
+    for a, b in pairs:
+        np.testing.assert_array_equal(a.result.u, b.result.u)
+        np.testing.assert_array_equal(a.result.y, b.result.y)
+        assert a.result.diverged == b.result.diverged
+    assert parallel.identification.keys() == serial.identification.keys()
