@@ -213,6 +213,50 @@ class StabilityMonitor:
         self.maxe = s.maxe0
         self.pcf = self.maxd / max(self.maxe, s.maxe_floor or 0.0)
 
+    @property
+    def large(self) -> bool:
+        """Whether the last sample was above the large-error threshold."""
+        return self._large
+
+    @property
+    def adapting(self) -> bool:
+        """Whether the last sample adapted (the monitor's "adapt" decision)."""
+        return self._adapting
+
+    def restore(
+        self,
+        *,
+        a: float,
+        hold_left: int,
+        maxd: float,
+        maxe: float,
+        large: bool,
+        adapting: bool,
+        events: list[Event],
+        event_mask: int = 0,
+    ) -> None:
+        """Set the monitor's state, e.g. to where a compiled run left it.
+
+        Parameters
+        ----------
+        a : float
+        hold_left : int
+        maxd, maxe : float
+            The running maxima (pcf follows from them).
+        large, adapting : bool
+            See :attr:`large` and :attr:`adapting`.
+        events : list of Event
+            The run's decisions.
+        event_mask : int, default 0
+            Bits of the last sample's events.
+        """
+        self.a, self.hold_left = float(a), int(hold_left)
+        self.maxd, self.maxe = float(maxd), float(maxe)
+        self.pcf = self.maxd / max(self.maxe, self.settings.maxe_floor or 0.0)
+        self._large, self._adapting = bool(large), bool(adapting)
+        self.events = list(events)
+        self.event_mask = int(event_mask)
+
     def observe(self, k: int, t: float, d: np.ndarray, e: np.ndarray) -> bool:
         """Update with the last d and e; set :attr:`a`; return whether to adapt now."""
         s = self.settings

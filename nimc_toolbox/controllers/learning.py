@@ -38,6 +38,21 @@ class LearningPairs:
         self._y = np.tile(np.asarray(y0, dtype=float), (W.shape[1], 1))  # oldest first
         self._u: list[np.ndarray | None] = []
 
+    @property
+    def weights(self) -> np.ndarray:
+        """D^(i) = sum_s W[i, s] y_s: W of shape (n + 1, window), dt folded in (a copy)."""
+        return self._W.copy()
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """The window of measured outputs, oldest first, of shape (window, q) (a copy)."""
+        return self._y.copy()
+
+    @property
+    def inputs(self) -> list[np.ndarray | None]:
+        """The inputs kept for future pairs, oldest first (None: never learnt from)."""
+        return list(self._u)
+
     def add_output(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Append the newest measured output y_{k-1}; return the newest complete pair.
 

@@ -16,6 +16,7 @@ the classic structure keeps a steady-state offset; the modified one does not (§
 from __future__ import annotations
 
 import copy
+import dataclasses
 import warnings
 from collections.abc import Mapping, Sequence
 from enum import Enum
@@ -29,12 +30,14 @@ from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_funct
 from ..plants import Plant, make_stepper
 from .adaptation import Adaptation, Event
 from .features import FeatureMap, inner_bandwidth_rule
+from .fuzzy_inverse import FuzzyInverse
 from .limits import ULimit, input_limits
 from .nimc_symbolic import NIMCBlocks, nimc_step_function
 from .protocols import AdaptationContext, AdaptationLaw, InverseModel
 from .shaping import desired_response
 from .step_function import StepFunction
 from .strategy import AdaptiveStrategy
+from .strategy_symbolic import SymbolicStrategy
 
 __all__ = ["NIMC", "Formulation", "Structure"]
 
@@ -322,6 +325,10 @@ class NIMC:
 
         The compiled loop (``simulate(..., engine="casadi")``) and the C export use it;
         the equations are :meth:`step`'s (:mod:`~nimc_toolbox.controllers.nimc_symbolic`).
+        With §3.8's :class:`AdaptiveStrategy` on a :class:`FuzzyInverse` the monitor and
+        the RLS update are part of the step
+        (:mod:`~nimc_toolbox.controllers.strategy_symbolic`); its ``finish`` hook leaves
+        :attr:`adapted_inverse` and the law's events as the Python path does.
 
         Returns
         -------
@@ -330,17 +337,24 @@ class NIMC:
         Raises
         ------
         NotCompilableError
-            With an adaptation law (the adaptive strategy runs on the Python path), an
-            inverse without ``casadi_function`` (or one that has no symbolic form, e.g.
-            the root-finding exact inverse), or before the first :meth:`reset`.
+            With an adaptation law other than :class:`AdaptiveStrategy` (e.g.
+            ``ContinuousRLS``) or the strategy on an inverse other than a
+            :class:`FuzzyInverse` (these run on the Python path), an inverse without
+            ``casadi_function`` (or one that has no symbolic form, e.g. the root-finding
+            exact inverse), or before the first :meth:`reset`.
         """
         if self.discrete_filter is None:
             raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        law = None
         if self.law is not None:
-            raise NotCompilableError(
-                "the adaptive NIMC runs on the Python path (the adaptation law has no "
-                "symbolic step)"
-            )
+            active = self._active
+            if not isinstance(self.law, AdaptiveStrategy) or not isinstance(active, FuzzyInverse):
+                raise NotCompilableError(
+                    "the adaptive NIMC compiles only §3.8's AdaptiveStrategy on a FuzzyInverse; "
+                    f"{type(self.law).__name__} on {type(active).__name__} runs on the "
+                    "Python path"
+                )
+            law = SymbolicStrategy(self.law, active, self.q, self.n)
         make = getattr(self.inverse, "casadi_function", None)
         if make is None:
             raise NotCompilableError(
@@ -374,8 +388,17 @@ class NIMC:
                 "{features} (authority below its threshold or a non-finite output; "
                 "compiled loop)"
             ),
+            law=law,
         )
-        return nimc_step_function(blocks, np.concatenate(parts))
+        if law is None:
+            return nimc_step_function(blocks, np.concatenate(parts))
+        step = nimc_step_function(blocks, np.concatenate([*parts, law.x0]))
+        strategy, adapted, dt, nl = self.law, self._active, self.dt, law.n_states
+
+        def finish(x_final: np.ndarray, signals: dict[str, np.ndarray]) -> None:
+            law.write_back(x_final[-nl:], signals, strategy, adapted, dt)
+
+        return dataclasses.replace(step, finish=finish, expand=False)
 
     def signals(self) -> Mapping[str, Any]:
         """Signals of the last step.

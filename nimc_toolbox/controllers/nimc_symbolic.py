@@ -11,8 +11,11 @@ stays a named function (``filter_step``, ``features``, ``exact_inverse`` or
     D_k = features(V_k, past_k, w_{k-1})    u_k = limits(C(D_k), u_{k-1})
 
 State vector, in order: the filter state xi, the n + 1 newest feature-source outputs
-(newest first, row by row), v_{k-1}, w_{k-1}, u_{k-1}, and (classic structure) the
-internal model's state.
+(newest first, row by row), v_{k-1}, w_{k-1}, u_{k-1}, (classic structure) the
+internal model's state, and (adaptive strategy) the law's state of
+:class:`~nimc_toolbox.controllers.strategy_symbolic.SymbolicStrategy`, whose
+``before`` gives ``a`` and the adapted thetas ahead of e_k and the inverse, as in
+:meth:`NIMC.step <nimc_toolbox.controllers.NIMC.step>`.
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import casadi as ca
 import numpy as np
 
 from .limits import InputLimits
-from .step_function import SignalSlot, StepFunction, flatten_rows
+from .step_function import SignalSlot, StepFunction, flatten_rows, if_fault
+from .strategy_symbolic import RLS_FAULT, SymbolicStrategy
 
 __all__ = ["NIMCBlocks", "nimc_step_function"]
 
@@ -50,6 +54,9 @@ class NIMCBlocks:
         The internal model's parameter vector.
     inverse_fault : str
         Message of the inverse's fault.
+    law : SymbolicStrategy, optional
+        The adaptive strategy's blocks; then ``inverse`` is not used (the law's
+        inverse takes the adapted parameters).
     """
 
     filter_step: ca.Function
@@ -63,6 +70,7 @@ class NIMCBlocks:
     model_step: ca.Function | None = None
     model_p: np.ndarray | None = None
     inverse_fault: str = "NotInvertibleError: the inverse has no finite input here"
+    law: SymbolicStrategy | None = None
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -82,7 +90,8 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     q, n = b.q, b.n
     nf = b.filter_step.size1_in(0)
     nm = 0 if b.model_step is None else b.model_step.size1_in(0)
-    x = ca.MX.sym("x", nf + (n + 1) * q + 3 * q + nm)
+    nl = 0 if b.law is None else b.law.n_states
+    x = ca.MX.sym("x", nf + (n + 1) * q + 3 * q + nm + nl)
     r = ca.MX.sym("r", q)
     y = ca.MX.sym("y", q)
     pos = 0
@@ -97,16 +106,25 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     past_flat = take((n + 1) * q)
     v_prev, w_prev, u_prev = take(q), take(q), take(q)
     s_m = take(nm) if nm else None
+    s_law = take(nl) if nl else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
     d_prev = y - y_ref
     source = s_m[:q] if s_m is not None else y
     past_new = ca.vertcat(source.T, past[:n, :]) if n > 0 else source.T
-    e = r - b.a * d_prev
+    law_signals: dict = {}
+    law_fault = None
+    a = b.a
+    if b.law is not None:
+        s_law, a, law_signals, law_fault = b.law.before(s_law, d_prev, y)
+    e = r - a * d_prev
     xi_next, V_flat = b.filter_step(xi, e)
     V = ca.reshape(V_flat, n + 1, q).T  # (q, n + 1), channel by channel
     D = b.features(V, past_new, w_prev)
-    u_cmd, fault = b.inverse(D)
+    if b.law is not None:
+        u_cmd, fault = b.law.inverse(s_law, D)
+    else:
+        u_cmd, fault = b.inverse(D)
     if b.limits.active:
         u, limited = b.limits.apply_symbolic(u_cmd, u_prev, b.dt)
     else:
@@ -124,7 +142,7 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
         SignalSlot("saturated", (q,), "bool"),
         SignalSlot("a", ()),
     ]
-    sig = [e, flatten_rows(V), v_next, flatten_rows(D), u, u_cmd, limited, ca.MX(b.a)]
+    sig = [e, flatten_rows(V), v_next, flatten_rows(D), u, u_cmd, limited, ca.MX(a)]
     if s_m is not None:
         s_next = b.model_step(s_m, u, ca.DM(b.model_p))
         parts.append(s_next)
@@ -135,6 +153,13 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
         y_model = v_next
     slots.append(SignalSlot("y_model", (q,)))
     sig.append(y_model)
+    faults = (b.inverse_fault,)
+    if b.law is not None:
+        parts.append(b.law.after(s_law, e, u, limited))
+        slots += b.law.slots()
+        sig += [law_signals[slot.name] for slot in b.law.slots()]
+        fault = if_fault([(law_fault, 2), (fault, 1)])
+        faults = (b.inverse_fault, RLS_FAULT)
     f = ca.Function(
         "nimc_step",
         [x, r, y],
@@ -142,4 +167,4 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
         ["x", "r", "y"],
         ["x_next", "u", "signals", "fault"],
     )
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), tuple(slots), (b.inverse_fault,))
+    return StepFunction(f, np.asarray(x0, dtype=float).copy(), tuple(slots), faults)

@@ -10,11 +10,14 @@ the state ``reset`` left), r = r_k, y = y_{k-1} (the runner's timing), u = u_k, 
 recorded signals flattened into one vector (layout in :attr:`StepFunction.signals`) and
 a fault code (0: none; i >= 1: :attr:`StepFunction.faults` ``[i - 1]``, e.g. the
 inverse lost its authority), which the runner turns into the end of the run exactly
-where the Python path raises.
+where the Python path raises. A step with state the controller keeps after a run (the
+adapted inverse of an adaptive NIMC) has a :attr:`StepFunction.finish` hook that the
+runner calls with the final state.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -36,7 +39,7 @@ class SignalSlot:
     shape : tuple of int
         Its shape per step (``()`` for a scalar); stored row-major.
     dtype : str, default "float"
-        "float" or "bool" (stored as 0.0 / 1.0).
+        "float", "bool" (stored as 0.0 / 1.0) or "int" (stored as a float, rounded).
     """
 
     name: str
@@ -65,12 +68,24 @@ class StepFunction:
     faults : tuple of str
         Message of each fault code, code 1 first; ``{name}`` fields are filled with
         that sample's signals (:meth:`fault_message`).
+    finish : callable, optional
+        ``finish(x_final, signals)``, called by the compiled loop after the run with the
+        state after the last recorded sample (``x0`` if none) and the recorded signals
+        (a dict it may edit, e.g. remove its own helper signals): it writes the state
+        back into the controller (the adaptive NIMC's :attr:`adapted_inverse` and the
+        law's events). None: nothing to write back.
+    expand : bool, default True
+        Whether the compiled loop may expand the step to SX. False for steps whose
+        matrix operations are cheaper as MX loops than as straight-line scalar code
+        (the RLS update of an L x L covariance: L^2 scalar operations per sample).
     """
 
     function: ca.Function
     x0: np.ndarray
     signals: tuple[SignalSlot, ...] = ()
     faults: tuple[str, ...] = ()
+    finish: Callable[[np.ndarray, dict[str, np.ndarray]], None] | None = None
+    expand: bool = True
 
     def __post_init__(self) -> None:
         f = self.function
@@ -110,13 +125,18 @@ class StepFunction:
         Returns
         -------
         dict of str to numpy.ndarray
-            ``{name: array of shape (n_steps, *shape)}``, bool where the slot says so.
+            ``{name: array of shape (n_steps, *shape)}``, bool or int where the slot says so.
         """
         out: dict[str, np.ndarray] = {}
         col = 0
         for slot in self.signals:
             block = S[:, col : col + slot.size].reshape((S.shape[0], *slot.shape))
-            out[slot.name] = block > 0.5 if slot.dtype == "bool" else block.copy()
+            if slot.dtype == "bool":
+                out[slot.name] = block > 0.5
+            elif slot.dtype == "int":
+                out[slot.name] = np.rint(block).astype(int)
+            else:
+                out[slot.name] = block.copy()
             col += slot.size
         return out
 

@@ -63,6 +63,21 @@ class AdaptiveStrategy:
         self._e = e
         self._pairs.add_input(u, usable=not saturated)
 
+    @property
+    def pairs(self) -> LearningPairs:
+        """The learning-pair window of the current run (after :meth:`reset`)."""
+        return self._pairs
+
+    @property
+    def last_error(self) -> np.ndarray:
+        """e_{k-1}, the filter input the monitor sees at the next sample (a copy)."""
+        return np.array(self._e, dtype=float)
+
+    @property
+    def can_learn(self) -> bool:
+        """Whether the run's inverse can be adapted (it has ``update``)."""
+        return self._can_learn
+
     def signals(self) -> Mapping[str, Any]:
         """``pcf``, ``adapting`` and ``event_mask`` (bits of :class:`EventKind`) of the sample."""
         mon = self.monitor

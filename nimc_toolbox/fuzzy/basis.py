@@ -31,6 +31,7 @@ __all__ = [
     "SAFE_ABS",
     "TINY",
     "fbf_basis",
+    "fbf_basis_symbolic",
     "fbf_predict",
     "fbf_predict_symbolic",
     "grid_centres",
@@ -196,17 +197,7 @@ def fbf_predict_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray, theta: 
         The FBF expansion at ``z``.
     """
     n_in, m = centres.shape
-    weights = []
-    for i in range(n_in):
-        t = [-(((z[i] - float(c)) / float(sigma[i])) ** 2) for c in centres[i]]
-        top = t[0]
-        for tk in t[1:]:
-            top = ca.fmax(top, tk)
-        e = [ca.exp(tk - top) for tk in t]
-        total = e[0]
-        for ek in e[1:]:
-            total = total + ek
-        weights.append([ek / total for ek in e])
+    weights = _symbolic_weights(z, centres, sigma)
     # contract theta (C order over the term indices) with the last input first
     a = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
     for i in range(n_in - 1, -1, -1):
@@ -216,3 +207,45 @@ def fbf_predict_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray, theta: 
             for g in range(len(a) // m)
         ]
     return a[0]
+
+
+def _symbolic_weights(z: Any, centres: np.ndarray, sigma: np.ndarray) -> list[list[Any]]:
+    """Normalised memberships of each input as CasADi expressions (largest exponent off)."""
+    weights = []
+    for i in range(centres.shape[0]):
+        t = [-(((z[i] - float(c)) / float(sigma[i])) ** 2) for c in centres[i]]
+        top = t[0]
+        for tk in t[1:]:
+            top = ca.fmax(top, tk)
+        e = [ca.exp(tk - top) for tk in t]
+        total = e[0]
+        for ek in e[1:]:
+            total = total + ek
+        weights.append([ek / total for ek in e])
+    return weights
+
+
+def fbf_basis_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray) -> Any:
+    """:func:`fbf_basis` at one point as a CasADi column (the compiled adaptive loop).
+
+    The memberships are those of :func:`fbf_predict_symbolic`; the basis is their
+    Kronecker product in rule order (C order over the term indices, the first input
+    slowest), as :func:`fbf_basis` builds it.
+
+    Parameters
+    ----------
+    z : casadi.SX or casadi.MX of shape (n_inputs, 1)
+        Inputs on the normalised domain.
+    centres : numpy.ndarray of shape (n_inputs, n_mf)
+    sigma : numpy.ndarray of shape (n_inputs,)
+
+    Returns
+    -------
+    casadi.SX or casadi.MX of shape (n_mf ** n_inputs, 1)
+        The basis vector; it sums to one.
+    """
+    weights = _symbolic_weights(z, centres, sigma)
+    p = weights[0]
+    for w in weights[1:]:
+        p = [a * b for a in p for b in w]
+    return ca.vertcat(*p)

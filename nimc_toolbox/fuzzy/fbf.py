@@ -27,7 +27,7 @@ from ..exceptions import (
     NotFittedError,
     ShapeError,
 )
-from .basis import TINY, fbf_basis, fbf_predict, fbf_predict_symbolic
+from .basis import TINY, fbf_basis, fbf_basis_symbolic, fbf_predict, fbf_predict_symbolic
 from .fbf_format import read_fbf_npz, write_fbf_npz
 from .fbf_setup import (
     check_fit_budget,
@@ -444,6 +444,32 @@ class FBFRegressor:
         offset = np.asarray(self.offset_, dtype=float).ravel()
         z = [x[i] * float(scale[i]) + float(offset[i]) for i in range(self.n_features_in_)]
         return fbf_predict_symbolic(z, self.centres_, self._sigmas, self.theta_)
+
+    def basis_symbolic(self, x: Any) -> Any:
+        """The basis vector as a CasADi expression of ``x`` (the compiled adaptive loop).
+
+        Parameters
+        ----------
+        x : casadi.SX or casadi.MX of shape (n_inputs, 1)
+            Inputs in their own units (the model's normalisation is applied).
+
+        Returns
+        -------
+        casadi.SX or casadi.MX of shape (n_rules, 1)
+            Equal to :meth:`basis` at every finite input to round-off
+            (:func:`~nimc_toolbox.fuzzy.basis.fbf_basis_symbolic`).
+        """
+        self._check_fitted("basis_symbolic")
+        scale = np.asarray(self.scale_, dtype=float).ravel()
+        offset = np.asarray(self.offset_, dtype=float).ravel()
+        z = [x[i] * float(scale[i]) + float(offset[i]) for i in range(self.n_features_in_)]
+        return fbf_basis_symbolic(z, self.centres_, self._sigmas)
+
+    @property
+    def max_trace_(self) -> float:
+        """The RLS wind-up limit :meth:`update` uses (``max_trace`` or its default)."""
+        self._check_fitted("max_trace_")
+        return float(self._max_trace)
 
     def predict_one(self, x: ArrayLike) -> float:
         """Model output at one point (checks shape and finiteness).

@@ -31,6 +31,10 @@ __all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "run_compiled"]
 CHUNK = 1000
 """Samples per ``mapaccum`` call of the compiled loop."""
 
+CHUNK_STATES = 1 << 22
+"""At most this many loop-state entries per chunk (32 MB): a loop with a large state
+(an adaptive NIMC carries its L x L covariances) runs shorter chunks."""
+
 
 def closed_loop_function(plant_step: ca.Function, controller: StepFunction, q: int) -> ca.Function:
     """One sample of the closed loop (see the module docstring).
@@ -82,6 +86,10 @@ class CompiledRun:
         Controller fault code and plant-state flag per sample.
     engine : str
         "casadi" (CasADi's virtual machine) or "casadi-jit" (compiled C).
+    z_start : numpy.ndarray of shape (nz,)
+        The loop state before the last chunk that ran.
+    z : numpy.ndarray of shape (chunk, nz)
+        The loop state after each sample of that chunk (padding included).
     """
 
     u: np.ndarray
@@ -89,6 +97,24 @@ class CompiledRun:
     signals: np.ndarray
     fault: np.ndarray
     engine: str
+    z_start: np.ndarray
+    z: np.ndarray
+
+    def state_after(self, k: int) -> np.ndarray:
+        """The loop state after sample ``k`` (in the last chunk, or just before it).
+
+        Parameters
+        ----------
+        k : int
+            A sample number, ``n_done - len(last chunk) <= k <= n_done``.
+
+        Returns
+        -------
+        numpy.ndarray of shape (nz,)
+        """
+        done = self.u.shape[0]
+        i = k - (done - _taken(done, self.z.shape[0])) - 1
+        return self.z_start.copy() if i < 0 else self.z[i].copy()
 
 
 def run_compiled(
@@ -101,6 +127,7 @@ def run_compiled(
     bound: float,
     jit: bool,
     on_chunk: Callable[[int], None] | None = None,
+    expand: bool = True,
 ) -> CompiledRun:
     """Run the loop over samples 1 ... N, stopping after the chunk where it went bad.
 
@@ -120,6 +147,8 @@ def run_compiled(
         Compile the chunk function with the C compiler (cached on disk).
     on_chunk : callable, optional
         Called with the number of samples done after every chunk (a progress bar).
+    expand : bool, default True
+        Try to expand the step to SX (False: keep its MX matrix operations).
 
     Returns
     -------
@@ -128,11 +157,12 @@ def run_compiled(
         finds the first bad sample), or of the horizon.
     """
     N = r.shape[0] - 1
-    size = min(CHUNK, N)
-    try:
-        loop = loop.expand()  # one SX step: the VM runs it as straight-line code
-    except RuntimeError:  # a block that is not SX-expandable (an integrator call)
-        pass
+    size = max(1, min(CHUNK, N, CHUNK_STATES // loop.size1_out(0)))
+    if expand:
+        try:
+            loop = loop.expand()  # one SX step: the VM runs it as straight-line code
+        except RuntimeError:  # a block that is not SX-expandable (an integrator call)
+            pass
     chunk = loop.mapaccum("loop_chunk", size, {"base": 2})  # cheapest to build (measured)
     engine = "casadi"
     if jit:
@@ -149,27 +179,35 @@ def run_compiled(
     R = np.ascontiguousarray(r[idx])
     Dd = np.ascontiguousarray(dist[idx])
     P = np.ascontiguousarray(np.tile(np.asarray(p, dtype=float).ravel(), (size, 1)))
-    Z = np.empty((total, nz))
+    Z = np.empty((size, nz))  # the states of the running chunk only
     U, Y = np.empty((total, q)), np.empty((total, q))
     S, Fl = np.empty((total, nsig)), np.empty((total, 2))
     z = np.ascontiguousarray(np.asarray(z0, dtype=float).ravel())
     buf, trigger = chunk.buffer()
     buf.set_arg(3, memoryview(P))
     done = 0
+    buf.set_res(0, memoryview(Z))
+    z_start = z
     for c in range(n_chunks):
         rows = slice(c * size, (c + 1) * size)
+        z_start = z
         buf.set_arg(0, memoryview(z))
         buf.set_arg(1, memoryview(R[rows]))
         buf.set_arg(2, memoryview(Dd[rows]))
-        for i, out in enumerate((Z, U, Y, S, Fl)):
+        for i, out in enumerate((U, Y, S, Fl), start=1):
             buf.set_res(i, memoryview(out[rows]))
         trigger()
         take = min(size, N - done)
         done += take
-        z = Z[c * size + take - 1].copy()
+        z = Z[take - 1].copy()
         if on_chunk is not None:
             on_chunk(done)
         f, u, y = Fl[rows][:take], U[rows][:take], Y[rows][:take]
         if not (np.all(f == 0) and np.all(np.isfinite(u)) and np.all(np.abs(y) <= bound)):
             break
-    return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine)
+    return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine, z_start, Z)
+
+
+def _taken(done: int, size: int) -> int:
+    """Samples of the last chunk among ``done`` samples run in chunks of ``size``."""
+    return done - (done - 1) // size * size if done else 0

@@ -330,7 +330,15 @@ def _loop_casadi(
 
     try:
         run = run_compiled(
-            loop, z0, r, dist, stepper.plant.p, bound=bound, jit=jit, on_chunk=on_chunk
+            loop,
+            z0,
+            r,
+            dist,
+            stepper.plant.p,
+            bound=bound,
+            jit=jit,
+            on_chunk=on_chunk,
+            expand=step_fn.expand,
         )
     finally:
         if bar is not None:
@@ -364,6 +372,9 @@ def _loop_casadi(
     y[1 : m + 1] = run.y[:m]
     # like the recorder: no recorded step, no signal arrays
     signals = step_fn.unpack(run.signals[:last]) if step_fn.signals and last > 0 else {}
+    if step_fn.finish is not None:  # e.g. the adaptive NIMC's adapted inverse
+        ns = stepper.internal_state.size
+        step_fn.finish(run.state_after(last)[ns : ns + step_fn.n_states], signals)
     return last, cause, t_bad, signals, run.engine
 
 

@@ -1,0 +1,114 @@
+"""The adaptive NIMC (§3.8 strategy + RLS on a FuzzyInverse) compiled against the Python loop.
+
+The Python path runs AdaptiveStrategy, StabilityMonitor, LearningPairs and rls_update
+with numpy; the compiled path their CasADi translation (strategy_symbolic), so the same
+events, inputs, outputs, MSE and adapted parameters check both.
+"""
+
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, Adaptation, ContinuousRLS
+from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.exceptions import NotCompilableError
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import seed_plant
+
+F = design_filter(1.5, 0.9)
+
+
+@pytest.fixture(scope="module")
+def inverse():
+    recipe = IdentificationRecipe(integrator="rk")
+    return identify(seed_plant("inverted_pendulum"), F, recipe).inverse
+
+
+def both(inverse, table, settings, t_final=20.0):
+    plant = seed_plant("inverted_pendulum", table)
+    out = []
+    for engine in ("python", "casadi"):
+        c = NIMC(F, inverse, adaptation=settings)
+        res = simulate(plant, c, "square", 0.01, t_final, "rk", engine=engine, jit=False)
+        out.append((res, c))
+    return out
+
+
+def assert_same_adaptive_run(py, cc, tol=1e-9):
+    (a, ca_), (b, cb) = py, cc
+    assert a.meta["engine"] == "python" and b.meta["engine"] == "casadi"
+    assert b.events() == a.events()  # same kinds at the same times
+    assert (a.diverged, a.y.shape) == (b.diverged, b.y.shape)
+    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=tol * (1 + np.abs(a.u).max()))
+    np.testing.assert_allclose(b.y, a.y, rtol=0, atol=tol * (1 + np.abs(a.y).max()))
+    np.testing.assert_allclose(b.mse, a.mse, rtol=1e-9, atol=1e-18)
+    assert set(a.signals) == set(b.signals)
+    for key, value in a.signals.items():
+        assert (b.signals[key].shape, b.signals[key].dtype) == (value.shape, value.dtype), key
+        if value.dtype == bool or value.dtype.kind == "i":
+            np.testing.assert_array_equal(b.signals[key], value, err_msg=key)
+        elif value.size:
+            scale = 1 + np.abs(value).max()
+            np.testing.assert_allclose(b.signals[key], value, rtol=0, atol=tol * scale, err_msg=key)
+    # the adapted copy is left as the Python path leaves it
+    for m_py, m_cc in zip(ca_.adapted_inverse.models, cb.adapted_inverse.models, strict=True):
+        scale = 1 + np.abs(m_py.theta_).max()
+        np.testing.assert_allclose(m_cc.theta_, m_py.theta_, rtol=0, atol=tol * scale)
+        np.testing.assert_allclose(m_cc.Q_, m_py.Q_, rtol=1e-9, atol=1e-9 * np.abs(m_py.Q_).max())
+        assert (m_cc.n_updates_, m_cc.n_windup_) == (m_py.n_updates_, m_py.n_windup_)
+    assert [(e.k, e.kind) for e in cb.events] == [(e.k, e.kind) for e in ca_.events]
+    for e_py, e_cc in zip(ca_.events, cb.events, strict=True):
+        assert e_cc.t == e_py.t
+        np.testing.assert_allclose([e_cc.a, e_cc.pcf], [e_py.a, e_py.pcf], rtol=1e-9)
+    assert cb.law.monitor.hold_left == ca_.law.monitor.hold_left
+    np.testing.assert_allclose(cb.law.monitor.a, ca_.law.monitor.a, rtol=1e-12)
+
+
+@pytest.mark.parametrize("table", ["4.2", "4.3"])
+def test_default_adaptive_run_compiles_to_the_same_loop(inverse, table):
+    py, cc = both(inverse, table, Adaptation())
+    assert py[0].events(), "the default settings should adapt on the mismatched plant"
+    assert py[1].adapted_inverse.models[0].n_updates_ > 0
+    assert_same_adaptive_run(py, cc)
+
+
+EVENTFUL = Adaptation(maxe_floor=None, reset="update", recheck=True, hold_steps=30, K=1.2)
+"""eq 3.35 as printed (pcf = 1 at the first sample), the seed's literal reset after every
+update, eq 3.33 checked during the hold too: stability events and a-holds."""
+
+
+def test_a_variant_with_stability_events_and_holds_compiles_to_the_same_loop(inverse):
+    py, cc = both(inverse, "4.3", EVENTFUL, t_final=6.0)
+    kinds = {kind for _, kind in py[0].events()}
+    assert {"stability", "large_error", "episode_end"} <= kinds
+    assert py[0].a.min() < 1.0
+    assert_same_adaptive_run(py, cc)
+
+
+def test_rls_every_sample_with_input_limits_compiles_to_the_same_loop(inverse):
+    plant = seed_plant("inverted_pendulum", "4.2")
+    settings = Adaptation(error_threshold=0.0, forgetting=0.99)
+    out = []
+    for engine in ("python", "casadi"):
+        c = NIMC(F, inverse, adaptation=settings, u_limit=7.0, du_limit=200.0)
+        res = simulate(plant, c, "square", 0.01, 3.0, "rk", engine=engine, jit=False)
+        out.append((res, c))
+    assert out[0][0].signals["saturated"].any()  # saturated inputs are not learnt from
+    assert out[0][1].adapted_inverse.models[0].n_updates_ > 50
+    assert_same_adaptive_run(*out)
+
+
+def test_the_compiled_run_adapts_a_copy_and_restarts_from_the_given_inverse(inverse):
+    theta0 = inverse.models[0].theta_.copy()
+    c = NIMC(F, inverse, adaptation=Adaptation(error_threshold=0.0))
+    simulate(seed_plant("inverted_pendulum", "4.2"), c, "square", 0.01, 1.0, "rk")
+    np.testing.assert_array_equal(inverse.models[0].theta_, theta0)
+    assert np.abs(c.adapted_inverse.models[0].theta_ - theta0).max() > 0
+
+
+def test_other_laws_stay_on_the_python_path(inverse):
+    plant = seed_plant("inverted_pendulum", "4.2")
+    c = NIMC(F, inverse, adaptation=ContinuousRLS())
+    assert simulate(plant, c, "square", 0.01, 0.5, "rk").meta["engine"] == "python"
+    with pytest.raises(NotCompilableError, match="ContinuousRLS"):
+        simulate(plant, c, "square", 0.01, 0.5, "rk", engine="casadi")
