@@ -21,7 +21,7 @@ from common import print_table
 from scipy.integrate import solve_ivp
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, PIDFLC, ExactInverse
+from nimc_toolbox.controllers import NIMC, PIDFLC, Adaptation, ExactInverse
 from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import NotCompilableError
 from nimc_toolbox.filters import design_filter
@@ -31,6 +31,7 @@ from nimc_toolbox.simulation import jit
 DT = 0.01
 SHORT = 2000  # a 20 s run
 LONG = 200_000  # per-step figures of the compiled engine
+LONG_ADAPTIVE = 20_000  # the adaptive step moves a 125 x 125 covariance per sample
 
 
 def timed(plant, make, n: int, **options) -> float:
@@ -129,6 +130,7 @@ def main() -> list[tuple[str, float, str, str]]:
                     "≥ 15×",
                 ),
             ]
+    rows += adaptive_rows(plant, F, fuzzy)
     plain = plain_loop(SHORT)
     rows.append(
         (
@@ -138,6 +140,34 @@ def main() -> list[tuple[str, float, str, str]]:
             "",
         )
     )
+    return rows
+
+
+def adaptive_rows(plant, F, fuzzy) -> list[tuple[str, float, str, str]]:
+    """The adaptive fuzzy NIMC with RLS at every sample (``error_threshold=0``, 125 rules)."""
+
+    def make():
+        return NIMC(F, fuzzy, adaptation=Adaptation(error_threshold=0.0))
+
+    name = "adaptive fuzzy NIMC (RLS every sample, 125 rules)"
+    py = timed(plant, make, SHORT, engine="python")
+    one = timed(plant, make, 1, engine="casadi", jit=False)
+    vm = timed(plant, make, LONG_ADAPTIVE, engine="casadi", jit=False)
+    short_vm = timed(plant, make, SHORT, engine="casadi", jit=False)
+    rows = [
+        (f"{name}: Python loop, per step (20 s run)", py / SHORT * 1e6, "µs", ""),
+        (f"{name}: compiled (CasADi VM), fixed cost of a run", one * 1e3, "ms", ""),
+        (f"{name}: compiled (CasADi VM), per step", (vm - one) / LONG_ADAPTIVE * 1e6, "µs", ""),
+        (f"{name}: compiled (CasADi VM), 20 s run all-in", short_vm * 1e3, "ms", ""),
+    ]
+    if jit.c_compiler() is not None:
+        first = timed(plant, make, LONG_ADAPTIVE, engine="casadi", jit=True)
+        cached = timed(plant, make, LONG_ADAPTIVE, engine="casadi", jit=True)
+        per = (cached - one) / LONG_ADAPTIVE
+        rows += [
+            (f"{name}: JIT, compile (first run) minus cached run", first - cached, "s", ""),
+            (f"{name}: JIT (gcc -O2, cached), per step", per * 1e6, "µs", "≤ 10 µs"),
+        ]
     return rows
 
 
