@@ -186,7 +186,9 @@ class Compilable(Protocol):
     of (state, r_k, y_{k-1}) (:class:`~nimc_toolbox.controllers.StepFunction`), starting
     from the state ``reset`` left. A configuration without a symbolic form raises
     :class:`~nimc_toolbox.exceptions.NotCompilableError`, and the runner falls back to
-    the Python loop (``engine="auto"``).
+    the Python loop (``engine="auto"``). An optional property ``compile_by_default``
+    (default True) tells ``engine="auto"`` to keep the Python loop for a controller whose
+    compiled step is slower.
     """
 
     def casadi_step(self) -> Any:

@@ -236,6 +236,8 @@ def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFun
         return None
     if engine == "auto" and not stepper.step_function.is_a("SXFunction"):
         return None
+    if engine == "auto" and not getattr(controller, "compile_by_default", True):
+        return None  # e.g. the adaptive NIMC: compiled only on request (slower today)
     if not isinstance(controller, Compilable):
         if engine == "casadi":
             raise NotCompilableError(
@@ -330,7 +332,15 @@ def _loop_casadi(
 
     try:
         run = run_compiled(
-            loop, z0, r, dist, stepper.plant.p, bound=bound, jit=jit, on_chunk=on_chunk
+            loop,
+            z0,
+            r,
+            dist,
+            stepper.plant.p,
+            bound=bound,
+            jit=jit,
+            on_chunk=on_chunk,
+            expand=step_fn.expand,
         )
     finally:
         if bar is not None:
@@ -364,6 +374,9 @@ def _loop_casadi(
     y[1 : m + 1] = run.y[:m]
     # like the recorder: no recorded step, no signal arrays
     signals = step_fn.unpack(run.signals[:last]) if step_fn.signals and last > 0 else {}
+    if step_fn.finish is not None:  # e.g. the adaptive NIMC's adapted inverse
+        ns = stepper.internal_state.size
+        step_fn.finish(run.state_after(last)[ns : ns + step_fn.n_states], signals)
     return last, cause, t_bad, signals, run.engine
 
 

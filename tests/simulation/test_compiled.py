@@ -249,3 +249,14 @@ def test_filter_and_limits_blocks_equal_their_numeric_steps():
         ga, gl = g(uc, prev)
         np.testing.assert_array_equal(np.asarray(ga).ravel(), a)
         np.testing.assert_array_equal(np.asarray(gl).ravel() > 0.5, lim)
+
+
+def test_auto_keeps_the_adaptive_fuzzy_nimc_on_the_python_path():
+    model = seed_plant("inverted_pendulum")
+    inverse = identify(model, F, IdentificationRecipe(integrator="rk")).inverse
+    adaptive = NIMC(F, inverse, adaptation=Adaptation())
+    assert not adaptive.compile_by_default and NIMC(F, inverse).compile_by_default
+    plant = seed_plant("inverted_pendulum", "4.2")
+    assert simulate(plant, adaptive, "square", 0.01, 0.5, "rk").meta["engine"] == "python"
+    forced = simulate(plant, adaptive, "square", 0.01, 0.5, "rk", engine="casadi")
+    assert forced.meta["engine"] == "casadi"
