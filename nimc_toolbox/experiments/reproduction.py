@@ -241,7 +241,7 @@ def reproduce_runs(
     if client is None and (workers is None or workers == 1):
         return _reproduce(*args, map)
     with dask_client(client, workers) as c:
-        return _reproduce(*args, client_imap(c))
+        return _reproduce(*args, client_imap(c), lambda obj: c.scatter(obj, broadcast=True))
 
 
 def setting_controllers(
@@ -376,16 +376,15 @@ class _RunTask:
     t_final: float
     controller: str
     variant: str
-    ident: Any
 
-    def __call__(self) -> Run:
+    def __call__(self, ident: Any) -> Run:
         _ensure_registered(self.spec)
         # one BLAS thread: the RLS products round alike in this process and on a worker
         with threadpool_limits(limits=1), warnings.catch_warnings():
             warnings.simplefilter("ignore", RLSWindupWarning)  # adaptive runs may warn
             sc = Scenario(self.spec.name, self.table, t_final=self.t_final)
             integ = SETTINGS[self.setting][1]
-            ident, ctrl = self.ident, self.controller
+            ctrl = self.controller
             if self.variant:
                 c = variant_controller(self.variant, sc, self.setting, ident)
             else:
@@ -407,12 +406,21 @@ def _ensure_registered(spec: PlantSpec) -> None:
         register_plant(spec)
 
 
-def _call(task: Callable[[], Any]) -> Any:
-    return task()
+def _call(task: Callable[..., Any], *args: Any) -> Any:
+    return task(*args)
 
 
 def _reproduce(
-    settings, plants, tables, controllers, t_final, ablations, nmpc_settings, progress, mapper
+    settings,
+    plants,
+    tables,
+    controllers,
+    t_final,
+    ablations,
+    nmpc_settings,
+    progress,
+    mapper,
+    share=lambda obj: obj,
 ) -> Reproduction:
     t0 = time.perf_counter()
     out = Reproduction()
@@ -432,17 +440,21 @@ def _reproduce(
         idents[task.setting, task.spec.name] = ident
         out.identification[f"{task.setting}/{task.spec.name}"] = record
     tasks: list[_RunTask] = []
+    shared: list[Any] = []
+    handles = {key: share(ident) for key, ident in idents.items()}  # one copy per worker
     for setting in settings:
         ctrls = setting_controllers(setting, every, nmpc_settings)
         for name in plants:
             spec = plant_spec(name)
-            ident = idents.get((setting, name))
+            ident = handles.get((setting, name))
             for table in [t for t in spec.tables if t in tables]:
                 for ctrl in ctrls:
-                    tasks.append(_RunTask(spec, setting, table, t_final, ctrl, "", ident))
+                    tasks.append(_RunTask(spec, setting, table, t_final, ctrl, ""))
+                    shared.append(ident)
                 for v in variant_names(table, tuple(ctrls), ablations):
-                    tasks.append(_RunTask(spec, setting, table, t_final, "fuzzy", v, ident))
-    for task, run in zip(tasks, mapper(_call, tasks), strict=True):
+                    tasks.append(_RunTask(spec, setting, table, t_final, "fuzzy", v))
+                    shared.append(ident)
+    for task, run in zip(tasks, mapper(_call, tasks, shared), strict=True):
         if progress is not None:
             progress(f"{run.setting} {run.scenario.name} {run.variant or run.controller}")
         if task.variant:

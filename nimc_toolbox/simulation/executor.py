@@ -108,11 +108,13 @@ def client_map(client: Client) -> Callable[[Callable[[Any], Any], Iterable[Any]]
 
 def client_imap(
     client: Client,
-) -> Callable[[Callable[[Any], Any], Iterable[Any]], Iterator[Any]]:
+) -> Callable[..., Iterator[Any]]:
     """Like :func:`client_map`, but yields each result (in the items' order) once it is in.
 
     Every item is submitted at once; a progress display fed by the iterator moves as
-    the results arrive.
+    the results arrive. Like the builtin ``map`` it takes several iterables (zipped);
+    futures among their items (e.g. from ``client.scatter``) are resolved on the worker,
+    so a large object shared by many tasks travels once.
 
     Parameters
     ----------
@@ -122,11 +124,11 @@ def client_imap(
     Returns
     -------
     callable
-        ``(f, items) -> iterator``.
+        ``(f, *iterables) -> iterator``.
     """
 
-    def mapper(f: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
-        futures = client.map(f, list(items), pure=False)
+    def mapper(f: Callable[..., Any], *iterables: Iterable[Any]) -> Iterator[Any]:
+        futures = client.map(f, *[list(it) for it in iterables], pure=False)
         try:
             for future in futures:
                 yield future.result()
