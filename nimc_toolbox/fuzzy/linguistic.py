@@ -8,12 +8,14 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from .._validation import check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError
 from .labels import term_labels
 from .membership import Gaussian, MembershipFunction, Trapezoidal, Triangular
+from .symbolic import clip_symbolic, linear_membership_symbolic, membership_symbolic
 
 __all__ = ["LinguisticVariable", "Rule", "TermShape"]
 
@@ -184,6 +186,42 @@ class LinguisticVariable:
             z = (xc - centre) / sigma
             return np.exp(-(z * z))
         return np.stack([mf(xc[:, 0]) for mf in self.terms.values()], axis=-1)
+
+    def memberships_symbolic(self, x: Any) -> list[Any]:
+        """:meth:`memberships` of one value as CasADi expressions (compiled loop, C export).
+
+        Parameters
+        ----------
+        x : casadi.SX or casadi.MX of shape (1, 1)
+            The variable's value; clipped to the universe first.
+
+        Returns
+        -------
+        list of casadi.SX or casadi.MX
+            The membership in every term of :attr:`terms`, in order; the operations of
+            :meth:`memberships` in its order.
+
+        Raises
+        ------
+        NotCompilableError
+            If a term is a membership function without a symbolic form.
+        """
+        xc = clip_symbolic(x, *self.universe)
+        kind, p = self._packed
+        if kind == "linear":
+            a, b, c, d, s1, s2, _, _ = p
+            return [
+                linear_membership_symbolic(xc, *(float(v[k]) for v in (a, b, c, d, s1, s2)))
+                for k in range(a.size)
+            ]
+        if kind == "gaussian":
+            centre, sigma = p
+            out = []
+            for ck, sk in zip(centre, sigma, strict=True):
+                z = (xc - float(ck)) / float(sk)
+                out.append(ca.exp(-(z * z)))
+            return out
+        return [membership_symbolic(mf, xc) for mf in self.terms.values()]
 
     @property
     def _packed(self) -> tuple[str, tuple]:

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from enum import Enum
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -42,6 +43,7 @@ from .operators import (
     implication,
 )
 from .plotting import plot_mamdani_firing, plot_mamdani_surface
+from .symbolic import and_symbolic, implication_symbolic, reduce_symbolic
 
 __all__ = ["Aggregation", "Defuzzifier", "MamdaniSystem"]
 
@@ -281,6 +283,106 @@ class MamdaniSystem:
         return self._fill(y, ok, X)
 
     __call__ = evaluate
+
+    def casadi_function(self, name: str = "mamdani") -> ca.Function:
+        """:meth:`evaluate` at one point as a CasADi function (compiled loop, C export).
+
+        The same inference in the same order as :meth:`evaluate` (premise t-norm, rule
+        weights, the merged-rule or the general aggregation, the defuzzifier on the
+        same grid), as straight-line code: the two agree to round-off. Output-grid
+        points where a conjunctive implication's consequent is zero contribute an
+        exact zero and are left out of the expression.
+
+        Parameters
+        ----------
+        name : str, default "mamdani"
+            The function's name (the name of its C function in exported code).
+
+        Returns
+        -------
+        casadi.Function
+            ``name(x) -> (y, fault)``: x of shape (n_inputs,), the crisp output y, and
+            fault 1 where no rule fires and there is no :attr:`default` (where
+            :meth:`evaluate` raises :class:`~nimc_toolbox.exceptions.NumericalError`),
+            else 0.
+
+        Raises
+        ------
+        NotCompilableError
+            If a term's membership function has no symbolic form.
+        """
+        x = ca.SX.sym("x", len(self.inputs))
+        mu = [var.memberships_symbolic(x[i]) for i, var in enumerate(self.inputs)]
+        firing = []
+        for k, terms in enumerate(self._term_idx):
+            deg = [mu[i][t] if t >= 0 else 1.0 for i, t in enumerate(terms)]
+            if self.and_method is not TNorm.BOUNDED:  # a don't-care 1 is neutral: drop it
+                deg = [d for d, t in zip(deg, terms, strict=True) if t >= 0]
+            a = and_symbolic(deg, self.and_method)
+            firing.append(a * float(self._weights[k]) if self._weights[k] != 1.0 else a)
+        if self.defuzzifier is Defuzzifier.CENTRE_AVERAGE:
+            w = [implication_symbolic(a, 1.0, self.implication) for a in firing]
+            peaks = self._peaks[self._cons]
+            num, den = w[0] * float(peaks[0]), w[0]
+            for wl, pl in zip(w[1:], peaks[1:], strict=True):
+                num, den = num + wl * float(pl), den + wl
+            ok = den > 0
+            y = num / den
+        else:
+            B = self._aggregate_symbolic(firing)
+            if self.defuzzifier is Defuzzifier.MAXIMUM:
+                top = B[0]
+                for b in B[1:]:
+                    top = ca.fmax(top, b)
+                threshold = top - 1e-12 * ca.fmax(top, 1e-300)
+                y = float(self.grid[0])
+                for b, g in zip(B, self.grid, strict=True):  # the largest of the maxima
+                    y = ca.if_else(b >= threshold, float(g), y)
+                ok = top > 0
+            else:
+                num = den = None
+                for b, wy, w in zip(B, self._trap_y, self._trap, strict=True):
+                    if isinstance(b, float) and b == 0.0:
+                        continue  # adds an exact zero
+                    num = b * float(wy) if num is None else num + b * float(wy)
+                    den = b * float(w) if den is None else den + b * float(w)
+                if num is None:
+                    num, den = ca.SX(0.0), ca.SX(0.0)
+                ok = den > 0
+                y = num / den
+        fallback = 0.0 if self.default is None else float(self.default)
+        fault = 1.0 if self.default is None else 0.0
+        return ca.Function(
+            name,
+            [x],
+            [ca.if_else(ok, y, fallback), ca.if_else(ok, 0.0, fault)],
+            ["x"],
+            ["y", "fault"],
+        )
+
+    def _aggregate_symbolic(self, firing: list[Any]) -> list[Any]:
+        """:meth:`_aggregate` for one point: the aggregated set on :attr:`grid`."""
+        imp, agg = self.implication, self.aggregation
+        drop_zeros = imp.conjunctive and isinstance(agg, TConorm)  # I(a, 0) = 0 is neutral
+        if self._merge:
+            degrees, cons = [], self._used
+            for s, start in enumerate(self._starts):
+                stop = self._starts[s + 1] if s + 1 < len(self._starts) else len(self._order)
+                group = [firing[k] for k in self._order[start:stop]]
+                degrees.append(reduce_symbolic(group, TConorm.MAX))
+            reduce_with: TConorm | TNorm = TConorm.MAX if agg is TConorm.MAX else TNorm.MIN
+        else:
+            degrees, cons, reduce_with = firing, self._cons, agg
+        out = []
+        for r in range(self.resolution):
+            parts = [
+                implication_symbolic(a, self._G[c, r], imp)
+                for a, c in zip(degrees, cons, strict=True)
+            ]
+            if drop_zeros:
+                parts = [p for p in parts if not (isinstance(p, float) and p == 0.0)]
+            out.append(reduce_symbolic(parts, reduce_with) if parts else 0.0)
+        return out
 
     def _fill(self, y: np.ndarray, ok: np.ndarray, X: ArrayLike) -> np.ndarray:
         if ok.all():
