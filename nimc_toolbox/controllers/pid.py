@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_real_array, check_int, check_positive
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import DiscreteFilter, FilterSpec, transfer_functions
+from .baseline_symbolic import pid_step_function
 from .limits import ULimit, input_limits
 from .shaping import desired_response
+from .step_function import StepFunction
 
 __all__ = ["PID", "FilteredReference"]
 
@@ -211,6 +213,38 @@ class PID(FilteredReference):
         self._i = np.where(pushing, self._i, i_new)  # conditional integration
         self._last = {"v": v, "e": e, "u_unsat": u_raw, "saturated": limited}
         return u
+
+    def casadi_step(self) -> StepFunction:
+        """Return the step as one CasADi function, from the state the last step left.
+
+        The compiled loop (``simulate(..., engine="casadi")``) and the C export use it;
+        the equations are :meth:`step`'s (:mod:`~nimc_toolbox.controllers.baseline_symbolic`).
+
+        Returns
+        -------
+        StepFunction
+            State (xi, I, D, y_{k-2}, u_{k-1}); signals ``v``, ``e``, ``u_unsat``,
+            ``saturated``; no fault.
+
+        Raises
+        ------
+        NotCompilableError
+            Before the first :meth:`reset`.
+        """
+        if self.discrete_filter is None:
+            raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        x0 = np.concatenate(
+            [self.discrete_filter.state, self._i, self._d, self._y_prev, self._u_prev]
+        )
+        return pid_step_function(
+            self.discrete_filter.casadi_step(),
+            (self.kp, self.ki, self.kd),
+            self._alpha,
+            self.dt,
+            self.limits,
+            self.anti_windup,
+            x0,
+        )
 
     def __repr__(self) -> str:
         return f"PID(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()})"

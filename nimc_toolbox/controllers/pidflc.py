@@ -22,11 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import FilterSpec
 from ..fuzzy import LinguisticVariable, MamdaniSystem
+from .baseline_symbolic import PIDFLCBlocks, pidflc_step_function
 from .limits import ULimit
 from .pid import FilteredReference
+from .step_function import StepFunction
 
 __all__ = ["PIDFLC", "macvicar_whelan"]
 
@@ -164,6 +166,59 @@ class PIDFLC(FilteredReference):
         self._acc = np.where(pushing, self._acc, acc_new)
         self._last = {"v": v, "e": e, "u_unsat": u_raw, "saturated": limited}
         return u
+
+    def casadi_step(self) -> StepFunction:
+        """Return the step as one CasADi function, from the state the last step left.
+
+        The compiled loop (``simulate(..., engine="casadi")``) and the C export use it;
+        the equations are :meth:`step`'s, the rule base's inference is
+        :meth:`MamdaniSystem.casadi_function
+        <nimc_toolbox.fuzzy.MamdaniSystem.casadi_function>`
+        (:mod:`~nimc_toolbox.controllers.baseline_symbolic`).
+
+        Returns
+        -------
+        StepFunction
+            State (xi, y_{k-2}, e_{k-1}, started, accumulator, u_{k-1}); signals ``v``,
+            ``e``, ``u_unsat``, ``saturated``; fault 1 where no rule fires (where
+            :meth:`step` raises :class:`~nimc_toolbox.exceptions.NumericalError`).
+
+        Raises
+        ------
+        NotCompilableError
+            Before the first :meth:`reset`, or for a rule base with a membership
+            function that has no symbolic form.
+        """
+        if self.discrete_filter is None:
+            raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        started = self._e_prev is not None
+        x0 = np.concatenate(
+            [
+                self.discrete_filter.state,
+                self._y_prev,
+                self._e_prev if started else np.zeros(self.q),
+                [1.0 if started else 0.0],
+                self._acc,
+                self._u_prev,
+            ]
+        )
+        blocks = PIDFLCBlocks(
+            filter_step=self.discrete_filter.casadi_step(),
+            inference=self.system.casadi_function("mamdani"),
+            ke=self.ke,
+            kd=self.kd,
+            ku=self.ku,
+            ki=self.ki,
+            kind=self.kind,
+            derivative_on=self.derivative_on,
+            dt=self.dt,
+            limits=self.limits,
+            fault=(
+                "NumericalError: no rule of the PID-FLC fires at e = {e} (the output set "
+                "is empty); add rules or set default= (compiled loop)"
+            ),
+        )
+        return pidflc_step_function(blocks, x0)
 
     def __repr__(self) -> str:
         return (
