@@ -30,6 +30,7 @@ SUBPACKAGES = (
     "controllers",
     "simulation",
     "design",
+    "codegen",
     "experiments",
 )
 

@@ -1,0 +1,10 @@
+"""Export of a controller's step to C: a self-contained source and header (libm only).
+
+:func:`export_c` writes ``<name>.c`` and ``<name>.h`` for any controller with a
+symbolic step (the non-adaptive NIMC with an exact or fuzzy inverse, PID, PID-FLC).
+"""
+
+from .c_source import CFiles, c_files
+from .export import ExportedC, export_c
+
+__all__ = ["CFiles", "ExportedC", "c_files", "export_c"]

@@ -1,0 +1,335 @@
+"""The C text of an exported controller: CasADi's code for the math, a small API around it.
+
+:func:`c_files` turns a :class:`~nimc_toolbox.controllers.step_function.StepFunction`
+into a header and a source:
+
+* the math is CasADi's ``CodeGenerator`` output for the step, unexpanded, so every
+  block function the step calls (``filter_step``, ``features``, ``exact_inverse``,
+  ``fuzzy_inverse``, ``mamdani``, ...) stays one C function, renamed
+  ``<name>_<block>`` from CasADi's ``casadi_f<k>``;
+* CasADi's own entry points are made ``static`` (``CASADI_SYMBOL_EXPORT``) and its
+  helpers carry the ``<name>_`` prefix, so the only exported names are the API below
+  and two controllers can be linked into one program;
+* the API: a state struct ``<name>_state`` (the controller state, the last step's
+  signals and CasADi's work arrays: no heap, no globals), ``<name>_init`` (the state
+  ``reset`` left), ``<name>_step`` (one sample, returns the fault code),
+  ``<name>_fault_message``, ``<name>_signals`` and ``<name>_state_size``.
+
+Nothing beyond ``<math.h>`` (libm) and ``<stddef.h>`` is included.
+"""
+
+from __future__ import annotations
+
+import re
+import string
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .._version import __version__
+from ..controllers.step_function import StepFunction
+from ..exceptions import InvalidParameterError
+
+__all__ = ["API_SUFFIXES", "CFiles", "c_files", "c_string", "check_c_name"]
+
+API_SUFFIXES = ("init", "step", "fault_message", "signals", "state_size", "state", "casadi")
+"""``<name>_<suffix>`` names the API (and CasADi's entry) uses; blocks avoid them."""
+
+_C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto "
+    "if inline int long register restrict return short signed sizeof static struct switch "
+    "typedef union unsigned void volatile while".split()
+)
+_DEPENDENCY = re.compile(r"/\* (\w+):\([^\n]*\*/\nstatic int casadi_f(\d+)\(")
+
+
+@dataclass(frozen=True)
+class CFiles:
+    """The generated text of one controller.
+
+    Attributes
+    ----------
+    header, source : str
+        ``<name>.h`` and ``<name>.c``.
+    blocks : tuple of str
+        C names of the block functions in ``source``, in CasADi's order (the step's
+        own function first).
+    """
+
+    header: str
+    source: str
+    blocks: tuple[str, ...]
+
+
+def check_c_name(name: str) -> str:
+    """``name`` if it is a C identifier (ASCII letters, digits, ``_``; not a keyword).
+
+    Parameters
+    ----------
+    name : str
+        The prefix of the exported names.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``name``.
+    """
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        raise InvalidParameterError(
+            f"name must be a C identifier (letters, digits and _, not starting with a "
+            f"digit), got {name!r}"
+        )
+    if name in _C_KEYWORDS:
+        raise InvalidParameterError(f"name must not be a C keyword, got {name!r}")
+    return name
+
+
+def c_string(text: str) -> str:
+    """``text`` as a C string literal (ASCII, with escapes).
+
+    Parameters
+    ----------
+    text : str
+        Any text.
+
+    Returns
+    -------
+    str
+        The literal, quotes included.
+    """
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in '\\"?':  # ? too: no trigraphs
+            out.append("\\" + ch)
+        elif ch == "\n":
+            out.append("\\n")
+        elif 32 <= code < 127:
+            out.append(ch)
+        else:
+            out.append("?")
+    return '"' + "".join(out) + '"'
+
+
+def _fault_text(message: str) -> str:
+    """A fault message's ``{signal}`` fields as ``<signal>`` (C has no formatting here)."""
+    parts = []
+    for literal, field, _, _ in string.Formatter().parse(message):
+        parts.append(literal)
+        if field is not None:
+            parts.append(f"<{field}>")
+    return "".join(parts)
+
+
+def _literal(value: float) -> str:
+    text = repr(float(value))
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _casadi_code(step: StepFunction, name: str) -> tuple[str, tuple[str, ...], ca.Function]:
+    """CasADi's code for the step, its block functions renamed ``<name>_<block>``."""
+    f = step.function
+    inputs = f.mx_in()
+    entry = ca.Function(f"{name}_casadi", inputs, f.call(inputs), f.name_in(), f.name_out())
+    cg = ca.CodeGenerator(
+        f"{name}.c",
+        {"with_header": False, "prefix": name, "casadi_int": "long long int"},
+    )
+    cg.add(entry)
+    code = cg.dump()
+    taken = {f"{name}_{s}" for s in API_SUFFIXES}
+    taken |= {f"{name}_{m}" for m in re.findall(r"CASADI_PREFIX\((\w+)\)", code)}
+    renames: dict[str, str] = {}
+    for block, k in _DEPENDENCY.findall(code):
+        if block == entry.name():
+            continue  # the entry's body keeps CasADi's name
+        c_name = f"{name}_{block}"
+        while c_name in taken:
+            c_name += "_block"
+        taken.add(c_name)
+        renames[k] = c_name
+    if len(renames) + 1 != len(_DEPENDENCY.findall(code)):
+        raise RuntimeError("CasADi's generated code did not have the expected layout")
+    helpers = "|".join(re.findall(r"^#define casadi_(\w+) CASADI_PREFIX", code, flags=re.M))
+    if helpers:  # CasADi's runtime helpers: local to this file, as its entry points are
+        code = re.sub(
+            rf"^((?:const )?(?:casadi_real|casadi_int|void|int)\*? casadi_(?:{helpers})\()",
+            r"CASADI_SYMBOL_EXPORT \1",
+            code,
+            flags=re.M,
+        )
+    for k, c_name in renames.items():
+        code = re.sub(rf"^#define casadi_f{k} CASADI_PREFIX\(f{k}\)\n", "", code, flags=re.M)
+        code = re.sub(rf"\bcasadi_f{k}\b", c_name, code)
+    return code, tuple(renames.values()), entry
+
+
+def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFiles:
+    """Header and source of the controller whose step is ``step``.
+
+    Parameters
+    ----------
+    step : StepFunction
+        The controller's step after ``reset`` (its ``x0`` is what ``<name>_init`` sets).
+    name : str
+        Prefix of every exported name, a C identifier.
+    dt : float
+        The sampling period the step was built for (s).
+    description : str
+        One line on the controller, for the files' comments.
+
+    Returns
+    -------
+    CFiles
+    """
+    name = check_c_name(name)
+    f = step.function
+    q, nx, nsig = int(f.size1_in(1)), step.n_states, step.n_signals
+    x0 = np.asarray(step.x0, dtype=float)
+    if not np.all(np.isfinite(x0)):
+        raise InvalidParameterError(f"the controller's initial state is not finite: {x0}")
+    code, blocks, entry = _casadi_code(step, name)
+    up = name.upper()
+    desc = description.replace("*/", "* /").replace("\n", " ")
+    sizes = {
+        "arg": max(1, int(entry.sz_arg())),
+        "res": max(1, int(entry.sz_res())),
+        "iw": max(1, int(entry.sz_iw())),
+        "w": max(1, int(entry.sz_w())),
+    }
+    signal_lines = []
+    offset = 0
+    for slot in step.signals:
+        macro = f"{up}_SIGNAL_{slot.name}"
+        shape = "x".join(str(s) for s in slot.shape) or "scalar"
+        order = ", row-major" if len(slot.shape) > 1 else ""
+        note = f"/* {slot.name}: {shape} {slot.dtype}{order} */"
+        if slot.name.isidentifier() and slot.name.isascii():
+            signal_lines.append(f"#define {macro} {offset} {note}")
+        else:
+            signal_lines.append(f"/* at {offset}: */ {note}")
+        offset += slot.size
+    header = f"""/* {name}.h: {desc}
+ * exported by nimc_toolbox {__version__} (math generated by CasADi {ca.__version__}).
+ *
+ * At sample k call {name}_step(&state, r_k, y_prev, u) with the reference r_k and the
+ * outputs measured at the previous sample, y_{{k-1}}; it writes the input u_k, to be held
+ * until the next sample, every {name.upper()}_DT seconds. Start with {name}_init(&state):
+ * the state the controller had after reset(dt, y0) at export time (the filter at rest
+ * at y0). A return value > 0 is a fault code ({name}_fault_message): the state is left
+ * as it was and u must not be applied; -1 means the evaluation failed.
+ */
+#ifndef {up}_H
+#define {up}_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {{
+#endif
+
+#define {up}_DT {_literal(dt)} /* sampling period (s) */
+#define {up}_N_OUTPUTS {q} /* entries of r, y and u */
+#define {up}_N_STATES {nx}
+#define {up}_N_SIGNALS {nsig}
+#define {up}_N_FAULTS {len(step.faults)}
+
+/* offsets of the signals of the last step in state.signals */
+{chr(10).join(signal_lines) if signal_lines else "/* (none) */"}
+
+typedef struct {{
+  double w[{sizes["w"]}]; /* work (first: x is never at the struct's address) */
+  long long iw[{sizes["iw"]}]; /* work */
+  double x[{max(1, nx)}]; /* controller state */
+  double x_next[{max(1, nx)}]; /* work */
+  double signals[{max(1, nsig)}]; /* signals of the last step */
+}} {name}_state;
+
+/* Set the state the controller had at export time. */
+void {name}_init({name}_state* state);
+
+/* One sample: u = u_k from r = r_k and y = y_{{k-1}} (each {q} entries); 0, or a fault code. */
+int {name}_step({name}_state* state, const double* r, const double* y, double* u);
+
+/* The message of a fault code (a static string; "unknown fault" for other codes). */
+const char* {name}_fault_message(int code);
+
+/* state->signals, for callers that do not see the struct (a foreign-function interface). */
+const double* {name}_signals(const {name}_state* state);
+
+/* sizeof({name}_state), for callers that allocate it themselves. */
+size_t {name}_state_size(void);
+
+#ifdef __cplusplus
+}}
+#endif
+
+#endif /* {up}_H */
+"""
+    x0_text = ", ".join(_literal(v) for v in x0) if nx else "0.0"
+    faults = "\n".join(
+        f"  if (code == {i}) return {c_string(_fault_text(m))};"
+        for i, m in enumerate(step.faults, start=1)
+    )
+    source = f"""/* {name}.c: {desc}
+ * exported by nimc_toolbox {__version__}; the math below is generated by CasADi
+ * {ca.__version__} (one C function per block: {", ".join(blocks)}). See {name}.h.
+ */
+#include "{name}.h"
+
+/* CasADi's entry points stay in this file */
+#if defined(__GNUC__)
+#define CASADI_SYMBOL_EXPORT static __attribute__((unused))
+#else
+#define CASADI_SYMBOL_EXPORT static
+#endif
+
+{code}
+/* ---- the controller's API ---- */
+
+static const double {name}_x0[{max(1, nx)}] = {{{x0_text}}};
+
+void {name}_init({name}_state* state) {{
+  int i;
+  for (i = 0; i < {nx}; ++i) state->x[i] = {name}_x0[i];
+  for (i = 0; i < {max(1, nsig)}; ++i) state->signals[i] = 0.0;
+}}
+
+int {name}_step({name}_state* state, const double* r, const double* y, double* u) {{
+  const double* arg[{sizes["arg"]}];
+  double* res[{sizes["res"]}];
+  double fault = 0.0;
+  int i;
+  arg[0] = state->x;
+  arg[1] = r;
+  arg[2] = y;
+  res[0] = state->x_next;
+  res[1] = u;
+  res[2] = {"state->signals" if nsig else "0"};
+  res[3] = &fault;
+  if ({name}_casadi(arg, res, state->iw, state->w, 0)) return -1;
+  if (fault != 0.0) return (int)fault;
+  for (i = 0; i < {nx}; ++i) state->x[i] = state->x_next[i];
+  return 0;
+}}
+
+const char* {name}_fault_message(int code) {{
+{faults}
+  if (code == -1) return "the CasADi evaluation failed";
+  return "unknown fault";
+}}
+
+const double* {name}_signals(const {name}_state* state) {{
+  return state->signals;
+}}
+
+size_t {name}_state_size(void) {{
+  return sizeof({name}_state);
+}}
+"""
+    return CFiles(header, source, blocks)

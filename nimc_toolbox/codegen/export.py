@@ -1,0 +1,187 @@
+"""``export_c``: a controller's step as a self-contained C source and header.
+
+The controller is copied, reset at ``dt`` and ``y0`` and asked for its
+:meth:`~nimc_toolbox.controllers.protocols.Compilable.casadi_step`; the C text is
+:func:`~nimc_toolbox.codegen.c_source.c_files`'s. The user's controller is never
+touched. Every controller with a symbolic step can be exported: the exact (affine) and
+fuzzy NIMC without adaptation, :class:`~nimc_toolbox.controllers.PID` and
+:class:`~nimc_toolbox.controllers.PIDFLC`; the others raise
+:class:`~nimc_toolbox.exceptions.NotCompilableError` with the reason.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._files import check_destination, write_text_atomic
+from .._validation import as_real_array, check_bool, check_positive
+from ..controllers.protocols import Compilable, Controller
+from ..controllers.step_function import SignalSlot
+from ..exceptions import InvalidParameterError, NotCompilableError
+from .c_source import c_files, check_c_name
+
+__all__ = ["ExportedC", "export_c"]
+
+
+@dataclass(frozen=True)
+class ExportedC:
+    """What :func:`export_c` wrote.
+
+    Attributes
+    ----------
+    source, header : pathlib.Path
+        ``<name>.c`` and ``<name>.h``.
+    name : str
+        Prefix of the C names (``<name>_init``, ``<name>_step``, ...).
+    dt : float
+        Sampling period the controller was built for (s).
+    n_outputs : int
+        q: entries of r, y and u.
+    n_states : int
+        Size of the controller state.
+    x0 : numpy.ndarray of shape (n_states,)
+        The state ``<name>_init`` sets.
+    signals : tuple of SignalSlot
+        Layout of ``state.signals``.
+    faults : tuple of str
+        Message of each fault code, code 1 first.
+    blocks : tuple of str
+        C names of the block functions in the source.
+    """
+
+    source: Path
+    header: Path
+    name: str
+    dt: float
+    n_outputs: int
+    n_states: int
+    x0: np.ndarray
+    signals: tuple[SignalSlot, ...]
+    faults: tuple[str, ...]
+    blocks: tuple[str, ...]
+
+
+def _n_outputs(controller: Any) -> int | None:
+    for attr in ("q", "n_outputs"):
+        value = getattr(controller, attr, None)
+        if isinstance(value, int | np.integer) and value >= 1:
+            return int(value)
+    return None
+
+
+def _destination(path: str | os.PathLike[str], name: str | None, default: str) -> tuple:
+    target = Path(path)
+    if target.suffix == ".c":
+        stem = target.stem if name is None else name
+        return target.parent, check_c_name(stem), target.name
+    folder = target
+    stem = check_c_name(default if name is None else name)
+    return folder, stem, f"{stem}.c"
+
+
+def export_c(
+    controller: Controller,
+    path: str | os.PathLike[str],
+    dt: float,
+    y0: Any = None,
+    *,
+    name: str | None = None,
+    overwrite: bool = False,
+) -> ExportedC:
+    """Write a controller's step as a self-contained C source and header.
+
+    The controller is deep-copied and reset at ``dt`` and ``y0``; ``<name>_init`` sets
+    the state that reset left. Per sample, ``<name>_step(&state, r_k, y_{k-1}, u)``
+    computes ``u_k`` exactly as the controller's ``step`` does (to round-off) and
+    returns its fault code (0: none). The math is CasADi's generated code, one C
+    function per block of the step; the files need only libm (``-lm``). See
+    :mod:`nimc_toolbox.codegen.c_source` for the API in the header.
+
+    Parameters
+    ----------
+    controller : Controller
+        A controller with ``casadi_step()`` (:class:`~nimc_toolbox.controllers.NIMC`
+        without adaptation, :class:`~nimc_toolbox.controllers.PID`,
+        :class:`~nimc_toolbox.controllers.PIDFLC`); it is not modified.
+    path : str or path-like
+        A folder (created if missing; the files are ``<name>.c`` and ``<name>.h`` in
+        it), or the ``.c`` file to write (the header goes next to it, and the file's
+        stem is the default name).
+    dt : float
+        Sampling period (s), > 0.
+    y0 : array_like of shape (q,), optional
+        The outputs the controller starts at rest at; default zeros.
+    name : str, optional
+        Prefix of the C names, a C identifier; default the ``.c`` file's stem, else the
+        controller's class name in lower case (``nimc``, ``pid``, ``pidflc``).
+    overwrite : bool, default False
+        Replace files that exist already.
+
+    Returns
+    -------
+    ExportedC
+
+    Raises
+    ------
+    NotCompilableError
+        If the controller has no symbolic step (e.g. the adaptive NIMC, a root-finding
+        exact inverse, a rule base with a user's membership function), with the reason.
+    InvalidParameterError
+        For a bad ``dt``, ``y0``, ``name`` or destination (an existing file without
+        ``overwrite``).
+    """
+    dt = check_positive(dt, "dt")
+    overwrite = check_bool(overwrite, "overwrite")
+    if not isinstance(controller, Controller):
+        raise InvalidParameterError(
+            "controller must implement reset(dt, y0) and step(r, y) -> u, got "
+            f"{type(controller).__name__}"
+        )
+    if not isinstance(controller, Compilable):
+        raise NotCompilableError(
+            f"export_c needs a controller with casadi_step(); {type(controller).__name__} has none"
+        )
+    folder, stem, source_name = _destination(path, name, type(controller).__name__.lower())
+    q = _n_outputs(controller)
+    if y0 is None:
+        if q is None:
+            raise InvalidParameterError(
+                f"y0 is needed: {type(controller).__name__} does not say how many outputs "
+                "it controls"
+            )
+        y0 = np.zeros(q)
+    y0 = as_real_array(y0, "y0").reshape(-1)
+    if q is not None and y0.shape != (q,):
+        raise InvalidParameterError(f"y0 must have shape ({q},), got {y0.shape}")
+    work = copy.deepcopy(controller)
+    work.reset(dt, y0.copy())
+    try:
+        step = work.casadi_step()
+    except NotCompilableError as exc:
+        raise NotCompilableError(f"{controller!r} cannot be exported to C: {exc}") from exc
+    files = c_files(step, stem, dt, repr(controller))
+    if folder.exists() and not folder.is_dir():
+        raise InvalidParameterError(f"path: {str(folder)!r} is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    source = check_destination(folder / source_name, overwrite=overwrite)
+    header = check_destination(folder / f"{stem}.h", overwrite=overwrite)
+    write_text_atomic(header, files.header, overwrite=overwrite)
+    write_text_atomic(source, files.source, overwrite=overwrite)
+    return ExportedC(
+        source=source,
+        header=header,
+        name=stem,
+        dt=dt,
+        n_outputs=int(step.function.size1_in(1)),
+        n_states=step.n_states,
+        x0=np.asarray(step.x0, dtype=float).copy(),
+        signals=step.signals,
+        faults=step.faults,
+        blocks=files.blocks,
+    )

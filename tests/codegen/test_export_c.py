@@ -1,0 +1,306 @@
+"""export_c: the generated C, compiled by the system compiler, driven from Python by ctypes.
+
+The reference is ``simulate(..., engine="python")``; the C loop runs the same plant with
+the same rk stepper in Python, feeding each y_k back to ``<name>_step``. Inputs,
+outputs may differ only by round-off, 1e-12 of their size, the recorded signals 1e-11
+(numpy sums dot products in another order than the generated straight-line code);
+measured: at most 1.5e-12 in u (the saturated PID-FLC, |u| <= 2.7), 6.5e-13 for the
+exact NIMC, 2.5e-12 in the y'' feature (|D| <= 5.6).
+"""
+
+import ctypes
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.codegen import export_c
+from nimc_toolbox.controllers import NIMC, PID, Adaptation, ExactInverse
+from nimc_toolbox.design import IdentificationRecipe, baseline, identify
+from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
+from nimc_toolbox.experiments import plant_spec
+from nimc_toolbox.plants import make_stepper, seed_plant
+from nimc_toolbox.references import initial_state, square
+
+PLANT = seed_plant("inverted_pendulum")
+SPEC = plant_spec("inverted_pendulum")
+F = SPEC.filter
+DT, T_FINAL = 0.01, 20.0
+CC = shutil.which("gcc") or shutil.which("cc")
+needs_cc = pytest.mark.skipif(
+    CC is None, reason="no C compiler (gcc or cc) on PATH: the exported C cannot be built"
+)
+FLAGS = [
+    "-O2",
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wno-unused-parameter",  # CasADi's functions take (iw, w, mem) whether they use them or not
+    "-pedantic",
+    "-Werror",
+    "-ffp-contract=off",  # no fused multiply-adds: the same rounding as the Python side
+]
+
+
+def build(exported, tmp_path, *sources):
+    """Compile the exported source (and any others) into a shared library; load it."""
+    lib = tmp_path / f"lib{exported.name}.so"
+    files = [str(exported.source), *map(str, sources)]
+    done = subprocess.run(
+        [CC, *FLAGS, "-fPIC", "-shared", "-o", str(lib), *files, "-lm"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return ctypes.CDLL(str(lib))
+
+
+class CController:
+    """The exported controller through ctypes: init, step, signals, fault messages."""
+
+    def __init__(self, lib, exported):
+        self.name, self.q = exported.name, exported.n_outputs
+        self.exported = exported
+        c = lambda suffix: getattr(lib, f"{self.name}_{suffix}")  # noqa: E731
+        c("state_size").restype = ctypes.c_size_t
+        c("signals").restype = ctypes.POINTER(ctypes.c_double)
+        c("fault_message").restype = ctypes.c_char_p
+        self._step, self._init, self._signals = c("step"), c("init"), c("signals")
+        self._message = c("fault_message")
+        words = -(-c("state_size")() // 8)
+        self.state = (ctypes.c_double * words)()  # 8-byte aligned storage for the struct
+        self.r = (ctypes.c_double * self.q)()
+        self.y = (ctypes.c_double * self.q)()
+        self.u = (ctypes.c_double * self.q)()
+        self.init()
+
+    def init(self):
+        self._init(self.state)
+
+    def step(self, r, y):
+        self.r[:] = [float(v) for v in r]
+        self.y[:] = [float(v) for v in y]
+        code = self._step(self.state, self.r, self.y, self.u)
+        return code, np.array(self.u[:])
+
+    def signals(self):
+        n = sum(s.size for s in self.exported.signals)
+        row = np.array(self._signals(self.state)[:n])
+        return self.exported.signals and {
+            k: v[0] for k, v in _unpack(self.exported.signals, row).items()
+        }
+
+    def message(self, code):
+        return self._message(code).decode()
+
+
+def _unpack(slots, row):
+    out, col = {}, 0
+    for s in slots:
+        out[s.name] = row[col : col + s.size].reshape((1, *s.shape))
+        col += s.size
+    return out
+
+
+def c_run(controller, tmp_path, plant=PLANT, reference="square"):
+    """The Python engine's run, and the same loop with the exported C controller."""
+    ref = simulate(plant, controller, reference, DT, T_FINAL, "rk", engine="python")
+    exported = export_c(controller, tmp_path, DT, ref.y[0])
+    c = CController(build(exported, tmp_path), exported)
+    stepper = make_stepper(plant, DT, "rk")
+    N, q = ref.r.shape[0] - 1, plant.n_outputs
+    y, u = np.zeros((N + 1, q)), np.zeros((N + 1, q))
+    y[0] = stepper.reset(initial_state(plant, ref.r[0]))
+    signals = []
+    for k in range(1, N + 1):
+        code, u[k] = c.step(ref.r[k], y[k - 1])
+        assert code == 0, c.message(code)
+        signals.append(c.signals())
+        y[k] = stepper.step(u[k])
+    return ref, y, u, signals, exported
+
+
+def close(actual, desired, rel=1e-12, what=""):
+    """Equal to ``rel`` times the larger of 1 and the largest |value| of each column.
+
+    Round-off scales with the size of the numbers summed: the PID-FLC's input is 360
+    times the rule base's output, the y'' feature of the robust NIMC comes from terms
+    near 1e3 that cancel (signals are held to 1e-11).
+    """
+    desired = np.asarray(desired, dtype=float).reshape(len(desired), -1)
+    actual = np.asarray(actual, dtype=float).reshape(desired.shape)
+    scale = np.maximum(1.0, np.abs(desired).max(axis=0))
+    worst = (np.abs(actual - desired) / scale).max()
+    assert worst <= rel, f"{what}: differs by {worst:.3g} x its scale"
+
+
+def assert_c_matches(ref, y, u, signals):
+    assert not ref.diverged
+    close(u, ref.u, what="u")
+    close(y, ref.y, what="y")
+    for key in signals[0]:
+        c_values = np.array([s[key] for s in signals])
+        py = ref.signals[key]
+        if py.dtype == bool:
+            np.testing.assert_array_equal(c_values > 0.5, py, err_msg=key)
+        else:  # the y'' feature cancels terms near 1e3: 1e-12 of them is 1e-12 of |D|
+            close(c_values, py, rel=1e-11, what=key)
+
+
+@pytest.fixture(scope="module")
+def fuzzy_inverse():
+    """A small FBF inverse (27 rules), identified on rk runs in about half a second."""
+    recipe = IdentificationRecipe(n_samples=400, n_mf=3, integrator="rk")
+    return identify(PLANT, F, recipe).inverse
+
+
+CONTROLLERS = {
+    "exact": lambda inv: NIMC(F, ExactInverse(PLANT)),
+    "exact-limited": lambda inv: NIMC(F, ExactInverse(PLANT), u_limit=3.0, du_limit=60.0),
+    "fuzzy": lambda inv: NIMC(F, inv),
+    "pid": lambda inv: baseline("pid", PLANT, SPEC.tuned["pid"], F),
+    "pidflc": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F),
+    "pidflc-limited": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F, u_limit=2.7),
+}
+
+
+@needs_cc
+@pytest.mark.parametrize("kind", list(CONTROLLERS))
+def test_the_c_controller_gives_the_python_inputs(kind, fuzzy_inverse, tmp_path):
+    controller = CONTROLLERS[kind](fuzzy_inverse)
+    ref, y, u, signals, _ = c_run(controller, tmp_path)
+    assert_c_matches(ref, y, u, signals)
+    if "limited" in kind:
+        assert ref.signals["saturated"].any()
+
+
+@needs_cc
+@pytest.mark.parametrize("kind", ["exact", "pidflc"])
+def test_a_run_from_rest_off_zero_starts_from_the_exported_state(kind, tmp_path):
+    """y0 = 1/17 (17 digits): the filter's rest state and the past outputs are in x0."""
+    ref, y, u, signals, exported = c_run(
+        CONTROLLERS[kind](None), tmp_path, reference=square(1 / 17, 0.25, 10.0)
+    )
+    assert np.abs(exported.x0).max() > 0.04
+    assert_c_matches(ref, y, u, signals)
+
+
+@needs_cc
+def test_the_check_sees_a_gain_off_by_one_part_in_a_billion(tmp_path):
+    """The comparison has teeth: the C of a PID whose Kp is 1e-9 off fails it."""
+    good = baseline("pid", PLANT, SPEC.tuned["pid"], F)
+    ref = simulate(PLANT, good, "square", DT, T_FINAL, "rk", engine="python")
+    off = PID(F, good.kp * (1 + 1e-9), good.ki, good.kd)
+    _, y, u, signals, _ = c_run(off, tmp_path)
+    with pytest.raises(AssertionError):
+        assert_c_matches(ref, y, u, signals)
+
+
+@needs_cc
+def test_each_block_is_its_own_named_c_function(fuzzy_inverse, tmp_path):
+    expected = {
+        "exact": ["filter_step", "features", "exact_inverse"],
+        "fuzzy": ["filter_step", "features", "fuzzy_inverse"],
+        "pid": ["filter_step"],
+        "pidflc": ["filter_step", "mamdani"],
+    }
+    for kind, blocks in expected.items():
+        exported = export_c(CONTROLLERS[kind](fuzzy_inverse), tmp_path / kind, DT, name=kind)
+        text = exported.source.read_text()
+        assert exported.blocks == tuple(f"{kind}_{b}" for b in blocks)
+        body = text[text.index(f"/* {kind}_casadi:") :]
+        for b in blocks:
+            assert re.search(rf"^static int {kind}_{b}\(const casadi_real\*\* arg", text, re.M)
+            assert re.search(rf"if \({kind}_{b}\(arg1, res1, iw, w, 0\)\) return 1;", body), b
+        includes = set(re.findall(r"#include\s+(\S+)", text + exported.header.read_text()))
+        assert includes == {"<math.h>", "<stddef.h>", f'"{kind}.h"'}
+        lib = build(exported, tmp_path / kind)
+        assert hasattr(lib, f"{kind}_step") and hasattr(lib, f"{kind}_init")
+        for hidden in ("casadi", "filter_step", "copy", "casadi_n_in"):  # not exported
+            assert not hasattr(lib, f"{kind}_{hidden}"), hidden
+
+
+@needs_cc
+def test_two_exported_controllers_link_into_one_library(tmp_path):
+    one = export_c(NIMC(F, ExactInverse(PLANT)), tmp_path, DT)
+    two = export_c(baseline("pid", PLANT, SPEC.tuned["pid"], F), tmp_path, DT)
+    lib = build(one, tmp_path, two.source)
+    a, b = CController(lib, one), CController(lib, two)
+    assert a.step([0.1], [0.0])[0] == 0 and b.step([0.1], [0.0])[0] == 0
+
+
+@needs_cc
+def test_a_fault_leaves_the_state_and_names_the_cause(tmp_path):
+    """Where the feature D[0] is pi/2 the pendulum's input has no authority: code 1."""
+    exported = export_c(NIMC(F, ExactInverse(PLANT)), tmp_path, DT)
+    c = CController(build(exported, tmp_path), exported)
+    fresh = c.step([0.1], [0.0])[1]
+    c.init()
+    code, _ = c.step([0.1], [0.974864509941898])  # the feature D[0] is pi/2 ...
+    python = NIMC(F, ExactInverse(PLANT))
+    python.reset(DT, [0.0])
+    with pytest.raises(NotInvertibleError, match="singular"):  # ... where Python raises
+        python.step([0.1], [0.974864509941898])
+    assert code == 1
+    assert c.message(1).startswith("NotInvertibleError: ExactInverse(inverted_pendulum")
+    assert "at D = <features>" in c.message(1)
+    assert c.message(7) == "unknown fault"
+    code, u = c.step([0.1], [0.0])  # the state is the one init set
+    assert code == 0 and u[0] == fresh[0]
+
+
+def test_the_adaptive_nimc_is_refused_with_the_reason(tmp_path):
+    adaptive = NIMC(F, ExactInverse(PLANT), adaptation=Adaptation())
+    with pytest.raises(NotCompilableError, match="cannot be exported to C: the adaptive NIMC"):
+        export_c(adaptive, tmp_path, DT)
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_the_users_controller_is_not_touched(tmp_path):
+    c = baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F)
+    assert c.discrete_filter is None
+    export_c(c, tmp_path, DT, [0.1])
+    assert c.discrete_filter is None  # export_c reset a copy
+    res = simulate(PLANT, c, "square", DT, 1.0, "rk", engine="python")
+    state, last = c.discrete_filter.state, c.signals()
+    export_c(c, tmp_path, DT, [0.1], overwrite=True)
+    np.testing.assert_array_equal(c.discrete_filter.state, state)
+    assert c.signals() is last
+    assert not res.diverged
+
+
+def test_files_names_and_refusals(tmp_path):
+    pid = baseline("pid", PLANT, SPEC.tuned["pid"], F)
+    exported = export_c(pid, tmp_path / "out" / "axis1.c", DT)
+    assert exported.name == "axis1" and exported.header == tmp_path / "out" / "axis1.h"
+    assert "int axis1_step(axis1_state* state" in exported.header.read_text()
+    assert exported.x0.shape == (exported.n_states,) and exported.n_outputs == 1
+    with pytest.raises(InvalidParameterError, match="exists"):
+        export_c(pid, tmp_path / "out" / "axis1.c", DT)
+    export_c(pid, tmp_path / "out" / "axis1.c", DT, overwrite=True)
+    with pytest.raises(InvalidParameterError, match="name must be a C identifier"):
+        export_c(pid, tmp_path, DT, name="1st")
+    with pytest.raises(InvalidParameterError, match="C keyword"):
+        export_c(pid, tmp_path, DT, name="double")
+    with pytest.raises(InvalidParameterError, match=r"y0 must have shape \(1,\)"):
+        export_c(pid, tmp_path, DT, [0.0, 0.0])
+    with pytest.raises(InvalidParameterError, match="dt must be > 0"):
+        export_c(pid, tmp_path, -0.01)
+    with pytest.raises(NotCompilableError, match="casadi_step"):
+        export_c(object.__new__(_StepOnly), tmp_path, DT)
+
+
+class _StepOnly:
+    """A controller without a symbolic step."""
+
+    q = 1
+
+    def reset(self, dt, y0):
+        pass
+
+    def step(self, r, y):
+        return np.zeros(1)
