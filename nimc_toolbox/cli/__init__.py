@@ -22,6 +22,7 @@ from ..exceptions import (
     ShapeError,
 )
 from . import compare as compare_cmd
+from . import export as export_cmd
 from . import filter as filter_cmd
 from . import reproduce as reproduce_cmd
 from . import simulate as simulate_cmd
@@ -29,7 +30,7 @@ from . import sweep as sweep_cmd
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_RUNTIME", "EXIT_USAGE", "build_parser", "main"]
 
-COMMANDS = (filter_cmd, simulate_cmd, compare_cmd, reproduce_cmd, sweep_cmd)
+COMMANDS = (filter_cmd, simulate_cmd, compare_cmd, reproduce_cmd, sweep_cmd, export_cmd)
 """The command modules; each has ``add_parser(subparsers)``."""
 
 EXIT_USAGE = 2

@@ -4,7 +4,7 @@
 symbolic step (the non-adaptive NIMC with an exact or fuzzy inverse, PID, PID-FLC).
 """
 
-from .c_source import CFiles, c_files
+from .c_source import CFiles, c_files, check_c_name
 from .export import ExportedC, export_c
 
-__all__ = ["CFiles", "ExportedC", "c_files", "export_c"]
+__all__ = ["CFiles", "ExportedC", "c_files", "check_c_name", "export_c"]
