@@ -13,7 +13,11 @@ into a header and a source:
 * the API: a state struct ``<name>_state`` (the controller state, the last step's
   signals and CasADi's work arrays: no heap, no globals), ``<name>_init`` (the state
   ``reset`` left), ``<name>_step`` (one sample, returns the fault code),
-  ``<name>_fault_message``, ``<name>_signals`` and ``<name>_state_size``.
+  ``<name>_fault_message``, ``<name>_signals`` and ``<name>_state_size``; a step
+  with a non-finite r or y, or whose u is not finite, is a fault too (-2, -3): a
+  deployed controller must not turn a NaN measurement into a saturated input;
+* CasADi's ``fmin``/``fmax`` helpers take its pre-C99 form (a comparison): the same
+  values for numbers, about 3x faster on the PID-FLC than libm's calls.
 
 Nothing beyond ``<math.h>`` (libm) and ``<stddef.h>`` is included.
 """
@@ -163,6 +167,14 @@ def _casadi_code(step: StepFunction, name: str) -> tuple[str, tuple[str, ...], c
             code,
             flags=re.M,
         )
+    # CasADi's pre-C99 fmin/fmax (a comparison): the same values for numbers and about
+    # 3x faster than the libm calls of its C99 branch (the PID-FLC's rule base has ~700)
+    code = re.sub(
+        r"/\* Pre-c99 compatibility \*/\n#if __STDC_VERSION__ < 199901L\n"
+        r"  return (x[<>]y \? x : y);\n#else\n  return f(?:min|max)\(x, y\);\n#endif",
+        r"  return \1; /* a comparison, not libm's fmin/fmax */",
+        code,
+    )
     for k, c_name in renames.items():
         code = re.sub(rf"^#define casadi_f{k} CASADI_PREFIX\(f{k}\)\n", "", code, flags=re.M)
         code = re.sub(rf"\bcasadi_f{k}\b", c_name, code)
@@ -221,8 +233,10 @@ def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFile
  * outputs measured at the previous sample, y_{{k-1}}; it writes the input u_k, to be held
  * until the next sample, every {name.upper()}_DT seconds. Start with {name}_init(&state):
  * the state the controller had after reset(dt, y0) at export time (the filter at rest
- * at y0). A return value > 0 is a fault code ({name}_fault_message): the state is left
- * as it was and u must not be applied; -1 means the evaluation failed.
+ * at y0). A return value other than 0 is a fault ({name}_fault_message): the state is
+ * left as it was and u must not be applied. Codes > 0 are the controller's own (e.g. the
+ * inverse lost its authority); -1: the evaluation failed; -2: r or y is not finite;
+ * -3: the computed u is not finite.
  */
 #ifndef {up}_H
 #define {up}_H
@@ -253,7 +267,7 @@ typedef struct {{
 /* Set the state the controller had at export time. */
 void {name}_init({name}_state* state);
 
-/* One sample: u = u_k from r = r_k and y = y_{{k-1}} (each {q} entries); 0, or a fault code. */
+/* One sample: u = u_k from r = r_k and y = y_{{k-1}} (each {q} entries); 0 or a fault. */
 int {name}_step({name}_state* state, const double* r, const double* y, double* u);
 
 /* The message of a fault code (a static string; "unknown fault" for other codes). */
@@ -300,11 +314,20 @@ void {name}_init({name}_state* state) {{
   for (i = 0; i < {max(1, nsig)}; ++i) state->signals[i] = 0.0;
 }}
 
+static int {name}_finite(const double* v) {{
+  int i;
+  for (i = 0; i < {q}; ++i) {{
+    if (!(v[i] - v[i] == 0.0)) return 0; /* NaN or infinite */
+  }}
+  return 1;
+}}
+
 int {name}_step({name}_state* state, const double* r, const double* y, double* u) {{
   const double* arg[{sizes["arg"]}];
   double* res[{sizes["res"]}];
   double fault = 0.0;
   int i;
+  if (!{name}_finite(r) || !{name}_finite(y)) return -2;
   arg[0] = state->x;
   arg[1] = r;
   arg[2] = y;
@@ -314,6 +337,7 @@ int {name}_step({name}_state* state, const double* r, const double* y, double* u
   res[3] = &fault;
   if ({name}_casadi(arg, res, state->iw, state->w, 0)) return -1;
   if (fault != 0.0) return (int)fault;
+  if (!{name}_finite(u)) return -3;
   for (i = 0; i < {nx}; ++i) state->x[i] = state->x_next[i];
   return 0;
 }}
@@ -321,6 +345,8 @@ int {name}_step({name}_state* state, const double* r, const double* y, double* u
 const char* {name}_fault_message(int code) {{
 {faults}
   if (code == -1) return "the CasADi evaluation failed";
+  if (code == -2) return "r or y is not finite (NaN or infinite)";
+  if (code == -3) return "the computed input is not finite";
   return "unknown fault";
 }}
 

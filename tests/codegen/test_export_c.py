@@ -9,6 +9,7 @@ exact NIMC, 2.5e-12 in the y'' feature (|D| <= 5.6).
 """
 
 import ctypes
+import math
 import re
 import shutil
 import subprocess
@@ -251,6 +252,24 @@ def test_a_fault_leaves_the_state_and_names_the_cause(tmp_path):
     assert c.message(7) == "unknown fault"
     code, u = c.step([0.1], [0.0])  # the state is the one init set
     assert code == 0 and u[0] == fresh[0]
+
+
+@needs_cc
+def test_a_non_finite_measurement_or_input_is_a_fault_not_a_saturated_input(tmp_path):
+    """With u_limit, fmax(NaN, -U) would be -U: the C checks r, y and u itself."""
+    pid = baseline("pid", PLANT, SPEC.tuned["pid"], F, u_limit=2.0)
+    exported = export_c(pid, tmp_path, DT)
+    c = CController(build(exported, tmp_path), exported)
+    fresh = c.step([0.1], [0.0])[1]
+    c.init()
+    assert c.step([0.1], [math.nan])[0] == -2
+    assert c.step([math.inf], [0.0])[0] == -2
+    assert c.message(-2) == "r or y is not finite (NaN or infinite)"
+    assert c.step([0.1], [0.0]) == (0, pytest.approx(fresh, abs=0))  # the state was kept
+    huge = export_c(PID(F, 1e308), tmp_path / "huge", DT)
+    c = CController(build(huge, tmp_path / "huge"), huge)
+    assert c.step([0.0], [-1e10])[0] == -3  # kp e overflows
+    assert c.message(-3) == "the computed input is not finite"
 
 
 def test_the_adaptive_nimc_is_refused_with_the_reason(tmp_path):
