@@ -33,7 +33,7 @@ import numpy as np
 
 from .._version import __version__
 from ..controllers.step_function import StepFunction
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotCompilableError
 
 __all__ = ["API_SUFFIXES", "CFiles", "c_files", "c_string", "check_c_name"]
 
@@ -146,6 +146,12 @@ def _casadi_code(step: StepFunction, name: str) -> tuple[str, tuple[str, ...], c
     )
     cg.add(entry)
     code = cg.dump()
+    unsupported = re.search(r"/\* (\w+):[^\n]*\*/\n[^\n]*\n  #error ([^\n]*)", code)
+    if unsupported:  # e.g. a CVODES integrator inside the step
+        raise NotCompilableError(
+            f"the step calls {unsupported[1]}, for which CasADi writes no C "
+            f"({unsupported[2].strip()}); use a fixed-step integrator (e.g. 'rk') there"
+        )
     taken = {f"{name}_{s}" for s in API_SUFFIXES}
     taken |= {f"{name}_{m}" for m in re.findall(r"CASADI_PREFIX\((\w+)\)", code)}
     renames: dict[str, str] = {}
@@ -198,6 +204,14 @@ def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFile
     Returns
     -------
     CFiles
+
+    Raises
+    ------
+    NotCompilableError
+        If the step calls a function CasADi cannot generate C for (an adaptive
+        integrator such as CVODES, e.g. the classic structure's internal model).
+    InvalidParameterError
+        For a name that is not a C identifier, or a state that is not finite.
     """
     name = check_c_name(name)
     f = step.function

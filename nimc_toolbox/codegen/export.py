@@ -131,7 +131,8 @@ def export_c(
     ------
     NotCompilableError
         If the controller has no symbolic step (e.g. the adaptive NIMC, a root-finding
-        exact inverse, a rule base with a user's membership function), with the reason.
+        exact inverse, a rule base with a user's membership function) or its step calls
+        something CasADi writes no C for (a CVODES internal model), with the reason.
     InvalidParameterError
         For a bad ``dt``, ``y0``, ``name`` or destination (an existing file without
         ``overwrite``).
@@ -163,9 +164,9 @@ def export_c(
     work.reset(dt, y0.copy())
     try:
         step = work.casadi_step()
+        files = c_files(step, stem, dt, repr(controller))
     except NotCompilableError as exc:
         raise NotCompilableError(f"{controller!r} cannot be exported to C: {exc}") from exc
-    files = c_files(step, stem, dt, repr(controller))
     if folder.exists() and not folder.is_dir():
         raise InvalidParameterError(f"path: {str(folder)!r} is not a folder")
     folder.mkdir(parents=True, exist_ok=True)

@@ -162,6 +162,7 @@ def fuzzy_inverse():
 CONTROLLERS = {
     "exact": lambda inv: NIMC(F, ExactInverse(PLANT)),
     "exact-limited": lambda inv: NIMC(F, ExactInverse(PLANT), u_limit=3.0, du_limit=60.0),
+    "exact-classic": lambda inv: NIMC(F, ExactInverse(PLANT), structure="classic", model=PLANT),
     "fuzzy": lambda inv: NIMC(F, inv),
     "pid": lambda inv: baseline("pid", PLANT, SPEC.tuned["pid"], F),
     "pidflc": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F),
@@ -277,6 +278,15 @@ def test_the_adaptive_nimc_is_refused_with_the_reason(tmp_path):
     with pytest.raises(NotCompilableError, match="cannot be exported to C: the adaptive NIMC"):
         export_c(adaptive, tmp_path, DT)
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_a_step_calling_cvodes_is_refused_with_the_reason(tmp_path):
+    classic = NIMC(
+        F, ExactInverse(PLANT), structure="classic", model=PLANT, model_integrator="cvodes"
+    )
+    with pytest.raises(NotCompilableError, match="cannot be exported to C: the step calls"):
+        export_c(classic, tmp_path, DT)
+    assert not list(tmp_path.iterdir())
 
 
 def test_the_users_controller_is_not_touched(tmp_path):
