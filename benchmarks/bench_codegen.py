@@ -22,7 +22,7 @@ import numpy as np
 from common import best, print_table
 
 from nimc_toolbox.codegen import export_c
-from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
 from nimc_toolbox.design import IdentificationRecipe, baseline, identify
 from nimc_toolbox.experiments import plant_spec
 from nimc_toolbox.plants import seed_plant
@@ -82,6 +82,10 @@ def controllers() -> dict[str, object]:
     return {
         "exact NIMC": NIMC(F, ExactInverse(plant)),
         f"fuzzy NIMC ({inverse.models[0].theta_.size} rules)": NIMC(F, inverse),
+        # error_threshold=0: a large-error episode at every sample, so RLS runs every step
+        f"adaptive fuzzy NIMC (RLS every sample, {inverse.models[0].theta_.size} rules)": NIMC(
+            F, inverse, adaptation=Adaptation(error_threshold=0.0)
+        ),
         "PID-FLC (7 x 7 rules)": baseline("pidflc", plant, spec.tuned["pidflc"], F),
         "PID": baseline("pid", plant, spec.tuned["pid"], F),
     }
@@ -130,9 +134,11 @@ def main(steps: int = 1_000_000) -> list[tuple[str, float, str, str]]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for i, (label, controller) in enumerate(controllers().items()):
-            per_step, faults, compile_s, lines = c_per_step(
-                controller, Path(tmp), f"c{i}", cc, steps
-            )
+            # the made-up input never excites the adaptive NIMC's RLS: after about 28,000
+            # samples its covariance winds up and u stops being finite (a fault, -3), so
+            # its runs are 20,000 samples
+            n = min(steps, 20_000) if "adaptive" in label else steps
+            per_step, faults, compile_s, lines = c_per_step(controller, Path(tmp), f"c{i}", cc, n)
             if faults:
                 raise SystemExit(f"{label}: {faults} faults in the C loop")
             rows.append((f"{label}: C step ({' '.join(FLAGS)})", per_step * 1e9, "ns", ""))

@@ -273,11 +273,21 @@ def test_a_non_finite_measurement_or_input_is_a_fault_not_a_saturated_input(tmp_
     assert c.message(-3) == "the computed input is not finite"
 
 
-def test_the_adaptive_nimc_is_refused_with_the_reason(tmp_path):
+def test_an_adaptive_exact_nimc_is_refused_with_the_reason(tmp_path):
     adaptive = NIMC(F, ExactInverse(PLANT), adaptation=Adaptation())
     with pytest.raises(NotCompilableError, match="cannot be exported to C: the adaptive NIMC"):
         export_c(adaptive, tmp_path, DT)
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+@needs_cc
+def test_the_adaptive_fuzzy_nimc_in_c_adapts_like_python(fuzzy_inverse, tmp_path):
+    """§3.8 and RLS in C: the mismatched plant's events happen, u is Python's to 1e-12."""
+    adaptive = NIMC(F, fuzzy_inverse, adaptation=Adaptation())
+    ref, y, u, signals, _ = c_run(adaptive, tmp_path, plant=seed_plant("inverted_pendulum", "4.2"))
+    assert len(ref.events()) >= 4  # large-error episodes: the RLS acted
+    close(u, ref.u, what="u")
+    close(y, ref.y, what="y")
 
 
 def test_a_step_calling_cvodes_is_refused_with_the_reason(tmp_path):

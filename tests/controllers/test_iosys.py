@@ -57,3 +57,26 @@ def test_the_users_controller_is_not_touched_and_errors_are_typed():
         c.to_iosys(0.01, outputs=["a", "b"])
     with pytest.raises(NotCompilableError):
         NIMC(F, ExactInverse(plant), adaptation=Adaptation()).to_iosys(0.01)
+
+
+@pytest.mark.parametrize("kind", ["pid", "pidflc"])
+def test_the_baselines_in_python_control_equal_simulate(kind):
+    from nimc_toolbox.experiments.specs import plant_spec
+
+    plant = seed_plant("inverted_pendulum")
+    spec = plant_spec("inverted_pendulum")
+    from nimc_toolbox.design import baseline
+
+    c = baseline(kind, plant, spec.tuned[kind], spec.filter)
+    dt, N = 0.01, 300
+    ref = simulate(plant, c, "square", dt, N * dt, "rk", engine="python")
+    st = make_stepper(plant, dt, "rk")
+    st.reset(np.r_[ref.y[0], 0.0])
+    ctrl = c.to_iosys(dt, ref.y[0], outputs=plant.outputs, inputs=plant.inputs)
+    loop = ct.interconnect([st.to_iosys(), ctrl], inplist=["r_theta"], outlist=["theta", "u"])
+    out = ct.input_output_response(
+        loop, ref.t[:-1], ref.r[1:, 0], X0=[st.internal_state, ctrl.initial_state]
+    )
+    scale = 1 + np.abs(ref.u).max()
+    np.testing.assert_allclose(out.outputs[1], ref.u[1:, 0], rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(out.outputs[0], ref.y[:-1, 0], rtol=0, atol=1e-9)
