@@ -52,7 +52,7 @@ __all__ = ["build_results", "render_markdown", "write_report"]
 SETTING_TEXT = {
     "dissertation": 'Dissertation setting: eq 3.26 (`formulation="dissertation"`) on this '
     "toolbox's reading of the dissertation's discretisation of the plant "
-    '(`integrator="seed"`, backward differences; the dissertation does not say how it '
+    '(`integrator="backward_difference"`; the dissertation does not say how it '
     "simulated). Under it the exact inverse is exact by construction.",
     "realistic": "Realistic setting: the ZOH-robust formulation under a zero-order hold "
     "with cvodes.",

@@ -8,7 +8,7 @@ no reference amplitude, period, horizon or sampling period: these are the toolbo
 
 * ``"dissertation"``: the dissertation's formulation (eq 3.26) on this toolbox's reading
   of the dissertation's discretisation of the plant (backward differences,
-  ``integrator="seed"``; the dissertation does not say how it simulated): the
+  ``integrator="backward_difference"``; the dissertation does not say how it simulated): the
   reproduction setting, where eq 3.26's inverse is exact by construction (``"seed"``
   is the first release's name of this setting);
 * ``"realistic"``: the robust formulation under a zero-order hold with cvodes.
@@ -35,7 +35,10 @@ __all__ = [
     "setting_name",
 ]
 
-SETTINGS = {"dissertation": ("dissertation", "seed"), "realistic": ("robust", "cvodes")}
+SETTINGS = {
+    "dissertation": ("dissertation", "backward_difference"),
+    "realistic": ("robust", "cvodes"),
+}
 """setting -> (NIMC formulation, plant integrator)."""
 
 SITUATIONS = {
