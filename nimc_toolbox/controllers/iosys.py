@@ -27,7 +27,7 @@ import numpy as np
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from .protocols import Compilable
 
-__all__ = ["controller_iosys"]
+__all__ = ["IOSystemExport", "controller_iosys"]
 
 
 def controller_iosys(
@@ -127,3 +127,36 @@ def controller_iosys(
     )
     system.initial_state = step.x0.copy()
     return system
+
+
+class IOSystemExport:
+    """Adds ``to_iosys(dt)`` to a :class:`~nimc_toolbox.controllers.Compilable` controller."""
+
+    def to_iosys(
+        self,
+        dt: float,
+        y0: Sequence[float] | np.ndarray | None = None,
+        *,
+        outputs: Sequence[str] | None = None,
+        inputs: Sequence[str] | None = None,
+    ) -> control.NonlinearIOSystem:
+        """Return the controller as a discrete-time ``control.NonlinearIOSystem``.
+
+        See :func:`controller_iosys` (inputs ``r_<output>`` and the outputs, output the
+        inputs, the controller's state).
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,), optional
+            Outputs at rest at the start (default zeros).
+        outputs, inputs : sequence of str, optional
+            The plant's output and input names.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+        """
+        name = type(self).__name__.lower()
+        return controller_iosys(self, dt, y0, outputs=outputs, inputs=inputs, name=name)

@@ -31,7 +31,7 @@ from ..plants import Plant, make_stepper
 from .adaptation import Adaptation, Event
 from .features import FeatureMap, inner_bandwidth_rule
 from .fuzzy_inverse import FuzzyInverse
-from .iosys import controller_iosys
+from .iosys import IOSystemExport
 from .limits import ULimit, input_limits
 from .nimc_symbolic import NIMCBlocks, nimc_step_function
 from .protocols import AdaptationContext, AdaptationLaw, InverseModel
@@ -72,7 +72,7 @@ class Structure(str, Enum):
     """Fig. 3.3: internal model M, d = y - M(u)."""
 
 
-class NIMC:
+class NIMC(IOSystemExport):
     """Nonlinear internal model controller with the gain ``a`` of Fig. 3.6.
 
     Parameters
@@ -330,34 +330,6 @@ class NIMC:
         (``benchmarks/bench_compiled.py``); ``engine="casadi"`` still compiles it.
         """
         return self.law is None
-
-    def to_iosys(
-        self,
-        dt: float,
-        y0: Sequence[float] | np.ndarray | None = None,
-        *,
-        outputs: Sequence[str] | None = None,
-        inputs: Sequence[str] | None = None,
-    ) -> Any:
-        """Return the controller as a discrete-time ``control.NonlinearIOSystem``.
-
-        See :func:`~nimc_toolbox.controllers.iosys.controller_iosys` (inputs
-        ``r_<output>`` and the outputs, output the inputs, the controller's state).
-
-        Parameters
-        ----------
-        dt : float
-            Sampling period (s).
-        y0 : array_like of shape (q,), optional
-            Outputs at rest at the start (default zeros).
-        outputs, inputs : sequence of str, optional
-            The plant's output and input names.
-
-        Returns
-        -------
-        control.NonlinearIOSystem
-        """
-        return controller_iosys(self, dt, y0, outputs=outputs, inputs=inputs, name="nimc")
 
     def casadi_step(self) -> StepFunction:
         """Return the step as one CasADi function, from the state ``reset`` left.

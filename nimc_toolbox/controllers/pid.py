@@ -21,7 +21,7 @@ from .._validation import as_real_array, check_int, check_positive
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from .baseline_symbolic import pid_step_function
-from .iosys import controller_iosys
+from .iosys import IOSystemExport
 from .limits import ULimit, input_limits
 from .shaping import desired_response
 from .step_function import StepFunction
@@ -29,7 +29,7 @@ from .step_function import StepFunction
 __all__ = ["PID", "FilteredReference"]
 
 
-class FilteredReference:
+class FilteredReference(IOSystemExport):
     """Shared machinery: the reference filter, per-channel gains, saturation, signals.
 
     Parameters
@@ -89,36 +89,6 @@ class FilteredReference:
         limits) and ``saturated`` (a limit acted, per input).
         """
         return self._last
-
-    def to_iosys(
-        self,
-        dt: float,
-        y0: Sequence[float] | np.ndarray | None = None,
-        *,
-        outputs: Sequence[str] | None = None,
-        inputs: Sequence[str] | None = None,
-    ) -> Any:
-        """Return the controller as a discrete-time ``control.NonlinearIOSystem``.
-
-        See :func:`~nimc_toolbox.controllers.iosys.controller_iosys` (inputs
-        ``r_<output>`` and the outputs, output the inputs, the controller's state).
-
-        Parameters
-        ----------
-        dt : float
-            Sampling period (s).
-        y0 : array_like of shape (q,), optional
-            Outputs at rest at the start (default zeros).
-        outputs, inputs : sequence of str, optional
-            The plant's output and input names.
-
-        Returns
-        -------
-        control.NonlinearIOSystem
-        """
-        return controller_iosys(
-            self, dt, y0, outputs=outputs, inputs=inputs, name=type(self).__name__.lower()
-        )
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
         """Compute y_d = F(r) from rest at ``y0``, with a fresh copy of the discretised filter.

@@ -316,6 +316,16 @@ class DiscreteFilter:
             "filter_step", [xi, e], [out[:ns], out[ns:]], ["xi", "e"], ["xi_next", "V"]
         )
 
+    def _signal_and_state(self, e: ArrayLike, from_rest: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The checked signal (n_samples, n_channels) and the state a run starts from."""
+        from_rest = check_bool(from_rest, "from_rest")
+        e = as_real_array(e, "e")
+        if e.ndim == 1 and self.n_channels == 1:
+            e = e[:, None]
+        if e.ndim != 2 or e.shape[1] != self.n_channels:
+            raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
+        return e, (np.zeros_like(self._xi) if from_rest else self._xi)
+
     def run(self, e: ArrayLike, *, from_rest: bool = True) -> np.ndarray:
         """Filter a whole signal (offline path; same kernel as :meth:`step`).
 
@@ -331,13 +341,7 @@ class DiscreteFilter:
         -------
         numpy.ndarray of shape (n_samples, n_channels, order + 1)
         """
-        from_rest = check_bool(from_rest, "from_rest")
-        e = as_real_array(e, "e")
-        if e.ndim == 1 and self.n_channels == 1:
-            e = e[:, None]
-        if e.ndim != 2 or e.shape[1] != self.n_channels:
-            raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
-        xi = np.zeros_like(self._xi) if from_rest else self._xi
+        e, xi = self._signal_and_state(e, from_rest)
         n = e.shape[0]
         z = np.empty_like(self._z)
         out = np.empty((n, self.n_channels * (self.order + 1)))
@@ -362,13 +366,7 @@ class DiscreteFilter:
         -------
         numpy.ndarray of shape (n_samples, n_channels, order + 1)
         """
-        from_rest = check_bool(from_rest, "from_rest")
-        e = as_real_array(e, "e")
-        if e.ndim == 1 and self.n_channels == 1:
-            e = e[:, None]
-        if e.ndim != 2 or e.shape[1] != self.n_channels:
-            raise ShapeError(f"e must have shape (n_samples, {self.n_channels}), got {e.shape}")
-        xi = np.zeros_like(self._xi) if from_rest else self._xi
+        e, xi = self._signal_and_state(e, from_rest)
         n = e.shape[0]
         if n == 0:
             return np.zeros((0, self.n_channels, self.order + 1))
