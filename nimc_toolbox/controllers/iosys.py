@@ -97,10 +97,11 @@ def controller_iosys(
             f"outputs={outputs!r}, inputs={inputs!r}"
         )
     f = step.function
-    try:
-        f = f.expand()
-    except RuntimeError:  # a block that is not SX (an integrator in the internal model)
-        pass
+    if step.expand:  # not for the adaptive step, whose L x L update is slower as SX
+        try:
+            f = f.expand()
+        except RuntimeError:  # a block that is not SX (an integrator in the internal model)
+            pass
 
     def evaluate(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         w = np.asarray(w, dtype=float).ravel()
