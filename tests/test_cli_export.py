@@ -85,5 +85,13 @@ def test_export_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--controller exact:" in err and "no symbolic step" in err
     with pytest.raises(SystemExit):
-        main(["export", "pendulum", "--controller", "adaptive", "--out", str(tmp_path)])
-    assert "invalid choice: 'adaptive'" in capsys.readouterr().err
+        main(["export", "pendulum", "--controller", "nmpc", "--out", str(tmp_path)])
+    assert "invalid choice: 'nmpc'" in capsys.readouterr().err
+
+
+def test_nimc_export_writes_the_adaptive_fuzzy_nimc(tmp_path, capsys):
+    assert main(["export", "pendulum", "--controller", "adaptive", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "adapted on line" in out and "rls_update" in out
+    header = (tmp_path / "adaptive.h").read_text()
+    assert "adaptive_step" in header and (tmp_path / "adaptive.c").stat().st_size > 0

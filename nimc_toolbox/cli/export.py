@@ -18,7 +18,7 @@ import numpy as np
 
 from .._files import check_destination
 from ..codegen import check_c_name, export_c
-from ..controllers import NIMC, ExactInverse
+from ..controllers import NIMC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, baseline, identify, tune_baseline
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..experiments import plant_names, plant_spec
@@ -29,7 +29,7 @@ from .common import load_plant
 
 __all__ = ["add_parser"]
 
-KINDS = ("exact", "fuzzy", "pid", "pidflc")
+KINDS = ("exact", "fuzzy", "adaptive", "pid", "pidflc")
 """The controllers ``nimc export`` builds."""
 
 
@@ -58,9 +58,12 @@ def _controller(args: argparse.Namespace, plant: Plant, F: Any, structure: Any) 
     limits = {"u_limit": args.u_limit}
     if args.controller == "exact":
         return NIMC(F, ExactInverse(plant), **limits), "the exact inverse"
-    if args.controller == "fuzzy":
+    if args.controller in ("fuzzy", "adaptive"):
         recipe = IdentificationRecipe(integrator=args.integrator)
         result = identify(plant, F, recipe, structure=structure)
+        if args.controller == "adaptive":  # §3.8 with its default settings, RLS in the C
+            c = NIMC(F, result.inverse, adaptation=Adaptation(), **limits)
+            return c, f"identified {result.inverse!r}, adapted on line (Adaptation())"
         return NIMC(F, result.inverse, **limits), f"identified {result.inverse!r}"
     shipped = (
         plant_spec(args.plant).tuned.get(args.controller) if args.plant in plant_names() else None
@@ -125,8 +128,9 @@ def add_parser(sub: Any) -> None:
         help="write a controller's step as C (a source and a header, libm only)",
         description="PLANT is a dissertation plant or path/to/file.py:NAME defining a Plant "
         "(a plant file needs --ts). Writes OUT/NAME.c and OUT/NAME.h: a state struct, "
-        "NAME_init and NAME_step(state, r, y, u) -> fault code. The adaptive NIMC has no "
-        "C form.",
+        "NAME_init and NAME_step(state, r, y, u) -> fault code. 'adaptive' is the fuzzy "
+        "NIMC with the adaptive strategy and RLS in the C (its step copies the RLS "
+        "covariance: tens of microseconds).",
     )
     s.add_argument("plant", metavar="PLANT", help=f"one of {list(plant_names())} or file.py:NAME")
     s.add_argument("--controller", default="exact", choices=list(KINDS))

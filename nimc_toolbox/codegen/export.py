@@ -4,7 +4,8 @@ The controller is copied, reset at ``dt`` and ``y0`` and asked for its
 :meth:`~nimc_toolbox.controllers.protocols.Compilable.casadi_step`; the C text is
 :func:`~nimc_toolbox.codegen.c_source.c_files`'s. The user's controller is never
 touched. Every controller with a symbolic step can be exported: the exact (affine) and
-fuzzy NIMC without adaptation, :class:`~nimc_toolbox.controllers.PID` and
+fuzzy NIMC, the fuzzy one also with the adaptive strategy (§3.8 and RLS in the C),
+:class:`~nimc_toolbox.controllers.PID` and
 :class:`~nimc_toolbox.controllers.PIDFLC`; the others raise
 :class:`~nimc_toolbox.exceptions.NotCompilableError` with the reason.
 """
@@ -106,8 +107,8 @@ def export_c(
     Parameters
     ----------
     controller : Controller
-        A controller with ``casadi_step()`` (:class:`~nimc_toolbox.controllers.NIMC`
-        without adaptation, :class:`~nimc_toolbox.controllers.PID`,
+        A controller with ``casadi_step()`` (:class:`~nimc_toolbox.controllers.NIMC`,
+        adaptive only with a fuzzy inverse, :class:`~nimc_toolbox.controllers.PID`,
         :class:`~nimc_toolbox.controllers.PIDFLC`); it is not modified.
     path : str or path-like
         A folder (created if missing; the files are ``<name>.c`` and ``<name>.h`` in
@@ -130,7 +131,7 @@ def export_c(
     Raises
     ------
     NotCompilableError
-        If the controller has no symbolic step (e.g. the adaptive NIMC, a root-finding
+        If the controller has no symbolic step (e.g. an adaptive exact NIMC, a root-finding
         exact inverse, a rule base with a user's membership function) or its step calls
         something CasADi writes no C for (a CVODES internal model), with the reason.
     InvalidParameterError
