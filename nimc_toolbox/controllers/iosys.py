@@ -86,6 +86,11 @@ def controller_iosys(
         start = np.zeros(q)
     else:
         start = np.asarray(y0, dtype=float).ravel()
+        q = getattr(c, "q", None)
+        if isinstance(q, int) and start.size != q:
+            raise InvalidParameterError(
+                f"y0 must hold one value per output ({q}), got {np.asarray(y0).tolist()!r}"
+            )
     c.reset(dt, start)
     step = c.casadi_step()
     q = step.function.size1_in(1)
@@ -93,7 +98,8 @@ def controller_iosys(
     inputs = [f"u[{j}]" for j in range(q)] if inputs is None else list(inputs)
     if len(outputs) != q or len(inputs) != q:
         raise InvalidParameterError(
-            f"the controller has {q} channels: give {q} output and {q} input names, got "
+            f"the controller has {q} channel{'s' if q > 1 else ''}: give {q} output and "
+            f"{q} input name{'s' if q > 1 else ''}, got "
             f"outputs={outputs!r}, inputs={inputs!r}"
         )
     f = step.function

@@ -147,7 +147,8 @@ def input_limits(
             pairs = arr.reshape(-1, 2) if arr.ndim == 1 else arr
             if pairs.shape not in ((1, 2), (q, 2)):
                 raise InvalidParameterError(
-                    f"u_limit pairs must have shape ({q}, 2) or (1, 2), got {arr.shape}"
+                    "u_limit pairs must have shape "
+                    f"{'(1, 2)' if q == 1 else f'({q}, 2) or (1, 2)'}, got {arr.shape}"
                 )
             pairs = np.broadcast_to(pairs, (q, 2))
             low, high = pairs[:, 0].copy(), pairs[:, 1].copy()

@@ -53,8 +53,10 @@ def test_the_users_controller_is_not_touched_and_errors_are_typed():
     c = NIMC(F, ExactInverse(plant))
     c.to_iosys(0.01)
     assert c.discrete_filter is None  # a copy was reset, not the user's controller
-    with pytest.raises(InvalidParameterError, match="channels"):
+    with pytest.raises(InvalidParameterError, match="1 channel: give 1 output"):
         c.to_iosys(0.01, outputs=["a", "b"])
+    with pytest.raises(InvalidParameterError, match="y0 must hold one value per output"):
+        c.to_iosys(0.01, y0=[1.0, 2.0])
     with pytest.raises(NotCompilableError):
         NIMC(F, ExactInverse(plant), adaptation=Adaptation()).to_iosys(0.01)
 
