@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .limits import InputLimits
-from .step_function import SignalSlot, StepFunction
+from .step_function import SignalSlot, StepFunction, split_state
 
 __all__ = [
     "PIDFLCBlocks",
@@ -67,14 +67,6 @@ def _limited(limits: InputLimits, u_raw: ca.MX, u_prev: ca.MX, dt: float, q: int
     if limits.active:
         return limits.apply_symbolic(u_raw, u_prev, dt)
     return u_raw, ca.MX.zeros(q)
-
-
-def _split(x: ca.MX, sizes: list[int]) -> list[ca.MX]:
-    out, pos = [], 0
-    for size in sizes:
-        out.append(x[pos : pos + size])
-        pos += size
-    return out
 
 
 def _function(name: str, x, r, y, x_next, u, signals, fault) -> ca.Function:
@@ -124,7 +116,7 @@ def pid_step_function(
     nf = filter_step.size1_in(0)
     x = ca.MX.sym("x", nf + 4 * q)
     r, y = ca.MX.sym("r", q), ca.MX.sym("y", q)
-    xi, i_prev, d_prev, y_prev, u_prev = _split(x, [nf, q, q, q, q])
+    xi, i_prev, d_prev, y_prev, u_prev = split_state(x, [nf, q, q, q, q])
     xi_next, v = _filter_output(filter_step, xi, r, q)
     e = v - y
     # the operations of PID.step in its order (kd (1 - a) and ki dt are numpy products)
@@ -193,7 +185,7 @@ def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:
     nf = b.filter_step.size1_in(0)
     x = ca.MX.sym("x", nf + 4 * q + 1)
     r, y = ca.MX.sym("r", q), ca.MX.sym("y", q)
-    xi, y_prev, e_prev, started, acc, u_prev = _split(x, [nf, q, q, 1, q, q])
+    xi, y_prev, e_prev, started, acc, u_prev = split_state(x, [nf, q, q, 1, q, q])
     xi_next, v = _filter_output(b.filter_step, xi, r, q)
     e = v - y
     if b.derivative_on == "measurement":

@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .limits import InputLimits
-from .step_function import SignalSlot, StepFunction, flatten_rows, if_fault
+from .step_function import SignalSlot, StepFunction, flatten_rows, if_fault, split_state
 from .strategy_symbolic import RLS_FAULT, SymbolicStrategy
 
 __all__ = ["NIMCBlocks", "nimc_step_function"]
@@ -94,19 +94,11 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     x = ca.MX.sym("x", nf + (n + 1) * q + 3 * q + nm + nl)
     r = ca.MX.sym("r", q)
     y = ca.MX.sym("y", q)
-    pos = 0
-
-    def take(size: int) -> ca.MX:
-        nonlocal pos
-        part = x[pos : pos + size]
-        pos += size
-        return part
-
-    xi = take(nf)
-    past_flat = take((n + 1) * q)
-    v_prev, w_prev, u_prev = take(q), take(q), take(q)
-    s_m = take(nm) if nm else None
-    s_law = take(nl) if nl else None
+    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_law = split_state(
+        x, [nf, (n + 1) * q, q, q, q, nm, nl]
+    )
+    s_m = s_m if nm else None
+    s_law = s_law if nl else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
     d_prev = y - y_ref

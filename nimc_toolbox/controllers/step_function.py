@@ -17,15 +17,16 @@ runner calls with the final state.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from ..exceptions import InvalidParameterError
 
-__all__ = ["SignalSlot", "StepFunction", "flatten_rows", "if_fault"]
+__all__ = ["SignalSlot", "StepFunction", "flatten_rows", "if_fault", "split_state"]
 
 
 @dataclass(frozen=True)
@@ -178,3 +179,12 @@ def if_fault(conditions: list[tuple[ca.SX | ca.MX, int]]) -> ca.SX | ca.MX:
     for cond, value in reversed(conditions):
         code = ca.if_else(cond, value, code)
     return code
+
+
+def split_state(x: Any, sizes: Sequence[int]) -> list[Any]:
+    """Consecutive slices of a state vector, ``sizes[i]`` entries each (symbolic or numeric)."""
+    parts, pos = [], 0
+    for size in sizes:
+        parts.append(x[pos : pos + size])
+        pos += size
+    return parts

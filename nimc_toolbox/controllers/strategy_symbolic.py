@@ -37,7 +37,7 @@ import numpy as np
 
 from .adaptation import Adaptation, Event, EventKind, ResetMode
 from .fuzzy_inverse import FuzzyInverse
-from .step_function import SignalSlot
+from .step_function import SignalSlot, split_state
 from .strategy import AdaptiveStrategy
 
 __all__ = ["EVENT_PCF", "N_MONITOR", "SymbolicStrategy"]
@@ -111,11 +111,7 @@ class SymbolicStrategy:
         return sizes
 
     def _split(self, s: Any) -> list[Any]:
-        parts, pos = [], 0
-        for size in self._sizes():
-            parts.append(s[pos : pos + size])
-            pos += size
-        return parts
+        return split_state(s, self._sizes())
 
     def _initial_state(self, law: AdaptiveStrategy, inverse: FuzzyInverse) -> np.ndarray:
         mon = law.monitor

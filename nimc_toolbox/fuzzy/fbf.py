@@ -425,6 +425,12 @@ class FBFRegressor:
             return np.array([self.predict_row(X[0])])
         return fbf_predict(self._scaled(X), self.centres_, self._sigmas, self.theta_)
 
+    def _scaled_symbolic(self, x: Any) -> list[Any]:
+        """The normalised inputs as CasADi expressions (:meth:`_scaled` symbolically)."""
+        scale = np.asarray(self.scale_, dtype=float).ravel()
+        offset = np.asarray(self.offset_, dtype=float).ravel()
+        return [x[i] * float(scale[i]) + float(offset[i]) for i in range(self.n_features_in_)]
+
     def predict_symbolic(self, x: Any) -> Any:
         """The model's output as a CasADi expression of ``x`` (compiled loop, C export).
 
@@ -440,9 +446,7 @@ class FBFRegressor:
             (:func:`~nimc_toolbox.fuzzy.basis.fbf_predict_symbolic`).
         """
         self._check_fitted("predict_symbolic")
-        scale = np.asarray(self.scale_, dtype=float).ravel()
-        offset = np.asarray(self.offset_, dtype=float).ravel()
-        z = [x[i] * float(scale[i]) + float(offset[i]) for i in range(self.n_features_in_)]
+        z = self._scaled_symbolic(x)
         return fbf_predict_symbolic(z, self.centres_, self._sigmas, self.theta_)
 
     def basis_symbolic(self, x: Any) -> Any:
@@ -460,9 +464,7 @@ class FBFRegressor:
             (:func:`~nimc_toolbox.fuzzy.basis.fbf_basis_symbolic`).
         """
         self._check_fitted("basis_symbolic")
-        scale = np.asarray(self.scale_, dtype=float).ravel()
-        offset = np.asarray(self.offset_, dtype=float).ravel()
-        z = [x[i] * float(scale[i]) + float(offset[i]) for i in range(self.n_features_in_)]
+        z = self._scaled_symbolic(x)
         return fbf_basis_symbolic(z, self.centres_, self._sigmas)
 
     @property

@@ -98,12 +98,8 @@ def client_map(client: Client) -> Callable[[Callable[[Any], Any], Iterable[Any]]
         ``(f, items) -> list``, the signature of ``scipy.optimize.differential_evolution``'s
         ``workers`` (``f`` and the items are pickled with cloudpickle).
     """
-
-    def mapper(f: Callable[[Any], Any], items: Iterable[Any]) -> list[Any]:
-        futures = client.map(f, list(items), pure=False)
-        return client.gather(futures)
-
-    return mapper
+    imap = client_imap(client)
+    return lambda f, items: list(imap(f, items))
 
 
 def client_imap(
