@@ -29,6 +29,9 @@ from nimc_toolbox.plants import seed_plant
 
 DT = 0.01
 FLAGS = ("-O2", "-std=c99")
+VECTOR_FLAGS = ("-O3", "-march=native", "-std=c99")
+"""Also measured for the adaptive NIMC: its in-place RLS update is made of loops that
+``-O3`` vectorises with this CPU's instructions."""
 
 DRIVER = r"""
 #define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
@@ -91,7 +94,9 @@ def controllers() -> dict[str, object]:
     }
 
 
-def c_per_step(controller: object, folder: Path, name: str, cc: str, n: int) -> tuple:
+def c_per_step(
+    controller: object, folder: Path, name: str, cc: str, n: int, flags: tuple = FLAGS
+) -> tuple:
     """(seconds per C step, faults, compile seconds, source lines) of one controller."""
     exported = export_c(controller, folder, DT, name=name)
     driver = folder / f"{name}_main.c"
@@ -99,7 +104,7 @@ def c_per_step(controller: object, folder: Path, name: str, cc: str, n: int) -> 
     exe = folder / f"{name}_bench"
     start = time.perf_counter()
     done = subprocess.run(
-        [cc, *FLAGS, "-o", str(exe), str(driver), str(exported.source), "-lm"],
+        [cc, *flags, "-o", str(exe), str(driver), str(exported.source), "-lm"],
         capture_output=True,
         text=True,
         check=False,
@@ -141,7 +146,16 @@ def main(steps: int = 1_000_000) -> list[tuple[str, float, str, str]]:
             per_step, faults, compile_s, lines = c_per_step(controller, Path(tmp), f"c{i}", cc, n)
             if faults:
                 raise SystemExit(f"{label}: {faults} faults in the C loop")
-            rows.append((f"{label}: C step ({' '.join(FLAGS)})", per_step * 1e9, "ns", ""))
+            goal = "≤ 5 µs" if "adaptive" in label else ""
+            rows.append((f"{label}: C step ({' '.join(FLAGS)})", per_step * 1e9, "ns", goal))
+            if "adaptive" in label:
+                fast, faults, _, _ = c_per_step(
+                    controller, Path(tmp), f"c{i}v", cc, n, VECTOR_FLAGS
+                )
+                if faults:
+                    raise SystemExit(f"{label}: {faults} faults in the vectorised C loop")
+                flags = " ".join(VECTOR_FLAGS)
+                rows.append((f"{label}: C step ({flags})", fast * 1e9, "ns", goal))
             rows.append((f"{label}: Python step", python_per_step(controller) * 1e6, "µs", ""))
             rows.append((f"{label}: gcc build of the exported C", compile_s, "s", ""))
             rows.append((f"{label}: generated source", lines, "lines", ""))

@@ -32,7 +32,7 @@ from nimc_toolbox.simulation.compiled import CHUNK, closed_loop_function, run_co
 DT = 0.01
 SHORT = 2000  # a 20 s run
 LONG = 200_000  # per-step figures of the compiled engine
-LONG_ADAPTIVE = 20_000  # the adaptive step moves a 125 x 125 covariance per sample
+LONG_ADAPTIVE = 20_000  # the adaptive step updates a 125 x 125 covariance per sample
 
 
 def timed(plant, make, n: int, **options) -> float:
@@ -187,13 +187,18 @@ def adaptive_rows(plant, F, fuzzy) -> list[tuple[str, float, str, str]]:
         (f"{name}: compiled (CasADi VM), per step", (vm - one) / LONG_ADAPTIVE * 1e6, "µs", ""),
         (f"{name}: compiled (CasADi VM), 20 s run all-in", short_vm * 1e3, "ms", ""),
     ]
-    if jit.c_compiler() is not None:
+    if jit.c_compiler() is not None:  # the C loop: the covariance updated in place
         first = timed(plant, make, LONG_ADAPTIVE, engine="casadi", jit=True)
         cached = timed(plant, make, LONG_ADAPTIVE, engine="casadi", jit=True)
-        per = (cached - one) / LONG_ADAPTIVE
+        one_c = timed(plant, make, 1, engine="casadi", jit=True)
+        per = (cached - one_c) / LONG_ADAPTIVE
+        short_c = timed(plant, make, SHORT, engine="casadi", jit=True)
         rows += [
-            (f"{name}: JIT, compile (first run) minus cached run", first - cached, "s", ""),
-            (f"{name}: JIT (gcc -O2, cached), per step", per * 1e6, "µs", "≤ 10 µs"),
+            (f"{name}: C loop, compile (first run) minus cached run", first - cached, "s", ""),
+            (f"{name}: C loop (cached), fixed cost of a run", one_c * 1e3, "ms", ""),
+            (f"{name}: C loop (gcc -O3 -march=native), per step", per * 1e6, "µs", "≤ 10 µs"),
+            (f"{name}: C loop, 20 s run all-in", short_c * 1e3, "ms", ""),
+            (f"{name}: C loop speed-up per step over the Python loop", py / SHORT / per, "×", ""),
         ]
     return rows
 

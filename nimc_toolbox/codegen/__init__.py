@@ -1,7 +1,8 @@
 """Export of a controller's step to C: a self-contained source and header (libm only).
 
 :func:`export_c` writes ``<name>.c`` and ``<name>.h`` for any controller with a
-symbolic step (the non-adaptive NIMC with an exact or fuzzy inverse, PID, PID-FLC).
+symbolic step (the NIMC with an exact or fuzzy inverse, the adaptive fuzzy NIMC with its
+RLS update in place, :mod:`~nimc_toolbox.codegen.rls_kernel`, PID, PID-FLC).
 """
 
 from .c_source import CFiles, c_files, check_c_name

@@ -34,10 +34,23 @@ import numpy as np
 from .._version import __version__
 from ..controllers.step_function import StepFunction
 from ..exceptions import InvalidParameterError, NotCompilableError
+from .rls_kernel import rls_call, rls_kernel
 
 __all__ = ["API_SUFFIXES", "CFiles", "c_files", "c_string", "check_c_name"]
 
-API_SUFFIXES = ("init", "step", "fault_message", "signals", "state_size", "state", "casadi")
+API_SUFFIXES = (
+    "init",
+    "step",
+    "fault_message",
+    "signals",
+    "state_size",
+    "state",
+    "casadi",
+    "casadi_pre",
+    "casadi_post",
+    "rls_update",
+    "RESTRICT",
+)
 """``<name>_<suffix>`` names the API (and CasADi's entry) uses; blocks avoid them."""
 
 _C_KEYWORDS = frozenset(
@@ -135,16 +148,20 @@ def _literal(value: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
-def _casadi_code(step: StepFunction, name: str) -> tuple[str, tuple[str, ...], ca.Function]:
-    """CasADi's code for the step, its block functions renamed ``<name>_<block>``."""
-    f = step.function
-    inputs = f.mx_in()
-    entry = ca.Function(f"{name}_casadi", inputs, f.call(inputs), f.name_in(), f.name_out())
+def _casadi_code(
+    entries: list[tuple[str, ca.Function]], name: str
+) -> tuple[str, tuple[str, ...], list[ca.Function]]:
+    """CasADi's code for the entries ``(c_name, function)``, blocks renamed ``<name>_<block>``."""
+    wrapped = []
+    for c_name, f in entries:
+        inputs = f.mx_in()
+        wrapped.append(ca.Function(c_name, inputs, f.call(inputs), f.name_in(), f.name_out()))
     cg = ca.CodeGenerator(
         f"{name}.c",
         {"with_header": False, "prefix": name, "casadi_int": "long long int"},
     )
-    cg.add(entry)
+    for entry in wrapped:
+        cg.add(entry)
     code = cg.dump()
     unsupported = re.search(r"/\* (\w+):[^\n]*\*/\n[^\n]*\n  #error ([^\n]*)", code)
     if unsupported:  # e.g. a CVODES integrator inside the step
@@ -154,16 +171,18 @@ def _casadi_code(step: StepFunction, name: str) -> tuple[str, tuple[str, ...], c
         )
     taken = {f"{name}_{s}" for s in API_SUFFIXES}
     taken |= {f"{name}_{m}" for m in re.findall(r"CASADI_PREFIX\((\w+)\)", code)}
+    entry_names = {entry.name() for entry in wrapped}
     renames: dict[str, str] = {}
-    for block, k in _DEPENDENCY.findall(code):
-        if block == entry.name():
-            continue  # the entry's body keeps CasADi's name
+    found = _DEPENDENCY.findall(code)
+    for block, k in found:
+        if block in entry_names:
+            continue  # an entry's body keeps CasADi's name
         c_name = f"{name}_{block}"
         while c_name in taken:
             c_name += "_block"
         taken.add(c_name)
         renames[k] = c_name
-    if len(renames) + 1 != len(_DEPENDENCY.findall(code)):
+    if len(renames) + len(wrapped) != len(found):
         raise RuntimeError("CasADi's generated code did not have the expected layout")
     helpers = "|".join(re.findall(r"^#define casadi_(\w+) CASADI_PREFIX", code, flags=re.M))
     if helpers:  # CasADi's runtime helpers: local to this file, as its entry points are
@@ -184,11 +203,18 @@ def _casadi_code(step: StepFunction, name: str) -> tuple[str, tuple[str, ...], c
     for k, c_name in renames.items():
         code = re.sub(rf"^#define casadi_f{k} CASADI_PREFIX\(f{k}\)\n", "", code, flags=re.M)
         code = re.sub(rf"\bcasadi_f{k}\b", c_name, code)
-    return code, tuple(renames.values()), entry
+    return code, tuple(renames.values()), wrapped
 
 
-def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFiles:
+def c_files(
+    step: StepFunction, name: str, dt: float, description: str, *, with_x0: bool = True
+) -> CFiles:
     """Header and source of the controller whose step is ``step``.
+
+    A step with a :class:`~nimc_toolbox.controllers.step_function.StagedStep` (the
+    adaptive NIMC) is written staged: its covariances are ``state.cov``, updated in
+    place by ``<name>_rls_update`` (:mod:`~nimc_toolbox.codegen.rls_kernel`) between the
+    CasADi functions of the stage before and after it.
 
     Parameters
     ----------
@@ -200,6 +226,10 @@ def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFile
         The sampling period the step was built for (s).
     description : str
         One line on the controller, for the files' comments.
+    with_x0 : bool, default True
+        Write ``x0`` into the source for ``<name>_init``; False: ``<name>_init`` zeroes
+        the state (a caller that sets it, such as the C loop of ``simulate``, gets a
+        source that does not change with the run's initial state).
 
     Returns
     -------
@@ -215,18 +245,24 @@ def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFile
     """
     name = check_c_name(name)
     f = step.function
-    q, nx, nsig = int(f.size1_in(1)), step.n_states, step.n_signals
+    q, nsig = int(f.size1_in(1)), step.n_signals
     x0 = np.asarray(step.x0, dtype=float)
     if not np.all(np.isfinite(x0)):
         raise InvalidParameterError(f"the controller's initial state is not finite: {x0}")
-    code, blocks, entry = _casadi_code(step, name)
+    staged = step.staged
+    if staged is None:
+        entries = [(f"{name}_casadi", f)]
+        nx, ncov, x_start, cov0 = step.n_states, 0, x0, np.zeros(0)
+    else:
+        entries = [(f"{name}_casadi_pre", staged.pre), (f"{name}_casadi_post", staged.post)]
+        x_start, cov0 = staged.split(x0)
+        nx, ncov = staged.n_small, staged.n_cov
+    code, blocks, wrapped = _casadi_code(entries, name)
     up = name.upper()
     desc = description.replace("*/", "* /").replace("\n", " ")
     sizes = {
-        "arg": max(1, int(entry.sz_arg())),
-        "res": max(1, int(entry.sz_res())),
-        "iw": max(1, int(entry.sz_iw())),
-        "w": max(1, int(entry.sz_w())),
+        key: max(1, *(int(getattr(e, f"sz_{key}")()) for e in wrapped))
+        for key in ("arg", "res", "iw", "w")
     }
     signal_lines = []
     offset = 0
@@ -240,6 +276,26 @@ def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFile
         else:
             signal_lines.append(f"/* at {offset}: */ {note}")
         offset += slot.size
+    if staged is None:
+        on_fault = "the state is\n * left as it was and u must not be applied"
+        fields = f"""  double x[{max(1, nx)}]; /* controller state */
+  double x_next[{max(1, nx)}]; /* work */"""
+    else:
+        on_fault = (
+            "u must not be applied,\n * and the state is the one after this sample's "
+            "monitor and RLS step (as the Python\n * controller's when its step raises; "
+            "-2: left as it was)"
+        )
+        n_req = int(staged.pre.size1_out(1))
+        n_aux = int(staged.pre.size1_out(2))
+        l_max = max(b.n_params for b in staged.blocks)
+        fields = f"""  double x[{max(1, nx)}]; /* controller state but the covariances */
+  double cov[{max(1, ncov)}]; /* RLS covariances, column by column, updated in place */
+  double x_mid[{max(1, nx)}]; /* work */
+  double x_next[{max(1, nx)}]; /* work */
+  double request[{max(1, n_req)}]; /* work: per model (update?, target, p) */
+  double aux[{max(1, n_aux)}]; /* work: the monitor's decisions */
+  double qp[{l_max}]; /* work: Q p */"""
     header = f"""/* {name}.h: {desc}
  * exported by nimc_toolbox {__version__} (math generated by CasADi {ca.__version__}).
  *
@@ -247,8 +303,8 @@ def c_files(step: StepFunction, name: str, dt: float, description: str) -> CFile
  * outputs measured at the previous sample, y_{{k-1}}; it writes the input u_k, to be held
  * until the next sample, every {name.upper()}_DT seconds. Start with {name}_init(&state):
  * the state the controller had after reset(dt, y0) at export time (the filter at rest
- * at y0). A return value other than 0 is a fault ({name}_fault_message): the state is
- * left as it was and u must not be applied. Codes > 0 are the controller's own (e.g. the
+ * at y0). A return value other than 0 is a fault ({name}_fault_message): {on_fault}.
+ * Codes > 0 are the controller's own (e.g. the
  * inverse lost its authority); -1: the evaluation failed; -2: r or y is not finite;
  * -3: the computed u is not finite.
  */
@@ -264,6 +320,7 @@ extern "C" {{
 #define {up}_DT {_literal(dt)} /* sampling period (s) */
 #define {up}_N_OUTPUTS {q} /* entries of r, y and u */
 #define {up}_N_STATES {nx}
+#define {up}_N_COV {ncov} /* entries of state.cov (0: not adaptive) */
 #define {up}_N_SIGNALS {nsig}
 #define {up}_N_FAULTS {len(step.faults)}
 
@@ -273,8 +330,7 @@ extern "C" {{
 typedef struct {{
   double w[{sizes["w"]}]; /* work (first: x is never at the struct's address) */
   long long iw[{sizes["iw"]}]; /* work */
-  double x[{max(1, nx)}]; /* controller state */
-  double x_next[{max(1, nx)}]; /* work */
+{fields}
   double signals[{max(1, nsig)}]; /* signals of the last step */
 }} {name}_state;
 
@@ -299,17 +355,20 @@ size_t {name}_state_size(void);
 
 #endif /* {up}_H */
 """
-    x0_text = ", ".join(_literal(v) for v in x0) if nx else "0.0"
     faults = "\n".join(
         f"  if (code == {i}) return {c_string(_fault_text(m))};"
         for i, m in enumerate(step.faults, start=1)
     )
+    init = _init_code(name, nx, x_start, ncov, cov0, nsig, with_x0)
+    body = _step_code(name, step, sizes) if staged is None else _staged_step_code(name, step, sizes)
     source = f"""/* {name}.c: {desc}
  * exported by nimc_toolbox {__version__}; the math below is generated by CasADi
- * {ca.__version__} (one C function per block: {", ".join(blocks)}). See {name}.h.
+ * {ca.__version__} (one C function per block: {", ".join(blocks)}{
+        "; the RLS update in place: " + name + "_rls_update" if staged is not None else ""
+    }). See {name}.h.
  */
 #include "{name}.h"
-
+{"#include <math.h>" + chr(10) if staged is not None else ""}
 /* CasADi's entry points stay in this file */
 #if defined(__GNUC__)
 #define CASADI_SYMBOL_EXPORT static __attribute__((unused))
@@ -317,17 +376,9 @@ size_t {name}_state_size(void);
 #define CASADI_SYMBOL_EXPORT static
 #endif
 
-{code}
+{code}{rls_kernel(name) if staged is not None else ""}
 /* ---- the controller's API ---- */
-
-static const double {name}_x0[{max(1, nx)}] = {{{x0_text}}};
-
-void {name}_init({name}_state* state) {{
-  int i;
-  for (i = 0; i < {nx}; ++i) state->x[i] = {name}_x0[i];
-  for (i = 0; i < {max(1, nsig)}; ++i) state->signals[i] = 0.0;
-}}
-
+{init}
 static int {name}_finite(const double* v) {{
   int i;
   for (i = 0; i < {q}; ++i) {{
@@ -335,7 +386,60 @@ static int {name}_finite(const double* v) {{
   }}
   return 1;
 }}
+{body}
+const char* {name}_fault_message(int code) {{
+{faults}
+  if (code == -1) return "the CasADi evaluation failed";
+  if (code == -2) return "r or y is not finite (NaN or infinite)";
+  if (code == -3) return "the computed input is not finite";
+  return "unknown fault";
+}}
 
+const double* {name}_signals(const {name}_state* state) {{
+  return state->signals;
+}}
+
+size_t {name}_state_size(void) {{
+  return sizeof({name}_state);
+}}
+"""
+    all_blocks = (*blocks, f"{name}_rls_update") if staged is not None else blocks
+    return CFiles(header, source, all_blocks)
+
+
+def _array(values: np.ndarray) -> str:
+    """A C initializer's entries, ten to a line."""
+    text = [_literal(v) for v in values] or ["0.0"]
+    lines = [", ".join(text[i : i + 10]) for i in range(0, len(text), 10)]
+    return "\n  " + ",\n  ".join(lines) + "\n"
+
+
+def _init_code(
+    name: str, nx: int, x0: np.ndarray, ncov: int, cov0: np.ndarray, nsig: int, with_x0: bool
+) -> str:
+    """``<name>_init`` (and the constant initial state it copies)."""
+    lines = []
+    if with_x0:
+        lines.append(f"static const double {name}_x0[{max(1, nx)}] = {{{_array(x0)}}};")
+        if ncov:
+            lines.append(f"static const double {name}_cov0[{ncov}] = {{{_array(cov0)}}};")
+    x_src = f"{name}_x0[i]" if with_x0 else "0.0"
+    cov_src = f"{name}_cov0[i]" if with_x0 else "0.0"
+    cov_line = f"\n  for (i = 0; i < {ncov}; ++i) state->cov[i] = {cov_src};" if ncov else ""
+    lines.append(f"""
+void {name}_init({name}_state* state) {{
+  int i;
+  for (i = 0; i < {nx}; ++i) state->x[i] = {x_src};{cov_line}
+  for (i = 0; i < {max(1, nsig)}; ++i) state->signals[i] = 0.0;
+}}
+""")
+    return "\n".join(lines)
+
+
+def _step_code(name: str, step: StepFunction, sizes: dict[str, int]) -> str:
+    """``<name>_step`` of a step that is one CasADi function."""
+    nx, nsig = step.n_states, step.n_signals
+    return f"""
 int {name}_step({name}_state* state, const double* r, const double* y, double* u) {{
   const double* arg[{sizes["arg"]}];
   double* res[{sizes["res"]}];
@@ -355,21 +459,49 @@ int {name}_step({name}_state* state, const double* r, const double* y, double* u
   for (i = 0; i < {nx}; ++i) state->x[i] = state->x_next[i];
   return 0;
 }}
+"""
 
-const char* {name}_fault_message(int code) {{
-{faults}
-  if (code == -1) return "the CasADi evaluation failed";
-  if (code == -2) return "r or y is not finite (NaN or infinite)";
-  if (code == -3) return "the computed input is not finite";
-  return "unknown fault";
-}}
 
-const double* {name}_signals(const {name}_state* state) {{
-  return state->signals;
-}}
-
-size_t {name}_state_size(void) {{
-  return sizeof({name}_state);
+def _staged_step_code(name: str, step: StepFunction, sizes: dict[str, int]) -> str:
+    """``<name>_step`` of a staged step: pre, the RLS updates in place, post."""
+    staged = step.staged
+    assert staged is not None
+    nx, nsig = staged.n_small, step.n_signals
+    calls = "".join(rls_call(name, b, "state") for b in staged.blocks)
+    return f"""
+int {name}_step({name}_state* state, const double* r, const double* y, double* u) {{
+  const double* arg[{sizes["arg"]}];
+  double* res[{sizes["res"]}];
+  double fault = 0.0, rls_fault = 0.0;
+  int i, code = 0;
+  if (!{name}_finite(r) || !{name}_finite(y)) return -2;
+  /* the monitor and the learning pair of this sample */
+  arg[0] = state->x;
+  arg[1] = r;
+  arg[2] = y;
+  res[0] = state->x_mid;
+  res[1] = state->request;
+  res[2] = state->aux;
+  if ({name}_casadi_pre(arg, res, state->iw, state->w, 0)) return -1;
+  /* the RLS updates it asked for, in place */
+{calls}  /* the filter, the adapted inverse, the limits */
+  arg[0] = state->x_mid;
+  arg[1] = state->aux;
+  arg[2] = r;
+  arg[3] = y;
+  arg[4] = &rls_fault;
+  res[0] = state->x_next;
+  res[1] = u;
+  res[2] = {"state->signals" if nsig else "0"};
+  res[3] = &fault;
+  if ({name}_casadi_post(arg, res, state->iw, state->w, 0)) code = -1;
+  else if (fault != 0.0) code = (int)fault;
+  else if (!{name}_finite(u)) code = -3;
+  if (code != 0) {{ /* the state after this sample's monitor and RLS step */
+    for (i = 0; i < {nx}; ++i) state->x[i] = state->x_mid[i];
+    return code;
+  }}
+  for (i = 0; i < {nx}; ++i) state->x[i] = state->x_next[i];
+  return 0;
 }}
 """
-    return CFiles(header, source, blocks)

@@ -32,7 +32,7 @@ from .protocols import (
     ReferenceShaping,
 )
 from .rls_law import ContinuousRLS
-from .step_function import SignalSlot, StepFunction
+from .step_function import RLSBlock, SignalSlot, StagedStep, StepFunction
 from .strategy import AdaptiveStrategy
 
 __all__ = [
@@ -62,12 +62,14 @@ __all__ = [
     "LearningPairs",
     "NMPCSettings",
     "NMPCWeights",
+    "RLSBlock",
     "ReferenceShaping",
     "ResetMode",
     "SignalSlot",
     "SolverFailure",
     "SolverStatus",
     "StabilityMonitor",
+    "StagedStep",
     "StepFunction",
     "Structure",
     "controller_iosys",

@@ -323,13 +323,15 @@ class NIMC(IOSystemExport):
 
     @property
     def compile_by_default(self) -> bool:
-        """Whether ``simulate(engine="auto")`` compiles this controller.
+        """Whether ``simulate(engine="auto")`` compiles this controller: always.
 
-        False with an adaptation law: the compiled adaptive step carries the L x L RLS
-        covariance through the loop and measured slower than the Python path
-        (``benchmarks/bench_compiled.py``); ``engine="casadi"`` still compiles it.
+        With §3.8's strategy the step is staged (its covariances updated in place), and
+        "auto" runs it only in the C loop, which needs a C compiler; without one, or
+        with ``jit=False``, "auto" keeps the Python loop (CasADi's ``mapaccum`` copies
+        the covariances every sample and measured slower than the Python path:
+        ``benchmarks/bench_compiled.py``).
         """
-        return self.law is None
+        return True
 
     def casadi_step(self) -> StepFunction:
         """Return the step as one CasADi function, from the state ``reset`` left.

@@ -26,7 +26,15 @@ import numpy as np
 
 from ..exceptions import InvalidParameterError
 
-__all__ = ["SignalSlot", "StepFunction", "flatten_rows", "if_fault", "split_state"]
+__all__ = [
+    "RLSBlock",
+    "SignalSlot",
+    "StagedStep",
+    "StepFunction",
+    "flatten_rows",
+    "if_fault",
+    "split_state",
+]
 
 
 @dataclass(frozen=True)
@@ -51,6 +59,101 @@ class SignalSlot:
     def size(self) -> int:
         """Number of entries per step."""
         return int(np.prod(self.shape, dtype=int))
+
+
+@dataclass(frozen=True)
+class RLSBlock:
+    """One RLS-adapted FBF model of a :class:`StagedStep`: where its parts are.
+
+    Attributes
+    ----------
+    n_params : int
+        L, the model's rules (entries of theta and of p).
+    forgetting : float
+        The forgetting factor lam, 0 < lam <= 1.
+    max_trace : float
+        The wind-up limit on trace(Q) (inf: none).
+    theta_at, counts_at : int
+        Offsets of theta (L entries) and of (n_updates, n_windup) in the staged state.
+    request_at : int
+        Offset of (flag, target, p (L entries)) in the request vector: the update runs
+        where flag is not 0.
+    cov_at : int
+        Offset of its covariance (L x L, column by column) in the covariance vector,
+        and ``full_at`` in the full state.
+    full_at : int
+    """
+
+    n_params: int
+    forgetting: float
+    max_trace: float
+    theta_at: int
+    counts_at: int
+    request_at: int
+    cov_at: int
+    full_at: int
+
+    @property
+    def windup(self) -> bool:
+        """Whether the constant-trace safeguard can act (lam < 1 and a finite limit)."""
+        return self.forgetting < 1.0 and bool(np.isfinite(self.max_trace))
+
+
+@dataclass(frozen=True)
+class StagedStep:
+    """The same step with the RLS updates outside CasADi, done in place on the covariances.
+
+    A step whose state holds L x L covariances (the adaptive NIMC) costs little only if
+    nothing copies them: C code updates them in place between two CasADi functions,
+
+        pre(xs, r, y) -> (xs_mid, request, aux)
+        rls in place on the covariances and on theta, counts in xs_mid (per block)
+        post(xs_mid, aux, r, y, rls_fault) -> (xs_next, u, signals, fault)
+
+    with xs the step's state without the covariances and rls_fault 1 where an update
+    broke down (p^T Q p negative or not finite; that block is left unchanged). The C
+    export and the C loop of ``simulate`` use it; the CasADi function of
+    :class:`StepFunction` computes the same with CasADi's matrix operations.
+
+    Attributes
+    ----------
+    pre, post : casadi.Function
+    blocks : tuple of RLSBlock
+    kept : numpy.ndarray of int
+        Indices of the full state's entries that form xs, in order.
+    """
+
+    pre: ca.Function
+    post: ca.Function
+    blocks: tuple[RLSBlock, ...]
+    kept: np.ndarray
+
+    @property
+    def n_small(self) -> int:
+        """Entries of xs."""
+        return int(self.kept.size)
+
+    @property
+    def n_cov(self) -> int:
+        """Entries of the covariance vector (every block's L x L)."""
+        return sum(b.n_params**2 for b in self.blocks)
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A full state as (xs, covariance vector)."""
+        x = np.asarray(x, dtype=float)
+        cov = np.concatenate(
+            [x[b.full_at : b.full_at + b.n_params**2] for b in self.blocks] or [np.zeros(0)]
+        )
+        return x[self.kept].copy(), cov
+
+    def join(self, xs: np.ndarray, cov: np.ndarray) -> np.ndarray:
+        """(xs, covariance vector) as the full state."""
+        x = np.empty(self.n_small + self.n_cov)
+        x[self.kept] = xs
+        for b in self.blocks:
+            L2 = b.n_params**2
+            x[b.full_at : b.full_at + L2] = cov[b.cov_at : b.cov_at + L2]
+        return x
 
 
 @dataclass(frozen=True)
@@ -79,6 +182,8 @@ class StepFunction:
         Whether the compiled loop may expand the step to SX. False for steps whose
         matrix operations are cheaper as MX loops than as straight-line scalar code
         (the RLS update of an L x L covariance: L^2 scalar operations per sample).
+    staged : StagedStep, optional
+        The same step with its RLS updates in place (the C export and the C loop use it).
     """
 
     function: ca.Function
@@ -87,6 +192,7 @@ class StepFunction:
     faults: tuple[str, ...] = ()
     finish: Callable[[np.ndarray, dict[str, np.ndarray]], None] | None = None
     expand: bool = True
+    staged: StagedStep | None = None
 
     def __post_init__(self) -> None:
         f = self.function

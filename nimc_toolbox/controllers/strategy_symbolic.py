@@ -37,7 +37,7 @@ import numpy as np
 
 from .adaptation import Adaptation, Event, EventKind, ResetMode
 from .fuzzy_inverse import FuzzyInverse
-from .step_function import SignalSlot, split_state
+from .step_function import RLSBlock, SignalSlot, split_state
 from .strategy import AdaptiveStrategy
 
 __all__ = ["EVENT_PCF", "N_MONITOR", "SymbolicStrategy"]
@@ -103,15 +103,56 @@ class SymbolicStrategy:
         """Size of the law's state."""
         return int(self.x0.size)
 
-    def _sizes(self) -> list[int]:
+    def _sizes(self, staged: bool = False) -> list[int]:
         q, m = self.q, self.lead + 1
         sizes = [N_MONITOR, q, self.window * q, m * q, m]
         for L in self.rules:
-            sizes += [L, L * L, 2]
+            sizes += [L, 0 if staged else L * L, 2]
         return sizes
 
-    def _split(self, s: Any) -> list[Any]:
-        return split_state(s, self._sizes())
+    def _split(self, s: Any, staged: bool = False) -> list[Any]:
+        return split_state(s, self._sizes(staged))
+
+    def staged_layout(self, offset: int, full_offset: int) -> tuple[np.ndarray, list[RLSBlock]]:
+        """Where the staged state (the law's state without the covariances) sits.
+
+        Parameters
+        ----------
+        offset, full_offset : int
+            Where the law's state starts in the step's staged and in its full state.
+
+        Returns
+        -------
+        kept : numpy.ndarray of int
+            Indices (in the full state) of the law's staged entries.
+        blocks : list of RLSBlock
+            The models' RLS blocks (request offsets as :meth:`observe` lays them out).
+        """
+        sizes = self._sizes()
+        head = sum(sizes[:5])
+        kept = list(range(full_offset, full_offset + head))
+        pos, full, cov, req = offset + head, full_offset + head, 0, 0
+        blocks = []
+        for i, L in enumerate(self.rules):
+            kept += range(full, full + L)
+            kept += range(full + L + L * L, full + L + L * L + 2)
+            blocks.append(
+                RLSBlock(
+                    n_params=L,
+                    forgetting=self.lam,
+                    max_trace=float(self.max_trace[i]),
+                    theta_at=pos,
+                    counts_at=pos + L,
+                    request_at=req,
+                    cov_at=cov,
+                    full_at=full + L,
+                )
+            )
+            pos += L + 2
+            full += L + L * L + 2
+            cov += L * L
+            req += L + 2
+        return np.asarray(kept, dtype=int), blocks
 
     def _initial_state(self, law: AdaptiveStrategy, inverse: FuzzyInverse) -> np.ndarray:
         mon = law.monitor
@@ -235,8 +276,81 @@ class SymbolicStrategy:
         return ca.Function.conditional(f"rls_{i}", [keep], update)
 
     # ------------------------------------------------------------------ the step
+    def observe(
+        self, s: ca.MX, d: ca.MX, y: ca.MX, staged: bool = False
+    ) -> tuple[ca.MX, ca.MX, dict[str, Any], ca.MX]:
+        """Learning pair and monitor of sample k: everything of :meth:`before` but RLS.
+
+        Parameters
+        ----------
+        s : casadi.MX of shape (n_states, 1)
+            The law's state (without the covariances if ``staged``).
+        d, y : casadi.MX of shape (q, 1)
+            d_{k-1} and y_{k-1}.
+        staged : bool, default False
+            The state layout of :class:`~nimc_toolbox.controllers.step_function.StagedStep`.
+
+        Returns
+        -------
+        s_mid : casadi.MX
+            The state with the monitor and the learning window moved on (the models as
+            they were).
+        a : casadi.MX
+            The gain for e_k.
+        signals : dict of str to casadi.MX
+            ``pcf``, ``adapting``, ``event_mask`` and :data:`EVENT_PCF`.
+        request : casadi.MX
+            Per model (flag, target, p (L)): the RLS step to take (flag 1: update).
+        """
+        q, w = self.q, self.window
+        mon, e_prev, ybuf, ubuf, ok, *models = self._split(s, staged)
+        Y = ca.reshape(ybuf, q, w).T  # (window, q), oldest first
+        Y = ca.vertcat(Y[1:, :], y.T) if w > 1 else y.T
+        D_pair = ca.mtimes(ca.DM(self.W), Y).T  # (q, n + 1)
+        u_pair = ubuf[:q]
+        pair_ok = ok[0]
+        mon_next, a, pcf, adapting, mask, event_pcf, update = self._monitor(mon, d, e_prev, pair_ok)
+        flag = ca.if_else(update, 1, 0)
+        request = ca.vertcat(
+            *[ca.vertcat(flag, u_pair[i], self.basis[i](D_pair)) for i in range(len(self.rules))]
+        )
+        s_mid = ca.vertcat(mon_next, e_prev, ca.vec(Y.T), ubuf, ok, *models)
+        signals = {"pcf": pcf, "adapting": adapting, "event_mask": mask, EVENT_PCF: event_pcf}
+        return s_mid, a, signals, request
+
+    def learn(self, s: ca.MX, request: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """The RLS steps :meth:`observe` asked for, with CasADi's matrix operations.
+
+        Parameters
+        ----------
+        s : casadi.MX of shape (n_states, 1)
+            :meth:`observe`'s ``s_mid`` (full layout).
+        request : casadi.MX
+            :meth:`observe`'s request.
+
+        Returns
+        -------
+        s_next : casadi.MX
+        fault : casadi.MX
+            1 where an RLS step broke down, else 0.
+        """
+        head, *models = split_state(s, [sum(self._sizes()[:5]), *self._sizes()[5:]])
+        parts = [head]
+        fault: Any = ca.MX(0)
+        pos = 0
+        for i, L in enumerate(self.rules):
+            theta, Q_flat, counts = models[3 * i : 3 * i + 3]
+            flag, target, p = request[pos], request[pos + 1], request[pos + 2 : pos + 2 + L]
+            pos += L + 2
+            Q = ca.reshape(Q_flat, L, L)
+            theta_n, Q_n, acted, bad = self._rls[i](flag, theta, Q, p, target)
+            counts_n = counts + ca.vertcat(flag, acted)
+            parts += [theta_n, ca.vec(Q_n), counts_n]
+            fault = ca.logic_or(fault, bad)
+        return ca.vertcat(*parts), fault
+
     def before(self, s: ca.MX, d: ca.MX, y: ca.MX) -> tuple[ca.MX, ca.MX, dict[str, Any], Any]:
-        """Learning pair, monitor and RLS of sample k.
+        """Learning pair, monitor and RLS of sample k (:meth:`observe`, then :meth:`learn`).
 
         Parameters
         ----------
@@ -255,29 +369,11 @@ class SymbolicStrategy:
         fault : casadi.MX
             1 where an RLS step broke down, else 0.
         """
-        q, w = self.q, self.window
-        mon, e_prev, ybuf, ubuf, ok, *models = self._split(s)
-        Y = ca.reshape(ybuf, q, w).T  # (window, q), oldest first
-        Y = ca.vertcat(Y[1:, :], y.T) if w > 1 else y.T
-        D_pair = ca.mtimes(ca.DM(self.W), Y).T  # (q, n + 1)
-        u_pair = ubuf[:q]
-        pair_ok = ok[0]
-        mon_next, a, pcf, adapting, mask, event_pcf, update = self._monitor(mon, d, e_prev, pair_ok)
-        flag = ca.if_else(update, 1, 0)
-        parts = [mon_next, e_prev, ca.vec(Y.T), ubuf, ok]
-        fault: Any = ca.MX(0)
-        for i, L in enumerate(self.rules):
-            theta, Q_flat, counts = models[3 * i : 3 * i + 3]
-            Q = ca.reshape(Q_flat, L, L)
-            p = self.basis[i](D_pair)
-            theta_n, Q_n, acted, bad = self._rls[i](flag, theta, Q, p, u_pair[i])
-            counts_n = counts + ca.vertcat(flag, acted)
-            parts += [theta_n, ca.vec(Q_n), counts_n]
-            fault = ca.logic_or(fault, bad)
-        signals = {"pcf": pcf, "adapting": adapting, "event_mask": mask, EVENT_PCF: event_pcf}
-        return ca.vertcat(*parts), a, signals, fault
+        s_mid, a, signals, request = self.observe(s, d, y)
+        s_next, fault = self.learn(s_mid, request)
+        return s_next, a, signals, fault
 
-    def inverse(self, s: ca.MX, D: ca.MX) -> tuple[ca.MX, ca.MX]:
+    def inverse(self, s: ca.MX, D: ca.MX, staged: bool = False) -> tuple[ca.MX, ca.MX]:
         """u_i = p_i(D)^T theta_i with the thetas of ``s`` (after :meth:`before`).
 
         Parameters
@@ -291,13 +387,13 @@ class SymbolicStrategy:
         fault : casadi.MX
             1 where an entry of u is not finite.
         """
-        models = self._split(s)[5:]
+        models = self._split(s, staged)[5:]
         outs = [ca.dot(self.basis[i](D), models[3 * i]) for i in range(len(self.rules))]
         u = ca.vertcat(*outs)
         bad = ca.logic_not(ca.sum1(u - u) == 0)
         return u, ca.if_else(bad, 1, 0)
 
-    def after(self, s: ca.MX, e: ca.MX, u: ca.MX, limited: ca.MX) -> ca.MX:
+    def after(self, s: ca.MX, e: ca.MX, u: ca.MX, limited: ca.MX, staged: bool = False) -> ca.MX:
         """Keep e_k for the monitor and u_k (usable unless a limit acted) for learning.
 
         Parameters
@@ -312,7 +408,7 @@ class SymbolicStrategy:
         casadi.MX of shape (n_states, 1)
         """
         q = self.q
-        mon, _, ybuf, ubuf, ok, *models = self._split(s)
+        mon, _, ybuf, ubuf, ok, *models = self._split(s, staged)
         usable = ca.logic_not(ca.sum1(limited) > 0)
         ubuf = ca.vertcat(ubuf[q:], u)
         ok = ca.vertcat(ok[1:], usable)

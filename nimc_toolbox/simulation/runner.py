@@ -36,7 +36,9 @@ from ..exceptions import (
 )
 from ..plants import Plant, make_stepper
 from ..references import initial_state, reference_signal
+from .c_loop import run_c_loop
 from .compiled import closed_loop_function, run_compiled
+from .jit import c_compiler
 from .recorder import Recorder
 from .result import SimResult
 
@@ -110,12 +112,18 @@ def simulate(
         symbolic step and the plant's step is straight-line code (``rk``,
         ``symplectic``), else "python". Both give the same result to round-off;
         ``meta["engine"]`` says which ran. With "casadi" the controller is reset but not
-        stepped (its ``signals()`` stay those of ``reset``).
+        stepped (its ``signals()`` stay those of ``reset``). The adaptive fuzzy NIMC,
+        whose step updates L x L covariances, runs instead as one C loop (the exported
+        controller's C with its in-place RLS update and the plant's generated step,
+        :mod:`~nimc_toolbox.simulation.c_loop`; ``meta["engine"]`` is
+        "casadi-c-loop") wherever a C compiler exists and ``jit`` is not False; "auto"
+        compiles it only that way.
     jit : bool, optional
         Compile the compiled loop with the system C compiler (cached on disk,
         :func:`~nimc_toolbox.simulation.jit.compile_function`). Default: only for runs
         of at least :data:`JIT_MIN_SAMPLES` samples, where compiling (about 0.7 s)
-        pays for itself.
+        pays for itself; the adaptive NIMC's C loop is used whenever ``jit`` is not
+        False (about 0.5 s to compile once, cached).
     **integrator_options
         Passed to the plant's CasADi integrator.
 
@@ -158,13 +166,23 @@ def simulate(
     u = np.zeros((N + 1, q))
     y[0] = stepper.reset(x0) + dist[0]
     controller.reset(dt, y[0].copy())
-    step_fn = _step_function(controller, engine, stepper)
+    step_fn = _step_function(controller, engine, stepper, jit)
     used = "python"
     if step_fn is not None:
         use_jit = jit if jit is not None else N >= JIT_MIN_SAMPLES
         try:
             last, cause, t_bad, signals, used = _loop_casadi(
-                stepper, step_fn, r, dist, y, u, bound, use_jit, progress, plant.name
+                stepper,
+                step_fn,
+                r,
+                dist,
+                y,
+                u,
+                bound,
+                use_jit,
+                progress,
+                plant.name,
+                c_loop=_c_loop_usable(step_fn, stepper, jit),
             )
         except RuntimeError as exc:  # an integrator failed inside the compiled call
             # replay on the Python path, which finds the sample and the cause
@@ -224,13 +242,31 @@ def simulate(
     )
 
 
-def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFunction | None:
+def _c_loop_usable(step_fn: StepFunction, stepper: Any, jit: bool | None) -> bool:
+    """Whether a staged step (the adaptive NIMC) runs in the C loop of :mod:`.c_loop`.
+
+    It needs a C compiler, a plant step that is straight-line SX (CasADi writes C for
+    it) and ``jit`` not False (``jit=False`` keeps CasADi's virtual machine).
+    """
+    return (
+        step_fn.staged is not None
+        and jit is not False
+        and stepper.step_function.is_a("SXFunction")
+        and c_compiler() is not None
+    )
+
+
+def _step_function(
+    controller: Controller, engine: str, stepper: Any, jit: bool | None = None
+) -> StepFunction | None:
     """The controller's symbolic step for the compiled loop, or None for the Python loop.
 
     "auto" compiles only plants whose step is straight-line SX (``rk``, ``symplectic``):
     a step that calls CVODES, IDAS or a root-finder runs inside CasADi too with
     ``engine="casadi"``, but an integrator failure then costs the compiled run and a
-    Python replay that finds the failing sample.
+    Python replay that finds the failing sample. A staged step (the adaptive NIMC) is
+    compiled by "auto" only into the C loop: in CasADi's ``mapaccum`` it is slower than
+    the Python loop (its covariances are copied every sample).
     """
     if engine == "python":
         return None
@@ -246,11 +282,14 @@ def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFun
             )
         return None
     try:
-        return controller.casadi_step()
+        step = controller.casadi_step()
     except NotCompilableError:
         if engine == "casadi":
             raise
         return None
+    if engine == "auto" and step.staged is not None and not _c_loop_usable(step, stepper, jit):
+        return None
+    return step
 
 
 def _loop_python(
@@ -314,11 +353,14 @@ def _loop_casadi(
     jit: bool,
     progress: bool,
     name: str,
+    c_loop: bool = False,
 ) -> tuple[int, str, float | None, dict[str, np.ndarray], str]:
-    """The compiled loop with the Python loop's verdicts; fills y, u in place."""
+    """The compiled loop with the Python loop's verdicts; fills y, u in place.
+
+    ``c_loop``: run the C loop of :mod:`.c_loop` (a staged step) instead of ``mapaccum``.
+    """
     N, q = r.shape[0] - 1, r.shape[1]
     dt = stepper.dt
-    loop = closed_loop_function(stepper.step_function, step_fn, q)
     z0 = np.concatenate([stepper.internal_state, step_fn.x0, y[0]])
     bar = None
     on_chunk = None
@@ -331,17 +373,31 @@ def _loop_casadi(
             bar.update(done - bar.n)
 
     try:
-        run = run_compiled(
-            loop,
-            z0,
-            r,
-            dist,
-            stepper.plant.p,
-            bound=bound,
-            jit=jit,
-            on_chunk=on_chunk,
-            expand=step_fn.expand,
-        )
+        run: Any = None
+        if c_loop:
+            run = run_c_loop(
+                stepper.step_function,
+                step_fn,
+                z0,
+                r,
+                dist,
+                stepper.plant.p,
+                dt=dt,
+                bound=bound,
+                on_chunk=on_chunk,
+            )
+        if run is None:
+            run = run_compiled(
+                closed_loop_function(stepper.step_function, step_fn, q),
+                z0,
+                r,
+                dist,
+                stepper.plant.p,
+                bound=bound,
+                jit=jit,
+                on_chunk=on_chunk,
+                expand=step_fn.expand,
+            )
     finally:
         if bar is not None:
             bar.close()

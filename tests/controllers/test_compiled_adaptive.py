@@ -1,8 +1,11 @@
 """The adaptive NIMC (§3.8 strategy + RLS on a FuzzyInverse) compiled against the Python loop.
 
 The Python path runs AdaptiveStrategy, StabilityMonitor, LearningPairs and rls_update
-with numpy; the compiled path their CasADi translation (strategy_symbolic), so the same
-events, inputs, outputs, MSE and adapted parameters check both.
+with numpy; the compiled paths their CasADi translation (strategy_symbolic): in CasADi's
+``mapaccum`` (``jit=False``, RLS with CasADi's matrix operations) and in the C loop
+(``jit=True``: the exported controller's C with the hand-written in-place RLS update of
+codegen/rls_kernel.py), so the same events, inputs, outputs, MSE and adapted parameters
+check all three.
 """
 
 import numpy as np
@@ -14,8 +17,18 @@ from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import NotCompilableError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
+from nimc_toolbox.simulation.jit import c_compiler
 
 F = design_filter(1.5, 0.9)
+
+LOOPS = {
+    "mapaccum": (False, "casadi"),
+    "c-loop": pytest.param(
+        (True, "casadi-c-loop"),
+        marks=pytest.mark.skipif(c_compiler() is None, reason="no C compiler for the C loop"),
+    ),
+}
+"""The compiled engines: (jit, the meta["engine"] it reports)."""
 
 
 @pytest.fixture(scope="module")
@@ -24,19 +37,19 @@ def inverse():
     return identify(seed_plant("inverted_pendulum"), F, recipe).inverse
 
 
-def both(inverse, table, settings, t_final=20.0):
+def both(inverse, table, settings, loop, t_final=20.0, **options):
     plant = seed_plant("inverted_pendulum", table)
     out = []
     for engine in ("python", "casadi"):
-        c = NIMC(F, inverse, adaptation=settings)
-        res = simulate(plant, c, "square", 0.01, t_final, "rk", engine=engine, jit=False)
+        c = NIMC(F, inverse, adaptation=settings, **options)
+        res = simulate(plant, c, "square", 0.01, t_final, "rk", engine=engine, jit=loop[0])
         out.append((res, c))
     return out
 
 
-def assert_same_adaptive_run(py, cc, tol=1e-9):
+def assert_same_adaptive_run(py, cc, loop, tol=1e-9):
     (a, ca_), (b, cb) = py, cc
-    assert a.meta["engine"] == "python" and b.meta["engine"] == "casadi"
+    assert a.meta["engine"] == "python" and b.meta["engine"] == loop[1]
     assert b.events() == a.events()  # same kinds at the same times
     assert (a.diverged, a.y.shape) == (b.diverged, b.y.shape)
     np.testing.assert_allclose(b.u, a.u, rtol=0, atol=tol * (1 + np.abs(a.u).max()))
@@ -64,12 +77,13 @@ def assert_same_adaptive_run(py, cc, tol=1e-9):
     np.testing.assert_allclose(cb.law.monitor.a, ca_.law.monitor.a, rtol=1e-12)
 
 
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
 @pytest.mark.parametrize("table", ["4.2", "4.3"])
-def test_default_adaptive_run_compiles_to_the_same_loop(inverse, table):
-    py, cc = both(inverse, table, Adaptation())
+def test_default_adaptive_run_compiles_to_the_same_loop(inverse, table, loop):
+    py, cc = both(inverse, table, Adaptation(), loop)
     assert py[0].events(), "the default settings should adapt on the mismatched plant"
     assert py[1].adapted_inverse.models[0].n_updates_ > 0
-    assert_same_adaptive_run(py, cc)
+    assert_same_adaptive_run(py, cc, loop)
 
 
 EVENTFUL = Adaptation(maxe_floor=None, reset="update", recheck=True, hold_steps=30, K=1.2)
@@ -77,25 +91,22 @@ EVENTFUL = Adaptation(maxe_floor=None, reset="update", recheck=True, hold_steps=
 update, eq 3.33 checked during the hold too: stability events and a-holds."""
 
 
-def test_a_variant_with_stability_events_and_holds_compiles_to_the_same_loop(inverse):
-    py, cc = both(inverse, "4.3", EVENTFUL, t_final=6.0)
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
+def test_a_variant_with_stability_events_and_holds_compiles_to_the_same_loop(inverse, loop):
+    py, cc = both(inverse, "4.3", EVENTFUL, loop, t_final=6.0)
     kinds = {kind for _, kind in py[0].events()}
     assert {"stability", "large_error", "episode_end"} <= kinds
     assert py[0].a.min() < 1.0
-    assert_same_adaptive_run(py, cc)
+    assert_same_adaptive_run(py, cc, loop)
 
 
-def test_rls_every_sample_with_input_limits_compiles_to_the_same_loop(inverse):
-    plant = seed_plant("inverted_pendulum", "4.2")
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
+def test_rls_every_sample_with_input_limits_compiles_to_the_same_loop(inverse, loop):
     settings = Adaptation(error_threshold=0.0, forgetting=0.99)
-    out = []
-    for engine in ("python", "casadi"):
-        c = NIMC(F, inverse, adaptation=settings, u_limit=7.0, du_limit=200.0)
-        res = simulate(plant, c, "square", 0.01, 3.0, "rk", engine=engine, jit=False)
-        out.append((res, c))
+    out = both(inverse, "4.2", settings, loop, t_final=3.0, u_limit=7.0, du_limit=200.0)
     assert out[0][0].signals["saturated"].any()  # saturated inputs are not learnt from
     assert out[0][1].adapted_inverse.models[0].n_updates_ > 50
-    assert_same_adaptive_run(*out)
+    assert_same_adaptive_run(*out, loop)
 
 
 def test_the_compiled_run_adapts_a_copy_and_restarts_from_the_given_inverse(inverse):

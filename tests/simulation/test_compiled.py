@@ -15,7 +15,7 @@ from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant, seed_plant
-from nimc_toolbox.simulation import jit
+from nimc_toolbox.simulation import jit, runner
 
 F = design_filter(1.5, 0.9)
 
@@ -251,12 +251,22 @@ def test_filter_and_limits_blocks_equal_their_numeric_steps():
         np.testing.assert_array_equal(np.asarray(gl).ravel() > 0.5, lim)
 
 
-def test_auto_keeps_the_adaptive_fuzzy_nimc_on_the_python_path():
+def test_auto_runs_the_adaptive_fuzzy_nimc_only_in_the_c_loop(monkeypatch):
+    """The adaptive step is staged; "auto" compiles it only into the C loop (mapaccum copies
+    its covariance every sample and is slower than Python), so not with jit=False nor
+    without a C compiler, nor on a plant CasADi writes no straight-line C for."""
     model = seed_plant("inverted_pendulum")
-    inverse = identify(model, F, IdentificationRecipe(integrator="rk")).inverse
-    adaptive = NIMC(F, inverse, adaptation=Adaptation())
-    assert not adaptive.compile_by_default and NIMC(F, inverse).compile_by_default
+    inverse = identify(model, F, IdentificationRecipe(n_samples=400, n_mf=3, integrator="rk"))
+    adaptive = NIMC(F, inverse.inverse, adaptation=Adaptation())
     plant = seed_plant("inverted_pendulum", "4.2")
-    assert simulate(plant, adaptive, "square", 0.01, 0.5, "rk").meta["engine"] == "python"
-    forced = simulate(plant, adaptive, "square", 0.01, 0.5, "rk", engine="casadi")
-    assert forced.meta["engine"] == "casadi"
+    run = lambda **kw: simulate(plant, adaptive, "square", 0.01, 0.5, "rk", **kw)  # noqa: E731
+    if jit.c_compiler() is not None:
+        assert run().meta["engine"] == "casadi-c-loop"
+        assert run(engine="casadi").meta["engine"] == "casadi-c-loop"
+    assert run(jit=False).meta["engine"] == "python"
+    assert run(engine="casadi", jit=False).meta["engine"] == "casadi"
+    cvodes = simulate(plant, adaptive, "square", 0.01, 0.5, "cvodes")
+    assert cvodes.meta["engine"] == "python"
+    monkeypatch.setattr(runner, "c_compiler", lambda: None)
+    assert run().meta["engine"] == "python"
+    assert run(engine="casadi").meta["engine"] == "casadi"
