@@ -42,6 +42,23 @@ class InputLimits:
             or np.isfinite(self.rate).any()
         )
 
+    def describe(self) -> str:
+        """The limits as the keyword arguments that set them (``""`` when there are none).
+
+        Returns
+        -------
+        str
+            E.g. ``"u_limit=[(-3, 3)], du_limit=[60]"``, for a controller's ``repr``.
+        """
+        parts = []
+        if np.isfinite(self.low).any() or np.isfinite(self.high).any():
+            bounds = zip(self.low, self.high, strict=True)
+            pairs = ", ".join(f"({lo:g}, {hi:g})" for lo, hi in bounds)
+            parts.append(f"u_limit=[{pairs}]")
+        if np.isfinite(self.rate).any():
+            parts.append(f"du_limit=[{', '.join(f'{r:g}' for r in self.rate)}]")
+        return ", ".join(parts)
+
     def apply(self, u: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The input the plant sees, and which channels were limited.
 

@@ -457,6 +457,8 @@ class NIMC(IOSystemExport):
 
     def __repr__(self) -> str:
         extra = ", adaptive" if self.adaptation is not None else ""
+        if self.limits.active:
+            extra += f", {self.limits.describe()}"
         return (
             f"NIMC({self.inverse!r}, formulation={self.formulation.value!r}, a={self.a0:g}, "
             f"structure={self.structure.value!r}{extra})"

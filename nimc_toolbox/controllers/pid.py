@@ -248,4 +248,5 @@ class PID(FilteredReference):
         )
 
     def __repr__(self) -> str:
-        return f"PID(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()})"
+        limits = f", {self.limits.describe()}" if self.limits.active else ""
+        return f"PID(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()}{limits})"

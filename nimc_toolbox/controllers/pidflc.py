@@ -221,7 +221,8 @@ class PIDFLC(FilteredReference):
         return pidflc_step_function(blocks, x0)
 
     def __repr__(self) -> str:
+        limits = f", {self.limits.describe()}" if self.limits.active else ""
         return (
             f"PIDFLC(kind={self.kind!r}, ke={self.ke.tolist()}, kd={self.kd.tolist()}, "
-            f"ku={self.ku.tolist()}, ki={self.ki.tolist()})"
+            f"ku={self.ku.tolist()}, ki={self.ki.tolist()}{limits})"
         )

@@ -123,3 +123,25 @@ def test_other_laws_stay_on_the_python_path(inverse):
     assert simulate(plant, c, "square", 0.01, 0.5, "rk").meta["engine"] == "python"
     with pytest.raises(NotCompilableError, match="ContinuousRLS"):
         simulate(plant, c, "square", 0.01, 0.5, "rk", engine="casadi")
+
+
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
+def test_a_run_stopped_by_the_bound_ends_at_the_same_sample_with_the_same_state(inverse, loop):
+    plant = seed_plant("inverted_pendulum", "4.2")
+    out = []
+    for engine in ("python", "casadi"):
+        c = NIMC(F, inverse, adaptation=Adaptation(error_threshold=0.0))
+        res = simulate(plant, c, "square", 0.01, 20.0, "rk", engine=engine, jit=loop[0], bound=0.15)
+        out.append((res, c))
+    (a, ca_), (b, cb) = out
+    assert a.diverged and b.diverged and b.meta["engine"] == loop[1]
+    assert b.t_diverged == a.t_diverged
+    assert b.cause.split(" y = ")[0] == a.cause.split(" y = ")[0]  # y to round-off
+    assert b.y.shape == a.y.shape and a.y.shape[0] > 50
+    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-9 * (1 + np.abs(a.u).max()))
+    m_py, m_cc = ca_.adapted_inverse.models[0], cb.adapted_inverse.models[0]
+    assert m_cc.n_updates_ == m_py.n_updates_ > 50
+    np.testing.assert_allclose(
+        m_cc.theta_, m_py.theta_, rtol=0, atol=1e-9 * np.abs(m_py.theta_).max()
+    )
+    np.testing.assert_allclose(m_cc.Q_, m_py.Q_, rtol=0, atol=1e-9 * np.abs(m_py.Q_).max())

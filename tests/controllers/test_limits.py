@@ -55,3 +55,15 @@ def test_unlimited_run_reports_no_saturation():
     res = simulate(plant, NIMC(F, ExactInverse(plant)), "square", 0.01, 2.0, "rk")
     assert res.metrics()["theta"]["saturated"] == 0.0
     assert np.abs(res.u).max() > 0.5  # the same loop without a limit needs more
+
+
+def test_a_controllers_repr_names_its_limits():
+    """The repr is what run records, reports and exported C headers say of the controller."""
+    plant = seed_plant("inverted_pendulum")
+    limited = NIMC(F, ExactInverse(plant), u_limit=[(-2.5, 3.0)], du_limit=60.0)
+    assert repr(limited).endswith("u_limit=[(-2.5, 3)], du_limit=[60])")
+    assert "u_limit" not in repr(NIMC(F, ExactInverse(plant)))
+    assert repr(PID(F, kp=1.0, ki=0.0, kd=0.0, u_limit=4.0)).endswith("u_limit=[(-4, 4)])")
+    rate_only = PIDFLC(F, ke=1.0, kd=0.1, ku=10.0, ki=0.0, du_limit=5.0)
+    assert repr(rate_only).endswith("du_limit=[5])") and "u_limit=[(" not in repr(rate_only)
+    assert input_limits(None, 2).describe() == ""
