@@ -39,7 +39,7 @@ from ..controllers.step_function import StepFunction
 from .compiled import CHUNK
 from .jit import c_compiler, cache_directory
 
-__all__ = ["DRIVER", "FLAGS", "CLoopRun", "run_c_loop"]
+__all__ = ["DRIVER", "FLAGS", "CLoopRun", "build_library", "loop_sources", "run_c_loop"]
 
 FLAGS = ("-O3", "-fPIC", "-shared")
 """Compiler flags of the C loop (``-O3`` vectorises the in-place RLS update; measured in
@@ -185,6 +185,12 @@ def loop_sources(plant_step: ca.Function, step: StepFunction, dt: float) -> dict
     -------
     dict of str to str
         File name -> text.
+
+    Raises
+    ------
+    NotCompilableError
+        If CasADi writes no C for the controller's step (e.g. a classic structure whose
+        internal model calls CVODES).
     """
     files = c_files(step, NAME, dt, "controller of a nimc_toolbox C loop", with_x0=False)
     plant_code, plant = _plant_source(plant_step)
@@ -277,6 +283,7 @@ def _ptr(a: np.ndarray) -> ctypes._Pointer:
 
 
 def run_c_loop(
+    sources: dict[str, str],
     plant_step: ca.Function,
     step: StepFunction,
     z0: np.ndarray,
@@ -284,7 +291,6 @@ def run_c_loop(
     dist: np.ndarray,
     p: np.ndarray,
     *,
-    dt: float,
     bound: float,
     on_chunk: Callable[[int], None] | None = None,
 ) -> CLoopRun | None:
@@ -292,6 +298,8 @@ def run_c_loop(
 
     Parameters
     ----------
+    sources : dict of str to str
+        :func:`loop_sources` of ``plant_step``, ``step`` and ``dt``.
     plant_step : casadi.Function
         ``(s, u, p) -> s_next`` of the plant's stepper.
     step : StepFunction
@@ -302,8 +310,6 @@ def run_c_loop(
         Reference and output disturbance (row 0 unused).
     p : numpy.ndarray
         The plant's parameter vector.
-    dt : float
-        Sampling period (the controller's source is built for it).
     bound : float
         A sample whose output leaves ``|y| <= bound`` ends the run.
     on_chunk : callable, optional
@@ -314,7 +320,7 @@ def run_c_loop(
     CLoopRun or None
         None when there is no C compiler (the caller runs another engine).
     """
-    lib_path = build_library(loop_sources(plant_step, step, dt))
+    lib_path = build_library(sources)
     if lib_path is None:
         return None
     lib = ctypes.CDLL(str(lib_path))

@@ -36,7 +36,7 @@ from ..exceptions import (
 )
 from ..plants import Plant, make_stepper
 from ..references import initial_state, reference_signal
-from .c_loop import run_c_loop
+from .c_loop import loop_sources, run_c_loop
 from .compiled import closed_loop_function, run_compiled
 from .jit import c_compiler
 from .recorder import Recorder
@@ -166,7 +166,10 @@ def simulate(
     u = np.zeros((N + 1, q))
     y[0] = stepper.reset(x0) + dist[0]
     controller.reset(dt, y[0].copy())
-    step_fn = _step_function(controller, engine, stepper, jit)
+    step_fn = _step_function(controller, engine, stepper)
+    c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit)
+    if engine == "auto" and step_fn is not None and step_fn.staged and c_sources is None:
+        step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
     used = "python"
     if step_fn is not None:
         use_jit = jit if jit is not None else N >= JIT_MIN_SAMPLES
@@ -182,7 +185,7 @@ def simulate(
                 use_jit,
                 progress,
                 plant.name,
-                c_loop=_c_loop_usable(step_fn, stepper, jit),
+                c_sources=c_sources,
             )
         except RuntimeError as exc:  # an integrator failed inside the compiled call
             # replay on the Python path, which finds the sample and the cause
@@ -242,23 +245,24 @@ def simulate(
     )
 
 
-def _c_loop_usable(step_fn: StepFunction, stepper: Any, jit: bool | None) -> bool:
-    """Whether a staged step (the adaptive NIMC) runs in the C loop of :mod:`.c_loop`.
+def _c_loop_sources(step_fn: StepFunction, stepper: Any, jit: bool | None) -> dict | None:
+    """The C loop's sources (:mod:`.c_loop`) for a staged step (the adaptive NIMC), or None.
 
-    It needs a C compiler, a plant step that is straight-line SX (CasADi writes C for
-    it) and ``jit`` not False (``jit=False`` keeps CasADi's virtual machine).
+    It needs a C compiler, a plant step that is straight-line SX, a controller step
+    CasADi writes C for (not a classic structure on CVODES) and ``jit`` not False
+    (``jit=False`` keeps CasADi's virtual machine).
     """
-    return (
-        step_fn.staged is not None
-        and jit is not False
-        and stepper.step_function.is_a("SXFunction")
-        and c_compiler() is not None
-    )
+    if step_fn.staged is None or jit is False or c_compiler() is None:
+        return None
+    if not stepper.step_function.is_a("SXFunction"):
+        return None
+    try:
+        return loop_sources(stepper.step_function, step_fn, stepper.dt)
+    except NotCompilableError:
+        return None
 
 
-def _step_function(
-    controller: Controller, engine: str, stepper: Any, jit: bool | None = None
-) -> StepFunction | None:
+def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFunction | None:
     """The controller's symbolic step for the compiled loop, or None for the Python loop.
 
     "auto" compiles only plants whose step is straight-line SX (``rk``, ``symplectic``):
@@ -282,14 +286,11 @@ def _step_function(
             )
         return None
     try:
-        step = controller.casadi_step()
+        return controller.casadi_step()
     except NotCompilableError:
         if engine == "casadi":
             raise
         return None
-    if engine == "auto" and step.staged is not None and not _c_loop_usable(step, stepper, jit):
-        return None
-    return step
 
 
 def _loop_python(
@@ -353,11 +354,11 @@ def _loop_casadi(
     jit: bool,
     progress: bool,
     name: str,
-    c_loop: bool = False,
+    c_sources: dict | None = None,
 ) -> tuple[int, str, float | None, dict[str, np.ndarray], str]:
     """The compiled loop with the Python loop's verdicts; fills y, u in place.
 
-    ``c_loop``: run the C loop of :mod:`.c_loop` (a staged step) instead of ``mapaccum``.
+    ``c_sources``: run the C loop of :mod:`.c_loop` on them instead of ``mapaccum``.
     """
     N, q = r.shape[0] - 1, r.shape[1]
     dt = stepper.dt
@@ -374,15 +375,15 @@ def _loop_casadi(
 
     try:
         run: Any = None
-        if c_loop:
+        if c_sources is not None:
             run = run_c_loop(
+                c_sources,
                 stepper.step_function,
                 step_fn,
                 z0,
                 r,
                 dist,
                 stepper.plant.p,
-                dt=dt,
                 bound=bound,
                 on_chunk=on_chunk,
             )

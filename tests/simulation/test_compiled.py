@@ -267,6 +267,18 @@ def test_auto_runs_the_adaptive_fuzzy_nimc_only_in_the_c_loop(monkeypatch):
     assert run(engine="casadi", jit=False).meta["engine"] == "casadi"
     cvodes = simulate(plant, adaptive, "square", 0.01, 0.5, "cvodes")
     assert cvodes.meta["engine"] == "python"
+    # an internal model on CVODES: CasADi writes no C for the controller's step
+    classic = NIMC(
+        F,
+        inverse.inverse,
+        adaptation=Adaptation(),
+        structure="classic",
+        model=model,
+        model_integrator="cvodes",
+    )
+    assert simulate(plant, classic, "square", 0.01, 0.3, "rk").meta["engine"] == "python"
+    forced = simulate(plant, classic, "square", 0.01, 0.3, "rk", engine="casadi")
+    assert forced.meta["engine"] == "casadi"
     monkeypatch.setattr(runner, "c_compiler", lambda: None)
     assert run().meta["engine"] == "python"
     assert run(engine="casadi").meta["engine"] == "casadi"
