@@ -2,7 +2,7 @@
 
 The controller is copied, reset at ``dt`` and ``y0`` and asked for its
 :meth:`~nimc_toolbox.controllers.protocols.Compilable.casadi_step`; the C text is
-:func:`~nimc_toolbox.codegen.c_source.c_files`'s. The user's controller is never
+:func:`~nimc_toolbox.simulation.c_source.c_files`'s. The user's controller is never
 touched. Every controller with a symbolic step can be exported: the exact (affine) and
 fuzzy NIMC, the fuzzy one also with the adaptive strategy (§3.8 and RLS in the C),
 :class:`~nimc_toolbox.controllers.PID` and
@@ -25,7 +25,7 @@ from .._validation import as_real_array, check_bool, check_positive
 from ..controllers.protocols import Compilable, Controller
 from ..controllers.step_function import SignalSlot
 from ..exceptions import InvalidParameterError, NotCompilableError
-from .c_source import c_files, check_c_name
+from ..simulation.c_source import c_files, check_c_name
 
 __all__ = ["ExportedC", "export_c"]
 
@@ -45,7 +45,9 @@ class ExportedC:
     n_outputs : int
         q: entries of r, y and u.
     n_states : int
-        Size of the controller state.
+        Size of the controller state (an adaptive export keeps ``n_cov`` of its entries,
+        the covariances, in ``state.cov`` and the others in ``state.x``:
+        ``<NAME>_N_STATES`` is ``n_states - n_cov``).
     x0 : numpy.ndarray of shape (n_states,)
         The state ``<name>_init`` sets.
     signals : tuple of SignalSlot
@@ -54,6 +56,9 @@ class ExportedC:
         Message of each fault code, code 1 first.
     blocks : tuple of str
         C names of the block functions in the source.
+    n_cov : int, default 0
+        Entries of ``state.cov`` (the RLS covariances of an adaptive export, column by
+        column, only their upper triangles kept up to date); 0 if not adaptive.
     """
 
     source: Path
@@ -66,6 +71,7 @@ class ExportedC:
     signals: tuple[SignalSlot, ...]
     faults: tuple[str, ...]
     blocks: tuple[str, ...]
+    n_cov: int = 0
 
 
 def _n_outputs(controller: Any) -> int | None:
@@ -102,7 +108,7 @@ def export_c(
     computes ``u_k`` exactly as the controller's ``step`` does (to round-off) and
     returns its fault code (0: none). The math is CasADi's generated code, one C
     function per block of the step; the files need only libm (``-lm``). See
-    :mod:`nimc_toolbox.codegen.c_source` for the API in the header.
+    :mod:`nimc_toolbox.simulation.c_source` for the API in the header.
 
     Parameters
     ----------
@@ -186,4 +192,5 @@ def export_c(
         signals=step.signals,
         faults=step.faults,
         blocks=files.blocks,
+        n_cov=0 if step.staged is None else step.staged.n_cov,
     )

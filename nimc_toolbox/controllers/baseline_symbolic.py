@@ -164,7 +164,7 @@ class PIDFLCBlocks:
     derivative_on: str
     dt: float
     limits: InputLimits
-    fault: str = "NumericalError: no rule fires (compiled loop)"
+    fault: str = "NumericalError: no rule fires (compiled step)"
 
 
 def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:

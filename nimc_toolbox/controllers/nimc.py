@@ -399,7 +399,7 @@ class NIMC(IOSystemExport):
             inverse_fault=(
                 f"NotInvertibleError: {name} has no finite input at D = "
                 "{features} (authority below its threshold or a non-finite output; "
-                "compiled loop)"
+                "compiled step)"
             ),
             law=law,
         )

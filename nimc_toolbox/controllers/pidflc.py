@@ -215,7 +215,7 @@ class PIDFLC(FilteredReference):
             limits=self.limits,
             fault=(
                 "NumericalError: no rule of the PID-FLC fires at e = {e} (the output set "
-                "is empty); add rules or set default= (compiled loop)"
+                "is empty); add rules or set default= (compiled step)"
             ),
         )
         return pidflc_step_function(blocks, x0)

@@ -22,7 +22,8 @@ it) and the counters ``n_updates_``, ``n_windup_``.
 
 The RLS update runs only at samples that adapt (a CasADi ``conditional``), with its
 wind-up safeguard (the constant-trace forgetting factor of ``rls_update``; no warning
-is emitted on this path, ``n_windup_`` counts it). A covariance that lost positive
+is emitted per step on this path: ``n_windup_`` counts it, and the write-back warns once
+after the run with the count). A covariance that lost positive
 definiteness is a fault that ends the run at the sample where the Python path raises
 :class:`~nimc_toolbox.exceptions.NumericalError`.
 """
@@ -30,11 +31,14 @@ definiteness is a fault that ends the run at the sample where the Python path ra
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from ..exceptions import RLSWindupWarning
+from ..fuzzy.least_squares import windup_message
 from .adaptation import Adaptation, Event, EventKind, ResetMode
 from .fuzzy_inverse import FuzzyInverse
 from .step_function import RLSBlock, SignalSlot, split_state
@@ -52,7 +56,7 @@ of the maxima), which :class:`~nimc_toolbox.controllers.Event` records; the writ
 
 RLS_FAULT = (
     "NumericalError: RLS breakdown: p^T Q p is negative or not finite (Q is no longer "
-    "positive definite); reset Q (compiled loop)"
+    "positive definite); reset Q (compiled step)"
 )
 """Fault message of a covariance that lost positive definiteness."""
 
@@ -452,10 +456,17 @@ class SymbolicStrategy:
         mon, _, _, _, _, *models = self._split(np.asarray(s, dtype=float))
         for i, (model, L) in enumerate(zip(inverse.models, self.rules, strict=True)):
             theta, Q, counts = models[3 * i : 3 * i + 3]
+            windups = round(float(counts[1])) - model.n_windup_
             model.theta_ = theta.copy()
             model.Q_ = np.ascontiguousarray(Q.reshape(L, L, order="F"))
             model.n_updates_ = round(float(counts[0]))
             model.n_windup_ = round(float(counts[1]))
+            if windups > 0:  # the Python path warns at the first such step; here after the run
+                warnings.warn(
+                    f"{windup_message(self.max_trace[i])} [{windups} times in the compiled run]",
+                    RLSWindupWarning,
+                    stacklevel=2,
+                )
         event_pcf = signals.pop(EVENT_PCF, None)
         masks = signals.get("event_mask")
         events: list[Event] = []

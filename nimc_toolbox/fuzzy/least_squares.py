@@ -23,7 +23,7 @@ from scipy.linalg.blas import ddot, dgemv, dger
 
 from ..exceptions import InvalidParameterError, NonFiniteError, NumericalError, RLSWindupWarning
 
-__all__ = ["LeastSquaresResult", "batch_least_squares", "rls_update"]
+__all__ = ["LeastSquaresResult", "batch_least_squares", "rls_update", "windup_message"]
 
 
 @dataclass(frozen=True)
@@ -221,11 +221,16 @@ def rls_update(
     if lam != 1.0:
         Q *= 1.0 / lam
     if acted:
-        warnings.warn(
-            # one fixed text per limit, so the default filter shows it once, not every step
-            f"RLS wind-up safeguard acted: trace(Q) is held at max_trace = {max_trace:.6g} "
-            "by raising the forgetting factor towards 1 (poor excitation)",
-            RLSWindupWarning,
-            stacklevel=2,
-        )
+        warnings.warn(windup_message(max_trace), RLSWindupWarning, stacklevel=2)
     return acted
+
+
+def windup_message(max_trace: float) -> str:
+    """The text of :class:`RLSWindupWarning` for a wind-up limit ``max_trace``.
+
+    One fixed text per limit, so the default warning filter shows it once, not every step.
+    """
+    return (
+        f"RLS wind-up safeguard acted: trace(Q) is held at max_trace = {max_trace:.6g} "
+        "by raising the forgetting factor towards 1 (poor excitation)"
+    )

@@ -4,7 +4,7 @@ A step with a :class:`~nimc_toolbox.controllers.step_function.StagedStep` (the a
 NIMC: its L x L covariances updated in place) cannot be fast in a ``mapaccum``, whose
 functions copy every state they pass on. Here the whole horizon runs in C instead:
 
-* the controller is :func:`~nimc_toolbox.codegen.c_source.c_files`'s source, the very
+* the controller is :func:`~nimc_toolbox.simulation.c_source.c_files`'s source, the very
   code ``nimc export`` writes (without the initial state, which is set at run time);
 * the plant's ``step_function(s, u, p)`` is CasADi's generated C;
 * a driver (:data:`DRIVER`) runs the samples with the runner's timing and stops at the
@@ -29,15 +29,16 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..codegen.c_source import c_files
-from ..codegen.rls_kernel import symmetric_from_upper
 from ..controllers.step_function import StepFunction
+from .c_source import c_files
 from .compiled import CHUNK
 from .jit import c_compiler, cache_directory
+from .rls_kernel import symmetric_from_upper
 
 __all__ = ["DRIVER", "FLAGS", "CLoopRun", "build_library", "loop_sources", "run_c_loop"]
 
@@ -205,7 +206,7 @@ def loop_sources(plant_step: ca.Function, step: StepFunction, dt: float) -> dict
     for key, value in {
         "NS": plant.size1_in(0),
         "NQ": q,
-        "NSIG": max(1, step.n_signals) if step.n_signals else 0,
+        "NSIG": step.n_signals,
         "PW": max(1, int(plant.sz_w())),
         "PIW": max(1, int(plant.sz_iw())),
         "PARG": max(3, int(plant.sz_arg())),
@@ -278,7 +279,7 @@ def _cpu() -> str:
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
-def _ptr(a: np.ndarray) -> ctypes._Pointer:
+def _ptr(a: np.ndarray) -> Any:
     return a.ctypes.data_as(_DOUBLE_P)
 
 

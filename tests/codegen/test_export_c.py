@@ -284,10 +284,15 @@ def test_an_adaptive_exact_nimc_is_refused_with_the_reason(tmp_path):
 def test_the_adaptive_fuzzy_nimc_in_c_adapts_like_python(fuzzy_inverse, tmp_path):
     """§3.8 and RLS in C: the mismatched plant's events happen, u is Python's to 1e-12."""
     adaptive = NIMC(F, fuzzy_inverse, adaptation=Adaptation())
-    ref, y, u, _, _ = c_run(adaptive, tmp_path, plant=seed_plant("inverted_pendulum", "4.2"))
+    ref, y, u, _, exported = c_run(adaptive, tmp_path, plant=seed_plant("inverted_pendulum", "4.2"))
     assert len(ref.events()) >= 4  # large-error episodes: the RLS acted
     close(u, ref.u, what="u")
     close(y, ref.y, what="y")
+    # staged: the 27 x 27 covariance in state.cov, updated in place by the C function
+    assert exported.n_cov == 27 * 27 and exported.blocks[-1] == "nimc_rls_update"
+    header = exported.header.read_text()
+    assert f"NIMC_N_STATES {exported.n_states - 27 * 27} " in header
+    assert "NIMC_N_COV 729 " in header
 
 
 def test_a_step_calling_cvodes_is_refused_with_the_reason(tmp_path):

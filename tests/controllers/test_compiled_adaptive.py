@@ -4,7 +4,7 @@ The Python path runs AdaptiveStrategy, StabilityMonitor, LearningPairs and rls_u
 with numpy; the compiled paths their CasADi translation (strategy_symbolic): in CasADi's
 ``mapaccum`` (``jit=False``, RLS with CasADi's matrix operations) and in the C loop
 (``jit=True``: the exported controller's C with the hand-written in-place RLS update of
-codegen/rls_kernel.py), so the same events, inputs, outputs, MSE and adapted parameters
+simulation/rls_kernel.py), so the same events, inputs, outputs, MSE and adapted parameters
 check all three.
 """
 
@@ -14,7 +14,7 @@ import pytest
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, Adaptation, ContinuousRLS
 from nimc_toolbox.design import IdentificationRecipe, identify
-from nimc_toolbox.exceptions import NotCompilableError
+from nimc_toolbox.exceptions import NotCompilableError, RLSWindupWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 from nimc_toolbox.simulation.jit import c_compiler
@@ -145,3 +145,32 @@ def test_a_run_stopped_by_the_bound_ends_at_the_same_sample_with_the_same_state(
         m_cc.theta_, m_py.theta_, rtol=0, atol=1e-9 * np.abs(m_py.theta_).max()
     )
     np.testing.assert_allclose(m_cc.Q_, m_py.Q_, rtol=0, atol=1e-9 * np.abs(m_py.Q_).max())
+
+
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
+def test_the_compiled_run_warns_of_wind_up_as_the_python_run_does(loop):
+    """The Python path warns at the first step the safeguard acts; the compiled one after
+    the run, with the count, which is the Python run's n_windup_."""
+    small = identify(
+        seed_plant("inverted_pendulum"),
+        F,
+        IdentificationRecipe(n_samples=400, n_mf=3, integrator="rk"),
+    ).inverse
+    out = []
+    for engine in ("python", "casadi"):
+        c = NIMC(F, small, adaptation=Adaptation(error_threshold=0.0, forgetting=0.95))
+        with pytest.warns(RLSWindupWarning, match="wind-up safeguard acted") as caught:
+            simulate(
+                seed_plant("inverted_pendulum", "4.2"),
+                c,
+                "square",
+                0.01,
+                5.0,
+                "rk",
+                engine=engine,
+                jit=loop[0],
+            )
+        out.append((c.adapted_inverse.models[0].n_windup_, [str(w.message) for w in caught]))
+    (n_py, _), (n_cc, messages) = out
+    assert n_cc == n_py > 100
+    assert any(f"[{n_cc} times in the compiled run]" in m for m in messages)

@@ -1,4 +1,8 @@
-"""The C text of an exported controller: CasADi's code for the math, a small API around it.
+"""The C text of a controller's step: CasADi's code for the math, a small API around it.
+
+Used by :func:`~nimc_toolbox.codegen.export_c` (files on disk) and by the C loop of
+``simulate`` (:mod:`~nimc_toolbox.simulation.c_loop`), so it sits in the simulation
+layer, below both.
 
 :func:`c_files` turns a :class:`~nimc_toolbox.controllers.step_function.StepFunction`
 into a header and a source:
@@ -213,7 +217,7 @@ def c_files(
 
     A step with a :class:`~nimc_toolbox.controllers.step_function.StagedStep` (the
     adaptive NIMC) is written staged: its covariances are ``state.cov``, updated in
-    place by ``<name>_rls_update`` (:mod:`~nimc_toolbox.codegen.rls_kernel`) between the
+    place by ``<name>_rls_update`` (:mod:`~nimc_toolbox.simulation.rls_kernel`) between the
     CasADi functions of the stage before and after it.
 
     Parameters
@@ -319,7 +323,7 @@ extern "C" {{
 
 #define {up}_DT {_literal(dt)} /* sampling period (s) */
 #define {up}_N_OUTPUTS {q} /* entries of r, y and u */
-#define {up}_N_STATES {nx}
+#define {up}_N_STATES {nx} /* entries of state.x */
 #define {up}_N_COV {ncov} /* entries of state.cov (0: not adaptive) */
 #define {up}_N_SIGNALS {nsig}
 #define {up}_N_FAULTS {len(step.faults)}
