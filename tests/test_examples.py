@@ -103,3 +103,15 @@ def test_own_plants_example_with_every_controller(tmp_path):
     for name, res in results.items():
         check_own_plant(res, ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc"))
         assert (tmp_path / name / "report.md").exists()
+
+
+def test_the_adaptive_nimc_in_c_example_gives_the_python_inputs():
+    import shutil
+
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler: the example runs the Python path only")
+    r = load(Path(__file__).parents[1] / "examples" / "adaptive_nimc_in_c.py").main(
+        plot=False, t_final=5.0
+    )
+    assert r["events"] >= 4  # the RLS acted on the mismatched plant
+    assert r["max_du"] < 1e-9 and r["max_dy"] < 1e-12

@@ -275,7 +275,9 @@ def c_files(
         shape = "x".join(str(s) for s in slot.shape) or "scalar"
         order = ", row-major" if len(slot.shape) > 1 else ""
         note = f"/* {slot.name}: {shape} {slot.dtype}{order} */"
-        if slot.name.isidentifier() and slot.name.isascii():
+        if slot.name.startswith("_"):  # the step's own helper (e.g. the pcf of an event)
+            signal_lines.append(f"/* at {offset}: internal */ {note}")
+        elif slot.name.isidentifier() and slot.name.isascii():
             signal_lines.append(f"#define {macro} {offset} {note}")
         else:
             signal_lines.append(f"/* at {offset}: */ {note}")
