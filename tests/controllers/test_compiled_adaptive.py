@@ -174,3 +174,31 @@ def test_the_compiled_run_warns_of_wind_up_as_the_python_run_does(loop):
     (n_py, _), (n_cc, messages) = out
     assert n_cc == n_py > 100
     assert any(f"[{n_cc} times in the compiled run]" in m for m in messages)
+
+
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
+def test_a_mimo_adaptive_run_with_two_models_compiles_to_the_same_loop(loop):
+    """The robot: two FBF models (81 and 27 rules), two covariances, two RLS blocks."""
+    from nimc_toolbox.controllers import inverse_structure
+
+    F_robot = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
+    robot = seed_plant("cylindrical_robot")
+    recipe = IdentificationRecipe(n_mf=3, integrator="rk")
+    ident = identify(robot, F_robot, recipe, structure=inverse_structure(robot))
+    assert ident.inverse.n_rules == [81, 27]
+    out = []
+    for engine in ("python", "casadi"):
+        c = NIMC(F_robot, ident.inverse, adaptation=Adaptation())
+        res = simulate(
+            seed_plant("cylindrical_robot", "4.3"),
+            c,
+            "square",
+            0.01,
+            10.0,
+            "rk",
+            engine=engine,
+            jit=loop[0],
+        )
+        out.append((res, c))
+    assert all(m.n_updates_ > 50 for m in out[0][1].adapted_inverse.models)
+    assert_same_adaptive_run(*out, loop)
