@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"  state {exported.n_states}, signals {sum(s.size for s in exported.signals)}, "
         f"blocks {', '.join(exported.blocks)}; at rest at y0 = {np.asarray(y0).tolist()}"
+        + (f" ({exported.name}_reset(state, y0) for another start)" if exported.has_reset else "")
     )
     print(f"wrote {exported.source} and {exported.header} in {seconds:.1f} s")
     print(f"  build: cc -O2 -c {exported.source.name} (link with -lm)")

@@ -27,7 +27,7 @@ from ..controllers.step_function import SignalSlot
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..simulation.c_source import c_files, check_c_name
 
-__all__ = ["ExportedC", "export_c"]
+__all__ = ["RESET_PROBE", "ExportedC", "export_c", "reset_map"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,9 @@ class ExportedC:
     n_cov : int, default 0
         Entries of ``state.cov`` (the RLS covariances of an adaptive export, column by
         column, only their upper triangles kept up to date); 0 if not adaptive.
+    has_reset : bool, default False
+        Whether the source has ``<name>_reset(state, y0)`` (the controller's reset is
+        affine in y0: :func:`reset_map`).
     """
 
     source: Path
@@ -72,6 +75,7 @@ class ExportedC:
     faults: tuple[str, ...]
     blocks: tuple[str, ...]
     n_cov: int = 0
+    has_reset: bool = False
 
 
 def _n_outputs(controller: Any) -> int | None:
@@ -106,9 +110,12 @@ def export_c(
     The controller is deep-copied and reset at ``dt`` and ``y0``; ``<name>_init`` sets
     the state that reset left. Per sample, ``<name>_step(&state, r_k, y_{k-1}, u)``
     computes ``u_k`` exactly as the controller's ``step`` does (to round-off) and
-    returns its fault code (0: none). The math is CasADi's generated code, one C
-    function per block of the step; the files need only libm (``-lm``). See
-    :mod:`nimc_toolbox.simulation.c_source` for the API in the header.
+    returns its fault code (0: none). ``<name>_reset(&state, y0)`` puts it at rest at
+    other outputs, as ``reset(dt, y0)`` would (every controller of the toolbox: its
+    reset is affine in y0, which :func:`reset_map` measures; :attr:`ExportedC.has_reset`).
+    The math is CasADi's generated code, one C function per block of the step; the
+    files need only libm (``-lm``). See :mod:`nimc_toolbox.simulation.c_source` for the
+    API in the header.
 
     Parameters
     ----------
@@ -171,7 +178,8 @@ def export_c(
     work.reset(dt, y0.copy())
     try:
         step = work.casadi_step()
-        files = c_files(step, stem, dt, repr(controller))
+        reset = reset_map(controller, dt, y0.size)
+        files = c_files(step, stem, dt, repr(controller), reset=reset)
     except NotCompilableError as exc:
         raise NotCompilableError(f"{controller!r} cannot be exported to C: {exc}") from exc
     if folder.exists() and not folder.is_dir():
@@ -193,4 +201,54 @@ def export_c(
         faults=step.faults,
         blocks=files.blocks,
         n_cov=0 if step.staged is None else step.staged.n_cov,
+        has_reset=reset is not None,
     )
+
+
+RESET_PROBE = (0.3711, -0.5923, 0.8117, -0.2459)
+"""Outputs (repeated to q entries) at which :func:`reset_map` checks the affine map
+against the controller's own ``reset``."""
+
+
+def reset_map(controller: Controller, dt: float, q: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The controller's state after ``reset(dt, y0)`` as ``x0(y0) = base + J y0``, if it is so.
+
+    Every controller of the toolbox puts its state at rest affinely in ``y0`` (a filter
+    at its steady state, past outputs equal to y0, zero integrators; the adapted
+    parameters do not depend on y0). The map is measured, not assumed: ``reset`` at
+    ``y0 = 0`` and at each unit vector gives ``base`` and ``J``, and a third ``reset``
+    at :data:`RESET_PROBE` must agree with it to 1e-9 of the state's size; otherwise
+    there is no affine map and None is returned (the export then has no
+    ``<name>_reset``).
+
+    Parameters
+    ----------
+    controller : Controller
+        Not modified (each reset is on a copy).
+    dt : float
+    q : int
+        Entries of y0.
+
+    Returns
+    -------
+    (base, J) : (numpy.ndarray of shape (n_states,), numpy.ndarray of shape (n_states, q))
+        Or None.
+    """
+
+    def state(y: np.ndarray) -> np.ndarray:
+        work = copy.deepcopy(controller)
+        work.reset(dt, y.copy())
+        return np.asarray(work.casadi_step().x0, dtype=float)
+
+    try:
+        base = state(np.zeros(q))
+        J = np.column_stack([state(np.eye(q)[i]) - base for i in range(q)])
+        probe = np.resize(np.asarray(RESET_PROBE), q)
+        want = state(probe)
+    except (ArithmeticError, ValueError, NotCompilableError, InvalidParameterError):
+        return None  # e.g. a reset that refuses y0 = 0 (outside a plant's range)
+    got = base + J @ probe
+    scale = 1.0 + np.abs(want).max(initial=0.0)
+    if not np.all(np.isfinite(got)) or np.abs(got - want).max(initial=0.0) > 1e-9 * scale:
+        return None
+    return base, J

@@ -139,7 +139,19 @@ class StagedStep:
         return sum(b.n_params**2 for b in self.blocks)
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A full state as (xs, covariance vector)."""
+        """A full state as (xs, covariance vector).
+
+        Parameters
+        ----------
+        x : numpy.ndarray of shape (n_small + n_cov,)
+            The full state (the :class:`StepFunction`'s layout).
+
+        Returns
+        -------
+        xs : numpy.ndarray of shape (n_small,)
+        cov : numpy.ndarray of shape (n_cov,)
+            Every block's covariance, column by column, in block order.
+        """
         x = np.asarray(x, dtype=float)
         cov = np.concatenate(
             [x[b.full_at : b.full_at + b.n_params**2] for b in self.blocks] or [np.zeros(0)]
@@ -147,7 +159,17 @@ class StagedStep:
         return x[self.kept].copy(), cov
 
     def join(self, xs: np.ndarray, cov: np.ndarray) -> np.ndarray:
-        """(xs, covariance vector) as the full state."""
+        """(xs, covariance vector) as the full state: :meth:`split` undone.
+
+        Parameters
+        ----------
+        xs : numpy.ndarray of shape (n_small,)
+        cov : numpy.ndarray of shape (n_cov,)
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_small + n_cov,)
+        """
         x = np.empty(self.n_small + self.n_cov)
         x[self.kept] = xs
         for b in self.blocks:

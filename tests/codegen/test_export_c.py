@@ -70,6 +70,7 @@ class CController:
         c("state_size").restype = ctypes.c_size_t
         c("signals").restype = ctypes.POINTER(ctypes.c_double)
         c("fault_message").restype = ctypes.c_char_p
+        self._lib = lib
         self._step, self._init, self._signals = c("step"), c("init"), c("signals")
         self._message = c("fault_message")
         words = -(-c("state_size")() // 8)
@@ -81,6 +82,11 @@ class CController:
 
     def init(self):
         self._init(self.state)
+
+    def reset(self, y0):
+        """``<name>_reset``: the state ``reset(dt, y0)`` leaves; returns its code."""
+        y = (ctypes.c_double * self.q)(*[float(v) for v in y0])
+        return getattr(self._lib, f"{self.name}_reset")(self.state, y)
 
     def step(self, r, y):
         self.r[:] = [float(v) for v in r]
@@ -107,11 +113,23 @@ def _unpack(slots, row):
     return out
 
 
-def c_run(controller, tmp_path, plant=PLANT, reference="square"):
-    """The Python engine's run, and the same loop with the exported C controller."""
+def c_run(controller, tmp_path, plant=PLANT, reference="square", reset=False):
+    """The Python engine's run, and the same loop with the exported C controller.
+
+    ``reset``: export at rest at y0 = 0, then ``<name>_reset`` the C to the run's y0.
+    """
     ref = simulate(plant, controller, reference, DT, T_FINAL, "rk", engine="python")
-    exported = export_c(controller, tmp_path, DT, ref.y[0])
+    exported = export_c(controller, tmp_path, DT, np.zeros_like(ref.y[0]) if reset else ref.y[0])
     c = CController(build(exported, tmp_path), exported)
+    if reset:
+        assert exported.has_reset
+        assert c.reset(ref.y[0]) == 0
+    y, u, signals = drive(c, ref, plant)
+    return ref, y, u, signals, exported
+
+
+def drive(c, ref, plant):
+    """The closed loop of ``ref`` (its reference and start) with the C controller ``c``."""
     stepper = make_stepper(plant, DT, "rk")
     N, q = ref.r.shape[0] - 1, plant.n_outputs
     y, u = np.zeros((N + 1, q)), np.zeros((N + 1, q))
@@ -122,7 +140,7 @@ def c_run(controller, tmp_path, plant=PLANT, reference="square"):
         assert code == 0, c.message(code)
         signals.append(c.signals())
         y[k] = stepper.step(u[k])
-    return ref, y, u, signals, exported
+    return y, u, signals
 
 
 def close(actual, desired, rel=1e-12, what=""):
@@ -189,6 +207,51 @@ def test_a_run_from_rest_off_zero_starts_from_the_exported_state(kind, tmp_path)
     )
     assert np.abs(exported.x0).max() > 0.04
     assert_c_matches(ref, y, u, signals)
+
+
+@needs_cc
+@pytest.mark.parametrize("kind", ["exact", "exact-classic", "fuzzy", "pidflc"])
+def test_reset_starts_the_c_controller_at_rest_at_another_y0(kind, fuzzy_inverse, tmp_path):
+    """Exported at y0 = 0, reset in C to y0 = 1/17: the run is the Python run from there."""
+    ref, y, u, signals, exported = c_run(
+        CONTROLLERS[kind](fuzzy_inverse),
+        tmp_path,
+        reference=square(1 / 17, 0.25, 10.0),
+        reset=True,
+    )
+    assert np.abs(exported.x0).max() == 0.0  # exported at rest at 0
+    assert_c_matches(ref, y, u, signals)
+
+
+@needs_cc
+def test_reset_of_the_adaptive_c_controller_restores_the_covariance(fuzzy_inverse, tmp_path):
+    """After a run RLS has moved theta and Q; reset puts them and the monitor back, so a
+    second run from another y0 is the Python run from there."""
+    plant = seed_plant("inverted_pendulum", "4.2")
+    adaptive = NIMC(F, fuzzy_inverse, adaptation=Adaptation())
+    first = simulate(plant, adaptive, "square", DT, 5.0, "rk", engine="python")
+    second = simulate(plant, adaptive, square(1 / 17, 0.25, 10.0), DT, 5.0, "rk", engine="python")
+    assert first.events() and second.events()
+    exported = export_c(adaptive, tmp_path, DT)
+    assert exported.has_reset and exported.n_cov == 27 * 27
+    c = CController(build(exported, tmp_path), exported)
+    assert c.reset(first.y[0]) == 0
+    _, u1, _ = drive(c, first, plant)
+    close(u1, first.u, what="u, first run")
+    assert c.reset(second.y[0]) == 0
+    y2, u2, _ = drive(c, second, plant)
+    close(u2, second.u, what="u after reset")
+    close(y2, second.y, what="y after reset")
+
+
+@needs_cc
+def test_a_non_finite_y0_is_refused_by_reset_and_changes_nothing(tmp_path):
+    exported = export_c(NIMC(F, ExactInverse(PLANT)), tmp_path, DT)
+    c = CController(build(exported, tmp_path), exported)
+    before = np.array(c.state[:])
+    assert c.reset([float("nan")]) == -2
+    np.testing.assert_array_equal(np.array(c.state[:]), before)
+    assert "int nimc_reset(nimc_state* state, const double* y0);" in exported.header.read_text()
 
 
 @needs_cc
