@@ -202,3 +202,40 @@ def test_a_mimo_adaptive_run_with_two_models_compiles_to_the_same_loop(loop):
         out.append((res, c))
     assert all(m.n_updates_ > 50 for m in out[0][1].adapted_inverse.models)
     assert_same_adaptive_run(*out, loop)
+
+
+def test_the_staged_step_with_numpys_rls_is_the_one_function_step(inverse):
+    """pre, rls_update (numpy/BLAS, in place) and post give the CasADi step's outputs."""
+    from nimc_toolbox.fuzzy import rls_update
+
+    c = NIMC(F, inverse, adaptation=Adaptation(error_threshold=0.0, forgetting=0.99))
+    c.reset(0.01, np.zeros(1))
+    step = c.casadi_step()
+    staged = step.staged
+    assert staged is not None and staged.n_cov == 125 * 125
+    x = step.x0.copy()
+    xs, cov = staged.split(x)
+    np.testing.assert_array_equal(staged.join(xs, cov), x)
+    updates = 0
+    for k in range(200):
+        r = np.array([0.1 if (k // 100) % 2 == 0 else -0.1])
+        y = np.array([0.05 * np.sin(0.03 * k)])
+        x_next, u, sig, fault = (np.asarray(v).ravel() for v in step.function(x, r, y))
+        xm, req, aux = (np.asarray(v).ravel() for v in staged.pre(xs, r, y))
+        for b in staged.blocks:
+            if req[b.request_at] != 0.0:
+                L, at = b.n_params, b.request_at
+                theta = xm[b.theta_at : b.theta_at + L].copy()
+                Q = cov[b.cov_at : b.cov_at + L * L].reshape(L, L, order="F").copy(order="C")
+                acted = rls_update(theta, Q, req[at + 2 : at + 2 + L], req[at + 1], 0.99)
+                xm[b.theta_at : b.theta_at + L] = theta
+                cov[b.cov_at : b.cov_at + L * L] = Q.ravel(order="F")
+                xm[b.counts_at : b.counts_at + 2] += [1.0, float(acted)]
+                updates += 1
+        xs, u2, sig2, fault2 = (np.asarray(v).ravel() for v in staged.post(xm, aux, r, y, 0.0))
+        x = x_next
+        np.testing.assert_allclose(u2, u, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sig2, sig, rtol=0, atol=1e-9 * (1 + np.abs(sig).max()))
+        np.testing.assert_allclose(staged.join(xs, cov), x, rtol=0, atol=1e-9 * np.abs(x).max())
+        assert fault2 == fault == 0
+    assert updates == 198  # every sample once the learning window holds a pair
