@@ -224,7 +224,20 @@ def loop_sources(plant_step: ca.Function, step: StepFunction, dt: float) -> dict
 
 
 def build_library(sources: dict[str, str]) -> Path | None:
-    """Compile the sources into a shared library (cached by their hash); None without a compiler.
+    """Compile the sources into a shared library (cached by their hash).
+
+    None without a compiler or where the cache folder cannot be written (the caller runs
+    another engine).
+
+    Parameters
+    ----------
+    sources : dict of str to str
+        :func:`loop_sources`' files.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The library in :func:`~nimc_toolbox.simulation.jit.cache_directory`.
 
     Raises
     ------
@@ -240,24 +253,27 @@ def build_library(sources: dict[str, str]) -> Path | None:
     lib = folder / f"c_loop_{key[:20]}.so"
     if lib.exists():
         return lib
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        for name, body in sources.items():
-            (Path(tmp) / name).write_text(body)
-        out = Path(tmp) / lib.name
-        c_names = [str(Path(tmp) / n) for n in sources if n.endswith(".c")]
-        for flags in ((*FLAGS, NATIVE), FLAGS):
-            done = subprocess.run(
-                [cc, *flags, "-o", str(out), *c_names, "-lm"],
-                capture_output=True,
-                text=True,
-                check=False,
-            )
-            if done.returncode == 0:
-                break
-        else:
-            raise RuntimeError(f"the C loop did not compile:\n{done.stderr[-2000:]}")
-        os.replace(out, lib)  # atomic: a concurrent run sees all of it or nothing
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=folder) as tmp:
+            for name, body in sources.items():
+                (Path(tmp) / name).write_text(body)
+            out = Path(tmp) / lib.name
+            c_names = [str(Path(tmp) / n) for n in sources if n.endswith(".c")]
+            for flags in ((*FLAGS, NATIVE), FLAGS):
+                done = subprocess.run(
+                    [cc, *flags, "-o", str(out), *c_names, "-lm"],
+                    capture_output=True,
+                    text=True,
+                    check=False,
+                )
+                if done.returncode == 0:
+                    break
+            else:
+                raise RuntimeError(f"the C loop did not compile:\n{done.stderr[-2000:]}")
+            os.replace(out, lib)  # atomic: a concurrent run sees all of it or nothing
+    except OSError:  # the cache folder cannot be written: no C loop, nothing lost
+        return None
     return lib
 
 

@@ -168,7 +168,7 @@ def simulate(
     controller.reset(dt, y[0].copy())
     step_fn = _step_function(controller, engine, stepper)
     c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit)
-    if engine == "auto" and step_fn is not None and step_fn.staged and c_sources is None:
+    if engine == "auto" and step_fn is not None and step_fn.staged is not None and not c_sources:
         step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
     used = "python"
     if step_fn is not None:

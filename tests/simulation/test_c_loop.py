@@ -77,3 +77,17 @@ def test_a_second_build_is_the_cached_library(monkeypatch, tmp_path):
     with pytest.raises(RuntimeError, match="did not compile"):
         c_loop.build_library(broken)
     assert len(list(tmp_path.glob("c_loop_*.so"))) == 1  # nothing half-written
+
+
+def test_an_unwritable_cache_means_no_c_loop_not_an_error(monkeypatch, tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    monkeypatch.setenv("NIMC_CACHE_DIR", str(blocker / "jit"))
+    plant = seed_plant("inverted_pendulum")
+    c = NIMC(F, ExactInverse(plant))
+    c.reset(DT, np.zeros(1))
+    stepper = make_stepper(plant, DT, "rk")
+    assert (
+        c_loop.build_library(c_loop.loop_sources(stepper.step_function, c.casadi_step(), DT))
+        is None
+    )
