@@ -341,7 +341,10 @@ class NIMC(IOSystemExport):
         With §3.8's :class:`AdaptiveStrategy` on a :class:`FuzzyInverse` the monitor and
         the RLS update are part of the step
         (:mod:`~nimc_toolbox.controllers.strategy_symbolic`); its ``finish`` hook leaves
-        :attr:`adapted_inverse` and the law's events as the Python path does.
+        :attr:`adapted_inverse` and the law's events as the Python path does, and its
+        ``staged`` form (:class:`~nimc_toolbox.controllers.StagedStep`, the RLS update
+        in place outside CasADi) is what the C export and the C loop of ``simulate``
+        run.
 
         Returns
         -------
