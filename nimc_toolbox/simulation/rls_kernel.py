@@ -164,7 +164,6 @@ def symmetric_from_upper(cov: np.ndarray, blocks: tuple[RLSBlock, ...]) -> np.nd
     out = np.array(cov, dtype=float)
     for b in blocks:
         L = b.n_params
-        Q = out[b.cov_at : b.cov_at + L * L].reshape(L, L).T  # Q[i, j] = entry j * L + i
-        upper = np.triu(Q)
-        out[b.cov_at : b.cov_at + L * L] = (upper + np.triu(Q, 1).T).T.ravel()
+        Q = out[b.cov_at : b.cov_at + L * L].reshape(L, L, order="F")
+        out[b.cov_at : b.cov_at + L * L] = (np.triu(Q) + np.triu(Q, 1).T).ravel(order="F")
     return out
