@@ -22,10 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import os
 import platform
-import subprocess
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +34,7 @@ import numpy as np
 from ..controllers.step_function import StepFunction
 from .c_source import c_files
 from .compiled import CHUNK
-from .jit import c_compiler, cache_directory
+from .jit import c_compiler, cached_library
 from .rls_kernel import symmetric_from_upper
 
 __all__ = ["DRIVER", "FLAGS", "CLoopRun", "build_library", "loop_sources", "run_c_loop"]
@@ -249,31 +246,14 @@ def build_library(sources: dict[str, str]) -> Path | None:
         return None
     text = "\0".join(f"{k}\0{v}" for k, v in sorted(sources.items()))
     key = hashlib.sha256("\0".join([text, cc, *FLAGS, NATIVE, _cpu()]).encode()).hexdigest()
-    folder = cache_directory()
-    lib = folder / f"c_loop_{key[:20]}.so"
-    if lib.exists():
-        return lib
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            for name, body in sources.items():
-                (Path(tmp) / name).write_text(body)
-            out = Path(tmp) / lib.name
-            c_names = [str(Path(tmp) / n) for n in sources if n.endswith(".c")]
-            for flags in ((*FLAGS, NATIVE), FLAGS):
-                done = subprocess.run(
-                    [cc, *flags, "-o", str(out), *c_names, "-lm"],
-                    capture_output=True,
-                    text=True,
-                    check=False,
-                )
-                if done.returncode == 0:
-                    break
-            else:
-                raise RuntimeError(f"the C loop did not compile:\n{done.stderr[-2000:]}")
-            os.replace(out, lib)  # atomic: a concurrent run sees all of it or nothing
+        lib, errors = cached_library(
+            f"c_loop_{key[:20]}.so", sources, cc, [(*FLAGS, NATIVE), FLAGS]
+        )
     except OSError:  # the cache folder cannot be written: no C loop, nothing lost
         return None
+    if lib is None:
+        raise RuntimeError(f"the C loop did not compile:\n{errors[-2000:]}")
     return lib
 
 

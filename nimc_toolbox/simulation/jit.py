@@ -15,11 +15,12 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["FLAGS", "c_compiler", "cache_directory", "compile_function"]
+__all__ = ["FLAGS", "c_compiler", "cache_directory", "cached_library", "compile_function"]
 
 FLAGS = ("-O2", "-fPIC", "-shared")
 """Compiler flags of the JIT (``-O2``: measured in ``benchmarks/bench_compiled.py``)."""
@@ -70,21 +71,60 @@ def compile_function(f: ca.Function) -> ca.Function | None:
     except RuntimeError:
         return None
     key = hashlib.sha256("\0".join([source, cc, *FLAGS]).encode()).hexdigest()[:20]
+    lib, _ = cached_library(f"{f.name()}_{key}.so", {f"{f.name()}.c": source}, cc, [FLAGS])
+    return None if lib is None else ca.external(f.name(), str(lib))
+
+
+def cached_library(
+    lib_name: str, files: Mapping[str, str], cc: str, flag_sets: Sequence[Sequence[str]]
+) -> tuple[Path | None, str]:
+    """The shared library ``lib_name`` in the cache, compiled from ``files`` if it is not there.
+
+    The files are written to a temporary folder inside the cache and the ``.c`` ones
+    compiled together with each set of flags in turn until one succeeds; the library is
+    moved into place atomically (a concurrent run sees all of it or nothing).
+
+    Parameters
+    ----------
+    lib_name : str
+        File name of the library; it should carry a hash of everything that made it.
+    files : mapping of str to str
+        File name -> text (headers too).
+    cc : str
+        The C compiler.
+    flag_sets : sequence of sequences of str
+        Flags to try, in order (``-lm`` is added).
+
+    Returns
+    -------
+    (pathlib.Path or None, str)
+        The library and "", or None and the compiler's last error output.
+
+    Raises
+    ------
+    OSError
+        If the cache folder cannot be written.
+    """
     folder = cache_directory()
-    lib = folder / f"{f.name()}_{key}.so"
-    if not lib.exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            src = Path(tmp) / f"{f.name()}.c"
-            src.write_text(source)
-            out = Path(tmp) / lib.name
+    lib = folder / lib_name
+    if lib.exists():
+        return lib, ""
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        for name, text in files.items():
+            (Path(tmp) / name).write_text(text)
+        out = Path(tmp) / lib.name
+        sources = [str(Path(tmp) / name) for name in files if name.endswith(".c")]
+        errors = ""
+        for flags in flag_sets:
             done = subprocess.run(
-                [cc, *FLAGS, "-o", str(out), str(src), "-lm"],
+                [cc, *flags, "-o", str(out), *sources, "-lm"],
                 capture_output=True,
                 text=True,
                 check=False,
             )
-            if done.returncode != 0:
-                return None
-            os.replace(out, lib)  # atomic: a concurrent run sees all of it or nothing
-    return ca.external(f.name(), str(lib))
+            if done.returncode == 0:
+                os.replace(out, lib)
+                return lib, ""
+            errors = done.stderr
+    return None, errors
