@@ -26,8 +26,8 @@ from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import NotCompilableError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import make_stepper, seed_plant
-from nimc_toolbox.simulation import jit
-from nimc_toolbox.simulation.compiled import CHUNK, closed_loop_function, run_compiled
+from nimc_toolbox.simulation import _jit as jit
+from nimc_toolbox.simulation._compiled import CHUNK, closed_loop_function, run_compiled
 
 DT = 0.01
 SHORT = 2000  # a 20 s run

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from common import best, print_table
 
-from nimc_toolbox.controllers.pidflc import macvicar_whelan
+from nimc_toolbox.controllers._pidflc import macvicar_whelan
 from nimc_toolbox.fuzzy import Defuzzifier
 
 

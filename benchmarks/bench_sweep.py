@@ -30,8 +30,8 @@ from threadpoolctl import threadpool_limits
 
 from nimc_toolbox.exceptions import RLSWindupWarning
 from nimc_toolbox.experiments import KINDS, plant_spec, registered_controllers, sweep
-from nimc_toolbox.experiments.sweep_engine import WORKER_ENV
-from nimc_toolbox.experiments.sweep_tasks import Payload, SweepSettings
+from nimc_toolbox.experiments.sweeps._engine import WORKER_ENV
+from nimc_toolbox.experiments.sweeps._tasks import Payload, SweepSettings
 from nimc_toolbox.simulation import simulate
 
 

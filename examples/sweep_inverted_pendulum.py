@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from nimc_toolbox.experiments import KINDS, plant_spec, registered_controllers, sweep
-from nimc_toolbox.experiments.sweep_report import findings, report_markdown
+from nimc_toolbox.experiments.sweeps._report import findings, report_markdown
 
 M_POLE = (0.05, 5.0)
 """The pole mass range (kg), log-spaced: Table 4.1's 0.1 to beyond Table 4.3's 3."""

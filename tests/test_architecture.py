@@ -2,8 +2,11 @@
 
 Each folder imports only from the layers before it (leaves first); no module imports
 another module's private names or reads another object's private attributes; no
-function-level import of the package dodges a cycle (the one exception is the
-deprecated alias of ``nimc_toolbox.controllers.identify``).
+function-level import of the package dodges a cycle (there is no exception); a private
+module (``_name.py``) is imported only from inside its own package (every other module
+reaches it through the package's ``__init__``); no module-level import cycle anywhere,
+inside a folder included (imports under ``TYPE_CHECKING`` do not run and do not count);
+no module is much over 800 lines.
 """
 
 import ast
@@ -22,25 +25,29 @@ RANK = {
     "plants": 3,
     "filters": 4,
     "references": 5,
-    "controllers": 6,
-    "simulation": 7,
-    "design": 8,
-    "codegen": 9,
-    "experiments": 10,
-    "cli": 11,
-    "__init__": 12,
-    "__main__": 13,
+    "estimation": 6,
+    "controllers": 7,
+    "simulation": 8,
+    "design": 9,
+    "codegen": 10,
+    "experiments": 11,
+    "cli": 12,
+    "__init__": 13,
+    "__main__": 14,
 }
 """Layer of each top-level module or folder; an import may only go to an equal or lower one."""
 
-ALLOWED_LATE_IMPORTS = {("controllers/__init__.py", "nimc_toolbox.design")}
-"""(file, imported module) pairs allowed inside a function: deprecated aliases only."""
+ALLOWED_LATE_IMPORTS: set[tuple[str, str]] = set()
+"""(file, imported module) pairs allowed inside a function: none."""
+
+MAX_LINES = 820
+"""A module longer than this is more than one idea: split it ("well under 800" is the aim)."""
 
 MODULES = sorted(PACKAGE.rglob("*.py"))
 
 
 def component(module: str) -> str:
-    """'nimc_toolbox.fuzzy.fbf' -> 'fuzzy'; 'nimc_toolbox' -> '__init__'."""
+    """'nimc_toolbox.fuzzy._fbf' -> 'fuzzy'; 'nimc_toolbox' -> '__init__'."""
     parts = module.split(".")
     return parts[1] if len(parts) > 1 else "__init__"
 
@@ -118,7 +125,11 @@ def test_no_function_level_imports_of_the_package(path):
 def test_no_private_names_of_other_modules(path):
     rel = str(path.relative_to(PACKAGE))
     for mod, names, _nested in imports(path):
-        private = [n for n in names if n.startswith("_") and not n.startswith("__")]
+        private = [
+            n
+            for n in names
+            if n.startswith("_") and not n.startswith("__") and f"{mod}.{n}" not in MODULE_NAMES
+        ]  # a private submodule is the private-module rule's business, not this one's
         assert not private, f"{rel} imports private names {private} from {mod}"
     tree = ast.parse(path.read_text())
     own_copies = _copies_of_self(tree)
@@ -182,3 +193,173 @@ def test_the_checks_see_a_violation():
             test_no_private_names_of_other_modules(fake)
     finally:
         fake.unlink()
+
+
+MODULE_NAMES = {module_name(p): p for p in MODULES}
+
+
+def resolve(mod: str, names: list[str]) -> list[str]:
+    """The modules an import statement loads: ``pkg.name`` where that is a module."""
+    out = []
+    for n in names:
+        if f"{mod}.{n}" in MODULE_NAMES:
+            out.append(f"{mod}.{n}")
+        elif mod in MODULE_NAMES:
+            out.append(mod)
+    if not names and mod in MODULE_NAMES:
+        out.append(mod)
+    return list(dict.fromkeys(out))
+
+
+def runtime_imports(path: Path) -> list[str]:
+    """Package modules ``path`` loads when it is imported (not in functions or TYPE_CHECKING)."""
+    tree = ast.parse(path.read_text())
+    here = module_name(path)
+    package = here if path.name == "__init__.py" else here.rsplit(".", 1)[0]
+    out: list[str] = []
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+                continue
+            if is_type_checking_block(child):
+                for other in child.orelse:
+                    visit(ast.Module(body=[other], type_ignores=[]))
+                continue
+            if isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package.split(".")
+                    base = base[: len(base) - child.level + 1]
+                    mod = ".".join(base + ([child.module] if child.module else []))
+                else:
+                    mod = child.module or ""
+                if mod.split(".")[0] == "nimc_toolbox":
+                    out.extend(resolve(mod, [a.name for a in child.names]))
+            elif isinstance(child, ast.Import):
+                out.extend(resolve(a.name, []) for a in child.names if a.name in MODULE_NAMES)
+            visit(child)
+
+    visit(tree)
+    return [m if isinstance(m, str) else m[0] for m in out if m]
+
+
+def owner_of_private(mod: str) -> str | None:
+    """The package whose internal ``mod`` is (``a.b._c.d`` -> ``a.b``), None if public."""
+    parts = mod.split(".")
+    for i, part in enumerate(parts):
+        if part.startswith("_") and not part.startswith("__"):
+            return ".".join(parts[:i])
+    return None
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_private_modules_are_imported_only_from_inside_their_package(path):
+    here = module_name(path)
+    for mod, names, _nested in imports(path):
+        for target in [mod, *(f"{mod}.{n}" for n in names if f"{mod}.{n}" in MODULE_NAMES)]:
+            owner = owner_of_private(target)
+            if owner is None:
+                continue
+            assert here == owner or here.startswith(owner + "."), (
+                f"{path.relative_to(PACKAGE)} imports {target}, an internal of {owner}: "
+                f"import the name from {owner}'s __init__ instead"
+            )
+
+
+def import_cycles() -> list[list[str]]:
+    """Strongly connected components (size > 1, or a module importing itself)."""
+    graph = {m: set(runtime_imports(p)) for m, p in MODULE_NAMES.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found: list[list[str]] = []
+    counter = [0]
+
+    def strong(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1 or v in graph[v]:
+                found.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            strong(v)
+    return found
+
+
+def test_no_module_level_import_cycles():
+    assert import_cycles() == []
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_modules_stay_small(path):
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, f"{path.relative_to(PACKAGE)} has {n} lines: split it"
+
+
+def test_the_new_checks_see_a_violation(monkeypatch):
+    """A private import from outside, a two-module cycle and a long module are all caught."""
+    probe_a = PACKAGE / "fuzzy" / "_probe_a.py"
+    probe_b = PACKAGE / "fuzzy" / "_probe_b.py"
+    probe_a.write_text("from ._probe_b import x\n" + "y = 1\n" * (MAX_LINES + 1))
+    probe_b.write_text(
+        "from typing import TYPE_CHECKING\n"
+        "from ._probe_a import y\n"
+        "from ..plants._plant import Plant\n"
+        "if TYPE_CHECKING:\n"
+        "    from ..filters._design import design_filter\n"
+        "x = 1\n"
+    )
+    try:
+        for p in (probe_a, probe_b):
+            MODULE_NAMES[module_name(p)] = p
+        assert ["nimc_toolbox.fuzzy._probe_a", "nimc_toolbox.fuzzy._probe_b"] in import_cycles()
+        assert "nimc_toolbox.filters._design" not in runtime_imports(probe_b)
+        with pytest.raises(AssertionError, match=r"internal of nimc_toolbox\.plants"):
+            test_private_modules_are_imported_only_from_inside_their_package(probe_b)
+        with pytest.raises(AssertionError, match="split it"):
+            test_modules_stay_small(probe_a)
+    finally:
+        for p in (probe_a, probe_b):
+            MODULE_NAMES.pop(module_name(p), None)
+            p.unlink()
+
+
+PUBLIC_NAMES = Path(__file__).parent / "data" / "public_names.json"
+"""Every package face's ``__all__`` before the package's internals were marked private."""
+
+
+@pytest.mark.parametrize("face", sorted(__import__("json").loads(PUBLIC_NAMES.read_text())))
+def test_every_public_name_of_the_first_layout_is_still_there(face):
+    import importlib
+    import json
+
+    names = json.loads(PUBLIC_NAMES.read_text())[face]
+    module = importlib.import_module(face)
+    removed = set(REMOVED.get(face, ()))
+    missing = [n for n in names if n not in removed and not hasattr(module, n)]
+    assert missing == [], f"{face} lost {missing}: restore them or list them in REMOVED"
+    assert removed <= set(names)
+
+
+REMOVED = {
+    "nimc_toolbox.controllers": ("seed_features",),
+}
+"""Names removed on purpose (the first release's deprecated aliases; docs/changelog.md)."""

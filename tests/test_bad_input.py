@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, PID, PIDFLC, Adaptation, ExactInverse
-from nimc_toolbox.controllers.limits import input_limits
+from nimc_toolbox.controllers._limits import input_limits
 from nimc_toolbox.exceptions import (
     InvalidParameterError,
     NimcError,

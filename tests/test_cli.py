@@ -116,7 +116,7 @@ def test_cli_errors_are_one_line_with_exit_codes(tmp_path, capsys, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("nimc_toolbox.cli.simulate.simulate", interrupted)
+    monkeypatch.setattr("nimc_toolbox.cli._simulate.simulate", interrupted)
     assert main(["simulate", "pendulum", "--controller", "exact", "--no-progress"]) == 130
     assert "interrupted" in capsys.readouterr().err
 

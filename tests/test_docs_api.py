@@ -33,6 +33,7 @@ EXTRA_PUBLIC_MODULES = ("nimc_toolbox.fuzzy.io",)
 
 _MODULE = re.compile(r"^\.\. (?:currentmodule|py:currentmodule|module|py:module)::\s*(\S+)")
 _AUTOMODULE = re.compile(r"^\.\. automodule::\s*(\S+)")
+_FACE = re.compile(r"^\.\. nimc-face::\s*(\S+)")
 _DIRECTIVE = re.compile(r"^\s*\.\. (?:auto\w+|py:\w+)::\s*([\w.]+)")
 _AUTOSUMMARY = re.compile(r"^\s*\.\. autosummary::")
 _XREF = re.compile(r":(?:py:)?\w+:`~?([\w.]+)\s*<~?([\w.]+)>`")
@@ -80,7 +81,11 @@ def parse(text: str) -> tuple[set[str], list[tuple[str, str]], set[str]]:
                     names.add(f"{current}.{stripped.lstrip('~')}")
                 continue
             in_summary = False
-        if m := _AUTOMODULE.match(line):
+        if m := _FACE.match(line):  # the directive writes the whole __all__ (docs/_ext)
+            face = m.group(1)
+            modules.add(face)
+            names |= {f"{face}.{n}" for n in importlib.import_module(face).__all__}
+        elif m := _AUTOMODULE.match(line):
             modules.add(m.group(1))
             current = m.group(1)
         elif m := _MODULE.match(line):
@@ -99,7 +104,7 @@ def public_modules() -> list[str]:
     """The root, its subpackages, the modules their ``__all__`` exports, and the extras."""
     root = importlib.import_module(ROOT)
     queue = [ROOT]
-    queue += [f"{ROOT}.{m.name}" for m in pkgutil.iter_modules(root.__path__) if m.ispkg]
+    queue += [m.name for m in pkgutil.walk_packages(root.__path__, ROOT + ".") if m.ispkg]
     queue += list(EXTRA_PUBLIC_MODULES)
     seen: list[str] = []
     while queue:
@@ -149,9 +154,30 @@ def missing_names(pages: dict[str, str], modules: list[str]) -> list[str]:
             if isinstance(obj, types.ModuleType):
                 if obj.__name__ not in documented_modules:
                     problems.append(f"module {obj.__name__} (in {modname}.__all__) has no page")
-            elif f"{modname}.{attr}" not in names:
+            elif f"{modname}.{attr}" not in names and not reexported(obj, modname, names):
                 problems.append(f"{modname}.{attr} is not in the API reference")
     return problems
+
+
+def reexported(obj: object, modname: str, names: set[str]) -> bool:
+    """Whether a subpackage's class or function is documented where its parent re-exports it.
+
+    ``nimc_toolbox.experiments.reproduction.reproduce`` is documented as
+    ``nimc_toolbox.experiments.reproduce``: the same object, one page. Only for packages
+    nested in another public package, and only for classes and functions (equal constants
+    need not be one object).
+    """
+    if modname.count(".") < 2 or not callable(obj):
+        return False
+    parent = modname.rsplit(".", 1)[0]
+    return any(name.startswith(parent + ".") and _resolves_to(name, obj) for name in sorted(names))
+
+
+def _resolves_to(name: str, obj: object) -> bool:
+    try:
+        return resolve(name) is obj
+    except (ImportError, AttributeError):
+        return False
 
 
 def reference_pages() -> dict[str, str]:

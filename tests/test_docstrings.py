@@ -38,13 +38,13 @@ SUBPACKAGES = (
 # here (and ruff's D rules skip them in pyproject.toml). Remove an entry once that
 # branch is merged and its docstrings pass. Entries are fnmatch patterns of module names.
 PENDING = {
-    "nimc_toolbox.experiments.report",
-    "nimc_toolbox.experiments.reproduction",
-    "nimc_toolbox.experiments.pipeline",
-    "nimc_toolbox.experiments.scenarios",
-    "nimc_toolbox.experiments.ablations*",
-    "nimc_toolbox.controllers.adaptation",
-    "nimc_toolbox.controllers.strategy",
+    "nimc_toolbox.experiments.reproduction._report",
+    "nimc_toolbox.experiments.reproduction._reproduction",
+    "nimc_toolbox.experiments.reproduction._pipeline",
+    "nimc_toolbox.experiments.reproduction._scenarios",
+    "nimc_toolbox.experiments.reproduction._ablations*",
+    "nimc_toolbox.controllers._adaptation",
+    "nimc_toolbox.controllers._strategy",
     "nimc_toolbox*.sweep*",  # not in this tree yet
     "nimc_toolbox*.nmpc*",  # not in this tree yet
 }
@@ -212,11 +212,11 @@ def test_docstrings_document_the_signatures():
 
 def test_pending_modules_are_skipped():
     """The PENDING list matches the modules it names (and only those)."""
-    assert pending("nimc_toolbox.experiments.report")
+    assert pending("nimc_toolbox.experiments.reproduction._report")
     assert pending("nimc_toolbox.experiments.ablations_fuzzy")
     assert pending("nimc_toolbox.design.sweep")
-    assert not pending("nimc_toolbox.experiments.specs")
-    assert not pending("nimc_toolbox.controllers.nimc")
+    assert not pending("nimc_toolbox.experiments.reproduction._specs")
+    assert not pending("nimc_toolbox.controllers._nimc")
 
 
 # Self-test: the checker finds what it is meant to find in made-up functions.

@@ -7,6 +7,7 @@
 * Bars around a term (``|d|``, ``|det df/du|``) are the package's notation for absolute
   values and determinants; in reStructuredText they are substitution references. They
   are escaped in the docstrings autodoc reads (outside inline literals and roles).
+* ``.. nimc-face:: PACKAGE``: a nested package's public face, from its ``__all__``.
 * ``.. nimc-help:: [COMMAND]``: the ``--help`` text of the ``nimc`` command line, made
   from the parser itself at build time.
 * Autosummary's one-line summaries do not end at "Fig." or "Figs." (the docstrings
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import io
 import os
 import re
@@ -161,12 +163,47 @@ def check_gallery_figures(app) -> None:
             )
 
 
+class NimcFace(SphinxDirective):
+    """``.. nimc-face:: PACKAGE``: a subpackage's public face, written from its ``__all__``.
+
+    The package's docstring (``automodule``), then every name of its ``__all__``: a link
+    to the parent package's page where the parent re-exports the same object, an
+    ``auto*`` entry of its own otherwise. A name added to ``__all__`` is on the page with
+    no edit here.
+    """
+
+    required_arguments = 1
+
+    def run(self) -> list[nodes.Node]:
+        """Insert the generated reStructuredText where the directive stands."""
+        name = self.arguments[0]
+        module = importlib.import_module(name)
+        parent = importlib.import_module(name.rsplit(".", 1)[0])
+        lines = [f".. automodule:: {name}", "   :no-members:", "", f".. currentmodule:: {name}", ""]
+        linked, own = [], []
+        for attr in module.__all__:
+            obj = getattr(module, attr)
+            if getattr(parent, attr, None) is obj:
+                role = "class" if isinstance(obj, type) else "func" if callable(obj) else "data"
+                linked.append(f":{role}:`{attr} <{parent.__name__}.{attr}>`")
+            else:
+                kind = "class" if isinstance(obj, type) else "function" if callable(obj) else "data"
+                own.append(f".. auto{kind}:: {attr}")
+        if linked:
+            lines += ["Re-exported by the parent: " + ", ".join(linked) + ".", ""]
+        for entry in own:
+            lines += [entry, ""]
+        self.state_machine.insert_input(lines, self.get_source_info()[0])
+        return []
+
+
 def setup(app):
-    """Register the hooks and the directive."""
+    """Register the hooks and the directives."""
     extra = ("Fig.", "Figs.")  # a summary sentence does not end there
     autosummary.WELL_KNOWN_ABBREVIATIONS = (*autosummary.WELL_KNOWN_ABBREVIATIONS, *extra)
     app.connect("autodoc-process-docstring", _constant_docstrings, priority=400)
     app.connect("autodoc-process-docstring", _escape_docstring_bars, priority=600)
     app.add_directive("nimc-help", NimcHelp)
+    app.add_directive("nimc-face", NimcFace)
     app.connect("builder-inited", check_gallery_figures, priority=900)  # after the gallery
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -21,12 +21,12 @@ from ..exceptions import (
     NotInvertibleError,
     ShapeError,
 )
-from . import compare as compare_cmd
-from . import export as export_cmd
-from . import filter as filter_cmd
-from . import reproduce as reproduce_cmd
-from . import simulate as simulate_cmd
-from . import sweep as sweep_cmd
+from . import _compare as compare_cmd
+from . import _export as export_cmd
+from . import _filter as filter_cmd
+from . import _reproduce as reproduce_cmd
+from . import _simulate as simulate_cmd
+from . import _sweep as sweep_cmd
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_RUNTIME", "EXIT_USAGE", "build_parser", "main"]
 

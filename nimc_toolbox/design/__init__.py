@@ -1,13 +1,13 @@
 """Workflows that run simulations to build controllers: identification and fair tuning."""
 
-from .identification import (
+from ._identification import (
     IdentificationRecipe,
     IdentificationResult,
     NoisyInput,
     identify,
     random_steps,
 )
-from .tuning import (
+from ._tuning import (
     BOUNDS,
     CHATTER_LIMIT,
     DECADES,

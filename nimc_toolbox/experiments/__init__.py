@@ -1,46 +1,66 @@
-"""The dissertation's chapter-4 experiments: plant records, scenarios, reproduction, report.
+"""Experiments built on the toolbox, in three families that share only their report writing.
 
-Each plant of the reproduction is one :class:`PlantSpec` record (the dissertation's four
-are registered on import; :func:`register_plant` adds another); :func:`reproduce` runs
-every scenario with every controller and writes the report; :func:`sweep` maps where
-controllers stay stable over a parameter grid or Monte Carlo samples, on Dask.
+* :mod:`nimc_toolbox.experiments.reproduction`: the dissertation's chapter 4 (plant
+  records, scenarios, :func:`reproduce`, the report);
+* :mod:`nimc_toolbox.experiments.comparison`: :func:`compare`, every controller on a
+  user's plant;
+* :mod:`nimc_toolbox.experiments.sweeps`: :func:`sweep`, robustness maps on Dask.
+
+Every public name of the three is also importable from here.
 """
 
-from .baselines import tune_seed_baseline, write_shipped
-from .builders import CONTROLLERS, build_controller, identify_for
-from .compare import COMPARE_CONTROLLERS, Comparison, ComparisonRow, compare
-from .pipeline import reproduce
-from .report import write_report
-from .reproduction import BOUND, Reproduction, Run, count_runs, reproduce_runs
-from .scenarios import SETTINGS, SITUATIONS, Scenario, scenario, scenario_names, setting_name
-from .specs import (
+from ._solver import NMPC_SOLVER, input_violation, solver_record
+from .comparison import COMPARE_CONTROLLERS, Comparison, ComparisonRow, compare
+from .reproduction import (
+    BOUND,
+    CONTROLLERS,
+    NMPC_SETTINGS,
+    SETTINGS,
+    SITUATIONS,
     TABLES,
     PlantSpec,
+    Reproduction,
+    Run,
+    Scenario,
+    build_controller,
+    count_runs,
+    identify_for,
     plant_names,
     plant_spec,
     register_plant,
+    reproduce,
+    reproduce_runs,
+    scenario,
+    scenario_names,
+    setting_name,
     shipped_tunings,
+    tune_seed_baseline,
     unregister_plant,
+    write_report,
+    write_shipped,
 )
-from .sweep import (
+from .sweeps import (
     KINDS,
     Fresh,
     SweepResult,
     check_sweep_folder,
+    controller_summary,
     grid_points,
     load_sweep,
     plant_controllers,
+    plot_sweep,
     registered_controllers,
     sample_points,
     sweep,
 )
-from .sweep_plots import plot_sweep
 
 __all__ = [
     "BOUND",
     "COMPARE_CONTROLLERS",
     "CONTROLLERS",
     "KINDS",
+    "NMPC_SETTINGS",
+    "NMPC_SOLVER",
     "SETTINGS",
     "SITUATIONS",
     "TABLES",
@@ -55,9 +75,11 @@ __all__ = [
     "build_controller",
     "check_sweep_folder",
     "compare",
+    "controller_summary",
     "count_runs",
     "grid_points",
     "identify_for",
+    "input_violation",
     "load_sweep",
     "plant_controllers",
     "plant_names",
@@ -72,6 +94,7 @@ __all__ = [
     "scenario_names",
     "setting_name",
     "shipped_tunings",
+    "solver_record",
     "sweep",
     "tune_seed_baseline",
     "unregister_plant",

@@ -1,6 +1,6 @@
 """Reference filters: design from a ts/zeta spec (python-control), verification, runtime block."""
 
-from .design import (
+from ._design import (
     COEFFICIENT_LIMIT,
     EXTRA_POLE_RATIO,
     SETTLING_BAND,
@@ -10,7 +10,7 @@ from .design import (
     settling_time,
     zeta_from_overshoot,
 )
-from .discrete import (
+from ._discrete import (
     MAX_POLE_DT,
     DiscreteFilter,
     Discretization,
@@ -18,7 +18,7 @@ from .discrete import (
     advance,
     transfer_functions,
 )
-from .report import FilterReport, filter_report
+from ._report import FilterReport, filter_report
 
 __all__ = [
     "COEFFICIENT_LIMIT",

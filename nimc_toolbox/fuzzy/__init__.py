@@ -1,14 +1,12 @@
 """Fuzzy sets, membership functions and the fuzzy basis function (FBF) expansion (chapter 2)."""
 
-from .basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
-from .fbf import MAX_FIT_BYTES, FBFRegressor
-from .fis import from_fis, to_fis
-from .fll import from_fll, to_fll
-from .labels import term_labels
-from .least_squares import LeastSquaresResult, batch_least_squares, rls_update
-from .linguistic import LinguisticVariable, Rule, TermShape
-from .mamdani import Aggregation, Defuzzifier, MamdaniSystem
-from .membership import (
+from ._basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
+from ._fbf import MAX_FIT_BYTES, FBFRegressor
+from ._labels import term_labels
+from ._least_squares import LeastSquaresResult, batch_least_squares, rls_update, windup_message
+from ._linguistic import LinguisticVariable, Rule, TermShape
+from ._mamdani import Aggregation, Defuzzifier, MamdaniSystem
+from ._membership import (
     Gaussian,
     GeneralizedBell,
     MembershipFunction,
@@ -21,7 +19,7 @@ from .membership import (
     trapezoidal,
     triangular,
 )
-from .operators import (
+from ._operators import (
     Implication,
     TConorm,
     TNorm,
@@ -33,13 +31,14 @@ from .operators import (
     t_conorm,
     t_norm,
 )
-from .plotting import (
+from ._plotting import (
     plot_fbf_membership,
     plot_fbf_surface,
     plot_mamdani_firing,
     plot_mamdani_surface,
     plot_membership_functions,
 )
+from .io import from_fis, from_fll, to_fis, to_fll
 
 __all__ = [
     "MAX_FIT_BYTES",
@@ -88,4 +87,5 @@ __all__ = [
     "to_fll",
     "trapezoidal",
     "triangular",
+    "windup_message",
 ]

@@ -1,16 +1,11 @@
 """Plants as CasADi symbolic ODEs: the seed's plants, exact inverses, steppers (chapter 3-4)."""
 
-from .plant import (
-    DEFAULT_OPERATING_RANGE,
-    SINGULAR_TOLERANCE,
-    Equilibrium,
-    Parameter,
-    Plant,
-    PlantInverse,
-    Residual,
-)
-from .pyfunc import python_function
-from .seed import (
+from ._inverse import PlantInverse
+from ._parameters import Equilibrium, Parameter
+from ._plant import DEFAULT_OPERATING_RANGE, Plant, Residual
+from ._pyfunc import python_function
+from ._roots import SINGULAR_TOLERANCE
+from ._seed import (
     OPERATING_RANGES,
     SEED_PARAMETERS,
     cylindrical_robot,
@@ -19,7 +14,7 @@ from .seed import (
     seed_plant,
     van_der_pol,
 )
-from .steppers import (
+from ._steppers import (
     INTEGRATOR_OPTIONS,
     Integrator,
     SeedStepper,

@@ -1,17 +1,27 @@
 """Closed-loop simulation: the runner, its result, metrics, plots and the recorder."""
 
-from .metrics import effort_metrics, step_metrics
-from .recorder import Recorder
-from .result import SimResult
-from .runner import JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
+from ._c_source import CFiles, c_files, check_c_name
+from ._executor import WORKER_ENV, client_imap, client_map, dask_client, worker_count
+from ._metrics import effort_metrics, step_metrics
+from ._recorder import Recorder
+from ._result import SimResult
+from ._runner import JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
 
 __all__ = [
     "JIT_MIN_SAMPLES",
     "MAX_SAMPLES",
+    "WORKER_ENV",
+    "CFiles",
     "Engine",
     "Recorder",
     "SimResult",
+    "c_files",
+    "check_c_name",
+    "client_imap",
+    "client_map",
+    "dask_client",
     "effort_metrics",
     "simulate",
     "step_metrics",
+    "worker_count",
 ]

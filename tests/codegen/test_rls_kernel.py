@@ -13,10 +13,10 @@ import warnings
 import numpy as np
 import pytest
 
-from nimc_toolbox.controllers.step_function import RLSBlock
+from nimc_toolbox.controllers._step_function import RLSBlock
 from nimc_toolbox.exceptions import NumericalError, RLSWindupWarning
 from nimc_toolbox.fuzzy import rls_update
-from nimc_toolbox.simulation.rls_kernel import rls_kernel, symmetric_from_upper
+from nimc_toolbox.simulation._rls_kernel import rls_kernel, symmetric_from_upper
 
 CC = shutil.which("gcc") or shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (gcc or cc) on PATH")

@@ -3,7 +3,7 @@ import pytest
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import PID, PIDFLC, Controller
-from nimc_toolbox.controllers.pidflc import macvicar_whelan
+from nimc_toolbox.controllers._pidflc import macvicar_whelan
 from nimc_toolbox.design import baseline
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.experiments import plant_spec, shipped_tunings, tune_seed_baseline

@@ -4,7 +4,7 @@ The Python path runs AdaptiveStrategy, StabilityMonitor, LearningPairs and rls_u
 with numpy; the compiled paths their CasADi translation (strategy_symbolic): in CasADi's
 ``mapaccum`` (``jit=False``, RLS with CasADi's matrix operations) and in the C loop
 (``jit=True``: the exported controller's C with the hand-written in-place RLS update of
-simulation/rls_kernel.py), so the same events, inputs, outputs, MSE and adapted parameters
+simulation/_rls_kernel.py), so the same events, inputs, outputs, MSE and adapted parameters
 check all three.
 """
 
@@ -17,7 +17,7 @@ from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import NotCompilableError, RLSWindupWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
-from nimc_toolbox.simulation.jit import c_compiler
+from nimc_toolbox.simulation._jit import c_compiler
 
 F = design_filter(1.5, 0.9)
 

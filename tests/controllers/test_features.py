@@ -1,21 +1,21 @@
 import numpy as np
 import pytest
 
-from nimc_toolbox.controllers.features import (
+from nimc_toolbox.controllers._features import (
     FeatureMap,
     derivative_weights,
+    dissertation_features,
     error_gains,
     robust_features,
-    seed_features,
     taylor_matrix,
 )
 
 
-def test_seed_features_are_eq_3_26():
+def test_dissertation_features_are_eq_3_26():
     dt = 0.01
     v = np.array([0.5, -0.2])
     past = np.array([[0.48, -0.19], [0.45, -0.17]])  # y_{k-1}, y_{k-2}
-    D = seed_features(v, past, dt)
+    D = dissertation_features(v, past, dt)
     np.testing.assert_allclose(D[:, 0], v)
     np.testing.assert_allclose(D[:, 1], (v - past[0]) / dt)
     np.testing.assert_allclose(D[:, 2], (v - 2 * past[0] + past[1]) / dt**2)
@@ -86,7 +86,7 @@ def test_feature_map_equals_the_reference_functions(n):
     )
     np.testing.assert_allclose(
         FeatureMap.dissertation(n, dt)(V, past, w),
-        seed_features(V[:, 0], past[:n], dt),
+        dissertation_features(V[:, 0], past[:n], dt),
         rtol=1e-10,
         atol=1e-6,
     )

@@ -11,7 +11,7 @@ from nimc_toolbox.controllers import (
     inverse_structure,
     seed_robot_structure,
 )
-from nimc_toolbox.controllers.features import interval_features
+from nimc_toolbox.controllers._features import interval_features
 from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import FileFormatError, InvalidParameterError
 from nimc_toolbox.filters import design_filter

@@ -19,7 +19,10 @@ from nimc_toolbox.plants import seed_plant
 
 F = design_filter(1.5, 0.9, rule="dissertation")
 SISO = ["inverted_pendulum", "pendulum", "van_der_pol"]
-SETTINGS = {"dissertation": ("dissertation", "seed"), "realistic": ("robust", "cvodes")}
+SETTINGS = {
+    "dissertation": ("dissertation", "backward_difference"),
+    "realistic": ("robust", "cvodes"),
+}
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +118,7 @@ def test_rls_windup_guard_acts_in_a_long_run_without_excitation(inverses):
         adaptation=Adaptation(error_threshold=0.0, forgetting=0.95),
     )
     with pytest.warns(RLSWindupWarning):
-        res = simulate(seed_plant("pendulum"), c, lambda t: 0.2, 0.01, 30.0, "seed")
+        res = simulate(seed_plant("pendulum"), c, lambda t: 0.2, 0.01, 30.0, "backward_difference")
     assert not res.diverged
     model = c.adapted_inverse.models[0]
     assert inv.models[0].n_updates_ == 0  # the given model is never adapted

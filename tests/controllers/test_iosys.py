@@ -63,7 +63,7 @@ def test_the_users_controller_is_not_touched_and_errors_are_typed():
 
 @pytest.mark.parametrize("kind", ["pid", "pidflc"])
 def test_the_baselines_in_python_control_equal_simulate(kind):
-    from nimc_toolbox.experiments.specs import plant_spec
+    from nimc_toolbox.experiments.reproduction._specs import plant_spec
 
     plant = seed_plant("inverted_pendulum")
     spec = plant_spec("inverted_pendulum")

@@ -5,7 +5,7 @@ import pytest
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, PID, PIDFLC, ExactInverse
-from nimc_toolbox.controllers.limits import input_limits
+from nimc_toolbox.controllers._limits import input_limits
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant

@@ -6,6 +6,12 @@ import math
 import control
 import numpy as np
 import pytest
+from nimc_toolbox.controllers.nmpc._design import (
+    ReferencePreview,
+    filter_settling_time,
+    input_scale,
+    prediction_multiple,
+)
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import (
@@ -19,12 +25,6 @@ from nimc_toolbox.controllers import (
     ReferenceShaping,
     SolverStatus,
     solver_statistics,
-)
-from nimc_toolbox.controllers.nmpc_design import (
-    ReferencePreview,
-    filter_settling_time,
-    input_scale,
-    prediction_multiple,
 )
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.experiments import plant_spec

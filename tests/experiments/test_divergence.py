@@ -2,11 +2,16 @@
 
 import numpy as np
 import pytest
+from nimc_toolbox.experiments.reproduction._divergence import (
+    BAND_SPANS,
+    absolute_bound,
+    apply_band,
+    band,
+)
+from nimc_toolbox.experiments.reproduction._reproduction import run_scenario
 
 from nimc_toolbox import simulate
 from nimc_toolbox.experiments import build_controller, scenario
-from nimc_toolbox.experiments.divergence import BAND_SPANS, absolute_bound, apply_band, band
-from nimc_toolbox.experiments.reproduction import run_scenario
 
 
 def test_bands_follow_the_operating_ranges():

@@ -93,7 +93,8 @@ def test_full_reproduction(tmp_path):
 
 
 def test_an_interrupted_report_leaves_the_previous_one_whole(tmp_path, monkeypatch):
-    from nimc_toolbox.experiments import report, write_report
+    from nimc_toolbox.experiments import write_report
+    from nimc_toolbox.experiments.reproduction import _report as report
 
     out = tmp_path / "results"
     subsets = {"settings": ("dissertation",), "plants": ("pendulum",), "tables": ("4.1",)}

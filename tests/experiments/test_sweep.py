@@ -28,9 +28,9 @@ from nimc_toolbox.experiments import (
     scenario,
     sweep,
 )
-from nimc_toolbox.experiments.sweep_engine import WORKER_ENV, batches, default_batch_size
-from nimc_toolbox.experiments.sweep_report import findings, stable_ranges
-from nimc_toolbox.experiments.sweep_tasks import SweepSettings, plant_identity, task_key
+from nimc_toolbox.experiments.sweeps._engine import WORKER_ENV, batches, default_batch_size
+from nimc_toolbox.experiments.sweeps._report import findings, stable_ranges
+from nimc_toolbox.experiments.sweeps._tasks import SweepSettings, plant_identity, task_key
 
 if __name__ in sys.modules:  # the workers cannot import this file: ship its classes by value
     cloudpickle.register_pickle_by_value(sys.modules[__name__])

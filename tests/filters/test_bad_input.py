@@ -14,7 +14,7 @@ from nimc_toolbox.filters import (
     settling_time,
     transfer_functions,
 )
-from nimc_toolbox.filters import design as design_module
+from nimc_toolbox.filters import _design as design_module
 
 F = control.tf([8.778], [1, 5.33, 8.778])
 BAD = InvalidParameterError

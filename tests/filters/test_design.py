@@ -75,17 +75,10 @@ def test_unit_dc_gain(rule, order):
     assert float(np.real(control.dcgain(F))) == pytest.approx(1.0, rel=1e-12)
 
 
-def test_seed_is_a_deprecated_alias_of_the_dissertation_rule():
-    want = design_filter(1.5, 0.9, rule="dissertation")
-    with pytest.warns(DeprecationWarning, match='rule="seed" is deprecated') as record:
-        got = design_filter(1.5, 0.9, rule="seed")
-    assert len(record) == 1
-    assert record[0].filename == __file__  # points at the caller
-    np.testing.assert_array_equal(got.den[0][0], want.den[0][0])
-    np.testing.assert_array_equal(got.num[0][0], want.num[0][0])
-    with pytest.warns(DeprecationWarning):
-        order1 = design_filter(2.0, order=1, rule="seed")
-    assert coeffs(order1)[1] == pytest.approx([1.0, 2.0], rel=1e-15)  # pole 4 / ts
+def test_the_first_releases_rule_name_is_refused():
+    """rule="seed" was a deprecated alias before the first release; it is gone."""
+    with pytest.raises(InvalidParameterError, match=r"rule.*dissertation"):
+        design_filter(1.5, 0.9, rule="seed")
 
 
 def test_settling_time_refinement_agrees_with_a_fine_grid():

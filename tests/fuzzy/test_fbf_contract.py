@@ -21,7 +21,7 @@ from nimc_toolbox.exceptions import (
     ShapeError,
 )
 from nimc_toolbox.fuzzy import FBFRegressor
-from nimc_toolbox.fuzzy import fbf as fbf_module
+from nimc_toolbox.fuzzy import _fbf as fbf_module
 
 RANGE = [[-1.0, 1.0], [-2.0, 2.0]]
 

@@ -24,8 +24,8 @@ from nimc_toolbox.fuzzy import (
     Trapezoidal,
     Triangular,
 )
-from nimc_toolbox.fuzzy.fis import from_fis, read_fis, to_fis, write_fis
-from nimc_toolbox.fuzzy.fll import from_fll, read_fll, to_fll, write_fll
+from nimc_toolbox.fuzzy.io._fis import from_fis, read_fis, to_fis, write_fis
+from nimc_toolbox.fuzzy.io._fll import from_fll, read_fll, to_fll, write_fll
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 ATOL = 1e-12  # round trips and hand arithmetic

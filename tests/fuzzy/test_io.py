@@ -17,10 +17,10 @@ from nimc_toolbox.fuzzy import (
     MamdaniSystem,
     Trapezoidal,
     Triangular,
-    fis,
-    fll,
     io,
 )
+from nimc_toolbox.fuzzy.io import _fis as fis
+from nimc_toolbox.fuzzy.io import _fll as fll
 
 DATA = Path(__file__).parent / "data"
 XT = np.array([[-1.5, 0.3], [0.0, 0.0], [0.7, -1.9], [3.0, 5.0]])

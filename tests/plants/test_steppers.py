@@ -300,11 +300,7 @@ def test_reset_step_and_run_check_their_arguments():
         np.testing.assert_allclose(y, [[0.1, 0.8]], rtol=1e-12)
 
 
-def test_seed_is_a_deprecated_name_of_the_backward_difference_stepper():
-    plant = seed_plant("pendulum")
-    with pytest.warns(DeprecationWarning, match="backward_difference"):
-        old = make_stepper(plant, 0.01, "seed")
-    new = make_stepper(plant, 0.01, "backward_difference")
-    old.reset([0.1, 0.0])
-    new.reset([0.1, 0.0])
-    assert old.step([0.2]).tolist() == new.step([0.2]).tolist()
+def test_the_first_releases_integrator_name_is_refused():
+    """integrator="seed" was a deprecated alias before the first release; it is gone."""
+    with pytest.raises(InvalidParameterError, match="backward_difference"):
+        make_stepper(seed_plant("pendulum"), 0.01, "seed")

@@ -1,4 +1,4 @@
-"""The C loop (simulation/c_loop.py) driven directly, against the Python loop of simulate.
+"""The C loop (simulation/_c_loop.py) driven directly, against the Python loop of simulate.
 
 simulate routes only the adaptive NIMC there; the driver itself takes any compiled
 controller, so a non-adaptive one checks its timing, stopping rule and recording
@@ -13,7 +13,8 @@ from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import make_stepper, seed_plant
 from nimc_toolbox.references import reference_signal
-from nimc_toolbox.simulation import c_loop, jit
+from nimc_toolbox.simulation import _c_loop as c_loop
+from nimc_toolbox.simulation import _jit as jit
 
 pytestmark = pytest.mark.skipif(jit.c_compiler() is None, reason="no C compiler on PATH")
 

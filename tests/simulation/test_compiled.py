@@ -15,7 +15,8 @@ from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant, seed_plant
-from nimc_toolbox.simulation import jit, runner
+from nimc_toolbox.simulation import _jit as jit
+from nimc_toolbox.simulation import _runner as runner
 
 F = design_filter(1.5, 0.9)
 
@@ -227,7 +228,7 @@ def test_fbf_symbolic_prediction_equals_the_numeric_kernel_far_out_too():
 def test_filter_and_limits_blocks_equal_their_numeric_steps():
     import casadi as ca
 
-    from nimc_toolbox.controllers.limits import input_limits
+    from nimc_toolbox.controllers._limits import input_limits
     from nimc_toolbox.filters import DiscreteFilter
 
     rng = np.random.default_rng(4)

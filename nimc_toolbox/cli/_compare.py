@@ -1,0 +1,105 @@
+"""``nimc compare``: every controller on a plant file, nominal and drifted, one report."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from typing import Any
+
+from ..exceptions import InvalidParameterError
+from ..experiments import COMPARE_CONTROLLERS, compare
+from ..filters import design_filter
+from ..references import parse_reference
+from ._common import check_outputs, load_plant, write_json
+from ._simulate import parse_drift
+
+__all__ = ["add_parser"]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compare the controllers and print the table; write the report with --out."""
+    check_outputs(args)
+    plant = load_plant(args.plant)
+    zeta = None if plant.order == 1 else (0.9 if args.zeta is None else args.zeta)
+    F = design_filter(args.ts, zeta, order=plant.order)
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    unknown = [c for c in controllers if c not in COMPARE_CONTROLLERS]
+    if unknown:
+        raise InvalidParameterError(
+            f"--controllers: unknown {unknown}; choose from {list(COMPARE_CONTROLLERS)}"
+        )
+    with warnings.catch_warnings():
+        if args.no_progress:
+            warnings.simplefilter("ignore")
+        result = compare(
+            plant,
+            F,
+            parse_reference(args.reference),
+            drift=parse_drift(args.drift),
+            dt=args.dt,
+            t_final=args.t_final,
+            u_limit=args.u_limit,
+            out=args.out,
+            integrator=args.integrator,
+            controllers=controllers,
+            nmpc_solver=args.nmpc_solver,
+            progress=not args.no_progress,
+        )
+    print(result.table())
+    print()
+    for line in result.findings():
+        print(f"- {line}")
+    print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s")
+    if args.out:
+        print(f"wrote {args.out}/report.md, report.html, results.json and figures")
+    if args.json:
+        write_json(
+            args.json,
+            {"rows": result.to_records(), "design": result.design},
+            overwrite=args.overwrite,
+        )
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``nimc compare``."""
+    c = sub.add_parser(
+        "compare",
+        help="every controller on your plant, nominal and drifted",
+        description="Run the exact-inverse, fuzzy and adaptive fuzzy NIMC, a tuned "
+        "PID-FLC and PID and the NMPC on PLANT (path/to/file.py:NAME defining a Plant or a "
+        "function returning one), designed on the nominal plant, on it and on the --drift'ed "
+        "plant; "
+        "print one table (MSE, settling, overshoot, input peak/rms/total variation, "
+        "chatter, saturation, input outside its limits, divergence, time per sample, the "
+        "NMPC's failed solves and solve time) and write a report with --out.",
+    )
+    c.add_argument("plant", metavar="PLANT", help="path/to/file.py:NAME")
+    c.add_argument("--ts", type=float, required=True, help="the filter's 2 %% settling time (s)")
+    c.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
+    c.add_argument(
+        "--reference",
+        default="square",
+        help="square:LOW:HIGH:PERIOD, sine:OFFSET:AMPLITUDE:PERIOD, steps:T=L,... or a name",
+    )
+    c.add_argument("--drift", action="append", metavar="NAME=VALUE", help="the drifted plant")
+    c.add_argument("--u-limit", type=float, help="input saturation |u| <= U for every controller")
+    c.add_argument(
+        "--nmpc-solver",
+        choices=["sqp-rti", "ipopt"],
+        default="sqp-rti",
+        help="the NMPC's solver (default sqp-rti, the real-time iteration)",
+    )
+    c.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    c.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    c.add_argument("--integrator", default="cvodes", help="plant integrator (default cvodes)")
+    c.add_argument(
+        "--controllers",
+        default=",".join(COMPARE_CONTROLLERS),
+        help=f"comma-separated subset of {','.join(COMPARE_CONTROLLERS)}",
+    )
+    c.add_argument("--out", metavar="DIR", help="write report.md, report.html, results.json")
+    c.add_argument("--json", metavar="FILE", help="write the rows as strict JSON")
+    c.add_argument("--overwrite", action="store_true", help="replace a --json file that exists")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.set_defaults(func=run)

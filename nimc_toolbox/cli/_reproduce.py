@@ -1,0 +1,77 @@
+"""``nimc reproduce``: every chapter-4 scenario with every controller, and the report."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..experiments import CONTROLLERS, NMPC_SETTINGS, reproduce
+
+__all__ = ["add_parser"]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the reproduction and write the report folder."""
+    subsets: dict[str, Any] = {}
+    if args.quick:
+        subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
+    if args.no_nmpc:
+        subsets["controllers"] = tuple(c for c in CONTROLLERS if c != "nmpc")
+    rep, paths = reproduce(
+        args.out,
+        t_final=args.t_final,
+        progress=not args.no_progress,
+        ablations=not args.no_ablations,
+        workers=args.workers,
+        client=args.scheduler,
+        **subsets,
+    )
+    variants = len(getattr(rep, "variants", []) or [])
+    extra = f" and {variants} ablation runs" if variants else ""
+    nmpc = [r for r in rep.runs if r.controller == "nmpc"]
+    mpc = f" ({len(nmpc)} NMPC, {sum(r.seconds for r in nmpc):.1f} s)" if nmpc else ""
+    print(f"{len(rep.runs)} runs{mpc}{extra} in {rep.seconds:.1f} s")
+    for kind, path in paths.items():
+        print(f"wrote {path} ({kind})")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``nimc reproduce``."""
+    r = sub.add_parser(
+        "reproduce",
+        help="reproduce chapter 4 and write a report",
+        description="Run every scenario of Tables 4.1-4.3 with the fuzzy, adaptive fuzzy "
+        "and exact-inverse NIMC and the tuned PID-FLC and PID, in the dissertation and the "
+        f"realistic setting, and the NMPC in the {' and '.join(NMPC_SETTINGS)} setting; "
+        "write report.md, report.html, results.json and figures. The "
+        "folder is replaced as a whole when the new report is complete.",
+    )
+    r.add_argument("--out", default="nimc_results", help="output folder (default nimc_results)")
+    r.add_argument("--t-final", type=float, default=20.0, help="horizon of every run (s)")
+    r.add_argument(
+        "--quick", action="store_true", help="one plant, dissertation setting (a smoke run)"
+    )
+    r.add_argument(
+        "--no-ablations",
+        action="store_true",
+        help="skip the adaptive strategy's ablations (a only, RLS only, literal settings)",
+    )
+    r.add_argument(
+        "--no-nmpc",
+        action="store_true",
+        help="skip the NMPC column (its runs cost seconds of solver time each)",
+    )
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="run on a local Dask cluster of N worker processes (same results)",
+    )
+    r.add_argument(
+        "--scheduler",
+        default=None,
+        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786",
+    )
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=run)

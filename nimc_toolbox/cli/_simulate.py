@@ -1,0 +1,233 @@
+"""``nimc simulate``: one run of one controller, on a dissertation plant or a plant file."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from typing import Any
+
+import numpy as np
+
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse
+from ..design import IdentificationRecipe, baseline, identify, tune_baseline
+from ..exceptions import InvalidParameterError, RLSWindupWarning
+from ..experiments import (
+    NMPC_SOLVER,
+    SETTINGS,
+    build_controller,
+    identify_for,
+    input_violation,
+    plant_names,
+    scenario,
+    setting_name,
+    solver_record,
+)
+from ..filters import design_filter
+from ..references import parse_reference
+from ..simulation import SimResult, simulate
+from ._common import add_output_options, check_outputs, load_plant, save_figure, write_json
+
+__all__ = ["add_parser", "parse_drift"]
+
+
+def parse_drift(items: list[str] | None) -> dict[str, float]:
+    """``["k=0.9", "m=2"]`` -> ``{"k": 0.9, "m": 2.0}``."""
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise InvalidParameterError(f"--drift {item!r}: write NAME=VALUE, e.g. k=0.9")
+    return out
+
+
+def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
+    sc = scenario(f"{args.scenario}/{args.plant}")
+    setting = setting_name(args.setting)
+    form = args.formulation or SETTINGS[setting][0]
+    integ = args.integrator or SETTINGS[setting][1]
+    ident = None
+    if args.controller == "fuzzy":
+        ident = identify_for(sc.spec, setting, formulation=form, integrator=integ)
+    controller = build_controller(
+        args.controller,
+        sc,
+        setting,
+        ident,
+        adaptation=Adaptation() if args.adaptive else None,
+        formulation=form,
+        solver=args.solver,
+    )
+    how = controller.settings.solver.value if args.controller == "nmpc" else form
+    res = simulate(
+        sc.plant,
+        controller,
+        sc.reference,
+        sc.dt,
+        args.t_final,
+        integ,
+        bound=1.5 if args.bound is None else args.bound,
+        progress=not args.no_progress,
+    )
+    return (
+        res,
+        f"{sc.name} {args.controller}{' adaptive' if args.adaptive else ''} [{how}, {integ}]",
+        sc.plant,
+    )
+
+
+def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
+    nominal = load_plant(args.plant)
+    if args.ts is None:
+        raise InvalidParameterError("--ts is needed for a plant file (the filter's settling time)")
+    zeta = None if nominal.order == 1 else (0.9 if args.zeta is None else args.zeta)
+    F = design_filter(args.ts, zeta, order=nominal.order)
+    reference: Any = parse_reference(args.reference)
+    drift = parse_drift(args.drift)
+    plant = nominal.with_parameters(**drift) if drift else nominal
+    integ = args.integrator or "cvodes"
+    adaptation = Adaptation() if args.adaptive else None
+    if args.controller == "exact":
+        controller: Any = NIMC(
+            F, ExactInverse(nominal), adaptation=adaptation, u_limit=args.u_limit
+        )
+    elif args.controller == "fuzzy":
+        inverse = identify(nominal, F, IdentificationRecipe(integrator=integ)).inverse
+        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=args.u_limit)
+    elif args.controller == "nmpc":
+        controller = NMPC(F, nominal, u_limit=args.u_limit, solver=args.solver or NMPC_SOLVER)
+    else:
+        tuned = tune_baseline(args.controller, nominal, F, reference, u_limit=args.u_limit)
+        controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=args.u_limit)
+    res = simulate(
+        plant,
+        controller,
+        reference,
+        args.dt,
+        args.t_final,
+        integ,
+        bound=1e6 if args.bound is None else args.bound,
+        progress=not args.no_progress,
+    )
+    where = f" drifted {drift}" if drift else ""
+    title = f"{nominal.name}{where} {args.controller}{' adaptive' if args.adaptive else ''}"
+    return res, title, plant
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run once and print MSE, effort, chatter, limits (and the solver's figures); plot, JSON."""
+    check_outputs(args)
+    if args.controller == "nmpc" and args.adaptive:
+        raise InvalidParameterError("--adaptive is for the NIMC; the NMPC has no adaptation")
+    if args.solver is not None and args.controller != "nmpc":
+        raise InvalidParameterError("--solver is for --controller nmpc")
+    with warnings.catch_warnings():  # the RLS wind-up guard may warn in adaptive runs
+        warnings.simplefilter("ignore", RLSWindupWarning)
+        if args.plant in plant_names():
+            res, title, plant = _dissertation_run(args)
+        else:
+            res, title, plant = _file_run(args)
+    u_limit = args.u_limit if args.plant not in plant_names() else None
+    outside = input_violation(res, plant, u_limit)
+    solver = solver_record(res)
+    status = f"unstable at {res.t_diverged:.3g} s ({res.cause})" if res.diverged else "stable"
+    print(f"{title}: MSE {np.array2string(res.mse, precision=4)}; {status}")
+    for ch, m in res.metrics().items():
+        print(
+            f"  {ch}: settling {m['settling_time']:.3g} s, overshoot {m['overshoot']:.3g} %, "
+            f"input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, chatter {m['chatter']:.3f}, "
+            f"saturated {m['saturated']:.3f}"
+        )
+    print(
+        f"  input outside its limits at {outside['fraction']:.3f} of the samples "
+        f"(by up to {outside['max']:.3g})"
+    )
+    if solver is not None:
+        first = solver["failure_events"][0] if solver["failures"] else None
+        print(
+            f"  solver: {solver['failures']} failed solves"
+            + (f" (first at {first['t']:.3g} s, {first['status']})" if first else "")
+            + f"; solve time per sample median {1e3 * solver['solve_time_median']:.2f} ms, "
+            f"max {1e3 * solver['solve_time_max']:.2f} ms; largest limit violation of a "
+            f"command {solver['violation_max']:.3g}"
+        )
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        save_figure(res.plot(), args.plot, overwrite=args.overwrite)
+    if args.json:
+        data = {
+            "run": title,
+            "controller": args.controller,
+            "adaptive": args.adaptive,
+            "mse": res.mse,
+            "diverged": res.diverged,
+            "t_diverged": res.t_diverged,
+            "cause": res.cause,
+            "metrics": res.metrics(),
+            "input_violation": outside,
+            "solver": solver,
+        }
+        write_json(args.json, data, overwrite=args.overwrite)
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``nimc simulate``."""
+    s = sub.add_parser(
+        "simulate",
+        help="run one controller on a dissertation plant or a plant file",
+        description="PLANT is a dissertation plant (its scenario of Tables 4.1-4.3) or "
+        "path/to/file.py:NAME defining a Plant (or a function returning one); a plant file "
+        "needs --ts (the filter spec) and takes --reference, --drift and --u-limit.",
+    )
+    s.add_argument("plant", metavar="PLANT", help=f"one of {list(plant_names())} or file.py:NAME")
+    s.add_argument(
+        "--controller", default="fuzzy", choices=["fuzzy", "exact", "pidflc", "pid", "nmpc"]
+    )
+    s.add_argument("--adaptive", action="store_true", help="the adaptive strategy (NIMC only)")
+    s.add_argument(
+        "--solver",
+        choices=["sqp-rti", "ipopt"],
+        help=f"the NMPC's solver (default {NMPC_SOLVER}, as in nimc reproduce and compare)",
+    )
+    s.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    s.add_argument("--integrator", help="override the integrator")
+    s.add_argument(
+        "--bound",
+        type=float,
+        help="divergence bound on |y| (default 1.5 for the dissertation plants, as in "
+        "nimc reproduce; 1e6 for plant files)",
+    )
+    s.add_argument("--no-progress", action="store_true")
+    g = s.add_argument_group("dissertation plants")
+    g.add_argument(
+        "--scenario", default="4.1", choices=["4.1", "4.2", "4.3"], help="parameter table"
+    )
+    g.add_argument(
+        "--setting",
+        default="realistic",
+        choices=["realistic", "dissertation"],
+        help="realistic (robust formulation, ZOH, cvodes) or dissertation (eq 3.26 on the "
+        "backward-difference discretisation)",
+    )
+    g.add_argument(
+        "--formulation", choices=["robust", "dissertation"], help="override the formulation"
+    )
+    h = s.add_argument_group("plant files")
+    h.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
+    h.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
+    h.add_argument(
+        "--reference",
+        default="square",
+        help="square:LOW:HIGH:PERIOD, sine:OFFSET:AMPLITUDE:PERIOD, steps:T=L,... or a name",
+    )
+    h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
+    h.add_argument("--u-limit", type=float, help="input saturation |u| <= U")
+    h.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    add_output_options(s)
+    s.set_defaults(func=run)

@@ -1,0 +1,223 @@
+"""``nimc sweep``: a robustness map of controllers over plant parameters, on Dask."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import InvalidParameterError
+from ..experiments import (
+    KINDS,
+    check_sweep_folder,
+    controller_summary,
+    plant_controllers,
+    plant_names,
+    plant_spec,
+    registered_controllers,
+    sweep,
+)
+from ..filters import design_filter
+from ..references import parse_reference
+from ._common import load_plant
+
+__all__ = ["add_parser", "parse_params"]
+
+CHOICES = ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc")
+
+
+def _number(text: str, item: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise InvalidParameterError(f"--param {item!r}: {text!r} is not a finite number")
+    return value
+
+
+def parse_params(items: list[str] | None, samples: int | None) -> dict[str, Any]:
+    """``--param`` values as :func:`~nimc_toolbox.experiments.sweep` takes them.
+
+    A grid (no ``--samples``): ``NAME=LOW:HIGH:N`` (N linearly spaced values),
+    ``NAME=LOW:HIGH:N:log`` (log-spaced), ``NAME=V1,V2,...`` or ``NAME=V``. With
+    ``--samples``: ``NAME=LOW:HIGH`` or ``NAME=LOW:HIGH:log``.
+
+    Returns
+    -------
+    dict
+        Name -> list of values (grid) or (low, high[, "log"]) (samples).
+    """
+    if not items:
+        raise InvalidParameterError("give at least one --param NAME=LOW:HIGH:N")
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, spec = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not spec:
+            raise InvalidParameterError(f"--param {item!r}: write NAME=LOW:HIGH:N, e.g. m=0.1:3:12")
+        if name in out:
+            raise InvalidParameterError(f"--param {name!r} is given twice")
+        parts = spec.split(":")
+        log = parts[-1] == "log"
+        nums = parts[:-1] if log else parts
+        if samples is not None:
+            if len(nums) != 2:
+                raise InvalidParameterError(
+                    f"--param {item!r}: with --samples write NAME=LOW:HIGH[:log]"
+                )
+            lo, hi = (_number(p, item) for p in nums)
+            out[name] = (lo, hi, "log") if log else (lo, hi)
+        elif len(nums) == 3:
+            lo, hi = _number(nums[0], item), _number(nums[1], item)
+            try:
+                n = int(nums[2])
+            except ValueError:
+                n = 0
+            if n < 1 or (log and (lo <= 0 or hi <= 0)):
+                raise InvalidParameterError(
+                    f"--param {item!r}: N must be an integer >= 1 (and LOW, HIGH > 0 for log)"
+                )
+            values = np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+            out[name] = [float(v) for v in values]
+        elif len(nums) == 1 and not log:
+            out[name] = [_number(v, item) for v in nums[0].split(",")]
+        else:
+            raise InvalidParameterError(
+                f"--param {item!r}: write NAME=LOW:HIGH:N[:log] or NAME=V1,V2,..."
+            )
+    return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Two SISO transfer functions with the same coefficients."""
+    na, da = np.ravel(a.num[0][0]), np.ravel(a.den[0][0])
+    nb, db = np.ravel(b.num[0][0]), np.ravel(b.den[0][0])
+    return bool(
+        na.shape == nb.shape
+        and da.shape == db.shape
+        and np.allclose(na, nb, rtol=1e-12, atol=0)
+        and np.allclose(da, db, rtol=1e-12, atol=0)
+    )
+
+
+def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict, float]:
+    """(nominal plant, factories, default bound) for a registered plant or a plant file."""
+    if args.plant in plant_names():
+        spec = plant_spec(args.plant)
+        nominal = spec.plant(spec.tables[0])
+        F = spec.filter
+        if args.ts is not None:  # the dissertation's rule, as the plant's own filter
+            F = design_filter(args.ts, 0.9 if args.zeta is None else args.zeta, rule="dissertation")
+        if _same(F, spec.filter):
+            return nominal, registered_controllers(args.plant, kinds, progress=print), 1.5
+        print(f"--ts/--zeta differ from {args.plant}'s filter: its tuned baselines are kept")
+        factories = plant_controllers(
+            nominal, F, kinds, structure=spec.structure, tuned=spec.tuned, progress=print
+        )
+        return nominal, factories, 1.5
+    nominal = load_plant(args.plant)
+    if args.ts is None:
+        raise InvalidParameterError("--ts is needed for a plant file (the filter's settling time)")
+    zeta = None if nominal.order == 1 else (0.9 if args.zeta is None else args.zeta)
+    F = design_filter(args.ts, zeta, order=nominal.order)
+    reference = parse_reference(args.reference)
+    return nominal, plant_controllers(nominal, F, kinds, reference=reference, progress=print), 1e6
+
+
+def run(args: argparse.Namespace) -> int:
+    """Design the controllers once, run the sweep, print the summary and the files."""
+    kinds = [k.strip() for k in args.controllers.split(",") if k.strip()]
+    bad = [k for k in kinds if k not in CHOICES]
+    if not kinds or bad:
+        raise InvalidParameterError(f"--controllers: choose from {list(CHOICES)}, got {bad}")
+    if args.samples is not None and args.samples < 1:
+        raise InvalidParameterError(f"--samples must be >= 1, got {args.samples}")
+    if args.workers is not None and args.workers < 1:
+        raise InvalidParameterError(f"--workers must be >= 1, got {args.workers}")
+    if args.serial and args.scheduler:
+        raise InvalidParameterError("--serial and --scheduler exclude each other")
+    params = parse_params(args.param, args.samples)
+    check_sweep_folder(args.out)  # before the identification: a bad folder loses no work
+    nominal, factories, bound = _controllers(args, kinds)
+    client: Any = "serial" if args.serial else args.scheduler
+    result = sweep(
+        nominal,
+        factories,
+        params,
+        parse_reference(args.reference),
+        dt=args.dt,
+        t_final=args.t_final,
+        samples=args.samples,
+        seed=args.seed,
+        sampler=args.sampler,
+        client=client,
+        workers=args.workers,
+        out=args.out,
+        integrator=args.integrator,
+        bound=bound if args.bound is None else args.bound,
+        batch_size=args.batch_size,
+        progress=not args.no_progress,
+    )
+    print(
+        f"{len(result.table)} runs ({result.ran} now, {result.reused} from earlier parts) in "
+        f"{result.seconds:.1f} s on {result.workers} worker(s)"
+    )
+    for r in controller_summary(result):
+        print(
+            f"  {r['controller']}: stable {r['stable']}/{r['runs']}, diverged {r['diverged']}, "
+            f"failed {r['failed']}, median MSE {r['mse_median']:.3g}"
+        )
+    for kind, path in result.paths.items():
+        print(f"wrote {path} ({kind})")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``nimc sweep`` on ``sub`` (the parser's ``add_subparsers()`` action)."""
+    s = sub.add_parser(
+        "sweep",
+        help="map where controllers stay stable over a grid or samples of plant parameters",
+        description="Run every controller at every point of a parameter grid (or of "
+        "--samples points drawn in ranges) on a Dask cluster (a local one by default) and "
+        "write results.parquet, results.csv, report.md, report.html and map.png into --out; "
+        "the same command resumes an interrupted sweep. PLANT is a dissertation plant (its "
+        "Table 4.1 plant, filter and tuned gains) or path/to/file.py:NAME (needs --ts).",
+    )
+    s.add_argument("plant", metavar="PLANT", help=f"one of {list(plant_names())} or file.py:NAME")
+    s.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=SPEC",
+        help="LOW:HIGH:N[:log] or V1,V2,... (a grid); LOW:HIGH[:log] with --samples",
+    )
+    s.add_argument(
+        "--controllers",
+        default=",".join(KINDS),
+        help=f"comma-separated, from {list(CHOICES)} (default {','.join(KINDS)})",
+    )
+    s.add_argument("--out", default="nimc_sweep", help="output folder (default nimc_sweep)")
+    s.add_argument("--samples", type=int, help="draw N points in the ranges (Monte Carlo)")
+    s.add_argument("--sampler", default="sobol", choices=["sobol", "lhs"])
+    s.add_argument("--seed", type=int, default=0, help="seed of the samples and the tasks")
+    g = s.add_argument_group("where the runs go")
+    g.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler, tcp://host:port")
+    g.add_argument("--workers", type=int, help="worker processes of the local cluster")
+    g.add_argument("--serial", action="store_true", help="run in this process, without Dask")
+    g.add_argument("--batch-size", type=int, help="runs per Dask task (default: automatic)")
+    r = s.add_argument_group("every run")
+    r.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    r.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    r.add_argument("--integrator", default="cvodes", help="the plant's integrator")
+    r.add_argument("--reference", default="square", help="as nimc simulate's --reference")
+    r.add_argument(
+        "--bound",
+        type=float,
+        help="divergence bound on |y| (default 1.5 for dissertation plants, 1e6 for files)",
+    )
+    r.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
+    r.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=run)

@@ -1,0 +1,465 @@
+"""The nonlinear IMC controller (Fig. 3.4 and 3.6; the classic structure of Fig. 3.3 as an option).
+
+Per sample k (DESIGN.md, "Sampling and timing"), with y_{k-1} the last measured output:
+
+    d_{k-1} = y_{k-1} - v_{k-1}        (modified structure: the model output is v itself)
+    e_k     = r_k - a d_{k-1}          (Fig. 3.6, eq 3.15)
+    v_k     = F(e)_k                    (the discretised reference filter, with v', ..., v^(n))
+    u_k     = C(features_k)             (the inverse model, fed by the chosen formulation)
+
+In the classic structure (Fig. 3.3) an internal model M is simulated alongside:
+y_{m,k} = M(u)_k, the feedback is d = y - y_m, and the controller's features are built
+from the model's outputs instead of the measured ones. With C an imperfect inverse of M
+the classic structure keeps a steady-state offset; the modified one does not (§3.2).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Mapping, Sequence
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from .._validation import check_choice, check_finite_scalar, check_positive
+from ..exceptions import InvalidParameterError, NotCompilableError
+from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
+from ..plants import Plant, make_stepper
+from ._adaptation import Adaptation, Event
+from ._features import FeatureMap, inner_bandwidth_rule
+from ._fuzzy_inverse import FuzzyInverse
+from ._iosys import IOSystemExport
+from ._limits import ULimit, input_limits
+from ._nimc_symbolic import NIMCBlocks, nimc_step_function
+from ._protocols import AdaptationContext, AdaptationLaw, InverseModel
+from ._shaping import desired_response
+from ._step_function import StepFunction
+from ._strategy import AdaptiveStrategy
+from ._strategy_symbolic import SymbolicStrategy
+
+__all__ = ["NIMC", "Formulation", "Structure"]
+
+
+class Formulation(str, Enum):
+    """Which controller inputs feed the inverse (see :mod:`~nimc_toolbox.controllers._features`)."""
+
+    ROBUST = "robust"
+    """State estimated from measurements, predicted over the hold interval, PD-corrected."""
+    DISSERTATION = "dissertation"
+    """Eq 3.26 as written: exact under the dissertation's discretisation, fragile under ZOH."""
+
+
+class Structure(str, Enum):
+    """IMC structure."""
+
+    MODIFIED = "modified"
+    """Fig. 3.4/3.6: no internal model, d = y - v."""
+    CLASSIC = "classic"
+    """Fig. 3.3: internal model M, d = y - M(u)."""
+
+
+class NIMC(IOSystemExport):
+    """Nonlinear internal model controller with the gain ``a`` of Fig. 3.6.
+
+    Parameters
+    ----------
+    filter : FilterSpec
+        The reference filter F: a ``control.TransferFunction`` (used for every
+        channel), one per plant output, or a
+        :class:`~nimc_toolbox.filters.DiscreteFilter`. Continuous filters are
+        discretised at the run's dt with ``discretization``.
+    inverse : InverseModel
+        The controller C, e.g. :class:`~nimc_toolbox.controllers.ExactInverse`. It is
+        never modified: an adaptive controller adapts a copy made at every ``reset``
+        (:attr:`adapted_inverse` after a run).
+    formulation : {"robust", "dissertation"}, default "robust"
+        "dissertation" is eq 3.26.
+    a : float, default 1.0
+        Feedback gain of Fig. 3.6, in [0, 1] (eq 3.15: y = F r + (I - aF) d).
+    structure : {"modified", "classic"}, default "modified"
+    model : Plant, optional
+        The internal model M, required by the classic structure.
+    model_integrator : str, default "rk"
+        How the internal model is simulated (any ``integrator`` of
+        :func:`~nimc_toolbox.plants.make_stepper`).
+    discretization : {"backward_diff", "zoh", "tustin"}, default "backward_diff"
+        Discretisation of a continuous filter (eq 3.31 by default).
+    inner_bandwidth : float, optional
+        λΔt of the robust formulation's inner loop; default
+        :func:`~nimc_toolbox.controllers._features.inner_bandwidth_rule` (ten times the
+        filter's fastest pole, at most 0.3 for orders 1-2, 0.133 for 3, 0.075 for 4).
+        The value used in the last run is :attr:`inner_bandwidth_used`.
+    adaptation : Adaptation or AdaptationLaw, optional
+        The adaptive strategy of §3.8 with these settings
+        (:class:`~nimc_toolbox.controllers.AdaptiveStrategy`: stability monitor, ``a``
+        reduction, on-line RLS of an inverse that has ``update``, e.g.
+        :class:`FuzzyInverse`), or any object implementing
+        :class:`~nimc_toolbox.controllers.AdaptationLaw`. None: fixed ``a``.
+    u_limit : float, sequence, or sequence of (low, high) pairs, optional
+        Input saturation as the plant sees it (see
+        :func:`~nimc_toolbox.controllers._limits.input_limits`): the applied input is
+        clipped, the internal model (classic structure) is driven by it, and on-line
+        learning skips samples where a limit acted.
+    du_limit : float or sequence of float, optional
+        Largest rate of change of each input (units per second).
+
+    Notes
+    -----
+    Under saturation the robust formulation's predictor still uses the commanded
+    highest derivative (it has no forward model of the plant to compute the achieved
+    one), so after a long saturated stretch its state prediction is off until the
+    input leaves the limit.
+    """
+
+    def __init__(
+        self,
+        filter: FilterSpec,
+        inverse: InverseModel,
+        *,
+        formulation: Formulation | str = "robust",
+        a: float = 1.0,
+        structure: Structure | str = "modified",
+        model: Plant | None = None,
+        model_integrator: str = "rk",
+        discretization: Discretization | str = "backward_diff",
+        inner_bandwidth: float | None = None,
+        adaptation: Adaptation | AdaptationLaw | None = None,
+        u_limit: ULimit = None,
+        du_limit: float | Sequence[float] | None = None,
+    ) -> None:
+        self.formulation = check_choice(Formulation, formulation, "formulation")
+        self.structure = check_choice(Structure, structure, "structure")
+        self.discretization = check_choice(Discretization, discretization, "discretization")
+        self.a0 = check_finite_scalar(a, "a")
+        if not 0.0 <= self.a0 <= 1.0:
+            raise InvalidParameterError(f"a must lie in [0, 1], got {self.a0!r}")
+        self.inner_bandwidth = (
+            None if inner_bandwidth is None else check_positive(inner_bandwidth, "inner_bandwidth")
+        )
+        self.inner_bandwidth_used: float | None = None
+        if not isinstance(inverse, InverseModel):
+            raise InvalidParameterError(
+                "inverse must implement InverseModel (n_outputs, order, __call__(D) -> u), "
+                f"got {type(inverse).__name__}"
+            )
+        self.inverse = inverse
+        self.q, self.n = inverse.n_outputs, inverse.order
+        self._filter_spec = filter
+        if isinstance(filter, DiscreteFilter):
+            _check_filter(filter.n_channels, filter.order, self.q, self.n)
+        else:  # a continuous spec: its channels and orders are known now, not only at reset
+            tfs = transfer_functions(filter, self.q)
+            for tf in tfs:
+                _check_filter(
+                    self.q, len(np.atleast_1d(np.squeeze(tf.den[0][0]))) - 1, self.q, self.n
+                )
+        if self.structure is Structure.CLASSIC:
+            if not isinstance(model, Plant):
+                raise InvalidParameterError(
+                    "structure='classic' needs model=<Plant> (the M of Fig. 3.3)"
+                )
+            if (model.n_outputs, model.order) != (self.q, self.n):
+                raise InvalidParameterError(
+                    f"model has {model.n_outputs} outputs of order {model.order}; the inverse "
+                    f"expects {self.q} of order {self.n}"
+                )
+        elif model is not None:
+            raise InvalidParameterError("model is only used by structure='classic'")
+        self.model = model
+        self.model_integrator = model_integrator
+        if isinstance(adaptation, Adaptation):
+            law: AdaptationLaw | None = AdaptiveStrategy(adaptation)
+        elif adaptation is None or isinstance(adaptation, AdaptationLaw):
+            law = adaptation
+        else:
+            raise InvalidParameterError(
+                "adaptation must be an Adaptation (the settings of §3.8's strategy) or an "
+                "AdaptationLaw (reset, before_step, after_step, signals, events), got "
+                f"{type(adaptation).__name__}"
+            )
+        self.adaptation = adaptation
+        self.law = law
+        self.adapted_inverse: InverseModel | None = None
+        self.discrete_filter: DiscreteFilter | None = None
+        self.limits = input_limits(u_limit, self.q, du_limit)
+
+    # ------------------------------------------------------------------ run
+    def reset(self, dt: float, y0: np.ndarray) -> None:
+        """Start a run: discretise the filter at ``dt``, put it at rest at ``y0``.
+
+        Parameters
+        ----------
+        dt : float
+            Sampling period (s).
+        y0 : array_like of shape (q,)
+            Initial outputs.
+
+        Raises
+        ------
+        InvalidParameterError
+            If ``dt`` is not positive, differs from a given DiscreteFilter's, or the
+            filter does not match the plant's outputs and order.
+        """
+        self.dt = dt = check_positive(dt, "dt")
+        y0 = np.asarray(y0, dtype=float).reshape(self.q)
+        spec = self._filter_spec
+        if isinstance(spec, DiscreteFilter):
+            if not np.isclose(spec.dt, dt, rtol=1e-12):
+                raise InvalidParameterError(
+                    f"the DiscreteFilter was built for dt = {spec.dt}, the run uses dt = {dt}"
+                )
+            self.discrete_filter = spec
+        else:
+            tfs = transfer_functions(spec, self.q)
+            self.discrete_filter = DiscreteFilter(tfs, dt, method=self.discretization)
+            _check_filter(
+                self.discrete_filter.n_channels, self.discrete_filter.order, self.q, self.n
+            )
+        self.discrete_filter.reset(y0)
+        depth = self.n + 1
+        self._past = np.tile(y0, (depth, 1))  # newest first: feature-source outputs
+        self._v = y0.copy()
+        self._w = np.zeros(self.q)
+        self.a = self.a0
+        if self.formulation is Formulation.ROBUST:
+            bw = self.inner_bandwidth
+            if bw is None:
+                speed = max(
+                    float(np.abs(tf.poles()).max()) for tf in self.discrete_filter.continuous
+                )
+                bw = inner_bandwidth_rule(self.n, dt, speed)
+            self.inner_bandwidth_used = bw
+            self._features = FeatureMap.robust(self.n, dt, bw / dt)
+        else:
+            self._features = FeatureMap.dissertation(self.n, dt)
+        if self.structure is Structure.CLASSIC:
+            self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
+            x0 = np.concatenate([y0, np.zeros(self.q * (self.n - 1))])
+            self._ym = self._model_stepper.reset(x0)
+        self._k = 0
+        self._u_prev = np.zeros(self.q)
+        self._last: dict[str, Any] = {}
+        self._active = self.inverse
+        if self.law is not None:
+            self._active = self.adapted_inverse = copy.deepcopy(self.inverse)
+            self.law.reset(
+                AdaptationContext(
+                    dt, y0.copy(), self._active, self.n, self.formulation.value, self.a0
+                )
+            )
+
+    def _reference_output(self) -> np.ndarray:
+        return self._ym if self.structure is Structure.CLASSIC else self._v
+
+    def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Compute u_k from r_k and the last measured outputs y_{k-1}.
+
+        Parameters
+        ----------
+        r : array_like of shape (q,)
+            Reference r_k.
+        y : array_like of shape (q,)
+            Last measured outputs y_{k-1}.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The input u_k applied to the plant (after the limits).
+        """
+        r = np.asarray(r, dtype=float).reshape(self.q)
+        y = np.asarray(y, dtype=float).reshape(self.q)
+        d_prev = y - self._reference_output()  # d_{k-1}
+        past = self._past
+        past[1:] = past[:-1]
+        past[0] = self._ym if self.structure is Structure.CLASSIC else y
+        self._k += 1
+        law = self.law
+        if law is not None:
+            self.a = law.before_step(self._k, d_prev, y)
+        e = r - self.a * d_prev
+        V = self.discrete_filter.step_unchecked(e)
+        D = self._features(V, past, self._w)
+        u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
+        if self.limits.active:
+            u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
+        else:
+            u, limited = u_cmd, np.zeros(self.q, dtype=bool)
+        self._u_prev = u
+        self._w = D[:, self.n]
+        self._v = v = V[:, 0].copy()
+        last = {
+            "e": e,
+            "V": V,
+            "v": v,
+            "features": D,
+            "u": u,
+            "u_command": u_cmd,
+            "saturated": limited,
+            "a": self.a,
+        }
+        if self.structure is Structure.CLASSIC:
+            self._ym = self._model_stepper.step(u)
+            last["y_m"] = self._ym
+        last["y_model"] = self._reference_output()
+        if law is not None:
+            law.after_step(e, u, bool(limited.any()))
+            last.update(law.signals())
+        self._last = last
+        return u
+
+    @property
+    def compile_by_default(self) -> bool:
+        """Whether ``simulate(engine="auto")`` compiles this controller: always.
+
+        With §3.8's strategy the step is staged (its covariances updated in place), and
+        "auto" runs it only in the C loop, which needs a C compiler; without one, or
+        with ``jit=False``, "auto" keeps the Python loop (CasADi's ``mapaccum`` copies
+        the covariances every sample and measured slower than the Python path:
+        ``benchmarks/bench_compiled.py``).
+        """
+        return True
+
+    def casadi_step(self) -> StepFunction:
+        """Return the step as one CasADi function, from the state ``reset`` left.
+
+        The compiled loop (``simulate(..., engine="casadi")``) and the C export use it;
+        the equations are :meth:`step`'s (:mod:`~nimc_toolbox.controllers._nimc_symbolic`).
+        With §3.8's :class:`AdaptiveStrategy` on a :class:`FuzzyInverse` the monitor and
+        the RLS update are part of the step
+        (:mod:`~nimc_toolbox.controllers._strategy_symbolic`); its ``finish`` hook leaves
+        :attr:`adapted_inverse` and the law's events as the Python path does, and its
+        ``staged`` form (:class:`~nimc_toolbox.controllers.StagedStep`, the RLS update
+        in place outside CasADi) is what the C export and the C loop of ``simulate``
+        run.
+
+        Returns
+        -------
+        StepFunction
+
+        Raises
+        ------
+        NotCompilableError
+            With an adaptation law other than :class:`AdaptiveStrategy` (e.g.
+            ``ContinuousRLS``) or the strategy on an inverse other than a
+            :class:`FuzzyInverse` (these run on the Python path), an inverse without
+            ``casadi_function`` (or one that has no symbolic form, e.g. the root-finding
+            exact inverse), or before the first :meth:`reset`.
+        """
+        if self.discrete_filter is None:
+            raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        law = None
+        if self.law is not None:
+            active = self._active
+            if not isinstance(self.law, AdaptiveStrategy) or not isinstance(active, FuzzyInverse):
+                raise NotCompilableError(
+                    "the adaptive NIMC compiles only §3.8's AdaptiveStrategy on a FuzzyInverse; "
+                    f"{type(self.law).__name__} on {type(active).__name__} runs on the "
+                    "Python path"
+                )
+            law = SymbolicStrategy(self.law, active, self.q, self.n)
+        make = getattr(self.inverse, "casadi_function", None)
+        if make is None:
+            raise NotCompilableError(
+                f"the inverse {type(self.inverse).__name__} has no casadi_function()"
+            )
+        inverse = make()
+        classic = self.structure is Structure.CLASSIC
+        name = repr(self.inverse).replace("{", "{{").replace("}", "}}")  # a format string
+        parts = [
+            self.discrete_filter.state,
+            self._past.ravel(),
+            self._v,
+            self._w,
+            self._u_prev,
+        ]
+        if classic:
+            parts.append(self._model_stepper.internal_state)
+        blocks = NIMCBlocks(
+            filter_step=self.discrete_filter.casadi_step(),
+            features=self._features.casadi_function(self.q),
+            inverse=inverse,
+            limits=self.limits,
+            dt=self.dt,
+            a=self.a0,
+            q=self.q,
+            n=self.n,
+            model_step=self._model_stepper.step_function if classic else None,
+            model_p=self.model.p if classic else None,
+            inverse_fault=(
+                f"NotInvertibleError: {name} has no finite input at D = "
+                "{features} (authority below its threshold or a non-finite output; "
+                "compiled step)"
+            ),
+            law=law,
+        )
+        if law is None:
+            return nimc_step_function(blocks, np.concatenate(parts))
+        step = nimc_step_function(blocks, np.concatenate([*parts, law.x0]))
+        strategy, adapted, dt, nl = self.law, self._active, self.dt, law.n_states
+
+        def finish(x_final: np.ndarray, signals: dict[str, np.ndarray]) -> None:
+            law.write_back(x_final[-nl:], signals, strategy, adapted, dt)
+
+        return dataclasses.replace(step, finish=finish, expand=False)
+
+    def signals(self) -> Mapping[str, Any]:
+        """Signals of the last step.
+
+        ``e`` (q,), ``V`` (q, n + 1: v and its derivatives), ``v`` (q,), ``features``
+        (q, n + 1: what the inverse saw), ``u`` (q,: applied), ``u_command`` (q,: the
+        inverse's output before the limits), ``saturated`` (q,: a limit acted), ``a``,
+        ``y_model`` (the output
+        the feedback compares y with: v, or y_m in the classic structure, so
+        d_k = y_k - y_model_k), ``y_m`` (classic structure) and the adaptation law's
+        signals (``pcf``, ``adapting``, ``event_mask`` for §3.8's strategy).
+        """
+        return self._last
+
+    def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
+        """Compute y_d = F(r) from rest at ``y0``, with a fresh copy of the discretised filter.
+
+        Parameters
+        ----------
+        r : array_like of shape (N + 1, q)
+            The reference on the run's time grid (row 0 is not used).
+        y0 : array_like of shape (q,)
+            The outputs at rest at the start.
+
+        Returns
+        -------
+        numpy.ndarray of shape (N + 1, q)
+            y_d; row 0 is ``y0``.
+
+        Raises
+        ------
+        InvalidParameterError
+            Before the first :meth:`reset` (the filter is discretised there).
+        """
+        if self.discrete_filter is None:
+            raise InvalidParameterError("desired_output needs a reset(dt, y0) first")
+        return desired_response(self.discrete_filter, r, y0)
+
+    @property
+    def events(self) -> list[Event]:
+        """The adaptation law's decisions in the last run (empty without adaptation)."""
+        return list(self.law.events) if self.law is not None else []
+
+    def __repr__(self) -> str:
+        extra = ", adaptive" if self.adaptation is not None else ""
+        if self.limits.active:
+            extra += f", {self.limits.describe()}"
+        return (
+            f"NIMC({self.inverse!r}, formulation={self.formulation.value!r}, a={self.a0:g}, "
+            f"structure={self.structure.value!r}{extra})"
+        )
+
+
+def _check_filter(channels: int, order: int, q: int, n: int) -> None:
+    if channels != q:
+        raise InvalidParameterError(f"filter has {channels} channels for {q} plant outputs")
+    if order != n:
+        raise InvalidParameterError(
+            f"filter order {order} differs from the plant order {n}; §3.7 asks for equal orders"
+        )

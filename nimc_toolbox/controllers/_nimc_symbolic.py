@@ -1,0 +1,247 @@
+"""The NIMC step of :mod:`~nimc_toolbox.controllers._nimc` as one CasADi function.
+
+The same per-sample equations as :meth:`NIMC.step
+<nimc_toolbox.controllers.NIMC.step>` (Fig. 3.6, eq 3.15; the classic structure of
+Fig. 3.3 as an option), composed from the blocks' own symbolic steps so that each block
+stays a named function (``filter_step``, ``features``, ``exact_inverse`` or
+``fuzzy_inverse``, the internal model's ``step``) in the graph and in exported C:
+
+    d_{k-1} = y_{k-1} - y_model,{k-1}       e_k = r_k - a d_{k-1}
+    (xi_k, V_k) = filter_step(xi_{k-1}, e_k)
+    D_k = features(V_k, past_k, w_{k-1})    u_k = limits(C(D_k), u_{k-1})
+
+State vector, in order: the filter state xi, the n + 1 newest feature-source outputs
+(newest first, row by row), v_{k-1}, w_{k-1}, u_{k-1}, (classic structure) the
+internal model's state, and (adaptive strategy) the law's state of
+:class:`~nimc_toolbox.controllers._strategy_symbolic.SymbolicStrategy`, whose
+``before`` gives ``a`` and the adapted thetas ahead of e_k and the inverse, as in
+:meth:`NIMC.step <nimc_toolbox.controllers.NIMC.step>`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ._limits import InputLimits
+from ._step_function import (
+    SignalSlot,
+    StagedStep,
+    StepFunction,
+    flatten_rows,
+    if_fault,
+    split_state,
+)
+from ._strategy_symbolic import RLS_FAULT, SymbolicStrategy
+
+__all__ = ["NIMCBlocks", "nimc_step_function"]
+
+
+@dataclass(frozen=True)
+class NIMCBlocks:
+    """The symbolic blocks and constants of one NIMC after ``reset``.
+
+    Attributes
+    ----------
+    filter_step : casadi.Function
+        ``(xi, e) -> (xi_next, V)`` (:meth:`DiscreteFilter.casadi_step
+        <nimc_toolbox.filters.DiscreteFilter.casadi_step>`).
+    features : casadi.Function
+        ``(V, past, w) -> D``.
+    inverse : casadi.Function
+        ``D -> (u, fault)``.
+    limits : InputLimits
+    dt, a : float
+    q, n : int
+    model_step : casadi.Function, optional
+        ``(s, u, p) -> s_next`` of the internal model (classic structure).
+    model_p : numpy.ndarray, optional
+        The internal model's parameter vector.
+    inverse_fault : str
+        Message of the inverse's fault.
+    law : SymbolicStrategy, optional
+        The adaptive strategy's blocks; then ``inverse`` is not used (the law's
+        inverse takes the adapted parameters).
+    """
+
+    filter_step: ca.Function
+    features: ca.Function
+    inverse: ca.Function
+    limits: InputLimits
+    dt: float
+    a: float
+    q: int
+    n: int
+    model_step: ca.Function | None = None
+    model_p: np.ndarray | None = None
+    inverse_fault: str = "NotInvertibleError: the inverse has no finite input here"
+    law: SymbolicStrategy | None = None
+
+
+def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
+    """Compose the NIMC step (see the module docstring).
+
+    With an adaptive strategy the step also has its
+    :class:`~nimc_toolbox.controllers._step_function.StagedStep` (the RLS updates in place,
+    outside CasADi: the C export and the C loop use it).
+
+    Parameters
+    ----------
+    blocks : NIMCBlocks
+    x0 : numpy.ndarray of shape (n_states,)
+        The state ``reset`` left, in the module docstring's order.
+
+    Returns
+    -------
+    StepFunction
+    """
+    b = blocks
+    q = b.q
+    n_head = _head_size(b)
+    nl = 0 if b.law is None else b.law.n_states
+    x = ca.MX.sym("x", n_head + nl)
+    r = ca.MX.sym("r", q)
+    y = ca.MX.sym("y", q)
+    head, s_law = x[:n_head], x[n_head:]
+    law_signals: dict = {}
+    law_fault = None
+    a: ca.MX | float = b.a
+    if b.law is not None:
+        d_prev = y - _y_reference(b, head)
+        s_law, a, law_signals, law_fault = b.law.before(s_law, d_prev, y)
+    x_next, u, sig, fault, slots, faults = _rest(b, head, s_law, a, law_signals, law_fault, r, y)
+    f = ca.Function(
+        "nimc_step",
+        [x, r, y],
+        [x_next, u, sig, fault],
+        ["x", "r", "y"],
+        ["x_next", "u", "signals", "fault"],
+    )
+    staged = None if b.law is None else _staged(b, n_head)
+    return StepFunction(f, np.asarray(x0, dtype=float).copy(), tuple(slots), faults, staged=staged)
+
+
+def _head_size(b: NIMCBlocks) -> int:
+    """Entries of the state before the law's: filter, past, v, w, u, internal model."""
+    nf = b.filter_step.size1_in(0)
+    nm = 0 if b.model_step is None else b.model_step.size1_in(0)
+    return nf + (b.n + 1) * b.q + 3 * b.q + nm
+
+
+def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
+    nf = b.filter_step.size1_in(0)
+    nm = 0 if b.model_step is None else b.model_step.size1_in(0)
+    q, n = b.q, b.n
+    return split_state(head, [nf, (n + 1) * q, q, q, q, nm])
+
+
+def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
+    """The output the feedback compares y_{k-1} with: v_{k-1}, or y_m (classic)."""
+    _, _, v_prev, _, _, s_m = _split_head(b, head)
+    return s_m[: b.q] if b.model_step is not None else v_prev
+
+
+def _staged(b: NIMCBlocks, n_head: int) -> StagedStep:
+    """The adaptive step as pre (monitor, learning pair) and post (the rest) around RLS."""
+    law = b.law
+    assert law is not None
+    q = b.q
+    kept_law, rls_blocks = law.staged_layout(n_head, n_head)
+    ns_law = len(kept_law)
+    xs = ca.MX.sym("xs", n_head + ns_law)
+    r, y = ca.MX.sym("r", q), ca.MX.sym("y", q)
+    head, s_law = xs[:n_head], xs[n_head:]
+    d_prev = y - _y_reference(b, head)
+    s_mid, a, law_signals, request = law.observe(s_law, d_prev, y, staged=True)
+    aux_parts = [ca.MX(a)] + [law_signals[slot.name] for slot in law.slots()]
+    pre = ca.Function(
+        "nimc_observe",
+        [xs, r, y],
+        [ca.vertcat(head, s_mid), request, ca.vertcat(*aux_parts)],
+        ["xs", "r", "y"],
+        ["xs_mid", "request", "aux"],
+    )
+    xm = ca.MX.sym("xs_mid", n_head + ns_law)
+    aux = ca.MX.sym("aux", len(aux_parts))
+    rls_fault = ca.MX.sym("rls_fault")
+    signals = {slot.name: aux[i + 1] for i, slot in enumerate(law.slots())}
+    x_next, u, sig, fault, _, _ = _rest(
+        b, xm[:n_head], xm[n_head:], aux[0], signals, rls_fault, r, y, staged=True
+    )
+    post = ca.Function(
+        "nimc_act",
+        [xm, aux, r, y, rls_fault],
+        [x_next, u, sig, fault],
+        ["xs_mid", "aux", "r", "y", "rls_fault"],
+        ["xs_next", "u", "signals", "fault"],
+    )
+    kept = np.concatenate([np.arange(n_head), kept_law])
+    return StagedStep(pre, post, tuple(rls_blocks), kept)
+
+
+def _rest(
+    b: NIMCBlocks,
+    head: ca.MX,
+    s_law: ca.MX | None,
+    a: ca.MX | float,
+    law_signals: dict,
+    law_fault: ca.MX | None,
+    r: ca.MX,
+    y: ca.MX,
+    staged: bool = False,
+) -> tuple:
+    """The step after the law's decisions: filter, features, inverse, limits, state."""
+    q, n = b.q, b.n
+    xi, past_flat, v_prev, w_prev, u_prev, s_m = _split_head(b, head)
+    s_m = s_m if b.model_step is not None else None
+    past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
+    y_ref = s_m[:q] if s_m is not None else v_prev
+    d_prev = y - y_ref
+    source = s_m[:q] if s_m is not None else y
+    past_new = ca.vertcat(source.T, past[:n, :]) if n > 0 else source.T
+    e = r - a * d_prev
+    xi_next, V_flat = b.filter_step(xi, e)
+    V = ca.reshape(V_flat, n + 1, q).T  # (q, n + 1), channel by channel
+    D = b.features(V, past_new, w_prev)
+    if b.law is not None:
+        u_cmd, fault = b.law.inverse(s_law, D, staged)
+    else:
+        u_cmd, fault = b.inverse(D)
+    if b.limits.active:
+        u, limited = b.limits.apply_symbolic(u_cmd, u_prev, b.dt)
+    else:
+        u, limited = u_cmd, ca.MX.zeros(q)
+    w_next = D[:, n]
+    v_next = V[:, 0]
+    parts = [xi_next, flatten_rows(past_new), v_next, w_next, u]
+    slots = [
+        SignalSlot("e", (q,)),
+        SignalSlot("V", (q, n + 1)),
+        SignalSlot("v", (q,)),
+        SignalSlot("features", (q, n + 1)),
+        SignalSlot("u", (q,)),
+        SignalSlot("u_command", (q,)),
+        SignalSlot("saturated", (q,), "bool"),
+        SignalSlot("a", ()),
+    ]
+    sig = [e, flatten_rows(V), v_next, flatten_rows(D), u, u_cmd, limited, ca.MX(a)]
+    if s_m is not None:
+        s_next = b.model_step(s_m, u, ca.DM(b.model_p))
+        parts.append(s_next)
+        y_model = s_next[:q]
+        slots.append(SignalSlot("y_m", (q,)))
+        sig.append(y_model)
+    else:
+        y_model = v_next
+    slots.append(SignalSlot("y_model", (q,)))
+    sig.append(y_model)
+    faults: tuple[str, ...] = (b.inverse_fault,)
+    if b.law is not None:
+        parts.append(b.law.after(s_law, e, u, limited, staged))
+        slots += b.law.slots()
+        sig += [law_signals[slot.name] for slot in b.law.slots()]
+        fault = if_fault([(law_fault, 2), (fault, 1)])
+        faults = (b.inverse_fault, RLS_FAULT)
+    return ca.vertcat(*parts), u, ca.vertcat(*sig), fault, slots, faults

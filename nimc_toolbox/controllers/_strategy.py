@@ -1,0 +1,92 @@
+"""§3.8's adaptive strategy as an :class:`~nimc_toolbox.controllers.AdaptationLaw`.
+
+Per sample the :class:`~nimc_toolbox.controllers.StabilityMonitor` updates the pseudo
+gain (eq 3.35), applies the stability criterion (eq 3.33, a = 1/(pcf K) by eq 3.34) and
+the large-error criterion; while it says "adapt", every FBF model of the inverse takes
+one RLS step with forgetting (eq 2.51) towards the newest learning pair
+(:class:`~nimc_toolbox.controllers._learning.LearningPairs`). See
+:class:`~nimc_toolbox.controllers.Adaptation` for the settings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ._adaptation import Adaptation, Event, StabilityMonitor
+from ._learning import LearningPairs
+from ._protocols import AdaptationContext, AdaptiveInverse, CovarianceReset
+
+__all__ = ["AdaptiveStrategy"]
+
+
+class AdaptiveStrategy:
+    """The adaptive strategy of §3.8 (Fig. 3.10-3.11).
+
+    Parameters
+    ----------
+    settings : Adaptation, optional
+        Default ``Adaptation()``.
+    """
+
+    def __init__(self, settings: Adaptation | None = None) -> None:
+        self.settings = settings if settings is not None else Adaptation()
+        self.monitor = StabilityMonitor(self.settings)
+        self._adapting = False
+
+    def reset(self, context: AdaptationContext) -> None:
+        """Start a run: monitor at rest; covariance reset of the inverse if configured."""
+        self.monitor.reset()
+        self.dt = context.dt
+        self.inverse = context.inverse
+        self._pairs = LearningPairs(context.order, context.formulation, context.dt, context.y0)
+        self._e = np.zeros_like(np.asarray(context.y0, dtype=float))
+        self._can_learn = isinstance(self.inverse, AdaptiveInverse)
+        self._adapting = False
+        if isinstance(self.inverse, CovarianceReset) and self.settings.covariance:
+            self.inverse.reset_covariance(self.settings.covariance)
+
+    def before_step(self, k: int, d: np.ndarray, y: np.ndarray) -> float:
+        """Monitor d_{k-1} and the last e; learn from the newest pair while adapting."""
+        mon = self.monitor
+        pair = self._pairs.add_output(y)
+        self._adapting = adapt = mon.observe(k, k * self.dt, d, self._e)
+        if adapt and self._can_learn and pair is not None:
+            self.inverse.update(pair[0], pair[1], self.settings.forgetting)
+            mon.updated()
+        return mon.a
+
+    def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
+        """Remember e_k (the monitor's next input) and u_k (a future target unless limited)."""
+        self._e = e
+        self._pairs.add_input(u, usable=not saturated)
+
+    @property
+    def pairs(self) -> LearningPairs:
+        """The learning-pair window of the current run (after :meth:`reset`)."""
+        return self._pairs
+
+    @property
+    def last_error(self) -> np.ndarray:
+        """e_{k-1}, the filter input the monitor sees at the next sample (a copy)."""
+        return np.array(self._e, dtype=float)
+
+    @property
+    def can_learn(self) -> bool:
+        """Whether the run's inverse can be adapted (it has ``update``)."""
+        return self._can_learn
+
+    def signals(self) -> Mapping[str, Any]:
+        """``pcf``, ``adapting`` and ``event_mask`` (bits of :class:`EventKind`) of the sample."""
+        mon = self.monitor
+        return {"pcf": mon.pcf, "adapting": self._adapting, "event_mask": mon.event_mask}
+
+    @property
+    def events(self) -> list[Event]:
+        """The monitor's decisions in the current run."""
+        return list(self.monitor.events)
+
+    def __repr__(self) -> str:
+        return f"AdaptiveStrategy({self.settings!r})"

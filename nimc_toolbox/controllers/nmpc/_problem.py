@@ -1,0 +1,394 @@
+"""The optimal control problem behind :class:`~nimc_toolbox.controllers.NMPC`.
+
+:class:`TrackingOCP` is the multiple-shooting NLP (decision variables X_0, U_0, X_1,
+..., U_{N-1}, X_N; the state is the plant's (y, y', ..., y^(n-1)) level by level) and
+its CasADi solver: IPOPT, or one SQP iteration with qrqp (the real-time iteration).
+Both use a Gauss-Newton Hessian by default: the cost is a linear least-squares function
+of (X, U), so its Hessian is constant and exact; only the curvature of the dynamics
+constraints is dropped. A solve never raises: :class:`OCPSolution` says what happened.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ...plants import Plant, make_stepper
+from .._limits import InputLimits
+
+__all__ = [
+    "LIMIT_TOLERANCE",
+    "Hessian",
+    "OCPSolution",
+    "Solver",
+    "SolverStatus",
+    "TrackingOCP",
+]
+
+
+class Solver(str, Enum):
+    """How the NLP is solved at every sample."""
+
+    IPOPT = "ipopt"
+    """Interior point (CasADi's ``nlpsol("ipopt")``), to convergence at every sample."""
+    SQP_RTI = "sqp-rti"
+    """Real-time iteration: one SQP step (``sqpmethod`` with ``qrqp``) from the shifted plan."""
+
+
+class Hessian(str, Enum):
+    """The Hessian of the Lagrangian the solver uses."""
+
+    GAUSS_NEWTON = "gauss-newton"
+    """The cost's Hessian (constant): the dynamics' curvature is dropped."""
+    EXACT = "exact"
+    """CasADi's exact Hessian of the Lagrangian."""
+
+
+class SolverStatus(int, Enum):
+    """Outcome of one solve (the ``solver_status`` signal)."""
+
+    OK = 0
+    """Converged (IPOPT), or the QP of the iteration was solved (SQP-RTI)."""
+    ITERATION_LIMIT = 1
+    """IPOPT stopped at ``max_iter`` (or its time limit) without converging."""
+    INFEASIBLE = 2
+    """The solver found the constraints infeasible (e.g. rate and magnitude limits)."""
+    FAILED = 3
+    """Any other failure: restoration failed, NaN, an exception in the solver."""
+
+
+LIMIT_TOLERANCE = 1e-6
+"""A plan breaks an input limit when it is off by more than this times max(1, |bounds|)."""
+
+
+@dataclass(frozen=True, eq=False)
+class OCPSolution:
+    """One solve of the tracking problem.
+
+    Attributes
+    ----------
+    x : numpy.ndarray of shape (N + 1, n_states)
+        Planned states at the nodes (node 0 is the start).
+    u : numpy.ndarray of shape (N, q)
+        Planned inputs, ``u[j]`` held over interval j.
+    status : SolverStatus
+    message : str
+        The solver's own return status.
+    iterations : int
+    solve_time : float
+        Wall time of the solver call (s).
+    cost : float
+        The objective at the returned point (NaN if the solver raised).
+    violation : float
+        Largest violation of the input limits (bounds and rate constraints) by the
+        returned plan (``inf`` if it is not finite).
+    defect : float
+        Largest violation of the dynamics and initial-state constraints (the real-time
+        iteration leaves some; a converged IPOPT solve about ``tol``).
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    status: SolverStatus
+    message: str
+    iterations: int
+    solve_time: float
+    cost: float
+    violation: float
+    defect: float
+
+    @property
+    def ok(self) -> bool:
+        """Whether the solve counts as a success."""
+        return self.status is SolverStatus.OK
+
+
+class TrackingOCP:
+    """Multiple-shooting output tracking with a move penalty, built once per (model, dt, grid).
+
+    The cost, with e_j = y_j - y_d,j (y_j the first q states at node j) and
+    Δu_0 = U_0 - u_prev, Δu_j = U_j - U_{j-1}::
+
+        J = sum_{j=1}^{N} (τ_j / h) e_jᵀ Q e_j + sum_{j=0}^{N-1} Δu_jᵀ R Δu_j
+            + (X_N - x_d)ᵀ P (X_N - x_d)
+
+    with τ_j the length of interval j - 1 (dt for the first, h for the others), so the
+    tracking term approximates (1/h) ∫ eᵀ Q e dt. Constraints: X_0 = x̂, X_{j+1} =
+    F_j(X_j, U_j + d) (F_0 the model's RK4 ZOH step over dt, the others over h; d an
+    input disturbance estimate, a parameter of each solve), low <= U_j <= high, and,
+    where a rate limit is finite, |Δu_0| <= rate dt and |Δu_j| <= rate h. The
+    parameters of a solve are x̂, the targets y_d,1 ... y_d,N and x_d, u_prev and d.
+
+    Parameters
+    ----------
+    model : Plant
+    dt : float
+    multiple : int
+        m, h = m dt.
+    horizon : int
+        N.
+    Q, R : numpy.ndarray of shape (q,)
+        Diagonals of the output and move weights.
+    P : numpy.ndarray of shape (q * n,)
+        Diagonal of the terminal weight.
+    limits : InputLimits
+    solver : Solver
+    hessian : Hessian
+    max_iter : int
+    tol : float
+    options : dict, optional
+        Further options for ``casadi.nlpsol`` (merged over the defaults).
+    """
+
+    def __init__(
+        self,
+        model: Plant,
+        dt: float,
+        multiple: int,
+        horizon: int,
+        Q: np.ndarray,
+        R: np.ndarray,
+        P: np.ndarray,
+        limits: InputLimits,
+        solver: Solver,
+        hessian: Hessian,
+        max_iter: int,
+        tol: float,
+        options: dict[str, Any] | None = None,
+    ) -> None:
+        t0 = time.perf_counter()
+        q, nx, N = model.n_outputs, model.n_states, horizon
+        self.q, self.nx, self.N, self.dt, self.h = q, nx, N, dt, multiple * dt
+        self.solver_kind = solver
+        first = make_stepper(model, dt, "rk").step_function
+        rest = first if multiple == 1 else make_stepper(model, self.h, "rk").step_function
+        p = ca.DM(model.parameter_vector)
+        X = [ca.SX.sym(f"X{j}", nx) for j in range(N + 1)]
+        U = [ca.SX.sym(f"U{j}", q) for j in range(N)]
+        x0, yd = ca.SX.sym("x0", nx), ca.SX.sym("yd", q, N)
+        xd, up = ca.SX.sym("xd", nx), ca.SX.sym("up", q)
+        dist = ca.SX.sym("d", q)
+        self.tau = np.array([dt] + [self.h] * (N - 1))
+        g, lbg, ubg = [X[0] - x0], [np.zeros(nx)], [np.zeros(nx)]
+        linear = [np.zeros(nx, dtype=bool)]  # which rows of g are the (linear) rate limits
+        J = 0
+        Qd, Rd, Pd = ca.DM(Q), ca.DM(R), ca.DM(P)
+        rate = limits.rate
+        finite_rate = np.isfinite(rate)
+        for j in range(N):
+            step = first if j == 0 else rest
+            g.append(step(X[j], U[j] + dist, p) - X[j + 1])
+            lbg.append(np.zeros(nx))
+            ubg.append(np.zeros(nx))
+            linear.append(np.zeros(nx, dtype=bool))
+            e = X[j + 1][:q] - yd[:, j]
+            du = U[j] - (up if j == 0 else U[j - 1])
+            J += self.tau[j] / self.h * ca.dot(Qd * e, e) + ca.dot(Rd * du, du)
+            if finite_rate.any():
+                idx = np.flatnonzero(finite_rate)
+                g.append(du[idx.tolist()])
+                bound = rate[idx] * self.tau[j]
+                lbg.append(-bound)
+                ubg.append(bound)
+                linear.append(np.ones(idx.size, dtype=bool))
+        eN = X[N] - xd
+        J += ca.dot(Pd * eN, eN)
+        w = ca.vertcat(*[ca.vertcat(X[j], U[j]) for j in range(N)], X[N])
+        par = ca.vertcat(x0, ca.vec(yd), xd, up, dist)
+        G = ca.vertcat(*g)
+        self.n_w, self.n_p = w.numel(), par.numel()
+        stride = nx + q
+        self.x_index = np.array([[j * stride + i for i in range(nx)] for j in range(N + 1)])
+        self.u_index = np.array([[j * stride + nx + i for i in range(q)] for j in range(N)])
+        lbw, ubw = np.full(self.n_w, -np.inf), np.full(self.n_w, np.inf)
+        lbw[self.u_index] = np.broadcast_to(limits.low, (N, q))
+        ubw[self.u_index] = np.broadcast_to(limits.high, (N, q))
+        self.lbw, self.ubw = lbw, ubw
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self.rate_rows = np.concatenate(linear)
+        finite_bounds = np.abs(np.concatenate([limits.low, limits.high]))
+        finite_bounds = finite_bounds[np.isfinite(finite_bounds)]
+        self.limit_tolerance = LIMIT_TOLERANCE * max(1.0, float(finite_bounds.max(initial=0.0)))
+        nlp = {"x": w, "p": par, "f": J, "g": G}
+        xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", q)
+        top = first(xs, us, p)[nx - q :]
+        self.hold_step = ca.Function("nmpc_hold", [xs, us], [top, ca.jacobian(top, us)])
+        """(x, u) -> (the top level of the state after one hold interval, its Jacobian in u)."""
+        self.cost_function = ca.Function("nmpc_cost", [w, par], [J])
+        opts = _solver_options(solver, hessian, max_iter, tol, w, par, J, G)
+        opts.update(options or {})
+        plugin = "ipopt" if solver is Solver.IPOPT else "sqpmethod"
+        self.solver = ca.nlpsol(f"nmpc_{model.casadi_name}", plugin, nlp, opts)
+        self.build_time = time.perf_counter() - t0
+
+    @property
+    def node_times(self) -> np.ndarray:
+        """Node times from the start of the plan, shape (N + 1,): 0, dt, dt + h, ..."""
+        return np.concatenate([[0.0], np.cumsum(self.tau)])
+
+    def pack(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Decision vector from planned states (N + 1, nx) and inputs (N, q)."""
+        w = np.empty(self.n_w)
+        w[self.x_index] = x
+        w[self.u_index] = u
+        return w
+
+    def solve(
+        self,
+        x0: np.ndarray,
+        y_ref: np.ndarray,
+        x_ref: np.ndarray,
+        u_prev: np.ndarray,
+        guess: tuple[np.ndarray, np.ndarray],
+        disturbance: np.ndarray | None = None,
+    ) -> OCPSolution:
+        """Solve from state ``x0`` towards ``y_ref`` (N, q) and ``x_ref`` (nx,).
+
+        ``guess`` is (states (N + 1, nx), inputs (N, q)), the warm start;
+        ``disturbance`` (q,) is added to every planned input inside the model (an
+        input disturbance estimate; default zero). Never raises on a solver failure:
+        the status says what happened.
+        """
+        d = np.zeros(self.q) if disturbance is None else disturbance
+        yd = np.asarray(y_ref, dtype=float).reshape(-1)  # node by node: vec of (q, N)
+        par = np.concatenate([x0, yd, x_ref, u_prev, d])
+        w0 = self.pack(*guess)
+        t0 = time.perf_counter()
+        try:
+            sol = self.solver(
+                x0=w0,
+                p=par,
+                lbx=self.lbw,
+                ubx=self.ubw,
+                lbg=self.lbg,
+                ubg=self.ubg,
+            )
+        except RuntimeError as exc:
+            elapsed = time.perf_counter() - t0
+            msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+            x, u = guess
+            fail = SolverStatus.FAILED
+            return OCPSolution(x, u, fail, msg, 0, elapsed, math.nan, math.inf, math.inf)
+        elapsed = time.perf_counter() - t0
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        gv = np.asarray(sol["g"]).ravel()
+        finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(gv)))
+        if finite:
+            off = np.maximum(np.maximum(self.lbg - gv, gv - self.ubg), 0.0)
+            bounds = np.maximum(np.maximum(self.lbw - w, w - self.ubw), 0.0)
+            violation = float(max(off[self.rate_rows].max(initial=0.0), bounds.max(initial=0.0)))
+            defect = float(off[~self.rate_rows].max(initial=0.0))
+        else:
+            violation = defect = math.inf
+        iterations = int(stats.get("iter_count", 0))
+        status = _status(
+            self.solver_kind, stats, finite, iterations, violation <= self.limit_tolerance
+        )
+        return OCPSolution(
+            x=w[self.x_index],
+            u=w[self.u_index],
+            status=status,
+            message=str(stats.get("return_status", "")),
+            iterations=iterations,
+            solve_time=elapsed,
+            cost=float(sol["f"]) if finite else math.nan,
+            violation=violation,
+            defect=defect,
+        )
+
+
+def _solver_options(
+    solver: Solver,
+    hessian: Hessian,
+    max_iter: int,
+    tol: float,
+    w: ca.SX,
+    par: ca.SX,
+    J: ca.SX,
+    G: ca.SX,
+) -> dict[str, Any]:
+    gauss_newton = None
+    if hessian is Hessian.GAUSS_NEWTON:
+        H = ca.hessian(J, w)[0]
+        sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam_g", G.numel())
+        # IPOPT takes the upper triangle, sqpmethod the full symmetric matrix
+        out = ca.triu(sigma * H) if solver is Solver.IPOPT else sigma * H
+        gauss_newton = ca.Function(
+            "nmpc_gauss_newton",
+            [w, par, sigma, lam],
+            [out],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess_gamma_x_x"],
+        )
+    if solver is Solver.IPOPT:
+        opts: dict[str, Any] = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": max_iter,
+            "ipopt.tol": tol,
+            "error_on_fail": False,
+            "show_eval_warnings": False,
+        }
+        if gauss_newton is not None:
+            opts["hess_lag"] = gauss_newton
+            opts["ipopt.hessian_constant"] = "yes"
+        return opts
+    opts = {
+        "max_iter": max_iter,
+        "max_iter_ls": 0,
+        "qpsol": "qrqp",
+        "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "print_time": False,
+        "tol_pr": tol,
+        "tol_du": tol,
+        "error_on_fail": False,
+        "show_eval_warnings": False,
+    }
+    if gauss_newton is not None:
+        opts["hess_lag"] = gauss_newton
+    else:
+        opts["convexify_strategy"] = "regularize"
+    return opts
+
+
+_INFEASIBLE = ("Infeasible", "infeasible")
+_LIMIT = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
+
+
+def _status(
+    solver: Solver, stats: dict[str, Any], finite: bool, iterations: int, within_limits: bool
+) -> SolverStatus:
+    """Map CasADi's solver statistics to a :class:`SolverStatus`.
+
+    ``sqpmethod`` does not report a failed QP (an infeasible one ends the iteration
+    like any other), so a real-time iteration counts as solved when it took a step
+    and the plan keeps the input limits, which are linear and so kept exactly by every
+    solved QP.
+    """
+    if not finite:
+        return SolverStatus.FAILED
+    text = str(stats.get("return_status", ""))
+    if solver is Solver.SQP_RTI:
+        if not within_limits:
+            return SolverStatus.INFEASIBLE
+        if stats.get("success", False) or (iterations >= 1 and text in _LIMIT):
+            return SolverStatus.OK
+        return SolverStatus.ITERATION_LIMIT if text in _LIMIT else SolverStatus.FAILED
+    if stats.get("success", False):
+        return SolverStatus.OK
+    if any(s in text for s in _INFEASIBLE):
+        return SolverStatus.INFEASIBLE
+    if text in _LIMIT:
+        return SolverStatus.ITERATION_LIMIT
+    return SolverStatus.FAILED

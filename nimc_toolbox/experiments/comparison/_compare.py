@@ -1,0 +1,656 @@
+"""Every controller on a user's plant, nominal and drifted: :func:`compare`.
+
+One call does the whole job a control engineer brings a plant for: the exact-inverse
+NIMC, the fuzzy NIMC identified on the nominal plant, the adaptive fuzzy NIMC (§3.8),
+a PID-FLC and a PID tuned on the nominal plant by the same cost
+(:func:`~nimc_toolbox.design.tune_baseline`, in a search box scaled to the plant, on
+the first ``TUNING_HORIZON`` seconds with ``TUNING_BUDGET``), and a nonlinear MPC with
+the nominal plant as its model (:class:`~nimc_toolbox.controllers.NMPC`, the fairness
+rule's horizon, grid and weights, solver ``nmpc_solver``), run
+on the nominal plant and, with ``drift``, on the drifted one. Every controller is
+designed on the nominal plant only; every run has the same filter, reference, dt,
+horizon, integrator and input limit. The result holds one row per plant x controller
+(MSE, settling, overshoot, what the actuator sees, saturation, how far the input left
+the limits in force, divergence, wall time per sample; for the NMPC its failed solves
+and solve time per sample) and the runs themselves; :meth:`Comparison.write` puts
+report.md, report.html, results.json and figures in a folder.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..._files import (
+    check_folder_destination,
+    discard_stage,
+    new_stage,
+    publish_directory,
+    strict_json,
+)
+from ..._version import __version__
+from ...controllers import NIMC, NMPC, Adaptation, ExactInverse
+from ...design import IdentificationRecipe, TuningResult, baseline, identify, tune_baseline
+from ...exceptions import InvalidParameterError, RLSWindupWarning
+from ...filters import FilterSpec
+from ...plants import Plant
+from ...references import Reference
+from ...simulation import SimResult, simulate
+from .._reporting import markdown_to_html
+from .._solver import NMPC_SOLVER, input_violation, solver_record
+
+__all__ = ["COMPARE_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
+
+COMPARE_CONTROLLERS = ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc")
+"""The controllers :func:`compare` runs, in its table's order."""
+
+LABELS = {
+    "exact": "exact-inverse NIMC",
+    "fuzzy": "fuzzy NIMC",
+    "adaptive": "adaptive fuzzy NIMC",
+    "pidflc": "PID-FLC (tuned)",
+    "pid": "PID (tuned)",
+    "nmpc": "NMPC",
+}
+
+TUNING_BUDGET = {"maxiter": 5, "popsize": 4}
+"""Differential evolution's budget per baseline in :func:`compare` (72-96 runs for one
+output); the shipped gains of the dissertation's plants had 234-624 runs each."""
+
+TUNING_HORIZON = 10.0
+"""The baselines are tuned on the first ``min(t_final, TUNING_HORIZON)`` seconds (one
+period of the standard square wave: a step up and a step down)."""
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One plant x controller run, summarised (per output channel, in plant order).
+
+    Attributes
+    ----------
+    plant : str
+        "nominal" or "drifted".
+    controller : str
+        One of :data:`COMPARE_CONTROLLERS`.
+    mse : tuple of float
+        Mean of (y - y_d)^2 per output (``inf`` where the run diverged).
+    settling_time, overshoot : tuple of float
+        On the first reference step (NaN where r does not step, ``inf`` unsettled).
+    u_peak, u_rms, u_tv, chatter, saturated : tuple of float
+        What the actuator saw, per input.
+    diverged : bool
+    t_diverged : float or None
+    cause : str
+    seconds : float
+        Wall time of the run (without design; the NMPC's includes building its problem).
+    seconds_per_sample : float
+        ``seconds`` over the run's samples.
+    violation, violation_fraction : float
+        How far the applied input left the limits in force (``u_limit`` within the
+        plant's ``input_range``): largest excess, and fraction of the samples with one
+        (:func:`~nimc_toolbox.experiments._solver.input_violation`).
+    solver : dict or None
+        NMPC only: :func:`~nimc_toolbox.experiments._solver.solver_record`
+        (failed solves with their time and status, solve time per sample median / max).
+    """
+
+    plant: str
+    controller: str
+    mse: tuple[float, ...]
+    settling_time: tuple[float, ...]
+    overshoot: tuple[float, ...]
+    u_peak: tuple[float, ...]
+    u_rms: tuple[float, ...]
+    u_tv: tuple[float, ...]
+    chatter: tuple[float, ...]
+    saturated: tuple[float, ...]
+    diverged: bool
+    t_diverged: float | None
+    cause: str
+    seconds: float
+    seconds_per_sample: float = math.nan
+    violation: float = 0.0
+    violation_fraction: float = 0.0
+    solver: dict[str, Any] | None = None
+
+    @classmethod
+    def from_result(
+        cls,
+        plant: str,
+        controller: str,
+        res: SimResult,
+        seconds: float,
+        model: Plant | None = None,
+        u_limit: Any = None,
+    ) -> Any:
+        """The row of one run.
+
+        Parameters
+        ----------
+        plant : str
+            "nominal" or "drifted".
+        controller : str
+        res : SimResult
+        seconds : float
+            Wall time of the run.
+        model : Plant, optional
+            The simulated plant, whose ``input_range`` bounds the input (default: no
+            violation is computed).
+        u_limit : optional
+            The input limit every controller had.
+
+        Returns
+        -------
+        ComparisonRow
+        """
+        m = list(res.metrics().values())
+
+        def col(key: str) -> tuple[float, ...]:
+            return tuple(float(c[key]) for c in m)
+
+        viol = {"max": 0.0, "fraction": 0.0}
+        if model is not None:
+            viol = input_violation(res, model, u_limit)
+
+        return cls(
+            plant,
+            controller,
+            tuple(float(v) for v in res.mse),
+            col("settling_time"),
+            col("overshoot"),
+            col("u_peak"),
+            col("u_rms"),
+            col("u_tv"),
+            col("chatter"),
+            col("saturated"),
+            res.diverged,
+            res.t_diverged,
+            res.cause,
+            seconds,
+            seconds / max(len(res.t) - 1, 1),
+            viol["max"],
+            viol["fraction"],
+            solver_record(res),
+        )
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """What :func:`compare` measured.
+
+    Attributes
+    ----------
+    rows : tuple of ComparisonRow
+        One per plant x controller, nominal first.
+    runs : dict
+        ``{(plant, controller): SimResult}``.
+    plant_name : str
+    drift : dict of str to float
+        The drifted parameters (empty: nominal only).
+    settings : dict
+        dt, t_final, integrator, u_limit, the filter, the reference.
+    design : dict
+        Identification (samples, rules, relative fit, cond) and tuning (gains, runs,
+        seconds) results.
+    seconds : float
+        Wall time of the whole comparison.
+    """
+
+    rows: tuple[ComparisonRow, ...]
+    runs: dict[tuple[str, str], SimResult] = field(repr=False)
+    plant_name: str
+    drift: dict[str, float]
+    settings: dict[str, Any]
+    design: dict[str, Any]
+    seconds: float
+
+    def row(self, plant: str, controller: str) -> ComparisonRow:
+        """The row of one run.
+
+        Parameters
+        ----------
+        plant : {"nominal", "drifted"}
+        controller : str
+            One of :data:`COMPARE_CONTROLLERS`.
+
+        Returns
+        -------
+        ComparisonRow
+
+        Raises
+        ------
+        KeyError
+            If that run was not made.
+        """
+        for r in self.rows:
+            if (r.plant, r.controller) == (plant, controller):
+                return r
+        raise KeyError((plant, controller))
+
+    def table(self) -> str:
+        """The rows as a Markdown table (one line per plant x controller)."""
+        head = (
+            "| plant | controller | MSE | settling (s) | overshoot (%) | u peak | u rms | "
+            "u TV | chatter | saturated | outside limits | status | ms per sample | "
+            "solver failures | solve median / max (ms) |"
+        )
+        lines = [head, "|" + " --- |" * 15]
+        for r in self.rows:
+            status = f"diverged at {r.t_diverged:.3g} s" if r.diverged else "stable"
+            outside = (
+                f"{r.violation_fraction:.3f} (by {r.violation:.3g})"
+                if r.violation_fraction
+                else "0"
+            )
+            sv = r.solver
+            fails = "-" if sv is None else str(sv["failures"])
+            times = "-" if sv is None else f"{_ms(sv['solve_time_median'])} / "
+            times += "" if sv is None else _ms(sv["solve_time_max"])
+            lines.append(
+                f"| {r.plant} | {LABELS[r.controller]} | {_cells(r.mse)} | "
+                f"{_cells(r.settling_time)} | {_cells(r.overshoot)} | {_cells(r.u_peak)} | "
+                f"{_cells(r.u_rms)} | {_cells(r.u_tv)} | {_cells(r.chatter, '.3f')} | "
+                f"{_cells(r.saturated, '.3f')} | {outside} | {status} | "
+                f"{1e3 * r.seconds_per_sample:.2f} | {fails} | {times} |"
+            )
+        return "\n".join(lines)
+
+    def findings(self) -> list[str]:
+        """Sentences formatted from the measured rows (nothing is asserted that was not run)."""
+        out = []
+        for plant in dict.fromkeys(r.plant for r in self.rows):
+            rows = [r for r in self.rows if r.plant == plant]
+            stable = [r for r in rows if not r.diverged]
+            if stable:
+                best = min(stable, key=lambda r: max(r.mse))
+                out.append(
+                    f"On the {plant} plant the lowest worst-channel MSE is {max(best.mse):.3g} "
+                    f"({LABELS[best.controller]}); {len(stable)} of {len(rows)} controllers "
+                    "stay bounded."
+                )
+            for r in rows:
+                if r.diverged:
+                    out.append(
+                        f"{LABELS[r.controller]} diverges on the {plant} plant at "
+                        f"{r.t_diverged:.3g} s ({r.cause.split(':')[0]})."
+                    )
+                elif max(r.chatter) > 0.1:
+                    out.append(
+                        f"{LABELS[r.controller]} chatters on the {plant} plant: "
+                        f"{max(r.chatter):.0%} of the samples flip the input's rate."
+                    )
+            outside = [r for r in rows if r.violation_fraction]
+            if outside:
+                inside = [LABELS[r.controller] for r in rows if not r.violation_fraction]
+                out.append(
+                    f"On the {plant} plant the input leaves the limits in force (u_limit "
+                    "within the plant's input_range) under "
+                    + ", ".join(
+                        f"{LABELS[r.controller]} ({r.violation_fraction:.1%} of the samples, "
+                        f"by up to {r.violation:.3g})"
+                        for r in outside
+                    )
+                    + (f"; never under {', '.join(inside)}" if inside else "")
+                    + "."
+                )
+            out += self._solver_findings(plant, rows)
+        if self.drift:
+            for c in ("fuzzy", "adaptive", "nmpc"):
+                try:
+                    a, b = self.row("nominal", c), self.row("drifted", c)
+                except KeyError:
+                    continue
+                out.append(
+                    f"{LABELS[c]}: worst-channel MSE {max(a.mse):.3g} nominal, "
+                    f"{max(b.mse):.3g} drifted."
+                )
+        return out
+
+    def _solver_findings(self, plant: str, rows: Sequence[ComparisonRow]) -> list[str]:
+        out = []
+        for r in rows:
+            sv = r.solver
+            if sv is None:
+                continue
+            text = f"{LABELS[r.controller]} on the {plant} plant: {sv['failures']} failed solves"
+            if sv["failures"]:
+                first = sv["failure_events"][0]
+                text += f" (first at {first['t']:.3g} s, {first['status']}; each recorded)"
+            text += (
+                f"; solve time per sample median {_ms(sv['solve_time_median'])} ms, "
+                f"max {_ms(sv['solve_time_max'])} ms"
+            )
+            others = [o for o in rows if o.solver is None]
+            if others:
+                fastest = min(others, key=lambda o: o.seconds_per_sample)
+                text += (
+                    f"; wall time per sample {1e3 * r.seconds_per_sample:.2f} ms against "
+                    f"{1e3 * fastest.seconds_per_sample:.2f} ms for the "
+                    f"{LABELS[fastest.controller]} (same plant integration)"
+                )
+            out.append(text + ".")
+        return out
+
+    def to_records(self) -> list[dict[str, Any]]:
+        """The rows as plain dicts (for JSON or a DataFrame)."""
+        return [r.__dict__.copy() for r in self.rows]
+
+    def plot(self, plant: str = "nominal", *, path: str | os.PathLike[str] | None = None) -> Any:
+        """Plot y and u of every controller on one plant, channel by channel.
+
+        Parameters
+        ----------
+        plant : {"nominal", "drifted"}, default "nominal"
+        path : path-like, optional
+            Also write the figure there.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        runs = {c: res for (p, c), res in self.runs.items() if p == plant}
+        if not runs:
+            raise InvalidParameterError(f"no runs on plant {plant!r}")
+        first = next(iter(runs.values()))
+        q = first.y.shape[1]
+        fig, axes = plt.subplots(2 * q, 1, figsize=(10, 3.2 * 2 * q), squeeze=False, sharex=True)
+        for j, name in enumerate(first.outputs):
+            ax_y, ax_u = axes[2 * j, 0], axes[2 * j + 1, 0]
+            ax_y.plot(first.t, first.y_d[:, j], "k--", lw=1.2, label="$y_d$ = F(r)")
+            for k, (c, res) in enumerate(runs.items()):
+                style = {"color": f"C{k}", "lw": 1.1}
+                ax_y.plot(res.t, res.y[:, j], label=LABELS[c], **style)
+                ax_u.step(res.t[1:], res.u[1:, j], where="pre", label=LABELS[c], **style)
+            ax_y.set_ylabel(f"{name}")
+            ax_u.set_ylabel(f"input {first.inputs[j]}")
+            ax_y.set_title(f"{self.plant_name} ({plant}): output {name}")
+            ax_u.set_title(f"{self.plant_name} ({plant}): input {first.inputs[j]}")
+            lo, hi = np.nanmin(first.y_d[:, j]), np.nanmax(first.y_d[:, j])
+            pad = 0.5 * (hi - lo) + 1e-9
+            ax_y.set_ylim(lo - pad, hi + pad)  # a diverged trace does not squeeze the rest
+            for ax in (ax_y, ax_u):
+                ax.grid(True, alpha=0.3)
+                ax.legend(loc="best", fontsize=9)
+        axes[-1, 0].set_xlabel("time (s)")
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=110)
+        return fig
+
+    def write(self, out: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write report.md, report.html, results.json and figures into the folder ``out``.
+
+        The folder is written whole (see :func:`~nimc_toolbox._files.publish_directory`):
+        an error or Ctrl-C leaves what was there before.
+
+        Parameters
+        ----------
+        out : path-like
+            The report folder (missing, empty, or a report the package wrote before).
+
+        Returns
+        -------
+        dict of str to pathlib.Path
+        """
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        target = check_folder_destination(out)
+        stage = new_stage(target)
+        try:
+            figs = {}
+            for plant in dict.fromkeys(p for p, _ in self.runs):
+                name = f"{plant}.png"
+                fig = self.plot(plant, path=stage / name)
+                plt.close(fig)
+                figs[plant] = name
+            md = self._markdown(figs)
+            (stage / "report.md").write_text(md)
+            (stage / "report.html").write_text(
+                markdown_to_html(md, stage, f"nimc_toolbox comparison: {self.plant_name}")
+            )
+            data = {
+                "version": __version__,
+                "plant": self.plant_name,
+                "drift": self.drift,
+                "settings": self.settings,
+                "design": self.design,
+                "seconds": self.seconds,
+                "rows": self.to_records(),
+            }
+            (stage / "results.json").write_text(strict_json(data, indent=1) + "\n")
+            publish_directory(stage, target)
+        except BaseException:
+            discard_stage(stage)
+            raise
+        names = {"markdown": "report.md", "html": "report.html", "json": "results.json"}
+        paths = {k: target / v for k, v in names.items()}
+        paths.update({f"figure_{p}": target / n for p, n in figs.items()})
+        return paths
+
+    def _markdown(self, figs: Mapping[str, str]) -> str:
+        s = self.settings
+        lines = [
+            f"# Controller comparison on {self.plant_name}",
+            "",
+            f"nimc_toolbox {__version__}; {len(self.rows)} runs in {self.seconds:.1f} s. "
+            f"dt = {s['dt']} s, horizon {s['t_final']} s, integrator {s['integrator']}, "
+            f"reference {s['reference']}, filter {s['filter']}, input limit {s['u_limit']}. "
+            "Every controller is designed on the nominal plant"
+            + (f"; the drifted plant has {self.drift}." if self.drift else "."),
+            "",
+            self.table(),
+            "",
+            "## What the runs show",
+            "",
+            *[f"- {f}" for f in self.findings()],
+            "",
+        ]
+        for plant, name in figs.items():
+            lines += [f"![{plant}]({name})", ""]
+        return "\n".join(lines)
+
+
+def _ms(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{1e3 * seconds:.2f}"
+
+
+def _cells(values: Sequence[float], fmt: str = ".3g") -> str:
+    return " / ".join("-" if math.isnan(v) else format(v, fmt) for v in values)
+
+
+def compare(
+    plant: Plant,
+    filter: FilterSpec,
+    reference: str | Reference | np.ndarray | Callable[[float], Any],
+    *,
+    drift: Mapping[str, float] | None = None,
+    dt: float = 0.01,
+    t_final: float = 20.0,
+    u_limit: float | Sequence[Any] | None = None,
+    region: Sequence[tuple[float, float]] | None = None,
+    out: str | os.PathLike[str] | None = None,
+    integrator: str = "cvodes",
+    controllers: Sequence[str] = COMPARE_CONTROLLERS,
+    adaptation: Adaptation | None = None,
+    nmpc_solver: str = NMPC_SOLVER,
+    progress: bool = True,
+) -> Comparison:
+    """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
+
+    Parameters
+    ----------
+    plant : Plant
+        The nominal plant: every controller is designed on it.
+    filter : FilterSpec
+        The reference filter F, of the plant's order (y_d = F(r) for every controller).
+    reference : str, Reference, array or callable
+        As in :func:`~nimc_toolbox.simulate`, e.g. ``references.square(0.8, 1.6, 10)``.
+    drift : mapping of str to float, optional
+        Parameter values of the drifted plant (``plant.with_parameters(**drift)``).
+    dt, t_final, integrator
+        As in :func:`~nimc_toolbox.simulate`.
+    u_limit : float or sequence of (low, high), optional
+        Input limit of every controller (applied as the plant sees it; the NMPC plans
+        with it, and with the plant's ``input_range``, as bounds).
+    region : sequence of (low, high), optional
+        The output region the fuzzy inverse is identified over (default the plant's
+        operating range times 2, :class:`~nimc_toolbox.design.IdentificationRecipe`).
+    out : path-like, optional
+        Write the report folder there (:meth:`Comparison.write`); checked before any run.
+    controllers : sequence of str, default all of :data:`COMPARE_CONTROLLERS`
+    adaptation : Adaptation, optional
+        Settings of the adaptive fuzzy NIMC (default ``Adaptation()``).
+    nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER`` ("sqp-rti")
+        The NMPC's solver.
+    progress : bool, default True
+        A progress bar over the design steps and runs.
+
+    Returns
+    -------
+    Comparison
+    """
+    t0 = time.perf_counter()
+    if not isinstance(plant, Plant):
+        raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
+    bad = [c for c in controllers if c not in COMPARE_CONTROLLERS]
+    if bad or not controllers:
+        raise InvalidParameterError(
+            f"controllers must be among {list(COMPARE_CONTROLLERS)}, got {list(controllers)}"
+        )
+    if out is not None:
+        check_folder_destination(out)
+    drifted = plant.with_parameters(**drift) if drift else None
+    plants = {"nominal": plant} | ({"drifted": drifted} if drifted is not None else {})
+    todo = len(controllers) * len(plants)
+    design_steps = int({"fuzzy", "adaptive"} & set(controllers) != set()) + sum(
+        c in controllers for c in ("pidflc", "pid")
+    )
+    bar = tqdm(total=todo + design_steps, desc="nimc compare", unit="step", disable=not progress)
+    design: dict[str, Any] = {}
+    built: dict[str, Callable[[], Any]] = {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RLSWindupWarning)
+            if "exact" in controllers:
+                built["exact"] = lambda: NIMC(filter, ExactInverse(plant), u_limit=u_limit)
+            if "nmpc" in controllers:
+                nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
+                built["nmpc"] = lambda: copy.deepcopy(nmpc)
+                design["nmpc"] = {
+                    "solver": nmpc.settings.solver.value,
+                    "horizon": nmpc.settings.horizon,
+                    "weights": {
+                        k: getattr(nmpc.weights, k).tolist() for k in ("output", "move", "terminal")
+                    },
+                }
+            if {"fuzzy", "adaptive"} & set(controllers):
+                bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
+                recipe = IdentificationRecipe(
+                    dt=dt, integrator=integrator, region=None if region is None else tuple(region)
+                )
+                ident = identify(plant, filter, recipe)
+                design["identification"] = {
+                    "samples": int(ident.targets.shape[0]),
+                    "rules": ident.inverse.n_rules,
+                    "relative_fit_rms": ident.relative_fit_rms,
+                    "cond": ident.cond,
+                }
+                settings = adaptation if adaptation is not None else Adaptation()
+                built["fuzzy"] = lambda: NIMC(filter, copy.deepcopy(ident.inverse), u_limit=u_limit)
+                built["adaptive"] = lambda: NIMC(
+                    filter, copy.deepcopy(ident.inverse), adaptation=settings, u_limit=u_limit
+                )
+                bar.update(1)
+            for kind in ("pidflc", "pid"):
+                if kind in controllers:
+                    bar.set_postfix_str(f"tuning the {kind}", refresh=True)
+                    tuned = tune_baseline(
+                        kind,
+                        plant,
+                        filter,
+                        reference,
+                        dt=dt,
+                        t_final=min(t_final, TUNING_HORIZON),
+                        u_limit=u_limit,
+                        **TUNING_BUDGET,
+                    )
+                    design[kind] = _tuning_record(tuned)
+                    built[kind] = lambda k=kind, g=tuned.gains: baseline(
+                        k, plant, g, filter, u_limit=u_limit
+                    )
+                    bar.update(1)
+            rows, runs = [], {}
+            for pname, p in plants.items():
+                for c in controllers:
+                    bar.set_postfix_str(f"{pname} {c}", refresh=True)
+                    ts = time.perf_counter()
+                    res = simulate(p, built[c](), reference, dt, t_final, integrator)
+                    seconds = time.perf_counter() - ts
+                    runs[pname, c] = res
+                    rows.append(ComparisonRow.from_result(pname, c, res, seconds, p, u_limit))
+                    bar.update(1)
+    finally:
+        bar.close()
+    result = Comparison(
+        rows=tuple(rows),
+        runs=runs,
+        plant_name=plant.name,
+        drift=dict(drift or {}),
+        settings={
+            "dt": dt,
+            "t_final": t_final,
+            "integrator": integrator,
+            "u_limit": u_limit,
+            "filter": _filter_text(filter),
+            "reference": _reference_text(reference),
+        },
+        design=design,
+        seconds=time.perf_counter() - t0,
+    )
+    if out is not None:
+        result.write(out)
+    return result
+
+
+def _tuning_record(tuned: TuningResult) -> dict[str, Any]:
+    return {
+        "gains": tuned.gains,
+        "mse": tuned.mse,
+        "evaluations": tuned.evaluations,
+        "seconds": round(tuned.seconds, 2),
+    }
+
+
+def _filter_text(filter: Any) -> str:
+    try:
+        num = np.ravel(filter.num[0][0])
+        den = np.ravel(filter.den[0][0])
+        return f"{np.round(num, 6).tolist()}/{np.round(den, 6).tolist()}"
+    except (AttributeError, IndexError, TypeError):
+        return repr(filter)
+
+
+def _reference_text(reference: Any) -> str:
+    if isinstance(reference, str):
+        return reference
+    if isinstance(reference, Reference):
+        if reference.kind == "steps":
+            return f"steps at {reference.times.tolist()} to {reference.levels.tolist()}"
+        extra = f", period {reference.period:g} s"
+        return f"{reference.kind}({reference.a.tolist()}, {reference.b.tolist()}{extra})"
+    return type(reference).__name__

@@ -1,0 +1,74 @@
+"""``nimc reproduce`` as one call: run every scenario, then write the report."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tqdm.auto import tqdm
+
+from ..._files import check_folder_destination
+from ._report import write_report
+from ._reproduction import Reproduction, count_runs, reproduce_runs
+
+__all__ = ["reproduce"]
+
+
+def reproduce(
+    out: str = "nimc_results",
+    *,
+    t_final: float = 20.0,
+    progress: bool = True,
+    figures: bool = True,
+    ablations: bool = True,
+    workers: int | None = None,
+    client: Any = None,
+    **subsets: Any,
+) -> tuple[Reproduction, dict[str, Any]]:
+    """Run every scenario with every controller and write the report into ``out``.
+
+    Parameters
+    ----------
+    out : path-like, default "nimc_results"
+        Report directory.
+    t_final : float, default 20.0
+    progress : bool, default True
+        Show a progress bar (tqdm).
+    figures : bool, default True
+        Write the PNG figures.
+    ablations : bool, default True
+        Also run the ablations and the criterion study
+        (:mod:`~nimc_toolbox.experiments.reproduction._ablations`); False for a quick run.
+    workers : int, optional
+        Run on a Dask ``LocalCluster`` of this many worker processes (as in
+        :func:`reproduce_runs`; the same results).
+    client : distributed.Client or str, optional
+        Run on this Dask client or scheduler address.
+    **subsets
+        ``settings``, ``plants``, ``tables``, ``controllers`` as in :func:`reproduce_runs`.
+
+    Returns
+    -------
+    (Reproduction, dict of str to pathlib.Path)
+        The runs and the written files by kind.
+    """
+    check_folder_destination(out)  # before any run: a bad folder loses no work
+    total = count_runs(ablations=ablations, **subsets)
+    bar = tqdm(total=total, desc="nimc reproduce", unit="run", disable=not progress)
+
+    def tick(desc: str) -> None:
+        bar.set_postfix_str(desc, refresh=False)
+        bar.update(1)
+
+    try:
+        rep = reproduce_runs(
+            t_final=t_final,
+            ablations=ablations,
+            progress=tick,
+            workers=workers,
+            client=client,
+            **subsets,
+        )
+    finally:
+        bar.close()
+    paths = write_report(rep, out, figures=figures)
+    return rep, paths

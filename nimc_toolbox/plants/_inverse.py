@@ -1,0 +1,308 @@
+"""The exact inverse u = phi(y, y', ..., y^(n)) of a plant (eq 3.8, 3.13)."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import as_float_array
+from ..exceptions import NotInvertibleError, NumericalError, ShapeError
+from ._pyfunc import python_function
+from ._roots import (
+    NEWTON_OPTIONS,
+    ROOT_RTOL,
+    SINGULAR_TOLERANCE,
+    RestSolver,
+    RootSearch,
+    default_start,
+    derivative_columns,
+    in_range,
+    screen,
+    start_candidates,
+)
+
+if TYPE_CHECKING:
+    from ._plant import Plant
+
+__all__ = ["PlantInverse"]
+
+
+class PlantInverse:
+    """The exact inverse u = phi(y, y', ..., y^(n)) (eq 3.8, 3.13) of a :class:`Plant`.
+
+    When f is affine in u (detected symbolically) phi is the solution of the linear
+    system ``(df/du) u = -f(., u = 0)``, evaluated on the fast path (straight-line
+    Python, about 1-3 µs) for one point and by CasADi for batches; its root is unique,
+    so the plant's ``input_range`` has no branch to choose and is not applied.
+
+    Otherwise phi is CasADi's Newton root-finder. For one point it starts from the
+    previous call's solution, then from the equilibrium input at the point's outputs
+    (:meth:`Plant.equilibrium`), then from a fixed list of other starts; for a batch
+    every sample starts from the equilibrium input at its own outputs (so the result
+    does not depend on earlier calls), then from the other starts. The first root
+    inside the plant's ``input_range`` is taken, which picks the physical branch of an
+    input that enters squared (u >= 0) or through a saturation.
+
+    Call it with a derivative array ``D`` of shape ``(q, n + 1)`` (one point) or
+    ``(n_samples, q, n + 1)`` (a batch); it returns u of shape ``(q,)`` or
+    ``(n_samples, q)``. It raises :class:`~nimc_toolbox.exceptions.NotInvertibleError`
+    where df/du is singular (the authority |det df/du| / |det df/dy^(n)| is below
+    ``SINGULAR_TOLERANCE**q``, e.g. the inverted pendulum at theta = ±pi/2), or where
+    no input inside ``input_range`` solves f = 0.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to invert (usually reached as :attr:`Plant.inverse`).
+
+    Attributes
+    ----------
+    plant : Plant
+        The inverted plant.
+    function : casadi.Function
+        ``(d, p) -> (u, authority)``. For the root-finding inverse this is the
+        single-start form: Newton started from the equilibrium input found by Newton
+        from the default start; calling the object adds the other starts and the range.
+    affine : bool
+        True when f is affine in u and phi is closed-form.
+    threshold : float
+        The authority below which a call raises
+        :class:`~nimc_toolbox.exceptions.NotInvertibleError` (default
+        ``SINGULAR_TOLERANCE**q``; :class:`~nimc_toolbox.controllers.ExactInverse` raises
+        it relative to the plant's authority over its operating range).
+
+    Raises
+    ------
+    NotInvertibleError
+        If df/du is structurally singular (some outputs cannot be steered independently).
+    """
+
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
+        f, u, p = plant.residual_expression, plant.input_symbol, plant.parameter_symbol
+        levels = plant.derivative_symbols
+        q = plant.n_outputs
+        ju = ca.jacobian(f, u)
+        self.threshold = SINGULAR_TOLERANCE**q
+        if ca.sprank(ju) < q:
+            raise NotInvertibleError(
+                f"df/du of {plant.name} is structurally singular (inputs {list(plant.inputs)}): "
+                "the authority |det df/du| / |det df/dy^(n)| is identically 0, below the "
+                f"threshold {self.threshold:g} at every point; some outputs cannot be "
+                "steered independently"
+            )
+        d = ca.vertcat(*levels)
+        self._jacobian = ca.Function("dfdu", [d, u, p], [ca.densify(ju)])
+        # singularity measure |det df/du| / |det df/dy^(n)|: the input's authority over
+        # the highest derivative, relative to the inertia it has to move
+        jtop = ca.jacobian(f, levels[-1])
+        self.affine = not ca.depends_on(ju, u)
+        """True when f is affine in u and phi is closed-form."""
+        name = plant.casadi_name
+        if self.affine:
+            f0 = ca.substitute(f, u, ca.DM.zeros(q))
+            ju0 = ca.substitute(ju, u, ca.DM.zeros(q))
+            linear = -f0 / ju0 if q == 1 else ca.solve(ju0, -f0)
+            measure = ca.fabs(ca.det(ju0)) / ca.fabs(ca.det(jtop))
+            self.function = ca.Function(
+                f"{name}_phi",
+                [d, p],
+                [ca.densify(linear), measure],
+                ["d", "p"],
+                ["u", "authority"],
+            )
+            self._fast = python_function(self.function)
+            self._shape = (q, plant.order + 1)
+            self._p_list = plant.p.tolist()
+        else:
+            g = ca.Function("g", [u, ca.vertcat(d, p)], [f])
+            solver = ca.rootfinder(f"{name}_newton", "newton", g, NEWTON_OPTIONS)
+            measure = ca.Function(
+                "authority", [d, u, p], [ca.fabs(ca.det(ju)) / ca.fabs(ca.det(jtop))]
+            )
+            u0m, dm, pm = ca.MX.sym("u0", q), ca.MX.sym("d", d.numel()), ca.MX.sym("p", p.numel())
+            dp = ca.vertcat(dm, pm)
+            um = solver(u0m, dp)
+            self._newton = ca.Function(
+                "phi_from", [u0m, dm, pm], [um, g(um, dp), measure(dm, um, pm)]
+            )
+            self._screen = screen(f, u, [u, d, p])
+            self._rest = RestSolver(plant)
+            start = ca.DM(default_start(plant.input_range))
+            if self._rest.problem is None:
+                start = self._rest.solver(start, ca.vertcat(dm[:q], pm))
+            u_single = solver(start, dp)
+            self.function = ca.Function(
+                f"{name}_phi",
+                [dm, pm],
+                [u_single, measure(dm, u_single, pm)],
+                ["d", "p"],
+                ["u", "authority"],
+            )
+            self._fast = None
+            self._last: np.ndarray | None = None
+
+    def __call__(self, D: ArrayLike) -> np.ndarray:
+        """Compute u = phi(D) for one derivative array or a batch.
+
+        Parameters
+        ----------
+        D : array_like of shape (q, n + 1) or (n_samples, q, n + 1)
+            Derivative array(s): row j is (y_j, y_j', ..., y_j^(n)).
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,) or (n_samples, q)
+
+        Raises
+        ------
+        NotInvertibleError
+            Where df/du is singular or (root-finding inverse) no input inside the plant's
+            ``input_range`` solves f = 0.
+        ShapeError, NonFiniteError
+            For a ``D`` of the wrong shape or not finite.
+        """
+        plant = self.plant
+        if not self.affine:
+            return self._solve(D)
+        if (
+            self._fast is not None
+            and isinstance(D, np.ndarray)
+            and D.shape == self._shape
+            and D.dtype == np.float64
+        ):  # the loop's path: one point, already an array; finiteness is checked below
+            try:
+                u, (authority,) = self._fast(D.T.ravel().tolist(), self._p_list)
+            except NumericalError:
+                u, authority = [math.nan], 0.0
+            if authority >= self.threshold and all(map(math.isfinite, u)):
+                return np.array(u)
+        cols, single = derivative_columns(plant, D)
+        p = plant.p
+        fast = None
+        if single:
+            try:
+                fast = self._fast(cols[:, 0].tolist(), p.tolist())
+            except NumericalError:  # CasADi below returns the inf/NaN and the authority
+                pass
+        if fast is not None:
+            u, authority = np.array(fast[0]), np.array(fast[1])
+        else:
+            u, authority = self.function(cols, p)
+            u, authority = np.asarray(u).T, np.asarray(authority).ravel()
+            u = u[0] if single else u
+        self._check(D, u.reshape(authority.size, -1), authority)
+        return u
+
+    def _solve(self, D: ArrayLike) -> np.ndarray:
+        """The root-finding inverse (see the class docstring for the starts)."""
+        plant = self.plant
+        cols, single = derivative_columns(plant, D)
+        q = plant.n_outputs
+        p, ranges = plant.p, plant.input_range
+        if single and self._last is not None:
+            u = self._warm(cols, p)
+            if u is not None:
+                return u
+        search = RootSearch(self._newton, self._screen, [cols], [p], ranges, self.threshold)
+        if single and self._last is not None:
+            search.attempt(self._last[:, None], np.array([0]))
+        idx = search.todo()
+        if idx.size and self._rest.problem is None:
+            rest = self._rest.search(cols[:q, idx], p, start_candidates(ranges), ranges)
+            search.attempt(rest.U[:, rest.done], idx[rest.done])
+        for s in start_candidates(ranges):
+            idx = search.todo()
+            if idx.size == 0:
+                break
+            search.attempt(np.tile(s[:, None], (1, idx.size)), idx)
+        if not search.done.all():
+            bad = int(search.todo()[0])
+            rows = np.asarray(D, dtype=float).reshape(-1, q, plant.order + 1)
+            if search.singular[bad] is not None:
+                u_bad, authority = search.singular[bad]
+                self._raise_singular(rows, bad, authority, u_bad)
+            raise NotInvertibleError(
+                f"{plant.name}: no input {list(plant.inputs)} in input_range "
+                f"{list(ranges)} solves f = 0 at D = {rows[bad].tolist()} (sample {bad}): "
+                f"{search.report(bad)}"
+            )
+        self._last = search.U[:, -1].copy()
+        return search.U[:, 0].copy() if single else search.U.T.copy()
+
+    def _warm(self, cols: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        """One point from the last solution: the loop's path (one CasADi call)."""
+        us, fs, auth = self._newton(self._last, cols, p)
+        u, f = np.asarray(us).ravel(), np.asarray(fs).ravel()
+        scale = max(float(np.abs(cols).max()), float(np.abs(u).max()))
+        if (
+            np.isfinite(u).all()
+            and float(np.abs(f).max()) <= ROOT_RTOL * (1.0 + scale)
+            and float(auth) >= self.threshold
+            and in_range(u[:, None], self.plant.input_range)[0]
+        ):
+            self._last = u
+            return u.copy()
+        return None
+
+    def _check(self, D: ArrayLike, u: np.ndarray, authority: np.ndarray) -> None:
+        """Raise at the first sample whose u is not finite or whose authority is too low."""
+        ok = np.isfinite(u).all(axis=1) & (authority >= self.threshold)
+        if not ok.all():
+            bad = int(np.flatnonzero(~ok)[0])
+            self._raise_singular(np.asarray(D, dtype=float), bad, float(authority[bad]), u[bad])
+
+    def jacobian(self, D: ArrayLike, u: ArrayLike) -> np.ndarray:
+        """df/du at one point (the matrix of eq 3.10).
+
+        Parameters
+        ----------
+        D : array_like of shape (q, n + 1)
+            Derivative array of the outputs, [y, y', ..., y^(n)] per row.
+        u : array_like of shape (q,)
+            The input.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q, q)
+
+        Raises
+        ------
+        ShapeError
+            If ``D`` is a batch or ``u`` has the wrong shape.
+        """
+        cols, single = derivative_columns(self.plant, D)
+        if not single:
+            raise ShapeError("jacobian takes one derivative array of shape (q, n + 1)")
+        u = as_float_array(u, "u", shape=(self.plant.n_outputs,))
+        return np.asarray(self._jacobian(cols, u, self.plant.p))
+
+    def _raise_singular(self, D: np.ndarray, bad: int, authority: float, u: np.ndarray) -> None:
+        plant = self.plant
+        rows = D.reshape(-1, plant.n_outputs, plant.order + 1)
+        default = SINGULAR_TOLERANCE**plant.n_outputs
+        origin = (
+            f" = SINGULAR_TOLERANCE**{plant.n_outputs}"
+            if self.threshold == default
+            else ", the loss-of-authority threshold"
+        )
+        measure = (
+            f"the authority |det df/du| / |det df/dy^(n)| = {authority:.3g} (threshold "
+            f"{self.threshold:g}{origin})"
+        )
+        if authority >= self.threshold:  # regular, but the residual is not finite there
+            raise NotInvertibleError(
+                f"u = phi(D) of {plant.name} is not finite at D = {rows[bad].tolist()} "
+                f"(sample {bad}): u = {u.tolist()}, {measure}; the residual is not defined "
+                "there"
+            )
+        raise NotInvertibleError(
+            f"df/du of {plant.name} is singular at D = {rows[bad].tolist()} "
+            f"(sample {bad}): {measure} is below the threshold, so the inputs "
+            f"{list(plant.inputs)} have no authority over the highest derivative there and "
+            "no finite input produces it (§3.3)"
+        )

@@ -1,0 +1,213 @@
+"""The compiled closed loop: plant and controller as one CasADi step, run by ``mapaccum``.
+
+:func:`closed_loop_function` composes a plant stepper's ``step_function(s, u, p)`` and a
+controller's :class:`~nimc_toolbox.controllers.StepFunction` into one sample of the loop
+with the runner's timing (DESIGN.md, "Sampling and timing"):
+
+    (x_c, u_k) = controller(x_c, r_k, y_{k-1})      s_k = plant(s_{k-1}, u_k, p)
+    y_k = s_k[:q] + d_k                               (the measured output)
+
+:func:`run_compiled` advances it over the horizon in chunks of :data:`CHUNK` samples
+(one ``mapaccum`` call each, the last chunk padded), and stops at the first chunk where
+the run went bad, so a diverging run costs little and a progress bar can follow it.
+The chunk function is expanded to SX when every block allows it (RK, collocation and
+symplectic plants; CVODES/IDAS stay MX and call the integrator), and JIT-compiled with
+the system C compiler when asked (:func:`~nimc_toolbox.simulation._jit.compile_function`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..controllers import StepFunction
+from ._jit import compile_function
+
+__all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "run_compiled"]
+
+CHUNK = 1000
+"""Samples per ``mapaccum`` call of the compiled loop."""
+
+CHUNK_STATES = 1 << 22
+"""At most this many loop-state entries per chunk (32 MB): a loop with a large state
+(an adaptive NIMC carries its L x L covariances) runs shorter chunks."""
+
+
+def closed_loop_function(plant_step: ca.Function, controller: StepFunction, q: int) -> ca.Function:
+    """One sample of the closed loop (see the module docstring).
+
+    Parameters
+    ----------
+    plant_step : casadi.Function
+        ``(s, u, p) -> s_next`` of the plant's stepper.
+    controller : StepFunction
+        The controller's step.
+    q : int
+        Number of outputs (and inputs).
+
+    Returns
+    -------
+    casadi.Function
+        ``loop_step(z, r, d, p) -> (z_next, u, y, signals, fault)`` with z = (s, x_c,
+        y_{k-1}); fault = (controller fault code, 1 if the plant state is not finite).
+    """
+    ns = plant_step.size1_in(0)
+    nc = controller.n_states
+    nparam = plant_step.size1_in(2)
+    z = ca.MX.sym("z", ns + nc + q)
+    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", q), ca.MX.sym("p", nparam)
+    s, xc, y_prev = z[:ns], z[ns : ns + nc], z[ns + nc :]
+    xc_next, u, sig, fault = controller.function(xc, r, y_prev)
+    s_next = plant_step(s, u, p)
+    y = s_next[:q] + d
+    bad = ca.logic_not(ca.sum1(s_next - s_next) == 0)  # inf - inf and NaN are not 0
+    return ca.Function(
+        "loop_step",
+        [z, r, d, p],
+        [ca.vertcat(s_next, xc_next, y), u, y, sig, ca.vertcat(fault, bad)],
+        ["z", "r", "d", "p"],
+        ["z_next", "u", "y", "signals", "fault"],
+    )
+
+
+@dataclass(frozen=True)
+class CompiledRun:
+    """What :func:`run_compiled` returns.
+
+    Attributes
+    ----------
+    u, y : numpy.ndarray of shape (n_done, q)
+        Inputs and measured outputs of samples 1 ... n_done.
+    signals : numpy.ndarray of shape (n_done, n_signals)
+    fault : numpy.ndarray of shape (n_done, 2)
+        Controller fault code and plant-state flag per sample.
+    engine : str
+        "casadi" (CasADi's virtual machine) or "casadi-jit" (compiled C).
+    z_start : numpy.ndarray of shape (nz,)
+        The loop state before the last chunk that ran.
+    z : numpy.ndarray of shape (chunk, nz)
+        The loop state after each sample of that chunk (padding included).
+    """
+
+    u: np.ndarray
+    y: np.ndarray
+    signals: np.ndarray
+    fault: np.ndarray
+    engine: str
+    z_start: np.ndarray
+    z: np.ndarray
+
+    def state_after(self, k: int) -> np.ndarray:
+        """The loop state after sample ``k`` (in the last chunk, or just before it).
+
+        Parameters
+        ----------
+        k : int
+            A sample number, ``n_done - len(last chunk) <= k <= n_done``.
+
+        Returns
+        -------
+        numpy.ndarray of shape (nz,)
+        """
+        done = self.u.shape[0]
+        i = k - (done - _taken(done, self.z.shape[0])) - 1
+        return self.z_start.copy() if i < 0 else self.z[i].copy()
+
+
+def run_compiled(
+    loop: ca.Function,
+    z0: np.ndarray,
+    r: np.ndarray,
+    dist: np.ndarray,
+    p: np.ndarray,
+    *,
+    bound: float,
+    jit: bool,
+    on_chunk: Callable[[int], None] | None = None,
+    expand: bool = True,
+) -> CompiledRun:
+    """Run the loop over samples 1 ... N, stopping after the chunk where it went bad.
+
+    Parameters
+    ----------
+    loop : casadi.Function
+        :func:`closed_loop_function`'s result.
+    z0 : numpy.ndarray
+        Initial loop state (s_0, x_c0, y_0).
+    r, dist : numpy.ndarray of shape (N + 1, q)
+        Reference and output disturbance on the time grid (row 0 unused).
+    p : numpy.ndarray
+        The plant's parameter vector.
+    bound : float
+        A sample whose output leaves ``|y| <= bound`` ends the run.
+    jit : bool
+        Compile the chunk function with the C compiler (cached on disk).
+    on_chunk : callable, optional
+        Called with the number of samples done after every chunk (a progress bar).
+    expand : bool, default True
+        Try to expand the step to SX (False: keep its MX matrix operations).
+
+    Returns
+    -------
+    CompiledRun
+        Every computed sample up to the end of the chunk that went bad (the caller
+        finds the first bad sample), or of the horizon.
+    """
+    N = r.shape[0] - 1
+    size = max(1, min(CHUNK, N, CHUNK_STATES // loop.size1_out(0)))
+    if expand:
+        try:
+            loop = loop.expand()  # one SX step: the VM runs it as straight-line code
+        except RuntimeError:  # a block that is not SX-expandable (an integrator call)
+            pass
+    chunk = loop.mapaccum("loop_chunk", size, {"base": 2})  # cheapest to build (measured)
+    engine = "casadi"
+    if jit:
+        compiled = compile_function(chunk)
+        if compiled is not None:
+            chunk, engine = compiled, "casadi-jit"
+    # whole padded horizon preallocated; each chunk's inputs and outputs are numpy
+    # views handed to CasADi's buffer interface (no DM conversions)
+    q, nz = r.shape[1], loop.size1_out(0)
+    nsig = loop.size1_out(3)
+    n_chunks = -(-N // size)
+    total = n_chunks * size
+    idx = np.minimum(np.arange(1, total + 1), N)  # pad by repeating the last sample
+    R = np.ascontiguousarray(r[idx])
+    Dd = np.ascontiguousarray(dist[idx])
+    P = np.ascontiguousarray(np.tile(np.asarray(p, dtype=float).ravel(), (size, 1)))
+    Z = np.empty((size, nz))  # the states of the running chunk only
+    U, Y = np.empty((total, q)), np.empty((total, q))
+    S, Fl = np.empty((total, nsig)), np.empty((total, 2))
+    z = np.ascontiguousarray(np.asarray(z0, dtype=float).ravel())
+    buf, trigger = chunk.buffer()
+    buf.set_arg(3, memoryview(P))
+    done = 0
+    buf.set_res(0, memoryview(Z))
+    z_start = z
+    for c in range(n_chunks):
+        rows = slice(c * size, (c + 1) * size)
+        z_start = z
+        buf.set_arg(0, memoryview(z))
+        buf.set_arg(1, memoryview(R[rows]))
+        buf.set_arg(2, memoryview(Dd[rows]))
+        for i, out in enumerate((U, Y, S, Fl), start=1):
+            buf.set_res(i, memoryview(out[rows]))
+        trigger()
+        take = min(size, N - done)
+        done += take
+        z = Z[take - 1].copy()
+        if on_chunk is not None:
+            on_chunk(done)
+        f, u, y = Fl[rows][:take], U[rows][:take], Y[rows][:take]
+        if not (np.all(f == 0) and np.all(np.isfinite(u)) and np.all(np.abs(y) <= bound)):
+            break
+    return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine, z_start, Z)
+
+
+def _taken(done: int, size: int) -> int:
+    """Samples of the last chunk among ``done`` samples run in chunks of ``size``."""
+    return done - (done - 1) // size * size if done else 0

@@ -1,0 +1,223 @@
+"""The result of a closed-loop run: :class:`SimResult`."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import control
+import numpy as np
+
+from ..controllers import EventKind
+from ._io import load_result, save_result
+from ._metrics import effort_metrics, step_metrics
+from ._plotting import plot_run
+
+__all__ = ["SimResult"]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One closed-loop run.
+
+    Arrays are over the time grid t_0 ... t_N (rows) and the q output channels
+    (columns); ``u[0]`` is zero (no input acts before the first sample).
+
+    Attributes
+    ----------
+    t : numpy.ndarray of shape (N + 1,)
+    r, y_d, v, y, u, d : numpy.ndarray of shape (N + 1, q)
+        Reference, desired response F(r), filter output, measured output, input and
+        the feedback signal d (y - v in the modified structure). Controllers without a
+        filter output report v = y_d and d = y - y_d.
+    a : numpy.ndarray of shape (N + 1,)
+        The feedback gain of Fig. 3.6 at each sample.
+    mse : numpy.ndarray of shape (q,)
+        Mean of (y - y_d)^2 over k = 1 ... N; ``inf`` when the run diverged.
+    mse_until : numpy.ndarray of shape (q,)
+        The same over the samples the run has (equal to ``mse`` when it did not diverge).
+    diverged : bool
+    t_diverged : float or None
+        Time of the first bad sample.
+    cause : str
+        Why the run ended early ("" if it did not).
+    signals : dict of str to numpy.ndarray
+        The controller's other signals (one row per sample k = 1 ... N), recorded by
+        the runner; ``event_time`` and ``event_kind`` (codes of
+        :class:`~nimc_toolbox.controllers.EventKind`) are always present (empty
+        without adaptation).
+    meta : dict
+        Plant, controller, integrator, dt and channel names.
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    y_d: np.ndarray
+    v: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    d: np.ndarray
+    a: np.ndarray
+    mse: np.ndarray
+    mse_until: np.ndarray
+    diverged: bool = False
+    t_diverged: float | None = None
+    cause: str = ""
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def outputs(self) -> list[str]:
+        """Output channel names."""
+        return list(self.meta.get("outputs", [f"y{j}" for j in range(self.y.shape[1])]))
+
+    @property
+    def inputs(self) -> list[str]:
+        """Input channel names."""
+        return list(self.meta.get("inputs", [f"u{j}" for j in range(self.u.shape[1])]))
+
+    def metrics(self) -> dict[str, dict[str, Any]]:
+        """Step metrics of y and y_d on the first reference step, effort, MSE, per channel.
+
+        Returns
+        -------
+        dict
+            ``{output channel: {"mse", "settling_time", "overshoot", "rise_time",
+            "step", "settling_time_desired", "overshoot_desired", "u_peak", "u_rms",
+            "u_tv", "chatter", "saturated", "effort_rms", "effort_max"}}``; the effort
+            entries are those of the input with the same index (``saturated``: the
+            fraction of samples where the controller's input limits acted; see
+            :func:`~nimc_toolbox.simulation._metrics.effort_metrics`; ``effort_rms`` and
+            ``effort_max`` are the first release's names of ``u_rms`` and ``u_peak``).
+            ``step`` is "none" where the reference does not step (step metrics NaN)
+            and "unsettled" where y does not settle before r changes (settling time
+            ``inf``).
+        """
+        out = {}
+        limited = self.signals.get("saturated")
+        for j, name in enumerate(self.outputs):
+            m = step_metrics(self.t, self.y[:, j], self.r[:, j])
+            md = step_metrics(self.t, self.y_d[:, j], self.r[:, j])
+            eff = effort_metrics(self.u[1:, j])
+            out[name] = {
+                "mse": float(self.mse[j]),
+                "settling_time": m["settling_time"],
+                "overshoot": m["overshoot"],
+                "rise_time": m["rise_time"],
+                "step": m["step"],
+                "settling_time_desired": md["settling_time"],
+                "overshoot_desired": md["overshoot"],
+                **eff,
+                "saturated": float(np.mean(limited[:, j]))
+                if limited is not None and len(limited)
+                else 0.0,
+                "effort_rms": eff["u_rms"],
+                "effort_max": eff["u_peak"],
+            }
+        return out
+
+    def events(self) -> list[tuple[float, str]]:
+        """The adaptation law's recorded decisions as (time, kind) pairs, in order."""
+        from_codes = {kind.code: kind.value for kind in EventKind}
+        times = self.signals.get("event_time", np.array([]))
+        kinds = self.signals.get("event_kind", np.array([], dtype=int))
+        return [(float(t), from_codes[int(k)]) for t, k in zip(times, kinds, strict=True)]
+
+    def to_timeresponse(self) -> control.TimeResponseData:
+        """The run as python-control's ``TimeResponseData`` (outputs y, inputs u)."""
+        return control.TimeResponseData(
+            time=self.t,
+            outputs=self.y.T,
+            inputs=self.u.T,
+            output_labels=self.outputs,
+            input_labels=self.inputs,
+            title=self.meta.get("title", "NIMC run"),
+            sysname=self.meta.get("plant", "plant"),
+        )
+
+    def plot(
+        self,
+        *,
+        axes: Any = None,
+        show_a: bool | None = None,
+        path: str | os.PathLike[str] | None = None,
+    ) -> Any:
+        """Plot the run Fig. 4.10-style, with the input and d panels.
+
+        Parameters
+        ----------
+        axes : array of matplotlib Axes, optional
+            Shape (rows, 2), rows = 2 q (+ 1 with ``show_a``); default a new figure.
+        show_a : bool, optional
+            Add a row with a(t) and the pseudo gain (default: when ``a`` varies).
+        path : str or path-like, optional
+            Also write the figure there (PNG, PDF, ... by the suffix).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        See Also
+        --------
+        nimc_toolbox.simulation._plotting.plot_run
+        """
+        return plot_run(self, axes=axes, show_a=show_a, path=path)
+
+    def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+        """Write the run to a ``.npz`` file (no pickle); :meth:`load` restores it exactly.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Destination; ``.npz`` is appended when missing.
+        overwrite : bool, default False
+            Replace an existing file (otherwise an existing file is an error).
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the file exists and ``overwrite`` is False.
+        """
+        return save_result(self, path, overwrite=overwrite)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> SimResult:
+        """Read a run written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.npz`` file.
+
+        Returns
+        -------
+        SimResult
+
+        Raises
+        ------
+        InvalidParameterError
+            If the file is not a saved SimResult.
+        FileNotFoundError
+            If there is no such file.
+        """
+        return load_result(cls, path)
+
+    @property
+    def finite(self) -> bool:
+        """True when every recorded output and input is finite."""
+        return bool(np.all(np.isfinite(self.y)) and np.all(np.isfinite(self.u)))
+
+    def summary(self) -> str:
+        """One line: MSE per channel and whether/when the run diverged."""
+        mse = ", ".join(f"{n} {m:.3g}" for n, m in zip(self.outputs, self.mse, strict=True))
+        status = (
+            f"diverged at {self.t_diverged:.3g} s ({self.cause})" if self.diverged else "stable"
+        )
+        return f"MSE {mse}; {status}"

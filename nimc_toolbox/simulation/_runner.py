@@ -1,0 +1,462 @@
+"""Closed-loop runs: :func:`simulate`.
+
+Timing: sample k is at t_k = k dt; at sample k the controller computes u_k from r_k and
+y_0 ... y_{k-1}; the plant holds u_k over (t_{k-1}, t_k] and produces y_k. y_d is the
+controller's own discretised filter applied to r (started at rest at y_0) when it
+shapes its reference (:class:`~nimc_toolbox.controllers.ReferenceShaping`), else r.
+MSE is the mean of (y_k - y_d,k)^2 over k = 1 ... N, per output channel.
+
+A run that goes bad (the integrator fails, the inverse hits a singular point, the
+controller returns a non-finite input, an output leaves ``bound`` or stops being
+finite) ends there: the result keeps every sample up to the last good one, with
+``diverged=True``, the time and the cause, and ``mse`` is infinite (``mse_until`` has
+the value over the samples it has).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from .._validation import check_bool, check_choice, check_positive
+from ..controllers import (
+    Compilable,
+    Controller,
+    EventKind,
+    Instrumented,
+    ReferenceShaping,
+    StepFunction,
+)
+from ..exceptions import (
+    IntegrationError,
+    InvalidParameterError,
+    NotCompilableError,
+    NotInvertibleError,
+    NumericalError,
+    ShapeError,
+)
+from ..plants import Plant, make_stepper
+from ..references import initial_state, reference_signal
+from ._c_loop import loop_sources, run_c_loop
+from ._compiled import closed_loop_function, run_compiled
+from ._jit import c_compiler
+from ._recorder import Recorder
+from ._result import SimResult
+
+__all__ = ["JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
+
+MAX_SAMPLES = 10_000_000
+"""The longest run :func:`simulate` accepts (about 80 MB per recorded signal channel)."""
+
+JIT_MIN_SAMPLES = 200_000
+"""Shortest run the compiled loop JIT-compiles by default (``jit=None``): compiling a
+loop takes about 0.7 s and saves about 2 µs per sample (``benchmarks/bench_compiled.py``)."""
+
+
+class Engine(str, Enum):
+    """How :func:`simulate` runs the loop (the ``engine`` argument)."""
+
+    AUTO = "auto"
+    CASADI = "casadi"
+    PYTHON = "python"
+
+
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    reference: str | np.ndarray | Callable[[float], Any],
+    dt: float,
+    t_final: float,
+    integrator: str = "cvodes",
+    *,
+    x0: np.ndarray | None = None,
+    output_disturbance: np.ndarray | Callable[[float], Any] | None = None,
+    bound: float = 1e6,
+    progress: bool = False,
+    engine: str = "auto",
+    jit: bool | None = None,
+    **integrator_options: Any,
+) -> SimResult:
+    """Run a controller against a plant in closed loop.
+
+    Parameters
+    ----------
+    plant : Plant
+        The simulated plant (the "true" one; the controller may be designed for another).
+    controller : Controller
+        E.g. :class:`~nimc_toolbox.controllers.NIMC`.
+    reference : str, array or callable
+        A standard reference's name (:mod:`nimc_toolbox.references`), an array over the
+        time grid of shape (N + 1,) or (N + 1, q), or a callable of t.
+    dt : float
+        Sampling period (s), handed to the controller through ``reset``.
+    t_final : float
+        Horizon (s); N = round(t_final / dt) samples (at most :data:`MAX_SAMPLES`).
+    integrator : str, default "cvodes"
+        How the plant is advanced (see :func:`~nimc_toolbox.plants.make_stepper`); the
+        default pairs with NIMC's default "robust" formulation.
+    x0 : array_like of shape (n_states,), optional
+        Initial plant state; default rest at the reference's start r(0) (every
+        derivative zero, :func:`~nimc_toolbox.references.initial_state`), which is the
+        middle of the plant's operating range for the named references.
+    output_disturbance : array or callable, optional
+        Added to the measured output (shape (N + 1,) / (N + 1, q), or a callable of t).
+    bound : float, default 1e6
+        A run whose output leaves ``|y| <= bound`` is stopped as diverged.
+    progress : bool, default False
+        Show a progress bar (tqdm).
+    engine : {"auto", "casadi", "python"}, default "auto"
+        "casadi" runs the whole loop as CasADi ``mapaccum`` calls of one closed-loop step
+        (:mod:`~nimc_toolbox.simulation._compiled`; the controller must be
+        :class:`~nimc_toolbox.controllers.Compilable`); "python" calls the controller
+        and the plant once per sample; "auto" takes "casadi" when the controller has a
+        symbolic step and the plant's step is straight-line code (``rk``,
+        ``symplectic``), else "python". Both give the same result to round-off;
+        ``meta["engine"]`` says which ran. With "casadi" the controller is reset but not
+        stepped (its ``signals()`` stay those of ``reset``). The adaptive fuzzy NIMC,
+        whose step updates L x L covariances, runs instead as one C loop (the exported
+        controller's C with its in-place RLS update and the plant's generated step,
+        :mod:`~nimc_toolbox.simulation._c_loop`; ``meta["engine"]`` is
+        "casadi-c-loop") wherever a C compiler exists and ``jit`` is not False; "auto"
+        compiles it only that way.
+    jit : bool, optional
+        Compile the compiled loop with the system C compiler (cached on disk,
+        :func:`~nimc_toolbox.simulation._jit.compile_function`). Default: only for runs
+        of at least :data:`JIT_MIN_SAMPLES` samples, where compiling (about 0.7 s)
+        pays for itself; the adaptive NIMC's C loop is used whenever ``jit`` is not
+        False (about 0.5 s to compile once, cached).
+    **integrator_options
+        Passed to the plant's CasADi integrator.
+
+    Returns
+    -------
+    SimResult
+    """
+    dt = check_positive(dt, "dt")
+    t_final = check_positive(t_final, "t_final")
+    bound = check_positive(bound, "bound")
+    if not isinstance(plant, Plant):
+        raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
+    if not isinstance(controller, Controller):
+        raise InvalidParameterError(
+            "controller must implement reset(dt, y0) and step(r, y) -> u, got "
+            f"{type(controller).__name__}"
+        )
+    N = round(t_final / dt)
+    if N < 1:
+        raise InvalidParameterError(f"t_final = {t_final} is shorter than one sample dt = {dt}")
+    if N > MAX_SAMPLES:
+        raise InvalidParameterError(
+            f"t_final / dt = {N} samples exceeds the limit of {MAX_SAMPLES}; "
+            "use a shorter t_final or a larger dt"
+        )
+    t = np.arange(N + 1) * dt
+    q = plant.n_outputs
+    r = reference_signal(reference, plant, t)
+    if x0 is None:
+        x0 = initial_state(plant, r[0])
+    dist = (
+        np.zeros((N + 1, q))
+        if output_disturbance is None
+        else reference_signal(output_disturbance, plant, t)
+    )
+    engine = check_choice(Engine, engine, "engine").value
+    jit = None if jit is None else check_bool(jit, "jit")
+    stepper = make_stepper(plant, dt, integrator, **integrator_options)
+    y = np.zeros((N + 1, q))
+    u = np.zeros((N + 1, q))
+    y[0] = stepper.reset(x0) + dist[0]
+    controller.reset(dt, y[0].copy())
+    step_fn = _step_function(controller, engine, stepper)
+    c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit)
+    if engine == "auto" and step_fn is not None and step_fn.staged is not None and not c_sources:
+        step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
+    used = "python"
+    if step_fn is not None:
+        use_jit = jit if jit is not None else N >= JIT_MIN_SAMPLES
+        try:
+            last, cause, t_bad, signals, used = _loop_casadi(
+                stepper,
+                step_fn,
+                r,
+                dist,
+                y,
+                u,
+                bound,
+                use_jit,
+                progress,
+                plant.name,
+                c_sources=c_sources,
+            )
+        except RuntimeError as exc:  # an integrator failed inside the compiled call
+            # replay on the Python path, which finds the sample and the cause
+            used = f"python (the compiled run failed: {str(exc).splitlines()[-1]})"
+            y[1:] = 0.0
+            u[:] = 0.0
+            y[0] = stepper.reset(x0) + dist[0]
+            controller.reset(dt, y[0].copy())
+            step_fn = None
+    if step_fn is None:
+        last, cause, t_bad, signals = _loop_python(
+            stepper, controller, r, dist, y, u, bound, progress, plant.name
+        )
+    keep = last + 1
+    diverged = bool(cause)
+    t, r, y, u = t[:keep], r[:keep], y[:keep], u[:keep]
+    if isinstance(controller, ReferenceShaping):
+        y_d = controller.desired_output(r, y[0])
+    else:
+        y_d = r.copy()
+    v = _with_first(signals.get("v"), y[0], y_d)
+    y_model = signals.get("y_model")
+    d = y - y_d if y_model is None else np.vstack([np.zeros(q), y[1:] - y_model])
+    a_sig = signals.get("a")
+    a = np.ones(keep) if a_sig is None else np.concatenate([a_sig[:1], a_sig])
+    signals.update(_events(signals.get("event_mask"), dt))
+    err = (y[1:] - y_d[1:]) ** 2
+    mse_until = err.mean(axis=0) if keep > 1 else np.zeros(q)
+    mse = np.full(q, math.inf) if diverged else mse_until
+    meta = {
+        "plant": plant.name,
+        "parameters": plant.values,
+        "controller": repr(controller),
+        "integrator": str(integrator),
+        "engine": used,
+        "dt": dt,
+        "t_final": t_final,
+        "outputs": list(plant.outputs),
+        "inputs": list(plant.inputs),
+    }
+    return SimResult(
+        t=t,
+        r=r,
+        y_d=y_d,
+        v=v,
+        y=y,
+        u=u,
+        d=d,
+        a=a,
+        mse=mse,
+        mse_until=mse_until,
+        diverged=diverged,
+        t_diverged=t_bad,
+        cause=cause,
+        signals=signals,
+        meta=meta,
+    )
+
+
+def _c_loop_sources(step_fn: StepFunction, stepper: Any, jit: bool | None) -> dict | None:
+    """The C loop's sources (:mod:`.c_loop`) for a staged step (the adaptive NIMC), or None.
+
+    It needs a C compiler, a plant step that is straight-line SX, a controller step
+    CasADi writes C for (not a classic structure on CVODES) and ``jit`` not False
+    (``jit=False`` keeps CasADi's virtual machine).
+    """
+    if step_fn.staged is None or jit is False or c_compiler() is None:
+        return None
+    if not stepper.step_function.is_a("SXFunction"):
+        return None
+    try:
+        return loop_sources(stepper.step_function, step_fn, stepper.dt)
+    except NotCompilableError:
+        return None
+
+
+def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFunction | None:
+    """The controller's symbolic step for the compiled loop, or None for the Python loop.
+
+    "auto" compiles only plants whose step is straight-line SX (``rk``, ``symplectic``):
+    a step that calls CVODES, IDAS or a root-finder runs inside CasADi too with
+    ``engine="casadi"``, but an integrator failure then costs the compiled run and a
+    Python replay that finds the failing sample. A staged step (the adaptive NIMC) is
+    compiled by "auto" only into the C loop: in CasADi's ``mapaccum`` it is slower than
+    the Python loop (its covariances are copied every sample).
+    """
+    if engine == "python":
+        return None
+    if engine == "auto" and not stepper.step_function.is_a("SXFunction"):
+        return None
+    if engine == "auto" and not getattr(controller, "compile_by_default", True):
+        return None  # e.g. the adaptive NIMC: compiled only on request (slower today)
+    if not isinstance(controller, Compilable):
+        if engine == "casadi":
+            raise NotCompilableError(
+                f"engine='casadi' needs a controller with casadi_step(); "
+                f"{type(controller).__name__} has none (use engine='auto' or 'python')"
+            )
+        return None
+    try:
+        return controller.casadi_step()
+    except NotCompilableError:
+        if engine == "casadi":
+            raise
+        return None
+
+
+def _loop_python(
+    stepper: Any,
+    controller: Controller,
+    r: np.ndarray,
+    dist: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    bound: float,
+    progress: bool,
+    name: str,
+) -> tuple[int, str, float | None, dict[str, np.ndarray]]:
+    """The Python loop: fills y, u in place; returns (last, cause, t_bad, signals)."""
+    N, q = r.shape[0] - 1, r.shape[1]
+    dt = stepper.dt
+    recorder = Recorder() if isinstance(controller, Instrumented) else None
+    last, cause, t_bad = N, "", None
+    steps: Any = range(1, N + 1)
+    if progress:
+        from tqdm.auto import tqdm  # optional display, imported only when asked for
+
+        steps = tqdm(steps, desc=f"{name}", unit="step", leave=False)
+    for k in steps:
+        try:
+            uk = np.asarray(controller.step(r[k], y[k - 1]), dtype=float)
+            if uk.shape != (q,) and uk.size == q:
+                uk = uk.reshape(q)
+            if uk.shape != (q,):
+                raise ShapeError(
+                    f"controller {type(controller).__name__} returned an input of shape "
+                    f"{uk.shape}; the plant {name!r} has {q} inputs"
+                )
+            if recorder is not None:
+                recorder.record(controller.signals())
+            if not np.all(np.isfinite(uk)):
+                last, t_bad = k - 1, k * dt
+                cause = f"the controller returned a non-finite input u = {uk.tolist()}"
+                break
+            u[k] = uk
+            y[k] = stepper.step(uk) + dist[k]
+        except (IntegrationError, NotInvertibleError, NumericalError) as exc:
+            last, cause, t_bad = k - 1, f"{type(exc).__name__}: {exc}", k * dt
+            break
+        if not np.all(np.abs(y[k]) <= bound):
+            last, t_bad = k, k * dt
+            cause = f"output left the bound |y| <= {bound:g}: y = {y[k].tolist()}"
+            break
+    signals = recorder.arrays(last) if recorder is not None else {}
+    return last, cause, t_bad, signals
+
+
+def _loop_casadi(
+    stepper: Any,
+    step_fn: StepFunction,
+    r: np.ndarray,
+    dist: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    bound: float,
+    jit: bool,
+    progress: bool,
+    name: str,
+    c_sources: dict | None = None,
+) -> tuple[int, str, float | None, dict[str, np.ndarray], str]:
+    """The compiled loop with the Python loop's verdicts; fills y, u in place.
+
+    ``c_sources``: run the C loop of :mod:`.c_loop` on them instead of ``mapaccum``.
+    """
+    N, q = r.shape[0] - 1, r.shape[1]
+    dt = stepper.dt
+    z0 = np.concatenate([stepper.internal_state, step_fn.x0, y[0]])
+    bar = None
+    on_chunk = None
+    if progress:
+        from tqdm.auto import tqdm  # optional display, imported only when asked for
+
+        bar = tqdm(total=N, desc=f"{name}", unit="step", leave=False)
+
+        def on_chunk(done: int) -> None:
+            bar.update(done - bar.n)
+
+    try:
+        run: Any = None
+        if c_sources is not None:
+            run = run_c_loop(
+                c_sources,
+                stepper.step_function,
+                step_fn,
+                z0,
+                r,
+                dist,
+                stepper.plant.p,
+                bound=bound,
+                on_chunk=on_chunk,
+            )
+        if run is None:
+            run = run_compiled(
+                closed_loop_function(stepper.step_function, step_fn, q),
+                z0,
+                r,
+                dist,
+                stepper.plant.p,
+                bound=bound,
+                jit=jit,
+                on_chunk=on_chunk,
+                expand=step_fn.expand,
+            )
+    finally:
+        if bar is not None:
+            bar.close()
+    n = run.u.shape[0]
+    # the Python loop's order of checks at sample k: the controller (fault, a
+    # non-finite input), the plant (state not finite), then the bound on y_k
+    pre = (run.fault[:, 0] != 0) | ~np.all(np.isfinite(run.u), axis=1) | (run.fault[:, 1] != 0)
+    post = ~np.all(np.abs(run.y) <= bound, axis=1)
+    bad = np.flatnonzero(pre | post)
+    last, cause, t_bad = N, "", None
+    if bad.size:
+        i = int(bad[0])
+        k = i + 1
+        t_bad = k * dt
+        if run.fault[i, 0] != 0:
+            last, cause = k - 1, step_fn.fault_message(int(run.fault[i, 0]), run.signals[i])
+        elif not np.all(np.isfinite(run.u[i])):
+            last = k - 1
+            cause = f"the controller returned a non-finite input u = {run.u[i].tolist()}"
+        elif run.fault[i, 1] != 0:
+            last = k - 1
+            cause = (
+                f"IntegrationError: {name} state is not finite at t = {t_bad:.6g} s (sample {k})"
+            )
+        else:
+            last = k
+            cause = f"output left the bound |y| <= {bound:g}: y = {run.y[i].tolist()}"
+    m = min(last, n)
+    u[1 : m + 1] = run.u[:m]
+    y[1 : m + 1] = run.y[:m]
+    # like the recorder: no recorded step, no signal arrays
+    signals = step_fn.unpack(run.signals[:last]) if step_fn.signals and last > 0 else {}
+    if step_fn.finish is not None:  # e.g. the adaptive NIMC's adapted inverse
+        ns = stepper.internal_state.size
+        step_fn.finish(run.state_after(last)[ns : ns + step_fn.n_states], signals)
+    return last, cause, t_bad, signals, run.engine
+
+
+def _with_first(s: np.ndarray | None, first: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """A signal over k = 1..N as a full (N + 1, q) array with row 0 = ``first``."""
+    if s is None:
+        return fallback
+    return np.vstack([first[None, :], s])
+
+
+def _events(mask: np.ndarray | None, dt: float) -> dict[str, np.ndarray]:
+    """``event_time``, ``event_kind`` (codes 1, 2, 3) from per-sample event bit masks."""
+    if mask is None:
+        return {"event_time": np.array([], dtype=float), "event_kind": np.array([], dtype=int)}
+    times, kinds = [], []
+    for k in np.flatnonzero(mask):
+        for kind in EventKind:
+            if int(mask[k]) & kind.bit:
+                times.append((k + 1) * dt)
+                kinds.append(kind.code)
+    return {"event_time": np.array(times, dtype=float), "event_kind": np.array(kinds, dtype=int)}
