@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 from common import best, print_table
-from nimc_toolbox.controllers.nmpc._design import ReferencePreview
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, NMPC, ExactInverse, NMPCSettings, solver_statistics
+from nimc_toolbox.controllers.nmpc._design import ReferencePreview
 from nimc_toolbox.experiments import plant_spec
 from nimc_toolbox.filters import DiscreteFilter
 from nimc_toolbox.plants import make_stepper

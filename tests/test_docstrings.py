@@ -213,7 +213,7 @@ def test_docstrings_document_the_signatures():
 def test_pending_modules_are_skipped():
     """The PENDING list matches the modules it names (and only those)."""
     assert pending("nimc_toolbox.experiments.reproduction._report")
-    assert pending("nimc_toolbox.experiments.ablations_fuzzy")
+    assert pending("nimc_toolbox.experiments.reproduction._ablations_fuzzy")
     assert pending("nimc_toolbox.design.sweep")
     assert not pending("nimc_toolbox.experiments.reproduction._specs")
     assert not pending("nimc_toolbox.controllers._nimc")

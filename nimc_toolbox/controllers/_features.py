@@ -280,6 +280,13 @@ def realized_weights(n: int, formulation: str) -> tuple[np.ndarray, int]:
     * ``"robust"``: y_{k-n} ... y_{k+1}, the degree-(n+1) polynomial through them and its
       derivatives 0..n at the middle of the interval, t_{k-1/2}, ``lead = 1``.
 
+    Parameters
+    ----------
+    n : int
+        The plant order.
+    formulation : {"dissertation", "robust"}
+        Which features the inputs were computed from.
+
     Returns
     -------
     W : numpy.ndarray of shape (n + 1, window)
@@ -343,6 +350,12 @@ def interval_features(X: np.ndarray, dt: float, q: int, n: int) -> np.ndarray:
     ----------
     X : numpy.ndarray of shape (N + 1, q * n)
         States (y, ..., y^(n-1)) level by level at t_0 ... t_N.
+    dt : float
+        Sample time.
+    q : int
+        Number of outputs.
+    n : int
+        Plant order.
 
     Returns
     -------

@@ -129,8 +129,6 @@ class IdentificationRecipe:
     region : sequence of (float, float), optional
         Output region the training data span, one (low, high) per output (or one pair
         for all); default the plant's operating range times ``amplitude_scale``.
-    seed : int, optional
-        Deprecated name of ``random_state`` (the first release's); warns.
 
     Raises
     ------

@@ -229,6 +229,15 @@ def windup_message(max_trace: float) -> str:
     """The text of :class:`RLSWindupWarning` for a wind-up limit ``max_trace``.
 
     One fixed text per limit, so the default warning filter shows it once, not every step.
+
+    Parameters
+    ----------
+    max_trace : float
+        The limit on trace(Q) the safeguard holds.
+
+    Returns
+    -------
+    str
     """
     return (
         f"RLS wind-up safeguard acted: trace(Q) is held at max_trace = {max_trace:.6g} "

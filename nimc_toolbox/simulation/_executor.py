@@ -80,7 +80,16 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
 
 
 def worker_count(client: Client) -> int:
-    """Threads the cluster has (at least 1, for a cluster whose workers are still coming)."""
+    """Threads the cluster has (at least 1, for a cluster whose workers are still coming).
+
+    Parameters
+    ----------
+    client : distributed.Client
+
+    Returns
+    -------
+    int
+    """
     return max(1, sum(client.nthreads().values()))
 
 

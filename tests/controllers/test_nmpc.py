@@ -6,12 +6,6 @@ import math
 import control
 import numpy as np
 import pytest
-from nimc_toolbox.controllers.nmpc._design import (
-    ReferencePreview,
-    filter_settling_time,
-    input_scale,
-    prediction_multiple,
-)
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import (
@@ -25,6 +19,12 @@ from nimc_toolbox.controllers import (
     ReferenceShaping,
     SolverStatus,
     solver_statistics,
+)
+from nimc_toolbox.controllers.nmpc._design import (
+    ReferencePreview,
+    filter_settling_time,
+    input_scale,
+    prediction_multiple,
 )
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.experiments import plant_spec

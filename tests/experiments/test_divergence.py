@@ -2,6 +2,9 @@
 
 import numpy as np
 import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.experiments import build_controller, scenario
 from nimc_toolbox.experiments.reproduction._divergence import (
     BAND_SPANS,
     absolute_bound,
@@ -9,9 +12,6 @@ from nimc_toolbox.experiments.reproduction._divergence import (
     band,
 )
 from nimc_toolbox.experiments.reproduction._reproduction import run_scenario
-
-from nimc_toolbox import simulate
-from nimc_toolbox.experiments import build_controller, scenario
 
 
 def test_bands_follow_the_operating_ranges():

@@ -11,7 +11,6 @@ import re
 import casadi as ca
 import numpy as np
 import pytest
-from nimc_toolbox.experiments.reproduction._findings import findings
 
 from nimc_toolbox import simulate
 from nimc_toolbox.cli import main
@@ -26,6 +25,7 @@ from nimc_toolbox.experiments import (
     sweep,
 )
 from nimc_toolbox.experiments._solver import MAX_EVENTS, solver_record
+from nimc_toolbox.experiments.reproduction._findings import findings
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square

@@ -10,14 +10,14 @@ import re
 
 import numpy as np
 import pytest
+
+from nimc_toolbox.experiments import reproduce
 from nimc_toolbox.experiments.reproduction._ablations import (
     ABLATION_VARIANTS,
     VARIANTS,
 )
 from nimc_toolbox.experiments.reproduction._findings import findings
 from nimc_toolbox.experiments.reproduction._report_tables import readme_table
-
-from nimc_toolbox.experiments import reproduce
 
 QUICK = {
     "settings": ("dissertation",),
@@ -196,9 +196,8 @@ def test_the_readme_table_row_of_the_dissertation_pendulum_is_what_a_run_gives()
     """The README's summary table is pasted from a full run; one of its rows, rerun."""
     from pathlib import Path
 
-    from nimc_toolbox.experiments.reproduction._report import build_results
-
     from nimc_toolbox.experiments import reproduce_runs
+    from nimc_toolbox.experiments.reproduction._report import build_results
 
     rep = reproduce_runs(
         settings=("dissertation",),
