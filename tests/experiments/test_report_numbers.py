@@ -103,14 +103,15 @@ def test_readme_table_is_rendered_from_results_json_and_matches_the_report(quick
     assert rendered.strip() in md  # the report's summary is this very table
     header, rows = table_after(rendered, "| setting")
     assert header[2:] == [
-        "Table 4.1 fuzzy (exact)",
+        "Table 4.1 fixed → adaptive (exact)",
         "Table 4.2 fixed → adaptive",
         "Table 4.3 fixed → adaptive",
     ]
     by_key = {(r["table"], r["controller"]): r for r in results["runs"]}
     (row,) = rows
-    fuzzy41, exact41 = re.fullmatch(r"(.*) \(exact (.*)\)", row[2]).groups()
+    fuzzy41, adaptive41, exact41 = re.fullmatch(r"(.*) → (.*) \(exact (.*)\)", row[2]).groups()
     assert fuzzy41 == expected_cell(by_key["4.1", "fuzzy"])
+    assert adaptive41 == expected_cell(by_key["4.1", "adaptive"])
     assert exact41 == expected_cell(by_key["4.1", "exact"])
     for table, cell in (("4.2", row[3]), ("4.3", row[4])):
         fixed, adaptive = cell.split(" → ")
@@ -119,13 +120,14 @@ def test_readme_table_is_rendered_from_results_json_and_matches_the_report(quick
 
 
 def test_ablation_table_and_the_a_only_finding_are_the_runs(quick):
-    """'a only' differs from 'full' exactly where the report says, and the runs differ there."""
+    """'a only' is not bit-identical to 'full' exactly where the report says so."""
     rep, results, md = quick
     header, rows = table_after(md, "### Ablations (dissertation)")
     assert header[2:] == [VARIANTS[v].label for v in ABLATION_VARIANTS]
     by_key = {(r["table"], r["plant"], r["variant"]): r for r in results["variants"]}
     listed = re.search(
-        r"a only differs from the full strategy in (\d+) of (\d+) rows \((.*?)\)\.", md
+        r"a only is not bit-identical to the full strategy in (\d+) of (\d+) rows \((.*?)\)\.",
+        md,
     )
     assert listed, "the report states where a only differs from full"
     said = set() if listed[3] == "none" else set(re.split(r", | and ", listed[3]))
@@ -134,10 +136,12 @@ def test_ablation_table_and_the_a_only_finding_are_the_runs(quick):
             assert cell == expected_cell(by_key[table, plant, v]), (table, v)
         full = rep.variant("dissertation", table, plant, "full").result
         a_only = rep.variant("dissertation", table, plant, "a_only").result
-        differs = full.y.shape != a_only.y.shape or not np.array_equal(full.y, a_only.y)
+        differs = any(
+            getattr(full, k).shape != getattr(a_only, k).shape
+            or not np.array_equal(getattr(full, k), getattr(a_only, k))
+            for k in ("t", "y", "u", "a")
+        )
         assert differs == (f"{table} {plant}" in said), (table, plant)
-        if f"{table} {plant}" in said:
-            assert cells[0] != cells[1]
     assert int(listed[1]) == len(said) and int(listed[2]) == len(rows)
     assert "4.3 pendulum" in said  # the full strategy holds the loop; reducing a does not
 

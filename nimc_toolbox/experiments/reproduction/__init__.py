@@ -9,7 +9,12 @@ this package (:func:`shipped_tunings`, rewritten by :func:`write_shipped`).
 
 from ._baselines import tune_seed_baseline, write_shipped
 from ._builders import CONTROLLERS, build_controller, identify_for
+from ._claims import Claim, MSERatio, check_claims, mse_ratios
+from ._digest import trajectory_digest
+from ._magnitude_search import SearchCase, magnitude_search
+from ._outcome import run_outcome
 from ._pipeline import reproduce
+from ._readme_blocks import readme_blocks
 from ._report import write_report
 from ._reproduction import (
     BOUND,
@@ -44,22 +49,31 @@ __all__ = [
     "SETTINGS",
     "SITUATIONS",
     "TABLES",
+    "Claim",
+    "MSERatio",
     "PlantSpec",
     "Reproduction",
     "Run",
     "Scenario",
+    "SearchCase",
     "build_controller",
+    "check_claims",
     "count_runs",
     "identify_for",
+    "magnitude_search",
+    "mse_ratios",
     "plant_names",
     "plant_spec",
+    "readme_blocks",
     "register_plant",
     "reproduce",
     "reproduce_runs",
+    "run_outcome",
     "scenario",
     "scenario_names",
     "setting_name",
     "shipped_tunings",
+    "trajectory_digest",
     "tune_seed_baseline",
     "unregister_plant",
     "write_report",

@@ -14,10 +14,18 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ._ablations import ABLATION_TABLES
+from ._claims import same_run, smaller_everywhere
 from ._nmpc_findings import nmpc_findings
+from ._outcome import run_outcome
 from ._report_tables import KIND_TEXT, Index, mse_cell
 
-__all__ = ["criterion_findings", "findings", "mechanism_findings", "table_findings"]
+__all__ = [
+    "comparison_findings",
+    "criterion_findings",
+    "findings",
+    "mechanism_findings",
+    "table_findings",
+]
 
 
 def _names(items: Sequence[str]) -> str:
@@ -45,12 +53,68 @@ def _row(t: str, p: str) -> str:
     return f"{t} {p}"
 
 
-def _bounded(s: Mapping[str, Any] | None) -> bool:
-    return s is not None and not s["diverged"]
+def _lost(s: Mapping[str, Any]) -> bool:
+    return run_outcome(s) == "unstable"
+
+
+def comparison_findings(ix: Index, setting: str, table: str) -> list[str]:
+    """Tables 4.1 and 4.2: whether the adaptive loop has the smaller error, as printed.
+
+    Parameters
+    ----------
+    ix : Index
+        The results to read.
+    setting : str
+    table : {"4.1", "4.2"}
+
+    Returns
+    -------
+    list of str
+        One sentence per item (no list marker); empty without runs of both loops.
+    """
+    res = ix.results
+    pairs = [
+        (p, ix.run(setting, table, p, "fuzzy"), ix.run(setting, table, p, "adaptive"))
+        for p in ix.plants
+    ]
+    pairs = [(p, f, a) for p, f, a in pairs if f is not None and a is not None]
+    if not pairs:
+        return []
+    out = []
+    lost = [p for p, f, _ in pairs if _lost(f)]
+    if lost:
+        printed_ok = [p for p, _, _ in pairs if res["plants"][p]["printed_mse"].get(table)]
+        out.append(
+            f"{setting}, Table {table}: the dissertation prints a bounded non-adaptive MSE "
+            f"for {_names(printed_ok)}; here the non-adaptive loop leaves its band for "
+            + _names([f"{p} ({mse_cell(f)})" for p, f, _ in pairs if p in lost])
+            + "."
+        )
+    better = [p for p, f, a in pairs if smaller_everywhere(a, f)]
+    identical = [p for p, f, a in pairs if same_run(a, f)]
+    worse = [
+        f"{p} ({mse_cell(a)} vs {mse_cell(f)})"
+        for p, f, a in pairs
+        if p not in better and p not in identical
+    ]
+    text = (
+        f"{setting}, Table {table}: the adaptive loop has the smaller error on every channel "
+        f"(or is the only bounded one) for {len(better)} of {len(pairs)} plants"
+        + (f" ({_names(better)})" if better else "")
+    )
+    if identical:
+        text += (
+            f"; it is bit-identical to the non-adaptive loop for {_names(identical)} "
+            f"({_names([mse_cell(a) for p, _, a in pairs if p in identical])})"
+        )
+    if worse:
+        text += "; its error is not the smaller one for " + _names(worse)
+    out.append(text + ".")
+    return out
 
 
 def table_findings(ix: Index, setting: str) -> list[str]:
-    """Where the runs agree with the dissertation's Tables 4.2 and 4.3, and where not.
+    """Where the runs agree with the dissertation's Tables 4.1-4.3, and where not.
 
     Parameters
     ----------
@@ -63,48 +127,7 @@ def table_findings(ix: Index, setting: str) -> list[str]:
     list of str
         One sentence per item (no list marker).
     """
-    out = []
-    res = ix.results
-    rows42 = [p for p in ix.plants if ix.run(setting, "4.2", p, "fuzzy") is not None]
-    if rows42:
-        lost = [p for p in rows42 if ix.run(setting, "4.2", p, "fuzzy")["diverged"]]
-        printed_ok = [p for p in rows42 if res["plants"][p]["printed_mse"].get("4.2")]
-        if lost:
-            out.append(
-                f"{setting}, Table 4.2: the dissertation prints a bounded non-adaptive MSE "
-                f"for {_names(printed_ok)}; here the non-adaptive loop leaves its band for "
-                + _names([f"{p} ({mse_cell(ix.run(setting, '4.2', p, 'fuzzy'))})" for p in lost])
-                + "."
-            )
-        pairs = [
-            (p, ix.run(setting, "4.2", p, "fuzzy"), ix.run(setting, "4.2", p, "adaptive"))
-            for p in rows42
-        ]
-        pairs = [(p, f, a) for p, f, a in pairs if a is not None]
-        better = [
-            p
-            for p, f, a in pairs
-            if _bounded(a) and (f["diverged"] or max(a["mse"]) < max(f["mse"]))
-        ]
-        worse = [p for p, _, _ in pairs if p not in better]
-        if pairs:
-            out.append(
-                f"{setting}, Table 4.2: the adaptive loop has the smaller error (or is the "
-                f"only bounded one) for {len(better)} of {len(pairs)} plants"
-                + (
-                    "."
-                    if not worse
-                    else "; not for "
-                    + _names(
-                        [
-                            f"{p} ({mse_cell(ix.run(setting, '4.2', p, 'adaptive'))} vs "
-                            f"{mse_cell(ix.run(setting, '4.2', p, 'fuzzy'))})"
-                            for p in worse
-                        ]
-                    )
-                    + "."
-                )
-            )
+    out = comparison_findings(ix, setting, "4.1") + comparison_findings(ix, setting, "4.2")
     rows43 = [
         p
         for p in ix.plants
@@ -115,8 +138,8 @@ def table_findings(ix: Index, setting: str) -> list[str]:
         as_printed = [
             p
             for p in rows43
-            if ix.run(setting, "4.3", p, "fuzzy")["diverged"]
-            and not ix.run(setting, "4.3", p, "adaptive")["diverged"]
+            if _lost(ix.run(setting, "4.3", p, "fuzzy"))
+            and not _lost(ix.run(setting, "4.3", p, "adaptive"))
         ]
         other = [
             f"{p} (non-adaptive {mse_cell(ix.run(setting, '4.3', p, 'fuzzy'))}, adaptive "
@@ -133,26 +156,23 @@ def table_findings(ix: Index, setting: str) -> list[str]:
     exact = {p: ix.run(setting, "4.3", p, "exact") for p in ix.plants}
     exact = {p: s for p, s in exact.items() if s is not None}
     if exact:
-        lost = [p for p, s in exact.items() if s["diverged"]]
+        lost = [p for p, s in exact.items() if _lost(s)]
         fuzzy_lost = [
             p
             for p in exact
             if ix.run(setting, "4.3", p, "fuzzy") is not None
-            and ix.run(setting, "4.3", p, "fuzzy")["diverged"]
+            and _lost(ix.run(setting, "4.3", p, "fuzzy"))
         ]
+        text = (
+            f"{setting}, Table 4.3: the exact inverse of the Table 4.1 plant keeps "
+            f"{len(exact) - len(lost)} of {len(exact)} loops in their band"
+        )
         if lost:
-            out.append(
-                f"{setting}, Table 4.3: the exact inverse of the Table 4.1 plant also leaves "
-                f"the band for {_names([f'{p} ({mse_cell(exact[p])})' for p in lost])}: "
-                "there the plant mismatch alone destabilises the loop."
-            )
-        else:
-            out.append(
-                f"{setting}, Table 4.3: the exact inverse of the Table 4.1 plant keeps all "
-                f"{len(exact)} loops in their band, while the fuzzy inverse of the same plant "
-                f"leaves it for {_names(fuzzy_lost)}: the mismatch the fuzzy model adds is "
-                "what the loop cannot take."
-            )
+            text += f" and leaves it for {_names([f'{p} ({mse_cell(exact[p])})' for p in lost])}"
+        out.append(
+            text + f"; the fuzzy inverse of the same plant leaves it for {len(fuzzy_lost)} of "
+            f"{len(exact)} ({_names(fuzzy_lost)})."
+        )
     out += _feature_findings(ix, setting)
     return out
 
@@ -163,7 +183,7 @@ def _feature_findings(ix: Index, setting: str) -> list[str]:
         for r in ix.results["runs"]
         if r["setting"] == setting
         and r["controller"] == "fuzzy"
-        and r["diverged"]
+        and _lost(r)
         and r["features"]
         and r["features"]["max_ratio"] is not None
     ]
@@ -189,7 +209,7 @@ def _feature_findings(ix: Index, setting: str) -> list[str]:
         for r in ix.results["runs"]
         if r["setting"] == setting
         and r["controller"] == "adaptive"
-        and not r["diverged"]
+        and not _lost(r)
         and r["features"]
         and r["features"]["max_ratio"] is not None
     ]
@@ -221,7 +241,7 @@ def mechanism_findings(ix: Index, setting: str) -> list[str]:
     if not rows:
         return out
     full = {(t, p): ix.variant(setting, t, p, "full") for t, p in rows}
-    kept = {k: s for k, s in full.items() if not s["diverged"]}
+    kept = {k: s for k, s in full.items() if not _lost(s)}
     if kept:
         firsts = [s["first_event"] for s in kept.values() if s["first_event"] is not None]
         kinds = sorted({f["kind"] for f in firsts})
@@ -246,7 +266,7 @@ def mechanism_findings(ix: Index, setting: str) -> list[str]:
                 f"{1 / (k0 * pcf[top]):.3g} times below the 1/K = {1 / k0:.3g} of eq 3.33."
             )
         out.append(text)
-    lost = [_row(*k) + f" ({mse_cell(s)})" for k, s in full.items() if s["diverged"]]
+    lost = [_row(*k) + f" ({mse_cell(s)})" for k, s in full.items() if _lost(s)]
     if lost:
         out.append(f"{setting}: the full strategy leaves the band for {_names(lost)}.")
     out += _ablation_findings(ix, setting, rows)
@@ -254,7 +274,8 @@ def mechanism_findings(ix: Index, setting: str) -> list[str]:
 
 
 def _differs(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
-    return mse_cell(a) != mse_cell(b)
+    """Not bit-identical (:func:`~._claims.same_run`): equal rounded MSEs are not enough."""
+    return not same_run(a, b)
 
 
 def _ablation_findings(ix: Index, setting: str, rows: list[tuple[str, str]]) -> list[str]:
@@ -266,8 +287,8 @@ def _ablation_findings(ix: Index, setting: str, rows: list[tuple[str, str]]) -> 
     }
     trio = [(t, p) for t, p in rows if get[t, p, "a_only"] and get[t, p, "none"]]
     if trio:
-        lost = [(t, p) for t, p in trio if get[t, p, "none"]["diverged"]]
-        saved = [_row(t, p) for t, p in lost if not get[t, p, "a_only"]["diverged"]]
+        lost = [(t, p) for t, p in trio if _lost(get[t, p, "none"])]
+        saved = [_row(t, p) for t, p in lost if not _lost(get[t, p, "a_only"])]
         same = [_row(t, p) for t, p in trio if not _differs(get[t, p, "a_only"], get[t, p, "none"])]
         fired = [_row(t, p) for t, p in trio if get[t, p, "a_only"]["events"]["stability"]]
         text = (
@@ -280,13 +301,14 @@ def _ablation_findings(ix: Index, setting: str, rows: list[tuple[str, str]]) -> 
             f"{_row(t, p)} {get[t, p, 'none']['t_diverged']:.2f} → "
             f"{get[t, p, 'a_only']['t_diverged']:.2f} s"
             for t, p in lost
-            if get[t, p, "a_only"]["diverged"]
+            if _lost(get[t, p, "a_only"])
             and get[t, p, "a_only"]["t_diverged"] > get[t, p, "none"]["t_diverged"] + 1e-9
         ]
         if later:
             text += f" and delays the exit in {len(later)} ({_names(later)})"
         text += (
-            f"; in {_count(len(same), 'row', 'rows')} a only gives exactly the non-adaptive result."
+            f"; in {_count(len(same), 'row', 'rows')} a only is bit-identical to the non-adaptive "
+            "run."
         )
         out.append(text)
         differs = [
@@ -295,7 +317,7 @@ def _ablation_findings(ix: Index, setting: str, rows: list[tuple[str, str]]) -> 
             if get[t, p, "full"] and _differs(get[t, p, "a_only"], get[t, p, "full"])
         ]
         out.append(
-            f"{setting}: a only differs from the full strategy in {len(differs)} of "
+            f"{setting}: a only is not bit-identical to the full strategy in {len(differs)} of "
             f"{len(trio)} rows ({_names(differs)})."
         )
     pairs = [(t, p) for t, p in rows if get[t, p, "rls_only"] and get[t, p, "full"]]
@@ -310,19 +332,19 @@ def _ablation_findings(ix: Index, setting: str, rows: list[tuple[str, str]]) -> 
             if _differs(get[t, p, "rls_only"], get[t, p, "full"])
         ]
         out.append(
-            f"{setting}, RLS only (`reduce_a=False`): the same MSE as the full strategy in "
+            f"{setting}, RLS only (`reduce_a=False`): bit-identical to the full strategy in "
             f"{len(same)} of {len(pairs)} rows"
             + ("." if not diff else f"; different in {_names(diff)}.")
         )
     lit = [(t, p) for t, p in rows if get[t, p, "seed_literal"]]
     if lit:
-        lost = [_row(t, p) for t, p in lit if get[t, p, "seed_literal"]["diverged"]]
+        lost = [_row(t, p) for t, p in lit if _lost(get[t, p, "seed_literal"])]
         worse = [
             _row(t, p)
             for t, p in lit
-            if not get[t, p, "seed_literal"]["diverged"]
+            if not _lost(get[t, p, "seed_literal"])
             and get[t, p, "full"] is not None
-            and not get[t, p, "full"]["diverged"]
+            and not _lost(get[t, p, "full"])
             and max(get[t, p, "seed_literal"]["mse"]) > max(get[t, p, "full"]["mse"])
         ]
         out.append(
@@ -351,7 +373,7 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
     k0, k1 = conv["default_K"], conv["study_K"]
     rows = [(t, p) for t, p in ix.rows(setting, ("4.3",), ("monitor",))]
     mon = {k: ix.variant(setting, *k, "monitor") for k in rows}
-    lost = [k for k, s in mon.items() if s["diverged"]]
+    lost = [k for k, s in mon.items() if _lost(s)]
     if not lost:
         return []
     out = []
@@ -381,7 +403,7 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
     a0 = {r: ix.variant(setting, *r, "a_zero") for r in lost}
     a0 = {r: s for r, s in a0.items() if s is not None}
     if a0:
-        gone = [r for r, s in a0.items() if s["diverged"]]
+        gone = [r for r, s in a0.items() if _lost(s)]
         held = [r for r in a0 if r not in gone]
         text = (
             f"{setting}: with a fixed at 0 from the start (the most any a-reduction can do) "
@@ -389,9 +411,7 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
         )
         if gone:
             text += (
-                " ("
-                + _names([f"{p} at {a0[(t, p)]['t_diverged']:.2f} s" for t, p in gone])
-                + "): for them the loop that diverges is not the one a scales"
+                " (" + _names([f"{p} at {a0[(t, p)]['t_diverged']:.2f} s" for t, p in gone]) + ")"
             )
         if held:
             text += "; " + _names([f"{p} stays in ({mse_cell(a0[(t, p)])})" for t, p in held])
@@ -408,7 +428,7 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
         if not runs:
             continue
         fired = {r: s for r, s in runs.items() if s["first_stability_t"] is not None}
-        kept = [r for r, s in runs.items() if not s["diverged"]]
+        kept = [r for r, s in runs.items() if not _lost(s)]
         text = f"{setting}, {what}: eq 3.33 fails in {len(fired)} of {len(runs)} rows"
         if fired:
             text += (
@@ -426,15 +446,12 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
         if name.startswith("criterion_rls") and kept:
             a_name = "a_only" if name == "criterion_rls" else "a_only_K5"
             by_rls = [
-                r
-                for r in kept
-                if (ix.variant(setting, *r, a_name) or {"diverged": False})["diverged"]
+                r for r in kept if _lost(ix.variant(setting, *r, a_name) or {"diverged": False})
             ]
             if by_rls:
                 text += (
                     f"; in {_names([p for _, p in by_rls])} a only with the same K leaves the "
-                    f"band while here min a is {_span3([runs[r]['a_min'] for r in by_rls])}: "
-                    "what holds the loop is the RLS of the hold, not the lower a"
+                    f"band while here min a is {_span3([runs[r]['a_min'] for r in by_rls])}"
                 )
         out.append(text + ".")
     return out

@@ -29,8 +29,10 @@ from ._ablations import (
     STUDY_K,
     VARIANTS,
 )
+from ._claims import claims_section
 from ._divergence import BAND_SPANS, band
 from ._findings import findings
+from ._magnitude_search import load_search, search_section
 from ._report_figures import criterion_figure, run_figure, static_figures
 from ._report_tables import (
     Index,
@@ -191,6 +193,7 @@ def _intro(results: dict[str, Any]) -> list[str]:
         f"{len(results['runs'])} runs of the main tables and {n_var} of the ablations and "
         f"the criterion study in {results['seconds']:.1f} s.",
         "",
+        *claims_section(results),
         f"Every run: Δt = {conv['dt']:g} s, {conv['t_final']:g} s of the plant's standard "
         f"{conv['reference']} reference (between the ends of the plant's operating range, "
         f"period {conv['period']:g} s: the toolbox's choice, the dissertation gives none), "
@@ -248,6 +251,7 @@ def render_markdown(
     run_figures: dict[tuple[str, str], list[str]] | None = None,
     criterion_figures: dict[str, tuple[str, str]] | None = None,
     static: dict[str, str] | None = None,
+    search: dict[str, Any] | None = None,
 ) -> str:
     """The report's Markdown from ``results`` (and the names of the figures written).
 
@@ -261,6 +265,9 @@ def render_markdown(
         setting -> (caption, file name).
     static : dict, optional
         caption -> file name of the chapter-4 figures.
+    search : dict, optional
+        The settings search of :mod:`~nimc_toolbox.experiments.reproduction._magnitude_search`
+        (its section is left out without it).
 
     Returns
     -------
@@ -313,6 +320,7 @@ def render_markdown(
                 caption, name = criterion_figures[setting]
                 lines += [f"{caption}:", "", f"![{caption}](figures/{name})", ""]
     lines += findings(results)
+    lines += search_section(search)
     if static:
         lines += ["## Figures of chapter 4", ""]
         for title, name in static.items():
@@ -372,7 +380,7 @@ def _write(rep: Reproduction, out: Path, figures: bool, command: str) -> dict[st
                 runs, {v: VARIANTS[v].label for v in runs}, (DEFAULT_K, STUDY_K), fig_dir / name
             )
             crit_figs[setting] = (f"Eq 3.33 at work: Table {table}, {plant}", name)
-    md = render_markdown(results, run_figs, crit_figs, static)
+    md = render_markdown(results, run_figs, crit_figs, static, load_search())
     paths = {
         "markdown": out / "report.md",
         "html": out / "report.html",

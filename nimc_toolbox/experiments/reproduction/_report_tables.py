@@ -488,7 +488,7 @@ README_SETTING = {
 def readme_table(results: Mapping[str, Any]) -> str:
     """The README's summary table (MSE, Tables 4.1-4.3), rendered from ``results``.
 
-    Columns: setting, plant, Table 4.1 fuzzy (exact), Table 4.2 fixed → adaptive,
+    Columns: setting, plant, Table 4.1 fixed → adaptive (exact), Table 4.2 fixed → adaptive,
     Table 4.3 fixed → adaptive; cells as in the report ("unstable at t s").
 
     Parameters
@@ -503,7 +503,7 @@ def readme_table(results: Mapping[str, Any]) -> str:
     """
     ix = Index(results)
     lines = [
-        "| setting | plant | Table 4.1 fuzzy (exact) | Table 4.2 fixed → adaptive | "
+        "| setting | plant | Table 4.1 fixed → adaptive (exact) | Table 4.2 fixed → adaptive | "
         "Table 4.3 fixed → adaptive |",
         "| --- | --- | --- | --- | --- |",
     ]
@@ -513,7 +513,8 @@ def readme_table(results: Mapping[str, Any]) -> str:
             if not any(ix.run(setting, t, p, "fuzzy") for t in ("4.1", "4.2", "4.3")):
                 continue
             cells = [
-                f"{mse_cell(ix.run(setting, '4.1', p, 'fuzzy'))} "
+                f"{mse_cell(ix.run(setting, '4.1', p, 'fuzzy'))} → "
+                f"{mse_cell(ix.run(setting, '4.1', p, 'adaptive'))} "
                 f"(exact {mse_cell(ix.run(setting, '4.1', p, 'exact'))})"
             ]
             for t in ("4.2", "4.3"):

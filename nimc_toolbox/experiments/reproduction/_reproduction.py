@@ -59,6 +59,7 @@ from ._ablations import (
     variant_controller,
 )
 from ._builders import CONTROLLERS, build_controller, identify_for
+from ._digest import trajectory_digest
 from ._divergence import absolute_bound, apply_band, band
 from ._scenarios import SETTINGS, Scenario, setting_name
 from ._specs import TABLES, PlantSpec, plant_names, plant_spec, register_plant
@@ -133,6 +134,7 @@ class Run:
             "band_excursion": [float(x) for x in excursion],
             "diverged": res.diverged,
             "t_diverged": res.t_diverged,
+            "digest": trajectory_digest(res),
             "cause": res.cause,
             "transient_percent": self.transient_percent if not res.diverged else None,
             "metrics": {
