@@ -23,10 +23,7 @@ import json
 import math
 import os
 import secrets
-import shutil
-import signal
 import stat
-import tempfile
 import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -34,6 +31,14 @@ from typing import Any
 
 import numpy as np
 
+from ._folders import (
+    MARKER,
+    check_folder_destination,
+    discard_stage,
+    new_stage,
+    publish_directory,
+)
+from ._limits import LIMITS, load_json, over_limit
 from .exceptions import FileFormatError, InvalidParameterError
 
 __all__ = [
@@ -441,6 +446,7 @@ def open_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         raise FileFormatError(
             f"{str(p)!r} is not an .npz archive ({what}; an npz file is a zip archive)"
         )
+    _check_declared_sizes(p)
     out: dict[str, np.ndarray] = {}
     try:
         with np.load(p, allow_pickle=False) as data:
@@ -457,11 +463,67 @@ def open_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
                     raise
     except FileFormatError:
         raise
+    except MemoryError:
+        raise FileFormatError(f"{str(p)!r}: its arrays do not fit in memory") from None
     except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as err:
         raise FileFormatError(
             f"{str(p)!r} is a corrupt or truncated .npz archive ({type(err).__name__}: {err})"
         ) from None
     return out
+
+
+def _check_declared_sizes(p: Path) -> None:
+    """Refuse an archive whose entries declare more than :data:`LIMITS` allows, unread."""
+    where = repr(str(p))
+    try:
+        with zipfile.ZipFile(p) as zf:
+            infos = zf.infolist()
+            if len(infos) > LIMITS.members:
+                raise FileFormatError(over_limit(where, "entries", len(infos), "members"))
+            total = 0
+            for info in infos:
+                name = f"entry {info.filename!r} of"
+                if info.file_size > LIMITS.array_bytes:
+                    raise FileFormatError(
+                        over_limit(
+                            where, f"{name} decompressed bytes", info.file_size, "array_bytes"
+                        )
+                    )
+                total += info.file_size
+                if total > LIMITS.archive_bytes:
+                    raise FileFormatError(
+                        over_limit(where, "decompressed bytes of", total, "archive_bytes")
+                    )
+                if not info.filename.endswith(".npy"):
+                    continue
+                with zf.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    shape, _, dtype = _read_npy_header(fh, version)
+                    declared = math.prod(shape) * dtype.itemsize
+                    room = info.file_size - fh.tell()
+                if declared > LIMITS.array_bytes:
+                    raise FileFormatError(
+                        over_limit(where, f"{name} array bytes", declared, "array_bytes")
+                    )
+                if declared > room and not dtype.hasobject:
+                    raise FileFormatError(
+                        f"{where}: entry {info.filename!r} declares shape {shape} "
+                        f"({declared:,} bytes) but holds {room:,}: the file is damaged"
+                    )
+    except FileFormatError:
+        raise
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as err:
+        raise FileFormatError(
+            f"{where} is a corrupt or truncated .npz archive ({type(err).__name__}: {err})"
+        ) from None
+
+
+def _read_npy_header(fh: Any, version: tuple[int, int]) -> tuple[tuple[int, ...], bool, np.dtype]:
+    if version == (1, 0):
+        return np.lib.format.read_array_header_1_0(fh, max_header_size=LIMITS.header_bytes)
+    if version == (2, 0):
+        return np.lib.format.read_array_header_2_0(fh, max_header_size=LIMITS.header_bytes)
+    raise ValueError(f"unsupported .npy format version {version}")
 
 
 def _parse_header(p: str, arrays: dict[str, np.ndarray]) -> dict:
@@ -474,10 +536,7 @@ def _parse_header(p: str, arrays: dict[str, np.ndarray]) -> dict:
     raw = arrays[_HEADER]
     if raw.shape != () or raw.dtype.kind != "U":
         raise FileFormatError(f"{p!r}: its {_HEADER!r} entry is not a JSON string")
-    try:
-        header = json.loads(str(raw), parse_constant=_strict_constant)
-    except ValueError as err:
-        raise FileFormatError(f"{p!r}: its {_HEADER!r} entry is not valid JSON ({err})") from None
+    header = load_json(str(raw), f"{p!r}: its {_HEADER!r} entry", parse_constant=_strict_constant)
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         fmt = header.get("format") if isinstance(header, dict) else None
         raise FileFormatError(
@@ -591,99 +650,10 @@ def check_npz_content(
 
 
 # ------------------------------------------------------------------ folders written whole
+# (in ._folders: the ownership manifest, publishing and recovery)
 
-REPORT_MARKER = ".nimc_report"
-"""A file in every folder that :func:`publish_directory` wrote: the folder is ours."""
-
-
-def _owned_folder(p: Path) -> bool:
-    if (p / REPORT_MARKER).is_file():
-        return True
-    # a report of the first release (no marker): report.md beside a results.json of runs
-    try:
-        old = json.loads((p / "results.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return (p / "report.md").is_file() and isinstance(old, dict) and "runs" in old
-
-
-def check_folder_destination(path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
-    """Check, before a long computation, that a folder can be written whole at ``path``.
-
-    The folder may be missing, empty, or one that :func:`publish_directory` wrote before
-    (it is then replaced as a whole); any other existing folder, or a file, is refused
-    unless ``overwrite`` (a folder of someone else's is then still refused: only files
-    of the package's own are ever replaced).
-
-    Returns
-    -------
-    pathlib.Path
-
-    Raises
-    ------
-    InvalidParameterError
-        Naming ``path`` and why it cannot be written.
-    """
-    p = _as_path(path)
-    _check_overwrite(overwrite)
-    parent = p.parent
-    if not parent.is_dir():
-        raise InvalidParameterError(f"path {str(p)!r}: the folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InvalidParameterError(f"path {str(p)!r}: the folder {str(parent)!r} is not writable")
-    if p.exists() and not p.is_dir():
-        raise InvalidParameterError(f"path {str(p)!r} is a file, but a folder is expected here")
-    if p.is_dir() and any(p.iterdir()) and not _owned_folder(p):
-        raise InvalidParameterError(
-            f"path {str(p)!r} is a folder with files nimc_toolbox did not write; choose "
-            "another folder (nothing in it is replaced)"
-        )
-    return p
-
-
-def new_stage(target: Path) -> Path:
-    """A new empty folder beside ``target`` to write into before :func:`publish_directory`."""
-    return Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=target.parent))
-
-
-def publish_directory(stage: Path, target: Path) -> Path:
-    """Move the finished folder ``stage`` onto ``target`` so it is never half old, half new.
-
-    ``target`` must pass :func:`check_folder_destination`. If it exists it is renamed
-    aside, ``stage`` renamed onto it and the old one removed; Ctrl-C is held back
-    (POSIX) between the two renames, so at every moment ``target`` is the previous
-    complete folder or the new complete one.
-
-    Returns
-    -------
-    pathlib.Path
-        ``target``.
-    """
-    target = check_folder_destination(target)
-    (stage / REPORT_MARKER).write_text(
-        json.dumps({"format": FORMAT, "kind": "folder", "version": 1}) + "\n"
-    )
-    if not target.exists():
-        os.replace(stage, target)
-        return target
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-    os.rmdir(old)
-    blocked = hasattr(signal, "pthread_sigmask")
-    if blocked:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        os.replace(target, old)
-        os.replace(stage, target)
-    finally:
-        if blocked:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    shutil.rmtree(old, ignore_errors=True)
-    return target
-
-
-def discard_stage(stage: Path) -> None:
-    """Remove a stage folder that will not be published (after an error or Ctrl-C)."""
-    shutil.rmtree(stage, ignore_errors=True)
+REPORT_MARKER = MARKER
+"""The manifest in every folder :func:`publish_directory` wrote: the folder is ours."""
 
 
 _open_npz = open_npz  # the private names of earlier releases

@@ -9,13 +9,17 @@ ValueError`` keeps working for callers that do not know this module.
 from __future__ import annotations
 
 __all__ = [
+    "CompileCacheWarning",
+    "ConcurrentUseError",
     "FileFormatError",
+    "FolderRecoveryWarning",
     "IllConditionedWarning",
     "IntegrationError",
     "InvalidParameterError",
     "NimcError",
     "NoEquilibriumError",
     "NonFiniteError",
+    "NonFiniteWarning",
     "NotCompilableError",
     "NotFittedError",
     "NotInvertibleError",
@@ -104,4 +108,35 @@ class IllConditionedWarning(UserWarning):
 
     The result is then exact on the data and arbitrary elsewhere (e.g. a huge
     ``cond(P^T P)``).
+    """
+
+
+class FolderRecoveryWarning(UserWarning):
+    """An output folder was left half-published by a killed run and has been repaired.
+
+    The message says what was done (the new or the previous report put in place, the
+    user's files moved back, an unfinished stage folder removed).
+    """
+
+
+class CompileCacheWarning(RuntimeWarning):
+    """The compiled-code cache could not be used, or held a library that failed its check.
+
+    A library whose content hash, owner or permissions differ from what was recorded
+    at build time is removed and compiled again; a cache folder that cannot be used
+    makes the simulation run another engine (this warning says which).
+    """
+
+
+class NonFiniteWarning(RuntimeWarning):
+    """Non-finite numbers were found where a file said there were none (a loaded run).
+
+    The run is then treated as diverged from the first such sample, never as stable.
+    """
+
+
+class ConcurrentUseError(NimcError, RuntimeError):
+    """A controller was stepped or reset from a second thread while another was inside.
+
+    A controller holds the state of one closed loop; give each thread its own copy.
     """

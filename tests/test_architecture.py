@@ -21,6 +21,8 @@ RANK = {
     "exceptions": 0,
     "_validation": 1,
     "_files": 1,
+    "_folders": 1,
+    "_limits": 1,
     "fuzzy": 2,
     "plants": 3,
     "filters": 4,

@@ -79,7 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except USAGE_ERRORS as exc:
         print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except (NimcError, OSError) as exc:
+    except (NimcError, OSError, RecursionError, MemoryError, UnicodeError) as exc:
+        # the loaders wrap these into typed errors naming the file; a bare one still
+        # gets one line, never a traceback
         print(f"{name}: failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_RUNTIME
 

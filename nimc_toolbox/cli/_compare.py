@@ -44,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
             controllers=controllers,
             nmpc_solver=args.nmpc_solver,
             progress=not args.no_progress,
+            overwrite=args.overwrite,
         )
     print(result.table())
     print()
@@ -100,6 +101,10 @@ def add_parser(sub: Any) -> None:
     )
     c.add_argument("--out", metavar="DIR", help="write report.md, report.html, results.json")
     c.add_argument("--json", metavar="FILE", help="write the rows as strict JSON")
-    c.add_argument("--overwrite", action="store_true", help="replace a --json file that exists")
+    c.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a --json file that exists; write --out beside files of yours (kept)",
+    )
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(func=run)

@@ -16,8 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .._files import check_destination
-from ..codegen import check_c_name, export_c
+from ..codegen import check_c_name, check_export_folder, export_c
 from ..controllers import NIMC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, baseline, identify, tune_baseline
 from ..exceptions import InvalidParameterError, NotCompilableError
@@ -83,15 +82,11 @@ def run(args: argparse.Namespace) -> int:
     """Build the controller, export it, print what was written."""
     name = check_c_name(args.name or args.controller)
     out = Path(args.out)
-    if out.exists():  # refuse existing files before identifying or tuning anything
-        if not out.is_dir():
-            raise InvalidParameterError(f"--out {args.out!r} is not a folder")
-        for suffix in (".c", ".h"):
-            try:
-                check_destination(out / f"{name}{suffix}", overwrite=args.overwrite)
-            except InvalidParameterError as exc:
-                text = str(exc).replace("pass overwrite=True", "pass --overwrite")
-                raise InvalidParameterError(f"--out: {text}") from None
+    try:  # refuse a folder that cannot be written before identifying or tuning anything
+        check_export_folder(out, [f"{name}.c", f"{name}.h"], overwrite=args.overwrite)
+    except InvalidParameterError as exc:
+        text = str(exc).replace("pass overwrite=True", "pass --overwrite")
+        raise InvalidParameterError(f"--out: {text}") from None
     start = time.perf_counter()
     plant, F, structure, filter_note = _plant_and_filter(args)
     controller, how = _controller(args, plant, F, structure)

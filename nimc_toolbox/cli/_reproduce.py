@@ -24,6 +24,7 @@ def run(args: argparse.Namespace) -> int:
         ablations=not args.no_ablations,
         workers=args.workers,
         client=args.scheduler,
+        overwrite=args.overwrite,
         **subsets,
     )
     variants = len(getattr(rep, "variants", []) or [])
@@ -72,6 +73,11 @@ def add_parser(sub: Any) -> None:
         "--scheduler",
         default=None,
         help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786",
+    )
+    r.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an --out folder that also holds files of yours (they are kept)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=run)

@@ -8,6 +8,6 @@ adaptive loop of ``simulate`` shares).
 """
 
 from ..simulation import CFiles, c_files, check_c_name
-from ._export import ExportedC, export_c
+from ._export import ExportedC, check_export_folder, export_c
 
-__all__ = ["CFiles", "ExportedC", "c_files", "check_c_name", "export_c"]
+__all__ = ["CFiles", "ExportedC", "c_files", "check_c_name", "check_export_folder", "export_c"]

@@ -26,7 +26,7 @@ from ..controllers import Compilable, Controller, SignalSlot
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..simulation import c_files, check_c_name
 
-__all__ = ["RESET_PROBE", "ExportedC", "export_c", "reset_map"]
+__all__ = ["RESET_PROBE", "ExportedC", "check_export_folder", "export_c", "reset_map"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,43 @@ def _destination(path: str | os.PathLike[str], name: str | None, default: str) -
     folder = target
     stem = check_c_name(default if name is None else name)
     return folder, stem, f"{stem}.c"
+
+
+def check_export_folder(folder: Path, names: list[str], *, overwrite: bool) -> None:
+    """Check, before any work, that ``names`` can be written into ``folder`` (made if missing).
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The export folder; it may be missing if it can be made.
+    names : list of str
+        The files to be written there (``<name>.c``, ``<name>.h``).
+    overwrite : bool
+        Allow replacing existing files.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``folder`` is a file, its nearest existing ancestor is not a writable folder, or
+        a file of ``names`` exists and ``overwrite`` is False.
+    """
+    if folder.exists() or folder.is_symlink():
+        if not folder.is_dir():
+            raise InvalidParameterError(f"path: {str(folder)!r} is not a folder")
+        for name in names:
+            check_destination(folder / name, overwrite=overwrite)
+        return
+    ancestor = folder.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InvalidParameterError(
+            f"path: {str(folder)!r} cannot be made: {str(ancestor)!r} is not a folder"
+        )
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise InvalidParameterError(
+            f"path: {str(folder)!r} cannot be made: {str(ancestor)!r} is not writable"
+        )
 
 
 def export_c(
@@ -173,6 +210,7 @@ def export_c(
     y0 = as_real_array(y0, "y0").reshape(-1)
     if q is not None and y0.shape != (q,):
         raise InvalidParameterError(f"y0 must have shape ({q},), got {y0.shape}")
+    check_export_folder(folder, [source_name, f"{stem}.h"], overwrite=overwrite)
     work = copy.deepcopy(controller)
     work.reset(dt, y0.copy())
     try:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -12,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from .._files import check_destination, read_npz, write_npz
+from .._limits import LIMITS, load_json, read_text_file
 from ..exceptions import FileFormatError, InvalidParameterError, NimcError, ShapeError
 from ..fuzzy import FBFRegressor
 from ..plants import Plant
@@ -308,9 +308,23 @@ class FuzzyInverse:
         """
         p = Path(path)
         if p.is_dir():  # the first release wrote a folder
-            meta = json.loads((p / "inverse.json").read_text())
-            models = [FBFRegressor.load(p / f"model_{k}.npz") for k in range(meta["n_outputs"])]
-            return cls(models, meta["n_outputs"], meta["order"], meta["structure"])
+            where = str(p / "inverse.json")
+            meta = load_json(read_text_file(where, "an inverse.json file"), repr(where))
+            n = meta.get("n_outputs") if isinstance(meta, dict) else None
+            if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= LIMITS.inputs:
+                raise FileFormatError(
+                    f"{where!r}: n_outputs must be an integer in 1 ... {LIMITS.inputs} "
+                    f"(limit inputs), got {n!r}"
+                )
+            files = [p / f"model_{k}.npz" for k in range(n)]
+            missing = [str(f) for f in files if not f.is_file()]
+            if missing:
+                raise FileFormatError(f"{str(p)!r}: a saved FuzzyInverse without {missing[0]!r}")
+            models = [FBFRegressor.load(f) for f in files]
+            try:
+                return cls(models, n, meta["order"], meta["structure"])
+            except (KeyError, TypeError, ValueError) as err:
+                raise FileFormatError(f"{where!r}: a damaged inverse.json ({err!r})") from None
         meta, arrays = read_npz(p, INVERSE_KIND, max_version=INVERSE_VERSION)
         try:
             models = []

@@ -28,6 +28,7 @@ from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, make_stepper
 from ._adaptation import Adaptation, Event
+from ._concurrency import exclusive
 from ._features import FeatureMap, inner_bandwidth_rule
 from ._fuzzy_inverse import FuzzyInverse
 from ._iosys import IOSystemExport
@@ -186,6 +187,7 @@ class NIMC(IOSystemExport):
         self.limits = input_limits(u_limit, self.q, du_limit)
 
     # ------------------------------------------------------------------ run
+    @exclusive
     def reset(self, dt: float, y0: np.ndarray) -> None:
         """Start a run: discretise the filter at ``dt``, put it at rest at ``y0``.
 
@@ -253,6 +255,7 @@ class NIMC(IOSystemExport):
     def _reference_output(self) -> np.ndarray:
         return self._ym if self.structure is Structure.CLASSIC else self._v
 
+    @exclusive
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Compute u_k from r_k and the last measured outputs y_{k-1}.
 

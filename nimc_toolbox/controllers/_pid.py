@@ -21,6 +21,7 @@ from .._validation import as_real_array, check_int, check_positive
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from ._baseline_symbolic import pid_step_function
+from ._concurrency import exclusive
 from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._shaping import desired_response
@@ -166,6 +167,7 @@ class PID(FilteredReference):
         if not isinstance(anti_windup, bool):
             raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
 
+    @exclusive
     def reset(self, dt: float, y0: np.ndarray) -> None:
         """Start a run at rest at ``y0``.
 
@@ -185,6 +187,7 @@ class PID(FilteredReference):
         self._d = np.zeros(self.q)
         self._y_prev = y0.copy()
 
+    @exclusive
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Compute u_k from r_k and y_{k-1}.
 

@@ -26,6 +26,7 @@ from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import FilterSpec
 from ..fuzzy import LinguisticVariable, MamdaniSystem
 from ._baseline_symbolic import PIDFLCBlocks, pidflc_step_function
+from ._concurrency import exclusive
 from ._limits import ULimit
 from ._pid import FilteredReference
 from ._step_function import StepFunction
@@ -115,6 +116,7 @@ class PIDFLC(FilteredReference):
         """The rule base as linguistic rules."""
         return self.system.rules_text()
 
+    @exclusive
     def reset(self, dt: float, y0: np.ndarray) -> None:
         """Start a run at rest at ``y0``.
 
@@ -132,6 +134,7 @@ class PIDFLC(FilteredReference):
         self._e_prev = None
         self._acc = np.zeros(self.q)
 
+    @exclusive
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Compute u_k from r_k and y_{k-1}.
 

@@ -412,7 +412,9 @@ def identify(
     fit_rms, rel, cond, rank = [], [], [], []
     for k, model in enumerate(inverse.models):
         X = inverse.features(D, k)
-        model.fit(X, U[:, k])
+        with warnings.catch_warnings():  # said below, with the features to blame
+            warnings.simplefilter("ignore", IllConditionedWarning)
+            model.fit(X, U[:, k])
         fit_rms.append(model.fit_residual_rms_)
         rel.append(model.fit_residual_rms_ / float(np.sqrt(np.mean(U[:, k] ** 2))))
         cond.append(model.cond_)

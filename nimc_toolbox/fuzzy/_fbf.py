@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_real_array, check_bool, check_int
 from ..exceptions import (
+    IllConditionedWarning,
     InvalidParameterError,
     NonFiniteError,
     NotFittedError,
@@ -285,6 +287,11 @@ class FBFRegressor:
         NonFiniteError, ShapeError
             For NaN/inf or misshapen data (naming the first bad entry). On any error the
             model keeps its previous fit.
+
+        Warns
+        -----
+        IllConditionedWarning
+            When the data do not excite every rule (``rank_ < n_rules_``).
         """
         cfg = validated_params(self.get_params())
         X, y = check_Xy(X, y)
@@ -302,6 +309,15 @@ class FBFRegressor:
             fit_residual_rms_=res.residual_rms,
         )
         self.__dict__.update(state)
+        if res.rank < state["n_rules_"]:
+            warnings.warn(
+                IllConditionedWarning(
+                    f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "
+                    f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
+                    "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
+                ),
+                stacklevel=2,
+            )
         return self
 
     def partial_fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:

@@ -25,7 +25,6 @@ and :func:`nimc_toolbox.fuzzy.io.load_fbf`.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._files import check_destination, check_npz_content, open_npz, write_npz
+from .._limits import load_json
 from ..exceptions import FileFormatError, NimcError
 
 if TYPE_CHECKING:
@@ -119,8 +119,8 @@ def read_fbf_npz(path: str | os.PathLike[str], cls: type[FBFRegressor]) -> FBFRe
 def _read_v1(p: str, arrays: dict[str, np.ndarray]) -> tuple[dict, dict]:
     raw = arrays["meta"]
     try:
-        meta = json.loads(str(raw))  # version 1 wrote Infinity / NaN tokens: accept them
-    except ValueError:
+        meta = load_json(str(raw), repr(p))  # version 1 wrote Infinity / NaN tokens: accept them
+    except FileFormatError:
         meta = None
     if not isinstance(meta, dict) or meta.get("format") != _V1_FORMAT:
         fmt = meta.get("format") if isinstance(meta, dict) else None

@@ -115,6 +115,10 @@ def batch_least_squares(P: np.ndarray, y: np.ndarray, delta: float) -> LeastSqua
     )
 
 
+_OUTER_MAX = 1024
+"""Largest parameter count whose RLS downdate uses numpy's outer product (not BLAS)."""
+
+
 def rls_update(
     theta: np.ndarray,
     Q: np.ndarray,
@@ -132,11 +136,13 @@ def rls_update(
         K     = Q p                       (= Q_old p / (lam + p^T Q_old p))
         theta <- theta + K eps
 
-    The rank-one downdate is a BLAS ``dger`` with ``alpha = -1`` and equal vectors, so
-    a symmetric ``Q`` stays symmetric to round-off: some OpenBLAS kernels (measured on
-    OpenBLAS 0.3.31, Haswell) round the two triangles differently by about one ulp per
-    step (relative asymmetry 1e-16 per step); an exactly symmetric numpy outer product
-    costs 1.8x (125 parameters) to 5.5x (3125) of ``dger``.
+    The rank-one downdate is numpy's outer product ``a a^T`` (exactly symmetric, and
+    single-threaded) up to :data:`_OUTER_MAX` parameters, a BLAS ``dger`` beyond. On an
+    idle machine ``dger`` is faster (numpy costs 1.8x of it at 125 parameters), but
+    OpenBLAS runs a 125 x 125 ``dger`` on all its threads: on a loaded 2-core machine
+    that took 1-28 ms a step instead of 6 us (measured, OpenBLAS 0.3.31), so 1e5 RLS
+    steps took tens of minutes. (``dger`` may also round the two triangles differently
+    by about one ulp per step.)
 
     Wind-up safeguard (a constant-trace variable forgetting factor): with ``lam < 1``
     and a regressor that does not excite every direction, eq 2.51 makes ``Q`` grow like
@@ -214,10 +220,13 @@ def rls_update(
     err = y - float(p @ theta)
     theta += qp * (err / den)
     a = qp * (1.0 / math.sqrt(den))
-    Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
-    out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
-    if out is not Qt:  # f2py copied (Q not C-contiguous float64): write the result back
-        Q[...] = out.T
+    if a.size <= _OUTER_MAX:  # numpy's outer product: no BLAS threads (see Notes)
+        Q -= np.multiply.outer(a, a)
+    else:
+        Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
+        out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
+        if out is not Qt:  # f2py copied (Q not C-contiguous float64): write the result back
+            Q[...] = out.T
     if lam != 1.0:
         Q *= 1.0 / lam
     if acted:

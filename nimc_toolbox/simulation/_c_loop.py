@@ -23,6 +23,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import platform
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,9 +33,10 @@ import casadi as ca
 import numpy as np
 
 from ..controllers import StepFunction
+from ..exceptions import CompileCacheWarning
 from ._c_source import c_files
 from ._compiled import CHUNK
-from ._jit import c_compiler, cached_library
+from ._jit import c_compiler, cache_directory, cached_library
 from ._rls_kernel import symmetric_from_upper
 
 __all__ = ["DRIVER", "FLAGS", "CLoopRun", "build_library", "loop_sources", "run_c_loop"]
@@ -250,7 +252,13 @@ def build_library(sources: dict[str, str]) -> Path | None:
         lib, errors = cached_library(
             f"c_loop_{key[:20]}.so", sources, cc, [(*FLAGS, NATIVE), FLAGS]
         )
-    except OSError:  # the cache folder cannot be written: no C loop, nothing lost
+    except OSError as exc:  # the cache cannot be used: no C loop, nothing lost
+        warnings.warn(
+            f"the C loop's cache {str(cache_directory())!r} cannot be used ({exc}); "
+            "running the loop on another engine instead",
+            CompileCacheWarning,
+            stacklevel=2,
+        )
         return None
     if lib is None:
         raise RuntimeError(f"the C loop did not compile:\n{errors[-2000:]}")
@@ -320,7 +328,16 @@ def run_c_loop(
     lib_path = build_library(sources)
     if lib_path is None:
         return None
-    lib = ctypes.CDLL(str(lib_path))
+    try:
+        lib = ctypes.CDLL(str(lib_path))
+    except OSError as exc:
+        warnings.warn(
+            f"the C loop's library {str(lib_path)!r} did not load ({exc}); running the loop "
+            "on another engine instead",
+            CompileCacheWarning,
+            stacklevel=2,
+        )
+        return None
     lib.nimc_loop_run.restype = ctypes.c_long
     lib.nimc_loop_run.argtypes = [ctypes.c_long, ctypes.c_void_p, *[_DOUBLE_P] * 5]
     lib.nimc_loop_run.argtypes += [ctypes.c_double, *[_DOUBLE_P] * 4]

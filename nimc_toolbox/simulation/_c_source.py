@@ -112,6 +112,13 @@ def check_c_name(name: str) -> str:
         )
     if name in _C_KEYWORDS:
         raise InvalidParameterError(f"name must not be a C keyword, got {name!r}")
+    if not name[0].isalpha() or "__" in name or name.endswith("_"):
+        # the exported names are name + "_step" etc.; CasADi (and the C standard's
+        # reserved names) refuse a leading underscore and a double one
+        raise InvalidParameterError(
+            f"name must start with a letter and have no '__' nor a trailing '_' (the "
+            f"exported functions are {name}_step ...), got {name!r}"
+        )
     return name
 
 
@@ -212,7 +219,35 @@ def _casadi_code(
     for k, c_name in renames.items():
         code = re.sub(rf"^#define casadi_f{k} CASADI_PREFIX\(f{k}\)\n", "", code, flags=re.M)
         code = re.sub(rf"\bcasadi_f{k}\b", c_name, code)
-    return code, tuple(renames.values()), wrapped
+    return _void_unused(code), tuple(renames.values()), wrapped
+
+
+_SIGNATURE = re.compile(
+    r"^((?:CASADI_SYMBOL_EXPORT )?(?:static )?(?:const )?\w+\*? \w+\(([^)]*)\) \{)$", re.M
+)
+
+
+def _void_unused(code: str) -> str:
+    """``(void)x;`` for every parameter a CasADi function body does not use.
+
+    CasADi's functions all take ``(arg, res, iw, w, mem)`` (and its ``release`` a
+    ``mem``); those that need no work space leave some unused, which
+    ``-Wall -Wextra -Werror`` (C and C++) refuses.
+    """
+    out, last = [], 0
+    matches = list(_SIGNATURE.finditer(code))
+    for i, m in enumerate(matches):
+        end = matches[i + 1].start() if i + 1 < len(matches) else len(code)
+        body = code[m.end() : end]
+        body = body[: body.find("\n}\n") + 1] if "\n}\n" in body else body
+        names = [p.split()[-1].lstrip("*") for p in m[2].split(",") if p.strip() != "void"]
+        unused = [n for n in names if not re.search(rf"\b{re.escape(n)}\b", body)]
+        out.append(code[last : m.end()])
+        if unused:
+            out.append("\n  " + " ".join(f"(void){n};" for n in unused))
+        last = m.end()
+    out.append(code[last:])
+    return "".join(out)
 
 
 def c_files(
@@ -306,7 +341,7 @@ def c_files(
         on_fault = (
             "u must not be applied,\n * and the state is the one after this sample's "
             "monitor and RLS step (as the Python\n * controller's when its step raises; "
-            "-2: left as it was)"
+            "-2, and -1 from the monitor before the RLS step: left as it was)"
         )
         n_req = int(staged.pre.size1_out(1))
         n_aux = int(staged.pre.size1_out(2))
@@ -372,7 +407,8 @@ void {name}_init({name}_state* state);{reset_decl}
 /* One sample: u = u_k from r = r_k and y = y_{{k-1}} (each {q} entries); 0 or a fault. */
 int {name}_step({name}_state* state, const double* r, const double* y, double* u);
 
-/* The message of a fault code (a static string; "unknown fault" for other codes). */
+/* The message of a fault code (a static string): "no fault" for 0, one per code the
+ * step returns, "unknown fault" for any other. */
 const char* {name}_fault_message(int code);
 
 /* state->signals, for callers that do not see the struct (a foreign-function interface). */
@@ -420,6 +456,7 @@ static int {name}_finite(const double* v) {{
 }}
 {body}
 const char* {name}_fault_message(int code) {{
+  if (code == 0) return "no fault";
 {faults}
   if (code == -1) return "the CasADi evaluation failed";
   if (code == -2) return "r or y is not finite (NaN or infinite)";

@@ -6,6 +6,15 @@ scheduler address, or a :class:`distributed.LocalCluster` on 127.0.0.1 started a
 closed around the work), and :func:`client_map` turns it into the ``map`` callable
 scipy takes. Results never depend on the number of workers: every task is seeded by
 itself, not by the worker it lands on.
+
+Security: Dask runs whatever task a connected client submits, so anyone who can reach
+a scheduler can run code as its workers' user. The LocalCluster started here listens
+on 127.0.0.1 only (other machines cannot reach it, but other local users and processes
+can); without ``security`` its traffic is plain TCP. Pass ``security=True`` for TLS
+with a temporary self-signed certificate (``distributed.Security.temporary()``), or a
+:class:`distributed.Security` with your certificates; for a scheduler address give the
+``security`` that scheduler requires (e.g. ``tls://`` with client certificates). See
+the manual page "Files, caches, threads, clusters" (docs/safety.md).
 """
 
 from __future__ import annotations
@@ -16,7 +25,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from distributed import Client, LocalCluster
+from distributed import Client, LocalCluster, Security
 
 from ..exceptions import InvalidParameterError
 
@@ -30,7 +39,9 @@ limits the pools of a worker it did not start)."""
 
 
 @contextlib.contextmanager
-def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Client]:
+def dask_client(
+    client: Client | str | None, workers: int | None, *, security: Any = None
+) -> Iterator[Client]:
     """The client to run on: ``client`` itself, one on an address, or a new LocalCluster.
 
     Parameters
@@ -43,12 +54,24 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
         :data:`WORKER_ENV` in the workers' environment, closed afterwards.
     workers : int or None
         Worker processes of a new LocalCluster (default: the number of cores).
+    security : bool, distributed.Security or None, optional
+        Passed to the LocalCluster (``True``: TLS with temporary credentials) or to the
+        client that connects to an address; ignored for a ``Client`` given as it is
+        (its connection is already made).
     """
+    if not (security is None or isinstance(security, bool | Security)):
+        raise InvalidParameterError(
+            f"security must be None, True/False or a distributed.Security, got {security!r}"
+        )
+    if security is True:
+        security = Security.temporary()
+    elif security is False:
+        security = None
     if isinstance(client, Client):
         yield client
         return
     if isinstance(client, str):
-        remote = Client(client, timeout="20s")
+        remote = Client(client, timeout="20s", security=security)
         try:
             yield remote
         finally:
@@ -68,9 +91,10 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
         dashboard_address="127.0.0.1:0",
         env=dict(WORKER_ENV),
         silence_logs=logging.ERROR,
+        **({} if security is None else {"security": security, "protocol": "tls://"}),
     )
     try:
-        local = Client(cluster)
+        local = Client(cluster, security=security)
         try:
             yield local
         finally:

@@ -6,21 +6,42 @@ flags), and loads it with ``casadi.external``. A second run of the same function
 the library and does not recompile. The cache is ``$NIMC_CACHE_DIR`` or
 ``~/.cache/nimc_toolbox/jit``; without a C compiler (``$CC``, ``gcc``, ``cc``) the
 function returns None and the caller interprets the function with CasADi's VM.
+
+Nothing in the cache is trusted blindly (:func:`verified_library`): the folder must be
+the user's own and not writable by others (it is created with mode 0700), each library
+is written with mode 0700 beside a ``.sha256`` file recording its content hash at build
+time, and before a library is loaded its owner, permissions and hash are checked. A
+library that fails (truncated, replaced, planted by someone else) is removed and built
+again; a cache that cannot be used at all (read-only, a file, someone else's folder)
+gives a :class:`~nimc_toolbox.exceptions.CompileCacheWarning` and the caller runs
+another engine, whatever ``jit`` says.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["FLAGS", "c_compiler", "cache_directory", "cached_library", "compile_function"]
+from ..exceptions import CompileCacheWarning
+
+__all__ = [
+    "FLAGS",
+    "c_compiler",
+    "cache_directory",
+    "cached_library",
+    "compile_function",
+    "verified_library",
+]
 
 FLAGS = ("-O2", "-fPIC", "-shared")
 """Compiler flags of the JIT (``-O2``: measured in ``benchmarks/bench_compiled.py``)."""
@@ -71,8 +92,73 @@ def compile_function(f: ca.Function) -> ca.Function | None:
     except RuntimeError:
         return None
     key = hashlib.sha256("\0".join([source, cc, *FLAGS]).encode()).hexdigest()[:20]
-    lib, _ = cached_library(f"{f.name()}_{key}.so", {f"{f.name()}.c": source}, cc, [FLAGS])
-    return None if lib is None else ca.external(f.name(), str(lib))
+    try:
+        lib, _ = cached_library(f"{f.name()}_{key}.so", {f"{f.name()}.c": source}, cc, [FLAGS])
+    except OSError as exc:
+        _warn(f"the JIT cache {str(cache_directory())!r} cannot be used ({exc})")
+        return None
+    if lib is None:
+        return None
+    try:
+        return ca.external(f.name(), str(lib))
+    except RuntimeError as exc:
+        _warn(f"the JIT library {str(lib)!r} did not load ({str(exc)[:200]})")
+        return None
+
+
+def _warn(text: str) -> None:
+    warnings.warn(
+        f"{text}; running the function with CasADi's virtual machine instead",
+        CompileCacheWarning,
+        stacklevel=3,
+    )
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _private(path: Path, what: str) -> None:
+    """Refuse (OSError) a file or folder that is not ours or that others may write."""
+    st = os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        raise OSError(f"{what} {str(path)!r} is a symbolic link")
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        raise OSError(f"{what} {str(path)!r} belongs to another user")
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        raise OSError(f"{what} {str(path)!r} may be written by other users")
+
+
+def _cache_folder() -> Path:
+    folder = cache_directory()
+    if not folder.exists():
+        folder.mkdir(parents=True, mode=0o700)
+    if not folder.is_dir():
+        raise NotADirectoryError(f"{str(folder)!r} is not a folder")
+    _private(folder, "the cache folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise PermissionError(f"the cache folder {str(folder)!r} is not writable")
+    return folder
+
+
+def verified_library(lib: Path) -> bool:
+    """Whether the cached library ``lib`` is the one this user built: owner, mode, hash.
+
+    The hash is the one recorded beside it (``lib`` + ``.sha256``) when it was built. A
+    library without it, or whose content differs (truncated, replaced), is not loaded.
+    """
+    record = lib.with_name(lib.name + ".sha256")
+    try:
+        _private(lib, "the cached library")
+        _private(record, "the hash record")
+        expected = record.read_text(encoding="ascii").strip()
+        return len(expected) == 64 and _sha256(lib) == expected
+    except (OSError, ValueError):
+        return False
 
 
 def cached_library(
@@ -103,13 +189,32 @@ def cached_library(
     Raises
     ------
     OSError
-        If the cache folder cannot be written.
+        If the cache folder cannot be used: missing and not creatable, read-only, not a
+        folder, someone else's or writable by others.
+
+    Notes
+    -----
+    A library already in the cache is returned only if :func:`verified_library`
+    accepts it; otherwise it is removed and compiled again, with a
+    :class:`~nimc_toolbox.exceptions.CompileCacheWarning` unless it has no hash record
+    at all (a library of an earlier release: quietly rebuilt, never loaded).
     """
-    folder = cache_directory()
+    folder = _cache_folder()
     lib = folder / lib_name
-    if lib.exists():
-        return lib, ""
-    folder.mkdir(parents=True, exist_ok=True)
+    record = lib.with_name(lib.name + ".sha256")
+    if lib.exists() or lib.is_symlink():
+        if verified_library(lib):
+            return lib, ""
+        if record.exists() or record.is_symlink():  # (no record: built by an older release)
+            warnings.warn(
+                f"the cached library {str(lib)!r} is not the one built here (its hash, owner or "
+                "permissions differ); it is removed and compiled again",
+                CompileCacheWarning,
+                stacklevel=2,
+            )
+        for stale in (lib, record):
+            with contextlib.suppress(FileNotFoundError):
+                stale.unlink()
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         for name, text in files.items():
             (Path(tmp) / name).write_text(text)
@@ -124,6 +229,11 @@ def cached_library(
                 check=False,
             )
             if done.returncode == 0:
+                os.chmod(out, 0o700)
+                digest = Path(tmp) / "hash"
+                digest.write_text(_sha256(out) + "\n", encoding="ascii")
+                os.chmod(digest, 0o600)
+                os.replace(digest, record)  # the record first: a library without one is refused
                 os.replace(out, lib)
                 return lib, ""
             errors = done.stderr

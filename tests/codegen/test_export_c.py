@@ -39,7 +39,6 @@ FLAGS = [
     "-std=c99",
     "-Wall",
     "-Wextra",
-    "-Wno-unused-parameter",  # CasADi's functions take (iw, w, mem) whether they use them or not
     "-pedantic",
     "-Werror",
     "-ffp-contract=off",  # no fused multiply-adds: the same rounding as the Python side
@@ -314,6 +313,7 @@ def test_a_fault_leaves_the_state_and_names_the_cause(tmp_path):
     assert c.message(1).startswith("NotInvertibleError: ExactInverse(inverted_pendulum")
     assert "at D = <features>" in c.message(1)
     assert c.message(7) == "unknown fault"
+    assert c.message(0) == "no fault"  # failed before: "unknown fault"
     code, u = c.step([0.1], [0.0])  # the state is the one init set
     assert code == 0 and u[0] == fresh[0]
 
@@ -411,3 +411,42 @@ class _StepOnly:
 
     def step(self, r, y):
         return np.zeros(1)
+
+
+STRICT = {
+    "gcc": ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"],
+    "g++": ["-x", "c++", "-Wall", "-Wextra", "-Werror", "-pedantic"],
+}
+
+
+@needs_cc
+@pytest.mark.parametrize("kind", ["exact", "fuzzy", "adaptive", "pid", "pidflc"])
+def test_every_export_is_clean_under_strict_c_and_cpp(kind, fuzzy_inverse, tmp_path):
+    """Failed before: unused parameters (CasADi's iw, w, mem) broke -Wextra -Werror."""
+    make = CONTROLLERS.get(kind) or (lambda inv: NIMC(F, inv, adaptation=Adaptation()))
+    exported = export_c(make(fuzzy_inverse), tmp_path, DT)
+    for compiler, flags in STRICT.items():
+        if shutil.which(compiler) is None:
+            continue
+        done = subprocess.run(
+            [compiler, *flags, "-c", str(exported.source), "-o", str(tmp_path / "x.o")],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 0, f"{compiler}: {done.stderr[:2000]}"
+
+
+@needs_cc
+def test_the_adaptive_export_keeps_its_state_on_a_refused_measurement(fuzzy_inverse, tmp_path):
+    """The header's promise: -2 (r or y not finite) leaves the whole state as it was."""
+    exported = export_c(NIMC(F, fuzzy_inverse, adaptation=Adaptation()), tmp_path, DT)
+    c = CController(build(exported, tmp_path), exported)
+    for k in range(50):
+        c.step([0.1], [0.05 * math.sin(k / 5)])
+    before = bytes(c.state)
+    code, _ = c.step([0.1], [math.nan])
+    assert code == -2 and bytes(c.state) == before
+    assert "-2, and -1 from the monitor before the RLS step: left as it was" in " ".join(
+        exported.header.read_text().split()
+    )

@@ -142,3 +142,22 @@ def test_a_reproduction_on_a_two_worker_cluster_equals_the_serial_one_bit_for_bi
         np.testing.assert_array_equal(a.result.y, b.result.y)
         assert a.result.diverged == b.result.diverged
     assert parallel.identification.keys() == serial.identification.keys()
+
+
+def test_a_rerun_keeps_the_users_files(tmp_path):
+    """Failed before: rerunning into D removed D/my_notes.txt and D/figures/my_fig.txt."""
+    from nimc_toolbox.exceptions import InvalidParameterError
+    from nimc_toolbox.experiments import write_report
+
+    out = tmp_path / "D"
+    subsets = {"settings": ("dissertation",), "plants": ("pendulum",), "tables": ("4.1",)}
+    rep, _ = reproduce(out, t_final=1.0, progress=False, figures=False, **subsets)
+    (out / "my_notes.txt").write_text("notes")
+    (out / "figures").mkdir(exist_ok=True)
+    (out / "figures" / "my_fig.txt").write_text("fig")
+    with pytest.raises(InvalidParameterError, match=r"my_notes\.txt"):
+        write_report(rep, out, figures=False)
+    write_report(rep, out, figures=False, overwrite=True)
+    assert (out / "my_notes.txt").read_text() == "notes"
+    assert (out / "figures" / "my_fig.txt").read_text() == "fig"
+    assert json.loads((out / "results.json").read_text())["runs"]

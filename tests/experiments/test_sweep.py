@@ -309,3 +309,21 @@ def test_example_full_map(tmp_path):
     r = _example().main(plot=False, out=str(tmp_path / "map"), progress=False)
     assert r["runs"] == 1600
     assert r["adaptive_not_fuzzy"] > r["fuzzy_not_adaptive"]
+
+
+def test_a_sweep_of_another_grid_is_refused_by_a_finished_sweeps_folder(
+    nominal, factories, tmp_path
+):
+    """Failed before: the second grid replaced the first one's results without a word."""
+    ctrls = {"exact": factories["exact"]}
+    out = tmp_path / "out"
+    sweep(nominal, ctrls, {"M": [1.0]}, client="serial", out=out, figures=False, **SHORT)
+    before = (out / "results.csv").read_bytes()
+    with pytest.raises(InvalidParameterError, match="another parameters"):
+        sweep(nominal, ctrls, {"M": [2.0]}, client="serial", out=out, figures=False, **SHORT)
+    with pytest.raises(InvalidParameterError, match="another settings"):
+        kw = {**SHORT, "t_final": 1.0}
+        sweep(nominal, ctrls, {"M": [1.0]}, client="serial", out=out, figures=False, **kw)
+    assert (out / "results.csv").read_bytes() == before
+    again = sweep(nominal, ctrls, {"M": [1.0]}, client="serial", out=out, figures=False, **SHORT)
+    assert again.ran == 0

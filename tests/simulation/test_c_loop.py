@@ -10,6 +10,7 @@ import pytest
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.exceptions import CompileCacheWarning
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import make_stepper, seed_plant
 from nimc_toolbox.references import reference_signal
@@ -88,7 +89,6 @@ def test_an_unwritable_cache_means_no_c_loop_not_an_error(monkeypatch, tmp_path)
     c = NIMC(F, ExactInverse(plant))
     c.reset(DT, np.zeros(1))
     stepper = make_stepper(plant, DT, "rk")
-    assert (
-        c_loop.build_library(c_loop.loop_sources(stepper.step_function, c.casadi_step(), DT))
-        is None
-    )
+    with pytest.warns(CompileCacheWarning, match="another engine"):
+        lib = c_loop.build_library(c_loop.loop_sources(stepper.step_function, c.casadi_step(), DT))
+    assert lib is None

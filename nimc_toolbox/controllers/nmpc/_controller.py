@@ -73,6 +73,7 @@ from ..._validation import check_positive
 from ...exceptions import InvalidParameterError
 from ...filters import DiscreteFilter, FilterSpec, transfer_functions
 from ...plants import Plant
+from .._concurrency import exclusive
 from .._features import derivative_weights
 from .._limits import InputLimits, ULimit, input_limits
 from .._shaping import desired_response
@@ -220,6 +221,7 @@ class NMPC:
         self._last: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ run
+    @exclusive
     def reset(self, dt: float, y0: np.ndarray) -> None:
         """Start a run: discretise the filter at ``dt``, build (or reuse) the problem."""
         self.dt = dt = check_positive(dt, "dt")
@@ -283,6 +285,7 @@ class NMPC:
         self.last_solution = None
         self._last = {}
 
+    @exclusive
     def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
         """u_k from r_k and the last measured outputs y_{k-1}; never raises on a solver failure."""
         start = time.perf_counter()

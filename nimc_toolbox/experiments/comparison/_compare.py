@@ -51,6 +51,8 @@ from .._solver import NMPC_SOLVER, input_violation, solver_record
 
 __all__ = ["COMPARE_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
 
+_REPORT_NAMES = ("report.md", "report.html", "results.json")  # never a user's file of these
+
 COMPARE_CONTROLLERS = ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc")
 """The controllers :func:`compare` runs, in its table's order."""
 
@@ -389,7 +391,7 @@ class Comparison:
             fig.savefig(path, dpi=110)
         return fig
 
-    def write(self, out: str | os.PathLike[str]) -> dict[str, Path]:
+    def write(self, out: str | os.PathLike[str], *, overwrite: bool = False) -> dict[str, Path]:
         """Write report.md, report.html, results.json and figures into the folder ``out``.
 
         The folder is written whole (see :func:`~nimc_toolbox._files.publish_directory`):
@@ -398,7 +400,10 @@ class Comparison:
         Parameters
         ----------
         out : path-like
-            The report folder (missing, empty, or a report the package wrote before).
+            The report folder (missing, empty, or a report the package wrote before:
+            only the files its manifest lists are replaced).
+        overwrite : bool, default False
+            Write beside files of yours in ``out`` (they are kept, untouched).
 
         Returns
         -------
@@ -409,7 +414,7 @@ class Comparison:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        target = check_folder_destination(out)
+        target = check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
         stage = new_stage(target)
         try:
             figs = {}
@@ -433,7 +438,7 @@ class Comparison:
                 "rows": self.to_records(),
             }
             (stage / "results.json").write_text(strict_json(data, indent=1) + "\n")
-            publish_directory(stage, target)
+            publish_directory(stage, target, overwrite=overwrite)
         except BaseException:
             discard_stage(stage)
             raise
@@ -489,6 +494,7 @@ def compare(
     adaptation: Adaptation | None = None,
     nmpc_solver: str = NMPC_SOLVER,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
 
@@ -519,6 +525,8 @@ def compare(
         The NMPC's solver.
     progress : bool, default True
         A progress bar over the design steps and runs.
+    overwrite : bool, default False
+        Write the report into an ``out`` that also holds files of yours (kept, untouched).
 
     Returns
     -------
@@ -533,7 +541,7 @@ def compare(
             f"controllers must be among {list(COMPARE_CONTROLLERS)}, got {list(controllers)}"
         )
     if out is not None:
-        check_folder_destination(out)
+        check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
     drifted = plant.with_parameters(**drift) if drift else None
     plants = {"nominal": plant} | ({"drifted": drifted} if drifted is not None else {})
     todo = len(controllers) * len(plants)
@@ -623,7 +631,7 @@ def compare(
         seconds=time.perf_counter() - t0,
     )
     if out is not None:
-        result.write(out)
+        result.write(out, overwrite=overwrite)
     return result
 
 

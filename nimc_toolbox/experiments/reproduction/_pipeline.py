@@ -7,7 +7,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from ..._files import check_folder_destination
-from ._report import write_report
+from ._report import REPORT_FILES, write_report
 from ._reproduction import Reproduction, count_runs, reproduce_runs
 
 __all__ = ["reproduce"]
@@ -22,6 +22,7 @@ def reproduce(
     ablations: bool = True,
     workers: int | None = None,
     client: Any = None,
+    overwrite: bool = False,
     **subsets: Any,
 ) -> tuple[Reproduction, dict[str, Any]]:
     """Run every scenario with every controller and write the report into ``out``.
@@ -29,7 +30,8 @@ def reproduce(
     Parameters
     ----------
     out : path-like, default "nimc_results"
-        Report directory.
+        Report directory: missing, empty or a report the package wrote (only the files
+        its manifest lists are replaced).
     t_final : float, default 20.0
     progress : bool, default True
         Show a progress bar (tqdm).
@@ -41,6 +43,8 @@ def reproduce(
     workers : int, optional
         Run on a Dask ``LocalCluster`` of this many worker processes (as in
         :func:`reproduce_runs`; the same results).
+    overwrite : bool, default False
+        Write into a folder that also holds files of yours (they are kept, untouched).
     client : distributed.Client or str, optional
         Run on this Dask client or scheduler address.
     **subsets
@@ -51,7 +55,9 @@ def reproduce(
     (Reproduction, dict of str to pathlib.Path)
         The runs and the written files by kind.
     """
-    check_folder_destination(out)  # before any run: a bad folder loses no work
+    # before any run: a bad folder loses no work
+    names = REPORT_FILES if figures else tuple(n for n in REPORT_FILES if n != "figures")
+    check_folder_destination(out, overwrite=overwrite, names=names)
     total = count_runs(ablations=ablations, **subsets)
     bar = tqdm(total=total, desc="nimc reproduce", unit="run", disable=not progress)
 
@@ -70,5 +76,5 @@ def reproduce(
         )
     finally:
         bar.close()
-    paths = write_report(rep, out, figures=figures)
+    paths = write_report(rep, out, figures=figures, overwrite=overwrite)
     return rep, paths

@@ -50,7 +50,7 @@ from ._reproduction import Reproduction
 from ._scenarios import SITUATIONS, Scenario
 from ._specs import TABLES, plant_names, plant_spec
 
-__all__ = ["build_results", "render_markdown", "write_report"]
+__all__ = ["REPORT_FILES", "build_results", "render_markdown", "write_report"]
 
 SETTING_TEXT = {
     "dissertation": 'Dissertation setting: eq 3.26 (`formulation="dissertation"`) on this '
@@ -131,19 +131,25 @@ def build_results(rep: Reproduction, command: str = "nimc reproduce") -> dict[st
     }
 
 
+REPORT_FILES = ("report.md", "report.html", "results.json", "figures")
+"""The top-level names a report folder holds (a file of yours with one is never replaced)."""
+
+
 def write_report(
     rep: Reproduction,
     out_dir: str | os.PathLike[str],
     *,
     figures: bool = True,
     command: str = "nimc reproduce",
+    overwrite: bool = False,
 ) -> dict[str, Path]:
     """Write the report into the folder ``out_dir``, as a whole; returns its files by kind.
 
     The folder is written beside ``out_dir`` first and moved onto it only when every
     file is complete (:func:`~nimc_toolbox._files.publish_directory`): an error or Ctrl-C
     meanwhile leaves the previous report as it was. A folder with files the package
-    did not write is refused before anything is written.
+    did not write (not listed in its manifest) is refused before anything is written,
+    unless ``overwrite``: those files are then kept, untouched.
 
     Parameters
     ----------
@@ -153,6 +159,8 @@ def write_report(
         Write the PNG figures (and embed them in the HTML).
     command : str, default "nimc reproduce"
         Recorded in the report.
+    overwrite : bool, default False
+        Write beside files of yours in ``out_dir`` (keeping them).
 
     Returns
     -------
@@ -162,11 +170,12 @@ def write_report(
     import matplotlib
 
     matplotlib.use("Agg")
-    target = check_folder_destination(out_dir)
+    names = REPORT_FILES if figures else tuple(n for n in REPORT_FILES if n != "figures")
+    target = check_folder_destination(out_dir, overwrite=overwrite, names=names)
     stage = new_stage(target)
     try:
         paths = _write(rep, stage, figures, command)
-        publish_directory(stage, target)
+        publish_directory(stage, target, overwrite=overwrite)
     except BaseException:
         discard_stage(stage)
         raise

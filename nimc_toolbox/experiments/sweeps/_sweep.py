@@ -49,6 +49,7 @@ from scipy.stats import qmc
 from tqdm.auto import tqdm
 
 from ..._files import FORMAT, atomic_path, strict_json, write_text_atomic
+from ..._limits import load_json, read_text_file
 from ..._validation import check_int, check_positive
 from ...controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ...design import IdentificationRecipe, baseline, identify, tune_baseline
@@ -393,7 +394,7 @@ def check_sweep_folder(out: str | os.PathLike[str] | None) -> Path | None:
     if p.is_dir() and any(p.iterdir()):
         try:
             kind = json.loads((p / MANIFEST).read_text()).get("kind")
-        except (OSError, ValueError, AttributeError):
+        except (OSError, ValueError, AttributeError, RecursionError):
             kind = None
         if kind != "sweep":
             raise InvalidParameterError(
@@ -403,6 +404,29 @@ def check_sweep_folder(out: str | os.PathLike[str] | None) -> Path | None:
     if not os.access(p if p.exists() else p.parent, os.W_OK | os.X_OK):
         raise InvalidParameterError(f"out {str(p)!r} is not writable")
     return p
+
+
+_IDENTITY = ("plant", "parameters", "samples", "controllers", "settings", "tasks")
+
+
+def _check_same_sweep(folder: Path, manifest: Mapping[str, Any]) -> None:
+    """Refuse a folder holding a sweep of another grid, plant, controllers or settings."""
+    try:
+        old = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return
+    except (OSError, ValueError, RecursionError) as exc:
+        raise InvalidParameterError(
+            f"out {str(folder)!r}: its {MANIFEST} is unreadable ({type(exc).__name__}); "
+            "choose another folder (nothing in it is replaced)"
+        ) from None
+    new = json.loads(strict_json({k: manifest[k] for k in _IDENTITY}))
+    differ = [k for k in _IDENTITY if not isinstance(old, dict) or old.get(k) != new[k]]
+    if differ:
+        raise InvalidParameterError(
+            f"out {str(folder)!r} holds a sweep of another {', '.join(differ)}; its results "
+            "are not replaced: choose another folder (the same sweep resumes there)"
+        )
 
 
 def _check_controllers(controllers: Mapping[str, Callable[[], Any]]) -> dict[str, Callable]:
@@ -441,6 +465,7 @@ def sweep(
     batch_size: int | None = None,
     progress: bool = True,
     figures: bool = True,
+    security: Any = None,
 ) -> SweepResult:
     """Run every controller at every parameter point; one closed-loop run per pair.
 
@@ -471,6 +496,11 @@ def sweep(
         address ("tcp://host:8786") or a Client: that cluster.
     workers : int, optional
         Worker processes of the LocalCluster (``client=None`` only).
+    security : bool or distributed.Security, optional
+        TLS for the cluster (:func:`~nimc_toolbox.simulation._executor.dask_client`):
+        ``True`` gives the LocalCluster temporary credentials; for a scheduler address,
+        the ``Security`` it requires. Any process that reaches a scheduler can run
+        code on its workers: see docs/safety.md.
     out : path-like, optional
         Output folder (missing, empty, or an earlier sweep's, which is resumed): parts
         as batches finish, then results.parquet, results.csv, report.md, report.html
@@ -552,6 +582,7 @@ def sweep(
             "settings": sid,
             "tasks": len(tasks),
         }
+        _check_same_sweep(folder, manifest)
         write_text_atomic(folder / MANIFEST, strict_json(manifest, indent=1) + "\n", overwrite=True)
     store = PartStore(None if folder is None else folder / "parts", schema)
     rows = store.load({t.key for t in tasks})
@@ -575,7 +606,7 @@ def sweep(
                 size = batch_size or default_batch_size(len(todo), 1)
                 run_serial(data, batches(todo, size), done)
             else:
-                with dask_client(client, workers) as c:
+                with dask_client(client, workers, security=security) as c:
                     n_workers = worker_count(c)
                     size = batch_size or default_batch_size(len(todo), n_workers)
                     if todo:
@@ -633,14 +664,20 @@ def load_sweep(out: str | os.PathLike[str]) -> SweepResult:
     """
     folder = Path(out)
     try:
-        manifest = json.loads((folder / MANIFEST).read_text())
-        res = manifest["result"]
-        s = manifest["settings"]
-        table = pd.read_parquet(folder / "results.parquet")
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        where = str(folder / MANIFEST)
+        manifest = load_json(read_text_file(where, "a sweep.json file"), repr(where))
+        return _sweep_result(folder, manifest, pd.read_parquet(folder / "results.parquet"))
+    except FileFormatError as exc:
+        raise FileFormatError(f"{str(folder)!r} holds no finished sweep: {exc}") from None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, MemoryError) as exc:
         raise FileFormatError(
             f"{str(folder)!r} holds no finished sweep ({type(exc).__name__}: {exc})"
         ) from None
+
+
+def _sweep_result(folder: Path, manifest: Any, table: pd.DataFrame) -> SweepResult:
+    res = manifest["result"]
+    s = manifest["settings"]
     settings = SweepSettings(
         s["reference"],
         float(s["dt"]),

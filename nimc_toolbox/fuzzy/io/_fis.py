@@ -58,6 +58,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._limits import LIMITS, over_limit, read_text_file
 from ...exceptions import InvalidParameterError
 from .._fbf import FBFRegressor
 from .._linguistic import LinguisticVariable, Rule
@@ -350,6 +351,10 @@ def _variable(sec: _Section) -> _Var:
         raise line_error(n, f"Range must be '[low high]', got {value!r}")
     universe = (_float(m.group(1), n, "Range"), _float(m.group(2), n, "Range"))
     count = _int(sec, "NumMFs")
+    if count > LIMITS.terms:
+        raise line_error(
+            sec.keys["NumMFs"][1], over_limit(f"[{sec.name}]", "NumMFs", count, "terms")
+        )
     found = sorted(k for k in sec.keys if k.startswith("MF"))
     if found != sorted(f"MF{k}" for k in range(1, count + 1)):
         raise line_error(sec.keys["NumMFs"][1], f"NumMFs={count} but [{sec.name}] defines {found}")
@@ -400,6 +405,10 @@ class _FisRule:
 
 
 def _rules(sec: _Section, ins: list[_Var], out: _Var) -> list[_FisRule]:
+    if len(sec.rows) > LIMITS.rules:
+        raise line_error(
+            sec.line, over_limit("[Rules]", "the number of rules", len(sec.rows), "rules")
+        )
     rules = []
     for row, n in sec.rows:
         m = _RULE.match(row)
@@ -469,6 +478,10 @@ def from_fis(text: str) -> MamdaniSystem | FBFRegressor:
         For a malformed file or a feature nimc_toolbox cannot represent; the message
         gives the line number.
     """
+    if not isinstance(text, str):
+        raise InvalidParameterError(f"text must be a str, got {type(text).__name__}")
+    if len(text) > LIMITS.text_bytes:
+        raise line_error(1, over_limit("the text", "length", len(text), "text_bytes"))
     sections = _sections(text)
     last = len(text.splitlines())
     if "System" not in sections:
@@ -482,6 +495,10 @@ def from_fis(text: str) -> MamdaniSystem | FBFRegressor:
             raise line_error(system.line, f"[System] has no {key}")
     kind = _method(system, "Type", ("mamdani", "sugeno"))
     n_in, n_out = _int(system, "NumInputs"), _int(system, "NumOutputs")
+    if n_in > LIMITS.inputs:
+        raise line_error(
+            system.keys["NumInputs"][1], over_limit("[System]", "NumInputs", n_in, "inputs")
+        )
     if n_in < 1:
         raise line_error(system.keys["NumInputs"][1], f"NumInputs={n_in}: a system needs an input")
     if n_out != 1:
@@ -594,8 +611,15 @@ def read_fis(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
     Returns
     -------
     MamdaniSystem or FBFRegressor
+
+    Raises
+    ------
+    FileFormatError
+        A file that is not UTF-8 text or is over the size limit (naming the file).
+    InvalidParameterError
+        As :func:`from_fis`, with the file's name.
     """
-    text = Path(path).read_text(encoding="utf-8")
+    text = read_text_file(path, "a .fis file")
     try:
         return from_fis(text)
     except InvalidParameterError as exc:

@@ -67,6 +67,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._limits import LIMITS, over_limit, read_text_file
 from ...exceptions import InvalidParameterError
 from .._fbf import FBFRegressor
 from .._linguistic import LinguisticVariable, Rule
@@ -289,6 +290,10 @@ def _blocks(text: str) -> tuple[list[_Block], _Block, _Block]:
         if not colon:
             raise line_error(n, f"expected 'key: value', got {line!r}")
         if key in _BLOCK_KEYS:
+            if len(blocks) > LIMITS.inputs + 1:
+                raise line_error(
+                    n, over_limit("the engine", "blocks beyond", len(blocks), "inputs")
+                )
             blocks.append(_Block(key, value, n))
         elif cur is None:
             if key not in ("Engine", "description"):
@@ -296,8 +301,16 @@ def _blocks(text: str) -> tuple[list[_Block], _Block, _Block]:
                     n, f"{key!r} outside an InputVariable, OutputVariable or RuleBlock"
                 )
         elif key == "term" and cur.kind != "RuleBlock":
+            if len(cur.terms) >= LIMITS.terms:
+                raise line_error(
+                    n, over_limit(repr(cur.name), "terms beyond", len(cur.terms), "terms")
+                )
             cur.terms.append((value, n))
         elif key == "rule" and cur.kind == "RuleBlock":
+            if len(cur.rules) >= LIMITS.rules:
+                raise line_error(
+                    n, over_limit("the rule block", "rules beyond", len(cur.rules), "rules")
+                )
             cur.rules.append((value, n))
         elif key not in _BLOCK_KEYS[cur.kind]:
             raise line_error(n, f"key {key!r} is not valid in a {cur.kind}")
@@ -466,6 +479,10 @@ def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
         For a malformed file or a feature nimc_toolbox cannot represent; the message
         gives the line number.
     """
+    if not isinstance(text, str):
+        raise InvalidParameterError(f"text must be a str, got {type(text).__name__}")
+    if len(text) > LIMITS.text_bytes:
+        raise line_error(1, over_limit("the text", "length", len(text), "text_bytes"))
     ins, out, rb = _blocks(text)
     for key in ("lock-previous", "lock-valid"):
         if _flag(out, key, False):
@@ -486,6 +503,10 @@ def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
     resolution = 1000.0 if len(parts) == 1 else _number(parts[1], n_def, "resolution")
     if resolution != int(resolution) or resolution < 3:
         raise line_error(n_def, f"resolution must be an integer >= 3, got {parts[1]!r}")
+    if resolution > LIMITS.resolution:
+        raise line_error(
+            n_def, over_limit("the defuzzifier", "resolution", int(resolution), "resolution")
+        )
     inputs, output = [_variable_of(b) for b in ins], _variable_of(out)
     text_default, n = out.get("default", "nan")
     default = None if text_default.lower() == "nan" else _number(text_default, n, "default")
@@ -582,8 +603,15 @@ def read_fll(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
     Returns
     -------
     MamdaniSystem or FBFRegressor
+
+    Raises
+    ------
+    FileFormatError
+        A file that is not UTF-8 text or is over the size limit (naming the file).
+    InvalidParameterError
+        As :func:`from_fll`, with the file's name.
     """
-    text = Path(path).read_text(encoding="utf-8")
+    text = read_text_file(path, "a .fll file")
     try:
         return from_fll(text)
     except InvalidParameterError as exc:

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._limits import LIMITS, over_limit
 from ...exceptions import InvalidParameterError, NotFittedError
 from .._fbf import FBFRegressor
 from .._labels import term_labels
@@ -458,6 +459,13 @@ def fbf_from_grid(inputs: list[GridInput], rules: list[GridRule], target: str) -
         If the system is not such a grid (the message gives the line).
     """
     m = len(inputs[0].terms)
+    if m ** len(inputs) > LIMITS.rules:  # before the grid is built
+        raise line_error(
+            inputs[0].line,
+            over_limit(
+                "the FBF grid", f"{m} terms ** {len(inputs)} inputs =", m ** len(inputs), "rules"
+            ),
+        )
     index, sigmas = zip(*(_grid_index(v, m) for v in inputs), strict=True)
     sigma = sigmas[0]
     for var, s in zip(inputs, sigmas, strict=True):
@@ -491,7 +499,7 @@ def fbf_from_grid(inputs: list[GridInput], rules: list[GridRule], target: str) -
         FBF_DOMAIN,
         None if abs(sigma - spacing) <= 4 * np.finfo(float).eps * spacing else sigma,
         theta,
-        max_rules=max(FBFRegressor().max_rules, theta.size),
+        max_rules=max(FBFRegressor().max_rules, theta.size),  # <= LIMITS.rules
         feature_names=None if names == [f"x{i}" for i in range(len(names))] else names,
         target_name=target,
     )
