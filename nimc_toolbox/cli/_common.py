@@ -9,10 +9,47 @@ from pathlib import Path
 from typing import Any
 
 from .._files import atomic_path, check_destination, strict_json, write_text_atomic
+from ..estimation import ESTIMATORS
 from ..exceptions import InvalidParameterError
 from ..plants import Plant
 
-__all__ = ["add_output_options", "check_outputs", "load_plant", "save_figure", "write_json"]
+__all__ = [
+    "add_output_options",
+    "add_sensor_options",
+    "check_outputs",
+    "load_plant",
+    "save_figure",
+    "sensor_noise_sd",
+    "write_json",
+]
+
+
+def add_sensor_options(parser: argparse.ArgumentParser, *, seed: bool = True) -> None:
+    """``--noise SD``, ``--quantization Q``, ``--noise-seed N`` and ``--estimator NAME``."""
+    g = parser.add_argument_group("sensor")
+    g.add_argument(
+        "--noise",
+        type=float,
+        metavar="SD",
+        help="white measurement noise of this sd (output units)",
+    )
+    g.add_argument("--quantization", type=float, metavar="Q", help="the sensor's quantiser step")
+    if seed:
+        g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise (default 0)")
+    g.add_argument(
+        "--estimator",
+        choices=list(ESTIMATORS),
+        help="state estimator of the NIMC and NMPC (default finite-difference)",
+    )
+
+
+def sensor_noise_sd(args: argparse.Namespace) -> float | None:
+    """The noise level an estimator is told: --noise, else the quantiser's Q/sqrt(12)."""
+    if args.noise:
+        return float(args.noise)
+    if args.quantization:
+        return float(args.quantization) / 12**0.5
+    return None
 
 
 def add_output_options(parser: argparse.ArgumentParser, *, plot: bool = True) -> None:

@@ -10,7 +10,7 @@ from ..exceptions import InvalidParameterError
 from ..experiments import COMPARE_CONTROLLERS, compare
 from ..filters import design_filter
 from ..references import parse_reference
-from ._common import check_outputs, load_plant, write_json
+from ._common import add_sensor_options, check_outputs, load_plant, write_json
 from ._simulate import parse_drift
 
 __all__ = ["add_parser"]
@@ -45,9 +45,16 @@ def run(args: argparse.Namespace) -> int:
             nmpc_solver=args.nmpc_solver,
             progress=not args.no_progress,
             overwrite=args.overwrite,
+            measurement_noise=args.noise,
+            quantization=args.quantization,
+            seed=args.noise_seed,
+            estimator=args.estimator,
         )
     print(result.table())
     print()
+    if result.noise_table():
+        print(result.noise_table())
+        print()
     for line in result.findings():
         print(f"- {line}")
     print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s")
@@ -107,4 +114,5 @@ def add_parser(sub: Any) -> None:
         help="replace a --json file that exists; write --out beside files of yours (kept)",
     )
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_sensor_options(c)
     c.set_defaults(func=run)

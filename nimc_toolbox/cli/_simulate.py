@@ -10,6 +10,7 @@ import numpy as np
 
 from ..controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, baseline, identify, tune_baseline
+from ..estimation import make_estimator
 from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..experiments import (
     NMPC_SOLVER,
@@ -25,7 +26,15 @@ from ..experiments import (
 from ..filters import design_filter
 from ..references import parse_reference
 from ..simulation import SimResult, simulate
-from ._common import add_output_options, check_outputs, load_plant, save_figure, write_json
+from ._common import (
+    add_output_options,
+    add_sensor_options,
+    check_outputs,
+    load_plant,
+    save_figure,
+    sensor_noise_sd,
+    write_json,
+)
 
 __all__ = ["add_parser", "parse_drift"]
 
@@ -60,6 +69,12 @@ def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         adaptation=Adaptation() if args.adaptive else None,
         formulation=form,
         solver=args.solver,
+        estimator=make_estimator(
+            args.estimator,
+            sc.spec.plant(sc.spec.tables[0]).order,
+            model=sc.identification_plant,
+            noise_sd=sensor_noise_sd(args),
+        ),
     )
     how = controller.settings.solver.value if args.controller == "nmpc" else form
     res = simulate(
@@ -71,6 +86,7 @@ def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         integ,
         bound=1.5 if args.bound is None else args.bound,
         progress=not args.no_progress,
+        **_sensor(args),
     )
     return (
         res,
@@ -90,15 +106,20 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     plant = nominal.with_parameters(**drift) if drift else nominal
     integ = args.integrator or "cvodes"
     adaptation = Adaptation() if args.adaptive else None
+    est = make_estimator(
+        args.estimator, nominal.order, model=nominal, noise_sd=sensor_noise_sd(args)
+    )
     if args.controller == "exact":
         controller: Any = NIMC(
-            F, ExactInverse(nominal), adaptation=adaptation, u_limit=args.u_limit
+            F, ExactInverse(nominal), adaptation=adaptation, u_limit=args.u_limit, estimator=est
         )
     elif args.controller == "fuzzy":
         inverse = identify(nominal, F, IdentificationRecipe(integrator=integ)).inverse
-        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=args.u_limit)
+        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=args.u_limit, estimator=est)
     elif args.controller == "nmpc":
-        controller = NMPC(F, nominal, u_limit=args.u_limit, solver=args.solver or NMPC_SOLVER)
+        controller = NMPC(
+            F, nominal, u_limit=args.u_limit, solver=args.solver or NMPC_SOLVER, estimator=est
+        )
     else:
         tuned = tune_baseline(args.controller, nominal, F, reference, u_limit=args.u_limit)
         controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=args.u_limit)
@@ -111,10 +132,19 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         integ,
         bound=1e6 if args.bound is None else args.bound,
         progress=not args.no_progress,
+        **_sensor(args),
     )
     where = f" drifted {drift}" if drift else ""
     title = f"{nominal.name}{where} {args.controller}{' adaptive' if args.adaptive else ''}"
     return res, title, plant
+
+
+def _sensor(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "measurement_noise": args.noise,
+        "quantization": args.quantization,
+        "seed": args.noise_seed,
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -229,5 +259,6 @@ def add_parser(sub: Any) -> None:
     h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
     h.add_argument("--u-limit", type=float, help="input saturation |u| <= U")
     h.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    add_sensor_options(s)
     add_output_options(s)
     s.set_defaults(func=run)

@@ -139,7 +139,21 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--workers must be >= 1, got {args.workers}")
     if args.serial and args.scheduler:
         raise InvalidParameterError("--serial and --scheduler exclude each other")
-    params = parse_params(args.param, args.samples)
+    params = parse_params(args.param, args.samples) if args.param else {}
+    for flag, axis in (("noise", "noise_sd"), ("quantization", "quantization")):
+        text = getattr(args, flag)
+        if text is not None:
+            if axis in params:
+                raise InvalidParameterError(f"--{flag} and --param {axis}=... exclude each other")
+            values = [_number(v, f"--{flag} {text}") for v in text.split(",") if v.strip()]
+            if args.samples is not None:
+                if len(values) != 2:
+                    raise InvalidParameterError(f"--{flag} with --samples: write LOW,HIGH")
+                params[axis] = tuple(values)
+            else:
+                params[axis] = values
+    if not params:
+        parse_params(None, args.samples)  # the message that asks for a --param
     check_sweep_folder(args.out)  # before the identification: a bad folder loses no work
     nominal, factories, bound = _controllers(args, kinds)
     client: Any = "serial" if args.serial else args.scheduler
@@ -219,5 +233,14 @@ def add_parser(sub: Any) -> None:
     )
     r.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
     r.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
+    n = s.add_argument_group("sensor (swept like a parameter)")
+    n.add_argument(
+        "--noise",
+        metavar="SD1,SD2,...",
+        help="measurement-noise sd values, an axis named noise_sd (LOW,HIGH with --samples)",
+    )
+    n.add_argument(
+        "--quantization", metavar="Q1,Q2,...", help="quantiser steps, an axis named quantization"
+    )
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=run)

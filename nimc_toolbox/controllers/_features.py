@@ -224,7 +224,7 @@ class FeatureMap:
         """
         m = self.A_v.shape[0]
         V = ca.SX.sym("V", q, m)
-        past = ca.SX.sym("past", m, q)
+        past = ca.SX.sym("past", self.A_p.shape[1], q)
         w = ca.SX.sym("w", q)
         D = (
             ca.mtimes(V, ca.DM(self.A_v.T))
@@ -250,6 +250,26 @@ class FeatureMap:
         return cls._probe(n, f)
 
     @classmethod
+    def robust_from_state(cls, n: int, dt: float, lam: float) -> FeatureMap:
+        """The robust formulation fed a state estimate instead of past outputs.
+
+        ``past`` is then (y, y', ..., y^(n-1)) at t_{k-1} from a
+        :class:`~nimc_toolbox.estimation.StateEstimator`, shape (n, q); A_p is (n + 1, n).
+        """
+        args = (
+            dt,
+            np.diag(dt ** np.arange(n, dtype=float)),  # weights @ x * dt^-i = x
+            error_gains(n, lam),
+            taylor_matrix(n, dt),
+            taylor_matrix(n, dt / 2),
+        )
+
+        def f(V, x, w):
+            return robust_features(V[None, :], x[:, None], np.array([w]), *args)[0]
+
+        return cls._probe(n, f, n_past=n)
+
+    @classmethod
     def dissertation(cls, n: int, dt: float) -> FeatureMap:
         """The dissertation's formulation (eq 3.26)."""
 
@@ -259,12 +279,13 @@ class FeatureMap:
         return cls._probe(n, f)
 
     @classmethod
-    def _probe(cls, n: int, f) -> FeatureMap:
-        eye = np.eye(n + 1)
-        zero = np.zeros(n + 1)
-        A_v = np.column_stack([f(eye[i], zero, 0.0) for i in range(n + 1)])
-        A_p = np.column_stack([f(zero, eye[i], 0.0) for i in range(n + 1)])
-        A_w = f(zero, zero, 1.0)
+    def _probe(cls, n: int, f, n_past: int | None = None) -> FeatureMap:
+        m = n + 1 if n_past is None else n_past
+        eye, zero = np.eye(n + 1), np.zeros(n + 1)
+        eye_p, zero_p = np.eye(m), np.zeros(m)
+        A_v = np.column_stack([f(eye[i], zero_p, 0.0) for i in range(n + 1)])
+        A_p = np.column_stack([f(zero, eye_p[i], 0.0) for i in range(m)])
+        A_w = f(zero, zero_p, 1.0)
         return cls(A_v, A_p, A_w)
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..estimation import polynomial_weights
+from ..exceptions import InvalidParameterError
 from ._features import realized_weights
 
 __all__ = ["LearningPairs"]
@@ -30,10 +32,28 @@ class LearningPairs:
         Sampling period (s).
     y0 : numpy.ndarray of shape (q,)
         Initial outputs (the window starts filled with them).
+    smoothing : int, default 0
+        e > 0 (robust formulation only): the window grows by e samples on each side,
+        y_{k-n-e} ... y_{k+1+e}, and the degree-(n+1) polynomial is fitted to it by
+        least squares (a Savitzky–Golay window, evaluated at t_{k-1/2} as before), so
+        noise on the measured outputs is averaged; each pair then comes e samples later.
     """
 
-    def __init__(self, order: int, formulation: str, dt: float, y0: np.ndarray) -> None:
+    def __init__(
+        self, order: int, formulation: str, dt: float, y0: np.ndarray, smoothing: int = 0
+    ) -> None:
         W, self.lead = realized_weights(order, formulation)
+        if smoothing:
+            if formulation != "robust":
+                raise InvalidParameterError(
+                    "smoothing of the learning pairs needs the robust formulation, "
+                    f"got {formulation!r}"
+                )
+            e = int(smoothing)
+            window = order + 2 + 2 * e
+            # newest sample y_{k+1+e} is at +1.5 + e samples from t_{k-1/2}
+            W = polynomial_weights(order + 1, window, order + 1, at=-(1.5 + e))
+            self.lead = 1 + e
         self._W = W * (dt ** -np.arange(order + 1))[:, None]
         self._y = np.tile(np.asarray(y0, dtype=float), (W.shape[1], 1))  # oldest first
         self._u: list[np.ndarray | None] = []

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_choice, check_finite_scalar, check_positive
+from .._validation import check_choice, check_finite_scalar, check_int, check_positive
+from ..estimation import StateEstimator
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, make_stepper
@@ -105,6 +106,20 @@ class NIMC(IOSystemExport):
         learning skips samples where a limit acted.
     du_limit : float or sequence of float, optional
         Largest rate of change of each input (units per second).
+    estimator : StateEstimator, optional
+        Where the robust formulation's state at t_{k-1} comes from (e.g.
+        :class:`~nimc_toolbox.estimation.KalmanDifferentiator` or
+        :class:`~nimc_toolbox.estimation.ExtendedKalman` on a noisy sensor). None (the
+        default): the polynomial through the newest n + 1 measured outputs, which
+        :class:`~nimc_toolbox.estimation.FiniteDifference` reproduces to round-off.
+        It is reset at every ``reset`` and updated with (y_{k-1}, u_{k-1}). An estimator
+        with ``casadi_update`` (the finite difference, Savitzky–Golay and Kalman
+        differentiators) is part of the compiled step, the C loop and the C export; one
+        without (the EKF) keeps the controller on the Python path.
+    learning_smoothing : int, default 0
+        e > 0: the adaptive strategy's learning pairs take their derivatives from a
+        Savitzky–Golay window e samples wider on each side (noise averaged, pairs e
+        samples later; :class:`~nimc_toolbox.controllers._learning.LearningPairs`).
 
     Notes
     -----
@@ -129,6 +144,8 @@ class NIMC(IOSystemExport):
         adaptation: Adaptation | AdaptationLaw | None = None,
         u_limit: ULimit = None,
         du_limit: float | Sequence[float] | None = None,
+        estimator: StateEstimator | None = None,
+        learning_smoothing: int = 0,
     ) -> None:
         self.formulation = check_choice(Formulation, formulation, "formulation")
         self.structure = check_choice(Structure, structure, "structure")
@@ -185,6 +202,28 @@ class NIMC(IOSystemExport):
         self.adapted_inverse: InverseModel | None = None
         self.discrete_filter: DiscreteFilter | None = None
         self.limits = input_limits(u_limit, self.q, du_limit)
+        if estimator is not None:
+            if not isinstance(estimator, StateEstimator):
+                raise InvalidParameterError(
+                    "estimator must implement StateEstimator (order, reset(dt, y0), "
+                    f"update(y, u)), got {type(estimator).__name__}"
+                )
+            if self.formulation is not Formulation.ROBUST or self.structure is not (
+                Structure.MODIFIED
+            ):
+                raise InvalidParameterError(
+                    "estimator is used by the robust formulation of the modified structure; "
+                    f"got formulation={self.formulation.value!r}, "
+                    f"structure={self.structure.value!r}"
+                )
+            if estimator.order != self.n:
+                raise InvalidParameterError(
+                    f"estimator has order {estimator.order}; the inverse has order {self.n}"
+                )
+        self.estimator = estimator
+        self.learning_smoothing = check_int(learning_smoothing, "learning_smoothing", minimum=0)
+        if self.learning_smoothing and self.formulation is not Formulation.ROBUST:
+            raise InvalidParameterError("learning_smoothing needs formulation='robust'")
 
     # ------------------------------------------------------------------ run
     @exclusive
@@ -233,7 +272,14 @@ class NIMC(IOSystemExport):
                 )
                 bw = inner_bandwidth_rule(self.n, dt, speed)
             self.inner_bandwidth_used = bw
-            self._features = FeatureMap.robust(self.n, dt, bw / dt)
+            if self.estimator is None:
+                self._features = FeatureMap.robust(self.n, dt, bw / dt)
+            else:
+                self._features = FeatureMap.robust_from_state(self.n, dt, bw / dt)
+                match = getattr(self.estimator, "match_bandwidth", None)
+                if match is not None:  # an estimator that follows the inner loop
+                    match(bw / dt)
+                self.estimator.reset(dt, y0.copy())
         else:
             self._features = FeatureMap.dissertation(self.n, dt)
         if self.structure is Structure.CLASSIC:
@@ -248,7 +294,13 @@ class NIMC(IOSystemExport):
             self._active = self.adapted_inverse = copy.deepcopy(self.inverse)
             self.law.reset(
                 AdaptationContext(
-                    dt, y0.copy(), self._active, self.n, self.formulation.value, self.a0
+                    dt,
+                    y0.copy(),
+                    self._active,
+                    self.n,
+                    self.formulation.value,
+                    self.a0,
+                    self.learning_smoothing,
                 )
             )
 
@@ -283,7 +335,11 @@ class NIMC(IOSystemExport):
             self.a = law.before_step(self._k, d_prev, y)
         e = r - self.a * d_prev
         V = self.discrete_filter.step_unchecked(e)
-        D = self._features(V, past, self._w)
+        if self.estimator is None:
+            D = self._features(V, past, self._w)
+        else:
+            X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
+            D = self._features(V, X[: self.n], self._w)
         u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
         if self.limits.active:
             u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
@@ -352,6 +408,15 @@ class NIMC(IOSystemExport):
         """
         if self.discrete_filter is None:
             raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        est_fn = None
+        if self.estimator is not None:
+            make_est = getattr(self.estimator, "casadi_update", None)
+            if make_est is None:
+                raise NotCompilableError(
+                    f"the estimator {self.estimator!r} has no casadi_update(); the NIMC with "
+                    "it runs on the Python path"
+                )
+            est_fn, est_x = make_est(self.q)
         law = None
         if self.law is not None:
             active = self._active
@@ -379,6 +444,8 @@ class NIMC(IOSystemExport):
         ]
         if classic:
             parts.append(self._model_stepper.internal_state)
+        if est_fn is not None:
+            parts.append(est_x)
         blocks = NIMCBlocks(
             filter_step=self.discrete_filter.casadi_step(),
             features=self._features.casadi_function(self.q),
@@ -396,6 +463,7 @@ class NIMC(IOSystemExport):
                 "compiled step)"
             ),
             law=law,
+            estimator=est_fn,
         )
         if law is None:
             return nimc_step_function(blocks, np.concatenate(parts))
@@ -451,6 +519,8 @@ class NIMC(IOSystemExport):
 
     def __repr__(self) -> str:
         extra = ", adaptive" if self.adaptation is not None else ""
+        if self.estimator is not None:
+            extra += f", estimator={self.estimator!r}"
         if self.limits.active:
             extra += f", {self.limits.describe()}"
         return (

@@ -64,6 +64,11 @@ class NIMCBlocks:
     law : SymbolicStrategy, optional
         The adaptive strategy's blocks; then ``inverse`` is not used (the law's
         inverse takes the adapted parameters).
+    estimator : casadi.Function, optional
+        ``(x_e, y, u_prev) -> (x_e_next, X)`` of a
+        :class:`~nimc_toolbox.estimation.StateEstimator` (X of shape (n + 1, q)); then
+        ``features`` takes X[:n] instead of the past outputs, and the estimator's state
+        follows the internal model's in the state vector.
     """
 
     filter_step: ca.Function
@@ -78,6 +83,7 @@ class NIMCBlocks:
     model_p: np.ndarray | None = None
     inverse_fault: str = "NotInvertibleError: the inverse has no finite input here"
     law: SymbolicStrategy | None = None
+    estimator: ca.Function | None = None
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -124,22 +130,24 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
 
 
 def _head_size(b: NIMCBlocks) -> int:
-    """Entries of the state before the law's: filter, past, v, w, u, internal model."""
+    """Entries of the state before the law's: filter, past, v, w, u, internal model, estimator."""
     nf = b.filter_step.size1_in(0)
     nm = 0 if b.model_step is None else b.model_step.size1_in(0)
-    return nf + (b.n + 1) * b.q + 3 * b.q + nm
+    ne = 0 if b.estimator is None else b.estimator.size1_in(0)
+    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne
 
 
 def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
     nf = b.filter_step.size1_in(0)
     nm = 0 if b.model_step is None else b.model_step.size1_in(0)
+    ne = 0 if b.estimator is None else b.estimator.size1_in(0)
     q, n = b.q, b.n
-    return split_state(head, [nf, (n + 1) * q, q, q, q, nm])
+    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne])
 
 
 def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
     """The output the feedback compares y_{k-1} with: v_{k-1}, or y_m (classic)."""
-    _, _, v_prev, _, _, s_m = _split_head(b, head)
+    _, _, v_prev, _, _, s_m, _ = _split_head(b, head)
     return s_m[: b.q] if b.model_step is not None else v_prev
 
 
@@ -194,7 +202,7 @@ def _rest(
 ) -> tuple:
     """The step after the law's decisions: filter, features, inverse, limits, state."""
     q, n = b.q, b.n
-    xi, past_flat, v_prev, w_prev, u_prev, s_m = _split_head(b, head)
+    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e = _split_head(b, head)
     s_m = s_m if b.model_step is not None else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
@@ -204,7 +212,11 @@ def _rest(
     e = r - a * d_prev
     xi_next, V_flat = b.filter_step(xi, e)
     V = ca.reshape(V_flat, n + 1, q).T  # (q, n + 1), channel by channel
-    D = b.features(V, past_new, w_prev)
+    if b.estimator is not None:
+        s_e_next, X = b.estimator(s_e, y, u_prev)
+        D = b.features(V, X[:n, :], w_prev)
+    else:
+        D = b.features(V, past_new, w_prev)
     if b.law is not None:
         u_cmd, fault = b.law.inverse(s_law, D, staged)
     else:
@@ -235,6 +247,8 @@ def _rest(
         sig.append(y_model)
     else:
         y_model = v_next
+    if b.estimator is not None:
+        parts.append(s_e_next)
     slots.append(SignalSlot("y_model", (q,)))
     sig.append(y_model)
     faults: tuple[str, ...] = (b.inverse_fault,)

@@ -225,6 +225,10 @@ class AdaptationContext:
         The NIMC formulation ("robust" or "dissertation"): which features fed the inverse.
     a0 : float
         The controller's nominal feedback gain ``a``.
+    pair_smoothing : int, default 0
+        Extra samples on each side of the learning pairs' window (robust formulation):
+        their derivatives are then a Savitzky–Golay fit, lagging this many samples more
+        (:class:`~nimc_toolbox.controllers._learning.LearningPairs`).
     """
 
     dt: float
@@ -233,6 +237,7 @@ class AdaptationContext:
     order: int
     formulation: str
     a0: float = 1.0
+    pair_smoothing: int = 0
 
 
 @runtime_checkable

@@ -41,7 +41,13 @@ class AdaptiveStrategy:
         self.monitor.reset()
         self.dt = context.dt
         self.inverse = context.inverse
-        self._pairs = LearningPairs(context.order, context.formulation, context.dt, context.y0)
+        self._pairs = LearningPairs(
+            context.order,
+            context.formulation,
+            context.dt,
+            context.y0,
+            smoothing=getattr(context, "pair_smoothing", 0),
+        )
         self._e = np.zeros_like(np.asarray(context.y0, dtype=float))
         self._can_learn = isinstance(self.inverse, AdaptiveInverse)
         self._adapting = False

@@ -62,6 +62,9 @@ int nimc_loop_plant(const double** arg, double** res, long long int* iw, double*
 #define NS @NS@
 #define NQ @NQ@
 #define NSIG @NSIG@
+#define NSENSOR @NSENSOR@ /* 1: y carried to the controller is the sensor's Q(y + n) */
+#define ND (NSENSOR ? 2 * NQ : NQ)
+#define NP @NP@
 
 void nimc_loop_set(nimc_loop_ctl_state* c, const double* x, const double* cov) {
   int i;
@@ -79,8 +82,11 @@ void nimc_loop_get(const nimc_loop_ctl_state* c, double* x, double* cov) {
 long nimc_loop_ctl_size(void) { return (long)sizeof(nimc_loop_ctl_state); }
 
 /* Samples 0 .. n - 1 of a chunk: u_k from (r_k, y_{k-1}), s_k = plant(s_{k-1}, u_k, p),
- * y_k = s_k[:q] + d_k. s and y (y_{k-1}) are carried in place between chunks. Returns the
- * number of samples done: n, or the sample (1-based) that went bad, after recording it. */
+ * y_k = s_k[:q] + d_k. s and y (y_{k-1}) are carried in place between chunks. With a
+ * sensor, D holds (d_k, n_k) per sample, P the quantiser steps after the plant's
+ * parameters, and the carried y is the measurement Q(y_k + n_k) while Y records y_k.
+ * Returns the number of samples done: n, or the sample (1-based) that went bad, after
+ * recording it. */
 long nimc_loop_run(long n, nimc_loop_ctl_state* c, double* s, double* y, const double* R,
                    const double* D, const double* P, double bound, double* U, double* Y,
                    double* S, double* F) {
@@ -113,12 +119,18 @@ long nimc_loop_run(long n, nimc_loop_ctl_state* c, double* s, double* y, const d
     }
     F[2 * k + 1] = (double)bad;
     for (i = 0; i < NQ; ++i) {
-      y[i] = s[i] + D[k * NQ + i];
+      y[i] = s[i] + D[k * ND + i];
       Y[k * NQ + i] = y[i];
     }
+#if NSENSOR
+    for (i = 0; i < NQ; ++i) {
+      double raw = y[i] + D[k * ND + NQ + i], step = P[NP + i];
+      y[i] = step > 0.0 ? floor(raw / step + 0.5) * step : raw;
+    }
+#endif
     if (bad) return k + 1;
     for (i = 0; i < NQ; ++i) {
-      if (!(fabs(y[i]) <= bound)) return k + 1;
+      if (!(fabs(Y[k * NQ + i]) <= bound)) return k + 1;
     }
   }
   return n;
@@ -170,7 +182,9 @@ def _plant_source(plant_step: ca.Function) -> tuple[str, ca.Function]:
     return cg.dump(), f
 
 
-def loop_sources(plant_step: ca.Function, step: StepFunction, dt: float) -> dict[str, str]:
+def loop_sources(
+    plant_step: ca.Function, step: StepFunction, dt: float, *, sensor: bool = False
+) -> dict[str, str]:
     """The library's files: the controller's source and header, the plant's, the driver.
 
     Parameters
@@ -180,6 +194,9 @@ def loop_sources(plant_step: ca.Function, step: StepFunction, dt: float) -> dict
     step : StepFunction
         The controller's step (with or without a staged form).
     dt : float
+    sensor : bool, default False
+        Measure through a sensor (``run_c_loop`` then takes the noise beside the
+        disturbance and the quantiser steps after the parameters).
 
     Returns
     -------
@@ -206,6 +223,8 @@ def loop_sources(plant_step: ca.Function, step: StepFunction, dt: float) -> dict
         "NS": plant.size1_in(0),
         "NQ": q,
         "NSIG": step.n_signals,
+        "NSENSOR": int(bool(sensor)),
+        "NP": plant.size1_in(2),
         "PW": max(1, int(plant.sz_w())),
         "PIW": max(1, int(plant.sz_iw())),
         "PARG": max(3, int(plant.sz_arg())),
@@ -312,9 +331,10 @@ def run_c_loop(
     z0 : numpy.ndarray
         (s_0, x_c0, y_0), as :func:`~nimc_toolbox.simulation._compiled.run_compiled` takes.
     r, dist : numpy.ndarray of shape (N + 1, q)
-        Reference and output disturbance (row 0 unused).
+        Reference and output disturbance (row 0 unused); (N + 1, 2q) with a sensor
+        (:func:`loop_sources` with ``sensor=True``): the disturbance, then the noise.
     p : numpy.ndarray
-        The plant's parameter vector.
+        The plant's parameter vector (then the quantiser steps, with a sensor).
     bound : float
         A sample whose output leaves ``|y| <= bound`` ends the run.
     on_chunk : callable, optional

@@ -5,7 +5,11 @@ controller's :class:`~nimc_toolbox.controllers.StepFunction` into one sample of 
 with the runner's timing (DESIGN.md, "Sampling and timing"):
 
     (x_c, u_k) = controller(x_c, r_k, y_{k-1})      s_k = plant(s_{k-1}, u_k, p)
-    y_k = s_k[:q] + d_k                               (the measured output)
+    y_k = s_k[:q] + d_k                               (the plant's output)
+
+With a sensor (``sensor=True``) the loop carries the measurement
+Q(y_k + n_k) (:func:`~nimc_toolbox.estimation.quantize`) to the controller instead:
+the noise n_k comes in as data beside d_k and the quantiser steps after p.
 
 :func:`run_compiled` advances it over the horizon in chunks of :data:`CHUNK` samples
 (one ``mapaccum`` call each, the last chunk padded), and stops at the first chunk where
@@ -36,7 +40,9 @@ CHUNK_STATES = 1 << 22
 (an adaptive NIMC carries its L x L covariances) runs shorter chunks."""
 
 
-def closed_loop_function(plant_step: ca.Function, controller: StepFunction, q: int) -> ca.Function:
+def closed_loop_function(
+    plant_step: ca.Function, controller: StepFunction, q: int, *, sensor: bool = False
+) -> ca.Function:
     """One sample of the closed loop (see the module docstring).
 
     Parameters
@@ -47,27 +53,39 @@ def closed_loop_function(plant_step: ca.Function, controller: StepFunction, q: i
         The controller's step.
     q : int
         Number of outputs (and inputs).
+    sensor : bool, default False
+        Measure through a sensor: ``d`` is then (d_k, n_k), of length 2q, and ``p`` is
+        the plant's parameters followed by the q quantiser steps (0: none).
 
     Returns
     -------
     casadi.Function
         ``loop_step(z, r, d, p) -> (z_next, u, y, signals, fault)`` with z = (s, x_c,
-        y_{k-1}); fault = (controller fault code, 1 if the plant state is not finite).
+        y_{k-1}) (y_{k-1} as the controller sees it); y the plant's output; fault =
+        (controller fault code, 1 if the plant state is not finite).
     """
     ns = plant_step.size1_in(0)
     nc = controller.n_states
     nparam = plant_step.size1_in(2)
     z = ca.MX.sym("z", ns + nc + q)
-    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", q), ca.MX.sym("p", nparam)
+    nd, npl = (2 * q, nparam + q) if sensor else (q, nparam)
+    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", nd), ca.MX.sym("p", npl)
     s, xc, y_prev = z[:ns], z[ns : ns + nc], z[ns + nc :]
     xc_next, u, sig, fault = controller.function(xc, r, y_prev)
-    s_next = plant_step(s, u, p)
-    y = s_next[:q] + d
+    s_next = plant_step(s, u, p[:nparam])
+    y = s_next[:q] + d[:q]
+    seen = y
+    if sensor:
+        steps = p[nparam:]
+        on = steps > 0  # 0 or 1 per output: the blend below is exact for finite values
+        safe = steps + (1 - on)
+        raw = y + d[q:]
+        seen = on * (ca.floor(raw / safe + 0.5) * safe) + (1 - on) * raw
     bad = ca.logic_not(ca.sum1(s_next - s_next) == 0)  # inf - inf and NaN are not 0
     return ca.Function(
         "loop_step",
         [z, r, d, p],
-        [ca.vertcat(s_next, xc_next, y), u, y, sig, ca.vertcat(fault, bad)],
+        [ca.vertcat(s_next, xc_next, seen), u, y, sig, ca.vertcat(fault, bad)],
         ["z", "r", "d", "p"],
         ["z_next", "u", "y", "signals", "fault"],
     )
@@ -138,9 +156,10 @@ def run_compiled(
     z0 : numpy.ndarray
         Initial loop state (s_0, x_c0, y_0).
     r, dist : numpy.ndarray of shape (N + 1, q)
-        Reference and output disturbance on the time grid (row 0 unused).
+        Reference and output disturbance on the time grid (row 0 unused); with a
+        sensor ``dist`` is (N + 1, 2q): the disturbance, then the measurement noise.
     p : numpy.ndarray
-        The plant's parameter vector.
+        The plant's parameter vector (with a sensor, followed by the quantiser steps).
     bound : float
         A sample whose output leaves ``|y| <= bound`` ends the run.
     jit : bool

@@ -31,6 +31,8 @@ from ..controllers import (
     ReferenceShaping,
     StepFunction,
 )
+from ..estimation import NoiseSpec, quantization_steps, quantize
+from ..estimation import measurement_noise as noise_sequence
 from ..exceptions import (
     IntegrationError,
     InvalidParameterError,
@@ -75,6 +77,9 @@ def simulate(
     *,
     x0: np.ndarray | None = None,
     output_disturbance: np.ndarray | Callable[[float], Any] | None = None,
+    measurement_noise: NoiseSpec = None,
+    quantization: float | np.ndarray | None = None,
+    seed: int | None = None,
     bound: float = 1e6,
     progress: bool = False,
     engine: str = "auto",
@@ -104,7 +109,21 @@ def simulate(
         derivative zero, :func:`~nimc_toolbox.references.initial_state`), which is the
         middle of the plant's operating range for the named references.
     output_disturbance : array or callable, optional
-        Added to the measured output (shape (N + 1,) / (N + 1, q), or a callable of t).
+        Added to the plant's output (shape (N + 1,) / (N + 1, q), or a callable of t):
+        a physical disturbance, part of the output that MSE and the metrics judge.
+    measurement_noise : float, array or callable, optional
+        The sensor's noise n_k (:func:`~nimc_toolbox.estimation.measurement_noise`): a
+        standard deviation (one, or one per output) of seeded white Gaussian noise, a
+        sequence of shape (N + 1,) / (N + 1, q), or a callable of t. The controller
+        sees the measurement Q(y_k + n_k); ``y``, MSE and the metrics are the plant's
+        true output. The measurement is ``signals["y_measured"]`` (rows k = 1 ... N)
+        and ``meta["y0_measured"]``.
+    quantization : float or array of shape (q,), optional
+        The sensor's quantiser step Δ per output (:func:`~nimc_toolbox.estimation.quantize`;
+        0 or None: none).
+    seed : int, optional
+        Seed of the Gaussian noise (None: 0, so the same call measures the same noise).
+        Every engine is handed the same sequence, so they agree to round-off.
     bound : float, default 1e6
         A run whose output leaves ``|y| <= bound`` is stopped as diverged.
     progress : bool, default False
@@ -164,15 +183,19 @@ def simulate(
         if output_disturbance is None
         else reference_signal(output_disturbance, plant, t)
     )
+    noise = noise_sequence(measurement_noise, t, q, seed)
+    qsteps = quantization_steps(quantization, q)
+    sensor = bool(np.any(noise != 0.0) or np.any(qsteps > 0))
     engine = check_choice(Engine, engine, "engine").value
     jit = None if jit is None else check_bool(jit, "jit")
     stepper = make_stepper(plant, dt, integrator, **integrator_options)
     y = np.zeros((N + 1, q))
     u = np.zeros((N + 1, q))
     y[0] = stepper.reset(x0) + dist[0]
-    controller.reset(dt, y[0].copy())
+    y0_meas = quantize(y[0] + noise[0], qsteps) if sensor else y[0].copy()
+    controller.reset(dt, y0_meas.copy())
     step_fn = _step_function(controller, engine, stepper)
-    c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit)
+    c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit, sensor)
     if engine == "auto" and step_fn is not None and step_fn.staged is not None and not c_sources:
         step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
     used = "python"
@@ -191,6 +214,7 @@ def simulate(
                 progress,
                 plant.name,
                 c_sources=c_sources,
+                sensor=(noise, qsteps) if sensor else None,
             )
         except RuntimeError as exc:  # an integrator failed inside the compiled call
             # replay on the Python path, which finds the sample and the cause
@@ -198,11 +222,20 @@ def simulate(
             y[1:] = 0.0
             u[:] = 0.0
             y[0] = stepper.reset(x0) + dist[0]
-            controller.reset(dt, y[0].copy())
+            controller.reset(dt, y0_meas.copy())
             step_fn = None
     if step_fn is None:
         last, cause, t_bad, signals = _loop_python(
-            stepper, controller, r, dist, y, u, bound, progress, plant.name
+            stepper,
+            controller,
+            r,
+            dist,
+            y,
+            u,
+            bound,
+            progress,
+            plant.name,
+            sensor=(noise, qsteps, y0_meas) if sensor else None,
         )
     keep = last + 1
     diverged = bool(cause)
@@ -217,6 +250,8 @@ def simulate(
     a_sig = signals.get("a")
     a = np.ones(keep) if a_sig is None else np.concatenate([a_sig[:1], a_sig])
     signals.update(_events(signals.get("event_mask"), dt))
+    if sensor:
+        signals["y_measured"] = quantize(y[1:] + noise[1:keep], qsteps)
     err = (y[1:] - y_d[1:]) ** 2
     mse_until = err.mean(axis=0) if keep > 1 else np.zeros(q)
     mse = np.full(q, math.inf) if diverged else mse_until
@@ -231,6 +266,13 @@ def simulate(
         "outputs": list(plant.outputs),
         "inputs": list(plant.inputs),
     }
+    if sensor:
+        meta["y0_measured"] = y0_meas.tolist()
+        meta["sensor"] = {
+            "measurement_noise": _describe_noise(measurement_noise),
+            "quantization": qsteps.tolist(),
+            "seed": 0 if seed is None else int(seed),
+        }
     return SimResult(
         t=t,
         r=r,
@@ -250,7 +292,19 @@ def simulate(
     )
 
 
-def _c_loop_sources(step_fn: StepFunction, stepper: Any, jit: bool | None) -> dict | None:
+def _describe_noise(spec: NoiseSpec) -> Any:
+    """What ``meta["sensor"]`` says about the noise argument (a number, a list, or a kind)."""
+    if spec is None or isinstance(spec, int | float):
+        return spec
+    if callable(spec):
+        return f"callable {getattr(spec, '__name__', type(spec).__name__)}"
+    arr = np.asarray(spec)
+    return arr.tolist() if arr.ndim <= 1 and arr.size <= 16 else f"sequence of shape {arr.shape}"
+
+
+def _c_loop_sources(
+    step_fn: StepFunction, stepper: Any, jit: bool | None, sensor: bool = False
+) -> dict | None:
     """The C loop's sources (:mod:`.c_loop`) for a staged step (the adaptive NIMC), or None.
 
     It needs a C compiler, a plant step that is straight-line SX, a controller step
@@ -262,7 +316,7 @@ def _c_loop_sources(step_fn: StepFunction, stepper: Any, jit: bool | None) -> di
     if not stepper.step_function.is_a("SXFunction"):
         return None
     try:
-        return loop_sources(stepper.step_function, step_fn, stepper.dt)
+        return loop_sources(stepper.step_function, step_fn, stepper.dt, sensor=sensor)
     except NotCompilableError:
         return None
 
@@ -308,9 +362,16 @@ def _loop_python(
     bound: float,
     progress: bool,
     name: str,
+    sensor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[int, str, float | None, dict[str, np.ndarray]]:
-    """The Python loop: fills y, u in place; returns (last, cause, t_bad, signals)."""
+    """The Python loop: fills y, u in place; returns (last, cause, t_bad, signals).
+
+    ``sensor``: (noise, quantiser steps, measured y_0); the controller then sees
+    Q(y_k + n_k) instead of y_k.
+    """
     N, q = r.shape[0] - 1, r.shape[1]
+    if sensor is not None:
+        noise, qsteps, y_seen = sensor[0], sensor[1], sensor[2].copy()
     dt = stepper.dt
     recorder = Recorder() if isinstance(controller, Instrumented) else None
     last, cause, t_bad = N, "", None
@@ -321,7 +382,8 @@ def _loop_python(
         steps = tqdm(steps, desc=f"{name}", unit="step", leave=False)
     for k in steps:
         try:
-            uk = np.asarray(controller.step(r[k], y[k - 1]), dtype=float)
+            seen = y[k - 1] if sensor is None else y_seen
+            uk = np.asarray(controller.step(r[k], seen), dtype=float)
             if uk.shape != (q,) and uk.size == q:
                 uk = uk.reshape(q)
             if uk.shape != (q,):
@@ -337,6 +399,8 @@ def _loop_python(
                 break
             u[k] = uk
             y[k] = stepper.step(uk) + dist[k]
+            if sensor is not None:
+                y_seen = quantize(y[k] + noise[k], qsteps)
         except (IntegrationError, NotInvertibleError, NumericalError) as exc:
             last, cause, t_bad = k - 1, f"{type(exc).__name__}: {exc}", k * dt
             break
@@ -360,14 +424,24 @@ def _loop_casadi(
     progress: bool,
     name: str,
     c_sources: dict | None = None,
+    sensor: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[int, str, float | None, dict[str, np.ndarray], str]:
     """The compiled loop with the Python loop's verdicts; fills y, u in place.
 
     ``c_sources``: run the C loop of :mod:`.c_loop` on them instead of ``mapaccum``.
+    ``sensor``: (noise, quantiser steps): the loop carries the measurement
+    Q(y_k + n_k) to the controller; the noise goes in as data next to ``dist``.
     """
     N, q = r.shape[0] - 1, r.shape[1]
     dt = stepper.dt
-    z0 = np.concatenate([stepper.internal_state, step_fn.x0, y[0]])
+    p = stepper.plant.p
+    y_start = y[0]
+    if sensor is not None:
+        noise, qsteps = sensor
+        y_start = quantize(y[0] + noise[0], qsteps)
+        dist = np.hstack([dist, noise])
+        p = np.concatenate([np.asarray(p, dtype=float).ravel(), qsteps])
+    z0 = np.concatenate([stepper.internal_state, step_fn.x0, y_start])
     bar = None
     on_chunk = None
     if progress:
@@ -388,17 +462,17 @@ def _loop_casadi(
                 z0,
                 r,
                 dist,
-                stepper.plant.p,
+                p,
                 bound=bound,
                 on_chunk=on_chunk,
             )
         if run is None:
             run = run_compiled(
-                closed_loop_function(stepper.step_function, step_fn, q),
+                closed_loop_function(stepper.step_function, step_fn, q, sensor=sensor is not None),
                 z0,
                 r,
                 dist,
-                stepper.plant.p,
+                p,
                 bound=bound,
                 jit=jit,
                 on_chunk=on_chunk,

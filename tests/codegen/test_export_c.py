@@ -21,6 +21,7 @@ from nimc_toolbox import simulate
 from nimc_toolbox.codegen import export_c
 from nimc_toolbox.controllers import NIMC, PID, Adaptation, ExactInverse
 from nimc_toolbox.design import IdentificationRecipe, baseline, identify
+from nimc_toolbox.estimation import KalmanDifferentiator, SavitzkyGolay
 from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from nimc_toolbox.experiments import plant_spec
 from nimc_toolbox.plants import make_stepper, seed_plant
@@ -181,6 +182,10 @@ CONTROLLERS = {
     "exact-limited": lambda inv: NIMC(F, ExactInverse(PLANT), u_limit=3.0, du_limit=60.0),
     "exact-classic": lambda inv: NIMC(F, ExactInverse(PLANT), structure="classic", model=PLANT),
     "fuzzy": lambda inv: NIMC(F, inv),
+    "exact-kalman": lambda inv: NIMC(
+        F, ExactInverse(PLANT), estimator=KalmanDifferentiator(2, bandwidth_samples=1.0)
+    ),
+    "exact-savgol": lambda inv: NIMC(F, ExactInverse(PLANT), estimator=SavitzkyGolay(2, 5)),
     "pid": lambda inv: baseline("pid", PLANT, SPEC.tuned["pid"], F),
     "pidflc": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F),
     "pidflc-limited": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F, u_limit=2.7),
@@ -209,7 +214,9 @@ def test_a_run_from_rest_off_zero_starts_from_the_exported_state(kind, tmp_path)
 
 
 @needs_cc
-@pytest.mark.parametrize("kind", ["exact", "exact-classic", "fuzzy", "pidflc"])
+@pytest.mark.parametrize(
+    "kind", ["exact", "exact-classic", "fuzzy", "pidflc", "exact-kalman", "exact-savgol"]
+)
 def test_reset_starts_the_c_controller_at_rest_at_another_y0(kind, fuzzy_inverse, tmp_path):
     """Exported at y0 = 0, reset in C to y0 = 1/17: the run is the Python run from there."""
     ref, y, u, signals, exported = c_run(

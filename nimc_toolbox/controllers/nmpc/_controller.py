@@ -70,6 +70,7 @@ from typing import Any
 import numpy as np
 
 from ..._validation import check_positive
+from ...estimation import StateEstimator
 from ...exceptions import InvalidParameterError
 from ...filters import DiscreteFilter, FilterSpec, transfer_functions
 from ...plants import Plant
@@ -148,6 +149,10 @@ class NMPC:
     solver : {"ipopt", "sqp-rti"}, optional
         Overrides ``settings.solver``.
     settings : NMPCSettings, optional
+    estimator : StateEstimator, optional
+        Where the state estimate x̂_{k-1} comes from (step 1); None: the polynomial
+        through the newest n + 1 measured outputs (as
+        :class:`~nimc_toolbox.estimation.FiniteDifference`).
 
     Attributes
     ----------
@@ -175,6 +180,7 @@ class NMPC:
         weights: NMPCWeights | None = None,
         solver: Solver | str | None = None,
         settings: NMPCSettings | None = None,
+        estimator: StateEstimator | None = None,
     ) -> None:
         if not isinstance(model, Plant):
             raise InvalidParameterError(f"model must be a Plant, got {type(model).__name__}")
@@ -219,6 +225,17 @@ class NMPC:
         self.last_solution: OCPSolution | None = None
         self._cache: dict[tuple[float, int], tuple[TrackingOCP, ReferencePreview]] = {}
         self._last: dict[str, Any] = {}
+        if estimator is not None:
+            if not isinstance(estimator, StateEstimator):
+                raise InvalidParameterError(
+                    "estimator must implement StateEstimator (order, reset(dt, y0), "
+                    f"update(y, u)), got {type(estimator).__name__}"
+                )
+            if estimator.order != self.n:
+                raise InvalidParameterError(
+                    f"estimator has order {estimator.order}; the model has order {self.n}"
+                )
+        self.estimator = estimator
 
     # ------------------------------------------------------------------ run
     @exclusive
@@ -275,6 +292,8 @@ class NMPC:
         self._shift_u = np.clip(np.searchsorted(tau[:-1], later[:-1], side="right") - 1, 0, N - 1)
         self._est = derivative_weights(self.n) * (dt ** -np.arange(self.n))[:, None]
         self._past = np.tile(y0, (self.n + 1, 1))  # y_{k-1}, ..., y_{k-1-n}, newest first
+        if self.estimator is not None:
+            self.estimator.reset(dt, y0.copy())
         self._u_prev = np.zeros(self.q)
         self._d = np.zeros(self.q)
         self._x_prev: np.ndarray | None = None
@@ -297,7 +316,11 @@ class NMPC:
         past[0] = y
         self._k += 1
         V = self.discrete_filter.step_unchecked(r)
-        x_hat = (self._est @ past).reshape(-1)  # level by level, the model's state layout
+        if self.estimator is None:
+            x_hat = (self._est @ past).reshape(-1)  # level by level, the model's state layout
+        else:
+            X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
+            x_hat = X[:n].reshape(-1)
         ahead = self._preview(V, r, r)  # (N, q, n + 1): y_d at nodes 1 ... N
         y_ref = ahead[:, :, 0]
         x_ref = ahead[-1, :, :n].T.reshape(-1)

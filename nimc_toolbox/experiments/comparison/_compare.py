@@ -41,6 +41,7 @@ from ..._files import (
 from ..._version import __version__
 from ...controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ...design import IdentificationRecipe, TuningResult, baseline, identify, tune_baseline
+from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
 from ...plants import Plant
@@ -69,6 +70,9 @@ TUNING_BUDGET = {"maxiter": 5, "popsize": 4}
 """Differential evolution's budget per baseline in :func:`compare` (72-96 runs for one
 output); the shipped gains of the dissertation's plants had 234-624 runs each."""
 
+SENSOR_SUFFIX = " + sensor"
+"""Appended to the plant label of the runs through the noisy/quantised sensor."""
+
 TUNING_HORIZON = 10.0
 """The baselines are tuned on the first ``min(t_final, TUNING_HORIZON)`` seconds (one
 period of the standard square wave: a step up and a step down)."""
@@ -81,7 +85,8 @@ class ComparisonRow:
     Attributes
     ----------
     plant : str
-        "nominal" or "drifted".
+        "nominal" or "drifted", with :data:`SENSOR_SUFFIX` for the runs through the
+        noisy sensor.
     controller : str
         One of :data:`COMPARE_CONTROLLERS`.
     mse : tuple of float
@@ -264,6 +269,32 @@ class Comparison:
                 f"{_cells(r.u_rms)} | {_cells(r.u_tv)} | {_cells(r.chatter, '.3f')} | "
                 f"{_cells(r.saturated, '.3f')} | {outside} | {status} | "
                 f"{1e3 * r.seconds_per_sample:.2f} | {fails} | {times} |"
+            )
+        return "\n".join(lines)
+
+    def noise_table(self) -> str:
+        """Each controller without and with the sensor: MSE, u peak, u TV, chatter.
+
+        Empty when the comparison had no sensor. MSE is against the true output.
+        """
+        noisy = [r for r in self.rows if r.plant.endswith(SENSOR_SUFFIX)]
+        if not noisy:
+            return ""
+        head = (
+            "| plant | controller | MSE clean → sensor | u peak clean → sensor | "
+            "u TV clean → sensor | chatter clean → sensor |"
+        )
+        lines = [head, "|" + " --- |" * 6]
+        for r in noisy:
+            base = r.plant[: -len(SENSOR_SUFFIX)]
+            try:
+                c = self.row(base, r.controller)
+            except KeyError:
+                continue
+            lines.append(
+                f"| {base} | {LABELS[r.controller]} | {_cells(c.mse)} → {_cells(r.mse)} | "
+                f"{_cells(c.u_peak)} → {_cells(r.u_peak)} | {_cells(c.u_tv)} → "
+                f"{_cells(r.u_tv)} | {_cells(c.chatter, '.3f')} → {_cells(r.chatter, '.3f')} |"
             )
         return "\n".join(lines)
 
@@ -460,6 +491,18 @@ class Comparison:
             "",
             self.table(),
             "",
+            *(
+                [
+                    "## Sensitivity to the sensor",
+                    "",
+                    f"Sensor: {s.get('sensor')}; estimator {s.get('estimator')}.",
+                    "",
+                    self.noise_table(),
+                    "",
+                ]
+                if self.noise_table()
+                else []
+            ),
             "## What the runs show",
             "",
             *[f"- {f}" for f in self.findings()],
@@ -495,6 +538,11 @@ def compare(
     nmpc_solver: str = NMPC_SOLVER,
     progress: bool = True,
     overwrite: bool = False,
+    measurement_noise: float | np.ndarray | None = None,
+    quantization: float | np.ndarray | None = None,
+    seed: int | None = None,
+    estimator: str | StateEstimator | None = None,
+    learning_smoothing: int = 0,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
 
@@ -527,6 +575,19 @@ def compare(
         A progress bar over the design steps and runs.
     overwrite : bool, default False
         Write the report into an ``out`` that also holds files of yours (kept, untouched).
+    measurement_noise, quantization, seed
+        A sensor (as in :func:`~nimc_toolbox.simulate`): every plant is run a second
+        time through it, in rows whose plant is labelled with :data:`SENSOR_SUFFIX`,
+        and :meth:`Comparison.noise_table` puts each controller's clean and noisy
+        numbers side by side (MSE against the true output).
+    estimator : str or StateEstimator, optional
+        The state estimator of the NIMCs and the NMPC, in every run
+        (:func:`~nimc_toolbox.estimation.make_estimator`: "finite-difference" (default),
+        "savitzky-golay", "kalman", "ekf"; "ekf" uses the nominal plant and the
+        given noise level).
+    learning_smoothing : int, default 0
+        The adaptive fuzzy NIMC's ``learning_smoothing`` (Savitzky–Golay learning
+        pairs; see :class:`~nimc_toolbox.controllers.NIMC`), in every run.
 
     Returns
     -------
@@ -544,7 +605,23 @@ def compare(
         check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
     drifted = plant.with_parameters(**drift) if drift else None
     plants = {"nominal": plant} | ({"drifted": drifted} if drifted is not None else {})
-    todo = len(controllers) * len(plants)
+    sensor = measurement_noise is not None or quantization is not None
+    sensor_kw = {"measurement_noise": measurement_noise, "quantization": quantization, "seed": seed}
+    runs_of = [(name, p, False) for name, p in plants.items()]
+    if sensor:
+        runs_of += [(name + SENSOR_SUFFIX, p, True) for name, p in plants.items()]
+    sd = None
+    if measurement_noise is not None and np.ndim(measurement_noise) <= 1:
+        sd = np.maximum(np.asarray(measurement_noise, dtype=float), 1e-12)
+    elif quantization is not None:
+        sd = np.maximum(np.asarray(quantization, dtype=float) / np.sqrt(12.0), 1e-12)
+
+    def est() -> StateEstimator | None:
+        return make_estimator(estimator, plant.order, model=plant, noise_sd=sd)
+
+    est()  # checked now
+    smooth = learning_smoothing
+    todo = len(controllers) * len(runs_of)
     design_steps = int({"fuzzy", "adaptive"} & set(controllers) != set()) + sum(
         c in controllers for c in ("pidflc", "pid")
     )
@@ -555,10 +632,16 @@ def compare(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RLSWindupWarning)
             if "exact" in controllers:
-                built["exact"] = lambda: NIMC(filter, ExactInverse(plant), u_limit=u_limit)
+                built["exact"] = lambda: NIMC(
+                    filter, ExactInverse(plant), u_limit=u_limit, estimator=est()
+                )
             if "nmpc" in controllers:
                 nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
-                built["nmpc"] = lambda: copy.deepcopy(nmpc)
+                built["nmpc"] = lambda: (
+                    NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver, estimator=est())
+                    if estimator is not None
+                    else copy.deepcopy(nmpc)
+                )
                 design["nmpc"] = {
                     "solver": nmpc.settings.solver.value,
                     "horizon": nmpc.settings.horizon,
@@ -579,9 +662,16 @@ def compare(
                     "cond": ident.cond,
                 }
                 settings = adaptation if adaptation is not None else Adaptation()
-                built["fuzzy"] = lambda: NIMC(filter, copy.deepcopy(ident.inverse), u_limit=u_limit)
+                built["fuzzy"] = lambda: NIMC(
+                    filter, copy.deepcopy(ident.inverse), u_limit=u_limit, estimator=est()
+                )
                 built["adaptive"] = lambda: NIMC(
-                    filter, copy.deepcopy(ident.inverse), adaptation=settings, u_limit=u_limit
+                    filter,
+                    copy.deepcopy(ident.inverse),
+                    adaptation=settings,
+                    u_limit=u_limit,
+                    estimator=est(),
+                    learning_smoothing=smooth,
                 )
                 bar.update(1)
             for kind in ("pidflc", "pid"):
@@ -603,11 +693,12 @@ def compare(
                     )
                     bar.update(1)
             rows, runs = [], {}
-            for pname, p in plants.items():
+            for pname, p, noisy in runs_of:
                 for c in controllers:
                     bar.set_postfix_str(f"{pname} {c}", refresh=True)
                     ts = time.perf_counter()
-                    res = simulate(p, built[c](), reference, dt, t_final, integrator)
+                    kw = sensor_kw if noisy else {}
+                    res = simulate(p, built[c](), reference, dt, t_final, integrator, **kw)
                     seconds = time.perf_counter() - ts
                     runs[pname, c] = res
                     rows.append(ComparisonRow.from_result(pname, c, res, seconds, p, u_limit))
@@ -626,6 +717,18 @@ def compare(
             "u_limit": u_limit,
             "filter": _filter_text(filter),
             "reference": _reference_text(reference),
+            **(
+                {
+                    "sensor": {
+                        "measurement_noise": _sensor_text(measurement_noise),
+                        "quantization": _sensor_text(quantization),
+                        "seed": 0 if seed is None else seed,
+                    },
+                    "estimator": repr(est()) if estimator is not None else "finite-difference",
+                }
+                if sensor
+                else {}
+            ),
         },
         design=design,
         seconds=time.perf_counter() - t0,
@@ -662,3 +765,10 @@ def _reference_text(reference: Any) -> str:
         extra = f", period {reference.period:g} s"
         return f"{reference.kind}({reference.a.tolist()}, {reference.b.tolist()}{extra})"
     return type(reference).__name__
+
+
+def _sensor_text(value: Any) -> Any:
+    if value is None or np.ndim(value) == 0:
+        return None if value is None else float(value)
+    arr = np.asarray(value, dtype=float)
+    return arr.tolist() if arr.size <= 16 else f"sequence of shape {arr.shape}"

@@ -7,6 +7,7 @@ from typing import Any
 
 from ...controllers import NIMC, NMPC, PID, PIDFLC, Adaptation, AdaptationLaw, ExactInverse
 from ...design import IdentificationRecipe, IdentificationResult, baseline, identify
+from ...estimation import StateEstimator
 from ...exceptions import InvalidParameterError
 from .._solver import NMPC_SOLVER
 from ._scenarios import SETTINGS, Scenario, setting_name
@@ -65,6 +66,7 @@ def build_controller(
     adaptation: Adaptation | AdaptationLaw | None = None,
     formulation: str | None = None,
     solver: str | None = None,
+    estimator: StateEstimator | None = None,
 ) -> NIMC | PID | PIDFLC | NMPC:
     """A fresh controller of ``kind`` for scenario ``sc`` in ``setting``.
 
@@ -81,6 +83,8 @@ def build_controller(
         Override the setting's NIMC formulation.
     solver : {"sqp-rti", "ipopt"}, optional
         The NMPC's solver (default :data:`NMPC_SOLVER`).
+    estimator : StateEstimator, optional
+        The state estimator of the NIMC and the NMPC (default: their finite difference).
 
     Returns
     -------
@@ -97,13 +101,16 @@ def build_controller(
         if kind == "adaptive" and adaptation is None:
             adaptation = Adaptation()
         inverse = copy.deepcopy(identification.inverse)
-        return NIMC(spec.filter, inverse, formulation=form, adaptation=adaptation)
+        return NIMC(
+            spec.filter, inverse, formulation=form, adaptation=adaptation, estimator=estimator
+        )
     if kind == "exact":
         return NIMC(
             spec.filter,
             ExactInverse(sc.identification_plant),
             formulation=form,
             adaptation=adaptation,
+            estimator=estimator,
         )
     if kind in ("pid", "pidflc"):
         gains: Any = spec.tuned.get(kind)
@@ -116,5 +123,7 @@ def build_controller(
     if kind == "nmpc":
         if adaptation is not None:
             raise InvalidParameterError("the NMPC has no adaptive strategy (adaptation=...)")
-        return NMPC(spec.filter, sc.identification_plant, solver=solver or NMPC_SOLVER)
+        return NMPC(
+            spec.filter, sc.identification_plant, solver=solver or NMPC_SOLVER, estimator=estimator
+        )
     raise InvalidParameterError(f"controller must be one of {list(CONTROLLERS)}, got {kind!r}")

@@ -71,6 +71,7 @@ from ._plots import plot_sweep
 from ._report import write_sweep_report
 from ._tasks import (
     RESERVED,
+    SENSOR_AXES,
     Payload,
     SweepSettings,
     Task,
@@ -479,7 +480,9 @@ def sweep(
         (module-level functions or classes; cloudpickle handles lambdas of a script).
     parameters : mapping of str to sequence
         A grid, ``{"m": [0.1, 0.5, 1.0], "M": [...]}`` (full factorial), or with
-        ``samples=N`` ranges, ``{"m": (0.1, 3.0), "M": (0.5, 20.0, "log")}``.
+        ``samples=N`` ranges, ``{"m": (0.1, 3.0), "M": (0.5, 20.0, "log")}``. The
+        names ``"noise_sd"`` and ``"quantization"`` sweep the sensor instead
+        (:data:`~nimc_toolbox.experiments.sweeps._tasks.SENSOR_AXES`).
     reference : str, array or callable, default "square"
         As :func:`~nimc_toolbox.simulation.simulate` takes it.
     dt, t_final : float
@@ -545,7 +548,7 @@ def sweep(
     if not isinstance(parameters, Mapping) or not parameters:
         raise InvalidParameterError(f"parameters must name the swept parameters: {parameters!r}")
     names = tuple(parameters)
-    bad = [n for n in names if n not in plant.values or n in RESERVED]
+    bad = [n for n in names if (n not in plant.values and n not in SENSOR_AXES) or n in RESERVED]
     if bad:
         raise InvalidParameterError(
             f"unknown parameter(s) {bad} for {plant.name}; its parameters are {list(plant.values)}"
@@ -557,7 +560,11 @@ def sweep(
         points = sample_points(parameters, samples, seed=seed, sampler=sampler)
         grid = None
     for p in points:
-        plant.with_parameters(**p)  # a value the plant refuses fails before any run
+        # a value the plant (or the sensor) refuses fails before any run
+        plant.with_parameters(**{k: v for k, v in p.items() if k not in SENSOR_AXES})
+        for k in SENSOR_AXES:
+            if k in p and not p[k] >= 0:
+                raise InvalidParameterError(f"{k} must be >= 0, got {p[k]!r}")
     if batch_size is not None:
         batch_size = check_int(batch_size, "batch_size", minimum=1)
     folder = check_sweep_folder(out)

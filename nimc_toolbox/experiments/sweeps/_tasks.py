@@ -44,6 +44,7 @@ from ..reproduction import BOUND
 __all__ = [
     "EFFORT",
     "RESERVED",
+    "SENSOR_AXES",
     "SOLVER_COLUMNS",
     "Payload",
     "SweepSettings",
@@ -82,6 +83,12 @@ RESERVED = frozenset(
     }
 )
 """Column names a swept parameter may not have."""
+
+SENSOR_AXES = ("noise_sd", "quantization")
+"""Swept names that are not plant parameters but the sensor's: the standard deviation of
+the measurement noise and the quantiser step (:func:`~nimc_toolbox.simulate`). The
+noise of a point is seeded by the sweep's seed and the point, so every controller at a
+point measures the same noise."""
 
 IDENTITY_VERSION = 1
 """Bumped when what a task computes changes, so old parts are not reused."""
@@ -440,10 +447,19 @@ def run_task(data: bytes, task: Task) -> dict[str, Any]:
         try:
             payload = Payload.loads(data)
             s = payload.settings
-            plant = payload.plant.with_parameters(**dict(task.point))
+            values = dict(task.point)
+            sensor = {k: values.pop(k) for k in SENSOR_AXES if k in values}
+            plant = payload.plant.with_parameters(**values)
             controller = payload.factories[task.controller]()
+            kw: dict[str, Any] = {}
+            if sensor:
+                kw = {
+                    "measurement_noise": sensor.get("noise_sd") or None,
+                    "quantization": sensor.get("quantization") or None,
+                    "seed": (s.seed * 1_000_003 + task.point_index) % 2**32,
+                }
             res = simulate(
-                plant, controller, s.reference, s.dt, s.t_final, s.integrator, bound=s.bound
+                plant, controller, s.reference, s.dt, s.t_final, s.integrator, bound=s.bound, **kw
             )
             row = result_row(task, res)
         except Exception as exc:  # recorded, never allowed to stop the sweep

@@ -1,0 +1,27 @@
+"""The sensor as a sweep axis: noise_sd and quantization next to plant parameters."""
+
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.experiments import Fresh, plant_spec, sweep
+
+
+def test_noise_sd_is_a_sweep_axis_and_every_controller_at_a_point_measures_the_same_noise():
+    spec = plant_spec("pendulum")
+    plant = spec.plant("4.1")
+    exact = Fresh(NIMC(spec.filter, ExactInverse(plant)))
+    kw = {"t_final": 1.5, "dt": 0.01, "progress": False, "client": "serial", "integrator": "rk"}
+    res = sweep(plant, {"a": exact, "b": exact}, {"noise_sd": [0.0, 1e-3], "k": [0.01]}, **kw)
+    t = res.table
+    clean = t[t["noise_sd"] == 0.0]
+    noisy = t[t["noise_sd"] == 1e-3]
+    assert (noisy["u_tv_u"].to_numpy() > 5 * clean["u_tv_u"].to_numpy()).all()
+    # same point, same noise: the two copies of one controller give one row
+    np.testing.assert_array_equal(noisy["u_tv_u"].iloc[0], noisy["u_tv_u"].iloc[1])
+    one = simulate(plant, NIMC(spec.filter, ExactInverse(plant)), "square", 0.01, 1.5, "rk")
+    assert clean["mse_theta"].iloc[0] == pytest.approx(one.mse[0], rel=1e-12)
+    with pytest.raises(InvalidParameterError, match="noise_sd must be >= 0"):
+        sweep(plant, {"a": exact}, {"noise_sd": [-1.0]}, **kw)
