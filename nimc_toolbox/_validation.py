@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 import numbers
 from enum import Enum
@@ -9,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import InvalidParameterError, NonFiniteError, ShapeError
+from .exceptions import InvalidParameterError, MissingDependencyError, NonFiniteError, ShapeError
 
 __all__ = [
     "as_float_array",
@@ -22,7 +23,43 @@ __all__ = [
     "check_names",
     "check_positive",
     "check_real",
+    "require_extra",
 ]
+
+
+def require_extra(module: str, extra: str, feature: str) -> Any:
+    """Import an optional dependency, or raise naming the extra that installs it.
+
+    The core of the package imports only numpy, scipy, matplotlib, control, casadi and
+    tqdm; Dask, distributed, pandas and pyarrow come with an extra and are imported
+    where they are used, through this function.
+
+    Parameters
+    ----------
+    module : str
+        The module to import (``"pandas"``, ``"distributed"``).
+    extra : str
+        The extra of ``nimc_toolbox`` that installs it (``"sweep"``).
+    feature : str
+        What needs it, for the message (``"sweep"``).
+
+    Returns
+    -------
+    module
+        The imported module.
+
+    Raises
+    ------
+    MissingDependencyError
+        If ``module`` is not installed.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"{feature} needs {module}, which is not installed; install the {extra!r} extra: "
+            f'pip install "nimc_toolbox[{extra}]" (import failed: {exc})'
+        ) from None
 
 
 def check_choice(kind: type[Enum], value: Any, name: str) -> Any:

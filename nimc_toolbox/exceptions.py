@@ -13,6 +13,7 @@ __all__ = [
     "IllConditionedWarning",
     "IntegrationError",
     "InvalidParameterError",
+    "MissingDependencyError",
     "NimcError",
     "NoEquilibriumError",
     "NonFiniteError",
@@ -96,6 +97,13 @@ class FileFormatError(NimcError, ValueError):
     version, or a truncated or corrupt one.
 
     The message says what the file is; it never suggests loading pickles.
+    """
+
+
+class MissingDependencyError(NimcError, ImportError):
+    """An optional dependency is not installed.
+
+    The message names the extra that installs it (``pip install "nimc_toolbox[sweep]"``).
     """
 
 

@@ -14,11 +14,13 @@ import contextlib
 import logging
 import os
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from distributed import Client, LocalCluster
-
+from .._validation import require_extra
 from ..exceptions import InvalidParameterError
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 __all__ = ["WORKER_ENV", "client_imap", "client_map", "dask_client", "worker_count"]
 
@@ -44,11 +46,12 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
     workers : int or None
         Worker processes of a new LocalCluster (default: the number of cores).
     """
-    if isinstance(client, Client):
+    distributed = require_extra("distributed", "sweep", "running on Dask")
+    if isinstance(client, distributed.Client):
         yield client
         return
     if isinstance(client, str):
-        remote = Client(client, timeout="20s")
+        remote = distributed.Client(client, timeout="20s")
         try:
             yield remote
         finally:
@@ -60,7 +63,7 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
             f"got {client!r}"
         )
     n = (os.cpu_count() or 1) if workers is None else workers
-    cluster = LocalCluster(
+    cluster = distributed.LocalCluster(
         n_workers=n,
         threads_per_worker=1,
         processes=True,
@@ -70,7 +73,7 @@ def dask_client(client: Client | str | None, workers: int | None) -> Iterator[Cl
         silence_logs=logging.ERROR,
     )
     try:
-        local = Client(cluster)
+        local = distributed.Client(cluster)
         try:
             yield local
         finally:

@@ -21,14 +21,15 @@ import hashlib
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
-from distributed import Client, KilledWorker, as_completed
+from typing import TYPE_CHECKING, Any
 
 from ..._files import atomic_path
+from ..._validation import require_extra
 from ...simulation import WORKER_ENV, dask_client, worker_count
 from ._tasks import Task, failed_row, frame, run_batch
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 __all__ = [
     "WORKER_ENV",
@@ -94,6 +95,7 @@ class PartStore:
         found: dict[str, dict[str, Any]] = {}
         if self.folder is None:
             return found
+        pd = require_extra("pandas", "sweep", "reading a sweep's results")
         for part in sorted(self.folder.glob("part-*.parquet")):
             try:
                 df = pd.read_parquet(part)
@@ -153,13 +155,15 @@ def run_dask(
         pending[fut] = list(batch)
         return fut
 
-    ac = as_completed([submit(b) for b in todo])
+    distributed = require_extra("distributed", "sweep", "a sweep on Dask")
+    killed_worker = distributed.KilledWorker
+    ac = distributed.as_completed([submit(b) for b in todo])
     try:
         for fut in ac:
             batch = pending.pop(fut)
             try:
                 rows = fut.result()
-            except KilledWorker as exc:
+            except killed_worker as exc:
                 if len(batch) > 1:  # find the task that kills its worker
                     for t in batch:
                         ac.add(submit([t]))

@@ -35,21 +35,20 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
-from distributed import Client
 from scipy.stats import qmc
 from tqdm.auto import tqdm
 
 from ..._files import FORMAT, atomic_path, strict_json, write_text_atomic
-from ..._validation import check_int, check_positive
+from ..._validation import check_int, check_positive, require_extra
 from ...controllers import NIMC, NMPC, Adaptation, ExactInverse
 from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
@@ -79,6 +78,9 @@ from ._tasks import (
     task_key,
 )
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 __all__ = [
     "KINDS",
     "Fresh",
@@ -97,6 +99,12 @@ KINDS = ("exact", "fuzzy", "adaptive", "pidflc")
 
 SAMPLERS = ("sobol", "lhs")
 MANIFEST = "sweep.json"
+
+
+def _is_dask_client(obj: Any) -> bool:
+    """Whether ``obj`` is a ``distributed.Client`` (none exists before distributed is imported)."""
+    mod = sys.modules.get("distributed")
+    return mod is not None and isinstance(obj, mod.Client)
 
 
 @dataclass(frozen=True)
@@ -498,7 +506,7 @@ def sweep(
     """
     if not isinstance(plant, Plant):
         raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
-    if not (client is None or isinstance(client, str | Client)):
+    if not (client is None or isinstance(client, str) or _is_dask_client(client)):
         raise InvalidParameterError(
             f"client must be None, 'serial', a scheduler address or a distributed.Client, "
             f"got {client!r}"
@@ -636,7 +644,9 @@ def load_sweep(out: str | os.PathLike[str]) -> SweepResult:
         manifest = json.loads((folder / MANIFEST).read_text())
         res = manifest["result"]
         s = manifest["settings"]
-        table = pd.read_parquet(folder / "results.parquet")
+        table = require_extra("pandas", "sweep", "load_sweep").read_parquet(
+            folder / "results.parquet"
+        )
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise FileFormatError(
             f"{str(folder)!r} holds no finished sweep ({type(exc).__name__}: {exc})"

@@ -25,21 +25,24 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import cloudpickle
 import numpy as np
-import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from ..._files import strict_json
+from ..._validation import require_extra
 from ...exceptions import InvalidParameterError
 from ...plants import Plant
 from ...references import Reference
 from ...simulation import SimResult, effort_metrics, simulate, step_metrics
 from .._solver import solver_record
 from ..reproduction import BOUND
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "EFFORT",
@@ -323,6 +326,7 @@ def columns(
 
 def frame(rows: Sequence[Mapping[str, Any]], schema: Mapping[str, str]) -> pd.DataFrame:
     """Rows as a DataFrame with exactly the columns and dtypes of ``schema``."""
+    pd = require_extra("pandas", "sweep", "a sweep's table")
     return pd.DataFrame(list(rows), columns=list(schema)).astype(dict(schema))
 
 
