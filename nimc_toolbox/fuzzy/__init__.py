@@ -1,6 +1,7 @@
 """Fuzzy sets, membership functions and the fuzzy basis function (FBF) expansion (chapter 2)."""
 
 from ._basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
+from ._engine import EngineOutput, EngineRule, EngineVariable, FuzzyEngine, LinearTerm, RuleBlock
 from ._fbf import MAX_FIT_BYTES, FBFRegressor
 from ._labels import term_labels
 from ._least_squares import LeastSquaresResult, batch_least_squares, rls_update, windup_message
@@ -38,22 +39,32 @@ from ._plotting import (
     plot_mamdani_surface,
     plot_membership_functions,
 )
+from ._shapes import ShapeTerm
+from ._sugeno import SugenoSystem
 from .io import from_fis, from_fll, to_fis, to_fll
 
 __all__ = [
     "MAX_FIT_BYTES",
     "Aggregation",
     "Defuzzifier",
+    "EngineOutput",
+    "EngineRule",
+    "EngineVariable",
     "FBFRegressor",
+    "FuzzyEngine",
     "Gaussian",
     "GeneralizedBell",
     "Implication",
     "LeastSquaresResult",
+    "LinearTerm",
     "LinguisticVariable",
     "MamdaniSystem",
     "MembershipFunction",
     "Rule",
+    "RuleBlock",
+    "ShapeTerm",
     "Sigmoid",
+    "SugenoSystem",
     "TConorm",
     "TNorm",
     "TermShape",

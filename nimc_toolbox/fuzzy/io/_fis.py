@@ -59,11 +59,13 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import InvalidParameterError
+from .._engine import FuzzyEngine
 from .._fbf import FBFRegressor
 from .._linguistic import LinguisticVariable, Rule
 from .._mamdani import Defuzzifier, MamdaniSystem
 from .._membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
 from .._operators import Implication, TConorm, TNorm
+from ._fis_engine import engine_from_fis
 from ._interchange import (
     SQRT2,
     GridInput,
@@ -445,7 +447,45 @@ def _method(system: _Section, key: str, table: Any) -> Any:
     return table[value] if isinstance(table, dict) else value
 
 
-def from_fis(text: str) -> MamdaniSystem | FBFRegressor:
+def from_fis(text: str, *, system: str = "auto") -> MamdaniSystem | FBFRegressor | FuzzyEngine:
+    """Read a fuzzy system from ``.fis`` text.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        ``"toolbox"``: a :class:`MamdaniSystem` or a fitted :class:`FBFRegressor`, or
+        an error for what they cannot represent (see the module notes; their numbers
+        follow :class:`MamdaniSystem`'s discretisation). ``"engine"``: a
+        :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (a
+        :class:`~nimc_toolbox.fuzzy.SugenoSystem` for Takagi-Sugeno files) that
+        evaluates as MATLAB's evalfis does, for any standard file. ``"auto"``: the toolbox
+        type where it represents the file, else the engine.
+
+    Returns
+    -------
+    MamdaniSystem, FBFRegressor or FuzzyEngine
+
+    Raises
+    ------
+    InvalidParameterError
+        For a malformed file or a construct outside the format (the message names
+        the line and the construct).
+    """
+    if system not in ("auto", "engine", "toolbox"):
+        raise InvalidParameterError(f"system must be 'auto', 'engine' or 'toolbox', got {system!r}")
+    if system == "engine":
+        return engine_from_fis(text)
+    try:
+        return _toolbox_from_fis(text)
+    except InvalidParameterError:
+        if system == "toolbox":
+            raise
+    return engine_from_fis(text)
+
+
+def _toolbox_from_fis(text: str) -> MamdaniSystem | FBFRegressor:
     """Read a fuzzy system from MATLAB ``.fis`` text.
 
     Parameters
@@ -584,19 +624,23 @@ def _fis_fbf(system: _Section, ins: list[_Var], out: _Var, rules: list[_FisRule]
     return fbf_from_grid(inputs, grid_rules, out.name)
 
 
-def read_fis(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
+def read_fis(
+    path: str | os.PathLike[str], *, system: str = "auto"
+) -> MamdaniSystem | FBFRegressor | FuzzyEngine:
     """Read a ``.fis`` file (see :func:`from_fis`).
 
     Parameters
     ----------
     path : str or path-like
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        As for :func:`from_fis`.
 
     Returns
     -------
-    MamdaniSystem or FBFRegressor
+    MamdaniSystem, FBFRegressor or FuzzyEngine
     """
     text = Path(path).read_text(encoding="utf-8")
     try:
-        return from_fis(text)
+        return from_fis(text, system=system)
     except InvalidParameterError as exc:
         raise InvalidParameterError(f"{path}: {exc}") from None

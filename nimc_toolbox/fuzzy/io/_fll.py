@@ -68,11 +68,13 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import InvalidParameterError
+from .._engine import FuzzyEngine
 from .._fbf import FBFRegressor
 from .._linguistic import LinguisticVariable, Rule
 from .._mamdani import Defuzzifier, MamdaniSystem
 from .._membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
 from .._operators import Implication, TConorm, TNorm
+from ._fll_engine import engine_from_fll
 from ._interchange import (
     SQRT2,
     GridInput,
@@ -443,7 +445,45 @@ def _operator(block: _Block, key: str, table: dict[str, Any], what: str) -> Any:
     return table.get(value)
 
 
-def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
+def from_fll(text: str, *, system: str = "auto") -> MamdaniSystem | FBFRegressor | FuzzyEngine:
+    """Read a fuzzy system from ``.fll`` text.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        ``"toolbox"``: a :class:`MamdaniSystem` or a fitted :class:`FBFRegressor`, or
+        an error for what they cannot represent (see the module notes; their numbers
+        follow :class:`MamdaniSystem`'s discretisation). ``"engine"``: a
+        :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (a
+        :class:`~nimc_toolbox.fuzzy.SugenoSystem` for Takagi-Sugeno files) that
+        evaluates as fuzzylite 8 does, for any standard file. ``"auto"``: the toolbox
+        type where it represents the file, else the engine.
+
+    Returns
+    -------
+    MamdaniSystem, FBFRegressor or FuzzyEngine
+
+    Raises
+    ------
+    InvalidParameterError
+        For a malformed file or a construct outside the format (the message names
+        the line and the construct).
+    """
+    if system not in ("auto", "engine", "toolbox"):
+        raise InvalidParameterError(f"system must be 'auto', 'engine' or 'toolbox', got {system!r}")
+    if system == "engine":
+        return engine_from_fll(text)
+    try:
+        return _toolbox_from_fll(text)
+    except InvalidParameterError:
+        if system == "toolbox":
+            raise
+    return engine_from_fll(text)
+
+
+def _toolbox_from_fll(text: str) -> MamdaniSystem | FBFRegressor:
     """Read a fuzzy system from FuzzyLite Language text.
 
     Parameters
@@ -572,19 +612,23 @@ def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def
     return fbf_from_grid(inputs, rules, check_name(out.name, "variable name"))
 
 
-def read_fll(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
+def read_fll(
+    path: str | os.PathLike[str], *, system: str = "auto"
+) -> MamdaniSystem | FBFRegressor | FuzzyEngine:
     """Read a ``.fll`` file (see :func:`from_fll`).
 
     Parameters
     ----------
     path : str or path-like
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        As for :func:`from_fll`.
 
     Returns
     -------
-    MamdaniSystem or FBFRegressor
+    MamdaniSystem, FBFRegressor or FuzzyEngine
     """
     text = Path(path).read_text(encoding="utf-8")
     try:
-        return from_fll(text)
+        return from_fll(text, system=system)
     except InvalidParameterError as exc:
         raise InvalidParameterError(f"{path}: {exc}") from None

@@ -45,6 +45,7 @@ __all__ = [
     "SQRT2",
     "GridInput",
     "GridRule",
+    "check_limits",
     "check_mamdani_exportable",
     "check_name",
     "fbf_from_grid",
@@ -220,6 +221,43 @@ def check_mamdani_exportable(system: MamdaniSystem, fmt: str) -> None:
             f"the centre_average defuzzifier (eq 2.20) of a Mamdani system cannot be written to "
             f"{fmt}: its weighted average takes constant (Sugeno) consequents"
         )
+
+
+def check_limits(
+    *,
+    rules: int | None = None,
+    terms: int | None = None,
+    resolution: float | None = None,
+    line: int = 0,
+) -> int:
+    """The one place the readers check the sizes a file asks for, before allocating.
+
+    Parameters
+    ----------
+    rules : int, optional
+        Rules of one rule block.
+    terms : int, optional
+        Terms of one variable.
+    resolution : float, optional
+        Samples of an integral defuzzifier, as read.
+    line : int
+        The line the size was read from, for the message.
+
+    Returns
+    -------
+    int
+        ``resolution`` as an int (0 when not given).
+
+    Raises
+    ------
+    InvalidParameterError
+        If ``resolution`` is not an integer >= 2 (caps on all three belong here).
+    """
+    if resolution is None:
+        return 0
+    if resolution != int(resolution) or resolution < 2:
+        raise line_error(line, f"resolution must be an integer >= 2, got {resolution!r}")
+    return int(resolution)
 
 
 # ---------------------------------------------------------------- files
