@@ -94,7 +94,7 @@ def main() -> None:
     for f in files:
         try:
             refs[str(f.relative_to(root))] = reference(f)
-        except Exception as exc:  # noqa: BLE001 - report what pyfuzzylite cannot run
+        except Exception as exc:
             refs[str(f.relative_to(root))] = {"error": f"{type(exc).__name__}: {exc}"}
     target.write_text(json.dumps(refs, indent=0))
 
