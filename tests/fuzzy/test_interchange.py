@@ -15,6 +15,7 @@ import pytest
 from nimc_toolbox.exceptions import InvalidParameterError, NotFittedError
 from nimc_toolbox.fuzzy import (
     FBFRegressor,
+    FuzzyEngine,
     Gaussian,
     GeneralizedBell,
     LinguisticVariable,
@@ -347,13 +348,15 @@ def test_tipper_fis_against_hand_arithmetic():
     np.testing.assert_allclose(got, [_tipper(*p) for p in points], rtol=0, atol=ATOL)
 
 
-def test_matlab_tipper_is_refused_for_what_nimc_cannot_represent():
+def test_matlab_tipper_is_refused_by_the_toolbox_reader_and_read_as_an_engine():
     text = (DATA / "tipper.fis").read_text()
     with pytest.raises(InvalidParameterError, match=r"line 41: OR rules"):
-        from_fis(text)
+        from_fis(text, system="toolbox")
     and_rules = text.replace(") : 2", ") : 1")
     with pytest.raises(InvalidParameterError, match=r"line 25: variable 'food'.*gap"):
-        from_fis(and_rules)
+        from_fis(and_rules, system="toolbox")
+    engine = from_fis(text)  # auto: what MamdaniSystem cannot hold is a FuzzyEngine
+    assert isinstance(engine, FuzzyEngine) and engine.name == "tipper"
 
 
 def test_sugeno_grid_written_elsewhere_loads_as_fbf():
@@ -451,121 +454,141 @@ def _line_of(text, fragment):
     return next(n for n, line in enumerate(text.splitlines(), 1) if fragment in line)
 
 
-@pytest.mark.parametrize(
-    "old, new, message",
-    [
-        (FLL[FLL.index("RuleBlock: dimmer") :], "", "missing section: the file has no RuleBlock"),
-        (
-            "MEDIUM Triangle 0.250 0.500 0.750\n  term: BRIGHT",
-            "MEDIUM Ramp 0.25 0.75\n  term: BRIGHT",
-            "unsupported term class 'Ramp'",
-        ),
-        ("MEDIUM Triangle 0.250 0.500 0.750", "MEDIUM Triangle 0.250 0.500", "Triangle takes 3"),
-        ("STILL Gaussian 0.0 2.0", "STILL Gaussian 0.0 2.0 0.5", "height 0.5"),
-        ("lock-previous: false", "lock-previous: maybe", "must be true or false"),
-        ("default: 0.5", "default 0.5", "expected 'key: value'"),
-        ("default: 0.5", "defaults: 0.5", "key 'defaults' is not valid"),
-        ("is MEDIUM with 0.8", "is very MEDIUM with 0.8", "hedge 'very'"),
-        (
-            "Ambient is DARK and Motion is MOVING",
-            "Ambient is DARK or Motion is MOVING",
-            "disjunction ('or')",
-        ),
-        ("then Power is LOW", "then Power is LOW and Power is HIGH", "several consequents"),
-        ("Ambient is BRIGHT then", "(Ambient is BRIGHT) then", "parentheses"),
-        ("Ambient is BRIGHT then", "Ambient is DIM then", "unknown clause Ambient is DIM"),
-        ("activation: General", "activation: Highest", "activation 'Highest'"),
-        ("Centroid 101", "Bisector 101", "defuzzifier 'Bisector 101'"),
-        ("implication: AlgebraicProduct", "implication: BoundedDifference", "implication 'Bo"),
-        ("aggregation: AlgebraicSum", "aggregation: EinsteinSum", "aggregation 'EinsteinSum'"),
-        ("lock-previous: false", "lock-previous: true", "lock-previous: true"),
-        (
-            "  enabled: true\n  range: 0.000 1.000\n  lock-range: true",
-            "  enabled: false\n  range: 0.000 1.000\n  lock-range: true",
-            "disabled",
-        ),
-        ("range: 0 10 ", "range: 0 ten ", "range: 'ten' is not a number"),
-        ("Centroid 101", "Centroid 2", "resolution must be an integer >= 3"),
-        ("defuzzifier: Centroid 101", "defuzzifier:", "defuzzifier '' is not supported"),
-    ],
-)
+FLL_CASES = [
+    (FLL[FLL.index("RuleBlock: dimmer") :], "", "missing section: the file has no RuleBlock"),
+    (
+        "MEDIUM Triangle 0.250 0.500 0.750\n  term: BRIGHT",
+        "MEDIUM Ramp 0.25 0.75\n  term: BRIGHT",
+        "unsupported term class 'Ramp'",
+    ),
+    ("MEDIUM Triangle 0.250 0.500 0.750", "MEDIUM Triangle 0.250 0.500", "Triangle takes 3"),
+    ("STILL Gaussian 0.0 2.0", "STILL Gaussian 0.0 2.0 0.5", "height 0.5"),
+    ("lock-previous: false", "lock-previous: maybe", "must be true or false"),
+    ("default: 0.5", "default 0.5", "expected 'key: value'"),
+    ("default: 0.5", "defaults: 0.5", "key 'defaults' is not valid"),
+    ("is MEDIUM with 0.8", "is very MEDIUM with 0.8", "hedge 'very'"),
+    (
+        "Ambient is DARK and Motion is MOVING",
+        "Ambient is DARK or Motion is MOVING",
+        "disjunction ('or')",
+    ),
+    ("then Power is LOW", "then Power is LOW and Power is HIGH", "several consequents"),
+    ("Ambient is BRIGHT then", "(Ambient is BRIGHT) then", "parentheses"),
+    ("Ambient is BRIGHT then", "Ambient is DIM then", "unknown clause Ambient is DIM"),
+    ("activation: General", "activation: Highest", "activation 'Highest'"),
+    ("Centroid 101", "Bisector 101", "defuzzifier 'Bisector 101'"),
+    ("implication: AlgebraicProduct", "implication: BoundedDifference", "implication 'Bo"),
+    ("aggregation: AlgebraicSum", "aggregation: EinsteinSum", "aggregation 'EinsteinSum'"),
+    ("lock-previous: false", "lock-previous: true", "lock-previous: true"),
+    (
+        "  enabled: true\n  range: 0.000 1.000\n  lock-range: true",
+        "  enabled: false\n  range: 0.000 1.000\n  lock-range: true",
+        "disabled",
+    ),
+    ("range: 0 10 ", "range: 0 ten ", "range: 'ten' is not a number"),
+    ("Centroid 101", "Centroid 2", "resolution must be an integer >= 3"),
+    ("defuzzifier: Centroid 101", "defuzzifier:", "defuzzifier '' is not supported"),
+]
+
+
+@pytest.mark.parametrize("old, new, message", FLL_CASES)
 def test_malformed_fll_raises_with_the_line(old, new, message):
     assert old in FLL
     text = FLL.replace(old, new, 1)
     with pytest.raises(InvalidParameterError, match=r"^line \d+: .*" + re.escape(message)):
-        from_fll(text)
+        from_fll(text, system="toolbox")
+
+
+@pytest.mark.parametrize("fmt", ["fll", "fis"])
+def test_every_case_loads_as_an_engine_or_raises_with_one_line_prefix(fmt):
+    base, cases, read = (FLL, FLL_CASES, from_fll) if fmt == "fll" else (FIS, FIS_CASES, from_fis)
+    loaded = 0
+    for old, new, _ in cases:
+        try:
+            result = read(base.replace(old, new, 1))
+        except InvalidParameterError as exc:
+            assert re.match(r"^line \d+: ", str(exc)) and str(exc).count("line ") == 1, exc
+        else:
+            assert isinstance(result, FuzzyEngine)
+            loaded += 1
+    assert loaded >= 8  # the features the toolbox reader refuses (or, hedges, ...) now load
 
 
 def test_fll_error_line_numbers_point_at_the_line():
     text = FLL.replace("MEDIUM Triangle 0.250 0.500 0.750", "MEDIUM Triangle 0.250 0.500", 1)
     n = _line_of(text, "MEDIUM Triangle 0.250 0.500")
     with pytest.raises(InvalidParameterError, match=rf"^line {n}: Triangle takes 3"):
-        from_fll(text)
+        from_fll(text, system="toolbox")
     text = FLL + "OutputVariable: Second\n  range: 0 1\n"
     n = _line_of(text, "OutputVariable: Second")
     with pytest.raises(InvalidParameterError, match=rf"^line {n}: a second OutputVariable"):
-        from_fll(text)
+        from_fll(text, system="toolbox")
 
 
-@pytest.mark.parametrize(
-    "old, new, message",
-    [
-        ("[Rules]", "[Ruled]", "unknown section '[Ruled]'"),
-        ("[Input2]", "[Input9]", "missing section [Input2]"),
-        (
-            "MF2='delicious':'sigmf',[2 7]",
-            "MF2='delicious':'pimf',[1 2 3 4]",
-            "unsupported membership function 'pimf'",
-        ),
-        ("'trimf',[8 15 22]", "'trimf',[8 15]", "trimf takes 3 parameters, got 2"),
-        ("NumMFs = 2", "NumMFs = 3", "NumMFs=3 but [Input2]"),
-        ("2 0, 2 (1) : 1", "2 -1, 2 (1) : 1", "negated clause"),
-        ("2 0, 2 (1) : 1", "2 1.2, 2 (1) : 1", "hedged clause"),
-        ("1 1, 1 (1) : 1", "1 1, 1 (1) : 2", "OR rules (connection 2) with several clauses"),
-        ("2 0, 2 (1) : 1", "2 0, 2 : 1", "expected a rule"),
-        ("2 0, 2 (1) : 1", "0 0, 2 (1) : 1", "no premise"),
-        ("2 0, 2 (1) : 1", "2 0, 4 (1) : 1", "index 4 is beyond the 3 terms of tip"),
-        ("AggMethod = 'max'", "AggMethod = 'sum'", "AggMethod 'sum' is not supported"),
-        ("DefuzzMethod = 'centroid'", "DefuzzMethod = 'bisector'", "DefuzzMethod 'bisector'"),
-        ("Type = 'mamdani'", "Type = 'tsukamoto'", "Type 'tsukamoto'"),
-        ("NumOutputs = 1", "NumOutputs = 2", "only one output"),
-        ("NumInputs = 2", "NumInputs = 0", "NumInputs=0"),
-        ("NumRules = 4", "NumRules = 5", "NumRules disagrees"),
-        ("Version = 2.0", "Colour = 'blue'", "key 'Colour' is not valid in [System]"),
-        ("Range = [0 10]\nNumMFs = 3", "Range = 0 10\nNumMFs = 3", "Range must be '[low high]'"),
-        ("[System]", "Name = 'orphan'\n[System]", "does not belong to any section"),
-    ],
-)
+FIS_CASES = [
+    ("[Rules]", "[Ruled]", "unknown section '[Ruled]'"),
+    ("[Input2]", "[Input9]", "missing section [Input2]"),
+    (
+        "MF2='delicious':'sigmf',[2 7]",
+        "MF2='delicious':'pimf',[1 2 3 4]",
+        "unsupported membership function 'pimf'",
+    ),
+    ("'trimf',[8 15 22]", "'trimf',[8 15]", "trimf takes 3 parameters, got 2"),
+    ("NumMFs = 2", "NumMFs = 3", "NumMFs=3 but [Input2]"),
+    ("2 0, 2 (1) : 1", "2 -1, 2 (1) : 1", "negated clause"),
+    ("2 0, 2 (1) : 1", "2 1.2, 2 (1) : 1", "hedged clause"),
+    ("1 1, 1 (1) : 1", "1 1, 1 (1) : 2", "OR rules (connection 2) with several clauses"),
+    ("2 0, 2 (1) : 1", "2 0, 2 : 1", "expected a rule"),
+    ("2 0, 2 (1) : 1", "0 0, 2 (1) : 1", "no premise"),
+    ("2 0, 2 (1) : 1", "2 0, 4 (1) : 1", "index 4 is beyond the 3 terms of tip"),
+    ("AggMethod = 'max'", "AggMethod = 'sum'", "AggMethod 'sum' is not supported"),
+    ("DefuzzMethod = 'centroid'", "DefuzzMethod = 'bisector'", "DefuzzMethod 'bisector'"),
+    ("Type = 'mamdani'", "Type = 'tsukamoto'", "Type 'tsukamoto'"),
+    ("NumOutputs = 1", "NumOutputs = 2", "only one output"),
+    ("NumInputs = 2", "NumInputs = 0", "NumInputs=0"),
+    ("NumRules = 4", "NumRules = 5", "NumRules disagrees"),
+    ("Version = 2.0", "Colour = 'blue'", "key 'Colour' is not valid in [System]"),
+    ("Range = [0 10]\nNumMFs = 3", "Range = 0 10\nNumMFs = 3", "Range must be '[low high]'"),
+    ("[System]", "Name = 'orphan'\n[System]", "does not belong to any section"),
+]
+
+
+@pytest.mark.parametrize("old, new, message", FIS_CASES)
 def test_malformed_fis_raises_with_the_line(old, new, message):
     assert old in FIS
     text = FIS.replace(old, new, 1)
     with pytest.raises(InvalidParameterError, match=r"^line \d+: .*" + re.escape(message)):
-        from_fis(text)
+        from_fis(text, system="toolbox")
 
 
 def test_fis_error_line_numbers_point_at_the_line():
     text = FIS.replace("2 0, 2 (1) : 1", "2 -1, 2 (1) : 1")
     n = _line_of(text, "2 -1, 2 (1) : 1")
     with pytest.raises(InvalidParameterError, match=rf"^line {n}: negated clause"):
-        from_fis(text)
+        from_fis(text, system="toolbox")
 
 
 def test_sugeno_files_that_are_not_an_fbf_raise():
     text = to_fis(_fbf(n_mf=3))
     odd = re.sub(r"'gaussmf',\[(\S+) (\S+)\]", lambda m: f"'gaussmf',[{m[1]} 0.5]", text, count=1)
     with pytest.raises(InvalidParameterError, match="not evenly spaced"):
-        from_fis(odd)
+        from_fis(odd, system="toolbox")
     with pytest.raises(InvalidParameterError, match="complete grid"):
-        from_fis(text.replace("NumRules=9", "NumRules=8").replace("\n3 3, 9 (1) : 1", ""))
+        from_fis(
+            system="toolbox",
+            text=text.replace("NumRules=9", "NumRules=8").replace("\n3 3, 9 (1) : 1", ""),
+        )
     with pytest.raises(InvalidParameterError, match="FBF rules have no weights"):
-        from_fis(text.replace("3 3, 9 (1) : 1", "3 3, 9 (0.5) : 1"))
+        from_fis(system="toolbox", text=text.replace("3 3, 9 (1) : 1", "3 3, 9 (0.5) : 1"))
     fll = to_fll(_fbf(n_mf=3))
     with pytest.raises(InvalidParameterError, match="only Constant"):
-        from_fll(fll.replace("term: r0 Constant", "term: r0 Gaussian 1.0", 1))
+        from_fll(
+            system="toolbox", text=fll.replace("term: r0 Constant", "term: r0 Gaussian 1.0", 1)
+        )
     with pytest.raises(InvalidParameterError, match="unsupported term class 'Linear'"):
-        from_fll(fll.replace("term: r0 Constant", "term: r0 Linear 1.0", 1))
+        from_fll(system="toolbox", text=fll.replace("term: r0 Constant", "term: r0 Linear 1.0", 1))
     with pytest.raises(InvalidParameterError, match="does not clip"):
-        from_fll(fll.replace("lock-range: false", "lock-range: true", 1))
+        from_fll(system="toolbox", text=fll.replace("lock-range: false", "lock-range: true", 1))
 
 
 # ---------------------------------------------------------------- files on disk

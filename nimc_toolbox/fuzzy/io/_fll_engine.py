@@ -267,6 +267,10 @@ def engine_from_fll(text: str) -> FuzzyEngine:
         if b.kind == "InputVariable"
     ]
     outs = [_output(b) for b in blocks if b.kind == "OutputVariable"]
+    last = len(text.splitlines()) or 1
+    for kind in ("InputVariable", "OutputVariable", "RuleBlock"):
+        if not any(b.kind == kind for b in blocks):
+            raise line_error(last, f"missing section: the file has no {kind}")
     names = {v.name: list(v.terms) for v in [*ins, *outs]}
     out_names = {v.name: list(v.terms) for v in outs}
     rbs = [
