@@ -182,3 +182,26 @@ def test_fis_gap_not_and_sum_as_matlab():
     assert x.size == 101 and x[0] == 0.0 and x[-1] == 1.0
     no_fire = from_fis(FIS_GAP.replace("-1 , 2 (0.5) : 1", "2 , 2 (0.5) : 1"))
     assert no_fire.evaluate([[5.0]])[0, 0] == 0.5  # MATLAB: the middle of the output range
+
+
+def test_wrapped_line_errors_keep_one_prefix_and_the_inner_line():
+    from nimc_toolbox.fuzzy.io._interchange import line_error
+
+    assert str(line_error(25, "variable 'x': line 11: bad")) == "line 11: variable 'x': bad"
+    assert str(line_error(3, "plain")) == "line 3: plain"
+
+
+def test_toolbox_sugeno_reader_names_the_term_kind_it_got():
+    from nimc_toolbox.fuzzy import FBFRegressor
+    from nimc_toolbox.fuzzy.io import to_fll
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (60, 1))
+    fll = to_fll(FBFRegressor(n_mf=3).fit(X, X[:, 0] ** 2))
+    first = next(line for line in fll.splitlines() if "Gaussian" in line)
+    label = first.split()[1]
+    text = fll.replace(first, f"  term: {label} Trapezoid -1 -0.5 0.5 1", 1)
+    with pytest.raises(InvalidParameterError, match="is a Trapezoid") as info:
+        from_fll(text, system="toolbox")
+    assert "Gaussian with sd" not in str(info.value)
+    assert isinstance(from_fll(text), SugenoSystem)  # auto: any input terms in a Sugeno system

@@ -27,6 +27,7 @@ from nimc_toolbox.fuzzy import (
 )
 from nimc_toolbox.fuzzy.io._fis import from_fis, read_fis, to_fis, write_fis
 from nimc_toolbox.fuzzy.io._fll import from_fll, read_fll, to_fll, write_fll
+from nimc_toolbox.fuzzy.io._interchange import check_name
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 ATOL = 1e-12  # round trips and hand arithmetic
@@ -415,7 +416,6 @@ def test_unsupported_mamdani_features_raise(to, settings, feature):
 @pytest.mark.parametrize(
     "system, feature",
     [
-        (_system(resolution=201), "resolution 201"),
         (_system(resolution=101, and_method="bounded"), "and_method 'bounded'"),
         (_system(resolution=101, aggregation="bounded_sum"), "aggregation 'bounded_sum'"),
         (_system((-5.0, 5.0), resolution=101, defuzzifier="maximum"), "maximum defuzzifier"),
@@ -425,6 +425,26 @@ def test_unsupported_mamdani_features_raise(to, settings, feature):
 def test_features_matlab_cannot_express_raise(system, feature):
     with pytest.raises(InvalidParameterError, match=re.escape(feature)):
         to_fis(system)
+
+
+def test_a_resolution_matlab_does_not_store_is_written_with_a_warning():
+    system = _system(resolution=201)
+    with pytest.warns(UserWarning, match="resolution 201 is not stored"):
+        text = to_fis(system)
+    assert isinstance(from_fis(text), MamdaniSystem)  # read back on MATLAB's 101 points
+
+
+def test_non_ascii_names_go_to_fll_and_back():
+    fis = (DATA / "tipper_covered.fis").read_text().replace("'service'", "'Bedienungsqualität'")
+    system = from_fis(fis)
+    assert isinstance(system, MamdaniSystem)
+    assert system.inputs[0].name == "Bedienungsqualität"
+    back = from_fll(to_fll(system))
+    assert back.inputs[0].name == "Bedienungsqualität"
+    X = _points(system, n=20)
+    np.testing.assert_allclose(back.evaluate(X), system.evaluate(X), rtol=0, atol=1e-12)
+    with pytest.raises(InvalidParameterError, match="not an identifier"):
+        check_name("2x", "variable name")
 
 
 def test_names_and_objects_that_cannot_be_written():

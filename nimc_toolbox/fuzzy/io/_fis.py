@@ -16,13 +16,15 @@ FIS and a fitted :class:`~nimc_toolbox.fuzzy.FBFRegressor` as a zero-order
   output universe >= 0, ``'som'`` on one <= 0 (both the largest value there).
 * Rule weight: ``(w)``; a don't-care input: index 0.
 
+A ``resolution`` other than 101 is written with a ``UserWarning``: the file does
+not store it and MATLAB samples 101 points.
+
 Refused with :class:`~nimc_toolbox.exceptions.InvalidParameterError` (MATLAB has
 no built-in for them, or the file cannot say them): the implications of eq 2.6-2.8,
 the bounded t-norm and bounded sum, t-norm aggregation, centre-average
 defuzzification of a Mamdani system, the ``maximum`` defuzzifier on an output
 universe that straddles 0 (MATLAB's ``lom`` takes the maximiser largest in
-*magnitude*), a ``resolution`` other than 101 (the file does not store it; MATLAB
-samples 101 points unless told otherwise) and a ``default`` other than None or the
+*magnitude*) and a ``default`` other than None or the
 middle of the output range (MATLAB's output when no rule fires). On reading:
 negated (``-k``) or hedged (fractional) clauses, ``OR`` rules with several clauses,
 several outputs, first-order (``'linear'``) consequents and other membership
@@ -52,6 +54,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -164,10 +167,12 @@ def _mamdani_fis(system: MamdaniSystem, name: str) -> list[str]:
     else:
         defuzz = "centroid"
     if system.resolution != _POINTS:
-        raise InvalidParameterError(
-            f"resolution {system.resolution} cannot be written: a .fis file does not store the "
-            f"output resolution and MATLAB samples {_POINTS} points; build the system with "
-            f"resolution={_POINTS}"
+        warnings.warn(
+            f"resolution {system.resolution} is not stored by a .fis file: MATLAB (and this "
+            f"reader) sample the output at {_POINTS} points, so the file evaluates on "
+            f"{_POINTS} points",
+            UserWarning,
+            stacklevel=4,
         )
     if system.default is not None and float(system.default) != 0.5 * (lo + hi):
         raise InvalidParameterError(

@@ -583,7 +583,10 @@ def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def
         terms = [(*_parse_term(value, n), n) for value, n in b.terms]
         for label, cls, p, n in terms:
             if cls != "Gaussian" or p[1] <= 0.0:
-                raise line_error(n, f"term {label!r}: an FBF has Gaussian input terms with sd > 0")
+                what = f"a {cls}" if cls != "Gaussian" else f"a Gaussian with sd {p[1]!r}"
+                raise line_error(
+                    n, f"term {label!r} is {what}: an FBF has Gaussian input terms with sd > 0"
+                )
         if not terms or len({t[0] for t in terms}) != len(terms):
             raise line_error(b.line, f"input {b.name!r} has no terms or repeats a term name")
         grid = [(label, p[0], p[1]) for label, _, p, _ in terms]

@@ -65,7 +65,7 @@ SQRT2 = math.sqrt(2.0)
 FBF_DOMAIN = (-6.0, 6.0)
 #: How closely a Sugeno file must describe an FBF grid (relative).
 GRID_RTOL = 1e-12
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_LINE = re.compile(r"line (\d+): ")
 _KEYWORDS = frozenset("if is then and or with not any very somewhat seldom extremely none".split())
 
 
@@ -154,9 +154,21 @@ def line_error(line: int, message: str) -> InvalidParameterError:
     Returns
     -------
     InvalidParameterError
-        To be raised by the caller.
+        To be raised by the caller. If ``message`` already names a line (an error
+        raised deeper and wrapped), that line is kept and the prefix is not doubled:
+        ``line_error(25, "variable 'x': line 11: ...")`` says
+        ``"line 11: variable 'x': ..."``.
     """
+    inner = _LINE.search(message)
+    if inner is not None:
+        line = int(inner[1])
+        message = message[: inner.start()] + message[inner.end() :]
     return InvalidParameterError(f"line {line}: {message}")
+
+
+def _is_identifier(name: str) -> bool:
+    """Whether ``name`` is a fuzzylite identifier (letters, digits of any script, '_')."""
+    return bool(name) and all(c.isalnum() or c == "_" for c in name) and not name[0].isdigit()
 
 
 def check_name(name: str, what: str, *, identifier: bool = True) -> str:
@@ -168,8 +180,9 @@ def check_name(name: str, what: str, *, identifier: bool = True) -> str:
     what : str
         What the name names, for the message (``"variable name"``, ...).
     identifier : bool, default True
-        True (fuzzylite): letters, digits and ``_``, not starting with a digit, not a
-        rule keyword. False (MATLAB, names in quotes): non-empty, no quote, no newline.
+        True (fuzzylite): letters and digits of any script (non-ASCII included, as
+        fuzzylite reads them) and ``_``, not starting with a digit, not a rule keyword.
+        False (MATLAB, names in quotes): non-empty, no quote, no newline.
 
     Returns
     -------
@@ -181,9 +194,10 @@ def check_name(name: str, what: str, *, identifier: bool = True) -> str:
     InvalidParameterError
         If ``name`` cannot be written.
     """
-    if identifier and (not _IDENT.match(name) or name.lower() in _KEYWORDS):
+    if identifier and (not _is_identifier(name) or name.lower() in _KEYWORDS):
         raise InvalidParameterError(
-            f"{what} {name!r} is not an identifier (letters, digits, '_') or is a rule keyword"
+            f"{what} {name!r} is not an identifier (letters, digits, '_', any script, not "
+            "starting with a digit) or is a rule keyword"
         )
     if not identifier and (not name or "'" in name or "\n" in name):
         raise InvalidParameterError(f"{what} {name!r} cannot be written (empty, quote, newline)")
