@@ -93,6 +93,9 @@ class MamdaniSystem:
         Points of the discretised output universe.
     default : float, optional
         Output where the aggregated set is empty (no rule fires); default: raise.
+    name : str, optional
+        The system's name (kept by the interchange formats; ``"mamdani"`` when written
+        without one).
 
     Examples
     --------
@@ -116,7 +119,9 @@ class MamdaniSystem:
         defuzzifier: Defuzzifier | str = "centroid",
         resolution: int = 201,
         default: float | None = None,
+        name: str | None = None,
     ) -> None:
+        self.name = None if name is None else str(name)
         self.inputs = list(inputs)
         self.output = output
         if not self.inputs:

@@ -205,3 +205,17 @@ def test_toolbox_sugeno_reader_names_the_term_kind_it_got():
         from_fll(text, system="toolbox")
     assert "Gaussian with sd" not in str(info.value)
     assert isinstance(from_fll(text), SugenoSystem)  # auto: any input terms in a Sugeno system
+
+
+def test_system_names_are_kept_both_ways():
+    mam21 = (Path(__file__).resolve().parents[1] / "data" / "mam21.fll").read_text()
+    system = from_fll(mam21.replace("Engine: mam21", "Engine: mein Regler"))
+    assert isinstance(system, MamdaniSystem) and system.name == "mein Regler"
+    from nimc_toolbox.fuzzy.io import to_fis, to_fll
+
+    assert "Engine: mein Regler" in to_fll(system)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fis = to_fis(system)
+    assert "Name='mein Regler'" in fis
+    assert from_fis(fis).name == "mein Regler"

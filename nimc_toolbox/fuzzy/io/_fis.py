@@ -244,7 +244,7 @@ def to_fis(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
         For a feature the format or MATLAB cannot express (the message names it).
     """
     if isinstance(obj, MamdaniSystem):
-        lines = _mamdani_fis(obj, name or "mamdani")
+        lines = _mamdani_fis(obj, name or obj.name or "mamdani")
     elif isinstance(obj, FBFRegressor):
         lines = _fbf_fis(obj, name or "fbf")
     else:
@@ -594,6 +594,7 @@ def _mamdani(
             defuzzifier="centroid" if defuzz == "centroid" else "maximum",
             resolution=_POINTS,
             default=0.5 * (lo + hi),
+            name=_text(system.keys["Name"][0]) if "Name" in system.keys else None,
         )
     except InvalidParameterError as exc:
         raise line_error(line, str(exc)) from None

@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -226,7 +227,8 @@ def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
         For a feature fuzzylite cannot express (the message names it).
     """
     if isinstance(obj, MamdaniSystem):
-        lines = _mamdani_fll(obj, check_name(name or "mamdani", "engine name"))
+        text_name = name or obj.name or "mamdani"
+        lines = _mamdani_fll(obj, check_name(text_name, "engine name", identifier=False))
     elif isinstance(obj, FBFRegressor):
         lines = _fbf_fll(obj, check_name(name or "fbf", "engine name"))
     else:
@@ -562,9 +564,15 @@ def _toolbox_from_fll(text: str) -> MamdaniSystem | FBFRegressor:
             defuzzifier=_DEFUZZIFIERS[parts[0]],
             resolution=int(resolution),
             default=default,
+            name=_engine_name(text),
         )
     except InvalidParameterError as exc:
         raise line_error(rb.line, str(exc)) from None
+
+
+def _engine_name(text: str) -> str | None:
+    m = re.search(r"^\s*Engine:[ \t]*(\S[^#\n]*?)\s*(#.*)?$", text, re.M)
+    return None if m is None else m[1]
 
 
 def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def: int) -> Any:
