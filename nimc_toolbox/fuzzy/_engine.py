@@ -74,7 +74,16 @@ class LinearTerm:
         object.__setattr__(self, "coefficients", tuple(float(c) for c in self.coefficients))
 
     def at(self, X: np.ndarray) -> np.ndarray:
-        """The consequent at the input values ``X`` of shape (n_samples, n_inputs)."""
+        """The consequent at the input values.
+
+        Parameters
+        ----------
+        X : numpy.ndarray of shape (n_samples, n_inputs)
+
+        Returns
+        -------
+        numpy.ndarray of shape (n_samples,)
+        """
         n = X.shape[1]
         c = np.asarray(self.coefficients[:n])
         const = self.coefficients[n] if len(self.coefficients) > n else 0.0
@@ -83,7 +92,19 @@ class LinearTerm:
 
 @dataclass(frozen=True)
 class EngineVariable:
-    """An input: name, range, terms (name -> membership function), whether it clips."""
+    """An input variable of an engine.
+
+    Parameters
+    ----------
+    name : str
+    universe : (float, float)
+        The range (low <= high).
+    terms : mapping of str to membership function
+        Term name to a callable of the input (a :class:`ShapeTerm` or any
+        :class:`~nimc_toolbox.fuzzy.MembershipFunction`).
+    lock_range : bool, default False
+        Clip the input to ``universe`` first (fuzzylite's ``lock-range``).
+    """
 
     name: str
     universe: tuple[float, float]
@@ -156,7 +177,19 @@ class EngineOutput:
 
 @dataclass(frozen=True)
 class EngineRule:
-    """``if premise then conclusions [with weight]``; conclusions are (hedged) output clauses."""
+    """``if premise then conclusions [with weight]``.
+
+    Parameters
+    ----------
+    premise : Clause or Connective
+        The premise tree (``and``, ``or``, hedged clauses).
+    conclusions : tuple of Clause
+        One (hedged) clause per output the rule sets.
+    weight : float, default 1.0
+        Multiplies the premise degree.
+    text : str, default ""
+        The rule as the file wrote it (for messages).
+    """
 
     premise: Clause | Connective
     conclusions: tuple[Clause, ...]
@@ -166,7 +199,17 @@ class EngineRule:
 
 @dataclass(frozen=True)
 class RuleBlock:
-    """Rules and the operators they share (fuzzylite norm names; None: not given)."""
+    """Rules and the operators they share.
+
+    Parameters
+    ----------
+    rules : tuple of EngineRule
+    conjunction, disjunction : str or None
+        fuzzylite t-norm / s-norm names for ``and`` / ``or`` (None: not given).
+    implication : str or None
+        fuzzylite t-norm name of the implication (None: Sugeno rules).
+    name : str, default ""
+    """
 
     rules: tuple[EngineRule, ...]
     conjunction: str | None = None
@@ -401,7 +444,16 @@ class FuzzyEngine:
 
     # ------------------------------------------------------------ defuzzification
     def grid(self, out: EngineOutput) -> np.ndarray:
-        """The samples of an integral defuzzifier of ``out`` (see the module notes)."""
+        """The samples of an integral defuzzifier (see the module notes).
+
+        Parameters
+        ----------
+        out : EngineOutput
+
+        Returns
+        -------
+        numpy.ndarray of shape (resolution,)
+        """
         lo, hi = out.universe
         if self.semantics == "matlab":
             return np.linspace(lo, hi, out.resolution)

@@ -44,14 +44,40 @@ def is_sugeno(outputs: Sequence[EngineOutput]) -> bool:
 
 
 class SugenoSystem(FuzzyEngine):
-    """A Takagi-Sugeno fuzzy system (zero or first order, several outputs allowed).
+    r"""A Takagi-Sugeno fuzzy system (zero or first order, several outputs allowed).
 
-    Takes the arguments of :class:`FuzzyEngine`.
+    Parameters
+    ----------
+    inputs : sequence of EngineVariable
+        Any input terms.
+    outputs : sequence of EngineOutput
+        Weighted (``WeightedAverage`` / ``WeightedSum``) with Constant / Linear terms.
+    blocks : sequence of RuleBlock
+    name : str, default "engine"
+    semantics : {"fuzzylite", "matlab"}, default "fuzzylite"
+        As for :class:`FuzzyEngine` (where no rule fires: NaN or the default, or
+        MATLAB's middle of the output range).
 
     Raises
     ------
     InvalidParameterError
         If an output is integrated or has a term that is neither Constant nor Linear.
+
+    Examples
+    --------
+    >>> from nimc_toolbox.fuzzy.io import from_fis
+    >>> fis = "\n".join([
+    ...     "[System]", "Name='s'", "Type='sugeno'", "NumInputs=1", "NumOutputs=1",
+    ...     "NumRules=2", "AndMethod='prod'", "OrMethod='max'", "ImpMethod='prod'",
+    ...     "AggMethod='sum'", "DefuzzMethod='wtaver'",
+    ...     "[Input1]", "Name='x'", "Range=[0 1]", "NumMFs=2",
+    ...     "MF1='lo':'trimf',[-1 0 1]", "MF2='hi':'trimf',[0 1 2]",
+    ...     "[Output1]", "Name='y'", "Range=[0 2]", "NumMFs=2",
+    ...     "MF1='a':'constant',[0]", "MF2='b':'linear',[2 0]",
+    ...     "[Rules]", "1, 1 (1) : 1", "2, 2 (1) : 1"])
+    >>> s = from_fis(fis)
+    >>> type(s).__name__, float(s.evaluate([[0.5]])[0, 0])
+    ('SugenoSystem', 0.5)
     """
 
     def _check(self) -> None:
