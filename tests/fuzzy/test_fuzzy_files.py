@@ -219,3 +219,54 @@ def test_system_names_are_kept_both_ways():
         fis = to_fis(system)
     assert "Name='mein Regler'" in fis
     assert from_fis(fis).name == "mein Regler"
+
+
+@pytest.mark.parametrize("name", sorted(n for n in REFERENCE if n.endswith(".fll")))
+def test_engines_round_trip_through_fll_bit_for_bit(name):
+    from nimc_toolbox.fuzzy.io import to_fll
+
+    engine = _read(name)
+    back = from_fll(to_fll(engine), system="engine")
+    assert type(back) is type(engine) and back.name == engine.name
+    X = np.array(REFERENCE[name]["inputs"])
+    np.testing.assert_array_equal(back.evaluate(X), engine.evaluate(X))
+
+
+def test_a_matlab_engine_written_to_fll_warns():
+    from nimc_toolbox.fuzzy.io import to_fll
+
+    with pytest.warns(UserWarning, match="MATLAB semantics"):
+        to_fll(_read("mamdani/matlab/tipper.fis"))
+
+
+PAREN = """Engine: paren
+InputVariable: x
+  range: 0 1
+  term: lo Ramp 1 0
+  term: hi Ramp 0 1
+OutputVariable: y
+  range: 0 1
+  aggregation: Maximum
+  defuzzifier: WeightedAverage TakagiSugeno
+  default: nan
+  term: a Constant 0.25
+  term: b Constant 0.75
+RuleBlock: r
+  conjunction: Minimum
+  disjunction: Maximum
+  rule: if (x is lo or x is hi) and x is very lo then y is a
+  rule: if x is lo or x is hi and x is very lo then y is b
+"""
+
+
+def test_parentheses_and_precedence_as_fuzzylite_and_written_back():
+    from nimc_toolbox.fuzzy.io import to_fll
+
+    e = from_fll(PAREN)
+    lo, hi = 0.2, 0.8  # at x = 0.8: lo = 0.2, hi = 0.8, very lo = 0.04
+    deg = e.firing([[0.8]])[0]
+    assert deg[0] == pytest.approx(min(max(lo, hi), lo**2))  # (lo or hi) and very lo
+    assert deg[1] == pytest.approx(max(lo, min(hi, lo**2)))  # and binds tighter than or
+    back = from_fll(to_fll(e))
+    X = np.linspace(0, 1, 11)[:, None]
+    np.testing.assert_array_equal(back.firing(X), e.firing(X))

@@ -75,7 +75,7 @@ from .._linguistic import LinguisticVariable, Rule
 from .._mamdani import Defuzzifier, MamdaniSystem
 from .._membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
 from .._operators import Implication, TConorm, TNorm
-from ._fll_engine import engine_from_fll
+from ._fll_engine import engine_from_fll, engine_to_fll
 from ._interchange import (
     SQRT2,
     GridInput,
@@ -205,14 +205,15 @@ def _fbf_fll(model: FBFRegressor, name: str) -> list[str]:
     return lines
 
 
-def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str:
+def to_fll(obj: MamdaniSystem | FBFRegressor | FuzzyEngine, *, name: str | None = None) -> str:
     """The FuzzyLite Language text of a Mamdani system or a fitted FBF.
 
     Parameters
     ----------
-    obj : MamdaniSystem or FBFRegressor
+    obj : MamdaniSystem, FuzzyEngine or FBFRegressor
         A fitted FBF becomes a zero-order Takagi-Sugeno engine with ``n_mf ** n_inputs``
-        rules (see the module notes).
+        rules (see the module notes); a :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (or
+        :class:`~nimc_toolbox.fuzzy.SugenoSystem`) is written as it is.
     name : str, optional
         Engine name; default ``"mamdani"`` or ``"fbf"``.
 
@@ -226,6 +227,8 @@ def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
     InvalidParameterError
         For a feature fuzzylite cannot express (the message names it).
     """
+    if isinstance(obj, FuzzyEngine):
+        return engine_to_fll(obj, name)
     if isinstance(obj, MamdaniSystem):
         text_name = name or obj.name or "mamdani"
         lines = _mamdani_fll(obj, check_name(text_name, "engine name", identifier=False))
@@ -233,7 +236,8 @@ def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
         lines = _fbf_fll(obj, check_name(name or "fbf", "engine name"))
     else:
         raise InvalidParameterError(
-            f"to_fll expects a MamdaniSystem or a fitted FBFRegressor, got {type(obj).__name__}"
+            "to_fll expects a MamdaniSystem, a FuzzyEngine or a fitted FBFRegressor, got "
+            f"{type(obj).__name__}"
         )
     return "\n".join(lines) + "\n"
 

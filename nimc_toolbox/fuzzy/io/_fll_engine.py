@@ -24,12 +24,12 @@ from .._engine import (
     LinearTerm,
     RuleBlock,
 )
-from .._expression import parse_premise, parse_proposition
+from .._expression import Clause, Connective, parse_premise, parse_proposition
 from .._shapes import SHAPES, ShapeTerm
 from .._sugeno import SugenoSystem, is_sugeno
-from ._interchange import check_limits, line_error
+from ._interchange import check_limits, check_name, line_error
 
-__all__ = ["engine_from_fll"]
+__all__ = ["engine_from_fll", "engine_to_fll"]
 
 _VAR_KEYS = {"description", "enabled", "range", "lock-range"}
 _KEYS = {
@@ -281,3 +281,107 @@ def engine_from_fll(text: str) -> FuzzyEngine:
     line = blocks[-1].line if blocks else 1
     cls = SugenoSystem if is_sugeno(outs) else FuzzyEngine
     return _at(line, cls, ins, outs, rbs, name=name, semantics="fuzzylite")
+
+
+# ---------------------------------------------------------------- writing
+def _number(v: float) -> str:
+    return repr(float(v))
+
+
+def _term_text(label: str, term: object) -> str:
+    if isinstance(term, LinearTerm):
+        body = "Linear " + " ".join(map(_number, term.coefficients))
+    elif isinstance(term, ShapeTerm):
+        body = " ".join([term.kind, *map(_number, term.params)])
+        if term.height != 1.0 and term.kind != "Constant":
+            body += f" {_number(term.height)}"
+    else:
+        raise InvalidParameterError(
+            f"term {label!r} is a {type(term).__name__}, which has no fuzzylite term; "
+            "use ShapeTerm or LinearTerm"
+        )
+    return f"  term: {check_name(label, 'term name')} {body}"
+
+
+def _clause_text(c: Clause) -> str:
+    return " ".join([c.variable, "is", *c.hedges, *([] if c.term is None else [c.term])])
+
+
+def _premise_text(node: Clause | Connective, top: bool = True) -> str:
+    if isinstance(node, Clause):
+        return _clause_text(node)
+    text = f"{_premise_text(node.left, False)} {node.op} {_premise_text(node.right, False)}"
+    return text if top else f"({text})"
+
+
+def engine_to_fll(engine: FuzzyEngine, name: str | None = None) -> str:
+    """The FuzzyLite Language text of an engine (what :func:`engine_from_fll` reads back).
+
+    Parameters
+    ----------
+    engine : FuzzyEngine
+    name : str, optional
+        Engine name; default ``engine.name``.
+
+    Returns
+    -------
+    str
+
+    Warns
+    -----
+    UserWarning
+        For an engine read from a ``.fis`` (MATLAB semantics): fuzzylite samples
+        midpoints and returns NaN where no rule fires, so the numbers may differ.
+    """
+    if engine.semantics != "fuzzylite":
+        warnings.warn(
+            f"engine {engine.name!r} has MATLAB semantics; the .fll file evaluates as fuzzylite "
+            "does (midpoint samples, NaN or the default where no rule fires)",
+            UserWarning,
+            stacklevel=3,
+        )
+    text_name = name or engine.name
+    if not text_name or "\n" in text_name:
+        raise InvalidParameterError(f"engine name {text_name!r} cannot be written")
+    lines = [f"Engine: {text_name}"]
+    for v in engine.inputs:
+        lo, hi = v.universe
+        lines += [
+            f"InputVariable: {check_name(v.name, 'variable name')}",
+            "  enabled: true",
+            f"  range: {_number(lo)} {_number(hi)}",
+            f"  lock-range: {'true' if v.lock_range else 'false'}",
+        ]
+        lines += [_term_text(t, term) for t, term in v.terms.items()]
+    for o in engine.outputs:
+        lo, hi = o.universe
+        defuzz = o.defuzzifier + (
+            f" {o.resolution}"
+            if o.integral
+            else ("" if o.weighting == "Automatic" else f" {o.weighting}")
+        )
+        lines += [
+            f"OutputVariable: {check_name(o.name, 'variable name')}",
+            "  enabled: true",
+            f"  range: {_number(lo)} {_number(hi)}",
+            f"  lock-range: {'true' if o.lock_range else 'false'}",
+            f"  aggregation: {o.aggregation or 'none'}",
+            f"  defuzzifier: {defuzz}",
+            f"  default: {_number(o.default)}",
+            f"  lock-previous: {'true' if o.lock_previous else 'false'}",
+        ]
+        lines += [_term_text(t, term) for t, term in o.terms.items()]
+    for b in engine.blocks:
+        lines += [
+            f"RuleBlock: {b.name}".rstrip(),
+            "  enabled: true",
+            f"  conjunction: {b.conjunction or 'none'}",
+            f"  disjunction: {b.disjunction or 'none'}",
+            f"  implication: {b.implication or 'none'}",
+            "  activation: General",
+        ]
+        for r in b.rules:
+            then = " and ".join(_clause_text(c) for c in r.conclusions)
+            tail = f" with {_number(r.weight)}" if r.weight != 1.0 else ""
+            lines.append(f"  rule: if {_premise_text(r.premise)} then {then}{tail}")
+    return "\n".join(lines) + "\n"
