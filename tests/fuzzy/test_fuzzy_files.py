@@ -254,6 +254,7 @@ OutputVariable: y
 RuleBlock: r
   conjunction: Minimum
   disjunction: Maximum
+  activation: General
   rule: if (x is lo or x is hi) and x is very lo then y is a
   rule: if x is lo or x is hi and x is very lo then y is b
 """

@@ -25,10 +25,17 @@ the bounded t-norm and bounded sum, t-norm aggregation, centre-average
 defuzzification of a Mamdani system, the ``maximum`` defuzzifier on an output
 universe that straddles 0 (MATLAB's ``lom`` takes the maximiser largest in
 *magnitude*) and a ``default`` other than None or the
-middle of the output range (MATLAB's output when no rule fires). On reading:
-negated (``-k``) or hedged (fractional) clauses, ``OR`` rules with several clauses,
-several outputs, first-order (``'linear'``) consequents and other membership
-functions or methods.
+middle of the output range (MATLAB's output when no rule fires).
+
+Reading (``from_fis(text, system=...)``): ``"toolbox"`` gives a :class:`MamdaniSystem`
+or an FBF and refuses negated or hedged clauses, ``OR`` rules with several clauses,
+several outputs, ``linear`` consequents, other membership functions and methods, gaps in
+the universe; ``"engine"`` gives a :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (a
+:class:`~nimc_toolbox.fuzzy.SugenoSystem` for Sugeno files) evaluated as MATLAB's
+``evalfis`` does, for every standard file (measured on fuzzylite's 71 example ``.fis``
+files: 60 agree with pyfuzzylite on their ``.fll`` twins evaluated the MATLAB way, to
+1e-6; see ``tests/data/fuzzy_files``); ``"auto"`` (the default) the first where it
+fits, else the second.
 
 Where MATLAB computes differently:
 

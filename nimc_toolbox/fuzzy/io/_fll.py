@@ -23,13 +23,20 @@ Names follow fuzzylite's ``FllImporter``/``FllExporter``:
 * Rule weight ``w``: ``rule: if ... then ... with w``; a don't-care input is left out
   of the rule; input clipping: ``lock-range: true`` on every input.
 
-Refused with :class:`~nimc_toolbox.exceptions.InvalidParameterError`, never
-approximated: the implications max-min (eq 2.6), Boolean (2.7) and arithmetic (2.8);
-aggregation by a t-norm; centre-average defuzzification of a Mamdani system
-(fuzzylite's ``WeightedAverage`` needs constant or monotonic terms); names that are
-not identifiers. On reading: hedges, ``or``, parentheses, several outputs or rule
-blocks, other terms, norms, activations and defuzzifiers, term heights other than 1,
-``enabled: false`` and ``lock-previous: true``.
+Reading (``from_fll(text, system=...)``): ``"toolbox"`` gives a :class:`MamdaniSystem` or
+an FBF and refuses what they cannot hold (hedges, ``or``, parentheses, several outputs or
+rule blocks, other terms, norms and defuzzifiers, heights other than 1, gaps in the
+universe, ``lock-previous``); ``"engine"`` gives a :class:`~nimc_toolbox.fuzzy.FuzzyEngine`
+(a :class:`~nimc_toolbox.fuzzy.SugenoSystem` for Takagi-Sugeno files) for any standard
+file, evaluated as fuzzylite 8 does (measured: 71 of fuzzylite's 73 example ``.fll``
+files agree with pyfuzzylite 8.0.6 to 1e-6; the other two hold ``Function`` terms,
+fuzzylite's formula scripting); ``"auto"`` (the default) the first where it fits, else
+the second. Refused in every mode: ``Function`` terms, rule activations other than
+``General``, disabled variables. Writing refuses, never approximates, the implications
+max-min (eq 2.6), Boolean (2.7) and arithmetic (2.8), aggregation by a t-norm and
+centre-average defuzzification of a Mamdani system (fuzzylite's ``WeightedAverage``
+needs constant or monotonic terms); names are fuzzylite identifiers (letters and digits
+of any script, ``_``).
 
 Where fuzzylite computes differently (the file is the same, the numbers are not):
 
