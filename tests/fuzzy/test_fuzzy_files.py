@@ -271,3 +271,21 @@ def test_parentheses_and_precedence_as_fuzzylite_and_written_back():
     back = from_fll(to_fll(e))
     X = np.linspace(0, 1, 11)[:, None]
     np.testing.assert_array_equal(back.firing(X), e.firing(X))
+
+
+@pytest.mark.parametrize("name", sorted(n for n in REFERENCE if n.endswith(".fis")))
+def test_fis_engines_round_trip_through_fis(name):
+    from nimc_toolbox.fuzzy.io import to_fis
+
+    engine = _read(name)
+    back = from_fis(to_fis(engine), system="engine")
+    assert type(back) is type(engine) and back.name == engine.name
+    X = np.array(REFERENCE[name]["inputs"])
+    np.testing.assert_array_equal(back.evaluate(X), engine.evaluate(X))
+
+
+def test_fis_writer_refuses_what_fis_cannot_say():
+    from nimc_toolbox.fuzzy.io import to_fis
+
+    with pytest.raises(InvalidParameterError, match="all AND or all OR"), pytest.warns(UserWarning):
+        to_fis(from_fll(PAREN))

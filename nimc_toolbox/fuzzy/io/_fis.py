@@ -75,7 +75,7 @@ from .._linguistic import LinguisticVariable, Rule
 from .._mamdani import Defuzzifier, MamdaniSystem
 from .._membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
 from .._operators import Implication, TConorm, TNorm
-from ._fis_engine import engine_from_fis
+from ._fis_engine import engine_from_fis, engine_to_fis
 from ._interchange import (
     SQRT2,
     GridInput,
@@ -230,15 +230,17 @@ def _fbf_fis(model: FBFRegressor, name: str) -> list[str]:
     return lines
 
 
-def to_fis(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str:
+def to_fis(obj: MamdaniSystem | FBFRegressor | FuzzyEngine, *, name: str | None = None) -> str:
     """The MATLAB ``.fis`` text of a Mamdani system or a fitted FBF.
 
     Parameters
     ----------
-    obj : MamdaniSystem or FBFRegressor
-        A fitted FBF becomes a zero-order Sugeno FIS with ``n_mf ** n_inputs`` rules.
+    obj : MamdaniSystem, FuzzyEngine or FBFRegressor
+        A fitted FBF becomes a zero-order Sugeno FIS with ``n_mf ** n_inputs`` rules; a
+        :class:`~nimc_toolbox.fuzzy.FuzzyEngine` is written as MATLAB reads it (with a
+        warning where its numbers will differ).
     name : str, optional
-        ``Name`` of the FIS; default ``"mamdani"`` or ``"fbf"``.
+        ``Name`` of the FIS; default the system's name, ``"mamdani"`` or ``"fbf"``.
 
     Returns
     -------
@@ -250,13 +252,16 @@ def to_fis(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
     InvalidParameterError
         For a feature the format or MATLAB cannot express (the message names it).
     """
+    if isinstance(obj, FuzzyEngine):
+        return engine_to_fis(obj, name)
     if isinstance(obj, MamdaniSystem):
         lines = _mamdani_fis(obj, name or obj.name or "mamdani")
     elif isinstance(obj, FBFRegressor):
         lines = _fbf_fis(obj, name or "fbf")
     else:
         raise InvalidParameterError(
-            f"to_fis expects a MamdaniSystem or a fitted FBFRegressor, got {type(obj).__name__}"
+            "to_fis expects a MamdaniSystem, a FuzzyEngine or a fitted FBFRegressor, got "
+            f"{type(obj).__name__}"
         )
     return "\n".join(lines) + "\n"
 

@@ -27,7 +27,7 @@ from .._shapes import MATLAB_SHAPES, ShapeTerm
 from .._sugeno import SugenoSystem, is_sugeno
 from ._interchange import check_limits, line_error
 
-__all__ = ["FIS_POINTS", "engine_from_fis"]
+__all__ = ["FIS_POINTS", "engine_from_fis", "engine_to_fis"]
 
 FIS_POINTS = 101  # MATLAB's default number of output samples (NumSamplePoints)
 _SECTION = re.compile(r"^\[(System|Input(\d+)|Output(\d+)|Rules)\]$")
@@ -289,3 +289,174 @@ def engine_from_fis(text: str) -> FuzzyEngine:
         return cls(inputs, outputs, [block], name=name, semantics="matlab")
     except InvalidParameterError as exc:
         raise line_error(line, str(exc)) from None
+
+
+# ---------------------------------------------------------------- writing
+_CODES = {v: k for k, v in _HEDGE_CODES.items()}
+_MATLAB_OF = {kind: name for name, (kind, _) in MATLAB_SHAPES.items()}
+_MATLAB_OF.update({"Binary": "binarymf"})
+
+
+def _fis_number(v: float) -> str:
+    return repr(float(v))
+
+
+def _mf_text(label: str, term: object) -> str:
+    if isinstance(term, LinearTerm):
+        kind, params = "linear", list(term.coefficients)
+    elif isinstance(term, ShapeTerm) and term.kind in _MATLAB_OF:
+        if term.height != 1.0:
+            raise InvalidParameterError(
+                f"term {label!r} has height {term.height!r}: a .fis term has none"
+            )
+        kind = _MATLAB_OF[term.kind]
+        perm = MATLAB_SHAPES[kind][1]
+        params = list(term.params)
+        if perm is not None:  # fuzzylite order -> MATLAB order
+            inverse = [0] * len(perm)
+            for i, j in enumerate(perm):
+                inverse[j] = i
+            params = [params[inverse[j]] for j in range(len(perm))]
+    else:
+        what = term.kind if isinstance(term, ShapeTerm) else type(term).__name__
+        raise InvalidParameterError(f"term {label!r}: a {what} has no .fis membership function")
+    if "'" in label or "\n" in label:
+        raise InvalidParameterError(f"term name {label!r} cannot be quoted in a .fis file")
+    return f"'{label}':'{kind}',[{' '.join(map(_fis_number, params))}]"
+
+
+def _code(clause: Clause | None, labels: list[str]) -> str:
+    if clause is None:
+        return "0"
+    hedges = list(clause.hedges)
+    sign = "-" if hedges[:1] == ["not"] else ""
+    if sign:
+        hedges = hedges[1:]
+    if clause.term is None:
+        return f"{sign}0.99"
+    k = labels.index(clause.term) + 1
+    if not hedges:
+        return f"{sign}{k}"
+    key = tuple(hedges)
+    if key not in _CODES:
+        raise InvalidParameterError(f"hedges {' '.join(hedges)!r} have no .fis code")
+    return f"{sign}{k + _CODES[key]:g}"
+
+
+def _flat(node: Clause | Connective, op: str | None = None) -> tuple[str | None, list[Clause]]:
+    if isinstance(node, Clause):
+        return op, [node]
+    if op is not None and node.op != op:
+        raise InvalidParameterError(
+            "a .fis rule is all AND or all OR: this premise mixes them (use .fll)"
+        )
+    _, left = _flat(node.left, node.op)
+    _, right = _flat(node.right, node.op)
+    return node.op, left + right
+
+
+def engine_to_fis(engine: FuzzyEngine, name: str | None = None) -> str:
+    """The MATLAB ``.fis`` text of an engine (what :func:`engine_from_fis` reads back).
+
+    Parameters
+    ----------
+    engine : FuzzyEngine
+    name : str, optional
+        The FIS ``Name``; default ``engine.name``.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    InvalidParameterError
+        For what a ``.fis`` cannot say (the message names the construct): several rule
+        blocks, a premise mixing AND and OR or naming an input twice, hedges without a
+        code, chained rules, outputs integrated differently, locked ranges, term heights.
+
+    Warns
+    -----
+    UserWarning
+        When the numbers of the file will differ (an engine of fuzzylite semantics, a
+        resolution other than 101, a default other than MATLAB's middle of the range).
+    """
+    if len(engine.blocks) != 1:
+        raise InvalidParameterError(
+            f"a .fis file has one rule block, this engine {len(engine.blocks)}"
+        )
+    block = engine.blocks[0]
+    integral = [o for o in engine.outputs if o.integral]
+    weighted = [o for o in engine.outputs if not o.integral]
+    defuzz = {o.defuzzifier for o in integral} or {o.defuzzifier for o in weighted}
+    aggs = {o.aggregation for o in integral}
+    if len(defuzz) > 1 or len(aggs) > 1 or len({o.defuzzifier for o in weighted}) > 1:
+        raise InvalidParameterError(
+            "a .fis file has one DefuzzMethod and one AggMethod for every output; this "
+            f"engine has {sorted(defuzz)} and {sorted(map(str, aggs))}"
+        )
+    notes = []
+    if engine.semantics != "matlab":
+        notes.append("the engine has fuzzylite semantics (midpoint samples, NaN or the default)")
+    for o in integral:
+        if o.resolution != FIS_POINTS:
+            notes.append(
+                f"output {o.name!r} has resolution {o.resolution}, MATLAB samples {FIS_POINTS}"
+            )
+    for v in [*engine.inputs, *engine.outputs]:
+        if v.lock_range:
+            raise InvalidParameterError(f"{v.name!r} has lock-range: a .fis file cannot say it")
+    if notes:
+        warnings.warn(
+            "the .fis file evaluates as MATLAB does: " + "; ".join(notes), UserWarning, stacklevel=3
+        )
+    rev_t = {v: k for k, v in _TNORM.items()}
+    rev_s = {v: k for k, v in _SNORM.items()}
+    rev_d = {v: k for k, v in _DEFUZZ.items()}
+    kind = "sugeno" if not integral else ("mamdani" if not weighted else "hybrid")
+    text_name = name or engine.name
+    if "'" in text_name or "\n" in text_name:
+        raise InvalidParameterError(f"system name {text_name!r} cannot be quoted in a .fis file")
+    agg = next(iter(aggs)) if aggs else None
+    lines = [
+        "[System]",
+        f"Name='{text_name}'",
+        f"Type='{kind}'",
+        "Version=2.0",
+        f"NumInputs={len(engine.inputs)}",
+        f"NumOutputs={len(engine.outputs)}",
+        f"NumRules={len(block.rules)}",
+        f"AndMethod='{rev_t.get(block.conjunction or '', 'min')}'",
+        f"OrMethod='{rev_s.get(block.disjunction or '', 'max')}'",
+        f"ImpMethod='{rev_t.get(block.implication or '', 'min')}'",
+        f"AggMethod='{rev_s.get(agg or '', 'max')}'",
+        f"DefuzzMethod='{rev_d[next(iter(defuzz))]}'",
+    ]
+    for head, variables in (("Input", engine.inputs), ("Output", engine.outputs)):
+        for k, v in enumerate(variables, start=1):
+            if "'" in v.name or "\n" in v.name:
+                raise InvalidParameterError(f"variable name {v.name!r} cannot be quoted")
+            lines += ["", f"[{head}{k}]", f"Name='{v.name}'"]
+            lines.append(f"Range=[{_fis_number(v.universe[0])} {_fis_number(v.universe[1])}]")
+            lines.append(f"NumMFs={len(v.terms)}")
+            lines += [
+                f"MF{j}={_mf_text(t, term)}" for j, (t, term) in enumerate(v.terms.items(), 1)
+            ]
+    lines += ["", "[Rules]"]
+    for rule in block.rules:
+        op, clauses = _flat(rule.premise)
+        by_var: dict[str, Clause] = {}
+        for c in clauses:
+            if c.variable not in {v.name for v in engine.inputs}:
+                raise InvalidParameterError(
+                    f"rule {rule.text!r} reads an output: a .fis rule cannot"
+                )
+            if c.variable in by_var:
+                raise InvalidParameterError(f"rule {rule.text!r} names {c.variable!r} twice")
+            by_var[c.variable] = c
+        concl = {c.variable: c for c in rule.conclusions}
+        ins = [_code(by_var.get(v.name), list(v.terms)) for v in engine.inputs]
+        outs = [_code(concl.get(o.name), list(o.terms)) for o in engine.outputs]
+        conn = "2" if op == "or" else "1"
+        lines.append(f"{' '.join(ins)}, {' '.join(outs)} ({_fis_number(rule.weight)}) : {conn}")
+    return "\n".join(lines) + "\n"
