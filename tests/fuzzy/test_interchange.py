@@ -445,6 +445,7 @@ def test_non_ascii_names_go_to_fll_and_back():
     np.testing.assert_allclose(back.evaluate(X), system.evaluate(X), rtol=0, atol=1e-12)
     with pytest.raises(InvalidParameterError, match="not an identifier"):
         check_name("2x", "variable name")
+    assert check_name("none", "term name") == "none"  # MATLAB's tanksg names a term so
 
 
 def test_names_and_objects_that_cannot_be_written():

@@ -66,7 +66,7 @@ FBF_DOMAIN = (-6.0, 6.0)
 #: How closely a Sugeno file must describe an FBF grid (relative).
 GRID_RTOL = 1e-12
 _LINE = re.compile(r"line (\d+): ")
-_KEYWORDS = frozenset("if is then and or with not any very somewhat seldom extremely none".split())
+_KEYWORDS = frozenset("if is then and or with not any very somewhat seldom extremely".split())
 
 
 # ---------------------------------------------------------------- numbers
