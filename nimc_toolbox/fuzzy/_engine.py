@@ -59,7 +59,9 @@ _CHUNK = 512  # samples per pass of an integral defuzzifier (memory: chunk x res
 
 @dataclass(frozen=True)
 class LinearTerm:
-    """A first-order Sugeno consequent ``c_1 x_1 + ... + c_n x_n + c_0``.
+    """A first-order Sugeno consequent: a linear function of the inputs plus a constant.
+
+    ``z = c_1 x_1 + ... + c_n x_n + c_0`` (all inputs, in order).
 
     Parameters
     ----------
