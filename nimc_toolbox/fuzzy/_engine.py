@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..exceptions import InvalidParameterError, ShapeError
+from ..exceptions import InvalidParameterError, NonFiniteError, ShapeError
 from ._expression import Clause, Connective, apply_hedges, evaluate_premise
 from ._norms import SNORMS, TNORMS
 from ._shapes import ShapeTerm
@@ -289,6 +289,16 @@ class FuzzyEngine:
         self.semantics = semantics
         if not self.inputs or not self.outputs:
             raise InvalidParameterError("an engine needs at least one input and one output")
+        for what, items, kind in (
+            ("inputs", self.inputs, EngineVariable),
+            ("outputs", self.outputs, EngineOutput),
+            ("blocks", self.blocks, RuleBlock),
+        ):
+            for k, item in enumerate(items):
+                if not isinstance(item, kind):
+                    raise InvalidParameterError(
+                        f"{what}[{k}] must be an {kind.__name__}, got {type(item).__name__}"
+                    )
         names = [v.name for v in self.inputs + self.outputs]
         if len(set(names)) != len(names):
             raise InvalidParameterError(f"variable names must be unique, got {names}")
@@ -341,6 +351,10 @@ class FuzzyEngine:
             raise ShapeError(
                 f"X must have shape (n_samples, {len(self.inputs)}) (one column per input "
                 f"{[v.name for v in self.inputs]}), got {X.shape}"
+            )
+        if not np.isfinite(X).all():
+            raise NonFiniteError(
+                f"X must be finite; got {int((~np.isfinite(X)).sum())} NaN or infinite values"
             )
         X = X.copy()
         for i, v in enumerate(self.inputs):
@@ -429,6 +443,13 @@ class FuzzyEngine:
         numpy.ndarray of shape (n_samples, n_outputs)
             NaN where nothing fires and the output has no default (fuzzylite's
             ``default: nan``), as the engines return it.
+
+        Raises
+        ------
+        ShapeError
+            If ``X`` does not have one column per input.
+        NonFiniteError
+            If ``X`` holds NaN or infinite values.
         """
         X = self._check_X(X)
         state = self._fire(X)

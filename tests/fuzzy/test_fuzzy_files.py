@@ -289,3 +289,24 @@ def test_fis_writer_refuses_what_fis_cannot_say():
 
     with pytest.raises(InvalidParameterError, match="all AND or all OR"), pytest.warns(UserWarning):
         to_fis(from_fll(PAREN))
+
+
+def test_engine_bad_input_raises_typed_errors():
+    from nimc_toolbox.exceptions import NonFiniteError, ShapeError
+    from nimc_toolbox.fuzzy import EngineOutput, EngineVariable, RuleBlock
+
+    e = _read("mamdani/SimpleDimmer.fll")
+    with pytest.raises(NonFiniteError, match="finite"):
+        e.evaluate([[math.nan]])
+    with pytest.raises(ShapeError, match=r"one column per input"):
+        e.evaluate(np.zeros((3, 2)))
+    X = np.array([[0.3]])
+    e.evaluate(X)
+    assert X[0, 0] == 0.3  # never mutates what it is given
+    var = EngineVariable("x", (0.0, 1.0), {"a": ShapeTerm("Triangle", (0, 0.5, 1))})
+    out = EngineOutput("y", (0.0, 1.0), {"b": ShapeTerm("Constant", (1.0,))}, "WeightedAverage")
+    with pytest.raises(InvalidParameterError, match=r"inputs\[0\] must be an EngineVariable"):
+        FuzzyEngine(["x"], [out], [RuleBlock(())])
+    with pytest.raises(InvalidParameterError, match="defuzzifier 'Middle'"):
+        EngineOutput("y", (0.0, 1.0), {}, "Middle")
+    assert isinstance(SugenoSystem([var], [out], [RuleBlock(())]), SugenoSystem)
