@@ -195,12 +195,14 @@ def load_mamdani(path: str | os.PathLike[str], *, format: str | None = None) -> 
         If there is no such file.
     InvalidParameterError
         For an unknown format, or a file the reader refuses (the message gives the
-        file and the line; see :func:`from_fll`, :func:`from_fis`).
+        file and the line; see :func:`from_fll`, :func:`from_fis`, which read any
+        standard file as a :class:`~nimc_toolbox.fuzzy.FuzzyEngine`).
     FileFormatError
         If the file holds a zero-order Sugeno grid (an FBF), not a Mamdani system.
     """
     fmt = _mamdani_format(path, format)
-    obj = read_fll(path) if fmt == "fll" else read_fis(path)
+    read = read_fll if fmt == "fll" else read_fis
+    obj = read(path, system="toolbox")  # read_fll / read_fis give any file as an engine
     if not isinstance(obj, MamdaniSystem):
         reader = "read_fll" if fmt == "fll" else "read_fis"
         raise FileFormatError(
