@@ -266,8 +266,10 @@ def test_dask_security_is_passed_to_the_cluster_and_the_client(monkeypatch):
     class Client(Fake):
         pass
 
-    monkeypatch.setattr(executor, "LocalCluster", LocalCluster)
-    monkeypatch.setattr(executor, "Client", Client)
+    import distributed  # the executor imports it when a cluster is asked for (sweep extra)
+
+    monkeypatch.setattr(distributed, "LocalCluster", LocalCluster)
+    monkeypatch.setattr(distributed, "Client", Client)
     sec = Security()
     with executor.dask_client(None, 1, security=sec):
         pass

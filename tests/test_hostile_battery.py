@@ -9,6 +9,7 @@ contains ``match``), ``event(Warning)`` (a warning of that class was recorded) o
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -85,8 +86,7 @@ TIPPER = (Path(__file__).parent / "data" / "tipper_covered.fis").read_text()
 DIMMER = (Path(__file__).parent / "data" / "dimmer.fll").read_text()
 
 FIS_CASES = {
-    "sugeno_grid_1e10": (_sugeno(10, 10), error("limit rules")),
-    "sugeno_grid_3_inputs_40_mfs": (_sugeno(3, 41), error("limit rules")),
+    # read as a rule list (a SugenoSystem), the grid such a file declares is never built
     "num_mfs_1e9": (_sugeno(1, 3, num_mfs=10**9), error("limit terms")),
     "num_inputs_1e6": (
         _sugeno(1, 3).replace("NumInputs=1", "NumInputs=1000000"),
@@ -165,13 +165,31 @@ def _file_case(reader: Callable[[Any], Any], name: str, data: bytes) -> Callable
 
 
 CASES: list[tuple[str, Callable[[Path], Any], tuple]] = []
-CASES += [(f"fis/{k}", _text_case(from_fis, t), e) for k, (t, e) in FIS_CASES.items()]
-CASES += [(f"fll/{k}", _text_case(from_fll, t), e) for k, (t, e) in FLL_CASES.items()]
+# the toolbox's readers (a MamdaniSystem or an FBF): their limits and messages
+FIS_TOOLBOX = functools.partial(from_fis, system="toolbox")
+FLL_TOOLBOX = functools.partial(from_fll, system="toolbox")
+CASES += [(f"fis/{k}", _text_case(FIS_TOOLBOX, t), e) for k, (t, e) in FIS_CASES.items()]
+# read as an FBF (a grid): the rule count is checked before the grid is built
+FIS_GRID_CASES = {
+    "sugeno_grid_1e10": (_sugeno(10, 10), error("limit rules")),
+    "sugeno_grid_3_inputs_40_mfs": (_sugeno(3, 41), error("limit rules")),
+}
+CASES += [
+    (f"fis_grid/{k}", _text_case(functools.partial(from_fis, system="toolbox"), t), e)
+    for k, (t, e) in FIS_GRID_CASES.items()
+]
+CASES += [(f"fll/{k}", _text_case(FLL_TOOLBOX, t), e) for k, (t, e) in FLL_CASES.items()]
 CASES += [
     ("fis_file/not_utf8", _file_case(read_fis, "a.fis", b"\xff\xfe[System]"), error("a.fis")),
     ("fis_file/latin1", _file_case(read_fis, "b.fis", TIPPER.encode("utf-16")), error("UTF-8")),
     ("fis_file/binary", _file_case(read_fis, "c.fis", os.urandom(512)), error("c.fis")),
-    ("fis_file/grid_1e10", _file_case(read_fis, "d.fis", _sugeno(10, 10).encode()), error("d.fis")),
+    (
+        "fis_file/grid_1e10",
+        _file_case(
+            functools.partial(read_fis, system="toolbox"), "d.fis", _sugeno(10, 10).encode()
+        ),
+        error("d.fis"),
+    ),
     ("fll_file/not_utf8", _file_case(read_fll, "a.fll", b"Engine: \xe9\xff"), error("a.fll")),
     (
         "fll_file/centroid",
@@ -707,3 +725,27 @@ def test_hostile_input(name, run, expect, tmp_path, capsys):
 
 def test_the_battery_has_at_least_100_cases():
     assert len(CASES) >= 100
+
+
+ENGINE_TEXTS = [("fis", k, t) for k, (t, _) in FIS_CASES.items()] + [
+    ("fll", k, t) for k, (t, _) in FLL_CASES.items()
+]
+
+
+@pytest.mark.parametrize(
+    ("fmt", "name", "text"), ENGINE_TEXTS, ids=[f"{f}/{k}" for f, k, _ in ENGINE_TEXTS]
+)
+def test_the_engine_reader_gives_a_typed_error_or_a_system(fmt, name, text):
+    """The same hostile texts read as a FuzzyEngine (``system="engine"``): no other outcome."""
+    reader = from_fis if fmt == "fis" else from_fll
+    try:
+        value = reader(text, system="engine")
+    except NimcError:
+        return
+    assert type(value).__name__ in ("FuzzyEngine", "SugenoSystem"), f"{name}: {value!r}"
+
+
+def test_a_sugeno_file_declaring_a_huge_grid_reads_as_a_rule_list():
+    """Read as a rule list (the default for a file an FBF cannot hold), no grid is built."""
+    value = from_fis(_sugeno(10, 10))
+    assert type(value).__name__ == "SugenoSystem"

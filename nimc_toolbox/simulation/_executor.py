@@ -23,11 +23,13 @@ import contextlib
 import logging
 import os
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from distributed import Client, LocalCluster, Security
-
+from .._validation import require_extra
 from ..exceptions import InvalidParameterError
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 __all__ = ["WORKER_ENV", "client_imap", "client_map", "dask_client", "worker_count"]
 
@@ -59,19 +61,20 @@ def dask_client(
         client that connects to an address; ignored for a ``Client`` given as it is
         (its connection is already made).
     """
-    if not (security is None or isinstance(security, bool | Security)):
+    distributed = require_extra("distributed", "sweep", "running on Dask")
+    if not (security is None or isinstance(security, bool | distributed.Security)):
         raise InvalidParameterError(
             f"security must be None, True/False or a distributed.Security, got {security!r}"
         )
     if security is True:
-        security = Security.temporary()
+        security = distributed.Security.temporary()
     elif security is False:
         security = None
-    if isinstance(client, Client):
+    if isinstance(client, distributed.Client):
         yield client
         return
     if isinstance(client, str):
-        remote = Client(client, timeout="20s", security=security)
+        remote = distributed.Client(client, timeout="20s", security=security)
         try:
             yield remote
         finally:
@@ -83,7 +86,7 @@ def dask_client(
             f"got {client!r}"
         )
     n = (os.cpu_count() or 1) if workers is None else workers
-    cluster = LocalCluster(
+    cluster = distributed.LocalCluster(
         n_workers=n,
         threads_per_worker=1,
         processes=True,
@@ -94,7 +97,7 @@ def dask_client(
         **({} if security is None else {"security": security, "protocol": "tls://"}),
     )
     try:
-        local = Client(cluster, security=security)
+        local = distributed.Client(cluster, security=security)
         try:
             yield local
         finally:

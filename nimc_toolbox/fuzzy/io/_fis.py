@@ -16,17 +16,26 @@ FIS and a fitted :class:`~nimc_toolbox.fuzzy.FBFRegressor` as a zero-order
   output universe >= 0, ``'som'`` on one <= 0 (both the largest value there).
 * Rule weight: ``(w)``; a don't-care input: index 0.
 
+A ``resolution`` other than 101 is written with a ``UserWarning``: the file does
+not store it and MATLAB samples 101 points.
+
 Refused with :class:`~nimc_toolbox.exceptions.InvalidParameterError` (MATLAB has
 no built-in for them, or the file cannot say them): the implications of eq 2.6-2.8,
 the bounded t-norm and bounded sum, t-norm aggregation, centre-average
 defuzzification of a Mamdani system, the ``maximum`` defuzzifier on an output
 universe that straddles 0 (MATLAB's ``lom`` takes the maximiser largest in
-*magnitude*), a ``resolution`` other than 101 (the file does not store it; MATLAB
-samples 101 points unless told otherwise) and a ``default`` other than None or the
-middle of the output range (MATLAB's output when no rule fires). On reading:
-negated (``-k``) or hedged (fractional) clauses, ``OR`` rules with several clauses,
-several outputs, first-order (``'linear'``) consequents and other membership
-functions or methods.
+*magnitude*) and a ``default`` other than None or the
+middle of the output range (MATLAB's output when no rule fires).
+
+Reading (``from_fis(text, system=...)``): ``"toolbox"`` gives a :class:`MamdaniSystem`
+or an FBF and refuses negated or hedged clauses, ``OR`` rules with several clauses,
+several outputs, ``linear`` consequents, other membership functions and methods, gaps in
+the universe; ``"engine"`` gives a :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (a
+:class:`~nimc_toolbox.fuzzy.SugenoSystem` for Sugeno files) evaluated as MATLAB's
+``evalfis`` does, for every standard file (measured on fuzzylite's 71 example ``.fis``
+files: 60 agree with pyfuzzylite on their ``.fll`` twins evaluated the MATLAB way, to
+1e-6; see ``tests/data/fuzzy_files``); ``"auto"`` (the default) the first where it
+fits, else the second.
 
 Where MATLAB computes differently:
 
@@ -52,6 +61,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,11 +70,13 @@ import numpy as np
 
 from ..._limits import LIMITS, over_limit, read_text_file
 from ...exceptions import InvalidParameterError
+from .._engine import FuzzyEngine
 from .._fbf import FBFRegressor
 from .._linguistic import LinguisticVariable, Rule
 from .._mamdani import Defuzzifier, MamdaniSystem
 from .._membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
 from .._operators import Implication, TConorm, TNorm
+from ._fis_engine import engine_from_fis, engine_to_fis
 from ._interchange import (
     SQRT2,
     GridInput,
@@ -163,10 +175,12 @@ def _mamdani_fis(system: MamdaniSystem, name: str) -> list[str]:
     else:
         defuzz = "centroid"
     if system.resolution != _POINTS:
-        raise InvalidParameterError(
-            f"resolution {system.resolution} cannot be written: a .fis file does not store the "
-            f"output resolution and MATLAB samples {_POINTS} points; build the system with "
-            f"resolution={_POINTS}"
+        warnings.warn(
+            f"resolution {system.resolution} is not stored by a .fis file: MATLAB (and this "
+            f"reader) sample the output at {_POINTS} points, so the file evaluates on "
+            f"{_POINTS} points",
+            UserWarning,
+            stacklevel=4,
         )
     if system.default is not None and float(system.default) != 0.5 * (lo + hi):
         raise InvalidParameterError(
@@ -217,15 +231,17 @@ def _fbf_fis(model: FBFRegressor, name: str) -> list[str]:
     return lines
 
 
-def to_fis(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str:
+def to_fis(obj: MamdaniSystem | FBFRegressor | FuzzyEngine, *, name: str | None = None) -> str:
     """The MATLAB ``.fis`` text of a Mamdani system or a fitted FBF.
 
     Parameters
     ----------
-    obj : MamdaniSystem or FBFRegressor
-        A fitted FBF becomes a zero-order Sugeno FIS with ``n_mf ** n_inputs`` rules.
+    obj : MamdaniSystem, FuzzyEngine or FBFRegressor
+        A fitted FBF becomes a zero-order Sugeno FIS with ``n_mf ** n_inputs`` rules; a
+        :class:`~nimc_toolbox.fuzzy.FuzzyEngine` is written as MATLAB reads it (with a
+        warning where its numbers will differ).
     name : str, optional
-        ``Name`` of the FIS; default ``"mamdani"`` or ``"fbf"``.
+        ``Name`` of the FIS; default the system's name, ``"mamdani"`` or ``"fbf"``.
 
     Returns
     -------
@@ -237,13 +253,16 @@ def to_fis(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
     InvalidParameterError
         For a feature the format or MATLAB cannot express (the message names it).
     """
+    if isinstance(obj, FuzzyEngine):
+        return engine_to_fis(obj, name)
     if isinstance(obj, MamdaniSystem):
-        lines = _mamdani_fis(obj, name or "mamdani")
+        lines = _mamdani_fis(obj, name or obj.name or "mamdani")
     elif isinstance(obj, FBFRegressor):
         lines = _fbf_fis(obj, name or "fbf")
     else:
         raise InvalidParameterError(
-            f"to_fis expects a MamdaniSystem or a fitted FBFRegressor, got {type(obj).__name__}"
+            "to_fis expects a MamdaniSystem, a FuzzyEngine or a fitted FBFRegressor, got "
+            f"{type(obj).__name__}"
         )
     return "\n".join(lines) + "\n"
 
@@ -454,7 +473,45 @@ def _method(system: _Section, key: str, table: Any) -> Any:
     return table[value] if isinstance(table, dict) else value
 
 
-def from_fis(text: str) -> MamdaniSystem | FBFRegressor:
+def from_fis(text: str, *, system: str = "auto") -> MamdaniSystem | FBFRegressor | FuzzyEngine:
+    """Read a fuzzy system from ``.fis`` text.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        ``"toolbox"``: a :class:`MamdaniSystem` or a fitted :class:`FBFRegressor`, or
+        an error for what they cannot represent (see the module notes; their numbers
+        follow :class:`MamdaniSystem`'s discretisation). ``"engine"``: a
+        :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (a
+        :class:`~nimc_toolbox.fuzzy.SugenoSystem` for Takagi-Sugeno files) that
+        evaluates as MATLAB's evalfis does, for any standard file. ``"auto"``: the toolbox
+        type where it represents the file, else the engine.
+
+    Returns
+    -------
+    MamdaniSystem, FBFRegressor or FuzzyEngine
+
+    Raises
+    ------
+    InvalidParameterError
+        For a malformed file or a construct outside the format (the message names
+        the line and the construct).
+    """
+    if system not in ("auto", "engine", "toolbox"):
+        raise InvalidParameterError(f"system must be 'auto', 'engine' or 'toolbox', got {system!r}")
+    if system == "engine":
+        return engine_from_fis(text)
+    try:
+        return _toolbox_from_fis(text)
+    except InvalidParameterError:
+        if system == "toolbox":
+            raise
+    return engine_from_fis(text)
+
+
+def _toolbox_from_fis(text: str) -> MamdaniSystem | FBFRegressor:
     """Read a fuzzy system from MATLAB ``.fis`` text.
 
     Parameters
@@ -566,6 +623,7 @@ def _mamdani(
             defuzzifier="centroid" if defuzz == "centroid" else "maximum",
             resolution=_POINTS,
             default=0.5 * (lo + hi),
+            name=_text(system.keys["Name"][0]) if "Name" in system.keys else None,
         )
     except InvalidParameterError as exc:
         raise line_error(line, str(exc)) from None
@@ -601,16 +659,20 @@ def _fis_fbf(system: _Section, ins: list[_Var], out: _Var, rules: list[_FisRule]
     return fbf_from_grid(inputs, grid_rules, out.name)
 
 
-def read_fis(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
+def read_fis(
+    path: str | os.PathLike[str], *, system: str = "auto"
+) -> MamdaniSystem | FBFRegressor | FuzzyEngine:
     """Read a ``.fis`` file (see :func:`from_fis`).
 
     Parameters
     ----------
     path : str or path-like
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        As for :func:`from_fis`.
 
     Returns
     -------
-    MamdaniSystem or FBFRegressor
+    MamdaniSystem, FBFRegressor or FuzzyEngine
 
     Raises
     ------
@@ -621,6 +683,6 @@ def read_fis(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
     """
     text = read_text_file(path, "a .fis file")
     try:
-        return from_fis(text)
+        return from_fis(text, system=system)
     except InvalidParameterError as exc:
         raise InvalidParameterError(f"{path}: {exc}") from None

@@ -23,13 +23,20 @@ Names follow fuzzylite's ``FllImporter``/``FllExporter``:
 * Rule weight ``w``: ``rule: if ... then ... with w``; a don't-care input is left out
   of the rule; input clipping: ``lock-range: true`` on every input.
 
-Refused with :class:`~nimc_toolbox.exceptions.InvalidParameterError`, never
-approximated: the implications max-min (eq 2.6), Boolean (2.7) and arithmetic (2.8);
-aggregation by a t-norm; centre-average defuzzification of a Mamdani system
-(fuzzylite's ``WeightedAverage`` needs constant or monotonic terms); names that are
-not identifiers. On reading: hedges, ``or``, parentheses, several outputs or rule
-blocks, other terms, norms, activations and defuzzifiers, term heights other than 1,
-``enabled: false`` and ``lock-previous: true``.
+Reading (``from_fll(text, system=...)``): ``"toolbox"`` gives a :class:`MamdaniSystem` or
+an FBF and refuses what they cannot hold (hedges, ``or``, parentheses, several outputs or
+rule blocks, other terms, norms and defuzzifiers, heights other than 1, gaps in the
+universe, ``lock-previous``); ``"engine"`` gives a :class:`~nimc_toolbox.fuzzy.FuzzyEngine`
+(a :class:`~nimc_toolbox.fuzzy.SugenoSystem` for Takagi-Sugeno files) for any standard
+file, evaluated as fuzzylite 8 does (measured: 71 of fuzzylite's 73 example ``.fll``
+files agree with pyfuzzylite 8.0.6 to 1e-6; the other two hold ``Function`` terms,
+fuzzylite's formula scripting); ``"auto"`` (the default) the first where it fits, else
+the second. Refused in every mode: ``Function`` terms, rule activations other than
+``General``, disabled variables. Writing refuses, never approximates, the implications
+max-min (eq 2.6), Boolean (2.7) and arithmetic (2.8), aggregation by a t-norm and
+centre-average defuzzification of a Mamdani system (fuzzylite's ``WeightedAverage``
+needs constant or monotonic terms); names are fuzzylite identifiers (letters and digits
+of any script, ``_``).
 
 Where fuzzylite computes differently (the file is the same, the numbers are not):
 
@@ -60,6 +67,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,11 +77,13 @@ import numpy as np
 
 from ..._limits import LIMITS, over_limit, read_text_file
 from ...exceptions import InvalidParameterError
+from .._engine import FuzzyEngine
 from .._fbf import FBFRegressor
 from .._linguistic import LinguisticVariable, Rule
 from .._mamdani import Defuzzifier, MamdaniSystem
 from .._membership import Gaussian, GeneralizedBell, Sigmoid, Trapezoidal, Triangular
 from .._operators import Implication, TConorm, TNorm
+from ._fll_engine import engine_from_fll, engine_to_fll
 from ._interchange import (
     SQRT2,
     GridInput,
@@ -203,14 +213,15 @@ def _fbf_fll(model: FBFRegressor, name: str) -> list[str]:
     return lines
 
 
-def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str:
+def to_fll(obj: MamdaniSystem | FBFRegressor | FuzzyEngine, *, name: str | None = None) -> str:
     """The FuzzyLite Language text of a Mamdani system or a fitted FBF.
 
     Parameters
     ----------
-    obj : MamdaniSystem or FBFRegressor
+    obj : MamdaniSystem, FuzzyEngine or FBFRegressor
         A fitted FBF becomes a zero-order Takagi-Sugeno engine with ``n_mf ** n_inputs``
-        rules (see the module notes).
+        rules (see the module notes); a :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (or
+        :class:`~nimc_toolbox.fuzzy.SugenoSystem`) is written as it is.
     name : str, optional
         Engine name; default ``"mamdani"`` or ``"fbf"``.
 
@@ -224,13 +235,17 @@ def to_fll(obj: MamdaniSystem | FBFRegressor, *, name: str | None = None) -> str
     InvalidParameterError
         For a feature fuzzylite cannot express (the message names it).
     """
+    if isinstance(obj, FuzzyEngine):
+        return engine_to_fll(obj, name)
     if isinstance(obj, MamdaniSystem):
-        lines = _mamdani_fll(obj, check_name(name or "mamdani", "engine name"))
+        text_name = name or obj.name or "mamdani"
+        lines = _mamdani_fll(obj, check_name(text_name, "engine name", identifier=False))
     elif isinstance(obj, FBFRegressor):
         lines = _fbf_fll(obj, check_name(name or "fbf", "engine name"))
     else:
         raise InvalidParameterError(
-            f"to_fll expects a MamdaniSystem or a fitted FBFRegressor, got {type(obj).__name__}"
+            "to_fll expects a MamdaniSystem, a FuzzyEngine or a fitted FBFRegressor, got "
+            f"{type(obj).__name__}"
         )
     return "\n".join(lines) + "\n"
 
@@ -456,7 +471,45 @@ def _operator(block: _Block, key: str, table: dict[str, Any], what: str) -> Any:
     return table.get(value)
 
 
-def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
+def from_fll(text: str, *, system: str = "auto") -> MamdaniSystem | FBFRegressor | FuzzyEngine:
+    """Read a fuzzy system from ``.fll`` text.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        ``"toolbox"``: a :class:`MamdaniSystem` or a fitted :class:`FBFRegressor`, or
+        an error for what they cannot represent (see the module notes; their numbers
+        follow :class:`MamdaniSystem`'s discretisation). ``"engine"``: a
+        :class:`~nimc_toolbox.fuzzy.FuzzyEngine` (a
+        :class:`~nimc_toolbox.fuzzy.SugenoSystem` for Takagi-Sugeno files) that
+        evaluates as fuzzylite 8 does, for any standard file. ``"auto"``: the toolbox
+        type where it represents the file, else the engine.
+
+    Returns
+    -------
+    MamdaniSystem, FBFRegressor or FuzzyEngine
+
+    Raises
+    ------
+    InvalidParameterError
+        For a malformed file or a construct outside the format (the message names
+        the line and the construct).
+    """
+    if system not in ("auto", "engine", "toolbox"):
+        raise InvalidParameterError(f"system must be 'auto', 'engine' or 'toolbox', got {system!r}")
+    if system == "engine":
+        return engine_from_fll(text)
+    try:
+        return _toolbox_from_fll(text)
+    except InvalidParameterError:
+        if system == "toolbox":
+            raise
+    return engine_from_fll(text)
+
+
+def _toolbox_from_fll(text: str) -> MamdaniSystem | FBFRegressor:
     """Read a fuzzy system from FuzzyLite Language text.
 
     Parameters
@@ -543,9 +596,15 @@ def from_fll(text: str) -> MamdaniSystem | FBFRegressor:
             defuzzifier=_DEFUZZIFIERS[parts[0]],
             resolution=int(resolution),
             default=default,
+            name=_engine_name(text),
         )
     except InvalidParameterError as exc:
         raise line_error(rb.line, str(exc)) from None
+
+
+def _engine_name(text: str) -> str | None:
+    m = re.search(r"^\s*Engine:[ \t]*(\S[^#\n]*?)\s*(#.*)?$", text, re.M)
+    return None if m is None else m[1]
 
 
 def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def: int) -> Any:
@@ -564,7 +623,10 @@ def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def
         terms = [(*_parse_term(value, n), n) for value, n in b.terms]
         for label, cls, p, n in terms:
             if cls != "Gaussian" or p[1] <= 0.0:
-                raise line_error(n, f"term {label!r}: an FBF has Gaussian input terms with sd > 0")
+                what = f"a {cls}" if cls != "Gaussian" else f"a Gaussian with sd {p[1]!r}"
+                raise line_error(
+                    n, f"term {label!r} is {what}: an FBF has Gaussian input terms with sd > 0"
+                )
         if not terms or len({t[0] for t in terms}) != len(terms):
             raise line_error(b.line, f"input {b.name!r} has no terms or repeats a term name")
         grid = [(label, p[0], p[1]) for label, _, p, _ in terms]
@@ -593,16 +655,20 @@ def _fll_fbf(ins: list[_Block], out: _Block, rb: _Block, parts: list[str], n_def
     return fbf_from_grid(inputs, rules, check_name(out.name, "variable name"))
 
 
-def read_fll(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
+def read_fll(
+    path: str | os.PathLike[str], *, system: str = "auto"
+) -> MamdaniSystem | FBFRegressor | FuzzyEngine:
     """Read a ``.fll`` file (see :func:`from_fll`).
 
     Parameters
     ----------
     path : str or path-like
+    system : {"auto", "engine", "toolbox"}, default "auto"
+        As for :func:`from_fll`.
 
     Returns
     -------
-    MamdaniSystem or FBFRegressor
+    MamdaniSystem, FBFRegressor or FuzzyEngine
 
     Raises
     ------
@@ -613,6 +679,6 @@ def read_fll(path: str | os.PathLike[str]) -> MamdaniSystem | FBFRegressor:
     """
     text = read_text_file(path, "a .fll file")
     try:
-        return from_fll(text)
+        return from_fll(text, system=system)
     except InvalidParameterError as exc:
         raise InvalidParameterError(f"{path}: {exc}") from None
