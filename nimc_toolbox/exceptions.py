@@ -13,6 +13,7 @@ __all__ = [
     "ConcurrentUseError",
     "FileFormatError",
     "FolderRecoveryWarning",
+    "IdentificationError",
     "IllConditionedWarning",
     "IntegrationError",
     "InvalidParameterError",
@@ -27,6 +28,7 @@ __all__ = [
     "NumericalError",
     "RLSWindupWarning",
     "ShapeError",
+    "ValidationWarning",
 ]
 
 
@@ -109,6 +111,17 @@ class MissingDependencyError(NimcError, ImportError):
 
     The message names the extra that installs it (``pip install "nimc_toolbox[sweep]"``).
     """
+
+
+class IdentificationError(NimcError, RuntimeError):
+    """Identification produced no model that holds the loop (its validation diverged).
+
+    The message lists every attempt (samples, terms per feature, validation error).
+    """
+
+
+class ValidationWarning(UserWarning):
+    """An identified model stays bounded in its validation but tracks worse than asked."""
 
 
 class IllConditionedWarning(UserWarning):

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-LONG = {"adaptive_tables", "compare_own_plants", "sweep_inverted_pendulum"}
+LONG = {"adaptive_tables", "compare_own_plants", "new_user_plants", "sweep_inverted_pendulum"}
 """Examples that take minutes: run on a subset below (the sweep in tests/experiments)."""
 EXAMPLES = sorted(
     p for p in (Path(__file__).parents[1] / "examples").glob("*.py") if p.stem not in LONG
@@ -115,3 +115,15 @@ def test_the_adaptive_nimc_in_c_example_gives_the_python_inputs():
     )
     assert r["events"] >= 4  # the RLS acted on the mismatched plant
     assert r["max_du"] < 1e-9 and r["max_dy"] < 1e-12
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["hours", "saturating", "si_small"])
+def test_new_user_plants_meet_issue_25(name):
+    """compare's defaults: fuzzy within 10x the exact inverse (or < 1e-4); adaptive at or
+    below fixed on the drifted plant; nothing diverges."""
+    module = load(Path(__file__).parents[1] / "examples" / "new_user_plants.py")
+    nmse = module.run(name)["nmse"]
+    assert all(np.isfinite(v) for v in nmse.values())
+    assert nmse["nominal", "fuzzy"] <= max(10 * nmse["nominal", "exact"], 1e-4)
+    assert nmse["drifted", "adaptive"] <= nmse["drifted", "fuzzy"]

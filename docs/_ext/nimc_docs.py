@@ -43,6 +43,7 @@ ORDER = (
     "nimc_exact_inverse",
     "walkthrough_own_plant",
     "compare_own_plants",
+    "new_user_plants",
     "adaptive_tables",
     "nmpc_vs_nimc",
     "sweep_inverted_pendulum",

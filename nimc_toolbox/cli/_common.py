@@ -9,15 +9,20 @@ from pathlib import Path
 from typing import Any
 
 from .._files import atomic_path, check_destination, strict_json, write_text_atomic
+from ..design import IdentificationRecipe
 from ..estimation import ESTIMATORS
 from ..exceptions import InvalidParameterError
 from ..plants import Plant
 
 __all__ = [
+    "add_identification_options",
     "add_output_options",
     "add_sensor_options",
     "check_outputs",
     "load_plant",
+    "parse_pairs",
+    "parse_u_limit",
+    "recipe_from_args",
     "save_figure",
     "sensor_noise_sd",
     "write_json",
@@ -124,3 +129,71 @@ def load_plant(spec: str) -> Plant:
             "returning one)"
         )
     return plant
+
+
+def parse_pairs(text: str, option: str) -> list[tuple[float, float]]:
+    """``"0:5"`` or ``"0:5,-1:1"`` (one LOW:HIGH per channel) -> ``[(0.0, 5.0), ...]``."""
+    out = []
+    for part in text.split(","):
+        low, sep, high = part.strip().partition(":")
+        try:
+            pair = (float(low), float(high))
+        except ValueError:
+            sep = ""
+        if not sep or not pair[0] < pair[1]:
+            raise InvalidParameterError(
+                f"{option} {text!r}: write LOW:HIGH (low < high), one per channel separated by "
+                "commas, e.g. 0:5 or -1:1,0.5:2"
+            )
+        out.append(pair)
+    return out
+
+
+def parse_u_limit(text: str | None) -> Any:
+    """``--u-limit``: ``"U"`` (|u| <= U), ``"LOW:HIGH"`` or ``"LOW:HIGH,LOW:HIGH"`` per input."""
+    if text is None:
+        return None
+    if ":" not in text:
+        try:
+            value = float(text)
+        except ValueError:
+            raise InvalidParameterError(
+                f"--u-limit {text!r}: write U (|u| <= U) or LOW:HIGH, e.g. 2.5 or 0:5"
+            ) from None
+        if not value > 0:
+            raise InvalidParameterError(f"--u-limit must be > 0, got {text!r}")
+        return value
+    return parse_pairs(text, "--u-limit")
+
+
+def add_identification_options(
+    parser: argparse.ArgumentParser, samples_flag: str = "--samples"
+) -> None:
+    """``--region`` and ``--samples`` (or ``samples_flag``) of the identification."""
+    g = parser.add_argument_group("identification of the fuzzy inverse")
+    g.add_argument(
+        "--region",
+        metavar="LOW:HIGH[,LOW:HIGH]",
+        help="output region of the identification data, one per output (default the "
+        "operating range widened twice, as far as the input limits allow)",
+    )
+    g.add_argument(
+        samples_flag,
+        type=int,
+        dest="ident_samples",
+        metavar="N",
+        help="identification samples (default from coverage, in settling times)",
+    )
+
+
+def recipe_from_args(args: argparse.Namespace, **settings: Any) -> Any:
+    """An ``IdentificationRecipe`` with ``settings`` and the command's --region/--samples."""
+    region = getattr(args, "region", None)
+    if region is not None:
+        settings["region"] = tuple(parse_pairs(region, "--region"))
+    samples = getattr(args, "ident_samples", None)
+    if samples is not None:
+        if samples < 10:
+            raise InvalidParameterError(f"--samples must be >= 10, got {samples}")
+        settings["n_samples"] = samples
+    return IdentificationRecipe(**settings)

@@ -7,10 +7,18 @@ import warnings
 from typing import Any
 
 from ..exceptions import InvalidParameterError
-from ..experiments import COMPARE_CONTROLLERS, compare
+from ..experiments import COMPARE_CONTROLLERS, EXTRA_CONTROLLERS, compare
 from ..filters import design_filter
 from ..references import parse_reference
-from ._common import add_sensor_options, check_outputs, load_plant, write_json
+from ._common import (
+    add_identification_options,
+    add_sensor_options,
+    check_outputs,
+    load_plant,
+    parse_u_limit,
+    recipe_from_args,
+    write_json,
+)
 from ._simulate import parse_drift
 
 __all__ = ["add_parser"]
@@ -23,11 +31,10 @@ def run(args: argparse.Namespace) -> int:
     zeta = None if plant.order == 1 else (0.9 if args.zeta is None else args.zeta)
     F = design_filter(args.ts, zeta, order=plant.order)
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
-    unknown = [c for c in controllers if c not in COMPARE_CONTROLLERS]
+    known = COMPARE_CONTROLLERS + EXTRA_CONTROLLERS
+    unknown = [c for c in controllers if c not in known]
     if unknown:
-        raise InvalidParameterError(
-            f"--controllers: unknown {unknown}; choose from {list(COMPARE_CONTROLLERS)}"
-        )
+        raise InvalidParameterError(f"--controllers: unknown {unknown}; choose from {list(known)}")
     with warnings.catch_warnings():
         if args.no_progress:
             warnings.simplefilter("ignore")
@@ -38,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
             drift=parse_drift(args.drift),
             dt=args.dt,
             t_final=args.t_final,
-            u_limit=args.u_limit,
+            u_limit=parse_u_limit(args.u_limit),
             out=args.out,
             integrator=args.integrator,
             controllers=controllers,
@@ -49,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
             quantization=args.quantization,
             seed=args.noise_seed,
             estimator=args.estimator,
+            recipe=recipe_from_args(args, integrator=args.integrator, dt=args.dt),
         )
     print(result.table())
     print()
@@ -91,7 +99,10 @@ def add_parser(sub: Any) -> None:
         help="square:LOW:HIGH:PERIOD, sine:OFFSET:AMPLITUDE:PERIOD, steps:T=L,... or a name",
     )
     c.add_argument("--drift", action="append", metavar="NAME=VALUE", help="the drifted plant")
-    c.add_argument("--u-limit", type=float, help="input saturation |u| <= U for every controller")
+    c.add_argument(
+        "--u-limit",
+        help="input saturation for every controller: U (|u| <= U) or LOW:HIGH, one per input",
+    )
     c.add_argument(
         "--nmpc-solver",
         choices=["sqp-rti", "ipopt"],
@@ -104,8 +115,9 @@ def add_parser(sub: Any) -> None:
     c.add_argument(
         "--controllers",
         default=",".join(COMPARE_CONTROLLERS),
-        help=f"comma-separated subset of {','.join(COMPARE_CONTROLLERS)}",
+        help=f"comma-separated subset of {','.join(COMPARE_CONTROLLERS + EXTRA_CONTROLLERS)}",
     )
+    add_identification_options(c)
     c.add_argument("--out", metavar="DIR", help="write report.md, report.html, results.json")
     c.add_argument("--json", metavar="FILE", help="write the rows as strict JSON")
     c.add_argument(

@@ -24,7 +24,7 @@ from ..experiments import plant_names, plant_spec
 from ..filters import design_filter
 from ..plants import Plant
 from ..references import initial_state, parse_reference
-from ._common import load_plant
+from ._common import add_identification_options, load_plant, parse_u_limit, recipe_from_args
 
 __all__ = ["add_parser"]
 
@@ -54,13 +54,17 @@ def _plant_and_filter(args: argparse.Namespace) -> tuple[Plant, Any, Any, str]:
 
 def _controller(args: argparse.Namespace, plant: Plant, F: Any, structure: Any) -> tuple:
     """(controller, how it was made)."""
-    limits = {"u_limit": args.u_limit}
+    u_limit = parse_u_limit(args.u_limit)
+    limits = {"u_limit": u_limit}
     if args.controller == "exact":
         return NIMC(F, ExactInverse(plant), **limits), "the exact inverse"
     if args.controller in ("fuzzy", "adaptive"):
-        recipe = IdentificationRecipe(integrator=args.integrator)
-        result = identify(plant, F, recipe, structure=structure)
-        if args.controller == "adaptive":  # §3.8 with its default settings, RLS in the C
+        if args.plant in plant_names() and args.ts is None:  # the dissertation's recipe
+            recipe = IdentificationRecipe.dissertation(integrator=args.integrator, dt=args.dt)
+        else:
+            recipe = recipe_from_args(args, integrator=args.integrator, dt=args.dt)
+        result = identify(plant, F, recipe, structure=structure, u_limit=u_limit)
+        if args.controller == "adaptive":  # §3.8 as printed (the supervisor is Python only)
             c = NIMC(F, result.inverse, adaptation=Adaptation(), **limits)
             return c, f"identified {result.inverse!r}, adapted on line (Adaptation())"
         return NIMC(F, result.inverse, **limits), f"identified {result.inverse!r}"
@@ -71,11 +75,9 @@ def _controller(args: argparse.Namespace, plant: Plant, F: Any, structure: Any) 
         gains, how = shipped, "the shipped tuned gains"
     else:
         reference = parse_reference(args.reference)
-        tuned = tune_baseline(
-            args.controller, plant, F, reference, dt=args.dt, u_limit=args.u_limit
-        )
+        tuned = tune_baseline(args.controller, plant, F, reference, dt=args.dt, u_limit=u_limit)
         gains, how = tuned.gains, f"gains tuned on {args.reference!r}"
-    return baseline(args.controller, plant, gains, F, u_limit=args.u_limit), how
+    return baseline(args.controller, plant, gains, F, u_limit=u_limit), how
 
 
 def run(args: argparse.Namespace) -> int:
@@ -132,7 +134,9 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--controller", default="exact", choices=list(KINDS))
     s.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
     s.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
-    s.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    s.add_argument(
+        "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
+    )
     s.add_argument("--out", required=True, metavar="DIR", help="folder of the C files")
     s.add_argument("--name", help="prefix of the C names (default the controller's kind)")
     s.add_argument(
@@ -141,7 +145,7 @@ def add_parser(sub: Any) -> None:
         help="outputs the controller starts at rest at, comma-separated "
         "(default the middle of the operating range)",
     )
-    s.add_argument("--u-limit", type=float, help="input saturation |u| <= U")
+    s.add_argument("--u-limit", help="input saturation: U (|u| <= U) or LOW:HIGH, one per input")
     s.add_argument(
         "--integrator",
         default="cvodes",
@@ -152,5 +156,6 @@ def add_parser(sub: Any) -> None:
         default="square",
         help="reference the baselines are tuned on, when they are (see nimc simulate)",
     )
+    add_identification_options(s)
     s.add_argument("--overwrite", action="store_true", help="replace existing C files")
     s.set_defaults(func=run)

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import NIMC, NMPC, Adaptation, ExactInverse
-from ..design import IdentificationRecipe, baseline, identify, tune_baseline
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse, SupervisedStrategy
+from ..design import baseline, identify, tune_baseline
 from ..estimation import make_estimator
 from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..experiments import (
@@ -27,10 +27,13 @@ from ..filters import design_filter
 from ..references import parse_reference
 from ..simulation import SimResult, simulate
 from ._common import (
+    add_identification_options,
     add_output_options,
     add_sensor_options,
     check_outputs,
     load_plant,
+    parse_u_limit,
+    recipe_from_args,
     save_figure,
     sensor_noise_sd,
     write_json,
@@ -54,6 +57,11 @@ def parse_drift(items: list[str] | None) -> dict[str, float]:
 
 
 def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
+    if args.region is not None or args.ident_samples is not None:
+        raise InvalidParameterError(
+            "--region and --samples are for plant files: a dissertation plant is identified "
+            "by the dissertation's recipe, as in nimc reproduce"
+        )
     sc = scenario(f"{args.scenario}/{args.plant}")
     setting = setting_name(args.setting)
     form = args.formulation or SETTINGS[setting][0]
@@ -105,24 +113,28 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     drift = parse_drift(args.drift)
     plant = nominal.with_parameters(**drift) if drift else nominal
     integ = args.integrator or "cvodes"
-    adaptation = Adaptation() if args.adaptive else None
+    u_limit = parse_u_limit(args.u_limit)
+    adaptation: Any = None
+    if args.adaptive:
+        adaptation = Adaptation() if args.strategy == "literal" else SupervisedStrategy()
     est = make_estimator(
         args.estimator, nominal.order, model=nominal, noise_sd=sensor_noise_sd(args)
     )
     if args.controller == "exact":
         controller: Any = NIMC(
-            F, ExactInverse(nominal), adaptation=adaptation, u_limit=args.u_limit, estimator=est
+            F, ExactInverse(nominal), adaptation=adaptation, u_limit=u_limit, estimator=est
         )
     elif args.controller == "fuzzy":
-        inverse = identify(nominal, F, IdentificationRecipe(integrator=integ)).inverse
-        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=args.u_limit, estimator=est)
+        recipe = recipe_from_args(args, integrator=integ, dt=args.dt)
+        inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
+        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=u_limit, estimator=est)
     elif args.controller == "nmpc":
         controller = NMPC(
-            F, nominal, u_limit=args.u_limit, solver=args.solver or NMPC_SOLVER, estimator=est
+            F, nominal, u_limit=u_limit, solver=args.solver or NMPC_SOLVER, estimator=est
         )
     else:
-        tuned = tune_baseline(args.controller, nominal, F, reference, u_limit=args.u_limit)
-        controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=args.u_limit)
+        tuned = tune_baseline(args.controller, nominal, F, reference, dt=args.dt, u_limit=u_limit)
+        controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=u_limit)
     res = simulate(
         plant,
         controller,
@@ -160,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
             res, title, plant = _dissertation_run(args)
         else:
             res, title, plant = _file_run(args)
-    u_limit = args.u_limit if args.plant not in plant_names() else None
+    u_limit = parse_u_limit(args.u_limit) if args.plant not in plant_names() else None
     outside = input_violation(res, plant, u_limit)
     solver = solver_record(res)
     status = f"unstable at {res.t_diverged:.3g} s ({res.cause})" if res.diverged else "stable"
@@ -221,6 +233,13 @@ def add_parser(sub: Any) -> None:
     )
     s.add_argument("--adaptive", action="store_true", help="the adaptive strategy (NIMC only)")
     s.add_argument(
+        "--strategy",
+        choices=["supervised", "literal"],
+        default="supervised",
+        help="with --adaptive on a plant file: §3.8 under the supervisor (default) or as "
+        "printed (the dissertation plants always run it as printed, as nimc reproduce)",
+    )
+    s.add_argument(
         "--solver",
         choices=["sqp-rti", "ipopt"],
         help=f"the NMPC's solver (default {NMPC_SOLVER}, as in nimc reproduce and compare)",
@@ -257,8 +276,11 @@ def add_parser(sub: Any) -> None:
         help="square:LOW:HIGH:PERIOD, sine:OFFSET:AMPLITUDE:PERIOD, steps:T=L,... or a name",
     )
     h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
-    h.add_argument("--u-limit", type=float, help="input saturation |u| <= U")
-    h.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    h.add_argument("--u-limit", help="input saturation: U (|u| <= U) or LOW:HIGH, one per input")
+    h.add_argument(
+        "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
+    )
+    add_identification_options(s)
     add_sensor_options(s)
     add_output_options(s)
     s.set_defaults(func=run)

@@ -21,7 +21,7 @@ from ..experiments import (
 )
 from ..filters import design_filter
 from ..references import parse_reference
-from ._common import load_plant
+from ._common import add_identification_options, load_plant, recipe_from_args
 
 __all__ = ["add_parser", "parse_params"]
 
@@ -111,11 +111,22 @@ def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict,
         F = spec.filter
         if args.ts is not None:  # the dissertation's rule, as the plant's own filter
             F = design_filter(args.ts, 0.9 if args.zeta is None else args.zeta, rule="dissertation")
-        if _same(F, spec.filter):
+        custom = args.region is not None or args.ident_samples is not None
+        if _same(F, spec.filter) and args.dt == 0.01 and not custom:
             return nominal, registered_controllers(args.plant, kinds, progress=print), 1.5
-        print(f"--ts/--zeta differ from {args.plant}'s filter: its tuned baselines are kept")
+        print(
+            f"--ts/--zeta/--dt/--region/--ident-samples differ from {args.plant}'s "
+            "reproduction: its tuned baselines are kept, the fuzzy inverse is identified anew"
+        )
         factories = plant_controllers(
-            nominal, F, kinds, structure=spec.structure, tuned=spec.tuned, progress=print
+            nominal,
+            F,
+            kinds,
+            structure=spec.structure,
+            tuned=spec.tuned,
+            progress=print,
+            dt=args.dt,
+            recipe=recipe_from_args(args, dt=args.dt, integrator=args.integrator),
         )
         return nominal, factories, 1.5
     nominal = load_plant(args.plant)
@@ -124,7 +135,16 @@ def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict,
     zeta = None if nominal.order == 1 else (0.9 if args.zeta is None else args.zeta)
     F = design_filter(args.ts, zeta, order=nominal.order)
     reference = parse_reference(args.reference)
-    return nominal, plant_controllers(nominal, F, kinds, reference=reference, progress=print), 1e6
+    factories = plant_controllers(
+        nominal,
+        F,
+        kinds,
+        reference=reference,
+        progress=print,
+        dt=args.dt,
+        recipe=recipe_from_args(args, dt=args.dt, integrator=args.integrator),
+    )
+    return nominal, factories, 1e6
 
 
 def run(args: argparse.Namespace) -> int:
@@ -223,7 +243,10 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--batch-size", type=int, help="runs per Dask task (default: automatic)")
     r = s.add_argument_group("every run")
     r.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
-    r.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
+    r.add_argument(
+        "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
+    )
+    add_identification_options(s, samples_flag="--ident-samples")
     r.add_argument("--integrator", default="cvodes", help="the plant's integrator")
     r.add_argument("--reference", default="square", help="as nimc simulate's --reference")
     r.add_argument(

@@ -33,6 +33,7 @@ from ._protocols import (
 from ._rls_law import ContinuousRLS
 from ._step_function import RLSBlock, SignalSlot, StagedStep, StepFunction
 from ._strategy import AdaptiveStrategy
+from ._supervisor import Intervention, SupervisedStrategy, Supervision
 from .nmpc import NMPC, NMPCSettings, NMPCWeights, SolverFailure, SolverStatus, solver_statistics
 
 __all__ = [
@@ -58,6 +59,7 @@ __all__ = [
     "Formulation",
     "FuzzyInverse",
     "Instrumented",
+    "Intervention",
     "InverseModel",
     "LearningPairs",
     "NMPCSettings",
@@ -72,6 +74,8 @@ __all__ = [
     "StagedStep",
     "StepFunction",
     "Structure",
+    "SupervisedStrategy",
+    "Supervision",
     "ULimit",
     "controller_iosys",
     "dissertation_features",

@@ -19,8 +19,11 @@ sample:
    stays the same for a number of consecutive time steps"); ``recheck=True`` evaluates
    it at every sample of the hold too, so ``a`` follows a growing pcf down (and the
    hold restarts).
-3. **Large-error criterion**: the inverse also adapts while max_i |d_i| > ``error_threshold``
-   (``None``: the criterion is off, and only eq 3.33's holds start learning).
+3. **Large-error criterion**: the inverse also adapts while max_i |d_i| / s_i >
+   ``error_threshold`` (``None``: the criterion is off, and only eq 3.33's holds start
+   learning), with s_i the output scale below.
+   A **dead zone** (``dead_zone``, off by default) suppresses learning while
+   max_i |d_i| / s_i <= ``dead_zone``: an error within the noise level is not learned.
 4. **Learning** (Fig. 3.9, general learning architecture): the features rebuilt from the
    measured outputs of a past interval
    (:func:`~nimc_toolbox.controllers._features.realized_weights`) and the input applied
@@ -36,6 +39,17 @@ report): in the modified structure e = r - a d, so while d is small pcf is about
 therefore fails only when |d| has grown to about |r| / K; the large-error criterion
 (1e-3) starts RLS far earlier.
 
+**Units.** d, e, the thresholds, ``maxd0``, ``maxe0`` and ``maxe_floor`` are in units
+of each output's *operating span* s_i (``scale``; default the width of the loop's
+operating range, which the inverse states: :class:`~nimc_toolbox.controllers.ExactInverse`
+has its plant's, an identified :class:`~nimc_toolbox.controllers.FuzzyInverse` the
+range it was identified for; 1 when it states none). The dissertation's values
+(1e-3 and 0.05, in output units for plants whose spans are 1) are the defaults as
+fractions of the span; ``scale=1.0`` gives them in output units, which is what
+``nimc reproduce`` runs (its inverted pendulum has a span of 0.4 and its robot's r 0.6,
+so the relative defaults would differ there). With one output (or equal spans) the
+decisions in relative units are those of the absolute thresholds ``threshold * s``.
+
 Every event (criterion, sample, time, a, pcf) is recorded.
 """
 
@@ -49,7 +63,15 @@ import numpy as np
 from .._validation import check_choice, check_finite_scalar, check_int, check_positive
 from ..exceptions import InvalidParameterError
 
-__all__ = ["EVENT_CODES", "Adaptation", "Event", "EventKind", "ResetMode", "StabilityMonitor"]
+__all__ = [
+    "EVENT_CODES",
+    "Adaptation",
+    "Event",
+    "EventKind",
+    "ResetMode",
+    "StabilityMonitor",
+    "output_scale",
+]
 
 
 class ResetMode(str, Enum):
@@ -70,7 +92,8 @@ class Adaptation:
     hold_steps : int, default 100
         Samples a reduced ``a`` is held while the inverse adapts.
     error_threshold : float or None, default 1e-3
-        Large-error criterion on max_i |d_i| (output units); None switches it off.
+        Large-error criterion on max_i |d_i| / s_i (a fraction of the operating span);
+        None switches it off.
     forgetting : float, default 0.995
         RLS forgetting factor lambda during adaptation.
     maxd0, maxe0 : float, default 1e-6
@@ -78,7 +101,8 @@ class Adaptation:
         maxd0 = maxe0 the first pcf is 1 and eq 3.33 fails at the first sample; the seed
         asks for "small values" of maxd, maxe *and* pcf, i.e. maxd0 << maxe0.
     maxe_floor : float or None, default 0.05
-        Lower bound on maxe in pcf = maxd / maxe (output units); None: eq 3.35 as printed.
+        Lower bound on maxe in pcf = maxd / maxe (a fraction of the operating span);
+        None: eq 3.35 as printed.
     reset : {"episode", "update"}, default "episode"
     learn : bool, default True
         Adapt the inverse by RLS (False: only ``a`` acts, to see which mechanism helps).
@@ -94,6 +118,14 @@ class Adaptation:
         Evaluate eq 3.33 during the hold as well: ``a`` is lowered again (and the hold
         restarted) whenever a pcf K exceeds 1 while ``a`` is held. False is the seed's
         reading (``a`` "stays the same for a number of consecutive time steps").
+    scale : float, sequence of float or None, default None
+        The output span s_i the relative settings are fractions of, one per output (or
+        one for all), > 0. None: the loop's operating span (module docstring);
+        ``scale=1.0``: the settings are in output units (the dissertation's reading).
+    dead_zone : float or None, default None
+        No learning while max_i |d_i| / s_i <= ``dead_zone`` (e.g. a few times the
+        measurement noise's standard deviation over the span), >= 0. None: off (the
+        dissertation's strategy).
     """
 
     K: float = 1.05
@@ -108,8 +140,24 @@ class Adaptation:
     reduce_a: bool = True
     covariance: float | None = 1000.0
     recheck: bool = False
+    scale: float | tuple[float, ...] | None = None
+    dead_zone: float | None = None
 
     def __post_init__(self) -> None:
+        if self.scale is not None:
+            values = np.atleast_1d(np.asarray(self.scale, dtype=float))
+            if values.ndim != 1 or not np.all(np.isfinite(values)) or not np.all(values > 0):
+                raise InvalidParameterError(
+                    f"scale must be a positive number or one per output, got {self.scale!r}"
+                )
+            object.__setattr__(
+                self, "scale", float(values[0]) if values.size == 1 else tuple(values.tolist())
+            )
+        if self.dead_zone is not None:
+            if check_finite_scalar(self.dead_zone, "dead_zone") < 0:
+                raise InvalidParameterError(
+                    f"dead_zone must be >= 0 or None, got {self.dead_zone!r}"
+                )
         if self.covariance is not None:
             check_positive(self.covariance, "covariance")
         if check_finite_scalar(self.K, "K") < 1.0:
@@ -258,7 +306,10 @@ class StabilityMonitor:
         self.event_mask = int(event_mask)
 
     def observe(self, k: int, t: float, d: np.ndarray, e: np.ndarray) -> bool:
-        """Update with the last d and e; set :attr:`a`; return whether to adapt now."""
+        """Update with the last d and e; set :attr:`a`; return whether to adapt now.
+
+        ``d`` and ``e`` are in the settings' units (divided by the output scale).
+        """
         s = self.settings
         self.event_mask = 0
         dmax = max(map(abs, d.tolist()))  # tiny vectors: Python beats numpy reductions
@@ -281,6 +332,8 @@ class StabilityMonitor:
             self._event(k, t, EventKind.LARGE_ERROR)
         self._large = large
         adapt = s.learn and (large or self.hold_left > 0)
+        if adapt and s.dead_zone is not None and dmax <= s.dead_zone:
+            adapt = False  # within the noise level: nothing to learn
         if self._adapting and not adapt and self.hold_left == 0:
             self._event(k, t, EventKind.EPISODE_END)
             if s.reset is ResetMode.EPISODE:
@@ -296,3 +349,28 @@ class StabilityMonitor:
         """Called after each RLS update (the seed's literal reset, ``reset="update"``)."""
         if self.settings.reset is ResetMode.UPDATE:
             self.reset_maxima()
+
+
+def output_scale(settings: Adaptation, span: np.ndarray | None, q: int) -> np.ndarray:
+    """The output scale s_i of shape (q,) a run of ``settings`` uses (module docstring).
+
+    Parameters
+    ----------
+    settings : Adaptation
+    span : numpy.ndarray of shape (q,) or None
+        The loop's operating span (width of its operating range per output), if known.
+    q : int
+        Number of outputs.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q,)
+        ``settings.scale`` when given, else ``span`` where finite and positive, else 1.
+    """
+    if settings.scale is not None:
+        return np.broadcast_to(np.asarray(settings.scale, dtype=float), (q,)).copy()
+    if span is None:
+        return np.ones(q)
+    s = np.broadcast_to(np.asarray(span, dtype=float), (q,)).copy()
+    s[~(np.isfinite(s) & (s > 0))] = 1.0
+    return s

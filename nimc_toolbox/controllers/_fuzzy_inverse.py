@@ -92,6 +92,10 @@ class FuzzyInverse:
     structure : sequence of sequences of (channel, level), optional
         The D entries each model takes, in its input order. Default: every entry,
         channel by channel (y_1, y_1', ..., y_1^(n), y_2, ...).
+    operating_range : sequence of (low, high), optional
+        The output range the model was identified for (one pair per output);
+        :func:`~nimc_toolbox.design.identify` sets it. Relative adaptation settings
+        (:class:`~nimc_toolbox.controllers.Adaptation`) are fractions of its width.
 
     Notes
     -----
@@ -105,8 +109,14 @@ class FuzzyInverse:
         n_outputs: int,
         order: int,
         structure: Sequence[Sequence[FeatureIndex]] | None = None,
+        operating_range: Sequence[tuple[float, float]] | None = None,
     ) -> None:
         self.models = list(models)
+        self.operating_range = (
+            None
+            if operating_range is None
+            else tuple((float(lo), float(hi)) for lo, hi in operating_range)
+        )
         self.n_outputs, self.order = int(n_outputs), int(order)
         if len(self.models) != self.n_outputs:
             raise InvalidParameterError(

@@ -101,6 +101,11 @@ class ExactInverse:
             self.threshold = max(floor, value)
         self._phi.threshold = self.threshold
 
+    @property
+    def operating_range(self) -> tuple[tuple[float, float], ...]:
+        """The plant's operating range, one (low, high) per output."""
+        return self.plant.operating_range
+
     def __call__(self, D: np.ndarray) -> np.ndarray:
         """Compute the input u = scale * phi(D) for one derivative array.
 

@@ -35,7 +35,7 @@ from ._fuzzy_inverse import FuzzyInverse
 from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
-from ._protocols import AdaptationContext, AdaptationLaw, InverseModel
+from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._step_function import StepFunction
 from ._strategy import AdaptiveStrategy
@@ -300,7 +300,8 @@ class NIMC(IOSystemExport):
                     self.n,
                     self.formulation.value,
                     self.a0,
-                    self.learning_smoothing,
+                    pair_smoothing=self.learning_smoothing,
+                    output_span=operating_span(self.inverse),
                 )
             )
 

@@ -35,6 +35,7 @@ __all__ = [
     "Instrumented",
     "InverseModel",
     "ReferenceShaping",
+    "operating_span",
 ]
 
 
@@ -229,6 +230,9 @@ class AdaptationContext:
         Extra samples on each side of the learning pairs' window (robust formulation):
         their derivatives are then a Savitzky–Golay fit, lagging this many samples more
         (:class:`~nimc_toolbox.controllers._learning.LearningPairs`).
+    output_span : numpy.ndarray of shape (q,) or None
+        Width of the loop's operating range per output (the inverse's
+        ``operating_range``), the unit of relative thresholds; None if unknown.
     """
 
     dt: float
@@ -238,6 +242,7 @@ class AdaptationContext:
     formulation: str
     a0: float = 1.0
     pair_smoothing: int = 0
+    output_span: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -303,3 +308,24 @@ class AdaptationLaw(Protocol):
     def events(self) -> Sequence[Any]:
         """The decisions of the current run, in order."""
         ...
+
+
+def operating_span(inverse: object) -> np.ndarray | None:
+    """Width of the operating range an inverse states (``operating_range``), or None.
+
+    Parameters
+    ----------
+    inverse : object
+        An inverse model; :class:`~nimc_toolbox.controllers.ExactInverse` states its
+        plant's range, an identified :class:`~nimc_toolbox.controllers.FuzzyInverse`
+        the one it was identified for.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q,) or None
+    """
+    rng = getattr(inverse, "operating_range", None)
+    if rng is None:
+        return None
+    pairs = np.asarray(rng, dtype=float).reshape(-1, 2)
+    return pairs[:, 1] - pairs[:, 0]

@@ -10,16 +10,37 @@ one RLS step with forgetting (eq 2.51) towards the newest learning pair
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ._adaptation import Adaptation, Event, StabilityMonitor
+from ._adaptation import Adaptation, Event, StabilityMonitor, output_scale
 from ._learning import LearningPairs
 from ._protocols import AdaptationContext, AdaptiveInverse, CovarianceReset
 
 __all__ = ["AdaptiveStrategy"]
+
+
+def _in_output_units(settings: Adaptation, scale: np.ndarray) -> Adaptation:
+    """The settings with one output scale folded into its thresholds (else unchanged)."""
+    s0 = float(scale[0])
+    if s0 == 1.0 or not np.all(scale == s0):
+        return settings
+
+    def times(v: float | None) -> float | None:
+        return None if v is None else v * s0
+
+    return dataclasses.replace(
+        settings,
+        error_threshold=times(settings.error_threshold),
+        maxe_floor=times(settings.maxe_floor),
+        maxd0=settings.maxd0 * s0,
+        maxe0=settings.maxe0 * s0,
+        dead_zone=times(settings.dead_zone),
+        scale=1.0,
+    )
 
 
 class AdaptiveStrategy:
@@ -38,6 +59,16 @@ class AdaptiveStrategy:
 
     def reset(self, context: AdaptationContext) -> None:
         """Start a run: monitor at rest; covariance reset of the inverse if configured."""
+        y0 = np.asarray(context.y0, dtype=float)
+        self.scale = output_scale(self.settings, context.output_span, y0.size)
+        self.monitor.settings = self.effective_settings = _in_output_units(
+            self.settings, self.scale
+        )
+        # one scale for all outputs: the thresholds are scaled, the signals are not (the
+        # same arithmetic in every engine); else d / s as d * (1 / s) in every engine
+        uniform = bool(np.all(self.scale == self.scale[0]))
+        self.inverse_scale = np.ones_like(self.scale) if uniform else 1.0 / self.scale
+        self._unit = bool(np.all(self.inverse_scale == 1.0))
         self.monitor.reset()
         self.dt = context.dt
         self.inverse = context.inverse
@@ -48,7 +79,7 @@ class AdaptiveStrategy:
             context.y0,
             smoothing=getattr(context, "pair_smoothing", 0),
         )
-        self._e = np.zeros_like(np.asarray(context.y0, dtype=float))
+        self._e = np.zeros_like(y0)
         self._can_learn = isinstance(self.inverse, AdaptiveInverse)
         self._adapting = False
         if isinstance(self.inverse, CovarianceReset) and self.settings.covariance:
@@ -58,7 +89,11 @@ class AdaptiveStrategy:
         """Monitor d_{k-1} and the last e; learn from the newest pair while adapting."""
         mon = self.monitor
         pair = self._pairs.add_output(y)
-        self._adapting = adapt = mon.observe(k, k * self.dt, d, self._e)
+        if self._unit:
+            self._adapting = adapt = mon.observe(k, k * self.dt, d, self._e)
+        else:
+            w = self.inverse_scale
+            self._adapting = adapt = mon.observe(k, k * self.dt, d * w, self._e * w)
         if adapt and self._can_learn and pair is not None:
             self.inverse.update(pair[0], pair[1], self.settings.forgetting)
             mon.updated()

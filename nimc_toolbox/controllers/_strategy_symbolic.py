@@ -75,7 +75,7 @@ class SymbolicStrategy:
     """
 
     def __init__(self, law: AdaptiveStrategy, inverse: FuzzyInverse, q: int, n: int) -> None:
-        self.settings: Adaptation = law.settings
+        self.settings: Adaptation = law.effective_settings  # one scale folded in
         self.q, self.n = q, n
         pairs = law.pairs
         self.W = pairs.weights
@@ -84,6 +84,8 @@ class SymbolicStrategy:
         self.can_learn = law.can_learn
         self.rules = [int(L) for L in inverse.n_rules]
         self.lam = float(self.settings.forgetting)
+        self.scale = np.asarray(law.scale, dtype=float)  # the run's output scale s_i
+        self.inverse_scale = np.asarray(law.inverse_scale, dtype=float)
         self.max_trace = [m.max_trace_ for m in inverse.models]
         self.structure = inverse.structure
         D = ca.SX.sym("D", q, n + 1)
@@ -188,9 +190,13 @@ class SymbolicStrategy:
         pair_ok = ca.SX.sym("pair_ok")
         a, hold, large_prev, adapting_prev, maxd, maxe = (mon[i] for i in range(N_MONITOR))
         floor = s.maxe_floor or 0.0
-        dmax = _max_abs(d)
+        unit = bool(np.all(self.inverse_scale == 1.0))
+        w = ca.DM(self.inverse_scale)  # relative units (Adaptation.scale), as the Python path
+        dn = d if unit else d * w
+        en = e if unit else e * w
+        dmax = _max_abs(dn)
         maxd = ca.fmax(maxd, dmax)
-        maxe = ca.fmax(maxe, _max_abs(e))
+        maxe = ca.fmax(maxe, _max_abs(en))
         pcf = maxd / ca.fmax(maxe, floor)
         holding = hold > 0
         hold = ca.if_else(holding, hold - 1, hold)
@@ -209,6 +215,8 @@ class SymbolicStrategy:
             large = ca.SX(0)
         new_large = ca.logic_and(large, ca.logic_not(large_prev))
         adapt = ca.logic_and(s.learn, ca.logic_or(large, hold > 0))
+        if s.dead_zone is not None:  # within the noise level: nothing to learn
+            adapt = ca.logic_and(adapt, dmax > s.dead_zone)
         end = ca.logic_and(ca.logic_and(adapting_prev, ca.logic_not(adapt)), hold == 0)
         mask = (
             fail * EventKind.STABILITY.bit

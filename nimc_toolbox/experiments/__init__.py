@@ -10,7 +10,7 @@ Every public name of the three is also importable from here.
 """
 
 from ._solver import NMPC_SOLVER, input_violation, solver_record
-from .comparison import COMPARE_CONTROLLERS, Comparison, ComparisonRow, compare
+from .comparison import COMPARE_CONTROLLERS, EXTRA_CONTROLLERS, Comparison, ComparisonRow, compare
 from .reproduction import (
     BOUND,
     CONTROLLERS,
@@ -40,6 +40,7 @@ from .reproduction import (
     run_outcome,
     scenario,
     scenario_names,
+    seed_units,
     setting_name,
     shipped_tunings,
     trajectory_digest,
@@ -67,6 +68,7 @@ __all__ = [
     "BOUND",
     "COMPARE_CONTROLLERS",
     "CONTROLLERS",
+    "EXTRA_CONTROLLERS",
     "KINDS",
     "NMPC_SETTINGS",
     "NMPC_SOLVER",
@@ -109,6 +111,7 @@ __all__ = [
     "sample_points",
     "scenario",
     "scenario_names",
+    "seed_units",
     "setting_name",
     "shipped_tunings",
     "solver_record",

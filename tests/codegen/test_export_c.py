@@ -173,7 +173,7 @@ def assert_c_matches(ref, y, u, signals):
 @pytest.fixture(scope="module")
 def fuzzy_inverse():
     """A small FBF inverse (27 rules), identified on rk runs in about half a second."""
-    recipe = IdentificationRecipe(n_samples=400, n_mf=3, integrator="rk")
+    recipe = IdentificationRecipe.dissertation(n_samples=400, n_mf=3, integrator="rk")
     return identify(PLANT, F, recipe).inverse
 
 
@@ -352,8 +352,13 @@ def test_an_adaptive_exact_nimc_is_refused_with_the_reason(tmp_path):
 
 @needs_cc
 def test_the_adaptive_fuzzy_nimc_in_c_adapts_like_python(fuzzy_inverse, tmp_path):
-    """§3.8 and RLS in C: the mismatched plant's events happen, u is Python's to 1e-12."""
-    adaptive = NIMC(F, fuzzy_inverse, adaptation=Adaptation())
+    """§3.8 and RLS in C: the mismatched plant's events happen, u is Python's to 1e-12.
+
+    In output units (the dissertation's thresholds, ``scale=1.0``): the run this tolerance
+    was measured on. The relative defaults on this span (0.4), like the same thresholds
+    given in output units (4e-4, floor 0.02), learn more often and agree to 8e-8.
+    """
+    adaptive = NIMC(F, fuzzy_inverse, adaptation=Adaptation(scale=1.0))
     ref, y, u, _, exported = c_run(adaptive, tmp_path, plant=seed_plant("inverted_pendulum", "4.2"))
     assert len(ref.events()) >= 4  # large-error episodes: the RLS acted
     close(u, ref.u, what="u")

@@ -33,7 +33,7 @@ LOOPS = {
 
 @pytest.fixture(scope="module")
 def inverse():
-    recipe = IdentificationRecipe(integrator="rk")
+    recipe = IdentificationRecipe.dissertation(integrator="rk")
     return identify(seed_plant("inverted_pendulum"), F, recipe).inverse
 
 
@@ -109,6 +109,16 @@ def test_rls_every_sample_with_input_limits_compiles_to_the_same_loop(inverse, l
     assert_same_adaptive_run(*out, loop)
 
 
+@pytest.mark.parametrize("loop", LOOPS.values(), ids=LOOPS.keys())
+def test_relative_thresholds_and_a_dead_zone_compile_to_the_same_loop(inverse, loop):
+    """The inverse states its range (span 0.4); a scale per output and a dead zone."""
+    settings = Adaptation(scale=0.37, dead_zone=1e-3, error_threshold=5e-4)  # zone > threshold
+    py, cc = both(inverse, "4.2", settings, loop, t_final=6.0)
+    adapting = py[0].signals["adapting"]
+    assert adapting.any() and not adapting.all()
+    assert_same_adaptive_run(py, cc, loop)
+
+
 def test_the_compiled_run_adapts_a_copy_and_restarts_from_the_given_inverse(inverse):
     theta0 = inverse.models[0].theta_.copy()
     c = NIMC(F, inverse, adaptation=Adaptation(error_threshold=0.0))
@@ -154,7 +164,7 @@ def test_the_compiled_run_warns_of_wind_up_as_the_python_run_does(loop):
     small = identify(
         seed_plant("inverted_pendulum"),
         F,
-        IdentificationRecipe(n_samples=400, n_mf=3, integrator="rk"),
+        IdentificationRecipe.dissertation(n_samples=400, n_mf=3, integrator="rk"),
     ).inverse
     out = []
     for engine in ("python", "casadi"):
@@ -183,7 +193,7 @@ def test_a_mimo_adaptive_run_with_two_models_compiles_to_the_same_loop(loop):
 
     F_robot = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
     robot = seed_plant("cylindrical_robot")
-    recipe = IdentificationRecipe(n_mf=3, integrator="rk")
+    recipe = IdentificationRecipe.dissertation(n_mf=3, integrator="rk")
     ident = identify(robot, F_robot, recipe, structure=inverse_structure(robot))
     assert ident.inverse.n_rules == [81, 27]
     out = []

@@ -127,11 +127,13 @@ def test_online_learning_pairs_are_exact_under_the_seed_discretisation():
 
 
 def test_identification_recipe_on_the_pendulum():
-    res = identify(seed_plant("pendulum"), F)
+    res = identify(seed_plant("pendulum"), F, IdentificationRecipe.dissertation())
     assert res.features.shape == (1000, 1, 3) and res.targets.shape == (1000, 1)
     assert res.rank == [125] and np.isfinite(res.cond[0])
     assert res.relative_fit_rms[0] < 0.01
-    again = identify(seed_plant("pendulum"), F)  # seeded: the same data and model
+    again = identify(
+        seed_plant("pendulum"), F, IdentificationRecipe.dissertation()
+    )  # seeded: the same data and model
     np.testing.assert_array_equal(again.inverse.models[0].theta_, res.inverse.models[0].theta_)
     with pytest.raises(InvalidParameterError, match="formulation must be"):
         IdentificationRecipe(formulation="exact")

@@ -2,7 +2,7 @@
 
 Seed setting: the seed's formulation on the seed's discretisation. Realistic setting:
 the robust formulation under cvodes. The identification recipe is the package
-default (IdentificationRecipe()), the adaptation settings the package default
+default (IdentificationRecipe.dissertation()), the adaptation settings the package default
 (Adaptation()); both are documented in their modules.
 """
 
@@ -14,6 +14,7 @@ import pytest
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
 from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.experiments import seed_units
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
@@ -30,14 +31,14 @@ def inverses():
     out = {}
     for setting, (form, integ) in SETTINGS.items():
         for name in SISO:
-            recipe = IdentificationRecipe(formulation=form, integrator=integ)
+            recipe = IdentificationRecipe.dissertation(formulation=form, integrator=integ)
             out[setting, name] = identify(seed_plant(name), F, recipe).inverse
     return out
 
 
 def run(name, table, inverse, setting, adaptation=None, bound=1e6):
     form, integ = SETTINGS[setting]
-    c = NIMC(F, copy.deepcopy(inverse), formulation=form, adaptation=adaptation)
+    c = NIMC(F, copy.deepcopy(inverse), formulation=form, adaptation=seed_units(adaptation))
     return simulate(seed_plant(name, table), c, "square", 0.01, 20.0, integ, bound=bound)
 
 
@@ -135,8 +136,8 @@ def robot_run(structure, table="4.1", adaptation=None):
 
     robot = seed_plant("cylindrical_robot")
     st = inverse_structure(robot) if structure == "detected" else seed_robot_structure()
-    ident = identify(robot, F_ROBOT, structure=st)
-    c = NIMC(F_ROBOT, ident.inverse, adaptation=adaptation)
+    ident = identify(robot, F_ROBOT, IdentificationRecipe.dissertation(), structure=st)
+    c = NIMC(F_ROBOT, ident.inverse, adaptation=seed_units(adaptation))
     return ident, simulate(seed_plant("cylindrical_robot", table), c, "square", 0.01, 20.0)
 
 

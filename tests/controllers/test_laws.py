@@ -78,7 +78,9 @@ def test_continuous_rls_is_a_second_law_and_learns_the_mismatch():
     ident = identify(
         seed_plant("pendulum"),
         F,
-        IdentificationRecipe(formulation="dissertation", integrator="backward_difference"),
+        IdentificationRecipe.dissertation(
+            formulation="dissertation", integrator="backward_difference"
+        ),
     )
     plant = seed_plant("pendulum", "4.2")
     run = lambda law: simulate(  # noqa: E731

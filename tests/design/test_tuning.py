@@ -44,11 +44,13 @@ def test_tuning_on_a_users_plant_searches_a_box_scaled_to_it():
 
 
 def test_identification_data_span_the_region_asked_for():
-    recipe = IdentificationRecipe(region=[(0.9, 1.5)])
+    recipe = IdentificationRecipe.dissertation(region=[(0.9, 1.5)])
     r = random_steps(TANK, 3000, recipe)
     assert r[1:].min() >= 0.9 - 1e-12 and r[1:].max() <= 1.5 + 1e-12
     assert r[1:].min() < 1.05 and r[1:].max() > 1.35  # and come near both ends
-    ident = identify(TANK, F1, IdentificationRecipe(region=[(0.9, 1.5)], n_samples=1000))
+    ident = identify(
+        TANK, F1, IdentificationRecipe.dissertation(region=[(0.9, 1.5)], n_samples=1000)
+    )
     h = ident.run.y[:, 0]
     assert 0.85 < h.min() and h.max() < 1.55
 

@@ -86,7 +86,7 @@ def factories():
     """Exact NIMC, the tuned PID-FLC and a small (27-rule) adaptive fuzzy NIMC."""
     sc = scenario("4.1/inverted_pendulum")
     F = sc.spec.filter
-    recipe = IdentificationRecipe(n_samples=400, n_mf=3)
+    recipe = IdentificationRecipe.dissertation(n_samples=400, n_mf=3)
     inverse = identify(sc.plant, F, recipe).inverse
     return {
         "exact": Fresh(build_controller("exact", sc, "realistic")),

@@ -92,7 +92,7 @@ def test_every_nimc_option_compiles_to_the_same_loop(options):
 
 def test_fuzzy_nimc_compiled_equals_python():
     model = seed_plant("inverted_pendulum")
-    inverse = identify(model, F, IdentificationRecipe(integrator="rk")).inverse
+    inverse = identify(model, F, IdentificationRecipe.dissertation(integrator="rk")).inverse
     a, b = both(seed_plant("inverted_pendulum", "4.3"), lambda: NIMC(F, inverse))
     assert_same_run(a, b)
 
@@ -257,7 +257,9 @@ def test_auto_runs_the_adaptive_fuzzy_nimc_only_in_the_c_loop(monkeypatch):
     its covariance every sample and is slower than Python), so not with jit=False nor
     without a C compiler, nor on a plant CasADi writes no straight-line C for."""
     model = seed_plant("inverted_pendulum")
-    inverse = identify(model, F, IdentificationRecipe(n_samples=400, n_mf=3, integrator="rk"))
+    inverse = identify(
+        model, F, IdentificationRecipe.dissertation(n_samples=400, n_mf=3, integrator="rk")
+    )
     adaptive = NIMC(F, inverse.inverse, adaptation=Adaptation())
     plant = seed_plant("inverted_pendulum", "4.2")
     run = lambda **kw: simulate(plant, adaptive, "square", 0.01, 0.5, "rk", **kw)  # noqa: E731

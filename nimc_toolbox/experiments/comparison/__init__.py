@@ -6,6 +6,6 @@ a drifted plant, and returns a :class:`Comparison` (one :class:`ComparisonRow` p
 controller and plant) that it can write as Markdown, HTML and JSON.
 """
 
-from ._compare import COMPARE_CONTROLLERS, Comparison, ComparisonRow, compare
+from ._compare import COMPARE_CONTROLLERS, EXTRA_CONTROLLERS, Comparison, ComparisonRow, compare
 
-__all__ = ["COMPARE_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
+__all__ = ["COMPARE_CONTROLLERS", "EXTRA_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]

@@ -1,7 +1,10 @@
 """Every controller on a user's plant, nominal and drifted: :func:`compare`.
 
 One call does the whole job a control engineer brings a plant for: the exact-inverse
-NIMC, the fuzzy NIMC identified on the nominal plant, the adaptive fuzzy NIMC (§3.8),
+NIMC, the fuzzy NIMC identified on the nominal plant (in the plant's own scales and
+validated in closed loop, :func:`~nimc_toolbox.design.identify`), the adaptive fuzzy
+NIMC (§3.8 under its supervisor, :class:`~nimc_toolbox.controllers.SupervisedStrategy`;
+``"literal"`` adds §3.8 as printed),
 a PID-FLC and a PID tuned on the nominal plant by the same cost
 (:func:`~nimc_toolbox.design.tune_baseline`, in a search box scaled to the plant, on
 the first ``TUNING_HORIZON`` seconds with ``TUNING_BUDGET``), and a nonlinear MPC with
@@ -19,6 +22,7 @@ report.md, report.html, results.json and figures in a folder.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 import time
@@ -39,8 +43,8 @@ from ..._files import (
     strict_json,
 )
 from ..._version import __version__
-from ...controllers import NIMC, NMPC, Adaptation, ExactInverse
-from ...design import IdentificationRecipe, TuningResult, baseline, identify, tune_baseline
+from ...controllers import NIMC, NMPC, Adaptation, AdaptationLaw, ExactInverse, SupervisedStrategy
+from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
@@ -49,18 +53,32 @@ from ...references import Reference
 from ...simulation import SimResult, simulate
 from .._reporting import markdown_to_html
 from .._solver import NMPC_SOLVER, input_violation, solver_record
+from ._text import (
+    cells_text,
+    filter_text,
+    ms_text,
+    reference_text,
+    sensor_text,
+    tuning_record,
+)
 
-__all__ = ["COMPARE_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
+__all__ = ["COMPARE_CONTROLLERS", "EXTRA_CONTROLLERS", "Comparison", "ComparisonRow", "compare"]
 
 _REPORT_NAMES = ("report.md", "report.html", "results.json")  # never a user's file of these
 
 COMPARE_CONTROLLERS = ("exact", "fuzzy", "adaptive", "pidflc", "pid", "nmpc")
-"""The controllers :func:`compare` runs, in its table's order."""
+"""The controllers :func:`compare` runs by default, in its table's order."""
+
+EXTRA_CONTROLLERS = ("literal",)
+"""Controllers :func:`compare` runs when asked: ``"literal"`` is the adaptive fuzzy NIMC
+with the dissertation's strategy as printed (``Adaptation()``, no supervisor), beside
+``"adaptive"`` (supervised by default)."""
 
 LABELS = {
     "exact": "exact-inverse NIMC",
     "fuzzy": "fuzzy NIMC",
     "adaptive": "adaptive fuzzy NIMC",
+    "literal": "adaptive fuzzy NIMC (literal §3.8)",
     "pidflc": "PID-FLC (tuned)",
     "pid": "PID (tuned)",
     "nmpc": "NMPC",
@@ -261,13 +279,14 @@ class Comparison:
             )
             sv = r.solver
             fails = "-" if sv is None else str(sv["failures"])
-            times = "-" if sv is None else f"{_ms(sv['solve_time_median'])} / "
-            times += "" if sv is None else _ms(sv["solve_time_max"])
+            times = "-" if sv is None else f"{ms_text(sv['solve_time_median'])} / "
+            times += "" if sv is None else ms_text(sv["solve_time_max"])
             lines.append(
-                f"| {r.plant} | {LABELS[r.controller]} | {_cells(r.mse)} | "
-                f"{_cells(r.settling_time)} | {_cells(r.overshoot)} | {_cells(r.u_peak)} | "
-                f"{_cells(r.u_rms)} | {_cells(r.u_tv)} | {_cells(r.chatter, '.3f')} | "
-                f"{_cells(r.saturated, '.3f')} | {outside} | {status} | "
+                f"| {r.plant} | {LABELS[r.controller]} | {cells_text(r.mse)} | "
+                f"{cells_text(r.settling_time)} | {cells_text(r.overshoot)} | "
+                f"{cells_text(r.u_peak)} | "
+                f"{cells_text(r.u_rms)} | {cells_text(r.u_tv)} | {cells_text(r.chatter, '.3f')} | "
+                f"{cells_text(r.saturated, '.3f')} | {outside} | {status} | "
                 f"{1e3 * r.seconds_per_sample:.2f} | {fails} | {times} |"
             )
         return "\n".join(lines)
@@ -292,9 +311,10 @@ class Comparison:
             except KeyError:
                 continue
             lines.append(
-                f"| {base} | {LABELS[r.controller]} | {_cells(c.mse)} → {_cells(r.mse)} | "
-                f"{_cells(c.u_peak)} → {_cells(r.u_peak)} | {_cells(c.u_tv)} → "
-                f"{_cells(r.u_tv)} | {_cells(c.chatter, '.3f')} → {_cells(r.chatter, '.3f')} |"
+                f"| {base} | {LABELS[r.controller]} | {cells_text(c.mse)} → {cells_text(r.mse)} | "
+                f"{cells_text(c.u_peak)} → {cells_text(r.u_peak)} | {cells_text(c.u_tv)} → "
+                f"{cells_text(r.u_tv)} | {cells_text(c.chatter, '.3f')} → "
+                f"{cells_text(r.chatter, '.3f')} |"
             )
         return "\n".join(lines)
 
@@ -338,7 +358,7 @@ class Comparison:
                 )
             out += self._solver_findings(plant, rows)
         if self.drift:
-            for c in ("fuzzy", "adaptive", "nmpc"):
+            for c in ("fuzzy", "adaptive", "literal", "nmpc"):
                 try:
                     a, b = self.row("nominal", c), self.row("drifted", c)
                 except KeyError:
@@ -360,8 +380,8 @@ class Comparison:
                 first = sv["failure_events"][0]
                 text += f" (first at {first['t']:.3g} s, {first['status']}; each recorded)"
             text += (
-                f"; solve time per sample median {_ms(sv['solve_time_median'])} ms, "
-                f"max {_ms(sv['solve_time_max'])} ms"
+                f"; solve time per sample median {ms_text(sv['solve_time_median'])} ms, "
+                f"max {ms_text(sv['solve_time_max'])} ms"
             )
             others = [o for o in rows if o.solver is None]
             if others:
@@ -513,14 +533,6 @@ class Comparison:
         return "\n".join(lines)
 
 
-def _ms(seconds: float | None) -> str:
-    return "-" if seconds is None else f"{1e3 * seconds:.2f}"
-
-
-def _cells(values: Sequence[float], fmt: str = ".3g") -> str:
-    return " / ".join("-" if math.isnan(v) else format(v, fmt) for v in values)
-
-
 def compare(
     plant: Plant,
     filter: FilterSpec,
@@ -534,7 +546,7 @@ def compare(
     out: str | os.PathLike[str] | None = None,
     integrator: str = "cvodes",
     controllers: Sequence[str] = COMPARE_CONTROLLERS,
-    adaptation: Adaptation | None = None,
+    adaptation: Adaptation | AdaptationLaw | None = None,
     nmpc_solver: str = NMPC_SOLVER,
     progress: bool = True,
     overwrite: bool = False,
@@ -543,6 +555,7 @@ def compare(
     seed: int | None = None,
     estimator: str | StateEstimator | None = None,
     learning_smoothing: int = 0,
+    recipe: IdentificationRecipe | None = None,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
 
@@ -563,12 +576,17 @@ def compare(
         with it, and with the plant's ``input_range``, as bounds).
     region : sequence of (low, high), optional
         The output region the fuzzy inverse is identified over (default the plant's
-        operating range times 2, :class:`~nimc_toolbox.design.IdentificationRecipe`).
+        operating range times 2 as far as the input limits allow,
+        :class:`~nimc_toolbox.design.IdentificationRecipe`).
     out : path-like, optional
         Write the report folder there (:meth:`Comparison.write`); checked before any run.
     controllers : sequence of str, default all of :data:`COMPARE_CONTROLLERS`
-    adaptation : Adaptation, optional
-        Settings of the adaptive fuzzy NIMC (default ``Adaptation()``).
+        Also :data:`EXTRA_CONTROLLERS`.
+    adaptation : Adaptation or AdaptationLaw, optional
+        The adaptive fuzzy NIMC's strategy: default
+        ``SupervisedStrategy(Adaptation())`` (§3.8 under the supervisor that keeps it
+        no worse than the identified model); ``Adaptation()`` is the dissertation's
+        strategy as printed (the ``"literal"`` controller's).
     nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER`` ("sqp-rti")
         The NMPC's solver.
     progress : bool, default True
@@ -588,6 +606,10 @@ def compare(
     learning_smoothing : int, default 0
         The adaptive fuzzy NIMC's ``learning_smoothing`` (Savitzky–Golay learning
         pairs; see :class:`~nimc_toolbox.controllers.NIMC`), in every run.
+    recipe : IdentificationRecipe, optional
+        The identification's settings; its ``dt`` (when None), ``integrator`` (when the
+        default) and ``region`` (when None) are this call's. The inverse is identified
+        under ``u_limit``.
 
     Returns
     -------
@@ -596,10 +618,15 @@ def compare(
     t0 = time.perf_counter()
     if not isinstance(plant, Plant):
         raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
-    bad = [c for c in controllers if c not in COMPARE_CONTROLLERS]
+    known = COMPARE_CONTROLLERS + EXTRA_CONTROLLERS
+    bad = [c for c in controllers if c not in known]
     if bad or not controllers:
         raise InvalidParameterError(
-            f"controllers must be among {list(COMPARE_CONTROLLERS)}, got {list(controllers)}"
+            f"controllers must be among {list(known)}, got {list(controllers)}"
+        )
+    if recipe is not None and not isinstance(recipe, IdentificationRecipe):
+        raise InvalidParameterError(
+            f"recipe must be an IdentificationRecipe, got {type(recipe).__name__}"
         )
     if out is not None:
         check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
@@ -622,7 +649,8 @@ def compare(
     est()  # checked now
     smooth = learning_smoothing
     todo = len(controllers) * len(runs_of)
-    design_steps = int({"fuzzy", "adaptive"} & set(controllers) != set()) + sum(
+    learned = {"fuzzy", "adaptive", "literal"}
+    design_steps = int(learned & set(controllers) != set()) + sum(
         c in controllers for c in ("pidflc", "pid")
     )
     bar = tqdm(total=todo + design_steps, desc="nimc compare", unit="step", disable=not progress)
@@ -649,29 +677,45 @@ def compare(
                         k: getattr(nmpc.weights, k).tolist() for k in ("output", "move", "terminal")
                     },
                 }
-            if {"fuzzy", "adaptive"} & set(controllers):
+            if learned & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
-                recipe = IdentificationRecipe(
-                    dt=dt, integrator=integrator, region=None if region is None else tuple(region)
+                ident = identify(
+                    plant, filter, _recipe(recipe, dt, integrator, region), u_limit=u_limit
                 )
-                ident = identify(plant, filter, recipe)
+                val = ident.validation
                 design["identification"] = {
                     "samples": int(ident.targets.shape[0]),
                     "rules": ident.inverse.n_rules,
                     "relative_fit_rms": ident.relative_fit_rms,
                     "cond": ident.cond,
+                    "region": ident.region,
+                    "dt": ident.dt,
+                    "hold": ident.hold,
+                    "covered": [c.covered for c in ident.coverage],
+                    "validation_nmse": None if val is None else val.nmse,
+                    "validation_exact_nmse": None if val is None else val.exact_nmse,
+                    "validation_passed": None if val is None else val.passed,
+                    "attempts": list(ident.attempts),
+                    "notes": list(ident.notes),
                 }
-                settings = adaptation if adaptation is not None else Adaptation()
+                law = adaptation if adaptation is not None else SupervisedStrategy()
                 built["fuzzy"] = lambda: NIMC(
                     filter, copy.deepcopy(ident.inverse), u_limit=u_limit, estimator=est()
                 )
                 built["adaptive"] = lambda: NIMC(
                     filter,
                     copy.deepcopy(ident.inverse),
-                    adaptation=settings,
+                    adaptation=copy.deepcopy(law),
                     u_limit=u_limit,
                     estimator=est(),
                     learning_smoothing=smooth,
+                )
+                built["literal"] = lambda: NIMC(
+                    filter,
+                    copy.deepcopy(ident.inverse),
+                    adaptation=Adaptation(),
+                    u_limit=u_limit,
+                    estimator=est(),
                 )
                 bar.update(1)
             for kind in ("pidflc", "pid"):
@@ -687,7 +731,7 @@ def compare(
                         u_limit=u_limit,
                         **TUNING_BUDGET,
                     )
-                    design[kind] = _tuning_record(tuned)
+                    design[kind] = tuning_record(tuned)
                     built[kind] = lambda k=kind, g=tuned.gains: baseline(
                         k, plant, g, filter, u_limit=u_limit
                     )
@@ -715,13 +759,13 @@ def compare(
             "t_final": t_final,
             "integrator": integrator,
             "u_limit": u_limit,
-            "filter": _filter_text(filter),
-            "reference": _reference_text(reference),
+            "filter": filter_text(filter),
+            "reference": reference_text(reference),
             **(
                 {
                     "sensor": {
-                        "measurement_noise": _sensor_text(measurement_noise),
-                        "quantization": _sensor_text(quantization),
+                        "measurement_noise": sensor_text(measurement_noise),
+                        "quantization": sensor_text(quantization),
                         "seed": 0 if seed is None else seed,
                     },
                     "estimator": repr(est()) if estimator is not None else "finite-difference",
@@ -738,37 +782,19 @@ def compare(
     return result
 
 
-def _tuning_record(tuned: TuningResult) -> dict[str, Any]:
-    return {
-        "gains": tuned.gains,
-        "mse": tuned.mse,
-        "evaluations": tuned.evaluations,
-        "seconds": round(tuned.seconds, 2),
-    }
-
-
-def _filter_text(filter: Any) -> str:
-    try:
-        num = np.ravel(filter.num[0][0])
-        den = np.ravel(filter.den[0][0])
-        return f"{np.round(num, 6).tolist()}/{np.round(den, 6).tolist()}"
-    except (AttributeError, IndexError, TypeError):
-        return repr(filter)
-
-
-def _reference_text(reference: Any) -> str:
-    if isinstance(reference, str):
-        return reference
-    if isinstance(reference, Reference):
-        if reference.kind == "steps":
-            return f"steps at {reference.times.tolist()} to {reference.levels.tolist()}"
-        extra = f", period {reference.period:g} s"
-        return f"{reference.kind}({reference.a.tolist()}, {reference.b.tolist()}{extra})"
-    return type(reference).__name__
-
-
-def _sensor_text(value: Any) -> Any:
-    if value is None or np.ndim(value) == 0:
-        return None if value is None else float(value)
-    arr = np.asarray(value, dtype=float)
-    return arr.tolist() if arr.size <= 16 else f"sequence of shape {arr.shape}"
+def _recipe(
+    recipe: IdentificationRecipe | None,
+    dt: float,
+    integrator: str,
+    region: Sequence[tuple[float, float]] | None,
+) -> IdentificationRecipe:
+    """The identification recipe of :func:`compare`: the call's dt, integrator and region."""
+    base = recipe if recipe is not None else IdentificationRecipe()
+    changes: dict[str, Any] = {}
+    if base.dt is None:
+        changes["dt"] = dt
+    if base.integrator == IdentificationRecipe().integrator:
+        changes["integrator"] = integrator
+    if base.region is None and region is not None:
+        changes["region"] = tuple(region)
+    return dataclasses.replace(base, **changes) if changes else base

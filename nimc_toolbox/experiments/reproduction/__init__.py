@@ -8,7 +8,7 @@ this package (:func:`shipped_tunings`, rewritten by :func:`write_shipped`).
 """
 
 from ._baselines import tune_seed_baseline, write_shipped
-from ._builders import CONTROLLERS, build_controller, identify_for
+from ._builders import CONTROLLERS, build_controller, identify_for, seed_units
 from ._claims import Claim, MSERatio, check_claims, mse_ratios
 from ._digest import trajectory_digest
 from ._magnitude_search import SearchCase, magnitude_search
@@ -71,6 +71,7 @@ __all__ = [
     "run_outcome",
     "scenario",
     "scenario_names",
+    "seed_units",
     "setting_name",
     "shipped_tunings",
     "trajectory_digest",

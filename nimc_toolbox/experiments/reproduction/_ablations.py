@@ -30,6 +30,7 @@ import numpy as np
 from ...controllers import NIMC, Adaptation
 from ...design import IdentificationResult
 from ...simulation import SimResult
+from ._builders import seed_units
 from ._scenarios import SETTINGS, Scenario, setting_name
 
 __all__ = [
@@ -160,7 +161,9 @@ def variant_controller(
     v = VARIANTS[variant] if isinstance(variant, str) else variant
     form = SETTINGS[setting_name(setting)][0]
     inverse = copy.deepcopy(identification.inverse)
-    return NIMC(sc.spec.filter, inverse, formulation=form, a=v.a, adaptation=v.adaptation)
+    return NIMC(
+        sc.spec.filter, inverse, formulation=form, a=v.a, adaptation=seed_units(v.adaptation)
+    )
 
 
 def _first(times: np.ndarray, mask: np.ndarray) -> float | None:

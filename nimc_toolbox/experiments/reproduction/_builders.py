@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 from typing import Any
 
 from ...controllers import NIMC, NMPC, PID, PIDFLC, Adaptation, AdaptationLaw, ExactInverse
@@ -13,11 +14,34 @@ from .._solver import NMPC_SOLVER
 from ._scenarios import SETTINGS, Scenario, setting_name
 from ._specs import PlantSpec
 
-__all__ = ["CONTROLLERS", "NMPC_SOLVER", "build_controller", "identify_for"]
+__all__ = ["CONTROLLERS", "NMPC_SOLVER", "build_controller", "identify_for", "seed_units"]
 
 CONTROLLERS = ("fuzzy", "adaptive", "exact", "pidflc", "pid", "nmpc")
 """The controllers of the reproduction (``"nmpc"`` only in the settings it is asked for,
 :data:`~nimc_toolbox.experiments.reproduction._reproduction.NMPC_SETTINGS`)."""
+
+
+def seed_units(adaptation: Adaptation | AdaptationLaw | None) -> Any:
+    """The dissertation's reading of adaptation settings: thresholds in output units.
+
+    ``Adaptation``'s thresholds are fractions of the operating span by default; the
+    dissertation's (1e-3, 0.05) are output units, and its inverted pendulum (span 0.4)
+    and robot (r span 0.6) would otherwise see other thresholds. Settings with a
+    ``scale`` of their own and other laws pass through.
+
+    Parameters
+    ----------
+    adaptation : Adaptation, AdaptationLaw or None
+
+    Returns
+    -------
+    Adaptation, AdaptationLaw or None
+        ``dataclasses.replace(adaptation, scale=1.0)`` for an ``Adaptation`` without a
+        scale, else ``adaptation``.
+    """
+    if isinstance(adaptation, Adaptation) and adaptation.scale is None:
+        return dataclasses.replace(adaptation, scale=1.0)
+    return adaptation
 
 
 def identify_for(
@@ -52,7 +76,7 @@ def identify_for(
     return identify(
         spec.plant(spec.tables[0]),
         spec.filter,
-        IdentificationRecipe(formulation=form, integrator=integ),
+        IdentificationRecipe.dissertation(formulation=form, integrator=integ),
         structure=spec.structure,
     )
 
@@ -102,14 +126,18 @@ def build_controller(
             adaptation = Adaptation()
         inverse = copy.deepcopy(identification.inverse)
         return NIMC(
-            spec.filter, inverse, formulation=form, adaptation=adaptation, estimator=estimator
+            spec.filter,
+            inverse,
+            formulation=form,
+            adaptation=seed_units(adaptation),
+            estimator=estimator,
         )
     if kind == "exact":
         return NIMC(
             spec.filter,
             ExactInverse(sc.identification_plant),
             formulation=form,
-            adaptation=adaptation,
+            adaptation=seed_units(adaptation),
             estimator=estimator,
         )
     if kind in ("pid", "pidflc"):

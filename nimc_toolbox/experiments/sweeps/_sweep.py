@@ -50,7 +50,7 @@ from tqdm.auto import tqdm
 from ..._files import FORMAT, atomic_path, strict_json, write_text_atomic
 from ..._limits import load_json, read_text_file
 from ..._validation import check_int, check_positive, require_extra
-from ...controllers import NIMC, NMPC, Adaptation, ExactInverse
+from ...controllers import NIMC, NMPC, ExactInverse, SupervisedStrategy
 from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
@@ -177,6 +177,8 @@ def plant_controllers(
     integrator: str = "cvodes",
     nmpc_solver: str = NMPC_SOLVER,
     progress: Callable[[str], None] | None = None,
+    dt: float | None = None,
+    recipe: IdentificationRecipe | None = None,
 ) -> dict[str, Fresh]:
     """NIMC, baseline and NMPC controllers designed on ``plant``, as sweep factories.
 
@@ -204,6 +206,12 @@ def plant_controllers(
     nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER``
     progress : callable, optional
         Told what is being designed.
+    dt : float, optional
+        The sweep's sampling period: the identification's and the tuning's (default:
+        the recipe's own, else the filter's settling time / 150).
+    recipe : IdentificationRecipe, optional
+        The identification's settings (its ``dt`` and ``integrator``, when unset, are
+        this call's).
 
     Returns
     -------
@@ -218,16 +226,22 @@ def plant_controllers(
             if inverse is None:
                 if progress is not None:
                     progress(f"identifying the fuzzy inverse of {plant.name}")
-                recipe = IdentificationRecipe(integrator=integrator)
-                inverse = identify(plant, filter, recipe, structure=structure).inverse
-            adaptation = Adaptation() if kind == "adaptive" else None
+                base = recipe if recipe is not None else IdentificationRecipe()
+                base = dataclasses.replace(
+                    base,
+                    integrator=integrator if recipe is None else base.integrator,
+                    dt=base.dt if base.dt is not None else dt,
+                )
+                inverse = identify(plant, filter, base, structure=structure).inverse
+            adaptation = SupervisedStrategy() if kind == "adaptive" else None
             out[kind] = Fresh(NIMC(filter, inverse, adaptation=adaptation))
         elif kind in ("pidflc", "pid"):
             gains = (tuned or {}).get(kind)
             if gains is None:
                 if progress is not None:
                     progress(f"tuning the {kind} baseline on {plant.name}")
-                gains = tune_baseline(kind, plant, filter, reference).gains
+                extra = {} if dt is None else {"dt": dt}
+                gains = tune_baseline(kind, plant, filter, reference, **extra).gains
             out[kind] = Fresh(baseline(kind, plant, dict(gains), filter))
         elif kind == "nmpc":
             out[kind] = Fresh(NMPC(filter, plant, solver=nmpc_solver))

@@ -1,0 +1,64 @@
+"""The text :func:`~nimc_toolbox.experiments.compare` writes for its settings and cells."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ...design import TuningResult
+from ...references import Reference
+
+__all__ = ["cells_text", "filter_text", "ms_text", "reference_text", "sensor_text", "tuning_record"]
+
+
+def ms_text(seconds: float | None) -> str:
+    """Seconds as milliseconds with two decimals ("-" when unknown)."""
+    return "-" if seconds is None else f"{1e3 * seconds:.2f}"
+
+
+def cells_text(values: Sequence[float], fmt: str = ".3g") -> str:
+    """Values joined by " / " ("-" for NaN)."""
+    return " / ".join("-" if math.isnan(v) else format(v, fmt) for v in values)
+
+
+def tuning_record(tuned: TuningResult) -> dict[str, Any]:
+    """What the report keeps of a tuning."""
+    return {
+        "gains": tuned.gains,
+        "mse": tuned.mse,
+        "evaluations": tuned.evaluations,
+        "seconds": round(tuned.seconds, 2),
+    }
+
+
+def filter_text(filter: Any) -> str:
+    """A filter as num/den coefficients (its repr if it has none)."""
+    try:
+        num = np.ravel(filter.num[0][0])
+        den = np.ravel(filter.den[0][0])
+        return f"{np.round(num, 6).tolist()}/{np.round(den, 6).tolist()}"
+    except (AttributeError, IndexError, TypeError):
+        return repr(filter)
+
+
+def reference_text(reference: Any) -> str:
+    """A reference in words."""
+    if isinstance(reference, str):
+        return reference
+    if isinstance(reference, Reference):
+        if reference.kind == "steps":
+            return f"steps at {reference.times.tolist()} to {reference.levels.tolist()}"
+        extra = f", period {reference.period:g} s"
+        return f"{reference.kind}({reference.a.tolist()}, {reference.b.tolist()}{extra})"
+    return type(reference).__name__
+
+
+def sensor_text(value: Any) -> Any:
+    """A sensor setting as JSON-able data (a long sequence by its shape)."""
+    if value is None or np.ndim(value) == 0:
+        return None if value is None else float(value)
+    arr = np.asarray(value, dtype=float)
+    return arr.tolist() if arr.size <= 16 else f"sequence of shape {arr.shape}"
