@@ -142,7 +142,7 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         args.dt,
         args.t_final,
         integ,
-        bound=1e6 if args.bound is None else args.bound,
+        bound=args.bound,  # None: stop far outside the operating region (BOUND_SPANS)
         progress=not args.no_progress,
         **_sensor(args),
     )
@@ -175,7 +175,11 @@ def run(args: argparse.Namespace) -> int:
     u_limit = parse_u_limit(args.u_limit) if args.plant not in plant_names() else None
     outside = input_violation(res, plant, u_limit)
     solver = solver_record(res)
-    status = f"unstable at {res.t_diverged:.3g} s ({res.cause})" if res.diverged else "stable"
+    if res.diverged:
+        status = f"unstable at {res.t_diverged:.3g} s ({res.cause})"
+    else:
+        status = str(res.verdict)
+    events = res.domain_events()
     print(f"{title}: MSE {np.array2string(res.mse, precision=4)}; {status}")
     for ch, m in res.metrics().items():
         print(
@@ -187,6 +191,13 @@ def run(args: argparse.Namespace) -> int:
         f"  input outside its limits at {outside['fraction']:.3f} of the samples "
         f"(by up to {outside['max']:.3g})"
     )
+    if events:
+        first = events[0]
+        print(
+            f"  the learned inverse's inputs left its region {len(events)} times; first "
+            f"{first.feature} = {first.peak:.4g} outside [{first.low:.4g}, {first.high:.4g}] "
+            f"at t = {first.t_start:.4g}"
+        )
     if solver is not None:
         first = solver["failure_events"][0] if solver["failures"] else None
         print(
@@ -210,6 +221,8 @@ def run(args: argparse.Namespace) -> int:
             "diverged": res.diverged,
             "t_diverged": res.t_diverged,
             "cause": res.cause,
+            "verdict": res.verdict.to_dict(),
+            "domain_events": [e.to_dict() for e in events],
             "metrics": res.metrics(),
             "input_violation": outside,
             "solver": solver,
@@ -250,7 +263,8 @@ def add_parser(sub: Any) -> None:
         "--bound",
         type=float,
         help="divergence bound on |y| (default 1.5 for the dissertation plants, as in "
-        "nimc reproduce; 1e6 for plant files)",
+        "nimc reproduce; for plant files a run stops 1000 spans of the operating range "
+        "beyond it, and the printed verdict judges the run against the range itself)",
     )
     s.add_argument("--no-progress", action="store_true")
     g = s.add_argument_group("dissertation plants")

@@ -202,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
     for r in controller_summary(result):
         print(
             f"  {r['controller']}: stable {r['stable']}/{r['runs']}, diverged {r['diverged']}, "
+            f"left the region or grew {r['unbounded']}, "
             f"failed {r['failed']}, median MSE {r['mse_median']:.3g}"
         )
     for kind, path in result.paths.items():

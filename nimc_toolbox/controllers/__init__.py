@@ -1,6 +1,7 @@
 """Controller blocks: protocols, NIMC, the inverse models, adaptation laws, PID, PID-FLC, NMPC."""
 
 from ._adaptation import EVENT_CODES, Adaptation, Event, EventKind, ResetMode, StabilityMonitor
+from ._domain import DomainEvent, DomainReporting
 from ._features import (
     INNER_BANDWIDTH,
     INNER_TO_FILTER,
@@ -53,6 +54,8 @@ __all__ = [
     "ContinuousRLS",
     "Controller",
     "CovarianceReset",
+    "DomainEvent",
+    "DomainReporting",
     "Event",
     "EventKind",
     "ExactInverse",

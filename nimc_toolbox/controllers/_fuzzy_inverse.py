@@ -15,6 +15,7 @@ from .._limits import LIMITS, load_json, read_text_file
 from ..exceptions import FileFormatError, InvalidParameterError, NimcError, ShapeError
 from ..fuzzy import FBFRegressor
 from ..plants import Plant
+from ._domain import DOMAIN_TOLERANCE, DomainEvent, excursions, feature_name
 
 __all__ = ["FeatureIndex", "FuzzyInverse", "inverse_structure", "seed_robot_structure"]
 
@@ -222,6 +223,47 @@ class FuzzyInverse:
             The inputs.
         """
         return np.column_stack([m.predict(self.features(D, k)) for k, m in enumerate(self.models)])
+
+    def domain_events(self, D: np.ndarray, t: np.ndarray) -> list[DomainEvent]:
+        """Where the features of ``D`` leave each model's region (its ``input_range_``).
+
+        A feature is outside when it passes an end of its range by more than
+        :data:`~nimc_toolbox.controllers._domain.DOMAIN_TOLERANCE` of the range's width.
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (n_samples, q, n + 1)
+            The derivative arrays the inverse saw, one per sample.
+        t : numpy.ndarray of shape (n_samples,)
+            Their times.
+
+        Returns
+        -------
+        list of DomainEvent
+            One per stretch outside, ordered by its start.
+        """
+        D = np.asarray(D, dtype=float)
+        t = np.asarray(t, dtype=float)
+        events = []
+        for k, m in enumerate(self.models):
+            rng = np.asarray(m.input_range_, dtype=float)
+            slack = DOMAIN_TOLERANCE * (rng[:, 1] - rng[:, 0])
+            X = self.features(D, k)
+            for a, b, col, peak in excursions(X, rng[:, 0] - slack, rng[:, 1] + slack):
+                j, level = self.structure[k][col]
+                events.append(
+                    DomainEvent(
+                        float(t[a]),
+                        float(t[b]),
+                        k,
+                        feature_name(j, level),
+                        peak,
+                        float(rng[col, 0]),
+                        float(rng[col, 1]),
+                    )
+                )
+        events.sort(key=lambda e: (e.t_start, e.model))
+        return events
 
     def update(self, D: np.ndarray, u: np.ndarray, lam: float | None = None) -> bool:
         """Take one RLS step of every model towards (features of ``D``, ``u``).

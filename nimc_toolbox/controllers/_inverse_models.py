@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from .._validation import check_finite_scalar
-from ..exceptions import InvalidParameterError, NotCompilableError
+from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from ..plants import Plant, PlantInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
@@ -157,6 +159,115 @@ class ExactInverse:
         for j in range(q):
             bad = ca.logic_or(bad, ca.logic_not(u[j] - u[j] == 0))
         return ca.Function("exact_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
+
+    def limit_corners(self, low: np.ndarray, high: np.ndarray) -> list[np.ndarray]:
+        """The corners of the input box: ``[low, high]`` within the plant's ``input_range``.
+
+        Parameters
+        ----------
+        low, high : numpy.ndarray of shape (q,)
+            The controller's magnitude limits (``-inf`` / ``inf`` where unbounded).
+
+        Returns
+        -------
+        list of numpy.ndarray of shape (q,)
+            Every combination of each input's finite bounds; empty when some input has
+            none (then it cannot saturate).
+        """
+        sides = []
+        for lo, hi, (r_lo, r_hi) in zip(low, high, self.plant.input_range, strict=True):
+            ends = [float(b) for b in (max(lo, r_lo), min(hi, r_hi)) if math.isfinite(b)]
+            if not ends:
+                return []
+            sides.append(sorted(set(ends)))
+        return [np.array(c, dtype=float) for c in itertools.product(*sides)]
+
+    def limited_input(self, D: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """The limit corner that comes nearest to giving D, where the inverse has no input.
+
+        Used by :class:`~nimc_toolbox.controllers.NIMC` under a magnitude ``u_limit``:
+        where the authority is lost (or no root lies inside ``input_range``) the input
+        saturates at the corner u of :meth:`limit_corners` with the smallest residual
+        ||f(D, u)|| (the first corner on ties), instead of ending the run. The value is
+        unscaled (``scale`` is a model of the error in the input's need, and a limit is
+        a limit).
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (q, n + 1)
+        low, high : numpy.ndarray of shape (q,)
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+
+        Raises
+        ------
+        NotInvertibleError
+            When some input has no finite limit, or no corner gives a finite residual.
+        """
+        corners = self.limit_corners(low, high)
+        best, value = None, math.inf
+        cols = np.asarray(D, dtype=float).T.reshape(-1, 1)
+        for c in corners:
+            f = np.asarray(self.plant.residual_function(cols, c, self.plant.p), dtype=float)
+            norm = float(np.linalg.norm(f))
+            if norm < value:  # NaN never wins
+                best, value = c, norm
+        if best is None:
+            raise NotInvertibleError(
+                f"{self.plant.name}: no input at D = {np.asarray(D).tolist()} and no finite "
+                "limit to saturate at"
+            )
+        return best.copy()
+
+    def casadi_limited_function(self, low: np.ndarray, high: np.ndarray) -> ca.Function:
+        """:meth:`casadi_function` that saturates where the authority is lost.
+
+        Parameters
+        ----------
+        low, high : numpy.ndarray of shape (q,)
+            The controller's magnitude limits.
+
+        Returns
+        -------
+        casadi.Function
+            ``exact_inverse_limited(D) -> (u, fault, lost)``: where
+            :meth:`casadi_function` faults, u is :meth:`limited_input`'s corner and
+            ``lost`` is 1 (fault 1 only where no corner has a finite residual).
+
+        Raises
+        ------
+        NotCompilableError
+            As :meth:`casadi_function`, or when some input has no finite limit.
+        """
+        base = self.casadi_function()
+        corners = self.limit_corners(low, high)
+        if not corners:
+            raise NotCompilableError(
+                "an input without a finite limit cannot saturate; the NIMC keeps its "
+                "loss-of-authority fault"
+            )
+        q, n = self.n_outputs, self.order
+        D = ca.SX.sym("D", q, n + 1)
+        u, bad = base(D)
+        d = ca.vec(D)
+        p = ca.DM(self.plant.p)
+        best: Any = ca.DM(corners[0])
+        value: Any = ca.DM(math.inf)
+        for c in corners:  # the first corner of smallest residual; NaN never wins
+            norm = ca.norm_2(self.plant.residual_function(d, ca.DM(c), p))
+            take = norm < value
+            best = ca.if_else(take, ca.DM(c), best)
+            value = ca.if_else(take, norm, value)
+        none = ca.logic_not(value - value == 0)
+        return ca.Function(
+            "exact_inverse_limited",
+            [D],
+            [ca.if_else(bad, best, u), ca.if_else(ca.logic_and(bad, none), 1, 0), bad],
+            ["D"],
+            ["u", "fault", "lost"],
+        )
 
     def __repr__(self) -> str:
         extra = f", scale={self.scale:g}" if self.scale != 1.0 else ""

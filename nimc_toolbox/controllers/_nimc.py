@@ -25,11 +25,12 @@ import numpy as np
 
 from .._validation import check_choice, check_finite_scalar, check_int, check_positive
 from ..estimation import StateEstimator
-from ..exceptions import InvalidParameterError, NotCompilableError
+from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, make_stepper
 from ._adaptation import Adaptation, Event
 from ._concurrency import exclusive
+from ._domain import DomainEvent
 from ._features import FeatureMap, inner_bandwidth_rule
 from ._fuzzy_inverse import FuzzyInverse
 from ._iosys import IOSystemExport
@@ -120,6 +121,18 @@ class NIMC(IOSystemExport):
         e > 0: the adaptive strategy's learning pairs take their derivatives from a
         Savitzky–Golay window e samples wider on each side (noise averaged, pairs e
         samples later; :class:`~nimc_toolbox.controllers._learning.LearningPairs`).
+    anti_windup : bool, default True
+        While an input limit acts, the modified structure's feedback d = y - v is held
+        at its value from before the limit (the plant cannot follow v then, and d would
+        otherwise carry the shortfall into e = r - a d and wind the filter's state up,
+        the integral action of IMC). The classic structure needs no hold: its model is
+        driven by the limited input. With a magnitude ``u_limit``, an inverse that
+        cannot give an input at D (an :class:`ExactInverse` below its authority
+        threshold, or whose root lies outside ``input_range``) saturates instead of
+        ending the run: the input is the corner of the limits whose residual
+        f(D, u) is smallest (:meth:`ExactInverse.limited_input`), and the sample
+        counts as ``saturated``. False: the first release's loop (no hold, a lost
+        authority ends the run).
 
     Notes
     -----
@@ -146,7 +159,11 @@ class NIMC(IOSystemExport):
         du_limit: float | Sequence[float] | None = None,
         estimator: StateEstimator | None = None,
         learning_smoothing: int = 0,
+        anti_windup: bool = True,
     ) -> None:
+        if not isinstance(anti_windup, bool):
+            raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
+        self.anti_windup = anti_windup
         self.formulation = check_choice(Formulation, formulation, "formulation")
         self.structure = check_choice(Structure, structure, "structure")
         self.discretization = check_choice(Discretization, discretization, "discretization")
@@ -288,6 +305,8 @@ class NIMC(IOSystemExport):
             self._ym = self._model_stepper.reset(x0)
         self._k = 0
         self._u_prev = np.zeros(self.q)
+        self._d_held = np.zeros(self.q)
+        self._limited_prev = False
         self._last: dict[str, Any] = {}
         self._active = self.inverse
         if self.law is not None:
@@ -334,19 +353,34 @@ class NIMC(IOSystemExport):
         law = self.law
         if law is not None:
             self.a = law.before_step(self._k, d_prev, y)
-        e = r - self.a * d_prev
+        d_fb = d_prev
+        if self._holds:
+            if self._limited_prev:  # anti-windup: the shortfall under a limit is not d
+                d_fb = self._d_held
+            self._d_held = d_fb.copy()
+        e = r - self.a * d_fb
         V = self.discrete_filter.step_unchecked(e)
         if self.estimator is None:
             D = self._features(V, past, self._w)
         else:
             X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
             D = self._features(V, X[: self.n], self._w)
-        u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
+        lost = False
+        try:
+            u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
+        except NotInvertibleError:
+            if not self._saturates_lost:
+                raise
+            u_cmd = self._active.limited_input(D, self.limits.low, self.limits.high)
+            lost = True
         if self.limits.active:
             u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
+            if lost:
+                limited = np.ones(self.q, dtype=bool)
         else:
             u, limited = u_cmd, np.zeros(self.q, dtype=bool)
         self._u_prev = u
+        self._limited_prev = bool(limited.any())
         self._w = D[:, self.n]
         self._v = v = V[:, 0].copy()
         last = {
@@ -368,6 +402,38 @@ class NIMC(IOSystemExport):
             last.update(law.signals())
         self._last = last
         return u
+
+    @property
+    def _holds(self) -> bool:
+        """Whether the anti-windup hold of d is in force (modified structure, limits)."""
+        return self.anti_windup and self.limits.active and self.structure is Structure.MODIFIED
+
+    @property
+    def _saturates_lost(self) -> bool:
+        """Whether a lost authority saturates (magnitude limits and a limited_input)."""
+        bounded = bool(np.isfinite(self.limits.low).any() or np.isfinite(self.limits.high).any())
+        return self.anti_windup and bounded and hasattr(self._active, "limited_input")
+
+    def domain_events(self, signals: Mapping[str, np.ndarray], t: np.ndarray) -> list[DomainEvent]:
+        """Where the inverse's features left its learned region during a run.
+
+        Parameters
+        ----------
+        signals : mapping
+            The run's recorded signals (``features`` of shape (N, q, n + 1)).
+        t : numpy.ndarray of shape (N,)
+            The samples' times.
+
+        Returns
+        -------
+        list of DomainEvent
+            Empty for an inverse without a learned region (e.g. the exact one).
+        """
+        report = getattr(self.adapted_inverse or self.inverse, "domain_events", None)
+        D = signals.get("features")
+        if report is None or D is None or len(D) == 0:
+            return []
+        return report(np.asarray(D, dtype=float), np.asarray(t, dtype=float)[: len(D)])
 
     @property
     def compile_by_default(self) -> bool:
@@ -447,6 +513,18 @@ class NIMC(IOSystemExport):
             parts.append(self._model_stepper.internal_state)
         if est_fn is not None:
             parts.append(est_x)
+        hold = self._holds
+        if hold:
+            parts += [self._d_held, [float(self._limited_prev)]]
+        limited_inverse = None
+        if law is None and self._saturates_lost:
+            make_limited = getattr(self.inverse, "casadi_limited_function", None)
+            if make_limited is None:
+                raise NotCompilableError(
+                    f"the inverse {type(self.inverse).__name__} saturates under u_limit on "
+                    "the Python path only (it has no casadi_limited_function())"
+                )
+            limited_inverse = make_limited(self.limits.low, self.limits.high)
         blocks = NIMCBlocks(
             filter_step=self.discrete_filter.casadi_step(),
             features=self._features.casadi_function(self.q),
@@ -465,6 +543,8 @@ class NIMC(IOSystemExport):
             ),
             law=law,
             estimator=est_fn,
+            hold=hold,
+            limited_inverse=limited_inverse,
         )
         if law is None:
             return nimc_step_function(blocks, np.concatenate(parts))
@@ -524,6 +604,8 @@ class NIMC(IOSystemExport):
             extra += f", estimator={self.estimator!r}"
         if self.limits.active:
             extra += f", {self.limits.describe()}"
+        if not self.anti_windup:
+            extra += ", anti_windup=False"
         return (
             f"NIMC({self.inverse!r}, formulation={self.formulation.value!r}, a={self.a0:g}, "
             f"structure={self.structure.value!r}{extra})"

@@ -12,7 +12,8 @@ stays a named function (``filter_step``, ``features``, ``exact_inverse`` or
 
 State vector, in order: the filter state xi, the n + 1 newest feature-source outputs
 (newest first, row by row), v_{k-1}, w_{k-1}, u_{k-1}, (classic structure) the
-internal model's state, and (adaptive strategy) the law's state of
+internal model's state, (anti-windup hold) the held feedback d and whether a limit
+acted at k - 1, and (adaptive strategy) the law's state of
 :class:`~nimc_toolbox.controllers._strategy_symbolic.SymbolicStrategy`, whose
 ``before`` gives ``a`` and the adapted thetas ahead of e_k and the inverse, as in
 :meth:`NIMC.step <nimc_toolbox.controllers.NIMC.step>`.
@@ -69,6 +70,13 @@ class NIMCBlocks:
         :class:`~nimc_toolbox.estimation.StateEstimator` (X of shape (n + 1, q)); then
         ``features`` takes X[:n] instead of the past outputs, and the estimator's state
         follows the internal model's in the state vector.
+    hold : bool, default False
+        The anti-windup hold of d while a limit acts (``NIMC(anti_windup=True)``).
+    limited_inverse : casadi.Function, optional
+        ``D -> (u, fault, lost)``: the inverse that saturates where it has no input
+        (:meth:`ExactInverse.casadi_limited_function
+        <nimc_toolbox.controllers.ExactInverse.casadi_limited_function>`); used
+        instead of ``inverse`` when given.
     """
 
     filter_step: ca.Function
@@ -84,6 +92,8 @@ class NIMCBlocks:
     inverse_fault: str = "NotInvertibleError: the inverse has no finite input here"
     law: SymbolicStrategy | None = None
     estimator: ca.Function | None = None
+    hold: bool = False
+    limited_inverse: ca.Function | None = None
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -134,7 +144,8 @@ def _head_size(b: NIMCBlocks) -> int:
     nf = b.filter_step.size1_in(0)
     nm = 0 if b.model_step is None else b.model_step.size1_in(0)
     ne = 0 if b.estimator is None else b.estimator.size1_in(0)
-    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne
+    nh = b.q + 1 if b.hold else 0
+    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne + nh
 
 
 def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
@@ -142,12 +153,13 @@ def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
     nm = 0 if b.model_step is None else b.model_step.size1_in(0)
     ne = 0 if b.estimator is None else b.estimator.size1_in(0)
     q, n = b.q, b.n
-    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne])
+    nh = q + 1 if b.hold else 0
+    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne, nh])
 
 
 def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
     """The output the feedback compares y_{k-1} with: v_{k-1}, or y_m (classic)."""
-    _, _, v_prev, _, _, s_m, _ = _split_head(b, head)
+    _, _, v_prev, _, _, s_m, _, _ = _split_head(b, head)
     return s_m[: b.q] if b.model_step is not None else v_prev
 
 
@@ -202,14 +214,17 @@ def _rest(
 ) -> tuple:
     """The step after the law's decisions: filter, features, inverse, limits, state."""
     q, n = b.q, b.n
-    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e = _split_head(b, head)
+    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e, held = _split_head(b, head)
     s_m = s_m if b.model_step is not None else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
     d_prev = y - y_ref
     source = s_m[:q] if s_m is not None else y
     past_new = ca.vertcat(source.T, past[:n, :]) if n > 0 else source.T
-    e = r - a * d_prev
+    d_fb = d_prev
+    if b.hold:  # anti-windup: after a limited sample the held d, as NIMC.step
+        d_fb = ca.if_else(held[q] > 0, held[:q], d_prev)
+    e = r - a * d_fb
     xi_next, V_flat = b.filter_step(xi, e)
     V = ca.reshape(V_flat, n + 1, q).T  # (q, n + 1), channel by channel
     if b.estimator is not None:
@@ -217,12 +232,17 @@ def _rest(
         D = b.features(V, X[:n, :], w_prev)
     else:
         D = b.features(V, past_new, w_prev)
+    lost = None
     if b.law is not None:
         u_cmd, fault = b.law.inverse(s_law, D, staged)
+    elif b.limited_inverse is not None:
+        u_cmd, fault, lost = b.limited_inverse(D)
     else:
         u_cmd, fault = b.inverse(D)
     if b.limits.active:
         u, limited = b.limits.apply_symbolic(u_cmd, u_prev, b.dt)
+        if lost is not None:  # a lost authority saturates every channel, as NIMC.step
+            limited = ca.fmax(limited, ca.repmat(lost, q, 1))
     else:
         u, limited = u_cmd, ca.MX.zeros(q)
     w_next = D[:, n]
@@ -249,6 +269,8 @@ def _rest(
         y_model = v_next
     if b.estimator is not None:
         parts.append(s_e_next)
+    if b.hold:
+        parts += [d_fb, ca.if_else(ca.sum1(limited) > 0, 1, 0)]
     slots.append(SignalSlot("y_model", (q,)))
     sig.append(y_model)
     faults: tuple[str, ...] = (b.inverse_fault,)

@@ -5,9 +5,12 @@ from ._executor import WORKER_ENV, client_imap, client_map, dask_client, worker_
 from ._metrics import effort_metrics, step_metrics
 from ._recorder import Recorder
 from ._result import SimResult
-from ._runner import JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
+from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
+from ._verdict import BOUNDED_VERDICTS, Verdict, VerdictKind, judge
 
 __all__ = [
+    "BOUNDED_VERDICTS",
+    "BOUND_SPANS",
     "JIT_MIN_SAMPLES",
     "MAX_SAMPLES",
     "WORKER_ENV",
@@ -15,12 +18,15 @@ __all__ = [
     "Engine",
     "Recorder",
     "SimResult",
+    "Verdict",
+    "VerdictKind",
     "c_files",
     "check_c_name",
     "client_imap",
     "client_map",
     "dask_client",
     "effort_metrics",
+    "judge",
     "simulate",
     "step_metrics",
     "worker_count",

@@ -88,7 +88,7 @@ long nimc_loop_ctl_size(void) { return (long)sizeof(nimc_loop_ctl_state); }
  * Returns the number of samples done: n, or the sample (1-based) that went bad, after
  * recording it. */
 long nimc_loop_run(long n, nimc_loop_ctl_state* c, double* s, double* y, const double* R,
-                   const double* D, const double* P, double bound, double* U, double* Y,
+                   const double* D, const double* P, const double* B, double* U, double* Y,
                    double* S, double* F) {
   double s_next[NS > 0 ? NS : 1], w[@PW@];
   long long int iw[@PIW@];
@@ -130,7 +130,8 @@ long nimc_loop_run(long n, nimc_loop_ctl_state* c, double* s, double* y, const d
 #endif
     if (bad) return k + 1;
     for (i = 0; i < NQ; ++i) {
-      if (!(fabs(Y[k * NQ + i]) <= bound)) return k + 1;
+      /* the stop band, on the plant's true output */
+      if (!(Y[k * NQ + i] >= B[i] && Y[k * NQ + i] <= B[NQ + i])) return k + 1;
     }
   }
   return n;
@@ -315,7 +316,7 @@ def run_c_loop(
     dist: np.ndarray,
     p: np.ndarray,
     *,
-    bound: float,
+    bound: tuple[np.ndarray, np.ndarray] | float,
     on_chunk: Callable[[int], None] | None = None,
 ) -> CLoopRun | None:
     """Run the loop over samples 1 ... N in C, stopping at the first sample that went bad.
@@ -335,8 +336,9 @@ def run_c_loop(
         (:func:`loop_sources` with ``sensor=True``): the disturbance, then the noise.
     p : numpy.ndarray
         The plant's parameter vector (then the quantiser steps, with a sensor).
-    bound : float
-        A sample whose output leaves ``|y| <= bound`` ends the run.
+    bound : (numpy.ndarray, numpy.ndarray) of shape (q,) each, or float
+        The stop band (low, high): a sample whose output leaves it ends the run (a
+        number b: |y| <= b).
     on_chunk : callable, optional
         Called with the number of samples done after every chunk.
 
@@ -360,7 +362,7 @@ def run_c_loop(
         return None
     lib.nimc_loop_run.restype = ctypes.c_long
     lib.nimc_loop_run.argtypes = [ctypes.c_long, ctypes.c_void_p, *[_DOUBLE_P] * 5]
-    lib.nimc_loop_run.argtypes += [ctypes.c_double, *[_DOUBLE_P] * 4]
+    lib.nimc_loop_run.argtypes += [_DOUBLE_P, *[_DOUBLE_P] * 4]
     lib.nimc_loop_ctl_size.restype = ctypes.c_long
     N, q = r.shape[0] - 1, r.shape[1]
     ns = int(plant_step.size1_in(0))
@@ -384,6 +386,9 @@ def run_c_loop(
     P = np.ascontiguousarray(np.asarray(p, dtype=float).ravel() if np.size(p) else np.zeros(1))
     U, Y = np.zeros((N, q)), np.zeros((N, q))
     S, Fl = np.zeros((N, max(1, nsig))), np.zeros((N, 2))
+    if np.ndim(bound) == 0:  # the first release's |y| <= bound
+        bound = (np.full(q, -float(bound)), np.full(q, float(bound)))
+    B = np.ascontiguousarray(np.concatenate([np.ravel(bound[0]), np.ravel(bound[1])]), dtype=float)
     done = 0
     while done < N:
         n = min(CHUNK, N - done)
@@ -395,7 +400,7 @@ def run_c_loop(
             _ptr(R[done:]),
             _ptr(Dd[done:]),
             _ptr(P),
-            float(bound),
+            _ptr(B),
             _ptr(U[done:]),
             _ptr(Y[done:]),
             _ptr(S[done:]),

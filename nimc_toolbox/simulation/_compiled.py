@@ -142,7 +142,7 @@ def run_compiled(
     dist: np.ndarray,
     p: np.ndarray,
     *,
-    bound: float,
+    bound: tuple[np.ndarray, np.ndarray] | float,
     jit: bool,
     on_chunk: Callable[[int], None] | None = None,
     expand: bool = True,
@@ -160,8 +160,9 @@ def run_compiled(
         sensor ``dist`` is (N + 1, 2q): the disturbance, then the measurement noise.
     p : numpy.ndarray
         The plant's parameter vector (with a sensor, followed by the quantiser steps).
-    bound : float
-        A sample whose output leaves ``|y| <= bound`` ends the run.
+    bound : (numpy.ndarray, numpy.ndarray) of shape (q,) each, or float
+        The stop band (low, high): a sample whose output leaves it ends the run (a
+        number b: |y| <= b).
     jit : bool
         Compile the chunk function with the C compiler (cached on disk).
     on_chunk : callable, optional
@@ -176,6 +177,8 @@ def run_compiled(
         finds the first bad sample), or of the horizon.
     """
     N = r.shape[0] - 1
+    if np.ndim(bound) == 0:  # the first release's |y| <= bound
+        bound = (np.full(r.shape[1], -float(bound)), np.full(r.shape[1], float(bound)))
     size = max(1, min(CHUNK, N, CHUNK_STATES // loop.size1_out(0)))
     if expand:
         try:
@@ -222,7 +225,9 @@ def run_compiled(
         if on_chunk is not None:
             on_chunk(done)
         f, u, y = Fl[rows][:take], U[rows][:take], Y[rows][:take]
-        if not (np.all(f == 0) and np.all(np.isfinite(u)) and np.all(np.abs(y) <= bound)):
+        if not (
+            np.all(f == 0) and np.all(np.isfinite(u)) and np.all((y >= bound[0]) & (y <= bound[1]))
+        ):
             break
     return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine, z_start, Z)
 

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import control
 import numpy as np
 
-from ..controllers import EventKind
+from ..controllers import DomainEvent, EventKind
 from ._io import load_result, save_result
 from ._metrics import effort_metrics, step_metrics
 from ._plotting import plot_run
+from ._verdict import Verdict, judge
 
 __all__ = ["SimResult"]
 
@@ -49,7 +51,12 @@ class SimResult:
         :class:`~nimc_toolbox.controllers.EventKind`) are always present (empty
         without adaptation).
     meta : dict
-        Plant, controller, integrator, dt and channel names.
+        Plant, controller, integrator, dt, channel names, the plant's
+        ``operating_range`` (None where the plant has the default one) and the stop
+        rule in force (``bound``).
+    verdict : Verdict
+        What the run did, judged against the operating range (computed on first use;
+        :func:`~nimc_toolbox.simulation.judge`).
     """
 
     t: np.ndarray
@@ -214,10 +221,61 @@ class SimResult:
         """True when every recorded output and input is finite."""
         return bool(np.all(np.isfinite(self.y)) and np.all(np.isfinite(self.u)))
 
-    def summary(self) -> str:
-        """One line: MSE per channel and whether/when the run diverged."""
-        mse = ", ".join(f"{n} {m:.3g}" for n, m in zip(self.outputs, self.mse, strict=True))
-        status = (
-            f"diverged at {self.t_diverged:.3g} s ({self.cause})" if self.diverged else "stable"
+    @cached_property
+    def verdict(self) -> Verdict:
+        """What the run did: tracking, stuck, saturated, growing, left_region or diverged.
+
+        Judged against the plant's ``operating_range`` recorded in :attr:`meta` (else
+        the span of the reference and y_d), never against an absolute bound; NaN or
+        infinite outputs are ``diverged``. See
+        :mod:`~nimc_toolbox.simulation._verdict` for the rules and thresholds.
+
+        Returns
+        -------
+        Verdict
+        """
+        meta = self.meta if isinstance(self.meta, dict) else {}
+        return judge(
+            self.t,
+            self.y,
+            self.y_d,
+            operating_range=meta.get("operating_range"),
+            r=self.r,
+            u=self.u,
+            saturated=self.signals.get("saturated"),
+            diverged=self.diverged,
+            t_diverged=self.t_diverged,
+            cause=self.cause,
+            outputs=self.outputs,
         )
+
+    def domain_events(self) -> list[DomainEvent]:
+        """Where a learned inverse's inputs left the region its model was fitted on.
+
+        One :class:`~nimc_toolbox.controllers.DomainEvent` per excursion of a feature
+        outside its FBF's ``input_range_`` (the normalised domain), with the time it
+        left and came back, the model, the feature (e.g. ``"y0'"``) and the value
+        furthest outside. Empty for controllers without a learned inverse.
+
+        Returns
+        -------
+        list of DomainEvent
+        """
+        meta = self.meta if isinstance(self.meta, dict) else {}
+        return [DomainEvent.from_dict(e) for e in meta.get("domain_events", [])]
+
+    def summary(self) -> str:
+        """One line: MSE per channel and the :attr:`verdict`."""
+        mse = ", ".join(f"{n} {m:.3g}" for n, m in zip(self.outputs, self.mse, strict=True))
+        v = self.verdict
+        if self.diverged:
+            status = f"diverged at {self.t_diverged:.3g} s ({self.cause})"
+        else:
+            status = str(v)
+        events = self.domain_events()
+        if events:
+            status += (
+                f"; the learned inverse's inputs left its region {len(events)} times "
+                f"(first {events[0].feature} at t = {events[0].t_start:.4g})"
+            )
         return f"MSE {mse}; {status}"

@@ -7,8 +7,9 @@ shapes its reference (:class:`~nimc_toolbox.controllers.ReferenceShaping`), else
 MSE is the mean of (y_k - y_d,k)^2 over k = 1 ... N, per output channel.
 
 A run that goes bad (the integrator fails, the inverse hits a singular point, the
-controller returns a non-finite input, an output leaves ``bound`` or stops being
-finite) ends there: the result keeps every sample up to the last good one, with
+controller returns a non-finite input, an output goes :data:`BOUND_SPANS` spans of the
+operating range beyond it (or leaves an absolute ``bound`` given) or stops being finite)
+ends there: the result keeps every sample up to the last good one, with
 ``diverged=True``, the time and the cause, and ``mse`` is infinite (``mse_until`` has
 the value over the samples it has).
 """
@@ -26,6 +27,7 @@ from .._validation import check_bool, check_choice, check_positive
 from ..controllers import (
     Compilable,
     Controller,
+    DomainReporting,
     EventKind,
     Instrumented,
     ReferenceShaping,
@@ -49,7 +51,13 @@ from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
 
-__all__ = ["JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
+__all__ = ["BOUND_SPANS", "JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
+
+BOUND_SPANS = 1000.0
+"""The default stop rule: a run ends when an output goes this many spans of its
+operating region (the plant's ``operating_range`` widened to contain the reference)
+beyond the region. Generous on purpose: the verdict (:attr:`SimResult.verdict`) judges
+a run that left its region; the stop only saves the time of a run that has gone."""
 
 MAX_SAMPLES = 10_000_000
 """The longest run :func:`simulate` accepts (about 80 MB per recorded signal channel)."""
@@ -80,7 +88,7 @@ def simulate(
     measurement_noise: NoiseSpec = None,
     quantization: float | np.ndarray | None = None,
     seed: int | None = None,
-    bound: float = 1e6,
+    bound: float | None = None,
     progress: bool = False,
     engine: str = "auto",
     jit: bool | None = None,
@@ -124,8 +132,12 @@ def simulate(
     seed : int, optional
         Seed of the Gaussian noise (None: 0, so the same call measures the same noise).
         Every engine is handed the same sequence, so they agree to round-off.
-    bound : float, default 1e6
-        A run whose output leaves ``|y| <= bound`` is stopped as diverged.
+    bound : float, optional
+        Stop the run as diverged when an output leaves ``|y| <= bound`` (the first
+        release's rule, whose default was 1e6). Default: when an output goes
+        :data:`BOUND_SPANS` spans beyond its operating region (the plant's
+        ``operating_range``, or the reference's span where the plant has none, widened
+        to contain the reference); ``meta["bound"]`` records the band in force.
     progress : bool, default False
         Show a progress bar (tqdm).
     engine : {"auto", "casadi", "python"}, default "auto"
@@ -157,7 +169,9 @@ def simulate(
     """
     dt = check_positive(dt, "dt")
     t_final = check_positive(t_final, "t_final")
-    bound = check_positive(bound, "bound")
+    bound_given = bound is not None
+    if bound_given:
+        bound = check_positive(bound, "bound")
     if not isinstance(plant, Plant):
         raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
     if not isinstance(controller, Controller):
@@ -178,6 +192,7 @@ def simulate(
     r = reference_signal(reference, plant, t)
     if x0 is None:
         x0 = initial_state(plant, r[0])
+    low, high = _stop_band(plant, r, bound)
     dist = (
         np.zeros((N + 1, q))
         if output_disturbance is None
@@ -209,7 +224,7 @@ def simulate(
                 dist,
                 y,
                 u,
-                bound,
+                (low, high),
                 use_jit,
                 progress,
                 plant.name,
@@ -232,7 +247,7 @@ def simulate(
             dist,
             y,
             u,
-            bound,
+            (low, high),
             progress,
             plant.name,
             sensor=(noise, qsteps, y0_meas) if sensor else None,
@@ -255,6 +270,9 @@ def simulate(
     err = (y[1:] - y_d[1:]) ** 2
     mse_until = err.mean(axis=0) if keep > 1 else np.zeros(q)
     mse = np.full(q, math.inf) if diverged else mse_until
+    domain = []
+    if isinstance(controller, DomainReporting) and keep > 1:
+        domain = [e.to_dict() for e in controller.domain_events(signals, t[1:keep])]
     meta = {
         "plant": plant.name,
         "parameters": plant.values,
@@ -265,6 +283,17 @@ def simulate(
         "t_final": t_final,
         "outputs": list(plant.outputs),
         "inputs": list(plant.inputs),
+        "operating_range": (
+            [list(map(float, rg)) for rg in plant.operating_range]
+            if plant.operating_range_given
+            else None
+        ),
+        "bound": (
+            {"kind": "absolute", "bound": float(bound)}
+            if bound_given
+            else {"kind": "spans", "spans": BOUND_SPANS, "low": low.tolist(), "high": high.tolist()}
+        ),
+        "domain_events": domain,
     }
     if sensor:
         meta["y0_measured"] = y0_meas.tolist()
@@ -359,7 +388,7 @@ def _loop_python(
     dist: np.ndarray,
     y: np.ndarray,
     u: np.ndarray,
-    bound: float,
+    band: tuple[np.ndarray, np.ndarray],
     progress: bool,
     name: str,
     sensor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
@@ -373,6 +402,7 @@ def _loop_python(
     if sensor is not None:
         noise, qsteps, y_seen = sensor[0], sensor[1], sensor[2].copy()
     dt = stepper.dt
+    low, high = band
     recorder = Recorder() if isinstance(controller, Instrumented) else None
     last, cause, t_bad = N, "", None
     steps: Any = range(1, N + 1)
@@ -404,9 +434,9 @@ def _loop_python(
         except (IntegrationError, NotInvertibleError, NumericalError) as exc:
             last, cause, t_bad = k - 1, f"{type(exc).__name__}: {exc}", k * dt
             break
-        if not np.all(np.abs(y[k]) <= bound):
+        if not np.all((y[k] >= low) & (y[k] <= high)):
             last, t_bad = k, k * dt
-            cause = f"output left the bound |y| <= {bound:g}: y = {y[k].tolist()}"
+            cause = _bound_cause(band, y[k])
             break
     signals = recorder.arrays(last) if recorder is not None else {}
     return last, cause, t_bad, signals
@@ -419,7 +449,7 @@ def _loop_casadi(
     dist: np.ndarray,
     y: np.ndarray,
     u: np.ndarray,
-    bound: float,
+    band: tuple[np.ndarray, np.ndarray],
     jit: bool,
     progress: bool,
     name: str,
@@ -463,7 +493,7 @@ def _loop_casadi(
                 r,
                 dist,
                 p,
-                bound=bound,
+                bound=band,
                 on_chunk=on_chunk,
             )
         if run is None:
@@ -473,7 +503,7 @@ def _loop_casadi(
                 r,
                 dist,
                 p,
-                bound=bound,
+                bound=band,
                 jit=jit,
                 on_chunk=on_chunk,
                 expand=step_fn.expand,
@@ -485,7 +515,7 @@ def _loop_casadi(
     # the Python loop's order of checks at sample k: the controller (fault, a
     # non-finite input), the plant (state not finite), then the bound on y_k
     pre = (run.fault[:, 0] != 0) | ~np.all(np.isfinite(run.u), axis=1) | (run.fault[:, 1] != 0)
-    post = ~np.all(np.abs(run.y) <= bound, axis=1)
+    post = ~np.all((run.y >= band[0]) & (run.y <= band[1]), axis=1)
     bad = np.flatnonzero(pre | post)
     last, cause, t_bad = N, "", None
     if bad.size:
@@ -504,7 +534,7 @@ def _loop_casadi(
             )
         else:
             last = k
-            cause = f"output left the bound |y| <= {bound:g}: y = {run.y[i].tolist()}"
+            cause = _bound_cause(band, run.y[i])
     m = min(last, n)
     u[1 : m + 1] = run.u[:m]
     y[1 : m + 1] = run.y[:m]
@@ -514,6 +544,37 @@ def _loop_casadi(
         ns = stepper.internal_state.size
         step_fn.finish(run.state_after(last)[ns : ns + step_fn.n_states], signals)
     return last, cause, t_bad, signals, run.engine
+
+
+def _stop_band(plant: Plant, r: np.ndarray, bound: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) per output outside which a run stops (see ``simulate``'s ``bound``)."""
+    q = r.shape[1]
+    if bound is not None:
+        return np.full(q, -bound), np.full(q, bound)
+    fin = np.where(np.isfinite(r), r, np.nan)
+    rlo, rhi = np.nanmin(fin, axis=0), np.nanmax(fin, axis=0)
+    if plant.operating_range_given:
+        lo, hi = np.array(plant.operating_range, dtype=float).T
+        lo, hi = np.minimum(lo, rlo), np.maximum(hi, rhi)
+    else:
+        lo, hi = rlo.copy(), rhi.copy()
+        flat = ~(hi > lo)
+        size = np.where(np.abs(lo) > 0, np.abs(lo), 1.0)
+        lo[flat] -= 0.5 * size[flat]
+        hi[flat] += 0.5 * size[flat]
+    span = hi - lo
+    return lo - BOUND_SPANS * span, hi + BOUND_SPANS * span
+
+
+def _bound_cause(band: tuple[np.ndarray, np.ndarray], yk: np.ndarray) -> str:
+    low, high = band
+    if np.all(low == -high) and np.all(low == low[0]):
+        return f"output left the bound |y| <= {high[0]:g}: y = {yk.tolist()}"
+    bounds = ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(low, high, strict=True))
+    return (
+        f"output went {BOUND_SPANS:g} spans beyond its operating region (stop band "
+        f"{bounds}): y = {yk.tolist()}"
+    )
 
 
 def _with_first(s: np.ndarray | None, first: np.ndarray, fallback: np.ndarray) -> np.ndarray:

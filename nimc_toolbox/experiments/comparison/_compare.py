@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 import os
 import time
 import warnings
@@ -52,7 +51,8 @@ from ...plants import Plant
 from ...references import Reference
 from ...simulation import SimResult, simulate
 from .._reporting import markdown_to_html
-from .._solver import NMPC_SOLVER, input_violation, solver_record
+from .._solver import NMPC_SOLVER
+from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import (
     cells_text,
     filter_text,
@@ -88,125 +88,10 @@ TUNING_BUDGET = {"maxiter": 5, "popsize": 4}
 """Differential evolution's budget per baseline in :func:`compare` (72-96 runs for one
 output); the shipped gains of the dissertation's plants had 234-624 runs each."""
 
-SENSOR_SUFFIX = " + sensor"
-"""Appended to the plant label of the runs through the noisy/quantised sensor."""
 
 TUNING_HORIZON = 10.0
 """The baselines are tuned on the first ``min(t_final, TUNING_HORIZON)`` seconds (one
 period of the standard square wave: a step up and a step down)."""
-
-
-@dataclass(frozen=True)
-class ComparisonRow:
-    """One plant x controller run, summarised (per output channel, in plant order).
-
-    Attributes
-    ----------
-    plant : str
-        "nominal" or "drifted", with :data:`SENSOR_SUFFIX` for the runs through the
-        noisy sensor.
-    controller : str
-        One of :data:`COMPARE_CONTROLLERS`.
-    mse : tuple of float
-        Mean of (y - y_d)^2 per output (``inf`` where the run diverged).
-    settling_time, overshoot : tuple of float
-        On the first reference step (NaN where r does not step, ``inf`` unsettled).
-    u_peak, u_rms, u_tv, chatter, saturated : tuple of float
-        What the actuator saw, per input.
-    diverged : bool
-    t_diverged : float or None
-    cause : str
-    seconds : float
-        Wall time of the run (without design; the NMPC's includes building its problem).
-    seconds_per_sample : float
-        ``seconds`` over the run's samples.
-    violation, violation_fraction : float
-        How far the applied input left the limits in force (``u_limit`` within the
-        plant's ``input_range``): largest excess, and fraction of the samples with one
-        (:func:`~nimc_toolbox.experiments._solver.input_violation`).
-    solver : dict or None
-        NMPC only: :func:`~nimc_toolbox.experiments._solver.solver_record`
-        (failed solves with their time and status, solve time per sample median / max).
-    """
-
-    plant: str
-    controller: str
-    mse: tuple[float, ...]
-    settling_time: tuple[float, ...]
-    overshoot: tuple[float, ...]
-    u_peak: tuple[float, ...]
-    u_rms: tuple[float, ...]
-    u_tv: tuple[float, ...]
-    chatter: tuple[float, ...]
-    saturated: tuple[float, ...]
-    diverged: bool
-    t_diverged: float | None
-    cause: str
-    seconds: float
-    seconds_per_sample: float = math.nan
-    violation: float = 0.0
-    violation_fraction: float = 0.0
-    solver: dict[str, Any] | None = None
-
-    @classmethod
-    def from_result(
-        cls,
-        plant: str,
-        controller: str,
-        res: SimResult,
-        seconds: float,
-        model: Plant | None = None,
-        u_limit: Any = None,
-    ) -> Any:
-        """The row of one run.
-
-        Parameters
-        ----------
-        plant : str
-            "nominal" or "drifted".
-        controller : str
-        res : SimResult
-        seconds : float
-            Wall time of the run.
-        model : Plant, optional
-            The simulated plant, whose ``input_range`` bounds the input (default: no
-            violation is computed).
-        u_limit : optional
-            The input limit every controller had.
-
-        Returns
-        -------
-        ComparisonRow
-        """
-        m = list(res.metrics().values())
-
-        def col(key: str) -> tuple[float, ...]:
-            return tuple(float(c[key]) for c in m)
-
-        viol = {"max": 0.0, "fraction": 0.0}
-        if model is not None:
-            viol = input_violation(res, model, u_limit)
-
-        return cls(
-            plant,
-            controller,
-            tuple(float(v) for v in res.mse),
-            col("settling_time"),
-            col("overshoot"),
-            col("u_peak"),
-            col("u_rms"),
-            col("u_tv"),
-            col("chatter"),
-            col("saturated"),
-            res.diverged,
-            res.t_diverged,
-            res.cause,
-            seconds,
-            seconds / max(len(res.t) - 1, 1),
-            viol["max"],
-            viol["fraction"],
-            solver_record(res),
-        )
 
 
 @dataclass(frozen=True)
@@ -271,7 +156,7 @@ class Comparison:
         )
         lines = [head, "|" + " --- |" * 15]
         for r in self.rows:
-            status = f"diverged at {r.t_diverged:.3g} s" if r.diverged else "stable"
+            status = f"diverged at {r.t_diverged:.3g} s" if r.diverged else r.verdict or "bounded"
             outside = (
                 f"{r.violation_fraction:.3f} (by {r.violation:.3g})"
                 if r.violation_fraction
@@ -323,7 +208,7 @@ class Comparison:
         out = []
         for plant in dict.fromkeys(r.plant for r in self.rows):
             rows = [r for r in self.rows if r.plant == plant]
-            stable = [r for r in rows if not r.diverged]
+            stable = [r for r in rows if r.bounded]
             if stable:
                 best = min(stable, key=lambda r: max(r.mse))
                 out.append(
@@ -336,6 +221,11 @@ class Comparison:
                     out.append(
                         f"{LABELS[r.controller]} diverges on the {plant} plant at "
                         f"{r.t_diverged:.3g} s ({r.cause.split(':')[0]})."
+                    )
+                elif r.verdict and r.verdict != "tracking":
+                    out.append(
+                        f"{LABELS[r.controller]} on the {plant} plant: {r.verdict} "
+                        f"({r.verdict_reason})."
                     )
                 elif max(r.chatter) > 0.1:
                     out.append(

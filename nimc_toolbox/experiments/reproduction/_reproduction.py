@@ -136,6 +136,8 @@ class Run:
             "t_diverged": res.t_diverged,
             "digest": trajectory_digest(res),
             "cause": res.cause,
+            "verdict": res.verdict.to_dict(),
+            "domain_events": len(res.domain_events()),
             "transient_percent": self.transient_percent if not res.diverged else None,
             "metrics": {
                 ch: {

@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..._files import write_text_atomic
+from ...simulation import BOUNDED_VERDICTS
 from .._reporting import markdown_to_html
 from ._plots import plot_sweep, table_marks
 
@@ -37,7 +38,11 @@ def _g(v: Any) -> str:
 
 
 def _ok(t: Any) -> np.ndarray:
-    return (~t["diverged"] & ~t["failed"]).to_numpy()
+    """Stable rows: not diverged, not failed and (where recorded) a bounded verdict."""
+    ok = ~t["diverged"] & ~t["failed"]
+    if "verdict" in t.columns:
+        ok &= t["verdict"].isin(BOUNDED_VERDICTS)
+    return ok.to_numpy()
 
 
 def controller_summary(result: SweepResult, output: str | None = None) -> list[dict[str, Any]]:
@@ -46,7 +51,9 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
     Returns
     -------
     list of dict
-        ``controller``, ``runs``, ``stable``, ``diverged``, ``failed``, ``mse_median``,
+        ``controller``, ``runs``, ``stable`` (a bounded verdict), ``diverged``,
+        ``unbounded`` (ran to the end but left the operating region or grew), ``failed``,
+        ``mse_median``,
         ``mse_worst`` (stable runs), ``t_diverged_median``, ``u_peak_median``,
         ``chatter_median`` (stable runs, first input), ``seconds_total``; for a
         controller with a solver (the NMPC) ``solver_failures`` (over all its runs),
@@ -73,6 +80,7 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
                 "runs": len(sub),
                 "stable": int(ok.sum()),
                 "diverged": int(sub["diverged"].sum()),
+                "unbounded": int((~ok & ~sub["diverged"] & ~sub["failed"]).sum()),
                 "failed": int(sub["failed"].sum()),
                 "mse_median": med(f"mse_{output}"),
                 "mse_worst": float(good[f"mse_{output}"].max()) if len(good) else math.nan,
@@ -240,13 +248,14 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
     lines += [
         "## Stability",
         "",
-        f"| controller | stable | diverged | failed | median MSE ({output}) | worst stable MSE "
-        "| median time to diverge (s) | median peak input | median chatter |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        f"| controller | stable | diverged | unbounded | failed | median MSE ({output}) | "
+        "worst stable MSE | median time to diverge (s) | median peak input | median chatter |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in f["summary"]:
         lines.append(
-            f"| {r['controller']} | {r['stable']}/{r['runs']} | {r['diverged']} | {r['failed']} "
+            f"| {r['controller']} | {r['stable']}/{r['runs']} | {r['diverged']} "
+            f"| {r['unbounded']} | {r['failed']} "
             f"| {_g(r['mse_median'])} | {_g(r['mse_worst'])} | {_g(r['t_diverged_median'])} "
             f"| {_g(r['u_peak_median'])} | {_g(r['chatter_median'])} |"
         )

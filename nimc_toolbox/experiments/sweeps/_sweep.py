@@ -55,6 +55,7 @@ from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
 from ...plants import Plant
+from ...simulation import BOUNDED_VERDICTS
 from .._solver import NMPC_SOLVER
 from ..reproduction import BOUND, Scenario, build_controller, identify_for, plant_spec
 from ._engine import (
@@ -388,9 +389,16 @@ class SweepResult:
         return plot_sweep(self, output=output, path=path)
 
     def stable(self, controller: str) -> pd.DataFrame:
-        """The rows of ``controller`` that neither diverged nor failed."""
+        """The rows of ``controller`` that neither diverged nor failed, with a bounded verdict.
+
+        Bounded: tracking, inaccurate, stuck or saturated (a growing oscillation or a run
+        that left its operating region is not stable, whatever its MSE).
+        """
         t = self.table
-        return t[(t["controller"] == controller) & ~t["diverged"] & ~t["failed"]]
+        ok = ~t["diverged"] & ~t["failed"]
+        if "verdict" in t.columns:
+            ok &= t["verdict"].isin(BOUNDED_VERDICTS)
+        return t[(t["controller"] == controller) & ok]
 
 
 def check_sweep_folder(out: str | os.PathLike[str] | None) -> Path | None:

@@ -77,6 +77,7 @@ RESERVED = frozenset(
         "t_diverged",
         "failed",
         "cause",
+        "verdict",
         "stability_events",
         "large_error_events",
         "a_min",
@@ -93,7 +94,7 @@ the measurement noise and the quantiser step (:func:`~nimc_toolbox.simulate`). T
 noise of a point is seeded by the sweep's seed and the point, so every controller at a
 point measures the same noise."""
 
-IDENTITY_VERSION = 1
+IDENTITY_VERSION = 2
 """Bumped when what a task computes changes, so old parts are not reused."""
 
 
@@ -297,8 +298,10 @@ def columns(
         Column -> dtype: ``task`` (the key), ``index``, ``point``, the parameters,
         ``controller``, the channel columns, then ``diverged``, ``t_diverged`` (NaN if
         not), ``failed`` (the task raised), ``cause`` (why it diverged or the
-        exception), ``stability_events``, ``large_error_events`` (the adaptation's
-        events, 0 without one), ``a_min`` (smallest feedback gain a), the solver's
+        exception), ``verdict`` (the run's
+        :attr:`~nimc_toolbox.simulation.SimResult.verdict` kind; "failed" for a task that
+        raised), ``stability_events``, ``large_error_events`` (the adaptation's events,
+        0 without one), ``a_min`` (smallest feedback gain a), the solver's
         figures of an NMPC run (NaN for other controllers): ``solver_failures`` (failed
         solves, each recorded, none raised), ``solve_time_median`` and
         ``solve_time_max`` (s per sample), ``violation_max`` (how far a command broke
@@ -320,6 +323,7 @@ def columns(
             "t_diverged": "float64",
             "failed": "bool",
             "cause": "str",
+            "verdict": "str",
             "stability_events": "int64",
             "large_error_events": "int64",
             "a_min": "float64",
@@ -355,6 +359,7 @@ def failed_row(task: Task, cause: str, seconds: float = math.nan) -> dict[str, A
         "t_diverged": math.nan,
         "failed": True,
         "cause": cause,
+        "verdict": "failed",
         "stability_events": 0,
         "large_error_events": 0,
         "a_min": math.nan,
@@ -392,6 +397,7 @@ def result_row(task: Task, res: SimResult) -> dict[str, Any]:
             "t_diverged": math.nan if res.t_diverged is None else float(res.t_diverged),
             "failed": False,
             "cause": res.cause,
+            "verdict": res.verdict.kind.value,
             "stability_events": int(np.sum(kinds == 1)),
             "large_error_events": int(np.sum(kinds == 2)),
             "a_min": float(np.min(res.a)),

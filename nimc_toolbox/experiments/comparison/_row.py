@@ -1,0 +1,145 @@
+"""One row of :func:`~nimc_toolbox.experiments.compare`'s table: a controller on one plant."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from ...plants import Plant
+from ...simulation import BOUNDED_VERDICTS, SimResult
+from .._solver import input_violation, solver_record
+
+__all__ = ["SENSOR_SUFFIX", "ComparisonRow"]
+
+SENSOR_SUFFIX = " + sensor"
+"""Appended to the plant label of the runs through the noisy/quantised sensor."""
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One plant x controller run, summarised (per output channel, in plant order).
+
+    Attributes
+    ----------
+    plant : str
+        "nominal" or "drifted", with :data:`SENSOR_SUFFIX` for the runs through the
+        noisy sensor.
+    controller : str
+        One of :data:`COMPARE_CONTROLLERS`.
+    mse : tuple of float
+        Mean of (y - y_d)^2 per output (``inf`` where the run diverged).
+    settling_time, overshoot : tuple of float
+        On the first reference step (NaN where r does not step, ``inf`` unsettled).
+    u_peak, u_rms, u_tv, chatter, saturated : tuple of float
+        What the actuator saw, per input.
+    diverged : bool
+    t_diverged : float or None
+    cause : str
+    seconds : float
+        Wall time of the run (without design; the NMPC's includes building its problem).
+    seconds_per_sample : float
+        ``seconds`` over the run's samples.
+    violation, violation_fraction : float
+        How far the applied input left the limits in force (``u_limit`` within the
+        plant's ``input_range``): largest excess, and fraction of the samples with one
+        (:func:`~nimc_toolbox.experiments._solver.input_violation`).
+    solver : dict or None
+        NMPC only: :func:`~nimc_toolbox.experiments._solver.solver_record`
+        (failed solves with their time and status, solve time per sample median / max).
+    verdict : str
+        The run's :attr:`~nimc_toolbox.simulation.SimResult.verdict` kind ("tracking",
+        "inaccurate", "stuck", "saturated", "growing", "left_region", "diverged").
+    verdict_reason : str
+        Its sentence.
+    """
+
+    plant: str
+    controller: str
+    mse: tuple[float, ...]
+    settling_time: tuple[float, ...]
+    overshoot: tuple[float, ...]
+    u_peak: tuple[float, ...]
+    u_rms: tuple[float, ...]
+    u_tv: tuple[float, ...]
+    chatter: tuple[float, ...]
+    saturated: tuple[float, ...]
+    diverged: bool
+    t_diverged: float | None
+    cause: str
+    seconds: float
+    seconds_per_sample: float = math.nan
+    violation: float = 0.0
+    violation_fraction: float = 0.0
+    solver: dict[str, Any] | None = None
+    verdict: str = ""
+    verdict_reason: str = ""
+
+    @property
+    def bounded(self) -> bool:
+        """The run stayed in its region without a growing error (by its verdict)."""
+        if not self.verdict:
+            return not self.diverged
+        return self.verdict in BOUNDED_VERDICTS
+
+    @classmethod
+    def from_result(
+        cls,
+        plant: str,
+        controller: str,
+        res: SimResult,
+        seconds: float,
+        model: Plant | None = None,
+        u_limit: Any = None,
+    ) -> Any:
+        """The row of one run.
+
+        Parameters
+        ----------
+        plant : str
+            "nominal" or "drifted".
+        controller : str
+        res : SimResult
+        seconds : float
+            Wall time of the run.
+        model : Plant, optional
+            The simulated plant, whose ``input_range`` bounds the input (default: no
+            violation is computed).
+        u_limit : optional
+            The input limit every controller had.
+
+        Returns
+        -------
+        ComparisonRow
+        """
+        m = list(res.metrics().values())
+
+        def col(key: str) -> tuple[float, ...]:
+            return tuple(float(c[key]) for c in m)
+
+        viol = {"max": 0.0, "fraction": 0.0}
+        if model is not None:
+            viol = input_violation(res, model, u_limit)
+
+        return cls(
+            plant,
+            controller,
+            tuple(float(v) for v in res.mse),
+            col("settling_time"),
+            col("overshoot"),
+            col("u_peak"),
+            col("u_rms"),
+            col("u_tv"),
+            col("chatter"),
+            col("saturated"),
+            res.diverged,
+            res.t_diverged,
+            res.cause,
+            seconds,
+            seconds / max(len(res.t) - 1, 1),
+            viol["max"],
+            viol["fraction"],
+            solver_record(res),
+            res.verdict.kind.value,
+            res.verdict.reason,
+        )
