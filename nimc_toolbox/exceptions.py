@@ -22,6 +22,8 @@ __all__ = [
     "NoEquilibriumError",
     "NonFiniteError",
     "NonFiniteWarning",
+    "NonMinimumPhaseError",
+    "NonMinimumPhaseWarning",
     "NotCompilableError",
     "NotFittedError",
     "NotInvertibleError",
@@ -71,6 +73,30 @@ class NotInvertibleError(NimcError, ValueError):
     Either the input does not appear in f (df/du is structurally zero) or the Jacobian
     df/du is singular at the point (the implicit function theorem of §3.3 fails).
     """
+
+
+class NonMinimumPhaseError(NotInvertibleError):
+    """The plant's zero dynamics are unstable somewhere in its operating range.
+
+    An exact inverse would cancel the unstable zeros and its input would grow without
+    bound while the output tracks: the inverse exists but is not admissible. Raised by
+    the exact inverse of a state-space plant, with the operating points and the zeros
+    (``points``: a list of :class:`~nimc_toolbox.plants.ZeroDynamics`).
+
+    Parameters
+    ----------
+    message : str
+    points : list of ZeroDynamics, optional
+        The operating points with unstable zeros.
+    """
+
+    def __init__(self, message: str, points: list | None = None) -> None:
+        super().__init__(message)
+        self.points = list(points or [])
+
+
+class NonMinimumPhaseWarning(UserWarning):
+    """A learned (fuzzy) inverse is asked of a plant with unstable zero dynamics."""
 
 
 class NotCompilableError(NimcError, TypeError):

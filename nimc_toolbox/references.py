@@ -98,12 +98,13 @@ def initial_state(plant: Plant, y0: ArrayLike | None = None) -> np.ndarray:
     Returns
     -------
     numpy.ndarray of shape (n_states,)
-        (y0, 0, ..., 0): every derivative zero.
+        (y0, 0, ..., 0): every derivative zero; for a state-space plant the equilibrium
+        state with outputs y0 (:meth:`~nimc_toolbox.plants.Plant.rest_state`).
     """
     if y0 is None:
         _, y0 = _levels(plant)
     y0 = np.broadcast_to(np.asarray(y0, dtype=float), (plant.n_outputs,))
-    return np.concatenate([y0, np.zeros(plant.n_states - plant.n_outputs)])
+    return plant.rest_state(y0)
 
 
 def _levels_array(value: ArrayLike, name: str) -> np.ndarray:

@@ -32,6 +32,8 @@ from ._protocols import (
     ReferenceShaping,
 )
 from ._rls_law import ContinuousRLS
+from ._state_fuzzy import StateFuzzyInverse
+from ._state_inverse import StateInverse, StateInverseModel, state_command
 from ._step_function import RLSBlock, SignalSlot, StagedStep, StepFunction
 from ._strategy import AdaptiveStrategy
 from ._supervisor import Intervention, SupervisedStrategy, Supervision
@@ -75,6 +77,9 @@ __all__ = [
     "SolverStatus",
     "StabilityMonitor",
     "StagedStep",
+    "StateFuzzyInverse",
+    "StateInverse",
+    "StateInverseModel",
     "StepFunction",
     "Structure",
     "SupervisedStrategy",
@@ -92,4 +97,5 @@ __all__ = [
     "robust_features",
     "seed_robot_structure",
     "solver_statistics",
+    "state_command",
 ]

@@ -11,7 +11,8 @@ import numpy as np
 
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
-from ..plants import Plant, PlantInverse
+from ..plants import Plant, PlantInverse, StateSpacePlant
+from ._state_inverse import StateInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
 
@@ -57,6 +58,10 @@ def nominal_authority(plant: Plant, inverse: PlantInverse) -> float:
 class ExactInverse:
     """The plant's exact inverse u = phi(y, y', ..., y^(n)) as an :class:`InverseModel`.
 
+    For a :class:`~nimc_toolbox.plants.StateSpacePlant` it returns a
+    :class:`~nimc_toolbox.controllers.StateInverse` (u from the state and y^(r), refused
+    for a non-minimum-phase plant).
+
     Parameters
     ----------
     plant : Plant
@@ -79,6 +84,19 @@ class ExactInverse:
     threshold : float
         The authority threshold in use.
     """
+
+    def __new__(
+        cls,
+        plant: Plant | None = None,
+        scale: float = 1.0,
+        *,
+        authority_threshold: float | None = None,
+    ) -> ExactInverse:
+        """A :class:`StateInverse` for a state-space plant (it is evaluated on a state)."""
+        if cls is ExactInverse and isinstance(plant, StateSpacePlant):
+            inverse = StateInverse(plant, scale, authority_threshold=authority_threshold)
+            return inverse  # type: ignore[return-value]
+        return super().__new__(cls)
 
     def __init__(
         self, plant: Plant, scale: float = 1.0, *, authority_threshold: float | None = None

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import warnings
 from collections.abc import Mapping, Sequence
 from enum import Enum
 from typing import Any
@@ -25,9 +26,14 @@ import numpy as np
 
 from .._validation import check_choice, check_finite_scalar, check_int, check_positive
 from ..estimation import StateEstimator
-from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
+from ..exceptions import (
+    InvalidParameterError,
+    NonMinimumPhaseWarning,
+    NotCompilableError,
+    NotInvertibleError,
+)
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
-from ..plants import Plant, make_stepper
+from ..plants import Plant, StateSpacePlant, make_stepper
 from ._adaptation import Adaptation, Event
 from ._concurrency import exclusive
 from ._domain import DomainEvent
@@ -38,6 +44,8 @@ from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
+from ._state_inverse import StateCommand, StateInverse
+from ._state_symbolic import StateNIMCBlocks, state_nimc_step_function
 from ._step_function import StepFunction
 from ._strategy import AdaptiveStrategy
 from ._strategy_symbolic import SymbolicStrategy
@@ -202,6 +210,35 @@ class NIMC(IOSystemExport):
                 )
         elif model is not None:
             raise InvalidParameterError("model is only used by structure='classic'")
+        self._state_inverse = bool(getattr(inverse, "needs_state", False))
+        if isinstance(model, StateSpacePlant) and not isinstance(inverse, StateInverse):
+            bad = [z for z in model.zero_dynamics_map() if not z.stable]
+            if bad:  # a learned inverse is not refused, but it is told
+                warnings.warn(
+                    NonMinimumPhaseWarning(
+                        f"the model {model.name!r} is non-minimum-phase at {len(bad)} "
+                        f"operating points (e.g. y = {bad[0].y.tolist()}: zeros "
+                        f"{np.round(bad[0].zeros, 6).tolist()}): an inverse that tracks "
+                        "well must cancel unstable zeros, so expect its input to grow"
+                    ),
+                    stacklevel=2,
+                )
+        if self._state_inverse and self.formulation is not Formulation.ROBUST:
+            raise InvalidParameterError(
+                "an inverse evaluated on the plant's state runs the robust formulation's "
+                "inner loop on the model's exact output derivatives; formulation "
+                f"{self.formulation.value!r} (eq 3.26's backward differences) does not apply"
+            )
+        if self._state_inverse and (
+            self.structure is not Structure.CLASSIC
+            or not isinstance(model, StateSpacePlant)
+            or model.n_states != inverse.n_states
+        ):
+            raise InvalidParameterError(
+                f"the inverse {inverse!r} is evaluated on the plant's state (a plant with "
+                f"internal states): use structure='classic' with model=<a StateSpacePlant "
+                f"with {inverse.n_states} states>, whose simulated state it is evaluated on"
+            )
         self.model = model
         self.model_integrator = model_integrator
         if isinstance(adaptation, Adaptation):
@@ -301,8 +338,9 @@ class NIMC(IOSystemExport):
             self._features = FeatureMap.dissertation(self.n, dt)
         if self.structure is Structure.CLASSIC:
             self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
-            x0 = np.concatenate([y0, np.zeros(self.q * (self.n - 1))])
-            self._ym = self._model_stepper.reset(x0)
+            self._ym = self._model_stepper.reset(self.model.rest_state(y0))
+        if self._state_inverse:
+            self._command = StateCommand(self.n, dt, self.inner_bandwidth_used / dt)
         self._k = 0
         self._u_prev = np.zeros(self.q)
         self._d_held = np.zeros(self.q)
@@ -360,19 +398,23 @@ class NIMC(IOSystemExport):
             self._d_held = d_fb.copy()
         e = r - self.a * d_fb
         V = self.discrete_filter.step_unchecked(e)
-        if self.estimator is None:
-            D = self._features(V, past, self._w)
+        if self._state_inverse:
+            D, u_cmd = self._state_step(V)
+            lost = False
         else:
-            X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
-            D = self._features(V, X[: self.n], self._w)
-        lost = False
-        try:
-            u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
-        except NotInvertibleError:
-            if not self._saturates_lost:
-                raise
-            u_cmd = self._active.limited_input(D, self.limits.low, self.limits.high)
-            lost = True
+            if self.estimator is None:
+                D = self._features(V, past, self._w)
+            else:
+                X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
+                D = self._features(V, X[: self.n], self._w)
+            lost = False
+            try:
+                u_cmd = np.asarray(self._active(D), dtype=float).reshape(self.q)
+            except NotInvertibleError:
+                if not self._saturates_lost:
+                    raise
+                u_cmd = self._active.limited_input(D, self.limits.low, self.limits.high)
+                lost = True
         if self.limits.active:
             u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
             if lost:
@@ -393,6 +435,8 @@ class NIMC(IOSystemExport):
             "saturated": limited,
             "a": self.a,
         }
+        if self._state_inverse:
+            last["x_model"] = self._model_stepper.state  # at t_{k-1}, before this input
         if self.structure is Structure.CLASSIC:
             self._ym = self._model_stepper.step(u)
             last["y_m"] = self._ym
@@ -402,6 +446,57 @@ class NIMC(IOSystemExport):
             last.update(law.signals())
         self._last = last
         return u
+
+    def _state_step(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A state inverse on the internal model's state (see ``_state_inverse``).
+
+        The model's output derivatives at t_{k-1} are exact (L_f^i h of its state); the
+        inverse is evaluated at the state half an interval on (one Euler half-step with
+        the previous input), where the held input acts on average.
+        """
+        x = self._model_stepper.state
+        xi = self._active.derivatives(x)
+        w = self._command(V, xi, self._w)
+        x_mid = x + 0.5 * self.dt * self.model.ode(x, self._u_prev)
+        u = np.asarray(self._active.at_state(x_mid, w), dtype=float).reshape(self.q)
+        return np.column_stack([xi, w]), u
+
+    def _state_casadi_step(self) -> StepFunction:
+        """The step with the exact inverse on the model's state (``_state_symbolic``)."""
+        make = getattr(self.inverse, "casadi_function", None)
+        if self.law is not None or make is None:
+            raise NotCompilableError(
+                "a learned or adaptive inverse on the internal model's state runs on the "
+                "Python path; only the exact one has a symbolic step"
+            )
+        model, stepper, command = self.model, self._model_stepper, self._command
+        name = repr(self.inverse).replace("{", "{{").replace("}", "}}")
+        blocks = StateNIMCBlocks(
+            filter_step=self.discrete_filter.casadi_step(),
+            derivatives=model.derivative_function,
+            ode=model.ode_function,
+            inverse=make(),
+            model_step=stepper.step_function,
+            p=model.p,
+            gains=command.gains,
+            Phi=command.full[0],
+            Gamma=command.full[1],
+            dt=self.dt,
+            a=self.a0,
+            q=self.q,
+            r=self.n,
+            n=model.n_states,
+            limits=self.limits,
+            fault=(
+                f"NotInvertibleError: {name} has no finite input at the model state "
+                "x = {x_model}, features {features} (authority below its threshold or a "
+                "non-finite output; compiled step)"
+            ),
+        )
+        x0 = np.concatenate(
+            [self.discrete_filter.state, self._v, self._w, self._u_prev, stepper.internal_state]
+        )
+        return state_nimc_step_function(blocks, x0)
 
     @property
     def _holds(self) -> bool:
@@ -475,6 +570,8 @@ class NIMC(IOSystemExport):
         """
         if self.discrete_filter is None:
             raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        if self._state_inverse:
+            return self._state_casadi_step()
         est_fn = None
         if self.estimator is not None:
             make_est = getattr(self.estimator, "casadi_update", None)
@@ -565,7 +662,9 @@ class NIMC(IOSystemExport):
         ``y_model`` (the output
         the feedback compares y with: v, or y_m in the classic structure, so
         d_k = y_k - y_model_k), ``y_m`` (classic structure) and the adaptation law's
-        signals (``pcf``, ``adapting``, ``event_mask`` for §3.8's strategy).
+        signals (``pcf``, ``adapting``, ``event_mask`` for §3.8's strategy); with an
+        inverse evaluated on a state, ``x_model`` (n,: the internal model's state at
+        t_{k-1}).
         """
         return self._last
 

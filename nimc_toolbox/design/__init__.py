@@ -7,6 +7,7 @@ from ._identification import (
     identify,
     random_steps,
 )
+from ._state_identification import StateIdentificationResult, identify_state
 from ._tuning import (
     BOUNDS,
     CHATTER_LIMIT,
@@ -27,11 +28,13 @@ __all__ = [
     "IdentificationRecipe",
     "IdentificationResult",
     "NoisyInput",
+    "StateIdentificationResult",
     "TuningResult",
     "baseline",
     "evaluate_baseline",
     "gain_scales",
     "identify",
+    "identify_state",
     "input_gain_sign",
     "random_steps",
     "scaled_bounds",

@@ -1,9 +1,13 @@
 """Plants as CasADi symbolic ODEs: the seed's plants, exact inverses, steppers (chapter 3-4)."""
 
+from ._conversions import as_state_space
 from ._inverse import PlantInverse
+from ._lie import ZeroDynamics, lie_derivative, linear_zeros, output_derivatives
+from ._lie_inverse import LieInverse
 from ._parameters import Equilibrium, Parameter
 from ._plant import DEFAULT_OPERATING_RANGE, Plant, Residual
 from ._pyfunc import python_function
+from ._reactor import van_de_vusse
 from ._roots import SINGULAR_TOLERANCE
 from ._seed import (
     OPERATING_RANGES,
@@ -14,8 +18,10 @@ from ._seed import (
     seed_plant,
     van_der_pol,
 )
+from ._state_space import StateSpacePlant
 from ._steppers import (
     INTEGRATOR_OPTIONS,
+    ImplicitEulerStepper,
     Integrator,
     SeedStepper,
     Stepper,
@@ -31,20 +37,29 @@ __all__ = [
     "SEED_PARAMETERS",
     "SINGULAR_TOLERANCE",
     "Equilibrium",
+    "ImplicitEulerStepper",
     "Integrator",
+    "LieInverse",
     "Parameter",
     "Plant",
     "PlantInverse",
     "Residual",
     "SeedStepper",
+    "StateSpacePlant",
     "Stepper",
     "SymplecticEulerStepper",
     "ZOHStepper",
+    "ZeroDynamics",
+    "as_state_space",
     "cylindrical_robot",
     "inverted_pendulum",
+    "lie_derivative",
+    "linear_zeros",
     "make_stepper",
+    "output_derivatives",
     "pendulum",
     "python_function",
     "seed_plant",
+    "van_de_vusse",
     "van_der_pol",
 ]

@@ -49,6 +49,7 @@ from ..exceptions import (
     NotInvertibleError,
     ShapeError,
 )
+from . import _state_space_hooks as _hooks
 from ._inverse import PlantInverse
 from ._parameters import Equilibrium, Parameter, check_parameters
 from ._pyfunc import python_function
@@ -59,6 +60,7 @@ from ._roots import (
     point,
     start_candidates,
 )
+from ._text import casadi_identifier, format_ranges
 
 __all__ = [
     "DEFAULT_OPERATING_RANGE",
@@ -73,17 +75,6 @@ DEFAULT_OPERATING_RANGE = (-0.5, 0.5)
 Residual = Callable[[list[ca.SX], ca.SX, SimpleNamespace], ca.SX]
 """``residual(d, u, p) -> f``: ``d[i]`` is the i-th derivative of the outputs (SX of
 length q), ``u`` the inputs (SX of length q), ``p`` the parameters by name."""
-
-
-def _identifier(text: str) -> str:
-    """``text`` as a name CasADi accepts for a Function.
-
-    CasADi wants a letter, then letters, digits and single underscores, and not
-    ``null``, ``jac`` or ``hess``; everything else becomes one ``_``.
-    """
-    out = re.sub(r"_+", "_", re.sub(r"[^0-9A-Za-z_]", "_", text)).strip("_")
-    out = out if out[:1].isalpha() else f"plant_{out}".rstrip("_")
-    return f"{out}_plant" if out in ("null", "jac", "hess") else out
 
 
 class Plant:
@@ -161,7 +152,7 @@ class Plant:
                 f"name must be a non-empty string, got {name!r} ({type(name).__name__})"
             )
         self.name = name
-        self._cname = _identifier(name)
+        self._cname = casadi_identifier(name)
         # what __reduce__ rebuilds the plant from (pickling: Dask workers, saved sweeps)
         self._definition = {
             "residual": residual,
@@ -233,6 +224,13 @@ class Plant:
         self._check_inputs_appear()
         self._inverse: PlantInverse | None = None
         self._rest: RestSolver | None = None
+
+    # ------------------------------------------------------------------ state space
+    # the functions of _state_space_hooks, bound here (a state-space plant is built by the
+    # package's state-space module, which subclasses Plant and registers itself)
+    from_state_space = classmethod(_hooks.from_state_space)
+    register_state_space = classmethod(_hooks.register_state_space)
+    rest_state = _hooks.rest_state
 
     # ------------------------------------------------------------------ tracing
     def _trace(self, residual: Residual, d_args: list, u_arg: Any, ns: SimpleNamespace) -> ca.SX:
@@ -776,9 +774,9 @@ class Plant:
             *(f"{k}={v:g}" for k, v in self._values.items()),
         ]
         if self._operating_range_given:
-            parts.append(f"operating_range={_format_ranges(self.outputs, self._operating_range)}")
+            parts.append(f"operating_range={format_ranges(self.outputs, self._operating_range)}")
         if self._input_range_given:
-            parts.append(f"input_range={_format_ranges(self.inputs, self._input_range)}")
+            parts.append(f"input_range={format_ranges(self.inputs, self._input_range)}")
         return f"Plant({', '.join(parts)})"
 
 
@@ -806,11 +804,6 @@ def _user_frame(exc: BaseException) -> str:
         return ""
     fr = frames[-1]
     return f" (at {os.path.basename(fr.filename)}:{fr.lineno}: {fr.line})"
-
-
-def _format_ranges(labels: tuple[str, ...], ranges: tuple[tuple[float, float], ...]) -> str:
-    pairs = (f"{k!r}: ({lo:g}, {hi:g})" for k, (lo, hi) in zip(labels, ranges, strict=True))
-    return "{" + ", ".join(pairs) + "}"
 
 
 def _rebuild_plant(definition: dict[str, Any], values: dict[str, float]) -> Plant:

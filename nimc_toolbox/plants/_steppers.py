@@ -40,9 +40,11 @@ from .._validation import as_float_array, check_choice, check_real
 from ..exceptions import IntegrationError, InvalidParameterError, ShapeError
 from ._plant import Plant
 from ._pyfunc import python_function
+from ._state_space import StateSpacePlant
 
 __all__ = [
     "INTEGRATOR_OPTIONS",
+    "ImplicitEulerStepper",
     "Integrator",
     "SeedStepper",
     "Stepper",
@@ -116,11 +118,30 @@ class Stepper:
         self.k = 0
 
     # -- state conventions (overridden by the seed stepper); s is (n,) or (N, n) ----
+    # A state-space plant's internal state is s = (h(x), x), so that y = s[:q] for
+    # every engine (the compiled and C loops read the outputs there).
     def _internal_from_physical(self, x: np.ndarray) -> np.ndarray:
+        if isinstance(self.plant, StateSpacePlant):
+            return np.concatenate([self.plant.output(x), x])
         return x.copy()
 
     def _physical_from_internal(self, s: np.ndarray) -> np.ndarray:
+        if isinstance(self.plant, StateSpacePlant):
+            return s[..., self.plant.n_outputs :].copy()
         return s.copy()
+
+    def _with_outputs(self, step: ca.Function) -> ca.Function:
+        """``step(x, u, p) -> x+`` as ``(s, u, p) -> s+`` with s = (h(x), x)."""
+        plant = self.plant
+        if not isinstance(plant, StateSpacePlant):
+            return step
+        q, n = plant.n_outputs, plant.n_states
+        sym = ca.SX if step.is_a("SXFunction") else ca.MX
+        s, u, p = sym.sym("s", q + n), sym.sym("u", q), sym.sym("p", step.size1_in(2))
+        x_next = step(s[q:], u, p)
+        return ca.Function(
+            "step", [s, u, p], [ca.vertcat(plant.output_function(x_next, p), x_next)]
+        )
 
     def _outputs(self, s: np.ndarray) -> np.ndarray:
         return s[: self.plant.n_outputs].copy()
@@ -255,8 +276,8 @@ class Stepper:
         x0 = np.zeros(n) if x0 is None else as_float_array(x0, "x0", shape=(n,))
         N = U.shape[0]
         if N == 0:
-            X = self._physical_from_internal(self._internal_from_physical(x0))[None, :]
-            return X[:, :q].copy(), X
+            s0 = self._internal_from_physical(x0)[None, :]
+            return s0[:, :q].copy(), self._physical_from_internal(s0)
         if N not in self._run_cache:
             self._run_cache = {N: self.step_function.mapaccum(f"run{N}", N)}
         s0 = self._internal_from_physical(x0)
@@ -273,8 +294,7 @@ class Stepper:
             raise IntegrationError(
                 f"{self.plant.name} state is not finite at t = {k * self.dt:.6g} s (sample {k})"
             )
-        X = self._physical_from_internal(S)
-        return X[:, :q].copy(), X
+        return S[:, :q].copy(), self._physical_from_internal(S)
 
     def to_iosys(self) -> Any:
         """The sampled plant as a discrete-time ``control.NonlinearIOSystem``.
@@ -382,7 +402,9 @@ class ZOHStepper(Stepper):
                 ca.MX.sym("u", u.numel()),
                 ca.MX.sym("p", p.numel()),
             )
-        self.step_function = ca.Function("step", [xs, us, ps], [F(x0=xs, u=us, p=ps)["xf"]])
+        self.step_function = self._with_outputs(
+            ca.Function("step", [xs, us, ps], [F(x0=xs, u=us, p=ps)["xf"]])
+        )
         self.options = opts
         if self.step_function.is_a("SXFunction"):
             self._fast = python_function(self.step_function)
@@ -413,6 +435,12 @@ class SymplecticEulerStepper(Stepper):
 
     def __init__(self, plant: Plant, dt: float) -> None:
         super().__init__(plant, dt)
+        if isinstance(plant, StateSpacePlant):
+            raise InvalidParameterError(
+                f"the symplectic stepper advances (y, y', ..., y^(n-1)) level by level; "
+                f"{plant.name!r} is a state-space plant: use 'rk', 'cvodes' or "
+                "'backward_difference' (implicit Euler on its state)"
+            )
         q, n = plant.n_outputs, plant.order
         x = ca.SX.sym("x", plant.n_states)
         u = ca.SX.sym("u", q)
@@ -486,6 +514,39 @@ class SeedStepper(Stepper):
         return s @ self._T.T  # one state (n,) or a run of them (N, n)
 
 
+class ImplicitEulerStepper(Stepper):
+    """Backward (implicit) Euler on a state-space plant: x_k = x_{k-1} + dt f(x_k, u_k).
+
+    The ``"backward_difference"`` integrator of a :class:`StateSpacePlant`: for the
+    state (y, y', ..., y^(n-1)) of an input-output plant it is the dissertation's
+    discretisation f(y_k, ∇y_k/Δt, ..., u_k) = 0 (the seed stepper's), solved for the
+    state with CasADi's Newton root-finder started from x_{k-1}.
+
+    Parameters
+    ----------
+    plant : StateSpacePlant
+    dt : float
+        Sampling period, > 0.
+    """
+
+    integrator = Integrator.BACKWARD_DIFFERENCE
+
+    def __init__(self, plant: Plant, dt: float) -> None:
+        super().__init__(plant, dt)
+        n, q = plant.n_states, plant.n_outputs
+        x_new, x_old = ca.SX.sym("xn", n), ca.SX.sym("xo", n)
+        u, p = ca.SX.sym("u", q), ca.SX.sym("p", plant.parameter_symbol.numel())
+        g = ca.Function(
+            "g",
+            [x_new, ca.vertcat(x_old, u, p)],
+            [x_new - x_old - self.dt * plant.ode_function(x_new, u, p)],
+        )
+        solver = ca.rootfinder(f"{plant.casadi_name}_beuler", "newton", g, {"error_on_fail": True})
+        xm, um, pm = ca.MX.sym("x", n), ca.MX.sym("u", q), ca.MX.sym("p", p.numel())
+        step = ca.Function("step", [xm, um, pm], [solver(xm, ca.vertcat(xm, um, pm))])
+        self.step_function = self._with_outputs(step)
+
+
 def _backward_difference(seq: list, order: int) -> Any:
     """∇^order of the newest element of ``seq`` (newest first)."""
     return sum((-1) ** m * math.comb(order, m) * seq[m] for m in range(order + 1))
@@ -518,6 +579,8 @@ def make_stepper(
             f"options {sorted(options)} are CasADi integrator options, which only the ZOH "
             f"integrators {list(INTEGRATOR_OPTIONS)} take; the {kind.value!r} stepper has none"
         )
+    if kind is Integrator.BACKWARD_DIFFERENCE and isinstance(plant, StateSpacePlant):
+        return ImplicitEulerStepper(plant, dt)
     if kind is Integrator.BACKWARD_DIFFERENCE:
         return SeedStepper(plant, dt)
     if kind is Integrator.SYMPLECTIC:

@@ -6,6 +6,7 @@ from ._metrics import effort_metrics, step_metrics
 from ._recorder import Recorder
 from ._result import SimResult
 from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
+from ._state_plots import internal_states, plot_internal_states
 from ._verdict import BOUNDED_VERDICTS, Verdict, VerdictKind, judge
 
 __all__ = [
@@ -26,7 +27,9 @@ __all__ = [
     "client_map",
     "dask_client",
     "effort_metrics",
+    "internal_states",
     "judge",
+    "plot_internal_states",
     "simulate",
     "step_metrics",
     "worker_count",

@@ -73,7 +73,7 @@ from ..._validation import check_positive
 from ...estimation import StateEstimator
 from ...exceptions import InvalidParameterError
 from ...filters import DiscreteFilter, FilterSpec, transfer_functions
-from ...plants import Plant
+from ...plants import Plant, StateSpacePlant, make_stepper
 from .._concurrency import exclusive
 from .._features import derivative_weights
 from .._limits import InputLimits, ULimit, input_limits
@@ -291,6 +291,10 @@ class NMPC:
         self._shift_x = np.array([np.interp(later, tau, col) for col in np.eye(N + 1)]).T
         self._shift_u = np.clip(np.searchsorted(tau[:-1], later[:-1], side="right") - 1, 0, N - 1)
         self._est = derivative_weights(self.n) * (dt ** -np.arange(self.n))[:, None]
+        self._model_stepper = None
+        if isinstance(self.model, StateSpacePlant):  # the state comes from the model itself
+            self._model_stepper = make_stepper(self.model, dt, "rk")
+            self._model_stepper.reset(self.model.rest_state(y0))
         self._past = np.tile(y0, (self.n + 1, 1))  # y_{k-1}, ..., y_{k-1-n}, newest first
         if self.estimator is not None:
             self.estimator.reset(dt, y0.copy())
@@ -324,14 +328,23 @@ class NMPC:
         ahead = self._preview(V, r, r)  # (N, q, n + 1): y_d at nodes 1 ... N
         y_ref = ahead[:, :, 0]
         x_ref = ahead[-1, :, :n].T.reshape(-1)
-        if self._x_prev is not None and self._gain > 0.0:
+        if self._model_stepper is not None:
+            # a state-space model: plan from its simulated state (h(x), x), the mismatch
+            # y - h(x) taken as a constant output disturbance (the IMC feedback)
+            x_hat = self._model_stepper.internal_state
+            self._d = y - x_hat[:q]
+            y_ref = y_ref - self._d
+            x_ref = x_ref.copy()
+            x_ref[:q] -= self._d
+        if self._model_stepper is None and self._x_prev is not None and self._gain > 0.0:
             # the hold interval just past: what the model predicted for it against the estimate
             top, G = self.ocp.hold_step(self._x_prev, self._u_prev + self._d)
             miss = x_hat[-q:] - np.asarray(top).ravel()
             self._d = self._d + self._gain * np.linalg.lstsq(np.asarray(G), miss, rcond=None)[0]
         self._x_prev = x_hat
         guess = self._shifted(x_hat)
-        sol = self.ocp.solve(x_hat, y_ref, x_ref, self._u_prev, guess, self._d)
+        dist = None if self._model_stepper is not None else self._d
+        sol = self.ocp.solve(x_hat, y_ref, x_ref, self._u_prev, guess, dist)
         self.last_solution = sol
         if sol.ok:
             self._plan = (sol.x, sol.u)
@@ -349,6 +362,8 @@ class NMPC:
         hi = np.minimum(lim.high, self._u_prev + step)
         violation = float(np.max(np.maximum(np.maximum(lo - u_cmd, u_cmd - hi), 0.0)))
         u, _ = lim.apply(u_cmd, self._u_prev, self.dt)
+        if self._model_stepper is not None:
+            self._model_stepper.step(u)
         tol = SATURATION_TOLERANCE * (1.0 + np.abs(u))
         saturated = (np.isfinite(lo) & (u <= lo + tol)) | (np.isfinite(hi) & (u >= hi - tol))
         self._u_prev = u
@@ -396,12 +411,14 @@ class NMPC:
 
         Parameters
         ----------
-        x0 : numpy.ndarray of shape (q * n,)
-            The state at the start of the plan.
+        x0 : numpy.ndarray of shape (n_states,)
+            The state at the start of the plan ((y, ..., y^(n-1)), or a state-space
+            model's own state).
         y_ref : numpy.ndarray of shape (N, q)
             Targets at nodes 1 ... N.
         x_ref : numpy.ndarray of shape (q * n,), optional
-            Terminal target; default ``y_ref[-1]`` at rest.
+            Terminal target (y, ..., y^(n-1)) at the last node, n the model's order;
+            default ``y_ref[-1]`` at rest.
         u_prev : numpy.ndarray of shape (q,), optional
             The input before the plan (for the first move's penalty); default zeros.
 
@@ -413,10 +430,13 @@ class NMPC:
             raise InvalidParameterError("solve needs a reset(dt, y0) first")
         N, q, nx = self.settings.horizon, self.q, self.model.n_states
         x0 = np.asarray(x0, dtype=float).reshape(nx)
+        if isinstance(self.model, StateSpacePlant):  # the planner's state is (h(x), x)
+            x0 = np.concatenate([self.model.output(x0), x0])
+        nt = q * self.n
         y_ref = np.asarray(y_ref, dtype=float).reshape(N, q)
         if x_ref is None:
-            x_ref = np.concatenate([y_ref[-1], np.zeros(nx - q)])
-        x_ref = np.asarray(x_ref, dtype=float).reshape(nx)
+            x_ref = np.concatenate([y_ref[-1], np.zeros(nt - q)])
+        x_ref = np.asarray(x_ref, dtype=float).reshape(nt)
         u_prev = np.zeros(q) if u_prev is None else np.asarray(u_prev, dtype=float).reshape(q)
         guess = (np.tile(x0, (N + 1, 1)), np.tile(u_prev, (N, 1)))
         return self.ocp.solve(x0, y_ref, x_ref, u_prev, guess)
@@ -433,7 +453,10 @@ class NMPC:
         ``violation`` (how far ``u_command`` broke the input limits before the final
         clip), ``plan_violation`` (how far the returned plan breaks the input limits),
         ``defect`` (its largest dynamics or initial-state constraint violation),
-        ``disturbance`` (q,: the input disturbance estimate) and ``cost``.
+        ``disturbance`` (q,: the input disturbance estimate) and ``cost``. For a
+        :class:`~nimc_toolbox.plants.StateSpacePlant` model the NMPC simulates the model
+        beside the plant and plans from its state: ``x_hat`` is then (h(x_m), x_m) and
+        ``disturbance`` the output offset y - h(x_m) taken off the targets.
         """
         return self._last
 

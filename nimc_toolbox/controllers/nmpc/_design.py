@@ -36,7 +36,7 @@ import numpy as np
 from ..._validation import check_choice, check_finite_scalar, check_int, check_positive
 from ...exceptions import InvalidParameterError, NoEquilibriumError, NumericalError
 from ...filters import DiscreteFilter, Discretization, FilterSpec, settling_time, transfer_functions
-from ...plants import Plant
+from ...plants import Plant, StateSpacePlant
 from ._problem import Hessian, Solver
 
 __all__ = [
@@ -188,9 +188,15 @@ def input_scale(model: Plant, b0: np.ndarray) -> np.ndarray:
     u_mid = _equilibrium_input(model, mid)
     x = ca.SX.sym("x", model.n_states)
     u = ca.SX.sym("u", q)
-    top = model.ode_function(x, u, ca.DM(model.parameter_vector))[(n - 1) * q :]
-    jac = ca.Function("authority", [x, u], [ca.jacobian(top, u)])
-    x_mid = np.concatenate([mid, np.zeros(model.n_states - q)])
+    if isinstance(model, StateSpacePlant):  # d y^(r) / du at the middle equilibrium
+        jac = ca.Function(
+            "authority", [x, u], [model.decoupling_function(x, u, model.parameter_vector)]
+        )
+        x_mid = model.rest_state(mid) if u_mid is not None else np.zeros(model.n_states)
+    else:
+        top = model.ode_function(x, u, ca.DM(model.parameter_vector))[(n - 1) * q :]
+        jac = ca.Function("authority", [x, u], [ca.jacobian(top, u)])
+        x_mid = np.concatenate([mid, np.zeros(model.n_states - q)])
     B = np.asarray(jac(x_mid, np.zeros(q) if u_mid is None else u_mid))
     try:
         dynamic = np.abs(np.linalg.inv(B)) @ ((hi - lo) * b0)

@@ -19,7 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ...plants import Plant, make_stepper
+from ...plants import Plant, StateSpacePlant, make_stepper
 from .._limits import InputLimits
 
 __all__ = [
@@ -163,16 +163,19 @@ class TrackingOCP:
         options: dict[str, Any] | None = None,
     ) -> None:
         t0 = time.perf_counter()
-        q, nx, N = model.n_outputs, model.n_states, horizon
+        q, N = model.n_outputs, horizon
+        first = make_stepper(model, dt, "rk").step_function
+        rest = first if multiple == 1 else make_stepper(model, multiple * dt, "rk").step_function
+        # the stepper's state: (y, ..., y^(n-1)), or (h(x), x) for a state-space model
+        nx = int(first.size1_in(0))
+        nt = q * model.order  # the terminal target (y, ..., y^(n-1)) at node N
         self.q, self.nx, self.N, self.dt, self.h = q, nx, N, dt, multiple * dt
         self.solver_kind = solver
-        first = make_stepper(model, dt, "rk").step_function
-        rest = first if multiple == 1 else make_stepper(model, self.h, "rk").step_function
         p = ca.DM(model.parameter_vector)
         X = [ca.SX.sym(f"X{j}", nx) for j in range(N + 1)]
         U = [ca.SX.sym(f"U{j}", q) for j in range(N)]
         x0, yd = ca.SX.sym("x0", nx), ca.SX.sym("yd", q, N)
-        xd, up = ca.SX.sym("xd", nx), ca.SX.sym("up", q)
+        xd, up = ca.SX.sym("xd", nt), ca.SX.sym("up", q)
         dist = ca.SX.sym("d", q)
         self.tau = np.array([dt] + [self.h] * (N - 1))
         g, lbg, ubg = [X[0] - x0], [np.zeros(nx)], [np.zeros(nx)]
@@ -197,7 +200,10 @@ class TrackingOCP:
                 lbg.append(-bound)
                 ubg.append(bound)
                 linear.append(np.ones(idx.size, dtype=bool))
-        eN = X[N] - xd
+        if isinstance(model, StateSpacePlant):
+            eN = model.derivative_function(X[N][q:], p) - xd
+        else:
+            eN = X[N] - xd
         J += ca.dot(Pd * eN, eN)
         w = ca.vertcat(*[ca.vertcat(X[j], U[j]) for j in range(N)], X[N])
         par = ca.vertcat(x0, ca.vec(yd), xd, up, dist)

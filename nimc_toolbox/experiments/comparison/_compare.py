@@ -43,11 +43,11 @@ from ..._files import (
 )
 from ..._version import __version__
 from ...controllers import NIMC, NMPC, Adaptation, AdaptationLaw, ExactInverse, SupervisedStrategy
-from ...design import IdentificationRecipe, baseline, identify, tune_baseline
+from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
 from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
-from ...plants import Plant
+from ...plants import Plant, StateSpacePlant
 from ...references import Reference
 from ...simulation import SimResult, simulate
 from .._reporting import markdown_to_html
@@ -520,6 +520,12 @@ def compare(
         )
     if out is not None:
         check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
+    # a plant with internal states: the inverses run on the internal model's state
+    imc: dict[str, Any] = {}
+    if isinstance(plant, StateSpacePlant):
+        imc = {"structure": "classic", "model": plant}
+        if {"exact", "fuzzy", "adaptive"} & set(controllers):
+            plant.check_invertible()  # NonMinimumPhaseError: compare nmpc, pid, pidflc
     drifted = plant.with_parameters(**drift) if drift else None
     plants = {"nominal": plant} | ({"drifted": drifted} if drifted is not None else {})
     sensor = measurement_noise is not None or quantization is not None
@@ -551,7 +557,7 @@ def compare(
             warnings.simplefilter("ignore", RLSWindupWarning)
             if "exact" in controllers:
                 built["exact"] = lambda: NIMC(
-                    filter, ExactInverse(plant), u_limit=u_limit, estimator=est()
+                    filter, ExactInverse(plant), u_limit=u_limit, estimator=est(), **imc
                 )
             if "nmpc" in controllers:
                 nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
@@ -569,28 +575,37 @@ def compare(
                 }
             if learned & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
-                ident = identify(
-                    plant, filter, _recipe(recipe, dt, integrator, region), u_limit=u_limit
-                )
-                val = ident.validation
-                design["identification"] = {
-                    "samples": int(ident.targets.shape[0]),
-                    "rules": ident.inverse.n_rules,
-                    "relative_fit_rms": ident.relative_fit_rms,
-                    "cond": ident.cond,
-                    "region": ident.region,
-                    "dt": ident.dt,
-                    "hold": ident.hold,
-                    "covered": [c.covered for c in ident.coverage],
-                    "validation_nmse": None if val is None else val.nmse,
-                    "validation_exact_nmse": None if val is None else val.exact_nmse,
-                    "validation_passed": None if val is None else val.passed,
-                    "attempts": list(ident.attempts),
-                    "notes": list(ident.notes),
-                }
+                if isinstance(plant, StateSpacePlant):  # u = C(x, w) on the model's state
+                    ident_state = identify_state(plant, filter, dt=dt, integrator=integrator)
+                    ident = ident_state
+                    design["identification"] = {
+                        "samples": int(ident_state.inputs.shape[0]),
+                        "rules": ident_state.inverse.fuzzy.n_rules,
+                        "relative_fit_rms": ident_state.relative_rms,
+                    }
+                else:
+                    ident = identify(
+                        plant, filter, _recipe(recipe, dt, integrator, region), u_limit=u_limit
+                    )
+                    val = ident.validation
+                    design["identification"] = {
+                        "samples": int(ident.targets.shape[0]),
+                        "rules": ident.inverse.n_rules,
+                        "relative_fit_rms": ident.relative_fit_rms,
+                        "cond": ident.cond,
+                        "region": ident.region,
+                        "dt": ident.dt,
+                        "hold": ident.hold,
+                        "covered": [c.covered for c in ident.coverage],
+                        "validation_nmse": None if val is None else val.nmse,
+                        "validation_exact_nmse": None if val is None else val.exact_nmse,
+                        "validation_passed": None if val is None else val.passed,
+                        "attempts": list(ident.attempts),
+                        "notes": list(ident.notes),
+                    }
                 law = adaptation if adaptation is not None else SupervisedStrategy()
                 built["fuzzy"] = lambda: NIMC(
-                    filter, copy.deepcopy(ident.inverse), u_limit=u_limit, estimator=est()
+                    filter, copy.deepcopy(ident.inverse), u_limit=u_limit, estimator=est(), **imc
                 )
                 built["adaptive"] = lambda: NIMC(
                     filter,
@@ -599,6 +614,7 @@ def compare(
                     u_limit=u_limit,
                     estimator=est(),
                     learning_smoothing=smooth,
+                    **imc,
                 )
                 built["literal"] = lambda: NIMC(
                     filter,
@@ -606,6 +622,7 @@ def compare(
                     adaptation=Adaptation(),
                     u_limit=u_limit,
                     estimator=est(),
+                    **imc,
                 )
                 bar.update(1)
             for kind in ("pidflc", "pid"):

@@ -54,7 +54,7 @@ from ...controllers import NIMC, NMPC, ExactInverse, SupervisedStrategy
 from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
-from ...plants import Plant
+from ...plants import Plant, StateSpacePlant
 from ...simulation import BOUNDED_VERDICTS
 from .._solver import NMPC_SOLVER
 from ..reproduction import BOUND, Scenario, build_controller, identify_for, plant_spec
@@ -221,8 +221,17 @@ def plant_controllers(
     out: dict[str, Fresh] = {}
     inverse = None
     for kind in kinds:
-        if kind == "exact":
+        if kind == "exact" and isinstance(plant, StateSpacePlant):  # on the model's state
+            out[kind] = Fresh(NIMC(filter, ExactInverse(plant), structure="classic", model=plant))
+        elif kind == "exact":
             out[kind] = Fresh(NIMC(filter, ExactInverse(plant)))
+        elif kind in ("fuzzy", "adaptive") and isinstance(plant, StateSpacePlant):
+            raise InvalidParameterError(
+                f"{plant.name!r} is a state-space plant: identify its learned inverse with "
+                "design.identify_state(plant, filter, dt=...) (dt in the plant's time unit) "
+                "and pass NIMC(filter, result.inverse, structure='classic', model=plant) "
+                "as a controller"
+            )
         elif kind in ("fuzzy", "adaptive"):
             if inverse is None:
                 if progress is not None:

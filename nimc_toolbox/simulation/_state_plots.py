@@ -1,0 +1,109 @@
+"""The internal states behind a run: replayed from its inputs, and plotted.
+
+A :class:`~nimc_toolbox.simulation.SimResult` keeps what the loop sees (outputs, inputs,
+the controller's signals). The states of a plant with internal states are not outputs;
+:func:`internal_states` replays the run's inputs open loop through the same
+discretisation (same path, same numbers) and :func:`plot_internal_states` draws them,
+beside the internal model's state when the controller recorded it (``x_model``).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..exceptions import InvalidParameterError
+from ..plants import Plant, make_stepper
+from ._result import SimResult
+
+__all__ = ["internal_states", "plot_internal_states"]
+
+
+def internal_states(plant: Plant, result: SimResult, x0: ArrayLike | None = None) -> np.ndarray:
+    """The plant's states at t_0 ... t_N of a run, replayed from its inputs.
+
+    Parameters
+    ----------
+    plant : Plant
+        The simulated plant (a state-space one, or any plant).
+    result : SimResult
+        The run (its ``u``, ``dt`` and integrator are used).
+    x0 : array_like of shape (n_states,), optional
+        The initial state the run used; default the rest state at ``result.y[0]``
+        (what ``simulate`` starts from when not given one).
+
+    Returns
+    -------
+    numpy.ndarray of shape (N + 1, n_states)
+
+    Raises
+    ------
+    InvalidParameterError
+        If the run's inputs do not fit the plant.
+    """
+    if result.u.shape[1] != plant.n_outputs:
+        raise InvalidParameterError(
+            f"the run has {result.u.shape[1]} inputs, {plant.name!r} takes {plant.n_outputs}"
+        )
+    x0 = plant.rest_state(result.y[0]) if x0 is None else np.asarray(x0, dtype=float)
+    stepper = make_stepper(plant, float(result.meta["dt"]), result.meta["integrator"])
+    keep = result.u.shape[0]
+    _, X = stepper.run(result.u[1:keep], x0)
+    return X
+
+
+def plot_internal_states(
+    plant: Plant,
+    result: SimResult,
+    *,
+    x0: ArrayLike | None = None,
+    axes: Any = None,
+    path: str | os.PathLike[str] | None = None,
+    dpi: int = 110,
+) -> Any:
+    """One panel per state: the plant's (replayed) and the internal model's, if recorded.
+
+    Parameters
+    ----------
+    plant : Plant
+    result : SimResult
+    x0 : array_like of shape (n_states,), optional
+        See :func:`internal_states`.
+    axes : sequence of matplotlib Axes, optional
+        One per state; default a new figure.
+    path : path-like, optional
+        Also write the figure there.
+    dpi : int, default 110
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    X = internal_states(plant, result, x0)
+    n = plant.n_states
+    if axes is None:
+        fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7.0, 1.8 * n + 0.6), squeeze=False)
+        axes = axes[:, 0]
+    else:
+        axes = np.atleast_1d(axes)
+        fig = axes[0].figure
+    model = result.signals.get("x_model")
+    t = result.t[: X.shape[0]]
+    for i, ax in enumerate(axes[:n]):
+        ax.plot(t, X[:, i], label="plant")
+        if model is not None:
+            xm = np.asarray(model)
+            ax.plot(result.t[: xm.shape[0]], xm[:, i], "--", label="internal model")
+        ax.set_ylabel(plant.state_names[i])
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize="small")
+    axes[n - 1].set_xlabel("t")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
