@@ -2,11 +2,13 @@
 
 Every finding and every claim of chapter 4 (Table 4.3: "not stable" without
 adaptation, bounded with it) reads a run's outcome through :func:`run_outcome`, so the
-notion can change in one function: today it is the band rule of
-:mod:`~nimc_toolbox.experiments.reproduction._divergence` (``summary["diverged"]``: an output left
-its band, or the integrator failed). A per-run verdict (tracking, stuck, saturated,
-left its region, diverged; a growing oscillation is not bounded) replaces it here
-when the results carry one.
+notion lives in one function: a run is unstable when the band rule of
+:mod:`~nimc_toolbox.experiments.reproduction._divergence` stopped it
+(``summary["diverged"]``: an output left its band, or the integrator failed) or when its
+verdict (:attr:`~nimc_toolbox.simulation.SimResult.verdict`, in ``summary["verdict"]``)
+is ``growing`` (the error's envelope grows: an oscillation that is not bounded, though
+it has not yet left the band) or ``diverged``. A run whose results carry no verdict
+(written before verdicts existed) is judged by the band rule alone.
 """
 
 from __future__ import annotations
@@ -14,9 +16,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, Literal
 
-__all__ = ["Outcome", "is_bounded", "run_outcome"]
+__all__ = ["UNSTABLE_VERDICTS", "Outcome", "is_bounded", "run_outcome"]
 
 Outcome = Literal["bounded", "unstable"]
+
+UNSTABLE_VERDICTS = ("growing", "diverged")
+"""Verdict kinds that make a run unstable even inside the band."""
 
 
 def run_outcome(summary: Mapping[str, Any]) -> Outcome:
@@ -25,13 +30,18 @@ def run_outcome(summary: Mapping[str, Any]) -> Outcome:
     Parameters
     ----------
     summary : mapping
-        A run's summary; today its ``"diverged"`` flag is read.
+        A run's summary: its ``"diverged"`` flag and, when present, its ``"verdict"``.
 
     Returns
     -------
     {"bounded", "unstable"}
     """
-    return "unstable" if summary["diverged"] else "bounded"
+    if summary["diverged"]:
+        return "unstable"
+    verdict = summary.get("verdict")
+    if isinstance(verdict, Mapping) and verdict.get("kind") in UNSTABLE_VERDICTS:
+        return "unstable"
+    return "bounded"
 
 
 def is_bounded(summary: Mapping[str, Any] | None) -> bool:
