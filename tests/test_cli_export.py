@@ -63,7 +63,7 @@ def test_export_a_plant_file_with_its_own_filter_and_start(tmp_path, capsys):
     assert "tank exact (the exact inverse; ts = 2 s; dt = 0.01 s)" in out
     assert "at rest at y0 = [1.2]" in out
     source = (tmp_path / "c" / "tank_exact.c").read_text()
-    assert "static int tank_exact_exact_inverse(" in source
+    assert "static int tank_exact_exact_inverse_limited(" in source  # saturates under u_limit
     # existing files are refused before anything runs, in the CLI's own words
     assert main([*args, "--name", "tank_exact"]) == 2
     err = capsys.readouterr().err

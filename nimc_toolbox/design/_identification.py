@@ -68,6 +68,7 @@ from ..controllers import (
     ExactInverse,
     Formulation,
     FuzzyInverse,
+    input_limits,
     interval_features,
     realized_features,
     realized_weights,
@@ -467,7 +468,6 @@ def identify(
     unit = ts if recipe.time_unit == "settling" else 1.0
     hold = (recipe.hold[0] * unit, recipe.hold[1] * unit)
     limits = excitation_limits(plant, u_limit)
-    bounded = bool(np.isfinite(limits[0]).any() or np.isfinite(limits[1]).any())
     region = feasible_region(plant, recipe.amplitude_scale, limits, recipe.region)
     notes = [f"region: {region.note}"] if region.note else []
     full = [(j, i) for j in range(q) for i in range(n + 1)]
@@ -479,7 +479,17 @@ def identify(
     )
     budget = recipe.max_samples or 8 * first
     grow = recipe.grow and recipe.n_samples is None
-    ctx = _Context(plant, filter, recipe, structure, dt, hold, region, limits if bounded else None)
+    # the excitation and the validation run under the limits the loop will apply (u_limit);
+    # the plant's input_range shapes only the region: an unlimited loop drives a model that
+    # accepts them into inputs outside input_range, and a model trained without such inputs
+    # fails there (README's tank, input_range (0, inf): fuzzy NIMC MSE 1.2e-5 with the
+    # excitation clipped to the range against 4.2e-8 without; exact inverse 3.9e-8)
+    loop = input_limits(u_limit, len(plant.inputs))
+    loop_limits = (np.asarray(loop.low, dtype=float), np.asarray(loop.high, dtype=float))
+    loop_bounded = bool(np.isfinite(loop_limits[0]).any() or np.isfinite(loop_limits[1]).any())
+    ctx = _Context(
+        plant, filter, recipe, structure, dt, hold, region, loop_limits if loop_bounded else None
+    )
     val_steps = max(12, recipe.min_steps // 2)
     val_n = math.ceil(val_steps * mean_hold)
     plan = [(first, recipe.n_mf)]
@@ -503,7 +513,7 @@ def identify(
                 n_samples=val_n,
                 formulation=recipe.formulation.value,
                 integrator=recipe.integrator,
-                u_limit=_pairs(limits) if bounded else None,
+                u_limit=_pairs(loop_limits) if loop_bounded else None,
                 seed=recipe.random_state + 2,
                 ratio=recipe.validation_ratio,
                 floor=recipe.validation_floor,
