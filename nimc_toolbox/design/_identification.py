@@ -479,16 +479,27 @@ def identify(
     )
     budget = recipe.max_samples or 8 * first
     grow = recipe.grow and recipe.n_samples is None
-    # the excitation and the validation run under the limits the loop will apply (u_limit);
-    # the plant's input_range shapes only the region: an unlimited loop drives a model that
-    # accepts them into inputs outside input_range, and a model trained without such inputs
-    # fails there (README's tank, input_range (0, inf): fuzzy NIMC MSE 1.2e-5 with the
-    # excitation clipped to the range against 4.2e-8 without; exact inverse 3.9e-8)
+    # the excitation and the validation run under the limits the loop will apply (u_limit):
+    # an unlimited loop drives a model that accepts them into inputs outside input_range,
+    # and a model trained without such inputs fails there (README's tank, input_range
+    # (0, inf): fuzzy NIMC MSE 1.2e-5 with the excitation clipped to the range against
+    # 4.2e-8 without; exact inverse 3.9e-8). Only where the exact inverse cannot hold the
+    # plant so (its input leaves what the plant can give) is the excitation run under the
+    # plant's input_range, with the filter slowed 1, 2, 4 times.
     loop = input_limits(u_limit, len(plant.inputs))
     loop_limits = (np.asarray(loop.low, dtype=float), np.asarray(loop.high, dtype=float))
     loop_bounded = bool(np.isfinite(loop_limits[0]).any() or np.isfinite(loop_limits[1]).any())
+    range_bounded = bool(np.isfinite(limits[0]).any() or np.isfinite(limits[1]).any())
     ctx = _Context(
-        plant, filter, recipe, structure, dt, hold, region, loop_limits if loop_bounded else None
+        plant,
+        filter,
+        recipe,
+        structure,
+        dt,
+        hold,
+        region,
+        loop_limits if loop_bounded else None,
+        limits if range_bounded else None,
     )
     val_steps = max(12, recipe.min_steps // 2)
     val_n = math.ceil(val_steps * mean_hold)
@@ -513,7 +524,7 @@ def identify(
                 n_samples=val_n,
                 formulation=recipe.formulation.value,
                 integrator=recipe.integrator,
-                u_limit=_pairs(loop_limits) if loop_bounded else None,
+                u_limit=ctx.excitation_u_limit(),
                 seed=recipe.random_state + 2,
                 ratio=recipe.validation_ratio,
                 floor=recipe.validation_floor,
@@ -620,8 +631,16 @@ class _Context:
     hold: tuple[float, float]
     region: Region
     limits: tuple[np.ndarray, np.ndarray] | None
-    _clean: tuple[float, np.ndarray] | None = None
-    """(filter stretch, input spread) of the clean excitation run, once measured."""
+    fallback: tuple[np.ndarray, np.ndarray] | None = None
+    """Limits to excite under when the loop's own do not hold the plant (``input_range``)."""
+    _clean: tuple[tuple[np.ndarray, np.ndarray] | None, float, np.ndarray] | None = None
+    """(limits, filter stretch, input spread) of the clean excitation run, once measured."""
+
+    def excitation_u_limit(self) -> list[tuple[float, float]] | None:
+        """The limits the excitation ran under (the validation uses the same)."""
+        if self._clean is None or self._clean[0] is None:
+            return None
+        return _pairs(self._clean[0])
 
     def excite(self, N: int) -> tuple[SimResult, np.ndarray, np.ndarray, list[str]]:
         """The noisy excitation run of N pairs: (run, features D, targets U, notes)."""
@@ -629,27 +648,37 @@ class _Context:
         form = recipe.formulation.value
         lead = realized_weights(plant.order, form)[1]
         steps = N + lead  # one extra sample closes the last interval's window
-        u_limit = None if self.limits is None else _pairs(self.limits)
         notes: list[str] = []
         rng = np.random.default_rng(recipe.random_state + 1)
         levels = rng.standard_normal((-(-steps // recipe.noise_hold), q))
         noise = np.repeat(levels, recipe.noise_hold, axis=0)[:steps]
-        stretches = (1.0, 2.0, 4.0) if self.limits is not None else (1.0,)
+        tries: list[tuple[tuple[np.ndarray, np.ndarray] | None, float]] = [(self.limits, 1.0)]
+        if self.limits is not None:
+            tries += [(self.limits, 2.0), (self.limits, 4.0)]
+        if self.fallback is not None and self.limits is None:
+            tries += [(self.fallback, k) for k in (1.0, 2.0, 4.0)]
         if self._clean is not None:  # the input's spread is measured once, on the first run
-            stretches = (self._clean[0],)
-        for k in stretches:
+            tries = [(self._clean[0], self._clean[1])]
+        clean = noisy = None
+        for lim, k in tries:
+            u_limit = None if lim is None else _pairs(lim)
             hold = (self.hold[0] * k, self.hold[1] * k)
             r = random_steps(plant, steps, recipe, dt=dt, hold=hold, region=self.region)
             x0 = initial_state(plant, r[0])
             filt = self.filter if k == 1.0 else stretch_filter(self.filter, q, k)
 
             def run(
-                noise: np.ndarray, filt: Any = filt, r: np.ndarray = r, x0: np.ndarray = x0
+                noise: np.ndarray,
+                filt: Any = filt,
+                r: np.ndarray = r,
+                x0: np.ndarray = x0,
+                lim: Any = lim,
+                u_limit: Any = u_limit,
             ) -> SimResult:
                 inner = NIMC(filt, ExactInverse(plant), formulation=form, u_limit=u_limit)
                 return simulate(
                     plant,
-                    NoisyInput(inner, noise, self.limits),
+                    NoisyInput(inner, noise, lim),
                     r,
                     dt,
                     steps * dt,
@@ -667,26 +696,32 @@ class _Context:
                     continue
                 spread = clean.u[1:].std(axis=0)
             else:
-                spread = self._clean[1]
+                spread = self._clean[2]
             noisy = run(noise * recipe.noise_ratio * spread)
             if not noisy.diverged:
-                self._clean = (k, spread)
+                self._clean = (lim, k, spread)
                 break
             notes.append(
                 f"excitation: the noisy run diverged with the filter slowed {k:g}x at "
                 f"t = {noisy.t_diverged:.3g} s ({noisy.cause})"
             )
-        if self._clean is None or noisy.diverged:
+        if self._clean is None or noisy is None or noisy.diverged:
+            last = noisy if noisy is not None else clean
+            when = None if last is None else last.t_diverged
             raise InvalidParameterError(
                 f"every identification run with the exact inverse diverged (the last at "
-                f"t = {noisy.t_diverged if self._clean else clean.t_diverged:.3g} s): "
+                f"t = {'?' if when is None else format(when, '.3g')} s): "
                 f"{'; '.join(notes)}; its reference spans {self.region.pairs()}: give the "
                 "plant an operating_range, or IdentificationRecipe(region=...), where the "
                 "plant can be driven within the input limits, or try another integrator"
             )
-        k = self._clean[0]
+        lim, k = self._clean[0], self._clean[1]
+        if lim is not None and self.limits is None:
+            notes.append("excitation: under the plant's input_range (the unlimited loop left it)")
         if k != 1.0:
-            notes = [f"excitation: the filter was slowed {k:g}x to stay within the input limits"]
+            notes.append(
+                f"excitation: the filter was slowed {k:g}x to stay within the input limits"
+            )
         U = noisy.u[1 : N + 1]
         if recipe.formulation is Formulation.DISSERTATION:  # backward differences: exact there
             D = realized_features(noisy.y, dt, plant.order, form)[:N]
