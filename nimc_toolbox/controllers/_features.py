@@ -6,7 +6,7 @@ mix v_k with past outputs: D^(i) = ∇^i(v_k; y_{k-1}, ..., y_{k-i}) / Δt^i, e.
 (dead-beat) inverse: exact when the plant is the dissertation's backward-difference
 discretisation, but under a zero-order hold with an accurate integrator the sampled
 plant of relative degree two has a zero near -1 that the dead-beat inverse cancels,
-and the input rings and grows (DESIGN.md, "Facts").
+and the input rings and grows (docs/differences.md).
 
 **Robust formulation (ZOH).** Estimate the state at t_{k-1} from the measured outputs
 (derivatives of the polynomial through the last n + 1 samples), predict it to t_k with

@@ -1,6 +1,7 @@
 """The nonlinear IMC controller (Fig. 3.4 and 3.6; the classic structure of Fig. 3.3 as an option).
 
-Per sample k (DESIGN.md, "Sampling and timing"), with y_{k-1} the last measured output:
+Per sample k (the sampling convention of docs/theory/structure.md), with y_{k-1} the last
+measured output:
 
     d_{k-1} = y_{k-1} - v_{k-1}        (modified structure: the model output is v itself)
     e_k     = r_k - a d_{k-1}          (Fig. 3.6, eq 3.15)

@@ -7,7 +7,7 @@ the :class:`~nimc_toolbox.controllers.Controller` protocol, one independent loop
 output channel (output j driven by input j).
 
 Timing: at sample k the controller sees y_{k-1} and v_k and returns u_k, held over
-(t_{k-1}, t_k] (DESIGN.md).
+(t_{k-1}, t_k] (the sampling convention, docs/theory/structure.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Advance a plant one sample at a time, or over a whole known input sequence.
 
-One argument chooses the discretisation (DESIGN.md, "Sampling and timing": the input
+One argument chooses the discretisation (docs/theory/structure.md, sampling: the input
 u_k is held over (t_{k-1}, t_k] and the step returns y_k):
 
 * ``"cvodes"``, ``"idas"``, ``"rk"``, ``"collocation"``: zero-order hold with a CasADi

@@ -2,7 +2,7 @@
 
 :func:`closed_loop_function` composes a plant stepper's ``step_function(s, u, p)`` and a
 controller's :class:`~nimc_toolbox.controllers.StepFunction` into one sample of the loop
-with the runner's timing (DESIGN.md, "Sampling and timing"):
+with the runner's timing (the sampling convention, docs/theory/structure.md):
 
     (x_c, u_k) = controller(x_c, r_k, y_{k-1})      s_k = plant(s_{k-1}, u_k, p)
     y_k = s_k[:q] + d_k                               (the plant's output)
