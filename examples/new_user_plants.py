@@ -1,4 +1,5 @@
-"""Three plants far from the dissertation's scales, with ``compare``'s defaults.
+"""Three plants far from the dissertation's scales, with compare's defaults
+========================================================================
 
 A first-order plant in hours whose input enters as u + 0.5 u^3, a second-order plant
 whose input passes through 0.5 tanh(u) with |u| <= 2.5, and an SI plant whose output
