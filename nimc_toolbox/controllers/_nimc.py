@@ -43,6 +43,7 @@ from ._fuzzy_inverse import FuzzyInverse
 from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
+from ._noise_aware import noise_defaults
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
@@ -126,10 +127,11 @@ class NIMC(IOSystemExport):
         with ``casadi_update`` (the finite difference, Savitzky–Golay and Kalman
         differentiators) is part of the compiled step, the C loop and the C export; one
         without (the EKF) keeps the controller on the Python path.
-    learning_smoothing : int, default 0
+    learning_smoothing : int, optional
         e > 0: the adaptive strategy's learning pairs take their derivatives from a
         Savitzky–Golay window e samples wider on each side (noise averaged, pairs e
         samples later; :class:`~nimc_toolbox.controllers._learning.LearningPairs`).
+        None: 0 (5 under ``noise_sd`` with adaptation).
     anti_windup : bool, default True
         While an input limit acts, the modified structure's feedback d = y - v is held
         at its value from before the limit (the plant cannot follow v then, and d would
@@ -142,6 +144,15 @@ class NIMC(IOSystemExport):
         f(D, u) is smallest (:meth:`ExactInverse.limited_input`), and the sample
         counts as ``saturated``. False: the first release's loop (no hold, a lost
         authority ends the run).
+    noise_sd : float or sequence of float, optional
+        The sensor's noise standard deviation per output (output units; a quantiser
+        of step Δ: Δ/sqrt(12)), e.g. from
+        :func:`~nimc_toolbox.estimation.estimate_noise_sd`. Given and > 0, it sets
+        what is left open for a noisy sensor
+        (:mod:`~nimc_toolbox.controllers._noise_aware`, docs/sensors.md): a Kalman
+        differentiator following the inner loop, and for an adaptive NIMC a slower
+        inner loop, smoothed learning pairs and the supervised strategy with a dead
+        zone of 6 σ. None (the default): nothing changes.
 
     Notes
     -----
@@ -167,8 +178,9 @@ class NIMC(IOSystemExport):
         u_limit: ULimit = None,
         du_limit: float | Sequence[float] | None = None,
         estimator: StateEstimator | None = None,
-        learning_smoothing: int = 0,
+        learning_smoothing: int | None = None,
         anti_windup: bool = True,
+        noise_sd: float | Sequence[float] | None = None,
     ) -> None:
         if not isinstance(anti_windup, bool):
             raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
@@ -242,6 +254,21 @@ class NIMC(IOSystemExport):
             )
         self.model = model
         self.model_integrator = model_integrator
+        self.noise_sd = None
+        self._inner_cap: float | None = None
+        if noise_sd is not None:  # a noisy sensor: the defaults set together
+            chosen = noise_defaults(
+                noise_sd,
+                inverse,
+                self.n,
+                self.q,
+                adaptation=adaptation,
+                estimator=estimator,
+                learning_smoothing=learning_smoothing,
+            )
+            self.noise_sd = chosen.noise_sd
+            adaptation, estimator = chosen.adaptation, chosen.estimator
+            learning_smoothing, self._inner_cap = chosen.learning_smoothing, chosen.inner_cap
         if isinstance(adaptation, Adaptation):
             law: AdaptationLaw | None = AdaptiveStrategy(adaptation)
         elif adaptation is None or isinstance(adaptation, AdaptationLaw):
@@ -276,7 +303,9 @@ class NIMC(IOSystemExport):
                     f"estimator has order {estimator.order}; the inverse has order {self.n}"
                 )
         self.estimator = estimator
-        self.learning_smoothing = check_int(learning_smoothing, "learning_smoothing", minimum=0)
+        self.learning_smoothing = check_int(
+            0 if learning_smoothing is None else learning_smoothing, "learning_smoothing", minimum=0
+        )
         if self.learning_smoothing and self.formulation is not Formulation.ROBUST:
             raise InvalidParameterError("learning_smoothing needs formulation='robust'")
 
@@ -326,6 +355,8 @@ class NIMC(IOSystemExport):
                     float(np.abs(tf.poles()).max()) for tf in self.discrete_filter.continuous
                 )
                 bw = inner_bandwidth_rule(self.n, dt, speed)
+                if self._inner_cap is not None:
+                    bw = min(bw, self._inner_cap)
             self.inner_bandwidth_used = bw
             if self.estimator is None:
                 self._features = FeatureMap.robust(self.n, dt, bw / dt)

@@ -1,0 +1,148 @@
+"""Learning that noise cannot break (issue 26, item 3): the dead zone on pure noise."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import (
+    NIMC,
+    Adaptation,
+    AdaptiveStrategy,
+    SupervisedStrategy,
+    Supervision,
+)
+from nimc_toolbox.controllers._noise_aware import (
+    ADAPTIVE_ESTIMATOR_MULTIPLE,
+    DEAD_ZONE_SIGMAS,
+    FIXED_ESTIMATOR_MULTIPLE,
+    NOISY_INNER_BANDWIDTH,
+    PAIR_SMOOTHING,
+)
+from nimc_toolbox.controllers._protocols import operating_span
+from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.estimation import KalmanDifferentiator
+from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import seed_plant
+from nimc_toolbox.references import steps
+
+F = design_filter(1.5, 0.9, rule="dissertation")
+SD = 2e-3
+"""Sensor noise (rad): twice the Table 4.2 benchmark's largest level."""
+
+
+@pytest.fixture(scope="module")
+def inverse():
+    recipe = IdentificationRecipe.dissertation(n_mf=3, n_samples=400, integrator="rk")
+    return identify(seed_plant("pendulum"), F, recipe).inverse
+
+
+def at_rest(inverse, law, engine="auto"):
+    """The pendulum held at 0 by a constant reference: only the sensor's noise moves d.
+
+    The loop is the one ``noise_sd`` sets up (Kalman differentiator, slower inner loop,
+    smoothed pairs); with finite differences and λΔt = 0.3 the noise shakes the plant
+    itself by 3.5 σ (|d| up to 15 σ), which no dead zone on the noise level can tell
+    from an error.
+    """
+    c = NIMC(F, copy.deepcopy(inverse), adaptation=law, noise_sd=SD)
+    res = simulate(
+        seed_plant("pendulum", "4.2"),
+        c,
+        steps([0.0], [0.0]),
+        0.01,
+        5.0,
+        "rk",
+        measurement_noise=SD,
+        seed=4,
+        engine=engine,
+    )
+    return res, c
+
+
+def updates(c):
+    return sum(m.n_updates_ for m in c.adapted_inverse.models)
+
+
+@pytest.mark.parametrize("engine", ["python", "casadi"])
+def test_the_dead_zone_stops_learning_on_pure_noise(inverse, engine):
+    # AdaptiveStrategy: a law noise_sd leaves as it is, and one that compiles
+    _, c0 = at_rest(inverse, AdaptiveStrategy(Adaptation(scale=1.0, dead_zone=0.0)), engine)
+    assert updates(c0) > 100  # the large-error criterion (1e-3 rad) fires on noise
+    zone = AdaptiveStrategy(Adaptation(scale=1.0, dead_zone=DEAD_ZONE_SIGMAS * SD))
+    quiet, c1 = at_rest(inverse, zone, engine)
+    assert quiet.meta["engine"] == ("python" if engine == "python" else "casadi-c-loop")
+    assert updates(c1) == 0
+    for m, m0 in zip(c1.adapted_inverse.models, inverse.models, strict=True):
+        np.testing.assert_array_equal(m.theta_, m0.theta_)
+    assert not quiet.diverged
+
+
+def test_the_supervised_strategy_noise_sd_builds_keeps_the_dead_zone(inverse):
+    _, c = at_rest(inverse, Adaptation(scale=1.0))
+    assert isinstance(c.law, SupervisedStrategy)
+    assert c.law.settings.dead_zone == DEAD_ZONE_SIGMAS * SD
+    assert updates(c) == 0
+    _, c = at_rest(inverse, Adaptation(scale=1.0, dead_zone=0.0))
+    assert updates(c) > 100
+
+
+# ---------------------------------------------------------------- NIMC(..., noise_sd=)
+
+
+def test_without_noise_sd_nothing_changes(inverse):
+    for sd in (None, 0.0, [0.0]):
+        c = NIMC(F, inverse, adaptation=Adaptation(), noise_sd=sd)
+        assert c.estimator is None and c.learning_smoothing == 0
+        assert type(c.law).__name__ == "AdaptiveStrategy"
+        assert c.law.settings.dead_zone is None
+    c0, c1 = NIMC(F, inverse), NIMC(F, inverse, noise_sd=0.0)
+    c0.reset(0.01, np.zeros(1))
+    c1.reset(0.01, np.zeros(1))
+    assert c0.inner_bandwidth_used == c1.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
+
+
+def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_keeps_its_inner_loop(inverse):
+    c = NIMC(F, inverse, noise_sd=1e-3)
+    assert isinstance(c.estimator, KalmanDifferentiator)
+    assert c.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
+    assert c.law is None and c.learning_smoothing == 0
+    c.reset(0.01, np.zeros(1))
+    free = NIMC(F, inverse)
+    free.reset(0.01, np.zeros(1))
+    assert c.inner_bandwidth_used == free.inner_bandwidth_used  # a fixed model needs it
+
+
+def test_noise_sd_sets_the_adaptive_nimc_together(inverse):
+    span = float(np.max(operating_span(inverse)))
+    c = NIMC(F, inverse, adaptation=Adaptation(), noise_sd=2e-3)
+    assert isinstance(c.law, SupervisedStrategy)
+    assert c.law.settings.dead_zone == pytest.approx(DEAD_ZONE_SIGMAS * 2e-3 / span)
+    assert c.learning_smoothing == PAIR_SMOOTHING
+    assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
+    c.reset(0.01, np.zeros(1))
+    assert c.inner_bandwidth_used == NOISY_INNER_BANDWIDTH
+    # what the caller gives is kept
+    sup = SupervisedStrategy(Adaptation(dead_zone=0.5), Supervision(window=7))
+    est = KalmanDifferentiator(2, bandwidth_samples=0.2)
+    c = NIMC(
+        F,
+        inverse,
+        adaptation=sup,
+        noise_sd=2e-3,
+        estimator=est,
+        learning_smoothing=2,
+        inner_bandwidth=0.2,
+    )
+    assert c.law.settings.dead_zone == 0.5 and c.law.supervision.window == 7
+    assert c.estimator is est and c.learning_smoothing == 2
+    c.reset(0.01, np.zeros(1))
+    assert c.inner_bandwidth_used == 0.2
+
+
+@pytest.mark.parametrize("bad", [-1e-3, np.nan, [1e-3, 1e-3], "x", [[1e-3]]])
+def test_a_bad_noise_sd_is_refused_by_name(inverse, bad):
+    with pytest.raises(InvalidParameterError, match="noise_sd"):
+        NIMC(F, inverse, noise_sd=bad)
