@@ -146,3 +146,31 @@ def test_noise_sd_sets_the_adaptive_nimc_together(inverse):
 def test_a_bad_noise_sd_is_refused_by_name(inverse, bad):
     with pytest.raises(InvalidParameterError, match="noise_sd"):
         NIMC(F, inverse, noise_sd=bad)
+
+
+def test_noise_sd_keeps_the_adaptive_nimc_learning_through_an_encoders_noise(inverse):
+    """Table 4.2's pendulum, the 27-rule model, 1e-3 rad of noise (issue 26's goals)."""
+
+    def mse_peak(noise, **options):
+        c = NIMC(F, copy.deepcopy(inverse), **options)
+        res = simulate(
+            seed_plant("pendulum", "4.2"),
+            c,
+            "square",
+            0.01,
+            10.0,
+            "rk",
+            measurement_noise=noise or None,
+            seed=1,
+        )
+        return res.mse[0], res.metrics()["theta"]["u_peak"]
+
+    fixed, _ = mse_peak(1e-3)
+    literal, _ = mse_peak(1e-3, adaptation=Adaptation())
+    _, clean_peak = mse_peak(0.0, adaptation=Adaptation())
+    assert literal > 10 * fixed  # the literal strategy learns the noise (MSE 0.7, u 673)
+    own_clean, _ = mse_peak(0.0, adaptation=Adaptation(), noise_sd=1e-3)
+    noisy, peak = mse_peak(1e-3, adaptation=Adaptation(), noise_sd=1e-3)
+    assert noisy < fixed / 100  # measured 6.1e-5 against the fixed 0.047
+    assert noisy < 3 * own_clean  # 1.5x the same settings without noise
+    assert peak < 2 * clean_peak  # 6.2 against 4.96
