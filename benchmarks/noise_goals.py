@@ -15,7 +15,8 @@ Cases (the plant the loop runs on, the inverse's design):
 Controllers: exact NIMC, fuzzy NIMC, adaptive fuzzy NIMC (``Adaptation()``, the literal
 §3.8 strategy, as ``nimc reproduce`` runs it), each with the defaults
 ("default": finite differences) and with ``NIMC(..., noise_sd=σ)`` ("noise_sd"; σ the
-noise sd, Δ/sqrt(12) for a quantiser). MSE is against the true output (divided by the
+noise sd, Δ/sqrt(12) for a quantiser; on the clean sensor the largest noise level, so
+that row is the same settings without noise). MSE is against the true output (divided by the
 span² on the own plants); u_tv the input's total variation; chatter the fraction of
 samples where the input's rate flips sign (``effort_metrics``).
 
@@ -130,7 +131,9 @@ def controller(case: dict, kind: str, noise_sd: float | None) -> NIMC:
 
 def run(case: dict, kind: str, sd: float, quant: float | None, knob: bool) -> dict:
     sigma = sd if sd else (quant / math.sqrt(12.0) if quant else 0.0)
-    c = controller(case, kind, sigma if (knob and sigma) else None)
+    if knob and not sigma:  # noise_sd's settings on a clean sensor: the largest level's
+        sigma = max(s for _, s, _ in case["sensors"])
+    c = controller(case, kind, sigma if knob else None)
     res = nt.simulate(
         case["plant"],
         c,
@@ -162,8 +165,6 @@ def main(cases: tuple[str, ...] = tuple(CASES)) -> list[dict]:
             for kind in KINDS:
                 for knob in (False, True):
                     for label, sd, quant in case["sensors"]:
-                        if knob and not (sd or quant):
-                            continue  # noise_sd=0 is the default
                         r = run(case, kind, sd, quant, knob)
                         row = {
                             "case": name,
