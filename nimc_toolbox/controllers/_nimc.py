@@ -151,7 +151,7 @@ class NIMC(IOSystemExport):
         what is left open for a noisy sensor
         (:mod:`~nimc_toolbox.controllers._noise_aware`, docs/sensors.md): a Kalman
         differentiator following the inner loop, and for an adaptive NIMC a slower
-        inner loop, smoothed learning pairs and the supervised strategy with a dead
+        inner loop (order >= 2), smoothed learning pairs and the supervised strategy with a dead
         zone of 6 σ. None (the default): nothing changes.
 
     Notes

@@ -16,10 +16,13 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
   the inner loop, ω = m λ (m = ``FIXED_ESTIMATOR_MULTIPLE`` for a fixed inverse,
   ``ADAPTIVE_ESTIMATOR_MULTIPLE`` for an adaptive one, whose learnt, larger gain needs
   the wider margin: m = 2 destabilised the adaptive loop even without noise, MSE 0.6);
-* **inner bandwidth** (adaptive only): λΔt at most ``NOISY_INNER_BANDWIDTH``
-  · min(1, (2/n)²), a third of the noise-free cap. A fixed inverse keeps λ: on Table
-  4.2 its model error needs the inner loop (λΔt 0.1 made the fixed NIMC's MSE 26x
-  worse), while the adaptive one learns the error away (MSE 1.1e-5 at 0.1);
+* **inner bandwidth** (adaptive, order n >= 2): λΔt at most ``NOISY_INNER_BANDWIDTH``
+  · (2/n)², a third of the noise-free cap. A fixed inverse keeps λ: on Table 4.2 its
+  model error needs the inner loop (λΔt 0.1 made the fixed NIMC's MSE 26x worse),
+  while the adaptive one learns the error away (MSE 1.1e-5 at 0.1; at 0.15 the input
+  peak at 1e-3 rad was 5.5 against 3.1). Order 1 keeps the noise-free rule: on the
+  tank of ``benchmarks/noise_goals.py`` the cap made the adaptive run's MSE 4x worse
+  (5.9e-5 against 1.4e-5 under 1 % noise);
 * **learning pairs** (adaptive only): a Savitzky–Golay window ``PAIR_SMOOTHING``
   samples wider on each side (``learning_smoothing``);
 * **adaptation**: an :class:`~nimc_toolbox.controllers.Adaptation` becomes a
@@ -63,7 +66,8 @@ ADAPTIVE_ESTIMATOR_MULTIPLE = 4.0
 """ω / λ of the Kalman differentiator an adaptive NIMC gets under ``noise_sd``."""
 
 NOISY_INNER_BANDWIDTH = 0.1
-"""Largest λΔt of an adaptive NIMC's inner loop under ``noise_sd`` (orders 1-2)."""
+"""Largest λΔt of an adaptive NIMC's inner loop under ``noise_sd`` (order 2; (2/n)² of it
+for order n > 2; order 1 keeps the noise-free rule)."""
 
 PAIR_SMOOTHING = 5
 """``learning_smoothing`` an adaptive NIMC gets under ``noise_sd``."""
@@ -148,7 +152,8 @@ def noise_defaults(
     if not adaptive:
         return NoiseDefaults(sd, estimator, None, given_pairs, None)
     pairs = PAIR_SMOOTHING if learning_smoothing is None else learning_smoothing
-    cap = NOISY_INNER_BANDWIDTH * min(1.0, (2.0 / order) ** 2)
+    # order 1 keeps its rule: measured on the tank, the cap made the run 4x worse
+    cap = NOISY_INNER_BANDWIDTH * (2.0 / order) ** 2 if order >= 2 else None
     law = adaptation
     if isinstance(adaptation, Adaptation):
         law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q))

@@ -174,3 +174,26 @@ def test_noise_sd_keeps_the_adaptive_nimc_learning_through_an_encoders_noise(inv
     assert noisy < fixed / 100  # measured 6.1e-5 against the fixed 0.047
     assert noisy < 3 * own_clean  # 1.5x the same settings without noise
     assert peak < 2 * clean_peak  # 6.2 against 4.96
+
+
+def test_a_first_order_adaptive_nimc_keeps_its_inner_loop_under_noise_sd():
+    import casadi as ca
+
+    from nimc_toolbox.controllers import ExactInverse
+    from nimc_toolbox.plants import Plant
+
+    tank = Plant(
+        lambda d, u, p: d[1] + 0.5 * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1,
+        outputs=["h"],
+        inputs=["q"],
+        parameters={},
+        operating_range=[(0.8, 1.6)],
+    )
+    F1 = design_filter(2.0, order=1)
+    free = NIMC(F1, ExactInverse(tank), adaptation=Adaptation())
+    noisy = NIMC(F1, ExactInverse(tank), adaptation=Adaptation(), noise_sd=8e-3)
+    for c in (free, noisy):
+        c.reset(0.01, np.ones(1))
+    assert noisy.inner_bandwidth_used == free.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
+    assert isinstance(noisy.estimator, KalmanDifferentiator)
