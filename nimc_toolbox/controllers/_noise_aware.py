@@ -28,7 +28,9 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
 * **adaptation**: an :class:`~nimc_toolbox.controllers.Adaptation` becomes a
   :class:`~nimc_toolbox.controllers.SupervisedStrategy` (the supervisor of issue 25)
   with a dead zone of ``DEAD_ZONE_SIGMAS`` σ over the output scale, unless the
-  settings give one.
+  settings give one, and the supervisor's dead zone on the prediction error
+  (``Supervision(noise_sd=σ)``); a law the caller built (an ``AdaptationLaw``, a
+  ``SupervisedStrategy``) is kept as it is.
 
 Without ``noise_sd`` nothing changes (every noise-free default, and every number of
 ``nimc reproduce``, stays as it was).
@@ -46,7 +48,7 @@ from ..estimation import KalmanDifferentiator, StateEstimator
 from ..exceptions import InvalidParameterError
 from ._adaptation import Adaptation, output_scale
 from ._protocols import AdaptationLaw, operating_span
-from ._supervisor import SupervisedStrategy
+from ._supervisor import SupervisedStrategy, Supervision
 
 __all__ = [
     "ADAPTIVE_ESTIMATOR_MULTIPLE",
@@ -154,12 +156,10 @@ def noise_defaults(
     pairs = PAIR_SMOOTHING if learning_smoothing is None else learning_smoothing
     # order 1 keeps its rule: measured on the tank, the cap made the run 4x worse
     cap = NOISY_INNER_BANDWIDTH * (2.0 / order) ** 2 if order >= 2 else None
-    law = adaptation
+    law = adaptation  # a law the caller built (e.g. a SupervisedStrategy) is kept as it is
     if isinstance(adaptation, Adaptation):
-        law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q))
-    elif isinstance(adaptation, SupervisedStrategy):
-        settings = _with_dead_zone(adaptation.settings, sd, inverse, q)
-        law = SupervisedStrategy(settings, adaptation.supervision)
+        supervision = Supervision(noise_sd=tuple(sd.tolist()))
+        law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q), supervision)
     return NoiseDefaults(sd, estimator, law, pairs, cap)
 
 

@@ -9,6 +9,9 @@ criterion, RLS with forgetting eq 2.51) and guards every RLS step:
    learned region (the FBF's data range, ``input_range_``: outside it the Gaussians are
    flat and RLS would move rules that never saw data) and none while max_i |d_i| / s_i
    exceeds ``max_error`` (the loop has lost the plant; learning then chases transients).
+   With the sensor's ``noise_sd`` given, none from a pair whose input the model already
+   predicts within the noise its features carry (a dead zone on the prediction error,
+   the textbook robust-RLS dead zone).
 2. **Bounded parameters.** After each step theta is projected on the box
    theta_0 +- ``radius`` * max|theta_0| around the identified parameters (projection
    keeps RLS's convergence inside the box and bounds the inverse everywhere).
@@ -76,6 +79,16 @@ class Supervision:
     region_margin : float, default 0.5
         The learned region: each feature's data range widened by this fraction of its
         span on each side (beyond it the Gaussians are flat), >= 0.
+    noise_sd : float, sequence of float or None, default None
+        The sensor's noise sd per output (output units). Given: a **dead zone on the
+        prediction error** (step 1): no step from a pair whose input every model
+        output already predicts within ``prediction_dead_zone`` times the noise that
+        the pair's features carry, sqrt(sum_il (du_j/dD_il σ_i ||W_l||)²) (W the
+        pairs' derivative weights, the derivative of the inverse by finite
+        differences). None: off.
+    prediction_dead_zone : float, default 3.0
+        That multiple, >= 0 (measured with ``NIMC(noise_sd=)`` at 1e-3 rad: Table 4.3's
+        adaptive MSE 1.4e-3 -> 6.4e-4, Table 4.2's 3.6e-5 -> 2.9e-5).
     """
 
     radius: float = 20.0
@@ -85,8 +98,23 @@ class Supervision:
     trace_limit: float = 1e3
     in_region: bool = True
     region_margin: float = 0.5
+    noise_sd: float | tuple[float, ...] | None = None
+    prediction_dead_zone: float = 3.0
 
     def __post_init__(self) -> None:
+        if self.noise_sd is not None:
+            sd = np.atleast_1d(np.asarray(self.noise_sd, dtype=float))
+            if sd.ndim != 1 or not np.all(np.isfinite(sd)) or np.any(sd < 0):
+                raise InvalidParameterError(
+                    f"noise_sd must be a number >= 0 or one per output, got {self.noise_sd!r}"
+                )
+            object.__setattr__(
+                self, "noise_sd", float(sd[0]) if sd.size == 1 else tuple(sd.tolist())
+            )
+        if not check_finite_scalar(self.prediction_dead_zone, "prediction_dead_zone") >= 0:
+            raise InvalidParameterError(
+                f"prediction_dead_zone must be >= 0, got {self.prediction_dead_zone!r}"
+            )
         if not check_finite_scalar(self.region_margin, "region_margin") >= 0:
             raise InvalidParameterError(f"region_margin must be >= 0, got {self.region_margin!r}")
         for name in ("radius", "fallback_ratio", "max_error"):
@@ -136,7 +164,8 @@ class SupervisedStrategy:
     interventions : list of Intervention
         The supervisor's acts in the current run.
     n_skipped : dict of str to int
-        Learning steps the supervisor did not take, by reason ("region", "lost").
+        Learning steps the supervisor did not take, by reason ("region", "lost",
+        "noise").
     """
 
     def __init__(
@@ -186,6 +215,12 @@ class SupervisedStrategy:
                 rng = np.asarray(m.input_range_, dtype=float)
                 pad = self.supervision.region_margin * (rng[:, 1] - rng[:, 0])
                 self._ranges.append(np.column_stack([rng[:, 0] - pad, rng[:, 1] + pad]))
+        self._feature_noise = None
+        if self.supervision.noise_sd is not None:
+            W = self.strategy.pairs.weights  # (n + 1, window), dt folded in
+            sd = np.broadcast_to(np.asarray(self.supervision.noise_sd, float), context.y0.shape)
+            self._feature_noise = sd[:, None] * np.linalg.norm(W, axis=1)[None, :]  # (q, n+1)
+            self.n_skipped["noise"] = 0
         self._err_adapted = 0.0
         self._err_fixed = 0.0
         self._n_pairs = 0
@@ -232,6 +267,9 @@ class SupervisedStrategy:
         if sup.in_region and not self._inside(D):
             self.n_skipped["region"] += 1
             return mon.a
+        if self._feature_noise is not None and self._within_noise(D, u):
+            self.n_skipped["noise"] += 1
+            return mon.a
         self._learn(k, D, u)
         mon.updated()
         return mon.a
@@ -257,6 +295,22 @@ class SupervisedStrategy:
             if np.any(x < rng[:, 0]) or np.any(x > rng[:, 1]):
                 return False
         return True
+
+    def _within_noise(self, D: np.ndarray, u: np.ndarray) -> bool:
+        """Whether every input's prediction error lies within the pair's noise (step 1)."""
+        try:
+            c0 = np.asarray(self.inverse(D), dtype=float).reshape(-1)
+            var = np.zeros_like(c0)
+            for i, j in np.ndindex(D.shape):
+                h = 1e-6 * max(1.0, abs(float(D[i, j])))
+                Dh = D.copy()
+                Dh[i, j] += h
+                jac = (np.asarray(self.inverse(Dh), dtype=float).reshape(-1) - c0) / h
+                var += (jac * self._feature_noise[i, j]) ** 2
+        except NimcError:
+            return False
+        limit = self.supervision.prediction_dead_zone * np.sqrt(var)
+        return bool(np.all(np.abs(np.asarray(u, dtype=float).reshape(-1) - c0) <= limit))
 
     def _track(self, k: int, D: np.ndarray, u: np.ndarray) -> None:
         """Weighted squared prediction errors of the adapted and the identified model."""

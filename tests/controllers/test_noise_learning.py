@@ -85,8 +85,10 @@ def test_the_supervised_strategy_noise_sd_builds_keeps_the_dead_zone(inverse):
     assert isinstance(c.law, SupervisedStrategy)
     assert c.law.settings.dead_zone == DEAD_ZONE_SIGMAS * SD
     assert updates(c) == 0
+    # the prediction-error dead zone alone (no dead zone on d) cuts learning on noise
     _, c = at_rest(inverse, Adaptation(scale=1.0, dead_zone=0.0))
-    assert updates(c) > 100
+    _, raw = at_rest(inverse, SupervisedStrategy(Adaptation(scale=1.0, dead_zone=0.0)))
+    assert 0 < updates(c) < updates(raw) / 3  # measured 28 against > 100
 
 
 # ---------------------------------------------------------------- NIMC(..., noise_sd=)
@@ -197,3 +199,38 @@ def test_a_first_order_adaptive_nimc_keeps_its_inner_loop_under_noise_sd():
         c.reset(0.01, np.ones(1))
     assert noisy.inner_bandwidth_used == free.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
     assert isinstance(noisy.estimator, KalmanDifferentiator)
+
+
+def test_noise_sd_keeps_a_law_the_caller_built(inverse):
+    class Mine(SupervisedStrategy):
+        pass
+
+    law = Mine(Adaptation())
+    c = NIMC(F, inverse, adaptation=law, noise_sd=1e-3)
+    assert c.law is law and law.settings.dead_zone is None
+    assert c.learning_smoothing == PAIR_SMOOTHING  # the rest is still set
+
+
+def test_the_prediction_dead_zone_skips_pairs_the_model_explains_within_their_noise(inverse):
+    from nimc_toolbox.controllers import AdaptationContext
+
+    law = SupervisedStrategy(Adaptation(), Supervision(noise_sd=1e-3))
+    law.reset(AdaptationContext(0.01, np.zeros(1), copy.deepcopy(inverse), 2, "robust", 1.0))
+    W = law.strategy.pairs.weights
+    np.testing.assert_allclose(law._feature_noise[0], 1e-3 * np.linalg.norm(W, axis=1))
+    D = np.array([[0.05, 0.1, 0.5]])
+    u = np.asarray(law.inverse(D), dtype=float)
+    assert law._within_noise(D, u)  # predicted exactly: nothing to learn
+    assert law._within_noise(D, u + 1e-3)
+    assert not law._within_noise(D, u + 10.0)
+    off = SupervisedStrategy(Adaptation())
+    off.reset(AdaptationContext(0.01, np.zeros(1), copy.deepcopy(inverse), 2, "robust", 1.0))
+    assert off._feature_noise is None and "noise" not in off.n_skipped
+
+
+@pytest.mark.parametrize(
+    "kw", [{"noise_sd": -1e-3}, {"noise_sd": np.nan}, {"prediction_dead_zone": -1.0}]
+)
+def test_bad_supervision_noise_settings_are_refused_by_name(kw):
+    with pytest.raises(InvalidParameterError, match=next(iter(kw))):
+        Supervision(**kw)
