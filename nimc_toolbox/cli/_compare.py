@@ -111,7 +111,11 @@ def add_parser(sub: Any) -> None:
     )
     c.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
     c.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
-    c.add_argument("--integrator", default="cvodes", help="plant integrator (default cvodes)")
+    c.add_argument(
+        "--integrator",
+        default="rk_checked",
+        help="plant integrator (default rk_checked: RK4 checked against cvodes, compiled)",
+    )
     c.add_argument(
         "--controllers",
         default=",".join(COMPARE_CONTROLLERS),

@@ -112,7 +112,7 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     reference: Any = parse_reference(args.reference)
     drift = parse_drift(args.drift)
     plant = nominal.with_parameters(**drift) if drift else nominal
-    integ = args.integrator or "cvodes"
+    integ = args.integrator or "rk_checked"
     u_limit = parse_u_limit(args.u_limit)
     adaptation: Any = None
     if args.adaptive:

@@ -14,8 +14,8 @@ base, called once per channel). With v_k the filter's output and e_k = v_k - y_{
   conditional accumulation.
 
 State vectors, in order: PID (xi, I, D, y_{k-2}, u_{k-1}); PID-FLC (xi, y_{k-2},
-e_{k-1}, started, A, u_{k-1}), ``started`` being 0 before the first step (the error
-rate is then 0).
+e_{k-1}, started, A, u_{k-1}, Ke, Kd, Ku, Ki), ``started`` being 0 before the first
+step (the error rate is then 0), the gains carried unchanged.
 """
 
 from __future__ import annotations
@@ -170,22 +170,59 @@ class PIDFLCBlocks:
 def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:
     """Compose the PID-FLC step (see the module docstring).
 
+    The scaling factors ride in the state (after u_{k-1}: Ke, Kd, Ku, Ki, q each,
+    carried unchanged), so PID-FLCs that differ only in their gains share one CasADi
+    function, built once (:data:`_PIDFLC_STEPS`): a tuner's candidates then cost a run,
+    not a build.
+
     Parameters
     ----------
     blocks : PIDFLCBlocks
     x0 : numpy.ndarray of shape (n_states,)
-        The state ``reset`` left, in the module docstring's order.
+        The state ``reset`` left, in the module docstring's order (without the gains).
 
     Returns
     -------
     StepFunction
+        State (xi, y_{k-2}, e_{k-1}, started, A, u_{k-1}, Ke, Kd, Ku, Ki).
     """
     b = blocks
+    q = b.ke.size
+    key = (
+        q,
+        b.dt,
+        b.kind,
+        b.derivative_on,
+        id(b.filter_step),
+        id(b.inference),
+        tuple(np.concatenate([b.limits.low, b.limits.high, b.limits.rate]).tolist()),
+        b.fault,
+    )
+    hit = _PIDFLC_STEPS.get(key)
+    if hit is None or hit[0] is not b.filter_step or hit[1] is not b.inference:
+        if len(_PIDFLC_STEPS) >= 32:
+            _PIDFLC_STEPS.pop(next(iter(_PIDFLC_STEPS)))
+        # the blocks are kept with the entry, so their ids stay theirs
+        hit = _PIDFLC_STEPS[key] = (b.filter_step, b.inference, _pidflc_function(b))
+    gains = np.concatenate([b.ke, b.kd, b.ku, b.ki]).astype(float)
+    start = np.concatenate([np.asarray(x0, dtype=float), gains])
+    return StepFunction(hit[2], start, baseline_signals(q), (b.fault,))
+
+
+_PIDFLC_STEPS: dict[tuple, tuple] = {}
+"""PID-FLC step functions by structure (q, dt, kind, derivative_on, filter, rule base,
+limits)."""
+
+
+def _pidflc_function(b: PIDFLCBlocks) -> ca.Function:
+    """The PID-FLC step's CasADi function, the gains read from the state."""
     q, dt = b.ke.size, b.dt
     nf = b.filter_step.size1_in(0)
-    x = ca.MX.sym("x", nf + 4 * q + 1)
+    x = ca.MX.sym("x", nf + 8 * q + 1)
     r, y = ca.MX.sym("r", q), ca.MX.sym("y", q)
-    xi, y_prev, e_prev, started, acc, u_prev = split_state(x, [nf, q, q, 1, q, q])
+    xi, y_prev, e_prev, started, acc, u_prev, ke, kd, ku, ki = split_state(
+        x, [nf, q, q, 1, q, q, q, q, q, q]
+    )
     xi_next, v = _filter_output(b.filter_step, xi, r, q)
     e = v - y
     if b.derivative_on == "measurement":
@@ -194,12 +231,12 @@ def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:
         rate = (e - ca.if_else(started, e_prev, e)) / dt
     outs, faults = [], []
     for j in range(q):
-        o, fault_j = b.inference(ca.vertcat(float(b.ke[j]) * e[j], float(b.kd[j]) * rate[j]))
+        o, fault_j = b.inference(ca.vertcat(ke[j] * e[j], kd[j] * rate[j]))
         outs.append(o)
         faults.append(fault_j)
     out = ca.vertcat(*outs)
-    pd = ca.DM(b.ku) * out if b.kind in ("pd", "pid") else ca.MX.zeros(q)
-    acc_new = acc + ca.DM(b.ki * dt) * out if b.kind in ("pi", "pid") else acc
+    pd = ku * out if b.kind in ("pd", "pid") else ca.MX.zeros(q)
+    acc_new = acc + (ki * dt) * out if b.kind in ("pi", "pid") else acc
     u_raw = pd + acc_new
     u, limited = _limited(b.limits, u_raw, u_prev, dt, q)
     acc_next = []
@@ -209,6 +246,5 @@ def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:
     fault = faults[0]
     for f_j in faults[1:]:
         fault = ca.fmax(fault, f_j)
-    x_next = ca.vertcat(xi_next, y, e, ca.MX(1.0), *acc_next, u)
-    f = _function("pidflc_step", x, r, y, x_next, u, [v, e, u_raw, limited], fault)
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), baseline_signals(q), (b.fault,))
+    x_next = ca.vertcat(xi_next, y, e, ca.MX(1.0), *acc_next, u, ke, kd, ku, ki)
+    return _function("pidflc_step", x, r, y, x_next, u, [v, e, u_raw, limited], fault)

@@ -17,6 +17,7 @@ The PI accumulator stops while the output is saturated in the direction it pushe
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -59,6 +60,16 @@ def macvicar_whelan(**kwargs: Any) -> MamdaniSystem:
         for j in range(7)
     ]
     return MamdaniSystem([e, de], u, rules, **kwargs)
+
+
+@functools.cache
+def _default_system() -> MamdaniSystem:
+    """:func:`macvicar_whelan`'s table, built once and shared.
+
+    Every PID-FLC without a ``system`` reads it (none writes it), so its compiled
+    inference is built once per process.
+    """
+    return macvicar_whelan()
 
 
 class PIDFLC(FilteredReference):
@@ -108,7 +119,7 @@ class PIDFLC(FilteredReference):
         self.ke, self.kd = self._channels(ke, "ke"), self._channels(kd, "kd")
         self.ku, self.ki = self._channels(ku, "ku"), self._channels(ki, "ki")
         self.derivative_on = derivative_on
-        self.system = system if system is not None else macvicar_whelan()
+        self.system = system if system is not None else _default_system()
         if len(self.system.inputs) != 2:
             raise InvalidParameterError("a PID-like FLC needs a two-input (e, de) rule base")
 
@@ -182,7 +193,8 @@ class PIDFLC(FilteredReference):
         Returns
         -------
         StepFunction
-            State (xi, y_{k-2}, e_{k-1}, started, accumulator, u_{k-1}); signals ``v``,
+            State (xi, y_{k-2}, e_{k-1}, started, accumulator, u_{k-1}, then the gains
+            ke, kd, ku, ki); signals ``v``,
             ``e``, ``u_unsat``, ``saturated``; fault 1 where no rule fires (where
             :meth:`step` raises :class:`~nimc_toolbox.exceptions.NumericalError`).
 

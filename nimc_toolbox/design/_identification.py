@@ -157,8 +157,10 @@ class IdentificationRecipe:
     formulation : Formulation or str, default "robust"
         The NIMC formulation of the runs and of the features ("robust" or
         "dissertation").
-    integrator : str, default "cvodes"
-        Plant integrator of the runs (see :func:`~nimc_toolbox.plants.make_stepper`).
+    integrator : str, default "rk_checked"
+        Plant integrator of the runs (see :func:`~nimc_toolbox.plants.make_stepper`;
+        ``"rk_checked"``, :func:`~nimc_toolbox.simulate`'s default, compiles; it was
+        "cvodes").
     n_mf : int, default 5
         Gaussian terms per feature of each FBF model.
     sigma : float, optional
@@ -205,7 +207,7 @@ class IdentificationRecipe:
     noise_ratio: float = 0.5
     noise_hold: int = 1
     formulation: Formulation | str = "robust"
-    integrator: str = "cvodes"
+    integrator: str = "rk_checked"
     n_mf: int = 5
     sigma: float | None = None
     margin: float = 0.1

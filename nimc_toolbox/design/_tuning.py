@@ -286,6 +286,7 @@ def evaluate_baseline(
     integrator: str = "rk",
     u_limit: float | None = None,
     with_chatter: bool = False,
+    jit: bool | None = None,
 ) -> list[float] | tuple[list[float], float]:
     """MSE per channel of a baseline with ``gains`` on ``plant`` (``inf`` if it diverged).
 
@@ -312,6 +313,10 @@ def evaluate_baseline(
     with_chatter : bool, default False
         Also return the largest chatter over the inputs
         (:func:`~nimc_toolbox.simulation.effort_metrics`).
+    jit : bool, optional
+        As in :func:`~nimc_toolbox.simulate` (:func:`tune_baseline` compiles the
+        PID-FLC's loop: its gains are inputs of one shared step, so one compilation,
+        cached on disk, serves every candidate).
 
     Returns
     -------
@@ -325,6 +330,7 @@ def evaluate_baseline(
         dt,
         t_final,
         integrator,
+        jit=jit,
     )
     mse = [float(m) for m in res.mse]
     if not with_chatter:
@@ -469,6 +475,8 @@ def tune_baseline(
     else:
         raise InvalidParameterError(f"bounds must be 'scaled' or 'dissertation', got {bounds!r}")
     options = {"dt": dt, "t_final": t_final, "integrator": integrator, "u_limit": u_limit}
+    if kind == "pidflc":  # one shared step for every candidate: compiled once, cached on disk
+        options["jit"] = True
     cost = _BaselineCost(kind, plant, filter, reference, options, chatter_limit)
     de = {"maxiter": maxiter, "popsize": popsize, "seed": random_state, "polish": False}
     t0 = time.perf_counter()

@@ -54,6 +54,12 @@ already maps that pole to a continuous-time equivalent about 9 % slower
 
 
 RUN_MAPACCUM = 256
+
+_DESIGNS: dict[tuple, dict[str, Any]] = {}
+"""Filters already discretised, by (coefficients, dt, method): a loop resets its filter
+every run, and python-control's c2d took about 6 ms of a 2,000-sample compiled run."""
+
+_MAX_DESIGNS = 64
 """Samples per CasADi ``mapaccum`` call of :meth:`DiscreteFilter.run_casadi`."""
 
 
@@ -175,6 +181,25 @@ class DiscreteFilter:
         self.dt = check_real(dt, "dt", gt=0.0)
         self.method = check_choice(Discretization, method, "method")
         tfs = _as_tf_list(filters)
+        key = _design_key(tfs, self.dt, self.method)
+        done = _DESIGNS.get(key)
+        if done is not None:  # the same filter at the same dt: reuse the design
+            self.__dict__.update(done)
+            self.continuous = tfs
+            self._xi = np.zeros(self._xi.shape)
+            self._z = np.zeros(self._z.shape)
+            return
+        self._design(tfs)
+        if len(_DESIGNS) >= _MAX_DESIGNS:
+            _DESIGNS.pop(next(iter(_DESIGNS)))
+        design = {k: v for k, v in self.__dict__.items() if k != "continuous"}
+        for k, v in design.items():
+            if isinstance(v, np.ndarray) and k not in ("_xi", "_z"):
+                v.setflags(write=False)  # shared by every filter of this design
+        _DESIGNS[key] = design
+
+    def _design(self, tfs: list[control.TransferFunction]) -> None:
+        """Discretise ``tfs`` (python-control's c2d) and build the step's matrix."""
         params = [_phase_variables(f, j) for j, f in enumerate(tfs)]
         orders = {a.size for a, _ in params}
         if len(orders) != 1:
@@ -235,7 +260,7 @@ class DiscreteFilter:
             out_e[j * (n + 1) + n, j] += self._b0[j]
         self._G = np.block([[self._ad, self._bd], [out_x, out_e]])
         self._z = np.zeros(ns + q)
-        self._run_chunk: ca.Function | None = None
+        self._shared: dict[str, ca.Function] = {}  # CasADi functions, shared by copies
 
     def reset(self, e0: ArrayLike | None = None) -> None:
         """Return to rest, or to the steady state of a constant input ``e0`` (v = e0).
@@ -308,13 +333,15 @@ class DiscreteFilter:
             (n_channels,), V of shape (n_channels * (order + 1),), channel by channel
             (v_j, v_j', ..., v_j^(n)); the same matrix as :func:`advance`.
         """
-        ns = self._xi.shape[0]
-        xi = ca.SX.sym("xi", ns)
-        e = ca.SX.sym("e", self.n_channels)
-        out = ca.mtimes(ca.DM(self._G), ca.vertcat(xi, e))
-        return ca.Function(
-            "filter_step", [xi, e], [out[:ns], out[ns:]], ["xi", "e"], ["xi_next", "V"]
-        )
+        if "step" not in self._shared:
+            ns = self._xi.shape[0]
+            xi = ca.SX.sym("xi", ns)
+            e = ca.SX.sym("e", self.n_channels)
+            out = ca.mtimes(ca.DM(self._G), ca.vertcat(xi, e))
+            self._shared["step"] = ca.Function(
+                "filter_step", [xi, e], [out[:ns], out[ns:]], ["xi", "e"], ["xi_next", "V"]
+            )
+        return self._shared["step"]
 
     def _signal_and_state(self, e: ArrayLike, from_rest: bool) -> tuple[np.ndarray, np.ndarray]:
         """The checked signal (n_samples, n_channels) and the state a run starts from."""
@@ -370,9 +397,10 @@ class DiscreteFilter:
         n = e.shape[0]
         if n == 0:
             return np.zeros((0, self.n_channels, self.order + 1))
-        if self._run_chunk is None:
-            self._run_chunk = self.casadi_step().mapaccum("filter_run", RUN_MAPACCUM, {"base": 2})
-        out = _run_chunked(self._run_chunk, xi, e, self.n_channels * (self.order + 1))
+        if "run" not in self._shared:
+            chunk = self.casadi_step().mapaccum("filter_run", RUN_MAPACCUM, {"base": 2})
+            self._shared["run"] = chunk
+        out = _run_chunked(self._shared["run"], xi, e, self.n_channels * (self.order + 1))
         return out.reshape(n, self.n_channels, self.order + 1)
 
     def __repr__(self) -> str:
@@ -380,6 +408,14 @@ class DiscreteFilter:
             f"DiscreteFilter(n_channels={self.n_channels}, order={self.order}, dt={self.dt}, "
             f"method={self.method.value!r})"
         )
+
+
+def _design_key(tfs: list[control.TransferFunction], dt: float, method: Discretization) -> tuple:
+    """The design cache's key: every channel's coefficients, dt and the method."""
+    coef = tuple(
+        (tuple(np.ravel(f.num[0][0]).tolist()), tuple(np.ravel(f.den[0][0]).tolist())) for f in tfs
+    )
+    return (coef, dt, method.value)
 
 
 def _run_chunked(chunk: ca.Function, xi: np.ndarray, e: np.ndarray, n_out: int) -> np.ndarray:

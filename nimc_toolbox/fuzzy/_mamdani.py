@@ -315,7 +315,20 @@ class MamdaniSystem:
         ------
         NotCompilableError
             If a term's membership function has no symbolic form.
+
+        Notes
+        -----
+        Built once per system and name, then reused (a PID-FLC's tuner builds a loop
+        per candidate around the same rule base: rebuilding the 7 x 7 table's
+        expression took about 0.15 s a time).
         """
+        cache = self.__dict__.setdefault("_casadi_functions", {})
+        if name not in cache:
+            cache[name] = self._build_casadi_function(name)
+        return cache[name]
+
+    def _build_casadi_function(self, name: str) -> ca.Function:
+        """:meth:`casadi_function` built anew."""
         x = ca.SX.sym("x", len(self.inputs))
         mu = [var.memberships_symbolic(x[i]) for i, var in enumerate(self.inputs)]
         firing = []

@@ -8,6 +8,7 @@ from ._parameters import Equilibrium, Parameter
 from ._plant import DEFAULT_OPERATING_RANGE, Plant, Residual
 from ._pyfunc import python_function
 from ._reactor import van_de_vusse
+from ._rk_check import RK_CHECK_TOLERANCE, RK_SUBSTEPS, rk_step_error
 from ._roots import SINGULAR_TOLERANCE
 from ._seed import (
     OPERATING_RANGES,
@@ -34,6 +35,8 @@ __all__ = [
     "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
     "OPERATING_RANGES",
+    "RK_CHECK_TOLERANCE",
+    "RK_SUBSTEPS",
     "SEED_PARAMETERS",
     "SINGULAR_TOLERANCE",
     "Equilibrium",
@@ -59,6 +62,7 @@ __all__ = [
     "output_derivatives",
     "pendulum",
     "python_function",
+    "rk_step_error",
     "seed_plant",
     "van_de_vusse",
     "van_der_pol",

@@ -9,6 +9,9 @@ u_k is held over (t_{k-1}, t_k] and the step returns y_k):
   where the input jumps, and the restart errors add up: at 1e-10 a frictionless
   pendulum drifted 2.4e-6 in energy over 100 periods at dt = 0.01 s, at 1e-12
   6e-8); rk with 4 RK4 steps per sample;
+  ``"rk_checked"`` (the default of :func:`~nimc_toolbox.simulate`) is ``rk`` whose
+  number of substeps the run checks against cvodes (:mod:`._rk_check`), so it keeps
+  cvodes' accuracy and compiles;
   collocation with 2 elements of Radau order 3 per sample. ``rk`` is built with
   CasADi's ``simplify`` option and expanded to SX, so one step runs as straight-line
   Python (about 2 µs).
@@ -60,6 +63,9 @@ class Integrator(str, Enum):
     CVODES = "cvodes"
     IDAS = "idas"
     RK = "rk"
+    RK_CHECKED = "rk_checked"
+    """RK4 whose substeps :func:`~nimc_toolbox.simulate` checks against CVODES after
+    the run (:data:`~nimc_toolbox.plants.RK_CHECK_TOLERANCE`); compiles like ``rk``."""
     COLLOCATION = "collocation"
     BACKWARD_DIFFERENCE = "backward_difference"
     """The dissertation's discretisation: f(y_k, ∇y_k/Δt, ..., u_k) = 0."""
@@ -70,6 +76,7 @@ INTEGRATOR_OPTIONS: dict[str, dict[str, Any]] = {
     "cvodes": {"abstol": 1e-12, "reltol": 1e-12},
     "idas": {"abstol": 1e-12, "reltol": 1e-12},
     "rk": {"number_of_finite_elements": 4, "simplify": True},
+    "rk_checked": {"number_of_finite_elements": 4, "simplify": True},
     "collocation": {
         "number_of_finite_elements": 2,
         "interpolation_order": 3,
@@ -279,7 +286,9 @@ class Stepper:
             s0 = self._internal_from_physical(x0)[None, :]
             return s0[:, :q].copy(), self._physical_from_internal(s0)
         if N not in self._run_cache:
-            self._run_cache = {N: self.step_function.mapaccum(f"run{N}", N)}
+            if len(self._run_cache) >= 4:  # the dict may be shared with like steppers
+                self._run_cache.pop(next(iter(self._run_cache)))
+            self._run_cache[N] = self.step_function.mapaccum(f"run{N}", N)
         s0 = self._internal_from_physical(x0)
         try:
             S = np.asarray(self._run_cache[N](s0, U.T, np.tile(self._p[:, None], (1, N)))).T
@@ -339,6 +348,15 @@ class Stepper:
         return f"{type(self).__name__}({self.plant.name!r}, dt={self.dt}, {self.integrator.value})"
 
 
+_BUILT: dict[tuple, tuple] = {}
+"""ZOH step functions already built, by (the plant's ODE function, dt, integrator,
+options): a loop builds a stepper every run, and building the integrator and its
+straight-line translation took 10-17 ms of a 2,000-sample compiled run. The plant's
+parameters are an input of the step, so a plant with other values shares it."""
+
+_MAX_BUILT = 64
+
+
 class ZOHStepper(Stepper):
     """Zero-order hold: a CasADi integrator over one sample with u held constant.
 
@@ -372,15 +390,39 @@ class ZOHStepper(Stepper):
                 f"ZOHStepper takes one of {list(INTEGRATOR_OPTIONS)}, got {integrator!r}"
             )
         kind = self.integrator.value
-        _check_integrator_options(kind, options)
+        casadi_kind = "rk" if self.integrator is Integrator.RK_CHECKED else kind
+        _check_integrator_options(casadi_kind, options)
         opts = {**INTEGRATOR_OPTIONS[kind], **(options or {})}
+        self.options = opts
+        key = (id(plant.ode_function), id(getattr(plant, "output_function", None)), self.dt)
+        key += (casadi_kind, repr(sorted(opts.items())))
+        built = _BUILT.get(key)
+        if built is not None and built[0] is plant.ode_function:
+            self.step_function, self._fast, self._run_cache = built[2], built[3], built[4]
+            return
+        self._build(plant, casadi_kind, kind, opts, options)
+        if len(_BUILT) >= _MAX_BUILT:
+            _BUILT.pop(next(iter(_BUILT)))
+        # the plant's functions are kept with the entry, so their ids stay theirs
+        out = getattr(plant, "output_function", None)
+        _BUILT[key] = (plant.ode_function, out, self.step_function, self._fast, self._run_cache)
+
+    def _build(
+        self,
+        plant: Plant,
+        casadi_kind: str,
+        kind: str,
+        opts: dict[str, Any],
+        options: dict[str, Any] | None,
+    ) -> None:
+        """Build the integrator over one sample and the step function around it."""
         ode = plant.ode_function
         x = ca.SX.sym("x", plant.n_states)
         u = ca.SX.sym("u", plant.n_outputs)
         p = ca.SX.sym("p", plant.parameter_symbol.numel())
         dae = {"x": x, "u": u, "p": p, "ode": ode(x, u, p)}
         try:
-            F = ca.integrator(f"{plant.casadi_name}_{kind}", kind, dae, 0.0, self.dt, opts)
+            F = ca.integrator(f"{plant.casadi_name}_{kind}", casadi_kind, dae, 0.0, self.dt, opts)
         except RuntimeError as exc:  # an option value CasADi refuses
             if not options:
                 raise
@@ -389,7 +431,7 @@ class ZOHStepper(Stepper):
                 f"the {kind!r} integrator refused options {options!r}: "
                 f"{lines[-1].strip() if lines else exc}"
             ) from None
-        if self.integrator is Integrator.RK:
+        if self.integrator in (Integrator.RK, Integrator.RK_CHECKED):
             F = F.expand()
             xs, us, ps = (
                 ca.SX.sym("x", x.numel()),
@@ -405,7 +447,6 @@ class ZOHStepper(Stepper):
         self.step_function = self._with_outputs(
             ca.Function("step", [xs, us, ps], [F(x0=xs, u=us, p=ps)["xf"]])
         )
-        self.options = opts
         if self.step_function.is_a("SXFunction"):
             self._fast = python_function(self.step_function)
 
@@ -612,7 +653,11 @@ def _check_integrator_options(kind: str, options: Any) -> None:
         return
     where = []
     for k in unknown:
-        others = [o for o in INTEGRATOR_OPTIONS if o != kind and _probe(o).has_option(k)]
+        others = [
+            o
+            for o in INTEGRATOR_OPTIONS
+            if o not in (kind, "rk_checked") and _probe(o).has_option(k)
+        ]
         if others:
             where.append(f"{k!r} is an option of {others}")
     hint = f" ({'; '.join(where)})" if where else ""

@@ -64,6 +64,30 @@ def closed_loop_function(
         y_{k-1}) (y_{k-1} as the controller sees it); y the plant's output; fault =
         (controller fault code, 1 if the plant state is not finite).
     """
+    key = (id(plant_step), id(controller.function), q, sensor)
+    hit = _LOOPS.get(key)
+    if hit is not None and hit[0] is plant_step and hit[1] is controller.function:
+        return hit[2]
+    loop = _loop_function(plant_step, controller, q, sensor)
+    if len(_LOOPS) >= 32:
+        _LOOPS.pop(next(iter(_LOOPS)))
+    _LOOPS[key] = (plant_step, controller.function, loop)  # kept: their ids stay theirs
+    return loop
+
+
+_LOOPS: dict[tuple, tuple] = {}
+"""Closed-loop step functions by (plant step, controller step, q, sensor): a plant and
+a controller whose steps are shared (gains in the state, e.g. the PID-FLC) build the
+loop, and below its chunk, once."""
+
+_CHUNKS: dict[tuple, tuple] = {}
+"""``mapaccum`` chunk functions by (loop, size, expand)."""
+
+
+def _loop_function(
+    plant_step: ca.Function, controller: StepFunction, q: int, sensor: bool
+) -> ca.Function:
+    """:func:`closed_loop_function` built anew."""
     ns = plant_step.size1_in(0)
     nc = controller.n_states
     nparam = plant_step.size1_in(2)
@@ -180,12 +204,7 @@ def run_compiled(
     if np.ndim(bound) == 0:  # the first release's |y| <= bound
         bound = (np.full(r.shape[1], -float(bound)), np.full(r.shape[1], float(bound)))
     size = max(1, min(CHUNK, N, CHUNK_STATES // loop.size1_out(0)))
-    if expand:
-        try:
-            loop = loop.expand()  # one SX step: the VM runs it as straight-line code
-        except RuntimeError:  # a block that is not SX-expandable (an integrator call)
-            pass
-    chunk = loop.mapaccum("loop_chunk", size, {"base": 2})  # cheapest to build (measured)
+    chunk = _chunk(loop, size, expand)
     engine = "casadi"
     if jit:
         compiled = compile_function(chunk)
@@ -230,6 +249,25 @@ def run_compiled(
         ):
             break
     return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine, z_start, Z)
+
+
+def _chunk(loop: ca.Function, size: int, expand: bool) -> ca.Function:
+    """``size`` samples of ``loop`` as one ``mapaccum`` call (built once per loop)."""
+    key = (id(loop), size, expand)
+    hit = _CHUNKS.get(key)
+    if hit is not None and hit[0] is loop:
+        return hit[1]
+    step = loop
+    if expand:
+        try:
+            step = loop.expand()  # one SX step: the VM runs it as straight-line code
+        except RuntimeError:  # a block that is not SX-expandable (an integrator call)
+            pass
+    chunk = step.mapaccum("loop_chunk", size, {"base": 2})  # cheapest to build (measured)
+    if len(_CHUNKS) >= 32:
+        _CHUNKS.pop(next(iter(_CHUNKS)))
+    _CHUNKS[key] = (loop, chunk)
+    return chunk
 
 
 def _taken(done: int, size: int) -> int:

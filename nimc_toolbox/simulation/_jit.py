@@ -87,13 +87,19 @@ def compile_function(f: ca.Function) -> ca.Function | None:
     cc = c_compiler()
     if cc is None:
         return None
+    hit = _SOURCES.get(id(f))
+    if hit is None or hit[0] is not f:
+        try:
+            source = generated_source(f)
+        except RuntimeError:
+            return None
+        key = hashlib.sha256("\0".join([source, cc, *FLAGS]).encode()).hexdigest()[:20]
+        if len(_SOURCES) >= 32:
+            _SOURCES.pop(next(iter(_SOURCES)))
+        hit = _SOURCES[id(f)] = (f, f"{f.name()}_{key}.so", source)  # f kept: its id stays
+    _, name, source = hit
     try:
-        source = generated_source(f)
-    except RuntimeError:
-        return None
-    key = hashlib.sha256("\0".join([source, cc, *FLAGS]).encode()).hexdigest()[:20]
-    try:
-        lib, _ = cached_library(f"{f.name()}_{key}.so", {f"{f.name()}.c": source}, cc, [FLAGS])
+        lib, _ = cached_library(name, {f"{f.name()}.c": source}, cc, [FLAGS])
     except OSError as exc:
         _warn(f"the JIT cache {str(cache_directory())!r} cannot be used ({exc})")
         return None
@@ -104,6 +110,13 @@ def compile_function(f: ca.Function) -> ca.Function | None:
     except RuntimeError as exc:
         _warn(f"the JIT library {str(lib)!r} did not load ({str(exc)[:200]})")
         return None
+
+
+_SOURCES: dict[int, tuple[ca.Function, str, str]] = {}
+"""The generated C of functions compiled in this process, with the library's name: a
+loop chunk shared by many runs (a tuner's PID-FLC candidates) is generated and hashed
+once. The library itself is loaded per run and unloaded with it, as before: a library
+kept loaded cannot survive its file being rewritten."""
 
 
 def _warn(text: str) -> None:

@@ -46,6 +46,7 @@ from ..exceptions import (
 from ..plants import Plant, make_stepper
 from ..references import initial_state, reference_signal
 from ._c_loop import loop_sources, run_c_loop
+from ._checked import run_checked
 from ._compiled import closed_loop_function, run_compiled
 from ._jit import c_compiler
 from ._recorder import Recorder
@@ -81,7 +82,7 @@ def simulate(
     reference: str | np.ndarray | Callable[[float], Any],
     dt: float,
     t_final: float,
-    integrator: str = "cvodes",
+    integrator: str = "rk_checked",
     *,
     x0: np.ndarray | None = None,
     output_disturbance: np.ndarray | Callable[[float], Any] | None = None,
@@ -109,9 +110,15 @@ def simulate(
         Sampling period (s), handed to the controller through ``reset``.
     t_final : float
         Horizon (s); N = round(t_final / dt) samples (at most :data:`MAX_SAMPLES`).
-    integrator : str, default "cvodes"
+    integrator : str, default "rk_checked"
         How the plant is advanced (see :func:`~nimc_toolbox.plants.make_stepper`); the
-        default pairs with NIMC's default "robust" formulation.
+        default pairs with NIMC's default "robust" formulation. ``"rk_checked"``: RK4
+        under the zero-order hold (which compiles), its substeps checked against
+        CVODES on the run and raised until the one-step difference is below
+        :data:`~nimc_toolbox.plants.RK_CHECK_TOLERANCE` of each state's range, else
+        the run is made on CVODES (:mod:`~nimc_toolbox.simulation._checked`;
+        ``meta["integrator_check"]``). ``"cvodes"`` (the default before 0.2) runs on
+        the Python path.
     x0 : array_like of shape (n_states,), optional
         Initial plant state; default rest at the reference's start r(0) (every
         derivative zero, :func:`~nimc_toolbox.references.initial_state`), which is the
@@ -167,6 +174,33 @@ def simulate(
     -------
     SimResult
     """
+    if str(getattr(integrator, "value", integrator)) == "rk_checked":
+        check_positive(dt, "dt")
+        check_positive(t_final, "t_final")
+        if not isinstance(plant, Plant):
+            raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
+
+        def attempt(ctrl: Controller, integ: str, opts: dict[str, Any]) -> SimResult:
+            return simulate(
+                plant,
+                ctrl,
+                reference,
+                dt,
+                t_final,
+                integ,
+                x0=x0,
+                output_disturbance=output_disturbance,
+                measurement_noise=measurement_noise,
+                quantization=quantization,
+                seed=seed,
+                bound=bound,
+                progress=progress,
+                engine=engine,
+                jit=jit,
+                **opts,
+            )
+
+        return run_checked(attempt, controller, plant, dt, x0, integrator_options)
     dt = check_positive(dt, "dt")
     t_final = check_positive(t_final, "t_final")
     bound_given = bound is not None

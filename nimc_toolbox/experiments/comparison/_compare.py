@@ -434,7 +434,7 @@ def compare(
     u_limit: float | Sequence[Any] | None = None,
     region: Sequence[tuple[float, float]] | None = None,
     out: str | os.PathLike[str] | None = None,
-    integrator: str = "cvodes",
+    integrator: str = "rk_checked",
     controllers: Sequence[str] = COMPARE_CONTROLLERS,
     adaptation: Adaptation | AdaptationLaw | None = None,
     nmpc_solver: str = NMPC_SOLVER,

@@ -1,0 +1,102 @@
+"""How far a run's RK4 steps are from CVODES: the check behind ``integrator="rk_checked"``.
+
+CasADi writes no C for CVODES, so a run on it cannot be compiled; RK4 under the same
+zero-order hold compiles (straight-line SX) but its accuracy depends on the plant and
+on dt. :func:`rk_step_error` measures it on the run itself: the RK4 stepper replays
+the run's inputs from its initial state (one ``mapaccum`` call, the same step function
+the run used), and at :data:`CHECK_SAMPLES` of the visited samples (evenly spread, and
+those where the state moved most) one CVODES step (abstol = reltol = 1e-12, the
+``"cvodes"`` integrator's own setting) from the same state under the same input is
+compared with the RK4 step. The error of each state is relative to the range that
+state covered over the run (its own scale, whatever the plant's units).
+
+:func:`~nimc_toolbox.simulate` takes :data:`RK_SUBSTEPS` [0] RK4 steps per sample
+first and reruns with the next count while the error is above
+:data:`RK_CHECK_TOLERANCE`; past the last count it runs on CVODES.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..exceptions import IntegrationError
+from ._steppers import Stepper, ZOHStepper
+
+__all__ = ["CHECK_SAMPLES", "RK_CHECK_TOLERANCE", "RK_SUBSTEPS", "rk_step_error"]
+
+RK_CHECK_TOLERANCE = 1e-9
+"""Largest one-step difference between RK4 and CVODES accepted, per state, as a fraction
+of the range the state covers in the run. Over 2,000 samples the errors add at most to
+2e-6 of the range; the MSEs and step metrics of ``compare`` then agree with a CVODES run
+to 3-4 significant digits (benchmarks/README.md)."""
+
+RK_SUBSTEPS = (4, 16, 64, 256)
+"""RK4 steps per sample tried in turn (the error falls 250-1000x from one to the next on
+a stiff first-order plant, tests/simulation/test_rk_checked.py)."""
+
+CHECK_SAMPLES = 32
+"""Samples of a run at which RK4 is compared with CVODES (half spread evenly, half where
+the state moved most)."""
+
+
+_MAPS: dict[int, tuple[ca.Function, ca.Function]] = {}
+
+
+def _cvodes_map(stepper: Stepper) -> ca.Function:
+    """CVODES's step for ``stepper``'s plant and dt, mapped over :data:`CHECK_SAMPLES`."""
+    step = ZOHStepper(stepper.plant, stepper.dt, "cvodes").step_function  # built once
+    hit = _MAPS.get(id(step))
+    if hit is None or hit[0] is not step:
+        if len(_MAPS) >= 64:
+            _MAPS.pop(next(iter(_MAPS)))
+        hit = _MAPS[id(step)] = (step, step.map(CHECK_SAMPLES))  # step kept: its id stays
+    return hit[1]
+
+
+def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
+    """Largest relative one-step difference between ``stepper`` and CVODES on a run.
+
+    Parameters
+    ----------
+    stepper : Stepper
+        The RK4 stepper the run used (``"rk"`` or ``"rk_checked"``).
+    U : numpy.ndarray of shape (n_samples, n_inputs)
+        The run's inputs u_1 ... u_N.
+    x0 : numpy.ndarray of shape (n_states,)
+        The run's initial physical state.
+
+    Returns
+    -------
+    float
+        max over the checked samples and the states of |s_rk - s_cvodes| / range, with
+        range the state's peak-to-peak over the run (where a state does not move: its
+        largest magnitude, else 1). 0 for a run without samples.
+    """
+    U = np.asarray(U, dtype=float)
+    N = U.shape[0]
+    if N == 0:
+        return 0.0
+    try:
+        _, X = stepper.run(U, x0)
+    except IntegrationError:  # the replay left the finite numbers: nothing to trust
+        return float("inf")
+    S = stepper._internal_from_physical(X)  # the states the step functions advance
+    move = np.abs(np.diff(S, axis=0))
+    scale = np.ptp(S, axis=0)
+    flat = scale <= 0.0
+    scale[flat] = np.max(np.abs(S[:, flat]), axis=0) if flat.any() else 0.0
+    scale[scale <= 0.0] = 1.0
+    half = CHECK_SAMPLES // 2
+    spread = np.linspace(0, N - 1, min(N, half)).round().astype(int)
+    fastest = np.argsort(np.max(move / scale, axis=1))[-half:]
+    ks = np.unique(np.concatenate([spread, fastest]))  # 0-based: the step S[k] -> S[k + 1]
+    ks = np.resize(ks, CHECK_SAMPLES)  # a fixed count (repeats): one mapped function
+    try:
+        p = np.tile(np.asarray(stepper.plant.p, dtype=float).reshape(-1, 1), (1, ks.size))
+        ref = np.asarray(_cvodes_map(stepper)(S[ks].T, U[ks].T, p)).T
+    except RuntimeError:  # CVODES failed where RK4 went: the run is not trustworthy
+        return float("inf")
+    err = np.abs(S[ks + 1] - ref) / scale
+    worst = float(np.max(err)) if err.size else 0.0
+    return worst if np.isfinite(worst) else float("inf")

@@ -1,0 +1,131 @@
+"""The default integrator ``"rk_checked"``: RK4 that compiles, checked against CVODES."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, PID, ExactInverse
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import RK_CHECK_TOLERANCE, Plant, make_stepper, rk_step_error
+from nimc_toolbox.references import square
+
+
+def _tank() -> Plant:
+    return Plant(
+        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1,
+        outputs=["h"],
+        inputs=["q"],
+        parameters={"k": 0.5},
+        operating_range=[(0.8, 1.6)],
+        input_range=[(0.0, np.inf)],
+        name="tank",
+    )
+
+
+def _stiff() -> Plant:
+    """y' = -300 (y - u) + ... : RK4 with 4 substeps at dt 0.01 is 0.75 of its limit."""
+    return Plant(
+        lambda d, u, p: d[1] + p.a * (d[0] - u) + 0.5 * d[0] ** 3,
+        order=1,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={"a": 300.0},
+        operating_range=[(-1.0, 1.0)],
+        name="stiff",
+    )
+
+
+def test_default_run_compiles_and_matches_cvodes():
+    tank, F = _tank(), design_filter(2.0, order=1)
+    ref = square(0.8, 1.6, 10.0)
+    run = simulate(tank, NIMC(F, ExactInverse(tank), u_limit=[(0.0, 5.0)]), ref, 0.01, 20.0)
+    ref_run = simulate(
+        tank, NIMC(F, ExactInverse(tank), u_limit=[(0.0, 5.0)]), ref, 0.01, 20.0, "cvodes"
+    )
+    assert run.meta["integrator"] == "rk_checked"
+    assert run.meta["engine"] == "casadi"
+    assert ref_run.meta["engine"] == "python"
+    check = run.meta["integrator_check"]
+    assert check["ran_on"] == "rk" and check["substeps"] == 4
+    assert 0.0 < check["attempts"][0]["step_error"] <= RK_CHECK_TOLERANCE
+    # 2,000 samples: the outputs stay within 1e-8 of the span (measured 4.4e-10)
+    np.testing.assert_allclose(run.y, ref_run.y, rtol=0, atol=1e-8 * 0.8)
+    np.testing.assert_allclose(run.mse, ref_run.mse, rtol=1e-5)
+
+
+@pytest.mark.parametrize("a", [100.0, 300.0])
+def test_stiff_plant_gets_more_substeps_and_keeps_cvodes_accuracy(a):
+    plant, F = _stiff().with_parameters(a=a), design_filter(1.0, order=1)
+    ref = square(-0.5, 0.5, 2.0)
+    run = simulate(plant, PID(F, kp=0.5, ki=5.0, kd=0.0), ref, 0.01, 4.0)
+    check = run.meta["integrator_check"]
+    first = check["attempts"][0]
+    assert first["substeps"] == 4 and first["step_error"] > RK_CHECK_TOLERANCE
+    assert len(check["attempts"]) >= 2
+    cv = simulate(plant, PID(F, kp=0.5, ki=5.0, kd=0.0), ref, 0.01, 4.0, "cvodes")
+    np.testing.assert_allclose(run.y, cv.y, rtol=0, atol=1e-9)  # measured 8.6e-11 (a=100)
+    m = check["substeps"]
+    if check["ran_on"] == "cvodes":
+        assert m is None and run.meta["engine"] == "python"
+        return
+    assert check["attempts"][-1]["step_error"] <= RK_CHECK_TOLERANCE
+    # the accepted attempt is a clean run with that count, from the controller's start
+    again = simulate(
+        plant, PID(F, kp=0.5, ki=5.0, kd=0.0), ref, 0.01, 4.0, "rk", number_of_finite_elements=m
+    )
+    np.testing.assert_array_equal(run.y, again.y)
+    np.testing.assert_array_equal(run.u, again.u)
+
+
+def test_step_error_falls_with_substeps():
+    plant = _stiff()
+    U = np.tile([[0.5], [-0.5]], (50, 1))
+    x0 = np.array([0.0])
+    coarse = rk_step_error(make_stepper(plant, 0.01, "rk", number_of_finite_elements=4), U, x0)
+    fine = rk_step_error(make_stepper(plant, 0.01, "rk", number_of_finite_elements=16), U, x0)
+    assert fine < coarse / 50.0
+    assert fine < 1e-5  # measured 1.9e-6 (coarse: see the ratio)
+
+
+def test_given_substeps_are_the_first_tried():
+    tank, F = _tank(), design_filter(2.0, order=1)
+    run = simulate(
+        tank,
+        NIMC(F, ExactInverse(tank)),
+        square(0.8, 1.6, 10.0),
+        0.01,
+        2.0,
+        number_of_finite_elements=8,
+    )
+    assert run.meta["integrator_check"]["attempts"][0]["substeps"] == 8
+
+
+def test_bad_substeps_option_is_named():
+    with pytest.raises(Exception, match=r"number_of_finite_elements|refused"):
+        simulate(
+            _tank(),
+            NIMC(design_filter(2.0, order=1), ExactInverse(_tank())),
+            "square",
+            0.01,
+            1.0,
+            number_of_finite_elements=-1,
+        )
+
+
+def test_past_the_last_count_the_run_is_made_on_cvodes(monkeypatch):
+    import nimc_toolbox.simulation._checked as checked
+
+    monkeypatch.setattr(checked, "RK_SUBSTEPS", (4,))
+    plant, F = _stiff(), design_filter(1.0, order=1)
+    ref = square(-0.5, 0.5, 2.0)
+    pid = PID(F, kp=0.5, ki=5.0, kd=0.0)
+    run = simulate(plant, pid, ref, 0.01, 2.0)
+    check = run.meta["integrator_check"]
+    assert check["ran_on"] == "cvodes" and check["substeps"] is None
+    cv = simulate(plant, PID(F, kp=0.5, ki=5.0, kd=0.0), ref, 0.01, 2.0, "cvodes")
+    np.testing.assert_array_equal(run.y, cv.y)
+    np.testing.assert_array_equal(run.u, cv.u)
