@@ -365,7 +365,9 @@ class ZOHStepper(Stepper):
     plant : Plant
     dt : float
         Sampling period (s).
-    integrator : {"cvodes", "idas", "rk", "collocation"}, default "cvodes"
+    integrator : {"cvodes", "idas", "rk", "rk_checked", "collocation"}, default "cvodes"
+        ``"rk_checked"`` builds the ``rk`` step; the check against CVODES is
+        :func:`~nimc_toolbox.simulate`'s.
     options : dict, optional
         CasADi integrator options, merged over :data:`INTEGRATOR_OPTIONS`.
 
@@ -603,7 +605,9 @@ def make_stepper(
     plant : Plant
     dt : float
         Sampling period (s), finite and > 0.
-    integrator : {"cvodes", "idas", "rk", "collocation", "backward_difference", "symplectic"}
+    integrator : str, default "cvodes"
+        "cvodes", "idas", "rk", "rk_checked", "collocation", "backward_difference" or
+        "symplectic".
     **options
         CasADi integrator options (ZOH integrators only).
 

@@ -225,7 +225,9 @@ def test_reset_starts_the_c_controller_at_rest_at_another_y0(kind, fuzzy_inverse
         reference=square(1 / 17, 0.25, 10.0),
         reset=True,
     )
-    assert np.abs(exported.x0).max() == 0.0  # exported at rest at 0
+    # exported at rest at 0 (the PID-FLC's last 4 entries are its gains Ke, Kd, Ku, Ki)
+    rest = exported.x0[:-4] if kind == "pidflc" else exported.x0
+    assert np.abs(rest).max() == 0.0
     assert_c_matches(ref, y, u, signals)
 
 

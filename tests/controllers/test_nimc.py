@@ -252,10 +252,15 @@ def test_loss_of_authority_ends_the_run_instead_of_commanding_huge_inputs():
     )
     inv = ExactInverse(plant)
     assert inv.threshold == pytest.approx(1e-3 * 0.5)  # authority |x|, largest 0.5 at the edge
-    res = simulate(plant, NIMC(F, inv), "square", 0.01, 5.0)
+    res = simulate(plant, NIMC(F, inv), "square", 0.01, 5.0, "cvodes")  # the Python path
     assert res.diverged and res.t_diverged == pytest.approx(0.01)
     assert "loss-of-authority threshold" in res.cause and "NotInvertibleError" in res.cause
     assert np.all(np.isfinite(res.u)) and np.abs(res.u).max() == 0.0
+    compiled = simulate(plant, NIMC(F, inv), "square", 0.01, 5.0)  # the default compiles
+    assert compiled.meta["engine"] == "casadi"
+    assert compiled.diverged and compiled.t_diverged == pytest.approx(0.01)
+    assert "authority below its threshold" in compiled.cause
+    assert "NotInvertibleError" in compiled.cause
     blind = simulate(
         plant, NIMC(F, ExactInverse(plant, authority_threshold=0.0)), "square", 0.01, 1.0
     )

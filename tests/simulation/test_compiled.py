@@ -142,8 +142,10 @@ def test_auto_compiles_only_what_it_can():
     plant = seed_plant("pendulum")
     exact = simulate(plant, NIMC(F, ExactInverse(plant)), "square", 0.01, 1.0, "rk")
     assert exact.meta["engine"] == "casadi"
-    cvodes = simulate(plant, NIMC(F, ExactInverse(plant)), "square", 0.01, 1.0)
+    cvodes = simulate(plant, NIMC(F, ExactInverse(plant)), "square", 0.01, 1.0, "cvodes")
     assert cvodes.meta["engine"] == "python"  # an integrator call is not straight-line code
+    default = simulate(plant, NIMC(F, ExactInverse(plant)), "square", 0.01, 1.0)
+    assert default.meta["engine"] == "casadi"  # "rk_checked": RK4 checked against cvodes
     adaptive = NIMC(F, ExactInverse(plant), adaptation=Adaptation())
     res = simulate(plant, adaptive, "square", 0.01, 1.0, "rk")
     assert res.meta["engine"] == "python"

@@ -129,3 +129,30 @@ def test_past_the_last_count_the_run_is_made_on_cvodes(monkeypatch):
     cv = simulate(plant, PID(F, kp=0.5, ki=5.0, kd=0.0), ref, 0.01, 2.0, "cvodes")
     np.testing.assert_array_equal(run.y, cv.y)
     np.testing.assert_array_equal(run.u, cv.u)
+
+
+class _Remembering:
+    """A P controller whose reset keeps a count of its runs (state reset leaves alone)."""
+
+    def __init__(self) -> None:
+        self.runs = 0
+
+    def reset(self, dt: float, y0: np.ndarray) -> None:
+        self.runs += 1
+
+    def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return 0.5 * (np.asarray(r) - np.asarray(y)) + np.asarray(r) + 1e-3 * self.runs
+
+
+def test_a_second_attempt_starts_from_the_controller_the_caller_gave():
+    plant = _stiff().with_parameters(a=100.0)
+    ref = square(-0.5, 0.5, 2.0)
+    ctrl = _Remembering()
+    run = simulate(plant, ctrl, ref, 0.01, 2.0)
+    check = run.meta["integrator_check"]
+    assert len(check["attempts"]) >= 2  # the first count failed the check
+    assert ctrl.runs == 1  # every attempt started from the caller's controller
+    again = simulate(
+        plant, _Remembering(), ref, 0.01, 2.0, "rk", number_of_finite_elements=check["substeps"]
+    )
+    np.testing.assert_array_equal(run.u, again.u)
