@@ -81,5 +81,9 @@ def test_drifted_plant_shares_the_step_but_runs_with_its_own_parameters():
     np.testing.assert_array_equal(y_dr, y_fresh)
     np.testing.assert_array_equal(y_steps[:, 0], y_fresh[1:, 0])
     assert np.abs(y_nom - y_dr).max() > 1e-2
-    # another dt is another step
-    assert make_stepper(tank, 0.02, "rk").step_function is not s1.step_function
+    # another dt is another step: the same as built afresh
+    y_01, _ = make_stepper(tank, 0.01, "rk").run(U, x0)
+    y_02, _ = make_stepper(tank, 0.02, "rk").run(U, x0)
+    steppers._BUILT.clear()
+    np.testing.assert_array_equal(y_02, make_stepper(tank, 0.02, "rk").run(U, x0)[0])
+    assert np.abs(y_02 - y_01).max() > 1e-3
