@@ -23,7 +23,7 @@ import numpy as np
 from ..exceptions import IntegrationError
 from ._steppers import Stepper, ZOHStepper
 
-__all__ = ["CHECK_SAMPLES", "RK_CHECK_TOLERANCE", "RK_SUBSTEPS", "rk_step_error"]
+__all__ = ["CHECK_SAMPLES", "CVODES_NOISE", "RK_CHECK_TOLERANCE", "RK_SUBSTEPS", "rk_step_error"]
 
 RK_CHECK_TOLERANCE = 1e-9
 """Largest one-step difference between RK4 and CVODES accepted, per state, as a fraction
@@ -34,6 +34,12 @@ to 3-4 significant digits (benchmarks/README.md)."""
 RK_SUBSTEPS = (4, 16, 64, 256)
 """RK4 steps per sample tried in turn (the error falls 250-1000x from one to the next on
 a stiff first-order plant, tests/simulation/test_rk_checked.py)."""
+
+CVODES_NOISE = 1e-10
+"""Differences below ``CVODES_NOISE (1 + |s|)`` per step are not counted: 100 times the
+reference's own tolerances (abstol = reltol = 1e-12), which a CVODES step restarted at
+every sample does not always meet; on a run whose states barely move, RK4 with 4 and
+with 16 substeps differed from CVODES by the same 1e-9 of the range."""
 
 CHECK_SAMPLES = 32
 """Samples of a run at which RK4 is compared with CVODES (half spread evenly, half where
@@ -69,9 +75,11 @@ def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
     Returns
     -------
     float
-        max over the checked samples and the states of |s_rk - s_cvodes| / range, with
-        range the state's peak-to-peak over the run (where a state does not move: its
-        largest magnitude, else 1). 0 for a run without samples.
+        max over the checked samples and the states of (|s_rk - s_cvodes| - noise) /
+        range, with noise = :data:`CVODES_NOISE` (1 + |s_cvodes|) and range the
+        state's peak-to-peak over the run (where a state does not move: its largest
+        magnitude, else 1); 0 where every difference is below the noise or for a run
+        without samples.
     """
     U = np.asarray(U, dtype=float)
     N = U.shape[0]
@@ -81,7 +89,7 @@ def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
         _, X = stepper.run(U, x0)
     except IntegrationError:  # the replay left the finite numbers: nothing to trust
         return float("inf")
-    S = stepper._internal_from_physical(X)  # the states the step functions advance
+    S = stepper.internal_from_physical(X)  # the states the step functions advance
     move = np.abs(np.diff(S, axis=0))
     scale = np.ptp(S, axis=0)
     flat = scale <= 0.0
@@ -97,6 +105,8 @@ def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
         ref = np.asarray(_cvodes_map(stepper)(S[ks].T, U[ks].T, p)).T
     except RuntimeError:  # CVODES failed where RK4 went: the run is not trustworthy
         return float("inf")
-    err = np.abs(S[ks + 1] - ref) / scale
+    # below CVODES's own accuracy the difference says nothing about RK4
+    floor = CVODES_NOISE * (1.0 + np.abs(ref))
+    err = np.maximum(np.abs(S[ks + 1] - ref) - floor, 0.0) / scale
     worst = float(np.max(err)) if err.size else 0.0
     return worst if np.isfinite(worst) else float("inf")

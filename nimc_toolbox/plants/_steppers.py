@@ -150,6 +150,25 @@ class Stepper:
             "step", [s, u, p], [ca.vertcat(plant.output_function(x_next, p), x_next)]
         )
 
+    def internal_from_physical(self, x: np.ndarray) -> np.ndarray:
+        """The state :attr:`step_function` advances for physical state(s) ``x``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray of shape (n_states,) or (N, n_states)
+
+        Returns
+        -------
+        numpy.ndarray
+            The same for the ZOH and symplectic steppers of an input-output plant;
+            (h(x), x) for a state-space plant; the output history for the
+            backward-difference stepper.
+        """
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 2:
+            return np.array([self._internal_from_physical(row) for row in x])
+        return self._internal_from_physical(x)
+
     def _outputs(self, s: np.ndarray) -> np.ndarray:
         return s[: self.plant.n_outputs].copy()
 
