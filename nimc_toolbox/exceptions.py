@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "CompileCacheWarning",
     "ConcurrentUseError",
+    "DataQualityError",
     "FileFormatError",
     "FolderRecoveryWarning",
     "IdentificationError",
@@ -137,6 +138,20 @@ class MissingDependencyError(NimcError, ImportError):
 
     The message names the extra that installs it (``pip install "nimc_toolbox[sweep]"``).
     """
+
+
+class DataQualityError(NimcError, ValueError):
+    """A log of inputs and outputs cannot support identification, and why.
+
+    ``problem`` names the defect: ``"too_short"``, ``"not_increasing"``,
+    ``"uneven_sampling"``, ``"gap"``, ``"non_finite"``, ``"no_excitation"``,
+    ``"saturation"`` or ``"unsupported"`` (a fit the data cannot hold); the message
+    says where (signal, sample, time) and what to do.
+    """
+
+    def __init__(self, message: str, problem: str = "") -> None:
+        super().__init__(message)
+        self.problem = problem
 
 
 class IdentificationError(NimcError, RuntimeError):

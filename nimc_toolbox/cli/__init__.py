@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..exceptions import (
+    DataQualityError,
     FileFormatError,
     InvalidParameterError,
     NimcError,
@@ -24,13 +25,22 @@ from ..exceptions import (
 from . import _compare as compare_cmd
 from . import _export as export_cmd
 from . import _filter as filter_cmd
+from . import _identify as identify_cmd
 from . import _reproduce as reproduce_cmd
 from . import _simulate as simulate_cmd
 from . import _sweep as sweep_cmd
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_RUNTIME", "EXIT_USAGE", "build_parser", "main"]
 
-COMMANDS = (filter_cmd, simulate_cmd, compare_cmd, reproduce_cmd, sweep_cmd, export_cmd)
+COMMANDS = (
+    filter_cmd,
+    simulate_cmd,
+    compare_cmd,
+    reproduce_cmd,
+    sweep_cmd,
+    export_cmd,
+    identify_cmd,
+)
 """The command modules; each has ``add_parser(subparsers)``."""
 
 EXIT_USAGE = 2
@@ -41,6 +51,7 @@ EXIT_INTERRUPTED = 130
 """Exit code after Ctrl-C (earlier results are left as they were)."""
 
 USAGE_ERRORS = (
+    DataQualityError,
     InvalidParameterError,
     ShapeError,
     NonFiniteError,

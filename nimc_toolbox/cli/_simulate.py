@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import NIMC, NMPC, Adaptation, ExactInverse, SupervisedStrategy
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse, FuzzyInverse, SupervisedStrategy
 from ..design import baseline, identify, tune_baseline
 from ..estimation import make_estimator
 from ..exceptions import InvalidParameterError, RLSWindupWarning
@@ -125,8 +125,16 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
             F, ExactInverse(nominal), adaptation=adaptation, u_limit=u_limit, estimator=est
         )
     elif args.controller == "fuzzy":
-        recipe = recipe_from_args(args, integrator=integ, dt=args.dt)
-        inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
+        if getattr(args, "inverse", None):  # learned elsewhere (e.g. `nimc identify` from a log)
+            inverse: Any = FuzzyInverse.load(args.inverse)
+            if inverse.order != nominal.order:
+                raise InvalidParameterError(
+                    f"--inverse {args.inverse} has order {inverse.order}, the plant "
+                    f"{nominal.order}: identify it again with --order {nominal.order}"
+                )
+        else:
+            recipe = recipe_from_args(args, integrator=integ, dt=args.dt)
+            inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
         controller = NIMC(F, inverse, adaptation=adaptation, u_limit=u_limit, estimator=est)
     elif args.controller == "nmpc":
         controller = NMPC(
@@ -291,6 +299,11 @@ def add_parser(sub: Any) -> None:
     )
     h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
     h.add_argument("--u-limit", help="input saturation: U (|u| <= U) or LOW:HIGH, one per input")
+    h.add_argument(
+        "--inverse",
+        metavar="FILE.npz",
+        help="a saved fuzzy inverse (nimc identify --out) instead of identifying on the model",
+    )
     h.add_argument(
         "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
     )

@@ -1,5 +1,13 @@
-"""Workflows that run simulations to build controllers: identification and fair tuning."""
+"""Workflows that build controllers: identification and fair tuning.
 
+Identification from a model (:func:`identify`) or from logged data
+(:func:`identify_from_data`, with order selection and experiment design).
+"""
+
+from ._data import IdentificationData
+from ._derivatives import SmoothedDerivatives, smooth_derivatives
+from ._excitation import Excitation, excitation
+from ._from_data import DataIdentificationResult, identify_from_data
 from ._identification import (
     IdentificationRecipe,
     IdentificationResult,
@@ -7,6 +15,7 @@ from ._identification import (
     identify,
     random_steps,
 )
+from ._order import OrderSelection, select_order
 from ._state_identification import StateIdentificationResult, identify_state
 from ._tuning import (
     BOUNDS,
@@ -25,18 +34,27 @@ __all__ = [
     "BOUNDS",
     "CHATTER_LIMIT",
     "DECADES",
+    "DataIdentificationResult",
+    "Excitation",
+    "IdentificationData",
     "IdentificationRecipe",
     "IdentificationResult",
     "NoisyInput",
+    "OrderSelection",
+    "SmoothedDerivatives",
     "StateIdentificationResult",
     "TuningResult",
     "baseline",
     "evaluate_baseline",
+    "excitation",
     "gain_scales",
     "identify",
+    "identify_from_data",
     "identify_state",
     "input_gain_sign",
     "random_steps",
     "scaled_bounds",
+    "select_order",
+    "smooth_derivatives",
     "tune_baseline",
 ]

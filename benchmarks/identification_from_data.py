@@ -1,0 +1,134 @@
+"""The fuzzy inverse learned from logged data only (issue 30's done-when measurement).
+
+Three plants of our own (not the dissertation's), in their own scales:
+
+* ``tank`` (order 1): a level in metres over hours, a pump through a soft saturation;
+* ``spring`` (order 2): a hardening spring in metres near 1e-2 over milliseconds, the
+  input through ``tanh``;
+* ``thermal`` (order 3): a three-lag chain with a ``sin`` nonlinearity and an input gain
+  that depends on the output.
+
+Each is excited open loop by :func:`nimc_toolbox.design.excitation` (a rate-limited APRBS
+over the inputs that hold the operating range, widened by a quarter), logged for 4000
+samples with white sensor noise of ``--noise`` (default 1 %) of the operating span,
+and the log alone goes to :func:`nimc_toolbox.design.identify_from_data` with
+``order="auto"``. The fuzzy NIMC from the log then runs on the *true* plant (noise-free
+sensor) on held-out random steps over the operating range next to the exact-inverse
+NIMC (:func:`nimc_toolbox.design._check.validate_inverse`): normalised MSE (MSE/span^2).
+
+Run: ``PYTHONPATH=$PWD python benchmarks/identification_from_data.py [--noise 0.01]
+[--plants tank,spring,thermal] [--seed 1]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import casadi as ca
+import numpy as np
+
+from nimc_toolbox.design import IdentificationData, excitation, identify_from_data
+from nimc_toolbox.design._check import validate_inverse
+from nimc_toolbox.exceptions import NimcError
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import Plant, make_stepper
+
+
+def plants() -> dict[str, tuple[Plant, float, float, float]]:
+    """name -> (plant, dt, plant settling time, filter settling time), own time units."""
+    tank = Plant(
+        lambda d, u, p: d[1] + 0.8 * ca.sqrt(ca.fmax(d[0], 1e-6))
+        - 0.5 * u * (1 + 0.3 * ca.tanh(u)),
+        order=1, outputs=["h"], inputs=["q"], parameters={},
+        operating_range=[(0.5, 2.0)], input_range=[(0.0, 6.0)], name="tank",
+    )  # fmt: skip
+    spring = Plant(
+        lambda d, u, p: d[2] + 30 * d[1] + 4e4 * d[0] + 1e8 * d[0] ** 3 - 2e3 * ca.tanh(u),
+        order=2, outputs=["x"], inputs=["v"], parameters={},
+        operating_range=[(-0.02, 0.02)], input_range=[(-2.5, 2.5)], name="spring",
+    )  # fmt: skip
+    thermal = Plant(
+        lambda d, u, p: d[3] + 3 * d[2] + 3 * d[1] + d[0] + 0.2 * ca.sin(d[0])
+        - (1 + 0.2 * ca.cos(d[0])) * u,
+        order=3, outputs=["T"], inputs=["P"], parameters={},
+        operating_range=[(-1.0, 1.0)], input_range=[(-5.0, 5.0)], name="thermal",
+    )  # fmt: skip
+    return {
+        "tank": (tank, 0.05, 10.0, 6.0),
+        "spring": (spring, 5e-4, 0.25, 0.05),
+        "thermal": (thermal, 0.02, 8.0, 4.0),
+    }
+
+
+def make_log(plant: Plant, dt: float, ts: float, noise: float, n: int, seed: int):
+    """An open-loop APRBS log of the plant with sensor noise (share of operating span)."""
+    lo, hi = plant.operating_range[0]
+    ua, ub = (float(plant.equilibrium([v]).u[0]) for v in (lo, hi))
+    ulo, uhi = min(ua, ub), max(ua, ub)
+    wide = 0.25 * (uhi - ulo)
+    rng_u = (ulo - wide, uhi + wide)
+    ex = excitation(
+        [rng_u], dt=dt, settling_time=ts, order=plant.order, n_samples=n, seed=seed,
+        rate_limit=(rng_u[1] - rng_u[0]) / (0.2 * ts),
+    )  # fmt: skip
+    x0 = plant.equilibrium([0.5 * (lo + hi)]).x
+    Y, _ = make_stepper(plant, dt, "rk").run(ex.signal[1:], x0)
+    Y = Y if len(Y) == n else np.vstack([[0.5 * (lo + hi)], Y])  # y_0 ... y_N
+    rng = np.random.default_rng(seed + 100)
+    Ylog = Y + noise * (hi - lo) * rng.standard_normal(Y.shape)
+    return IdentificationData(ex.t, ex.signal, Ylog, source=f"{plant.name} log")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--noise", type=float, default=0.01)
+    ap.add_argument("--plants", default="tank,spring,thermal")
+    ap.add_argument("--samples", type=int, default=4000)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    rows = []
+    for name in args.plants.split(","):
+        plant, dt, ts, ts_f = plants()[name]
+        data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
+        F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
+        t0 = time.perf_counter()
+        try:
+            res = identify_from_data(data, design_filter(ts_f, 0.9, order=4), order="auto")
+        except NimcError as exc:
+            rows.append((name, plant.order, "refused", "", "", "", str(exc)[:120]))
+            print(rows[-1], flush=True)
+            continue
+        sel = res.selection
+        found = res.order
+        line = (
+            f"{name}: true order {plant.order}, found {found} (cv {sel.cv_order}, "
+            f"lipschitz {sel.lipschitz_order}); cv {[f'{v:.3g}' for v in sel.validation_rms]}"
+            f" Q {[f'{v:.3g}' for v in sel.lipschitz]}; window {res.window}, "
+            f"{time.perf_counter() - t0:.1f} s"
+        )
+        print(line, flush=True)
+        if found != plant.order:  # learn at the true order too, to see the tracking
+            res = identify_from_data(data, F, order=plant.order)
+        v = validate_inverse(
+            plant, F, res.inverse, dt=dt, hold=(ts_f / 3, 4 * ts_f / 3),
+            n_samples=int(16 * ts_f / dt), formulation="robust", integrator="rk",
+            u_limit=None, seed=args.seed + 7,
+        )  # fmt: skip
+        ratio = v.nmse / v.exact_nmse if v.exact_nmse else float("nan")
+        rows.append(
+            (name, plant.order, found, f"{v.exact_nmse:.3g}", f"{v.nmse:.3g}", f"{ratio:.3g}",
+             f"held-out u rms {res.validation_rms[0]:.3g}")
+        )  # fmt: skip
+        print(rows[-1], flush=True)
+    print(f"\nnoise {args.noise:g} of span, {args.samples} samples, seed {args.seed}")
+    print("| plant | true order | found | exact nMSE | fuzzy-from-log nMSE | ratio | note |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+
+
+if __name__ == "__main__":
+    main()

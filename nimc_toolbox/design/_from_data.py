@@ -1,0 +1,288 @@
+"""The fuzzy inverse from logged data: no model, order unknown (§3.6; §5's future work).
+
+:func:`identify_from_data` takes a log of applied inputs and noisy measured outputs
+(:class:`~nimc_toolbox.design.IdentificationData`) and returns the same
+:class:`~nimc_toolbox.controllers.FuzzyInverse` inside an
+:class:`~nimc_toolbox.design.IdentificationResult` that
+:func:`~nimc_toolbox.design.identify` builds from a model, so the NIMC, the adaptive
+strategy, the compiled engines and the C export take it unchanged:
+
+1. the outputs and their derivatives at the middle of every hold interval, by a centred
+   Savitzky-Golay window chosen from the data (:mod:`~nimc_toolbox.design._derivatives`):
+   the features the robust NIMC feeds its inverse (mid-interval state, mean highest
+   derivative; :func:`~nimc_toolbox.controllers.interval_features`), with the applied
+   inputs as targets;
+2. intervals within half a window of a jump of the input are left out (the polynomial
+   cannot follow the kink the jump puts in y^(n-1), and the features there are biased);
+3. the order, unless given: Lipschitz quotients and a cross-validated FBF fit over the
+   candidates (:func:`~nimc_toolbox.design.select_order`);
+4. one FBF expansion per input fitted on the first part of the log and validated on the
+   held-out rest (predicted against applied u), the coverage of its rule grid measured
+   (:func:`~nimc_toolbox.design._coverage.model_coverage`); a log that cannot support
+   the model is refused with the reason (:class:`~nimc_toolbox.exceptions.DataQualityError`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controllers import FuzzyInverse
+from ..exceptions import DataQualityError, IllConditionedWarning, InvalidParameterError
+from ..filters import FilterSpec
+from ..fuzzy import FBFRegressor
+from ._coverage import model_coverage
+from ._data import IdentificationData
+from ._derivatives import smooth_derivatives
+from ._identification import IdentificationResult
+from ._order import OrderSelection, select_order
+
+__all__ = ["JUMP_SHARE", "MAX_VALIDATION_RMS", "DataIdentificationResult", "identify_from_data"]
+
+MAX_VALIDATION_RMS = 0.5
+"""Held-out RMS error of u over its standard deviation above which the fit is refused."""
+
+JUMP_SHARE = 0.02
+"""A change of the input between samples larger than this share of its logged span is a
+jump; intervals within half a smoothing window of one are left out."""
+
+
+@dataclass(frozen=True)
+class DataIdentificationResult(IdentificationResult):
+    """What :func:`identify_from_data` learned from a log (an :class:`IdentificationResult`).
+
+    ``run`` is None (the data came from a log, not a run) and ``validation`` None (there
+    is no model to run a closed loop on); the held-out check is ``validation_rms``.
+
+    Attributes
+    ----------
+    order : int
+        The plant order used.
+    selection : OrderSelection or None
+        The evidence behind the order (None when it was given).
+    window : tuple of int
+        Savitzky-Golay window per output (samples).
+    noise_sd : tuple of float
+        Noise level estimated per output (the log's units).
+    n_train : int
+        Intervals used for the fit (the next ones validate).
+    validation_rms : list of float
+        Held-out RMS error of u over its standard deviation, per input.
+    kept : numpy.ndarray of bool, shape (N,)
+        Intervals used (inside the log's windows, away from input jumps, in the region).
+    data : IdentificationData
+    """
+
+    order: int = 0
+    selection: OrderSelection | None = None
+    window: tuple[int, ...] = ()
+    noise_sd: tuple[float, ...] = ()
+    n_train: int = 0
+    validation_rms: list[float] = field(default_factory=list)
+    kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    data: IdentificationData | None = field(default=None, repr=False)
+
+    def plot_validation(self, ax: object = None) -> object:
+        """Predicted against applied u over the held-out intervals (first input).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 3))
+        X = self.inverse.features(self.features, 0)
+        pred = self.inverse.models[0].predict(X[self.n_train :])
+        ax.plot(self.targets[self.n_train :, 0], lw=0.8, label="applied u")
+        ax.plot(pred, lw=0.8, label="inverse's u")
+        ax.set_xlabel("held-out interval")
+        ax.set_title(f"held-out rms {self.validation_rms[0]:.3g} (relative)")
+        ax.legend(fontsize=8)
+        return ax
+
+
+def _filter_order(filter: FilterSpec) -> int:
+    """The order of a filter (the largest over a list of them)."""
+    filters = filter if isinstance(filter, list | tuple) else [filter]
+    return max(len(np.atleast_1d(np.squeeze(f.den[0][0]))) - 1 for f in filters)
+
+
+def _kept(data: IdentificationData, valid: np.ndarray, half: int, region: object) -> np.ndarray:
+    """Intervals inside the windows, away from input jumps and inside the region."""
+    keep = valid.copy()
+    U = data.u
+    span = np.maximum(np.ptp(U[1:], axis=0), 1e-300)
+    jumps = np.flatnonzero((np.abs(np.diff(U[1:], axis=0)) > JUMP_SHARE * span).any(axis=1))
+    for j in jumps:  # u[j + 1] -> u[j + 2]: the jump is at the end of interval j + 1
+        keep[max(0, j + 1 - half) : j + 2 + half] = False
+    if region is not None:
+        pairs = np.broadcast_to(np.asarray(region, dtype=float), (data.y.shape[1], 2))
+        y = data.y[1:]
+        keep &= ((y >= pairs[:, 0]) & (y <= pairs[:, 1])).all(axis=1)
+    return keep
+
+
+def identify_from_data(
+    data: IdentificationData,
+    filter: FilterSpec,
+    *,
+    order: int | str = "auto",
+    region: Sequence[tuple[float, float]] | None = None,
+    candidates: Sequence[int] = (1, 2, 3, 4),
+    n_mf: int = 5,
+    sigma: float | None = None,
+    margin: float = 0.1,
+    validation: float = 0.25,
+    window: int | None = None,
+    method: str = "cv",
+) -> DataIdentificationResult:
+    """Learn a :class:`~nimc_toolbox.controllers.FuzzyInverse` from a log (module docstring).
+
+    Parameters
+    ----------
+    data : IdentificationData
+        The log (checked: :meth:`IdentificationData.check`).
+    filter : control.TransferFunction or sequence of them
+        The reference filter of the loop the inverse will run in; its order must be at
+        least the plant's (§3.7).
+    order : int or "auto", default "auto"
+        The plant order; ``"auto"`` chooses it among ``candidates``.
+    region : sequence of (float, float), optional
+        Output region to learn over (one pair per output): intervals outside it are
+        left out. Default the whole log.
+    candidates : sequence of int, default (1, 2, 3, 4)
+    n_mf : int, default 5
+        Gaussian terms per feature.
+    sigma : float, optional
+        Their width (eq 2.16); default the centres' spacing.
+    margin : float, default 0.1
+        Widening of each feature's data range.
+    validation : float, default 0.25
+        Share of the usable intervals, at the log's end, held out for validation.
+    window : int, optional
+        Savitzky-Golay window in samples (default chosen from the data).
+    method : {"cv", "lipschitz"}, default "cv"
+        Which evidence chooses the order (:func:`select_order`).
+
+    Returns
+    -------
+    DataIdentificationResult
+
+    Raises
+    ------
+    InvalidParameterError
+        For a bad ``order``, ``validation`` or data type, or a filter of lower order
+        than the plant's.
+    DataQualityError
+        If the log fails its checks, too few intervals are usable, or the held-out
+        error exceeds :data:`MAX_VALIDATION_RMS` (``problem="unsupported"``, with the
+        numbers and what to change).
+    """
+    if not isinstance(data, IdentificationData):
+        raise InvalidParameterError(
+            f"data must be an IdentificationData, got {type(data).__name__}"
+        )
+    if not 0 < validation < 1:
+        raise InvalidParameterError(f"validation must lie in (0, 1), got {validation!r}")
+    notes = data.check()
+    if order == "auto":
+        top = max(int(m) for m in candidates)
+    elif isinstance(order, int) and not isinstance(order, bool) and order >= 1:
+        top = order
+    else:
+        raise InvalidParameterError(f"order must be an integer >= 1 or 'auto', got {order!r}")
+    dt, q = data.dt, data.y.shape[1]
+    smooth = smooth_derivatives(data.y, dt, top, window=window)
+    keep = _kept(data, smooth.valid, max(smooth.window) // 2, region)
+    U = data.u[1:][keep]
+    feats = smooth.levels[keep].transpose(0, 2, 1)  # (N, q, top + 1)
+    if len(U) < 50:
+        raise DataQualityError(
+            f"only {len(U)} of {len(keep)} intervals are usable (inside the smoothing "
+            f"window {max(smooth.window)}, away from input jumps, inside the region): log "
+            "longer, hold each input level longer or slew it (excitation(rate_limit=...))",
+            "unsupported",
+        )
+    selection = None
+    if order == "auto":
+        per = {int(m): feats[:, :, : int(m) + 1] for m in candidates}
+        selection = select_order(per, U, block=max(smooth.window), method=method)
+        n = selection.order
+    else:
+        n = int(order)
+    f_order = _filter_order(filter)
+    if f_order < n:
+        raise InvalidParameterError(
+            f"the data give the plant order {n} but the filter has order {f_order}: the "
+            f"NIMC needs a filter of at least the plant's order (§3.7); design it with "
+            f"design_filter(ts, zeta, order={n})"
+        )
+    D = np.ascontiguousarray(feats[:, :, : n + 1])
+    n_train = round(len(D) * (1 - validation))
+    inverse = FuzzyInverse(
+        [FBFRegressor(n_mf=n_mf, sigma=sigma, margin=margin) for _ in range(q)], q, n
+    )
+    fit, rel, val, cond, rank, cover = [], [], [], [], [], []
+    for k, model in enumerate(inverse.models):
+        X = inverse.features(D, k)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", IllConditionedWarning)
+            model.fit(X[:n_train], U[:n_train, k])
+        notes += [str(w.message) for w in caught]
+        sd = max(float(U[:, k].std()), 1e-300)
+        fit.append(float(model.fit_residual_rms_))
+        rel.append(float(model.fit_residual_rms_) / sd)
+        err = model.predict(X[n_train:]) - U[n_train:, k]
+        val.append(float(np.sqrt(np.mean(err**2))) / sd)
+        cond.append(float(model.cond_))
+        rank.append(int(model.rank_))
+        names = [data.output_names[j] + "'" * lv for j, lv in inverse.structure[k]]
+        cover.append(model_coverage(model, X[:n_train], names))
+    worst = int(np.argmax(val))
+    if not val[worst] <= MAX_VALIDATION_RMS:
+        c = cover[worst]
+        raise DataQualityError(
+            f"the log cannot support the model: on the held-out {validation:.0%} the "
+            f"inverse for input {data.input_names[worst]!r} misses u by {val[worst]:.0%} "
+            f"of its spread (training {rel[worst]:.0%}; order {n}, {n_mf} terms per "
+            f"feature, {c.covered:.0%} of {inverse.models[worst].n_rules_} rules with data"
+            f"{'; sparse: ' + '; '.join(c.sparse_terms[:4]) if c.sparse_terms else ''}): log "
+            "longer or with a richer excitation (nimc_toolbox.design.excitation), give the "
+            "order, or fewer terms (n_mf)",
+            "unsupported",
+        )
+    lo = np.nanmin(data.y, axis=0)
+    hi = np.nanmax(data.y, axis=0)
+    return DataIdentificationResult(
+        inverse,
+        D,
+        U,
+        fit,
+        rel,
+        cond,
+        rank,
+        None,  # type: ignore[arg-type]  # no run: the data came from a log
+        coverage=cover,
+        region=tuple((float(a), float(b)) for a, b in zip(lo, hi, strict=True))
+        if region is None
+        else tuple(map(tuple, np.broadcast_to(np.asarray(region, float), (q, 2)).tolist())),
+        dt=float(dt),
+        notes=tuple(notes),
+        order=n,
+        selection=selection,
+        window=smooth.window,
+        noise_sd=smooth.noise_sd,
+        n_train=n_train,
+        validation_rms=val,
+        kept=keep,
+        data=data,
+    )

@@ -1,0 +1,61 @@
+"""``nimc identify`` from a logged CSV, and ``nimc simulate --inverse`` with its result."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from nimc_toolbox.cli import main
+from nimc_toolbox.design import excitation
+
+PLANT = """
+import casadi as ca
+from nimc_toolbox.plants import Plant
+
+plant = Plant(
+    lambda d, u, p: d[1] + d[0] - u[0] * (1 + 0.3 * ca.tanh(u[0])),
+    order=1, outputs=["h"], inputs=["q"], parameters={}, operating_range=[(-0.5, 0.5)],
+)
+"""
+
+
+def _write_log(path, n=2000, dt=0.05):
+    ex = excitation([(-1.0, 1.0)], dt=dt, settling_time=4.0, order=1, n_samples=n, seed=2,
+                    rate_limit=2.5)  # fmt: skip
+    u = ex.signal[:, 0]
+    y = np.zeros(n)
+    for k in range(1, n):
+        y[k] = y[k - 1] * np.exp(-dt) + (1 - np.exp(-dt)) * u[k] * (1 + 0.3 * np.tanh(u[k]))
+    y += 0.005 * np.random.default_rng(1).standard_normal(n)
+    np.savetxt(path, np.column_stack([ex.t, u, y]), delimiter=",", header="t,q,h", comments="")
+
+
+def test_identify_then_simulate_with_the_saved_inverse(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    _write_log(log)
+    out = tmp_path / "inv.npz"
+    rc = main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
+               "--order", "1", "--out", str(out), "--json", str(tmp_path / "id.json")])  # fmt: skip
+    assert rc == 0
+    report = json.loads((tmp_path / "id.json").read_text())
+    assert report["order"] == 1 and report["validation_rms"][0] < 0.1
+    assert out.exists()
+    plant = tmp_path / "tank.py"
+    plant.write_text(PLANT)
+    rc = main(["simulate", f"{plant}:plant", "--ts", "2", "--inverse", str(out),
+               "--reference", "square:-0.3:0.3:8", "--t-final", "8", "--dt", "0.05",
+               "--integrator", "rk", "--json", str(tmp_path / "sim.json")])  # fmt: skip
+    assert rc == 0
+    sim = json.loads((tmp_path / "sim.json").read_text())
+    assert "mse" in json.dumps(sim)
+
+
+def test_identify_refuses_a_constant_input_with_the_reason(tmp_path, capsys):
+    log = tmp_path / "flat.csv"
+    t = np.arange(200) * 0.1
+    np.savetxt(log, np.column_stack([t, np.ones_like(t), np.sin(t)]), delimiter=",",
+               header="t,u,y", comments="")  # fmt: skip
+    rc = main(["identify", str(log), "--filter-ts", "2", "--out", str(tmp_path / "i.npz")])
+    assert rc == 2
+    assert "does not move" in capsys.readouterr().err
