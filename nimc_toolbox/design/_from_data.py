@@ -40,10 +40,19 @@ from ._derivatives import smooth_derivatives
 from ._identification import IdentificationResult
 from ._order import OrderSelection, select_order
 
-__all__ = ["JUMP_SHARE", "MAX_VALIDATION_RMS", "DataIdentificationResult", "identify_from_data"]
+__all__ = [
+    "JUMP_SHARE",
+    "MAX_VALIDATION_RMS",
+    "N_MF_CHOICES",
+    "DataIdentificationResult",
+    "identify_from_data",
+]
 
 MAX_VALIDATION_RMS = 0.5
 """Held-out RMS error of u over its standard deviation above which the fit is refused."""
+
+N_MF_CHOICES = (3, 4, 5)
+"""Terms per feature tried by ``n_mf="auto"``."""
 
 JUMP_SHARE = 0.02
 """A change of the input between samples larger than this share of its logged span is a
@@ -131,6 +140,39 @@ def _kept(data: IdentificationData, valid: np.ndarray, half: int, region: object
     return keep
 
 
+def _fit(
+    D: np.ndarray,
+    U: np.ndarray,
+    n_train: int,
+    n_mf: int,
+    sigma: float | None,
+    margin: float,
+    data: IdentificationData,
+) -> tuple:
+    """Fit one FBF per input on the first ``n_train`` intervals; measure the rest."""
+    q, n = D.shape[1], D.shape[2] - 1
+    inverse = FuzzyInverse(
+        [FBFRegressor(n_mf=n_mf, sigma=sigma, margin=margin) for _ in range(q)], q, n
+    )
+    fit, val, rel, cond, rank, cover, notes = [], [], [], [], [], [], []
+    for k, model in enumerate(inverse.models):
+        X = inverse.features(D, k)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", IllConditionedWarning)
+            model.fit(X[:n_train], U[:n_train, k])
+        notes += [str(w.message) for w in caught]
+        sd = max(float(U[:, k].std()), 1e-300)
+        fit.append(float(model.fit_residual_rms_))
+        rel.append(float(model.fit_residual_rms_) / sd)
+        err = model.predict(X[n_train:]) - U[n_train:, k]
+        val.append(float(np.sqrt(np.mean(err**2))) / sd)
+        cond.append(float(model.cond_))
+        rank.append(int(model.rank_))
+        names = [data.output_names[j] + "'" * lv for j, lv in inverse.structure[k]]
+        cover.append(model_coverage(model, X[:n_train], names))
+    return inverse, fit, val, rel, cond, rank, cover, notes
+
+
 def identify_from_data(
     data: IdentificationData,
     filter: FilterSpec,
@@ -138,7 +180,7 @@ def identify_from_data(
     order: int | str = "auto",
     region: Sequence[tuple[float, float]] | None = None,
     candidates: Sequence[int] = (1, 2, 3, 4),
-    n_mf: int = 5,
+    n_mf: int | str = "auto",
     sigma: float | None = None,
     margin: float = 0.1,
     validation: float = 0.25,
@@ -160,8 +202,9 @@ def identify_from_data(
         Output region to learn over (one pair per output): intervals outside it are
         left out. Default the whole log.
     candidates : sequence of int, default (1, 2, 3, 4)
-    n_mf : int, default 5
-        Gaussian terms per feature.
+    n_mf : int or "auto", default "auto"
+        Gaussian terms per feature; ``"auto"`` takes the one of :data:`N_MF_CHOICES`
+        with the smallest held-out error.
     sigma : float, optional
         Their width (eq 2.16); default the centres' spacing.
     margin : float, default 0.1
@@ -228,25 +271,17 @@ def identify_from_data(
         )
     D = np.ascontiguousarray(feats[:, :, : n + 1])
     n_train = round(len(D) * (1 - validation))
-    inverse = FuzzyInverse(
-        [FBFRegressor(n_mf=n_mf, sigma=sigma, margin=margin) for _ in range(q)], q, n
-    )
-    fit, rel, val, cond, rank, cover = [], [], [], [], [], []
-    for k, model in enumerate(inverse.models):
-        X = inverse.features(D, k)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", IllConditionedWarning)
-            model.fit(X[:n_train], U[:n_train, k])
-        notes += [str(w.message) for w in caught]
-        sd = max(float(U[:, k].std()), 1e-300)
-        fit.append(float(model.fit_residual_rms_))
-        rel.append(float(model.fit_residual_rms_) / sd)
-        err = model.predict(X[n_train:]) - U[n_train:, k]
-        val.append(float(np.sqrt(np.mean(err**2))) / sd)
-        cond.append(float(model.cond_))
-        rank.append(int(model.rank_))
-        names = [data.output_names[j] + "'" * lv for j, lv in inverse.structure[k]]
-        cover.append(model_coverage(model, X[:n_train], names))
+    tries = N_MF_CHOICES if n_mf == "auto" else (n_mf,)
+    fits = [_fit(D, U, n_train, int(k), sigma, margin, data) for k in tries]
+    best = min(range(len(fits)), key=lambda i: max(fits[i][2]))
+    inverse, fit, val, rel, cond, rank, cover, caught = fits[best]
+    notes += caught
+    if len(tries) > 1:
+        notes.append(
+            "terms per feature by the held-out error: "
+            + ", ".join(f"{k}: {max(f[2]):.3g}" for k, f in zip(tries, fits, strict=True))
+        )
+    n_mf = tries[best]
     worst = int(np.argmax(val))
     if not val[worst] <= MAX_VALIDATION_RMS:
         c = cover[worst]
