@@ -178,9 +178,19 @@ def test_identify_from_data_gives_an_inverse_nimc_takes():
     NIMC(design_filter(1.0, order=1), res.inverse)  # accepted as is
 
 
+def test_a_log_of_input_jumps_only_is_refused_with_the_reason():
+    t, _, y = _log(n=600)
+    u = np.random.default_rng(7).uniform(-1, 1, t.size)  # a jump at every sample
+    data = IdentificationData(t, u, y)
+    with pytest.raises(DataQualityError, match=r"only 0 of 599 intervals are usable") as e:
+        identify_from_data(data, design_filter(1.0, order=1), order=1)
+    assert e.value.problem == "unsupported"
+
+
+@pytest.mark.slow
 def test_a_log_too_poor_for_the_model_is_refused_with_the_reason():
     data = _first_order_log(n=1000)
-    with pytest.raises(DataQualityError, match=r"cannot support|usable") as e:
+    with pytest.raises(DataQualityError, match=r"cannot support") as e:
         identify_from_data(data, design_filter(1.0, 0.9, order=4), order=4, n_mf=5)
     assert e.value.problem == "unsupported"
 
