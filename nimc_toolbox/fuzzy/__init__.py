@@ -2,9 +2,15 @@
 
 from ._basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
 from ._engine import EngineOutput, EngineRule, EngineVariable, FuzzyEngine, LinearTerm, RuleBlock
-from ._fbf import MAX_FIT_BYTES, FBFRegressor
+from ._fbf import MAX_FIT_BYTES, FBFRegressor, fit_shared
 from ._labels import term_labels
-from ._least_squares import LeastSquaresResult, batch_least_squares, rls_update, windup_message
+from ._least_squares import (
+    LeastSquaresResult,
+    batch_least_squares,
+    batch_least_squares_shared,
+    rls_update,
+    windup_message,
+)
 from ._linguistic import LinguisticVariable, Rule, TermShape
 from ._mamdani import Aggregation, Defuzzifier, MamdaniSystem
 from ._membership import (
@@ -71,10 +77,12 @@ __all__ = [
     "Trapezoidal",
     "Triangular",
     "batch_least_squares",
+    "batch_least_squares_shared",
     "complement",
     "default_aggregation",
     "fbf_basis",
     "fbf_predict",
+    "fit_shared",
     "from_fis",
     "from_fll",
     "fuzzy_and",

@@ -38,10 +38,10 @@ from ._fbf_setup import (
     validated_params,
 )
 from ._labels import term_labels
-from ._least_squares import batch_least_squares, rls_update
+from ._least_squares import SOLVERS, batch_least_squares_shared, rls_update
 from ._plotting import plot_fbf_membership, plot_fbf_surface
 
-__all__ = ["MAX_FIT_BYTES", "FBFRegressor"]
+__all__ = ["MAX_FIT_BYTES", "FBFRegressor", "fit_shared"]
 
 MAX_FIT_BYTES = 2 * 1024**3
 """Memory budget of one :meth:`FBFRegressor.fit` (bytes, default 2 GiB).
@@ -259,20 +259,24 @@ class FBFRegressor:
 
     @staticmethod
     def _scaled_with(state: dict[str, Any], X: np.ndarray) -> np.ndarray:
-        with np.errstate(over="ignore"):  # |x| near the largest float: z = +-inf, the limit
-            return X * state["scale_"] + state["offset_"]
+        return _scaled_by(state, X)
 
     def _scaled(self, X: np.ndarray) -> np.ndarray:
         return self._scaled_with(self.__dict__, X)
 
     # ------------------------------------------------------------------ learning
-    def fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:
+    def fit(self, X: ArrayLike, y: ArrayLike, *, solver: str = "qr") -> FBFRegressor:
         """Batch least-squares fit (eq 2.41; eq 2.42's minimum-norm solution if singular).
 
         Parameters
         ----------
         X : array_like of shape (n_samples, n_inputs)
         y : array_like of shape (n_samples,)
+        solver : {"qr", "svd"}, default "qr"
+            The factorisation of the basis matrix
+            (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): one QR (its square factor's
+            SVD where the data leave rules unexcited), or the first release's SVD of the
+            whole basis matrix. Same solution and rank rule; "qr" is 2-10x faster.
 
         Returns
         -------
@@ -282,8 +286,9 @@ class FBFRegressor:
         Raises
         ------
         InvalidParameterError
-            For invalid hyper-parameters, or a rule base or fit beyond ``max_rules`` or
-            :data:`MAX_FIT_BYTES` (checked before any work, with the estimated cost).
+            For invalid hyper-parameters, an unknown ``solver``, or a rule base or fit
+            beyond ``max_rules`` or :data:`MAX_FIT_BYTES` (checked before any work, with
+            the estimated cost).
         NonFiniteError, ShapeError
             For NaN/inf or misshapen data (naming the first bad entry). On any error the
             model keeps its previous fit.
@@ -293,32 +298,8 @@ class FBFRegressor:
         IllConditionedWarning
             When the data do not excite every rule (``rank_ < n_rules_``).
         """
-        cfg = validated_params(self.get_params())
         X, y = check_Xy(X, y)
-        state = grid_state(cfg, range_from_data(cfg, X), X.shape[0])
-        check_fit_budget(
-            X.shape[0], state["n_rules_"], cfg["n_mf"], state["n_features_in_"], MAX_FIT_BYTES
-        )
-        P = fbf_basis(self._scaled_with(state, X), state["centres_"], state["_sigmas"])
-        res = batch_least_squares(P, y, cfg["delta"])
-        state.update(
-            theta_=res.theta,
-            Q_=np.ascontiguousarray(res.Q),
-            rank_=res.rank,
-            cond_=res.cond,
-            fit_residual_rms_=res.residual_rms,
-        )
-        self.__dict__.update(state)
-        if res.rank < state["n_rules_"]:
-            warnings.warn(
-                IllConditionedWarning(
-                    f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "
-                    f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
-                    "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
-                ),
-                stacklevel=2,
-            )
-        return self
+        return fit_shared([self], X, y[:, None], solver=solver)[0]
 
     def partial_fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:
         """Recursive least squares with forgetting (eq 2.51), one row at a time.
@@ -684,3 +665,96 @@ class FBFRegressor:
         mpl_toolkits.mplot3d.axes3d.Axes3D
         """
         return plot_fbf_surface(self, dims, **kwargs)
+
+
+def _scaled_by(state: dict[str, Any], X: np.ndarray) -> np.ndarray:
+    """The inputs on the normalised domain, ``X * scale_ + offset_``."""
+    with np.errstate(over="ignore"):  # |x| near the largest float: z = +-inf, the limit
+        return X * state["scale_"] + state["offset_"]
+
+
+def _fit_params(model: FBFRegressor) -> str:
+    """The hyper-parameters a fit depends on, comparable (``target_name`` is a label)."""
+    params = model.get_params()
+    params.pop("target_name")
+    return repr(params)
+
+
+def fit_shared(
+    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, *, solver: str = "qr"
+) -> list[FBFRegressor]:
+    """Fit several FBF models on the same inputs at the cost of one factorisation.
+
+    Models with equal hyper-parameters fitted on the same ``X`` share their basis matrix
+    (eq 2.31); this fits model ``j`` to ``Y[:, j]`` against one factorisation of it
+    (:func:`~nimc_toolbox.fuzzy.batch_least_squares_shared`), each model as its own
+    :meth:`FBFRegressor.fit` would (its own copy of the covariance).
+
+    Parameters
+    ----------
+    models : sequence of FBFRegressor
+        Models with equal hyper-parameters (:meth:`~FBFRegressor.get_params`).
+    X : array_like of shape (n_samples, n_inputs)
+    Y : array_like of shape (n_samples, len(models))
+    solver : {"qr", "svd"}, default "qr"
+
+    Returns
+    -------
+    list of FBFRegressor
+        ``models``, fitted.
+
+    Raises
+    ------
+    InvalidParameterError
+        For models whose hyper-parameters differ, an unknown ``solver``, or as
+        :meth:`FBFRegressor.fit` does. On any error every model keeps its previous fit.
+    ShapeError, NonFiniteError
+        As :meth:`FBFRegressor.fit`.
+    """
+    models = list(models)
+    if not models or not all(isinstance(m, FBFRegressor) for m in models):
+        raise InvalidParameterError("models must be a non-empty sequence of FBFRegressor")
+    if solver not in SOLVERS:
+        raise InvalidParameterError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    first = models[0]
+    cfg = validated_params(first.get_params())
+    for k, m in enumerate(models[1:], start=1):
+        if _fit_params(m) != _fit_params(first):
+            raise InvalidParameterError(
+                f"fit_shared needs models with equal hyper-parameters; model {k} is {m!r}, "
+                f"model 0 is {first!r}"
+            )
+    Y = as_real_array(Y, "Y")
+    if Y.ndim == 1 and len(models) == 1:
+        Y = Y[:, None]
+    if Y.ndim != 2 or Y.shape[1] != len(models):
+        raise ShapeError(f"Y must have shape (n_samples, {len(models)}), got {Y.shape}")
+    for j in range(Y.shape[1]):
+        X, _ = check_Xy(X, Y[:, j])
+    state = grid_state(cfg, range_from_data(cfg, X), X.shape[0])
+    check_fit_budget(
+        X.shape[0], state["n_rules_"], cfg["n_mf"], state["n_features_in_"], MAX_FIT_BYTES
+    )
+    P = fbf_basis(_scaled_by(state, X), state["centres_"], state["_sigmas"])
+    results = batch_least_squares_shared(P, Y, cfg["delta"], solver=solver)
+    for m, res in zip(models, results, strict=True):
+        fitted = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in state.items()}
+        fitted.update(
+            theta_=res.theta,
+            Q_=np.ascontiguousarray(res.Q),
+            rank_=res.rank,
+            cond_=res.cond,
+            fit_residual_rms_=res.residual_rms,
+        )
+        m.__dict__.update(fitted)
+    res = results[0]
+    if res.rank < state["n_rules_"]:
+        warnings.warn(
+            IllConditionedWarning(
+                f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "
+                f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
+                "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
+            ),
+            stacklevel=3 if len(models) == 1 else 2,
+        )
+    return models

@@ -4,10 +4,13 @@ Pure kernels on a regressor matrix ``P`` (rows ``p_t``) and targets ``y``; the F
 model (:class:`~nimc_toolbox.fuzzy.FBFRegressor`) and the adaptive controller call
 them.
 
-* :func:`batch_least_squares` solves eq 2.40 through the SVD of ``P`` (never by
-  inverting ``P^T P``): the minimum-norm solution, which is eq 2.41 when ``P^T P`` is
-  non-singular and eq 2.42 with the Moore-Penrose pseudo-inverse when it is not.
-  It also returns ``Q = (P^T P + delta I)^-1``, the covariance that seeds RLS.
+* :func:`batch_least_squares` solves eq 2.40 through one QR factorisation of ``P``
+  (or, ``solver="svd"``, its SVD; never by inverting ``P^T P``): the minimum-norm
+  solution, which is eq 2.41 when ``P^T P`` is non-singular and eq 2.42 with the
+  Moore-Penrose pseudo-inverse when it is not. It also returns
+  ``Q = (P^T P + delta I)^-1``, the covariance that seeds RLS, from the same factor.
+  :func:`batch_least_squares_shared` solves several target columns on one regressor
+  against one factorisation.
 * :func:`rls_update` is one step of eq 2.51 (eq 2.49 when ``lam == 1``), in place,
   with a wind-up safeguard on ``trace(Q)``.
 """
@@ -22,8 +25,16 @@ import numpy as np
 from scipy.linalg.blas import ddot, dgemv, dger
 
 from ..exceptions import InvalidParameterError, NonFiniteError, NumericalError, RLSWindupWarning
+from ._lstsq_kernels import qr_kernel, svd_kernel
 
-__all__ = ["LeastSquaresResult", "batch_least_squares", "rls_update", "windup_message"]
+__all__ = [
+    "SOLVERS",
+    "LeastSquaresResult",
+    "batch_least_squares",
+    "batch_least_squares_shared",
+    "rls_update",
+    "windup_message",
+]
 
 
 @dataclass(frozen=True)
@@ -56,8 +67,89 @@ class LeastSquaresResult:
     residual_rms: float
 
 
-def batch_least_squares(P: np.ndarray, y: np.ndarray, delta: float) -> LeastSquaresResult:
-    """Batch least squares (eq 2.40-2.42) by SVD, with the RLS seed covariance.
+SOLVERS = ("qr", "svd")
+"""The factorisations :func:`batch_least_squares` can use (see :mod:`._lstsq_kernels`)."""
+
+
+def _check_finite(name: str, arr: np.ndarray) -> None:
+    if not np.isfinite(arr).all():
+        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise NonFiniteError(f"{name} must be finite; found {arr[idx]!r} at index {idx}")
+
+
+def batch_least_squares_shared(
+    P: np.ndarray, Y: np.ndarray, delta: float, *, solver: str = "qr"
+) -> tuple[LeastSquaresResult, ...]:
+    """Batch least squares of several target columns on one regressor, one factorisation.
+
+    Outputs that share a regressor (the same ``P``) are solved against one factor of
+    ``P``; each result is what :func:`batch_least_squares` gives for its column (its
+    own copy of the common ``Q``, so updating one by RLS leaves the others alone).
+
+    Parameters
+    ----------
+    P : numpy.ndarray of shape (n_samples, n_params)
+        Regressor matrix (eq 2.36).
+    Y : numpy.ndarray of shape (n_samples, n_outputs)
+        One column of targets (eq 2.35) per output.
+    delta : float
+        Ridge added to ``P^T P`` for ``Q`` only.
+    solver : {"qr", "svd"}, default "qr"
+        "qr": one Householder QR of ``P``, then the square factor ``R`` only (its SVD
+        where ``P`` is rank-deficient); "svd": the SVD of ``P`` itself (the first
+        release). Both keep the minimum-norm solution with the same rank rule.
+
+    Returns
+    -------
+    tuple of LeastSquaresResult
+        One per column of ``Y``.
+
+    Raises
+    ------
+    NonFiniteError
+        If ``P`` or ``Y`` holds NaN or infinity (naming the first bad entry).
+    InvalidParameterError
+        For an unknown ``solver`` or a ``Y`` that does not match ``P``.
+    NumericalError
+        If a factorisation fails.
+    """
+    if solver not in SOLVERS:
+        raise InvalidParameterError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    if Y.ndim != 2 or Y.shape[0] != P.shape[0]:
+        raise InvalidParameterError(
+            f"Y must have shape ({P.shape[0]}, n_outputs) to match P, got {Y.shape}"
+        )
+    _check_finite("P", P)
+    _check_finite("y" if Y.shape[1] == 1 else "Y", Y)
+    n, L = P.shape
+    kernel = qr_kernel if solver == "qr" else svd_kernel
+    try:
+        theta, Q, s = kernel(P, Y, delta)
+    except np.linalg.LinAlgError as err:
+        raise NumericalError(f"least squares failed ({solver}): {err}") from None
+    tol = max(n, L) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+    rank = int((s > tol).sum())
+    cond = float((s[0] / s[-1]) ** 2) if rank == L else math.inf
+    resid = Y - P @ theta
+    rms = np.sqrt(np.mean(resid * resid, axis=0)) if n else np.zeros(Y.shape[1])
+    k = Y.shape[1]
+    return tuple(
+        LeastSquaresResult(
+            theta=np.ascontiguousarray(theta[:, j]),
+            Q=Q if j == k - 1 else Q.copy(),
+            rank=rank,
+            cond=cond,
+            singular_values=s,
+            residual_rms=float(rms[j]),
+        )
+        for j in range(k)
+    )
+
+
+def batch_least_squares(
+    P: np.ndarray, y: np.ndarray, delta: float, *, solver: str = "qr"
+) -> LeastSquaresResult:
+    """Batch least squares (eq 2.40-2.42), minimum-norm, with the RLS seed covariance.
 
     Parameters
     ----------
@@ -68,6 +160,8 @@ def batch_least_squares(P: np.ndarray, y: np.ndarray, delta: float) -> LeastSqua
     delta : float
         Ridge added to ``P^T P`` for ``Q`` only (``theta`` is not regularised); > 0 keeps
         ``Q`` finite when rules outnumber samples or some rules never fire.
+    solver : {"qr", "svd"}, default "qr"
+        The factorisation (see :func:`batch_least_squares_shared`).
 
     Returns
     -------
@@ -77,42 +171,13 @@ def batch_least_squares(P: np.ndarray, y: np.ndarray, delta: float) -> LeastSqua
     ------
     NonFiniteError
         If ``P`` or ``y`` holds NaN or infinity (naming the first bad entry).
+    InvalidParameterError
+        For an unknown ``solver``.
     NumericalError
-        If the SVD does not converge.
+        If a factorisation fails.
     """
-    for name, arr in (("P", P), ("y", y)):
-        if not np.isfinite(arr).all():
-            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
-            raise NonFiniteError(f"{name} must be finite; found {arr[idx]!r} at index {idx}")
-    n, L = P.shape
-    # With fewer samples than parameters the thin SVD lacks the null space of P, which
-    # Q needs (there it is 1/delta); the full SVD supplies it without the cancellation
-    # of forming I/delta - (...) explicitly.
-    try:
-        U, s, Vt = np.linalg.svd(P, full_matrices=n < L)
-    except np.linalg.LinAlgError as err:
-        raise NumericalError(
-            f"least squares failed: the SVD of P did not converge ({err})"
-        ) from None
-    U = U[:, : s.size]
-    tol = max(n, L) * np.finfo(float).eps * (s[0] if s.size else 0.0)
-    keep = s > tol
-    rank = int(keep.sum())
-    theta = Vt[: s.size][keep].T @ ((U[:, keep].T @ y) / s[keep])
-    s2 = np.zeros(L)
-    s2[: s.size] = s * s
-    Q = (Vt.T * (1.0 / (s2 + delta))) @ Vt  # (P^T P + delta I)^-1 = V diag(1/(s^2+delta)) V^T
-    Q = 0.5 * (Q + Q.T)
-    cond = float((s[0] / s[-1]) ** 2) if rank == L else math.inf
-    resid = y - P @ theta
-    return LeastSquaresResult(
-        theta=theta,
-        Q=Q,
-        rank=rank,
-        cond=cond,
-        singular_values=s,
-        residual_rms=float(np.sqrt(np.mean(resid * resid))) if n else 0.0,
-    )
+    (res,) = batch_least_squares_shared(P, y.reshape(-1, 1), delta, solver=solver)
+    return res
 
 
 _OUTER_MAX = 1024
