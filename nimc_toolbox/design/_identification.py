@@ -62,6 +62,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._threads import one_blas_thread
 from .._validation import check_choice, check_int, check_positive
 from ..controllers import (
     NIMC,
@@ -80,7 +81,7 @@ from ..exceptions import (
     ValidationWarning,
 )
 from ..filters import FilterSpec
-from ..fuzzy import FBFRegressor
+from ..fuzzy import FBFRegressor, fit_shared
 from ..plants import Plant, make_stepper
 from ..references import initial_state
 from ..simulation import SimResult, simulate
@@ -418,6 +419,7 @@ def random_steps(
     return alternating_steps(offset, amp, n_samples, hold, dt, recipe.random_state)
 
 
+@one_blas_thread()
 def identify(
     plant: Plant,
     filter: FilterSpec,
@@ -760,10 +762,14 @@ class _Context:
             self.structure,
             operating_range=plant.operating_range,
         )
+        shared: dict[tuple, list[int]] = {}  # models on the same features share a factor
+        for k, s in enumerate(inverse.structure):
+            shared.setdefault(tuple(s), []).append(k)
+        for ks in shared.values():
+            fit_shared([inverse.models[k] for k in ks], inverse.features(D, ks[0]), U[:, ks])
         fit_rms, rel, cond, rank, cover = [], [], [], [], []
         for k, model in enumerate(inverse.models):
             X = inverse.features(D, k)
-            model.fit(X, U[:, k])
             fit_rms.append(model.fit_residual_rms_)
             rel.append(model.fit_residual_rms_ / float(np.sqrt(np.mean(U[:, k] ** 2))))
             cond.append(model.cond_)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._threads import one_blas_thread
 from .._validation import as_real_array, check_bool, check_int
 from ..exceptions import (
     IllConditionedWarning,
@@ -680,6 +681,7 @@ def _fit_params(model: FBFRegressor) -> str:
     return repr(params)
 
 
+@one_blas_thread()
 def fit_shared(
     models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, *, solver: str = "qr"
 ) -> list[FBFRegressor]:

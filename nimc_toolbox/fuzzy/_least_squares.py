@@ -74,7 +74,7 @@ SOLVERS = ("qr", "svd")
 def _check_finite(name: str, arr: np.ndarray) -> None:
     if not np.isfinite(arr).all():
         idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
-        raise NonFiniteError(f"{name} must be finite; found {arr[idx]!r} at index {idx}")
+        raise NonFiniteError(f"{name} must be finite; found {float(arr[idx])!r} at index {idx}")
 
 
 def batch_least_squares_shared(

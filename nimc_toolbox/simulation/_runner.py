@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .._threads import one_blas_thread
 from .._validation import check_bool, check_choice, check_positive
 from ..controllers import (
     Compilable,
@@ -75,6 +76,7 @@ class Engine(str, Enum):
     PYTHON = "python"
 
 
+@one_blas_thread()
 def simulate(
     plant: Plant,
     controller: Controller,

@@ -41,6 +41,7 @@ from ..._files import (
     publish_directory,
     strict_json,
 )
+from ..._threads import one_blas_thread
 from ..._version import __version__
 from ...controllers import NIMC, NMPC, Adaptation, AdaptationLaw, ExactInverse, SupervisedStrategy
 from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
@@ -423,6 +424,7 @@ class Comparison:
         return "\n".join(lines)
 
 
+@one_blas_thread()
 def compare(
     plant: Plant,
     filter: FilterSpec,

@@ -39,9 +39,9 @@ from typing import Any
 
 import control
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..._files import strict_json
+from ..._threads import one_blas_thread
 from ...controllers import NIMC, Adaptation
 from ...design import IdentificationRecipe, identify
 from ...exceptions import InvalidParameterError, RLSWindupWarning
@@ -156,7 +156,7 @@ def _case_runs(case: SearchCase, plant: str, t_final: float) -> dict[str, Any]:
     F = spec.filter if case.filter_rule is None else _exact_rule_filter(spec.filter)
     recipe = IdentificationRecipe(formulation=form, integrator=integ, dt=dt, **case.recipe)
     out: dict[str, Any] = {"case": case.name, "plant": plant, "runs": {}}
-    with threadpool_limits(limits=1), warnings.catch_warnings():
+    with one_blas_thread(), warnings.catch_warnings():
         warnings.simplefilter("ignore", RLSWindupWarning)
         try:
             ident = identify(spec.plant(spec.tables[0]), F, recipe, structure=spec.structure)

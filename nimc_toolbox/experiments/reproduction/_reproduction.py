@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from ..._threads import one_blas_thread
 from ..._validation import check_int
 from ...controllers import Controller
 from ...exceptions import InvalidParameterError, RLSWindupWarning
@@ -355,7 +355,7 @@ class _Identify:
     def __call__(self) -> tuple[Any, dict[str, Any]]:
         _ensure_registered(self.spec)
         ts = time.perf_counter()
-        with threadpool_limits(limits=1):  # the same least squares on any worker
+        with one_blas_thread():  # the same least squares on any worker
             ident = identify_for(self.spec, self.setting)
         record = {
             "samples": int(ident.targets.shape[0]),
@@ -384,7 +384,7 @@ class _RunTask:
     def __call__(self, ident: Any) -> Run:
         _ensure_registered(self.spec)
         # one BLAS thread: the RLS products round alike in this process and on a worker
-        with threadpool_limits(limits=1), warnings.catch_warnings():
+        with one_blas_thread(), warnings.catch_warnings():
             warnings.simplefilter("ignore", RLSWindupWarning)  # adaptive runs may warn
             sc = Scenario(self.spec.name, self.table, t_final=self.t_final)
             integ = SETTINGS[self.setting][1]

@@ -30,9 +30,9 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import cloudpickle
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..._files import strict_json
+from ..._threads import one_blas_thread
 from ..._validation import require_extra
 from ...exceptions import InvalidParameterError
 from ...plants import Plant
@@ -496,5 +496,5 @@ def run_batch(data: bytes, tasks: Sequence[Task]) -> list[dict[str, Any]]:
     list of dict
         One row per task, in order.
     """
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         return [run_task(data, t) for t in tasks]
