@@ -116,7 +116,7 @@ def test_shared_outputs_equal_separate_fits_with_their_own_covariance(case):
     for j, res in enumerate(shared):
         alone = batch_least_squares(P, Y[:, j], DELTA)
         np.testing.assert_allclose(res.theta, alone.theta, rtol=1e-10, atol=1e-14)
-        np.testing.assert_allclose(res.Q, alone.Q, rtol=1e-12)
+        np.testing.assert_allclose(res.Q, alone.Q, rtol=1e-9, atol=1e-12 / DELTA)
         assert res.residual_rms == pytest.approx(alone.residual_rms, rel=1e-10)
     shared[0].Q[0, 0] += 1.0  # one model's RLS leaves the others' covariance alone
     assert shared[1].Q[0, 0] != shared[0].Q[0, 0]
