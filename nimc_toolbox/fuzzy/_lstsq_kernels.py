@@ -94,9 +94,15 @@ def _qr(P: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (each reflection depends only on the columns up to its own), and its top-right
     block is ``Q_r^T Y``, so ``Q_r`` is never formed nor applied separately.
     """
-    L = P.shape[1]
-    Raug = np.linalg.qr(np.hstack([P, Y]), mode="r")
-    return np.triu(Raug[:L, :L]), Raug[:L, L:]
+    n, L = P.shape
+    aug = np.empty((n, L + Y.shape[1]), order="F")  # the only copy: LAPACK works in place
+    aug[:, :L] = P
+    aug[:, L:] = Y
+    lwork = int(lapack.dgeqrf_lwork(n, L + Y.shape[1])[0])  # the blocked algorithm's
+    qr, _, _, info = lapack.dgeqrf(aug, lwork=lwork, overwrite_a=1)
+    if info != 0:
+        raise LinAlgError(f"QR factorisation failed (dgeqrf info {info})")
+    return np.triu(qr[:L, :L]), np.array(qr[:L, L:])
 
 
 def _cholesky_covariance(R: np.ndarray, delta: float) -> np.ndarray:
