@@ -35,6 +35,16 @@ def _dependent():
     return P, y
 
 
+def _barely_deficient():
+    """One singular value just below the rank tolerance: no condition estimate proves it."""
+    rng = np.random.default_rng(15)
+    U, _ = np.linalg.qr(rng.standard_normal((200, 20)))
+    V, _ = np.linalg.qr(rng.standard_normal((20, 20)))
+    s = np.linspace(2.0, 1.0, 20)
+    s[-1] = 0.5 * 200 * np.finfo(float).eps * s[0]
+    return (U * s) @ V.T, rng.standard_normal(200)
+
+
 def _unreached():
     """A 2-input, 7-term FBF basis on data in one corner: far rules get no weight."""
     rng = np.random.default_rng(11)
@@ -49,7 +59,7 @@ def _covariance(P):
     return np.linalg.inv(P.T @ P + DELTA * np.eye(P.shape[1]))
 
 
-@pytest.mark.parametrize("case", [_full_rank, _dependent, _unreached])
+@pytest.mark.parametrize("case", [_full_rank, _dependent, _barely_deficient, _unreached])
 @pytest.mark.parametrize("solver", ["qr", "svd"])
 def test_each_solver_gives_the_minimum_norm_solution_of_numpy(case, solver):
     P, y = case()
@@ -66,12 +76,13 @@ def test_each_solver_gives_the_minimum_norm_solution_of_numpy(case, solver):
 def test_the_cases_are_what_they_claim():
     assert np.linalg.matrix_rank(_full_rank()[0]) == 30
     assert np.linalg.matrix_rank(_dependent()[0]) == 29
+    assert np.linalg.matrix_rank(_barely_deficient()[0]) == 19
     P, _ = _unreached()
     assert np.linalg.matrix_rank(P) < P.shape[1]
     assert (P.max(axis=0) < 1e-12).sum() >= 10  # rules no sample reaches
 
 
-@pytest.mark.parametrize("case", [_full_rank, _dependent, _unreached])
+@pytest.mark.parametrize("case", [_full_rank, _dependent, _barely_deficient, _unreached])
 def test_qr_and_svd_agree_to_round_off(case):
     P, y = case()
     a = batch_least_squares(P, y, DELTA, solver="qr")
