@@ -89,7 +89,7 @@ def test_fit_runs_its_least_squares_on_one_thread(two_threads, monkeypatch):
 
 @pytest.mark.parametrize("entry", [simulate, identify, compare, fit_shared, FBFRegressor.fit])
 def test_the_hot_entry_points_are_pinned(entry):
-    pinned = entry is FBFRegressor.fit or any(
+    pinned = any(
         isinstance(cell.cell_contents, one_blas_thread) for cell in entry.__closure__ or ()
     )
     assert pinned, f"{entry.__qualname__} does not run under one_blas_thread"

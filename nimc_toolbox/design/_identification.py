@@ -569,7 +569,7 @@ def identify(
                 f"identify: the fuzzy NIMC's validation nMSE {val.nmse:.3g} exceeds "
                 f"{val.tolerance:.3g} (10x the exact inverse's, or the floor); tried {tried}"
             ),
-            stacklevel=2,
+            stacklevel=3,  # identify's caller, past one_blas_thread's wrapper
         )
     for k, model in enumerate(fitted.inverse.models):
         if not model.cond_ < ILL_CONDITIONED:
@@ -581,7 +581,7 @@ def identify(
                     f"cond(P^T P) = {model.cond_:.3g}, rank {model.rank_} of "
                     f"{model.n_rules_} rules; {why}"
                 ),
-                stacklevel=2,
+                stacklevel=3,
             )
     return IdentificationResult(
         fitted.inverse,

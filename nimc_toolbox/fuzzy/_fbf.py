@@ -266,6 +266,7 @@ class FBFRegressor:
         return self._scaled_with(self.__dict__, X)
 
     # ------------------------------------------------------------------ learning
+    @one_blas_thread()
     def fit(self, X: ArrayLike, y: ArrayLike, *, solver: str = "qr") -> FBFRegressor:
         """Batch least-squares fit (eq 2.41; eq 2.42's minimum-norm solution if singular).
 
@@ -300,7 +301,7 @@ class FBFRegressor:
             When the data do not excite every rule (``rank_ < n_rules_``).
         """
         X, y = check_Xy(X, y)
-        return fit_shared([self], X, y[:, None], solver=solver)[0]
+        return _fit_models([self], X, y[:, None], solver)[0]
 
     def partial_fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:
         """Recursive least squares with forgetting (eq 2.51), one row at a time.
@@ -713,6 +714,13 @@ def fit_shared(
     ShapeError, NonFiniteError
         As :meth:`FBFRegressor.fit`.
     """
+    return _fit_models(models, X, Y, solver)
+
+
+def _fit_models(
+    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, solver: str
+) -> list[FBFRegressor]:
+    """:func:`fit_shared`'s work; its warning points at the caller of ``fit``/``fit_shared``."""
     models = list(models)
     if not models or not all(isinstance(m, FBFRegressor) for m in models):
         raise InvalidParameterError("models must be a non-empty sequence of FBFRegressor")
@@ -757,6 +765,6 @@ def fit_shared(
                 f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
                 "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
             ),
-            stacklevel=3 if len(models) == 1 else 2,
+            stacklevel=4,  # past fit or fit_shared and one_blas_thread's wrapper
         )
     return models

@@ -192,4 +192,7 @@ def test_fit_warns_once_for_a_rank_deficient_shared_fit():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         fit_shared(_models(), X, np.column_stack([X[:, 0], -X[:, 0]]))
-    assert len([w for w in caught if "excite only rank" in str(w.message)]) == 1
+        _models(1)[0].fit(X, X[:, 0])
+    rank = [w for w in caught if "excite only rank" in str(w.message)]
+    assert len(rank) == 2  # once for the shared fit, once for the single one
+    assert {w.filename for w in rank} == {__file__}  # both point at the caller
