@@ -11,7 +11,8 @@ Rows:
   covariance, the rank and cond(P^T P));
 * ``plain``: the basis matrix and ``numpy.linalg.lstsq`` only (no covariance, no
   checks), the baseline the 125-rule fit must not be slower than;
-* ``shared``: two outputs on one regressor, :func:`fit_shared` against two fits.
+* ``shared``: two outputs on one regressor, :func:`fit_shared` against two fits (125
+  rules only: at 3125 rules it saves the second fit's factorisation whole).
 
 The 3125-rule regressors are 5 inputs x 5 terms on 6250 samples (2 per rule, as
 ``default_samples`` gives the seed robot): uniform data (full rank) and data on the
@@ -42,7 +43,7 @@ def _data(n: int, n_inputs: int, manifold: bool, seed: int = 0):
     return X, y, np.cos(X).sum(axis=1)
 
 
-def _fit_rows(label: str, X, y, y2, repeat: int, goal: str):
+def _fit_rows(label: str, X, y, y2, repeat: int, goal: str, shared: bool = True):
     model = FBFRegressor(input_range=[[-1.1, 1.1]] * X.shape[1])
     rows = []
     times = {}
@@ -60,6 +61,8 @@ def _fit_rows(label: str, X, y, y2, repeat: int, goal: str):
     ratio_goal = "≤ 1" if label.startswith("125") else ""
     rows.append((f"fit (qr) / plain, {label}", times["qr"] / t_plain, "×", ratio_goal))
     rows.append((f"fit (svd) / fit (qr), {label}", times["svd"] / times["qr"], "×", ""))
+    if not shared:
+        return rows
     two = [FBFRegressor(input_range=[[-1.1, 1.1]] * X.shape[1]) for _ in range(2)]
     Y = np.column_stack([y, y2])
     t_shared = best(lambda: fit_shared(two, X, Y), 1, repeat)
@@ -78,8 +81,8 @@ def main(large: bool) -> list[tuple[str, float, str, str]]:
             for manifold, what in ((False, "full rank"), (True, "rank-deficient")):
                 X, y, y2 = _data(6250, 5, manifold)
                 t = time.perf_counter()
-                rows += _fit_rows(f"3125 rules, 6250 samples, {what}", X, y, y2, 1, "≤ 5 s")
-                print(f"({what}: {time.perf_counter() - t:.0f} s)", flush=True)
+                rows += _fit_rows(f"3125 rules, 6250 samples, {what}", X, y, y2, 1, "≤ 5 s", False)
+                print(f"({what}: {time.perf_counter() - t:.0f} s)", rows[-5:], flush=True)
     return rows
 
 

@@ -11,8 +11,8 @@ columns (outputs that share a regressor share the factorisation):
 
 :func:`svd_kernel` is the first release's: the SVD of ``P`` itself, with ``U``
 (n_samples x n_params) formed. :func:`qr_kernel` factors ``P = Q_r R`` once (Householder,
-``Q_r`` never formed: ``Q_r^T Y`` comes out of the same factorisation of ``[P, Y]``),
-then works on the square ``R``:
+``Q_r`` never formed: its reflections are applied to ``Y``), then works on the square
+``R``:
 
 * well-posed (the singular values of ``R``, computed without vectors, all above the
   tolerance): ``theta = R^-1 Q_r^T Y`` by back substitution and ``Q`` from the
@@ -90,19 +90,23 @@ def svd_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> Kernel:
 def _qr(P: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``R`` (L x L, upper triangular) and ``(Q_r^T Y)[:L]`` of ``P = Q_r R``.
 
-    One Householder QR of ``[P, Y]``: its leading ``L`` columns factor ``P`` alone
-    (each reflection depends only on the columns up to its own), and its top-right
-    block is ``Q_r^T Y``, so ``Q_r`` is never formed nor applied separately.
+    ``P`` alone is factored, as the SVD of :func:`svd_kernel` factors it first (LAPACK's
+    ``gesdd`` on a tall matrix): a QR of ``[P, Y]`` gives the same ``R`` in exact
+    arithmetic but rounds differently, and on the robot's rank-deficient fit that moved
+    theta by 7e-9 (relative) against 8e-13 this way. ``Q_r`` is never formed: its
+    reflections are applied to ``Y``.
     """
     n, L = P.shape
-    aug = np.empty((n, L + Y.shape[1]), order="F")  # the only copy: LAPACK works in place
-    aug[:, :L] = P
-    aug[:, L:] = Y
-    lwork = int(lapack.dgeqrf_lwork(n, L + Y.shape[1])[0])  # the blocked algorithm's
-    qr, _, _, info = lapack.dgeqrf(aug, lwork=lwork, overwrite_a=1)
+    lwork = int(lapack.dgeqrf_lwork(n, L)[0])  # the blocked (level-3) algorithm needs it
+    qr, tau, _, info = lapack.dgeqrf(np.array(P, dtype=float, order="F"), lwork, 1)
     if info != 0:
         raise LinAlgError(f"QR factorisation failed (dgeqrf info {info})")
-    return np.triu(qr[:L, :L]), np.array(qr[:L, L:])
+    Yf = np.array(Y, dtype=float, order="F")
+    lwork = int(lapack.dormqr("L", "T", qr, tau, Yf, -1)[1][0])
+    QtY, _, info = lapack.dormqr("L", "T", qr, tau, Yf, lwork, overwrite_c=1)
+    if info != 0:
+        raise LinAlgError(f"applying the QR factor failed (dormqr info {info})")
+    return np.triu(qr[:L]), QtY[:L]
 
 
 def _cholesky_covariance(R: np.ndarray, delta: float) -> np.ndarray:
