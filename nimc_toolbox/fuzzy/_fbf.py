@@ -278,7 +278,8 @@ class FBFRegressor:
             The factorisation of the basis matrix
             (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): one QR (its square factor's
             SVD where the data leave rules unexcited), or the first release's SVD of the
-            whole basis matrix. Same solution and rank rule; "qr" is 2-10x faster.
+            whole basis matrix. Same solution and rank rule to round-off; "qr" took
+            0.6x the time of "svd" at 125 rules (benchmarks/README.md).
 
         Returns
         -------
