@@ -13,9 +13,9 @@ def test_version(capsys):
     assert __version__ in capsys.readouterr().out
 
 
-def test_no_command_prints_help(capsys):
-    assert main([]) == 0
-    assert "usage: nimc" in capsys.readouterr().out
+def test_no_command_prints_help_and_exits_2(capsys):
+    assert main([]) == 2
+    assert "usage: nimc" in capsys.readouterr().err
 
 
 def test_filter_prints_the_seed_filter_and_its_metrics(capsys, tmp_path):

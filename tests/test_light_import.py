@@ -26,7 +26,7 @@ def _modules_after(code: str) -> set[str]:
 
 
 def test_import_leaves_the_sweep_extra_out():
-    loaded = _modules_after("import nimc_toolbox, nimc_toolbox.cli")
+    loaded = _modules_after("import nimc_toolbox.experiments, nimc_toolbox.cli._sweep")
     assert "nimc_toolbox.experiments.sweeps" in loaded  # the sweep code itself is imported
     assert not {m for m in loaded if m.split(".")[0] in HEAVY}
 
@@ -47,3 +47,30 @@ def test_a_missing_extra_names_it(monkeypatch):
 
 def test_package_is_typed():
     assert (ROOT / "nimc_toolbox" / "py.typed").is_file()
+
+
+def test_the_package_face_loads_subpackages_on_first_use():
+    import json
+
+    bare = _modules_after("import nimc_toolbox")
+    assert {m for m in bare if m.startswith("nimc_toolbox")} == {
+        "nimc_toolbox",
+        "nimc_toolbox._version",
+    }
+    assert not {m for m in bare if m.split(".")[0] in ("casadi", "control", "matplotlib")}
+    probe = (
+        "import nimc_toolbox as n; from nimc_toolbox import simulate, SimResult, compare; "
+        "assert simulate is n.simulation.simulate and compare is n.experiments.compare; "
+        "import json; print(json.dumps(sorted(dir(n))))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, env=env
+    )
+    listed = set(json.loads(out.stdout))
+    names = json.loads((ROOT / "tests" / "data" / "public_names.json").read_text())
+    assert set(names["nimc_toolbox"]) <= listed
+    import nimc_toolbox
+
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        nimc_toolbox.nothing  # noqa: B018

@@ -8,8 +8,11 @@ Ctrl-C stops with a message and exit code 130, leaving earlier results as they w
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
+from types import ModuleType
+from typing import Any
 
 from .._version import __version__
 from ..exceptions import (
@@ -21,17 +24,27 @@ from ..exceptions import (
     NotInvertibleError,
     ShapeError,
 )
-from . import _compare as compare_cmd
-from . import _export as export_cmd
-from . import _filter as filter_cmd
-from . import _reproduce as reproduce_cmd
-from . import _simulate as simulate_cmd
-from . import _sweep as sweep_cmd
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_RUNTIME", "EXIT_USAGE", "build_parser", "main"]
 
-COMMANDS = (filter_cmd, simulate_cmd, compare_cmd, reproduce_cmd, sweep_cmd, export_cmd)
-"""The command modules; each has ``add_parser(subparsers)``."""
+_COMMANDS: dict[str, tuple[str, str]] = {
+    "filter": ("_filter", "design a reference filter from a settling-time/damping spec"),
+    "simulate": ("_simulate", "run one controller on a dissertation plant or a plant file"),
+    "compare": ("_compare", "every controller on your plant, nominal and drifted"),
+    "reproduce": ("_reproduce", "reproduce chapter 4 and write a report"),
+    "sweep": (
+        "_sweep",
+        "map where controllers stay stable over a grid or samples of plant parameters",
+    ),
+    "export": ("_export", "write a controller's step as C (a source and a header, libm only)"),
+}
+"""Sub-command -> (its module in this package, its one-line help).
+
+A command's module (``add_parser(subparsers)`` and ``run(args)``) is imported only when
+that command runs, so ``nimc --help`` and ``nimc -V`` load none of the toolbox; the help
+line here is the one the module's ``add_parser`` gives (``tests/test_cli_dispatch.py``).
+Adding a command is one line here.
+"""
 
 EXIT_USAGE = 2
 """Exit code of an error the user can fix (a bad argument, a file that is not what it should be)."""
@@ -51,25 +64,61 @@ USAGE_ERRORS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``nimc`` argument parser with one sub-command per job."""
+def _command_module(name: str) -> ModuleType:
+    return importlib.import_module(f"{__name__}.{_COMMANDS[name][0]}")
+
+
+def __getattr__(name: str) -> Any:
+    if name == "COMMANDS":  # the command modules, imported on first use
+        return tuple(_command_module(c) for c in _COMMANDS)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``nimc`` argument parser with one sub-command per job.
+
+    Parameters
+    ----------
+    only : str, optional
+        Build this sub-command's full parser and only the name and help line of the
+        others (their modules are not imported). ``None`` (the default) builds all.
+    """
     parser = argparse.ArgumentParser(
         prog="nimc", description="Adaptive fuzzy nonlinear internal model control toolbox."
     )
-    parser.add_argument("--version", action="version", version=f"nimc_toolbox {__version__}")
+    parser.add_argument("-V", "--version", action="version", version=f"nimc_toolbox {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in COMMANDS:
-        module.add_parser(sub)
+    for name, (_, help_line) in _COMMANDS.items():
+        if only is None or name == only:
+            _command_module(name).add_parser(sub)
+        else:
+            sub.add_parser(name, help=help_line)
     return parser
 
 
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The sub-command named in argv (the first word that is not a top-level option)."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in _COMMANDS else None
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``nimc`` command; returns the process exit code."""
-    parser = build_parser()
+    """Run the ``nimc`` command; returns the process exit code.
+
+    ``nimc`` alone prints the help on stderr and returns 2 (:data:`EXIT_USAGE`).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = _chosen(argv)
+    parser = build_parser(only=command or "")
+    if not argv:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
-        parser.print_help()
-        return 0
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
     name = f"nimc {args.command}"
     try:
         return int(args.func(args) or 0)
