@@ -191,13 +191,15 @@ def plot_fbf_surface(
     return ax
 
 
-def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike) -> Any:
+def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike, *, ax: Any = None) -> Any:
     """Each input's terms with the memberships fired at ``x``, and the output set with its value.
 
     Parameters
     ----------
     system : MamdaniSystem
     x : array_like of shape (n_inputs,)
+    ax : sequence of n_inputs + 1 matplotlib Axes, optional
+        One per input, then the output's; default a new figure.
 
     Returns
     -------
@@ -207,7 +209,16 @@ def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike) -> Any:
 
     x = as_real_array(x, "x", shape=(len(system.inputs),))
     n = len(system.inputs) + 1
-    fig, axes = plt.subplots(n, 1, figsize=(6.4, 2.4 * n), squeeze=False)
+    own_figure = ax is None
+    if own_figure:
+        fig, axes = plt.subplots(n, 1, figsize=(6.4, 2.4 * n), squeeze=False)
+    else:
+        axes = np.asarray(ax, dtype=object).reshape(-1, 1)
+        if axes.shape[0] != n:
+            raise InvalidParameterError(
+                f"ax must hold {n} Axes (one per input and the output's), got {axes.shape[0]}"
+            )
+        fig = axes[0, 0].figure
     for ax, var, xi in zip(axes[:-1, 0], system.inputs, x, strict=True):
         plot_membership_functions(var.terms, var.universe, ax=ax, xlabel=var.name)
         xc = float(np.clip(xi, *var.universe))
@@ -227,7 +238,8 @@ def plot_mamdani_firing(system: MamdaniSystem, x: ArrayLike) -> Any:
     ax.set_xlabel(system.output.name)
     ax.set_ylim(0, 1.12)
     ax.legend(loc="upper right", fontsize="small")
-    fig.tight_layout()
+    if own_figure:
+        fig.tight_layout()
     return fig
 
 

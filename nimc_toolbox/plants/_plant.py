@@ -60,7 +60,7 @@ from ._roots import (
     point,
     start_candidates,
 )
-from ._text import casadi_identifier, format_ranges
+from ._text import casadi_identifier, check_time_unit, format_ranges
 
 __all__ = [
     "DEFAULT_OPERATING_RANGE",
@@ -110,6 +110,8 @@ class Plant:
         a bound may be infinite (a current ``u >= 0`` is ``(0, inf)``). Default
         ``(-inf, inf)``. It selects the root of :meth:`equilibrium` and the branch of a
         root-finding :meth:`inverse`.
+    time_unit : str, default "s"
+        The unit of the plant's time ("h", "ms", ...), on plot axes and in tables.
 
     Raises
     ------
@@ -134,6 +136,8 @@ class Plant:
     1.5
     """
 
+    time_unit: str = "s"  # set by __init__; subclasses with their own __init__ keep "s"
+
     def __init__(
         self,
         residual: Residual,
@@ -146,7 +150,9 @@ class Plant:
         values: Mapping[str, float] | None = None,
         operating_range: ArrayLike | None = None,
         input_range: ArrayLike | None = None,
+        time_unit: str = "s",
     ) -> None:
+        self.time_unit = check_time_unit(time_unit)
         if not isinstance(name, str) or not name.strip():
             raise InvalidParameterError(
                 f"name must be a non-empty string, got {name!r} ({type(name).__name__})"
@@ -163,6 +169,7 @@ class Plant:
             "name": name,
             "operating_range": operating_range,
             "input_range": input_range,
+            "time_unit": time_unit,
         }
         if not callable(residual):
             raise InvalidParameterError(

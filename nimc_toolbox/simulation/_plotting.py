@@ -7,15 +7,30 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..exceptions import InvalidParameterError
+
 if TYPE_CHECKING:
     from ._result import SimResult
 
-__all__ = ["plot_run"]
+__all__ = ["one_of_ax", "plot_run", "time_label"]
+
+
+def one_of_ax(ax: Any, axes: Any) -> Any:
+    """``ax``, or ``axes`` (the first release's name); refuses both at once."""
+    if ax is not None and axes is not None:
+        raise InvalidParameterError("give ax or axes (the same argument), not both")
+    return axes if ax is None else ax
+
+
+def time_label(unit: str | None) -> str:
+    """The time axis' label in the plant's time unit (seconds when it has none)."""
+    return f"time ({unit or 's'})"
 
 
 def plot_run(
     res: SimResult,
     *,
+    ax: Any = None,
     axes: Any = None,
     show_a: bool | None = None,
     path: str | os.PathLike[str] | None = None,
@@ -26,8 +41,10 @@ def plot_run(
     Parameters
     ----------
     res : SimResult
-    axes : array of matplotlib Axes, optional
+    ax : array of matplotlib Axes, optional
         Shape (rows, 2), rows = 2 q (+ 1 with ``show_a``); default a new figure.
+    axes : array of matplotlib Axes, optional
+        The first release's name of ``ax`` (give one of the two).
     show_a : bool, optional
         Add a row with a(t) and the pseudo gain (default: when ``a`` varies).
     path : path-like, optional
@@ -41,6 +58,7 @@ def plot_run(
     """
     import matplotlib.pyplot as plt
 
+    axes = one_of_ax(ax, axes)
     q = res.y.shape[1]
     if show_a is None:
         show_a = bool(np.ptp(res.a) > 0)
@@ -73,11 +91,11 @@ def plot_run(
         ax4.plot(res.t, res.d[:, j], color="C4", label="d")
         ax4.set_title(f"{name}: feedback signal d")
         ax4.set_ylabel(f"d ({name})")
-    for ax in axes[: 2 * q].ravel():
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=9)
+    for panel in axes[: 2 * q].ravel():
+        panel.grid(True, alpha=0.3)
+        panel.legend(loc="best", fontsize=9)
         if res.diverged and res.t_diverged is not None:
-            ax.axvline(res.t_diverged, color="red", ls=":")
+            panel.axvline(res.t_diverged, color="red", ls=":")
     if show_a:
         ax_a, ax_b = axes[2 * q]
         ax_a.plot(res.t, res.a, color="C3")
@@ -91,12 +109,13 @@ def plot_run(
             ax_b.grid(True, alpha=0.3)
         else:
             ax_b.axis("off")
-    for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
+    for bottom in axes[-1]:
+        bottom.set_xlabel(time_label(res.meta.get("time_unit")))
     fig.tight_layout()
     if res.diverged:
         fig.suptitle(
-            f"diverged at t = {res.t_diverged:.3g} s: {res.cause[:90]}",
+            f"diverged at t = {res.t_diverged:.3g} {res.meta.get('time_unit') or 's'}: "
+            f"{res.cause[:90]}",
             color="red",
             fontsize="medium",
         )

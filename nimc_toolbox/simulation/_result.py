@@ -15,6 +15,7 @@ from ..controllers import DomainEvent, EventKind
 from ._io import load_result, save_result
 from ._metrics import effort_metrics, step_metrics
 from ._plotting import plot_run
+from ._tables import to_dataframe, to_timeresponse
 from ._verdict import Verdict, judge
 
 __all__ = ["SimResult"]
@@ -133,20 +134,30 @@ class SimResult:
         return [(float(t), from_codes[int(k)]) for t, k in zip(times, kinds, strict=True)]
 
     def to_timeresponse(self) -> control.TimeResponseData:
-        """The run as python-control's ``TimeResponseData`` (outputs y, inputs u)."""
-        return control.TimeResponseData(
-            time=self.t,
-            outputs=self.y.T,
-            inputs=self.u.T,
-            output_labels=self.outputs,
-            input_labels=self.inputs,
-            title=self.meta.get("title", "NIMC run"),
-            sysname=self.meta.get("plant", "plant"),
-        )
+        """The run as python-control's ``TimeResponseData`` (outputs y, inputs u).
+
+        In python-control's convention: ``inputs[:, k]`` is the input applied from t_k
+        on, ``u[k + 1]`` here (the last column repeats ``u[N]``), so
+        ``control.combine_time_responses``, ``control.time_response_plot`` and
+        ``to_pandas()`` work on it and ``control.forced_response`` of the sampled plant
+        with these inputs gives y back. See :mod:`nimc_toolbox.simulation._tables`.
+        """
+        return to_timeresponse(self)
+
+    def to_pandas(self) -> Any:
+        """Every recorded signal as a ``pandas.DataFrame`` (pandas: ``nimc_toolbox[pandas]``).
+
+        Columns ``time``, the inputs (python-control's convention, as
+        :meth:`to_timeresponse`), the outputs, ``NAME.r``, ``NAME.y_d``, ``NAME.v``,
+        ``NAME.d`` per output and ``a``; see
+        :func:`~nimc_toolbox.simulation._tables.to_dataframe`.
+        """
+        return to_dataframe(self)
 
     def plot(
         self,
         *,
+        ax: Any = None,
         axes: Any = None,
         show_a: bool | None = None,
         path: str | os.PathLike[str] | None = None,
@@ -155,8 +166,10 @@ class SimResult:
 
         Parameters
         ----------
-        axes : array of matplotlib Axes, optional
+        ax : array of matplotlib Axes, optional
             Shape (rows, 2), rows = 2 q (+ 1 with ``show_a``); default a new figure.
+        axes : array of matplotlib Axes, optional
+            The first release's name of ``ax``.
         show_a : bool, optional
             Add a row with a(t) and the pseudo gain (default: when ``a`` varies).
         path : str or path-like, optional
@@ -170,7 +183,7 @@ class SimResult:
         --------
         nimc_toolbox.simulation._plotting.plot_run
         """
-        return plot_run(self, axes=axes, show_a=show_a, path=path)
+        return plot_run(self, ax=ax, axes=axes, show_a=show_a, path=path)
 
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
         """Write the run to a ``.npz`` file (no pickle); :meth:`load` restores it exactly.

@@ -283,6 +283,7 @@ def simulate(
         "t_final": t_final,
         "outputs": list(plant.outputs),
         "inputs": list(plant.inputs),
+        "time_unit": getattr(plant, "time_unit", "s"),
         "operating_range": (
             [list(map(float, rg)) for rg in plant.operating_range]
             if plant.operating_range_given

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidParameterError
 from ..plants import Plant, make_stepper
+from ._plotting import one_of_ax, time_label
 from ._result import SimResult
 
 __all__ = ["internal_states", "plot_internal_states"]
@@ -60,6 +61,7 @@ def plot_internal_states(
     result: SimResult,
     *,
     x0: ArrayLike | None = None,
+    ax: Any = None,
     axes: Any = None,
     path: str | os.PathLike[str] | None = None,
     dpi: int = 110,
@@ -72,8 +74,10 @@ def plot_internal_states(
     result : SimResult
     x0 : array_like of shape (n_states,), optional
         See :func:`internal_states`.
-    axes : sequence of matplotlib Axes, optional
+    ax : sequence of matplotlib Axes, optional
         One per state; default a new figure.
+    axes : sequence of matplotlib Axes, optional
+        The first release's name of ``ax``.
     path : path-like, optional
         Also write the figure there.
     dpi : int, default 110
@@ -84,6 +88,7 @@ def plot_internal_states(
     """
     import matplotlib.pyplot as plt
 
+    axes = one_of_ax(ax, axes)
     X = internal_states(plant, result, x0)
     n = plant.n_states
     if axes is None:
@@ -94,15 +99,15 @@ def plot_internal_states(
         fig = axes[0].figure
     model = result.signals.get("x_model")
     t = result.t[: X.shape[0]]
-    for i, ax in enumerate(axes[:n]):
-        ax.plot(t, X[:, i], label="plant")
+    for i, panel in enumerate(axes[:n]):
+        panel.plot(t, X[:, i], label="plant")
         if model is not None:
             xm = np.asarray(model)
-            ax.plot(result.t[: xm.shape[0]], xm[:, i], "--", label="internal model")
-        ax.set_ylabel(plant.state_names[i])
-        ax.grid(True, alpha=0.3)
+            panel.plot(result.t[: xm.shape[0]], xm[:, i], "--", label="internal model")
+        panel.set_ylabel(plant.state_names[i])
+        panel.grid(True, alpha=0.3)
     axes[0].legend(loc="best", fontsize="small")
-    axes[n - 1].set_xlabel("t")
+    axes[n - 1].set_xlabel(time_label(result.meta.get("time_unit")))
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=dpi)

@@ -189,6 +189,18 @@ def test_plots_draw_firing_and_surface():
     assert fls.grid[0] == -1.0 and fls.grid[-1] == 1.0
 
 
+def test_plot_firing_draws_into_given_axes():
+    import matplotlib.pyplot as plt
+
+    fls = MamdaniSystem([E, DE], U, DIAGONAL)
+    fig, axes = plt.subplots(1, 3)
+    assert fls.plot_firing([0.3, -0.1], ax=axes) is fig
+    assert axes[0].get_xlabel() == "e" and axes[2].get_xlabel() == "u"
+    with pytest.raises(InvalidParameterError, match="ax must hold 3 Axes"):
+        fls.plot_firing([0.3, -0.1], ax=axes[:2])
+    plt.close(fig)
+
+
 def test_a_variable_twice_in_one_premise_is_refused_naming_rule_and_variable():
     text = "IF e is NB and de is ZE and e is PB THEN u is ZE"
     with pytest.raises(InvalidParameterError, match=r"rule 'IF e is NB .*' names e twice"):
