@@ -23,6 +23,7 @@ RANK = {
     "_files": 1,
     "_folders": 1,
     "_limits": 1,
+    "_solver_log": 1,
     "fuzzy": 2,
     "plants": 3,
     "filters": 4,

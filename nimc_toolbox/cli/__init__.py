@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
 
+from .._solver_log import SolverLog, solver_messages
 from .._version import __version__
 from ..exceptions import (
     FileFormatError,
@@ -121,7 +122,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     name = f"nimc {args.command}"
     try:
-        return int(args.func(args) or 0)
+        with solver_messages() as log:
+            code = int(args.func(args) or 0)
+        if log.count:
+            print(f"{name}: {_kept(log)}", file=sys.stderr)
+        return code
     except KeyboardInterrupt:
         print(f"{name}: interrupted; earlier results are left as they were", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -133,6 +138,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         # gets one line, never a traceback
         print(f"{name}: failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_RUNTIME
+
+
+def _kept(log: SolverLog) -> str:
+    return (
+        f"{log.count} solver message(s) kept off the terminal (runs keep theirs in "
+        f"meta['solver_messages']); the first: {log.lines[0][:200]}"
+    )
 
 
 def _one_line(exc: BaseException) -> str:

@@ -2,10 +2,11 @@
 
 from ._c_source import CFiles, c_files, check_c_name
 from ._executor import WORKER_ENV, client_imap, client_map, dask_client, worker_count
+from ._logged import simulate
 from ._metrics import effort_metrics, step_metrics
 from ._recorder import Recorder
 from ._result import SimResult
-from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine, simulate
+from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine
 from ._state_plots import internal_states, plot_internal_states
 from ._verdict import BOUNDED_VERDICTS, Verdict, VerdictKind, judge
 
