@@ -91,7 +91,12 @@ def add_parser(sub: Any) -> None:
         "NMPC's failed solves and solve time) and write a report with --out.",
     )
     c.add_argument("plant", metavar="PLANT", help="path/to/file.py:NAME")
-    c.add_argument("--ts", type=float, required=True, help="the filter's 2 %% settling time (s)")
+    c.add_argument(
+        "--ts",
+        type=float,
+        required=True,
+        help="the filter's 2 %% settling time, in the plant's time unit",
+    )
     c.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
     c.add_argument(
         "--reference",
@@ -109,8 +114,10 @@ def add_parser(sub: Any) -> None:
         default="sqp-rti",
         help="the NMPC's solver (default sqp-rti, the real-time iteration)",
     )
-    c.add_argument("--dt", type=float, default=0.01, help="sampling period (s)")
-    c.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    c.add_argument(
+        "--dt", type=float, default=0.01, help="sampling period, in the plant's time unit"
+    )
+    c.add_argument("--t-final", type=float, default=20.0, help="horizon, in the plant's time unit")
     c.add_argument("--integrator", default="cvodes", help="plant integrator (default cvodes)")
     c.add_argument(
         "--controllers",

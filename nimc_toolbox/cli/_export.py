@@ -132,10 +132,15 @@ def add_parser(sub: Any) -> None:
     )
     s.add_argument("plant", metavar="PLANT", help=f"one of {list(plant_names())} or file.py:NAME")
     s.add_argument("--controller", default="exact", choices=list(KINDS))
-    s.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
+    s.add_argument(
+        "--ts", type=float, help="the filter's 2 %% settling time, in the plant's time unit"
+    )
     s.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
     s.add_argument(
-        "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
+        "--dt",
+        type=float,
+        default=0.01,
+        help="sampling period (plant time unit), of the identification too",
     )
     s.add_argument("--out", required=True, metavar="DIR", help="folder of the C files")
     s.add_argument("--name", help="prefix of the C names (default the controller's kind)")

@@ -257,7 +257,7 @@ def add_parser(sub: Any) -> None:
         choices=["sqp-rti", "ipopt"],
         help=f"the NMPC's solver (default {NMPC_SOLVER}, as in nimc reproduce and compare)",
     )
-    s.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    s.add_argument("--t-final", type=float, default=20.0, help="horizon, in the plant's time unit")
     s.add_argument("--integrator", help="override the integrator")
     s.add_argument(
         "--bound",
@@ -282,7 +282,9 @@ def add_parser(sub: Any) -> None:
         "--formulation", choices=["robust", "dissertation"], help="override the formulation"
     )
     h = s.add_argument_group("plant files")
-    h.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
+    h.add_argument(
+        "--ts", type=float, help="the filter's 2 %% settling time, in the plant's time unit"
+    )
     h.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
     h.add_argument(
         "--reference",
@@ -292,7 +294,10 @@ def add_parser(sub: Any) -> None:
     h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
     h.add_argument("--u-limit", help="input saturation: U (|u| <= U) or LOW:HIGH, one per input")
     h.add_argument(
-        "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
+        "--dt",
+        type=float,
+        default=0.01,
+        help="sampling period (plant time unit), of the identification too",
     )
     add_identification_options(s)
     add_sensor_options(s)

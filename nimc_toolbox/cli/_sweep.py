@@ -243,9 +243,12 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     g.add_argument("--batch-size", type=int, help="runs per Dask task (default: automatic)")
     r = s.add_argument_group("every run")
-    r.add_argument("--t-final", type=float, default=20.0, help="horizon (s)")
+    r.add_argument("--t-final", type=float, default=20.0, help="horizon, in the plant's time unit")
     r.add_argument(
-        "--dt", type=float, default=0.01, help="sampling period (s), of the identification too"
+        "--dt",
+        type=float,
+        default=0.01,
+        help="sampling period (plant time unit), of the identification too",
     )
     add_identification_options(s, samples_flag="--ident-samples")
     r.add_argument("--integrator", default="cvodes", help="the plant's integrator")
@@ -255,7 +258,9 @@ def add_parser(sub: Any) -> None:
         type=float,
         help="divergence bound on |y| (default 1.5 for dissertation plants, 1e6 for files)",
     )
-    r.add_argument("--ts", type=float, help="the filter's 2 %% settling time (s)")
+    r.add_argument(
+        "--ts", type=float, help="the filter's 2 %% settling time, in the plant's time unit"
+    )
     r.add_argument("--zeta", type=float, help="the filter's damping (default 0.9)")
     n = s.add_argument_group("sensor (swept like a parameter)")
     n.add_argument(

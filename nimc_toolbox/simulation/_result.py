@@ -282,7 +282,8 @@ class SimResult:
         mse = ", ".join(f"{n} {m:.3g}" for n, m in zip(self.outputs, self.mse, strict=True))
         v = self.verdict
         if self.diverged:
-            status = f"diverged at {self.t_diverged:.3g} s ({self.cause})"
+            unit = self.meta.get("time_unit") or "s"
+            status = f"diverged at {self.t_diverged:.3g} {unit} ({self.cause})"
         else:
             status = str(v)
         events = self.domain_events()
