@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.experiments.reproduction import _readme_blocks
 from nimc_toolbox.experiments.reproduction._magnitude_search import docs_blocks, load_search
 from nimc_toolbox.experiments.reproduction._markers import fill_marked, marked_blocks
 from nimc_toolbox.experiments.reproduction._readme_blocks import MARKERS, readme_blocks
@@ -21,7 +22,15 @@ ROOT = Path(__file__).parents[2]
 SNAPSHOT = json.loads((ROOT / "tests" / "data" / "reproduction_results.json").read_text())
 
 
-@pytest.mark.parametrize("page", ["README.md", "docs/reproducing.md"])
+PAGES = ("README.md", "docs/reproducing.md", "docs/differences.md")
+"""The pages with marked blocks (``_readme_blocks.PAGES``)."""
+
+
+def test_the_generator_fills_every_page_with_blocks():
+    assert PAGES == _readme_blocks.PAGES
+
+
+@pytest.mark.parametrize("page", PAGES)
 def test_every_marked_block_is_the_snapshot_rendered(page):
     text = (ROOT / page).read_text()
     found = marked_blocks(text)
@@ -32,8 +41,10 @@ def test_every_marked_block_is_the_snapshot_rendered(page):
     assert fill_marked(text, rendered) == text
 
 
-def test_the_readme_carries_every_block():
-    assert set(marked_blocks((ROOT / "README.md").read_text())) == set(MARKERS)
+def test_the_pages_carry_every_block():
+    found = [set(marked_blocks((ROOT / page).read_text())) for page in PAGES]
+    assert set().union(*found) == set(MARKERS)
+    assert "repro-caption" in found[0]  # the README's figure caption
 
 
 def test_the_magnitudes_page_is_the_shipped_search_rendered():

@@ -7,12 +7,13 @@ block from a results mapping; :func:`~._markers.fill_marked` puts them in; the t
 them from the snapshot of the run the README quotes (``tests/data``) and fails when
 the README drifts from it.
 
-Refresh after a reproduction::
+The blocks sit in the README (the figure's caption) and in the docs pages the
+measurements moved to (:data:`PAGES`). Refresh them all after a reproduction::
 
     python -m nimc_toolbox.experiments.reproduction._readme_blocks nimc_results/results.json
-        --readme README.md --snapshot tests/data/reproduction_results.json
+        --snapshot tests/data/reproduction_results.json
 
-(one command line).
+(one command line; run from the repository root, or give ``--root``).
 """
 
 from __future__ import annotations
@@ -31,7 +32,10 @@ from ._markers import fill_marked, marked_blocks
 from ._outcome import is_bounded
 from ._report_tables import Index, readme_table
 
-__all__ = ["MARKERS", "fill_marked", "marked_blocks", "readme_blocks", "snapshot"]
+__all__ = ["MARKERS", "PAGES", "fill_marked", "marked_blocks", "readme_blocks", "snapshot"]
+
+PAGES = ("README.md", "docs/reproducing.md", "docs/differences.md")
+"""The pages (relative to the repository root) whose marked blocks :func:`main` fills."""
 
 MARKERS = (
     "repro-claims",
@@ -205,15 +209,20 @@ def snapshot(results: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Write the README's blocks from a ``results.json`` (and, optionally, its snapshot)."""
+    """Write the pages' blocks from a ``results.json`` (and, optionally, its snapshot)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", help="a results.json written by nimc reproduce")
-    parser.add_argument("--readme", default="README.md")
+    parser.add_argument("--root", default=".", help="the repository root (default: here)")
+    parser.add_argument(
+        "--readme", action="append", help="a page to fill instead of PAGES (repeatable)"
+    )
     parser.add_argument("--snapshot", help="also write the snapshot the tests check against")
     args = parser.parse_args(argv)
     results = json.loads(Path(args.results).read_text())
-    readme = Path(args.readme)
-    readme.write_text(fill_marked(readme.read_text(), readme_blocks(results)))
+    blocks = readme_blocks(results)
+    for page in args.readme or [Path(args.root) / p for p in PAGES]:
+        path = Path(page)
+        path.write_text(fill_marked(path.read_text(), blocks))
     if args.snapshot:
         Path(args.snapshot).write_text(strict_json(snapshot(results), indent=1) + "\n")
     return 0
