@@ -130,7 +130,20 @@ def pid_step_function(
         i_next.append(ca.if_else(pushing, i_prev[j], i_new[j]) if anti_windup else i_new[j])
     x_next = ca.vertcat(xi_next, *i_next, d, y, u)
     f = _function("pid_step", x, r, y, x_next, u, [v, e, u_raw, limited], ca.MX(0))
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), baseline_signals(q))
+    names = _channel_names(nf, q, ["i", "d", "y_prev"], ["u_prev"])
+    return StepFunction(
+        f, np.asarray(x0, dtype=float).copy(), baseline_signals(q), state_names=names
+    )
+
+
+def _channel_names(
+    nf: int, q: int, per_output: list[str], per_input: list[str], middle: tuple[str, ...] = ()
+) -> tuple[str, ...]:
+    """The filter's entries, then one name per channel for each state block."""
+    names = [f"filter[{i}]" for i in range(nf)]
+    names += [f"{b}.{{y[{j}]}}" for b in per_output for j in range(q)]
+    names += list(middle)
+    return tuple(names + [f"{b}.{{u[{j}]}}" for b in per_input for j in range(q)])
 
 
 @dataclass(frozen=True)
@@ -211,4 +224,12 @@ def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:
         fault = ca.fmax(fault, f_j)
     x_next = ca.vertcat(xi_next, y, e, ca.MX(1.0), *acc_next, u)
     f = _function("pidflc_step", x, r, y, x_next, u, [v, e, u_raw, limited], fault)
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), baseline_signals(q), (b.fault,))
+    head = _channel_names(nf, q, ["y_prev", "e_prev"], [])
+    names = (*head, "started", *_channel_names(0, q, ["acc"], ["u_prev"]))
+    return StepFunction(
+        f,
+        np.asarray(x0, dtype=float).copy(),
+        baseline_signals(q),
+        (b.fault,),
+        state_names=names,
+    )

@@ -128,7 +128,7 @@ def controller_iosys(
         outfcn,
         inputs=[f"r_{n}" for n in outputs] + outputs,
         outputs=inputs,
-        states=step.n_states,
+        states=step.state_labels(outputs, inputs),
         dt=dt,
         name=name or type(controller).__name__,
     )

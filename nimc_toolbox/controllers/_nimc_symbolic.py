@@ -136,7 +136,31 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
         ["x_next", "u", "signals", "fault"],
     )
     staged = None if b.law is None else _staged(b, n_head)
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), tuple(slots), faults, staged=staged)
+    return StepFunction(
+        f,
+        np.asarray(x0, dtype=float).copy(),
+        tuple(slots),
+        faults,
+        staged=staged,
+        state_names=_state_names(b, nl),
+    )
+
+
+def _state_names(b: NIMCBlocks, n_law: int) -> tuple[str, ...]:
+    """The state's names in the module docstring's order (format fields: channel names)."""
+    q, n = b.q, b.n
+    nf = b.filter_step.size1_in(0)
+    nm = 0 if b.model_step is None else b.model_step.size1_in(0)
+    ne = 0 if b.estimator is None else b.estimator.size1_in(0)
+    names = [f"filter[{i}]" for i in range(nf)]
+    names += [f"{{y[{j}]}}[k-{i + 1}]" for i in range(n + 1) for j in range(q)]
+    for signal in ("v_prev", "w_prev"):
+        names += [f"{signal}.{{y[{j}]}}" for j in range(q)]
+    names += [f"u_prev.{{u[{j}]}}" for j in range(q)]
+    names += [f"model[{i}]" for i in range(nm)] + [f"estimator[{i}]" for i in range(ne)]
+    if b.hold:
+        names += [f"held_d.{{y[{j}]}}" for j in range(q)] + ["limit_acted"]
+    return tuple(names + [f"law[{i}]" for i in range(n_law)])
 
 
 def _head_size(b: NIMCBlocks) -> int:

@@ -206,6 +206,10 @@ class StepFunction:
         (the RLS update of an L x L covariance: L^2 scalar operations per sample).
     staged : StagedStep, optional
         The same step with its RLS updates in place (the C export and the C loop use it).
+    state_names : tuple of str, optional
+        One name per state entry, as format strings of the channel names
+        (``"v_prev.{y[0]}"``, ``"u_prev.{u[1]}"``: :meth:`state_labels` fills them);
+        empty: unnamed.
     """
 
     function: ca.Function
@@ -215,6 +219,7 @@ class StepFunction:
     finish: Callable[[np.ndarray, dict[str, np.ndarray]], None] | None = None
     expand: bool = True
     staged: StagedStep | None = None
+    state_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         f = self.function
@@ -228,6 +233,10 @@ class StepFunction:
             raise InvalidParameterError(
                 f"x0 has {nx} entries, the function's state {f.size1_in(0)} -> {f.size1_out(0)}"
             )
+        if self.state_names and len(self.state_names) != nx:
+            raise InvalidParameterError(
+                f"state_names has {len(self.state_names)} names for {nx} state entries"
+            )
         total = sum(s.size for s in self.signals)
         if f.size1_out(2) != total:
             raise InvalidParameterError(
@@ -238,6 +247,24 @@ class StepFunction:
     def n_states(self) -> int:
         """Size of the controller state."""
         return int(self.function.size1_in(0))
+
+    def state_labels(self, outputs: Sequence[str], inputs: Sequence[str]) -> list[str] | int:
+        """The state's names with the plant's channel names filled in.
+
+        Parameters
+        ----------
+        outputs, inputs : sequence of str
+            The plant's output and input names.
+
+        Returns
+        -------
+        list of str, or int
+            One distinct name per entry; :attr:`n_states` where the step has no names.
+        """
+        labels = [n.format(y=list(outputs), u=list(inputs)) for n in self.state_names]
+        if not labels or len(set(labels)) != len(labels):
+            return self.n_states
+        return labels
 
     @property
     def n_signals(self) -> int:

@@ -182,6 +182,18 @@ class Stepper:
             self.reset()
         return self._s.copy()
 
+    @property
+    def internal_state_names(self) -> tuple[str, ...]:
+        """Names of the entries of :attr:`internal_state` (the python-control states).
+
+        The plant's state names; a state-space plant's internal state starts with its
+        outputs, named ``h.<output>``.
+        """
+        plant = self.plant
+        if isinstance(plant, StateSpacePlant):
+            return tuple(f"h.{o}" for o in plant.outputs) + tuple(plant.state_names)
+        return tuple(plant.state_names)
+
     def step(self, u: ArrayLike) -> np.ndarray:
         """Hold ``u`` over one sample and return the outputs at its end.
 
@@ -329,7 +341,7 @@ class Stepper:
             outfcn,
             inputs=list(plant.inputs),
             outputs=list(plant.outputs),
-            states=int(f.size1_in(0)),
+            states=_state_labels(self.internal_state_names, int(f.size1_in(0))),
             params=dict(defaults),
             dt=self.dt,
             name=f"{plant.name}_sampled",
@@ -478,6 +490,14 @@ class SeedStepper(Stepper):
         If ``dt`` is NaN or infinite.
     """
 
+    @property
+    def internal_state_names(self) -> tuple[str, ...]:
+        """The output history's names: ``<output>[k]``, ``<output>[k-1]``, ..."""
+        n = self.step_function.size1_in(0) // self.plant.n_outputs
+        return tuple(
+            f"{o}[k]" if i == 0 else f"{o}[k-{i}]" for i in range(n) for o in self.plant.outputs
+        )
+
     integrator = Integrator.BACKWARD_DIFFERENCE
 
     def __init__(self, plant: Plant, dt: float) -> None:
@@ -620,3 +640,10 @@ def _check_integrator_options(kind: str, options: Any) -> None:
         f"unknown option(s) {unknown} for the {kind!r} integrator{hint}; see "
         f"casadi.integrator's documentation of the {kind!r} plugin for its options"
     )
+
+
+def _state_labels(names: tuple[str, ...], size: int) -> list[str] | int:
+    """The names when they fit the state (python-control wants distinct labels)."""
+    if len(names) == size and len(set(names)) == size:
+        return list(names)
+    return size
