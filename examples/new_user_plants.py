@@ -2,7 +2,7 @@
 ========================================================================
 
 A first-order plant in hours whose input enters as u + 0.5 u^3, a second-order plant
-whose input passes through 0.5 tanh(u) with |u| <= 2.5, and an SI plant whose output
+whose input passes through 0.5 tanh(u) with ``|u| <= 2.5``, and an SI plant whose output
 lives in [5, 15] mm sampled at 1 ms. Each has an ``operating_range`` and an
 ``input_range`` and nothing else: the identification takes its region, hold times,
 samples and validation from them and from the filter's settling time, and the adaptive
