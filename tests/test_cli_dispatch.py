@@ -50,7 +50,12 @@ def test_help_and_version_import_no_command():
     )
     assert "usage: nimc" in out.stdout
     loaded = eval(out.stderr.strip().splitlines()[-1])  # a list literal we printed
-    assert loaded == ["nimc_toolbox._version", "nimc_toolbox.cli", "nimc_toolbox.exceptions"]
+    assert loaded == [
+        "nimc_toolbox._solver_log",
+        "nimc_toolbox._version",
+        "nimc_toolbox.cli",
+        "nimc_toolbox.exceptions",
+    ]
     for flag in ("-V", "--version"):
         done = _run(flag)
         assert done.returncode == 0 and done.stdout.strip() == f"nimc_toolbox {__version__}"
