@@ -130,7 +130,20 @@ def pid_step_function(
         i_next.append(ca.if_else(pushing, i_prev[j], i_new[j]) if anti_windup else i_new[j])
     x_next = ca.vertcat(xi_next, *i_next, d, y, u)
     f = _function("pid_step", x, r, y, x_next, u, [v, e, u_raw, limited], ca.MX(0))
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), baseline_signals(q))
+    names = _channel_names(nf, q, ["i", "d", "y_prev"], ["u_prev"])
+    return StepFunction(
+        f, np.asarray(x0, dtype=float).copy(), baseline_signals(q), state_names=names
+    )
+
+
+def _channel_names(
+    nf: int, q: int, per_output: list[str], per_input: list[str], middle: tuple[str, ...] = ()
+) -> tuple[str, ...]:
+    """The filter's entries, then one name per channel for each state block."""
+    names = [f"filter[{i}]" for i in range(nf)]
+    names += [f"{b}.{{y[{j}]}}" for b in per_output for j in range(q)]
+    names += list(middle)
+    return tuple(names + [f"{b}.{{u[{j}]}}" for b in per_input for j in range(q)])
 
 
 @dataclass(frozen=True)
@@ -206,7 +219,12 @@ def pidflc_step_function(blocks: PIDFLCBlocks, x0: np.ndarray) -> StepFunction:
         hit = _PIDFLC_STEPS[key] = (b.filter_step, b.inference, _pidflc_function(b))
     gains = np.concatenate([b.ke, b.kd, b.ku, b.ki]).astype(float)
     start = np.concatenate([np.asarray(x0, dtype=float), gains])
-    return StepFunction(hit[2], start, baseline_signals(q), (b.fault,))
+    nf = b.filter_step.size1_in(0)
+    head = _channel_names(nf, q, ["y_prev", "e_prev"], [])
+    tail = _channel_names(0, q, ["acc"], ["u_prev", "Ke", "Kd", "Ku", "Ki"])
+    return StepFunction(
+        hit[2], start, baseline_signals(q), (b.fault,), state_names=(*head, "started", *tail)
+    )
 
 
 _PIDFLC_STEPS: dict[tuple, tuple] = {}
