@@ -40,7 +40,8 @@ def test_controller_states_carry_the_plants_channel_names(controller, must):
 def test_pidflc_and_default_names():
     flc = PIDFLC(design_filter(1.5, 0.9))
     labels = _check(flc.to_iosys(0.01, [0.0], outputs=["theta"], inputs=["tau"]), "started")
-    assert labels[-2:] == ["acc.theta", "u_prev.tau"]
+    # the gains ride at the end of the state (one step function per structure)
+    assert labels[-6:] == ["acc.theta", "u_prev.tau", "Ke.tau", "Kd.tau", "Ku.tau", "Ki.tau"]
     default = NIMC(design_filter(1.5, 0.9), ExactInverse(PEND)).to_iosys(0.01, [0.0])
     _check(default, "y[0][k-1]", "u_prev.u[0]")  # no names given: python-control's y[0], u[0]
 
