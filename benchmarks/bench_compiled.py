@@ -1,6 +1,7 @@
 """The compiled closed loop against the Python loop and a plain scipy/python-control loop.
 
-Inverted pendulum (Table 4.1 model on the Table 4.2 plant), square reference, dt = 0.01 s,
+Inverted pendulum (Table 4.1 model; the fixed controllers on the Table 4.1 plant, the
+adaptive one on Table 4.2), square reference, dt = 0.01 s,
 RK4 ZOH plant (``integrator="rk"``). Per-step figures of the compiled engine are taken on
 a long run (``LONG`` samples) so the fixed cost of building the CasADi functions is
 amortised; that fixed cost is reported on its own (a 1-sample run), and so is the JIT's
@@ -17,12 +18,12 @@ import time
 
 import control
 import numpy as np
-from common import print_table
+from common import check_tracking, print_table
 from scipy.integrate import solve_ivp
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, PIDFLC, Adaptation, ExactInverse
-from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
+from nimc_toolbox.design import IdentificationRecipe, baseline, identify
 from nimc_toolbox.exceptions import NotCompilableError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import make_stepper, seed_plant
@@ -33,13 +34,20 @@ DT = 0.01
 SHORT = 2000  # a 20 s run
 LONG = 200_000  # per-step figures of the compiled engine
 LONG_ADAPTIVE = 20_000  # the adaptive step updates a 125 x 125 covariance per sample
+PIDFLC_GAINS = {"ke": [1.937], "kd": [0.02393], "ku": [362.85], "ki": [2103.8]}
 
 
 def timed(plant, make, n: int, **options) -> float:
-    """Wall time of one ``simulate`` run of ``n`` samples."""
+    """Wall time of one ``simulate`` run of ``n`` samples (one that tracks: else it raises).
+
+    Runs of a single sample are the fixed-cost probes; they have no verdict to check.
+    """
     t0 = time.perf_counter()
-    simulate(plant, make(), "square", DT, n * DT, "rk", **options)
-    return time.perf_counter() - t0
+    res = simulate(plant, make(), "square", DT, n * DT, "rk", **options)
+    seconds = time.perf_counter() - t0
+    if n > 1:
+        check_tracking(res, f"{n} samples, {options}")
+    return seconds
 
 
 def loop_step_alone(plant, make, use_jit: bool) -> float:
@@ -112,13 +120,19 @@ def main() -> list[tuple[str, float, str, str]]:
     makers = {
         "exact NIMC": lambda: NIMC(F, ExactInverse(model)),
         "fuzzy NIMC (125 rules)": lambda: NIMC(F, fuzzy),
-        # the shipped tuning (experiments/tuned_baselines.json)
-        "PID-FLC": lambda: PIDFLC(F, ke=1.937, kd=0.02393, ku=362.85, ki=2103.8),
+        # the shipped tuning (reproduction/tuned_baselines.json), with the plant's input
+        # gain sign (negative here) as the reproduction applies it: PIDFLC(F, ku=+362.85)
+        # drives the pendulum over (verdict left_region, MSE 3.3 rad²)
+        "PID-FLC": lambda: baseline("pidflc", model, PIDFLC_GAINS, F),
     }
+    # the fixed controllers run on the model's own plant (Table 4.1): on the Table 4.2
+    # plant the exact and fuzzy NIMC's verdict is "inaccurate" (rms error 10-13 % of
+    # y_d's spread), and no time is reported for a run that does not track
     rows: list[tuple[str, float, str, str]] = []
     cache = tempfile.mkdtemp(prefix="nimc_jit_")
     os.environ["NIMC_CACHE_DIR"] = cache
     for name, make in makers.items():
+        plant = model
         py = timed(plant, make, SHORT, engine="python")
         try:
             one = timed(plant, make, 1, engine="casadi")
@@ -157,7 +171,7 @@ def main() -> list[tuple[str, float, str, str]]:
                     "≥ 15×",
                 ),
             ]
-    rows += adaptive_rows(plant, F, fuzzy)
+    rows += adaptive_rows(seed_plant("inverted_pendulum", "4.2"), F, fuzzy)
     plain = plain_loop(SHORT)
     rows.append(
         (
@@ -171,10 +185,14 @@ def main() -> list[tuple[str, float, str, str]]:
 
 
 def adaptive_rows(plant, F, fuzzy) -> list[tuple[str, float, str, str]]:
-    """The adaptive fuzzy NIMC with RLS at every sample (``error_threshold=0``, 125 rules)."""
+    """The adaptive fuzzy NIMC with RLS at every sample (``error_threshold=0``, 125 rules).
+
+    Without forgetting (``forgetting=1.0``): with the default 0.995 the covariance winds
+    up on this reference and the pendulum falls over (verdict left_region, MSE 293 rad²).
+    """
 
     def make():
-        return NIMC(F, fuzzy, adaptation=Adaptation(error_threshold=0.0))
+        return NIMC(F, fuzzy, adaptation=Adaptation(error_threshold=0.0, forgetting=1.0))
 
     name = "adaptive fuzzy NIMC (RLS every sample, 125 rules)"
     py = timed(plant, make, SHORT, engine="python")

@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from common import best, print_table
+from common import best, check_tracking, print_table
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
@@ -40,11 +40,15 @@ def main() -> list[tuple[str, float, str, str]]:
     n = 2000
     t0 = time.perf_counter()
     for _ in range(3):
-        simulate(plant, NIMC(F, ExactInverse(plant)), "square", dt, n * dt, "rk", engine="python")
+        res = simulate(
+            plant, NIMC(F, ExactInverse(plant)), "square", dt, n * dt, "rk", engine="python"
+        )
     per = (time.perf_counter() - t0) / 3 / n
+    check_tracking(res, "simulate, rk")
     rows.append(("simulate, per closed-loop step (rk)", per * 1e6, "µs", "≤ 60 µs"))
     t0 = time.perf_counter()
-    simulate(plant, NIMC(F, ExactInverse(plant)), "square", dt, n * dt, "cvodes")
+    res = simulate(plant, NIMC(F, ExactInverse(plant)), "square", dt, n * dt, "cvodes")
+    check_tracking(res, "simulate, cvodes")
     rows.append(
         ("simulate, per closed-loop step (cvodes)", (time.perf_counter() - t0) / n * 1e6, "µs", "")
     )

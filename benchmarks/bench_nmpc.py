@@ -15,7 +15,7 @@ import sys
 import time
 
 import numpy as np
-from common import best, print_table
+from common import best, check_tracking, print_table
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, NMPC, ExactInverse, NMPCSettings, solver_statistics
@@ -43,6 +43,7 @@ def horizon_rows(seconds: float = 10.0) -> list[tuple[str, float, str, str]]:
             st = solver_statistics(res.signals)
             h = c.prediction_interval
             tag = f"{solver}, N = {N} (h = {h:.2f} s)"
+            check_tracking(res, f"NMPC {tag}")
             rows += [
                 (f"build, {tag}", build, "s", ""),
                 (f"solve median, {tag}", st["solve_time_median"] * 1e3, "ms", ""),
@@ -55,11 +56,17 @@ def horizon_rows(seconds: float = 10.0) -> list[tuple[str, float, str, str]]:
     nimc.reset(DT, np.zeros(1))
     step = best(lambda: nimc.step([0.1], [0.0]), 2000)
     rows.append(("NIMC.step all-in (exact inverse)", step * 1e6, "µs", ""))
+    # timed on the model's own plant: on the Table 4.2 plant the exact NIMC's verdict is
+    # "inaccurate" (rms error about 10 % of y_d's spread), and no time is reported for a
+    # run that does not track; its MSE there is reported below
     t0 = time.perf_counter()
-    res = simulate(true, NIMC(spec.filter, ExactInverse(model)), "square", DT, seconds, "cvodes")
+    res = simulate(model, NIMC(spec.filter, ExactInverse(model)), "square", DT, seconds, "cvodes")
     per = (time.perf_counter() - t0) / round(seconds / DT)
-    rows.append(("simulate per step, NIMC (cvodes plant)", per * 1e6, "µs", ""))
-    rows.append(("MSE, NIMC", float(res.mse[0]), "rad²", ""))
+    check_tracking(res, "simulate per step, NIMC")
+    rows.append(("simulate per step, NIMC (cvodes, Table 4.1 plant)", per * 1e6, "µs", ""))
+    res = simulate(true, NIMC(spec.filter, ExactInverse(model)), "square", DT, seconds, "cvodes")
+    verdict = res.verdict.kind.value
+    rows.append((f"MSE, NIMC on Table 4.2 ({verdict})", float(res.mse[0]), "rad²", ""))
     rows += dompc_rows()
     return rows
 

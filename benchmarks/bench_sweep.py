@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from common import print_table
+from common import check_tracking, print_table
 from distributed import Client, LocalCluster
 from threadpoolctl import threadpool_limits
 
@@ -59,7 +59,8 @@ def blas_effect(controllers, plant) -> tuple[float, float]:
     p = plant.with_parameters(m=3.0, M=10.0)
 
     def run():
-        simulate(p, controllers["adaptive"](), "square", 0.01, 10.0, "cvodes", bound=1.5)
+        res = simulate(p, controllers["adaptive"](), "square", 0.01, 10.0, "cvodes", bound=1.5)
+        check_tracking(res, "10 s adaptive run at Table 4.3")
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RLSWindupWarning)

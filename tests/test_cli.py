@@ -1,4 +1,5 @@
 import json
+import re
 
 import pytest
 
@@ -60,6 +61,16 @@ def test_reproduce_quick_run_writes_the_report(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "15 runs and 16 ablation runs in" in out  # regression figure of the quick run
     assert (tmp_path / "report.md").read_text().startswith("# nimc_toolbox: reproduction")
+    # the wall time by part, printed at the end and recorded in the report
+    parts = ("identification", "main runs", "NMPC", "variants and ablations")
+    printed = re.search(r"wall time by part: (.*)", out).group(1)
+    assert [p.rsplit(" ", 2)[0] for p in printed.split(", ")] == [*parts, "report and figures"]
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert list(results["timings"]) == list(parts)
+    assert results["timings"]["identification"] > 0 and results["timings"]["main runs"] > 0
+    assert results["timings"]["variants and ablations"] > 0  # the quick run has ablations
+    assert sum(results["timings"].values()) <= results["seconds"] + 0.05
+    assert "(wall time: identification " in (tmp_path / "report.md").read_text()
     rc = main(
         [
             "reproduce",

@@ -34,6 +34,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"{len(rep.runs)} runs{mpc}{extra} in {rep.seconds:.1f} s")
     for kind, path in paths.items():
         print(f"wrote {path} ({kind})")
+    timings = getattr(rep, "timings", None) or {}
+    if timings:
+        print("wall time by part: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
     return 0
 
 

@@ -206,7 +206,8 @@ class FeatureMap:
 
     def __call__(self, V: np.ndarray, past: np.ndarray, w_prev: np.ndarray) -> np.ndarray:
         """Features of shape (q, n + 1) from V (q, n + 1), past (n + 1, q), w_prev (q,)."""
-        return V @ self.A_v.T + past.T @ self.A_p.T + np.outer(w_prev, self.A_w)
+        # w_prev[:, None] * A_w is np.outer's own arithmetic without its wrapper
+        return V @ self.A_v.T + past.T @ self.A_p.T + w_prev[:, None] * self.A_w
 
     def casadi_function(self, q: int) -> ca.Function:
         """:meth:`__call__` as a CasADi function for ``q`` channels (the compiled loop).

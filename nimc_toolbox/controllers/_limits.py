@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,9 +34,9 @@ class InputLimits:
     high: np.ndarray
     rate: np.ndarray
 
-    @property
+    @functools.cached_property
     def active(self) -> bool:
-        """True if any bound is finite."""
+        """True if any bound is finite (computed once: the loop asks at every sample)."""
         return bool(
             np.isfinite(self.low).any()
             or np.isfinite(self.high).any()

@@ -346,6 +346,9 @@ class NIMC(IOSystemExport):
         self._u_prev = np.zeros(self.q)
         self._d_held = np.zeros(self.q)
         self._limited_prev = False
+        self._hold_now = self._holds  # fixed for the run (step asks at every sample)
+        self._unlimited = np.zeros(self.q, dtype=bool)
+        self._unlimited.flags.writeable = False
         self._last: dict[str, Any] = {}
         self._active = self.inverse
         if self.law is not None:
@@ -382,8 +385,11 @@ class NIMC(IOSystemExport):
         numpy.ndarray of shape (q,)
             The input u_k applied to the plant (after the limits).
         """
-        r = np.asarray(r, dtype=float).reshape(self.q)
-        y = np.asarray(y, dtype=float).reshape(self.q)
+        q = self.q
+        if not (type(r) is np.ndarray and r.dtype == np.float64 and r.shape == (q,)):
+            r = np.asarray(r, dtype=float).reshape(q)
+        if not (type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (q,)):
+            y = np.asarray(y, dtype=float).reshape(q)
         d_prev = y - self._reference_output()  # d_{k-1}
         past = self._past
         past[1:] = past[:-1]
@@ -393,7 +399,7 @@ class NIMC(IOSystemExport):
         if law is not None:
             self.a = law.before_step(self._k, d_prev, y)
         d_fb = d_prev
-        if self._holds:
+        if self._hold_now:
             if self._limited_prev:  # anti-windup: the shortfall under a limit is not d
                 d_fb = self._d_held
             self._d_held = d_fb.copy()
@@ -420,10 +426,11 @@ class NIMC(IOSystemExport):
             u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
             if lost:
                 limited = np.ones(self.q, dtype=bool)
-        else:
-            u, limited = u_cmd, np.zeros(self.q, dtype=bool)
+            any_limited = bool(limited.any())
+        else:  # one read-only array of False for every sample (the recorder copies it)
+            u, limited, any_limited = u_cmd, self._unlimited, False
         self._u_prev = u
-        self._limited_prev = bool(limited.any())
+        self._limited_prev = any_limited
         self._w = D[:, self.n]
         self._v = v = V[:, 0].copy()
         last = {
@@ -443,7 +450,7 @@ class NIMC(IOSystemExport):
             last["y_m"] = self._ym
         last["y_model"] = self._reference_output()
         if law is not None:
-            law.after_step(e, u, bool(limited.any()))
+            law.after_step(e, u, any_limited)
             last.update(law.signals())
         self._last = last
         return u

@@ -203,31 +203,38 @@ class Stepper:
         if not hasattr(self, "_s"):
             self.reset()
         q = self.plant.n_outputs
-        try:
-            flat = np.asarray(u, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            flat = None
-        if flat is None or flat.shape != (q,) or not math.isfinite(float(flat.sum())):
-            flat = self._check_input(u)  # the slow path: raises with the details
-        u = flat
-        t = (self.k + 1) * self.dt
+        # the loop's path: a float array of shape (q,), checked with Python floats (a
+        # numpy reduction on a few numbers costs more than the whole check)
+        if type(u) is np.ndarray and u.dtype == np.float64 and u.shape == (q,):
+            u_list = u.tolist()
+        else:
+            try:
+                u_list = np.asarray(u, dtype=float).reshape(-1).tolist()
+            except (TypeError, ValueError):
+                u_list = []
+        if len(u_list) != q or not all(map(math.isfinite, u_list)):
+            u_list = self._check_input(u).tolist()  # the slow path: raises with the details
         try:
             if self._fast is not None:
-                s = np.array(self._fast(self._s.tolist(), u.tolist(), self._p_list)[0])
+                s_list = self._fast(self._s.tolist(), u_list, self._p_list)[0]
+                s = np.array(s_list)
             else:
-                s = np.asarray(self.step_function(self._s, u, self._p)).ravel()
+                s = np.asarray(self.step_function(self._s, np.array(u_list), self._p)).ravel()
+                s_list = s.tolist()
         except (RuntimeError, ArithmeticError) as exc:
+            t = (self.k + 1) * self.dt
             raise IntegrationError(
                 f"{self.integrator.value} step of {self.plant.name} failed at t = {t:.6g} s "
                 f"(sample {self.k + 1}): {str(exc).splitlines()[-1]}"
             ) from None
-        if not np.all(np.isfinite(s)):
+        if not all(map(math.isfinite, s_list)):
+            t = (self.k + 1) * self.dt
             raise IntegrationError(
                 f"{self.plant.name} state is not finite at t = {t:.6g} s (sample {self.k + 1})"
             )
         self._s = s
         self.k += 1
-        return s[:q].copy()
+        return np.array(s_list[:q])
 
     def _check_input(self, u: ArrayLike) -> np.ndarray:
         q = self.plant.n_outputs

@@ -403,7 +403,16 @@ def _loop_python(
         noise, qsteps, y_seen = sensor[0], sensor[1], sensor[2].copy()
     dt = stepper.dt
     low, high = band
+    # everything that does not change per sample is looked up once: the band as Python
+    # floats (one comparison per output instead of three numpy calls), the bound methods
+    lows, highs = low.tolist(), high.tolist()
+    channels = range(q)
+    add_dist = bool(np.any(dist != 0.0))
     recorder = Recorder() if isinstance(controller, Instrumented) else None
+    record = None if recorder is None else recorder.record
+    signals_of = controller.signals
+    control_step, plant_step = controller.step, stepper.step
+    finite, ndarray, float64 = math.isfinite, np.ndarray, np.float64
     last, cause, t_bad = N, "", None
     steps: Any = range(1, N + 1)
     if progress:
@@ -413,33 +422,49 @@ def _loop_python(
     for k in steps:
         try:
             seen = y[k - 1] if sensor is None else y_seen
-            uk = np.asarray(controller.step(r[k], seen), dtype=float)
-            if uk.shape != (q,) and uk.size == q:
-                uk = uk.reshape(q)
-            if uk.shape != (q,):
-                raise ShapeError(
-                    f"controller {type(controller).__name__} returned an input of shape "
-                    f"{uk.shape}; the plant {name!r} has {q} inputs"
-                )
-            if recorder is not None:
-                recorder.record(controller.signals())
-            if not np.all(np.isfinite(uk)):
+            uk = control_step(r[k], seen)
+            if not (type(uk) is ndarray and uk.dtype == float64 and uk.shape == (q,)):
+                uk = _as_input(uk, q, controller, name)
+            if record is not None:
+                record(signals_of())
+            if not all(map(finite, uk.tolist())):
                 last, t_bad = k - 1, k * dt
                 cause = f"the controller returned a non-finite input u = {uk.tolist()}"
                 break
             u[k] = uk
-            y[k] = stepper.step(uk) + dist[k]
+            yk = plant_step(uk)
+            if add_dist:
+                yk = yk + dist[k]
+            y[k] = yk
             if sensor is not None:
-                y_seen = quantize(y[k] + noise[k], qsteps)
+                y_seen = quantize(yk + noise[k], qsteps)
         except (IntegrationError, NotInvertibleError, NumericalError) as exc:
             last, cause, t_bad = k - 1, f"{type(exc).__name__}: {exc}", k * dt
             break
-        if not np.all((y[k] >= low) & (y[k] <= high)):
-            last, t_bad = k, k * dt
-            cause = _bound_cause(band, y[k])
-            break
+        yl = yk.tolist()
+        for j in channels:
+            if not lows[j] <= yl[j] <= highs[j]:  # NaN fails too
+                break
+        else:
+            continue
+        last, t_bad = k, k * dt
+        cause = _bound_cause(band, y[k])
+        break
     signals = recorder.arrays(last) if recorder is not None else {}
     return last, cause, t_bad, signals
+
+
+def _as_input(uk: Any, q: int, controller: Controller, name: str) -> np.ndarray:
+    """A controller's output as a float array of shape (q,), or ShapeError (the slow path)."""
+    uk = np.asarray(uk, dtype=float)
+    if uk.shape != (q,) and uk.size == q:
+        uk = uk.reshape(q)
+    if uk.shape != (q,):
+        raise ShapeError(
+            f"controller {type(controller).__name__} returned an input of shape "
+            f"{uk.shape}; the plant {name!r} has {q} inputs"
+        )
+    return uk
 
 
 def _loop_casadi(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from tqdm.auto import tqdm
@@ -53,7 +54,9 @@ def reproduce(
     Returns
     -------
     (Reproduction, dict of str to pathlib.Path)
-        The runs and the written files by kind.
+        The runs and the written files by kind. ``Reproduction.timings`` holds the wall
+        seconds by part (identification, main runs, NMPC, variants and ablations, as
+        the report records them, and the report itself, measured after it was written).
     """
     # before any run: a bad folder loses no work
     names = REPORT_FILES if figures else tuple(n for n in REPORT_FILES if n != "figures")
@@ -76,5 +79,7 @@ def reproduce(
         )
     finally:
         bar.close()
+    t0 = time.perf_counter()
     paths = write_report(rep, out, figures=figures, overwrite=overwrite)
+    rep.timings["report and figures" if figures else "report"] = time.perf_counter() - t0
     return rep, paths

@@ -167,6 +167,8 @@ class Reproduction:
     variants: dict[tuple[str, str, str, str], Run] = field(default_factory=dict)
     """(setting, table, plant, variant) -> run of the ablations and the criterion study;
     ``full`` and ``none`` are the main ``adaptive`` and ``fuzzy`` runs when those ran."""
+    timings: dict[str, float] = field(default_factory=dict)
+    """Wall seconds by part (:data:`TIMING_PARTS`; ``nimc reproduce`` adds the report's)."""
 
     def variant(self, setting: str, table: str, plant: str, name: str) -> Run:
         """The run of variant ``name`` (KeyError if it was not run)."""
@@ -443,6 +445,8 @@ def _reproduce(
     for task, (ident, record) in zip(needs, mapper(_call, needs), strict=True):
         idents[task.setting, task.spec.name] = ident
         out.identification[f"{task.setting}/{task.spec.name}"] = record
+    wall = dict.fromkeys(TIMING_PARTS, 0.0)
+    wall["identification"] = time.perf_counter() - t0
     tasks: list[_RunTask] = []
     shared: list[Any] = []
     handles = {key: share(ident) for key, ident in idents.items()}  # one copy per worker
@@ -458,7 +462,13 @@ def _reproduce(
                 for v in variant_names(table, tuple(ctrls), ablations):
                     tasks.append(_RunTask(spec, setting, table, t_final, "fuzzy", v))
                     shared.append(ident)
+    mark = time.perf_counter()
     for task, run in zip(tasks, mapper(_call, tasks, shared), strict=True):
+        # the wall time until this result arrived counts for its part (serially the
+        # run's own time; on a cluster the interval between arrivals)
+        now = time.perf_counter()
+        wall[_timing_part(task)] += now - mark
+        mark = now
         if progress is not None:
             progress(f"{run.setting} {run.scenario.name} {run.variant or run.controller}")
         if task.variant:
@@ -469,7 +479,18 @@ def _reproduce(
             if kind == task.controller and v in variant_names(task.table, (), ablations):
                 out.variants[task.setting, task.table, task.spec.name, v] = run
     out.seconds = time.perf_counter() - t0
+    out.timings = wall
     return out
+
+
+TIMING_PARTS = ("identification", "main runs", "NMPC", "variants and ablations")
+"""The parts :attr:`Reproduction.timings` splits the wall time into."""
+
+
+def _timing_part(task: _RunTask) -> str:
+    if task.variant:
+        return "variants and ablations"
+    return "NMPC" if task.controller == "nmpc" else "main runs"
 
 
 def _nmpc_design(c: Any) -> dict[str, Any]:

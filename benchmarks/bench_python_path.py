@@ -1,0 +1,175 @@
+"""The Python path of ``simulate`` against a plain pure-Python RK4 loop with the same law.
+
+Inverted pendulum (Table 4.1 model, eq 4.1), ``design_filter(1.5, 0.9)``, Δt = 0.01 s,
+the square reference, RK4 with 4 substeps per sample (``integrator="rk"``), the robust
+formulation. The plain loops below are what a user would write by hand in Python
+floats: the filter's discrete matrix, the formulation's linear feature map and the
+inverse (the exact one written out from eq 4.1, or the 125-rule FBF expansion of
+eq 2.16 as nested sums) with the matrices taken from the controller after ``reset``,
+and the plant advanced by RK4 written out. They give the same outputs as ``simulate``
+to round-off (checked before any time is reported). Per step = (a 2000-sample run
+minus a 1-sample run) / 1999, best of 5, the two sides interleaved.
+
+Run: ``PYTHONPATH=$PWD python benchmarks/bench_python_path.py`` (Markdown table).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+
+import numpy as np
+from common import check_tracking, print_table
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.design import identify
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import seed_plant
+from nimc_toolbox.references import initial_state, reference_signal
+
+DT = 0.01
+N = 2000
+SUBSTEPS = 4
+
+
+def _pendulum(p: dict[str, float]):
+    m, M, ell, g = p["m"], p["M"], p["l"], p["g"]
+
+    def accel(th: float, w: float, u: float) -> float:
+        s, c = math.sin(th), math.cos(th)
+        return ((m + M) * g * s - m * ell * s * c * w * w - u * c) / (ell * (M + m * s * s))
+
+    def inverse(th: float, w: float, a: float) -> float:
+        s, c = math.sin(th), math.cos(th)
+        return -(ell * (M + m * s * s) * a + m * ell * s * c * w * w - (m + M) * g * s) / c
+
+    def rk4(th: float, w: float, u: float) -> tuple[float, float]:
+        h = DT / SUBSTEPS
+        for _ in range(SUBSTEPS):
+            k1t, k1w = w, accel(th, w, u)
+            k2t, k2w = w + 0.5 * h * k1w, accel(th + 0.5 * h * k1t, w + 0.5 * h * k1w, u)
+            k3t, k3w = w + 0.5 * h * k2w, accel(th + 0.5 * h * k2t, w + 0.5 * h * k2w, u)
+            k4t, k4w = w + h * k3w, accel(th + h * k3t, w + h * k3w, u)
+            th += h / 6 * (k1t + 2 * k2t + 2 * k3t + k4t)
+            w += h / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
+        return th, w
+
+    return inverse, rk4
+
+
+def _fbf(model):
+    """The FBF expansion at one point in Python floats (eq 2.16 as nested sums)."""
+    scale, offset = model._u_scale.tolist(), model._u_offset.tolist()
+    centres = model._u_centres.tolist()
+    m = model.n_mf
+    theta = model.theta_.reshape(m, m, m).tolist()  # three inputs, 5 Gaussians each
+
+    def predict(x0: float, x1: float, x2: float) -> float:
+        t = []
+        for x, sc, off, cs in zip((x0, x1, x2), scale, offset, centres, strict=True):
+            z = x * sc + off
+            t.append([math.exp(-((z - c) ** 2)) for c in cs])
+        t0, t1, t2 = t
+        num = 0.0
+        for i in range(m):
+            row = theta[i]
+            acc = 0.0
+            for j in range(m):
+                acc += t1[j] * sum(a * b for a, b in zip(row[j], t2, strict=True))
+            num += t0[i] * acc
+        return num / (sum(t0) * sum(t1) * sum(t2))
+
+    return predict
+
+
+def plain_loop(controller: NIMC, plant, n: int, fuzzy=None) -> tuple[np.ndarray, float]:
+    """The NIMC loop by hand: (outputs y_0 ... y_n, seconds)."""
+    t = np.arange(n + 1) * DT
+    r = reference_signal("square", plant, t)[:, 0].tolist()
+    x0 = initial_state(plant, np.array([r[0]]))
+    controller.reset(DT, x0[:1])
+    filt = controller.discrete_filter
+    G = filt._G.tolist()
+    xi = filt.state.tolist()
+    fmap = controller._features
+    Av, Ap, Aw = fmap.A_v.tolist(), fmap.A_p.tolist(), fmap.A_w.tolist()
+    inverse, rk4 = _pendulum(plant.values)
+    if fuzzy is not None:
+        predict = _fbf(fuzzy.models[0])
+    t0 = time.perf_counter()
+    th, om = float(x0[0]), float(x0[1])
+    past = [th, th, th]
+    v, w_prev = th, 0.0
+    ys = [th]
+    ns = len(xi)
+    for k in range(1, n + 1):
+        past = [th, past[0], past[1]]
+        e = r[k] - (th - v)
+        z = [*xi, e]
+        out = [sum(a * b for a, b in zip(row, z, strict=True)) for row in G]
+        xi, V = out[:ns], out[ns:]
+        D = [
+            sum(a * b for a, b in zip(Av[i], V, strict=True))
+            + sum(a * b for a, b in zip(Ap[i], past, strict=True))
+            + Aw[i] * w_prev
+            for i in range(3)
+        ]
+        u = inverse(*D) if fuzzy is None else predict(*D)
+        if not math.isfinite(u):
+            raise RuntimeError("the plain loop's input is not finite")
+        w_prev, v = D[2], V[0]
+        th, om = rk4(th, om, u)
+        if not -1e6 < th < 1e6:
+            raise RuntimeError("the plain loop diverged")
+        ys.append(th)
+    return np.array(ys), time.perf_counter() - t0
+
+
+def simulate_per_step(make, plant) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    res = simulate(plant, make(), "square", DT, N * DT, "rk", engine="python")
+    t_long = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate(plant, make(), "square", DT, DT, "rk", engine="python")
+    return (t_long - (time.perf_counter() - t0)) / (N - 1), res
+
+
+def plain_per_step(make, plant, fuzzy) -> tuple[float, np.ndarray]:
+    y, t_long = plain_loop(make(), plant, N, fuzzy)
+    _, t_short = plain_loop(make(), plant, 1, fuzzy)
+    return (t_long - t_short) / (N - 1), y
+
+
+def main() -> list[tuple[str, float, str, str]]:
+    plant = seed_plant("inverted_pendulum")
+    F = design_filter(1.5, 0.9, rule="dissertation")
+    fuzzy = identify(plant, F).inverse
+    rows = []
+    for label, inv in (("exact", ExactInverse(plant)), ("fuzzy (125 rules)", fuzzy)):
+
+        def make(inv=inv):
+            return NIMC(F, copy.deepcopy(inv))
+
+        sim, plain = [], []
+        for _ in range(5):  # interleaved, best of 5
+            ts, res = simulate_per_step(make, plant)
+            tp, y_plain = plain_per_step(make, plant, None if inv is not fuzzy else fuzzy)
+            sim.append(ts)
+            plain.append(tp)
+        check_tracking(res, f"simulate, {label}")
+        gap = float(np.max(np.abs(res.y[:, 0] - y_plain)))
+        if gap > 1e-9:
+            raise RuntimeError(f"the plain {label} loop gives other numbers: max |dy| = {gap:.3g}")
+        rows += [
+            (f"simulate(engine='python'), {label} NIMC, per step", min(sim) * 1e6, "µs", ""),
+            (f"plain Python RK4 loop, {label} inverse, per step", min(plain) * 1e6, "µs", ""),
+            (f"simulate / plain, {label}", min(sim) / min(plain), "×", "≤ 1"),
+            (f"max |y_simulate - y_plain|, {label}", gap, "rad", "round-off"),
+        ]
+    return rows
+
+
+if __name__ == "__main__":
+    print_table(main())
