@@ -22,6 +22,7 @@ degrees), which is exact and cuts the work by the number of rules per output ter
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from enum import Enum
 from typing import Any
@@ -33,6 +34,7 @@ from numpy.typing import ArrayLike
 from .._validation import as_real_array, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, NumericalError, ShapeError
 from ._linguistic import LinguisticVariable, Rule
+from ._mamdani_point import point_firing, point_plan
 from ._operators import (
     Implication,
     TConorm,
@@ -196,6 +198,9 @@ class MamdaniSystem:
         self._merge = (agg is TConorm.MAX and self.implication in _NONDECREASING) or (
             agg is TNorm.MIN and self.implication in _NONINCREASING
         )
+        self._G_used = self._G[self._used][None, :, :]
+        # one point (a controller's sample): the premise in Python floats, same values
+        self._point = point_plan(self.inputs, self._term_idx, self._weights, self.and_method)
 
     # ------------------------------------------------------------------ inference
     def firing(self, X: ArrayLike) -> np.ndarray:
@@ -218,6 +223,9 @@ class MamdaniSystem:
         """
         X = self._check_X(X)
         n = X.shape[0]
+        plan = getattr(self, "_point", None)
+        if n == 1 and plan is not None:
+            return np.array([point_firing(plan, X[0].tolist())])
         L, n_in = self._term_idx.shape
         deg = np.ones((n, L, n_in))
         for i, var in enumerate(self.inputs):
@@ -247,7 +255,10 @@ class MamdaniSystem:
         G = self._G
         if self._merge:
             merged = np.maximum.reduceat(a[:, self._order], self._starts, axis=1)
-            B = implication(merged[:, :, None], G[self._used][None, :, :], self.implication)
+            G_used = getattr(self, "_G_used", None)
+            if G_used is None:  # a system pickled before the cache existed
+                G_used = G[self._used][None, :, :]
+            B = implication(merged[:, :, None], G_used, self.implication)
             return B.max(axis=1) if self.aggregation is TConorm.MAX else B.min(axis=1)
         out = np.empty((n, G.shape[1]))
         Gl = G[self._cons][None, :, :]  # (1, L, R)
@@ -401,6 +412,14 @@ class MamdaniSystem:
         return np.where(ok, y, float(self.default))
 
     def _check_X(self, X: ArrayLike) -> np.ndarray:
+        n_in = len(self.inputs)
+        if (
+            type(X) is np.ndarray
+            and X.dtype == np.float64
+            and X.shape == (1, n_in)
+            and all(map(math.isfinite, X[0].tolist()))
+        ):  # one point, already a float array: the checks in Python floats
+            return X
         X = as_real_array(X, "X")
         if X.ndim == 1 and X.shape[0] == len(self.inputs):
             X = X[None, :]

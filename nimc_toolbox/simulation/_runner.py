@@ -410,7 +410,7 @@ def _loop_python(
     add_dist = bool(np.any(dist != 0.0))
     recorder = Recorder() if isinstance(controller, Instrumented) else None
     record = None if recorder is None else recorder.record
-    signals_of = controller.signals
+    signals_of = None if recorder is None else controller.signals
     control_step, plant_step = controller.step, stepper.step
     finite, ndarray, float64 = math.isfinite, np.ndarray, np.float64
     last, cause, t_bad = N, "", None

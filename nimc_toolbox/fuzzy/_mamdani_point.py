@@ -1,0 +1,119 @@
+"""One point of a Mamdani system in Python floats: the premise degrees without numpy.
+
+A controller evaluates its rule base at one point per sample. There the vectorised
+path of :meth:`~nimc_toolbox.fuzzy.MamdaniSystem.firing` costs more in the calls of
+a dozen small array operations than in arithmetic. For term sets of triangles and
+trapezoids and the "min" or "product" premise the degrees are computed here with the
+same floating-point operations in the same order (clip, the two slopes, min, clip to
+[0, 1], the t-norm over the clauses, the rule weight), so they equal the vectorised
+path's bit for bit; other term sets (Gaussians: numpy's ``exp`` need not round like
+``math.exp``) and t-norms keep the vectorised path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ._operators import TNorm
+
+__all__ = ["PointPlan", "point_firing", "point_plan"]
+
+
+@dataclass(frozen=True)
+class PointPlan:
+    """What :func:`point_firing` needs, as Python lists.
+
+    Attributes
+    ----------
+    terms : list of list of tuple
+        Per input, per term, ``(a, b, c, d, s1, s2, step1, step2)`` of the packed
+        linear memberships (see ``LinguisticVariable.memberships``).
+    universes : list of (float, float)
+        The inputs' universes (values are clipped to them first).
+    clauses : list of list of (int, int)
+        Per rule, its (input, term) clauses in input order (don't-care inputs left out).
+    weights : list of float
+    product : bool
+        True for the product t-norm, False for min.
+    """
+
+    terms: list[list[tuple[float, float, float, float, float, float, bool, bool]]]
+    universes: list[tuple[float, float]]
+    clauses: list[list[tuple[int, int]]]
+    weights: list[float]
+    product: bool
+
+
+def point_plan(inputs: list[Any], term_idx: np.ndarray, weights: np.ndarray, and_method: TNorm):
+    """The plan for one-point firing, or None where the vectorised path must run.
+
+    Parameters
+    ----------
+    inputs : list of LinguisticVariable
+    term_idx : numpy.ndarray of int, shape (n_rules, n_inputs)
+        The term of each input in each rule's premise (-1: not in the premise).
+    weights : numpy.ndarray of shape (n_rules,)
+    and_method : TNorm
+
+    Returns
+    -------
+    PointPlan or None
+    """
+    if and_method not in (TNorm.MIN, TNorm.PRODUCT):
+        return None
+    terms = []
+    for var in inputs:
+        kind, p = var._packed
+        if kind != "linear":
+            return None
+        a, b, c, d, s1, s2, step1, step2 = (np.asarray(v).tolist() for v in p)
+        terms.append(list(zip(a, b, c, d, s1, s2, step1, step2, strict=True)))
+    clauses = [[(i, int(t)) for i, t in enumerate(row) if t >= 0] for row in term_idx.tolist()]
+    return PointPlan(
+        terms=terms,
+        universes=[(float(v.universe[0]), float(v.universe[1])) for v in inputs],
+        clauses=clauses,
+        weights=np.asarray(weights, dtype=float).tolist(),
+        product=and_method is TNorm.PRODUCT,
+    )
+
+
+def point_firing(plan: PointPlan, x: list[float]) -> list[float]:
+    """Premise degrees times weights at one point (``MamdaniSystem.firing`` of one row).
+
+    Parameters
+    ----------
+    plan : PointPlan
+    x : list of float
+        One finite value per input.
+
+    Returns
+    -------
+    list of float
+        One degree per rule.
+    """
+    mem = []
+    for xi, (lo, hi), terms in zip(x, plan.universes, plan.terms, strict=True):
+        xc = min(max(xi, lo), hi)  # np.clip
+        row = []
+        for a, b, c, d, s1, s2, step1, step2 in terms:
+            rise = (1.0 if xc >= b else 0.0) if step1 else (xc - a) * s1
+            fall = (1.0 if xc <= c else 0.0) if step2 else (d - xc) * s2
+            row.append(min(max(min(rise, fall), 0.0), 1.0))
+        mem.append(row)
+    out = []
+    product = plan.product
+    for clauses, w in zip(plan.clauses, plan.weights, strict=True):
+        if not clauses:
+            deg = 1.0
+        elif product:
+            deg = 1.0
+            for i, t in clauses:
+                deg = deg * mem[i][t]
+        else:
+            deg = min(mem[i][t] for i, t in clauses)
+        out.append(deg * w)
+    return out
