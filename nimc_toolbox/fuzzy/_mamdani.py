@@ -225,7 +225,7 @@ class MamdaniSystem:
         n = X.shape[0]
         plan = getattr(self, "_point", None)
         if n == 1 and plan is not None:
-            return np.array([point_firing(plan, X[0].tolist())])
+            return np.asarray(point_firing(plan, X[0].tolist()), dtype=float)[None, :]
         L, n_in = self._term_idx.shape
         deg = np.ones((n, L, n_in))
         for i, var in enumerate(self.inputs):

@@ -33,18 +33,24 @@ class PointPlan:
         linear memberships (see ``LinguisticVariable.memberships``).
     universes : list of (float, float)
         The inputs' universes (values are clipped to them first).
-    clauses : list of list of (int, int)
-        Per rule, its (input, term) clauses in input order (don't-care inputs left out).
+    flat_clauses : list of list of int
+        Per rule, its clauses in input order (don't-care inputs left out) as indices
+        into the memberships of every input laid end to end.
     weights : list of float
     product : bool
         True for the product t-norm, False for min.
+    pairs : (numpy.ndarray, numpy.ndarray, numpy.ndarray) or None
+        When every rule has exactly two clauses: the first and second clause's indices
+        and the weights, one entry per rule (the t-norm then runs as one numpy call,
+        which is the vectorised path's reduction of two degrees).
     """
 
     terms: list[list[tuple[float, float, float, float, float, float, bool, bool]]]
     universes: list[tuple[float, float]]
-    clauses: list[list[tuple[int, int]]]
+    flat_clauses: list[list[int]]
     weights: list[float]
     product: bool
+    pairs: tuple[np.ndarray, np.ndarray, np.ndarray] | None
 
 
 def point_plan(inputs: list[Any], term_idx: np.ndarray, weights: np.ndarray, and_method: TNorm):
@@ -71,17 +77,26 @@ def point_plan(inputs: list[Any], term_idx: np.ndarray, weights: np.ndarray, and
             return None
         a, b, c, d, s1, s2, step1, step2 = (np.asarray(v).tolist() for v in p)
         terms.append(list(zip(a, b, c, d, s1, s2, step1, step2, strict=True)))
-    clauses = [[(i, int(t)) for i, t in enumerate(row) if t >= 0] for row in term_idx.tolist()]
+    offsets = np.cumsum([0] + [len(t) for t in terms]).tolist()
+    flat_clauses = [
+        [offsets[i] + int(t) for i, t in enumerate(row) if t >= 0] for row in term_idx.tolist()
+    ]
+    w = np.asarray(weights, dtype=float).tolist()
+    pairs = None
+    if all(len(c) == 2 for c in flat_clauses):
+        idx = np.array(flat_clauses, dtype=np.intp)
+        pairs = (idx[:, 0].copy(), idx[:, 1].copy(), np.array(w))
     return PointPlan(
         terms=terms,
         universes=[(float(v.universe[0]), float(v.universe[1])) for v in inputs],
-        clauses=clauses,
-        weights=np.asarray(weights, dtype=float).tolist(),
+        flat_clauses=flat_clauses,
+        weights=w,
         product=and_method is TNorm.PRODUCT,
+        pairs=pairs,
     )
 
 
-def point_firing(plan: PointPlan, x: list[float]) -> list[float]:
+def point_firing(plan: PointPlan, x: list[float]) -> np.ndarray | list[float]:
     """Premise degrees times weights at one point (``MamdaniSystem.firing`` of one row).
 
     Parameters
@@ -92,28 +107,32 @@ def point_firing(plan: PointPlan, x: list[float]) -> list[float]:
 
     Returns
     -------
-    list of float
+    numpy.ndarray or list of float
         One degree per rule.
     """
-    mem = []
+    flat = []  # every input's memberships, input after input
     for xi, (lo, hi), terms in zip(x, plan.universes, plan.terms, strict=True):
-        xc = min(max(xi, lo), hi)  # np.clip
-        row = []
+        xc = lo if xi < lo else (hi if xi > hi else xi)  # np.clip
         for a, b, c, d, s1, s2, step1, step2 in terms:
             rise = (1.0 if xc >= b else 0.0) if step1 else (xc - a) * s1
             fall = (1.0 if xc <= c else 0.0) if step2 else (d - xc) * s2
-            row.append(min(max(min(rise, fall), 0.0), 1.0))
-        mem.append(row)
+            v = rise if rise < fall else fall  # np.minimum, then np.clip to [0, 1]
+            flat.append(0.0 if v < 0.0 else (1.0 if v > 1.0 else v))
+    if plan.pairs is not None:  # every rule has two clauses (e.g. a PD table)
+        m = np.array(flat)
+        first, second, w = plan.pairs
+        if plan.product:
+            return m[first] * m[second] * w
+        return np.minimum(m[first], m[second]) * w
     out = []
-    product = plan.product
-    for clauses, w in zip(plan.clauses, plan.weights, strict=True):
+    for clauses, w in zip(plan.flat_clauses, plan.weights, strict=True):
         if not clauses:
             deg = 1.0
-        elif product:
+        elif plan.product:
             deg = 1.0
-            for i, t in clauses:
-                deg = deg * mem[i][t]
+            for i in clauses:
+                deg = deg * flat[i]
         else:
-            deg = min(mem[i][t] for i, t in clauses)
+            deg = min([flat[i] for i in clauses])
         out.append(deg * w)
     return out

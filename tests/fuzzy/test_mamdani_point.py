@@ -86,3 +86,21 @@ def test_gaussian_terms_and_bounded_tnorm_keep_the_vectorised_path():
     assert point_plan([A, B], tri._term_idx, tri._weights, tri.and_method) is None
     x = np.array([[0.2, 4.0]])
     np.testing.assert_array_equal(tri.firing(x), tri.firing(np.vstack([x, x]))[:1])
+
+
+@pytest.mark.parametrize("and_method", ["min", "product"])
+def test_a_two_clause_table_takes_the_pair_path_bit_for_bit(and_method):
+    table = [
+        Rule({"a": ta, "b": tb}, Y.labels[(i + j) % 5], weight=1.0 - 0.05 * j)
+        for i, ta in enumerate(A.labels)
+        for j, tb in enumerate(B.labels)
+    ]
+    fls = MamdaniSystem([A, B], Y, table, and_method=and_method, default=0.0)
+    assert fls._point.pairs is not None
+    slow = copy.deepcopy(fls)
+    slow._point = None
+    batch_firing = fls.firing(POINTS)
+    for i, x in enumerate(POINTS):
+        one = x[None, :].copy()
+        np.testing.assert_array_equal(fls.firing(one)[0], batch_firing[i])
+        assert fls.evaluate(one)[0] == slow.evaluate(one)[0]

@@ -184,7 +184,7 @@ def write_report(
 
 
 def _timings_text(results: dict[str, Any]) -> str:
-    """ " (identification 12.3 s, main runs ...)" from the measured parts, or ""."""
+    """The measured parts as " (wall time: identification 12.3 s, ...)", or ""."""
     parts = results.get("timings") or {}
     if not parts:
         return ""
