@@ -24,7 +24,13 @@ from typing import Any
 import control
 import numpy as np
 
-from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
+from ..exceptions import (
+    InvalidParameterError,
+    NotCompilableError,
+    NotInvertibleError,
+    NumericalError,
+)
+from ..plants import python_function
 from ._protocols import Compilable
 
 __all__ = ["IOSystemExport", "controller_iosys"]
@@ -109,13 +115,29 @@ def controller_iosys(
         except RuntimeError:  # a block that is not SX (an integrator in the internal model)
             pass
 
+    fast = _python_step(f)
+    last: list[Any] = [None, None]  # python-control asks for the update and the output
+    # at the same (x, w), and for the outputs more than once a step: evaluated once
+
     def evaluate(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, dtype=float).ravel()
         w = np.asarray(w, dtype=float).ravel()
-        x_next, u, signals, fault = f(np.asarray(x, dtype=float).ravel(), w[:q], w[q:])
+        key = (x.tobytes(), w.tobytes())
+        if last[0] == key:
+            return last[1]
+        try:
+            if fast is None:
+                raise NumericalError("no translated step")
+            wl = w.tolist()
+            x_next, u, signals, (fault,) = fast(x.tolist(), wl[:q], wl[q:])
+        except NumericalError:  # e.g. a division by zero: CasADi's call flags the fault
+            x_next, u, signals, fault = f(x, w[:q], w[q:])
         code = int(fault)
         if code:
             raise NotInvertibleError(step.fault_message(code, np.asarray(signals).ravel()))
-        return np.asarray(x_next).ravel(), np.asarray(u).ravel()
+        out = np.asarray(x_next, dtype=float).ravel(), np.asarray(u, dtype=float).ravel()
+        last[0], last[1] = key, out
+        return out
 
     def updfcn(t: float, x: np.ndarray, w: np.ndarray, params: dict) -> np.ndarray:
         return evaluate(x, w)[0]
@@ -134,6 +156,20 @@ def controller_iosys(
     )
     system.initial_state = step.x0.copy()
     return system
+
+
+def _python_step(f: Any) -> Any:
+    """The step as straight-line Python (``plants``' translation of SX), or None.
+
+    A CasADi call from Python costs 10-25 µs; the translated step skips it. Steps that
+    are not SX or use an operation the translation lacks keep the CasADi call.
+    """
+    if not f.is_a("SXFunction"):
+        return None
+    try:
+        return python_function(f)
+    except (NotImplementedError, TypeError, ValueError):
+        return None
 
 
 class IOSystemExport:

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import as_float_array, check_choice, check_real
-from ..exceptions import IntegrationError, InvalidParameterError, ShapeError
+from ..exceptions import IntegrationError, InvalidParameterError, NumericalError, ShapeError
 from ._plant import Plant
 from ._pyfunc import python_function
 from ._state_space import StateSpacePlant
@@ -324,9 +324,16 @@ class Stepper:
         names = list(plant.values)
         defaults = plant.values
 
+        fast = self._fast
+
         def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
-            p = np.array([float(params.get(k, defaults[k])) for k in names])
-            return np.asarray(f(np.ravel(x), np.ravel(u), p)).ravel()
+            p = [float(params.get(k, defaults[k])) for k in names]
+            if fast is not None:  # the straight-line Python step (no CasADi call)
+                try:
+                    return np.array(fast(np.ravel(x).tolist(), np.ravel(u).tolist(), p)[0])
+                except NumericalError:
+                    pass  # CasADi's call returns the inf/NaN the integrator produced
+            return np.asarray(f(np.ravel(x), np.ravel(u), np.array(p))).ravel()
 
         def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
             return np.asarray(x).ravel()[:q]
