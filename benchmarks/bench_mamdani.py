@@ -1,6 +1,9 @@
 """Speed of a 7x7-rule PD-type Mamdani system (issue: Fuzzy inference).
 
-Run: ``python benchmarks/bench_mamdani.py`` (Markdown table; best of 5 repeats).
+Run: ``python benchmarks/bench_mamdani.py`` (Markdown table; best of 5 repeats). With
+scikit-fuzzy importable (not a dependency: ``pip install --target DIR scikit-fuzzy``
+and ``PYTHONPATH=DIR``), the same rule base in ``skfuzzy.control`` (7 triangles per
+variable on a 201-point universe, centroid) is timed beside it, one point per call.
 """
 
 from __future__ import annotations
@@ -28,7 +31,47 @@ def main() -> list[tuple[str, float, str, str]]:
         goalb = "≤ 10 µs/point" if (imp, dz) == ("mini", "centroid") else ""
         rows.append((f"{imp} + {dz}, 1 point", one * 1e6, "µs", goal1))
         rows.append((f"{imp} + {dz}, 10,000 points", batch * 1e6, "µs/point", goalb))
+    rows += skfuzzy_rows()
     return rows
+
+
+def skfuzzy_rows() -> list[tuple[str, float, str, str]]:
+    """scikit-fuzzy's ``ctrl`` at one point against mini + centroid, or nothing."""
+    try:
+        import skfuzzy as fuzz
+        from skfuzzy import control as ctrl
+    except ImportError:
+        return []
+    grid = np.linspace(-1, 1, 201)
+    e, de = ctrl.Antecedent(grid, "e"), ctrl.Antecedent(grid, "de")
+    u = ctrl.Consequent(grid, "u", defuzzify_method="centroid")
+    labs = ["NB", "NM", "NS", "ZE", "PS", "PM", "PB"]
+    peaks = np.linspace(-1, 1, 7)
+    h = peaks[1] - peaks[0]
+    for v in (e, de, u):
+        for k, lab in enumerate(labs):
+            v[lab] = fuzz.trimf(grid, [peaks[k] - h, peaks[k], peaks[k] + h])
+    rules = [
+        ctrl.Rule(e[labs[i]] & de[labs[j]], u[labs[min(6, max(0, i + j - 3))]])
+        for i in range(7)
+        for j in range(7)
+    ]
+    sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+    fls = macvicar_whelan()
+    x = np.array([[0.3, -0.2]])
+
+    def sk() -> float:
+        sim.input["e"], sim.input["de"] = 0.3, -0.2
+        sim.compute()
+        return sim.output["u"]
+
+    if abs(sk() - float(fls.evaluate(x)[0])) > 1e-3:  # the same system, to its grid
+        raise RuntimeError("scikit-fuzzy's system gives another output")
+    ours, theirs = best(lambda: fls.evaluate(x), 2000), best(sk, 200)
+    return [
+        ("scikit-fuzzy ctrl, mini + centroid, 1 point", theirs * 1e6, "µs", ""),
+        ("scikit-fuzzy / nimc_toolbox, 1 point", theirs / ours, "×", "≥ 10"),
+    ]
 
 
 if __name__ == "__main__":
