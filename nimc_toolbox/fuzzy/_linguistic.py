@@ -223,6 +223,18 @@ class LinguisticVariable:
             return out
         return [membership_symbolic(mf, xc) for mf in self.terms.values()]
 
+    def linear_parameters(self) -> tuple[np.ndarray, ...] | None:
+        """The packed parameters of a term set of triangles and trapezoids, else None.
+
+        Returns
+        -------
+        tuple of numpy.ndarray of shape (n_terms,), or None
+            ``(a, b, c, d, s1, s2, step1, step2)``: corners, the slopes' reciprocals
+            and where a side is vertical, as :meth:`memberships` evaluates them.
+        """
+        kind, p = self._packed
+        return p if kind == "linear" else None
+
     @property
     def _packed(self) -> tuple[str, tuple]:
         cached = self.__dict__.get("_packed_cache")

@@ -72,8 +72,8 @@ def point_plan(inputs: list[Any], term_idx: np.ndarray, weights: np.ndarray, and
         return None
     terms = []
     for var in inputs:
-        kind, p = var._packed
-        if kind != "linear":
+        p = var.linear_parameters()
+        if p is None:
             return None
         a, b, c, d, s1, s2, step1, step2 = (np.asarray(v).tolist() for v in p)
         terms.append(list(zip(a, b, c, d, s1, s2, step1, step2, strict=True)))
