@@ -28,6 +28,7 @@ from nimc_toolbox.controllers import (
     seed_robot_structure,
 )
 from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 
@@ -93,7 +94,11 @@ def main() -> list[tuple[str, float, str, str]]:
         )
     Fr = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
     robot = seed_plant("cylindrical_robot")
-    inv = identify(robot, Fr, structure=seed_robot_structure()).inverse
+    try:
+        inv = identify(robot, Fr, structure=seed_robot_structure()).inverse
+    except InvalidParameterError as exc:  # e.g. the 3125-rule fit over the memory budget
+        print(f"robot row not measured: {exc}")
+        return rows
     t = adaptive_step_cost(inv, robot, Fr, "robust", "rk", t_final=1.0)
     rows.append(
         (
