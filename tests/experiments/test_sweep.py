@@ -7,6 +7,7 @@ import threading
 from pathlib import Path
 
 import cloudpickle
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
@@ -273,6 +274,14 @@ def test_report_and_maps_are_computed_from_the_table(nominal, factories, tmp_pat
     one = sweep(nominal, {"exact": factories["exact"]}, {"M": [1.0, 2.0]}, client="serial", **SHORT)
     plot_sweep(one, path=tmp_path / "line.png")
     assert (tmp_path / "line.png").exists()
+    # on the caller's axes: one per controller and pair, one for a line; others refused
+    fig, axs = plt.subplots(1, 3)
+    assert plot_sweep(three, ax=axs) is fig and all(a.collections for a in axs)
+    fig, ax = plt.subplots()
+    assert one.plot(ax=ax) is fig and ax.get_lines()
+    with pytest.raises(InvalidParameterError, match="1 x 3 = 3 axes"):
+        plot_sweep(three, ax=plt.subplots(1, 2)[1])
+    plt.close("all")
 
 
 def test_cli_sweep_on_a_scheduler_then_resumed_serially(client, tmp_path, capsys):

@@ -289,18 +289,28 @@ class Comparison:
         """The rows as plain dicts (for JSON or a DataFrame)."""
         return [r.__dict__.copy() for r in self.rows]
 
-    def plot(self, plant: str = "nominal", *, path: str | os.PathLike[str] | None = None) -> Any:
+    def plot(
+        self,
+        plant: str = "nominal",
+        *,
+        ax: Any = None,
+        path: str | os.PathLike[str] | None = None,
+    ) -> Any:
         """Plot y and u of every controller on one plant, channel by channel.
 
         Parameters
         ----------
         plant : {"nominal", "drifted"}, default "nominal"
+        ax : sequence of matplotlib Axes, optional
+            2 q axes (output j on ``ax[2 j]``, input j on ``ax[2 j + 1]``); default a new
+            figure.
         path : path-like, optional
             Also write the figure there.
 
         Returns
         -------
         matplotlib.figure.Figure
+            The figure of the axes drawn on.
         """
         import matplotlib.pyplot as plt
 
@@ -309,7 +319,18 @@ class Comparison:
             raise InvalidParameterError(f"no runs on plant {plant!r}")
         first = next(iter(runs.values()))
         q = first.y.shape[1]
-        fig, axes = plt.subplots(2 * q, 1, figsize=(10, 3.2 * 2 * q), squeeze=False, sharex=True)
+        if ax is None:
+            fig, axes = plt.subplots(
+                2 * q, 1, figsize=(10, 3.2 * 2 * q), squeeze=False, sharex=True
+            )
+        else:
+            axes = np.asarray(ax, dtype=object).reshape(-1, 1)
+            if axes.shape[0] != 2 * q:
+                raise InvalidParameterError(
+                    f"ax must hold 2 q = {2 * q} axes (output and input of each channel), "
+                    f"got {axes.shape[0]}"
+                )
+            fig = axes[0, 0].figure
         for j, name in enumerate(first.outputs):
             ax_y, ax_u = axes[2 * j, 0], axes[2 * j + 1, 0]
             ax_y.plot(first.t, first.y_d[:, j], "k--", lw=1.2, label="$y_d$ = F(r)")
@@ -327,8 +348,9 @@ class Comparison:
             for ax in (ax_y, ax_u):
                 ax.grid(True, alpha=0.3)
                 ax.legend(loc="best", fontsize=9)
-        axes[-1, 0].set_xlabel("time (s)")
-        fig.tight_layout()
+        axes[-1, 0].set_xlabel(f"time ({first.meta.get('time_unit') or 's'})")
+        if ax is None:
+            fig.tight_layout()
         if path is not None:
             fig.savefig(path, dpi=110)
         return fig

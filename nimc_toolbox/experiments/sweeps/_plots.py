@@ -120,8 +120,26 @@ def _marks(ax: Any, marks: Mapping[str, tuple], legend: bool) -> None:
         ax.annotate(f"T{name}", (x, y), xytext=(5, 5), textcoords="offset points", fontsize=8)
 
 
+def _panels(ax: Any, rows: int, cols: int, figsize: tuple[float, float]) -> tuple[Any, Any]:
+    """A new (rows, cols) figure, or the caller's axes checked to hold rows x cols."""
+    if ax is None:
+        fig, axs = plt.subplots(rows, cols, figsize=figsize, squeeze=False, constrained_layout=True)
+        return fig, axs
+    axs = np.asarray(ax, dtype=object)
+    if axs.size != rows * cols:
+        raise InvalidParameterError(
+            f"ax must hold {rows} x {cols} = {rows * cols} axes for this figure, got {axs.size}"
+        )
+    axs = axs.reshape(rows, cols)
+    return axs[0, 0].figure, axs
+
+
 def plot_heatmaps(
-    result: SweepResult, *, output: str | None = None, axes: tuple[str, str] | None = None
+    result: SweepResult,
+    *,
+    output: str | None = None,
+    axes: tuple[str, str] | None = None,
+    ax: Any = None,
 ) -> Any:
     """One panel per controller: log10 MSE over the two swept parameters.
 
@@ -134,6 +152,9 @@ def plot_heatmaps(
         The output whose MSE is shown (default the first).
     axes : (str, str), optional
         x and y parameters (default the two swept ones, in order).
+    ax : array of matplotlib Axes, optional
+        One per controller (a square-ish grid of them beyond three; the shape is
+        refused with the count it needs); default a new figure.
 
     Returns
     -------
@@ -146,9 +167,7 @@ def plot_heatmaps(
     n = len(result.controllers)
     cols = n if n <= 3 else math.ceil(math.sqrt(n))
     rows = -(-n // cols)
-    fig, axs = plt.subplots(
-        rows, cols, figsize=(3.6 * cols + 1.0, 3.3 * rows), squeeze=False, constrained_layout=True
-    )
+    fig, axs = _panels(ax, rows, cols, (3.6 * cols + 1.0, 3.3 * rows))
     gx = np.array(sorted(set(t[x]))) if result.grid is not None else None
     gy = np.array(sorted(set(t[y]))) if result.grid is not None else None
     logx = is_geometric(gx if gx is not None else t[x].to_numpy())
@@ -197,12 +216,20 @@ def plot_heatmaps(
     return fig
 
 
-def plot_pairs(result: SweepResult, *, output: str | None = None) -> Any:
+def plot_pairs(result: SweepResult, *, output: str | None = None, ax: Any = None) -> Any:
     """A pairwise view: one row per controller, one panel per pair of parameters.
 
     Every point is drawn on each pair's plane coloured by its log10 MSE, the diverged
     ones as red crosses on top (so a panel shows where any combination of the other
     parameters diverged).
+
+    Parameters
+    ----------
+    result : SweepResult
+    output : str, optional
+        The output whose MSE is shown (default the first).
+    ax : array of matplotlib Axes, optional
+        Controllers x pairs of parameters; default a new figure.
 
     Returns
     -------
@@ -215,9 +242,7 @@ def plot_pairs(result: SweepResult, *, output: str | None = None) -> Any:
     t = result.table
     vmin, vmax = _limits(lm)
     rows, cols = len(result.controllers), len(pairs)
-    fig, axs = plt.subplots(
-        rows, cols, figsize=(3.2 * cols + 1.0, 2.9 * rows), squeeze=False, constrained_layout=True
-    )
+    fig, axs = _panels(ax, rows, cols, (3.2 * cols + 1.0, 2.9 * rows))
     sc = None
     for r, name in enumerate(result.controllers):
         sel = (t["controller"] == name).to_numpy()
@@ -240,11 +265,12 @@ def plot_pairs(result: SweepResult, *, output: str | None = None) -> Any:
     return fig
 
 
-def _line(result: SweepResult, output: str | None) -> Any:
+def _line(result: SweepResult, output: str | None, ax: Any = None) -> Any:
     output, lm = log_mse(result, output)
     (x,) = result.parameters
     t = result.table
-    fig, ax = plt.subplots(figsize=(6.5, 3.8), constrained_layout=True)
+    fig, axs = _panels(ax, 1, 1, (6.5, 3.8))
+    ax = axs[0, 0]
     for name in result.controllers:
         sel = (t["controller"] == name).to_numpy()
         sub = t[sel]
@@ -263,6 +289,7 @@ def plot_sweep(
     result: SweepResult,
     *,
     output: str | None = None,
+    ax: Any = None,
     path: str | os.PathLike[str] | None = None,
     dpi: int = 110,
 ) -> Any:
@@ -273,6 +300,9 @@ def plot_sweep(
     result : SweepResult
     output : str, optional
         The output whose MSE is shown (default the first).
+    ax : matplotlib Axes or array of them, optional
+        Where to draw (one axes for a line; as :func:`plot_heatmaps` or
+        :func:`plot_pairs` take them otherwise); default a new figure.
     path : path-like, optional
         Also save the figure there (atomically, replacing a file of that name).
     dpi : int, default 110
@@ -283,11 +313,11 @@ def plot_sweep(
     """
     n = len(result.parameters)
     if n == 1:
-        fig = _line(result, output)
+        fig = _line(result, output, ax)
     elif n == 2:
-        fig = plot_heatmaps(result, output=output)
+        fig = plot_heatmaps(result, output=output, ax=ax)
     else:
-        fig = plot_pairs(result, output=output)
+        fig = plot_pairs(result, output=output, ax=ax)
     if path is not None:
         with atomic_path(path, overwrite=True) as tmp:
             fig.savefig(tmp, dpi=dpi, format=str(path).rsplit(".", 1)[-1] or "png")

@@ -393,9 +393,15 @@ class SweepResult:
     workers: int
     paths: dict[str, Path] = field(default_factory=dict)
 
-    def plot(self, *, output: str | None = None, path: str | os.PathLike[str] | None = None) -> Any:
-        """The maps (:func:`~nimc_toolbox.experiments.sweeps._plots.plot_sweep`)."""
-        return plot_sweep(self, output=output, path=path)
+    def plot(
+        self,
+        *,
+        output: str | None = None,
+        ax: Any = None,
+        path: str | os.PathLike[str] | None = None,
+    ) -> Any:
+        """The maps (:func:`~nimc_toolbox.experiments.sweeps._plots.plot_sweep`, ``ax`` too)."""
+        return plot_sweep(self, output=output, ax=ax, path=path)
 
     def stable(self, controller: str) -> pd.DataFrame:
         """The rows of ``controller`` that neither diverged nor failed, with a bounded verdict.

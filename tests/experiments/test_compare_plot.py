@@ -1,0 +1,51 @@
+"""CompareResult.plot: on the caller's axes (ax=), the time axis in the plant's unit."""
+
+import casadi as ca
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from nimc_toolbox import compare  # noqa: E402
+from nimc_toolbox.exceptions import InvalidParameterError  # noqa: E402
+from nimc_toolbox.filters import design_filter  # noqa: E402
+from nimc_toolbox.plants import Plant  # noqa: E402
+from nimc_toolbox.references import square  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def result():
+    tank = Plant(
+        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1,
+        outputs=["h"],
+        inputs=["q"],
+        parameters={"k": 0.5},
+        operating_range=[(0.8, 1.6)],
+        input_range=[(0.0, np.inf)],
+        name="tank",
+        time_unit="h",
+    )
+    F = design_filter(2.0, order=1)
+    return compare(
+        tank, F, square(0.8, 1.6, 10.0), t_final=4.0, controllers=("exact",), progress=False
+    )
+
+
+def test_plot_draws_on_the_given_axes_in_the_plants_time_unit(result):
+    fig, axes = plt.subplots(2, 1)
+    got = result.plot(ax=axes)
+    assert got is fig
+    assert axes[0].get_lines() and axes[1].get_lines()  # y_d and the run; the input
+    assert axes[1].get_xlabel() == "time (h)"
+    assert result.plot().axes[-1].get_xlabel() == "time (h)"  # a new figure: the same
+    plt.close("all")
+
+
+def test_plot_refuses_the_wrong_number_of_axes(result):
+    fig, axes = plt.subplots(3, 1)
+    with pytest.raises(InvalidParameterError, match="2 q = 2 axes"):
+        result.plot(ax=axes)
+    plt.close("all")
