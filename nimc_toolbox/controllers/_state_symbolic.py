@@ -143,4 +143,11 @@ def state_nimc_step_function(b: StateNIMCBlocks, x0: np.ndarray) -> StepFunction
         ["x", "r", "y"],
         ["x_next", "u", "signals", "fault"],
     )
-    return StepFunction(f, np.asarray(x0, dtype=float).copy(), tuple(slots), (b.fault,))
+    names = [f"filter[{i}]" for i in range(nf)]
+    for block in ("v_prev", "w_prev"):
+        names += [f"{block}.{{y[{j}]}}" for j in range(q)]
+    names += [f"u_prev.{{u[{j}]}}" for j in range(q)]
+    names += [f"y_model.{{y[{j}]}}" for j in range(q)] + [f"x_model[{i}]" for i in range(n)]
+    return StepFunction(
+        f, np.asarray(x0, dtype=float).copy(), tuple(slots), (b.fault,), state_names=tuple(names)
+    )

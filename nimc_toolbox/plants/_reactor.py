@@ -72,4 +72,5 @@ def van_de_vusse(branch: Literal["high", "low"] = "high") -> StateSpacePlant:
         input_range=(30.0, 400.0) if high else (2.0, 25.0),
         name=f"van de Vusse ({branch} dilution)",
         state_guess=[6.0, 1.0] if high else [2.0, 1.0],
+        time_unit="h",
     )

@@ -49,6 +49,7 @@ from ._state_space_input import (
     definition_symbols,
     parameter_definitions,
 )
+from ._text import check_time_unit
 
 __all__ = ["StateSpacePlant", "from_state_space"]
 
@@ -96,6 +97,8 @@ class StateSpacePlant(Plant):
         nearest to it is the one found first.
     values : mapping of str to float, optional
         Parameter values overriding the defaults.
+    time_unit : str, default "s"
+        The unit of the plant's time (``"h"``, ``"ms"``): the axes and summaries say it.
 
     Raises
     ------
@@ -120,10 +123,12 @@ class StateSpacePlant(Plant):
         name: str = "plant",
         state_guess: ArrayLike | None = None,
         values: Mapping[str, float] | None = None,
+        time_unit: str = "s",
     ) -> None:
         if not isinstance(name, str) or not name.strip():
             raise InvalidParameterError(f"name must be a non-empty string, got {name!r}")
         self.name = name
+        self.time_unit = check_time_unit(time_unit)
         self._cname = casadi_identifier(name)
         self._definition = {
             "f": f,
@@ -136,6 +141,7 @@ class StateSpacePlant(Plant):
             "input_range": input_range,
             "name": name,
             "state_guess": state_guess,
+            "time_unit": time_unit,
         }
         self._state_names, xs = definition_symbols(states, "states", "state name")
         self.inputs, us = definition_symbols(inputs, "inputs", "input name")

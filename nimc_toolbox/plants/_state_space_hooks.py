@@ -39,6 +39,7 @@ def from_state_space(
     input_range: ArrayLike | None = None,
     name: str = "plant",
     state_guess: ArrayLike | None = None,
+    time_unit: str = "s",
 ) -> Plant:
     """A plant with internal states, x' = f(x, u; p), y = h(x; p).
 
@@ -61,6 +62,8 @@ def from_state_space(
     name : str, default "plant"
     state_guess : array_like of shape (n,), optional
         Where :meth:`equilibrium` starts looking for the state.
+    time_unit : str, default "s"
+        The unit of the plant's time (``"h"``, ``"ms"``), used on axes and in summaries.
 
     Returns
     -------
@@ -79,6 +82,7 @@ def from_state_space(
         input_range=input_range,
         name=name,
         state_guess=state_guess,
+        time_unit=time_unit,
     )
 
 

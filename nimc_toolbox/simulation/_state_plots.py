@@ -50,7 +50,8 @@ def internal_states(plant: Plant, result: SimResult, x0: ArrayLike | None = None
             f"the run has {result.u.shape[1]} inputs, {plant.name!r} takes {plant.n_outputs}"
         )
     x0 = plant.rest_state(result.y[0]) if x0 is None else np.asarray(x0, dtype=float)
-    stepper = make_stepper(plant, float(result.meta["dt"]), result.meta["integrator"])
+    integrator, options = _replayed_integrator(result.meta)
+    stepper = make_stepper(plant, float(result.meta["dt"]), integrator, **options)
     keep = result.u.shape[0]
     _, X = stepper.run(result.u[1:keep], x0)
     return X
@@ -112,3 +113,17 @@ def plot_internal_states(
     if path is not None:
         fig.savefig(path, dpi=dpi)
     return fig
+
+
+def _replayed_integrator(meta: dict) -> tuple[str, dict[str, int]]:
+    """The integrator a run's plant stepped on: under "rk_checked", what its check chose.
+
+    Returns ``(name, options)`` for :func:`make_stepper` (``options`` its ``**options``).
+    """
+    name = meta["integrator"]
+    check = meta.get("integrator_check")
+    if name != "rk_checked" or not check:
+        return name, {}
+    if str(check.get("ran_on", "")).startswith("rk") and check.get("substeps"):
+        return "rk", {"number_of_finite_elements": int(check["substeps"])}
+    return "cvodes", {}

@@ -45,8 +45,8 @@ def test_exact_nimc_on_the_model_state_tracks_the_filter(reactor):
     assert not res.diverged
     assert res.mse[0] / (hi - lo) ** 2 < 1e-5
     assert res.y.max() > 1.1  # it did follow the square wave up
-    x_m = controller.signals()["y_m"]
-    np.testing.assert_allclose(x_m, res.y[-1], atol=1e-3)  # the model runs beside the plant
+    y_m = np.asarray(res.signals["y_m"])[-1]  # the run's record (a compiled run too)
+    np.testing.assert_allclose(y_m, res.y[-1], atol=1e-3)  # the model runs beside the plant
 
 
 def test_a_state_inverse_needs_the_classic_structure(reactor):
@@ -175,3 +175,6 @@ def test_the_compiled_step_on_the_model_state_is_the_python_one(reactor):
     c = NIMC(F, ExactInverse(reactor), structure="classic", model=reactor)
     sys = c.to_iosys(TS / 20, y0=[1.0])
     assert (sys.ninputs, sys.noutputs) == (2, 1)  # r and y in, the dilution rate out
+    labels = sys.state_labels  # named after the plant's channels and the model's states
+    assert labels[0] == "filter[0]" and len(set(labels)) == sys.nstates
+    assert {"v_prev.y[0]", "u_prev.u[0]", "y_model.y[0]", "x_model[0]"} <= set(labels)

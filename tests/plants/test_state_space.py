@@ -1,5 +1,7 @@
 """State-space plants: relative degree, Lie-derivative inverse, zero dynamics, steppers."""
 
+import pickle
+
 import casadi as ca
 import control
 import numpy as np
@@ -329,3 +331,23 @@ def test_a_state_space_plant_pickles_with_its_current_values():
     back = pickle.loads(pickle.dumps(plant))
     assert back.values == plant.values and back.state_names == plant.state_names
     np.testing.assert_allclose(back.equilibrium(1.0).x, plant.equilibrium(1.0).x)
+
+
+def test_a_state_space_plant_keeps_its_time_unit():
+    reactor = van_de_vusse("high")  # its time is in hours
+    assert reactor.time_unit == "h"
+    assert pickle.loads(pickle.dumps(reactor)).time_unit == "h"
+    assert reactor.with_parameters(k1=40.0).time_unit == "h"
+    plain = Plant.from_state_space(
+        lambda x, u, p: -x + u, lambda x, p: x, states=["x"], inputs=["u"], outputs=["y"]
+    )
+    assert plain.time_unit == "s"
+    with pytest.raises(InvalidParameterError, match="time_unit"):
+        Plant.from_state_space(
+            lambda x, u, p: -x + u,
+            lambda x, p: x,
+            states=["x"],
+            inputs=["u"],
+            outputs=["y"],
+            time_unit="",
+        )
