@@ -352,3 +352,18 @@ def test_ablation_findings_call_runs_identical_only_when_their_digests_are_equal
     res["variants"][1]["digest"] = "a"  # equal MSE, another trajectory
     text = "\n".join(findings(res))
     assert "in 0 rows a only is bit-identical to the non-adaptive run" in text
+
+
+def test_a_run_lost_by_its_verdict_alone_counts_its_features_leaving_range_first():
+    """Failed before: a growing run (inside the band, no t_diverged) crashed the findings
+    with None < float, after every run of ``nimc reproduce`` had been made."""
+    growing = run("dissertation", "4.3", "pendulum", "fuzzy", mse=[1e-3])
+    growing["verdict"] = {"kind": "growing"}
+    growing["features"] = {"first_outside_t": 3.0, "max_ratio": 2.0, "feature": "theta'"}
+    fell = run("dissertation", "4.2", "pendulum", "fuzzy", t=2.0)
+    fell["features"] = {"first_outside_t": 0.0, "max_ratio": 5.0, "feature": "theta''"}
+    res = results([growing, fell])
+    (said,) = [f for f in table_findings(Index(res), "dissertation") if "training" in f]
+    # both count (the one at t = 0.0 too), the lead only from the run with a time
+    assert "in 2 of the 2 non-adaptive runs" in said
+    assert "2.00 s before" in said, said

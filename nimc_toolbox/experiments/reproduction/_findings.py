@@ -189,8 +189,19 @@ def _feature_findings(ix: Index, setting: str) -> list[str]:
     ]
     if not lost:
         return []
-    before = [r for r in lost if (r["features"]["first_outside_t"] or 1e9) < r["t_diverged"]]
-    leads = [r["t_diverged"] - r["features"]["first_outside_t"] for r in before]
+    # a run judged lost by its verdict (growing) without leaving the band has no
+    # t_diverged: it was lost at its end, after any time its features left their range
+    before = [
+        r
+        for r in lost
+        if r["features"]["first_outside_t"] is not None
+        and (r["t_diverged"] is None or r["features"]["first_outside_t"] < r["t_diverged"])
+    ]
+    leads = [
+        r["t_diverged"] - r["features"]["first_outside_t"]
+        for r in before
+        if r["t_diverged"] is not None
+    ]
     ratios = [r["features"]["max_ratio"] for r in lost]
     where = sorted({r["features"]["feature"] for r in lost})
     text = (
