@@ -2,7 +2,7 @@
 
 import pytest
 
-from nimc_toolbox.experiments.reproduction._outcome import is_bounded, run_outcome
+from nimc_toolbox.experiments.reproduction._outcome import is_bounded, lost_when, run_outcome
 
 
 @pytest.mark.parametrize(
@@ -25,3 +25,18 @@ def test_the_band_and_the_verdict_decide_together(summary, want):
 
 def test_a_run_that_was_not_made_is_not_bounded():
     assert is_bounded(None) is False
+
+
+@pytest.mark.parametrize(
+    ("summary", "want"),
+    [
+        ({"diverged": True, "t_diverged": 2.345}, "at 2.35 s"),
+        (
+            {"diverged": False, "t_diverged": None, "verdict": {"kind": "growing"}},
+            "with a growing error",
+        ),
+        ({"diverged": False, "t_diverged": None, "verdict": {"kind": "diverged"}}, "(diverged)"),
+    ],
+)
+def test_how_a_run_was_lost_reads_its_time_or_its_verdict(summary, want):
+    assert lost_when(summary) == want

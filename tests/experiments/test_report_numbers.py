@@ -196,8 +196,8 @@ def test_the_criterion_study_shows_eq_3_33_acting(quick):
     )
 
 
-def test_the_readme_table_row_of_the_dissertation_pendulum_is_what_a_run_gives():
-    """The README's summary table is pasted from a full run; one of its rows, rerun."""
+def test_the_summary_table_row_of_the_dissertation_pendulum_is_what_a_run_gives():
+    """The summary table (docs/reproducing.md) is pasted from a full run; one row, rerun."""
     from pathlib import Path
 
     from nimc_toolbox.experiments import reproduce_runs
@@ -211,6 +211,6 @@ def test_the_readme_table_row_of_the_dissertation_pendulum_is_what_a_run_gives()
     )
     rendered = readme_table(build_results(rep))
     (row,) = [line for line in rendered.splitlines() if "| pendulum |" in line]
-    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    readme = (Path(__file__).parents[2] / "docs" / "reproducing.md").read_text()
     cells = row.split("|")[2:]
     assert any(line.split("|")[2:] == cells for line in readme.splitlines()), row

@@ -16,7 +16,7 @@ from typing import Any
 from ._ablations import ABLATION_TABLES
 from ._claims import same_run, smaller_everywhere
 from ._nmpc_findings import nmpc_findings
-from ._outcome import run_outcome
+from ._outcome import lost_when, run_outcome
 from ._report_tables import KIND_TEXT, Index, mse_cell
 
 __all__ = [
@@ -313,6 +313,8 @@ def _ablation_findings(ix: Index, setting: str, rows: list[tuple[str, str]]) -> 
             f"{get[t, p, 'a_only']['t_diverged']:.2f} s"
             for t, p in lost
             if _lost(get[t, p, "a_only"])
+            and get[t, p, "a_only"]["t_diverged"] is not None
+            and get[t, p, "none"]["t_diverged"] is not None
             and get[t, p, "a_only"]["t_diverged"] > get[t, p, "none"]["t_diverged"] + 1e-9
         ]
         if later:
@@ -390,17 +392,23 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
     out = []
     for k in (k0, k1):
         key = f"{k:g}"
-        early = [
-            (r, mon[r]["t_diverged"] - mon[r]["pcf_crossing"][key])
+        # a run lost by its verdict alone (no t_diverged) was lost at its end
+        first = [
+            r
             for r in lost
             if mon[r]["pcf_crossing"][key] is not None
-            and mon[r]["pcf_crossing"][key] < mon[r]["t_diverged"]
+            and (mon[r]["t_diverged"] is None or mon[r]["pcf_crossing"][key] < mon[r]["t_diverged"])
         ]
-        never = [r for r in lost if r not in [e[0] for e in early]]
+        early = [
+            (r, mon[r]["t_diverged"] - mon[r]["pcf_crossing"][key])
+            for r in first
+            if mon[r]["t_diverged"] is not None
+        ]
+        never = [r for r in lost if r not in first]
         text = (
             f"{setting}, eq 3.33 with K = {k:g} on the unadapted loop (monitor only): of the "
             f"{len(lost)} Table 4.3 rows that leave their band, pcf reaches 1/K = "
-            f"{1 / k:.3g} first in {len(early)}"
+            f"{1 / k:.3g} first in {len(first)}"
         )
         if early:
             text += f", {_span([e[1] for e in early])} before the exit"
@@ -421,9 +429,7 @@ def criterion_findings(ix: Index, setting: str) -> list[str]:
             f"{len(gone)} of these {len(a0)} loops still leave their band"
         )
         if gone:
-            text += (
-                " (" + _names([f"{p} at {a0[(t, p)]['t_diverged']:.2f} s" for t, p in gone]) + ")"
-            )
+            text += " (" + _names([f"{p} {lost_when(a0[(t, p)])}" for t, p in gone]) + ")"
         if held:
             text += "; " + _names([f"{p} stays in ({mse_cell(a0[(t, p)])})" for t, p in held])
         out.append(text + ".")

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ._outcome import is_bounded, run_outcome
+from ._outcome import is_bounded, lost_when, run_outcome
 from ._report_tables import LABELS, Index
 
 __all__ = ["nmpc_findings"]
@@ -114,7 +114,7 @@ def _robustness(ix: Index, setting: str) -> str | None:
         runs = {r: s for r, s in runs.items() if s is not None}
         if not runs:
             continue
-        lost = [f"{t} {p} at {s['t_diverged']:.2f} s" for (t, p), s in runs.items() if _lost(s)]
+        lost = [f"{t} {p} {lost_when(s)}" for (t, p), s in runs.items() if _lost(s)]
         text = f"{LABELS[c]} {len(runs) - len(lost)} of {len(runs)}"
         if lost and c == "nmpc":
             text += f" (leaves it in {_names(lost)})"

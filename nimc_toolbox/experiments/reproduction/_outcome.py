@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, Literal
 
-__all__ = ["UNSTABLE_VERDICTS", "Outcome", "is_bounded", "run_outcome"]
+__all__ = ["UNSTABLE_VERDICTS", "Outcome", "is_bounded", "lost_when", "run_outcome"]
 
 Outcome = Literal["bounded", "unstable"]
 
@@ -47,3 +47,26 @@ def run_outcome(summary: Mapping[str, Any]) -> Outcome:
 def is_bounded(summary: Mapping[str, Any] | None) -> bool:
     """True for a run that was made and counts as bounded (:func:`run_outcome`)."""
     return summary is not None and run_outcome(summary) == "bounded"
+
+
+def lost_when(summary: Mapping[str, Any]) -> str:
+    """How an unstable run was lost, as words for a sentence.
+
+    ``"at 2.34 s"`` when it left its band (``t_diverged``), else its verdict (``"with a
+    growing error"``): a run judged unstable by its verdict alone left at no time.
+
+    Parameters
+    ----------
+    summary : mapping
+        An unstable run's summary (:func:`run_outcome`).
+
+    Returns
+    -------
+    str
+    """
+    t = summary.get("t_diverged")
+    if t is not None:
+        return f"at {t:.2f} s"
+    verdict = summary.get("verdict")
+    kind = verdict.get("kind") if isinstance(verdict, Mapping) else None
+    return f"with a {kind} error" if kind == "growing" else f"({kind or 'unstable'})"

@@ -29,7 +29,7 @@ from ..._files import strict_json
 from ._ablations import ABLATION_TABLES
 from ._claims import claims_table, headline, ratio_table, same_run
 from ._markers import fill_marked, marked_blocks
-from ._outcome import is_bounded
+from ._outcome import is_bounded, lost_when
 from ._report_tables import Index, readme_table
 
 __all__ = ["MARKERS", "PAGES", "fill_marked", "marked_blocks", "readme_blocks", "snapshot"]
@@ -107,14 +107,14 @@ def _caption(ix: Index) -> str:
     if fixed is None or adaptive is None:
         return "n/a"
     first = (
-        f"it falls over at {fixed['t_diverged']:.2f} s (dotted)"
+        f"it falls over {lost_when(fixed)} (dotted)"
         if not is_bounded(fixed)
         else f"it stays up with MSE {fixed['mse'][0]:.3g} (dotted)"
     )
     second = (
         f"tracks y_d to MSE {adaptive['mse'][0]:.3g}"
         if is_bounded(adaptive)
-        else f"falls over at {adaptive['t_diverged']:.2f} s"
+        else f"falls over {lost_when(adaptive)}"
     )
     return f"Without adaptation {first}; with the adaptive strategy it {second}."
 
