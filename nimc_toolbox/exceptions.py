@@ -147,6 +147,13 @@ class DataQualityError(NimcError, ValueError):
     ``"uneven_sampling"``, ``"gap"``, ``"non_finite"``, ``"no_excitation"``,
     ``"saturation"`` or ``"unsupported"`` (a fit the data cannot hold); the message
     says where (signal, sample, time) and what to do.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, where, and what to do.
+    problem : str, default ""
+        The defect's name (above), kept as the ``problem`` attribute.
     """
 
     def __init__(self, message: str, problem: str = "") -> None:

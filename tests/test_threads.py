@@ -89,7 +89,12 @@ def test_fit_runs_its_least_squares_on_one_thread(two_threads, monkeypatch):
 
 @pytest.mark.parametrize("entry", [simulate, identify, compare, fit_shared, FBFRegressor.fit])
 def test_the_hot_entry_points_are_pinned(entry):
+    layers = [entry]  # the public function may wrap the pinned one (functools.wraps)
+    while hasattr(layers[-1], "__wrapped__") and len(layers) < 5:
+        layers.append(layers[-1].__wrapped__)
     pinned = any(
-        isinstance(cell.cell_contents, one_blas_thread) for cell in entry.__closure__ or ()
+        isinstance(cell.cell_contents, one_blas_thread)
+        for layer in layers
+        for cell in getattr(layer, "__closure__", None) or ()
     )
     assert pinned, f"{entry.__qualname__} does not run under one_blas_thread"

@@ -399,7 +399,15 @@ class IdentificationData:
     ) -> IdentificationData:
         """Read a log from a Parquet file (needs the optional pandas and pyarrow).
 
-        Parameters are those of :meth:`from_csv`.
+        Parameters
+        ----------
+        path : str or path-like
+        time : str, default "t"
+            The time column.
+        inputs, outputs : sequence of str, default ("u",) and ("y",)
+            The input and output columns.
+        input_range : sequence of (float, float), optional
+            As for :meth:`from_csv`.
 
         Returns
         -------

@@ -107,7 +107,21 @@ class SmoothedDerivatives:
     error_sd: np.ndarray
 
     def bias_bound(self, dt: float, bound: float, output: int = 0) -> np.ndarray:
-        """Bias bound per derivative for |y^(degree + 1)| <= ``bound`` (shape (order + 1,))."""
+        """Bias bound per derivative for |y^(degree + 1)| <= ``bound``.
+
+        Parameters
+        ----------
+        dt : float
+            The sample time the derivatives were estimated at.
+        bound : float
+            A bound on |y^(degree + 1)| over the window.
+        output : int, default 0
+            Which output's window.
+
+        Returns
+        -------
+        numpy.ndarray of shape (order + 1,)
+        """
         w = self.window[output]
         levels = self.levels.shape[1]
         W = centred_weights(levels, w, self.degree)

@@ -83,6 +83,10 @@ class DataIdentificationResult(IdentificationResult):
     kept : numpy.ndarray of bool, shape (N,)
         Intervals used (inside the log's windows, away from input jumps, in the region).
     data : IdentificationData
+    inverse, features, targets, fit_rms, relative_fit_rms, cond, rank : as in IdentificationResult
+        The fit, as :class:`IdentificationResult` has them.
+    run, recipe, validation, coverage, attempts, region, dt, hold, notes : as there
+        :class:`IdentificationResult`'s (``run`` and ``validation`` None: no model ran).
     """
 
     order: int = 0
