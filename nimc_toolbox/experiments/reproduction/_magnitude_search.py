@@ -47,7 +47,7 @@ from ...design import IdentificationRecipe, identify
 from ...exceptions import InvalidParameterError, RLSWindupWarning
 from ...filters import design_filter
 from ._markers import fill_marked
-from ._outcome import is_bounded
+from ._outcome import is_bounded, lost_when
 from ._reproduction import run_scenario
 from ._scenarios import SETTINGS, Scenario
 from ._specs import plant_spec
@@ -234,7 +234,7 @@ def _run_cell(run: Mapping[str, Any] | None, printed: float, base: Mapping[str, 
     if run is None:
         return "n/a"
     if not is_bounded(run):
-        return f"unstable at {run['t_diverged']:.2f} s"
+        return f"unstable {lost_when(run)}"
     mse = run["mse"][0]
     cell = f"{mse:.2g} ({mse / printed:.1e})"
     if base is not None and is_bounded(base) and case_differs(run, base):

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ._ablations import ABLATION_TABLES, ABLATION_VARIANTS, STUDY_CONDITIONS, VARIANTS
+from ._outcome import run_outcome
 
 __all__ = [
     "LABELS",
@@ -67,6 +68,9 @@ def fmt(v: Any) -> str:
 def mse_cell(s: Summary | None) -> str:
     """'n/a' (not run), 'unstable at t s', or the MSE per channel joined by ' / '.
 
+    A run lost by its verdict alone (inside the band) gets its MSE and the verdict:
+    ``"0.216 (growing)"``.
+
     Parameters
     ----------
     s : mapping or None
@@ -80,7 +84,10 @@ def mse_cell(s: Summary | None) -> str:
         return "n/a"
     if s["diverged"]:
         return f"unstable at {s['t_diverged']:.2f} s"
-    return " / ".join(f"{m:.3g}" for m in s["mse"])
+    cell = " / ".join(f"{m:.3g}" for m in s["mse"])
+    if run_outcome(s) == "unstable":
+        cell += f" ({s['verdict']['kind']})"
+    return cell
 
 
 def _t(v: float | None) -> str:
