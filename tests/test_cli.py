@@ -169,3 +169,30 @@ def test_compare_a_plant_file_prints_the_table_and_writes_the_report(tmp_path, c
     assert [r["plant"] for r in results["rows"]] == ["nominal", "drifted"]
     assert (out / "report.md").read_text().startswith("# Controller comparison on tank")
     assert main(["compare", f"{plant_file}:tank", "--ts", "2", "--controllers", "nmpcx"]) == 2
+
+
+def test_reproduce_sums_up_its_warnings_at_the_end(tmp_path, capsys, monkeypatch):
+    import warnings
+
+    from nimc_toolbox.cli import _reproduce
+    from nimc_toolbox.exceptions import IllConditionedWarning
+
+    class Rep:
+        runs, variants, seconds, timings = [], [], 1.0, {}
+
+    def fake(*args, **kwargs):
+        for rank in (2903, 3034):
+            text = f"fit: rank {rank} of 3125 rules " + "x" * 200
+            warnings.warn(text, IllConditionedWarning, stacklevel=2)
+        warnings.warn("other", UserWarning, stacklevel=2)
+        return Rep(), {}
+
+    monkeypatch.setattr(_reproduce, "reproduce", fake)
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--no-progress"]) == 0
+    out = capsys.readouterr()
+    assert "warnings during the runs (3, by kind):" in out.out
+    lines = [line for line in out.out.splitlines() if "IllConditionedWarning x1: fit: rank" in line]
+    head = len("  IllConditionedWarning x1: ")
+    assert len(lines) == 2 and all(len(line) == head + _reproduce.WARNING_WIDTH for line in lines)
+    assert "UserWarning x1: other" in out.out
+    assert "IllConditionedWarning" not in out.err  # not also printed in full

@@ -3,11 +3,44 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import warnings
+from collections import Counter
 from typing import Any
 
 from ..experiments import CONTROLLERS, NMPC_SETTINGS, reproduce
 
-__all__ = ["add_parser"]
+__all__ = ["add_parser", "warning_lines"]
+
+WARNING_WIDTH = 150
+"""Characters of a warning's text kept in its summary line."""
+
+
+def warning_lines(caught: list[warnings.WarningMessage]) -> list[str]:
+    """One line per kind of warning the runs raised: its category, count and text.
+
+    The dissertation's recipe gives the robot's 3125-rule fits warnings of rank
+    (expected for that recipe); a line each at the end instead of their full texts in
+    the middle of the progress bar.
+
+    Parameters
+    ----------
+    caught : list of warnings.WarningMessage
+        What :func:`warnings.catch_warnings` recorded.
+
+    Returns
+    -------
+    list of str
+        ``"IllConditionedWarning x2: identify: model 0 ..."``, in order of first
+        appearance (texts cut at :data:`WARNING_WIDTH` characters).
+    """
+    counts: Counter[tuple[str, str]] = Counter()
+    for w in caught:
+        text = " ".join(str(w.message).split())
+        if len(text) > WARNING_WIDTH:
+            text = text[: WARNING_WIDTH - 1] + "…"
+        counts[(w.category.__name__, text)] += 1
+    return [f"{name} x{n}: {text}" for (name, text), n in counts.items()]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -17,16 +50,22 @@ def run(args: argparse.Namespace) -> int:
         subsets = {"settings": ("dissertation",), "plants": ("pendulum",)}
     if args.no_nmpc:
         subsets["controllers"] = tuple(c for c in CONTROLLERS if c != "nmpc")
-    rep, paths = reproduce(
-        args.out,
-        t_final=args.t_final,
-        progress=not args.no_progress,
-        ablations=not args.no_ablations,
-        workers=args.workers,
-        client=args.scheduler,
-        overwrite=args.overwrite,
-        **subsets,
-    )
+    with warnings.catch_warnings(record=True) as caught:  # the filters stay the caller's
+        try:
+            rep, paths = reproduce(
+                args.out,
+                t_final=args.t_final,
+                progress=not args.no_progress,
+                ablations=not args.no_ablations,
+                workers=args.workers,
+                client=args.scheduler,
+                overwrite=args.overwrite,
+                **subsets,
+            )
+        except BaseException:  # a failed or interrupted run still shows what was warned
+            for line in warning_lines(caught):
+                print(f"warning: {line}", file=sys.stderr)
+            raise
     variants = len(getattr(rep, "variants", []) or [])
     extra = f" and {variants} ablation runs" if variants else ""
     nmpc = [r for r in rep.runs if r.controller == "nmpc"]
@@ -37,6 +76,11 @@ def run(args: argparse.Namespace) -> int:
     timings = getattr(rep, "timings", None) or {}
     if timings:
         print("wall time by part: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
+    lines = warning_lines(caught)
+    if lines:
+        print(f"warnings during the runs ({len(caught)}, by kind):")
+        for line in lines:
+            print(f"  {line}")
     return 0
 
 
