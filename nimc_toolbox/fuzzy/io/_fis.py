@@ -87,6 +87,7 @@ from ._interchange import (
     fbf_to_grid,
     format_number,
     line_error,
+    read_system,
     sd_of_sigma,
     write_text_atomic,
 )
@@ -499,16 +500,7 @@ def from_fis(text: str, *, system: str = "auto") -> MamdaniSystem | FBFRegressor
         For a malformed file or a construct outside the format (the message names
         the line and the construct).
     """
-    if system not in ("auto", "engine", "toolbox"):
-        raise InvalidParameterError(f"system must be 'auto', 'engine' or 'toolbox', got {system!r}")
-    if system == "engine":
-        return engine_from_fis(text)
-    try:
-        return _toolbox_from_fis(text)
-    except InvalidParameterError:
-        if system == "toolbox":
-            raise
-    return engine_from_fis(text)
+    return read_system(text, system, _toolbox_from_fis, engine_from_fis)
 
 
 def _toolbox_from_fis(text: str) -> MamdaniSystem | FBFRegressor:

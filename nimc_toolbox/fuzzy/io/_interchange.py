@@ -56,6 +56,7 @@ __all__ = [
     "format_number",
     "line_error",
     "preimage",
+    "read_system",
     "sd_of_sigma",
     "sigma_of_sd",
     "write_text_atomic",
@@ -562,3 +563,39 @@ def fbf_from_grid(inputs: list[GridInput], rules: list[GridRule], target: str) -
         feature_names=None if names == [f"x{i}" for i in range(len(names))] else names,
         target_name=target,
     )
+
+
+def read_system(text: str, system: str, toolbox: Callable, engine: Callable) -> object:
+    """What a reader's ``system=`` asks for, from one file's text.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    system : {"auto", "engine", "toolbox"}
+        ``"toolbox"``: ``toolbox(text)`` (its error where it cannot hold the file);
+        ``"engine"``: ``engine(text)``; ``"auto"``: the toolbox type where it holds the
+        file, else the engine.
+    toolbox, engine : callable
+        ``text -> system`` readers of one format.
+
+    Returns
+    -------
+    object
+        What the chosen reader returns.
+
+    Raises
+    ------
+    InvalidParameterError
+        For another ``system``, or from the reader.
+    """
+    if system not in ("auto", "engine", "toolbox"):
+        raise InvalidParameterError(f"system must be 'auto', 'engine' or 'toolbox', got {system!r}")
+    if system == "engine":
+        return engine(text)
+    try:
+        return toolbox(text)
+    except InvalidParameterError:
+        if system == "toolbox":
+            raise
+    return engine(text)
