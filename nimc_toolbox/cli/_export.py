@@ -153,8 +153,9 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--u-limit", help="input saturation: U (|u| <= U) or LOW:HIGH, one per input")
     s.add_argument(
         "--integrator",
-        default="cvodes",
-        help="plant integrator of the fuzzy inverse's identification runs",
+        default="rk_checked",
+        help="plant integrator of the fuzzy inverse's identification runs "
+        "(default rk_checked: RK4 checked against cvodes, compiled)",
     )
     s.add_argument(
         "--reference",

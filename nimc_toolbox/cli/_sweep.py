@@ -251,7 +251,11 @@ def add_parser(sub: Any) -> None:
         help="sampling period (plant time unit), of the identification too",
     )
     add_identification_options(s, samples_flag="--ident-samples")
-    r.add_argument("--integrator", default="cvodes", help="the plant's integrator")
+    r.add_argument(
+        "--integrator",
+        default="rk_checked",
+        help="the plant's integrator (default rk_checked: RK4 checked against cvodes, compiled)",
+    )
     r.add_argument("--reference", default="square", help="as nimc simulate's --reference")
     r.add_argument(
         "--bound",

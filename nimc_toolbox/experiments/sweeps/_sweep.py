@@ -175,7 +175,7 @@ def plant_controllers(
     reference: Any = "square",
     structure: list | None = None,
     tuned: Mapping[str, Mapping[str, list[float]]] | None = None,
-    integrator: str = "cvodes",
+    integrator: str = "rk_checked",
     nmpc_solver: str = NMPC_SOLVER,
     progress: Callable[[str], None] | None = None,
     dt: float | None = None,
@@ -202,8 +202,9 @@ def plant_controllers(
         The fuzzy inverse's inputs (:func:`~nimc_toolbox.design.identify`).
     tuned : mapping, optional
         Baseline kind -> per-channel gains.
-    integrator : str, default "cvodes"
-        The identification runs' integrator.
+    integrator : str, default "rk_checked"
+        The identification runs' integrator (RK4 checked against CVODES, compiled; see
+        :func:`~nimc_toolbox.simulate`).
     nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER``
     progress : callable, optional
         Told what is being designed.
@@ -506,7 +507,7 @@ def sweep(
     client: Any = None,
     workers: int | None = None,
     out: str | os.PathLike[str] | None = None,
-    integrator: str = "cvodes",
+    integrator: str = "rk_checked",
     bound: float = BOUND,
     batch_size: int | None = None,
     progress: bool = True,
@@ -553,7 +554,11 @@ def sweep(
         Output folder (missing, empty, or an earlier sweep's, which is resumed): parts
         as batches finish, then results.parquet, results.csv, report.md, report.html
         and the maps.
-    integrator : str, default "cvodes"
+    integrator : str, default "rk_checked"
+        The plant's integrator in every run (:func:`~nimc_toolbox.simulate`'s default:
+        RK4 under the zero-order hold, checked against CVODES after the run, so the runs
+        compile). ``"cvodes"`` was the default of earlier releases; a sweep folder written with it
+        resumes only with ``integrator="cvodes"``.
     bound : float, default 1.5
         A run whose output leaves ``|y| <= bound`` is stopped as diverged (1.5, as in
         ``nimc reproduce``; give a larger one for plants that live elsewhere).

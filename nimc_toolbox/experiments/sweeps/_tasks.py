@@ -121,7 +121,7 @@ class SweepSettings:
     reference: Any = "square"
     dt: float = 0.01
     t_final: float = 20.0
-    integrator: str = "cvodes"
+    integrator: str = "rk_checked"
     bound: float = BOUND
     seed: int = 0
 
