@@ -49,3 +49,11 @@ def test_plot_refuses_the_wrong_number_of_axes(result):
     with pytest.raises(InvalidParameterError, match="2 q = 2 axes"):
         result.plot(ax=axes)
     plt.close("all")
+
+
+def test_table_and_report_give_times_in_the_plants_time_unit(result, tmp_path):
+    assert result.settings["time_unit"] == "h"
+    assert "| settling (h) |" in result.table()
+    assert "settling (s)" not in result.table()
+    text = result._markdown({})
+    assert "dt = 0.01 h, horizon 4.0 h" in text

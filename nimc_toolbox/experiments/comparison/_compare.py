@@ -109,7 +109,7 @@ class Comparison:
     drift : dict of str to float
         The drifted parameters (empty: nominal only).
     settings : dict
-        dt, t_final, integrator, u_limit, the filter, the reference.
+        dt, t_final, time_unit (the plant's), integrator, u_limit, the filter, the reference.
     design : dict
         Identification (samples, rules, relative fit, cond) and tuning (gains, runs,
         seconds) results.
@@ -149,15 +149,21 @@ class Comparison:
         raise KeyError((plant, controller))
 
     def table(self) -> str:
-        """The rows as a Markdown table (one line per plant x controller)."""
+        """The rows as a Markdown table (one line per plant x controller).
+
+        Settling and divergence times are in the plant's time unit (``settings["time_unit"]``).
+        """
+        unit = self.settings.get("time_unit") or "s"
         head = (
-            "| plant | controller | MSE | settling (s) | overshoot (%) | u peak | u rms | "
+            f"| plant | controller | MSE | settling ({unit}) | overshoot (%) | u peak | u rms | "
             "u TV | chatter | saturated | outside limits | status | ms per sample | "
             "solver failures | solve median / max (ms) |"
         )
         lines = [head, "|" + " --- |" * 15]
         for r in self.rows:
-            status = f"diverged at {r.t_diverged:.3g} s" if r.diverged else r.verdict or "bounded"
+            status = (
+                f"diverged at {r.t_diverged:.3g} {unit}" if r.diverged else r.verdict or "bounded"
+            )
             outside = (
                 f"{r.violation_fraction:.3f} (by {r.violation:.3g})"
                 if r.violation_fraction
@@ -413,11 +419,12 @@ class Comparison:
 
     def _markdown(self, figs: Mapping[str, str]) -> str:
         s = self.settings
+        unit = s.get("time_unit") or "s"
         lines = [
             f"# Controller comparison on {self.plant_name}",
             "",
             f"nimc_toolbox {__version__}; {len(self.rows)} runs in {self.seconds:.1f} s. "
-            f"dt = {s['dt']} s, horizon {s['t_final']} s, integrator {s['integrator']}, "
+            f"dt = {s['dt']} {unit}, horizon {s['t_final']} {unit}, integrator {s['integrator']}, "
             f"reference {s['reference']}, filter {s['filter']}, input limit {s['u_limit']}. "
             "Every controller is designed on the nominal plant"
             + (f"; the drifted plant has {self.drift}." if self.drift else "."),
@@ -688,6 +695,7 @@ def compare(
         settings={
             "dt": dt,
             "t_final": t_final,
+            "time_unit": getattr(plant, "time_unit", "s"),
             "integrator": integrator,
             "u_limit": u_limit,
             "filter": filter_text(filter),
