@@ -182,33 +182,8 @@ class Plant:
         q = self.n_outputs = len(self.outputs)
         if q == 0:
             raise InvalidParameterError("outputs must name at least one output")
-        if len(self.inputs) != q:
-            raise InvalidParameterError(
-                f"the plant must be square: {q} outputs {list(self.outputs)} but "
-                f"{len(self.inputs)} inputs {list(self.inputs)}"
-            )
-        self.parameters = check_parameters(parameters)
-        self._names = tuple(self.parameters)
-        self._values = {k: p.check(k, p.value) for k, p in self.parameters.items()}
-        if values is not None and not isinstance(values, Mapping):
-            raise InvalidParameterError(
-                f"values must be a mapping of parameter name to value, got {values!r}"
-            )
-        if values:
-            self._set_values(values)
-        self._operating_range_given = operating_range is not None
-        self._operating_range = check_intervals(
-            DEFAULT_OPERATING_RANGE if operating_range is None else operating_range,
-            "operating_range",
-            self.outputs,
-            finite=True,
-        )
-        self._input_range_given = input_range is not None
-        self._input_range = check_intervals(
-            (-math.inf, math.inf) if input_range is None else input_range,
-            "input_range",
-            self.inputs,
-            finite=False,
+        self._init_square_parameters_ranges(
+            check_parameters(parameters), values, operating_range, input_range
         )
         self._d = [ca.SX.sym(f"d{i}", q) for i in range(n + 1)]
         self._u = ca.SX.sym("u", q)
@@ -231,6 +206,47 @@ class Plant:
         self._check_inputs_appear()
         self._inverse: PlantInverse | None = None
         self._rest: RestSolver | None = None
+
+    def _init_square_parameters_ranges(
+        self,
+        parameters: dict[str, Any],
+        values: Mapping[str, float] | None,
+        operating_range: Any,
+        input_range: Any,
+    ) -> None:
+        """The checks and settings both constructors share (this one and the state-space one).
+
+        ``self.inputs`` and ``self.outputs`` are set; ``parameters`` is already checked.
+        """
+        q = len(self.outputs)
+        if len(self.inputs) != q:
+            raise InvalidParameterError(
+                f"the plant must be square: {q} outputs {list(self.outputs)} but "
+                f"{len(self.inputs)} inputs {list(self.inputs)}"
+            )
+        self.parameters = parameters
+        self._names = tuple(self.parameters)
+        self._values = {k: p.check(k, p.value) for k, p in self.parameters.items()}
+        if values is not None and not isinstance(values, Mapping):
+            raise InvalidParameterError(
+                f"values must be a mapping of parameter name to value, got {values!r}"
+            )
+        if values:
+            self._set_values(values)
+        self._operating_range_given = operating_range is not None
+        self._operating_range = check_intervals(
+            DEFAULT_OPERATING_RANGE if operating_range is None else operating_range,
+            "operating_range",
+            self.outputs,
+            finite=True,
+        )
+        self._input_range_given = input_range is not None
+        self._input_range = check_intervals(
+            (-math.inf, math.inf) if input_range is None else input_range,
+            "input_range",
+            self.inputs,
+            finite=False,
+        )
 
     # ------------------------------------------------------------------ state space
     # the functions of _state_space_hooks, bound here (a state-space plant is built by the

@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_float_array, check_intervals, check_names
+from .._validation import as_float_array, check_names
 from ..exceptions import (
     InvalidParameterError,
     NoEquilibriumError,
@@ -41,7 +41,7 @@ from ..exceptions import (
 )
 from ._lie import ZeroDynamics, linear_zeros, output_derivatives
 from ._lie_inverse import LieInverse, input_starts
-from ._plant import DEFAULT_OPERATING_RANGE, Equilibrium, Parameter, Plant
+from ._plant import Equilibrium, Parameter, Plant
 from ._pyfunc import python_function
 from ._state_space_input import (
     as_column,
@@ -150,29 +150,8 @@ class StateSpacePlant(Plant):
         self.n_outputs = q
         if n == 0 or q == 0:
             raise InvalidParameterError("states and outputs must name at least one each")
-        if len(self.inputs) != q:
-            raise InvalidParameterError(
-                f"the plant must be square: {q} outputs {list(self.outputs)} but "
-                f"{len(self.inputs)} inputs {list(self.inputs)}"
-            )
-        self.parameters = parameter_definitions(parameters)
-        self._names = tuple(self.parameters)
-        self._values = {k: p.check(k, p.value) for k, p in self.parameters.items()}
-        if values:
-            self._set_values(values)
-        self._operating_range_given = operating_range is not None
-        self._operating_range = check_intervals(
-            DEFAULT_OPERATING_RANGE if operating_range is None else operating_range,
-            "operating_range",
-            self.outputs,
-            finite=True,
-        )
-        self._input_range_given = input_range is not None
-        self._input_range = check_intervals(
-            (-math.inf, math.inf) if input_range is None else input_range,
-            "input_range",
-            self.inputs,
-            finite=False,
+        self._init_square_parameters_ranges(
+            parameter_definitions(parameters), values, operating_range, input_range
         )
         self._guess = (
             np.zeros(n)

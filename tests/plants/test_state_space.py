@@ -351,3 +351,26 @@ def test_a_state_space_plant_keeps_its_time_unit():
             outputs=["y"],
             time_unit="",
         )
+
+
+@pytest.mark.parametrize("cls", ["plant", "state_space"])
+def test_both_constructors_refuse_values_that_are_not_a_mapping_and_non_square(cls):
+    def make(inputs=("u",), **kw):
+        if cls == "plant":
+            return Plant(
+                lambda d, u, p: d[1] + p.a * d[0] - u, order=1, outputs=["y"], inputs=inputs, **kw
+            )
+        return StateSpacePlant(
+            lambda x, u, p: -p.a * x + u,
+            lambda x, p: x,
+            states=["x"],
+            outputs=["y"],
+            inputs=inputs,
+            **kw,
+        )
+
+    with pytest.raises(InvalidParameterError, match="values must be a mapping"):
+        make(parameters={"a": 1.0}, values=[2.0])
+    assert make(parameters={"a": 1.0}, values={"a": 2.0}).values["a"] == 2.0
+    with pytest.raises(InvalidParameterError, match="must be square"):
+        make(parameters={"a": 1.0}, inputs=["u", "w"])
