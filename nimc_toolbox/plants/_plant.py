@@ -40,7 +40,6 @@ from numpy.typing import ArrayLike
 from .._validation import (
     as_float_array,
     check_int,
-    check_intervals,
     check_names,
 )
 from ..exceptions import (
@@ -50,6 +49,7 @@ from ..exceptions import (
     ShapeError,
 )
 from . import _state_space_hooks as _hooks
+from ._definition import DEFAULT_OPERATING_RANGE, init_square_parameters_ranges
 from ._inverse import PlantInverse
 from ._parameters import Equilibrium, Parameter, check_parameters
 from ._pyfunc import python_function
@@ -68,9 +68,6 @@ __all__ = [
     "Residual",
 ]
 
-
-DEFAULT_OPERATING_RANGE = (-0.5, 0.5)
-"""Operating range of every output when a :class:`Plant` is built without one."""
 
 Residual = Callable[[list[ca.SX], ca.SX, SimpleNamespace], ca.SX]
 """``residual(d, u, p) -> f``: ``d[i]`` is the i-th derivative of the outputs (SX of
@@ -207,46 +204,7 @@ class Plant:
         self._inverse: PlantInverse | None = None
         self._rest: RestSolver | None = None
 
-    def _init_square_parameters_ranges(
-        self,
-        parameters: dict[str, Any],
-        values: Mapping[str, float] | None,
-        operating_range: Any,
-        input_range: Any,
-    ) -> None:
-        """The checks and settings both constructors share (this one and the state-space one).
-
-        ``self.inputs`` and ``self.outputs`` are set; ``parameters`` is already checked.
-        """
-        q = len(self.outputs)
-        if len(self.inputs) != q:
-            raise InvalidParameterError(
-                f"the plant must be square: {q} outputs {list(self.outputs)} but "
-                f"{len(self.inputs)} inputs {list(self.inputs)}"
-            )
-        self.parameters = parameters
-        self._names = tuple(self.parameters)
-        self._values = {k: p.check(k, p.value) for k, p in self.parameters.items()}
-        if values is not None and not isinstance(values, Mapping):
-            raise InvalidParameterError(
-                f"values must be a mapping of parameter name to value, got {values!r}"
-            )
-        if values:
-            self._set_values(values)
-        self._operating_range_given = operating_range is not None
-        self._operating_range = check_intervals(
-            DEFAULT_OPERATING_RANGE if operating_range is None else operating_range,
-            "operating_range",
-            self.outputs,
-            finite=True,
-        )
-        self._input_range_given = input_range is not None
-        self._input_range = check_intervals(
-            (-math.inf, math.inf) if input_range is None else input_range,
-            "input_range",
-            self.inputs,
-            finite=False,
-        )
+    _init_square_parameters_ranges = init_square_parameters_ranges
 
     # ------------------------------------------------------------------ state space
     # the functions of _state_space_hooks, bound here (a state-space plant is built by the
