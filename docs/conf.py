@@ -52,7 +52,6 @@ root_doc = "index"
 exclude_patterns = [
     "_build",
     "notes",  # notes for the maintainers, not pages of the site
-    "reproduction.md",  # the reproduction's README text (issue #15), merged into the README
     "auto_examples/*.ipynb",
     "auto_examples/*.py",
     "auto_examples/*.zip",
