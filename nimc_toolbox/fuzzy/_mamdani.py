@@ -34,6 +34,14 @@ from numpy.typing import ArrayLike
 from .._validation import as_real_array, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, NumericalError, ShapeError
 from ._linguistic import LinguisticVariable, Rule
+from ._mamdani_fast import (
+    batch_firing,
+    firing_plan,
+    merged_max_set,
+    point_output_set,
+    point_set_plan,
+    supports,
+)
 from ._mamdani_point import point_firing, point_plan
 from ._operators import (
     Implication,
@@ -69,6 +77,7 @@ class Aggregation(str, Enum):
     BOUNDED_PRODUCT = "bounded_product"
 
 
+_CA = Defuzzifier.CENTRE_AVERAGE
 _NONDECREASING = {Implication.MINI, Implication.PRODUCT}
 _NONINCREASING = {Implication.BOOLEAN, Implication.ARITHMETIC}
 _CHUNK = 256  # rows evaluated at once on the general path (memory: rows x rules x grid)
@@ -201,6 +210,19 @@ class MamdaniSystem:
         self._G_used = self._G[self._used][None, :, :]
         # one point (a controller's sample): the premise in Python floats, same values
         self._point = point_plan(self.inputs, self._term_idx, self._weights, self.and_method)
+        # many points: the same floats with fewer, smaller arrays (see _mamdani_fast)
+        n_terms = [len(v.labels) for v in self.inputs]
+        self._firing_plan = firing_plan(self._term_idx, n_terms, self._weights, self.and_method)
+        self._max_set = None
+        if self._merge and agg is TConorm.MAX:  # mini or product implication
+            G_used = self._G[self._used]
+            product = self.implication is Implication.PRODUCT
+            self._max_set = (G_used, supports(G_used), product)
+        self._point_set = None  # one point, one fused pass (a controller's sample)
+        if self._max_set is not None and self._point is not None:
+            self._point_set = point_set_plan(
+                self._point, self._order, self._starts, self._max_set[0], self._max_set[2]
+            )
 
     # ------------------------------------------------------------------ inference
     def firing(self, X: ArrayLike) -> np.ndarray:
@@ -226,6 +248,9 @@ class MamdaniSystem:
         plan = getattr(self, "_point", None)
         if n == 1 and plan is not None:
             return np.asarray(point_firing(plan, X[0].tolist()), dtype=float)[None, :]
+        fast = getattr(self, "_firing_plan", None)
+        if fast is not None:
+            return batch_firing(fast, [v.memberships for v in self.inputs], X)
         L, n_in = self._term_idx.shape
         deg = np.ones((n, L, n_in))
         for i, var in enumerate(self.inputs):
@@ -255,6 +280,9 @@ class MamdaniSystem:
         G = self._G
         if self._merge:
             merged = np.maximum.reduceat(a[:, self._order], self._starts, axis=1)
+            fast = getattr(self, "_max_set", None)
+            if fast is not None and n > 1:
+                return merged_max_set(merged, *fast)
             G_used = getattr(self, "_G_used", None)
             if G_used is None:  # a system pickled before the cache existed
                 G_used = G[self._used][None, :, :]
@@ -279,21 +307,35 @@ class MamdaniSystem:
         -------
         numpy.ndarray of shape (n_samples,)
         """
+        fused, point = getattr(self, "_point_set", None), getattr(self, "_point", None)
+        if fused is not None and point is not None and self.defuzzifier is not _CA:
+            X = self._check_X(X)
+            if X.shape[0] == 1:
+                B = point_output_set(point, fused, X[0].tolist())
+                return self._defuzzify(B, X)
         a = self.firing(X)
         if self.defuzzifier is Defuzzifier.CENTRE_AVERAGE:
             w = implication(a, 1.0, self.implication)  # B_l at its own peak, G_l(ybar_l) = 1
             num = w @ self._peaks[self._cons]
             den = w.sum(axis=1)
         else:
-            B = self._aggregate(a)
-            if self.defuzzifier is Defuzzifier.MAXIMUM:
-                top = B.max(axis=1, keepdims=True)
-                at_max = B >= top - 1e-12 * np.maximum(top, 1e-300)
-                idx = self.resolution - 1 - np.argmax(at_max[:, ::-1], axis=1)  # largest of maxima
-                y = self.grid[idx]
-                return self._fill(y, top[:, 0] > 0, X)
-            num = B @ self._trap_y  # eq 2.21 by the trapezoidal rule
-            den = B @ self._trap
+            return self._defuzzify(self._aggregate(a), X)
+        ok = den > 0
+        y = np.divide(num, den, out=np.zeros_like(num), where=ok)
+        return self._fill(y, ok, X)
+
+    def _defuzzify(self, B: np.ndarray, X: ArrayLike) -> np.ndarray:
+        """Eq 2.19 or 2.21 of the aggregated sets ``B`` (n_samples, resolution)."""
+        if self.defuzzifier is Defuzzifier.MAXIMUM:
+            top = B.max(axis=1, keepdims=True)
+            at_max = B >= top - 1e-12 * np.maximum(top, 1e-300)
+            idx = self.resolution - 1 - np.argmax(at_max[:, ::-1], axis=1)  # largest of maxima
+            y = self.grid[idx]
+            return self._fill(y, top[:, 0] > 0, X)
+        num = B @ self._trap_y  # eq 2.21 by the trapezoidal rule
+        den = B @ self._trap
+        if num.shape == (1,) and den[0] > 0:  # one point: the same division in floats
+            return np.array([float(num[0]) / float(den[0])])
         ok = den > 0
         y = np.divide(num, den, out=np.zeros_like(num), where=ok)
         return self._fill(y, ok, X)

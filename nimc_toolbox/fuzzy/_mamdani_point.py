@@ -19,7 +19,7 @@ import numpy as np
 
 from ._operators import TNorm
 
-__all__ = ["PointPlan", "point_firing", "point_plan"]
+__all__ = ["PointPlan", "point_firing", "point_memberships", "point_plan"]
 
 
 @dataclass(frozen=True)
@@ -110,14 +110,7 @@ def point_firing(plan: PointPlan, x: list[float]) -> np.ndarray | list[float]:
     numpy.ndarray or list of float
         One degree per rule.
     """
-    flat = []  # every input's memberships, input after input
-    for xi, (lo, hi), terms in zip(x, plan.universes, plan.terms, strict=True):
-        xc = lo if xi < lo else (hi if xi > hi else xi)  # np.clip
-        for a, b, c, d, s1, s2, step1, step2 in terms:
-            rise = (1.0 if xc >= b else 0.0) if step1 else (xc - a) * s1
-            fall = (1.0 if xc <= c else 0.0) if step2 else (d - xc) * s2
-            v = rise if rise < fall else fall  # np.minimum, then np.clip to [0, 1]
-            flat.append(0.0 if v < 0.0 else (1.0 if v > 1.0 else v))
+    flat = point_memberships(plan, x)
     if plan.pairs is not None:  # every rule has two clauses (e.g. a PD table)
         m = np.array(flat)
         first, second, w = plan.pairs
@@ -136,3 +129,28 @@ def point_firing(plan: PointPlan, x: list[float]) -> np.ndarray | list[float]:
             deg = min([flat[i] for i in clauses])
         out.append(deg * w)
     return out
+
+
+def point_memberships(plan: PointPlan, x: list[float]) -> list[float]:
+    """Every input's memberships at one point, input after input (``memberships``).
+
+    Parameters
+    ----------
+    plan : PointPlan
+    x : list of float
+        One finite value per input.
+
+    Returns
+    -------
+    list of float
+        The memberships of all inputs' terms laid end to end.
+    """
+    flat = []
+    for xi, (lo, hi), terms in zip(x, plan.universes, plan.terms, strict=True):
+        xc = lo if xi < lo else (hi if xi > hi else xi)  # np.clip
+        for a, b, c, d, s1, s2, step1, step2 in terms:
+            rise = (1.0 if xc >= b else 0.0) if step1 else (xc - a) * s1
+            fall = (1.0 if xc <= c else 0.0) if step2 else (d - xc) * s2
+            v = rise if rise < fall else fall  # np.minimum, then np.clip to [0, 1]
+            flat.append(0.0 if v < 0.0 else (1.0 if v > 1.0 else v))
+    return flat
