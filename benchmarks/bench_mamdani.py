@@ -3,7 +3,12 @@
 Run: ``python benchmarks/bench_mamdani.py`` (Markdown table; best of 5 repeats). With
 scikit-fuzzy importable (not a dependency: ``pip install --target DIR scikit-fuzzy``
 and ``PYTHONPATH=DIR``), the same rule base in ``skfuzzy.control`` (7 triangles per
-variable on a 201-point universe, centroid) is timed beside it, one point per call.
+variable on a 201-point universe, centroid) is timed beside it, one point per call;
+with pyfuzzylite importable (``pip install --target DIR pyfuzzylite``, not a
+dependency either), the same system written by ``to_fll`` (Centroid 201, Minimum
+implication, Maximum aggregation) is timed on the same 10,000 points in one
+vectorised ``process()``. Both peers' outputs are checked against ours first (to
+their integration grids: a few 1e-4).
 """
 
 from __future__ import annotations
@@ -32,7 +37,40 @@ def main() -> list[tuple[str, float, str, str]]:
         rows.append((f"{imp} + {dz}, 1 point", one * 1e6, "µs", goal1))
         rows.append((f"{imp} + {dz}, 10,000 points", batch * 1e6, "µs/point", goalb))
     rows += skfuzzy_rows()
+    rows += fuzzylite_rows(X)
     return rows
+
+
+def fuzzylite_rows(X: np.ndarray) -> list[tuple[str, float, str, str]]:
+    """pyfuzzylite's vectorised batch against mini + centroid, or nothing."""
+    try:
+        import fuzzylite as fl
+    except ImportError:
+        return []
+    from nimc_toolbox.fuzzy.io import to_fll
+
+    fls = macvicar_whelan()
+    engine = fl.FllImporter().from_string(to_fll(fls))
+
+    def theirs() -> np.ndarray:
+        engine.input_values = X
+        engine.process()
+        return engine.output_values[:, 0]
+
+    gap = float(np.max(np.abs(theirs() - fls.evaluate(X))))
+    if gap > 1e-3:  # Centroid 201 integrates by the midpoint rule: 2.4e-4 measured
+        raise RuntimeError(f"pyfuzzylite's system gives another output (max gap {gap:.2g})")
+    ours_t, theirs_t = best(lambda: fls.evaluate(X), 3), best(theirs, 3)
+    return [
+        (
+            "pyfuzzylite batch, mini + centroid, 10,000 points",
+            theirs_t / X.shape[0] * 1e6,
+            "µs/point",
+            "",
+        ),
+        ("pyfuzzylite / nimc_toolbox, 10,000 points", theirs_t / ours_t, "×", "≥ 10"),
+        ("max |pyfuzzylite - nimc_toolbox|, 10,000 points", gap, "", ""),
+    ]
 
 
 def skfuzzy_rows() -> list[tuple[str, float, str, str]]:

@@ -31,16 +31,18 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._threads import one_blas_thread
 from .._validation import as_real_array, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, NumericalError, ShapeError
 from ._linguistic import LinguisticVariable, Rule
 from ._mamdani_fast import (
     batch_firing,
     firing_plan,
+    max_set_plan,
+    merged_degrees,
     merged_max_set,
     point_output_set,
     point_set_plan,
-    supports,
 )
 from ._mamdani_point import point_firing, point_plan
 from ._operators import (
@@ -80,6 +82,7 @@ class Aggregation(str, Enum):
 _CA = Defuzzifier.CENTRE_AVERAGE
 _NONDECREASING = {Implication.MINI, Implication.PRODUCT}
 _NONINCREASING = {Implication.BOOLEAN, Implication.ARITHMETIC}
+_PIN_ROWS = 64  # batches from this size run on one BLAS thread (see evaluate)
 _CHUNK = 256  # rows evaluated at once on the general path (memory: rows x rules x grid)
 
 
@@ -213,16 +216,14 @@ class MamdaniSystem:
         # many points: the same floats with fewer, smaller arrays (see _mamdani_fast)
         n_terms = [len(v.labels) for v in self.inputs]
         self._firing_plan = firing_plan(self._term_idx, n_terms, self._weights, self.and_method)
-        self._max_set = None
+        self._max_set = self._point_set = None
         if self._merge and agg is TConorm.MAX:  # mini or product implication
-            G_used = self._G[self._used]
-            product = self.implication is Implication.PRODUCT
-            self._max_set = (G_used, supports(G_used), product)
-        self._point_set = None  # one point, one fused pass (a controller's sample)
-        if self._max_set is not None and self._point is not None:
-            self._point_set = point_set_plan(
-                self._point, self._order, self._starts, self._max_set[0], self._max_set[2]
-            )
+            G_used, product = self._G[self._used], self.implication is Implication.PRODUCT
+            self._max_set = max_set_plan(self._order, self._starts, G_used, product)
+            if self._point is not None:  # one point, one fused pass (a controller's sample)
+                self._point_set = point_set_plan(
+                    self._point, self._order, self._starts, G_used, product
+                )
 
     # ------------------------------------------------------------------ inference
     def firing(self, X: ArrayLike) -> np.ndarray:
@@ -279,10 +280,11 @@ class MamdaniSystem:
         n = a.shape[0]
         G = self._G
         if self._merge:
-            merged = np.maximum.reduceat(a[:, self._order], self._starts, axis=1)
             fast = getattr(self, "_max_set", None)
-            if fast is not None and n > 1:
-                return merged_max_set(merged, *fast)
+            if fast is not None:
+                merged = merged_degrees(a, fast.groups)
+                return merged_max_set(merged, fast.G, fast.spans, fast.product)
+            merged = np.maximum.reduceat(a[:, self._order], self._starts, axis=1)
             G_used = getattr(self, "_G_used", None)
             if G_used is None:  # a system pickled before the cache existed
                 G_used = G[self._used][None, :, :]
@@ -306,6 +308,12 @@ class MamdaniSystem:
         Returns
         -------
         numpy.ndarray of shape (n_samples,)
+
+        Notes
+        -----
+        A batch of ``_PIN_ROWS`` points or more runs on one BLAS thread (the two
+        matrix-vector products of the centroid: on the 2-core machine under load two
+        threads took longer than the whole inference).
         """
         fused, point = getattr(self, "_point_set", None), getattr(self, "_point", None)
         if fused is not None and point is not None and self.defuzzifier is not _CA:
@@ -313,6 +321,14 @@ class MamdaniSystem:
             if X.shape[0] == 1:
                 B = point_output_set(point, fused, X[0].tolist())
                 return self._defuzzify(B, X)
+        X = self._check_X(X)
+        if X.shape[0] >= _PIN_ROWS:
+            with one_blas_thread():
+                return self._evaluate(X)
+        return self._evaluate(X)
+
+    def _evaluate(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`evaluate` of checked points."""
         a = self.firing(X)
         if self.defuzzifier is Defuzzifier.CENTRE_AVERAGE:
             w = implication(a, 1.0, self.implication)  # B_l at its own peak, G_l(ybar_l) = 1

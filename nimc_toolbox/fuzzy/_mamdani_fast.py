@@ -34,9 +34,12 @@ from ._operators import TNorm
 
 __all__ = [
     "FiringPlan",
+    "MaxSetPlan",
     "PointSetPlan",
     "batch_firing",
     "firing_plan",
+    "max_set_plan",
+    "merged_degrees",
     "merged_max_set",
     "point_output_set",
     "point_set_plan",
@@ -158,6 +161,58 @@ def supports(G: np.ndarray) -> list[tuple[int, int]]:
     for row in G:
         nz = np.flatnonzero(row)
         out.append((int(nz[0]), int(nz[-1]) + 1) if nz.size else (0, 0))
+    return out
+
+
+@dataclass(frozen=True)
+class MaxSetPlan:
+    """What :func:`merged_degrees` and :func:`merged_max_set` need.
+
+    Attributes
+    ----------
+    groups : list of numpy.ndarray of int
+        Per concluded output term (in the order of ``G``), the rules concluding it.
+    G : numpy.ndarray of shape (n_terms, resolution)
+        Those terms' memberships on the output grid.
+    spans : list of (int, int)
+        :func:`supports` of ``G``.
+    product : bool
+        True for the product implication (eq 2.5), False for mini (eq 2.4).
+    """
+
+    groups: list[np.ndarray]
+    G: np.ndarray
+    spans: list[tuple[int, int]]
+    product: bool
+
+
+def max_set_plan(order: np.ndarray, starts: np.ndarray, G: np.ndarray, product: bool):
+    """The :class:`MaxSetPlan` of rules sorted by consequent (``order``, group ``starts``)."""
+    groups = np.split(np.asarray(order, dtype=np.intp), np.asarray(starts)[1:])
+    return MaxSetPlan(groups, G, supports(G), product)
+
+
+def merged_degrees(a: np.ndarray, groups: list[np.ndarray]) -> np.ndarray:
+    """The max of the degrees of the rules sharing a consequent, column by column.
+
+    The values of ``np.maximum.reduceat(a[:, order], starts, axis=1)`` (max is exact),
+    without its slow reduction across a row.
+
+    Parameters
+    ----------
+    a : numpy.ndarray of shape (n_samples, n_rules)
+    groups : list of numpy.ndarray of int
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_samples, len(groups))
+    """
+    out = np.empty((a.shape[0], len(groups)))
+    for g, rules in enumerate(groups):
+        col = a[:, rules[0]].copy()
+        for r in rules[1:]:
+            np.maximum(col, a[:, r], out=col)
+        out[:, g] = col
     return out
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from nimc_toolbox.exceptions import NumericalError
 from nimc_toolbox.fuzzy import LinguisticVariable, MamdaniSystem, Rule, Trapezoidal, Triangular
-from nimc_toolbox.fuzzy._mamdani_fast import merged_max_set, supports
+from nimc_toolbox.fuzzy._mamdani_fast import merged_degrees, merged_max_set, supports
 
 A = LinguisticVariable(
     "a",
@@ -146,3 +146,32 @@ def test_merged_max_set_visits_only_the_supports_and_every_block():
     for product in (False, True):
         want = (a[:, :, None] * G if product else np.minimum(a[:, :, None], G)).max(axis=1)
         np.testing.assert_array_equal(merged_max_set(a, G, supports(G), product), want)
+
+
+def test_merged_degrees_are_the_reduceat_of_the_general_path():
+    table = [
+        Rule({"a": ta, "b": tb}, Y.labels[(i + j) % 5], weight=1.0 - 0.05 * j)
+        for i, ta in enumerate(A.labels)
+        for j, tb in enumerate(B.labels)
+    ]
+    fls = MamdaniSystem([A, B], Y, table, default=0.0)
+    a = fls.firing(POINTS)
+    want = np.maximum.reduceat(a[:, fls._order], fls._starts, axis=1)
+    np.testing.assert_array_equal(merged_degrees(a, fls._max_set.groups), want)
+    assert min(g.size for g in fls._max_set.groups) == 3  # 15 rules onto 5 terms
+
+
+def test_a_batch_runs_on_one_blas_thread(monkeypatch):
+    from threadpoolctl import threadpool_info
+
+    seen = []
+    inner = MamdaniSystem._evaluate
+
+    def spy(self, X):
+        seen.append({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+        return inner(self, X)
+
+    monkeypatch.setattr(MamdaniSystem, "_evaluate", spy)
+    fls = MamdaniSystem([A, B], Y, RULES, default=0.0)
+    fls.evaluate(POINTS)
+    assert seen and seen[-1] <= {1}
