@@ -255,9 +255,11 @@ class PointSetPlan:
 
     Attributes
     ----------
-    pairs : (numpy.ndarray, numpy.ndarray, numpy.ndarray) or None
-        The two-clause table's first and second clause and weights, rules sorted by
-        consequent; None for other rule bases.
+    pairs : dict or None
+        For a table of two-clause rules: ``(first, second) -> [(weight, group), ...]``,
+        the rules with those two clauses (flat membership indices, ``first <
+        second``) and the position of their consequent in ``G``; None for other rule
+        bases.
     order : numpy.ndarray of int
         The rules sorted by consequent.
     starts : numpy.ndarray of int
@@ -268,7 +270,7 @@ class PointSetPlan:
     product_implication : bool
     """
 
-    pairs: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    pairs: dict[tuple[int, int], list[tuple[float, int]]] | None
     order: np.ndarray
     starts: np.ndarray
     G: np.ndarray
@@ -296,8 +298,11 @@ def point_set_plan(
     """
     pairs = None
     if point.pairs is not None:
-        first, second, w = point.pairs
-        pairs = (first[order], second[order], w[order])
+        group = np.zeros(len(order), dtype=int)
+        group[order] = np.searchsorted(starts, np.arange(len(order)), side="right") - 1
+        pairs = {}
+        for f, s, w, g in zip(*point.pairs, group, strict=True):
+            pairs.setdefault((int(f), int(s)), []).append((float(w), int(g)))
     return PointSetPlan(pairs, order, starts, G, point.product, product_imp)
 
 
@@ -319,12 +324,19 @@ def point_output_set(point: PointPlan, plan: PointSetPlan, x: list[float]) -> np
     -------
     numpy.ndarray of shape (1, resolution)
     """
-    if plan.pairs is not None:
-        m = np.array(point_memberships(point, x))
-        first, second, w = plan.pairs
-        a = (m[first] * m[second] if plan.product_and else np.minimum(m[first], m[second])) * w
+    if plan.pairs is not None:  # only rules with two non-zero clauses can fire
+        m = point_memberships(point, x)
+        nz = [i for i, v in enumerate(m) if v > 0.0]
+        deg = [0.0] * plan.G.shape[0]
+        for k, p in enumerate(nz):
+            for q in nz[k + 1 :]:
+                for w, g in plan.pairs.get((p, q), ()):
+                    d = (m[p] * m[q] if plan.product_and else min(m[p], m[q])) * w
+                    if d > deg[g]:
+                        deg[g] = d
+        merged = np.array(deg)
     else:
         a = np.asarray(point_firing(point, x), dtype=float)[plan.order]
-    merged = np.maximum.reduceat(a, plan.starts)
+        merged = np.maximum.reduceat(a, plan.starts)
     op = np.multiply if plan.product_implication else np.minimum
     return op(merged[:, None], plan.G).max(axis=0)[None, :]
