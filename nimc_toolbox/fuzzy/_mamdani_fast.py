@@ -268,6 +268,8 @@ class PointSetPlan:
         The concluded terms on the output grid.
     product_and : bool
     product_implication : bool
+    rows : tuple of numpy.ndarray
+        The rows of ``G`` (views made once, not per call).
     """
 
     pairs: dict[tuple[int, int], list[tuple[float, int]]] | None
@@ -276,6 +278,7 @@ class PointSetPlan:
     G: np.ndarray
     product_and: bool
     product_implication: bool
+    rows: tuple[np.ndarray, ...]
 
 
 def point_set_plan(
@@ -303,7 +306,7 @@ def point_set_plan(
         pairs = {}
         for f, s, w, g in zip(*point.pairs, group, strict=True):
             pairs.setdefault((int(f), int(s)), []).append((float(w), int(g)))
-    return PointSetPlan(pairs, order, starts, G, point.product, product_imp)
+    return PointSetPlan(pairs, order, starts, G, point.product, product_imp, tuple(G))
 
 
 def point_output_set(point: PointPlan, plan: PointSetPlan, x: list[float]) -> np.ndarray:
@@ -334,9 +337,13 @@ def point_output_set(point: PointPlan, plan: PointSetPlan, x: list[float]) -> np
                     d = (m[p] * m[q] if plan.product_and else min(m[p], m[q])) * w
                     if d > deg[g]:
                         deg[g] = d
-        merged = np.array(deg)
     else:
         a = np.asarray(point_firing(point, x), dtype=float)[plan.order]
-        merged = np.maximum.reduceat(a, plan.starts)
+        deg = np.maximum.reduceat(a, plan.starts).tolist()
     op = np.multiply if plan.product_implication else np.minimum
-    return op(merged[:, None], plan.G).max(axis=0)[None, :]
+    B = None
+    for d, g in zip(deg, plan.rows, strict=True):
+        if d > 0.0:  # I(0, G) = 0 adds nothing to the max
+            part = op(d, g)
+            B = part if B is None else np.maximum(B, part, out=part)
+    return (np.zeros(plan.G.shape[1]) if B is None else B)[None, :]
