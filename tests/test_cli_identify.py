@@ -59,3 +59,68 @@ def test_identify_refuses_a_constant_input_with_the_reason(tmp_path, capsys):
     rc = main(["identify", str(log), "--filter-ts", "2", "--out", str(tmp_path / "i.npz")])
     assert rc == 2
     assert "does not move" in capsys.readouterr().err
+
+
+def _saved_inverse(tmp_path, order="1"):
+    log = tmp_path / "log.csv"
+    _write_log(log)
+    out = tmp_path / f"inv{order}.npz"
+    rc = main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
+               "--order", order, "--out", str(out)])  # fmt: skip
+    assert rc == 0
+    plant = tmp_path / "tank.py"
+    plant.write_text(PLANT)
+    return out, f"{plant}:plant"
+
+
+def test_compare_and_export_take_the_saved_inverse(tmp_path, capsys):
+    from nimc_toolbox.controllers import FuzzyInverse
+
+    inv, plant = _saved_inverse(tmp_path)
+    rules = FuzzyInverse.load(inv).n_rules
+    rc = main(["compare", plant, "--ts", "2", "--inverse", str(inv), "--controllers",
+               "exact,fuzzy", "--reference", "square:-0.3:0.3:8", "--t-final", "8",
+               "--dt", "0.05", "--integrator", "rk", "--no-progress",
+               "--json", str(tmp_path / "cmp.json")])  # fmt: skip
+    assert rc == 0
+    report = json.loads((tmp_path / "cmp.json").read_text())
+    assert report["design"]["identification"] == {"given": True, "rules": rules}
+    assert {r["controller"] for r in report["rows"]} == {"exact", "fuzzy"}
+    capsys.readouterr()
+    rc = main(["export", plant, "--ts", "2", "--controller", "fuzzy", "--inverse", str(inv),
+               "--dt", "0.05", "--out", str(tmp_path / "c")])  # fmt: skip
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert f"loaded from {inv}" in out and (tmp_path / "c" / "fuzzy.c").is_file()
+
+
+def test_commands_refuse_an_inverse_of_another_order(tmp_path, capsys):
+    inv, plant = _saved_inverse(tmp_path, order="2")
+    for cmd in (
+        ["compare", plant, "--ts", "2", "--controllers", "fuzzy", "--no-progress"],
+        ["export", plant, "--ts", "2", "--controller", "fuzzy", "--out", str(tmp_path / "c")],
+        ["simulate", plant, "--ts", "2"],
+    ):
+        capsys.readouterr()
+        assert main([*cmd, "--inverse", str(inv)]) == 2
+        err = capsys.readouterr().err
+        assert "has order 2, the plant 1" in err and "--order 1" in err
+
+
+def test_compare_refuses_an_inverse_that_is_not_a_fuzzy_inverse_of_the_plant():
+    import casadi as ca
+    import pytest
+
+    from nimc_toolbox.controllers import ExactInverse
+    from nimc_toolbox.exceptions import InvalidParameterError
+    from nimc_toolbox.experiments import compare
+    from nimc_toolbox.filters import design_filter
+    from nimc_toolbox.plants import Plant
+
+    plant = Plant(
+        lambda d, u, p: d[1] + d[0] - u[0] * (1 + 0.3 * ca.tanh(u[0])), order=1,
+        outputs=["h"], inputs=["q"], parameters={}, operating_range=[(-0.5, 0.5)],
+    )  # fmt: skip
+    F = design_filter(2.0, None, order=1)
+    with pytest.raises(InvalidParameterError, match="inverse must be a FuzzyInverse, got Exact"):
+        compare(plant, F, "square", inverse=ExactInverse(plant), progress=False)

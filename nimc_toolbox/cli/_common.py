@@ -16,9 +16,11 @@ from ..plants import Plant
 
 __all__ = [
     "add_identification_options",
+    "add_inverse_option",
     "add_output_options",
     "add_sensor_options",
     "check_outputs",
+    "load_inverse",
     "load_plant",
     "parse_pairs",
     "parse_u_limit",
@@ -197,3 +199,36 @@ def recipe_from_args(args: argparse.Namespace, **settings: Any) -> Any:
             raise InvalidParameterError(f"--samples must be >= 10, got {samples}")
         settings["n_samples"] = samples
     return IdentificationRecipe(**settings)
+
+
+INVERSE_HELP = "a saved fuzzy inverse (nimc identify --out) instead of identifying on the model"
+
+
+def add_inverse_option(parser: Any) -> None:
+    """``--inverse FILE.npz``: a fuzzy inverse learned elsewhere (``nimc identify``)."""
+    parser.add_argument("--inverse", metavar="FILE.npz", help=INVERSE_HELP)
+
+
+def load_inverse(path: str, plant: Plant) -> Any:
+    """The ``FuzzyInverse`` saved at ``path``, checked against the plant's order and outputs.
+
+    Raises
+    ------
+    FileFormatError
+        When the file is not a saved FuzzyInverse.
+    InvalidParameterError
+        When its order or number of outputs is not the plant's.
+    """
+    from ..controllers import FuzzyInverse
+
+    inverse = FuzzyInverse.load(path)
+    if inverse.order != plant.order:
+        raise InvalidParameterError(
+            f"--inverse {path} has order {inverse.order}, the plant {plant.order}: "
+            f"identify it again with --order {plant.order}"
+        )
+    if inverse.n_outputs != plant.n_outputs:
+        raise InvalidParameterError(
+            f"--inverse {path} has {inverse.n_outputs} outputs, the plant {plant.n_outputs}"
+        )
+    return inverse

@@ -12,8 +12,10 @@ from ..filters import design_filter
 from ..references import parse_reference
 from ._common import (
     add_identification_options,
+    add_inverse_option,
     add_sensor_options,
     check_outputs,
+    load_inverse,
     load_plant,
     parse_u_limit,
     recipe_from_args,
@@ -35,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     unknown = [c for c in controllers if c not in known]
     if unknown:
         raise InvalidParameterError(f"--controllers: unknown {unknown}; choose from {list(known)}")
+    inverse = load_inverse(args.inverse, plant) if args.inverse else None
     with warnings.catch_warnings():
         if args.no_progress:
             warnings.simplefilter("ignore")
@@ -57,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.noise_seed,
             estimator=args.estimator,
             recipe=recipe_from_args(args, integrator=args.integrator, dt=args.dt),
+            inverse=inverse,
         )
     print(result.table())
     print()
@@ -129,6 +133,7 @@ def add_parser(sub: Any) -> None:
         help=f"comma-separated subset of {','.join(COMPARE_CONTROLLERS + EXTRA_CONTROLLERS)}",
     )
     add_identification_options(c)
+    add_inverse_option(c)
     c.add_argument("--out", metavar="DIR", help="write report.md, report.html, results.json")
     c.add_argument("--json", metavar="FILE", help="write the rows as strict JSON")
     c.add_argument(

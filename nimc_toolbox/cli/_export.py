@@ -24,7 +24,14 @@ from ..experiments import plant_names, plant_spec
 from ..filters import design_filter
 from ..plants import Plant
 from ..references import initial_state, parse_reference
-from ._common import add_identification_options, load_plant, parse_u_limit, recipe_from_args
+from ._common import (
+    add_identification_options,
+    add_inverse_option,
+    load_inverse,
+    load_plant,
+    parse_u_limit,
+    recipe_from_args,
+)
 
 __all__ = ["add_parser"]
 
@@ -59,15 +66,19 @@ def _controller(args: argparse.Namespace, plant: Plant, F: Any, structure: Any) 
     if args.controller == "exact":
         return NIMC(F, ExactInverse(plant), **limits), "the exact inverse"
     if args.controller in ("fuzzy", "adaptive"):
-        if args.plant in plant_names() and args.ts is None:  # the dissertation's recipe
-            recipe = IdentificationRecipe.dissertation(integrator=args.integrator, dt=args.dt)
+        if args.inverse:  # learned elsewhere (e.g. `nimc identify` from a log)
+            inverse, made = load_inverse(args.inverse, plant), f"loaded from {args.inverse}"
         else:
-            recipe = recipe_from_args(args, integrator=args.integrator, dt=args.dt)
-        result = identify(plant, F, recipe, structure=structure, u_limit=u_limit)
+            if args.plant in plant_names() and args.ts is None:  # the dissertation's recipe
+                recipe = IdentificationRecipe.dissertation(integrator=args.integrator, dt=args.dt)
+            else:
+                recipe = recipe_from_args(args, integrator=args.integrator, dt=args.dt)
+            inverse = identify(plant, F, recipe, structure=structure, u_limit=u_limit).inverse
+            made = "identified"
         if args.controller == "adaptive":  # §3.8 as printed (the supervisor is Python only)
-            c = NIMC(F, result.inverse, adaptation=Adaptation(), **limits)
-            return c, f"identified {result.inverse!r}, adapted on line (Adaptation())"
-        return NIMC(F, result.inverse, **limits), f"identified {result.inverse!r}"
+            c = NIMC(F, inverse, adaptation=Adaptation(), **limits)
+            return c, f"{made} {inverse!r}, adapted on line (Adaptation())"
+        return NIMC(F, inverse, **limits), f"{made} {inverse!r}"
     shipped = (
         plant_spec(args.plant).tuned.get(args.controller) if args.plant in plant_names() else None
     )
@@ -162,5 +173,6 @@ def add_parser(sub: Any) -> None:
         help="reference the baselines are tuned on, when they are (see nimc simulate)",
     )
     add_identification_options(s)
+    add_inverse_option(s)
     s.add_argument("--overwrite", action="store_true", help="replace existing C files")
     s.set_defaults(func=run)

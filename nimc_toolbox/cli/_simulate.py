@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import NIMC, NMPC, Adaptation, ExactInverse, FuzzyInverse, SupervisedStrategy
+from ..controllers import NIMC, NMPC, Adaptation, ExactInverse, SupervisedStrategy
 from ..design import baseline, identify, tune_baseline
 from ..estimation import make_estimator
 from ..exceptions import InvalidParameterError, RLSWindupWarning
@@ -28,9 +28,11 @@ from ..references import parse_reference
 from ..simulation import SimResult, simulate
 from ._common import (
     add_identification_options,
+    add_inverse_option,
     add_output_options,
     add_sensor_options,
     check_outputs,
+    load_inverse,
     load_plant,
     parse_u_limit,
     recipe_from_args,
@@ -126,12 +128,7 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         )
     elif args.controller == "fuzzy":
         if getattr(args, "inverse", None):  # learned elsewhere (e.g. `nimc identify` from a log)
-            inverse: Any = FuzzyInverse.load(args.inverse)
-            if inverse.order != nominal.order:
-                raise InvalidParameterError(
-                    f"--inverse {args.inverse} has order {inverse.order}, the plant "
-                    f"{nominal.order}: identify it again with --order {nominal.order}"
-                )
+            inverse: Any = load_inverse(args.inverse, nominal)
         else:
             recipe = recipe_from_args(args, integrator=integ, dt=args.dt)
             inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
@@ -301,11 +298,7 @@ def add_parser(sub: Any) -> None:
     )
     h.add_argument("--drift", action="append", metavar="NAME=VALUE", help="run on a drifted plant")
     h.add_argument("--u-limit", help="input saturation: U (|u| <= U) or LOW:HIGH, one per input")
-    h.add_argument(
-        "--inverse",
-        metavar="FILE.npz",
-        help="a saved fuzzy inverse (nimc identify --out) instead of identifying on the model",
-    )
+    add_inverse_option(h)
     h.add_argument(
         "--dt",
         type=float,

@@ -43,7 +43,15 @@ from ..._files import (
 )
 from ..._threads import one_blas_thread
 from ..._version import __version__
-from ...controllers import NIMC, NMPC, Adaptation, AdaptationLaw, ExactInverse, SupervisedStrategy
+from ...controllers import (
+    NIMC,
+    NMPC,
+    Adaptation,
+    AdaptationLaw,
+    ExactInverse,
+    FuzzyInverse,
+    SupervisedStrategy,
+)
 from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
 from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
@@ -446,6 +454,29 @@ class Comparison:
         return "\n".join(lines)
 
 
+@dataclass(frozen=True)
+class _Given:
+    """A fuzzy inverse handed to :func:`compare` (in place of an identification's result)."""
+
+    inverse: Any
+
+
+def _check_inverse(inverse: Any, plant: Plant) -> None:
+    """Refuse an inverse that is not a FuzzyInverse of the plant's order and outputs."""
+    if not isinstance(inverse, FuzzyInverse):
+        raise InvalidParameterError(f"inverse must be a FuzzyInverse, got {type(inverse).__name__}")
+    if isinstance(plant, StateSpacePlant):
+        raise InvalidParameterError(
+            "inverse: a plant with internal states uses a state-space fuzzy inverse "
+            "(identify_state); compare identifies it, give no inverse"
+        )
+    if inverse.order != plant.order or inverse.n_outputs != plant.n_outputs:
+        raise InvalidParameterError(
+            f"inverse has order {inverse.order} and {inverse.n_outputs} outputs, the plant "
+            f"order {plant.order} and {plant.n_outputs} outputs"
+        )
+
+
 @one_blas_thread()
 def compare(
     plant: Plant,
@@ -470,6 +501,7 @@ def compare(
     estimator: str | StateEstimator | None = None,
     learning_smoothing: int = 0,
     recipe: IdentificationRecipe | None = None,
+    inverse: FuzzyInverse | None = None,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
 
@@ -524,6 +556,11 @@ def compare(
         The identification's settings; its ``dt`` (when None), ``integrator`` (when the
         default) and ``region`` (when None) are this call's. The inverse is identified
         under ``u_limit``.
+    inverse : FuzzyInverse, optional
+        A fuzzy inverse learned elsewhere (e.g. from a log,
+        :func:`~nimc_toolbox.design.identify_from_data`) for the fuzzy, adaptive and
+        literal rows instead of identifying one on ``plant``; of the plant's order and
+        outputs. It is copied, never changed.
 
     Returns
     -------
@@ -542,6 +579,8 @@ def compare(
         raise InvalidParameterError(
             f"recipe must be an IdentificationRecipe, got {type(recipe).__name__}"
         )
+    if inverse is not None:
+        _check_inverse(inverse, plant)
     if out is not None:
         check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
     # a plant with internal states: the inverses run on the internal model's state
@@ -599,7 +638,10 @@ def compare(
                 }
             if learned & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
-                if isinstance(plant, StateSpacePlant):  # u = C(x, w) on the model's state
+                if inverse is not None:  # learned elsewhere: nothing to identify
+                    ident: Any = _Given(copy.deepcopy(inverse))
+                    design["identification"] = {"given": True, "rules": inverse.n_rules}
+                elif isinstance(plant, StateSpacePlant):  # u = C(x, w) on the model's state
                     ident_state = identify_state(plant, filter, dt=dt, integrator=integrator)
                     ident = ident_state
                     design["identification"] = {
