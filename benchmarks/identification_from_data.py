@@ -8,16 +8,21 @@ Three plants of our own (not the dissertation's), in their own scales:
 * ``thermal`` (order 3): a three-lag chain with a ``sin`` nonlinearity and an input gain
   that depends on the output.
 
-Each is excited open loop by :func:`nimc_toolbox.design.excitation` (a rate-limited APRBS
-over the inputs that hold the operating range, widened by a quarter), logged for 4000
-samples with white sensor noise of ``--noise`` (default 1 %) of the operating span,
-and the log alone goes to :func:`nimc_toolbox.design.identify_from_data` with
-``order="auto"``. The fuzzy NIMC from the log then runs on the *true* plant (noise-free
+Each is logged for 4000 samples with white sensor noise of ``--noise`` (default 1 %)
+of the operating span, ``--loop closed`` (default): under a PID (the user's: tuned once
+on the model by :func:`nimc_toolbox.design.tune_baseline` on a clean sensor, derivative
+filtered over a tenth of the filter's settling time, saturated at the input range) that
+sees the noisy sensor and tracks an APRBS reference over the operating range
+(:func:`nimc_toolbox.design.excitation` with ``kind="reference"``, holds a third to
+4/3 of the filter's settling time, as the validation's steps), or ``--loop open``: a
+rate-limited APRBS input over the inputs that hold the operating range, widened by a
+quarter. The log alone goes to :func:`nimc_toolbox.design.identify_from_data` with
+``order="auto"`` (and ``closed_loop=True`` for a closed-loop log). The fuzzy NIMC from the log then runs on the *true* plant (noise-free
 sensor) on held-out random steps over the operating range next to the exact-inverse
 NIMC (:func:`nimc_toolbox.design._check.validate_inverse`): normalised MSE (MSE/span^2).
 
 Run: ``PYTHONPATH=$PWD python benchmarks/identification_from_data.py [--noise 0.01]
-[--plants tank,spring,thermal] [--seed 1]``.
+[--plants tank,spring,thermal] [--seed 1] [--loop closed|open]``.
 """
 
 from __future__ import annotations
@@ -29,11 +34,13 @@ import warnings
 import casadi as ca
 import numpy as np
 
-from nimc_toolbox.design import IdentificationData, excitation, identify_from_data
+from nimc_toolbox.controllers import PID
+from nimc_toolbox.design import IdentificationData, excitation, identify_from_data, tune_baseline
 from nimc_toolbox.design._check import validate_inverse
 from nimc_toolbox.exceptions import NimcError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant, make_stepper
+from nimc_toolbox.simulation import simulate
 
 
 def plants() -> dict[str, tuple[Plant, float, float, float]]:
@@ -81,22 +88,46 @@ def make_log(plant: Plant, dt: float, ts: float, noise: float, n: int, seed: int
     return IdentificationData(ex.t, ex.signal, Ylog, source=f"{plant.name} log")
 
 
+def make_closed_loop_log(plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int):
+    """A log of the plant under a PID tracking an APRBS reference, noisy sensor."""
+    lo, hi = plant.operating_range[0]
+    F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
+    ex = excitation(
+        [(lo, hi)], dt=dt, settling_time=8 / 3 * ts_f, order=plant.order, n_samples=n + 1,
+        seed=seed, kind="reference",
+    )  # fmt: skip
+    r = ex.signal[:, 0]
+    k = int(20 * ts_f / dt)
+    g = tune_baseline("pid", plant, F, r[:k], dt=dt, t_final=(k - 1) * dt, maxiter=6, popsize=5)
+    g = g.gains
+    pid = PID(F, g["kp"], g["ki"], g["kd"], tf=0.1 * ts_f, u_limit=[tuple(plant.input_range[0])])
+    res = simulate(plant, pid, r, dt, n * dt, "rk", measurement_noise=noise * (hi - lo), seed=seed)
+    return IdentificationData.from_simresult(res, source=f"{plant.name} closed-loop log")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--noise", type=float, default=0.01)
     ap.add_argument("--plants", default="tank,spring,thermal")
     ap.add_argument("--samples", type=int, default=4000)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--loop", choices=["closed", "open"], default="closed")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rows = []
     for name in args.plants.split(","):
         plant, dt, ts, ts_f = plants()[name]
-        data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
+        closed = args.loop == "closed"
+        if closed:
+            data = make_closed_loop_log(plant, dt, ts_f, args.noise, args.samples, args.seed)
+        else:
+            data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
         F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
         t0 = time.perf_counter()
         try:
-            res = identify_from_data(data, design_filter(ts_f, 0.9, order=4), order="auto")
+            res = identify_from_data(
+                data, design_filter(ts_f, 0.9, order=4), order="auto", closed_loop=closed
+            )
         except NimcError as exc:
             rows.append((name, plant.order, "refused", "", "", "", str(exc)[:120]))
             print(rows[-1], flush=True)
@@ -111,7 +142,7 @@ def main() -> None:
         )
         print(line, flush=True)
         if found != plant.order:  # learn at the true order too, to see the tracking
-            res = identify_from_data(data, F, order=plant.order)
+            res = identify_from_data(data, F, order=plant.order, closed_loop=closed)
         v = validate_inverse(
             plant, F, res.inverse, dt=dt, hold=(ts_f / 3, 4 * ts_f / 3),
             n_samples=int(16 * ts_f / dt), formulation="robust", integrator="rk",
@@ -123,7 +154,10 @@ def main() -> None:
              f"held-out u rms {res.validation_rms[0]:.3g}")
         )  # fmt: skip
         print(rows[-1], flush=True)
-    print(f"\nnoise {args.noise:g} of span, {args.samples} samples, seed {args.seed}")
+    print(
+        f"\n{args.loop}-loop logs, noise {args.noise:g} of span, {args.samples} samples, "
+        f"seed {args.seed}"
+    )
     print("| plant | true order | found | exact nMSE | fuzzy-from-log nMSE | ratio | note |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:

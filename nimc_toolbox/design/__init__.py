@@ -7,7 +7,7 @@ Identification from a model (:func:`identify`) or from logged data
 from ._data import IdentificationData
 from ._derivatives import SmoothedDerivatives, smooth_derivatives
 from ._excitation import Excitation, excitation
-from ._from_data import DataIdentificationResult, identify_from_data
+from ._from_data import DataIdentificationResult, identify_from_data, matched_inputs
 from ._identification import (
     IdentificationRecipe,
     IdentificationResult,
@@ -52,6 +52,7 @@ __all__ = [
     "identify_from_data",
     "identify_state",
     "input_gain_sign",
+    "matched_inputs",
     "random_steps",
     "scaled_bounds",
     "select_order",

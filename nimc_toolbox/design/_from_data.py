@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from ..controllers import FuzzyInverse
 from ..exceptions import DataQualityError, IllConditionedWarning, InvalidParameterError
@@ -36,7 +37,7 @@ from ..filters import FilterSpec
 from ..fuzzy import FBFRegressor
 from ._coverage import model_coverage
 from ._data import IdentificationData
-from ._derivatives import smooth_derivatives
+from ._derivatives import centred_weights, smooth_derivatives
 from ._identification import IdentificationResult
 from ._order import OrderSelection, select_order
 
@@ -46,6 +47,7 @@ __all__ = [
     "N_MF_CHOICES",
     "DataIdentificationResult",
     "identify_from_data",
+    "matched_inputs",
 ]
 
 MAX_VALIDATION_RMS = 0.5
@@ -123,19 +125,49 @@ class DataIdentificationResult(IdentificationResult):
         return ax
 
 
+def matched_inputs(u: np.ndarray, window: int, degree: int) -> np.ndarray:
+    """The inputs smoothed as the outputs were: a centred least-squares polynomial.
+
+    Parameters
+    ----------
+    u : numpy.ndarray of shape (N, m)
+        The input of each hold interval.
+    window : int
+        Samples of the smoother (made odd: centred on the interval).
+    degree : int
+        Polynomial degree (the outputs' smoother's).
+
+    Returns
+    -------
+    numpy.ndarray of shape (N, m)
+        NaN where the window does not fit in the log.
+    """
+    w = int(window) + (1 - int(window) % 2)
+    W = centred_weights(1, w, degree)[0]
+    out = np.full(u.shape, np.nan)
+    if u.shape[0] >= w:
+        out[w // 2 : u.shape[0] - w // 2] = np.einsum(
+            "nmw,w->nm", sliding_window_view(u, w, axis=0), W
+        )
+    return out
+
+
 def _filter_order(filter: FilterSpec) -> int:
     """The order of a filter (the largest over a list of them)."""
     filters = filter if isinstance(filter, list | tuple) else [filter]
     return max(len(np.atleast_1d(np.squeeze(f.den[0][0]))) - 1 for f in filters)
 
 
-def _kept(data: IdentificationData, valid: np.ndarray, half: int, region: object) -> np.ndarray:
-    """Intervals inside the windows, away from input jumps and inside the region."""
+def _kept(
+    data: IdentificationData, valid: np.ndarray, half: int, region: object, jumps: bool = True
+) -> np.ndarray:
+    """Intervals inside the windows, away from input jumps (if ``jumps``), in the region."""
     keep = valid.copy()
     U = data.u
     span = np.maximum(np.ptp(U[1:], axis=0), 1e-300)
-    jumps = np.flatnonzero((np.abs(np.diff(U[1:], axis=0)) > JUMP_SHARE * span).any(axis=1))
-    for j in jumps:  # u[j + 1] -> u[j + 2]: the jump is at the end of interval j + 1
+    where = np.abs(np.diff(U[1:], axis=0)) > JUMP_SHARE * span
+    for j in np.flatnonzero(where.any(axis=1)) if jumps else ():
+        # u[j + 1] -> u[j + 2]: the jump is at the end of interval j + 1
         keep[max(0, j + 1 - half) : j + 2 + half] = False
     if region is not None:
         pairs = np.broadcast_to(np.asarray(region, dtype=float), (data.y.shape[1], 2))
@@ -190,6 +222,7 @@ def identify_from_data(
     validation: float = 0.25,
     window: int | None = None,
     method: str = "cv",
+    closed_loop: bool = False,
 ) -> DataIdentificationResult:
     """Learn a :class:`~nimc_toolbox.controllers.FuzzyInverse` from a log (module docstring).
 
@@ -219,6 +252,17 @@ def identify_from_data(
         Savitzky-Golay window in samples (default chosen from the data).
     method : {"cv", "lipschitz"}, default "cv"
         Which evidence chooses the order (:func:`select_order`).
+    closed_loop : bool, default False
+        The log is of the plant under a stabilising controller (e.g. a PID tracking
+        ``excitation(kind="reference")``) that saw the noisy sensor, so its input moves
+        every sample: instead of leaving out the intervals near input jumps, the
+        targets are the inputs smoothed by the outputs' own window (the same
+        polynomial fit, level 0: :func:`matched_inputs`), which matches the
+        smoothing the derivatives went through. The regression is the same. The
+        order is still chosen on the applied inputs: the smoothed input's kernel is
+        not the derivatives' (each level of the polynomial fit weighs the samples
+        differently), and the needless higher derivatives of a larger candidate can
+        soak up that mismatch, which would favour them.
 
     Returns
     -------
@@ -249,8 +293,15 @@ def identify_from_data(
         raise InvalidParameterError(f"order must be an integer >= 1 or 'auto', got {order!r}")
     dt, q = data.dt, data.y.shape[1]
     smooth = smooth_derivatives(data.y, dt, top, window=window)
-    keep = _kept(data, smooth.valid, max(smooth.window) // 2, region)
-    U = data.u[1:][keep]
+    half = max(smooth.window) // 2
+    keep = _kept(data, smooth.valid, half, region, jumps=not closed_loop)
+    if closed_loop:
+        inputs = matched_inputs(data.u[1:], max(smooth.window) + 1, smooth.degree)
+        keep &= np.isfinite(inputs).all(axis=1)
+    else:
+        inputs = data.u[1:]
+    U = inputs[keep]
+    U_order = data.u[1:][keep]  # the order is judged on the applied inputs (docstring)
     feats = smooth.levels[keep].transpose(0, 2, 1)  # (N, q, top + 1)
     if len(U) < 50:
         raise DataQualityError(
@@ -262,7 +313,7 @@ def identify_from_data(
     selection = None
     if order == "auto":
         per = {int(m): feats[:, :, : int(m) + 1] for m in candidates}
-        selection = select_order(per, U, block=max(smooth.window), method=method)
+        selection = select_order(per, U_order, block=max(smooth.window), method=method)
         n = selection.order
     else:
         n = int(order)
