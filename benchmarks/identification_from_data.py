@@ -17,7 +17,8 @@ sees the noisy sensor and tracks an APRBS reference over the operating range
 4/3 of the filter's settling time, as the validation's steps), or ``--loop open``: a
 rate-limited APRBS input over the inputs that hold the operating range, widened by a
 quarter. The log alone goes to :func:`nimc_toolbox.design.identify_from_data` with
-``order="auto"`` (and ``closed_loop=True`` for a closed-loop log). The fuzzy NIMC from the log then runs on the *true* plant (noise-free
+``order="auto"`` (and ``closed_loop=True`` for a closed-loop log). The fuzzy NIMC
+from the log then runs on the *true* plant (noise-free
 sensor) on held-out random steps over the operating range next to the exact-inverse
 NIMC (:func:`nimc_toolbox.design._check.validate_inverse`): normalised MSE (MSE/span^2).
 
