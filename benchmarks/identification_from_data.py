@@ -11,7 +11,7 @@ Three plants of our own (not the dissertation's), in their own scales:
 Each is logged for 4000 samples with white sensor noise of ``--noise`` (default 1 %)
 of the operating span, ``--loop closed`` (default): under a PID (the user's: tuned once
 on the model by :func:`nimc_toolbox.design.tune_baseline` on a clean sensor, derivative
-filtered over a tenth of the filter's settling time, saturated at the input range) that
+filtered over five samples (``--pid-tf``), saturated at the input range) that
 sees the noisy sensor and tracks an APRBS reference over the operating range
 (:func:`nimc_toolbox.design.excitation` with ``kind="reference"``, holds a third to
 4/3 of the filter's settling time, as the validation's steps), or ``--loop open``: a
@@ -89,7 +89,9 @@ def make_log(plant: Plant, dt: float, ts: float, noise: float, n: int, seed: int
     return IdentificationData(ex.t, ex.signal, Ylog, source=f"{plant.name} log")
 
 
-def make_closed_loop_log(plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int):
+def make_closed_loop_log(
+    plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int, tf: float = 0.0
+):
     """A log of the plant under a PID tracking an APRBS reference, noisy sensor."""
     lo, hi = plant.operating_range[0]
     F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
@@ -101,7 +103,8 @@ def make_closed_loop_log(plant: Plant, dt: float, ts_f: float, noise: float, n: 
     k = int(20 * ts_f / dt)
     g = tune_baseline("pid", plant, F, r[:k], dt=dt, t_final=(k - 1) * dt, maxiter=6, popsize=5)
     g = g.gains
-    pid = PID(F, g["kp"], g["ki"], g["kd"], tf=0.1 * ts_f, u_limit=[tuple(plant.input_range[0])])
+    tf_ = tf * ts_f if tf > 0 else None  # None: the PID's own default, five samples
+    pid = PID(F, g["kp"], g["ki"], g["kd"], tf=tf_, u_limit=[tuple(plant.input_range[0])])
     res = simulate(plant, pid, r, dt, n * dt, "rk", measurement_noise=noise * (hi - lo), seed=seed)
     return IdentificationData.from_simresult(res, source=f"{plant.name} closed-loop log")
 
@@ -113,6 +116,10 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=4000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--loop", choices=["closed", "open"], default="closed")
+    ap.add_argument(
+        "--pid-tf", type=float, default=0.0,
+        help="the PID's derivative filter, share of the filter's settling time (0: 5 samples)",
+    )  # fmt: skip
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rows = []
@@ -120,7 +127,9 @@ def main() -> None:
         plant, dt, ts, ts_f = plants()[name]
         closed = args.loop == "closed"
         if closed:
-            data = make_closed_loop_log(plant, dt, ts_f, args.noise, args.samples, args.seed)
+            data = make_closed_loop_log(
+                plant, dt, ts_f, args.noise, args.samples, args.seed, args.pid_tf
+            )
         else:
             data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
         F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
