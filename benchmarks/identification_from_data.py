@@ -11,7 +11,7 @@ Three plants of our own (not the dissertation's), in their own scales:
 Each is logged for 4000 samples with white sensor noise of ``--noise`` (default 1 %)
 of the operating span, ``--loop closed`` (default): under a PID (the user's: tuned once
 on the model by :func:`nimc_toolbox.design.tune_baseline` on a clean sensor, derivative
-filtered over five samples (``--pid-tf``), saturated at the input range) that
+filtered over Td/10, at least five samples (``--pid-tf``), saturated at the input range) that
 sees the noisy sensor and tracks an APRBS reference over the operating range
 (:func:`nimc_toolbox.design.excitation` with ``kind="reference"``, holds a third to
 4/3 of the filter's settling time, as the validation's steps), or ``--loop open``: a
@@ -89,9 +89,26 @@ def make_log(plant: Plant, dt: float, ts: float, noise: float, n: int, seed: int
     return IdentificationData(ex.t, ex.signal, Ylog, source=f"{plant.name} log")
 
 
+class Dithered:
+    """A controller with a seeded white dither added to its output, then saturated."""
+
+    def __init__(self, inner, dither: np.ndarray, limits: tuple[float, float]) -> None:
+        self.inner, self.dither, self.limits, self.k = inner, dither, limits, 0
+
+    def reset(self, dt: float, y0: np.ndarray) -> None:
+        self.inner.reset(dt, y0)
+        self.k = 0
+
+    def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        u = self.inner.step(r, y) + self.dither[min(self.k, len(self.dither) - 1)]
+        self.k += 1
+        return np.clip(u, *self.limits)
+
+
 def make_closed_loop_log(
-    plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int, tf: float = 0.0
-):
+    plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int, tf: float = 0.0,
+    dither: float = 0.0,
+):  # fmt: skip
     """A log of the plant under a PID tracking an APRBS reference, noisy sensor."""
     lo, hi = plant.operating_range[0]
     F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
@@ -103,9 +120,16 @@ def make_closed_loop_log(
     k = int(20 * ts_f / dt)
     g = tune_baseline("pid", plant, F, r[:k], dt=dt, t_final=(k - 1) * dt, maxiter=6, popsize=5)
     g = g.gains
-    tf_ = tf * ts_f if tf > 0 else None  # None: the PID's own default, five samples
+    # the derivative filter: Td / 10 (Astrom and Hagglund's N = 10), at least the PID's
+    # own five samples; or --pid-tf shares of the filter's settling time
+    tf_ = tf * ts_f if tf > 0 else max(0.1 * g["kd"][0] / g["kp"][0], 5 * dt)
     pid = PID(F, g["kp"], g["ki"], g["kd"], tf=tf_, u_limit=[tuple(plant.input_range[0])])
-    res = simulate(plant, pid, r, dt, n * dt, "rk", measurement_noise=noise * (hi - lo), seed=seed)
+    ctrl = pid
+    if dither > 0:  # white, a share of the input range's span, on the PID's output
+        ulo, uhi = (float(v) for v in plant.input_range[0])
+        d = dither * (uhi - ulo) * np.random.default_rng(seed + 200).standard_normal((n + 1, 1))
+        ctrl = Dithered(pid, d, (ulo, uhi))
+    res = simulate(plant, ctrl, r, dt, n * dt, "rk", measurement_noise=noise * (hi - lo), seed=seed)
     return IdentificationData.from_simresult(res, source=f"{plant.name} closed-loop log")
 
 
@@ -118,8 +142,9 @@ def main() -> None:
     ap.add_argument("--loop", choices=["closed", "open"], default="closed")
     ap.add_argument(
         "--pid-tf", type=float, default=0.0,
-        help="the PID's derivative filter, share of the filter's settling time (0: 5 samples)",
+        help="the PID's derivative filter, share of the filter's settling time (0: Td/10)",
     )  # fmt: skip
+    ap.add_argument("--dither", type=float, default=0.0, help="share of the input span")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rows = []
@@ -128,7 +153,7 @@ def main() -> None:
         closed = args.loop == "closed"
         if closed:
             data = make_closed_loop_log(
-                plant, dt, ts_f, args.noise, args.samples, args.seed, args.pid_tf
+                plant, dt, ts_f, args.noise, args.samples, args.seed, args.pid_tf, args.dither
             )
         else:
             data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)

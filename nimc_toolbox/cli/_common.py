@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import atomic_path, check_destination, strict_json, write_text_atomic
+from ..controllers import FuzzyInverse
 from ..design import IdentificationRecipe
 from ..estimation import ESTIMATORS
 from ..exceptions import InvalidParameterError
@@ -219,8 +220,6 @@ def load_inverse(path: str, plant: Plant) -> Any:
     InvalidParameterError
         When its order or number of outputs is not the plant's.
     """
-    from ..controllers import FuzzyInverse
-
     inverse = FuzzyInverse.load(path)
     if inverse.order != plant.order:
         raise InvalidParameterError(
