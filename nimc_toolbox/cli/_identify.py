@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     top = 4 if order == "auto" else order
     zeta = None if top == 1 else args.zeta
     F = design_filter(args.filter_ts, zeta, order=top)
-    res = identify_from_data(data, F, order=order, n_mf=args.n_mf)
+    res = identify_from_data(data, F, order=order, n_mf=args.n_mf, closed_loop=args.closed_loop)
     print(repr(data))
     if res.selection is not None:
         s = res.selection
@@ -104,6 +104,11 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--zeta", type=float, default=0.9, help="the filter's damping")
     s.add_argument("--order", default="auto", help="plant order, or auto (default)")
     s.add_argument("--n-mf", type=int, default=5, help="Gaussian terms per feature")
+    s.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="the log is of the plant under a controller that saw the noisy sensor",
+    )
     s.add_argument("--out", required=True, help="the inverse's .npz file")
     add_output_options(s)
     s.set_defaults(func=run)

@@ -82,3 +82,17 @@ def test_the_order_of_a_closed_loop_log_is_found(order):
         closed_loop_log(order, n=3000), design_filter(2.0, 0.9, order=4), closed_loop=True
     )
     assert res.order == order, res.selection.rule
+
+
+def test_nimc_identify_takes_a_closed_loop_log(tmp_path, capsys):
+    from nimc_toolbox.cli import main
+
+    log = tmp_path / "cl.csv"
+    data = closed_loop_log(1)
+    np.savetxt(log, np.column_stack([data.t, data.u, data.y]), delimiter=",", header="t,u,y",
+               comments="")  # fmt: skip
+    args = ["identify", str(log), "--filter-ts", "2", "--order", "1", "--n-mf", "3"]
+    assert main([*args, "--out", str(tmp_path / "a.npz")]) == 2
+    assert "only 0 of 2000 intervals are usable" in capsys.readouterr().err
+    assert main([*args, "--closed-loop", "--out", str(tmp_path / "b.npz")]) == 0
+    assert (tmp_path / "b.npz").is_file()
