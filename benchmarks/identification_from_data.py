@@ -114,7 +114,7 @@ def make_closed_loop_log(
     F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
     ex = excitation(
         [(lo, hi)], dt=dt, settling_time=8 / 3 * ts_f, order=plant.order, n_samples=n + 1,
-        seed=seed, kind="reference",
+        seed=seed, kind="reference", dither=0.0,
     )  # fmt: skip
     r = ex.signal[:, 0]
     k = int(20 * ts_f / dt)

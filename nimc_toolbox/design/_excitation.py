@@ -105,6 +105,7 @@ def excitation(
     rate_limit: float | None = None,
     kind: str = "input",
     dither: float = 0.1,
+    input_range: object = None,
     names: tuple[str, ...] | None = None,
     seed: int = 0,
 ) -> Excitation:
@@ -132,7 +133,11 @@ def excitation(
     kind : {"input", "reference"}, default "input"
         Open-loop input, or reference of a stabilising controller plus a dither.
     dither : float, default 0.1
-        For ``kind="reference"``: dither standard deviation as a share of the range.
+        For ``kind="reference"``: standard deviation of the dither added to the
+        controller's output, as a share of ``input_range``'s span (0: no dither).
+    input_range : (float, float) or sequence of them, optional
+        For ``kind="reference"`` with a dither: the plant's input range, one finite pair
+        per channel (the dither is in input units; the reference in output units).
     names : tuple of str, optional
     seed : int, default 0
 
@@ -143,7 +148,8 @@ def excitation(
     Raises
     ------
     InvalidParameterError
-        For a bad range, sample time, settling time, kind or rate limit.
+        For a bad range, sample time, settling time, kind, rate limit or dither, or a
+        ``kind="reference"`` dither without ``input_range``.
     """
     R = _ranges(ranges, "ranges")
     m = R.shape[0]
@@ -156,6 +162,20 @@ def excitation(
         )
     if kind not in ("input", "reference"):
         raise InvalidParameterError(f"kind must be 'input' or 'reference', got {kind!r}")
+    if not (isinstance(dither, int | float) and math.isfinite(dither) and dither >= 0):
+        raise InvalidParameterError(f"dither must be a number >= 0, got {dither!r}")
+    if kind == "reference" and dither > 0:
+        if input_range is None:
+            raise InvalidParameterError(
+                "excitation(kind='reference') adds its dither to the controller's output, "
+                "in input units: give input_range=(low, high) (the dither is a share of its "
+                "span), or dither=0 for none"
+            )
+        U = _ranges(input_range, "input_range")
+        if U.shape[0] != R.shape[0]:
+            raise InvalidParameterError(
+                f"input_range has {U.shape[0]} channels, ranges {R.shape[0]}"
+            )
     if rate_limit is not None and not rate_limit > 0:
         raise InvalidParameterError(f"rate_limit must be > 0, got {rate_limit!r}")
     rules = n_mf ** (m * (order + 1))
@@ -173,8 +193,8 @@ def excitation(
         for i in range(1, N):
             sig[i] = sig[i - 1] + np.clip(sig[i] - sig[i - 1], -step, step)
     d = None
-    if kind == "reference":
-        d = dither * (R[:, 1] - R[:, 0]) * rng.standard_normal((N, m))
+    if kind == "reference" and dither > 0:
+        d = dither * (U[:, 1] - U[:, 0]) * rng.standard_normal((N, m))
     labels = names or tuple(("u" if kind == "input" else "r") + str(j) for j in range(m))
     if len(labels) != m:
         raise InvalidParameterError(f"{len(labels)} names for {m} channels")

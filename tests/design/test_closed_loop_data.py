@@ -25,7 +25,7 @@ def closed_loop_log(order: int, n: int = 2000, dt: float = 0.02, noise: float = 
     """A PI(D) loop on a nonlinear plant tracking an APRBS reference; sensor noise at
     ``noise`` of the span 2 reaches the controller and the log."""
     ex = excitation([(-1.0, 1.0)], dt=dt, settling_time=8.0, order=order, n_samples=n + 1,
-                    seed=0, kind="reference")  # fmt: skip
+                    seed=0, kind="reference", dither=0.0)  # fmt: skip
     r, f = ex.signal[:, 0], _plant(order)
     rng = np.random.default_rng(1)
     kp, ki, kd = (3.0, 3.0, 0.0) if order == 1 else (4.0, 3.0, 1.5)

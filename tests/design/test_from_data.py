@@ -14,7 +14,7 @@ from nimc_toolbox.design import (
     select_order,
     smooth_derivatives,
 )
-from nimc_toolbox.exceptions import DataQualityError, MissingDependencyError
+from nimc_toolbox.exceptions import DataQualityError, InvalidParameterError, MissingDependencyError
 from nimc_toolbox.filters import design_filter
 
 
@@ -204,3 +204,18 @@ def test_excitation_within_range_and_rate_limit(tmp_path):
     assert len(s) >= 6 * 5**3  # six samples per rule of an order-2 model
     back = np.loadtxt(ex.to_csv(tmp_path / "u.csv"), delimiter=",", skiprows=1)
     np.testing.assert_array_equal(back[:, 1], s)
+
+
+def test_a_reference_excitations_dither_is_in_input_units():
+    # the reference lives in the output's range (near 1e3), the dither is added to the
+    # controller's output (an input in [0, 0.02]): its sd is a share of the input's span
+    ex = excitation(
+        [(900.0, 1100.0)], dt=1.0, settling_time=60.0, order=1, kind="reference",
+        dither=0.1, input_range=[(0.0, 0.02)], n_samples=4000, seed=3,
+    )  # fmt: skip
+    assert ex.signal.min() >= 900.0 and ex.signal.max() <= 1100.0
+    assert abs(ex.dither.std() - 0.1 * 0.02) < 0.1 * 0.002  # 4000 draws: within 10 %
+    with pytest.raises(InvalidParameterError, match="input_range"):
+        excitation([(900.0, 1100.0)], dt=1.0, settling_time=60.0, kind="reference")
+    none = excitation([(900.0, 1100.0)], dt=1.0, settling_time=60.0, kind="reference", dither=0)
+    assert none.dither is None
