@@ -260,6 +260,8 @@ class SimResult:
             t_diverged=self.t_diverged,
             cause=self.cause,
             outputs=self.outputs,
+            input_scale=meta.get("input_scale"),
+            inputs=meta.get("inputs"),
         )
 
     def domain_events(self) -> list[DomainEvent]:

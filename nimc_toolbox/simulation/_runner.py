@@ -49,6 +49,7 @@ from ..references import initial_state, reference_signal
 from ._c_loop import loop_sources, run_c_loop
 from ._checked import run_checked
 from ._compiled import closed_loop_function, run_compiled
+from ._input_scale import input_scale
 from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
@@ -331,6 +332,7 @@ def simulate(
             else {"kind": "spans", "spans": BOUND_SPANS, "low": low.tolist(), "high": high.tolist()}
         ),
         "domain_events": domain,
+        "input_scale": input_scale(plant),  # the verdict's runaway-input check
     }
     if sensor:
         meta["y0_measured"] = y0_meas.tolist()

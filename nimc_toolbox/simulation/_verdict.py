@@ -14,7 +14,11 @@ The kinds, in the order :func:`judge` decides them:
 ``left_region``
     Some output went further than :data:`REGION_MARGIN` spans outside its operating
     region (the operating range, widened to contain y_d where the reference itself
-    leaves it); the verdict says by how much and when it first left.
+    leaves it); the verdict says by how much and when it first left. Or, with the
+    outputs inside, some input went beyond :data:`INPUT_RUNAWAY` times its scale (the
+    span of the plant's input range, else the size of the inputs that hold the outputs
+    at rest over the operating range: :mod:`~nimc_toolbox.simulation._input_scale`): an
+    input that runs away behind a ``tanh`` or a saturation is not a working loop.
 ``growing``
     The tracking error's envelope grows: the peaks of |y - y_d| over
     :data:`GROWTH_WINDOWS` equal windows rise (a line fitted to their logarithm) by
@@ -60,6 +64,7 @@ __all__ = [
     "GROWTH_PART",
     "GROWTH_RATIO",
     "GROWTH_WINDOWS",
+    "INPUT_RUNAWAY",
     "MIN_SWINGS",
     "REGION_MARGIN",
     "REGULATION_SPREAD",
@@ -113,6 +118,12 @@ MIN_SWINGS = 4
 in the run's second half to count as an oscillation: two periods."""
 
 
+INPUT_RUNAWAY = 1e3
+"""Multiple of an input's scale beyond which the input has run away (left_region):
+far beyond any input a plant is operated with, so that a transient kick stays
+inside."""
+
+
 class VerdictKind(str, Enum):
     """What a run did (see the module docstring)."""
 
@@ -147,7 +158,8 @@ class Verdict:
         When: the run's end (diverged), the first sample outside the region
         (left_region), the peak of the growing error (growing); else None.
     channel : str or None
-        The output that decided the kind (None for tracking).
+        The output (or, for a runaway input, the input) that decided the kind (None for
+        tracking).
     excursion : float
         Largest distance of an output outside its operating region, in spans
         (0 inside); NaN when an output is not finite.
@@ -396,6 +408,8 @@ def judge(
     t_diverged: float | None = None,
     cause: str = "",
     outputs: list[str] | None = None,
+    input_scale: Any = None,
+    inputs: list[str] | None = None,
 ) -> Verdict:
     """The verdict on a run (see the module docstring for the rules).
 
@@ -416,6 +430,10 @@ def judge(
         The simulation's own record of an early end.
     outputs : list of str, optional
         Channel names (default y0, y1, ...).
+    input_scale : sequence of float of length p, optional
+        Per input, the scale :data:`INPUT_RUNAWAY` multiplies (None: inputs unjudged).
+    inputs : list of str, optional
+        Input names (default u0, u1, ...).
 
     Returns
     -------
@@ -441,12 +459,13 @@ def judge(
     if not finite:
         peak_exc = math.nan
     rest = slice(1, None)
-    err = relative_error(y[rest], y_d[rest], span) if finite else np.full(q, math.nan)
-    fol = follow_gain(y[rest], y_d[rest]) if finite else np.full(q, math.nan)
+    judged = finite and len(t) > 1  # a run that ended at its first sample has no error
+    err = relative_error(y[rest], y_d[rest], span) if judged else np.full(q, math.nan)
+    fol = follow_gain(y[rest], y_d[rest]) if judged else np.full(q, math.nan)
     common = {
         "excursion": peak_exc,
         "t_left": t_left,
-        "error": float(np.max(err)) if q else math.nan,
+        "error": float(np.nanmax(err)) if q and np.any(np.isfinite(err)) else math.nan,
         "follow": float(np.nanmin(fol)) if np.any(np.isfinite(fol)) else math.nan,
         "saturated": sat,
         "region": region,
@@ -489,6 +508,10 @@ def judge(
             f"{names[jp]} went {peak_exc:.3g} spans outside"
         )
         return Verdict(VerdictKind.LEFT_REGION, reason, t=t_left, channel=names[j], **common)
+    runaway = _input_runaway(t, u, input_scale, inputs)
+    if runaway is not None:
+        when, channel, reason = runaway
+        return Verdict(VerdictKind.LEFT_REGION, reason, t=when, channel=channel, **common)
     if g_t is not None:
         reason = (
             f"the error of {g_ch} oscillates with a growing envelope: it rises {growth:.3g} "
@@ -519,6 +542,32 @@ def judge(
         f"{err[worst]:.0%} of y_d's spread"
     )
     return Verdict(VerdictKind.INACCURATE, reason, channel=names[worst], **common)
+
+
+def _input_runaway(
+    t: np.ndarray, u: np.ndarray | None, scale: Any, names: list[str] | None
+) -> tuple[float, str, str] | None:
+    """(when, input, reason) of the first input beyond INPUT_RUNAWAY x its scale, or None."""
+    if u is None or scale is None:
+        return None
+    uu = np.asarray(u, dtype=float).reshape(len(t), -1)
+    sc = np.asarray(scale, dtype=float).reshape(-1)
+    if sc.size != uu.shape[1] or not np.all(np.isfinite(sc) & (sc > 0)):
+        return None
+    over = np.abs(uu) > INPUT_RUNAWAY * sc
+    rows = np.flatnonzero(over.any(axis=1))
+    if not rows.size:
+        return None
+    k = int(rows[0])
+    j = int(np.flatnonzero(over[k])[0])
+    label = names[j] if names is not None and j < len(names) else f"u{j}"
+    peak = float(np.max(np.abs(uu[:, j])))
+    reason = (
+        f"input {label} ran away: |{label}| passed {INPUT_RUNAWAY:g} times its scale "
+        f"{sc[j]:.3g} at t = {t[k]:.4g} and reached {peak:.3g}, while the outputs "
+        "stayed in their region"
+    )
+    return float(t[k]), label, reason
 
 
 def _oscillates(e: np.ndarray) -> bool:

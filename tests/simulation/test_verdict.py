@@ -247,3 +247,50 @@ def test_a_growing_oscillation_about_an_offset_is_growing():
     # the same swing at a constant amplitude is bounded (and does not follow y_d)
     y2 = 0.1 + (0.3 * np.sin(2 * np.pi * T / 2.5))[:, None]
     assert judge(T, y2, yd, operating_range=[(-0.5, 0.5)], r=r).kind is VerdictKind.STUCK
+
+
+# ---------------------------------------------------------------- runaway inputs
+def test_an_input_that_runs_away_behind_bounded_outputs_is_not_bounded():
+    """y = tanh-like output still in range while u grows exponentially (trial finding:
+    a learned inverse pushing where the plant has no gain, verdict 'stuck' at u = 7e11)."""
+    yd, r = square_yd()
+    y = yd + 0.2 * np.sin(T)[:, None]  # bounded, not tracking
+    u = (0.5 + np.exp(T / 1.2))[:, None]  # 0.5 ... 1.7e7
+    v = judge(T, y, yd, operating_range=RANGE, r=r, u=u, input_scale=[2.0], inputs=["q"])
+    assert v.kind is VerdictKind.LEFT_REGION and not v.bounded
+    assert v.channel == "q"
+    first = T[np.flatnonzero(u[:, 0] > 2000.0)[0]]
+    assert v.t == pytest.approx(first)
+    assert "ran away" in v.reason and "2e+03" not in v.reason  # numbers from the run
+    # without a scale, or with inputs that stay below 1000 scales: judged on y alone
+    assert judge(T, y, yd, operating_range=RANGE, r=r, u=u).kind is not VerdictKind.LEFT_REGION
+    calm = np.clip(u, None, 1999.0)
+    v2 = judge(T, y, yd, operating_range=RANGE, r=r, u=calm, input_scale=[2.0])
+    assert v2.kind is not VerdictKind.LEFT_REGION
+
+
+def test_a_run_that_ends_at_its_first_sample_is_judged_without_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v = judge(T[:1], np.zeros((1, 1)), np.zeros((1, 1)), operating_range=RANGE,
+                  diverged=True, t_diverged=0.0, cause="no finite input")  # fmt: skip
+    assert v.kind is VerdictKind.DIVERGED and math.isnan(v.error)
+
+
+def test_input_scale_from_the_range_or_the_equilibria():
+    import casadi as ca
+
+    from nimc_toolbox.plants import Plant
+    from nimc_toolbox.simulation._input_scale import input_scale
+
+    def plant(**kw):
+        return Plant(lambda d, u, p: d[1] + 2.0 * d[0] - 0.5 * ca.tanh(u), order=1,
+                     outputs=["x"], inputs=["u"], parameters={}, **kw)  # fmt: skip
+
+    assert input_scale(plant(operating_range=[(0.0, 0.2)], input_range=[(-3.0, 3.0)])) == [6.0]
+    # unbounded input: the inputs holding x = 0, 0.1, 0.2 at rest are atanh(4 x)
+    got = input_scale(plant(operating_range=[(0.0, 0.2)]))
+    assert got == pytest.approx([math.atanh(0.8)], rel=1e-6)
+    assert input_scale(plant()) is None  # no operating range: no scale, no check
