@@ -82,10 +82,10 @@ from ._design import (
     NMPCSettings,
     NMPCWeights,
     ReferencePreview,
-    filter_settling_time,
     prediction_multiple,
 )
 from ._problem import OCPSolution, Solver, SolverStatus, TrackingOCP
+from ._shared import shared_ocp, shared_preview, shared_settling_time
 
 __all__ = [
     "NMPC",
@@ -257,16 +257,16 @@ class NMPC:
         s = self.settings
         t0 = time.perf_counter()
         if self.settling_time is None:  # of the continuous filter: once, whatever the dt
-            self.settling_time = filter_settling_time(self.discrete_filter)
+            self.settling_time = shared_settling_time(self.discrete_filter)
         m = s.multiple
         if m is None:
             m = prediction_multiple(self.settling_time, dt, s.horizon)
         self.multiple = m
         key = (dt, m)
         N = s.horizon
-        if key not in self._cache:  # one problem per sampling period (sweeps reuse it)
+        if key not in self._cache:  # shared by every NMPC of the same structure (_shared)
             w = self.weights
-            ocp = TrackingOCP(
+            ocp = shared_ocp(
                 self.model,
                 dt,
                 m,
@@ -282,7 +282,7 @@ class NMPC:
                 dict(s.solver_options),
             )
             offsets = np.array([0] + [j * m for j in range(1, N)])  # nodes 1 ... N
-            self._cache = {key: (ocp, ReferencePreview.identify(self.discrete_filter, offsets))}
+            self._cache = {key: (ocp, shared_preview(self.discrete_filter, offsets))}
         self.ocp, self._preview = self._cache[key]
         self.build_time = time.perf_counter() - t0
         # the shift of the plan by one sample: node times tau -> tau + dt

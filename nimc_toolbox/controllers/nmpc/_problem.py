@@ -11,6 +11,7 @@ constraints is dropped. A solve never raises: :class:`OCPSolution` says what hap
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 from enum import Enum
@@ -222,6 +223,7 @@ class TrackingOCP:
         finite_bounds = finite_bounds[np.isfinite(finite_bounds)]
         self.limit_tolerance = LIMIT_TOLERANCE * max(1.0, float(finite_bounds.max(initial=0.0)))
         nlp = {"x": w, "p": par, "f": J, "g": G}
+        self.nlp = nlp
         xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", q)
         top = first(xs, us, p)[nx - q :]
         self.hold_step = ca.Function("nmpc_hold", [xs, us], [top, ca.jacobian(top, us)])
@@ -231,7 +233,48 @@ class TrackingOCP:
         opts.update(options or {})
         plugin = "ipopt" if solver is Solver.IPOPT else "sqpmethod"
         self.solver = ca.nlpsol(f"nmpc_{model.casadi_name}", plugin, nlp, opts)
+        self._lock = threading.Lock()  # a problem may be shared by controllers (_shared)
+        self._bind()
         self.build_time = time.perf_counter() - t0
+
+    def _bind(self) -> None:
+        """Bind numpy arrays to the solver's inputs and outputs (a CasADi FunctionBuffer).
+
+        The keyword call converts six numpy inputs to DM and six outputs back on every
+        solve, about half the time of a real-time iteration on a small model; the buffer
+        evaluates the same solver on the same numbers in place (identical results).
+        """
+        self._in = {
+            name: np.zeros(self.solver.nnz_in(name))
+            for name in ("x0", "p", "lbx", "ubx", "lbg", "ubg")
+        }
+        for name, value in (
+            ("lbx", self.lbw),
+            ("ubx", self.ubw),
+            ("lbg", self.lbg),
+            ("ubg", self.ubg),
+        ):
+            self._in[name][:] = value
+        self._out = {name: np.zeros(self.solver.nnz_out(name)) for name in ("x", "f", "g")}
+        self._buffer, self._evaluate = self.solver.buffer()
+        for name, arr in self._in.items():
+            self._buffer.set_arg(self.solver.index_in(name), memoryview(arr))
+        for name, arr in self._out.items():
+            self._buffer.set_res(self.solver.index_out(name), memoryview(arr))
+
+    def __deepcopy__(self, memo: dict) -> TrackingOCP:
+        return self  # read-only after construction: copies of a controller share it
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for name in ("_lock", "_buffer", "_evaluate", "_in", "_out"):
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+        self._bind()
 
     @property
     def node_times(self) -> np.ndarray:
@@ -265,26 +308,34 @@ class TrackingOCP:
         yd = np.asarray(y_ref, dtype=float).reshape(-1)  # node by node: vec of (q, N)
         par = np.concatenate([x0, yd, x_ref, u_prev, d])
         w0 = self.pack(*guess)
-        t0 = time.perf_counter()
-        try:
-            sol = self.solver(
-                x0=w0,
-                p=par,
-                lbx=self.lbw,
-                ubx=self.ubw,
-                lbg=self.lbg,
-                ubg=self.ubg,
-            )
-        except RuntimeError as exc:
+        with self._lock:  # the solver's statistics and the bound arrays belong to one call
+            t0 = time.perf_counter()
+            self._in["x0"][:] = w0
+            self._in["p"][:] = par
+            self._evaluate()
+            error = None
+            if self._buffer.ret() == 0:
+                out = self._out
+                w, f, gv = out["x"].copy(), float(out["f"][0]), out["g"].copy()
+                stats = self._buffer.stats()
+            else:  # the solver stopped on an error: the keyword call says which, as before
+                try:
+                    sol = self.solver(
+                        x0=w0, p=par, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg
+                    )
+                except RuntimeError as exc:
+                    error = exc
+                else:
+                    w, gv = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
+                    f = float(sol["f"])
+                    stats = self.solver.stats()
             elapsed = time.perf_counter() - t0
+        if error is not None:
+            exc = error
             msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
             x, u = guess
             fail = SolverStatus.FAILED
             return OCPSolution(x, u, fail, msg, 0, elapsed, math.nan, math.inf, math.inf)
-        elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        gv = np.asarray(sol["g"]).ravel()
         finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(gv)))
         if finite:
             off = np.maximum(np.maximum(self.lbg - gv, gv - self.ubg), 0.0)
@@ -304,7 +355,7 @@ class TrackingOCP:
             message=str(stats.get("return_status", "")),
             iterations=iterations,
             solve_time=elapsed,
-            cost=float(sol["f"]) if finite else math.nan,
+            cost=f if finite else math.nan,
             violation=violation,
             defect=defect,
         )
