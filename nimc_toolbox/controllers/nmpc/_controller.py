@@ -338,9 +338,8 @@ class NMPC:
             x_ref[:q] -= self._d
         if self._model_stepper is None and self._x_prev is not None and self._gain > 0.0:
             # the hold interval just past: what the model predicted for it against the estimate
-            top, G = self.ocp.hold_step(self._x_prev, self._u_prev + self._d)
-            miss = x_hat[-q:] - np.asarray(top).ravel()
-            self._d = self._d + self._gain * np.linalg.lstsq(np.asarray(G), miss, rcond=None)[0]
+            top, G = self.ocp.hold(self._x_prev, self._u_prev + self._d)
+            self._d = self._d + self._gain * np.linalg.lstsq(G, x_hat[-q:] - top, rcond=None)[0]
         self._x_prev = x_hat
         guess = self._shifted(x_hat)
         dist = None if self._model_stepper is not None else self._d

@@ -261,13 +261,40 @@ class TrackingOCP:
             self._buffer.set_arg(self.solver.index_in(name), memoryview(arr))
         for name, arr in self._out.items():
             self._buffer.set_res(self.solver.index_out(name), memoryview(arr))
+        f = self.hold_step
+        self._hold_in = [np.zeros(f.nnz_in(i)) for i in range(2)]
+        self._hold_nz = [np.zeros(f.nnz_out(i)) for i in range(2)]  # nonzeros only
+        # where the nonzeros go (a Jacobian may have structural zeros)
+        self._hold_where = [f.sparsity_out(i).get_triplet() for i in range(2)]
+        hold_buffer, self._hold_evaluate = f.buffer()
+        for i, arr in enumerate(self._hold_in):
+            hold_buffer.set_arg(i, memoryview(arr))
+        for i, arr in enumerate(self._hold_nz):
+            hold_buffer.set_res(i, memoryview(arr))
+        self._hold_buffer = hold_buffer
+
+    def hold(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`hold_step` at (x, u): the top level after one hold interval (q,) and its
+        Jacobian in u (q, q), as new arrays."""
+        q = self.q
+        top, jac = np.zeros(q), np.zeros((q, q))
+        with self._lock:
+            self._hold_in[0][:] = x
+            self._hold_in[1][:] = u
+            self._hold_evaluate()
+            (r0, _), (r1, c1) = self._hold_where
+            top[r0] = self._hold_nz[0]
+            jac[r1, c1] = self._hold_nz[1]
+        return top, jac
 
     def __deepcopy__(self, memo: dict) -> TrackingOCP:
         return self  # read-only after construction: copies of a controller share it
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("_lock", "_buffer", "_evaluate", "_in", "_out"):
+        for name in ("_lock", "_buffer", "_evaluate", "_in", "_out", "_hold_in", "_hold_nz"):
+            del state[name]
+        for name in ("_hold_where", "_hold_evaluate", "_hold_buffer"):
             del state[name]
         return state
 
