@@ -223,7 +223,6 @@ class TrackingOCP:
         finite_bounds = finite_bounds[np.isfinite(finite_bounds)]
         self.limit_tolerance = LIMIT_TOLERANCE * max(1.0, float(finite_bounds.max(initial=0.0)))
         nlp = {"x": w, "p": par, "f": J, "g": G}
-        self.nlp = nlp
         xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", q)
         top = first(xs, us, p)[nx - q :]
         self.hold_step = ca.Function("nmpc_hold", [xs, us], [top, ca.jacobian(top, us)])
