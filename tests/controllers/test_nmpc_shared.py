@@ -103,10 +103,14 @@ def test_the_buffered_solve_equals_the_keyword_call(solver):
 
 def test_a_solver_error_is_a_failure_not_the_last_calls_statistics():
     c = started(tank())
-    N = c.settings.horizon
-    good = c.solve(np.array([0.9]), np.full((N, 1), 1.3))
+    ocp, N = c.ocp, c.settings.horizon
+    y_ref, x_ref, u_prev = np.full((N, 1), 1.3), np.array([1.3]), np.ones(1)
+    good = ocp.solve(
+        np.array([0.9]), y_ref, x_ref, u_prev, (np.full((N + 1, 1), 0.9), np.ones((N, 1)))
+    )
     assert good.ok
-    bad = c.solve(np.array([np.nan]), np.full((N, 1), 1.3))
+    # a NaN parameter with a finite warm start: the solver stops on its first evaluation
+    bad = ocp.solve(np.array([np.nan]), y_ref, x_ref, u_prev, (good.x, good.u))
     assert bad.status is SolverStatus.FAILED
     assert not bad.ok
 
