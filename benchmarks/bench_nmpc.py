@@ -4,7 +4,11 @@ Run: ``python benchmarks/bench_nmpc.py`` (horizons 10/20/40 on the inverted pend
 Table 4.2 with the Table 4.1 model, both solvers, the exact-inverse NIMC step of the same
 run, and do-mpc if it is installed); ``python benchmarks/bench_nmpc.py --plants`` (the
 four dissertation plants, nominal and under Table 4.2, 20 s square runs: MSE, effort,
-chatter and solve times of NMPC beside the exact-inverse NIMC, for docs/nmpc.md).
+chatter and solve times of NMPC beside the exact-inverse NIMC, for docs/nmpc.md);
+``python benchmarks/bench_nmpc.py --harness`` (issue #32: the NMPC as the harness runs
+it, CPU and wall seconds: ``compare``'s two NMPC runs on the README's tank, nominal and
+drifted, from a fresh copy of one controller, and the NMPC part of ``nimc reproduce``,
+its 12 runs of the realistic setting; with the load average, which wall times follow).
 Solve times are wall times of the solver call on a machine whose 2 cores other jobs
 share: read the medians, the maxima are noisy.
 """
@@ -193,8 +197,63 @@ def plant_table(seconds: float = 20.0) -> None:
                 )
 
 
+def harness_rows() -> list[tuple[str, float, str, str]]:
+    """The NMPC in compare (README's tank) and in reproduce (realistic setting), CPU and wall."""
+    import copy
+    import os
+    from pathlib import Path
+
+    from nimc_toolbox.experiments._solver import NMPC_SOLVER
+    from nimc_toolbox.experiments.reproduction._reproduction import reproduce_runs
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
+    from compare_own_plants import tank  # the README's tank
+
+    from nimc_toolbox.filters import design_filter
+    from nimc_toolbox.references import square
+
+    rows = [("load average at the start (2 cores)", os.getloadavg()[0], "", "")]
+    plant, F, ref = tank(), design_filter(2.0, order=1), square(0.8, 1.6, 10.0)
+    proto = NMPC(F, plant, solver=NMPC_SOLVER)  # compare copies one controller per run
+    cpu, wall = time.process_time(), time.perf_counter()
+    for label, true in (("nominal", plant), ("drifted k = 0.9", plant.with_parameters(k=0.9))):
+        res = check_tracking(
+            simulate(true, copy.deepcopy(proto), ref, DT, 20.0, "rk_checked"), f"tank {label}"
+        )
+        st = solver_statistics(res.signals)
+        rows += [
+            (f"compare tank {label}: solve median", st["solve_time_median"] * 1e6, "µs", ""),
+            (f"compare tank {label}: NMPC.step median", st["step_time_median"] * 1e6, "µs", ""),
+            (f"compare tank {label}: MSE", float(res.mse[0]), "m²", ""),
+        ]
+    rows += [
+        ("compare tank, NMPC nominal + drifted, CPU", time.process_time() - cpu, "s", ""),
+        ("compare tank, NMPC nominal + drifted, wall", time.perf_counter() - wall, "s", ""),
+    ]
+    cpu, wall = time.process_time(), time.perf_counter()
+    rep = reproduce_runs(settings=("realistic",), controllers=("nmpc",), ablations=False)
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    # the part's time is every run's, as nimc reproduce spends it; the runs that do not
+    # track (the reproduction reports them as such) are named
+    lost = [
+        f"{r.scenario.plant} {r.scenario.table}: {r.result.verdict.kind.value}"
+        for r in rep.runs
+        if r.result.verdict.kind.value != "tracking"
+    ]
+    what = f"reproduce NMPC part ({len(rep.runs)} runs"
+    what += f"; not tracking: {lost}" if lost else ""
+    rows += [
+        (f"{what}), CPU", cpu, "s", ""),
+        (f"{what}), wall", wall, "s", ""),
+        ("load average at the end", os.getloadavg()[0], "", ""),
+    ]
+    return rows
+
+
 if __name__ == "__main__":
-    if "--plants" in sys.argv:
+    if "--harness" in sys.argv:
+        print_table(harness_rows())
+    elif "--plants" in sys.argv:
         plant_table()
     else:
         print_table(horizon_rows())
