@@ -283,7 +283,9 @@ def test_after_a_failure_the_shifted_plan_is_applied():
     def broken(**kwargs):
         raise RuntimeError("solver exploded")
 
+    c.ocp = copy.copy(c.ocp)  # a private problem: the shared one stays intact
     c.ocp.solver = broken
+    c.ocp._evaluate = broken  # the buffered call, then the keyword call, both raise
     u = c.step(r, np.zeros(1))
     assert c.signals()["solver_status"] == int(SolverStatus.FAILED)
     assert c.failures[-1].fallback == "shifted plan" and "exploded" in c.failures[-1].message

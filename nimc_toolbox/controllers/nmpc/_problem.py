@@ -338,9 +338,13 @@ class TrackingOCP:
             t0 = time.perf_counter()
             self._in["x0"][:] = w0
             self._in["p"][:] = par
-            self._evaluate()
+            try:
+                self._evaluate()
+                evaluated = self._buffer.ret() == 0
+            except RuntimeError:
+                evaluated = False
             error = None
-            if self._buffer.ret() == 0:
+            if evaluated:
                 out = self._out
                 w, f, gv = out["x"].copy(), float(out["f"][0]), out["g"].copy()
                 stats = self._buffer.stats()
