@@ -11,6 +11,7 @@ constraints is dropped. A solve never raises: :class:`OCPSolution` says what hap
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 from enum import Enum
@@ -231,7 +232,75 @@ class TrackingOCP:
         opts.update(options or {})
         plugin = "ipopt" if solver is Solver.IPOPT else "sqpmethod"
         self.solver = ca.nlpsol(f"nmpc_{model.casadi_name}", plugin, nlp, opts)
+        self._lock = threading.Lock()  # a problem may be shared by controllers (_shared)
+        self._bind()
         self.build_time = time.perf_counter() - t0
+
+    def _bind(self) -> None:
+        """Bind numpy arrays to the solver's inputs and outputs (a CasADi FunctionBuffer).
+
+        The keyword call converts six numpy inputs to DM and six outputs back on every
+        solve, about half the time of a real-time iteration on a small model; the buffer
+        evaluates the same solver on the same numbers in place (identical results).
+        """
+        self._in = {
+            name: np.zeros(self.solver.nnz_in(name))
+            for name in ("x0", "p", "lbx", "ubx", "lbg", "ubg")
+        }
+        for name, value in (
+            ("lbx", self.lbw),
+            ("ubx", self.ubw),
+            ("lbg", self.lbg),
+            ("ubg", self.ubg),
+        ):
+            self._in[name][:] = value
+        self._out = {name: np.zeros(self.solver.nnz_out(name)) for name in ("x", "f", "g")}
+        self._buffer, self._evaluate = self.solver.buffer()
+        for name, arr in self._in.items():
+            self._buffer.set_arg(self.solver.index_in(name), memoryview(arr))
+        for name, arr in self._out.items():
+            self._buffer.set_res(self.solver.index_out(name), memoryview(arr))
+        f = self.hold_step
+        self._hold_in = [np.zeros(f.nnz_in(i)) for i in range(2)]
+        self._hold_nz = [np.zeros(f.nnz_out(i)) for i in range(2)]  # nonzeros only
+        # where the nonzeros go (a Jacobian may have structural zeros)
+        self._hold_where = [f.sparsity_out(i).get_triplet() for i in range(2)]
+        hold_buffer, self._hold_evaluate = f.buffer()
+        for i, arr in enumerate(self._hold_in):
+            hold_buffer.set_arg(i, memoryview(arr))
+        for i, arr in enumerate(self._hold_nz):
+            hold_buffer.set_res(i, memoryview(arr))
+        self._hold_buffer = hold_buffer
+
+    def hold(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`hold_step` at (x, u): the top level after one hold interval (q,) and its
+        Jacobian in u (q, q), as new arrays."""
+        q = self.q
+        top, jac = np.zeros(q), np.zeros((q, q))
+        with self._lock:
+            self._hold_in[0][:] = x
+            self._hold_in[1][:] = u
+            self._hold_evaluate()
+            (r0, _), (r1, c1) = self._hold_where
+            top[r0] = self._hold_nz[0]
+            jac[r1, c1] = self._hold_nz[1]
+        return top, jac
+
+    def __deepcopy__(self, memo: dict) -> TrackingOCP:
+        return self  # read-only after construction: copies of a controller share it
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for name in ("_lock", "_buffer", "_evaluate", "_in", "_out", "_hold_in", "_hold_nz"):
+            del state[name]
+        for name in ("_hold_where", "_hold_evaluate", "_hold_buffer"):
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+        self._bind()
 
     @property
     def node_times(self) -> np.ndarray:
@@ -265,26 +334,38 @@ class TrackingOCP:
         yd = np.asarray(y_ref, dtype=float).reshape(-1)  # node by node: vec of (q, N)
         par = np.concatenate([x0, yd, x_ref, u_prev, d])
         w0 = self.pack(*guess)
-        t0 = time.perf_counter()
-        try:
-            sol = self.solver(
-                x0=w0,
-                p=par,
-                lbx=self.lbw,
-                ubx=self.ubw,
-                lbg=self.lbg,
-                ubg=self.ubg,
-            )
-        except RuntimeError as exc:
+        with self._lock:  # the solver's statistics and the bound arrays belong to one call
+            t0 = time.perf_counter()
+            self._in["x0"][:] = w0
+            self._in["p"][:] = par
+            try:
+                self._evaluate()
+                evaluated = self._buffer.ret() == 0
+            except RuntimeError:
+                evaluated = False
+            error = None
+            if evaluated:
+                out = self._out
+                w, f, gv = out["x"].copy(), float(out["f"][0]), out["g"].copy()
+                stats = self._buffer.stats()
+            else:  # the solver stopped on an error: the keyword call says which, as before
+                try:
+                    sol = self.solver(
+                        x0=w0, p=par, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg
+                    )
+                except RuntimeError as exc:
+                    error = exc
+                else:
+                    w, gv = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
+                    f = float(sol["f"])
+                    stats = self.solver.stats()
             elapsed = time.perf_counter() - t0
+        if error is not None:
+            exc = error
             msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
             x, u = guess
             fail = SolverStatus.FAILED
             return OCPSolution(x, u, fail, msg, 0, elapsed, math.nan, math.inf, math.inf)
-        elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        gv = np.asarray(sol["g"]).ravel()
         finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(gv)))
         if finite:
             off = np.maximum(np.maximum(self.lbg - gv, gv - self.ubg), 0.0)
@@ -304,7 +385,7 @@ class TrackingOCP:
             message=str(stats.get("return_status", "")),
             iterations=iterations,
             solve_time=elapsed,
-            cost=float(sol["f"]) if finite else math.nan,
+            cost=f if finite else math.nan,
             violation=violation,
             defect=defect,
         )
