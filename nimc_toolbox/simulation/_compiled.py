@@ -29,8 +29,9 @@ import numpy as np
 
 from ..controllers import StepFunction
 from ._jit import compile_function
+from ._lift import lift_constants
 
-__all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "run_compiled"]
+__all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "lifted_loop", "run_compiled"]
 
 CHUNK = 1000
 """Samples per ``mapaccum`` call of the compiled loop."""
@@ -64,14 +65,50 @@ def closed_loop_function(
         y_{k-1}) (y_{k-1} as the controller sees it); y the plant's output; fault =
         (controller fault code, 1 if the plant state is not finite).
     """
-    key = (id(plant_step), id(controller.function), q, sensor)
+    return _cached_loop(plant_step, controller.function, controller.n_states, q, sensor, 0)
+
+
+def lifted_loop(
+    plant_step: ca.Function, controller: StepFunction, q: int, *, sensor: bool = False
+) -> tuple[ca.Function, np.ndarray]:
+    """:func:`closed_loop_function` with the controller's numbers as inputs.
+
+    The controller's step goes through :func:`~nimc_toolbox.simulation._lift.lift_constants`:
+    the loop (and below it the ``mapaccum`` chunk and the JIT library) is then one per
+    structure of the controller, whatever its numbers, and the numbers travel in ``p``.
+
+    Parameters
+    ----------
+    plant_step, controller, q, sensor
+        As :func:`closed_loop_function`.
+
+    Returns
+    -------
+    loop : casadi.Function
+        As :func:`closed_loop_function`'s, except that ``p`` is followed by ``c``.
+    c : numpy.ndarray of shape (n_constants,)
+        The controller's numbers, to append to ``p`` (empty when the step could not be
+        lifted: the loop is then :func:`closed_loop_function`'s own).
+    """
+    lifted = lift_constants(controller.function) if controller.expand else None
+    if lifted is None:
+        return closed_loop_function(plant_step, controller, q, sensor=sensor), np.zeros(0)
+    nc = lifted.constants.size
+    loop = _cached_loop(plant_step, lifted.function, controller.n_states, q, sensor, nc)
+    return loop, lifted.constants
+
+
+def _cached_loop(
+    plant_step: ca.Function, step: ca.Function, nc: int, q: int, sensor: bool, n_const: int
+) -> ca.Function:
+    key = (id(plant_step), id(step), q, sensor, n_const)
     hit = _LOOPS.get(key)
-    if hit is not None and hit[0] is plant_step and hit[1] is controller.function:
+    if hit is not None and hit[0] is plant_step and hit[1] is step:
         return hit[2]
-    loop = _loop_function(plant_step, controller, q, sensor)
+    loop = _loop_function(plant_step, step, nc, q, sensor, n_const)
     if len(_LOOPS) >= 32:
         _LOOPS.pop(next(iter(_LOOPS)))
-    _LOOPS[key] = (plant_step, controller.function, loop)  # kept: their ids stay theirs
+    _LOOPS[key] = (plant_step, step, loop)  # kept: their ids stay theirs
     return loop
 
 
@@ -85,22 +122,23 @@ _CHUNKS: dict[tuple, tuple] = {}
 
 
 def _loop_function(
-    plant_step: ca.Function, controller: StepFunction, q: int, sensor: bool
+    plant_step: ca.Function, step: ca.Function, nc: int, q: int, sensor: bool, n_const: int
 ) -> ca.Function:
-    """:func:`closed_loop_function` built anew."""
+    """:func:`closed_loop_function` built anew (``n_const``: the step's lifted numbers,
+    the last entries of p)."""
     ns = plant_step.size1_in(0)
-    nc = controller.n_states
     nparam = plant_step.size1_in(2)
     z = ca.MX.sym("z", ns + nc + q)
     nd, npl = (2 * q, nparam + q) if sensor else (q, nparam)
-    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", nd), ca.MX.sym("p", npl)
+    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", nd), ca.MX.sym("p", npl + n_const)
     s, xc, y_prev = z[:ns], z[ns : ns + nc], z[ns + nc :]
-    xc_next, u, sig, fault = controller.function(xc, r, y_prev)
+    consts = [p[npl:]] if n_const else []
+    xc_next, u, sig, fault = step(xc, r, y_prev, *consts)
     s_next = plant_step(s, u, p[:nparam])
     y = s_next[:q] + d[:q]
     seen = y
     if sensor:
-        steps = p[nparam:]
+        steps = p[nparam:npl]
         on = steps > 0  # 0 or 1 per output: the blend below is exact for finite values
         safe = steps + (1 - on)
         raw = y + d[q:]

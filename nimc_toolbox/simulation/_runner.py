@@ -48,7 +48,7 @@ from ..plants import Plant, make_stepper
 from ..references import initial_state, reference_signal
 from ._c_loop import loop_sources, run_c_loop
 from ._checked import run_checked
-from ._compiled import closed_loop_function, run_compiled
+from ._compiled import lifted_loop, run_compiled
 from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
@@ -559,12 +559,15 @@ def _loop_casadi(
                 on_chunk=on_chunk,
             )
         if run is None:
+            loop, numbers = lifted_loop(
+                stepper.step_function, step_fn, q, sensor=sensor is not None
+            )
             run = run_compiled(
-                closed_loop_function(stepper.step_function, step_fn, q, sensor=sensor is not None),
+                loop,
                 z0,
                 r,
                 dist,
-                p,
+                np.concatenate([np.asarray(p, dtype=float).ravel(), numbers]),
                 bound=band,
                 jit=jit,
                 on_chunk=on_chunk,
