@@ -166,6 +166,9 @@ class Stepper:
         """
         x = np.asarray(x, dtype=float)
         if x.ndim == 2:
+            plain = type(self)._internal_from_physical is _PLAIN_INTERNAL
+            if plain and not isinstance(self.plant, StateSpacePlant):
+                return x.copy()  # the identity, row by row: one copy (not N Python calls)
             return np.array([self._internal_from_physical(row) for row in x])
         return self._internal_from_physical(x)
 
@@ -400,6 +403,10 @@ straight-line translation took 10-17 ms of a 2,000-sample compiled run. The plan
 parameters are an input of the step, so a plant with other values shares it."""
 
 _MAX_BUILT = 64
+
+
+_PLAIN_INTERNAL = Stepper.__dict__["_internal_from_physical"]
+"""The base mapping (identity, or (h(x), x)): a stepper that keeps it maps a path at once."""
 
 
 class ZOHStepper(Stepper):

@@ -124,8 +124,10 @@ _CHUNKS: dict[tuple, tuple] = {}
 def _loop_function(
     plant_step: ca.Function, step: ca.Function, nc: int, q: int, sensor: bool, n_const: int
 ) -> ca.Function:
-    """:func:`closed_loop_function` built anew (``n_const``: the step's lifted numbers,
-    the last entries of p)."""
+    """:func:`closed_loop_function` built anew.
+
+    ``n_const``: the step takes that many lifted numbers, the last entries of p.
+    """
     ns = plant_step.size1_in(0)
     nparam = plant_step.size1_in(2)
     z = ca.MX.sym("z", ns + nc + q)
