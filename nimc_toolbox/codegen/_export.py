@@ -215,6 +215,8 @@ def export_c(
     work.reset(dt, y0.copy())
     try:
         step = work.casadi_step()
+        if step.data is not None:
+            raise NotCompilableError("its step reads a recorded sequence (data)")
         reset = reset_map(controller, dt, y0.size)
         files = c_files(step, stem, dt, repr(controller), reset=reset)
     except NotCompilableError as exc:

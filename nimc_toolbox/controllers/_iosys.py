@@ -99,6 +99,11 @@ def controller_iosys(
             )
     c.reset(dt, start)
     step = c.casadi_step()
+    if step.data is not None:
+        raise NotCompilableError(
+            f"{type(controller).__name__}'s step reads a recorded sequence; it has no "
+            "python-control form"
+        )
     q = step.function.size1_in(1)
     outputs = [f"y[{j}]" for j in range(q)] if outputs is None else list(outputs)
     inputs = [f"u[{j}]" for j in range(q)] if inputs is None else list(inputs)

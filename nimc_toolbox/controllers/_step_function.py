@@ -210,6 +210,12 @@ class StepFunction:
         One name per state entry, as format strings of the channel names
         (``"v_prev.{y[0]}"``, ``"u_prev.{u[1]}"``: :meth:`state_labels` fills them);
         empty: unnamed.
+    data : numpy.ndarray of shape (n_rows, m), optional
+        A known sequence the step reads: ``function`` then takes a fourth input w (m,),
+        row k - 1 at sample k (the identification's input noise). Only the compiled
+        loop of ``simulate`` runs such a step (a run longer than n_rows samples runs on
+        the Python path, where the controller raises as it would there); the C export
+        and python-control refuse it.
     """
 
     function: ca.Function
@@ -220,13 +226,21 @@ class StepFunction:
     expand: bool = True
     staged: StagedStep | None = None
     state_names: tuple[str, ...] = ()
+    data: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f = self.function
-        if f.n_in() != 3 or f.n_out() != 4:
+        n_in = 3 if self.data is None else 4
+        if f.n_in() != n_in or f.n_out() != 4:
             raise InvalidParameterError(
-                "a StepFunction's function maps (x, r, y) -> (x_next, u, signals, fault); got "
-                f"{f.n_in()} inputs and {f.n_out()} outputs"
+                "a StepFunction's function maps (x, r, y) -> (x_next, u, signals, fault) "
+                f"(with data: (x, r, y, w)); got {f.n_in()} inputs and {f.n_out()} outputs"
+            )
+        if self.data is not None and (
+            np.ndim(self.data) != 2 or f.size1_in(3) != np.shape(self.data)[1]
+        ):
+            raise InvalidParameterError(
+                f"data must have shape (n_rows, {f.size1_in(3)}), got {np.shape(self.data)}"
             )
         nx = int(np.asarray(self.x0).size)
         if f.size1_in(0) != nx or f.size1_out(0) != nx:

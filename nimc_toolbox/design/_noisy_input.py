@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
-from ..controllers import Controller, Instrumented, ReferenceShaping
+from ..controllers import Controller, Instrumented, ReferenceShaping, StepFunction
+from ..exceptions import NotCompilableError
 
 __all__ = ["NoisyInput"]
 
@@ -73,6 +76,52 @@ class NoisyInput:
         if self.limits is not None:
             u = np.clip(u, *self.limits)
         return u
+
+    def casadi_step(self) -> StepFunction:
+        """The wrapped controller's step with the noise added (the compiled loop).
+
+        The noise rows after the ones :meth:`step` used are the step's ``data``
+        (:class:`~nimc_toolbox.controllers.StepFunction`): row k - 1 enters at sample k,
+        then u_k + noise is clipped to :attr:`limits`, as :meth:`step` does.
+
+        Returns
+        -------
+        StepFunction
+
+        Raises
+        ------
+        NotCompilableError
+            If the wrapped controller has no ``casadi_step`` (or it raises), or its step
+            reads data of its own.
+        """
+        make = getattr(self.controller, "casadi_step", None)
+        if make is None:
+            raise NotCompilableError(
+                f"the wrapped {type(self.controller).__name__} has no casadi_step()"
+            )
+        inner = make()
+        if inner.data is not None or inner.staged is not None:
+            raise NotCompilableError(
+                "the wrapped controller's step reads data of its own or is staged (the "
+                "adaptive NIMC's C loop): the noisy loop runs on the Python path"
+            )
+        f = inner.function
+        q = f.size1_out(1)
+        x, r, y = (ca.MX.sym(name, f.size1_in(i)) for i, name in enumerate("xry"))
+        w = ca.MX.sym("w", q)
+        x_next, u, sig, fault = f(x, r, y)
+        u = u + w
+        if self.limits is not None:  # np.clip: min(max(u, low), high)
+            low, high = (np.asarray(v, dtype=float).reshape(q) for v in self.limits)
+            u = ca.fmin(ca.fmax(u, ca.DM(low)), ca.DM(high))
+        step = ca.Function(
+            "noisy_step",
+            [x, r, y, w],
+            [x_next, u, sig, fault],
+            ["x", "r", "y", "w"],
+            ["x_next", "u", "signals", "fault"],
+        )
+        return dataclasses.replace(inner, function=step, data=self.noise[self._k :].copy())
 
     def desired_output(self, r: np.ndarray, y0: np.ndarray) -> np.ndarray:
         """The wrapped controller's y_d (r if it does not shape its reference).

@@ -148,6 +148,34 @@ def settling_time(sys: control.TransferFunction, band: float = SETTLING_BAND) ->
         )
     if sys.ninputs != 1 or sys.noutputs != 1 or not sys.isctime(strict=True):
         raise InvalidParameterError("sys must be a continuous-time SISO system")
+    key = _settling_key(sys, band)
+    if key is not None and key in _SETTLING:
+        return _SETTLING[key]
+    value = _settling_time(sys, band)
+    if key is not None:
+        if len(_SETTLING) >= 256:
+            _SETTLING.pop(next(iter(_SETTLING)))
+        _SETTLING[key] = value
+    return value
+
+
+_SETTLING: dict[tuple, float] = {}
+"""Settling times already measured, by (numerator, denominator, band): a filter's is
+asked for by its design, the identification, the tuners and the reports (0.2-0.7 s
+each: a 20,001-point step response)."""
+
+
+def _settling_key(sys: control.TransferFunction | control.StateSpace, band: float) -> tuple | None:
+    """The cache key of a transfer function (None for a state-space system: not cached)."""
+    if not isinstance(sys, control.TransferFunction):
+        return None
+    num = np.asarray(sys.num[0][0], dtype=float)
+    den = np.asarray(sys.den[0][0], dtype=float)
+    return (num.tobytes(), num.size, den.tobytes(), den.size, float(band))
+
+
+def _settling_time(sys: control.TransferFunction | control.StateSpace, band: float) -> float:
+    """:func:`settling_time` measured (arguments checked)."""
     poles = control.poles(sys)
     if np.any(poles.real >= 0):
         raise InvalidParameterError(f"settling time needs a stable system; poles {poles}")

@@ -65,7 +65,7 @@ def closed_loop_function(
         y_{k-1}) (y_{k-1} as the controller sees it); y the plant's output; fault =
         (controller fault code, 1 if the plant state is not finite).
     """
-    return _cached_loop(plant_step, controller.function, controller.n_states, q, sensor, 0)
+    return _cached_loop(plant_step, controller.function, _shape(controller, q, sensor), 0)
 
 
 def lifted_loop(
@@ -94,18 +94,24 @@ def lifted_loop(
     if lifted is None:
         return closed_loop_function(plant_step, controller, q, sensor=sensor), np.zeros(0)
     nc = lifted.constants.size
-    loop = _cached_loop(plant_step, lifted.function, controller.n_states, q, sensor, nc)
+    loop = _cached_loop(plant_step, lifted.function, _shape(controller, q, sensor), nc)
     return loop, lifted.constants
 
 
+def _shape(controller: StepFunction, q: int, sensor: bool) -> tuple[int, int, bool, int]:
+    """(states, q, sensor, data columns) of a loop of ``controller``."""
+    m = 0 if controller.data is None else int(controller.data.shape[1])
+    return controller.n_states, q, sensor, m
+
+
 def _cached_loop(
-    plant_step: ca.Function, step: ca.Function, nc: int, q: int, sensor: bool, n_const: int
+    plant_step: ca.Function, step: ca.Function, shape: tuple[int, int, bool, int], n_const: int
 ) -> ca.Function:
-    key = (id(plant_step), id(step), q, sensor, n_const)
+    key = (id(plant_step), id(step), shape, n_const)
     hit = _LOOPS.get(key)
     if hit is not None and hit[0] is plant_step and hit[1] is step:
         return hit[2]
-    loop = _loop_function(plant_step, step, nc, q, sensor, n_const)
+    loop = _loop_function(plant_step, step, *shape, n_const)
     if len(_LOOPS) >= 32:
         _LOOPS.pop(next(iter(_LOOPS)))
     _LOOPS[key] = (plant_step, step, loop)  # kept: their ids stay theirs
@@ -122,20 +128,29 @@ _CHUNKS: dict[tuple, tuple] = {}
 
 
 def _loop_function(
-    plant_step: ca.Function, step: ca.Function, nc: int, q: int, sensor: bool, n_const: int
+    plant_step: ca.Function,
+    step: ca.Function,
+    nc: int,
+    q: int,
+    sensor: bool,
+    n_data: int,
+    n_const: int,
 ) -> ca.Function:
     """:func:`closed_loop_function` built anew.
 
-    ``n_const``: the step takes that many lifted numbers, the last entries of p.
+    ``n_data``: the step reads that many entries of data, the last of d (its
+    :attr:`~nimc_toolbox.controllers.StepFunction.data` row); ``n_const``: it takes
+    that many lifted numbers, the last entries of p.
     """
     ns = plant_step.size1_in(0)
     nparam = plant_step.size1_in(2)
     z = ca.MX.sym("z", ns + nc + q)
     nd, npl = (2 * q, nparam + q) if sensor else (q, nparam)
-    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", nd), ca.MX.sym("p", npl + n_const)
+    r, d = ca.MX.sym("r", q), ca.MX.sym("d", nd + n_data)
+    p = ca.MX.sym("p", npl + n_const)
     s, xc, y_prev = z[:ns], z[ns : ns + nc], z[ns + nc :]
-    consts = [p[npl:]] if n_const else []
-    xc_next, u, sig, fault = step(xc, r, y_prev, *consts)
+    extra = ([d[nd:]] if n_data else []) + ([p[npl:]] if n_const else [])
+    xc_next, u, sig, fault = step(xc, r, y_prev, *extra)
     s_next = plant_step(s, u, p[:nparam])
     y = s_next[:q] + d[:q]
     seen = y
@@ -143,7 +158,7 @@ def _loop_function(
         steps = p[nparam:npl]
         on = steps > 0  # 0 or 1 per output: the blend below is exact for finite values
         safe = steps + (1 - on)
-        raw = y + d[q:]
+        raw = y + d[q:nd]
         seen = on * (ca.floor(raw / safe + 0.5) * safe) + (1 - on) * raw
     bad = ca.logic_not(ca.sum1(s_next - s_next) == 0)  # inf - inf and NaN are not 0
     return ca.Function(

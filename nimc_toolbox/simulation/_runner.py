@@ -246,6 +246,8 @@ def simulate(
     y0_meas = quantize(y[0] + noise[0], qsteps) if sensor else y[0].copy()
     controller.reset(dt, y0_meas.copy())
     step_fn = _step_function(controller, engine, stepper)
+    if step_fn is not None and step_fn.data is not None and step_fn.data.shape[0] < N:
+        step_fn = None  # its data ends before the run: the Python path raises where it does
     c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit, sensor)
     if engine == "auto" and step_fn is not None and step_fn.staged is not None and not c_sources:
         step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
@@ -533,6 +535,10 @@ def _loop_casadi(
         y_start = quantize(y[0] + noise[0], qsteps)
         dist = np.hstack([dist, noise])
         p = np.concatenate([np.asarray(p, dtype=float).ravel(), qsteps])
+    if step_fn.data is not None:  # row k - 1 of the step's data beside d_k at sample k
+        rows = np.zeros((N + 1, step_fn.data.shape[1]))
+        rows[1:] = step_fn.data[:N]
+        dist = np.hstack([dist, rows])
     z0 = np.concatenate([stepper.internal_state, step_fn.x0, y_start])
     bar = None
     on_chunk = None
