@@ -11,7 +11,9 @@ reference, the fixed NIMC with the exact and with the identified fuzzy inverse:
 * the compiled part alone of a run (``casadi_step``, the loop, ``run_compiled``), first
   and second, the rest being the runner's set-up and the integrator check.
 
-Every run's verdict is checked (tracking) before its time is reported.
+Every run's verdict is checked (tracking) before its time is reported. The JIT
+libraries go to a fresh temporary cache (a first run compiles, as on a new machine;
+``--warm`` keeps ``$NIMC_CACHE_DIR`` / the user's cache instead).
 
 Run: ``python benchmarks/bench_fixed_cost.py`` (Markdown tables, and the load average).
 """
@@ -19,6 +21,8 @@ Run: ``python benchmarks/bench_fixed_cost.py`` (Markdown tables, and the load av
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
 import time
 
 import casadi as ca
@@ -115,6 +119,8 @@ def all_in(plant: Plant, make, what: str, **options) -> float:
 
 
 def main() -> None:
+    if "--warm" not in sys.argv:
+        os.environ["NIMC_CACHE_DIR"] = tempfile.mkdtemp(prefix="nimc_jit_")
     plant = tank()
     drifted = plant.with_parameters(k=0.9)
     F = design_filter(2.0, order=1)
