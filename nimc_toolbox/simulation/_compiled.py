@@ -29,8 +29,9 @@ import numpy as np
 
 from ..controllers import StepFunction
 from ._jit import compile_function
+from ._lift import lift_constants
 
-__all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "run_compiled"]
+__all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "lifted_loop", "run_compiled"]
 
 CHUNK = 1000
 """Samples per ``mapaccum`` call of the compiled loop."""
@@ -64,14 +65,56 @@ def closed_loop_function(
         y_{k-1}) (y_{k-1} as the controller sees it); y the plant's output; fault =
         (controller fault code, 1 if the plant state is not finite).
     """
-    key = (id(plant_step), id(controller.function), q, sensor)
+    return _cached_loop(plant_step, controller.function, _shape(controller, q, sensor), 0)
+
+
+def lifted_loop(
+    plant_step: ca.Function, controller: StepFunction, q: int, *, sensor: bool = False
+) -> tuple[ca.Function, np.ndarray]:
+    """:func:`closed_loop_function` with the controller's numbers as inputs.
+
+    The controller's step goes through :func:`~nimc_toolbox.simulation._lift.lift_constants`:
+    the loop (and below it the ``mapaccum`` chunk and the JIT library) is then one per
+    structure of the controller, whatever its numbers, and the numbers travel in ``p``.
+
+    Parameters
+    ----------
+    plant_step, controller, q, sensor
+        As :func:`closed_loop_function`.
+
+    Returns
+    -------
+    loop : casadi.Function
+        As :func:`closed_loop_function`'s, except that ``p`` is followed by ``c``.
+    c : numpy.ndarray of shape (n_constants,)
+        The controller's numbers, to append to ``p`` (empty when the step could not be
+        lifted: the loop is then :func:`closed_loop_function`'s own).
+    """
+    lifted = lift_constants(controller.function) if controller.expand else None
+    if lifted is None:
+        return closed_loop_function(plant_step, controller, q, sensor=sensor), np.zeros(0)
+    nc = lifted.constants.size
+    loop = _cached_loop(plant_step, lifted.function, _shape(controller, q, sensor), nc)
+    return loop, lifted.constants
+
+
+def _shape(controller: StepFunction, q: int, sensor: bool) -> tuple[int, int, bool, int]:
+    """(states, q, sensor, data columns) of a loop of ``controller``."""
+    m = 0 if controller.data is None else int(controller.data.shape[1])
+    return controller.n_states, q, sensor, m
+
+
+def _cached_loop(
+    plant_step: ca.Function, step: ca.Function, shape: tuple[int, int, bool, int], n_const: int
+) -> ca.Function:
+    key = (id(plant_step), id(step), shape, n_const)
     hit = _LOOPS.get(key)
-    if hit is not None and hit[0] is plant_step and hit[1] is controller.function:
+    if hit is not None and hit[0] is plant_step and hit[1] is step:
         return hit[2]
-    loop = _loop_function(plant_step, controller, q, sensor)
+    loop = _loop_function(plant_step, step, *shape, n_const)
     if len(_LOOPS) >= 32:
         _LOOPS.pop(next(iter(_LOOPS)))
-    _LOOPS[key] = (plant_step, controller.function, loop)  # kept: their ids stay theirs
+    _LOOPS[key] = (plant_step, step, loop)  # kept: their ids stay theirs
     return loop
 
 
@@ -85,25 +128,37 @@ _CHUNKS: dict[tuple, tuple] = {}
 
 
 def _loop_function(
-    plant_step: ca.Function, controller: StepFunction, q: int, sensor: bool
+    plant_step: ca.Function,
+    step: ca.Function,
+    nc: int,
+    q: int,
+    sensor: bool,
+    n_data: int,
+    n_const: int,
 ) -> ca.Function:
-    """:func:`closed_loop_function` built anew."""
+    """:func:`closed_loop_function` built anew.
+
+    ``n_data``: the step reads that many entries of data, the last of d (its
+    :attr:`~nimc_toolbox.controllers.StepFunction.data` row); ``n_const``: it takes
+    that many lifted numbers, the last entries of p.
+    """
     ns = plant_step.size1_in(0)
-    nc = controller.n_states
     nparam = plant_step.size1_in(2)
     z = ca.MX.sym("z", ns + nc + q)
     nd, npl = (2 * q, nparam + q) if sensor else (q, nparam)
-    r, d, p = ca.MX.sym("r", q), ca.MX.sym("d", nd), ca.MX.sym("p", npl)
+    r, d = ca.MX.sym("r", q), ca.MX.sym("d", nd + n_data)
+    p = ca.MX.sym("p", npl + n_const)
     s, xc, y_prev = z[:ns], z[ns : ns + nc], z[ns + nc :]
-    xc_next, u, sig, fault = controller.function(xc, r, y_prev)
+    extra = ([d[nd:]] if n_data else []) + ([p[npl:]] if n_const else [])
+    xc_next, u, sig, fault = step(xc, r, y_prev, *extra)
     s_next = plant_step(s, u, p[:nparam])
     y = s_next[:q] + d[:q]
     seen = y
     if sensor:
-        steps = p[nparam:]
+        steps = p[nparam:npl]
         on = steps > 0  # 0 or 1 per output: the blend below is exact for finite values
         safe = steps + (1 - on)
-        raw = y + d[q:]
+        raw = y + d[q:nd]
         seen = on * (ca.floor(raw / safe + 0.5) * safe) + (1 - on) * raw
     bad = ca.logic_not(ca.sum1(s_next - s_next) == 0)  # inf - inf and NaN are not 0
     return ca.Function(

@@ -48,7 +48,7 @@ from ..plants import Plant, make_stepper
 from ..references import initial_state, reference_signal
 from ._c_loop import loop_sources, run_c_loop
 from ._checked import run_checked
-from ._compiled import closed_loop_function, run_compiled
+from ._compiled import lifted_loop, run_compiled
 from ._input_scale import input_scale
 from ._jit import c_compiler
 from ._recorder import Recorder
@@ -247,6 +247,8 @@ def simulate(
     y0_meas = quantize(y[0] + noise[0], qsteps) if sensor else y[0].copy()
     controller.reset(dt, y0_meas.copy())
     step_fn = _step_function(controller, engine, stepper)
+    if step_fn is not None and step_fn.data is not None and step_fn.data.shape[0] < N:
+        step_fn = None  # its data ends before the run: the Python path raises where it does
     c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit, sensor)
     if engine == "auto" and step_fn is not None and step_fn.staged is not None and not c_sources:
         step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
@@ -535,6 +537,10 @@ def _loop_casadi(
         y_start = quantize(y[0] + noise[0], qsteps)
         dist = np.hstack([dist, noise])
         p = np.concatenate([np.asarray(p, dtype=float).ravel(), qsteps])
+    if step_fn.data is not None:  # row k - 1 of the step's data beside d_k at sample k
+        rows = np.zeros((N + 1, step_fn.data.shape[1]))
+        rows[1:] = step_fn.data[:N]
+        dist = np.hstack([dist, rows])
     z0 = np.concatenate([stepper.internal_state, step_fn.x0, y_start])
     bar = None
     on_chunk = None
@@ -561,12 +567,15 @@ def _loop_casadi(
                 on_chunk=on_chunk,
             )
         if run is None:
+            loop, numbers = lifted_loop(
+                stepper.step_function, step_fn, q, sensor=sensor is not None
+            )
             run = run_compiled(
-                closed_loop_function(stepper.step_function, step_fn, q, sensor=sensor is not None),
+                loop,
                 z0,
                 r,
                 dist,
-                p,
+                np.concatenate([np.asarray(p, dtype=float).ravel(), numbers]),
                 bound=band,
                 jit=jit,
                 on_chunk=on_chunk,
