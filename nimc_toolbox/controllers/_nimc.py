@@ -43,7 +43,7 @@ from ._fuzzy_inverse import FuzzyInverse
 from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
-from ._noise_aware import noise_defaults
+from ._noise_aware import noise_defaults, pair_smoothing_rule
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
@@ -256,6 +256,7 @@ class NIMC(IOSystemExport):
         self.model_integrator = model_integrator
         self.noise_sd = None
         self._inner_cap: float | None = None
+        self._pair_noise: float | None = None
         if noise_sd is not None:  # a noisy sensor: the defaults set together
             chosen = noise_defaults(
                 noise_sd,
@@ -269,6 +270,7 @@ class NIMC(IOSystemExport):
             self.noise_sd = chosen.noise_sd
             adaptation, estimator = chosen.adaptation, chosen.estimator
             learning_smoothing, self._inner_cap = chosen.learning_smoothing, chosen.inner_cap
+            self._pair_noise = chosen.pair_noise
         if isinstance(adaptation, Adaptation):
             law: AdaptationLaw | None = AdaptiveStrategy(adaptation)
         elif adaptation is None or isinstance(adaptation, AdaptationLaw):
@@ -382,7 +384,12 @@ class NIMC(IOSystemExport):
         self._unlimited.flags.writeable = False
         self._last: dict[str, Any] = {}
         self._active = self.inverse
+        self.learning_smoothing_used = pairs = self.learning_smoothing
         if self.law is not None:
+            if self._pair_noise is not None:  # noise_sd's pairs: in the run's scales
+                speed = max(float(np.abs(f.poles()).max()) for f in self.discrete_filter.continuous)
+                pairs = pair_smoothing_rule(self.n, dt, self._pair_noise, speed, floor=pairs)
+                self.learning_smoothing_used = pairs
             self._active = self.adapted_inverse = copy.deepcopy(self.inverse)
             self.law.reset(
                 AdaptationContext(
@@ -392,7 +399,7 @@ class NIMC(IOSystemExport):
                     self.n,
                     self.formulation.value,
                     self.a0,
-                    pair_smoothing=self.learning_smoothing,
+                    pair_smoothing=pairs,
                     output_span=operating_span(self.inverse),
                 )
             )

@@ -23,8 +23,24 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
   peak at 1e-3 rad was 5.5 against 3.1). Order 1 keeps the noise-free rule: on the
   tank of ``benchmarks/noise_goals.py`` the cap made the adaptive run's MSE 4x worse
   (5.9e-5 against 1.4e-5 under 1 % noise);
-* **learning pairs** (adaptive only): a Savitzky–Golay window ``PAIR_SMOOTHING``
-  samples wider on each side (``learning_smoothing``);
+* **learning pairs** (adaptive only): a Savitzky–Golay window e samples wider on each
+  side (``learning_smoothing``), e from :func:`pair_smoothing_rule` when the run's Δt
+  and filter are known (at ``reset``): at least ``PAIR_SMOOTHING``, wider until the
+  noise of the pair's highest derivative, σ ||W_n||, is at most ``PAIR_NOISE_RATIO``
+  of the derivative's own scale s ω^n (s the output scale, ω the filter's fastest
+  pole), and never wider than ``PAIR_WIDTH_LIMIT`` / (ω Δt). A fixed number of
+  samples is no scale of the plant: on a ms-scale micro-stage (Δt 0.1 ms, ts 10 ms,
+  noise 1 % of the span) e = 5 left that noise at 17 % of the second derivative,
+  RLS learnt it (errors in the variables) and the run grew (MSE 3.3e-7 against the
+  fixed loop's 1.2e-8); e = 10 (4 %) learnt without harm (4.8e-8). On Table 4.2's
+  pendulum the rule keeps e = 5 at 1e-4 and 1e-3 rad;
+* **a wide dead zone** (``DEAD_ZONE_SIGMAS`` σ / s above ``WIDE_DEAD_ZONE``): learning
+  then acts only on transients, the slower inner loop and estimator would trade the
+  inner loop's correction for learning that seldom happens, so the adaptive NIMC keeps
+  the fixed one's inner loop and estimator (with the inverse unchanged it *is* the
+  fixed loop). Measured on the micro-stage (dead zone 6 % of the span): 1.2e-8 as the
+  fixed loop, against 4.8e-8 with the slower loop (3.3e-7 before the pair rule);
+  Table 4.2/4.3 (dead zone 0.06-0.6 %) keep the slower loop;
 * **adaptation**: an :class:`~nimc_toolbox.controllers.Adaptation` becomes a
   :class:`~nimc_toolbox.controllers.SupervisedStrategy` (the supervisor of issue 25)
   with a dead zone of ``DEAD_ZONE_SIGMAS`` σ over the output scale, unless the
@@ -47,6 +63,7 @@ import numpy as np
 from ..estimation import KalmanDifferentiator, StateEstimator
 from ..exceptions import InvalidParameterError
 from ._adaptation import Adaptation, output_scale
+from ._learning import LearningPairs
 from ._protocols import AdaptationLaw, operating_span
 from ._supervisor import SupervisedStrategy, Supervision
 
@@ -55,10 +72,14 @@ __all__ = [
     "DEAD_ZONE_SIGMAS",
     "FIXED_ESTIMATOR_MULTIPLE",
     "NOISY_INNER_BANDWIDTH",
+    "PAIR_NOISE_RATIO",
     "PAIR_SMOOTHING",
+    "PAIR_WIDTH_LIMIT",
+    "WIDE_DEAD_ZONE",
     "NoiseDefaults",
     "check_noise_sd",
     "noise_defaults",
+    "pair_smoothing_rule",
 ]
 
 FIXED_ESTIMATOR_MULTIPLE = 2.0
@@ -77,6 +98,19 @@ PAIR_SMOOTHING = 5
 DEAD_ZONE_SIGMAS = 6.0
 """The dead zone on max_i |d_i| / s_i, in noise standard deviations (σ_i / s_i)."""
 
+WIDE_DEAD_ZONE = 0.02
+"""A dead zone (fraction of the output scale) above which an adaptive NIMC keeps the
+fixed NIMC's inner loop and estimator (module docstring; measured between 0.6 % on
+Table 4.2 at 1e-3 rad, where the slower loop helps, and 6 % on the micro-stage, where
+it cost a factor 4 in MSE)."""
+
+PAIR_NOISE_RATIO = 0.05
+"""Largest σ ||W_n|| / (s ω^n) of a learning pair's highest derivative (module docstring)."""
+
+PAIR_WIDTH_LIMIT = 0.5
+"""Largest e ω Δt of the learning pairs' extra width (module docstring; the
+micro-stage's run left its region at 1.9)."""
+
 
 @dataclass(frozen=True)
 class NoiseDefaults:
@@ -90,6 +124,9 @@ class NoiseDefaults:
     learning_smoothing : int
     inner_cap : float or None
         Upper bound on λΔt (None: the noise-free rule alone).
+    pair_noise : float or None
+        max_i σ_i / s_i for :func:`pair_smoothing_rule` at ``reset`` (None: the
+        ``learning_smoothing`` above is final).
     """
 
     noise_sd: np.ndarray
@@ -97,6 +134,7 @@ class NoiseDefaults:
     adaptation: Adaptation | AdaptationLaw | None
     learning_smoothing: int
     inner_cap: float | None
+    pair_noise: float | None = None
 
 
 def check_noise_sd(noise_sd: float | Sequence[float], q: int) -> np.ndarray:
@@ -148,19 +186,59 @@ def noise_defaults(
     if not np.any(sd > 0):
         return NoiseDefaults(sd, estimator, adaptation, given_pairs, None)
     adaptive = adaptation is not None
+    settings = adaptation if isinstance(adaptation, Adaptation) else Adaptation()
+    relative = float(np.max(sd / output_scale(settings, operating_span(inverse), q)))
+    zone = settings.dead_zone if settings.dead_zone is not None else DEAD_ZONE_SIGMAS * relative
+    wide = isinstance(adaptation, Adaptation) and zone > WIDE_DEAD_ZONE
     if estimator is None:
-        m = ADAPTIVE_ESTIMATOR_MULTIPLE if adaptive else FIXED_ESTIMATOR_MULTIPLE
+        slow = adaptive and not wide
+        m = ADAPTIVE_ESTIMATOR_MULTIPLE if slow else FIXED_ESTIMATOR_MULTIPLE
         estimator = KalmanDifferentiator(order, inner_multiple=m)
     if not adaptive:
         return NoiseDefaults(sd, estimator, None, given_pairs, None)
     pairs = PAIR_SMOOTHING if learning_smoothing is None else learning_smoothing
     # order 1 keeps its rule: measured on the tank, the cap made the run 4x worse
-    cap = NOISY_INNER_BANDWIDTH * (2.0 / order) ** 2 if order >= 2 else None
+    cap = NOISY_INNER_BANDWIDTH * (2.0 / order) ** 2 if order >= 2 and not wide else None
     law = adaptation  # a law the caller built (e.g. a SupervisedStrategy) is kept as it is
     if isinstance(adaptation, Adaptation):
         supervision = Supervision(noise_sd=tuple(sd.tolist()))
         law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q), supervision)
-    return NoiseDefaults(sd, estimator, law, pairs, cap)
+    rule = relative if learning_smoothing is None else None
+    return NoiseDefaults(sd, estimator, law, pairs, cap, rule)
+
+
+def pair_smoothing_rule(
+    order: int, dt: float, relative_sd: float, filter_speed: float, *, floor: int = PAIR_SMOOTHING
+) -> int:
+    """The learning pairs' extra width e for a sensor of noise ``relative_sd`` (docstring).
+
+    Parameters
+    ----------
+    order : int
+        Plant order n.
+    dt : float
+        Sampling period.
+    relative_sd : float
+        σ / s, the noise over the output scale.
+    filter_speed : float
+        ω, the magnitude of the reference filter's fastest pole (1 / time unit).
+    floor : int, default ``PAIR_SMOOTHING``
+        Smallest e returned.
+
+    Returns
+    -------
+    int
+        The smallest e >= ``floor`` with σ ||W_n|| <= ``PAIR_NOISE_RATIO`` s ω^n, at most
+        max(``floor``, floor(``PAIR_WIDTH_LIMIT`` / (ω Δt))).
+    """
+    widest = max(floor, int(PAIR_WIDTH_LIMIT / (filter_speed * dt)))
+    target = PAIR_NOISE_RATIO * filter_speed**order
+    y0 = np.zeros(1)
+    for e in range(floor, widest + 1):
+        W = LearningPairs(order, "robust", dt, y0, e).weights
+        if relative_sd * float(np.linalg.norm(W[order])) <= target:
+            return e
+    return widest
 
 
 def _with_dead_zone(settings: Adaptation, sd: np.ndarray, inverse: object, q: int) -> Adaptation:

@@ -39,7 +39,7 @@ def inverse():
     return identify(seed_plant("pendulum"), F, recipe).inverse
 
 
-def at_rest(inverse, law, engine="auto"):
+def at_rest(inverse, law, engine="auto", **options):
     """The pendulum held at 0 by a constant reference: only the sensor's noise moves d.
 
     The loop is the one ``noise_sd`` sets up (Kalman differentiator, slower inner loop,
@@ -47,7 +47,7 @@ def at_rest(inverse, law, engine="auto"):
     itself by 3.5 σ (|d| up to 15 σ), which no dead zone on the noise level can tell
     from an error.
     """
-    c = NIMC(F, copy.deepcopy(inverse), adaptation=law, noise_sd=SD)
+    c = NIMC(F, copy.deepcopy(inverse), adaptation=law, noise_sd=SD, **options)
     res = simulate(
         seed_plant("pendulum", "4.2"),
         c,
@@ -86,8 +86,11 @@ def test_the_supervised_strategy_noise_sd_builds_keeps_the_dead_zone(inverse):
     assert c.law.settings.dead_zone == DEAD_ZONE_SIGMAS * SD
     assert updates(c) == 0
     # the prediction-error dead zone alone (no dead zone on d) cuts learning on noise
-    _, c = at_rest(inverse, Adaptation(scale=1.0, dead_zone=0.0))
-    _, raw = at_rest(inverse, SupervisedStrategy(Adaptation(scale=1.0, dead_zone=0.0)))
+    # (on pairs of a fixed width: the pair rule would widen them at 2e-3 rad)
+    pairs = {"learning_smoothing": PAIR_SMOOTHING}
+    _, c = at_rest(inverse, Adaptation(scale=1.0, dead_zone=0.0), **pairs)
+    law = SupervisedStrategy(Adaptation(scale=1.0, dead_zone=0.0))
+    _, raw = at_rest(inverse, law, **pairs)
     assert 0 < updates(c) < updates(raw) / 3  # measured 28 against > 100
 
 

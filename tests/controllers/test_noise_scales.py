@@ -1,0 +1,112 @@
+"""``NIMC(noise_sd=)`` in the plant's own scales (issue 26): the learning pairs' width and
+the adaptive loop on a sensor whose noise is a percent of the span (a ms-scale stage)."""
+
+import copy
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
+from nimc_toolbox.controllers._learning import LearningPairs
+from nimc_toolbox.controllers._noise_aware import (
+    ADAPTIVE_ESTIMATOR_MULTIPLE,
+    FIXED_ESTIMATOR_MULTIPLE,
+    NOISY_INNER_BANDWIDTH,
+    PAIR_NOISE_RATIO,
+    PAIR_SMOOTHING,
+    PAIR_WIDTH_LIMIT,
+    pair_smoothing_rule,
+)
+from nimc_toolbox.design import IdentificationRecipe, identify
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import Plant
+from nimc_toolbox.references import square
+
+
+def stage() -> Plant:
+    """A micro-stage in ms: x'' + c x' + k (x - 0.01) = g tanh(u), x in [5, 15] mm."""
+    return Plant(
+        lambda d, u, p: d[2] + p.c * d[1] + p.k * (d[0] - 0.01) - p.g * ca.tanh(u),
+        order=2,
+        outputs=["x"],
+        inputs=["u"],
+        parameters={"c": 0.8, "k": 0.5, "g": 0.01},
+        operating_range=[(0.005, 0.015)],
+        input_range=[(-2.0, 2.0)],
+        name="stage",
+    )
+
+
+def pair_noise(e, dt, relative, speed, n=2):
+    W = LearningPairs(n, "robust", dt, np.zeros(1), e).weights
+    return relative * np.linalg.norm(W[n]) / speed**n
+
+
+@pytest.mark.parametrize(
+    ("dt", "relative", "speed"),
+    [(0.1, 0.01, 0.47), (0.01, 1e-3, 3.13), (1e-3, 0.02, 40.0), (0.1, 0.3, 0.47)],
+)
+def test_the_pair_rule_is_the_narrowest_window_within_its_noise_ratio(dt, relative, speed):
+    e = pair_smoothing_rule(2, dt, relative, speed)
+    widest = max(PAIR_SMOOTHING, int(PAIR_WIDTH_LIMIT / (speed * dt)))
+    assert PAIR_SMOOTHING <= e <= widest
+    if e < widest:
+        assert pair_noise(e, dt, relative, speed) <= PAIR_NOISE_RATIO
+    if e > PAIR_SMOOTHING:  # one narrower is too noisy
+        assert pair_noise(e - 1, dt, relative, speed) > PAIR_NOISE_RATIO
+
+
+def test_the_pair_rule_widens_with_the_noise_in_the_plants_scales():
+    # the micro-stage (1 % of its span, dt 0.1 ms, filter pole 0.47 / ms) needs more than 5
+    assert pair_smoothing_rule(2, 0.1, 0.01, 0.47) == 10
+    # Table 4.2 at 1e-3 rad (span 1, dt 0.01 s, pole 3.13 / s) keeps the floor
+    assert pair_smoothing_rule(2, 0.01, 1e-3, 3.13) == PAIR_SMOOTHING
+    # the same plant in other time units: the same window
+    assert pair_smoothing_rule(2, 1e-4, 0.01, 470.0) == 10
+    # far too much noise: the width limit
+    assert pair_smoothing_rule(2, 0.1, 0.3, 0.47) == int(PAIR_WIDTH_LIMIT / (0.47 * 0.1))
+
+
+def test_a_wide_dead_zone_keeps_the_fixed_loop_and_a_narrow_one_the_slower():
+    plant = stage()
+    F = design_filter(10.0, 0.9)
+    fixed = NIMC(F, ExactInverse(plant), noise_sd=1e-4)
+    wide = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-4)  # 1 % span
+    narrow = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-6)
+    for c in (fixed, wide, narrow):
+        c.reset(0.1, np.full(1, 0.01))
+    assert wide.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
+    assert wide.inner_bandwidth_used == fixed.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
+    assert wide.learning_smoothing_used == 10
+    assert narrow.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
+    assert narrow.inner_bandwidth_used == NOISY_INNER_BANDWIDTH
+    assert narrow.learning_smoothing_used == PAIR_SMOOTHING
+    given = NIMC(
+        F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-4, learning_smoothing=3
+    )
+    given.reset(0.1, np.full(1, 0.01))
+    assert given.learning_smoothing_used == 3  # what the caller gives is kept
+
+
+def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage():
+    """The user trial: a ms-scale stage, noise 1 % of the span, the plant drifted.
+
+    Before the pair rule and the wide-dead-zone rule the adaptive run grew (MSE 3.3e-7,
+    27x the fixed loop's 1.2e-8, with README-default identification).
+    """
+    plant = stage()
+    F = design_filter(10.0, 0.9)
+    recipe = IdentificationRecipe(n_samples=400, integrator="rk")
+    inverse = identify(plant, F, recipe).inverse
+    drifted = plant.with_parameters(c=1.2, g=0.008)
+    runs = {}
+    for name, adaptation in (("fixed", None), ("adaptive", Adaptation())):
+        c = NIMC(F, copy.deepcopy(inverse), adaptation=adaptation, noise_sd=1e-4)
+        runs[name] = simulate(
+            drifted, c, square(6e-3, 1.4e-2, 40.0), 0.1, 80.0, "rk", measurement_noise=1e-4, seed=1
+        )
+    assert runs["fixed"].verdict.kind.value == "tracking"
+    assert runs["adaptive"].verdict.kind.value == "tracking"
+    assert runs["adaptive"].mse[0] <= 1.5 * runs["fixed"].mse[0]
