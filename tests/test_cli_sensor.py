@@ -78,3 +78,27 @@ def test_sweep_noise_axis_flag(tmp_path, capsys):
     table = pd.read_parquet(out / "results.parquet")
     assert sorted(table["noise_sd"]) == [0.0, 0.001]
     assert main(["sweep", "pendulum", "--noise", "0", "--param", "noise_sd=0", "--serial"]) == 2
+
+
+def test_simulate_and_compare_noise_sd_flag(tmp_path, tank, capsys):
+    noisy = _run(tmp_path, tank, "noisy", "--noise", "0.008")
+    aware = _run(tmp_path, tank, "aware", "--noise", "0.008", "--noise-sd", "auto")
+    given = _run(tmp_path, tank, "given", "--noise", "0.008", "--noise-sd", "0.008")
+    assert aware == given  # auto is the sensor's level
+    assert aware["u_tv"] < noisy["u_tv"] / 2  # the Kalman differentiator noise_sd sets
+    args = ["simulate", tank, "--ts", "2", "--controller", "exact", "--no-progress"]
+    capsys.readouterr()
+    assert main([*args, "--noise-sd", "auto"]) != 0
+    assert "--noise-sd auto takes the sensor's level" in capsys.readouterr().err
+    assert main([*args, "--noise", "0.008", "--noise-sd", "loud"]) != 0
+    assert "--noise-sd must be a number" in capsys.readouterr().err
+    args = ["compare", tank, "--ts", "2", "--reference", "square:0.8:1.6:10", "--t-final", "2"]
+    base = [*args, "--controllers", "exact", "--no-progress", "--noise", "0.008"]
+    for extra in ([], ["--noise-sd", "auto"]):
+        assert main([*base, "--json", str(tmp_path / f"c{len(extra)}.json"), *extra]) == 0
+    capsys.readouterr()
+    plain = json.loads((tmp_path / "c0.json").read_text())
+    auto = json.loads((tmp_path / "c2.json").read_text())
+    assert "noise_sd" not in json.dumps(plain["settings"]) and auto["settings"]["noise_sd"] == [
+        0.008
+    ]

@@ -20,6 +20,7 @@ __all__ = [
     "add_sensor_options",
     "check_outputs",
     "load_plant",
+    "noise_sd_arg",
     "parse_pairs",
     "parse_u_limit",
     "recipe_from_args",
@@ -29,8 +30,13 @@ __all__ = [
 ]
 
 
-def add_sensor_options(parser: argparse.ArgumentParser, *, seed: bool = True) -> None:
-    """``--noise SD``, ``--quantization Q``, ``--noise-seed N`` and ``--estimator NAME``."""
+def add_sensor_options(
+    parser: argparse.ArgumentParser, *, seed: bool = True, noise_aware: bool = False
+) -> None:
+    """The sensor flags: ``--noise``, ``--quantization``, ``--noise-seed``, ``--estimator``.
+
+    With ``noise_aware`` also ``--noise-sd SD|auto`` (``NIMC(noise_sd=)``).
+    """
     g = parser.add_argument_group("sensor")
     g.add_argument(
         "--noise",
@@ -46,6 +52,13 @@ def add_sensor_options(parser: argparse.ArgumentParser, *, seed: bool = True) ->
         choices=list(ESTIMATORS),
         help="state estimator of the NIMC and NMPC (default finite-difference)",
     )
+    if noise_aware:
+        g.add_argument(
+            "--noise-sd",
+            metavar="SD|auto",
+            help="NIMC(noise_sd=SD): the noise-aware NIMC settings (docs/sensors.md); "
+            "'auto' takes the sensor's level (--noise, or --quantization / sqrt(12))",
+        )
 
 
 def sensor_noise_sd(args: argparse.Namespace) -> float | None:
@@ -55,6 +68,26 @@ def sensor_noise_sd(args: argparse.Namespace) -> float | None:
     if args.quantization:
         return float(args.quantization) / 12**0.5
     return None
+
+
+def noise_sd_arg(args: argparse.Namespace) -> float | None:
+    """``--noise-sd`` as a number (None when not given); 'auto' is the sensor's level."""
+    given = getattr(args, "noise_sd", None)
+    if given is None:
+        return None
+    if given == "auto":
+        level = sensor_noise_sd(args)
+        if level is None:
+            raise InvalidParameterError(
+                "--noise-sd auto takes the sensor's level: give --noise SD or --quantization Q"
+            )
+        return level
+    try:
+        return float(given)
+    except ValueError:
+        raise InvalidParameterError(
+            f"--noise-sd must be a number (output units) or 'auto', got {given!r}"
+        ) from None
 
 
 def add_output_options(parser: argparse.ArgumentParser, *, plot: bool = True) -> None:

@@ -15,6 +15,7 @@ from ._common import (
     add_sensor_options,
     check_outputs,
     load_plant,
+    noise_sd_arg,
     parse_u_limit,
     recipe_from_args,
     write_json,
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
             quantization=args.quantization,
             seed=args.noise_seed,
             estimator=args.estimator,
+            noise_sd=args.noise_sd if args.noise_sd == "auto" else noise_sd_arg(args),
             recipe=recipe_from_args(args, integrator=args.integrator, dt=args.dt),
         )
     print(result.table())
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(
             args.json,
-            {"rows": result.to_records(), "design": result.design},
+            {"rows": result.to_records(), "design": result.design, "settings": result.settings},
             overwrite=args.overwrite,
         )
     return 0
@@ -137,5 +139,5 @@ def add_parser(sub: Any) -> None:
         help="replace a --json file that exists; write --out beside files of yours (kept)",
     )
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_sensor_options(c)
+    add_sensor_options(c, noise_aware=True)
     c.set_defaults(func=run)

@@ -8,7 +8,15 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import NIMC, NMPC, Adaptation, ExactInverse, FuzzyInverse, SupervisedStrategy
+from ..controllers import (
+    NIMC,
+    NMPC,
+    Adaptation,
+    AdaptiveStrategy,
+    ExactInverse,
+    FuzzyInverse,
+    SupervisedStrategy,
+)
 from ..design import baseline, identify, tune_baseline
 from ..estimation import make_estimator
 from ..exceptions import InvalidParameterError, RLSWindupWarning
@@ -32,6 +40,7 @@ from ._common import (
     add_sensor_options,
     check_outputs,
     load_plant,
+    noise_sd_arg,
     parse_u_limit,
     recipe_from_args,
     save_figure,
@@ -57,6 +66,11 @@ def parse_drift(items: list[str] | None) -> dict[str, float]:
 
 
 def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
+    if noise_sd_arg(args) is not None:
+        raise InvalidParameterError(
+            "--noise-sd is for plant files: a dissertation plant runs the reproduction's "
+            "settings (nimc reproduce)"
+        )
     if args.region is not None or args.ident_samples is not None:
         raise InvalidParameterError(
             "--region and --samples are for plant files: a dissertation plant is identified "
@@ -115,14 +129,23 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     integ = args.integrator or "rk_checked"
     u_limit = parse_u_limit(args.u_limit)
     adaptation: Any = None
+    aware = noise_sd_arg(args)
     if args.adaptive:
         adaptation = Adaptation() if args.strategy == "literal" else SupervisedStrategy()
+        if aware is not None:  # noise_sd builds the supervisor (with its dead zones)
+            literal = args.strategy == "literal"
+            adaptation = AdaptiveStrategy(Adaptation()) if literal else Adaptation()
     est = make_estimator(
         args.estimator, nominal.order, model=nominal, noise_sd=sensor_noise_sd(args)
     )
     if args.controller == "exact":
         controller: Any = NIMC(
-            F, ExactInverse(nominal), adaptation=adaptation, u_limit=u_limit, estimator=est
+            F,
+            ExactInverse(nominal),
+            adaptation=adaptation,
+            u_limit=u_limit,
+            estimator=est,
+            noise_sd=aware,
         )
     elif args.controller == "fuzzy":
         if getattr(args, "inverse", None):  # learned elsewhere (e.g. `nimc identify` from a log)
@@ -135,7 +158,9 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         else:
             recipe = recipe_from_args(args, integrator=integ, dt=args.dt)
             inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
-        controller = NIMC(F, inverse, adaptation=adaptation, u_limit=u_limit, estimator=est)
+        controller = NIMC(
+            F, inverse, adaptation=adaptation, u_limit=u_limit, estimator=est, noise_sd=aware
+        )
     elif args.controller == "nmpc":
         controller = NMPC(
             F, nominal, u_limit=u_limit, solver=args.solver or NMPC_SOLVER, estimator=est
@@ -313,6 +338,6 @@ def add_parser(sub: Any) -> None:
         help="sampling period (plant time unit), of the identification too",
     )
     add_identification_options(s)
-    add_sensor_options(s)
+    add_sensor_options(s, noise_aware=True)
     add_output_options(s)
     s.set_defaults(func=run)

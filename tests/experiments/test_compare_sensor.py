@@ -68,3 +68,31 @@ def test_compare_has_noise_rows_and_a_noise_table(tmp_path):
     )
     with pytest.raises(InvalidParameterError, match="estimator must be one of"):
         compare(plant, F, ref, t_final=0.5, controllers=("exact",), progress=False, estimator="x")
+
+
+def test_compare_gives_its_nimcs_noise_sd_in_the_clean_and_the_noisy_runs():
+    plant, F, ref = tank(), design_filter(2.0, order=1), square(0.8, 1.6, 10.0)
+    sd = 0.01 * 0.8
+    kw = {"t_final": 3.0, "controllers": ("exact",), "progress": False, "seed": 3}
+    result = compare(plant, F, ref, measurement_noise=sd, noise_sd="auto", **kw)
+    assert result.settings["noise_sd"] == [sd]
+    for name, sensor in (("nominal", {}), ("nominal + sensor", {"measurement_noise": sd})):
+        own = simulate(
+            plant,
+            NIMC(F, ExactInverse(plant), noise_sd=sd),
+            ref,
+            0.01,
+            3.0,
+            "cvodes",
+            seed=3,
+            **sensor,
+        )
+        assert result.row(name, "exact").mse[0] == pytest.approx(own.mse[0], rel=1e-12)
+    plain = compare(plant, F, ref, measurement_noise=sd, **kw)
+    assert "noise_sd" not in plain.settings
+    noisy = ("nominal + sensor", "exact")
+    assert result.row(*noisy).u_tv[0] < plain.row(*noisy).u_tv[0]  # the Kalman differentiator
+    with pytest.raises(InvalidParameterError, match="noise_sd='auto'"):
+        compare(plant, F, ref, noise_sd="auto", **kw)
+    with pytest.raises(InvalidParameterError, match="noise_sd must be"):
+        compare(plant, F, ref, measurement_noise=sd, noise_sd="loud", **kw)

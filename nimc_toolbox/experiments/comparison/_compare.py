@@ -470,6 +470,7 @@ def compare(
     estimator: str | StateEstimator | None = None,
     learning_smoothing: int = 0,
     recipe: IdentificationRecipe | None = None,
+    noise_sd: float | Sequence[float] | str | None = None,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
 
@@ -524,6 +525,14 @@ def compare(
         The identification's settings; its ``dt`` (when None), ``integrator`` (when the
         default) and ``region`` (when None) are this call's. The inverse is identified
         under ``u_limit``.
+    noise_sd : float, sequence of float or "auto", optional
+        ``NIMC(noise_sd=)`` for the exact, fuzzy, adaptive and literal NIMC, in the clean
+        and the sensor's runs alike (so the noise rows compare one controller with and
+        without noise): the noise-aware estimator, inner loop, learning pairs and dead
+        zones (docs/sensors.md). "auto": the sensor's level, ``measurement_noise``'s sd
+        or ``quantization`` / sqrt(12). The adaptive NIMC's default strategy is then
+        ``Adaptation()`` under the supervisor ``noise_sd`` builds (with its dead zones);
+        a given ``adaptation`` is kept. None (default): the noise-free settings.
 
     Returns
     -------
@@ -567,7 +576,10 @@ def compare(
         return make_estimator(estimator, plant.order, model=plant, noise_sd=sd)
 
     est()  # checked now
-    smooth = learning_smoothing
+    noise_sd = _noise_level(noise_sd, sd, sensor)
+    aware = {} if noise_sd is None else {"noise_sd": noise_sd}
+    # under noise_sd an unset smoothing is the pair rule's (None), not 0
+    smooth = learning_smoothing if learning_smoothing or noise_sd is None else None
     todo = len(controllers) * len(runs_of)
     learned = {"fuzzy", "adaptive", "literal"}
     design_steps = int(learned & set(controllers) != set()) + sum(
@@ -581,7 +593,7 @@ def compare(
             warnings.simplefilter("ignore", RLSWindupWarning)
             if "exact" in controllers:
                 built["exact"] = lambda: NIMC(
-                    filter, ExactInverse(plant), u_limit=u_limit, estimator=est(), **imc
+                    filter, ExactInverse(plant), u_limit=u_limit, estimator=est(), **aware, **imc
                 )
             if "nmpc" in controllers:
                 nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
@@ -627,9 +639,16 @@ def compare(
                         "attempts": list(ident.attempts),
                         "notes": list(ident.notes),
                     }
-                law = adaptation if adaptation is not None else SupervisedStrategy()
+                law = adaptation
+                if law is None:  # noise_sd builds the supervisor with its dead zones
+                    law = SupervisedStrategy() if noise_sd is None else Adaptation()
                 built["fuzzy"] = lambda: NIMC(
-                    filter, copy.deepcopy(ident.inverse), u_limit=u_limit, estimator=est(), **imc
+                    filter,
+                    copy.deepcopy(ident.inverse),
+                    u_limit=u_limit,
+                    estimator=est(),
+                    **aware,
+                    **imc,
                 )
                 built["adaptive"] = lambda: NIMC(
                     filter,
@@ -638,6 +657,7 @@ def compare(
                     u_limit=u_limit,
                     estimator=est(),
                     learning_smoothing=smooth,
+                    **aware,
                     **imc,
                 )
                 built["literal"] = lambda: NIMC(
@@ -646,6 +666,7 @@ def compare(
                     adaptation=Adaptation(),
                     u_limit=u_limit,
                     estimator=est(),
+                    **aware,
                     **imc,
                 )
                 bar.update(1)
@@ -704,6 +725,7 @@ def compare(
                 if sensor
                 else {}
             ),
+            **({} if noise_sd is None else {"noise_sd": np.atleast_1d(noise_sd).tolist()}),
         },
         design=design,
         seconds=time.perf_counter() - t0,
@@ -711,6 +733,24 @@ def compare(
     if out is not None:
         result.write(out, overwrite=overwrite)
     return result
+
+
+def _noise_level(
+    noise_sd: float | Sequence[float] | str | None, sensor_sd: np.ndarray | None, sensor: bool
+) -> float | np.ndarray | None:
+    """The ``noise_sd`` of compare: None, a level (checked by the NIMC), or "auto"'s."""
+    if isinstance(noise_sd, str):
+        if noise_sd != "auto":
+            raise InvalidParameterError(
+                f"noise_sd must be a number, one per output or 'auto', got {noise_sd!r}"
+            )
+        if not sensor or sensor_sd is None:
+            raise InvalidParameterError(
+                "noise_sd='auto' takes the sensor's level: give measurement_noise (an sd) "
+                "or quantization"
+            )
+        return sensor_sd
+    return noise_sd
 
 
 def _recipe(
