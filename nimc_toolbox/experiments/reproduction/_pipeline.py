@@ -8,6 +8,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from ..._files import check_folder_destination
+from ._noise_section import NOISE_TABLES, noise_study
 from ._report import REPORT_FILES, write_report
 from ._reproduction import Reproduction, count_runs, reproduce_runs
 
@@ -77,9 +78,22 @@ def reproduce(
             client=client,
             **subsets,
         )
+        if ablations and _runs_the_pendulum(subsets):  # the noise section (issue 26)
+            t0 = time.perf_counter()
+            tables = subsets.get("tables")
+            tables = NOISE_TABLES if tables is None else [t for t in NOISE_TABLES if t in tables]
+            rep.noise = noise_study(t_final=t_final, tables=tables) if tables else []
+            rep.timings["noise section"] = time.perf_counter() - t0
     finally:
         bar.close()
     t0 = time.perf_counter()
     paths = write_report(rep, out, figures=figures, overwrite=overwrite)
     rep.timings["report and figures" if figures else "report"] = time.perf_counter() - t0
     return rep, paths
+
+
+def _runs_the_pendulum(subsets: dict[str, Any]) -> bool:
+    plants, settings = subsets.get("plants"), subsets.get("settings")
+    return (plants is None or "pendulum" in plants) and (
+        settings is None or "realistic" in settings
+    )

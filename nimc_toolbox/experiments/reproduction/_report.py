@@ -33,6 +33,7 @@ from ._claims import claims_section
 from ._divergence import BAND_SPANS, band
 from ._findings import findings
 from ._magnitude_search import load_search, search_section
+from ._noise_section import noise_section
 from ._report_figures import criterion_figure, run_figure, static_figures
 from ._report_tables import (
     Index,
@@ -129,6 +130,7 @@ def build_results(rep: Reproduction, command: str = "nimc reproduce") -> dict[st
         },
         "runs": [r.summary() for r in rep.runs],
         "variants": [{**run.summary(), "variant": key[3]} for key, run in rep.variants.items()],
+        "noise": rep.noise,
     }
 
 
@@ -337,6 +339,7 @@ def render_markdown(
             if setting in criterion_figures:
                 caption, name = criterion_figures[setting]
                 lines += [f"{caption}:", "", f"![{caption}](figures/{name})", ""]
+    lines += noise_section(results)
     lines += findings(results)
     lines += search_section(search)
     if static:

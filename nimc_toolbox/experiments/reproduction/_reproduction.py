@@ -169,6 +169,8 @@ class Reproduction:
     ``full`` and ``none`` are the main ``adaptive`` and ``fuzzy`` runs when those ran."""
     timings: dict[str, float] = field(default_factory=dict)
     """Wall seconds by part (:data:`TIMING_PARTS`; ``nimc reproduce`` adds the report's)."""
+    noise: list[dict[str, Any]] = field(default_factory=list)
+    """The noise section's rows (:func:`~._noise_section.noise_study`; ``nimc reproduce``)."""
 
     def variant(self, setting: str, table: str, plant: str, name: str) -> Run:
         """The run of variant ``name`` (KeyError if it was not run)."""
