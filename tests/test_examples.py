@@ -127,3 +127,10 @@ def test_new_user_plants_meet_issue_25(name):
     assert all(np.isfinite(v) for v in nmse.values())
     assert nmse["nominal", "fuzzy"] <= max(10 * nmse["nominal", "exact"], 1e-4)
     assert nmse["drifted", "adaptive"] <= nmse["drifted", "fuzzy"]
+
+
+def test_noisy_micro_stage_adaptive_as_good_as_fixed_under_noise_sd():
+    r = load(Path(__file__).parents[1] / "examples" / "noisy_micro_stage.py").main(plot=False)
+    aware, fixed = r["mse adaptive, noise_sd=0.0001"], r["mse fixed, noise_sd=0.0001"]
+    assert aware <= 1.5 * fixed
+    assert aware < r["mse adaptive, noise_sd=None"] / 100
