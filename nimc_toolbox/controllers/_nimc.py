@@ -151,7 +151,10 @@ class NIMC(IOSystemExport):
         what is left open for a noisy sensor
         (:mod:`~nimc_toolbox.controllers._noise_aware`, docs/sensors.md): a Kalman
         differentiator following the inner loop, and for an adaptive NIMC a slower
-        inner loop (order >= 2), smoothed learning pairs and the supervised strategy with a dead
+        inner loop (order >= 2; not when the dead zone is wider than 2 % of the span:
+        then the fixed loop's), learning pairs smoothed in the run's scales
+        (:func:`~nimc_toolbox.controllers._noise_aware.pair_smoothing_rule`, the width
+        used in :attr:`learning_smoothing_used`) and the supervised strategy with a dead
         zone of 6 σ. None (the default): nothing changes.
 
     Notes
@@ -195,6 +198,7 @@ class NIMC(IOSystemExport):
             None if inner_bandwidth is None else check_positive(inner_bandwidth, "inner_bandwidth")
         )
         self.inner_bandwidth_used: float | None = None
+        self.learning_smoothing_used: int | None = None
         if not isinstance(inverse, InverseModel):
             raise InvalidParameterError(
                 "inverse must implement InverseModel (n_outputs, order, __call__(D) -> u), "
