@@ -9,7 +9,9 @@ Cases (the plant the loop runs on, the inverse's design):
 * **tank** (order 1, level in m over [0.8, 1.6], ``benchmarks/noise_own_plants.py``) and
   **si_small** (order 2, x in [5, 15] mm, Δt = 1 ms, ``examples/new_user_plants.py``),
   each run on its drifted plant with inverses identified on the nominal one as
-  :func:`~nimc_toolbox.compare` does; sensors: none, noise at 1 % of the operating span,
+  :func:`~nimc_toolbox.compare` does; **stage** (order 2, a micro-stage in ms,
+  ``examples/noisy_micro_stage.py``, Δt 0.1 ms, drifted c 0.8 -> 1.2, g 0.01 -> 0.008);
+  sensors: none, noise at 1 % of the operating span,
   a quantiser of 1 % of the span.
 
 Controllers: exact NIMC, fuzzy NIMC, adaptive fuzzy NIMC (``Adaptation()``, the literal
@@ -47,6 +49,7 @@ from nimc_toolbox.references import square
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 from new_user_plants import si_small
+from noisy_micro_stage import stage
 
 KINDS = ("exact", "fuzzy", "adaptive")
 
@@ -120,6 +123,16 @@ CASES = {
         }
     ),
     "si_small": lambda: own_case(si_small()),
+    "stage": lambda: own_case(
+        {
+            "plant": stage(),
+            "filter": design_filter(10.0, 0.9),
+            "reference": square(6e-3, 1.4e-2, 40.0),
+            "dt": 0.1,
+            "t_final": 120.0,
+            "drift": {"c": 1.2, "g": 0.008},
+        }
+    ),
 }
 
 

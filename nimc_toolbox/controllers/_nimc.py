@@ -151,7 +151,7 @@ class NIMC(IOSystemExport):
         what is left open for a noisy sensor
         (:mod:`~nimc_toolbox.controllers._noise_aware`, docs/sensors.md): a Kalman
         differentiator following the inner loop, and for an adaptive NIMC a slower
-        inner loop (order >= 2; not when the dead zone is wider than 2 % of the span:
+        inner loop (order >= 2; not when the dead zone is wider than 1 % of the span:
         then the fixed loop's), learning pairs smoothed in the run's scales
         (:func:`~nimc_toolbox.controllers._noise_aware.pair_smoothing_rule`, the width
         used in :attr:`learning_smoothing_used`) and the supervised strategy with a dead

@@ -34,7 +34,8 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
   RLS learnt it (errors in the variables) and the run grew (MSE 3.3e-7 against the
   fixed loop's 1.2e-8); e = 10 (4 %) learnt without harm (4.8e-8). On Table 4.2's
   pendulum the rule keeps e = 5 at 1e-4 and 1e-3 rad;
-* **a wide dead zone** (``DEAD_ZONE_SIGMAS`` σ / s above ``WIDE_DEAD_ZONE``): learning
+* **a wide dead zone** (``DEAD_ZONE_SIGMAS`` σ / s above ``WIDE_DEAD_ZONE``, order
+  n >= 2): learning
   then acts only on transients, the slower inner loop and estimator would trade the
   inner loop's correction for learning that seldom happens, so the adaptive NIMC keeps
   the fixed one's inner loop and estimator (with the inverse unchanged it *is* the
@@ -98,11 +99,12 @@ PAIR_SMOOTHING = 5
 DEAD_ZONE_SIGMAS = 6.0
 """The dead zone on max_i |d_i| / s_i, in noise standard deviations (σ_i / s_i)."""
 
-WIDE_DEAD_ZONE = 0.02
-"""A dead zone (fraction of the output scale) above which an adaptive NIMC keeps the
-fixed NIMC's inner loop and estimator (module docstring; measured between 0.6 % on
-Table 4.2 at 1e-3 rad, where the slower loop helps, and 6 % on the micro-stage, where
-it cost a factor 4 in MSE)."""
+WIDE_DEAD_ZONE = 0.01
+"""A dead zone (fraction of the output scale) above which an adaptive NIMC of order
+n >= 2 keeps the fixed NIMC's inner loop and estimator (module docstring; measured
+between 0.6 % on Table 4.2 at 1e-3 rad, where the slower loop helps, and 1.7 % on the
+micro-stage's 1 % quantiser, where it made the adaptive NIMC 5.6x worse than the fixed
+one; 6 % under its 1 % white noise: 4x)."""
 
 PAIR_NOISE_RATIO = 0.05
 """Largest σ ||W_n|| / (s ω^n) of a learning pair's highest derivative (module docstring)."""
@@ -189,7 +191,8 @@ def noise_defaults(
     settings = adaptation if isinstance(adaptation, Adaptation) else Adaptation()
     relative = float(np.max(sd / output_scale(settings, operating_span(inverse), q)))
     zone = settings.dead_zone if settings.dead_zone is not None else DEAD_ZONE_SIGMAS * relative
-    wide = isinstance(adaptation, Adaptation) and zone > WIDE_DEAD_ZONE
+    # order 1 has no slower loop to give up; its ω = 4λ was the better one (the tank)
+    wide = isinstance(adaptation, Adaptation) and zone > WIDE_DEAD_ZONE and order >= 2
     if estimator is None:
         slow = adaptive and not wide
         m = ADAPTIVE_ESTIMATOR_MULTIPLE if slow else FIXED_ESTIMATOR_MULTIPLE

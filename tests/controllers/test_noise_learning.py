@@ -122,9 +122,10 @@ def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_keeps_its_inner_loop(in
 
 def test_noise_sd_sets_the_adaptive_nimc_together(inverse):
     span = float(np.max(operating_span(inverse)))
-    c = NIMC(F, inverse, adaptation=Adaptation(), noise_sd=2e-3)
+    # 1e-3 rad: a dead zone of 0.6 % of the span (2e-3 would be wide: the fixed loop's)
+    c = NIMC(F, inverse, adaptation=Adaptation(), noise_sd=1e-3)
     assert isinstance(c.law, SupervisedStrategy)
-    assert c.law.settings.dead_zone == pytest.approx(DEAD_ZONE_SIGMAS * 2e-3 / span)
+    assert c.law.settings.dead_zone == pytest.approx(DEAD_ZONE_SIGMAS * 1e-3 / span)
     assert c.learning_smoothing == PAIR_SMOOTHING
     assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
     c.reset(0.01, np.zeros(1))

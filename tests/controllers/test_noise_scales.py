@@ -75,8 +75,12 @@ def test_a_wide_dead_zone_keeps_the_fixed_loop_and_a_narrow_one_the_slower():
     fixed = NIMC(F, ExactInverse(plant), noise_sd=1e-4)
     wide = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-4)  # 1 % span
     narrow = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-6)
-    for c in (fixed, wide, narrow):
+    # a quantiser of 1 % of the span: sigma = step / sqrt(12), a dead zone of 1.7 %
+    quantised = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-4 / 12**0.5)
+    for c in (fixed, wide, narrow, quantised):
         c.reset(0.1, np.full(1, 0.01))
+    assert quantised.inner_bandwidth_used == fixed.inner_bandwidth_used  # measured: 5.6x
+    assert quantised.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE  # worse if slow
     assert wide.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
     assert wide.inner_bandwidth_used == fixed.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
     assert wide.learning_smoothing_used == 10
@@ -110,3 +114,18 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
     assert runs["fixed"].verdict.kind.value == "tracking"
     assert runs["adaptive"].verdict.kind.value == "tracking"
     assert runs["adaptive"].mse[0] <= 1.5 * runs["fixed"].mse[0]
+
+
+def test_a_first_order_adaptive_nimc_keeps_its_estimator_under_a_wide_dead_zone():
+    tank = Plant(
+        lambda d, u, p: d[1] + 0.5 * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1,
+        outputs=["h"],
+        inputs=["q"],
+        parameters={},
+        operating_range=[(0.8, 1.6)],
+    )
+    c = NIMC(
+        design_filter(2.0, order=1), ExactInverse(tank), adaptation=Adaptation(), noise_sd=8e-3
+    )
+    assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE  # 6 σ / s = 6 %
