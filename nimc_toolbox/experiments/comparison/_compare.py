@@ -61,8 +61,10 @@ from ...references import Reference
 from ...simulation import SimResult, simulate
 from .._reporting import markdown_to_html
 from .._solver import NMPC_SOLVER
+from ._findings import comparison_findings
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import (
+    LABELS,
     cells_text,
     filter_text,
     ms_text,
@@ -82,16 +84,6 @@ EXTRA_CONTROLLERS = ("literal",)
 """Controllers :func:`compare` runs when asked: ``"literal"`` is the adaptive fuzzy NIMC
 with the dissertation's strategy as printed (``Adaptation()``, no supervisor), beside
 ``"adaptive"`` (supervised by default)."""
-
-LABELS = {
-    "exact": "exact-inverse NIMC",
-    "fuzzy": "fuzzy NIMC",
-    "adaptive": "adaptive fuzzy NIMC",
-    "literal": "adaptive fuzzy NIMC (literal §3.8)",
-    "pidflc": "PID-FLC (tuned)",
-    "pid": "PID (tuned)",
-    "nmpc": "NMPC",
-}
 
 TUNING_BUDGET = {"maxiter": 5, "popsize": 4}
 """Differential evolution's budget per baseline in :func:`compare` (72-96 runs for one
@@ -218,86 +210,7 @@ class Comparison:
             )
         return "\n".join(lines)
 
-    def findings(self) -> list[str]:
-        """Sentences formatted from the measured rows (nothing is asserted that was not run)."""
-        out = []
-        for plant in dict.fromkeys(r.plant for r in self.rows):
-            rows = [r for r in self.rows if r.plant == plant]
-            stable = [r for r in rows if r.bounded]
-            if stable:
-                best = min(stable, key=lambda r: max(r.mse))
-                out.append(
-                    f"On the {plant} plant the lowest worst-channel MSE is {max(best.mse):.3g} "
-                    f"({LABELS[best.controller]}); {len(stable)} of {len(rows)} controllers "
-                    "stay bounded."
-                )
-            for r in rows:
-                if r.diverged:
-                    out.append(
-                        f"{LABELS[r.controller]} diverges on the {plant} plant at "
-                        f"{r.t_diverged:.3g} s ({r.cause.split(':')[0]})."
-                    )
-                elif r.verdict and r.verdict != "tracking":
-                    out.append(
-                        f"{LABELS[r.controller]} on the {plant} plant: {r.verdict} "
-                        f"({r.verdict_reason})."
-                    )
-                elif max(r.chatter) > 0.1:
-                    out.append(
-                        f"{LABELS[r.controller]} chatters on the {plant} plant: "
-                        f"{max(r.chatter):.0%} of the samples flip the input's rate."
-                    )
-            outside = [r for r in rows if r.violation_fraction]
-            if outside:
-                inside = [LABELS[r.controller] for r in rows if not r.violation_fraction]
-                out.append(
-                    f"On the {plant} plant the input leaves the limits in force (u_limit "
-                    "within the plant's input_range) under "
-                    + ", ".join(
-                        f"{LABELS[r.controller]} ({r.violation_fraction:.1%} of the samples, "
-                        f"by up to {r.violation:.3g})"
-                        for r in outside
-                    )
-                    + (f"; never under {', '.join(inside)}" if inside else "")
-                    + "."
-                )
-            out += self._solver_findings(plant, rows)
-        if self.drift:
-            for c in ("fuzzy", "adaptive", "literal", "nmpc"):
-                try:
-                    a, b = self.row("nominal", c), self.row("drifted", c)
-                except KeyError:
-                    continue
-                out.append(
-                    f"{LABELS[c]}: worst-channel MSE {max(a.mse):.3g} nominal, "
-                    f"{max(b.mse):.3g} drifted."
-                )
-        return out
-
-    def _solver_findings(self, plant: str, rows: Sequence[ComparisonRow]) -> list[str]:
-        out = []
-        for r in rows:
-            sv = r.solver
-            if sv is None:
-                continue
-            text = f"{LABELS[r.controller]} on the {plant} plant: {sv['failures']} failed solves"
-            if sv["failures"]:
-                first = sv["failure_events"][0]
-                text += f" (first at {first['t']:.3g} s, {first['status']}; each recorded)"
-            text += (
-                f"; solve time per sample median {ms_text(sv['solve_time_median'])} ms, "
-                f"max {ms_text(sv['solve_time_max'])} ms"
-            )
-            others = [o for o in rows if o.solver is None]
-            if others:
-                fastest = min(others, key=lambda o: o.seconds_per_sample)
-                text += (
-                    f"; wall time per sample {1e3 * r.seconds_per_sample:.2f} ms against "
-                    f"{1e3 * fastest.seconds_per_sample:.2f} ms for the "
-                    f"{LABELS[fastest.controller]} (same plant integration)"
-                )
-            out.append(text + ".")
-        return out
+    findings = comparison_findings
 
     def to_records(self) -> list[dict[str, Any]]:
         """The rows as plain dicts (for JSON or a DataFrame)."""

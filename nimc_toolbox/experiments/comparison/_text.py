@@ -11,7 +11,27 @@ import numpy as np
 from ...design import TuningResult
 from ...references import Reference
 
-__all__ = ["cells_text", "filter_text", "ms_text", "reference_text", "sensor_text", "tuning_record"]
+__all__ = [
+    "LABELS",
+    "cells_text",
+    "filter_text",
+    "ms_text",
+    "reference_text",
+    "sensor_text",
+    "tuning_record",
+]
+
+
+LABELS = {
+    "exact": "exact-inverse NIMC",
+    "fuzzy": "fuzzy NIMC",
+    "adaptive": "adaptive fuzzy NIMC",
+    "literal": "adaptive fuzzy NIMC (literal §3.8)",
+    "pidflc": "PID-FLC (tuned)",
+    "pid": "PID (tuned)",
+    "nmpc": "NMPC",
+}
+"""Controller kind -> its name in the tables and sentences."""
 
 
 def ms_text(seconds: float | None) -> str:
