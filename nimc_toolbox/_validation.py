@@ -23,6 +23,7 @@ __all__ = [
     "check_names",
     "check_positive",
     "check_real",
+    "check_time_unit",
     "require_extra",
 ]
 
@@ -378,3 +379,12 @@ def as_real_array(
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
         raise NonFiniteError(f"{name} must be finite; found {float(arr[bad])!r} at index {bad}")
     return arr
+
+
+def check_time_unit(unit: Any) -> str:
+    """A plant's time unit: a non-empty string without line breaks ("s", "h", "ms")."""
+    if not isinstance(unit, str) or not unit.strip() or "\n" in unit:
+        raise InvalidParameterError(
+            f"time_unit must be a non-empty one-line string such as 's' or 'h', got {unit!r}"
+        )
+    return unit.strip()

@@ -33,12 +33,12 @@ def run(args: argparse.Namespace) -> int:
     num = np.ravel(F.num[0][0])
     den = np.ravel(F.den[0][0])
     print(f"F(s) = {_poly(num, 's')} / ({_poly(den, 's')})   [rule={args.rule}]")
-    report = filter_report(F, args.ts, zeta, overshoot=args.overshoot)
+    report = filter_report(F, args.ts, zeta, overshoot=args.overshoot, time_unit=args.time_unit)
     print(report)
     if args.dt is not None:
         block = DiscreteFilter(F, args.dt, method=args.method)
         Fz = block.discrete[0]
-        print(f"\nF(z), dt = {args.dt} s, {args.method}:")
+        print(f"\nF(z), dt = {args.dt} {report.time_unit}, {args.method}:")
         print(f"  num: {np.array2string(np.ravel(Fz.num[0][0]), precision=8)}")
         print(f"  den: {np.array2string(np.ravel(Fz.den[0][0]), precision=8)}")
     if args.plot:
@@ -58,7 +58,12 @@ def add_parser(sub: Any) -> None:
         description="Design F(s) from ts and zeta (or overshoot), print it, its discrete "
         "coefficients and its measured step metrics beside the spec.",
     )
-    f.add_argument("--ts", type=float, required=True, help="2 %% settling time (s)")
+    f.add_argument("--ts", type=float, required=True, help="2 %% settling time, in --time-unit")
+    f.add_argument(
+        "--time-unit",
+        default="s",
+        help="the plant's time unit, for the text and plot (default s; e.g. h, ms)",
+    )
     f.add_argument("--zeta", type=float, help="damping ratio (default 0.9 if no --overshoot)")
     f.add_argument("--overshoot", type=float, help="max overshoot (percent), instead of --zeta")
     f.add_argument(
@@ -68,7 +73,9 @@ def add_parser(sub: Any) -> None:
         help="exact: measured ts equals the spec; dissertation: wn = 4/(zeta ts)",
     )
     f.add_argument("--order", type=int, default=2, help="filter order (default 2)")
-    f.add_argument("--dt", type=float, help="sampling period for the discrete coefficients (s)")
+    f.add_argument(
+        "--dt", type=float, help="sampling period for the discrete coefficients, in --time-unit"
+    )
     f.add_argument(
         "--method",
         choices=["backward_diff", "zoh", "tustin"],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +20,12 @@ def _read(args: argparse.Namespace) -> IdentificationData:
     outputs = tuple(s.strip() for s in args.output.split(","))
     kw: dict[str, Any] = {"time": args.time, "inputs": inputs, "outputs": outputs}
     if Path(args.data).suffix.lower() in (".parquet", ".pq"):
-        return IdentificationData.from_parquet(args.data, **kw)
-    return IdentificationData.from_csv(args.data, **kw)
+        data = IdentificationData.from_parquet(args.data, **kw)
+    else:
+        data = IdentificationData.from_csv(args.data, **kw)
+    if args.time_unit is not None:  # the log's time column in hours, ms, ...
+        data = dataclasses.replace(data, units={**data.units, "t": args.time_unit})
+    return data
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,6 +105,9 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--input", default="u", help="input column(s), comma-separated")
     s.add_argument("--output", default="y", help="output column(s), comma-separated")
     s.add_argument("--time", default="t", help="time column")
+    s.add_argument(
+        "--time-unit", help="unit of the time column, for the text (default s; e.g. h, ms)"
+    )
     s.add_argument("--filter-ts", type=float, required=True, help="the loop filter's settling time")
     s.add_argument("--zeta", type=float, default=0.9, help="the filter's damping")
     s.add_argument("--order", default="auto", help="plant order, or auto (default)")

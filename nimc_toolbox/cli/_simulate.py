@@ -204,15 +204,16 @@ def run(args: argparse.Namespace) -> int:
     u_limit = parse_u_limit(args.u_limit) if args.plant not in plant_names() else None
     outside = input_violation(res, plant, u_limit)
     solver = solver_record(res)
+    unit = res.meta.get("time_unit") or "s"
     if res.diverged:
-        status = f"unstable at {res.t_diverged:.3g} s ({res.cause})"
+        status = f"diverged at {res.t_diverged:.3g} {unit} ({res.cause})"
     else:
         status = str(res.verdict)
     events = res.domain_events()
     print(f"{title}: MSE {np.array2string(res.mse, precision=4)}; {status}")
     for ch, m in res.metrics().items():
         print(
-            f"  {ch}: settling {m['settling_time']:.3g} s, overshoot {m['overshoot']:.3g} %, "
+            f"  {ch}: settling {m['settling_time']:.3g} {unit}, overshoot {m['overshoot']:.3g} %, "
             f"input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, chatter {m['chatter']:.3f}, "
             f"saturated {m['saturated']:.3f}"
         )

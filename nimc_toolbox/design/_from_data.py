@@ -307,7 +307,13 @@ def identify_from_data(
         raise DataQualityError(
             f"only {len(U)} of {len(keep)} intervals are usable (inside the smoothing "
             f"window {max(smooth.window)}, away from input jumps, inside the region): log "
-            "longer, hold each input level longer or slew it (excitation(rate_limit=...))",
+            "longer, hold each input level longer or slew it (excitation(rate_limit=...))"
+            + (
+                ""
+                if closed_loop
+                else "; a log of a closed loop (a controller moving u at every sample) is "
+                "learned with closed_loop=True (nimc identify --closed-loop)"
+            ),
             "unsupported",
         )
     selection = None

@@ -9,7 +9,7 @@ from typing import Any
 import control
 import numpy as np
 
-from .._validation import check_int, check_real
+from .._validation import check_int, check_real, check_time_unit
 from ..exceptions import InvalidParameterError
 from ._design import SETTLING_BAND, overshoot_from_zeta, settling_time, zeta_from_overshoot
 
@@ -42,6 +42,9 @@ class FilterReport:
         Time grid of the measured step response (s).
     response : numpy.ndarray of shape (n_grid,)
         The unit step response on ``time``.
+    time_unit : str, default "s"
+        The unit of every time above (the plant's: a filter for a plant in hours has
+        its settling time in hours); only the text and the plot use it.
     """
 
     system: control.TransferFunction
@@ -55,6 +58,7 @@ class FilterReport:
     steady_state: float
     time: np.ndarray = field(repr=False)
     response: np.ndarray = field(repr=False)
+    time_unit: str = "s"
 
     @property
     def settling_error(self) -> float:
@@ -80,10 +84,14 @@ class FilterReport:
             return "-" if v is None else f"{v:.4g}{unit}"
 
         return [
-            ("2 % settling time", fmt(self.ts_spec, " s"), fmt(self.settling_time, " s")),
+            (
+                "2 % settling time",
+                fmt(self.ts_spec, f" {self.time_unit}"),
+                fmt(self.settling_time, f" {self.time_unit}"),
+            ),
             ("overshoot", fmt(self.overshoot_spec, " %"), fmt(self.overshoot, " %")),
             ("damping ratio", fmt(self.zeta_spec), "-"),
-            ("10-90 % rise time", "-", fmt(self.rise_time, " s")),
+            ("10-90 % rise time", "-", fmt(self.rise_time, f" {self.time_unit}")),
             ("steady-state value", "1", fmt(self.steady_state)),
         ]
 
@@ -119,11 +127,19 @@ class FilterReport:
             ss * (1 - SETTLING_BAND), ss * (1 + SETTLING_BAND), color="0.85", label="2 % band"
         )
         ax.axvline(
-            self.settling_time, color="C1", ls="--", label=f"settled {self.settling_time:.3f} s"
+            self.settling_time,
+            color="C1",
+            ls="--",
+            label=f"settled {self.settling_time:.3f} {self.time_unit}",
         )
         if self.ts_spec is not None:
-            ax.axvline(self.ts_spec, color="C2", ls=":", label=f"spec ts {self.ts_spec:.3g} s")
-        ax.set_xlabel("time (s)")
+            ax.axvline(
+                self.ts_spec,
+                color="C2",
+                ls=":",
+                label=f"spec ts {self.ts_spec:.3g} {self.time_unit}",
+            )
+        ax.set_xlabel(f"time ({self.time_unit})")
         ax.set_ylabel("v")
         ax.set_title("Filter step response")
         ax.grid(True, alpha=0.3)
@@ -154,6 +170,7 @@ def filter_report(
     *,
     overshoot: float | None = None,
     n_grid: int = 40_001,
+    time_unit: str = "s",
 ) -> FilterReport:
     """Measure a filter's unit step response and set it beside a spec.
 
@@ -166,6 +183,9 @@ def filter_report(
         an allowed overshoot, ``overshoot`` a damping ratio.
     n_grid : int, default 40001
         Grid points for ``step_info`` over 2.5 settling times, >= 101.
+    time_unit : str, default "s"
+        The unit of ``ts`` and of the filter's time (the plant's ``time_unit``), for
+        the report's text and plot.
 
     Returns
     -------
@@ -209,4 +229,5 @@ def filter_report(
         steady_state=float(info["SteadyStateValue"]),
         time=t,
         response=y,
+        time_unit=check_time_unit(time_unit),
     )

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import re
-from typing import Any
 
-from ..exceptions import InvalidParameterError
+from .._validation import check_time_unit
 
 __all__ = ["casadi_identifier", "check_time_unit", "format_ranges"]
 
@@ -25,12 +24,3 @@ def format_ranges(labels: tuple[str, ...], ranges: tuple[tuple[float, float], ..
     """``{'name': (low, high), ...}`` for the repr."""
     pairs = (f"{k!r}: ({lo:g}, {hi:g})" for k, (lo, hi) in zip(labels, ranges, strict=True))
     return "{" + ", ".join(pairs) + "}"
-
-
-def check_time_unit(unit: Any) -> str:
-    """A plant's time unit: a non-empty string without line breaks ("s", "h", "ms")."""
-    if not isinstance(unit, str) or not unit.strip() or "\n" in unit:
-        raise InvalidParameterError(
-            f"time_unit must be a non-empty one-line string such as 's' or 'h', got {unit!r}"
-        )
-    return unit.strip()
