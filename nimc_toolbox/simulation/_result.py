@@ -264,6 +264,37 @@ class SimResult:
             inputs=meta.get("inputs"),
         )
 
+    def outside_input_range(self) -> str | None:
+        """Where the applied input left the plant's ``input_range``, as a clause, or None.
+
+        The plant integrates whatever input it is given; a controller without a
+        ``u_limit`` may command inputs the actuator cannot give (a negative inflow, a
+        negative current). The share of samples and the largest excess are said, with
+        what to do.
+        """
+        meta = self.meta if isinstance(self.meta, dict) else {}
+        rng = meta.get("input_range")
+        u = np.asarray(self.u, dtype=float)[1:]
+        if rng is None or not u.size:
+            return None
+        r = np.asarray(rng, dtype=float).reshape(-1, 2)
+        if r.shape[0] != u.shape[1]:
+            return None
+        with np.errstate(invalid="ignore"):
+            excess = np.maximum(np.maximum(r[:, 0] - u, u - r[:, 1]), 0.0)
+        tol = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)))
+        beyond = np.nan_to_num(excess, nan=0.0) > tol
+        if not beyond.any():
+            return None
+        j = int(np.argmax(beyond.mean(axis=0)))
+        names = list(meta.get("inputs") or [])
+        name = names[j] if j < len(names) else f"u{j}"
+        return (
+            f"; {name} left the plant's input_range [{r[j, 0]:.4g}, {r[j, 1]:.4g}] at "
+            f"{beyond.any(axis=1).mean():.1%} of the samples (by up to "
+            f"{float(np.nanmax(excess)):.3g}): give the controller a u_limit"
+        )
+
     def domain_events(self) -> list[DomainEvent]:
         """Where a learned inverse's inputs left the region its model was fitted on.
 
@@ -288,6 +319,9 @@ class SimResult:
             status = f"diverged at {self.t_diverged:.3g} {unit} ({self.cause})"
         else:
             status = str(v)
+        outside = self.outside_input_range()
+        if outside is not None:
+            status += outside
         events = self.domain_events()
         if events:
             status += (

@@ -335,6 +335,7 @@ def simulate(
         ),
         "domain_events": domain,
         "input_scale": input_scale(plant),  # the verdict's runaway-input check
+        "input_range": [[float(a), float(b)] for a, b in plant.input_range],
     }
     if sensor:
         meta["y0_measured"] = y0_meas.tolist()

@@ -1,0 +1,29 @@
+"""SimResult.summary says when the applied input left the plant's input_range."""
+
+import casadi as ca
+import numpy as np
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import Plant
+from nimc_toolbox.references import square
+
+TANK = Plant(
+    lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+    order=1, outputs=["h"], inputs=["q"], parameters={"k": 0.5},
+    operating_range=[(0.8, 1.6)], input_range=[(0.0, np.inf)], name="tank",
+)  # fmt: skip
+
+
+def test_summary_names_an_input_outside_the_plants_range_and_what_to_do():
+    F = design_filter(0.5, order=1)  # the level must fall faster than the tank drains
+    run = simulate(TANK, NIMC(F, ExactInverse(TANK)), square(0.8, 1.6, 10.0), 0.01, 8.0)
+    share = float(np.mean(run.u[1:, 0] < -1e-9))
+    assert share > 0  # the exact inverse commands q < 0 on the way down
+    text = run.summary()
+    assert f"q left the plant's input_range [0, inf] at {share:.1%} of the samples" in text
+    assert f"by up to {-run.u[1:, 0].min():.3g}" in text and "u_limit" in text
+    limited = NIMC(F, ExactInverse(TANK), u_limit=[(0.0, 10.0)])
+    calm = simulate(TANK, limited, square(0.8, 1.6, 10.0), 0.01, 8.0)
+    assert calm.outside_input_range() is None and "input_range" not in calm.summary()
