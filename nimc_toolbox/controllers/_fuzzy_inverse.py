@@ -204,9 +204,9 @@ class FuzzyInverse:
             x = ca.vertcat(*[D[j, i] for j, i in s])
             outs.append(m.predict_symbolic(x))
         u = ca.vertcat(*outs)
-        bad = ca.logic_not(u[0] - u[0] == 0)
+        bad = ca.logic_not(ca.fabs(u[0]) < ca.inf)
         for j in range(1, q):
-            bad = ca.logic_or(bad, ca.logic_not(u[j] - u[j] == 0))
+            bad = ca.logic_or(bad, ca.logic_not(ca.fabs(u[j]) < ca.inf))
         return ca.Function("fuzzy_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
 
     def predict(self, D: np.ndarray) -> np.ndarray:

@@ -175,7 +175,7 @@ class ExactInverse:
             u = u * self.scale
         bad = ca.logic_not(authority >= self.threshold)
         for j in range(q):
-            bad = ca.logic_or(bad, ca.logic_not(u[j] - u[j] == 0))
+            bad = ca.logic_or(bad, ca.logic_not(ca.fabs(u[j]) < ca.inf))
         return ca.Function("exact_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
 
     def limit_corners(self, low: np.ndarray, high: np.ndarray) -> list[np.ndarray]:

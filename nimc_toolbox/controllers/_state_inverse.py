@@ -203,7 +203,7 @@ class StateInverse:
             u = u * self.scale
         bad = ca.logic_not(authority > self.threshold)
         for j in range(self.n_outputs):
-            bad = ca.logic_or(bad, ca.logic_not(u[j] - u[j] == 0))
+            bad = ca.logic_or(bad, ca.logic_not(ca.fabs(u[j]) < ca.inf))
         return ca.Function(
             "state_inverse", [x, w], [u, ca.if_else(bad, 1, 0)], ["x", "w"], ["u", "fault"]
         )

@@ -160,7 +160,8 @@ def _loop_function(
         safe = steps + (1 - on)
         raw = y + d[q:nd]
         seen = on * (ca.floor(raw / safe + 0.5) * safe) + (1 - on) * raw
-    bad = ca.logic_not(ca.sum1(s_next - s_next) == 0)  # inf - inf and NaN are not 0
+    # a NaN or infinite state; not x - x == 0, which CasADi simplifies to true
+    bad = ca.sum1(ca.logic_not(ca.fabs(s_next) < ca.inf)) > 0
     return ca.Function(
         "loop_step",
         [z, r, d, p],

@@ -277,7 +277,9 @@ class SimResult:
         u = np.asarray(self.u, dtype=float)[1:]
         if rng is None or not u.size:
             return None
-        r = np.asarray(rng, dtype=float).reshape(-1, 2)
+        r = np.array(
+            [[-np.inf if a is None else a, np.inf if b is None else b] for a, b in rng], dtype=float
+        ).reshape(-1, 2)
         if r.shape[0] != u.shape[1]:
             return None
         with np.errstate(invalid="ignore"):

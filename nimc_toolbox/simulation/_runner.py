@@ -335,7 +335,11 @@ def simulate(
         ),
         "domain_events": domain,
         "input_scale": input_scale(plant),  # the verdict's runaway-input check
-        "input_range": [[float(a), float(b)] for a, b in plant.input_range],
+        # None for an unbounded end (JSON has no inf: the saved run reads back equal)
+        "input_range": [
+            [float(a) if math.isfinite(a) else None, float(b) if math.isfinite(b) else None]
+            for a, b in plant.input_range
+        ],
     }
     if sensor:
         meta["y0_measured"] = y0_meas.tolist()
