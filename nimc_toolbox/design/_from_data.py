@@ -184,6 +184,8 @@ def _fit(
     sigma: float | None,
     margin: float,
     data: IdentificationData,
+    ridge: float | str | None = None,
+    prior: str = "zero",
 ) -> tuple:
     """Fit one FBF per input on the first ``n_train`` intervals; measure the rest."""
     q, n = D.shape[1], D.shape[2] - 1
@@ -195,7 +197,7 @@ def _fit(
         X = inverse.features(D, k)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", IllConditionedWarning)
-            model.fit(X[:n_train], U[:n_train, k])
+            model.fit(X[:n_train], U[:n_train, k], ridge=ridge, prior=prior)
         notes += [str(w.message) for w in caught]
         sd = max(float(U[:, k].std()), 1e-300)
         fit.append(float(model.fit_residual_rms_))
@@ -223,6 +225,8 @@ def identify_from_data(
     window: int | None = None,
     method: str = "cv",
     closed_loop: bool = False,
+    ridge: float | str | None = None,
+    ridge_prior: str = "affine",
 ) -> DataIdentificationResult:
     """Learn a :class:`~nimc_toolbox.controllers.FuzzyInverse` from a log (module docstring).
 
@@ -263,6 +267,11 @@ def identify_from_data(
         not the derivatives' (each level of the polynomial fit weighs the samples
         differently), and the needless higher derivatives of a larger candidate can
         soak up that mismatch, which would favour them.
+    ridge : float > 0, "gcv" or None, default None
+        Tikhonov term on the rule consequents (:meth:`FBFRegressor.fit`), its strength
+        given or chosen by generalised cross-validation; None: the unregularised fit.
+    ridge_prior : {"affine", "zero"}, default "affine"
+        What the ridge shrinks toward: an affine fit of u at each rule's centre, or zero.
 
     Returns
     -------
@@ -327,7 +336,7 @@ def identify_from_data(
     D = np.ascontiguousarray(feats[:, :, : n + 1])
     n_train = round(len(D) * (1 - validation))
     tries = N_MF_CHOICES if n_mf == "auto" else (n_mf,)
-    fits = [_fit(D, U, n_train, int(k), sigma, margin, data) for k in tries]
+    fits = [_fit(D, U, n_train, int(k), sigma, margin, data, ridge, ridge_prior) for k in tries]
     best = min(range(len(fits)), key=lambda i: max(fits[i][2]))
     inverse, fit, val, rel, cond, rank, cover, caught = fits[best]
     notes += caught

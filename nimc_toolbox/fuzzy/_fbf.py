@@ -9,6 +9,7 @@ consequents ``theta_`` (eq 2.24). ``fit`` is batch least squares (eq 2.41/2.42),
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import warnings
@@ -41,6 +42,7 @@ from ._fbf_setup import (
 from ._labels import term_labels
 from ._least_squares import SOLVERS, batch_least_squares_shared, rls_update
 from ._plotting import plot_fbf_membership, plot_fbf_surface
+from ._ridge import PRIORS, affine_prior, ridge_fit, rule_centres
 
 __all__ = ["MAX_FIT_BYTES", "FBFRegressor", "fit_shared"]
 
@@ -267,7 +269,15 @@ class FBFRegressor:
 
     # ------------------------------------------------------------------ learning
     @one_blas_thread()
-    def fit(self, X: ArrayLike, y: ArrayLike, *, solver: str = "qr") -> FBFRegressor:
+    def fit(
+        self,
+        X: ArrayLike,
+        y: ArrayLike,
+        *,
+        solver: str = "qr",
+        ridge: float | str | None = None,
+        prior: str = "zero",
+    ) -> FBFRegressor:
         """Batch least-squares fit (eq 2.41; eq 2.42's minimum-norm solution if singular).
 
         Parameters
@@ -280,6 +290,14 @@ class FBFRegressor:
             SVD where the data leave rules unexcited), or the first release's SVD of the
             whole basis matrix. Same solution and rank rule to round-off; "qr" took
             0.6x the time of "svd" at 125 rules (benchmarks/README.md).
+        ridge : float > 0, "gcv" or None, default None
+            Tikhonov term ``ridge * |theta - theta0|^2`` on the consequents
+            (:func:`~nimc_toolbox.fuzzy._ridge.ridge_fit`), its strength in the units of
+            ``P^T P`` or chosen by generalised cross-validation (``"gcv"``); the strength
+            used is ``ridge_``. None (default): eq 2.41-2.42 unregularised, as before.
+        prior : {"zero", "affine"}, default "zero"
+            ``theta0``: zero, or an affine fit of the data at each rule's centre (a rule
+            the data leave empty then follows the data's trend). Only with ``ridge``.
 
         Returns
         -------
@@ -302,7 +320,7 @@ class FBFRegressor:
             When the data do not excite every rule (``rank_ < n_rules_``).
         """
         X, y = check_Xy(X, y)
-        return _fit_models([self], X, y[:, None], solver)[0]
+        return _fit_models([self], X, y[:, None], solver, ridge, prior)[0]
 
     def partial_fit(self, X: ArrayLike, y: ArrayLike) -> FBFRegressor:
         """Recursive least squares with forgetting (eq 2.51), one row at a time.
@@ -719,7 +737,12 @@ def fit_shared(
 
 
 def _fit_models(
-    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, solver: str
+    models: Sequence[FBFRegressor],
+    X: ArrayLike,
+    Y: ArrayLike,
+    solver: str,
+    ridge: float | str | None = None,
+    prior: str = "zero",
 ) -> list[FBFRegressor]:
     """:func:`fit_shared`'s work; its warning points at the caller of ``fit``/``fit_shared``."""
     models = list(models)
@@ -727,6 +750,8 @@ def _fit_models(
         raise InvalidParameterError("models must be a non-empty sequence of FBFRegressor")
     if solver not in SOLVERS:
         raise InvalidParameterError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    if prior not in PRIORS:
+        raise InvalidParameterError(f"prior must be one of {list(PRIORS)}, got {prior!r}")
     first = models[0]
     cfg = validated_params(first.get_params())
     for k, m in enumerate(models[1:], start=1):
@@ -748,7 +773,19 @@ def _fit_models(
     )
     P = fbf_basis(_scaled_by(state, X), state["centres_"], state["_sigmas"])
     results = batch_least_squares_shared(P, Y, cfg["delta"], solver=solver)
-    for m, res in zip(models, results, strict=True):
+    lams = [None] * len(models)
+    if ridge is not None:
+        theta0 = np.zeros((P.shape[1], Y.shape[1]))
+        if prior == "affine":
+            at = rule_centres(state["centres_"], state["scale_"], state["offset_"])
+            theta0 = affine_prior(X, Y, at)
+        theta, lams = ridge_fit(P, Y, theta0, ridge)
+        rms = np.sqrt(np.mean((Y - P @ theta) ** 2, axis=0))
+        results = [
+            dataclasses.replace(r, theta=theta[:, j].copy(), residual_rms=float(rms[j]))
+            for j, r in enumerate(results)
+        ]
+    for m, res, lam in zip(models, results, lams, strict=True):
         fitted = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in state.items()}
         fitted.update(
             theta_=res.theta,
@@ -757,9 +794,11 @@ def _fit_models(
             cond_=res.cond,
             fit_residual_rms_=res.residual_rms,
         )
+        if lam is not None:
+            fitted["ridge_"] = float(lam)
         m.__dict__.update(fitted)
     res = results[0]
-    if res.rank < state["n_rules_"]:
+    if res.rank < state["n_rules_"] and ridge is None:
         warnings.warn(
             IllConditionedWarning(
                 f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "

@@ -96,3 +96,17 @@ def test_nimc_identify_takes_a_closed_loop_log(tmp_path, capsys):
     assert "only 0 of 2000 intervals are usable" in capsys.readouterr().err
     assert main([*args, "--closed-loop", "--out", str(tmp_path / "b.npz")]) == 0
     assert (tmp_path / "b.npz").is_file()
+
+
+def test_identify_from_data_passes_the_ridge_to_the_fit():
+    data = closed_loop_log(1)
+    F = design_filter(2.0, None, order=1)
+    plain = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True)
+    assert not hasattr(plain.inverse.models[0], "ridge_")  # default off: the old fit
+    big = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True, ridge=1e6)
+    m = big.inverse.models[0]
+    assert m.ridge_ == 1e6
+    # a huge ridge toward the affine prior leaves the affine fit: worse than the FBF
+    assert big.validation_rms[0] > plain.validation_rms[0]
+    gcv = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True, ridge="gcv")
+    assert 0 < gcv.inverse.models[0].ridge_ < 1e6
