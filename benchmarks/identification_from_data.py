@@ -23,7 +23,7 @@ sensor) on held-out random steps over the operating range next to the exact-inve
 NIMC (:func:`nimc_toolbox.design._check.validate_inverse`): normalised MSE (MSE/span^2).
 
 Run: ``PYTHONPATH=$PWD python benchmarks/identification_from_data.py [--noise 0.01]
-[--plants tank,spring,thermal] [--seed 1] [--loop closed|open]``.
+[--plants tank,spring,thermal] [--seed 1] [--loop closed|open] [--ridge none|gcv]``.
 """
 
 from __future__ import annotations
@@ -145,6 +145,8 @@ def main() -> None:
         help="the PID's derivative filter, share of the filter's settling time (0: Td/10)",
     )  # fmt: skip
     ap.add_argument("--dither", type=float, default=0.0, help="share of the input span")
+    ap.add_argument("--ridge", choices=["none", "gcv"], default="none", help="FBF ridge")
+    ap.add_argument("--ridge-prior", choices=["affine", "zero"], default="affine")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rows = []
@@ -159,9 +161,13 @@ def main() -> None:
             data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
         F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
         t0 = time.perf_counter()
+        kw = {
+            "ridge": None if args.ridge == "none" else args.ridge,
+            "ridge_prior": args.ridge_prior,
+        }
         try:
             res = identify_from_data(
-                data, design_filter(ts_f, 0.9, order=4), order="auto", closed_loop=closed
+                data, design_filter(ts_f, 0.9, order=4), order="auto", closed_loop=closed, **kw
             )
         except NimcError as exc:
             rows.append((name, plant.order, "refused", "", "", "", str(exc)[:120]))
@@ -177,7 +183,7 @@ def main() -> None:
         )
         print(line, flush=True)
         if found != plant.order:  # learn at the true order too, to see the tracking
-            res = identify_from_data(data, F, order=plant.order, closed_loop=closed)
+            res = identify_from_data(data, F, order=plant.order, closed_loop=closed, **kw)
         v = validate_inverse(
             plant, F, res.inverse, dt=dt, hold=(ts_f / 3, 4 * ts_f / 3),
             n_samples=int(16 * ts_f / dt), formulation="robust", integrator="rk",
