@@ -23,7 +23,8 @@ sensor) on held-out random steps over the operating range next to the exact-inve
 NIMC (:func:`nimc_toolbox.design._check.validate_inverse`): normalised MSE (MSE/span^2).
 
 Run: ``PYTHONPATH=$PWD python benchmarks/identification_from_data.py [--noise 0.01]
-[--plants tank,spring,thermal] [--seed 1] [--loop closed|open] [--ridge none|gcv]``.
+[--plants tank,spring,thermal] [--seed 1] [--loop closed|open] [--ridge none|gcv]
+[--select held-out|loop]``.
 """
 
 from __future__ import annotations
@@ -147,6 +148,10 @@ def main() -> None:
     ap.add_argument("--dither", type=float, default=0.0, help="share of the input span")
     ap.add_argument("--ridge", choices=["none", "gcv"], default="none", help="FBF ridge")
     ap.add_argument("--ridge-prior", choices=["affine", "zero"], default="affine")
+    ap.add_argument(
+        "--select", choices=["held-out", "loop"], default="held-out",
+        help="window and terms: held-out error of u, or the loop on the log's model",
+    )  # fmt: skip
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rows = []
@@ -165,9 +170,15 @@ def main() -> None:
             "ridge": None if args.ridge == "none" else args.ridge,
             "ridge_prior": args.ridge_prior,
         }
+        sel_kw = {"select": args.select} if closed else {}
         try:
             res = identify_from_data(
-                data, design_filter(ts_f, 0.9, order=4), order="auto", closed_loop=closed, **kw
+                data,
+                design_filter(ts_f, 0.9, order=4),
+                order="auto",
+                closed_loop=closed,
+                **kw,
+                **sel_kw,
             )
         except NimcError as exc:
             rows.append((name, plant.order, "refused", "", "", "", str(exc)[:120]))
@@ -179,11 +190,11 @@ def main() -> None:
             f"{name}: true order {plant.order}, found {found} (cv {sel.cv_order}, "
             f"lipschitz {sel.lipschitz_order}); cv {[f'{v:.3g}' for v in sel.validation_rms]}"
             f" Q {[f'{v:.3g}' for v in sel.lipschitz]}; window {res.window}, "
-            f"{time.perf_counter() - t0:.1f} s"
+            f"{res.inverse.models[0].n_mf} terms, {time.perf_counter() - t0:.1f} s"
         )
         print(line, flush=True)
         if found != plant.order:  # learn at the true order too, to see the tracking
-            res = identify_from_data(data, F, order=plant.order, closed_loop=closed, **kw)
+            res = identify_from_data(data, F, order=plant.order, closed_loop=closed, **kw, **sel_kw)
         v = validate_inverse(
             plant, F, res.inverse, dt=dt, hold=(ts_f / 3, 4 * ts_f / 3),
             n_samples=int(16 * ts_f / dt), formulation="robust", integrator="rk",

@@ -24,6 +24,7 @@ strategy, the compiled engines and the C export take it unchanged:
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,6 +40,7 @@ from ._coverage import model_coverage
 from ._data import IdentificationData
 from ._derivatives import centred_weights, smooth_derivatives
 from ._identification import IdentificationResult
+from ._loop_selection import forward_model, select_by_loop
 from ._order import OrderSelection, select_order
 
 __all__ = [
@@ -82,6 +84,8 @@ class DataIdentificationResult(IdentificationResult):
         Intervals used for the fit (the next ones validate).
     validation_rms : list of float
         Held-out RMS error of u over its standard deviation, per input.
+    loop_scores : tuple of (int, int, float)
+        With ``select="loop"``: (window, terms per feature, score) of every candidate.
     kept : numpy.ndarray of bool, shape (N,)
         Intervals used (inside the log's windows, away from input jumps, in the region).
     data : IdentificationData
@@ -99,6 +103,7 @@ class DataIdentificationResult(IdentificationResult):
     validation_rms: list[float] = field(default_factory=list)
     kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     data: IdentificationData | None = field(default=None, repr=False)
+    loop_scores: tuple[tuple[int, int, float], ...] = ()
 
     def plot_validation(self, ax: object = None) -> object:
         """Predicted against applied u over the held-out intervals (first input).
@@ -227,6 +232,7 @@ def identify_from_data(
     closed_loop: bool = False,
     ridge: float | str | None = None,
     ridge_prior: str = "affine",
+    select: str = "held-out",
 ) -> DataIdentificationResult:
     """Learn a :class:`~nimc_toolbox.controllers.FuzzyInverse` from a log (module docstring).
 
@@ -272,6 +278,14 @@ def identify_from_data(
         given or chosen by generalised cross-validation; None: the unregularised fit.
     ridge_prior : {"affine", "zero"}, default "affine"
         What the ridge shrinks toward: an affine fit of u at each rule's centre, or zero.
+    select : {"held-out", "loop"}, default "held-out"
+        How the smoothing window and ``n_mf`` are chosen. "held-out": the window from
+        the data and the terms by the held-out error of u (as before). "loop" (one
+        input, one output; ``window`` and ``n_mf`` not given): every pair of
+        :data:`~nimc_toolbox.design._loop_selection.WINDOW_MULTIPLES` of the data's
+        window and :data:`N_MF_CHOICES` is scored by the NIMC with its inverse run on
+        a forward FBF model of the log (:func:`~nimc_toolbox.design._loop_selection.
+        select_by_loop`); the scores are in ``loop_scores``.
 
     Returns
     -------
@@ -293,6 +307,14 @@ def identify_from_data(
         )
     if not 0 < validation < 1:
         raise InvalidParameterError(f"validation must lie in (0, 1), got {validation!r}")
+    if select not in ("held-out", "loop"):
+        raise InvalidParameterError(f"select must be 'held-out' or 'loop', got {select!r}")
+    if select == "loop":
+        return _by_loop(
+            data, filter, order=order, region=region, candidates=candidates, n_mf=n_mf,
+            sigma=sigma, margin=margin, validation=validation, window=window, method=method,
+            closed_loop=closed_loop, ridge=ridge, ridge_prior=ridge_prior,
+        )  # fmt: skip
     notes = data.check()
     if order == "auto":
         top = max(int(m) for m in candidates)
@@ -384,4 +406,40 @@ def identify_from_data(
         validation_rms=val,
         kept=keep,
         data=data,
+    )
+
+
+def _by_loop(data: IdentificationData, filter: FilterSpec, **kw) -> DataIdentificationResult:
+    """``identify_from_data(select="loop")``: the order, then window and terms by the loop."""
+    if data.u.shape[1] != 1 or data.y.shape[1] != 1:
+        raise InvalidParameterError(
+            f"select='loop' needs one input and one output, got {data.u.shape[1]} and "
+            f"{data.y.shape[1]}: use select='held-out'"
+        )
+    if kw["window"] is not None or kw["n_mf"] != "auto":
+        raise InvalidParameterError(
+            "select='loop' chooses window and n_mf: leave them at their defaults "
+            f"(got window={kw['window']!r}, n_mf={kw['n_mf']!r})"
+        )
+    first = identify_from_data(data, filter, **kw)  # the order (and the held-out choice)
+    n = first.order
+    kw = {**kw, "order": n}
+    base = identify_from_data(data, filter, **{**kw, "n_mf": N_MF_CHOICES[0]})
+    model = forward_model(base.features[:, 0, :], base.targets[:, 0])
+
+    def build(w: int, k: int) -> DataIdentificationResult:
+        return identify_from_data(data, filter, **{**kw, "window": w, "n_mf": k})
+
+    best, scores = select_by_loop(build, base.window[0], N_MF_CHOICES, model, filter, data.dt)
+    pick = best if best is not None else first
+    line = "window and terms by the loop on the log's model: " + ", ".join(
+        f"({w}, {k}): {v:.3g}" for w, k, v in scores
+    )
+    if best is None:
+        line += "; every candidate diverged, kept the held-out choice"
+    return dataclasses.replace(
+        pick,  # type: ignore[arg-type]
+        selection=first.selection,
+        notes=(*pick.notes, line),  # type: ignore[union-attr]
+        loop_scores=tuple(scores),
     )
