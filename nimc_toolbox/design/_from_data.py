@@ -281,11 +281,10 @@ def identify_from_data(
     select : {"held-out", "loop"}, default "held-out"
         How the smoothing window and ``n_mf`` are chosen. "held-out": the window from
         the data and the terms by the held-out error of u (as before). "loop" (one
-        input, one output; ``window`` and ``n_mf`` not given): every pair of
-        :data:`~nimc_toolbox.design._loop_selection.WINDOW_MULTIPLES` of the data's
-        window and :data:`N_MF_CHOICES` is scored by the NIMC with its inverse run on
-        a forward FBF model of the log (:func:`~nimc_toolbox.design._loop_selection.
-        select_by_loop`); the scores are in ``loop_scores``.
+        input, one output; ``window`` and ``n_mf`` not given): every pair of 0.7, 1,
+        1.5, 2 and 3 times the data's window and :data:`N_MF_CHOICES` is scored by
+        the NIMC with its inverse run on a forward FBF model of the log (``select_by_loop`` in
+        ``nimc_toolbox.design._loop_selection``); the scores are in ``loop_scores``.
 
     Returns
     -------

@@ -71,8 +71,9 @@ def loop_score(model: Plant, filter: FilterSpec, inverse: FuzzyInverse, dt: floa
     """Normalised MSE of the NIMC with ``inverse`` on ``model`` (``inf`` if it diverged).
 
     The filter: ``filter`` if its order is the model's, else one of that order with
-    its settling time (damping 0.9). The reference: steps over the model's operating range held a third to 4/3 of the
-    filter's settling time, 16 settling times long (fixed seed), as
+    its settling time (damping 0.9). The reference: steps over the model's operating
+    range held a third to 4/3 of the filter's settling time, 16 settling times long
+    (fixed seed), as
     :func:`~nimc_toolbox.design._check.validate_inverse` runs them.
 
     Parameters
