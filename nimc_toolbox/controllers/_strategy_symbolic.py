@@ -422,8 +422,9 @@ class SymbolicStrategy:
         q = self.q
         mon, _, ybuf, ubuf, ok, *models = self._split(s, staged)
         usable = ca.logic_not(ca.sum1(limited) > 0)
-        ubuf = ca.vertcat(ubuf[q:], u)
-        ok = ca.vertcat(ok[1:], usable)
+        # [i:, 0], not [i:]: CasADi slices a 1 x 1 MX with [1:] to 1 x 0 (a window of one)
+        ubuf = ca.vertcat(ubuf[q:, 0], u)
+        ok = ca.vertcat(ok[1:, 0], usable)
         return ca.vertcat(mon, e, ybuf, ubuf, ok, *models)
 
     @staticmethod

@@ -4,6 +4,7 @@ from ._conversions import as_state_space
 from ._inverse import PlantInverse
 from ._lie import ZeroDynamics, lie_derivative, linear_zeros, output_derivatives
 from ._lie_inverse import LieInverse
+from ._newton_seed import NEWTON_ITERATIONS, NewtonSeedStepper, newton_unconverged
 from ._parameters import Equilibrium, Parameter
 from ._plant import DEFAULT_OPERATING_RANGE, Plant, Residual
 from ._pyfunc import python_function
@@ -34,6 +35,7 @@ from ._steppers import (
 __all__ = [
     "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
+    "NEWTON_ITERATIONS",
     "OPERATING_RANGES",
     "RK_CHECK_TOLERANCE",
     "RK_SUBSTEPS",
@@ -43,6 +45,7 @@ __all__ = [
     "ImplicitEulerStepper",
     "Integrator",
     "LieInverse",
+    "NewtonSeedStepper",
     "Parameter",
     "Plant",
     "PlantInverse",
@@ -59,6 +62,7 @@ __all__ = [
     "lie_derivative",
     "linear_zeros",
     "make_stepper",
+    "newton_unconverged",
     "output_derivatives",
     "pendulum",
     "python_function",

@@ -52,6 +52,7 @@ from ._compiled import closed_loop_function, run_compiled
 from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
+from ._seed_engine import compiled_stepper, converged
 
 __all__ = ["BOUND_SPANS", "JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
 
@@ -245,16 +246,20 @@ def simulate(
     y[0] = stepper.reset(x0) + dist[0]
     y0_meas = quantize(y[0] + noise[0], qsteps) if sensor else y[0].copy()
     controller.reset(dt, y0_meas.copy())
-    step_fn = _step_function(controller, engine, stepper)
-    c_sources = None if step_fn is None else _c_loop_sources(step_fn, stepper, jit, sensor)
+    # backward differences: the root-finder's step unrolled into SX for the compiled loop
+    seed_sx = compiled_stepper(stepper, engine, x0)
+    loop_stepper = stepper if seed_sx is None else seed_sx
+    step_fn = _step_function(controller, engine, loop_stepper)
+    c_sources = None if step_fn is None else _c_loop_sources(step_fn, loop_stepper, jit, sensor)
     if engine == "auto" and step_fn is not None and step_fn.staged is not None and not c_sources:
         step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
     used = "python"
+    newton_check = None
     if step_fn is not None:
         use_jit = jit if jit is not None else N >= JIT_MIN_SAMPLES
         try:
             last, cause, t_bad, signals, used = _loop_casadi(
-                stepper,
+                loop_stepper,
                 step_fn,
                 r,
                 dist,
@@ -267,6 +272,15 @@ def simulate(
                 c_sources=c_sources,
                 sensor=(noise, qsteps) if sensor else None,
             )
+            if seed_sx is not None:
+                ok, newton_check = converged(seed_sx, y, u, dist, last, cause, x0)
+                if not ok:
+                    why = (
+                        "stopped on a non-finite state"
+                        if newton_check["not_finite"]
+                        else f"left {newton_check['unconverged_samples']} samples unconverged"
+                    )
+                    raise RuntimeError(f"its {seed_sx.iterations} Newton iterations {why}")
         except RuntimeError as exc:  # an integrator failed inside the compiled call
             # replay on the Python path, which finds the sample and the cause
             used = f"python (the compiled run failed: {str(exc).splitlines()[-1]})"
@@ -332,6 +346,11 @@ def simulate(
         ),
         "domain_events": domain,
     }
+    if newton_check is not None:
+        meta["newton_check"] = {
+            **newton_check,
+            "ran_on": "python" if used.startswith("python") else "compiled",
+        }
     if sensor:
         meta["y0_measured"] = y0_meas.tolist()
         meta["sensor"] = {

@@ -326,7 +326,9 @@ def count_runs(
     return total
 
 
-def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator: str) -> SimResult:
+def run_scenario(
+    plant: Plant, controller: Controller, sc: Scenario, integrator: str, engine: str = "auto"
+) -> SimResult:
     """One run of the reproduction: ``simulate``, then cut where an output leaves its band.
 
     Parameters
@@ -336,13 +338,22 @@ def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator:
     sc : Scenario
         Its reference, dt and horizon are used.
     integrator : str
+    engine : {"auto", "casadi", "python"}, default "auto"
+        ``simulate``'s engine.
 
     Returns
     -------
     SimResult
     """
     res = simulate(
-        plant, controller, sc.reference, sc.dt, sc.t_final, integrator, bound=absolute_bound(plant)
+        plant,
+        controller,
+        sc.reference,
+        sc.dt,
+        sc.t_final,
+        integrator,
+        bound=absolute_bound(plant),
+        engine=engine,
     )
     return apply_band(res, plant)
 
@@ -396,7 +407,7 @@ class _RunTask:
             else:
                 c = build_controller(ctrl, sc, self.setting, ident)
             ts = time.perf_counter()
-            res = run_scenario(sc.plant, c, sc, integ)
+            res = run_scenario(sc.plant, c, sc, integ, run_engine(ctrl, self.variant))
             seconds = time.perf_counter() - ts
             if self.variant:
                 feats = feature_excursion(res, ident)
@@ -404,6 +415,30 @@ class _RunTask:
             feats = feature_excursion(res, ident) if ctrl in FUZZY_KINDS else {}
             design = _nmpc_design(c) if ctrl == "nmpc" else {}
             return Run(self.setting, sc, ctrl, res, seconds, "", feats, design)
+
+
+PYTHON_PATH_KINDS = ("fuzzy", "adaptive")
+"""Main runs kept on the Python path: the claims call the non-adaptive and adaptive
+fuzzy runs of a row the same only when they are equal bit for bit (their trajectory
+digests), and on the compiled engines the two run different code (the adaptive one the
+C loop), which rounds differently. Every other run goes on ``engine="auto"``."""
+
+
+def run_engine(controller: str, variant: str = "") -> str:
+    """The ``simulate`` engine of one reproduction run (see :data:`PYTHON_PATH_KINDS`).
+
+    Parameters
+    ----------
+    controller : str
+        The main run's controller kind.
+    variant : str, default ""
+        The ablation variant ("" for a main run); variants compile.
+
+    Returns
+    -------
+    {"auto", "python"}
+    """
+    return "python" if not variant and controller in PYTHON_PATH_KINDS else "auto"
 
 
 def _ensure_registered(spec: PlantSpec) -> None:
