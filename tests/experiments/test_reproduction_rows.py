@@ -34,7 +34,7 @@ from nimc_toolbox.experiments import (
     identify_for,
     plant_spec,
 )
-from nimc_toolbox.experiments.reproduction._reproduction import run_scenario
+from nimc_toolbox.experiments.reproduction._reproduction import run_engine, run_scenario
 from nimc_toolbox.fuzzy import FBFRegressor
 
 DATA = Path(__file__).parents[1] / "data"
@@ -102,9 +102,8 @@ def test_one_full_row_per_plant_gives_the_numbers_the_readme_prints(plant):
             ident = identify_for(plant_spec(plant), setting)
         sc = Scenario(plant, table)
         for ctrl in CONTROLLERS:
-            res = run_scenario(
-                sc.plant, build_controller(ctrl, sc, setting, ident), sc, SETTINGS[setting][1]
-            )
+            c = build_controller(ctrl, sc, setting, ident)
+            res = run_scenario(sc.plant, c, sc, SETTINGS[setting][1], run_engine(ctrl))
             want = snapshot_run(setting, table, plant, ctrl)
             assert res.diverged == want["diverged"], ctrl
             if res.diverged:

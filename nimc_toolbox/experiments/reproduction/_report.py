@@ -58,7 +58,8 @@ SETTING_TEXT = {
     '(`integrator="backward_difference"`; the dissertation does not say how it '
     "simulated). Under it the exact inverse is exact by construction.",
     "realistic": "Realistic setting: the ZOH-robust formulation under a zero-order hold "
-    "with cvodes.",
+    "with cvodes (the runs on RK4 whose substeps each run checks against cvodes, "
+    '`integrator="rk_checked"`, which compiles).',
 }
 
 

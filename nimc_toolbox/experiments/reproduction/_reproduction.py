@@ -400,7 +400,7 @@ class _RunTask:
         with one_blas_thread(), warnings.catch_warnings():
             warnings.simplefilter("ignore", RLSWindupWarning)  # adaptive runs may warn
             sc = Scenario(self.spec.name, self.table, t_final=self.t_final)
-            integ = SETTINGS[self.setting][1]
+            integ = run_integrator(self.setting)
             ctrl = self.controller
             if self.variant:
                 c = variant_controller(self.variant, sc, self.setting, ident)
@@ -422,6 +422,28 @@ PYTHON_PATH_KINDS = ("fuzzy", "adaptive")
 fuzzy runs of a row the same only when they are equal bit for bit (their trajectory
 digests), and on the compiled engines the two run different code (the adaptive one the
 C loop), which rounds differently. Every other run goes on ``engine="auto"``."""
+
+
+RUN_INTEGRATORS = {"cvodes": "rk_checked"}
+"""The runs' integrator where it is not the setting's own: the realistic setting's runs
+go on ``"rk_checked"`` (RK4, its substeps checked against cvodes on every run, cvodes
+itself where the check fails), which compiles, while its identification stays on
+cvodes. Every printed figure of the realistic runs was the same with both."""
+
+
+def run_integrator(setting: str) -> str:
+    """The plant integrator of a reproduction run in ``setting`` (:data:`RUN_INTEGRATORS`).
+
+    Parameters
+    ----------
+    setting : str
+
+    Returns
+    -------
+    str
+    """
+    integ = SETTINGS[setting_name(setting)][1]
+    return RUN_INTEGRATORS.get(integ, integ)
 
 
 def run_engine(controller: str, variant: str = "") -> str:

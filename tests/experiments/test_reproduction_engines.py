@@ -1,0 +1,55 @@
+"""Which engine each reproduction run takes (run_engine) and why."""
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from nimc_toolbox.experiments import SETTINGS, Scenario, build_controller, identify_for, plant_spec
+from nimc_toolbox.experiments.reproduction import trajectory_digest
+from nimc_toolbox.experiments.reproduction._reproduction import (
+    PYTHON_PATH_KINDS,
+    run_engine,
+    run_integrator,
+    run_scenario,
+)
+
+
+def test_run_engine_choices():
+    assert PYTHON_PATH_KINDS == ("fuzzy", "adaptive")
+    assert run_engine("fuzzy") == run_engine("adaptive") == "python"
+    for kind in ("exact", "pid", "pidflc", "nmpc"):
+        assert run_engine(kind) == "auto"
+    assert run_engine("fuzzy", "a_only") == "auto"  # ablation variants compile
+
+
+def test_a_row_where_adaptation_never_acts_stays_bit_identical():
+    # Table 4.1 (nominal plant): the adaptive loop never adapts, and the claims call it
+    # the same run as the non-adaptive one only on equal digests
+    setting, sc = "dissertation", Scenario("pendulum", "4.1", t_final=6.0)
+    with threadpool_limits(limits=1):
+        ident = identify_for(plant_spec("pendulum"), setting)
+        res = {}
+        for kind in ("fuzzy", "adaptive", "exact"):
+            c = build_controller(kind, sc, setting, ident)
+            res[kind] = run_scenario(sc.plant, c, sc, SETTINGS[setting][1], run_engine(kind))
+    assert res["adaptive"].events() == []
+    assert trajectory_digest(res["fuzzy"]) == trajectory_digest(res["adaptive"])
+    assert res["fuzzy"].meta["engine"] == "python"
+    assert res["exact"].meta["engine"].startswith("casadi")  # compiled
+    assert res["exact"].meta["newton_check"]["ran_on"] == "compiled"
+    assert res["exact"].mse[0] < 1e-20  # the exact inverse: round-off
+
+
+def test_realistic_runs_go_on_rk_checked_and_print_the_cvodes_figures():
+    assert run_integrator("dissertation") == "backward_difference"
+    assert run_integrator("realistic") == "rk_checked"
+    assert SETTINGS["realistic"][1] == "cvodes"  # the identification's integrator
+    sc = Scenario("pendulum", "4.2", t_final=5.0)
+    runs = {}
+    for integ in ("cvodes", run_integrator("realistic")):
+        c = build_controller("exact", sc, "realistic")
+        runs[integ] = run_scenario(sc.plant, c, sc, integ, run_engine("exact"))
+    rk, cv = runs["rk_checked"], runs["cvodes"]
+    assert rk.meta["engine"].startswith("casadi") and cv.meta["engine"] == "python"
+    assert rk.meta["integrator_check"]["ran_on"] == "rk"
+    np.testing.assert_allclose(rk.mse, cv.mse, rtol=1e-6)
+    np.testing.assert_allclose(rk.y, cv.y, rtol=0, atol=1e-7)
