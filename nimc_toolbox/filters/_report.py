@@ -192,7 +192,8 @@ def filter_report(
     t = np.linspace(0.0, 2.5 * max(t_settle, ts or 0.0), n_grid)
     resp = control.step_response(system, T=t)
     y = np.asarray(resp.outputs).ravel()
-    info = control.step_info(system, T=t)
+    # from the response already computed (the system again would simulate it again)
+    info = control.step_info(y, T=t, yfinal=float(np.real(system.dcgain())))
     if zeta is not None and overshoot is None:
         overshoot = overshoot_from_zeta(zeta)
     elif overshoot is not None and zeta is None:
