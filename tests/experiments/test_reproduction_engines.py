@@ -18,7 +18,8 @@ def test_run_engine_choices():
     assert run_engine("fuzzy") == run_engine("adaptive") == "python"
     for kind in ("exact", "pid", "pidflc", "nmpc"):
         assert run_engine(kind) == "auto"
-    assert run_engine("fuzzy", "a_only") == "auto"  # ablation variants compile
+    assert run_engine("fuzzy", "a_only", 125) == "auto"  # ablation variants compile
+    assert run_engine("fuzzy", "a_only", 3125) == "python"  # but not the robot's RLS
 
 
 def test_a_row_where_adaptation_never_acts_stays_bit_identical():

@@ -407,7 +407,8 @@ class _RunTask:
             else:
                 c = build_controller(ctrl, sc, self.setting, ident)
             ts = time.perf_counter()
-            res = run_scenario(sc.plant, c, sc, integ, run_engine(ctrl, self.variant))
+            rules = getattr(getattr(ident, "inverse", None), "n_rules", 0)
+            res = run_scenario(sc.plant, c, sc, integ, run_engine(ctrl, self.variant, rules))
             seconds = time.perf_counter() - ts
             if self.variant:
                 feats = feature_excursion(res, ident)
@@ -446,7 +447,14 @@ def run_integrator(setting: str) -> str:
     return RUN_INTEGRATORS.get(integ, integ)
 
 
-def run_engine(controller: str, variant: str = "") -> str:
+COMPILED_VARIANT_RULES = 1000
+"""The largest fuzzy inverse (rules) whose ablation variants (adaptive loops) compile: the
+adaptive C loop updates the L x L RLS covariance in plain loops, and at the robot's
+3125 rules one compiled variant run took 66 s against about 10 s on the Python path
+(BLAS); at 125 rules the C loop is the faster."""
+
+
+def run_engine(controller: str, variant: str = "", rules: int = 0) -> str:
     """The ``simulate`` engine of one reproduction run (see :data:`PYTHON_PATH_KINDS`).
 
     Parameters
@@ -454,13 +462,18 @@ def run_engine(controller: str, variant: str = "") -> str:
     controller : str
         The main run's controller kind.
     variant : str, default ""
-        The ablation variant ("" for a main run); variants compile.
+        The ablation variant ("" for a main run); variants compile up to
+        :data:`COMPILED_VARIANT_RULES` rules.
+    rules : int, default 0
+        Rules of the fuzzy inverse the run uses.
 
     Returns
     -------
     {"auto", "python"}
     """
-    return "python" if not variant and controller in PYTHON_PATH_KINDS else "auto"
+    if variant:
+        return "python" if rules > COMPILED_VARIANT_RULES else "auto"
+    return "python" if controller in PYTHON_PATH_KINDS else "auto"
 
 
 def _ensure_registered(spec: PlantSpec) -> None:
