@@ -30,7 +30,7 @@ from ..exceptions import InvalidParameterError
 from ._plant import Plant
 from ._pyfunc import python_function
 from ._state_space import StateSpacePlant
-from ._steppers import SeedStepper, _backward_difference
+from ._steppers import SeedStepper
 
 __all__ = [
     "NEWTON_ITERATIONS",
@@ -54,6 +54,11 @@ _BUILT: dict[tuple, tuple] = {}
 function is kept with its entry so its id stays its own."""
 
 
+def _nabla(seq: list, order: int) -> Any:
+    """∇^order of the newest element of ``seq`` (newest first), as the seed stepper's."""
+    return sum((-1) ** m * math.comb(order, m) * seq[m] for m in range(order + 1))
+
+
 def _seed_expressions(plant: Plant, dt: float) -> tuple[Any, ...]:
     """Symbols and expressions of one backward-difference sample (the seed stepper's)."""
     q, n = plant.n_outputs, plant.order
@@ -62,7 +67,7 @@ def _seed_expressions(plant: Plant, dt: float) -> tuple[Any, ...]:
     p = ca.SX.sym("p", plant.parameter_symbol.numel())
     y = ca.SX.sym("y", q)
     seq = [y] + [hist[m * q : (m + 1) * q] for m in range(n)]
-    d = [_backward_difference(seq, i) / dt**i for i in range(n + 1)]
+    d = [_nabla(seq, i) / dt**i for i in range(n + 1)]
     f = plant.residual_function(ca.vertcat(*d), u, p)
     jac = ca.jacobian(f, y)
     delta = f / jac if q == 1 else ca.solve(jac, f)

@@ -450,8 +450,9 @@ def run_integrator(setting: str) -> str:
 COMPILED_VARIANT_RULES = 1000
 """The largest fuzzy inverse (rules) whose ablation variants (adaptive loops) compile: the
 adaptive C loop updates the L x L RLS covariance in plain loops, and at the robot's
-3125 rules one compiled variant run took 66 s against about 10 s on the Python path
-(BLAS); at 125 rules the C loop is the faster."""
+3125 rules one compiled variant run took 66 s (load 10) against about 10 s a run on the
+Python path (BLAS) in a profiled run at the same load; at 125 rules the C loop was 5x
+faster than the Python path (pendulum, Table 4.1, adaptive)."""
 
 
 def run_engine(controller: str, variant: str = "", rules: int = 0) -> str:

@@ -10,7 +10,9 @@ no reference amplitude, period, horizon or sampling period: these are the toolbo
   of the dissertation's discretisation of the plant (backward differences,
   ``integrator="backward_difference"``; the dissertation does not say how it simulated): the
   reproduction setting, where eq 3.26's inverse is exact by construction;
-* ``"realistic"``: the robust formulation under a zero-order hold with cvodes.
+* ``"realistic"``: the robust formulation under a zero-order hold with cvodes (the
+  identification; the runs use ``"rk_checked"``, RK4 checked against cvodes, which
+  compiles: :data:`~nimc_toolbox.experiments.reproduction._reproduction.RUN_INTEGRATORS`).
 
 The controller is always designed on the spec's first table (Table 4.1, §4.5.2-4.5.3).
 Scenarios are named ``"<table>/<plant>"``, e.g. ``"4.3/inverted_pendulum"``.
