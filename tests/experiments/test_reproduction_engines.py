@@ -7,6 +7,7 @@ from nimc_toolbox.experiments import SETTINGS, Scenario, build_controller, ident
 from nimc_toolbox.experiments.reproduction import trajectory_digest
 from nimc_toolbox.experiments.reproduction._reproduction import (
     PYTHON_PATH_KINDS,
+    _RunTask,
     run_engine,
     run_integrator,
     run_scenario,
@@ -38,6 +39,12 @@ def test_a_row_where_adaptation_never_acts_stays_bit_identical():
     assert res["exact"].meta["engine"].startswith("casadi")  # compiled
     assert res["exact"].meta["newton_check"]["ran_on"] == "compiled"
     assert res["exact"].mse[0] < 1e-20  # the exact inverse: round-off
+    # an ablation variant through the reproduction's own task: compiled (125 rules)
+    task = _RunTask(plant_spec("pendulum"), setting, "4.2", 3.0, "fuzzy", "a_only")
+    with threadpool_limits(limits=1):
+        variant = task(ident)
+    assert max(ident.inverse.n_rules) == 125
+    assert variant.result.meta["engine"] == "casadi-c-loop"
 
 
 def test_realistic_runs_go_on_rk_checked_and_print_the_cvodes_figures():

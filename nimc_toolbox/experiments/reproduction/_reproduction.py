@@ -407,7 +407,7 @@ class _RunTask:
             else:
                 c = build_controller(ctrl, sc, self.setting, ident)
             ts = time.perf_counter()
-            rules = getattr(getattr(ident, "inverse", None), "n_rules", 0)
+            rules = max(getattr(getattr(ident, "inverse", None), "n_rules", None) or [0])
             res = run_scenario(sc.plant, c, sc, integ, run_engine(ctrl, self.variant, rules))
             seconds = time.perf_counter() - ts
             if self.variant:
