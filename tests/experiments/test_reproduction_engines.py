@@ -19,8 +19,10 @@ def test_run_engine_choices():
     assert run_engine("fuzzy") == run_engine("adaptive") == "python"
     for kind in ("exact", "pid", "pidflc", "nmpc"):
         assert run_engine(kind) == "auto"
-    assert run_engine("fuzzy", "a_only", 125) == "auto"  # ablation variants compile
-    assert run_engine("fuzzy", "a_only", 3125) == "python"  # but not the robot's RLS
+    assert run_engine("fuzzy", "seed_literal", 125) == "auto"  # ablation variants compile
+    assert run_engine("fuzzy", "seed_literal", 3125) == "python"  # but not the robot's RLS
+    # nor those whose digests the findings compare with the main runs
+    assert run_engine("fuzzy", "a_only", 125) == run_engine("fuzzy", "rls_only", 125) == "python"
 
 
 def test_a_row_where_adaptation_never_acts_stays_bit_identical():
@@ -40,11 +42,19 @@ def test_a_row_where_adaptation_never_acts_stays_bit_identical():
     assert res["exact"].meta["newton_check"]["ran_on"] == "compiled"
     assert res["exact"].mse[0] < 1e-20  # the exact inverse: round-off
     # an ablation variant through the reproduction's own task: compiled (125 rules)
-    task = _RunTask(plant_spec("pendulum"), setting, "4.2", 3.0, "fuzzy", "a_only")
+    task = _RunTask(plant_spec("pendulum"), setting, "4.2", 3.0, "fuzzy", "seed_literal")
     with threadpool_limits(limits=1):
         variant = task(ident)
     assert max(ident.inverse.n_rules) == 125
     assert variant.result.meta["engine"] == "casadi-c-loop"
+    # "a only" against the non-adaptive run (Table 4.2, where eq 3.33 never fails): the
+    # findings count the rows where the two are bit-identical
+    spec = plant_spec("pendulum")
+    with threadpool_limits(limits=1):
+        a_only = _RunTask(spec, setting, "4.2", 3.0, "fuzzy", "a_only")(ident).result
+        none = _RunTask(spec, setting, "4.2", 3.0, "fuzzy", "")(ident).result
+    assert all(kind != "stability" for _, kind in a_only.events())
+    assert trajectory_digest(a_only) == trajectory_digest(none)
 
 
 def test_realistic_runs_go_on_rk_checked_and_print_the_cvodes_figures():

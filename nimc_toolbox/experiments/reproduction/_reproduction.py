@@ -447,6 +447,12 @@ def run_integrator(setting: str) -> str:
     return RUN_INTEGRATORS.get(integ, integ)
 
 
+PYTHON_PATH_VARIANTS = ("a_only", "rls_only")
+"""Ablation variants kept on the Python path: the findings call "a only" bit-identical
+to the non-adaptive and to the full run, and "RLS only" to the full run, on equal
+digests (compiled, one run on the C loop against one on the Python path rounds
+differently: "bit-identical in 11 of 16 rows" became "4 of 16")."""
+
 COMPILED_VARIANT_RULES = 1000
 """The largest fuzzy inverse (rules) whose ablation variants (adaptive loops) compile: the
 adaptive C loop updates the L x L RLS covariance in plain loops, and at the robot's
@@ -463,8 +469,8 @@ def run_engine(controller: str, variant: str = "", rules: int = 0) -> str:
     controller : str
         The main run's controller kind.
     variant : str, default ""
-        The ablation variant ("" for a main run); variants compile up to
-        :data:`COMPILED_VARIANT_RULES` rules.
+        The ablation variant ("" for a main run); variants but
+        :data:`PYTHON_PATH_VARIANTS` compile up to :data:`COMPILED_VARIANT_RULES` rules.
     rules : int, default 0
         Rules of the fuzzy inverse the run uses.
 
@@ -473,7 +479,8 @@ def run_engine(controller: str, variant: str = "", rules: int = 0) -> str:
     {"auto", "python"}
     """
     if variant:
-        return "python" if rules > COMPILED_VARIANT_RULES else "auto"
+        python = variant in PYTHON_PATH_VARIANTS or rules > COMPILED_VARIANT_RULES
+        return "python" if python else "auto"
     return "python" if controller in PYTHON_PATH_KINDS else "auto"
 
 
