@@ -22,7 +22,8 @@ def test_run_engine_choices():
     assert run_engine("fuzzy", "seed_literal", 125) == "auto"  # ablation variants compile
     assert run_engine("fuzzy", "seed_literal", 3125) == "python"  # but not the robot's RLS
     # nor those whose digests the findings compare with the main runs
-    assert run_engine("fuzzy", "a_only", 125) == run_engine("fuzzy", "rls_only", 125) == "python"
+    for v in ("a_only", "rls_only", "monitor"):
+        assert run_engine("fuzzy", v, 125) == "python", v
 
 
 def test_a_row_where_adaptation_never_acts_stays_bit_identical():

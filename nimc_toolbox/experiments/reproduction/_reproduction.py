@@ -447,11 +447,12 @@ def run_integrator(setting: str) -> str:
     return RUN_INTEGRATORS.get(integ, integ)
 
 
-PYTHON_PATH_VARIANTS = ("a_only", "rls_only")
+PYTHON_PATH_VARIANTS = ("a_only", "rls_only", "monitor")
 """Ablation variants kept on the Python path: the findings call "a only" bit-identical
 to the non-adaptive and to the full run, and "RLS only" to the full run, on equal
 digests (compiled, one run on the C loop against one on the Python path rounds
-differently: "bit-identical in 11 of 16 rows" became "4 of 16")."""
+differently: "bit-identical in 11 of 16 rows" became "4 of 16"); "monitor" (eq 3.33
+watched, nothing acts) is the non-adaptive trajectory bit for bit."""
 
 COMPILED_VARIANT_RULES = 1000
 """The largest fuzzy inverse (rules) whose ablation variants (adaptive loops) compile: the
