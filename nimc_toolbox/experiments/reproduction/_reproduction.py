@@ -328,7 +328,9 @@ def count_runs(
     return total
 
 
-def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator: str) -> SimResult:
+def run_scenario(
+    plant: Plant, controller: Controller, sc: Scenario, integrator: str, engine: str = "auto"
+) -> SimResult:
     """One run of the reproduction: ``simulate``, then cut where an output leaves its band.
 
     Parameters
@@ -338,13 +340,22 @@ def run_scenario(plant: Plant, controller: Controller, sc: Scenario, integrator:
     sc : Scenario
         Its reference, dt and horizon are used.
     integrator : str
+    engine : {"auto", "casadi", "python"}, default "auto"
+        ``simulate``'s engine.
 
     Returns
     -------
     SimResult
     """
     res = simulate(
-        plant, controller, sc.reference, sc.dt, sc.t_final, integrator, bound=absolute_bound(plant)
+        plant,
+        controller,
+        sc.reference,
+        sc.dt,
+        sc.t_final,
+        integrator,
+        bound=absolute_bound(plant),
+        engine=engine,
     )
     return apply_band(res, plant)
 
@@ -391,14 +402,15 @@ class _RunTask:
         with one_blas_thread(), warnings.catch_warnings():
             warnings.simplefilter("ignore", RLSWindupWarning)  # adaptive runs may warn
             sc = Scenario(self.spec.name, self.table, t_final=self.t_final)
-            integ = SETTINGS[self.setting][1]
+            integ = run_integrator(self.setting)
             ctrl = self.controller
             if self.variant:
                 c = variant_controller(self.variant, sc, self.setting, ident)
             else:
                 c = build_controller(ctrl, sc, self.setting, ident)
             ts = time.perf_counter()
-            res = run_scenario(sc.plant, c, sc, integ)
+            rules = max(getattr(getattr(ident, "inverse", None), "n_rules", None) or [0])
+            res = run_scenario(sc.plant, c, sc, integ, run_engine(ctrl, self.variant, rules))
             seconds = time.perf_counter() - ts
             if self.variant:
                 feats = feature_excursion(res, ident)
@@ -406,6 +418,73 @@ class _RunTask:
             feats = feature_excursion(res, ident) if ctrl in FUZZY_KINDS else {}
             design = _nmpc_design(c) if ctrl == "nmpc" else {}
             return Run(self.setting, sc, ctrl, res, seconds, "", feats, design)
+
+
+PYTHON_PATH_KINDS = ("fuzzy", "adaptive")
+"""Main runs kept on the Python path: the claims call the non-adaptive and adaptive
+fuzzy runs of a row the same only when they are equal bit for bit (their trajectory
+digests), and on the compiled engines the two run different code (the adaptive one the
+C loop), which rounds differently. Every other run goes on ``engine="auto"``."""
+
+
+RUN_INTEGRATORS = {"cvodes": "rk_checked"}
+"""The runs' integrator where it is not the setting's own: the realistic setting's runs
+go on ``"rk_checked"`` (RK4, its substeps checked against cvodes on every run, cvodes
+itself where the check fails), which compiles, while its identification stays on
+cvodes. Every printed figure of the realistic runs was the same with both."""
+
+
+def run_integrator(setting: str) -> str:
+    """The plant integrator of a reproduction run in ``setting`` (:data:`RUN_INTEGRATORS`).
+
+    Parameters
+    ----------
+    setting : str
+
+    Returns
+    -------
+    str
+    """
+    integ = SETTINGS[setting_name(setting)][1]
+    return RUN_INTEGRATORS.get(integ, integ)
+
+
+PYTHON_PATH_VARIANTS = ("a_only", "rls_only", "monitor")
+"""Ablation variants kept on the Python path: the findings call "a only" bit-identical
+to the non-adaptive and to the full run, and "RLS only" to the full run, on equal
+digests (compiled, one run on the C loop against one on the Python path rounds
+differently: "bit-identical in 11 of 16 rows" became "4 of 16"); "monitor" (eq 3.33
+watched, nothing acts) is the non-adaptive trajectory bit for bit."""
+
+COMPILED_VARIANT_RULES = 1000
+"""The largest fuzzy inverse (rules) whose ablation variants (adaptive loops) compile: the
+adaptive C loop updates the L x L RLS covariance in plain loops, and at the robot's
+3125 rules one compiled variant run took 66 s (load 10) against about 10 s a run on the
+Python path (BLAS) in a profiled run at the same load; at 125 rules the C loop was 5x
+faster than the Python path (pendulum, Table 4.1, adaptive)."""
+
+
+def run_engine(controller: str, variant: str = "", rules: int = 0) -> str:
+    """The ``simulate`` engine of one reproduction run (see :data:`PYTHON_PATH_KINDS`).
+
+    Parameters
+    ----------
+    controller : str
+        The main run's controller kind.
+    variant : str, default ""
+        The ablation variant ("" for a main run); variants but
+        :data:`PYTHON_PATH_VARIANTS` compile up to :data:`COMPILED_VARIANT_RULES` rules.
+    rules : int, default 0
+        Rules of the fuzzy inverse the run uses.
+
+    Returns
+    -------
+    {"auto", "python"}
+    """
+    if variant:
+        python = variant in PYTHON_PATH_VARIANTS or rules > COMPILED_VARIANT_RULES
+        return "python" if python else "auto"
+    return "python" if controller in PYTHON_PATH_KINDS else "auto"
 
 
 def _ensure_registered(spec: PlantSpec) -> None:
