@@ -166,7 +166,7 @@ class Stepper:
         """
         x = np.asarray(x, dtype=float)
         if x.ndim == 2:
-            plain = type(self)._internal_from_physical is _PLAIN_INTERNAL
+            plain = getattr(self._internal_from_physical, "__func__", None) is _PLAIN_INTERNAL
             if plain and not isinstance(self.plant, StateSpacePlant):
                 return x.copy()  # the identity, row by row: one copy (not N Python calls)
             return np.array([self._internal_from_physical(row) for row in x])
