@@ -2,8 +2,8 @@
 ===================================================================
 
 A micro-stage in milliseconds, x'' + c x' + k (x - 0.01) = g tanh(u), living at
-x in [5, 15] mm with |u| <= 2. Its fuzzy inverse is identified on the nominal plant;
-the loops then run on a plant whose damping and gain have drifted (c 0.8 -> 1.2,
+x in [5, 15] mm with the input within [-2, 2]. Its fuzzy inverse is identified on the
+nominal plant; the loops then run on a plant whose damping and gain have drifted (c 0.8 -> 1.2,
 g 0.01 -> 0.008), measured by a sensor with white noise of 0.1 mm (1 % of the span).
 
 With the noise-free defaults the finite differences of the measured position drive

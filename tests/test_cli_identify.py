@@ -124,3 +124,24 @@ def test_compare_refuses_an_inverse_that_is_not_a_fuzzy_inverse_of_the_plant():
     F = design_filter(2.0, None, order=1)
     with pytest.raises(InvalidParameterError, match="inverse must be a FuzzyInverse, got Exact"):
         compare(plant, F, "square", inverse=ExactInverse(plant), progress=False)
+
+
+def test_identify_chooses_window_and_terms_by_the_loop_when_asked(tmp_path, capsys, monkeypatch):
+    import nimc_toolbox.cli._identify as cli_identify
+
+    seen = {}
+    real = cli_identify.identify_from_data
+
+    def spy(*args, **kw):
+        seen.update(kw)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(cli_identify, "identify_from_data", spy)
+    log = tmp_path / "log.csv"
+    _write_log(log)
+    rc = main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
+               "--order", "1", "--select", "loop", "--out", str(tmp_path / "i.npz")])  # fmt: skip
+    assert rc == 0 and seen["select"] == "loop" and seen["n_mf"] == "auto"
+    assert main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
+                 "--n-mf", "x", "--out", str(tmp_path / "j.npz")]) == 2  # fmt: skip
+    assert "--n-mf must be a whole number or auto" in capsys.readouterr().err

@@ -38,7 +38,12 @@ def run(args: argparse.Namespace) -> int:
     top = 4 if order == "auto" else order
     zeta = None if top == 1 else args.zeta
     F = design_filter(args.filter_ts, zeta, order=top)
-    res = identify_from_data(data, F, order=order, n_mf=args.n_mf, closed_loop=args.closed_loop)
+    if args.n_mf not in (None, "auto") and not str(args.n_mf).isdigit():
+        raise InvalidParameterError(f"--n-mf must be a whole number or auto, got {args.n_mf!r}")
+    n_mf: Any = "auto" if args.n_mf in (None, "auto") else int(args.n_mf)
+    res = identify_from_data(
+        data, F, order=order, n_mf=n_mf, closed_loop=args.closed_loop, select=args.select
+    )
     print(repr(data))
     if res.selection is not None:
         s = res.selection
@@ -111,7 +116,19 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--filter-ts", type=float, required=True, help="the loop filter's settling time")
     s.add_argument("--zeta", type=float, default=0.9, help="the filter's damping")
     s.add_argument("--order", default="auto", help="plant order, or auto (default)")
-    s.add_argument("--n-mf", type=int, default=5, help="Gaussian terms per feature")
+    s.add_argument(
+        "--n-mf",
+        default="auto",
+        help="Gaussian terms per feature, or auto (default: chosen by the held-out error, "
+        "or by --select loop)",
+    )
+    s.add_argument(
+        "--select",
+        choices=("held-out", "loop"),
+        default="held-out",
+        help="how the smoothing window and the terms are chosen: the held-out error of u "
+        "(default) or the NIMC run on a forward model of the log (one input and output)",
+    )
     s.add_argument(
         "--closed-loop",
         action="store_true",
