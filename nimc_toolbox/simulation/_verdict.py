@@ -118,10 +118,11 @@ MIN_SWINGS = 4
 in the run's second half to count as an oscillation: two periods."""
 
 
-INPUT_RUNAWAY = 1e3
+INPUT_RUNAWAY = 1e6
 """Multiple of an input's scale beyond which the input has run away (left_region):
-far beyond any input a plant is operated with, so that a transient kick stays
-inside."""
+far beyond any input a plant is operated with, so that the transient kicks of a
+near-integrator (a tiny holding input, inputs thousands of times larger while y moves)
+stay inside; the runaways it is for reach 1e11 and more."""
 
 
 class VerdictKind(str, Enum):

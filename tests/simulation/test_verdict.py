@@ -255,16 +255,20 @@ def test_an_input_that_runs_away_behind_bounded_outputs_is_not_bounded():
     a learned inverse pushing where the plant has no gain, verdict 'stuck' at u = 7e11)."""
     yd, r = square_yd()
     y = yd + 0.2 * np.sin(T)[:, None]  # bounded, not tracking
-    u = (0.5 + np.exp(T / 1.2))[:, None]  # 0.5 ... 1.7e7
+    u = (0.5 + np.exp(T / 1.2))[:, None]  # 1.5 ... 1.7e7
     v = judge(T, y, yd, operating_range=RANGE, r=r, u=u, input_scale=[2.0], inputs=["q"])
     assert v.kind is VerdictKind.LEFT_REGION and not v.bounded
     assert v.channel == "q"
-    first = T[np.flatnonzero(u[:, 0] > 2000.0)[0]]
+    first = T[np.flatnonzero(u[:, 0] > 2e6)[0]]
     assert v.t == pytest.approx(first)
-    assert "ran away" in v.reason and "2e+03" not in v.reason  # numbers from the run
+    assert "ran away" in v.reason and f"reached {u.max():.3g}" in v.reason
     # without a scale, or with inputs that stay below 1000 scales: judged on y alone
     assert judge(T, y, yd, operating_range=RANGE, r=r, u=u).kind is not VerdictKind.LEFT_REGION
-    calm = np.clip(u, None, 1999.0)
+    # a near-integrator: holding inputs tiny (scale 1e-4), transients of 0.5 are normal
+    kick = np.where(np.abs(np.diff(yd[:, 0], prepend=yd[0, 0])) > 1e-3, 0.5, 1e-4)[:, None]
+    v3 = judge(T, yd, yd, operating_range=RANGE, r=r, u=kick, input_scale=[1e-4])
+    assert v3.kind is VerdictKind.TRACKING
+    calm = np.clip(u, None, 1.999e6)
     v2 = judge(T, y, yd, operating_range=RANGE, r=r, u=calm, input_scale=[2.0])
     assert v2.kind is not VerdictKind.LEFT_REGION
 
