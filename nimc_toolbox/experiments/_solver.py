@@ -22,7 +22,7 @@ import numpy as np
 
 from ..controllers import SolverStatus, ULimit, input_limits, solver_statistics
 from ..plants import Plant
-from ..simulation import SimResult
+from ..simulation import RANGE_TOLERANCE, SimResult, range_excess
 
 __all__ = ["MAX_EVENTS", "NMPC_SOLVER", "VIOLATION_TOLERANCE", "input_violation", "solver_record"]
 
@@ -36,8 +36,9 @@ weights are the fairness rule's defaults either way."""
 MAX_EVENTS = 20
 """At most this many failed solves are listed one by one (all are counted)."""
 
-VIOLATION_TOLERANCE = 1e-9
-"""An input beyond a bound by more than this times (1 + |bound|) counts as a violation."""
+VIOLATION_TOLERANCE = RANGE_TOLERANCE
+"""An input beyond a bound by more than this times (1 + |u|) counts as a violation
+(:func:`~nimc_toolbox.simulation.range_excess`'s tolerance)."""
 
 
 def input_violation(res: SimResult, plant: Plant, u_limit: ULimit = None) -> dict[str, float]:
@@ -64,12 +65,8 @@ def input_violation(res: SimResult, plant: Plant, u_limit: ULimit = None) -> dic
     u = res.u[1:]
     if not u.size:
         return {"max": 0.0, "fraction": 0.0}
-    with np.errstate(invalid="ignore"):
-        excess = np.maximum(np.maximum(low - u, u - high), 0.0)
-    excess = np.where(np.isfinite(excess), excess, np.where(np.isnan(u), 0.0, np.inf))
-    tol = VIOLATION_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)))
-    beyond = (excess > tol).any(axis=1)
-    return {"max": float(excess.max()), "fraction": float(beyond.mean())}
+    excess, beyond = range_excess(u, low, high)
+    return {"max": float(excess.max()), "fraction": float(beyond.any(axis=1).mean())}
 
 
 def solver_record(res: SimResult) -> dict[str, Any] | None:

@@ -3,7 +3,7 @@
 from ._c_source import CFiles, c_files, check_c_name
 from ._executor import WORKER_ENV, client_imap, client_map, dask_client, worker_count
 from ._logged import simulate
-from ._metrics import effort_metrics, step_metrics
+from ._metrics import RANGE_TOLERANCE, effort_metrics, range_excess, step_metrics
 from ._recorder import Recorder
 from ._result import SimResult
 from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine
@@ -15,6 +15,7 @@ __all__ = [
     "BOUND_SPANS",
     "JIT_MIN_SAMPLES",
     "MAX_SAMPLES",
+    "RANGE_TOLERANCE",
     "WORKER_ENV",
     "CFiles",
     "Engine",
@@ -31,6 +32,7 @@ __all__ = [
     "internal_states",
     "judge",
     "plot_internal_states",
+    "range_excess",
     "simulate",
     "step_metrics",
     "worker_count",

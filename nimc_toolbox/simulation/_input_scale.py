@@ -17,11 +17,17 @@ scale, per input:
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any
 
 import numpy as np
 
 __all__ = ["input_scale"]
+
+_CACHE: weakref.WeakKeyDictionary[Any, list[float] | None] = weakref.WeakKeyDictionary()
+"""Plant -> its scale: every run of a tuner or a sweep cell simulates the same plant
+object (a plant's values never change: ``with_parameters`` makes a new one), and the
+equilibria cost ~1.5 ms a call."""
 
 
 def input_scale(plant: Any) -> list[float] | None:
@@ -38,6 +44,17 @@ def input_scale(plant: Any) -> list[float] | None:
     list of float of length p, or None
         Positive scales, or None where one input has none.
     """
+    try:
+        if plant in _CACHE:
+            scale = _CACHE[plant]
+            return None if scale is None else list(scale)
+    except TypeError:  # not weakly referenceable: compute every time
+        return _input_scale(plant)
+    scale = _CACHE[plant] = _input_scale(plant)
+    return None if scale is None else list(scale)
+
+
+def _input_scale(plant: Any) -> list[float] | None:
     ranges = np.asarray(plant.input_range, dtype=float).reshape(-1, 2)
     spans = ranges[:, 1] - ranges[:, 0]
     scale = [float(s) if math.isfinite(s) and s > 0 else math.nan for s in spans]

@@ -7,7 +7,13 @@ import math
 import control
 import numpy as np
 
-__all__ = ["CHATTER_RELATIVE_THRESHOLD", "effort_metrics", "step_metrics"]
+__all__ = [
+    "CHATTER_RELATIVE_THRESHOLD",
+    "RANGE_TOLERANCE",
+    "effort_metrics",
+    "range_excess",
+    "step_metrics",
+]
 
 CHATTER_RELATIVE_THRESHOLD = 1e-3
 """A sign flip of Δu counts as chatter only if |Δu_k| exceeds this times max |u|."""
@@ -91,3 +97,34 @@ def effort_metrics(u: np.ndarray) -> dict[str, float]:
         "u_tv": float(np.sum(np.abs(du))),
         "chatter": chatter,
     }
+
+
+RANGE_TOLERANCE = 1e-9
+"""Relative tolerance of :func:`range_excess`: beyond a bound by more than
+``RANGE_TOLERANCE * (1 + |u|)`` counts (round-off at a clipped bound does not)."""
+
+
+def range_excess(u: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far each input is beyond its bounds, and where that counts.
+
+    Parameters
+    ----------
+    u : numpy.ndarray of shape (N, p)
+        Applied inputs.
+    low, high : numpy.ndarray of shape (p,)
+        Bounds (``-inf`` / ``inf`` for none).
+
+    Returns
+    -------
+    excess : numpy.ndarray of shape (N, p)
+        Distance beyond the nearer bound (0 inside; ``inf`` for an infinite input
+        beyond a bound, 0 for NaN, which the verdict judges).
+    beyond : numpy.ndarray of shape (N, p), bool
+        Excess above :data:`RANGE_TOLERANCE` ``* (1 + |u|)``.
+    """
+    u = np.asarray(u, dtype=float)
+    with np.errstate(invalid="ignore"):
+        excess = np.maximum(np.maximum(low - u, u - high), 0.0)
+    excess = np.where(np.isfinite(excess), excess, np.where(np.isnan(u), 0.0, np.inf))
+    tol = RANGE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)))
+    return excess, excess > tol

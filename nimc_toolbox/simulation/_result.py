@@ -13,7 +13,7 @@ import numpy as np
 
 from ..controllers import DomainEvent, EventKind
 from ._io import load_result, save_result
-from ._metrics import effort_metrics, step_metrics
+from ._metrics import effort_metrics, range_excess, step_metrics
 from ._plotting import plot_run
 from ._tables import to_dataframe, to_timeresponse
 from ._verdict import Verdict, judge
@@ -282,10 +282,7 @@ class SimResult:
         ).reshape(-1, 2)
         if r.shape[0] != u.shape[1]:
             return None
-        with np.errstate(invalid="ignore"):
-            excess = np.maximum(np.maximum(r[:, 0] - u, u - r[:, 1]), 0.0)
-        tol = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)))
-        beyond = np.nan_to_num(excess, nan=0.0) > tol
+        excess, beyond = range_excess(u, r[:, 0], r[:, 1])
         if not beyond.any():
             return None
         j = int(np.argmax(beyond.mean(axis=0)))
@@ -294,7 +291,7 @@ class SimResult:
         return (
             f"; {name} left the plant's input_range [{r[j, 0]:.4g}, {r[j, 1]:.4g}] at "
             f"{beyond.any(axis=1).mean():.1%} of the samples (by up to "
-            f"{float(np.nanmax(excess)):.3g}): give the controller a u_limit"
+            f"{float(excess.max()):.3g}): give the controller a u_limit"
         )
 
     def domain_events(self) -> list[DomainEvent]:

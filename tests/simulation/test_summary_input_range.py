@@ -2,6 +2,7 @@
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
@@ -27,3 +28,26 @@ def test_summary_names_an_input_outside_the_plants_range_and_what_to_do():
     limited = NIMC(F, ExactInverse(TANK), u_limit=[(0.0, 10.0)])
     calm = simulate(TANK, limited, square(0.8, 1.6, 10.0), 0.01, 8.0)
     assert calm.outside_input_range() is None and "input_range" not in calm.summary()
+
+
+def test_range_excess_by_hand():
+    from nimc_toolbox.simulation import range_excess
+
+    u = np.array([[0.5, -2.0], [1.5, np.nan], [1.0 + 1e-12, -np.inf]])
+    excess, beyond = range_excess(u, np.array([0.0, -1.0]), np.array([1.0, 1.0]))
+    np.testing.assert_allclose(excess, [[0.0, 1.0], [0.5, 0.0], [1e-12, np.inf]], atol=1e-15)
+    assert beyond.tolist() == [[False, True], [True, False], [False, True]]
+
+
+def test_input_scale_is_recomputed_for_other_parameter_values():
+    from nimc_toolbox.simulation._input_scale import input_scale
+
+    wide = Plant(
+        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
+        order=1, outputs=["h"], inputs=["q"], parameters={"k": 0.5},
+        operating_range=[(0.8, 1.6)], name="tank",
+    )  # fmt: skip
+    first = input_scale(wide)
+    assert first == pytest.approx([0.5 * np.sqrt(1.6) / 0.8])  # the largest holding inflow
+    assert input_scale(wide) == first  # the same plant object: from the cache
+    assert input_scale(wide.with_parameters(k=1.0)) == pytest.approx([np.sqrt(1.6) / 0.8])
