@@ -39,6 +39,10 @@ NOISE_TABLES = ("4.2", "4.3")
 NOISE_KINDS = ("exact", "fuzzy", "adaptive")
 """The controllers of the section."""
 
+_FILTER = (1.5, 0.9)  # design_filter(ts, zeta): the dissertation's pendulum filter
+_DT = 0.01  # s
+_SQUARE = (-0.2, 0.2, 10.0)  # rad, rad, s: the reference of every run
+
 
 def noise_study(
     *,
@@ -74,7 +78,7 @@ def noise_study(
     design = spec.plant(spec.tables[0])
     if inverse is None and set(kinds) - {"exact"}:
         inverse = identify_for(spec, "realistic").inverse
-    F = design_filter(1.5, 0.9)
+    F = design_filter(*_FILTER)
     rows = []
     for table in tables:
         plant = spec.plant(table)
@@ -93,8 +97,8 @@ def noise_study(
                     res = simulate(
                         plant,
                         c,
-                        square(-0.2, 0.2, 10.0),
-                        0.01,
+                        square(*_SQUARE),
+                        _DT,
                         t_final,
                         "rk",
                         measurement_noise=sd or None,
@@ -144,8 +148,10 @@ def noise_section(results: dict[str, Any]) -> list[str]:
     lines = [
         "## A real sensor: measurement noise (realistic setting, pendulum)",
         "",
-        "Table 4.1's model on the plants of Tables 4.2 and 4.3, `design_filter(1.5, 0.9)`, "
-        "Δt 0.01 s, a ±0.2 rad square, white noise on the measured angle (seeded); MSE "
+        "Table 4.1's model on the plants of Tables "
+        + " and ".join(dict.fromkeys(r["table"] for r in rows))
+        + f", `design_filter({_FILTER[0]:g}, {_FILTER[1]:g})`, Δt {_DT:g} s, a square between "
+        f"{_SQUARE[0]:g} and {_SQUARE[1]:g} rad, white noise on the measured angle (seeded); MSE "
         "against the true angle (rad²) / u_peak / chatter (the fraction of samples where "
         "the input's rate reverses). *default*: the noise-free settings (finite "
         "differences, §3.8 as printed); *noise_sd*: `NIMC(noise_sd=σ)` (docs/sensors.md).",
