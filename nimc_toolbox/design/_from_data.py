@@ -41,7 +41,7 @@ from ._data import IdentificationData
 from ._derivatives import centred_weights, smooth_derivatives
 from ._identification import IdentificationResult
 from ._loop_selection import forward_model, select_by_loop
-from ._order import OrderSelection, select_order
+from ._order import OrderSelection, fewest_within, select_order
 
 __all__ = [
     "JUMP_SHARE",
@@ -250,8 +250,11 @@ def identify_from_data(
         left out. Default the whole log.
     candidates : sequence of int, default (1, 2, 3, 4)
     n_mf : int or "auto", default "auto"
-        Gaussian terms per feature; ``"auto"`` takes the one of :data:`N_MF_CHOICES`
-        with the smallest held-out error.
+        Gaussian terms per feature; ``"auto"`` takes the fewest of
+        :data:`N_MF_CHOICES` whose held-out error is within
+        :data:`~nimc_toolbox.design._order.CV_TOLERANCE` of the smallest (the order's
+        rule: on the pendulum's closed-loop log at 0.1 % noise, 4 terms held out 4.5 %
+        better than 3 and their adaptive NIMC fell over on Table 4.2; 3 tracked).
     sigma : float, optional
         Their width (eq 2.16); default the centres' spacing.
     margin : float, default 0.1
@@ -364,7 +367,7 @@ def identify_from_data(
     n_train = round(len(D) * (1 - validation))
     tries = N_MF_CHOICES if n_mf == "auto" else (n_mf,)
     fits = [_fit(D, U, n_train, int(k), sigma, margin, data, ridge, ridge_prior) for k in tries]
-    best = min(range(len(fits)), key=lambda i: max(fits[i][2]))
+    best = fewest_within([max(f[2]) for f in fits])  # parsimony, as the order's choice
     inverse, fit, val, rel, cond, rank, cover, caught = fits[best]
     notes += caught
     if len(tries) > 1:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,6 +36,7 @@ __all__ = [
     "KNEE_RATIO",
     "OrderSelection",
     "blocked_cv",
+    "fewest_within",
     "lipschitz_index",
     "select_order",
 ]
@@ -45,7 +46,34 @@ KNEE_RATIO = 3.0
 
 CV_TOLERANCE = 0.1
 """The cross-validated choice is the smallest order whose held-out error is within this
-share above the best candidate's (parsimony: a needless derivative adds noise and rules)."""
+share above the best candidate's (parsimony: a needless derivative adds noise and rules).
+The same share picks the terms per feature of ``identify_from_data(n_mf="auto")``."""
+
+
+def fewest_within(errors: Sequence[float], tolerance: float = CV_TOLERANCE) -> int:
+    """Index of the first (simplest) candidate within ``tolerance`` above the best error.
+
+    Parameters
+    ----------
+    errors : sequence of float, length >= 1
+        Held-out errors of candidates ordered from the simplest (finite, >= 0).
+    tolerance : float, default CV_TOLERANCE
+        Share above the smallest error still accepted.
+
+    Returns
+    -------
+    int
+        The smallest i with ``errors[i] <= (1 + tolerance) * min(errors)``.
+
+    Examples
+    --------
+    >>> fewest_within([0.0276, 0.0264, 0.0361])  # 3 terms: 4.5 % above the best
+    0
+    >>> fewest_within([0.05, 0.0264, 0.0361])
+    1
+    """
+    best = min(errors)
+    return next(i for i, v in enumerate(errors) if v <= (1.0 + tolerance) * best)
 
 
 def lipschitz_index(
@@ -237,7 +265,7 @@ def select_order(
     lip = [lipschitz_index(_standardised(features[m]), target) for m in cands]
     val = [blocked_cv(features[m].reshape(n, -1), target, block=block) for m in cands]
     best = min(val)
-    cv_i = next(i for i, v in enumerate(val) if v <= (1.0 + CV_TOLERANCE) * best)
+    cv_i = fewest_within(val)
     cv_rule = (
         f"held-out error {val[cv_i]:.3g} at m = {cands[cv_i]}, within {CV_TOLERANCE:.0%} of "
         f"the best {best:.3g} (errors {', '.join(f'{v:.3g}' for v in val)})"
