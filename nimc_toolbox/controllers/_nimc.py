@@ -44,6 +44,7 @@ from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
 from ._noise_aware import noise_defaults, pair_smoothing_rule
+from ._noise_bandwidth import command_noise_gain, noise_limited_bandwidth
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
@@ -261,6 +262,7 @@ class NIMC(IOSystemExport):
         self.noise_sd = None
         self._inner_cap: float | None = None
         self._pair_noise: float | None = None
+        self._noise_relative: np.ndarray | None = None
         if noise_sd is not None:  # a noisy sensor: the defaults set together
             chosen = noise_defaults(
                 noise_sd,
@@ -274,7 +276,7 @@ class NIMC(IOSystemExport):
             self.noise_sd = chosen.noise_sd
             adaptation, estimator = chosen.adaptation, chosen.estimator
             learning_smoothing, self._inner_cap = chosen.learning_smoothing, chosen.inner_cap
-            self._pair_noise = chosen.pair_noise
+            self._pair_noise, self._noise_relative = chosen.pair_noise, chosen.relative_sd
         if isinstance(adaptation, Adaptation):
             law: AdaptationLaw | None = AdaptiveStrategy(adaptation)
         elif adaptation is None or isinstance(adaptation, AdaptationLaw):
@@ -363,6 +365,8 @@ class NIMC(IOSystemExport):
                 bw = inner_bandwidth_rule(self.n, dt, speed)
                 if self._inner_cap is not None:
                     bw = min(bw, self._inner_cap)
+                if self._noise_relative is not None and self.estimator is not None:
+                    bw = self._noise_bandwidth(bw, dt, speed)
             self.inner_bandwidth_used = bw
             if self.estimator is None:
                 self._features = FeatureMap.robust(self.n, dt, bw / dt)
@@ -407,6 +411,16 @@ class NIMC(IOSystemExport):
                     output_span=operating_span(self.inverse),
                 )
             )
+
+    def _noise_bandwidth(self, bw: float, dt: float, speed: float) -> float:
+        """λΔt under ``noise_sd``: lowered until the input is smooth (``_noise_bandwidth``)."""
+
+        def gain(lam: float) -> np.ndarray:
+            return command_noise_gain(
+                self.n, dt, lam, self.estimator, self.discrete_filter, self.a0
+            )
+
+        return noise_limited_bandwidth(bw, dt, self.n, speed, self._noise_relative, gain)
 
     def _reference_output(self) -> np.ndarray:
         return self._ym if self.structure is Structure.CLASSIC else self._v

@@ -129,6 +129,10 @@ class NoiseDefaults:
     pair_noise : float or None
         max_i σ_i / s_i for :func:`pair_smoothing_rule` at ``reset`` (None: the
         ``learning_smoothing`` above is final).
+    relative_sd : numpy.ndarray of shape (q,) or None
+        σ_i / s_i for the inner loop's noise rule at ``reset``
+        (:func:`~nimc_toolbox.controllers._noise_bandwidth.noise_limited_bandwidth`);
+        None: no noise.
     """
 
     noise_sd: np.ndarray
@@ -137,6 +141,7 @@ class NoiseDefaults:
     learning_smoothing: int
     inner_cap: float | None
     pair_noise: float | None = None
+    relative_sd: np.ndarray | None = None
 
 
 def check_noise_sd(noise_sd: float | Sequence[float], q: int) -> np.ndarray:
@@ -189,7 +194,8 @@ def noise_defaults(
         return NoiseDefaults(sd, estimator, adaptation, given_pairs, None)
     adaptive = adaptation is not None
     settings = adaptation if isinstance(adaptation, Adaptation) else Adaptation()
-    relative = float(np.max(sd / output_scale(settings, operating_span(inverse), q)))
+    per_output = sd / output_scale(settings, operating_span(inverse), q)
+    relative = float(np.max(per_output))
     zone = settings.dead_zone if settings.dead_zone is not None else DEAD_ZONE_SIGMAS * relative
     # order 1 has no slower loop to give up; its ω = 4λ was the better one (the tank)
     wide = isinstance(adaptation, Adaptation) and zone > WIDE_DEAD_ZONE and order >= 2
@@ -198,7 +204,7 @@ def noise_defaults(
         m = ADAPTIVE_ESTIMATOR_MULTIPLE if slow else FIXED_ESTIMATOR_MULTIPLE
         estimator = KalmanDifferentiator(order, inner_multiple=m)
     if not adaptive:
-        return NoiseDefaults(sd, estimator, None, given_pairs, None)
+        return NoiseDefaults(sd, estimator, None, given_pairs, None, None, per_output)
     pairs = PAIR_SMOOTHING if learning_smoothing is None else learning_smoothing
     # order 1 keeps its rule: measured on the tank, the cap made the run 4x worse
     cap = NOISY_INNER_BANDWIDTH * (2.0 / order) ** 2 if order >= 2 and not wide else None
@@ -207,7 +213,7 @@ def noise_defaults(
         supervision = Supervision(noise_sd=tuple(sd.tolist()))
         law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q), supervision)
     rule = relative if learning_smoothing is None else None
-    return NoiseDefaults(sd, estimator, law, pairs, cap, rule)
+    return NoiseDefaults(sd, estimator, law, pairs, cap, rule, per_output)
 
 
 def pair_smoothing_rule(

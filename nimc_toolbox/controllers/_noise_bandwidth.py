@@ -1,0 +1,169 @@
+"""The inner loop's bandwidth on a noisy sensor: as fast as the noise lets the input be smooth.
+
+Where the sensor noise reaches the input. Per sample the robust formulation commands
+
+    w_k = v^(n)_k + sum_{i<n} K_i (v^(i)_k - x̂^(i)_{k|k-1}),   K_i = C(n, i) λ^(n-i)
+
+(:mod:`~nimc_toolbox.controllers._features`) and the inverse turns w into u (for a plant
+linear in its top derivative, u = J w + ...). Measurement noise n enters twice:
+
+* through the **estimate** x̂ (the estimator's gain times n, amplified by K_i up to λ^n);
+* through the **feedback** d = y - v into e = r - a d and the filter F, whose top
+  derivative v^(n) has a direct feedthrough of e (gain about ω_F^n).
+
+Measured on Table 4.2's pendulum at 1e-3 rad with the exact inverse and
+``noise_sd``'s Kalman differentiator (λΔt = 0.3): the noise's per-sample change of the
+command was 6.7 (rad/s²) through the estimate and 0.014 through the feedback, so the
+estimate path carries the chatter and the feedback filter is not where to act.
+
+:func:`command_noise_gain` is the ℓ2 norm of Δw per unit of noise, ||Δh||₂ with h the
+impulse response from the measurement to w through both paths (the controller alone, the
+plant held: an open-loop, linear computation on copies of the estimator and filter).
+White noise of standard deviation σ then moves the command by σ ||Δh||₂ (rms) per sample.
+:func:`noise_limited_bandwidth` lowers λ from its noise-free value until that is at most
+``COMMAND_NOISE_RATIO`` of the command's own scale s ω^n (s the output scale, ω the
+filter's fastest pole; the pair rule of :mod:`~nimc_toolbox.controllers._noise_aware`
+uses the same scale), never below the filter's own speed (λ = ω).
+
+The ratio is a trade-off, measured on Table 4.2 (exact inverse of the 4.1 model, 1e-3
+rad, estimator at 2 λ; chatter is ``effort_metrics``'): λΔt 0.3 / 0.1 / 0.08 / 0.05 had
+σ ||Δh|| / (s ω²) of 0.76 / 0.022 / 0.011 / 0.0028, chatter 0.75 / 0.45 / 0.34 / 0.09 and
+MSE 1.3e-4 / 3.3e-3 / 5.7e-3 / 1.4e-2: a fixed inverse that is 13x off (that pendulum's
+m l² against the model's) leans on a fast inner loop, and a noisy sensor does not allow
+one. An accurate (learnt) inverse does not need it.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+
+import numpy as np
+
+from ..estimation import StateEstimator
+from ..filters import DiscreteFilter
+from ._features import FeatureMap
+
+__all__ = [
+    "BANDWIDTH_STEP",
+    "COMMAND_NOISE_RATIO",
+    "command_noise_gain",
+    "noise_limited_bandwidth",
+]
+
+COMMAND_NOISE_RATIO = 0.005
+"""Largest σ ||Δh||₂ / (s ω^n): the noise's rms change of the command per sample over the
+command's scale (module docstring)."""
+
+BANDWIDTH_STEP = 0.9
+"""Factor by which :func:`noise_limited_bandwidth` lowers λΔt per trial."""
+
+_MAX_SAMPLES = 200_000
+_CHUNK = 50
+
+
+def command_noise_gain(
+    order: int,
+    dt: float,
+    lam: float,
+    estimator: StateEstimator,
+    filter: DiscreteFilter,
+    a: float = 1.0,
+) -> np.ndarray:
+    """||Δh||₂ per output: the command's per-sample change per unit of measurement noise.
+
+    Parameters
+    ----------
+    order : int
+        Plant order n.
+    dt : float
+        Sampling period.
+    lam : float
+        Inner bandwidth λ (1 / time unit).
+    estimator : StateEstimator
+        The NIMC's estimator (a linear one: finite differences, Savitzky–Golay, Kalman
+        differentiator); a copy is told λ (``match_bandwidth``) and reset at zero.
+    filter : DiscreteFilter
+        The discretised reference filter (a copy is run from rest).
+    a : float, default 1.0
+        The feedback gain of e = r - a d.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q,)
+        sqrt(sum_k (h_k - h_{k-1})²), h the response of w to a unit impulse on y (h_{-1} = 0).
+    """
+    n = order
+    est = copy.deepcopy(estimator)
+    match = getattr(est, "match_bandwidth", None)
+    if match is not None:
+        match(lam)
+    q = filter.n_channels
+    est.reset(dt, np.zeros(q))
+    filt = copy.deepcopy(filter)
+    filt.reset(np.zeros(q))
+    features = FeatureMap.robust_from_state(n, dt, lam)
+    w = np.zeros(q)
+    v = np.zeros(q)
+    zero_u = np.zeros(q)
+    total = np.zeros(q)
+    chunk = np.zeros(q)
+    prev = np.zeros(q)
+    for k in range(_MAX_SAMPLES):
+        y = np.ones(q) if k == 0 else np.zeros(q)
+        V = filt.step_unchecked(-a * (y - v))
+        X = np.asarray(est.update(y, zero_u), dtype=float)
+        w = features(V, X[:n], w)[:, n]
+        v = V[:, 0].copy()
+        chunk += (w - prev) ** 2
+        prev = w
+        if (k + 1) % _CHUNK == 0:  # stop once a chunk adds nothing at double precision
+            total += chunk
+            if np.all(chunk <= 1e-16 * total):
+                break
+            chunk[:] = 0.0
+    else:
+        total += chunk
+    return np.sqrt(total)
+
+
+def noise_limited_bandwidth(
+    bandwidth: float,
+    dt: float,
+    order: int,
+    filter_speed: float,
+    relative_sd: np.ndarray,
+    gain: Callable[[float], np.ndarray],
+    ratio: float = COMMAND_NOISE_RATIO,
+) -> float:
+    """λΔt lowered from ``bandwidth`` until the noise's share of the command is ``ratio``.
+
+    Parameters
+    ----------
+    bandwidth : float
+        The noise-free λΔt (the upper bound).
+    dt : float
+        Sampling period.
+    order : int
+        Plant order n.
+    filter_speed : float
+        ω, the reference filter's fastest pole (1 / time unit); λ never goes below it.
+    relative_sd : numpy.ndarray of shape (q,)
+        σ_j / s_j, the noise over each output's scale.
+    gain : callable
+        λ (1 / time unit) -> :func:`command_noise_gain` of the NIMC at that λ, shape (q,).
+    ratio : float, default ``COMMAND_NOISE_RATIO``
+
+    Returns
+    -------
+    float
+        The largest λΔt = ``bandwidth`` · ``BANDWIDTH_STEP``^j (j = 0, 1, ...) with
+        max_j (σ_j / s_j) ||Δh_j|| <= ``ratio`` ω^n, or min(``bandwidth``, ω Δt) if none
+        above it is.
+    """
+    floor = min(bandwidth, filter_speed * dt)
+    limit = ratio * filter_speed**order
+    bw = bandwidth
+    while bw > floor and float(np.max(relative_sd * gain(bw / dt))) > limit:
+        bw *= BANDWIDTH_STEP
+    return max(bw, floor)
