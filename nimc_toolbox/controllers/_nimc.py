@@ -44,7 +44,7 @@ from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
 from ._noise_aware import noise_defaults, pair_smoothing_rule
-from ._noise_bandwidth import command_noise_gain, noise_limited_bandwidth
+from ._noise_bandwidth import check_feedback, command_noise_gain, noise_limited_bandwidth
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
@@ -156,7 +156,16 @@ class NIMC(IOSystemExport):
         then the fixed loop's), learning pairs smoothed in the run's scales
         (:func:`~nimc_toolbox.controllers._noise_aware.pair_smoothing_rule`, the width
         used in :attr:`learning_smoothing_used`) and the supervised strategy with a dead
-        zone of 6 σ. None (the default): nothing changes.
+        zone of 6 σ; the inner bandwidth lowered until the noise's share of the command
+        is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`; not when
+        ``inner_bandwidth`` is given) and ``feedback="estimate"``. None (the default):
+        nothing changes.
+    feedback : {"measured", "estimate"}, optional
+        What d compares with v: the measured y_{k-1} ("measured", the default without
+        ``noise_sd``) or the estimator's ŷ_{k-1} ("estimate", the default with it;
+        needs an estimator). With "estimate" the feedback path is F(s) E(s), E the
+        estimator's low-pass, instead of F(s) alone, whose top derivative passes
+        white noise straight to the input (``_noise_bandwidth``).
 
     Notes
     -----
@@ -185,6 +194,7 @@ class NIMC(IOSystemExport):
         learning_smoothing: int | None = None,
         anti_windup: bool = True,
         noise_sd: float | Sequence[float] | None = None,
+        feedback: str | None = None,
     ) -> None:
         if not isinstance(anti_windup, bool):
             raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
@@ -311,6 +321,8 @@ class NIMC(IOSystemExport):
                     f"estimator has order {estimator.order}; the inverse has order {self.n}"
                 )
         self.estimator = estimator
+        self.feedback = check_feedback(feedback, estimator, self.noise_sd)
+        self._estimate_fb = self.feedback == "estimate"
         self.learning_smoothing = check_int(
             0 if learning_smoothing is None else learning_smoothing, "learning_smoothing", minimum=0
         )
@@ -417,7 +429,7 @@ class NIMC(IOSystemExport):
 
         def gain(lam: float) -> np.ndarray:
             return command_noise_gain(
-                self.n, dt, lam, self.estimator, self.discrete_filter, self.a0
+                self.n, dt, lam, self.estimator, self.discrete_filter, self.a0, self.feedback
             )
 
         return noise_limited_bandwidth(bw, dt, self.n, speed, self._noise_relative, gain)
@@ -446,7 +458,12 @@ class NIMC(IOSystemExport):
             r = np.asarray(r, dtype=float).reshape(q)
         if not (type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (q,)):
             y = np.asarray(y, dtype=float).reshape(q)
-        d_prev = y - self._reference_output()  # d_{k-1}
+        X = None
+        if self._estimate_fb:  # d from the estimate: the feedback path is F E
+            X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
+            d_prev = X[0] - self._v
+        else:
+            d_prev = y - self._reference_output()  # d_{k-1}
         past = self._past
         past[1:] = past[:-1]
         past[0] = self._ym if self.structure is Structure.CLASSIC else y
@@ -468,7 +485,8 @@ class NIMC(IOSystemExport):
             if self.estimator is None:
                 D = self._features(V, past, self._w)
             else:
-                X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
+                if X is None:
+                    X = np.asarray(self.estimator.update(y, self._u_prev), dtype=float)
                 D = self._features(V, X[: self.n], self._w)
             lost = False
             try:
@@ -654,6 +672,11 @@ class NIMC(IOSystemExport):
                     f"{type(self.law).__name__} on {type(active).__name__} runs on the "
                     "Python path"
                 )
+            if self._estimate_fb:
+                raise NotCompilableError(
+                    "feedback='estimate' with an adaptation law runs on the Python path "
+                    "(the compiled law sees d before the estimator); use feedback='measured'"
+                )
             law = SymbolicStrategy(self.law, active, self.q, self.n)
         make = getattr(self.inverse, "casadi_function", None)
         if make is None:
@@ -706,6 +729,7 @@ class NIMC(IOSystemExport):
             estimator=est_fn,
             hold=hold,
             limited_inverse=limited_inverse,
+            estimate_feedback=self._estimate_fb,
         )
         if law is None:
             return nimc_step_function(blocks, np.concatenate(parts))

@@ -94,6 +94,8 @@ class NIMCBlocks:
     estimator: ca.Function | None = None
     hold: bool = False
     limited_inverse: ca.Function | None = None
+    estimate_feedback: bool = False
+    """d_{k-1} = X[0] - v_{k-1} with the estimator's X (``NIMC(feedback="estimate")``)."""
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -242,7 +244,9 @@ def _rest(
     s_m = s_m if b.model_step is not None else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
-    d_prev = y - y_ref
+    if b.estimator is not None:
+        s_e_next, X = b.estimator(s_e, y, u_prev)
+    d_prev = X[0, :].T - y_ref if b.estimate_feedback else y - y_ref
     source = s_m[:q] if s_m is not None else y
     past_new = ca.vertcat(source.T, past[:n, :]) if n > 0 else source.T
     d_fb = d_prev
@@ -252,7 +256,6 @@ def _rest(
     xi_next, V_flat = b.filter_step(xi, e)
     V = ca.reshape(V_flat, n + 1, q).T  # (q, n + 1), channel by channel
     if b.estimator is not None:
-        s_e_next, X = b.estimator(s_e, y, u_prev)
         D = b.features(V, X[:n, :], w_prev)
     else:
         D = b.features(V, past_new, w_prev)

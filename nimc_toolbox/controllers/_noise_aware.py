@@ -213,7 +213,7 @@ def noise_defaults(
         supervision = Supervision(noise_sd=tuple(sd.tolist()))
         law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q), supervision)
     rule = relative if learning_smoothing is None else None
-    return NoiseDefaults(sd, estimator, law, pairs, cap, rule, per_output)
+    return NoiseDefaults(sd, estimator, law, pairs, cap, rule)
 
 
 def pair_smoothing_rule(

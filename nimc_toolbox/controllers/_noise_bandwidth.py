@@ -41,12 +41,16 @@ from collections.abc import Callable
 import numpy as np
 
 from ..estimation import StateEstimator
+from ..exceptions import InvalidParameterError
 from ..filters import DiscreteFilter
 from ._features import FeatureMap
 
 __all__ = [
     "BANDWIDTH_STEP",
     "COMMAND_NOISE_RATIO",
+    "INNER_FLOOR",
+    "FEEDBACKS",
+    "check_feedback",
     "command_noise_gain",
     "noise_limited_bandwidth",
 ]
@@ -55,8 +59,14 @@ COMMAND_NOISE_RATIO = 0.005
 """Largest σ ||Δh||₂ / (s ω^n): the noise's rms change of the command per sample over the
 command's scale (module docstring)."""
 
+INNER_FLOOR = 4.0
+"""The smallest λ the noise rule sets, as a multiple of the filter's fastest pole."""
+
 BANDWIDTH_STEP = 0.9
 """Factor by which :func:`noise_limited_bandwidth` lowers λΔt per trial."""
+
+FEEDBACKS = ("measured", "estimate")
+"""What the feedback d compares with v: the measured output, or the estimator's."""
 
 _MAX_SAMPLES = 200_000
 _CHUNK = 50
@@ -69,6 +79,7 @@ def command_noise_gain(
     estimator: StateEstimator,
     filter: DiscreteFilter,
     a: float = 1.0,
+    feedback: str = "measured",
 ) -> np.ndarray:
     """||Δh||₂ per output: the command's per-sample change per unit of measurement noise.
 
@@ -87,6 +98,8 @@ def command_noise_gain(
         The discretised reference filter (a copy is run from rest).
     a : float, default 1.0
         The feedback gain of e = r - a d.
+    feedback : {"measured", "estimate"}, default "measured"
+        d = y - v or d = ŷ - v (``NIMC(feedback=)``).
 
     Returns
     -------
@@ -103,6 +116,7 @@ def command_noise_gain(
     filt = copy.deepcopy(filter)
     filt.reset(np.zeros(q))
     features = FeatureMap.robust_from_state(n, dt, lam)
+    estimate = feedback == "estimate"
     w = np.zeros(q)
     v = np.zeros(q)
     zero_u = np.zeros(q)
@@ -111,8 +125,8 @@ def command_noise_gain(
     prev = np.zeros(q)
     for k in range(_MAX_SAMPLES):
         y = np.ones(q) if k == 0 else np.zeros(q)
-        V = filt.step_unchecked(-a * (y - v))
         X = np.asarray(est.update(y, zero_u), dtype=float)
+        V = filt.step_unchecked(-a * ((X[0] if estimate else y) - v))
         w = features(V, X[:n], w)[:, n]
         v = V[:, 0].copy()
         chunk += (w - prev) ** 2
@@ -135,6 +149,7 @@ def noise_limited_bandwidth(
     relative_sd: np.ndarray,
     gain: Callable[[float], np.ndarray],
     ratio: float = COMMAND_NOISE_RATIO,
+    floor: float = INNER_FLOOR,
 ) -> float:
     """λΔt lowered from ``bandwidth`` until the noise's share of the command is ``ratio``.
 
@@ -153,17 +168,44 @@ def noise_limited_bandwidth(
     gain : callable
         λ (1 / time unit) -> :func:`command_noise_gain` of the NIMC at that λ, shape (q,).
     ratio : float, default ``COMMAND_NOISE_RATIO``
+    floor : float, default ``INNER_FLOOR``
+        λ never goes below ``floor`` ω.
 
     Returns
     -------
     float
         The largest λΔt = ``bandwidth`` · ``BANDWIDTH_STEP``^j (j = 0, 1, ...) with
-        max_j (σ_j / s_j) ||Δh_j|| <= ``ratio`` ω^n, or min(``bandwidth``, ω Δt) if none
-        above it is.
+        max_j (σ_j / s_j) ||Δh_j|| <= ``ratio`` ω^n, or min(``bandwidth``, ``floor`` ω Δt)
+        if none above it is.
     """
-    floor = min(bandwidth, filter_speed * dt)
+    lowest = min(bandwidth, floor * filter_speed * dt)
     limit = ratio * filter_speed**order
     bw = bandwidth
-    while bw > floor and float(np.max(relative_sd * gain(bw / dt))) > limit:
+    while bw > lowest and float(np.max(relative_sd * gain(bw / dt))) > limit:
         bw *= BANDWIDTH_STEP
-    return max(bw, floor)
+    return max(bw, lowest)
+
+
+def check_feedback(
+    feedback: str | None, estimator: StateEstimator | None, noise_sd: np.ndarray | None
+) -> str:
+    """``NIMC(feedback=)``, checked; None: the default.
+
+    The default is "estimate" under a positive ``noise_sd`` with an estimator, else
+    "measured"; "estimate" needs an estimator.
+
+    Raises
+    ------
+    InvalidParameterError
+        Not one of ``FEEDBACKS``, or "estimate" without an estimator.
+    """
+    if feedback is None:
+        noisy = noise_sd is not None and bool(np.any(np.asarray(noise_sd) > 0))
+        return "estimate" if noisy and estimator is not None else "measured"
+    if feedback not in FEEDBACKS:
+        raise InvalidParameterError(f"feedback must be one of {FEEDBACKS}, got {feedback!r}")
+    if feedback == "estimate" and estimator is None:
+        raise InvalidParameterError(
+            "feedback='estimate' needs an estimator (estimator=... or noise_sd=...), got none"
+        )
+    return feedback
