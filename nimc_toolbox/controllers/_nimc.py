@@ -672,11 +672,6 @@ class NIMC(IOSystemExport):
                     f"{type(self.law).__name__} on {type(active).__name__} runs on the "
                     "Python path"
                 )
-            if self._estimate_fb:
-                raise NotCompilableError(
-                    "feedback='estimate' with an adaptation law runs on the Python path "
-                    "(the compiled law sees d before the estimator); use feedback='measured'"
-                )
             law = SymbolicStrategy(self.law, active, self.q, self.n)
         make = getattr(self.inverse, "casadi_function", None)
         if make is None:

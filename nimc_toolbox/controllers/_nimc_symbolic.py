@@ -7,6 +7,7 @@ stays a named function (``filter_step``, ``features``, ``exact_inverse`` or
 ``fuzzy_inverse``, the internal model's ``step``) in the graph and in exported C:
 
     d_{k-1} = y_{k-1} - y_model,{k-1}       e_k = r_k - a d_{k-1}
+    (with ``estimate_feedback``: d_{k-1} = X[0] - v_{k-1}, X the estimator's levels)
     (xi_k, V_k) = filter_step(xi_{k-1}, e_k)
     D_k = features(V_k, past_k, w_{k-1})    u_k = limits(C(D_k), u_{k-1})
 
@@ -127,8 +128,7 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     law_fault = None
     a: ca.MX | float = b.a
     if b.law is not None:
-        d_prev = y - _y_reference(b, head)
-        s_law, a, law_signals, law_fault = b.law.before(s_law, d_prev, y)
+        s_law, a, law_signals, law_fault = b.law.before(s_law, _d_prev(b, head, y), y)
     x_next, u, sig, fault, slots, faults = _rest(b, head, s_law, a, law_signals, law_fault, r, y)
     f = ca.Function(
         "nimc_step",
@@ -189,6 +189,15 @@ def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
     return s_m[: b.q] if b.model_step is not None else v_prev
 
 
+def _d_prev(b: NIMCBlocks, head: ca.MX, y: ca.MX) -> ca.MX:
+    """d_{k-1} as the law sees it: y (or the estimate, ``estimate_feedback``) - y_model."""
+    if not b.estimate_feedback:
+        return y - _y_reference(b, head)
+    _, _, v_prev, _, u_prev, _, s_e, _ = _split_head(b, head)
+    _, X = b.estimator(s_e, y, u_prev)
+    return X[0, :].T - v_prev
+
+
 def _staged(b: NIMCBlocks, n_head: int) -> StagedStep:
     """The adaptive step as pre (monitor, learning pair) and post (the rest) around RLS."""
     law = b.law
@@ -199,8 +208,7 @@ def _staged(b: NIMCBlocks, n_head: int) -> StagedStep:
     xs = ca.MX.sym("xs", n_head + ns_law)
     r, y = ca.MX.sym("r", q), ca.MX.sym("y", q)
     head, s_law = xs[:n_head], xs[n_head:]
-    d_prev = y - _y_reference(b, head)
-    s_mid, a, law_signals, request = law.observe(s_law, d_prev, y, staged=True)
+    s_mid, a, law_signals, request = law.observe(s_law, _d_prev(b, head, y), y, staged=True)
     aux_parts = [ca.MX(a)] + [law_signals[slot.name] for slot in law.slots()]
     pre = ca.Function(
         "nimc_observe",

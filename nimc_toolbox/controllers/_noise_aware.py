@@ -200,7 +200,9 @@ def noise_defaults(
     # order 1 has no slower loop to give up; its ω = 4λ was the better one (the tank)
     wide = isinstance(adaptation, Adaptation) and zone > WIDE_DEAD_ZONE and order >= 2
     if estimator is None:
-        slow = adaptive and not wide
+        # a fixed NIMC's λ is lowered by the noise rule at reset: at λΔt 0.125 an estimator
+        # at 2 λ destabilised an accurate inverse's loop (y'' = u / 2), at 4 λ it tracked
+        slow = not wide
         m = ADAPTIVE_ESTIMATOR_MULTIPLE if slow else FIXED_ESTIMATOR_MULTIPLE
         estimator = KalmanDifferentiator(order, inner_multiple=m)
     if not adaptive:

@@ -20,6 +20,7 @@ from nimc_toolbox.controllers._noise_aware import (
     NOISY_INNER_BANDWIDTH,
     PAIR_SMOOTHING,
 )
+from nimc_toolbox.controllers._noise_bandwidth import INNER_FLOOR
 from nimc_toolbox.controllers._protocols import operating_span
 from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.estimation import KalmanDifferentiator
@@ -109,15 +110,21 @@ def test_without_noise_sd_nothing_changes(inverse):
     assert c0.inner_bandwidth_used == c1.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
 
 
-def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_keeps_its_inner_loop(inverse):
+def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_lowers_its_inner_loop(inverse):
     c = NIMC(F, inverse, noise_sd=1e-3)
     assert isinstance(c.estimator, KalmanDifferentiator)
     assert c.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
     assert c.law is None and c.learning_smoothing == 0
+    assert c.feedback == "estimate"
     c.reset(0.01, np.zeros(1))
     free = NIMC(F, inverse)
     free.reset(0.01, np.zeros(1))
-    assert c.inner_bandwidth_used == free.inner_bandwidth_used  # a fixed model needs it
+    # the noise rule lowers λ (docs/sensors.md), never below INNER_FLOOR filter speeds
+    speed = float(np.abs(F.poles()).max())
+    assert INNER_FLOOR * speed * 0.01 <= c.inner_bandwidth_used < free.inner_bandwidth_used
+    given = NIMC(F, inverse, noise_sd=1e-3, inner_bandwidth=0.25)
+    given.reset(0.01, np.zeros(1))
+    assert given.inner_bandwidth_used == 0.25  # what the caller gives is kept
 
 
 def test_noise_sd_sets_the_adaptive_nimc_together(inverse):

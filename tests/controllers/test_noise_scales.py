@@ -77,12 +77,16 @@ def test_a_wide_dead_zone_keeps_the_fixed_loop_and_a_narrow_one_the_slower():
     narrow = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-6)
     # a quantiser of 1 % of the span: sigma = step / sqrt(12), a dead zone of 1.7 %
     quantised = NIMC(F, ExactInverse(plant), adaptation=Adaptation(), noise_sd=1e-4 / 12**0.5)
-    for c in (fixed, wide, narrow, quantised):
+    plain = NIMC(F, ExactInverse(plant))  # the noise-free loop
+    for c in (fixed, wide, narrow, quantised, plain):
         c.reset(0.1, np.full(1, 0.01))
-    assert quantised.inner_bandwidth_used == fixed.inner_bandwidth_used  # measured: 5.6x
+    # a wide dead zone keeps the noise-free fixed loop's λ (the fixed NIMC's own λ is
+    # lowered by the noise rule, which is not applied to an adaptive one)
+    assert quantised.inner_bandwidth_used == plain.inner_bandwidth_used  # measured: 5.6x
     assert quantised.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE  # worse if slow
     assert wide.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
-    assert wide.inner_bandwidth_used == fixed.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
+    assert wide.inner_bandwidth_used == plain.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
+    assert fixed.inner_bandwidth_used < plain.inner_bandwidth_used
     assert wide.learning_smoothing_used == 10
     assert narrow.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
     assert narrow.inner_bandwidth_used == NOISY_INNER_BANDWIDTH
