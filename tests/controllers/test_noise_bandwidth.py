@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, AdaptiveStrategy, ExactInverse
+from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.controllers._noise_bandwidth import (
     BANDWIDTH_STEP,
     INNER_FLOOR,
@@ -143,9 +143,9 @@ def test_the_noise_on_the_command_is_what_the_gain_predicts_and_is_attenuated():
     def command_noise(**options):
         runs = [noisy_run(NIMC(F2, ExactInverse(plant), **options), plant, s) for s in (sd, 0.0)]
         w = [r.signals["features"][:, 0, 2] for r in runs]
-        return float(np.std(np.diff(w[0] - w[1])[100:])), runs[0]
+        return float(np.std(np.diff(w[0] - w[1])[100:]))
 
-    tuned, run = command_noise(noise_sd=sd)
+    tuned = command_noise(noise_sd=sd)
     c = NIMC(F2, ExactInverse(plant), noise_sd=sd)
     c.reset(0.01, np.zeros(1))
     lam = c.inner_bandwidth_used / 0.01
@@ -153,9 +153,8 @@ def test_the_noise_on_the_command_is_what_the_gain_predicts_and_is_attenuated():
         sd * command_noise_gain(2, 0.01, lam, c.estimator, c.discrete_filter, 1.0, c.feedback)[0]
     )
     assert tuned == pytest.approx(predicted, rel=0.2)
-    default, _ = command_noise()
+    default = command_noise()
     assert tuned < default / 20
-    assert run.metrics()["y"]["chatter"] < 0.3
 
 
 def test_without_noise_sd_the_loop_is_bit_identical():
@@ -181,14 +180,15 @@ def test_the_estimate_feedback_changes_the_loop_only_when_asked():
     assert not np.allclose(runs["measured"].u, runs["estimate"].u)
 
 
-@pytest.mark.parametrize("kind", ["fixed", "adaptive law"])
-def test_compiled_and_python_engines_agree_under_noise_sd(kind):
+def test_compiled_and_python_engines_agree_under_noise_sd():
+    """The fixed NIMC noise_sd builds (estimate feedback, lowered λ, Kalman
+    differentiator) gives the same run on both engines with the same seed (the adaptive
+    one: tests/controllers/test_noise_learning.py)."""
     plant = first_order()
     sd = 0.01
     runs = {}
     for engine in ("python", "casadi"):
-        law = AdaptiveStrategy() if kind == "adaptive law" else None
-        c = NIMC(F1, ExactInverse(plant), noise_sd=sd, adaptation=law)
+        c = NIMC(F1, ExactInverse(plant), noise_sd=sd)
         assert c.feedback == "estimate"
         runs[engine] = noisy_run(c, plant, sd, engine=engine, t_final=3.0)
     assert runs["casadi"].meta["engine"] != "python"

@@ -16,7 +16,6 @@ from nimc_toolbox.controllers import (
 from nimc_toolbox.controllers._noise_aware import (
     ADAPTIVE_ESTIMATOR_MULTIPLE,
     DEAD_ZONE_SIGMAS,
-    FIXED_ESTIMATOR_MULTIPLE,
     NOISY_INNER_BANDWIDTH,
     PAIR_SMOOTHING,
 )
@@ -95,6 +94,21 @@ def test_the_supervised_strategy_noise_sd_builds_keeps_the_dead_zone(inverse):
     assert 0 < updates(c) < updates(raw) / 3  # measured 28 against > 100
 
 
+def test_the_estimate_feedback_gives_the_same_adaptive_run_on_both_engines(inverse):
+    """noise_sd's feedback="estimate" with §3.8's strategy learning (no dead zone): the
+    compiled C loop (the law sees d = ŷ - v there too) and the Python path agree."""
+    runs = {}
+    for engine in ("python", "casadi"):
+        law = AdaptiveStrategy(Adaptation(scale=1.0, dead_zone=0.0))
+        runs[engine] = at_rest(inverse, law, engine)
+    (py, c_py), (cc, c_cc) = runs["python"], runs["casadi"]
+    assert c_py.feedback == c_cc.feedback == "estimate"
+    assert cc.meta["engine"] == "casadi-c-loop"
+    assert updates(c_cc) == updates(c_py) > 100
+    np.testing.assert_allclose(cc.u, py.u, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(cc.y, py.y, rtol=1e-8, atol=1e-10)
+
+
 # ---------------------------------------------------------------- NIMC(..., noise_sd=)
 
 
@@ -113,7 +127,8 @@ def test_without_noise_sd_nothing_changes(inverse):
 def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_lowers_its_inner_loop(inverse):
     c = NIMC(F, inverse, noise_sd=1e-3)
     assert isinstance(c.estimator, KalmanDifferentiator)
-    assert c.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
+    # at the lowered λ an estimator at 2 λ destabilised an accurate inverse's loop
+    assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
     assert c.law is None and c.learning_smoothing == 0
     assert c.feedback == "estimate"
     c.reset(0.01, np.zeros(1))

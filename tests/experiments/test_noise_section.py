@@ -24,7 +24,10 @@ def test_the_noise_study_runs_each_controller_clean_default_and_noise_aware(rows
     assert clean["chatter"] < 0.1 < noisy["chatter"]  # finite differences of the noise
     assert aware["u_tv"] < noisy["u_tv"] / 3  # the Kalman differentiator noise_sd sets
     assert aware["u_peak"] < noisy["u_peak"]
-    assert all(r["mse"] is not None and r["mse"] < 1e-3 for r in rows)
+    assert all(r["mse"] is not None and r["mse"] < 1e-3 for r in rows[:2])
+    # noise_sd lowers the inner loop for a smoother input: a 13x-off fixed model tracks
+    # worse (measured 1.7e-3 against 1.3e-4 over 20 s; docs/sensors.md)
+    assert aware["mse"] is not None and aware["mse"] < 1e-2
     json.dumps(rows, allow_nan=False)  # results.json is strict
 
 
