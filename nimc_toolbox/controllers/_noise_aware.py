@@ -13,11 +13,24 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
 Δ/sqrt(12)), :func:`noise_defaults` fills what the caller left open:
 
 * **estimator**: a :class:`~nimc_toolbox.estimation.KalmanDifferentiator` that follows
-  the inner loop, ω = m λ (m = ``FIXED_ESTIMATOR_MULTIPLE`` for a fixed inverse,
-  ``ADAPTIVE_ESTIMATOR_MULTIPLE`` for an adaptive one, whose learnt, larger gain needs
-  the wider margin: m = 2 destabilised the adaptive loop even without noise, MSE 0.6);
-* **inner bandwidth** (adaptive, order n >= 2): λΔt at most ``NOISY_INNER_BANDWIDTH``
-  · (2/n)², a third of the noise-free cap. A fixed inverse keeps λ: on Table 4.2 its
+  the inner loop, ω = m λ (m = ``ADAPTIVE_ESTIMATOR_MULTIPLE``; ``FIXED_ESTIMATOR_MULTIPLE``
+  only for an adaptive NIMC with a wide dead zone, below). m = 2 destabilised the
+  adaptive loop even without noise (MSE 0.6), and, at the λ the noise rule sets, an
+  accurate fixed inverse too (y'' = u / 2 at λΔt 0.125 left its region; 4 tracked);
+* **feedback**: ``feedback="estimate"``, d = ŷ - v with the estimator's ŷ (the
+  feedback path F E instead of F, whose top derivative passes white noise to u);
+* **inner bandwidth** (fixed inverse): lowered at ``reset`` by
+  :func:`~nimc_toolbox.controllers._noise_bandwidth.noise_limited_bandwidth` until
+  the noise's rms change of the command per sample is at most ``COMMAND_NOISE_RATIO``
+  of s ω^n, never below ``INNER_FLOOR`` filter speeds (the trade-off: a fixed model
+  13x off Table 4.2's inertia tracks 14x worse, 1.7e-3, for chatter 0.61 against 0.75
+  at 1e-3 rad; si_small, a light resonance near the filter's speed, broke below 4
+  filter speeds; docs/sensors.md). Not for an adaptive NIMC (below) nor when
+  ``inner_bandwidth`` is given;
+* **inner bandwidth** (adaptive, order n >= 2; the noise rule is not applied: at 4
+  filter speeds it broke si_small's adaptive run under a quantiser, 1.8e-5 -> 13):
+  λΔt at most ``NOISY_INNER_BANDWIDTH`` · (2/n)², a third of the noise-free cap. A
+  fixed inverse kept λ before the noise rule: on Table 4.2 its
   model error needs the inner loop (λΔt 0.1 made the fixed NIMC's MSE 26x worse),
   while the adaptive one learns the error away (MSE 1.1e-5 at 0.1; at 0.15 the input
   peak at 1e-3 rad was 5.5 against 3.1). Order 1 keeps the noise-free rule: on the
@@ -132,7 +145,7 @@ class NoiseDefaults:
     relative_sd : numpy.ndarray of shape (q,) or None
         σ_i / s_i for the inner loop's noise rule at ``reset``
         (:func:`~nimc_toolbox.controllers._noise_bandwidth.noise_limited_bandwidth`);
-        None: no noise.
+        None: no rule (no noise, or an adaptive NIMC).
     """
 
     noise_sd: np.ndarray

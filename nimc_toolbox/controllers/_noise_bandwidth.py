@@ -23,14 +23,22 @@ White noise of standard deviation σ then moves the command by σ ||Δh||₂ (rm
 :func:`noise_limited_bandwidth` lowers λ from its noise-free value until that is at most
 ``COMMAND_NOISE_RATIO`` of the command's own scale s ω^n (s the output scale, ω the
 filter's fastest pole; the pair rule of :mod:`~nimc_toolbox.controllers._noise_aware`
-uses the same scale), never below the filter's own speed (λ = ω).
+uses the same scale), never below ``INNER_FLOOR`` times the filter's speed.
+
+The same module holds ``feedback="estimate"`` (:func:`check_feedback`): d = ŷ - v with
+the estimator's ŷ, so the feedback path is F E (E the estimator's low-pass) instead of
+F, whose top derivative passes white noise straight to the input (on order 1, once λ
+is low, as large as the estimate path). F(r - a d) = F(r) - F(a d): this is the
+two-degree-of-freedom IMC with a feedback filter E on d (Morari & Zafiriou).
 
 The ratio is a trade-off, measured on Table 4.2 (exact inverse of the 4.1 model, 1e-3
 rad, estimator at 2 λ; chatter is ``effort_metrics``'): λΔt 0.3 / 0.1 / 0.08 / 0.05 had
 σ ||Δh|| / (s ω²) of 0.76 / 0.022 / 0.011 / 0.0028, chatter 0.75 / 0.45 / 0.34 / 0.09 and
 MSE 1.3e-4 / 3.3e-3 / 5.7e-3 / 1.4e-2: a fixed inverse that is 13x off (that pendulum's
 m l² against the model's) leans on a fast inner loop, and a noisy sensor does not allow
-one. An accurate (learnt) inverse does not need it.
+one. A floor of 4 filter speeds is what keeps every loop of ``benchmarks/noise_goals.py``
+tracking (si_small, a light resonance near the filter's speed, broke at 1 and 3);
+docs/sensors.md has the measured trade-off.
 """
 
 from __future__ import annotations
@@ -48,8 +56,8 @@ from ._features import FeatureMap
 __all__ = [
     "BANDWIDTH_STEP",
     "COMMAND_NOISE_RATIO",
-    "INNER_FLOOR",
     "FEEDBACKS",
+    "INNER_FLOOR",
     "check_feedback",
     "command_noise_gain",
     "noise_limited_bandwidth",
