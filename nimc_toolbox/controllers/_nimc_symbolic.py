@@ -7,6 +7,7 @@ stays a named function (``filter_step``, ``features``, ``exact_inverse`` or
 ``fuzzy_inverse``, the internal model's ``step``) in the graph and in exported C:
 
     d_{k-1} = y_{k-1} - y_model,{k-1}       e_k = r_k - a d_{k-1}
+    (with ``estimate_feedback``: d_{k-1} = X[0] - v_{k-1}, X the estimator's levels)
     (xi_k, V_k) = filter_step(xi_{k-1}, e_k)
     D_k = features(V_k, past_k, w_{k-1})    u_k = limits(C(D_k), u_{k-1})
 
@@ -94,6 +95,8 @@ class NIMCBlocks:
     estimator: ca.Function | None = None
     hold: bool = False
     limited_inverse: ca.Function | None = None
+    estimate_feedback: bool = False
+    """d_{k-1} = X[0] - v_{k-1} with the estimator's X (``NIMC(feedback="estimate")``)."""
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -125,8 +128,7 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     law_fault = None
     a: ca.MX | float = b.a
     if b.law is not None:
-        d_prev = y - _y_reference(b, head)
-        s_law, a, law_signals, law_fault = b.law.before(s_law, d_prev, y)
+        s_law, a, law_signals, law_fault = b.law.before(s_law, _d_prev(b, head, y), y)
     x_next, u, sig, fault, slots, faults = _rest(b, head, s_law, a, law_signals, law_fault, r, y)
     f = ca.Function(
         "nimc_step",
@@ -187,6 +189,15 @@ def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
     return s_m[: b.q] if b.model_step is not None else v_prev
 
 
+def _d_prev(b: NIMCBlocks, head: ca.MX, y: ca.MX) -> ca.MX:
+    """d_{k-1} as the law sees it: y (or the estimate, ``estimate_feedback``) - y_model."""
+    if not b.estimate_feedback:
+        return y - _y_reference(b, head)
+    _, _, v_prev, _, u_prev, _, s_e, _ = _split_head(b, head)
+    _, X = b.estimator(s_e, y, u_prev)
+    return X[0, :].T - v_prev
+
+
 def _staged(b: NIMCBlocks, n_head: int) -> StagedStep:
     """The adaptive step as pre (monitor, learning pair) and post (the rest) around RLS."""
     law = b.law
@@ -197,8 +208,7 @@ def _staged(b: NIMCBlocks, n_head: int) -> StagedStep:
     xs = ca.MX.sym("xs", n_head + ns_law)
     r, y = ca.MX.sym("r", q), ca.MX.sym("y", q)
     head, s_law = xs[:n_head], xs[n_head:]
-    d_prev = y - _y_reference(b, head)
-    s_mid, a, law_signals, request = law.observe(s_law, d_prev, y, staged=True)
+    s_mid, a, law_signals, request = law.observe(s_law, _d_prev(b, head, y), y, staged=True)
     aux_parts = [ca.MX(a)] + [law_signals[slot.name] for slot in law.slots()]
     pre = ca.Function(
         "nimc_observe",
@@ -242,7 +252,9 @@ def _rest(
     s_m = s_m if b.model_step is not None else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
-    d_prev = y - y_ref
+    if b.estimator is not None:
+        s_e_next, X = b.estimator(s_e, y, u_prev)
+    d_prev = X[0, :].T - y_ref if b.estimate_feedback else y - y_ref
     source = s_m[:q] if s_m is not None else y
     past_new = ca.vertcat(source.T, past[:n, :]) if n > 0 else source.T
     d_fb = d_prev
@@ -252,7 +264,6 @@ def _rest(
     xi_next, V_flat = b.filter_step(xi, e)
     V = ca.reshape(V_flat, n + 1, q).T  # (q, n + 1), channel by channel
     if b.estimator is not None:
-        s_e_next, X = b.estimator(s_e, y, u_prev)
         D = b.features(V, X[:n, :], w_prev)
     else:
         D = b.features(V, past_new, w_prev)

@@ -16,10 +16,10 @@ from nimc_toolbox.controllers import (
 from nimc_toolbox.controllers._noise_aware import (
     ADAPTIVE_ESTIMATOR_MULTIPLE,
     DEAD_ZONE_SIGMAS,
-    FIXED_ESTIMATOR_MULTIPLE,
     NOISY_INNER_BANDWIDTH,
     PAIR_SMOOTHING,
 )
+from nimc_toolbox.controllers._noise_bandwidth import INNER_FLOOR
 from nimc_toolbox.controllers._protocols import operating_span
 from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.estimation import KalmanDifferentiator
@@ -94,6 +94,21 @@ def test_the_supervised_strategy_noise_sd_builds_keeps_the_dead_zone(inverse):
     assert 0 < updates(c) < updates(raw) / 3  # measured 28 against > 100
 
 
+def test_the_estimate_feedback_gives_the_same_adaptive_run_on_both_engines(inverse):
+    """noise_sd's feedback="estimate" with §3.8's strategy learning (no dead zone): the
+    compiled C loop (the law sees d = ŷ - v there too) and the Python path agree."""
+    runs = {}
+    for engine in ("python", "casadi"):
+        law = AdaptiveStrategy(Adaptation(scale=1.0, dead_zone=0.0))
+        runs[engine] = at_rest(inverse, law, engine)
+    (py, c_py), (cc, c_cc) = runs["python"], runs["casadi"]
+    assert c_py.feedback == c_cc.feedback == "estimate"
+    assert cc.meta["engine"] == "casadi-c-loop"
+    assert updates(c_cc) == updates(c_py) > 100
+    np.testing.assert_allclose(cc.u, py.u, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(cc.y, py.y, rtol=1e-8, atol=1e-10)
+
+
 # ---------------------------------------------------------------- NIMC(..., noise_sd=)
 
 
@@ -109,15 +124,22 @@ def test_without_noise_sd_nothing_changes(inverse):
     assert c0.inner_bandwidth_used == c1.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
 
 
-def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_keeps_its_inner_loop(inverse):
+def test_noise_sd_sets_the_estimator_of_a_fixed_nimc_and_lowers_its_inner_loop(inverse):
     c = NIMC(F, inverse, noise_sd=1e-3)
     assert isinstance(c.estimator, KalmanDifferentiator)
-    assert c.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
+    # at the lowered λ an estimator at 2 λ destabilised an accurate inverse's loop
+    assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
     assert c.law is None and c.learning_smoothing == 0
+    assert c.feedback == "estimate"
     c.reset(0.01, np.zeros(1))
     free = NIMC(F, inverse)
     free.reset(0.01, np.zeros(1))
-    assert c.inner_bandwidth_used == free.inner_bandwidth_used  # a fixed model needs it
+    # the noise rule lowers λ (docs/sensors.md), never below INNER_FLOOR filter speeds
+    speed = float(np.abs(F.poles()).max())
+    assert INNER_FLOOR * speed * 0.01 <= c.inner_bandwidth_used < free.inner_bandwidth_used
+    given = NIMC(F, inverse, noise_sd=1e-3, inner_bandwidth=0.25)
+    given.reset(0.01, np.zeros(1))
+    assert given.inner_bandwidth_used == 0.25  # what the caller gives is kept
 
 
 def test_noise_sd_sets_the_adaptive_nimc_together(inverse):
