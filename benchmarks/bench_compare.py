@@ -14,10 +14,13 @@ Two measurements:
   of its runs track (verdict "tracking"); the others are named with their verdicts
   (their time is still in the total).
 
-``--python`` also reports the same with ``integrator="cvodes"`` (the default before
-``rk_checked``: every run on the Python path). ``NIMC_CACHE_DIR`` chooses the JIT
-cache (an empty folder measures a first run on a new machine). Prints Markdown tables
-and the load average, which the figures depend on.
+``--cpu`` reads every part's clock as CPU time of this process (``time.process_time``
+in place of ``perf_counter`` in the comparison and the tuner), so a run on a shared
+machine can be compared with another at a different load; ``--no-cli`` skips the
+fresh-process row. ``--python`` also reports the same with ``integrator="cvodes"``
+(the default before ``rk_checked``: every run on the Python path). ``NIMC_CACHE_DIR``
+chooses the JIT cache (an empty folder measures a first run on a new machine). Prints
+Markdown tables and the load average, which the figures depend on.
 """
 
 from __future__ import annotations
@@ -151,15 +154,35 @@ def parts(name: str, plant, F, ref, drift, dt, t_final, **kw) -> list[tuple[str,
     return rows
 
 
+class _CPUClock:
+    """``time`` with ``perf_counter`` reading the process's CPU time (``--cpu``)."""
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(time, name)
+
+    @staticmethod
+    def perf_counter() -> float:
+        return time.process_time()
+
+
 def main() -> list[tuple[str, float, str, str]]:
     """Measure; returns the table rows."""
     load = os.getloadavg()[0]
-    rows = [("nimc compare, tank (README), 20 s, fresh process", wall([]), "s", "")]
+    cpu = "--cpu" in sys.argv
+    if cpu:
+        import nimc_toolbox.design._tuning as tuning
+        import nimc_toolbox.experiments.comparison._compare as comparing
+
+        tuning.time = comparing.time = _CPUClock()  # type: ignore[assignment]
+    rows = []
+    if "--no-cli" not in sys.argv:
+        rows.append(("nimc compare, tank (README), 20 s, fresh process", wall([]), "s", ""))
     for case in cases():
         rows += parts(*case)
         if "--python" in sys.argv:
             rows += parts(case[0] + " [cvodes]", *case[1:], integrator="cvodes")
     print_table(rows)
+    print(f"\nclock: {'CPU (process_time)' if cpu else 'wall (perf_counter)'}")
     print(f"\nload average before the runs: {load:.2f}, after: {os.getloadavg()[0]:.2f} (2 cores)")
     return rows
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
-from ..plants import Plant, PlantInverse, StateSpacePlant
+from ..plants import Plant, PlantInverse, StateSpacePlant, inverse_agrees, newton_inverse
 from ._state_inverse import StateInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
@@ -155,28 +155,67 @@ class ExactInverse:
         casadi.Function
             ``exact_inverse(D) -> (u, fault)``: D of shape (q, n + 1), u (q,), fault 1
             where the call would raise :class:`~nimc_toolbox.exceptions.NotInvertibleError`
-            (authority below :attr:`threshold`, or a non-finite input), else 0.
-
-        Raises
-        ------
-        NotCompilableError
-            For a plant that is not affine in u (its inverse is a multi-start Newton
-            search with a range check, which has no fixed symbolic form).
+            (authority below :attr:`threshold`, or a non-finite input), else 0. For a
+            plant that is not affine in u it is ``exact_inverse(D, u_prev) -> (u,
+            fault)``: a fixed number of Newton iterations in SX started from the
+            previous input (:func:`~nimc_toolbox.plants.newton_inverse`), fault 1 also
+            where they found no accepted root; a run on it is checked afterwards
+            against the Python path's root-finder (:meth:`compiled_check`).
         """
-        if not self._phi.affine:
-            raise NotCompilableError(
-                f"the exact inverse of {self.plant.name} solves f = 0 by a multi-start "
-                "Newton search (f is not affine in u); it has no symbolic step"
-            )
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
-        u, authority = self._phi.function(ca.vec(D), ca.DM(self.plant.p))
+        p = ca.DM(self.plant.p)
+        if self._phi.affine:
+            u, authority = self._phi.function(ca.vec(D), p)
+            bad = ca.logic_not(authority >= self.threshold)
+            inputs, names = [D], ["D"]
+        else:
+            u_prev = ca.SX.sym("u_prev", q)
+            start = u_prev / self.scale if self.scale != 1.0 else u_prev
+            u, authority, accepted = newton_inverse(self.plant)(ca.vec(D), start, p)
+            bad = ca.logic_not(ca.logic_and(accepted, authority >= self.threshold))
+            inputs, names = [D, u_prev], ["D", "u_prev"]
         if self.scale != 1.0:
             u = u * self.scale
-        bad = ca.logic_not(authority >= self.threshold)
         for j in range(q):
             bad = ca.logic_or(bad, ca.logic_not(ca.fabs(u[j]) < ca.inf))
-        return ca.Function("exact_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
+        return ca.Function(
+            "exact_inverse", inputs, [u, ca.if_else(bad, 1, 0)], names, ["u", "fault"]
+        )
+
+    def compiled_check(self, signals: dict[str, np.ndarray], last: int, cause: str) -> str | None:
+        """Why a compiled run on the unrolled Newton inverse is not the Python path's run.
+
+        Parameters
+        ----------
+        signals : dict
+            The run's recorded signals (``features`` (m, q, n + 1), ``u_command`` (m, q)).
+        last : int
+            The last sample the run kept.
+        cause : str
+            Why it stopped ("" if it did not).
+
+        Returns
+        -------
+        str or None
+            None where every sample's root is the one the Python path's root-finder
+            takes (:func:`~nimc_toolbox.plants.inverse_agrees`; the affine inverse is
+            always None); else the reason, and the run is replayed on the Python path
+            (which also decides a compiled fault of the inverse: its search has more
+            starts).
+        """
+        if self._phi.affine:
+            return None
+        if cause.startswith("NotInvertibleError"):
+            return f"the unrolled Newton inverse found no root at sample {last + 1}"
+        if last == 0:
+            return None
+        D = np.asarray(signals["features"], dtype=float)[:last]
+        roots = np.asarray(signals["u_command"], dtype=float)[:last] / self.scale
+        bad, _ = inverse_agrees(self._phi, D, roots)
+        if bad is not None:
+            return f"the unrolled Newton inverse left the root-finder's root at sample {bad}"
+        return None
 
     def limit_corners(self, low: np.ndarray, high: np.ndarray) -> list[np.ndarray]:
         """The corners of the input box: ``[low, high]`` within the plant's ``input_range``.
@@ -259,6 +298,11 @@ class ExactInverse:
         NotCompilableError
             As :meth:`casadi_function`, or when some input has no finite limit.
         """
+        if not self._phi.affine:
+            raise NotCompilableError(
+                f"the exact inverse of {self.plant.name} is not affine in u: its saturation "
+                "where the authority is lost runs on the Python path"
+            )
         base = self.casadi_function()
         corners = self.limit_corners(low, high)
         if not corners:

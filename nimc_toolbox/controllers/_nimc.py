@@ -694,7 +694,11 @@ class NIMC(IOSystemExport):
             limited_inverse=limited_inverse,
         )
         if law is None:
-            return nimc_step_function(blocks, np.concatenate(parts))
+            step = nimc_step_function(blocks, np.concatenate(parts))
+            check = getattr(self.inverse, "compiled_check", None)
+            if check is None or inverse.n_in() == 1:
+                return step
+            return dataclasses.replace(step, check=check)
         step = nimc_step_function(blocks, np.concatenate([*parts, law.x0]))
         strategy, adapted, dt, nl = self.law, self._active, self.dt, law.n_states
 

@@ -52,7 +52,8 @@ class NIMCBlocks:
     features : casadi.Function
         ``(V, past, w) -> D``.
     inverse : casadi.Function
-        ``D -> (u, fault)``.
+        ``D -> (u, fault)``, or ``(D, u_prev) -> (u, fault)`` (an inverse that starts
+        from the previous input, e.g. the unrolled Newton of a non-affine plant).
     limits : InputLimits
     dt, a : float
     q, n : int
@@ -261,6 +262,8 @@ def _rest(
         u_cmd, fault = b.law.inverse(s_law, D, staged)
     elif b.limited_inverse is not None:
         u_cmd, fault, lost = b.limited_inverse(D)
+    elif b.inverse.n_in() == 2:  # an unrolled Newton inverse: started from u_{k-1}
+        u_cmd, fault = b.inverse(D, u_prev)
     else:
         u_cmd, fault = b.inverse(D)
     if b.limits.active:

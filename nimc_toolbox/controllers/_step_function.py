@@ -216,6 +216,13 @@ class StepFunction:
         loop of ``simulate`` runs such a step (a run longer than n_rows samples runs on
         the Python path, where the controller raises as it would there); the C export
         and python-control refuse it.
+    check : callable, optional
+        ``check(signals, last, cause) -> str | None``, called by ``simulate``'s compiled
+        loop after the run (before ``finish``): a reason where the compiled run is not
+        the Python path's (e.g. the unrolled Newton inverse of a non-affine plant,
+        :meth:`ExactInverse.compiled_check
+        <nimc_toolbox.controllers.ExactInverse.compiled_check>`); the run is then
+        replayed on the Python path. None: nothing to check.
     """
 
     function: ca.Function
@@ -227,6 +234,7 @@ class StepFunction:
     staged: StagedStep | None = None
     state_names: tuple[str, ...] = ()
     data: np.ndarray | None = None
+    check: Callable[[dict[str, np.ndarray], int, str], str | None] | None = None
 
     def __post_init__(self) -> None:
         f = self.function

@@ -2,6 +2,7 @@
 
 from ._conversions import as_state_space
 from ._inverse import PlantInverse
+from ._inverse_newton import AGREEMENT_RTOL, INVERSE_ITERATIONS, inverse_agrees, newton_inverse
 from ._lie import ZeroDynamics, lie_derivative, linear_zeros, output_derivatives
 from ._lie_inverse import LieInverse
 from ._newton_seed import NEWTON_ITERATIONS, NewtonSeedStepper, newton_unconverged
@@ -33,8 +34,10 @@ from ._steppers import (
 )
 
 __all__ = [
+    "AGREEMENT_RTOL",
     "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
+    "INVERSE_ITERATIONS",
     "NEWTON_ITERATIONS",
     "OPERATING_RANGES",
     "RK_CHECK_TOLERANCE",
@@ -58,10 +61,12 @@ __all__ = [
     "ZeroDynamics",
     "as_state_space",
     "cylindrical_robot",
+    "inverse_agrees",
     "inverted_pendulum",
     "lie_derivative",
     "linear_zeros",
     "make_stepper",
+    "newton_inverse",
     "newton_unconverged",
     "output_derivatives",
     "pendulum",

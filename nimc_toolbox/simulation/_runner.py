@@ -275,6 +275,9 @@ def simulate(
                 c_sources=c_sources,
                 sensor=(noise, qsteps) if sensor else None,
             )
+            why_not = None if step_fn.check is None else step_fn.check(signals, last, cause)
+            if why_not is not None:
+                raise RuntimeError(why_not)
             if seed_sx is not None:
                 ok, newton_check = converged(seed_sx, y, u, dist, last, cause, x0)
                 if not ok:

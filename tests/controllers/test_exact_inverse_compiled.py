@@ -1,0 +1,125 @@
+"""The exact NIMC on a plant not affine in u, compiled (an unrolled Newton inverse).
+
+engine="auto" runs the root-finding inverse as a fixed number of Newton iterations in
+SX started from the previous input, checks every sample against the Python path's
+root-finder after the run and replays on the Python path where a sample disagrees.
+"""
+
+import functools
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, ExactInverse, _inverse_models
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.plants import AGREEMENT_RTOL, Plant, PlantInverse, inverse_agrees, newton_inverse
+from nimc_toolbox.references import square
+
+
+def _heater():
+    # T' = (-(T - 300) + g u^2) / tau, hours; heating only: the input enters squared
+    return Plant(
+        lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u**2,
+        order=1,
+        outputs=["T"],
+        inputs=["u"],
+        parameters={"tau": 2.0, "g": 50.0},
+        operating_range=[(330.0, 370.0)],
+        input_range=[(0.0, np.inf)],
+        name="heater",
+    )
+
+
+def _stage():
+    # m x'' + c x' + k x = F tanh(u): a saturating actuator, ms dynamics
+    return Plant(
+        lambda d, u, p: d[2] + 420.0 * d[1] + 9e4 * d[0] - p.b * 1800.0 * ca.tanh(u),
+        order=2,
+        outputs=["x"],
+        inputs=["u"],
+        parameters={"b": 1.0},
+        operating_range=[(0.005, 0.015)],
+        name="stage",
+    )
+
+
+CASES = {
+    "heater": (_heater, design_filter(6.0, order=1), square(335.0, 365.0, 2.0), 0.01, 4.0),
+    "stage": (_stage, design_filter(0.05, 0.9), square(0.007, 0.013, 0.02), 1e-4, 0.04),
+}
+
+
+def _runs(name, engine, plant=None):
+    make, F, ref, dt, t_final = CASES[name]
+    model = make()
+    plant = model if plant is None else plant
+    return simulate(plant, NIMC(F, ExactInverse(model)), ref, dt, t_final, engine=engine)
+
+
+@pytest.mark.parametrize("name", ["heater", "stage"])
+def test_auto_compiles_and_matches_the_python_run(name):
+    py = _runs(name, "python")
+    cc = _runs(name, "auto")
+    assert py.meta["engine"] == "python"
+    assert cc.meta["engine"] == "casadi"  # the old code ran it on the Python path
+    assert py.verdict.kind == cc.verdict.kind and not cc.diverged
+    assert cc.u.shape == py.u.shape
+    np.testing.assert_allclose(cc.u, py.u, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(cc.y, py.y, rtol=1e-12, atol=0)
+
+
+def test_drifted_plant_compiles_and_matches():
+    plant = _heater().with_parameters(g=35.0)
+    py = _runs("heater", "python", plant)
+    cc = _runs("heater", "auto", plant)
+    assert cc.meta["engine"] == "casadi"
+    np.testing.assert_allclose(cc.u, py.u, rtol=1e-12, atol=0)
+
+
+def test_too_few_iterations_replay_on_the_python_path(monkeypatch):
+    """One Newton iteration does not converge: the check fails and Python replays."""
+    py = _runs("stage", "python")
+    one = functools.partial(newton_inverse, iterations=1)
+    monkeypatch.setattr(_inverse_models, "newton_inverse", one)
+    cc = _runs("stage", "auto")
+    assert cc.meta["engine"].startswith("python (the compiled run failed: the unrolled Newton")
+    np.testing.assert_array_equal(cc.u, py.u)
+    np.testing.assert_array_equal(cc.y, py.y)
+
+
+def test_agreement_check_finds_a_moved_root():
+    plant = _heater()
+    py = _runs("heater", "python")
+    D = py.signals["features"]
+    roots = py.signals["u_command"]
+    assert inverse_agrees(PlantInverse(plant), D, roots)[0] is None
+    moved = roots.copy()
+    moved[40] *= 1.0 + 1e3 * AGREEMENT_RTOL  # another number than the root-finder's
+    bad, worst = inverse_agrees(PlantInverse(plant), D, moved)
+    assert bad == 41 and worst > AGREEMENT_RTOL
+    moved = roots.copy()
+    moved[0] += 1e-6  # sample 1: the Python inverse itself
+    assert inverse_agrees(PlantInverse(plant), D, moved)[0] == 1
+
+
+def test_unrolled_inverse_starts_from_the_steady_input():
+    """From u = 0 (singular for u^2) it starts at the steady input: the positive root."""
+    plant = _heater()
+    f = newton_inverse(plant)
+    d = [350.0, 2.0]  # tau T' + T - 300 = 54 = 50 u^2
+    u, authority, accepted = f(d, [0.0], plant.p)
+    assert float(accepted) == 1.0
+    np.testing.assert_allclose(float(u), np.sqrt(54.0 / 50.0), rtol=1e-12)
+    assert float(authority) > 0
+    u, _, accepted = f([290.0, 0.0], [0.5], plant.p)  # cooling: no real root
+    assert float(accepted) == 0.0
+
+
+def test_limited_inverse_of_a_non_affine_plant_stays_on_python():
+    from nimc_toolbox.exceptions import NotCompilableError
+
+    inv = ExactInverse(_heater())
+    with pytest.raises(NotCompilableError, match="not affine"):
+        inv.casadi_limited_function(np.array([0.0]), np.array([2.0]))
