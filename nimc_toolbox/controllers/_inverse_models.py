@@ -156,11 +156,13 @@ class ExactInverse:
             ``exact_inverse(D) -> (u, fault)``: D of shape (q, n + 1), u (q,), fault 1
             where the call would raise :class:`~nimc_toolbox.exceptions.NotInvertibleError`
             (authority below :attr:`threshold`, or a non-finite input), else 0. For a
-            plant that is not affine in u it is ``exact_inverse(D, u_prev) -> (u,
-            fault)``: a fixed number of Newton iterations in SX started from the
-            previous input (:func:`~nimc_toolbox.plants.newton_inverse`), fault 1 also
-            where they found no accepted root; a run on it is checked afterwards
-            against the Python path's root-finder (:meth:`compiled_check`).
+            plant that is not affine in u it is ``exact_inverse(D, root_prev) -> (u,
+            fault, root)``: a fixed number of Newton iterations in SX started from the
+            previous root (:func:`~nimc_toolbox.plants.newton_inverse`), fault 1 also
+            where they found no accepted root, ``root`` the unscaled root (``root_prev``
+            where there is none, as the Python path keeps its last root); a run on it
+            is checked afterwards against the Python path's root-finder
+            (:meth:`compiled_check`).
         """
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
@@ -170,18 +172,32 @@ class ExactInverse:
             bad = ca.logic_not(authority >= self.threshold)
             inputs, names = [D], ["D"]
         else:
-            u_prev = ca.SX.sym("u_prev", q)
-            start = u_prev / self.scale if self.scale != 1.0 else u_prev
+            start = ca.SX.sym("root_prev", q)
             u, authority, accepted = newton_inverse(self.plant)(ca.vec(D), start, p)
             bad = ca.logic_not(ca.logic_and(accepted, authority >= self.threshold))
-            inputs, names = [D, u_prev], ["D", "u_prev"]
+            inputs, names = [D, start], ["D", "root_prev"]
+        root = u
         if self.scale != 1.0:
             u = u * self.scale
         for j in range(q):
             bad = ca.logic_or(bad, ca.logic_not(ca.fabs(u[j]) < ca.inf))
-        return ca.Function(
-            "exact_inverse", inputs, [u, ca.if_else(bad, 1, 0)], names, ["u", "fault"]
-        )
+        outputs, out_names = [u, ca.if_else(bad, 1, 0)], ["u", "fault"]
+        if not self._phi.affine:
+            outputs.append(ca.if_else(bad, start, root))
+            out_names.append("root")
+        return ca.Function("exact_inverse", inputs, outputs, names, out_names)
+
+    def compiled_start(self) -> np.ndarray:
+        """The root the unrolled Newton inverse starts a run from: the Python path's.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The last root the Python inverse found (where a Python run starts), else
+            zeros (the unrolled inverse then starts from the steady input).
+        """
+        last = getattr(self._phi, "_last", None)
+        return np.zeros(self.n_outputs) if last is None else np.array(last, dtype=float)
 
     def compiled_check(self, signals: dict[str, np.ndarray], last: int, cause: str) -> str | None:
         """Why a compiled run on the unrolled Newton inverse is not the Python path's run.
@@ -189,7 +205,8 @@ class ExactInverse:
         Parameters
         ----------
         signals : dict
-            The run's recorded signals (``features`` (m, q, n + 1), ``u_command`` (m, q)).
+            The run's recorded signals (``features`` (m, q, n + 1), ``u_command`` (m,
+            q) and the step's helper ``inverse_lost`` (m,), which is removed).
         last : int
             The last sample the run kept.
         cause : str
@@ -200,10 +217,12 @@ class ExactInverse:
         str or None
             None where every sample's root is the one the Python path's root-finder
             takes (:func:`~nimc_toolbox.plants.inverse_agrees`; the affine inverse is
-            always None); else the reason, and the run is replayed on the Python path
-            (which also decides a compiled fault of the inverse: its search has more
-            starts).
+            always None) and, saturating under ``u_limit``, the Python path finds no
+            input at every sample where the compiled step found none; else the
+            reason, and the run is replayed on the Python path (which also decides a
+            compiled fault of the inverse: its search has more starts).
         """
+        lost_signal = signals.pop("inverse_lost", None)
         if self._phi.affine:
             return None
         if cause.startswith("NotInvertibleError"):
@@ -211,8 +230,9 @@ class ExactInverse:
         if last == 0:
             return None
         D = np.asarray(signals["features"], dtype=float)[:last]
-        roots = np.asarray(signals["u_command"], dtype=float)[:last] / self.scale
-        bad, _ = inverse_agrees(self._phi, D, roots)
+        command = np.asarray(signals["u_command"], dtype=float)[:last]
+        lost = None if lost_signal is None else np.asarray(lost_signal)[:last].ravel() != 0
+        bad, _ = inverse_agrees(self._phi, D, command / self.scale, lost)
         if bad is not None:
             return f"the unrolled Newton inverse left the root-finder's root at sample {bad}"
         return None
@@ -298,11 +318,6 @@ class ExactInverse:
         NotCompilableError
             As :meth:`casadi_function`, or when some input has no finite limit.
         """
-        if not self._phi.affine:
-            raise NotCompilableError(
-                f"the exact inverse of {self.plant.name} is not affine in u: its saturation "
-                "where the authority is lost runs on the Python path"
-            )
         base = self.casadi_function()
         corners = self.limit_corners(low, high)
         if not corners:
@@ -312,7 +327,10 @@ class ExactInverse:
             )
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
-        u, bad = base(D)
+        inputs, names = [D], ["D"]
+        if base.n_in() == 2:  # the unrolled Newton: started from the previous root
+            inputs, names = [D, ca.SX.sym("root_prev", q)], ["D", "root_prev"]
+        u, bad, *root = base(*inputs)
         d = ca.vec(D)
         p = ca.DM(self.plant.p)
         best: Any = ca.DM(corners[0])
@@ -325,10 +343,10 @@ class ExactInverse:
         none = ca.logic_not(value - value == 0)
         return ca.Function(
             "exact_inverse_limited",
-            [D],
-            [ca.if_else(bad, best, u), ca.if_else(ca.logic_and(bad, none), 1, 0), bad],
-            ["D"],
-            ["u", "fault", "lost"],
+            inputs,
+            [ca.if_else(bad, best, u), ca.if_else(ca.logic_and(bad, none), 1, 0), bad, *root],
+            names,
+            ["u", "fault", "lost"] + (["root"] if root else []),
         )
 
     def __repr__(self) -> str:

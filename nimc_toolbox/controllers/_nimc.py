@@ -672,7 +672,12 @@ class NIMC(IOSystemExport):
                     "the Python path only (it has no casadi_limited_function())"
                 )
             limited_inverse = make_limited(self.limits.low, self.limits.high)
+        # an unrolled Newton inverse starts from its previous root, carried in the state
+        starts = law is None and inverse.n_in() == 2
+        if starts:
+            parts.append(self.inverse.compiled_start())
         blocks = NIMCBlocks(
+            inverse_start=starts,
             filter_step=self.discrete_filter.casadi_step(),
             features=self._features.casadi_function(self.q),
             inverse=inverse,
@@ -695,10 +700,9 @@ class NIMC(IOSystemExport):
         )
         if law is None:
             step = nimc_step_function(blocks, np.concatenate(parts))
-            check = getattr(self.inverse, "compiled_check", None)
-            if check is None or inverse.n_in() == 1:
+            if not starts:
                 return step
-            return dataclasses.replace(step, check=check)
+            return dataclasses.replace(step, check=self.inverse.compiled_check)
         step = nimc_step_function(blocks, np.concatenate([*parts, law.x0]))
         strategy, adapted, dt, nl = self.law, self._active, self.dt, law.n_states
 

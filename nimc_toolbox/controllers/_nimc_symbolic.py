@@ -52,8 +52,8 @@ class NIMCBlocks:
     features : casadi.Function
         ``(V, past, w) -> D``.
     inverse : casadi.Function
-        ``D -> (u, fault)``, or ``(D, u_prev) -> (u, fault)`` (an inverse that starts
-        from the previous input, e.g. the unrolled Newton of a non-affine plant).
+        ``D -> (u, fault)`` (with ``inverse_start``: ``(D, root_prev) -> (u, fault,
+        root)``).
     limits : InputLimits
     dt, a : float
     q, n : int
@@ -78,6 +78,12 @@ class NIMCBlocks:
         (:meth:`ExactInverse.casadi_limited_function
         <nimc_toolbox.controllers.ExactInverse.casadi_limited_function>`); used
         instead of ``inverse`` when given.
+    inverse_start : bool, default False
+        The inverse starts from its own previous root (the unrolled Newton of a plant
+        not affine in u): it is ``(D, root_prev) -> (u, fault, root)`` (limited: ``(u,
+        fault, lost, root)``), and the root (q) is the last part of the state before
+        the law's, after the hold; the step records whether the inverse found none as
+        the helper signal ``inverse_lost``.
     """
 
     filter_step: ca.Function
@@ -95,6 +101,7 @@ class NIMCBlocks:
     estimator: ca.Function | None = None
     hold: bool = False
     limited_inverse: ca.Function | None = None
+    inverse_start: bool = False
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -161,6 +168,8 @@ def _state_names(b: NIMCBlocks, n_law: int) -> tuple[str, ...]:
     names += [f"model[{i}]" for i in range(nm)] + [f"estimator[{i}]" for i in range(ne)]
     if b.hold:
         names += [f"held_d.{{y[{j}]}}" for j in range(q)] + ["limit_acted"]
+    if b.inverse_start:
+        names += [f"root_prev.{{u[{j}]}}" for j in range(q)]
     return tuple(names + [f"law[{i}]" for i in range(n_law)])
 
 
@@ -170,7 +179,8 @@ def _head_size(b: NIMCBlocks) -> int:
     nm = 0 if b.model_step is None else b.model_step.size1_in(0)
     ne = 0 if b.estimator is None else b.estimator.size1_in(0)
     nh = b.q + 1 if b.hold else 0
-    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne + nh
+    nr = b.q if b.inverse_start else 0
+    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne + nh + nr
 
 
 def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
@@ -179,12 +189,13 @@ def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
     ne = 0 if b.estimator is None else b.estimator.size1_in(0)
     q, n = b.q, b.n
     nh = q + 1 if b.hold else 0
-    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne, nh])
+    nr = q if b.inverse_start else 0
+    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne, nh, nr])
 
 
 def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
     """The output the feedback compares y_{k-1} with: v_{k-1}, or y_m (classic)."""
-    _, _, v_prev, _, _, s_m, _, _ = _split_head(b, head)
+    _, _, v_prev, _, _, s_m, _, _, _ = _split_head(b, head)
     return s_m[: b.q] if b.model_step is not None else v_prev
 
 
@@ -239,7 +250,7 @@ def _rest(
 ) -> tuple:
     """The step after the law's decisions: filter, features, inverse, limits, state."""
     q, n = b.q, b.n
-    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e, held = _split_head(b, head)
+    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e, held, root_prev = _split_head(b, head)
     s_m = s_m if b.model_step is not None else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
@@ -258,12 +269,16 @@ def _rest(
     else:
         D = b.features(V, past_new, w_prev)
     lost = None
+    root = None
     if b.law is not None:
         u_cmd, fault = b.law.inverse(s_law, D, staged)
+    elif b.inverse_start:  # an unrolled Newton inverse: from its previous root
+        if b.limited_inverse is not None:
+            u_cmd, fault, lost, root = b.limited_inverse(D, root_prev)
+        else:
+            u_cmd, fault, root = b.inverse(D, root_prev)
     elif b.limited_inverse is not None:
         u_cmd, fault, lost = b.limited_inverse(D)
-    elif b.inverse.n_in() == 2:  # an unrolled Newton inverse: started from u_{k-1}
-        u_cmd, fault = b.inverse(D, u_prev)
     else:
         u_cmd, fault = b.inverse(D)
     if b.limits.active:
@@ -298,6 +313,10 @@ def _rest(
         parts.append(s_e_next)
     if b.hold:
         parts += [d_fb, ca.if_else(ca.sum1(limited) > 0, 1, 0)]
+    if root is not None:
+        parts.append(root)
+        slots.append(SignalSlot("inverse_lost", ()))
+        sig.append(ca.MX(0) if lost is None else lost)
     slots.append(SignalSlot("y_model", (q,)))
     sig.append(y_model)
     faults: tuple[str, ...] = (b.inverse_fault,)

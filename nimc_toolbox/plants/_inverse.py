@@ -208,18 +208,9 @@ class PlantInverse:
             u = self._warm(cols, p)
             if u is not None:
                 return u
-        search = RootSearch(self._newton, self._screen, [cols], [p], ranges, self.threshold)
-        if single and self._last is not None:
-            search.attempt(self._last[:, None], np.array([0]))
-        idx = search.todo()
-        if idx.size and self._rest.problem is None:
-            rest = self._rest.search(cols[:q, idx], p, start_candidates(ranges), ranges)
-            search.attempt(rest.U[:, rest.done], idx[rest.done])
-        for s in start_candidates(ranges):
-            idx = search.todo()
-            if idx.size == 0:
-                break
-            search.attempt(np.tile(s[:, None], (1, idx.size)), idx)
+        search = self.search(
+            cols, self._last[:, None] if single and self._last is not None else None
+        )
         if not search.done.all():
             bad = int(search.todo()[0])
             rows = np.asarray(D, dtype=float).reshape(-1, q, plant.order + 1)
@@ -233,6 +224,38 @@ class PlantInverse:
             )
         self._last = search.U[:, -1].copy()
         return search.U[:, 0].copy() if single else search.U.T.copy()
+
+    def search(self, cols: np.ndarray, last: np.ndarray | None = None) -> RootSearch:
+        """The multi-start search of the root-finding inverse, column by column.
+
+        Parameters
+        ----------
+        cols : numpy.ndarray of shape (q (n + 1), m)
+            Derivative arrays as columns (level-major).
+        last : numpy.ndarray of shape (q, m), optional
+            A first start per column (a single call's previous root).
+
+        Returns
+        -------
+        RootSearch
+            Its ``done`` and ``U``: the first good root of every column, from ``last``,
+            then the steady input at the column's outputs, then the start candidates.
+        """
+        q = self.plant.n_outputs
+        p, ranges = self.plant.p, self.plant.input_range
+        search = RootSearch(self._newton, self._screen, [cols], [p], ranges, self.threshold)
+        if last is not None:
+            search.attempt(last, np.arange(cols.shape[1]))
+        idx = search.todo()
+        if idx.size and self._rest.problem is None:
+            rest = self._rest.search(cols[:q, idx], p, start_candidates(ranges), ranges)
+            search.attempt(rest.U[:, rest.done], idx[rest.done])
+        for s in start_candidates(ranges):
+            idx = search.todo()
+            if idx.size == 0:
+                break
+            search.attempt(np.tile(s[:, None], (1, idx.size)), idx)
+        return search
 
     def _warm(self, cols: np.ndarray, p: np.ndarray) -> np.ndarray | None:
         """One point from the last solution: the loop's path (one CasADi call)."""

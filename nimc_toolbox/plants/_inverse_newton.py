@@ -12,7 +12,8 @@ It starts where the Python path starts in a run: from the previous sample's root
 loop hands it in). Where that start is singular or not finite (the first sample, whose
 previous input is 0: singular for an input that enters squared) it starts from the
 steady input at the point's outputs, itself an unrolled Newton on f(y, 0, ..., 0, u) = 0
-from the first regular one of :func:`~nimc_toolbox.plants._roots.start_candidates`.
+from the first regular one of :func:`~nimc_toolbox.plants._roots.start_candidates`; where
+the warm start reaches no accepted root it runs once more from that steady input.
 A fixed count cannot know whether it converged, and a warm start cannot know whether the
 Python path's multi-start search would have picked another root: the loop checks the run
 afterwards (:func:`inverse_agrees`) and replays it on the Python path where it fails.
@@ -20,6 +21,7 @@ afterwards (:func:`inverse_agrees`) and replays it on the Python path where it f
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -38,6 +40,11 @@ INVERSE_ITERATIONS = 8
 start. From the previous sample's root the root-finder stops within 2-4 on the plants
 of ``benchmarks/bench_compare.py`` (heater u^2, stage tanh u); the check catches the
 rest."""
+
+COLD_FACTOR = 3
+"""The second attempt, from the steady input (which may lie far from the root: on the
+heater after a lost sample, u = 1.28 for a root at 0.028), runs COLD_FACTOR times as many
+iterations."""
 
 AGREEMENT_RTOL = 1e-10
 """A compiled sample agrees with the Python path where the root-finder, started from
@@ -115,9 +122,26 @@ def newton_inverse(plant: Plant, iterations: int = INVERSE_ITERATIONS) -> ca.Fun
         s = ca.DM(s)
         rest_start = ca.if_else(_regular(f_rest, s, [y, p]), s, rest_start)
     steady = _newton(f_rest, rest_start, [y, p], iterations)
+
+    def accepts(u: ca.SX) -> ca.SX:
+        # the root search's test (its first start is the previous root, after the warm
+        # call's stricter max(|D|, |u|) test): what the Python path accepts from there
+        f = f_full(u, d, p)
+        ok = ca.mmax(ca.fabs(f)) <= ROOT_RTOL * (1.0 + ca.mmax(ca.fabs(d)) + ca.mmax(ca.fabs(u)))
+        for j, (lo, hi) in enumerate(plant.input_range):
+            if np.isfinite(lo):
+                ok = ca.logic_and(ok, u[j] >= lo - 1e-10 * (1.0 + abs(lo)))
+            if np.isfinite(hi):
+                ok = ca.logic_and(ok, u[j] <= hi + 1e-10 * (1.0 + abs(hi)))
+        return ok
+
     start = ca.if_else(_regular(f_full, u0, [d, p]), u0, steady)
-    u = _newton(f_full, start, [d, p], iterations)
-    f = f_full(u, d, p)
+    warm = _newton(f_full, start, [d, p], iterations)
+    # where the previous input did not lead to a root: once more from the steady input
+    cold = _newton(f_full, steady, [d, p], COLD_FACTOR * iterations)
+    took = accepts(warm)
+    u = ca.if_else(took, warm, cold)
+    accepted = ca.logic_or(took, accepts(cold))
     us = ca.SX.sym("ua", q)
     fa = f_full(us, d, p)
     jtop = ca.jacobian(fa, d[q * n :])
@@ -125,16 +149,6 @@ def newton_inverse(plant: Plant, iterations: int = INVERSE_ITERATIONS) -> ca.Fun
         "authority", [us, d, p], [ca.fabs(ca.det(ca.jacobian(fa, us))) / ca.fabs(ca.det(jtop))]
     )
     authority = measure_f(u, d, p)
-    # the root search's test (its first start is the previous root, after the warm
-    # call's stricter max(|D|, |u|) test): what the Python path accepts from that start
-    accepted = ca.mmax(ca.fabs(f)) <= ROOT_RTOL * (1.0 + ca.mmax(ca.fabs(d)) + ca.mmax(ca.fabs(u)))
-    for j, (lo, hi) in enumerate(plant.input_range):
-        slack_lo = 1e-10 * (1.0 + (abs(lo) if np.isfinite(lo) else 0.0))
-        slack_hi = 1e-10 * (1.0 + (abs(hi) if np.isfinite(hi) else 0.0))
-        if np.isfinite(lo):
-            accepted = ca.logic_and(accepted, u[j] >= lo - slack_lo)
-        if np.isfinite(hi):
-            accepted = ca.logic_and(accepted, u[j] <= hi + slack_hi)
     return ca.Function(
         f"{plant.casadi_name}_phi_newton",
         [d, u0, p],
@@ -145,19 +159,26 @@ def newton_inverse(plant: Plant, iterations: int = INVERSE_ITERATIONS) -> ca.Fun
 
 
 def inverse_agrees(
-    inverse: PlantInverse, D: np.ndarray, roots: np.ndarray
+    inverse: PlantInverse,
+    D: np.ndarray,
+    roots: np.ndarray,
+    lost: np.ndarray | None = None,
 ) -> tuple[int | None, float]:
     """Whether a compiled run's roots are the Python path's, sample by sample.
 
     The Python path (:meth:`PlantInverse.__call__`, one point at a time) starts each
-    sample from its previous root. Sample 1 is solved by ``inverse`` itself (from
-    whatever it starts, as the Python run would); from sample 2 on, CasADi's root-finder
-    (the Python path's) starts, for all samples at once, from the compiled previous
-    root, and its root must pass the Python path's acceptance (a root by ROOT_RTOL,
-    inside ``input_range``, authority at the threshold) and lie within
-    :data:`AGREEMENT_RTOL` of the compiled one. Where every sample agrees, a Python run
-    takes the same roots to round-off. ``inverse``'s warm start is left at the last
-    root, as a Python run leaves it.
+    sample from its last root. Where the previous sample had a root, CasADi's
+    root-finder (the Python path's) starts, for all those samples at once, from the
+    compiled previous root, and its root must pass the Python path's acceptance (a root
+    by ROOT_RTOL, inside ``input_range``, authority at the threshold) and lie within
+    :data:`AGREEMENT_RTOL` of the compiled one. Sample 1, the samples where the
+    compiled step found no root (``lost``) and those right after are solved by
+    ``inverse`` itself, one by one, from the root the Python path would start from: a
+    lost sample agrees where it raises too
+    (:class:`~nimc_toolbox.exceptions.NotInvertibleError`). Where every sample agrees,
+    a Python run takes the same roots to round-off. ``inverse``'s warm start is left
+    at the last root, as a Python run leaves it (where some sample disagrees, as it
+    was before: the Python replay starts where the compiled run did).
 
     Parameters
     ----------
@@ -166,7 +187,9 @@ def inverse_agrees(
     D : numpy.ndarray of shape (m, q, n + 1)
         The derivative arrays the compiled run inverted, samples 1 ... m.
     roots : numpy.ndarray of shape (m, q)
-        Its roots (unscaled).
+        Its roots (unscaled; ignored where ``lost``).
+    lost : numpy.ndarray of bool, shape (m,), optional
+        Samples where the compiled step found no root (and saturated instead).
 
     Returns
     -------
@@ -174,22 +197,19 @@ def inverse_agrees(
         The first sample (1-based) that does not agree (None: all agree), and the
         largest relative difference found.
     """
+    from ..exceptions import NotInvertibleError
+
     m = D.shape[0]
     if m == 0:
         return None, 0.0
     plant = inverse.plant
+    lost = np.zeros(m, dtype=bool) if lost is None else np.asarray(lost, dtype=bool)
     worst = 0.0
-    try:
-        first = np.asarray(inverse(D[0]), dtype=float).ravel()
-    except Exception:
-        return 1, float("inf")
-    diff = float(np.max(np.abs(first - roots[0]) / (1.0 + np.abs(roots[0]))))
-    worst = max(worst, diff)
-    if not diff <= AGREEMENT_RTOL:
-        return 1, worst
-    if m > 1:
-        cols = D[1:].transpose(0, 2, 1).reshape(m - 1, -1).T
-        us, fs, auth = inverse._newton.map(m - 1)(roots[:-1].T, cols, plant.p)
+    first_bad: int | None = None
+    batch = np.flatnonzero(~lost[1:] & ~lost[:-1]) + 1  # 0-based samples
+    if batch.size:
+        cols = D[batch].transpose(0, 2, 1).reshape(batch.size, -1).T
+        us, fs, auth = inverse._newton.map(batch.size)(roots[batch - 1].T, cols, plant.p)
         us = np.asarray(us).reshape(plant.n_outputs, -1)
         fs = np.asarray(fs).reshape(plant.n_outputs, -1)
         auth = np.asarray(auth).ravel()
@@ -201,13 +221,57 @@ def inverse_agrees(
                 & (auth >= inverse.threshold)
                 & in_range(us, plant.input_range)
             )
-            rel = np.abs(us.T - roots[1:]) / (1.0 + np.abs(roots[1:]))
-            rel_max = rel.max(axis=1)
+            rel_max = (np.abs(us.T - roots[batch]) / (1.0 + np.abs(roots[batch]))).max(axis=1)
         ok &= rel_max <= AGREEMENT_RTOL
         finite = rel_max[np.isfinite(rel_max)]
         if finite.size:
             worst = max(worst, float(finite.max()))
         if not ok.all():
-            return int(np.flatnonzero(~ok)[0]) + 2, worst
-    inverse._last = np.array(roots[-1], dtype=float)
-    return None, worst
+            first_bad = int(batch[np.flatnonzero(~ok)[0]]) + 1
+    start = inverse._last  # what the Python run starts sample 1 from
+    # the root a Python run starts sample k from: the last one it found before k
+    found = np.where(~lost, np.arange(m), -1)
+    prior = np.concatenate([[-1], np.maximum.accumulate(found)[:-1]])
+    gone = np.flatnonzero(lost)
+    if gone.size:  # no root anywhere, as the Python path's whole search says: all at once
+        cols = D[gone].transpose(0, 2, 1).reshape(gone.size, -1).T
+        has = prior[gone] >= 0
+        for group, first in ((has, True), (~has, False)):
+            idx = gone[group]
+            if idx.size == 0:
+                continue
+            if first:
+                last = roots[prior[idx]].T
+            elif start is not None:
+                last = np.tile(np.asarray(start, dtype=float)[:, None], (1, idx.size))
+            else:
+                last = None
+            search = inverse.search(cols[:, group], last)
+            if search.done.any():
+                k = int(idx[np.flatnonzero(search.done)[0]]) + 1
+                first_bad = k if first_bad is None else min(first_bad, k)
+    special = np.setdiff1d(np.arange(m), np.union1d(batch, gone))
+    for k in special:  # sample 1 and the ones after a lost sample: one by one
+        if first_bad is not None and k + 1 >= first_bad:
+            break
+        j = prior[k]
+        inverse._last = np.array(roots[j], dtype=float) if j >= 0 else start
+        try:
+            u = np.asarray(inverse(D[k]), dtype=float).ravel()
+        except NotInvertibleError:
+            u = None
+        diff = (
+            math.inf
+            if u is None
+            else float(np.max(np.abs(u - roots[k]) / (1.0 + np.abs(roots[k]))))
+        )
+        worst = max(worst, diff)
+        if not diff <= AGREEMENT_RTOL:
+            first_bad = int(k) + 1
+            break
+    kept = np.flatnonzero(~lost)
+    if first_bad is None and kept.size:  # where a Python run leaves it
+        inverse._last = np.array(roots[kept[-1]], dtype=float)
+    else:  # as before the run: the replay starts where the compiled run started
+        inverse._last = start
+    return first_bad, worst

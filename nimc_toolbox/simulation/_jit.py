@@ -98,6 +98,11 @@ def compile_function(f: ca.Function) -> ca.Function | None:
             _SOURCES.pop(next(iter(_SOURCES)))
         hit = _SOURCES[id(f)] = (f, f"{f.name()}_{key}.so", source)  # f kept: its id stays
     _, name, source = hit
+    path = cache_directory() / name
+    stamp = _stamp(path)
+    loaded = _LOADED.get(str(path))
+    if stamp is not None and loaded is not None and loaded[0] == stamp:
+        return loaded[1]  # verified and loaded before, and no file changed since
     try:
         lib, _ = cached_library(name, {f"{f.name()}.c": source}, cc, [FLAGS])
     except OSError as exc:
@@ -106,17 +111,45 @@ def compile_function(f: ca.Function) -> ca.Function | None:
     if lib is None:
         return None
     try:
-        return ca.external(f.name(), str(lib))
+        compiled = ca.external(f.name(), str(lib))
     except RuntimeError as exc:
         _warn(f"the JIT library {str(lib)!r} did not load ({str(exc)[:200]})")
+        return None
+    stamp = _stamp(lib)
+    if stamp is not None:
+        if len(_LOADED) >= 16:
+            _LOADED.pop(next(iter(_LOADED)))
+        _LOADED[str(lib)] = (stamp, compiled)
+    return compiled
+
+
+def _stamp(lib: Path) -> tuple | None:
+    """What identifies the files behind a loaded library: folder, library, hash record."""
+    try:
+        return tuple(
+            (st.st_dev, st.st_ino, st.st_mode, st.st_uid, st.st_size, st.st_mtime_ns)
+            for st in (
+                os.lstat(lib.parent),
+                os.lstat(lib),
+                os.lstat(lib.with_name(lib.name + ".sha256")),
+            )
+        )
+    except OSError:
         return None
 
 
 _SOURCES: dict[int, tuple[ca.Function, str, str]] = {}
 """The generated C of functions compiled in this process, with the library's name: a
 loop chunk shared by many runs (a tuner's PID-FLC candidates) is generated and hashed
-once. The library itself is loaded per run and unloaded with it, as before: a library
-kept loaded cannot survive its file being rewritten."""
+once."""
+
+_LOADED: dict[str, tuple[tuple, ca.Function]] = {}
+"""Libraries loaded in this process, by path, with the stat of their folder, file and
+hash record when they were verified (:func:`verified_library`) and loaded: a run whose
+library's files are unchanged (same inode, size, mode, owner, modification time) takes
+the loaded one without hashing the file again and reloading it (about 28 ms a run of a
+tuner's candidates); any change, e.g. a truncated or replaced file, verifies and loads
+it anew."""
 
 
 def _warn(text: str) -> None:

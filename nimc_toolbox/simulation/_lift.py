@@ -106,6 +106,12 @@ class LiftedStep:
 
 _CACHE: dict[tuple, ca.Function] = {}
 
+_SEEN: dict[int, tuple[ca.Function, LiftedStep | None]] = {}
+"""Steps already lifted, by the step function's identity (kept with its entry, so its id
+stays its own): a step shared by many runs (the PID-FLC's candidates, whose gains ride
+in the state) is walked once, not once a run (about 40 ms of instruction walk for the
+PID-FLC's 2,000 instructions)."""
+
 
 def lift_constants(f: ca.Function) -> LiftedStep | None:
     """``f`` with its constants as one more input, built once per structure.
@@ -122,6 +128,18 @@ def lift_constants(f: ca.Function) -> LiftedStep | None:
         not know (a call of another function, an integrator): the caller then uses
         ``f`` as it is.
     """
+    seen = _SEEN.get(id(f))
+    if seen is not None and seen[0] is f:
+        return seen[1]
+    lifted = _lift(f)
+    if len(_SEEN) >= CACHE_SIZE:
+        _SEEN.pop(next(iter(_SEEN)))
+    _SEEN[id(f)] = (f, lifted)
+    return lifted
+
+
+def _lift(f: ca.Function) -> LiftedStep | None:
+    """:func:`lift_constants` without the cache by identity."""
     try:
         fs = f if f.is_a("SXFunction") else f.expand()
     except RuntimeError:
@@ -132,6 +150,7 @@ def lift_constants(f: ca.Function) -> LiftedStep | None:
     outs = [fs.instruction_output(k) for k in range(n)]
     const_at = [k for k in range(n) if ops[k] == ca.OP_CONST]
     values = np.array([fs.instruction_constant(k) for k in const_at], dtype=float)
+    values.setflags(write=False)  # shared by every run of this step
     key = (
         tuple(fs.sparsity_in(i).serialize() for i in range(fs.n_in())),
         tuple(fs.sparsity_out(i).serialize() for i in range(fs.n_out())),

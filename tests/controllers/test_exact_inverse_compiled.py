@@ -117,9 +117,23 @@ def test_unrolled_inverse_starts_from_the_steady_input():
     assert float(accepted) == 0.0
 
 
-def test_limited_inverse_of_a_non_affine_plant_stays_on_python():
-    from nimc_toolbox.exceptions import NotCompilableError
+def test_saturating_where_no_root_compiles_and_matches():
+    """Under u_limit the heater's cooling steps have no root: the input saturates at 0.
 
-    inv = ExactInverse(_heater())
-    with pytest.raises(NotCompilableError, match="not affine"):
-        inv.casadi_limited_function(np.array([0.0]), np.array([2.0]))
+    The lost samples are found again after the run and the Python path's whole search
+    must find no root there too; the old code ran it on the Python path.
+    """
+    make, _, ref, dt, t_final = CASES["heater"]
+    F = design_filter(0.5, order=1)  # faster than the heater cools by itself
+    runs = {
+        engine: simulate(
+            make(), NIMC(F, ExactInverse(make()), u_limit=3.0), ref, dt, t_final, engine=engine
+        )
+        for engine in ("python", "auto")
+    }
+    py, cc = runs["python"], runs["auto"]
+    assert cc.meta["engine"] == "casadi"
+    assert "inverse_lost" not in cc.signals  # the step's helper signal is not the user's
+    assert py.signals["saturated"].any() and (py.u[1:] == 0.0).any()  # some were lost
+    np.testing.assert_allclose(cc.u, py.u, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(cc.y, py.y, rtol=1e-12, atol=0)
