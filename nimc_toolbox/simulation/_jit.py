@@ -19,6 +19,7 @@ another engine, whatever ``jit`` says.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import hashlib
 import os
@@ -110,17 +111,47 @@ def compile_function(f: ca.Function) -> ca.Function | None:
         return None
     if lib is None:
         return None
+    stamp = _stamp(lib)
+    private = _private_copy(lib) if stamp is not None else None
     try:
-        compiled = ca.external(f.name(), str(lib))
+        compiled = ca.external(f.name(), str(lib if private is None else private))
     except RuntimeError as exc:
         _warn(f"the JIT library {str(lib)!r} did not load ({str(exc)[:200]})")
         return None
-    stamp = _stamp(lib)
-    if stamp is not None:
+    if private is not None:
         if len(_LOADED) >= 16:
             _LOADED.pop(next(iter(_LOADED)))
         _LOADED[str(lib)] = (stamp, compiled)
     return compiled
+
+
+_PRIVATE: list[str] = []
+
+
+def _private_copy(lib: Path) -> Path | None:
+    """A copy of the verified ``lib`` in this process's own folder, loaded instead of it.
+
+    A library kept loaded must not be rewritten under it (a truncated mapping faults when
+    it is touched, even by the unload), and the cache's file may be: so the process loads
+    a copy no one else writes, under a name of its own (the loader would hand back an
+    old mapping for a name it has seen). The copy's hash is checked against the record.
+    None where it cannot be made (the library is then loaded from the cache for this run
+    only, as before).
+    """
+    try:
+        if not _PRIVATE:
+            folder = tempfile.mkdtemp(prefix="nimc-jit-")
+            atexit.register(shutil.rmtree, folder, ignore_errors=True)
+            _PRIVATE.append(folder)
+        target = Path(_PRIVATE[0]) / f"{len(os.listdir(_PRIVATE[0]))}_{lib.name}"
+        shutil.copyfile(lib, target)
+        expected = lib.with_name(lib.name + ".sha256").read_text(encoding="ascii").strip()
+        if _sha256(target) != expected:
+            target.unlink()
+            return None
+        return target
+    except OSError:
+        return None
 
 
 def _stamp(lib: Path) -> tuple | None:
@@ -149,7 +180,8 @@ hash record when they were verified (:func:`verified_library`) and loaded: a run
 library's files are unchanged (same inode, size, mode, owner, modification time) takes
 the loaded one without hashing the file again and reloading it (about 28 ms a run of a
 tuner's candidates); any change, e.g. a truncated or replaced file, verifies and loads
-it anew."""
+it anew. What is loaded is a private copy (:func:`_private_copy`), so a rewrite of the
+cache's file cannot fault the mapping this process keeps."""
 
 
 def _warn(text: str) -> None:

@@ -113,3 +113,21 @@ def test_a_truncated_jit_library_is_rebuilt_in_simulate(monkeypatch, tmp_path):
         again = simulate(plant, NIMC(F, ExactInverse(plant)), "square", DT, 1.0, "rk", jit=True)
     assert again.meta["engine"] == "casadi-jit"
     np.testing.assert_array_equal(again.u, first.u)
+
+
+def test_a_library_verified_once_stays_loaded_while_its_files_are_unchanged(monkeypatch, tmp_path):
+    """A tuner's candidates share one library: it is hashed and loaded once, not per run."""
+    monkeypatch.setenv("NIMC_CACHE_DIR", str(tmp_path))
+    plant = seed_plant("pendulum")
+    first = simulate(plant, NIMC(F, ExactInverse(plant)), "square", DT, 1.0, "rk", jit=True)
+    hashed = []
+    real = jit._sha256
+    monkeypatch.setattr(jit, "_sha256", lambda p: hashed.append(p) or real(p))
+    again = simulate(plant, NIMC(F, ExactInverse(plant)), "square", DT, 1.0, "rk", jit=True)
+    assert again.meta["engine"] == "casadi-jit" and hashed == []
+    np.testing.assert_array_equal(again.u, first.u)
+    (lib,) = tmp_path.glob("*.so")
+    os.utime(lib, ns=(lib.stat().st_atime_ns, lib.stat().st_mtime_ns + 10**9))  # "changed"
+    third = simulate(plant, NIMC(F, ExactInverse(plant)), "square", DT, 1.0, "rk", jit=True)
+    assert third.meta["engine"] == "casadi-jit" and lib in hashed  # verified again
+    np.testing.assert_array_equal(third.u, first.u)
