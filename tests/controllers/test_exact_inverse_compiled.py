@@ -137,3 +137,22 @@ def test_saturating_where_no_root_compiles_and_matches():
     assert py.signals["saturated"].any() and (py.u[1:] == 0.0).any()  # some were lost
     np.testing.assert_allclose(cc.u, py.u, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(cc.y, py.y, rtol=1e-12, atol=0)
+
+
+def test_unrolled_inverse_accepts_what_the_root_search_accepts():
+    """A flat tanh: Newton stops on its step (1e-12) at |f| = 1.5e-9, which the Python
+    path's root search accepts (1e-9 (1 + max|D| + max|u|)) though its warm call's
+    stricter test (1e-9 (1 + max(|D|, |u|))) does not; the unrolled inverse must too."""
+    plant = _stage()
+    # sample 1453 of bench_compare's stage run (level-major: x, x', x''), its last root
+    d = [0.006994212089967724, -0.0009818054628312175, 0.21651453332473108]
+    last = 0.36499167897604784
+    py = PlantInverse(plant)
+    py._last = np.array([last])
+    u_py = py(np.array(d).reshape(3, 1).T)
+    assert u_py[0] == 0.3649900398720243
+    f = float(plant.residual_function(d, u_py, plant.p))
+    assert 1e-9 * (1 + max(max(map(abs, d)), abs(u_py[0]))) < abs(f)  # the warm test fails
+    u, _, accepted = newton_inverse(plant)(d, [last], plant.p)
+    assert float(accepted) == 1.0
+    assert float(u) == u_py[0]
