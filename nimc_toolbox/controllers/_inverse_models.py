@@ -196,8 +196,8 @@ class ExactInverse:
             The last root the Python inverse found (where a Python run starts), else
             zeros (the unrolled inverse then starts from the steady input).
         """
-        last = getattr(self._phi, "_last", None)
-        return np.zeros(self.n_outputs) if last is None else np.array(last, dtype=float)
+        last = self._phi.last_root
+        return np.zeros(self.n_outputs) if last is None else last
 
     def compiled_check(self, signals: dict[str, np.ndarray], last: int, cause: str) -> str | None:
         """Why a compiled run on the unrolled Newton inverse is not the Python path's run.

@@ -225,6 +225,43 @@ class PlantInverse:
         self._last = search.U[:, -1].copy()
         return search.U[:, 0].copy() if single else search.U.T.copy()
 
+    @property
+    def last_root(self) -> np.ndarray | None:
+        """The root a single call starts from (the previous call's; None before any).
+
+        Settable (a copy is kept): :func:`~nimc_toolbox.plants.inverse_agrees` sets it
+        where a Python run would have left it. Always None for the affine inverse.
+        """
+        last = getattr(self, "_last", None)
+        return None if last is None else last.copy()
+
+    @last_root.setter
+    def last_root(self, value: np.ndarray | None) -> None:
+        if not self.affine:
+            self._last = None if value is None else np.array(value, dtype=float).ravel()
+
+    def newton_from(self, starts: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, ...]:
+        """CasADi's Newton (the single call's) from ``starts``, column by column.
+
+        Parameters
+        ----------
+        starts : numpy.ndarray of shape (q, m)
+        cols : numpy.ndarray of shape (q (n + 1), m)
+            Derivative arrays as columns (level-major).
+
+        Returns
+        -------
+        (u, f, authority) : numpy.ndarray of shapes (q, m), (q, m), (m,)
+        """
+        m = cols.shape[1]
+        q = self.plant.n_outputs
+        us, fs, auth = self._newton.map(m)(starts, cols, self.plant.p)
+        return (
+            np.asarray(us).reshape(q, m),
+            np.asarray(fs).reshape(q, m),
+            np.asarray(auth).ravel(),
+        )
+
     def search(self, cols: np.ndarray, last: np.ndarray | None = None) -> RootSearch:
         """The multi-start search of the root-finding inverse, column by column.
 

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from ..exceptions import NotInvertibleError
 from ._roots import ROOT_RTOL, in_range, start_candidates
 
 if TYPE_CHECKING:
@@ -197,8 +198,6 @@ def inverse_agrees(
         The first sample (1-based) that does not agree (None: all agree), and the
         largest relative difference found.
     """
-    from ..exceptions import NotInvertibleError
-
     m = D.shape[0]
     if m == 0:
         return None, 0.0
@@ -209,10 +208,7 @@ def inverse_agrees(
     batch = np.flatnonzero(~lost[1:] & ~lost[:-1]) + 1  # 0-based samples
     if batch.size:
         cols = D[batch].transpose(0, 2, 1).reshape(batch.size, -1).T
-        us, fs, auth = inverse._newton.map(batch.size)(roots[batch - 1].T, cols, plant.p)
-        us = np.asarray(us).reshape(plant.n_outputs, -1)
-        fs = np.asarray(fs).reshape(plant.n_outputs, -1)
-        auth = np.asarray(auth).ravel()
+        us, fs, auth = inverse.newton_from(roots[batch - 1].T, cols)
         scale = np.abs(cols).max(axis=0) + np.abs(us).max(axis=0)
         with np.errstate(invalid="ignore"):
             ok = (
@@ -228,7 +224,7 @@ def inverse_agrees(
             worst = max(worst, float(finite.max()))
         if not ok.all():
             first_bad = int(batch[np.flatnonzero(~ok)[0]]) + 1
-    start = inverse._last  # what the Python run starts sample 1 from
+    start = inverse.last_root  # what the Python run starts sample 1 from
     # the root a Python run starts sample k from: the last one it found before k
     found = np.where(~lost, np.arange(m), -1)
     prior = np.concatenate([[-1], np.maximum.accumulate(found)[:-1]])
@@ -255,7 +251,7 @@ def inverse_agrees(
         if first_bad is not None and k + 1 >= first_bad:
             break
         j = prior[k]
-        inverse._last = np.array(roots[j], dtype=float) if j >= 0 else start
+        inverse.last_root = roots[j] if j >= 0 else start
         try:
             u = np.asarray(inverse(D[k]), dtype=float).ravel()
         except NotInvertibleError:
@@ -271,7 +267,7 @@ def inverse_agrees(
             break
     kept = np.flatnonzero(~lost)
     if first_bad is None and kept.size:  # where a Python run leaves it
-        inverse._last = np.array(roots[kept[-1]], dtype=float)
+        inverse.last_root = roots[kept[-1]]
     else:  # as before the run: the replay starts where the compiled run started
-        inverse._last = start
+        inverse.last_root = start
     return first_bad, worst

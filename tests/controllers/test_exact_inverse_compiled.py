@@ -148,7 +148,7 @@ def test_unrolled_inverse_accepts_what_the_root_search_accepts():
     d = [0.006994212089967724, -0.0009818054628312175, 0.21651453332473108]
     last = 0.36499167897604784
     py = PlantInverse(plant)
-    py._last = np.array([last])
+    py.last_root = np.array([last])
     u_py = py(np.array(d).reshape(3, 1).T)
     assert u_py[0] == 0.3649900398720243
     f = float(plant.residual_function(d, u_py, plant.p))
