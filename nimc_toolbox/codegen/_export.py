@@ -217,6 +217,11 @@ def export_c(
         step = work.casadi_step()
         if step.data is not None:
             raise NotCompilableError("its step reads a recorded sequence (data)")
+        if step.check is not None:  # e.g. the unrolled Newton inverse of a non-affine plant
+            raise NotCompilableError(
+                "its compiled step is checked against the Python path after every run "
+                "(an exact inverse that solves f = 0 by Newton's method); C has no such check"
+            )
         reset = reset_map(controller, dt, y0.size)
         files = c_files(step, stem, dt, repr(controller), reset=reset)
     except NotCompilableError as exc:

@@ -99,6 +99,12 @@ def controller_iosys(
             )
     c.reset(dt, start)
     step = c.casadi_step()
+    if step.check is not None:  # e.g. the unrolled Newton inverse of a non-affine plant
+        raise NotCompilableError(
+            f"{type(controller).__name__}'s compiled step is checked against the Python path "
+            "after every run (an exact inverse that solves f = 0 by Newton's method); it has "
+            "no python-control form"
+        )
     if step.data is not None:
         raise NotCompilableError(
             f"{type(controller).__name__}'s step reads a recorded sequence; it has no "

@@ -156,3 +156,17 @@ def test_unrolled_inverse_accepts_what_the_root_search_accepts():
     u, _, accepted = newton_inverse(plant)(d, [last], plant.p)
     assert float(accepted) == 1.0
     assert float(u) == u_py[0]
+
+
+def test_export_and_python_control_refuse_the_checked_step(tmp_path):
+    """Their step would run the fixed iterations without the check after the run."""
+    from nimc_toolbox.codegen import export_c
+    from nimc_toolbox.controllers import controller_iosys
+    from nimc_toolbox.exceptions import NotCompilableError
+
+    make, F, *_ = CASES["heater"]
+    controller = NIMC(F, ExactInverse(make()))
+    with pytest.raises(NotCompilableError, match="checked against the Python path"):
+        export_c(controller, tmp_path / "c", 0.01, [350.0])
+    with pytest.raises(NotCompilableError, match="checked against the Python path"):
+        controller_iosys(controller, 0.01, [350.0])
