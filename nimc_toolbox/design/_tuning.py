@@ -315,8 +315,8 @@ def evaluate_baseline(
         (:func:`~nimc_toolbox.simulation.effort_metrics`).
     jit : bool, optional
         As in :func:`~nimc_toolbox.simulate` (:func:`tune_baseline` compiles the
-        PID-FLC's loop: its gains are inputs of one shared step, so one compilation,
-        cached on disk, serves every candidate).
+        loop of both baselines: the candidates share one loop, its numbers inputs, so
+        one compilation, cached on disk, serves every candidate).
 
     Returns
     -------
@@ -475,8 +475,10 @@ def tune_baseline(
     else:
         raise InvalidParameterError(f"bounds must be 'scaled' or 'dissertation', got {bounds!r}")
     options = {"dt": dt, "t_final": t_final, "integrator": integrator, "u_limit": u_limit}
-    if kind == "pidflc":  # one shared step for every candidate: compiled once, cached on disk
-        options["jit"] = True
+    # one shared loop for every candidate (the PID-FLC's gains ride in its state, the
+    # PID's numbers are lifted into an input): compiled once, cached on disk. The PID
+    # joined 2026-12-24 (72 candidates 0.6-1.1 s -> 0.44-0.49 s CPU; the same gains)
+    options["jit"] = True
     cost = _BaselineCost(kind, plant, filter, reference, options, chatter_limit)
     de = {"maxiter": maxiter, "popsize": popsize, "seed": random_state, "polish": False}
     t0 = time.perf_counter()
