@@ -102,6 +102,9 @@ def test_agreement_check_finds_a_moved_root():
     moved = roots.copy()
     moved[0] += 1e-6  # sample 1: the Python inverse itself
     assert inverse_agrees(PlantInverse(plant), D, moved)[0] == 1
+    lost = np.zeros(len(roots), dtype=bool)
+    lost[40] = True  # "no root" where the Python path's search finds one
+    assert inverse_agrees(PlantInverse(plant), D, roots, lost)[0] == 41
 
 
 def test_unrolled_inverse_starts_from_the_steady_input():
