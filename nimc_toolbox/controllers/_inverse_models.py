@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
-from ..plants import Plant, PlantInverse, StateSpacePlant
+from ..plants import Plant, PlantInverse, StateSpacePlant, inverse_agrees, newton_inverse
 from ._state_inverse import StateInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
@@ -155,28 +155,87 @@ class ExactInverse:
         casadi.Function
             ``exact_inverse(D) -> (u, fault)``: D of shape (q, n + 1), u (q,), fault 1
             where the call would raise :class:`~nimc_toolbox.exceptions.NotInvertibleError`
-            (authority below :attr:`threshold`, or a non-finite input), else 0.
-
-        Raises
-        ------
-        NotCompilableError
-            For a plant that is not affine in u (its inverse is a multi-start Newton
-            search with a range check, which has no fixed symbolic form).
+            (authority below :attr:`threshold`, or a non-finite input), else 0. For a
+            plant that is not affine in u it is ``exact_inverse(D, root_prev) -> (u,
+            fault, root)``: a fixed number of Newton iterations in SX started from the
+            previous root (:func:`~nimc_toolbox.plants.newton_inverse`), fault 1 also
+            where they found no accepted root, ``root`` the unscaled root (``root_prev``
+            where there is none, as the Python path keeps its last root); a run on it
+            is checked afterwards against the Python path's root-finder
+            (:meth:`compiled_check`).
         """
-        if not self._phi.affine:
-            raise NotCompilableError(
-                f"the exact inverse of {self.plant.name} solves f = 0 by a multi-start "
-                "Newton search (f is not affine in u); it has no symbolic step"
-            )
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
-        u, authority = self._phi.function(ca.vec(D), ca.DM(self.plant.p))
+        p = ca.DM(self.plant.p)
+        if self._phi.affine:
+            u, authority = self._phi.function(ca.vec(D), p)
+            bad = ca.logic_not(authority >= self.threshold)
+            inputs, names = [D], ["D"]
+        else:
+            start = ca.SX.sym("root_prev", q)
+            u, authority, accepted = newton_inverse(self.plant)(ca.vec(D), start, p)
+            bad = ca.logic_not(ca.logic_and(accepted, authority >= self.threshold))
+            inputs, names = [D, start], ["D", "root_prev"]
+        root = u
         if self.scale != 1.0:
             u = u * self.scale
-        bad = ca.logic_not(authority >= self.threshold)
         for j in range(q):
             bad = ca.logic_or(bad, ca.logic_not(ca.fabs(u[j]) < ca.inf))
-        return ca.Function("exact_inverse", [D], [u, ca.if_else(bad, 1, 0)], ["D"], ["u", "fault"])
+        outputs, out_names = [u, ca.if_else(bad, 1, 0)], ["u", "fault"]
+        if not self._phi.affine:
+            outputs.append(ca.if_else(bad, start, root))
+            out_names.append("root")
+        return ca.Function("exact_inverse", inputs, outputs, names, out_names)
+
+    def compiled_start(self) -> np.ndarray:
+        """The root the unrolled Newton inverse starts a run from: the Python path's.
+
+        Returns
+        -------
+        numpy.ndarray of shape (q,)
+            The last root the Python inverse found (where a Python run starts), else
+            zeros (the unrolled inverse then starts from the steady input).
+        """
+        last = self._phi.last_root
+        return np.zeros(self.n_outputs) if last is None else last
+
+    def compiled_check(self, signals: dict[str, np.ndarray], last: int, cause: str) -> str | None:
+        """Why a compiled run on the unrolled Newton inverse is not the Python path's run.
+
+        Parameters
+        ----------
+        signals : dict
+            The run's recorded signals (``features`` (m, q, n + 1), ``u_command`` (m,
+            q) and the step's helper ``inverse_lost`` (m,), which is removed).
+        last : int
+            The last sample the run kept.
+        cause : str
+            Why it stopped ("" if it did not).
+
+        Returns
+        -------
+        str or None
+            None where every sample's root is the one the Python path's root-finder
+            takes (:func:`~nimc_toolbox.plants.inverse_agrees`; the affine inverse is
+            always None) and, saturating under ``u_limit``, the Python path finds no
+            input at every sample where the compiled step found none; else the
+            reason, and the run is replayed on the Python path (which also decides a
+            compiled fault of the inverse: its search has more starts).
+        """
+        lost_signal = signals.pop("inverse_lost", None)
+        if self._phi.affine:
+            return None
+        if cause.startswith("NotInvertibleError"):
+            return f"the unrolled Newton inverse found no root at sample {last + 1}"
+        if last == 0:
+            return None
+        D = np.asarray(signals["features"], dtype=float)[:last]
+        command = np.asarray(signals["u_command"], dtype=float)[:last]
+        lost = None if lost_signal is None else np.asarray(lost_signal)[:last].ravel() != 0
+        bad, _ = inverse_agrees(self._phi, D, command / self.scale, lost)
+        if bad is not None:
+            return f"the unrolled Newton inverse left the root-finder's root at sample {bad}"
+        return None
 
     def limit_corners(self, low: np.ndarray, high: np.ndarray) -> list[np.ndarray]:
         """The corners of the input box: ``[low, high]`` within the plant's ``input_range``.
@@ -268,7 +327,10 @@ class ExactInverse:
             )
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
-        u, bad = base(D)
+        inputs, names = [D], ["D"]
+        if base.n_in() == 2:  # the unrolled Newton: started from the previous root
+            inputs, names = [D, ca.SX.sym("root_prev", q)], ["D", "root_prev"]
+        u, bad, *root = base(*inputs)
         d = ca.vec(D)
         p = ca.DM(self.plant.p)
         best: Any = ca.DM(corners[0])
@@ -281,10 +343,10 @@ class ExactInverse:
         none = ca.logic_not(value - value == 0)
         return ca.Function(
             "exact_inverse_limited",
-            [D],
-            [ca.if_else(bad, best, u), ca.if_else(ca.logic_and(bad, none), 1, 0), bad],
-            ["D"],
-            ["u", "fault", "lost"],
+            inputs,
+            [ca.if_else(bad, best, u), ca.if_else(ca.logic_and(bad, none), 1, 0), bad, *root],
+            names,
+            ["u", "fault", "lost"] + (["root"] if root else []),
         )
 
     def __repr__(self) -> str:

@@ -704,7 +704,12 @@ class NIMC(IOSystemExport):
                     "the Python path only (it has no casadi_limited_function())"
                 )
             limited_inverse = make_limited(self.limits.low, self.limits.high)
+        # an unrolled Newton inverse starts from its previous root, carried in the state
+        starts = law is None and inverse.n_in() == 2
+        if starts:
+            parts.append(self.inverse.compiled_start())
         blocks = NIMCBlocks(
+            inverse_start=starts,
             filter_step=self.discrete_filter.casadi_step(),
             features=self._features.casadi_function(self.q),
             inverse=inverse,
@@ -727,7 +732,10 @@ class NIMC(IOSystemExport):
             estimate_feedback=self._estimate_fb,
         )
         if law is None:
-            return nimc_step_function(blocks, np.concatenate(parts))
+            step = nimc_step_function(blocks, np.concatenate(parts))
+            if not starts:
+                return step
+            return dataclasses.replace(step, check=self.inverse.compiled_check)
         step = nimc_step_function(blocks, np.concatenate([*parts, law.x0]))
         strategy, adapted, dt, nl = self.law, self._active, self.dt, law.n_states
 
