@@ -21,9 +21,12 @@ quarter. The log alone goes to :func:`nimc_toolbox.design.identify_from_data` wi
 from the log then runs on the *true* plant (noise-free
 sensor) on held-out random steps over the operating range next to the exact-inverse
 NIMC (:func:`nimc_toolbox.design._check.validate_inverse`): normalised MSE (MSE/span^2).
+Both run with ``u_limit`` = the input range for the tank (its pump cannot make a
+negative flow; ``--u-limit all`` for every plant, ``none`` for none).
 
 Run: ``PYTHONPATH=$PWD python benchmarks/identification_from_data.py [--noise 0.01]
-[--plants tank,spring,thermal] [--seed 1] [--loop closed|open] [--ridge none|gcv]
+[--plants tank,spring,thermal] [--seed 1] [--loop closed|open]
+[--ridge default|none|gcv|X] [--reach default|none] [--u-limit pump|all|none]
 [--select held-out|loop]``.
 """
 
@@ -45,24 +48,28 @@ from nimc_toolbox.plants import Plant, make_stepper
 from nimc_toolbox.simulation import simulate
 
 
-def plants() -> dict[str, tuple[Plant, float, float, float]]:
-    """name -> (plant, dt, plant settling time, filter settling time), own time units."""
+def plants(op: dict | None = None) -> dict[str, tuple[Plant, float, float, float]]:
+    """name -> (plant, dt, plant settling time, filter settling time), own time units.
+
+    ``op``: name -> an operating range to use instead of the plant's (``--range log``).
+    """
+    op = op or {}
     tank = Plant(
         lambda d, u, p: d[1] + 0.8 * ca.sqrt(ca.fmax(d[0], 1e-6))
         - 0.5 * u * (1 + 0.3 * ca.tanh(u)),
         order=1, outputs=["h"], inputs=["q"], parameters={},
-        operating_range=[(0.5, 2.0)], input_range=[(0.0, 6.0)], name="tank",
+        operating_range=[op.get("tank", (0.5, 2.0))], input_range=[(0.0, 6.0)], name="tank",
     )  # fmt: skip
     spring = Plant(
         lambda d, u, p: d[2] + 30 * d[1] + 4e4 * d[0] + 1e8 * d[0] ** 3 - 2e3 * ca.tanh(u),
         order=2, outputs=["x"], inputs=["v"], parameters={},
-        operating_range=[(-0.02, 0.02)], input_range=[(-2.5, 2.5)], name="spring",
+        operating_range=[op.get("spring", (-0.02, 0.02))], input_range=[(-2.5, 2.5)], name="spring",
     )  # fmt: skip
     thermal = Plant(
         lambda d, u, p: d[3] + 3 * d[2] + 3 * d[1] + d[0] + 0.2 * ca.sin(d[0])
         - (1 + 0.2 * ca.cos(d[0])) * u,
         order=3, outputs=["T"], inputs=["P"], parameters={},
-        operating_range=[(-1.0, 1.0)], input_range=[(-5.0, 5.0)], name="thermal",
+        operating_range=[op.get("thermal", (-1.0, 1.0))], input_range=[(-5.0, 5.0)], name="thermal",
     )  # fmt: skip
     return {
         "tank": (tank, 0.05, 10.0, 6.0),
@@ -146,7 +153,22 @@ def main() -> None:
         help="the PID's derivative filter, share of the filter's settling time (0: Td/10)",
     )  # fmt: skip
     ap.add_argument("--dither", type=float, default=0.0, help="share of the input span")
-    ap.add_argument("--ridge", choices=["none", "gcv"], default="none", help="FBF ridge")
+    ap.add_argument(
+        "--ridge", default="default",
+        help="FBF ridge: default (the library's, 1 sample), none, gcv, or a number",
+    )  # fmt: skip
+    ap.add_argument(
+        "--reach", default="default",
+        help="derivative domain: default (2x the filter's peaks), or none (the data's)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--range", choices=["operating", "log"], default="operating",
+        help="validation steps over the plant's operating range, or the log's 1-99 %% range",
+    )  # fmt: skip
+    ap.add_argument(
+        "--u-limit", choices=["pump", "all", "none"], default="pump",
+        help="validate with u_limit = the input range: the tank's pump only, all, none",
+    )  # fmt: skip
     ap.add_argument("--ridge-prior", choices=["affine", "zero"], default="affine")
     ap.add_argument(
         "--select", choices=["held-out", "loop"], default="held-out",
@@ -165,11 +187,14 @@ def main() -> None:
         else:
             data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
         F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
+        # the tank's pump cannot make a negative flow: both NIMCs run inside its range
+        limited = args.u_limit == "all" or (args.u_limit == "pump" and name == "tank")
         t0 = time.perf_counter()
-        kw = {
-            "ridge": None if args.ridge == "none" else args.ridge,
-            "ridge_prior": args.ridge_prior,
-        }
+        kw: dict = {"ridge_prior": args.ridge_prior}
+        if args.ridge != "default":
+            kw["ridge"] = {"none": None, "gcv": "gcv"}.get(args.ridge) or float(args.ridge)
+        if args.reach != "default":
+            kw["reach"] = None if args.reach == "none" else float(args.reach)
         sel_kw = {"select": args.select} if closed else {}
         try:
             res = identify_from_data(
@@ -195,10 +220,14 @@ def main() -> None:
         print(line, flush=True)
         if found != plant.order:  # learn at the true order too, to see the tracking
             res = identify_from_data(data, F, order=plant.order, closed_loop=closed, **kw, **sel_kw)
+        true = plant
+        if args.range == "log":  # the same plant, judged over what the log covered
+            q = tuple(float(v) for v in np.quantile(data.y, [0.01, 0.99]))
+            true = plants({name: q})[name][0]
         v = validate_inverse(
-            plant, F, res.inverse, dt=dt, hold=(ts_f / 3, 4 * ts_f / 3),
+            true, F, res.inverse, dt=dt, hold=(ts_f / 3, 4 * ts_f / 3),
             n_samples=int(16 * ts_f / dt), formulation="robust", integrator="rk",
-            u_limit=None, seed=args.seed + 7,
+            u_limit=[tuple(plant.input_range[0])] if limited else None, seed=args.seed + 7,
         )  # fmt: skip
         ratio = v.nmse / v.exact_nmse if v.exact_nmse else float("nan")
         rows.append(
@@ -208,7 +237,7 @@ def main() -> None:
         print(rows[-1], flush=True)
     print(
         f"\n{args.loop}-loop logs, noise {args.noise:g} of span, {args.samples} samples, "
-        f"seed {args.seed}"
+        f"seed {args.seed}, u_limit {args.u_limit}, validation over the {args.range} range"
     )
     print("| plant | true order | found | exact nMSE | fuzzy-from-log nMSE | ratio | note |")
     print("| --- | --- | --- | --- | --- | --- | --- |")

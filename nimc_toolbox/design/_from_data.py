@@ -42,8 +42,10 @@ from ._derivatives import centred_weights, smooth_derivatives
 from ._identification import IdentificationResult
 from ._loop_selection import forward_model, select_by_loop
 from ._order import OrderSelection, select_order
+from ._reach import REACH, filter_reach, loop_filter
 
 __all__ = [
+    "DEFAULT_RIDGE",
     "JUMP_SHARE",
     "MAX_VALIDATION_RMS",
     "N_MF_CHOICES",
@@ -57,6 +59,12 @@ MAX_VALIDATION_RMS = 0.5
 
 N_MF_CHOICES = (3, 4, 5)
 """Terms per feature tried by ``n_mf="auto"``."""
+
+DEFAULT_RIDGE = 1.0
+"""Default ridge strength toward the affine prior, in samples: the regressor's rows are
+normalised firing shares, so the prior weighs at a rule like one sample that fires it
+alone. Rules the log fires far more follow the data; rules it never fires (the domain
+beyond the log, :mod:`~nimc_toolbox.design._reach`) follow the data's affine trend."""
 
 JUMP_SHARE = 0.02
 """A change of the input between samples larger than this share of its logged span is a
@@ -191,8 +199,13 @@ def _fit(
     data: IdentificationData,
     ridge: float | str | None = None,
     prior: str = "zero",
+    reach: np.ndarray | None = None,
 ) -> tuple:
-    """Fit one FBF per input on the first ``n_train`` intervals; measure the rest."""
+    """Fit one FBF per input on the first ``n_train`` intervals; measure the rest.
+
+    ``reach`` (q, n + 1): the half-width, about zero, each derivative feature's domain
+    is widened to (level 0, the outputs, keep the data's range); None: the data's.
+    """
     q, n = D.shape[1], D.shape[2] - 1
     inverse = FuzzyInverse(
         [FBFRegressor(n_mf=n_mf, sigma=sigma, margin=margin) for _ in range(q)], q, n
@@ -200,6 +213,8 @@ def _fit(
     fit, val, rel, cond, rank, cover, notes = [], [], [], [], [], [], []
     for k, model in enumerate(inverse.models):
         X = inverse.features(D, k)
+        if reach is not None:
+            model.input_range = _domain(X[:n_train], inverse.structure[k], reach, margin)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", IllConditionedWarning)
             model.fit(X[:n_train], U[:n_train, k], ridge=ridge, prior=prior)
@@ -216,6 +231,21 @@ def _fit(
     return inverse, fit, val, rel, cond, rank, cover, notes
 
 
+def _domain(
+    X: np.ndarray, structure: Sequence[tuple[int, int]], reach: np.ndarray, margin: float
+) -> np.ndarray:
+    """The data's range widened by ``margin``, derivative levels to at least +-reach."""
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    span = hi - lo
+    widen = np.where(span > 0.0, margin * span, 1.0)
+    rng = np.column_stack([lo - widen, hi + widen])
+    for c, (j, level) in enumerate(structure):
+        if level >= 1:
+            rng[c, 0] = min(rng[c, 0], -reach[j, level])
+            rng[c, 1] = max(rng[c, 1], reach[j, level])
+    return rng
+
+
 def identify_from_data(
     data: IdentificationData,
     filter: FilterSpec,
@@ -230,9 +260,10 @@ def identify_from_data(
     window: int | None = None,
     method: str = "cv",
     closed_loop: bool = False,
-    ridge: float | str | None = None,
+    ridge: float | str | None = DEFAULT_RIDGE,
     ridge_prior: str = "affine",
     select: str = "held-out",
+    reach: float | None = REACH,
 ) -> DataIdentificationResult:
     """Learn a :class:`~nimc_toolbox.controllers.FuzzyInverse` from a log (module docstring).
 
@@ -273,9 +304,11 @@ def identify_from_data(
         not the derivatives' (each level of the polynomial fit weighs the samples
         differently), and the needless higher derivatives of a larger candidate can
         soak up that mismatch, which would favour them.
-    ridge : float > 0, "gcv" or None, default None
+    ridge : float > 0, "gcv" or None, default :data:`DEFAULT_RIDGE` (1.0)
         Tikhonov term on the rule consequents (:meth:`FBFRegressor.fit`), its strength
-        given or chosen by generalised cross-validation; None: the unregularised fit.
+        given (in samples: the regressor's rows are normalised firing shares) or chosen
+        by generalised cross-validation; None: the unregularised fit (the default before
+        0.3, when the domain was the data's).
     ridge_prior : {"affine", "zero"}, default "affine"
         What the ridge shrinks toward: an affine fit of u at each rule's centre, or zero.
     select : {"held-out", "loop"}, default "held-out"
@@ -285,6 +318,13 @@ def identify_from_data(
         1.5, 2 and 3 times the data's window and :data:`N_MF_CHOICES` is scored by
         the NIMC with its inverse run on a forward FBF model of the log (``select_by_loop`` in
         ``nimc_toolbox.design._loop_selection``); the scores are in ``loop_scores``.
+    reach : float > 0 or None, default :data:`~nimc_toolbox.design._reach.REACH` (2.0)
+        Each derivative feature's domain spans at least +- ``reach`` times the peak of
+        that derivative of the filter's response to a step across the logged output
+        span (:func:`~nimc_toolbox.design._reach.filter_reach`, with the filter of the
+        plant's order: :func:`~nimc_toolbox.design._reach.loop_filter`): what the NIMC
+        will ask. Beyond the log the rules there follow the ridge's prior. None: the
+        data's range widened by ``margin`` (the behaviour before 0.3).
 
     Returns
     -------
@@ -308,11 +348,15 @@ def identify_from_data(
         raise InvalidParameterError(f"validation must lie in (0, 1), got {validation!r}")
     if select not in ("held-out", "loop"):
         raise InvalidParameterError(f"select must be 'held-out' or 'loop', got {select!r}")
+    if reach is not None and not (
+        isinstance(reach, int | float) and np.isfinite(reach) and reach > 0
+    ):
+        raise InvalidParameterError(f"reach must be a number > 0 or None, got {reach!r}")
     if select == "loop":
         return _by_loop(
             data, filter, order=order, region=region, candidates=candidates, n_mf=n_mf,
             sigma=sigma, margin=margin, validation=validation, window=window, method=method,
-            closed_loop=closed_loop, ridge=ridge, ridge_prior=ridge_prior,
+            closed_loop=closed_loop, ridge=ridge, ridge_prior=ridge_prior, reach=reach,
         )  # fmt: skip
     notes = data.check()
     if order == "auto":
@@ -363,7 +407,18 @@ def identify_from_data(
     D = np.ascontiguousarray(feats[:, :, : n + 1])
     n_train = round(len(D) * (1 - validation))
     tries = N_MF_CHOICES if n_mf == "auto" else (n_mf,)
-    fits = [_fit(D, U, n_train, int(k), sigma, margin, data, ridge, ridge_prior) for k in tries]
+    peaks = None
+    if reach is not None:  # what the NIMC will ask, per output (module _reach)
+        lf = loop_filter(filter, n, q)
+        peaks = np.array(
+            [
+                float(reach) * filter_reach(lf[j], n, float(np.ptp(D[:n_train, j, 0])))
+                for j in range(q)
+            ]
+        )
+    fits = [
+        _fit(D, U, n_train, int(k), sigma, margin, data, ridge, ridge_prior, peaks) for k in tries
+    ]
     best = min(range(len(fits)), key=lambda i: max(fits[i][2]))
     inverse, fit, val, rel, cond, rank, cover, caught = fits[best]
     notes += caught
