@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import control
 import numpy as np
+import scipy.linalg
 
 from ..exceptions import InvalidParameterError
 from ..filters import FilterSpec, design_filter, settling_time, transfer_functions
@@ -57,6 +58,30 @@ def loop_filter(filter: FilterSpec, order: int, q: int = 1) -> list[control.Tran
         else:
             out.append(design_filter(settling_time(tf), None if order == 1 else 0.9, order=order))
     return out
+
+
+def _step_derivative_peaks(tf: control.TransferFunction, order: int) -> np.ndarray:
+    """max_t |d^i/dt^i| of the unit step response, i = 0 ... order (order <= rel. degree).
+
+    With a state-space realisation (A, B, C, D): y(t) = C A^-1 (e^(At) - I) B + D and,
+    for 1 <= i <= the relative degree, y^(i)(t) = C A^(i-1) e^(At) B (C A^k B = 0 for
+    k < i - 1), on a grid of 4000 steps over 12 time constants of the slowest pole.
+    """
+    ss = control.tf2ss(tf)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    h = 12.0 / float(np.min(np.abs(np.linalg.eigvals(A).real))) / 4000
+    Phi = scipy.linalg.expm(A * h)
+    X = np.empty((4001, A.shape[0]))
+    x = B[:, 0]
+    for k in range(4001):  # e^(A t_k) B
+        X[k] = x
+        x = Phi @ x
+    rows = [C @ np.linalg.solve(A, (X - B[:, 0]).T) + D]
+    Ak = np.eye(A.shape[0])
+    for _ in range(order):
+        rows.append(C @ Ak @ X.T)
+        Ak = Ak @ A
+    return np.array([float(np.max(np.abs(r))) for r in rows])
 
 
 def filter_reach(filter: FilterSpec, order: int, span: float, q: int = 1) -> np.ndarray:
@@ -99,9 +124,5 @@ def filter_reach(filter: FilterSpec, order: int, span: float, q: int = 1) -> np.
                 f"the filter's relative degree is {len(den) - len(num)}, below order "
                 f"{order}: its {order}-th derivative of a step is not bounded"
             )
-        T = np.linspace(0.0, 3.0 * settling_time(tf), 4001)
-        for i in range(order + 1):
-            G = control.tf(np.polymul(num, np.r_[1.0, np.zeros(i)]), den)
-            y = np.asarray(control.step_response(G, T).outputs, dtype=float).ravel()
-            peaks[i] = max(peaks[i], float(np.max(np.abs(y))))
+        peaks = np.maximum(peaks, _step_derivative_peaks(tf, order))
     return peaks * float(span)
