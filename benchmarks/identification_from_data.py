@@ -192,7 +192,8 @@ def main() -> None:
         t0 = time.perf_counter()
         kw: dict = {"ridge_prior": args.ridge_prior}
         if args.ridge != "default":
-            kw["ridge"] = {"none": None, "gcv": "gcv"}.get(args.ridge) or float(args.ridge)
+            named = {"none": None, "gcv": "gcv"}
+            kw["ridge"] = named[args.ridge] if args.ridge in named else float(args.ridge)
         if args.reach != "default":
             kw["reach"] = None if args.reach == "none" else float(args.reach)
         sel_kw = {"select": args.select} if closed else {}
