@@ -7,6 +7,7 @@ import pytest
 
 from nimc_toolbox.design import IdentificationData, excitation, identify_from_data, matched_inputs
 from nimc_toolbox.design._derivatives import centred_weights
+from nimc_toolbox.design._from_data import DEFAULT_RIDGE
 from nimc_toolbox.exceptions import DataQualityError
 from nimc_toolbox.filters import design_filter
 
@@ -101,8 +102,10 @@ def test_nimc_identify_takes_a_closed_loop_log(tmp_path, capsys):
 def test_identify_from_data_passes_the_ridge_to_the_fit():
     data = closed_loop_log(1)
     F = design_filter(2.0, None, order=1)
-    plain = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True)
-    assert not hasattr(plain.inverse.models[0], "ridge_")  # default off: the old fit
+    default = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True)
+    assert default.inverse.models[0].ridge_ == DEFAULT_RIDGE  # one sample's weight
+    plain = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True, ridge=None)
+    assert not hasattr(plain.inverse.models[0], "ridge_")  # None: the unregularised fit
     big = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True, ridge=1e6)
     m = big.inverse.models[0]
     assert m.ridge_ == 1e6

@@ -166,7 +166,13 @@ def test_identify_from_data_gives_an_inverse_nimc_takes():
     res = identify_from_data(data, design_filter(1.0, order=1), order=1, n_mf=4)
     assert isinstance(res, IdentificationResult)
     assert res.selection is None and res.order == 1
-    assert res.validation_rms[0] < 0.05
+    # this open-loop log's y' spans +-1, the filter asks +-11: the grid spread that far
+    # fits the log more coarsely (0.12) than the data's own range without a ridge
+    assert res.validation_rms[0] < 0.15
+    plain = identify_from_data(
+        data, design_filter(1.0, order=1), order=1, n_mf=4, reach=None, ridge=None
+    )
+    assert plain.validation_rms[0] < 0.05
     assert 0 < res.coverage[0].covered <= 1
     # the inverse at rest: u with u (1 + 0.3 tanh u) = y, at y = 0.5
     u_true = 0.5 / (1 + 0.3 * np.tanh(0.4))
