@@ -307,8 +307,8 @@ def identify_from_data(
     ridge : float > 0, "gcv" or None, default :data:`DEFAULT_RIDGE` (1.0)
         Tikhonov term on the rule consequents (:meth:`FBFRegressor.fit`), its strength
         given (in samples: the regressor's rows are normalised firing shares) or chosen
-        by generalised cross-validation; None: the unregularised fit (the default before
-        0.3, when the domain was the data's).
+        by generalised cross-validation; None: the unregularised fit (the earlier
+        default, with the data's domain).
     ridge_prior : {"affine", "zero"}, default "affine"
         What the ridge shrinks toward: an affine fit of u at each rule's centre, or zero.
     select : {"held-out", "loop"}, default "held-out"
@@ -324,7 +324,7 @@ def identify_from_data(
         span (:func:`~nimc_toolbox.design._reach.filter_reach`, with the filter of the
         plant's order: :func:`~nimc_toolbox.design._reach.loop_filter`): what the NIMC
         will ask. Beyond the log the rules there follow the ridge's prior. None: the
-        data's range widened by ``margin`` (the behaviour before 0.3).
+        data's range widened by ``margin`` (the earlier default).
 
     Returns
     -------
