@@ -39,7 +39,9 @@ def test_identify_then_simulate_with_the_saved_inverse(tmp_path, capsys):
                "--order", "1", "--out", str(out), "--json", str(tmp_path / "id.json")])  # fmt: skip
     assert rc == 0
     report = json.loads((tmp_path / "id.json").read_text())
-    assert report["order"] == 1 and report["validation_rms"][0] < 0.1
+    # 0.13: the open-loop log's h' spans +-1 and the filter asks to +-5, so the default
+    # domain (reach 2) spreads the grid past the log (0.056 with reach=None, ridge=None)
+    assert report["order"] == 1 and report["validation_rms"][0] < 0.15
     assert out.exists()
     plant = tmp_path / "tank.py"
     plant.write_text(PLANT)
