@@ -83,7 +83,9 @@ def test_export_errors_are_one_line(tmp_path, capsys):
     (tmp_path / "cubic.py").write_text(CUBIC)  # not affine in u: a root-finding inverse
     assert main(["export", f"{tmp_path}/cubic.py:cubic", "--ts", "2", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "--controller exact:" in err and "no symbolic step" in err
+    # its unrolled Newton step is checked against the Python path after a run; C is not
+    assert "--controller exact:" in err and "C has no such check" in err
+    assert err.count("\n") == 1
     with pytest.raises(SystemExit):
         main(["export", "pendulum", "--controller", "nmpc", "--out", str(tmp_path)])
     assert "invalid choice: 'nmpc'" in capsys.readouterr().err

@@ -53,11 +53,17 @@ def _pendulum_pid_log() -> IdentificationData:
 
 
 def test_auto_takes_fewest_terms_within_tolerance_not_the_minimum():
-    # On this log 4 terms hold out 4.5 % better than 3 (benchmarks/pendulum_from_log.py
-    # --noise 0.001 --seed 1); the minimum's inverse made the adaptive NIMC fall over
-    # on Table 4.2, the parsimonious one tracks (1.01x the model-based MSE).
+    # On this log, with the data's own domain and no ridge (the fit before reach and
+    # ridge became defaults), 4 terms hold out a hair better than 3
+    # (benchmarks/pendulum_from_log.py --noise 0.001 --seed 1): the minimum's inverse
+    # made the adaptive NIMC fall over on Table 4.2, the parsimonious one tracked.
     res = identify_from_data(
-        _pendulum_pid_log(), design_filter(1.0, 0.9, order=4), order=2, closed_loop=True
+        _pendulum_pid_log(),
+        design_filter(1.0, 0.9, order=4),
+        order=2,
+        closed_loop=True,
+        reach=None,
+        ridge=None,
     )
     note = next(n for n in res.notes if n.startswith("terms per feature by the held-out"))
     errors = [float(v) for v in re.findall(r"\d: ([0-9.e+-]+)", note)]
