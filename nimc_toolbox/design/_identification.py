@@ -81,7 +81,7 @@ from ..exceptions import (
     ValidationWarning,
 )
 from ..filters import FilterSpec
-from ..fuzzy import FBFRegressor, fit_shared
+from ..fuzzy import PRIORS, FBFRegressor, fit_shared
 from ..plants import Plant, make_stepper
 from ..references import initial_state
 from ..simulation import SimResult, simulate
@@ -193,6 +193,11 @@ class IdentificationRecipe:
         Further attempts when the validation fails, >= 0.
     validation_ratio, validation_floor : float, default 10.0, 1e-4
         The validation passes with nMSE <= max(ratio x exact inverse's nMSE, floor).
+    ridge, ridge_prior : float > 0, "gcv" or None; {"affine", "zero"}, default None, "affine"
+        ``FBFRegressor.fit``'s Tikhonov term on the consequents toward an affine fit of
+        the data at each rule's centre (or zero), in samples. None: eq 2.41-2.42's least
+        squares. docs/identification.md: a heater whose fuzzy NIMC runs away on a
+        weaker plant without it, and holds with 1.0.
 
     Raises
     ------
@@ -225,6 +230,8 @@ class IdentificationRecipe:
     refine: int = 3
     validation_ratio: float = 10.0
     validation_floor: float = 1e-4
+    ridge: float | str | None = None
+    ridge_prior: str = "affine"
 
     @classmethod
     def dissertation(cls, **overrides: Any) -> IdentificationRecipe:
@@ -293,6 +300,12 @@ class IdentificationRecipe:
             raise InvalidParameterError(f"min_covered must lie in (0, 1], got {self.min_covered!r}")
         if not self.min_support >= 0:
             raise InvalidParameterError(f"min_support must be >= 0, got {self.min_support!r}")
+        if self.ridge is not None and self.ridge != "gcv":
+            check_positive(self.ridge, "ridge")
+        if self.ridge_prior not in PRIORS:
+            raise InvalidParameterError(
+                f"ridge_prior must be one of {list(PRIORS)}, got {self.ridge_prior!r}"
+            )
         for name in ("grow", "validate"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameterError(
@@ -768,7 +781,12 @@ class _Context:
         for k, s in enumerate(inverse.structure):
             shared.setdefault(tuple(s), []).append(k)
         for ks in shared.values():
-            fit_shared([inverse.models[k] for k in ks], inverse.features(D, ks[0]), U[:, ks])
+            X = inverse.features(D, ks[0])
+            if recipe.ridge is None:
+                fit_shared([inverse.models[k] for k in ks], X, U[:, ks])
+            else:  # a ridge solves model by model (GCV may choose each its strength)
+                for k in ks:
+                    inverse.models[k].fit(X, U[:, k], ridge=recipe.ridge, prior=recipe.ridge_prior)
         fit_rms, rel, cond, rank, cover = [], [], [], [], []
         for k, model in enumerate(inverse.models):
             X = inverse.features(D, k)

@@ -45,12 +45,14 @@ from ._plotting import (
     plot_mamdani_surface,
     plot_membership_functions,
 )
+from ._ridge import PRIORS
 from ._shapes import ShapeTerm
 from ._sugeno import SugenoSystem
 from .io import from_fis, from_fll, to_fis, to_fll
 
 __all__ = [
     "MAX_FIT_BYTES",
+    "PRIORS",
     "Aggregation",
     "Defuzzifier",
     "EngineOutput",
