@@ -35,6 +35,7 @@ def plot_run(
     show_a: bool | None = None,
     path: str | os.PathLike[str] | None = None,
     dpi: int = 110,
+    layout: bool = True,
 ) -> Any:
     """Per output channel: (a) r, y_d and y, (b) v and y; per input: u and d; then a(t).
 
@@ -51,6 +52,10 @@ def plot_run(
         Also write the figure there (PNG, PDF, ... by the suffix).
     dpi : int, default 110
         Resolution of the written file.
+    layout : bool, default True
+        Fit the figure's layout (``tight_layout``); False leaves it to a caller that
+        adds to the figure and lays it out once itself (each layout pass measures
+        every text of the figure, about as long as drawing it).
 
     Returns
     -------
@@ -111,7 +116,8 @@ def plot_run(
             ax_b.axis("off")
     for bottom in axes[-1]:
         bottom.set_xlabel(time_label(res.meta.get("time_unit")))
-    fig.tight_layout()
+    if layout:
+        fig.tight_layout()
     if res.diverged:
         fig.suptitle(
             f"diverged at t = {res.t_diverged:.3g} {res.meta.get('time_unit') or 's'}: "
@@ -119,7 +125,8 @@ def plot_run(
             color="red",
             fontsize="medium",
         )
-        fig.tight_layout(rect=(0, 0, 1, 0.96))
+        if layout:
+            fig.tight_layout(rect=(0, 0, 1, 0.96))
     if path is not None:
         fig.savefig(path, dpi=dpi)
     return fig

@@ -161,6 +161,7 @@ class SimResult:
         axes: Any = None,
         show_a: bool | None = None,
         path: str | os.PathLike[str] | None = None,
+        layout: bool = True,
     ) -> Any:
         """Plot the run Fig. 4.10-style, with the input and d panels.
 
@@ -174,6 +175,9 @@ class SimResult:
             Add a row with a(t) and the pseudo gain (default: when ``a`` varies).
         path : str or path-like, optional
             Also write the figure there (PNG, PDF, ... by the suffix).
+        layout : bool, default True
+            Fit the layout (``tight_layout``); False for a caller that adds to the
+            figure and lays it out once itself.
 
         Returns
         -------
@@ -183,7 +187,7 @@ class SimResult:
         --------
         nimc_toolbox.simulation._plotting.plot_run
         """
-        return plot_run(self, ax=ax, axes=axes, show_a=show_a, path=path)
+        return plot_run(self, ax=ax, axes=axes, show_a=show_a, path=path, layout=layout)
 
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
         """Write the run to a ``.npz`` file (no pickle); :meth:`load` restores it exactly.

@@ -73,7 +73,7 @@ def run_figure(adaptive: Run, fixed: Run, path: Path) -> None:
 
     res, fx = adaptive.result, fixed.result
     plant = adaptive.scenario.plant_name
-    fig = res.plot(show_a=True)
+    fig = res.plot(show_a=True, layout=False)  # laid out once, below
     q = res.y.shape[1]
     b = band(adaptive.scenario.plant)
     for j, name in enumerate(res.outputs):
