@@ -74,13 +74,13 @@ def test_overlapping_threads_share_one_pin_and_the_last_exit_restores(two_thread
 
 def test_fit_runs_its_least_squares_on_one_thread(two_threads, monkeypatch):
     seen = []
-    real = _fbf.batch_least_squares_shared
+    real = _fbf.shared_from_basis
 
     def spy(*args, **kwargs):
         seen.append(blas_threads())
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(_fbf, "batch_least_squares_shared", spy)
+    monkeypatch.setattr(_fbf, "shared_from_basis", spy)
     X = np.random.default_rng(0).uniform(-1, 1, size=(60, 2))
     FBFRegressor(n_mf=3).fit(X, X[:, 0])
     assert seen == [[1]]

@@ -40,7 +40,7 @@ from ._fbf_setup import (
     validated_params,
 )
 from ._labels import term_labels
-from ._least_squares import SOLVERS, batch_least_squares_shared, rls_update
+from ._least_squares import SOLVERS, rls_update, shared_from_basis
 from ._plotting import plot_fbf_membership, plot_fbf_surface
 from ._ridge import PRIORS, affine_prior, ridge_fit, rule_centres
 
@@ -771,8 +771,11 @@ def _fit_models(
     check_fit_budget(
         X.shape[0], state["n_rules_"], cfg["n_mf"], state["n_features_in_"], MAX_FIT_BYTES
     )
-    P = fbf_basis(_scaled_by(state, X), state["centres_"], state["_sigmas"])
-    results = batch_least_squares_shared(P, Y, cfg["delta"], solver=solver)
+
+    def basis() -> np.ndarray:  # made again after the factorisation: not held beside it
+        return fbf_basis(_scaled_by(state, X), state["centres_"], state["_sigmas"])
+
+    results, P = shared_from_basis(basis, Y, cfg["delta"], solver=solver, rebuild=True)
     lams = [None] * len(models)
     if ridge is not None:
         theta0 = np.zeros((P.shape[1], Y.shape[1]))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,6 +114,31 @@ def batch_least_squares_shared(
     NumericalError
         If a factorisation fails.
     """
+    return shared_from_basis(lambda: P, Y, delta, solver=solver)[0]
+
+
+def shared_from_basis(
+    basis: Callable[[], np.ndarray],
+    Y: np.ndarray,
+    delta: float,
+    *,
+    solver: str = "qr",
+    rebuild: bool = False,
+) -> tuple[tuple[LeastSquaresResult, ...], np.ndarray]:
+    """:func:`batch_least_squares_shared` on the regressor ``basis()`` returns, and that ``P``.
+
+    ``rebuild`` (a ``basis`` that makes a fresh, identical ``P`` on each call, e.g. the
+    FBF basis of a fit): the QR factors a Fortran copy of ``P`` in place and ``P``
+    itself is dropped during the factorisation and made again for the residual, so
+    no copy of ``P`` is held beside the factorisation's workspace (the robot's
+    6250 x 3125 fit: 156 MB less at its peak). The same results bit for bit.
+
+    Returns
+    -------
+    (tuple of LeastSquaresResult, numpy.ndarray)
+        The results, and ``P`` (of shape (n_samples, n_params)).
+    """
+    P = basis()
     if solver not in SOLVERS:
         raise InvalidParameterError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
     if Y.ndim != 2 or Y.shape[0] != P.shape[0]:
@@ -124,7 +150,14 @@ def batch_least_squares_shared(
     n, L = P.shape
     kernel = qr_kernel if solver == "qr" else svd_kernel
     try:
-        theta, Q, s = kernel(P, Y, delta)
+        if rebuild and solver == "qr" and n >= L:
+            box = [np.asfortranarray(P, dtype=float)]
+            del P  # only the Fortran copy lives on, factored in place; popped from the
+            # box, the kernel holds its only reference and drops it after the QR
+            theta, Q, s = qr_kernel(box.pop(), Y, delta, overwrite_p=True)
+            P = basis()
+        else:
+            theta, Q, s = kernel(P, Y, delta)
     except np.linalg.LinAlgError as err:
         raise NumericalError(f"least squares failed ({solver}): {err}") from None
     tol = max(n, L) * np.finfo(float).eps * (s[0] if s.size else 0.0)
@@ -133,7 +166,7 @@ def batch_least_squares_shared(
     resid = Y - P @ theta
     rms = np.sqrt(np.mean(resid * resid, axis=0)) if n else np.zeros(Y.shape[1])
     k = Y.shape[1]
-    return tuple(
+    results = tuple(
         LeastSquaresResult(
             theta=np.ascontiguousarray(theta[:, j]),
             Q=Q if j == k - 1 else Q.copy(),
@@ -144,6 +177,7 @@ def batch_least_squares_shared(
         )
         for j in range(k)
     )
+    return results, P
 
 
 def batch_least_squares(

@@ -53,7 +53,28 @@ def _svd_covariance(s: np.ndarray, Vt: np.ndarray, L: int, delta: float) -> np.n
     s2 = np.zeros(L)
     s2[: s.size] = s * s
     Q = (Vt.T * (1.0 / (s2 + delta))) @ Vt  # V diag(1/(s^2+delta)) V^T
-    return 0.5 * (Q + Q.T)
+    S = Q + Q.T
+    del Q
+    S *= 0.5  # = 0.5 * (Q + Q.T), one L x L temporary fewer
+    return S
+
+
+def _gesdd_in_place(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``U, s, Vt`` of the square Fortran-ordered ``A`` by LAPACK's ``gesdd``, ``A`` overwritten.
+
+    The call ``np.linalg.svd(A)`` makes (``jobz="A"``, the optimal workspace), without
+    numpy's copies: numpy's gufunc copies ``A`` into a buffer with its own ``U`` and
+    ``Vt`` and then copies those out, about 5 ``L x L`` arrays beside LAPACK's
+    ``3 L^2`` workspace; here ``A`` is the scratch and ``U``, ``Vt`` are LAPACK's own
+    (the robot's 3125-rule fit: 390 MB less at its peak). Bit for bit what numpy gives
+    on that fit (``tests/fuzzy/test_lstsq_memory.py``).
+    """
+    m, n = A.shape
+    lwork = int(lapack.dgesdd_lwork(m, n, compute_uv=1, full_matrices=1)[0])
+    U, s, Vt, info = lapack.dgesdd(A, compute_uv=1, full_matrices=1, lwork=lwork, overwrite_a=1)
+    if info != 0:
+        raise LinAlgError(f"SVD did not converge (dgesdd info {info})")
+    return U, s, Vt
 
 
 def svd_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> Kernel:
@@ -87,18 +108,20 @@ def svd_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> Kernel:
     return _truncated(U, s, Vt, Y, tol), _svd_covariance(s, Vt, L, delta), s
 
 
-def _qr(P: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _qr(P: np.ndarray, Y: np.ndarray, overwrite_p: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """``R`` (L x L, upper triangular) and ``(Q_r^T Y)[:L]`` of ``P = Q_r R``.
 
     ``P`` alone is factored, as the SVD of :func:`svd_kernel` factors it first (LAPACK's
     ``gesdd`` on a tall matrix): a QR of ``[P, Y]`` gives the same ``R`` in exact
     arithmetic but rounds differently, and on the robot's rank-deficient fit that moved
     theta by 7e-9 (relative) against 8e-13 this way. ``Q_r`` is never formed: its
-    reflections are applied to ``Y``.
+    reflections are applied to ``Y``. ``overwrite_p``: a Fortran-ordered float64 ``P``
+    is factored in place (no copy; ``P`` is destroyed).
     """
     n, L = P.shape
     lwork = int(lapack.dgeqrf_lwork(n, L)[0])  # the blocked (level-3) algorithm needs it
-    qr, tau, _, info = lapack.dgeqrf(np.array(P, dtype=float, order="F"), lwork, 1)
+    own = overwrite_p and P.dtype == np.float64 and P.flags.f_contiguous
+    qr, tau, _, info = lapack.dgeqrf(P if own else np.array(P, dtype=float, order="F"), lwork, 1)
     if info != 0:
         raise LinAlgError(f"QR factorisation failed (dgeqrf info {info})")
     Yf = np.array(Y, dtype=float, order="F")
@@ -124,11 +147,13 @@ def _cholesky_covariance(R: np.ndarray, delta: float) -> np.ndarray:
     return upper + np.triu(upper, 1).T  # exactly symmetric
 
 
-def qr_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> Kernel:
+def qr_kernel(P: np.ndarray, Y: np.ndarray, delta: float, *, overwrite_p: bool = False) -> Kernel:
     """Truncated-SVD least squares at the cost of one QR factorisation of ``P``.
 
     Same parameters, returns and truncation rule as :func:`svd_kernel`; with fewer
     samples than parameters (``R`` would not be square) it is :func:`svd_kernel`.
+    ``overwrite_p``: factor a Fortran-ordered float64 ``P`` in place (``P`` is
+    destroyed; the caller that drops its own ``P`` saves one copy of it).
 
     Raises
     ------
@@ -138,7 +163,8 @@ def qr_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> Kernel:
     n, L = P.shape
     if n < L:
         return svd_kernel(P, Y, delta)
-    R, Z = _qr(P, Y)
+    R, Z = _qr(P, Y, overwrite_p)
+    del P  # a factored-in-place P is the caller's to drop
     # 1-norm condition estimate: rcond_2 <= L * rcond_1 <= L * estimate, so a small
     # estimate proves rank deficiency without any singular value (the robot's fit)
     rcond1 = float(lapack.dtrcon(R, norm="1")[0])
@@ -149,6 +175,10 @@ def qr_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> Kernel:
         if s[-1] > tol:  # full rank: unique solution, no truncation
             theta = solve_triangular(R, Z, check_finite=False)
             return theta, _cholesky_covariance(R, delta), s
-    U, s, Vt = np.linalg.svd(R)  # numpy's gesdd, as svd_kernel's
+    R = np.asfortranarray(R)  # gesdd's own layout: R is its scratch (the C-ordered R freed)
+    U, s, Vt = _gesdd_in_place(R)  # what numpy's svd (gesdd), as svd_kernel's, gives
+    del R
     tol = _tolerance(n, L, s[0])
-    return _truncated(U, s, Vt, Z, tol), _svd_covariance(s, Vt, L, delta), s
+    theta = _truncated(U, s, Vt, Z, tol)
+    del U
+    return theta, _svd_covariance(s, Vt, L, delta), s

@@ -155,10 +155,10 @@ def test_a_fit_that_fails_in_least_squares_keeps_the_previous_fit(monkeypatch):
     model, X, y = fitted()
     before = snapshot(model)
 
-    def broken(P, Y, delta, *, solver):
+    def broken(basis, Y, delta, *, solver, rebuild):
         raise NumericalError("least squares failed: the SVD of P did not converge")
 
-    monkeypatch.setattr(fbf_module, "batch_least_squares_shared", broken)
+    monkeypatch.setattr(fbf_module, "shared_from_basis", broken)
     with pytest.raises(NumericalError, match="did not converge"):
         model.set_params(n_mf=3).fit(X[:40] * 0.5, y[:40])
     model.set_params(n_mf=5)
