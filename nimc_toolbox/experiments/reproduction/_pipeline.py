@@ -82,8 +82,14 @@ def reproduce(
             t0 = time.perf_counter()
             tables = subsets.get("tables")
             tables = NOISE_TABLES if tables is None else [t for t in NOISE_TABLES if t in tables]
-            rep.noise = noise_study(t_final=t_final, tables=tables) if tables else []
+            # the realistic pendulum's inverse of the main runs: identify_for(pendulum,
+            # "realistic") as noise_study would make it, not identified a second time
+            inverse = rep.inverses.get(("realistic", "pendulum"))
+            rep.noise = (
+                noise_study(t_final=t_final, tables=tables, inverse=inverse) if tables else []
+            )
             rep.timings["noise section"] = time.perf_counter() - t0
+        rep.inverses.clear()  # the report needs none (the robot's hold 3125 x 3125 Q's)
     finally:
         bar.close()
     t0 = time.perf_counter()

@@ -171,6 +171,10 @@ class Reproduction:
     """Wall seconds by part (:data:`TIMING_PARTS`; ``nimc reproduce`` adds the report's)."""
     noise: list[dict[str, Any]] = field(default_factory=list)
     """The noise section's rows (:func:`~._noise_section.noise_study`; ``nimc reproduce``)."""
+    inverses: dict[tuple[str, str], Any] = field(default_factory=dict, repr=False)
+    """(setting, plant) -> the fuzzy inverse the runs used (as identified; not written
+    to the report). ``nimc reproduce`` hands the realistic pendulum's to the noise
+    section, which then does not identify it again, and drops the rest."""
 
     def variant(self, setting: str, table: str, plant: str, name: str) -> Run:
         """The run of variant ``name`` (KeyError if it was not run)."""
@@ -526,6 +530,7 @@ def _reproduce(
     for task, (ident, record) in zip(needs, mapper(_call, needs), strict=True):
         idents[task.setting, task.spec.name] = ident
         out.identification[f"{task.setting}/{task.spec.name}"] = record
+        out.inverses[task.setting, task.spec.name] = ident.inverse
     wall = dict.fromkeys(TIMING_PARTS, 0.0)
     wall["identification"] = time.perf_counter() - t0
     tasks: list[_RunTask] = []
