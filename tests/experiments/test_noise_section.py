@@ -49,7 +49,7 @@ def test_nimc_reproduce_runs_the_noise_section_on_the_realistic_pendulum(monkeyp
     monkeypatch.setattr(_pipeline, "reproduce_runs", lambda **kw: Reproduction())
     monkeypatch.setattr(_pipeline, "write_report", lambda rep, out, **kw: {})
     rep, _ = _pipeline.reproduce(tmp_path / "r", t_final=5.0, progress=False)
-    assert calls == [{"t_final": 5.0, "tables": ("4.2", "4.3")}]
+    assert calls == [{"t_final": 5.0, "tables": ("4.2", "4.3"), "inverse": None}]
     assert rep.noise and "noise section" in rep.timings
     for subsets in (
         {"plants": ("cylindrical_robot",)},
@@ -77,3 +77,20 @@ CANNED = [
         "verdict": "tracking",
     }
 ]
+
+
+def test_the_noise_section_reuses_the_main_runs_realistic_pendulum_inverse(monkeypatch, tmp_path):
+    seen = []
+    mine, other = object(), object()
+
+    def runs(**kw):
+        rep = Reproduction()
+        rep.inverses = {("realistic", "pendulum"): mine, ("realistic", "cylindrical_robot"): other}
+        return rep
+
+    monkeypatch.setattr(_pipeline, "noise_study", lambda **kw: seen.append(kw) or list(CANNED))
+    monkeypatch.setattr(_pipeline, "reproduce_runs", runs)
+    monkeypatch.setattr(_pipeline, "write_report", lambda rep, out, **kw: seen.append(rep) or {})
+    rep, _ = _pipeline.reproduce(tmp_path / "r", progress=False)
+    assert seen[0]["inverse"] is mine  # not identified a second time
+    assert seen[1] is rep and rep.inverses == {}  # none held through the report
