@@ -45,6 +45,8 @@ def test_reduced_reproduction_writes_files_and_is_deterministic(tmp_path):
     results = json.loads(paths["json"].read_text())
     assert len(results["runs"]) == 15 and results["variants"] == []
     again = reproduce_runs(t_final=4.0, ablations=False, **subsets)
+    assert list(again.inverses) == [("dissertation", "pendulum")]  # the inverse the runs used
+    assert rep.inverses == {}  # reproduce drops them before the report
     for r1, r2 in zip(rep.runs, again.runs, strict=True):
         np.testing.assert_array_equal(r1.result.y, r2.result.y)
         assert r1.mse == r2.mse
