@@ -81,3 +81,21 @@ def test_plot_takes_ax_and_labels_time_in_the_plants_unit(runs):
     with pytest.raises(InvalidParameterError, match="ax or axes"):
         runs[0].plot(ax=axes, axes=axes)
     plt.close(fig)
+
+
+def test_plot_layout_false_leaves_the_layout_to_the_caller(runs):
+    import matplotlib.pyplot as plt
+
+    fresh = plt.subplots(2, 2)[0]
+    default = [ax.get_position().bounds for ax in fresh.axes]
+    plt.close(fresh)
+    left = runs[0].plot(show_a=False, layout=False)
+    assert [ax.get_position().bounds for ax in left.axes] == default  # untouched
+    laid = runs[0].plot(show_a=False)
+    assert [ax.get_position().bounds for ax in laid.axes] != default  # tight_layout ran
+    left.tight_layout()  # the caller's one pass gives what the default gives
+    assert [ax.get_position().bounds for ax in left.axes] == [
+        ax.get_position().bounds for ax in laid.axes
+    ]
+    plt.close(left)
+    plt.close(laid)
