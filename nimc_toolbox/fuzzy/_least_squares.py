@@ -133,6 +133,21 @@ def shared_from_basis(
     no copy of ``P`` is held beside the factorisation's workspace (the robot's
     6250 x 3125 fit: 156 MB less at its peak). The same results bit for bit.
 
+    Parameters
+    ----------
+    basis : callable
+        ``basis()`` returns the regressor matrix, of shape (n_samples, n_params).
+    Y : numpy.ndarray of shape (n_samples, n_outputs)
+    delta : float
+    solver : {"qr", "svd"}, default "qr"
+    rebuild : bool, default False
+        Drop ``P`` during the factorisation and call ``basis`` again after it.
+
+    Raises
+    ------
+    NonFiniteError, InvalidParameterError, NumericalError
+        As :func:`batch_least_squares_shared`.
+
     Returns
     -------
     (tuple of LeastSquaresResult, numpy.ndarray)

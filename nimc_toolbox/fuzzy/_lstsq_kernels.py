@@ -19,7 +19,11 @@ columns (outputs that share a regressor share the factorisation):
   Cholesky factor of ``R^T R + delta I``;
 * rank-deficient (decided first by LAPACK's condition estimate of ``R`` where that
   already proves it, else by the singular values): the SVD of ``R`` (vectors of an
-  ``L x L`` matrix only) and the same truncated solution as the SVD of ``P``.
+  ``L x L`` matrix only) and the same truncated solution as the SVD of ``P``. The SVD
+  is LAPACK's ``gesdd`` on ``R`` in place (:func:`_gesdd_in_place`: numpy's ``svd``
+  bit for bit, without its copies), so the robot's 3125-rule fit peaks at 591 MB
+  (process RSS) instead of 964 MB, with ``P`` not held meanwhile
+  (:func:`~nimc_toolbox.fuzzy._least_squares.shared_from_basis`).
 
 Measured on the seed robot's 6250 x 3125 regressor (rank 3034; one BLAS thread): the
 truncated solution through the SVD of ``R`` agrees with the SVD of ``P`` to 8e-13
