@@ -24,6 +24,7 @@ RANK = {
     "_folders": 1,
     "_limits": 1,
     "_threads": 1,
+    "_memory": 1,
     "_solver_log": 1,
     "fuzzy": 2,
     "plants": 3,

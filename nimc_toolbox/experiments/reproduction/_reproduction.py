@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._memory import release_free_memory
 from ..._threads import one_blas_thread
 from ..._validation import check_int
 from ...controllers import Controller
@@ -376,6 +377,7 @@ class _Identify:
         ts = time.perf_counter()
         with one_blas_thread():  # the same least squares on any worker
             ident = identify_for(self.spec, self.setting)
+        release_free_memory()  # the fit's freed intermediates, before the next fit
         record = {
             "samples": int(ident.targets.shape[0]),
             "rules": ident.inverse.n_rules,
