@@ -37,6 +37,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import LinAlgError, blas, lapack, solve_triangular
 
+from .._memory import release_free_memory
+
 __all__ = ["qr_kernel", "svd_kernel"]
 
 Kernel = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -180,6 +182,7 @@ def qr_kernel(P: np.ndarray, Y: np.ndarray, delta: float, *, overwrite_p: bool =
             theta = solve_triangular(R, Z, check_finite=False)
             return theta, _cholesky_covariance(R, delta), s
     R = np.asfortranarray(R)  # gesdd's own layout: R is its scratch (the C-ordered R freed)
+    release_free_memory()  # the heap's freed pieces (basis, masks) before the SVD's peak
     U, s, Vt = _gesdd_in_place(R)  # what numpy's svd (gesdd), as svd_kernel's, gives
     del R
     tol = _tolerance(n, L, s[0])
