@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._memory import release_free_memory
 from ..._threads import one_blas_thread
 from ..._validation import check_int
 from ...controllers import Controller
@@ -171,6 +172,10 @@ class Reproduction:
     """Wall seconds by part (:data:`TIMING_PARTS`; ``nimc reproduce`` adds the report's)."""
     noise: list[dict[str, Any]] = field(default_factory=list)
     """The noise section's rows (:func:`~._noise_section.noise_study`; ``nimc reproduce``)."""
+    inverses: dict[tuple[str, str], Any] = field(default_factory=dict, repr=False)
+    """(setting, plant) -> the fuzzy inverse the runs used (as identified; not written
+    to the report). ``nimc reproduce`` hands the realistic pendulum's to the noise
+    section, which then does not identify it again, and drops the rest."""
 
     def variant(self, setting: str, table: str, plant: str, name: str) -> Run:
         """The run of variant ``name`` (KeyError if it was not run)."""
@@ -372,6 +377,7 @@ class _Identify:
         ts = time.perf_counter()
         with one_blas_thread():  # the same least squares on any worker
             ident = identify_for(self.spec, self.setting)
+        release_free_memory()  # the fit's freed intermediates, before the next fit
         record = {
             "samples": int(ident.targets.shape[0]),
             "rules": ident.inverse.n_rules,
@@ -526,6 +532,7 @@ def _reproduce(
     for task, (ident, record) in zip(needs, mapper(_call, needs), strict=True):
         idents[task.setting, task.spec.name] = ident
         out.identification[f"{task.setting}/{task.spec.name}"] = record
+        out.inverses[task.setting, task.spec.name] = ident.inverse
     wall = dict.fromkeys(TIMING_PARTS, 0.0)
     wall["identification"] = time.perf_counter() - t0
     tasks: list[_RunTask] = []
