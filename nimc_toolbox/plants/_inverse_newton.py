@@ -29,6 +29,7 @@ import numpy as np
 
 from ..exceptions import NotInvertibleError
 from ._roots import ROOT_RTOL, in_range, start_candidates
+from ._unrolled_newton import unrolled_newton
 
 if TYPE_CHECKING:
     from ._inverse import PlantInverse
@@ -51,8 +52,6 @@ AGREEMENT_RTOL = 1e-10
 """A compiled sample agrees with the Python path where the root-finder, started from
 the compiled previous root, lands within AGREEMENT_RTOL * (1 + |u|) of the compiled u."""
 
-_ABSTOL = 1e-12
-_ABSTOL_STEP = 1e-12
 _REST_STARTS = 4
 
 
@@ -63,14 +62,7 @@ def _newton(f_of, u: ca.SX, args: list, iterations: int) -> ca.SX:
     jac = ca.jacobian(fs, us)
     delta = fs / jac if us.numel() == 1 else ca.solve(jac, fs)
     step_of = ca.Function("newton_delta", [us, *args], [fs, delta])
-    done = ca.SX(0)
-    for _ in range(iterations):
-        f_k, step = step_of(u, *args)
-        small_f = ca.mmax(ca.fabs(f_k)) <= _ABSTOL
-        small_step = ca.mmax(ca.fabs(step)) <= _ABSTOL_STEP
-        done = ca.logic_or(done, ca.logic_or(small_f, small_step))
-        u = ca.if_else(done, u, u - step)
-    return u
+    return unrolled_newton(step_of, u, args, iterations)
 
 
 def _regular(f_of, at: ca.SX, args: list) -> ca.SX:

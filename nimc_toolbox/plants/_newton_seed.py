@@ -31,6 +31,7 @@ from ._plant import Plant
 from ._pyfunc import python_function
 from ._state_space import StateSpacePlant
 from ._steppers import SeedStepper
+from ._unrolled_newton import ABSTOL, ABSTOL_STEP, unrolled_newton
 
 __all__ = [
     "NEWTON_ITERATIONS",
@@ -43,11 +44,6 @@ NEWTON_ITERATIONS = 8
 dissertation's four plants at Δt = 0.01 s under random inputs the root-finder stopped
 within 3 (3 gave the same runs as 8, 2 did not); 8 leaves a margin for stiffer plants or
 larger steps, and the check catches the rest."""
-
-_ABSTOL = 1e-12
-_ABSTOL_STEP = 1e-12
-"""The stopping tolerances of CasADi's ``newton`` root-finder (its defaults), which the
-seed stepper uses: the unrolled iteration stops where it stops."""
 
 _BUILT: dict[tuple, tuple] = {}
 """SX steps already built, by (the plant's residual function, dt, iterations); the
@@ -83,18 +79,8 @@ def _built(plant: Plant, dt: float, iterations: int) -> tuple[ca.Function, ca.Fu
         return hit[1], hit[2], hit[3]
     q, n = plant.n_outputs, plant.order
     hist, u, p, y, f, delta, guess = _seed_expressions(plant, dt)
-    newton = ca.Function("newton_step", [y, hist, u, p], [delta])
-    residual = ca.Function("residual", [y, hist, u, p], [f])
     check = ca.Function("newton_check", [y, hist, u, p], [f, delta])
-    # the root-finder's own stopping rules (CasADi's newton plugin with its defaults):
-    # stop (without that step) once max|f| <= abstol or max|J^-1 f| <= abstolStep
-    yk, done = guess, ca.SX(0)
-    for _ in range(iterations):  # inlined: one straight-line expression
-        step = newton(yk, hist, u, p)
-        small_f = ca.mmax(ca.fabs(residual(yk, hist, u, p))) <= _ABSTOL
-        small_step = ca.mmax(ca.fabs(step)) <= _ABSTOL_STEP
-        done = ca.logic_or(done, ca.logic_or(small_f, small_step))
-        yk = ca.if_else(done, yk, yk - step)
+    yk = unrolled_newton(check, guess, [hist, u, p], iterations)  # the root-finder's steps
     shifted = ca.vertcat(yk, hist[: q * (n - 1)]) if n > 1 else yk
     step = ca.Function("step", [hist, u, p], [shifted])
     fast = python_function(step)
@@ -185,5 +171,5 @@ def newton_unconverged(
     p = np.tile(np.asarray(plant.p, dtype=float).reshape(-1, 1), (1, N))
     f, step = (np.asarray(a).T for a in check.map(N)(Y[1 : N + 1].T, H.T, U.T, p))
     with np.errstate(invalid="ignore"):
-        ok = (np.max(np.abs(f), axis=1) <= _ABSTOL) | (np.max(np.abs(step), axis=1) <= _ABSTOL_STEP)
+        ok = (np.max(np.abs(f), axis=1) <= ABSTOL) | (np.max(np.abs(step), axis=1) <= ABSTOL_STEP)
     return np.flatnonzero(~ok) + 1
