@@ -40,7 +40,13 @@ import casadi as ca
 import numpy as np
 
 from nimc_toolbox.controllers import PID
-from nimc_toolbox.design import IdentificationData, excitation, identify_from_data, tune_baseline
+from nimc_toolbox.design import (
+    IdentificationData,
+    excitation,
+    identify_from_data,
+    span_coverage,
+    tune_baseline,
+)
 from nimc_toolbox.design._check import validate_inverse
 from nimc_toolbox.exceptions import NimcError
 from nimc_toolbox.filters import design_filter
@@ -231,9 +237,11 @@ def main() -> None:
             u_limit=[tuple(plant.input_range[0])] if limited else None, seed=args.seed + 7,
         )  # fmt: skip
         ratio = v.nmse / v.exact_nmse if v.exact_nmse else float("nan")
+        # the raw log's 1-99 % span against the operating range (what region= would flag)
+        span = span_coverage(data.y, plant.operating_range, data.output_names).share[0]
         rows.append(
             (name, plant.order, found, f"{v.exact_nmse:.3g}", f"{v.nmse:.3g}", f"{ratio:.3g}",
-             f"held-out u rms {res.validation_rms[0]:.3g}")
+             f"held-out u rms {res.validation_rms[0]:.3g}; log spans {span:.0%} of the range")
         )  # fmt: skip
         print(rows[-1], flush=True)
     print(

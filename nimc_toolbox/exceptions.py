@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "CompileCacheWarning",
     "ConcurrentUseError",
+    "CoverageWarning",
     "DataQualityError",
     "FileFormatError",
     "FolderRecoveryWarning",
@@ -170,6 +171,14 @@ class IdentificationError(NimcError, RuntimeError):
 
 class ValidationWarning(UserWarning):
     """An identified model stays bounded in its validation but tracks worse than asked."""
+
+
+class CoverageWarning(UserWarning):
+    """A log's outputs span less of the operating region than the inverse is asked for.
+
+    Beyond the logged span the learned inverse extrapolates (its rules there hold no
+    samples): the message names the output, the logged and the asked span.
+    """
 
 
 class IllConditionedWarning(UserWarning):

@@ -147,3 +147,20 @@ def test_identify_chooses_window_and_terms_by_the_loop_when_asked(tmp_path, caps
     assert main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
                  "--n-mf", "x", "--out", str(tmp_path / "j.npz")]) == 2  # fmt: skip
     assert "--n-mf must be a whole number or auto" in capsys.readouterr().err
+
+
+def test_identify_flags_a_log_short_of_the_region_given(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    _write_log(log)
+    h = np.loadtxt(log, delimiter=",", skiprows=1)[:, 2]
+    lo, hi = np.percentile(h, [1, 99])
+    wide = f"{lo - (hi - lo):.6g}:{hi + (hi - lo):.6g}"  # three times the logged span
+    rc = main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
+               "--order", "1", f"--region={wide}", "--out", str(tmp_path / "i.npz"),
+               "--json", str(tmp_path / "id.json")])  # fmt: skip
+    assert rc == 0
+    report = json.loads((tmp_path / "id.json").read_text())
+    assert 0.25 < report["region_span_share"][0] < 0.4
+    assert "of the region for 'h'" in capsys.readouterr().out
+    assert main(["identify", str(log), "--filter-ts", "2", "--region", "1:0",
+                 "--out", str(tmp_path / "j.npz")]) == 2  # fmt: skip

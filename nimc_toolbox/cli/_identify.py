@@ -7,10 +7,10 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from ..design import IdentificationData, identify_from_data
+from ..design import MIN_SPAN_SHARE, IdentificationData, identify_from_data
 from ..exceptions import InvalidParameterError
 from ..filters import design_filter
-from ._common import add_output_options, check_outputs, save_figure, write_json
+from ._common import add_output_options, check_outputs, parse_pairs, save_figure, write_json
 
 __all__ = ["add_parser", "run"]
 
@@ -41,8 +41,15 @@ def run(args: argparse.Namespace) -> int:
     if args.n_mf not in (None, "auto") and not str(args.n_mf).isdigit():
         raise InvalidParameterError(f"--n-mf must be a whole number or auto, got {args.n_mf!r}")
     n_mf: Any = "auto" if args.n_mf in (None, "auto") else int(args.n_mf)
+    region = None if args.region is None else parse_pairs(args.region, "--region")
     res = identify_from_data(
-        data, F, order=order, n_mf=n_mf, closed_loop=args.closed_loop, select=args.select
+        data,
+        F,
+        order=order,
+        n_mf=n_mf,
+        closed_loop=args.closed_loop,
+        select=args.select,
+        region=region,
     )
     print(repr(data))
     if res.selection is not None:
@@ -75,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
                 "noise_sd": list(res.noise_sd),
                 "validation_rms": res.validation_rms,
                 "covered": [c.covered for c in res.coverage],
+                "region_span_share": None if res.span is None else list(res.span.share),
                 "notes": list(res.notes),
             },
             overwrite=args.overwrite,
@@ -116,6 +124,13 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--filter-ts", type=float, required=True, help="the loop filter's settling time")
     s.add_argument("--zeta", type=float, default=0.9, help="the filter's damping")
     s.add_argument("--order", default="auto", help="plant order, or auto (default)")
+    s.add_argument(
+        "--region",
+        metavar="LOW:HIGH[,LOW:HIGH]",
+        help="the outputs' operating region, one per output: samples outside it are left "
+        f"out, and a log spanning less than {100 * MIN_SPAN_SHARE:.0f} %% of it is flagged "
+        "(default: the whole log); a negative low end as --region=-0.02:0.02",
+    )
     s.add_argument(
         "--n-mf",
         default="auto",

@@ -16,6 +16,7 @@ from ._identification import (
     random_steps,
 )
 from ._order import OrderSelection, select_order
+from ._span import MIN_SPAN_SHARE, SpanCoverage, span_coverage
 from ._state_identification import StateIdentificationResult, identify_state
 from ._tuning import (
     BOUNDS,
@@ -34,6 +35,7 @@ __all__ = [
     "BOUNDS",
     "CHATTER_LIMIT",
     "DECADES",
+    "MIN_SPAN_SHARE",
     "DataIdentificationResult",
     "Excitation",
     "IdentificationData",
@@ -42,6 +44,7 @@ __all__ = [
     "NoisyInput",
     "OrderSelection",
     "SmoothedDerivatives",
+    "SpanCoverage",
     "StateIdentificationResult",
     "TuningResult",
     "baseline",
@@ -57,5 +60,6 @@ __all__ = [
     "scaled_bounds",
     "select_order",
     "smooth_derivatives",
+    "span_coverage",
     "tune_baseline",
 ]

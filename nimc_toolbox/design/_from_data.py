@@ -33,7 +33,12 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from ..controllers import FuzzyInverse
-from ..exceptions import DataQualityError, IllConditionedWarning, InvalidParameterError
+from ..exceptions import (
+    CoverageWarning,
+    DataQualityError,
+    IllConditionedWarning,
+    InvalidParameterError,
+)
 from ..filters import FilterSpec
 from ..fuzzy import FBFRegressor
 from ._coverage import model_coverage
@@ -43,6 +48,7 @@ from ._identification import IdentificationResult
 from ._loop_selection import forward_model, select_by_loop
 from ._order import OrderSelection, fewest_within, select_order
 from ._reach import REACH, filter_reach, loop_filter
+from ._span import SpanCoverage, span_coverage
 
 __all__ = [
     "DEFAULT_RIDGE",
@@ -94,6 +100,9 @@ class DataIdentificationResult(IdentificationResult):
         Held-out RMS error of u over its standard deviation, per input.
     loop_scores : tuple of (int, int, float)
         With ``select="loop"``: (window, terms per feature, score) of every candidate.
+    span : SpanCoverage or None
+        With ``region`` given: how much of it the log's smoothed outputs span
+        (:func:`~nimc_toolbox.design._span.span_coverage`).
     kept : numpy.ndarray of bool, shape (N,)
         Intervals used (inside the log's windows, away from input jumps, in the region).
     data : IdentificationData
@@ -112,6 +121,7 @@ class DataIdentificationResult(IdentificationResult):
     kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     data: IdentificationData | None = field(default=None, repr=False)
     loop_scores: tuple[tuple[int, int, float], ...] = ()
+    span: SpanCoverage | None = None
 
     def plot_validation(self, ax: object = None) -> object:
         """Predicted against applied u over the held-out intervals (first input).
@@ -277,8 +287,12 @@ def identify_from_data(
     order : int or "auto", default "auto"
         The plant order; ``"auto"`` chooses it among ``candidates``.
     region : sequence of (float, float), optional
-        Output region to learn over (one pair per output): intervals outside it are
-        left out. Default the whole log.
+        Output region to learn over (one pair per output), e.g. the plant's operating
+        range: intervals outside it are left out, and a log whose smoothed outputs span
+        less than :data:`~nimc_toolbox.design._span.MIN_SPAN_SHARE` of it is flagged
+        (a :class:`~nimc_toolbox.exceptions.CoverageWarning` and a note: the inverse
+        beyond the logged span follows the ridge's prior, not the plant). Default the
+        whole log, unchecked.
     candidates : sequence of int, default (1, 2, 3, 4)
     n_mf : int or "auto", default "auto"
         Gaussian terms per feature; ``"auto"`` takes the fewest of
@@ -355,6 +369,16 @@ def identify_from_data(
         isinstance(reach, int | float) and np.isfinite(reach) and reach > 0
     ):
         raise InvalidParameterError(f"reach must be a number > 0 or None, got {reach!r}")
+    if region is not None:
+        try:
+            pairs = np.broadcast_to(np.asarray(region, dtype=float), (data.y.shape[1], 2))
+        except ValueError:
+            pairs = None
+        if pairs is None or not (np.isfinite(pairs).all() and (pairs[:, 0] < pairs[:, 1]).all()):
+            raise InvalidParameterError(
+                f"region must be one finite (low, high) pair with low < high per output "
+                f"({data.y.shape[1]} here), got {region!r}"
+            )
     if select == "loop":
         return _by_loop(
             data, filter, order=order, region=region, candidates=candidates, n_mf=n_mf,
@@ -444,6 +468,20 @@ def identify_from_data(
             "order, or fewer terms (n_mf)",
             "unsupported",
         )
+    span = None
+    if region is not None:
+        pairs = np.broadcast_to(np.asarray(region, dtype=float), (q, 2))
+        span = span_coverage(D[:, :, 0], pairs, data.output_names)
+        notes += span.describe()
+        if not span.ok:
+            warnings.warn(
+                "; ".join(span.describe())
+                + ": beyond the logged span the inverse extrapolates (the ridge's prior, not "
+                "the plant). Log with references or inputs that take the output to the "
+                "region's ends (a faster loop, longer holds: nimc_toolbox.design.excitation)",
+                CoverageWarning,
+                stacklevel=2,
+            )
     lo = np.nanmin(data.y, axis=0)
     hi = np.nanmax(data.y, axis=0)
     return DataIdentificationResult(
@@ -469,6 +507,7 @@ def identify_from_data(
         validation_rms=val,
         kept=keep,
         data=data,
+        span=span,
     )
 
 
