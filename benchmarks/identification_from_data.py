@@ -121,18 +121,19 @@ class Dithered:
 
 def make_closed_loop_log(
     plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int, tf: float = 0.0,
-    dither: float = 0.0,
+    dither: float = 0.0, pid_budget: tuple[int, int] = (6, 5), hold: float = 1.0,
 ):  # fmt: skip
     """A log of the plant under a PID tracking an APRBS reference, noisy sensor."""
     lo, hi = plant.operating_range[0]
     F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
     ex = excitation(
-        [(lo, hi)], dt=dt, settling_time=8 / 3 * ts_f, order=plant.order, n_samples=n + 1,
+        [(lo, hi)], dt=dt, settling_time=hold * 8 / 3 * ts_f, order=plant.order, n_samples=n + 1,
         seed=seed, kind="reference", dither=0.0,
     )  # fmt: skip
     r = ex.signal[:, 0]
     k = int(20 * ts_f / dt)
-    g = tune_baseline("pid", plant, F, r[:k], dt=dt, t_final=(k - 1) * dt, maxiter=6, popsize=5)
+    it, pop = pid_budget  # the differential evolution's generations and population
+    g = tune_baseline("pid", plant, F, r[:k], dt=dt, t_final=(k - 1) * dt, maxiter=it, popsize=pop)
     g = g.gains
     # the derivative filter: Td / 10 (Astrom and Hagglund's N = 10), at least the PID's
     # own five samples; or --pid-tf shares of the filter's settling time
@@ -159,6 +160,16 @@ def main() -> None:
         help="the PID's derivative filter, share of the filter's settling time (0: Td/10)",
     )  # fmt: skip
     ap.add_argument("--dither", type=float, default=0.0, help="share of the input span")
+    ap.add_argument(
+        "--pid-budget", default="6,5",
+        help="the logging PID's tuning: differential evolution's maxiter,popsize "
+        "(6,5: a quick tuning; 12,6: tune_baseline's defaults)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--hold", type=float, default=1.0,
+        help="the logged reference's holds, times the default (a third to 4/3 of the "
+        "filter's settling time)",
+    )  # fmt: skip
     ap.add_argument(
         "--ridge", default="default",
         help="FBF ridge: default (the library's, 1 sample), none, gcv, or a number",
@@ -188,8 +199,9 @@ def main() -> None:
         closed = args.loop == "closed"
         if closed:
             data = make_closed_loop_log(
-                plant, dt, ts_f, args.noise, args.samples, args.seed, args.pid_tf, args.dither
-            )
+                plant, dt, ts_f, args.noise, args.samples, args.seed, args.pid_tf, args.dither,
+                tuple(int(v) for v in args.pid_budget.split(",")), args.hold,
+            )  # fmt: skip
         else:
             data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
         F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
