@@ -36,6 +36,7 @@ from ..exceptions import (
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, StateSpacePlant, make_stepper
 from ._adaptation import Adaptation, Event
+from ._command_smoother import check_smooth, smoother
 from ._concurrency import exclusive
 from ._domain import DomainEvent
 from ._features import FeatureMap, inner_bandwidth_rule
@@ -158,14 +159,16 @@ class NIMC(IOSystemExport):
         used in :attr:`learning_smoothing_used`) and the supervised strategy with a dead
         zone of 6 σ; the inner bandwidth lowered until the noise's share of the command
         is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`; not when
-        ``inner_bandwidth`` is given) and ``feedback="estimate"``. None (the default):
-        nothing changes.
+        ``inner_bandwidth`` is given), ``feedback="estimate"`` and, for a fixed inverse,
+        ``smooth_command``. None (the default): nothing changes.
     feedback : {"measured", "estimate"}, optional
         What d compares with v: the measured y_{k-1} ("measured", the default without
         ``noise_sd``) or the estimator's ŷ_{k-1} ("estimate", the default with it;
-        needs an estimator). With "estimate" the feedback path is F(s) E(s), E the
-        estimator's low-pass, instead of F(s) alone, whose top derivative passes
-        white noise straight to the input (``_noise_bandwidth``).
+        needs an estimator): the feedback path F(s) E(s), E the estimator's low-pass.
+    smooth_command : bool, optional
+        A second-order low-pass at 4 λ on the command before the limits
+        (:mod:`~nimc_toolbox.controllers._command_smoother`; Python path only). None:
+        on under ``noise_sd`` without adaptation (robust formulation), else off.
 
     Notes
     -----
@@ -195,6 +198,7 @@ class NIMC(IOSystemExport):
         anti_windup: bool = True,
         noise_sd: float | Sequence[float] | None = None,
         feedback: str | None = None,
+        smooth_command: bool | None = None,
     ) -> None:
         if not isinstance(anti_windup, bool):
             raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
@@ -322,6 +326,8 @@ class NIMC(IOSystemExport):
                 )
         self.estimator = estimator
         self.feedback = check_feedback(feedback, estimator, self.noise_sd)
+        robust = self.formulation is Formulation.ROBUST
+        self.smooth_command = check_smooth(smooth_command, self.noise_sd, law, robust)
         self._estimate_fb = self.feedback == "estimate"
         self.learning_smoothing = check_int(
             0 if learning_smoothing is None else learning_smoothing, "learning_smoothing", minimum=0
@@ -371,9 +377,7 @@ class NIMC(IOSystemExport):
         if self.formulation is Formulation.ROBUST:
             bw = self.inner_bandwidth
             if bw is None:
-                speed = max(
-                    float(np.abs(tf.poles()).max()) for tf in self.discrete_filter.continuous
-                )
+                speed = max(float(np.abs(f.poles()).max()) for f in self.discrete_filter.continuous)
                 bw = inner_bandwidth_rule(self.n, dt, speed)
                 if self._inner_cap is not None:
                     bw = min(bw, self._inner_cap)
@@ -390,6 +394,7 @@ class NIMC(IOSystemExport):
                 self.estimator.reset(dt, y0.copy())
         else:
             self._features = FeatureMap.dissertation(self.n, dt)
+        self._u_smoother = smoother(self.smooth_command, self.inner_bandwidth_used)
         if self.structure is Structure.CLASSIC:
             self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
             self._ym = self._model_stepper.reset(self.model.rest_state(y0))
@@ -496,6 +501,8 @@ class NIMC(IOSystemExport):
                     raise
                 u_cmd = self._active.limited_input(D, self.limits.low, self.limits.high)
                 lost = True
+        if self._u_smoother is not None:  # smooth_command: before the limits
+            u_cmd = self._u_smoother.step(u_cmd)
         if self.limits.active:
             u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
             if lost:
@@ -652,6 +659,8 @@ class NIMC(IOSystemExport):
         """
         if self.discrete_filter is None:
             raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
+        if self._u_smoother is not None:
+            raise NotCompilableError("smooth_command runs on the Python path (no symbolic form)")
         if self._state_inverse:
             return self._state_casadi_step()
         est_fn = None

@@ -60,6 +60,7 @@ __all__ = [
     "INNER_FLOOR",
     "check_feedback",
     "command_noise_gain",
+    "command_noise_response",
     "noise_limited_bandwidth",
 ]
 
@@ -78,6 +79,55 @@ FEEDBACKS = ("measured", "estimate")
 
 _MAX_SAMPLES = 200_000
 _CHUNK = 50
+
+
+def command_noise_response(
+    order: int,
+    dt: float,
+    lam: float,
+    estimator: StateEstimator,
+    filter: DiscreteFilter,
+    a: float = 1.0,
+    feedback: str = "measured",
+) -> np.ndarray:
+    """h: the command w's response to a unit impulse on the measurement, shape (K, q).
+
+    The parameters are :func:`command_noise_gain`'s; K is where a chunk of 50 samples
+    adds nothing to ||Δh||² at double precision (at most 200 000).
+    """
+    n = order
+    est = copy.deepcopy(estimator)
+    match = getattr(est, "match_bandwidth", None)
+    if match is not None:
+        match(lam)
+    q = filter.n_channels
+    est.reset(dt, np.zeros(q))
+    filt = copy.deepcopy(filter)
+    filt.reset(np.zeros(q))
+    features = FeatureMap.robust_from_state(n, dt, lam)
+    estimate = feedback == "estimate"
+    w = np.zeros(q)
+    v = np.zeros(q)
+    zero_u = np.zeros(q)
+    total = np.zeros(q)
+    chunk = np.zeros(q)
+    prev = np.zeros(q)
+    out = []
+    for k in range(_MAX_SAMPLES):
+        y = np.ones(q) if k == 0 else np.zeros(q)
+        X = np.asarray(est.update(y, zero_u), dtype=float)
+        V = filt.step_unchecked(-a * ((X[0] if estimate else y) - v))
+        w = features(V, X[:n], w)[:, n]
+        v = V[:, 0].copy()
+        out.append(w)
+        chunk += (w - prev) ** 2
+        prev = w
+        if (k + 1) % _CHUNK == 0:  # stop once a chunk adds nothing at double precision
+            total += chunk
+            if np.all(chunk <= 1e-16 * total):
+                break
+            chunk[:] = 0.0
+    return np.array(out)
 
 
 def command_noise_gain(
@@ -112,41 +162,11 @@ def command_noise_gain(
     Returns
     -------
     numpy.ndarray of shape (q,)
-        sqrt(sum_k (h_k - h_{k-1})²), h the response of w to a unit impulse on y (h_{-1} = 0).
+        sqrt(sum_k (h_k - h_{k-1})²), h the response of w to a unit impulse on y (h_{-1} = 0;
+        :func:`command_noise_response`).
     """
-    n = order
-    est = copy.deepcopy(estimator)
-    match = getattr(est, "match_bandwidth", None)
-    if match is not None:
-        match(lam)
-    q = filter.n_channels
-    est.reset(dt, np.zeros(q))
-    filt = copy.deepcopy(filter)
-    filt.reset(np.zeros(q))
-    features = FeatureMap.robust_from_state(n, dt, lam)
-    estimate = feedback == "estimate"
-    w = np.zeros(q)
-    v = np.zeros(q)
-    zero_u = np.zeros(q)
-    total = np.zeros(q)
-    chunk = np.zeros(q)
-    prev = np.zeros(q)
-    for k in range(_MAX_SAMPLES):
-        y = np.ones(q) if k == 0 else np.zeros(q)
-        X = np.asarray(est.update(y, zero_u), dtype=float)
-        V = filt.step_unchecked(-a * ((X[0] if estimate else y) - v))
-        w = features(V, X[:n], w)[:, n]
-        v = V[:, 0].copy()
-        chunk += (w - prev) ** 2
-        prev = w
-        if (k + 1) % _CHUNK == 0:  # stop once a chunk adds nothing at double precision
-            total += chunk
-            if np.all(chunk <= 1e-16 * total):
-                break
-            chunk[:] = 0.0
-    else:
-        total += chunk
-    return np.sqrt(total)
+    h = command_noise_response(order, dt, lam, estimator, filter, a, feedback)
+    return np.sqrt(np.sum(np.diff(h, axis=0, prepend=0.0) ** 2, axis=0))
 
 
 def noise_limited_bandwidth(

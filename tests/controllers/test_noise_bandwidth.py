@@ -183,12 +183,13 @@ def test_the_estimate_feedback_changes_the_loop_only_when_asked():
 def test_compiled_and_python_engines_agree_under_noise_sd():
     """The fixed NIMC noise_sd builds (estimate feedback, lowered λ, Kalman
     differentiator) gives the same run on both engines with the same seed (the adaptive
-    one: tests/controllers/test_noise_learning.py)."""
+    one: tests/controllers/test_noise_learning.py). Its command smoother has no symbolic
+    form yet (tests/controllers/test_command_smoother.py), so it is off here."""
     plant = first_order()
     sd = 0.01
     runs = {}
     for engine in ("python", "casadi"):
-        c = NIMC(F1, ExactInverse(plant), noise_sd=sd)
+        c = NIMC(F1, ExactInverse(plant), noise_sd=sd, smooth_command=False)
         assert c.feedback == "estimate"
         runs[engine] = noisy_run(c, plant, sd, engine=engine, t_final=3.0)
     assert runs["casadi"].meta["engine"] != "python"

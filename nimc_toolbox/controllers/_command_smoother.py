@@ -1,0 +1,151 @@
+"""A low-pass on the NIMC's command under a noisy sensor, and why chatter needs one.
+
+Why lowering λ alone does not stop the chatter. White measurement noise reaches the
+command through a linear path (estimator, inner-loop gains, feedback filter) of impulse
+response h (:func:`~nimc_toolbox.controllers._noise_bandwidth.command_noise_response`).
+Its per-sample change Δu is then a stationary Gaussian sequence, and two neighbouring
+values of a zero-mean Gaussian pair of correlation ρ have opposite signs with
+probability arccos(ρ)/π (Sheppard 1899). So the noise flips the input's rate at
+
+    P_flip = arccos(ρ₁)/π,   ρ₁ = Σ g_k g_{k+1} / Σ g_k²,   g = Δh,
+
+of the samples (:func:`flip_probability`; the chatter metric of
+``simulation._metrics`` also asks |Δu| > 1e-3 max|u|, which P_flip ignores, so it is
+an upper bound while the noise dominates Δu). P_flip depends on the *shape* of h, not
+on its size: the noise rule of ``_noise_bandwidth`` shrinks ||Δh|| but leaves ρ₁ near
+-0.4. Measured on Table 4.2 at 1e-3 rad (``noise_sd``, λΔt 0.125): P_flip 0.62, the
+run's chatter 0.61.
+
+The remedy is a low-pass that makes successive Δu correlated: :class:`CommandSmoother`,
+two first-order sections with the pole e^{-ω_c Δt} (a critically damped second-order
+low-pass, unit gain at rest, started at the first command), on the command u before
+the input limits, ω_c = ``SMOOTHER_MULTIPLE`` λ. On that h it gives P_flip 0.33 and the
+run's chatter 0.24. A first-order section does not suffice (P_flip 0.48 at 4 λ): Δ of a
+first-order low-passed white sequence is still nearly white. The smoother is a lag in
+the loop: ``NIMC(noise_sd=σ)`` puts it on fixed inverses only (on the adaptive NIMC
+it made Table 4.3's run at 1e-3 rad 100x worse, 6.4e-4 -> 6.6e-2, and broke
+si_small's under a quantiser), and 4 λ is the measured choice: 2 λ and 3 λ cost more
+MSE on every case of ``benchmarks/noise_goals.py`` (docs/sensors.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..exceptions import InvalidParameterError
+
+__all__ = [
+    "SMOOTHER_MULTIPLE",
+    "SMOOTHER_ORDER",
+    "CommandSmoother",
+    "check_smooth",
+    "flip_probability",
+    "smoother",
+]
+
+SMOOTHER_MULTIPLE = 4.0
+"""ω_c / λ of the command smoother ``noise_sd`` gives a fixed NIMC."""
+
+SMOOTHER_ORDER = 2
+"""Its number of first-order sections."""
+
+
+def flip_probability(response: np.ndarray) -> float:
+    """arccos(ρ₁)/π: how often white noise through ``response`` flips the rate's sign.
+
+    Parameters
+    ----------
+    response : numpy.ndarray of shape (K,)
+        Impulse response h of the command to the measurement (0 before and after).
+
+    Returns
+    -------
+    float
+        The probability that Δu_k Δu_{k-1} < 0 for u = h * n, n white Gaussian
+        (module docstring); NaN for a zero response.
+    """
+    h = np.asarray(response, dtype=float).reshape(-1)
+    g = np.diff(h, prepend=0.0, append=0.0)  # h is 0 before and after it
+    energy = float(g @ g)
+    if energy == 0.0:
+        return math.nan
+    rho = float(g[1:] @ g[:-1]) / energy
+    return math.acos(min(1.0, max(-1.0, rho))) / math.pi
+
+
+class CommandSmoother:
+    """``order`` first-order sections x ← a x + (1 - a) u, a = exp(-ω_c Δt).
+
+    Parameters
+    ----------
+    cutoff_dt : float
+        ω_c Δt, > 0.
+    order : int, default ``SMOOTHER_ORDER``
+
+    Notes
+    -----
+    The sections start at the first command (no transient from zero), so a constant
+    command passes unchanged.
+    """
+
+    def __init__(self, cutoff_dt: float, order: int = SMOOTHER_ORDER) -> None:
+        if not (math.isfinite(cutoff_dt) and cutoff_dt > 0.0):
+            raise InvalidParameterError(f"cutoff_dt must be finite and > 0, got {cutoff_dt!r}")
+        if not (isinstance(order, int) and order >= 1):
+            raise InvalidParameterError(f"order must be an int >= 1, got {order!r}")
+        self.cutoff_dt = float(cutoff_dt)
+        self.order = order
+        self.pole = math.exp(-self.cutoff_dt)
+        self._x: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the state: the next command starts the sections."""
+        self._x = None
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """The smoothed command for the command ``u`` (shape (q,)); ``u`` is not mutated."""
+        u = np.asarray(u, dtype=float)
+        if self._x is None:
+            self._x = np.tile(u, (self.order, 1))
+        a, x, inp = self.pole, self._x, u
+        for i in range(self.order):
+            x[i] = a * x[i] + (1.0 - a) * inp
+            inp = x[i]
+        return x[-1].copy()
+
+
+def check_smooth(
+    smooth_command: bool | None, noise_sd: np.ndarray | None, law: object, robust: bool
+) -> bool:
+    """``NIMC(smooth_command=)``, checked (None: the default).
+
+    The default is on under a positive ``noise_sd`` without an adaptation law in the
+    robust formulation (module docstring).
+
+    Raises
+    ------
+    InvalidParameterError
+        Not a bool or None, or True outside the robust formulation (it needs λ).
+    """
+    if smooth_command is None:
+        noisy = noise_sd is not None and bool(np.any(np.asarray(noise_sd) > 0))
+        return noisy and law is None and robust
+    if not isinstance(smooth_command, bool):
+        raise InvalidParameterError(
+            f"smooth_command must be True, False or None, got {smooth_command!r}"
+        )
+    if smooth_command and not robust:
+        raise InvalidParameterError(
+            "smooth_command=True needs formulation='robust' (its cutoff is 4 λ), got "
+            "the dissertation's formulation"
+        )
+    return smooth_command
+
+
+def smoother(on: bool, inner_bandwidth: float | None) -> CommandSmoother | None:
+    """The run's smoother: ω_c Δt = ``SMOOTHER_MULTIPLE`` λΔt, or None when off."""
+    if not on or inner_bandwidth is None:
+        return None
+    return CommandSmoother(SMOOTHER_MULTIPLE * inner_bandwidth)

@@ -1,0 +1,167 @@
+"""The command smoother noise_sd gives a fixed NIMC, and the flip probability behind it."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.controllers._command_smoother import (
+    SMOOTHER_MULTIPLE,
+    CommandSmoother,
+    check_smooth,
+    flip_probability,
+)
+from nimc_toolbox.controllers._noise_bandwidth import command_noise_response
+from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError
+from nimc_toolbox.references import square
+from nimc_toolbox.simulation import effort_metrics
+
+from .test_noise_bandwidth import F2, double_integrator
+
+# ------------------------------------------------------------ flip probability
+
+
+def monte_carlo_flips(h: np.ndarray, n: int = 400_000) -> float:
+    """The fraction of sign flips of Δu for u = h * white noise, counted."""
+    noise = np.random.default_rng(0).standard_normal(n)
+    du = np.diff(lfilter(h, [1.0], noise))[len(h) :]
+    return float(np.mean(du[1:] * du[:-1] < 0))
+
+
+def test_white_command_flips_two_thirds():
+    """Δ of white noise has ρ₁ = -1/2: arccos(-1/2)/π = 2/3, exactly."""
+    assert flip_probability(np.array([1.0])) == pytest.approx(2.0 / 3.0, abs=1e-15)
+    assert monte_carlo_flips(np.array([1.0])) == pytest.approx(2.0 / 3.0, abs=0.005)
+
+
+@pytest.mark.parametrize("pole", [0.3, 0.8, -0.5])
+def test_flip_probability_is_sheppards_against_a_count(pole):
+    """h a first-order response, and h twice low-passed: the counted flips of a long
+    white-noise run agree with arccos(ρ₁)/π (standard error ~0.001)."""
+    h1 = pole ** np.arange(200)
+    h2 = np.convolve(h1, h1)[:200]
+    for h in (h1, h2):
+        assert flip_probability(h) == pytest.approx(monte_carlo_flips(h), abs=0.006)
+
+
+def test_flip_probability_of_nothing_is_nan():
+    assert math.isnan(flip_probability(np.zeros(5)))
+
+
+# ------------------------------------------------------------ the smoother
+
+
+@pytest.mark.parametrize("cutoff_dt", [0.05, 0.5, 2.0])
+def test_the_smoother_is_a_critically_damped_pair_in_closed_form(cutoff_dt):
+    """From rest at 0, a unit step: two sections of pole a give
+    1 - a^k - k (1 - a) a^k after k samples (the discrete 1 - e^{-t}(1 + t))."""
+    s = CommandSmoother(cutoff_dt)
+    a = math.exp(-cutoff_dt)
+    s.step(np.zeros(2))
+    got = np.array([s.step(np.ones(2))[0] for _ in range(60)])
+    k = np.arange(1, 61)
+    np.testing.assert_allclose(got, 1 - a**k - k * (1 - a) * a**k, rtol=1e-12, atol=1e-15)
+
+
+def test_the_smoother_starts_at_the_first_command_and_does_not_mutate_it():
+    s = CommandSmoother(0.3)
+    u = np.array([2.5, -1.0])
+    for _ in range(3):
+        np.testing.assert_array_equal(s.step(u), u)
+    np.testing.assert_array_equal(u, [2.5, -1.0])
+    s.reset()
+    np.testing.assert_array_equal(s.step(np.array([7.0, 0.0])), [7.0, 0.0])
+
+
+def test_bad_smoother_settings_are_refused_with_their_names():
+    with pytest.raises(InvalidParameterError, match="cutoff_dt"):
+        CommandSmoother(0.0)
+    with pytest.raises(InvalidParameterError, match="order"):
+        CommandSmoother(0.1, order=0)
+    inv = ExactInverse(double_integrator())
+    with pytest.raises(InvalidParameterError, match="smooth_command must be"):
+        NIMC(F2, inv, smooth_command="yes")
+    with pytest.raises(InvalidParameterError, match="smooth_command=True needs"):
+        NIMC(F2, inv, formulation="dissertation", smooth_command=True)
+
+
+# ------------------------------------------------------------ in the NIMC
+
+
+def run(c, plant, sd, engine="auto"):
+    return simulate(
+        plant,
+        c,
+        square(0.2, 0.8, 4.0),
+        0.01,
+        8.0,
+        "rk",
+        measurement_noise=sd,
+        seed=3,
+        engine=engine,
+    )
+
+
+def test_noise_sd_smooths_a_fixed_nimc_only():
+    inv = ExactInverse(double_integrator())
+    assert NIMC(F2, inv, noise_sd=0.01).smooth_command
+    assert not NIMC(F2, inv).smooth_command
+    assert not NIMC(F2, inv, noise_sd=0.0).smooth_command
+    assert not NIMC(F2, inv, noise_sd=0.01, smooth_command=False).smooth_command
+    assert NIMC(F2, inv, smooth_command=True).smooth_command
+
+
+def test_the_adaptive_nimc_is_not_smoothed_by_default():
+    """Any adaptation law turns the default off (on Table 4.3 the lag made the adaptive
+    run 100x worse); the dissertation's formulation has no λ for the cutoff."""
+    sd = np.array([0.01])
+    assert not check_smooth(None, sd, object(), True)
+    assert check_smooth(None, sd, None, True)
+    assert not check_smooth(None, sd, None, False)
+    assert check_smooth(True, sd, object(), True)
+
+
+def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
+    """On y'' = u / 2 with 1 % noise: the applied input is the smoother (ω_c = 4 λ) of
+    the inverse's command 2 w; the run's chatter without the smoother is what
+    arccos(ρ₁)/π of the loop's noise response predicts, and the smoother takes it
+    below 0.3."""
+    plant, sd = double_integrator(), 0.01
+    c = NIMC(F2, ExactInverse(plant), noise_sd=sd)
+    res = run(c, plant, sd)
+    assert res.meta["engine"] == "python"
+    lam_dt = c.inner_bandwidth_used
+    s = CommandSmoother(SMOOTHER_MULTIPLE * lam_dt)
+    w = res.signals["features"][:, 0, 2]
+    expected = np.array([s.step(np.array([2.0 * wk]))[0] for wk in w])
+    np.testing.assert_allclose(res.u[1:, 0], expected, rtol=1e-12, atol=1e-12)
+
+    raw = NIMC(F2, ExactInverse(plant), noise_sd=sd, smooth_command=False)
+    res_raw = run(raw, plant, sd, engine="python")
+    chatter_raw = effort_metrics(res_raw.u[:, 0])["chatter"]
+    chatter = effort_metrics(res.u[:, 0])["chatter"]
+    raw.reset(0.01, np.zeros(1))
+    h = command_noise_response(
+        2,
+        0.01,
+        raw.inner_bandwidth_used / 0.01,
+        raw.estimator,
+        raw.discrete_filter,
+        1.0,
+        raw.feedback,
+    )[:, 0]
+    assert chatter_raw == pytest.approx(flip_probability(h), abs=0.08)
+    assert chatter_raw > 0.45
+    assert chatter < 0.3
+    assert res.mse[0] < 3 * res_raw.mse[0]
+
+
+def test_the_smoother_has_no_compiled_form_and_auto_runs_python():
+    plant = double_integrator()
+    c = NIMC(F2, ExactInverse(plant), noise_sd=0.01)
+    c.reset(0.01, np.zeros(1))
+    with pytest.raises(NotCompilableError, match="smooth_command"):
+        c.casadi_step()
