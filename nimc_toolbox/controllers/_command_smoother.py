@@ -33,16 +33,23 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.signal import lfilter
 
 from ..exceptions import InvalidParameterError
+from ._noise_bandwidth import command_noise_response
 
 __all__ = [
+    "FLIP_TARGET",
+    "MULTIPLE_RANGE",
+    "MULTIPLE_STEP",
     "SMOOTHER_MULTIPLE",
     "SMOOTHER_ORDER",
     "CommandSmoother",
     "check_smooth",
     "flip_probability",
+    "smoothed_response",
     "smoother",
+    "smoother_multiple",
 ]
 
 SMOOTHER_MULTIPLE = 4.0
@@ -50,6 +57,15 @@ SMOOTHER_MULTIPLE = 4.0
 
 SMOOTHER_ORDER = 2
 """Its number of first-order sections."""
+
+FLIP_TARGET = 0.3
+"""The largest :func:`flip_probability` :func:`smoother_multiple` accepts."""
+
+MULTIPLE_RANGE = (2.0, 16.0)
+"""The smallest and largest ω_c / λ :func:`smoother_multiple` tries."""
+
+MULTIPLE_STEP = 0.9
+"""Factor between the multiples it tries (from the largest down)."""
 
 
 def flip_probability(response: np.ndarray) -> float:
@@ -144,8 +160,71 @@ def check_smooth(
     return smooth_command
 
 
-def smoother(on: bool, inner_bandwidth: float | None) -> CommandSmoother | None:
-    """The run's smoother: ω_c Δt = ``SMOOTHER_MULTIPLE`` λΔt, or None when off."""
+def smoothed_response(response: np.ndarray, cutoff_dt: float, order: int = SMOOTHER_ORDER):
+    """``response`` through :class:`CommandSmoother` (from rest), its tail included.
+
+    Parameters
+    ----------
+    response : numpy.ndarray of shape (K,)
+    cutoff_dt : float
+        ω_c Δt.
+    order : int, default ``SMOOTHER_ORDER``
+
+    Returns
+    -------
+    numpy.ndarray of shape (K + T,)
+        T samples more, until the sections' pole has decayed to 1e-16 (times the order).
+    """
+    a = math.exp(-cutoff_dt)
+    tail = math.ceil(order * 37.0 / cutoff_dt)
+    g = np.concatenate([np.asarray(response, dtype=float).reshape(-1), np.zeros(tail)])
+    for _ in range(order):
+        g = lfilter([1.0 - a], [1.0, -a], g)
+    return g
+
+
+def smoother_multiple(response: np.ndarray, inner_bandwidth: float) -> float:
+    """ω_c / λ: the largest multiple whose smoothed noise flips at most ``FLIP_TARGET``.
+
+    Parameters
+    ----------
+    response : numpy.ndarray of shape (K,)
+        The command's response to the measurement
+        (:func:`~nimc_toolbox.controllers._noise_bandwidth.command_noise_response`).
+    inner_bandwidth : float
+        λΔt.
+
+    Returns
+    -------
+    float
+        The largest c = 16 · 0.9^j >= 2 with :func:`flip_probability` of the response
+        through the smoother at ω_c = c λ at most ``FLIP_TARGET``; if none is, the c of
+        the smallest flip probability.
+    """
+    low, c = MULTIPLE_RANGE
+    tried = []
+    while c >= low:
+        p = flip_probability(smoothed_response(response, c * inner_bandwidth))
+        if p <= FLIP_TARGET:
+            return c
+        tried.append((p, c))
+        c *= MULTIPLE_STEP
+    return min(tried)[1]
+
+
+def smoother(on: bool, inner_bandwidth: float | None, path: tuple = ()) -> CommandSmoother | None:
+    """The run's smoother, or None when off.
+
+    ω_c Δt = c λΔt, c the smallest over the outputs of :func:`smoother_multiple` on the
+    command's noise response through ``path`` = (n, Δt, estimator, filter, a, feedback)
+    (:func:`~nimc_toolbox.controllers._noise_bandwidth.command_noise_response`), or
+    ``SMOOTHER_MULTIPLE`` without an estimator.
+    """
     if not on or inner_bandwidth is None:
         return None
-    return CommandSmoother(SMOOTHER_MULTIPLE * inner_bandwidth)
+    c = SMOOTHER_MULTIPLE
+    if path and path[2] is not None:
+        n, dt, estimator, filt, a, feedback = path
+        h = command_noise_response(n, dt, inner_bandwidth / dt, estimator, filt, a, feedback)
+        c = min(smoother_multiple(h[:, j], inner_bandwidth) for j in range(h.shape[1]))
+    return CommandSmoother(c * inner_bandwidth)

@@ -166,9 +166,8 @@ class NIMC(IOSystemExport):
         ``noise_sd``) or the estimator's ŷ_{k-1} ("estimate", the default with it;
         needs an estimator): the feedback path F(s) E(s), E the estimator's low-pass.
     smooth_command : bool, optional
-        A second-order low-pass at 4 λ on the command before the limits
-        (:mod:`~nimc_toolbox.controllers._command_smoother`; Python path only). None:
-        on under ``noise_sd`` without adaptation (robust formulation), else off.
+        A second-order low-pass on the command (``_command_smoother``; Python path
+        only). None: on under ``noise_sd`` without adaptation (robust formulation).
 
     Notes
     -----
@@ -394,7 +393,8 @@ class NIMC(IOSystemExport):
                 self.estimator.reset(dt, y0.copy())
         else:
             self._features = FeatureMap.dissertation(self.n, dt)
-        self._u_smoother = smoother(self.smooth_command, self.inner_bandwidth_used)
+        path = (self.n, dt, self.estimator, self.discrete_filter, self.a0, self.feedback)
+        self._u_smoother = smoother(self.smooth_command, self.inner_bandwidth_used, path)
         if self.structure is Structure.CLASSIC:
             self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
             self._ym = self._model_stepper.reset(self.model.rest_state(y0))

@@ -9,10 +9,13 @@ from scipy.signal import lfilter
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.controllers._command_smoother import (
-    SMOOTHER_MULTIPLE,
+    FLIP_TARGET,
+    MULTIPLE_STEP,
     CommandSmoother,
     check_smooth,
     flip_probability,
+    smoothed_response,
+    smoother_multiple,
 )
 from nimc_toolbox.controllers._noise_bandwidth import command_noise_response
 from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError
@@ -88,6 +91,44 @@ def test_bad_smoother_settings_are_refused_with_their_names():
         NIMC(F2, inv, formulation="dissertation", smooth_command=True)
 
 
+def impulse_through_smoother(h: np.ndarray, cutoff_dt: float, extra: int) -> np.ndarray:
+    s = CommandSmoother(cutoff_dt)
+    s.step(np.zeros(1))  # from rest
+    return np.array([s.step(np.array([x]))[0] for x in np.concatenate([h, np.zeros(extra)])])
+
+
+def test_smoothed_response_is_the_smoother_stepped_on_the_response():
+    h = 0.7 ** np.arange(30) - 0.2 * 0.95 ** np.arange(30)
+    g = smoothed_response(h, 0.4)
+    np.testing.assert_allclose(g, impulse_through_smoother(h, 0.4, len(g) - 30), atol=1e-14)
+    assert abs(g[-1]) < 1e-14
+
+
+@pytest.mark.parametrize("lam_dt", [0.025, 0.05])
+def test_the_multiple_is_the_largest_whose_counted_flips_meet_the_target(lam_dt):
+    """A white command (h = [1]): at the chosen c the smoothed noise, counted in a long
+    run of CommandSmoother itself, flips at most FLIP_TARGET; at the next larger c of
+    the grid it flips more (within the count's standard error)."""
+    c = smoother_multiple(np.array([1.0]), lam_dt)
+
+    def counted(mult):
+        g = impulse_through_smoother(np.array([1.0]), mult * lam_dt, 2000)
+        return monte_carlo_flips(g[np.abs(g) > 1e-18])
+
+    assert counted(c) <= FLIP_TARGET + 0.006
+    assert counted(c / MULTIPLE_STEP) > FLIP_TARGET - 0.006
+
+
+def test_without_a_multiple_that_meets_the_target_the_least_flipping_is_taken():
+    """A response that alternates (ρ₁ near -1) flips at every smoothing of the grid; the
+    rule then takes the multiple of the smallest flip probability."""
+    h = (-1.0) ** np.arange(400) * 0.999 ** np.arange(400)
+    grid = [16 * MULTIPLE_STEP**j for j in range(40) if 16 * MULTIPLE_STEP**j >= 2]
+    flips = [flip_probability(smoothed_response(h, m * 0.3)) for m in grid]
+    assert min(flips) > FLIP_TARGET
+    assert smoother_multiple(h, 0.3) == grid[int(np.argmin(flips))]
+
+
 # ------------------------------------------------------------ in the NIMC
 
 
@@ -134,7 +175,11 @@ def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
     res = run(c, plant, sd)
     assert res.meta["engine"] == "python"
     lam_dt = c.inner_bandwidth_used
-    s = CommandSmoother(SMOOTHER_MULTIPLE * lam_dt)
+    h = command_noise_response(
+        2, 0.01, lam_dt / 0.01, c.estimator, c.discrete_filter, 1.0, c.feedback
+    )
+    assert c._u_smoother.cutoff_dt == pytest.approx(smoother_multiple(h[:, 0], lam_dt) * lam_dt)
+    s = CommandSmoother(c._u_smoother.cutoff_dt)
     w = res.signals["features"][:, 0, 2]
     expected = np.array([s.step(np.array([2.0 * wk]))[0] for wk in w])
     np.testing.assert_allclose(res.u[1:, 0], expected, rtol=1e-12, atol=1e-12)
