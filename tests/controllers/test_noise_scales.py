@@ -102,7 +102,10 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
     """The user trial: a ms-scale stage, noise 1 % of the span, the plant drifted.
 
     Before the pair rule and the wide-dead-zone rule the adaptive run grew (MSE 3.3e-7,
-    27x the fixed loop's 1.2e-8, with README-default identification).
+    27x the fixed loop's 1.2e-8, with README-default identification). The fixed NIMC's
+    command smoother (on by default under noise_sd) trades a little accuracy for the
+    input: measured MSE 2.7e-8 -> 3.4e-8 (verdict tracking -> inaccurate), u peak 2.18
+    -> 0.42, chatter 0.68 -> 0.42.
     """
     plant = stage()
     F = design_filter(10.0, 0.9)
@@ -110,14 +113,23 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
     inverse = identify(plant, F, recipe).inverse
     drifted = plant.with_parameters(c=1.2, g=0.008)
     runs = {}
-    for name, adaptation in (("fixed", None), ("adaptive", Adaptation())):
-        c = NIMC(F, copy.deepcopy(inverse), adaptation=adaptation, noise_sd=1e-4)
+    for name, adaptation, smooth in (
+        ("fixed", None, False),
+        ("smoothed", None, None),
+        ("adaptive", Adaptation(), None),
+    ):
+        c = NIMC(
+            F, copy.deepcopy(inverse), adaptation=adaptation, noise_sd=1e-4, smooth_command=smooth
+        )
         runs[name] = simulate(
             drifted, c, square(6e-3, 1.4e-2, 40.0), 0.1, 80.0, "rk", measurement_noise=1e-4, seed=1
         )
     assert runs["fixed"].verdict.kind.value == "tracking"
     assert runs["adaptive"].verdict.kind.value == "tracking"
     assert runs["adaptive"].mse[0] <= 1.5 * runs["fixed"].mse[0]
+    assert runs["smoothed"].verdict.kind.value in ("tracking", "inaccurate")
+    assert runs["smoothed"].mse[0] <= 1.5 * runs["fixed"].mse[0]
+    assert np.max(np.abs(runs["smoothed"].u)) < np.max(np.abs(runs["fixed"].u)) / 3
 
 
 def test_a_first_order_adaptive_nimc_keeps_its_estimator_under_a_wide_dead_zone():
