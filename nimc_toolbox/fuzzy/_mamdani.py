@@ -45,6 +45,7 @@ from ._mamdani_fast import (
     point_set_plan,
 )
 from ._mamdani_point import point_firing, point_plan
+from ._mamdani_scalar import scalar_evaluate, scalar_plan
 from ._operators import (
     Implication,
     TConorm,
@@ -80,6 +81,7 @@ class Aggregation(str, Enum):
 
 
 _CA = Defuzzifier.CENTRE_AVERAGE
+_F64 = np.dtype(np.float64)
 _NONDECREASING = {Implication.MINI, Implication.PRODUCT}
 _NONINCREASING = {Implication.BOOLEAN, Implication.ARITHMETIC}
 _PIN_ROWS = 64  # batches from this size run on one BLAS thread (see evaluate)
@@ -216,7 +218,8 @@ class MamdaniSystem:
         # many points: the same floats with fewer, smaller arrays (see _mamdani_fast)
         n_terms = [len(v.labels) for v in self.inputs]
         self._firing_plan = firing_plan(self._term_idx, n_terms, self._weights, self.and_method)
-        self._max_set = self._point_set = None
+        self._max_set = self._point_set = self._scalar = None
+        self._one_row = (1, n_in)
         if self._merge and agg is TConorm.MAX:  # mini or product implication
             G_used, product = self._G[self._used], self.implication is Implication.PRODUCT
             self._max_set = max_set_plan(self._order, self._starts, G_used, product)
@@ -224,6 +227,15 @@ class MamdaniSystem:
                 self._point_set = point_set_plan(
                     self._point, self._order, self._starts, G_used, product
                 )
+                if self.defuzzifier is not _CA:  # one point to the crisp output, fused
+                    self._scalar = scalar_plan(
+                        self._point,
+                        self._point_set,
+                        self.defuzzifier is Defuzzifier.CENTROID,
+                        self._trap_y,
+                        self._trap,
+                        self.grid,
+                    )
 
     # ------------------------------------------------------------------ inference
     def firing(self, X: ArrayLike) -> np.ndarray:
@@ -315,6 +327,18 @@ class MamdaniSystem:
         matrix-vector products of the centroid: on the 2-core machine under load two
         threads took longer than the whole inference).
         """
+        scalar = self.__dict__.get("_scalar")
+        if (
+            scalar is not None
+            and type(X) is np.ndarray
+            and X.dtype is _F64
+            and X.shape == self._one_row
+        ):  # a controller's sample: one float row, checked and evaluated in floats
+            x = X.tolist()[0]
+            if all(map(math.isfinite, x)):
+                y = scalar_evaluate(scalar, x)
+                if y is not None:  # else no rule fires: the general path raises or fills
+                    return np.array([y])
         fused, point = getattr(self, "_point_set", None), getattr(self, "_point", None)
         if fused is not None and point is not None and self.defuzzifier is not _CA:
             X = self._check_X(X)

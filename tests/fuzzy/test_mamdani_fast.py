@@ -42,7 +42,7 @@ RNG = np.random.default_rng(7)
 POINTS = np.column_stack([RNG.uniform(-3.0, 4.0, 1200), RNG.uniform(-1.0, 11.0, 1200)])
 POINTS[:3] = [[-1.0, 2.5], [0.5, 5.0], [2.0, 10.0]]  # on corners of the terms
 
-FAST = ("_point", "_point_set", "_firing_plan", "_max_set")
+FAST = ("_point", "_point_set", "_firing_plan", "_max_set", "_scalar")
 
 
 def general(fls: MamdaniSystem) -> MamdaniSystem:
@@ -60,7 +60,21 @@ def assert_same_everywhere(fls: MamdaniSystem, X: np.ndarray) -> None:
     np.testing.assert_array_equal(fls.evaluate(X), slow.evaluate(X))
     for x in X[:40]:
         one = x[None, :].copy()
-        assert fls.evaluate(one)[0] == slow.evaluate(one)[0]
+        assert_same_point(fls, fls.evaluate(one)[0], slow.evaluate(one)[0])
+
+
+def assert_same_point(fls: MamdaniSystem, got: float, want: float) -> None:
+    """Bit for bit, but to round-off where the centroid's grid sums are prepared.
+
+    The mini + centroid one-point kernel (:mod:`nimc_toolbox.fuzzy._clipped_sums`)
+    sums in another order; everything else at one point is the same floats.
+    """
+    scalar = fls._scalar
+    if scalar is not None and scalar.sums is not None:
+        lo, hi = fls.output.universe
+        assert abs(got - want) <= 1e-13 * (hi - lo)
+    else:
+        assert got == want
 
 
 @pytest.mark.parametrize("and_method", ["min", "product", "bounded"])

@@ -45,6 +45,14 @@ POINTS = np.column_stack(
 POINTS[:3] = [[-1.0, 2.5], [0.5, 5.0], [2.0, 10.0]]  # on the corners of the terms
 
 
+def assert_same_point(fls, got, want):
+    """Bit for bit, but to round-off on the mini + centroid kernel (``_clipped_sums``)."""
+    if fls._scalar is not None and fls._scalar.sums is not None:
+        assert abs(got - want) <= 1e-13 * (fls.output.universe[1] - fls.output.universe[0])
+    else:
+        assert got == want
+
+
 @pytest.mark.parametrize("and_method", ["min", "product"])
 @pytest.mark.parametrize(
     ("implication", "defuzzifier"),
@@ -67,12 +75,12 @@ def test_one_point_equals_the_batch_row_bit_for_bit(and_method, implication, def
     )
     assert fls._point is not None  # the fast path is the one under test
     slow = copy.deepcopy(fls)
-    slow._point = None  # the vectorised path, at the same single point
+    slow._point = slow._scalar = None  # the vectorised path, at the same single point
     batch_firing = fls.firing(POINTS)
     for i, x in enumerate(POINTS):
         one = x[None, :].copy()
         np.testing.assert_array_equal(fls.firing(one)[0], batch_firing[i])
-        assert fls.evaluate(one)[0] == slow.evaluate(one)[0]
+        assert_same_point(fls, fls.evaluate(one)[0], slow.evaluate(one)[0])
         assert fls.evaluate(x.tolist())[0] == slow.evaluate(one)[0]  # a list: checked path
     assert np.ptp(batch_firing, axis=0).min() > 0  # every rule fired somewhere
 
@@ -98,9 +106,9 @@ def test_a_two_clause_table_takes_the_pair_path_bit_for_bit(and_method):
     fls = MamdaniSystem([A, B], Y, table, and_method=and_method, default=0.0)
     assert fls._point.pairs is not None
     slow = copy.deepcopy(fls)
-    slow._point = None
+    slow._point = slow._scalar = None
     batch_firing = fls.firing(POINTS)
     for i, x in enumerate(POINTS):
         one = x[None, :].copy()
         np.testing.assert_array_equal(fls.firing(one)[0], batch_firing[i])
-        assert fls.evaluate(one)[0] == slow.evaluate(one)[0]
+        assert_same_point(fls, fls.evaluate(one)[0], slow.evaluate(one)[0])
