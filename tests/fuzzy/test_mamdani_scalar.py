@@ -190,9 +190,23 @@ def test_no_rule_firing_and_bad_points_at_one_point():
             fls.evaluate(x)
         filled = MamdaniSystem([A, B], Y, rules, defuzzifier=defuzzifier, default=-0.5)
         assert filled.evaluate(x)[0] == -0.5
-        for bad in (np.nan, np.inf):
-            with pytest.raises(NonFiniteError, match="X must be finite"):
-                fls.evaluate(np.array([[bad, 3.0]]))
+    every = MamdaniSystem([A, B], Y, RULES)  # inf clipped would fire "high": no clipping
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(NonFiniteError, match="X must be finite"):
+            every.evaluate(np.array([[bad, 3.0]]))
+    narrow = LinguisticVariable(  # "gap" lies between the points of a 5-point grid
+        "y",
+        (-1.0, 1.0),
+        {
+            "n": Triangular(-1.0, -1.0, 0.5),
+            "gap": Triangular(0.1, 0.2, 0.3),
+            "p": Triangular(-0.5, 1.0, 1.0),
+        },
+    )
+    fires = MamdaniSystem([A, B], narrow, [Rule({"a": "mid"}, "gap")], resolution=5)
+    assert fires._scalar is not None
+    with pytest.raises(NumericalError, match="no rule fires"):  # a rule fires, B is empty
+        fires.evaluate(np.array([[0.3, 3.0]]))
     before = x.copy()
     MamdaniSystem([A, B], Y, RULES, default=0.0).evaluate(x)
     np.testing.assert_array_equal(x, before)  # the caller's row is left alone
@@ -211,6 +225,28 @@ def test_terms_out_of_order_are_all_evaluated():
     for x in ([0.1, 1.0], [-0.8, 2.0], [0.5, 0.5]):
         want = reference(fls.inputs, Y, fls.rules, x, "mini", "min", "max", "centroid")
         assert fls.evaluate(np.array([x]))[0] == pytest.approx(want, abs=1e-12)
+
+
+def test_vertical_sides_inside_the_universe():
+    steps = LinguisticVariable(  # corners at 0 and 0.5 where another term is positive too
+        "s",
+        (-2.0, 2.0),
+        {
+            "l": Trapezoidal(-2.0, -2.0, 0.5, 0.5),
+            "m": Triangular(-1.0, 0.0, 1.5),
+            "r": Trapezoidal(0.0, 0.0, 2.0, 2.0),
+        },
+    )
+    table = [
+        Rule({"s": t, "b": tb}, Y.labels[(i + j) % 4])
+        for i, t in enumerate(steps.labels)
+        for j, tb in enumerate(B.labels)
+    ]
+    fls = MamdaniSystem([steps, B], Y, table)
+    assert fls._scalar.pairs is not None and fls._scalar.inputs[0][3] is not None
+    for x in ([0.0, 3.0], [0.5, 3.0], [-2.0, 1.0], [2.0, 7.5], [0.0, 10.0], [0.25, 0.0]):
+        want = reference(fls.inputs, Y, table, x, "mini", "min", "max", "centroid")
+        assert fls.evaluate(np.array([x]))[0] == pytest.approx(want, abs=1e-12), x
 
 
 def test_clipped_sums_are_the_grid_sums_of_the_max():
