@@ -3,12 +3,14 @@
 Run: ``python benchmarks/bench_mamdani.py`` (Markdown table; best of 5 repeats). With
 scikit-fuzzy importable (not a dependency: ``pip install --target DIR scikit-fuzzy``
 and ``PYTHONPATH=DIR``), the same rule base in ``skfuzzy.control`` (7 triangles per
-variable on a 201-point universe, centroid) is timed beside it, one point per call;
-with pyfuzzylite importable (``pip install --target DIR pyfuzzylite``, not a
-dependency either), the same system written by ``to_fll`` (Centroid 201, Minimum
-implication, Maximum aggregation) is timed on the same 10,000 points in one
-vectorised ``process()``. Both peers' outputs are checked against ours first (to
-their integration grids: a few 1e-4).
+variable on a 201-point universe, centroid) is timed beside it, one point per call on
+the same 100 points (a controller's samples: one ``(1, 2)`` row a call); with
+pyfuzzylite importable (``pip install --target DIR pyfuzzylite``, not a dependency
+either), the same system written by ``to_fll`` (Centroid 201, Minimum implication,
+Maximum aggregation) is timed on the same 10,000 points in one vectorised
+``process()``. Each peer is timed interleaved with ours (five rounds, best of each),
+so both see the same load, and its outputs are checked against ours first (to their
+integration grids: a few 1e-4).
 """
 
 from __future__ import annotations
@@ -60,7 +62,11 @@ def fuzzylite_rows(X: np.ndarray) -> list[tuple[str, float, str, str]]:
     gap = float(np.max(np.abs(theirs() - fls.evaluate(X))))
     if gap > 1e-3:  # Centroid 201 integrates by the midpoint rule: 2.4e-4 measured
         raise RuntimeError(f"pyfuzzylite's system gives another output (max gap {gap:.2g})")
-    ours_t, theirs_t = best(lambda: fls.evaluate(X), 3), best(theirs, 3)
+    t_ours, t_theirs = [], []
+    for _ in range(5):  # interleaved, so both see the same load
+        t_ours.append(best(lambda: fls.evaluate(X), 1, repeat=1))
+        t_theirs.append(best(theirs, 1, repeat=1))
+    ours_t, theirs_t = min(t_ours), min(t_theirs)
     return [
         (
             "pyfuzzylite batch, mini + centroid, 10,000 points",
@@ -96,19 +102,36 @@ def skfuzzy_rows() -> list[tuple[str, float, str, str]]:
     ]
     sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
     fls = macvicar_whelan()
-    x = np.array([[0.3, -0.2]])
+    # a controller's samples: 100 points of the table, one (1, 2) float row per call
+    rows = [p[None, :].copy() for p in np.random.default_rng(1).uniform(-1, 1, (100, 2))]
 
-    def sk() -> float:
-        sim.input["e"], sim.input["de"] = 0.3, -0.2
+    def sk(x: np.ndarray) -> float:
+        sim.input["e"], sim.input["de"] = x[0, 0], x[0, 1]
         sim.compute()
         return sim.output["u"]
 
-    if abs(sk() - float(fls.evaluate(x)[0])) > 1e-3:  # the same system, to its grid
-        raise RuntimeError("scikit-fuzzy's system gives another output")
-    ours, theirs = best(lambda: fls.evaluate(x), 2000), best(sk, 200)
+    gap = max(abs(sk(x) - float(fls.evaluate(x)[0])) for x in rows)
+    if gap > 1e-3:  # the same system, to its grid
+        raise RuntimeError(f"scikit-fuzzy's system gives another output (max gap {gap:.2g})")
+
+    def ours() -> None:
+        for x in rows:
+            fls.evaluate(x)
+
+    def theirs() -> None:
+        for x in rows:
+            sk(x)
+
+    t_ours, t_theirs = [], []
+    for _ in range(5):  # interleaved, so both see the same load
+        t_ours.append(best(ours, 20, repeat=1) / len(rows))
+        t_theirs.append(best(theirs, 2, repeat=1) / len(rows))
+    mine, peer = min(t_ours), min(t_theirs)
     return [
-        ("scikit-fuzzy ctrl, mini + centroid, 1 point", theirs * 1e6, "µs", ""),
-        ("scikit-fuzzy / nimc_toolbox, 1 point", theirs / ours, "×", "≥ 10"),
+        ("nimc_toolbox, mini + centroid, 1 point (100 points, one a call)", mine * 1e6, "µs", ""),
+        ("scikit-fuzzy ctrl, mini + centroid, 1 point (same points)", peer * 1e6, "µs", ""),
+        ("scikit-fuzzy / nimc_toolbox, 1 point", peer / mine, "×", "≥ 10"),
+        ("max |scikit-fuzzy - nimc_toolbox|, 100 points", gap, "", ""),
     ]
 
 

@@ -335,7 +335,8 @@ class MamdaniSystem:
             and X.shape == self._one_row
         ):  # a controller's sample: one float row, checked and evaluated in floats
             x = X.tolist()[0]
-            if all(map(math.isfinite, x)):
+            total = sum(x)
+            if total - total == 0.0:  # every value finite (else nan; an overflow: checked path)
                 y = scalar_evaluate(scalar, x)
                 if y is not None:  # else no rule fires: the general path raises or fills
                     return np.array([y])

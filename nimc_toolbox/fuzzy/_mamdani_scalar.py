@@ -188,19 +188,25 @@ def scalar_evaluate(plan: ScalarPlan, x: list[float]) -> float | None:
 
 def _pair_degrees(plan: ScalarPlan, x: list[float]) -> dict[int, float]:
     """The merged degree of each fired output term, for a table of two-clause rules."""
-    nz = []
-    for xi, (lo, hi, terms, starts, ends) in zip(x, plan.inputs, strict=True):
-        xc = lo if xi < lo else (hi if xi > hi else xi)  # np.clip
-        if starts is not None:  # terms in order: only those with a <= xc <= d can be > 0
-            terms = terms[bisect_left(ends, xc) : bisect_right(starts, xc)]
-        for k, a, b, c, d, s1, s2, step1, step2 in terms:
-            rise = (1.0 if xc >= b else 0.0) if step1 else (xc - a) * s1
-            fall = (1.0 if xc <= c else 0.0) if step2 else (d - xc) * s2
-            v = rise if rise < fall else fall  # np.minimum, then np.clip to [0, 1]
-            if v > 0.0:
-                nz.append((k, 1.0 if v > 1.0 else v))
     pairs, product = plan.pairs, plan.product_and
     fired: dict[int, float] = {}
+    if len(x) == 2:  # a PD table: the first clause on input 0, the second on input 1
+        second = _nonzero(plan.inputs[1], x[1])
+        for p, mp in _nonzero(plan.inputs[0], x[0]):
+            row = pairs.get(p)
+            if row is not None:
+                for q, mq in second:
+                    hits = row.get(q)
+                    if hits is not None:
+                        base = mp * mq if product else (mp if mp < mq else mq)
+                        for w, g in hits:
+                            deg = base * w
+                            if deg > fired.get(g, 0.0):
+                                fired[g] = deg
+        return fired
+    nz = []
+    for xi, spec in zip(x, plan.inputs, strict=True):
+        nz += _nonzero(spec, xi)
     for i, (p, mp) in enumerate(nz):
         row = pairs.get(p)
         if row is None:
@@ -215,3 +221,19 @@ def _pair_degrees(plan: ScalarPlan, x: list[float]) -> dict[int, float]:
                 if deg > fired.get(g, 0.0):
                     fired[g] = deg
     return fired
+
+
+def _nonzero(spec: tuple, xi: float) -> list[tuple[int, float]]:
+    """``(flat index, membership)`` of one input's positive memberships at ``xi``."""
+    lo, hi, terms, starts, ends = spec
+    xc = lo if xi < lo else (hi if xi > hi else xi)  # np.clip
+    if starts is not None:  # terms in order: only those with a <= xc <= d can be > 0
+        terms = terms[bisect_left(ends, xc) : bisect_right(starts, xc)]
+    out = []
+    for k, a, b, c, d, s1, s2, step1, step2 in terms:
+        rise = (1.0 if xc >= b else 0.0) if step1 else (xc - a) * s1
+        fall = (1.0 if xc <= c else 0.0) if step2 else (d - xc) * s2
+        v = rise if rise < fall else fall  # np.minimum, then np.clip to [0, 1]
+        if v > 0.0:
+            out.append((k, 1.0 if v > 1.0 else v))
+    return out

@@ -249,6 +249,33 @@ def test_vertical_sides_inside_the_universe():
         assert fls.evaluate(np.array([x]))[0] == pytest.approx(want, abs=1e-12), x
 
 
+def test_two_clause_rules_over_three_inputs():
+    c = LinguisticVariable.uniform("c", (-1.0, 1.0), 3)
+    rules = (
+        [  # every rule two clauses, on varying pairs of inputs
+            Rule({"a": ta, "b": tb}, Y.labels[(i + j) % 4])
+            for i, ta in enumerate(A.labels)
+            for j, tb in enumerate(B.labels)
+        ]
+        + [
+            Rule({"a": ta, "c": tc}, Y.labels[(i * k) % 4], weight=0.8)
+            for i, ta in enumerate(A.labels)
+            for k, tc in enumerate(c.labels)
+        ]
+        + [
+            Rule({"b": tb, "c": tc}, Y.labels[j % 4])
+            for j, tb in enumerate(B.labels)
+            for tc in c.labels
+        ]
+    )
+    fls = MamdaniSystem([A, B, c], Y, rules)
+    assert fls._scalar.pairs is not None
+    X = np.column_stack([POINTS[:25], RNG.uniform(-1.2, 1.2, 25)])
+    for x in X:
+        want = reference(fls.inputs, Y, rules, x, "mini", "min", "max", "centroid")
+        assert fls.evaluate(x[None, :].copy())[0] == pytest.approx(want, abs=1e-12), x
+
+
 def test_clipped_sums_are_the_grid_sums_of_the_max():
     rng = np.random.default_rng(2)
     G = np.clip(rng.uniform(-0.6, 1.0, (5, 40)), 0.0, 1.0)  # rows overlapping in any subset
