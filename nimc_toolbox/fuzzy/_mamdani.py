@@ -325,7 +325,12 @@ class MamdaniSystem:
         -----
         A batch of ``_PIN_ROWS`` points or more runs on one BLAS thread (the two
         matrix-vector products of the centroid: on the 2-core machine under load two
-        threads took longer than the whole inference).
+        threads took longer than the whole inference). One float row (a controller's
+        sample) of triangles and trapezoids under the mini or product implication and
+        max aggregation takes a fused one-point kernel
+        (:mod:`~nimc_toolbox.fuzzy._mamdani_scalar`): the same floats, except the mini
+        + centroid case, whose grid sums come from prepared per-subset sums
+        (:mod:`~nimc_toolbox.fuzzy._clipped_sums`) and agree to round-off.
         """
         scalar = self.__dict__.get("_scalar")
         if (

@@ -3,22 +3,26 @@
 A controller calls :meth:`~nimc_toolbox.fuzzy.MamdaniSystem.evaluate` once per sample
 with one point. Where :func:`~nimc_toolbox.fuzzy._mamdani_fast.point_output_set`
 applies (triangles and trapezoids, min or product premise, mini or product implication
-under max aggregation, centroid or maximum defuzzifier) this kernel gives the same
-floats with less per-call work, all of it prepared once per system:
+under max aggregation, centroid or maximum defuzzifier) this kernel takes its place,
+with all of its set-up done once per system:
 
 * the memberships of every input's terms are computed as in
   :func:`~nimc_toolbox.fuzzy._mamdani_point.point_memberships` (same operations, same
-  order) but only the non-zero ones are kept, tagged with their flat index;
+  order), only for the terms whose support holds the point (two bisections where the
+  terms are in order), and only the non-zero ones are kept;
 * for a table of two-clause rules only the pairs of non-zero memberships are looked
   up (a 7 x 7 PD table fires at most four of its 49 rules), the degrees merged by
   consequent (max, exact) into a dict of the fired output terms;
-* the aggregated set is built from the fired terms' rows only (``I(0, G) = 0`` adds
-  nothing to the max), one ``minimum`` (or product) and one ``maximum`` per term;
-* the centroid is the same two dot products of the full 201-point set (so the same
-  BLAS kernel and the same rounding as the general path's ``B @ w``), then one float
-  division; the maximum defuzzifier the same comparisons.
+* mini + centroid (the PID-FLC's default): the two grid sums of eq 2.21 from the
+  prepared per-subset sums of :mod:`~nimc_toolbox.fuzzy._clipped_sums`, no array at
+  all; equal to the general path to round-off (another summation order);
+* otherwise the aggregated set is built from the fired terms' rows only (``I(0, G) =
+  0`` adds nothing to the max), and the centroid is the same two dot products of the
+  full set as the general path's ``B @ w`` (same BLAS kernel, same rounding), the
+  maximum the same comparisons: bit for bit.
 
-The result equals the general one-point path bit for bit (tests/fuzzy/test_mamdani_scalar.py).
+Tests: tests/fuzzy/test_mamdani_scalar.py (against §2.3 written out in numpy) and
+tests/fuzzy/test_mamdani_point.py, test_mamdani_fast.py (against the general path).
 """
 
 from __future__ import annotations
