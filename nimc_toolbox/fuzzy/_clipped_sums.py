@@ -126,11 +126,23 @@ def clipped_sums(plan: ClippedSums, fired: dict[int, float]) -> tuple[float, flo
         ``sum_r wy_r B_r`` and ``sum_r w_r B_r``.
     """
     singles = plan.singles
-    stack = [(d, singles[g]) for g, d in fired.items() if g in singles]
     num = den = 0.0
+    stack = []
+    for g, d in fired.items():  # single terms here, larger subsets on the stack
+        entry = singles.get(g)
+        if entry is None:  # a row of zeros adds nothing
+            continue
+        h, sums, kids = entry
+        p, q, py, qy = sums[bisect_left(h, d)]  # h[:j] < d <= h[j:]
+        den += p + d * q
+        num += py + d * qy
+        for g2, kid in kids:
+            d2 = fired.get(g2)
+            if d2 is not None:
+                stack.append((d if d < d2 else d2, kid))
     while stack:
         d, (h, sums, kids) = stack.pop()
-        p, q, py, qy = sums[bisect_left(h, d)]  # h[:j] < d <= h[j:]
+        p, q, py, qy = sums[bisect_left(h, d)]
         den += p + d * q
         num += py + d * qy
         for g, kid in kids:
