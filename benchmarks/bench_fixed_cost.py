@@ -1,53 +1,83 @@
 """A 20 s compiled run all-in against the marginal step (issue 32, "no fixed cost per run").
 
 The README's tank (h in [0.8, 1.6] m, outflow k sqrt(h)), dt = 0.01 s, a square
-reference, the fixed NIMC with the exact and with the identified fuzzy inverse:
+reference, the fixed NIMC with the exact and with the identified fuzzy inverse, on the
+drifted plant (k = 0.9):
 
 * marginal: seconds per sample of the compiled loop on a long run (``LONG`` samples
-  minus one chunk, the loop and its JIT library built), on CasADi's VM and JIT-compiled;
+  minus one chunk, the loop built), on CasADi's VM (what a 2,000-sample ``simulate``
+  runs on: it JIT-compiles only from ``JIT_MIN_SAMPLES``) and JIT-compiled;
 * all-in: one ``simulate`` call of 2000 samples (default integrator ``rk_checked``,
-  engine "auto"), the first of its structure in this process and a second with other
-  numbers (another filter settling time: other coefficients, same structure);
-* the compiled part alone of a run (``casadi_step``, the loop, ``run_compiled``), first
-  and second, the rest being the runner's set-up and the integrator check.
+  engine "auto"), in three cases: the first of its structure in this process; *new
+  numbers* (each run another filter settling time: other coefficients, the same
+  structure; median of ``RUNS``); *same numbers* (those runs again; median);
+* all-in / (N x VM marginal) for the last two (goal <= 2);
+* where the time of a run goes (ms per run, mean over the runs of each case): the
+  controller's reset, its ``casadi_step``, the lifted loop, the compiled run itself,
+  the RK4-vs-CVODES check, y_d, the copy of the controller the check keeps for a
+  second attempt, and the rest (reference, result, verdict, ...).
 
-Every run's verdict is checked (tracking) before its time is reported. The JIT
-libraries go to a fresh temporary cache (a first run compiles, as on a new machine;
-``--warm`` keeps ``$NIMC_CACHE_DIR`` / the user's cache instead).
+Every run's verdict is checked (tracking) before its time is reported, and the check's
+attempts are printed (how many were measured on the run, how many reused an earlier
+region). The JIT libraries go to a fresh temporary cache (``--warm`` keeps
+``$NIMC_CACHE_DIR`` / the user's cache instead).
 
 Run: ``python benchmarks/bench_fixed_cost.py`` (Markdown tables, and the load average).
 """
 
 from __future__ import annotations
 
+import copy
 import os
 import sys
 import tempfile
 import time
+import types
+from collections import defaultdict
 
 import casadi as ca
 import numpy as np
 from common import check_tracking, print_table
 
+import nimc_toolbox.simulation._checked as checked_mod
+import nimc_toolbox.simulation._runner as runner_mod
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.design import identify
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant, make_stepper
 from nimc_toolbox.references import square
-from nimc_toolbox.simulation._compiled import CHUNK, closed_loop_function, run_compiled
-
-try:
-    from nimc_toolbox.simulation._compiled import lifted_loop
-except ImportError:  # a release before the lifted step: its numbers are constants
-
-    def lifted_loop(plant_step, step, q):
-        return closed_loop_function(plant_step, step, q), np.zeros(0)
-
+from nimc_toolbox.simulation._compiled import CHUNK, lifted_loop, run_compiled
 
 DT = 0.01
 N = 2000  # a 20 s run
 LONG = 100_000
+RUNS = 9
+SETTLING = np.linspace(2.0, 3.0, RUNS + 1)[1:]  # new numbers per run (the first is 2.0)
+
+SPENT: dict[str, float] = defaultdict(float)
+
+
+def _timed(name: str, fn):
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            SPENT[name] += time.perf_counter() - t0
+
+    return wrapper
+
+
+def instrument() -> None:
+    """Time the parts of a run (wrappers around the functions ``simulate`` calls)."""
+    runner_mod.run_compiled = _timed("compiled run", runner_mod.run_compiled)
+    runner_mod.lifted_loop = _timed("lifted loop", runner_mod.lifted_loop)
+    checked_mod.checked_step_error = _timed("RK4 check", checked_mod.checked_step_error)
+    checked_mod.copy = types.SimpleNamespace(deepcopy=_timed("controller copy", copy.deepcopy))
+    NIMC.reset = _timed("reset", NIMC.reset)
+    NIMC.casadi_step = _timed("casadi_step", NIMC.casadi_step)
+    NIMC.desired_output = _timed("y_d", NIMC.desired_output)
 
 
 def tank() -> Plant:
@@ -68,25 +98,6 @@ def reference(n: int) -> np.ndarray:
     return np.where(t % 10 < 5, 0.8, 1.6)[:, None]
 
 
-def compiled_part(plant: Plant, make, n: int, use_jit: bool) -> float:
-    """Seconds of the compiled part of one run: step, loop, run (fresh controller)."""
-    c = make()
-    stepper = make_stepper(plant, DT, "rk")
-    y0 = stepper.reset(np.array([0.8]))
-    t0 = time.perf_counter()
-    c.reset(DT, y0)
-    step = c.casadi_step()
-    loop, numbers = lifted_loop(stepper.step_function, step, 1)
-    z0 = np.concatenate([stepper.internal_state, step.x0, y0])
-    r = reference(n)
-    p = np.concatenate([plant.p, numbers])
-    run = run_compiled(loop, z0, r, np.zeros_like(r), p, bound=1e6, jit=use_jit)
-    seconds = time.perf_counter() - t0
-    if run.u.shape[0] != n:
-        raise RuntimeError("the compiled run stopped early")
-    return seconds
-
-
 def marginal(plant: Plant, make, use_jit: bool) -> float:
     """Seconds per sample of ``run_compiled`` alone (the loop built, the library loaded)."""
     c = make()
@@ -101,21 +112,37 @@ def marginal(plant: Plant, make, use_jit: bool) -> float:
 
     def once(n: int) -> float:
         t0 = time.perf_counter()
-        run_compiled(loop, z0, r[: n + 1], np.zeros((n + 1, 1)), p, bound=1e6, jit=use_jit)
-        return time.perf_counter() - t0
+        run = run_compiled(loop, z0, r[: n + 1], np.zeros((n + 1, 1)), p, bound=1e6, jit=use_jit)
+        seconds = time.perf_counter() - t0
+        if run.u.shape[0] != n:
+            raise RuntimeError("the long compiled run stopped early")
+        return seconds
 
     once(CHUNK)
     return min((once(LONG) - once(CHUNK)) / (LONG - CHUNK) for _ in range(3))
 
 
-def all_in(plant: Plant, make, what: str, **options) -> float:
-    """Seconds of one 20 s ``simulate`` call (it must track)."""
-    c = make()
+def all_in(plant: Plant, inverse, ts: float, what: str, checks: list) -> float:
+    """Seconds of one 20 s ``simulate`` call with a filter of settling time ``ts``."""
+    c = NIMC(design_filter(ts, order=1), inverse)
     t0 = time.perf_counter()
-    res = simulate(plant, c, square(0.8, 1.6, 10.0), DT, N * DT, **options)
+    res = simulate(plant, c, square(0.8, 1.6, 10.0), DT, N * DT)
     seconds = time.perf_counter() - t0
     check_tracking(res, what)
+    if not res.meta["engine"].startswith("casadi"):
+        raise RuntimeError(f"{what}: ran on {res.meta['engine']}, not compiled")
+    checks.extend(res.meta["integrator_check"]["attempts"])
     return seconds
+
+
+def case(plant: Plant, inverse, settling, what: str) -> tuple[float, dict[str, float], list]:
+    """Median all-in seconds over ``settling`` and the mean breakdown (ms per run)."""
+    SPENT.clear()
+    checks: list = []
+    times = [all_in(plant, inverse, ts, what, checks) for ts in settling]
+    parts = {k: v / len(times) * 1e3 for k, v in SPENT.items()}
+    parts["rest"] = float(np.mean(times)) * 1e3 - sum(parts.values())
+    return float(np.median(times)), parts, checks
 
 
 def main() -> None:
@@ -124,38 +151,41 @@ def main() -> None:
     plant = tank()
     drifted = plant.with_parameters(k=0.9)
     F = design_filter(2.0, order=1)
-    F2 = design_filter(2.5, order=1)
     fuzzy = identify(plant, F).inverse
     exact = ExactInverse(plant)
-    rows = []
+    instrument()
+    rows, breakdown, notes = [], [], []
     for name, inverse in (("exact", exact), ("fuzzy", fuzzy)):
-        first = all_in(drifted, lambda inv=inverse: NIMC(F, inv), f"{name} first")
-        second = all_in(drifted, lambda inv=inverse: NIMC(F2, inv), f"{name} second")
-        jit_first = compiled_part(drifted, lambda inv=inverse: NIMC(F, inv), N, True)
-        part = {
-            (j, k): compiled_part(drifted, lambda inv=inverse, f=f: NIMC(f, inv), N, j)
-            for j in (False, True)
-            for k, f in (("second", F2),)
-        }
+        first, _, c1 = case(drifted, inverse, [2.0], f"{name} first")
+        new, new_parts, c2 = case(drifted, inverse, SETTLING, f"{name} new numbers")
+        same, same_parts, c3 = case(drifted, inverse, SETTLING, f"{name} same numbers")
         vm = marginal(drifted, lambda inv=inverse: NIMC(F, inv), False)
         jit = marginal(drifted, lambda inv=inverse: NIMC(F, inv), True)
         rows += [
             (f"{name}: marginal step, VM", vm * 1e6, "µs", ""),
             (f"{name}: marginal step, JIT", jit * 1e6, "µs", ""),
-            (f"{name}: 20 s simulate all-in, first", first * 1e3, "ms", ""),
-            (f"{name}: 20 s simulate all-in, second", second * 1e3, "ms", "≤ 2× marginal"),
-            (f"{name}: second all-in / (N × VM marginal)", second / (N * vm), "×", "≤ 2"),
-            (f"{name}: compiled part, VM, second", part[(False, "second")] * 1e3, "ms", ""),
-            (f"{name}: compiled part, JIT, first of process", jit_first * 1e3, "ms", ""),
-            (f"{name}: compiled part, JIT, second", part[(True, "second")] * 1e3, "ms", ""),
-            (
-                f"{name}: compiled part JIT second / (N × JIT marginal)",
-                part[(True, "second")] / (N * jit),
-                "×",
-                "≤ 2",
-            ),
+            (f"{name}: 20 s simulate all-in, first of its structure", first * 1e3, "ms", ""),
+            (f"{name}: 20 s simulate all-in, new numbers", new * 1e3, "ms", ""),
+            (f"{name}: 20 s simulate all-in, same numbers", same * 1e3, "ms", ""),
+            (f"{name}: new numbers all-in / (N × VM marginal)", new / (N * vm), "×", "≤ 2"),
+            (f"{name}: same numbers all-in / (N × VM marginal)", same / (N * vm), "×", "≤ 2"),
         ]
+        for part in sorted(set(new_parts) | set(same_parts)):
+            breakdown.append(
+                (f"{name}: {part} (new numbers)", new_parts.get(part, 0.0), "ms", "")
+            )
+            breakdown.append((f"{name}: {part} (same numbers)", same_parts.get(part, 0.0), "ms", ""))
+        for label, c in (("first", c1), ("new", c2), ("same", c3)):
+            reused = sum(bool(a.get("reused")) for a in c)
+            notes.append(
+                f"{name} {label}: {len(c)} check attempts, {reused} reused an earlier region, "
+                f"substeps {sorted({a['substeps'] for a in c})}, largest error "
+                f"{max(a['step_error'] for a in c):.3g}"
+            )
     print_table(rows)
+    print("\nWhere the time of a run goes (ms per run, mean):\n")
+    print_table(breakdown)
+    print("\n" + "\n".join(notes))
     print(f"\nload average {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cores")
 
 

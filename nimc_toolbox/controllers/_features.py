@@ -182,6 +182,17 @@ def robust_features(
     return np.column_stack([x_mid.T, w])
 
 
+_FUNCTIONS: dict[tuple, ca.Function] = {}
+""":meth:`FeatureMap.casadi_function` by (q, the matrices' values): a loop builds its
+step every run, and the same map gives the same function (so the step above it is
+found in its cache too)."""
+
+_MAX_FUNCTIONS = 64
+
+_MAPS: dict[tuple, FeatureMap] = {}
+"""Feature maps by (formulation, n, dt, lam) (at most ``_MAX_FUNCTIONS``)."""
+
+
 @dataclass(frozen=True)
 class FeatureMap:
     """Both formulations as one linear map, for the loop's hot path.
@@ -223,6 +234,10 @@ class FeatureMap:
             ``features(V, past, w) -> D`` with V of shape (q, n + 1), past (n + 1, q),
             w (q, 1) and D (q, n + 1).
         """
+        key = (q, *((a.shape, a.tobytes()) for a in (self.A_v, self.A_p, self.A_w)))
+        hit = _FUNCTIONS.get(key)
+        if hit is not None:
+            return hit
         m = self.A_v.shape[0]
         V = ca.SX.sym("V", q, m)
         past = ca.SX.sym("past", self.A_p.shape[1], q)
@@ -232,7 +247,11 @@ class FeatureMap:
             + ca.mtimes(past.T, ca.DM(self.A_p.T))
             + ca.mtimes(w, ca.DM(self.A_w[None, :]))
         )
-        return ca.Function("features", [V, past, w], [D], ["V", "past", "w"], ["D"])
+        fn = ca.Function("features", [V, past, w], [D], ["V", "past", "w"], ["D"])
+        if len(_FUNCTIONS) >= _MAX_FUNCTIONS:
+            _FUNCTIONS.pop(next(iter(_FUNCTIONS)))
+        _FUNCTIONS[key] = fn
+        return fn
 
     @classmethod
     def robust(cls, n: int, dt: float, lam: float) -> FeatureMap:
@@ -248,7 +267,7 @@ class FeatureMap:
         def f(V, past, w):
             return robust_features(V[None, :], past[:, None], np.array([w]), *args)[0]
 
-        return cls._probe(n, f)
+        return cls._probe(n, f, key=("robust", dt, lam))
 
     @classmethod
     def robust_from_state(cls, n: int, dt: float, lam: float) -> FeatureMap:
@@ -268,7 +287,7 @@ class FeatureMap:
         def f(V, x, w):
             return robust_features(V[None, :], x[:, None], np.array([w]), *args)[0]
 
-        return cls._probe(n, f, n_past=n)
+        return cls._probe(n, f, n_past=n, key=("robust_from_state", dt, lam))
 
     @classmethod
     def dissertation(cls, n: int, dt: float) -> FeatureMap:
@@ -277,10 +296,25 @@ class FeatureMap:
         def f(V, past, w):
             return dissertation_features(np.array([V[0]]), past[:n, None], dt)[0]
 
-        return cls._probe(n, f)
+        return cls._probe(n, f, key=("dissertation", dt))
 
     @classmethod
-    def _probe(cls, n: int, f, n_past: int | None = None) -> FeatureMap:
+    def _probe(cls, n: int, f, n_past: int | None = None, key: tuple = ()) -> FeatureMap:
+        # one map per (formulation, n, dt, lam): a loop resets its features every run
+        key = (n, n_past, *key)
+        hit = _MAPS.get(key)
+        if hit is not None:
+            return hit
+        fm = cls._probe_anew(n, f, n_past)
+        for a in (fm.A_v, fm.A_p, fm.A_w):
+            a.setflags(write=False)  # shared by every run with these numbers
+        if len(_MAPS) >= _MAX_FUNCTIONS:
+            _MAPS.pop(next(iter(_MAPS)))
+        _MAPS[key] = fm
+        return fm
+
+    @classmethod
+    def _probe_anew(cls, n: int, f, n_past: int | None = None) -> FeatureMap:
         m = n + 1 if n_past is None else n_past
         eye, zero = np.eye(n + 1), np.zeros(n + 1)
         eye_p, zero_p = np.eye(m), np.zeros(m)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -79,6 +80,34 @@ def seed_robot_structure() -> list[list[FeatureIndex]]:
         [(r, 0), (r, 1), (r, 2), (theta, 1), (theta, 2)],
         [(r, 0), (r, 2), (theta, 1)],
     ]
+
+
+_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Each :class:`FuzzyInverse`'s last :meth:`~FuzzyInverse.casadi_function` with the value
+of everything it was built from (beside the inverse: copies and pickles stay as they were)."""
+
+
+def _fingerprint(value: Any) -> Any:
+    """A hashable value of ``value`` (arrays by their bytes, objects by their attributes).
+
+    Raises
+    ------
+    TypeError
+        For a value of a kind it does not know (the caller then does not cache).
+    """
+    if value is None or isinstance(value, bool | int | float | str | complex):
+        return (type(value).__name__, value)
+    if isinstance(value, np.ndarray):
+        return ("array", value.shape, value.dtype.str, value.tobytes())
+    if isinstance(value, np.generic):
+        return ("scalar", value.dtype.str, value.tobytes())
+    if isinstance(value, list | tuple):
+        return (type(value).__name__, tuple(_fingerprint(v) for v in value))
+    if isinstance(value, dict):
+        return ("dict", tuple((k, _fingerprint(v)) for k, v in sorted(value.items())))
+    if hasattr(value, "__dict__") and not callable(value):
+        return (type(value).__qualname__, _fingerprint(vars(value)))
+    raise TypeError(f"no value key for {type(value).__name__}")
 
 
 class FuzzyInverse:
@@ -197,6 +226,20 @@ class FuzzyInverse:
             ``fuzzy_inverse(D) -> (u, fault)``: D of shape (q, n + 1), u (q,), fault 1
             where an output is not finite, else 0.
         """
+        # one function per value of the models: a loop builds its step every run
+        try:
+            key = _fingerprint((self.n_outputs, self.order, self.structure, self.models))
+        except (TypeError, ValueError, RecursionError):  # a model this key cannot compare
+            return self._build_casadi_function()
+        hit = _FUNCTIONS.get(self)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        fn = self._build_casadi_function()
+        _FUNCTIONS[self] = (key, fn)  # dropped with the inverse
+        return fn
+
+    def _build_casadi_function(self) -> ca.Function:
+        """:meth:`casadi_function` built anew."""
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
         outs = []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import weakref
 from typing import Any
 
 import casadi as ca
@@ -53,6 +54,11 @@ def nominal_authority(plant: Plant, inverse: PlantInverse) -> float:
         if math.isfinite(value):
             best = max(best, value)
     return best
+
+
+_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Each :class:`ExactInverse`'s last :meth:`~ExactInverse.casadi_function`, with what it
+was built from (kept beside the inverse, not in it: copies and pickles stay as they were)."""
 
 
 class ExactInverse:
@@ -164,6 +170,19 @@ class ExactInverse:
             is checked afterwards against the Python path's root-finder
             (:meth:`compiled_check`).
         """
+        # one function per value of what it is built from (the plant, its parameters,
+        # the threshold and scale): a loop builds its step every run
+        plant, phi = self.plant, self._phi
+        key = (np.asarray(plant.p, dtype=float).tobytes(), float(self.threshold), self.scale)
+        hit = _FUNCTIONS.get(self)
+        if hit is not None and hit[0] is plant and hit[1] is phi and hit[2] == key:
+            return hit[3]
+        fn = self._build_casadi_function()
+        _FUNCTIONS[self] = (plant, phi, key, fn)  # dropped with the inverse
+        return fn
+
+    def _build_casadi_function(self) -> ca.Function:
+        """:meth:`casadi_function` built anew."""
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
         p = ca.DM(self.plant.p)

@@ -371,9 +371,7 @@ class NIMC(IOSystemExport):
         if self.formulation is Formulation.ROBUST:
             bw = self.inner_bandwidth
             if bw is None:
-                speed = max(
-                    float(np.abs(tf.poles()).max()) for tf in self.discrete_filter.continuous
-                )
+                speed = self.discrete_filter.fastest_pole
                 bw = inner_bandwidth_rule(self.n, dt, speed)
                 if self._inner_cap is not None:
                     bw = min(bw, self._inner_cap)
@@ -407,7 +405,7 @@ class NIMC(IOSystemExport):
         self.learning_smoothing_used = pairs = self.learning_smoothing
         if self.law is not None:
             if self._pair_noise is not None:  # noise_sd's pairs: in the run's scales
-                speed = max(float(np.abs(f.poles()).max()) for f in self.discrete_filter.continuous)
+                speed = self.discrete_filter.fastest_pole
                 pairs = pair_smoothing_rule(self.n, dt, self._pair_noise, speed, floor=pairs)
                 self.learning_smoothing_used = pairs
             self._active = self.adapted_inverse = copy.deepcopy(self.inverse)

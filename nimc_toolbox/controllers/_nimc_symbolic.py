@@ -22,6 +22,7 @@ acted at k - 1, and (adaptive strategy) the law's state of
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import casadi as ca
@@ -125,6 +126,51 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     StepFunction
     """
     b = blocks
+    key = None if b.law is not None else _blocks_key(b)
+    if key is not None:
+        hit = _STEPS.get(key[0])
+        if hit is not None and all(x is y for x, y in zip(hit[0], key[1], strict=True)):
+            return dataclasses.replace(hit[1], x0=np.asarray(x0, dtype=float).copy())
+    step = _compose(b, x0)
+    if key is not None:
+        if len(_STEPS) >= _MAX_STEPS:
+            _STEPS.pop(next(iter(_STEPS)))
+        _STEPS[key[0]] = (key[1], step)  # the blocks' functions kept: their ids stay theirs
+    return step
+
+
+_STEPS: dict[tuple, tuple[tuple, StepFunction]] = {}
+"""Composed steps (without the adaptive law) by the value of their blocks: the same
+block functions (each cached by value where it is built: the filter's design, the
+feature map's matrices, the inverse's parameters) and the same numbers give the same
+step function, so the lifted loop, its ``mapaccum`` chunk and its JIT library below it
+are found in their caches instead of being built again every run."""
+
+_MAX_STEPS = 32
+
+
+def _blocks_key(b: NIMCBlocks) -> tuple[tuple, tuple] | None:
+    """(hashable key, the functions it names by identity) of ``b``'s value, or None."""
+    parts: list = []
+    refs: list = []
+    for field in dataclasses.fields(b):
+        v = getattr(b, field.name)
+        if isinstance(v, ca.Function):
+            parts.append(("fn", id(v)))
+            refs.append(v)
+        elif isinstance(v, InputLimits):
+            parts.append(tuple(np.asarray(a, dtype=float).tobytes() for a in (v.low, v.high, v.rate)))
+        elif isinstance(v, np.ndarray):
+            parts.append((v.shape, v.dtype.str, v.tobytes()))
+        elif v is None or isinstance(v, bool | int | float | str):
+            parts.append((type(v).__name__, v))
+        else:  # a block this key does not know how to compare by value: no cache
+            return None
+    return tuple(parts), tuple(refs)
+
+
+def _compose(b: NIMCBlocks, x0: np.ndarray) -> StepFunction:
+    """:func:`nimc_step_function` built anew."""
     q = b.q
     n_head = _head_size(b)
     nl = 0 if b.law is None else b.law.n_states

@@ -31,6 +31,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import block_diag
+from scipy.signal import cont2discrete
 
 from .._validation import as_real_array, check_bool, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, ShapeError
@@ -233,8 +234,11 @@ class DiscreteFilter:
         B = block_diag(*[b[1] for b in blocks])
         C = np.zeros((self.n_channels, A.shape[0]))
         C[np.arange(self.n_channels), np.arange(self.n_channels) * n] = 1.0
-        sys_d = control.c2d(control.ss(A, B, C, 0), self.dt, method=self.method.value)
-        self._ad, self._bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
+        # scipy's cont2discrete, which python-control's c2d of ss(A, B, C, 0) calls (the
+        # same matrices, without building two StateSpace objects)
+        D = np.zeros((C.shape[0], B.shape[1]))
+        ad, bd, _, _, _ = cont2discrete((A, B, C, D), self.dt, method=self.method.value)
+        self._ad, self._bd = np.asarray(ad), np.asarray(bd)
         eye = np.eye(A.shape[0])
         if self.method is Discretization.BACKWARD_DIFF:
             self._mx, self._nx = self._ad, self._bd  # x_k is the state after the update
@@ -244,7 +248,6 @@ class DiscreteFilter:
             half = 0.5 * self.dt
             inv = np.linalg.inv(eye - half * A)
             self._mx, self._nx = inv, half * inv @ B
-        self.discrete = [control.c2d(f, self.dt, method=self.method.value) for f in tfs]
         self._xi = np.zeros(A.shape[0])
         # step path as one matrix on [xi; e]: rows 0..ns-1 give the new xi, the rest the
         # outputs (v, v', ..., v^(n)) channel by channel, v^(n) = b0 e - a.x included
@@ -260,7 +263,7 @@ class DiscreteFilter:
             out_e[j * (n + 1) + n, j] += self._b0[j]
         self._G = np.block([[self._ad, self._bd], [out_x, out_e]])
         self._z = np.zeros(ns + q)
-        self._shared: dict[str, ca.Function] = {}  # CasADi functions, shared by copies
+        self._shared: dict[str, Any] = {"fastest": fastest}  # shared by copies: CasADi functions
 
     def reset(self, e0: ArrayLike | None = None) -> None:
         """Return to rest, or to the steady state of a constant input ``e0`` (v = e0).
@@ -317,6 +320,24 @@ class DiscreteFilter:
         """
         out = advance(self._G, self._xi, e, self._z)
         return out.reshape(self.n_channels, self.order + 1)
+
+    @property
+    def discrete(self) -> list[control.TransferFunction]:
+        """Each channel's ``c2d`` transfer function in z (computed on first use)."""
+        if "discrete" not in self._shared:
+            self._shared["discrete"] = [
+                control.c2d(f, self.dt, method=self.method.value) for f in self.continuous
+            ]
+        return self._shared["discrete"]
+
+    @property
+    def fastest_pole(self) -> float:
+        """max |p| over the continuous channels' poles (rad/s), computed once per design."""
+        if "fastest" not in self._shared:
+            self._shared["fastest"] = max(
+                float(np.abs(f.poles()).max()) for f in self.continuous
+            )
+        return self._shared["fastest"]
 
     @property
     def state(self) -> np.ndarray:
@@ -397,10 +418,7 @@ class DiscreteFilter:
         n = e.shape[0]
         if n == 0:
             return np.zeros((0, self.n_channels, self.order + 1))
-        if "run" not in self._shared:
-            chunk = self.casadi_step().mapaccum("filter_run", RUN_MAPACCUM, {"base": 2})
-            self._shared["run"] = chunk
-        out = _run_chunked(self._shared["run"], xi, e, self.n_channels * (self.order + 1))
+        out = _run_chunked(_run_function(self._G.shape, xi.size), xi, e, self._G)
         return out.reshape(n, self.n_channels, self.order + 1)
 
     def __repr__(self) -> str:
@@ -418,9 +436,35 @@ def _design_key(tfs: list[control.TransferFunction], dt: float, method: Discreti
     return (coef, dt, method.value)
 
 
-def _run_chunked(chunk: ca.Function, xi: np.ndarray, e: np.ndarray, n_out: int) -> np.ndarray:
-    """Run ``chunk`` (a mapaccum of the filter step) over ``e``, xi updated in place."""
+_RUNS: dict[tuple, ca.Function] = {}
+""":meth:`DiscreteFilter.run_casadi`'s ``mapaccum`` by the shape of G: one per filter
+structure, its numbers G an input (a filter of new coefficients builds nothing)."""
+
+
+def _run_function(shape: tuple[int, int], ns: int) -> ca.Function:
+    """:data:`RUN_MAPACCUM` samples of ``G [xi; e]`` with G (column-major) as an input.
+
+    The products with G's zero entries that the constant-G step leaves out add exact
+    zeros here, so the outputs are the same numbers for finite inputs.
+    """
+    key = (tuple(shape), ns)
+    hit = _RUNS.get(key)
+    if hit is None:
+        xi = ca.SX.sym("xi", ns)
+        e = ca.SX.sym("e", shape[1] - ns)
+        g = ca.SX.sym("G", shape[0] * shape[1])
+        out = ca.mtimes(ca.reshape(g, shape[0], shape[1]), ca.vertcat(xi, e))
+        step = ca.Function("filter_step_g", [xi, e, g], [out[:ns], out[ns:]])
+        # expanded: straight-line SX over the chunk, no per-sample call overhead
+        hit = _RUNS[key] = step.mapaccum("filter_run", RUN_MAPACCUM).expand()
+    return hit
+
+
+def _run_chunked(chunk: ca.Function, xi: np.ndarray, e: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Run ``chunk`` (:func:`_run_function`) over ``e`` with the matrix G, xi updated in place."""
+    n_out = G.shape[0] - xi.size
     size = chunk.size2_in(1)
+    g = np.ascontiguousarray(np.tile(G.ravel(order="F"), (size, 1)))
     n = e.shape[0]
     n_chunks = -(-n // size)
     E = np.zeros((n_chunks * size, e.shape[1]))
@@ -429,6 +473,7 @@ def _run_chunked(chunk: ca.Function, xi: np.ndarray, e: np.ndarray, n_out: int) 
     V = np.empty((n_chunks * size, n_out))
     state = np.ascontiguousarray(xi, dtype=float)
     buf, trigger = chunk.buffer()
+    buf.set_arg(2, memoryview(g))
     for c in range(n_chunks):
         rows = slice(c * size, (c + 1) * size)
         buf.set_arg(0, memoryview(state))

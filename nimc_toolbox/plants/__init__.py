@@ -11,6 +11,7 @@ from ._plant import DEFAULT_OPERATING_RANGE, Plant, Residual
 from ._pyfunc import python_function
 from ._reactor import van_de_vusse
 from ._rk_check import RK_CHECK_TOLERANCE, RK_SUBSTEPS, rk_step_error
+from ._rk_check_cache import StepCheck, checked_step_error, clear_check_cache
 from ._roots import SINGULAR_TOLERANCE
 from ._seed import (
     OPERATING_RANGES,
@@ -55,11 +56,14 @@ __all__ = [
     "Residual",
     "SeedStepper",
     "StateSpacePlant",
+    "StepCheck",
     "Stepper",
     "SymplecticEulerStepper",
     "ZOHStepper",
     "ZeroDynamics",
     "as_state_space",
+    "checked_step_error",
+    "clear_check_cache",
     "cylindrical_robot",
     "inverse_agrees",
     "inverted_pendulum",

@@ -60,7 +60,9 @@ def _cvodes_map(stepper: Stepper) -> ca.Function:
     return hit[1]
 
 
-def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
+def rk_step_error(
+    stepper: Stepper, U: np.ndarray, x0: np.ndarray, *, states: np.ndarray | None = None
+) -> float:
     """Largest relative one-step difference between ``stepper`` and CVODES on a run.
 
     Parameters
@@ -71,6 +73,10 @@ def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
         The run's inputs u_1 ... u_N.
     x0 : numpy.ndarray of shape (n_states,)
         The run's initial physical state.
+    states : numpy.ndarray of shape (n_samples + 1, n_internal), optional
+        The states ``stepper.step_function`` advanced in the run, s_0 ... s_N (the
+        compiled loop returns them). Default: the RK4 stepper replays ``U`` from
+        ``x0`` to find them.
 
     Returns
     -------
@@ -82,31 +88,62 @@ def rk_step_error(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> float:
         without samples.
     """
     U = np.asarray(U, dtype=float)
-    N = U.shape[0]
-    if N == 0:
+    if U.shape[0] == 0:
         return 0.0
+    S = run_states(stepper, U, x0) if states is None else np.asarray(states, dtype=float)
+    if S is None:
+        return float("inf")
+    err = step_errors(stepper, U, S)
+    if err is None:
+        return float("inf")
+    worst = float(np.max(err / state_scales(S)))
+    return worst if np.isfinite(worst) else float("inf")
+
+
+def run_states(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
+    """The internal states s_0 ... s_N of ``stepper`` replaying ``U`` from ``x0`` (None: it failed)."""
     try:
         _, X = stepper.run(U, x0)
     except IntegrationError:  # the replay left the finite numbers: nothing to trust
-        return float("inf")
-    S = stepper.internal_from_physical(X)  # the states the step functions advance
-    move = np.abs(np.diff(S, axis=0))
+        return None
+    return stepper.internal_from_physical(X)  # the states the step functions advance
+
+
+def state_scales(S: np.ndarray) -> np.ndarray:
+    """Each state's range over a run (peak-to-peak; flat: its largest magnitude, else 1)."""
     scale = np.ptp(S, axis=0)
     flat = scale <= 0.0
     scale[flat] = np.max(np.abs(S[:, flat]), axis=0) if flat.any() else 0.0
     scale[scale <= 0.0] = 1.0
+    return scale
+
+
+def step_errors(stepper: Stepper, U: np.ndarray, S: np.ndarray) -> np.ndarray | None:
+    """Per state, the largest absolute RK4-vs-CVODES difference above the noise.
+
+    Measured at :data:`CHECK_SAMPLES` steps S[k] -> S[k + 1] of the run (half spread
+    evenly, half where the state moved most relative to its range).
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_internal,) or None
+        None where CVODES failed where RK4 went (the run is not trustworthy).
+    """
+    N = U.shape[0]
+    scale = state_scales(S)
+    move = np.abs(np.diff(S, axis=0))
     half = CHECK_SAMPLES // 2
     spread = np.linspace(0, N - 1, min(N, half)).round().astype(int)
-    fastest = np.argsort(np.max(move / scale, axis=1))[-half:]
+    with np.errstate(invalid="ignore"):
+        fastest = np.argsort(np.max(move / scale, axis=1))[-half:]
     ks = np.unique(np.concatenate([spread, fastest]))  # 0-based: the step S[k] -> S[k + 1]
     ks = np.resize(ks, CHECK_SAMPLES)  # a fixed count (repeats): one mapped function
     try:
         p = np.tile(np.asarray(stepper.plant.p, dtype=float).reshape(-1, 1), (1, ks.size))
         ref = np.asarray(_cvodes_map(stepper)(S[ks].T, U[ks].T, p)).T
     except RuntimeError:  # CVODES failed where RK4 went: the run is not trustworthy
-        return float("inf")
+        return None
     # below CVODES's own accuracy the difference says nothing about RK4
     floor = CVODES_NOISE * (1.0 + np.abs(ref))
-    err = np.maximum(np.abs(S[ks + 1] - ref) - floor, 0.0) / scale
-    worst = float(np.max(err)) if err.size else 0.0
-    return worst if np.isfinite(worst) else float("inf")
+    err = np.maximum(np.abs(S[ks + 1] - ref) - floor, 0.0)
+    return np.max(err, axis=0)

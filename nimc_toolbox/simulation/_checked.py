@@ -5,11 +5,17 @@ it, so every default run was on the Python path. RK4 compiles. :func:`run_checke
 runs the loop with :data:`~nimc_toolbox.plants.RK_SUBSTEPS` [0] RK4 steps per sample
 (``engine="auto"`` compiles it when the controller has a symbolic step), then measures
 on the run itself how far each RK4 step is from a CVODES step from the same state under
-the same input (:func:`~nimc_toolbox.plants.rk_step_error`). Above
+the same input (:func:`~nimc_toolbox.plants.rk_step_error`; a compiled run hands over the
+plant states it advanced, a Python run's are replayed). The CVODES steps are taken once
+per plant step, parameters and region (:func:`~nimc_toolbox.plants.checked_step_error`):
+a later run whose states and inputs stay inside the box an earlier passing check's run
+covered, and move no faster in a sample, reuses that check's measured differences
+(divided by its own state ranges; ``"reused": True`` in its attempt), and is checked on
+its own samples wherever it leaves it. Above
 :data:`~nimc_toolbox.plants.RK_CHECK_TOLERANCE` it runs again with the next count of
 substeps from a copy of the controller taken before the first attempt, and past the
 last count on CVODES itself. ``meta["integrator_check"]`` records the substeps, the
-measured error and the attempts.
+measured error and the attempts (each with ``substeps``, ``step_error``, ``reused``).
 """
 
 from __future__ import annotations
@@ -21,13 +27,13 @@ from typing import Any
 import numpy as np
 
 from ..controllers import Controller
-from ..plants import RK_CHECK_TOLERANCE, RK_SUBSTEPS, Plant, make_stepper, rk_step_error
+from ..plants import RK_CHECK_TOLERANCE, RK_SUBSTEPS, Plant, checked_step_error, make_stepper
 from ..references import initial_state
 from ._result import SimResult
 
 __all__ = ["run_checked"]
 
-Attempt = Callable[[Controller, str, dict[str, Any]], SimResult]
+Attempt = Callable[[Controller, str, dict[str, Any]], tuple[SimResult, np.ndarray | None]]
 
 
 def run_checked(
@@ -43,8 +49,9 @@ def run_checked(
     Parameters
     ----------
     attempt : callable
-        ``attempt(controller, integrator, options) -> SimResult``: one run of the
-        loop with that integrator name and CasADi options.
+        ``attempt(controller, integrator, options) -> (SimResult, states)``: one run
+        of the loop with that integrator name and CasADi options, and the plant's
+        internal states s_0 ... s_N the run advanced (None: the check replays them).
     controller : Controller
         The user's controller. Every attempt runs it; before a second attempt it is
         put back to the state it had before the first (from a deep copy), so its state
@@ -77,17 +84,19 @@ def run_checked(
         if i:
             _restore(controller, pristine)
         opts = {**options, "number_of_finite_elements": m}
-        res = attempt(controller, "rk", opts)
+        res, states = attempt(controller, "rk", opts)
         start = initial_state(plant, res.r[0]) if x0 is None else np.asarray(x0, dtype=float)
-        err = rk_step_error(make_stepper(plant, dt, "rk", **opts), res.u[1:], start)
-        tried.append({"substeps": m, "step_error": err})
+        stepper = make_stepper(plant, dt, "rk", **opts)
+        check = checked_step_error(stepper, res.u[1:], start, states=states)
+        err = check.error
+        tried.append({"substeps": m, "step_error": err, "reused": check.reused})
         if err <= RK_CHECK_TOLERANCE:
             return _mark(res, tried, "rk")
         if pristine is None:
             return _mark(res, tried, "rk (the check failed; the controller cannot be copied)")
     _restore(controller, pristine)
     rest = {k: v for k, v in options.items() if k != "number_of_finite_elements"}
-    return _mark(attempt(controller, "cvodes", rest), tried, "cvodes")
+    return _mark(attempt(controller, "cvodes", rest)[0], tried, "cvodes")
 
 
 def _restore(controller: Controller, pristine: Controller) -> None:

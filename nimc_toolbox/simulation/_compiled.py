@@ -188,6 +188,10 @@ class CompiledRun:
         The loop state before the last chunk that ran.
     z : numpy.ndarray of shape (chunk, nz)
         The loop state after each sample of that chunk (padding included).
+    states : numpy.ndarray of shape (n_done, keep_states), optional
+        The first ``keep_states`` entries of the loop state after samples 1 ... n_done
+        (the plant's internal state s_k when ``keep_states`` is its size; None when
+        not asked for).
     """
 
     u: np.ndarray
@@ -197,6 +201,7 @@ class CompiledRun:
     engine: str
     z_start: np.ndarray
     z: np.ndarray
+    states: np.ndarray | None = None
 
     def state_after(self, k: int) -> np.ndarray:
         """The loop state after sample ``k`` (in the last chunk, or just before it).
@@ -226,6 +231,7 @@ def run_compiled(
     jit: bool,
     on_chunk: Callable[[int], None] | None = None,
     expand: bool = True,
+    keep_states: int = 0,
 ) -> CompiledRun:
     """Run the loop over samples 1 ... N, stopping after the chunk where it went bad.
 
@@ -249,6 +255,9 @@ def run_compiled(
         Called with the number of samples done after every chunk (a progress bar).
     expand : bool, default True
         Try to expand the step to SX (False: keep its MX matrix operations).
+    keep_states : int, default 0
+        Keep the first that many entries of the loop state after every sample
+        (:attr:`CompiledRun.states`; the plant's states for the integrator check).
 
     Returns
     -------
@@ -279,6 +288,7 @@ def run_compiled(
     Z = np.empty((size, nz))  # the states of the running chunk only
     U, Y = np.empty((total, q)), np.empty((total, q))
     S, Fl = np.empty((total, nsig)), np.empty((total, 2))
+    kept = np.empty((total, keep_states)) if keep_states else None
     z = np.ascontiguousarray(np.asarray(z0, dtype=float).ravel())
     buf, trigger = chunk.buffer()
     buf.set_arg(3, memoryview(P))
@@ -297,6 +307,8 @@ def run_compiled(
         take = min(size, N - done)
         done += take
         z = Z[take - 1].copy()
+        if kept is not None:
+            kept[rows] = Z[:, :keep_states]
         if on_chunk is not None:
             on_chunk(done)
         f, u, y = Fl[rows][:take], U[rows][:take], Y[rows][:take]
@@ -304,7 +316,8 @@ def run_compiled(
             np.all(f == 0) and np.all(np.isfinite(u)) and np.all((y >= bound[0]) & (y <= bound[1]))
         ):
             break
-    return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine, z_start, Z)
+    states = None if kept is None else kept[:done]
+    return CompiledRun(U[:done], Y[:done], S[:done], Fl[:done], engine, z_start, Z, states)
 
 
 def _chunk(loop: ca.Function, size: int, expand: bool) -> ca.Function:

@@ -184,8 +184,10 @@ def simulate(
         if not isinstance(plant, Plant):
             raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
 
-        def attempt(ctrl: Controller, integ: str, opts: dict[str, Any]) -> SimResult:
-            return simulate(
+        def attempt(
+            ctrl: Controller, integ: str, opts: dict[str, Any]
+        ) -> tuple[SimResult, np.ndarray | None]:
+            return _run_once(
                 plant,
                 ctrl,
                 reference,
@@ -205,6 +207,55 @@ def simulate(
             )
 
         return run_checked(attempt, controller, plant, dt, x0, integrator_options)
+    return _run_once(
+        plant,
+        controller,
+        reference,
+        dt,
+        t_final,
+        integrator,
+        x0=x0,
+        output_disturbance=output_disturbance,
+        measurement_noise=measurement_noise,
+        quantization=quantization,
+        seed=seed,
+        bound=bound,
+        progress=progress,
+        engine=engine,
+        jit=jit,
+        **integrator_options,
+    )[0]
+
+
+def _run_once(
+    plant: Plant,
+    controller: Controller,
+    reference: str | np.ndarray | Callable[[float], Any],
+    dt: float,
+    t_final: float,
+    integrator: str,
+    *,
+    x0: np.ndarray | None,
+    output_disturbance: np.ndarray | Callable[[float], Any] | None,
+    measurement_noise: NoiseSpec,
+    quantization: float | np.ndarray | None,
+    seed: int | None,
+    bound: float | None,
+    progress: bool,
+    engine: str,
+    jit: bool | None,
+    **integrator_options: Any,
+) -> tuple[SimResult, np.ndarray | None]:
+    """One run of :func:`simulate` on one integrator (not ``"rk_checked"``).
+
+    Returns
+    -------
+    SimResult
+    numpy.ndarray of shape (n_done + 1, n_internal) or None
+        The plant's internal states s_0 ... s_last as the compiled loop advanced them
+        (None on the Python path and the C loop): the integrator check reads them
+        instead of replaying the run.
+    """
     dt = check_positive(dt, "dt")
     t_final = check_positive(t_final, "t_final")
     bound_given = bound is not None
@@ -258,10 +309,11 @@ def simulate(
         step_fn = None  # the adaptive NIMC: in mapaccum it is slower than Python
     used = "python"
     newton_check = None
+    states = None
     if step_fn is not None:
         use_jit = jit if jit is not None else N >= JIT_MIN_SAMPLES
         try:
-            last, cause, t_bad, signals, used = _loop_casadi(
+            last, cause, t_bad, signals, used, states = _loop_casadi(
                 loop_stepper,
                 step_fn,
                 r,
@@ -295,6 +347,7 @@ def simulate(
             y[0] = stepper.reset(x0) + dist[0]
             controller.reset(dt, y0_meas.copy())
             step_fn = None
+            states = None
     if step_fn is None:
         last, cause, t_bad, signals = _loop_python(
             stepper,
@@ -370,7 +423,7 @@ def simulate(
             "quantization": qsteps.tolist(),
             "seed": 0 if seed is None else int(seed),
         }
-    return SimResult(
+    result = SimResult(
         t=t,
         r=r,
         y_d=y_d,
@@ -387,6 +440,7 @@ def simulate(
         signals=signals,
         meta=meta,
     )
+    return result, (None if states is None or last == 0 else states)
 
 
 def _describe_noise(spec: NoiseSpec) -> Any:
@@ -548,8 +602,11 @@ def _loop_casadi(
     name: str,
     c_sources: dict | None = None,
     sensor: tuple[np.ndarray, np.ndarray] | None = None,
-) -> tuple[int, str, float | None, dict[str, np.ndarray], str]:
+) -> tuple[int, str, float | None, dict[str, np.ndarray], str, np.ndarray | None]:
     """The compiled loop with the Python loop's verdicts; fills y, u in place.
+
+    Returns (last, cause, t_bad, signals, engine, states) with ``states`` the plant's
+    internal states s_0 ... s_last the loop advanced (None from the C loop).
 
     ``c_sources``: run the C loop of :mod:`.c_loop` on them instead of ``mapaccum``.
     ``sensor``: (noise, quantiser steps): the loop carries the measurement
@@ -607,6 +664,7 @@ def _loop_casadi(
                 jit=jit,
                 on_chunk=on_chunk,
                 expand=step_fn.expand,
+                keep_states=stepper.internal_state.size,
             )
     finally:
         if bar is not None:
@@ -643,7 +701,10 @@ def _loop_casadi(
     if step_fn.finish is not None:  # e.g. the adaptive NIMC's adapted inverse
         ns = stepper.internal_state.size
         step_fn.finish(run.state_after(last)[ns : ns + step_fn.n_states], signals)
-    return last, cause, t_bad, signals, run.engine
+    states = getattr(run, "states", None)
+    if states is not None:
+        states = np.vstack([z0[None, : states.shape[1]], states[: min(last, n)]])
+    return last, cause, t_bad, signals, run.engine, states
 
 
 def _stop_band(plant: Plant, r: np.ndarray, bound: float | None) -> tuple[np.ndarray, np.ndarray]:
