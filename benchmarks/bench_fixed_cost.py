@@ -171,10 +171,10 @@ def main() -> None:
             (f"{name}: same numbers all-in / (N × VM marginal)", same / (N * vm), "×", "≤ 2"),
         ]
         for part in sorted(set(new_parts) | set(same_parts)):
+            breakdown.append((f"{name}: {part} (new numbers)", new_parts.get(part, 0.0), "ms", ""))
             breakdown.append(
-                (f"{name}: {part} (new numbers)", new_parts.get(part, 0.0), "ms", "")
+                (f"{name}: {part} (same numbers)", same_parts.get(part, 0.0), "ms", "")
             )
-            breakdown.append((f"{name}: {part} (same numbers)", same_parts.get(part, 0.0), "ms", ""))
         for label, c in (("first", c1), ("new", c2), ("same", c3)):
             reused = sum(bool(a.get("reused")) for a in c)
             notes.append(

@@ -159,7 +159,8 @@ def _blocks_key(b: NIMCBlocks) -> tuple[tuple, tuple] | None:
             parts.append(("fn", id(v)))
             refs.append(v)
         elif isinstance(v, InputLimits):
-            parts.append(tuple(np.asarray(a, dtype=float).tobytes() for a in (v.low, v.high, v.rate)))
+            limits = (v.low, v.high, v.rate)
+            parts.append(tuple(np.asarray(a, dtype=float).tobytes() for a in limits))
         elif isinstance(v, np.ndarray):
             parts.append((v.shape, v.dtype.str, v.tobytes()))
         elif v is None or isinstance(v, bool | int | float | str):

@@ -332,11 +332,9 @@ class DiscreteFilter:
 
     @property
     def fastest_pole(self) -> float:
-        """max |p| over the continuous channels' poles (rad/s), computed once per design."""
+        """The largest |p| of the continuous channels' poles (rad/s), computed once per design."""
         if "fastest" not in self._shared:
-            self._shared["fastest"] = max(
-                float(np.abs(f.poles()).max()) for f in self.continuous
-            )
+            self._shared["fastest"] = max(float(np.abs(f.poles()).max()) for f in self.continuous)
         return self._shared["fastest"]
 
     @property

@@ -101,7 +101,7 @@ def rk_step_error(
 
 
 def run_states(stepper: Stepper, U: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
-    """The internal states s_0 ... s_N of ``stepper`` replaying ``U`` from ``x0`` (None: it failed)."""
+    """The internal states s_0 ... s_N of ``stepper`` replaying ``U`` from ``x0`` (None: failed)."""
     try:
         _, X = stepper.run(U, x0)
     except IntegrationError:  # the replay left the finite numbers: nothing to trust
