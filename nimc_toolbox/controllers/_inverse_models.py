@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 import weakref
@@ -152,6 +153,16 @@ class ExactInverse:
         """
         u = self._phi(D)
         return u * self.scale if self.scale != 1.0 else u
+
+    def __deepcopy__(self, memo: dict) -> ExactInverse:
+        # the plant is shared, not copied (read-only, as StateFuzzyInverse's): copying a
+        # controller (simulate's integrator check keeps one) then costs no model copy
+        memo.setdefault(id(self.plant), self.plant)
+        other = object.__new__(type(self))
+        memo[id(self)] = other
+        for key, value in self.__dict__.items():
+            setattr(other, key, copy.deepcopy(value, memo))
+        return other
 
     def casadi_function(self) -> ca.Function:
         """The inverse as a CasADi function (the compiled loop, C export).
