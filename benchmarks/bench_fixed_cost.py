@@ -73,7 +73,9 @@ def instrument() -> None:
     """Time the parts of a run (wrappers around the functions ``simulate`` calls)."""
     runner_mod.run_compiled = _timed("compiled run", runner_mod.run_compiled)
     runner_mod.lifted_loop = _timed("lifted loop", runner_mod.lifted_loop)
-    checked_mod.checked_step_error = _timed("RK4 check", checked_mod.checked_step_error)
+    for name in ("checked_step_error", "rk_step_error"):  # "rk_step_error": before 0.3
+        if hasattr(checked_mod, name):
+            setattr(checked_mod, name, _timed("RK4 check", getattr(checked_mod, name)))
     checked_mod.copy = types.SimpleNamespace(deepcopy=_timed("controller copy", copy.deepcopy))
     NIMC.reset = _timed("reset", NIMC.reset)
     NIMC.casadi_step = _timed("casadi_step", NIMC.casadi_step)
@@ -132,6 +134,8 @@ def all_in(plant: Plant, inverse, ts: float, what: str, checks: list) -> float:
     if not res.meta["engine"].startswith("casadi"):
         raise RuntimeError(f"{what}: ran on {res.meta['engine']}, not compiled")
     checks.extend(res.meta["integrator_check"]["attempts"])
+    if len(checks) > 1 and checks[-1]["substeps"] != checks[0]["substeps"]:
+        raise RuntimeError(f"{what}: the check chose other substeps (the runs differ in kind)")
     return seconds
 
 
