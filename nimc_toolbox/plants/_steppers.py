@@ -704,6 +704,19 @@ def _probe(kind: str) -> ca.Function:
     return _PROBES[kind]
 
 
+_KNOWN: dict[tuple[str, str], bool] = {}
+"""Whether an integrator kind knows an option name (asked once: a run checks its options)."""
+
+
+def _known_option(kind: str, name: str) -> bool:
+    key = (kind, name)
+    if key not in _KNOWN:
+        if len(_KNOWN) >= 1024:  # bounded: names come from callers
+            _KNOWN.clear()
+        _KNOWN[key] = bool(_probe(kind).has_option(name))
+    return _KNOWN[key]
+
+
 def _check_integrator_options(kind: str, options: Any) -> None:
     """Raise naming every option the CasADi integrator ``kind`` does not know."""
     if options is None:
@@ -712,7 +725,7 @@ def _check_integrator_options(kind: str, options: Any) -> None:
         raise InvalidParameterError(
             f"options must be a dict of CasADi option names to values, got {options!r}"
         )
-    unknown = [k for k in options if not _probe(kind).has_option(k)]
+    unknown = [k for k in options if not _known_option(kind, k)]
     if not unknown:
         return
     where = []
