@@ -2,9 +2,10 @@
 
 CasADi writes no C for CVODES, so a run on it cannot be compiled; RK4 under the same
 zero-order hold compiles (straight-line SX) but its accuracy depends on the plant and
-on dt. :func:`rk_step_error` measures it on the run itself: the RK4 stepper replays
-the run's inputs from its initial state (one ``mapaccum`` call, the same step function
-the run used), and at :data:`CHECK_SAMPLES` of the visited samples (evenly spread, and
+on dt. :func:`rk_step_error` measures it on the run itself: on the plant states the
+run advanced (a compiled run returns them; otherwise the RK4 stepper replays the run's
+inputs from its initial state, one ``mapaccum`` call of the same step function), and
+at :data:`CHECK_SAMPLES` of the visited samples (evenly spread, and
 those where the state moved most) one CVODES step (abstol = reltol = 1e-12, the
 ``"cvodes"`` integrator's own setting) from the same state under the same input is
 compared with the RK4 step. The error of each state is relative to the range that
@@ -12,7 +13,8 @@ state covered over the run (its own scale, whatever the plant's units).
 
 :func:`~nimc_toolbox.simulate` takes :data:`RK_SUBSTEPS` [0] RK4 steps per sample
 first and reruns with the next count while the error is above
-:data:`RK_CHECK_TOLERANCE`; past the last count it runs on CVODES.
+:data:`RK_CHECK_TOLERANCE`; past the last count it runs on CVODES. It takes the CVODES
+steps once per region (:func:`~nimc_toolbox.plants.checked_step_error`).
 """
 
 from __future__ import annotations
