@@ -54,14 +54,16 @@ already maps that pole to a continuous-time equivalent about 9 % slower
 (ln(1/(1 + 0.2)) / 0.2 = -0.91), and the error grows quickly beyond."""
 
 
-RUN_MAPACCUM = 256
+RUN_MAPACCUM = 64
+"""Samples per CasADi ``mapaccum`` call of :meth:`DiscreteFilter.run_casadi` (the chunk
+is expanded to straight-line code once per filter structure: a short chunk builds
+fast, and its calls cost little)."""
 
 _DESIGNS: dict[tuple, dict[str, Any]] = {}
 """Filters already discretised, by (coefficients, dt, method): a loop resets its filter
 every run, and python-control's c2d took about 6 ms of a 2,000-sample compiled run."""
 
 _MAX_DESIGNS = 64
-"""Samples per CasADi ``mapaccum`` call of :meth:`DiscreteFilter.run_casadi`."""
 
 
 class Discretization(str, Enum):
