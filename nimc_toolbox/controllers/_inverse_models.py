@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
+import weakref
 from typing import Any
 
 import casadi as ca
@@ -53,6 +55,11 @@ def nominal_authority(plant: Plant, inverse: PlantInverse) -> float:
         if math.isfinite(value):
             best = max(best, value)
     return best
+
+
+_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Each :class:`ExactInverse`'s last :meth:`~ExactInverse.casadi_function`, with what it
+was built from (kept beside the inverse, not in it: copies and pickles stay as they were)."""
 
 
 class ExactInverse:
@@ -147,6 +154,16 @@ class ExactInverse:
         u = self._phi(D)
         return u * self.scale if self.scale != 1.0 else u
 
+    def __deepcopy__(self, memo: dict) -> ExactInverse:
+        # the plant is shared, not copied (read-only, as StateFuzzyInverse's): copying a
+        # controller (simulate's integrator check keeps one) then costs no model copy
+        memo.setdefault(id(self.plant), self.plant)
+        other = object.__new__(type(self))
+        memo[id(self)] = other
+        for key, value in self.__dict__.items():
+            setattr(other, key, copy.deepcopy(value, memo))
+        return other
+
     def casadi_function(self) -> ca.Function:
         """The inverse as a CasADi function (the compiled loop, C export).
 
@@ -164,6 +181,19 @@ class ExactInverse:
             is checked afterwards against the Python path's root-finder
             (:meth:`compiled_check`).
         """
+        # one function per value of what it is built from (the plant, its parameters,
+        # the threshold and scale): a loop builds its step every run
+        plant, phi = self.plant, self._phi
+        key = (np.asarray(plant.p, dtype=float).tobytes(), float(self.threshold), self.scale)
+        hit = _FUNCTIONS.get(self)
+        if hit is not None and hit[0] is plant and hit[1] is phi and hit[2] == key:
+            return hit[3]
+        fn = self._build_casadi_function()
+        _FUNCTIONS[self] = (plant, phi, key, fn)  # dropped with the inverse
+        return fn
+
+    def _build_casadi_function(self) -> ca.Function:
+        """:meth:`casadi_function` built anew."""
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
         p = ca.DM(self.plant.p)
