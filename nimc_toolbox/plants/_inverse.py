@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_float_array
 from ..exceptions import NotInvertibleError, NumericalError, ShapeError
+from ._newton_replica import NewtonReplica
 from ._pyfunc import python_function
 from ._roots import (
     NEWTON_OPTIONS,
@@ -127,9 +128,15 @@ class PlantInverse:
             u0m, dm, pm = ca.MX.sym("u0", q), ca.MX.sym("d", d.numel()), ca.MX.sym("p", p.numel())
             dp = ca.vertcat(dm, pm)
             um = solver(u0m, dp)
-            self._newton = ca.Function(
+            self._rootfinder = ca.Function(
                 "phi_from", [u0m, dm, pm], [um, g(um, dp), measure(dm, um, pm)]
             )
+            """CasADi's root-finder from a start: ``(u0, d, p) -> (u, f, authority)``."""
+            self._newton: ca.Function | NewtonReplica = self._rootfinder
+            if q == 1:  # the same iterates at a fraction of the cost (its own 1x1 solve)
+                self._newton = NewtonReplica(
+                    plant.residual_function, self._rootfinder, q, NEWTON_OPTIONS["max_iter"]
+                )
             self._screen = screen(f, u, [u, d, p])
             self._rest = RestSolver(plant)
             start = ca.DM(default_start(plant.input_range))
@@ -298,6 +305,7 @@ class PlantInverse:
         """One point from the last solution: the loop's path (one CasADi call)."""
         us, fs, auth = self._newton(self._last, cols, p)
         u, f = np.asarray(us).ravel(), np.asarray(fs).ravel()
+        auth = np.asarray(auth).ravel()[0]
         scale = max(float(np.abs(cols).max()), float(np.abs(u).max()))
         if (
             np.isfinite(u).all()
