@@ -74,7 +74,7 @@ def test_replica_is_the_rootfinder_bit_for_bit(make):
     assert ok.mean() > 0.5
     for ref, new in zip(reference, (u, f, auth), strict=True):
         assert _same(ref, new)[ok].all()
-    uq, fq, aq, tq, done = (np.asarray(v).ravel() for v in quick.map(m)(z0))
+    uq, _, _, tq, done = (np.asarray(v).ravel() for v in quick.map(m)(z0))
     fast = (done == 1) & (tq == 1)
     assert fast.sum() >= 10  # the straight-line pass settles the easy columns
     assert _same(reference[0], uq)[fast].all()
