@@ -162,17 +162,18 @@ the residual function is kept with its entry so its id stays its own."""
 
 def _replica_functions(
     residual_function: ca.Function, q: int, max_iter: int
-) -> tuple[ca.Function, ca.Function]:
+) -> tuple[ca.Function, ...]:
     """The two passes of the replica for a plant's ``(d, u, p) -> f`` (cached).
 
     ``quick: z0 -> (u, f, authority, trusted, done)`` (straight-line SX, the first
     :data:`QUICK_ITERATIONS` iterations) and ``slow: z0 -> (u, f, authority, trusted)``
-    (all ``max_iter``), z0 = (u0, 0, 1, d, p).
+    (all ``max_iter``), z0 = (u0, 0, 1, d, p); then both with their outputs stacked
+    into one column.
     """
     key = (id(residual_function), int(max_iter))
     hit = _BUILT.get(key)
     if hit is not None and hit[0] is residual_function:
-        return hit[1], hit[2]
+        return hit[1]
     n_d, n_p = residual_function.size1_in(0), residual_function.size1_in(2)
     us, a_s = ca.SX.sym("u", q), ca.SX.sym("a", n_d + n_p)
     d_s, p_s = a_s[:n_d], a_s[n_d:]
@@ -192,8 +193,13 @@ def _replica_functions(
     )
     if len(_BUILT) >= 64:
         _BUILT.pop(next(iter(_BUILT)))
-    _BUILT[key] = (residual_function, quick, slow)
-    return quick, slow
+    zp = ca.SX.sym("z", nz)
+    packed = (  # one output each: a call converts one matrix, not four or five
+        ca.Function("newton_replica_quick_packed", [zp], [ca.vertcat(*quick(zp))]),
+        ca.Function("newton_replica_packed", [zm], [ca.vertcat(*slow(zm))]),
+    )
+    _BUILT[key] = (residual_function, (quick, slow, *packed))
+    return quick, slow, *packed
 
 
 class NewtonReplica:
@@ -222,13 +228,17 @@ class NewtonReplica:
         self.residual_function, self.rootfinder = residual_function, rootfinder
         self.q, self.max_iter = q, max_iter
         self.n_d = residual_function.size1_in(0)
-        self._functions: tuple[ca.Function, ca.Function] | None = None
+        self._functions: tuple[ca.Function, ...] | None = None
         self.untrusted = 0
         """Columns handed to the root-finder so far."""
 
     @property
     def functions(self) -> tuple[ca.Function, ca.Function]:
         """The two passes ``quick`` and ``slow`` (:func:`_replica_functions`)."""
+        quick, slow, _, _ = self._built()
+        return quick, slow
+
+    def _built(self) -> tuple[ca.Function, ...]:
         if self._functions is None:
             self._functions = _replica_functions(self.residual_function, self.q, self.max_iter)
         return self._functions
@@ -250,19 +260,16 @@ class NewtonReplica:
         z0[q], z0[q + 1] = 0.0, 1.0
         z0[q + 2 : q + 2 + self.n_d] = cols
         z0[q + 2 + self.n_d :] = p[:, None]
-        quick, slow = self.functions
-        us, fs, auth, trusted, done = (
-            np.asarray(v, dtype=float) for v in (quick(z0) if m == 1 else quick.map(m)(z0))
-        )
-        us, fs = us.reshape(q, m), fs.reshape(q, m)
-        auth, trusted, done = auth.reshape(m).copy(), trusted.reshape(m), done.reshape(m) == 1
+        _, _, quick, slow = self._built()
+        out = np.asarray(quick(z0) if m == 1 else quick.map(m)(z0), dtype=float)
+        us, fs = out[:q].copy(), out[q : 2 * q].copy()
+        auth, trusted, done = out[2 * q].copy(), out[2 * q + 1].copy(), out[2 * q + 2] == 1
         rest = np.flatnonzero(~done)
         if rest.size:
             fn = slow if rest.size == 1 else slow.map(int(rest.size))
-            u_s, f_s, a_s, t_s = (np.asarray(v, dtype=float) for v in fn(z0[:, rest]))
-            us[:, rest], fs[:, rest] = u_s.reshape(q, -1), f_s.reshape(q, -1)
-            auth[rest], trusted = a_s.reshape(-1), trusted.copy()
-            trusted[rest] = t_s.reshape(-1)
+            later = np.asarray(fn(z0[:, rest]), dtype=float)
+            us[:, rest], fs[:, rest] = later[:q], later[q : 2 * q]
+            auth[rest], trusted[rest] = later[2 * q], later[2 * q + 1]
         bad = np.flatnonzero(trusted != 1)
         if bad.size:
             self.untrusted += int(bad.size)
