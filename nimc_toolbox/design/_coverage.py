@@ -15,7 +15,7 @@ import numpy as np
 
 from ..fuzzy import FBFRegressor
 
-__all__ = ["Coverage", "model_coverage"]
+__all__ = ["Coverage", "model_coverage", "sparse_terms_note", "term_shares"]
 
 
 @dataclass(frozen=True)
@@ -70,15 +70,62 @@ def model_coverage(
     Coverage
     """
     support = np.asarray(model.basis(X), dtype=float).sum(axis=0)
-    z = X * model.scale_ + model.offset_
+    shares = term_shares(model, X)
     centres = model.centres_[0]
-    nearest = np.abs(z[:, :, None] - centres[None, None, :]).argmin(axis=2)
     sparse = []
     for i, name in enumerate(names):
-        share = np.bincount(nearest[:, i], minlength=centres.size) / len(z)
+        share = shares[i]
         sparse += [
             f"{name}: term {t + 1} of {centres.size} ({share[t]:.1%} of the samples)"
             for t in np.flatnonzero(share < min_share)
         ]
     covered = float(np.mean(support >= min_support))
     return Coverage(support, float(min_support), covered, tuple(sparse))
+
+
+def term_shares(model: FBFRegressor, X: np.ndarray) -> np.ndarray:
+    """The share of the samples whose nearest centre is each term, per input.
+
+    Parameters
+    ----------
+    model : FBFRegressor
+        Fitted.
+    X : numpy.ndarray of shape (n_samples, n_inputs)
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_inputs, n_mf)
+    """
+    z = X * model.scale_ + model.offset_
+    centres = model.centres_[0]
+    nearest = np.abs(z[:, :, None] - centres[None, None, :]).argmin(axis=2)  # (N, n_in)
+    return np.stack([np.bincount(col, minlength=centres.size) / len(z) for col in nearest.T])
+
+
+def sparse_terms_note(model: FBFRegressor, X: np.ndarray, names: Sequence[str]) -> str:
+    """Which inputs leave some of their terms with < 1 % of the samples (for a warning).
+
+    Parameters
+    ----------
+    model : FBFRegressor
+        Fitted.
+    X : numpy.ndarray of shape (n_samples, n_inputs)
+    names : sequence of str
+        One name per input, e.g. ``"theta'"``.
+
+    Returns
+    -------
+    str
+    """
+    notes = []
+    for i, share in enumerate(term_shares(model, X)):
+        empty = int((share < 0.01).sum())
+        if empty:
+            lo, hi = float(X[:, i].min()), float(X[:, i].max())
+            notes.append(
+                f"feature {i} ({names[i]}) has {empty} of {share.size} terms with < 1 % of the "
+                f"samples (its data span [{lo:.3g}, {hi:.3g}] unevenly)"
+            )
+    if not notes:
+        return "every term of every feature has data: the rules are excited only in combination"
+    return "; ".join(notes) + ": widen IdentificationRecipe(region=...) or the excitation"

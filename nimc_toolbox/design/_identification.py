@@ -86,7 +86,7 @@ from ..plants import Plant, make_stepper
 from ..references import initial_state
 from ..simulation import SimResult, simulate
 from ._check import Validation, validate_inverse
-from ._coverage import Coverage, model_coverage
+from ._coverage import Coverage, model_coverage, sparse_terms_note
 from ._noisy_input import NoisyInput
 from ._scales import (
     Region,
@@ -589,7 +589,8 @@ def identify(
     for k, model in enumerate(fitted.inverse.models):
         if not model.cond_ < ILL_CONDITIONED:
             X = fitted.inverse.features(fitted.features, k)
-            why = _sparse_terms(model, X, fitted.inverse.structure[k], plant)
+            names = [plant.outputs[j] + "'" * lv for j, lv in fitted.inverse.structure[k]]
+            why = sparse_terms_note(model, X, names)
             warnings.warn(
                 IllConditionedWarning(
                     f"identify: model {k} (input {plant.inputs[k]!r}) is ill-conditioned: "
@@ -797,24 +798,3 @@ class _Context:
             names = [plant.outputs[j] + "'" * lv for j, lv in inverse.structure[k]]
             cover.append(model_coverage(model, X, names, min_support=recipe.min_support))
         return _Fitted(inverse, D, U, fit_rms, rel, cond, rank, noisy, cover, notes)
-
-
-def _sparse_terms(model: FBFRegressor, X: np.ndarray, features: list, plant: Plant) -> str:
-    """Which features leave some of their terms without data (the usual cause)."""
-    z = X * model.scale_ + model.offset_
-    centres = model.centres_[0]
-    nearest = np.abs(z[:, :, None] - centres[None, None, :]).argmin(axis=2)  # (N, n_in)
-    notes = []
-    for i, (j, level) in enumerate(features):
-        share = np.bincount(nearest[:, i], minlength=centres.size) / len(z)
-        empty = int((share < 0.01).sum())
-        if empty:
-            name = plant.outputs[j] + "'" * level
-            lo, hi = float(X[:, i].min()), float(X[:, i].max())
-            notes.append(
-                f"feature {i} ({name}) has {empty} of {centres.size} terms with < 1 % of the "
-                f"samples (its data span [{lo:.3g}, {hi:.3g}] unevenly)"
-            )
-    if not notes:
-        return "every term of every feature has data: the rules are excited only in combination"
-    return "; ".join(notes) + ": widen IdentificationRecipe(region=...) or the excitation"
