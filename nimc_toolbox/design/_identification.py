@@ -33,8 +33,9 @@ plant or the filter, see docs/identification.md for the measurement behind each)
 7. **Validation.** The fuzzy NIMC runs on a held-out reference over the operating range
    against the exact-inverse NIMC (:mod:`~nimc_toolbox.design._check`): it passes
    within 10x the exact inverse's normalised MSE or below 1e-4. On failure the
-   identification is refined within ``refine`` attempts (twice the samples, then one and
-   two more terms per feature) and the best-validated model is returned with every
+   identification is refined within ``refine`` attempts (the same data with a ridge of
+   :data:`REFINE_RIDGE` if the fit had none, then twice the samples, then one and two
+   more terms per feature) and the best-validated model is returned with every
    attempt recorded; a model whose validation diverged raises
    :class:`~nimc_toolbox.exceptions.IdentificationError`.
 
@@ -126,6 +127,11 @@ gives no ``dt``: the dissertation's ratio (ts = 1.5 s at dt = 0.01 s)."""
 ILL_CONDITIONED = 1e14
 """cond(P^T P) from which :func:`identify` warns (the dissertation's plants fit at 1e10-3e13)."""
 
+REFINE_RIDGE = 1.0
+"""The ridge of the first refinement of a failed least-squares fit (same data): a furnace
+(T' = -(T - 300)/2 + 150 sqrt(u), hours) failed at nMSE 7.7e-3 after four attempts by
+eq 2.41-2.42 and passed at 2.4e-4 (exact 2.3e-4) with it."""
+
 
 @dataclass(frozen=True)
 class IdentificationRecipe:
@@ -189,8 +195,10 @@ class IdentificationRecipe:
         Grow the run for coverage (False: the first run's samples).
     validate : bool, default True
         Validate the model in closed loop before returning it.
-    refine : int, default 3
-        Further attempts when the validation fails, >= 0.
+    refine : int, default 4
+        Further attempts when the validation fails, >= 0 (module docstring, step 7).
+    refine_ridge : float > 0 or None, default :data:`REFINE_RIDGE`
+        The first refinement's ridge when ``ridge`` is None; None skips that attempt.
     validation_ratio, validation_floor : float, default 10.0, 1e-4
         The validation passes with nMSE <= max(ratio x exact inverse's nMSE, floor).
     ridge, ridge_prior : float > 0, "gcv" or None; {"affine", "zero"}, default None, "affine"
@@ -227,7 +235,8 @@ class IdentificationRecipe:
     max_samples: int | None = None
     grow: bool = True
     validate: bool = True
-    refine: int = 3
+    refine: int = 4
+    refine_ridge: float | None = REFINE_RIDGE
     validation_ratio: float = 10.0
     validation_floor: float = 1e-4
     ridge: float | str | None = None
@@ -293,6 +302,8 @@ class IdentificationRecipe:
         check_int(self.noise_hold, "noise_hold", minimum=1)
         check_int(self.min_steps, "min_steps", minimum=0)
         check_int(self.refine, "refine", minimum=0)
+        if self.refine_ridge is not None:
+            check_positive(self.refine_ridge, "refine_ridge")
         check_int(self.n_mf, "n_mf", minimum=2)
         for name in ("validation_ratio", "validation_floor"):
             check_positive(getattr(self, name), name)
@@ -520,16 +531,18 @@ def identify(
     )
     val_steps = max(12, recipe.min_steps // 2)
     val_n = math.ceil(val_steps * mean_hold)
-    plan = [(first, recipe.n_mf)]
-    plan += [(min(2 * first, budget), recipe.n_mf)]
-    plan += [(min(2 * first, budget), recipe.n_mf + k) for k in (1, 2)]
-    plan += [(min(4 * first, budget), recipe.n_mf + 1)]
+    rg, n_mf0, twice = recipe.ridge, recipe.n_mf, min(2 * first, budget)
+    plan = [(first, n_mf0, rg)]
+    if rg is None and recipe.refine_ridge is not None:  # the same data, shrunk (no new run)
+        plan += [(first, n_mf0, recipe.refine_ridge)]
+    plan += [(twice, n_mf0, rg)] + [(twice, n_mf0 + k, rg) for k in (1, 2)]
+    plan += [(min(4 * first, budget), n_mf0 + 1, rg)]
     attempts: list[dict[str, Any]] = []
     best: tuple[float, _Fitted, Validation | None] | None = None
-    for N, n_mf in plan[: 1 + recipe.refine]:
+    for N, n_mf, ridge in plan[: 1 + recipe.refine]:
         if max(n_mf**w for w in widths) > 20_000:
             break  # the fit's memory (FBFRegressor's limit) ends the refinement
-        fitted = ctx.fit(N, n_mf, grow, budget)
+        fitted = ctx.fit(N, n_mf, grow, budget, ridge)
         val = None
         if recipe.validate:
             val = validate_inverse(
@@ -551,6 +564,7 @@ def identify(
             {
                 "n_samples": int(fitted.targets.shape[0]),
                 "n_mf": n_mf,
+                "ridge": ridge,
                 "rules": fitted.inverse.n_rules,
                 "covered": [c.covered for c in fitted.coverage],
                 "validation_nmse": None if val is None else val.nmse,
@@ -653,6 +667,8 @@ class _Context:
     """Limits to excite under when the loop's own do not hold the plant (``input_range``)."""
     _clean: tuple[tuple[np.ndarray, np.ndarray] | None, float, np.ndarray] | None = None
     """(limits, filter stretch, input spread) of the clean excitation run, once measured."""
+    _runs: dict[int, tuple] = field(default_factory=dict)
+    """:meth:`excite`'s runs by N (a refit with a ridge reuses its attempt's data)."""
 
     def excitation_u_limit(self) -> list[tuple[float, float]] | None:
         """The limits the excitation ran under (the validation uses the same)."""
@@ -748,10 +764,10 @@ class _Context:
             D = interval_features(X, dt, q, plant.order)
         return noisy, D, U, notes
 
-    def fit(self, N: int, n_mf: int, grow: bool, budget: int) -> _Fitted:
+    def fit(self, N: int, n_mf: int, grow: bool, budget: int, ridge: Any) -> _Fitted:
         """Excite, fit and measure coverage; double N while coverage lacks (``grow``)."""
         while True:
-            fitted = self._fit_once(N, n_mf)
+            fitted = self._fit_once(N, n_mf, ridge)
             enough = all(c.covered >= self.recipe.min_covered for c in fitted.coverage)
             if not grow or enough or 2 * N > budget:
                 break
@@ -767,10 +783,13 @@ class _Context:
             )
         return fitted
 
-    def _fit_once(self, N: int, n_mf: int) -> _Fitted:
+    def _fit_once(self, N: int, n_mf: int, ridge: Any) -> _Fitted:
         plant, recipe = self.plant, self.recipe
         q, n = plant.n_outputs, plant.order
-        noisy, D, U, notes = self.excite(N)
+        if N not in self._runs:
+            self._runs[N] = self.excite(N)
+        noisy, D, U, notes = self._runs[N]
+        notes = list(notes)
         inverse = FuzzyInverse(
             [FBFRegressor(n_mf=n_mf, sigma=recipe.sigma, margin=recipe.margin) for _ in range(q)],
             q,
@@ -783,11 +802,11 @@ class _Context:
             shared.setdefault(tuple(s), []).append(k)
         for ks in shared.values():
             X = inverse.features(D, ks[0])
-            if recipe.ridge is None:
+            if ridge is None:
                 fit_shared([inverse.models[k] for k in ks], X, U[:, ks])
             else:  # a ridge solves model by model (GCV may choose each its strength)
                 for k in ks:
-                    inverse.models[k].fit(X, U[:, k], ridge=recipe.ridge, prior=recipe.ridge_prior)
+                    inverse.models[k].fit(X, U[:, k], ridge=ridge, prior=recipe.ridge_prior)
         fit_rms, rel, cond, rank, cover = [], [], [], [], []
         for k, model in enumerate(inverse.models):
             X = inverse.features(D, k)
