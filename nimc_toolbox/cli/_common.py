@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import atomic_path, check_destination, strict_json, write_text_atomic
-from ..controllers import FuzzyInverse
+from ..controllers import FuzzyInverse, u_limit_from_text
 from ..design import IdentificationRecipe
 from ..estimation import ESTIMATORS
 from ..exceptions import InvalidParameterError
@@ -186,20 +186,14 @@ def parse_pairs(text: str, option: str) -> list[tuple[float, float]]:
 
 
 def parse_u_limit(text: str | None) -> Any:
-    """``--u-limit``: ``"U"`` (|u| <= U), ``"LOW:HIGH"`` or ``"LOW:HIGH,LOW:HIGH"`` per input."""
+    """``--u-limit``: ``"U"`` (|u| <= U), ``"LOW:HIGH"`` or ``"LOW:HIGH,LOW:HIGH"`` per input.
+
+    The parser of a string ``u_limit`` in Python too
+    (:func:`~nimc_toolbox.controllers.u_limit_from_text`).
+    """
     if text is None:
         return None
-    if ":" not in text:
-        try:
-            value = float(text)
-        except ValueError:
-            raise InvalidParameterError(
-                f"--u-limit {text!r}: write U (|u| <= U) or LOW:HIGH, e.g. 2.5 or 0:5"
-            ) from None
-        if not value > 0:
-            raise InvalidParameterError(f"--u-limit must be > 0, got {text!r}")
-        return value
-    return parse_pairs(text, "--u-limit")
+    return u_limit_from_text(text, "--u-limit")
 
 
 def add_identification_options(

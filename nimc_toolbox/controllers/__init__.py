@@ -16,7 +16,7 @@ from ._fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structur
 from ._inverse_models import ExactInverse
 from ._iosys import controller_iosys
 from ._learning import LearningPairs
-from ._limits import ULimit, input_limits
+from ._limits import ULimit, input_limits, u_limit_from_text
 from ._nimc import NIMC, Formulation, Structure
 from ._pid import PID
 from ._pidflc import PIDFLC, macvicar_whelan
@@ -98,4 +98,5 @@ __all__ = [
     "seed_robot_structure",
     "solver_statistics",
     "state_command",
+    "u_limit_from_text",
 ]

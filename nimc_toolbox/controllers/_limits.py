@@ -13,9 +13,51 @@ import numpy as np
 
 from ..exceptions import InvalidParameterError
 
-__all__ = ["InputLimits", "input_limits"]
+__all__ = ["InputLimits", "input_limits", "u_limit_from_text"]
 
-ULimit = float | Sequence[float] | Sequence[Sequence[float]] | None
+ULimit = float | str | Sequence[float] | Sequence[Sequence[float]] | None
+
+
+def u_limit_from_text(text: str, name: str = "u_limit") -> float | list[tuple[float, float]]:
+    """The command line's limit text: ``"U"`` (|u| <= U) or ``"LOW:HIGH[,LOW:HIGH]"`` per input.
+
+    The one parser of ``nimc ... --u-limit`` and of a string ``u_limit`` in Python.
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"2.5"``, ``"0:4"`` or ``"-1:1,0.5:2"``.
+    name : str, default "u_limit"
+        The argument's name in error messages (``"--u-limit"`` on the command line).
+
+    Returns
+    -------
+    float or list of (low, high)
+    """
+    if ":" not in text:
+        try:
+            value = float(text)
+        except ValueError:
+            raise InvalidParameterError(
+                f"{name} {text!r}: write U (|u| <= U) or LOW:HIGH, e.g. 2.5 or 0:5"
+            ) from None
+        if not value > 0:
+            raise InvalidParameterError(f"{name} must be > 0, got {text!r}")
+        return value
+    out = []
+    for part in text.split(","):
+        low, sep, high = part.strip().partition(":")
+        try:
+            pair = (float(low), float(high))
+        except ValueError:
+            sep = ""
+        if not sep or not pair[0] < pair[1]:
+            raise InvalidParameterError(
+                f"{name} {text!r}: write LOW:HIGH (low < high), one per channel separated by "
+                "commas, e.g. 0:5 or -1:1,0.5:2"
+            )
+        out.append(pair)
+    return out
 
 
 @dataclass(frozen=True)
@@ -125,11 +167,13 @@ def input_limits(
 
     Parameters
     ----------
-    u_limit : float, sequence of float, sequence of (low, high), or None
+    u_limit : float, sequence of float, sequence of (low, high), str, or None
         A positive number bounds every input symmetrically (|u| <= u_limit); one number
         per input does so per channel; a nested sequence of (low, high) pairs, one per
         input or one for all, gives asymmetric bounds, e.g. ``[(0, 5)]`` for a current
-        that cannot reverse.
+        that cannot reverse. With one input a flat ``(low, high)`` is that pair. A
+        string is the command line's ``--u-limit`` (:func:`u_limit_from_text`:
+        ``"2.5"``, ``"0:5"``, ``"-1:1,0.5:2"``).
     q : int
         Number of inputs.
     du_limit : float or sequence of float, optional
@@ -140,6 +184,8 @@ def input_limits(
     InputLimits
     """
     inf = np.full(q, np.inf)
+    if isinstance(u_limit, str):
+        u_limit = u_limit_from_text(u_limit)
     if u_limit is None:
         low, high = -inf, inf.copy()
     else:
@@ -151,6 +197,8 @@ def input_limits(
             ) from None
         if isinstance(u_limit, bool) or arr.dtype == bool:
             raise InvalidParameterError(f"u_limit must be a number, got {u_limit!r}")
+        if q == 1 and arr.shape == (2,):
+            arr = arr.reshape(1, 2)  # one input: a flat (low, high) can only be its pair
         if arr.ndim <= 1:
             if arr.ndim == 1 and arr.size not in (1, q):
                 raise InvalidParameterError(

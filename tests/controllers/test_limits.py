@@ -22,12 +22,17 @@ def test_input_limits_forms():
     u, hit = lim.apply(np.array([5.0, 0.05]), np.zeros(2), 0.01)
     np.testing.assert_allclose(u, [0.1, 0.05])  # rate: 10/s * 0.01 s
     np.testing.assert_array_equal(hit, [True, False])
+    # one input: a flat (low, high) is its pair, as the CLI's "0:5" (two values can
+    # not be one magnitude per input); two inputs: a flat pair stays two magnitudes
+    np.testing.assert_array_equal(input_limits((0, 5), 1).low, [0.0])
+    np.testing.assert_array_equal(input_limits("0:5", 1).high, [5.0])
     for bad, match in [
         (0.0, "> 0"),
-        ((0, 5), "nested"),
+        ((0, 5, 6), "nested"),
         ([(3.0, 1.0)], "low < high"),
         (True, "number"),
-        ("big", "number"),
+        ("big", "write U"),
+        ("5:0", "low < high"),
     ]:
         with pytest.raises(InvalidParameterError, match=match):
             input_limits(bad, 1)

@@ -51,6 +51,8 @@ from ...controllers import (
     ExactInverse,
     FuzzyInverse,
     SupervisedStrategy,
+    input_limits,
+    u_limit_from_text,
 )
 from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
 from ...estimation import StateEstimator, make_estimator
@@ -161,7 +163,7 @@ class Comparison:
         )
         lines = [head, "|" + " --- |" * 15]
         for r in self.rows:
-            status = (
+            status = r.status or (
                 f"diverged at {r.t_diverged:.3g} {unit}" if r.diverged else r.verdict or "bounded"
             )
             outside = (
@@ -406,7 +408,7 @@ def compare(
     drift: Mapping[str, float] | None = None,
     dt: float = 0.01,
     t_final: float = 20.0,
-    u_limit: float | Sequence[Any] | None = None,
+    u_limit: float | str | Sequence[Any] | None = None,
     region: Sequence[tuple[float, float]] | None = None,
     out: str | os.PathLike[str] | None = None,
     integrator: str = "rk_checked",
@@ -438,9 +440,14 @@ def compare(
         Parameter values of the drifted plant (``plant.with_parameters(**drift)``).
     dt, t_final, integrator
         As in :func:`~nimc_toolbox.simulate`.
-    u_limit : float or sequence of (low, high), optional
+    u_limit : float, sequence of (low, high) or str, optional
         Input limit of every controller (applied as the plant sees it; the NMPC plans
-        with it, and with the plant's ``input_range``, as bounds).
+        with it, and with the plant's ``input_range``, as bounds), as the NIMC's
+        ``u_limit`` and the CLI's ``--u-limit`` take it: ``2.5`` (|u| <= 2.5 on every
+        input), ``[(0, 4)]`` (one (low, high) pair per input, or one for all; with one
+        input ``(0, 4)`` too), or the CLI's text ``"0:4"`` / ``"-1:1,0:2"``
+        (:func:`~nimc_toolbox.controllers.u_limit_from_text`). Checked before any run
+        (:class:`~nimc_toolbox.exceptions.InvalidParameterError`).
     region : sequence of (low, high), optional
         The output region the fuzzy inverse is identified over (default the plant's
         operating range times 2 as far as the input limits allow,
@@ -508,6 +515,9 @@ def compare(
         raise InvalidParameterError(
             f"recipe must be an IdentificationRecipe, got {type(recipe).__name__}"
         )
+    if isinstance(u_limit, str):  # the CLI's text, through the CLI's parser
+        u_limit = u_limit_from_text(u_limit)
+    input_limits(u_limit, len(plant.inputs))  # checked now, as every controller checks it
     if inverse is not None:
         _check_inverse(inverse, plant)
     if out is not None:
@@ -659,7 +669,11 @@ def compare(
                     res = simulate(p, built[c](), reference, dt, t_final, integrator, **kw)
                     seconds = time.perf_counter() - ts
                     runs[pname, c] = res
-                    rows.append(ComparisonRow.from_result(pname, c, res, seconds, p, u_limit))
+                    rows.append(
+                        ComparisonRow.from_result(
+                            pname, c, res, seconds, p, u_limit, plant.time_unit or "s"
+                        )
+                    )
                     bar.update(1)
     finally:
         bar.close()
@@ -674,8 +688,8 @@ def compare(
             "time_unit": getattr(plant, "time_unit", "s"),
             "integrator": integrator,
             "u_limit": u_limit,
-            "filter": filter_text(filter),
-            "reference": reference_text(reference),
+            "filter": filter_text(filter, plant.time_unit or "s"),
+            "reference": reference_text(reference, plant.time_unit or "s"),
             **(
                 {
                     "sensor": {

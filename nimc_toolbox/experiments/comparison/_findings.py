@@ -40,7 +40,12 @@ def comparison_findings(self: Any) -> list[str]:
                 "is ranked)."
             )
         for r in rows:
-            if r.diverged:
+            if r.diverged and r.status.startswith("no inverse: "):
+                out.append(
+                    f"{LABELS[r.controller]} has no inverse on the {plant} plant: "
+                    f"{r.status[len('no inverse: ') :]} (NotInvertibleError)."
+                )
+            elif r.diverged:
                 out.append(
                     f"{LABELS[r.controller]} diverges on the {plant} plant at "
                     f"{r.t_diverged:.3g} {unit} ({r.cause.split(':')[0]})."

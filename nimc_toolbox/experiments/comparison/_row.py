@@ -6,9 +6,13 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from ...controllers import input_limits
 from ...plants import Plant
 from ...simulation import BOUNDED_VERDICTS, SimResult
 from .._solver import input_violation, solver_record
+from ._status import no_inverse_text, outside_text, u_outside
 
 __all__ = ["SENSOR_SUFFIX", "ComparisonRow"]
 
@@ -52,6 +56,12 @@ class ComparisonRow:
         "inaccurate", "stuck", "saturated", "growing", "left_region", "diverged").
     verdict_reason : str
         Its sentence.
+    status : str
+        The table's status cell: the verdict, with the cause where it is known (an
+        exact inverse with no root in the plant's ``input_range``: "no inverse: u = 8.88
+        outside input_range [0, 4] at t = 0.02 h; give u_limit"; an input that left the
+        limits in force: "tracking; u reached 6.35 outside [0, 4]";
+        :mod:`~nimc_toolbox.experiments.comparison._status`). Empty: built without it.
     """
 
     plant: str
@@ -74,6 +84,7 @@ class ComparisonRow:
     solver: dict[str, Any] | None = None
     verdict: str = ""
     verdict_reason: str = ""
+    status: str = ""
 
     @property
     def bounded(self) -> bool:
@@ -91,6 +102,7 @@ class ComparisonRow:
         seconds: float,
         model: Plant | None = None,
         u_limit: Any = None,
+        time_unit: str = "s",
     ) -> Any:
         """The row of one run.
 
@@ -107,6 +119,8 @@ class ComparisonRow:
             violation is computed).
         u_limit : optional
             The input limit every controller had.
+        time_unit : str, default "s"
+            The plant's time unit (for the status cell's times).
 
         Returns
         -------
@@ -118,8 +132,23 @@ class ComparisonRow:
             return tuple(float(c[key]) for c in m)
 
         viol = {"max": 0.0, "fraction": 0.0}
+        status = res.verdict.kind.value
+        if res.diverged:
+            status = f"diverged at {res.t_diverged:.3g} {time_unit}"
         if model is not None:
             viol = input_violation(res, model, u_limit)
+            rng = np.array(model.input_range, dtype=float).reshape(-1, 2)
+            lim = input_limits(u_limit, rng.shape[0])
+            low, high = np.maximum(lim.low, rng[:, 0]), np.minimum(lim.high, rng[:, 1])
+            names = list(model.inputs)
+            inverse = no_inverse_text(res.cause, rng.tolist(), res.t_diverged, time_unit, names)
+            if res.diverged and inverse is not None:
+                status = inverse
+            elif viol["fraction"] and res.u[1:].size:
+                where = outside_text(
+                    u_outside(res.u[1:], low, high), list(zip(low, high, strict=True)), names
+                )
+                status += f"; {where}" if where else ""
 
         return cls(
             plant,
@@ -142,4 +171,5 @@ class ComparisonRow:
             solver_record(res),
             res.verdict.kind.value,
             res.verdict.reason,
+            status,
         )

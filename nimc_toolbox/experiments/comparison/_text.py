@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 
 from ...design import TuningResult
+from ...exceptions import NimcError
+from ...filters import filter_report
 from ...references import Reference
 
 __all__ = [
@@ -54,24 +56,34 @@ def tuning_record(tuned: TuningResult) -> dict[str, Any]:
     }
 
 
-def filter_text(filter: Any) -> str:
-    """A filter as num/den coefficients (its repr if it has none)."""
+def filter_text(filter: Any, time_unit: str = "s") -> str:
+    """A filter as num/den coefficients and its settling time in the plant's ``time_unit``.
+
+    E.g. ``"[1.304008]/[1.0, 1.304008] (settles in 3 h)"`` for a plant in hours
+    (:func:`~nimc_toolbox.filters.filter_report` with ``time_unit``); its repr if it
+    has no coefficients.
+    """
     try:
         num = np.ravel(filter.num[0][0])
         den = np.ravel(filter.den[0][0])
-        return f"{np.round(num, 6).tolist()}/{np.round(den, 6).tolist()}"
     except (AttributeError, IndexError, TypeError):
         return repr(filter)
+    text = f"{np.round(num, 6).tolist()}/{np.round(den, 6).tolist()}"
+    try:
+        rep = filter_report(filter, time_unit=time_unit)
+    except NimcError:  # a filter the report refuses (e.g. not SISO) keeps its coefficients
+        return text
+    return f"{text} (settles in {rep.settling_time:.3g} {rep.time_unit})"
 
 
-def reference_text(reference: Any) -> str:
-    """A reference in words."""
+def reference_text(reference: Any, time_unit: str = "s") -> str:
+    """A reference in words (its period in the plant's ``time_unit``)."""
     if isinstance(reference, str):
         return reference
     if isinstance(reference, Reference):
         if reference.kind == "steps":
             return f"steps at {reference.times.tolist()} to {reference.levels.tolist()}"
-        extra = f", period {reference.period:g} s"
+        extra = f", period {reference.period:g} {time_unit}"
         return f"{reference.kind}({reference.a.tolist()}, {reference.b.tolist()}{extra})"
     return type(reference).__name__
 
