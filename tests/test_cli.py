@@ -108,9 +108,11 @@ def test_simulate_a_plant_file_writes_strict_json(tmp_path, capsys):
     args = ["simulate", f"{plant_file}:tank", "--ts", "2", "--reference", "square:0.8:1.6:10"]
     rc = main([*args, "--controller", "exact", "--no-progress", "--json", str(out)])
     assert rc == 0
-    assert "tank exact: MSE" in capsys.readouterr().out
+    text = capsys.readouterr().out
     data = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
     assert data["diverged"] is False and data["mse"][0] < 1e-6
+    # per output, by name and formatted (not a list "MSE [1.2e-07]")
+    assert f"tank exact: MSE h {data['mse'][0]:.4g};" in text
     assert data["metrics"]["h"]["overshoot"] is None or data["metrics"]["h"]["overshoot"] >= 0
     # an existing output is refused before anything runs, with the CLI's own words
     assert main([*args, "--controller", "exact", "--json", str(out)]) == 2

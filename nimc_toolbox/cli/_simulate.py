@@ -6,8 +6,6 @@ import argparse
 import warnings
 from typing import Any
 
-import numpy as np
-
 from ..controllers import (
     NIMC,
     NMPC,
@@ -210,7 +208,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         status = str(res.verdict)
     events = res.domain_events()
-    print(f"{title}: MSE {np.array2string(res.mse, precision=4)}; {status}")
+    mse = ", ".join(f"{n} {m:.4g}" for n, m in zip(res.outputs, res.mse, strict=True))
+    print(f"{title}: MSE {mse}; {status}")
     for ch, m in res.metrics().items():
         print(
             f"  {ch}: settling {m['settling_time']:.3g} {unit}, overshoot {m['overshoot']:.3g} %, "
@@ -226,13 +225,13 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"  the learned inverse's inputs left its region {len(events)} times; first "
             f"{first.feature} = {first.peak:.4g} outside [{first.low:.4g}, {first.high:.4g}] "
-            f"at t = {first.t_start:.4g}"
+            f"at t = {first.t_start:.4g} {unit}"
         )
     if solver is not None:
         first = solver["failure_events"][0] if solver["failures"] else None
         print(
             f"  solver: {solver['failures']} failed solves"
-            + (f" (first at {first['t']:.3g} s, {first['status']})" if first else "")
+            + (f" (first at {first['t']:.3g} {unit}, {first['status']})" if first else "")
             + f"; solve time per sample median {1e3 * solver['solve_time_median']:.2f} ms, "
             f"max {1e3 * solver['solve_time_max']:.2f} ms; largest limit violation of a "
             f"command {solver['violation_max']:.3g}"

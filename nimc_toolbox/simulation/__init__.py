@@ -7,6 +7,7 @@ from ._metrics import RANGE_TOLERANCE, effort_metrics, range_excess, step_metric
 from ._recorder import Recorder
 from ._result import SimResult
 from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine
+from ._sensor_note import sensor_note, suggested_noise_sd
 from ._state_plots import internal_states, plot_internal_states
 from ._verdict import BOUNDED_VERDICTS, Verdict, VerdictKind, judge
 
@@ -33,7 +34,9 @@ __all__ = [
     "judge",
     "plot_internal_states",
     "range_excess",
+    "sensor_note",
     "simulate",
     "step_metrics",
+    "suggested_noise_sd",
     "worker_count",
 ]

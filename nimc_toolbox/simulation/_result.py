@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -15,8 +17,20 @@ from ..controllers import DomainEvent, EventKind
 from ._io import load_result, save_result
 from ._metrics import effort_metrics, range_excess, step_metrics
 from ._plotting import plot_run
+from ._sensor_note import sensor_note
 from ._tables import to_dataframe, to_timeresponse
 from ._verdict import Verdict, judge
+
+_FEATURE = re.compile(r"^y(\d+)('*)$")
+
+
+def named_feature(feature: str, outputs: list[str]) -> str:
+    """``"y0''"`` -> ``"x''"`` for output 0 named ``x`` (unchanged when not of that form)."""
+    m = _FEATURE.match(feature)
+    if m is None or int(m.group(1)) >= len(outputs):
+        return feature
+    return outputs[int(m.group(1))] + m.group(2)
+
 
 __all__ = ["SimResult"]
 
@@ -303,7 +317,8 @@ class SimResult:
 
         One :class:`~nimc_toolbox.controllers.DomainEvent` per excursion of a feature
         outside its FBF's ``input_range_`` (the normalised domain), with the time it
-        left and came back, the model, the feature (e.g. ``"y0'"``) and the value
+        left and came back, the model, the feature by the plant's output name (e.g.
+        ``"T'"`` for the first derivative of an output ``T``; ``"y0'"`` unnamed) and the value
         furthest outside. Empty for controllers without a learned inverse.
 
         Returns
@@ -311,7 +326,10 @@ class SimResult:
         list of DomainEvent
         """
         meta = self.meta if isinstance(self.meta, dict) else {}
-        return [DomainEvent.from_dict(e) for e in meta.get("domain_events", [])]
+        events = [DomainEvent.from_dict(e) for e in meta.get("domain_events", [])]
+        return [
+            dataclasses.replace(e, feature=named_feature(e.feature, self.outputs)) for e in events
+        ]
 
     def summary(self) -> str:
         """One line: MSE per channel and the :attr:`verdict`."""
@@ -325,10 +343,21 @@ class SimResult:
         outside = self.outside_input_range()
         if outside is not None:
             status += outside
+        unit = self.meta.get("time_unit") or "s"
         events = self.domain_events()
         if events:
+            e = events[0]
             status += (
                 f"; the learned inverse's inputs left its region {len(events)} times "
-                f"(first {events[0].feature} at t = {events[0].t_start:.4g})"
+                f"(first {e.feature} = {e.peak:.4g} outside [{e.low:.4g}, {e.high:.4g}] at "
+                f"t = {e.t_start:.4g} {unit})"
             )
+        effort = [effort_metrics(self.u[1:, i]) for i in range(self.u.shape[1])]
+        note = sensor_note(
+            self.meta if isinstance(self.meta, dict) else {},
+            [m["u_tv"] for m in effort],
+            [m["chatter"] for m in effort],
+        )
+        if note is not None:
+            status += f"; {note}"
         return f"MSE {mse}; {status}"

@@ -370,6 +370,9 @@ def simulate(
             "quantization": qsteps.tolist(),
             "seed": 0 if seed is None else int(seed),
         }
+        if hasattr(controller, "noise_sd"):  # the NIMC: was it told? (SimResult.summary)
+            nsd = controller.noise_sd
+            meta["controller_noise_sd"] = None if nsd is None else np.ravel(nsd).tolist()
     return SimResult(
         t=t,
         r=r,

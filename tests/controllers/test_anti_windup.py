@@ -181,7 +181,8 @@ def test_a_run_outside_the_learned_region_records_the_events(engine):
     )
     assert res.meta["engine"] == engine
     ev = res.domain_events()
-    assert ev[0].feature == "y0'" and {e.feature for e in ev} == {"y0", "y0'"}
+    # named by the plant's output (the inverse's own events say y0, y0')
+    assert ev[0].feature == "y'" and {e.feature for e in ev} == {"y", "y'"}
     assert ev[0].t_start == pytest.approx(
         0.01 * (1 + np.flatnonzero(np.abs(res.signals["features"][:, 0, 1]) > 1.02)[0])
     )

@@ -95,3 +95,17 @@ def test_status_helpers():
     assert outside_text((6.35, math.nan), [(0, 4), (0, 1)], ["a", "b"]) == (
         "a reached 6.35 outside [0, 4]"
     )
+
+
+def test_findings_say_the_nimcs_were_not_given_noise_sd():
+    plant, F = furnace(), design_filter(3.0, order=1)
+    kw = {"dt": 0.02, "t_final": 2.0, "controllers": ("exact",), "progress": False}
+    kw |= {"u_limit": "0:4", "measurement_noise": 3.0, "seed": 1}
+    res = compare(plant, F, square(550.0, 750.0, 12.0), **kw)
+    clean, noisy = res.row("nominal", "exact"), res.row("nominal + sensor", "exact")
+    note = [f for f in res.findings() if "not given noise_sd" in f]
+    assert len(note) == 1
+    assert f"{clean.u_tv[0]:.3g} → {noisy.u_tv[0]:.3g}" in note[0]
+    assert 'noise_sd="auto"' in note[0] and "NIMC(..., noise_sd=3)" in note[0]
+    told = compare(plant, F, square(550.0, 750.0, 12.0), noise_sd="auto", **kw)
+    assert not [f for f in told.findings() if "not given noise_sd" in f]

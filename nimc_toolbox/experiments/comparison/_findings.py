@@ -8,7 +8,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ._row import ComparisonRow
+from ...simulation import suggested_noise_sd
+from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import LABELS, ms_text
 
 __all__ = ["comparison_findings"]
@@ -75,6 +76,7 @@ def comparison_findings(self: Any) -> list[str]:
                 + "."
             )
         out += _solver_findings(self, plant, rows)
+    out += _unaware_findings(self)
     if self.drift:
         for c in ("fuzzy", "adaptive", "literal", "nmpc"):
             try:
@@ -86,6 +88,37 @@ def comparison_findings(self: Any) -> list[str]:
                 f"{max(b.mse):.3g} drifted."
             )
     return out
+
+
+def _unaware_findings(self: Any) -> list[str]:
+    """The NIMCs ran through the sensor without ``noise_sd``: their input's TV, clean → sensor."""
+    sensor = self.settings.get("sensor")
+    if not sensor or self.settings.get("noise_sd") is not None:
+        return []
+    parts = []
+    for r in self.rows:
+        if (
+            not r.plant.endswith(SENSOR_SUFFIX)
+            or r.controller == "nmpc"
+            or r.controller[:3] == "pid"
+        ):
+            continue
+        try:
+            c = self.row(r.plant[: -len(SENSOR_SUFFIX)], r.controller)
+        except KeyError:
+            continue
+        tv = ", ".join(f"{a:.3g} → {b:.3g}" for a, b in zip(c.u_tv, r.u_tv, strict=True))
+        flips = ", ".join(f"{b:.0%}" for b in r.chatter)
+        parts.append(f"{LABELS[r.controller]} on {r.plant} {tv} (rate flips at {flips})")
+    if not parts:
+        return []
+    sd, how = suggested_noise_sd(sensor)
+    level = "<sd>" if sd is None else ", ".join(f"{v:.3g}" for v in sd)
+    return [
+        "The NIMCs were not given noise_sd: through the sensor their input's total "
+        f'variation, clean → sensor, is {"; ".join(parts)}; compare(..., noise_sd="auto") '
+        f"or NIMC(..., noise_sd={level}) ({how})."
+    ]
 
 
 def _solver_findings(self: Any, plant: str, rows: Sequence[ComparisonRow]) -> list[str]:
