@@ -30,7 +30,7 @@ from ..experiments import (
 )
 from ..filters import design_filter
 from ..references import parse_reference
-from ..simulation import SimResult, simulate
+from ..simulation import SimResult, effort_metrics, sensor_note, simulate
 from ._common import (
     add_identification_options,
     add_inverse_option,
@@ -220,6 +220,10 @@ def run(args: argparse.Namespace) -> int:
         f"  input outside its limits at {outside['fraction']:.3f} of the samples "
         f"(by up to {outside['max']:.3g})"
     )
+    effort = [effort_metrics(res.u[1:, i]) for i in range(res.u.shape[1])]
+    note = sensor_note(res.meta, [e["u_tv"] for e in effort], [e["chatter"] for e in effort])
+    if note is not None:  # a sensor the NIMC was not told of
+        print(f"  {note}; here: --noise-sd auto")
     if events:
         first = events[0]
         print(

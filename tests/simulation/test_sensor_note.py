@@ -74,3 +74,31 @@ def test_domain_events_name_the_plant_outputs():
     )
     assert res.domain_events()[0].feature == "x''"
     assert "first x'' = 2 outside [-1, 1] at t = 0.05 ms" in res.summary()
+
+
+POSITIONER = """
+import casadi as ca
+from nimc_toolbox.plants import Plant
+
+
+def positioner():
+    return Plant(
+        lambda d, u, p: d[2] + p.c * d[1] + p.k * d[0] - p.b * u[0] * ca.fabs(u[0]),
+        order=2, outputs=["x"], inputs=["u"], parameters={"c": 0.8, "k": 0.2, "b": 0.004},
+        operating_range=[(0.005, 0.015)], input_range=[(-1.0, 1.0)], time_unit="ms",
+    )
+"""
+
+
+def test_nimc_simulate_prints_the_note(tmp_path, capsys):
+    from nimc_toolbox.cli import main
+
+    (tmp_path / "pos.py").write_text(POSITIONER)
+    args = ["simulate", f"{tmp_path / 'pos.py'}:positioner", "--ts", "8", "--dt", "0.05"]
+    args += ["--t-final", "40", "--reference", "square:0.007:0.013:20", "--controller"]
+    args += ["exact", "--u-limit=-1:1", "--quantization", "1e-4", "--no-progress"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "MSE x " in out and "not given noise_sd" in out and "--noise-sd auto" in out
+    assert main([*args, "--noise-sd", "auto"]) == 0
+    assert "not given noise_sd" not in capsys.readouterr().out
