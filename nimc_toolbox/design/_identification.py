@@ -33,9 +33,9 @@ plant or the filter, see docs/identification.md for the measurement behind each)
 7. **Validation.** The fuzzy NIMC runs on a held-out reference over the operating range
    against the exact-inverse NIMC (:mod:`~nimc_toolbox.design._check`): it passes
    within 10x the exact inverse's normalised MSE or below 1e-4. On failure the
-   identification is refined within ``refine`` attempts (the same data with a ridge of
-   :data:`REFINE_RIDGE` if the fit had none, then twice the samples, then one and two
-   more terms per feature) and the best-validated model is returned with every
+   identification is refined within ``refine`` attempts (twice the samples, the same data
+   with a ridge of :data:`REFINE_RIDGE` if the fit had none, then one and two more terms
+   per feature) and the best-validated model is returned with every
    attempt recorded; a model whose validation diverged raises
    :class:`~nimc_toolbox.exceptions.IdentificationError`.
 
@@ -128,9 +128,9 @@ ILL_CONDITIONED = 1e14
 """cond(P^T P) from which :func:`identify` warns (the dissertation's plants fit at 1e10-3e13)."""
 
 REFINE_RIDGE = 1.0
-"""The ridge of the first refinement of a failed least-squares fit (same data): a furnace
+"""The ridge of the refinement after twice the samples failed too (same data): a furnace
 (T' = -(T - 300)/2 + 150 sqrt(u), hours) failed at nMSE 7.7e-3 after four attempts by
-eq 2.41-2.42 and passed at 2.4e-4 (exact 2.3e-4) with it."""
+eq 2.41-2.42 and passed at 2.4e-4 (exact 2.3e-4) with it, at the third."""
 
 
 @dataclass(frozen=True)
@@ -198,7 +198,7 @@ class IdentificationRecipe:
     refine : int, default 4
         Further attempts when the validation fails, >= 0 (module docstring, step 7).
     refine_ridge : float > 0 or None, default :data:`REFINE_RIDGE`
-        The first refinement's ridge when ``ridge`` is None; None skips that attempt.
+        The second refinement's ridge when ``ridge`` is None; None skips that attempt.
     validation_ratio, validation_floor : float, default 10.0, 1e-4
         The validation passes with nMSE <= max(ratio x exact inverse's nMSE, floor).
     ridge, ridge_prior : float > 0, "gcv" or None; {"affine", "zero"}, default None, "affine"
@@ -532,10 +532,10 @@ def identify(
     val_steps = max(12, recipe.min_steps // 2)
     val_n = math.ceil(val_steps * mean_hold)
     rg, n_mf0, twice = recipe.ridge, recipe.n_mf, min(2 * first, budget)
-    plan = [(first, n_mf0, rg)]
+    plan = [(first, n_mf0, rg), (twice, n_mf0, rg)]
     if rg is None and recipe.refine_ridge is not None:  # the same data, shrunk (no new run)
-        plan += [(first, n_mf0, recipe.refine_ridge)]
-    plan += [(twice, n_mf0, rg)] + [(twice, n_mf0 + k, rg) for k in (1, 2)]
+        plan += [(twice, n_mf0, recipe.refine_ridge)]
+    plan += [(twice, n_mf0 + k, rg) for k in (1, 2)]
     plan += [(min(4 * first, budget), n_mf0 + 1, rg)]
     attempts: list[dict[str, Any]] = []
     best: tuple[float, _Fitted, Validation | None] | None = None

@@ -157,9 +157,15 @@ def close(actual, desired, rel=1e-12, what=""):
     assert worst <= rel, f"{what}: differs by {worst:.3g} x its scale"
 
 
-def assert_c_matches(ref, y, u, signals):
+U_REL_PIDFLC = 1e-11
+"""The PID-FLC's u against C: Python's one-point Mamdani (mini + centroid) sums by
+inclusion-exclusion (``fuzzy/_clipped_sums.py``), equal to C's grid sums to ~1e-15 of the
+rule base's output; its u is 360 times that output, through the loop (measured 1.16e-12)."""
+
+
+def assert_c_matches(ref, y, u, signals, rel_u=1e-12):
     assert not ref.diverged
-    close(u, ref.u, what="u")
+    close(u, ref.u, rel=rel_u, what="u")
     close(y, ref.y, what="y")
     for key in signals[0]:
         c_values = np.array([s[key] for s in signals])
@@ -197,7 +203,7 @@ CONTROLLERS = {
 def test_the_c_controller_gives_the_python_inputs(kind, fuzzy_inverse, tmp_path):
     controller = CONTROLLERS[kind](fuzzy_inverse)
     ref, y, u, signals, _ = c_run(controller, tmp_path)
-    assert_c_matches(ref, y, u, signals)
+    assert_c_matches(ref, y, u, signals, U_REL_PIDFLC if "pidflc" in kind else 1e-12)
     if "limited" in kind:
         assert ref.signals["saturated"].any()
 

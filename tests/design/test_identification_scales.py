@@ -163,21 +163,24 @@ def test_a_failed_validation_is_refined_and_reported():
 
 
 def test_a_failed_least_squares_fit_is_refitted_with_a_ridge_on_the_same_data():
-    # 27 rules from 150 samples: eq 2.41-2.42 fails (nMSE 0.18, exact 2.5e-7, measured);
-    # the same data shrunk toward their affine trend pass (8.7e-7) without a new run
+    # 27 rules from 150 samples, no more allowed (max_samples): eq 2.41-2.42 fails twice
+    # (nMSE 0.18, exact 2.5e-7, measured); the same data shrunk toward their affine trend
+    # pass (8.7e-7) without a new run
     F = design_filter(1.5, 0.9)
-    poor = IdentificationRecipe(n_mf=3, margin=0.0, integrator="rk", n_samples=150, refine=3)
+    poor = IdentificationRecipe(
+        n_mf=3, margin=0.0, integrator="rk", n_samples=150, max_samples=150, refine=3
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = identify(duffing(), F, poor)
-    first, second = res.attempts[:2]
-    assert (first["ridge"], second["ridge"]) == (None, 1.0) and len(res.attempts) == 2
-    assert first["n_samples"] == second["n_samples"] == 150
-    assert not first["passed"] and second["passed"]
-    assert res.validation.nmse == second["validation_nmse"] < 1e-2 * first["validation_nmse"]
+    first, twice, third = res.attempts[:3]
+    assert [a["ridge"] for a in res.attempts] == [None, None, 1.0]
+    assert first["n_samples"] == twice["n_samples"] == third["n_samples"] == 150
+    assert not first["passed"] and not twice["passed"] and third["passed"]
+    assert res.validation.nmse == third["validation_nmse"] < 1e-2 * first["validation_nmse"]
     assert res.inverse.models[0].ridge_ == 1.0
     given = identify(duffing(), F, dataclasses.replace(poor, ridge=1.0, refine=0))
-    assert given.attempts[0]["validation_nmse"] == pytest.approx(second["validation_nmse"])
+    assert given.attempts[0]["validation_nmse"] == pytest.approx(third["validation_nmse"])
     with pytest.raises(InvalidParameterError, match="refine_ridge"):
         IdentificationRecipe(refine_ridge=0.0)
 
