@@ -24,6 +24,7 @@ __all__ = [
     "check_positive",
     "check_real",
     "check_time_unit",
+    "pairs_from_text",
     "require_extra",
 ]
 
@@ -388,3 +389,37 @@ def check_time_unit(unit: Any) -> str:
             f"time_unit must be a non-empty one-line string such as 's' or 'h', got {unit!r}"
         )
     return unit.strip()
+
+
+def pairs_from_text(text: str, name: str) -> list[tuple[float, float]]:
+    """``"0:5"`` or ``"0:5,-1:1"`` (one LOW:HIGH per channel) -> ``[(0.0, 5.0), ...]``.
+
+    Parameters
+    ----------
+    text : str
+    name : str
+        The argument's name in the error message (e.g. ``"--region"``).
+
+    Returns
+    -------
+    list of (float, float)
+
+    Raises
+    ------
+    InvalidParameterError
+        For a part that is not LOW:HIGH with low < high.
+    """
+    out = []
+    for part in text.split(","):
+        low, sep, high = part.strip().partition(":")
+        try:
+            pair = (float(low), float(high))
+        except ValueError:
+            sep = ""
+        if not sep or not pair[0] < pair[1]:
+            raise InvalidParameterError(
+                f"{name} {text!r}: write LOW:HIGH (low < high), one per channel separated by "
+                "commas, e.g. 0:5 or -1:1,0.5:2"
+            )
+        out.append(pair)
+    return out

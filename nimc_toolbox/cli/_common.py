@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import atomic_path, check_destination, strict_json, write_text_atomic
+from .._validation import pairs_from_text
 from ..controllers import FuzzyInverse, u_limit_from_text
 from ..design import IdentificationRecipe
 from ..estimation import ESTIMATORS
@@ -169,20 +170,7 @@ def load_plant(spec: str) -> Plant:
 
 def parse_pairs(text: str, option: str) -> list[tuple[float, float]]:
     """``"0:5"`` or ``"0:5,-1:1"`` (one LOW:HIGH per channel) -> ``[(0.0, 5.0), ...]``."""
-    out = []
-    for part in text.split(","):
-        low, sep, high = part.strip().partition(":")
-        try:
-            pair = (float(low), float(high))
-        except ValueError:
-            sep = ""
-        if not sep or not pair[0] < pair[1]:
-            raise InvalidParameterError(
-                f"{option} {text!r}: write LOW:HIGH (low < high), one per channel separated by "
-                "commas, e.g. 0:5 or -1:1,0.5:2"
-            )
-        out.append(pair)
-    return out
+    return pairs_from_text(text, option)
 
 
 def parse_u_limit(text: str | None) -> Any:

@@ -11,6 +11,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._validation import pairs_from_text
 from ..exceptions import InvalidParameterError
 
 __all__ = ["InputLimits", "input_limits", "u_limit_from_text"]
@@ -44,20 +45,7 @@ def u_limit_from_text(text: str, name: str = "u_limit") -> float | list[tuple[fl
         if not value > 0:
             raise InvalidParameterError(f"{name} must be > 0, got {text!r}")
         return value
-    out = []
-    for part in text.split(","):
-        low, sep, high = part.strip().partition(":")
-        try:
-            pair = (float(low), float(high))
-        except ValueError:
-            sep = ""
-        if not sep or not pair[0] < pair[1]:
-            raise InvalidParameterError(
-                f"{name} {text!r}: write LOW:HIGH (low < high), one per channel separated by "
-                "commas, e.g. 0:5 or -1:1,0.5:2"
-            )
-        out.append(pair)
-    return out
+    return pairs_from_text(text, name)
 
 
 @dataclass(frozen=True)
