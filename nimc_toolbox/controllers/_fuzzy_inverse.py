@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import weakref
 from collections.abc import Sequence
@@ -88,7 +89,11 @@ of everything it was built from (beside the inverse: copies and pickles stay as 
 
 
 def _fingerprint(value: Any) -> Any:
-    """A hashable value of ``value`` (arrays by their bytes, objects by their attributes).
+    """A hashable value of ``value``: arrays by a digest, objects by their attributes.
+
+    An object's RLS covariance ``Q_`` is left out (no prediction reads it), and a key
+    holds no copy of an array: a 3125-rule model's Q_ is 78 MB, and keys of its bytes kept
+    one beside each inverse (``nimc reproduce``'s peak RSS 827 -> 905 MB).
 
     Raises
     ------
@@ -98,7 +103,8 @@ def _fingerprint(value: Any) -> Any:
     if value is None or isinstance(value, bool | int | float | str | complex):
         return (type(value).__name__, value)
     if isinstance(value, np.ndarray):
-        return ("array", value.shape, value.dtype.str, value.tobytes())
+        data = np.ascontiguousarray(value).view(np.uint8).ravel()
+        return ("array", value.shape, value.dtype.str, hashlib.blake2b(data).digest())
     if isinstance(value, np.generic):
         return ("scalar", value.dtype.str, value.tobytes())
     if isinstance(value, list | tuple):
@@ -106,7 +112,8 @@ def _fingerprint(value: Any) -> Any:
     if isinstance(value, dict):
         return ("dict", tuple((k, _fingerprint(v)) for k, v in sorted(value.items())))
     if hasattr(value, "__dict__") and not callable(value):
-        return (type(value).__qualname__, _fingerprint(vars(value)))
+        attrs = {k: v for k, v in vars(value).items() if k != "Q_"}
+        return (type(value).__qualname__, _fingerprint(attrs))
     raise TypeError(f"no value key for {type(value).__name__}")
 
 

@@ -7,6 +7,8 @@ shared only by equal numbers.
 
 from __future__ import annotations
 
+import pickle
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -190,6 +192,13 @@ def test_fuzzy_inverse_function_follows_its_models_numbers():
     f2 = inverse.casadi_function()
     assert f2 is not f1
     np.testing.assert_allclose(float(f2(D)[0]), inverse(D)[0], rtol=1e-12)
+    # the RLS covariance is no part of the function, nor of its key (78 MB at 3125 rules)
+    inverse.models[0].Q_ = 2.0 * inverse.models[0].Q_
+    assert inverse.casadi_function() is f2
+    from nimc_toolbox.controllers._fuzzy_inverse import _fingerprint
+
+    assert len(pickle.dumps(_fingerprint(np.zeros(10**6)))) < 500
+    assert _fingerprint(np.zeros(3)) != _fingerprint(np.array([0.0, 0.0, 1e-300]))
 
 
 def test_filter_run_of_one_structure_uses_each_filters_own_numbers():
