@@ -198,3 +198,22 @@ def test_reproduce_sums_up_its_warnings_at_the_end(tmp_path, capsys, monkeypatch
     assert len(lines) == 2 and all(len(line) == head + _reproduce.WARNING_WIDTH for line in lines)
     assert "UserWarning x1: other" in out.out
     assert "IllConditionedWarning" not in out.err  # not also printed in full
+
+
+def test_a_negative_low_end_may_follow_its_option_with_a_space():
+    from nimc_toolbox.cli import _joined_negative_pairs, build_parser
+
+    argv = ["identify", "log.csv", "--filter-ts", "2", "--region", "-0.02:0.02,-1e-3:5",
+            "--out", "i.npz"]  # fmt: skip
+    joined = _joined_negative_pairs(argv)
+    assert joined[4] == "--region=-0.02:0.02,-1e-3:5" and argv[4] == "--region"
+    args = build_parser(only="identify").parse_args(joined)
+    assert args.region == "-0.02:0.02,-1e-3:5"
+    # a plain negative number, a value already joined and a positional stay as they are
+    same = ["simulate", "x.py:p", "--dt", "-0.5", "--u-limit=-1:1", "-1:1"]
+    assert _joined_negative_pairs(same[:5]) == same[:5]
+    assert _joined_negative_pairs(["-1:1"]) == ["-1:1"]
+    compare = build_parser(only="compare").parse_args(
+        _joined_negative_pairs(["compare", "plant.py:p", "--ts", "2", "--u-limit", "-1:1"])
+    )
+    assert compare.u_limit == "-1:1"

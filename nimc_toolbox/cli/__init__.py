@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 from types import ModuleType
@@ -111,12 +112,46 @@ def _chosen(argv: Sequence[str]) -> str | None:
     return None
 
 
+_NEGATIVE_PAIRS = re.compile(r"-[0-9.]+(e[+-]?[0-9]+)?:[-+0-9.e]+(,[-+0-9.e]+:[-+0-9.e]+)*", re.I)
+"""A LOW:HIGH list whose first low end is negative (``-1:1``, ``-0.02:0.02,0:5``)."""
+
+
+def _joined_negative_pairs(argv: Sequence[str]) -> list[str]:
+    """``--u-limit -1:1`` -> ``--u-limit=-1:1``: argparse reads ``-1:1`` as an option.
+
+    Parameters
+    ----------
+    argv : sequence of str
+
+    Returns
+    -------
+    list of str
+        A new list; an option followed by a LOW:HIGH list that starts with a minus sign
+        is joined to it with ``=``.
+    """
+    out: list[str] = []
+    for word in argv:
+        prev = out[-1] if out else ""
+        if (
+            _NEGATIVE_PAIRS.fullmatch(word)
+            and prev.startswith("--")
+            and "=" not in prev
+            and len(prev) > 2
+        ):
+            out[-1] = f"{prev}={word}"
+        else:
+            out.append(word)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``nimc`` command; returns the process exit code.
 
-    ``nimc`` alone prints the help on stderr and returns 2 (:data:`EXIT_USAGE`).
+    ``nimc`` alone prints the help on stderr and returns 2 (:data:`EXIT_USAGE`). A
+    LOW:HIGH value with a negative low end may follow its option with a space
+    (``_joined_negative_pairs``).
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _joined_negative_pairs(sys.argv[1:] if argv is None else argv)
     command = _chosen(argv)
     parser = build_parser(only=command or "")
     if not argv:

@@ -129,7 +129,7 @@ def add_parser(sub: Any) -> None:
         metavar="LOW:HIGH[,LOW:HIGH]",
         help="the outputs' operating region, one per output: samples outside it are left "
         f"out, and a log spanning less than {100 * MIN_SPAN_SHARE:.0f} %% of it is flagged "
-        "(default: the whole log); a negative low end as --region=-0.02:0.02",
+        "(default: the whole log)",
     )
     s.add_argument(
         "--n-mf",
