@@ -5,7 +5,6 @@ from __future__ import annotations
 import copy
 import warnings
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -59,26 +58,13 @@ def test_ridge_keeps_the_fuzzy_nimc_on_a_weaker_heater():
     assert float(run1.mse[0]) < 2.0 * 8.13
 
 
-def _tank() -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
-
-
-def test_the_recipes_ridge_reaches_the_fit():
+def test_the_recipes_ridge_reaches_the_fit(readme_tank):
     F = design_filter(2.0, order=1)
     quick = {"validate": False, "grow": False, "n_samples": 400}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        plain = identify(_tank(), F, IdentificationRecipe(**quick))
-        shrunk = identify(_tank(), F, IdentificationRecipe(ridge=3.0, **quick))
+        plain = identify(readme_tank(), F, IdentificationRecipe(**quick))
+        shrunk = identify(readme_tank(), F, IdentificationRecipe(ridge=3.0, **quick))
     m0, m1 = plain.inverse.models[0], shrunk.inverse.models[0]
     assert m1.ridge_ == 3.0 and getattr(m0, "ridge_", None) in (None, 0.0)
     # same data, another solution: the shrunk one by hand, from the same basis matrix

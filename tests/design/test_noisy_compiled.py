@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -16,27 +15,14 @@ from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
 
 
-def _tank() -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
-
-
 def _noisy(tank: Plant, rows: int) -> NoisyInput:
     noise = np.random.default_rng(0).normal(size=(rows, 1)) * 0.4
     limits = (np.array([0.0]), np.array([2.5]))  # the clip acts (u near 0 and above 2.5)
     return NoisyInput(NIMC(design_filter(2.0, order=1), ExactInverse(tank)), noise, limits)
 
 
-def test_the_noisy_loop_compiles_and_gives_the_python_numbers():
-    tank = _tank()
+def test_the_noisy_loop_compiles_and_gives_the_python_numbers(readme_tank):
+    tank = readme_tank()
     ref = square(0.8, 1.6, 4.0)
     runs = {
         e: simulate(tank, _noisy(tank, 600), ref, 0.01, 6.0, "rk", engine=e)
@@ -51,14 +37,16 @@ def test_the_noisy_loop_compiles_and_gives_the_python_numbers():
         np.testing.assert_allclose(runs["auto"].signals[key], value, rtol=0, atol=1e-12)
 
 
-def test_a_run_longer_than_the_noise_stays_on_the_python_path_and_raises_there():
-    tank = _tank()
+def test_a_run_longer_than_the_noise_stays_on_the_python_path_and_raises_there(readme_tank):
+    tank = readme_tank()
     with pytest.raises(IndexError):
         simulate(tank, _noisy(tank, 100), square(0.8, 1.6, 4.0), 0.01, 2.0, "rk")
 
 
-def test_a_step_with_data_is_checked_and_refused_by_export_and_python_control(tmp_path):
-    tank = _tank()
+def test_a_step_with_data_is_checked_and_refused_by_export_and_python_control(
+    readme_tank, tmp_path
+):
+    tank = readme_tank()
     c = _noisy(tank, 50)
     c.reset(0.01, np.array([0.8]))
     step = c.casadi_step()

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import pickle
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -36,19 +35,6 @@ def _stiff(a: float = 10.0) -> Plant:
         parameters={"a": a},
         operating_range=[(-1.0, 1.0)],
         name="stiff",
-    )
-
-
-def _tank() -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
     )
 
 
@@ -134,8 +120,8 @@ def test_compiled_run_hands_the_check_the_states_it_advanced():
     assert checks[0][0]["step_error"] > RK_CHECK_TOLERANCE
 
 
-def test_repeated_runs_are_the_same_numbers_as_a_fresh_process_would_give():
-    tank, ref = _tank(), square(0.8, 1.6, 10.0)
+def test_repeated_runs_are_the_same_numbers_as_a_fresh_process_would_give(readme_tank):
+    tank, ref = readme_tank(), square(0.8, 1.6, 10.0)
     inverse = ExactInverse(tank)
     first = simulate(tank, NIMC(design_filter(2.0, order=1), inverse), ref, 0.01, 20.0)
     again = simulate(tank, NIMC(design_filter(2.0, order=1), inverse), ref, 0.01, 20.0)
@@ -153,8 +139,8 @@ def test_repeated_runs_are_the_same_numbers_as_a_fresh_process_would_give():
     np.testing.assert_allclose(slow.y_d, py.y_d, rtol=0, atol=1e-12)
 
 
-def test_the_step_is_shared_by_equal_numbers_only():
-    tank = _tank()
+def test_the_step_is_shared_by_equal_numbers_only(readme_tank):
+    tank = readme_tank()
     inverse = ExactInverse(tank)
     y0 = np.array([1.0])
 
@@ -168,8 +154,8 @@ def test_the_step_is_shared_by_equal_numbers_only():
     assert step(2.0, ExactInverse(tank.with_parameters(k=0.7))) is not step(2.0)
 
 
-def test_exact_inverse_function_follows_a_replaced_plant():
-    tank = _tank()
+def test_exact_inverse_function_follows_a_replaced_plant(readme_tank):
+    tank = readme_tank()
     inverse = ExactInverse(tank)
     D = np.array([[1.0, 0.1]])
     before = float(inverse.casadi_function()(D)[0])
@@ -180,10 +166,10 @@ def test_exact_inverse_function_follows_a_replaced_plant():
     assert after != before
 
 
-def test_fuzzy_inverse_function_follows_its_models_numbers():
+def test_fuzzy_inverse_function_follows_its_models_numbers(readme_tank):
     from nimc_toolbox.design import identify
 
-    tank = _tank()
+    tank = readme_tank()
     inverse = identify(tank, design_filter(2.0, order=1)).inverse
     D = np.array([[1.2, 0.05]])
     f1 = inverse.casadi_function()

@@ -9,22 +9,9 @@ import nimc_toolbox.simulation._lift as lift
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant, make_stepper
+from nimc_toolbox.plants import make_stepper
 from nimc_toolbox.references import square
 from nimc_toolbox.simulation._compiled import closed_loop_function, lifted_loop, run_compiled
-
-
-def _tank() -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
 
 
 def _sample(a: float, b: float, e: float, squash=ca.tanh) -> ca.Function:
@@ -63,13 +50,13 @@ def test_the_lifted_function_gives_the_original_numbers_and_is_shared_by_structu
     np.testing.assert_array_equal(np.asarray(lh.function(x, y, lh.constants)[0]), h(x, y)[0])
 
 
-def test_an_operation_it_does_not_replay_leaves_the_function_as_it_is(monkeypatch):
+def test_an_operation_it_does_not_replay_leaves_the_function_as_it_is(readme_tank, monkeypatch):
     monkeypatch.setattr(lift, "_UNARY_SAFE", lift._UNARY_SAFE - {ca.OP_SQRT})
     monkeypatch.setattr(lift, "_CACHE", {})
     assert lift.lift_constants(_sample(0.5, 1.2, 2.5)) is None
-    stepper = make_stepper(_tank(), 0.01, "rk")
+    stepper = make_stepper(readme_tank(), 0.01, "rk")
     stepper.reset(np.array([1.0]))
-    c = NIMC(design_filter(2.0, order=1), ExactInverse(_tank()))
+    c = NIMC(design_filter(2.0, order=1), ExactInverse(readme_tank()))
     c.reset(0.01, np.array([1.0]))
     step = c.casadi_step()
     loop, numbers = lifted_loop(stepper.step_function, step, 1)
@@ -77,8 +64,8 @@ def test_an_operation_it_does_not_replay_leaves_the_function_as_it_is(monkeypatc
     assert loop is closed_loop_function(stepper.step_function, step, 1)
 
 
-def test_two_nimc_of_one_structure_run_one_loop_with_their_own_numbers():
-    tank = _tank()
+def test_two_nimc_of_one_structure_run_one_loop_with_their_own_numbers(readme_tank):
+    tank = readme_tank()
     drifted = tank.with_parameters(k=0.9)
     ref = square(0.8, 1.6, 10.0)
     loops = []
@@ -113,8 +100,8 @@ def test_two_nimc_of_one_structure_run_one_loop_with_their_own_numbers():
     assert loops[0] is loops[1]
 
 
-def test_a_sensor_loop_keeps_its_quantiser_apart_from_the_numbers():
-    tank = _tank()
+def test_a_sensor_loop_keeps_its_quantiser_apart_from_the_numbers(readme_tank):
+    tank = readme_tank()
     F = design_filter(2.0, order=1)
     ref = square(0.8, 1.6, 10.0)
     runs = [

@@ -13,19 +13,6 @@ from nimc_toolbox.plants import RK_CHECK_TOLERANCE, Plant, make_stepper, rk_step
 from nimc_toolbox.references import square
 
 
-def _tank() -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
-
-
 def _stiff() -> Plant:
     """y' = -300 (y - u) + ... : RK4 with 4 substeps at dt 0.01 is 0.75 of its limit."""
     return Plant(
@@ -39,8 +26,8 @@ def _stiff() -> Plant:
     )
 
 
-def test_default_run_compiles_and_matches_cvodes():
-    tank, F = _tank(), design_filter(2.0, order=1)
+def test_default_run_compiles_and_matches_cvodes(readme_tank):
+    tank, F = readme_tank(), design_filter(2.0, order=1)
     ref = square(0.8, 1.6, 10.0)
     run = simulate(tank, NIMC(F, ExactInverse(tank), u_limit=[(0.0, 5.0)]), ref, 0.01, 20.0)
     ref_run = simulate(
@@ -91,8 +78,8 @@ def test_step_error_falls_with_substeps():
     assert fine < 1e-5  # measured 1.9e-6 (coarse: see the ratio)
 
 
-def test_given_substeps_are_the_first_tried():
-    tank, F = _tank(), design_filter(2.0, order=1)
+def test_given_substeps_are_the_first_tried(readme_tank):
+    tank, F = readme_tank(), design_filter(2.0, order=1)
     run = simulate(
         tank,
         NIMC(F, ExactInverse(tank)),
@@ -104,11 +91,11 @@ def test_given_substeps_are_the_first_tried():
     assert run.meta["integrator_check"]["attempts"][0]["substeps"] == 8
 
 
-def test_bad_substeps_option_is_named():
+def test_bad_substeps_option_is_named(readme_tank):
     with pytest.raises(Exception, match=r"number_of_finite_elements|refused"):
         simulate(
-            _tank(),
-            NIMC(design_filter(2.0, order=1), ExactInverse(_tank())),
+            readme_tank(),
+            NIMC(design_filter(2.0, order=1), ExactInverse(readme_tank())),
             "square",
             0.01,
             1.0,
