@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 from scipy.signal import lfilter
 
@@ -130,6 +131,39 @@ class CommandSmoother:
             x[i] = a * x[i] + (1.0 - a) * inp
             inp = x[i]
         return x[-1].copy()
+
+    def state(self, q: int) -> np.ndarray:
+        """The sections and a started flag, flat: shape (order q + 1,) (the compiled step's)."""
+        if self._x is None:
+            return np.zeros(self.order * q + 1)
+        return np.concatenate([self._x.ravel(), [1.0]])
+
+
+def smooth_symbolic(s: ca.MX, u: ca.MX, pole: float, order: int) -> tuple[ca.MX, ca.MX]:
+    """:meth:`CommandSmoother.step` on the state :meth:`CommandSmoother.state` lays out.
+
+    Parameters
+    ----------
+    s : casadi.MX of shape (order q + 1, 1)
+        The sections, section by section, and the started flag.
+    u : casadi.MX of shape (q, 1)
+        The command.
+    pole, order : float, int
+        The smoother's ``pole`` (exp(-ω_c Δt)) and ``order``.
+
+    Returns
+    -------
+    (s_next, u_smoothed) : casadi.MX
+        The same operations as the Python step (bit for bit).
+    """
+    q = u.size1()
+    started = s[order * q] > 0
+    inp, sections = u, []
+    for i in range(order):
+        x = ca.if_else(started, s[i * q : (i + 1) * q], u)  # from the first command
+        inp = pole * x + (1.0 - pole) * inp
+        sections.append(inp)
+    return ca.vertcat(*sections, ca.MX(1.0)), inp
 
 
 def check_smooth(

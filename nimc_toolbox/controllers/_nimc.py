@@ -162,12 +162,11 @@ class NIMC(IOSystemExport):
         ``inner_bandwidth`` is given), ``feedback="estimate"`` and, for a fixed inverse,
         ``smooth_command``. None (the default): nothing changes.
     feedback : {"measured", "estimate"}, optional
-        What d compares with v: the measured y_{k-1} ("measured", the default without
-        ``noise_sd``) or the estimator's ŷ_{k-1} ("estimate", the default with it;
-        needs an estimator): the feedback path F(s) E(s), E the estimator's low-pass.
+        d compares v with the measured y_{k-1} (the default without ``noise_sd``) or the
+        estimator's ŷ_{k-1} (with it): the feedback path F(s) E(s), E its low-pass.
     smooth_command : bool, optional
-        A second-order low-pass on the command (``_command_smoother``; Python path
-        only). None: on under ``noise_sd`` without adaptation (robust formulation).
+        A second-order low-pass on the command (``_command_smoother``; compiled too
+        without adaptation). None: on under ``noise_sd`` without adaptation (robust).
 
     Notes
     -----
@@ -637,12 +636,10 @@ class NIMC(IOSystemExport):
         The compiled loop (``simulate(..., engine="casadi")``) and the C export use it;
         the equations are :meth:`step`'s (:mod:`~nimc_toolbox.controllers._nimc_symbolic`).
         With §3.8's :class:`AdaptiveStrategy` on a :class:`FuzzyInverse` the monitor and
-        the RLS update are part of the step
-        (:mod:`~nimc_toolbox.controllers._strategy_symbolic`); its ``finish`` hook leaves
-        :attr:`adapted_inverse` and the law's events as the Python path does, and its
-        ``staged`` form (:class:`~nimc_toolbox.controllers.StagedStep`, the RLS update
-        in place outside CasADi) is what the C export and the C loop of ``simulate``
-        run.
+        RLS are part of the step (:mod:`~nimc_toolbox.controllers._strategy_symbolic`);
+        its ``finish`` leaves :attr:`adapted_inverse` and the events as the Python path
+        does; its ``staged`` form (:class:`~nimc_toolbox.controllers.StagedStep`, RLS in
+        place outside CasADi) is what the C export and the C loop run.
 
         Returns
         -------
@@ -651,16 +648,15 @@ class NIMC(IOSystemExport):
         Raises
         ------
         NotCompilableError
-            With an adaptation law other than :class:`AdaptiveStrategy` (e.g.
-            ``ContinuousRLS``) or the strategy on an inverse other than a
-            :class:`FuzzyInverse` (these run on the Python path), an inverse without
-            ``casadi_function`` (or one that has no symbolic form, e.g. the root-finding
-            exact inverse), or before the first :meth:`reset`.
+            With a law other than :class:`AdaptiveStrategy` (e.g. ``ContinuousRLS``),
+            the strategy on an inverse other than a :class:`FuzzyInverse` or with
+            ``smooth_command`` (these run on the Python path), an inverse without
+            ``casadi_function``, or before the first :meth:`reset`.
         """
         if self.discrete_filter is None:
             raise NotCompilableError("casadi_step needs a reset(dt, y0) first")
-        if self._u_smoother is not None:
-            raise NotCompilableError("smooth_command runs on the Python path (no symbolic form)")
+        if (sm := self._u_smoother) is not None and (self.law or self._state_inverse):
+            raise NotCompilableError("smooth_command with adaptation runs on the Python path")
         if self._state_inverse:
             return self._state_casadi_step()
         est_fn = None
@@ -717,6 +713,8 @@ class NIMC(IOSystemExport):
         starts = law is None and inverse.n_in() == 2
         if starts:
             parts.append(self.inverse.compiled_start())
+        if sm is not None:
+            parts.append(sm.state(self.q))
         blocks = NIMCBlocks(
             inverse_start=starts,
             filter_step=self.discrete_filter.casadi_step(),
@@ -739,6 +737,8 @@ class NIMC(IOSystemExport):
             hold=hold,
             limited_inverse=limited_inverse,
             estimate_feedback=self._estimate_fb,
+            smoother_pole=None if sm is None else sm.pole,
+            smoother_order=0 if sm is None else sm.order,
         )
         if law is None:
             step = nimc_step_function(blocks, np.concatenate(parts))

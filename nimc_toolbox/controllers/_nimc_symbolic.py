@@ -13,8 +13,10 @@ stays a named function (``filter_step``, ``features``, ``exact_inverse`` or
 
 State vector, in order: the filter state xi, the n + 1 newest feature-source outputs
 (newest first, row by row), v_{k-1}, w_{k-1}, u_{k-1}, (classic structure) the
-internal model's state, (anti-windup hold) the held feedback d and whether a limit
-acted at k - 1, and (adaptive strategy) the law's state of
+internal model's state, (an estimator) its state, (anti-windup hold) the held feedback
+d and whether a limit acted at k - 1, (an unrolled Newton inverse) its previous root,
+(``smooth_command``) the command smoother's sections and started flag, and (adaptive
+strategy) the law's state of
 :class:`~nimc_toolbox.controllers._strategy_symbolic.SymbolicStrategy`, whose
 ``before`` gives ``a`` and the adapted thetas ahead of e_k and the inverse, as in
 :meth:`NIMC.step <nimc_toolbox.controllers.NIMC.step>`.
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ._command_smoother import smooth_symbolic
 from ._limits import InputLimits
 from ._step_function import (
     SignalSlot,
@@ -86,6 +89,12 @@ class NIMCBlocks:
         fault, lost, root)``), and the root (q) is the last part of the state before
         the law's, after the hold; the step records whether the inverse found none as
         the helper signal ``inverse_lost``.
+    smoother_pole : float, optional
+        ``NIMC(smooth_command=...)``'s low-pass on the command before the limits
+        (:func:`~nimc_toolbox.controllers._command_smoother.smooth_symbolic`, pole
+        exp(-ω_c Δt), ``smoother_order`` sections): its sections and started flag
+        (order q + 1) are the last part of the state before the law's.
+    smoother_order : int, default 0
     """
 
     filter_step: ca.Function
@@ -106,6 +115,8 @@ class NIMCBlocks:
     estimate_feedback: bool = False
     """d_{k-1} = X[0] - v_{k-1} with the estimator's X (``NIMC(feedback="estimate")``)."""
     inverse_start: bool = False
+    smoother_pole: float | None = None
+    smoother_order: int = 0
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -219,6 +230,9 @@ def _state_names(b: NIMCBlocks, n_law: int) -> tuple[str, ...]:
         names += [f"held_d.{{y[{j}]}}" for j in range(q)] + ["limit_acted"]
     if b.inverse_start:
         names += [f"root_prev.{{u[{j}]}}" for j in range(q)]
+    if b.smoother_pole is not None:
+        names += [f"smoother[{i}].{{u[{j}]}}" for i in range(b.smoother_order) for j in range(q)]
+        names += ["smoother_started"]
     return tuple(names + [f"law[{i}]" for i in range(n_law)])
 
 
@@ -229,7 +243,11 @@ def _head_size(b: NIMCBlocks) -> int:
     ne = 0 if b.estimator is None else b.estimator.size1_in(0)
     nh = b.q + 1 if b.hold else 0
     nr = b.q if b.inverse_start else 0
-    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne + nh + nr
+    return nf + (b.n + 1) * b.q + 3 * b.q + nm + ne + nh + nr + _smoother_size(b)
+
+
+def _smoother_size(b: NIMCBlocks) -> int:
+    return 0 if b.smoother_pole is None else b.smoother_order * b.q + 1
 
 
 def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
@@ -239,12 +257,12 @@ def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
     q, n = b.q, b.n
     nh = q + 1 if b.hold else 0
     nr = q if b.inverse_start else 0
-    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne, nh, nr])
+    return split_state(head, [nf, (n + 1) * q, q, q, q, nm, ne, nh, nr, _smoother_size(b)])
 
 
 def _y_reference(b: NIMCBlocks, head: ca.MX) -> ca.MX:
     """The output the feedback compares y_{k-1} with: v_{k-1}, or y_m (classic)."""
-    _, _, v_prev, _, _, s_m, _, _, _ = _split_head(b, head)
+    _, _, v_prev, _, _, s_m, _, _, _, _ = _split_head(b, head)
     return s_m[: b.q] if b.model_step is not None else v_prev
 
 
@@ -252,7 +270,7 @@ def _d_prev(b: NIMCBlocks, head: ca.MX, y: ca.MX) -> ca.MX:
     """d_{k-1} as the law sees it: y (or the estimate, ``estimate_feedback``) - y_model."""
     if not b.estimate_feedback:
         return y - _y_reference(b, head)
-    _, _, v_prev, _, u_prev, _, s_e, _, _ = _split_head(b, head)
+    _, _, v_prev, _, u_prev, _, s_e, _, _, _ = _split_head(b, head)
     _, X = b.estimator(s_e, y, u_prev)
     return X[0, :].T - v_prev
 
@@ -307,7 +325,7 @@ def _rest(
 ) -> tuple:
     """The step after the law's decisions: filter, features, inverse, limits, state."""
     q, n = b.q, b.n
-    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e, held, root_prev = _split_head(b, head)
+    xi, past_flat, v_prev, w_prev, u_prev, s_m, s_e, held, root_prev, s_sm = _split_head(b, head)
     s_m = s_m if b.model_step is not None else None
     past = ca.reshape(past_flat, q, n + 1).T  # (n + 1, q), newest first
     y_ref = s_m[:q] if s_m is not None else v_prev
@@ -339,6 +357,8 @@ def _rest(
         u_cmd, fault, lost = b.limited_inverse(D)
     else:
         u_cmd, fault = b.inverse(D)
+    if b.smoother_pole is not None:  # NIMC(smooth_command=...): before the limits
+        s_sm_next, u_cmd = smooth_symbolic(s_sm, u_cmd, b.smoother_pole, b.smoother_order)
     if b.limits.active:
         u, limited = b.limits.apply_symbolic(u_cmd, u_prev, b.dt)
         if lost is not None:  # a lost authority saturates every channel, as NIMC.step
@@ -375,6 +395,8 @@ def _rest(
         parts.append(root)
         slots.append(SignalSlot("inverse_lost", ()))
         sig.append(ca.MX(0) if lost is None else lost)
+    if b.smoother_pole is not None:
+        parts.append(s_sm_next)
     slots.append(SignalSlot("y_model", (q,)))
     sig.append(y_model)
     faults: tuple[str, ...] = (b.inverse_fault,)

@@ -192,6 +192,8 @@ CONTROLLERS = {
         F, ExactInverse(PLANT), estimator=KalmanDifferentiator(2, bandwidth_samples=1.0)
     ),
     "exact-savgol": lambda inv: NIMC(F, ExactInverse(PLANT), estimator=SavitzkyGolay(2, 5)),
+    # noise_sd's settings, the command smoother among them (its sections in the state)
+    "exact-noise-sd": lambda inv: NIMC(F, ExactInverse(PLANT), noise_sd=1e-3),
     "pid": lambda inv: baseline("pid", PLANT, SPEC.tuned["pid"], F),
     "pidflc": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F),
     "pidflc-limited": lambda inv: baseline("pidflc", PLANT, SPEC.tuned["pidflc"], F, u_limit=2.7),

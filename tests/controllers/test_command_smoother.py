@@ -7,7 +7,7 @@ import pytest
 from scipy.signal import lfilter
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, ExactInverse
+from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
 from nimc_toolbox.controllers._command_smoother import (
     FLIP_TARGET,
     MULTIPLE_STEP,
@@ -173,7 +173,7 @@ def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
     plant, sd = double_integrator(), 0.01
     c = NIMC(F2, ExactInverse(plant), noise_sd=sd)
     res = run(c, plant, sd)
-    assert res.meta["engine"] == "python"
+    assert res.meta["engine"] != "python"  # compiled, the smoother in its state
     lam_dt = c.inner_bandwidth_used
     h = command_noise_response(
         2, 0.01, lam_dt / 0.01, c.estimator, c.discrete_filter, 1.0, c.feedback
@@ -204,9 +204,22 @@ def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
     assert res.mse[0] < 3 * res_raw.mse[0]
 
 
-def test_the_smoother_has_no_compiled_form_and_auto_runs_python():
+def test_the_compiled_smoother_gives_the_python_run_and_adaptation_stays_python():
+    """The compiled step carries the sections and the started flag in its state."""
     plant = double_integrator()
+    runs = {}
+    for engine in ("python", "casadi"):
+        c = NIMC(F2, ExactInverse(plant), noise_sd=0.01, u_limit=5.0)
+        assert c.smooth_command
+        runs[engine] = run(c, plant, 0.01, engine=engine)
+    assert runs["casadi"].meta["engine"] != "python"
+    np.testing.assert_allclose(runs["casadi"].u, runs["python"].u, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(runs["casadi"].y, runs["python"].y, rtol=1e-12, atol=1e-12)
     c = NIMC(F2, ExactInverse(plant), noise_sd=0.01)
+    c.reset(0.01, np.zeros(1))
+    names = c.casadi_step().state_names
+    assert names[-3:] == ("smoother[0].{u[0]}", "smoother[1].{u[0]}", "smoother_started")
+    c = NIMC(F2, ExactInverse(plant), adaptation=Adaptation(), smooth_command=True)
     c.reset(0.01, np.zeros(1))
     with pytest.raises(NotCompilableError, match="smooth_command"):
         c.casadi_step()

@@ -183,8 +183,8 @@ def test_the_estimate_feedback_changes_the_loop_only_when_asked():
 def test_compiled_and_python_engines_agree_under_noise_sd():
     """The fixed NIMC noise_sd builds (estimate feedback, lowered λ, Kalman
     differentiator) gives the same run on both engines with the same seed (the adaptive
-    one: tests/controllers/test_noise_learning.py). Its command smoother has no symbolic
-    form yet (tests/controllers/test_command_smoother.py), so it is off here."""
+    one: tests/controllers/test_noise_learning.py); the command smoother is off here
+    (compiled with it: tests/controllers/test_command_smoother.py)."""
     plant = first_order()
     sd = 0.01
     runs = {}
