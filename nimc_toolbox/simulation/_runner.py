@@ -178,53 +178,36 @@ def simulate(
     -------
     SimResult
     """
+
+    def attempt(
+        ctrl: Controller, integ: str, opts: dict[str, Any]
+    ) -> tuple[SimResult, np.ndarray | None]:
+        return _run_once(
+            plant,
+            ctrl,
+            reference,
+            dt,
+            t_final,
+            integ,
+            x0=x0,
+            output_disturbance=output_disturbance,
+            measurement_noise=measurement_noise,
+            quantization=quantization,
+            seed=seed,
+            bound=bound,
+            progress=progress,
+            engine=engine,
+            jit=jit,
+            **opts,
+        )
+
     if str(getattr(integrator, "value", integrator)) == "rk_checked":
         check_positive(dt, "dt")
         check_positive(t_final, "t_final")
         if not isinstance(plant, Plant):
             raise InvalidParameterError(f"plant must be a Plant, got {type(plant).__name__}")
-
-        def attempt(
-            ctrl: Controller, integ: str, opts: dict[str, Any]
-        ) -> tuple[SimResult, np.ndarray | None]:
-            return _run_once(
-                plant,
-                ctrl,
-                reference,
-                dt,
-                t_final,
-                integ,
-                x0=x0,
-                output_disturbance=output_disturbance,
-                measurement_noise=measurement_noise,
-                quantization=quantization,
-                seed=seed,
-                bound=bound,
-                progress=progress,
-                engine=engine,
-                jit=jit,
-                **opts,
-            )
-
         return run_checked(attempt, controller, plant, dt, x0, integrator_options)
-    return _run_once(
-        plant,
-        controller,
-        reference,
-        dt,
-        t_final,
-        integrator,
-        x0=x0,
-        output_disturbance=output_disturbance,
-        measurement_noise=measurement_noise,
-        quantization=quantization,
-        seed=seed,
-        bound=bound,
-        progress=progress,
-        engine=engine,
-        jit=jit,
-        **integrator_options,
-    )[0]
+    return attempt(controller, integrator, integrator_options)[0]
 
 
 def _run_once(

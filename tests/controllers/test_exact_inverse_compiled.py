@@ -7,43 +7,17 @@ root-finder after the run and replays on the Python path where a sample disagree
 
 import functools
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse, _inverse_models
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import AGREEMENT_RTOL, Plant, PlantInverse, inverse_agrees, newton_inverse
+from nimc_toolbox.plants import AGREEMENT_RTOL, PlantInverse, inverse_agrees, newton_inverse
 from nimc_toolbox.references import square
 
-
-def _heater():
-    # T' = (-(T - 300) + g u^2) / tau, hours; heating only: the input enters squared
-    return Plant(
-        lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u**2,
-        order=1,
-        outputs=["T"],
-        inputs=["u"],
-        parameters={"tau": 2.0, "g": 50.0},
-        operating_range=[(330.0, 370.0)],
-        input_range=[(0.0, np.inf)],
-        name="heater",
-    )
-
-
-def _stage():
-    # m x'' + c x' + k x = F tanh(u): a saturating actuator, ms dynamics
-    return Plant(
-        lambda d, u, p: d[2] + 420.0 * d[1] + 9e4 * d[0] - p.b * 1800.0 * ca.tanh(u),
-        order=2,
-        outputs=["x"],
-        inputs=["u"],
-        parameters={"b": 1.0},
-        operating_range=[(0.005, 0.015)],
-        name="stage",
-    )
-
+from ..own_plants import squared_heater as _heater
+from ..own_plants import tanh_stage as _stage
 
 CASES = {
     "heater": (_heater, design_filter(6.0, order=1), square(335.0, 365.0, 2.0), 0.01, 4.0),

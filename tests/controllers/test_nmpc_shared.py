@@ -13,20 +13,9 @@ from nimc_toolbox.controllers.nmpc._shared import clear_shared
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant
 
+from ..own_plants import readme_tank as tank
+
 DT = 0.05
-
-
-def tank(k: float = 0.5) -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": k},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
 
 
 def two_tanks() -> Plant:

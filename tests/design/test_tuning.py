@@ -1,6 +1,5 @@
 """Fair tuning on any plant, and identification over a region."""
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -12,19 +11,13 @@ from nimc_toolbox.design import (
     tune_baseline,
 )
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant, seed_plant
+from nimc_toolbox.plants import seed_plant
 from nimc_toolbox.references import square
 
-TANK = Plant(
-    lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-    order=1,
-    outputs=["h"],
-    inputs=["q"],
-    parameters={"k": 0.5},
-    operating_range=[(0.8, 1.6)],
-    input_range=[(0.0, np.inf)],
-    name="tank",
-)
+from ..own_plants import readme_tank
+
+TANK = readme_tank()
+
 F1 = design_filter(2.0, order=1)
 
 

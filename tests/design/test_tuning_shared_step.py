@@ -1,24 +1,15 @@
 """The PID-FLC tuner's candidates share one step: lifted once, y_d computed once, same gains."""
 
-import numpy as np
-
 from nimc_toolbox.controllers import _shaping
 from nimc_toolbox.design import tune_baseline
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
 from nimc_toolbox.simulation import _lift
 
-HEATER = Plant(
-    lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u**2,
-    order=1,
-    outputs=["T"],
-    inputs=["u"],
-    parameters={"tau": 2.0, "g": 50.0},
-    operating_range=[(330.0, 370.0)],
-    input_range=[(0.0, np.inf)],
-    name="heater",
-)
+from ..own_plants import squared_heater
+
+HEATER = squared_heater()
+
 F = design_filter(6.0, order=1)
 REF = square(335.0, 365.0, 15.0)
 # what the code before the shared-step caches tuned (commit e48216c), bit for bit

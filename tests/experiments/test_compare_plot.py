@@ -1,8 +1,6 @@
 """CompareResult.plot: on the caller's axes (ax=), the time axis in the plant's unit."""
 
-import casadi as ca
 import matplotlib
-import numpy as np
 import pytest
 
 matplotlib.use("Agg")
@@ -11,22 +9,13 @@ import matplotlib.pyplot as plt
 from nimc_toolbox import compare
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
+
+from ..own_plants import readme_tank
 
 
 def _tank():
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-        time_unit="h",
-    )
+    return readme_tank(time_unit="h")
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,5 @@
 """compare with a sensor: every controller with and without the noise, side by side."""
 
-import casadi as ca
-import numpy as np
 import pytest
 
 from nimc_toolbox import compare, simulate
@@ -9,21 +7,9 @@ from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.estimation import make_estimator
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
 
-
-def tank():
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
+from ..own_plants import readme_tank as tank
 
 
 def test_compare_has_noise_rows_and_a_noise_table(tmp_path):

@@ -8,7 +8,6 @@ time per sample) and that the report's NMPC numbers are the runs' numbers.
 import json
 import re
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -27,24 +26,11 @@ from nimc_toolbox.experiments import (
 from nimc_toolbox.experiments._solver import MAX_EVENTS, solver_record
 from nimc_toolbox.experiments.reproduction._findings import findings
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
 
+from ..own_plants import readme_tank as tank
+
 GRID = {"m": [0.1, 3.0], "M": [1.0, 12.0]}
-
-
-def tank():
-    """The README's tank (examples/compare_own_plants.py): its inflow cannot be negative."""
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        input_range=[(0.0, np.inf)],
-        name="tank",
-    )
 
 
 def test_failed_solves_are_events_with_time_and_status_never_a_crash():

@@ -2,39 +2,13 @@
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
-from nimc_toolbox.plants import Plant
 from nimc_toolbox.plants._newton_replica import NewtonReplica
 
-
-def heater() -> Plant:
-    """T' = (-(T - 300) + g u^2) / tau (hours), heating only: no root where it must cool."""
-    return Plant(
-        lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u**2,
-        order=1,
-        outputs=["T"],
-        inputs=["u"],
-        parameters={"tau": 2.0, "g": 50.0},
-        operating_range=[(330.0, 370.0)],
-        input_range=[(0.0, np.inf)],
-        name="heater",
-    )
-
-
-def stage() -> Plant:
-    """A stage behind tanh(u) (ms dynamics): no root beyond the actuator's reach."""
-    return Plant(
-        lambda d, u, p: d[2] + 420.0 * d[1] + 9e4 * d[0] - p.b * 1800.0 * ca.tanh(u),
-        order=2,
-        outputs=["x"],
-        inputs=["u"],
-        parameters={"b": 1.0},
-        operating_range=[(0.005, 0.015)],
-        name="stage",
-    )
+from ..own_plants import squared_heater as heater
+from ..own_plants import tanh_stage as stage
 
 
 def _columns(name: str, m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

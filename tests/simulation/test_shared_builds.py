@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -11,20 +10,14 @@ import nimc_toolbox.plants._steppers as steppers
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import PIDFLC
 from nimc_toolbox.filters import DiscreteFilter, design_filter
-from nimc_toolbox.plants import Plant, make_stepper
+from nimc_toolbox.plants import make_stepper
 from nimc_toolbox.references import square
 
+from ..own_plants import readme_tank
 
-def _tank() -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u,
-        order=1,
-        outputs=["h"],
-        inputs=["q"],
-        parameters={"k": 0.5},
-        operating_range=[(0.8, 1.6)],
-        name="tank",
-    )
+
+def _tank():
+    return readme_tank(input_range=None)
 
 
 def _pidflc(F, ke: float, ku: float) -> PIDFLC:

@@ -1,0 +1,63 @@
+"""Plants several test files run (imported, not collected): one definition each.
+
+* :func:`readme_tank`: the README's tank, h' = 0.8 q - k sqrt(h), h in [0.8, 1.6] m, its
+  inflow q >= 0;
+* :func:`squared_heater`: T' = (-(T - 300) + g u^2) / tau over hours, heating only, so
+  the exact inverse has no root where the demand asks it to cool;
+* :func:`tanh_stage`: a stage behind tanh(u) with ms dynamics, no root beyond the
+  actuator's reach.
+
+Each call makes a new Plant (tests that compare two instances need that).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from nimc_toolbox.plants import Plant
+
+
+def readme_tank(k: float = 0.5, **overrides: Any) -> Plant:
+    """The README's tank; ``overrides`` replace Plant arguments (e.g. ``time_unit="h"``)."""
+    kw: dict[str, Any] = {
+        "order": 1,
+        "outputs": ["h"],
+        "inputs": ["q"],
+        "parameters": {"k": k},
+        "operating_range": [(0.8, 1.6)],
+        "input_range": [(0.0, np.inf)],
+        "name": "tank",
+    }
+    return Plant(
+        lambda d, u, p: d[1] + p.k * ca.sqrt(ca.fmax(d[0], 0.0)) - 0.8 * u, **(kw | overrides)
+    )
+
+
+def squared_heater() -> Plant:
+    """T' = (-(T - 300) + g u^2) / tau (hours), T in [330, 370], u >= 0."""
+    return Plant(
+        lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u**2,
+        order=1,
+        outputs=["T"],
+        inputs=["u"],
+        parameters={"tau": 2.0, "g": 50.0},
+        operating_range=[(330.0, 370.0)],
+        input_range=[(0.0, np.inf)],
+        name="heater",
+    )
+
+
+def tanh_stage() -> Plant:
+    """x'' + 420 x' + 9e4 x = 1800 b tanh(u) (ms dynamics), x in [5, 15] mm."""
+    return Plant(
+        lambda d, u, p: d[2] + 420.0 * d[1] + 9e4 * d[0] - p.b * 1800.0 * ca.tanh(u),
+        order=2,
+        outputs=["x"],
+        inputs=["u"],
+        parameters={"b": 1.0},
+        operating_range=[(0.005, 0.015)],
+        name="stage",
+    )
