@@ -32,6 +32,7 @@ __all__ = [
     "NumericalError",
     "RLSWindupWarning",
     "ShapeError",
+    "UnitScaleWarning",
     "ValidationWarning",
 ]
 
@@ -166,6 +167,16 @@ class IdentificationError(NimcError, RuntimeError):
     """Identification produced no model that holds the loop (its validation diverged).
 
     The message lists every attempt (samples, terms per feature, validation error).
+    """
+
+
+class UnitScaleWarning(UserWarning):
+    """Relative settings fell back to output units: no operating span was known.
+
+    E.g. an :class:`~nimc_toolbox.controllers.Adaptation` without ``scale`` on an
+    inverse that states no ``operating_range``: its thresholds are then fractions of 1
+    output unit, which on a plant whose outputs live near 1e-3 or 1e3 means never or
+    always.
     """
 
 

@@ -363,8 +363,9 @@ class FuzzyInverse:
         """Write the models and the structure to one ``.npz`` file (no pickle, atomic).
 
         The file is a nimc_toolbox archive of kind ``"FuzzyInverse"`` (version 1): the
-        structure in the header, each model's state (``FBFRegressor.get_state``) under
-        ``model<k>.``. An existing file is refused unless ``overwrite``.
+        structure and the ``operating_range`` (the span relative adaptation settings are
+        fractions of) in the header, each model's state (``FBFRegressor.get_state``)
+        under ``model<k>.``. An existing file is refused unless ``overwrite``.
 
         Parameters
         ----------
@@ -380,6 +381,9 @@ class FuzzyInverse:
             "n_outputs": self.n_outputs,
             "order": self.order,
             "structure": self.structure,
+            "operating_range": None
+            if self.operating_range is None
+            else [list(pair) for pair in self.operating_range],
             "models": [],
         }
         arrays: dict[str, np.ndarray] = {}
@@ -434,8 +438,14 @@ class FuzzyInverse:
                 prefix = f"model{k}."
                 own = {n[len(prefix) :]: a for n, a in arrays.items() if n.startswith(prefix)}
                 models.append(FBFRegressor.from_state(m_meta["params"], own, {**m_meta, **own}))
-            return cls(models, meta["n_outputs"], meta["order"], meta["structure"])
-        except (KeyError, TypeError, NimcError) as err:
+            return cls(
+                models,
+                meta["n_outputs"],
+                meta["order"],
+                meta["structure"],
+                operating_range=meta.get("operating_range"),
+            )
+        except (KeyError, TypeError, ValueError, NimcError) as err:
             raise FileFormatError(f"{str(p)!r}: a damaged FuzzyInverse file ({err})") from None
 
     def __repr__(self) -> str:

@@ -105,6 +105,11 @@ class StateFuzzyInverse:
         self._memory.append((u.copy(), D))
         return u
 
+    @property
+    def operating_range(self) -> tuple[tuple[float, float], ...]:
+        """The plant's operating range (the span relative adaptation settings use)."""
+        return self.plant.operating_range
+
     def derivatives(self, x: np.ndarray) -> np.ndarray:
         """The model's output derivatives (y, ..., y^(r-1)) at a state.
 

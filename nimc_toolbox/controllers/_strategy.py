@@ -11,11 +11,13 @@ one RLS step with forgetting (eq 2.51) towards the newest learning pair
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from ..exceptions import UnitScaleWarning
 from ._adaptation import Adaptation, Event, StabilityMonitor, output_scale
 from ._learning import LearningPairs
 from ._protocols import AdaptationContext, AdaptiveInverse, CovarianceReset
@@ -61,6 +63,15 @@ class AdaptiveStrategy:
         """Start a run: monitor at rest; covariance reset of the inverse if configured."""
         y0 = np.asarray(context.y0, dtype=float)
         self.scale = output_scale(self.settings, context.output_span, y0.size)
+        if self.settings.scale is None and context.output_span is None:
+            warnings.warn(
+                f"the inverse {type(context.inverse).__name__} states no operating_range, "
+                "so Adaptation's thresholds are in output units (scale 1): give "
+                "Adaptation(scale=<the output's span>) or an inverse with an "
+                "operating_range (identify and identify_from_data set it)",
+                UnitScaleWarning,
+                stacklevel=2,
+            )
         self.monitor.settings = self.effective_settings = _in_output_units(
             self.settings, self.scale
         )

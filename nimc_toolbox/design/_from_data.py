@@ -484,6 +484,13 @@ def identify_from_data(
             )
     lo = np.nanmin(data.y, axis=0)
     hi = np.nanmax(data.y, axis=0)
+    learned = (
+        tuple((float(a), float(b)) for a, b in zip(lo, hi, strict=True))
+        if region is None
+        else tuple(map(tuple, np.broadcast_to(np.asarray(region, float), (q, 2)).tolist()))
+    )
+    # the span relative adaptation settings are fractions of (Adaptation's scale)
+    inverse.operating_range = learned
     return DataIdentificationResult(
         inverse,
         D,
@@ -494,9 +501,7 @@ def identify_from_data(
         rank,
         None,  # type: ignore[arg-type]  # no run: the data came from a log
         coverage=cover,
-        region=tuple((float(a), float(b)) for a, b in zip(lo, hi, strict=True))
-        if region is None
-        else tuple(map(tuple, np.broadcast_to(np.asarray(region, float), (q, 2)).tolist())),
+        region=learned,
         dt=float(dt),
         notes=tuple(notes),
         order=n,

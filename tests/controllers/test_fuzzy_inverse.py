@@ -68,6 +68,11 @@ def test_save_and_load(tmp_path):
     back = FuzzyInverse.load(path)
     np.testing.assert_array_equal(back.predict(D), inv.predict(D))
     assert back.structure == inv.structure
+    assert back.operating_range is None  # stated by none, loaded as none
+    ranged = FuzzyInverse(inv.models, 1, 2, operating_range=[(1e-3, 2e-3)])
+    kept = FuzzyInverse.load(ranged.save(tmp_path / "ranged"))
+    # the span relative adaptation thresholds are fractions of survives the file
+    assert kept.operating_range == ((1e-3, 2e-3),)
     with pytest.raises(InvalidParameterError, match="already exists"):
         inv.save(path)  # never overwritten without a word
     inv.save(path, overwrite=True)

@@ -1,6 +1,7 @@
 """Adaptation settings in units of the operating span, and the noise dead zone (issue 25)."""
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
 from nimc_toolbox.controllers._adaptation import output_scale
-from nimc_toolbox.exceptions import InvalidParameterError
+from nimc_toolbox.exceptions import InvalidParameterError, UnitScaleWarning
 from nimc_toolbox.experiments import seed_units
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant
@@ -63,3 +64,23 @@ def test_output_scale_and_seed_units():
         Adaptation(scale=0.0)
     with pytest.raises(InvalidParameterError, match="dead_zone"):
         Adaptation(dead_zone=-1.0)
+
+
+class _Unranged(ExactInverse):
+    """An inverse that states no operating range (a hand-made or foreign model)."""
+
+    @property
+    def operating_range(self):
+        return None
+
+
+def test_thresholds_in_output_units_without_a_span_are_said():
+    c = NIMC(design_filter(0.2, 0.9), _Unranged(spring()), adaptation=Adaptation())
+    with pytest.warns(UnitScaleWarning, match="Adaptation\\(scale="):
+        simulate(spring(k=26.0), c, square(0.006, 0.014, 0.8), 1e-3, 0.1, "rk")
+    given = NIMC(design_filter(0.2, 0.9), _Unranged(spring()), adaptation=Adaptation(scale=0.01))
+    ranged = NIMC(design_filter(0.2, 0.9), ExactInverse(spring()), adaptation=Adaptation())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnitScaleWarning)
+        for ctl in (given, ranged):  # a scale given, or a span stated: nothing to say
+            simulate(spring(k=26.0), ctl, square(0.006, 0.014, 0.8), 1e-3, 0.1, "rk")

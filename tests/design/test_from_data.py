@@ -182,6 +182,13 @@ def test_identify_from_data_gives_an_inverse_nimc_takes():
     pred = res.inverse.models[0].predict(np.array([[0.5, 0.0]]))[0]
     assert pred == pytest.approx(u_true, abs=0.05)
     NIMC(design_filter(1.0, order=1), res.inverse)  # accepted as is
+    # the span adaptation's relative thresholds use: the log's output range (no region)
+    assert res.inverse.operating_range == res.region
+    assert res.region[0] == (float(data.y.min()), float(data.y.max()))
+    ranged = identify_from_data(
+        data, design_filter(1.0, order=1), order=1, n_mf=4, region=[(-0.5, 0.7)]
+    )
+    assert ranged.inverse.operating_range == ((-0.5, 0.7),)
 
 
 def test_a_log_of_input_jumps_only_is_refused_with_the_reason():
