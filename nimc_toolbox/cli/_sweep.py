@@ -21,7 +21,7 @@ from ..experiments import (
 )
 from ..filters import design_filter
 from ..references import parse_reference
-from ._common import add_identification_options, load_plant, recipe_from_args
+from ._common import add_identification_options, load_plant, parse_u_limit, recipe_from_args
 
 __all__ = ["add_parser", "parse_params"]
 
@@ -103,19 +103,25 @@ def _same(a: Any, b: Any) -> bool:
     )
 
 
-def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict, float]:
-    """(nominal plant, factories, default bound) for a registered plant or a plant file."""
+def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict, float | None]:
+    """(nominal plant, factories, default bound) for a registered plant or a plant file.
+
+    The bound: 1.5 for a registered plant (as ``nimc reproduce``), None (simulate's rule
+    in spans of the operating range) for a plant file.
+    """
     if args.plant in plant_names():
         spec = plant_spec(args.plant)
         nominal = spec.plant(spec.tables[0])
         F = spec.filter
         if args.ts is not None:  # the dissertation's rule, as the plant's own filter
             F = design_filter(args.ts, 0.9 if args.zeta is None else args.zeta, rule="dissertation")
-        custom = args.region is not None or args.ident_samples is not None
+        custom = (
+            args.region is not None or args.ident_samples is not None or args.u_limit is not None
+        )
         if _same(F, spec.filter) and args.dt == 0.01 and not custom:
             return nominal, registered_controllers(args.plant, kinds, progress=print), 1.5
         print(
-            f"--ts/--zeta/--dt/--region/--ident-samples differ from {args.plant}'s "
+            f"--ts/--zeta/--dt/--region/--ident-samples/--u-limit differ from {args.plant}'s "
             "reproduction: its tuned baselines are kept, the fuzzy inverse is identified anew"
         )
         factories = plant_controllers(
@@ -127,6 +133,7 @@ def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict,
             progress=print,
             dt=args.dt,
             recipe=recipe_from_args(args, dt=args.dt, integrator=args.integrator),
+            u_limit=parse_u_limit(args.u_limit),
         )
         return nominal, factories, 1.5
     nominal = load_plant(args.plant)
@@ -143,8 +150,9 @@ def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict,
         progress=print,
         dt=args.dt,
         recipe=recipe_from_args(args, dt=args.dt, integrator=args.integrator),
+        u_limit=parse_u_limit(args.u_limit),
     )
-    return nominal, factories, 1e6
+    return nominal, factories, None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -258,9 +266,15 @@ def add_parser(sub: Any) -> None:
     )
     r.add_argument("--reference", default="square", help="as nimc simulate's --reference")
     r.add_argument(
+        "--u-limit",
+        help="input saturation for every controller, its identification and tuning: "
+        "U (|u| <= U) or LOW:HIGH, one per input",
+    )
+    r.add_argument(
         "--bound",
         type=float,
-        help="divergence bound on |y| (default 1.5 for dissertation plants, 1e6 for files)",
+        help="divergence bound on |y| (default 1.5 for dissertation plants; for a plant file "
+        "an output 1000 spans of its operating range beyond it)",
     )
     r.add_argument(
         "--ts", type=float, help="the filter's 2 %% settling time, in the plant's time unit"

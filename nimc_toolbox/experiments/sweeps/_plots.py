@@ -23,6 +23,7 @@ import numpy as np
 from ..._files import atomic_path
 from ...exceptions import InvalidParameterError
 from ..reproduction import plant_names, plant_spec
+from ._stability import stable_mask
 
 if TYPE_CHECKING:
     from ._sweep import SweepResult
@@ -191,17 +192,24 @@ def plot_heatmaps(
         ax.set_facecolor("0.85")
         div = sub["diverged"].to_numpy()
         bad = sub["failed"].to_numpy()
+        ok = stable_mask(sub)
+        gone = ~ok & ~div & ~bad  # ran to the end but left its region or grew
         if div.any():
             ax.plot(sub[x][div], sub[y][div], "x", color="red", ms=4, mew=1.0, label="diverged")
         if bad.any():
             ax.plot(sub[x][bad], sub[y][bad], "s", color="0.4", ms=4, label="failed")
+        if gone.any():
+            ax.plot(
+                sub[x][gone], sub[y][gone], "o", mfc="none", mec="red", ms=6,
+                label="left region / grew",
+            )  # fmt: skip
         _marks(ax, marks, legend=True)
         ax.set_xscale("log" if logx else "linear")
         ax.set_yscale("log" if logy else "linear")
         ax.set_xlabel(x)
         ax.set_ylabel(y)
-        stable = int((~div & ~bad).sum())
-        ax.set_title(f"{name}: stable {stable}/{len(sub)}", fontsize=10)
+        _short_ticks(ax)
+        ax.set_title(f"{name}: stable {int(ok.sum())}/{len(sub)}", fontsize=10)
     for k in range(n, rows * cols):
         axs[k // cols][k % cols].set_visible(False)
     legend: dict[str, Any] = {}
@@ -212,8 +220,21 @@ def plot_heatmaps(
         fig.legend(legend.values(), legend.keys(), loc="outside lower center", ncol=3, fontsize=8)
     if mesh is not None:
         fig.colorbar(mesh, ax=axs, shrink=0.9, label=f"log10 MSE ({output})")
-    fig.suptitle(f"{result.plant}: {result.settings.t_final:g} s runs, dt {result.settings.dt:g}")
+    unit = result.time_unit
+    fig.suptitle(
+        f"{result.plant}: {result.settings.t_final:g} {unit} runs, dt {result.settings.dt:g} {unit}"
+    )
     return fig
+
+
+def _short_ticks(ax: Any) -> None:
+    """Tick labels of 3 significant digits on linear axes (1e-4 steps run together else)."""
+    from matplotlib.ticker import FuncFormatter
+
+    fmt = FuncFormatter(lambda v, _pos: f"{v:.3g}")
+    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+        if scale == "linear":
+            axis.set_major_formatter(fmt)
 
 
 def plot_pairs(result: SweepResult, *, output: str | None = None, ax: Any = None) -> Any:
@@ -247,7 +268,7 @@ def plot_pairs(result: SweepResult, *, output: str | None = None, ax: Any = None
     for r, name in enumerate(result.controllers):
         sel = (t["controller"] == name).to_numpy()
         sub, val = t[sel], lm[sel]
-        div = (sub["diverged"] | sub["failed"]).to_numpy()
+        div = ~stable_mask(sub)
         for c, (a, b) in enumerate(pairs):
             ax = axs[r][c]
             sc = ax.scatter(sub[a][~div], sub[b][~div], c=val[~div], cmap=CMAP, s=10)
@@ -258,10 +279,11 @@ def plot_pairs(result: SweepResult, *, output: str | None = None, ax: Any = None
             ax.set_yscale("log" if is_geometric(sub[b].to_numpy()) else "linear")
             ax.set_xlabel(a)
             ax.set_ylabel(b)
+            _short_ticks(ax)
             if c == 0:
                 ax.set_title(f"{name}: stable {int((~div).sum())}/{len(sub)}", fontsize=9)
     if sc is not None:
-        fig.colorbar(sc, ax=axs, shrink=0.9, label=f"log10 MSE ({output}); x diverged")
+        fig.colorbar(sc, ax=axs, shrink=0.9, label=f"log10 MSE ({output}); x not stable")
     return fig
 
 

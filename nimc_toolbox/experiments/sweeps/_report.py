@@ -15,9 +15,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..._files import write_text_atomic
-from ...simulation import BOUNDED_VERDICTS
+from ...simulation import BOUND_SPANS
 from .._reporting import markdown_to_html
 from ._plots import plot_sweep, table_marks
+from ._stability import stable_mask
 
 if TYPE_CHECKING:
     from ._sweep import SweepResult
@@ -37,12 +38,11 @@ def _g(v: Any) -> str:
     return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
-def _ok(t: Any) -> np.ndarray:
-    """Stable rows: not diverged, not failed and (where recorded) a bounded verdict."""
-    ok = ~t["diverged"] & ~t["failed"]
-    if "verdict" in t.columns:
-        ok &= t["verdict"].isin(BOUNDED_VERDICTS)
-    return ok.to_numpy()
+def _bound_text(bound: float | None) -> str:
+    """The stop rule of a sweep's runs, as its report states it."""
+    if bound is None:
+        return f"an output goes {BOUND_SPANS:g} spans of its operating range beyond it"
+    return f"|y| > {bound:g}"
 
 
 def controller_summary(result: SweepResult, output: str | None = None) -> list[dict[str, Any]]:
@@ -66,7 +66,7 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
     t = result.table
     for name in result.controllers:
         sub = t[t["controller"] == name]
-        ok = _ok(sub)
+        ok = stable_mask(sub)
         good = sub[ok]
 
         def med(col: str, frame: Any = good) -> float:
@@ -146,7 +146,7 @@ def stable_ranges(result: SweepResult) -> dict[float, dict[str, str]] | None:
         row = {}
         for name in result.controllers:
             sub = t[(t[x] == xv) & (t["controller"] == name)]
-            ok = dict(zip(sub[y].tolist(), _ok(sub).tolist(), strict=True))
+            ok = dict(zip(sub[y].tolist(), stable_mask(sub).tolist(), strict=True))
             row[name] = _runs(ys, [bool(ok.get(v, False)) for v in ys])
         out[xv] = row
     return out
@@ -158,7 +158,7 @@ def _dominance(result: SweepResult) -> dict[tuple[str, str], int]:
     ok = {}
     for name in result.controllers:
         sub = t[t["controller"] == name]
-        ok[name] = dict(zip(sub["point"].tolist(), _ok(sub).tolist(), strict=True))
+        ok[name] = dict(zip(sub["point"].tolist(), stable_mask(sub).tolist(), strict=True))
     return {
         (a, b): sum(1 for p, s in ok[a].items() if s and not ok[b].get(p, False))
         for a in result.controllers
@@ -208,11 +208,11 @@ def findings(result: SweepResult) -> dict[str, Any]:
     }
 
 
-def _run_text(r: dict[str, Any], output: str) -> str:
+def _run_text(r: dict[str, Any], output: str, unit: str) -> str:
     if r["failed"]:
         return "failed"
     if r["diverged"]:
-        return f"diverged at {r['t_diverged']:.3g} s"
+        return f"diverged at {r['t_diverged']:.3g} {unit}"
     return f"MSE {r[f'mse_{output}']:.2g}"
 
 
@@ -238,8 +238,9 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
         f"{result.workers} worker(s) ({result.table['seconds'].sum():.1f} s of run time).",
         "",
         f"Every run: reference `{s.reference if isinstance(s.reference, str) else 'custom'}`, "
-        f"dt = {s.dt:g} s over {s.t_final:g} s, integrator `{s.integrator}`, diverged when "
-        f"|y| > {s.bound:g}; the other parameters at their nominal values "
+        f"dt = {s.dt:g} {result.time_unit} over {s.t_final:g} {result.time_unit}, integrator "
+        f"`{s.integrator}`, diverged when {_bound_text(s.bound)}; the other parameters at "
+        "their nominal values "
         f"({', '.join(f'{k} = {v:g}' for k, v in fixed.items()) or 'none'}).",
         "",
     ]
@@ -249,7 +250,8 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
         "## Stability",
         "",
         f"| controller | stable | diverged | unbounded | failed | median MSE ({output}) | "
-        "worst stable MSE | median time to diverge (s) | median peak input | median chatter |",
+        f"worst stable MSE | median time to diverge ({result.time_unit}) | median peak input | "
+        "median chatter |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in f["summary"]:
@@ -299,7 +301,7 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
         for tp in f["tables"]:
             at = ", ".join(f"{k} = {v:g}" for k, v in tp["at"].items())
             near = ", ".join(f"{k} = {v:.3g}" for k, v in tp["nearest"].items())
-            cells = [_run_text(tp["runs"][c], output) for c in result.controllers]
+            cells = [_run_text(tp["runs"][c], output, result.time_unit) for c in result.controllers]
             lines.append(f"| {tp['table']} | {at} | {near} | " + " | ".join(cells) + " |")
         lines.append("")
     causes = result.table.loc[result.table["failed"], "cause"].value_counts()

@@ -50,14 +50,20 @@ from tqdm.auto import tqdm
 from ..._files import FORMAT, atomic_path, strict_json, write_text_atomic
 from ..._limits import load_json, read_text_file
 from ..._validation import check_int, check_positive, require_extra
-from ...controllers import NIMC, NMPC, ExactInverse, SupervisedStrategy
+from ...controllers import (
+    NIMC,
+    NMPC,
+    ExactInverse,
+    SupervisedStrategy,
+    input_limits,
+    u_limit_from_text,
+)
 from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec
 from ...plants import Plant, StateSpacePlant
-from ...simulation import BOUNDED_VERDICTS
 from .._solver import NMPC_SOLVER
-from ..reproduction import BOUND, Scenario, build_controller, identify_for, plant_spec
+from ..reproduction import Scenario, build_controller, identify_for, plant_spec
 from ._engine import (
     PartStore,
     batches,
@@ -69,6 +75,7 @@ from ._engine import (
 )
 from ._plots import plot_sweep
 from ._report import write_sweep_report
+from ._stability import stable_mask
 from ._tasks import (
     RESERVED,
     SENSOR_AXES,
@@ -180,6 +187,7 @@ def plant_controllers(
     progress: Callable[[str], None] | None = None,
     dt: float | None = None,
     recipe: IdentificationRecipe | None = None,
+    u_limit: float | str | Sequence[Any] | None = None,
 ) -> dict[str, Fresh]:
     """NIMC, baseline and NMPC controllers designed on ``plant``, as sweep factories.
 
@@ -214,18 +222,28 @@ def plant_controllers(
     recipe : IdentificationRecipe, optional
         The identification's settings (its ``dt`` and ``integrator``, when unset, are
         this call's).
+    u_limit : float, str or sequence of (low, high), optional
+        The actuator's limits for every controller, its identification and its tuning,
+        as :func:`~nimc_toolbox.experiments.compare` takes them (``"0:5"``,
+        ``[(0, 5)]``; a one-sided pump cannot be written as one magnitude).
 
     Returns
     -------
     dict of str to Fresh
     """
+    if isinstance(u_limit, str):
+        u_limit = u_limit_from_text(u_limit)
+    input_limits(u_limit, len(plant.inputs))  # checked before any design
+    lim = {} if u_limit is None else {"u_limit": u_limit}
     out: dict[str, Fresh] = {}
     inverse = None
     for kind in kinds:
         if kind == "exact" and isinstance(plant, StateSpacePlant):  # on the model's state
-            out[kind] = Fresh(NIMC(filter, ExactInverse(plant), structure="classic", model=plant))
+            out[kind] = Fresh(
+                NIMC(filter, ExactInverse(plant), structure="classic", model=plant, **lim)
+            )
         elif kind == "exact":
-            out[kind] = Fresh(NIMC(filter, ExactInverse(plant)))
+            out[kind] = Fresh(NIMC(filter, ExactInverse(plant), **lim))
         elif kind in ("fuzzy", "adaptive") and isinstance(plant, StateSpacePlant):
             raise InvalidParameterError(
                 f"{plant.name!r} is a state-space plant: identify its learned inverse with "
@@ -243,19 +261,19 @@ def plant_controllers(
                     integrator=integrator if recipe is None else base.integrator,
                     dt=base.dt if base.dt is not None else dt,
                 )
-                inverse = identify(plant, filter, base, structure=structure).inverse
+                inverse = identify(plant, filter, base, structure=structure, **lim).inverse
             adaptation = SupervisedStrategy() if kind == "adaptive" else None
-            out[kind] = Fresh(NIMC(filter, inverse, adaptation=adaptation))
+            out[kind] = Fresh(NIMC(filter, inverse, adaptation=adaptation, **lim))
         elif kind in ("pidflc", "pid"):
             gains = (tuned or {}).get(kind)
             if gains is None:
                 if progress is not None:
                     progress(f"tuning the {kind} baseline on {plant.name}")
                 extra = {} if dt is None else {"dt": dt}
-                gains = tune_baseline(kind, plant, filter, reference, **extra).gains
-            out[kind] = Fresh(baseline(kind, plant, dict(gains), filter))
+                gains = tune_baseline(kind, plant, filter, reference, **extra, **lim).gains
+            out[kind] = Fresh(baseline(kind, plant, dict(gains), filter, **lim))
         elif kind == "nmpc":
-            out[kind] = Fresh(NMPC(filter, plant, solver=nmpc_solver))
+            out[kind] = Fresh(NMPC(filter, plant, solver=nmpc_solver, **lim))
         else:
             raise InvalidParameterError(
                 f"controller kinds are exact, fuzzy, adaptive, pidflc, pid, nmpc; got {kind!r}"
@@ -377,6 +395,8 @@ class SweepResult:
         Worker threads the runs had (1 for ``client="serial"``).
     paths : dict of str to pathlib.Path
         Files written (empty without ``out``).
+    time_unit : str
+        The plant's time unit (dt, t_final and every time in the report).
     """
 
     table: pd.DataFrame
@@ -393,6 +413,7 @@ class SweepResult:
     reused: int
     workers: int
     paths: dict[str, Path] = field(default_factory=dict)
+    time_unit: str = "s"
 
     def plot(
         self,
@@ -411,10 +432,7 @@ class SweepResult:
         that left its operating region is not stable, whatever its MSE).
         """
         t = self.table
-        ok = ~t["diverged"] & ~t["failed"]
-        if "verdict" in t.columns:
-            ok &= t["verdict"].isin(BOUNDED_VERDICTS)
-        return t[(t["controller"] == controller) & ok]
+        return t[(t["controller"] == controller).to_numpy() & stable_mask(t)]
 
 
 def check_sweep_folder(out: str | os.PathLike[str] | None) -> Path | None:
@@ -508,7 +526,7 @@ def sweep(
     workers: int | None = None,
     out: str | os.PathLike[str] | None = None,
     integrator: str = "rk_checked",
-    bound: float = BOUND,
+    bound: float | None = None,
     batch_size: int | None = None,
     progress: bool = True,
     figures: bool = True,
@@ -559,9 +577,12 @@ def sweep(
         RK4 under the zero-order hold, checked against CVODES after the run, so the runs
         compile). ``"cvodes"`` was the default of earlier releases; a sweep folder written with it
         resumes only with ``integrator="cvodes"``.
-    bound : float, default 1.5
-        A run whose output leaves ``|y| <= bound`` is stopped as diverged (1.5, as in
-        ``nimc reproduce``; give a larger one for plants that live elsewhere).
+    bound : float, optional
+        A run whose output leaves ``|y| <= bound`` is stopped as diverged. None (the
+        default): :func:`~nimc_toolbox.simulate`'s rule in the plant's own scale (an
+        output :data:`~nimc_toolbox.simulation.BOUND_SPANS` spans of its operating
+        range beyond it). ``nimc reproduce``'s sweeps give 1.5. A sweep folder written
+        with the earlier default 1.5 resumes only with ``bound=1.5``.
     batch_size : int, optional
         Tasks per Dask task (default :func:`.sweep_engine.default_batch_size`).
     progress : bool, default True
@@ -592,7 +613,7 @@ def sweep(
         check_positive(dt, "dt"),
         check_positive(t_final, "t_final"),
         str(integrator),
-        check_positive(bound, "bound"),
+        None if bound is None else check_positive(bound, "bound"),
         check_int(seed, "seed", minimum=0),
     )
     if not isinstance(parameters, Mapping) or not parameters:
@@ -686,6 +707,7 @@ def sweep(
         ran=len(todo),
         reused=reused,
         workers=n_workers,
+        time_unit=plant.time_unit,
     )
     if folder is None:
         return result
@@ -699,6 +721,7 @@ def sweep(
         "nominal": dict(plant.values),
         "outputs": list(plant.outputs),
         "inputs": list(plant.inputs),
+        "time_unit": plant.time_unit,
         "seconds": seconds,
         "ran": len(todo),
         "reused": reused,
@@ -743,7 +766,7 @@ def _sweep_result(folder: Path, manifest: Any, table: pd.DataFrame) -> SweepResu
         float(s["dt"]),
         float(s["t_final"]),
         s["integrator"],
-        float(s["bound"]),
+        None if s["bound"] is None else float(s["bound"]),
         int(s["seed"]),
     )
     grid = res["grid"]
@@ -762,6 +785,7 @@ def _sweep_result(folder: Path, manifest: Any, table: pd.DataFrame) -> SweepResu
         reused=int(res["reused"]),
         workers=int(res["workers"]),
         paths={k: folder / v for k, v in res["files"].items()},
+        time_unit=str(res.get("time_unit", "s")),
     )
 
 

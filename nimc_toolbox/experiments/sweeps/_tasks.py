@@ -39,7 +39,6 @@ from ...plants import Plant
 from ...references import Reference
 from ...simulation import SimResult, effort_metrics, simulate, step_metrics
 from .._solver import solver_record
-from ..reproduction import BOUND
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -112,8 +111,9 @@ class SweepSettings:
         Horizon (s).
     integrator : str
         The plant's integrator (:func:`~nimc_toolbox.plants.make_stepper`).
-    bound : float
-        A run whose output leaves ``|y| <= bound`` is stopped as diverged.
+    bound : float or None
+        A run whose output leaves ``|y| <= bound`` is stopped as diverged; None:
+        :func:`~nimc_toolbox.simulate`'s rule in spans of the plant's operating range.
     seed : int
         Enters every task's seed (and the sample points of a Monte Carlo sweep).
     """
@@ -122,7 +122,7 @@ class SweepSettings:
     dt: float = 0.01
     t_final: float = 20.0
     integrator: str = "rk_checked"
-    bound: float = BOUND
+    bound: float | None = None
     seed: int = 0
 
     def identity(self) -> dict[str, Any]:
@@ -132,7 +132,7 @@ class SweepSettings:
             "dt": repr(float(self.dt)),
             "t_final": repr(float(self.t_final)),
             "integrator": str(self.integrator),
-            "bound": repr(float(self.bound)),
+            "bound": None if self.bound is None else repr(float(self.bound)),
             "seed": int(self.seed),
         }
 
