@@ -164,3 +164,22 @@ def test_identify_flags_a_log_short_of_the_region_given(tmp_path, capsys):
     assert "of the region for 'h'" in capsys.readouterr().out
     assert main(["identify", str(log), "--filter-ts", "2", "--region", "1:0",
                  "--out", str(tmp_path / "j.npz")]) == 2  # fmt: skip
+
+
+def test_identify_refuses_an_existing_out_before_any_work(tmp_path, capsys, monkeypatch):
+    import nimc_toolbox.cli._identify as cli_identify
+
+    def never(*args, **kwargs):
+        raise AssertionError("identified before checking --out")
+
+    monkeypatch.setattr(cli_identify, "identify_from_data", never)
+    log = tmp_path / "log.csv"
+    _write_log(log, n=300)
+    mine = tmp_path / "mine.npz"
+    mine.write_bytes(b"the user's own file")
+    rc = main(["identify", str(log), "--input", "q", "--output", "h", "--filter-ts", "2",
+               "--order", "1", "--out", str(mine)])  # fmt: skip
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "already exists" in err and "--overwrite" in err
+    assert mine.read_bytes() == b"the user's own file"

@@ -7,6 +7,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+from .._files import check_destination
 from ..design import MIN_SPAN_SHARE, IdentificationData, identify_from_data
 from ..exceptions import InvalidParameterError
 from ..filters import design_filter
@@ -33,6 +34,11 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(args)
     if args.filter_ts is None or not args.filter_ts > 0:
         raise InvalidParameterError(f"--filter-ts must be a positive number, got {args.filter_ts}")
+    try:  # before the identification (seconds to minutes): a refusal loses no work
+        check_destination(args.out, overwrite=args.overwrite, suffix=".npz")
+    except InvalidParameterError as exc:
+        text = str(exc).replace("pass overwrite=True", "pass --overwrite")
+        raise InvalidParameterError(f"--out: {text}") from None
     data = _read(args)
     order: Any = "auto" if args.order in (None, "auto") else int(args.order)
     top = 4 if order == "auto" else order
