@@ -7,13 +7,22 @@ import html
 import re
 from pathlib import Path
 
-__all__ = ["markdown_to_html"]
+__all__ = ["image_link", "markdown_to_html"]
 
 _STYLE = (
     "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
     "collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 6px;font-size:90%}"
     "img{max-width:100%}"
 )
+
+
+def image_link(alt: str, target: str) -> str:
+    """A Markdown image line whose target may hold spaces (``<...>``, as CommonMark asks).
+
+    ``![nominal + sensor](nominal + sensor.png)`` is no image in CommonMark (a link
+    destination cannot hold spaces unless written in angle brackets).
+    """
+    return f"![{alt}](<{target}>)" if re.search(r"[\s()<>]", target) else f"![{alt}]({target})"
 
 
 def _inline(text: str) -> str:
@@ -58,8 +67,8 @@ def markdown_to_html(md: str, base: Path, title: str) -> str:
         if line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
             body.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
-        elif m := re.match(r"!\[(.*)\]\((.*)\)", line):
-            data = base64.b64encode((base / m[2]).read_bytes()).decode()
+        elif m := re.match(r"!\[(.*)\]\((?:<(.*)>|(.*))\)", line):
+            data = base64.b64encode((base / (m[2] or m[3])).read_bytes()).decode()
             body.append(
                 f'<p><img alt="{html.escape(m[1])}" src="data:image/png;base64,{data}"></p>'
             )

@@ -61,7 +61,7 @@ from ...filters import FilterSpec
 from ...plants import Plant, StateSpacePlant
 from ...references import Reference
 from ...simulation import SimResult, simulate
-from .._reporting import markdown_to_html
+from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
 from ._findings import comparison_findings
 from ._row import SENSOR_SUFFIX, ComparisonRow
@@ -372,7 +372,7 @@ class Comparison:
             "",
         ]
         for plant, name in figs.items():
-            lines += [f"![{plant}]({name})", ""]
+            lines += [image_link(plant, name), ""]
         return "\n".join(lines)
 
 
