@@ -3,7 +3,13 @@
 from ._c_source import CFiles, c_files, check_c_name
 from ._executor import WORKER_ENV, client_imap, client_map, dask_client, worker_count
 from ._logged import simulate
-from ._metrics import RANGE_TOLERANCE, effort_metrics, range_excess, step_metrics
+from ._metrics import (
+    RANGE_TOLERANCE,
+    direction_reversals,
+    effort_metrics,
+    range_excess,
+    step_metrics,
+)
 from ._recorder import Recorder
 from ._result import SimResult
 from ._runner import BOUND_SPANS, JIT_MIN_SAMPLES, MAX_SAMPLES, Engine
@@ -29,6 +35,7 @@ __all__ = [
     "client_imap",
     "client_map",
     "dask_client",
+    "direction_reversals",
     "effort_metrics",
     "internal_states",
     "judge",

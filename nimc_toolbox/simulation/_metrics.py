@@ -10,6 +10,7 @@ import numpy as np
 __all__ = [
     "CHATTER_RELATIVE_THRESHOLD",
     "RANGE_TOLERANCE",
+    "direction_reversals",
     "effort_metrics",
     "range_excess",
     "step_metrics",
@@ -64,6 +65,30 @@ def step_metrics(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, float
         out["settling_time"] = math.inf
         out["step"] = "unsettled"
     return out
+
+
+def direction_reversals(u: np.ndarray) -> int:
+    """How often the input changes direction, holds between the moves ignored.
+
+    ``chatter`` counts a flip only between adjacent differences, so a relay that holds
+    each limit for a few samples has none; this counts the sign changes of the
+    sequence of the input's moves (|Δu_k| > 1e-3 max |u|, the chatter's threshold).
+
+    Parameters
+    ----------
+    u : numpy.ndarray of shape (N,)
+        Applied inputs of one channel.
+
+    Returns
+    -------
+    int
+    """
+    u = np.asarray(u, dtype=float)
+    if u.size < 3:
+        return 0
+    du = np.diff(u)
+    moves = du[np.abs(du) > CHATTER_RELATIVE_THRESHOLD * float(np.max(np.abs(u)))]
+    return int(np.count_nonzero(moves[1:] * moves[:-1] < 0))
 
 
 def effort_metrics(u: np.ndarray) -> dict[str, float]:

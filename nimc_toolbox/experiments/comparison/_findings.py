@@ -56,6 +56,12 @@ def comparison_findings(self: Any) -> list[str]:
                     f"{LABELS[r.controller]} on the {plant} plant: {r.verdict} "
                     f"({r.verdict_reason})."
                 )
+            elif "; relay: " in r.status:
+                out.append(
+                    f"{LABELS[r.controller]} drives the {plant} plant as a relay: "
+                    f"{r.status.split('; relay: ', 1)[1]} (its chatter, "
+                    f"{max(r.chatter):.0%}, counts only flips between adjacent samples)."
+                )
             elif max(r.chatter) > 0.1:
                 out.append(
                     f"{LABELS[r.controller]} chatters on the {plant} plant: "

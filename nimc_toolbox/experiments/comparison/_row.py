@@ -12,7 +12,7 @@ from ...controllers import input_limits
 from ...plants import Plant
 from ...simulation import BOUNDED_VERDICTS, SimResult
 from .._solver import input_violation, solver_record
-from ._status import no_inverse_text, outside_text, u_outside
+from ._status import no_inverse_text, outside_text, relay_text, u_outside
 
 __all__ = ["SENSOR_SUFFIX", "ComparisonRow"]
 
@@ -149,6 +149,8 @@ class ComparisonRow:
                     u_outside(res.u[1:], low, high), list(zip(low, high, strict=True)), names
                 )
                 status += f"; {where}" if where else ""
+        if not res.diverged:
+            status += relay_text(res, m, time_unit)
 
         return cls(
             plant,

@@ -3,7 +3,10 @@
 Pure functions of a row's recorded numbers and its run's ``cause``: a run the exact
 inverse could not start ("no inverse: u = 8.88 outside input_range [0, 4] at t =
 0.02 h; give u_limit") and a bounded run whose input left the limits in force
-("tracking; u reached 6.35 outside [0, 4]") say so in the table, not only in the notes.
+("tracking; u reached 6.35 outside [0, 4]") say so in the table, not only in the notes,
+and so does an input driven from limit to limit ("tracking; relay: q at a limit 99.7 %
+of the samples, 159 reversals in 120 min"), whose ``chatter`` can read 0 (a relay holds
+each limit for several samples).
 """
 
 from __future__ import annotations
@@ -14,7 +17,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["no_inverse_text", "outside_text", "u_outside"]
+from ...simulation import SimResult, direction_reversals
+
+__all__ = [
+    "RELAY_REVERSALS",
+    "RELAY_SHARE",
+    "no_inverse_text",
+    "outside_text",
+    "relay_text",
+    "u_outside",
+]
 
 _ROOTS = re.compile(r"^NotInvertibleError:.*found only roots outside it, e\.g\. u = \[([^\]]*)\]")
 
@@ -116,3 +128,39 @@ def outside_text(
         if not math.isnan(v)
     ]
     return ", ".join(parts)
+
+
+RELAY_SHARE = 0.5
+"""An input at a limit at least this share of the samples ..."""
+RELAY_REVERSALS = 10
+"""... that changes direction at least this often drives the plant as a relay."""
+
+
+def relay_text(res: SimResult, metrics: Sequence[dict], time_unit: str) -> str:
+    """The status cell's "; relay: ..." part of an input driven from limit to limit, or "".
+
+    Parameters
+    ----------
+    res : SimResult
+    metrics : list of dict
+        ``res.metrics()``'s values, one per input (their ``saturated`` share).
+    time_unit : str
+        The plant's time unit.
+
+    Returns
+    -------
+    str
+        E.g. "; relay: q at a limit 99.7 % of the samples, 159 reversals in 120 min".
+    """
+    parts = []
+    for j, name in enumerate(res.inputs):
+        share = float(metrics[j].get("saturated", math.nan))
+        if not share >= RELAY_SHARE:
+            continue
+        n = direction_reversals(res.u[1:, j])
+        if n >= RELAY_REVERSALS:
+            parts.append(f"{name} at a limit {share:.1%} of the samples, {n} reversals")
+    if not parts:
+        return ""
+    span = float(res.t[-1] - res.t[0])
+    return f"; relay: {'; '.join(parts)} in {span:.3g} {time_unit}"
