@@ -30,6 +30,7 @@ import os
 import secrets
 import shutil
 import signal
+import stat
 import tempfile
 import warnings
 from collections.abc import Callable, Iterable
@@ -360,6 +361,7 @@ def _publish(stage: Path, target: Path) -> None:
         fh.flush()
         with contextlib.suppress(OSError):
             os.fsync(fh.fileno())
+    _settle_mode(stage, target)
     if not target.exists():
         os.replace(stage, target)
         return
@@ -374,6 +376,25 @@ def _publish(stage: Path, target: Path) -> None:
         if blocked:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     _finish_old(old, target)
+
+
+def _settle_mode(stage: Path, target: Path) -> None:
+    """Give the stage the folder's permissions (and group): the user's, not mkdtemp's 0700.
+
+    The target's own mode and group where it exists (a group-shared report folder stays
+    shared); else what a plain ``mkdir`` would give under the process's umask.
+    """
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(stage, 0o777 & ~mask)
+        return
+    os.chmod(stage, stat.S_IMODE(st.st_mode))
+    if hasattr(os, "chown"):
+        with contextlib.suppress(OSError):  # a group the user is not in: keep theirs
+            os.chown(stage, -1, st.st_gid)
 
 
 def write_folder(

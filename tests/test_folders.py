@@ -43,6 +43,27 @@ def test_manifest_lists_what_was_written(tmp_path):
     assert (out / "report.md").read_text() == "two"
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX permission bits")
+def test_a_replaced_folder_keeps_its_permissions_and_a_new_one_gets_the_umasks(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    try:
+        fresh = tmp_path / "new"
+        write_folder(fresh, _report("one"))  # mkdtemp's stage is 0700: not what mkdir gives
+        assert stat.S_IMODE(fresh.stat().st_mode) == 0o755
+        shared = tmp_path / "shared"
+        shared.mkdir()
+        shared.chmod(0o2775)  # a group's folder, new files in its group
+        (shared / "keep.txt").write_text("mine")
+        write_folder(shared, _report("two"), overwrite=True)
+        assert stat.S_IMODE(shared.stat().st_mode) == 0o2775
+        assert (shared / "keep.txt").read_text() == "mine"
+    finally:
+        os.umask(mask)
+
+
 def test_user_files_refused_then_kept_with_overwrite(tmp_path):
     out = tmp_path / "D"
     write_folder(out, _report("one"))
