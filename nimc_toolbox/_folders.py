@@ -307,8 +307,8 @@ def check_folder_destination(
     clash = sorted({f.split("/")[0].rstrip("/") for f in foreign} & set(names))
     if clash:
         raise InvalidParameterError(
-            f"path {str(p)!r}: {_describe(clash)} in it are not the package's, and the report "
-            "would replace them; move them or choose another folder"
+            f"path {str(p)!r}: its {_describe(clash)} were not written by the package, and "
+            "the report would replace them; move them or choose another folder"
         )
     return p
 

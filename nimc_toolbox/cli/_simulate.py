@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import warnings
 from typing import Any
 
@@ -211,10 +212,14 @@ def run(args: argparse.Namespace) -> int:
     mse = ", ".join(f"{n} {m:.4g}" for n, m in zip(res.outputs, res.mse, strict=True))
     print(f"{title}: MSE {mse}; {status}")
     for ch, m in res.metrics().items():
+        step = (
+            "no first step to measure"  # r does not step away from y_0: NaN, not a number
+            if math.isnan(m["settling_time"])
+            else f"settling {m['settling_time']:.3g} {unit}, overshoot {m['overshoot']:.3g} %"
+        )
         print(
-            f"  {ch}: settling {m['settling_time']:.3g} {unit}, overshoot {m['overshoot']:.3g} %, "
-            f"input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, chatter {m['chatter']:.3f}, "
-            f"saturated {m['saturated']:.3f}"
+            f"  {ch}: {step}, input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, "
+            f"chatter {m['chatter']:.3f}, saturated {m['saturated']:.3f}"
         )
     print(
         f"  input outside its limits at {outside['fraction']:.3f} of the samples "

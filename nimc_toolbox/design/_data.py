@@ -117,7 +117,7 @@ class IdentificationData:
                 k, j = (int(v) for v in bad[0])
                 label = names[0] if names else f"{name}[:, {j}]"
                 raise DataQualityError(
-                    f"{label}{where} is not finite at sample {k} (t = {t[k]!r}): "
+                    f"{label}{where} is not finite at sample {k} (t = {float(t[k]):.6g}): "
                     "remove or fill the gap before identifying",
                     "non_finite",
                 )

@@ -280,6 +280,7 @@ class SimResult:
             outputs=self.outputs,
             input_scale=meta.get("input_scale"),
             inputs=meta.get("inputs"),
+            time_unit=meta.get("time_unit"),
         )
 
     def outside_input_range(self) -> str | None:

@@ -411,6 +411,7 @@ def judge(
     outputs: list[str] | None = None,
     input_scale: Any = None,
     inputs: list[str] | None = None,
+    time_unit: str | None = None,
 ) -> Verdict:
     """The verdict on a run (see the module docstring for the rules).
 
@@ -436,10 +437,15 @@ def judge(
     inputs : list of str, optional
         Input names (default u0, u1, ...).
 
+    time_unit : str, optional
+        The plant's time unit, written after the reason's times when it is not "s"
+        (a run in seconds keeps the text of earlier releases).
+
     Returns
     -------
     Verdict
     """
+    unit = "" if time_unit in (None, "s") else f" {time_unit}"
     t = np.asarray(t, dtype=float)
     y = np.atleast_2d(np.asarray(y, dtype=float).reshape(len(t), -1))
     y_d = np.asarray(y_d, dtype=float).reshape(y.shape)
@@ -498,25 +504,25 @@ def judge(
                 rows |= ~np.all(np.isfinite(np.asarray(u, dtype=float).reshape(len(t), -1)), axis=1)
             when = float(t[np.flatnonzero(rows)[0]])
         why = cause or "an output or input is not finite"
-        at = f" at t = {when:.4g}" if when is not None else ""
+        at = f" at t = {when:.4g}{unit}" if when is not None else ""
         return Verdict(VerdictKind.DIVERGED, f"ended{at} ({why})", t=when, **common)
     if bad.size:
         k = int(bad[0])
         j = int(np.flatnonzero(outside[k])[0])
         jp = int(np.nanargmax(np.nanmax(exc, axis=0)))
         reason = (
-            f"{names[j]} left its region {_fmt(region[j])} at t = {t_left:.4g}; "
+            f"{names[j]} left its region {_fmt(region[j])} at t = {t_left:.4g}{unit}; "
             f"{names[jp]} went {peak_exc:.3g} spans outside"
         )
         return Verdict(VerdictKind.LEFT_REGION, reason, t=t_left, channel=names[j], **common)
-    runaway = _input_runaway(t, u, input_scale, inputs)
+    runaway = _input_runaway(t, u, input_scale, inputs, unit)
     if runaway is not None:
         when, channel, reason = runaway
         return Verdict(VerdictKind.LEFT_REGION, reason, t=when, channel=channel, **common)
     if g_t is not None:
         reason = (
             f"the error of {g_ch} oscillates with a growing envelope: it rises {growth:.3g} "
-            f"times over the run, its largest swing at t = {g_t:.4g}"
+            f"times over the run, its largest swing at t = {g_t:.4g}{unit}"
         )
         return Verdict(VerdictKind.GROWING, reason, t=g_t, channel=g_ch, **common)
     worst = int(np.argmax(err))
@@ -546,7 +552,7 @@ def judge(
 
 
 def _input_runaway(
-    t: np.ndarray, u: np.ndarray | None, scale: Any, names: list[str] | None
+    t: np.ndarray, u: np.ndarray | None, scale: Any, names: list[str] | None, unit: str = ""
 ) -> tuple[float, str, str] | None:
     """(when, input, reason) of the first input beyond INPUT_RUNAWAY x its scale, or None."""
     if u is None or scale is None:
@@ -565,7 +571,7 @@ def _input_runaway(
     peak = float(np.max(np.abs(uu[:, j])))
     reason = (
         f"input {label} ran away: |{label}| passed {INPUT_RUNAWAY:g} times its scale "
-        f"{sc[j]:.3g} at t = {t[k]:.4g} and reached {peak:.3g}, while the outputs "
+        f"{sc[j]:.3g} at t = {t[k]:.4g}{unit} and reached {peak:.3g}, while the outputs "
         "stayed in their region"
     )
     return float(t[k]), label, reason

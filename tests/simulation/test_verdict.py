@@ -135,6 +135,10 @@ def test_left_region_by_how_much_and_when():
     k = np.flatnonzero(y[:, 0] > 1.25)[0]
     assert v.t_left == pytest.approx(T[k]) and v.t == v.t_left
     assert "left its region" in v.reason
+    # the time in the plant's unit where it is not seconds (seconds keep the old text)
+    assert f"at t = {T[k]:.4g};" in v.reason
+    in_h = judge(T, y, yd, operating_range=RANGE, r=r, time_unit="h")
+    assert f"at t = {T[k]:.4g} h;" in in_h.reason
 
 
 def test_overshoot_within_the_margin_stays():

@@ -489,7 +489,7 @@ def _check_same_sweep(folder: Path, manifest: Mapping[str, Any]) -> None:
     differ = [k for k in _IDENTITY if not isinstance(old, dict) or old.get(k) != new[k]]
     if differ:
         raise InvalidParameterError(
-            f"out {str(folder)!r} holds a sweep of another {', '.join(differ)}; its results "
+            f"out {str(folder)!r} holds a sweep that differs in {', '.join(differ)}; its results "
             "are not replaced: choose another folder (the same sweep resumes there)"
         )
 
