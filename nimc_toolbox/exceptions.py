@@ -19,6 +19,7 @@ __all__ = [
     "IllConditionedWarning",
     "IntegrationError",
     "InvalidParameterError",
+    "InverseMismatchWarning",
     "MissingDependencyError",
     "NimcError",
     "NoEquilibriumError",
@@ -167,6 +168,14 @@ class IdentificationError(NimcError, RuntimeError):
     """Identification produced no model that holds the loop (its validation diverged).
 
     The message lists every attempt (samples, terms per feature, validation error).
+    """
+
+
+class InverseMismatchWarning(UserWarning):
+    """A controller's inverse states an operating range that cannot be the plant's.
+
+    E.g. a fuzzy inverse learned in kPa over [175, 423] run on a plant near 1e-3 mol/L:
+    the run goes ahead (it may be meant), the warning says what does not match.
     """
 
 

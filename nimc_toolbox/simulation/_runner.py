@@ -50,6 +50,7 @@ from ._c_loop import loop_sources, run_c_loop
 from ._checked import run_checked
 from ._compiled import lifted_loop, run_compiled
 from ._input_scale import input_scale
+from ._inverse_match import warn_inverse_mismatch
 from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
@@ -251,6 +252,7 @@ def _run_once(
             "controller must implement reset(dt, y0) and step(r, y) -> u, got "
             f"{type(controller).__name__}"
         )
+    warn_inverse_mismatch(plant, controller)
     N = round(t_final / dt)
     if N < 1:
         raise InvalidParameterError(f"t_final = {t_final} is shorter than one sample dt = {dt}")
