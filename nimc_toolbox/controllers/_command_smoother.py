@@ -167,12 +167,16 @@ def smooth_symbolic(s: ca.MX, u: ca.MX, pole: float, order: int) -> tuple[ca.MX,
 
 
 def check_smooth(
-    smooth_command: bool | None, noise_sd: np.ndarray | None, law: object, robust: bool
+    smooth_command: bool | None,
+    noise_sd: np.ndarray | None,
+    law: object,
+    robust: bool,
+    with_law: bool = False,
 ) -> bool:
     """``NIMC(smooth_command=)``, checked (None: the default).
 
-    The default is on under a positive ``noise_sd`` without an adaptation law in the
-    robust formulation (module docstring).
+    The default is on under a positive ``noise_sd`` in the robust formulation without
+    an adaptation law, or with one when ``with_law`` (module docstring).
 
     Raises
     ------
@@ -181,7 +185,7 @@ def check_smooth(
     """
     if smooth_command is None:
         noisy = noise_sd is not None and bool(np.any(np.asarray(noise_sd) > 0))
-        return noisy and law is None and robust
+        return noisy and (law is None or with_law) and robust
     if not isinstance(smooth_command, bool):
         raise InvalidParameterError(
             f"smooth_command must be True, False or None, got {smooth_command!r}"

@@ -147,26 +147,24 @@ class NIMC(IOSystemExport):
         counts as ``saturated``. False: the first release's loop (no hold, a lost
         authority ends the run).
     noise_sd : float or sequence of float, optional
-        The sensor's noise standard deviation per output (output units; a quantiser
-        of step Δ: Δ/sqrt(12)), e.g. from
-        :func:`~nimc_toolbox.estimation.estimate_noise_sd`. Given and > 0, it sets
-        what is left open for a noisy sensor
-        (:mod:`~nimc_toolbox.controllers._noise_aware`, docs/sensors.md): a Kalman
-        differentiator following the inner loop, and for an adaptive NIMC a slower
-        inner loop (order >= 2; not when the dead zone is wider than 1 % of the span:
-        then the fixed loop's), learning pairs smoothed in the run's scales
-        (:func:`~nimc_toolbox.controllers._noise_aware.pair_smoothing_rule`, the width
-        used in :attr:`learning_smoothing_used`) and the supervised strategy with a dead
-        zone of 6 σ; the inner bandwidth lowered until the noise's share of the command
-        is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`; not when
-        ``inner_bandwidth`` is given), ``feedback="estimate"`` and, for a fixed inverse,
-        ``smooth_command``. None (the default): nothing changes.
+        The sensor's noise sd per output (output units; a quantiser of step Δ:
+        Δ/sqrt(12); :func:`~nimc_toolbox.estimation.estimate_noise_sd`). Given > 0, it sets
+        what is left open for a noisy sensor (:mod:`~nimc_toolbox.controllers._noise_aware`,
+        docs/sensors.md): a Kalman differentiator following the inner loop,
+        ``feedback="estimate"``, ``smooth_command`` (adaptive: order >= 2, an
+        ``Adaptation``); a fixed inverse's inner bandwidth lowered until the noise's
+        share of the command is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`;
+        not when ``inner_bandwidth`` is given); for an adaptive NIMC a slower inner loop
+        (order >= 2; with a dead zone wider than 1 % of the span the fixed NIMC's loop),
+        learning pairs smoothed in the run's scales (the width used in
+        :attr:`learning_smoothing_used`) and the supervised strategy with a dead zone of
+        6 σ. None (the default): nothing changes.
     feedback : {"measured", "estimate"}, optional
         d compares v with the measured y_{k-1} (the default without ``noise_sd``) or the
         estimator's ŷ_{k-1} (with it): the feedback path F(s) E(s), E its low-pass.
     smooth_command : bool, optional
-        A second-order low-pass on the command (``_command_smoother``; compiled too
-        without adaptation). None: on under ``noise_sd`` without adaptation (robust).
+        A low-pass on the command (``_command_smoother``; compiled without adaptation).
+        None: on under ``noise_sd`` (robust; adaptive: see ``noise_sd``).
 
     Notes
     -----
@@ -275,6 +273,7 @@ class NIMC(IOSystemExport):
         self._inner_cap: float | None = None
         self._pair_noise: float | None = None
         self._noise_relative: np.ndarray | None = None
+        with_law = False
         if noise_sd is not None:  # a noisy sensor: the defaults set together
             chosen = noise_defaults(
                 noise_sd,
@@ -289,6 +288,7 @@ class NIMC(IOSystemExport):
             adaptation, estimator = chosen.adaptation, chosen.estimator
             learning_smoothing, self._inner_cap = chosen.learning_smoothing, chosen.inner_cap
             self._pair_noise, self._noise_relative = chosen.pair_noise, chosen.relative_sd
+            with_law = chosen.smooth
         if isinstance(adaptation, Adaptation):
             law: AdaptationLaw | None = AdaptiveStrategy(adaptation)
         elif adaptation is None or isinstance(adaptation, AdaptationLaw):
@@ -325,7 +325,7 @@ class NIMC(IOSystemExport):
         self.estimator = estimator
         self.feedback = check_feedback(feedback, estimator, self.noise_sd)
         robust = self.formulation is Formulation.ROBUST
-        self.smooth_command = check_smooth(smooth_command, self.noise_sd, law, robust)
+        self.smooth_command = check_smooth(smooth_command, self.noise_sd, law, robust, with_law)
         self._estimate_fb = self.feedback == "estimate"
         self.learning_smoothing = check_int(
             0 if learning_smoothing is None else learning_smoothing, "learning_smoothing", minimum=0

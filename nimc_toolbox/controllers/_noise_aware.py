@@ -13,8 +13,9 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
 Δ/sqrt(12)), :func:`noise_defaults` fills what the caller left open:
 
 * **estimator**: a :class:`~nimc_toolbox.estimation.KalmanDifferentiator` that follows
-  the inner loop, ω = m λ (m = ``ADAPTIVE_ESTIMATOR_MULTIPLE``; ``FIXED_ESTIMATOR_MULTIPLE``
-  only for an adaptive NIMC with a wide dead zone, below). m = 2 destabilised the
+  the inner loop, ω = m λ (m = ``ADAPTIVE_ESTIMATOR_MULTIPLE`` for every NIMC; the
+  previous release gave an adaptive NIMC with a wide dead zone
+  ``FIXED_ESTIMATOR_MULTIPLE``). m = 2 destabilised the
   adaptive loop even without noise (MSE 0.6), and, at the λ the noise rule sets, an
   accurate fixed inverse too (y'' = u / 2 at λΔt 0.125 left its region; 4 tracked);
 * **feedback**: ``feedback="estimate"``, d = ŷ - v with the estimator's ŷ (the
@@ -25,8 +26,8 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
   of s ω^n, never below ``INNER_FLOOR`` filter speeds (the trade-off: a fixed model
   13x off Table 4.2's inertia tracks 14x worse, 1.7e-3, for chatter 0.61 against 0.75
   at 1e-3 rad; si_small, a light resonance near the filter's speed, broke below 4
-  filter speeds; docs/sensors.md). Not for an adaptive NIMC (below) nor when
-  ``inner_bandwidth`` is given;
+  filter speeds; docs/sensors.md). Not for an adaptive NIMC with a narrow dead zone
+  (below) nor when ``inner_bandwidth`` is given;
 * **inner bandwidth** (adaptive, order n >= 2; the noise rule is not applied: at 4
   filter speeds it broke si_small's adaptive run under a quantiser, 1.8e-5 -> 13):
   λΔt at most ``NOISY_INNER_BANDWIDTH`` · (2/n)², a third of the noise-free cap. A
@@ -48,13 +49,24 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
   fixed loop's 1.2e-8); e = 10 (4 %) learnt without harm (4.8e-8). On Table 4.2's
   pendulum the rule keeps e = 5 at 1e-4 and 1e-3 rad;
 * **a wide dead zone** (``DEAD_ZONE_SIGMAS`` σ / s above ``WIDE_DEAD_ZONE``, order
-  n >= 2): learning
-  then acts only on transients, the slower inner loop and estimator would trade the
-  inner loop's correction for learning that seldom happens, so the adaptive NIMC keeps
-  the fixed one's inner loop and estimator (with the inverse unchanged it *is* the
-  fixed loop). Measured on the micro-stage (dead zone 6 % of the span): 1.2e-8 as the
-  fixed loop, against 4.8e-8 with the slower loop (3.3e-7 before the pair rule);
-  Table 4.2/4.3 (dead zone 0.06-0.6 %) keep the slower loop;
+  n >= 2): learning then acts only on transients, the slower inner loop and estimator
+  would trade the inner loop's correction for learning that seldom happens, so the
+  adaptive NIMC runs the fixed NIMC's whole loop: the noise rule's λ, the estimator at
+  ``ADAPTIVE_ESTIMATOR_MULTIPLE`` λ and the command smoother; with the inverse
+  unchanged it *is* the fixed loop, sample by sample. Before, it kept the noise-free λ
+  and ω = 2λ without a smoother, which the fixed NIMC had left: measured at 1 % white
+  noise, si_small's adaptive run was 1.51e-4 / u peak 1.90 / chatter 0.69 against the
+  fixed one's 8.5e-5 / 0.71 / 0.27 (now equal to it), the stage's 1.3e-4 / 1.25 / 0.75
+  (now 2.9e-4 / 0.39 / 0.42, the fixed one's). Table 4.2/4.3 (dead zone 0.06-0.6 %)
+  keep the slower loop;
+* **command smoother** (adaptive, order n >= 2, the ``Adaptation`` this function
+  supervises): ``smooth_command`` as for a fixed NIMC, ω_c from the flip rule on the
+  adaptive loop's own λ and estimator. Measured at 1e-3 rad (``benchmarks/noise_goals.py``):
+  Table 4.2's adaptive chatter 0.57 -> 0.21 (MSE 2.7e-5 -> 6.6e-5, the fixed NIMC's
+  1.8e-3), Table 4.3's 0.52 -> 0.15 (MSE 6.4e-4 -> 1.0e-2, the fixed one's 6.4e-2);
+  with ω_c = 4λ instead of the rule's 5λ Table 4.3 reached 6.6e-2. Order 1 has none:
+  on the tank it made the adaptive run worse than the fixed loop (1.4e-5 -> 3.9e-5,
+  fixed 2.5e-5);
 * **adaptation**: an :class:`~nimc_toolbox.controllers.Adaptation` becomes a
   :class:`~nimc_toolbox.controllers.SupervisedStrategy` (the supervisor of issue 25)
   with a dead zone of ``DEAD_ZONE_SIGMAS`` σ over the output scale, unless the
@@ -97,7 +109,10 @@ __all__ = [
 ]
 
 FIXED_ESTIMATOR_MULTIPLE = 2.0
-"""ω / λ of the Kalman differentiator a fixed NIMC gets under ``noise_sd``."""
+"""ω / λ of the Kalman differentiator the previous release gave an adaptive NIMC with a
+wide dead zone (``estimator=KalmanDifferentiator(n, inner_multiple=2)``,
+``smooth_command=False`` and ``inner_bandwidth`` the noise-free rule's λΔt select that
+loop again; now unused by :func:`noise_defaults`)."""
 
 ADAPTIVE_ESTIMATOR_MULTIPLE = 4.0
 """ω / λ of the Kalman differentiator an adaptive NIMC gets under ``noise_sd``."""
@@ -145,7 +160,10 @@ class NoiseDefaults:
     relative_sd : numpy.ndarray of shape (q,) or None
         σ_i / s_i for the inner loop's noise rule at ``reset``
         (:func:`~nimc_toolbox.controllers._noise_bandwidth.noise_limited_bandwidth`);
-        None: no rule (no noise, or an adaptive NIMC).
+        None: no rule (no noise, or an adaptive NIMC that keeps its own loop).
+    smooth : bool
+        The command smoother is on by default for the adaptive NIMC (a fixed one has it
+        by ``check_smooth``'s default).
     """
 
     noise_sd: np.ndarray
@@ -155,6 +173,7 @@ class NoiseDefaults:
     inner_cap: float | None
     pair_noise: float | None = None
     relative_sd: np.ndarray | None = None
+    smooth: bool = False
 
 
 def check_noise_sd(noise_sd: float | Sequence[float], q: int) -> np.ndarray:
@@ -215,20 +234,25 @@ def noise_defaults(
     if estimator is None:
         # a fixed NIMC's λ is lowered by the noise rule at reset: at λΔt 0.125 an estimator
         # at 2 λ destabilised an accurate inverse's loop (y'' = u / 2), at 4 λ it tracked
-        slow = not wide
-        m = ADAPTIVE_ESTIMATOR_MULTIPLE if slow else FIXED_ESTIMATOR_MULTIPLE
+        m = ADAPTIVE_ESTIMATOR_MULTIPLE
         estimator = KalmanDifferentiator(order, inner_multiple=m)
     if not adaptive:
         return NoiseDefaults(sd, estimator, None, given_pairs, None, None, per_output)
     pairs = PAIR_SMOOTHING if learning_smoothing is None else learning_smoothing
     # order 1 keeps its rule: measured on the tank, the cap made the run 4x worse
     cap = NOISY_INNER_BANDWIDTH * (2.0 / order) ** 2 if order >= 2 and not wide else None
+    # a wide dead zone: the fixed NIMC's whole loop (the noise rule's λ, the estimator
+    # at 4 λ and the smoother), which the adaptive one is while it does not learn
+    relative_sd = per_output if wide else None
+    # the command smoother for the law noise_sd builds, order >= 2 (the tank, order 1:
+    # 1.4e-5 -> 3.9e-5 with it, worse than the fixed loop's 2.5e-5)
+    smooth = isinstance(adaptation, Adaptation) and order >= 2
     law = adaptation  # a law the caller built (e.g. a SupervisedStrategy) is kept as it is
     if isinstance(adaptation, Adaptation):
         supervision = Supervision(noise_sd=tuple(sd.tolist()))
         law = SupervisedStrategy(_with_dead_zone(adaptation, sd, inverse, q), supervision)
     rule = relative if learning_smoothing is None else None
-    return NoiseDefaults(sd, estimator, law, pairs, cap, rule)
+    return NoiseDefaults(sd, estimator, law, pairs, cap, rule, relative_sd, smooth)
 
 
 def pair_smoothing_rule(

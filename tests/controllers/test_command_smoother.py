@@ -7,7 +7,7 @@ import pytest
 from scipy.signal import lfilter
 
 from nimc_toolbox import simulate
-from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
+from nimc_toolbox.controllers import NIMC, Adaptation, AdaptiveStrategy, ExactInverse
 from nimc_toolbox.controllers._command_smoother import (
     FLIP_TARGET,
     MULTIPLE_STEP,
@@ -155,14 +155,24 @@ def test_noise_sd_smooths_a_fixed_nimc_only():
     assert NIMC(F2, inv, smooth_command=True).smooth_command
 
 
-def test_the_adaptive_nimc_is_not_smoothed_by_default():
-    """Any adaptation law turns the default off (on Table 4.3 the lag made the adaptive
-    run 100x worse); the dissertation's formulation has no λ for the cutoff."""
+def test_the_adaptive_nimc_is_smoothed_only_when_noise_sd_says_so():
+    """A law turns the default off unless ``with_law`` (noise_sd's own law, order >= 2:
+    at the flip rule's c, not c = 4, Table 4.3's adaptive run stays below the fixed
+    one); the dissertation's formulation has no λ for the cutoff."""
     sd = np.array([0.01])
     assert not check_smooth(None, sd, object(), True)
+    assert check_smooth(None, sd, object(), True, with_law=True)
+    assert not check_smooth(None, None, object(), True, with_law=True)
+    assert not check_smooth(None, sd, object(), False, with_law=True)
     assert check_smooth(None, sd, None, True)
     assert not check_smooth(None, sd, None, False)
     assert check_smooth(True, sd, object(), True)
+    assert not check_smooth(False, sd, object(), True, with_law=True)  # given: kept
+    di = ExactInverse(double_integrator())
+    assert NIMC(F2, di, adaptation=Adaptation(), noise_sd=0.01).smooth_command
+    assert not NIMC(F2, di, adaptation=Adaptation()).smooth_command  # noise-free: as before
+    law = AdaptiveStrategy(Adaptation())  # a law the caller built is kept as it is
+    assert not NIMC(F2, di, adaptation=law, noise_sd=0.01).smooth_command
 
 
 def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():

@@ -12,7 +12,6 @@ from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
 from nimc_toolbox.controllers._learning import LearningPairs
 from nimc_toolbox.controllers._noise_aware import (
     ADAPTIVE_ESTIMATOR_MULTIPLE,
-    FIXED_ESTIMATOR_MULTIPLE,
     NOISY_INNER_BANDWIDTH,
     PAIR_NOISE_RATIO,
     PAIR_SMOOTHING,
@@ -80,13 +79,17 @@ def test_a_wide_dead_zone_keeps_the_fixed_loop_and_a_narrow_one_the_slower():
     plain = NIMC(F, ExactInverse(plant))  # the noise-free loop
     for c in (fixed, wide, narrow, quantised, plain):
         c.reset(0.1, np.full(1, 0.01))
-    # a wide dead zone keeps the noise-free fixed loop's λ (the fixed NIMC's own λ is
-    # lowered by the noise rule, which is not applied to an adaptive one)
-    assert quantised.inner_bandwidth_used == plain.inner_bandwidth_used  # measured: 5.6x
-    assert quantised.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE  # worse if slow
-    assert wide.estimator.inner_multiple == FIXED_ESTIMATOR_MULTIPLE
-    assert wide.inner_bandwidth_used == plain.inner_bandwidth_used > NOISY_INNER_BANDWIDTH
-    assert fixed.inner_bandwidth_used < plain.inner_bandwidth_used
+    # a wide dead zone runs the fixed NIMC's whole loop: the noise rule's λ (measured on
+    # si_small under 1 % noise: u peak 1.90 -> 0.71, chatter 0.69 -> 0.27), the estimator
+    # at 4 λ and the command smoother
+    same_noise = NIMC(F, ExactInverse(plant), noise_sd=1e-4 / 12**0.5)
+    same_noise.reset(0.1, np.full(1, 0.01))
+    assert quantised.inner_bandwidth_used == same_noise.inner_bandwidth_used
+    assert wide.inner_bandwidth_used == fixed.inner_bandwidth_used < plain.inner_bandwidth_used
+    for c in (wide, quantised, narrow):
+        assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
+        assert c.smooth_command
+    assert wide._u_smoother.cutoff_dt == fixed._u_smoother.cutoff_dt
     assert wide.learning_smoothing_used == 10
     assert narrow.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE
     assert narrow.inner_bandwidth_used == NOISY_INNER_BANDWIDTH
@@ -105,7 +108,8 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
     27x the fixed loop's 1.2e-8, with README-default identification). The fixed NIMC's
     command smoother (on by default under noise_sd) trades a little accuracy for the
     input: measured MSE 2.7e-8 -> 3.4e-8 (verdict tracking -> inaccurate), u peak 2.18
-    -> 0.42, chatter 0.68 -> 0.42.
+    -> 0.42, chatter 0.68 -> 0.42. The adaptive NIMC (a dead zone of 6 % of the span)
+    runs that smoothed loop too.
     """
     plant = stage()
     F = design_filter(10.0, 0.9)
@@ -125,11 +129,36 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
             drifted, c, square(6e-3, 1.4e-2, 40.0), 0.1, 80.0, "rk", measurement_noise=1e-4, seed=1
         )
     assert runs["fixed"].verdict.kind.value == "tracking"
-    assert runs["adaptive"].verdict.kind.value == "tracking"
-    assert runs["adaptive"].mse[0] <= 1.5 * runs["fixed"].mse[0]
+    # the adaptive NIMC runs the smoothed fixed loop under a wide dead zone
+    assert runs["adaptive"].verdict.kind.value in ("tracking", "inaccurate")
+    assert runs["adaptive"].mse[0] <= 1.05 * runs["smoothed"].mse[0]
+    assert np.max(np.abs(runs["adaptive"].u)) < np.max(np.abs(runs["fixed"].u)) / 3
     assert runs["smoothed"].verdict.kind.value in ("tracking", "inaccurate")
     assert runs["smoothed"].mse[0] <= 1.5 * runs["fixed"].mse[0]
     assert np.max(np.abs(runs["smoothed"].u)) < np.max(np.abs(runs["fixed"].u)) / 3
+
+
+def test_the_wide_adaptive_nimc_that_cannot_learn_is_the_fixed_nimc_sample_by_sample():
+    """Independent reference: the fixed NIMC under the same noise_sd. An adaptive NIMC on
+    an inverse it cannot adapt, with a wide dead zone (1 % noise: 6 % of the span), is
+    the fixed loop; u agrees to round-off (the supervisor and the law act on nothing)."""
+    plant = stage()
+    F = design_filter(10.0, 0.9)
+    runs = [
+        simulate(
+            plant,
+            NIMC(F, ExactInverse(plant), adaptation=adaptation, noise_sd=1e-4),
+            square(6e-3, 1.4e-2, 40.0),
+            0.1,
+            30.0,
+            "rk",
+            measurement_noise=1e-4,
+            seed=2,
+        )
+        for adaptation in (None, Adaptation())
+    ]
+    np.testing.assert_allclose(runs[1].u, runs[0].u, rtol=0, atol=1e-12)
+    assert np.max(np.abs(runs[0].u)) > 0.1  # a run that moved
 
 
 def test_a_first_order_adaptive_nimc_keeps_its_estimator_under_a_wide_dead_zone():
@@ -145,3 +174,5 @@ def test_a_first_order_adaptive_nimc_keeps_its_estimator_under_a_wide_dead_zone(
         design_filter(2.0, order=1), ExactInverse(tank), adaptation=Adaptation(), noise_sd=8e-3
     )
     assert c.estimator.inner_multiple == ADAPTIVE_ESTIMATOR_MULTIPLE  # 6 σ / s = 6 %
+    # no smoother on order 1 (the tank's adaptive run: 1.4e-5 -> 3.9e-5 with it)
+    assert not c.smooth_command
