@@ -12,8 +12,9 @@ lost (here it sticks far from y_d; with the default identification it leaves its
 region). ``NIMC(..., noise_sd=1e-4)`` sets the noisy-sensor defaults
 together (docs/sensors.md): a Kalman differentiator, learning pairs wide enough for
 their second derivative to be 5 % noise at most, the supervised strategy with dead
-zones; with a dead zone this wide (6 σ = 6 % of the span) the adaptive NIMC keeps the
-fixed loop's inner loop, and tracks as well as the fixed one.
+zones; with a dead zone this wide (6 σ = 6 % of the span) the adaptive NIMC runs the
+fixed NIMC's whole loop (its lowered inner loop and command smoother), and tracks as
+well as the fixed one.
 
 Run: ``python examples/noisy_micro_stage.py``
 """
