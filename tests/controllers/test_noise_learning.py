@@ -191,17 +191,20 @@ def test_noise_sd_keeps_the_adaptive_nimc_learning_through_an_encoders_noise(inv
             measurement_noise=noise or None,
             seed=1,
         )
-        return res.mse[0], res.metrics()["theta"]["u_peak"]
+        m = res.metrics()["theta"]
+        return res.mse[0], m["u_peak"], m["chatter"]
 
-    fixed, _ = mse_peak(1e-3)
-    literal, _ = mse_peak(1e-3, adaptation=Adaptation())
-    _, clean_peak = mse_peak(0.0, adaptation=Adaptation())
+    fixed, _, _ = mse_peak(1e-3)
+    literal, _, _ = mse_peak(1e-3, adaptation=Adaptation())
+    _, clean_peak, _ = mse_peak(0.0, adaptation=Adaptation())
     assert literal > 10 * fixed  # the literal strategy learns the noise (MSE 0.7, u 673)
-    own_clean, _ = mse_peak(0.0, adaptation=Adaptation(), noise_sd=1e-3)
-    noisy, peak = mse_peak(1e-3, adaptation=Adaptation(), noise_sd=1e-3)
-    assert noisy < fixed / 100  # measured 6.1e-5 against the fixed 0.047
-    assert noisy < 3 * own_clean  # 1.5x the same settings without noise
-    assert peak < 2 * clean_peak  # 6.2 against 4.96
+    own_clean, _, _ = mse_peak(0.0, adaptation=Adaptation(), noise_sd=1e-3)
+    noisy, peak, chatter = mse_peak(1e-3, adaptation=Adaptation(), noise_sd=1e-3)
+    # measured with the command smoother (without it: 7.2e-5 / 6.0 / 0.53)
+    assert noisy < fixed / 100  # 3.6e-4 against the fixed 0.047
+    assert noisy < 3 * own_clean  # 1.45x the same settings without noise
+    assert peak < 2 * clean_peak  # 9.0 against 4.96
+    assert chatter <= 0.3  # 0.155
 
 
 def test_a_first_order_adaptive_nimc_keeps_its_inner_loop_under_noise_sd():
