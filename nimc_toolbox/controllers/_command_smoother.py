@@ -22,10 +22,13 @@ low-pass, unit gain at rest, started at the first command), on the command u bef
 the input limits, ω_c = ``SMOOTHER_MULTIPLE`` λ. On that h it gives P_flip 0.33 and the
 run's chatter 0.24. A first-order section does not suffice (P_flip 0.48 at 4 λ): Δ of a
 first-order low-passed white sequence is still nearly white. The smoother is a lag in
-the loop: ``NIMC(noise_sd=σ)`` puts it on fixed inverses only (on the adaptive NIMC
-it made Table 4.3's run at 1e-3 rad 100x worse, 6.4e-4 -> 6.6e-2, and broke
-si_small's under a quantiser), and 4 λ is the measured choice: 2 λ and 3 λ cost more
-MSE on every case of ``benchmarks/noise_goals.py`` (docs/sensors.md).
+the loop: ``NIMC(noise_sd=σ)`` puts it on fixed inverses and on the adaptive NIMC of
+order n >= 2 it supervises (``check_smooth(with_law=True)``), at the cutoff of
+:func:`smoother_multiple` (at c = 4 the adaptive Table 4.3 run at 1e-3 rad went
+6.4e-4 -> 6.6e-2; at the rule's c = 5.02 it is 1.0e-2, the fixed NIMC 6.4e-2;
+docs/sensors.md). ``SMOOTHER_MULTIPLE`` (4 λ, the cutoff without an estimator) was
+the measured choice before that rule: 2 λ and 3 λ cost more MSE on every case of
+``benchmarks/noise_goals.py``.
 """
 
 from __future__ import annotations
