@@ -16,6 +16,7 @@ from ._fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structur
 from ._inverse_models import ExactInverse
 from ._iosys import controller_iosys
 from ._learning import LearningPairs
+from ._lift import LiftedStep, lift_constants
 from ._limits import ULimit, input_limits, u_limit_from_text
 from ._nimc import NIMC, Formulation, Structure
 from ._pid import PID
@@ -67,6 +68,7 @@ __all__ = [
     "Intervention",
     "InverseModel",
     "LearningPairs",
+    "LiftedStep",
     "NMPCSettings",
     "NMPCWeights",
     "RLSBlock",
@@ -91,6 +93,7 @@ __all__ = [
     "input_limits",
     "interval_features",
     "inverse_structure",
+    "lift_constants",
     "macvicar_whelan",
     "realized_features",
     "realized_weights",

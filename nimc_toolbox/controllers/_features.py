@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..filters import NumberedBlock
+
 __all__ = [
     "INNER_BANDWIDTH",
     "INNER_TO_FILTER",
@@ -189,6 +191,9 @@ found in its cache too)."""
 
 _MAX_FUNCTIONS = 64
 
+_PARAMETRIC: dict[tuple, ca.Function] = {}
+""":meth:`FeatureMap.casadi_block`'s functions, by (q and the matrices' shapes)."""
+
 _MAPS: dict[tuple, FeatureMap] = {}
 """Feature maps by (formulation, n, dt, lam) (at most ``_MAX_FUNCTIONS``)."""
 
@@ -252,6 +257,41 @@ class FeatureMap:
             _FUNCTIONS.pop(next(iter(_FUNCTIONS)))
         _FUNCTIONS[key] = fn
         return fn
+
+    def casadi_block(self, q: int) -> NumberedBlock:
+        """:meth:`casadi_function` with the matrices as an input (one function per shape).
+
+        Parameters
+        ----------
+        q : int
+            Number of channels.
+
+        Returns
+        -------
+        NumberedBlock
+            ``parametric(V, past, w, c) -> D`` with c = (A_v, A_p, A_w), each column by
+            column; ``constant()`` is :meth:`casadi_function`.
+        """
+        shapes = (q, self.A_v.shape, self.A_p.shape, self.A_w.shape)
+        fn = _PARAMETRIC.get(shapes)
+        if fn is None:
+            m = self.A_v.shape[0]
+            V = ca.SX.sym("V", q, m)
+            past = ca.SX.sym("past", self.A_p.shape[1], q)
+            w = ca.SX.sym("w", q)
+            sizes = [self.A_v.size, self.A_p.size, self.A_w.size]
+            c = ca.SX.sym("c", sum(sizes))
+            av, ap, aw = ca.vertsplit(c, list(np.cumsum([0, *sizes])))
+            D = (
+                ca.mtimes(V, ca.reshape(av, *self.A_v.shape).T)
+                + ca.mtimes(past.T, ca.reshape(ap, *self.A_p.shape).T)
+                + ca.mtimes(w, ca.reshape(aw, 1, self.A_w.size))
+            )
+            fn = _PARAMETRIC[shapes] = ca.Function(
+                "features_c", [V, past, w, c], [D], ["V", "past", "w", "c"], ["D"]
+            )
+        numbers = np.concatenate([a.ravel(order="F") for a in (self.A_v, self.A_p, self.A_w)])
+        return NumberedBlock(fn, numbers, lambda: self.casadi_function(q))
 
     @classmethod
     def robust(cls, n: int, dt: float, lam: float) -> FeatureMap:

@@ -717,8 +717,8 @@ class NIMC(IOSystemExport):
             parts.append(sm.state(self.q))
         blocks = NIMCBlocks(
             inverse_start=starts,
-            filter_step=self.discrete_filter.casadi_step(),
-            features=self._features.casadi_function(self.q),
+            filter_step=self.discrete_filter.casadi_block(),
+            features=self._features.casadi_block(self.q),
             inverse=inverse,
             limits=self.limits,
             dt=self.dt,

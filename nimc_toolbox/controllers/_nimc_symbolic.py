@@ -30,8 +30,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..filters import NumberedBlock
 from ._command_smoother import smooth_symbolic
 from ._limits import InputLimits
+from ._nimc_parametric import parametric_blocks
 from ._step_function import (
     SignalSlot,
     StagedStep,
@@ -40,6 +42,7 @@ from ._step_function import (
     if_fault,
     split_state,
 )
+from ._step_numbers import Deferred, ParametricStep
 from ._strategy_symbolic import RLS_FAULT, SymbolicStrategy
 
 __all__ = ["NIMCBlocks", "nimc_step_function"]
@@ -51,10 +54,11 @@ class NIMCBlocks:
 
     Attributes
     ----------
-    filter_step : casadi.Function
+    filter_step : casadi.Function or NumberedBlock
         ``(xi, e) -> (xi_next, V)`` (:meth:`DiscreteFilter.casadi_step
-        <nimc_toolbox.filters.DiscreteFilter.casadi_step>`).
-    features : casadi.Function
+        <nimc_toolbox.filters.DiscreteFilter.casadi_step>`, or its
+        :meth:`~nimc_toolbox.filters.DiscreteFilter.casadi_block`: G apart).
+    features : casadi.Function or NumberedBlock
         ``(V, past, w) -> D``.
     inverse : casadi.Function
         ``D -> (u, fault)`` (with ``inverse_start``: ``(D, root_prev) -> (u, fault,
@@ -97,8 +101,8 @@ class NIMCBlocks:
     smoother_order : int, default 0
     """
 
-    filter_step: ca.Function
-    features: ca.Function
+    filter_step: ca.Function | NumberedBlock
+    features: ca.Function | NumberedBlock
     inverse: ca.Function
     limits: InputLimits
     dt: float
@@ -141,8 +145,12 @@ def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
     if key is not None:
         hit = _STEPS.get(key[0])
         if hit is not None and all(x is y for x, y in zip(hit[0], key[1], strict=True)):
-            return dataclasses.replace(hit[1], x0=np.asarray(x0, dtype=float).copy())
-    step = _compose(b, x0)
+            return hit[1].replaced(x0=np.asarray(x0, dtype=float).copy())
+    split = parametric_blocks(b) if b.law is None else None
+    if split is not None:  # numbers as inputs: composed once per structure
+        step = _parametric(b, x0, *split)
+    else:
+        step = _compose(b, x0)
     if key is not None:
         if len(_STEPS) >= _MAX_STEPS:
             _STEPS.pop(next(iter(_STEPS)))
@@ -169,6 +177,9 @@ def _blocks_key(b: NIMCBlocks) -> tuple[tuple, tuple] | None:
         if isinstance(v, ca.Function):
             parts.append(("fn", id(v)))
             refs.append(v)
+        elif isinstance(v, NumberedBlock):  # by its function and its numbers
+            parts.append(("numbered", id(v.parametric), v.numbers.tobytes()))
+            refs.append(v.parametric)
         elif isinstance(v, InputLimits):
             limits = (v.low, v.high, v.rate)
             parts.append(tuple(np.asarray(a, dtype=float).tobytes() for a in limits))
@@ -179,6 +190,50 @@ def _blocks_key(b: NIMCBlocks) -> tuple[tuple, tuple] | None:
         else:  # a block this key does not know how to compare by value: no cache
             return None
     return tuple(parts), tuple(refs)
+
+
+def _parametric(
+    b: NIMCBlocks, x0: np.ndarray, key: tuple, refs: tuple, numbers: np.ndarray, make
+) -> StepFunction:
+    """The step of ``b`` as a :class:`ParametricStep` (its function cached by ``key``)."""
+    hit = _PARAMETRIC.get(key)
+    if hit is None or any(x is not y for x, y in zip(hit[0], refs, strict=True)):
+        c = ca.MX.sym("c", numbers.size)
+        f, slots = _graph(make(c), "nimc_step_p", [c])
+        if len(_PARAMETRIC) >= _MAX_STEPS:
+            _PARAMETRIC.pop(next(iter(_PARAMETRIC)))
+        _PARAMETRIC[key] = hit = (refs, f, slots)
+    return StepFunction(
+        Deferred(lambda: _graph(b, "nimc_step")[0], ParametricStep(hit[1], numbers)),
+        np.asarray(x0, dtype=float).copy(),
+        hit[2],
+        (b.inverse_fault,),
+        state_names=_state_names(b, 0),
+    )
+
+
+_PARAMETRIC: dict[tuple, tuple[tuple, ca.Function, tuple[SignalSlot, ...]]] = {}
+"""Steps with their numbers as an input, by structure (:func:`parametric_blocks`)."""
+
+
+def _graph(
+    b: NIMCBlocks, name: str, extra: list | None = None
+) -> tuple[ca.Function, tuple[SignalSlot, ...]]:
+    """The step's function of law-free ``b`` with ``extra`` inputs after (x, r, y), its slots."""
+    q = b.q
+    x = ca.MX.sym("x", _head_size(b))
+    r = ca.MX.sym("r", q)
+    y = ca.MX.sym("y", q)
+    x_next, u, sig, fault, slots, _ = _rest(b, x, None, b.a, {}, None, r, y)
+    extra = extra or []
+    f = ca.Function(
+        name,
+        [x, r, y, *extra],
+        [x_next, u, sig, fault],
+        ["x", "r", "y", *["c"] * len(extra)],
+        ["x_next", "u", "signals", "fault"],
+    )
+    return f, tuple(slots)
 
 
 def _compose(b: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -380,7 +435,8 @@ def _rest(
     ]
     sig = [e, flatten_rows(V), v_next, flatten_rows(D), u, u_cmd, limited, ca.MX(a)]
     if s_m is not None:
-        s_next = b.model_step(s_m, u, ca.DM(b.model_p))
+        p_m = b.model_p if isinstance(b.model_p, ca.MX) else ca.DM(b.model_p)
+        s_next = b.model_step(s_m, u, p_m)
         parts.append(s_next)
         y_model = s_next[:q]
         slots.append(SignalSlot("y_m", (q,)))

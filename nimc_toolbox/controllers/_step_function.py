@@ -17,6 +17,8 @@ runner calls with the final state.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import InvalidParameterError
+from ._step_numbers import Deferred, DeferredFunction, ParametricStep
 
 __all__ = [
     "RLSBlock",
@@ -58,7 +61,7 @@ class SignalSlot:
     @property
     def size(self) -> int:
         """Number of entries per step."""
-        return int(np.prod(self.shape, dtype=int))
+        return math.prod(self.shape)
 
 
 @dataclass(frozen=True)
@@ -186,7 +189,9 @@ class StepFunction:
     ----------
     function : casadi.Function
         ``(x, r, y) -> (x_next, u, signals, fault)`` with shapes (n_states,), (q,), (q,)
-        -> (n_states,), (q,), (n_signals,), (1,).
+        -> (n_states,), (q,), (n_signals,), (1,). It may be given as a
+        :class:`~nimc_toolbox.controllers._step_numbers.Deferred` (built on first
+        read; :attr:`parametric` is then its numbers-as-input form).
     x0 : numpy.ndarray of shape (n_states,)
         The state after ``reset``.
     signals : tuple of SignalSlot
@@ -225,7 +230,7 @@ class StepFunction:
         replayed on the Python path. None: nothing to check.
     """
 
-    function: ca.Function
+    function: ca.Function = DeferredFunction()  # type: ignore[assignment]  # noqa: RUF009
     x0: np.ndarray
     signals: tuple[SignalSlot, ...] = ()
     faults: tuple[str, ...] = ()
@@ -237,8 +242,8 @@ class StepFunction:
     check: Callable[[dict[str, np.ndarray], int, str], str | None] | None = None
 
     def __post_init__(self) -> None:
-        f = self.function
-        n_in = 3 if self.data is None else 4
+        f = self._shapes()
+        n_in = (3 if self.data is None else 4) + (self.parametric is not None)
         if f.n_in() != n_in or f.n_out() != 4:
             raise InvalidParameterError(
                 "a StepFunction's function maps (x, r, y) -> (x_next, u, signals, fault) "
@@ -266,9 +271,35 @@ class StepFunction:
             )
 
     @property
+    def parametric(self) -> ParametricStep | None:
+        """The step with its numbers as an input (None: only :attr:`function` exists)."""
+        raw = _FIELD.raw(self)
+        return raw.parametric if isinstance(raw, Deferred) else None
+
+    def _shapes(self) -> ca.Function:
+        """A function with this step's input and output sizes, without building one."""
+        par = self.parametric
+        return self.function if par is None else par.function
+
+    def replaced(self, **changes: Any) -> StepFunction:
+        """``dataclasses.replace`` that keeps an unbuilt :attr:`function` unbuilt.
+
+        Parameters
+        ----------
+        **changes
+            Fields to change (giving ``function`` drops :attr:`parametric`).
+
+        Returns
+        -------
+        StepFunction
+        """
+        changes.setdefault("function", _FIELD.raw(self))
+        return dataclasses.replace(self, **changes)
+
+    @property
     def n_states(self) -> int:
         """Size of the controller state."""
-        return int(self.function.size1_in(0))
+        return int(self._shapes().size1_in(0))
 
     def state_labels(self, outputs: Sequence[str], inputs: Sequence[str]) -> list[str] | int:
         """The state's names with the plant's channel names filled in.
@@ -291,7 +322,7 @@ class StepFunction:
     @property
     def n_signals(self) -> int:
         """Size of the signals vector."""
-        return int(self.function.size1_out(2))
+        return int(self._shapes().size1_out(2))
 
     def unpack(self, S: np.ndarray) -> dict[str, np.ndarray]:
         """Per-step signal rows as the recorder's arrays.
@@ -343,6 +374,9 @@ class StepFunction:
             return message.format(**values)
         except (KeyError, IndexError, ValueError):
             return message
+
+
+_FIELD = StepFunction.__dict__["function"]
 
 
 def flatten_rows(M: ca.SX | ca.MX) -> ca.SX | ca.MX:

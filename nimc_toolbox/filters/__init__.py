@@ -18,6 +18,7 @@ from ._discrete import (
     advance,
     transfer_functions,
 )
+from ._numbered import NumberedBlock
 from ._report import FilterReport, filter_report
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "Discretization",
     "FilterReport",
     "FilterSpec",
+    "NumberedBlock",
     "advance",
     "design_filter",
     "filter_report",

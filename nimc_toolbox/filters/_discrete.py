@@ -1,9 +1,10 @@
 """The filter at run time: discretised, one channel per plant output, with v, v', ..., v^(n).
 
 Each channel's F_j(s) = b0 / (s^n + a_{n-1} s^{n-1} + ... + a_0) is written in phase
-variables x = (v, v', ..., v^(n-1)) (eq 3.29), discretised by python-control's
-``c2d`` (backward Euler, eq 3.31, by default; ``zoh`` and ``tustin`` as options), and
-the channels are stacked into one block-diagonal system. At every sample the block
+variables x = (v, v', ..., v^(n-1)) (eq 3.29), discretised (backward Euler, eq 3.31,
+by default; ``zoh`` and ``tustin`` as options: the matrices of python-control's ``c2d``,
+:func:`~nimc_toolbox.filters._discrete_closed.discretise`), and the channels are
+stacked into one block-diagonal system. At every sample the block
 returns, per channel, the vector (v, v', ..., v^(n)) consistent with the
 discretisation:
 
@@ -31,10 +32,11 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import block_diag
-from scipy.signal import cont2discrete
 
 from .._validation import as_real_array, check_bool, check_choice, check_int, check_real
 from ..exceptions import InvalidParameterError, ShapeError
+from ._discrete_closed import discretise, fastest_pole, poly_roots
+from ._numbered import NumberedBlock
 
 __all__ = [
     "MAX_POLE_DT",
@@ -137,7 +139,7 @@ def _phase_variables(f: control.TransferFunction, j: int) -> tuple[np.ndarray, n
     den, b0 = den / lead, float(num[0]) / lead
     if den.size < 2:
         raise InvalidParameterError(f"filter channel {j} must have order >= 1")
-    poles = np.roots(den)
+    poles = poly_roots(den)
     if np.any(poles.real >= 0):
         raise InvalidParameterError(f"filter channel {j} is not stable: poles {poles}")
     if not np.isclose(b0, den[-1], rtol=1e-9):
@@ -213,7 +215,7 @@ class DiscreteFilter:
         self.order = orders.pop()
         self.n_channels = len(tfs)
         self.continuous = tfs
-        fastest = max(float(np.max(np.abs(control.poles(f)))) for f in tfs)
+        fastest = max(fastest_pole(f.den[0][0]) for f in tfs)  # control.poles' value
         if fastest * self.dt > MAX_POLE_DT:
             raise InvalidParameterError(
                 f"dt = {self.dt!r} is too coarse for the filter: its fastest pole has |p| = "
@@ -232,15 +234,11 @@ class DiscreteFilter:
             B[-1, 0] = b0
             blocks.append((A, B))
             self._a[j], self._b0[j] = a, b0
-        A = block_diag(*[b[0] for b in blocks])
-        B = block_diag(*[b[1] for b in blocks])
-        C = np.zeros((self.n_channels, A.shape[0]))
-        C[np.arange(self.n_channels), np.arange(self.n_channels) * n] = 1.0
-        # scipy's cont2discrete, which python-control's c2d of ss(A, B, C, 0) calls (the
-        # same matrices, without building two StateSpace objects)
-        D = np.zeros((C.shape[0], B.shape[1]))
-        ad, bd, _, _, _ = cont2discrete((A, B, C, D), self.dt, method=self.method.value)
-        self._ad, self._bd = np.asarray(ad), np.asarray(bd)
+        pairs = zip(*blocks, strict=True)
+        A, B = blocks[0] if len(blocks) == 1 else (block_diag(*p) for p in pairs)
+        # the matrices of python-control's c2d of ss(A, B, C, 0) (scipy's cont2discrete),
+        # written out: c2d cost 3-5 ms of every new filter
+        self._ad, self._bd = discretise(A, B, self.dt, self.method.value)
         eye = np.eye(A.shape[0])
         if self.method is Discretization.BACKWARD_DIFF:
             self._mx, self._nx = self._ad, self._bd  # x_k is the state after the update
@@ -364,6 +362,24 @@ class DiscreteFilter:
             )
         return self._shared["step"]
 
+    def casadi_block(self) -> NumberedBlock:
+        """:meth:`casadi_step` with G as an input: one function per shape, G its numbers.
+
+        Returns
+        -------
+        NumberedBlock
+            ``parametric(xi, e, G) -> (xi_next, V)`` with G column by column;
+            ``constant()`` is :meth:`casadi_step`.
+        """
+        if "block" not in self._shared:
+            shape = self._G.shape
+            self._shared["block"] = NumberedBlock(
+                _step_function_g(shape, self._xi.shape[0]),
+                self._G.ravel(order="F"),
+                self.casadi_step,
+            )
+        return self._shared["block"]
+
     def _signal_and_state(self, e: ArrayLike, from_rest: bool) -> tuple[np.ndarray, np.ndarray]:
         """The checked signal (n_samples, n_channels) and the state a run starts from."""
         from_rest = check_bool(from_rest, "from_rest")
@@ -450,13 +466,26 @@ def _run_function(shape: tuple[int, int], ns: int) -> ca.Function:
     key = (tuple(shape), ns)
     hit = _RUNS.get(key)
     if hit is None:
+        step = _step_function_g(shape, ns)
+        # expanded: straight-line SX over the chunk, no per-sample call overhead
+        hit = _RUNS[key] = step.mapaccum("filter_run", RUN_MAPACCUM).expand()
+    return hit
+
+
+_STEPS_G: dict[tuple, ca.Function] = {}
+
+
+def _step_function_g(shape: tuple[int, int], ns: int) -> ca.Function:
+    """``filter_step_g(xi, e, G) -> (xi_next, V)``: G (column-major) an input, one per shape."""
+    key = (tuple(shape), ns)
+    hit = _STEPS_G.get(key)
+    if hit is None:
         xi = ca.SX.sym("xi", ns)
         e = ca.SX.sym("e", shape[1] - ns)
         g = ca.SX.sym("G", shape[0] * shape[1])
         out = ca.mtimes(ca.reshape(g, shape[0], shape[1]), ca.vertcat(xi, e))
-        step = ca.Function("filter_step_g", [xi, e, g], [out[:ns], out[ns:]])
-        # expanded: straight-line SX over the chunk, no per-sample call overhead
-        hit = _RUNS[key] = step.mapaccum("filter_run", RUN_MAPACCUM).expand()
+        names = (["xi", "e", "G"], ["xi_next", "V"])
+        hit = _STEPS_G[key] = ca.Function("filter_step_g", [xi, e, g], [out[:ns], out[ns:]], *names)
     return hit
 
 

@@ -27,9 +27,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..controllers import StepFunction
+from ..controllers import StepFunction, lift_constants
 from ._jit import compile_function
-from ._lift import lift_constants
 
 __all__ = ["CHUNK", "CompiledRun", "closed_loop_function", "lifted_loop", "run_compiled"]
 
@@ -73,9 +72,11 @@ def lifted_loop(
 ) -> tuple[ca.Function, np.ndarray]:
     """:func:`closed_loop_function` with the controller's numbers as inputs.
 
-    The controller's step goes through :func:`~nimc_toolbox.simulation._lift.lift_constants`:
-    the loop (and below it the ``mapaccum`` chunk and the JIT library) is then one per
-    structure of the controller, whatever its numbers, and the numbers travel in ``p``.
+    The controller's :attr:`~nimc_toolbox.controllers.StepFunction.parametric` form is
+    used where it has one; otherwise its step goes through
+    :func:`~nimc_toolbox.controllers.lift_constants`: the loop (and below it the
+    ``mapaccum`` chunk and the JIT library) is then one per structure of the controller,
+    whatever its numbers, and the numbers travel in ``p``.
 
     Parameters
     ----------
@@ -90,6 +91,10 @@ def lifted_loop(
         The controller's numbers, to append to ``p`` (empty when the step could not be
         lifted: the loop is then :func:`closed_loop_function`'s own).
     """
+    par = controller.parametric  # the step built with its numbers as an input
+    if par is not None:
+        shape = _shape(controller, q, sensor)
+        return _cached_loop(plant_step, par.function, shape, par.numbers.size), par.numbers
     lifted = lift_constants(controller.function) if controller.expand else None
     if lifted is None:
         return closed_loop_function(plant_step, controller, q, sensor=sensor), np.zeros(0)

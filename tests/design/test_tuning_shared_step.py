@@ -4,7 +4,7 @@ from nimc_toolbox.controllers import _shaping
 from nimc_toolbox.design import tune_baseline
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.references import square
-from nimc_toolbox.simulation import _lift
+from nimc_toolbox.controllers import _lift
 
 from ..own_plants import squared_heater
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-import nimc_toolbox.simulation._lift as lift
+import nimc_toolbox.controllers._lift as lift
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.filters import design_filter
@@ -53,6 +53,7 @@ def test_the_lifted_function_gives_the_original_numbers_and_is_shared_by_structu
 def test_an_operation_it_does_not_replay_leaves_the_function_as_it_is(readme_tank, monkeypatch):
     monkeypatch.setattr(lift, "_UNARY_SAFE", lift._UNARY_SAFE - {ca.OP_SQRT})
     monkeypatch.setattr(lift, "_CACHE", {})
+    monkeypatch.setattr(lift, "_SEEN", {})  # what it lifts here must not outlive the patch
     assert lift.lift_constants(_sample(0.5, 1.2, 2.5)) is None
     stepper = make_stepper(readme_tank(), 0.01, "rk")
     stepper.reset(np.array([1.0]))
