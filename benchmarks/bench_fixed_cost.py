@@ -10,7 +10,9 @@ drifted plant (k = 0.9):
 * all-in: one ``simulate`` call of 2000 samples (default integrator ``rk_checked``,
   engine "auto"), in three cases: the first of its structure in this process; *new
   numbers* (each run another filter settling time: other coefficients, the same
-  structure; median of ``RUNS``); *same numbers* (those runs again; median);
+  structure; median of ``RUNS``); *same numbers* (those runs again; median); and for
+  the exact inverse runs with a new filter, a new feedback gain a and an inverse built
+  on another model parameter k each;
 * all-in / (N x VM marginal) for the last two (goal <= 2);
 * where the time of a run goes (ms per run, mean over the runs of each case): the
   controller's reset, its ``casadi_step``, the lifted loop, the compiled run itself,
@@ -124,9 +126,9 @@ def marginal(plant: Plant, make, use_jit: bool) -> float:
     return min((once(LONG) - once(CHUNK)) / (LONG - CHUNK) for _ in range(3))
 
 
-def all_in(plant: Plant, inverse, ts: float, what: str, checks: list) -> float:
+def all_in(plant: Plant, inverse, ts: float, what: str, checks: list, a: float = 1.0) -> float:
     """Seconds of one 20 s ``simulate`` call with a filter of settling time ``ts``."""
-    c = NIMC(design_filter(ts, order=1), inverse)
+    c = NIMC(design_filter(ts, order=1), inverse, a=a)
     t0 = time.perf_counter()
     res = simulate(plant, c, square(0.8, 1.6, 10.0), DT, N * DT)
     seconds = time.perf_counter() - t0
@@ -139,11 +141,21 @@ def all_in(plant: Plant, inverse, ts: float, what: str, checks: list) -> float:
     return seconds
 
 
-def case(plant: Plant, inverse, settling, what: str) -> tuple[float, dict[str, float], list]:
-    """Median all-in seconds over ``settling`` and the mean breakdown (ms per run)."""
+def case(
+    plant: Plant, inverse, settling, what: str, gains=None
+) -> tuple[float, dict[str, float], list]:
+    """Median all-in seconds over ``settling`` and the mean breakdown (ms per run).
+
+    ``inverse`` is one inverse or one per run; ``gains`` one ``a`` per run (default 1).
+    """
     SPENT.clear()
     checks: list = []
-    times = [all_in(plant, inverse, ts, what, checks) for ts in settling]
+    inverses = inverse if isinstance(inverse, list) else [inverse] * len(settling)
+    gains = [1.0] * len(settling) if gains is None else gains
+    times = [
+        all_in(plant, inv, ts, what, checks, a)
+        for ts, inv, a in zip(settling, inverses, gains, strict=True)
+    ]
     parts = {k: v / len(times) * 1e3 for k, v in SPENT.items()}
     parts["rest"] = float(np.mean(times)) * 1e3 - sum(parts.values())
     return float(np.median(times)), parts, checks
@@ -159,10 +171,17 @@ def main() -> None:
     exact = ExactInverse(plant)
     instrument()
     rows, breakdown, notes = [], [], []
+    # new numbers in every block: the filter, the feedback gain a and the inverse's k
+    models = [ExactInverse(plant.with_parameters(k=0.5 + 0.01 * i)) for i in range(RUNS)]
+    gains = list(np.linspace(0.9, 1.0, RUNS))
     for name, inverse in (("exact", exact), ("fuzzy", fuzzy)):
         first, _, c1 = case(drifted, inverse, [2.0], f"{name} first")
         new, new_parts, c2 = case(drifted, inverse, SETTLING, f"{name} new numbers")
         same, same_parts, c3 = case(drifted, inverse, SETTLING, f"{name} same numbers")
+        if name == "exact":
+            every, every_parts, c4 = case(drifted, models, SETTLING + 0.05, "exact new k, a", gains)
+            for part in sorted(every_parts):
+                breakdown.append((f"exact: {part} (new filter, a, k)", every_parts[part], "ms", ""))
         vm = marginal(drifted, lambda inv=inverse: NIMC(F, inv), False)
         jit = marginal(drifted, lambda inv=inverse: NIMC(F, inv), True)
         rows += [
@@ -172,6 +191,18 @@ def main() -> None:
             (f"{name}: 20 s simulate all-in, new numbers", new * 1e3, "ms", ""),
             (f"{name}: 20 s simulate all-in, same numbers", same * 1e3, "ms", ""),
             (f"{name}: new numbers all-in / (N × VM marginal)", new / (N * vm), "×", "≤ 2"),
+        ]
+        if name == "exact":
+            rows += [
+                ("exact: all-in, new filter, a and inverse's k", every * 1e3, "ms", ""),
+                (
+                    "exact: new filter, a and k all-in / (N × VM marginal)",
+                    every / (N * vm),
+                    "×",
+                    "≤ 2",
+                ),
+            ]
+        rows += [
             (f"{name}: same numbers all-in / (N × VM marginal)", same / (N * vm), "×", "≤ 2"),
         ]
         for part in sorted(set(new_parts) | set(same_parts)):
@@ -179,7 +210,8 @@ def main() -> None:
             breakdown.append(
                 (f"{name}: {part} (same numbers)", same_parts.get(part, 0.0), "ms", "")
             )
-        for label, c in (("first", c1), ("new", c2), ("same", c3)):
+        extra = [("new filter, a, k", c4)] if name == "exact" else []
+        for label, c in (("first", c1), ("new", c2), ("same", c3), *extra):
             reused = sum(bool(a.get("reused")) for a in c)
             notes.append(
                 f"{name} {label}: {len(c)} check attempts, {reused} reused an earlier region, "

@@ -10,6 +10,10 @@ and the plant advanced by RK4 written out. They give the same outputs as ``simul
 to round-off (checked before any time is reported). Per step = (a 2000-sample run
 minus a 1-sample run) / 1999, best of 5, the two sides interleaved.
 
+Beside them, not a path of ``simulate``: the same loop on the controller's own symbolic
+step (``casadi_step()``, the compiled engines' step) and the RK4 step, both translated
+to straight-line Python floats (``plants.python_function``).
+
 Run: ``PYTHONPATH=$PWD python benchmarks/bench_python_path.py`` (Markdown table).
 """
 
@@ -26,7 +30,7 @@ from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.design import identify
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import seed_plant
+from nimc_toolbox.plants import make_stepper, python_function, seed_plant
 from nimc_toolbox.references import initial_state, reference_signal
 
 DT = 0.01
@@ -127,6 +131,39 @@ def plain_loop(controller: NIMC, plant, n: int, fuzzy=None) -> tuple[np.ndarray,
     return np.array(ys), time.perf_counter() - t0
 
 
+def symbolic_loop(controller: NIMC, plant, n: int) -> tuple[np.ndarray, float]:
+    """The loop on the controller's own symbolic step as Python floats: (y_0 ... y_n, s).
+
+    Not what ``simulate`` runs: ``casadi_step()`` (the compiled engines' step, in
+    CasADi's operation order) and the RK4 stepper's step, both translated to
+    straight-line Python by ``plants.python_function``; what a Python path in the
+    compiled step's order of operations would cost.
+    """
+    t = np.arange(n + 1) * DT
+    r = reference_signal("square", plant, t)[:, 0].tolist()
+    stepper = make_stepper(plant, DT, "rk")
+    y0 = stepper.reset(initial_state(plant, np.array([r[0]])))
+    controller.reset(DT, y0)
+    step = controller.casadi_step()
+    f = python_function(step.function.expand())
+    g = stepper.step_function
+    g = python_function(g if g.is_a("SXFunction") else g.expand())
+    p = plant.p.tolist()
+    t0 = time.perf_counter()
+    x, s, y = step.x0.tolist(), stepper.internal_state.tolist(), [float(y0[0])]
+    ys = [y[0]]
+    for k in range(1, n + 1):
+        x, u, _, fault = f(x, [r[k]], y)
+        if fault[0] != 0 or not math.isfinite(u[0]):
+            raise RuntimeError("the symbolic loop's controller failed")
+        s = g(s, u, p)[0]
+        y = [s[0]]
+        if not -1e6 < y[0] < 1e6:
+            raise RuntimeError("the symbolic loop diverged")
+        ys.append(y[0])
+    return np.array(ys), time.perf_counter() - t0
+
+
 def simulate_per_step(make, plant) -> tuple[float, object]:
     t0 = time.perf_counter()
     res = simulate(plant, make(), "square", DT, N * DT, "rk", engine="python")
@@ -152,12 +189,14 @@ def main() -> list[tuple[str, float, str, str]]:
         def make(inv=inv):
             return NIMC(F, copy.deepcopy(inv))
 
-        sim, plain = [], []
+        sim, plain, sym = [], [], []
         for _ in range(5):  # interleaved, best of 5
             ts, res = simulate_per_step(make, plant)
             tp, y_plain = plain_per_step(make, plant, None if inv is not fuzzy else fuzzy)
             sim.append(ts)
             plain.append(tp)
+            y_sym, t_long = symbolic_loop(make(), plant, N)
+            sym.append((t_long - symbolic_loop(make(), plant, 1)[1]) / (N - 1))
         check_tracking(res, f"simulate, {label}")
         gap = float(np.max(np.abs(res.y[:, 0] - y_plain)))
         if gap > 1e-9:
@@ -167,6 +206,14 @@ def main() -> list[tuple[str, float, str, str]]:
             (f"plain Python RK4 loop, {label} inverse, per step", min(plain) * 1e6, "µs", ""),
             (f"simulate / plain, {label}", min(sim) / min(plain), "×", "≤ 1"),
             (f"max |y_simulate - y_plain|, {label}", gap, "rad", "round-off"),
+            (f"symbolic step as Python floats, {label}, per step", min(sym) * 1e6, "µs", ""),
+            (f"symbolic step as Python floats / plain, {label}", min(sym) / min(plain), "×", ""),
+            (
+                f"max |y_simulate - y_symbolic|, {label}",
+                float(np.max(np.abs(res.y[:, 0] - y_sym))),
+                "rad",
+                "",
+            ),
         ]
     return rows
 

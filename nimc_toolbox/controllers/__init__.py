@@ -36,6 +36,7 @@ from ._rls_law import ContinuousRLS
 from ._state_fuzzy import StateFuzzyInverse
 from ._state_inverse import StateInverse, StateInverseModel, state_command
 from ._step_function import RLSBlock, SignalSlot, StagedStep, StepFunction
+from ._step_numbers import ParametricStep
 from ._strategy import AdaptiveStrategy
 from ._supervisor import Intervention, SupervisedStrategy, Supervision
 from .nmpc import NMPC, NMPCSettings, NMPCWeights, SolverFailure, SolverStatus, solver_statistics
@@ -71,6 +72,7 @@ __all__ = [
     "LiftedStep",
     "NMPCSettings",
     "NMPCWeights",
+    "ParametricStep",
     "RLSBlock",
     "ReferenceShaping",
     "ResetMode",

@@ -191,7 +191,9 @@ class StepFunction:
         ``(x, r, y) -> (x_next, u, signals, fault)`` with shapes (n_states,), (q,), (q,)
         -> (n_states,), (q,), (n_signals,), (1,). It may be given as a
         :class:`~nimc_toolbox.controllers._step_numbers.Deferred` (built on first
-        read; :attr:`parametric` is then its numbers-as-input form).
+        read; :attr:`parametric`, a :class:`~nimc_toolbox.controllers.ParametricStep`,
+        is then the same step with its numbers as an input: what the compiled loop
+        of ``simulate`` runs, one function per structure).
     x0 : numpy.ndarray of shape (n_states,)
         The state after ``reset``.
     signals : tuple of SignalSlot

@@ -168,8 +168,9 @@ def test_another_structure_builds_its_own_step():
     plant = seed_plant("inverted_pendulum")
     inverse = ExactInverse(plant)
     base = _step(NIMC(design_filter(1.5, 0.9), inverse), [0.0]).parametric.function
+    # (the dissertation's formulation is another feature matrix of the same shape:
+    # numbers, not structure)
     others = [
-        NIMC(design_filter(1.5, 0.9), inverse, formulation="dissertation"),
         NIMC(design_filter(1.5, 0.9), inverse, smooth_command=True),
         NIMC(design_filter(1.5, 0.9), inverse, u_limit=30.0),  # limits switched on
         NIMC(design_filter(1.5, 0.9), inverse, du_limit=5.0),  # a rate limit only
