@@ -50,6 +50,18 @@ class NumberedBlock:
         return self._constant()
 
     def __call__(self, *args: Any) -> Any:
+        """Call the constant form.
+
+        Parameters
+        ----------
+        *args
+            The block's inputs (numbers or CasADi expressions).
+
+        Returns
+        -------
+        Any
+            What the constant-form function returns for them.
+        """
         return self.constant()(*args)
 
     def n_in(self) -> int:
@@ -57,5 +69,15 @@ class NumberedBlock:
         return int(self.parametric.n_in()) - 1
 
     def size1_in(self, i: int) -> int:
-        """Rows of input ``i``."""
+        """Rows of input ``i``.
+
+        Parameters
+        ----------
+        i : int
+            Input index (the block's own inputs, c not counted).
+
+        Returns
+        -------
+        int
+        """
         return int(self.parametric.size1_in(i))
