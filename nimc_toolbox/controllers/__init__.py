@@ -16,6 +16,7 @@ from ._fuzzy_inverse import FuzzyInverse, inverse_structure, seed_robot_structur
 from ._inverse_models import ExactInverse
 from ._iosys import controller_iosys
 from ._learning import LearningPairs
+from ._lift import LiftedStep, lift_constants
 from ._limits import ULimit, input_limits, u_limit_from_text
 from ._nimc import NIMC, Formulation, Structure
 from ._pid import PID
@@ -35,6 +36,7 @@ from ._rls_law import ContinuousRLS
 from ._state_fuzzy import StateFuzzyInverse
 from ._state_inverse import StateInverse, StateInverseModel, state_command
 from ._step_function import RLSBlock, SignalSlot, StagedStep, StepFunction
+from ._step_numbers import ParametricStep
 from ._strategy import AdaptiveStrategy
 from ._supervisor import Intervention, SupervisedStrategy, Supervision
 from .nmpc import NMPC, NMPCSettings, NMPCWeights, SolverFailure, SolverStatus, solver_statistics
@@ -67,8 +69,10 @@ __all__ = [
     "Intervention",
     "InverseModel",
     "LearningPairs",
+    "LiftedStep",
     "NMPCSettings",
     "NMPCWeights",
+    "ParametricStep",
     "RLSBlock",
     "ReferenceShaping",
     "ResetMode",
@@ -91,6 +95,7 @@ __all__ = [
     "input_limits",
     "interval_features",
     "inverse_structure",
+    "lift_constants",
     "macvicar_whelan",
     "realized_features",
     "realized_weights",
