@@ -14,9 +14,14 @@ Two measurements:
   of its runs track (verdict "tracking"); the others are named with their verdicts
   (their time is still in the total).
 
-``--cpu`` reads every part's clock as CPU time of this process (``time.process_time``
-in place of ``perf_counter`` in the comparison and the tuner), so a run on a shared
-machine can be compared with another at a different load; ``--no-cli`` skips the
+The call's wall time and its CPU time in this process and in compare's worker
+process (``workers=2``, the default on Linux with two cores: it runs the NMPC's, the
+exact NIMC's and the baselines' tasks while this process identifies) come first;
+``--workers 1,2`` runs each plant with each setting (``1``: everything in one
+process), in one session. ``--cpu`` reads every part's clock as CPU time of the
+process that ran it (``time.process_time`` in place of ``perf_counter`` in the
+comparison and the tuner; the worker forks with it), so a run on a shared machine can
+be compared with another at a different load; ``--no-cli`` skips the
 fresh-process row. ``--python`` also reports the same with ``integrator="cvodes"``
 (the default before ``rk_checked``: every run on the Python path). ``NIMC_CACHE_DIR``
 chooses the JIT cache (an empty folder measures a first run on a new machine). Prints
@@ -26,6 +31,7 @@ Markdown tables and the load average, which the figures depend on.
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -111,19 +117,33 @@ def cases() -> list[tuple[str, object, object, object, dict, float, float]]:
     ]
 
 
-def parts(name: str, plant, F, ref, drift, dt, t_final, **kw) -> list[tuple[str, float, str, str]]:
-    """Time one ``compare`` by part; returns table rows."""
+def parts(
+    name: str, plant, F, ref, drift, dt, t_final, cpu: bool = False, **kw
+) -> list[tuple[str, float, str, str]]:
+    """Time one ``compare`` by part; returns table rows.
+
+    The first rows are the call's wall time and its CPU time in this process and in
+    compare's worker (``workers=2``: the worker runs tasks while this process
+    identifies); the parts are clocked in the process that ran them.
+    """
     from nimc_toolbox import compare
 
+    workers = kw.get("workers")
+    tag = "" if workers is None else f", workers={workers}"
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
     res = compare(plant, F, ref, drift=drift, dt=dt, t_final=t_final, progress=False, **kw)
-    total = res.seconds
+    wall_s, here = time.perf_counter() - wall0, time.process_time() - cpu0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    worker = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     rows = [
         (
-            f"{name}: compare, 6 controllers x 2 plants ({round(t_final / dt)} samples)",
-            total,
+            f"{name}: compare, 6 controllers x 2 plants ({round(t_final / dt)} samples){tag}, wall",
+            wall_s,
             "s",
             "<= 5 s",
-        )
+        ),
+        (f"{name}: CPU, this process / the worker", here, "s", f"{worker:.3g} s"),
     ]
     tuned = 0.0
     for kind in ("pidflc", "pid"):
@@ -148,9 +168,10 @@ def parts(name: str, plant, F, ref, drift, dt, t_final, **kw) -> list[tuple[str,
                 "",
             )
         )
-    rows.append(
-        (f"{name}: identification and set-up (the rest)", total - tuned - run_total, "s", "")
-    )
+    # the parts overlap in wall time when a worker ran some: the rest is then CPU's
+    total = here + worker if cpu else res.seconds
+    rest = total - tuned - run_total if cpu or worker == 0.0 else float("nan")
+    rows.append((f"{name}: identification and set-up (the rest)", rest, "s", ""))
     return rows
 
 
@@ -177,10 +198,15 @@ def main() -> list[tuple[str, float, str, str]]:
     rows = []
     if "--no-cli" not in sys.argv:
         rows.append(("nimc compare, tank (README), 20 s, fresh process", wall([]), "s", ""))
+    settings = [{}]
+    if "--workers" in sys.argv:  # e.g. --workers 1,2: each case with each
+        text = sys.argv[sys.argv.index("--workers") + 1]
+        settings = [{"workers": int(w)} for w in text.split(",")]
     for case in cases():
-        rows += parts(*case)
-        if "--python" in sys.argv:
-            rows += parts(case[0] + " [cvodes]", *case[1:], integrator="cvodes")
+        for kw in settings:
+            rows += parts(*case, cpu=cpu, **kw)
+            if "--python" in sys.argv:
+                rows += parts(case[0] + " [cvodes]", *case[1:], cpu=cpu, integrator="cvodes", **kw)
     print_table(rows)
     print(f"\nclock: {'CPU (process_time)' if cpu else 'wall (perf_counter)'}")
     print(f"\nload average before the runs: {load:.2f}, after: {os.getloadavg()[0]:.2f} (2 cores)")

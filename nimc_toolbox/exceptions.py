@@ -33,6 +33,7 @@ __all__ = [
     "RLSWindupWarning",
     "ShapeError",
     "ValidationWarning",
+    "WorkerError",
 ]
 
 
@@ -160,6 +161,13 @@ class DataQualityError(NimcError, ValueError):
     def __init__(self, message: str, problem: str = "") -> None:
         super().__init__(message)
         self.problem = problem
+
+
+class WorkerError(NimcError, RuntimeError):
+    """A task run in a worker process failed, or the worker died; the message names the task.
+
+    The task's own exception, where it could travel back, is the ``__cause__``.
+    """
 
 
 class IdentificationError(NimcError, RuntimeError):

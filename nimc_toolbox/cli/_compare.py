@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
             controllers=controllers,
             nmpc_solver=args.nmpc_solver,
             progress=not args.no_progress,
+            workers=args.workers,
             overwrite=args.overwrite,
             measurement_noise=args.noise,
             quantization=args.quantization,
@@ -144,5 +145,10 @@ def add_parser(sub: Any) -> None:
         help="replace a --json file that exists; write --out beside files of yours (kept)",
     )
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.add_argument(
+        "--workers",
+        type=int,
+        help="processes the runs share: 1 (one process) or 2 (default on Linux with 2 cores)",
+    )
     add_sensor_options(c, noise_aware=True)
     c.set_defaults(func=run)

@@ -21,6 +21,7 @@ report.md, report.html, results.json and figures in a folder.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import os
@@ -42,6 +43,7 @@ from ..._files import (
     strict_json,
 )
 from ..._threads import one_blas_thread
+from ..._validation import check_int
 from ..._version import __version__
 from ...controllers import (
     NIMC,
@@ -64,6 +66,7 @@ from ...simulation import SimResult, simulate
 from .._reporting import markdown_to_html
 from .._solver import NMPC_SOLVER
 from ._findings import comparison_findings
+from ._parallel import Task, TaskPool, default_workers
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import (
     LABELS,
@@ -91,6 +94,9 @@ TUNING_BUDGET = {"maxiter": 5, "popsize": 4}
 """Differential evolution's budget per baseline in :func:`compare` (72-96 runs for one
 output); the shipped gains of the dissertation's plants had 234-624 runs each."""
 
+
+_TUNED = ("pidflc", "pid")
+_LEARNED = ("fuzzy", "adaptive", "literal")
 
 TUNING_HORIZON = 10.0
 """The baselines are tuned on the first ``min(t_final, TUNING_HORIZON)`` seconds (one
@@ -425,6 +431,7 @@ def compare(
     recipe: IdentificationRecipe | None = None,
     inverse: FuzzyInverse | None = None,
     noise_sd: float | Sequence[float] | str | None = None,
+    workers: int | None = None,
 ) -> Comparison:
     """Run every controller on ``plant`` (and on its drifted twin) and tabulate them.
 
@@ -498,6 +505,16 @@ def compare(
         ``Adaptation()`` under the supervisor ``noise_sd`` builds (with its dead zones);
         a given ``adaptation`` is kept. None (default): the noise-free settings.
 
+    workers : int, optional
+        Processes the runs share: 1 runs everything in this process; 2 forks one
+        worker when the call starts, which takes the tasks that need nothing made
+        during the call (the NMPC's and the exact NIMC's runs, each baseline's tuning
+        and runs) while this process identifies the fuzzy inverse and runs the fuzzy
+        and adaptive rows; then both take what is left (``_parallel``). The rows are
+        the ones ``workers=1`` gives, number for number. Default
+        (None): 2 on Linux with two usable cores, else 1. A failed task or worker is a
+        :class:`~nimc_toolbox.exceptions.WorkerError` naming it.
+
     Returns
     -------
     Comparison
@@ -518,6 +535,7 @@ def compare(
     if isinstance(u_limit, str):  # the CLI's text, through the CLI's parser
         u_limit = u_limit_from_text(u_limit)
     input_limits(u_limit, len(plant.inputs))  # checked now, as every controller checks it
+    workers = default_workers() if workers is None else check_int(workers, "workers", minimum=1)
     if inverse is not None:
         _check_inverse(inverse, plant)
     if out is not None:
@@ -557,6 +575,8 @@ def compare(
     bar = tqdm(total=todo + design_steps, desc="nimc compare", unit="step", disable=not progress)
     design: dict[str, Any] = {}
     built: dict[str, Callable[[], Any]] = {}
+    unit = plant.time_unit or "s"
+    stack = contextlib.ExitStack()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RLSWindupWarning)
@@ -566,6 +586,8 @@ def compare(
                 )
             if "nmpc" in controllers:
                 nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
+                # its problem built now, in the process cache a worker forks with (_shared)
+                copy.deepcopy(nmpc).reset(dt, np.zeros(len(plant.outputs)))
                 built["nmpc"] = lambda: (
                     NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver, estimator=est())
                     if estimator is not None
@@ -578,6 +600,57 @@ def compare(
                         k: getattr(nmpc.weights, k).tolist() for k in ("output", "move", "terminal")
                     },
                 }
+
+            def run(pname: str, p: Plant, noisy: bool, make: Callable[[], Any]) -> Any:
+                ts = time.perf_counter()
+                kw = sensor_kw if noisy else {}
+                res = simulate(p, make(), reference, dt, t_final, integrator, **kw)
+                return res, time.perf_counter() - ts
+
+            def rows_of(c: str) -> Callable[[], Any]:
+                return lambda: (None, {(n, c): run(n, p, z, built[c]) for n, p, z in runs_of})
+
+            def tuned_rows(kind: str) -> Callable[[], Any]:
+                def task() -> Any:
+                    tuned = tune_baseline(
+                        kind,
+                        plant,
+                        filter,
+                        reference,
+                        dt=dt,
+                        t_final=min(t_final, TUNING_HORIZON),
+                        u_limit=u_limit,
+                        **TUNING_BUDGET,
+                    )
+                    built[kind] = lambda: baseline(
+                        kind, plant, tuned.gains, filter, u_limit=u_limit
+                    )
+                    return tuning_record(tuned), rows_of(kind)()[1]
+
+                return task
+
+            # what needs nothing made from here on, longest first: shared with a worker
+            tasks = [
+                Task(f"{k} tuning and runs", tuned_rows(k)) for k in _TUNED if k in controllers
+            ]
+            tasks += [
+                Task(
+                    f"{n} {c} run",
+                    lambda n=n, p=p, z=z, c=c: (None, {(n, c): run(n, p, z, built[c])}),
+                )
+                for c in ("nmpc", "exact")
+                if c in controllers
+                for n, p, z in runs_of
+            ]
+            tasks.append(Task("filter report", lambda: (filter_text(filter, unit), {})))
+            done: dict[tuple[str, str], Any] = {}
+
+            def arrived(i: int, out: Any) -> None:
+                done.update(out[1])
+                bar.update(len(out[1]) + (tasks[i].name.endswith("tuning and runs")))
+
+            pool = TaskPool(tasks, workers, arrived)
+            stack.enter_context(pool)
             if learned & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
                 if inverse is not None:  # learned elsewhere: nothing to identify
@@ -642,40 +715,30 @@ def compare(
                     **imc,
                 )
                 bar.update(1)
-            for kind in ("pidflc", "pid"):
-                if kind in controllers:
-                    bar.set_postfix_str(f"tuning the {kind}", refresh=True)
-                    tuned = tune_baseline(
-                        kind,
-                        plant,
-                        filter,
-                        reference,
-                        dt=dt,
-                        t_final=min(t_final, TUNING_HORIZON),
-                        u_limit=u_limit,
-                        **TUNING_BUDGET,
-                    )
-                    design[kind] = tuning_record(tuned)
-                    built[kind] = lambda k=kind, g=tuned.gains: baseline(
-                        k, plant, g, filter, u_limit=u_limit
-                    )
-                    bar.update(1)
+                for c in _LEARNED:
+                    if c in controllers:
+                        bar.set_postfix_str(c, refresh=True)
+                        done.update(rows_of(c)()[1])
+                        bar.update(len(runs_of))
+                        pool.poll()
+            bar.set_postfix_str("runs", refresh=True)
+            results = pool.finish()
+            for i, task in enumerate(tasks):
+                if task.name.endswith("tuning and runs"):
+                    design[task.name.split()[0]] = results[i][0]
+            filter_settings = results[len(tasks) - 1][0]
             rows, runs = [], {}
-            for pname, p, noisy in runs_of:
+            for pname, p, _ in runs_of:
                 for c in controllers:
-                    bar.set_postfix_str(f"{pname} {c}", refresh=True)
-                    ts = time.perf_counter()
-                    kw = sensor_kw if noisy else {}
-                    res = simulate(p, built[c](), reference, dt, t_final, integrator, **kw)
-                    seconds = time.perf_counter() - ts
+                    res, seconds = done[pname, c]
                     runs[pname, c] = res
                     rows.append(
                         ComparisonRow.from_result(
                             pname, c, res, seconds, p, u_limit, plant.time_unit or "s"
                         )
                     )
-                    bar.update(1)
     finally:
+        stack.close()  # stops a worker still running
         bar.close()
     result = Comparison(
         rows=tuple(rows),
@@ -688,7 +751,7 @@ def compare(
             "time_unit": getattr(plant, "time_unit", "s"),
             "integrator": integrator,
             "u_limit": u_limit,
-            "filter": filter_text(filter, plant.time_unit or "s"),
+            "filter": filter_settings,
             "reference": reference_text(reference, plant.time_unit or "s"),
             **(
                 {
