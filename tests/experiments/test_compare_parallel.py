@@ -43,17 +43,18 @@ def _same(a, b) -> bool:
 
 @forking
 def test_two_processes_give_the_rows_of_one():
-    """Tuning and runs split over two processes: every number as in one process.
+    """Identification, tuning and runs over two processes: every number as in one.
 
-    (The identification's chain, which stays in the caller's process, and all six
-    controllers on three plants were checked the same way: benchmarks/README.md.)
+    The fuzzy and adaptive rows run on the identified inverse, which reaches the
+    worker by pickle (all six controllers on three plants were checked the same way:
+    benchmarks/README.md).
     """
     kw = {
         "drift": {"k": 0.9},
         "dt": 0.02,
         "t_final": 2.0,
         "progress": False,
-        "controllers": ("exact", "pid", "nmpc"),
+        "controllers": ("exact", "fuzzy", "adaptive", "pid", "nmpc"),
     }
     args = (readme_tank(), design_filter(2.0, order=1), square(0.8, 1.6, 4.0))
     one = compare(*args, workers=1, **kw)
@@ -150,3 +151,24 @@ def test_the_cli_takes_workers(tmp_path, capsys):
     assert "workers must be" in capsys.readouterr().err
     assert main([*args, "--workers", "1"]) == 0
     assert "| nominal | exact-inverse NIMC |" in capsys.readouterr().out
+
+
+@forking
+def test_late_tasks_get_the_published_payload_in_both_processes():
+    early = [Task("e", lambda: os.getpid())]
+    late = [Task(f"l{i}", lambda x, i=i: (x["k"] + i, os.getpid())) for i in range(4)]
+    with TaskPool(early, 2, late=late) as pool:
+        _worker_took_one(pool)
+        pool.publish({"k": 10})
+        out = pool.finish()
+    assert [out[i][0] for i in range(1, 5)] == [10, 11, 12, 13]
+    assert out[0] != os.getpid()  # the worker took the early task
+
+
+def test_late_tasks_need_a_payload():
+    with TaskPool([], 1, late=[Task("l", lambda x: x)]) as pool:
+        with pytest.raises(WorkerError, match="never published"):
+            pool.finish()
+    with TaskPool([], 1, late=[Task("l", lambda x: x)]) as pool:
+        pool.publish(5)
+        assert pool.finish() == {0: 5}

@@ -96,7 +96,6 @@ output); the shipped gains of the dissertation's plants had 234-624 runs each.""
 
 
 _TUNED = ("pidflc", "pid")
-_LEARNED = ("fuzzy", "adaptive", "literal")
 
 TUNING_HORIZON = 10.0
 """The baselines are tuned on the first ``min(t_final, TUNING_HORIZON)`` seconds (one
@@ -643,13 +642,43 @@ def compare(
                 for n, p, z in runs_of
             ]
             tasks.append(Task("filter report", lambda: (filter_text(filter, unit), {})))
+            law = adaptation
+            if law is None:  # noise_sd builds the supervisor with its dead zones
+                law = SupervisedStrategy() if noise_sd is None else Adaptation()
+
+            def learned_nimc(c: str, inv: Any) -> NIMC:
+                kw: dict[str, Any] = {
+                    "fuzzy": {},
+                    "adaptive": {"adaptation": copy.deepcopy(law), "learning_smoothing": smooth},
+                    "literal": {"adaptation": Adaptation()},
+                }[c]
+                return NIMC(
+                    filter,
+                    copy.deepcopy(inv),
+                    u_limit=u_limit,
+                    estimator=est(),
+                    **kw,
+                    **aware,
+                    **imc,
+                )
+
+            def learned_run(n: str, p: Plant, z: bool, c: str) -> Callable[[Any], Any]:
+                return lambda inv: (None, {(n, c): run(n, p, z, lambda: learned_nimc(c, inv))})
+
+            # the learned rows, once the inverse is identified (late: it travels by pickle)
+            late = [
+                Task(f"{n} {c} run", learned_run(n, p, z, c))
+                for c in ("adaptive", "literal", "fuzzy")
+                if c in controllers
+                for n, p, z in runs_of
+            ]
             done: dict[tuple[str, str], Any] = {}
 
             def arrived(i: int, out: Any) -> None:
                 done.update(out[1])
-                bar.update(len(out[1]) + (tasks[i].name.endswith("tuning and runs")))
+                bar.update(len(out[1]) + (pool.tasks[i].name.endswith("tuning and runs")))
 
-            pool = TaskPool(tasks, workers, arrived)
+            pool = TaskPool(tasks, workers, arrived, late)
             stack.enter_context(pool)
             if learned & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
@@ -684,43 +713,8 @@ def compare(
                         "attempts": list(ident.attempts),
                         "notes": list(ident.notes),
                     }
-                law = adaptation
-                if law is None:  # noise_sd builds the supervisor with its dead zones
-                    law = SupervisedStrategy() if noise_sd is None else Adaptation()
-                built["fuzzy"] = lambda: NIMC(
-                    filter,
-                    copy.deepcopy(ident.inverse),
-                    u_limit=u_limit,
-                    estimator=est(),
-                    **aware,
-                    **imc,
-                )
-                built["adaptive"] = lambda: NIMC(
-                    filter,
-                    copy.deepcopy(ident.inverse),
-                    adaptation=copy.deepcopy(law),
-                    u_limit=u_limit,
-                    estimator=est(),
-                    learning_smoothing=smooth,
-                    **aware,
-                    **imc,
-                )
-                built["literal"] = lambda: NIMC(
-                    filter,
-                    copy.deepcopy(ident.inverse),
-                    adaptation=Adaptation(),
-                    u_limit=u_limit,
-                    estimator=est(),
-                    **aware,
-                    **imc,
-                )
+                pool.publish(ident.inverse)
                 bar.update(1)
-                for c in _LEARNED:
-                    if c in controllers:
-                        bar.set_postfix_str(c, refresh=True)
-                        done.update(rows_of(c)()[1])
-                        bar.update(len(runs_of))
-                        pool.poll()
             bar.set_postfix_str("runs", refresh=True)
             results = pool.finish()
             for i, task in enumerate(tasks):

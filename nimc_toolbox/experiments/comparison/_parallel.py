@@ -26,7 +26,9 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import queue
 import sys
+import threading
 import traceback
 import warnings
 from collections.abc import Callable, Sequence
@@ -38,9 +40,6 @@ from ...exceptions import WorkerError
 
 __all__ = ["Task", "TaskPool", "default_workers"]
 
-_POLL = 0.05
-"""Seconds between checks that a worker still lives while its results are awaited."""
-
 
 @dataclass(frozen=True)
 class Task:
@@ -51,7 +50,8 @@ class Task:
     name : str
         What it is, as an error names it (e.g. ``"drifted nmpc"``).
     run : callable
-        ``run() -> result``; the result must pickle when a worker runs it.
+        ``run() -> result`` (a late task: ``run(payload) -> result``, see
+        :class:`TaskPool`); the result must pickle when a worker runs it.
     """
 
     name: str
@@ -95,13 +95,33 @@ def _portable(exc: BaseException) -> BaseException | None:
     return exc
 
 
-def _work(tasks: Sequence[Task], counter: Any, owner: Any, conn: Any) -> None:
-    """The worker: run tasks until none is left, sending (index, ok, payload, warnings)."""
+def _work(
+    tasks: Sequence[Task],
+    early: int,
+    counter: Any,
+    owner: Any,
+    conn: Any,
+    inbox: Any,
+    callers: Sequence[Any],
+) -> None:
+    """The worker: run tasks until none is left, sending (index, ok, payload, warnings).
+
+    Tasks from ``early`` on are late: they wait for the payload the caller publishes
+    (read from ``inbox`` once). ``callers`` are the caller's pipe ends, closed here.
+    """
+    for end in callers:
+        end.close()
+    payload: list[Any] = []
     with one_blas_thread():
         while (i := _claim(counter, owner, len(tasks), 1)) is not None:
+            if i >= early and not payload:
+                try:
+                    payload.append(pickle.loads(inbox.recv_bytes()))
+                except EOFError:
+                    return
             with warnings.catch_warnings(record=True) as caught:
                 try:
-                    out = tasks[i].run()
+                    out = tasks[i].run(*payload) if i >= early else tasks[i].run()
                 except BaseException as exc:  # sent to the caller, who raises
                     conn.send_bytes(_failure(i, exc))
                     return
@@ -145,6 +165,11 @@ class TaskPool:
     on_result : callable, optional
         ``on_result(index, result)``, called in the caller's process as each result
         arrives (e.g. to move a progress bar).
+    late : sequence of Task, optional
+        Tasks that need something the caller makes after the fork (compare's
+        identified inverse): ``run(payload)``, taken after every task of ``tasks``
+        (indices continue theirs) once :meth:`publish` gave the payload; the worker
+        receives it by pickle, the caller's own late tasks get the object itself.
 
     Use as a context manager: leaving it stops a worker still running.
     """
@@ -154,9 +179,14 @@ class TaskPool:
         tasks: Sequence[Task],
         workers: int,
         on_result: Callable[[int, Any], None] | None = None,
+        late: Sequence[Task] = (),
     ) -> None:
-        self.tasks = list(tasks)
+        self.early = len(tasks)
+        self.tasks = list(tasks) + list(late)
         self.results: dict[int, Any] = {}
+        self._payload: list[Any] = []
+        self._outbox: Any = None
+        self._queue: queue.Queue[bytes | None] = queue.Queue()
         self._on_result = on_result or (lambda i, out: None)
         self._process: Any = None
         self._conn: Any = None
@@ -167,17 +197,47 @@ class TaskPool:
         self._counter = ctx.Value("i", 0)
         self._owner = ctx.Array("b", len(self.tasks))
         receive, send = ctx.Pipe(duplex=False)
+        inbox, outbox = ctx.Pipe(duplex=False)
         sys.stdout.flush()
         sys.stderr.flush()
         self._process = ctx.Process(
             target=_work,
-            args=(self.tasks, self._counter, self._owner, send),
+            args=(
+                self.tasks,
+                self.early,
+                self._counter,
+                self._owner,
+                send,
+                inbox,
+                (receive, outbox),
+            ),
             name="nimc-compare-worker",
             daemon=True,
         )
         self._process.start()
         send.close()
-        self._conn = receive
+        inbox.close()
+        self._conn, self._outbox = receive, outbox
+        # results are read as they come (a worker never waits on a full pipe)
+        self._reader = threading.Thread(target=_drain, args=(receive, self._queue), daemon=True)
+        self._reader.start()
+
+    def publish(self, payload: Any) -> None:
+        """Give the late tasks their payload (to the worker by pickle); once.
+
+        Raises
+        ------
+        WorkerError
+            The payload does not pickle (a worker would need it).
+        """
+        self._payload = [payload]
+        if self._outbox is not None:
+            try:
+                data = pickle.dumps(payload)
+            except Exception as exc:
+                raise WorkerError(f"the late tasks' payload does not pickle: {exc}") from exc
+            # from a thread: the worker reads it only when it reaches a late task
+            threading.Thread(target=_send, args=(self._outbox, data), daemon=True).start()
 
     def __enter__(self) -> TaskPool:
         return self
@@ -192,14 +252,20 @@ class TaskPool:
                 self._process.terminate()
             self._process.join()
             self._process = None
-        if self._conn is not None:
-            self._conn.close()
-            self._conn = None
+            self._reader.join(5.0)  # it reads to the end of the worker's pipe
+        for conn in (self._conn, self._outbox):
+            if conn is not None:
+                conn.close()
+        self._conn = self._outbox = None
 
     def poll(self) -> None:
         """Take in the results the worker has sent so far (without waiting)."""
-        while self._conn is not None and self._conn.poll():
-            self._receive()
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._receive(item)
 
     def finish(self) -> dict[int, Any]:
         """Run the tasks left here, wait for the worker's, and return every result.
@@ -214,38 +280,36 @@ class TaskPool:
         WorkerError
             A task failed in the worker, its result did not pickle, or the worker died.
         """
+        if len(self.tasks) > self.early and not self._payload:
+            raise WorkerError("the late tasks' payload was never published")
         while (i := _claim(self._counter, self._owner, len(self.tasks), 2)) is not None:
-            out = self.tasks[i].run()
+            out = self.tasks[i].run(*self._payload) if i >= self.early else self.tasks[i].run()
             self.results[i] = out
             self._on_result(i, out)
             self.poll()
         while len(self.results) < len(self.tasks):
-            if self._conn is not None and self._conn.poll(_POLL):
-                self._receive()
-                continue
-            if self._process is not None and self._process.is_alive() and self._conn is not None:
-                continue
-            if self._conn is not None and self._conn.poll():  # sent just before it ended
-                continue
+            self._receive(self._queue.get())
+        self.close()
+        return self.results
+
+    def _receive(self, item: bytes | None) -> None:
+        if item is None:  # the worker's end closed: every result it sent came before
+            missing = [
+                t.name
+                for i, t in enumerate(self.tasks)
+                if i not in self.results and self._owner[i] == 1
+            ]
+            if not missing:
+                return
             code = None
             if self._process is not None:
                 self._process.join(5.0)
                 code = self._process.exitcode
-            missing = [t.name for i, t in enumerate(self.tasks) if i not in self.results]
             raise WorkerError(
                 f"the compare worker process stopped (exit code {code}) before it sent "
                 f"the result of {', '.join(missing)}"
             )
-        self.close()
-        return self.results
-
-    def _receive(self) -> None:
-        try:
-            i, ok, payload, text = pickle.loads(self._conn.recv_bytes())
-        except EOFError:  # the worker closed its end: the liveness check says why
-            self._conn.close()
-            self._conn = None
-            return
+        i, ok, payload, text = pickle.loads(item)
         if not ok:
             error = WorkerError(f"the {self.tasks[i].name} task failed in a worker: {text}")
             raise error from payload
@@ -253,6 +317,22 @@ class TaskPool:
             warnings.warn_explicit(message, category, filename, lineno)
         self.results[i] = payload
         self._on_result(i, payload)
+
+
+def _drain(conn: Any, into: queue.Queue[bytes | None]) -> None:
+    """Read the worker's messages into ``into`` until its end closes (then None)."""
+    try:
+        while True:
+            into.put(conn.recv_bytes())
+    except (EOFError, OSError):
+        into.put(None)
+
+
+def _send(conn: Any, data: bytes) -> None:
+    try:
+        conn.send_bytes(data)
+    except OSError:  # the worker ended: finish says why
+        pass
 
 
 class _Counter:
