@@ -80,13 +80,22 @@ def test_workers_is_checked():
 
 
 @forking
-def test_the_worker_takes_tasks_and_each_runs_once():
-    tasks = [Task(f"t{i}", lambda i=i: (i, os.getpid())) for i in range(6)]
+def test_the_worker_takes_tasks_and_each_runs_once(tmp_path):
+    log = tmp_path / "ran.txt"
+
+    def task(i: int) -> tuple[int, int]:
+        with log.open("a") as f:  # both processes append: each task must appear once
+            f.write(f"{i}\n")
+        time.sleep(0.02)
+        return i, os.getpid()
+
+    tasks = [Task(f"t{i}", lambda i=i: task(i)) for i in range(8)]
     with TaskPool(tasks, 2) as pool:
         _worker_took_one(pool)
         out = pool.finish()
-    assert sorted(out) == list(range(6))
+    assert sorted(out) == list(range(8))
     assert all(out[i][0] == i for i in out)
+    assert sorted(int(x) for x in log.read_text().split()) == list(range(8))
     pids = {pid for _, pid in out.values()}
     assert pids - {os.getpid()}, "no task ran in the worker"
 
