@@ -181,3 +181,14 @@ def test_late_tasks_need_a_payload():
     with TaskPool([], 1, late=[Task("l", lambda x: x)]) as pool:
         pool.publish(5)
         assert pool.finish() == {0: 5}
+
+
+@forking
+def test_a_payload_that_does_not_pickle_keeps_the_late_tasks_here():
+    early = [Task("e", lambda: os.getpid())]
+    late = [Task(f"l{i}", lambda f, i=i: (f(i), os.getpid())) for i in range(3)]
+    with TaskPool(early, 2, late=late) as pool:
+        _worker_took_one(pool)
+        pool.publish(lambda i: i * 2)  # a lambda: no pickle
+        out = pool.finish()
+    assert [out[i] for i in range(1, 4)] == [(0, os.getpid()), (2, os.getpid()), (4, os.getpid())]

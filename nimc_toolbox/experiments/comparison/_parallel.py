@@ -1,15 +1,17 @@
 """Independent tasks of :func:`~nimc_toolbox.compare` shared with one forked worker process.
 
-:func:`compare` has a chain only it can run (the identification of the fuzzy inverse,
-then the fuzzy, adaptive and literal rows, which need the identified inverse) and a
-list of tasks that need nothing made after the call started (the NMPC's, the exact
-NIMC's runs, each baseline's tuning and runs). :class:`TaskPool` forks one worker when
-the call starts: the worker takes tasks off the list while the caller's process
-identifies; the caller, done with its chain, takes the ones left. Each task is taken
-once (a shared counter under a lock), so every task runs exactly as it would in the
-caller's process: the same code on the same inputs (forked, not pickled), one BLAS
-thread (:func:`~nimc_toolbox._threads.one_blas_thread`), and only its result (a
-:class:`~nimc_toolbox.simulation.SimResult`, a tuning's record) travels back, by pickle.
+:func:`compare` has one step only the caller runs (the identification of the fuzzy
+inverse), tasks that need nothing made after the call started (the NMPC's and the exact
+NIMC's runs, each baseline's tuning and runs, the filter report) and late tasks that
+need the identified inverse (the fuzzy, adaptive and literal rows). :class:`TaskPool`
+forks one worker when the call starts: the worker takes tasks off the list while the
+caller identifies; the caller then publishes the inverse (to the worker by pickle)
+and both take what is left, the late tasks last. Each task is taken once (a shared
+counter under a lock), so every task runs exactly as it would in the caller's
+process: the same code on the same inputs (forked; only the late tasks' payload is
+pickled), one BLAS thread (:func:`~nimc_toolbox._threads.one_blas_thread`), and only
+its result (a :class:`~nimc_toolbox.simulation.SimResult`, a tuning's record) travels
+back, by pickle, read by a thread as it comes.
 
 The worker is a ``fork`` of the caller (no start-up imports: about 10 ms) and exists
 only for the call. A task that raises in the worker, a result that does not pickle, or
@@ -75,12 +77,18 @@ def default_workers() -> int:
     return 2 if usable_cores() >= 2 else 1
 
 
-def _claim(counter: Any, owner: Any, n: int, mark: int) -> int | None:
-    """Take the next task's index (None when none is left) and mark who took it."""
+def _claim(counter: Any, owner: Any, n: int, mark: int, limit: int | None = None) -> int | None:
+    """Take the next task's index (None when none is left) and mark who took it.
+
+    With ``limit``, an index from ``limit`` on is not taken: -1 says so (a late task,
+    whose payload the worker has not yet got).
+    """
     with counter.get_lock():
         i = counter.value
         if i >= n:
             return None
+        if limit is not None and i >= limit:
+            return -1
         counter.value = i + 1
         owner[i] = mark
         return i
@@ -106,19 +114,25 @@ def _work(
 ) -> None:
     """The worker: run tasks until none is left, sending (index, ok, payload, warnings).
 
-    Tasks from ``early`` on are late: they wait for the payload the caller publishes
-    (read from ``inbox`` once). ``callers`` are the caller's pipe ends, closed here.
+    Tasks from ``early`` on are late: the worker takes one only once it has the payload
+    the caller publishes (read from ``inbox`` once; empty bytes: the payload does not
+    pickle, the late tasks are the caller's). ``callers`` are the caller's pipe ends,
+    closed here.
     """
     for end in callers:
         end.close()
     payload: list[Any] = []
     with one_blas_thread():
-        while (i := _claim(counter, owner, len(tasks), 1)) is not None:
-            if i >= early and not payload:
+        while (i := _claim(counter, owner, len(tasks), 1, None if payload else early)) is not None:
+            if i == -1:
                 try:
-                    payload.append(pickle.loads(inbox.recv_bytes()))
+                    data = inbox.recv_bytes()
                 except EOFError:
                     return
+                if not data:
+                    return
+                payload.append(pickle.loads(data))
+                continue
             with warnings.catch_warnings(record=True) as caught:
                 try:
                     out = tasks[i].run(*payload) if i >= early else tasks[i].run()
@@ -225,17 +239,14 @@ class TaskPool:
     def publish(self, payload: Any) -> None:
         """Give the late tasks their payload (to the worker by pickle); once.
 
-        Raises
-        ------
-        WorkerError
-            The payload does not pickle (a worker would need it).
+        A payload that does not pickle stays here: the caller runs every late task.
         """
         self._payload = [payload]
         if self._outbox is not None:
             try:
                 data = pickle.dumps(payload)
-            except Exception as exc:
-                raise WorkerError(f"the late tasks' payload does not pickle: {exc}") from exc
+            except Exception:
+                data = b""
             # from a thread: the worker reads it only when it reaches a late task
             threading.Thread(target=_send, args=(self._outbox, data), daemon=True).start()
 
