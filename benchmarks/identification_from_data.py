@@ -46,6 +46,7 @@ from nimc_toolbox.design import (
     identify_from_data,
     span_coverage,
     tune_baseline,
+    widen_reference,
 )
 from nimc_toolbox.design._check import validate_inverse
 from nimc_toolbox.exceptions import NimcError
@@ -122,8 +123,13 @@ class Dithered:
 def make_closed_loop_log(
     plant: Plant, dt: float, ts_f: float, noise: float, n: int, seed: int, tf: float = 0.0,
     dither: float = 0.0, pid_budget: tuple[int, int] = (6, 5), hold: float = 1.0,
+    pilot: float = 0.125, rounds: int = 2,
 ):  # fmt: skip
-    """A log of the plant under a PID tracking an APRBS reference, noisy sensor."""
+    """A log of the plant under a PID tracking an APRBS reference, noisy sensor.
+
+    ``pilot`` > 0: first a pilot log of that share of ``n`` under the reference, then
+    the log under the reference widened from it (:func:`widen_reference`); 0: one log.
+    """
     lo, hi = plant.operating_range[0]
     F = design_filter(ts_f, None if plant.order == 1 else 0.9, order=plant.order)
     ex = excitation(
@@ -144,7 +150,19 @@ def make_closed_loop_log(
         ulo, uhi = (float(v) for v in plant.input_range[0])
         d = dither * (uhi - ulo) * np.random.default_rng(seed + 200).standard_normal((n + 1, 1))
         ctrl = Dithered(pid, d, (ulo, uhi))
-    res = simulate(plant, ctrl, r, dt, n * dt, "rk", measurement_noise=noise * (hi - lo), seed=seed)
+
+    def run(ref, samples, noise_seed):
+        return simulate(
+            plant, ctrl, ref, dt, samples * dt, "rk", measurement_noise=noise * (hi - lo),
+            seed=noise_seed,
+        )  # fmt: skip
+
+    k_p = int(pilot * n)
+    for i in range(rounds if pilot > 0 else 0):  # pilots, the reference stretched after each
+        first = IdentificationData.from_simresult(run(ex.signal[: k_p + 1], k_p, seed + 300 + i))
+        ex = widen_reference(ex, first, plant.operating_range).excitation
+    r = ex.signal[:, 0]
+    res = run(r, n, seed)
     return IdentificationData.from_simresult(res, source=f"{plant.name} closed-loop log")
 
 
@@ -159,6 +177,12 @@ def main() -> None:
         "--pid-tf", type=float, default=0.0,
         help="the PID's derivative filter, share of the filter's settling time (0: Td/10)",
     )  # fmt: skip
+    ap.add_argument(
+        "--pilot", type=float, default=0.125,
+        help="closed loop: a pilot log of this share of --samples, then the log under the "
+        "reference widened from it (design.widen_reference); 0: the reference as drawn",
+    )  # fmt: skip
+    ap.add_argument("--rounds", type=int, default=2, help="pilot rounds (each --pilot long)")
     ap.add_argument("--dither", type=float, default=0.0, help="share of the input span")
     ap.add_argument(
         "--pid-budget", default="6,5",
@@ -186,6 +210,10 @@ def main() -> None:
         "--u-limit", choices=["pump", "all", "none"], default="pump",
         help="validate with u_limit = the input range: the tank's pump only, all, none",
     )  # fmt: skip
+    ap.add_argument(
+        "--fit-region", choices=["operating", "none"], default="none",
+        help="identify_from_data(region=): the plant's operating range, or none (the log's)",
+    )  # fmt: skip
     ap.add_argument("--ridge-prior", choices=["affine", "zero"], default="affine")
     ap.add_argument(
         "--select", choices=["held-out", "loop"], default="held-out",
@@ -200,7 +228,8 @@ def main() -> None:
         if closed:
             data = make_closed_loop_log(
                 plant, dt, ts_f, args.noise, args.samples, args.seed, args.pid_tf, args.dither,
-                tuple(int(v) for v in args.pid_budget.split(",")), args.hold,
+                tuple(int(v) for v in args.pid_budget.split(",")), args.hold, args.pilot,
+                args.rounds,
             )  # fmt: skip
         else:
             data = make_log(plant, dt, ts, args.noise, args.samples, args.seed)
@@ -215,6 +244,8 @@ def main() -> None:
         if args.reach != "default":
             kw["reach"] = None if args.reach == "none" else float(args.reach)
         sel_kw = {"select": args.select} if closed else {}
+        if args.fit_region == "operating":
+            kw["region"] = plant.operating_range
         try:
             res = identify_from_data(
                 data,

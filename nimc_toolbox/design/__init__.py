@@ -30,11 +30,13 @@ from ._tuning import (
     scaled_bounds,
     tune_baseline,
 )
+from ._widen import MAX_WIDENING, ReferenceWidening, widen_reference
 
 __all__ = [
     "BOUNDS",
     "CHATTER_LIMIT",
     "DECADES",
+    "MAX_WIDENING",
     "MIN_SPAN_SHARE",
     "DataIdentificationResult",
     "Excitation",
@@ -43,6 +45,7 @@ __all__ = [
     "IdentificationResult",
     "NoisyInput",
     "OrderSelection",
+    "ReferenceWidening",
     "SmoothedDerivatives",
     "SpanCoverage",
     "StateIdentificationResult",
@@ -62,4 +65,5 @@ __all__ = [
     "smooth_derivatives",
     "span_coverage",
     "tune_baseline",
+    "widen_reference",
 ]

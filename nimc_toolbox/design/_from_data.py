@@ -63,10 +63,14 @@ __all__ = [
 MAX_VALIDATION_RMS = 0.5
 """Held-out RMS error of u over its standard deviation above which the fit is refused."""
 
-N_MF_CHOICES = (3, 4, 5)
+N_MF_CHOICES = (3, 4, 5, 6, 7)
 """Terms per feature tried by ``n_mf="auto"``."""
 
-DEFAULT_RIDGE = 1.0
+SAMPLES_PER_RULE = 6
+"""Training intervals per rule a choice of ``n_mf="auto"`` needs (the identification's
+own rule, :func:`~nimc_toolbox.design._identification.default_samples`)."""
+
+DEFAULT_RIDGE = 0.1
 """Default ridge strength toward the affine prior, in samples: the regressor's rows are
 normalised firing shares, so the prior weighs at a rule like one sample that fires it
 alone. Rules the log fires far more follow the data; rules it never fires (the domain
@@ -239,6 +243,18 @@ def _fit(
         names = [data.output_names[j] + "'" * lv for j, lv in inverse.structure[k]]
         cover.append(model_coverage(model, X[:n_train], names))
     return inverse, fit, val, rel, cond, rank, cover, notes
+
+
+def _n_mf_tries(n_mf: int | str, n_features: int, n_train: int) -> tuple[int, ...]:
+    """``n_mf`` given, or the :data:`N_MF_CHOICES` whose rules the training part can hold.
+
+    A choice is tried while its rules (``n_mf ** n_features``) get at least
+    :data:`SAMPLES_PER_RULE` training intervals each; the smallest choice always is.
+    """
+    if n_mf != "auto":
+        return (int(n_mf),)
+    fits = tuple(k for k in N_MF_CHOICES if k**n_features * SAMPLES_PER_RULE <= n_train)
+    return fits or N_MF_CHOICES[:1]
 
 
 def _domain(
@@ -420,7 +436,14 @@ def identify_from_data(
     selection = None
     if order == "auto":
         per = {int(m): feats[:, :, : int(m) + 1] for m in candidates}
-        selection = select_order(per, U_order, block=max(smooth.window), method=method)
+        # the candidates are judged by the fit the inverse gets (its ridge and prior):
+        # unregularised, sparse rules of an open-loop log's thin feature set extrapolate
+        # wildly into the held-out blocks (module _order, select_order's ridge)
+        cv_ridge = float(ridge) if isinstance(ridge, int | float) else None
+        selection = select_order(
+            per, U_order, block=max(smooth.window), method=method, ridge=cv_ridge,
+            prior=ridge_prior,
+        )  # fmt: skip
         n = selection.order
     else:
         n = int(order)
@@ -433,7 +456,7 @@ def identify_from_data(
         )
     D = np.ascontiguousarray(feats[:, :, : n + 1])
     n_train = round(len(D) * (1 - validation))
-    tries = N_MF_CHOICES if n_mf == "auto" else (n_mf,)
+    tries = _n_mf_tries(n_mf, D.shape[1] * D.shape[2], n_train)
     peaks = None
     if reach is not None:  # what the NIMC will ask, per output (module _reach)
         lf = loop_filter(filter, n, q)

@@ -120,7 +120,16 @@ def lipschitz_index(
     return float(np.exp(np.mean(np.log(math.sqrt(dim) * top + 1e-300))))
 
 
-def blocked_cv(X: np.ndarray, u: np.ndarray, *, block: int, folds: int = 5, n_mf: int = 3) -> float:
+def blocked_cv(
+    X: np.ndarray,
+    u: np.ndarray,
+    *,
+    block: int,
+    folds: int = 5,
+    n_mf: int = 3,
+    ridge: float | None = None,
+    prior: str = "zero",
+) -> float:
     """Held-out relative RMS error of an FBF fit of u on X, by interleaved blocks.
 
     The samples are cut into blocks of ``block`` consecutive samples (at least a
@@ -136,6 +145,9 @@ def blocked_cv(X: np.ndarray, u: np.ndarray, *, block: int, folds: int = 5, n_mf
     folds : int, default 5
     n_mf : int, default 3
         Terms per regressor of the FBF model.
+    ridge : float > 0 or None, default None
+        Ridge of the fit toward ``prior`` (:meth:`FBFRegressor.fit`); None: unregularised.
+    prior : {"zero", "affine"}, default "zero"
 
     Returns
     -------
@@ -149,7 +161,9 @@ def blocked_cv(X: np.ndarray, u: np.ndarray, *, block: int, folds: int = 5, n_mf
         warnings.simplefilter("ignore", IllConditionedWarning)
         for f in range(folds):
             tr, te = fold != f, fold == f
-            model = FBFRegressor(n_mf=n_mf).fit(X[tr], u[tr])
+            if not te.any():  # fewer blocks than folds
+                continue
+            model = FBFRegressor(n_mf=n_mf).fit(X[tr], u[tr], ridge=ridge, prior=prior)
             sq += float(np.sum((model.predict(X[te]) - u[te]) ** 2))
     return math.sqrt(sq / n) / max(float(u.std()), 1e-300)
 
@@ -224,6 +238,8 @@ def select_order(
     knee_ratio: float = KNEE_RATIO,
     block: int = 50,
     method: str = "cv",
+    ridge: float | None = None,
+    prior: str = "zero",
 ) -> OrderSelection:
     """Choose the order of u = phi(y, ..., y^(m)) from the features of each candidate.
 
@@ -239,6 +255,14 @@ def select_order(
         Block length of the cross-validation (give the smoothing window).
     method : {"cv", "lipschitz"}, default "cv"
         Which evidence chooses; both are computed and returned.
+    ridge : float > 0 or None, default None
+        Ridge of the cross-validated fits toward ``prior`` (:func:`blocked_cv`);
+        ``identify_from_data`` passes its own fit's (0.1 toward the affine prior). None:
+        unregularised. On an open-loop log of a slow third-order chain the unregularised
+        fits held out 0.333 at m = 2 and 0.330 at m = 3 (order 2 chosen) while an affine
+        fit fell from 0.284 to 0.132; with the ridge toward the affine prior the FBF fits
+        gave 0.283 and 0.146 (order 3).
+    prior : {"zero", "affine"}, default "zero"
 
     Returns
     -------
@@ -263,7 +287,10 @@ def select_order(
     n = features[cands[0]].shape[0]
     target = np.asarray(u, dtype=float).reshape(n, -1)[:, 0]
     lip = [lipschitz_index(_standardised(features[m]), target) for m in cands]
-    val = [blocked_cv(features[m].reshape(n, -1), target, block=block) for m in cands]
+    val = [
+        blocked_cv(features[m].reshape(n, -1), target, block=block, ridge=ridge, prior=prior)
+        for m in cands
+    ]
     best = min(val)
     cv_i = fewest_within(val)
     cv_rule = (
