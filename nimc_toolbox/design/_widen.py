@@ -30,7 +30,7 @@ import numpy as np
 
 from ..exceptions import DataQualityError, InvalidParameterError
 from ._data import IdentificationData
-from ._excitation import Excitation, _ranges
+from ._excitation import Excitation
 from ._span import PERCENTILES
 
 __all__ = ["MAX_WIDENING", "ReferenceWidening", "widen_reference"]
@@ -83,6 +83,17 @@ class ReferenceWidening:
                 strict=True,
             )
         ]
+
+
+def _region(value: object) -> np.ndarray:
+    """(low, high) pairs of shape (m, 2), finite with low < high."""
+    arr = np.asarray(value, dtype=float)
+    arr = arr.reshape(1, 2) if arr.shape == (2,) else arr
+    if arr.ndim != 2 or arr.shape[1] != 2 or not np.isfinite(arr).all():
+        raise InvalidParameterError(f"region must be finite (low, high) pairs, got {value!r}")
+    if not (arr[:, 0] < arr[:, 1]).all():
+        raise InvalidParameterError(f"region needs low < high in every pair, got {value!r}")
+    return arr
 
 
 def _factor(asked: float, got: float, half: float) -> float:
@@ -142,7 +153,7 @@ def widen_reference(
             f"pilot must be an IdentificationData, got {type(pilot).__name__}"
         )
     m = ex.signal.shape[1]
-    R = _ranges(region, "region")
+    R = _region(region)
     if R.shape[0] != m or pilot.y.shape[1] != m:
         raise InvalidParameterError(
             f"ex has {m} channels, region {R.shape[0]} pairs and the pilot "

@@ -103,7 +103,7 @@ def test_identify_from_data_passes_the_ridge_to_the_fit():
     data = closed_loop_log(1)
     F = design_filter(2.0, None, order=1)
     default = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True)
-    assert default.inverse.models[0].ridge_ == DEFAULT_RIDGE  # one sample's weight
+    assert default.inverse.models[0].ridge_ == DEFAULT_RIDGE  # a tenth of one sample's weight
     plain = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True, ridge=None)
     assert not hasattr(plain.inverse.models[0], "ridge_")  # None: the unregularised fit
     big = identify_from_data(data, F, order=1, n_mf=3, closed_loop=True, ridge=1e6)

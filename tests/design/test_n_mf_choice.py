@@ -7,7 +7,7 @@ import re
 import pytest
 
 from nimc_toolbox.design import IdentificationData, identify_from_data
-from nimc_toolbox.design._from_data import N_MF_CHOICES
+from nimc_toolbox.design._from_data import _n_mf_tries
 from nimc_toolbox.design._order import CV_TOLERANCE, fewest_within
 from nimc_toolbox.experiments import build_controller, scenario
 from nimc_toolbox.filters import design_filter
@@ -67,13 +67,14 @@ def test_auto_takes_fewest_terms_within_tolerance_not_the_minimum():
     )
     note = next(n for n in res.notes if n.startswith("terms per feature by the held-out"))
     errors = [float(v) for v in re.findall(r"\d: ([0-9.e+-]+)", note)]
-    assert len(errors) == len(N_MF_CHOICES)
+    tried = _n_mf_tries("auto", res.features.shape[1] * res.features.shape[2], res.n_train)
+    assert len(errors) == len(tried)
     chosen = res.inverse.models[0].n_mf
     simplest = next(
         k
-        for k, e in zip(N_MF_CHOICES, errors, strict=True)
+        for k, e in zip(tried, errors, strict=True)
         if e <= (1 + CV_TOLERANCE) * min(errors)
     )
     assert chosen == simplest
     # the case the rule is for: the minimum is not the simplest acceptable one
-    assert N_MF_CHOICES[errors.index(min(errors))] != chosen
+    assert tried[errors.index(min(errors))] != chosen

@@ -75,6 +75,8 @@ def test_bad_pilots_and_arguments_are_refused():
     u = excitation([(0.0, 6.0)], dt=0.05, settling_time=16.0, n_samples=3000)
     with pytest.raises(InvalidParameterError, match="kind 'reference'"):
         widen_reference(u, _pilot(ex, 0.8, 0.8), REGION)
+    with pytest.raises(InvalidParameterError, match="low < high"):
+        widen_reference(ex, _pilot(ex, 0.8, 0.8), (2.0, 0.5))
     with pytest.raises(InvalidParameterError, match="max_widening"):
         widen_reference(ex, _pilot(ex, 0.8, 0.8), REGION, max_widening=-0.1)
     with pytest.raises(InvalidParameterError, match="pilot has 4000 samples"):
