@@ -14,7 +14,10 @@ on the model by :func:`nimc_toolbox.design.tune_baseline` on a clean sensor, der
 filtered over Td/10, at least five samples (``--pid-tf``), saturated at the input range) that
 sees the noisy sensor and tracks an APRBS reference over the operating range
 (:func:`nimc_toolbox.design.excitation` with ``kind="reference"``, holds a third to
-4/3 of the filter's settling time, as the validation's steps), or ``--loop open``: a
+4/3 of the filter's settling time, as the validation's steps), widened after two pilot
+logs of 1/8 the samples each (``--pilot 0.125 --rounds 2``; ``--pilot 0`` for none:
+:func:`nimc_toolbox.design.widen_reference` stretches the reference by the loop's
+shortfall per side so the log reaches the operating range's ends), or ``--loop open``: a
 rate-limited APRBS input over the inputs that hold the operating range, widened by a
 quarter. The log alone goes to :func:`nimc_toolbox.design.identify_from_data` with
 ``order="auto"`` (and ``closed_loop=True`` for a closed-loop log). The fuzzy NIMC
@@ -27,7 +30,7 @@ negative flow; ``--u-limit all`` for every plant, ``none`` for none).
 Run: ``PYTHONPATH=$PWD python benchmarks/identification_from_data.py [--noise 0.01]
 [--plants tank,spring,thermal] [--seed 1] [--loop closed|open]
 [--ridge default|none|gcv|X] [--reach default|none] [--u-limit pump|all|none]
-[--select held-out|loop]``.
+[--select held-out|loop] [--pilot 0.125] [--rounds 2] [--fit-region none|operating]``.
 """
 
 from __future__ import annotations
