@@ -71,9 +71,7 @@ def test_auto_takes_fewest_terms_within_tolerance_not_the_minimum():
     assert len(errors) == len(tried)
     chosen = res.inverse.models[0].n_mf
     simplest = next(
-        k
-        for k, e in zip(tried, errors, strict=True)
-        if e <= (1 + CV_TOLERANCE) * min(errors)
+        k for k, e in zip(tried, errors, strict=True) if e <= (1 + CV_TOLERANCE) * min(errors)
     )
     assert chosen == simplest
     # the case the rule is for: the minimum is not the simplest acceptable one
