@@ -63,14 +63,22 @@ __all__ = [
 MAX_VALIDATION_RMS = 0.5
 """Held-out RMS error of u over its standard deviation above which the fit is refused."""
 
-N_MF_CHOICES = (3, 4, 5)
-"""Terms per feature tried by ``n_mf="auto"``."""
+N_MF_CHOICES = (3, 4, 5, 6, 7)
+"""Terms per feature tried by ``n_mf="auto"`` (those whose rules get
+:data:`SAMPLES_PER_RULE` training intervals each)."""
 
-DEFAULT_RIDGE = 1.0
+SAMPLES_PER_RULE = 6
+"""Training intervals per rule a choice of ``n_mf="auto"`` needs (the identification's
+own rule, :func:`~nimc_toolbox.design._identification.default_samples`)."""
+
+DEFAULT_RIDGE = 0.1
 """Default ridge strength toward the affine prior, in samples: the regressor's rows are
-normalised firing shares, so the prior weighs at a rule like one sample that fires it
-alone. Rules the log fires far more follow the data; rules it never fires (the domain
-beyond the log, :mod:`~nimc_toolbox.design._reach`) follow the data's affine trend."""
+normalised firing shares, so the prior weighs at a rule like a tenth of one sample that
+fires it alone. Rules the log fires follow the data; rules it never fires (the domain
+beyond the log, :mod:`~nimc_toolbox.design._reach`) follow the data's affine trend. One
+sample (1.0, the previous default) pulled the few rules at a hardening spring's steep
+ends toward the affine trend (u 0.86 fitted where the plant needs 1.10 at 0.02 m);
+0.1 with up to 7 terms per feature took its three seeds from 12-33x to 2.2-6.6x."""
 
 JUMP_SHARE = 0.02
 """A change of the input between samples larger than this share of its logged span is a
@@ -241,6 +249,18 @@ def _fit(
     return inverse, fit, val, rel, cond, rank, cover, notes
 
 
+def _n_mf_tries(n_mf: int | str, n_features: int, n_train: int) -> tuple[int, ...]:
+    """``n_mf`` given, or the :data:`N_MF_CHOICES` whose rules the training part can hold.
+
+    A choice is tried while its rules (``n_mf ** n_features``) get at least
+    :data:`SAMPLES_PER_RULE` training intervals each; the smallest choice always is.
+    """
+    if n_mf != "auto":
+        return (int(n_mf),)
+    fits = tuple(k for k in N_MF_CHOICES if k**n_features * SAMPLES_PER_RULE <= n_train)
+    return fits or N_MF_CHOICES[:1]
+
+
 def _domain(
     X: np.ndarray, structure: Sequence[tuple[int, int]], reach: np.ndarray, margin: float
 ) -> np.ndarray:
@@ -321,7 +341,7 @@ def identify_from_data(
         not the derivatives' (each level of the polynomial fit weighs the samples
         differently), and the needless higher derivatives of a larger candidate can
         soak up that mismatch, which would favour them.
-    ridge : float > 0, "gcv" or None, default :data:`DEFAULT_RIDGE` (1.0)
+    ridge : float > 0, "gcv" or None, default :data:`DEFAULT_RIDGE` (0.1)
         Tikhonov term on the rule consequents (:meth:`FBFRegressor.fit`), its strength
         given (in samples: the regressor's rows are normalised firing shares) or chosen
         by generalised cross-validation; None: the unregularised fit (the earlier
@@ -420,7 +440,14 @@ def identify_from_data(
     selection = None
     if order == "auto":
         per = {int(m): feats[:, :, : int(m) + 1] for m in candidates}
-        selection = select_order(per, U_order, block=max(smooth.window), method=method)
+        # the candidates are judged by the fit the inverse gets (its ridge and prior):
+        # unregularised, sparse rules of an open-loop log's thin feature set extrapolate
+        # wildly into the held-out blocks (module _order, select_order's ridge)
+        cv_ridge = float(ridge) if isinstance(ridge, int | float) else None
+        selection = select_order(
+            per, U_order, block=max(smooth.window), method=method, ridge=cv_ridge,
+            prior=ridge_prior,
+        )  # fmt: skip
         n = selection.order
     else:
         n = int(order)
@@ -433,7 +460,7 @@ def identify_from_data(
         )
     D = np.ascontiguousarray(feats[:, :, : n + 1])
     n_train = round(len(D) * (1 - validation))
-    tries = N_MF_CHOICES if n_mf == "auto" else (n_mf,)
+    tries = _n_mf_tries(n_mf, D.shape[1] * D.shape[2], n_train)
     peaks = None
     if reach is not None:  # what the NIMC will ask, per output (module _reach)
         lf = loop_filter(filter, n, q)
