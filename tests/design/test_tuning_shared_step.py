@@ -1,10 +1,9 @@
 """The PID-FLC tuner's candidates share one step: lifted once, y_d computed once, same gains."""
 
-from nimc_toolbox.controllers import _shaping
+from nimc_toolbox.controllers import _lift, _shaping
 from nimc_toolbox.design import tune_baseline
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.references import square
-from nimc_toolbox.controllers import _lift
 
 from ..own_plants import squared_heater
 
