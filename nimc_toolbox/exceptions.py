@@ -31,6 +31,7 @@ __all__ = [
     "NotInvertibleError",
     "NumericalError",
     "RLSWindupWarning",
+    "ReproductionLaneError",
     "ShapeError",
     "ValidationWarning",
 ]
@@ -166,6 +167,13 @@ class IdentificationError(NimcError, RuntimeError):
     """Identification produced no model that holds the loop (its validation diverged).
 
     The message lists every attempt (samples, terms per feature, validation error).
+    """
+
+
+class ReproductionLaneError(NimcError, RuntimeError):
+    """A lane of ``nimc reproduce`` on several processes failed or its process died.
+
+    The message names the lane's (setting, plant) groups and the error it raised.
     """
 
 

@@ -8,7 +8,7 @@ import warnings
 from collections import Counter
 from typing import Any
 
-from ..experiments import CONTROLLERS, NMPC_SETTINGS, reproduce
+from ..experiments import CONTROLLERS, NMPC_SETTINGS, default_processes, reproduce
 
 __all__ = ["add_parser", "warning_lines"]
 
@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
                 workers=args.workers,
                 client=args.scheduler,
                 overwrite=args.overwrite,
+                processes=_processes(args),
                 **subsets,
             )
         except BaseException:  # a failed or interrupted run still shows what was warned
@@ -75,13 +76,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path} ({kind})")
     timings = getattr(rep, "timings", None) or {}
     if timings:
-        print("wall time by part: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
+        n = _processes(args)
+        head = "wall time by part" if n == 1 else f"time by part, summed over {n} processes"
+        print(f"{head}: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
+    for lane in getattr(rep, "lanes", None) or []:
+        where = "this process" if lane["lane"] == 0 else "spawned"
+        groups = ", ".join("/".join(g) for g in lane["groups"])
+        print(f"lane {lane['lane'] + 1} ({where}): {lane['cpu_seconds']:.1f} s of CPU: {groups}")
     lines = warning_lines(caught)
     if lines:
         print(f"warnings during the runs ({len(caught)}, by kind):")
         for line in lines:
             print(f"  {line}")
     return 0
+
+
+def _processes(args: argparse.Namespace) -> int:
+    if args.processes is not None:
+        return args.processes
+    dask = args.scheduler is not None or args.workers not in (None, 1)
+    return 1 if dask else default_processes()
 
 
 def add_parser(sub: Any) -> None:
@@ -109,6 +123,13 @@ def add_parser(sub: Any) -> None:
         "--no-nmpc",
         action="store_true",
         help="skip the NMPC column (its runs cost seconds of solver time each)",
+    )
+    r.add_argument(
+        "--processes",
+        type=int,
+        default=None,
+        help="run the (setting, plant) groups on N processes, this one and spawned ones "
+        "(default 2 on a machine with 2 cores or more; 1: in this process; same results)",
     )
     r.add_argument(
         "--workers",

@@ -13,7 +13,7 @@ from ._claims import Claim, MSERatio, check_claims, mse_ratios
 from ._digest import trajectory_digest
 from ._magnitude_search import SearchCase, magnitude_search
 from ._outcome import run_outcome
-from ._pipeline import reproduce
+from ._pipeline import default_processes, reproduce
 from ._readme_blocks import readme_blocks
 from ._report import write_report
 from ._reproduction import (
@@ -59,6 +59,7 @@ __all__ = [
     "build_controller",
     "check_claims",
     "count_runs",
+    "default_processes",
     "identify_for",
     "magnitude_search",
     "mse_ratios",

@@ -34,7 +34,7 @@ from ._divergence import BAND_SPANS, band
 from ._findings import findings
 from ._magnitude_search import load_search, search_section
 from ._noise_section import noise_section
-from ._report_figures import criterion_figure, run_figure, static_figures
+from ._report_figures import criterion_figure, run_figure, run_figure_pairs, static_figures
 from ._report_tables import (
     Index,
     ablation_events_table,
@@ -375,17 +375,13 @@ def _write(rep: Reproduction, out: Path, figures: bool, command: str) -> dict[st
     static: dict[str, str] = {}
     if figures:
         static = static_figures(fig_dir, rep.identification)
-        for run in rep.runs:
-            if run.controller != "adaptive":
-                continue
-            sc = run.scenario
-            try:
-                fixed = rep.get(run.setting, sc.table, sc.plant_name, "fuzzy")
-            except KeyError:
-                continue
-            name = f"{run.setting}_{sc.table.replace('.', '_')}_{sc.plant_name}.png"
-            run_figure(run, fixed, fig_dir / name)
-            run_figs.setdefault((run.setting, sc.table), []).append(name)
+        for run, fixed, name in run_figure_pairs(rep):
+            png = rep.figures.get(name)  # rendered already by a lane (:mod:`._lanes`)
+            if png is None:
+                run_figure(run, fixed, fig_dir / name)
+            else:
+                (fig_dir / name).write_bytes(png)
+            run_figs.setdefault((run.setting, run.scenario.table), []).append(name)
         for setting in {k[0] for k in rep.variants}:
             row = _criterion_row(rep, setting)
             if row is None:

@@ -7,6 +7,8 @@ the last visible point is marked and the legend says when it left its band.
 
 from __future__ import annotations
 
+import io
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,16 @@ from ._divergence import band
 from ._reproduction import Run
 from ._specs import plant_spec
 
-__all__ = ["DPI", "LEGEND_PT", "UNITS", "criterion_figure", "run_figure", "static_figures"]
+__all__ = [
+    "DPI",
+    "LEGEND_PT",
+    "UNITS",
+    "criterion_figure",
+    "render_run_figures",
+    "run_figure",
+    "run_figure_pairs",
+    "static_figures",
+]
 
 DPI = 110
 LEGEND_PT = 9
@@ -59,14 +70,14 @@ def _leaves(t: np.ndarray, y: np.ndarray, lo: float, hi: float) -> int | None:
     return int(out[0]) if out.size else None
 
 
-def run_figure(adaptive: Run, fixed: Run, path: Path) -> None:
+def run_figure(adaptive: Run, fixed: Run, path: Path | io.BytesIO) -> None:
     """The adaptive run (y, v, u, d, a, pcf) with the non-adaptive y for comparison.
 
     Parameters
     ----------
     adaptive, fixed : Run
         The adaptive run and the non-adaptive run of the same scenario.
-    path : pathlib.Path
+    path : pathlib.Path or io.BytesIO
         Where to write the PNG.
     """
     import matplotlib.pyplot as plt
@@ -147,8 +158,55 @@ def run_figure(adaptive: Run, fixed: Run, path: Path) -> None:
         color="red" if res.diverged else "black",
     )
     fig.tight_layout(rect=(0, 0, 1, 0.97))
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, format="png")
     plt.close(fig)
+
+
+def run_figure_pairs(rep: Any) -> Iterator[tuple[Run, Run, str]]:
+    """The report's run figures: (adaptive run, non-adaptive run, file name), in run order.
+
+    Parameters
+    ----------
+    rep : Reproduction
+
+    Yields
+    ------
+    (Run, Run, str)
+        Every adaptive main run with the fuzzy run of its row, and its PNG's name.
+    """
+    for run in rep.runs:
+        if run.controller != "adaptive":
+            continue
+        sc = run.scenario
+        try:
+            fixed = rep.get(run.setting, sc.table, sc.plant_name, "fuzzy")
+        except KeyError:
+            continue
+        yield run, fixed, f"{run.setting}_{sc.table.replace('.', '_')}_{sc.plant_name}.png"
+
+
+def render_run_figures(rep: Any) -> dict[str, bytes]:
+    """Every run figure of ``rep`` as PNG bytes, by file name (the report writes them).
+
+    A lane of :mod:`~._lanes` renders its groups' figures while the others still run.
+
+    Parameters
+    ----------
+    rep : Reproduction
+
+    Returns
+    -------
+    dict of str to bytes
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    out = {}
+    for run, fixed, name in run_figure_pairs(rep):
+        buffer = io.BytesIO()
+        run_figure(run, fixed, buffer)
+        out[name] = buffer.getvalue()
+    return out
 
 
 def adaptive_settings(run: Run) -> Any:

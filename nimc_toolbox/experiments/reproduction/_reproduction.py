@@ -176,6 +176,12 @@ class Reproduction:
     """(setting, plant) -> the fuzzy inverse the runs used (as identified; not written
     to the report). ``nimc reproduce`` hands the realistic pendulum's to the noise
     section, which then does not identify it again, and drops the rest."""
+    figures: dict[str, bytes] = field(default_factory=dict, repr=False)
+    """Run figures already rendered, PNG bytes by file name (a lane of ``nimc reproduce``
+    renders its own while the others run; the report writes them as they are)."""
+    lanes: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    """On several processes (:mod:`~._lanes`): each lane's ``groups`` and ``cpu_seconds``
+    (not written to the report; ``nimc reproduce`` prints them)."""
 
     def variant(self, setting: str, table: str, plant: str, name: str) -> Run:
         """The run of variant ``name`` (KeyError if it was not run)."""

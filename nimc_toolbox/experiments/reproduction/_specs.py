@@ -24,6 +24,7 @@ from ...filters import design_filter
 from ...plants import SEED_PARAMETERS, Plant, seed_plant
 
 __all__ = [
+    "DISSERTATION_PLANTS",
     "TABLES",
     "PlantSpec",
     "plant_names",
@@ -170,7 +171,9 @@ def _dissertation_spec(name: str, tuned: Mapping[str, Any]) -> PlantSpec:
 
 
 _REGISTRY: dict[str, PlantSpec] = {}
-_DISSERTATION = ("inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot")
+DISSERTATION_PLANTS = ("inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot")
+"""The plants registered on import (every process has them)."""
+_DISSERTATION = DISSERTATION_PLANTS
 
 
 def register_plant(spec: PlantSpec, *, replace: bool = False) -> PlantSpec:

@@ -1,0 +1,114 @@
+"""``reproduce(processes=2)``: the lanes give the serial report, and a failing lane says so."""
+
+import io
+import json
+import pickle
+
+import pytest
+
+from nimc_toolbox.exceptions import InvalidParameterError, ReproductionLaneError
+from nimc_toolbox.experiments import reproduce
+from nimc_toolbox.experiments.reproduction import _lanes
+from nimc_toolbox.experiments.reproduction._lanes import GROUP_SECONDS, plan_lanes, run_lanes
+
+
+def _numbers(path):
+    """results.json without what a rerun changes (seconds)."""
+    r = json.loads(path.read_text())
+    r.pop("seconds", None)
+    r.pop("timings", None)
+    for run in r["runs"] + r["variants"]:
+        run.pop("seconds")
+        run.pop("seconds_per_sample")
+    for v in r["identification"].values():
+        v.pop("seconds")
+    return r
+
+
+def test_two_lanes_give_the_serial_results_and_figures_bit_for_bit(tmp_path):
+    subsets = {
+        "settings": ("dissertation",),
+        "plants": ("pendulum", "van_der_pol"),
+        "tables": ("4.3",),
+        "controllers": ("fuzzy", "adaptive"),
+    }
+    kw = dict(t_final=1.0, progress=False, ablations=False, **subsets)
+    serial, p1 = reproduce(tmp_path / "serial", processes=1, **kw)
+    lanes, p2 = reproduce(tmp_path / "lanes", processes=2, **kw)
+    assert _numbers(p1["json"]) == _numbers(p2["json"])
+    assert [(r.setting, r.scenario.name, r.controller) for r in lanes.runs] == [
+        (r.setting, r.scenario.name, r.controller) for r in serial.runs
+    ]
+    assert list(lanes.identification) == list(serial.identification)
+    # each lane rendered its own groups' figures; the report wrote those bytes
+    written = (p1["json"].parent / "figures").glob("dissertation_*.png")
+    assert sorted(lanes.figures) == sorted(p.name for p in written) and len(lanes.figures) == 2
+    for name, png in lanes.figures.items():
+        assert (p1["json"].parent / "figures" / name).read_bytes() == png
+        assert (p2["json"].parent / "figures" / name).read_bytes() == png
+    assert "run figures" in lanes.timings and "run figures" not in serial.timings
+
+
+def test_plan_lanes_deals_every_group_once_and_keeps_the_robot_fits_apart():
+    groups = list(GROUP_SECONDS)
+    for figures in (False, True):
+        lanes = plan_lanes(groups, 2, figures=figures)
+        assert sorted(g for lane in lanes for g in lane) == sorted(groups)
+        robot = [i for i, lane in enumerate(lanes) for g in lane if g[1] == "cylindrical_robot"]
+        assert sorted(robot) == [0, 1]
+        # lane 0 starts with its costliest group, lane 1 ends with its own: the two
+        # 3125-rule fits do not overlap
+        assert lanes[0][0][1] == "cylindrical_robot" and lanes[1][-1][1] == "cylindrical_robot"
+    assert plan_lanes(groups, 1) == [sorted(groups, key=lambda g: -GROUP_SECONDS[g])]
+    pinned = [("dissertation", "pendulum")]
+    assert pinned[0] in plan_lanes(groups, 2, local=pinned)[0]
+    assert plan_lanes([("dissertation", "pendulum")], 3) == [[("dissertation", "pendulum")]]
+
+
+def test_a_failing_spawned_lane_raises_a_typed_error_naming_its_group(tmp_path):
+    # the robot's PID row (no identification) runs here; the unknown setting fails there
+    groups = [("realistic", "cylindrical_robot"), ("no-such-setting", "pendulum")]
+    options = {"t_final": 0.05, "ablations": False, "tables": ("4.1",), "controllers": ("pid",)}
+    with pytest.raises(ReproductionLaneError, match="no-such-setting/pendulum") as info:
+        run_lanes(groups, 2, options, None)
+    assert "InvalidParameterError" in str(info.value)
+
+
+def test_a_lane_that_ends_without_results_or_fails_here_is_named(monkeypatch):
+    class Ended:  # a spawned lane whose process died: its stream ends
+        stdout = io.BytesIO(b"")
+
+        def wait(self):
+            return -9
+
+    failures, results = [], {}
+    lane = _lanes._Lane((("realistic", "pendulum"),), (), {}, None)
+    _lanes._collect(lane, Ended(), None, results, failures)
+    assert results == {} and "realistic/pendulum" in str(failures[0])
+    assert "exit code -9" in str(failures[0])
+
+    def boom(**kw):
+        raise RuntimeError("broken")
+
+    monkeypatch.setattr(_lanes, "reproduce_runs", boom)
+    with pytest.raises(ReproductionLaneError, match=r"dissertation/pendulum.*this process.*broken"):
+        run_lanes([("dissertation", "pendulum")], 1, {"t_final": 1.0}, None)
+
+
+def test_lane_messages_round_trip():
+    stream = io.BytesIO()
+    for message in (("tick", "a run", None), ("done", {("s", "p"): 1}, None)):
+        data = pickle.dumps(message)
+        stream.write(len(data).to_bytes(8, "little") + data)
+    stream.write(b"\x05\x00")  # a cut frame reads as the end
+    stream.seek(0)
+    assert _lanes._read(stream) == ("tick", "a run", None)
+    assert _lanes._read(stream) == ("done", {("s", "p"): 1}, None)
+    assert _lanes._read(stream) is None
+
+
+def test_processes_is_checked(tmp_path):
+    with pytest.raises(InvalidParameterError, match="processes"):
+        reproduce(tmp_path / "x", processes=0, progress=False)
+    with pytest.raises(InvalidParameterError, match="processes must be 1"):
+        reproduce(tmp_path / "x", processes=2, workers=2, progress=False)
