@@ -112,3 +112,15 @@ def test_processes_is_checked(tmp_path):
         reproduce(tmp_path / "x", processes=0, progress=False)
     with pytest.raises(InvalidParameterError, match="processes must be 1"):
         reproduce(tmp_path / "x", processes=2, workers=2, progress=False)
+
+
+def test_a_spawned_lanes_warnings_reach_the_caller(monkeypatch):
+    class Done:
+        stdout = io.BytesIO()
+
+    data = pickle.dumps(("done", {}, [(UserWarning, "from the lane", "x.py", 3)]))
+    Done.stdout.write(len(data).to_bytes(8, "little") + data)
+    Done.stdout.seek(0)
+    lane = _lanes._Lane((("realistic", "pendulum"),), (), {}, None)
+    with pytest.warns(UserWarning, match="from the lane"):
+        _lanes._collect(lane, Done(), None, {}, [])

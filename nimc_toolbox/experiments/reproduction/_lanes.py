@@ -26,6 +26,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -171,9 +172,10 @@ def lane_worker() -> None:
     """Body of a spawned lane (``python -m ...._lane_worker``): read the lane, run it.
 
     The lane comes pickled on stdin with the parent's ``sys.path``; progress, then the
-    results or the error, go back as length-prefixed pickles on the process' original
-    stdout, whose descriptor is then pointed at stderr (a library printing to stdout
-    cannot garble the messages).
+    results with the warnings the lane raised (re-raised in the caller, whose filters
+    and catchers see them), or the error, go back as length-prefixed pickles on the
+    process' original stdout, whose descriptor is then pointed at stderr (a library
+    printing to stdout cannot garble the messages).
     """
     channel = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
@@ -183,14 +185,25 @@ def lane_worker() -> None:
         channel.write(len(data).to_bytes(8, "little") + data)
         channel.flush()
 
+    with warnings.catch_warnings(record=True) as caught:  # sent back with the results
+        warnings.simplefilter("default")
+        try:
+            path, lane = pickle.loads(sys.stdin.buffer.read())
+            sys.path[:] = path
+            result = _run_lane(lane, lambda desc: send(("tick", desc, None)))
+        except BaseException as exc:  # reported to the caller, who raises
+            send(("error", f"{type(exc).__name__}: {exc}", traceback.format_exc()))
+            return
+    send(("done", result, [_warning(w) for w in caught]))
+
+
+def _warning(w: warnings.WarningMessage) -> tuple[Any, str, str, int]:
+    """A caught warning as picklable parts (its category, if it pickles, else UserWarning)."""
     try:
-        path, lane = pickle.loads(sys.stdin.buffer.read())
-        sys.path[:] = path
-        result = _run_lane(lane, lambda desc: send(("tick", desc, None)))
-    except BaseException as exc:  # reported to the caller, who raises
-        send(("error", f"{type(exc).__name__}: {exc}", traceback.format_exc()))
-        return
-    send(("done", result, None))
+        category = pickle.loads(pickle.dumps(w.category))
+    except Exception:
+        category = UserWarning
+    return category, str(w.message), w.filename, w.lineno
 
 
 def _spawn(lane: _Lane) -> subprocess.Popen:
@@ -331,6 +344,9 @@ def _collect(lane, proc, tick, results, failures) -> None:
                 tick(payload)
         elif kind == "done":
             results.update(payload)
+            for category, text, filename, lineno in detail or ():
+                # as if raised here: the caller's filters and catchers see them
+                warnings.warn_explicit(text, category, filename, lineno)
             return
         else:
             failures.append(
