@@ -76,8 +76,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path} ({kind})")
     timings = getattr(rep, "timings", None) or {}
     if timings:
-        n = _processes(args)
-        head = "wall time by part" if n == 1 else f"time by part, summed over {n} processes"
+        n = len(getattr(rep, "lanes", None) or [])
+        head = "wall time by part" if n <= 1 else f"time by part, summed over {n} processes"
         print(f"{head}: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
     for lane in getattr(rep, "lanes", None) or []:
         where = "this process" if lane["lane"] == 0 else "spawned"

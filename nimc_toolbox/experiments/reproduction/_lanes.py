@@ -19,6 +19,7 @@ This module imports only the standard library and the reproduction's own modules
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import subprocess
@@ -31,6 +32,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ..._memory import release_free_memory
 from ...exceptions import ReproductionLaneError
 from ._noise_section import noise_study
 from ._report_figures import render_run_figures
@@ -157,6 +159,8 @@ def _run_lane(lane: _Lane, progress: Callable[[str], None] | None) -> dict[Group
             rep.figures = render_run_figures(rep)
             rep.timings["run figures"] = time.perf_counter() - t0
         out[setting, plant] = rep
+        gc.collect()
+        release_free_memory()  # the group's inverse and fit freed before the next group
     # the lane's CPU seconds, on its first group (the lanes' balance, Reproduction.lanes)
     out[lane.groups[0]].lanes = [
         {

@@ -84,7 +84,7 @@ def reproduce(
         bar.update(1)
 
     try:
-        if processes > 1:
+        if processes > 1 and _group_count(subsets) > 1:  # one group: serially, here
             rep = _in_lanes(processes, t_final, ablations, figures, tick, subsets)
             return _report(rep, out, figures, overwrite, bar)
         rep = reproduce_runs(
@@ -143,6 +143,12 @@ def _processes(processes: int, workers: int | None, client: Any) -> int:
             f"client={client!r}), got {processes}"
         )
     return processes
+
+
+def _group_count(subsets: dict[str, Any]) -> int:
+    settings = subsets.get("settings", tuple(SETTINGS))
+    plants = subsets.get("plants")
+    return len(settings) * len(plant_names() if plants is None else plants)
 
 
 def _in_lanes(
