@@ -124,3 +124,26 @@ def test_a_spawned_lanes_warnings_reach_the_caller(monkeypatch):
     lane = _lanes._Lane((("realistic", "pendulum"),), (), {}, None)
     with pytest.warns(UserWarning, match="from the lane"):
         _lanes._collect(lane, Done(), None, {}, [])
+
+
+def test_merge_puts_the_groups_back_in_the_serial_order_whatever_lane_finished_first():
+    from types import SimpleNamespace
+
+    from nimc_toolbox.experiments import Reproduction
+
+    groups = [
+        ("dissertation", "pendulum"),
+        ("dissertation", "van_der_pol"),
+        ("realistic", "pendulum"),
+    ]
+    parts = {}
+    for i, g in reversed(list(enumerate(groups))):  # arrived last first
+        rep = Reproduction(runs=[SimpleNamespace(group=g)], timings={"main runs": 1.0 + i})
+        rep.identification = {f"{g[0]}/{g[1]}": {}}
+        rep.lanes = [{"lane": 2 - i, "groups": [list(g)], "cpu_seconds": 1.0}]
+        parts[g] = rep
+    out = _lanes._merge(groups, parts, 9.0)
+    assert [r.group for r in out.runs] == groups
+    assert list(out.identification) == [f"{s}/{p}" for s, p in groups]
+    assert out.timings == {"main runs": 6.0} and out.seconds == 9.0
+    assert [lane["lane"] for lane in out.lanes] == [0, 1, 2]
