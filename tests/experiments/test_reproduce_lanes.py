@@ -13,10 +13,11 @@ from nimc_toolbox.experiments.reproduction._lanes import GROUP_SECONDS, plan_lan
 
 
 def _numbers(path):
-    """results.json without what a rerun changes (seconds)."""
+    """results.json without what a rerun changes (seconds) and the lanes' count."""
     r = json.loads(path.read_text())
     r.pop("seconds", None)
     r.pop("timings", None)
+    r.pop("processes", None)
     for run in r["runs"] + r["variants"]:
         run.pop("seconds")
         run.pop("seconds_per_sample")
@@ -36,6 +37,7 @@ def test_two_lanes_give_the_serial_results_and_figures_bit_for_bit(tmp_path):
     serial, p1 = reproduce(tmp_path / "serial", processes=1, **kw)
     lanes, p2 = reproduce(tmp_path / "lanes", processes=2, **kw)
     assert _numbers(p1["json"]) == _numbers(p2["json"])
+    assert json.loads(p2["json"].read_text())["processes"] == 2
     assert [(r.setting, r.scenario.name, r.controller) for r in lanes.runs] == [
         (r.setting, r.scenario.name, r.controller) for r in serial.runs
     ]
@@ -47,6 +49,8 @@ def test_two_lanes_give_the_serial_results_and_figures_bit_for_bit(tmp_path):
         assert (p1["json"].parent / "figures" / name).read_bytes() == png
         assert (p2["json"].parent / "figures" / name).read_bytes() == png
     assert "run figures" in lanes.timings and "run figures" not in serial.timings
+    md = p2["markdown"].read_text()
+    assert "summed over its 2 processes" in md and "(wall time: " in p1["markdown"].read_text()
 
 
 def test_plan_lanes_deals_every_group_once_and_keeps_the_robot_fits_apart():

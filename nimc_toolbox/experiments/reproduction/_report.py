@@ -115,6 +115,7 @@ def build_results(rep: Reproduction, command: str = "nimc reproduce") -> dict[st
         "command": command,
         "seconds": rep.seconds,
         "timings": {part: round(sec, 2) for part, sec in rep.timings.items()},
+        **({"processes": len(lanes)} if len(lanes := getattr(rep, "lanes", [])) > 1 else {}),
         "conventions": {
             "dt": first.dt,
             "t_final": first.t_final,
@@ -191,7 +192,9 @@ def _timings_text(results: dict[str, Any]) -> str:
     parts = results.get("timings") or {}
     if not parts:
         return ""
-    return " (wall time: " + ", ".join(f"{k} {v:.1f} s" for k, v in parts.items()) + ")"
+    n = results.get("processes", 1)
+    head = "wall time" if n == 1 else f"time by part, summed over its {n} processes"
+    return f" ({head}: " + ", ".join(f"{k} {v:.1f} s" for k, v in parts.items()) + ")"
 
 
 def _intro(results: dict[str, Any]) -> list[str]:
