@@ -86,7 +86,8 @@ def plan_lanes(
         The first lane, then the others (empty lanes dropped but the first), each in
         the order it runs: the first lane its costliest group first, the others
         theirs last, so that the robot's two 3125-rule fits (591 MB each at their
-        peak) do not run at the same time.
+        peak) are not taken at the same time (the summed peak measured 1.1-1.3 GB:
+        the first lane's robot runs overlap the second's fit).
     """
     extra = FIGURE_SECONDS if figures else 0.0
 
