@@ -32,6 +32,7 @@ __all__ = [
     "NotInvertibleError",
     "NumericalError",
     "RLSWindupWarning",
+    "ReproductionLaneError",
     "ShapeError",
     "UnitScaleWarning",
     "ValidationWarning",
@@ -194,6 +195,13 @@ class UnitScaleWarning(UserWarning):
     inverse that states no ``operating_range``: its thresholds are then fractions of 1
     output unit, which on a plant whose outputs live near 1e-3 or 1e3 means never or
     always.
+    """
+
+
+class ReproductionLaneError(NimcError, RuntimeError):
+    """A lane of ``nimc reproduce`` on several processes failed or its process died.
+
+    The message names the lane's (setting, plant) groups and the error it raised.
     """
 
 
