@@ -328,9 +328,9 @@ def test_a_sweep_of_another_grid_is_refused_by_a_finished_sweeps_folder(
     out = tmp_path / "out"
     sweep(nominal, ctrls, {"M": [1.0]}, client="serial", out=out, figures=False, **SHORT)
     before = (out / "results.csv").read_bytes()
-    with pytest.raises(InvalidParameterError, match="another parameters"):
+    with pytest.raises(InvalidParameterError, match="differs in parameters"):
         sweep(nominal, ctrls, {"M": [2.0]}, client="serial", out=out, figures=False, **SHORT)
-    with pytest.raises(InvalidParameterError, match="another settings"):
+    with pytest.raises(InvalidParameterError, match="differs in settings"):
         kw = {**SHORT, "t_final": 1.0}
         sweep(nominal, ctrls, {"M": [1.0]}, client="serial", out=out, figures=False, **kw)
     assert (out / "results.csv").read_bytes() == before
