@@ -14,7 +14,21 @@ import numpy as np
 from .._validation import pairs_from_text
 from ..exceptions import InvalidParameterError
 
-__all__ = ["InputLimits", "input_limits", "u_limit_from_text"]
+__all__ = ["InputLimits", "clipped", "input_limits", "u_limit_from_text"]
+
+
+def clipped(a: Any, lo: Any, hi: Any) -> Any:
+    """``a`` clipped to [lo, hi] in CasADi, an end that is None left open (fmax, then fmin).
+
+    The one clipping of the symbolic limits, whether the bounds are constants
+    (:class:`InputLimits`) or inputs of a parametric step.
+    """
+    if lo is not None:
+        a = ca.fmax(a, lo)
+    if hi is not None:
+        a = ca.fmin(a, hi)
+    return a
+
 
 ULimit = float | str | Sequence[float] | Sequence[Sequence[float]] | None
 
@@ -138,13 +152,8 @@ class InputLimits:
                 lo = float(self.low[j]) if lo is None else ca.fmax(float(self.low[j]), lo)
             if math.isfinite(self.high[j]):
                 hi = float(self.high[j]) if hi is None else ca.fmin(float(self.high[j]), hi)
-            a = u[j]
-            if lo is not None:
-                a = ca.fmax(a, lo)
-            if hi is not None:
-                a = ca.fmin(a, hi)
-            parts.append(a)
-            flags.append(a != u[j])
+            parts.append(clipped(u[j], lo, hi))
+            flags.append(parts[-1] != u[j])
         return ca.vertcat(*parts), ca.vertcat(*flags)
 
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..filters import NumberedBlock
 from ._lift import lift_constants
-from ._limits import InputLimits
+from ._limits import InputLimits, clipped
 
 __all__ = ["BoundFunction", "SymbolicLimits", "parametric_blocks"]
 
@@ -111,13 +111,8 @@ class SymbolicLimits:
             if high:
                 hi = self.c[i] if hi is None else ca.fmin(self.c[i], hi)
                 i += 1
-            a = u[j]
-            if lo is not None:
-                a = ca.fmax(a, lo)
-            if hi is not None:
-                a = ca.fmin(a, hi)
-            parts.append(a)
-            flags.append(a != u[j])
+            parts.append(clipped(u[j], lo, hi))
+            flags.append(parts[-1] != u[j])
         return ca.vertcat(*parts), ca.vertcat(*flags)
 
 
