@@ -54,6 +54,7 @@ def test_help_and_version_import_no_command():
         "nimc_toolbox._solver_log",
         "nimc_toolbox._version",
         "nimc_toolbox.cli",
+        "nimc_toolbox.cli._interrupt",  # the standard library's signal only
         "nimc_toolbox.exceptions",
     ]
     for flag in ("-V", "--version"):

@@ -27,6 +27,7 @@ from ..exceptions import (
     NotInvertibleError,
     ShapeError,
 )
+from ._interrupt import interrupt_watch
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_RUNTIME", "EXIT_USAGE", "build_parser", "main"]
 
@@ -162,23 +163,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     name = f"nimc {args.command}"
-    try:
-        with solver_messages() as log:
-            code = int(args.func(args) or 0)
-        if log.count:
-            print(f"{name}: {_kept(log)}", file=sys.stderr)
-        return code
-    except KeyboardInterrupt:
-        print(f"{name}: interrupted; earlier results are left as they were", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except USAGE_ERRORS as exc:
-        print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    except (NimcError, OSError, RecursionError, MemoryError, UnicodeError) as exc:
-        # the loaders wrap these into typed errors naming the file; a bare one still
-        # gets one line, never a traceback
-        print(f"{name}: failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_RUNTIME
+    with interrupt_watch() as watch:
+        try:
+            with solver_messages() as log:
+                code = int(args.func(args) or 0)
+            if log.count:
+                print(f"{name}: {_kept(log)}", file=sys.stderr)
+            return code
+        except KeyboardInterrupt:
+            return _interrupted(name)
+        except Exception as exc:
+            if watch.seen:  # Ctrl-C inside a library call that reported it otherwise
+                return _interrupted(name)
+            if isinstance(exc, USAGE_ERRORS):
+                print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
+                return EXIT_USAGE
+            if isinstance(exc, NimcError | OSError | RecursionError | MemoryError | UnicodeError):
+                # the loaders wrap these into typed errors naming the file; a bare one
+                # still gets one line, never a traceback
+                print(f"{name}: failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+                return EXIT_RUNTIME
+            raise
+
+
+def _interrupted(name: str) -> int:
+    print(f"{name}: interrupted; earlier results are left as they were", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def _kept(log: SolverLog) -> str:
