@@ -92,6 +92,14 @@ def snapshot_run(setting, table, plant, controller):
     return s
 
 
+def _rtol(plant, ctrl):
+    """1e-6, but 1e-5 for the robot's learned rows: the kept inverse is one fit, the
+    snapshot's run another, of a rank-deficient regressor (rank 3034 of 3125, the
+    minimum-norm solution, theta's norm 2.8e10) whose round-off moves this row's MSE by
+    9.6e-7 (a one-process reproduce) to 1.8e-6 (its two-process run) relative."""
+    return 1e-5 if plant == "cylindrical_robot" and ctrl in ("fuzzy", "adaptive") else 1e-6
+
+
 @pytest.mark.parametrize("plant", list(ROWS))
 def test_one_full_row_per_plant_gives_the_numbers_the_readme_prints(plant):
     table, setting = ROWS[plant], "dissertation"
@@ -109,7 +117,9 @@ def test_one_full_row_per_plant_gives_the_numbers_the_readme_prints(plant):
             if res.diverged:
                 assert res.t_diverged == pytest.approx(want["t_diverged"], abs=1e-9), ctrl
             else:
-                np.testing.assert_allclose(res.mse, want["mse"], rtol=1e-6, err_msg=ctrl)
+                np.testing.assert_allclose(
+                    res.mse, want["mse"], rtol=_rtol(plant, ctrl), err_msg=ctrl
+                )
 
 
 @pytest.mark.slow
