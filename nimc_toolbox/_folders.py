@@ -387,9 +387,12 @@ def _settle_mode(stage: Path, target: Path) -> None:
     try:
         st = os.stat(target)
     except FileNotFoundError:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(stage, 0o777 & ~mask)
+        probe = stage / ".mode"  # what mkdir gives here (the umask, read without setting it)
+        os.mkdir(probe)
+        try:
+            os.chmod(stage, stat.S_IMODE(os.stat(probe).st_mode))
+        finally:
+            os.rmdir(probe)
         return
     os.chmod(stage, stat.S_IMODE(st.st_mode))
     if hasattr(os, "chown"):
