@@ -150,7 +150,7 @@ def relay_text(res: SimResult, metrics: Sequence[dict], time_unit: str) -> str:
     Returns
     -------
     str
-        E.g. "; relay: q at a limit 99.7 % of the samples, 159 reversals in 120 min".
+        E.g. "; relay: q at a limit 99.7% of the samples, 159 reversals in 120 min".
     """
     parts = []
     for j, name in enumerate(res.inputs):
