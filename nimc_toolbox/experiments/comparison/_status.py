@@ -4,7 +4,7 @@ Pure functions of a row's recorded numbers and its run's ``cause``: a run the ex
 inverse could not start ("no inverse: u = 8.88 outside input_range [0, 4] at t =
 0.02 h; give u_limit") and a bounded run whose input left the limits in force
 ("tracking; u reached 6.35 outside [0, 4]") say so in the table, not only in the notes,
-and so does an input driven from limit to limit ("tracking; relay: q at a limit 99.7 %
+and so does an input driven from limit to limit ("tracking; relay: q at a limit 99.7%
 of the samples, 159 reversals in 120 min"), whose ``chatter`` can read 0 (a relay holds
 each limit for several samples).
 """
