@@ -17,7 +17,7 @@ from ._inverse_models import ExactInverse
 from ._iosys import controller_iosys
 from ._learning import LearningPairs
 from ._lift import LiftedStep, lift_constants
-from ._limits import ULimit, input_limits, u_limit_from_text
+from ._limits import ULimit, checked_u_limit, input_limits, u_limit_from_text
 from ._nimc import NIMC, Formulation, Structure
 from ._pid import PID
 from ._pidflc import PIDFLC, macvicar_whelan
@@ -89,6 +89,7 @@ __all__ = [
     "SupervisedStrategy",
     "Supervision",
     "ULimit",
+    "checked_u_limit",
     "controller_iosys",
     "dissertation_features",
     "inner_bandwidth_rule",

@@ -14,7 +14,7 @@ import numpy as np
 from .._validation import pairs_from_text
 from ..exceptions import InvalidParameterError
 
-__all__ = ["InputLimits", "clipped", "input_limits", "u_limit_from_text"]
+__all__ = ["InputLimits", "checked_u_limit", "clipped", "input_limits", "u_limit_from_text"]
 
 
 def clipped(a: Any, lo: Any, hi: Any) -> Any:
@@ -155,6 +155,30 @@ class InputLimits:
             parts.append(clipped(u[j], lo, hi))
             flags.append(parts[-1] != u[j])
         return ca.vertcat(*parts), ca.vertcat(*flags)
+
+
+def checked_u_limit(u_limit: Any, n_inputs: int) -> Any:
+    """A ``u_limit`` as the controllers take it, checked before any design or run.
+
+    Text (``"0:5"``, the CLI's form) is parsed by :func:`u_limit_from_text`; the value is
+    then checked as :func:`input_limits` checks it for ``n_inputs`` inputs.
+
+    Parameters
+    ----------
+    u_limit : float, str, sequence of (low, high) pairs, or None
+        As :class:`~nimc_toolbox.controllers.NIMC` and ``compare`` take it.
+    n_inputs : int
+        The plant's number of inputs.
+
+    Returns
+    -------
+    float, sequence of (low, high) pairs, or None
+        The value to hand to every controller (None for no limit).
+    """
+    if isinstance(u_limit, str):
+        u_limit = u_limit_from_text(u_limit)
+    input_limits(u_limit, n_inputs)
+    return u_limit
 
 
 def input_limits(

@@ -179,6 +179,7 @@ def simulate(
     -------
     SimResult
     """
+    warn_inverse_mismatch(plant, controller)  # once per call, not per integrator attempt
 
     def attempt(
         ctrl: Controller, integ: str, opts: dict[str, Any]
@@ -252,7 +253,6 @@ def _run_once(
             "controller must implement reset(dt, y0) and step(r, y) -> u, got "
             f"{type(controller).__name__}"
         )
-    warn_inverse_mismatch(plant, controller)
     N = round(t_final / dt)
     if N < 1:
         raise InvalidParameterError(f"t_final = {t_final} is shorter than one sample dt = {dt}")

@@ -53,8 +53,7 @@ from ...controllers import (
     ExactInverse,
     FuzzyInverse,
     SupervisedStrategy,
-    input_limits,
-    u_limit_from_text,
+    checked_u_limit,
 )
 from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
 from ...estimation import StateEstimator, make_estimator
@@ -531,9 +530,7 @@ def compare(
         raise InvalidParameterError(
             f"recipe must be an IdentificationRecipe, got {type(recipe).__name__}"
         )
-    if isinstance(u_limit, str):  # the CLI's text, through the CLI's parser
-        u_limit = u_limit_from_text(u_limit)
-    input_limits(u_limit, len(plant.inputs))  # checked now, as every controller checks it
+    u_limit = checked_u_limit(u_limit, len(plant.inputs))  # text parsed, checked now
     workers = default_workers() if workers is None else check_int(workers, "workers", minimum=1)
     if inverse is not None:
         _check_inverse(inverse, plant)

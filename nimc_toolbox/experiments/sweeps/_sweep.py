@@ -55,8 +55,7 @@ from ...controllers import (
     NMPC,
     ExactInverse,
     SupervisedStrategy,
-    input_limits,
-    u_limit_from_text,
+    checked_u_limit,
 )
 from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
@@ -231,9 +230,7 @@ def plant_controllers(
     -------
     dict of str to Fresh
     """
-    if isinstance(u_limit, str):
-        u_limit = u_limit_from_text(u_limit)
-    input_limits(u_limit, len(plant.inputs))  # checked before any design
+    u_limit = checked_u_limit(u_limit, len(plant.inputs))  # before any design
     lim = {} if u_limit is None else {"u_limit": u_limit}
     out: dict[str, Fresh] = {}
     inverse = None
