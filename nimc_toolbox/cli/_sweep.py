@@ -212,6 +212,12 @@ def run(args: argparse.Namespace) -> int:
             f"  {r['controller']}: stable {r['stable']}/{r['runs']}, diverged {r['diverged']}, "
             f"left the region or grew {r['unbounded']}, "
             f"failed {r['failed']}, median MSE {r['mse_median']:.3g}"
+            + (
+                f"; input outside the plant's input_range in {r['outside_input']} stable runs "
+                f"(up to {r['outside_share_max']:.1%} of the samples: give --u-limit)"
+                if r["outside_input"]
+                else ""
+            )
         )
     for kind, path in result.paths.items():
         print(f"wrote {path} ({kind})")

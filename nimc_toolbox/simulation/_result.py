@@ -283,14 +283,8 @@ class SimResult:
             time_unit=meta.get("time_unit"),
         )
 
-    def outside_input_range(self) -> str | None:
-        """Where the applied input left the plant's ``input_range``, as a clause, or None.
-
-        The plant integrates whatever input it is given; a controller without a
-        ``u_limit`` may command inputs the actuator cannot give (a negative inflow, a
-        negative current). The share of samples and the largest excess are said, with
-        what to do.
-        """
+    def _input_excess(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The recorded ``input_range`` (m, 2) and :func:`range_excess` of the applied input."""
         meta = self.meta if isinstance(self.meta, dict) else {}
         rng = meta.get("input_range")
         u = np.asarray(self.u, dtype=float)[1:]
@@ -301,9 +295,38 @@ class SimResult:
         ).reshape(-1, 2)
         if r.shape[0] != u.shape[1]:
             return None
-        excess, beyond = range_excess(u, r[:, 0], r[:, 1])
-        if not beyond.any():
+        return (r, *range_excess(u, r[:, 0], r[:, 1]))
+
+    def input_range_excess(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """How far the applied input left the plant's ``input_range``, per input.
+
+        Returns
+        -------
+        tuple of two numpy.ndarray of shape (m,), or None
+            The share of the samples (after the first) at which each input was outside
+            its range, and its largest excess there (0 where it never left); None
+            where the run records no ``input_range`` (or one of another width).
+        """
+        measured = self._input_excess()
+        if measured is None:
             return None
+        _, excess, beyond = measured
+        largest = np.where(beyond, excess, 0.0).max(axis=0)
+        return beyond.mean(axis=0), largest
+
+    def outside_input_range(self) -> str | None:
+        """Where the applied input left the plant's ``input_range``, as a clause, or None.
+
+        The plant integrates whatever input it is given; a controller without a
+        ``u_limit`` may command inputs the actuator cannot give (a negative inflow, a
+        negative current). The share of samples and the largest excess are said, with
+        what to do.
+        """
+        measured = self._input_excess()
+        if measured is None or not measured[2].any():
+            return None
+        r, excess, beyond = measured
+        meta = self.meta if isinstance(self.meta, dict) else {}
         j = int(np.argmax(beyond.mean(axis=0)))
         names = list(meta.get("inputs") or [])
         name = names[j] if j < len(names) else f"u{j}"

@@ -58,3 +58,26 @@ def test_a_sweep_far_from_the_origin_runs_in_the_plants_scales(tmp_path):
 def test_plant_controllers_refuses_a_bad_u_limit():
     with pytest.raises(InvalidParameterError, match="u_limit '8:0': write LOW:HIGH"):
         plant_controllers(reservoir(), design_filter(5.0, order=1), ("exact",), u_limit="8:0")
+
+
+def test_a_sweep_says_where_an_input_left_the_plants_input_range():
+    """Without a u_limit the exact inverse commands a negative inflow on the way down."""
+    P, F = reservoir(), design_filter(5.0, order=1)
+    ref = square(495.0, 505.0, 20.0)
+    kw = {"dt": 0.1, "t_final": 20.0, "client": "serial", "progress": False}
+    free = sweep(P, plant_controllers(P, F, ("exact",)), {"k": [0.4]}, ref, **kw)
+    (row,) = free.table.to_dict("records")
+    # measured: q below 0 at 9 % of the samples, by up to 7.25 (m/h)
+    assert 0.05 < row["outside_range_q"] < 0.2 and 5.0 < row["outside_excess_q"] < 10.0
+    assert row["verdict"] == "tracking"  # the output alone would not say it
+    (summary,) = controller_summary(free)
+    assert summary["outside_input"] == 1
+    assert summary["outside_share_max"] == pytest.approx(row["outside_range_q"])
+    text = report_markdown(free)
+    assert (
+        f"exact: 1 of its 1 stable runs commanded an input outside the plant's input_range "
+        f"(at up to {row['outside_range_q']:.1%} of the samples)" in text
+    )
+    held = sweep(P, plant_controllers(P, F, ("exact",), u_limit="0:20"), {"k": [0.4]}, ref, **kw)
+    assert held.table["outside_range_q"].tolist() == [0.0]
+    assert "input_range" not in report_markdown(held)

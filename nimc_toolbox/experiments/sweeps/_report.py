@@ -8,6 +8,7 @@ as text).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -55,7 +56,9 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
         ``unbounded`` (ran to the end but left the operating region or grew), ``failed``,
         ``mse_median``,
         ``mse_worst`` (stable runs), ``t_diverged_median``, ``u_peak_median``,
-        ``chatter_median`` (stable runs, first input), ``seconds_total``; for a
+        ``chatter_median`` (stable runs, first input), ``outside_input`` (stable runs
+        whose input left the plant's ``input_range``, any input), ``outside_share_max``
+        (the largest share of samples outside it, NaN if none), ``seconds_total``; for a
         controller with a solver (the NMPC) ``solver_failures`` (over all its runs),
         ``solve_time_median`` (median of the runs' medians) and ``solve_time_max``
         (the largest), NaN otherwise.
@@ -87,11 +90,24 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
                 "t_diverged_median": med("t_diverged", sub[sub["diverged"]]),
                 "u_peak_median": med(f"u_peak_{inp}"),
                 "chatter_median": med(f"chatter_{inp}"),
+                **_outside_summary(good, result.inputs),
                 "seconds_total": float(sub["seconds"].sum()),
                 **_solver_summary(sub),
             }
         )
     return out
+
+
+def _outside_summary(good: Any, inputs: Sequence[str]) -> dict[str, float]:
+    cols = [f"outside_range_{i}" for i in inputs if f"outside_range_{i}" in good.columns]
+    if not cols or not len(good):
+        return {"outside_input": 0, "outside_share_max": math.nan}
+    share = np.nan_to_num(good[cols].to_numpy(dtype=float), nan=0.0).max(axis=1)
+    left = share > 0
+    return {
+        "outside_input": int(left.sum()),
+        "outside_share_max": float(share.max()) if left.any() else math.nan,
+    }
 
 
 def _solver_summary(sub: Any) -> dict[str, float]:
@@ -271,6 +287,16 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
             f"{1e3 * r['solve_time_max']:.1f} ms."
         )
     if solved:
+        lines.append("")
+    outside = [r for r in f["summary"] if r["outside_input"]]
+    for r in outside:
+        lines.append(
+            f"- {r['controller']}: {r['outside_input']} of its {r['stable']} stable runs "
+            f"commanded an input outside the plant's input_range (at up to "
+            f"{r['outside_share_max']:.1%} of the samples): the plant was given inputs its "
+            "actuator cannot give; give the controller a u_limit."
+        )
+    if outside:
         lines.append("")
     if f["stable_ranges"] is not None:
         x, y = result.parameters

@@ -63,6 +63,11 @@ __all__ = [
 EFFORT = ("u_peak", "u_rms", "u_tv", "chatter", "saturated")
 """The per-input metrics of every row (see :func:`~nimc_toolbox.simulation.effort_metrics`)."""
 
+OUTSIDE = ("outside_range", "outside_excess")
+"""Per input: the share of samples the applied input was outside the plant's
+``input_range`` and its largest excess (see
+:meth:`~nimc_toolbox.simulation.SimResult.input_range_excess`; 0 without a range)."""
+
 SOLVER_COLUMNS = ("solver_failures", "solve_time_median", "solve_time_max", "violation_max")
 """The NMPC's solver figures in a sweep's table (NaN for controllers without a solver)."""
 
@@ -290,7 +295,10 @@ def columns(
         the samples before a divergence), ``settling_time_<output>`` and
         ``overshoot_<output>`` (first reference step, NaN for a diverged run) per
         output; ``u_peak_<input>``, ``u_rms_<input>``, ``u_tv_<input>``,
-        ``chatter_<input>``, ``saturated_<input>`` per input.
+        ``chatter_<input>``, ``saturated_<input>`` per input, and ``outside_range_<input>``
+        (share of the samples the applied input was outside the plant's ``input_range``,
+        which a controller without a ``u_limit`` may command) and ``outside_excess_<input>``
+        (its largest excess).
 
     Returns
     -------
@@ -315,7 +323,7 @@ def columns(
         for m in ("mse", "mse_until", "settling_time", "overshoot"):
             cols[f"{m}_{o}"] = "float64"
     for i in inputs:
-        for m in EFFORT:
+        for m in (*EFFORT, *OUTSIDE):
             cols[f"{m}_{i}"] = "float64"
     cols.update(
         {
@@ -390,6 +398,11 @@ def result_row(task: Task, res: SimResult) -> dict[str, Any]:
         )
         for m in EFFORT:
             row[f"{m}_{i}"] = float(eff[m])
+    outside = res.input_range_excess()
+    for j, i in enumerate(res.inputs):
+        share, largest = (0.0, 0.0) if outside is None else (outside[0][j], outside[1][j])
+        row[f"outside_range_{i}"] = float(share)
+        row[f"outside_excess_{i}"] = float(largest)
     kinds = res.signals.get("event_kind", np.array([], dtype=int))
     row.update(
         {
