@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import cloudpickle
+
 from .._files import atomic_path, check_destination, strict_json, write_text_atomic
 from .._validation import pairs_from_text
 from ..controllers import FuzzyInverse, u_limit_from_text
@@ -156,6 +158,8 @@ def load_plant(spec: str) -> Plant:
     module = importlib.util.module_from_spec(loader)
     sys.modules[module_name] = module
     loader.loader.exec_module(module)
+    # a sweep's workers cannot import this module: its helpers travel by value
+    cloudpickle.register_pickle_by_value(module)
     obj = getattr(module, name, None)
     if obj is None:
         raise InvalidParameterError(f"plant {spec!r}: {path!r} defines no {name!r}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -221,6 +222,15 @@ def run(args: argparse.Namespace) -> int:
         )
     for kind, path in result.paths.items():
         print(f"wrote {path} ({kind})")
+    failed = result.table["failed"].to_numpy(dtype=bool)
+    if failed.size and failed.all():
+        causes = result.table["cause"].value_counts()
+        print(
+            f"nimc sweep: every one of the {failed.size} runs raised (most often: "
+            f"{causes.index[0]}); nothing was measured",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

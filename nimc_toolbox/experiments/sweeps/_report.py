@@ -245,9 +245,20 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
         else f"{n_points} sampled points"
     )
     fixed = {k: v for k, v in result.nominal.items() if k not in result.parameters}
+    n_failed = int(result.table["failed"].sum())
     lines = [
         f"# Robustness map: {result.plant}",
         "",
+        *(
+            [
+                f"**{n_failed} of {len(result.table)} runs raised instead of running** "
+                "(their causes under Failed runs): the counts below cover only the runs "
+                "that ran.",
+                "",
+            ]
+            if n_failed
+            else []
+        ),
         f"{n_points} points of ({axes}) on {kind}, x {len(result.controllers)} controllers "
         f"= {len(result.table)} runs; {result.ran} ran in this call and {result.reused} were "
         f"taken from earlier parts; the runs took {result.seconds:.1f} s wall time on "
@@ -315,7 +326,10 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
             if n:
                 lines.append(f"- {a} is stable at {n} of {n_points} points where {b} is not.")
         if not any(f["dominance"].values()):
-            lines.append("- Every controller is stable at the same points.")
+            if any(r["stable"] for r in f["summary"]):
+                lines.append("- Every controller is stable at the same points.")
+            else:
+                lines.append("- No controller is stable at any point.")
         lines.append("")
     if f["tables"]:
         lines += [

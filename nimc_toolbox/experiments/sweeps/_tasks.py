@@ -274,8 +274,16 @@ class Payload:
     @staticmethod
     def loads(data: bytes) -> Payload:
         """A payload from :meth:`dumps`'s bytes."""
-        with ca.global_unpickle_context():
-            payload = pickle.loads(data)
+        try:
+            with ca.global_unpickle_context():
+                payload = pickle.loads(data)
+        except ModuleNotFoundError as exc:
+            raise InvalidParameterError(
+                f"this process cannot import module {exc.name!r}, which the plant, a "
+                "controller factory or the reference uses: make it importable where the "
+                "workers run, call cloudpickle.register_pickle_by_value(module) before the "
+                "sweep so it travels with the payload, or run with client='serial'"
+            ) from None
         if not isinstance(payload, Payload):
             raise InvalidParameterError(f"not a sweep payload: {type(payload).__name__}")
         return payload
