@@ -23,7 +23,7 @@ import numpy as np
 from nimc_toolbox import compare
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant
-from nimc_toolbox.references import square
+from nimc_toolbox.references import StandardReference, square
 
 
 def tank() -> Plant:
@@ -58,13 +58,22 @@ def main(plot: bool = True, t_final: float = 20.0, controllers=None, out=None) -
     """Compare every controller on both plants; returns ``{plant: Comparison}``."""
     cases = {
         "tank": (tank(), design_filter(2.0, order=1), square(0.8, 1.6, 10.0), {"k": 0.9}),
-        "third_order": (third_order(), design_filter(3.0, 0.9, order=3), "square", {"b": 0.6}),
+        # the named square wave at period 10 s: the run docs/own_plant.md measured (by
+        # default compare scales it, and dt, to the filter's 3 s: 20 s and 0.02 s)
+        "third_order": (
+            third_order(),
+            design_filter(3.0, 0.9, order=3),
+            StandardReference("square", 10.0),
+            {"b": 0.6},
+        ),
     }
     results = {}
     for name, (plant, F, reference, drift) in cases.items():
         kwargs = {} if controllers is None else {"controllers": controllers}
         target = None if out is None else Path(out) / name
-        res = compare(plant, F, reference, drift=drift, t_final=t_final, out=target, **kwargs)
+        res = compare(
+            plant, F, reference, drift=drift, dt=0.01, t_final=t_final, out=target, **kwargs
+        )
         print(f"\n{name}: {len(res.rows)} runs in {res.seconds:.1f} s")
         print(res.table())
         for line in res.findings():

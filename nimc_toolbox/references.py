@@ -9,7 +9,10 @@ and the bottom of the operating range, starting from its middle), ``"step"`` (ju
 once at t = 0+ from the middle to the top) and ``"sine"`` (around the middle) use each
 output's ``Plant.operating_range``: the dissertation's plants set theirs (the inverted
 pendulum ±0.2 rad, the robot's theta ±0.5 rad and r in [0.7, 1.3] m, the others ±0.5);
-any other plant without one gets ±0.5. The square wave and the sine have period 10 s.
+any other plant without one gets ±0.5. The square wave and the sine have period 10 (in
+the plant's time unit), or the one a :class:`StandardReference` gives
+(``compare``, ``sweep`` and the CLI scale it to the filter's settling time,
+:func:`~nimc_toolbox.filters.run_scales`).
 A run with a named reference starts at rest at the middle of the range
 (:func:`initial_state`); with any other reference at rest at r(0).
 """
@@ -29,9 +32,11 @@ from .plants import Plant
 __all__ = [
     "REFERENCES",
     "Reference",
+    "StandardReference",
     "initial_state",
     "parse_reference",
     "reference_signal",
+    "scaled_reference",
     "sine",
     "square",
     "standard_reference",
@@ -49,7 +54,9 @@ def _levels(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (hi - lo), 0.5 * (hi + lo)
 
 
-def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
+def standard_reference(
+    name: str, plant: Plant, t: np.ndarray, period: float = PERIOD
+) -> np.ndarray:
     """A named standard reference on the time grid ``t``.
 
     Parameters
@@ -60,6 +67,8 @@ def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
         The plant whose operating range sets the levels.
     t : numpy.ndarray of shape (n_samples,)
         Time grid (s).
+    period : float, default 10
+        Period of the square wave and the sine (unused by the step).
 
     Returns
     -------
@@ -70,18 +79,65 @@ def standard_reference(name: str, plant: Plant, t: np.ndarray) -> np.ndarray:
     InvalidParameterError
         For an unknown ``name``.
     """
+    period = check_positive(period, "period")
     amp, off = _levels(plant)
     t = np.asarray(t, dtype=float)[:, None]
     if name == "square":
-        shape = np.where(np.sin(2 * np.pi * t / PERIOD) >= 0.0, 1.0, -1.0)
+        shape = np.where(np.sin(2 * np.pi * t / period) >= 0.0, 1.0, -1.0)
         shape[t[:, 0] <= 0.0] = 0.0
     elif name == "step":
         shape = (t > 0.0).astype(float)
     elif name == "sine":
-        shape = np.sin(2 * np.pi * t / PERIOD)
+        shape = np.sin(2 * np.pi * t / period)
     else:
         raise InvalidParameterError(f"unknown reference {name!r}; choose from {list(REFERENCES)}")
     return off + amp * shape
+
+
+@dataclass(frozen=True)
+class StandardReference:
+    """A named standard reference with a period of its own (in the plant's time unit).
+
+    Parameters
+    ----------
+    name : {"square", "step", "sine"}
+        As :func:`standard_reference` takes it.
+    period : float, default 10
+        Period of the square wave and the sine.
+    """
+
+    name: str
+    period: float = PERIOD
+
+    def __post_init__(self) -> None:
+        if self.name not in REFERENCES:
+            raise InvalidParameterError(
+                f"unknown reference {self.name!r}; choose from {list(REFERENCES)}"
+            )
+        object.__setattr__(self, "period", check_positive(self.period, "period"))
+
+
+def scaled_reference(reference: object, period: float) -> object:
+    """A named reference with the given ``period``; anything else as it is.
+
+    Parameters
+    ----------
+    reference : str, Reference, array or callable
+        What a run was given.
+    period : float
+        The period a named square wave or sine should have
+        (:func:`~nimc_toolbox.filters.run_scales`).
+
+    Returns
+    -------
+    str, StandardReference or the input
+        The name itself where its period would be the default's (or it has none, the
+        step), so such runs are recorded exactly as before; a
+        :class:`StandardReference` otherwise.
+    """
+    if isinstance(reference, str) and reference in ("square", "sine") and period != PERIOD:
+        return StandardReference(reference, period)
+    return reference
 
 
 def initial_state(plant: Plant, y0: ArrayLike | None = None) -> np.ndarray:
@@ -339,9 +395,9 @@ def reference_signal(
     Parameters
     ----------
     reference : str, Reference, numpy.ndarray or callable
-        A standard name (:func:`standard_reference`), a :class:`Reference`, the values
-        on ``t`` (shape (n_samples,) or (n_samples, n_outputs)) or a function of one
-        time returning one value or one per output.
+        A standard name (:func:`standard_reference`), a :class:`StandardReference`, a
+        :class:`Reference`, the values on ``t`` (shape (n_samples,) or (n_samples,
+        n_outputs)) or a function of one time returning one value or one per output.
     plant : Plant
         The plant to be controlled.
     t : numpy.ndarray of shape (n_samples,)
@@ -361,6 +417,8 @@ def reference_signal(
     q = plant.n_outputs
     if isinstance(reference, str):
         return standard_reference(reference, plant, t)
+    if isinstance(reference, StandardReference):
+        return standard_reference(reference.name, plant, t, reference.period)
     if isinstance(reference, Reference):
         return reference.sample(t, q)
     if callable(reference):

@@ -16,7 +16,9 @@ from ..controllers import FuzzyInverse, u_limit_from_text
 from ..design import IdentificationRecipe
 from ..estimation import ESTIMATORS
 from ..exceptions import InvalidParameterError
+from ..filters import run_scales
 from ..plants import Plant
+from ..references import parse_reference, scaled_reference
 
 __all__ = [
     "add_identification_options",
@@ -170,6 +172,26 @@ def load_plant(spec: str) -> Plant:
             "returning one)"
         )
     return plant
+
+
+def scaled_run(args: argparse.Namespace, F: Any, q: int) -> tuple[float, float, Any]:
+    """(dt, t_final, reference) of a run from ``--dt``, ``--t-final`` and ``--reference``.
+
+    Each as given, else in the filter's time scale
+    (:func:`~nimc_toolbox.filters.run_scales`); a named square wave or sine gets its
+    period.
+    """
+    scales = run_scales(F, q)
+    dt = scales.dt if args.dt is None else args.dt
+    t_final = scales.t_final if getattr(args, "t_final", None) is None else args.t_final
+    reference = scaled_reference(parse_reference(args.reference), scales.period)
+    return dt, t_final, reference
+
+
+SCALED_HELP = (
+    "default: the filter's time scale (dt = ts/150, horizon two periods of the square "
+    "wave, 20/3 ts each, 1-2-5 rounded)"
+)
 
 
 def parse_pairs(text: str, option: str) -> list[tuple[float, float]]:

@@ -9,8 +9,8 @@ from typing import Any
 from ..exceptions import InvalidParameterError
 from ..experiments import COMPARE_CONTROLLERS, EXTRA_CONTROLLERS, compare
 from ..filters import design_filter
-from ..references import parse_reference
 from ._common import (
+    SCALED_HELP,
     add_identification_options,
     add_inverse_option,
     add_sensor_options,
@@ -20,6 +20,7 @@ from ._common import (
     noise_sd_arg,
     parse_u_limit,
     recipe_from_args,
+    scaled_run,
     write_json,
 )
 from ._simulate import parse_drift
@@ -39,16 +40,17 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise InvalidParameterError(f"--controllers: unknown {unknown}; choose from {list(known)}")
     inverse = load_inverse(args.inverse, plant) if args.inverse else None
+    dt, t_final, reference = scaled_run(args, F, plant.n_outputs)
     with warnings.catch_warnings():
         if args.no_progress:
             warnings.simplefilter("ignore")
         result = compare(
             plant,
             F,
-            parse_reference(args.reference),
+            reference,
             drift=parse_drift(args.drift),
-            dt=args.dt,
-            t_final=args.t_final,
+            dt=dt,
+            t_final=t_final,
             u_limit=parse_u_limit(args.u_limit),
             out=args.out,
             integrator=args.integrator,
@@ -62,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.noise_seed,
             estimator=args.estimator,
             noise_sd=args.noise_sd if args.noise_sd == "auto" else noise_sd_arg(args),
-            recipe=recipe_from_args(args, integrator=args.integrator, dt=args.dt),
+            recipe=recipe_from_args(args, integrator=args.integrator, dt=dt),
             inverse=inverse,
         )
     print(result.table())
@@ -122,9 +124,11 @@ def add_parser(sub: Any) -> None:
         help="the NMPC's solver (default sqp-rti, the real-time iteration)",
     )
     c.add_argument(
-        "--dt", type=float, default=0.01, help="sampling period, in the plant's time unit"
+        "--dt", type=float, help=f"sampling period, in the plant's time unit ({SCALED_HELP})"
     )
-    c.add_argument("--t-final", type=float, default=20.0, help="horizon, in the plant's time unit")
+    c.add_argument(
+        "--t-final", type=float, help="horizon, in the plant's time unit (default: as --dt's)"
+    )
     c.add_argument(
         "--integrator",
         default="rk_checked",

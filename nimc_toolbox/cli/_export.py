@@ -21,7 +21,7 @@ from ..controllers import NIMC, Adaptation, ExactInverse
 from ..design import IdentificationRecipe, baseline, identify, tune_baseline
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..experiments import plant_names, plant_spec
-from ..filters import design_filter
+from ..filters import design_filter, run_scales
 from ..plants import Plant
 from ..references import initial_state, parse_reference
 from ._common import (
@@ -56,7 +56,8 @@ def _plant_and_filter(args: argparse.Namespace) -> tuple[Plant, Any, Any, str]:
             )
     zeta = None if plant.order == 1 else (0.9 if args.zeta is None else args.zeta)
     F = design_filter(args.ts, zeta, order=plant.order)
-    return plant, F, structure, f"ts = {args.ts:g} s" + (f", zeta = {zeta:g}" if zeta else "")
+    unit = plant.time_unit or "s"
+    return plant, F, structure, f"ts = {args.ts:g} {unit}" + (f", zeta = {zeta:g}" if zeta else "")
 
 
 def _controller(args: argparse.Namespace, plant: Plant, F: Any, structure: Any) -> tuple:
@@ -102,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--out: {text}") from None
     start = time.perf_counter()
     plant, F, structure, filter_note = _plant_and_filter(args)
+    if args.dt is None:  # the loop's and the identification's: the filter's time scale
+        args.dt = run_scales(F, plant.n_outputs).dt
     controller, how = _controller(args, plant, F, structure)
     y0 = initial_state(plant)[: plant.n_outputs] if args.y0 is None else np.array(args.y0)
     try:
@@ -109,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
     except NotCompilableError as exc:
         raise InvalidParameterError(f"--controller {args.controller}: {exc}") from None
     seconds = time.perf_counter() - start
-    print(f"{plant.name} {args.controller} ({how}; {filter_note}; dt = {args.dt:g} s)")
+    unit = plant.time_unit or "s"
+    print(f"{plant.name} {args.controller} ({how}; {filter_note}; dt = {args.dt:g} {unit})")
     print(f"  {controller!r}")
     print(
         f"  state {exported.n_states}, signals {sum(s.size for s in exported.signals)}, "
@@ -150,8 +154,8 @@ def add_parser(sub: Any) -> None:
     s.add_argument(
         "--dt",
         type=float,
-        default=0.01,
-        help="sampling period (plant time unit), of the identification too",
+        help="sampling period (plant time unit), of the identification too (default the "
+        "filter's settling time / 150, 1-2-5 rounded)",
     )
     s.add_argument("--out", required=True, metavar="DIR", help="folder of the C files")
     s.add_argument("--name", help="prefix of the C names (default the controller's kind)")

@@ -30,9 +30,9 @@ from ..experiments import (
     solver_record,
 )
 from ..filters import design_filter
-from ..references import parse_reference
 from ..simulation import SimResult, effort_metrics, sensor_note, simulate
 from ._common import (
+    SCALED_HELP,
     add_identification_options,
     add_inverse_option,
     add_output_options,
@@ -44,11 +44,15 @@ from ._common import (
     parse_u_limit,
     recipe_from_args,
     save_figure,
+    scaled_run,
     sensor_noise_sd,
     write_json,
 )
 
 __all__ = ["add_parser", "parse_drift"]
+
+DISSERTATION_T_FINAL = 20.0
+"""Horizon of a dissertation plant's run (its tables' 20 s)."""
 
 
 def parse_drift(items: list[str] | None) -> dict[str, float]:
@@ -104,7 +108,7 @@ def _dissertation_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         controller,
         sc.reference,
         sc.dt,
-        args.t_final,
+        DISSERTATION_T_FINAL if args.t_final is None else args.t_final,
         integ,
         bound=1.5 if args.bound is None else args.bound,
         progress=not args.no_progress,
@@ -123,7 +127,7 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         raise InvalidParameterError("--ts is needed for a plant file (the filter's settling time)")
     zeta = None if nominal.order == 1 else (0.9 if args.zeta is None else args.zeta)
     F = design_filter(args.ts, zeta, order=nominal.order)
-    reference: Any = parse_reference(args.reference)
+    dt, t_final, reference = scaled_run(args, F, nominal.n_outputs)
     drift = parse_drift(args.drift)
     plant = nominal.with_parameters(**drift) if drift else nominal
     integ = args.integrator or "rk_checked"
@@ -151,7 +155,7 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
         if getattr(args, "inverse", None):  # learned elsewhere (e.g. `nimc identify` from a log)
             inverse: Any = load_inverse(args.inverse, nominal)
         else:
-            recipe = recipe_from_args(args, integrator=integ, dt=args.dt)
+            recipe = recipe_from_args(args, integrator=integ, dt=dt)
             inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
         controller = NIMC(
             F, inverse, adaptation=adaptation, u_limit=u_limit, estimator=est, noise_sd=aware
@@ -161,14 +165,14 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
             F, nominal, u_limit=u_limit, solver=args.solver or NMPC_SOLVER, estimator=est
         )
     else:
-        tuned = tune_baseline(args.controller, nominal, F, reference, dt=args.dt, u_limit=u_limit)
+        tuned = tune_baseline(args.controller, nominal, F, reference, dt=dt, u_limit=u_limit)
         controller = baseline(args.controller, nominal, tuned.gains, F, u_limit=u_limit)
     res = simulate(
         plant,
         controller,
         reference,
-        args.dt,
-        args.t_final,
+        dt,
+        t_final,
         integ,
         bound=args.bound,  # None: stop far outside the operating region (BOUND_SPANS)
         progress=not args.no_progress,
@@ -295,7 +299,12 @@ def add_parser(sub: Any) -> None:
         choices=["sqp-rti", "ipopt"],
         help=f"the NMPC's solver (default {NMPC_SOLVER}, as in nimc reproduce and compare)",
     )
-    s.add_argument("--t-final", type=float, default=20.0, help="horizon, in the plant's time unit")
+    s.add_argument(
+        "--t-final",
+        type=float,
+        help="horizon, in the plant's time unit (default 20 for the dissertation plants; "
+        "for plant files as --dt's)",
+    )
     s.add_argument("--integrator", help="override the integrator")
     s.add_argument(
         "--bound",
@@ -335,8 +344,7 @@ def add_parser(sub: Any) -> None:
     h.add_argument(
         "--dt",
         type=float,
-        default=0.01,
-        help="sampling period (plant time unit), of the identification too",
+        help=f"sampling period (plant time unit), of the identification too ({SCALED_HELP})",
     )
     add_identification_options(s)
     add_sensor_options(s, noise_aware=True)

@@ -21,8 +21,14 @@ from ..experiments import (
     sweep,
 )
 from ..filters import design_filter
-from ..references import parse_reference
-from ._common import add_identification_options, load_plant, parse_u_limit, recipe_from_args
+from ._common import (
+    SCALED_HELP,
+    add_identification_options,
+    load_plant,
+    parse_u_limit,
+    recipe_from_args,
+    scaled_run,
+)
 
 __all__ = ["add_parser", "parse_params"]
 
@@ -104,11 +110,15 @@ def _same(a: Any, b: Any) -> bool:
     )
 
 
-def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict, float | None]:
-    """(nominal plant, factories, default bound) for a registered plant or a plant file.
+def _controllers(
+    args: argparse.Namespace, kinds: list[str]
+) -> tuple[Any, dict, float | None, tuple[float, float, Any]]:
+    """(nominal plant, factories, default bound, (dt, t_final, reference)).
 
-    The bound: 1.5 for a registered plant (as ``nimc reproduce``), None (simulate's rule
-    in spans of the operating range) for a plant file.
+    For a registered plant or a plant file. The bound: 1.5 for a registered plant (as
+    ``nimc reproduce``), None (simulate's rule in spans of the operating range) for a
+    plant file. dt, t_final and the reference: as given, else in the filter's time
+    scale (:func:`~nimc_toolbox.cli._common.scaled_run`).
     """
     if args.plant in plant_names():
         spec = plant_spec(args.plant)
@@ -119,8 +129,9 @@ def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict,
         custom = (
             args.region is not None or args.ident_samples is not None or args.u_limit is not None
         )
-        if _same(F, spec.filter) and args.dt == 0.01 and not custom:
-            return nominal, registered_controllers(args.plant, kinds, progress=print), 1.5
+        run = scaled_run(args, F, nominal.n_outputs)
+        if _same(F, spec.filter) and run[0] == 0.01 and not custom:
+            return nominal, registered_controllers(args.plant, kinds, progress=print), 1.5, run
         print(
             f"--ts/--zeta/--dt/--region/--ident-samples/--u-limit differ from {args.plant}'s "
             "reproduction: its tuned baselines are kept, the fuzzy inverse is identified anew"
@@ -132,28 +143,28 @@ def _controllers(args: argparse.Namespace, kinds: list[str]) -> tuple[Any, dict,
             structure=spec.structure,
             tuned=spec.tuned,
             progress=print,
-            dt=args.dt,
-            recipe=recipe_from_args(args, dt=args.dt, integrator=args.integrator),
+            dt=run[0],
+            recipe=recipe_from_args(args, dt=run[0], integrator=args.integrator),
             u_limit=parse_u_limit(args.u_limit),
         )
-        return nominal, factories, 1.5
+        return nominal, factories, 1.5, run
     nominal = load_plant(args.plant)
     if args.ts is None:
         raise InvalidParameterError("--ts is needed for a plant file (the filter's settling time)")
     zeta = None if nominal.order == 1 else (0.9 if args.zeta is None else args.zeta)
     F = design_filter(args.ts, zeta, order=nominal.order)
-    reference = parse_reference(args.reference)
+    run = scaled_run(args, F, nominal.n_outputs)
     factories = plant_controllers(
         nominal,
         F,
         kinds,
-        reference=reference,
+        reference=run[2],
         progress=print,
-        dt=args.dt,
-        recipe=recipe_from_args(args, dt=args.dt, integrator=args.integrator),
+        dt=run[0],
+        recipe=recipe_from_args(args, dt=run[0], integrator=args.integrator),
         u_limit=parse_u_limit(args.u_limit),
     )
-    return nominal, factories, None
+    return nominal, factories, None, run
 
 
 def run(args: argparse.Namespace) -> int:
@@ -184,15 +195,15 @@ def run(args: argparse.Namespace) -> int:
     if not params:
         parse_params(None, args.samples)  # the message that asks for a --param
     check_sweep_folder(args.out)  # before the identification: a bad folder loses no work
-    nominal, factories, bound = _controllers(args, kinds)
+    nominal, factories, bound, (dt, t_final, reference) = _controllers(args, kinds)
     client: Any = "serial" if args.serial else args.scheduler
     result = sweep(
         nominal,
         factories,
         params,
-        parse_reference(args.reference),
-        dt=args.dt,
-        t_final=args.t_final,
+        reference,
+        dt=dt,
+        t_final=t_final,
         samples=args.samples,
         seed=args.seed,
         sampler=args.sampler,
@@ -210,7 +221,8 @@ def run(args: argparse.Namespace) -> int:
     )
     for r in controller_summary(result):
         print(
-            f"  {r['controller']}: stable {r['stable']}/{r['runs']}, diverged {r['diverged']}, "
+            f"  {r['controller']}: stable {r['stable']}/{r['runs']} ({r['tracking']} tracking), "
+            f"diverged {r['diverged']}, "
             f"left the region or grew {r['unbounded']}, "
             f"failed {r['failed']}, median MSE {r['mse_median']:.3g}"
             + (
@@ -267,12 +279,13 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     g.add_argument("--batch-size", type=int, help="runs per Dask task (default: automatic)")
     r = s.add_argument_group("every run")
-    r.add_argument("--t-final", type=float, default=20.0, help="horizon, in the plant's time unit")
+    r.add_argument(
+        "--t-final", type=float, help="horizon, in the plant's time unit (default: as --dt's)"
+    )
     r.add_argument(
         "--dt",
         type=float,
-        default=0.01,
-        help="sampling period (plant time unit), of the identification too",
+        help=f"sampling period (plant time unit), of the identification too ({SCALED_HELP})",
     )
     add_identification_options(s, samples_flag="--ident-samples")
     r.add_argument(

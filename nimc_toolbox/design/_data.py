@@ -111,11 +111,17 @@ class IdentificationData:
             raise DataQualityError(
                 f"a log needs at least 20 samples{where}, got {t.size}", "too_short"
             )
-        for name, arr, names in (("t", t[:, None], ("t",)), ("u", u, None), ("y", y, None)):
+        columns = (
+            ("t", t[:, None], ("t",)),
+            ("u", u, self.input_names),
+            ("y", y, self.output_names),
+        )
+        for name, arr, names in columns:
             bad = np.argwhere(~np.isfinite(arr))
             if bad.size:
                 k, j = (int(v) for v in bad[0])
-                label = names[0] if names else f"{name}[:, {j}]"
+                label = f"{name}[:, {j}]" if j >= len(names) else f"column {names[j]!r}"
+                label = "t" if name == "t" else label
                 raise DataQualityError(
                     f"{label}{where} is not finite at sample {k} (t = {float(t[k]):.6g}): "
                     "remove or fill the gap before identifying",

@@ -29,9 +29,9 @@ from scipy.optimize import differential_evolution
 from .._validation import check_int
 from ..controllers import PID, PIDFLC
 from ..exceptions import InvalidParameterError, NimcError
-from ..filters import DiscreteFilter, FilterSpec, transfer_functions
+from ..filters import DiscreteFilter, FilterSpec, run_scales, transfer_functions
 from ..plants import Plant
-from ..references import initial_state
+from ..references import initial_state, scaled_reference
 from ..simulation import client_map, dask_client, effort_metrics, simulate
 
 __all__ = [
@@ -401,8 +401,8 @@ def tune_baseline(
     filter: FilterSpec,
     reference: Reference = "square",
     *,
-    dt: float = 0.01,
-    t_final: float = 20.0,
+    dt: float | None = None,
+    t_final: float | None = None,
     integrator: str = "rk",
     u_limit: float | None = None,
     random_state: int = 0,
@@ -423,8 +423,14 @@ def tune_baseline(
     filter : FilterSpec
         The reference filter F: the baseline tracks y_d = F(r), the NIMC's target.
     reference : str, array or callable, default "square"
-        As in :func:`~nimc_toolbox.simulate`.
-    dt, t_final, integrator : as in :func:`~nimc_toolbox.simulate`
+        As in :func:`~nimc_toolbox.simulate`; a named square wave or sine has the
+        period of the filter's time scale (:func:`~nimc_toolbox.filters.run_scales`).
+    dt, t_final : float, optional
+        Sampling period and horizon of every run, in the plant's time unit; default
+        the filter's time scale (:func:`~nimc_toolbox.filters.run_scales`: dt = t_s /
+        150, two periods of the square wave, 1-2-5 rounded; 0.01 and 20 for t_s from
+        about 1.07 to 2.12).
+    integrator : as in :func:`~nimc_toolbox.simulate`
     u_limit : float, optional
         Input saturation of the tuned controller.
     random_state : int, default 0
@@ -466,6 +472,10 @@ def tune_baseline(
         )
     check_int(random_state, "random_state", minimum=0)
     q = plant.n_outputs
+    scales = run_scales(filter, q)
+    dt = scales.dt if dt is None else dt
+    t_final = scales.t_final if t_final is None else t_final
+    reference = scaled_reference(reference, scales.period)
     if bounds == "scaled":
         box = [
             b for per_channel in scaled_bounds(kind, plant, filter).values() for b in per_channel

@@ -52,6 +52,9 @@ from .reproduction import (
 )
 from .sweeps import (
     KINDS,
+    UNSCALED_DT,
+    UNSCALED_T_FINAL,
+    DesignedControllers,
     Fresh,
     SweepResult,
     check_sweep_folder,
@@ -76,9 +79,12 @@ __all__ = [
     "SETTINGS",
     "SITUATIONS",
     "TABLES",
+    "UNSCALED_DT",
+    "UNSCALED_T_FINAL",
     "Claim",
     "Comparison",
     "ComparisonRow",
+    "DesignedControllers",
     "Fresh",
     "MSERatio",
     "PlantSpec",

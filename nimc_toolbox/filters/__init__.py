@@ -20,11 +20,20 @@ from ._discrete import (
 )
 from ._numbered import NumberedBlock
 from ._report import FilterReport, filter_report
+from ._run_scales import (
+    PERIODS_PER_SETTLING,
+    SAMPLES_PER_SETTLING,
+    RunScales,
+    nice_value,
+    run_scales,
+)
 
 __all__ = [
     "COEFFICIENT_LIMIT",
     "EXTRA_POLE_RATIO",
     "MAX_POLE_DT",
+    "PERIODS_PER_SETTLING",
+    "SAMPLES_PER_SETTLING",
     "SETTLING_BAND",
     "DesignRule",
     "DiscreteFilter",
@@ -32,10 +41,13 @@ __all__ = [
     "FilterReport",
     "FilterSpec",
     "NumberedBlock",
+    "RunScales",
     "advance",
     "design_filter",
     "filter_report",
+    "nice_value",
     "overshoot_from_zeta",
+    "run_scales",
     "settling_time",
     "transfer_functions",
     "zeta_from_overshoot",

@@ -219,8 +219,8 @@ class DiscreteFilter:
         if fastest * self.dt > MAX_POLE_DT:
             raise InvalidParameterError(
                 f"dt = {self.dt!r} is too coarse for the filter: its fastest pole has |p| = "
-                f"{fastest:.4g} rad/s and needs |p| dt <= {MAX_POLE_DT} (dt <= "
-                f"{MAX_POLE_DT / fastest:.4g} s)"
+                f"{fastest:.4g} rad per time unit and needs |p| dt <= {MAX_POLE_DT} (dt <= "
+                f"{MAX_POLE_DT / fastest:.4g}, in the filter's time unit)"
             )
         n = self.order
         blocks = []

@@ -4,6 +4,7 @@ from ._c_source import CFiles, c_files, check_c_name
 from ._executor import WORKER_ENV, client_imap, client_map, dask_client, worker_count
 from ._logged import simulate
 from ._metrics import (
+    CHATTERING,
     RANGE_TOLERANCE,
     direction_reversals,
     effort_metrics,
@@ -20,6 +21,7 @@ from ._verdict import BOUNDED_VERDICTS, Verdict, VerdictKind, judge
 __all__ = [
     "BOUNDED_VERDICTS",
     "BOUND_SPANS",
+    "CHATTERING",
     "JIT_MIN_SAMPLES",
     "MAX_SAMPLES",
     "RANGE_TOLERANCE",

@@ -8,6 +8,7 @@ import control
 import numpy as np
 
 __all__ = [
+    "CHATTERING",
     "CHATTER_RELATIVE_THRESHOLD",
     "RANGE_TOLERANCE",
     "direction_reversals",
@@ -18,6 +19,10 @@ __all__ = [
 
 CHATTER_RELATIVE_THRESHOLD = 1e-3
 """A sign flip of Δu counts as chatter only if |Δu_k| exceeds this times max |u|."""
+
+CHATTERING = 0.1
+"""A run whose input's rate flips at more than this share of the samples chatters: its
+summary and compare's findings say so (the baseline tuner's penalty starts there too)."""
 
 
 def step_metrics(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, float]:

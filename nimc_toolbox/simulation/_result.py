@@ -15,7 +15,7 @@ import numpy as np
 
 from ..controllers import DomainEvent, EventKind
 from ._io import load_result, save_result
-from ._metrics import effort_metrics, range_excess, step_metrics
+from ._metrics import CHATTERING, effort_metrics, range_excess, step_metrics
 from ._plotting import plot_run
 from ._sensor_note import sensor_note
 from ._tables import to_dataframe, to_timeresponse
@@ -384,4 +384,12 @@ class SimResult:
         )
         if note is not None:
             status += f"; {note}"
+        elif not self.diverged and max(m["chatter"] for m in effort) > CHATTERING:
+            j = int(np.argmax([m["chatter"] for m in effort]))
+            names = list(self.inputs)
+            status += (
+                f"; the input {names[j]} chatters: its rate reverses at "
+                f"{effort[j]['chatter']:.0%} of the samples (a NIMC rings less with a lower "
+                "inner_bandwidth)"
+            )
         return f"MSE {mse}; {status}"

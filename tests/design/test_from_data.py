@@ -49,6 +49,9 @@ def test_nan_is_refused_naming_signal_and_sample():
     with pytest.raises(DataQualityError, match=r"y\[:, 0\] is not finite at sample 37") as e:
         IdentificationData(t, u, y)
     assert e.value.problem == "non_finite"
+    # a named log names the column, as the user's file does
+    with pytest.raises(DataQualityError, match=r"column 'w' in log.csv is not finite at sample 37"):
+        IdentificationData(t, u, y, input_names=("V",), output_names=("w",), source="log.csv")
 
 
 def test_constant_input_is_refused():

@@ -71,7 +71,8 @@ def test_a_sweep_says_where_an_input_left_the_plants_input_range():
     assert 0.05 < row["outside_range_q"] < 0.2 and 5.0 < row["outside_excess_q"] < 10.0
     assert row["verdict"] == "tracking"  # the output alone would not say it
     (summary,) = controller_summary(free)
-    assert summary["outside_input"] == 1
+    assert summary["outside_input"] == 1 and summary["tracking"] == 1
+    assert "| exact | 1/1 | 1 | 0 |" in report_markdown(free)
     assert summary["outside_share_max"] == pytest.approx(row["outside_range_q"])
     text = report_markdown(free)
     assert (

@@ -51,3 +51,23 @@ def test_input_scale_is_recomputed_for_other_parameter_values():
     assert first == pytest.approx([0.5 * np.sqrt(1.6) / 0.8])  # the largest holding inflow
     assert input_scale(wide) == first  # the same plant object: from the cache
     assert input_scale(wide.with_parameters(k=1.0)) == pytest.approx([np.sqrt(1.6) / 0.8])
+
+
+def test_summary_says_an_input_chatters():
+    """A run's one line says when u rings sample to sample (a user trial: chatter 0.42 and
+    the summary said only "tracking")."""
+    import dataclasses
+
+    from nimc_toolbox.simulation import CHATTERING, effort_metrics
+
+    F = design_filter(2.0, order=1)
+    run = simulate(TANK, NIMC(F, ExactInverse(TANK)), square(0.9, 1.5, 10.0), 0.01, 4.0)
+    assert "chatters" not in run.summary()
+    u = run.u.copy()
+    u[1:, 0] += 0.05 * (-1.0) ** np.arange(u.shape[0] - 1)  # a ripple at every sample
+    rung = dataclasses.replace(run, u=u)
+    chatter = effort_metrics(u[1:, 0])["chatter"]
+    assert chatter > CHATTERING
+    assert f"the input q chatters: its rate reverses at {chatter:.0%} of the samples" in (
+        rung.summary()
+    )

@@ -7,7 +7,8 @@ NIMC (§3.8 under its supervisor, :class:`~nimc_toolbox.controllers.SupervisedSt
 ``"literal"`` adds §3.8 as printed),
 a PID-FLC and a PID tuned on the nominal plant by the same cost
 (:func:`~nimc_toolbox.design.tune_baseline`, in a search box scaled to the plant, on
-the first ``TUNING_HORIZON`` seconds with ``TUNING_BUDGET``), and a nonlinear MPC with
+one period of the reference (``TUNING_PERIODS``) with ``TUNING_BUDGET``), and a nonlinear
+MPC with
 the nominal plant as its model (:class:`~nimc_toolbox.controllers.NMPC`, the fairness
 rule's horizon, grid and weights, solver ``nmpc_solver``), run
 on the nominal plant and, with ``drift``, on the drifted one. Every controller is
@@ -58,14 +59,15 @@ from ...controllers import (
 from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
 from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
-from ...filters import FilterSpec
+from ...filters import FilterSpec, run_scales
 from ...plants import Plant, StateSpacePlant
-from ...references import Reference
+from ...references import Reference, scaled_reference
 from ...simulation import SimResult, simulate
 from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
 from ._findings import comparison_findings
 from ._parallel import Task, TaskPool, default_workers
+from ._plot_view import output_view
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import (
     LABELS,
@@ -96,9 +98,11 @@ output); the shipped gains of the dissertation's plants had 234-624 runs each.""
 
 _TUNED = ("pidflc", "pid")
 
-TUNING_HORIZON = 10.0
-"""The baselines are tuned on the first ``min(t_final, TUNING_HORIZON)`` seconds (one
-period of the standard square wave: a step up and a step down)."""
+TUNING_PERIODS = 1.0
+"""The baselines are tuned on the first ``min(t_final, TUNING_PERIODS * period)`` of the
+run, ``period`` the standard square wave's in the filter's time scale
+(:func:`~nimc_toolbox.filters.run_scales`): a step up and a step down (10 s at the
+dissertation's 1.5 s settling time)."""
 
 
 @dataclass(frozen=True)
@@ -250,7 +254,7 @@ class Comparison:
         runs = {c: res for (p, c), res in self.runs.items() if p == plant}
         if not runs:
             raise InvalidParameterError(f"no runs on plant {plant!r}")
-        first = next(iter(runs.values()))
+        first = max(runs.values(), key=lambda r: len(r.t))  # y_d over the whole horizon
         q = first.y.shape[1]
         if ax is None:
             fig, axes = plt.subplots(
@@ -275,9 +279,7 @@ class Comparison:
             ax_u.set_ylabel(f"input {first.inputs[j]}")
             ax_y.set_title(f"{self.plant_name} ({plant}): output {name}")
             ax_u.set_title(f"{self.plant_name} ({plant}): input {first.inputs[j]}")
-            lo, hi = np.nanmin(first.y_d[:, j]), np.nanmax(first.y_d[:, j])
-            pad = 0.5 * (hi - lo) + 1e-9
-            ax_y.set_ylim(lo - pad, hi + pad)  # a diverged trace does not squeeze the rest
+            ax_y.set_ylim(*output_view(list(runs.values()), first, j))
             for ax in (ax_y, ax_u):
                 ax.grid(True, alpha=0.3)
                 ax.legend(loc="best", fontsize=9)
@@ -410,8 +412,8 @@ def compare(
     reference: str | Reference | np.ndarray | Callable[[float], Any],
     *,
     drift: Mapping[str, float] | None = None,
-    dt: float = 0.01,
-    t_final: float = 20.0,
+    dt: float | None = None,
+    t_final: float | None = None,
     u_limit: float | str | Sequence[Any] | None = None,
     region: Sequence[tuple[float, float]] | None = None,
     out: str | os.PathLike[str] | None = None,
@@ -440,10 +442,17 @@ def compare(
     filter : FilterSpec
         The reference filter F, of the plant's order (y_d = F(r) for every controller).
     reference : str, Reference, array or callable
-        As in :func:`~nimc_toolbox.simulate`, e.g. ``references.square(0.8, 1.6, 10)``.
+        As in :func:`~nimc_toolbox.simulate`, e.g. ``references.square(0.8, 1.6, 10)``;
+        a named ``"square"`` or ``"sine"`` has the period of the filter's time scale
+        (:func:`~nimc_toolbox.filters.run_scales`: 20/3 settling times, 1-2-5 rounded).
     drift : mapping of str to float, optional
         Parameter values of the drifted plant (``plant.with_parameters(**drift)``).
-    dt, t_final, integrator
+    dt, t_final : float, optional
+        Sampling period and horizon, in the plant's time unit. Default the filter's
+        time scale (:func:`~nimc_toolbox.filters.run_scales`): dt = t_s / 150 and two
+        periods of the standard square wave (about 2000 samples), 1-2-5 rounded; for
+        t_s from about 1.07 to 2.12 that is the earlier dt = 0.01, t_final = 20.
+    integrator
         As in :func:`~nimc_toolbox.simulate`.
     u_limit : float, sequence of (low, high) or str, optional
         Input limit of every controller (applied as the plant sees it; the NMPC plans
@@ -542,6 +551,10 @@ def compare(
         imc = {"structure": "classic", "model": plant}
         if {"exact", "fuzzy", "adaptive"} & set(controllers):
             plant.check_invertible()  # NonMinimumPhaseError: compare nmpc, pid, pidflc
+    scales = run_scales(filter, plant.n_outputs)  # the defaults in the plant's time scale
+    dt = scales.dt if dt is None else dt
+    t_final = scales.t_final if t_final is None else t_final
+    reference = scaled_reference(reference, scales.period)
     drifted = plant.with_parameters(**drift) if drift else None
     plants = {"nominal": plant} | ({"drifted": drifted} if drifted is not None else {})
     sensor = measurement_noise is not None or quantization is not None
@@ -614,7 +627,7 @@ def compare(
                         filter,
                         reference,
                         dt=dt,
-                        t_final=min(t_final, TUNING_HORIZON),
+                        t_final=min(t_final, TUNING_PERIODS * scales.period),
                         u_limit=u_limit,
                         **TUNING_BUDGET,
                     )

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ...simulation import suggested_noise_sd
+from ...simulation import CHATTERING, suggested_noise_sd
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import LABELS, ms_text
 
@@ -62,7 +62,7 @@ def comparison_findings(self: Any) -> list[str]:
                     f"{r.status.split('; relay: ', 1)[1]} (its chatter, "
                     f"{max(r.chatter):.0%}, counts only flips between adjacent samples)."
                 )
-            elif max(r.chatter) > 0.1:
+            elif max(r.chatter) > CHATTERING:
                 out.append(
                     f"{LABELS[r.controller]} chatters on the {plant} plant: "
                     f"{max(r.chatter):.0%} of the samples flip the input's rate."

@@ -11,7 +11,7 @@ import numpy as np
 from ...design import TuningResult
 from ...exceptions import NimcError
 from ...filters import filter_report
-from ...references import Reference
+from ...references import Reference, StandardReference
 
 __all__ = [
     "LABELS",
@@ -80,6 +80,8 @@ def reference_text(reference: Any, time_unit: str = "s") -> str:
     """A reference in words (its period in the plant's ``time_unit``)."""
     if isinstance(reference, str):
         return reference
+    if isinstance(reference, StandardReference):
+        return f"{reference.name} (period {reference.period:g} {time_unit})"
     if isinstance(reference, Reference):
         if reference.kind == "steps":
             return f"steps at {reference.times.tolist()} to {reference.levels.tolist()}"

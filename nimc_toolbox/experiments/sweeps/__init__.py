@@ -5,23 +5,25 @@ every finished run); :func:`load_sweep` reads one back and :func:`plot_sweep` dr
 maps.
 """
 
+from ._factories import KINDS, DesignedControllers, Fresh, plant_controllers, registered_controllers
 from ._plots import plot_sweep
 from ._report import controller_summary
 from ._sweep import (
-    KINDS,
-    Fresh,
+    UNSCALED_DT,
+    UNSCALED_T_FINAL,
     SweepResult,
     check_sweep_folder,
     grid_points,
     load_sweep,
-    plant_controllers,
-    registered_controllers,
     sample_points,
     sweep,
 )
 
 __all__ = [
     "KINDS",
+    "UNSCALED_DT",
+    "UNSCALED_T_FINAL",
+    "DesignedControllers",
     "Fresh",
     "SweepResult",
     "check_sweep_folder",

@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..._files import write_text_atomic
+from ...references import StandardReference
 from ...simulation import BOUND_SPANS
 from .._reporting import markdown_to_html
 from ._plots import plot_sweep, table_marks
@@ -52,7 +53,9 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
     Returns
     -------
     list of dict
-        ``controller``, ``runs``, ``stable`` (a bounded verdict), ``diverged``,
+        ``controller``, ``runs``, ``stable`` (a bounded verdict), ``tracking`` (of
+        those, the ones whose verdict is tracking: not stuck, inaccurate or saturated),
+        ``diverged``,
         ``unbounded`` (ran to the end but left the operating region or grew), ``failed``,
         ``mse_median``,
         ``mse_worst`` (stable runs), ``t_diverged_median``, ``u_peak_median``,
@@ -82,6 +85,7 @@ def controller_summary(result: SweepResult, output: str | None = None) -> list[d
                 "controller": name,
                 "runs": len(sub),
                 "stable": int(ok.sum()),
+                "tracking": int((good["verdict"] == "tracking").sum()) if "verdict" in good else 0,
                 "diverged": int(sub["diverged"].sum()),
                 "unbounded": int((~ok & ~sub["diverged"] & ~sub["failed"]).sum()),
                 "failed": int(sub["failed"].sum()),
@@ -224,6 +228,14 @@ def findings(result: SweepResult) -> dict[str, Any]:
     }
 
 
+def _reference_name(reference: Any, unit: str) -> str:
+    if isinstance(reference, str):
+        return reference
+    if isinstance(reference, StandardReference):
+        return f"{reference.name}, period {reference.period:g} {unit}"
+    return "custom"
+
+
 def _run_text(r: dict[str, Any], output: str, unit: str) -> str:
     if r["failed"]:
         return "failed"
@@ -264,7 +276,7 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
         f"taken from earlier parts; the runs took {result.seconds:.1f} s wall time on "
         f"{result.workers} worker(s) ({result.table['seconds'].sum():.1f} s of run time).",
         "",
-        f"Every run: reference `{s.reference if isinstance(s.reference, str) else 'custom'}`, "
+        f"Every run: reference `{_reference_name(s.reference, result.time_unit)}`, "
         f"dt = {s.dt:g} {result.time_unit} over {s.t_final:g} {result.time_unit}, integrator "
         f"`{s.integrator}`, diverged when {_bound_text(s.bound)}; the other parameters at "
         "their nominal values "
@@ -276,14 +288,15 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
     lines += [
         "## Stability",
         "",
-        f"| controller | stable | diverged | unbounded | failed | median MSE ({output}) | "
+        f"| controller | stable | of which tracking | diverged | unbounded | failed | "
+        f"median MSE ({output}) | "
         f"worst stable MSE | median time to diverge ({result.time_unit}) | median peak input | "
         "median chatter |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in f["summary"]:
         lines.append(
-            f"| {r['controller']} | {r['stable']}/{r['runs']} | {r['diverged']} "
+            f"| {r['controller']} | {r['stable']}/{r['runs']} | {r['tracking']} | {r['diverged']} "
             f"| {r['unbounded']} | {r['failed']} "
             f"| {_g(r['mse_median'])} | {_g(r['mse_worst'])} | {_g(r['t_diverged_median'])} "
             f"| {_g(r['u_peak_median'])} | {_g(r['chatter_median'])} |"

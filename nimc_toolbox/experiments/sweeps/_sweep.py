@@ -29,7 +29,6 @@ its solve time per sample.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import itertools
 import json
@@ -50,19 +49,10 @@ from tqdm.auto import tqdm
 from ..._files import FORMAT, atomic_path, strict_json, write_text_atomic
 from ..._limits import load_json, read_text_file
 from ..._validation import check_int, check_positive, require_extra
-from ...controllers import (
-    NIMC,
-    NMPC,
-    ExactInverse,
-    SupervisedStrategy,
-    checked_u_limit,
-)
-from ...design import IdentificationRecipe, baseline, identify, tune_baseline
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
-from ...filters import FilterSpec
-from ...plants import Plant, StateSpacePlant
-from .._solver import NMPC_SOLVER
-from ..reproduction import Scenario, build_controller, identify_for, plant_spec
+from ...filters import FilterSpec, run_scales
+from ...plants import Plant
+from ...references import scaled_reference
 from ._engine import (
     PartStore,
     batches,
@@ -91,20 +81,22 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = [
-    "KINDS",
-    "Fresh",
+    "UNSCALED_DT",
+    "UNSCALED_T_FINAL",
     "SweepResult",
     "check_sweep_folder",
     "grid_points",
     "load_sweep",
-    "plant_controllers",
-    "registered_controllers",
     "sample_points",
     "sweep",
 ]
 
-KINDS = ("exact", "fuzzy", "adaptive", "pidflc")
-"""The NIMC and FLC controllers a map compares by default."""
+
+UNSCALED_DT = 0.01
+"""A sweep's sampling period without a filter to scale it by (the earlier default)."""
+
+UNSCALED_T_FINAL = 20.0
+"""A sweep's horizon without a filter to scale it by (the earlier default)."""
 
 SAMPLERS = ("sobol", "lhs")
 MANIFEST = "sweep.json"
@@ -114,168 +106,6 @@ def _is_dask_client(obj: Any) -> bool:
     """Whether ``obj`` is a ``distributed.Client`` (none exists before distributed is imported)."""
     mod = sys.modules.get("distributed")
     return mod is not None and isinstance(obj, mod.Client)
-
-
-@dataclass(frozen=True)
-class Fresh:
-    """A picklable controller factory: a deep copy of ``prototype`` for every run.
-
-    Attributes
-    ----------
-    prototype : Controller
-        E.g. ``NIMC(F, identification.inverse, adaptation=Adaptation())``; it is never
-        run itself (a sweep ships a pickled copy of it to each task anyway).
-    """
-
-    prototype: Any
-
-    def __call__(self) -> Any:
-        """A fresh controller."""
-        return copy.deepcopy(self.prototype)
-
-
-def registered_controllers(
-    name: str,
-    kinds: Sequence[str] = KINDS,
-    *,
-    setting: str = "realistic",
-    progress: Callable[[str], None] | None = None,
-) -> dict[str, Fresh]:
-    """The reproduction's controllers of a registered plant, as sweep factories.
-
-    The controllers are those of ``nimc reproduce`` (:func:`build_controller`), designed
-    on the plant's first table (Table 4.1); "fuzzy" and "adaptive" share one fuzzy
-    inverse, identified here once (:func:`identify_for`).
-
-    Parameters
-    ----------
-    name : str
-        A registered plant (:func:`~nimc_toolbox.experiments.plant_names`).
-    kinds : sequence of str
-        Among ``"exact"``, ``"fuzzy"``, ``"adaptive"``, ``"pidflc"``, ``"pid"``,
-        ``"nmpc"`` (the Table 4.1 plant as its model, the fairness rule, solver
-        :data:`~nimc_toolbox.experiments.reproduction._builders.NMPC_SOLVER`).
-    setting : {"realistic", "dissertation"}
-    progress : callable, optional
-        Told ``progress("identifying ...")`` before the identification.
-
-    Returns
-    -------
-    dict of str to Fresh
-    """
-    spec = plant_spec(name)
-    sc = Scenario(name, spec.tables[0])
-    ident = None
-    if {"fuzzy", "adaptive"} & set(kinds):
-        if progress is not None:
-            progress(f"identifying the fuzzy inverse of {name} (table {spec.tables[0]})")
-        ident = identify_for(spec, setting)
-    return {k: Fresh(build_controller(k, sc, setting, ident)) for k in kinds}
-
-
-def plant_controllers(
-    plant: Plant,
-    filter: FilterSpec,
-    kinds: Sequence[str] = KINDS,
-    *,
-    reference: Any = "square",
-    structure: list | None = None,
-    tuned: Mapping[str, Mapping[str, list[float]]] | None = None,
-    integrator: str = "rk_checked",
-    nmpc_solver: str = NMPC_SOLVER,
-    progress: Callable[[str], None] | None = None,
-    dt: float | None = None,
-    recipe: IdentificationRecipe | None = None,
-    u_limit: float | str | Sequence[Any] | None = None,
-) -> dict[str, Fresh]:
-    """NIMC, baseline and NMPC controllers designed on ``plant``, as sweep factories.
-
-    Parameters
-    ----------
-    plant : Plant
-        The nominal plant every controller is designed on.
-    filter : control.TransferFunction or sequence of them
-        The reference filter F.
-    kinds : sequence of str
-        ``"exact"`` (NIMC with the exact inverse of ``plant``), ``"fuzzy"`` (NIMC with a
-        fuzzy inverse identified on ``plant``), ``"adaptive"`` (the same with
-        ``Adaptation()``), ``"pidflc"``, ``"pid"`` (with the gains in ``tuned``, else
-        tuned here by :func:`~nimc_toolbox.design.tune_baseline` on ``reference``:
-        minutes per controller), ``"nmpc"`` (:class:`~nimc_toolbox.controllers.NMPC`
-        with ``plant`` as its model, the fairness rule, solver ``nmpc_solver``).
-    reference : str, array or callable
-        The reference a baseline is tuned on.
-    structure : list of lists of (channel, level), optional
-        The fuzzy inverse's inputs (:func:`~nimc_toolbox.design.identify`).
-    tuned : mapping, optional
-        Baseline kind -> per-channel gains.
-    integrator : str, default "rk_checked"
-        The identification runs' integrator (RK4 checked against CVODES, compiled; see
-        :func:`~nimc_toolbox.simulate`).
-    nmpc_solver : {"sqp-rti", "ipopt"}, default ``NMPC_SOLVER``
-    progress : callable, optional
-        Told what is being designed.
-    dt : float, optional
-        The sweep's sampling period: the identification's and the tuning's (default:
-        the recipe's own, else the filter's settling time / 150).
-    recipe : IdentificationRecipe, optional
-        The identification's settings (its ``dt`` and ``integrator``, when unset, are
-        this call's).
-    u_limit : float, str or sequence of (low, high), optional
-        The actuator's limits for every controller, its identification and its tuning,
-        as :func:`~nimc_toolbox.experiments.compare` takes them (``"0:5"``,
-        ``[(0, 5)]``; a one-sided pump cannot be written as one magnitude).
-
-    Returns
-    -------
-    dict of str to Fresh
-    """
-    u_limit = checked_u_limit(u_limit, len(plant.inputs))  # before any design
-    lim = {} if u_limit is None else {"u_limit": u_limit}
-    out: dict[str, Fresh] = {}
-    inverse = None
-    for kind in kinds:
-        if kind == "exact" and isinstance(plant, StateSpacePlant):  # on the model's state
-            out[kind] = Fresh(
-                NIMC(filter, ExactInverse(plant), structure="classic", model=plant, **lim)
-            )
-        elif kind == "exact":
-            out[kind] = Fresh(NIMC(filter, ExactInverse(plant), **lim))
-        elif kind in ("fuzzy", "adaptive") and isinstance(plant, StateSpacePlant):
-            raise InvalidParameterError(
-                f"{plant.name!r} is a state-space plant: identify its learned inverse with "
-                "design.identify_state(plant, filter, dt=...) (dt in the plant's time unit) "
-                "and pass NIMC(filter, result.inverse, structure='classic', model=plant) "
-                "as a controller"
-            )
-        elif kind in ("fuzzy", "adaptive"):
-            if inverse is None:
-                if progress is not None:
-                    progress(f"identifying the fuzzy inverse of {plant.name}")
-                base = recipe if recipe is not None else IdentificationRecipe()
-                base = dataclasses.replace(
-                    base,
-                    integrator=integrator if recipe is None else base.integrator,
-                    dt=base.dt if base.dt is not None else dt,
-                )
-                inverse = identify(plant, filter, base, structure=structure, **lim).inverse
-            adaptation = SupervisedStrategy() if kind == "adaptive" else None
-            out[kind] = Fresh(NIMC(filter, inverse, adaptation=adaptation, **lim))
-        elif kind in ("pidflc", "pid"):
-            gains = (tuned or {}).get(kind)
-            if gains is None:
-                if progress is not None:
-                    progress(f"tuning the {kind} baseline on {plant.name}")
-                extra = {} if dt is None else {"dt": dt}
-                gains = tune_baseline(kind, plant, filter, reference, **extra, **lim).gains
-            out[kind] = Fresh(baseline(kind, plant, dict(gains), filter, **lim))
-        elif kind == "nmpc":
-            out[kind] = Fresh(NMPC(filter, plant, solver=nmpc_solver, **lim))
-        else:
-            raise InvalidParameterError(
-                f"controller kinds are exact, fuzzy, adaptive, pidflc, pid, nmpc; got {kind!r}"
-            )
-    return out
 
 
 def grid_points(parameters: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
@@ -514,8 +344,9 @@ def sweep(
     parameters: Mapping[str, Any],
     reference: Any = "square",
     *,
-    dt: float = 0.01,
-    t_final: float = 20.0,
+    dt: float | None = None,
+    t_final: float | None = None,
+    filter: FilterSpec | None = None,
     samples: int | None = None,
     seed: int = 0,
     sampler: str = "sobol",
@@ -545,9 +376,17 @@ def sweep(
         names ``"noise_sd"`` and ``"quantization"`` sweep the sensor instead
         (:data:`~nimc_toolbox.experiments.sweeps._tasks.SENSOR_AXES`).
     reference : str, array or callable, default "square"
-        As :func:`~nimc_toolbox.simulation.simulate` takes it.
-    dt, t_final : float
-        Sampling period and horizon of every run (s).
+        As :func:`~nimc_toolbox.simulation.simulate` takes it; with a filter (below) a
+        named square wave or sine has the period of its time scale.
+    dt, t_final : float, optional
+        Sampling period and horizon of every run, in the plant's time unit. Default
+        the filter's time scale (:func:`~nimc_toolbox.filters.run_scales`: dt = t_s /
+        150 and two periods of the square wave, 1-2-5 rounded; 0.01 and 20 for t_s from
+        about 1.07 to 2.12); without a filter 0.01 and 20.
+    filter : FilterSpec, optional
+        The reference filter whose settling time sets those defaults; default the one
+        ``controllers`` carries (:class:`DesignedControllers`, from
+        :func:`plant_controllers` or :func:`registered_controllers`).
     samples : int, optional
         Draw this many points in the ``parameters`` ranges (Monte Carlo).
     seed : int, default 0
@@ -604,6 +443,14 @@ def sweep(
             f"client must be None, 'serial', a scheduler address or a distributed.Client, "
             f"got {client!r}"
         )
+    scale_filter = filter if filter is not None else getattr(controllers, "filter", None)
+    if scale_filter is not None:
+        scales = run_scales(scale_filter, plant.n_outputs)
+        dt = scales.dt if dt is None else dt
+        t_final = scales.t_final if t_final is None else t_final
+        reference = scaled_reference(reference, scales.period)
+    dt = UNSCALED_DT if dt is None else dt
+    t_final = UNSCALED_T_FINAL if t_final is None else t_final
     factories = _check_controllers(controllers)
     settings = SweepSettings(
         reference,

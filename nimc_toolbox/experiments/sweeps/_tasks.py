@@ -36,7 +36,7 @@ from ..._threads import one_blas_thread
 from ..._validation import require_extra
 from ...exceptions import InvalidParameterError
 from ...plants import Plant
-from ...references import Reference
+from ...references import Reference, StandardReference
 from ...simulation import SimResult, effort_metrics, simulate, step_metrics
 from .._solver import solver_record
 
@@ -151,6 +151,8 @@ def reference_identity(reference: Any) -> str:
     """
     if isinstance(reference, str):
         return reference
+    if isinstance(reference, StandardReference):
+        return f"{reference.name}:{float(reference.period)!r}"
     if isinstance(reference, Reference):
         parts = [reference.kind, repr(float(reference.period))]
         for arr in (reference.a, reference.b, reference.times, reference.levels):
