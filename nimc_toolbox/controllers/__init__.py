@@ -19,6 +19,7 @@ from ._learning import LearningPairs
 from ._lift import LiftedStep, lift_constants
 from ._limits import ULimit, checked_u_limit, input_limits, u_limit_from_text
 from ._nimc import NIMC, Formulation, Structure
+from ._pair_filter import FilteredPairs, pair_filter_rule
 from ._pid import PID
 from ._pidflc import PIDFLC, macvicar_whelan
 from ._protocols import (
@@ -63,6 +64,7 @@ __all__ = [
     "Event",
     "EventKind",
     "ExactInverse",
+    "FilteredPairs",
     "Formulation",
     "FuzzyInverse",
     "Instrumented",
@@ -98,6 +100,7 @@ __all__ = [
     "inverse_structure",
     "lift_constants",
     "macvicar_whelan",
+    "pair_filter_rule",
     "realized_features",
     "realized_weights",
     "robust_features",

@@ -65,6 +65,7 @@ from ..exceptions import InvalidParameterError
 
 __all__ = [
     "EVENT_CODES",
+    "PAIR_KINDS",
     "Adaptation",
     "Event",
     "EventKind",
@@ -72,6 +73,9 @@ __all__ = [
     "StabilityMonitor",
     "output_scale",
 ]
+
+PAIR_KINDS = ("window", "filter")
+"""``Adaptation.pairs``: differences of the measurement, or a state-variable filter."""
 
 
 class ResetMode(str, Enum):
@@ -126,6 +130,17 @@ class Adaptation:
         No learning while max_i |d_i| / s_i <= ``dead_zone`` (e.g. a few times the
         measurement noise's standard deviation over the span), >= 0. None: off (the
         dissertation's strategy).
+    pairs : {"window", "filter"}, default "window"
+        Where the learning pairs' derivatives come from. "window": differences of the
+        measured outputs (eq 3.26, or the robust formulation's window, Savitzky–Golay
+        smoothed by ``learning_smoothing``;
+        :class:`~nimc_toolbox.controllers._learning.LearningPairs`). "filter": y and u
+        through the same low-pass w^(n+1) / (s + w)^(n+1), derivatives read from its
+        states, no differencing (:mod:`~nimc_toolbox.controllers._pair_filter`).
+    pair_bandwidth : float or None, default None
+        w of the "filter" pairs as a multiple of the reference filter's fastest pole,
+        > 0. None: :func:`~nimc_toolbox.controllers._pair_filter.pair_filter_rule`
+        (from the sensor's noise when the NIMC is given ``noise_sd``).
     """
 
     K: float = 1.05
@@ -142,8 +157,14 @@ class Adaptation:
     recheck: bool = False
     scale: float | tuple[float, ...] | None = None
     dead_zone: float | None = None
+    pairs: str = "window"
+    pair_bandwidth: float | None = None
 
     def __post_init__(self) -> None:
+        if self.pairs not in PAIR_KINDS:
+            raise InvalidParameterError(f"pairs must be one of {PAIR_KINDS}, got {self.pairs!r}")
+        if self.pair_bandwidth is not None:
+            check_positive(self.pair_bandwidth, "pair_bandwidth")
         if self.scale is not None:
             values = np.atleast_1d(np.asarray(self.scale, dtype=float))
             if values.ndim != 1 or not np.all(np.isfinite(values)) or not np.all(values > 0):

@@ -63,6 +63,10 @@ class LearningPairs:
         """D^(i) = sum_s W[i, s] y_s: W of shape (n + 1, window), dt folded in (a copy)."""
         return self._W.copy()
 
+    def noise_gains(self) -> np.ndarray:
+        """Sd of each derivative of the pair per unit white noise on y: ||W_i||, (n + 1,)."""
+        return np.linalg.norm(self._W, axis=1)
+
     @property
     def outputs(self) -> np.ndarray:
         """The window of measured outputs, oldest first, of shape (window, q) (a copy)."""

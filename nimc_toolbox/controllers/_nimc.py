@@ -417,14 +417,11 @@ class NIMC(IOSystemExport):
             self._active = self.adapted_inverse = copy.deepcopy(self.inverse)
             self.law.reset(
                 AdaptationContext(
-                    dt,
-                    y0.copy(),
-                    self._active,
-                    self.n,
-                    self.formulation.value,
-                    self.a0,
+                    *(dt, y0.copy(), self._active, self.n, self.formulation.value, self.a0),
                     pair_smoothing=pairs,
                     output_span=operating_span(self.inverse),
+                    filter_speed=self.discrete_filter.fastest_pole,
+                    noise_sd=self.noise_sd,
                 )
             )
 

@@ -233,6 +233,11 @@ class AdaptationContext:
     output_span : numpy.ndarray of shape (q,) or None
         Width of the loop's operating range per output (the inverse's
         ``operating_range``), the unit of relative thresholds; None if unknown.
+    filter_speed : float or None
+        The reference filter's fastest pole (1 / time unit), the scale of the
+        "filter" learning pairs' speed; None if unknown.
+    noise_sd : numpy.ndarray of shape (q,) or None
+        The sensor's noise sd the controller was given (output units); None: not given.
     """
 
     dt: float
@@ -243,6 +248,8 @@ class AdaptationContext:
     a0: float = 1.0
     pair_smoothing: int = 0
     output_span: np.ndarray | None = None
+    filter_speed: float | None = None
+    noise_sd: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -17,12 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import UnitScaleWarning
+from ..exceptions import InvalidParameterError, UnitScaleWarning
 from ._adaptation import Adaptation, Event, StabilityMonitor, output_scale
 from ._learning import LearningPairs
+from ._pair_filter import FilteredPairs, pair_filter_rule
 from ._protocols import AdaptationContext, AdaptiveInverse, CovarianceReset
 
-__all__ = ["AdaptiveStrategy"]
+__all__ = ["AdaptiveStrategy", "learning_pairs"]
 
 
 def _in_output_units(settings: Adaptation, scale: np.ndarray) -> Adaptation:
@@ -43,6 +44,39 @@ def _in_output_units(settings: Adaptation, scale: np.ndarray) -> Adaptation:
         dead_zone=times(settings.dead_zone),
         scale=1.0,
     )
+
+
+def learning_pairs(
+    settings: Adaptation, context: AdaptationContext, scale: np.ndarray
+) -> LearningPairs | FilteredPairs:
+    """The run's learning pairs: ``settings.pairs`` "window" or "filter" (its w by the rule).
+
+    Parameters
+    ----------
+    settings : Adaptation
+    context : AdaptationContext
+    scale : numpy.ndarray of shape (q,)
+        The output scale s_i (the noise rule's unit).
+
+    Returns
+    -------
+    LearningPairs or FilteredPairs
+    """
+    if settings.pairs == "window":
+        smoothing = getattr(context, "pair_smoothing", 0)
+        return LearningPairs(
+            context.order, context.formulation, context.dt, context.y0, smoothing=smoothing
+        )
+    speed = getattr(context, "filter_speed", None)
+    if speed is None:
+        raise InvalidParameterError(
+            "Adaptation(pairs='filter') needs the reference filter's speed in the "
+            "AdaptationContext (filter_speed), got None"
+        )
+    sd = getattr(context, "noise_sd", None)
+    relative = None if sd is None else float(np.max(np.asarray(sd, dtype=float) / scale))
+    w = pair_filter_rule(context.order, context.dt, speed, relative, settings.pair_bandwidth)
+    return FilteredPairs(context.order, context.dt, context.y0, w)
 
 
 class AdaptiveStrategy:
@@ -83,13 +117,7 @@ class AdaptiveStrategy:
         self.monitor.reset()
         self.dt = context.dt
         self.inverse = context.inverse
-        self._pairs = LearningPairs(
-            context.order,
-            context.formulation,
-            context.dt,
-            context.y0,
-            smoothing=getattr(context, "pair_smoothing", 0),
-        )
+        self._pairs = learning_pairs(self.settings, context, self.scale)
         self._e = np.zeros_like(y0)
         self._can_learn = isinstance(self.inverse, AdaptiveInverse)
         self._adapting = False
@@ -116,7 +144,7 @@ class AdaptiveStrategy:
         self._pairs.add_input(u, usable=not saturated)
 
     @property
-    def pairs(self) -> LearningPairs:
+    def pairs(self) -> LearningPairs | FilteredPairs:
         """The learning-pair window of the current run (after :meth:`reset`)."""
         return self._pairs
 

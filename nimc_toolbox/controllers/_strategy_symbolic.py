@@ -37,10 +37,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..exceptions import RLSWindupWarning
+from ..exceptions import NotCompilableError, RLSWindupWarning
 from ..fuzzy import windup_message
 from ._adaptation import Adaptation, Event, EventKind, ResetMode
 from ._fuzzy_inverse import FuzzyInverse
+from ._learning import LearningPairs
 from ._step_function import RLSBlock, SignalSlot, split_state
 from ._strategy import AdaptiveStrategy
 
@@ -78,6 +79,12 @@ class SymbolicStrategy:
         self.settings: Adaptation = law.effective_settings  # one scale folded in
         self.q, self.n = q, n
         pairs = law.pairs
+        if not isinstance(pairs, LearningPairs):
+            raise NotCompilableError(
+                "Adaptation(pairs='filter') (the state-variable filter's learning pairs) "
+                "is not part of the compiled step yet; the adaptive NIMC with it runs on "
+                "the Python path"
+            )
         self.W = pairs.weights
         self.lead = pairs.lead
         self.window = self.W.shape[1]

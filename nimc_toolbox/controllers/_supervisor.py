@@ -217,9 +217,9 @@ class SupervisedStrategy:
                 self._ranges.append(np.column_stack([rng[:, 0] - pad, rng[:, 1] + pad]))
         self._feature_noise = None
         if self.supervision.noise_sd is not None:
-            W = self.strategy.pairs.weights  # (n + 1, window), dt folded in
+            gains = self.strategy.pairs.noise_gains()  # (n + 1,): ||W_i|| for a window
             sd = np.broadcast_to(np.asarray(self.supervision.noise_sd, float), context.y0.shape)
-            self._feature_noise = sd[:, None] * np.linalg.norm(W, axis=1)[None, :]  # (q, n+1)
+            self._feature_noise = sd[:, None] * gains[None, :]  # (q, n+1)
             self.n_skipped["noise"] = 0
         self._err_adapted = 0.0
         self._err_fixed = 0.0
