@@ -229,6 +229,36 @@ class FilteredPairs:
         self.memory = math.ceil((k + 3.0 * math.sqrt(k)) / (self.speed * dt))
         self._wait = self.memory
 
+    @property
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Phi, G0, G1) of :func:`filter_matrices` for this w Δt (copies)."""
+        return self._Phi.copy(), self._G0.copy(), self._G1.copy()
+
+    @property
+    def scale(self) -> np.ndarray:
+        """w^i, i = 0 .. n: D_i = w^i ξ_i, shape (n + 1,) (a copy)."""
+        return self._scale.copy()
+
+    def state(self) -> np.ndarray:
+        """The window's state for the compiled step, shape (2 k q + 2 q + 2,).
+
+        In order: ξ of the output filter (k x q, column by column), y_{k-1}, ξ of the
+        input filter (zeros before the first input), the input held now, samples left
+        to wait, and whether an input has acted (1.0 or 0.0).
+        """
+        q = self._xy.shape[1]
+        xu = np.zeros((self.k, q)) if self._xu is None else self._xu
+        u = np.zeros(q) if self._u is None else self._u
+        return np.concatenate(
+            [
+                self._xy.ravel(order="F"),
+                self._y_prev,
+                xu.ravel(order="F"),
+                u,
+                [float(self._wait), 0.0 if self._u is None else 1.0],
+            ]
+        )
+
     def noise_gains(self) -> np.ndarray:
         """Sd of each derivative of the pair per unit white noise on y, shape (n + 1,)."""
         return pair_noise_gains(self.order, self.speed, self.dt, self.k)

@@ -14,7 +14,9 @@ adaptive run is one ``mapaccum`` like a fixed one
 
 The law's state s, in order: the monitor (a, samples of hold left, "large", "adapting",
 maxd, maxe), e_{k-1}, the learning window of measured outputs (oldest first, row by
-row), the lead + 1 newest inputs (oldest first) and their "usable" flags, then per FBF
+row), the lead + 1 newest inputs (oldest first) and their "usable" flags (with
+``Adaptation(pairs="filter")`` these three blocks are the state-variable filter's,
+:mod:`~nimc_toolbox.controllers._pair_filter_symbolic`), then per FBF
 model theta (L), the covariance Q (L x L, column by column: it is symmetric, and it is
 updated by the very formula of ``rls_update``, ``(Q - a a^T) / lam`` with
 ``a = Q p / sqrt(lam + p^T Q p)``, so it stays as symmetric as the Python path keeps
@@ -42,6 +44,8 @@ from ..fuzzy import windup_message
 from ._adaptation import Adaptation, Event, EventKind, ResetMode
 from ._fuzzy_inverse import FuzzyInverse
 from ._learning import LearningPairs
+from ._pair_filter import FilteredPairs
+from ._pair_filter_symbolic import SymbolicPairFilter
 from ._step_function import RLSBlock, SignalSlot, split_state
 from ._strategy import AdaptiveStrategy
 
@@ -79,15 +83,17 @@ class SymbolicStrategy:
         self.settings: Adaptation = law.effective_settings  # one scale folded in
         self.q, self.n = q, n
         pairs = law.pairs
-        if not isinstance(pairs, LearningPairs):
+        self.filtered: SymbolicPairFilter | None = None
+        if isinstance(pairs, FilteredPairs):
+            self.filtered = SymbolicPairFilter(pairs, q)
+        elif not isinstance(pairs, LearningPairs):
             raise NotCompilableError(
-                "Adaptation(pairs='filter') (the state-variable filter's learning pairs) "
-                "is not part of the compiled step yet; the adaptive NIMC with it runs on "
-                "the Python path"
+                f"learning pairs {type(pairs).__name__} are not part of the compiled step"
             )
-        self.W = pairs.weights
-        self.lead = pairs.lead
-        self.window = self.W.shape[1]
+        else:
+            self.W = pairs.weights
+            self.lead = pairs.lead
+            self.window = self.W.shape[1]
         self.can_learn = law.can_learn
         self.rules = [int(L) for L in inverse.n_rules]
         self.lam = float(self.settings.forgetting)
@@ -117,8 +123,11 @@ class SymbolicStrategy:
         return int(self.x0.size)
 
     def _sizes(self, staged: bool = False) -> list[int]:
-        q, m = self.q, self.lead + 1
-        sizes = [N_MONITOR, q, self.window * q, m * q, m]
+        if self.filtered is not None:
+            sizes = [N_MONITOR, self.q, *self.filtered.sizes]
+        else:
+            q, m = self.q, self.lead + 1
+            sizes = [N_MONITOR, q, self.window * q, m * q, m]
         for L in self.rules:
             sizes += [L, 0 if staged else L * L, 2]
         return sizes
@@ -169,17 +178,20 @@ class SymbolicStrategy:
 
     def _initial_state(self, law: AdaptiveStrategy, inverse: FuzzyInverse) -> np.ndarray:
         mon = law.monitor
-        m = self.lead + 1
-        recent = ([None] * m + law.pairs.inputs)[-m:]
-        u_buf = np.concatenate([np.zeros(self.q) if u is None else u for u in recent])
-        ok = np.array([0.0 if u is None else 1.0 for u in recent])
         parts = [
             np.array([mon.a, mon.hold_left, mon.large, mon.adapting, mon.maxd, mon.maxe], float),
             law.last_error.reshape(self.q),
-            law.pairs.outputs.ravel(),
-            u_buf,
-            ok,
         ]
+        if self.filtered is not None:
+            parts += self.filtered.initial(law.pairs)
+        else:
+            m = self.lead + 1
+            recent = ([None] * m + law.pairs.inputs)[-m:]
+            parts += [
+                law.pairs.outputs.ravel(),
+                np.concatenate([np.zeros(self.q) if u is None else u for u in recent]),
+                np.array([0.0 if u is None else 1.0 for u in recent]),
+            ]
         for model in inverse.models:
             parts += [
                 np.asarray(model.theta_, dtype=float).ravel(),
@@ -321,19 +333,24 @@ class SymbolicStrategy:
         request : casadi.MX
             Per model (flag, target, p (L)): the RLS step to take (flag 1: update).
         """
-        q, w = self.q, self.window
         mon, e_prev, ybuf, ubuf, ok, *models = self._split(s, staged)
-        Y = ca.reshape(ybuf, q, w).T  # (window, q), oldest first
-        Y = ca.vertcat(Y[1:, :], y.T) if w > 1 else y.T
-        D_pair = ca.mtimes(ca.DM(self.W), Y).T  # (q, n + 1)
-        u_pair = ubuf[:q]
-        pair_ok = ok[0]
+        if self.filtered is not None:
+            (ybuf, ubuf, ok), D_pair, u_pair, pair_ok = self.filtered.observe(ybuf, ubuf, ok, y)
+            window = ybuf
+        else:
+            q, w = self.q, self.window
+            Y = ca.reshape(ybuf, q, w).T  # (window, q), oldest first
+            Y = ca.vertcat(Y[1:, :], y.T) if w > 1 else y.T
+            D_pair = ca.mtimes(ca.DM(self.W), Y).T  # (q, n + 1)
+            u_pair = ubuf[:q]
+            pair_ok = ok[0]
+            window = ca.vec(Y.T)
         mon_next, a, pcf, adapting, mask, event_pcf, update = self._monitor(mon, d, e_prev, pair_ok)
         flag = ca.if_else(update, 1, 0)
         request = ca.vertcat(
             *[ca.vertcat(flag, u_pair[i], self.basis[i](D_pair)) for i in range(len(self.rules))]
         )
-        s_mid = ca.vertcat(mon_next, e_prev, ca.vec(Y.T), ubuf, ok, *models)
+        s_mid = ca.vertcat(mon_next, e_prev, window, ubuf, ok, *models)
         signals = {"pcf": pcf, "adapting": adapting, "event_mask": mask, EVENT_PCF: event_pcf}
         return s_mid, a, signals, request
 
@@ -429,9 +446,12 @@ class SymbolicStrategy:
         q = self.q
         mon, _, ybuf, ubuf, ok, *models = self._split(s, staged)
         usable = ca.logic_not(ca.sum1(limited) > 0)
-        # [i:, 0], not [i:]: CasADi slices a 1 x 1 MX with [1:] to 1 x 0 (a window of one)
-        ubuf = ca.vertcat(ubuf[q:, 0], u)
-        ok = ca.vertcat(ok[1:, 0], usable)
+        if self.filtered is not None:
+            ubuf, ok = self.filtered.keep_input(ubuf, ok, u, usable)
+        else:
+            # [i:, 0], not [i:]: CasADi slices a 1 x 1 MX with [1:] to 1 x 0 (a window of one)
+            ubuf = ca.vertcat(ubuf[q:, 0], u)
+            ok = ca.vertcat(ok[1:, 0], usable)
         return ca.vertcat(mon, e, ybuf, ubuf, ok, *models)
 
     @staticmethod

@@ -20,7 +20,7 @@ from nimc_toolbox.controllers._pair_filter import (
     pair_noise_gains,
 )
 from nimc_toolbox.design import IdentificationRecipe, identify
-from nimc_toolbox.exceptions import InvalidParameterError, NonFiniteError, NotCompilableError
+from nimc_toolbox.exceptions import InvalidParameterError, NonFiniteError
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
 from nimc_toolbox.references import square
@@ -184,10 +184,36 @@ def test_filtered_pairs_keep_the_literal_adaptive_loop_learning_through_an_encod
     assert isinstance(c.law.pairs, FilteredPairs)
 
 
-def test_the_default_pairs_are_the_window_and_filter_pairs_run_on_the_python_path(inverse):
+def test_the_default_pairs_are_the_window(inverse):
     _, c = adaptive_run(inverse, "window", None, t_final=0.1)
     assert isinstance(c.law.pairs, LearningPairs)
-    res, c = adaptive_run(inverse, "filter", None, t_final=0.5)
-    assert res.meta["engine"] == "python"
-    with pytest.raises(NotCompilableError, match="pairs='filter'"):
-        adaptive_run(inverse, "filter", None, engine="casadi", t_final=0.1)
+    assert Adaptation().pairs == "window"
+
+
+@pytest.mark.parametrize("jit", [None, False])
+def test_compiled_and_python_engines_agree_on_the_filter_pairs_with_the_same_seed(inverse, jit):
+    # 3 s at 1e-3 rad: the learning transient, RLS steps and events included
+    py, cp = adaptive_run(inverse, "filter", 1e-3, engine="python", t_final=3.0)
+    F, inv = inverse
+    cc = NIMC(F, copy.deepcopy(inv), adaptation=Adaptation(pairs="filter"))
+    co = simulate(
+        seed_plant("pendulum", "4.2"),
+        cc,
+        square(-0.2, 0.2, 10.0),
+        DT,
+        3.0,
+        "rk",
+        measurement_noise=1e-3,
+        seed=1,
+        engine="casadi",
+        jit=jit,
+    )
+    assert co.meta["engine"].startswith("casadi")
+    steps = sum(m.n_updates_ for m in cp.adapted_inverse.models)
+    assert steps > 50
+    assert sum(m.n_updates_ for m in cc.adapted_inverse.models) == steps
+    np.testing.assert_allclose(co.u, py.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(co.y, py.y, rtol=0, atol=1e-12)
+    for m, mp in zip(cc.adapted_inverse.models, cp.adapted_inverse.models, strict=True):
+        np.testing.assert_allclose(m.theta_, mp.theta_, rtol=0, atol=1e-8)
+    assert [(e.k, e.kind) for e in cc.law.events] == [(e.k, e.kind) for e in cp.law.events]
