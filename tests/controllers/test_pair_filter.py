@@ -107,6 +107,20 @@ def test_a_linear_plants_filtered_pair_satisfies_its_equation():
     assert np.max(np.abs(res)) < 5e-3
 
 
+def test_no_pair_while_the_filters_remember_their_start_or_a_limited_input():
+    P = FilteredPairs(2, DT, np.zeros(1), 30.0)
+    m = P.memory
+    assert m == math.ceil((3 + 3 * math.sqrt(3)) / (30.0 * DT))
+    got = []
+    for j in range(3 * m):
+        got.append(P.add_output(np.zeros(1)) is not None)
+        P.add_input(np.ones(1), usable=(j != 2 * m))
+    first = got.index(True)
+    assert first == m + 1  # the first output only starts the window; then m samples
+    assert all(got[first : 2 * m + 1])
+    assert not any(got[2 * m + 1 : 3 * m + 1])  # the limited input's memory
+
+
 def test_the_noise_gain_is_the_continuous_formula_at_a_small_step():
     for n in (1, 2, 3):
         g = pair_noise_gains(n, 5.0, DT)  # w Δt = 0.05
