@@ -15,7 +15,7 @@ Each with ``pairs="window"`` (the default) and ``pairs="filter"`` (w by
 ``pair_filter_rule``: from σ under ``noise_sd``, 10 filter speeds in the literal loop).
 MSE against the true output (over span² on the own plants), u peak, chatter; seed 1.
 
-Run: ``PYTHONPATH=.:benchmarks python benchmarks/noise_pairs.py [case ...]`` (about 3
+Run: ``PYTHONPATH=. python benchmarks/noise_pairs.py [case ...]`` (about 3
 minutes for all); prints a markdown table.
 """
 
@@ -25,9 +25,12 @@ import copy
 import math
 import sys
 import warnings
+from pathlib import Path
 
 import nimc_toolbox as nt
 from nimc_toolbox.controllers import NIMC, Adaptation
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from noise_goals import CASES
 
 
