@@ -231,3 +231,32 @@ def test_compiled_and_python_engines_agree_on_the_filter_pairs_with_the_same_see
     for m, mp in zip(cc.adapted_inverse.models, cp.adapted_inverse.models, strict=True):
         np.testing.assert_allclose(m.theta_, mp.theta_, rtol=0, atol=1e-8)
     assert [(e.k, e.kind) for e in cc.law.events] == [(e.k, e.kind) for e in cp.law.events]
+
+
+def test_a_mimo_run_with_filter_pairs_compiles_to_the_same_loop():
+    # the robot: two outputs, two FBF models (the filters' k x q states column by column)
+    from nimc_toolbox.controllers import inverse_structure
+
+    F = design_filter(4 / (0.9 * 4.5), 0.9, rule="dissertation")
+    robot = seed_plant("cylindrical_robot")
+    recipe = IdentificationRecipe.dissertation(n_mf=3, integrator="rk")
+    inv = identify(robot, F, recipe, structure=inverse_structure(robot)).inverse
+    out = []
+    for engine in ("python", "casadi"):
+        c = NIMC(F, copy.deepcopy(inv), adaptation=Adaptation(pairs="filter"))
+        res = simulate(
+            seed_plant("cylindrical_robot", "4.3"),
+            c,
+            "square",
+            DT,
+            3.0,
+            "rk",
+            engine=engine,
+            measurement_noise=1e-3,
+            seed=1,
+        )
+        out.append((res, [m.n_updates_ for m in c.adapted_inverse.models]))
+    (py, n_py), (co, n_co) = out
+    assert co.meta["engine"].startswith("casadi")
+    assert n_py == n_co and min(n_py) > 50
+    np.testing.assert_allclose(co.u, py.u, rtol=0, atol=1e-8)
