@@ -136,7 +136,8 @@ class Adaptation:
         smoothed by ``learning_smoothing``;
         :class:`~nimc_toolbox.controllers._learning.LearningPairs`). "filter": y and u
         through the same low-pass w^(n+1) / (s + w)^(n+1), derivatives read from its
-        states, no differencing (:mod:`~nimc_toolbox.controllers._pair_filter`).
+        states, no differencing (:mod:`~nimc_toolbox.controllers._pair_filter`;
+        ``learning_smoothing`` then has no effect). Compiled like the window.
     pair_bandwidth : float or None, default None
         w of the "filter" pairs as a multiple of the reference filter's fastest pole,
         > 0. None: :func:`~nimc_toolbox.controllers._pair_filter.pair_filter_rule`
