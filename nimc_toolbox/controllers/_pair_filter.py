@@ -198,7 +198,7 @@ class FilteredPairs:
         w, > 0 (1 / time unit; :func:`pair_filter_rule`).
     filter_order : int, optional
         k, >= n + 1 (default n + 1; n + 2 passes the top derivative's noise through two
-        lags, at twice the curvature mismatch).
+        lags; the curvature mismatch grows as k).
 
     Notes
     -----
