@@ -254,7 +254,15 @@ class TrackingOCP:
             ("ubg", self.ubg),
         ):
             self._in[name][:] = value
-        self._out = {name: np.zeros(self.solver.nnz_out(name)) for name in ("x", "f", "g")}
+        # x and g side by side in one array: one finiteness check and one pass for the
+        # limits and the defect per solve (the same element-wise figures as before)
+        n_w, n_g = self.solver.nnz_out("x"), self.solver.nnz_out("g")
+        self._wg = np.zeros(n_w + n_g)
+        self._out = {"x": self._wg[:n_w], "f": np.zeros(1), "g": self._wg[n_w:]}
+        self._low = np.concatenate([self.lbw, self.lbg])
+        self._high = np.concatenate([self.ubw, self.ubg])
+        self._limit_rows = np.concatenate([np.ones(n_w, dtype=bool), self.rate_rows])
+        self._defect_rows = np.concatenate([np.zeros(n_w, dtype=bool), ~self.rate_rows])
         self._buffer, self._evaluate = self.solver.buffer()
         for name, arr in self._in.items():
             self._buffer.set_arg(self.solver.index_in(name), memoryview(arr))
@@ -292,6 +300,8 @@ class TrackingOCP:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         for name in ("_lock", "_buffer", "_evaluate", "_in", "_out", "_hold_in", "_hold_nz"):
+            del state[name]
+        for name in ("_wg", "_low", "_high", "_limit_rows", "_defect_rows"):
             del state[name]
         for name in ("_hold_where", "_hold_evaluate", "_hold_buffer"):
             del state[name]
@@ -345,8 +355,7 @@ class TrackingOCP:
                 evaluated = False
             error = None
             if evaluated:
-                out = self._out
-                w, f, gv = out["x"].copy(), float(out["f"][0]), out["g"].copy()
+                wg, f = self._wg.copy(), float(self._out["f"][0])
                 stats = self._buffer.stats()
             else:  # the solver stopped on an error: the keyword call says which, as before
                 try:
@@ -356,7 +365,9 @@ class TrackingOCP:
                 except RuntimeError as exc:
                     error = exc
                 else:
-                    w, gv = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
+                    wg = np.concatenate(
+                        [np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()]
+                    )
                     f = float(sol["f"])
                     stats = self.solver.stats()
             elapsed = time.perf_counter() - t0
@@ -366,12 +377,12 @@ class TrackingOCP:
             x, u = guess
             fail = SolverStatus.FAILED
             return OCPSolution(x, u, fail, msg, 0, elapsed, math.nan, math.inf, math.inf)
-        finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(gv)))
-        if finite:
-            off = np.maximum(np.maximum(self.lbg - gv, gv - self.ubg), 0.0)
-            bounds = np.maximum(np.maximum(self.lbw - w, w - self.ubw), 0.0)
-            violation = float(max(off[self.rate_rows].max(initial=0.0), bounds.max(initial=0.0)))
-            defect = float(off[~self.rate_rows].max(initial=0.0))
+        w = wg[: self.n_w]
+        finite = bool(np.isfinite(wg).all())
+        if finite:  # how far the plan leaves the bounds and the rate rows; the dynamics rows
+            off = np.maximum(np.maximum(self._low - wg, wg - self._high), 0.0)
+            violation = float(off[self._limit_rows].max(initial=0.0))
+            defect = float(off[self._defect_rows].max(initial=0.0))
         else:
             violation = defect = math.inf
         iterations = int(stats.get("iter_count", 0))

@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import dataclasses
+import math
 import os
 import time
 import warnings
@@ -121,6 +122,8 @@ class Comparison:
         seconds) results.
     seconds : float
         Wall time of the whole comparison.
+    workers : int
+        The processes that shared the runs (``compare(workers=)``, or its default).
     """
 
     rows: tuple[ComparisonRow, ...]
@@ -130,6 +133,7 @@ class Comparison:
     settings: dict[str, Any]
     design: dict[str, Any]
     seconds: float
+    workers: int = 1
 
     def row(self, plant: str, controller: str) -> ComparisonRow:
         """The row of one run.
@@ -332,6 +336,7 @@ class Comparison:
                 "settings": self.settings,
                 "design": self.design,
                 "seconds": self.seconds,
+                "workers": self.workers,
                 "rows": self.to_records(),
             }
             (stage / "results.json").write_text(strict_json(data, indent=1) + "\n")
@@ -350,7 +355,8 @@ class Comparison:
         lines = [
             f"# Controller comparison on {self.plant_name}",
             "",
-            f"nimc_toolbox {__version__}; {len(self.rows)} runs in {self.seconds:.1f} s. "
+            f"nimc_toolbox {__version__}; {len(self.rows)} runs in {self.seconds:.1f} s "
+            f"({self.workers} process{'es' if self.workers > 1 else ''}). "
             f"dt = {s['dt']} {unit}, horizon {s['t_final']} {unit}, integrator {s['integrator']}, "
             f"reference {s['reference']}, filter {s['filter']}, input limit {s['u_limit']}. "
             "Every controller is designed on the nominal plant"
@@ -510,7 +516,10 @@ def compare(
         and runs) while this process identifies the fuzzy inverse and runs the fuzzy
         and adaptive rows; then both take what is left (``_parallel``). The rows are
         the ones ``workers=1`` gives, number for number. Default
-        (None): 2 on Linux with two usable cores, else 1. A failed task or worker is a
+        (None): 2 on Linux with two usable cores, else 1; 1 also for runs of fewer than
+        :data:`~nimc_toolbox.experiments.comparison._parallel.SMALL_RUN` samples (a
+        worker would cost more than it shares). :attr:`Comparison.workers` and
+        results.json say which. A failed task or worker is a
         :class:`~nimc_toolbox.exceptions.WorkerError` naming it.
 
     Returns
@@ -531,7 +540,10 @@ def compare(
             f"recipe must be an IdentificationRecipe, got {type(recipe).__name__}"
         )
     u_limit = checked_u_limit(u_limit, len(plant.inputs))  # text parsed, checked now
-    workers = default_workers() if workers is None else check_int(workers, "workers", minimum=1)
+    if workers is None:  # one process for a short comparison (SMALL_RUN)
+        workers = default_workers(_samples(dt, t_final))
+    else:
+        workers = check_int(workers, "workers", minimum=1)
     if inverse is not None:
         _check_inverse(inverse, plant)
     if out is not None:
@@ -760,10 +772,20 @@ def compare(
         },
         design=design,
         seconds=time.perf_counter() - t0,
+        workers=workers,
     )
     if out is not None:
         result.write(out, overwrite=overwrite)
     return result
+
+
+def _samples(dt: Any, t_final: Any) -> int | None:
+    """Samples a run has (None when dt or t_final is not a number: the runs say why)."""
+    try:
+        samples = float(t_final) / float(dt)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return int(samples) if math.isfinite(samples) else None
 
 
 def _noise_level(

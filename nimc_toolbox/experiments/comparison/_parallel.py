@@ -20,7 +20,9 @@ the worker is stopped when the call ends, however it ends (error, Ctrl-C).
 
 Where ``fork`` is not the platform's way (Windows; macOS, where forking a process that
 has loaded system frameworks is unsafe), in a daemonic process (which may not have
-children) or on one usable core, :func:`default_workers` is 1 and nothing is forked.
+children) or on one usable core, :func:`default_workers` is 1 and nothing is forked;
+so it is for a comparison whose runs are shorter than :data:`SMALL_RUN` samples, where
+a worker costs more than it shares.
 """
 
 from __future__ import annotations
@@ -40,7 +42,13 @@ from typing import Any
 from ..._threads import one_blas_thread
 from ...exceptions import WorkerError
 
-__all__ = ["Task", "TaskPool", "default_workers"]
+__all__ = ["SMALL_RUN", "Task", "TaskPool", "default_workers"]
+
+SMALL_RUN = 500
+"""Samples a run below which :func:`default_workers` says 1: the whole comparison is
+then about a second of work or less, and the fork, the worker's own loading of the
+compiled loops and the results' pickles cost more than the second process saves
+(measured in ``benchmarks/README.md``, "compare on two processes")."""
 
 
 @dataclass(frozen=True)
@@ -68,8 +76,16 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-def default_workers() -> int:
-    """2 where a worker can be forked safely and two cores are usable, else 1."""
+def default_workers(samples: int | None = None) -> int:
+    """2 where a worker can be forked safely and two cores are usable, else 1.
+
+    Parameters
+    ----------
+    samples : int, optional
+        Samples a run of the comparison has: fewer than :data:`SMALL_RUN` says 1.
+    """
+    if samples is not None and samples < SMALL_RUN:
+        return 1
     if not sys.platform.startswith("linux"):
         return 1
     if multiprocessing.current_process().daemon:

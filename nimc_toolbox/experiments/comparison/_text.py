@@ -8,9 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from ..._validation import check_time_unit
 from ...design import TuningResult
 from ...exceptions import NimcError
-from ...filters import filter_report
+from ...filters import settling_time
 from ...references import Reference
 
 __all__ = [
@@ -60,8 +61,9 @@ def filter_text(filter: Any, time_unit: str = "s") -> str:
     """A filter as num/den coefficients and its settling time in the plant's ``time_unit``.
 
     E.g. ``"[1.304008]/[1.0, 1.304008] (settles in 3 h)"`` for a plant in hours
-    (:func:`~nimc_toolbox.filters.filter_report` with ``time_unit``); its repr if it
-    has no coefficients.
+    (:func:`~nimc_toolbox.filters.settling_time`, the figure
+    :func:`~nimc_toolbox.filters.filter_report` reports, without the report's 40,001-point
+    step response); its repr if it has no coefficients.
     """
     try:
         num = np.ravel(filter.num[0][0])
@@ -70,10 +72,10 @@ def filter_text(filter: Any, time_unit: str = "s") -> str:
         return repr(filter)
     text = f"{np.round(num, 6).tolist()}/{np.round(den, 6).tolist()}"
     try:
-        rep = filter_report(filter, time_unit=time_unit)
+        settles, unit = settling_time(filter), check_time_unit(time_unit)
     except NimcError:  # a filter the report refuses (e.g. not SISO) keeps its coefficients
         return text
-    return f"{text} (settles in {rep.settling_time:.3g} {rep.time_unit})"
+    return f"{text} (settles in {settles:.3g} {unit})"
 
 
 def reference_text(reference: Any, time_unit: str = "s") -> str:
