@@ -359,8 +359,8 @@ class NMPC:
         step = lim.rate * self.dt
         lo = np.maximum(lim.low, self._u_prev - step)
         hi = np.minimum(lim.high, self._u_prev + step)
-        violation = float(np.max(np.maximum(np.maximum(lo - u_cmd, u_cmd - hi), 0.0)))
-        u, _ = lim.apply(u_cmd, self._u_prev, self.dt)
+        violation = float(np.maximum(np.maximum(lo - u_cmd, u_cmd - hi), 0.0).max())
+        u = np.minimum(np.maximum(u_cmd, lo), hi)  # lim.apply's, from the bounds above
         if self._model_stepper is not None:
             self._model_stepper.step(u)
         tol = SATURATION_TOLERANCE * (1.0 + np.abs(u))

@@ -273,6 +273,13 @@ class TrackingOCP:
         self._hold_nz = [np.zeros(f.nnz_out(i)) for i in range(2)]  # nonzeros only
         # where the nonzeros go (a Jacobian may have structural zeros)
         self._hold_where = [f.sparsity_out(i).get_triplet() for i in range(2)]
+        q = self.q
+        (r0, _), (r1, c1) = self._hold_where
+        # dense outputs (the usual case): the nonzeros are the arrays, column-major
+        self._hold_dense = list(r0) == list(range(q)) and (list(r1), list(c1)) == (
+            [i for _ in range(q) for i in range(q)],
+            [j for j in range(q) for _ in range(q)],
+        )
         hold_buffer, self._hold_evaluate = f.buffer()
         for i, arr in enumerate(self._hold_in):
             hold_buffer.set_arg(i, memoryview(arr))
@@ -284,11 +291,13 @@ class TrackingOCP:
         """:attr:`hold_step` at (x, u): the top level after one hold interval (q,) and its
         Jacobian in u (q, q), as new arrays."""
         q = self.q
-        top, jac = np.zeros(q), np.zeros((q, q))
         with self._lock:
             self._hold_in[0][:] = x
             self._hold_in[1][:] = u
             self._hold_evaluate()
+            if self._hold_dense:
+                return self._hold_nz[0].copy(), self._hold_nz[1].reshape((q, q), order="F").copy()
+            top, jac = np.zeros(q), np.zeros((q, q))
             (r0, _), (r1, c1) = self._hold_where
             top[r0] = self._hold_nz[0]
             jac[r1, c1] = self._hold_nz[1]
@@ -303,7 +312,7 @@ class TrackingOCP:
             del state[name]
         for name in ("_wg", "_low", "_high", "_limit_rows", "_defect_rows"):
             del state[name]
-        for name in ("_hold_where", "_hold_evaluate", "_hold_buffer"):
+        for name in ("_hold_where", "_hold_evaluate", "_hold_buffer", "_hold_dense"):
             del state[name]
         return state
 
@@ -343,10 +352,11 @@ class TrackingOCP:
         d = np.zeros(self.q) if disturbance is None else disturbance
         yd = np.asarray(y_ref, dtype=float).reshape(-1)  # node by node: vec of (q, N)
         par = np.concatenate([x0, yd, x_ref, u_prev, d])
-        w0 = self.pack(*guess)
         with self._lock:  # the solver's statistics and the bound arrays belong to one call
             t0 = time.perf_counter()
-            self._in["x0"][:] = w0
+            w0 = self._in["x0"]  # the warm start packed in place (pack's layout)
+            w0[self.x_index] = guess[0]
+            w0[self.u_index] = guess[1]
             self._in["p"][:] = par
             try:
                 self._evaluate()
