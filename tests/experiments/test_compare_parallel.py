@@ -1,5 +1,6 @@
 """compare's worker process: the same rows as one process, and a typed error when it fails."""
 
+import json
 import os
 import time
 import warnings
@@ -9,7 +10,12 @@ import pytest
 
 from nimc_toolbox import compare
 from nimc_toolbox.exceptions import InvalidParameterError, NimcError, WorkerError
-from nimc_toolbox.experiments.comparison._parallel import Task, TaskPool, default_workers
+from nimc_toolbox.experiments.comparison._parallel import (
+    SMALL_RUN,
+    Task,
+    TaskPool,
+    default_workers,
+)
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.references import square
 
@@ -72,6 +78,27 @@ def test_two_processes_give_the_rows_of_one():
     assert two.design["pid"]["gains"] == one.design["pid"]["gains"]
     assert list(two.design) == list(one.design)
     assert two.settings == one.settings
+
+
+def test_a_short_comparison_runs_in_one_process_and_the_report_says_so(tmp_path):
+    # a worker costs more than it shares on short runs: the default is then 1
+    assert default_workers(SMALL_RUN - 1) == 1
+    assert default_workers(SMALL_RUN) == default_workers()
+    args = (readme_tank(), design_filter(2.0, order=1), square(0.8, 1.6, 4.0))
+    res = compare(
+        *args, dt=0.02, t_final=2.0, controllers=("exact",), progress=False, out=tmp_path / "r"
+    )
+    assert res.workers == 1  # 100 samples a run
+    assert json.loads((tmp_path / "r" / "results.json").read_text())["workers"] == 1
+    assert "(1 process)" in (tmp_path / "r" / "report.md").read_text()
+
+
+@forking
+def test_the_workers_asked_for_are_recorded():
+    args = (readme_tank(), design_filter(2.0, order=1), square(0.8, 1.6, 4.0))
+    kw = {"dt": 0.02, "t_final": 1.0, "controllers": ("exact", "pid"), "progress": False}
+    assert compare(*args, workers=2, **kw).workers == 2
+    assert compare(*args, workers=1, **kw).workers == 1
 
 
 def test_workers_is_checked():
