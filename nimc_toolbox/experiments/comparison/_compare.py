@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import dataclasses
-import math
 import os
 import time
 import warnings
@@ -66,7 +65,7 @@ from ...simulation import SimResult, simulate
 from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
 from ._findings import comparison_findings
-from ._parallel import Task, TaskPool, default_workers
+from ._parallel import Task, TaskPool, default_workers, run_samples
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import (
     LABELS,
@@ -541,7 +540,7 @@ def compare(
         )
     u_limit = checked_u_limit(u_limit, len(plant.inputs))  # text parsed, checked now
     if workers is None:  # one process for a short comparison (SMALL_RUN)
-        workers = default_workers(_samples(dt, t_final))
+        workers = default_workers(run_samples(dt, t_final))
     else:
         workers = check_int(workers, "workers", minimum=1)
     if inverse is not None:
@@ -777,15 +776,6 @@ def compare(
     if out is not None:
         result.write(out, overwrite=overwrite)
     return result
-
-
-def _samples(dt: Any, t_final: Any) -> int | None:
-    """Samples a run has (None when dt or t_final is not a number: the runs say why)."""
-    try:
-        samples = float(t_final) / float(dt)
-    except (TypeError, ValueError, ZeroDivisionError):
-        return None
-    return int(samples) if math.isfinite(samples) else None
 
 
 def _noise_level(

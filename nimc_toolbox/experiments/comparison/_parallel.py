@@ -27,6 +27,7 @@ a worker costs more than it shares.
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import pickle
@@ -42,7 +43,7 @@ from typing import Any
 from ..._threads import one_blas_thread
 from ...exceptions import WorkerError
 
-__all__ = ["SMALL_RUN", "Task", "TaskPool", "default_workers"]
+__all__ = ["SMALL_RUN", "Task", "TaskPool", "default_workers", "run_samples"]
 
 SMALL_RUN = 500
 """Samples a run below which :func:`default_workers` says 1: the whole comparison is
@@ -91,6 +92,15 @@ def default_workers(samples: int | None = None) -> int:
     if multiprocessing.current_process().daemon:
         return 1
     return 2 if usable_cores() >= 2 else 1
+
+
+def run_samples(dt: Any, t_final: Any) -> int | None:
+    """Samples a run of ``t_final / dt`` has (None when either is not a number)."""
+    try:
+        samples = float(t_final) / float(dt)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return int(samples) if math.isfinite(samples) else None
 
 
 def _claim(counter: Any, owner: Any, n: int, mark: int, limit: int | None = None) -> int | None:
