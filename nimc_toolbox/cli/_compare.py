@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
         print()
     for line in result.findings():
         print(f"- {line}")
-    print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s")
+    procs = f"{result.workers} process{'es' if result.workers > 1 else ''}"
+    print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s ({procs})")
     if args.out:
         print(f"wrote {args.out}/report.md, report.html, results.json and figures")
     if args.json:
@@ -148,7 +149,10 @@ def add_parser(sub: Any) -> None:
     c.add_argument(
         "--workers",
         type=int,
-        help="processes the runs share: 1 (one process) or 2 (default on Linux with 2 cores)",
+        help=(
+            "processes the runs share: 1 (one process) or 2 (default on Linux with 2 "
+            "cores, for runs of 500 samples or more)"
+        ),
     )
     add_sensor_options(c, noise_aware=True)
     c.set_defaults(func=run)

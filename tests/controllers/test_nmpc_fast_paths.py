@@ -113,3 +113,23 @@ def test_the_plans_limit_and_defect_figures_are_the_element_wise_ones():
         seen.append((violation, defect))
     assert any(d > 0 for _, d in seen)
     assert any(v != d for v, d in seen)
+
+
+def test_an_infinite_input_gain_skips_the_disturbance_update_not_the_run():
+    # u enters through sqrt: at u = 0 (the lower bound) the hold step's gain is inf,
+    # where lstsq raised LinAlgError out of simulate (and compare)
+    furnace = Plant(
+        lambda d, u, p: d[1] + (d[0] - 300.0) / p.tau - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
+        order=1,
+        outputs=["T"],
+        inputs=["u"],
+        parameters={"tau": 2.0, "g": 150.0},
+        operating_range=[(500.0, 800.0)],
+        input_range=[(0.0, 4.0)],
+        time_unit="h",
+        name="furnace",
+    )
+    c = NMPC(design_filter(3.0, order=1), furnace, u_limit="0:4", solver="sqp-rti")
+    res = simulate(furnace, c, np.full(51, 600.0), 0.02, 1.0)
+    assert res.u.shape[0] == 51
+    assert np.isfinite(np.asarray(res.signals["disturbance"], dtype=float)).all()

@@ -339,7 +339,11 @@ class NMPC:
         if self._model_stepper is None and self._x_prev is not None and self._gain > 0.0:
             # the hold interval just past: what the model predicted for it against the estimate
             top, G = self.ocp.hold(self._x_prev, self._u_prev + self._d)
-            self._d = self._d + self._gain * _least_squares(G, x_hat[-q:] - top)
+            miss = x_hat[-q:] - top
+            # no update where the model's input gain is not finite (sqrt(u) at u = 0):
+            # lstsq raised LinAlgError there and stopped the run
+            if np.isfinite(G).all() and np.isfinite(miss).all():
+                self._d = self._d + self._gain * _least_squares(G, miss)
         self._x_prev = x_hat
         guess = self._shifted(x_hat)
         dist = None if self._model_stepper is not None else self._d
