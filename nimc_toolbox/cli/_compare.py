@@ -149,10 +149,7 @@ def add_parser(sub: Any) -> None:
     c.add_argument(
         "--workers",
         type=int,
-        help=(
-            "processes the runs share: 1 (one process) or 2 (default on Linux with 2 "
-            "cores, for runs of 500 samples or more)"
-        ),
+        help="processes the runs share: 1 (one process) or 2 (default on Linux with 2 cores)",
     )
     add_sensor_options(c, noise_aware=True)
     c.set_defaults(func=run)

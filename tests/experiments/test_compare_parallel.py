@@ -10,12 +10,7 @@ import pytest
 
 from nimc_toolbox import compare
 from nimc_toolbox.exceptions import InvalidParameterError, NimcError, WorkerError
-from nimc_toolbox.experiments.comparison._parallel import (
-    SMALL_RUN,
-    Task,
-    TaskPool,
-    default_workers,
-)
+from nimc_toolbox.experiments.comparison._parallel import Task, TaskPool, default_workers
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.references import square
 
@@ -80,17 +75,15 @@ def test_two_processes_give_the_rows_of_one():
     assert two.settings == one.settings
 
 
-def test_a_short_comparison_runs_in_one_process_and_the_report_says_so(tmp_path):
-    # a worker costs more than it shares on short runs: the default is then 1
-    assert default_workers(SMALL_RUN - 1) == 1
-    assert default_workers(SMALL_RUN) == default_workers()
+def test_the_default_workers_are_recorded_in_the_result_and_the_report(tmp_path):
     args = (readme_tank(), design_filter(2.0, order=1), square(0.8, 1.6, 4.0))
     res = compare(
         *args, dt=0.02, t_final=2.0, controllers=("exact",), progress=False, out=tmp_path / "r"
     )
-    assert res.workers == 1  # 100 samples a run
-    assert json.loads((tmp_path / "r" / "results.json").read_text())["workers"] == 1
-    assert "(1 process)" in (tmp_path / "r" / "report.md").read_text()
+    n = default_workers()
+    assert res.workers == n
+    assert json.loads((tmp_path / "r" / "results.json").read_text())["workers"] == n
+    assert f"({n} process" in (tmp_path / "r" / "report.md").read_text()
 
 
 @forking

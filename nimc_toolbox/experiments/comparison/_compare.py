@@ -65,7 +65,7 @@ from ...simulation import SimResult, simulate
 from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
 from ._findings import comparison_findings
-from ._parallel import Task, TaskPool, default_workers, run_samples
+from ._parallel import Task, TaskPool, default_workers
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import (
     LABELS,
@@ -515,10 +515,8 @@ def compare(
         and runs) while this process identifies the fuzzy inverse and runs the fuzzy
         and adaptive rows; then both take what is left (``_parallel``). The rows are
         the ones ``workers=1`` gives, number for number. Default
-        (None): 2 on Linux with two usable cores, else 1; 1 also for runs of fewer than
-        :data:`~nimc_toolbox.experiments.comparison._parallel.SMALL_RUN` samples (a
-        worker would cost more than it shares). :attr:`Comparison.workers` and
-        results.json say which. A failed task or worker is a
+        (None): 2 on Linux with two usable cores, else 1 (:attr:`Comparison.workers`
+        and results.json say which). A failed task or worker is a
         :class:`~nimc_toolbox.exceptions.WorkerError` naming it.
 
     Returns
@@ -539,10 +537,7 @@ def compare(
             f"recipe must be an IdentificationRecipe, got {type(recipe).__name__}"
         )
     u_limit = checked_u_limit(u_limit, len(plant.inputs))  # text parsed, checked now
-    if workers is None:  # one process for a short comparison (SMALL_RUN)
-        workers = default_workers(run_samples(dt, t_final))
-    else:
-        workers = check_int(workers, "workers", minimum=1)
+    workers = default_workers() if workers is None else check_int(workers, "workers", minimum=1)
     if inverse is not None:
         _check_inverse(inverse, plant)
     if out is not None:

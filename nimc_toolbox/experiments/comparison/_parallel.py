@@ -20,14 +20,13 @@ the worker is stopped when the call ends, however it ends (error, Ctrl-C).
 
 Where ``fork`` is not the platform's way (Windows; macOS, where forking a process that
 has loaded system frameworks is unsafe), in a daemonic process (which may not have
-children) or on one usable core, :func:`default_workers` is 1 and nothing is forked;
-so it is for a comparison whose runs are shorter than :data:`SMALL_RUN` samples, where
-a worker costs more than it shares.
+children) or on one usable core, :func:`default_workers` is 1 and nothing is forked.
+(Two processes split the CPU time evenly down to 50-sample comparisons, measured: no
+short-run exception; ``benchmarks/README.md``.)
 """
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import os
 import pickle
@@ -43,13 +42,7 @@ from typing import Any
 from ..._threads import one_blas_thread
 from ...exceptions import WorkerError
 
-__all__ = ["SMALL_RUN", "Task", "TaskPool", "default_workers", "run_samples"]
-
-SMALL_RUN = 500
-"""Samples a run below which :func:`default_workers` says 1: the whole comparison is
-then about a second of work or less, and the fork, the worker's own loading of the
-compiled loops and the results' pickles cost more than the second process saves
-(measured in ``benchmarks/README.md``, "compare on two processes")."""
+__all__ = ["Task", "TaskPool", "default_workers"]
 
 
 @dataclass(frozen=True)
@@ -77,30 +70,13 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-def default_workers(samples: int | None = None) -> int:
-    """2 where a worker can be forked safely and two cores are usable, else 1.
-
-    Parameters
-    ----------
-    samples : int, optional
-        Samples a run of the comparison has: fewer than :data:`SMALL_RUN` says 1.
-    """
-    if samples is not None and samples < SMALL_RUN:
-        return 1
+def default_workers() -> int:
+    """2 where a worker can be forked safely and two cores are usable, else 1."""
     if not sys.platform.startswith("linux"):
         return 1
     if multiprocessing.current_process().daemon:
         return 1
     return 2 if usable_cores() >= 2 else 1
-
-
-def run_samples(dt: Any, t_final: Any) -> int | None:
-    """Samples a run of ``t_final / dt`` has (None when either is not a number)."""
-    try:
-        samples = float(t_final) / float(dt)
-    except (TypeError, ValueError, ZeroDivisionError):
-        return None
-    return int(samples) if math.isfinite(samples) else None
 
 
 def _claim(counter: Any, owner: Any, n: int, mark: int, limit: int | None = None) -> int | None:
