@@ -74,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         print()
     for line in result.findings():
         print(f"- {line}")
-    print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s")
+    procs = f"{result.workers} process{'es' if result.workers > 1 else ''}"
+    print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s ({procs})")
     if args.out:
         print(f"wrote {args.out}/report.md, report.html, results.json and figures")
     if args.json:

@@ -1,5 +1,6 @@
 """compare's worker process: the same rows as one process, and a typed error when it fails."""
 
+import json
 import os
 import time
 import warnings
@@ -72,6 +73,25 @@ def test_two_processes_give_the_rows_of_one():
     assert two.design["pid"]["gains"] == one.design["pid"]["gains"]
     assert list(two.design) == list(one.design)
     assert two.settings == one.settings
+
+
+def test_the_default_workers_are_recorded_in_the_result_and_the_report(tmp_path):
+    args = (readme_tank(), design_filter(2.0, order=1), square(0.8, 1.6, 4.0))
+    res = compare(
+        *args, dt=0.02, t_final=2.0, controllers=("exact",), progress=False, out=tmp_path / "r"
+    )
+    n = default_workers()
+    assert res.workers == n
+    assert json.loads((tmp_path / "r" / "results.json").read_text())["workers"] == n
+    assert f"({n} process" in (tmp_path / "r" / "report.md").read_text()
+
+
+@forking
+def test_the_workers_asked_for_are_recorded():
+    args = (readme_tank(), design_filter(2.0, order=1), square(0.8, 1.6, 4.0))
+    kw = {"dt": 0.02, "t_final": 1.0, "controllers": ("exact", "pid"), "progress": False}
+    assert compare(*args, workers=2, **kw).workers == 2
+    assert compare(*args, workers=1, **kw).workers == 1
 
 
 def test_workers_is_checked():

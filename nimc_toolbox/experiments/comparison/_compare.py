@@ -125,6 +125,8 @@ class Comparison:
         seconds) results.
     seconds : float
         Wall time of the whole comparison.
+    workers : int
+        The processes that shared the runs (``compare(workers=)``, or its default).
     """
 
     rows: tuple[ComparisonRow, ...]
@@ -134,6 +136,7 @@ class Comparison:
     settings: dict[str, Any]
     design: dict[str, Any]
     seconds: float
+    workers: int = 1
 
     def row(self, plant: str, controller: str) -> ComparisonRow:
         """The row of one run.
@@ -334,6 +337,7 @@ class Comparison:
                 "settings": self.settings,
                 "design": self.design,
                 "seconds": self.seconds,
+                "workers": self.workers,
                 "rows": self.to_records(),
             }
             (stage / "results.json").write_text(strict_json(data, indent=1) + "\n")
@@ -352,7 +356,8 @@ class Comparison:
         lines = [
             f"# Controller comparison on {self.plant_name}",
             "",
-            f"nimc_toolbox {__version__}; {len(self.rows)} runs in {self.seconds:.1f} s. "
+            f"nimc_toolbox {__version__}; {len(self.rows)} runs in {self.seconds:.1f} s "
+            f"({self.workers} process{'es' if self.workers > 1 else ''}). "
             f"dt = {s['dt']} {unit}, horizon {s['t_final']} {unit}, integrator {s['integrator']}, "
             f"reference {s['reference']}, filter {s['filter']}, input limit {s['u_limit']}. "
             "Every controller is designed on the nominal plant"
@@ -519,7 +524,8 @@ def compare(
         and runs) while this process identifies the fuzzy inverse and runs the fuzzy
         and adaptive rows; then both take what is left (``_parallel``). The rows are
         the ones ``workers=1`` gives, number for number. Default
-        (None): 2 on Linux with two usable cores, else 1. A failed task or worker is a
+        (None): 2 on Linux with two usable cores, else 1 (:attr:`Comparison.workers`
+        and results.json say which). A failed task or worker is a
         :class:`~nimc_toolbox.exceptions.WorkerError` naming it.
 
     Returns
@@ -773,6 +779,7 @@ def compare(
         },
         design=design,
         seconds=time.perf_counter() - t0,
+        workers=workers,
     )
     if out is not None:
         result.write(out, overwrite=overwrite)

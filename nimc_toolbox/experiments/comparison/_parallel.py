@@ -21,6 +21,8 @@ the worker is stopped when the call ends, however it ends (error, Ctrl-C).
 Where ``fork`` is not the platform's way (Windows; macOS, where forking a process that
 has loaded system frameworks is unsafe), in a daemonic process (which may not have
 children) or on one usable core, :func:`default_workers` is 1 and nothing is forked.
+(Two processes split the CPU time evenly down to 50-sample comparisons, measured: no
+short-run exception; ``benchmarks/README.md``.)
 """
 
 from __future__ import annotations
