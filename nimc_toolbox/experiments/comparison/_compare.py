@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import dataclasses
 import os
 import time
 import warnings
@@ -65,6 +64,7 @@ from ...references import Reference, scaled_reference
 from ...simulation import SimResult, simulate
 from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
+from ._arguments import check_inverse, identification_recipe, noise_level
 from ._findings import comparison_findings
 from ._parallel import Task, TaskPool, default_workers
 from ._plot_view import output_view
@@ -394,22 +394,6 @@ class _Given:
     inverse: Any
 
 
-def _check_inverse(inverse: Any, plant: Plant) -> None:
-    """Refuse an inverse that is not a FuzzyInverse of the plant's order and outputs."""
-    if not isinstance(inverse, FuzzyInverse):
-        raise InvalidParameterError(f"inverse must be a FuzzyInverse, got {type(inverse).__name__}")
-    if isinstance(plant, StateSpacePlant):
-        raise InvalidParameterError(
-            "inverse: a plant with internal states uses a state-space fuzzy inverse "
-            "(identify_state); compare identifies it, give no inverse"
-        )
-    if inverse.order != plant.order or inverse.n_outputs != plant.n_outputs:
-        raise InvalidParameterError(
-            f"inverse has order {inverse.order} and {inverse.n_outputs} outputs, the plant "
-            f"order {plant.order} and {plant.n_outputs} outputs"
-        )
-
-
 @one_blas_thread()
 def compare(
     plant: Plant,
@@ -548,7 +532,7 @@ def compare(
     u_limit = checked_u_limit(u_limit, len(plant.inputs))  # text parsed, checked now
     workers = default_workers() if workers is None else check_int(workers, "workers", minimum=1)
     if inverse is not None:
-        _check_inverse(inverse, plant)
+        check_inverse(inverse, plant)
     if out is not None:
         check_folder_destination(out, overwrite=overwrite, names=_REPORT_NAMES)
     # a plant with internal states: the inverses run on the internal model's state
@@ -578,7 +562,7 @@ def compare(
         return make_estimator(estimator, plant.order, model=plant, noise_sd=sd)
 
     est()  # checked now
-    noise_sd = _noise_level(noise_sd, sd, sensor)
+    noise_sd = noise_level(noise_sd, sd, sensor)
     aware = {} if noise_sd is None else {"noise_sd": noise_sd}
     # under noise_sd an unset smoothing is the pair rule's (None), not 0
     smooth = learning_smoothing if learning_smoothing or noise_sd is None else None
@@ -711,7 +695,10 @@ def compare(
                     }
                 else:
                     ident = identify(
-                        plant, filter, _recipe(recipe, dt, integrator, region), u_limit=u_limit
+                        plant,
+                        filter,
+                        identification_recipe(recipe, dt, integrator, region),
+                        u_limit=u_limit,
                     )
                     val = ident.validation
                     design["identification"] = {
@@ -784,39 +771,3 @@ def compare(
     if out is not None:
         result.write(out, overwrite=overwrite)
     return result
-
-
-def _noise_level(
-    noise_sd: float | Sequence[float] | str | None, sensor_sd: np.ndarray | None, sensor: bool
-) -> float | np.ndarray | None:
-    """The ``noise_sd`` of compare: None, a level (checked by the NIMC), or "auto"'s."""
-    if isinstance(noise_sd, str):
-        if noise_sd != "auto":
-            raise InvalidParameterError(
-                f"noise_sd must be a number, one per output or 'auto', got {noise_sd!r}"
-            )
-        if not sensor or sensor_sd is None:
-            raise InvalidParameterError(
-                "noise_sd='auto' takes the sensor's level: give measurement_noise (an sd) "
-                "or quantization"
-            )
-        return sensor_sd
-    return noise_sd
-
-
-def _recipe(
-    recipe: IdentificationRecipe | None,
-    dt: float,
-    integrator: str,
-    region: Sequence[tuple[float, float]] | None,
-) -> IdentificationRecipe:
-    """The identification recipe of :func:`compare`: the call's dt, integrator and region."""
-    base = recipe if recipe is not None else IdentificationRecipe()
-    changes: dict[str, Any] = {}
-    if base.dt is None:
-        changes["dt"] = dt
-    if base.integrator == IdentificationRecipe().integrator:
-        changes["integrator"] = integrator
-    if base.region is None and region is not None:
-        changes["region"] = tuple(region)
-    return dataclasses.replace(base, **changes) if changes else base
