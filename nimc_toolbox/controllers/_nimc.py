@@ -45,7 +45,8 @@ from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
 from ._noise_aware import noise_defaults, pair_smoothing_rule
-from ._noise_bandwidth import check_feedback, command_noise_gain, noise_limited_bandwidth
+from ._noise_bandwidth import check_feedback
+from ._noise_range import noisy_inner_bandwidth
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
@@ -429,14 +430,10 @@ class NIMC(IOSystemExport):
             )
 
     def _noise_bandwidth(self, bw: float, dt: float, speed: float) -> float:
-        """λΔt under ``noise_sd``: lowered until the input is smooth (``_noise_bandwidth``)."""
-
-        def gain(lam: float) -> np.ndarray:
-            return command_noise_gain(
-                self.n, dt, lam, self.estimator, self.discrete_filter, self.a0, self.feedback
-            )
-
-        return noise_limited_bandwidth(bw, dt, self.n, speed, self._noise_relative, gain)
+        """λΔt under ``noise_sd``: the input smooth, the command in the learned range."""
+        path = (self.n, dt, self.estimator, self.discrete_filter, self.a0, self.feedback)
+        relative, sd = self._noise_relative, self.noise_sd
+        return noisy_inner_bandwidth(bw, speed, path, relative, sd, self.inverse)
 
     def _reference_output(self) -> np.ndarray:
         return self._ym if self.structure is Structure.CLASSIC else self._v
