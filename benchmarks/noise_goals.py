@@ -11,7 +11,10 @@ Cases (the plant the loop runs on, the inverse's design):
   each run on its drifted plant with inverses identified on the nominal one as
   :func:`~nimc_toolbox.compare` does; **stage** (order 2, a micro-stage in ms,
   ``examples/noisy_micro_stage.py``, Δt 0.1 ms, drifted c 0.8 -> 1.2, g 0.01 -> 0.008);
-  sensors: none, noise at 1 % of the operating span,
+  **valve** (order 2, x in [0.5, 1.5] mm in ms, force through u|u|, u in [0, 2], drifted
+  c 0.9 -> 1.2, g 3e-4 -> 2.5e-4) and **furnace** (order 1, T in [1150, 1250] K in
+  hours through a duty in [0, 1], drifted h 1 -> 1.3), both with ``u_limit`` at their
+  input ranges; sensors: none, noise at 1 % of the operating span,
   a quantiser of 1 % of the span.
 
 Controllers: exact NIMC, fuzzy NIMC, adaptive fuzzy NIMC (``Adaptation()``, the literal
@@ -68,6 +71,38 @@ def tank() -> Plant:
     )
 
 
+def valve() -> Plant:
+    """A valve in ms: x'' + c x' + k x = g u|u|, x in [0.5, 1.5] mm, u in [0, 2]."""
+    return Plant(
+        lambda d, u, p: d[2] + p.c * d[1] + p.k * d[0] - p.g * u[0] * ca.fabs(u[0]),
+        order=2,
+        outputs=["x"],
+        inputs=["u"],
+        parameters={"c": 0.9, "k": 0.3, "g": 3e-4},
+        operating_range=[(0.5e-3, 1.5e-3)],
+        input_range=[(0.0, 2.0)],
+        time_unit="ms",
+        name="valve",
+    )
+
+
+def furnace() -> Plant:
+    """A furnace in hours: T' = P u - h (T - 300) - r ((T/1000)^4 - 0.3^4), duty in [0, 1]."""
+    return Plant(
+        lambda d, u, p: (
+            d[1] - p.P * u[0] + p.h * (d[0] - 300.0) + p.r * ((d[0] / 1000.0) ** 4 - 0.0081)
+        ),
+        order=1,
+        outputs=["T"],
+        inputs=["duty"],
+        parameters={"P": 4000.0, "h": 1.0, "r": 300.0},
+        operating_range=[(1150.0, 1250.0)],
+        input_range=[(0.0, 1.0)],
+        time_unit="h",
+        name="furnace",
+    )
+
+
 def pendulum_case(table: str) -> dict:
     design = seed_plant("pendulum", "4.1")
     return {
@@ -101,6 +136,7 @@ def own_case(cfg: dict) -> dict:
         "dt": cfg["dt"],
         "t_final": cfg["t_final"],
         "span": span,
+        "u_limit": cfg.get("u_limit"),
         "sensors": [
             ("0", 0.0, None),
             ("noise 1 %", 0.01 * span, None),
@@ -133,13 +169,36 @@ CASES = {
             "drift": {"c": 1.2, "g": 0.008},
         }
     ),
+    "valve": lambda: own_case(
+        {
+            "plant": valve(),
+            "filter": design_filter(8.0, 0.9),
+            "reference": square(0.7e-3, 1.3e-3, 40.0),
+            "dt": 0.1,
+            "t_final": 80.0,
+            "drift": {"c": 1.2, "g": 2.5e-4},
+            "u_limit": [(0.0, 2.0)],
+        }
+    ),
+    "furnace": lambda: own_case(
+        {
+            "plant": furnace(),
+            "filter": design_filter(1.0, order=1),
+            "reference": square(1170.0, 1230.0, 4.0),
+            "dt": 0.01,
+            "t_final": 8.0,
+            "drift": {"h": 1.3},
+            "u_limit": [(0.0, 1.0)],
+        }
+    ),
 }
 
 
 def controller(case: dict, kind: str, noise_sd: float | None) -> NIMC:
     inv = ExactInverse(case["design"]) if kind == "exact" else copy.deepcopy(case["inverse"])
     adaptation = Adaptation() if kind == "adaptive" else None
-    return NIMC(case["filter"], inv, adaptation=adaptation, noise_sd=noise_sd)
+    u_limit = case.get("u_limit")
+    return NIMC(case["filter"], inv, adaptation=adaptation, noise_sd=noise_sd, u_limit=u_limit)
 
 
 def run(case: dict, kind: str, sd: float, quant: float | None, knob: bool) -> dict:

@@ -23,6 +23,7 @@ from nimc_toolbox.controllers._noise_bandwidth import (
 )
 from nimc_toolbox.controllers._noise_range import (
     RANGE_RATIO,
+    authority_range,
     command_noise_rms,
     learned_command_range,
     range_limited_bandwidth,
@@ -75,7 +76,19 @@ def test_the_learned_range_is_the_top_derivatives_box(fuzzy_inverse):
     box = learned_command_range(fuzzy_inverse, 2, 1)
     np.testing.assert_array_equal(box, fuzzy_inverse.models[0].input_range_[2:3])
     assert learned_command_range(fuzzy_inverse, 3, 1) is None  # no model uses y'''
-    assert learned_command_range(ExactInverse(valve()), 2, 1) is None
+    # an exact inverse: the inputs' authority over x'' at rest at x = 1 mm, u in [0, 2]
+    reach = learned_command_range(ExactInverse(valve()), 2, 1)
+    np.testing.assert_allclose(reach, [[-0.3 * 1e-3, 3e-4 * 4.0 - 0.3 * 1e-3]], rtol=1e-12)
+    assert authority_range(valve().with_parameters(), 1, 1) is None  # not its order
+    unbounded = Plant(
+        lambda d, u, p: d[2] + d[1] + d[0] - u[0],
+        order=2,
+        outputs=["x"],
+        inputs=["u"],
+        parameters={},
+        operating_range=[(0.0, 1.0)],
+    )
+    assert learned_command_range(ExactInverse(unbounded), 2, 1) is None
 
 
 def test_the_range_rule_is_the_largest_step_within_its_ratio():
@@ -106,16 +119,20 @@ def test_the_command_noise_rms_is_the_commands_spread_under_white_noise():
     assert np.std(w[len(h) :]) == pytest.approx(SD * command_noise_rms(path, lam)[0], rel=0.05)
 
 
-@pytest.mark.parametrize("adaptive", [False, True])
-def test_a_fuzzy_nimc_on_a_noisy_valve_stays_in_its_learned_range(fuzzy_inverse, adaptive):
-    law = Adaptation() if adaptive else None
-    _c0, clean = _run(fuzzy_inverse, None, law)
-    c, res = _run(fuzzy_inverse, SD, law, measurement_noise=SD)
+@pytest.mark.parametrize("kind", ["exact", "fuzzy", "adaptive"])
+def test_a_nimc_on_a_noisy_valve_keeps_its_command_in_range(fuzzy_inverse, kind):
+    inverse = ExactInverse(valve()) if kind == "exact" else fuzzy_inverse
+    law = Adaptation() if kind == "adaptive" else None
+    _c0, clean = _run(inverse, None, law)
+    c, res = _run(inverse, SD, law, measurement_noise=SD)
     m, m0 = res.metrics()["x"], clean.metrics()["x"]
     assert res.verdict.kind.value == "tracking", res.verdict
     assert res.mse[0] / SPAN**2 < 1e-3
     assert m["u_peak"] <= 2.0 * m0["u_peak"]
-    lo, hi = learned_command_range(fuzzy_inverse, 2, 1)[0]
+    # the smoother's flip rule aims at 0.3; measured 0.29-0.31 here (0.54 for the exact
+    # NIMC before the rule, at the noise rule's floor)
+    assert m["chatter"] <= 0.35
+    lo, hi = learned_command_range(inverse, 2, 1)[0]
     w = res.signals["features"][:, 0, 2]
     assert np.mean((w >= lo) & (w <= hi)) >= 0.99  # the command stays where it was learned
     speed = DiscreteFilter(FILTER, DT).fastest_pole
