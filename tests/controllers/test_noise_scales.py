@@ -107,9 +107,12 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
     Before the pair rule and the wide-dead-zone rule the adaptive run grew (MSE 3.3e-7,
     27x the fixed loop's 1.2e-8, with README-default identification). The fixed NIMC's
     command smoother (on by default under noise_sd) trades a little accuracy for the
-    input: measured MSE 2.7e-8 -> 3.4e-8 (verdict tracking -> inaccurate), u peak 2.18
-    -> 0.42, chatter 0.68 -> 0.42. The adaptive NIMC (a dead zone of 6 % of the span)
-    runs that smoothed loop too.
+    input. Measured with the learned-range rule (``_noise_range``: λΔt 0.188 -> 0.111,
+    the command's noise rms 0.34 -> 0.09 of the learned x'' half-range): unsmoothed MSE
+    1.0e-7, u peak 0.44, chatter 0.63; smoothed 1.4e-7 / 0.33 / 0.29; adaptive 4.8e-8 /
+    0.30 / 0.30 (before the rule: 2.7e-8 / 2.18 / 0.68, 3.4e-8 / 0.42 / 0.42 and 3.2e-8
+    / 0.42 / 0.42). The adaptive NIMC (a dead zone of 6 % of the span) runs that
+    smoothed loop and learns on it.
     """
     plant = stage()
     F = design_filter(10.0, 0.9)
@@ -128,14 +131,17 @@ def test_the_adaptive_nimc_is_no_worse_than_the_fixed_one_on_a_noisy_micro_stage
         runs[name] = simulate(
             drifted, c, square(6e-3, 1.4e-2, 40.0), 0.1, 80.0, "rk", measurement_noise=1e-4, seed=1
         )
-    assert runs["fixed"].verdict.kind.value == "tracking"
+    assert runs["fixed"].verdict.kind.value in ("tracking", "inaccurate")
     # the adaptive NIMC runs the smoothed fixed loop under a wide dead zone
     assert runs["adaptive"].verdict.kind.value in ("tracking", "inaccurate")
     assert runs["adaptive"].mse[0] <= 1.05 * runs["smoothed"].mse[0]
-    assert np.max(np.abs(runs["adaptive"].u)) < np.max(np.abs(runs["fixed"].u)) / 3
+    assert np.max(np.abs(runs["adaptive"].u)) < np.max(np.abs(runs["fixed"].u))
     assert runs["smoothed"].verdict.kind.value in ("tracking", "inaccurate")
     assert runs["smoothed"].mse[0] <= 1.5 * runs["fixed"].mse[0]
-    assert np.max(np.abs(runs["smoothed"].u)) < np.max(np.abs(runs["fixed"].u)) / 3
+    assert np.max(np.abs(runs["smoothed"].u)) < np.max(np.abs(runs["fixed"].u))
+    chatter = {k: r.metrics()["x"]["chatter"] for k, r in runs.items()}
+    assert chatter["smoothed"] < 0.5 * chatter["fixed"]
+    assert chatter["adaptive"] < 0.5 * chatter["fixed"]
 
 
 def test_the_wide_adaptive_nimc_that_cannot_learn_is_the_fixed_nimc_sample_by_sample():
