@@ -154,8 +154,9 @@ class NIMC(IOSystemExport):
         docs/sensors.md): a Kalman differentiator following the inner loop,
         ``feedback="estimate"``, ``smooth_command`` (adaptive: order >= 2, an
         ``Adaptation``); a fixed inverse's inner bandwidth lowered until the noise's
-        share of the command is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`;
-        not when ``inner_bandwidth`` is given); for an adaptive NIMC a slower inner loop
+        share of the command is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`)
+        and its noise a tenth of the inverse's range of y^(n) (``_noise_range``; not
+        when ``inner_bandwidth`` is given); for an adaptive NIMC a slower inner loop
         (order >= 2; with a dead zone wider than 1 % of the span the fixed NIMC's loop),
         learning pairs smoothed in the run's scales (the width used in
         :attr:`learning_smoothing_used`) and the supervised strategy with a dead zone of

@@ -26,8 +26,11 @@ Given the noise level σ (per output, in output units; for a quantiser of step �
   of s ω^n, never below ``INNER_FLOOR`` filter speeds (the trade-off: a fixed model
   13x off Table 4.2's inertia tracks 14x worse, 1.7e-3, for chatter 0.61 against 0.75
   at 1e-3 rad; si_small, a light resonance near the filter's speed, broke below 4
-  filter speeds; docs/sensors.md). Not for an adaptive NIMC with a narrow dead zone
-  (below) nor when ``inner_bandwidth`` is given;
+  filter speeds; docs/sensors.md), then, for an inverse that knows its range of y^(n),
+  by :func:`~nimc_toolbox.controllers._noise_range.range_limited_bandwidth` until the
+  command's noise rms is a tenth of that range's half-width (down to 1 filter speed: a
+  fuzzy NIMC on a noisy ms valve left its region at the floor). Not for an adaptive
+  NIMC with a narrow dead zone (below) nor when ``inner_bandwidth`` is given;
 * **inner bandwidth** (adaptive, order n >= 2; the noise rule is not applied: at 4
   filter speeds it broke si_small's adaptive run under a quantiser, 1.8e-5 -> 13):
   λΔt at most ``NOISY_INNER_BANDWIDTH`` · (2/n)², a third of the noise-free cap. A
