@@ -40,6 +40,7 @@ import numpy as np
 
 from ..estimation import StateEstimator
 from ..filters import DiscreteFilter
+from ..plants import Plant, StateSpacePlant
 from ._noise_bandwidth import (
     BANDWIDTH_STEP,
     command_noise_gain,
@@ -118,12 +119,14 @@ def authority_range(plant: object, order: int, q: int) -> np.ndarray | None:
     -------
     numpy.ndarray of shape (q, 2) or None
         Row j spans y_j^(n) = dx/dt over the corners of the input box at the state
-        (y_c, 0, ..., 0); None without a plant of this shape or with an unbounded input.
+        (y_c, 0, ..., 0); None without an input-output plant of this shape (a
+        state-space plant's states are not the output's derivatives) or with an
+        unbounded input.
     """
-    ode = getattr(plant, "ode", None)
-    if ode is None or getattr(plant, "order", None) != order or plant.n_outputs != q:
+    # an input-output plant's state is (y, y', ..., y^(n-1)); a state-space plant's is not
+    if not isinstance(plant, Plant) or isinstance(plant, StateSpacePlant):
         return None
-    if getattr(plant, "n_states", None) != q * order:
+    if plant.order != order or plant.n_outputs != q or plant.n_states != q * order:
         return None
     box = np.asarray(plant.input_range, dtype=float).reshape(-1, 2)
     centre = np.asarray(plant.operating_range, dtype=float).reshape(-1, 2).mean(axis=1)
@@ -131,7 +134,7 @@ def authority_range(plant: object, order: int, q: int) -> np.ndarray | None:
         return None
     x = np.concatenate([centre, np.zeros(q * (order - 1))])
     corners = np.array(np.meshgrid(*box, indexing="ij")).reshape(q, -1).T
-    top = np.array([np.asarray(ode(x, u), dtype=float)[-q:] for u in corners])
+    top = np.array([plant.ode(x, u)[-q:] for u in corners])
     return np.column_stack([top.min(axis=0), top.max(axis=0)])
 
 

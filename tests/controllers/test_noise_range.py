@@ -89,6 +89,17 @@ def test_the_learned_range_is_the_top_derivatives_box(fuzzy_inverse):
         operating_range=[(0.0, 1.0)],
     )
     assert learned_command_range(ExactInverse(unbounded), 2, 1) is None
+    # a state-space plant of two states and relative degree 2: its states are not (x, x')
+    internal = Plant.from_state_space(
+        lambda x, u, p: ca.vertcat(x[1] + x[0], -x[0] + u),
+        lambda x, p: x[0],
+        states=["a", "b"],
+        inputs=["u"],
+        outputs=["y"],
+        operating_range=(-1.0, 1.0),
+        input_range=[(-1.0, 1.0)],
+    )
+    assert authority_range(internal, 2, 1) is None
 
 
 def test_the_range_rule_is_the_largest_step_within_its_ratio():
