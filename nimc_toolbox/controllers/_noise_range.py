@@ -11,25 +11,29 @@ is the inverse's top-derivative feature, and sensor noise reaches it with rms σ
 _noise_bandwidth.command_noise_response`). When that rms is a large part of the learned
 range of y^(n), the noise alone drives the inverse to where it is wrong.
 
-Measured on a valve of our own (x'' + 0.9 x' + 0.3 x = 3e-4 u|u|, time in ms, x in
-[0.5, 1.5] mm, u in [0, 2], ``design_filter(8, 0.9)``, Δt 0.1 ms, white noise 1e-5 m
-= 1 % of the span, ``tests/controllers/test_noise_range.py``): with ``noise_sd`` the
-noise rule of ``_noise_bandwidth`` stops at its floor (4 filter speeds, λΔt 0.235),
-where σ ||h|| = 5.6e-4 m/ms² against a learned x'' range [-7.7e-4, 1.33e-3] (half-width
-1.05e-3: ratio 0.53). The command's 99th percentile |w| was 5.9e-3, the fuzzy NIMC
-left its region at t = 8.7 ms while the exact NIMC tracked. Clamping the features to
-the learned box did not help (the fitted inverse turns over near the box's x'' edge:
-u = 0.09 at x'' = 1.33e-3 where the plant needs u = 2.3), so the cause is the command's
-noise, not the extrapolation: at λΔt 0.17 / 0.12 / 0.08 (ratio 0.22 / 0.09 / 0.035)
-the fuzzy NIMC tracked (normalised MSE 9.7e-5 / 5.2e-5 / 3.4e-5, chatter 0.34 / 0.28 /
-0.27).
+Measured on a valve of our own (x'' + 0.9 x' + 0.3 x = 3e-4 u|u|, time in ms, x in [0.5,
+1.5] mm, u in [0, 2], ``design_filter(8, 0.9)``, Δt 0.1 ms, white noise 1e-5 m = 1 % of
+the span, the default identification, the nominal plant; docs/sensors.md,
+``tests/controllers/test_noise_range.py`` runs it shorter): with ``noise_sd`` the noise
+rule of ``_noise_bandwidth`` stops at its floor (4 filter speeds, λΔt 0.235), where σ
+||h|| = 5.6e-4 m/ms² against a learned x'' range [-7.7e-4, 1.33e-3] (half-width 1.05e-3:
+ratio 0.53). The command's 99th percentile |w| was 1.5e-3 in the exact NIMC's run
+(5.9e-3 in the fuzzy one's), the fuzzy NIMC left its region at t = 8.7 ms while the
+exact NIMC tracked. Clamping the features to the learned box did not help (the fitted
+inverse turns over near the box's x'' edge: u = 0.09 at x'' = 1.33e-3 where the plant
+needs u = 2.3), so the cause is the command's noise, not the extrapolation: at λΔt 0.17
+/ 0.12 / 0.08 (ratio 0.22 / 0.09 / 0.035) the fuzzy NIMC tracked (normalised MSE 9.7e-5
+/ 5.2e-5 / 3.4e-5, chatter 0.34 / 0.28 / 0.27).
 
 :func:`range_limited_bandwidth` therefore lowers λ further (below the noise rule's
 floor, never below ``RANGE_FLOOR`` filter speeds) until max_j σ_j ||h_j|| is at most
 ``RANGE_RATIO`` of the learned half-width of y_j^(n); :func:`learned_command_range`
 reads that range from the inverse (the narrowest ``input_range_`` row of the feature
-(j, n) among the FBF models that use it). An inverse without a learned range (the exact
-one) is left to the noise rule.
+(j, n) among the FBF models that use it), and for an exact inverse takes the inputs'
+authority (:func:`authority_range`: the y^(n) the corners of the plant's
+``input_range`` give at rest at the operating range's centre; on the valve the exact
+NIMC's chatter went 0.54 -> 0.28). An inverse with neither (an unbounded input) is
+left to the noise rule.
 """
 
 from __future__ import annotations
