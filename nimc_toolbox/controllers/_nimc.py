@@ -45,7 +45,8 @@ from ._iosys import IOSystemExport
 from ._limits import ULimit, input_limits
 from ._nimc_symbolic import NIMCBlocks, nimc_step_function
 from ._noise_aware import noise_defaults, pair_smoothing_rule
-from ._noise_bandwidth import check_feedback, command_noise_gain, noise_limited_bandwidth
+from ._noise_bandwidth import check_feedback
+from ._noise_range import noisy_inner_bandwidth
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
@@ -153,8 +154,9 @@ class NIMC(IOSystemExport):
         docs/sensors.md): a Kalman differentiator following the inner loop,
         ``feedback="estimate"``, ``smooth_command`` (adaptive: order >= 2, an
         ``Adaptation``); a fixed inverse's inner bandwidth lowered until the noise's
-        share of the command is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`;
-        not when ``inner_bandwidth`` is given); for an adaptive NIMC a slower inner loop
+        share of the command is small (:mod:`~nimc_toolbox.controllers._noise_bandwidth`)
+        and its noise a tenth of the inverse's range of y^(n) (``_noise_range``; not
+        when ``inner_bandwidth`` is given); for an adaptive NIMC a slower inner loop
         (order >= 2; with a dead zone wider than 1 % of the span the fixed NIMC's loop),
         learning pairs smoothed in the run's scales (the width used in
         :attr:`learning_smoothing_used`) and the supervised strategy with a dead zone of
@@ -426,14 +428,10 @@ class NIMC(IOSystemExport):
             )
 
     def _noise_bandwidth(self, bw: float, dt: float, speed: float) -> float:
-        """λΔt under ``noise_sd``: lowered until the input is smooth (``_noise_bandwidth``)."""
-
-        def gain(lam: float) -> np.ndarray:
-            return command_noise_gain(
-                self.n, dt, lam, self.estimator, self.discrete_filter, self.a0, self.feedback
-            )
-
-        return noise_limited_bandwidth(bw, dt, self.n, speed, self._noise_relative, gain)
+        """λΔt under ``noise_sd``: the input smooth, the command in the learned range."""
+        path = (self.n, dt, self.estimator, self.discrete_filter, self.a0, self.feedback)
+        relative, sd = self._noise_relative, self.noise_sd
+        return noisy_inner_bandwidth(bw, speed, path, relative, sd, self.inverse)
 
     def _reference_output(self) -> np.ndarray:
         return self._ym if self.structure is Structure.CLASSIC else self._v
