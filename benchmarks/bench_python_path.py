@@ -10,7 +10,9 @@ and the plant advanced by RK4 written out. They give the same outputs as ``simul
 to round-off (checked before any time is reported). Per step = (a 2000-sample run
 minus a 1-sample run) / 1999, best of 5, the two sides interleaved.
 
-Beside them, not a path of ``simulate``: the same loop on the controller's own symbolic
+``engine="python"`` runs the controller's symbolic step translated to Python floats
+(:mod:`nimc_toolbox.simulation._translated`), ``engine="numpy"`` its numpy ``step``
+(the Python path before 0.4). Beside them, not a path of ``simulate``: the same loop on the controller's own symbolic
 step (``casadi_step()``, the compiled engines' step) and the RK4 step, both translated
 to straight-line Python floats (``plants.python_function``).
 
@@ -164,12 +166,12 @@ def symbolic_loop(controller: NIMC, plant, n: int) -> tuple[np.ndarray, float]:
     return np.array(ys), time.perf_counter() - t0
 
 
-def simulate_per_step(make, plant) -> tuple[float, object]:
+def simulate_per_step(make, plant, engine: str = "python") -> tuple[float, object]:
     t0 = time.perf_counter()
-    res = simulate(plant, make(), "square", DT, N * DT, "rk", engine="python")
+    res = simulate(plant, make(), "square", DT, N * DT, "rk", engine=engine)
     t_long = time.perf_counter() - t0
     t0 = time.perf_counter()
-    simulate(plant, make(), "square", DT, DT, "rk", engine="python")
+    simulate(plant, make(), "square", DT, DT, "rk", engine=engine)
     return (t_long - (time.perf_counter() - t0)) / (N - 1), res
 
 
@@ -189,22 +191,37 @@ def main() -> list[tuple[str, float, str, str]]:
         def make(inv=inv):
             return NIMC(F, copy.deepcopy(inv))
 
-        sim, plain, sym = [], [], []
+        sim, plain, sym, num = [], [], [], []
         for _ in range(5):  # interleaved, best of 5
+            tn, res_numpy = simulate_per_step(make, plant, "numpy")
+            num.append(tn)
             ts, res = simulate_per_step(make, plant)
+            if res.meta["engine"] != "python-translated":
+                raise RuntimeError(f"engine='python' ran {res.meta['engine']}")
             tp, y_plain = plain_per_step(make, plant, None if inv is not fuzzy else fuzzy)
             sim.append(ts)
             plain.append(tp)
             y_sym, t_long = symbolic_loop(make(), plant, N)
             sym.append((t_long - symbolic_loop(make(), plant, 1)[1]) / (N - 1))
         check_tracking(res, f"simulate, {label}")
+        check_tracking(res_numpy, f"simulate numpy, {label}")
         gap = float(np.max(np.abs(res.y[:, 0] - y_plain)))
+        gap_numpy = float(np.max(np.abs(res_numpy.y[:, 0] - y_plain)))
+        gap = max(gap, gap_numpy)
         if gap > 1e-9:
             raise RuntimeError(f"the plain {label} loop gives other numbers: max |dy| = {gap:.3g}")
         rows += [
             (f"simulate(engine='python'), {label} NIMC, per step", min(sim) * 1e6, "µs", ""),
+            (f"simulate(engine='numpy'), {label} NIMC, per step", min(num) * 1e6, "µs", ""),
             (f"plain Python RK4 loop, {label} inverse, per step", min(plain) * 1e6, "µs", ""),
-            (f"simulate / plain, {label}", min(sim) / min(plain), "×", "≤ 1"),
+            (f"simulate(engine='python') / plain, {label}", min(sim) / min(plain), "×", "≤ 1"),
+            (f"simulate(engine='numpy') / plain, {label}", min(num) / min(plain), "×", ""),
+            (
+                f"max |y_python - y_numpy| / max |y|, {label}",
+                float(np.max(np.abs(res.y - res_numpy.y)) / np.max(np.abs(res.y))),
+                "",
+                "",
+            ),
             (f"max |y_simulate - y_plain|, {label}", gap, "rad", "round-off"),
             (f"symbolic step as Python floats, {label}, per step", min(sym) * 1e6, "µs", ""),
             (f"symbolic step as Python floats / plain, {label}", min(sym) / min(plain), "×", ""),
