@@ -14,6 +14,7 @@ import numpy as np
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from ..plants import Plant, PlantInverse, StateSpacePlant, inverse_agrees, newton_inverse
+from ._inverse_template import affine_inverse_function
 from ._state_inverse import StateInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
@@ -194,6 +195,8 @@ class ExactInverse:
 
     def _build_casadi_function(self) -> ca.Function:
         """:meth:`casadi_function` built anew."""
+        if self._phi.affine:  # one template per plant structure, numbers as its input
+            return affine_inverse_function(self.plant, self._phi, self.threshold, self.scale)
         q, n = self.n_outputs, self.order
         D = ca.SX.sym("D", q, n + 1)
         p = ca.DM(self.plant.p)

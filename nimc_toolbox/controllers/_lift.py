@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["LiftedStep", "lift_constants"]
+__all__ = ["LiftedStep", "lift_constants", "register_lifted"]
 
 CACHE_SIZE = 64
 """Structures kept (least recently added dropped first)."""
@@ -136,6 +136,29 @@ def lift_constants(f: ca.Function) -> LiftedStep | None:
         _SEEN.pop(next(iter(_SEEN)))
     _SEEN[id(f)] = (f, lifted)
     return lifted
+
+
+def register_lifted(f: ca.Function, function: ca.Function, constants: np.ndarray) -> None:
+    """Give ``f`` a lifted form built by its maker (no walk over its instructions).
+
+    For a block whose maker already has the template with its numbers as an input
+    (e.g. :func:`~nimc_toolbox.controllers._inverse_template.affine_inverse_function`):
+    ``function(*args, constants)`` must equal ``f(*args)`` bit for bit.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        The constant form.
+    function : casadi.Function
+        ``f``'s inputs followed by c; one object per structure.
+    constants : numpy.ndarray of shape (n_constants,)
+        ``f``'s numbers.
+    """
+    values = np.array(constants, dtype=float).ravel()
+    values.setflags(write=False)
+    if len(_SEEN) >= CACHE_SIZE:
+        _SEEN.pop(next(iter(_SEEN)))
+    _SEEN[id(f)] = (f, LiftedStep(function, values))
 
 
 def _lift(f: ca.Function) -> LiftedStep | None:

@@ -25,7 +25,14 @@ import numpy as np
 from ..exceptions import IntegrationError
 from ._steppers import Stepper, ZOHStepper
 
-__all__ = ["CHECK_SAMPLES", "CVODES_NOISE", "RK_CHECK_TOLERANCE", "RK_SUBSTEPS", "rk_step_error"]
+__all__ = [
+    "CHECK_SAMPLES",
+    "CVODES_NOISE",
+    "RK_CHECK_TOLERANCE",
+    "RK_SUBSTEPS",
+    "errors_at",
+    "rk_step_error",
+]
 
 RK_CHECK_TOLERANCE = 1e-9
 """Largest one-step difference between RK4 and CVODES accepted, per state, as a fraction
@@ -48,17 +55,17 @@ CHECK_SAMPLES = 32
 the state moved most)."""
 
 
-_MAPS: dict[int, tuple[ca.Function, ca.Function]] = {}
+_MAPS: dict[tuple[int, int], tuple[ca.Function, ca.Function]] = {}
 
 
-def _cvodes_map(stepper: Stepper) -> ca.Function:
-    """CVODES's step for ``stepper``'s plant and dt, mapped over :data:`CHECK_SAMPLES`."""
+def _cvodes_map(stepper: Stepper, n: int = CHECK_SAMPLES) -> ca.Function:
+    """CVODES's step for ``stepper``'s plant and dt, mapped over ``n`` samples."""
     step = ZOHStepper(stepper.plant, stepper.dt, "cvodes").step_function  # built once
-    hit = _MAPS.get(id(step))
+    hit = _MAPS.get((id(step), n))
     if hit is None or hit[0] is not step:
         if len(_MAPS) >= 64:
             _MAPS.pop(next(iter(_MAPS)))
-        hit = _MAPS[id(step)] = (step, step.map(CHECK_SAMPLES))  # step kept: its id stays
+        hit = _MAPS[id(step), n] = (step, step.map(n))  # step kept: its id stays
     return hit[1]
 
 
@@ -139,10 +146,26 @@ def step_errors(stepper: Stepper, U: np.ndarray, S: np.ndarray) -> np.ndarray | 
     with np.errstate(invalid="ignore"):
         fastest = np.argsort(np.max(move / scale, axis=1))[-half:]
     ks = np.unique(np.concatenate([spread, fastest]))  # 0-based: the step S[k] -> S[k + 1]
-    ks = np.resize(ks, CHECK_SAMPLES)  # a fixed count (repeats): one mapped function
+    return errors_at(stepper, U, S, ks, CHECK_SAMPLES)
+
+
+def errors_at(
+    stepper: Stepper, U: np.ndarray, S: np.ndarray, ks: np.ndarray, n: int
+) -> np.ndarray | None:
+    """Per state, the largest RK4-vs-CVODES difference above the noise at steps ``ks``.
+
+    ``ks`` (0-based steps S[k] -> S[k + 1], at most ``n`` of them) is taken ``n`` times
+    round (repeats) so one mapped CVODES function of ``n`` samples serves every run.
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_internal,) or None
+        None where CVODES failed where RK4 went.
+    """
+    ks = np.resize(np.asarray(ks, dtype=int), n)  # a fixed count: one mapped function
     try:
         p = np.tile(np.asarray(stepper.plant.p, dtype=float).reshape(-1, 1), (1, ks.size))
-        ref = np.asarray(_cvodes_map(stepper)(S[ks].T, U[ks].T, p)).T
+        ref = np.asarray(_cvodes_map(stepper, n)(S[ks].T, U[ks].T, p)).T
     except RuntimeError:  # CVODES failed where RK4 went: the run is not trustworthy
         return None
     # below CVODES's own accuracy the difference says nothing about RK4

@@ -89,7 +89,9 @@ def run_checked(
         stepper = make_stepper(plant, dt, "rk", **opts)
         check = checked_step_error(stepper, res.u[1:], start, states=states)
         err = check.error
-        tried.append({"substeps": m, "step_error": err, "reused": check.reused})
+        tried.append(
+            {"substeps": m, "step_error": err, "reused": check.reused, "samples": check.samples}
+        )
         if err <= RK_CHECK_TOLERANCE:
             return _mark(res, tried, "rk")
         if pristine is None:

@@ -27,7 +27,7 @@ saturated) while the loop stays upright."""
 
 def both(controller, **kw):
     args = (PLANT, controller, "square", DT, T_FINAL, "rk")
-    return simulate(*args, engine="python", **kw), simulate(*args, engine="casadi", **kw)
+    return simulate(*args, engine="numpy", **kw), simulate(*args, engine="casadi", **kw)
 
 
 def assert_same(a, b, tol=1e-9):
@@ -167,7 +167,7 @@ def test_a_user_membership_function_is_not_compilable_and_auto_falls_back():
     with pytest.raises(NotCompilableError, match="Hat"):
         simulate(PLANT, c, "square", DT, 2.0, "rk", engine="casadi")
     auto = simulate(PLANT, c, "square", DT, 2.0, "rk", engine="auto")
-    python = simulate(PLANT, c, "square", DT, 2.0, "rk", engine="python")
+    python = simulate(PLANT, c, "square", DT, 2.0, "rk", engine="numpy")
     assert auto.meta["engine"] == "python"
     np.testing.assert_array_equal(auto.u, python.u)
 
@@ -180,7 +180,7 @@ def test_no_rule_firing_ends_the_compiled_run_where_python_raises():
     system = MamdaniSystem([e, de], u, ["IF e is Z THEN u is ZE", "IF e is P THEN u is P"])
     c = PIDFLC(plant_spec("pendulum").filter, ke=10.0, kd=0.0, ku=1.0, ki=5.0, system=system)
     args = (seed_plant("pendulum"), c, "square", DT, T_FINAL, "rk")
-    a = simulate(*args, engine="python")
+    a = simulate(*args, engine="numpy")
     b = simulate(*args, engine="casadi")
     assert a.diverged and b.diverged
     assert a.t_diverged == b.t_diverged == pytest.approx(1.13)

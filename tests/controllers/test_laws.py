@@ -62,7 +62,7 @@ def test_a_law_from_outside_equals_the_fixed_gain_it_sets():
         0.01,
         3.0,
         "rk",
-        engine="python",  # the adaptive run is on the Python path: compare like with like
+        engine="numpy",  # the adaptive run is on the Python path: compare like with like
     )
     np.testing.assert_array_equal(with_law.y, fixed.y)  # the same loop, bit for bit
     assert np.all(with_law.a == 0.5)

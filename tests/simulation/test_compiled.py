@@ -1,6 +1,6 @@
 """The compiled loop (engine="casadi") against the Python loop, an independent implementation.
 
-The Python path evaluates every block with numpy (FeatureMap products, the inverse's
+The numpy Python path (``engine="numpy"``) evaluates every block with numpy (FeatureMap products, the inverse's
 straight-line Python translation, DiscreteFilter's matrix on [xi; e]); the compiled path
 evaluates CasADi expressions built separately (nimc_symbolic, fbf_predict_symbolic), so
 agreement to round-off checks both.
@@ -29,7 +29,7 @@ PLANTS = ["inverted_pendulum", "pendulum", "van_der_pol", "cylindrical_robot"]
 
 
 def both(plant, make, reference="square", t_final=20.0, integrator="rk", **kw):
-    a = simulate(plant, make(), reference, 0.01, t_final, integrator, engine="python", **kw)
+    a = simulate(plant, make(), reference, 0.01, t_final, integrator, engine="numpy", **kw)
     b = simulate(plant, make(), reference, 0.01, t_final, integrator, engine="casadi", **kw)
     return a, b
 

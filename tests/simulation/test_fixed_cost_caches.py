@@ -110,7 +110,7 @@ def test_compiled_run_hands_the_check_the_states_it_advanced():
     ref = square(-0.5, 0.5, 2.0)
     run = simulate(plant, NIMC(F, ExactInverse(plant)), ref, 0.01, 4.0, engine="casadi")
     clear_check_cache()
-    py = simulate(plant, NIMC(F, ExactInverse(plant)), ref, 0.01, 4.0, engine="python")
+    py = simulate(plant, NIMC(F, ExactInverse(plant)), ref, 0.01, 4.0, engine="numpy")
     assert run.meta["engine"] == "casadi" and py.meta["engine"] == "python"
     checks = [r.meta["integrator_check"]["attempts"] for r in (run, py)]
     assert [len(c) for c in checks] == [2, 2]  # 4 substeps are not enough here, 16 are
@@ -131,7 +131,7 @@ def test_repeated_runs_are_the_same_numbers_as_a_fresh_process_would_give(readme
     # other numbers of the same structure: a run of its own, as the Python path gives it
     slow = simulate(tank, NIMC(design_filter(3.0, order=1), inverse), ref, 0.01, 20.0)
     py = simulate(
-        tank, NIMC(design_filter(3.0, order=1), inverse), ref, 0.01, 20.0, "rk", engine="python"
+        tank, NIMC(design_filter(3.0, order=1), inverse), ref, 0.01, 20.0, "rk", engine="numpy"
     )
     assert slow.meta["engine"] == "casadi"
     assert np.max(np.abs(slow.y - first.y)) > 1e-3
