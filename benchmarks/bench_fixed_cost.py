@@ -213,8 +213,10 @@ def main() -> None:
         extra = [("new filter, a, k", c4)] if name == "exact" else []
         for label, c in (("first", c1), ("new", c2), ("same", c3), *extra):
             reused = sum(bool(a.get("reused")) for a in c)
+            cvodes = sum(int(a.get("samples", 0)) for a in c)
             notes.append(
                 f"{name} {label}: {len(c)} check attempts, {reused} reused an earlier region, "
+                f"{cvodes} CVODES steps in all, "
                 f"substeps {sorted({a['substeps'] for a in c})}, largest error "
                 f"{max(a['step_error'] for a in c):.3g}"
             )

@@ -12,9 +12,11 @@ minus a 1-sample run) / 1999, best of 5, the two sides interleaved.
 
 ``engine="python"`` runs the controller's symbolic step translated to Python floats
 (:mod:`nimc_toolbox.simulation._translated`), ``engine="numpy"`` its numpy ``step``
-(the Python path before 0.4). Beside them, not a path of ``simulate``: the same loop on the controller's own symbolic
-step (``casadi_step()``, the compiled engines' step) and the RK4 step, both translated
-to straight-line Python floats (``plants.python_function``).
+(the Python path before 0.4). Beside them, not a path of ``simulate``: the same loop
+on the controller's own symbolic step (``casadi_step()``, the compiled engines' step)
+and the RK4 step, both translated to straight-line Python floats
+(``plants.python_function``): what the translated step costs without ``simulate``'s
+per-sample bookkeeping.
 
 Run: ``PYTHONPATH=$PWD python benchmarks/bench_python_path.py`` (Markdown table).
 """

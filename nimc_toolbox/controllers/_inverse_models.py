@@ -13,8 +13,9 @@ import numpy as np
 
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
+from ..filters import NumberedBlock
 from ..plants import Plant, PlantInverse, StateSpacePlant, inverse_agrees, newton_inverse
-from ._inverse_template import affine_inverse_function
+from ._inverse_template import affine_inverse_block, affine_inverse_function
 from ._state_inverse import StateInverse
 
 __all__ = ["RELATIVE_AUTHORITY", "ExactInverse", "nominal_authority"]
@@ -192,6 +193,23 @@ class ExactInverse:
         fn = self._build_casadi_function()
         _FUNCTIONS[self] = (plant, phi, key, fn)  # dropped with the inverse
         return fn
+
+    def casadi_block(self) -> ca.Function | NumberedBlock:
+        """The inverse for a compiled step: numbers apart where the plant is affine in u.
+
+        Returns
+        -------
+        NumberedBlock or casadi.Function
+            For a plant affine in u, :meth:`casadi_function` as a
+            :class:`~nimc_toolbox.filters.NumberedBlock` (one template per plant
+            structure with (p, threshold[, scale]) as its input; the constant form is
+            built only where it is asked for); otherwise :meth:`casadi_function`.
+        """
+        if not self._phi.affine:
+            return self.casadi_function()
+        return affine_inverse_block(
+            self.plant, self._phi, self.threshold, self.scale, self.casadi_function
+        )
 
     def _build_casadi_function(self) -> ca.Function:
         """:meth:`casadi_function` built anew."""

@@ -12,24 +12,27 @@ the README's tank). :func:`affine_inverse_function` builds once per plant *struc
     exact_inverse_p(D, c) -> (u, fault)      c = (p, threshold[, scale])
 
 and gives each inverse its constant form as that template called on its numbers, with
-the template registered as its lifted form (:func:`~nimc_toolbox.controllers._lift.register_lifted`):
-a run with a new inverse of the same plant finds the composed step, its loop and its
-JIT library and builds nothing but the small constant form. The template performs the
-constant form's operations on the same values (the constant form is the template's
-graph with c substituted), so the two agree bit for bit
-(``tests/controllers/test_inverse_template.py``).
+the template registered as its lifted form
+(:func:`~nimc_toolbox.controllers._lift.register_lifted`), or, for the NIMC's compiled
+step (:func:`affine_inverse_block`), the template and its numbers with nothing built.
+A run with a new inverse of the same plant then finds the composed step, its loop and
+its JIT library. The template performs the constant form's operations on the same
+values (the constant form is the template's graph with c substituted), so the two agree
+bit for bit (``tests/controllers/test_inverse_template.py``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from ..filters import NumberedBlock
 from ._lift import register_lifted
 
-__all__ = ["affine_inverse_function"]
+__all__ = ["affine_inverse_block", "affine_inverse_function"]
 
 CACHE_SIZE = 32
 """Plant structures kept (the oldest dropped first)."""
@@ -83,10 +86,38 @@ def affine_inverse_function(plant: Any, phi: Any, threshold: float, scale: float
     """
     scaled = scale != 1.0
     template, D = _template(plant, phi, scaled)
-    numbers = np.concatenate(
-        [np.asarray(plant.p, dtype=float).ravel(), [float(threshold)], [scale] if scaled else []]
-    )
+    numbers = _numbers(plant, threshold, scale)
     u, fault = template(D, ca.DM(numbers))
     fn = ca.Function("exact_inverse", [D], [u, fault], ["D"], ["u", "fault"])
     register_lifted(fn, template, numbers)
     return fn
+
+
+def _numbers(plant: Any, threshold: float, scale: float) -> np.ndarray:
+    """The template's numbers c = (p, threshold[, scale])."""
+    tail = [float(scale)] if scale != 1.0 else []
+    return np.concatenate([np.asarray(plant.p, dtype=float).ravel(), [float(threshold)], tail])
+
+
+def affine_inverse_block(
+    plant: Any, phi: Any, threshold: float, scale: float, constant: Callable[[], ca.Function]
+) -> NumberedBlock:
+    """The affine inverse as a :class:`~nimc_toolbox.filters.NumberedBlock` (nothing built).
+
+    The NIMC's compiled step takes it: its structure is the template's, its numbers
+    (p, threshold[, scale]) a slice of the step's c; ``constant`` (the inverse's
+    ``casadi_function``) is called only where the constant form is asked for.
+
+    Parameters
+    ----------
+    plant, phi, threshold, scale
+        As :func:`affine_inverse_function`.
+    constant : callable
+        ``constant() -> casadi.Function``: the constant form.
+
+    Returns
+    -------
+    NumberedBlock
+    """
+    template, _ = _template(plant, phi, scale != 1.0)
+    return NumberedBlock(template, _numbers(plant, threshold, scale), constant)

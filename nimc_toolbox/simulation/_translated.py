@@ -163,7 +163,7 @@ def loop_translated(
         rows.append(sig)
         if fault[0] != 0:
             last, t_bad = k - 1, k * dt
-            cause = step.fault_message(int(round(fault[0])), np.asarray(sig))
+            cause = step.fault_message(round(fault[0]), np.asarray(sig))
             break
         if not all(map(finite, uk)):
             last, t_bad = k - 1, k * dt

@@ -1,7 +1,8 @@
 """The compiled loop (engine="casadi") against the Python loop, an independent implementation.
 
-The numpy Python path (``engine="numpy"``) evaluates every block with numpy (FeatureMap products, the inverse's
-straight-line Python translation, DiscreteFilter's matrix on [xi; e]); the compiled path
+The numpy Python path (``engine="numpy"``) evaluates every block with numpy (FeatureMap
+products, the inverse's straight-line Python translation, DiscreteFilter's matrix on
+[xi; e]); the compiled path
 evaluates CasADi expressions built separately (nimc_symbolic, fbf_predict_symbolic), so
 agreement to round-off checks both.
 """

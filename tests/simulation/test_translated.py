@@ -2,8 +2,8 @@
 
 The translated step (``simulation._translated``) is the controller's ``casadi_step()``
 written out as Python floats; it must give the CasADi function's numbers on any input
-(the same operations in the same order: measured equal bit for bit, asserted to 1e-15
-relative), and a run on it the compiled engine's run. ``engine="numpy"`` keeps the
+(the same operations in the same order: equal bit for bit), and a run on it the
+compiled engine's run, bit for bit. ``engine="numpy"`` keeps the
 controller's own numpy ``step``.
 """
 
@@ -42,7 +42,7 @@ def test_translated_step_equals_the_casadi_function_on_random_inputs(options):
         args = [x, r, y] + ([] if par is None else [par.numbers])
         want = [np.asarray(o, dtype=float).ravel() for o in fn(*args)]
         for g, w in zip(got, want, strict=True):
-            np.testing.assert_allclose(g, w, rtol=1e-15, atol=1e-300)
+            np.testing.assert_array_equal(g, w)  # bit for bit (measured)
 
 
 def test_a_sample_python_cannot_evaluate_is_evaluated_by_casadi():
@@ -61,15 +61,16 @@ def test_a_sample_python_cannot_evaluate_is_evaluated_by_casadi():
 def test_engine_python_gives_the_compiled_engines_run(options):
     plant = seed_plant("inverted_pendulum", "4.2")
     runs = [
-        simulate(plant, NIMC(F, ExactInverse(PLANT), **options), "square", 0.01, 5.0, "rk",
-                 engine=e)
+        simulate(
+            plant, NIMC(F, ExactInverse(PLANT), **options), "square", 0.01, 5.0, "rk", engine=e
+        )
         for e in ("python", "casadi", "numpy")
     ]
     a, b, c = runs
     assert a.meta["engine"] == "python-translated"
     assert b.meta["engine"] == "casadi" and c.meta["engine"] == "python"
-    np.testing.assert_allclose(a.y, b.y, rtol=1e-15, atol=0)
-    np.testing.assert_allclose(a.u, b.u, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.u, b.u)
     assert set(a.signals) == set(b.signals)
     for key, value in b.signals.items():
         np.testing.assert_array_equal(a.signals[key], value, err_msg=key)
@@ -80,8 +81,16 @@ def test_engine_python_gives_the_compiled_engines_run(options):
 def test_a_bound_violation_ends_the_translated_run_where_the_compiled_one_ends():
     plant = seed_plant("inverted_pendulum", "4.3")
     a, b = (
-        simulate(plant, NIMC(F, ExactInverse(PLANT, scale=0.2)), "square", 0.01, 20.0, "rk",
-                 engine=e, bound=0.6)
+        simulate(
+            plant,
+            NIMC(F, ExactInverse(PLANT, scale=0.2)),
+            "square",
+            0.01,
+            20.0,
+            "rk",
+            engine=e,
+            bound=0.6,
+        )
         for e in ("python", "casadi")
     )
     assert a.diverged and a.meta["engine"] == "python-translated"
@@ -105,3 +114,34 @@ def test_engine_python_on_cvodes_and_without_a_symbolic_step():
     assert auto.meta["engine"] == "python"  # auto keeps the numpy path on CVODES
     np.testing.assert_allclose(res.y, auto.y, rtol=0, atol=1e-12)
     assert make_stepper(PLANT, 0.01, "cvodes") is not None
+
+
+def test_a_lost_inverse_ends_the_translated_run_with_the_compiled_fault():
+    from nimc_toolbox.plants import Plant
+
+    plant = Plant(
+        lambda d, u, p: d[2] + d[1] + d[0] - ca.fmax(0.0, 1.0 - d[0]) * u,
+        order=2,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={},
+    )
+    a, b = (
+        simulate(
+            plant,
+            NIMC(F, ExactInverse(plant)),
+            lambda t: 1.5,
+            0.01,
+            10.0,
+            "rk",
+            x0=np.zeros(2),
+            engine=e,
+        )
+        for e in ("python", "casadi")
+    )
+    assert a.meta["engine"] == "python-translated"
+    assert a.diverged and a.cause.startswith("NotInvertibleError")
+    assert (a.t_diverged, a.cause) == (b.t_diverged, b.cause)
+    np.testing.assert_array_equal(a.y, b.y)
+    for key, value in b.signals.items():
+        np.testing.assert_array_equal(a.signals[key], value, err_msg=key)
