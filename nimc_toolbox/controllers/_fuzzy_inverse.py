@@ -15,9 +15,11 @@ import numpy as np
 from .._files import check_destination, read_npz, write_npz
 from .._limits import LIMITS, load_json, read_text_file
 from ..exceptions import FileFormatError, InvalidParameterError, NimcError, ShapeError
+from ..filters import NumberedBlock
 from ..fuzzy import FBFRegressor
 from ..plants import Plant
 from ._domain import DOMAIN_TOLERANCE, DomainEvent, excursions, feature_name
+from ._fuzzy_template import fuzzy_inverse_block
 
 __all__ = ["FeatureIndex", "FuzzyInverse", "inverse_structure", "seed_robot_structure"]
 
@@ -244,6 +246,22 @@ class FuzzyInverse:
         fn = self._build_casadi_function()
         _FUNCTIONS[self] = (key, fn)  # dropped with the inverse
         return fn
+
+    def casadi_block(self) -> ca.Function | NumberedBlock:
+        """The inverse for a compiled step, its numbers apart (nothing built per inverse).
+
+        Returns
+        -------
+        NumberedBlock or casadi.Function
+            :meth:`casadi_function` as a :class:`~nimc_toolbox.filters.NumberedBlock`
+            (one template per rule-base shape, every model's normalisation, centres,
+            widths and theta as its input: :mod:`~nimc_toolbox.controllers._fuzzy_template`),
+            or :meth:`casadi_function` itself for models of another kind.
+        """
+        block = fuzzy_inverse_block(
+            self.models, self.n_outputs, self.order, self.structure, self.casadi_function
+        )
+        return self.casadi_function() if block is None else block
 
     def _build_casadi_function(self) -> ca.Function:
         """:meth:`casadi_function` built anew."""

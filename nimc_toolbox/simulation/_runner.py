@@ -154,13 +154,17 @@ def simulate(
         to contain the reference); ``meta["bound"]`` records the band in force.
     progress : bool, default False
         Show a progress bar (tqdm).
-    engine : {"auto", "casadi", "python"}, default "auto"
+    engine : {"auto", "casadi", "python", "numpy"}, default "auto"
         "casadi" runs the whole loop as CasADi ``mapaccum`` calls of one closed-loop step
         (:mod:`~nimc_toolbox.simulation._compiled`; the controller must be
-        :class:`~nimc_toolbox.controllers.Compilable`); "python" calls the controller
-        and the plant once per sample; "auto" takes "casadi" when the controller has a
-        symbolic step and the plant's step is straight-line code (``rk``,
-        ``symplectic``), else "python". Both give the same result to round-off;
+        :class:`~nimc_toolbox.controllers.Compilable`); "python" steps the controller
+        and the plant once per sample, the controller through its symbolic step
+        translated to Python floats where it has one (the compiled engine's numbers
+        bit for bit, ``meta["engine"] == "python-translated"``,
+        :mod:`~nimc_toolbox.simulation._translated`), else through its ``step``;
+        "numpy" always through its ``step`` (numpy; the Python path before 0.4);
+        "auto" takes "casadi" when the controller has a symbolic step and the plant's
+        step is straight-line code (``rk``, ``symplectic``), else "numpy". Both give the same result to round-off;
         ``meta["engine"]`` says which ran. With "casadi" the controller is reset but not
         stepped (its ``signals()`` stay those of ``reset``). The adaptive fuzzy NIMC,
         whose step updates L x L covariances, runs instead as one C loop (the exported

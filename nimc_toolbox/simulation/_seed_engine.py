@@ -35,7 +35,7 @@ def compiled_stepper(stepper: Stepper, engine: str, x0: np.ndarray) -> Stepper |
     stepper : Stepper
         The run's stepper (only an input-output plant's seed stepper has one).
     engine : str
-        ``"auto"``, ``"casadi"`` or ``"python"`` (None for ``"python"``).
+        ``"auto"``, ``"casadi"``, ``"python"`` or ``"numpy"`` (None for the last two).
     x0 : numpy.ndarray of shape (n_states,)
         The run's initial physical state.
 
@@ -43,7 +43,7 @@ def compiled_stepper(stepper: Stepper, engine: str, x0: np.ndarray) -> Stepper |
     -------
     Stepper or None
     """
-    if engine == "python" or type(stepper) is not SeedStepper:
+    if engine in ("python", "numpy") or type(stepper) is not SeedStepper:
         return None
     fast = NewtonSeedStepper(stepper.plant, stepper.dt, ITERATIONS)
     fast.reset(x0)

@@ -84,3 +84,69 @@ def test_new_inverses_of_one_plant_share_the_template_and_the_step():
     assert lift_constants(ExactInverse(_tank(0.7)).casadi_function()).function is b1.parametric
     # a plant built anew is another structure (its own residual expression)
     assert ExactInverse(_base()).casadi_block().parametric is not b1.parametric
+
+
+def _fbf(seed, n_mf=3):
+    from nimc_toolbox.fuzzy import FBFRegressor
+
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1.0, 1.0, (200, 3))
+    y = np.sin(X[:, 0]) + X[:, 1] * X[:, 2]
+    return FBFRegressor(n_mf=n_mf).fit(X, y)
+
+
+def test_fuzzy_template_gives_the_constant_forms_numbers_bit_for_bit():
+    from nimc_toolbox.controllers import FuzzyInverse
+
+    rng = np.random.default_rng(2)
+    D = rng.normal(scale=2.0, size=(100, 1, 3))
+    D[:5] *= 1e3  # far outside the domain too
+    for seed in (0, 1):
+        inv = FuzzyInverse([_fbf(seed)], 1, 2)
+        fn, block = inv.casadi_function(), inv.casadi_block()
+        for d in D:
+            want = [np.asarray(o).ravel() for o in fn(d)]
+            got = block.parametric(d, block.numbers)
+            for g, w in zip(got, want, strict=True):
+                np.testing.assert_array_equal(np.asarray(g).ravel(), w)
+    # one template per shape, whatever the numbers; another shape is another template
+    a, b = FuzzyInverse([_fbf(0)], 1, 2), FuzzyInverse([_fbf(1)], 1, 2)
+    assert a.casadi_block().parametric is b.casadi_block().parametric
+    c = FuzzyInverse([_fbf(0, n_mf=4)], 1, 2)
+    assert c.casadi_block().parametric is not a.casadi_block().parametric
+
+
+def test_new_fuzzy_inverses_share_the_nimc_step_and_run_as_their_constant_form():
+    from nimc_toolbox import simulate
+    from nimc_toolbox.controllers import FuzzyInverse
+
+    plant = Plant(
+        lambda d, u, p: d[2] + 0.5 * d[1] + ca.sin(d[0]) - u,
+        order=2,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={},
+        operating_range=[(-0.5, 0.5)],
+    )
+    F = design_filter(2.0, 0.9)
+    steps = []
+    for seed in (0, 1):
+        c = NIMC(F, FuzzyInverse([_fbf(seed)], 1, 2))
+        c.reset(0.01, np.zeros(1))
+        steps.append(c.casadi_step())
+    assert steps[0].parametric.function is steps[1].parametric.function
+    # the compiled run on the template equals one on the constant form bit for bit
+    make = lambda: NIMC(F, FuzzyInverse([_fbf(1)], 1, 2))  # noqa: E731
+    a = simulate(plant, make(), "square", 0.01, 2.0, "rk", engine="casadi")
+    c = make()
+    c.reset(0.01, np.zeros(1))
+    fn = c.casadi_step().function  # the constant form, composed on request
+    x, ys = c.casadi_step().x0, [a.y[0]]
+    from nimc_toolbox.plants import make_stepper
+
+    stepper = make_stepper(plant, 0.01, "rk")
+    stepper.reset(np.zeros(2))
+    for k in range(1, a.y.shape[0]):
+        x, u, _, _ = (np.asarray(o).ravel() for o in fn(x, a.r[k], ys[-1]))
+        ys.append(stepper.step(u))
+    np.testing.assert_array_equal(np.array(ys), a.y)

@@ -16,14 +16,14 @@ from nimc_toolbox.experiments.reproduction._reproduction import (
 
 def test_run_engine_choices():
     assert PYTHON_PATH_KINDS == ("fuzzy", "adaptive")
-    assert run_engine("fuzzy") == run_engine("adaptive") == "python"
+    assert run_engine("fuzzy") == run_engine("adaptive") == "numpy"
     for kind in ("exact", "pid", "pidflc", "nmpc"):
         assert run_engine(kind) == "auto"
     assert run_engine("fuzzy", "seed_literal", 125) == "auto"  # ablation variants compile
-    assert run_engine("fuzzy", "seed_literal", 3125) == "python"  # but not the robot's RLS
+    assert run_engine("fuzzy", "seed_literal", 3125) == "numpy"  # but not the robot's RLS
     # nor those whose digests the findings compare with the main runs
     for v in ("a_only", "rls_only", "monitor"):
-        assert run_engine("fuzzy", v, 125) == "python", v
+        assert run_engine("fuzzy", v, 125) == "numpy", v
 
 
 def test_a_row_where_adaptation_never_acts_stays_bit_identical():

@@ -491,12 +491,14 @@ def run_engine(controller: str, variant: str = "", rules: int = 0) -> str:
 
     Returns
     -------
-    {"auto", "python"}
+    {"auto", "numpy"}
+        "numpy": the Python path on the controllers' numpy ``step`` (the figures'
+        rounding; ``engine="python"`` would run the translated symbolic step).
     """
     if variant:
         python = variant in PYTHON_PATH_VARIANTS or rules > COMPILED_VARIANT_RULES
-        return "python" if python else "auto"
-    return "python" if controller in PYTHON_PATH_KINDS else "auto"
+        return "numpy" if python else "auto"
+    return "numpy" if controller in PYTHON_PATH_KINDS else "auto"
 
 
 def _ensure_registered(spec: PlantSpec) -> None:
