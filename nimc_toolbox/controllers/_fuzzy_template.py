@@ -43,13 +43,8 @@ _TEMPLATES: dict[tuple, ca.Function] = {}
 
 
 def _standard(model: Any) -> bool:
-    """Whether ``model`` predicts symbolically as FBFRegressor does (the template's maths)."""
-    kind = type(model)
-    return (
-        isinstance(model, FBFRegressor)
-        and kind.predict_symbolic is FBFRegressor.predict_symbolic
-        and kind._scaled_symbolic is FBFRegressor._scaled_symbolic
-    )
+    """Whether ``model`` is a plain FBFRegressor (the template's maths is its own)."""
+    return type(model) is FBFRegressor
 
 
 def _model_numbers(model: FBFRegressor) -> np.ndarray:
@@ -58,7 +53,7 @@ def _model_numbers(model: FBFRegressor) -> np.ndarray:
         np.asarray(model.scale_, dtype=float).ravel(),
         np.asarray(model.offset_, dtype=float).ravel(),
         np.asarray(model.centres_, dtype=float).ravel(),
-        np.asarray(model._sigmas, dtype=float).ravel(),
+        np.full(int(model.n_features_in_), float(model.sigma_)),  # its widths, per input
         np.asarray(model.theta_, dtype=float).ravel(),
     ]
     return np.concatenate(parts)

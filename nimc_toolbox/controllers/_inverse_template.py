@@ -6,8 +6,9 @@ parameters, the authority threshold and the scale as constants, so an inverse bu
 another parameter value used to build its own function and have its instructions
 walked again by :func:`~nimc_toolbox.controllers.lift_constants` (about 1.7 ms a run on
 the README's tank). :func:`affine_inverse_function` builds once per plant *structure*
-(the residual expression :meth:`Plant.with_parameters
-<nimc_toolbox.plants.Plant.with_parameters>` copies share) the template
+(found by the residual expression :meth:`Plant.with_parameters
+<nimc_toolbox.plants.Plant.with_parameters>` copies share, then by its instructions and
+constants: plants built apart by one factory share it too) the template
 
     exact_inverse_p(D, c) -> (u, fault)      c = (p, threshold[, scale])
 
@@ -30,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..filters import NumberedBlock
-from ._lift import register_lifted
+from ._lift import canonical, register_lifted
 
 __all__ = ["affine_inverse_block", "affine_inverse_function"]
 
@@ -59,6 +60,8 @@ def _template(plant: Any, phi: Any, scaled: bool) -> tuple[ca.Function, ca.SX]:
     fn = ca.Function(
         "exact_inverse_p", [D, c], [u, ca.if_else(bad, 1, 0)], ["D", "c"], ["u", "fault"]
     )
+    fn = canonical(fn)  # plants built apart with the same residual: one template
+    D = fn.sx_in(0)
     if len(_TEMPLATES) >= CACHE_SIZE:
         _TEMPLATES.pop(next(iter(_TEMPLATES)))
     _TEMPLATES[key] = (expr, fn, D)  # the expression kept: its id stays its own

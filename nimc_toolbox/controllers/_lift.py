@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["LiftedStep", "lift_constants", "register_lifted"]
+__all__ = ["LiftedStep", "canonical", "lift_constants", "register_lifted"]
 
 CACHE_SIZE = 64
 """Structures kept (least recently added dropped first)."""
@@ -167,13 +167,32 @@ def _lift(f: ca.Function) -> LiftedStep | None:
         fs = f if f.is_a("SXFunction") else f.expand()
     except RuntimeError:
         return None
+    key, ops, ins, outs, values = _walk(fs)
+    values.setflags(write=False)  # shared by every run of this step
+    lifted = _CACHE.get(key)
+    if lifted is None:
+        lifted = _rebuild(fs, ops, ins, outs, values.size)
+        if lifted is None:
+            return None
+        if len(_CACHE) >= CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = lifted
+    return LiftedStep(lifted, values)
+
+
+def _walk(fs: ca.Function) -> tuple[tuple, list[int], list[list[int]], list[list[int]], np.ndarray]:
+    """(structure key, operations, their inputs, their outputs, constants) of SX ``fs``.
+
+    The key is the instruction sequence without the constants' values, and the inputs'
+    and outputs' sparsity.
+    """
     n = fs.n_instructions()
     ops = [fs.instruction_id(k) for k in range(n)]
     ins = [fs.instruction_input(k) for k in range(n)]
     outs = [fs.instruction_output(k) for k in range(n)]
-    const_at = [k for k in range(n) if ops[k] == ca.OP_CONST]
-    values = np.array([fs.instruction_constant(k) for k in const_at], dtype=float)
-    values.setflags(write=False)  # shared by every run of this step
+    values = np.array(
+        [fs.instruction_constant(k) for k in range(n) if ops[k] == ca.OP_CONST], dtype=float
+    )
     key = (
         tuple(fs.sparsity_in(i).serialize() for i in range(fs.n_in())),
         tuple(fs.sparsity_out(i).serialize() for i in range(fs.n_out())),
@@ -181,15 +200,37 @@ def _lift(f: ca.Function) -> LiftedStep | None:
         tuple(map(tuple, ins)),
         tuple(map(tuple, outs)),
     )
-    lifted = _CACHE.get(key)
-    if lifted is None:
-        lifted = _rebuild(fs, ops, ins, outs, len(const_at))
-        if lifted is None:
-            return None
-        if len(_CACHE) >= CACHE_SIZE:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = lifted
-    return LiftedStep(lifted, values)
+    return key, ops, ins, outs, values
+
+
+def canonical(fs: ca.Function) -> ca.Function:
+    """The first SX function of ``fs``'s structure *and* constants seen (``fs`` if none).
+
+    Two functions built apart with the same instructions and the same constants (a
+    template built from two plants created by one factory) are the same function; this
+    gives them one object, so the steps composed on them share their loop.
+
+    Parameters
+    ----------
+    fs : casadi.Function
+        An SX function.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    key, _, _, _, values = _walk(fs)
+    full = (key, values.tobytes())
+    hit = _CANONICAL.get(full)
+    if hit is not None:
+        return hit
+    if len(_CANONICAL) >= CACHE_SIZE:
+        _CANONICAL.pop(next(iter(_CANONICAL)))
+    _CANONICAL[full] = fs
+    return fs
+
+
+_CANONICAL: dict[tuple, ca.Function] = {}
 
 
 def _rebuild(

@@ -683,8 +683,7 @@ class NIMC(IOSystemExport):
             raise NotCompilableError(
                 f"the inverse {type(self.inverse).__name__} has no casadi_function()"
             )
-        block = getattr(self.inverse, "casadi_block", None)  # numbers apart: no build
-        inverse = block() if block is not None and law is None else make()
+        inverse = getattr(self.inverse, "casadi_block", make)() if law is None else make()
         classic = self.structure is Structure.CLASSIC
         name = repr(self.inverse).replace("{", "{{").replace("}", "}}")  # a format string
         parts = [

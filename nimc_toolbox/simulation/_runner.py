@@ -164,7 +164,8 @@ def simulate(
         :mod:`~nimc_toolbox.simulation._translated`), else through its ``step``;
         "numpy" always through its ``step`` (numpy; the Python path before 0.4);
         "auto" takes "casadi" when the controller has a symbolic step and the plant's
-        step is straight-line code (``rk``, ``symplectic``), else "numpy". Both give the same result to round-off;
+        step is straight-line code (``rk``, ``symplectic``), else "numpy". All give the
+        same result to round-off;
         ``meta["engine"]`` says which ran. With "casadi" the controller is reset but not
         stepped (its ``signals()`` stay those of ``reset``). The adaptive fuzzy NIMC,
         whose step updates L x L covariances, runs instead as one C loop (the exported

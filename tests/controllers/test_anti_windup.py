@@ -51,13 +51,13 @@ def test_a_lost_authority_ends_the_run_without_a_limit():
     assert res.verdict.kind is VerdictKind.DIVERGED
 
 
-@pytest.mark.parametrize("engine", ["python", "casadi"])
+@pytest.mark.parametrize("engine", ["numpy", "casadi"])
 def test_a_lost_authority_saturates_under_u_limit(engine):
     plant = cos_plant()
     res = simulate(
         plant, NIMC(F1, ExactInverse(plant), u_limit=10.0), BEYOND, 0.01, 10.0, "rk", engine=engine
     )
-    assert res.meta["engine"] == engine
+    assert res.meta["engine"] == {"numpy": "python"}.get(engine, engine)
     assert not res.diverged and res.t[-1] == pytest.approx(10.0)
     sat = res.signals["saturated"][:, 0]
     assert sat.mean() > 0.2 and np.all(np.abs(res.u) <= 10.0)
@@ -172,14 +172,14 @@ def test_fuzzy_inverse_reports_where_its_features_leave_its_region():
     assert DomainEvent.from_dict(ev[0].to_dict()) == ev[0]
 
 
-@pytest.mark.parametrize("engine", ["python", "casadi"])
+@pytest.mark.parametrize("engine", ["numpy", "casadi"])
 def test_a_run_outside_the_learned_region_records_the_events(engine):
     plant = linear_plant()
     fast = design_filter(0.5, order=1)  # a full-range step asks for y' of about 8
     res = simulate(
         plant, NIMC(fast, lag_fuzzy_inverse()), "square", 0.01, 10.0, "rk", engine=engine
     )
-    assert res.meta["engine"] == engine
+    assert res.meta["engine"] == {"numpy": "python"}.get(engine, engine)
     ev = res.domain_events()
     # named by the plant's output (the inverse's own events say y0, y0')
     assert ev[0].feature == "y'" and {e.feature for e in ev} == {"y", "y'"}

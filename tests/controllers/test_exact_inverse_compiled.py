@@ -34,7 +34,7 @@ def _runs(name, engine, plant=None):
 
 @pytest.mark.parametrize("name", ["heater", "stage"])
 def test_auto_compiles_and_matches_the_python_run(name):
-    py = _runs(name, "python")
+    py = _runs(name, "numpy")
     cc = _runs(name, "auto")
     assert py.meta["engine"] == "python"
     assert cc.meta["engine"] == "casadi"  # the old code ran it on the Python path
@@ -46,7 +46,7 @@ def test_auto_compiles_and_matches_the_python_run(name):
 
 def test_drifted_plant_compiles_and_matches():
     plant = _heater().with_parameters(g=35.0)
-    py = _runs("heater", "python", plant)
+    py = _runs("heater", "numpy", plant)
     cc = _runs("heater", "auto", plant)
     assert cc.meta["engine"] == "casadi"
     np.testing.assert_allclose(cc.u, py.u, rtol=1e-12, atol=0)
@@ -54,7 +54,7 @@ def test_drifted_plant_compiles_and_matches():
 
 def test_too_few_iterations_replay_on_the_python_path(monkeypatch):
     """One Newton iteration does not converge: the check fails and Python replays."""
-    py = _runs("stage", "python")
+    py = _runs("stage", "numpy")
     one = functools.partial(newton_inverse, iterations=1)
     monkeypatch.setattr(_inverse_models, "newton_inverse", one)
     cc = _runs("stage", "auto")
@@ -65,7 +65,7 @@ def test_too_few_iterations_replay_on_the_python_path(monkeypatch):
 
 def test_agreement_check_finds_a_moved_root():
     plant = _heater()
-    py = _runs("heater", "python")
+    py = _runs("heater", "numpy")
     D = py.signals["features"]
     roots = py.signals["u_command"]
     assert inverse_agrees(PlantInverse(plant), D, roots)[0] is None
@@ -106,9 +106,9 @@ def test_saturating_where_no_root_compiles_and_matches():
         engine: simulate(
             make(), NIMC(F, ExactInverse(make()), u_limit=3.0), ref, dt, t_final, engine=engine
         )
-        for engine in ("python", "auto")
+        for engine in ("numpy", "auto")
     }
-    py, cc = runs["python"], runs["auto"]
+    py, cc = runs["numpy"], runs["auto"]
     assert cc.meta["engine"] == "casadi"
     assert "inverse_lost" not in cc.signals  # the step's helper signal is not the user's
     assert py.signals["saturated"].any() and (py.u[1:] == 0.0).any()  # some were lost

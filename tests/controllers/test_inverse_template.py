@@ -82,8 +82,16 @@ def test_new_inverses_of_one_plant_share_the_template_and_the_step():
     assert not np.array_equal(b1.numbers, b2.numbers)
     assert s1.parametric.function is s2.parametric.function
     assert lift_constants(ExactInverse(_tank(0.7)).casadi_function()).function is b1.parametric
-    # a plant built anew is another structure (its own residual expression)
-    assert ExactInverse(_base()).casadi_block().parametric is not b1.parametric
+    # a plant built anew by the same factory: the same template (found by its instructions)
+    assert ExactInverse(_base()).casadi_block().parametric is b1.parametric
+    other = Plant(
+        lambda d, u, p: d[1] + p.k * d[0] - p.b * u,
+        order=1,
+        outputs=["h"],
+        inputs=["q"],
+        parameters={"k": 0.5, "b": 0.8},
+    )
+    assert ExactInverse(other).casadi_block().parametric is not b1.parametric
 
 
 def _fbf(seed, n_mf=3):

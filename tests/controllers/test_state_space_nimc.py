@@ -166,7 +166,7 @@ def test_the_compiled_step_on_the_model_state_is_the_python_one(reactor):
             integrator="rk",
             engine=engine,
         )
-        for engine in ("python", "casadi")
+        for engine in ("numpy", "casadi")
     ]
     assert [r.meta["engine"] for r in runs] == ["python", "casadi"]
     np.testing.assert_allclose(runs[1].y, runs[0].y, rtol=0, atol=1e-12)

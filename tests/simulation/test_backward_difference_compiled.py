@@ -35,7 +35,7 @@ def test_auto_compiles_and_matches_the_python_run(name):
     def make():
         return NIMC(F, ExactInverse(model), formulation="dissertation")
 
-    py = _run(plant, make, "python")
+    py = _run(plant, make, "numpy")
     cc = _run(plant, make, "auto")
     assert py.meta["engine"] == "python" and "newton_check" not in py.meta
     assert cc.meta["engine"].startswith("casadi")
@@ -55,7 +55,7 @@ def test_an_unconverged_compiled_run_is_replayed_on_the_root_finder(monkeypatch)
     def make():
         return NIMC(F, ExactInverse(seed_plant("inverted_pendulum")), formulation="dissertation")
 
-    py = _run(plant, make, "python")
+    py = _run(plant, make, "numpy")
     cc = _run(plant, make, "auto")
     check = cc.meta["newton_check"]
     assert check["iterations"] == 1 and check["unconverged_samples"] > 0
@@ -67,8 +67,9 @@ def test_an_unconverged_compiled_run_is_replayed_on_the_root_finder(monkeypatch)
 
 def test_engine_python_keeps_the_root_finder():
     plant = seed_plant("pendulum")
-    res = _run(plant, lambda: NIMC(F, ExactInverse(plant)), "python", t_final=0.5)
-    assert res.meta["engine"] == "python" and "newton_check" not in res.meta
+    for engine, ran in (("python", "python-translated"), ("numpy", "python")):
+        res = _run(plant, lambda: NIMC(F, ExactInverse(plant)), engine, t_final=0.5)
+        assert res.meta["engine"] == ran and "newton_check" not in res.meta
 
 
 @pytest.mark.skipif(c_compiler() is None, reason="no C compiler for the C loop")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+import nimc_toolbox.controllers._inverse_template as _inverse_template
 import nimc_toolbox.controllers._lift as lift
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
@@ -57,6 +58,9 @@ def test_an_operation_it_does_not_replay_leaves_the_function_as_it_is(readme_tan
     assert lift.lift_constants(_sample(0.5, 1.2, 2.5)) is None
     stepper = make_stepper(readme_tank(), 0.01, "rk")
     stepper.reset(np.array([1.0]))
+    # the inverse through lift_constants (not its own template, which has no walk)
+    monkeypatch.delattr(ExactInverse, "casadi_block")
+    monkeypatch.setattr(_inverse_template, "register_lifted", lambda *args: None)
     c = NIMC(design_filter(2.0, order=1), ExactInverse(readme_tank()))
     c.reset(0.01, np.array([1.0]))
     step = c.casadi_step()
