@@ -174,14 +174,24 @@ def main() -> None:
     # new numbers in every block: the filter, the feedback gain a and the inverse's k
     models = [ExactInverse(plant.with_parameters(k=0.5 + 0.01 * i)) for i in range(RUNS)]
     gains = list(np.linspace(0.9, 1.0, RUNS))
+    fuzzies = []  # new fuzzy inverses: the identified one with its weights moved by 0.1 % steps
+    for i in range(RUNS):
+        other = copy.deepcopy(fuzzy)
+        for m in other.models:
+            m.theta_ = m.theta_ * (1.0 + 1e-3 * (i + 1))
+        fuzzies.append(other)
+    new_inverses = {
+        "exact": (models, "new filter, a, k"),
+        "fuzzy": (fuzzies, "new filter, a, theta"),
+    }
     for name, inverse in (("exact", exact), ("fuzzy", fuzzy)):
         first, _, c1 = case(drifted, inverse, [2.0], f"{name} first")
         new, new_parts, c2 = case(drifted, inverse, SETTLING, f"{name} new numbers")
         same, same_parts, c3 = case(drifted, inverse, SETTLING, f"{name} same numbers")
-        if name == "exact":
-            every, every_parts, c4 = case(drifted, models, SETTLING + 0.05, "exact new k, a", gains)
-            for part in sorted(every_parts):
-                breakdown.append((f"exact: {part} (new filter, a, k)", every_parts[part], "ms", ""))
+        invs, what = new_inverses[name]
+        every, every_parts, c4 = case(drifted, invs, SETTLING + 0.05, f"{name} {what}", gains)
+        for part in sorted(every_parts):
+            breakdown.append((f"{name}: {part} ({what})", every_parts[part], "ms", ""))
         vm = marginal(drifted, lambda inv=inverse: NIMC(F, inv), False)
         jit = marginal(drifted, lambda inv=inverse: NIMC(F, inv), True)
         rows += [
@@ -192,16 +202,10 @@ def main() -> None:
             (f"{name}: 20 s simulate all-in, same numbers", same * 1e3, "ms", ""),
             (f"{name}: new numbers all-in / (N × VM marginal)", new / (N * vm), "×", "≤ 2"),
         ]
-        if name == "exact":
-            rows += [
-                ("exact: all-in, new filter, a and inverse's k", every * 1e3, "ms", ""),
-                (
-                    "exact: new filter, a and k all-in / (N × VM marginal)",
-                    every / (N * vm),
-                    "×",
-                    "≤ 2",
-                ),
-            ]
+        rows += [
+            (f"{name}: all-in, a new inverse each run ({what})", every * 1e3, "ms", ""),
+            (f"{name}: {what} all-in / (N × VM marginal)", every / (N * vm), "×", "≤ 2"),
+        ]
         rows += [
             (f"{name}: same numbers all-in / (N × VM marginal)", same / (N * vm), "×", "≤ 2"),
         ]
@@ -210,8 +214,7 @@ def main() -> None:
             breakdown.append(
                 (f"{name}: {part} (same numbers)", same_parts.get(part, 0.0), "ms", "")
             )
-        extra = [("new filter, a, k", c4)] if name == "exact" else []
-        for label, c in (("first", c1), ("new", c2), ("same", c3), *extra):
+        for label, c in (("first", c1), ("new", c2), ("same", c3), (what, c4)):
             reused = sum(bool(a.get("reused")) for a in c)
             cvodes = sum(int(a.get("samples", 0)) for a in c)
             notes.append(

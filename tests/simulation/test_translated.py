@@ -145,3 +145,16 @@ def test_a_lost_inverse_ends_the_translated_run_with_the_compiled_fault():
     np.testing.assert_array_equal(a.y, b.y)
     for key, value in b.signals.items():
         np.testing.assert_array_equal(a.signals[key], value, err_msg=key)
+
+
+def test_the_adaptive_nimc_stays_on_its_numpy_step():
+    # its step updates L x L covariances (a staged step): not translated
+    from nimc_toolbox.controllers import Adaptation, FuzzyInverse
+    from nimc_toolbox.fuzzy import FBFRegressor
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1.0, 1.0, (200, 3))
+    model = FBFRegressor(n_mf=3).fit(X, X[:, 2] - np.sin(X[:, 0]))
+    c = NIMC(F, FuzzyInverse([model], 1, 2), adaptation=Adaptation(scale=1.0))
+    res = simulate(PLANT, c, "square", 0.01, 0.3, "rk", engine="python")
+    assert res.meta["engine"] == "python"
