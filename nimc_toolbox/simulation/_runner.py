@@ -55,7 +55,7 @@ from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
 from ._seed_engine import compiled_stepper, converged
-from ._translated import AUTO_TRANSLATES, loop_translated, translated_step
+from ._translated import AUTO_TRANSLATES, run_translated
 
 __all__ = ["BOUND_SPANS", "JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
 
@@ -343,8 +343,21 @@ def _run_once(
             engine = "numpy"  # the replay finds the sample and the cause as before
     ran = None
     if step_fn is None and (engine == "python" or (engine == "auto" and AUTO_TRANSLATES)):
-        ran = _loop_on_translated(
-            stepper, controller, r, dist, y, u, (low, high), sensor, noise, qsteps, y0_meas, x0
+        ran = run_translated(
+            stepper,
+            controller,
+            r,
+            dist,
+            y,
+            u,
+            (low, high),
+            sensor,
+            noise,
+            qsteps,
+            y0_meas,
+            x0,
+            plant.name if progress else None,
+            _bound_cause,
         )
         if ran is not None:
             last, cause, t_bad, signals = ran
@@ -505,51 +518,6 @@ def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFun
         if engine == "casadi":
             raise
         return None
-
-
-def _loop_on_translated(
-    stepper: Any,
-    controller: Controller,
-    r: np.ndarray,
-    dist: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    band: tuple[np.ndarray, np.ndarray],
-    sensor: bool,
-    noise: np.ndarray,
-    qsteps: np.ndarray,
-    y0_meas: np.ndarray,
-    x0: np.ndarray,
-) -> tuple[int, str, float | None, dict[str, np.ndarray]] | None:
-    """The Python loop on the translated symbolic step (:mod:`._translated`), or None.
-
-    None where the controller has no symbolic step that translates, where its data end
-    before the run, or where the step's own check refuses the run (then y, u, the
-    plant's stepper and the controller are put back for the numpy path).
-    """
-    if not isinstance(controller, Compilable):
-        return None
-    try:
-        step = controller.casadi_step()
-    except NotCompilableError:
-        return None
-    N = r.shape[0] - 1
-    if step.data is not None and step.data.shape[0] < N:
-        return None
-    f = translated_step(step)
-    if f is None:
-        return None
-    sense = (noise, qsteps, y0_meas) if sensor else None
-    last, cause, t_bad, signals = loop_translated(
-        stepper, step, f, r, dist, y, u, band, sense, _bound_cause
-    )
-    if step.check is not None and step.check(signals, last, cause) is not None:
-        y[1:] = 0.0
-        u[:] = 0.0
-        y[0] = stepper.reset(x0) + dist[0]
-        controller.reset(stepper.dt, y0_meas.copy())
-        return None
-    return last, cause, t_bad, signals
 
 
 def _loop_python(

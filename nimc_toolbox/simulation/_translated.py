@@ -33,12 +33,18 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..controllers import StepFunction
+from ..controllers import Compilable, Controller, StepFunction
 from ..estimation import quantize
-from ..exceptions import IntegrationError, NumericalError
+from ..exceptions import IntegrationError, NotCompilableError, NumericalError
 from ..plants import python_function
 
-__all__ = ["AUTO_TRANSLATES", "TranslatedStep", "loop_translated", "translated_step"]
+__all__ = [
+    "AUTO_TRANSLATES",
+    "TranslatedStep",
+    "loop_translated",
+    "run_translated",
+    "translated_step",
+]
 
 AUTO_TRANSLATES = False
 """Whether ``engine="auto"`` runs a non-compiled plant (CVODES) with the translated step.
@@ -129,11 +135,14 @@ def loop_translated(
     band: tuple[np.ndarray, np.ndarray],
     sensor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     bound_cause: Callable[[tuple[np.ndarray, np.ndarray], np.ndarray], str] | None = None,
+    progress: str | None = None,
 ) -> tuple[int, str, float | None, dict[str, np.ndarray]]:
     """The Python loop on a translated step: fills y, u in place.
 
     The controller's verdicts are the compiled loop's (its fault codes and messages,
     a non-finite input), the plant's and the bound's the Python loop's.
+
+    ``progress``: the plant's name for a progress bar (None: none).
 
     Returns
     -------
@@ -155,7 +164,12 @@ def loop_translated(
     rows: list[list[float]] = []
     plant_step = stepper.step
     last, cause, t_bad = N, "", None
-    for k in range(1, N + 1):
+    steps: Any = range(1, N + 1)
+    if progress is not None:  # the plant's name: a progress bar
+        from tqdm.auto import tqdm  # optional display, imported only when asked for
+
+        steps = tqdm(steps, desc=progress, unit="step", leave=False)
+    for k in steps:
         if W is None:
             x_next, uk, sig, fault = f(x, R[k], seen)
         else:
@@ -200,4 +214,51 @@ def loop_translated(
     )
     if step.finish is not None:
         step.finish(np.asarray(x, dtype=float), signals)
+    return last, cause, t_bad, signals
+
+
+def run_translated(
+    stepper: Any,
+    controller: Controller,
+    r: np.ndarray,
+    dist: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    band: tuple[np.ndarray, np.ndarray],
+    sensor: bool,
+    noise: np.ndarray,
+    qsteps: np.ndarray,
+    y0_meas: np.ndarray,
+    x0: np.ndarray,
+    progress: str | None = None,
+    bound_cause: Callable[[tuple[np.ndarray, np.ndarray], np.ndarray], str] | None = None,
+) -> tuple[int, str, float | None, dict[str, np.ndarray]] | None:
+    """The runner's Python loop on the translated symbolic step, or None.
+
+    None where the controller has no symbolic step that translates, where its data end
+    before the run, or where the step's own check refuses the run (then y, u, the
+    plant's stepper and the controller are put back for the numpy path).
+    """
+    if not isinstance(controller, Compilable):
+        return None
+    try:
+        step = controller.casadi_step()
+    except NotCompilableError:
+        return None
+    N = r.shape[0] - 1
+    if step.data is not None and step.data.shape[0] < N:
+        return None
+    f = translated_step(step)
+    if f is None:
+        return None
+    sense = (noise, qsteps, y0_meas) if sensor else None
+    last, cause, t_bad, signals = loop_translated(
+        stepper, step, f, r, dist, y, u, band, sense, bound_cause, progress
+    )
+    if step.check is not None and step.check(signals, last, cause) is not None:
+        y[1:] = 0.0
+        u[:] = 0.0
+        y[0] = stepper.reset(x0) + dist[0]
+        controller.reset(stepper.dt, y0_meas.copy())
+        return None
     return last, cause, t_bad, signals

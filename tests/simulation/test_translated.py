@@ -158,3 +158,26 @@ def test_the_adaptive_nimc_stays_on_its_numpy_step():
     c = NIMC(F, FuzzyInverse([model], 1, 2), adaptation=Adaptation(scale=1.0))
     res = simulate(PLANT, c, "square", 0.01, 0.3, "rk", engine="python")
     assert res.meta["engine"] == "python"
+
+
+def test_a_noisy_sensor_and_a_progress_bar_on_the_translated_step():
+    plant = seed_plant("inverted_pendulum", "4.2")
+    a, b = (
+        simulate(
+            plant,
+            NIMC(F, ExactInverse(PLANT)),
+            "square",
+            0.01,
+            2.0,
+            "rk",
+            engine=e,
+            measurement_noise=1e-4,
+            quantization=1e-5,
+            seed=3,
+            progress=(e == "python"),
+        )
+        for e in ("python", "casadi")
+    )
+    assert a.meta["engine"] == "python-translated"
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.signals["y_measured"], b.signals["y_measured"])
