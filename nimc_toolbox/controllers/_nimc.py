@@ -678,7 +678,7 @@ class NIMC(IOSystemExport):
             raise NotCompilableError(
                 f"the inverse {type(self.inverse).__name__} has no casadi_function()"
             )
-        inverse = make()
+        inverse = getattr(self.inverse, "casadi_block", make)() if law is None else make()
         classic = self.structure is Structure.CLASSIC
         name = repr(self.inverse).replace("{", "{{").replace("}", "}}")  # a format string
         parts = [

@@ -55,6 +55,7 @@ from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
 from ._seed_engine import compiled_stepper, converged
+from ._translated import AUTO_TRANSLATES, run_translated
 
 __all__ = ["BOUND_SPANS", "JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
 
@@ -78,6 +79,7 @@ class Engine(str, Enum):
     AUTO = "auto"
     CASADI = "casadi"
     PYTHON = "python"
+    NUMPY = "numpy"
 
 
 @one_blas_thread()
@@ -152,13 +154,18 @@ def simulate(
         to contain the reference); ``meta["bound"]`` records the band in force.
     progress : bool, default False
         Show a progress bar (tqdm).
-    engine : {"auto", "casadi", "python"}, default "auto"
+    engine : {"auto", "casadi", "python", "numpy"}, default "auto"
         "casadi" runs the whole loop as CasADi ``mapaccum`` calls of one closed-loop step
         (:mod:`~nimc_toolbox.simulation._compiled`; the controller must be
-        :class:`~nimc_toolbox.controllers.Compilable`); "python" calls the controller
-        and the plant once per sample; "auto" takes "casadi" when the controller has a
-        symbolic step and the plant's step is straight-line code (``rk``,
-        ``symplectic``), else "python". Both give the same result to round-off;
+        :class:`~nimc_toolbox.controllers.Compilable`); "python" steps the controller
+        and the plant once per sample, the controller through its symbolic step
+        translated to Python floats where it has one (the compiled engine's numbers
+        bit for bit, ``meta["engine"] == "python-translated"``,
+        :mod:`~nimc_toolbox.simulation._translated`), else through its ``step``;
+        "numpy" always through its ``step`` (numpy; the Python path before 0.4);
+        "auto" takes "casadi" when the controller has a symbolic step and the plant's
+        step is straight-line code (``rk``, ``symplectic``), else "numpy". All give the
+        same result to round-off;
         ``meta["engine"]`` says which ran. With "casadi" the controller is reset but not
         stepped (its ``signals()`` stay those of ``reset``). The adaptive fuzzy NIMC,
         whose step updates L x L covariances, runs instead as one C loop (the exported
@@ -333,7 +340,29 @@ def _run_once(
             controller.reset(dt, y0_meas.copy())
             step_fn = None
             states = None
-    if step_fn is None:
+            engine = "numpy"  # the replay finds the sample and the cause as before
+    ran = None
+    if step_fn is None and (engine == "python" or (engine == "auto" and AUTO_TRANSLATES)):
+        ran = run_translated(
+            stepper,
+            controller,
+            r,
+            dist,
+            y,
+            u,
+            (low, high),
+            sensor,
+            noise,
+            qsteps,
+            y0_meas,
+            x0,
+            plant.name if progress else None,
+            _bound_cause,
+        )
+        if ran is not None:
+            last, cause, t_bad, signals = ran
+            used = "python-translated"
+    if step_fn is None and ran is None:
         last, cause, t_bad, signals = _loop_python(
             stepper,
             controller,
@@ -470,7 +499,7 @@ def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFun
     compiled by "auto" only into the C loop: in CasADi's ``mapaccum`` it is slower than
     the Python loop (its covariances are copied every sample).
     """
-    if engine == "python":
+    if engine in ("python", "numpy"):
         return None
     if engine == "auto" and not stepper.step_function.is_a("SXFunction"):
         return None
