@@ -19,6 +19,7 @@ from ...fuzzy import Gaussian, plot_membership_functions
 from ...plants import make_stepper, van_der_pol
 from ._ablations import VARIANTS
 from ._divergence import band
+from ._figure_layout import fixed_layout
 from ._reproduction import Run
 from ._specs import plant_spec
 
@@ -157,7 +158,7 @@ def run_figure(adaptive: Run, fixed: Run, path: Path | io.BytesIO) -> None:
         fontsize="medium",
         color="red" if res.diverged else "black",
     )
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fixed_layout(fig)  # tight_layout's margins, not measured (:mod:`._figure_layout`)
     fig.savefig(path, dpi=DPI, format="png")
     plt.close(fig)
 
