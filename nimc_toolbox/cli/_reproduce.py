@@ -81,8 +81,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"{head}: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
     for lane in getattr(rep, "lanes", None) or []:
         where = "this process" if lane["lane"] == 0 else "spawned"
-        groups = ", ".join("/".join(g) for g in lane["groups"])
-        print(f"lane {lane['lane'] + 1} ({where}): {lane['cpu_seconds']:.1f} s of CPU: {groups}")
+        cpu = lane.get("group_cpu_seconds") or {}
+        groups = ", ".join(
+            "/".join(g) + (f" {cpu[k]:.1f} s" if (k := "/".join(g)) in cpu else "")
+            for g in lane["groups"]
+        )
+        waited = sum((lane.get("lock_wait_seconds") or {}).values())
+        wait = f" (waited {waited:.1f} s for the other lane's heavy group)" if waited else ""
+        print(
+            f"lane {lane['lane'] + 1} ({where}): {lane['cpu_seconds']:.1f} s of CPU: {groups}{wait}"
+        )
     lines = warning_lines(caught)
     if lines:
         print(f"warnings during the runs ({len(caught)}, by kind):")

@@ -151,3 +151,74 @@ def test_merge_puts_the_groups_back_in_the_serial_order_whatever_lane_finished_f
     assert list(out.identification) == [f"{s}/{p}" for s, p in groups]
     assert out.timings == {"main runs": 6.0} and out.seconds == 9.0
     assert [lane["lane"] for lane in out.lanes] == [0, 1, 2]
+
+
+def test_the_heavy_lock_makes_the_second_holder_wait_for_the_first(tmp_path):
+    """Two holders of the lanes' lock never overlap (flock: two opens conflict even in
+    one process); the waiter reports its wait; no path, no lock."""
+    import threading
+
+    from nimc_toolbox.experiments.reproduction._heavy_lock import exclusive
+
+    path = tmp_path / "lanes.lock"
+    path.write_bytes(b"")
+    log, tried = [], threading.Event()
+
+    def second():
+        tried.set()
+        with exclusive(path) as waited:
+            log.append(("second in", waited))
+
+    with exclusive(path) as waited:
+        assert waited is not None
+        log.append(("first in", waited))
+        t = threading.Thread(target=second)
+        t.start()
+        tried.wait()
+        t.join(0.5)  # it cannot get in while the first holds the lock
+        log.append(("first out", None))
+    t.join()
+    assert [e for e, _ in log] == ["first in", "first out", "second in"]
+    assert log[-1][1] > 0.0
+    with exclusive(None) as waited:
+        assert waited is None
+
+
+def test_the_robot_groups_are_heavy_and_run_under_the_lock_in_their_lanes(monkeypatch):
+    groups = list(GROUP_SECONDS)
+    heavy = _lanes.heavy_groups(groups)
+    assert sorted(heavy) == [
+        ("dissertation", "cylindrical_robot"),
+        ("realistic", "cylindrical_robot"),
+    ]
+    plan = plan_lanes(groups, 2, figures=True)
+    assert all(any(g in heavy for g in lane) for lane in plan)  # one in each lane
+    seen = []
+
+    def fake_runs(settings, plants, progress, **options):
+        from nimc_toolbox.experiments import Reproduction
+
+        return Reproduction()
+
+    monkeypatch.setattr(_lanes, "reproduce_runs", fake_runs)
+    monkeypatch.setattr(_lanes, "exclusive", lambda path: _Spy(seen, path))
+    lane = _lanes._Lane(
+        (("dissertation", "pendulum"), heavy[0]), (), {"t_final": 1.0}, None, False, 0, heavy, "L"
+    )
+    out = _lanes._run_lane(lane, None)
+    assert seen == [None, "L"]  # the light group without the lock, the heavy one with it
+    assert out[("dissertation", "pendulum")].lanes[0]["lock_wait_seconds"] == {
+        f"{heavy[0][0]}/{heavy[0][1]}": 0.0
+    }
+
+
+class _Spy:
+    def __init__(self, seen, path):
+        seen.append(path)
+        self.path = path
+
+    def __enter__(self):
+        return None if self.path is None else 0.0
+
+    def __exit__(self, *exc):
+        return False

@@ -24,6 +24,7 @@ import os
 import pickle
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -34,12 +35,13 @@ from typing import Any
 
 from ..._memory import release_free_memory
 from ...exceptions import ReproductionLaneError
+from ._heavy_lock import HEAVY_SECONDS, exclusive
 from ._noise_section import noise_study
 from ._report_figures import render_run_figures
 from ._reproduction import Reproduction, reproduce_runs
 from ._specs import DISSERTATION_PLANTS, PlantSpec, plant_names, plant_spec, register_plant
 
-__all__ = ["GROUP_SECONDS", "Group", "lane_worker", "plan_lanes", "run_lanes"]
+__all__ = ["GROUP_SECONDS", "Group", "heavy_groups", "lane_worker", "plan_lanes", "run_lanes"]
 
 Group = tuple[str, str]
 """(setting, plant): one identification and every run that uses it."""
@@ -110,6 +112,20 @@ def plan_lanes(
     ]
 
 
+def heavy_groups(groups: Sequence[Group]) -> tuple[Group, ...]:
+    """The groups that cost more than :data:`~._heavy_lock.HEAVY_SECONDS` (the robot's).
+
+    Parameters
+    ----------
+    groups : sequence of (setting, plant)
+
+    Returns
+    -------
+    tuple of (setting, plant)
+    """
+    return tuple(g for g in groups if GROUP_SECONDS.get(g, DEFAULT_SECONDS) > HEAVY_SECONDS)
+
+
 def _travels(spec: PlantSpec) -> bool:
     """Whether a spawned process can have ``spec``: one of the four, or a record that pickles."""
     if spec.name in DISSERTATION_PLANTS:
@@ -134,6 +150,10 @@ class _Lane:
     """Render the groups' run figures (:func:`~._report_figures.render_run_figures`)."""
     index: int = 0
     """0: the caller's process; others spawned."""
+    heavy: tuple[Group, ...] = ()
+    """Groups run holding :attr:`lock` (:mod:`~._heavy_lock`)."""
+    lock: str | None = None
+    """The lanes' lock file, or None."""
 
 
 def _run_lane(lane: _Lane, progress: Callable[[str], None] | None) -> dict[Group, Reproduction]:
@@ -142,19 +162,30 @@ def _run_lane(lane: _Lane, progress: Callable[[str], None] | None) -> dict[Group
         if spec.name not in plant_names():
             register_plant(spec)
     out = {}
+    group_cpu: dict[str, float] = {}
+    lock_wait: dict[str, float] = {}
     for setting, plant in lane.groups:
-        rep = reproduce_runs(
-            settings=(setting,), plants=(plant,), progress=progress, **lane.options
-        )
+        start = time.process_time()
+        heavy = exclusive(lane.lock if (setting, plant) in lane.heavy else None)
+        with heavy as waited:  # the fit and the runs; the inverse freed before the lock goes
+            if waited is not None:
+                lock_wait[f"{setting}/{plant}"] = round(waited, 2)
+            rep = reproduce_runs(
+                settings=(setting,), plants=(plant,), progress=progress, **lane.options
+            )
+            noise_inverse = rep.inverses.get((setting, plant))
+            rep.inverses.clear()  # not sent back (the robot's hold 3125 x 3125 covariances)
+            gc.collect()
+            release_free_memory()
         if lane.noise_tables and (setting, plant) == ("realistic", "pendulum"):
             t0 = time.perf_counter()
             rep.noise = noise_study(
                 t_final=lane.options["t_final"],
                 tables=lane.noise_tables,
-                inverse=rep.inverses.get((setting, plant)),
+                inverse=noise_inverse,
             )
             rep.timings["noise section"] = time.perf_counter() - t0
-        rep.inverses.clear()  # not sent back (the robot's hold 3125 x 3125 covariances)
+        noise_inverse = None
         if lane.figures:
             t0 = time.perf_counter()
             rep.figures = render_run_figures(rep)
@@ -162,12 +193,15 @@ def _run_lane(lane: _Lane, progress: Callable[[str], None] | None) -> dict[Group
         out[setting, plant] = rep
         gc.collect()
         release_free_memory()  # the group's inverse and fit freed before the next group
+        group_cpu[f"{setting}/{plant}"] = round(time.process_time() - start, 2)
     # the lane's CPU seconds, on its first group (the lanes' balance, Reproduction.lanes)
     out[lane.groups[0]].lanes = [
         {
             "lane": lane.index,
             "groups": [list(g) for g in lane.groups],
             "cpu_seconds": time.process_time() - cpu,
+            "group_cpu_seconds": group_cpu,  # the measure of GROUP_SECONDS
+            "lock_wait_seconds": lock_wait,  # waited for the other lane's heavy group
         }
     ]
     return out
@@ -286,10 +320,32 @@ def run_lanes(
     sent = tuple(s for p, s in specs.items() if p not in stay and p not in DISSERTATION_PLANTS)
     noise = tuple(noise_tables) if noise_tables else None
     plan = plan_lanes(groups, processes, [g for g in groups if g[1] in stay], figures)
+    heavy = heavy_groups(groups)
+    apart = sum(any(g in heavy for g in lane) for lane in plan) > 1  # in two lanes or more
+    lock = _lock_file() if apart else None
     lanes = [
-        _Lane(tuple(g), sent if i else (), dict(options), noise, figures, i)
+        _Lane(tuple(g), sent if i else (), dict(options), noise, figures, i, heavy, lock)
         for i, g in enumerate(plan)
     ]
+    try:
+        return _run_planned(groups, lanes, progress, t0)
+    finally:
+        if lock is not None:
+            os.unlink(lock)
+
+
+def _lock_file() -> str:
+    fd, path = tempfile.mkstemp(prefix="nimc_reproduce_", suffix=".lock")
+    os.close(fd)
+    return path
+
+
+def _run_planned(
+    groups: Sequence[Group],
+    lanes: list[_Lane],
+    progress: Callable[[str], None] | None,
+    t0: float,
+) -> Reproduction:
     children = [(lane, _spawn(lane)) for lane in lanes[1:]]
     results: dict[Group, Reproduction] = {}
     lock = threading.Lock()
