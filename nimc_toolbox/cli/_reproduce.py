@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             for g in lane["groups"]
         )
         waited = sum((lane.get("lock_wait_seconds") or {}).values())
-        wait = f" (waited {waited:.1f} s for the other lane's heavy group)" if waited else ""
+        wait = f" (its fit waited {waited:.1f} s for the other lane's)" if waited else ""
         print(
             f"lane {lane['lane'] + 1} ({where}): {lane['cpu_seconds']:.1f} s of CPU: {groups}{wait}"
         )

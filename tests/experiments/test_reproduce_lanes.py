@@ -8,7 +8,7 @@ import pytest
 
 from nimc_toolbox.exceptions import InvalidParameterError, ReproductionLaneError
 from nimc_toolbox.experiments import reproduce
-from nimc_toolbox.experiments.reproduction import _lanes
+from nimc_toolbox.experiments.reproduction import _heavy_lock, _lanes
 from nimc_toolbox.experiments.reproduction._lanes import GROUP_SECONDS, plan_lanes, run_lanes
 
 
@@ -184,7 +184,7 @@ def test_the_heavy_lock_makes_the_second_holder_wait_for_the_first(tmp_path):
         assert waited is None
 
 
-def test_the_robot_groups_are_heavy_and_run_under_the_lock_in_their_lanes(monkeypatch):
+def test_the_robot_groups_are_heavy_and_fit_under_the_lock_in_their_lanes(monkeypatch):
     groups = list(GROUP_SECONDS)
     heavy = _lanes.heavy_groups(groups)
     assert sorted(heavy) == [
@@ -198,27 +198,46 @@ def test_the_robot_groups_are_heavy_and_run_under_the_lock_in_their_lanes(monkey
     def fake_runs(settings, plants, progress, **options):
         from nimc_toolbox.experiments import Reproduction
 
+        seen.append((plants[0], _heavy_lock._FIT_LOCK[0]))  # what fit_lock would take
         return Reproduction()
 
     monkeypatch.setattr(_lanes, "reproduce_runs", fake_runs)
-    monkeypatch.setattr(_lanes, "exclusive", lambda path: _Spy(seen, path))
     lane = _lanes._Lane(
         (("dissertation", "pendulum"), heavy[0]), (), {"t_final": 1.0}, None, False, 0, heavy, "L"
     )
     out = _lanes._run_lane(lane, None)
-    assert seen == [None, "L"]  # the light group without the lock, the heavy one with it
+    assert seen == [("pendulum", None), ("cylindrical_robot", "L")]
+    assert _heavy_lock._FIT_LOCK[0] is None  # set back after the group
     assert out[("dissertation", "pendulum")].lanes[0]["lock_wait_seconds"] == {
-        f"{heavy[0][0]}/{heavy[0][1]}": 0.0
+        "/".join(heavy[0]): 0.0
     }
 
 
-class _Spy:
-    def __init__(self, seen, path):
-        seen.append(path)
-        self.path = path
+def test_an_identification_holds_the_fit_lock_its_lane_set(tmp_path, monkeypatch):
+    import fcntl
+    import os
 
-    def __enter__(self):
-        return None if self.path is None else 0.0
+    from nimc_toolbox.experiments.reproduction import _reproduction
 
-    def __exit__(self, *exc):
-        return False
+    path = tmp_path / "lanes.lock"
+    path.write_bytes(b"")
+    held = []
+
+    def fake_identify(spec, setting):
+        fd = os.open(path, os.O_RDWR)
+        try:  # another holder cannot take the lock while the fit runs
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            held.append(False)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        except BlockingIOError:
+            held.append(True)
+        finally:
+            os.close(fd)
+        raise RuntimeError("stop after the check")
+
+    monkeypatch.setattr(_reproduction, "identify_for", fake_identify)
+    task = _reproduction._Identify(_reproduction.plant_spec("pendulum"), "dissertation")
+    for where in (path, None):
+        with _heavy_lock.heavy_fit(where), pytest.raises(RuntimeError, match="stop"):
+            task()
+    assert held == [True, False]

@@ -35,7 +35,7 @@ from typing import Any
 
 from ..._memory import release_free_memory
 from ...exceptions import ReproductionLaneError
-from ._heavy_lock import HEAVY_SECONDS, exclusive
+from ._heavy_lock import HEAVY_SECONDS, heavy_fit
 from ._noise_section import noise_study
 from ._report_figures import render_run_figures
 from ._reproduction import Reproduction, reproduce_runs
@@ -47,23 +47,26 @@ Group = tuple[str, str]
 """(setting, plant): one identification and every run that uses it."""
 
 GROUP_SECONDS: dict[Group, float] = {
-    ("dissertation", "inverted_pendulum"): 17.4,
-    ("dissertation", "pendulum"): 20.5,
-    ("dissertation", "van_der_pol"): 14.3,
-    ("dissertation", "cylindrical_robot"): 121.3,
-    ("realistic", "inverted_pendulum"): 55.4,
-    ("realistic", "pendulum"): 54.9 + 16.1,  # and the noise section
-    ("realistic", "van_der_pol"): 51.1,
-    ("realistic", "cylindrical_robot"): 289.3,
+    ("dissertation", "inverted_pendulum"): 5.6,
+    ("dissertation", "pendulum"): 5.3,
+    ("dissertation", "van_der_pol"): 4.5,
+    ("dissertation", "cylindrical_robot"): 40.2,
+    ("realistic", "inverted_pendulum"): 8.0,
+    ("realistic", "pendulum"): 11.9,  # and the noise section
+    ("realistic", "van_der_pol"): 8.4,
+    ("realistic", "cylindrical_robot"): 71.0,
 }
 """Cost of a group (its identification, runs, ablations and NMPC), the weights of
-:func:`plan_lanes`: the seconds of one profiled full ``nimc reproduce`` (cProfile, load
-6 on 2 cores); only their ratios matter. A plant not listed counts
-:data:`DEFAULT_SECONDS`, a group's run figures :data:`FIGURE_SECONDS` more."""
+:func:`plan_lanes`: the CPU seconds of each group in one full two-process ``nimc
+reproduce`` (``Reproduction.lanes``' ``group_cpu_seconds``, load 7-9 on 2 cores), less
+its run figures (:data:`FIGURE_SECONDS`); only their ratios matter. A plant not listed
+counts :data:`DEFAULT_SECONDS`, a group's run figures :data:`FIGURE_SECONDS` more."""
 
-DEFAULT_SECONDS = 50.0
-FIGURE_SECONDS = 48.0
-"""The three run figures of a group (Tables 4.1-4.3), in the units of :data:`GROUP_SECONDS`."""
+DEFAULT_SECONDS = 10.0
+FIGURE_SECONDS = 2.5
+"""The three run figures of a group (Tables 4.1-4.3), in the units of :data:`GROUP_SECONDS`
+(estimated: the 24 run figures took 31 s of CPU under cProfile, load 6, with the fixed
+layout of :mod:`~._figure_layout`)."""
 
 
 def plan_lanes(
@@ -151,7 +154,7 @@ class _Lane:
     index: int = 0
     """0: the caller's process; others spawned."""
     heavy: tuple[Group, ...] = ()
-    """Groups run holding :attr:`lock` (:mod:`~._heavy_lock`)."""
+    """Groups whose identification runs holding :attr:`lock` (:mod:`~._heavy_lock`)."""
     lock: str | None = None
     """The lanes' lock file, or None."""
 
@@ -166,17 +169,15 @@ def _run_lane(lane: _Lane, progress: Callable[[str], None] | None) -> dict[Group
     lock_wait: dict[str, float] = {}
     for setting, plant in lane.groups:
         start = time.process_time()
-        heavy = exclusive(lane.lock if (setting, plant) in lane.heavy else None)
-        with heavy as waited:  # the fit and the runs; the inverse freed before the lock goes
-            if waited is not None:
-                lock_wait[f"{setting}/{plant}"] = round(waited, 2)
+        heavy = (setting, plant) in lane.heavy
+        with heavy_fit(lane.lock if heavy else None) as waited:  # its fit under the lock
             rep = reproduce_runs(
                 settings=(setting,), plants=(plant,), progress=progress, **lane.options
             )
-            noise_inverse = rep.inverses.get((setting, plant))
-            rep.inverses.clear()  # not sent back (the robot's hold 3125 x 3125 covariances)
-            gc.collect()
-            release_free_memory()
+        if heavy and lane.lock is not None:
+            lock_wait[f"{setting}/{plant}"] = round(waited[0], 2)
+        noise_inverse = rep.inverses.get((setting, plant))
+        rep.inverses.clear()  # not sent back (the robot's hold 3125 x 3125 covariances)
         if lane.noise_tables and (setting, plant) == ("realistic", "pendulum"):
             t0 = time.perf_counter()
             rep.noise = noise_study(

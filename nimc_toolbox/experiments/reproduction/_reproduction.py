@@ -62,6 +62,7 @@ from ._ablations import (
 from ._builders import CONTROLLERS, build_controller, identify_for
 from ._digest import trajectory_digest
 from ._divergence import absolute_bound, apply_band, band
+from ._heavy_lock import fit_lock
 from ._scenarios import SETTINGS, Scenario, setting_name
 from ._specs import TABLES, PlantSpec, plant_names, plant_spec, register_plant
 
@@ -381,7 +382,9 @@ class _Identify:
     def __call__(self) -> tuple[Any, dict[str, Any]]:
         _ensure_registered(self.spec)
         ts = time.perf_counter()
-        with one_blas_thread():  # the same least squares on any worker
+        # one BLAS thread: the same least squares on any worker; a heavy group's lane
+        # holds the lanes' fit lock (:mod:`~._heavy_lock`; elsewhere a no-op)
+        with one_blas_thread(), fit_lock():
             ident = identify_for(self.spec, self.setting)
         release_free_memory()  # the fit's freed intermediates, before the next fit
         record = {
