@@ -22,7 +22,7 @@ import numpy as np
 
 from .._validation import check_int, check_positive
 from ..controllers import NIMC, ExactInverse, FuzzyInverse, StateFuzzyInverse
-from ..exceptions import InvalidParameterError
+from ..exceptions import IdentificationError, InvalidParameterError
 from ..filters import FilterSpec, transfer_functions
 from ..fuzzy import FBFRegressor
 from ..plants import StateSpacePlant, make_stepper
@@ -108,7 +108,10 @@ def identify_state(
     NonMinimumPhaseError
         If the plant's zero dynamics are unstable (no data can come from its exact inverse).
     InvalidParameterError
-        For a plant that is not a state-space one, bad settings, or a diverged run.
+        For a plant that is not a state-space one, or bad settings.
+    IdentificationError
+        If the exact NIMC's excitation run diverged (the message suggests a slower
+        filter: the input could not follow its steps).
     """
     if not isinstance(plant, StateSpacePlant):
         raise InvalidParameterError(
@@ -135,16 +138,26 @@ def identify_state(
         return simulate(plant, NoisyInput(inner, noise), ref, dt, N * dt, integrator, x0=x0)
 
     clean = run(np.zeros((N, q)))
+    unit = plant.time_unit or "s"
+    slower = (
+        f"the exact NIMC could not follow the excitation's steps with a filter settling in "
+        f"{ts:.3g} {unit}: a slower filter (or a narrower operating_range) asks less of the "
+        "input"
+    )
     if clean.diverged:
-        raise InvalidParameterError(
-            f"the identification run diverged at t = {clean.t_diverged:.3g} ({clean.cause})"
+        raise IdentificationError(
+            f"the identification run diverged at t = {clean.t_diverged:.3g} {unit} "
+            f"({clean.cause}); {slower}"
         )
     spread = clean.u[1:].std(axis=0)
     levels = np.random.default_rng(random_state + 1).standard_normal((-(-N // noise_hold), q))
     noise = np.repeat(levels, noise_hold, axis=0)[:N] * noise_ratio * spread
     noisy = run(noise)
     if noisy.diverged:
-        raise InvalidParameterError(f"the noisy identification run diverged ({noisy.cause})")
+        raise IdentificationError(
+            f"the noisy identification run diverged at t = {noisy.t_diverged:.3g} {unit} "
+            f"({noisy.cause}); {slower}"
+        )
     U = noisy.u[1 : N + 1]
     _, X = make_stepper(plant, dt, integrator).run(U, x0)
     x_mid = 0.5 * (X[:-1] + X[1:])  # the mean state over the hold interval

@@ -55,7 +55,7 @@ from ...controllers import (
     SupervisedStrategy,
     checked_u_limit,
 )
-from ...design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
+from ...design import IdentificationRecipe, baseline, tune_baseline
 from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
 from ...filters import FilterSpec, run_scales
@@ -66,6 +66,7 @@ from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
 from ._arguments import check_inverse, identification_recipe, noise_level
 from ._findings import comparison_findings
+from ._learned import IDENTIFICATION_FAILURES, FailedDesign, learned_inverse
 from ._parallel import Task, TaskPool, default_workers
 from ._plot_view import output_view
 from ._row import SENSOR_SUFFIX, ComparisonRow
@@ -387,13 +388,6 @@ class Comparison:
         return "\n".join(lines)
 
 
-@dataclass(frozen=True)
-class _Given:
-    """A fuzzy inverse handed to :func:`compare` (in place of an identification's result)."""
-
-    inverse: Any
-
-
 @one_blas_thread()
 def compare(
     plant: Plant,
@@ -663,7 +657,12 @@ def compare(
                 )
 
             def learned_run(n: str, p: Plant, z: bool, c: str) -> Callable[[Any], Any]:
-                return lambda inv: (None, {(n, c): run(n, p, z, lambda: learned_nimc(c, inv))})
+                def task(inv: Any) -> Any:
+                    if isinstance(inv, FailedDesign):  # no inverse: the row says why
+                        return None, {(n, c): (inv, 0.0)}
+                    return None, {(n, c): run(n, p, z, lambda: learned_nimc(c, inv))}
+
+                return task
 
             # the learned rows, once the inverse is identified (late: it travels by pickle)
             late = [
@@ -682,41 +681,16 @@ def compare(
             stack.enter_context(pool)
             if learned & set(controllers):
                 bar.set_postfix_str("identifying the fuzzy inverse", refresh=True)
-                if inverse is not None:  # learned elsewhere: nothing to identify
-                    ident: Any = _Given(copy.deepcopy(inverse))
-                    design["identification"] = {"given": True, "rules": inverse.n_rules}
-                elif isinstance(plant, StateSpacePlant):  # u = C(x, w) on the model's state
-                    ident_state = identify_state(plant, filter, dt=dt, integrator=integrator)
-                    ident = ident_state
-                    design["identification"] = {
-                        "samples": int(ident_state.inputs.shape[0]),
-                        "rules": ident_state.inverse.fuzzy.n_rules,
-                        "relative_fit_rms": ident_state.relative_rms,
-                    }
-                else:
-                    ident = identify(
-                        plant,
-                        filter,
-                        identification_recipe(recipe, dt, integrator, region),
-                        u_limit=u_limit,
+                how = identification_recipe(recipe, dt, integrator, region)
+                try:
+                    inv, design["identification"] = learned_inverse(
+                        plant, filter, inverse, how, dt=dt, integrator=integrator, u_limit=u_limit
                     )
-                    val = ident.validation
-                    design["identification"] = {
-                        "samples": int(ident.targets.shape[0]),
-                        "rules": ident.inverse.n_rules,
-                        "relative_fit_rms": ident.relative_fit_rms,
-                        "cond": ident.cond,
-                        "region": ident.region,
-                        "dt": ident.dt,
-                        "hold": ident.hold,
-                        "covered": [c.covered for c in ident.coverage],
-                        "validation_nmse": None if val is None else val.nmse,
-                        "validation_exact_nmse": None if val is None else val.exact_nmse,
-                        "validation_passed": None if val is None else val.passed,
-                        "attempts": list(ident.attempts),
-                        "notes": list(ident.notes),
-                    }
-                pool.publish(ident.inverse)
+                except IDENTIFICATION_FAILURES as exc:  # the other rows kept; these say why
+                    text = " ".join(str(exc).split())
+                    inv = FailedDesign(f"identification failed: {type(exc).__name__}: {text}")
+                    design["identification"] = {"failed": inv.why}
+                pool.publish(inv)
                 bar.update(1)
             bar.set_postfix_str("runs", refresh=True)
             results = pool.finish()
@@ -728,6 +702,10 @@ def compare(
             for pname, p, _ in runs_of:
                 for c in controllers:
                     res, seconds = done[pname, c]
+                    if isinstance(res, FailedDesign):
+                        q, m = len(plant.outputs), len(plant.inputs)
+                        rows.append(ComparisonRow.failed(pname, c, q, m, res.why))
+                        continue
                     runs[pname, c] = res
                     rows.append(
                         ComparisonRow.from_result(

@@ -19,8 +19,12 @@ def comparison_findings(self: Any) -> list[str]:
     """Sentences formatted from the measured rows (nothing is asserted that was not run)."""
     out = []
     unit = self.settings.get("time_unit") or "s"
+    failed = [r for r in self.rows if r.verdict == "failed"]
+    for why in dict.fromkeys(r.verdict_reason for r in failed):
+        names = dict.fromkeys(LABELS[r.controller] for r in failed if r.verdict_reason == why)
+        out.append(f"{', '.join(names)}: not run ({why}).")
     for plant in dict.fromkeys(r.plant for r in self.rows):
-        rows = [r for r in self.rows if r.plant == plant]
+        rows = [r for r in self.rows if r.plant == plant and r.verdict != "failed"]
         stable = [r for r in rows if r.bounded]
         # a row whose input left the limits in force (u_limit within the plant's
         # input_range) is not ranked with the ones that respected them
@@ -88,6 +92,8 @@ def comparison_findings(self: Any) -> list[str]:
             try:
                 a, b = self.row("nominal", c), self.row("drifted", c)
             except KeyError:
+                continue
+            if "failed" in (a.verdict, b.verdict):
                 continue
             out.append(
                 f"{LABELS[c]}: worst-channel MSE {max(a.mse):.3g} nominal, "

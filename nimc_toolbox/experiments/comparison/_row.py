@@ -94,6 +94,33 @@ class ComparisonRow:
         return self.verdict in BOUNDED_VERDICTS
 
     @classmethod
+    def failed(cls, plant: str, controller: str, n_outputs: int, n_inputs: int, why: str) -> Any:
+        """The row of a controller that could not be designed (no run: nothing measured).
+
+        Parameters
+        ----------
+        plant : str
+        controller : str
+        n_outputs, n_inputs : int
+            The plant's channels (the numbers are NaN, the MSE ``inf``).
+        why : str
+            What failed, e.g. "identification failed: NotInvertibleError: ...".
+
+        Returns
+        -------
+        ComparisonRow
+            ``verdict`` "failed", ``verdict_reason`` ``why``; ``status`` its first two
+            clauses ("identification failed: IdentificationError"; the findings say
+            the rest once).
+        """
+        nan_y, nan_u = (math.nan,) * n_outputs, (math.nan,) * n_inputs
+        return cls(
+            plant, controller, (math.inf,) * n_outputs, nan_y, nan_y, nan_u, nan_u, nan_u,
+            nan_u, nan_u, diverged=False, t_diverged=None, cause=why, seconds=0.0,
+            verdict="failed", verdict_reason=why, status=":".join(why.split(":")[:2]),
+        )  # fmt: skip
+
+    @classmethod
     def from_result(
         cls,
         plant: str,
