@@ -84,6 +84,7 @@ from ._design import (
     ReferencePreview,
     prediction_multiple,
 )
+from ._flat import FlatInputGuard
 from ._problem import OCPSolution, Solver, SolverStatus, TrackingOCP
 from ._shared import shared_ocp, shared_preview, shared_settling_time
 
@@ -295,6 +296,7 @@ class NMPC:
         if isinstance(self.model, StateSpacePlant):  # the state comes from the model itself
             self._model_stepper = make_stepper(self.model, dt, "rk")
             self._model_stepper.reset(self.model.rest_state(y0))
+        self._flat = FlatInputGuard(self.model, dt, self.limits)
         self._past = np.tile(y0, (self.n + 1, 1))  # y_{k-1}, ..., y_{k-1-n}, newest first
         if self.estimator is not None:
             self.estimator.reset(dt, y0.copy())
@@ -343,6 +345,10 @@ class NMPC:
         self._x_prev = x_hat
         guess = self._shifted(x_hat)
         dist = None if self._model_stepper is not None else self._d
+        if self.settings.solver is Solver.SQP_RTI:  # one QP: linearise off a flat bound
+            guess, stepped_off = self._flat.step_off(x_hat, guess, dist)
+        else:
+            stepped_off = 0
         sol = self.ocp.solve(x_hat, y_ref, x_ref, self._u_prev, guess, dist)
         self.last_solution = sol
         if sol.ok:
@@ -379,6 +385,7 @@ class NMPC:
             "solver_ok": sol.ok,
             "solver_status": int(sol.status),
             "fallback": not sol.ok,
+            "flat_step_off": stepped_off,
             "iterations": sol.iterations,
             "solve_time": sol.solve_time,
             "step_time": time.perf_counter() - start,
@@ -452,7 +459,10 @@ class NMPC:
         ``violation`` (how far ``u_command`` broke the input limits before the final
         clip), ``plan_violation`` (how far the returned plan breaks the input limits),
         ``defect`` (its largest dynamics or initial-state constraint violation),
-        ``disturbance`` (q,: the input disturbance estimate) and ``cost``. For a
+        ``disturbance`` (q,: the input disturbance estimate), ``flat_step_off`` (how
+        many inputs of the warm start were moved off a bound where the model is flat
+        in them, :mod:`~nimc_toolbox.controllers.nmpc._flat`; SQP-RTI only) and
+        ``cost``. For a
         :class:`~nimc_toolbox.plants.StateSpacePlant` model the NMPC simulates the model
         beside the plant and plans from its state: ``x_hat`` is then (h(x_m), x_m) and
         ``disturbance`` the output offset y - h(x_m) taken off the targets.
