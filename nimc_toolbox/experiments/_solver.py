@@ -86,7 +86,9 @@ def solver_record(res: SimResult) -> dict[str, Any] | None:
         ``{"t": s, "status": name}``), ``failure_status`` (count per status name),
         ``solve_time_median``, ``solve_time_max``, ``step_time_median`` (s per sample),
         ``iterations_median``, ``iterations_max``, ``violation_max`` (how far a command
-        broke the input limits before the final clip) and ``plan_violation_max``.
+        broke the input limits before the final clip), ``plan_violation_max`` and
+        ``flat_step_offs`` (samples on which the real-time iteration moved its warm start
+        off a bound where the model is flat in the input; 0 for IPOPT).
     """
     signals: Mapping[str, Any] = res.signals
     if "solver_ok" not in signals:
@@ -122,4 +124,7 @@ def solver_record(res: SimResult) -> dict[str, Any] | None:
         "iterations_max": num("iterations_max"),
         "violation_max": num("violation_max"),
         "plan_violation_max": num("plan_violation_max"),
+        "flat_step_offs": int(
+            np.count_nonzero(np.asarray(signals.get("flat_step_off", []), float))
+        ),
     }

@@ -109,3 +109,32 @@ def test_rti_leaves_a_square_input_at_zero():
     assert r.verdict.kind.value != "left_region", r.summary()
     assert r.u[1, 0] > 1.0
     assert float(r.y[:, 0].min()) > 25.0  # it fell to 9 h before
+
+
+# ---------------------------------------------------------------- compare's status cell
+def _row(res, plant):
+    from nimc_toolbox.experiments.comparison._row import ComparisonRow
+
+    return ComparisonRow.from_result("nominal", "NMPC", res, 1.0, plant, [(0.0, 2.0)], "min")
+
+
+def test_status_says_why_an_nmpc_input_is_pinned(monkeypatch):
+    # the trial's row with the guard switched off: "left_region" and "0 failed solves" only
+    from nimc_toolbox.controllers.nmpc import _flat
+
+    monkeypatch.setattr(_flat.FlatInputGuard, "step_off", lambda self, x, g, d=None: (g, 0))
+    p = dosing()
+    c = NMPC(design_filter(10.0, order=1), p, u_limit=[(0.0, 2.0)], solver="sqp-rti")
+    r = simulate(p, c, square(0.007, 0.013, 60.0), 0.1, 30.0, measurement_noise=1e-9, seed=1)
+    row = _row(r, p)
+    assert row.status.startswith("left_region; dose pinned at its upper limit 2 on 100% of")
+    assert "(0 failed solves; the plan chose the limit on 100% of them)" in row.status
+    assert row.solver["flat_step_offs"] == 0
+
+
+def test_status_of_a_tracking_run_names_no_pin():
+    p = dosing()
+    c = NMPC(design_filter(10.0, order=1), p, u_limit=[(0.0, 2.0)], solver="sqp-rti")
+    r = simulate(p, c, square(0.007, 0.013, 60.0), 0.1, 30.0, measurement_noise=1e-9, seed=1)
+    row = _row(r, p)
+    assert row.status == "tracking" and row.solver["flat_step_offs"] >= 1

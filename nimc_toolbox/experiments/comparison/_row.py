@@ -12,6 +12,7 @@ from ...controllers import input_limits
 from ...plants import Plant
 from ...simulation import BOUNDED_VERDICTS, SimResult
 from .._solver import input_violation, solver_record
+from ._pinned import pinned_text
 from ._status import no_inverse_text, outside_text, relay_text, u_outside
 
 __all__ = ["SENSOR_SUFFIX", "ComparisonRow"]
@@ -132,6 +133,7 @@ class ComparisonRow:
             return tuple(float(c[key]) for c in m)
 
         viol = {"max": 0.0, "fraction": 0.0}
+        record = solver_record(res)
         status = res.verdict.kind.value
         if res.diverged:
             status = f"diverged at {res.t_diverged:.3g} {time_unit}"
@@ -151,6 +153,8 @@ class ComparisonRow:
                 status += f"; {where}" if where else ""
         if not res.diverged:
             status += relay_text(res, m, time_unit)
+            if model is not None:
+                status += pinned_text(res, low, high, time_unit, record)
 
         return cls(
             plant,
@@ -170,7 +174,7 @@ class ComparisonRow:
             seconds / max(len(res.t) - 1, 1),
             viol["max"],
             viol["fraction"],
-            solver_record(res),
+            record,
             res.verdict.kind.value,
             res.verdict.reason,
             status,
