@@ -32,7 +32,7 @@ def pinned_text(
     time_unit: str,
     solver: Mapping[str, Any] | None = None,
 ) -> str:
-    """ "; NAME pinned at its upper limit 2 on 100% of the samples from t = ..." or "".
+    """The "; NAME pinned at its upper limit 2 on 100% of the samples from t = ..." part.
 
     Parameters
     ----------
