@@ -1,6 +1,7 @@
 """Controller blocks: protocols, NIMC, the inverse models, adaptation laws, PID, PID-FLC, NMPC."""
 
 from ._adaptation import EVENT_CODES, Adaptation, Event, EventKind, ResetMode, StabilityMonitor
+from ._adaptation_record import adaptation_reason, adaptation_record
 from ._domain import DomainEvent, DomainReporting
 from ._features import (
     INNER_BANDWIDTH,
@@ -89,6 +90,8 @@ __all__ = [
     "SupervisedStrategy",
     "Supervision",
     "ULimit",
+    "adaptation_reason",
+    "adaptation_record",
     "checked_u_limit",
     "controller_iosys",
     "dissertation_features",

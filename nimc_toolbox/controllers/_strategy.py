@@ -58,6 +58,7 @@ class AdaptiveStrategy:
         self.settings = settings if settings is not None else Adaptation()
         self.monitor = StabilityMonitor(self.settings)
         self._adapting = False
+        self.rls_update = False
 
     def reset(self, context: AdaptationContext) -> None:
         """Start a run: monitor at rest; covariance reset of the inverse if configured."""
@@ -105,7 +106,8 @@ class AdaptiveStrategy:
         else:
             w = self.inverse_scale
             self._adapting = adapt = mon.observe(k, k * self.dt, d * w, self._e * w)
-        if adapt and self._can_learn and pair is not None:
+        self.rls_update = bool(adapt and self._can_learn and pair is not None)
+        if self.rls_update:
             self.inverse.update(pair[0], pair[1], self.settings.forgetting)
             mon.updated()
         return mon.a
@@ -131,9 +133,19 @@ class AdaptiveStrategy:
         return self._can_learn
 
     def signals(self) -> Mapping[str, Any]:
-        """``pcf``, ``adapting`` and ``event_mask`` (bits of :class:`EventKind`) of the sample."""
+        """``pcf``, ``adapting``, ``event_mask`` (bits of :class:`EventKind`), ``rls_update``.
+
+        ``adapting`` is the monitor's decision of the sample (also under a supervisor,
+        which asks the monitor itself), ``rls_update`` whether an RLS step was handed to
+        the inverse.
+        """
         mon = self.monitor
-        return {"pcf": mon.pcf, "adapting": self._adapting, "event_mask": mon.event_mask}
+        return {
+            "pcf": mon.pcf,
+            "adapting": mon.adapting,
+            "event_mask": mon.event_mask,
+            "rls_update": self.rls_update,
+        }
 
     @property
     def events(self) -> list[Event]:

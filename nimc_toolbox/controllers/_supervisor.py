@@ -227,6 +227,7 @@ class SupervisedStrategy:
         self._lost = False
         self._projecting = False
         self._fallback = False
+        self._updated = False
 
     def before_step(self, k: int, d: np.ndarray, y: np.ndarray) -> float:
         """Monitor d_{k-1}; learn from the newest pair when the supervisor allows it.
@@ -251,6 +252,7 @@ class SupervisedStrategy:
         adapt = mon.observe(k, k * self.dt, d * w, strat.last_error * w)
         dn = d / strat.scale
         self._fallback = False
+        self._updated = False
         lost = float(np.max(np.abs(dn))) > sup.max_error
         if lost and not self._lost and self._can_learn:
             self._restore(k, "lost", f"max |d| / span = {float(np.max(np.abs(dn))):.3g}")
@@ -270,7 +272,7 @@ class SupervisedStrategy:
         if self._feature_noise is not None and self._within_noise(D, u):
             self.n_skipped["noise"] += 1
             return mon.a
-        self._learn(k, D, u)
+        self._updated = self._learn(k, D, u)
         mon.updated()
         return mon.a
 
@@ -342,7 +344,7 @@ class SupervisedStrategy:
             for m, t0 in zip(self.inverse.models, self._theta0, strict=True)
         )
 
-    def _learn(self, k: int, D: np.ndarray, u: np.ndarray) -> None:
+    def _learn(self, k: int, D: np.ndarray, u: np.ndarray) -> bool:
         models = self.inverse.models
         saved = [(m.theta_.copy(), m.Q_.copy()) for m in models]
         try:
@@ -361,7 +363,7 @@ class SupervisedStrategy:
                 m.theta_[...] = theta
                 m.Q_[...] = Q0
             self._event(k, "health", f"RLS step undone, Q reset: {why}")
-            return
+            return False
         clipped = False
         for m, t0, box in zip(models, self._theta0, self._box, strict=True):
             lo, hi = t0 - box, t0 + box
@@ -371,6 +373,7 @@ class SupervisedStrategy:
         if clipped and not self._projecting:
             self._event(k, "projection", "theta clipped to the box around theta_0")
         self._projecting = clipped
+        return True
 
     def _restore(self, k: int, kind: str, detail: str) -> None:
         for m, t0, Q0 in zip(self.inverse.models, self._theta0, self._Q0, strict=True):
@@ -383,8 +386,15 @@ class SupervisedStrategy:
 
     # ------------------------------------------------------------------ records
     def signals(self) -> Mapping[str, Any]:
-        """The strategy's signals plus ``fallback`` (the supervisor reverted this sample)."""
-        return {**self.strategy.signals(), "fallback": self._fallback}
+        """The strategy's signals, ``fallback`` (the supervisor reverted) and ``rls_update``.
+
+        ``rls_update`` is whether the supervisor let an RLS step through this sample.
+        """
+        return {
+            **self.strategy.signals(),
+            "fallback": self._fallback,
+            "rls_update": self._updated,
+        }
 
     @property
     def events(self) -> list[Event]:

@@ -26,6 +26,7 @@ import numpy as np
 from .._threads import one_blas_thread
 from .._validation import check_bool, check_choice, check_positive
 from ..controllers import (
+    AdaptiveStrategy,
     Compilable,
     Controller,
     DomainReporting,
@@ -33,6 +34,8 @@ from ..controllers import (
     Instrumented,
     ReferenceShaping,
     StepFunction,
+    SupervisedStrategy,
+    adaptation_record,
 )
 from ..estimation import NoiseSpec, quantization_steps, quantize
 from ..estimation import measurement_noise as noise_sequence
@@ -367,6 +370,10 @@ def _run_once(
     domain = []
     if isinstance(controller, DomainReporting) and keep > 1:
         domain = [e.to_dict() for e in controller.domain_events(signals, t[1:keep])]
+    law = getattr(controller, "law", None)
+    adaptation = None
+    if isinstance(law, (AdaptiveStrategy, SupervisedStrategy)):  # what it did (or why not)
+        adaptation = adaptation_record(law, getattr(law, "inverse", None), {**signals, "d": d[1:]})
     meta = {
         "plant": plant.name,
         "parameters": plant.values,
@@ -389,6 +396,7 @@ def _run_once(
             else {"kind": "spans", "spans": BOUND_SPANS, "low": low.tolist(), "high": high.tolist()}
         ),
         "domain_events": domain,
+        "adaptation": adaptation,
         "input_scale": input_scale(plant),  # the verdict's runaway-input check
         # None for an unbounded end (JSON has no inf: the saved run reads back equal)
         "input_range": [

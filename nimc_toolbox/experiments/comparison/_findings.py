@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ...simulation import suggested_noise_sd
+from ._adapted import adaptation_findings
 from ._row import SENSOR_SUFFIX, ComparisonRow
 from ._text import LABELS, ms_text
 
@@ -82,6 +83,7 @@ def comparison_findings(self: Any) -> list[str]:
                 + "."
             )
         out += _solver_findings(self, plant, rows)
+        out += adaptation_findings(plant, rows, LABELS)
     out += _unaware_findings(self)
     if self.drift:
         for c in ("fuzzy", "adaptive", "literal", "nmpc"):

@@ -12,6 +12,7 @@ from ...controllers import input_limits
 from ...plants import Plant
 from ...simulation import BOUNDED_VERDICTS, SimResult
 from .._solver import input_violation, solver_record
+from ._adapted import adaptation_text
 from ._pinned import pinned_text
 from ._status import no_inverse_text, outside_text, relay_text, u_outside
 
@@ -63,6 +64,12 @@ class ComparisonRow:
         outside input_range [0, 4] at t = 0.02 h; give u_limit"; an input that left the
         limits in force: "tracking; u reached 6.35 outside [0, 4]";
         :mod:`~nimc_toolbox.experiments.comparison._status`). Empty: built without it.
+        An adaptive row adds what its adaptation did ("; adaptation: 0 RLS steps, 0
+        stability and 1 large-error events (why)",
+        :mod:`~nimc_toolbox.experiments.comparison._adapted`).
+    adaptation : dict or None
+        An adaptive NIMC's run: :func:`~nimc_toolbox.controllers.adaptation_record`
+        (events, RLS steps, the supervisor's skips, the reason when nothing was learnt).
     """
 
     plant: str
@@ -86,6 +93,7 @@ class ComparisonRow:
     verdict: str = ""
     verdict_reason: str = ""
     status: str = ""
+    adaptation: dict[str, Any] | None = None
 
     @property
     def bounded(self) -> bool:
@@ -155,6 +163,8 @@ class ComparisonRow:
             status += relay_text(res, m, time_unit)
             if model is not None:
                 status += pinned_text(res, low, high, time_unit, record)
+        adapted = res.meta.get("adaptation")
+        status += adaptation_text(adapted)
 
         return cls(
             plant,
@@ -178,4 +188,5 @@ class ComparisonRow:
             res.verdict.kind.value,
             res.verdict.reason,
             status,
+            adapted,
         )
