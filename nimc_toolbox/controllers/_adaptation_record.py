@@ -91,6 +91,11 @@ def adaptation_record(law: Any, inverse: Any, signals: Mapping[str, Any]) -> dic
 def adaptation_reason(record: Mapping[str, Any]) -> str | None:
     """Why a run's adaptation took no RLS step, from :func:`adaptation_record`'s numbers.
 
+    Parameters
+    ----------
+    record : mapping
+        :func:`adaptation_record`'s dict (its ``reason`` is not read).
+
     Returns
     -------
     str or None
