@@ -111,6 +111,35 @@ def test_rti_leaves_a_square_input_at_zero():
     assert float(r.y[:, 0].min()) > 25.0  # it fell to 9 h before
 
 
+def squared_heater():
+    """T' = (-(T - 300) + g u^2) / tau (hours), heating only: flat in u at u = 0."""
+    return Plant(
+        lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u[0] ** 2,
+        order=1,
+        outputs=["T"],
+        inputs=["u"],
+        parameters={"tau": 2.0, "g": 50.0},
+        operating_range=[(330.0, 370.0)],
+        input_range=[(0.0, np.inf)],
+        name="squared_heater",
+    )
+
+
+def test_off_a_flat_bound_the_iterations_reach_the_optimum_ipopt_finds():
+    # the cold start's guess is u = 0, where d(u^2)/du = 0: one QP from it held u at 2e-14,
+    # one QP from a point stepped inside commanded 0.92; the optimum (IPOPT) is 0.7547
+    p = squared_heater()
+    first = {}
+    for solver in ("ipopt", "sqp-rti"):
+        c = NMPC(design_filter(2.0, order=1), p, u_limit=[(0.0, 10.0)], solver=solver)
+        r = simulate(p, c, square(340.0, 360.0, 10.0), 0.01, 0.02, "rk")
+        first[solver] = r.u[1, 0]
+        if solver == "sqp-rti":
+            assert r.signals["flat_step_off"][0] == 1 and r.signals["iterations"][0] > 1
+            assert np.all(r.signals["iterations"][1:] == 1)  # then plain real-time iterations
+    np.testing.assert_allclose(first["sqp-rti"], first["ipopt"], rtol=1e-5)
+
+
 # ---------------------------------------------------------------- compare's status cell
 def _row(res, plant):
     from nimc_toolbox.experiments.comparison._row import ComparisonRow

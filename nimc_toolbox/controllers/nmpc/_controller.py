@@ -84,7 +84,7 @@ from ._design import (
     ReferencePreview,
     prediction_multiple,
 )
-from ._flat import FlatInputGuard
+from ._flat import FlatInputGuard, guarded_solve
 from ._problem import OCPSolution, Solver, SolverStatus, TrackingOCP
 from ._shared import shared_ocp, shared_preview, shared_settling_time
 
@@ -346,10 +346,11 @@ class NMPC:
         guess = self._shifted(x_hat)
         dist = None if self._model_stepper is not None else self._d
         if self.settings.solver is Solver.SQP_RTI:  # one QP: linearise off a flat bound
-            guess, stepped_off = self._flat.step_off(x_hat, guess, dist)
+            args = (x_hat, y_ref, x_ref, self._u_prev, guess, dist)
+            sol, guess, stepped_off = guarded_solve(self.ocp, self._flat, *args)
         else:
             stepped_off = 0
-        sol = self.ocp.solve(x_hat, y_ref, x_ref, self._u_prev, guess, dist)
+            sol = self.ocp.solve(x_hat, y_ref, x_ref, self._u_prev, guess, dist)
         self.last_solution = sol
         if sol.ok:
             self._plan = (sol.x, sol.u)

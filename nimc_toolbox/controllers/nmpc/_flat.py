@@ -16,10 +16,14 @@ slope 1/2 started the run bang-bang, u = 2, 0, 2).
 :class:`FlatInputGuard` checks, before the solve, each input of the warm start's first
 move that sits on a bound: it compares the model's one-sample sensitivity to that input
 (the Jacobian of the next state, the column's 2-norm) at the bound with the sensitivity
-a step inside, the step growing from :data:`STEP_OFF_FRACTIONS` of the input span
-until the sensitivity inside is nonzero. When the one at the bound is below
-:data:`FLAT_RATIO` times the one inside, every planned input on that bound is moved
-inside by that step: the QP is then linearised where the input has an effect. A smooth
+a step inside (:data:`STEP_OFF_FRACTIONS` of the input span: the smallest whose
+sensitivity is nonzero and no longer growing, else the largest nonzero one). When the
+one at the bound is below :data:`FLAT_RATIO` times the one inside, every planned input
+on that bound is moved inside by that step: the QP is then linearised where the input
+has an effect, and :func:`guarded_solve` iterates the SQP :data:`FLAT_ITERATIONS` times
+more (each again off a flat bound), because a linearisation near a square's flat bottom
+is poor (on a u**2 heater from rest the iterations reach IPOPT's first move to 1e-6;
+one QP commanded 0.92 for its 0.75). A smooth
 model (an input that enters linearly, like every plant of the dissertation) has a ratio
 of 1 to within the step times its curvature, so its warm start, and its run, are left
 exactly as they were.
@@ -27,6 +31,7 @@ exactly as they were.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -34,14 +39,27 @@ import numpy as np
 
 from ...plants import Plant, make_stepper
 from .._limits import InputLimits
+from ._problem import OCPSolution, TrackingOCP
 
-__all__ = ["BOUND_TOLERANCE", "FLAT_RATIO", "STEP_OFF_FRACTIONS", "FlatInputGuard"]
+__all__ = [
+    "BOUND_TOLERANCE",
+    "FLAT_ITERATIONS",
+    "FLAT_RATIO",
+    "STEP_OFF_FRACTIONS",
+    "FlatInputGuard",
+    "guarded_solve",
+]
 
 FLAT_RATIO = 0.9
 """An input whose sensitivity at a bound is below this times the one a step inside is flat there."""
 
 STEP_OFF_FRACTIONS = (1e-3, 4e-3, 1.6e-2, 6.4e-2, 0.256)
 """The steps inside tried, as fractions of the input's span (high - low), smallest first."""
+
+FLAT_ITERATIONS = 4
+"""Further SQP iterations (each again off a flat bound) after a real-time iteration whose
+warm start was moved: a linearisation near a square's flat bottom is poor, and one QP
+from it overshoots (on a u**2 heater from rest, 1.4 where 0.9 was needed)."""
 
 BOUND_TOLERANCE = 1e-9
 """A planned input within this times (1 + |bound|) of a bound sits on it."""
@@ -80,6 +98,31 @@ class FlatInputGuard:
             self._jac = ca.Function("nmpc_input_sensitivity", [xs, us], [ca.jacobian(nxt, us)])
         G = np.asarray(self._jac(x, u), dtype=float)
         return np.sqrt(np.sum(G * G, axis=0))
+
+    def _inside(
+        self, x: np.ndarray, v: np.ndarray, i: int, corner: float, inward: float
+    ) -> tuple[float, float] | None:
+        """(step, sensitivity there) for input i, or None when it is zero at every step.
+
+        The smallest step whose sensitivity is nonzero and at least :data:`FLAT_RATIO`
+        times the next step's (it has stopped growing: a saturation's corner is behind
+        it), else the largest step with a nonzero one (a square's slope grows with the
+        step, and the one-step linearisation from a point near its flat bottom
+        overshoots: from 0.1 % of the span it commanded 4.8 where 0.9 was needed).
+        """
+        steps = [f * self.span[i] for f in STEP_OFF_FRACTIONS]
+        g = []
+        for delta in steps:
+            trial = v.copy()
+            trial[i] = corner + inward * delta
+            g.append(float(self._sensitivity(x, trial)[i]))
+        nonzero = [j for j in range(len(g)) if g[j] > 0.0]
+        if not nonzero:
+            return None
+        for j in nonzero[:-1]:
+            if g[j] >= FLAT_RATIO * g[j + 1]:
+                return steps[j], g[j]
+        return steps[nonzero[-1]], g[nonzero[-1]]
 
     def step_off(
         self,
@@ -120,15 +163,10 @@ class FlatInputGuard:
         moved = 0
         for i in np.flatnonzero(at_low | at_high):
             bound, inward = (self.low[i], 1.0) if at_low[i] else (self.high[i], -1.0)
-            for fraction in STEP_OFF_FRACTIONS:
-                delta = fraction * self.span[i]
-                trial = u0 + d
-                trial[i] = bound + inward * delta + d[i]
-                g_inside = self._sensitivity(x, trial)[i]
-                if g_inside > 0.0:
-                    break
-            else:
+            found = self._inside(x, u0 + d, i, bound + d[i], inward)
+            if found is None:
                 continue  # flat all the way in: moving would not help
+            delta, g_inside = found
             if not g_bound[i] < FLAT_RATIO * g_inside:
                 continue
             if new_u is None:
@@ -140,3 +178,50 @@ class FlatInputGuard:
         if new_u is None:
             return guess, 0
         return (guess[0], new_u), moved
+
+
+def guarded_solve(
+    ocp: TrackingOCP,
+    guard: FlatInputGuard,
+    x0: np.ndarray,
+    y_ref: np.ndarray,
+    x_ref: np.ndarray,
+    u_prev: np.ndarray,
+    guess: tuple[np.ndarray, np.ndarray],
+    disturbance: np.ndarray | None,
+) -> tuple[OCPSolution, tuple[np.ndarray, np.ndarray], int]:
+    """One real-time iteration off flat bounds; a few more SQP iterations when it moved.
+
+    Parameters
+    ----------
+    ocp : TrackingOCP
+    guard : FlatInputGuard
+    x0, y_ref, x_ref, u_prev, guess, disturbance
+        As :meth:`TrackingOCP.solve`.
+
+    Returns
+    -------
+    solution : OCPSolution
+        The last iteration's, with the solve time and iterations of all of them.
+    guess : tuple
+        The warm start of the first iteration (the controller's fallback plan).
+    moved : int
+        Inputs the guard moved off a bound before the first iteration (0: one plain
+        real-time iteration, the same numbers as without the guard).
+    """
+    guess, moved = guard.step_off(x0, guess, disturbance)
+    sol = ocp.solve(x0, y_ref, x_ref, u_prev, guess, disturbance)
+    if not moved:
+        return sol, guess, 0
+    elapsed, iterations = sol.solve_time, sol.iterations
+    for _ in range(FLAT_ITERATIONS):
+        if not sol.ok:
+            break
+        nxt, _ = guard.step_off(x0, (sol.x, sol.u), disturbance)
+        trial = ocp.solve(x0, y_ref, x_ref, u_prev, nxt, disturbance)
+        elapsed += trial.solve_time
+        iterations += trial.iterations
+        if not trial.ok:
+            break
+        sol = trial
+    return replace(sol, solve_time=elapsed, iterations=iterations), guess, moved
