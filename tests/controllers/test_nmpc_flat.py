@@ -101,6 +101,18 @@ def test_rti_leaves_a_saturated_bound_under_sensor_noise():
     assert r.u[1, 0] < 2.0  # no bang-bang start from the cold guess u = 0 (the corner)
 
 
+def test_the_disturbance_estimate_is_kept_where_the_model_responds():
+    # sd 1e-4 (1.25 % of the span) moved d to 0.73: U + d = 2.69 past fmin(u, 2), the model
+    # flat in U (interior, 1.954, no bound to step off) and d frozen: c left at 8 min
+    p = dosing()
+    c = NMPC(design_filter(10.0, order=1), p, u_limit=[(0.0, 2.0)], solver="sqp-rti")
+    r = simulate(p, c, square(0.007, 0.013, 60.0), 0.1, 30.0, measurement_noise=1e-4, seed=1)
+    assert r.verdict.kind.value != "left_region", r.summary()
+    assert r.metrics()["c"]["mse"] < 1e-6
+    d = np.asarray(r.signals["disturbance"])[:, 0]
+    assert np.unique(d).size > 100  # it keeps learning (it was frozen from the 5th sample)
+
+
 def test_rti_leaves_a_square_input_at_zero():
     # before: the cold guess u = 0 (d(u^2)/du = 0) held u near 0 for 35 samples, T fell to 9
     p = heater()

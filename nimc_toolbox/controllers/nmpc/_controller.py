@@ -84,7 +84,7 @@ from ._design import (
     ReferencePreview,
     prediction_multiple,
 )
-from ._flat import FlatInputGuard, guarded_solve
+from ._flat import FlatInputGuard, guarded_disturbance, guarded_solve
 from ._problem import OCPSolution, Solver, SolverStatus, TrackingOCP
 from ._shared import shared_ocp, shared_preview, shared_settling_time
 
@@ -341,7 +341,8 @@ class NMPC:
         if self._model_stepper is None and self._x_prev is not None and self._gain > 0.0:
             # the hold interval just past: what the model predicted for it against the estimate
             top, G = self.ocp.hold(self._x_prev, self._u_prev + self._d)
-            self._d = self._d + self._gain * np.linalg.lstsq(G, x_hat[-q:] - top, rcond=None)[0]
+            step = self._gain * np.linalg.lstsq(G, x_hat[-q:] - top, rcond=None)[0]
+            self._d = guarded_disturbance(self.ocp, self._x_prev, self._u_prev, self._d, step, G)
         self._x_prev = x_hat
         guess = self._shifted(x_hat)
         dist = None if self._model_stepper is not None else self._d

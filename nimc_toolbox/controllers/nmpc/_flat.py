@@ -47,6 +47,7 @@ __all__ = [
     "FLAT_RATIO",
     "STEP_OFF_FRACTIONS",
     "FlatInputGuard",
+    "guarded_disturbance",
     "guarded_solve",
 ]
 
@@ -60,6 +61,9 @@ FLAT_ITERATIONS = 4
 """Further SQP iterations (each again off a flat bound) after a real-time iteration whose
 warm start was moved: a linearisation near a square's flat bottom is poor, and one QP
 from it overshoots (on a u**2 heater from rest, 1.4 where 0.9 was needed)."""
+
+DISTURBANCE_HALVINGS = 12
+"""At most this many halvings of an input disturbance estimate that would make the model flat."""
 
 BOUND_TOLERANCE = 1e-9
 """A planned input within this times (1 + |bound|) of a bound sits on it."""
@@ -225,3 +229,54 @@ def guarded_solve(
             break
         sol = trial
     return replace(sol, solve_time=elapsed, iterations=iterations), guess, moved
+
+
+def guarded_disturbance(
+    ocp: TrackingOCP,
+    x: np.ndarray,
+    u: np.ndarray,
+    d: np.ndarray,
+    step: np.ndarray,
+    G: np.ndarray,
+) -> np.ndarray:
+    """The input disturbance estimate after its update, kept where the model responds.
+
+    The NMPC's d̂ moves by ``step`` to explain the last miss; the model then sees
+    U + d̂. A step that carries u + d̂ past a saturation inside the model (measured: sensor
+    noise of 1.25 % of the span moved d̂ by 0.7 input units, 2.69 into ``fmin(u, 2)``)
+    leaves the model flat in the input, where the plan has no effect and d̂ no
+    information (its next update divides by the same zero sensitivity): both freeze.
+    So the new estimate is halved towards 0 (at most :data:`DISTURBANCE_HALVINGS`
+    times) while the sensitivity of the hold step at u + d̂ is below :data:`FLAT_RATIO`
+    times ``G``'s (the one at the old estimate) or, when ``G`` is zero, below the one
+    at u itself. For a model whose sensitivity does not drop (an input that enters
+    smoothly) it is ``d + step``, exactly.
+
+    Parameters
+    ----------
+    ocp : TrackingOCP
+        Its :meth:`~TrackingOCP.hold` gives the sensitivity.
+    x : numpy.ndarray of shape (n_states,)
+        The state the hold interval started from.
+    u : numpy.ndarray of shape (q,)
+        The input applied over it.
+    d, step : numpy.ndarray of shape (q,)
+        The estimate and its update.
+    G : numpy.ndarray of shape (q, q)
+        The hold step's Jacobian in the input at u + d.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q,)
+    """
+    candidate = d + step
+    ref = float(np.linalg.norm(G))
+    if ref == 0.0:
+        ref = float(np.linalg.norm(ocp.hold(x, u)[1]))
+        if ref == 0.0:
+            return candidate  # flat at the plain input too: nothing to keep it from
+    for _ in range(DISTURBANCE_HALVINGS):
+        if float(np.linalg.norm(ocp.hold(x, u + candidate)[1])) >= FLAT_RATIO * ref:
+            return candidate
+        candidate = 0.5 * candidate
+    return candidate
