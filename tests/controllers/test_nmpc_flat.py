@@ -160,10 +160,11 @@ def _row(res, plant):
 
 
 def test_status_says_why_an_nmpc_input_is_pinned(monkeypatch):
-    # the trial's row with the guard switched off: "left_region" and "0 failed solves" only
-    from nimc_toolbox.controllers.nmpc import _flat
+    # the trial's row with both guards switched off: "left_region" and "0 failed solves" only
+    from nimc_toolbox.controllers.nmpc import _controller, _flat
 
     monkeypatch.setattr(_flat.FlatInputGuard, "step_off", lambda self, x, g, d=None: (g, 0))
+    monkeypatch.setattr(_controller, "guarded_disturbance", lambda o, x, u, d, s, G: d + s)
     p = dosing()
     c = NMPC(design_filter(10.0, order=1), p, u_limit=[(0.0, 2.0)], solver="sqp-rti")
     r = simulate(p, c, square(0.007, 0.013, 60.0), 0.1, 30.0, measurement_noise=1e-9, seed=1)
