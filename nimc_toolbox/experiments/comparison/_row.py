@@ -12,6 +12,8 @@ from ...controllers import input_limits
 from ...plants import Plant
 from ...simulation import BOUNDED_VERDICTS, SimResult
 from .._solver import input_violation, solver_record
+from ._adapted import adaptation_text
+from ._pinned import pinned_text
 from ._status import no_inverse_text, outside_text, relay_text, u_outside
 
 __all__ = ["SENSOR_SUFFIX", "ComparisonRow"]
@@ -62,6 +64,12 @@ class ComparisonRow:
         outside input_range [0, 4] at t = 0.02 h; give u_limit"; an input that left the
         limits in force: "tracking; u reached 6.35 outside [0, 4]";
         :mod:`~nimc_toolbox.experiments.comparison._status`). Empty: built without it.
+        An adaptive row adds what its adaptation did ("; adaptation: 0 RLS steps, 0
+        stability and 1 large-error events (why)",
+        :mod:`~nimc_toolbox.experiments.comparison._adapted`).
+    adaptation : dict or None
+        An adaptive NIMC's run: :func:`~nimc_toolbox.controllers.adaptation_record`
+        (events, RLS steps, the supervisor's skips, the reason when nothing was learnt).
     """
 
     plant: str
@@ -85,6 +93,7 @@ class ComparisonRow:
     verdict: str = ""
     verdict_reason: str = ""
     status: str = ""
+    adaptation: dict[str, Any] | None = None
 
     @property
     def bounded(self) -> bool:
@@ -159,6 +168,7 @@ class ComparisonRow:
             return tuple(float(c[key]) for c in m)
 
         viol = {"max": 0.0, "fraction": 0.0}
+        record = solver_record(res)
         status = res.verdict.kind.value
         if res.diverged:
             status = f"diverged at {res.t_diverged:.3g} {time_unit}"
@@ -178,6 +188,10 @@ class ComparisonRow:
                 status += f"; {where}" if where else ""
         if not res.diverged:
             status += relay_text(res, m, time_unit)
+            if model is not None:
+                status += pinned_text(res, low, high, time_unit, record)
+        adapted = res.meta.get("adaptation")
+        status += adaptation_text(adapted)
 
         return cls(
             plant,
@@ -197,8 +211,9 @@ class ComparisonRow:
             seconds / max(len(res.t) - 1, 1),
             viol["max"],
             viol["fraction"],
-            solver_record(res),
+            record,
             res.verdict.kind.value,
             res.verdict.reason,
             status,
+            adapted,
         )
