@@ -50,7 +50,7 @@ def adaptation_record(law: Any, inverse: Any, signals: Mapping[str, Any]) -> dic
     dict
         ``law`` (class name), ``inverse`` (class name), ``can_learn``,
         ``stability_events``, ``large_error_events``, ``adapting_samples``,
-        ``rls_updates`` (None when not recorded, e.g. a compiled run),
+        ``rls_updates`` (None when the run recorded no ``rls_update`` signal),
         ``inverse_updates`` (steps the inverse reports taking, None when it does not
         count), ``skipped`` (the supervisor's skips by reason), ``interventions`` (by
         kind), ``max_error`` (max_i |d_i| / s_i over the run), ``error_threshold``,

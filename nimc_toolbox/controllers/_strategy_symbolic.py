@@ -329,7 +329,8 @@ class SymbolicStrategy:
         a : casadi.MX
             The gain for e_k.
         signals : dict of str to casadi.MX
-            ``pcf``, ``adapting``, ``event_mask`` and :data:`EVENT_PCF`.
+            ``pcf``, ``adapting``, ``event_mask``, :data:`EVENT_PCF` and ``rls_update``
+            (an RLS step was asked for).
         request : casadi.MX
             Per model (flag, target, p (L)): the RLS step to take (flag 1: update).
         """
@@ -351,7 +352,13 @@ class SymbolicStrategy:
             *[ca.vertcat(flag, u_pair[i], self.basis[i](D_pair)) for i in range(len(self.rules))]
         )
         s_mid = ca.vertcat(mon_next, e_prev, window, ubuf, ok, *models)
-        signals = {"pcf": pcf, "adapting": adapting, "event_mask": mask, EVENT_PCF: event_pcf}
+        signals = {
+            "pcf": pcf,
+            "adapting": adapting,
+            "event_mask": mask,
+            EVENT_PCF: event_pcf,
+            "rls_update": update,
+        }
         return s_mid, a, signals, request
 
     def learn(self, s: ca.MX, request: ca.MX) -> tuple[ca.MX, ca.MX]:
@@ -401,7 +408,8 @@ class SymbolicStrategy:
         a : casadi.MX
             The gain for e_k.
         signals : dict of str to casadi.MX
-            ``pcf``, ``adapting``, ``event_mask`` and :data:`EVENT_PCF`.
+            ``pcf``, ``adapting``, ``event_mask``, :data:`EVENT_PCF` and ``rls_update``
+            (an RLS step was asked for).
         fault : casadi.MX
             1 where an RLS step broke down, else 0.
         """
@@ -462,6 +470,7 @@ class SymbolicStrategy:
             SignalSlot("adapting", (), "bool"),
             SignalSlot("event_mask", (), "int"),
             SignalSlot(EVENT_PCF, ()),
+            SignalSlot("rls_update", (), "bool"),
         ]
 
     # ------------------------------------------------------------------ write-back
