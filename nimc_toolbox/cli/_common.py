@@ -165,7 +165,13 @@ def load_plant(spec: str) -> Plant:
     obj = getattr(module, name, None)
     if obj is None:
         raise InvalidParameterError(f"plant {spec!r}: {path!r} defines no {name!r}")
-    plant = obj() if callable(obj) and not isinstance(obj, Plant) else obj
+    try:
+        plant = obj() if callable(obj) and not isinstance(obj, Plant) else obj
+    except TypeError as exc:  # a helper that needs arguments, not a plant factory
+        raise InvalidParameterError(
+            f"plant {spec!r}: {name}() could not be called without arguments ({exc}); "
+            "name a Plant or a function of no arguments returning one"
+        ) from None
     if not isinstance(plant, Plant):
         raise InvalidParameterError(
             f"plant {spec!r}: {name} is a {type(plant).__name__}, not a Plant (or a function "

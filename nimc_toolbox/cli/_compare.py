@@ -75,7 +75,11 @@ def run(args: argparse.Namespace) -> int:
     for line in result.findings():
         print(f"- {line}")
     procs = f"{result.workers} process{'es' if result.workers > 1 else ''}"
-    print(f"\n{len(result.rows)} runs in {result.seconds:.1f} s ({procs})")
+    st, unit = result.settings, result.settings.get("time_unit") or "s"
+    print(
+        f"\n{len(result.rows)} runs in {result.seconds:.1f} s ({procs}); dt = {st['dt']:g} "
+        f"{unit}, horizon {st['t_final']:g} {unit}, reference {st['reference']}"
+    )
     if args.out:
         print(f"wrote {args.out}/report.md, report.html, results.json and figures")
     if args.json:

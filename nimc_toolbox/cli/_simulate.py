@@ -15,7 +15,7 @@ from ..controllers import (
     ExactInverse,
     SupervisedStrategy,
 )
-from ..design import baseline, identify, tune_baseline
+from ..design import baseline, identify, identify_state, tune_baseline
 from ..estimation import make_estimator
 from ..exceptions import InvalidParameterError, RLSWindupWarning
 from ..experiments import (
@@ -30,6 +30,7 @@ from ..experiments import (
     solver_record,
 )
 from ..filters import design_filter
+from ..plants import StateSpacePlant
 from ..simulation import SimResult, effort_metrics, sensor_note, simulate
 from ._common import (
     SCALED_HELP,
@@ -142,6 +143,10 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
     est = make_estimator(
         args.estimator, nominal.order, model=nominal, noise_sd=sensor_noise_sd(args)
     )
+    # a plant with internal states: the inverses run on its model's state (as compare's)
+    imc: dict[str, Any] = {}
+    if isinstance(nominal, StateSpacePlant):
+        imc = {"structure": "classic", "model": nominal}
     if args.controller == "exact":
         controller: Any = NIMC(
             F,
@@ -150,15 +155,24 @@ def _file_run(args: argparse.Namespace) -> tuple[SimResult, str, Any]:
             u_limit=u_limit,
             estimator=est,
             noise_sd=aware,
+            **imc,
         )
     elif args.controller == "fuzzy":
         if getattr(args, "inverse", None):  # learned elsewhere (e.g. `nimc identify` from a log)
             inverse: Any = load_inverse(args.inverse, nominal)
+        elif imc:  # u = C(x, w) on the model's state
+            inverse = identify_state(nominal, F, dt=dt, integrator=integ).inverse
         else:
             recipe = recipe_from_args(args, integrator=integ, dt=dt)
             inverse = identify(nominal, F, recipe, u_limit=u_limit).inverse
         controller = NIMC(
-            F, inverse, adaptation=adaptation, u_limit=u_limit, estimator=est, noise_sd=aware
+            F,
+            inverse,
+            adaptation=adaptation,
+            u_limit=u_limit,
+            estimator=est,
+            noise_sd=aware,
+            **imc,
         )
     elif args.controller == "nmpc":
         controller = NMPC(
@@ -215,6 +229,8 @@ def run(args: argparse.Namespace) -> int:
     events = res.domain_events()
     mse = ", ".join(f"{n} {m:.4g}" for n, m in zip(res.outputs, res.mse, strict=True))
     print(f"{title}: MSE {mse}; {status}")
+    dt = float(res.t[1] - res.t[0]) if len(res.t) > 1 else math.nan
+    print(f"  dt = {dt:g} {unit}, horizon {float(res.t[-1]):g} {unit} ({len(res.t) - 1} samples)")
     for ch, m in res.metrics().items():
         step = (
             "no first step to measure"  # r does not step away from y_0: NaN, not a number

@@ -30,7 +30,7 @@ from .._validation import check_int
 from ..controllers import PID, PIDFLC
 from ..exceptions import InvalidParameterError, NimcError
 from ..filters import DiscreteFilter, FilterSpec, run_scales, transfer_functions
-from ..plants import Plant
+from ..plants import Plant, StateSpacePlant
 from ..references import initial_state, scaled_reference
 from ..simulation import client_map, dask_client, effort_metrics, simulate
 
@@ -92,6 +92,9 @@ class TuningResult:
 def input_gain_sign(plant: Plant, x0: np.ndarray | None = None) -> np.ndarray:
     """Sign of d y_j^(n) / d u_j at the state ``x0`` (default the standard start), per channel.
 
+    For a state-space plant y_j^(r) (the relative degree's derivative, its
+    ``top_function``): its last state is no output derivative.
+
     Parameters
     ----------
     plant : Plant
@@ -112,8 +115,14 @@ def input_gain_sign(plant: Plant, x0: np.ndarray | None = None) -> np.ndarray:
     """
     x = initial_state(plant) if x0 is None else np.asarray(x0, dtype=float)
     q = plant.n_outputs
-    base = plant.ode(x, np.zeros(q))[-q:]
-    signs = np.array([np.sign(plant.ode(x, np.eye(q)[j])[-q:][j] - base[j]) for j in range(q)])
+
+    def top(u: np.ndarray) -> np.ndarray:  # y^(n), or y^(r) of a state-space plant
+        if isinstance(plant, StateSpacePlant):  # its last state is not an output derivative
+            return np.asarray(plant.top_function(x, u, plant.p), dtype=float).ravel()
+        return plant.ode(x, u)[-q:]
+
+    base = top(np.zeros(q))
+    signs = np.array([np.sign(top(np.eye(q)[j])[j] - base[j]) for j in range(q)])
     if np.any(signs == 0):
         raise InvalidParameterError(
             f"input_gain_sign: input {int(np.flatnonzero(signs == 0)[0])} has no effect on its "

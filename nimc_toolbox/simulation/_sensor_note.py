@@ -88,7 +88,7 @@ def sensor_note(
         return None
     sd, how = suggested_noise_sd(sensor)
     tv = ", ".join(f"{v:.3g}" for v in u_tv)
-    ch = ", ".join(f"{c:.0%}" for c in chatter)
+    ch = ", ".join(f"{c:.0%}" if np.isfinite(c) else "(too few samples)" for c in chatter)
     if sd is None:
         arg = "<sd>"
     else:

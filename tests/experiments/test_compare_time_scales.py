@@ -35,3 +35,16 @@ def test_compare_runs_a_millisecond_plant_in_its_own_time_scale():
     # the PID is tuned on one period of that square wave, not on the first 10 ms
     pid = res.runs[("nominal", "pid")]
     assert pid.verdict.kind.value == "tracking"
+
+
+def test_a_horizon_shorter_than_the_filter_is_said():
+    P, F = motor(), design_filter(100.0, order=1)
+    res = compare(P, F, "square", t_final=50.0, controllers=("exact",), progress=False, workers=1)
+    ts = res.settings["settling_time"]
+    assert ts == pytest.approx(100.0, rel=1e-6)
+    said = [s for s in res.findings() if s.startswith("The horizon 50 ms")]
+    assert said == [
+        f"The horizon 50 ms is shorter than the filter's settling time {ts:.3g} ms: no step "
+        "of y_d can settle in it (settling times are inf); leave t_final unset for two "
+        "periods of the standard square wave."
+    ]

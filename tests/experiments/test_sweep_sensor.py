@@ -7,6 +7,7 @@ from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.experiments import Fresh, plant_spec, sweep
+from nimc_toolbox.experiments.sweeps._report import report_markdown
 
 
 def test_noise_sd_is_a_sweep_axis_and_every_controller_at_a_point_measures_the_same_noise():
@@ -23,5 +24,12 @@ def test_noise_sd_is_a_sweep_axis_and_every_controller_at_a_point_measures_the_s
     np.testing.assert_array_equal(noisy["u_tv_u"].iloc[0], noisy["u_tv_u"].iloc[1])
     one = simulate(plant, NIMC(spec.filter, ExactInverse(plant)), "square", 0.01, 1.5, "rk")
     assert clean["mse_theta"].iloc[0] == pytest.approx(one.mse[0], rel=1e-12)
+    # the axis changes the measurement only: the report says the NIMCs had no noise_sd
+    assert noisy["unaware"].all() and not clean["unaware"].any()
+    text = report_markdown(res)
+    assert "- a: 1 runs through the noisy or quantised sensor without noise_sd" in text
+    aware = Fresh(NIMC(spec.filter, ExactInverse(plant), noise_sd=1e-3))
+    told = sweep(plant, {"a": aware}, {"noise_sd": [1e-3], "k": [0.01]}, **kw)
+    assert not told.table["unaware"].any() and "without noise_sd" not in report_markdown(told)
     with pytest.raises(InvalidParameterError, match="noise_sd must be >= 0"):
         sweep(plant, {"a": exact}, {"noise_sd": [-1.0]}, **kw)

@@ -120,7 +120,8 @@ class Comparison:
     drift : dict of str to float
         The drifted parameters (empty: nominal only).
     settings : dict
-        dt, t_final, time_unit (the plant's), integrator, u_limit, the filter, the reference.
+        dt, t_final, settling_time (the filter's, which sets the default dt and horizon),
+        time_unit (the plant's), integrator, u_limit, the filter, the reference.
     design : dict
         Identification (samples, rules, relative fit, cond) and tuning (gains, runs,
         seconds) results.
@@ -580,7 +581,10 @@ def compare(
             if "nmpc" in controllers:
                 nmpc = NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver)  # checked now
                 # its problem built now, in the process cache a worker forks with (_shared)
-                copy.deepcopy(nmpc).reset(dt, np.zeros(len(plant.outputs)))
+                # at the middle of the operating range: a state-space model may have no
+                # equilibrium at y = 0 (a thermal chain near 600 K)
+                mid = np.mean(np.array(plant.operating_range, dtype=float), axis=1)
+                copy.deepcopy(nmpc).reset(dt, mid)
                 built["nmpc"] = lambda: (
                     NMPC(filter, plant, u_limit=u_limit, solver=nmpc_solver, estimator=est())
                     if estimator is not None
@@ -723,6 +727,7 @@ def compare(
         settings={
             "dt": dt,
             "t_final": t_final,
+            "settling_time": scales.settling_time,
             "time_unit": getattr(plant, "time_unit", "s"),
             "integrator": integrator,
             "u_limit": u_limit,

@@ -20,6 +20,13 @@ def comparison_findings(self: Any) -> list[str]:
     """Sentences formatted from the measured rows (nothing is asserted that was not run)."""
     out = []
     unit = self.settings.get("time_unit") or "s"
+    ts, horizon = self.settings.get("settling_time"), self.settings.get("t_final")
+    if ts is not None and horizon is not None and horizon < ts:
+        out.append(
+            f"The horizon {horizon:g} {unit} is shorter than the filter's settling time "
+            f"{ts:.3g} {unit}: no step of y_d can settle in it (settling times are inf); "
+            "leave t_final unset for two periods of the standard square wave."
+        )
     failed = [r for r in self.rows if r.verdict == "failed"]
     for why in dict.fromkeys(r.verdict_reason for r in failed):
         names = dict.fromkeys(LABELS[r.controller] for r in failed if r.verdict_reason == why)

@@ -312,6 +312,18 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
         )
     if solved:
         lines.append("")
+    t = result.table
+    if "unaware" in t.columns and t["unaware"].fillna(False).astype(bool).any():
+        for name in result.controllers:
+            n = int(t.loc[t["controller"] == name, "unaware"].fillna(False).astype(bool).sum())
+            if n:
+                lines.append(
+                    f"- {name}: {n} runs through the noisy or quantised sensor without "
+                    "noise_sd (the sensor axis changes the measurement only); "
+                    "NIMC(..., noise_sd=...) sets its estimator, inner loop and dead zones "
+                    "for the noise."
+                )
+        lines.append("")
     outside = [r for r in f["summary"] if r["outside_input"]]
     for r in outside:
         lines.append(

@@ -85,6 +85,7 @@ RESERVED = frozenset(
         "stability_events",
         "large_error_events",
         "a_min",
+        "unaware",
         *SOLVER_COLUMNS,
         "warnings",
         "seconds",
@@ -319,7 +320,9 @@ def columns(
         exception), ``verdict`` (the run's
         :attr:`~nimc_toolbox.simulation.SimResult.verdict` kind; "failed" for a task that
         raised), ``stability_events``, ``large_error_events`` (the adaptation's events,
-        0 without one), ``a_min`` (smallest feedback gain a), the solver's
+        0 without one), ``a_min`` (smallest feedback gain a), ``unaware`` (the run went
+        through a noisy or quantised sensor and the controller, a NIMC, had no
+        ``noise_sd``), the solver's
         figures of an NMPC run (NaN for other controllers): ``solver_failures`` (failed
         solves, each recorded, none raised), ``solve_time_median`` and
         ``solve_time_max`` (s per sample), ``violation_max`` (how far a command broke
@@ -345,6 +348,7 @@ def columns(
             "stability_events": "int64",
             "large_error_events": "int64",
             "a_min": "float64",
+            "unaware": "bool",
             **{c: "float64" for c in SOLVER_COLUMNS},
             "warnings": "str",
             "seconds": "float64",
@@ -381,6 +385,7 @@ def failed_row(task: Task, cause: str, seconds: float = math.nan) -> dict[str, A
         "stability_events": 0,
         "large_error_events": 0,
         "a_min": math.nan,
+        "unaware": False,
         **dict.fromkeys(SOLVER_COLUMNS, math.nan),
         "warnings": "",
         "seconds": seconds,
@@ -424,6 +429,11 @@ def result_row(task: Task, res: SimResult) -> dict[str, Any]:
             "stability_events": int(np.sum(kinds == 1)),
             "large_error_events": int(np.sum(kinds == 2)),
             "a_min": float(np.min(res.a)),
+            "unaware": bool(
+                res.meta.get("sensor")
+                and "controller_noise_sd" in res.meta
+                and res.meta["controller_noise_sd"] is None
+            ),
         }
     )
     rec = solver_record(res) or {}
