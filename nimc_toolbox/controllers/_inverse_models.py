@@ -288,6 +288,11 @@ class ExactInverse:
             return f"the unrolled Newton inverse left the root-finder's root at sample {bad}"
         return None
 
+    @property
+    def affine(self) -> bool:
+        """Whether the plant is affine in u: a closed-form inverse, no root search."""
+        return bool(self._phi.affine)
+
     def limit_corners(self, low: np.ndarray, high: np.ndarray) -> list[np.ndarray]:
         """The corners of the input box: ``[low, high]`` within the plant's ``input_range``.
 

@@ -140,10 +140,11 @@ class NIMC(IOSystemExport):
         at its value from before the limit (the plant cannot follow v then, and d would
         otherwise carry the shortfall into e = r - a d and wind the filter's state up,
         the integral action of IMC). The classic structure needs no hold: its model is
-        driven by the limited input. With a magnitude ``u_limit``, an inverse that
-        cannot give an input at D (an :class:`ExactInverse` below its authority
-        threshold, or whose root lies outside ``input_range``) saturates instead of
-        ending the run: the input is the corner of the limits whose residual
+        driven by the limited input. With a magnitude ``u_limit`` or a plant whose
+        ``input_range`` is finite, an inverse that cannot give an input at D (an
+        :class:`ExactInverse` below its authority threshold, or whose root lies outside
+        ``input_range``) saturates instead of ending the run: the input is the corner of
+        the limits (within ``input_range``) whose residual
         f(D, u) is smallest (:meth:`ExactInverse.limited_input`), and the sample
         counts as ``saturated``. False: the first release's loop (no hold, a lost
         authority ends the run).
@@ -502,8 +503,9 @@ class NIMC(IOSystemExport):
             if lost:
                 limited = np.ones(self.q, dtype=bool)
             any_limited = bool(limited.any())
-        else:  # one read-only array of False for every sample (the recorder copies it)
-            u, limited, any_limited = u_cmd, self._unlimited, False
+        else:  # read-only False every sample; a lost input saturated at input_range
+            limited = np.ones(self.q, dtype=bool) if lost else self._unlimited
+            u, any_limited = u_cmd, lost
         self._u_prev = u
         self._limited_prev = any_limited
         self._w = D[:, self.n]
@@ -588,9 +590,12 @@ class NIMC(IOSystemExport):
 
     @property
     def _saturates_lost(self) -> bool:
-        """Whether a lost authority saturates (magnitude limits and a limited_input)."""
-        bounded = bool(np.isfinite(self.limits.low).any() or np.isfinite(self.limits.high).any())
-        return self.anti_windup and bounded and hasattr(self._active, "limited_input")
+        """Whether a lost input saturates: under u_limit, or a root search's input_range."""
+        lim, inv = self.limits, self._active
+        if not (self.anti_windup and hasattr(inv, "limited_input")):
+            return False
+        bounded = np.isfinite(lim.low).any() or np.isfinite(lim.high).any()
+        return bool(bounded or (not inv.affine and inv.limit_corners(lim.low, lim.high)))
 
     def domain_events(self, signals: Mapping[str, np.ndarray], t: np.ndarray) -> list[DomainEvent]:
         """Where the inverse's features left its learned region during a run.

@@ -418,8 +418,8 @@ def _rest(
         u, limited = b.limits.apply_symbolic(u_cmd, u_prev, b.dt)
         if lost is not None:  # a lost authority saturates every channel, as NIMC.step
             limited = ca.fmax(limited, ca.repmat(lost, q, 1))
-    else:
-        u, limited = u_cmd, ca.MX.zeros(q)
+    else:  # a lost authority saturates at the plant's input_range, as NIMC.step
+        u, limited = u_cmd, ca.MX.zeros(q) if lost is None else ca.repmat(lost, q, 1)
     w_next = D[:, n]
     v_next = V[:, 0]
     parts = [xi_next, flatten_rows(past_new), v_next, w_next, u]

@@ -46,7 +46,7 @@ def test_u_limit_forms_agree_with_the_cli():
         parse_u_limit("a:b")
 
 
-def test_compare_takes_pairs_and_names_the_missing_inverse():
+def test_compare_takes_pairs_and_saturates_where_the_inverse_has_no_input():
     plant, F = furnace(), design_filter(3.0, order=1)
     ref = square(550.0, 750.0, 12.0)
     kw = {"dt": 0.02, "t_final": 0.5, "controllers": ("exact",), "progress": False}
@@ -58,11 +58,13 @@ def test_compare_takes_pairs_and_names_the_missing_inverse():
     assert len(set(rows.values())) == 1
     with pytest.raises(InvalidParameterError, match="u_limit"):
         compare(plant, F, ref, u_limit="0:4,0:4", **kw)
+    # no u_limit: where the inverse needs u = 8.88 outside input_range [0, 4] the exact
+    # NIMC saturates at the range (it stopped the run as "no inverse" before 2026-12-24)
     res = compare(plant, F, ref, **kw)
-    status = res.rows[0].status
-    assert status.startswith("no inverse: u = 8.88 outside input_range [0, 4] at t = 0.02 h")
-    assert "give u_limit" in status and status in res.table()
-    assert any("has no inverse" in f and "8.88" in f for f in res.findings())
+    row = res.rows[0]
+    assert not row.diverged and row.u_peak[0] == 4.0
+    assert row.status.startswith("saturated; u pinned at its upper limit 4 on")
+    assert "from t = 0.02 h" in row.status and row.status in res.table()
     # the report's filter and reference in the plant's hours, not seconds
     assert res.settings["filter"].endswith("(settles in 3 h)")
     assert "period 12 h" in res.settings["reference"]
