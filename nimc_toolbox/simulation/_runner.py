@@ -117,9 +117,11 @@ def simulate(
         A standard reference's name (:mod:`nimc_toolbox.references`), an array over the
         time grid of shape (N + 1,) or (N + 1, q), or a callable of t.
     dt : float
-        Sampling period (s), handed to the controller through ``reset``.
+        Sampling period in the plant's time unit, handed to the controller through
+        ``reset``.
     t_final : float
-        Horizon (s); N = round(t_final / dt) samples (at most :data:`MAX_SAMPLES`).
+        Horizon in the plant's time unit; N = round(t_final / dt) samples (at most
+        :data:`MAX_SAMPLES`).
     integrator : str, default "rk_checked"
         How the plant is advanced (see :func:`~nimc_toolbox.plants.make_stepper`); the
         default pairs with NIMC's default "robust" formulation. ``"rk_checked"``: RK4
