@@ -27,15 +27,18 @@ from numpy.typing import ArrayLike
 
 from ._validation import as_real_array, check_positive
 from .exceptions import InvalidParameterError, ShapeError
+from .filters import FilterSpec, RunScales, run_scales
 from .plants import Plant
 
 __all__ = [
     "REFERENCES",
     "Reference",
+    "RunDefaults",
     "StandardReference",
     "initial_state",
     "parse_reference",
     "reference_signal",
+    "run_defaults",
     "scaled_reference",
     "sine",
     "square",
@@ -138,6 +141,58 @@ def scaled_reference(reference: object, period: float) -> object:
     if isinstance(reference, str) and reference in ("square", "sine") and period != PERIOD:
         return StandardReference(reference, period)
     return reference
+
+
+@dataclass(frozen=True)
+class RunDefaults:
+    """A run's dt, horizon and reference, each as given or in the filter's time scale.
+
+    Attributes
+    ----------
+    dt, t_final : float
+    reference : str, StandardReference, Reference, array or callable
+        A named square wave or sine with the period of the filter's time scale.
+    scales : RunScales
+        :func:`~nimc_toolbox.filters.run_scales` of the filter.
+    """
+
+    dt: float
+    t_final: float
+    reference: object
+    scales: RunScales
+
+
+def run_defaults(
+    filter: FilterSpec,
+    n_channels: int,
+    dt: float | None = None,
+    t_final: float | None = None,
+    reference: object = "square",
+) -> RunDefaults:
+    """What ``compare``, ``sweep``, ``tune_baseline`` and the CLI run with.
+
+    Parameters
+    ----------
+    filter : FilterSpec
+        The reference filter, whose settling time sets the defaults.
+    n_channels : int
+        Its channels (the plant's outputs).
+    dt, t_final : float, optional
+        Given values are kept; None takes :func:`~nimc_toolbox.filters.run_scales`'s.
+    reference : str, Reference, array or callable, default "square"
+        A named square wave or sine gets the scales' period (:func:`scaled_reference`).
+
+    Returns
+    -------
+    RunDefaults
+    """
+    scales = run_scales(filter, n_channels)
+    return RunDefaults(
+        scales.dt if dt is None else dt,
+        scales.t_final if t_final is None else t_final,
+        scaled_reference(reference, scales.period),
+        scales,
+    )
 
 
 def initial_state(plant: Plant, y0: ArrayLike | None = None) -> np.ndarray:

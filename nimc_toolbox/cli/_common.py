@@ -16,9 +16,8 @@ from ..controllers import FuzzyInverse, u_limit_from_text
 from ..design import IdentificationRecipe
 from ..estimation import ESTIMATORS
 from ..exceptions import InvalidParameterError
-from ..filters import run_scales
 from ..plants import Plant
-from ..references import parse_reference, scaled_reference
+from ..references import parse_reference, run_defaults
 
 __all__ = [
     "add_identification_options",
@@ -187,11 +186,9 @@ def scaled_run(args: argparse.Namespace, F: Any, q: int) -> tuple[float, float, 
     (:func:`~nimc_toolbox.filters.run_scales`); a named square wave or sine gets its
     period.
     """
-    scales = run_scales(F, q)
-    dt = scales.dt if args.dt is None else args.dt
-    t_final = scales.t_final if getattr(args, "t_final", None) is None else args.t_final
-    reference = scaled_reference(parse_reference(args.reference), scales.period)
-    return dt, t_final, reference
+    reference = parse_reference(args.reference)
+    run = run_defaults(F, q, args.dt, getattr(args, "t_final", None), reference)
+    return run.dt, run.t_final, run.reference
 
 
 SCALED_HELP = (

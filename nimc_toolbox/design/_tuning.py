@@ -29,9 +29,9 @@ from scipy.optimize import differential_evolution
 from .._validation import check_int
 from ..controllers import PID, PIDFLC
 from ..exceptions import InvalidParameterError, NimcError
-from ..filters import DiscreteFilter, FilterSpec, run_scales, transfer_functions
+from ..filters import DiscreteFilter, FilterSpec, transfer_functions
 from ..plants import Plant, StateSpacePlant
-from ..references import initial_state, scaled_reference
+from ..references import initial_state, run_defaults
 from ..simulation import client_map, dask_client, effort_metrics, simulate
 
 __all__ = [
@@ -481,10 +481,8 @@ def tune_baseline(
         )
     check_int(random_state, "random_state", minimum=0)
     q = plant.n_outputs
-    scales = run_scales(filter, q)
-    dt = scales.dt if dt is None else dt
-    t_final = scales.t_final if t_final is None else t_final
-    reference = scaled_reference(reference, scales.period)
+    run = run_defaults(filter, q, dt, t_final, reference)
+    dt, t_final, reference = run.dt, run.t_final, run.reference
     if bounds == "scaled":
         box = [
             b for per_channel in scaled_bounds(kind, plant, filter).values() for b in per_channel

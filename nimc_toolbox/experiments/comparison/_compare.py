@@ -58,9 +58,9 @@ from ...controllers import (
 from ...design import IdentificationRecipe, baseline, tune_baseline
 from ...estimation import StateEstimator, make_estimator
 from ...exceptions import InvalidParameterError, RLSWindupWarning
-from ...filters import FilterSpec, run_scales
+from ...filters import FilterSpec
 from ...plants import Plant, StateSpacePlant
-from ...references import Reference, scaled_reference
+from ...references import Reference, run_defaults
 from ...simulation import SimResult, simulate
 from .._reporting import image_link, markdown_to_html
 from .._solver import NMPC_SOLVER
@@ -536,10 +536,8 @@ def compare(
         imc = {"structure": "classic", "model": plant}
         if {"exact", "fuzzy", "adaptive"} & set(controllers):
             plant.check_invertible()  # NonMinimumPhaseError: compare nmpc, pid, pidflc
-    scales = run_scales(filter, plant.n_outputs)  # the defaults in the plant's time scale
-    dt = scales.dt if dt is None else dt
-    t_final = scales.t_final if t_final is None else t_final
-    reference = scaled_reference(reference, scales.period)
+    run = run_defaults(filter, plant.n_outputs, dt, t_final, reference)  # the plant's scale
+    dt, t_final, reference, scales = run.dt, run.t_final, run.reference, run.scales
     drifted = plant.with_parameters(**drift) if drift else None
     plants = {"nominal": plant} | ({"drifted": drifted} if drifted is not None else {})
     sensor = measurement_noise is not None or quantization is not None

@@ -50,9 +50,9 @@ from ..._files import FORMAT, atomic_path, strict_json, write_text_atomic
 from ..._limits import load_json, read_text_file
 from ..._validation import check_int, check_positive, require_extra
 from ...exceptions import FileFormatError, InvalidParameterError, RLSWindupWarning
-from ...filters import FilterSpec, run_scales
+from ...filters import FilterSpec
 from ...plants import Plant
-from ...references import scaled_reference
+from ...references import run_defaults
 from ._engine import (
     PartStore,
     batches,
@@ -445,10 +445,8 @@ def sweep(
         )
     scale_filter = filter if filter is not None else getattr(controllers, "filter", None)
     if scale_filter is not None:
-        scales = run_scales(scale_filter, plant.n_outputs)
-        dt = scales.dt if dt is None else dt
-        t_final = scales.t_final if t_final is None else t_final
-        reference = scaled_reference(reference, scales.period)
+        run = run_defaults(scale_filter, plant.n_outputs, dt, t_final, reference)
+        dt, t_final, reference = run.dt, run.t_final, run.reference
     dt = UNSCALED_DT if dt is None else dt
     t_final = UNSCALED_T_FINAL if t_final is None else t_final
     factories = _check_controllers(controllers)
