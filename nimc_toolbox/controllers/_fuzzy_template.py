@@ -16,7 +16,7 @@ structure, each model's inputs and memberships per input),
 
 with the operations of :meth:`FBFRegressor.predict_symbolic
 <nimc_toolbox.fuzzy.FBFRegressor.predict_symbolic>` (``_scaled_symbolic`` and
-:func:`~nimc_toolbox.fuzzy._basis.fbf_predict_symbolic`) in their order, the numbers
+:func:`~nimc_toolbox.fuzzy.fbf_expansion_symbolic`) in their order, the numbers
 read from c. The constant form folds the same numbers into the same operations (a
 weight of 0 or a scale of 1 drops an exact no-op), so the two agree bit for bit on
 finite inputs (``tests/controllers/test_inverse_template.py``); the constant form is
@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from ..filters import NumberedBlock
-from ..fuzzy import FBFRegressor
+from ..fuzzy import FBFRegressor, fbf_expansion_symbolic
 
 __all__ = ["fuzzy_inverse_block"]
 
@@ -73,25 +73,7 @@ def _predict(x: list[Any], c: Any, n_in: int, m: int) -> tuple[Any, int]:
     theta = [c[pos + k] for k in range(m**n_in)]
     pos += m**n_in
     z = [x[i] * scale[i] + offset[i] for i in range(n_in)]
-    weights = []
-    for i in range(n_in):  # _symbolic_weights
-        t = [-(((z[i] - ck) / sigma[i]) ** 2) for ck in centres[i]]
-        top = t[0]
-        for tk in t[1:]:
-            top = ca.fmax(top, tk)
-        e = [ca.exp(tk - top) for tk in t]
-        total = e[0]
-        for ek in e[1:]:
-            total = total + ek
-        weights.append([ek / total for ek in e])
-    a = theta
-    for i in range(n_in - 1, -1, -1):  # fbf_predict_symbolic's contraction
-        w = weights[i]
-        a = [
-            sum((a[g * m + k] * w[k] for k in range(1, m)), a[g * m] * w[0])
-            for g in range(len(a) // m)
-        ]
-    return a[0], pos
+    return fbf_expansion_symbolic(z, centres, sigma, theta), pos
 
 
 def _template(q: int, n: int, structure: tuple, shapes: tuple) -> ca.Function:

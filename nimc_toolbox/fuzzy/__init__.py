@@ -1,6 +1,12 @@
 """Fuzzy sets, membership functions and the fuzzy basis function (FBF) expansion (chapter 2)."""
 
-from ._basis import fbf_basis, fbf_predict, grid_centres, normalized_memberships
+from ._basis import (
+    fbf_basis,
+    fbf_expansion_symbolic,
+    fbf_predict,
+    grid_centres,
+    normalized_memberships,
+)
 from ._engine import EngineOutput, EngineRule, EngineVariable, FuzzyEngine, LinearTerm, RuleBlock
 from ._fbf import MAX_FIT_BYTES, FBFRegressor, fit_shared
 from ._labels import term_labels
@@ -83,6 +89,7 @@ __all__ = [
     "complement",
     "default_aggregation",
     "fbf_basis",
+    "fbf_expansion_symbolic",
     "fbf_predict",
     "fit_shared",
     "from_fis",

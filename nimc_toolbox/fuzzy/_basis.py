@@ -22,6 +22,7 @@ Rules are numbered in C order over the per-input term indices: rule ``j`` of a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
@@ -32,6 +33,7 @@ __all__ = [
     "TINY",
     "fbf_basis",
     "fbf_basis_symbolic",
+    "fbf_expansion_symbolic",
     "fbf_predict",
     "fbf_predict_symbolic",
     "grid_centres",
@@ -196,10 +198,36 @@ def fbf_predict_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray, theta: 
     casadi.SX or casadi.MX of shape (1, 1)
         The FBF expansion at ``z``.
     """
-    n_in, m = centres.shape
+    theta = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
+    return fbf_expansion_symbolic(z, *_floats(centres, sigma), theta)
+
+
+def fbf_expansion_symbolic(
+    z: Any, centres: Sequence[Sequence[Any]], sigma: Sequence[Any], theta: Sequence[Any]
+) -> Any:
+    """:func:`fbf_predict_symbolic` with every number a scalar of its own (or a symbol).
+
+    The same operations in the same order, so a template whose centres, widths and
+    weights are CasADi symbols (a compiled step that takes them as inputs) gives the
+    constant expression's numbers bit for bit.
+
+    Parameters
+    ----------
+    z : indexable of n_inputs CasADi scalars
+        Inputs on the normalised domain.
+    centres : sequence of n_inputs sequences of n_mf scalars
+    sigma : sequence of n_inputs scalars
+    theta : sequence of n_mf ** n_inputs scalars (C order over the term indices)
+
+    Returns
+    -------
+    casadi.SX or casadi.MX scalar
+        The FBF expansion at ``z``.
+    """
+    n_in, m = len(centres), len(centres[0])
     weights = _symbolic_weights(z, centres, sigma)
     # contract theta (C order over the term indices) with the last input first
-    a = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
+    a = list(theta)
     for i in range(n_in - 1, -1, -1):
         w = weights[i]
         a = [
@@ -209,11 +237,16 @@ def fbf_predict_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray, theta: 
     return a[0]
 
 
-def _symbolic_weights(z: Any, centres: np.ndarray, sigma: np.ndarray) -> list[list[Any]]:
+def _floats(centres: np.ndarray, sigma: np.ndarray) -> tuple[list[list[float]], list[float]]:
+    """Centres and widths as Python floats (the constants of a symbolic expansion)."""
+    return [[float(c) for c in row] for row in centres], [float(s) for s in sigma]
+
+
+def _symbolic_weights(z: Any, centres: Sequence[Sequence[Any]], sigma: Sequence[Any]) -> list:
     """Normalised memberships of each input as CasADi expressions (largest exponent off)."""
     weights = []
-    for i in range(centres.shape[0]):
-        t = [-(((z[i] - float(c)) / float(sigma[i])) ** 2) for c in centres[i]]
+    for i in range(len(centres)):
+        t = [-(((z[i] - c) / sigma[i]) ** 2) for c in centres[i]]
         top = t[0]
         for tk in t[1:]:
             top = ca.fmax(top, tk)
@@ -244,7 +277,7 @@ def fbf_basis_symbolic(z: Any, centres: np.ndarray, sigma: np.ndarray) -> Any:
     casadi.SX or casadi.MX of shape (n_mf ** n_inputs, 1)
         The basis vector; it sums to one.
     """
-    weights = _symbolic_weights(z, centres, sigma)
+    weights = _symbolic_weights(z, *_floats(centres, sigma))
     p = weights[0]
     for w in weights[1:]:
         p = [a * b for a in p for b in w]
