@@ -5,7 +5,9 @@
 * :func:`squared_heater`: T' = (-(T - 300) + g u^2) / tau over hours, heating only, so
   the exact inverse has no root where the demand asks it to cool;
 * :func:`tanh_stage`: a stage behind tanh(u) with ms dynamics, no root beyond the
-  actuator's reach.
+  actuator's reach;
+* :func:`stiff_plant`: y' = -a (y - u) - 0.5 y^3, stiff for large a (the RK4 check's
+  plant), with :func:`square_input`, the input sequence it is stepped with.
 
 Each call makes a new Plant (tests that compare two instances need that).
 """
@@ -61,3 +63,22 @@ def tanh_stage() -> Plant:
         operating_range=[(0.005, 0.015)],
         name="stage",
     )
+
+
+def stiff_plant(a: float = 10.0) -> Plant:
+    """y' = -a (y - u) - 0.5 y^3, y in [-1, 1]: RK4 needs substeps for large a."""
+    return Plant(
+        lambda d, u, p: d[1] + p.a * (d[0] - u) + 0.5 * d[0] ** 3,
+        order=1,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={"a": a},
+        operating_range=[(-1.0, 1.0)],
+        name="stiff",
+    )
+
+
+def square_input(n: int = 400, level: float = 0.5) -> np.ndarray:
+    """±level switching every second at dt = 0.01, shape (n, 1)."""
+    t = np.arange(n) * 0.01
+    return (level * np.sign(np.sin(2 * np.pi * t / 2)))[:, None]

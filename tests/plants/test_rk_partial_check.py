@@ -10,26 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nimc_toolbox.plants import Plant, checked_step_error, clear_check_cache, make_stepper
+from nimc_toolbox.plants import checked_step_error, clear_check_cache, make_stepper
 from nimc_toolbox.plants._rk_check import CHECK_SAMPLES, errors_at, run_states, state_scales
 from nimc_toolbox.plants._rk_check_cache import PARTIAL_SAMPLES
 
-
-def _stiff(a: float = 10.0) -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.a * (d[0] - u) + 0.5 * d[0] ** 3,
-        order=1,
-        outputs=["y"],
-        inputs=["u"],
-        parameters={"a": a},
-        operating_range=[(-1.0, 1.0)],
-        name="stiff",
-    )
-
-
-def _square(n: int = 400, level: float = 0.5) -> np.ndarray:
-    t = np.arange(n) * 0.01
-    return (level * np.sign(np.sin(2 * np.pi * t / 2)))[:, None]
+from ..own_plants import square_input, stiff_plant
 
 
 @pytest.fixture(autouse=True)
@@ -43,8 +28,8 @@ SPIKES = np.array([99, 299])  # the last sample of a plateau: out for a step or 
 
 
 def test_a_run_outside_at_few_steps_is_checked_only_there():
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     first = checked_step_error(stepper, U, np.zeros(1))
     assert first.samples == CHECK_SAMPLES and not first.reused
     V = U.copy()
@@ -72,9 +57,9 @@ def test_a_run_outside_at_few_steps_is_checked_only_there():
 
 
 def test_a_run_outside_at_many_steps_is_checked_in_full():
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    checked_step_error(stepper, _square(), np.zeros(1))
-    wider = checked_step_error(stepper, _square(level=0.6), np.zeros(1))
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    checked_step_error(stepper, square_input(), np.zeros(1))
+    wider = checked_step_error(stepper, square_input(level=0.6), np.zeros(1))
     assert not wider.reused and wider.samples == CHECK_SAMPLES
 
 
@@ -90,8 +75,8 @@ def _full_ks(S: np.ndarray) -> np.ndarray:
 
 def test_a_run_whose_state_alone_leaves_the_box_is_checked_there():
     # the same inputs from a start below the stored box: out for its first steps only
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     checked_step_error(stepper, U, np.zeros(1))
     low = run_states(stepper, U, np.zeros(1)).min()
     start = checked_step_error(stepper, U, np.array([1.1 * low]))
@@ -101,8 +86,8 @@ def test_a_run_whose_state_alone_leaves_the_box_is_checked_there():
 def test_the_stored_region_keeps_the_larger_differences():
     from nimc_toolbox.plants import _rk_check_cache as cache
 
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     checked_step_error(stepper, U, np.zeros(1))
     V = U.copy()
     V[SPIKES] *= 1.3
@@ -115,8 +100,8 @@ def test_the_stored_region_keeps_the_larger_differences():
 def test_a_small_excursion_passes_on_the_stored_differences_not_on_its_own():
     # one input sample just beyond the box, mid-plateau: its own difference is far below
     # the stored one (measured at the square's edges), which therefore decides
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     checked_step_error(stepper, U, np.zeros(1))
     V = 0.9 * U
     V[50] = 0.55

@@ -17,7 +17,6 @@ from nimc_toolbox.controllers import NIMC, ExactInverse
 from nimc_toolbox.filters import DiscreteFilter, design_filter
 from nimc_toolbox.plants import (
     RK_CHECK_TOLERANCE,
-    Plant,
     checked_step_error,
     clear_check_cache,
     make_stepper,
@@ -25,22 +24,7 @@ from nimc_toolbox.plants import (
 )
 from nimc_toolbox.references import square
 
-
-def _stiff(a: float = 10.0) -> Plant:
-    return Plant(
-        lambda d, u, p: d[1] + p.a * (d[0] - u) + 0.5 * d[0] ** 3,
-        order=1,
-        outputs=["y"],
-        inputs=["u"],
-        parameters={"a": a},
-        operating_range=[(-1.0, 1.0)],
-        name="stiff",
-    )
-
-
-def _square_input(n: int = 400, level: float = 0.5) -> np.ndarray:
-    t = np.arange(n) * 0.01
-    return (level * np.sign(np.sin(2 * np.pi * t / 2)))[:, None]
+from ..own_plants import square_input, stiff_plant
 
 
 @pytest.fixture(autouse=True)
@@ -52,8 +36,8 @@ def _fresh_cache():
 
 def test_check_is_reused_inside_its_region_with_this_runs_ranges():
     # a = 10, 4 substeps: the one-step error is 1.5e-10 of the range (measured), a pass
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square_input()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     first = checked_step_error(stepper, U, np.zeros(1))
     assert not first.reused
     assert 0.0 < first.error <= RK_CHECK_TOLERANCE
@@ -65,8 +49,8 @@ def test_check_is_reused_inside_its_region_with_this_runs_ranges():
 
 
 def test_check_is_measured_again_when_the_run_leaves_the_region():
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square_input()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     checked_step_error(stepper, U, np.zeros(1))
     outside = checked_step_error(stepper, 1.2 * U, np.zeros(1))
     assert not outside.reused
@@ -77,12 +61,12 @@ def test_check_is_measured_again_when_the_run_leaves_the_region():
     slow = (0.5 * np.sin(2 * np.pi * t / 4.0))[:, None]
     assert not checked_step_error(stepper, slow, np.zeros(1)).reused
     assert checked_step_error(stepper, 0.9 * slow, np.zeros(1)).reused
-    assert not checked_step_error(stepper, _square_input(level=0.3), np.zeros(1)).reused
+    assert not checked_step_error(stepper, square_input(level=0.3), np.zeros(1)).reused
 
 
 def test_a_run_with_small_ranges_is_not_passed_on_an_earlier_runs_numbers():
-    stepper = make_stepper(_stiff(), 0.01, "rk")
-    U = _square_input()
+    stepper = make_stepper(stiff_plant(), 0.01, "rk")
+    U = square_input()
     checked_step_error(stepper, U, np.zeros(1))
     # inside the box, slower, but its range is 1 % of the first's: the stored absolute
     # differences over that range (1.5e-8) fail, so it is checked on its own samples
@@ -92,8 +76,8 @@ def test_a_run_with_small_ranges_is_not_passed_on_an_earlier_runs_numbers():
 
 
 def test_other_parameters_or_dt_or_substeps_are_checked_anew():
-    plant = _stiff()
-    U = _square_input()
+    plant = stiff_plant()
+    U = square_input()
     checked_step_error(make_stepper(plant, 0.01, "rk"), U, np.zeros(1))
     other_p = make_stepper(plant.with_parameters(a=10.5), 0.01, "rk")
     assert not checked_step_error(other_p, 0.9 * U, np.zeros(1)).reused
@@ -106,7 +90,7 @@ def test_other_parameters_or_dt_or_substeps_are_checked_anew():
 
 def test_compiled_run_hands_the_check_the_states_it_advanced():
     # the compiled loop's states give the check the replay's error, to round-off
-    plant, F = _stiff(30.0), design_filter(1.0, order=1)
+    plant, F = stiff_plant(30.0), design_filter(1.0, order=1)
     ref = square(-0.5, 0.5, 2.0)
     run = simulate(plant, NIMC(F, ExactInverse(plant)), ref, 0.01, 4.0, engine="casadi")
     clear_check_cache()
