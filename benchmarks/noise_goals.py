@@ -42,8 +42,7 @@ import numpy as np
 
 import nimc_toolbox as nt
 from nimc_toolbox.controllers import NIMC, Adaptation, ExactInverse
-from nimc_toolbox.design import identify
-from nimc_toolbox.experiments.comparison._compare import _recipe
+from nimc_toolbox.design import IdentificationRecipe, identify
 from nimc_toolbox.experiments.reproduction._builders import identify_for
 from nimc_toolbox.experiments.reproduction._specs import plant_spec
 from nimc_toolbox.filters import design_filter
@@ -126,7 +125,7 @@ def pendulum_case(table: str) -> dict:
 def own_case(cfg: dict) -> dict:
     plant, F = cfg["plant"], cfg["filter"]
     span = float(np.diff(np.asarray(plant.operating_range, dtype=float)[0])[0])
-    ident = identify(plant, F, _recipe(None, cfg["dt"], "rk", None))
+    ident = identify(plant, F, IdentificationRecipe(dt=cfg["dt"], integrator="rk"))
     return {
         "plant": plant.with_parameters(**cfg["drift"]),
         "design": plant,
@@ -205,7 +204,11 @@ def run(case: dict, kind: str, sd: float, quant: float | None, knob: bool) -> di
     sigma = sd if sd else (quant / math.sqrt(12.0) if quant else 0.0)
     if knob and not sigma:  # noise_sd's settings on a clean sensor: the largest level's
         sigma = max(s for _, s, _ in case["sensors"])
-    c = controller(case, kind, sigma if knob else None)
+    return run_controller(case, controller(case, kind, sigma if knob else None), sd, quant)
+
+
+def run_controller(case: dict, c: object, sd: float, quant: float | None) -> dict:
+    """One seeded run of ``c`` on the case's plant through its sensor: the row's numbers."""
     res = nt.simulate(
         case["plant"],
         c,

@@ -27,11 +27,10 @@ import sys
 import warnings
 from pathlib import Path
 
-import nimc_toolbox as nt
 from nimc_toolbox.controllers import NIMC, Adaptation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from noise_goals import CASES
+from noise_goals import CASES, run_controller
 
 
 def run(case: dict, loop: str, pairs: str, sd: float, quant: float | None) -> str:
@@ -44,20 +43,8 @@ def run(case: dict, loop: str, pairs: str, sd: float, quant: float | None) -> st
         adaptation=Adaptation(pairs=pairs),
         noise_sd=knob,
     )
-    res = nt.simulate(
-        case["plant"],
-        c,
-        case["reference"],
-        case["dt"],
-        case["t_final"],
-        "rk",
-        measurement_noise=sd or None,
-        quantization=quant,
-        seed=1,
-    )
-    m = res.metrics()[case["plant"].outputs[0]]
-    mse = math.inf if res.diverged else float(res.mse[0]) / case["span"] ** 2
-    return f"{mse:.3g} / {m['u_peak']:.3g} / {m['chatter']:.2f}"
+    r = run_controller(case, c, sd, quant)
+    return f"{r['mse']:.3g} / {r['u_peak']:.3g} / {r['chatter']:.2f}"
 
 
 def main(names: tuple[str, ...]) -> None:

@@ -9,21 +9,10 @@ import pytest
 from nimc_toolbox import simulate
 from nimc_toolbox.controllers import NIMC, PID, ExactInverse
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import RK_CHECK_TOLERANCE, Plant, make_stepper, rk_step_error
+from nimc_toolbox.plants import RK_CHECK_TOLERANCE, make_stepper, rk_step_error
 from nimc_toolbox.references import square
 
-
-def _stiff() -> Plant:
-    """y' = -300 (y - u) + ... : RK4 with 4 substeps at dt 0.01 is 0.75 of its limit."""
-    return Plant(
-        lambda d, u, p: d[1] + p.a * (d[0] - u) + 0.5 * d[0] ** 3,
-        order=1,
-        outputs=["y"],
-        inputs=["u"],
-        parameters={"a": 300.0},
-        operating_range=[(-1.0, 1.0)],
-        name="stiff",
-    )
+from ..own_plants import stiff_plant
 
 
 def test_default_run_compiles_and_matches_cvodes(readme_tank):
@@ -46,7 +35,7 @@ def test_default_run_compiles_and_matches_cvodes(readme_tank):
 
 @pytest.mark.parametrize("a", [100.0, 300.0])
 def test_stiff_plant_gets_more_substeps_and_keeps_cvodes_accuracy(a):
-    plant, F = _stiff().with_parameters(a=a), design_filter(1.0, order=1)
+    plant, F = stiff_plant(300.0).with_parameters(a=a), design_filter(1.0, order=1)
     ref = square(-0.5, 0.5, 2.0)
     run = simulate(plant, PID(F, kp=0.5, ki=5.0, kd=0.0), ref, 0.01, 4.0)
     check = run.meta["integrator_check"]
@@ -69,7 +58,7 @@ def test_stiff_plant_gets_more_substeps_and_keeps_cvodes_accuracy(a):
 
 
 def test_step_error_falls_with_substeps():
-    plant = _stiff()
+    plant = stiff_plant(300.0)
     U = np.tile([[0.5], [-0.5]], (50, 1))
     x0 = np.array([0.0])
     coarse = rk_step_error(make_stepper(plant, 0.01, "rk", number_of_finite_elements=4), U, x0)
@@ -107,7 +96,7 @@ def test_past_the_last_count_the_run_is_made_on_cvodes(monkeypatch):
     import nimc_toolbox.simulation._checked as checked
 
     monkeypatch.setattr(checked, "RK_SUBSTEPS", (4,))
-    plant, F = _stiff(), design_filter(1.0, order=1)
+    plant, F = stiff_plant(300.0), design_filter(1.0, order=1)
     ref = square(-0.5, 0.5, 2.0)
     pid = PID(F, kp=0.5, ki=5.0, kd=0.0)
     run = simulate(plant, pid, ref, 0.01, 2.0)
@@ -132,7 +121,7 @@ class _Remembering:
 
 
 def test_a_second_attempt_starts_from_the_controller_the_caller_gave():
-    plant = _stiff().with_parameters(a=100.0)
+    plant = stiff_plant(300.0).with_parameters(a=100.0)
     ref = square(-0.5, 0.5, 2.0)
     ctrl = _Remembering()
     run = simulate(plant, ctrl, ref, 0.01, 2.0)
