@@ -6,6 +6,8 @@
   the exact inverse has no root where the demand asks it to cool;
 * :func:`tanh_stage`: a stage behind tanh(u) with ms dynamics, no root beyond the
   actuator's reach;
+* :func:`sqrt_furnace`: T' = -(T - 300)/tau + g sqrt(u) in hours, u in [0, 4] (its input
+  gain is infinite at u = 0);
 * :func:`stiff_plant`: y' = -a (y - u) - 0.5 y^3, stiff for large a (the RK4 check's
   plant), with :func:`square_input`, the input sequence it is stepped with.
 
@@ -82,3 +84,18 @@ def square_input(n: int = 400, level: float = 0.5) -> np.ndarray:
     """±level switching every second at dt = 0.01, shape (n, 1)."""
     t = np.arange(n) * 0.01
     return (level * np.sign(np.sin(2 * np.pi * t / 2)))[:, None]
+
+
+def sqrt_furnace() -> Plant:
+    """T' = -(T - 300)/tau + g sqrt(u), hours, T in [500, 800] K, u in [0, 4]."""
+    return Plant(
+        lambda d, u, p: d[1] + (d[0] - 300.0) / p.tau - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
+        order=1,
+        outputs=["T"],
+        inputs=["u"],
+        parameters={"tau": 2.0, "g": 150.0},
+        operating_range=[(500.0, 800.0)],
+        input_range=[(0.0, 4.0)],
+        time_unit="h",
+        name="furnace",
+    )

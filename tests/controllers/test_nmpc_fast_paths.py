@@ -15,6 +15,7 @@ from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant
 
 from ..own_plants import readme_tank as tank
+from ..own_plants import sqrt_furnace
 
 F = design_filter(1.0, order=1)
 DT = 0.05
@@ -118,17 +119,7 @@ def test_the_plans_limit_and_defect_figures_are_the_element_wise_ones():
 def test_an_infinite_input_gain_skips_the_disturbance_update_not_the_run():
     # u enters through sqrt: at u = 0 (the lower bound) the hold step's gain is inf,
     # where lstsq raised LinAlgError out of simulate (and compare)
-    furnace = Plant(
-        lambda d, u, p: d[1] + (d[0] - 300.0) / p.tau - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
-        order=1,
-        outputs=["T"],
-        inputs=["u"],
-        parameters={"tau": 2.0, "g": 150.0},
-        operating_range=[(500.0, 800.0)],
-        input_range=[(0.0, 4.0)],
-        time_unit="h",
-        name="furnace",
-    )
+    furnace = sqrt_furnace()
     c = NMPC(design_filter(3.0, order=1), furnace, u_limit="0:4", solver="sqp-rti")
     res = simulate(furnace, c, np.full(51, 600.0), 0.02, 1.0)
     assert res.u.shape[0] == 51

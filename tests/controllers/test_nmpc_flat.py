@@ -11,6 +11,8 @@ from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
 
+from ..own_plants import squared_heater
+
 
 def dosing(saturated=True):
     """c ~ 1e-2, minutes, the input through fmin(fmax(u, 0), 2) inside the model."""
@@ -121,20 +123,6 @@ def test_rti_leaves_a_square_input_at_zero():
     assert r.verdict.kind.value != "left_region", r.summary()
     assert r.u[1, 0] > 1.0
     assert float(r.y[:, 0].min()) > 25.0  # it fell to 9 h before
-
-
-def squared_heater():
-    """T' = (-(T - 300) + g u^2) / tau (hours), heating only: flat in u at u = 0."""
-    return Plant(
-        lambda d, u, p: p.tau * d[1] + (d[0] - 300.0) - p.g * u[0] ** 2,
-        order=1,
-        outputs=["T"],
-        inputs=["u"],
-        parameters={"tau": 2.0, "g": 50.0},
-        operating_range=[(330.0, 370.0)],
-        input_range=[(0.0, np.inf)],
-        name="squared_heater",
-    )
 
 
 def test_off_a_flat_bound_the_iterations_reach_the_optimum_ipopt_finds():

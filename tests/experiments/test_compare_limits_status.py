@@ -2,7 +2,6 @@
 
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -13,23 +12,9 @@ from nimc_toolbox.exceptions import InvalidParameterError
 from nimc_toolbox.experiments.comparison import ComparisonRow
 from nimc_toolbox.experiments.comparison._status import no_inverse_text, outside_text, u_outside
 from nimc_toolbox.filters import design_filter
-from nimc_toolbox.plants import Plant
 from nimc_toolbox.references import square
 
-
-def furnace() -> Plant:
-    """T' = -(T - 300)/tau + g sqrt(u), hours, u in [0, 4] (the trial's plant)."""
-    return Plant(
-        lambda d, u, p: d[1] + (d[0] - 300.0) / p.tau - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
-        order=1,
-        outputs=["T"],
-        inputs=["u"],
-        parameters={"tau": 2.0, "g": 150.0},
-        operating_range=[(500.0, 800.0)],
-        input_range=[(0.0, 4.0)],
-        time_unit="h",
-        name="furnace",
-    )
+from ..own_plants import sqrt_furnace
 
 
 def test_u_limit_forms_agree_with_the_cli():
@@ -47,7 +32,7 @@ def test_u_limit_forms_agree_with_the_cli():
 
 
 def test_compare_takes_pairs_and_saturates_where_the_inverse_has_no_input():
-    plant, F = furnace(), design_filter(3.0, order=1)
+    plant, F = sqrt_furnace(), design_filter(3.0, order=1)
     ref = square(550.0, 750.0, 12.0)
     kw = {"dt": 0.02, "t_final": 0.5, "controllers": ("exact",), "progress": False}
     rows = {}
@@ -71,7 +56,7 @@ def test_compare_takes_pairs_and_saturates_where_the_inverse_has_no_input():
 
 
 def test_a_bounded_row_whose_input_left_input_range_says_so():
-    plant, F = furnace(), design_filter(3.0, order=1)
+    plant, F = sqrt_furnace(), design_filter(3.0, order=1)
     # an unlimited PID: the actuator is asked beyond the plant's input_range [0, 4]
     res = simulate(plant, PID(F, kp=0.1, ki=0.1), square(550.0, 750.0, 12.0), 0.02, 6.0)
     peak = float(np.max(res.u[1:, 0]))
@@ -100,7 +85,7 @@ def test_status_helpers():
 
 
 def test_findings_say_the_nimcs_were_not_given_noise_sd():
-    plant, F = furnace(), design_filter(3.0, order=1)
+    plant, F = sqrt_furnace(), design_filter(3.0, order=1)
     kw = {"dt": 0.02, "t_final": 2.0, "controllers": ("exact",), "progress": False}
     kw |= {"u_limit": "0:4", "measurement_noise": 3.0, "seed": 1}
     res = compare(plant, F, square(550.0, 750.0, 12.0), **kw)
