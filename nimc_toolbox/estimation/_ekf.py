@@ -11,6 +11,11 @@ zero-order-hold step (:func:`~nimc_toolbox.plants.make_stepper`, ``"rk"`` by def
 (python-control's ``dlqe`` conventions: Q the process, R the measurement noise
 covariance). Q is the input disturbance's step variance mapped through ∂F/∂u on x and
 put on d; R = σ². The estimate's highest level y^(n) is the model's, f(x̂, u + d̂).
+
+:meth:`ExtendedKalman.casadi_update` is the same update as a CasADi function of the
+state (ẑ, P) (the Jacobians symbolic, the gain from ``ca.solve`` of the q x q S), so a
+NIMC with it compiles, runs on the C loop and exports to C; it agrees with
+:meth:`~ExtendedKalman.update` to round-off (``tests/estimation/test_ekf_symbolic.py``).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .._validation import as_real_array, check_positive
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotCompilableError
 from ..plants import Plant, make_stepper
 
 __all__ = ["ExtendedKalman"]
@@ -117,6 +122,70 @@ class ExtendedKalman:
         x = self._z[:ns]
         top = np.asarray(self._ode(x, np.asarray(u).reshape(q) + self._z[ns:], self._p)).ravel()
         return np.vstack([x.reshape(self.order, q), top[-q:][None, :]])
+
+    def casadi_update(self, q: int) -> tuple[ca.Function, np.ndarray]:
+        """The update as ``(x, y, u) -> (x_next, X)`` and the state :meth:`reset` left.
+
+        Parameters
+        ----------
+        q : int
+            Number of outputs (the model's).
+
+        Returns
+        -------
+        casadi.Function
+            ``x`` holds ẑ (n_states + q) then P column by column ((n_states + q)²),
+            ``y`` and ``u`` are (q,); ``X`` is (n + 1, q), the levels of :meth:`update`.
+        numpy.ndarray of shape (n_states + q + (n_states + q)²,)
+            The state after :meth:`reset`.
+
+        Raises
+        ------
+        NotCompilableError
+            Before the first :meth:`reset`, or with a model stepper that has no symbolic
+            step (e.g. ``integrator="cvodes"``).
+        InvalidParameterError
+            If ``q`` is not the model's number of outputs.
+        """
+        if not hasattr(self, "_f"):
+            raise NotCompilableError("ExtendedKalman.casadi_update needs a reset(dt, y0) first")
+        model = self.model
+        if q != model.n_outputs:
+            raise InvalidParameterError(
+                f"q must be the model's number of outputs ({model.n_outputs}), got {q!r}"
+            )
+        if not self._f.is_a("SXFunction"):
+            raise NotCompilableError(
+                f"ExtendedKalman(integrator={self.integrator!r}) has no symbolic step; "
+                "the NIMC with it runs on the Python path"
+            )
+        ns = model.n_states
+        nz = ns + q
+        x = ca.SX.sym("x", nz + nz * nz)
+        y = ca.SX.sym("y", q)
+        u = ca.SX.sym("u", q)
+        z = x[:nz]
+        P = ca.reshape(x[nz:], nz, nz)
+        zp, J, G = self._f(z, u)
+        Q = ca.diagcat(ca.mtimes([G, ca.DM(self._Qu), G.T]), ca.DM(self._Qd))
+        Pp = ca.mtimes([J, P, J.T]) + Q
+        C = ca.DM(self._C)
+        S = ca.mtimes([C, Pp, C.T]) + ca.DM(self.R)
+        K = ca.solve(S, ca.mtimes(C, Pp)).T
+        z_new = zp + ca.mtimes(K, y - zp[:q])
+        IKC = ca.DM.eye(nz) - ca.mtimes(K, C)
+        P_new = ca.mtimes([IKC, Pp, IKC.T]) + ca.mtimes([K, ca.DM(self.R), K.T])
+        xs = z_new[:ns]
+        top = self._ode(xs, u + z_new[ns:], ca.DM(self._p))
+        levels = ca.vertcat(ca.reshape(xs, q, self.order).T, top[-q:].T)
+        f = ca.Function(
+            "extended_kalman",
+            [x, y, u],
+            [ca.vertcat(z_new, ca.reshape(P_new, nz * nz, 1)), levels],
+            ["x", "y", "u"],
+            ["x_next", "X"],
+        )
+        return f, np.concatenate([self._z, self.P.ravel(order="F")])
 
     @property
     def disturbance(self) -> np.ndarray:

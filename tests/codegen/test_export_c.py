@@ -21,7 +21,7 @@ from nimc_toolbox import simulate
 from nimc_toolbox.codegen import export_c
 from nimc_toolbox.controllers import NIMC, PID, Adaptation, ExactInverse
 from nimc_toolbox.design import IdentificationRecipe, baseline, identify
-from nimc_toolbox.estimation import KalmanDifferentiator, SavitzkyGolay
+from nimc_toolbox.estimation import ExtendedKalman, KalmanDifferentiator, SavitzkyGolay
 from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from nimc_toolbox.experiments import plant_spec
 from nimc_toolbox.plants import make_stepper, seed_plant
@@ -192,6 +192,9 @@ CONTROLLERS = {
         F, ExactInverse(PLANT), estimator=KalmanDifferentiator(2, bandwidth_samples=1.0)
     ),
     "exact-savgol": lambda inv: NIMC(F, ExactInverse(PLANT), estimator=SavitzkyGolay(2, 5)),
+    "exact-ekf": lambda inv: NIMC(
+        F, ExactInverse(PLANT), estimator=ExtendedKalman(PLANT, 1e-3, input_sd=0.05)
+    ),
     # noise_sd's settings, the command smoother among them (its sections in the state)
     "exact-noise-sd": lambda inv: NIMC(F, ExactInverse(PLANT), noise_sd=1e-3),
     "pid": lambda inv: baseline("pid", PLANT, SPEC.tuned["pid"], F),
