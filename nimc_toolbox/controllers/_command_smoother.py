@@ -29,17 +29,41 @@ order n >= 2 it supervises (``check_smooth(with_law=True)``), at the cutoff of
 docs/sensors.md). ``SMOOTHER_MULTIPLE`` (4 λ, the cutoff without an estimator) was
 the measured choice before that rule: 2 λ and 3 λ cost more MSE on every case of
 ``benchmarks/noise_goals.py``.
+
+What is smoothed (``smooth_command``, :data:`SMOOTH_MODES`). ``"command"`` low-passes
+the whole command, so the feedforward the inverse computes for y_d lags too: on Table
+4.2 with a right model (the plant's own parameters) and a clean sensor that lag alone
+took the MSE from 1.2e-7 to 1.1e-6. ``"feedback"`` (the default) splits the command as
+a two-degree-of-freedom loop does: u_ff = F⁻¹(V_r), the inverse at the levels of the
+reference filter driven by r alone (a copy of the NIMC's filter without the feedback:
+no measurement in it), and smooths only what the measurement adds,
+
+    u = u_ff + S(z) (u_cmd - u_ff),
+
+so the noise is smoothed as before while the reference's command passes without lag
+(:func:`feedforward_command`; u_ff = 0 where the inverse has no input at V_r). Where
+the inverse solves for its root from the previous one (an exact inverse not affine in
+u) the mode is ``"command"``, and it is the default under an adaptation law: there the
+learnt inverse changes at every RLS step, and an unsmoothed u_ff passes each change
+to the input at once (the micro-stage's adaptive run of
+``tests/controllers/test_noise_scales.py``: chatter 0.29 -> 0.32). Measured with the
+right model (Table 4.2 at the plant's own m and l, ``noise_sd=1e-3``): MSE 1.1e-6 ->
+2.0e-7 on a clean sensor and 1.6e-6 -> 6.9e-7 at 1e-3 rad, chatter 0.22 -> 0.23; on
+the drifted cases of ``benchmarks/noise_smoother_modes.py`` -26 % to +18 % (docs/
+sensors.md).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
 from scipy.signal import lfilter
 
-from ..exceptions import InvalidParameterError
+from ..exceptions import InvalidParameterError, NotInvertibleError
+from ..filters import DiscreteFilter
 from ._noise_bandwidth import command_noise_response
 
 __all__ = [
@@ -48,8 +72,10 @@ __all__ = [
     "MULTIPLE_STEP",
     "SMOOTHER_MULTIPLE",
     "SMOOTHER_ORDER",
+    "SMOOTH_MODES",
     "CommandSmoother",
     "check_smooth",
+    "feedforward_command",
     "flip_probability",
     "smoothed_response",
     "smoother",
@@ -70,6 +96,9 @@ MULTIPLE_RANGE = (2.0, 16.0)
 
 MULTIPLE_STEP = 0.9
 """Factor between the multiples it tries (from the largest down)."""
+
+SMOOTH_MODES = ("feedback", "command")
+"""What ``smooth_command`` low-passes: the measurement's part of the command, or all of it."""
 
 
 def flip_probability(response: np.ndarray) -> float:
@@ -103,6 +132,9 @@ class CommandSmoother:
     cutoff_dt : float
         ω_c Δt, > 0.
     order : int, default ``SMOOTHER_ORDER``
+    feedforward : bool, default False
+        Smooth only u - u_ff (``smooth_command="feedback"``, module docstring): the
+        NIMC then gives :meth:`step` its feedforward.
 
     Notes
     -----
@@ -110,7 +142,9 @@ class CommandSmoother:
     command passes unchanged.
     """
 
-    def __init__(self, cutoff_dt: float, order: int = SMOOTHER_ORDER) -> None:
+    def __init__(
+        self, cutoff_dt: float, order: int = SMOOTHER_ORDER, feedforward: bool = False
+    ) -> None:
         if not (math.isfinite(cutoff_dt) and cutoff_dt > 0.0):
             raise InvalidParameterError(f"cutoff_dt must be finite and > 0, got {cutoff_dt!r}")
         if not (isinstance(order, int) and order >= 1):
@@ -118,15 +152,21 @@ class CommandSmoother:
         self.cutoff_dt = float(cutoff_dt)
         self.order = order
         self.pole = math.exp(-self.cutoff_dt)
+        self.feedforward = bool(feedforward)
         self._x: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the state: the next command starts the sections."""
         self._x = None
 
-    def step(self, u: np.ndarray) -> np.ndarray:
-        """The smoothed command for the command ``u`` (shape (q,)); ``u`` is not mutated."""
+    def step(self, u: np.ndarray, u_ff: np.ndarray | None = None) -> np.ndarray:
+        """The smoothed command for the command ``u`` (shape (q,)); ``u`` is not mutated.
+
+        With a feedforward ``u_ff`` (q,): u_ff + the smoothed u - u_ff.
+        """
         u = np.asarray(u, dtype=float)
+        if u_ff is not None:
+            return u_ff + self.step(u - u_ff)
         if self._x is None:
             self._x = np.tile(u, (self.order, 1))
         a, x, inp = self.pole, self._x, u
@@ -170,35 +210,43 @@ def smooth_symbolic(s: ca.MX, u: ca.MX, pole: float, order: int) -> tuple[ca.MX,
 
 
 def check_smooth(
-    smooth_command: bool | None,
+    smooth_command: bool | str | None,
     noise_sd: np.ndarray | None,
     law: object,
     robust: bool,
     with_law: bool = False,
-) -> bool:
-    """``NIMC(smooth_command=)``, checked (None: the default).
+) -> str | None:
+    """``NIMC(smooth_command=)``, checked: the mode of :data:`SMOOTH_MODES`, or None (off).
 
-    The default is on under a positive ``noise_sd`` in the robust formulation without
-    an adaptation law, or with one when ``with_law`` (module docstring).
+    The default (None) is on under a positive ``noise_sd`` in the robust formulation
+    without an adaptation law, or with one when ``with_law`` (module docstring); on
+    (None or True) means ``"feedback"`` for a fixed inverse and ``"command"`` under a
+    law, whose learnt inverse would move the unsmoothed feedforward at every RLS step.
 
     Raises
     ------
     InvalidParameterError
-        Not a bool or None, or True outside the robust formulation (it needs λ).
+        Not a bool, a mode or None, or on outside the robust formulation (it needs λ).
     """
     if smooth_command is None:
         noisy = noise_sd is not None and bool(np.any(np.asarray(noise_sd) > 0))
-        return noisy and (law is None or with_law) and robust
-    if not isinstance(smooth_command, bool):
+        on = noisy and (law is None or with_law) and robust
+        return None if not on else "feedback" if law is None else "command"
+    if not (isinstance(smooth_command, bool) or smooth_command in SMOOTH_MODES):
         raise InvalidParameterError(
-            f"smooth_command must be True, False or None, got {smooth_command!r}"
+            f"smooth_command must be True, False, None or one of {SMOOTH_MODES}, got "
+            f"{smooth_command!r}"
         )
-    if smooth_command and not robust:
+    if smooth_command is False:
+        return None
+    if not robust:
         raise InvalidParameterError(
-            "smooth_command=True needs formulation='robust' (its cutoff is 4 λ), got "
-            "the dissertation's formulation"
+            f"smooth_command={smooth_command!r} needs formulation='robust' (its cutoff is "
+            "4 λ), got the dissertation's formulation"
         )
-    return smooth_command
+    if smooth_command is True:
+        return "feedback" if law is None else "command"
+    return str(smooth_command)
 
 
 def smoothed_response(response: np.ndarray, cutoff_dt: float, order: int = SMOOTHER_ORDER):
@@ -253,19 +301,48 @@ def smoother_multiple(response: np.ndarray, inner_bandwidth: float) -> float:
     return min(tried)[1]
 
 
-def smoother(on: bool, inner_bandwidth: float | None, path: tuple = ()) -> CommandSmoother | None:
-    """The run's smoother, or None when off.
+def smoother(
+    mode: str | None, inner_bandwidth: float | None, path: tuple = ()
+) -> CommandSmoother | None:
+    """The run's smoother, or None when off (``mode`` from :func:`check_smooth`).
 
     ω_c Δt = c λΔt, c the smallest over the outputs of :func:`smoother_multiple` on the
     command's noise response through ``path`` = (n, Δt, estimator, filter, a, feedback)
     (:func:`~nimc_toolbox.controllers._noise_bandwidth.command_noise_response`), or
     ``SMOOTHER_MULTIPLE`` without an estimator.
     """
-    if not on or inner_bandwidth is None:
+    if not mode or inner_bandwidth is None:
         return None
     c = SMOOTHER_MULTIPLE
     if path and path[2] is not None:
         n, dt, estimator, filt, a, feedback = path
         h = command_noise_response(n, dt, inner_bandwidth / dt, estimator, filt, a, feedback)
         c = min(smoother_multiple(h[:, j], inner_bandwidth) for j in range(h.shape[1]))
-    return CommandSmoother(c * inner_bandwidth)
+    return CommandSmoother(c * inner_bandwidth, feedforward=mode == "feedback")
+
+
+def feedforward_command(
+    inverse: Callable[[np.ndarray], np.ndarray], reference_filter: DiscreteFilter, r: np.ndarray
+) -> np.ndarray:
+    """u_ff = F⁻¹(V_r): the inverse at the reference filter's levels after one step with r.
+
+    Parameters
+    ----------
+    inverse : callable
+        D (q, n + 1) -> u (q,), the NIMC's active inverse.
+    reference_filter : DiscreteFilter
+        The copy of the NIMC's filter that only r drives; stepped here.
+    r : numpy.ndarray of shape (q,)
+        The reference r_k.
+
+    Returns
+    -------
+    numpy.ndarray of shape (q,)
+        u_ff, or zeros where the inverse has no finite input at V_r.
+    """
+    V_r = reference_filter.step_unchecked(r)
+    try:
+        u_ff = np.asarray(inverse(V_r), dtype=float).reshape(r.shape)
+    except NotInvertibleError:
+        return np.zeros(r.shape)
+    return u_ff if np.all(np.isfinite(u_ff)) else np.zeros(r.shape)

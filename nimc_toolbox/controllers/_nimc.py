@@ -36,7 +36,7 @@ from ..exceptions import (
 from ..filters import DiscreteFilter, Discretization, FilterSpec, transfer_functions
 from ..plants import Plant, StateSpacePlant, make_stepper
 from ._adaptation import Adaptation, Event
-from ._command_smoother import check_smooth, smoother
+from ._command_smoother import check_smooth, feedforward_command, smoother
 from ._concurrency import exclusive
 from ._domain import DomainEvent
 from ._features import FeatureMap, inner_bandwidth_rule
@@ -50,7 +50,7 @@ from ._noise_range import noisy_inner_bandwidth
 from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
-from ._state_symbolic import StateNIMCBlocks, state_nimc_step_function
+from ._state_symbolic import state_casadi_step
 from ._step_function import StepFunction
 from ._strategy import AdaptiveStrategy
 from ._strategy_symbolic import SymbolicStrategy
@@ -165,9 +165,11 @@ class NIMC(IOSystemExport):
     feedback : {"measured", "estimate"}, optional
         d compares v with the measured y_{k-1} (the default without ``noise_sd``) or the
         estimator's ŷ_{k-1} (with it): the feedback path F(s) E(s), E its low-pass.
-    smooth_command : bool, optional
-        A low-pass on the command (``_command_smoother``; compiled without adaptation).
-        None: on under ``noise_sd`` (robust; adaptive: see ``noise_sd``).
+    smooth_command : bool or {"feedback", "command"}, optional
+        A low-pass on what the measurement adds to the command (``"feedback"``, True) or
+        on all of it (``"command"``; ``_command_smoother``; compiled without adaptation).
+        None: on under ``noise_sd`` (robust; adaptive: see ``noise_sd``); on is
+        ``"feedback"``, ``"command"`` under adaptation.
 
     Notes
     -----
@@ -197,7 +199,7 @@ class NIMC(IOSystemExport):
         anti_windup: bool = True,
         noise_sd: float | Sequence[float] | None = None,
         feedback: str | None = None,
-        smooth_command: bool | None = None,
+        smooth_command: bool | str | None = None,
     ) -> None:
         if not isinstance(anti_windup, bool):
             raise InvalidParameterError(f"anti_windup must be True or False, got {anti_windup!r}")
@@ -396,7 +398,10 @@ class NIMC(IOSystemExport):
         else:
             self._features = FeatureMap.dissertation(self.n, dt)
         path = (self.n, dt, self.estimator, self.discrete_filter, self.a0, self.feedback)
-        self._u_smoother = smoother(self.smooth_command, self.inner_bandwidth_used, path)
+        self._u_smoother = sm = smoother(self.smooth_command, self.inner_bandwidth_used, path)
+        ff = sm is not None and sm.feedforward and not self._state_inverse
+        ff = ff and getattr(self.inverse, "affine", True)  # no root from the last one
+        self._ff_filter = self.discrete_filter.fork() if ff else None
         if self.structure is Structure.CLASSIC:
             self._model_stepper = make_stepper(self.model, dt, self.model_integrator)
             self._ym = self._model_stepper.reset(self.model.rest_state(y0))
@@ -497,7 +502,9 @@ class NIMC(IOSystemExport):
                 u_cmd = self._active.limited_input(D, self.limits.low, self.limits.high)
                 lost = True
         if self._u_smoother is not None:  # smooth_command: before the limits
-            u_cmd = self._u_smoother.step(u_cmd)
+            ff = self._ff_filter
+            u_ff = None if ff is None else feedforward_command(self._active, ff, r)
+            u_cmd = self._u_smoother.step(u_cmd, u_ff)
         if self.limits.active:
             u, limited = self.limits.apply(u_cmd, self._u_prev, self.dt)
             if lost:
@@ -548,40 +555,13 @@ class NIMC(IOSystemExport):
 
     def _state_casadi_step(self) -> StepFunction:
         """The step with the exact inverse on the model's state (``_state_symbolic``)."""
-        make = getattr(self.inverse, "casadi_function", None)
-        if self.law is not None or make is None:
-            raise NotCompilableError(
-                "a learned or adaptive inverse on the internal model's state runs on the "
-                "Python path; only the exact one has a symbolic step"
-            )
-        model, stepper, command = self.model, self._model_stepper, self._command
-        name = repr(self.inverse).replace("{", "{{").replace("}", "}}")
-        blocks = StateNIMCBlocks(
-            filter_step=self.discrete_filter.casadi_step(),
-            derivatives=model.derivative_function,
-            ode=model.ode_function,
-            inverse=make(),
-            model_step=stepper.step_function,
-            p=model.p,
-            gains=command.gains,
-            Phi=command.full[0],
-            Gamma=command.full[1],
-            dt=self.dt,
-            a=self.a0,
-            q=self.q,
-            r=self.n,
-            n=model.n_states,
-            limits=self.limits,
-            fault=(
-                f"NotInvertibleError: {name} has no finite input at the model state "
-                "x = {x_model}, features {features} (authority below its threshold or a "
-                "non-finite output; compiled step)"
-            ),
+        return state_casadi_step(
+            self.inverse,
+            self.law,
+            (self.model, self._model_stepper, self._command, self.discrete_filter),
+            (self.dt, self.a0, self.q, self.n, self.limits),
+            (self._v, self._w, self._u_prev),
         )
-        x0 = np.concatenate(
-            [self.discrete_filter.state, self._v, self._w, self._u_prev, stepper.internal_state]
-        )
-        return state_nimc_step_function(blocks, x0)
 
     @property
     def _holds(self) -> bool:
@@ -715,6 +695,8 @@ class NIMC(IOSystemExport):
             parts.append(self.inverse.compiled_start())
         if sm is not None:
             parts.append(sm.state(self.q))
+            if self._ff_filter is not None:
+                parts.append(self._ff_filter.state)
         blocks = NIMCBlocks(
             inverse_start=starts,
             filter_step=self.discrete_filter.casadi_block(),
@@ -739,6 +721,7 @@ class NIMC(IOSystemExport):
             estimate_feedback=self._estimate_fb,
             smoother_pole=None if sm is None else sm.pole,
             smoother_order=0 if sm is None else sm.order,
+            smoother_feedforward=self._ff_filter is not None,
         )
         if law is None:
             step = nimc_step_function(blocks, np.concatenate(parts))

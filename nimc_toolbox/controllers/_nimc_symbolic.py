@@ -99,6 +99,10 @@ class NIMCBlocks:
         exp(-ω_c Δt), ``smoother_order`` sections): its sections and started flag
         (order q + 1) are the last part of the state before the law's.
     smoother_order : int, default 0
+    smoother_feedforward : bool, default False
+        ``smooth_command="feedback"``: the smoother acts on u - u_ff, u_ff the inverse at
+        the levels of a copy of the filter driven by r alone, whose state follows the
+        smoother's (:func:`~nimc_toolbox.controllers._command_smoother.feedforward_command`).
     """
 
     filter_step: ca.Function | NumberedBlock
@@ -121,6 +125,7 @@ class NIMCBlocks:
     inverse_start: bool = False
     smoother_pole: float | None = None
     smoother_order: int = 0
+    smoother_feedforward: bool = False
 
 
 def nimc_step_function(blocks: NIMCBlocks, x0: np.ndarray) -> StepFunction:
@@ -288,6 +293,8 @@ def _state_names(b: NIMCBlocks, n_law: int) -> tuple[str, ...]:
     if b.smoother_pole is not None:
         names += [f"smoother[{i}].{{u[{j}]}}" for i in range(b.smoother_order) for j in range(q)]
         names += ["smoother_started"]
+        if b.smoother_feedforward:
+            names += [f"feedforward_filter[{i}]" for i in range(nf)]
     return tuple(names + [f"law[{i}]" for i in range(n_law)])
 
 
@@ -302,7 +309,10 @@ def _head_size(b: NIMCBlocks) -> int:
 
 
 def _smoother_size(b: NIMCBlocks) -> int:
-    return 0 if b.smoother_pole is None else b.smoother_order * b.q + 1
+    if b.smoother_pole is None:
+        return 0
+    ff = b.filter_step.size1_in(0) if b.smoother_feedforward else 0
+    return b.smoother_order * b.q + 1 + ff
 
 
 def _split_head(b: NIMCBlocks, head: ca.MX) -> list[ca.MX]:
@@ -328,6 +338,19 @@ def _d_prev(b: NIMCBlocks, head: ca.MX, y: ca.MX) -> ca.MX:
     _, _, v_prev, _, u_prev, _, s_e, _, _, _ = _split_head(b, head)
     _, X = b.estimator(s_e, y, u_prev)
     return X[0, :].T - v_prev
+
+
+def _smooth(b: NIMCBlocks, s: ca.MX, u_cmd: ca.MX, r: ca.MX) -> tuple:
+    """The smoother's next state and the smoothed command (NIMC.step's, bit for bit)."""
+    if not b.smoother_feedforward:
+        return smooth_symbolic(s, u_cmd, b.smoother_pole, b.smoother_order)
+    m = b.smoother_order * b.q + 1
+    xi_r, V_flat = b.filter_step(s[m:], r)  # the filter r alone drives
+    V_r = ca.reshape(V_flat, b.n + 1, b.q).T
+    u_ff, fault = b.inverse(V_r)
+    u_ff = ca.if_else(ca.mmax(fault) > 0, ca.MX.zeros(b.q), u_ff)  # no input there: no feedforward
+    s_next, du = smooth_symbolic(s[:m], u_cmd - u_ff, b.smoother_pole, b.smoother_order)
+    return ca.vertcat(s_next, xi_r), u_ff + du
 
 
 def _staged(b: NIMCBlocks, n_head: int) -> StagedStep:
@@ -413,7 +436,7 @@ def _rest(
     else:
         u_cmd, fault = b.inverse(D)
     if b.smoother_pole is not None:  # NIMC(smooth_command=...): before the limits
-        s_sm_next, u_cmd = smooth_symbolic(s_sm, u_cmd, b.smoother_pole, b.smoother_order)
+        s_sm_next, u_cmd = _smooth(b, s_sm, u_cmd, r)
     if b.limits.active:
         u, limited = b.limits.apply_symbolic(u_cmd, u_prev, b.dt)
         if lost is not None:  # a lost authority saturates every channel, as NIMC.step

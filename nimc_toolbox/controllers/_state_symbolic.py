@@ -17,14 +17,16 @@ model's stepper state.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from ..exceptions import NotCompilableError
 from ._limits import InputLimits
 from ._step_function import SignalSlot, StepFunction, flatten_rows, split_state
 
-__all__ = ["StateNIMCBlocks", "state_nimc_step_function"]
+__all__ = ["StateNIMCBlocks", "state_casadi_step", "state_nimc_step_function"]
 
 
 @dataclass(frozen=True)
@@ -151,3 +153,65 @@ def state_nimc_step_function(b: StateNIMCBlocks, x0: np.ndarray) -> StepFunction
     return StepFunction(
         f, np.asarray(x0, dtype=float).copy(), tuple(slots), (b.fault,), state_names=tuple(names)
     )
+
+
+def state_casadi_step(
+    inverse: Any, law: object, blocks: tuple, numbers: tuple, head: tuple
+) -> StepFunction:
+    """:meth:`NIMC.casadi_step <nimc_toolbox.controllers.NIMC.casadi_step>` of a state inverse.
+
+    Parameters
+    ----------
+    inverse : object
+        The NIMC's exact inverse (with ``casadi_function``).
+    law : object or None
+        Its adaptation law (a law has no symbolic step here).
+    blocks : tuple
+        (model, its stepper, the command of ``_state_inverse``, the DiscreteFilter).
+    numbers : tuple
+        (dt, a, q, r, InputLimits).
+    head : tuple of numpy.ndarray
+        (v_{k-1}, w_{k-1}, u_{k-1}) after ``reset``.
+
+    Returns
+    -------
+    StepFunction
+
+    Raises
+    ------
+    NotCompilableError
+        For a learned or adaptive inverse.
+    """
+    make = getattr(inverse, "casadi_function", None)
+    if law is not None or make is None:
+        raise NotCompilableError(
+            "a learned or adaptive inverse on the internal model's state runs on the "
+            "Python path; only the exact one has a symbolic step"
+        )
+    model, stepper, command, discrete_filter = blocks
+    dt, a, q, r, limits = numbers
+    name = repr(inverse).replace("{", "{{").replace("}", "}}")
+    b = StateNIMCBlocks(
+        filter_step=discrete_filter.casadi_step(),
+        derivatives=model.derivative_function,
+        ode=model.ode_function,
+        inverse=make(),
+        model_step=stepper.step_function,
+        p=model.p,
+        gains=command.gains,
+        Phi=command.full[0],
+        Gamma=command.full[1],
+        dt=dt,
+        a=a,
+        q=q,
+        r=r,
+        n=model.n_states,
+        limits=limits,
+        fault=(
+            f"NotInvertibleError: {name} has no finite input at the model state "
+            "x = {x_model}, features {features} (authority below its threshold or a "
+            "non-finite output; compiled step)"
+        ),
+    )
+    x0 = np.concatenate([discrete_filter.state, *head, stepper.internal_state])
+    return state_nimc_step_function(b, x0)

@@ -23,6 +23,7 @@ product on [xi; e] that gives the new state and every output.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from enum import Enum
 from typing import Any, TypeAlias
@@ -287,6 +288,18 @@ class DiscreteFilter:
             x_ss[:: self.order] = e0  # v = e0, all derivatives zero
             # find xi whose read-out under constant e0 is x_ss: mx xi + nx e0 = x_ss
             self._xi[:] = np.linalg.solve(self._mx, x_ss - self._nx @ e0)
+
+    def fork(self) -> DiscreteFilter:
+        """A copy in the same state that steps on its own (its design and CasADi functions shared).
+
+        Returns
+        -------
+        DiscreteFilter
+        """
+        twin = copy.copy(self)
+        twin._xi = self._xi.copy()
+        twin._z = self._z.copy()
+        return twin
 
     def _check_e(self, e: ArrayLike) -> np.ndarray:
         return as_real_array(e, "e", shape=(self.n_channels,))

@@ -19,6 +19,7 @@ from nimc_toolbox.controllers._command_smoother import (
 )
 from nimc_toolbox.controllers._noise_bandwidth import command_noise_response
 from nimc_toolbox.exceptions import InvalidParameterError, NotCompilableError
+from nimc_toolbox.filters import DiscreteFilter
 from nimc_toolbox.references import square
 from nimc_toolbox.simulation import effort_metrics
 
@@ -161,13 +162,18 @@ def test_the_adaptive_nimc_is_smoothed_only_when_noise_sd_says_so():
     one); the dissertation's formulation has no λ for the cutoff."""
     sd = np.array([0.01])
     assert not check_smooth(None, sd, object(), True)
-    assert check_smooth(None, sd, object(), True, with_law=True)
+    # on under a law smooths the whole command (the learnt inverse moves u_ff)
+    assert check_smooth(None, sd, object(), True, with_law=True) == "command"
     assert not check_smooth(None, None, object(), True, with_law=True)
     assert not check_smooth(None, sd, object(), False, with_law=True)
-    assert check_smooth(None, sd, None, True)
+    assert check_smooth(None, sd, None, True) == "feedback"
     assert not check_smooth(None, sd, None, False)
-    assert check_smooth(True, sd, object(), True)
+    assert check_smooth(True, sd, object(), True) == "command"
+    assert check_smooth(True, sd, None, True) == "feedback"
+    assert check_smooth("feedback", sd, object(), True) == "feedback"  # given: kept
     assert not check_smooth(False, sd, object(), True, with_law=True)  # given: kept
+    with pytest.raises(InvalidParameterError, match="smooth_command"):
+        check_smooth("all", sd, None, True)
     di = ExactInverse(double_integrator())
     assert NIMC(F2, di, adaptation=Adaptation(), noise_sd=0.01).smooth_command
     assert not NIMC(F2, di, adaptation=Adaptation()).smooth_command  # noise-free: as before
@@ -175,13 +181,16 @@ def test_the_adaptive_nimc_is_smoothed_only_when_noise_sd_says_so():
     assert not NIMC(F2, di, adaptation=law, noise_sd=0.01).smooth_command
 
 
-def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
+@pytest.mark.parametrize("mode", [None, "command"])
+def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops(mode):
     """On y'' = u / 2 with 1 % noise: the applied input is the smoother (ω_c = 4 λ) of
-    the inverse's command 2 w; the run's chatter without the smoother is what
-    arccos(ρ₁)/π of the loop's noise response predicts, and the smoother takes it
-    below 0.3."""
+    the inverse's command 2 w ("command"), or (the default, "feedback") 2 v_r'' plus
+    the smoother of 2 w - 2 v_r'', v_r the filter driven by r alone; the run's chatter
+    without the smoother is what arccos(ρ₁)/π of the loop's noise response predicts,
+    and the smoother takes it below 0.3."""
     plant, sd = double_integrator(), 0.01
-    c = NIMC(F2, ExactInverse(plant), noise_sd=sd)
+    c = NIMC(F2, ExactInverse(plant), noise_sd=sd, smooth_command=mode)
+    assert c.smooth_command == (mode or "feedback")
     res = run(c, plant, sd)
     assert res.meta["engine"] != "python"  # compiled, the smoother in its state
     lam_dt = c.inner_bandwidth_used
@@ -191,7 +200,17 @@ def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
     assert c._u_smoother.cutoff_dt == pytest.approx(smoother_multiple(h[:, 0], lam_dt) * lam_dt)
     s = CommandSmoother(c._u_smoother.cutoff_dt)
     w = res.signals["features"][:, 0, 2]
-    expected = np.array([s.step(np.array([2.0 * wk]))[0] for wk in w])
+    if mode == "command":
+        expected = np.array([s.step(np.array([2.0 * wk]))[0] for wk in w])
+    else:  # an independent filter on r alone: u_ff = 2 v_r''
+        f = DiscreteFilter(F2, 0.01)
+        f.reset(np.asarray(res.meta["y0_measured"]))  # the NIMC starts at the measured y_0
+        u_ff = np.array(
+            [2.0 * f.step(np.array([rk]))[0, 2] for rk in res.r[1:, 0]]
+        )  # step k takes r_k
+        expected = np.array(
+            [uf + s.step(np.array([2.0 * wk - uf]))[0] for wk, uf in zip(w, u_ff, strict=True)]
+        )
     np.testing.assert_allclose(res.u[1:, 0], expected, rtol=1e-12, atol=1e-12)
 
     raw = NIMC(F2, ExactInverse(plant), noise_sd=sd, smooth_command=False)
@@ -214,21 +233,48 @@ def test_the_run_applies_the_smoother_to_the_command_and_the_chatter_drops():
     assert res.mse[0] < 3 * res_raw.mse[0]
 
 
+def test_smoothing_the_feedback_only_removes_the_lag_of_a_right_model():
+    """The inverse is the plant's own (y'' = u / 2): smoothing the whole command delays
+    the reference's feedforward (clean sensor: 5.9e-6, unsmoothed 6.5e-7); smoothing
+    what the measurement adds (the default) leaves 1.2e-6, and under 1 % noise the
+    two chatter alike (0.23) with the feedback mode no less accurate."""
+    plant = double_integrator()
+    res = {}
+    for sd in (None, 0.01):
+        for mode in ("command", "feedback"):
+            c = NIMC(F2, ExactInverse(plant), noise_sd=0.01, smooth_command=mode)
+            res[sd, mode] = run(c, plant, sd)
+    assert res[None, "feedback"].mse[0] < 0.3 * res[None, "command"].mse[0]
+    noisy = {m: res[0.01, m] for m in ("command", "feedback")}
+    assert noisy["feedback"].mse[0] <= noisy["command"].mse[0]
+    chatter = {m: r.metrics()["y"]["chatter"] for m, r in noisy.items()}
+    assert chatter["feedback"] < 0.3
+    assert abs(chatter["feedback"] - chatter["command"]) < 0.02
+
+
 def test_the_compiled_smoother_gives_the_python_run_and_adaptation_stays_python():
     """The compiled step carries the sections and the started flag in its state."""
     plant = double_integrator()
     runs = {}
-    for engine in ("python", "casadi"):
+    for engine in ("numpy", "casadi"):  # numpy: NIMC.step itself
         c = NIMC(F2, ExactInverse(plant), noise_sd=0.01, u_limit=5.0)
         assert c.smooth_command
         runs[engine] = run(c, plant, 0.01, engine=engine)
     assert runs["casadi"].meta["engine"] != "python"
-    np.testing.assert_allclose(runs["casadi"].u, runs["python"].u, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(runs["casadi"].y, runs["python"].y, rtol=1e-12, atol=1e-12)
-    c = NIMC(F2, ExactInverse(plant), noise_sd=0.01)
+    np.testing.assert_allclose(runs["casadi"].u, runs["numpy"].u, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(runs["casadi"].y, runs["numpy"].y, rtol=1e-12, atol=1e-12)
+    c = NIMC(F2, ExactInverse(plant), noise_sd=0.01, smooth_command="command")
     c.reset(0.01, np.zeros(1))
     names = c.casadi_step().state_names
     assert names[-3:] == ("smoother[0].{u[0]}", "smoother[1].{u[0]}", "smoother_started")
+    c = NIMC(F2, ExactInverse(plant), noise_sd=0.01)  # "feedback": the filter on r after
+    c.reset(0.01, np.zeros(1))
+    names = c.casadi_step().state_names
+    nf = c.discrete_filter.state.size
+    assert names[-nf - 1 :] == (
+        "smoother_started",
+        *(f"feedforward_filter[{i}]" for i in range(nf)),
+    )
     c = NIMC(F2, ExactInverse(plant), adaptation=Adaptation(), smooth_command=True)
     c.reset(0.01, np.zeros(1))
     with pytest.raises(NotCompilableError, match="smooth_command"):
