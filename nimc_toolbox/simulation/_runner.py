@@ -57,7 +57,7 @@ from ._inverse_match import warn_inverse_mismatch
 from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
-from ._seed_engine import compiled_stepper, converged
+from ._seed_engine import compiled_stepper, converged, python_seed_stepper
 from ._translated import AUTO_TRANSLATES, run_translated
 
 __all__ = ["BOUND_SPANS", "JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
@@ -346,40 +346,26 @@ def _run_once(
             step_fn = None
             states = None
             engine = "numpy"  # the replay finds the sample and the cause as before
-    ran = None
-    if step_fn is None and (engine == "python" or (engine == "auto" and AUTO_TRANSLATES)):
-        ran = run_translated(
-            stepper,
-            controller,
-            r,
-            dist,
-            y,
-            u,
-            (low, high),
-            sensor,
-            noise,
-            qsteps,
-            y0_meas,
-            x0,
-            plant.name if progress else None,
-            _bound_cause,
-        )
-        if ran is not None:
-            last, cause, t_bad, signals = ran
-            used = "python-translated"
-    if step_fn is None and ran is None:
-        last, cause, t_bad, signals = _loop_python(
-            stepper,
-            controller,
-            r,
-            dist,
-            y,
-            u,
-            (low, high),
-            progress,
-            plant.name,
-            sensor=(noise, qsteps, y0_meas) if sensor else None,
-        )
+    if step_fn is None:
+        band = (low, high)
+        rest = (controller, engine, r, dist, y, u, band, progress, plant.name, sensor, noise)
+        rest += (qsteps, y0_meas, x0)
+        replayed = used != "python"  # after a failed compiled run: the root-finder
+        seed_py = None if replayed else python_seed_stepper(stepper, seed_sx, x0)
+        if seed_py is not None:
+            (last, cause, t_bad, signals), label = _python_path(seed_py, rest)
+            ok, newton_check = converged(seed_py, y, u, dist, last, cause, x0)
+            newton_check["replayed"] = not ok
+            if ok:
+                used = label
+            else:  # the root-finder's run, which also finds any failure's sample and cause
+                y[1:] = 0.0
+                u[:] = 0.0
+                y[0] = stepper.reset(x0) + dist[0]
+                controller.reset(dt, y0_meas.copy())
+        if seed_py is None or not ok:
+            (last, cause, t_bad, signals), label = _python_path(stepper, rest)
+            used = label if label != "python" else used
     keep = last + 1
     diverged = bool(cause)
     t, r, y, u = t[:keep], r[:keep], y[:keep], u[:keep]
@@ -497,6 +483,46 @@ def _c_loop_sources(
         return loop_sources(stepper.step_function, step_fn, stepper.dt, sensor=sensor)
     except NotCompilableError:
         return None
+
+
+def _python_path(
+    stepper: Any, rest: tuple
+) -> tuple[tuple[int, str, float | None, dict[str, Any]], str]:
+    """The run on the Python path: the translated step where asked for, else the loop."""
+    controller, engine, r, dist, y, u, band, progress, name, sensor, noise, qsteps = rest[:12]
+    y0_meas, x0 = rest[12:]
+    if engine == "python" or (engine == "auto" and AUTO_TRANSLATES):
+        ran = run_translated(
+            stepper,
+            controller,
+            r,
+            dist,
+            y,
+            u,
+            band,
+            sensor,
+            noise,
+            qsteps,
+            y0_meas,
+            x0,
+            name if progress else None,
+            _bound_cause,
+        )
+        if ran is not None:
+            return ran, "python-translated"
+    ran = _loop_python(
+        stepper,
+        controller,
+        r,
+        dist,
+        y,
+        u,
+        band,
+        progress,
+        name,
+        sensor=(noise, qsteps, y0_meas) if sensor else None,
+    )
+    return ran, "python"
 
 
 def _step_function(controller: Controller, engine: str, stepper: Any) -> StepFunction | None:

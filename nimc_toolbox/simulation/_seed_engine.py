@@ -10,7 +10,9 @@ with the root-finder's guess and stopping rule). After the compiled run
 step left the finite numbers, the runner replays the run on the Python path with the
 root-finder, which then also reports any failure with its sample and cause.
 ``meta["newton_check"]`` records the iterations, the unconverged samples and where the
-run ran.
+run ran. On the Python path a single-output run steps the same unrolled step as Python
+floats (:func:`python_seed_stepper`, bit for bit the root-finder's run where the check
+passes, replayed with the root-finder where it fails; ``replayed`` says which).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from ..plants import NEWTON_ITERATIONS, NewtonSeedStepper, SeedStepper, Stepper, newton_unconverged
 
-__all__ = ["ITERATIONS", "compiled_stepper", "converged"]
+__all__ = ["ITERATIONS", "compiled_stepper", "converged", "python_seed_stepper"]
 
 ITERATIONS = NEWTON_ITERATIONS
 """Newton iterations per sample of the compiled backward-difference step."""
@@ -46,6 +48,42 @@ def compiled_stepper(stepper: Stepper, engine: str, x0: np.ndarray) -> Stepper |
     if engine in ("python", "numpy") or type(stepper) is not SeedStepper:
         return None
     fast = NewtonSeedStepper(stepper.plant, stepper.dt, ITERATIONS)
+    fast.reset(x0)
+    return fast
+
+
+def python_seed_stepper(
+    stepper: Stepper, compiled: Stepper | None, x0: np.ndarray
+) -> Stepper | None:
+    """The unrolled backward-difference step for a single-output run on the Python path.
+
+    On a single-output plant the unrolled Newton step (straight-line Python floats) and
+    the root-finder take the same steps bit for bit wherever the check
+    (:func:`converged`) passes, at a fraction of the root-finder's call (about 100 µs a
+    sample); the runner checks the run afterwards and replays it with the root-finder
+    where it fails. A two-output plant's 2x2 solve rounds differently (6e-14 on the
+    robot): it keeps the root-finder on the Python path.
+
+    Parameters
+    ----------
+    stepper : Stepper
+        The run's stepper.
+    compiled : Stepper or None
+        :func:`compiled_stepper`'s stepper, if it built one (reused).
+    x0 : numpy.ndarray of shape (n_states,)
+
+    Returns
+    -------
+    Stepper or None
+        Reset to ``x0``; None where the run keeps ``stepper``.
+    """
+    if type(stepper) is not SeedStepper or stepper.plant.n_outputs != 1:
+        return None
+    fast = (
+        compiled
+        if compiled is not None
+        else NewtonSeedStepper(stepper.plant, stepper.dt, ITERATIONS)
+    )
     fast.reset(x0)
     return fast
 

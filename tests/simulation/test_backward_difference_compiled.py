@@ -15,7 +15,7 @@ from nimc_toolbox.experiments.reproduction._scenarios import Scenario
 from nimc_toolbox.experiments.reproduction._specs import plant_spec
 from nimc_toolbox.filters import design_filter
 from nimc_toolbox.plants import seed_plant
-from nimc_toolbox.simulation import _seed_engine
+from nimc_toolbox.simulation import _runner, _seed_engine
 from nimc_toolbox.simulation._jit import c_compiler
 
 F = design_filter(1.5, 0.9)
@@ -37,7 +37,9 @@ def test_auto_compiles_and_matches_the_python_run(name):
 
     py = _run(plant, make, "numpy")
     cc = _run(plant, make, "auto")
-    assert py.meta["engine"] == "python" and "newton_check" not in py.meta
+    assert py.meta["engine"] == "python"
+    # the Python path runs the unrolled step on a single-output plant, the root-finder else
+    assert ("newton_check" in py.meta) == (plant.n_outputs == 1)
     assert cc.meta["engine"].startswith("casadi")
     check = cc.meta["newton_check"]
     assert check["ran_on"] == "compiled" and check["unconverged_samples"] == 0
@@ -56,6 +58,7 @@ def test_an_unconverged_compiled_run_is_replayed_on_the_root_finder(monkeypatch)
         return NIMC(F, ExactInverse(seed_plant("inverted_pendulum")), formulation="dissertation")
 
     py = _run(plant, make, "numpy")
+    assert py.meta["newton_check"]["replayed"]  # the Python path's unrolled step too
     cc = _run(plant, make, "auto")
     check = cc.meta["newton_check"]
     assert check["iterations"] == 1 and check["unconverged_samples"] > 0
@@ -65,11 +68,31 @@ def test_an_unconverged_compiled_run_is_replayed_on_the_root_finder(monkeypatch)
     np.testing.assert_array_equal(cc.u, py.u)
 
 
-def test_engine_python_keeps_the_root_finder():
-    plant = seed_plant("pendulum")
+@pytest.mark.parametrize("name", ["pendulum", "van_der_pol", "inverted_pendulum"])
+def test_python_path_runs_the_unrolled_step_bit_for_bit(monkeypatch, name):
+    # single output: the unrolled Newton step in Python floats, checked after the run,
+    # is the root-finder's run bit for bit (and several times cheaper a sample)
+    plant, model = seed_plant(name, "4.2"), seed_plant(name)
+
+    def make():
+        return NIMC(F, ExactInverse(model), formulation="dissertation")
+
+    fast = {e: _run(plant, make, e, t_final=2.0) for e in ("python", "numpy")}
+    monkeypatch.setattr(_runner, "python_seed_stepper", lambda *a: None)  # the root-finder
+    slow = {e: _run(plant, make, e, t_final=2.0) for e in ("python", "numpy")}
     for engine, ran in (("python", "python-translated"), ("numpy", "python")):
-        res = _run(plant, lambda: NIMC(F, ExactInverse(plant)), engine, t_final=0.5)
-        assert res.meta["engine"] == ran and "newton_check" not in res.meta
+        check = fast[engine].meta["newton_check"]
+        assert fast[engine].meta["engine"] == ran and check["ran_on"] == "python"
+        assert not check["replayed"] and check["unconverged_samples"] == 0
+        assert "newton_check" not in slow[engine].meta
+        np.testing.assert_array_equal(fast[engine].y, slow[engine].y)
+        np.testing.assert_array_equal(fast[engine].u, slow[engine].u)
+
+
+def test_python_path_keeps_the_root_finder_for_two_outputs():
+    plant = seed_plant("cylindrical_robot")
+    res = _run(plant, lambda: NIMC(F, ExactInverse(plant)), "numpy", t_final=0.2)
+    assert res.meta["engine"] == "python" and "newton_check" not in res.meta
 
 
 @pytest.mark.skipif(c_compiler() is None, reason="no C compiler for the C loop")
