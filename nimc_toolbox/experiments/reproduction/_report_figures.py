@@ -20,7 +20,7 @@ from ...plants import make_stepper, van_der_pol
 from ._ablations import VARIANTS
 from ._divergence import band
 from ._figure_layout import fixed_layout
-from ._reproduction import Run
+from ._reproduction import Run, summary_plant
 from ._specs import plant_spec
 
 __all__ = [
@@ -81,13 +81,18 @@ def run_figure(adaptive: Run, fixed: Run, path: Path | io.BytesIO) -> None:
     path : pathlib.Path or io.BytesIO
         Where to write the PNG.
     """
+    import matplotlib
     import matplotlib.pyplot as plt
 
     res, fx = adaptive.result, fixed.result
     plant = adaptive.scenario.plant_name
-    fig = res.plot(show_a=True, layout=False)  # laid out once, below
+    # titles at y = 1 (where matplotlib puts them: the x tick labels are below): it
+    # does not measure each axes' tick labels again to place them (the same bytes, about
+    # 10 % of a run figure's CPU)
+    with matplotlib.rc_context({"axes.titley": 1.0}):
+        fig = res.plot(show_a=True, layout=False)  # laid out once, below
     q = res.y.shape[1]
-    b = band(adaptive.scenario.plant)
+    b = band(summary_plant(adaptive.scenario))
     for j, name in enumerate(res.outputs):
         ax1, ax2 = fig.axes[4 * j], fig.axes[4 * j + 1]
         ax3, ax4 = fig.axes[4 * j + 2], fig.axes[4 * j + 3]
@@ -246,7 +251,7 @@ def criterion_figure(
     first = next(iter(runs.values()))
     plant = first.scenario.plant_name
     name = first.result.outputs[0]
-    b = band(first.scenario.plant)
+    b = band(summary_plant(first.scenario))
     fig, (ax_y, ax_p, ax_a) = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     ax_y.plot(first.result.t, first.result.y_d[:, 0], "--", color="0.4", label="$y_d$")
     for i, (v, run) in enumerate(runs.items()):

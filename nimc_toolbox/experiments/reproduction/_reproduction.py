@@ -122,7 +122,8 @@ class Run:
         res = self.result
         metrics = res.metrics()
         ev = event_summary(res)
-        b = band(self.scenario.plant)
+        plant = summary_plant(self.scenario)
+        b = band(plant)
         excursion = np.abs(res.y - b.middle).max(axis=0) / b.half_width
         return {
             "setting": self.setting,
@@ -154,9 +155,26 @@ class Run:
             "features": self.features or None,
             "seconds": round(self.seconds, 3),
             "seconds_per_sample": self.seconds / max(len(res.t) - 1, 1),
-            "input_violation": input_violation(res, self.scenario.plant),
+            "input_violation": input_violation(res, plant),
             "solver": None if (rec := solver_record(res)) is None else {**rec, **self.design},
         }
+
+
+_SUMMARY_PLANTS: dict[tuple[int, str], tuple[PlantSpec, Plant]] = {}
+"""(id of the spec, table) -> (spec, its plant): the plant :meth:`Run.summary` reads its
+band and input range from, built once per scenario instead of twice per run (building a
+plant derives and checks its ODE, about 10 ms: 3-4 s of the report's CPU over the 260
+runs). The spec is kept with it, so a spec registered anew builds its own."""
+
+
+def summary_plant(sc: Scenario) -> Plant:
+    """``sc.plant``, built once per scenario (:data:`_SUMMARY_PLANTS`; read it, do not run it)."""
+    spec = sc.spec
+    key = (id(spec), sc.table)
+    hit = _SUMMARY_PLANTS.get(key)
+    if hit is None or hit[0] is not spec:
+        hit = _SUMMARY_PLANTS[key] = (spec, sc.plant)
+    return hit[1]
 
 
 @dataclass
