@@ -10,6 +10,7 @@ from nimc_toolbox.exceptions import InvalidParameterError, ReproductionLaneError
 from nimc_toolbox.experiments import reproduce
 from nimc_toolbox.experiments.reproduction import _heavy_lock, _lanes
 from nimc_toolbox.experiments.reproduction._lanes import GROUP_SECONDS, plan_lanes, run_lanes
+from nimc_toolbox.experiments.reproduction._report_figures import STATIC_UNRUN
 
 
 def _numbers(path):
@@ -44,7 +45,10 @@ def test_two_lanes_give_the_serial_results_and_figures_bit_for_bit(tmp_path):
     assert list(lanes.identification) == list(serial.identification)
     # each lane rendered its own groups' figures; the report wrote those bytes
     written = (p1["json"].parent / "figures").glob("dissertation_*.png")
-    assert sorted(lanes.figures) == sorted(p.name for p in written) and len(lanes.figures) == 2
+    runs = {n for n in lanes.figures if n.startswith("dissertation_")}
+    assert sorted(runs) == sorted(p.name for p in written) and len(runs) == 2
+    # and, when this lane was done first, the chapter-4 figures that need no run
+    assert set(lanes.figures) - runs <= set(STATIC_UNRUN)
     for name, png in lanes.figures.items():
         assert (p1["json"].parent / "figures" / name).read_bytes() == png
         assert (p2["json"].parent / "figures" / name).read_bytes() == png

@@ -37,7 +37,7 @@ from ..._memory import release_free_memory
 from ...exceptions import ReproductionLaneError
 from ._heavy_lock import HEAVY_SECONDS, heavy_fit
 from ._noise_section import noise_study
-from ._report_figures import render_run_figures
+from ._report_figures import render_run_figures, render_static_figures
 from ._reproduction import Reproduction, reproduce_runs
 from ._specs import DISSERTATION_PLANTS, PlantSpec, plant_names, plant_spec, register_plant
 
@@ -366,6 +366,13 @@ def _run_planned(
                 f"the reproduction's lane of {_names(lanes[0].groups)} (this process) "
                 f"failed: {type(exc).__name__}: {exc}"
             ) from exc
+        static, static_seconds = {}, 0.0
+        if lanes[0].figures and any(r.is_alive() for r in readers) and not failures:
+            # this lane is done, another still runs: the chapter-4 figures that need no
+            # run now, not in the report's serial tail
+            mark = time.perf_counter()
+            static = render_static_figures()
+            static_seconds = time.perf_counter() - mark
         for r in readers:
             r.join()
         if failures:
@@ -376,7 +383,11 @@ def _run_planned(
                 proc.terminate()
             proc.wait()
             proc.stdout.close()
-    return _merge(groups, results, time.perf_counter() - t0)
+    out = _merge(groups, results, time.perf_counter() - t0)
+    out.figures.update(static)
+    if static:
+        out.timings["chapter-4 figures"] = static_seconds
+    return out
 
 
 def _locked(progress: Callable[[str], None], lock: threading.Lock) -> Callable[[str], None]:

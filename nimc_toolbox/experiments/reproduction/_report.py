@@ -377,7 +377,8 @@ def _write(rep: Reproduction, out: Path, figures: bool, command: str) -> dict[st
     crit_figs: dict[str, tuple[str, str]] = {}
     static: dict[str, str] = {}
     if figures:
-        static = static_figures(fig_dir, rep.identification)
+        # those a lane rendered already (:mod:`._lanes`) are written as they are
+        static = static_figures(fig_dir, rep.identification, rep.figures)
         for run, fixed, name in run_figure_pairs(rep):
             png = rep.figures.get(name)  # rendered already by a lane (:mod:`._lanes`)
             if png is None:

@@ -320,7 +320,41 @@ def filter_title(tf: Any) -> str:
     return f"{_poly(num)}/({_poly(den)})"
 
 
-def static_figures(fig_dir: Path, identification: dict[str, dict[str, Any]]) -> dict[str, str]:
+STATIC_FIGURES = {
+    "fig_4_3_filter.png": "Fig. 4.3: the filters' step responses",
+    "fig_4_4_membership.png": "Fig. 4.4: membership functions of the fitted FBF inputs",
+    "fig_4_6_4_7_van_der_pol.png": "Fig. 4.6-4.7: Van der Pol oscillation and phase plane",
+}
+"""The chapter-4 figures of the report: file name -> caption."""
+
+STATIC_UNRUN = ("fig_4_3_filter.png", "fig_4_6_4_7_van_der_pol.png")
+"""The chapter-4 figures that need no run: ``nimc reproduce`` on several processes
+renders them while a lane still runs (:func:`render_static_figures`)."""
+
+
+def render_static_figures() -> dict[str, bytes]:
+    """The figures of :data:`STATIC_UNRUN` as PNG bytes, by file name.
+
+    Returns
+    -------
+    dict of str to bytes
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    out = {}
+    for name, draw in (("fig_4_3_filter.png", _fig_4_3), ("fig_4_6_4_7_van_der_pol.png", _fig_4_6)):
+        buffer = io.BytesIO()
+        draw(buffer)
+        out[name] = buffer.getvalue()
+    return out
+
+
+def static_figures(
+    fig_dir: Path,
+    identification: dict[str, dict[str, Any]],
+    rendered: dict[str, bytes] | None = None,
+) -> dict[str, str]:
     """Fig. 4.3 (filters), 4.4 (membership functions), 4.6-4.7 (Van der Pol).
 
     Parameters
@@ -329,22 +363,45 @@ def static_figures(fig_dir: Path, identification: dict[str, dict[str, Any]]) -> 
     identification : dict
         The reproduction's identification records; Fig. 4.4 draws the terms of the
         first one's first FBF input (its ``centres`` and ``sigma``).
+    rendered : dict of str to bytes, optional
+        PNG bytes of figures already drawn, by file name (:func:`render_static_figures`):
+        written as they are.
 
     Returns
     -------
     dict of str to str
         Caption -> file name.
     """
+    rendered = rendered or {}
+    out = {}
+    for name, draw in (
+        ("fig_4_3_filter.png", _fig_4_3),
+        ("fig_4_4_membership.png", lambda target: _fig_4_4(target, identification)),
+        ("fig_4_6_4_7_van_der_pol.png", _fig_4_6),
+    ):
+        if name in rendered:
+            (fig_dir / name).write_bytes(rendered[name])
+        elif name == "fig_4_4_membership.png" and not identification:
+            continue
+        else:
+            draw(fig_dir / name)
+        out[STATIC_FIGURES[name]] = name
+    return out
+
+
+def _fig_4_3(target: Path | io.BytesIO) -> None:
     import matplotlib.pyplot as plt
 
-    out = {}
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     drawn = {}
     for name in ("inverted_pendulum", "cylindrical_robot"):
         tf = plant_spec(name).filter
         drawn.setdefault(filter_title(tf), tf)
     for i, (title, tf) in enumerate(drawn.items()):
-        rep = filter_report(tf)
+        # 8,001 points, not 40,001: python-control steps the response in a Python loop
+        # (0.5 s of CPU less); 1242 of 381,150 pixels differ from the finer curve's, by
+        # at most 4 of 255 (the settling time is computed apart, the same)
+        rep = filter_report(tf, n_grid=8001)
         ax.plot(
             rep.time,
             rep.response,
@@ -357,31 +414,38 @@ def static_figures(fig_dir: Path, identification: dict[str, dict[str, Any]]) -> 
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=LEGEND_PT)
     fig.tight_layout()
-    fig.savefig(fig_dir / "fig_4_3_filter.png", dpi=DPI)
+    fig.savefig(target, dpi=DPI, format="png")
     plt.close(fig)
-    out["Fig. 4.3: the filters' step responses"] = "fig_4_3_filter.png"
-    if identification:
-        key, rec = next(iter(identification.items()))
-        centres, sigma = rec["centres"], rec["sigma"]
-        labels = ["NB", "NS", "ZE", "PS", "PB"] if len(centres) == 5 else None
-        labels = labels or [f"T{i}" for i in range(len(centres))]
-        terms = {lab: Gaussian(c, sigma) for lab, c in zip(labels, centres, strict=True)}
-        fig = plt.figure(figsize=(8.0, 4.4))
-        ax = plot_membership_functions(
-            terms,
-            (min(centres), max(centres)),
-            ax=fig.add_subplot(),
-            xlabel="normalised input z (-)",
-            title=f"Fig. 4.4: the terms of every FBF input ({key})\ncentres "
-            f"{', '.join(f'{c:g}' for c in centres)}, σ = {sigma:g} (exp(-((z - c)/σ)²))",
-        )
-        ax.title.set_fontsize("medium")
-        ax.set_ylabel("membership (-)")
-        ax.legend(loc="upper right", ncol=len(terms), fontsize=LEGEND_PT)
-        ax.figure.tight_layout()
-        ax.figure.savefig(fig_dir / "fig_4_4_membership.png", dpi=DPI)
-        plt.close(ax.figure)
-        out["Fig. 4.4: membership functions of the fitted FBF inputs"] = "fig_4_4_membership.png"
+
+
+def _fig_4_4(target: Path | io.BytesIO, identification: dict[str, dict[str, Any]]) -> None:
+    import matplotlib.pyplot as plt
+
+    key, rec = next(iter(identification.items()))
+    centres, sigma = rec["centres"], rec["sigma"]
+    labels = ["NB", "NS", "ZE", "PS", "PB"] if len(centres) == 5 else None
+    labels = labels or [f"T{i}" for i in range(len(centres))]
+    terms = {lab: Gaussian(c, sigma) for lab, c in zip(labels, centres, strict=True)}
+    fig = plt.figure(figsize=(8.0, 4.4))
+    ax = plot_membership_functions(
+        terms,
+        (min(centres), max(centres)),
+        ax=fig.add_subplot(),
+        xlabel="normalised input z (-)",
+        title=f"Fig. 4.4: the terms of every FBF input ({key})\ncentres "
+        f"{', '.join(f'{c:g}' for c in centres)}, σ = {sigma:g} (exp(-((z - c)/σ)²))",
+    )
+    ax.title.set_fontsize("medium")
+    ax.set_ylabel("membership (-)")
+    ax.legend(loc="upper right", ncol=len(terms), fontsize=LEGEND_PT)
+    ax.figure.tight_layout()
+    ax.figure.savefig(target, dpi=DPI, format="png")
+    plt.close(ax.figure)
+
+
+def _fig_4_6(target: Path | io.BytesIO) -> None:
+    import matplotlib.pyplot as plt
+
     vdp = van_der_pol(a=1.0, b=1.0, c=1.0)
     x0 = [0.0, 2.0]
     Y, X = make_stepper(vdp, 0.01, "cvodes").run(np.zeros((3000, 1)), x0)
@@ -397,7 +461,5 @@ def static_figures(fig_dir: Path, identification: dict[str, dict[str, Any]]) -> 
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(fig_dir / "fig_4_6_4_7_van_der_pol.png", dpi=DPI)
+    fig.savefig(target, dpi=DPI, format="png")
     plt.close(fig)
-    out["Fig. 4.6-4.7: Van der Pol oscillation and phase plane"] = "fig_4_6_4_7_van_der_pol.png"
-    return out
