@@ -30,8 +30,8 @@ __all__ = ["HEAVY_SECONDS", "exclusive", "fit_lock", "heavy_fit"]
 
 HEAVY_SECONDS = 30.0
 """A group that costs more (in :data:`~._lanes.GROUP_SECONDS`' units) is heavy: its
-identification takes the lanes' lock. The robot's groups cost 51-100 (before the
-robot's cheaper fit and RLS), every other group 4-18."""
+identification takes the lanes' lock. The robot's groups cost 48-100 (before the
+robot's cheaper fit and RLS), every other group 4-17."""
 
 
 @contextlib.contextmanager

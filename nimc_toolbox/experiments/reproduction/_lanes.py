@@ -47,24 +47,23 @@ Group = tuple[str, str]
 """(setting, plant): one identification and every run that uses it."""
 
 GROUP_SECONDS: dict[Group, float] = {
-    ("dissertation", "inverted_pendulum"): 4.7,
-    ("dissertation", "pendulum"): 4.8,
-    ("dissertation", "van_der_pol"): 4.2,
-    ("dissertation", "cylindrical_robot"): 50.8,
-    ("realistic", "inverted_pendulum"): 11.3,
-    ("realistic", "pendulum"): 17.5,  # and the noise section
-    ("realistic", "van_der_pol"): 8.9,
-    ("realistic", "cylindrical_robot"): 100.3,
+    ("dissertation", "inverted_pendulum"): 4.1,
+    ("dissertation", "pendulum"): 5.3,
+    ("dissertation", "van_der_pol"): 5.5,
+    ("dissertation", "cylindrical_robot"): 48.3,
+    ("realistic", "inverted_pendulum"): 11.4,
+    ("realistic", "pendulum"): 16.8,  # and the noise section
+    ("realistic", "van_der_pol"): 11.3,
+    ("realistic", "cylindrical_robot"): 99.8,
 }
 """Cost of a group (its identification, runs, ablations and NMPC), the weights of
-:func:`plan_lanes`: CPU seconds of each group less its run figures
-(:data:`FIGURE_SECONDS`); only their ratios matter. The robot's two from the lanes lines
-of one full two-process ``nimc reproduce`` (2026-12-24 15:00, load about 1), the
-others measured group by group after the dissertation setting's single-output runs
-stopped calling the root-finder (load 7-9; scaled by that run's ratio to the lanes
-line, 1.15). Measure them again with ``benchmarks/group_seconds.py`` (from a run's
-printed lanes lines, ``--from-log``, or group by group). A plant not listed counts
-:data:`DEFAULT_SECONDS`, a group's run figures :data:`FIGURE_SECONDS` more."""
+:func:`plan_lanes`: the CPU seconds of each group in one full two-process ``nimc
+reproduce`` (its printed lanes lines, ``Reproduction.lanes``' ``group_cpu_seconds``;
+2026-12-24 15:38, load 7-13 on 2 cores), less its run figures (:data:`FIGURE_SECONDS`);
+only their ratios matter. Measure them again with ``benchmarks/group_seconds.py``
+(``--from-log`` on a run's output, or group by group), e.g. once the robot's groups
+shrink. A plant not listed counts :data:`DEFAULT_SECONDS`, a group's run figures
+:data:`FIGURE_SECONDS` more."""
 
 DEFAULT_SECONDS = 10.0
 FIGURE_SECONDS = 2.5
