@@ -37,7 +37,7 @@ from ..._memory import release_free_memory
 from ...exceptions import ReproductionLaneError
 from ._heavy_lock import HEAVY_SECONDS, heavy_fit
 from ._noise_section import noise_study
-from ._report_figures import render_run_figures
+from ._report_figures import render_run_figures, render_static_figures
 from ._reproduction import Reproduction, reproduce_runs
 from ._specs import DISSERTATION_PLANTS, PlantSpec, plant_names, plant_spec, register_plant
 
@@ -47,20 +47,23 @@ Group = tuple[str, str]
 """(setting, plant): one identification and every run that uses it."""
 
 GROUP_SECONDS: dict[Group, float] = {
-    ("dissertation", "inverted_pendulum"): 5.6,
+    ("dissertation", "inverted_pendulum"): 4.1,
     ("dissertation", "pendulum"): 5.3,
-    ("dissertation", "van_der_pol"): 4.5,
-    ("dissertation", "cylindrical_robot"): 40.2,
-    ("realistic", "inverted_pendulum"): 8.0,
-    ("realistic", "pendulum"): 11.9,  # and the noise section
-    ("realistic", "van_der_pol"): 8.4,
-    ("realistic", "cylindrical_robot"): 71.0,
+    ("dissertation", "van_der_pol"): 5.5,
+    ("dissertation", "cylindrical_robot"): 48.3,
+    ("realistic", "inverted_pendulum"): 11.4,
+    ("realistic", "pendulum"): 16.8,  # and the noise section
+    ("realistic", "van_der_pol"): 11.3,
+    ("realistic", "cylindrical_robot"): 99.8,
 }
 """Cost of a group (its identification, runs, ablations and NMPC), the weights of
 :func:`plan_lanes`: the CPU seconds of each group in one full two-process ``nimc
-reproduce`` (``Reproduction.lanes``' ``group_cpu_seconds``, load 7-9 on 2 cores), less
-its run figures (:data:`FIGURE_SECONDS`); only their ratios matter. A plant not listed
-counts :data:`DEFAULT_SECONDS`, a group's run figures :data:`FIGURE_SECONDS` more."""
+reproduce`` (its printed lanes lines, ``Reproduction.lanes``' ``group_cpu_seconds``;
+2026-12-24 15:38, load 7-13 on 2 cores), less its run figures (:data:`FIGURE_SECONDS`);
+only their ratios matter. Measure them again with ``benchmarks/group_seconds.py``
+(``--from-log`` on a run's output, or group by group), e.g. once the robot's groups
+shrink. A plant not listed counts :data:`DEFAULT_SECONDS`, a group's run figures
+:data:`FIGURE_SECONDS` more."""
 
 DEFAULT_SECONDS = 10.0
 FIGURE_SECONDS = 2.5
@@ -366,6 +369,13 @@ def _run_planned(
                 f"the reproduction's lane of {_names(lanes[0].groups)} (this process) "
                 f"failed: {type(exc).__name__}: {exc}"
             ) from exc
+        static, static_seconds = {}, 0.0
+        if lanes[0].figures and any(r.is_alive() for r in readers) and not failures:
+            # this lane is done, another still runs: the chapter-4 figures that need no
+            # run now, not in the report's serial tail
+            mark = time.perf_counter()
+            static = render_static_figures()
+            static_seconds = time.perf_counter() - mark
         for r in readers:
             r.join()
         if failures:
@@ -376,7 +386,11 @@ def _run_planned(
                 proc.terminate()
             proc.wait()
             proc.stdout.close()
-    return _merge(groups, results, time.perf_counter() - t0)
+    out = _merge(groups, results, time.perf_counter() - t0)
+    out.figures.update(static)
+    if static:
+        out.timings["chapter-4 figures"] = static_seconds
+    return out
 
 
 def _locked(progress: Callable[[str], None], lock: threading.Lock) -> Callable[[str], None]:
