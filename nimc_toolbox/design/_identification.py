@@ -82,7 +82,7 @@ from ..exceptions import (
     ValidationWarning,
 )
 from ..filters import FilterSpec
-from ..fuzzy import PRIORS, FBFRegressor, fit_shared
+from ..fuzzy import LSQ_SOLVERS, PRIORS, FBFRegressor, fit_shared
 from ..plants import Plant, make_stepper
 from ..references import initial_state
 from ..simulation import SimResult, simulate
@@ -206,6 +206,11 @@ class IdentificationRecipe:
         the data at each rule's centre (or zero), in samples. None: eq 2.41-2.42's least
         squares. docs/identification.md: a heater whose fuzzy NIMC runs away on a
         weaker plant without it, and holds with 1.0.
+    solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
+        The least-squares factorisation of the fits (:meth:`FBFRegressor.fit`):
+        "auto" keeps eq 2.41-2.42's minimum-norm rule ("qr") below
+        :data:`~nimc_toolbox.fuzzy.AUTO_CHOLESKY_PARAMS` rules and takes the ridge
+        rule of "cholesky" from there on (the seed robot's 3125 rules).
 
     Raises
     ------
@@ -241,6 +246,7 @@ class IdentificationRecipe:
     validation_floor: float = 1e-4
     ridge: float | str | None = None
     ridge_prior: str = "affine"
+    solver: str = "auto"
 
     @classmethod
     def dissertation(cls, **overrides: Any) -> IdentificationRecipe:
@@ -316,6 +322,10 @@ class IdentificationRecipe:
         if self.ridge_prior not in PRIORS:
             raise InvalidParameterError(
                 f"ridge_prior must be one of {list(PRIORS)}, got {self.ridge_prior!r}"
+            )
+        if self.solver not in LSQ_SOLVERS:
+            raise InvalidParameterError(
+                f"solver must be one of {list(LSQ_SOLVERS)}, got {self.solver!r}"
             )
         for name in ("grow", "validate"):
             if not isinstance(getattr(self, name), bool):
@@ -803,10 +813,12 @@ class _Context:
         for ks in shared.values():
             X = inverse.features(D, ks[0])
             if ridge is None:
-                fit_shared([inverse.models[k] for k in ks], X, U[:, ks])
+                fit_shared([inverse.models[k] for k in ks], X, U[:, ks], solver=recipe.solver)
             else:  # a ridge solves model by model (GCV may choose each its strength)
                 for k in ks:
-                    inverse.models[k].fit(X, U[:, k], ridge=ridge, prior=recipe.ridge_prior)
+                    inverse.models[k].fit(
+                        X, U[:, k], solver=recipe.solver, ridge=ridge, prior=recipe.ridge_prior
+                    )
         fit_rms, rel, cond, rank, cover = [], [], [], [], []
         for k, model in enumerate(inverse.models):
             X = inverse.features(D, k)

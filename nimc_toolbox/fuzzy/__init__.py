@@ -11,12 +11,14 @@ from ._engine import EngineOutput, EngineRule, EngineVariable, FuzzyEngine, Line
 from ._fbf import MAX_FIT_BYTES, FBFRegressor, fit_shared
 from ._labels import term_labels
 from ._least_squares import (
+    AUTO_CHOLESKY_PARAMS,
     LeastSquaresResult,
     batch_least_squares,
     batch_least_squares_shared,
     rls_update,
     windup_message,
 )
+from ._least_squares import SOLVERS as LSQ_SOLVERS
 from ._linguistic import LinguisticVariable, Rule, TermShape
 from ._mamdani import Aggregation, Defuzzifier, MamdaniSystem
 from ._membership import (
@@ -57,6 +59,8 @@ from ._sugeno import SugenoSystem
 from .io import from_fis, from_fll, to_fis, to_fll
 
 __all__ = [
+    "AUTO_CHOLESKY_PARAMS",
+    "LSQ_SOLVERS",
     "MAX_FIT_BYTES",
     "PRIORS",
     "Aggregation",

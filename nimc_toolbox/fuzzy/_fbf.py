@@ -274,7 +274,7 @@ class FBFRegressor:
         X: ArrayLike,
         y: ArrayLike,
         *,
-        solver: str = "qr",
+        solver: str = "auto",
         ridge: float | str | None = None,
         prior: str = "zero",
     ) -> FBFRegressor:
@@ -284,12 +284,19 @@ class FBFRegressor:
         ----------
         X : array_like of shape (n_samples, n_inputs)
         y : array_like of shape (n_samples,)
-        solver : {"qr", "svd"}, default "qr"
+        solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
             The factorisation of the basis matrix
             (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): one QR (its square factor's
             SVD where the data leave rules unexcited), or the first release's SVD of the
-            whole basis matrix. Same solution and rank rule to round-off; "qr" took
-            0.6x the time of "svd" at 125 rules (benchmarks/README.md).
+            whole basis matrix: same minimum-norm solution and rank rule to round-off
+            (eq 2.41-2.42); "qr" took 0.6x the time of "svd" at 125 rules. "cholesky":
+            one Cholesky factor of ``P^T P + mu I``, the ridge solution with ``mu`` the
+            SVD's rank threshold applied to ``P^T P`` (eq 2.41 where the data excite
+            every rule; where they do not, the weakly excited directions are damped
+            instead of eq 2.42's huge minimum-norm consequents), a few seconds where
+            the SVD took 25 s at 3125 rules. "auto": "cholesky" from
+            :data:`~nimc_toolbox.fuzzy.AUTO_CHOLESKY_PARAMS` rules on, else "qr"
+            (benchmarks/README.md, docs/identification_from_data.md).
         ridge : float > 0, "gcv" or None, default None
             Tikhonov term ``ridge * |theta - theta0|^2`` on the consequents
             (:func:`~nimc_toolbox.fuzzy._ridge.ridge_fit`), its strength in the units of
@@ -703,7 +710,7 @@ def _fit_params(model: FBFRegressor) -> str:
 
 @one_blas_thread()
 def fit_shared(
-    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, *, solver: str = "qr"
+    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, *, solver: str = "auto"
 ) -> list[FBFRegressor]:
     """Fit several FBF models on the same inputs at the cost of one factorisation.
 
@@ -718,7 +725,8 @@ def fit_shared(
         Models with equal hyper-parameters (:meth:`~FBFRegressor.get_params`).
     X : array_like of shape (n_samples, n_inputs)
     Y : array_like of shape (n_samples, len(models))
-    solver : {"qr", "svd"}, default "qr"
+    solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
+        As :meth:`FBFRegressor.fit`.
 
     Returns
     -------
@@ -806,7 +814,12 @@ def _fit_models(
             IllConditionedWarning(
                 f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "
                 f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
-                "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
+                + (
+                    "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
+                    if res.solver != "cholesky"
+                    else f"ridge solution with shift {res.shift:.3g} (solver 'cholesky'): "
+                    "the weakly excited directions damped, unexcited rules near zero"
+                )
             ),
             stacklevel=4,  # past fit or fit_shared and one_blas_thread's wrapper
         )

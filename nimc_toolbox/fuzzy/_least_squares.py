@@ -7,8 +7,13 @@ them.
 * :func:`batch_least_squares` solves eq 2.40 through one QR factorisation of ``P``
   (or, ``solver="svd"``, its SVD; never by inverting ``P^T P``): the minimum-norm
   solution, which is eq 2.41 when ``P^T P`` is non-singular and eq 2.42 with the
-  Moore-Penrose pseudo-inverse when it is not. It also returns
-  ``Q = (P^T P + delta I)^-1``, the covariance that seeds RLS, from the same factor.
+  Moore-Penrose pseudo-inverse when it is not. ``solver="cholesky"``
+  (:mod:`._gram_kernel`) factors ``P^T P + mu I`` instead, ``mu`` the SVD's rank
+  threshold applied to ``P^T P``: the ridge solution, eq 2.41 where ``P^T P`` is well
+  conditioned, not eq 2.42's where it is singular, at a fraction of the cost; the
+  default ``"auto"`` takes it from :data:`AUTO_CHOLESKY_PARAMS` parameters on. It also
+  returns ``Q = (P^T P + delta I)^-1``, the covariance that seeds RLS, from the same
+  factor.
   :func:`batch_least_squares_shared` solves several target columns on one regressor
   against one factorisation.
 * :func:`rls_update` is one step of eq 2.51 (eq 2.49 when ``lam == 1``), in place,
@@ -26,13 +31,16 @@ import numpy as np
 from scipy.linalg.blas import ddot, dgemv, dger
 
 from ..exceptions import InvalidParameterError, NonFiniteError, NumericalError, RLSWindupWarning
+from ._gram_kernel import cholesky_kernel
 from ._lstsq_kernels import qr_kernel, svd_kernel
 
 __all__ = [
+    "AUTO_CHOLESKY_PARAMS",
     "SOLVERS",
     "LeastSquaresResult",
     "batch_least_squares",
     "batch_least_squares_shared",
+    "resolve_solver",
     "rls_update",
     "windup_message",
 ]
@@ -45,19 +53,28 @@ class LeastSquaresResult:
     Attributes
     ----------
     theta : numpy.ndarray of shape (n_params,)
-        Minimum-norm least-squares parameters.
+        Least-squares parameters: minimum-norm ("qr", "svd"), or the ridge solution
+        with the shift ``shift`` ("cholesky").
     Q : numpy.ndarray of shape (n_params, n_params)
-        ``(P^T P + delta I)^-1``, symmetric positive definite.
+        ``(P^T P + delta I)^-1``, symmetric positive definite ("cholesky":
+        ``max(delta, shift)`` in place of ``delta``).
     rank : int
-        Numerical rank of ``P`` (singular values above ``max(P.shape) * eps * s_max``).
+        Numerical rank of ``P``: singular values above ``max(P.shape) * eps * s_max``
+        ("qr", "svd"); eigenvalues of ``P^T P`` above ``shift`` ("cholesky").
     cond : float
-        Condition number of ``P^T P``, ``(s_max / s_min)**2``; ``inf`` when rank-deficient.
+        Condition number of ``P^T P``, ``(s_max / s_min)**2`` (a 1-norm estimate for
+        "cholesky"); ``inf`` when rank-deficient.
         Persistent excitation (a finite, moderate ``cond``) decides whether the fit means
         anything beyond the data it was fitted on.
     singular_values : numpy.ndarray of shape (min(n_samples, n_params),)
-        Singular values of ``P`` in decreasing order.
+        Singular values of ``P`` in decreasing order; empty for "cholesky" (it computes
+        none).
     residual_rms : float
         Root-mean-square of ``y - P @ theta``.
+    solver : str
+        The factorisation used ("auto" resolved, :func:`resolve_solver`).
+    shift : float
+        The ridge ``mu`` added to ``P^T P`` for theta ("cholesky"; 0 otherwise).
     """
 
     theta: np.ndarray
@@ -66,10 +83,48 @@ class LeastSquaresResult:
     cond: float
     singular_values: np.ndarray
     residual_rms: float
+    solver: str = "qr"
+    shift: float = 0.0
 
 
-SOLVERS = ("qr", "svd")
-"""The factorisations :func:`batch_least_squares` can use (see :mod:`._lstsq_kernels`)."""
+SOLVERS = ("auto", "qr", "svd", "cholesky")
+"""The factorisations :func:`batch_least_squares` can use (:mod:`._lstsq_kernels`,
+:mod:`._gram_kernel`); "auto" is :func:`resolve_solver`'s choice."""
+
+AUTO_CHOLESKY_PARAMS = 1000
+"""From this many parameters on, ``solver="auto"`` is "cholesky" (below it "qr").
+
+There the data are sparse per parameter (:func:`~nimc_toolbox.design.default_samples`
+gives two samples per rule beyond 1000 rules) and the seed robot's 3125-rule fits are
+rank-deficient, where "qr" pays the SVD of its square factor (21 s of a 28 s fit,
+one BLAS thread) to keep eq 2.42's minimum-norm rule; "cholesky" costs a few seconds
+(benchmarks/README.md). Below it the fits are cheap and keep eq 2.41-2.42 exactly."""
+
+
+def resolve_solver(solver: str, n_params: int) -> str:
+    """The factorisation ``solver`` names for ``n_params`` parameters ("auto" resolved).
+
+    Parameters
+    ----------
+    solver : {"auto", "qr", "svd", "cholesky"}
+    n_params : int
+
+    Returns
+    -------
+    str
+        "cholesky" for "auto" with ``n_params >= AUTO_CHOLESKY_PARAMS``, "qr" for
+        "auto" below it, else ``solver``.
+
+    Raises
+    ------
+    InvalidParameterError
+        For a ``solver`` not in :data:`SOLVERS`.
+    """
+    if solver not in SOLVERS:
+        raise InvalidParameterError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    if solver == "auto":
+        return "cholesky" if n_params >= AUTO_CHOLESKY_PARAMS else "qr"
+    return solver
 
 
 def _check_finite(name: str, arr: np.ndarray) -> None:
@@ -79,7 +134,7 @@ def _check_finite(name: str, arr: np.ndarray) -> None:
 
 
 def batch_least_squares_shared(
-    P: np.ndarray, Y: np.ndarray, delta: float, *, solver: str = "qr"
+    P: np.ndarray, Y: np.ndarray, delta: float, *, solver: str = "auto"
 ) -> tuple[LeastSquaresResult, ...]:
     """Batch least squares of several target columns on one regressor, one factorisation.
 
@@ -95,10 +150,16 @@ def batch_least_squares_shared(
         One column of targets (eq 2.35) per output.
     delta : float
         Ridge added to ``P^T P`` for ``Q`` only.
-    solver : {"qr", "svd"}, default "qr"
+    solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
         "qr": one Householder QR of ``P``, then the square factor ``R`` only (its SVD
         where ``P`` is rank-deficient); "svd": the SVD of ``P`` itself (the first
-        release). Both keep the minimum-norm solution with the same rank rule.
+        release). Both keep the minimum-norm solution with the same rank rule (eq
+        2.41-2.42). "cholesky": the Cholesky factor of ``P^T P + mu I``, theta the
+        ridge solution with the shift ``mu = max(n, L) * eps * s_max^2``
+        (:mod:`~nimc_toolbox.fuzzy._gram_kernel`: eq 2.41 to within ``mu / s_min^2``
+        where ``P^T P`` is well conditioned; where it is singular the directions of
+        ``P`` with ``s^2`` below about ``mu`` are damped rather than kept). "auto":
+        "cholesky" from :data:`AUTO_CHOLESKY_PARAMS` parameters on, else "qr".
 
     Returns
     -------
@@ -122,7 +183,7 @@ def shared_from_basis(
     Y: np.ndarray,
     delta: float,
     *,
-    solver: str = "qr",
+    solver: str = "auto",
     rebuild: bool = False,
 ) -> tuple[tuple[LeastSquaresResult, ...], np.ndarray]:
     """:func:`batch_least_squares_shared` on the regressor ``basis()`` returns, and that ``P``.
@@ -139,7 +200,7 @@ def shared_from_basis(
         ``basis()`` returns the regressor matrix, of shape (n_samples, n_params).
     Y : numpy.ndarray of shape (n_samples, n_outputs)
     delta : float
-    solver : {"qr", "svd"}, default "qr"
+    solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
     rebuild : bool, default False
         Drop ``P`` during the factorisation and call ``basis`` again after it.
 
@@ -154,8 +215,7 @@ def shared_from_basis(
         The results, and ``P`` (of shape (n_samples, n_params)).
     """
     P = basis()
-    if solver not in SOLVERS:
-        raise InvalidParameterError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    solver = resolve_solver(solver, P.shape[1] if P.ndim == 2 else 0)
     if Y.ndim != 2 or Y.shape[0] != P.shape[0]:
         raise InvalidParameterError(
             f"Y must have shape ({P.shape[0]}, n_outputs) to match P, got {Y.shape}"
@@ -163,6 +223,8 @@ def shared_from_basis(
     _check_finite("P", P)
     _check_finite("y" if Y.shape[1] == 1 else "Y", Y)
     n, L = P.shape
+    if solver == "cholesky":
+        return _cholesky_results(P, Y, delta), P
     kernel = qr_kernel if solver == "qr" else svd_kernel
     try:
         if rebuild and solver == "qr" and n >= L:
@@ -189,16 +251,41 @@ def shared_from_basis(
             cond=cond,
             singular_values=s,
             residual_rms=float(rms[j]),
+            solver=solver,
         )
         for j in range(k)
     )
     return results, P
 
 
+def _cholesky_results(P: np.ndarray, Y: np.ndarray, delta: float) -> tuple[LeastSquaresResult, ...]:
+    """:func:`shared_from_basis`'s results by :func:`~._gram_kernel.cholesky_kernel`."""
+    try:
+        theta, Q, rank, cond, mu = cholesky_kernel(P, Y, delta)
+    except np.linalg.LinAlgError as err:
+        raise NumericalError(f"least squares failed (cholesky): {err}") from None
+    resid = Y - P @ theta
+    rms = np.sqrt(np.mean(resid * resid, axis=0)) if P.shape[0] else np.zeros(Y.shape[1])
+    k = Y.shape[1]
+    return tuple(
+        LeastSquaresResult(
+            theta=np.ascontiguousarray(theta[:, j]),
+            Q=Q if j == k - 1 else Q.copy(),
+            rank=rank,
+            cond=cond,
+            singular_values=np.empty(0),
+            residual_rms=float(rms[j]),
+            solver="cholesky",
+            shift=mu,
+        )
+        for j in range(k)
+    )
+
+
 def batch_least_squares(
-    P: np.ndarray, y: np.ndarray, delta: float, *, solver: str = "qr"
+    P: np.ndarray, y: np.ndarray, delta: float, *, solver: str = "auto"
 ) -> LeastSquaresResult:
-    """Batch least squares (eq 2.40-2.42), minimum-norm, with the RLS seed covariance.
+    """Batch least squares (eq 2.40-2.42), with the RLS seed covariance.
 
     Parameters
     ----------
@@ -209,8 +296,8 @@ def batch_least_squares(
     delta : float
         Ridge added to ``P^T P`` for ``Q`` only (``theta`` is not regularised); > 0 keeps
         ``Q`` finite when rules outnumber samples or some rules never fire.
-    solver : {"qr", "svd"}, default "qr"
-        The factorisation (see :func:`batch_least_squares_shared`).
+    solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
+        The factorisation and its rank rule (see :func:`batch_least_squares_shared`).
 
     Returns
     -------
