@@ -23,7 +23,7 @@ plant or the filter, see docs/identification.md for the measurement behind each)
    the measured outputs; for the robust one the mid-interval state and mean highest
    derivative of the model's states. The applied inputs are the targets.
 5. **Fit.** One FBF expansion per plant input (``n_mf`` Gaussians per feature, eq 2.16
-   width ``sigma``) by batch least squares; fit error and cond(P^T P) are reported.
+   width ``sigma``) by batch least squares (``solver``); fit error, cond(P^T P) reported.
 6. **Samples from coverage.** The run lasts at least ``min_steps`` reference steps and
    :func:`default_samples` (six samples per rule up to 1000 rules, two beyond); while a
    fewer than ``min_covered`` (80 %) of the rules have a support (effective samples,
@@ -35,14 +35,12 @@ plant or the filter, see docs/identification.md for the measurement behind each)
    within 10x the exact inverse's normalised MSE or below 1e-4. On failure the
    identification is refined within ``refine`` attempts (twice the samples, the same data
    with a ridge of :data:`REFINE_RIDGE` if the fit had none, then one and two more terms
-   per feature) and the best-validated model is returned with every
-   attempt recorded; a model whose validation diverged raises
-   :class:`~nimc_toolbox.exceptions.IdentificationError`.
+   per feature) and the best-validated model is returned with every attempt recorded; a
+   model whose validation diverged raises :class:`~nimc_toolbox.exceptions.IdentificationError`.
 
 :meth:`IdentificationRecipe.dissertation` is the first release's fixed recipe, which
-``nimc reproduce`` uses: dt 0.01 s, holds of 0.5-2 s, :func:`default_samples` samples,
-the region twice the operating range, no growth and no refinement (the validation is
-measured and reported).
+``nimc reproduce`` uses: dt 0.01 s, holds of 0.5-2 s, :func:`default_samples` samples, the
+region twice the operating range, no growth and no refinement (validation measured).
 
 Samples (the measurements behind :func:`default_samples`): the seed used 300 for its
 pendulum models (125 rules); with 300 samples and the seed's 1.5 s filter the inverted
@@ -207,10 +205,7 @@ class IdentificationRecipe:
         squares. docs/identification.md: a heater whose fuzzy NIMC runs away on a
         weaker plant without it, and holds with 1.0.
     solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
-        The least-squares factorisation of the fits (:meth:`FBFRegressor.fit`):
-        "auto" keeps eq 2.41-2.42's minimum-norm rule ("qr") below
-        :data:`~nimc_toolbox.fuzzy.AUTO_CHOLESKY_PARAMS` rules and takes the ridge
-        rule of "cholesky" from there on (the seed robot's 3125 rules).
+        The fits' least squares (:meth:`FBFRegressor.fit`; "qr": eq 2.42 as written).
 
     Raises
     ------
@@ -232,8 +227,6 @@ class IdentificationRecipe:
     margin: float = 0.1
     random_state: int = 0
     region: tuple[tuple[float, float], ...] | None = None
-    """Output region the training data span, one (low, high) per output (or one pair
-    for all); default the plant's operating range times ``amplitude_scale``."""
     min_steps: int = 16
     min_support: float = 1.0
     min_covered: float = 0.8
@@ -319,14 +312,11 @@ class IdentificationRecipe:
             raise InvalidParameterError(f"min_support must be >= 0, got {self.min_support!r}")
         if self.ridge is not None and self.ridge != "gcv":
             check_positive(self.ridge, "ridge")
-        if self.ridge_prior not in PRIORS:
-            raise InvalidParameterError(
-                f"ridge_prior must be one of {list(PRIORS)}, got {self.ridge_prior!r}"
-            )
-        if self.solver not in LSQ_SOLVERS:
-            raise InvalidParameterError(
-                f"solver must be one of {list(LSQ_SOLVERS)}, got {self.solver!r}"
-            )
+        for name, choices in (("ridge_prior", PRIORS), ("solver", LSQ_SOLVERS)):
+            if getattr(self, name) not in choices:
+                raise InvalidParameterError(
+                    f"{name} must be one of {list(choices)}, got {getattr(self, name)!r}"
+                )
         for name in ("grow", "validate"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameterError(
@@ -807,6 +797,7 @@ class _Context:
             self.structure,
             operating_range=plant.operating_range,
         )
+        how = {"solver": recipe.solver, "prior": recipe.ridge_prior}
         shared: dict[tuple, list[int]] = {}  # models on the same features share a factor
         for k, s in enumerate(inverse.structure):
             shared.setdefault(tuple(s), []).append(k)
@@ -816,9 +807,7 @@ class _Context:
                 fit_shared([inverse.models[k] for k in ks], X, U[:, ks], solver=recipe.solver)
             else:  # a ridge solves model by model (GCV may choose each its strength)
                 for k in ks:
-                    inverse.models[k].fit(
-                        X, U[:, k], solver=recipe.solver, ridge=ridge, prior=recipe.ridge_prior
-                    )
+                    inverse.models[k].fit(X, U[:, k], ridge=ridge, **how)
         fit_rms, rel, cond, rank, cover = [], [], [], [], []
         for k, model in enumerate(inverse.models):
             X = inverse.features(D, k)

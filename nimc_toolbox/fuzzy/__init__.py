@@ -12,13 +12,13 @@ from ._fbf import MAX_FIT_BYTES, FBFRegressor, fit_shared
 from ._labels import term_labels
 from ._least_squares import (
     AUTO_CHOLESKY_PARAMS,
+    LSQ_SOLVERS,
     LeastSquaresResult,
     batch_least_squares,
     batch_least_squares_shared,
     rls_update,
     windup_message,
 )
-from ._least_squares import SOLVERS as LSQ_SOLVERS
 from ._linguistic import LinguisticVariable, Rule, TermShape
 from ._mamdani import Aggregation, Defuzzifier, MamdaniSystem
 from ._membership import (

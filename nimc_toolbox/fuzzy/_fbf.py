@@ -40,7 +40,7 @@ from ._fbf_setup import (
     validated_params,
 )
 from ._labels import term_labels
-from ._least_squares import SOLVERS, rls_update, shared_from_basis
+from ._least_squares import SOLVERS, deficient_note, rls_update, shared_from_basis
 from ._plotting import plot_fbf_membership, plot_fbf_surface
 from ._ridge import PRIORS, affine_prior, ridge_fit, rule_centres
 
@@ -285,18 +285,13 @@ class FBFRegressor:
         X : array_like of shape (n_samples, n_inputs)
         y : array_like of shape (n_samples,)
         solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
-            The factorisation of the basis matrix
-            (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): one QR (its square factor's
-            SVD where the data leave rules unexcited), or the first release's SVD of the
-            whole basis matrix: same minimum-norm solution and rank rule to round-off
-            (eq 2.41-2.42); "qr" took 0.6x the time of "svd" at 125 rules. "cholesky":
-            one Cholesky factor of ``P^T P + mu I``, the ridge solution with ``mu`` the
-            SVD's rank threshold applied to ``P^T P`` (eq 2.41 where the data excite
-            every rule; where they do not, the weakly excited directions are damped
-            instead of eq 2.42's huge minimum-norm consequents), a few seconds where
-            the SVD took 25 s at 3125 rules. "auto": "cholesky" from
-            :data:`~nimc_toolbox.fuzzy.AUTO_CHOLESKY_PARAMS` rules on, else "qr"
-            (benchmarks/README.md, docs/identification_from_data.md).
+            The factorisation (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): "qr"
+            (one QR, its square factor's SVD where rules are unexcited) and "svd" (the
+            first release's) give eq 2.41-2.42's minimum-norm solution; "cholesky" the
+            ridge solution at the rounding of ``P^T P`` (weakly excited directions
+            damped, a few seconds where "qr" took 25 s at 3125 rules); "auto" is
+            "cholesky" from :data:`~nimc_toolbox.fuzzy.AUTO_CHOLESKY_PARAMS` rules on,
+            else "qr" (docs/differences.md, benchmarks/README.md).
         ridge : float > 0, "gcv" or None, default None
             Tikhonov term ``ridge * |theta - theta0|^2`` on the consequents
             (:func:`~nimc_toolbox.fuzzy._ridge.ridge_fit`), its strength in the units of
@@ -814,12 +809,7 @@ def _fit_models(
             IllConditionedWarning(
                 f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "
                 f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
-                + (
-                    "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
-                    if res.solver != "cholesky"
-                    else f"ridge solution with shift {res.shift:.3g} (solver 'cholesky'): "
-                    "the weakly excited directions damped, unexcited rules near zero"
-                )
+                + deficient_note(res)
             ),
             stacklevel=4,  # past fit or fit_shared and one_blas_thread's wrapper
         )

@@ -22,8 +22,8 @@ solution to within ``mu / s_min^2`` (relative) plus round-off; where it is singu
 it is not eq 2.42's pseudo-inverse solution: the directions the data excite between
 the two thresholds are dropped (the seed robot's realistic fit: rank 2903 by the SVD's
 rule, 1204 by this one, theta norm 7.3e4 against 2.0e10, the training residual 1.0e-3
-of the targets' RMS against 7.2e-4). docs/identification_from_data.md compares the two
-rules on the robot.
+of the targets' RMS against 7.2e-4). docs/differences.md compares the two rules on the
+robot's rows of ``nimc reproduce``.
 
 Cost: the Gram product (``n L^2`` flops), two Cholesky factorisations and the LDL^T of
 ``L x L`` matrices (``L^3 / 3`` each) and the inverse (``2 L^3 / 3``), all level-3

@@ -36,10 +36,12 @@ from ._lstsq_kernels import qr_kernel, svd_kernel
 
 __all__ = [
     "AUTO_CHOLESKY_PARAMS",
+    "LSQ_SOLVERS",
     "SOLVERS",
     "LeastSquaresResult",
     "batch_least_squares",
     "batch_least_squares_shared",
+    "deficient_note",
     "resolve_solver",
     "rls_update",
     "windup_message",
@@ -91,6 +93,10 @@ SOLVERS = ("auto", "qr", "svd", "cholesky")
 """The factorisations :func:`batch_least_squares` can use (:mod:`._lstsq_kernels`,
 :mod:`._gram_kernel`); "auto" is :func:`resolve_solver`'s choice."""
 
+LSQ_SOLVERS = SOLVERS
+"""The ``solver`` choices of the batch fits, ("auto", "qr", "svd", "cholesky") (the
+package face's name of this module's :data:`SOLVERS`)."""
+
 AUTO_CHOLESKY_PARAMS = 1000
 """From this many parameters on, ``solver="auto"`` is "cholesky" (below it "qr").
 
@@ -99,6 +105,25 @@ gives two samples per rule beyond 1000 rules) and the seed robot's 3125-rule fit
 rank-deficient, where "qr" pays the SVD of its square factor (21 s of a 28 s fit,
 one BLAS thread) to keep eq 2.42's minimum-norm rule; "cholesky" costs a few seconds
 (benchmarks/README.md). Below it the fits are cheap and keep eq 2.41-2.42 exactly."""
+
+
+def deficient_note(result: LeastSquaresResult) -> str:
+    """What a rank-deficient fit's parameters are, by its solver (for warnings).
+
+    Parameters
+    ----------
+    result : LeastSquaresResult
+
+    Returns
+    -------
+    str
+    """
+    if result.solver == "cholesky":
+        return (
+            f"ridge solution with shift {result.shift:.3g} (solver 'cholesky'): "
+            "weakly excited directions damped"
+        )
+    return "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
 
 
 def resolve_solver(solver: str, n_params: int) -> str:

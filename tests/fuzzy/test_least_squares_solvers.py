@@ -136,8 +136,8 @@ def test_shared_outputs_equal_separate_fits_with_their_own_covariance(case):
 
 def test_bad_solver_and_shapes_are_refused():
     P, y = _full_rank()
-    with pytest.raises(InvalidParameterError, match=r"solver must be one of \['qr', 'svd'\]"):
-        batch_least_squares(P, y, DELTA, solver="cholesky")
+    with pytest.raises(InvalidParameterError, match=r"solver must be one of \['auto', 'qr', "):
+        batch_least_squares(P, y, DELTA, solver="lu")
     with pytest.raises(InvalidParameterError, match=r"Y must have shape \(300, n_outputs\)"):
         batch_least_squares_shared(P, y[:10, None], DELTA)
     Y = np.column_stack([y, y])
