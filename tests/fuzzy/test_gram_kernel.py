@@ -212,3 +212,34 @@ def test_a_large_fbf_fit_defaults_to_cholesky_and_says_so():
     np.testing.assert_array_equal(model.theta_, twin.theta_)
     assert model.rank_ == twin.rank_ < model.n_rules_
     assert model.fit_residual_rms_ < 1e-3 * np.abs(y).max()
+
+
+def test_the_recipe_solver_reaches_the_fit(monkeypatch):
+    import nimc_toolbox.design._identification as identification
+    from nimc_toolbox.design import identify
+    from nimc_toolbox.filters import design_filter
+    from nimc_toolbox.plants import Plant
+
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def spy(models, X, Y, *, solver):
+        seen.append(solver)
+        raise Stop
+
+    monkeypatch.setattr(identification, "fit_shared", spy)
+    tank = Plant(  # a level in centimetres over minutes: h' = -h / 3 + 2 u
+        lambda d, u, p: d[1] + d[0] / 3.0 - 2.0 * u[0],
+        order=1,
+        outputs=["h"],
+        inputs=["u"],
+        parameters={},
+        operating_range=[(10.0, 30.0)],
+        input_range=[(0.0, 20.0)],
+    )
+    recipe = IdentificationRecipe(solver="svd", n_samples=200, validate=False)
+    with pytest.raises(Stop):
+        identify(tank, design_filter(2.0, order=1), recipe)
+    assert seen == ["svd"]
