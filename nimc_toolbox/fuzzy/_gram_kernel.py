@@ -6,7 +6,7 @@ The rule, for a regressor ``P`` (n x L) and targets ``Y``::
     mu    = max(n, L) * eps * g_max                 (g_max: the largest eigenvalue of G)
     theta = (G + mu I)^-1 P^T Y                     (Cholesky of G + mu I, refined)
     Q     = (G + max(delta, mu) I)^-1               (Cholesky of G + delta I; the RLS seed)
-    rank  = number of eigenvalues of G above mu     (inertia of G - mu I, LDL^T)
+    rank  = the eigenvalues of G above mu           (pivoted Cholesky of G, tolerance mu)
 
 ``mu`` is the SVD rule's threshold ``max(n, L) * eps * s_max`` (numpy's
 ``matrix_rank``, :mod:`._lstsq_kernels`) applied to the matrix this solver factors, ``G``,
@@ -25,15 +25,14 @@ rule, 1204 by this one, theta norm 7.3e4 against 2.0e10, the training residual 1
 of the targets' RMS against 7.2e-4). docs/differences.md compares the two rules on the
 robot's rows of ``nimc reproduce``.
 
-Cost: the Gram product (``n L^2`` flops), two Cholesky factorisations and the LDL^T of
-``L x L`` matrices (``L^3 / 3`` each) and the inverse (``2 L^3 / 3``), all level-3
-BLAS: no bidiagonal reduction and no ``n x L`` orthogonal factor. On the robot's
-6250 x 3125 fit this replaces the QR (4.1 s) and the SVD of ``R`` (21 s) by a few
-seconds (benchmarks/README.md, "Batch least-squares fit").
-
-The inertia (Sylvester's law: ``G - mu I = L D L^T`` has as many negative eigenvalues
-as ``D``, LAPACK's ``dsytrf`` with Bunch-Kaufman pivoting) counts the eigenvalues
-above ``mu`` exactly up to the rounding of ``G``, without computing them.
+Cost: the Gram product (``n L^2`` flops), two Cholesky factorisations of ``L x L``
+matrices (``L^3 / 3`` each), a pivoted one stopped at the rank, and the inverse
+(``4 L^3 / 3``), all level-3 BLAS: no bidiagonal reduction and no ``n x L`` orthogonal
+factor. On the robot's 6250 x 3125 fit this replaces the QR (4.1 s) and the SVD of
+``R`` (21 s) by a few seconds (benchmarks/README.md, "Batch least-squares fit"). The
+exact count of eigenvalues above ``mu`` (the inertia of ``G - mu I`` by ``dsytrf``,
+Sylvester's law) was measured and not used: 2.8-7.3 s there against 0.9 s, for 1204
+against the pivoted Cholesky's 1202.
 """
 
 from __future__ import annotations
@@ -110,30 +109,27 @@ def _largest_eigenvalue(G: np.ndarray) -> float:
     return max(lam, float(G.diagonal().max()))
 
 
-def _shifted(G: np.ndarray, shift: float) -> np.ndarray:
-    A = np.array(G, order="F")
-    A[np.diag_indices(A.shape[0])] += shift
-    return A
+def _cholesky(G: np.ndarray, shift: float) -> np.ndarray | None:
+    """``U`` (upper, Fortran-ordered) with ``U^T U = G + shift I``, or None if not definite.
 
-
-Factor = tuple[np.ndarray, np.ndarray]
-"""(U upper triangular, p): ``(G + shift I)[p][:, p] = U^T U`` (``p`` 0-based)."""
-
-
-def _cholesky(G: np.ndarray, shift: float) -> Factor | None:
-    """The pivoted Cholesky factor of ``G + shift I``, or None where it is not positive definite.
-
-    LAPACK's ``dpstrf`` (level-3, and faster than ``dpotrf`` one thread at 3125 rules,
-    measured). In exact arithmetic every pivot of ``G + shift I`` is at least ``shift``
-    (``G`` positive semi-definite); a pivot below ``shift / 2`` means the rounding of
-    ``G`` exceeds the shift, and None is returned.
+    numpy's ``cholesky`` on the lower triangle of ``G^T`` (``G``'s upper triangle): its
+    OpenBLAS ``dpotrf`` took 0.6 s on the robot's 3125 x 3125 Gram matrix, one thread,
+    where scipy's took 1.1-2.6 s and scipy's pivoted ``dpstrf`` 1.4-1.8 s (same machine,
+    load 8-9; the two libraries bundle different OpenBLAS builds). In exact arithmetic
+    every pivot ``U_kk^2`` of ``G + shift I`` is at least ``shift`` (a Schur complement of
+    a matrix >= shift I); a pivot below ``shift / 2`` means the rounding of ``G`` exceeds
+    the shift, and None is returned, as for a factorisation that fails.
     """
-    U, piv, rank, info = lapack.dpstrf(_shifted(G, shift), tol=0.5 * shift, lower=0)
-    if info < 0:
-        raise LinAlgError(f"pivoted Cholesky factorisation failed (dpstrf info {info})")
-    if rank < G.shape[0]:
+    A = G.T.copy()  # C-ordered; its lower triangle holds G's upper one (the rest is unread)
+    A[np.diag_indices(A.shape[0])] += shift
+    try:
+        C = np.linalg.cholesky(A)  # lower, C-ordered: A = C C^T
+    except np.linalg.LinAlgError:
         return None
-    return U, piv - 1  # U's lower triangle is G's (zero): LAPACK reads the upper only
+    del A
+    if C.size and float(C.diagonal().min()) ** 2 < 0.5 * shift:
+        return None
+    return C.T  # upper and Fortran-ordered, a view: LAPACK reads it without a copy
 
 
 def _rank_above(G: np.ndarray, mu: float) -> int:
@@ -151,31 +147,24 @@ def _rank_above(G: np.ndarray, mu: float) -> int:
     return int(rank)
 
 
-def _solve(factor: Factor, B: np.ndarray) -> np.ndarray:
-    U, p = factor
-    z, info = lapack.dpotrs(U, B[p], lower=0)
+def _solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
+    z, info = lapack.dpotrs(U, B, lower=0)
     if info != 0:
         raise LinAlgError(f"solving with the Cholesky factor failed (dpotrs info {info})")
-    theta = np.empty_like(z)
-    theta[p] = z
-    return theta
+    return z
 
 
-def _inverse(factor: Factor) -> np.ndarray:
-    """``(G + shift I)^-1`` from its pivoted Cholesky factor, exactly symmetric.
+def _inverse(U: np.ndarray) -> np.ndarray:
+    """``(U^T U)^-1`` from the upper Cholesky factor ``U``, exactly symmetric.
 
-    ``X = U^-1`` (``dtrtri``) with its rows put back in ``G``'s order, then ``X X^T``
-    (``dsyrk``): the inverse needs no permuted copy of an ``L x L`` matrix.
+    ``X = U^-1`` (LAPACK ``dtrtri``), then ``X X^T`` by numpy's matmul (its OpenBLAS
+    ``dsyrk``: 1.15 s on the robot's 3125 x 3125 factor against 1.4-1.65 s for scipy's).
     """
-    U, p = factor
     X, info = lapack.dtrtri(U, lower=0)
     if info != 0:
         raise LinAlgError(f"inverting the Cholesky factor failed (dtrtri info {info})")
-    X = np.asfortranarray(X[np.argsort(p)])
-    Q = blas.dsyrk(1.0, X, trans=0, lower=0)  # upper triangle of X X^T
+    upper = np.triu(X @ X.T)
     del X
-    upper = np.triu(Q)
-    del Q
     return upper + np.triu(upper, 1).T
 
 
@@ -232,10 +221,11 @@ def cholesky_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> GramFit:
     cond = math.inf
     if rank == L and L:
         anorm = float(np.abs(np.triu(G) + np.triu(G, 1).T).sum(axis=0).max()) + mu
-        rcond, info = lapack.dpocon(C[0], anorm)  # upper triangle (uplo "U")
+        rcond, info = lapack.dpocon(C, anorm)  # upper triangle (uplo "U")
         cond = 1.0 / float(rcond) if info == 0 and rcond > 0 else math.inf
     q_shift = max(delta, mu)
     if q_shift != mu:
+        C = None  # theta's factor freed before the covariance's is made
         C = _cholesky(G, q_shift)
         if C is None:
             raise LinAlgError(f"P^T P + delta I is not positive definite (delta = {q_shift:.3g})")

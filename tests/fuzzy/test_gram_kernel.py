@@ -171,6 +171,18 @@ def test_a_failing_factorisation_is_a_numerical_error(monkeypatch):
         batch_least_squares(P, y, DELTA, solver="cholesky")
 
 
+def test_a_pivot_below_half_the_shift_is_a_failed_factorisation():
+    """Exactly, G + shift I has pivots >= shift for G >= 0; rounding beyond it is refused."""
+    shift = 1e-6
+    Vq, _ = np.linalg.qr(np.random.default_rng(16).standard_normal((6, 6)))
+    G = (Vq * np.array([3.0, 2.0, 1.0, 0.5, 0.1, -0.9 * shift])) @ Vq.T  # one eig -0.9 shift
+    assert gram._cholesky(np.triu(G), shift) is None  # pivots positive, the last < shift/2
+    G[np.diag_indices(6)] += shift  # now >= 0.1 shift ... PSD: accepted
+    U = gram._cholesky(np.triu(G), shift)
+    assert U is not None
+    np.testing.assert_allclose(U.T @ U, G + shift * np.eye(6), rtol=0, atol=1e-13)
+
+
 def test_bad_input_is_refused_by_name():
     P, y = _full_rank()
     with pytest.raises(InvalidParameterError, match=r"solver must be one of .*got 'chol'"):
