@@ -40,7 +40,7 @@ from ._fbf_setup import (
     validated_params,
 )
 from ._labels import term_labels
-from ._least_squares import SOLVERS, rls_update, shared_from_basis
+from ._least_squares import SOLVERS, deficient_note, rls_update, shared_from_basis
 from ._plotting import plot_fbf_membership, plot_fbf_surface
 from ._ridge import PRIORS, affine_prior, ridge_fit, rule_centres
 
@@ -274,7 +274,7 @@ class FBFRegressor:
         X: ArrayLike,
         y: ArrayLike,
         *,
-        solver: str = "qr",
+        solver: str = "auto",
         ridge: float | str | None = None,
         prior: str = "zero",
     ) -> FBFRegressor:
@@ -284,12 +284,14 @@ class FBFRegressor:
         ----------
         X : array_like of shape (n_samples, n_inputs)
         y : array_like of shape (n_samples,)
-        solver : {"qr", "svd"}, default "qr"
-            The factorisation of the basis matrix
-            (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): one QR (its square factor's
-            SVD where the data leave rules unexcited), or the first release's SVD of the
-            whole basis matrix. Same solution and rank rule to round-off; "qr" took
-            0.6x the time of "svd" at 125 rules (benchmarks/README.md).
+        solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
+            The factorisation (:func:`~nimc_toolbox.fuzzy.batch_least_squares`): "qr"
+            (one QR, its square factor's SVD where rules are unexcited) and "svd" (the
+            first release's) give eq 2.41-2.42's minimum-norm solution; "cholesky" the
+            ridge solution at the rounding of ``P^T P`` (weakly excited directions
+            damped, a few seconds where "qr" took 25 s at 3125 rules); "auto" is
+            "cholesky" from :data:`~nimc_toolbox.fuzzy.AUTO_CHOLESKY_PARAMS` rules on,
+            else "qr" (docs/differences.md, benchmarks/README.md).
         ridge : float > 0, "gcv" or None, default None
             Tikhonov term ``ridge * |theta - theta0|^2`` on the consequents
             (:func:`~nimc_toolbox.fuzzy._ridge.ridge_fit`), its strength in the units of
@@ -703,7 +705,7 @@ def _fit_params(model: FBFRegressor) -> str:
 
 @one_blas_thread()
 def fit_shared(
-    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, *, solver: str = "qr"
+    models: Sequence[FBFRegressor], X: ArrayLike, Y: ArrayLike, *, solver: str = "auto"
 ) -> list[FBFRegressor]:
     """Fit several FBF models on the same inputs at the cost of one factorisation.
 
@@ -718,7 +720,8 @@ def fit_shared(
         Models with equal hyper-parameters (:meth:`~FBFRegressor.get_params`).
     X : array_like of shape (n_samples, n_inputs)
     Y : array_like of shape (n_samples, len(models))
-    solver : {"qr", "svd"}, default "qr"
+    solver : {"auto", "qr", "svd", "cholesky"}, default "auto"
+        As :meth:`FBFRegressor.fit`.
 
     Returns
     -------
@@ -806,7 +809,7 @@ def _fit_models(
             IllConditionedWarning(
                 f"FBFRegressor.fit: the {X.shape[0]} samples excite only rank {res.rank} "
                 f"of the {state['n_rules_']} rules (cond(P^T P) = inf); the fit is the "
-                "minimum-norm solution (eq 2.42): exact on the data, arbitrary elsewhere"
+                + deficient_note(res)
             ),
             stacklevel=4,  # past fit or fit_shared and one_blas_thread's wrapper
         )
