@@ -23,9 +23,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.blas import ddot, dgemv, dger
+from scipy.linalg.blas import ddot, dger
 
 from ..exceptions import InvalidParameterError, NonFiniteError, NumericalError, RLSWindupWarning
+from . import _rls_kernels
 from ._lstsq_kernels import qr_kernel, svd_kernel
 
 __all__ = [
@@ -256,7 +257,13 @@ def rls_update(
     OpenBLAS runs a 125 x 125 ``dger`` on all its threads: on a loaded 2-core machine
     that took 1-28 ms a step instead of 6 us (measured, OpenBLAS 0.3.31), so 1e5 RLS
     steps took tens of minutes. (``dger`` may also round the two triangles differently
-    by about one ulp per step.)
+    by about one ulp per step.) Beyond
+    :data:`~nimc_toolbox.fuzzy._rls_kernels.FUSED_MIN` parameters (where ``Q`` no longer
+    fits in the caches and the step is memory-bound) the ``dger`` and the ``1 / lam``
+    scaling run together a block of rows at a time
+    (:func:`~nimc_toolbox.fuzzy._rls_kernels.downdate_scaled`): ``Q`` streams through
+    memory twice a step (read for ``Q p``, then read and written once) instead of three
+    times, with the same bits.
 
     Wind-up safeguard (a constant-trace variable forgetting factor): with ``lam < 1``
     and a regressor that does not excite every direction, eq 2.51 makes ``Q`` grow like
@@ -307,7 +314,7 @@ def rls_update(
     # Q p and p^T Q p by BLAS through scipy (same kernels and bits as Q @ p and p @ qp):
     # numpy's matmul would warn on the NaN that an infinite entry of p makes, before
     # the check below can name it
-    qp = dgemv(1.0, Q.T, p, trans=1)
+    qp = _rls_kernels.covariance_times(Q, p)
     r = float(ddot(p, qp))
     if not (r >= 0.0 and math.isfinite(r)):
         bad = np.flatnonzero(~np.isfinite(p))
@@ -334,15 +341,18 @@ def rls_update(
     err = y - float(p @ theta)
     theta += qp * (err / den)
     a = qp * (1.0 / math.sqrt(den))
-    if a.size <= _OUTER_MAX:  # numpy's outer product: no BLAS threads (see Notes)
-        Q -= np.multiply.outer(a, a)
+    if _rls_kernels.fused_applies(Q):  # one sweep of Q through memory, same bits
+        _rls_kernels.downdate_scaled(Q, a, lam)
     else:
-        Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
-        out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
-        if out is not Qt:  # f2py copied (Q not C-contiguous float64): write the result back
-            Q[...] = out.T
-    if lam != 1.0:
-        Q *= 1.0 / lam
+        if a.size <= _OUTER_MAX:  # numpy's outer product: no BLAS threads (see Notes)
+            Q -= np.multiply.outer(a, a)
+        else:
+            Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
+            out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
+            if out is not Qt:  # f2py copied (Q not C-contiguous float64): write it back
+                Q[...] = out.T
+        if lam != 1.0:
+            Q *= 1.0 / lam
     if acted:
         warnings.warn(windup_message(max_trace), RLSWindupWarning, stacklevel=2)
     return acted
