@@ -50,8 +50,10 @@ def reference_step(theta, Q, p, y, lam, max_trace):
 
     acted = lam < 1.0 and trace_after(lam) > max_trace
     if acted:
-        lam = 1.0 if trace_after(1.0) > max_trace else brentq(
-            lambda x: trace_after(x) - max_trace, lam, 1.0, xtol=1e-15, rtol=1e-15
+        lam = (
+            1.0
+            if trace_after(1.0) > max_trace
+            else brentq(lambda x: trace_after(x) - max_trace, lam, 1.0, xtol=1e-15, rtol=1e-15)
         )
     K = qp / (lam + r)
     theta = theta + K * (y - p @ theta)
