@@ -5,9 +5,12 @@ Run: ``python benchmarks/bench_rls.py`` (one BLAS thread; prints a Markdown tabl
 
 Before any time is reported, each variant runs the same 20 steps from the same state
 (forgetting 0.99, the wind-up guard checked every step) and the results are checked:
-finite, and the one-sweep pass bit for bit the whole-matrix one (``HALF_READ``, which
-sums ``Q p`` in another order, within 1e-9 relative). The variants are timed in
-alternation (best of 7 rounds), so a change of machine load hits them alike.
+finite, and the one-sweep pass the whole-matrix one: bit for bit above ``FUSED_MIN`` (both
+``dger``), within 1e-9 relative at and below it (there the whole-matrix step is numpy's
+outer product), and ``HALF_READ`` (which sums ``Q p`` in another order) within 1e-9
+relative. The one sweep is forced at every L here (``FUSED_MIN = 0``) to show where it
+pays; by default it runs above ``FUSED_MIN``. The variants are timed in alternation
+(best of 9 rounds), so a change of machine load hits them alike.
 """
 
 from __future__ import annotations
@@ -23,9 +26,11 @@ from nimc_toolbox.fuzzy import _rls_kernels, rls_update
 
 VARIANTS = {
     "whole-matrix (before)": {"FUSED_MIN": 10**9, "HALF_READ": False},
-    "one sweep (default)": {"FUSED_MIN": _rls_kernels.FUSED_MIN, "HALF_READ": False},
-    "one sweep + dsymv": {"FUSED_MIN": _rls_kernels.FUSED_MIN, "HALF_READ": True},
+    "one sweep": {"FUSED_MIN": 0, "HALF_READ": False},
+    "one sweep + dsymv": {"FUSED_MIN": 0, "HALF_READ": True},
 }
+"""The variants timed at every L, whatever ``FUSED_MIN`` selects by default (the default
+is the one sweep above ``FUSED_MIN``, the whole-matrix step at and below it)."""
 
 
 def _use(variant: str) -> None:
@@ -41,7 +46,7 @@ def _problem(L: int, rng: np.random.Generator):
     return Q, ps, 10.0 * float(np.trace(Q))
 
 
-def _checked(L: int, rng: np.random.Generator) -> None:
+def _checked(L: int, rng: np.random.Generator, default_fused_min: int) -> None:
     """Run every variant 20 steps from one state; raise unless they did the same work."""
     Q0, ps, max_trace = _problem(L, rng)
     out = {}
@@ -54,18 +59,24 @@ def _checked(L: int, rng: np.random.Generator) -> None:
             raise NotTrackingError(f"rls_update at L={L}, {v}: non-finite result")
         out[v] = Q, theta
     ref, new, half = (out[v] for v in VARIANTS)
-    if not all(np.array_equal(a, b) for a, b in zip(ref, new, strict=True)):
-        raise NotTrackingError(f"L={L}: the one-sweep pass is not bit-identical")
+    # above FUSED_MIN the whole-matrix step is dger too: the same bits; at and below it
+    # numpy's outer product (no fused multiply-add), so round-off apart
+    if L > default_fused_min:
+        same = all(np.array_equal(a, b) for a, b in zip(ref, new, strict=True))
+    else:
+        same = all(np.allclose(a, b, rtol=1e-9, atol=0) for a, b in zip(ref, new, strict=True))
+    if not same:
+        raise NotTrackingError(f"L={L}: the one-sweep pass is not the whole-matrix step")
     if not all(np.allclose(a, b, rtol=1e-9, atol=0) for a, b in zip(ref, half, strict=True)):
         raise NotTrackingError(f"L={L}: the dsymv variant is not Q p to 1e-9")
 
 
 def _times(L: int, lam: float, rng: np.random.Generator, steps: int) -> dict[str, float]:
-    """Seconds per step of each variant, best of 7 alternating rounds of ``steps``."""
+    """Seconds per step of each variant, best of 9 alternating rounds of ``steps``."""
     Q0, ps, max_trace = _problem(L, rng)
     state = {v: (Q0.copy(), np.zeros(L)) for v in VARIANTS}
     best = dict.fromkeys(VARIANTS, np.inf)
-    for _ in range(7):
+    for _ in range(9):
         for v in VARIANTS:
             _use(v)
             Q, theta = state[v]
@@ -86,7 +97,7 @@ def main() -> list[tuple[str, float, str, str]]:
             (1024, 50, "ms", 1e3),
             (3125, 5, "ms", 1e3),
         ):
-            _checked(L, rng)
+            _checked(L, rng, default["FUSED_MIN"])
             for lam in (1.0, 0.99):
                 t = _times(L, lam, rng, steps)
                 for v, s in t.items():
@@ -95,7 +106,7 @@ def main() -> list[tuple[str, float, str, str]]:
                 rows.append(
                     (
                         f"L={L}, lam={lam}, before / one sweep",
-                        base / t["one sweep (default)"],
+                        base / t["one sweep"],
                         "×",
                         "",
                     )

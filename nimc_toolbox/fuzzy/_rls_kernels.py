@@ -4,7 +4,7 @@ A step of eq 2.51 on an ``L x L`` covariance is memory-bound once ``Q`` leaves t
 caches (``L = 3125``: 78 MB, the cylindrical robot's inverse). Done as a whole-matrix
 BLAS ``dger`` followed by ``Q *= 1 / lam`` it streams ``Q`` through memory twice (read
 and write each time), on top of the read of ``Q p``. :func:`downdate_scaled` does the
-same arithmetic a block of rows at a time, small enough to stay in the L2 cache: the
+same arithmetic a block of rows at a time, small enough to stay in the caches: the
 block's ``dger`` and its scaling both run on cached data, so ``Q`` goes through memory
 once. Each entry gets the same two operations, in the same order, with the same
 kernels, as the whole-matrix form: the result is bit for bit the same (checked in
@@ -33,9 +33,11 @@ parameters (at and below it ``Q`` fits in the caches, where the blocks gain noth
 and numpy's outer product keeps BLAS threads out; measured at 125 and 1024). A module
 constant, so a test can lower it and run the large-``L`` path on a small ``Q``."""
 
-BLOCK_BYTES = 256 * 1024
-"""Bytes of ``Q`` per block (a quarter of this machine's 1 MiB L2; at ``L = 3125``
-ten rows)."""
+BLOCK_BYTES = 1024 * 1024
+"""Bytes of ``Q`` per block: this machine's L2 (1 MiB a core; at ``L = 3125`` 41 rows),
+and what does not stay there the 16 MiB L3 catches. Measured at ``L = 3125`` under load
+7, one pass: 64 KiB 51 ms, 256 KiB 25-27 ms, 1 MiB 23.9 ms, 2 MiB 23-24 ms, 4 MiB
+26-27 ms (smaller blocks pay a ``dger`` call each)."""
 
 
 HALF_READ = False
@@ -87,8 +89,8 @@ def downdate_scaled(Q: np.ndarray, a: np.ndarray, lam: float) -> None:
     Row block ``i:j`` of the C-ordered ``Q`` is columns ``i:j`` of its Fortran-ordered
     transpose view, which is contiguous, so ``dger`` updates it in place
     (``Q[k, :] -= a[k] * a`` for each row ``k``, as the whole-matrix ``dger`` does);
-    then the block, still in cache, is multiplied by ``1 / lam`` (skipped at
-    ``lam == 1``).
+    then the block, still in cache, is multiplied by ``1 / lam``. At ``lam == 1`` there
+    is no second pass to fuse, and one whole-matrix ``dger`` runs (the same bits).
 
     Parameters
     ----------
@@ -100,12 +102,13 @@ def downdate_scaled(Q: np.ndarray, a: np.ndarray, lam: float) -> None:
         Forgetting factor in (0, 1].
     """
     n = Q.shape[0]
-    rows = max(1, BLOCK_BYTES // (8 * n))
     Qt = Q.T
+    if lam == 1.0:  # nothing to fuse: one whole-matrix dger (the same bits as the blocks)
+        dger(-1.0, a, a, a=Qt, overwrite_a=True)
+        return
+    rows = max(1, BLOCK_BYTES // (8 * n))
     inv = 1.0 / lam
-    scale = lam != 1.0
     for i in range(0, n, rows):
         j = min(n, i + rows)
         dger(-1.0, a, a[i:j], a=Qt[:, i:j], overwrite_a=True)
-        if scale:
-            Q[i:j] *= inv
+        Q[i:j] *= inv
