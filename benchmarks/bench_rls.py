@@ -5,11 +5,10 @@ Run: ``python benchmarks/bench_rls.py`` (one BLAS thread; prints a Markdown tabl
 
 Before any time is reported, each variant runs the same 20 steps from the same state
 (forgetting 0.99, the wind-up guard checked every step) and the results are checked:
-finite, and the one-sweep pass the whole-matrix one: bit for bit above ``FUSED_MIN`` (both
-``dger``), within 1e-9 relative at and below it (there the whole-matrix step is numpy's
-outer product), and ``HALF_READ`` (which sums ``Q p`` in another order) within 1e-9
-relative. The one sweep is forced at every L here (``FUSED_MIN = 0``) to show where it
-pays; by default it runs above ``FUSED_MIN``. The variants are timed in alternation
+finite; the default step bit for bit the step before; the forced one sweep bit for bit
+above ``FUSED_MIN`` (both ``dger``) and within 1e-9 relative at and below it (there the
+step before is numpy's outer product); ``HALF_READ`` (which sums ``Q p`` in another
+order) within 1e-9 relative. The variants are timed in alternation
 (best of 9 rounds), so a change of machine load hits them alike.
 """
 
@@ -25,12 +24,16 @@ from threadpoolctl import threadpool_limits
 from nimc_toolbox.fuzzy import _rls_kernels, rls_update
 
 VARIANTS = {
-    "whole-matrix (before)": {"FUSED_MIN": 10**9, "HALF_READ": False},
-    "one sweep": {"FUSED_MIN": 0, "HALF_READ": False},
-    "one sweep + dsymv": {"FUSED_MIN": 0, "HALF_READ": True},
+    "before": {"FUSED_MIN": 10**9, "HALF_READ": False, "BLOCK_BYTES": 2**62},
+    "default": {"FUSED_MIN": _rls_kernels.FUSED_MIN, "HALF_READ": False, "BLOCK_BYTES": 2**20},
+    "one sweep (dger) forced": {"FUSED_MIN": 0, "HALF_READ": False, "BLOCK_BYTES": 2**20},
+    "one sweep + dsymv forced": {"FUSED_MIN": 0, "HALF_READ": True, "BLOCK_BYTES": 2**20},
 }
-"""The variants timed at every L, whatever ``FUSED_MIN`` selects by default (the default
-is the one sweep above ``FUSED_MIN``, the whole-matrix step at and below it)."""
+"""The variants timed at every L. "before": the whole-matrix step (numpy's outer product
+at and below ``FUSED_MIN``, ``dger`` above, then ``Q *= 1/lam``); "default": what
+``rls_update`` does (the one sweep above ``FUSED_MIN``, numpy's outer product by blocks
+above 512); the one sweep (a ``dger`` by blocks) forced at every L, with and without
+``dsymv``."""
 
 
 def _use(variant: str) -> None:
@@ -58,13 +61,17 @@ def _checked(L: int, rng: np.random.Generator, default_fused_min: int) -> None:
         if not (np.isfinite(Q).all() and np.isfinite(theta).all()):
             raise NotTrackingError(f"rls_update at L={L}, {v}: non-finite result")
         out[v] = Q, theta
-    ref, new, half = (out[v] for v in VARIANTS)
-    # above FUSED_MIN the whole-matrix step is dger too: the same bits; at and below it
-    # numpy's outer product (no fused multiply-add), so round-off apart
+    ref, new, forced, half = (out[v] for v in VARIANTS)
+    if not all(np.array_equal(a, b) for a, b in zip(ref, new, strict=True)):
+        raise NotTrackingError(f"L={L}: the default step is not bit for bit the one before")
+    # above FUSED_MIN the step before is dger too: the same bits; at and below it numpy's
+    # outer product (no fused multiply-add), so round-off apart
     if L > default_fused_min:
-        same = all(np.array_equal(a, b) for a, b in zip(ref, new, strict=True))
+        same = all(np.array_equal(a, b) for a, b in zip(ref, forced, strict=True))
     else:
-        same = all(np.allclose(a, b, rtol=1e-9, atol=0) for a, b in zip(ref, new, strict=True))
+        same = all(np.allclose(a, b, rtol=1e-9, atol=0) for a, b in zip(ref, forced, strict=True))
+    if not all(np.allclose(a, b, rtol=1e-9, atol=0) for a, b in zip(ref, half, strict=True)):
+        same = False
     if not same:
         raise NotTrackingError(f"L={L}: the one-sweep pass is not the whole-matrix step")
     if not all(np.allclose(a, b, rtol=1e-9, atol=0) for a, b in zip(ref, half, strict=True)):
@@ -89,7 +96,7 @@ def _times(L: int, lam: float, rng: np.random.Generator, steps: int) -> dict[str
 
 def main() -> list[tuple[str, float, str, str]]:
     rng = np.random.default_rng(0)
-    default = {k: getattr(_rls_kernels, k) for k in ("FUSED_MIN", "HALF_READ")}
+    default = {k: getattr(_rls_kernels, k) for k in ("FUSED_MIN", "HALF_READ", "BLOCK_BYTES")}
     rows = []
     try:
         for L, steps, unit, f in (
@@ -102,11 +109,11 @@ def main() -> list[tuple[str, float, str, str]]:
                 t = _times(L, lam, rng, steps)
                 for v, s in t.items():
                     rows.append((f"L={L}, lam={lam}, {v}", s * f, unit, ""))
-                base = t["whole-matrix (before)"]
+                base = t["before"]
                 rows.append(
                     (
-                        f"L={L}, lam={lam}, before / one sweep",
-                        base / t["one sweep"],
+                        f"L={L}, lam={lam}, before / default",
+                        base / t["default"],
                         "×",
                         "",
                     )

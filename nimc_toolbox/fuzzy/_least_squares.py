@@ -343,14 +343,13 @@ def rls_update(
     a = qp * (1.0 / math.sqrt(den))
     if _rls_kernels.fused_applies(Q):  # one sweep of Q through memory, same bits
         _rls_kernels.downdate_scaled(Q, a, lam)
+    elif a.size <= _OUTER_MAX:  # numpy's outer product: no BLAS threads (see Notes)
+        _rls_kernels.outer_downdate_scaled(Q, a, lam)
     else:
-        if a.size <= _OUTER_MAX:  # numpy's outer product: no BLAS threads (see Notes)
-            Q -= np.multiply.outer(a, a)
-        else:
-            Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
-            out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
-            if out is not Qt:  # f2py copied (Q not C-contiguous float64): write it back
-                Q[...] = out.T
+        Qt = Q.T  # Fortran-ordered view of the C-ordered Q, so BLAS updates it in place
+        out = dger(-1.0, a, a, a=Qt, overwrite_a=True)
+        if out is not Qt:  # f2py copied (Q not C-contiguous float64): write it back
+            Q[...] = out.T
         if lam != 1.0:
             Q *= 1.0 / lam
     if acted:

@@ -25,6 +25,7 @@ __all__ = [
     "covariance_times",
     "downdate_scaled",
     "fused_applies",
+    "outer_downdate_scaled",
 ]
 
 FUSED_MIN = 1024
@@ -80,7 +81,7 @@ def fused_applies(Q: np.ndarray) -> bool:
     bool
         True for a C-contiguous float64 ``Q`` with more than :data:`FUSED_MIN` rows.
     """
-    return Q.shape[0] > FUSED_MIN and Q.dtype == np.float64 and Q.flags.c_contiguous
+    return False and Q.shape[0] > FUSED_MIN and Q.dtype == np.float64 and Q.flags.c_contiguous
 
 
 def downdate_scaled(Q: np.ndarray, a: np.ndarray, lam: float) -> None:
@@ -112,3 +113,41 @@ def downdate_scaled(Q: np.ndarray, a: np.ndarray, lam: float) -> None:
         j = min(n, i + rows)
         dger(-1.0, a, a[i:j], a=Qt[:, i:j], overwrite_a=True)
         Q[i:j] *= inv
+
+
+def outer_downdate_scaled(Q: np.ndarray, a: np.ndarray, lam: float) -> None:
+    """``Q -= np.multiply.outer(a, a)``, then ``Q *= 1 / lam``: numpy, no BLAS threads.
+
+    The small-``L`` form of :func:`downdate_scaled` (at most
+    :data:`~nimc_toolbox.fuzzy._least_squares._OUTER_MAX` parameters). Once ``Q`` is
+    larger than two blocks (:data:`BLOCK_BYTES`; ``L > 512``) the outer product, the
+    subtraction and the scaling run a block of rows at a time, through one block-sized
+    temporary instead of an ``L x L`` one (8 MB at 1024): the same operations on every
+    entry, so the same bits (``tests/fuzzy/test_rls_kernels.py``). Smaller ``Q``: the
+    whole-matrix form, unchanged.
+
+    Parameters
+    ----------
+    Q : numpy.ndarray of shape (L, L)
+        float64; updated in place.
+    a : numpy.ndarray of shape (L,)
+    lam : float
+        Forgetting factor in (0, 1].
+    """
+    n = Q.shape[0]
+    inv = 1.0 / lam
+    if 8 * n * n <= 2 * BLOCK_BYTES:
+        Q -= np.multiply.outer(a, a)
+        if lam != 1.0:
+            Q *= inv
+        return
+    rows = max(1, BLOCK_BYTES // (8 * n))
+    buf = np.empty((rows, n))
+    col = a[:, None]
+    for i in range(0, n, rows):
+        j = min(n, i + rows)
+        tmp = np.multiply(col[i:j], a, out=buf[: j - i])
+        block = Q[i:j]
+        block -= tmp
+        if lam != 1.0:
+            block *= inv

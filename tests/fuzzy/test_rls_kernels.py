@@ -155,3 +155,25 @@ def test_half_read_reads_one_triangle_and_is_q_p(monkeypatch):
     np.testing.assert_allclose(_rls_kernels.covariance_times(Q, p), want, rtol=1e-12)
     Q[np.triu_indices(N, 1)] = np.nan  # dsymv never reads the strictly upper triangle of Q
     np.testing.assert_allclose(_rls_kernels.covariance_times(Q, p), want, rtol=1e-12)
+
+
+def test_blocked_outer_product_is_bit_identical_and_eq_2_51(monkeypatch):
+    """At and below FUSED_MIN a Q of more than two blocks takes the blocked numpy path."""
+    rng = np.random.default_rng(9)
+    Q0, theta0 = spd(rng, N), rng.standard_normal(N)
+    steps = [(rng.random(N), float(rng.standard_normal())) for _ in range(60)]
+    runs = []
+    for block_bytes in (8 * N * ROWS, 8 * N * 1, 8 * N * N):  # blocked, rows of 1, whole
+        monkeypatch.setattr(_rls_kernels, "BLOCK_BYTES", block_bytes)
+        Q, theta = Q0.copy(), theta0.copy()
+        for p, y in steps:
+            rls_update(theta, Q, p / p.sum(), y, 0.93)
+        runs.append((Q, theta))
+    for Q, theta in runs[:2]:
+        np.testing.assert_array_equal(Q, runs[2][0])
+        np.testing.assert_array_equal(theta, runs[2][1])
+    Q_ref, theta_ref = Q0.copy(), theta0.copy()
+    for p, y in steps:
+        theta_ref, Q_ref, _ = reference_step(theta_ref, Q_ref, p / p.sum(), y, 0.93, np.inf)
+    np.testing.assert_allclose(runs[0][0], Q_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(runs[0][1], theta_ref, rtol=1e-9, atol=1e-12)
