@@ -263,7 +263,9 @@ def rls_update(
     scaling run together a block of rows at a time
     (:func:`~nimc_toolbox.fuzzy._rls_kernels.downdate_scaled`): ``Q`` streams through
     memory twice a step (read for ``Q p``, then read and written once) instead of three
-    times, with the same bits.
+    times, with the same bits. The numpy form, above 512 parameters, also goes by
+    blocks (:func:`~nimc_toolbox.fuzzy._rls_kernels.outer_downdate_scaled`: one
+    block-sized temporary instead of an ``L x L`` one; the same bits).
 
     Wind-up safeguard (a constant-trace variable forgetting factor): with ``lam < 1``
     and a regressor that does not excite every direction, eq 2.51 makes ``Q`` grow like

@@ -9,6 +9,9 @@ block's ``dger`` and its scaling both run on cached data, so ``Q`` goes through 
 once. Each entry gets the same two operations, in the same order, with the same
 kernels, as the whole-matrix form: the result is bit for bit the same (checked in
 ``tests/fuzzy/test_rls_kernels.py``), only the memory traffic differs.
+:func:`outer_downdate_scaled` is the numpy form (no BLAS threads) used at and below
+:data:`FUSED_MIN`, by blocks above 512 parameters; :func:`covariance_times` is ``Q p``
+(``dgemv``, or ``dsymv`` on one triangle when :data:`HALF_READ` is set).
 
 Measured (``benchmarks/bench_rls.py``, one BLAS thread): see ``benchmarks/README.md``.
 """
