@@ -84,7 +84,7 @@ def fused_applies(Q: np.ndarray) -> bool:
     bool
         True for a C-contiguous float64 ``Q`` with more than :data:`FUSED_MIN` rows.
     """
-    return False and Q.shape[0] > FUSED_MIN and Q.dtype == np.float64 and Q.flags.c_contiguous
+    return Q.shape[0] > FUSED_MIN and Q.dtype == np.float64 and Q.flags.c_contiguous
 
 
 def downdate_scaled(Q: np.ndarray, a: np.ndarray, lam: float) -> None:
