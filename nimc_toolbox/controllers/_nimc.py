@@ -288,6 +288,8 @@ class NIMC(IOSystemExport):
                 adaptation=adaptation,
                 estimator=estimator,
                 learning_smoothing=learning_smoothing,
+                estimate=self.structure is Structure.MODIFIED
+                and self.formulation is Formulation.ROBUST,
             )
             self.noise_sd = chosen.noise_sd
             adaptation, estimator = chosen.adaptation, chosen.estimator

@@ -205,6 +205,7 @@ def noise_defaults(
     adaptation: Adaptation | AdaptationLaw | None,
     estimator: StateEstimator | None,
     learning_smoothing: int | None,
+    estimate: bool = True,
 ) -> NoiseDefaults:
     """The settings of a NIMC on a sensor of noise ``noise_sd`` (module docstring).
 
@@ -218,6 +219,10 @@ def noise_defaults(
         Plant order n and number of outputs.
     adaptation, estimator, learning_smoothing
         What the caller gave (None: not given).
+    estimate : bool, default True
+        Whether the loop can use an estimator (the robust formulation of the modified
+        structure); False (the classic structure, whose features are the internal
+        model's, noise-free): no Kalman differentiator is added.
 
     Returns
     -------
@@ -234,7 +239,7 @@ def noise_defaults(
     zone = settings.dead_zone if settings.dead_zone is not None else DEAD_ZONE_SIGMAS * relative
     # order 1 has no slower loop to give up; its ω = 4λ was the better one (the tank)
     wide = isinstance(adaptation, Adaptation) and zone > WIDE_DEAD_ZONE and order >= 2
-    if estimator is None:
+    if estimator is None and estimate:
         # a fixed NIMC's λ is lowered by the noise rule at reset: at λΔt 0.125 an estimator
         # at 2 λ destabilised an accurate inverse's loop (y'' = u / 2), at 4 λ it tracked
         m = ADAPTIVE_ESTIMATOR_MULTIPLE

@@ -178,3 +178,35 @@ def test_the_compiled_step_on_the_model_state_is_the_python_one(reactor):
     labels = sys.state_labels  # named after the plant's channels and the model's states
     assert labels[0] == "filter[0]" and len(set(labels)) == sys.nstates
     assert {"v_prev.y[0]", "u_prev.u[0]", "y_model.y[0]", "x_model[0]"} <= set(labels)
+
+
+def test_noise_sd_on_the_classic_structure_adds_no_estimator_and_smooths(reactor):
+    """The classic structure's features are the internal model's (noise-free): noise_sd
+    adds no estimator there (before, NIMC refused its own default, 'estimator is used by
+    the robust formulation of the modified structure'), and the command smoother keeps
+    the input's rate from flipping with the noise."""
+    ((lo, hi),) = reactor.operating_range
+    sd = 0.01 * (hi - lo)
+    runs = {}
+    for knob in (None, sd):
+        c = NIMC(
+            design_filter(TS, order=1),
+            ExactInverse(reactor),
+            structure="classic",
+            model=reactor,
+            noise_sd=knob,
+        )
+        assert c.estimator is None
+        runs[knob] = simulate(
+            reactor,
+            c,
+            square(0.85, 1.15, 0.1),
+            dt=TS / 50,
+            t_final=0.2,
+            measurement_noise=sd,
+            seed=1,
+        )
+    assert c.smooth_command and c.feedback == "measured"
+    assert not runs[sd].diverged
+    chatter = {k: r.metrics()[reactor.outputs[0]]["chatter"] for k, r in runs.items()}
+    assert chatter[sd] < 0.3 < chatter[None]
