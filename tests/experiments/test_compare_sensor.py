@@ -74,8 +74,13 @@ def test_compare_gives_its_nimcs_noise_sd_in_the_clean_and_the_noisy_runs():
             **sensor,
         )
         assert result.row(name, "exact").mse[0] == pytest.approx(own.mse[0], rel=1e-12)
+    # the report says what ran: noise_sd's estimator, not "finite-difference"
+    assert "KalmanDifferentiator" in result.settings["estimator"]
+    assert f"the NIMCs' noise_sd [{sd}]" in result._markdown({})
     plain = compare(plant, F, ref, measurement_noise=sd, **kw)
     assert "noise_sd" not in plain.settings
+    assert plain.settings["estimator"] == "finite-difference"
+    assert "noise_sd" not in plain._markdown({}).split("Sensitivity to the sensor")[1][:200]
     noisy = ("nominal + sensor", "exact")
     assert result.row(*noisy).u_tv[0] < plain.row(*noisy).u_tv[0]  # the Kalman differentiator
     with pytest.raises(InvalidParameterError, match="noise_sd='auto'"):

@@ -371,7 +371,8 @@ class Comparison:
                 [
                     "## Sensitivity to the sensor",
                     "",
-                    f"Sensor: {s.get('sensor')}; estimator {s.get('estimator')}.",
+                    f"Sensor: {s.get('sensor')}; estimator {s.get('estimator')}"
+                    + (f"; the NIMCs' noise_sd {s['noise_sd']}." if "noise_sd" in s else "."),
                     "",
                     self.noise_table(),
                     "",
@@ -738,7 +739,17 @@ def compare(
                         "quantization": sensor_text(quantization),
                         "seed": 0 if seed is None else seed,
                     },
-                    "estimator": repr(est()) if estimator is not None else "finite-difference",
+                    "estimator": (
+                        repr(est())
+                        if estimator is not None
+                        else "finite-difference"
+                        if noise_sd is None
+                        else "noise_sd's: none on the classic structure (its features are the "
+                        "internal model's)"
+                        if imc.get("structure") == "classic"
+                        else "noise_sd's: a KalmanDifferentiator following each NIMC's inner "
+                        "loop (the NMPC: finite differences)"
+                    ),
                 }
                 if sensor
                 else {}
