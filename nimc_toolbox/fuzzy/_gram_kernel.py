@@ -65,6 +65,10 @@ GramFit = tuple[np.ndarray, np.ndarray, int, float, float]
 """(theta of shape (L, k), Q of shape (L, L), rank, cond(P^T P), the shift ``mu``)."""
 
 
+MIRROR_BLOCK = 256
+"""Rows per block of :func:`_mirror_upper`."""
+
+
 def gram_shift(n: int, L: int, g_max: float) -> float:
     """The shift ``mu = max(n, L) * eps * g_max`` of :func:`cholesky_kernel`.
 
@@ -160,12 +164,27 @@ def _inverse(U: np.ndarray) -> np.ndarray:
     ``X = U^-1`` (LAPACK ``dtrtri``), then ``X X^T`` by numpy's matmul (its OpenBLAS
     ``dsyrk``: 1.15 s on the robot's 3125 x 3125 factor against 1.4-1.65 s for scipy's).
     """
-    X, info = lapack.dtrtri(U, lower=0)
+    X, info = lapack.dtrtri(U, lower=0, overwrite_c=1)  # in U's memory (the caller's last use)
     if info != 0:
         raise LinAlgError(f"inverting the Cholesky factor failed (dtrtri info {info})")
-    upper = np.triu(X @ X.T)
+    M = X @ X.T
     del X
-    return upper + np.triu(upper, 1).T
+    return _mirror_upper(M)
+
+
+def _mirror_upper(M: np.ndarray) -> np.ndarray:
+    """``M``'s upper triangle copied onto its lower one, in place, a block of rows at a time.
+
+    The same numbers as ``np.triu(M) + np.triu(M, 1).T`` without its two L x L
+    temporaries (the robot's covariance is 78 MB; they were the fit's peak memory).
+    """
+    L = M.shape[0]
+    for s in range(0, L, MIRROR_BLOCK):
+        e = min(s + MIRROR_BLOCK, L)
+        M[s:e, :s] = M[:s, s:e].T
+        block = M[s:e, s:e]
+        M[s:e, s:e] = np.triu(block) + np.triu(block, 1).T
+    return M
 
 
 def cholesky_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> GramFit:

@@ -255,3 +255,20 @@ def test_the_recipe_solver_reaches_the_fit(monkeypatch):
     with pytest.raises(Stop):
         identify(tank, design_filter(2.0, order=1), recipe)
     assert seen == ["svd"]
+
+
+@pytest.mark.parametrize("L", [1, 255, 600])
+def test_the_covariance_is_mirrored_in_place_with_the_numbers_of_triu(L):
+    """The inverse's lower triangle copied from its upper one block by block (no L x L
+    temporaries): the same bits as np.triu(M) + np.triu(M, 1).T, across block edges."""
+    from scipy.linalg import lapack
+
+    from nimc_toolbox.fuzzy._gram_kernel import _inverse
+
+    rng = np.random.default_rng(L)
+    A = rng.standard_normal((L + 3, L))
+    U = np.asfortranarray(np.linalg.cholesky(A.T @ A + np.eye(L)).T)
+    X, _ = lapack.dtrtri(U.copy(order="F"), lower=0)
+    upper = np.triu(X @ X.T)
+    expected = upper + np.triu(upper, 1).T
+    np.testing.assert_array_equal(_inverse(U.copy(order="F")), expected)

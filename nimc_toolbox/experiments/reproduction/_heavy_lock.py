@@ -28,10 +28,10 @@ except ImportError:  # pragma: no cover - not POSIX
 
 __all__ = ["HEAVY_SECONDS", "exclusive", "fit_lock", "heavy_fit"]
 
-HEAVY_SECONDS = 30.0
+HEAVY_SECONDS = 20.0
 """A group that costs more (in :data:`~._lanes.GROUP_SECONDS`' units) is heavy: its
-identification takes the lanes' lock. The robot's groups cost 48-100 (before the
-robot's cheaper fit and RLS), every other group 4-17."""
+identification takes the lanes' lock. The robot's groups cost 27-71 (after the robot's
+Gram-route fit and one-sweep RLS; 48-100 before), every other group 4-16."""
 
 
 @contextlib.contextmanager

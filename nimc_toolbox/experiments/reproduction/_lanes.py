@@ -47,23 +47,23 @@ Group = tuple[str, str]
 """(setting, plant): one identification and every run that uses it."""
 
 GROUP_SECONDS: dict[Group, float] = {
-    ("dissertation", "inverted_pendulum"): 4.1,
+    ("dissertation", "inverted_pendulum"): 4.8,
     ("dissertation", "pendulum"): 5.3,
-    ("dissertation", "van_der_pol"): 5.5,
-    ("dissertation", "cylindrical_robot"): 48.3,
-    ("realistic", "inverted_pendulum"): 11.4,
-    ("realistic", "pendulum"): 16.8,  # and the noise section
-    ("realistic", "van_der_pol"): 11.3,
-    ("realistic", "cylindrical_robot"): 99.8,
+    ("dissertation", "van_der_pol"): 4.1,
+    ("dissertation", "cylindrical_robot"): 27.3,
+    ("realistic", "inverted_pendulum"): 10.7,
+    ("realistic", "pendulum"): 15.4,  # and the noise section
+    ("realistic", "van_der_pol"): 10.4,
+    ("realistic", "cylindrical_robot"): 70.6,
 }
 """Cost of a group (its identification, runs, ablations and NMPC), the weights of
 :func:`plan_lanes`: the CPU seconds of each group in one full two-process ``nimc
 reproduce`` (its printed lanes lines, ``Reproduction.lanes``' ``group_cpu_seconds``;
-2026-12-24 15:38, load 7-13 on 2 cores), less its run figures (:data:`FIGURE_SECONDS`);
-only their ratios matter. Measure them again with ``benchmarks/group_seconds.py``
-(``--from-log`` on a run's output, or group by group), e.g. once the robot's groups
-shrink. A plant not listed counts :data:`DEFAULT_SECONDS`, a group's run figures
-:data:`FIGURE_SECONDS` more."""
+2026-12-24 16:17, load 1-6 on 2 cores, after the robot's Gram-route fit), less its run
+figures (:data:`FIGURE_SECONDS`); only their ratios matter. Measure them again with
+``benchmarks/group_seconds.py`` (``--from-log`` on a run's output, or group by group)
+when a group's cost changes. A plant not listed counts :data:`DEFAULT_SECONDS`, a
+group's run figures :data:`FIGURE_SECONDS` more."""
 
 DEFAULT_SECONDS = 10.0
 FIGURE_SECONDS = 2.5
