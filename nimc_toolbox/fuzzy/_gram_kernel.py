@@ -124,13 +124,17 @@ def _cholesky(G: np.ndarray, shift: float) -> np.ndarray | None:
     a matrix >= shift I); a pivot below ``shift / 2`` means the rounding of ``G`` exceeds
     the shift, and None is returned, as for a factorisation that fails.
     """
-    A = G.T.copy()  # C-ordered; its lower triangle holds G's upper one (the rest is unread)
-    A[np.diag_indices(A.shape[0])] += shift
+    # G.T is C-ordered and its lower triangle holds G's upper one (the rest is unread);
+    # the shift goes on G's diagonal for the factorisation and the diagonal is put back
+    # exactly (no L x L copy of G: the fit's peak memory)
+    diagonal = G.diagonal().copy()
+    G[np.diag_indices(G.shape[0])] += shift
     try:
-        C = np.linalg.cholesky(A)  # lower, C-ordered: A = C C^T
+        C = np.linalg.cholesky(G.T)  # lower, C-ordered: G + shift I = C C^T
     except np.linalg.LinAlgError:
         return None
-    del A
+    finally:
+        G[np.diag_indices(G.shape[0])] = diagonal
     if C.size and float(C.diagonal().min()) ** 2 < 0.5 * shift:
         return None
     return C.T  # upper and Fortran-ordered, a view: LAPACK reads it without a copy
