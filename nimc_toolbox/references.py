@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from ._validation import as_real_array, check_positive
 from .exceptions import InvalidParameterError, ShapeError
-from .filters import FilterSpec, RunScales, run_scales
+from .filters import DiscreteFilter, FilterSpec, RunScales, run_scales, transfer_functions
 from .plants import Plant
 
 __all__ = [
@@ -185,8 +185,16 @@ def run_defaults(
     Returns
     -------
     RunDefaults
+
+    Raises
+    ------
+    InvalidParameterError
+        If a given ``dt`` is too coarse for the filter (checked here, before any run: a
+        comparison's runs in worker processes would otherwise each fail on it).
     """
     scales = run_scales(filter, n_channels)
+    if dt is not None and not isinstance(filter, DiscreteFilter):
+        DiscreteFilter(transfer_functions(filter, n_channels), dt)  # its dt check
     return RunDefaults(
         scales.dt if dt is None else dt,
         scales.t_final if t_final is None else t_final,

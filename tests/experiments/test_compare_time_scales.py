@@ -48,3 +48,18 @@ def test_a_horizon_shorter_than_the_filter_is_said():
         "of y_d can settle in it (settling times are inf); leave t_final unset for two "
         "periods of the standard square wave."
     ]
+
+
+def test_a_dt_too_coarse_for_the_filter_is_refused_before_any_run():
+    """Before, each worker process failed on it and the caller got a WorkerError or an
+    InvalidParameterError, whichever process failed first (the user trial); now compare,
+    sweep and the CLI refuse it in ``run_defaults``, before identifying or running."""
+    from nimc_toolbox.exceptions import InvalidParameterError
+    from nimc_toolbox.references import run_defaults
+
+    F = design_filter(0.1, order=1)  # |p| = 39 rad per time unit: dt <= 0.0051
+    with pytest.raises(InvalidParameterError, match=r"dt = 1\.0 is too coarse for the filter"):
+        run_defaults(F, 1, dt=1.0)
+    assert run_defaults(F, 1, dt=0.005).dt == 0.005
+    with pytest.raises(InvalidParameterError, match="too coarse"):
+        compare(motor(), F, "square", dt=1.0, t_final=3.0, progress=False)
