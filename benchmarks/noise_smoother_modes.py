@@ -19,7 +19,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import noise_goals as ng
 
-import nimc_toolbox as nt
 from nimc_toolbox.controllers import NIMC, ExactInverse
 
 MODES = ("command", "feedback")
@@ -37,20 +36,8 @@ def row(case: dict, kind: str, sd: float, quant: float | None, sigma: float) -> 
             u_limit=case.get("u_limit"),
             smooth_command=mode,
         )
-        r = nt.simulate(
-            case["plant"],
-            c,
-            case["reference"],
-            case["dt"],
-            case["t_final"],
-            "rk",
-            measurement_noise=sd or None,
-            quantization=quant,
-            seed=1,
-        )
-        m = r.metrics()[case["plant"].outputs[0]]
-        mse = math.inf if r.diverged else float(r.mse[0]) / case["span"] ** 2
-        out.append(f"{mse:.3g} / {m['u_peak']:.3g} / {m['chatter']:.2f}")
+        m = ng.run_controller(case, c, sd, quant)  # noise_goals' seeded run and metrics
+        out.append(f"{m['mse']:.3g} / {m['u_peak']:.3g} / {m['chatter']:.2f}")
     return out
 
 

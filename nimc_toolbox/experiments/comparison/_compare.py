@@ -739,16 +739,10 @@ def compare(
                         "quantization": sensor_text(quantization),
                         "seed": 0 if seed is None else seed,
                     },
-                    "estimator": (
-                        repr(est())
-                        if estimator is not None
-                        else "finite-difference"
-                        if noise_sd is None
-                        else "noise_sd's: none on the classic structure (its features are the "
-                        "internal model's)"
-                        if imc.get("structure") == "classic"
-                        else "noise_sd's: a KalmanDifferentiator following each NIMC's inner "
-                        "loop (the NMPC: finite differences)"
+                    "estimator": _estimator_text(
+                        est() if estimator is not None else None,
+                        noise_sd is not None,
+                        imc.get("structure") == "classic",
                     ),
                 }
                 if sensor
@@ -763,3 +757,17 @@ def compare(
     if out is not None:
         result.write(out, overwrite=overwrite)
     return result
+
+
+def _estimator_text(given: object, noise_sd: bool, classic: bool) -> str:
+    """The estimator the runs used, as the report's sensor line says it."""
+    if given is not None:
+        return repr(given)
+    if not noise_sd:
+        return "finite-difference"
+    if classic:
+        return "noise_sd's: none on the classic structure (its features are the internal model's)"
+    return (
+        "noise_sd's: a KalmanDifferentiator following each NIMC's inner loop (the NMPC: "
+        "finite differences)"
+    )
