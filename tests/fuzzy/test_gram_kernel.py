@@ -32,13 +32,10 @@ from nimc_toolbox.fuzzy import (
 from nimc_toolbox.fuzzy import _gram_kernel as gram
 from nimc_toolbox.fuzzy._least_squares import resolve_solver
 
+from .test_least_squares_solvers import _full_rank
+
 DELTA = 1e-6
 EPS = np.finfo(float).eps
-
-
-def _full_rank():
-    rng = np.random.default_rng(10)
-    return rng.random((300, 30)), rng.standard_normal(300)
 
 
 def _dependent():
