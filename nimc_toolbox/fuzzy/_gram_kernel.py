@@ -26,13 +26,14 @@ of the targets' RMS against 7.2e-4). docs/differences.md compares the two rules 
 robot's rows of ``nimc reproduce``.
 
 Cost: the Gram product (``n L^2`` flops), two Cholesky factorisations of ``L x L``
-matrices (``L^3 / 3`` each), a pivoted one stopped at the rank, and the inverse
-(``4 L^3 / 3``), all level-3 BLAS: no bidiagonal reduction and no ``n x L`` orthogonal
-factor. On the robot's 6250 x 3125 fit this replaces the QR (4.1 s) and the SVD of
-``R`` (21 s) by a few seconds (benchmarks/README.md, "Batch least-squares fit"). The
-exact count of eigenvalues above ``mu`` (the inertia of ``G - mu I`` by ``dsytrf``,
-Sylvester's law) was measured and not used: 2.8-7.3 s there against 0.9 s, for 1204
-against the pivoted Cholesky's 1202.
+matrices (``L^3 / 3`` each), a pivoted one stopped at the rank (in ``G``'s own
+storage, last), and the inverse by ``dpotri`` (``2 L^3 / 3``), all level-3 BLAS: no
+bidiagonal reduction and no ``n x L`` orthogonal factor; besides ``P`` the fit holds
+``G`` and one ``L x L`` factor at a time. On the robot's 6250 x 3125 fit this replaces
+the QR (4.1 s) and the SVD of ``R`` (21 s) by a few seconds (benchmarks/README.md,
+"Batch least-squares fit"). The exact count of eigenvalues above ``mu`` (the inertia
+of ``G - mu I`` by ``dsytrf``, Sylvester's law) was measured and not used: 2.8-7.3 s
+there against 0.9 s, for 1204 against the pivoted Cholesky's 1202.
 """
 
 from __future__ import annotations
@@ -141,18 +142,39 @@ def _cholesky(G: np.ndarray, shift: float) -> np.ndarray | None:
 
 
 def _rank_above(G: np.ndarray, mu: float) -> int:
-    """The rank LAPACK's pivoted Cholesky of ``G`` finds at the tolerance ``mu``.
+    """The rank LAPACK's pivoted Cholesky of ``G`` finds at the tolerance ``mu``; G is spent.
 
     ``dpstrf`` stops when no diagonal entry of the remaining Schur complement exceeds
     ``mu``: a rank-revealing estimate of the number of eigenvalues of ``G`` above ``mu``
     (the seed robot's realistic fit: 1202; the exact count, by the inertia of
     ``G - mu I``, is 1204). It stops at that rank, so it costs a fraction of a full
-    factorisation.
+    factorisation. It factors ``G`` in place (Fortran-ordered, as :func:`_gram` makes
+    it): the caller's last use of ``G``, so the fit holds no copy of it.
     """
-    _, _, rank, info = lapack.dpstrf(np.array(G, order="F"), tol=mu, lower=0)
+    A = G if G.flags.f_contiguous else np.array(G, order="F")
+    _, _, rank, info = lapack.dpstrf(A, tol=mu, lower=0, overwrite_a=1)
     if info < 0:
         raise LinAlgError(f"pivoted Cholesky factorisation failed (dpstrf info {info})")
     return int(rank)
+
+
+def _condition(U: np.ndarray, G: np.ndarray, shift: float) -> float:
+    """cond(G + shift I) in the 1-norm: LAPACK's estimate from its upper Cholesky factor ``U``.
+
+    The 1-norm of the symmetric ``G`` (upper triangle) is summed a block of columns at a
+    time (no L x L temporary); ``inf`` where the estimate fails.
+    """
+    L = G.shape[0]
+    if L == 0:
+        return math.inf
+    col = np.empty(L)
+    for s in range(0, L, MIRROR_BLOCK):
+        e = min(s + MIRROR_BLOCK, L)
+        above = np.abs(np.triu(G[:e, s:e], k=-s)).sum(axis=0)  # rows i <= j of column j
+        beside = np.abs(np.triu(G[s:e, s:e], k=1)).sum(axis=1)  # i > j in the block, by symmetry
+        col[s:e] = above + beside + np.abs(G[s:e, e:]).sum(axis=1)  # and beyond it
+    rcond, info = lapack.dpocon(U, float(col.max()) + shift)  # upper triangle (uplo "U")
+    return 1.0 / float(rcond) if info == 0 and rcond > 0 else math.inf
 
 
 def _solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -163,17 +185,18 @@ def _solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 def _inverse(U: np.ndarray) -> np.ndarray:
-    """``(U^T U)^-1`` from the upper Cholesky factor ``U``, exactly symmetric.
+    """``(U^T U)^-1`` from the upper Cholesky factor ``U``, exactly symmetric, in U's memory.
 
-    ``X = U^-1`` (LAPACK ``dtrtri``), then ``X X^T`` by numpy's matmul (its OpenBLAS
-    ``dsyrk``: 1.15 s on the robot's 3125 x 3125 factor against 1.4-1.65 s for scipy's).
+    LAPACK ``dpotri`` (``dtrtri``, then ``dlauum``'s triangular ``U^-1 U^-T``: about
+    ``2 L^3 / 3`` flops), the upper triangle mirrored onto the lower one. On the robot's
+    3125 x 3125 factor, one thread, 2026-12-24 (load 3.5): 0.90-1.04 s against 1.54-1.84 s
+    for ``dtrtri`` and then the full ``X X^T`` (numpy's ``dsyrk``, ``L^3`` flops, which
+    does not know ``X`` is triangular); the two agree to 1.5e-15 of the largest entry.
     """
-    X, info = lapack.dtrtri(U, lower=0, overwrite_c=1)  # in U's memory (the caller's last use)
+    Qi, info = lapack.dpotri(U, lower=0, overwrite_c=1)  # U's memory: the caller's last use
     if info != 0:
-        raise LinAlgError(f"inverting the Cholesky factor failed (dtrtri info {info})")
-    M = X @ X.T
-    del X
-    return _mirror_upper(M)
+        raise LinAlgError(f"inverting from the Cholesky factor failed (dpotri info {info})")
+    return _mirror_upper(Qi).T  # symmetric: the transpose is the same matrix, C-ordered
 
 
 def _mirror_upper(M: np.ndarray) -> np.ndarray:
@@ -240,17 +263,13 @@ def cholesky_kernel(P: np.ndarray, Y: np.ndarray, delta: float) -> GramFit:
     theta = _solve(C, B)
     for _ in range(REFINE_STEPS):  # the ridge system's residual from P, not from G
         theta += _solve(C, P.T @ (Y - P @ theta) - mu * theta)
-    rank = _rank_above(G, mu)
-    cond = math.inf
-    if rank == L and L:
-        anorm = float(np.abs(np.triu(G) + np.triu(G, 1).T).sum(axis=0).max()) + mu
-        rcond, info = lapack.dpocon(C, anorm)  # upper triangle (uplo "U")
-        cond = 1.0 / float(rcond) if info == 0 and rcond > 0 else math.inf
+    cond = _condition(C, G, mu)  # of theta's factor, before the covariance's replaces it
     q_shift = max(delta, mu)
     if q_shift != mu:
         C = None  # theta's factor freed before the covariance's is made
         C = _cholesky(G, q_shift)
         if C is None:
             raise LinAlgError(f"P^T P + delta I is not positive definite (delta = {q_shift:.3g})")
+    rank = _rank_above(G, mu)  # last: it factors G in place
     del G
-    return theta, _inverse(C), rank, cond, mu
+    return theta, _inverse(C), rank, cond if rank == L and L else math.inf, mu

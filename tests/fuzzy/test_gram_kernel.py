@@ -265,7 +265,30 @@ def test_the_covariance_is_mirrored_in_place_with_the_numbers_of_triu(L):
     rng = np.random.default_rng(L)
     A = rng.standard_normal((L + 3, L))
     U = np.asfortranarray(np.linalg.cholesky(A.T @ A + np.eye(L)).T)
-    X, _ = lapack.dtrtri(U.copy(order="F"), lower=0)
-    upper = np.triu(X @ X.T)
+    Qi, _ = lapack.dpotri(U.copy(order="F"), lower=0)
+    upper = np.triu(Qi)
     expected = upper + np.triu(upper, 1).T
-    np.testing.assert_array_equal(_inverse(U.copy(order="F")), expected)
+    got = _inverse(U.copy(order="F"))
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_allclose(got @ (U.T @ U), np.eye(L), atol=1e-9)  # and it is the inverse
+
+
+@pytest.mark.parametrize("L", [1, 7, 255, 256, 257, 600])
+def test_the_condition_estimate_reads_g_s_upper_triangle_as_the_symmetric_matrix(L):
+    """cond(G + shift I) from the factor and G's 1-norm summed block by block from its
+    upper triangle (the lower one holds garbage here): LAPACK's estimate of the dense
+    matrix's 1-norm condition number, the norm itself exact."""
+    from scipy.linalg import lapack
+
+    from nimc_toolbox.fuzzy._gram_kernel import _cholesky, _condition, _gram
+
+    rng = np.random.default_rng(L)
+    P = rng.standard_normal((L + 5, L)) * rng.uniform(0.1, 3.0, L)
+    G = _gram(P)
+    full = np.triu(G) + np.triu(G, 1).T
+    G[np.tril_indices(L, -1)] = 1e6  # the unread triangle
+    U = _cholesky(G, 0.1)
+    rcond, _ = lapack.dpocon(U, float(np.abs(full).sum(axis=0).max()) + 0.1)
+    assert _condition(U, G, 0.1) == pytest.approx(1.0 / rcond, rel=1e-12)
+    exact = np.linalg.cond(full + 0.1 * np.eye(L), 1)
+    assert exact / 3 <= _condition(U, G, 0.1) <= exact * (1 + 1e-9)  # an estimate from below
