@@ -497,6 +497,12 @@ def reference_signal(
             f"reference must have shape ({len(t)},) or ({len(t)}, {q}) on the time grid, "
             f"got {values.shape}"
         )
-    if not np.all(np.isfinite(values)):
-        raise InvalidParameterError("reference must be finite on the whole time grid")
+    bad = ~np.isfinite(values)
+    if bad.any():
+        k, j = (int(i) for i in np.argwhere(bad)[0])
+        raise InvalidParameterError(
+            f"reference must be finite on the whole time grid: {int(bad.any(axis=1).sum())} "
+            f"of {len(t)} samples are not, the first at sample {k} (t = {t[k]:.6g}), output "
+            f"{plant.outputs[j]!r}, value {values[k, j]}"
+        )
     return values

@@ -49,3 +49,20 @@ def test_parse_reference_from_the_command_line():
     np.testing.assert_array_equal(s.sample([1.0, 3.0])[:, 0], [1.0, 3.0])
     with pytest.raises(InvalidParameterError, match="square:LOW:HIGH:PERIOD"):
         parse_reference("square:1")
+
+
+def test_a_non_finite_reference_names_its_first_bad_sample_and_output(readme_tank):
+    from nimc_toolbox.references import reference_signal
+
+    tank = readme_tank()
+
+    t = np.arange(5) * 0.5
+    values = np.array([1.0, 1.1, np.nan, 1.2, np.inf])
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"2 of 5 samples are not, the first at "
+        r"sample 2 \(t = 1\), output 'h', value nan",
+    ):
+        reference_signal(values, tank, t)
+    with pytest.raises(InvalidParameterError, match=r"5 of 5 samples .* sample 0 \(t = 0\)"):
+        reference_signal(lambda tk: np.nan, tank, t)

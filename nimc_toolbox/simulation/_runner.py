@@ -58,6 +58,7 @@ from ._jit import c_compiler
 from ._recorder import Recorder
 from ._result import SimResult
 from ._seed_engine import compiled_stepper, converged, python_seed_stepper
+from ._sensor_scale import warn_sensor_scale
 from ._translated import AUTO_TRANSLATES, run_translated
 
 __all__ = ["BOUND_SPANS", "JIT_MIN_SAMPLES", "MAX_SAMPLES", "Engine", "simulate"]
@@ -266,7 +267,7 @@ def _run_once(
             f"{type(controller).__name__}"
         )
     N = round(t_final / dt)
-    if N < 1:
+    if N < 1 or t_final < dt * (1.0 - 1e-9):  # else the one sample would end past t_final
         raise InvalidParameterError(f"t_final = {t_final} is shorter than one sample dt = {dt}")
     if N > MAX_SAMPLES:
         raise InvalidParameterError(
@@ -287,6 +288,7 @@ def _run_once(
     noise = noise_sequence(measurement_noise, t, q, seed)
     qsteps = quantization_steps(quantization, q)
     sensor = bool(np.any(noise != 0.0) or np.any(qsteps > 0))
+    warn_sensor_scale(noise, qsteps, plant, controller)
     engine = check_choice(Engine, engine, "engine").value
     jit = None if jit is None else check_bool(jit, "jit")
     stepper = make_stepper(plant, dt, integrator, **integrator_options)

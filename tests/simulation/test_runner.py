@@ -98,6 +98,9 @@ def test_simulate_rejects_bad_arguments():
         simulate(plant, c, "step", 0.0, 1.0)
     with pytest.raises(InvalidParameterError, match="shorter than one sample"):
         simulate(plant, c, "step", 0.01, 0.001)
+    with pytest.raises(InvalidParameterError, match="shorter than one sample"):
+        simulate(plant, c, "step", 0.01, 0.008)  # round(0.8) = 1 sample would end at 0.01
+    assert simulate(plant, c, "step", 0.01, 0.01).t[-1] == 0.01  # one whole sample is a run
     with pytest.raises(InvalidParameterError, match="integrator must be one of"):
         simulate(plant, c, "step", 0.01, 1.0, "euler")
 
