@@ -532,7 +532,9 @@ def judge(
         return Verdict(VerdictKind.TRACKING, reason, **common)
     if sat >= SATURATED_SHARE:
         reason = (
-            f"an input limit acted at {sat:.0%} of the samples; rms(y - y_d) of "
+            f"the input was held at a limit at {sat:.0%} of the samples (the controller's "
+            f"u_limit, or the plant's input_range where the inverse had no input inside it); "
+            f"rms(y - y_d) of "
             f"{names[worst]} is {err[worst]:.0%} of y_d's spread"
         )
         return Verdict(VerdictKind.SATURATED, reason, channel=names[worst], **common)
