@@ -33,6 +33,7 @@ __all__ = [
     "NumericalError",
     "RLSWindupWarning",
     "ReproductionLaneError",
+    "SensorScaleWarning",
     "ShapeError",
     "UnitScaleWarning",
     "ValidationWarning",
@@ -195,6 +196,15 @@ class UnitScaleWarning(UserWarning):
     inverse that states no ``operating_range``: its thresholds are then fractions of 1
     output unit, which on a plant whose outputs live near 1e-3 or 1e3 means never or
     always.
+    """
+
+
+class SensorScaleWarning(UserWarning):
+    """A sensor figure as large as the output's whole operating span: a unit slip.
+
+    The measurement noise's sd, the quantiser step or a controller's ``noise_sd`` at or
+    above the span (e.g. a sd in % for an output in fractions). The run goes ahead; the
+    warning names the output and the ratio.
     """
 
 

@@ -102,3 +102,22 @@ def test_nimc_simulate_prints_the_note(tmp_path, capsys):
     assert "MSE x " in out and "not given noise_sd" in out and "--noise-sd auto" in out
     assert main([*args, "--noise-sd", "auto"]) == 0
     assert "not given noise_sd" not in capsys.readouterr().out
+
+
+def test_a_sensor_as_large_as_the_operating_span_is_named_and_a_small_one_is_not():
+    """The trial's unit slip: noise sd 10x the span ran without a word. Warned per figure
+    (the drawn noise's sd, the quantiser step, the controller's noise_sd), never at 1 %."""
+    import warnings
+
+    from nimc_toolbox.exceptions import SensorScaleWarning
+
+    span = 0.01  # positioner: [0.005, 0.015]
+    with pytest.warns(SensorScaleWarning, match=r"measurement noise sd 0\.\d+ of output 'x' is \d"):
+        _run(None, measurement_noise=10 * span, seed=1)
+    with pytest.warns(SensorScaleWarning, match=r"quantization step 0\.02 of output 'x' is 2x"):
+        _run(None, quantization=2 * span)
+    with pytest.warns(SensorScaleWarning, match=r"the controller's noise_sd 0\.015 .* 1\.5x"):
+        _run(1.5 * span)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SensorScaleWarning)
+        _run(0.01 * span, measurement_noise=0.01 * span, quantization=0.01 * span, seed=1)
