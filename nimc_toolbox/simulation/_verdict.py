@@ -533,7 +533,7 @@ def judge(
     if sat >= SATURATED_SHARE:
         reason = (
             f"the input was held at a limit at {sat:.0%} of the samples (the controller's "
-            f"u_limit, or the plant's input_range where the inverse had no input inside it); "
+            f"u_limit, or where the inverse found no input the plant accepts); "
             f"rms(y - y_d) of "
             f"{names[worst]} is {err[worst]:.0%} of y_d's spread"
         )

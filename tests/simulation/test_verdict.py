@@ -97,7 +97,7 @@ def test_saturated_beats_stuck():
     v = judge(T, y, yd, operating_range=RANGE, r=r, saturated=sat)
     assert v.kind is VerdictKind.SATURATED and v.saturated == pytest.approx(sat.mean())
     assert f"held at a limit at {sat.mean():.0%} of the samples" in v.reason
-    assert "u_limit, or the plant's input_range" in v.reason  # a limit the user did not set
+    assert "u_limit, or where the inverse found no input the plant" in v.reason  # unset limits
     # the same shortfall without a limit acting is not saturation
     assert judge(T, y, yd, operating_range=RANGE, r=r).kind is not VerdictKind.SATURATED
 
