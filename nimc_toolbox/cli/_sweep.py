@@ -98,6 +98,17 @@ def parse_params(items: list[str] | None, samples: int | None) -> dict[str, Any]
     return out
 
 
+def _positive_sd(text: str) -> float:
+    """``--noise-sd``: a finite number > 0 (argparse reports a bad one with the flag)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a number (output units), got {text!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"a finite number > 0, got {text!r}")
+    return value
+
+
 def _same(a: Any, b: Any) -> bool:
     """Two SISO transfer functions with the same coefficients."""
     na, da = np.ravel(a.num[0][0]), np.ravel(a.den[0][0])
@@ -127,14 +138,19 @@ def _controllers(
         if args.ts is not None:  # the dissertation's rule, as the plant's own filter
             F = design_filter(args.ts, 0.9 if args.zeta is None else args.zeta, rule="dissertation")
         custom = (
-            args.region is not None or args.ident_samples is not None or args.u_limit is not None
+            args.region is not None
+            or args.ident_samples is not None
+            or args.u_limit is not None
+            or args.noise_sd is not None
         )
         run = scaled_run(args, F, nominal.n_outputs)
         if _same(F, spec.filter) and run[0] == 0.01 and not custom:
             return nominal, registered_controllers(args.plant, kinds, progress=print), 1.5, run
         print(
-            f"--ts/--zeta/--dt/--region/--ident-samples/--u-limit differ from {args.plant}'s "
-            "reproduction: its tuned baselines are kept, the fuzzy inverse is identified anew"
+            "--ts/--zeta/--dt/--region/--ident-samples/--u-limit/--noise-sd differ from "
+            f"{args.plant}'s reproduction: its tuned baselines are kept, the fuzzy inverse "
+            "is identified anew"
+            + ("" if args.noise_sd is None else f", the NIMCs get noise_sd={args.noise_sd:g}")
         )
         factories = plant_controllers(
             nominal,
@@ -146,6 +162,7 @@ def _controllers(
             dt=run[0],
             recipe=recipe_from_args(args, dt=run[0], integrator=args.integrator),
             u_limit=parse_u_limit(args.u_limit),
+            noise_sd=args.noise_sd,
         )
         return nominal, factories, 1.5, run
     nominal = load_plant(args.plant)
@@ -163,6 +180,7 @@ def _controllers(
         dt=run[0],
         recipe=recipe_from_args(args, dt=run[0], integrator=args.integrator),
         u_limit=parse_u_limit(args.u_limit),
+        noise_sd=args.noise_sd,
     )
     return nominal, factories, None, run
 
@@ -317,6 +335,13 @@ def add_parser(sub: Any) -> None:
     )
     n.add_argument(
         "--quantization", metavar="Q1,Q2,...", help="quantiser steps, an axis named quantization"
+    )
+    n.add_argument(
+        "--noise-sd",
+        type=_positive_sd,
+        metavar="SD",
+        help="NIMC(noise_sd=SD) for every NIMC: designed for a sensor of this sd (output "
+        "units; docs/sensors.md); the --noise axis varies the sensor the runs see",
     )
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=run)

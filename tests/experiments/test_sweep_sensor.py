@@ -33,3 +33,38 @@ def test_noise_sd_is_a_sweep_axis_and_every_controller_at_a_point_measures_the_s
     assert not told.table["unaware"].any() and "without noise_sd" not in report_markdown(told)
     with pytest.raises(InvalidParameterError, match="noise_sd must be >= 0"):
         sweep(plant, {"a": exact}, {"noise_sd": [-1.0]}, **kw)
+
+
+def test_plant_controllers_and_nimc_sweep_design_the_nimcs_for_a_given_noise_sd(capsys):
+    """The sweep report tells the user to set noise_sd: plant_controllers(noise_sd=) and
+    `nimc sweep --noise-sd SD` do it for every NIMC, not the baselines (they have none)."""
+    from nimc_toolbox.cli import build_parser
+    from nimc_toolbox.experiments import plant_controllers
+
+    spec = plant_spec("pendulum")
+    plant = spec.plant("4.1")
+    made = plant_controllers(plant, spec.filter, ["exact", "nmpc"], noise_sd=2e-3)
+    assert made["exact"]().noise_sd == pytest.approx(2e-3)
+    assert plant_controllers(plant, spec.filter, ["exact"])["exact"]().noise_sd is None
+    parser = build_parser()
+    args = parser.parse_args(["sweep", "pendulum", "--noise", "0,1e-3", "--noise-sd", "1e-3"])
+    assert args.noise_sd == pytest.approx(1e-3)
+    for bad in ("-1", "nan", "x"):
+        with pytest.raises(SystemExit) as stop:
+            parser.parse_args(["sweep", "pendulum", "--noise-sd", bad])
+        assert stop.value.code == 2
+        assert "--noise-sd" in capsys.readouterr().err
+
+
+def test_nimc_sweep_noise_sd_reaches_the_runs(tmp_path):
+    """End to end: the sweep's NIMC runs through the noisy sensor were told its sd."""
+    import pandas as pd
+
+    from nimc_toolbox.cli import main
+
+    argv = ["sweep", "pendulum", "--controllers", "exact", "--noise", "1e-3", "--param"]
+    argv += ["k=0.01", "--serial", "--t-final", "1", "--no-progress", "--out"]
+    assert main([*argv, str(tmp_path / "told"), "--noise-sd", "1e-3"]) == 0
+    assert not pd.read_parquet(tmp_path / "told" / "results.parquet")["unaware"].any()
+    assert main([*argv, str(tmp_path / "plain")]) == 0
+    assert pd.read_parquet(tmp_path / "plain" / "results.parquet")["unaware"].all()

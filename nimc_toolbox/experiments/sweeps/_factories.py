@@ -129,6 +129,7 @@ def plant_controllers(
     dt: float | None = None,
     recipe: IdentificationRecipe | None = None,
     u_limit: float | str | Sequence[Any] | None = None,
+    noise_sd: float | Sequence[float] | None = None,
 ) -> DesignedControllers:
     """NIMC, baseline and NMPC controllers designed on ``plant``, as sweep factories.
 
@@ -169,6 +170,10 @@ def plant_controllers(
         The actuator's limits for every controller, its identification and its tuning,
         as :func:`~nimc_toolbox.experiments.compare` takes them (``"0:5"``,
         ``[(0, 5)]``; a one-sided pump cannot be written as one magnitude).
+    noise_sd : float or sequence of float, optional
+        The sensor's noise sd per output the NIMCs are designed for
+        (``NIMC(noise_sd=)``, docs/sensors.md; a sweep's ``noise_sd`` axis varies the
+        sensor the runs see, not this). None: the noise-free settings.
 
     Returns
     -------
@@ -179,15 +184,16 @@ def plant_controllers(
     u_limit = checked_u_limit(u_limit, len(plant.inputs))  # before any design
     dt = run_scales(filter, plant.n_outputs).dt if dt is None else dt
     lim = {} if u_limit is None else {"u_limit": u_limit}
+    sensed = {} if noise_sd is None else {"noise_sd": noise_sd}  # the NIMCs only
     out: dict[str, Fresh] = {}
     inverse = None
     for kind in kinds:
         if kind == "exact" and isinstance(plant, StateSpacePlant):  # on the model's state
             out[kind] = Fresh(
-                NIMC(filter, ExactInverse(plant), structure="classic", model=plant, **lim)
+                NIMC(filter, ExactInverse(plant), structure="classic", model=plant, **lim, **sensed)
             )
         elif kind == "exact":
-            out[kind] = Fresh(NIMC(filter, ExactInverse(plant), **lim))
+            out[kind] = Fresh(NIMC(filter, ExactInverse(plant), **lim, **sensed))
         elif kind in ("fuzzy", "adaptive") and isinstance(plant, StateSpacePlant):
             raise InvalidParameterError(
                 f"{plant.name!r} is a state-space plant: identify its learned inverse with "
@@ -207,7 +213,7 @@ def plant_controllers(
                 )
                 inverse = identify(plant, filter, base, structure=structure, **lim).inverse
             adaptation = SupervisedStrategy() if kind == "adaptive" else None
-            out[kind] = Fresh(NIMC(filter, inverse, adaptation=adaptation, **lim))
+            out[kind] = Fresh(NIMC(filter, inverse, adaptation=adaptation, **lim, **sensed))
         elif kind in ("pidflc", "pid"):
             gains = (tuned or {}).get(kind)
             if gains is None:

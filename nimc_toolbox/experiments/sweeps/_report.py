@@ -320,8 +320,8 @@ def report_markdown(result: SweepResult, figure: str | None = None) -> str:
                 lines.append(
                     f"- {name}: {n} runs through the noisy or quantised sensor without "
                     "noise_sd (the sensor axis changes the measurement only); "
-                    "NIMC(..., noise_sd=...) sets its estimator, inner loop and dead zones "
-                    "for the noise."
+                    "NIMC(..., noise_sd=...) (`nimc sweep --noise-sd SD`) sets its "
+                    "estimator, inner loop and dead zones for the noise."
                 )
         lines.append("")
     outside = [r for r in f["summary"] if r["outside_input"]]
