@@ -108,7 +108,15 @@ def run(args: argparse.Namespace) -> int:
     controller, how = _controller(args, plant, F, structure)
     y0 = initial_state(plant)[: plant.n_outputs] if args.y0 is None else np.array(args.y0)
     try:
-        exported = export_c(controller, out, args.dt, y0, name=name, overwrite=args.overwrite)
+        exported = export_c(
+            controller,
+            out,
+            args.dt,
+            y0,
+            name=name,
+            overwrite=args.overwrite,
+            time_unit=plant.time_unit or "s",
+        )
     except NotCompilableError as exc:
         raise InvalidParameterError(f"--controller {args.controller}: {exc}") from None
     seconds = time.perf_counter() - start

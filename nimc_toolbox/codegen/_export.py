@@ -140,6 +140,7 @@ def export_c(
     *,
     name: str | None = None,
     overwrite: bool = False,
+    time_unit: str = "s",
 ) -> ExportedC:
     """Write a controller's step as a self-contained C source and header.
 
@@ -164,7 +165,7 @@ def export_c(
         it), or the ``.c`` file to write (the header goes next to it, and the file's
         stem is the default name).
     dt : float
-        Sampling period (s), > 0.
+        Sampling period in ``time_unit``, > 0.
     y0 : array_like of shape (q,), optional
         The outputs the controller starts at rest at; default zeros.
     name : str, optional
@@ -172,6 +173,10 @@ def export_c(
         controller's class name in lower case (``nimc``, ``pid``, ``pidflc``).
     overwrite : bool, default False
         Replace files that exist already.
+    time_unit : str, default "s"
+        The plant's time unit (``Plant.time_unit``), which ``dt`` is in: the header says
+        it, with the period in seconds for ms, min, h and d (a firmware timer that took
+        ``dt = 0.01`` as seconds on a plant in hours would sample 3600 times too fast).
 
     Returns
     -------
@@ -223,7 +228,8 @@ def export_c(
                 "(an exact inverse that solves f = 0 by Newton's method); C has no such check"
             )
         reset = reset_map(controller, dt, y0.size)
-        files = c_files(step, stem, dt, repr(controller), reset=reset)
+        unit = str(time_unit)
+        files = c_files(step, stem, dt, repr(controller), reset=reset, time_unit=unit)
     except NotCompilableError as exc:
         raise NotCompilableError(f"{controller!r} cannot be exported to C: {exc}") from exc
     if folder.exists() and not folder.is_dir():

@@ -475,3 +475,16 @@ def test_the_adaptive_export_keeps_its_state_on_a_refused_measurement(fuzzy_inve
     assert "-2, and -1 from the monitor before the RLS step: left as it was" in " ".join(
         exported.header.read_text().split()
     )
+
+
+def test_the_header_says_the_sampling_period_in_the_plants_time_unit(tmp_path):
+    """A plant in hours: FUZZY_DT 0.01 is 36 s, and the header said "(s)" (user trial:
+    firmware built from it would sample 3600 times too fast)."""
+    hours = export_c(PID(F, 1.0), tmp_path / "h", 0.01, time_unit="h").header.read_text()
+    assert "#define PID_DT 0.01 /* sampling period (h = 36 s) */" in hours
+    assert "every PID_DT h (the plant's time unit)" in hours and "seconds" not in hours
+    other = export_c(PID(F, 1.0), tmp_path / "o", 0.05, time_unit="shift").header.read_text()
+    assert "#define PID_DT 0.05 /* sampling period (shift) */" in other
+    secs = export_c(PID(F, 1.0), tmp_path / "s", 0.01).header.read_text()
+    assert "#define PID_DT 0.01 /* sampling period (s) */" in secs
+    assert "every PID_DT seconds" in secs
