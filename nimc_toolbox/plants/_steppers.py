@@ -265,13 +265,14 @@ class Stepper:
         except (RuntimeError, ArithmeticError) as exc:
             t = (self.k + 1) * self.dt
             raise IntegrationError(
-                f"{self.integrator.value} step of {self.plant.name} failed at t = {t:.6g} s "
-                f"(sample {self.k + 1}): {str(exc).splitlines()[-1]}"
+                f"{self.integrator.value} step of {self.plant.name} failed at t = {t:.6g} "
+                f"{self.plant.time_unit} (sample {self.k + 1}): {str(exc).splitlines()[-1]}"
             ) from None
         if not all(map(math.isfinite, s_list)):
             t = (self.k + 1) * self.dt
             raise IntegrationError(
-                f"{self.plant.name} state is not finite at t = {t:.6g} s (sample {self.k + 1})"
+                f"{self.plant.name} state is not finite at t = {t:.6g} {self.plant.time_unit} "
+                f"(sample {self.k + 1})"
             )
         self._s = s
         self.k += 1
@@ -342,7 +343,8 @@ class Stepper:
         if not np.all(np.isfinite(S)):
             k = int(np.flatnonzero(~np.all(np.isfinite(S), axis=1))[0])
             raise IntegrationError(
-                f"{self.plant.name} state is not finite at t = {k * self.dt:.6g} s (sample {k})"
+                f"{self.plant.name} state is not finite at t = {k * self.dt:.6g} "
+                f"{self.plant.time_unit} (sample {k})"
             )
         return S[:, :q].copy(), self._physical_from_internal(S)
 

@@ -743,7 +743,8 @@ def _loop_casadi(
         elif run.fault[i, 1] != 0:
             last = k - 1
             cause = (
-                f"IntegrationError: {name} state is not finite at t = {t_bad:.6g} s (sample {k})"
+                f"IntegrationError: {name} state is not finite at t = {t_bad:.6g} "
+                f"{stepper.plant.time_unit} (sample {k})"
             )
         else:
             last = k

@@ -304,3 +304,27 @@ def test_the_first_releases_integrator_name_is_refused():
     """integrator="seed" was a deprecated alias before the first release; it is gone."""
     with pytest.raises(InvalidParameterError, match="backward_difference"):
         make_stepper(seed_plant("pendulum"), 0.01, "seed")
+
+
+def test_an_integration_failure_says_its_time_in_the_plants_unit():
+    """y' = y^2 + 1 escapes at t = pi/4 from y = 1: on a plant in hours the message said
+    "t = 1.5 s" (trial 11: "diverged at 16.9 h (... at t = 16.92 s)")."""
+    import numpy as np
+
+    from nimc_toolbox.exceptions import IntegrationError
+    from nimc_toolbox.plants import Plant, make_stepper
+
+    escape = Plant(
+        lambda d, u, p: d[1] - d[0] ** 2 - u[0],
+        order=1,
+        outputs=["y"],
+        inputs=["u"],
+        parameters={},
+        time_unit="h",
+        name="escape",
+    )
+    st = make_stepper(escape, 0.5, "rk")
+    st.reset(np.array([1.0]))
+    with pytest.raises(IntegrationError, match=r"escape state is not finite at t = 1\.5 h "):
+        for _ in range(10):
+            st.step(np.array([1.0]))
