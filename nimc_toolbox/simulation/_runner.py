@@ -383,7 +383,8 @@ def _run_once(
     signals.update(_events(signals.get("event_mask"), dt))
     if sensor:
         signals["y_measured"] = quantize(y[1:] + noise[1:keep], qsteps)
-    err = (y[1:] - y_d[1:]) ** 2
+    with np.errstate(over="ignore"):  # a run that left by 1e155: its MSE is inf, no warning
+        err = (y[1:] - y_d[1:]) ** 2
     mse_until = err.mean(axis=0) if keep > 1 else np.zeros(q)
     mse = np.full(q, math.inf) if diverged else mse_until
     domain = []
