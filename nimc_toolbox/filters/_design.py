@@ -174,12 +174,47 @@ def _settling_key(sys: control.TransferFunction | control.StateSpace, band: floa
     return (num.tobytes(), num.size, den.tobytes(), den.size, float(band))
 
 
+RESCALE_OUTSIDE = (2.0**-10, 2.0**10)
+"""Slowest-pole rates (rad per time unit) outside which :func:`_settling_time` measures
+the time-scaled system (the same filter written in another time unit)."""
+
+
+def _time_scaled(sys: control.TransferFunction, alpha: float) -> control.TransferFunction:
+    """``G(s / alpha)``, whose step response is ``y(alpha t)``: poles times ``alpha``.
+
+    Numerator and denominator are multiplied by ``alpha^n`` (n the denominator's degree),
+    so the coefficient of ``s^i`` is scaled by ``alpha^(n - i)``; a power of two makes
+    that exact.
+    """
+    num = np.asarray(sys.num[0][0], dtype=float)
+    den = np.asarray(sys.den[0][0], dtype=float)
+    n = den.size - 1
+
+    def scaled(c: np.ndarray) -> np.ndarray:  # c[0] multiplies s^(size - 1)
+        powers = np.arange(c.size)[::-1]
+        return c * alpha ** (n - powers).astype(float)
+
+    return control.tf(scaled(num), scaled(den))
+
+
 def _settling_time(sys: control.TransferFunction | control.StateSpace, band: float) -> float:
-    """:func:`settling_time` measured (arguments checked)."""
+    """:func:`settling_time` measured (arguments checked).
+
+    A transfer function whose slowest pole lies outside :data:`RESCALE_OUTSIDE` (a
+    filter in hours written in seconds: poles near 1e-6) is measured as ``G(s / alpha)``
+    with ``alpha`` the power of two nearest ``1 / slowest``, and the time scaled back:
+    its coefficients span ``wn^order`` (1e-24 at order 4), and the simulated response
+    of the unscaled one missed its band exit (user trial: ts = 7.2e6 s at order 4
+    failed where 2 h and 7200 s worked).
+    """
     poles = control.poles(sys)
     if np.any(poles.real >= 0):
         raise InvalidParameterError(f"settling time needs a stable system; poles {poles}")
     slowest = float(np.min(-poles.real))
+    low, high = RESCALE_OUTSIDE
+    if isinstance(sys, control.TransferFunction) and not low <= slowest <= high:
+        alpha = 2.0 ** round(-math.log2(slowest))
+        return alpha * _settling_time(_time_scaled(sys, alpha), band)
     final = float(np.real(control.dcgain(sys)))
     if not (final != 0.0 and math.isfinite(final)):
         raise InvalidParameterError(

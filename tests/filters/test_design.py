@@ -119,3 +119,15 @@ def test_report_lists_spec_and_measurements_and_plots():
     ax = report.plot()
     assert ax.get_xlabel() == "time (s)"
     np.testing.assert_allclose(ax.get_lines()[0].get_ydata()[-1], 1.0, atol=1e-3)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4])
+@pytest.mark.parametrize("scale", [3600.0 * 1000.0, 3600.0, 1e-3, 1e-6])
+def test_the_settling_time_is_the_same_filter_in_any_time_unit(order, scale):
+    """A filter of 2 h written in seconds (ts = 7.2e6 s: coefficients ~1e-24 at order 4)
+    failed with NumericalError (trial 11); its settling time scales with the unit."""
+    zeta = None if order == 1 else 0.9
+    unit = settling_time(design_filter(2.0, zeta, order=order))
+    assert settling_time(design_filter(2.0 * scale, zeta, order=order)) == pytest.approx(
+        unit * scale, rel=1e-9
+    )
