@@ -123,6 +123,13 @@ def adaptation_reason(record: Mapping[str, Any]) -> str | None:
     if not adapting:
         what = "no criterion fired"
         if x is not None and dz is not None and x <= dz:
+            large, stab = record.get("large_error_events", 0), record.get("stability_events", 0)
+            if large or stab:  # they fired, and the dead zone kept every sample from learning
+                what = f"{large} large-error and {stab} stability events fired"
+                return (
+                    f"{what}, but the largest |d| / span, {x:.3g}, stayed within the dead "
+                    f"zone {dz:.3g}: no sample was learned from"
+                )
             return f"{what}: the largest |d| / span, {x:.3g}, stayed within the dead zone {dz:.3g}"
         if x is not None and thr is not None:
             rel = "stayed below" if x <= thr else "exceeded"

@@ -55,9 +55,10 @@ def test_a_dead_zone_wider_than_the_error_is_named_with_both_numbers(inverse):
     res = run(inverse, SupervisedStrategy(Adaptation(dead_zone=1.0)), t_final=3.0)
     rec = res.meta["adaptation"]
     assert rec["rls_updates"] == 0 and rec["adapting_samples"] == 0
+    assert rec["large_error_events"] == 1  # it fired; the dead zone kept it from learning
     assert rec["reason"] == (
-        f"no criterion fired: the largest |d| / span, {rec['max_error']:.3g}, stayed "
-        "within the dead zone 1"
+        f"1 large-error and 0 stability events fired, but the largest |d| / span, "
+        f"{rec['max_error']:.3g}, stayed within the dead zone 1: no sample was learned from"
     )
     assert rec["max_error"] <= 1.0
 
@@ -105,3 +106,29 @@ def test_reasons_are_formatted_from_the_numbers():
         "no criterion fired: the largest |d| / span, 0.0002, stayed below the large-error "
         "threshold 0.001; 0 stability events"
     )
+
+
+def test_criteria_that_fired_inside_the_dead_zone_are_not_called_silent():
+    """Trial 11 read "0 RLS steps, 0 stability and 197 large-error events (no criterion
+    fired: ... within the dead zone)": the events are counted and said to have fired."""
+    rec = {
+        "law": "SupervisedStrategy",
+        "inverse": "FuzzyInverse",
+        "can_learn": True,
+        "has_update": True,
+        "stability_events": 0,
+        "large_error_events": 197,
+        "adapting_samples": 0,
+        "rls_updates": 0,
+        "inverse_updates": 0,
+        "skipped": {},
+        "max_error": 0.00766,
+        "error_threshold": 0.001,
+        "dead_zone": 0.0535,
+    }
+    assert adaptation_reason(rec) == (
+        "197 large-error and 0 stability events fired, but the largest |d| / span, "
+        "0.00766, stayed within the dead zone 0.0535: no sample was learned from"
+    )
+    quiet = {**rec, "large_error_events": 0}
+    assert adaptation_reason(quiet).startswith("no criterion fired: the largest |d| / span")
