@@ -390,6 +390,9 @@ class IdentificationData:
         if t is None:
             if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
                 raise InvalidParameterError(f"dt must be a positive number, got {dt!r}")
+            n_u, n_y = len(np.atleast_1d(u)), len(np.atleast_1d(y))
+            if n_u != n_y:  # the times come from u: "t has" would name an argument not given
+                raise ShapeError(f"u has {n_u} samples and y has {n_y}: give one row per sample")
             t = np.arange(np.asarray(u).shape[0]) * float(dt)
         return cls(t, u, y, **kwargs)
 

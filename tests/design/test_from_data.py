@@ -235,3 +235,14 @@ def test_a_reference_excitations_dither_is_in_input_units():
         excitation([(900.0, 1100.0)], dt=1.0, settling_time=60.0, kind="reference")
     none = excitation([(900.0, 1100.0)], dt=1.0, settling_time=60.0, kind="reference", dither=0)
     assert none.dither is None
+
+
+def test_from_arrays_with_dt_names_u_and_y_when_their_lengths_differ():
+    """With dt the times come from u: "y has 90 samples, t has 100" named a t never given."""
+    from nimc_toolbox.design import IdentificationData
+    from nimc_toolbox.exceptions import ShapeError
+
+    with pytest.raises(ShapeError, match=r"^u has 100 samples and y has 90: give one row per"):
+        IdentificationData.from_arrays(np.ones(100), np.ones(90), dt=0.01)
+    with pytest.raises(ShapeError, match=r"^y has 90 samples, t has 100$"):  # t given: t's words
+        IdentificationData.from_arrays(np.ones(100), np.ones(90), t=np.arange(100.0))
