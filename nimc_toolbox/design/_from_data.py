@@ -470,9 +470,19 @@ def identify_from_data(
                 for j in range(q)
             ]
         )
-    fits = [
-        _fit(D, U, n_train, int(k), sigma, margin, data, ridge, ridge_prior, peaks) for k in tries
-    ]
+    try:
+        fits = [
+            _fit(D, U, n_train, int(k), sigma, margin, data, ridge, ridge_prior, peaks)
+            for k in tries
+        ]
+    except InvalidParameterError as exc:
+        if order == "auto" or "max_rules" not in str(exc):
+            raise
+        raise InvalidParameterError(  # the order the user gave is what made the rules
+            f"order={n}: the inverse's inputs are y and its {n} derivatives "
+            f"({D.shape[1] * D.shape[2]} inputs), too many for a rule base: {exc}; give a "
+            "lower order (or order='auto')"
+        ) from None
     best = fewest_within([max(f[2]) for f in fits])  # parsimony, as the order's choice
     inverse, fit, val, rel, cond, rank, cover, caught = fits[best]
     notes += caught

@@ -246,3 +246,14 @@ def test_from_arrays_with_dt_names_u_and_y_when_their_lengths_differ():
         IdentificationData.from_arrays(np.ones(100), np.ones(90), dt=0.01)
     with pytest.raises(ShapeError, match=r"^y has 90 samples, t has 100$"):  # t given: t's words
         IdentificationData.from_arrays(np.ones(100), np.ones(90), t=np.arange(100.0))
+
+
+def test_an_order_too_high_for_a_rule_base_is_named_as_the_order():
+    """`--order 7` failed with a message about n_mf and max_rules only (trial 11)."""
+    data = _first_order_log(600)
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"^order=7: the inverse's inputs are y and "
+        r"its 7 derivatives \(8 inputs\).*max_rules.*give a lower order",
+    ):
+        identify_from_data(data, design_filter(1.0, 0.9, order=7), order=7)
