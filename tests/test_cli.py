@@ -217,3 +217,17 @@ def test_a_negative_low_end_may_follow_its_option_with_a_space():
         _joined_negative_pairs(["compare", "plant.py:p", "--ts", "2", "--u-limit", "-1:1"])
     )
     assert compare.u_limit == "-1:1"
+
+
+def test_simulate_adaptive_says_what_the_adaptation_did_and_why_not(tmp_path, capsys):
+    """`nimc simulate --adaptive` on an inverse the strategy cannot adapt ran the fixed
+    inverse without a word (trial 11, a state-space plant); the line and the JSON say it."""
+    out = tmp_path / "a.json"
+    argv = ["simulate", "pendulum", "--controller", "exact", "--adaptive", "--t-final", "1"]
+    assert main([*argv, "--no-progress", "--json", str(out)]) == 0
+    line = [s for s in capsys.readouterr().out.splitlines() if "adaptation:" in s]
+    assert line == [
+        "  adaptation: 0 RLS steps, 0 stability and 0 large-error events (ExactInverse has "
+        "no update(): AdaptiveStrategy cannot adapt it, the inverse stays the one it was given)"
+    ]
+    assert json.loads(out.read_text())["adaptation"]["rls_updates"] == 0

@@ -256,6 +256,14 @@ def run(args: argparse.Namespace) -> int:
             f"{first.feature} = {first.peak:.4g} outside [{first.low:.4g}, {first.high:.4g}] "
             f"at t = {first.t_start:.4g} {unit}"
         )
+    adaptation = res.meta.get("adaptation")
+    if isinstance(adaptation, dict):  # what §3.8's strategy did, and why not if nothing
+        print(
+            f"  adaptation: {adaptation['rls_updates']} RLS steps, "
+            f"{adaptation['stability_events']} stability and "
+            f"{adaptation['large_error_events']} large-error events"
+            + (f" ({adaptation['reason']})" if adaptation.get("reason") else "")
+        )
     if solver is not None:
         first = solver["failure_events"][0] if solver["failures"] else None
         print(
@@ -284,6 +292,7 @@ def run(args: argparse.Namespace) -> int:
             "metrics": res.metrics(),
             "input_violation": outside,
             "solver": solver,
+            "adaptation": adaptation,
         }
         write_json(args.json, data, overwrite=args.overwrite)
     return 0

@@ -108,10 +108,14 @@ def adaptation_reason(record: Mapping[str, Any]) -> str | None:
     law, inv = record["law"], record["inverse"]
     if record.get("can_learn") is False:
         if not record.get("has_update"):
-            return f"{inv} has no update(): {law} cannot adapt it, the loop is the fixed one"
+            return (
+                f"{inv} has no update(): {law} cannot adapt it, the inverse stays the one it "
+                "was given"
+            )
         return (
             f"{law} cannot guard {inv} (its checks need per-model parameters and "
-            "predictions from output derivatives): no RLS step, the loop is the fixed one"
+            "predictions from output derivatives): no RLS step, the inverse stays the one it "
+            "was given"
         )
     if updates:  # handed over but the inverse took none
         return (

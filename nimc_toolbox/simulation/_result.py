@@ -376,6 +376,9 @@ class SimResult:
                 f"(first {e.feature} = {e.peak:.4g} outside [{e.low:.4g}, {e.high:.4g}] at "
                 f"t = {e.t_start:.4g} {unit})"
             )
+        adaptation = self.meta.get("adaptation") if isinstance(self.meta, dict) else None
+        if isinstance(adaptation, dict) and adaptation.get("reason"):  # adaptive, no RLS step
+            status += f"; adaptation: {adaptation['reason']}"
         effort = [effort_metrics(self.u[1:, i]) for i in range(self.u.shape[1])]
         note = sensor_note(
             self.meta if isinstance(self.meta, dict) else {},

@@ -75,7 +75,7 @@ def test_an_inverse_without_update_is_named():
     )
     rec = res.meta["adaptation"]
     assert rec["reason"] == "ExactInverse has no update(): AdaptiveStrategy cannot adapt it, " + (
-        "the loop is the fixed one"
+        "the inverse stays the one it was given"
     )
 
 
