@@ -594,11 +594,12 @@ class NIMC(IOSystemExport):
         list of DomainEvent
             Empty for an inverse without a learned region (e.g. the exact one).
         """
-        report = getattr(self.adapted_inverse or self.inverse, "domain_events", None)
-        D = signals.get("features")
+        inverse = self.adapted_inverse or self.inverse
+        report, D = getattr(inverse, "domain_events", None), signals.get("features")
         if report is None or D is None or len(D) == 0:
             return []
-        return report(np.asarray(D, dtype=float), np.asarray(t, dtype=float)[: len(D)])
+        on_state = {"x": signals.get("x_model")} if getattr(inverse, "needs_state", False) else {}
+        return report(np.asarray(D, dtype=float), np.asarray(t, dtype=float)[: len(D)], **on_state)
 
     @property
     def compile_by_default(self) -> bool:

@@ -15,12 +15,14 @@ model state the inverse was evaluated at for that input.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections import deque
 
 import numpy as np
 
 from ..exceptions import InvalidParameterError
 from ..plants import StateSpacePlant
+from ._domain import DomainEvent
 from ._fuzzy_inverse import FuzzyInverse
 
 __all__ = ["StateFuzzyInverse"]
@@ -110,6 +112,38 @@ class StateFuzzyInverse:
         """The plant's operating range (the span relative adaptation settings use)."""
         return self.plant.operating_range
 
+    def domain_events(
+        self, D: np.ndarray, t: np.ndarray, x: np.ndarray | None = None
+    ) -> list[DomainEvent]:
+        """Where the state features (x, w) of a run left the fuzzy inverse's region.
+
+        Parameters
+        ----------
+        D : numpy.ndarray of shape (n_samples, q, r + 1)
+            The NIMC's recorded features (the model's output derivatives and w, the
+            commanded y^(r), last).
+        t : numpy.ndarray of shape (n_samples,)
+            Their times.
+        x : numpy.ndarray of shape (n_samples, n_states), optional
+            The internal model's state at each sample (the NIMC's ``x_model``; the
+            inverse is evaluated half a step on, within the region's tolerance). None:
+            no events (nothing to judge).
+
+        Returns
+        -------
+        list of DomainEvent
+            As :meth:`FuzzyInverse.domain_events`, the feature named by the plant's
+            state (``"x: i"``) or ``"w<j>"`` (channel j's commanded y^(r)).
+        """
+        if x is None or len(D) == 0:
+            return []
+        x = np.asarray(x, dtype=float).reshape(len(D), self.n_states)
+        w = np.asarray(D, dtype=float)[:, :, -1]
+        S = np.concatenate([np.repeat(x[:, None, :], self.n_outputs, axis=1), w[..., None]], 2)
+        names = [f"x: {s}" for s in self.plant.state_names]
+        events = self.fuzzy.domain_events(S, t)
+        return [dataclasses.replace(e, feature=_state_feature(e.feature, names)) for e in events]
+
     def derivatives(self, x: np.ndarray) -> np.ndarray:
         """The model's output derivatives (y, ..., y^(r-1)) at a state.
 
@@ -187,3 +221,9 @@ class StateFuzzyInverse:
 
     def __repr__(self) -> str:
         return f"StateFuzzyInverse({self.plant.name!r}, {len(self.fuzzy.models)} FBF models)"
+
+
+def _state_feature(feature: str, names: list[str]) -> str:
+    """``"y0''"`` (row 0, level 2 of a state row) as the state's name, or ``"w0"``."""
+    channel, level = feature.rstrip("'"), len(feature) - len(feature.rstrip("'"))
+    return names[level] if level < len(names) else f"w{channel[1:]}"

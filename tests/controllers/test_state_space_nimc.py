@@ -210,3 +210,25 @@ def test_noise_sd_on_the_classic_structure_adds_no_estimator_and_smooths(reactor
     assert not runs[sd].diverged
     chatter = {k: r.metrics()[reactor.outputs[0]]["chatter"] for k, r in runs.items()}
     assert chatter[sd] < 0.3 < chatter[None]
+
+
+def test_a_state_inverse_reports_where_the_model_state_left_its_region(reactor):
+    """The trial's drifted actuator took the model's state 25 % past the learned range
+    and domain_events() said nothing; now the state's name, peak and times are on record."""
+    F = design_filter(TS, order=1)
+    inv = identify_state(reactor, F, dt=TS / 50, n_samples=400, sigma=3.0).inverse
+    (low, high) = np.asarray(inv.fuzzy.models[0].input_range_)[1]  # the second state's range
+    n = 12
+    t = np.arange(n) * 0.001
+    x = np.tile(np.asarray(inv.fuzzy.models[0].input_range_).mean(axis=1)[:2], (n, 1))
+    x[4:7, 1] = high + 0.5 * (high - low) * np.array([0.5, 1.0, 0.5])  # out, peak at 5
+    w = np.asarray(inv.fuzzy.models[0].input_range_)[2].mean()
+    D = np.zeros((n, 1, 2))
+    D[:, 0, -1] = w
+    (event,) = inv.domain_events(D, t, x)
+    name = reactor.state_names[1]
+    assert (event.feature, event.t_start, event.t_end) == (f"x: {name}", t[4], t[6])
+    assert event.peak == pytest.approx(x[5, 1]) and event.high == pytest.approx(high)
+    assert inv.domain_events(D, t) == []  # no state recorded: nothing to judge
+    loop = NIMC(F, inv, structure="classic", model=reactor)
+    assert loop.domain_events({"features": D, "x_model": x}, t) == [event]
