@@ -27,7 +27,9 @@ sample:
 4. **Learning** (Fig. 3.9, general learning architecture): the features rebuilt from the
    measured outputs of a past interval
    (:func:`~nimc_toolbox.controllers._features.realized_weights`) and the input applied
-   on it form one RLS step with forgetting (eq 2.51) of every FBF model.
+   on it form one RLS step with forgetting (eq 2.51) of every FBF model. A pair whose
+   input was saturated, or (``input_guard``, this toolbox's) lay outside the plant's
+   input range, is not learned from.
 5. **Resets**: maxd, maxe (and so pcf) return to their small initial values once per
    adaptation episode, when a stretch of adapting samples ends (``reset="episode"``), or
    after every update as the seed literally says (``reset="update"``); the latter blinds
@@ -142,6 +144,14 @@ class Adaptation:
         w of the "filter" pairs as a multiple of the reference filter's fastest pole,
         > 0. None: :func:`~nimc_toolbox.controllers._pair_filter.pair_filter_rule`
         (from the sensor's noise when the NIMC is given ``noise_sd``).
+    input_guard : bool, default True
+        No learning from a sample whose input lies outside the plant's input range
+        (the inverse's ``input_range``, which :func:`~nimc_toolbox.design.identify`
+        sets; a saturated input is never learned from either way): there the plant
+        does not take the input the pair would teach (it clips it, or its
+        ``sqrt(fmax(u, 0))`` / ``tanh`` flattens it), so the pair is wrong. False: every
+        unsaturated sample is learned from, the strategy as printed (the seed's plants
+        have no input range, so ``nimc reproduce`` is the same either way).
     """
 
     K: float = 1.05
@@ -160,6 +170,7 @@ class Adaptation:
     dead_zone: float | None = None
     pairs: str = "window"
     pair_bandwidth: float | None = None
+    input_guard: bool = True
 
     def __post_init__(self) -> None:
         if self.pairs not in PAIR_KINDS:
@@ -198,7 +209,7 @@ class Adaptation:
         if self.maxe_floor is not None:
             check_positive(self.maxe_floor, "maxe_floor")
         object.__setattr__(self, "reset", check_choice(ResetMode, self.reset, "reset"))
-        for name in ("learn", "reduce_a", "recheck"):
+        for name in ("learn", "reduce_a", "recheck", "input_guard"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameterError(
                     f"{name} must be True or False, got {getattr(self, name)!r}"

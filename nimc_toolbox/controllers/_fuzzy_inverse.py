@@ -135,6 +135,11 @@ class FuzzyInverse:
         The output range the model was identified for (one pair per output);
         :func:`~nimc_toolbox.design.identify` sets it. Relative adaptation settings
         (:class:`~nimc_toolbox.controllers.Adaptation`) are fractions of its width.
+    input_range : sequence of (low, high), optional
+        The plant's input range (one pair per input; ``-inf`` / ``inf`` for an open
+        side); :func:`~nimc_toolbox.design.identify` sets it. The adaptive strategy does
+        not learn from an input outside it (``Adaptation(input_guard=True)``): there the
+        plant does not take the input the learning pair would say it took.
 
     Notes
     -----
@@ -149,8 +154,12 @@ class FuzzyInverse:
         order: int,
         structure: Sequence[Sequence[FeatureIndex]] | None = None,
         operating_range: Sequence[tuple[float, float]] | None = None,
+        input_range: Sequence[tuple[float, float]] | None = None,
     ) -> None:
         self.models = list(models)
+        self.input_range = (
+            None if input_range is None else tuple((float(lo), float(hi)) for lo, hi in input_range)
+        )
         self.operating_range = (
             None
             if operating_range is None
@@ -381,9 +390,10 @@ class FuzzyInverse:
         """Write the models and the structure to one ``.npz`` file (no pickle, atomic).
 
         The file is a nimc_toolbox archive of kind ``"FuzzyInverse"`` (version 1): the
-        structure and the ``operating_range`` (the span relative adaptation settings are
-        fractions of) in the header, each model's state (``FBFRegressor.get_state``)
-        under ``model<k>.``. An existing file is refused unless ``overwrite``.
+        structure, the ``input_range`` and the ``operating_range`` (the span relative
+        adaptation settings are fractions of) in the header, each model's state
+        (``FBFRegressor.get_state``) under ``model<k>.``. An existing file is refused
+        unless ``overwrite``.
 
         Parameters
         ----------
@@ -402,6 +412,9 @@ class FuzzyInverse:
             "operating_range": None
             if self.operating_range is None
             else [list(pair) for pair in self.operating_range],
+            "input_range": None
+            if self.input_range is None
+            else [[_json_bound(b) for b in pair] for pair in self.input_range],
             "models": [],
         }
         arrays: dict[str, np.ndarray] = {}
@@ -462,9 +475,22 @@ class FuzzyInverse:
                 meta["order"],
                 meta["structure"],
                 operating_range=meta.get("operating_range"),
+                input_range=_read_range(meta.get("input_range")),
             )
         except (KeyError, TypeError, ValueError, NimcError) as err:
             raise FileFormatError(f"{str(p)!r}: a damaged FuzzyInverse file ({err})") from None
 
     def __repr__(self) -> str:
         return f"FuzzyInverse({self.n_rules} rules, structure={self.structure})"
+
+
+def _json_bound(b: float) -> float | str:
+    """A range bound for JSON (which has no infinity): "inf" / "-inf" as text."""
+    return b if np.isfinite(b) else ("inf" if b > 0 else "-inf")
+
+
+def _read_range(rng: Any) -> list[tuple[float, float]] | None:
+    """A saved ``input_range`` back to numbers (None: the file has none)."""
+    if rng is None:
+        return None
+    return [(float(lo), float(hi)) for lo, hi in rng]

@@ -47,7 +47,13 @@ from ._nimc_symbolic import NIMCBlocks, nimc_step_function
 from ._noise_aware import noise_defaults, pair_smoothing_rule
 from ._noise_bandwidth import check_feedback
 from ._noise_range import noisy_inner_bandwidth
-from ._protocols import AdaptationContext, AdaptationLaw, InverseModel, operating_span
+from ._protocols import (
+    AdaptationContext,
+    AdaptationLaw,
+    InverseModel,
+    input_bounds,
+    operating_span,
+)
 from ._shaping import desired_response
 from ._state_inverse import StateCommand, StateInverse
 from ._state_symbolic import state_casadi_step
@@ -432,6 +438,7 @@ class NIMC(IOSystemExport):
                     output_span=operating_span(self.inverse),
                     filter_speed=self.discrete_filter.fastest_pole,
                     noise_sd=self.noise_sd,
+                    input_range=input_bounds(self.inverse),
                 )
             )
 

@@ -35,6 +35,7 @@ __all__ = [
     "Instrumented",
     "InverseModel",
     "ReferenceShaping",
+    "input_bounds",
     "operating_span",
 ]
 
@@ -238,6 +239,9 @@ class AdaptationContext:
         "filter" learning pairs' speed; None if unknown.
     noise_sd : numpy.ndarray of shape (q,) or None
         The sensor's noise sd the controller was given (output units); None: not given.
+    input_range : numpy.ndarray of shape (q, 2) or None
+        The plant's input range the inverse states (:func:`input_bounds`); None: unknown
+        or unbounded.
     """
 
     dt: float
@@ -250,6 +254,7 @@ class AdaptationContext:
     output_span: np.ndarray | None = None
     filter_speed: float | None = None
     noise_sd: np.ndarray | None = None
+    input_range: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -336,3 +341,27 @@ def operating_span(inverse: object) -> np.ndarray | None:
         return None
     pairs = np.asarray(rng, dtype=float).reshape(-1, 2)
     return pairs[:, 1] - pairs[:, 0]
+
+
+def input_bounds(inverse: object) -> np.ndarray | None:
+    """The plant's input range an inverse states (``input_range``), or None.
+
+    Parameters
+    ----------
+    inverse : object
+        An inverse model: an identified :class:`~nimc_toolbox.controllers.FuzzyInverse`
+        states its plant's ``input_range``, an inverse on a plant (``inverse.plant``,
+        e.g. :class:`~nimc_toolbox.controllers.ExactInverse`) the plant's.
+
+    Returns
+    -------
+    numpy.ndarray of shape (p, 2) or None
+        (low, high) per input; None when nothing is stated or every bound is infinite.
+    """
+    rng = getattr(inverse, "input_range", None)
+    if rng is None:
+        rng = getattr(getattr(inverse, "plant", None), "input_range", None)
+    if rng is None:
+        return None
+    pairs = np.asarray(rng, dtype=float).reshape(-1, 2)
+    return pairs if np.any(np.isfinite(pairs)) else None

@@ -23,7 +23,33 @@ from ._learning import LearningPairs
 from ._pair_filter import FilteredPairs, pair_filter_rule
 from ._protocols import AdaptationContext, AdaptiveInverse, CovarianceReset
 
-__all__ = ["AdaptiveStrategy", "learning_pairs"]
+__all__ = ["AdaptiveStrategy", "input_guard_range", "learning_pairs"]
+
+
+def input_guard_range(settings: Adaptation, context: AdaptationContext) -> np.ndarray | None:
+    """The input range (q, 2) outside which no pair is learned from, or None.
+
+    Parameters
+    ----------
+    settings : Adaptation
+        ``input_guard`` False: None.
+    context : AdaptationContext
+        Its ``input_range`` (the plant's, as the inverse states it).
+
+    Returns
+    -------
+    numpy.ndarray of shape (q, 2) or None
+    """
+    rng = getattr(context, "input_range", None)
+    if not settings.input_guard or rng is None:
+        return None
+    q = np.asarray(context.y0).size
+    pairs = np.asarray(rng, dtype=float).reshape(-1, 2)
+    if pairs.shape[0] != q:
+        raise InvalidParameterError(
+            f"the inverse's input_range has {pairs.shape[0]} pairs; the loop has {q} inputs"
+        )
+    return pairs
 
 
 def _in_output_units(settings: Adaptation, scale: np.ndarray) -> Adaptation:
@@ -122,6 +148,7 @@ class AdaptiveStrategy:
         self._e = np.zeros_like(y0)
         self._can_learn = isinstance(self.inverse, AdaptiveInverse)
         self._adapting = False
+        self.input_range = input_guard_range(self.settings, context)
         if isinstance(self.inverse, CovarianceReset) and self.settings.covariance:
             self.inverse.reset_covariance(self.settings.covariance)
 
@@ -141,9 +168,17 @@ class AdaptiveStrategy:
         return mon.a
 
     def after_step(self, e: np.ndarray, u: np.ndarray, saturated: bool) -> None:
-        """Remember e_k (the monitor's next input) and u_k (a future target unless limited)."""
+        """Remember e_k (the monitor's next input) and u_k (a future target unless limited).
+
+        u_k is not learned from when a limit acted or, with ``input_guard``, when it lies
+        outside the plant's input range (:attr:`input_range`).
+        """
         self._e = e
-        self._pairs.add_input(u, usable=not saturated)
+        usable = not saturated
+        rng = self.input_range
+        if usable and rng is not None:  # outside the plant's input range: a wrong pair
+            usable = bool(np.all((u >= rng[:, 0]) & (u <= rng[:, 1])))
+        self._pairs.add_input(u, usable=usable)
 
     @property
     def pairs(self) -> LearningPairs | FilteredPairs:

@@ -95,6 +95,7 @@ class SymbolicStrategy:
             self.lead = pairs.lead
             self.window = self.W.shape[1]
         self.can_learn = law.can_learn
+        self.input_range = getattr(law, "input_range", None)  # input_guard's (q, 2)
         self.rules = [int(L) for L in inverse.n_rules]
         self.lam = float(self.settings.forgetting)
         self.scale = np.asarray(law.scale, dtype=float)  # the run's output scale s_i
@@ -440,6 +441,8 @@ class SymbolicStrategy:
     def after(self, s: ca.MX, e: ca.MX, u: ca.MX, limited: ca.MX, staged: bool = False) -> ca.MX:
         """Keep e_k for the monitor and u_k (usable unless a limit acted) for learning.
 
+        With ``input_guard`` a u_k outside the plant's input range is not usable either.
+
         Parameters
         ----------
         s : casadi.MX of shape (n_states, 1)
@@ -454,6 +457,14 @@ class SymbolicStrategy:
         q = self.q
         mon, _, ybuf, ubuf, ok, *models = self._split(s, staged)
         usable = ca.logic_not(ca.sum1(limited) > 0)
+        rng = self.input_range
+        if rng is not None:  # input_guard: an input outside the plant's range is not learned
+            for j in range(q):  # finite sides only (no inf constant in generated C)
+                lo, hi = float(rng[j, 0]), float(rng[j, 1])
+                if np.isfinite(lo):
+                    usable = ca.logic_and(usable, u[j] >= lo)
+                if np.isfinite(hi):
+                    usable = ca.logic_and(usable, u[j] <= hi)
         if self.filtered is not None:
             ubuf, ok = self.filtered.keep_input(ubuf, ok, u, usable)
         else:

@@ -790,13 +790,11 @@ class _Context:
             self._runs[N] = self.excite(N)
         noisy, D, U, notes = self._runs[N]
         notes = list(notes)
-        inverse = FuzzyInverse(
-            [FBFRegressor(n_mf=n_mf, sigma=recipe.sigma, margin=recipe.margin) for _ in range(q)],
-            q,
-            n,
-            self.structure,
-            operating_range=plant.operating_range,
-        )
+        models = [
+            FBFRegressor(n_mf=n_mf, sigma=recipe.sigma, margin=recipe.margin) for _ in range(q)
+        ]
+        ranges = {"operating_range": plant.operating_range, "input_range": plant.input_range}
+        inverse = FuzzyInverse(models, q, n, self.structure, **ranges)
         how = {"solver": recipe.solver, "prior": recipe.ridge_prior}
         shared: dict[tuple, list[int]] = {}  # models on the same features share a factor
         for k, s in enumerate(inverse.structure):

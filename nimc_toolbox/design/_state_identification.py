@@ -169,6 +169,7 @@ def identify_state(
         [FBFRegressor(n_mf=n_mf, sigma=sigma, margin=margin) for _ in range(q)],
         q,
         plant.n_states,
+        input_range=plant.input_range,
     )
     fit, rel = [], []
     for j, model in enumerate(fuzzy.models):

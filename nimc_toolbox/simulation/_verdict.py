@@ -10,7 +10,8 @@ The kinds, in the order :func:`judge` decides them:
 ``diverged``
     The run ended early (the simulation stopped it: integrator failure, an inverse
     without a finite input, a non-finite input, y far outside the range), or an output
-    or input is NaN / infinite. NaN is never tracking.
+    or input is NaN / infinite, or an input **exploded**: it passed
+    :data:`INPUT_EXPLODED` times its scale (below). NaN is never tracking.
 ``left_region``
     Some output went further than :data:`REGION_MARGIN` spans outside its operating
     region (the operating range, widened to contain y_d where the reference itself
@@ -64,6 +65,7 @@ __all__ = [
     "GROWTH_PART",
     "GROWTH_RATIO",
     "GROWTH_WINDOWS",
+    "INPUT_EXPLODED",
     "INPUT_RUNAWAY",
     "MIN_SWINGS",
     "REGION_MARGIN",
@@ -123,6 +125,13 @@ INPUT_RUNAWAY = 1e6
 far beyond any input a plant is operated with, so that the transient kicks of a
 near-integrator (a tiny holding input, inputs thousands of times larger while y moves)
 stay inside; the runaways it is for reach 1e11 and more."""
+
+INPUT_EXPLODED = 1e9
+"""Multiple of an input's scale beyond which the input has exploded (diverged, whatever
+the outputs do): a thousand times past :data:`INPUT_RUNAWAY`. Measured: an adaptive
+loop on a plant behind a ``tanh`` grew its input to 4e155 while the output stayed two
+spans outside its range (left_region before this rule); a loop that merely runs away
+stays below."""
 
 
 class VerdictKind(str, Enum):
@@ -496,6 +505,14 @@ def judge(
             ):
                 g_t, g_ch = float(t[1 + idx]), names[j]
     common["growth"] = growth
+    blown = (
+        None
+        if diverged or not finite
+        else _input_runaway(t, u, input_scale, inputs, unit, INPUT_EXPLODED)
+    )
+    if blown is not None:  # an input far past any physical one: the loop is unstable
+        diverged, t_diverged = True, blown[0]
+        cause = blown[2].replace("ran away", "exploded").split(", while")[0]
     if diverged or not finite:
         when = t_diverged if t_diverged is not None else None
         if not finite and when is None:
@@ -505,7 +522,8 @@ def judge(
             when = float(t[np.flatnonzero(rows)[0]])
         why = cause or "an output or input is not finite"
         at = f" at t = {when:.4g}{unit}" if when is not None else ""
-        return Verdict(VerdictKind.DIVERGED, f"ended{at} ({why})", t=when, **common)
+        text = why if blown is not None else f"ended{at} ({why})"
+        return Verdict(VerdictKind.DIVERGED, text, t=when, **common)
     if bad.size:
         k = int(bad[0])
         j = int(np.flatnonzero(outside[k])[0])
@@ -552,16 +570,22 @@ def judge(
 
 
 def _input_runaway(
-    t: np.ndarray, u: np.ndarray | None, scale: Any, names: list[str] | None, unit: str = ""
+    t: np.ndarray,
+    u: np.ndarray | None,
+    scale: Any,
+    names: list[str] | None,
+    unit: str = "",
+    limit: float = INPUT_RUNAWAY,
 ) -> tuple[float, str, str] | None:
-    """(when, input, reason) of the first input beyond INPUT_RUNAWAY x its scale, or None."""
+    """(when, input, reason) of the first input beyond ``limit`` x its scale, or None."""
     if u is None or scale is None:
         return None
     uu = np.asarray(u, dtype=float).reshape(len(t), -1)
     sc = np.asarray(scale, dtype=float).reshape(-1)
     if sc.size != uu.shape[1] or not np.all(np.isfinite(sc) & (sc > 0)):
         return None
-    over = np.abs(uu) > INPUT_RUNAWAY * sc
+    with np.errstate(invalid="ignore"):
+        over = np.abs(uu) > limit * sc
     rows = np.flatnonzero(over.any(axis=1))
     if not rows.size:
         return None
@@ -570,7 +594,7 @@ def _input_runaway(
     label = names[j] if names is not None and j < len(names) else f"u{j}"
     peak = float(np.max(np.abs(uu[:, j])))
     reason = (
-        f"input {label} ran away: |{label}| passed {INPUT_RUNAWAY:g} times its scale "
+        f"input {label} ran away: |{label}| passed {limit:g} times its scale "
         f"{sc[j]:.3g} at t = {t[k]:.4g}{unit} and reached {peak:.3g}, while the outputs "
         "stayed in their region"
     )

@@ -302,3 +302,24 @@ def test_input_scale_from_the_range_or_the_equilibria():
     got = input_scale(plant(operating_range=[(0.0, 0.2)]))
     assert got == pytest.approx([math.atanh(0.8)], rel=1e-6)
     assert input_scale(plant()) is None  # no operating range: no scale, no check
+
+
+def test_an_input_that_explodes_is_diverged_with_its_time():
+    """Trial finding: an adaptive loop behind a tanh grew its input to 4e155 while the
+    output went two spans outside: the verdict said left_region, not diverged."""
+    from nimc_toolbox.simulation._verdict import INPUT_EXPLODED
+
+    yd, r = square_yd()
+    y = yd + 0.9 * np.sin(T)[:, None]  # outside the region as well (left_region before)
+    u = (0.5 + np.exp(T * 40.0 / T[-1]))[:, None]  # up to 2.4e17
+    v = judge(T, y, yd, operating_range=RANGE, r=r, u=u, input_scale=[3.0], inputs=["dose"],
+              time_unit="min")  # fmt: skip
+    assert v.kind is VerdictKind.DIVERGED and not v.bounded
+    first = T[np.flatnonzero(u[:, 0] > INPUT_EXPLODED * 3.0)[0]]
+    assert v.t == pytest.approx(first)
+    assert v.reason.startswith("input dose exploded") and f"{first:.4g} min" in v.reason
+    assert f"reached {u.max():.3g}" in v.reason
+    # the same outputs with an input that stays below the limit: left its region
+    calm = np.clip(u, None, 0.99 * INPUT_EXPLODED * 3.0)
+    v2 = judge(T, y, yd, operating_range=RANGE, r=r, u=calm, input_scale=[3.0])
+    assert v2.kind is VerdictKind.LEFT_REGION
