@@ -8,6 +8,8 @@
   actuator's reach;
 * :func:`sqrt_furnace`: T' = -(T - 300)/tau + g sqrt(u) in hours, u in [0, 4] (its input
   gain is infinite at u = 0);
+* :func:`squared_fan`: a fan's speed in rpm near 1e3 over milliseconds, second order,
+  its thrust k u^2 with u in [0, 10] (an inverse that commands u < 0 gets thrust back);
 * :func:`stiff_plant`: y' = -a (y - u) - 0.5 y^3, stiff for large a (the RK4 check's
   plant), with :func:`square_input`, the input sequence it is stepped with.
 
@@ -98,4 +100,19 @@ def sqrt_furnace() -> Plant:
         input_range=[(0.0, 4.0)],
         time_unit="h",
         name="furnace",
+    )
+
+
+def squared_fan(k: float = 25.0) -> Plant:
+    """n'' + 2 z w n' + w^2 n = w^2 k u^2 (ms), n in [800, 1200] rpm, u in [0, 10]."""
+    return Plant(
+        lambda d, u, p: d[2] + 2 * p.z * p.w * d[1] + p.w**2 * (d[0] - p.k * u[0] ** 2),
+        order=2,
+        outputs=["n"],
+        inputs=["u"],
+        parameters={"z": 0.7, "w": 0.05, "k": k},
+        operating_range=[(800.0, 1200.0)],
+        input_range=[(0.0, 10.0)],
+        time_unit="ms",
+        name="fan",
     )

@@ -20,8 +20,9 @@ criterion, RLS with forgetting eq 2.51) and guards every RLS step:
 4. **Fallback.** The adapted and the identified model both predict every usable pair's
    input; exponentially weighted over ``window`` pairs, when the adapted model's squared
    prediction error exceeds ``fallback_ratio`` times the identified model's, theta
-   returns to theta_0 (and Q is reset): the identified model's error on the current
-   plant is the fixed loop's expected error, so the adaptive loop's inverse is never
+   returns to theta_0 (and Q is reset) and nothing is learned for ``cooldown`` pairs
+   (the loop runs the identified inverse meanwhile): the identified model's error on the
+   current plant is the fixed loop's expected error, so the adaptive loop's inverse is never
    worse than the fixed one's for long. The same happens when max_i |d_i| / s_i exceeds
    ``max_error`` (with learning frozen until it is back below).
 
@@ -89,6 +90,14 @@ class Supervision:
     prediction_dead_zone : float, default 3.0
         That multiple, >= 0 (measured with ``NIMC(noise_sd=)`` at 1e-3 rad: Table 4.3's
         adaptive MSE 1.4e-3 -> 6.4e-4, Table 4.2's 3.6e-5 -> 2.9e-5).
+    cooldown : int, default 10
+        Pairs after a fallback (or a "lost" restore) during which nothing is learned:
+        the loop runs the identified inverse, as the fixed loop does, before RLS may
+        move it again, >= 0. 0: learn again at once (the first release's supervisor).
+        Measured (fixed loop: 0.0694 / 0.415 on a chattering fan in ms, nominal / its
+        gain drifted 20 %): 0 gave 0.363 / diverged, 10 gave 0.080 / 0.624, 50 gave
+        0.0725 / 0.482 but let Table 4.2's pendulum with lambda = 0.9 leave its band
+        (MSE 0.0078; 0: 3.9e-5, 10: 3.9e-5).
     """
 
     radius: float = 20.0
@@ -100,8 +109,10 @@ class Supervision:
     region_margin: float = 0.5
     noise_sd: float | tuple[float, ...] | None = None
     prediction_dead_zone: float = 3.0
+    cooldown: int = 10
 
     def __post_init__(self) -> None:
+        check_int(self.cooldown, "cooldown", minimum=0)
         if self.noise_sd is not None:
             sd = np.atleast_1d(np.asarray(self.noise_sd, dtype=float))
             if sd.ndim != 1 or not np.all(np.isfinite(sd)) or np.any(sd < 0):
@@ -164,7 +175,7 @@ class SupervisedStrategy:
     interventions : list of Intervention
         The supervisor's acts in the current run.
     n_skipped : dict of str to int
-        Learning steps the supervisor did not take, by reason ("region", "lost",
+        Learning steps the supervisor did not take, by reason ("region", "lost", "cooldown",
         "noise").
     """
 
@@ -228,6 +239,8 @@ class SupervisedStrategy:
         self._projecting = False
         self._fallback = False
         self._updated = False
+        self._cool = 0
+        self.n_skipped["cooldown"] = 0
 
     def before_step(self, k: int, d: np.ndarray, y: np.ndarray) -> float:
         """Monitor d_{k-1}; learn from the newest pair when the supervisor allows it.
@@ -265,6 +278,10 @@ class SupervisedStrategy:
             return mon.a
         if lost:
             self.n_skipped["lost"] += 1
+            return mon.a
+        if self._cool > 0:  # after a fallback: the identified inverse for a while
+            self._cool -= 1
+            self.n_skipped["cooldown"] += 1
             return mon.a
         if sup.in_region and not self._inside(D):
             self.n_skipped["region"] += 1
@@ -379,6 +396,7 @@ class SupervisedStrategy:
         for m, t0, Q0 in zip(self.inverse.models, self._theta0, self._Q0, strict=True):
             m.theta_[...] = t0
             m.Q_[...] = Q0
+        self._cool = self.supervision.cooldown
         self._event(k, kind, detail)
 
     def _event(self, k: int, kind: str, detail: str) -> None:

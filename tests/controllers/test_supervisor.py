@@ -55,7 +55,7 @@ def test_where_the_literal_strategy_needs_no_help_the_supervisor_keeps_its_numbe
     literal, _ = run(inverse, Adaptation())
     law = SupervisedStrategy(Adaptation())
     supervised, _ = run(inverse, law)
-    assert law.interventions == [] and law.n_skipped == {"region": 0, "lost": 0}
+    assert law.interventions == [] and law.n_skipped == {"region": 0, "lost": 0, "cooldown": 0}
     # the literal loop runs compiled, the supervised one in Python: the same to 1e-9
     np.testing.assert_allclose(supervised.u, literal.u, rtol=0, atol=1e-9)
     assert supervised.events() == literal.events()
@@ -107,3 +107,19 @@ def test_an_rls_step_that_breaks_the_model_is_undone(inverse):
     assert literal.diverged and not supervised.diverged
     assert "health" in {i.kind for i in law.interventions}
     np.testing.assert_array_equal(c.adapted_inverse.models[0].theta_, inverse.models[0].theta_)
+
+
+@pytest.mark.parametrize("cooldown", [10, 0])
+def test_after_a_fallback_the_identified_inverse_runs_for_the_cooldown(inverse, cooldown):
+    law = SupervisedStrategy(FAST_FORGETTING, Supervision(cooldown=cooldown))
+    result, _ = run(inverse, law)
+    learned = np.asarray(result.signals["rls_update"], dtype=bool)
+    falls = [i.k for i in law.interventions if i.kind == "fallback"]
+    assert falls  # this run falls back (every pair adapts: error_threshold=0)
+    for k in falls:  # rows k - 1 ... : the samples from the fallback on
+        after = learned[k - 1 : k - 1 + max(cooldown, 1)]
+        assert not after.any() if cooldown else after.all()
+    assert law.n_skipped["cooldown"] == (
+        0 if cooldown == 0 else pytest.approx(10 * len(falls), abs=10)
+    )
+    assert not result.diverged and result.mse[0] < 1e-3  # fixed model: 0.080
