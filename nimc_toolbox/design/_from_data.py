@@ -518,6 +518,7 @@ def identify_from_data(
     )
     # the span relative adaptation settings are fractions of (Adaptation's scale)
     inverse.operating_range = learned
+    inverse.input_range = data.input_range  # the data's: the input guard's (None: none)
     return DataIdentificationResult(
         inverse,
         D,

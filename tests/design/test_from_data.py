@@ -192,6 +192,13 @@ def test_identify_from_data_gives_an_inverse_nimc_takes():
         data, design_filter(1.0, order=1), order=1, n_mf=4, region=[(-0.5, 0.7)]
     )
     assert ranged.inverse.operating_range == ((-0.5, 0.7),)
+    # the log's input range is the adaptive strategy's input guard (none given: none)
+    assert res.inverse.input_range is None
+    import dataclasses
+
+    bounded = dataclasses.replace(data, input_range=((-1.5, 1.5),))
+    res2 = identify_from_data(bounded, design_filter(1.0, order=1), order=1, n_mf=4)
+    assert res2.inverse.input_range == ((-1.5, 1.5),)
 
 
 def test_a_log_of_input_jumps_only_is_refused_with_the_reason():
