@@ -37,3 +37,17 @@ def test_a_plant_file_target_that_needs_arguments_is_a_one_line_error(tmp_path, 
     err = capsys.readouterr().err
     assert "outflow() could not be called without arguments" in err
     assert "Traceback" not in err
+
+
+def test_export_builds_the_state_space_nimc_on_its_model_state(tmp_path, capsys):
+    """`nimc export` refused every state-space controller asking for structure='classic'
+    and model=..., which the CLI cannot set (trial 11): it now builds the classic NIMC
+    and exports the exact one of an input-affine chain, in the plant's time unit."""
+    path = tmp_path / "chain.py"
+    path.write_text(CHAIN)
+    out = tmp_path / "c"
+    args = ["export", f"{path}:chain", "--ts", "3", "--controller", "exact", "--out", str(out)]
+    assert main(args) == 0
+    header = (out / "exact.h").read_text()
+    assert "sampling period (min = " in header
+    assert "structure='classic'" not in capsys.readouterr().err

@@ -18,11 +18,11 @@ import numpy as np
 
 from ..codegen import check_c_name, check_export_folder, export_c
 from ..controllers import NIMC, Adaptation, ExactInverse
-from ..design import IdentificationRecipe, baseline, identify, tune_baseline
+from ..design import IdentificationRecipe, baseline, identify, identify_state, tune_baseline
 from ..exceptions import InvalidParameterError, NotCompilableError
 from ..experiments import plant_names, plant_spec
 from ..filters import design_filter, run_scales
-from ..plants import Plant
+from ..plants import Plant, StateSpacePlant
 from ..references import initial_state, parse_reference
 from ._common import (
     add_identification_options,
@@ -63,12 +63,18 @@ def _plant_and_filter(args: argparse.Namespace) -> tuple[Plant, Any, Any, str]:
 def _controller(args: argparse.Namespace, plant: Plant, F: Any, structure: Any) -> tuple:
     """(controller, how it was made)."""
     u_limit = parse_u_limit(args.u_limit)
-    limits = {"u_limit": u_limit}
+    limits: dict[str, Any] = {"u_limit": u_limit}
+    on_state = isinstance(plant, StateSpacePlant)
+    if on_state:  # internal states: the inverse runs on its model's state (as simulate's)
+        limits.update(structure="classic", model=plant)
     if args.controller == "exact":
         return NIMC(F, ExactInverse(plant), **limits), "the exact inverse"
     if args.controller in ("fuzzy", "adaptive"):
         if args.inverse:  # learned elsewhere (e.g. `nimc identify` from a log)
             inverse, made = load_inverse(args.inverse, plant), f"loaded from {args.inverse}"
+        elif on_state:
+            inverse = identify_state(plant, F, dt=args.dt, integrator=args.integrator).inverse
+            made = "identified on the model's state"
         else:
             if args.plant in plant_names() and args.ts is None:  # the dissertation's recipe
                 recipe = IdentificationRecipe.dissertation(integrator=args.integrator, dt=args.dt)
