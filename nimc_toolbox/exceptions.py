@@ -32,6 +32,7 @@ __all__ = [
     "NotInvertibleError",
     "NumericalError",
     "RLSWindupWarning",
+    "ReferencePeriodWarning",
     "ReproductionLaneError",
     "SensorScaleWarning",
     "ShapeError",
@@ -196,6 +197,15 @@ class UnitScaleWarning(UserWarning):
     inverse that states no ``operating_range``: its thresholds are then fractions of 1
     output unit, which on a plant whose outputs live near 1e-3 or 1e3 means never or
     always.
+    """
+
+
+class ReferencePeriodWarning(UserWarning):
+    """A named reference flips before the controller's filter settles.
+
+    ``simulate(..., "square", ...)`` takes the default period (10 time units) whatever
+    the filter; the warning names the filter's settling time and the period in its time
+    scale (:func:`~nimc_toolbox.references.run_defaults`).
     """
 
 

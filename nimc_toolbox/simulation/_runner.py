@@ -56,6 +56,7 @@ from ._input_scale import input_scale
 from ._inverse_match import warn_inverse_mismatch
 from ._jit import c_compiler
 from ._recorder import Recorder
+from ._reference_period import warn_reference_period
 from ._result import SimResult
 from ._seed_engine import compiled_stepper, converged, python_seed_stepper
 from ._sensor_scale import warn_sensor_scale
@@ -297,6 +298,7 @@ def _run_once(
     y[0] = stepper.reset(x0) + dist[0]
     y0_meas = quantize(y[0] + noise[0], qsteps) if sensor else y[0].copy()
     controller.reset(dt, y0_meas.copy())
+    warn_reference_period(reference, controller, plant.time_unit)
     # backward differences: the root-finder's step unrolled into SX for the compiled loop
     seed_sx = compiled_stepper(stepper, engine, x0)
     loop_stepper = stepper if seed_sx is None else seed_sx
