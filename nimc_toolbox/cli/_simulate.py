@@ -232,10 +232,11 @@ def run(args: argparse.Namespace) -> int:
     dt = float(res.t[1] - res.t[0]) if len(res.t) > 1 else math.nan
     print(f"  dt = {dt:g} {unit}, horizon {float(res.t[-1]):g} {unit} ({len(res.t) - 1} samples)")
     for ch, m in res.metrics().items():
+        overshoot = "-" if math.isnan(m["overshoot"]) else f"{m['overshoot']:.3g} %"  # compare's
         step = (
             "no first step to measure"  # r does not step away from y_0: NaN, not a number
             if math.isnan(m["settling_time"])
-            else f"settling {m['settling_time']:.3g} {unit}, overshoot {m['overshoot']:.3g} %"
+            else f"settling {m['settling_time']:.3g} {unit}, overshoot {overshoot}"
         )
         print(
             f"  {ch}: {step}, input peak {m['u_peak']:.3g}, rms {m['u_rms']:.3g}, "
