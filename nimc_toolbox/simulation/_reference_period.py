@@ -38,8 +38,8 @@ def reference_period_message(reference: Any, controller: Any, time_unit: str) ->
     -------
     str or None
     """
-    if reference not in ("square", "sine"):
-        return None
+    if not isinstance(reference, str) or reference not in ("square", "sine"):
+        return None  # an array, a callable or a Reference sets its own times
     tfs = getattr(getattr(controller, "discrete_filter", None), "continuous", None)
     if not tfs:
         return None

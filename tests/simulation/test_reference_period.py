@@ -2,6 +2,7 @@
 
 import warnings
 
+import numpy as np
 import pytest
 
 from nimc_toolbox import simulate
@@ -27,3 +28,5 @@ def test_a_square_that_flips_before_the_filter_settles_is_named(readme_tank):
         simulate(tank, c, StandardReference("square", 50.0), 0.05, 1.0)  # a period given
         simulate(tank, c, run_defaults(slow, 1).reference, 0.05, 1.0)
         simulate(tank, c, "step", 0.05, 1.0)  # no period
+        simulate(tank, c, np.full(21, 1.2), 0.05, 1.0)  # an array sets its own times
+        simulate(tank, c, lambda t: 1.2, 0.05, 1.0)
