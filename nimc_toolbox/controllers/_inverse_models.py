@@ -14,7 +14,15 @@ import numpy as np
 from .._validation import check_finite_scalar
 from ..exceptions import InvalidParameterError, NotCompilableError, NotInvertibleError
 from ..filters import NumberedBlock
-from ..plants import Plant, PlantInverse, StateSpacePlant, inverse_agrees, newton_inverse
+from ..plants import (
+    ROOT_FOUND,
+    Plant,
+    PlantInverse,
+    StateSpacePlant,
+    bracket_check,
+    inverse_agrees,
+    newton_inverse,
+)
 from ._inverse_template import affine_inverse_block, affine_inverse_function
 from ._state_inverse import StateInverse
 
@@ -222,6 +230,12 @@ class ExactInverse:
             u, authority = self._phi.function(ca.vec(D), p)
             bad = ca.logic_not(authority >= self.threshold)
             inputs, names = [D], ["D"]
+        elif self._phi.bracket is not None:  # one input, finite range: no warm start
+            start = ca.SX.sym("root_prev", q)
+            u, authority, status = self._phi.bracket.function(ca.vec(D), p)
+            accepted = status == ROOT_FOUND
+            bad = ca.logic_not(ca.logic_and(accepted, authority >= self.threshold))
+            inputs, names = [D, start], ["D", "root_prev"]
         else:
             start = ca.SX.sym("root_prev", q)
             u, authority, accepted = newton_inverse(self.plant)(ca.vec(D), start, p)
@@ -276,6 +290,8 @@ class ExactInverse:
         lost_signal = signals.pop("inverse_lost", None)
         if self._phi.affine:
             return None
+        if self._phi.bracket is not None:
+            return bracket_check(self._phi, signals, last, cause, self.scale, lost_signal)
         if cause.startswith("NotInvertibleError"):
             return f"the unrolled Newton inverse found no root at sample {last + 1}"
         if last == 0:

@@ -1,5 +1,16 @@
 """Plants as CasADi symbolic ODEs: the seed's plants, exact inverses, steppers (chapter 3-4)."""
 
+from ._bracket import (
+    BRACKET_CELLS,
+    BRACKET_ITERATIONS,
+    OUT_OF_REACH,
+    ROOT_FOUND,
+    UNDECIDED,
+    BracketSolver,
+    bracket_check,
+    bracket_inverse,
+    bracketable,
+)
 from ._conversions import as_state_space
 from ._inverse import PlantInverse
 from ._inverse_newton import AGREEMENT_RTOL, INVERSE_ITERATIONS, inverse_agrees, newton_inverse
@@ -36,6 +47,12 @@ from ._steppers import (
 
 __all__ = [
     "AGREEMENT_RTOL",
+    "BRACKET_CELLS",
+    "BRACKET_ITERATIONS",
+    "OUT_OF_REACH",
+    "ROOT_FOUND",
+    "UNDECIDED",
+    "BracketSolver",
     "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
     "INVERSE_ITERATIONS",
@@ -62,6 +79,9 @@ __all__ = [
     "ZOHStepper",
     "ZeroDynamics",
     "as_state_space",
+    "bracket_check",
+    "bracket_inverse",
+    "bracketable",
     "checked_step_error",
     "clear_check_cache",
     "cylindrical_robot",

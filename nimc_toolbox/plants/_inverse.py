@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_float_array
 from ..exceptions import NotInvertibleError, NumericalError, ShapeError
+from ._bracket import OUT_OF_REACH, ROOT_FOUND, UNDECIDED, BracketSolver, bracketable
 from ._newton_replica import NewtonReplica
 from ._pyfunc import python_function
 from ._roots import (
@@ -47,6 +48,15 @@ class PlantInverse:
     does not depend on earlier calls), then from the other starts. The first root
     inside the plant's ``input_range`` is taken, which picks the physical branch of an
     input that enters squared (u >= 0) or through a saturation.
+
+    For one input with a finite ``input_range`` the root-finding inverse is first a
+    bracketed search (:func:`~nimc_toolbox.plants.bracket_inverse`: a sign scan of f
+    over the range, then safeguarded Newton inside the one cell where f changes sign),
+    microseconds a call and independent of earlier calls; no sign change means the
+    demand is out of the input's reach (NotInvertibleError at once, where the
+    multi-start search took ~20 ms to fail). Only where the scan is undecided (several
+    sign changes, a value that is not finite, a root touched but not crossed) does the
+    multi-start search above run.
 
     Call it with a derivative array ``D`` of shape ``(q, n + 1)`` (one point) or
     ``(n_samples, q, n + 1)`` (a batch); it returns u of shape ``(q,)`` or
@@ -152,6 +162,8 @@ class PlantInverse:
             )
             self._fast = None
             self._last: np.ndarray | None = None
+            self.bracket = BracketSolver(plant) if bracketable(plant) else None
+            """The bracketed scalar search (one input, finite range), else None."""
 
     def __call__(self, D: ArrayLike) -> np.ndarray:
         """Compute u = phi(D) for one derivative array or a batch.
@@ -211,6 +223,18 @@ class PlantInverse:
         cols, single = derivative_columns(plant, D)
         q = plant.n_outputs
         p, ranges = plant.p, plant.input_range
+        bracket = getattr(self, "bracket", None)
+        if bracket is not None:
+            if single:
+                u, authority, status = bracket(cols[:, 0], p)
+                if status != UNDECIDED:
+                    found = np.array([u])
+                    if status != ROOT_FOUND or not authority >= self.threshold:
+                        self._bracket_check(D, [status], [authority], found[None, :])
+                    self._last = found
+                    return found.copy()
+            else:
+                return self._bracket_batch(D, cols)
         if single and self._last is not None:
             u = self._warm(cols, p)
             if u is not None:
@@ -231,6 +255,55 @@ class PlantInverse:
             )
         self._last = search.U[:, -1].copy()
         return search.U[:, 0].copy() if single else search.U.T.copy()
+
+    def _bracket_batch(self, D: ArrayLike, cols: np.ndarray) -> np.ndarray:
+        """A batch on the bracketed search; undecided columns by the multi-start search."""
+        U, A, S = self.bracket.batch(cols, self.plant.p)
+        U, A = U[:, None], A.copy()
+        undecided = np.flatnonzero(S == UNDECIDED)
+        if undecided.size:
+            search = self.search(cols[:, undecided])
+            done = search.done
+            U[undecided[done], 0] = search.U[0, done]
+            A[undecided[done]] = self.threshold  # the search checked its authority
+            S[undecided[done]] = ROOT_FOUND
+            if not done.all():  # the search's own error, at its first failing sample
+                first = int(undecided[np.flatnonzero(~done)[0]])
+                if not (S[:first] == OUT_OF_REACH).any():
+                    rows = np.asarray(D, dtype=float).reshape(-1, 1, self.plant.order + 1)
+                    k = int(np.flatnonzero(~done)[0])
+                    if search.singular[k] is not None:
+                        u_bad, authority = search.singular[k]
+                        self._raise_singular(rows, first, authority, u_bad)
+                    raise NotInvertibleError(
+                        f"{self.plant.name}: no input {list(self.plant.inputs)} in "
+                        f"input_range {list(self.plant.input_range)} solves f = 0 at D = "
+                        f"{rows[first].tolist()} (sample {first}): {search.report(k)}"
+                    )
+        self._bracket_check(D, S, A, U)
+        self._last = U[-1].copy()
+        return U.copy()
+
+    def _bracket_check(self, D: ArrayLike, status, authority, U: np.ndarray) -> None:
+        """Raise at the first sample out of reach or of too little authority."""
+        status = np.asarray(status)
+        authority = np.asarray(authority, dtype=float)
+        bad = (status == OUT_OF_REACH) | ~(authority >= self.threshold)
+        if not bad.any():
+            return
+        k = int(np.flatnonzero(bad)[0])
+        plant = self.plant
+        rows = np.asarray(D, dtype=float).reshape(-1, 1, plant.order + 1)
+        if status[k] != OUT_OF_REACH:
+            self._raise_singular(rows, k, float(authority[k]), U[k])
+        (lo, hi), u_end = plant.input_range[0], float(U[k, 0])
+        raise NotInvertibleError(
+            f"{plant.name}: no input {list(plant.inputs)} in input_range "
+            f"{list(plant.input_range)} solves f = 0 at D = {rows[k].tolist()} (sample "
+            f"{k}): f keeps one sign over [{lo:g}, {hi:g}] (a scan of "
+            f"{self.bracket.cells + 1} points), so the demand is beyond the input's "
+            f"reach; |f| is smallest at u = {u_end:g}"
+        )
 
     @property
     def last_root(self) -> np.ndarray | None:

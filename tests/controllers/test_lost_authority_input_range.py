@@ -38,7 +38,10 @@ def test_the_run_saturates_at_the_input_range_instead_of_stopping():
     held = simulate(drifted, limited, "square", engine="numpy", **kw)
     assert free.mse[0] < 3 * held.mse[0]  # measured 9.2e-13 against 6.4e-13
     auto = simulate(drifted, NIMC(F, ExactInverse(design)), "square", **kw)
-    np.testing.assert_allclose(auto.u, free.u, rtol=0, atol=1e-12)
+    # compiled since the bracketed inverse (main fell back to Python: the unrolled
+    # Newton left the root-finder's root); the same roots to the features' round-off
+    assert auto.meta["engine"] == "casadi"
+    np.testing.assert_allclose(auto.u, free.u, rtol=0, atol=1e-10)  # measured 2.8e-12
 
 
 def test_the_compiled_step_saturates_where_the_python_path_does():
