@@ -8,6 +8,10 @@
   actuator's reach;
 * :func:`sqrt_furnace`: T' = -(T - 300)/tau + g sqrt(u) in hours, u in [0, 4] (its input
   gain is infinite at u = 0);
+* :func:`sqrt_heater`: T'' + 2 T' + (T - 300) = g sqrt(max(P, 0)) in hours, P in [0, 100]
+  (a user trial's thermal plant: second order, the heater's gain infinite at P = 0);
+* :func:`piezo_stage`: x'' + 2 z w x' + w^2 x = b tanh(v) in ms, x near 1e-5, v in [-3, 3]
+  (a user trial's piezo: the demand beyond tanh's reach on the drifted w);
 * :func:`stiff_plant`: y' = -a (y - u) - 0.5 y^3, stiff for large a (the RK4 check's
   plant), with :func:`square_input`, the input sequence it is stepped with.
 
@@ -99,3 +103,24 @@ def sqrt_furnace() -> Plant:
         time_unit="h",
         name="furnace",
     )
+
+
+def sqrt_heater(g: float = 10.0) -> Plant:
+    """T'' + a1 T' + a0 (T - Ta) = g sqrt(max(P, 0)), hours, T in [330, 370], P in [0, 100]."""
+    return Plant(
+        lambda d, u, p: d[2] + p.a1 * d[1] + p.a0 * (d[0] - p.Ta) - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
+        order=2, outputs=["T"], inputs=["P"],
+        parameters={"a1": 2.0, "a0": 1.0, "Ta": 300.0, "g": g},
+        operating_range=[(330.0, 370.0)], input_range=[(0.0, 100.0)], time_unit="h",
+        name="thermal",
+    )  # fmt: skip
+
+
+def piezo_stage(w: float = 2.0) -> Plant:
+    """x'' + 2 z w x' + w^2 x = b tanh(v), ms, x in [2e-6, 1.4e-5], v in [-3, 3]."""
+    return Plant(
+        lambda d, u, p: d[2] + 2 * p.z * p.w * d[1] + p.w**2 * d[0] - p.b * ca.tanh(u[0]),
+        order=2, outputs=["x"], inputs=["v"], parameters={"z": 0.3, "w": w, "b": 8e-5},
+        operating_range=[(0.2e-5, 1.4e-5)], input_range=[(-3.0, 3.0)], time_unit="ms",
+        name="piezo",
+    )  # fmt: skip

@@ -1,5 +1,10 @@
 """Keep the real-time iteration's linearisation point off a flat or kinked input bound.
 
+(Also off a bound where the model's sensitivity is not finite: an input through
+``sqrt(fmax(u, 0))`` at u = 0 gave the QP NaN data, CasADi's sqpmethod answered
+"Non_Regular_Sensitivities" at every sample and the input stayed at 0; measured on a
+second-order heater in hours, 200 failed solves of 200, MSE 2.4e3 against IPOPT's 0.545.)
+
 The real-time iteration (``solver="sqp-rti"``) takes one QP step linearised at the
 warm start, the previous plan shifted by one sample. When a planned input sits on a
 bound (the QP's active set puts it there exactly) and the model's input passes through
@@ -171,7 +176,10 @@ class FlatInputGuard:
             if found is None:
                 continue  # flat all the way in: moving would not help
             delta, g_inside = found
-            if not g_bound[i] < FLAT_RATIO * g_inside:
+            # flat (below FLAT_RATIO of the slope inside), or no slope at all: not finite
+            # at the bound (sqrt(u) at u = 0), where the QP's data would be NaN
+            kinked = not np.isfinite(g_bound[i])
+            if not (kinked or g_bound[i] < FLAT_RATIO * g_inside):
                 continue
             if new_u is None:
                 new_u = u.copy()

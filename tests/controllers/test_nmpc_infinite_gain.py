@@ -1,0 +1,46 @@
+"""The real-time iteration on a heater through sqrt(max(P, 0)) started at P = 0.
+
+A user trial: ``NMPC(..., solver="sqp-rti")`` failed every solve (CasADi's
+"Non_Regular_Sensitivities"), P pinned at 0 on 100 % of the samples and T left its
+region, while IPOPT tracked. The warm start's input sat on the bound P = 0, where the
+model's sensitivity d sqrt(P)/dP is infinite, so the QP's data were not finite; the
+flat-bound guard compared that sensitivity with the one inside and, NaN/inf failing the
+comparison, left the warm start where it was.
+"""
+
+import numpy as np
+
+from nimc_toolbox import simulate
+from nimc_toolbox.controllers import NMPC
+from nimc_toolbox.controllers.nmpc._flat import FlatInputGuard
+from nimc_toolbox.filters import design_filter
+from nimc_toolbox.references import square
+
+from ..own_plants import sqrt_heater
+
+
+def test_the_guard_moves_a_start_off_a_bound_of_infinite_gain():
+    plant = sqrt_heater()
+    c = NMPC(design_filter(3.0, 0.9, order=2), plant, solver="sqp-rti")
+    guard = FlatInputGuard(plant, 0.02, c.limits)
+    N = 5
+    x = np.array([330.0, 0.0])
+    guess = (np.tile(x, (N + 1, 1)), np.zeros((N, 1)))
+    moved_guess, moved = guard.step_off(x, guess)
+    assert moved == 1
+    assert np.all(moved_guess[1] > 0.0) and np.all(moved_guess[1] < 100.0)
+    assert np.all(guess[1] == 0.0)  # the caller's warm start is not modified
+
+
+def test_the_real_time_iteration_tracks_where_ipopt_does():
+    plant, F = sqrt_heater(), design_filter(3.0, 0.9, order=2)
+    runs = {}
+    for solver in ("sqp-rti", "ipopt"):
+        c = NMPC(F, plant, solver=solver)
+        res = simulate(plant, c, square(330.0, 370.0, 20.0), 0.02, 4.0)
+        runs[solver] = (res, len(c.failures))
+    (rti, failed), (ip, _) = runs["sqp-rti"], runs["ipopt"]
+    assert failed == 0  # main: 200 of 200
+    assert not rti.diverged
+    assert rti.mse[0] < 1.5 * ip.mse[0]  # measured 0.545 against 0.545 (main: 2.4e3)
+    assert np.max(rti.u) > 50.0  # it heats (main: P = 0 throughout)
