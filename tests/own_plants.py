@@ -108,7 +108,8 @@ def sqrt_furnace() -> Plant:
 def sqrt_heater(g: float = 10.0) -> Plant:
     """T'' + a1 T' + a0 (T - Ta) = g sqrt(max(P, 0)), hours, T in [330, 370], P in [0, 100]."""
     return Plant(
-        lambda d, u, p: d[2] + p.a1 * d[1] + p.a0 * (d[0] - p.Ta) - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
+        lambda d, u, p: d[2] + p.a1 * d[1] + p.a0 * (d[0] - p.Ta)
+        - p.g * ca.sqrt(ca.fmax(u[0], 0.0)),
         order=2, outputs=["T"], inputs=["P"],
         parameters={"a1": 2.0, "a0": 1.0, "Ta": 300.0, "g": g},
         operating_range=[(330.0, 370.0)], input_range=[(0.0, 100.0)], time_unit="h",

@@ -50,11 +50,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BRACKET_CELLS",
-    "BracketSolver",
     "BRACKET_ITERATIONS",
     "OUT_OF_REACH",
     "ROOT_FOUND",
     "UNDECIDED",
+    "BracketSolver",
     "bracket_check",
     "bracket_inverse",
     "bracketable",

@@ -44,3 +44,14 @@ def test_the_real_time_iteration_tracks_where_ipopt_does():
     assert not rti.diverged
     assert rti.mse[0] < 1.5 * ip.mse[0]  # measured 0.545 against 0.545 (main: 2.4e3)
     assert np.max(rti.u) > 50.0  # it heats (main: P = 0 throughout)
+
+
+def test_a_solve_linearised_at_the_bound_names_the_cause():
+    c = NMPC(design_filter(3.0, 0.9, order=2), sqrt_heater(), solver="sqp-rti")
+    c.reset(0.02, np.array([330.0]))
+    N, x = c.settings.horizon, np.array([330.0, 0.0])
+    guess = (np.tile(x, (N + 1, 1)), np.zeros((N, 1)))  # P = 0: d sqrt(P)/dP infinite
+    ref = np.full((N, 1), 340.0)
+    sol = c.ocp.solve(x, ref, np.array([340.0, 0.0]), np.zeros(1), guess)
+    assert not sol.ok
+    assert "not finite at the linearisation point" in sol.message

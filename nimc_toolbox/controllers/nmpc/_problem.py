@@ -403,7 +403,7 @@ class TrackingOCP:
             x=w[self.x_index],
             u=w[self.u_index],
             status=status,
-            message=str(stats.get("return_status", "")),
+            message=_explained(str(stats.get("return_status", ""))),
             iterations=iterations,
             solve_time=elapsed,
             cost=f if finite else math.nan,
@@ -468,6 +468,20 @@ def _solver_options(
     else:
         opts["convexify_strategy"] = "regularize"
     return opts
+
+
+_EXPLAINED = {
+    "Non_Regular_Sensitivities": (
+        "the model's derivatives are not finite at the linearisation point (an input "
+        "through sqrt(u) at u = 0, a division by a state at 0), so the QP has NaN data"
+    )
+}
+
+
+def _explained(text: str) -> str:
+    """The solver's return status, with the cause where CasADi's name hides it."""
+    why = _EXPLAINED.get(text)
+    return text if why is None else f"{text}: {why}"
 
 
 _INFEASIBLE = ("Infeasible", "infeasible")
