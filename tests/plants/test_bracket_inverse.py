@@ -182,5 +182,6 @@ def test_a_compiled_run_with_an_undecided_scan_replays_on_python():
     fn = bracket_inverse(plant)
     statuses = {int(fn([y, 0.0], plant.p)[2]) for y in np.linspace(0.5, 1.5, 21)}
     assert UNDECIDED in statuses  # the sine makes several roots for some y
-    res = simulate(plant, NIMC(design_filter(1.0, order=1), ExactInverse(plant)), "square", 0.01, 4.0)
+    loop = NIMC(design_filter(1.0, order=1), ExactInverse(plant))
+    res = simulate(plant, loop, "square", 0.01, 4.0)
     assert res.meta["engine"] != "casadi"
