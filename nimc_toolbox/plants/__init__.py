@@ -2,11 +2,9 @@
 
 from ._bracket import (
     BRACKET_CELLS,
-    BRACKET_ITERATIONS,
     OUT_OF_REACH,
     ROOT_FOUND,
     UNDECIDED,
-    BracketSolver,
     bracket_check,
     bracket_inverse,
     bracketable,
@@ -48,7 +46,6 @@ from ._steppers import (
 __all__ = [
     "AGREEMENT_RTOL",
     "BRACKET_CELLS",
-    "BRACKET_ITERATIONS",
     "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
     "INVERSE_ITERATIONS",
@@ -61,7 +58,6 @@ __all__ = [
     "SEED_PARAMETERS",
     "SINGULAR_TOLERANCE",
     "UNDECIDED",
-    "BracketSolver",
     "Equilibrium",
     "ImplicitEulerStepper",
     "Integrator",

@@ -13,7 +13,7 @@ cool) every start fails, and the search cost ~22 ms a call (measured on a tanh s
 2. no sign change and no grid value at the root tolerance: **out of reach** (status 0;
    the caller raises :class:`~nimc_toolbox.exceptions.NotInvertibleError`, and the NIMC
    saturates at the limit corner nearest to the demand, as after the multi-start search);
-3. exactly one sign change: the root inside that cell by :data:`BRACKET_ITERATIONS`
+3. exactly one sign change: the root inside that cell by ``BRACKET_ITERATIONS``
    safeguarded Newton steps (a Newton step that leaves the current bracket, or is not
    finite, is replaced by bisection; the bracket shrinks by the sign of f every step;
    the iteration freezes once |f| <= 1e-12 or the step is below 1e-12, CasADi's
@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from ._inverse_newton import AGREEMENT_RTOL
 from ._roots import ROOT_RTOL
 from ._unrolled_newton import ABSTOL_STEP
 
@@ -106,7 +107,7 @@ def bracket_inverse(
     plant : Plant
         One input, residual not affine in u, ``input_range`` finite (:func:`bracketable`).
     cells : int, default :data:`BRACKET_CELLS`
-    iterations : int, default :data:`BRACKET_ITERATIONS`
+    iterations : int, default ``BRACKET_ITERATIONS``
 
     Returns
     -------
@@ -231,7 +232,19 @@ class BracketSolver:
         return self._function
 
     def __call__(self, d: np.ndarray, p: np.ndarray) -> tuple[float, float, int]:
-        """(u, authority, status) at one point ``d`` of shape (n + 1,)."""
+        """(u, authority, status) at one point.
+
+        Parameters
+        ----------
+        d : numpy.ndarray of shape (n + 1,)
+            (y, y', ..., y^(n)).
+        p : numpy.ndarray
+            The plant's parameter vector.
+
+        Returns
+        -------
+        (float, float, int)
+        """
         if self._call is None:
             buffer, trigger = self.function.buffer()
             d_in, p_in, out = np.zeros(d.size), np.zeros(p.size), np.zeros(3)
@@ -247,7 +260,19 @@ class BracketSolver:
         return float(out[0]), float(out[1]), int(out[2])
 
     def batch(self, cols: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(u, authority, status), each of shape (m,), for columns ``cols`` (n + 1, m)."""
+        """(u, authority, status) for m points at once.
+
+        Parameters
+        ----------
+        cols : numpy.ndarray of shape (n + 1, m)
+            The points as columns.
+        p : numpy.ndarray
+            The plant's parameter vector.
+
+        Returns
+        -------
+        (u, authority, status) : numpy.ndarray of shape (m,) each (status as int)
+        """
         m = cols.shape[1]
         u, a, s = self.function.map(m)(cols, p)
         return (
@@ -260,11 +285,15 @@ class BracketSolver:
         return {"plant": self.plant, "cells": self.cells, "_function": None, "_call": None}
 
     def __deepcopy__(self, memo: dict) -> BracketSolver:
-        other = object.__new__(BracketSolver)
-        other.plant = copy.deepcopy(self.plant, memo)
+        other = BracketSolver(copy.deepcopy(self.plant, memo))
         other.cells = self.cells
-        other._function, other._call = self._function, None
+        if self._function is not None:  # immutable: shared; the buffer is its own
+            other.share(self._function)
         return other
+
+    def share(self, function: ca.Function) -> None:
+        """Use ``function`` (another solver's, of the same plant) instead of building it."""
+        self._function = function
 
 
 def bracket_check(
@@ -304,8 +333,6 @@ def bracket_check(
         :data:`~nimc_toolbox.plants.AGREEMENT_RTOL`; else the reason (the run is then
         replayed on the Python path).
     """
-    from ._inverse_newton import AGREEMENT_RTOL
-
     if cause.startswith("NotInvertibleError"):  # the replay names the point and why
         return f"the bracketed inverse found no input at sample {last + 1}"
     if last == 0:
