@@ -55,3 +55,38 @@ def test_a_solve_linearised_at_the_bound_names_the_cause():
     sol = c.ocp.solve(x, ref, np.array([340.0, 0.0]), np.zeros(1), guess)
     assert not sol.ok
     assert "not finite at the linearisation point" in sol.message
+
+
+def test_planned_inputs_where_the_model_has_no_finite_slope_are_moved():
+    # an input-disturbance estimate d = -27.5 puts the model's input P + d below 0 for
+    # P < 27.5, where d sqrt(max(v, 0))/dv = inf * 0 = NaN: the QP's data would be NaN
+    plant = sqrt_heater()
+    c = NMPC(design_filter(3.0, 0.9, order=2), plant, solver="sqp-rti")
+    guard = FlatInputGuard(plant, 0.02, c.limits)
+    x, d = np.array([350.0, 0.0]), np.array([-27.5])
+    u = np.array([[0.0], [10.0], [60.0], [80.0]])
+    (_, moved_u), moved = guard.step_off(x, (np.tile(x, (5, 1)), u), d)
+    assert moved == 1
+    assert np.all(moved_u[:, 0] + d > 0) and np.all(moved_u <= 100.0)
+    np.testing.assert_array_equal(moved_u[2:], u[2:])  # finite there: left alone
+    assert u[0, 0] == 0.0  # the caller's array is not modified
+
+
+def test_a_real_time_step_into_a_point_without_slope_is_kept():
+    from nimc_toolbox.controllers.nmpc._problem import Solver, SolverStatus, _status
+
+    stats = {"return_status": "Non_Regular_Sensitivities", "success": False}
+    assert _status(Solver.SQP_RTI, stats, True, 1, True) is SolverStatus.OK  # stepped
+    assert _status(Solver.SQP_RTI, stats, True, 0, True) is SolverStatus.FAILED  # at start
+    assert _status(Solver.IPOPT, stats, True, 1, True) is SolverStatus.FAILED
+
+
+def test_the_drifted_heater_cools_without_failed_solves():
+    # the heater's gain 8 where the model has 10: d settles near -27.5, and every sample
+    # that asked to cool failed (the step was discarded, then the QP had NaN data)
+    plant, F = sqrt_heater(), design_filter(3.0, 0.9, order=2)
+    c = NMPC(F, plant, solver="sqp-rti")
+    res = simulate(sqrt_heater(g=8.0), c, "square", 0.02, 7.0)
+    assert len(c.failures) == 0  # main: every sample; each half of the fix alone: ~100
+    assert res.mse[0] < 5.0  # measured 1.65 (main 2.1e3)
+    assert np.min(res.u) == 0.0  # it cooled at full

@@ -1,9 +1,14 @@
 """Keep the real-time iteration's linearisation point off a flat or kinked input bound.
 
-(Also off a bound where the model's sensitivity is not finite: an input through
-``sqrt(fmax(u, 0))`` at u = 0 gave the QP NaN data, CasADi's sqpmethod answered
-"Non_Regular_Sensitivities" at every sample and the input stayed at 0; measured on a
-second-order heater in hours, 200 failed solves of 200, MSE 2.4e3 against IPOPT's 0.545.)
+Before that, every planned input where the model's sensitivity is not finite is moved to
+where it is (:meth:`FlatInputGuard.step_off`, first step): an input through
+``sqrt(fmax(u, 0))`` has d/du = inf at u = 0 and inf * 0 = NaN below it, so a warm start
+there (the cold start from P = 0; a plan that cools while the input-disturbance estimate
+d̂ < 0 puts the model's input P + d̂ below 0) gave the QP NaN data, CasADi's sqpmethod
+answered "Non_Regular_Sensitivities" and the input stayed where it was (measured on a
+second-order heater in hours: 200 failed solves of 200 from P = 0, MSE 2.4e3 against
+IPOPT's 0.545; on its drifted twin, g = 8 for the model's 10, every sample that asked
+to cool).
 
 The real-time iteration (``solver="sqp-rti"``) takes one QP step linearised at the
 warm start, the previous plan shifted by one sample. When a planned input sits on a
@@ -96,6 +101,7 @@ class FlatInputGuard:
         self.span = np.where(np.isfinite(self.span), self.span, np.maximum(1.0, np.abs(self.high)))
         self.active = bool(np.any(np.isfinite(self.low) | np.isfinite(self.high)))
         self._jac: Any = None
+        self._mapped: dict[int, Any] = {}
 
     def _sensitivity(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Column 2-norms of d x_{k+1} / d u at (x, u), shape (q,)."""
@@ -107,6 +113,18 @@ class FlatInputGuard:
             self._jac = ca.Function("nmpc_input_sensitivity", [xs, us], [ca.jacobian(nxt, us)])
         G = np.asarray(self._jac(x, u), dtype=float)
         return np.sqrt(np.sum(G * G, axis=0))
+
+    def _sensitivities(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`_sensitivity` at (x, U[j]) for every row j of U (N, q): shape (N, q)."""
+        if self._jac is None:
+            self._sensitivity(x, U[0])
+        m = U.shape[0]
+        mapped = self._mapped.get(m)
+        if mapped is None:
+            mapped = self._mapped[m] = self._jac.map(m)
+        G = np.asarray(mapped(x, U.T), dtype=float)  # (n_states, q m)
+        q = U.shape[1]
+        return np.sqrt(np.sum(G * G, axis=0)).reshape(m, q)
 
     def _inside(
         self, x: np.ndarray, v: np.ndarray, i: int, corner: float, inward: float
@@ -159,13 +177,14 @@ class FlatInputGuard:
         """
         if not self.active:
             return guess, 0
+        guess, fixed = self._finite(x, guess, disturbance)
         u = guess[1]
         u0 = u[0]
         tol = BOUND_TOLERANCE * (1.0 + np.abs(u0))
         at_low = np.isfinite(self.low) & (u0 <= self.low + tol)
         at_high = np.isfinite(self.high) & (u0 >= self.high - tol)
         if not (at_low.any() or at_high.any()):
-            return guess, 0
+            return guess, fixed
         d = np.zeros(u0.size) if disturbance is None else np.asarray(disturbance, dtype=float)
         g_bound = self._sensitivity(x, u0 + d)
         new_u = None
@@ -176,10 +195,7 @@ class FlatInputGuard:
             if found is None:
                 continue  # flat all the way in: moving would not help
             delta, g_inside = found
-            # flat (below FLAT_RATIO of the slope inside), or no slope at all: not finite
-            # at the bound (sqrt(u) at u = 0), where the QP's data would be NaN
-            kinked = not np.isfinite(g_bound[i])
-            if not (kinked or g_bound[i] < FLAT_RATIO * g_inside):
+            if not g_bound[i] < FLAT_RATIO * g_inside:
                 continue
             if new_u is None:
                 new_u = u.copy()
@@ -188,8 +204,44 @@ class FlatInputGuard:
             col[on] = bound + inward * delta
             moved += 1
         if new_u is None:
+            return guess, fixed
+        return (guess[0], new_u), moved + fixed
+
+    def _finite(
+        self, x: np.ndarray, guess: tuple[np.ndarray, np.ndarray], disturbance: np.ndarray | None
+    ) -> tuple[tuple[np.ndarray, np.ndarray], int]:
+        """The warm start with inputs where the model's sensitivity is not finite moved.
+
+        An input whose one-step sensitivity at (x, u_j + d) is not finite (sqrt(u + d) at
+        or below u + d = 0: d sqrt(fmax(v, 0))/dv is inf * 0 = NaN for every v <= 0) gives
+        the QP NaN data. It is moved towards its far bound by the first of
+        :data:`STEP_OFF_FRACTIONS`, then 1/2 and all of the way, of the distance, where the
+        sensitivity is finite (left where none is). Returns the guess (the same object
+        when nothing moved) and how many of the q inputs moved (at some node).
+        """
+        u = guess[1]
+        d = np.zeros(u.shape[1]) if disturbance is None else np.asarray(disturbance, dtype=float)
+        finite = np.isfinite(self._sensitivities(x, u + d))  # (N, q), one call
+        if finite.all():
             return guess, 0
-        return (guess[0], new_u), moved
+        new_u, moved = None, set()
+        for j in np.flatnonzero(~finite.all(axis=1)):
+            for i in np.flatnonzero(~finite[j]):
+                nearer_low = u[j, i] - self.low[i] < self.high[i] - u[j, i]
+                far = self.high[i] if nearer_low else self.low[i]
+                if not np.isfinite(far):
+                    far = u[j, i] + (self.span[i] if far > 0 else -self.span[i])
+                row = u[j] if new_u is None else new_u[j]
+                for t in (*STEP_OFF_FRACTIONS, 0.5, 1.0):
+                    trial = row.copy()
+                    trial[i] = u[j, i] + t * (far - u[j, i])
+                    if np.isfinite(self._sensitivity(x, trial + d)[i]):
+                        if new_u is None:
+                            new_u = u.copy()
+                        new_u[j, i] = trial[i]
+                        moved.add(int(i))
+                        break
+        return (guess if new_u is None else (guess[0], new_u)), len(moved)
 
 
 def guarded_solve(

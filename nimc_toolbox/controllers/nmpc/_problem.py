@@ -486,6 +486,14 @@ def _explained(text: str) -> str:
 
 _INFEASIBLE = ("Infeasible", "infeasible")
 _LIMIT = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
+_STEPPED = (*_LIMIT, "Non_Regular_Sensitivities")
+"""Return statuses after which a real-time iteration that took its step (iter_count >= 1,
+a finite plan within the limits) has its answer: the QP step came from finite data at
+the warm start. "Non_Regular_Sensitivities" after a step says only that the model's
+derivatives are not finite at the *new* point (a heater's sqrt(u + d) with u + d < 0,
+where the step took an input to cool), which is the next sample's warm start, not
+this sample's answer; the step was discarded and the plan held, and on a sqrt heater
+with a negative input-disturbance estimate every sample that asked to cool failed."""
 
 
 def _status(
@@ -504,7 +512,7 @@ def _status(
     if solver is Solver.SQP_RTI:
         if not within_limits:
             return SolverStatus.INFEASIBLE
-        if stats.get("success", False) or (iterations >= 1 and text in _LIMIT):
+        if stats.get("success", False) or (iterations >= 1 and text in _STEPPED):
             return SolverStatus.OK
         return SolverStatus.ITERATION_LIMIT if text in _LIMIT else SolverStatus.FAILED
     if stats.get("success", False):
