@@ -114,17 +114,23 @@ class FlatInputGuard:
         G = np.asarray(self._jac(x, u), dtype=float)
         return np.sqrt(np.sum(G * G, axis=0))
 
-    def _sensitivities(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """:meth:`_sensitivity` at (x, U[j]) for every row j of U (N, q): shape (N, q)."""
-        if self._jac is None:
-            self._sensitivity(x, U[0])
+    def _slopes(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Column 2-norms of the ODE's d(dx/dt)/du at (x, U[j]), every row j: shape (N, q).
+
+        The continuous model's slope, not the sample step's (a fraction of the cost):
+        only whether it is finite is used.
+        """
         m = U.shape[0]
         mapped = self._mapped.get(m)
         if mapped is None:
-            mapped = self._mapped[m] = self._jac.map(m)
+            ode = self.model.ode_function
+            xs = ca.SX.sym("x", ode.size1_in(0))
+            us = ca.SX.sym("u", ode.size1_in(1))
+            rate = ode(xs, us, ca.DM(self.model.parameter_vector))
+            slope = ca.Function("nmpc_input_slope", [xs, us], [ca.jacobian(rate, us)])
+            mapped = self._mapped[m] = slope.map(m).expand()
         G = np.asarray(mapped(x, U.T), dtype=float)  # (n_states, q m)
-        q = U.shape[1]
-        return np.sqrt(np.sum(G * G, axis=0)).reshape(m, q)
+        return np.sqrt(np.sum(G * G, axis=0)).reshape(m, U.shape[1])
 
     def _inside(
         self, x: np.ndarray, v: np.ndarray, i: int, corner: float, inward: float
@@ -212,36 +218,38 @@ class FlatInputGuard:
     ) -> tuple[tuple[np.ndarray, np.ndarray], int]:
         """The warm start with inputs where the model's sensitivity is not finite moved.
 
-        An input whose one-step sensitivity at (x, u_j + d) is not finite (sqrt(u + d) at
-        or below u + d = 0: d sqrt(fmax(v, 0))/dv is inf * 0 = NaN for every v <= 0) gives
-        the QP NaN data. It is moved towards its far bound by the first of
+        An input whose slope in the model (d(dx/dt)/du at (x, u_j + d)) is not finite
+        (sqrt(u + d) at or below u + d = 0: d sqrt(fmax(v, 0))/dv is inf * 0 = NaN for
+        every v <= 0) gives the QP NaN data. It is moved towards its far bound by the first of
         :data:`STEP_OFF_FRACTIONS`, then 1/2 and all of the way, of the distance, where the
         sensitivity is finite (left where none is). Returns the guess (the same object
         when nothing moved) and how many of the q inputs moved (at some node).
         """
         u = guess[1]
         d = np.zeros(u.shape[1]) if disturbance is None else np.asarray(disturbance, dtype=float)
-        finite = np.isfinite(self._sensitivities(x, u + d))  # (N, q), one call
+        finite = np.isfinite(self._slopes(x, u + d))  # (N, q), one call
         if finite.all():
             return guess, 0
-        new_u, moved = None, set()
-        for j in np.flatnonzero(~finite.all(axis=1)):
-            for i in np.flatnonzero(~finite[j]):
-                nearer_low = u[j, i] - self.low[i] < self.high[i] - u[j, i]
-                far = self.high[i] if nearer_low else self.low[i]
-                if not np.isfinite(far):
-                    far = u[j, i] + (self.span[i] if far > 0 else -self.span[i])
-                row = u[j] if new_u is None else new_u[j]
-                for t in (*STEP_OFF_FRACTIONS, 0.5, 1.0):
-                    trial = row.copy()
-                    trial[i] = u[j, i] + t * (far - u[j, i])
-                    if np.isfinite(self._sensitivity(x, trial + d)[i]):
-                        if new_u is None:
-                            new_u = u.copy()
-                        new_u[j, i] = trial[i]
-                        moved.add(int(i))
-                        break
-        return (guess if new_u is None else (guess[0], new_u)), len(moved)
+        new_u, moved = u.copy(), 0
+        steps = np.array([*STEP_OFF_FRACTIONS, 0.5, 1.0])
+        n = u.shape[0]
+        for i in np.flatnonzero(~finite.all(axis=0)):  # input by input: every node, every step
+            rows = ~finite[:, i]
+            ui = u[:, i]
+            far = np.where(ui - self.low[i] < self.high[i] - ui, self.high[i], self.low[i])
+            far = np.where(np.isfinite(far), far, ui + np.where(far > 0, 1.0, -1.0) * self.span[i])
+            trials = np.tile(new_u, (steps.size, 1))  # (steps * N, q), step-major
+            trials[:, i] = np.repeat(steps, n) * np.tile(far - ui, steps.size) + np.tile(
+                ui, steps.size
+            )
+            ok = np.isfinite(self._slopes(x, trials + d)[:, i]).reshape(steps.size, n)
+            first = np.argmax(ok, axis=0)  # the first step where it is finite, per node
+            take = rows & ok.any(axis=0)
+            new_u[take, i] = trials[first[take] * n + np.flatnonzero(take), i]
+            moved += int(take.any())
+        if moved == 0:
+            return guess, 0
+        return (guess[0], new_u), moved
 
 
 def guarded_solve(
