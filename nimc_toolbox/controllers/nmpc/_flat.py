@@ -115,20 +115,16 @@ class FlatInputGuard:
         return np.sqrt(np.sum(G * G, axis=0))
 
     def _slopes(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Column 2-norms of the ODE's d(dx/dt)/du at (x, U[j]), every row j: shape (N, q).
+        """:meth:`_sensitivity` at (x, U[j]) for every row j of U (N, q): shape (N, q).
 
-        The continuous model's slope, not the sample step's (a fraction of the cost):
-        only whether it is finite is used.
+        One call of the step's input Jacobian mapped over the rows (expanded to SX).
         """
+        if self._jac is None:
+            self._sensitivity(x, U[0])
         m = U.shape[0]
         mapped = self._mapped.get(m)
         if mapped is None:
-            ode = self.model.ode_function
-            xs = ca.SX.sym("x", ode.size1_in(0))
-            us = ca.SX.sym("u", ode.size1_in(1))
-            rate = ode(xs, us, ca.DM(self.model.parameter_vector))
-            slope = ca.Function("nmpc_input_slope", [xs, us], [ca.jacobian(rate, us)])
-            mapped = self._mapped[m] = slope.map(m).expand()
+            mapped = self._mapped[m] = self._jac.map(m).expand()
         G = np.asarray(mapped(x, U.T), dtype=float)  # (n_states, q m)
         return np.sqrt(np.sum(G * G, axis=0)).reshape(m, U.shape[1])
 
@@ -218,11 +214,11 @@ class FlatInputGuard:
     ) -> tuple[tuple[np.ndarray, np.ndarray], int]:
         """The warm start with inputs where the model's sensitivity is not finite moved.
 
-        An input whose slope in the model (d(dx/dt)/du at (x, u_j + d)) is not finite
+        An input whose one-sample sensitivity at (x, u_j + d) is not finite
         (sqrt(u + d) at or below u + d = 0: d sqrt(fmax(v, 0))/dv is inf * 0 = NaN for
-        every v <= 0) gives the QP NaN data. It is moved towards its far bound by the first of
-        :data:`STEP_OFF_FRACTIONS`, then 1/2 and all of the way, of the distance, where the
-        sensitivity is finite (left where none is). Returns the guess (the same object
+        every v <= 0) gives the QP NaN data. It is moved towards its far bound by the first
+        of :data:`STEP_OFF_FRACTIONS`, then 1/2 and all of the way, of the distance, where
+        the sensitivity is finite (left where none is). Returns the guess (the same object
         when nothing moved) and how many of the q inputs moved (at some node).
         """
         u = guess[1]
