@@ -70,6 +70,9 @@ def test_planned_inputs_where_the_model_has_no_finite_slope_are_moved():
     assert np.all(moved_u[:, 0] + d > 0) and np.all(moved_u <= 100.0)
     np.testing.assert_array_equal(moved_u[2:], u[2:])  # finite there: left alone
     assert u[0, 0] == 0.0  # the caller's array is not modified
+    # sensor noise made d = -90: an input near its upper bound must move up, not down
+    (_, up), moved = guard.step_off(x, (np.tile(x, (3, 1)), np.array([[84.0], [95.0]])), [-90.0])
+    assert moved == 1 and 90.0 < up[0, 0] <= 100.0 and up[1, 0] == 95.0
 
 
 def test_a_real_time_step_into_a_point_without_slope_is_kept():

@@ -216,9 +216,9 @@ class FlatInputGuard:
 
         An input whose one-sample sensitivity at (x, u_j + d) is not finite
         (sqrt(u + d) at or below u + d = 0: d sqrt(fmax(v, 0))/dv is inf * 0 = NaN for
-        every v <= 0) gives the QP NaN data. It is moved towards its far bound by the first
-        of :data:`STEP_OFF_FRACTIONS`, then 1/2 and all of the way, of the distance, where
-        the sensitivity is finite (left where none is). Returns the guess (the same object
+        every v <= 0) gives the QP NaN data. It is moved to the nearest point where the
+        sensitivity is finite among the fractions :data:`STEP_OFF_FRACTIONS`, 1/2 and 1 of
+        the way to either bound (left where there is none). Returns the guess (the same object
         when nothing moved) and how many of the q inputs moved (at some node).
         """
         u = guess[1]
@@ -227,21 +227,23 @@ class FlatInputGuard:
         if finite.all():
             return guess, 0
         new_u, moved = u.copy(), 0
-        steps = np.array([*STEP_OFF_FRACTIONS, 0.5, 1.0])
+        fractions = np.array([*STEP_OFF_FRACTIONS, 0.5, 1.0])
         n = u.shape[0]
         for i in np.flatnonzero(~finite.all(axis=0)):  # input by input: every node, every step
             rows = ~finite[:, i]
             ui = u[:, i]
-            far = np.where(ui - self.low[i] < self.high[i] - ui, self.high[i], self.low[i])
-            far = np.where(np.isfinite(far), far, ui + np.where(far > 0, 1.0, -1.0) * self.span[i])
-            trials = np.tile(new_u, (steps.size, 1))  # (steps * N, q), step-major
-            trials[:, i] = np.repeat(steps, n) * np.tile(far - ui, steps.size) + np.tile(
-                ui, steps.size
-            )
-            ok = np.isfinite(self._slopes(x, trials + d)[:, i]).reshape(steps.size, n)
-            first = np.argmax(ok, axis=0)  # the first step where it is finite, per node
-            take = rows & ok.any(axis=0)
-            new_u[take, i] = trials[first[take] * n + np.flatnonzero(take), i]
+            ends = []
+            for bound, sign in ((self.low[i], -1.0), (self.high[i], 1.0)):
+                ends.append(bound if np.isfinite(bound) else ui + sign * self.span[i])
+            # candidates towards either bound, (2 * steps) blocks of the N nodes
+            cand = np.concatenate([ui + f * (end - ui) for end in ends for f in fractions])
+            trials = np.tile(new_u, (2 * fractions.size, 1))
+            trials[:, i] = cand
+            ok = np.isfinite(self._slopes(x, trials + d)[:, i]).reshape(-1, n)
+            dist = np.where(ok, np.abs(cand.reshape(-1, n) - ui), np.inf)
+            best = np.argmin(dist, axis=0)  # the nearest candidate where it is finite
+            take = rows & np.isfinite(dist.min(axis=0))
+            new_u[take, i] = cand.reshape(-1, n)[best[take], np.flatnonzero(take)]
             moved += int(take.any())
         if moved == 0:
             return guess, 0
