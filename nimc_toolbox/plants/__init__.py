@@ -1,5 +1,14 @@
 """Plants as CasADi symbolic ODEs: the seed's plants, exact inverses, steppers (chapter 3-4)."""
 
+from ._bracket import (
+    BRACKET_CELLS,
+    OUT_OF_REACH,
+    ROOT_FOUND,
+    UNDECIDED,
+    bracket_check,
+    bracket_inverse,
+    bracketable,
+)
 from ._conversions import as_state_space
 from ._inverse import PlantInverse
 from ._inverse_newton import AGREEMENT_RTOL, INVERSE_ITERATIONS, inverse_agrees, newton_inverse
@@ -36,15 +45,19 @@ from ._steppers import (
 
 __all__ = [
     "AGREEMENT_RTOL",
+    "BRACKET_CELLS",
     "DEFAULT_OPERATING_RANGE",
     "INTEGRATOR_OPTIONS",
     "INVERSE_ITERATIONS",
     "NEWTON_ITERATIONS",
     "OPERATING_RANGES",
+    "OUT_OF_REACH",
     "RK_CHECK_TOLERANCE",
     "RK_SUBSTEPS",
+    "ROOT_FOUND",
     "SEED_PARAMETERS",
     "SINGULAR_TOLERANCE",
+    "UNDECIDED",
     "Equilibrium",
     "ImplicitEulerStepper",
     "Integrator",
@@ -62,6 +75,9 @@ __all__ = [
     "ZOHStepper",
     "ZeroDynamics",
     "as_state_space",
+    "bracket_check",
+    "bracket_inverse",
+    "bracketable",
     "checked_step_error",
     "clear_check_cache",
     "cylindrical_robot",

@@ -1,5 +1,15 @@
 """Keep the real-time iteration's linearisation point off a flat or kinked input bound.
 
+Before that, every planned input where the model's sensitivity is not finite is moved to
+where it is (:meth:`FlatInputGuard.step_off`, first step): an input through
+``sqrt(fmax(u, 0))`` has d/du = inf at u = 0 and inf * 0 = NaN below it, so a warm start
+there (the cold start from P = 0; a plan that cools while the input-disturbance estimate
+d̂ < 0 puts the model's input P + d̂ below 0) gave the QP NaN data, CasADi's sqpmethod
+answered "Non_Regular_Sensitivities" and the input stayed where it was (measured on a
+second-order heater in hours: 200 failed solves of 200 from P = 0, MSE 2.4e3 against
+IPOPT's 0.545; on its drifted twin, g = 8 for the model's 10, every sample that asked
+to cool).
+
 The real-time iteration (``solver="sqp-rti"``) takes one QP step linearised at the
 warm start, the previous plan shifted by one sample. When a planned input sits on a
 bound (the QP's active set puts it there exactly) and the model's input passes through
@@ -91,6 +101,7 @@ class FlatInputGuard:
         self.span = np.where(np.isfinite(self.span), self.span, np.maximum(1.0, np.abs(self.high)))
         self.active = bool(np.any(np.isfinite(self.low) | np.isfinite(self.high)))
         self._jac: Any = None
+        self._mapped: dict[int, Any] = {}
 
     def _sensitivity(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Column 2-norms of d x_{k+1} / d u at (x, u), shape (q,)."""
@@ -102,6 +113,20 @@ class FlatInputGuard:
             self._jac = ca.Function("nmpc_input_sensitivity", [xs, us], [ca.jacobian(nxt, us)])
         G = np.asarray(self._jac(x, u), dtype=float)
         return np.sqrt(np.sum(G * G, axis=0))
+
+    def _slopes(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`_sensitivity` at (x, U[j]) for every row j of U (N, q): shape (N, q).
+
+        One call of the step's input Jacobian mapped over the rows (expanded to SX).
+        """
+        if self._jac is None:
+            self._sensitivity(x, U[0])
+        m = U.shape[0]
+        mapped = self._mapped.get(m)
+        if mapped is None:
+            mapped = self._mapped[m] = self._jac.map(m).expand()
+        G = np.asarray(mapped(x, U.T), dtype=float)  # (n_states, q m)
+        return np.sqrt(np.sum(G * G, axis=0)).reshape(m, U.shape[1])
 
     def _inside(
         self, x: np.ndarray, v: np.ndarray, i: int, corner: float, inward: float
@@ -154,13 +179,14 @@ class FlatInputGuard:
         """
         if not self.active:
             return guess, 0
+        guess, fixed = self._finite(x, guess, disturbance)
         u = guess[1]
         u0 = u[0]
         tol = BOUND_TOLERANCE * (1.0 + np.abs(u0))
         at_low = np.isfinite(self.low) & (u0 <= self.low + tol)
         at_high = np.isfinite(self.high) & (u0 >= self.high - tol)
         if not (at_low.any() or at_high.any()):
-            return guess, 0
+            return guess, fixed
         d = np.zeros(u0.size) if disturbance is None else np.asarray(disturbance, dtype=float)
         g_bound = self._sensitivity(x, u0 + d)
         new_u = None
@@ -180,6 +206,46 @@ class FlatInputGuard:
             col[on] = bound + inward * delta
             moved += 1
         if new_u is None:
+            return guess, fixed
+        return (guess[0], new_u), moved + fixed
+
+    def _finite(
+        self, x: np.ndarray, guess: tuple[np.ndarray, np.ndarray], disturbance: np.ndarray | None
+    ) -> tuple[tuple[np.ndarray, np.ndarray], int]:
+        """The warm start with inputs where the model's sensitivity is not finite moved.
+
+        An input whose one-sample sensitivity at (x, u_j + d) is not finite
+        (sqrt(u + d) at or below u + d = 0: d sqrt(fmax(v, 0))/dv is inf * 0 = NaN for
+        every v <= 0) gives the QP NaN data. It is moved to the nearest point where the
+        sensitivity is finite among the fractions :data:`STEP_OFF_FRACTIONS`, 1/2 and 1 of
+        the way to either bound (left where there is none). Returns the guess (the same object
+        when nothing moved) and how many of the q inputs moved (at some node).
+        """
+        u = guess[1]
+        d = np.zeros(u.shape[1]) if disturbance is None else np.asarray(disturbance, dtype=float)
+        finite = np.isfinite(self._slopes(x, u + d))  # (N, q), one call
+        if finite.all():
+            return guess, 0
+        new_u, moved = u.copy(), 0
+        fractions = np.array([*STEP_OFF_FRACTIONS, 0.5, 1.0])
+        n = u.shape[0]
+        for i in np.flatnonzero(~finite.all(axis=0)):  # input by input: every node, every step
+            rows = ~finite[:, i]
+            ui = u[:, i]
+            ends = []
+            for bound, sign in ((self.low[i], -1.0), (self.high[i], 1.0)):
+                ends.append(bound if np.isfinite(bound) else ui + sign * self.span[i])
+            # candidates towards either bound, (2 * steps) blocks of the N nodes
+            cand = np.concatenate([ui + f * (end - ui) for end in ends for f in fractions])
+            trials = np.tile(new_u, (2 * fractions.size, 1))
+            trials[:, i] = cand
+            ok = np.isfinite(self._slopes(x, trials + d)[:, i]).reshape(-1, n)
+            dist = np.where(ok, np.abs(cand.reshape(-1, n) - ui), np.inf)
+            best = np.argmin(dist, axis=0)  # the nearest candidate where it is finite
+            take = rows & np.isfinite(dist.min(axis=0))
+            new_u[take, i] = cand.reshape(-1, n)[best[take], np.flatnonzero(take)]
+            moved += int(take.any())
+        if moved == 0:
             return guess, 0
         return (guess[0], new_u), moved
 

@@ -403,7 +403,7 @@ class TrackingOCP:
             x=w[self.x_index],
             u=w[self.u_index],
             status=status,
-            message=str(stats.get("return_status", "")),
+            message=_explained(str(stats.get("return_status", ""))),
             iterations=iterations,
             solve_time=elapsed,
             cost=f if finite else math.nan,
@@ -470,8 +470,30 @@ def _solver_options(
     return opts
 
 
+_EXPLAINED = {
+    "Non_Regular_Sensitivities": (
+        "the model's derivatives are not finite at the linearisation point (an input "
+        "through sqrt(u) at u = 0, a division by a state at 0), so the QP has NaN data"
+    )
+}
+
+
+def _explained(text: str) -> str:
+    """The solver's return status, with the cause where CasADi's name hides it."""
+    why = _EXPLAINED.get(text)
+    return text if why is None else f"{text}: {why}"
+
+
 _INFEASIBLE = ("Infeasible", "infeasible")
 _LIMIT = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
+_STEPPED = (*_LIMIT, "Non_Regular_Sensitivities")
+"""Return statuses after which a real-time iteration that took its step (iter_count >= 1,
+a finite plan within the limits) has its answer: the QP step came from finite data at
+the warm start. "Non_Regular_Sensitivities" after a step says only that the model's
+derivatives are not finite at the *new* point (a heater's sqrt(u + d) with u + d < 0,
+where the step took an input to cool), which is the next sample's warm start, not
+this sample's answer; the step was discarded and the plan held, and on a sqrt heater
+with a negative input-disturbance estimate every sample that asked to cool failed."""
 
 
 def _status(
@@ -490,7 +512,7 @@ def _status(
     if solver is Solver.SQP_RTI:
         if not within_limits:
             return SolverStatus.INFEASIBLE
-        if stats.get("success", False) or (iterations >= 1 and text in _LIMIT):
+        if stats.get("success", False) or (iterations >= 1 and text in _STEPPED):
             return SolverStatus.OK
         return SolverStatus.ITERATION_LIMIT if text in _LIMIT else SolverStatus.FAILED
     if stats.get("success", False):
