@@ -221,8 +221,7 @@ class PlantInverse:
         """The root-finding inverse (see the class docstring for the starts)."""
         plant = self.plant
         cols, single = derivative_columns(plant, D)
-        q = plant.n_outputs
-        p, ranges = plant.p, plant.input_range
+        p = plant.p
         bracket = getattr(self, "bracket", None)
         if bracket is not None:
             if single:
@@ -244,15 +243,7 @@ class PlantInverse:
         )
         if not search.done.all():
             bad = int(search.todo()[0])
-            rows = np.asarray(D, dtype=float).reshape(-1, q, plant.order + 1)
-            if search.singular[bad] is not None:
-                u_bad, authority = search.singular[bad]
-                self._raise_singular(rows, bad, authority, u_bad)
-            raise NotInvertibleError(
-                f"{plant.name}: no input {list(plant.inputs)} in input_range "
-                f"{list(ranges)} solves f = 0 at D = {rows[bad].tolist()} (sample {bad}): "
-                f"{search.report(bad)}"
-            )
+            self._raise_unsolved(D, search, bad, bad)
         self._last = search.U[:, -1].copy()
         return search.U[:, 0].copy() if single else search.U.T.copy()
 
@@ -270,16 +261,7 @@ class PlantInverse:
             if not done.all():  # the search's own error, at its first failing sample
                 first = int(undecided[np.flatnonzero(~done)[0]])
                 if not (S[:first] == OUT_OF_REACH).any():
-                    rows = np.asarray(D, dtype=float).reshape(-1, 1, self.plant.order + 1)
-                    k = int(np.flatnonzero(~done)[0])
-                    if search.singular[k] is not None:
-                        u_bad, authority = search.singular[k]
-                        self._raise_singular(rows, first, authority, u_bad)
-                    raise NotInvertibleError(
-                        f"{self.plant.name}: no input {list(self.plant.inputs)} in "
-                        f"input_range {list(self.plant.input_range)} solves f = 0 at D = "
-                        f"{rows[first].tolist()} (sample {first}): {search.report(k)}"
-                    )
+                    self._raise_unsolved(D, search, int(np.flatnonzero(~done)[0]), first)
         self._bracket_check(D, S, A, U)
         self._last = U[-1].copy()
         return U.copy()
@@ -421,6 +403,19 @@ class PlantInverse:
             raise ShapeError("jacobian takes one derivative array of shape (q, n + 1)")
         u = as_float_array(u, "u", shape=(self.plant.n_outputs,))
         return np.asarray(self._jacobian(cols, u, self.plant.p))
+
+    def _raise_unsolved(self, D: ArrayLike, search: RootSearch, k: int, sample: int) -> None:
+        """The error of the search's column ``k`` that failed, at the batch's ``sample``."""
+        plant = self.plant
+        rows = np.asarray(D, dtype=float).reshape(-1, plant.n_outputs, plant.order + 1)
+        if search.singular[k] is not None:
+            u_bad, authority = search.singular[k]
+            self._raise_singular(rows, sample, authority, u_bad)
+        raise NotInvertibleError(
+            f"{plant.name}: no input {list(plant.inputs)} in input_range "
+            f"{list(plant.input_range)} solves f = 0 at D = {rows[sample].tolist()} "
+            f"(sample {sample}): {search.report(k)}"
+        )
 
     def _raise_singular(self, D: np.ndarray, bad: int, authority: float, u: np.ndarray) -> None:
         plant = self.plant
