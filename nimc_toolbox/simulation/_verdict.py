@@ -512,7 +512,7 @@ def judge(
     )
     if blown is not None:  # an input far past any physical one: the loop is unstable
         diverged, t_diverged = True, blown[0]
-        cause = blown[2].replace("ran away", "exploded").split(", while")[0]
+        cause = blown[2]
     if diverged or not finite:
         when = t_diverged if t_diverged is not None else None
         if not finite and when is None:
@@ -595,10 +595,11 @@ def _input_runaway(
     j = int(np.flatnonzero(over[k])[0])
     label = names[j] if names is not None and j < len(names) else f"u{j}"
     peak = float(np.max(np.abs(uu[:, j])))
+    exploded = limit >= INPUT_EXPLODED  # whatever the outputs did
     reason = (
-        f"input {label} ran away: |{label}| passed {limit:g} times its scale "
-        f"{sc[j]:.3g} at t = {t[k]:.4g}{unit} and reached {peak:.3g}, while the outputs "
-        "stayed in their region"
+        f"input {label} {'exploded' if exploded else 'ran away'}: |{label}| passed "
+        f"{limit:g} times its scale {sc[j]:.3g} at t = {t[k]:.4g}{unit} and reached "
+        f"{peak:.3g}" + ("" if exploded else ", while the outputs stayed in their region")
     )
     return float(t[k]), label, reason
 
