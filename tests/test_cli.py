@@ -231,3 +231,11 @@ def test_simulate_adaptive_says_what_the_adaptation_did_and_why_not(tmp_path, ca
         "no update(): AdaptiveStrategy cannot adapt it, the inverse stays the one it was given)"
     ]
     assert json.loads(out.read_text())["adaptation"]["rls_updates"] == 0
+
+
+def test_simulate_prints_an_unsettled_overshoot_as_compare_does(capsys):
+    """A run too short to settle: overshoot "-" (compare's table), not "nan %"."""
+    argv = ["simulate", "pendulum", "--controller", "exact", "--t-final", "0.3"]
+    assert main([*argv, "--no-progress"]) == 0
+    (line,) = [s for s in capsys.readouterr().out.splitlines() if "settling" in s]
+    assert "settling inf s, overshoot -," in line and "nan" not in line
